@@ -1,0 +1,10 @@
+//! `hodo-gateway dump` (stub: to be filled by its issue).
+
+/// Arguments.
+#[derive(Debug, clap::Args)]
+pub struct Args {}
+
+/// Run the subcommand; returns the exit code.
+pub fn run(_args: Args) -> anyhow::Result<u8> {
+    anyhow::bail!("`dump` is not implemented yet")
+}

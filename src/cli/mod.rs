@@ -1,0 +1,115 @@
+//! Command-line front end: one module per subcommand, each a thin layer over the library.
+//!
+//! # Exit codes
+//! | code | meaning |
+//! |---|---|
+//! | 0 | success |
+//! | 1 | a check failed (`busload` over the limit, `check-config` found a problem) |
+//! | 2 | usage error (bad arguments; printed by clap) |
+//! | 3 | bad input: malformed log, DBC, config or CSV (the message names file and line) |
+//! | 4 | I/O or interface error (file not found, CAN interface missing or down at start) |
+//! | 5 | runtime error (real-time option not permitted, internal failure) |
+
+pub mod busload;
+pub mod check_config;
+pub mod demo;
+pub mod dump;
+pub mod filter;
+pub mod replay;
+pub mod run;
+
+use clap::{Parser, Subcommand};
+
+/// Exit code: success.
+pub const EXIT_OK: u8 = 0;
+/// Exit code: a check failed.
+pub const EXIT_CHECK_FAILED: u8 = 1;
+/// Exit code: usage error.
+pub const EXIT_USAGE: u8 = 2;
+/// Exit code: bad input (log, DBC, config, CSV).
+pub const EXIT_BAD_INPUT: u8 = 3;
+/// Exit code: I/O or interface error.
+pub const EXIT_IO: u8 = 4;
+/// Exit code: runtime error.
+pub const EXIT_RUNTIME: u8 = 5;
+
+/// An error that carries its exit code explicitly.
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct ExitError {
+    /// Process exit code (see the module doc).
+    pub code: u8,
+    /// What to print.
+    pub message: String,
+}
+
+impl ExitError {
+    /// An error with this code and message.
+    pub fn new(code: u8, message: impl Into<String>) -> Self {
+        Self { code, message: message.into() }
+    }
+}
+
+/// hodo-gateway: joint acceleration (HODO), torque and interaction-force estimation on CAN.
+#[derive(Debug, Parser)]
+#[command(name = "hodo-gateway", version, about, after_help = EXIT_CODES_HELP)]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Exit codes, as shown by `--help`.
+pub const EXIT_CODES_HELP: &str = "Exit codes: 0 ok, 1 check failed, 2 usage error, 3 bad input (log/DBC/config/CSV), 4 I/O or interface error, 5 runtime error.";
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the simulated robot and the gateway together and report estimation errors (no hardware).
+    Demo(demo::Args),
+    /// Run the gateway live on SocketCAN interfaces.
+    Run(run::Args),
+    /// Run the gateway over a candump log and write its output frames as a candump log.
+    Replay(replay::Args),
+    /// Show frames decoded, candump-style, from an interface or a log.
+    Dump(dump::Args),
+    /// Worst-case bus load of the DBC catalogue at its documented bitrates.
+    Busload(busload::Args),
+    /// Butterworth-filter columns of a CSV (causal or zero-phase).
+    Filter(filter::Args),
+    /// Validate a config and print what was derived from it.
+    CheckConfig(check_config::Args),
+}
+
+/// Run the parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<u8> {
+    match cli.command {
+        Command::Demo(a) => demo::run(a),
+        Command::Run(a) => run::run(a),
+        Command::Replay(a) => replay::run(a),
+        Command::Dump(a) => dump::run(a),
+        Command::Busload(a) => busload::run(a),
+        Command::Filter(a) => filter::run(a),
+        Command::CheckConfig(a) => check_config::run(a),
+    }
+}
+
+/// Map an error to its exit code: an [`ExitError`] carries its own; parse errors of untrusted
+/// input are 3; I/O errors are 4; anything else is 5.
+pub fn exit_code_for(err: &anyhow::Error) -> u8 {
+    for cause in err.chain() {
+        if let Some(e) = cause.downcast_ref::<ExitError>() {
+            return e.code;
+        }
+        if cause.is::<hodo_gateway::dbc::DbcError>()
+            || cause.is::<hodo_gateway::candump::ReadError>()
+            || cause.is::<hodo_gateway::candump::LogError>()
+        {
+            return EXIT_BAD_INPUT;
+        }
+        if cause.is::<std::io::Error>() {
+            return EXIT_IO;
+        }
+    }
+    EXIT_RUNTIME
+}

@@ -1,0 +1,1 @@
+//! (stub: to be filled by its issue)

@@ -1,0 +1,27 @@
+//! CRC-8 SAE J1850 (poly 0x1D, init 0xFF, xorout 0xFF), used by every output frame's `Crc`
+//! signal over all payload bytes before it. Check value: `crc8_j1850(b"123456789") == 0x4B`.
+
+/// CRC-8 SAE J1850 of `bytes`.
+pub const fn crc8_j1850(bytes: &[u8]) -> u8 {
+    let mut crc: u8 = 0xFF;
+    let mut i = 0;
+    while i < bytes.len() {
+        crc ^= bytes[i];
+        let mut b = 0;
+        while b < 8 {
+            crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x1D } else { crc << 1 };
+            b += 1;
+        }
+        i += 1;
+    }
+    crc ^ 0xFF
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn check_value() {
+        // The catalogue check value of CRC-8/SAE-J1850.
+        assert_eq!(super::crc8_j1850(b"123456789"), 0x4B);
+    }
+}

@@ -1,0 +1,30 @@
+//! The `hodo-gateway` binary: a thin layer over the library (see `src/cli`).
+
+mod cli;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let parsed = match cli::Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { cli::EXIT_USAGE } else { cli::EXIT_OK });
+        }
+    };
+    init_tracing();
+    match cli::run(parsed) {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("hodo-gateway: error: {e:#}");
+            ExitCode::from(cli::exit_code_for(&e))
+        }
+    }
+}
+
+/// Logs go to stderr, filtered by `RUST_LOG` (default `info`).
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}

@@ -1,0 +1,554 @@
+//! Rigid-body model of a planar serial chain of `n = 1..=3` revolute joints (eq. 1 of the HODO
+//! paper): `M(q) q̈ + C(q, q̇) q̇ + g(q) + τ_f(q̇) = τ + τ_ext`.
+//!
+//! # Conventions
+//! - All joints rotate about axes normal to the plane. `q_k` is the angle of link `k` relative to
+//!   link `k−1` (relative angles); the absolute angle of link `i` is `θ_i = Σ_{k≤i} q_k`, measured
+//!   from the base frame's x axis, counter-clockwise positive. Units: rad, rad/s, rad/s², N·m, kg,
+//!   m, kg·m².
+//! - Link `i` has length `l_i`, mass `m_i`, centre of mass at distance `c_i` along the link from
+//!   joint `i`, and inertia `I_i` about its centre of mass. An optional point-mass payload
+//!   `m_p` sits at the end effector (the load of the second paper).
+//! - Gravity is a vector in the base frame (m/s²); `g(q) = ∂V/∂q` with `V = −Σ m_i gᵀ p_i`.
+//! - Friction `τ_f = b ⊙ q̇ + f_c ⊙ sgn(q̇)` (viscous and Coulomb, per joint), returned separately
+//!   so that users choose whether an estimator models it.
+//! - Everything is computed in `f64` on fixed-size 3-vectors and 3×3 matrices (no heap). Entries
+//!   of joints `≥ n` are zero, except that `M`'s inactive diagonal is 1 so that `M` is always
+//!   invertible; callers only look at the first `n` entries.
+//! - `C` is built from the Christoffel symbols of `M`, so `Ṁ − 2C` is skew-symmetric (eq. 2).
+
+use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
+
+/// Maximum number of joints the gateway handles.
+pub const MAX_JOINTS: usize = 3;
+
+/// Standard gravity (m/s²), as in the 356A01 calibration (1 g).
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
+/// 3-vector used for joint quantities (entries `≥ n` are zero).
+pub type JointVector = Vector3<f64>;
+/// 3×3 matrix used for joint-space matrices.
+pub type JointMatrix = Matrix3<f64>;
+
+/// Parameters of one link.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkParams {
+    /// Length from this joint to the next (m).
+    pub length_m: f64,
+    /// Mass (kg).
+    pub mass_kg: f64,
+    /// Distance of the centre of mass from this joint, along the link (m).
+    pub com_m: f64,
+    /// Inertia about the centre of mass, normal to the plane (kg·m²).
+    pub inertia_kgm2: f64,
+    /// Viscous friction coefficient at this joint (N·m·s/rad).
+    #[serde(default)]
+    pub viscous_nms: f64,
+    /// Coulomb friction at this joint (N·m).
+    #[serde(default)]
+    pub coulomb_nm: f64,
+}
+
+/// Errors in a model description.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// Number of links not in 1..=3.
+    #[error("a chain needs 1 to 3 links, got {0}")]
+    BadLinkCount(usize),
+    /// A parameter is negative, zero where it must be positive, or not finite.
+    #[error("link {link}: {what} must be {rule}, got {value}")]
+    BadParam {
+        /// 1-based link number (0 for chain-level parameters).
+        link: usize,
+        /// Parameter name.
+        what: &'static str,
+        /// What it must be.
+        rule: &'static str,
+        /// Given value.
+        value: f64,
+    },
+}
+
+/// An immutable, validated planar chain. Build with [`ChainModel::new`] or a built-in config.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainModel {
+    n: usize,
+    links: [LinkParams; MAX_JOINTS],
+    gravity: Vector2<f64>,
+    payload_kg: f64,
+}
+
+const ZERO_LINK: LinkParams =
+    LinkParams { length_m: 0.0, mass_kg: 0.0, com_m: 0.0, inertia_kgm2: 0.0, viscous_nms: 0.0, coulomb_nm: 0.0 };
+
+#[inline]
+fn u(theta: f64) -> Vector2<f64> {
+    Vector2::new(theta.cos(), theta.sin())
+}
+#[inline]
+fn u_perp(theta: f64) -> Vector2<f64> {
+    Vector2::new(-theta.sin(), theta.cos())
+}
+
+impl ChainModel {
+    /// Validate and build a chain. `gravity_mps2` is the gravity vector in the base frame;
+    /// `payload_kg` a point mass at the end effector.
+    pub fn new(links: &[LinkParams], gravity_mps2: [f64; 2], payload_kg: f64) -> Result<Self, ModelError> {
+        if links.is_empty() || links.len() > MAX_JOINTS {
+            return Err(ModelError::BadLinkCount(links.len()));
+        }
+        for (i, l) in links.iter().enumerate() {
+            let link = i + 1;
+            let checks: [(&'static str, f64, bool, &'static str); 6] = [
+                ("length_m", l.length_m, l.length_m > 0.0, "positive and finite"),
+                ("mass_kg", l.mass_kg, l.mass_kg >= 0.0, "non-negative and finite"),
+                ("com_m", l.com_m, true, "finite"),
+                ("inertia_kgm2", l.inertia_kgm2, l.inertia_kgm2 >= 0.0, "non-negative and finite"),
+                ("viscous_nms", l.viscous_nms, l.viscous_nms >= 0.0, "non-negative and finite"),
+                ("coulomb_nm", l.coulomb_nm, l.coulomb_nm >= 0.0, "non-negative and finite"),
+            ];
+            for (what, value, ok, rule) in checks {
+                if !ok || !value.is_finite() {
+                    return Err(ModelError::BadParam { link, what, rule, value });
+                }
+            }
+        }
+        for (what, value) in [("gravity x", gravity_mps2[0]), ("gravity y", gravity_mps2[1])] {
+            if !value.is_finite() {
+                return Err(ModelError::BadParam { link: 0, what, rule: "finite", value });
+            }
+        }
+        if !(payload_kg >= 0.0 && payload_kg.is_finite()) {
+            return Err(ModelError::BadParam { link: 0, what: "payload_kg", rule: "non-negative and finite", value: payload_kg });
+        }
+        let mut arr = [ZERO_LINK; MAX_JOINTS];
+        arr[..links.len()].copy_from_slice(links);
+        let m = Self { n: links.len(), links: arr, gravity: Vector2::new(gravity_mps2[0], gravity_mps2[1]), payload_kg };
+        // Every link must contribute inertia, or M is singular.
+        let probe = m.mass_matrix(&JointVector::zeros());
+        if probe.cholesky().is_none() {
+            return Err(ModelError::BadParam { link: 0, what: "inertia", rule: "such that M(q) is positive definite", value: 0.0 });
+        }
+        Ok(m)
+    }
+
+    /// The single-joint robot of the HODO paper, Sec. IV: a 1 m, 10 kg uniform rod with joint
+    /// inertia `M_r = 5 kg·m²` (so the rod's inertia about its centre is `5 − 10·0.5² = 2.5`).
+    /// The base frame's x axis points down (gravity `(+9.80665, 0)`), so `q = 0` hangs along
+    /// gravity as the paper's initial configuration.
+    pub fn single_joint_sec4() -> Self {
+        let link = LinkParams { length_m: 1.0, mass_kg: 10.0, com_m: 0.5, inertia_kgm2: 2.5, viscous_nms: 0.0, coulomb_nm: 0.0 };
+        Self { n: 1, links: [link, ZERO_LINK, ZERO_LINK], gravity: Vector2::new(STANDARD_GRAVITY, 0.0), payload_kg: 0.0 }
+    }
+
+    /// The 3-link sitting lower-limb rehabilitation robot of the HODO paper, Sec. V.
+    ///
+    /// **Nominal, plausible parameters** — the paper takes its values from a CAD model it does
+    /// not publish. Thigh-, shank- and foot-like links (0.40/0.38/0.20 m; 4.0/3.0/1.2 kg, centres
+    /// of mass at 45 %, uniform-rod inertias plus a share for the joint housing), three parallel
+    /// joints, gravity `(0, −9.80665)` in a base frame whose x axis is horizontal.
+    pub fn rehab_3link() -> Self {
+        let l = |length_m: f64, mass_kg: f64, viscous_nms: f64, coulomb_nm: f64| LinkParams {
+            length_m,
+            mass_kg,
+            com_m: 0.45 * length_m,
+            inertia_kgm2: mass_kg * length_m * length_m / 12.0 + 0.01,
+            viscous_nms,
+            coulomb_nm,
+        };
+        Self {
+            n: 3,
+            links: [l(0.40, 4.0, 0.5, 0.3), l(0.38, 3.0, 0.4, 0.2), l(0.20, 1.2, 0.2, 0.1)],
+            gravity: Vector2::new(0.0, -STANDARD_GRAVITY),
+            payload_kg: 0.0,
+        }
+    }
+
+    /// The 2-link horizontal arm of the second paper, Sec. 5.1.2: `l = 0.6 m`, `m = 2 kg`,
+    /// `J = m l²/12 = 0.06 kg·m²` per link, centres of mass at mid-link, no gravity in the plane.
+    /// The load is the payload (set with [`ChainModel::with_payload_kg`]).
+    pub fn arm_2link_paper2() -> Self {
+        let link = LinkParams { length_m: 0.6, mass_kg: 2.0, com_m: 0.3, inertia_kgm2: 0.06, viscous_nms: 0.0, coulomb_nm: 0.0 };
+        Self { n: 2, links: [link, link, ZERO_LINK], gravity: Vector2::zeros(), payload_kg: 0.0 }
+    }
+
+    /// A copy with another payload mass (kg). Negative or non-finite values are clamped to 0.
+    pub fn with_payload_kg(mut self, payload_kg: f64) -> Self {
+        self.payload_kg = if payload_kg.is_finite() && payload_kg > 0.0 { payload_kg } else { 0.0 };
+        self
+    }
+
+    /// A copy with every link's mass and inertia scaled by `factor` (for model mismatch, eq. 5).
+    pub fn scaled_inertia(mut self, factor: f64) -> Self {
+        let f = if factor.is_finite() && factor > 0.0 { factor } else { 1.0 };
+        for l in &mut self.links[..self.n] {
+            l.mass_kg *= f;
+            l.inertia_kgm2 *= f;
+        }
+        self
+    }
+
+    /// Number of joints.
+    pub fn joints(&self) -> usize {
+        self.n
+    }
+    /// Link parameters (first `n`).
+    pub fn links(&self) -> &[LinkParams] {
+        &self.links[..self.n]
+    }
+    /// Gravity vector in the base frame (m/s²).
+    pub fn gravity(&self) -> [f64; 2] {
+        [self.gravity.x, self.gravity.y]
+    }
+    /// Payload at the end effector (kg).
+    pub fn payload_kg(&self) -> f64 {
+        self.payload_kg
+    }
+
+    fn thetas(&self, q: &JointVector) -> [f64; MAX_JOINTS] {
+        let mut th = [0.0; MAX_JOINTS];
+        let mut acc = 0.0;
+        for i in 0..self.n {
+            acc += q[i];
+            th[i] = acc;
+        }
+        th
+    }
+
+    /// Linear-velocity Jacobian of a point at distance `c` along link `i` (0-based).
+    fn point_jacobian(&self, th: &[f64; MAX_JOINTS], i: usize, c: f64) -> Matrix2x3<f64> {
+        let mut jac = Matrix2x3::zeros();
+        for k in 0..=i {
+            let mut col = c * u_perp(th[i]);
+            for j in k..i {
+                col += self.links[j].length_m * u_perp(th[j]);
+            }
+            jac.set_column(k, &col);
+        }
+        jac
+    }
+
+    /// `∂J/∂q_r` of the point Jacobian above.
+    fn point_jacobian_dq(&self, th: &[f64; MAX_JOINTS], i: usize, c: f64, r: usize) -> Matrix2x3<f64> {
+        let mut d = Matrix2x3::zeros();
+        if r > i {
+            return d;
+        }
+        for k in 0..=i {
+            let mut col = -c * u(th[i]);
+            for j in k.max(r)..i {
+                col -= self.links[j].length_m * u(th[j]);
+            }
+            d.set_column(k, &col);
+        }
+        d
+    }
+
+    /// Inertia matrix `M(q)` (kg·m²), symmetric positive definite.
+    pub fn mass_matrix(&self, q: &JointVector) -> JointMatrix {
+        let th = self.thetas(q);
+        let mut m = JointMatrix::zeros();
+        for i in 0..self.n {
+            let l = &self.links[i];
+            let jv = self.point_jacobian(&th, i, l.com_m);
+            m += l.mass_kg * jv.transpose() * jv;
+            for a in 0..=i {
+                for b in 0..=i {
+                    m[(a, b)] += l.inertia_kgm2;
+                }
+            }
+        }
+        if self.payload_kg > 0.0 {
+            let je = self.point_jacobian(&th, self.n - 1, self.links[self.n - 1].length_m);
+            m += self.payload_kg * je.transpose() * je;
+        }
+        for k in self.n..MAX_JOINTS {
+            m[(k, k)] = 1.0;
+        }
+        m
+    }
+
+    /// `∂M/∂q_r`.
+    fn mass_matrix_dq(&self, th: &[f64; MAX_JOINTS], r: usize) -> JointMatrix {
+        let mut d = JointMatrix::zeros();
+        let mut add = |mass: f64, i: usize, c: f64| {
+            let jv = self.point_jacobian(th, i, c);
+            let dj = self.point_jacobian_dq(th, i, c, r);
+            let t = dj.transpose() * jv;
+            d += mass * (t + t.transpose());
+        };
+        for i in 0..self.n {
+            add(self.links[i].mass_kg, i, self.links[i].com_m);
+        }
+        if self.payload_kg > 0.0 {
+            add(self.payload_kg, self.n - 1, self.links[self.n - 1].length_m);
+        }
+        d
+    }
+
+    /// `Ṁ(q, q̇) = Σ_r ∂M/∂q_r · q̇_r`.
+    pub fn mass_matrix_dot(&self, q: &JointVector, dq: &JointVector) -> JointMatrix {
+        let th = self.thetas(q);
+        let mut md = JointMatrix::zeros();
+        for r in 0..self.n {
+            md += self.mass_matrix_dq(&th, r) * dq[r];
+        }
+        md
+    }
+
+    /// Coriolis/centripetal matrix `C(q, q̇)` from the Christoffel symbols of the first kind:
+    /// `C_kj = Σ_r ½(∂M_kj/∂q_r + ∂M_kr/∂q_j − ∂M_rj/∂q_k) q̇_r`.
+    pub fn coriolis(&self, q: &JointVector, dq: &JointVector) -> JointMatrix {
+        let th = self.thetas(q);
+        let mut dm = [JointMatrix::zeros(); MAX_JOINTS];
+        for (r, d) in dm.iter_mut().enumerate().take(self.n) {
+            *d = self.mass_matrix_dq(&th, r);
+        }
+        let mut c = JointMatrix::zeros();
+        for k in 0..self.n {
+            for j in 0..self.n {
+                let mut s = 0.0;
+                for r in 0..self.n {
+                    s += 0.5 * (dm[r][(k, j)] + dm[j][(k, r)] - dm[k][(r, j)]) * dq[r];
+                }
+                c[(k, j)] = s;
+            }
+        }
+        c
+    }
+
+    /// Gravity torque `g(q)` (N·m): `M q̈ + C q̇ + g = τ`.
+    pub fn gravity_torque(&self, q: &JointVector) -> JointVector {
+        let th = self.thetas(q);
+        let mut g = JointVector::zeros();
+        for i in 0..self.n {
+            let jv = self.point_jacobian(&th, i, self.links[i].com_m);
+            g -= self.links[i].mass_kg * jv.transpose() * self.gravity;
+        }
+        if self.payload_kg > 0.0 {
+            let je = self.point_jacobian(&th, self.n - 1, self.links[self.n - 1].length_m);
+            g -= self.payload_kg * je.transpose() * self.gravity;
+        }
+        g
+    }
+
+    /// Friction torque `τ_f = b ⊙ q̇ + f_c ⊙ sgn(q̇)` (N·m), with `sgn(0) = 0`.
+    pub fn friction_torque(&self, dq: &JointVector) -> JointVector {
+        let mut f = JointVector::zeros();
+        for i in 0..self.n {
+            let l = &self.links[i];
+            let s = if dq[i] > 0.0 {
+                1.0
+            } else if dq[i] < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
+            f[i] = l.viscous_nms * dq[i] + l.coulomb_nm * s;
+        }
+        f
+    }
+
+    /// End-effector position in the base frame (m).
+    pub fn end_effector(&self, q: &JointVector) -> [f64; 2] {
+        let th = self.thetas(q);
+        let mut p = Vector2::zeros();
+        for i in 0..self.n {
+            p += self.links[i].length_m * u(th[i]);
+        }
+        [p.x, p.y]
+    }
+
+    /// End-effector linear Jacobian `J(q)` (2×3, columns `≥ n` zero): `ṗ = J q̇`.
+    pub fn jacobian(&self, q: &JointVector) -> Matrix2x3<f64> {
+        let th = self.thetas(q);
+        self.point_jacobian(&th, self.n - 1, self.links[self.n - 1].length_m)
+    }
+
+    /// `J̇(q, q̇)`: `p̈ = J q̈ + J̇ q̇`.
+    pub fn jacobian_dot(&self, q: &JointVector, dq: &JointVector) -> Matrix2x3<f64> {
+        let th = self.thetas(q);
+        let i = self.n - 1;
+        let c = self.links[i].length_m;
+        let mut jd = Matrix2x3::zeros();
+        for r in 0..self.n {
+            jd += self.point_jacobian_dq(&th, i, c, r) * dq[r];
+        }
+        jd
+    }
+
+    /// Solve `M(q) x = rhs` by Cholesky. `None` when `M` is not positive definite (only with
+    /// non-finite `q`).
+    pub fn solve_mass(&self, q: &JointVector, rhs: &JointVector) -> Option<JointVector> {
+        self.mass_matrix(q).cholesky().map(|ch| ch.solve(rhs))
+    }
+
+    /// Forward dynamics: `q̈ = M⁻¹(τ − C q̇ − g − τ_f)` for total applied torque `tau` (including
+    /// external torque). `None` only for non-finite inputs.
+    pub fn forward_dynamics(&self, q: &JointVector, dq: &JointVector, tau: &JointVector, with_friction: bool) -> Option<JointVector> {
+        let mut rhs = tau - self.coriolis(q, dq) * dq - self.gravity_torque(q);
+        if with_friction {
+            rhs -= self.friction_torque(dq);
+        }
+        self.solve_mass(q, &rhs)
+    }
+
+    /// Kinetic plus potential energy (J), potential zero at the base.
+    pub fn energy(&self, q: &JointVector, dq: &JointVector) -> f64 {
+        let kinetic = 0.5 * dq.dot(&(self.mass_matrix(q) * dq));
+        let th = self.thetas(q);
+        let mut potential = 0.0;
+        let mut base = Vector2::zeros();
+        for i in 0..self.n {
+            let l = &self.links[i];
+            let p = base + l.com_m * u(th[i]);
+            potential -= l.mass_kg * self.gravity.dot(&p);
+            base += l.length_m * u(th[i]);
+        }
+        potential -= self.payload_kg * self.gravity.dot(&base);
+        kinetic + potential
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    fn models() -> [ChainModel; 4] {
+        [
+            ChainModel::single_joint_sec4(),
+            ChainModel::rehab_3link(),
+            ChainModel::arm_2link_paper2().with_payload_kg(25.0),
+            ChainModel::rehab_3link().with_payload_kg(3.0),
+        ]
+    }
+
+    fn random_state(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> (JointVector, JointVector) {
+        let mut q = JointVector::zeros();
+        let mut dq = JointVector::zeros();
+        for i in 0..n {
+            q[i] = rng.random_range(-3.0..3.0);
+            dq[i] = rng.random_range(-5.0..5.0);
+        }
+        (q, dq)
+    }
+
+    #[test]
+    fn mass_matrix_is_spd() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        for m in models() {
+            for _ in 0..200 {
+                let (q, _) = random_state(&mut rng, m.joints());
+                let mm = m.mass_matrix(&q);
+                assert!((mm - mm.transpose()).abs().max() < 1e-12);
+                let eig = mm.symmetric_eigenvalues();
+                assert!(eig.iter().all(|&e| e > 1e-6), "eigenvalues {eig:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn mdot_minus_2c_is_skew() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        for m in models() {
+            for _ in 0..200 {
+                let (q, dq) = random_state(&mut rng, m.joints());
+                let s = m.mass_matrix_dot(&q, &dq) - 2.0 * m.coriolis(&q, &dq);
+                assert!((s + s.transpose()).abs().max() < 1e-9, "not skew: {s}");
+                // Also check Ṁ against a finite difference of M along q̇.
+                let h = 1e-6;
+                let fd = (m.mass_matrix(&(q + h * dq)) - m.mass_matrix(&(q - h * dq))) / (2.0 * h);
+                let md = m.mass_matrix_dot(&q, &dq);
+                assert!((fd - md).abs().max() < 1e-6 * (1.0 + md.abs().max()), "Ṁ {md} vs fd {fd}");
+            }
+        }
+    }
+
+    #[test]
+    fn single_joint_matches_closed_form() {
+        // M = 5, g(q) = m g c sin(q) with gravity along +x and q = 0 hanging.
+        let m = ChainModel::single_joint_sec4();
+        for q0 in [-1.0, 0.0, 0.3, 2.0] {
+            let q = JointVector::new(q0, 0.0, 0.0);
+            assert!((m.mass_matrix(&q)[(0, 0)] - 5.0).abs() < 1e-12);
+            let g = m.gravity_torque(&q)[0];
+            assert!((g - 10.0 * STANDARD_GRAVITY * 0.5 * f64::sin(q0)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn jacobian_matches_finite_difference() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for m in models() {
+            let (q, dq) = random_state(&mut rng, m.joints());
+            let h = 1e-6;
+            let p1 = m.end_effector(&(q + h * dq));
+            let p0 = m.end_effector(&(q - h * dq));
+            let v = m.jacobian(&q) * dq;
+            assert!(((p1[0] - p0[0]) / (2.0 * h) - v.x).abs() < 1e-6);
+            assert!(((p1[1] - p0[1]) / (2.0 * h) - v.y).abs() < 1e-6);
+            let jd_fd = (m.jacobian(&(q + h * dq)) - m.jacobian(&(q - h * dq))) / (2.0 * h);
+            assert!((jd_fd - m.jacobian_dot(&q, &dq)).abs().max() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn gravity_is_gradient_of_potential() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        for m in models() {
+            let (q, _) = random_state(&mut rng, m.joints());
+            let g = m.gravity_torque(&q);
+            let z = JointVector::zeros();
+            for k in 0..m.joints() {
+                let mut e = JointVector::zeros();
+                e[k] = 1e-6;
+                let fd = (m.energy(&(q + e), &z) - m.energy(&(q - e), &z)) / 2e-6;
+                assert!((fd - g[k]).abs() < 1e-6, "joint {k}: {fd} vs {}", g[k]);
+            }
+        }
+    }
+
+    #[test]
+    fn unforced_model_conserves_energy() {
+        // RK4 at 10 kHz for 2 s, no torque, no friction.
+        for m in models() {
+            let mut q = JointVector::zeros();
+            let mut dq = JointVector::zeros();
+            for i in 0..m.joints() {
+                q[i] = 0.7 - 0.4 * i as f64;
+                dq[i] = 1.0;
+            }
+            let e0 = m.energy(&q, &dq);
+            let f = |q: &JointVector, dq: &JointVector| m.forward_dynamics(q, dq, &JointVector::zeros(), false).unwrap_or_default();
+            let h = 1e-4;
+            for _ in 0..20_000 {
+                let k1q = dq;
+                let k1v = f(&q, &dq);
+                let k2q = dq + 0.5 * h * k1v;
+                let k2v = f(&(q + 0.5 * h * k1q), &k2q);
+                let k3q = dq + 0.5 * h * k2v;
+                let k3v = f(&(q + 0.5 * h * k2q), &k3q);
+                let k4q = dq + h * k3v;
+                let k4v = f(&(q + h * k3q), &k4q);
+                q += h / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q);
+                dq += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+            }
+            let e1 = m.energy(&q, &dq);
+            assert!((e1 - e0).abs() < 1e-6 * (1.0 + e0.abs()), "energy drift {e0} -> {e1}");
+        }
+    }
+
+    #[test]
+    fn invalid_params_are_rejected() {
+        let good = ChainModel::rehab_3link().links()[0];
+        assert!(ChainModel::new(&[], [0.0, -9.8], 0.0).is_err());
+        assert!(ChainModel::new(&[good; 4], [0.0, -9.8], 0.0).is_err());
+        let bad = LinkParams { length_m: f64::NAN, ..good };
+        assert!(matches!(ChainModel::new(&[bad], [0.0, -9.8], 0.0), Err(ModelError::BadParam { what: "length_m", .. })));
+        let massless = LinkParams { mass_kg: 0.0, inertia_kgm2: 0.0, ..good };
+        assert!(ChainModel::new(&[massless], [0.0, -9.8], 0.0).is_err());
+        assert!(ChainModel::new(&[good, good], [0.0, -9.8], 0.0).is_ok());
+    }
+}

@@ -1,0 +1,1 @@
+//! vcan-sim: a simulated rehabilitation robot that feeds the bus (see the vcan-sim issue).

@@ -1,0 +1,4 @@
+fn main() -> anyhow::Result<()> {
+    println!("vcan-sim: not yet implemented");
+    Ok(())
+}
