@@ -13,6 +13,8 @@
 //! - [`busload`]: worst-case bus load of a catalogue.
 //! - [`model`]: planar-chain rigid-body dynamics `M, C, g, J, J̇`.
 //! - [`sensors`]: counts → angles, Hooke's-law torque, accelerometer volts → joint accelerations.
+//! - [`estimator`]: the per-cycle pipeline over all joints (sensors → observers → filters).
+//! - [`sim`]: the simulated robot and its sensors (engine of `vcan-sim` and `demo`).
 //! - [`observer`]: generalized-momentum, SOSML, HODO and sliding-mode momentum observers.
 //! - [`filter`]: Butterworth design, causal and zero-phase filtering, matching SciPy.
 //! - [`force`]: robust interaction-force estimation (second paper), NDOB baseline, assist mode.
@@ -29,6 +31,7 @@ pub mod candump;
 pub mod config;
 pub mod core;
 pub mod dbc;
+pub mod estimator;
 pub mod filter;
 pub mod force;
 pub mod frame;
@@ -36,3 +39,4 @@ pub mod model;
 pub mod observer;
 pub mod runtime;
 pub mod sensors;
+pub mod sim;

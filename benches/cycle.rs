@@ -1,0 +1,2 @@
+//! criterion benchmark placeholder (filled by its issue).
+fn main() {}
