@@ -7,9 +7,18 @@
 //! - [`Message::signal`] resolves a signal name to a [`SignalId`] once at start-up; the hot path
 //!   then calls [`Message::decode_signal`] / [`MessageEncoder::set`] by id.
 
+mod build;
+pub mod catalogue;
 pub mod crc;
+mod layout;
+pub mod pyfmt;
 
-use crate::frame::{CanId, Frame};
+pub use catalogue::{glob_match, Catalogue, SignalFilter};
+pub use layout::ByteOrder;
+
+use crate::frame::{CanId, FdFlags, Frame, FrameKind};
+use core::fmt;
+use layout::{sign_extend, BitLayout};
 use std::path::Path;
 
 /// The project's DBC files, embedded at build time so the binary needs no files at run time.
@@ -105,6 +114,39 @@ pub struct BusInfo {
     pub bitrate: u32,
     /// CAN FD data-phase bitrate in bit/s (`BaudrateCANFD`), if the bus is FD.
     pub data_bitrate: Option<u32>,
+    /// `BusType` attribute (`"CAN"`, `"CAN FD"`; empty when absent).
+    pub bus_type: String,
+    /// Whether `Baudrate` came from the DBC; when `false`, [`DEFAULT_BITRATE`] was assumed.
+    pub bitrate_from_dbc: bool,
+}
+
+/// Nominal bitrate assumed when a DBC has no `Baudrate` attribute (bit/s).
+pub const DEFAULT_BITRATE: u32 = 500_000;
+
+/// How a signal's raw bits are interpreted (`SIG_VALTYPE_`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ValueKind {
+    /// Signed or unsigned integer (the default).
+    Integer,
+    /// IEEE 754 binary32 (`SIG_VALTYPE_ … : 1`), 32 bits.
+    Float32,
+    /// IEEE 754 binary64 (`SIG_VALTYPE_ … : 2`), 64 bits.
+    Float64,
+}
+
+/// When a multiplexed signal is present: its switch's raw value lies in one of `ranges`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MuxCondition {
+    /// The multiplexor (switch) signal.
+    pub switch: SignalId,
+    /// Inclusive raw-value ranges of the switch for which the signal is present.
+    pub ranges: Vec<(u64, u64)>,
+}
+
+impl MuxCondition {
+    fn contains(&self, v: u64) -> bool {
+        self.ranges.iter().any(|&(lo, hi)| lo <= v && v <= hi)
+    }
 }
 
 /// One signal's precomputed layout.
@@ -124,7 +166,201 @@ pub struct Signal {
     pub max: f64,
     /// Value table, raw value → name.
     pub choices: Vec<(i64, String)>,
+    /// `CM_ SG_` comment, if any.
+    pub comment: Option<String>,
+    /// Receiving nodes.
+    pub receivers: Vec<String>,
+    /// DBC start bit (as written in the file).
+    pub start_bit: u32,
+    /// Width in bits.
+    pub size: u32,
+    /// Intel or Motorola.
+    pub byte_order: ByteOrder,
+    /// Signed (`-`) or unsigned (`+`); for float signals as written.
+    pub signed: bool,
+    /// Integer or IEEE float.
+    pub kind: ValueKind,
+    /// Whether this signal is a multiplexor (switch), `M` or `mNM`.
+    pub is_multiplexor: bool,
+    /// When this signal is multiplexed: the switch and its values (`mN` or `SG_MUL_VAL_`).
+    pub multiplexed_by: Option<MuxCondition>,
     // Layout fields are private to the codec implementation.
+    layout: BitLayout,
+    /// factor == 1 and offset == 0: the physical value is the raw value (no arithmetic).
+    identity: bool,
+    /// cantools decodes this signal to a Python `int` (integer signal, integral scale/offset).
+    py_int: bool,
+    /// [min, max] is checked on encode (min < max).
+    dbc_range: bool,
+    /// Encodable physical range (DBC range ∩ raw field range), for error reports.
+    enc_min: f64,
+    enc_max: f64,
+}
+
+impl Signal {
+    /// Name of the value-table entry for this raw value, if any.
+    pub fn choice_name(&self, raw: i64) -> Option<&str> {
+        self.choices.iter().find(|(v, _)| *v == raw).map(|(_, n)| n.as_str())
+    }
+
+    /// Raw value of a value-table entry by name.
+    pub fn choice_value(&self, name: &str) -> Option<i64> {
+        self.choices.iter().find(|(_, n)| n == name).map(|(v, _)| *v)
+    }
+
+    /// Smallest and largest physical value [`MessageEncoder::set`] accepts.
+    pub fn encodable_range(&self) -> (f64, f64) {
+        (self.enc_min, self.enc_max)
+    }
+
+    /// Physical value of raw bits (as [`BitLayout::extract`] returns them).
+    #[inline]
+    fn physical(&self, bits: u64) -> f64 {
+        let raw = match self.kind {
+            ValueKind::Integer => {
+                if self.signed {
+                    sign_extend(bits, self.layout.size) as f64
+                } else {
+                    bits as f64
+                }
+            }
+            ValueKind::Float32 => f64::from(f32::from_bits(bits as u32)),
+            ValueKind::Float64 => f64::from_bits(bits),
+        };
+        if self.identity {
+            raw
+        } else {
+            raw * self.factor + self.offset
+        }
+    }
+
+    #[inline]
+    fn raw_i64(&self, bits: u64) -> i64 {
+        match self.kind {
+            ValueKind::Integer if self.signed => sign_extend(bits, self.layout.size),
+            _ => bits as i64,
+        }
+    }
+
+    /// Raw bits → bits to store, checking the raw field range.
+    fn check_raw(&self, raw: i64) -> Result<u64, EncodeError> {
+        let size = self.layout.size as u32;
+        let (lo, hi): (i128, i128) = match self.kind {
+            ValueKind::Integer if self.signed => (-(1i128 << (size - 1)), (1i128 << (size - 1)) - 1),
+            ValueKind::Integer => (0, (1i128 << size) - 1),
+            ValueKind::Float32 => (0, u32::MAX as i128),
+            ValueKind::Float64 => (i64::MIN as i128, i64::MAX as i128),
+        };
+        let r = raw as i128;
+        if r < lo || r > hi {
+            return Err(EncodeError::OutOfRange { value: raw as f64, min: lo as f64, max: hi as f64 });
+        }
+        Ok(if size >= 64 { raw as u64 } else { (raw as u64) & ((1u64 << size) - 1) })
+    }
+
+    /// Physical value → bits to store (cantools' rounding and range rules; see [`MessageEncoder::set`]).
+    fn encode_value(&self, value: f64) -> Result<u64, EncodeError> {
+        let out_of_range = || EncodeError::OutOfRange { value, min: self.enc_min, max: self.enc_max };
+        let raw = if self.identity { value } else { (value - self.offset) / self.factor };
+        match self.kind {
+            ValueKind::Integer => {
+                if !value.is_finite() || !raw.is_finite() {
+                    return Err(EncodeError::NotFinite);
+                }
+                let raw = raw.round_ties_even();
+                let in_table = raw.abs() < 9.2e18 && self.choice_name(raw as i64).is_some();
+                if !in_table {
+                    self.check_dbc_range(value).map_err(|_| out_of_range())?;
+                }
+                let size = self.layout.size as i32;
+                let (lo, hi_excl) = if self.signed {
+                    (-(2f64.powi(size - 1)), 2f64.powi(size - 1))
+                } else {
+                    (0.0, 2f64.powi(size))
+                };
+                if raw < lo || raw >= hi_excl {
+                    return Err(out_of_range());
+                }
+                Ok(if self.signed {
+                    let r = raw as i64 as u64;
+                    if size >= 64 {
+                        r
+                    } else {
+                        r & ((1u64 << size) - 1)
+                    }
+                } else {
+                    raw as u64
+                })
+            }
+            ValueKind::Float32 => {
+                self.check_dbc_range(value).map_err(|_| out_of_range())?;
+                let f = raw as f32;
+                if f.is_infinite() && raw.is_finite() {
+                    return Err(out_of_range());
+                }
+                Ok(u64::from(f.to_bits()))
+            }
+            ValueKind::Float64 => {
+                self.check_dbc_range(value).map_err(|_| out_of_range())?;
+                Ok(raw.to_bits())
+            }
+        }
+    }
+
+    /// cantools' range check: `value < min − |factor|·1e-6` or `value > max + |factor|·1e-6`
+    /// is out of range (NaN passes, as in cantools).
+    fn check_dbc_range(&self, value: f64) -> Result<(), ()> {
+        if !self.dbc_range {
+            return Ok(());
+        }
+        let tol = self.factor.abs() * 1e-6;
+        if value < self.min - tol || value > self.max + tol {
+            Err(())
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Write the decoded value as `str()` of cantools' decoded value, plus ` unit` for numbers.
+    fn fmt_value(&self, bits: u64, raw: bool, w: &mut impl fmt::Write) -> fmt::Result {
+        if !raw && !self.choices.is_empty() {
+            let key = match self.kind {
+                ValueKind::Integer => Some(self.raw_i64(bits)),
+                // Python's int() of a float truncates.
+                _ => {
+                    let x = self.physical_raw_float(bits);
+                    if x.is_finite() && x.abs() < 9.2e18 {
+                        Some(x.trunc() as i64)
+                    } else {
+                        None
+                    }
+                }
+            };
+            if let Some(name) = key.and_then(|k| self.choice_name(k)) {
+                return w.write_str(name);
+            }
+        }
+        if self.py_int {
+            let r: i128 = if self.signed { sign_extend(bits, self.layout.size) as i128 } else { bits as i128 };
+            let v = r.saturating_mul(self.factor as i128).saturating_add(self.offset as i128);
+            write!(w, "{v}")?;
+        } else {
+            pyfmt::write_py_float(w, self.physical(bits))?;
+        }
+        if !self.unit.is_empty() {
+            w.write_char(' ')?;
+            w.write_str(&self.unit)?;
+        }
+        Ok(())
+    }
+
+    fn physical_raw_float(&self, bits: u64) -> f64 {
+        match self.kind {
+            ValueKind::Float32 => f64::from(f32::from_bits(bits as u32)),
+            ValueKind::Float64 => f64::from_bits(bits),
+            ValueKind::Integer => self.raw_i64(bits) as f64,
+        }
+    }
 }
 
 /// One message: its id, length, signals and their layouts.
@@ -144,6 +380,14 @@ pub struct Message {
     pub sender: String,
     /// Signals in DBC order.
     pub signals: Vec<Signal>,
+    /// CAN FD bit-rate switch (`CANFD_BRS`, default on); always `false` for classic frames.
+    pub brs: bool,
+    /// `CM_ BO_` comment, if any.
+    pub comment: Option<String>,
+    /// Signal indices in the order cantools prints them (sorted by start bit, stable).
+    display_order: Vec<usize>,
+    /// A valid frame of this message (zero payload), the never-taken fallback of `frame()`.
+    template: Frame,
 }
 
 /// A parsed DBC file.
@@ -155,48 +399,254 @@ pub struct Database {
     pub bus: BusInfo,
     /// Messages in DBC order.
     pub messages: Vec<Message>,
+    /// (id, index into `messages`), sorted by id: the id → message lookup.
+    by_id: Vec<(CanId, usize)>,
+}
+
+/// Error formatting a decoded frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum FormatError {
+    /// The frame could not be decoded.
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+    /// The writer failed.
+    #[error("formatter error")]
+    Fmt(#[from] fmt::Error),
 }
 
 impl Database {
     /// Parse DBC text; `origin` names it in errors.
-    pub fn parse(_text: &str, _origin: &str) -> Result<Self, DbcError> {
-        todo!("foundation issue")
+    pub fn parse(text: &str, origin: &str) -> Result<Self, DbcError> {
+        build::build(text, origin)
     }
     /// Read and parse a DBC file.
-    pub fn load(_path: &Path) -> Result<Self, DbcError> {
-        todo!("foundation issue")
+    pub fn load(path: &Path) -> Result<Self, DbcError> {
+        let origin = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|source| DbcError::Io { origin: origin.clone(), source })?;
+        // DBC files are often cp1252; map non-UTF-8 bytes one-to-one (Latin-1) rather than fail.
+        let text = match String::from_utf8(bytes) {
+            Ok(s) => s,
+            Err(e) => e.into_bytes().iter().map(|&b| b as char).collect(),
+        };
+        Self::parse(&text, &origin)
     }
     /// The project's embedded DBC files, in [`BUILTIN_DBC`] order.
     pub fn builtin() -> Result<Vec<Self>, DbcError> {
         BUILTIN_DBC.iter().map(|(name, text)| Self::parse(text, name)).collect()
     }
     /// The message with this id.
-    pub fn message_by_id(&self, _id: CanId) -> Option<&Message> {
-        todo!("foundation issue")
+    pub fn message_by_id(&self, id: CanId) -> Option<&Message> {
+        self.message_index_by_id(id).and_then(|i| self.messages.get(i))
+    }
+    /// Index into [`Database::messages`] of the message with this id (binary search, no allocation).
+    pub fn message_index_by_id(&self, id: CanId) -> Option<usize> {
+        self.by_id.binary_search_by(|(k, _)| k.cmp(&id)).ok().and_then(|p| self.by_id.get(p)).map(|(_, i)| *i)
     }
     /// The message with this name.
-    pub fn message_by_name(&self, _name: &str) -> Option<&Message> {
-        todo!("foundation issue")
+    pub fn message_by_name(&self, name: &str) -> Option<&Message> {
+        self.messages.iter().find(|m| m.name == name)
+    }
+    /// Index into [`Database::messages`] of the message with this name.
+    pub fn message_index_by_name(&self, name: &str) -> Option<usize> {
+        self.messages.iter().position(|m| m.name == name)
+    }
+
+    /// Write what `cantools decode --single-line` prints after `::` for this frame, including
+    /// the leading space: ` Name(sig: value unit, ...)`, ` Unknown frame id 513 (0x201)`,
+    /// ` Wrong data size: 4 instead of 5 bytes` or ` expected multiplexer id 0, 1 or 2, but got 5`.
+    ///
+    /// Like the cantools command line (strict mode) a frame longer than the DBC length is a
+    /// `Wrong data size` here, although [`Message::decode_signal`] accepts it. `raw = true`
+    /// prints value-table entries as numbers (`cantools decode -c`). Remote and error frames
+    /// (which the cantools log reader does not produce) print ` remote frame` / ` error frame`.
+    pub fn fmt_cantools(&self, frame: &Frame, raw: bool, w: &mut impl fmt::Write) -> fmt::Result {
+        let Some(m) = self.message_by_id(frame.id()) else {
+            let id = frame.id().raw();
+            return write!(w, " Unknown frame id {id} (0x{id:x})");
+        };
+        match frame.kind() {
+            FrameKind::Remote => return w.write_str(" remote frame"),
+            FrameKind::Error => return w.write_str(" error frame"),
+            FrameKind::Data => {}
+        }
+        if frame.len() != m.len {
+            return write!(w, " Wrong data size: {} instead of {} bytes", frame.len(), m.len);
+        }
+        if let Some((expected, got)) = m.bad_multiplexer(frame.data()) {
+            w.write_str(" expected multiplexer id ")?;
+            let vals = &m.signals[expected.0].mux_values_of_switch(m, expected);
+            for (i, v) in vals.iter().enumerate() {
+                if i > 0 {
+                    w.write_str(if i + 1 == vals.len() { " or " } else { ", " })?;
+                }
+                write!(w, "{v}")?;
+            }
+            return write!(w, ", but got {got}");
+        }
+        w.write_char(' ')?;
+        match m.fmt_decoded(frame, raw, w) {
+            Ok(()) => Ok(()),
+            Err(_) => Err(fmt::Error),
+        }
+    }
+}
+
+impl Signal {
+    /// Distinct single values of `switch` that select some signal of `m`, sorted (for the
+    /// cantools multiplexer error text).
+    fn mux_values_of_switch(&self, m: &Message, switch: SignalId) -> Vec<u64> {
+        let mut v: Vec<u64> = m
+            .signals
+            .iter()
+            .filter_map(|s| s.multiplexed_by.as_ref())
+            .filter(|c| c.switch == switch)
+            .flat_map(|c| c.ranges.iter().flat_map(|&(lo, hi)| lo..=hi.min(lo.saturating_add(4096))))
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v
     }
 }
 
 impl Message {
     /// Resolve a signal by name (once, at start-up).
-    pub fn signal(&self, _name: &str) -> Option<SignalId> {
-        todo!("foundation issue")
+    pub fn signal(&self, name: &str) -> Option<SignalId> {
+        self.signals.iter().position(|s| s.name == name).map(SignalId)
     }
+
+    /// The signal with this id.
+    pub fn signal_by_id(&self, sig: SignalId) -> Option<&Signal> {
+        self.signals.get(sig.0)
+    }
+
+    /// Kind and length checks shared by every decode path. Frames longer than the DBC
+    /// length decode from the declared bytes.
+    #[inline]
+    pub fn check_frame(&self, frame: &Frame) -> Result<(), DecodeError> {
+        match frame.kind() {
+            FrameKind::Remote => Err(DecodeError::Remote),
+            FrameKind::Error => Err(DecodeError::ErrorFrame),
+            FrameKind::Data if frame.len() < self.len => Err(DecodeError::WrongLength { got: frame.len(), expected: self.len }),
+            FrameKind::Data => Ok(()),
+        }
+    }
+
+    /// Whether signal `sig` is present in this payload (its multiplexor chain selects it).
+    fn present(&self, data: &[u8], sig: usize) -> bool {
+        let mut cur = sig;
+        // Chains are acyclic (checked at load); the bound is belt and braces.
+        for _ in 0..=self.signals.len() {
+            let Some(s) = self.signals.get(cur) else { return false };
+            match &s.multiplexed_by {
+                None => return true,
+                Some(c) => {
+                    let Some(sw) = self.signals.get(c.switch.0) else { return false };
+                    if !c.contains(sw.layout.extract(data)) {
+                        return false;
+                    }
+                    cur = c.switch.0;
+                }
+            }
+        }
+        false
+    }
+
+    /// The first multiplexor (in signal order) that is present but whose value selects no
+    /// page: (switch, its raw value). cantools refuses to decode such a frame.
+    fn bad_multiplexer(&self, data: &[u8]) -> Option<(SignalId, u64)> {
+        for (i, s) in self.signals.iter().enumerate() {
+            if !s.is_multiplexor || !self.present(data, i) {
+                continue;
+            }
+            let v = s.layout.extract(data);
+            let mut any = false;
+            let mut ok = false;
+            for t in &self.signals {
+                if let Some(c) = &t.multiplexed_by {
+                    if c.switch.0 == i {
+                        any = true;
+                        ok |= c.contains(v);
+                    }
+                }
+            }
+            if any && !ok {
+                return Some((SignalId(i), v));
+            }
+        }
+        None
+    }
+
     /// Decode one signal to its physical value. `Ok(None)` when a multiplexed signal is not
     /// present in this frame. Checks kind (data, not RTR/error) and length first.
-    pub fn decode_signal(&self, _frame: &Frame, _sig: SignalId) -> Result<Option<f64>, DecodeError> {
-        todo!("foundation issue")
+    ///
+    /// Integer signals: `raw · factor + offset` in f64 (the raw value itself when factor is 1
+    /// and offset 0). Float signals: the stored f32/f64 (widened), then the same scaling.
+    /// The frame's id is not compared with the message's.
+    #[inline]
+    pub fn decode_signal(&self, frame: &Frame, sig: SignalId) -> Result<Option<f64>, DecodeError> {
+        self.check_frame(frame)?;
+        let data = frame.data();
+        let Some(s) = self.signals.get(sig.0) else { return Ok(None) };
+        if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
+            return Ok(None);
+        }
+        Ok(Some(s.physical(s.layout.extract(data))))
     }
+
     /// Decode one signal to its raw integer value (float signals: the bits as stored).
-    pub fn decode_raw(&self, _frame: &Frame, _sig: SignalId) -> Result<Option<i64>, DecodeError> {
-        todo!("foundation issue")
+    /// Unsigned 64-bit values above `i64::MAX` come back as their two's-complement bit pattern.
+    pub fn decode_raw(&self, frame: &Frame, sig: SignalId) -> Result<Option<i64>, DecodeError> {
+        self.check_frame(frame)?;
+        let data = frame.data();
+        let Some(s) = self.signals.get(sig.0) else { return Ok(None) };
+        if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
+            return Ok(None);
+        }
+        Ok(Some(s.raw_i64(s.layout.extract(data))))
     }
+
+    /// Decode every signal into `out` (index = signal index; extra slots untouched, missing
+    /// slots skipped). Absent multiplexed signals are written as NaN. No allocation.
+    pub fn decode_all(&self, frame: &Frame, out: &mut [f64]) -> Result<(), DecodeError> {
+        self.check_frame(frame)?;
+        let data = frame.data();
+        for (i, (s, o)) in self.signals.iter().zip(out.iter_mut()).enumerate() {
+            *o = if s.multiplexed_by.is_some() && !self.present(data, i) { f64::NAN } else { s.physical(s.layout.extract(data)) };
+        }
+        Ok(())
+    }
+
+    /// Write `Name(sig: value unit, ...)` as cantools' single-line format prints the decoded
+    /// message: signals in cantools' order (by start bit), absent multiplexed signals left out,
+    /// numbers as Python's `str()` (ints for integer signals with integral factor and offset,
+    /// else `repr(float)`), value-table names instead of numbers (and without unit) unless
+    /// `raw`. A frame longer than the message is decoded from its declared bytes.
+    pub fn fmt_decoded(&self, frame: &Frame, raw: bool, w: &mut impl fmt::Write) -> Result<(), FormatError> {
+        self.check_frame(frame)?;
+        let data = frame.data();
+        w.write_str(&self.name)?;
+        w.write_char('(')?;
+        let mut first = true;
+        for &i in &self.display_order {
+            let Some(s) = self.signals.get(i) else { continue };
+            if s.multiplexed_by.is_some() && !self.present(data, i) {
+                continue;
+            }
+            if !first {
+                w.write_str(", ")?;
+            }
+            first = false;
+            w.write_str(&s.name)?;
+            w.write_str(": ")?;
+            s.fmt_value(s.layout.extract(data), raw, w)?;
+        }
+        w.write_char(')')?;
+        Ok(())
+    }
+
     /// Start encoding a frame of this message (all bytes zero). No allocation.
     pub fn encoder(&self) -> MessageEncoder<'_> {
-        todo!("foundation issue")
+        MessageEncoder { message: self, data: [0; crate::frame::MAX_DATA_LEN] }
     }
 }
 
@@ -211,19 +661,52 @@ pub struct MessageEncoder<'a> {
 
 impl MessageEncoder<'_> {
     /// Set a signal's physical value: rounds to the nearest raw value, errors when out of range.
-    pub fn set(&mut self, _sig: SignalId, _value: f64) -> Result<&mut Self, EncodeError> {
-        todo!("foundation issue")
+    ///
+    /// Matches cantools' `Message.encode(..., scaling=True, strict=True)`:
+    /// - raw = (value − offset) / factor, rounded to the nearest integer with **ties to even**
+    ///   (Python's `round`, which cantools uses; `2.5 → 2`, `3.5 → 4`);
+    /// - when the DBC has min < max, a value below `min − |factor|·1e-6` or above
+    ///   `max + |factor|·1e-6` is [`EncodeError::OutOfRange`] — unless the rounded raw value is
+    ///   a value-table entry (cantools skips the range check then);
+    /// - a raw value that does not fit the field is [`EncodeError::OutOfRange`] (never wrapped);
+    /// - integer signals reject NaN/∞ ([`EncodeError::NotFinite`]);
+    /// - float32 signals: raw rounded to the nearest f32; a finite value beyond the f32 range
+    ///   is `OutOfRange` (cantools' C packer would store ∞). NaN is stored as NaN.
+    pub fn set(&mut self, sig: SignalId, value: f64) -> Result<&mut Self, EncodeError> {
+        let s = self.message.signals.get(sig.0).ok_or(EncodeError::NoSuchSignal)?;
+        let bits = s.encode_value(value)?;
+        s.layout.insert(&mut self.data[..self.message.len], bits);
+        Ok(self)
     }
     /// Set a signal's raw integer value, erroring when it does not fit.
-    pub fn set_raw(&mut self, _sig: SignalId, _raw: i64) -> Result<&mut Self, EncodeError> {
-        todo!("foundation issue")
+    /// Float signals take their IEEE bit pattern (f32: `0..=u32::MAX`).
+    pub fn set_raw(&mut self, sig: SignalId, raw: i64) -> Result<&mut Self, EncodeError> {
+        let s = self.message.signals.get(sig.0).ok_or(EncodeError::NoSuchSignal)?;
+        let bits = s.check_raw(raw)?;
+        s.layout.insert(&mut self.data[..self.message.len], bits);
+        Ok(self)
     }
     /// The payload so far (message length).
     pub fn payload(&self) -> &[u8] {
         &self.data[..self.message.len]
     }
+    /// Mutable payload (message length), e.g. to compute a CRC over the bytes before it.
+    pub fn payload_mut(&mut self) -> &mut [u8] {
+        &mut self.data[..self.message.len]
+    }
+    /// Clear the payload to all zero, to reuse the encoder.
+    pub fn clear(&mut self) {
+        self.data = [0; crate::frame::MAX_DATA_LEN];
+    }
     /// The finished frame (classic or FD with BRS, as the DBC declares).
     pub fn frame(&self) -> Frame {
-        todo!("foundation issue")
+        let m = self.message;
+        let r = if m.fd {
+            Frame::fd(m.id, self.payload(), FdFlags(if m.brs { FdFlags::BRS } else { 0 }))
+        } else {
+            Frame::classic(m.id, self.payload())
+        };
+        // The length was validated when the DBC was loaded, so the fallback is never taken.
+        r.unwrap_or(m.template)
     }
 }

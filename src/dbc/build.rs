@@ -1,0 +1,405 @@
+//! Building a [`Database`] from `can-dbc`'s syntax tree: attribute resolution, layout
+//! precomputation and consistency checks. Runs once at start-up; allocation is fine here.
+
+use super::layout::{BitLayout, ByteOrder};
+use super::{BusInfo, Database, DbcError, Message, MuxCondition, Signal, SignalId, ValueKind, DEFAULT_BITRATE};
+use crate::frame::{CanId, FdFlags, Frame, FD_LENGTHS, MAX_CLASSIC_LEN};
+use can_dbc::{
+    AttributeDefinition, AttributeValue, AttributeValueType, Dbc, MessageId, MultiplexIndicator, NumericValue,
+    SignalExtendedValueType,
+};
+
+/// `VFrameFormat` enum names by index, as Vector defines them (used when the DBC declares
+/// the attribute as INT rather than ENUM).
+const VFRAME_FORMATS: [&str; 16] = [
+    "StandardCAN",
+    "ExtendedCAN",
+    "reserved",
+    "J1939PG",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "reserved",
+    "StandardCAN_FD",
+    "ExtendedCAN_FD",
+];
+
+fn invalid(origin: &str, detail: String) -> DbcError {
+    DbcError::Invalid { origin: origin.to_string(), detail }
+}
+
+/// Turn a `can-dbc` error into a syntax error with line and column when the parser knows them.
+fn syntax(origin: &str, e: &can_dbc::DbcError) -> DbcError {
+    let detail = match e {
+        can_dbc::DbcError::Pest(p) => {
+            let text = p.to_string();
+            // pest prints " --> L:C", the offending line, and "= expected ...".
+            let pos = text.lines().find_map(|l| l.trim_start().strip_prefix("--> ").map(str::trim).map(str::to_string));
+            let what = text.lines().find_map(|l| l.trim_start().strip_prefix("= ").map(str::to_string)).unwrap_or_else(|| text.clone());
+            match pos.and_then(|p| p.split_once(':').map(|(l, c)| (l.to_string(), c.to_string()))) {
+                Some((l, c)) => format!("line {l}, column {c}: {what}"),
+                None => what,
+            }
+        }
+        other => other.to_string(),
+    };
+    DbcError::Syntax { origin: origin.to_string(), detail }
+}
+
+fn can_id(id: MessageId) -> Option<CanId> {
+    match id {
+        MessageId::Standard(v) => CanId::standard(v),
+        MessageId::Extended(v) => CanId::extended(v),
+    }
+}
+
+fn num(v: &NumericValue) -> f64 {
+    match *v {
+        NumericValue::Uint(u) => u as f64,
+        NumericValue::Int(i) => i as f64,
+        NumericValue::Double(d) => d,
+    }
+}
+
+fn attr_int(v: &AttributeValue) -> Option<i64> {
+    match v {
+        AttributeValue::Uint(u) => i64::try_from(*u).ok(),
+        AttributeValue::Int(i) => Some(*i),
+        AttributeValue::Double(d) if d.fract() == 0.0 && d.is_finite() => Some(*d as i64),
+        AttributeValue::String(s) => s.trim().parse().ok(),
+        AttributeValue::Double(_) => None,
+    }
+}
+
+fn attr_string(v: &AttributeValue) -> String {
+    match v {
+        AttributeValue::String(s) => s.clone(),
+        AttributeValue::Uint(u) => u.to_string(),
+        AttributeValue::Int(i) => i.to_string(),
+        AttributeValue::Double(d) => d.to_string(),
+    }
+}
+
+/// The enum names of an attribute definition, if it is an ENUM.
+fn enum_names<'a>(dbc: &'a Dbc, name: &str) -> Option<&'a [String]> {
+    dbc.attribute_definitions.iter().find_map(|d| match d {
+        AttributeDefinition::Message(n, AttributeValueType::Enum(v)) | AttributeDefinition::Plain(n, AttributeValueType::Enum(v))
+            if n == name =>
+        {
+            Some(v.as_slice())
+        }
+        _ => None,
+    })
+}
+
+/// An enum attribute's value as its name: BA_ values are indices, BA_DEF_DEF_ values names.
+fn enum_value(dbc: &Dbc, attr: &str, v: &AttributeValue, fallback: &[&str]) -> Option<String> {
+    match v {
+        AttributeValue::String(s) => {
+            // A string may still be an index written in quotes.
+            if let (Ok(i), Some(names)) = (s.parse::<usize>(), enum_names(dbc, attr)) {
+                return names.get(i).cloned().or_else(|| Some(s.clone()));
+            }
+            Some(s.clone())
+        }
+        other => {
+            let i = usize::try_from(attr_int(other)?).ok()?;
+            match enum_names(dbc, attr) {
+                Some(names) => names.get(i).cloned(),
+                None => fallback.get(i).map(|s| s.to_string()),
+            }
+        }
+    }
+}
+
+fn db_attr<'a>(dbc: &'a Dbc, name: &str) -> Option<&'a AttributeValue> {
+    dbc.attribute_values_database.iter().find(|a| a.name == name).map(|a| &a.value)
+}
+
+fn bus_info(dbc: &Dbc, origin: &str) -> Result<BusInfo, DbcError> {
+    let resolved = |n: &str| db_attr(dbc, n).or_else(|| dbc.attribute_default(n));
+    let rate = |n: &str| -> Result<Option<u32>, DbcError> {
+        match resolved(n) {
+            None => Ok(None),
+            Some(v) => match attr_int(v).and_then(|i| u32::try_from(i).ok()).filter(|&r| r > 0) {
+                Some(r) => Ok(Some(r)),
+                None => Err(invalid(origin, format!("network attribute {n} = {v:?} is not a positive bitrate in bit/s"))),
+            },
+        }
+    };
+    let bus_type = resolved("BusType").map(attr_string).unwrap_or_default();
+    let name = resolved("DBName").map(attr_string).unwrap_or_default();
+    let nominal = rate("Baudrate")?;
+    let is_fd = bus_type.to_ascii_uppercase().replace(['-', '_', ' '], "") == "CANFD";
+    let data = if is_fd { rate("BaudrateCANFD")? } else { None };
+    Ok(BusInfo { name, bitrate: nominal.unwrap_or(DEFAULT_BITRATE), data_bitrate: data, bus_type, bitrate_from_dbc: nominal.is_some() })
+}
+
+pub(super) fn build(text: &str, origin: &str) -> Result<Database, DbcError> {
+    let dbc = Dbc::try_from(text).map_err(|e| syntax(origin, &e))?;
+    let bus = bus_info(&dbc, origin)?;
+    let mut messages = Vec::with_capacity(dbc.messages.len());
+    for m in &dbc.messages {
+        messages.push(build_message(&dbc, m, origin)?);
+    }
+    let mut by_id: Vec<(CanId, usize)> = messages.iter().enumerate().map(|(i, m)| (m.id, i)).collect();
+    by_id.sort_by_key(|(id, _)| *id);
+    for w in by_id.windows(2) {
+        if let [(a, i), (b, j)] = w {
+            if a == b {
+                let (mi, mj) = (&messages[*i].name, &messages[*j].name);
+                return Err(invalid(origin, format!("messages {mi} and {mj} have the same id {a}")));
+            }
+        }
+    }
+    for (i, m) in messages.iter().enumerate() {
+        if let Some(other) = messages[..i].iter().find(|o| o.name == m.name) {
+            return Err(invalid(origin, format!("two messages are named {} (ids {} and {})", m.name, other.id, m.id)));
+        }
+    }
+    // SIG_VALTYPE_ / VAL_ naming a message or signal that does not exist: a typo to report.
+    for x in &dbc.signal_extended_value_type_list {
+        if dbc.signal_by_name(x.message_id, &x.signal_name).is_none() {
+            return Err(invalid(origin, format!("SIG_VALTYPE_ for unknown signal {} of message id {}", x.signal_name, x.message_id.raw())));
+        }
+    }
+    Ok(Database { origin: origin.to_string(), bus, messages, by_id })
+}
+
+fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Message, DbcError> {
+    let name = m.name.clone();
+    let id = can_id(m.id).ok_or_else(|| invalid(origin, format!("message {name}: id {} is out of range", m.id.raw())))?;
+    let len = usize::try_from(m.size).unwrap_or(usize::MAX);
+    let fmt = dbc
+        .resolved_message_attribute(m.id, "VFrameFormat")
+        .and_then(|v| enum_value(dbc, "VFrameFormat", v, &VFRAME_FORMATS))
+        .unwrap_or_default();
+    let fd = fmt.ends_with("_FD") || fmt.eq_ignore_ascii_case("CAN FD");
+    let brs = fd
+        && dbc
+            .resolved_message_attribute(m.id, "CANFD_BRS")
+            .and_then(|v| enum_value(dbc, "CANFD_BRS", v, &["0", "1"]))
+            .map_or(true, |s| s.trim() != "0");
+    if fd {
+        if !FD_LENGTHS.contains(&(len.min(255) as u8)) || len > 64 {
+            return Err(invalid(origin, format!("message {name}: {len} bytes is not a CAN FD length (0..=8, 12, 16, 20, 24, 32, 48, 64)")));
+        }
+    } else if len > MAX_CLASSIC_LEN {
+        return Err(invalid(
+            origin,
+            format!("message {name}: {len} bytes is too long for a classic CAN frame (max 8; set VFrameFormat to StandardCAN_FD or ExtendedCAN_FD for CAN FD)"),
+        ));
+    }
+    let period_ms = match dbc.resolved_message_attribute(m.id, "GenMsgCycleTime").map(|v| (v, attr_int(v))) {
+        None => None,
+        Some((_, Some(0))) => None,
+        Some((_, Some(p))) if p > 0 => u32::try_from(p).ok(),
+        Some((v, _)) => return Err(invalid(origin, format!("message {name}: GenMsgCycleTime {v:?} is not a period in ms"))),
+    };
+    let comment = dbc.message_comment(m.id).map(str::to_string);
+    let sender = m.transmitter.clone().unwrap_or_default();
+
+    let mut signals: Vec<Signal> = Vec::with_capacity(m.signals.len());
+    for s in &m.signals {
+        signals.push(build_signal(dbc, m, s, len, origin)?);
+    }
+    resolve_multiplexing(dbc, m, &mut signals, origin)?;
+    check_overlaps(&name, &signals, origin)?;
+
+    let mut display_order: Vec<usize> = (0..signals.len()).collect();
+    display_order.sort_by_key(|&i| {
+        let s = &signals[i];
+        match s.byte_order {
+            ByteOrder::BigEndian => 8 * (s.start_bit / 8) + (7 - s.start_bit % 8),
+            ByteOrder::LittleEndian => s.start_bit,
+        }
+    });
+    let zeros = [0u8; 64];
+    let template = if fd {
+        Frame::fd(id, &zeros[..len], FdFlags(if brs { FdFlags::BRS } else { 0 }))
+    } else {
+        Frame::classic(id, &zeros[..len])
+    }
+    .map_err(|e| invalid(origin, format!("message {name}: {e}")))?;
+    Ok(Message { name, id, len, fd, period_ms, sender, signals, brs, comment, display_order, template })
+}
+
+fn build_signal(dbc: &Dbc, m: &can_dbc::Message, s: &can_dbc::Signal, len: usize, origin: &str) -> Result<Signal, DbcError> {
+    let ctx = || format!("message {}, signal {}", m.name, s.name);
+    let byte_order = match s.byte_order {
+        can_dbc::ByteOrder::LittleEndian => ByteOrder::LittleEndian,
+        can_dbc::ByteOrder::BigEndian => ByteOrder::BigEndian,
+    };
+    let kind = match dbc.extended_value_type_for_signal(m.id, &s.name) {
+        Some(SignalExtendedValueType::IEEEfloat32Bit) => ValueKind::Float32,
+        Some(SignalExtendedValueType::IEEEdouble64bit) => ValueKind::Float64,
+        _ => ValueKind::Integer,
+    };
+    let need = match kind {
+        ValueKind::Float32 => Some(32),
+        ValueKind::Float64 => Some(64),
+        ValueKind::Integer => None,
+    };
+    if let Some(n) = need {
+        if s.size != n {
+            return Err(invalid(origin, format!("{}: a float{n} signal must be {n} bits long, not {}", ctx(), s.size)));
+        }
+    }
+    if s.size == 0 || s.size > 64 {
+        return Err(invalid(origin, format!("{}: size {} bits is not 1..=64", ctx(), s.size)));
+    }
+    let layout = BitLayout::new(byte_order, s.start_bit, s.size, len).ok_or_else(|| {
+        invalid(
+            origin,
+            format!(
+                "{}: start bit {} and size {} ({}) reach beyond the message's {} bytes",
+                ctx(),
+                s.start_bit,
+                s.size,
+                if byte_order == ByteOrder::BigEndian { "Motorola" } else { "Intel" },
+                len
+            ),
+        )
+    })?;
+    if !s.factor.is_finite() || s.factor == 0.0 || !s.offset.is_finite() {
+        return Err(invalid(origin, format!("{}: factor {} / offset {} must be finite and the factor non-zero", ctx(), s.factor, s.offset)));
+    }
+    let (min, max) = (num(&s.min), num(&s.max));
+    let signed = matches!(s.value_type, can_dbc::ValueType::Signed);
+    let mut choices: Vec<(i64, String)> = dbc
+        .value_descriptions_for_signal(m.id, &s.name)
+        .map(|v| v.iter().map(|d| (d.id, d.description.clone())).collect())
+        .unwrap_or_default();
+    // A later VAL_ entry for the same raw value wins, as in a Python dict.
+    let mut dedup: Vec<(i64, String)> = Vec::with_capacity(choices.len());
+    for (v, n) in choices.drain(..) {
+        match dedup.iter_mut().find(|(k, _)| *k == v) {
+            Some(slot) => slot.1 = n,
+            None => dedup.push((v, n)),
+        }
+    }
+    let identity = s.factor == 1.0 && s.offset == 0.0;
+    let py_int = kind == ValueKind::Integer && s.factor.fract() == 0.0 && s.offset.fract() == 0.0 && s.factor.abs() < 9e18 && s.offset.abs() < 9e18;
+    let dbc_range = min < max;
+    // Raw field range in physical units.
+    let size = s.size as i32;
+    let (raw_lo, raw_hi) = match kind {
+        ValueKind::Integer if signed => (-(2f64.powi(size - 1)), 2f64.powi(size - 1) - 1.0),
+        ValueKind::Integer => (0.0, 2f64.powi(size) - 1.0),
+        ValueKind::Float32 => (-(f32::MAX as f64), f32::MAX as f64),
+        ValueKind::Float64 => (f64::MIN, f64::MAX),
+    };
+    let (a, b) = (raw_lo * s.factor + s.offset, raw_hi * s.factor + s.offset);
+    let (mut enc_min, mut enc_max) = if a <= b { (a, b) } else { (b, a) };
+    if dbc_range {
+        enc_min = enc_min.max(min);
+        enc_max = enc_max.min(max);
+    }
+    Ok(Signal {
+        name: s.name.clone(),
+        unit: s.unit.clone(),
+        factor: s.factor,
+        offset: s.offset,
+        min,
+        max,
+        choices: dedup,
+        comment: dbc.signal_comment(m.id, &s.name).map(str::to_string),
+        receivers: s.receivers.clone(),
+        start_bit: s.start_bit as u32,
+        size: s.size as u32,
+        byte_order,
+        signed,
+        kind,
+        is_multiplexor: matches!(s.multiplexer_indicator, MultiplexIndicator::Multiplexor | MultiplexIndicator::MultiplexorAndMultiplexedSignal(_)),
+        multiplexed_by: None,
+        layout,
+        identity,
+        py_int,
+        dbc_range,
+        enc_min,
+        enc_max,
+    })
+}
+
+/// Fill `multiplexed_by`: simple multiplexing (`M` / `mN`) or extended (`SG_MUL_VAL_`).
+fn resolve_multiplexing(dbc: &Dbc, m: &can_dbc::Message, signals: &mut [Signal], origin: &str) -> Result<(), DbcError> {
+    let extended: Vec<_> = dbc.extended_multiplex.iter().filter(|x| x.message_id == m.id).collect();
+    let plain_switches: Vec<usize> = m
+        .signals
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.multiplexer_indicator == MultiplexIndicator::Multiplexor)
+        .map(|(i, _)| i)
+        .collect();
+    for (i, s) in m.signals.iter().enumerate() {
+        let value = match s.multiplexer_indicator {
+            MultiplexIndicator::MultiplexedSignal(v) | MultiplexIndicator::MultiplexorAndMultiplexedSignal(v) => v,
+            _ => continue,
+        };
+        let cond = if let Some(x) = extended.iter().find(|x| x.signal_name == s.name) {
+            let sw = m.signals.iter().position(|t| t.name == x.multiplexor_signal_name).ok_or_else(|| {
+                invalid(origin, format!("message {}, signal {}: SG_MUL_VAL_ names unknown multiplexor {}", m.name, s.name, x.multiplexor_signal_name))
+            })?;
+            MuxCondition { switch: SignalId(sw), ranges: x.mappings.iter().map(|r| (r.min_value, r.max_value)).collect() }
+        } else {
+            match plain_switches.as_slice() {
+                [sw] => MuxCondition { switch: SignalId(*sw), ranges: vec![(value, value)] },
+                [] => return Err(invalid(origin, format!("message {}, signal {}: multiplexed (m{value}) but the message has no multiplexor (M)", m.name, s.name))),
+                _ => {
+                    return Err(invalid(
+                        origin,
+                        format!("message {}, signal {}: several multiplexors and no SG_MUL_VAL_ saying which one selects it", m.name, s.name),
+                    ))
+                }
+            }
+        };
+        let Some(sw) = signals.get(cond.switch.0) else { continue };
+        if !sw.is_multiplexor || cond.switch.0 == i {
+            return Err(invalid(origin, format!("message {}, signal {}: its multiplexor {} is not a multiplexor signal", m.name, s.name, sw.name)));
+        }
+        if let Some(slot) = signals.get_mut(i) {
+            slot.multiplexed_by = Some(cond);
+        }
+    }
+    // Multiplexor chains must end (no cycles through m1M signals).
+    for i in 0..signals.len() {
+        let mut cur = i;
+        let mut steps = 0;
+        while let Some(c) = signals.get(cur).and_then(|s| s.multiplexed_by.as_ref()) {
+            cur = c.switch.0;
+            steps += 1;
+            if steps > signals.len() {
+                return Err(invalid(origin, format!("message {}: multiplexor cycle through signal {}", m.name, signals[i].name)));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Two signals that can be present in the same frame must not share bits.
+fn check_overlaps(msg: &str, signals: &[Signal], origin: &str) -> Result<(), DbcError> {
+    let masks: Vec<[u64; 8]> = signals.iter().map(|s| s.layout.occupied()).collect();
+    for i in 0..signals.len() {
+        for j in 0..i {
+            let (a, b) = (&signals[i], &signals[j]);
+            let coexist = match (&a.multiplexed_by, &b.multiplexed_by) {
+                (None, None) => true,
+                (Some(_), None) | (None, Some(_)) => {
+                    // A page signal and an unconditional one; a page's own switch is unconditional too.
+                    true
+                }
+                (Some(x), Some(y)) => x.switch == y.switch && x.ranges.iter().any(|&(l1, h1)| y.ranges.iter().any(|&(l2, h2)| l1 <= h2 && l2 <= h1)),
+            };
+            if coexist && masks[i].iter().zip(&masks[j]).any(|(p, q)| p & q != 0) {
+                return Err(invalid(origin, format!("message {msg}: signals {} and {} overlap", b.name, a.name)));
+            }
+        }
+    }
+    Ok(())
+}

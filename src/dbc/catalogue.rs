@@ -1,0 +1,186 @@
+//! Several DBC files (one per bus) searched together, and `*`/`?` glob filters on
+//! `Message` or `Message.signal` names (for `dump --filter 'Joint2*'`).
+
+use super::{Database, DbcError, Message, SignalId};
+use crate::frame::CanId;
+use std::path::Path;
+
+/// Simple glob: `*` matches any run of characters (also empty), `?` exactly one; everything
+/// else literally, case-sensitive. No allocation; linear-time backtracking on the last `*`.
+pub fn glob_match(pattern: &str, text: &str) -> bool {
+    let p: &[u8] = pattern.as_bytes();
+    let t: &[u8] = text.as_bytes();
+    // Work on chars for `?` over UTF-8: compare by char boundaries.
+    let (pc, tc): (Vec<char>, Vec<char>) = if p.is_ascii() && t.is_ascii() {
+        return glob_bytes(p, t);
+    } else {
+        (pattern.chars().collect(), text.chars().collect())
+    };
+    glob_generic(&pc, &tc)
+}
+
+fn glob_bytes(p: &[u8], t: &[u8]) -> bool {
+    glob_generic(p, t)
+}
+
+fn glob_generic<T: PartialEq + Copy + IsStar>(p: &[T], t: &[T]) -> bool {
+    let (mut pi, mut ti) = (0usize, 0usize);
+    let mut star: Option<(usize, usize)> = None;
+    while ti < t.len() {
+        if pi < p.len() && p[pi].is_star() {
+            star = Some((pi, ti));
+            pi += 1;
+        } else if pi < p.len() && (p[pi].is_question() || p[pi] == t[ti]) {
+            pi += 1;
+            ti += 1;
+        } else if let Some((sp, st)) = star {
+            pi = sp + 1;
+            ti = st + 1;
+            star = Some((sp, st + 1));
+        } else {
+            return false;
+        }
+    }
+    while pi < p.len() && p[pi].is_star() {
+        pi += 1;
+    }
+    pi == p.len()
+}
+
+trait IsStar {
+    fn is_star(self) -> bool;
+    fn is_question(self) -> bool;
+}
+impl IsStar for u8 {
+    fn is_star(self) -> bool {
+        self == b'*'
+    }
+    fn is_question(self) -> bool {
+        self == b'?'
+    }
+}
+impl IsStar for char {
+    fn is_star(self) -> bool {
+        self == '*'
+    }
+    fn is_question(self) -> bool {
+        self == '?'
+    }
+}
+
+/// One filter pattern: `Msg` (glob on message names: all its signals) or `Msg.sig`
+/// (glob on message names and on signal names).
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Pattern {
+    message: String,
+    signal: Option<String>,
+}
+
+/// A set of `Message` / `Message.signal` glob patterns; empty = everything.
+///
+/// `SignalFilter::new(["Joint2*"])` selects every message whose name matches `Joint2*` with
+/// all of its signals; `"*.Counter"` selects only the `Counter` signal of every message;
+/// `"Joint?_Estimates.Hodo*"` the HODO signals of the three joints. A frame is shown when its
+/// message is selected; of a selected message, the selected signals are shown.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct SignalFilter {
+    patterns: Vec<Pattern>,
+}
+
+impl SignalFilter {
+    /// From patterns as given on a command line.
+    pub fn new<I, S>(patterns: I) -> Self
+    where
+        I: IntoIterator<Item = S>,
+        S: AsRef<str>,
+    {
+        let patterns = patterns
+            .into_iter()
+            .map(|p| {
+                let p = p.as_ref();
+                match p.split_once('.') {
+                    Some((m, s)) => Pattern { message: m.to_string(), signal: Some(s.to_string()) },
+                    None => Pattern { message: p.to_string(), signal: None },
+                }
+            })
+            .collect();
+        Self { patterns }
+    }
+    /// No patterns: everything is selected.
+    pub fn is_empty(&self) -> bool {
+        self.patterns.is_empty()
+    }
+    /// Whether any signal of this message is selected.
+    pub fn message_selected(&self, m: &Message) -> bool {
+        self.is_empty() || self.patterns.iter().any(|p| glob_match(&p.message, &m.name))
+    }
+    /// Whether this signal of this message is selected.
+    pub fn signal_selected(&self, m: &Message, sig: SignalId) -> bool {
+        let Some(s) = m.signals.get(sig.0) else { return false };
+        self.is_empty()
+            || self.patterns.iter().any(|p| glob_match(&p.message, &m.name) && p.signal.as_deref().is_none_or(|g| glob_match(g, &s.name)))
+    }
+}
+
+/// The DBC files of all buses, searched together.
+#[derive(Debug, Clone, Default)]
+pub struct Catalogue {
+    /// One database per file, in load order.
+    pub databases: Vec<Database>,
+}
+
+impl Catalogue {
+    /// From already parsed databases.
+    pub fn new(databases: Vec<Database>) -> Self {
+        Self { databases }
+    }
+    /// The project's builtin DBC files ([`super::BUILTIN_DBC`]).
+    pub fn builtin() -> Result<Self, DbcError> {
+        Database::builtin().map(Self::new)
+    }
+    /// Load DBC files.
+    pub fn load<P: AsRef<Path>>(paths: &[P]) -> Result<Self, DbcError> {
+        paths.iter().map(|p| Database::load(p.as_ref())).collect::<Result<Vec<_>, _>>().map(Self::new)
+    }
+    /// The first database (in load order) with a message of this id, and that message.
+    pub fn message_by_id(&self, id: CanId) -> Option<(&Database, &Message)> {
+        self.databases.iter().find_map(|d| d.message_by_id(id).map(|m| (d, m)))
+    }
+    /// The first database with a message of this name, and that message.
+    pub fn message_by_name(&self, name: &str) -> Option<(&Database, &Message)> {
+        self.databases.iter().find_map(|d| d.message_by_name(name).map(|m| (d, m)))
+    }
+    /// Every (database, message) whose message is selected by `filter`.
+    pub fn messages_matching<'a>(&'a self, filter: &'a SignalFilter) -> impl Iterator<Item = (&'a Database, &'a Message)> + 'a {
+        self.databases.iter().flat_map(move |d| d.messages.iter().filter(|m| filter.message_selected(m)).map(move |m| (d, m)))
+    }
+    /// Ids that appear in more than one database (the same id on two buses is legal, but a
+    /// lookup by id alone then finds the first).
+    pub fn ids_in_several_files(&self) -> Vec<CanId> {
+        let mut ids: Vec<CanId> = self.databases.iter().flat_map(|d| d.messages.iter().map(|m| m.id)).collect();
+        ids.sort();
+        let mut dups: Vec<CanId> = ids.windows(2).filter(|w| w[0] == w[1]).map(|w| w[0]).collect();
+        dups.dedup();
+        dups
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::glob_match;
+
+    #[test]
+    fn globs() {
+        assert!(glob_match("Joint2*", "Joint2_Estimates"));
+        assert!(!glob_match("Joint2*", "Joint1_Estimates"));
+        assert!(glob_match("Joint?_Estimates", "Joint3_Estimates"));
+        assert!(!glob_match("Joint?_Estimates", "Joint10_Estimates"));
+        assert!(glob_match("*", ""));
+        assert!(glob_match("*Accel*", "HodoAccelRaw"));
+        assert!(glob_match("a*b*c", "aXXbYYbc"));
+        assert!(!glob_match("a*b*c", "aXXbYYb"));
+        assert!(glob_match("Exact", "Exact"));
+        assert!(!glob_match("Exact", "exact"));
+        assert!(glob_match("µ?", "µs"));
+    }
+}

@@ -1,0 +1,185 @@
+//! Precomputed bit layout of one signal: where its bits live in the payload and how to move
+//! them in and out of a `u64`, with no allocation and no panics.
+//!
+//! # Bit numbering (as in the DBC format and cantools)
+//! - Intel (`@1`, little endian): the DBC start bit `s` is the least significant bit, counted
+//!   LSB-first within each byte and bytes in order (bit `8·k + b` is bit `b` of byte `k`). The
+//!   signal occupies bits `s .. s + size` of the payload read as one little-endian integer.
+//! - Motorola (`@0`, big endian): the DBC start bit is the *most* significant bit in the same
+//!   "sawtooth" numbering. Converted to network order (bit 0 = MSB of byte 0:
+//!   `n = 8·(s/8) + 7 − s%8`), the signal occupies network bits `n .. n + size` of the payload
+//!   read as one big-endian integer.
+//!
+//! Either way the signal spans at most 9 consecutive bytes (64 bits at an odd offset); the
+//! layout records the first byte, the byte count and the right shift of the field inside
+//! those bytes read as a `u128`.
+
+/// Byte order of a signal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ByteOrder {
+    /// Intel, `@1`.
+    LittleEndian,
+    /// Motorola, `@0`.
+    BigEndian,
+}
+
+/// Where a signal's bits live.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BitLayout {
+    pub(crate) order: ByteOrder,
+    /// First payload byte touched.
+    pub(crate) byte_lo: u8,
+    /// Number of payload bytes touched (1..=9).
+    pub(crate) nbytes: u8,
+    /// Right shift of the field inside the `nbytes` read as an integer in `order`.
+    pub(crate) shift: u8,
+    /// Field width in bits (1..=64).
+    pub(crate) size: u8,
+}
+
+impl BitLayout {
+    /// The layout of a signal, or `None` when it does not fit in `len_bytes`
+    /// (or `size` is not 1..=64).
+    pub(crate) fn new(order: ByteOrder, start_bit: u64, size: u64, len_bytes: usize) -> Option<Self> {
+        if !(1..=64).contains(&size) {
+            return None;
+        }
+        let total_bits = 8 * len_bytes as u64;
+        let (first_bit, byte_lo) = match order {
+            ByteOrder::LittleEndian => (start_bit, start_bit / 8),
+            ByteOrder::BigEndian => {
+                let n = 8 * (start_bit / 8) + 7 - (start_bit % 8);
+                (n, n / 8)
+            }
+        };
+        if first_bit.checked_add(size)? > total_bits {
+            return None;
+        }
+        let off = first_bit % 8;
+        let nbytes = (off + size).div_ceil(8);
+        let shift = match order {
+            ByteOrder::LittleEndian => off,
+            ByteOrder::BigEndian => 8 * nbytes - off - size,
+        };
+        Some(Self { order, byte_lo: byte_lo as u8, nbytes: nbytes as u8, shift: shift as u8, size: size as u8 })
+    }
+
+    /// Bits of the payload this signal occupies, as a 512-bit mask (bit `i` of word `i/64` =
+    /// payload bit `i` in little-endian numbering), for overlap checks at load time.
+    pub(crate) fn occupied(&self) -> [u64; 8] {
+        let mut m = [0u64; 8];
+        let field = self.field_mask() << self.shift;
+        for k in 0..self.nbytes as usize {
+            let byte_mask = match self.order {
+                ByteOrder::LittleEndian => (field >> (8 * k)) as u8,
+                ByteOrder::BigEndian => (field >> (8 * (self.nbytes as usize - 1 - k))) as u8,
+            };
+            let byte = self.byte_lo as usize + k;
+            if byte < 64 {
+                m[byte / 8] |= (byte_mask as u64) << (8 * (byte % 8));
+            }
+        }
+        m
+    }
+
+    #[inline]
+    fn field_mask(&self) -> u128 {
+        (1u128 << self.size) - 1
+    }
+
+    #[inline]
+    fn read_window(&self, data: &[u8]) -> u128 {
+        let lo = self.byte_lo as usize;
+        let hi = lo + self.nbytes as usize;
+        let bytes = match data.get(lo..hi) {
+            Some(b) => b,
+            None => return 0,
+        };
+        let mut v: u128 = 0;
+        match self.order {
+            ByteOrder::LittleEndian => {
+                for (k, b) in bytes.iter().enumerate() {
+                    v |= (*b as u128) << (8 * k);
+                }
+            }
+            ByteOrder::BigEndian => {
+                for b in bytes {
+                    v = (v << 8) | *b as u128;
+                }
+            }
+        }
+        v
+    }
+
+    /// The field's raw bits, zero-extended. `data` must be at least the message length
+    /// (checked by the caller; a shorter slice yields 0, never a panic).
+    #[inline]
+    pub(crate) fn extract(&self, data: &[u8]) -> u64 {
+        ((self.read_window(data) >> self.shift) & self.field_mask()) as u64
+    }
+
+    /// Write `bits` (already range-checked to `size` bits) into the field, leaving other bits.
+    #[inline]
+    pub(crate) fn insert(&self, data: &mut [u8], bits: u64) {
+        let lo = self.byte_lo as usize;
+        let n = self.nbytes as usize;
+        let mask = self.field_mask() << self.shift;
+        let v = (self.read_window(data) & !mask) | (((bits as u128) << self.shift) & mask);
+        let Some(bytes) = data.get_mut(lo..lo + n) else { return };
+        match self.order {
+            ByteOrder::LittleEndian => {
+                for (k, b) in bytes.iter_mut().enumerate() {
+                    *b = (v >> (8 * k)) as u8;
+                }
+            }
+            ByteOrder::BigEndian => {
+                for (k, b) in bytes.iter_mut().enumerate() {
+                    *b = (v >> (8 * (n - 1 - k))) as u8;
+                }
+            }
+        }
+    }
+}
+
+/// Sign-extend the low `size` bits of `bits`.
+#[inline]
+pub(crate) fn sign_extend(bits: u64, size: u8) -> i64 {
+    if size >= 64 {
+        bits as i64
+    } else {
+        let s = 64 - size as u32;
+        ((bits << s) as i64) >> s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn intel_and_motorola_positions() {
+        // Intel 12 bits at start 4: bits 4..16 → high nibble of byte 0 and all of byte 1.
+        let l = BitLayout::new(ByteOrder::LittleEndian, 4, 12, 2).unwrap_or_else(|| unreachable!());
+        assert_eq!(l.extract(&[0xA0, 0xBC]), 0xBCA);
+        // Motorola 12 bits with MSB at sawtooth bit 7 (network bit 0): byte 0 then high nibble of 1.
+        let m = BitLayout::new(ByteOrder::BigEndian, 7, 12, 2).unwrap_or_else(|| unreachable!());
+        assert_eq!(m.extract(&[0xAB, 0xC0]), 0xABC);
+        let mut d = [0u8; 2];
+        m.insert(&mut d, 0x123);
+        assert_eq!(d, [0x12, 0x30]);
+        // Does not fit.
+        assert!(BitLayout::new(ByteOrder::LittleEndian, 60, 8, 8).is_none());
+        assert!(BitLayout::new(ByteOrder::BigEndian, 0, 2, 1).is_none());
+        assert_eq!(sign_extend(0xFFF, 12), -1);
+        assert_eq!(sign_extend(0x7FF, 12), 2047);
+    }
+
+    #[test]
+    fn sixty_four_bits_at_odd_offset() {
+        let l = BitLayout::new(ByteOrder::LittleEndian, 3, 64, 9).unwrap_or_else(|| unreachable!());
+        let mut d = [0u8; 9];
+        l.insert(&mut d, 0xDEAD_BEEF_0123_4567);
+        assert_eq!(l.extract(&d), 0xDEAD_BEEF_0123_4567);
+        assert_eq!(d[0] & 0x07, 0);
+    }
+}
