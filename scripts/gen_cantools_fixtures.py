@@ -1,0 +1,298 @@
+#!/usr/bin/env python3
+"""Generate the cantools reference fixtures for the Rust DBC codec tests (tests/dbc_cantools.rs).
+
+For every message of every DBC in dbc/ and of tests/data/dbc/exotic.dbc:
+  * decode cases: seeded random payloads (plus payloads built from random physical values,
+    wrong-length and over-length payloads) -> cantools `decode_simple(decode_choices=False,
+    scaling=True)` values, and the text `cantools decode --single-line` prints after `::`
+    (with and without `-c`, i.e. choices decoded or not);
+  * encode cases: physical values (random in range, rounding ties, out of range, NaN) ->
+    cantools `encode(strict=True, scaling=True)` bytes or the exception it raises.
+It also loads every DBC with cantools in strict mode (fails loudly if one does not load) and
+runs the real `cantools decode -s` command line on a candump log of random frames of the
+project's DBC files, recording its output lines verbatim.
+
+Output (tab-separated, one case per line, '#' comments):
+  tests/data/dbc/cantools_decode.tsv  file, message, id, hex, values, line, line_raw
+      values: ';'-joined name=T:V with T = i (Python int) or f (float repr); 'ERR' if
+      cantools refused (the message in the line columns)
+  tests/data/dbc/cantools_encode.tsv  file, message, values, bad_signal, result
+      result: hex bytes, or ERR:<ExceptionClass>
+  tests/data/dbc/cantools_cli.txt     candump line and cantools' output line, alternating
+      (input file: first line "# dbc <path>")
+
+Usage: python3 scripts/gen_cantools_fixtures.py   (from the repository root; installs
+cantools with pip if it is missing). Deterministic: seeded with SEED below.
+"""
+
+import importlib
+import os
+import random
+import subprocess
+import sys
+
+SEED = 20261214
+N_RANDOM = 24  # random-payload decode cases per message
+N_VALUES = 8  # physical-value encode cases per message (or multiplexer page)
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUT = os.path.join(ROOT, "tests", "data", "dbc")
+
+
+def ensure_cantools():
+    try:
+        return importlib.import_module("cantools")
+    except ImportError:
+        subprocess.check_call([sys.executable, "-m", "pip", "install", "--quiet", "cantools==45.1.0"])
+        return importlib.import_module("cantools")
+
+
+cantools = ensure_cantools()
+from cantools.subparsers.__utils__ import format_message  # noqa: E402
+
+
+def dbc_files():
+    files = sorted(os.path.join("dbc", f) for f in os.listdir(os.path.join(ROOT, "dbc")) if f.endswith(".dbc"))
+    files.append(os.path.join("tests", "data", "dbc", "exotic.dbc"))
+    return files
+
+
+def tv(v):
+    """Typed value: i:int or f:repr(float)."""
+    if isinstance(v, bool):
+        v = int(v)
+    if isinstance(v, int):
+        return f"i:{v}"
+    return f"f:{v!r}"
+
+
+def fmt_line(msg, data, decode_choices):
+    """What `cantools decode -s` prints after '::' (strict: exact length required)."""
+    try:
+        decoded = msg.decode_simple(data, decode_choices, allow_truncated=False, allow_excess=False)
+        return format_message(msg, decoded, True)
+    except cantools.database.errors.DecodeError as e:
+        return f" {e}"
+
+
+def mux_signal(msg):
+    for s in msg.signals:
+        if s.is_multiplexer:
+            return s
+    return None
+
+
+def mux_pages(msg):
+    sw = mux_signal(msg)
+    if sw is None:
+        return None, [None]
+    ids = sorted({i for s in msg.signals for i in (s.multiplexer_ids or [])})
+    return sw, ids
+
+
+def raw_range(sig):
+    if sig.is_float:
+        return None
+    if sig.is_signed:
+        return -(1 << (sig.length - 1)), (1 << (sig.length - 1)) - 1
+    return 0, (1 << sig.length) - 1
+
+
+def phys_range(sig):
+    """(lo, hi) physical range to draw values from."""
+    if sig.minimum is not None and sig.maximum is not None and sig.minimum < sig.maximum:
+        return float(sig.minimum), float(sig.maximum)
+    if sig.is_float:
+        return -1e6, 1e6
+    lo, hi = raw_range(sig)
+    a, b = lo * sig.scale + sig.offset, hi * sig.scale + sig.offset
+    return min(a, b), max(a, b)
+
+
+def random_value(rng, sig, tie=False):
+    lo, hi = phys_range(sig)
+    if sig.is_float:
+        return rng.uniform(lo, hi) if rng.random() < 0.8 else rng.choice([0.0, -0.0, 1.5, -2.25, 1e-7])
+    rlo, rhi = raw_range(sig)
+    # raw values whose physical image is inside [lo, hi]
+    cands = [r for r in (rlo, rhi) if lo - 1e-9 <= r * sig.scale + sig.offset <= hi + 1e-9]
+    raw = rng.randint(rlo, rhi)
+    v = raw * sig.scale + sig.offset
+    if not (lo <= v <= hi):
+        raw = rng.choice(cands) if cands else 0
+    v = raw * sig.scale + sig.offset
+    if tie and raw < rhi:
+        # exactly half-way between two raw values (in exact arithmetic)
+        t = (raw + 0.5) * sig.scale + sig.offset
+        if lo <= t <= hi:
+            return t
+    if rng.random() < 0.3:
+        # a value a little off the raw grid: rounding to nearest
+        t = (raw + rng.uniform(-0.49, 0.49)) * sig.scale + sig.offset
+        if lo <= t <= hi:
+            return t
+    return float(v) if rng.random() < 0.5 else (int(v) if float(v).is_integer() else v)
+
+
+def page_signals(msg, sw, page):
+    out = []
+    for s in msg.signals:
+        if s.multiplexer_ids is None or page in s.multiplexer_ids:
+            out.append(s)
+    return out
+
+
+def main():
+    rng = random.Random(SEED)
+    dec_rows = []
+    enc_rows = []
+    for path in dbc_files():
+        db = cantools.database.load_file(os.path.join(ROOT, path), strict=True)
+        for msg in db.messages:
+            sw, pages = mux_pages(msg)
+            payloads = []
+            for k in range(N_RANDOM):
+                data = bytearray(rng.getrandbits(8) for _ in range(msg.length))
+                if sw is not None and k % 5 != 4:
+                    # a valid page most of the time, an unknown page value sometimes
+                    start = sw.start
+                    page = pages[k % len(pages)]
+                    word = int.from_bytes(data, "little")
+                    mask = ((1 << sw.length) - 1) << start
+                    word = (word & ~mask) | (page << start)
+                    data = bytearray(word.to_bytes(msg.length, "little"))
+                payloads.append(bytes(data))
+            # payloads built from physical values
+            for page in pages:
+                sigs = page_signals(msg, sw, page)
+                vals = {s.name: random_value(rng, s) for s in sigs}
+                if sw is not None:
+                    vals[sw.name] = page
+                payloads.append(msg.encode(vals, strict=False))
+            payloads.append(bytes(msg.length))
+            payloads.append(b"\xff" * msg.length)
+            for data in payloads:
+                try:
+                    values = msg.decode_simple(data, decode_choices=False, scaling=True, allow_truncated=False, allow_excess=False)
+                    vstr = ";".join(f"{n}={tv(v)}" for n, v in values.items())
+                except cantools.database.errors.DecodeError:
+                    vstr = "ERR"
+                dec_rows.append((path, msg.name, data.hex(), vstr, fmt_line(msg, data, True), fmt_line(msg, data, False)))
+            # over-length (cantools CLI says wrong size; decode with allow_excess gives values)
+            long = payloads[0] + b"\x5a\xa5"
+            try:
+                values = msg.decode_simple(long, decode_choices=False, scaling=True, allow_truncated=False, allow_excess=True)
+                vstr = "LONG:" + ";".join(f"{n}={tv(v)}" for n, v in values.items())
+            except cantools.database.errors.DecodeError:
+                vstr = "LONG:ERR"
+            dec_rows.append((path, msg.name, long.hex(), vstr, fmt_line(msg, long, True), fmt_line(msg, long, False)))
+            if msg.length > 0:
+                short = payloads[0][:-1]
+                dec_rows.append((path, msg.name, short.hex(), "SHORT", fmt_line(msg, short, True), fmt_line(msg, short, False)))
+
+            # encode cases, per page
+            for page in pages:
+                sigs = page_signals(msg, sw, page)
+                for k in range(N_VALUES):
+                    vals = {}
+                    for s in sigs:
+                        vals[s.name] = random_value(rng, s, tie=(k % 3 == 1))
+                    if sw is not None:
+                        vals[sw.name] = page
+                    enc_rows.append(encode_row(path, msg, vals, ""))
+                # out of range / special values, one bad signal at a time
+                for s in sigs:
+                    if s is sw:
+                        continue
+                    for bad in bad_values(s):
+                        vals = {t.name: random_value(rng, t) for t in sigs}
+                        if sw is not None:
+                            vals[sw.name] = page
+                        vals[s.name] = bad
+                        enc_rows.append(encode_row(path, msg, vals, s.name))
+
+    with open(os.path.join(OUT, "cantools_decode.tsv"), "w") as f:
+        f.write(f"# generated by scripts/gen_cantools_fixtures.py (cantools {cantools.__version__}, seed {SEED})\n")
+        f.write("# file\tmessage\thex\tvalues\tline\tline_raw\n")
+        for r in dec_rows:
+            f.write("\t".join(r) + "\n")
+    with open(os.path.join(OUT, "cantools_encode.tsv"), "w") as f:
+        f.write(f"# generated by scripts/gen_cantools_fixtures.py (cantools {cantools.__version__}, seed {SEED})\n")
+        f.write("# file\tmessage\tvalues\tbad_signal\tresult\n")
+        for r in enc_rows:
+            f.write("\t".join(r) + "\n")
+    cli_cases(rng)
+    print(f"{len(dec_rows)} decode cases, {len(enc_rows)} encode cases")
+
+
+def bad_values(s):
+    out = []
+    lo, hi = phys_range(s)
+    tol = abs(s.scale) * 1e-6
+    if s.is_float:
+        if s.minimum is not None and s.maximum is not None and s.minimum < s.maximum:
+            out += [hi + abs(hi) * 1e-3 + 1.0, lo - abs(lo) * 1e-3 - 1.0, float("inf")]
+        return out
+    out += [hi + 2 * abs(s.scale), lo - 2 * abs(s.scale)]
+    # just inside cantools' tolerance: accepted and rounded
+    out += [hi + tol / 2, lo - tol / 2]
+    out.append(float("nan"))
+    rlo, rhi = raw_range(s)
+    if s.minimum is None or s.maximum is None or not (s.minimum < s.maximum):
+        out.append((rhi + 1) * s.scale + s.offset)
+    if s.choices:
+        for raw in s.choices:
+            out.append(raw * s.scale + s.offset)
+    return out
+
+
+def encode_row(path, msg, vals, bad):
+    vstr = ";".join(f"{n}={tv(v)}" for n, v in vals.items())
+    try:
+        res = msg.encode(vals, scaling=True, strict=True).hex()
+    except Exception as e:  # EncodeError, OverflowError, ValueError, bitstruct.Error
+        res = f"ERR:{type(e).__name__}"
+    return (path, msg.name, vstr, bad, res)
+
+
+def cli_cases(rng):
+    """Run the real `cantools decode -s` on candump logs of the project DBC files."""
+    out = []
+    for path in sorted(os.path.join("dbc", f) for f in os.listdir(os.path.join(ROOT, "dbc")) if f.endswith(".dbc")):
+        db = cantools.database.load_file(os.path.join(ROOT, path))
+        lines = []
+        for msg in db.messages:
+            for _ in range(3):
+                data = bytes(rng.getrandbits(8) for _ in range(msg.length))
+                ident = f"{msg.frame_id:08X}" if msg.is_extended_frame else f"{msg.frame_id:03X}"
+                if msg.is_fd:
+                    lines.append(f"(1.000000) can0 {ident}##1{data.hex().upper()}")
+                else:
+                    lines.append(f"(1.000000) can0 {ident}#{data.hex().upper()}")
+        # an unknown id and a wrong length
+        lines.append("(1.000000) can0 7AB#0102")
+        msg = db.messages[0]
+        ident = f"{msg.frame_id:08X}" if msg.is_extended_frame else f"{msg.frame_id:03X}"
+        sep = "##1" if msg.is_fd else "#"
+        lines.append(f"(1.000000) can0 {ident}{sep}01")
+        res = subprocess.run(
+            [sys.executable, "-m", "cantools", "decode", "-s", os.path.join(ROOT, path)],
+            input="\n".join(lines) + "\n",
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        got = res.stdout.splitlines()
+        if len(got) != len(lines):
+            raise SystemExit(f"cantools decode printed {len(got)} lines for {len(lines)}")
+        out.append(f"# dbc {path}")
+        for a, b in zip(lines, got):
+            out.append(a)
+            out.append(b)
+    with open(os.path.join(OUT, "cantools_cli.txt"), "w") as f:
+        f.write(f"# generated by scripts/gen_cantools_fixtures.py (cantools {cantools.__version__}): input line, then output line of `cantools decode -s`\n")
+        f.write("\n".join(out) + "\n")
+
+
+if __name__ == "__main__":
+    main()
