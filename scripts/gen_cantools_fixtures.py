@@ -179,15 +179,20 @@ def main():
                     vstr = "ERR"
                 dec_rows.append((path, msg.name, data.hex(), vstr, fmt_line(msg, data, True), fmt_line(msg, data, False)))
             # over-length (cantools CLI says wrong size; decode with allow_excess gives values)
-            long = payloads[0] + b"\x5a\xa5"
+            # one length up that a real frame can have (classic <= 8, FD: the next FD length)
+            fd_lengths = [0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64]
+            longer = [n for n in fd_lengths if n > msg.length and (msg.is_fd or n <= 8)]
+            long = payloads[0] + bytes([0x5A] * ((longer[0] if longer else msg.length) - msg.length))
             try:
                 values = msg.decode_simple(long, decode_choices=False, scaling=True, allow_truncated=False, allow_excess=True)
                 vstr = "LONG:" + ";".join(f"{n}={tv(v)}" for n, v in values.items())
             except cantools.database.errors.DecodeError:
                 vstr = "LONG:ERR"
-            dec_rows.append((path, msg.name, long.hex(), vstr, fmt_line(msg, long, True), fmt_line(msg, long, False)))
+            if longer:
+                dec_rows.append((path, msg.name, long.hex(), vstr, fmt_line(msg, long, True), fmt_line(msg, long, False)))
             if msg.length > 0:
-                short = payloads[0][:-1]
+                shorter = [n for n in fd_lengths if n < msg.length]
+                short = payloads[0][: shorter[-1]]
                 dec_rows.append((path, msg.name, short.hex(), "SHORT", fmt_line(msg, short, True), fmt_line(msg, short, False)))
 
             # encode cases, per page

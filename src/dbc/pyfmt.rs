@@ -67,6 +67,8 @@ pub fn write_py_float(w: &mut impl Write, x: f64) -> fmt::Result {
         }
     }
     let exp: i32 = core::str::from_utf8(&s[e_pos + 1..]).ok().and_then(|t| t.parse().ok()).ok_or(fmt::Error)?;
+    let mut exp = exp;
+    fix_tie(a, &mut digits, &mut exp)?;
     let d = digits.as_bytes();
     let dstr = core::str::from_utf8(d).map_err(|_| fmt::Error)?;
     let n = d.len() as i32;
@@ -98,6 +100,82 @@ pub fn write_py_float(w: &mut impl Write, x: f64) -> fmt::Result {
         }
         w.write_str(dstr)
     }
+}
+
+/// Python (David Gay's dtoa) breaks an exact tie between two shortest candidates towards the
+/// even last digit; Rust's shortest formatting may take the other one (`-9.4643096923828125`
+/// prints as `…813` in Rust, `…812` in Python). Detect the tie with an exact expansion and
+/// switch to the even candidate when it also round-trips.
+fn fix_tie(a: f64, digits: &mut StackBuf<24>, exp: &mut i32) -> fmt::Result {
+    let n = digits.len;
+    if n == 0 || n >= 20 {
+        return Ok(());
+    }
+    // Cheap screen: the (n+1)-th significant digit of the exact value must be 5.
+    let mut probe = StackBuf::<48>::new();
+    write!(probe, "{a:.n$e}")?;
+    let pd: StackBuf<48> = sig_digits(probe.as_bytes())?;
+    if pd.as_bytes().get(n) != Some(&b'5') {
+        return Ok(());
+    }
+    // Exact expansion (a double has at most 767 significant digits).
+    let mut exact = StackBuf::<840>::new();
+    write!(exact, "{a:.800e}")?;
+    let e_pos = exact.as_bytes().iter().position(|&c| c == b'e').ok_or(fmt::Error)?;
+    let e_exp: i32 = core::str::from_utf8(&exact.as_bytes()[e_pos + 1..]).ok().and_then(|t| t.parse().ok()).ok_or(fmt::Error)?;
+    let ed = sig_digits::<840>(exact.as_bytes())?;
+    let eb = ed.as_bytes();
+    if e_exp != *exp || eb.get(n) != Some(&b'5') || eb[n + 1..].iter().any(|&c| c != b'0') {
+        return Ok(());
+    }
+    // Candidates: truncated (down) and down + 1 unit in the last place (up).
+    let mut down = StackBuf::<24>::new();
+    down.write_str(core::str::from_utf8(&eb[..n]).map_err(|_| fmt::Error)?)?;
+    let mut up = StackBuf::<24>::new();
+    up.write_str(core::str::from_utf8(&eb[..n]).map_err(|_| fmt::Error)?)?;
+    let mut i = n;
+    loop {
+        if i == 0 {
+            return Ok(()); // carry out of the top digit: leave Rust's choice
+        }
+        i -= 1;
+        if up.buf[i] == b'9' {
+            up.buf[i] = b'0';
+        } else {
+            up.buf[i] += 1;
+            break;
+        }
+    }
+    let even = if (down.buf[n - 1] - b'0') % 2 == 0 { down } else { up };
+    if even.as_bytes() == digits.as_bytes() {
+        return Ok(());
+    }
+    // Take it only if it round-trips.
+    let mut text = StackBuf::<48>::new();
+    let eb = even.as_bytes();
+    text.write_char(eb[0] as char)?;
+    text.write_char('.')?;
+    text.write_str(core::str::from_utf8(&eb[1..]).map_err(|_| fmt::Error)?)?;
+    write!(text, "0e{exp}")?;
+    let back: Option<f64> = core::str::from_utf8(text.as_bytes()).ok().and_then(|t| t.parse().ok());
+    if back == Some(a) {
+        *digits = even;
+    }
+    Ok(())
+}
+
+/// The significant digits of a `{:e}`-formatted number (mantissa without the point).
+fn sig_digits<const N: usize>(s: &[u8]) -> Result<StackBuf<N>, fmt::Error> {
+    let mut out = StackBuf::<N>::new();
+    for &c in s {
+        if c == b'e' {
+            break;
+        }
+        if c.is_ascii_digit() {
+            out.write_char(c as char)?;
+        }
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -136,6 +214,9 @@ mod tests {
             (1.7976931348623157e308, "1.7976931348623157e+308"),
             (-6.5536, "-6.5536"),
             (100.0, "100.0"),
+            (-9.4643096923828125, "-9.464309692382812"),
+            (0.5, "0.5"),
+            (2.5e-5, "2.5e-05"),
         ];
         for (x, want) in cases {
             assert_eq!(py(*x), *want, "formatting {x:?}");
