@@ -21,3 +21,231 @@ fn every_dbc_file_loads() {
     let dbs = Database::builtin().unwrap();
     assert_eq!(dbs.len(), 3);
 }
+
+fn exotic() -> Database {
+    Database::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dbc/exotic.dbc")).unwrap()
+}
+
+const HEAD: &str = "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: N\n\n";
+
+fn parse_err(body: &str) -> DbcError {
+    Database::parse(&format!("{HEAD}{body}"), "test.dbc").unwrap_err()
+}
+
+#[test]
+fn syntax_errors_name_file_line_and_column() {
+    let e = parse_err("BO_ 16 M: 8 N\n SG_ A : 0|8@1+ (1,0) [0|0 \"\" N\n");
+    let s = e.to_string();
+    assert!(matches!(e, DbcError::Syntax { .. }), "{e:?}");
+    assert!(s.starts_with("test.dbc: DBC syntax error: line 10, column "), "{s}");
+}
+
+#[test]
+fn inconsistent_dbc_is_invalid_naming_message_and_signal() {
+    let cases: &[(&str, &[&str])] = &[
+        ("BO_ 16 M: 2 N\n SG_ Late : 10|8@1+ (1,0) [0|0] \"\" N\n", &["message M", "signal Late", "beyond"]),
+        ("BO_ 16 M: 2 N\n SG_ Moto : 7|17@0+ (1,0) [0|0] \"\" N\n", &["signal Moto", "Motorola"]),
+        ("BO_ 16 A: 1 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n\nBO_ 16 B: 1 N\n SG_ Y : 0|8@1+ (1,0) [0|0] \"\" N\n", &["A", "B", "same id 010"]),
+        ("BO_ 16 Big: 12 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n", &["message Big", "classic"]),
+        ("BO_ 16 M: 2 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n SG_ Y : 4|8@1+ (1,0) [0|0] \"\" N\n", &["X and Y overlap"]),
+        ("BO_ 16 M: 2 N\n SG_ P m1 : 0|8@1+ (1,0) [0|0] \"\" N\n", &["signal P", "no multiplexor"]),
+        ("BO_ 16 M: 8 N\n SG_ F : 0|16@1- (1,0) [0|0] \"\" N\n\nSIG_VALTYPE_ 16 F : 1;\n", &["signal F", "float32"]),
+        ("BO_ 16 M: 8 N\n SG_ Z : 0|8@1+ (0,0) [0|0] \"\" N\n", &["signal Z", "factor"]),
+    ];
+    for (body, needles) in cases {
+        let e = parse_err(body);
+        let s = e.to_string();
+        assert!(matches!(e, DbcError::Invalid { .. }), "{body}: {e:?}");
+        assert!(s.starts_with("test.dbc: "), "{s}");
+        for n in *needles {
+            assert!(s.contains(n), "{s:?} lacks {n:?}");
+        }
+    }
+    // Pages of one multiplexor may share bits; an FD length that is not a DLC length may not.
+    let ok = "BO_ 16 M: 2 N\n SG_ S M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|8@1+ (1,0) [0|0] \"\" N\n SG_ B m1 : 8|8@1+ (1,0) [0|0] \"\" N\n";
+    assert!(Database::parse(&format!("{HEAD}{ok}"), "t").is_ok());
+    let fd18 = "BO_ 16 M: 18 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n\nBA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN\",\"ExtendedCAN\",\"r\",\"J1939PG\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"StandardCAN_FD\",\"ExtendedCAN_FD\";\nBA_DEF_DEF_ \"VFrameFormat\" \"StandardCAN\";\nBA_ \"VFrameFormat\" BO_ 16 14;\n";
+    let e = parse_err(fd18).to_string();
+    assert!(e.contains("18 bytes is not a CAN FD length"), "{e}");
+}
+
+#[test]
+fn missing_file_is_io_error() {
+    let e = Database::load(Path::new("no/such.dbc")).unwrap_err();
+    assert!(matches!(e, DbcError::Io { .. }) && e.to_string().starts_with("no/such.dbc: "), "{e}");
+}
+
+#[test]
+fn bus_info_and_message_attributes() {
+    let dbs = Database::builtin().unwrap();
+    let s = &dbs[0];
+    assert_eq!((s.bus.name.as_str(), s.bus.bitrate, s.bus.data_bitrate, s.bus.bus_type.as_str()), ("SensorBus", 1_000_000, Some(5_000_000), "CAN FD"));
+    let enc = s.message_by_name("Joint1_MotorEncoder").unwrap();
+    assert_eq!((enc.id, enc.len, enc.fd, enc.brs, enc.period_ms, enc.sender.as_str()), (CanId::Standard(0x101), 5, true, true, Some(1), "JointNode1"));
+    let g = &dbs[1];
+    let en = g.message_by_name("AssistEnable").unwrap();
+    assert!(!en.fd && !en.brs);
+    assert_eq!(g.message_by_name("GatewayStatus").unwrap().period_ms, Some(10));
+    let t = &dbs[2];
+    assert_eq!(t.message_by_name("Truth_Joint1").unwrap().id, CanId::Extended(0x18FF_0101));
+    let x = exotic();
+    assert_eq!((x.bus.bitrate, x.bus.data_bitrate), (500_000, Some(2_000_000)));
+    let fd64 = x.message_by_name("Exotic_FD64").unwrap();
+    assert!(fd64.fd && !fd64.brs);
+    assert_eq!(x.message_by_name("Exotic_Choices").unwrap().period_ms, None);
+}
+
+#[test]
+fn standard_and_extended_0x301_are_different_messages() {
+    let x = exotic();
+    assert_eq!(x.message_by_id(CanId::Standard(0x301)).unwrap().name, "Exotic_Float");
+    assert_eq!(x.message_by_id(CanId::Extended(0x301)).unwrap().name, "Exotic_Extended301");
+    assert!(x.message_by_id(CanId::Standard(0x302)).is_none());
+    assert_eq!(x.message_index_by_id(CanId::Standard(0x7FF)), x.message_index_by_name("Exotic_Choices"));
+}
+
+#[test]
+fn untrusted_frames_get_typed_errors() {
+    let x = exotic();
+    let m = x.message_by_name("Exotic_Motorola").unwrap();
+    let sig = m.signal("MotoS12").unwrap();
+    let rtr = Frame::remote(m.id, 8).unwrap();
+    assert_eq!(m.decode_signal(&rtr, sig), Err(DecodeError::Remote));
+    let err = Frame::error(0x4, &[0; 8]).unwrap();
+    assert_eq!(m.decode_signal(&err, sig), Err(DecodeError::ErrorFrame));
+    let short = Frame::classic(m.id, &[0; 7]).unwrap();
+    assert_eq!(m.decode_signal(&short, sig), Err(DecodeError::WrongLength { got: 7, expected: 8 }));
+    // Longer than the DBC says: decoded from the declared bytes.
+    let long = Frame::fd(m.id, &[0xFF; 12], FdFlags::default()).unwrap();
+    assert_eq!(m.decode_raw(&long, sig), Ok(Some(-1)));
+    assert!(m.decode_signal(&long, hodo_gateway::dbc::SignalId(99)).unwrap().is_none());
+}
+
+#[test]
+fn multiplexed_signals_absent_on_other_pages() {
+    let x = exotic();
+    let m = x.message_by_name("Exotic_Mux").unwrap();
+    let (page, temp, speed) = (m.signal("Page").unwrap(), m.signal("P0_Temp").unwrap(), m.signal("P1_Speed").unwrap());
+    let mut e = m.encoder();
+    e.set(page, 1.0).unwrap().set(speed, 12.345).unwrap();
+    let f = e.frame();
+    assert_eq!(m.decode_signal(&f, temp), Ok(None));
+    assert_eq!(m.decode_signal(&f, speed), Ok(Some(12.345)));
+    assert_eq!(m.signals[page.0].choice_name(1), Some("Motion"));
+    let mut s = String::new();
+    m.fmt_decoded(&f, false, &mut s).unwrap();
+    assert_eq!(s, "Exotic_Mux(Page: Motion, Common: 0, P1_Speed: 12.345 m/s, Crc: 0)");
+}
+
+#[test]
+fn encoding_rounds_half_to_even_and_never_wraps() {
+    let x = exotic();
+    let m = x.message_by_name("Exotic_Choices").unwrap();
+    let (mode, level, big) = (m.signal("Mode").unwrap(), m.signal("Level").unwrap(), m.signal("Big").unwrap());
+    let mut e = m.encoder();
+    // Python's round (cantools): ties to even.
+    for (v, raw) in [(2.5, 2u8), (3.5, 4), (0.5, 0), (199.5, 200), (7.49, 7)] {
+        e.set(big, v).unwrap();
+        assert_eq!(e.payload()[1], raw, "{v}");
+    }
+    assert!(matches!(e.set(big, 200.5), Err(EncodeError::OutOfRange { min: 0.0, max: 200.0, .. })));
+    assert!(matches!(e.set(big, -1.0), Err(EncodeError::OutOfRange { .. })));
+    assert_eq!(e.set(big, f64::NAN).err(), Some(EncodeError::NotFinite));
+    // Value-table entry outside [min|max]: accepted, as cantools does.
+    e.set(mode, 7.0).unwrap();
+    assert!(e.set(mode, 6.0).is_err());
+    // No DBC range ([0|0]): the raw field range applies, -16..=15 for 5 signed bits.
+    e.set(level, -16.0).unwrap();
+    assert!(e.set(level, 16.0).is_err());
+    assert!(e.set_raw(level, 16).is_err());
+    e.set_raw(level, -1).unwrap();
+    assert_eq!(e.payload()[0] >> 3, 0x1F);
+    assert_eq!(e.set(hodo_gateway::dbc::SignalId(42), 0.0).err(), Some(EncodeError::NoSuchSignal));
+}
+
+#[test]
+fn estimates_frame_round_trip_with_crc() {
+    let g = &Database::builtin().unwrap()[1];
+    let m = g.message_by_name("Joint2_Estimates").unwrap();
+    let (hodo, valid, counter, crc) = (m.signal("HodoAccel").unwrap(), m.signal("HodoValid").unwrap(), m.signal("Counter").unwrap(), m.signal("Crc").unwrap());
+    let mut e = m.encoder();
+    e.set(hodo, -12.75).unwrap().set(valid, 1.0).unwrap().set(counter, 17.0).unwrap();
+    let sum = hodo_gateway::dbc::crc::crc8_j1850(&e.payload()[..31]);
+    e.set_raw(crc, i64::from(sum)).unwrap();
+    let f = e.frame();
+    assert!(f.is_fd() && f.flags().brs() && f.len() == 32 && f.id() == CanId::Standard(0x202));
+    assert_eq!(m.decode_signal(&f, hodo), Ok(Some(-12.75)));
+    assert_eq!(m.decode_raw(&f, crc), Ok(Some(i64::from(sum))));
+    // f64 → f32: rounded to the nearest float32; beyond the DBC range rejected.
+    e.set(hodo, 0.1).unwrap();
+    assert_eq!(m.decode_signal(&e.frame(), hodo), Ok(Some(f64::from(0.1f32))));
+    assert!(e.set(hodo, 1e39).is_err());
+    let classic = g.message_by_name("AssistEnable").unwrap().encoder().frame();
+    assert!(!classic.is_fd() && classic.len() == 2);
+}
+
+#[test]
+fn random_frames_never_panic() {
+    // Seeded xorshift: any id, kind and length against every message of every database.
+    let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut next = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        s
+    };
+    let mut dbs = Database::builtin().unwrap();
+    dbs.push(exotic());
+    let mut out = [0.0f64; 64];
+    let mut text = String::new();
+    for _ in 0..3000 {
+        let r = next();
+        let len = hodo_gateway::frame::FD_LENGTHS[(r % 16) as usize] as usize;
+        let mut data = [0u8; 64];
+        for b in data.iter_mut() {
+            *b = next() as u8;
+        }
+        let id = if r & 0x100 != 0 { CanId::Extended((r >> 20) as u32 & 0x1FFF_FFFF) } else { CanId::Standard((r >> 20) as u16 & 0x7FF) };
+        let frame = match (r >> 9) % 4 {
+            0 => Frame::remote(id, (len % 9) as u8).unwrap(),
+            1 => Frame::error((r >> 32) as u32, &data[..len.min(8)]).unwrap(),
+            2 => Frame::classic(id, &data[..len.min(8)]).unwrap(),
+            _ => Frame::fd(id, &data[..len], FdFlags::default()).unwrap(),
+        };
+        for db in &dbs {
+            text.clear();
+            let _ = db.fmt_cantools(&frame, r & 1 == 0, &mut text);
+            for m in &db.messages {
+                let _ = m.decode_all(&frame, &mut out);
+                for i in 0..m.signals.len() {
+                    let _ = m.decode_raw(&frame, hodo_gateway::dbc::SignalId(i));
+                }
+                let mut e = m.encoder();
+                for i in 0..m.signals.len() {
+                    let v = f64::from_bits(next());
+                    let _ = e.set(hodo_gateway::dbc::SignalId(i), v);
+                    let _ = e.set_raw(hodo_gateway::dbc::SignalId(i), next() as i64);
+                }
+                let _ = e.frame();
+            }
+        }
+    }
+}
+
+#[test]
+fn catalogue_lookup_and_filters() {
+    let cat = Catalogue::builtin().unwrap();
+    let (db, m) = cat.message_by_id(CanId::Standard(0x202)).unwrap();
+    assert_eq!((db.origin.as_str(), m.name.as_str()), ("dbc/gateway.dbc", "Joint2_Estimates"));
+    assert!(cat.message_by_name("Truth_EndEffector").is_some());
+    assert!(cat.ids_in_several_files().is_empty());
+    let f = SignalFilter::new(["Joint2*"]);
+    let names: Vec<&str> = cat.messages_matching(&f).map(|(_, m)| m.name.as_str()).collect();
+    assert_eq!(names, ["Joint2_MotorEncoder", "Joint2_LinkEncoder", "Joint2_Accelerometer", "Joint2_Estimates"]);
+    let f = SignalFilter::new(["*_Estimates.Hodo*"]);
+    let m = cat.message_by_name("Joint1_Estimates").unwrap().1;
+    let sel: Vec<&str> = (0..m.signals.len()).filter(|&i| f.signal_selected(m, hodo_gateway::dbc::SignalId(i))).map(|i| m.signals[i].name.as_str()).collect();
+    assert_eq!(sel, ["HodoAccelRaw", "HodoAccel", "HodoValid"]);
+    assert!(!f.message_selected(cat.message_by_name("GatewayStatus").unwrap().1));
+    assert!(SignalFilter::new(Vec::<String>::new()).message_selected(m));
+}

@@ -1,0 +1,65 @@
+//! The per-frame decode, encode and format paths do not allocate (counting global allocator).
+
+use hodo_gateway::dbc::{Database, SignalId};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+}
+
+// SAFETY: forwards to the system allocator; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if ARMED.with(|a| a.get()) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: same contract as ours.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: same contract as ours.
+        unsafe { System.dealloc(p, l) }
+    }
+}
+
+#[global_allocator]
+static A: Counting = Counting;
+
+#[test]
+fn decode_and_encode_do_not_allocate() {
+    let dbs = Database::builtin().unwrap();
+    let sensors = &dbs[0];
+    let gateway = &dbs[1];
+    let enc = sensors.message_by_name("Joint1_MotorEncoder").unwrap();
+    let acc = sensors.message_by_name("Joint1_Accelerometer").unwrap();
+    let est = gateway.message_by_name("Joint3_Estimates").unwrap();
+    let enc_frame = enc.encoder().frame();
+    let acc_frame = acc.encoder().frame();
+    let mut out = [0.0; 16];
+    let mut text = String::with_capacity(4096);
+    ARMED.with(|a| a.set(true));
+    let mut acc_sum = 0.0;
+    for i in 0..1000 {
+        let id = sensors.message_index_by_id(enc_frame.id()).unwrap();
+        acc_sum += sensors.messages[id].decode_signal(&enc_frame, SignalId(0)).unwrap().unwrap_or(0.0);
+        acc.decode_all(&acc_frame, &mut out).unwrap();
+        let mut e = est.encoder();
+        for s in 0..7 {
+            e.set(SignalId(s), f64::from(i) * 0.5).unwrap();
+        }
+        e.set_raw(SignalId(14), 3).unwrap();
+        let f = e.frame();
+        acc_sum += f.data()[0] as f64;
+        // Formatting (cantools style, Python float repr incl. the exact tie check) into a
+        // buffer with room does not allocate either.
+        text.clear();
+        gateway.fmt_cantools(&f, false, &mut text).unwrap();
+    }
+    ARMED.with(|a| a.set(false));
+    assert_eq!(ALLOCS.load(Ordering::Relaxed), 0, "allocations in the per-frame path");
+    assert!(acc_sum.is_finite());
+}
