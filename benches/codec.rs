@@ -1,2 +1,79 @@
-//! criterion benchmark placeholder (filled by its issue).
-fn main() {}
+//! Codec speed: ns per frame for decoding every signal of each sensor frame and encoding the
+//! output frames. Run: `cargo bench --bench codec -- --quick`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use hodo_gateway::dbc::{crc::crc8_j1850, Database, SignalId};
+use hodo_gateway::frame::{FdFlags, Frame};
+use std::hint::black_box;
+
+fn codec(c: &mut Criterion) {
+    let dbs = Database::builtin().expect("builtin DBC");
+    let (sensors, gateway) = (&dbs[0], &dbs[1]);
+
+    let enc = sensors.message_by_name("Joint2_LinkEncoder").expect("encoder message");
+    let enc_frame = Frame::fd(enc.id, &[0x12, 0x34, 0x56, 0x01, 0x2A], FdFlags(FdFlags::BRS)).expect("frame");
+    let acc = sensors.message_by_name("Joint2_Accelerometer").expect("accelerometer message");
+    let acc_frame = Frame::fd(acc.id, &[0x10, 0x27, 0xF0, 0xD8, 0x88, 0x13, 0x05, 0x2A], FdFlags(FdFlags::BRS)).expect("frame");
+    let mut out = [0.0f64; 16];
+
+    c.bench_function("decode_all Joint2_LinkEncoder (4 signals, 5 B)", |b| {
+        b.iter(|| {
+            enc.decode_all(black_box(&enc_frame), &mut out).expect("decode");
+            black_box(out[0])
+        })
+    });
+    c.bench_function("decode_all Joint2_Accelerometer (8 signals, 8 B)", |b| {
+        b.iter(|| {
+            acc.decode_all(black_box(&acc_frame), &mut out).expect("decode");
+            black_box(out[0])
+        })
+    });
+    c.bench_function("id lookup + decode_all accelerometer", |b| {
+        b.iter(|| {
+            let f = black_box(&acc_frame);
+            let i = sensors.message_index_by_id(f.id()).expect("known id");
+            sensors.messages[i].decode_all(f, &mut out).expect("decode");
+            black_box(out[2])
+        })
+    });
+
+    for name in ["Joint1_Estimates", "InteractionForce"] {
+        let m = gateway.message_by_name(name).expect("estimates message");
+        let counter = m.signal("Counter").expect("Counter");
+        let crc = m.signal("Crc").expect("Crc");
+        let n = m.signals.len();
+        c.bench_function(&format!("encode {name} ({n} signals, {} B, + CRC)", m.len), |b| {
+            let mut k = 0u8;
+            b.iter(|| {
+                let mut e = m.encoder();
+                for i in 0..n {
+                    let s = SignalId(i);
+                    if s == counter || s == crc {
+                        continue;
+                    }
+                    let v = if m.signals[i].size == 1 { 1.0 } else { black_box(1.25) * f64::from(k) };
+                    e.set(s, v).expect("in range");
+                }
+                e.set_raw(counter, i64::from(k)).expect("counter");
+                let sum = crc8_j1850(&e.payload()[..m.len - 1]);
+                e.set_raw(crc, i64::from(sum)).expect("crc");
+                k = k.wrapping_add(1);
+                black_box(e.frame())
+            })
+        });
+    }
+
+    let est = gateway.message_by_name("Joint1_Estimates").expect("estimates");
+    let est_frame = est.encoder().frame();
+    let mut text = String::with_capacity(1024);
+    c.bench_function("fmt_cantools Joint1_Estimates (dump line)", |b| {
+        b.iter(|| {
+            text.clear();
+            gateway.fmt_cantools(black_box(&est_frame), false, &mut text).expect("fmt");
+            black_box(text.len())
+        })
+    });
+}
+
+criterion_group!(benches, codec);
+criterion_main!(benches);
