@@ -159,6 +159,9 @@ fn decode_matches_cantools() {
     // Every DBC of the project and the exotic one were covered.
     for e in std::fs::read_dir(root().join("dbc")).unwrap() {
         let p = e.unwrap().path();
+        if p.extension().is_none_or(|x| x != "dbc") {
+            continue;
+        }
         let rel = format!("dbc/{}", p.file_name().unwrap().to_string_lossy());
         assert!(files.contains(&rel), "no fixtures for {rel}: re-run scripts/gen_cantools_fixtures.py");
     }

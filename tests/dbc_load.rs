@@ -249,3 +249,16 @@ fn catalogue_lookup_and_filters() {
     assert!(!f.message_selected(cat.message_by_name("GatewayStatus").unwrap().1));
     assert!(SignalFilter::new(Vec::<String>::new()).message_selected(m));
 }
+
+#[test]
+fn ids_are_never_truncated() {
+    for (id, ok) in [("2047", true), ("2048", false), ("65537", false), ("2147483648", true), ("2684354559", true), ("2684354560", false)] {
+        let r = Database::parse(&format!("{HEAD}BO_ {id} M: 1 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n"), "t.dbc");
+        assert_eq!(r.is_ok(), ok, "{id}: {r:?}");
+        if let Err(e) = r {
+            assert!(e.to_string().contains("line 9: message M"), "{e}");
+        }
+    }
+    let pseudo = "BO_ 3221225472 VECTOR__INDEPENDENT_SIG_MSG: 0 Vector__XXX\n SG_ Orphan : 0|8@1+ (1,0) [0|0] \"\" N\n";
+    assert!(Database::parse(&format!("{HEAD}{pseudo}"), "t").unwrap().messages.is_empty());
+}

@@ -142,10 +142,18 @@ fn bus_info(dbc: &Dbc, origin: &str) -> Result<BusInfo, DbcError> {
 }
 
 pub(super) fn build(text: &str, origin: &str) -> Result<Database, DbcError> {
-    let dbc = Dbc::try_from(text).map_err(|e| syntax(origin, &e))?;
+    check_message_ids(text, origin)?;
+    // The parser should never panic, but the text is untrusted: turn a panic into an error.
+    let parsed = std::panic::catch_unwind(|| Dbc::try_from(text))
+        .map_err(|_| DbcError::Syntax { origin: origin.to_string(), detail: "the DBC parser failed on this input".to_string() })?;
+    let dbc = parsed.map_err(|e| syntax(origin, &e))?;
     let bus = bus_info(&dbc, origin)?;
     let mut messages = Vec::with_capacity(dbc.messages.len());
     for m in &dbc.messages {
+        // Vector's pseudo message for signals not in any frame (cantools skips it too).
+        if m.name == "VECTOR__INDEPENDENT_SIG_MSG" {
+            continue;
+        }
         messages.push(build_message(&dbc, m, origin)?);
     }
     let mut by_id: Vec<(CanId, usize)> = messages.iter().enumerate().map(|(i, m)| (m.id, i)).collect();
@@ -170,6 +178,29 @@ pub(super) fn build(text: &str, origin: &str) -> Result<Database, DbcError> {
         }
     }
     Ok(Database { origin: origin.to_string(), bus, messages, by_id })
+}
+
+/// `can-dbc` silently truncates a standard id above 0xFFFF to 16 bits and masks an extended
+/// one to 29 bits; check the `BO_` ids of the text ourselves so that no id changes silently.
+fn check_message_ids(text: &str, origin: &str) -> Result<(), DbcError> {
+    for (i, line) in text.lines().enumerate() {
+        let Some(rest) = line.trim_start().strip_prefix("BO_ ") else { continue };
+        let mut it = rest.split_whitespace();
+        let (Some(id), Some(name)) = (it.next(), it.next()) else { continue };
+        let Ok(raw) = id.parse::<u64>() else { continue };
+        let name = name.trim_end_matches(':');
+        if name == "VECTOR__INDEPENDENT_SIG_MSG" {
+            continue;
+        }
+        let bad = if raw & (1 << 31) != 0 { raw > 0xFFFF_FFFF || (raw & 0x7FFF_FFFF) > 0x1FFF_FFFF } else { raw > 0x7FF };
+        if bad {
+            return Err(invalid(
+                origin,
+                format!("line {}: message {name}: id {raw} is neither an 11-bit standard id nor a 29-bit extended id with bit 31 set", i + 1),
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Message, DbcError> {

@@ -473,11 +473,12 @@ impl Database {
             return write!(w, " Wrong data size: {} instead of {} bytes", frame.len(), m.len);
         }
         if let Some((expected, got)) = m.bad_multiplexer(frame.data()) {
+            // cantools: "expected multiplexer id 0, 1 or 2, but got 5" (sorted page values).
             w.write_str(" expected multiplexer id ")?;
-            let vals = &m.signals[expected.0].mux_values_of_switch(m, expected);
-            for (i, v) in vals.iter().enumerate() {
+            let count = m.mux_values(expected).count();
+            for (i, v) in m.mux_values(expected).enumerate() {
                 if i > 0 {
-                    w.write_str(if i + 1 == vals.len() { " or " } else { ", " })?;
+                    w.write_str(if i + 1 == count { " or " } else { ", " })?;
                 }
                 write!(w, "{v}")?;
             }
@@ -488,23 +489,6 @@ impl Database {
             Ok(()) => Ok(()),
             Err(_) => Err(fmt::Error),
         }
-    }
-}
-
-impl Signal {
-    /// Distinct single values of `switch` that select some signal of `m`, sorted (for the
-    /// cantools multiplexer error text).
-    fn mux_values_of_switch(&self, m: &Message, switch: SignalId) -> Vec<u64> {
-        let mut v: Vec<u64> = m
-            .signals
-            .iter()
-            .filter_map(|s| s.multiplexed_by.as_ref())
-            .filter(|c| c.switch == switch)
-            .flat_map(|c| c.ranges.iter().flat_map(|&(lo, hi)| lo..=hi.min(lo.saturating_add(4096))))
-            .collect();
-        v.sort_unstable();
-        v.dedup();
-        v
     }
 }
 
@@ -529,6 +513,26 @@ impl Message {
             FrameKind::Data if frame.len() < self.len => Err(DecodeError::WrongLength { got: frame.len(), expected: self.len }),
             FrameKind::Data => Ok(()),
         }
+    }
+
+    /// The distinct switch values (ascending) that select some page of multiplexor `switch`.
+    /// No allocation: each step finds the next larger value over all ranges.
+    fn mux_values(&self, switch: SignalId) -> impl Iterator<Item = u64> + '_ {
+        let mut next: Option<u64> = Some(0);
+        core::iter::from_fn(move || {
+            let from = next?;
+            let v = self
+                .signals
+                .iter()
+                .filter_map(|s| s.multiplexed_by.as_ref())
+                .filter(|c| c.switch == switch)
+                .flat_map(|c| c.ranges.iter())
+                .filter(|&&(_, hi)| hi >= from)
+                .map(|&(lo, _)| lo.max(from))
+                .min();
+            next = v.and_then(|x| x.checked_add(1));
+            v
+        })
     }
 
     /// Whether signal `sig` is present in this payload (its multiplexor chain selects it).
