@@ -1,11 +1,53 @@
 //! The one DBC codec: parse DBC text once (with `can-dbc`) into precomputed per-signal layouts,
 //! then decode and encode frames with no heap allocation.
 //!
-//! API CONTRACT (stubs; the foundation issue fills the bodies — keep these signatures):
-//! - [`Database::parse`] / [`Database::load`] / [`Database::builtin`] build a database once.
-//! - [`Database::message_by_id`] / [`Database::message_by_name`] find a [`Message`].
+//! # API
+//! - [`Database::parse`] / [`Database::load`] / [`Database::builtin`] build a database once;
+//!   [`Catalogue`] searches several (one per bus) together.
+//! - [`Database::message_by_id`] (binary search over a sorted id table) /
+//!   [`Database::message_index_by_id`] / [`Database::message_by_name`] find a [`Message`].
 //! - [`Message::signal`] resolves a signal name to a [`SignalId`] once at start-up; the hot path
-//!   then calls [`Message::decode_signal`] / [`MessageEncoder::set`] by id.
+//!   then calls [`Message::decode_signal`] / [`Message::decode_all`] / [`MessageEncoder::set`]
+//!   by id. [`Message::fmt_decoded`] and [`Database::fmt_cantools`] print a frame exactly as
+//!   `cantools decode --single-line` does (for `dump`); [`SignalFilter`] does the
+//!   `Message` / `Message.signal` glob filters.
+//!
+//! ```
+//! use hodo_gateway::dbc::Database;
+//! let dbs = Database::builtin().unwrap();
+//! let est = dbs[1].message_by_name("Joint1_Estimates").unwrap();
+//! let hodo = est.signal("HodoAccel").unwrap();
+//! let mut e = est.encoder();
+//! e.set(hodo, -1.5).unwrap();
+//! let frame = e.frame();
+//! assert_eq!(est.decode_signal(&frame, hodo), Ok(Some(-1.5)));
+//! let mut line = String::new();
+//! dbs[1].fmt_cantools(&frame, false, &mut line).unwrap();
+//! assert!(line.starts_with(" Joint1_Estimates(HodoAccelRaw: 0.0 rad/s^2, HodoAccel: -1.5 rad/s^2,"));
+//! ```
+//!
+//! # Semantics (checked against cantools 45, `tests/dbc_cantools.rs`)
+//! - Layouts: Intel and Motorola byte order (DBC start-bit conventions, see `layout`), 1..=64
+//!   bits at any bit position, signed (two's complement) or unsigned, IEEE float32/float64 via
+//!   `SIG_VALTYPE_`, scale/offset, value tables, simple (`M`/`mN`) and extended
+//!   (`SG_MUL_VAL_`, nested `mNM`) multiplexing. A multiplexed signal whose page is not selected
+//!   decodes as `Ok(None)`.
+//! - Ids: DBC id bit 31 set = 29-bit extended id; `0x301` standard and `0x00000301` extended are
+//!   different messages. Frame format from `VFrameFormat` (`StandardCAN_FD`/`ExtendedCAN_FD` =
+//!   CAN FD), bit rate switch from `CANFD_BRS` (default on), period from `GenMsgCycleTime`,
+//!   bus facts from `DBName`, `BusType`, `Baudrate`, `BaudrateCANFD`.
+//! - Decoding: physical = raw · factor + offset in f64 (the raw value itself when factor = 1 and
+//!   offset = 0), bit-identical to cantools. Remote and error frames and frames shorter than the
+//!   DBC length are typed errors; longer frames decode from the declared bytes.
+//! - Encoding rounds like cantools, i.e. Python's `round`: **to nearest, ties to even**
+//!   (`2.5 → 2`, `3.5 → 4`) — not ties away from zero. Out of the raw field or of the DBC range
+//!   (when min < max, with cantools' tolerance of |factor|·1e-6; value-table entries exempt) is
+//!   [`EncodeError::OutOfRange`], never wrapped. Float32 signals round the f64 to the nearest
+//!   f32. See [`MessageEncoder::set`].
+//! - Load-time checks: syntax errors name the file, line and column; signals beyond the
+//!   message, overlapping signals, duplicate ids or names, classic frames over 8 bytes, FD
+//!   lengths that are no DLC length, ids that do not fit 11/29 bits are [`DbcError::Invalid`]
+//!   naming the message and signal.
 
 mod build;
 pub mod catalogue;
