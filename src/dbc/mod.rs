@@ -306,8 +306,11 @@ impl Signal {
         let raw = if self.identity { value } else { (value - self.offset) / self.factor };
         match self.kind {
             ValueKind::Integer => {
-                if !value.is_finite() || !raw.is_finite() {
+                if !value.is_finite() {
                     return Err(EncodeError::NotFinite);
+                }
+                if !raw.is_finite() {
+                    return Err(out_of_range());
                 }
                 let raw = raw.round_ties_even();
                 let in_table = raw.abs() < 9.2e18 && self.choice_name(raw as i64).is_some();
