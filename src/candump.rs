@@ -1,14 +1,44 @@
 //! candump log files (`candump -l` / `-L` format): `(1436509052.249713) can0 123#DEADBEEF`.
 //!
-//! API CONTRACT (stubs; the foundation issue fills the bodies — keep these signatures):
+//! API CONTRACT (keep these signatures):
 //! - [`parse_line`] parses one line into a [`crate::frame::TimedFrame`] (or `None` for a blank line).
 //! - [`LogReader`] iterates a `BufRead` line by line with line numbers, optionally skipping and
 //!   counting malformed lines.
 //! - [`write_line`] formats a frame as candump does (6 decimals), for `canplayer` and
 //!   `cantools decode`.
+//!
+//! # Accepted line syntax (can-utils `lib.c` `parse_canframe`, plus the log prefix)
+//! ```text
+//! (SECONDS.FRACTION) IFACE FRAME [R|T]
+//! FRAME := ID '#' DATA ['_' RAWDLC]      classic data (0..=8 bytes; raw DLC 9..=F only with 8 bytes)
+//!        | ID '#' 'R' [LEN ['_' RAWDLC]] remote request, LEN 0..=8 (raw DLC only with LEN 8)
+//!        | ID '##' FLAGS DATA            CAN FD, FLAGS one hex nibble (BRS=1, ESI=2, FDF=4)
+//! ID     := 3 hex digits (standard, <= 7FF) | 8 hex digits (extended; with 0x20000000 set:
+//!           an error frame whose class is the rest of the id)
+//! DATA   := pairs of hex digits, optionally separated by '.' (as `cansend` accepts)
+//! ```
+//! The fraction has 1 to 9 digits (candump writes 6, some tools 9) and is stored in nanoseconds.
+//! The optional ` R` / ` T` (received / transmitted) suffix of `candump -x` is accepted and
+//! dropped. Blank lines (spaces, tabs, CR) are `Ok(None)`; a trailing `\r` (CRLF files) is
+//! ignored. Hex digits may be upper or lower case.
+//!
+//! Parsing works on bytes and allocates nothing unless the line is malformed (the error message
+//! is a `String`). [`LogReader`] reuses one line buffer for the whole file.
+//!
+//! # Written syntax
+//! [`write_line`] writes what `candump -l` writes: `(%010u.%06u) iface frame\n`, upper-case hex,
+//! `R`/`R<len>` for remote frames, `_<rawdlc>` for a raw DLC, `##<flags>` for FD frames, error
+//! frames as 8 hex digits with `0x20000000` set. Nanoseconds are truncated to microseconds, as
+//! the kernel's `timeval` would be.
 
-use crate::frame::TimedFrame;
+use crate::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp, FD_LENGTHS, MAX_DATA_LEN};
 use std::io::{BufRead, Write};
+
+/// SocketCAN's error-frame flag in the 32-bit id word (`CAN_ERR_FLAG`).
+pub const CAN_ERR_FLAG: u32 = 0x2000_0000;
+
+/// Longest line [`LogReader`] accepts (an FD frame line is about 170 bytes; this leaves room).
+pub const MAX_LINE_LEN: usize = 4096;
 
 /// A malformed log line.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -32,13 +62,379 @@ pub enum ReadError {
 }
 
 /// Parse one candump log line. `Ok(None)` for a blank line. `line_no` is used in errors.
-pub fn parse_line(_line: &str, _line_no: u64) -> Result<Option<TimedFrame>, LogError> {
-    todo!("foundation issue")
+pub fn parse_line(line: &str, line_no: u64) -> Result<Option<TimedFrame>, LogError> {
+    parse_bytes(line.as_bytes(), line_no)
 }
 
-/// Write one frame as a candump log line (with trailing newline).
-pub fn write_line<W: Write>(_out: &mut W, _frame: &TimedFrame) -> std::io::Result<()> {
-    todo!("foundation issue")
+/// Shown excerpt of an offending token: at most 40 bytes, lossily decoded.
+fn excerpt(b: &[u8]) -> String {
+    let cut = &b[..b.len().min(40)];
+    let mut s = String::from_utf8_lossy(cut).into_owned();
+    if b.len() > 40 {
+        s.push('…');
+    }
+    s
+}
+
+fn err(line: u64, what: String) -> LogError {
+    LogError { line, what }
+}
+
+#[inline]
+fn hex_val(c: u8) -> Option<u8> {
+    match c {
+        b'0'..=b'9' => Some(c - b'0'),
+        b'a'..=b'f' => Some(c - b'a' + 10),
+        b'A'..=b'F' => Some(c - b'A' + 10),
+        _ => None,
+    }
+}
+
+#[inline]
+fn is_blank(c: u8) -> bool {
+    c == b' ' || c == b'\t'
+}
+
+/// Parse one candump log line given as bytes (need not be UTF-8). Trailing `\n` / `\r\n` are
+/// ignored. `Ok(None)` for a blank line.
+pub fn parse_bytes(line: &[u8], line_no: u64) -> Result<Option<TimedFrame>, LogError> {
+    let mut end = line.len();
+    while end > 0 && matches!(line[end - 1], b'\n' | b'\r' | b' ' | b'\t') {
+        end -= 1;
+    }
+    let mut start = 0;
+    while start < end && is_blank(line[start]) {
+        start += 1;
+    }
+    let s = &line[start..end];
+    if s.is_empty() {
+        return Ok(None);
+    }
+
+    // Split into whitespace-separated fields without allocating.
+    let mut fields = s.split(|c| is_blank(*c)).filter(|f| !f.is_empty());
+    let ts_field = fields.next().unwrap_or(&[]);
+    let iface_field = fields.next().ok_or_else(|| err(line_no, "missing interface and frame".into()))?;
+    let frame_field = fields.next().ok_or_else(|| err(line_no, "missing frame after the interface".into()))?;
+    if let Some(extra) = fields.next() {
+        if extra != b"R" && extra != b"T" {
+            return Err(err(line_no, format!("unexpected trailing text `{}` (only ` R` or ` T` may follow the frame)", excerpt(extra))));
+        }
+        if let Some(more) = fields.next() {
+            return Err(err(line_no, format!("unexpected trailing text `{}`", excerpt(more))));
+        }
+    }
+
+    let time = parse_timestamp(ts_field).ok_or_else(|| err(line_no, format!("bad timestamp `{}` (expected `(SECONDS.FRACTION)`)", excerpt(ts_field))))?;
+    let iface = core::str::from_utf8(iface_field)
+        .ok()
+        .and_then(IfaceName::new)
+        .ok_or_else(|| err(line_no, format!("bad interface `{}` (1 to 15 bytes, no `/`)", excerpt(iface_field))))?;
+    let frame = parse_frame(frame_field).map_err(|what| err(line_no, what))?;
+    Ok(Some(TimedFrame { time, iface, frame }))
+}
+
+/// `(SECONDS.FRACTION)` with 1..=9 fraction digits → nanoseconds.
+fn parse_timestamp(f: &[u8]) -> Option<Timestamp> {
+    let inner = f.strip_prefix(b"(")?.strip_suffix(b")")?;
+    let dot = inner.iter().position(|&c| c == b'.')?;
+    let (secs, frac) = (&inner[..dot], &inner[dot + 1..]);
+    if secs.is_empty() || secs.len() > 20 || frac.is_empty() || frac.len() > 9 {
+        return None;
+    }
+    let mut s: u64 = 0;
+    for &c in secs {
+        if !c.is_ascii_digit() {
+            return None;
+        }
+        s = s.checked_mul(10)?.checked_add(u64::from(c - b'0'))?;
+    }
+    let mut ns: u64 = 0;
+    for &c in frac {
+        if !c.is_ascii_digit() {
+            return None;
+        }
+        ns = ns * 10 + u64::from(c - b'0');
+    }
+    for _ in frac.len()..9 {
+        ns *= 10;
+    }
+    Some(Timestamp(s.checked_mul(1_000_000_000)?.checked_add(ns)?))
+}
+
+/// Hex digits → number; `None` on a non-hex digit.
+fn parse_hex_u32(d: &[u8]) -> Option<u32> {
+    let mut v: u32 = 0;
+    for &c in d {
+        v = (v << 4) | u32::from(hex_val(c)?);
+    }
+    Some(v)
+}
+
+/// Data bytes: hex pairs with optional `.` separators between bytes.
+fn parse_data(d: &[u8], buf: &mut [u8; MAX_DATA_LEN], max: usize, kind: &str) -> Result<usize, String> {
+    let mut n = 0;
+    let mut i = 0;
+    while i < d.len() {
+        if d[i] == b'.' {
+            i += 1;
+            continue;
+        }
+        let hi = hex_val(d[i]).ok_or_else(|| format!("bad hex digit `{}` in data `{}`", d[i].escape_ascii(), excerpt(d)))?;
+        let Some(&lo_c) = d.get(i + 1) else {
+            return Err(format!("odd number of hex digits in data `{}`", excerpt(d)));
+        };
+        if lo_c == b'.' {
+            return Err(format!("odd number of hex digits in data `{}`", excerpt(d)));
+        }
+        let lo = hex_val(lo_c).ok_or_else(|| format!("bad hex digit `{}` in data `{}`", lo_c.escape_ascii(), excerpt(d)))?;
+        if n >= max {
+            return Err(format!("data too long: more than {max} bytes for a {kind} frame"));
+        }
+        buf[n] = (hi << 4) | lo;
+        n += 1;
+        i += 2;
+    }
+    Ok(n)
+}
+
+/// `ID#...` → frame.
+fn parse_frame(f: &[u8]) -> Result<Frame, String> {
+    let hash = f.iter().position(|&c| c == b'#').ok_or_else(|| format!("bad frame `{}`: no `#` after the id", excerpt(f)))?;
+    let (id_digits, rest) = (&f[..hash], &f[hash + 1..]);
+    let raw = parse_hex_u32(id_digits).filter(|_| !id_digits.is_empty()).ok_or_else(|| format!("bad id `{}`: not hex", excerpt(id_digits)))?;
+    enum IdKind {
+        Id(CanId),
+        Error(u32),
+    }
+    let id = match id_digits.len() {
+        3 => IdKind::Id(
+            CanId::standard(raw as u16)
+                .filter(|_| raw <= 0x7FF)
+                .ok_or_else(|| format!("bad id `{}`: standard id above 7FF", excerpt(id_digits)))?,
+        ),
+        8 if raw & CAN_ERR_FLAG != 0 => {
+            if raw & 0xC000_0000 != 0 {
+                return Err(format!("bad id `{}`: EFF/RTR flag bits set on an error frame", excerpt(id_digits)));
+            }
+            IdKind::Error(raw & !CAN_ERR_FLAG)
+        }
+        8 => IdKind::Id(CanId::extended(raw).ok_or_else(|| format!("bad id `{}`: extended id above 1FFFFFFF", excerpt(id_digits)))?),
+        n => return Err(format!("bad id `{}`: {n} hex digits (3 for standard, 8 for extended)", excerpt(id_digits))),
+    };
+    let mut buf = [0u8; MAX_DATA_LEN];
+
+    // CAN FD: `##<flags><data>`.
+    if let Some(fd) = rest.strip_prefix(b"#") {
+        let IdKind::Id(id) = id else {
+            return Err("bad frame: an error frame cannot be CAN FD".into());
+        };
+        let Some((&fl, data)) = fd.split_first() else {
+            return Err("bad CAN FD frame: missing flags nibble after `##`".into());
+        };
+        let flags = hex_val(fl).ok_or_else(|| format!("bad CAN FD flags `{}` (one hex digit 0-F)", fl.escape_ascii()))?;
+        let n = parse_data(data, &mut buf, MAX_DATA_LEN, "CAN FD")?;
+        if !FD_LENGTHS.contains(&(n as u8)) {
+            return Err(format!("bad CAN FD length {n} (0..=8, 12, 16, 20, 24, 32, 48, 64)"));
+        }
+        return Frame::fd(id, &buf[..n], FdFlags(flags)).map_err(|e| e.to_string());
+    }
+
+    // Remote request: `R`, `R<len>`, `R8_<rawdlc>`.
+    if let Some(r) = rest.strip_prefix(b"R").or_else(|| rest.strip_prefix(b"r")) {
+        let IdKind::Id(id) = id else {
+            return Err("bad frame: an error frame cannot be a remote request".into());
+        };
+        let (len, raw_dlc) = match r {
+            [] => (0, None),
+            [l] => (*l, None),
+            [l, b'_', d] => (*l, Some(*d)),
+            _ => return Err(format!("bad remote frame `R{}` (expected `R`, `R0`..`R8` or `R8_9`..`R8_F`)", excerpt(r))),
+        };
+        let len = if r.is_empty() { 0 } else { hex_val(len).filter(|l| *l <= 8).ok_or_else(|| format!("bad remote frame length `{}` (0-8)", len.escape_ascii()))? };
+        let frame = Frame::remote(id, len).map_err(|e| e.to_string())?;
+        return match raw_dlc {
+            None => Ok(frame),
+            Some(d) => {
+                let dlc = hex_val(d).ok_or_else(|| format!("bad raw DLC `{}`", d.escape_ascii()))?;
+                frame.with_raw_dlc(dlc).map_err(|e| format!("bad raw DLC: {e}"))
+            }
+        };
+    }
+
+    // Classic data (or error frame), optional `_<rawdlc>`.
+    let (data, raw_dlc) = match rest.iter().position(|&c| c == b'_') {
+        Some(u) => {
+            let d = &rest[u + 1..];
+            let dlc = match d {
+                [c] => hex_val(*c),
+                _ => None,
+            }
+            .ok_or_else(|| format!("bad raw DLC suffix `_{}` (one hex digit 9-F)", excerpt(d)))?;
+            (&rest[..u], Some(dlc))
+        }
+        None => (rest, None),
+    };
+    let n = parse_data(data, &mut buf, 8, "classic")?;
+    let frame = match id {
+        IdKind::Id(id) => Frame::classic(id, &buf[..n]),
+        IdKind::Error(class) => Frame::error(class, &buf[..n]),
+    }
+    .map_err(|e| e.to_string())?;
+    match raw_dlc {
+        None => Ok(frame),
+        Some(_) if frame.kind() == FrameKind::Error => Err("bad raw DLC: not allowed on an error frame".into()),
+        Some(dlc) => frame.with_raw_dlc(dlc).map_err(|e| format!("bad raw DLC: {e}")),
+    }
+}
+
+const HEX_UPPER: &[u8; 16] = b"0123456789ABCDEF";
+
+/// Append the candump text of `frame` (`123#DEADBEEF`, `123##1…`, `123#R4`, …) to `out`.
+/// At most 3 + 8 + 2 + 1 + 128 bytes; `out` is not cleared first.
+pub fn format_frame<S: ByteSink + ?Sized>(out: &mut S, frame: &Frame) {
+    let id = frame.id();
+    match frame.kind() {
+        FrameKind::Error => push_hex_u32(out, id.raw() | CAN_ERR_FLAG, 8),
+        _ => match id {
+            CanId::Standard(raw) => push_hex_u32(out, u32::from(raw), 3),
+            CanId::Extended(raw) => push_hex_u32(out, raw, 8),
+        },
+    }
+    out.push(b'#');
+    if frame.kind() == FrameKind::Remote {
+        out.push(b'R');
+        if frame.len() > 0 {
+            out.push(HEX_UPPER[frame.len() & 0xF]);
+            if let Some(d) = frame.raw_dlc() {
+                out.push(b'_');
+                out.push(HEX_UPPER[usize::from(d & 0xF)]);
+            }
+        }
+        return;
+    }
+    if frame.is_fd() {
+        out.push(b'#');
+        out.push(HEX_UPPER[usize::from(frame.flags().0 & 0xF)]);
+    }
+    for &b in frame.data() {
+        out.push(HEX_UPPER[usize::from(b >> 4)]);
+        out.push(HEX_UPPER[usize::from(b & 0xF)]);
+    }
+    if let Some(d) = frame.raw_dlc() {
+        out.push(b'_');
+        out.push(HEX_UPPER[usize::from(d & 0xF)]);
+    }
+}
+
+fn push_hex_u32<S: ByteSink + ?Sized>(out: &mut S, v: u32, digits: u32) {
+    for i in (0..digits).rev() {
+        out.push(HEX_UPPER[((v >> (4 * i)) & 0xF) as usize]);
+    }
+}
+
+/// Append `(SSSSSSSSSS.UUUUUU)` (candump `-l`: 10-digit zero-padded seconds, microseconds).
+pub fn format_timestamp<S: ByteSink + ?Sized>(out: &mut S, time: Timestamp) {
+    let ns = time.as_nanos();
+    let secs = ns / 1_000_000_000;
+    let us = (ns % 1_000_000_000) / 1_000;
+    out.push(b'(');
+    push_decimal(out, secs, 10);
+    out.push(b'.');
+    push_decimal(out, us, 6);
+    out.push(b')');
+}
+
+/// Append `v` in decimal, zero-padded to at least `width` digits.
+pub fn push_decimal<S: ByteSink + ?Sized>(out: &mut S, mut v: u64, width: usize) {
+    let mut tmp = [0u8; 20];
+    let mut i = tmp.len();
+    loop {
+        i -= 1;
+        tmp[i] = b'0' + (v % 10) as u8;
+        v /= 10;
+        if v == 0 {
+            break;
+        }
+    }
+    for _ in (tmp.len() - i)..width {
+        out.push(b'0');
+    }
+    out.extend_from_slice(&tmp[i..]);
+}
+
+/// Append a whole candump log line without the newline.
+pub fn format_line<S: ByteSink + ?Sized>(out: &mut S, frame: &TimedFrame) {
+    format_timestamp(out, frame.time);
+    out.push(b' ');
+    out.extend_from_slice(frame.iface.as_str().as_bytes());
+    out.push(b' ');
+    format_frame(out, &frame.frame);
+}
+
+/// Write one frame as a candump log line (with trailing newline). Formats on the stack and
+/// issues one `write_all`.
+pub fn write_line<W: Write>(out: &mut W, frame: &TimedFrame) -> std::io::Result<()> {
+    let mut line = StackLine::default();
+    format_line(&mut line, frame);
+    line.push(b'\n');
+    out.write_all(line.as_slice())
+}
+
+/// Where the formatters append bytes: a `Vec<u8>` or a fixed stack buffer.
+pub trait ByteSink {
+    /// Append one byte.
+    fn push(&mut self, b: u8);
+    /// Append bytes.
+    fn extend_from_slice(&mut self, b: &[u8]);
+}
+
+impl ByteSink for Vec<u8> {
+    #[inline]
+    fn push(&mut self, b: u8) {
+        Vec::push(self, b);
+    }
+    #[inline]
+    fn extend_from_slice(&mut self, b: &[u8]) {
+        Vec::extend_from_slice(self, b);
+    }
+}
+
+/// A fixed 256-byte line buffer on the stack (a candump line is at most ~170 bytes; excess is
+/// dropped, never a panic).
+#[derive(Debug)]
+pub struct StackLine {
+    len: usize,
+    buf: [u8; 256],
+}
+
+impl Default for StackLine {
+    fn default() -> Self {
+        Self { len: 0, buf: [0; 256] }
+    }
+}
+
+impl StackLine {
+    /// The bytes so far.
+    pub fn as_slice(&self) -> &[u8] {
+        &self.buf[..self.len]
+    }
+}
+
+impl ByteSink for StackLine {
+    #[inline]
+    fn push(&mut self, b: u8) {
+        if self.len < self.buf.len() {
+            self.buf[self.len] = b;
+            self.len += 1;
+        }
+    }
+    #[inline]
+    fn extend_from_slice(&mut self, b: &[u8]) {
+        let n = b.len().min(self.buf.len() - self.len);
+        self.buf[self.len..self.len + n].copy_from_slice(&b[..n]);
+        self.len += n;
+    }
 }
 
 /// Reads a candump log line by line.
@@ -52,18 +448,98 @@ pub struct LogReader<R> {
     pub skipped: u64,
     /// Lines read so far.
     pub line_no: u64,
+    /// Reused line buffer (no per-line allocation).
+    buf: Vec<u8>,
 }
 
 impl<R: BufRead> LogReader<R> {
     /// A reader over `inner`.
     pub fn new(inner: R, skip_bad: bool) -> Self {
-        Self { inner, skip_bad, skipped: 0, line_no: 0 }
+        Self { inner, skip_bad, skipped: 0, line_no: 0, buf: Vec::with_capacity(256) }
+    }
+
+    /// The raw bytes of the line last returned (or skipped), without its line ending.
+    pub fn last_line(&self) -> &[u8] {
+        let mut end = self.buf.len();
+        while end > 0 && matches!(self.buf[end - 1], b'\n' | b'\r') {
+            end -= 1;
+        }
+        &self.buf[..end]
+    }
+
+    /// Read the next frame; `Ok(None)` at end of input. Like [`Iterator::next`] without the
+    /// `Option<Result>` wrapping.
+    pub fn next_frame(&mut self) -> Result<Option<TimedFrame>, ReadError> {
+        loop {
+            self.buf.clear();
+            let n = <&mut R as std::io::Read>::take(&mut self.inner, MAX_LINE_LEN as u64 + 1).read_until(b'\n', &mut self.buf)?;
+            if n == 0 {
+                return Ok(None);
+            }
+            self.line_no += 1;
+            let result = if self.buf.len() > MAX_LINE_LEN && self.buf.last() != Some(&b'\n') {
+                // Discard the rest of the over-long line.
+                loop {
+                    let avail = self.inner.fill_buf()?;
+                    if avail.is_empty() {
+                        break;
+                    }
+                    match avail.iter().position(|&c| c == b'\n') {
+                        Some(p) => {
+                            self.inner.consume(p + 1);
+                            break;
+                        }
+                        None => {
+                            let l = avail.len();
+                            self.inner.consume(l);
+                        }
+                    }
+                }
+                Err(err(self.line_no, format!("line too long (more than {MAX_LINE_LEN} bytes)")))
+            } else {
+                parse_bytes(&self.buf, self.line_no)
+            };
+            match result {
+                Ok(Some(f)) => return Ok(Some(f)),
+                Ok(None) => continue,
+                Err(e) if self.skip_bad => {
+                    self.skipped += 1;
+                    let _ = e;
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
     }
 }
 
 impl<R: BufRead> Iterator for LogReader<R> {
     type Item = Result<TimedFrame, ReadError>;
     fn next(&mut self) -> Option<Self::Item> {
-        todo!("foundation issue")
+        self.next_frame().transpose()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_the_doc_example() {
+        let f = parse_line("(1436509052.249713) can0 123#DEADBEEF", 1).ok().flatten();
+        let f = f.map(|f| (f.time.as_nanos(), f.iface.to_string(), f.frame.id(), f.frame.data().to_vec()));
+        assert_eq!(f, Some((1_436_509_052_249_713_000, "can0".into(), CanId::Standard(0x123), vec![0xDE, 0xAD, 0xBE, 0xEF])));
+    }
+
+    #[test]
+    fn writes_candump_format() {
+        let tf = TimedFrame {
+            time: Timestamp(1_436_509_052_249_713_999),
+            iface: IfaceName::new("can0").unwrap_or_else(|| unreachable!()),
+            frame: Frame::classic(CanId::Standard(0x1), &[0xab]).unwrap_or_else(|_| unreachable!()),
+        };
+        let mut out = Vec::new();
+        write_line(&mut out, &tf).unwrap_or_else(|_| unreachable!());
+        assert_eq!(out, b"(1436509052.249713) can0 001#AB\n");
     }
 }
