@@ -363,6 +363,8 @@ impl<W: Write> Printer<W> {
 
     /// One frame. `original`: the log line as read (echoed in absolute mode).
     fn frame(&mut self, tf: &TimedFrame, original: Option<&[u8]>) -> io::Result<()> {
+        // `-t z` counts from the first frame of the source, shown or not (as candump).
+        self.first.get_or_insert(tf.time);
         if self.csv.is_some() {
             return self.csv_frame(tf);
         }
@@ -494,8 +496,9 @@ fn out_err(e: io::Error) -> anyhow::Error {
 }
 
 fn dump_log<W: Write>(p: &mut Printer<W>, path: &PathBuf, skip_bad: bool) -> anyhow::Result<u8> {
-    let name = path.display().to_string();
-    let input: Box<dyn BufRead> = if name == "-" {
+    let is_stdin = path.as_os_str() == "-";
+    let name = if is_stdin { "<stdin>".to_string() } else { path.display().to_string() };
+    let input: Box<dyn BufRead> = if is_stdin {
         Box::new(io::BufReader::with_capacity(1 << 16, io::stdin().lock()))
     } else {
         let f = std::fs::File::open(path).map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?;
