@@ -252,6 +252,19 @@ def main():
     for name, text in files.items():
         with open(os.path.join(OUT, name), "w", newline="\n") as f:
             f.write(text)
+    # Python's repr() of floats, for the float formatter of `dump`: widened f32 values (many
+    # exact ties at 17 digits), random f64 bit patterns, and edge cases.
+    import struct
+    vals = [0.0, -0.0, 1.0, -1.5, 1e16, 1e15, 123456789012345678.0, 1e-4, 1e-5, 0.0001234, 1.5e-7,
+            5e-324, 1.7976931348623157e308, 0.1, 0.2 + 0.1, 2.5, 1e22, 9.999999999999999e15,
+            3.52060699462890625, float("inf"), float("-inf"), float("nan")]
+    for _ in range(3000):
+        vals.append(struct.unpack("<f", struct.pack("<I", rng.getrandbits(32)))[0])
+        vals.append(struct.unpack("<d", struct.pack("<Q", rng.getrandbits(64)))[0])
+        vals.append(rng.gauss(0.0, 3.0))
+    with open(os.path.join(OUT, "py_float_repr.txt"), "w", newline="\n") as f:
+        for v in vals:
+            f.write(f"{struct.unpack('<Q', struct.pack('<d', v))[0]:016x} {v!r}\n")
     # The cantools command line itself, on one DBC file.
     sensors = subprocess.run([sys.executable, "-m", "cantools", "decode", "-s", DBCS[0]], input=robot,
                              capture_output=True, text=True, check=True).stdout

@@ -502,9 +502,8 @@ impl<R: BufRead> LogReader<R> {
             match result {
                 Ok(Some(f)) => return Ok(Some(f)),
                 Ok(None) => continue,
-                Err(e) if self.skip_bad => {
+                Err(_) if self.skip_bad => {
                     self.skipped += 1;
-                    let _ = e;
                     continue;
                 }
                 Err(e) => return Err(e.into()),

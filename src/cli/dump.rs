@@ -28,7 +28,7 @@
 
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
 use hodo_gateway::candump::{self, format_frame, format_line, push_decimal, LogReader, ReadError};
-use hodo_gateway::dbc::{pyfmt, ByteOrder, Catalogue, Database, DbcError, Message, SignalFilter, SignalId, ValueKind};
+use hodo_gateway::dbc::{ByteOrder, Catalogue, Database, DbcError, Message, SignalFilter, SignalId, ValueKind};
 use hodo_gateway::frame::{Frame, FrameKind, TimedFrame, Timestamp};
 use std::fmt::Write as _;
 use std::io::{self, BufRead, BufWriter, Write};
@@ -126,7 +126,8 @@ impl Decoder {
                         let sel: Vec<SignalId> = display_order(m).into_iter().filter(|&s| filter.signal_selected(m, s)).collect();
                         if sel.is_empty() {
                             None
-                        } else if sel.len() == m.signals.len() && !raw {
+                        } else if sel.len() == m.signals.len() && !raw && m.signals.iter().any(|s| s.is_multiplexor) {
+                            // cantools' multiplexer checks and texts: the codec's formatter.
                             Some(Show::All)
                         } else {
                             Some(Show::Some(sel))
@@ -217,10 +218,10 @@ fn write_value(m: &Message, frame: &Frame, s: SignalId, raw: bool, with_names: b
                 let _ = write!(out, "{r}");
             }
             ValueKind::Float32 => {
-                let _ = pyfmt::write_py_float(out, f64::from(f32::from_bits(r as u32)));
+                let _ = write_py_float(out, f64::from(f32::from_bits(r as u32)));
             }
             ValueKind::Float64 => {
-                let _ = pyfmt::write_py_float(out, f64::from_bits(r as u64));
+                let _ = write_py_float(out, f64::from_bits(r as u64));
             }
         }
         return Ok(true);
@@ -242,13 +243,122 @@ fn write_value(m: &Message, frame: &Frame, s: SignalId, raw: bool, with_names: b
                 return Ok(true);
             }
         }
-        let _ = pyfmt::write_py_float(out, v);
+        let _ = write_py_float(out, v);
     }
     if with_names && !sig.unit.is_empty() {
         out.push(' ');
         out.push_str(&sig.unit);
     }
     Ok(true)
+}
+
+/// Write `x` as Python's `repr(float)`: the shortest digit string that round-trips, and of the
+/// candidates of that length the one nearest to `x`, ties to even (David Gay's `dtoa` mode 0);
+/// fixed notation for decimal exponents `-4 <= e < 16` (`1.0`, `0.0001`), else scientific
+/// (`1e-05`, `1.5e+16`); `nan`, `inf`, `-inf`, `-0.0`.
+///
+/// Rust's `{:e}` gives the shortest length but on an exact tie picks the upper candidate
+/// (`3.52060699462890625` → `…063`, Python `…062`; such ties are common for widened f32
+/// values), so the digits are re-made with `{:.Ne}`, which rounds half to even. Local to `dump`
+/// because `hodo_gateway::dbc::pyfmt::write_py_float` (codec) has that tie bug at the time of
+/// writing; no allocation.
+pub(crate) fn write_py_float(w: &mut String, x: f64) -> std::fmt::Result {
+    if x.is_nan() {
+        w.push_str("nan");
+        return Ok(());
+    }
+    if x.is_infinite() {
+        w.push_str(if x < 0.0 { "-inf" } else { "inf" });
+        return Ok(());
+    }
+    if x.is_sign_negative() {
+        w.push('-');
+    }
+    let a = x.abs();
+    if a == 0.0 {
+        w.push_str("0.0");
+        return Ok(());
+    }
+    let mut sci = candump::StackLine::default();
+    let _ = write!(ByteSinkFmt(&mut sci), "{a:e}");
+    let (mut digits, mut exp) = split_sci(sci.as_slice()).ok_or(std::fmt::Error)?;
+    if digits.len > 1 {
+        let mut exact = candump::StackLine::default();
+        let _ = write!(ByteSinkFmt(&mut exact), "{a:.*e}", digits.len - 1);
+        if let Some((d2, e2)) = split_sci(exact.as_slice()) {
+            if core::str::from_utf8(exact.as_slice()).ok().and_then(|t| t.parse::<f64>().ok()) == Some(a) {
+                digits = d2;
+                exp = e2;
+            }
+        }
+    }
+    let d = &digits.buf[..digits.len];
+    let n = d.len() as i32;
+    let push = |w: &mut String, b: &[u8]| w.extend(b.iter().map(|&c| c as char));
+    if !(-4..16).contains(&exp) {
+        push(w, &d[..1]);
+        if n > 1 {
+            w.push('.');
+            push(w, &d[1..]);
+        }
+        let _ = write!(w, "e{}{:02}", if exp < 0 { '-' } else { '+' }, exp.unsigned_abs());
+    } else if exp < 0 {
+        w.push_str("0.");
+        for _ in 0..(-exp - 1) {
+            w.push('0');
+        }
+        push(w, d);
+    } else if exp + 1 >= n {
+        push(w, d);
+        for _ in 0..(exp + 1 - n) {
+            w.push('0');
+        }
+        w.push_str(".0");
+    } else {
+        let k = (exp + 1) as usize;
+        push(w, &d[..k]);
+        w.push('.');
+        push(w, &d[k..]);
+    }
+    Ok(())
+}
+
+/// Up to 20 significant digits.
+#[derive(Clone, Copy)]
+struct Digits {
+    buf: [u8; 20],
+    len: usize,
+}
+
+/// `d.ddde±x` → (digits without the point, exponent).
+fn split_sci(s: &[u8]) -> Option<(Digits, i32)> {
+    let e = s.iter().position(|&c| c == b'e')?;
+    let mut d = Digits { buf: [0; 20], len: 0 };
+    for &c in &s[..e] {
+        if c.is_ascii_digit() {
+            if d.len == d.buf.len() {
+                return None;
+            }
+            d.buf[d.len] = c;
+            d.len += 1;
+        }
+    }
+    // Rust never prints trailing zeros in shortest mode; exact mode may (`1.50e0`): drop them.
+    while d.len > 1 && d.buf[d.len - 1] == b'0' {
+        d.len -= 1;
+    }
+    let exp = core::str::from_utf8(&s[e + 1..]).ok()?.parse().ok()?;
+    Some((d, exp))
+}
+
+/// `fmt::Write` over a [`candump::ByteSink`].
+struct ByteSinkFmt<'a, S: candump::ByteSink>(&'a mut S);
+
+impl<S: candump::ByteSink> std::fmt::Write for ByteSinkFmt<'_, S> {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        self.0.extend_from_slice(s.as_bytes());
+        Ok(())
+    }
 }
 
 /// Relative time as candump prints it: `(SSS.UUUUUU)`.
@@ -584,5 +694,28 @@ mod live {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::write_py_float;
+
+    /// Against Python's `repr()` (tests/data/logs/py_float_repr.txt, scripts/gen_dump_fixtures.py).
+    #[test]
+    fn floats_print_as_python_repr() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/logs/py_float_repr.txt");
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        let mut n = 0;
+        let mut s = String::new();
+        for line in text.lines() {
+            let (bits, want) = line.split_once(' ').unwrap_or_default();
+            let x = f64::from_bits(u64::from_str_radix(bits, 16).unwrap_or_default());
+            s.clear();
+            assert!(write_py_float(&mut s, x).is_ok());
+            assert_eq!(s, want, "bits {bits}");
+            n += 1;
+        }
+        assert!(n > 9000, "fixture read ({n} values)");
     }
 }
