@@ -6,7 +6,8 @@
 //! - [`sosfiltfilt`] is the zero-phase offline filter (default `padtype='odd'`).
 //!
 //! Also: [`sosfilt`] (offline causal, zero initial state), [`sosfilt_zi`] (steady-state initial
-//! state), [`SosFilter::new_steady_state`], [`SosCoeffs::padlen`].
+//! state), [`SosFilter::new_steady_state`], [`SosCoeffs::padlen`], and [`csv::filter_csv`] (the
+//! engine of `hodo-gateway filter`).
 //!
 //! # Design (continuous → discrete)
 //! The analog Butterworth low-pass of order N and angular cutoff ω_a (rad/s) is
@@ -44,6 +45,7 @@
 //! from the steady state [`sosfilt_zi`] scaled by the first sample of that pass. The result has the
 //! squared magnitude response `|H|²` and zero phase; it is not causal (offline only).
 
+pub mod csv;
 mod design;
 
 /// Maximum number of second-order sections (order ≤ 16).
