@@ -2,6 +2,8 @@
 //! CSVs (`scripts/gen_scipy_fixtures.py`): filtered columns within 1e-10·max|x|, every other field
 //! byte-identical.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};

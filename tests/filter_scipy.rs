@@ -9,6 +9,8 @@
 //!   vacuous);
 //! - `sosfilt` / `sosfiltfilt` outputs within 1e-10·max|x|.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::excessive_precision)]
+
 use hodo_gateway::filter::{sosfilt, sosfilt_zi, sosfiltfilt, FilterError, SosCoeffs, SosFilter};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -195,7 +197,7 @@ fn sosfilt_zi_is_the_step_steady_state() {
     // gain from the first sample (1 for Butterworth; to ~1e-9 for the very low cutoffs, whose
     // coefficients are ill-conditioned). Checked on every fixture design.
     let mut worst = 0.0_f64;
-    for (&(order, fc_bits, fs_bits), _) in &scipy_designs() {
+    for &(order, fc_bits, fs_bits) in scipy_designs().keys() {
         let (fc, fs) = (f64::from_bits(fc_bits), f64::from_bits(fs_bits));
         let c = SosCoeffs::butterworth_lowpass(order, fc, fs).expect("design");
         let gain = c.dc_gain();

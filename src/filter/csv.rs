@@ -211,6 +211,7 @@ pub fn filter_csv(input: &[u8], file: &str, spec: &CsvFilterSpec, out: &mut dyn 
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
 

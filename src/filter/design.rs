@@ -148,9 +148,12 @@ fn idx_worst(p: &[C64]) -> Option<usize> {
     let mut best: Option<(usize, f64)> = None;
     for (i, c) in p.iter().enumerate() {
         let d = (1.0 - c.abs()).abs();
-        match best {
-            Some((_, bd)) if !(d < bd) => {}
-            _ => best = Some((i, d)),
+        let better = match best {
+            None => true,
+            Some((_, bd)) => d < bd,
+        };
+        if better {
+            best = Some((i, d));
         }
     }
     best.map(|(i, _)| i)

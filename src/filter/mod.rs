@@ -302,6 +302,7 @@ pub fn sosfiltfilt(coeffs: &SosCoeffs, x: &[f64]) -> Result<Vec<f64>, FilterErro
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::excessive_precision)]
 mod tests {
     use super::*;
 
