@@ -1,0 +1,208 @@
+//! HODO-based joint acceleration estimator (paper 000, eq. 19–23), one joint.
+//!
+//! # Continuous equations
+//! State `x₁ = q̇` (rad/s, measured by differentiating the link encoder), lumped disturbance
+//! `x₂ = w*` (rad/s²) and its derivative `x₃ = ẇ*` (rad/s³). With `e₁ = x₁ − x̂₁`:
+//!
+//! ```text
+//! x̂₁' = f* + x̂₂ + u₁          u₁ = K₁|e₁|^½ sgn e₁ + K₂ e₁
+//! x̂₂' = x̂₃ + u₂               u₂ = K₃ sgn e₁ + K₄ e₁
+//! x̂₃' = u₃                    u₃ = K₅ sgn e₁ + K₆ e₁
+//! f*  = [M̂⁻¹ (τ + τ̂_ext − Ĉ q̇ − ĝ − τ̂_f)]_i            (eq. 19)
+//! ```
+//!
+//! **Typo in the paper.** The first line of eq. 21 is printed as `x̂₁' = ẇ* + x̂₂ + u₁`; we
+//! implement `x̂₁' = f* + x̂₂ + u₁`, which is what eq. 10 (SOSML), eq. 23 (the error dynamics,
+//! obtained by subtracting from `ẋ₁ = f* + w*`), eq. 24 and Fig. 2 all require.
+//!
+//! With external-torque compensation (Sec. V-C) `τ̂_ext` is the GM observer's residual
+//! ([`super::gm`]); without it the caller passes `f` (eq. 8) instead of `f*`. This observer only
+//! sees the resulting scalar `f_star`; the switch lives in the estimator config
+//! (`observer.external_torque_compensation`).
+//!
+//! The joint-acceleration estimate is `q̈̂ = x̂₁' = f* + x̂₂ + u₁` (eq. 24), returned as
+//! [`HodoOutput::accel_rad_s2`]; `x̂₂` is the disturbance observation of Sec. IV-A.
+//!
+//! # Discrete form
+//! Implicit Euler with the set-valued sign, solved in closed form: see [`super`] (module doc) for
+//! the equations `x̂₃⁺ = x̂₃ + h u₃⁺`, `x̂₂⁺ = x̂₂ + h(x̂₃⁺ + u₂⁺)`, `x̂₁⁺ = x̂₁ + h(f* + x̂₂⁺ + u₁⁺)`.
+//! There is no chattering from `sgn`: the sign value is the projection of the prediction error onto
+//! `[−1, 1]` when it is inside the dead band `|s| ≤ h²K₃ + h³K₅`.
+//!
+//! # Stability check (Appendix, eq. 27–28)
+//! With `ζ = (|e₁|^½ sgn e₁, e₂, e₃)`, `ζ' = A ζ / |ζ₁|`. [`hurwitz_report`] checks that `A` is
+//! Hurwitz on `0 < |e₁| ≤ L₁` (Assumption 1). Its characteristic polynomial, with `σ = |e₁|^½`, is
+//!
+//! ```text
+//! λ³ + ½(K₁ + K₂σ) λ² + ½(K₃ + K₄σ²) λ + ½σ(K₅ + K₆σ²)
+//! ```
+//!
+//! All coefficients are positive for `σ > 0`, so by Routh–Hurwitz `A` is Hurwitz iff
+//! `g(σ) = (K₁ + K₂σ)(K₃ + K₄σ²) − 2σ(K₅ + K₆σ²) > 0`. The report samples `σ` densely on
+//! `(0, √L₁]`, evaluates `g` and the eigenvalues, and gives the worst (largest) eigenvalue real part.
+//! At `e₁ = 0` exactly, `A` has a zero eigenvalue (the paper treats that case separately).
+//!
+//! Units: gains `K₁` (rad^½ s^-3/2), `K₂` (1/s), `K₃` (rad/s³), `K₄` (1/s²), `K₅` (rad/s⁴), `K₆` (1/s³).
+
+use super::{positive, GainError, StaCore, StaState};
+
+/// Validated HODO gains and step for one joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HodoParams {
+    core: StaCore,
+}
+
+impl HodoParams {
+    /// Validate gains `[K1..K6]` (all finite and > 0) and the step `dt_s` (s).
+    pub fn new(k: [f64; 6], dt_s: f64) -> Result<Self, GainError> {
+        const NAMES: [&str; 6] = ["k1", "k2", "k3", "k4", "k5", "k6"];
+        for (name, &v) in NAMES.iter().zip(&k) {
+            positive(name, v)?;
+        }
+        positive("dt_s", dt_s)?;
+        Ok(Self { core: StaCore::new(k, dt_s) })
+    }
+    /// The gains `[K1..K6]`.
+    pub fn gains(&self) -> [f64; 6] {
+        self.core.k
+    }
+    /// Step (s).
+    pub fn dt_s(&self) -> f64 {
+        self.core.dt_s
+    }
+}
+
+/// HODO state of one joint. Reset = [`HodoState::new`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HodoState {
+    /// `x̂₁, x̂₂, x̂₃`.
+    pub x: StaState,
+}
+
+/// Output of one HODO step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HodoOutput {
+    /// `q̈̂ = f* + x̂₂ + u₁` (rad/s²).
+    pub accel_rad_s2: f64,
+    /// `x̂₂`: observed lumped disturbance (rad/s²).
+    pub disturbance_rad_s2: f64,
+    /// `x̂₃`: observed disturbance derivative (rad/s³).
+    pub disturbance_rate_rad_s3: f64,
+    /// `x̂₁`: observed velocity (rad/s).
+    pub velocity_rad_s: f64,
+}
+
+impl HodoState {
+    /// A state starting at velocity `dq_rad_s` with zero disturbance estimates.
+    pub fn new(dq_rad_s: f64) -> Self {
+        Self { x: StaState { x1: dq_rad_s, x2: 0.0, x3: 0.0 } }
+    }
+    /// One step with the measured velocity `dq_rad_s` and the nominal term `f_star` (rad/s²).
+    #[inline]
+    pub fn step(&mut self, p: &HodoParams, dq_rad_s: f64, f_star: f64) -> HodoOutput {
+        let s = self.x.step(&p.core, dq_rad_s, f_star);
+        HodoOutput {
+            accel_rad_s2: s.dx1,
+            disturbance_rad_s2: self.x.x2,
+            disturbance_rate_rad_s3: self.x.x3,
+            velocity_rad_s: self.x.x1,
+        }
+    }
+}
+
+/// Result of the Appendix stability check of one joint's HODO gains.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HurwitzReport {
+    /// The bound `L₁` on `|e₁|` (rad/s) of Assumption 1.
+    pub l1_rad_s: f64,
+    /// Whether `A(e₁)` is Hurwitz at every sample of `0 < |e₁| ≤ L₁`.
+    pub hurwitz: bool,
+    /// Largest real part of the eigenvalues of `A` over the samples (1/s-like; < 0 when Hurwitz).
+    pub worst_real_part: f64,
+    /// The `|e₁|` (rad/s) where the largest real part occurs.
+    pub worst_at_e1: f64,
+    /// Smallest value of the Routh–Hurwitz margin `g(σ)` over the samples (> 0 when Hurwitz).
+    pub min_routh_margin: f64,
+    /// Number of samples of `|e₁|^½` (uniform on `[√L₁/n, √L₁]`).
+    pub samples: usize,
+}
+
+/// Number of samples used by [`hurwitz_report`].
+pub const HURWITZ_SAMPLES: usize = 4000;
+
+/// Matrix `A(e₁)` of eq. 28 for a scalar joint, with `σ = |e₁|^½`.
+pub fn appendix_matrix(k: [f64; 6], sigma: f64) -> nalgebra::Matrix3<f64> {
+    let [k1, k2, k3, k4, k5, k6] = k;
+    let e = sigma * sigma;
+    nalgebra::Matrix3::new(
+        -0.5 * (k1 + k2 * sigma), 0.5, 0.0, //
+        -(k3 + e * k4), 0.0, sigma, //
+        -(k5 + e * k6), 0.0, 0.0,
+    )
+}
+
+/// Check the Appendix condition (see the module doc) over `0 < |e₁| ≤ l1_rad_s`.
+pub fn hurwitz_report(p: &HodoParams, l1_rad_s: f64) -> HurwitzReport {
+    let k = p.gains();
+    let [k1, k2, k3, k4, k5, k6] = k;
+    let smax = if l1_rad_s.is_finite() && l1_rad_s > 0.0 { l1_rad_s.sqrt() } else { 0.0 };
+    let mut worst = f64::NEG_INFINITY;
+    let mut worst_at = 0.0;
+    let mut min_margin = f64::INFINITY;
+    let mut ok = smax > 0.0;
+    for i in 1..=HURWITZ_SAMPLES {
+        let sigma = smax * i as f64 / HURWITZ_SAMPLES as f64;
+        let margin = (k1 + k2 * sigma) * (k3 + k4 * sigma * sigma) - 2.0 * sigma * (k5 + k6 * sigma * sigma);
+        min_margin = min_margin.min(margin);
+        let eig = appendix_matrix(k, sigma).complex_eigenvalues();
+        let re = eig.iter().map(|c| c.re).fold(f64::NEG_INFINITY, f64::max);
+        if re > worst {
+            worst = re;
+            worst_at = sigma * sigma;
+        }
+        if !(re < 0.0) || !(margin > 0.0) {
+            ok = false;
+        }
+    }
+    HurwitzReport { l1_rad_s, hurwitz: ok, worst_real_part: worst, worst_at_e1: worst_at, min_routh_margin: min_margin, samples: HURWITZ_SAMPLES }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gains_are_validated() {
+        assert!(HodoParams::new([1.0; 6], 1e-3).is_ok());
+        let e = HodoParams::new([1.0, 1.0, 0.0, 1.0, 1.0, 1.0], 1e-3).unwrap_err();
+        assert_eq!(e.name, "k3");
+        assert!(HodoParams::new([1.0, f64::NAN, 1.0, 1.0, 1.0, 1.0], 1e-3).is_err());
+        assert!(HodoParams::new([1.0; 6], 0.0).is_err());
+    }
+
+    #[test]
+    fn hurwitz_check_matches_routh_criterion() {
+        let good = HodoParams::new([30.0, 300.0, 3000.0, 3.0e4, 1.0e4, 1.0e5], 1e-3).unwrap();
+        let r = hurwitz_report(&good, 1.0);
+        assert!(r.hurwitz, "{r:?}");
+        assert!(r.worst_real_part < 0.0);
+        // Huge K5, K6 break the Routh condition g(σ) > 0 away from σ = 0.
+        let bad = HodoParams::new([1.0, 1.0, 1.0, 1.0, 1.0e3, 1.0e3], 1e-3).unwrap();
+        let r = hurwitz_report(&bad, 1.0);
+        assert!(!r.hurwitz && r.worst_real_part > 0.0 && r.min_routh_margin < 0.0, "{r:?}");
+    }
+
+    #[test]
+    fn characteristic_polynomial_matches_matrix() {
+        let k = [3.0, 5.0, 7.0, 11.0, 13.0, 17.0];
+        let sigma: f64 = 0.7;
+        let a = appendix_matrix(k, sigma);
+        // det(λI − A) at a few λ vs the closed form.
+        for lam in [-2.0, 0.3, 1.5] {
+            let det = (nalgebra::Matrix3::identity() * lam - a).determinant();
+            let poly = lam * lam * lam + 0.5 * (k[0] + k[1] * sigma) * lam * lam + 0.5 * (k[2] + k[3] * sigma * sigma) * lam
+                + 0.5 * sigma * (k[4] + k[5] * sigma * sigma);
+            assert!((det - poly).abs() < 1e-9, "{det} vs {poly}");
+        }
+    }
+}
