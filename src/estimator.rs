@@ -731,20 +731,6 @@ pub struct EstimatorState {
     last: CycleOutput,
 }
 
-/// Set a DF2T cascade to its steady state for a constant input `x` (like `sosfilt_zi · x`).
-fn prime_steady_state(f: &mut SosFilter, x: f64) {
-    let mut u = x;
-    let n = f.coeffs.n_sections.min(f.coeffs.sections.len());
-    for s in 0..n {
-        let [b0, b1, b2, _, a1, a2] = f.coeffs.sections[s];
-        let den = 1.0 + a1 + a2;
-        let g = if den != 0.0 { (b0 + b1 + b2) / den } else { 1.0 };
-        let y = g * u;
-        f.state[s] = [y - b0 * u, b2 * u - a2 * y];
-        u = y;
-    }
-}
-
 impl EstimatorState {
     /// Fresh state for these parameters.
     pub fn new(p: &EstimatorParams) -> Self {
@@ -884,7 +870,7 @@ impl EstimatorState {
             for ch in 0..CHANNELS {
                 if let Some(x) = raw[i][ch] {
                     if !self.filter_primed[i][ch] {
-                        prime_steady_state(&mut self.filters[i][ch], x);
+                        self.filters[i][ch].set_steady_state(x);
                         self.filter_primed[i][ch] = true;
                     }
                     self.filter_in[i][ch] = x;

@@ -241,11 +241,7 @@ impl VelocityState {
             self.y = v;
             if let VelocityKind::Sos(c) = p.kind {
                 // Start the Butterworth at steady state for input v (DC gain 1).
-                let mut f = SosFilter::new(c);
-                for _ in 0..200 {
-                    f.step(v);
-                }
-                self.sos = Some(f);
+                self.sos = Some(SosFilter::new_steady_state(c, v));
             }
             return Some(v);
         }
