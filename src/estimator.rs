@@ -675,9 +675,11 @@ const CH_MOMENTUM: usize = 2;
 const CH_ACCEL: usize = 3;
 const CHANNELS: usize = 4;
 
-/// Number of cycles after good data returns until the dynamics-based estimates (HODO, SOSML,
-/// momentum, GM) are valid again: the first good link angle only re-primes the velocity
-/// difference, the second gives a velocity and the observers run.
+/// Maximum number of cycles after good data returns until the dynamics-based estimates (HODO,
+/// SOSML, momentum, GM) are valid again: after a link-encoder outage the first good link angle
+/// only re-primes the velocity difference and the second gives a velocity, so the observers run
+/// (and the estimates are valid) on the 2nd good cycle; after any other outage (motor encoder)
+/// on the 1st. Accelerometer estimates: on the 1st good cycle, or with the velocity.
 pub const RECOVERY_SAMPLES: usize = 2;
 
 #[derive(Debug, Clone, Copy)]
