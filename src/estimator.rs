@@ -297,21 +297,23 @@ pub struct GmForceConfig {
     pub min_singular_value_m: f64,
 }
 
-/// Default gains (per joint, identical for all joints), tuned at 1 kHz for the 18-bit encoder
-/// quantization (see `tests/paper_hodo.rs`: Sec. IV-A reproduction).
+/// Default gains of the rehabilitation robot (per joint, identical for all joints), tuned at
+/// 1 kHz with the 18-bit encoder quantization on the 3-link robot (`tests/estimator_rehab.rs`).
 ///
 /// The sign gains are small: with velocity from differentiated quantized angles, the
 /// discontinuous terms pass quantization noise, so the linear terms set the bandwidth. HODO:
 /// `s³ + K₂s² + K₄s + K₆` with `K₆ = 0.45 K₂K₄` (Routh: `K₂K₄ > K₆`; Appendix: `K₂K₄ > 2K₆`
-/// keeps `A` Hurwitz for every `L₁`).
+/// keeps `A` Hurwitz for every `L₁`). `K₂ = 450 /s`: higher gains track faster disturbances
+/// (the Sec. IV-A test uses twice the bandwidth, `tests/paper_hodo.rs`) but pass more
+/// velocity-quantization noise; lower gains lean on the nominal model, whose torque term carries
+/// the quantization of both encoders times `k_s` (~0.015 N·m).
 pub mod default_gains {
     /// HODO `[K1..K6]`.
-    pub const HODO: [f64; 6] = [1.0, 900.0, 5.0, 7.0e4, 50.0, 0.45 * 900.0 * 7.0e4];
-    /// SOSML `[K1..K4]`: same `K1, K2` (same noise level), `K4` raised to match the HODO's
-    /// filtered noise.
-    pub const SOSML: [f64; 4] = [1.0, 900.0, 5.0, 8.0e4];
-    /// SMO `[T1, T2, S1, S2]` (momentum units: `S1` in N·m/s).
-    pub const SMO: [f64; 4] = [2.0, 900.0, 10.0, 8.0e4];
+    pub const HODO: [f64; 6] = [1.0, 450.0, 5.0, 1.75e4, 50.0, 0.45 * 450.0 * 1.75e4];
+    /// SOSML `[K1..K4]`: same `K1, K2` as the HODO (same noise level).
+    pub const SOSML: [f64; 4] = [1.0, 450.0, 5.0, 2.0e4];
+    /// SMO `[T1, T2, S1, S2]` (momentum units: `S1` in N·m/s); `S2 = (T2/1.4)²`, damping ≈ 0.7.
+    pub const SMO: [f64; 4] = [2.0, 450.0, 10.0, 1.0e5];
     /// GM `K_m` (1/s): 8 Hz corner.
     pub const GM_KM: f64 = 50.0;
     /// `L₁` (rad/s).
@@ -356,7 +358,7 @@ impl ObserverConfig {
         let v = |x: f64| vec![x; n];
         Self {
             model_friction: true,
-            coulomb_smoothing_rad_s: 0.05,
+            coulomb_smoothing_rad_s: 0.01,
             external_torque_compensation: true,
             gm: GmConfig { km_per_s: v(d::GM_KM) },
             sosml: SosmlConfig { k1: v(d::SOSML[0]), k2: v(d::SOSML[1]), k3: v(d::SOSML[2]), k4: v(d::SOSML[3]) },

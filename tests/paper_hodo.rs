@@ -13,7 +13,7 @@
 //! filter to every estimate). Its coefficients are checked against SciPy in
 //! `tests/filter_scipy.rs`.
 
-use hodo_gateway::estimator::{default_gains, CycleInput, EncoderSample, EstimatorParams, EstimatorState, JointInput, RECOVERY_SAMPLES};
+use hodo_gateway::estimator::{CycleInput, EncoderSample, EstimatorParams, EstimatorState, JointInput, RECOVERY_SAMPLES};
 use hodo_gateway::filter::{SosCoeffs, SosFilter};
 use hodo_gateway::model::{ChainModel, JointVector};
 use hodo_gateway::observer::hodo::{HodoParams, HodoState};
@@ -27,6 +27,13 @@ const QUANTUM: f64 = TAU / 262_144.0;
 /// Sec. IV-B: "gaussian random signal, whose variance is 0.5 and the amplitude is 2.618e-5 rad":
 /// we read this as `2.618e-5 · N(0, 0.5)`, i.e. standard deviation `2.618e-5 · √0.5` rad.
 const GAUSS_SD: f64 = 2.618e-5 * std::f64::consts::FRAC_1_SQRT_2;
+
+/// Sec. IV-A gains (tuned here, see the test doc): HODO `[K1..K6]` with the linear part
+/// `s³ + K2 s² + K4 s + K6`, `K6 = 0.45 K2 K4` (Hurwitz for every L1 by the Appendix check).
+const SEC4A_HODO: [f64; 6] = [1.0, 900.0, 5.0, 7.0e4, 50.0, 0.45 * 900.0 * 7.0e4];
+/// Sec. IV-A SOSML gains: the same K1, K2 (the terms that set the noise, eq. 26) and K3, K4 raised
+/// until its filtered noise matches the HODO's.
+const SEC4A_SOSML: [f64; 4] = [1.0, 900.0, 5.0, 8.0e4];
 
 fn gauss(r: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = r.random_range(f64::MIN_POSITIVE..1.0);
@@ -154,8 +161,8 @@ fn run_pair(kh: [f64; 6], ks: [f64; 4], w: impl Fn(f64) -> f64 + Copy, gauss_sd:
     }
 }
 
-/// Sec. IV-A. Both observers use the gateway's default gains (`default_gains::HODO`, `SOSML`),
-/// tuned to the same noise level: **same noise level** means the RMS of the Butterworth-filtered
+/// Sec. IV-A. Both observers are tuned (`SEC4A_HODO`, `SEC4A_SOSML`: twice the bandwidth of the
+/// rehab defaults, for the 6–8 Hz chirp) to the same noise level: **same noise level** means the RMS of the Butterworth-filtered
 /// acceleration estimate of the joint at rest (w = 0) under the Sec. IV-B Gaussian position noise
 /// plus quantization, which must agree within ±15 % (checked here, not assumed). Then, with the
 /// chirp and the VLX-60 quantization as encoder noise, the RMS error of the (filtered)
@@ -163,8 +170,8 @@ fn run_pair(kh: [f64; 6], ks: [f64; 4], w: impl Fn(f64) -> f64 + Copy, gauss_sd:
 /// for the SOSML, and below 10 % of the 2 rad/s² amplitude.
 #[test]
 fn sec4a_hodo_observes_fast_chirp_disturbance_better_than_sosml() {
-    let kh = default_gains::HODO;
-    let ks = default_gains::SOSML;
+    let kh = SEC4A_HODO;
+    let ks = SEC4A_SOSML;
     let noise = run_pair(kh, ks, |_| 0.0, GAUSS_SD, 11);
     let noise_ratio = noise.hodo_acc / noise.sosml_acc;
     println!(

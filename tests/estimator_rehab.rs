@@ -1,0 +1,146 @@
+//! Estimator-level test on the 3-link rehabilitation robot (`EstimatorParams::rehab_default`).
+//!
+//! The rigid robot tracks a smooth periodic lifting motion of joint 2 (joints 1 and 3 held,
+//! Sec. V's experiment) while a human-like external torque acts on joint 2. The trajectory is
+//! prescribed analytically, so the true `q, q̇, q̈` are exact; the joint torques that produce it
+//! follow from the model's inverse dynamics (`τ = M q̈ + C q̇ + g + τ_f − τ_ext`, friction with the
+//! exact sign). Sensor values follow SENSORS.md: link/motor counts with the default offsets and
+//! directions (the motor angle is `q + τ/k_s`, Hooke's law), and accelerometer volts of the
+//! proper tangential acceleration through the piezo high-pass, computed by finite differences of
+//! the sensor points' forward kinematics (independent of the estimator's triangular solve).
+//!
+//! Checks (after a 1 s start-up): the HODO tracks the true `q̈` of joint 2 within a stated bound
+//! (filtered RMS error < 5 % of the peak acceleration) and beats numerical double
+//! differentiation of the same encoder: filtered (both through the gateway's Butterworth, vs the
+//! equally filtered truth; here the margin is small, because the torque term of the nominal model
+//! carries the quantization of both encoders times `k_s`) and unfiltered (by ≥ 3×); the elastic
+//! torque matches within two encoder quanta; all estimates are valid.
+
+use hodo_gateway::estimator::{AccelSample, CycleInput, EncoderSample, EstimatorConfig, EstimatorParams, EstimatorState, JointInput};
+use hodo_gateway::filter::{SosCoeffs, SosFilter};
+use hodo_gateway::model::{ChainModel, JointVector, STANDARD_GRAVITY};
+use std::f64::consts::{PI, TAU};
+
+const H: f64 = 1e-3;
+
+/// Prescribed motion: joint 2 lifts by 0.6 rad and back at 0.5 Hz.
+fn traj(t: f64) -> (JointVector, JointVector, JointVector) {
+    let w = TAU * 0.5;
+    let a = 0.3;
+    let q = JointVector::new(-0.4, -0.9 + a * (1.0 - (w * t).cos()), 0.3);
+    let dq = JointVector::new(0.0, a * w * (w * t).sin(), 0.0);
+    let ddq = JointVector::new(0.0, a * w * w * (w * t).cos(), 0.0);
+    (q, dq, ddq)
+}
+
+/// Human-like external torque on joint 2 (N·m).
+fn tau_ext(t: f64) -> JointVector {
+    JointVector::new(0.0, 1.5 * (TAU * 1.3 * t).sin() + 0.8 * (TAU * 4.0 * t).sin(), 0.0)
+}
+
+/// Tangential proper acceleration `(p̈ − g)·u⊥(θ_i)` of the sensor on link `i` at radius `r`.
+fn tangential(model: &ChainModel, i: usize, r: f64, t: f64) -> f64 {
+    let pos = |t: f64| {
+        let (q, _, _) = traj(t);
+        let mut th = 0.0;
+        let mut p = [0.0, 0.0];
+        for j in 0..=i {
+            th += q[j];
+            let len = if j == i { r } else { model.links()[j].length_m };
+            p[0] += len * th.cos();
+            p[1] += len * th.sin();
+        }
+        (p, th)
+    };
+    let d = 1e-4;
+    let (p1, _) = pos(t + d);
+    let (p0, th) = pos(t);
+    let (pm, _) = pos(t - d);
+    let g = model.gravity();
+    let acc = [(p1[0] - 2.0 * p0[0] + pm[0]) / (d * d) - g[0], (p1[1] - 2.0 * p0[1] + pm[1]) / (d * d) - g[1]];
+    -th.sin() * acc[0] + th.cos() * acc[1]
+}
+
+#[test]
+fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
+    let mut cfg = EstimatorConfig::rehab_default();
+    cfg.accelerometer.gravity_compensation = true;
+    let p = EstimatorParams::from_config(&cfg).unwrap();
+    let model = p.model;
+    let mut st = EstimatorState::new(&p);
+    let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
+    let (mut f_truth, mut f_num) = (SosFilter::new(bw), SosFilter::new(bw));
+    let beta = 0.5 / (0.5 + H);
+    // Sensor high-pass state per link (same discretization as the gateway's model, started at
+    // rest: the constant gravity reading has decayed before t = 0).
+    let mut hp_prev = [0.0; 3];
+    let mut hp_y = [0.0; 3];
+    let mut q2_hist = [0.0f64; 3];
+    let (mut sq_hodo_raw, mut sq_num_raw) = (0.0, 0.0);
+    let (mut sq_hodo, mut sq_num, mut sq_acc, mut sq_sosml, mut sq_mom, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
+    let mut max_tau_err = 0.0f64;
+    let mut peak = 0.0f64;
+    let mut force_valid = 0usize;
+    for k in 0..5000 {
+        let t = k as f64 * H;
+        let (q, dq, ddq) = traj(t);
+        let ext = tau_ext(t);
+        let tau = model.mass_matrix(&q) * ddq + model.coriolis(&q, &dq) * dq + model.gravity_torque(&q) + model.friction_torque(&dq) - ext;
+        let mut input = CycleInput::default();
+        for i in 0..3 {
+            let jp = &p.joint[i];
+            let theta_m = q[i] + tau[i] / jp.stiffness_nm_per_rad;
+            let link = jp.link_encoder.count_for_angle(q[i]);
+            let motor = jp.motor_encoder.count_for_angle(theta_m);
+            let at = tangential(&model, i, jp.accel.mounting_radius_m, t);
+            if k == 0 {
+                hp_prev[i] = at;
+            }
+            hp_y[i] = if k == 0 { 0.0 } else { beta * (hp_y[i] + at - hp_prev[i]) };
+            hp_prev[i] = at;
+            input.joints[i] = JointInput {
+                motor: Some(EncoderSample { count: motor, error: false }),
+                link: Some(EncoderSample { count: link, error: false }),
+                accel: Some(AccelSample { volts: [jp.accel.mps2_to_volts(0, hp_y[i]), 0.0, 0.0], overload: false, fault: false }),
+            };
+        }
+        let out = st.step(&p, &input);
+        // Numerical double differentiation of the measured joint-2 angle.
+        q2_hist = [q2_hist[1], q2_hist[2], out.joints[1].q_rad];
+        let num = if k >= 2 { (q2_hist[2] - 2.0 * q2_hist[1] + q2_hist[0]) / (H * H) } else { 0.0 };
+        let num_f = f_num.step(num);
+        let truth_f = f_truth.step(if k == 0 { 0.0 } else { ddq[1] });
+        if t >= 1.0 {
+            let j = out.joints[1];
+            assert!(j.valid.hodo && j.valid.sosml && j.valid.momentum && j.valid.accelerometer && j.valid.torque && j.valid.ext_torque, "{:?}", j.valid);
+            sq_hodo += (j.hodo - truth_f).powi(2);
+            sq_hodo_raw += (j.hodo_raw - ddq[1]).powi(2);
+            // The second difference is centred one sample back.
+            sq_num_raw += (num - traj(t - H).2[1]).powi(2);
+            sq_num += (num_f - truth_f).powi(2);
+            sq_acc += (j.accelerometer - truth_f).powi(2);
+            sq_sosml += (j.sosml - truth_f).powi(2);
+            sq_mom += (j.momentum - truth_f).powi(2);
+            n += 1;
+            peak = peak.max(truth_f.abs());
+            for i in 0..3 {
+                max_tau_err = max_tau_err.max((out.joints[i].torque_nm - tau[i]).abs());
+            }
+            force_valid += out.gm_force_valid as usize;
+        }
+    }
+    let r = |s: f64| (s / n as f64).sqrt();
+    let (hodo, num, acc, sosml, mom) = (r(sq_hodo), r(sq_num), r(sq_acc), r(sq_sosml), r(sq_mom));
+    println!("joint 2, filtered, vs filtered truth (peak {peak:.2} rad/s²), RMS errors: HODO {hodo:.4}, SOSML {sosml:.4}, momentum {mom:.4}, accelerometer {acc:.4}, numerical 2nd difference {num:.4} rad/s²");
+    let (hodo_raw, num_raw) = (r(sq_hodo_raw), r(sq_num_raw));
+    println!("unfiltered: HODO {hodo_raw:.3}, numerical 2nd difference {num_raw:.3} rad/s² RMS");
+    println!("max elastic-torque error {max_tau_err:.4} N·m; gm_force valid in {force_valid}/{n} cycles");
+    // Stated bound: HODO RMS error below 5 % of the peak joint-2 acceleration (≈ 1.18 rad/s²).
+    assert!(hodo < 0.05 * peak, "HODO RMS {hodo} vs peak {peak}");
+    assert!(hodo < num, "HODO {hodo} must beat numerical differentiation {num} (filtered)");
+    assert!(3.0 * hodo_raw < num_raw, "HODO {hodo_raw} must beat numerical differentiation {num_raw} (unfiltered) by 3×");
+    let ks_max = p.joint.iter().map(|j| j.stiffness_nm_per_rad).fold(0.0, f64::max);
+    assert!(max_tau_err <= 2.0 * ks_max * TAU / 262_144.0, "torque error {max_tau_err}");
+    assert_eq!(force_valid, n);
+    let _ = (PI, STANDARD_GRAVITY);
+}
