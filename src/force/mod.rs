@@ -1,1 +1,275 @@
-//! (stub: to be filled by its issue)
+//! Robust interaction-force estimation with an unknown load (paper 002: Lichiardopol, van de
+//! Wouw & Nijmeijer), its gain verification, the NDOB baseline and the comanipulation assist
+//! mode.
+//!
+//! - [`robust`]: the estimator/controller (eq. 6–15, Remark 3), force and torque forms,
+//!   numerical differentiation helper. Config/state split: [`robust::RobustParams`] +
+//!   [`robust::RobustState`].
+//! - [`lmi`]: Theorem 2 (eq. 17–21), settling time (Sec. 4.4), Theorem 4 (eq. 26–41), sampled
+//!   loop check; [`lmi::GainReport`] implements `Display` for `check-config`.
+//! - [`ndob`]: Chen et al. (2000) nonlinear disturbance observer with a nominal load.
+//! - [`assist`]: Sec. 4 estimation/amplification cycle with enable, validity, torque and rate
+//!   limits, as a pure state machine.
+//! - [`operator`]: the emulated human operator of Sec. 5.2 (for the simulator and tests).
+//!
+//! [`ForceConfig`] is the serde (TOML) form, validated once by [`ForceParams::from_config`]
+//! into immutable parameters; errors name the dotted parameter path (`force.robust.gains[1]`).
+//!
+//! # Per-cycle use by the gateway core (1 kHz)
+//! ```ignore
+//! // once: let fp = ForceParams::from_config(&cfg.force, &model, dt_s)?;
+//! //       let mut robust = RobustState::new(&fp.robust); let mut assist = AssistState::new();
+//! //       let mut numdiff = NumDiff::new();
+//! // on an AssistEnable frame: assist.handle_enable(now, enable_bit);
+//! let ddq = match fp.acceleration { AccelSource::Hodo => hodo_ddq, AccelSource::Numdiff => numdiff.step(&fp.numdiff, &dq) };
+//! let plan = assist.plan(&fp.assist, now, inputs_valid);
+//! if plan.restart { robust = RobustState::new(&fp.robust); }
+//! let est = robust.step(&fp.robust, &RobustInput { q, dq, ddq }, plan.hold_estimate());
+//! let cmd = assist.command(&fp.assist, &plan, &AssistTorques { valid: est.valid,
+//!     tau_lin_nm: est.tau_lin_nm, control_nm: est.control_torque_nm, estimate_nm: est.estimate_torque_nm });
+//! // InteractionForce.Fx/Fy = est.force_n, ForceValid = est.valid && est.force_valid (see below)
+//! // AssistCommand: cmd.torque_nm, cmd.active, cmd.phase.bit(), cmd.limited
+//! ```
+//! Note (paper 002, Sec. 3.2): the estimator is an *estimation controller*; `F̂_E` is the
+//! external force only while its torque `τ_lin + Jᵀ F̂` is applied (assist active, estimation
+//! phase). With the loop open `K_0 η` integrates the load velocity and is not a force; the core
+//! should then reset the state every cycle (or flag `ForceValid = 0`).
+
+pub mod assist;
+pub mod lmi;
+pub mod ndob;
+pub mod operator;
+pub mod robust;
+
+use crate::model::{ChainModel, MAX_JOINTS};
+
+pub use assist::{AssistCommand, AssistParams, AssistPhase, AssistPlan, AssistState, AssistTorques, Inhibit};
+pub use lmi::{GainCheckInput, GainReport};
+pub use ndob::{NdobOutput, NdobParams, NdobState};
+pub use operator::{Operator, OperatorOutput, OperatorParams};
+pub use robust::{EtaForm, NumDiff, NumDiffParams, RobustInput, RobustOutput, RobustParams, RobustState};
+
+/// Largest supported estimator order `p`.
+pub const MAX_ORDER: usize = 4;
+
+/// A force/assist parameter is invalid; `path` is the dotted config path.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{path}: {what}")]
+pub struct ForceParamError {
+    /// Dotted path, e.g. `force.robust.gains[1]`.
+    pub path: String,
+    /// What is wrong and what was expected.
+    pub what: String,
+}
+
+impl ForceParamError {
+    /// Build an error.
+    pub fn new(path: impl Into<String>, what: impl Into<String>) -> Self {
+        Self { path: path.into(), what: what.into() }
+    }
+}
+
+/// Source of the joint accelerations fed to the estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AccelSource {
+    /// HODO estimate (paper 000) from the estimation core.
+    #[default]
+    Hodo,
+    /// Backward difference of the joint velocities ([`NumDiff`]).
+    Numdiff,
+}
+
+/// `[force.robust]`.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobustConfig {
+    /// Run the estimator.
+    pub enabled: bool,
+    /// `cartesian` (`η^(p) = J^{-T} P_M`) or `torque` (Remark 3).
+    pub form: EtaForm,
+    /// `[K_0, K_1, …, K_p]`, `1 ≤ p ≤ 4`.
+    pub gains: Vec<f64>,
+    /// `M_min` (kg).
+    pub mass_min_kg: f64,
+    /// `M_max` (kg).
+    pub mass_max_kg: f64,
+    /// `hodo` or `numdiff`.
+    pub acceleration: AccelSource,
+    /// Low-pass time constant after numerical differentiation (s), 0 = none.
+    pub numdiff_tau_s: f64,
+    /// Damping of the least-squares `J^{-T}` (m).
+    pub damping_m: f64,
+    /// Include the model's joint friction in `τ_lin`.
+    pub model_friction: bool,
+    /// `ρ` to verify in `check-config` (s⁻¹); absent → the largest found.
+    pub rho_target: Option<f64>,
+}
+
+impl Default for RobustConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            form: EtaForm::Cartesian,
+            gains: vec![4000.0, -1.0],
+            mass_min_kg: 3.0,
+            mass_max_kg: 15.0,
+            acceleration: AccelSource::Hodo,
+            numdiff_tau_s: 0.0,
+            damping_m: 0.0,
+            model_friction: false,
+            rho_target: None,
+        }
+    }
+}
+
+/// `[force.ndob]`.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NdobConfig {
+    /// Run the baseline.
+    pub enabled: bool,
+    /// Nominal load (kg).
+    pub nominal_load_kg: f64,
+    /// `L = c·I`, `c` in s⁻¹.
+    pub gain_per_s: f64,
+}
+
+impl Default for NdobConfig {
+    fn default() -> Self {
+        Self { enabled: false, nominal_load_kg: 9.0, gain_per_s: 50.0 }
+    }
+}
+
+/// `[force.assist]`.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AssistConfig {
+    /// Allow torque commands at all.
+    pub enabled: bool,
+    /// Cycle `T` (s).
+    pub cycle_s: f64,
+    /// Estimation phase `T_0` (s).
+    pub estimation_s: f64,
+    /// Desired amplification `Φ`.
+    pub phi: f64,
+    /// Torque limit per joint (N·m).
+    pub max_torque_nm: [f64; MAX_JOINTS],
+    /// Rate limit per joint (N·m/s).
+    pub max_rate_nm_per_s: [f64; MAX_JOINTS],
+    /// Enable-frame timeout (s).
+    pub enable_timeout_s: f64,
+}
+
+impl Default for AssistConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            cycle_s: 0.050,
+            estimation_s: 0.025,
+            phi: 1.0,
+            max_torque_nm: [40.0, 30.0, 15.0],
+            max_rate_nm_per_s: [2e4; 3],
+            enable_timeout_s: 0.010,
+        }
+    }
+}
+
+/// `[force]`: the whole section.
+#[derive(Debug, Clone, PartialEq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ForceConfig {
+    /// Robust estimator.
+    pub robust: RobustConfig,
+    /// NDOB baseline.
+    pub ndob: NdobConfig,
+    /// Assist mode.
+    pub assist: AssistConfig,
+}
+
+/// Immutable, validated force parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForceParams {
+    /// Run the robust estimator.
+    pub robust_enabled: bool,
+    /// Robust estimator.
+    pub robust: RobustParams,
+    /// Acceleration source.
+    pub acceleration: AccelSource,
+    /// Numerical differentiation (used when `acceleration = numdiff`).
+    pub numdiff: NumDiffParams,
+    /// NDOB baseline, when enabled.
+    pub ndob: Option<NdobParams>,
+    /// Assist mode.
+    pub assist: AssistParams,
+    /// `ρ` to verify.
+    pub rho_target: Option<f64>,
+}
+
+impl ForceParams {
+    /// Validate `cfg` for the robot `model` (without load) at the gateway period `dt_s`.
+    pub fn from_config(cfg: &ForceConfig, model: &ChainModel, dt_s: f64) -> Result<Self, ForceParamError> {
+        let r = &cfg.robust;
+        if !(r.damping_m.is_finite() && r.damping_m >= 0.0) {
+            return Err(ForceParamError::new("force.robust.damping_m", format!("must be >= 0 and finite, got {}", r.damping_m)));
+        }
+        if let Some(t) = r.rho_target {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(ForceParamError::new("force.robust.rho_target", format!("must be positive and finite, got {t}")));
+            }
+        }
+        let robust = RobustParams::new(*model, r.form, &r.gains, dt_s, r.mass_min_kg, r.mass_max_kg)?
+            .with_damping_m(r.damping_m)
+            .with_model_friction(r.model_friction);
+        let numdiff = NumDiffParams::new(dt_s, r.numdiff_tau_s)?;
+        let ndob = if cfg.ndob.enabled { Some(NdobParams::new(*model, cfg.ndob.nominal_load_kg, cfg.ndob.gain_per_s, dt_s)?) } else { None };
+        let a = &cfg.assist;
+        let assist = AssistParams::new(a.enabled, a.cycle_s, a.estimation_s, a.phi, a.max_torque_nm, a.max_rate_nm_per_s, a.enable_timeout_s, dt_s, model.joints())?;
+        if a.enabled && !r.enabled {
+            return Err(ForceParamError::new("force.assist.enabled", "assist needs force.robust.enabled = true"));
+        }
+        Ok(Self { robust_enabled: r.enabled, robust, acceleration: r.acceleration, numdiff, ndob, assist, rho_target: r.rho_target })
+    }
+
+    /// Defaults for the built-in rehabilitation robot at 1 kHz.
+    pub fn rehab_default() -> Result<Self, ForceParamError> {
+        Self::from_config(&ForceConfig::default(), &ChainModel::rehab_3link(), 1e-3)
+    }
+
+    /// Gain verification of the configured estimator (Theorem 2 and, with assist's `T_0`,
+    /// Theorem 4).
+    pub fn gain_report(&self) -> GainReport {
+        lmi::verify(&GainCheckInput::from_params(&self.robust, self.rho_target, Some(self.assist.estimation_s())))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_config_round_trips_and_validates() {
+        let text = toml::to_string(&ForceConfig::default()).expect("serialize");
+        let back: ForceConfig = toml::from_str(&text).expect("parse");
+        assert_eq!(back, ForceConfig::default());
+        let p = ForceParams::rehab_default().expect("valid");
+        let rep = p.gain_report();
+        assert!(rep.all_ok(), "{rep}");
+        assert!(rep.estimation_exceeds_settling == Some(true), "{rep}");
+    }
+
+    #[test]
+    fn unknown_fields_and_bad_values_name_the_path() {
+        let e = toml::from_str::<ForceConfig>("[robust]\ngain = [1.0]\n").unwrap_err();
+        assert!(e.to_string().contains("gain"), "{e}");
+        let cfg: ForceConfig = toml::from_str("[robust]\ngains = [1000.0, -1.0]\nmass_min_kg = 0.5\n").expect("parse");
+        let e = ForceParams::from_config(&cfg, &ChainModel::rehab_3link(), 1e-3).unwrap_err();
+        assert_eq!(e.path, "force.robust.gains[1]", "{e}");
+        let cfg: ForceConfig = toml::from_str("[assist]\nestimation_s = 0.06\n").expect("parse");
+        let e = ForceParams::from_config(&cfg, &ChainModel::rehab_3link(), 1e-3).unwrap_err();
+        assert_eq!(e.path, "force.assist.estimation_s");
+        let cfg: ForceConfig = toml::from_str("[assist]\nmax_rate_nm_per_s = [1.0, 0.0, 1.0]\n").expect("parse");
+        let e = ForceParams::from_config(&cfg, &ChainModel::rehab_3link(), 1e-3).unwrap_err();
+        assert_eq!(e.path, "force.assist.max_rate_nm_per_s[1]");
+    }
+}

@@ -1,0 +1,430 @@
+//! Assist mode: the human–robot comanipulation strategy of paper 002, Sec. 4, as a pure state
+//! machine with time passed in.
+//!
+//! # Strategy (eq. 45–49)
+//! Each cycle `[kT, (k+1)T)` has an *estimation phase* `[kT, kT + T_0)` in which the robust
+//! estimator runs and its own torque `τ_lin + Jᵀ F̂` is applied (`F̂ ≈ −F_H`: the robot holds the
+//! load), and an *amplification phase* `[kT + T_0, (k+1)T)` in which the estimate is frozen
+//! (eq. 23) and the robot applies `τ_lin + Ψ·Jᵀ F̂_H(kT + T_0)`. With
+//! `Ψ = (Φ T + T_0)/(T − T_0)` (eq. 49) the cycle-average robot force is `Φ·F_H`
+//! (Φ = 3, T = 10 ms, T_0 = 5 ms → Ψ = 7). The joint-space form `Jᵀ F̂_H` is formed by the
+//! estimator from the frozen Cartesian estimate and the current `J` (torque form: the frozen
+//! `τ̂_E`).
+//!
+//! # Safety logic
+//! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
+//! frame had `Enable = 1` and arrived no more than `enable_timeout_s` ago, the caller's inputs
+//! are valid (fresh sensors, valid estimator output) and the requested torques are finite.
+//! Otherwise the command is zero torque with `active = false` and an [`Inhibit`] reason, *in the
+//! same step* the condition is first seen (so at most one 1 ms cycle after the enable timeout
+//! expires, within the required 2 cycles). Active commands are clipped per joint to
+//! `±max_torque_nm` and rate limited to `max_rate_nm_per_s·dt` per step (the limiter starts
+//! from zero torque on every activation); `limited` reports any clipping. Dropping to zero on
+//! inhibition is *not* rate limited.
+//!
+//! # Use per 1 ms cycle
+//! 1. `plan = state.plan(&p, now, inputs_valid)` — decides activity and the phase;
+//! 2. if `plan.restart`: reset the robust estimator (fresh state: null initial estimate, so
+//!    the first commands do not carry an estimate integrated while the loop was open);
+//! 3. run the estimator with `hold = plan.hold_estimate()`;
+//! 4. `cmd = state.command(&p, &plan, &AssistTorques { … })` and emit `AssistCommand`.
+//!
+//! Allocation-free and panic-free.
+
+use super::ForceParamError;
+use crate::frame::Timestamp;
+use crate::model::{JointVector, MAX_JOINTS};
+
+/// Immutable assist parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AssistParams {
+    enabled: bool,
+    cycle_ns: u64,
+    estimation_ns: u64,
+    phi: f64,
+    psi: f64,
+    max_torque_nm: [f64; MAX_JOINTS],
+    max_step_nm: [f64; MAX_JOINTS],
+    max_rate_nm_per_s: [f64; MAX_JOINTS],
+    enable_timeout_ns: u64,
+    dt_s: f64,
+    joints: usize,
+}
+
+/// Phase of the assist cycle (the DBC `Phase` bit: 0 estimation, 1 amplification).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AssistPhase {
+    /// `[kT, kT + T_0)`: estimate, apply `τ_lin + Jᵀ F̂`.
+    #[default]
+    Estimation,
+    /// `[kT + T_0, (k+1)T)`: hold the estimate, apply `τ_lin + Ψ Jᵀ F̂_H`.
+    Amplification,
+}
+
+impl AssistPhase {
+    /// The DBC `Phase` bit.
+    pub fn bit(self) -> bool {
+        matches!(self, AssistPhase::Amplification)
+    }
+}
+
+/// Why commanding is inhibited.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Inhibit {
+    /// Assist disabled in config.
+    Disabled,
+    /// No enable frame seen yet, or the last one had `Enable = 0`.
+    NotEnabled,
+    /// The enable frame stopped arriving (timeout).
+    EnableTimeout,
+    /// Stale or invalid sensor inputs or estimator output.
+    InvalidInputs,
+}
+
+impl AssistParams {
+    /// Validate and build. `cycle_s = T`, `estimation_s = T_0` (both rounded to ns), `phi = Φ`,
+    /// `dt_s` the gateway period (for the rate limit), `joints` the joint count.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        enabled: bool,
+        cycle_s: f64,
+        estimation_s: f64,
+        phi: f64,
+        max_torque_nm: [f64; MAX_JOINTS],
+        max_rate_nm_per_s: [f64; MAX_JOINTS],
+        enable_timeout_s: f64,
+        dt_s: f64,
+        joints: usize,
+    ) -> Result<Self, ForceParamError> {
+        if !(cycle_s.is_finite() && cycle_s > 0.0 && cycle_s < 10.0) {
+            return Err(ForceParamError::new("force.assist.cycle_s", format!("must be in (0, 10) s, got {cycle_s}")));
+        }
+        if !(estimation_s.is_finite() && estimation_s > 0.0 && estimation_s < cycle_s) {
+            return Err(ForceParamError::new("force.assist.estimation_s", format!("must be in (0, cycle_s = {cycle_s}) s, got {estimation_s}")));
+        }
+        if !(phi.is_finite() && phi >= 0.0) {
+            return Err(ForceParamError::new("force.assist.phi", format!("must be >= 0 and finite, got {phi}")));
+        }
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(ForceParamError::new("force.assist.dt_s", format!("must be positive and finite, got {dt_s}")));
+        }
+        if !(1..=MAX_JOINTS).contains(&joints) {
+            return Err(ForceParamError::new("force.assist.joints", format!("must be 1..={MAX_JOINTS}, got {joints}")));
+        }
+        if !(enable_timeout_s.is_finite() && enable_timeout_s > 0.0 && enable_timeout_s < 10.0) {
+            return Err(ForceParamError::new("force.assist.enable_timeout_s", format!("must be in (0, 10) s, got {enable_timeout_s}")));
+        }
+        let mut max_step = [0.0; MAX_JOINTS];
+        for i in 0..MAX_JOINTS {
+            if !(max_torque_nm[i].is_finite() && max_torque_nm[i] >= 0.0) {
+                return Err(ForceParamError::new(format!("force.assist.max_torque_nm[{i}]"), format!("must be >= 0 and finite, got {}", max_torque_nm[i])));
+            }
+            if !(max_rate_nm_per_s[i].is_finite() && max_rate_nm_per_s[i] > 0.0) {
+                return Err(ForceParamError::new(format!("force.assist.max_rate_nm_per_s[{i}]"), format!("must be positive and finite, got {}", max_rate_nm_per_s[i])));
+            }
+            max_step[i] = max_rate_nm_per_s[i] * dt_s;
+        }
+        let cycle_ns = (cycle_s * 1e9).round() as u64;
+        let estimation_ns = (estimation_s * 1e9).round() as u64;
+        let psi = (phi * cycle_s + estimation_s) / (cycle_s - estimation_s);
+        Ok(Self {
+            enabled,
+            cycle_ns,
+            estimation_ns,
+            phi,
+            psi,
+            max_torque_nm,
+            max_step_nm: max_step,
+            max_rate_nm_per_s,
+            enable_timeout_ns: (enable_timeout_s * 1e9).round() as u64,
+            dt_s,
+            joints,
+        })
+    }
+
+    /// The paper's comanipulation setting (Sec. 5.2): enabled, `T = 10 ms`, `T_0 = 5 ms`,
+    /// `Φ = 3` (Ψ = 7), 2 joints at 10 kHz, generous limits (500 N·m, 1e7 N·m/s), 10 ms enable
+    /// timeout.
+    pub fn paper_2link() -> Result<Self, ForceParamError> {
+        Self::new(true, 0.010, 0.005, 3.0, [500.0; 3], [1e7; 3], 0.010, 1e-4, 2)
+    }
+
+    /// Default for the rehabilitation robot at 1 kHz: **disabled**; `T = 50 ms`,
+    /// `T_0 = 25 ms` (> `T_s` ≈ 21 ms of [`super::robust::RobustParams::rehab_default`]),
+    /// `Φ = 1` (Ψ = 3), limits 40/30/15 N·m and 20 000 N·m/s, 10 ms enable timeout.
+    pub fn rehab_default() -> Self {
+        match Self::new(false, 0.050, 0.025, 1.0, [40.0, 30.0, 15.0], [2e4; 3], 0.010, 1e-3, 3) {
+            Ok(p) => p,
+            Err(_) => Self {
+                enabled: false,
+                cycle_ns: 50_000_000,
+                estimation_ns: 25_000_000,
+                phi: 1.0,
+                psi: 3.0,
+                max_torque_nm: [0.0; 3],
+                max_step_nm: [0.0; 3],
+                max_rate_nm_per_s: [1.0; 3],
+                enable_timeout_ns: 10_000_000,
+                dt_s: 1e-3,
+                joints: 3,
+            },
+        }
+    }
+
+    /// `Ψ = (Φ T + T_0)/(T − T_0)`.
+    pub fn psi(&self) -> f64 {
+        self.psi
+    }
+    /// `Φ`.
+    pub fn phi(&self) -> f64 {
+        self.phi
+    }
+    /// `T` (s).
+    pub fn cycle_s(&self) -> f64 {
+        self.cycle_ns as f64 * 1e-9
+    }
+    /// `T_0` (s).
+    pub fn estimation_s(&self) -> f64 {
+        self.estimation_ns as f64 * 1e-9
+    }
+    /// Enabled in config.
+    pub fn enabled(&self) -> bool {
+        self.enabled
+    }
+    /// Enable-frame timeout (s).
+    pub fn enable_timeout_s(&self) -> f64 {
+        self.enable_timeout_ns as f64 * 1e-9
+    }
+    /// A copy with `enabled` changed.
+    pub fn with_enabled(mut self, on: bool) -> Self {
+        self.enabled = on;
+        self
+    }
+}
+
+/// Torques requested of the assist logic for this step (N·m), from the robust estimator's
+/// [`super::robust::RobustOutput`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AssistTorques {
+    /// The estimator output is valid.
+    pub valid: bool,
+    /// `τ_lin`.
+    pub tau_lin_nm: JointVector,
+    /// `Jᵀ F̂` (estimation phase).
+    pub control_nm: JointVector,
+    /// `Jᵀ F̂_E`, frozen during amplification.
+    pub estimate_nm: JointVector,
+}
+
+/// Decision of [`AssistState::plan`] for one step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AssistPlan {
+    /// Commands will be live this step (before the estimator-validity check of `command`).
+    pub active: bool,
+    /// Phase of the cycle.
+    pub phase: AssistPhase,
+    /// Assist just became active: reset the robust estimator before stepping it.
+    pub restart: bool,
+    /// Why inactive.
+    pub inhibit: Option<Inhibit>,
+}
+
+impl AssistPlan {
+    /// Whether the estimator must freeze its estimate this step.
+    pub fn hold_estimate(&self) -> bool {
+        self.active && self.phase == AssistPhase::Amplification
+    }
+}
+
+/// One command (the DBC `AssistCommand` frame's content).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AssistCommand {
+    /// Joint torques (N·m), zero when inactive.
+    pub torque_nm: [f64; MAX_JOINTS],
+    /// Command is live.
+    pub active: bool,
+    /// Phase of the cycle.
+    pub phase: AssistPhase,
+    /// A torque or rate limit clipped some joint.
+    pub limited: bool,
+    /// Why inactive (`None` when active).
+    pub inhibit: Option<Inhibit>,
+}
+
+impl AssistCommand {
+    /// `AssistInhibited` of `GatewayStatus`: enabled in config but not commanding.
+    pub fn inhibited(&self) -> bool {
+        !self.active && !matches!(self.inhibit, Some(Inhibit::Disabled))
+    }
+}
+
+/// Per-run state. Reset = [`AssistState::new`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AssistState {
+    last_enable: Option<Timestamp>,
+    enable_bit: bool,
+    active: bool,
+    origin: Timestamp,
+    prev_torque: [f64; MAX_JOINTS],
+}
+
+impl AssistState {
+    /// Fresh state: inactive, no enable seen.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Handle a decoded `AssistEnable` frame received at `now`.
+    pub fn handle_enable(&mut self, now: Timestamp, enable: bool) {
+        self.last_enable = Some(now);
+        self.enable_bit = enable;
+    }
+
+    /// Whether assist is currently live.
+    pub fn is_active(&self) -> bool {
+        self.active
+    }
+
+    fn inhibit_reason(&self, p: &AssistParams, now: Timestamp, inputs_valid: bool) -> Option<Inhibit> {
+        if !p.enabled {
+            return Some(Inhibit::Disabled);
+        }
+        match self.last_enable {
+            None => return Some(Inhibit::NotEnabled),
+            Some(t) => {
+                if now.saturating_sub(t) > p.enable_timeout_ns {
+                    return Some(Inhibit::EnableTimeout);
+                }
+                if !self.enable_bit {
+                    return Some(Inhibit::NotEnabled);
+                }
+            }
+        }
+        if !inputs_valid {
+            return Some(Inhibit::InvalidInputs);
+        }
+        None
+    }
+
+    fn stop(&mut self) {
+        self.active = false;
+        self.prev_torque = [0.0; MAX_JOINTS];
+    }
+
+    /// Decide this step's activity and phase. `inputs_valid`: all sensor inputs fresh and valid.
+    pub fn plan(&mut self, p: &AssistParams, now: Timestamp, inputs_valid: bool) -> AssistPlan {
+        match self.inhibit_reason(p, now, inputs_valid) {
+            Some(r) => {
+                self.stop();
+                AssistPlan { active: false, phase: AssistPhase::Estimation, restart: false, inhibit: Some(r) }
+            }
+            None => {
+                let restart = !self.active;
+                if restart {
+                    self.active = true;
+                    self.origin = now;
+                    self.prev_torque = [0.0; MAX_JOINTS];
+                }
+                let in_cycle = now.saturating_sub(self.origin) % p.cycle_ns.max(1);
+                let phase = if in_cycle < p.estimation_ns { AssistPhase::Estimation } else { AssistPhase::Amplification };
+                AssistPlan { active: true, phase, restart, inhibit: None }
+            }
+        }
+    }
+
+    /// Form the command of this step from the plan and the estimator's torques.
+    pub fn command(&mut self, p: &AssistParams, plan: &AssistPlan, t: &AssistTorques) -> AssistCommand {
+        if !plan.active || !self.active {
+            self.stop();
+            return AssistCommand { phase: plan.phase, inhibit: plan.inhibit.or(Some(Inhibit::InvalidInputs)), ..AssistCommand::default() };
+        }
+        let mut want = [0.0; MAX_JOINTS];
+        for (i, w) in want.iter_mut().enumerate().take(p.joints) {
+            *w = match plan.phase {
+                AssistPhase::Estimation => t.tau_lin_nm[i] + t.control_nm[i],
+                AssistPhase::Amplification => t.tau_lin_nm[i] + p.psi * t.estimate_nm[i],
+            };
+        }
+        if !t.valid || !want.iter().all(|x| x.is_finite()) {
+            self.stop();
+            return AssistCommand { phase: plan.phase, inhibit: Some(Inhibit::InvalidInputs), ..AssistCommand::default() };
+        }
+        let mut out = [0.0; MAX_JOINTS];
+        let mut limited = false;
+        for i in 0..p.joints {
+            let lim = p.max_torque_nm[i];
+            let mut v = want[i].clamp(-lim, lim);
+            let prev = self.prev_torque[i];
+            let step = p.max_step_nm[i];
+            v = v.clamp(prev - step, prev + step);
+            if v != want[i] {
+                limited = true;
+            }
+            out[i] = v;
+        }
+        self.prev_torque = out;
+        AssistCommand { torque_nm: out, active: true, phase: plan.phase, limited, inhibit: None }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ms(t: u64) -> Timestamp {
+        Timestamp::from_micros(t * 1000)
+    }
+
+    #[test]
+    fn psi_of_the_paper_is_7() {
+        let p = AssistParams::paper_2link().expect("valid");
+        assert!((p.psi() - 7.0).abs() < 1e-12, "{}", p.psi());
+        assert!((AssistParams::rehab_default().psi() - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn phases_follow_the_cycle() {
+        let p = AssistParams::new(true, 0.010, 0.005, 3.0, [100.0; 3], [1e9; 3], 0.010, 1e-3, 2).expect("valid");
+        let mut s = AssistState::new();
+        let mut phases = vec![];
+        for k in 0..20u64 {
+            s.handle_enable(ms(k), true);
+            let plan = s.plan(&p, ms(k), true);
+            assert!(plan.active);
+            assert_eq!(plan.restart, k == 0);
+            phases.push(plan.phase.bit());
+        }
+        let expect: Vec<bool> = (0..20).map(|k| k % 10 >= 5).collect();
+        assert_eq!(phases, expect);
+    }
+
+    #[test]
+    fn limits_clip_torque_and_rate() {
+        let p = AssistParams::new(true, 0.010, 0.005, 3.0, [10.0; 3], [2000.0; 3], 0.010, 1e-3, 2).expect("valid");
+        let mut s = AssistState::new();
+        s.handle_enable(ms(0), true);
+        let plan = s.plan(&p, ms(0), true);
+        let t = AssistTorques { valid: true, tau_lin_nm: JointVector::new(50.0, -1.0, 0.0), ..Default::default() };
+        let c = s.command(&p, &plan, &t);
+        assert!(c.active && c.limited);
+        assert_eq!(c.torque_nm, [2.0, -1.0, 0.0]); // rate: 2000 N·m/s · 1 ms
+        let mut last = c;
+        for k in 1..10 {
+            s.handle_enable(ms(k), true);
+            let plan = s.plan(&p, ms(k), true);
+            last = s.command(&p, &plan, &t);
+        }
+        assert_eq!(last.torque_nm[0], 10.0);
+        assert!(last.limited);
+    }
+
+    #[test]
+    fn disabled_in_config_never_commands() {
+        let p = AssistParams::paper_2link().expect("valid").with_enabled(false);
+        let mut s = AssistState::new();
+        s.handle_enable(ms(0), true);
+        let plan = s.plan(&p, ms(0), true);
+        let c = s.command(&p, &plan, &AssistTorques { valid: true, tau_lin_nm: JointVector::new(1.0, 1.0, 0.0), ..Default::default() });
+        assert!(!c.active && c.torque_nm == [0.0; 3] && c.inhibit == Some(Inhibit::Disabled) && !c.inhibited());
+    }
+}

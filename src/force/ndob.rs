@@ -1,0 +1,154 @@
+//! Baseline: the nonlinear disturbance observer (NDOB) of Chen, Ballance, Gawthrop & O'Reilly
+//! (2000; ref. [39] of paper 002), with a *nominal* load mass — the comparison of paper 002,
+//! Sec. 5.1.2 (`L = 500·I`, nominal load 30 kg).
+//!
+//! # Continuous equations
+//! Nominal model (robot plus a nominal point-mass load `m_nom` at the end effector):
+//! `M̂(q) q̈ + Ĉ(q, q̇) q̇ + ĝ(q) = τ + τ_d`, so the lumped disturbance is
+//! `τ_d = M̂ q̈ + Ĉ q̇ + ĝ − τ` (N·m). It contains `Jᵀ F_E` **and** the load-mass error
+//! `(m − m_nom) P_M`, hence the mass-dependent bias of the NDOB.
+//!
+//! `ż = −L z + L (Ĉ q̇ + ĝ − τ − p(q, q̇)) − c Ṁ̂(q, q̇) q̇`,   `τ̂_d = z + p(q, q̇)`
+//!
+//! with `L = c·I` (`c` = [`NdobParams::gain_per_s`], s⁻¹) and, for this robot,
+//! `p(q, q̇) = c·M̂(q) q̇` (c times the generalised momentum), so that `∂p/∂q̇ = L·M̂` as Chen et
+//! al. require. Because `p` also depends on `q` (the chain's `M̂` is configuration dependent) the
+//! term `−c Ṁ̂ q̇` removes `∂p/∂q · q̇` from `ṗ`; then exactly
+//! `d τ̂_d/dt = L (τ_d − τ̂_d)`: a first-order low-pass of the true disturbance with bandwidth
+//! `c`, which needs no acceleration measurement. (With `Ṁ = Ĉ + Ĉᵀ` this is the generalised
+//! momentum observer; for a configuration-independent `M̂` it reduces to Chen's form verbatim.)
+//! The Cartesian estimate is `F̂ = J^{-T} τ̂_d` (least squares for a 2×3 `J`).
+//!
+//! # Discretisation
+//! Zero-order hold on the bracket over one period `dt`:
+//! `z_{k+1} = e^{−c dt} z_k + (1 − e^{−c dt})·(Ĉ q̇ + ĝ − τ − p − Ṁ̂ q̇)_k`, `τ̂_{d,k} = z_k + p_k`.
+//! Allocation-free and panic-free; non-finite inputs leave the state untouched.
+
+use super::robust::jacobian_inv_t;
+use super::ForceParamError;
+use crate::model::{ChainModel, JointVector};
+
+/// Immutable NDOB parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NdobParams {
+    model: ChainModel,
+    gain_per_s: f64,
+    dt_s: f64,
+    decay: f64,
+}
+
+impl NdobParams {
+    /// `model` the robot (its payload is replaced by `nominal_load_kg`), `gain_per_s = c`.
+    pub fn new(model: ChainModel, nominal_load_kg: f64, gain_per_s: f64, dt_s: f64) -> Result<Self, ForceParamError> {
+        if !(nominal_load_kg.is_finite() && nominal_load_kg >= 0.0) {
+            return Err(ForceParamError::new("force.ndob.nominal_load_kg", format!("must be >= 0 and finite, got {nominal_load_kg}")));
+        }
+        if !(gain_per_s.is_finite() && gain_per_s > 0.0) {
+            return Err(ForceParamError::new("force.ndob.gain_per_s", format!("must be positive and finite, got {gain_per_s}")));
+        }
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(ForceParamError::new("force.ndob.dt_s", format!("must be positive and finite, got {dt_s}")));
+        }
+        Ok(Self { model: model.with_payload_kg(nominal_load_kg), gain_per_s, dt_s, decay: (-gain_per_s * dt_s).exp() })
+    }
+    /// The paper's baseline: 2-link arm, nominal 30 kg, `L = 500·I`.
+    pub fn paper_2link(dt_s: f64) -> Result<Self, ForceParamError> {
+        Self::new(ChainModel::arm_2link_paper2(), 30.0, 500.0, dt_s)
+    }
+    /// Observer gain `c` (s⁻¹).
+    pub fn gain_per_s(&self) -> f64 {
+        self.gain_per_s
+    }
+}
+
+/// Output of one NDOB step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NdobOutput {
+    /// Whether the step was computed.
+    pub valid: bool,
+    /// Disturbance torque estimate `τ̂_d` (N·m).
+    pub disturbance_nm: JointVector,
+    /// `J^{-T} τ̂_d` (N); valid only with `force_valid`.
+    pub force_n: [f64; 2],
+    /// Whether `force_n` is valid (non-singular `J`).
+    pub force_valid: bool,
+}
+
+/// NDOB state `z`. Reset = [`NdobState::new`] (null initial estimate: `z = −p(q₀, q̇₀)` is set on
+/// the first step so that `τ̂_d = 0` there).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NdobState {
+    z: Option<JointVector>,
+}
+
+impl NdobState {
+    /// Fresh state.
+    pub fn new(_p: &NdobParams) -> Self {
+        Self { z: None }
+    }
+
+    /// One step with measured `q`, `q̇` and the applied joint torque `τ` (N·m).
+    pub fn step(&mut self, p: &NdobParams, q: &JointVector, dq: &JointVector, tau_nm: &JointVector) -> NdobOutput {
+        let n = p.model.joints();
+        let mut qq = JointVector::zeros();
+        let mut dd = JointVector::zeros();
+        let mut tt = JointVector::zeros();
+        for i in 0..n {
+            qq[i] = q[i];
+            dd[i] = dq[i];
+            tt[i] = tau_nm[i];
+        }
+        if !(qq.iter().chain(dd.iter()).chain(tt.iter()).all(|x| x.is_finite())) {
+            return NdobOutput::default();
+        }
+        let m = &p.model;
+        let c = p.gain_per_s;
+        let mut pvec = m.mass_matrix(&qq) * dd * c;
+        for k in n..3 {
+            pvec[k] = 0.0;
+        }
+        let z = self.z.unwrap_or(-pvec);
+        let dist = z + pvec;
+        let bracket = m.coriolis(&qq, &dd) * dd + m.gravity_torque(&qq) - tt - pvec - m.mass_matrix_dot(&qq, &dd) * dd;
+        let z_next = z * p.decay + bracket * (1.0 - p.decay);
+        if !(z_next.iter().chain(dist.iter()).all(|x| x.is_finite())) {
+            return NdobOutput::default();
+        }
+        self.z = Some(z_next);
+        let (force_n, force_valid) = match jacobian_inv_t(&m.jacobian(&qq), &dist, 0.0, 1e-8) {
+            Some(f) => ([f[0], f[1]], true),
+            None => ([0.0; 2], false),
+        };
+        NdobOutput { valid: true, disturbance_nm: dist, force_n, force_valid }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// With the exact model (nominal = true mass) and a constant external force, the NDOB
+    /// converges to `Jᵀ F` as a first-order lag of rate c.
+    #[test]
+    fn converges_to_constant_force_with_exact_mass() {
+        let dt = 1e-4;
+        let plant = ChainModel::arm_2link_paper2().with_payload_kg(20.0);
+        let p = NdobParams::new(ChainModel::arm_2link_paper2(), 20.0, 200.0, dt).expect("valid");
+        let mut s = NdobState::new(&p);
+        let mut q = JointVector::new(0.4, 1.2, 0.0);
+        let mut dq = JointVector::zeros();
+        let f = nalgebra::Vector2::new(3.0, -2.0);
+        let mut last = NdobOutput::default();
+        for _ in 0..5000 {
+            let tau = JointVector::zeros();
+            last = s.step(&p, &q, &dq, &tau);
+            // semi-implicit Euler plant
+            let ext = plant.jacobian(&q).transpose() * f;
+            let ddq = plant.forward_dynamics(&q, &dq, &(tau + ext), false).expect("finite");
+            dq += ddq * dt;
+            q += dq * dt;
+        }
+        assert!(last.valid && last.force_valid);
+        assert!((last.force_n[0] - 3.0).abs() < 0.05 && (last.force_n[1] + 2.0).abs() < 0.05, "{:?}", last.force_n);
+    }
+}

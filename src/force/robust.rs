@@ -1,0 +1,627 @@
+//! The robust interaction-force estimator of Lichiardopol, van de Wouw & Nijmeijer (paper 002,
+//! Sec. 3), robust to an unknown, slowly varying point-mass load at the end effector.
+//!
+//! # Continuous equations (paper 002, eq. 6–15)
+//! Robot with a load of unknown mass `m(t) ∈ [M_min, M_max]` (kg) at the end effector
+//! (Assumption 2: `ṁ ≈ 0`):
+//!
+//! `M_R(q) q̈ + D_R(q, q̇) + m(t) P_M(q̈, q̇, q) = τ + Jᵀ(q) F_E`            (8)
+//!
+//! - `M_R`, `D_R = C_R(q, q̇) q̇ + g_R(q) [+ τ_f,model(q̇)]` are the robot *without* the load
+//!   ([`ChainModel`] with payload 0); friction is included only when configured.
+//! - For a point mass at the end effector, the load terms are
+//!   `P_M = Jᵀ (J q̈ + J̇ q̇ − g_vec) = Jᵀ (p̈ − g_vec)` (m²/s², i.e. N·m per kg of load), `p` the
+//!   end-effector position and `g_vec` the model's gravity vector (zero for the horizontal arm).
+//!   This equals the paper's explicit `P_M` of Sec. 5.1.2 written in absolute link angles.
+//! - Partial feedback linearisation (eq. 9): `τ_lin = M_R(q) q̈ + D_R(q, q̇)` (N·m).
+//! - The applied torque is `τ = τ_lin + τ̃` with `τ̃ = Jᵀ F̂` (force form) or `τ̃ = F̂`
+//!   (torque form). Then `m η^(p) = F̂ + F_E` (12) with
+//!   - force form: `η^(p) := J^{-T} P_M` (= `p̈ − g_vec`, m/s²); channels: the `d = 2`
+//!     Cartesian axes of the base frame; `F̂`, `F̂_E` in N;
+//!   - torque form (Remark 3): `η^(p) := P_M`; channels: the `n` joints; `F̂`, `F̂_E` in N·m; no
+//!     Jacobian inverse, usable at or near kinematic singularities.
+//! - Control action (13): `F̂ = −Σ_{i=0}^{p} K_i η^(i)`, `K_i` diagonal (one gain per channel).
+//! - Estimate: `F̂_E = K_0 η`. Per channel `j` the closed loop is
+//!   `(m + K_{p,j}) η_j^(p) = −Σ_{i<p} K_{i,j} η_j^(i) + F_{E,j}` (14–15), whose error dynamics
+//!   (16) are ISS in `(u̇, …, u^(p))` under the LMIs of Theorem 2 (see [`super::lmi`]).
+//! - Sign conventions: `F_E` is the force *applied to* the load by the environment (human), in
+//!   the base frame; `τ` positive drives `q` positive. In equilibrium `F̂ = −F̂_E`: during the
+//!   estimation the robot holds the load against the human.
+//!
+//! # J^{-T} for a non-square Jacobian
+//! For the 3-link robot `J` is 2×3. `η^(p) = J^{-T} P_M` is generalised to the damped
+//! least-squares solution of `Jᵀ x = P_M`: `x = (J Jᵀ + λ² I)^{-1} J P_M` (λ =
+//! [`RobustParams::damping_m`], 0 by default). For `n = 2` and `λ = 0` it is exactly `J^{-T}`;
+//! for `n = 3`, because `P_M = Jᵀ (p̈ − g_vec)` lies in the range of `Jᵀ`, it still returns
+//! `p̈ − g_vec` exactly. The control `Jᵀ F̂` then acts only in the task space; the null-space
+//! motion is left to `τ_lin`. When `det(J Jᵀ)` falls below [`RobustParams::singular_det_m4`] the
+//! force form marks its output invalid (use the torque form there).
+//!
+//! # Discretisation (sample period `dt_s`)
+//! The integrator chain `η^(p) → η^(p−1) → … → η` is discretised exactly for a
+//! piecewise-constant (zero-order-hold) input. The input of step `k` is the newest
+//! acceleration-based value `w_k = η^(p)(q̈_k, q̇_k, q_k)`; with a backward-difference `q̈_k`
+//! it is the mean over the interval `[k−1, k]`, so it is integrated over that interval *before*
+//! the output is formed ("update, then output"):
+//!
+//! `η^(i)_k = Σ_{j=0}^{p−i} dt^j / j! · η^(i+j)_{k−1}` with `η^(p)_{k−1} := w_k`, `i = 0..p−1`
+//!
+//! `F̂_k = −Σ_{i<p} K_i η^(i)_k − K_p w_k`,  `F̂_E,k = K_0 η_k`,  `τ_k = τ_lin,k + Jᵀ_k F̂_k`.
+//!
+//! For `p = 1` this is `η_k = η_{k−1} + dt·w_k`: with `q̈` from differentiated velocities, `η`
+//! is exactly the measured end-effector velocity (plus a constant). The sampled loop with an
+//! ideal plant of mass `m` has the characteristic polynomial
+//! `m z² + (K_1 − m + K_0 dt) z − K_1` (p = 1), checked by [`super::lmi::GainReport`]. The
+//! output-then-update order would replace `K_1` by `K_1 − K_0 dt` and is unstable for the
+//! paper's gains at 10 kHz. While the assist mode is in its amplification phase the chain is
+//! frozen (`hold = true`, paper eq. 23: the estimate is kept constant).
+//!
+//! # Per-cycle guarantees
+//! [`RobustState::step`] is allocation-free and never panics: non-finite inputs, a singular
+//! Jacobian (force form) or a non-finite result leave the state untouched and return an invalid
+//! output with zero torques.
+
+use nalgebra::{Matrix2, Matrix2x3, Vector2};
+
+use super::{ForceParamError, MAX_ORDER};
+use crate::model::{ChainModel, JointVector, MAX_JOINTS};
+
+/// Which variable the integrator chain works on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EtaForm {
+    /// `η^(p) = J^{-T} P_M`: Cartesian channels (N).
+    Cartesian,
+    /// `η^(p) = P_M` (Remark 3): joint channels (N·m), no Jacobian inverse.
+    Torque,
+}
+
+/// Immutable, validated parameters of the robust estimator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobustParams {
+    model: ChainModel,
+    form: EtaForm,
+    order: usize,
+    /// `gains[i][j]` = `K_{i,j}` for `i = 0..=order`, channel `j`.
+    gains: [[f64; MAX_JOINTS]; MAX_ORDER + 1],
+    dt_s: f64,
+    mass_min_kg: f64,
+    mass_max_kg: f64,
+    damping_m: f64,
+    singular_det_m4: f64,
+    model_friction: bool,
+}
+
+impl RobustParams {
+    /// Validate and build. `model` is the robot *without* the load (its payload is ignored),
+    /// `gains = [K_0, K_1, …, K_p]` (one value per gain, same on every channel), `dt_s` the
+    /// sample period, `[mass_min_kg, mass_max_kg]` the load-mass bounds used by the gain check.
+    pub fn new(
+        model: ChainModel,
+        form: EtaForm,
+        gains: &[f64],
+        dt_s: f64,
+        mass_min_kg: f64,
+        mass_max_kg: f64,
+    ) -> Result<Self, ForceParamError> {
+        let order = gains.len().saturating_sub(1);
+        if !(1..=MAX_ORDER).contains(&order) {
+            return Err(ForceParamError::new(
+                "force.robust.gains",
+                format!("needs K_0..K_p with 1 <= p <= {MAX_ORDER} ({} to {} values), got {}", 2, MAX_ORDER + 1, gains.len()),
+            ));
+        }
+        let mut g = [[0.0; MAX_JOINTS]; MAX_ORDER + 1];
+        for (i, &k) in gains.iter().enumerate() {
+            if !k.is_finite() {
+                return Err(ForceParamError::new(format!("force.robust.gains[{i}]"), format!("must be finite, got {k}")));
+            }
+            if i < order && k < 0.0 {
+                return Err(ForceParamError::new(format!("force.robust.gains[{i}]"), format!("K_{i} must be >= 0 (paper 002, eq. 13), got {k}")));
+            }
+            g[i] = [k; MAX_JOINTS];
+        }
+        if gains[0] <= 0.0 {
+            return Err(ForceParamError::new("force.robust.gains[0]", format!("K_0 must be > 0 (it scales the estimate), got {}", gains[0])));
+        }
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(ForceParamError::new("force.robust.dt_s", format!("must be positive and finite, got {dt_s}")));
+        }
+        if !(mass_min_kg.is_finite() && mass_min_kg > 0.0) {
+            return Err(ForceParamError::new("force.robust.mass_min_kg", format!("must be positive and finite (M_min > 0), got {mass_min_kg}")));
+        }
+        if !(mass_max_kg.is_finite() && mass_max_kg >= mass_min_kg) {
+            return Err(ForceParamError::new("force.robust.mass_max_kg", format!("must be finite and >= mass_min_kg ({mass_min_kg}), got {mass_max_kg}")));
+        }
+        let kp = gains[order];
+        if mass_min_kg + kp <= 0.0 {
+            return Err(ForceParamError::new(
+                format!("force.robust.gains[{order}]"),
+                format!("m + K_p must be > 0 for every m >= mass_min_kg = {mass_min_kg}, got K_p = {kp}"),
+            ));
+        }
+        Ok(Self {
+            model: model.with_payload_kg(0.0),
+            form,
+            order,
+            gains: g,
+            dt_s,
+            mass_min_kg,
+            mass_max_kg,
+            damping_m: 0.0,
+            singular_det_m4: 1e-8,
+            model_friction: false,
+        })
+    }
+
+    /// The paper's setting (Sec. 5.1.2): 2-link horizontal arm, force form, `p = 1`,
+    /// `K_1 = −5`, `K_0 = 1e5`, load 10–50 kg, at sample period `dt_s` (the paper: 1e-4 s).
+    pub fn paper_2link(dt_s: f64) -> Result<Self, ForceParamError> {
+        Self::new(ChainModel::arm_2link_paper2(), EtaForm::Cartesian, &[1e5, -5.0], dt_s, 10.0, 50.0)
+    }
+
+    /// Default for the 3-link rehabilitation robot at 1 kHz: force form on the 2×3 Jacobian
+    /// (least squares), `p = 1`, `K_0 = 4000`, `K_1 = −1`, load (the patient's leg and foot)
+    /// 3–15 kg. Sampled-loop poles stay within |z| ≤ 0.72 over the mass range (see
+    /// [`super::lmi::verify`]); continuous `ρ_max = 2 K_0/(M_max + K_1) ≈ 571 s⁻¹`,
+    /// `T_s ≈ 21 ms`.
+    pub fn rehab_default() -> Self {
+        // Valid by construction; fall back to the paper's arm only if the constants were edited
+        // into an invalid set (then tests fail loudly).
+        match Self::new(ChainModel::rehab_3link(), EtaForm::Cartesian, &[4000.0, -1.0], 1e-3, 3.0, 15.0) {
+            Ok(p) => p,
+            Err(_) => Self {
+                model: ChainModel::rehab_3link(),
+                form: EtaForm::Cartesian,
+                order: 1,
+                gains: [[4000.0; 3], [-1.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]],
+                dt_s: 1e-3,
+                mass_min_kg: 3.0,
+                mass_max_kg: 15.0,
+                damping_m: 0.0,
+                singular_det_m4: 1e-8,
+                model_friction: false,
+            },
+        }
+    }
+
+    /// A copy with the damping `λ` (m) of the least-squares `J^{-T}` (negative/non-finite → 0).
+    pub fn with_damping_m(mut self, damping_m: f64) -> Self {
+        self.damping_m = if damping_m.is_finite() && damping_m > 0.0 { damping_m } else { 0.0 };
+        self
+    }
+    /// A copy that includes the model's joint friction in `τ_lin` (off by default, as in the
+    /// paper, where friction is left to the estimate).
+    pub fn with_model_friction(mut self, on: bool) -> Self {
+        self.model_friction = on;
+        self
+    }
+    /// A copy with another singularity threshold on `det(J Jᵀ)` (m⁴).
+    pub fn with_singular_det_m4(mut self, det: f64) -> Self {
+        if det.is_finite() && det >= 0.0 {
+            self.singular_det_m4 = det;
+        }
+        self
+    }
+
+    /// The robot model without the load.
+    pub fn model(&self) -> &ChainModel {
+        &self.model
+    }
+    /// Form of `η`.
+    pub fn form(&self) -> EtaForm {
+        self.form
+    }
+    /// Order `p`.
+    pub fn order(&self) -> usize {
+        self.order
+    }
+    /// `K_i` of channel 0 (all channels share the gains), `i = 0..=p`.
+    pub fn gain(&self, i: usize) -> f64 {
+        if i <= self.order {
+            self.gains[i][0]
+        } else {
+            0.0
+        }
+    }
+    /// `[K_0, …, K_p]` of channel 0 (copied into a fixed array; entries `> p` are zero).
+    pub fn gains(&self) -> [f64; MAX_ORDER + 1] {
+        let mut k = [0.0; MAX_ORDER + 1];
+        for (i, ki) in k.iter_mut().enumerate().take(self.order + 1) {
+            *ki = self.gains[i][0];
+        }
+        k
+    }
+    /// Sample period (s).
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+    /// Load-mass bounds `[M_min, M_max]` (kg).
+    pub fn mass_bounds_kg(&self) -> (f64, f64) {
+        (self.mass_min_kg, self.mass_max_kg)
+    }
+    /// Damping of the least-squares `J^{-T}` (m).
+    pub fn damping_m(&self) -> f64 {
+        self.damping_m
+    }
+    /// Singularity threshold on `det(J Jᵀ)` (m⁴).
+    pub fn singular_det_m4(&self) -> f64 {
+        self.singular_det_m4
+    }
+    /// Number of channels: 2 (force form) or `n` (torque form).
+    pub fn channels(&self) -> usize {
+        match self.form {
+            EtaForm::Cartesian => 2,
+            EtaForm::Torque => self.model.joints(),
+        }
+    }
+}
+
+/// Inputs of one step (SI units; entries `≥ n` ignored).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobustInput {
+    /// Link angles (rad).
+    pub q: JointVector,
+    /// Link velocities (rad/s).
+    pub dq: JointVector,
+    /// Link accelerations (rad/s²), from HODO or [`NumDiff`].
+    pub ddq: JointVector,
+}
+
+/// Outputs of one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobustOutput {
+    /// Whether this step was computed (finite inputs, non-singular `J` in force form).
+    pub valid: bool,
+    /// Cartesian estimate `F̂_E` (N), base frame. Torque form: `J^{-T} τ̂_E` (least squares),
+    /// valid only when [`Self::force_valid`].
+    pub force_n: [f64; 2],
+    /// Whether `force_n` is valid (false when `J` is singular).
+    pub force_valid: bool,
+    /// Joint-space equivalent of the estimate, `Jᵀ F̂_E` (force form) or `τ̂_E` (torque form), N·m.
+    pub estimate_torque_nm: JointVector,
+    /// Estimator control torque `τ̃ = Jᵀ F̂` or `F̂` (N·m).
+    pub control_torque_nm: JointVector,
+    /// Partial feedback linearisation `τ_lin = M_R q̈ + D_R` (N·m).
+    pub tau_lin_nm: JointVector,
+    /// Torque the estimator asks the robot to apply, `τ_lin + τ̃` (N·m).
+    pub command_torque_nm: JointVector,
+    /// The integrator input `η^(p)` of this step, per channel (m/s² or m²/s²).
+    pub eta_p: [f64; MAX_JOINTS],
+}
+
+/// Per-channel state: the integrator chain `η^(0..p−1)`. Reset = [`RobustState::new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobustState {
+    /// `eta[i][j] = η_j^(i)`.
+    eta: [[f64; MAX_JOINTS]; MAX_ORDER],
+    steps: u64,
+}
+
+/// Load terms `P_M = Jᵀ (J q̈ + J̇ q̇ − g_vec)` of a unit point mass at the end effector (N·m/kg).
+pub fn load_terms(model: &ChainModel, q: &JointVector, dq: &JointVector, ddq: &JointVector) -> JointVector {
+    let j = model.jacobian(q);
+    let jd = model.jacobian_dot(q, dq);
+    let g = model.gravity();
+    let acc = j * ddq + jd * dq - Vector2::new(g[0], g[1]);
+    j.transpose() * acc
+}
+
+/// Damped least-squares `J^{-T} v`: `(J Jᵀ + λ² I)^{-1} J v`; `None` when `det(J Jᵀ + λ²I)` is
+/// below `min_det` or not finite.
+pub fn jacobian_inv_t(j: &Matrix2x3<f64>, v: &JointVector, damping_m: f64, min_det: f64) -> Option<Vector2<f64>> {
+    let a: Matrix2<f64> = j * j.transpose() + Matrix2::identity() * (damping_m * damping_m);
+    let det = a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)];
+    if !det.is_finite() || det.abs() <= min_det {
+        return None;
+    }
+    let b = j * v;
+    let x = (a[(1, 1)] * b[0] - a[(0, 1)] * b[1]) / det;
+    let y = (a[(0, 0)] * b[1] - a[(1, 0)] * b[0]) / det;
+    Some(Vector2::new(x, y))
+}
+
+fn finite3(v: &JointVector) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl RobustState {
+    /// Fresh state: null initial estimate (`η^(i) = 0`).
+    pub fn new(_p: &RobustParams) -> Self {
+        Self { eta: [[0.0; MAX_JOINTS]; MAX_ORDER], steps: 0 }
+    }
+
+    /// Steps run since the reset.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Current estimate `K_0 η` per channel.
+    pub fn estimate(&self, p: &RobustParams) -> [f64; MAX_JOINTS] {
+        let mut e = [0.0; MAX_JOINTS];
+        for (j, ej) in e.iter_mut().enumerate().take(p.channels()) {
+            *ej = p.gains[0][j] * self.eta[0][j];
+        }
+        e
+    }
+
+    /// Run one step. With `hold = true` (assist amplification phase) the integrator chain is
+    /// frozen and the estimate kept constant (paper eq. 23); the torques are still computed.
+    pub fn step(&mut self, p: &RobustParams, input: &RobustInput, hold: bool) -> RobustOutput {
+        let mut out = RobustOutput::default();
+        let n = p.model.joints();
+        let mut q = JointVector::zeros();
+        let mut dq = JointVector::zeros();
+        let mut ddq = JointVector::zeros();
+        for i in 0..n {
+            q[i] = input.q[i];
+            dq[i] = input.dq[i];
+            ddq[i] = input.ddq[i];
+        }
+        if !(finite3(&q) && finite3(&dq) && finite3(&ddq)) {
+            return out;
+        }
+        let m = &p.model;
+        let jac = m.jacobian(&q);
+        let pm = load_terms(m, &q, &dq, &ddq);
+        let mut tau_lin = m.mass_matrix(&q) * ddq + m.coriolis(&q, &dq) * dq + m.gravity_torque(&q);
+        if p.model_friction {
+            tau_lin += m.friction_torque(&dq);
+        }
+        for k in n..MAX_JOINTS {
+            tau_lin[k] = 0.0;
+        }
+        let ch = p.channels();
+        let mut w = [0.0; MAX_JOINTS];
+        match p.form {
+            EtaForm::Cartesian => match jacobian_inv_t(&jac, &pm, p.damping_m, p.singular_det_m4) {
+                Some(x) => {
+                    w[0] = x[0];
+                    w[1] = x[1];
+                }
+                None => return out,
+            },
+            EtaForm::Torque => {
+                w[..n].copy_from_slice(&pm.as_slice()[..n]);
+            }
+        }
+        // Integrate over the interval the newest acceleration describes (update, then output).
+        let mut eta = self.eta;
+        if !hold {
+            let dt = p.dt_s;
+            for j in 0..ch {
+                for i in 0..p.order {
+                    let mut acc = eta[i][j];
+                    let mut fac = 1.0;
+                    for jj in 1..=(p.order - i) {
+                        fac *= dt / jj as f64;
+                        let higher = if i + jj < p.order { self.eta[i + jj][j] } else { w[j] };
+                        acc += fac * higher;
+                    }
+                    eta[i][j] = acc;
+                }
+            }
+        }
+        let mut fhat = [0.0; MAX_JOINTS];
+        let mut fe = [0.0; MAX_JOINTS];
+        for j in 0..ch {
+            let mut s = -p.gains[p.order][j] * w[j];
+            for i in 0..p.order {
+                s -= p.gains[i][j] * eta[i][j];
+            }
+            fhat[j] = s;
+            fe[j] = p.gains[0][j] * eta[0][j];
+        }
+        let (control, estimate, force, force_valid) = match p.form {
+            EtaForm::Cartesian => {
+                let jt = jac.transpose();
+                let c = jt * Vector2::new(fhat[0], fhat[1]);
+                let e = jt * Vector2::new(fe[0], fe[1]);
+                (c, e, [fe[0], fe[1]], true)
+            }
+            EtaForm::Torque => {
+                let c = JointVector::new(fhat[0], fhat[1], fhat[2]);
+                let e = JointVector::new(fe[0], fe[1], fe[2]);
+                match jacobian_inv_t(&jac, &e, p.damping_m, p.singular_det_m4) {
+                    Some(f) => (c, e, [f[0], f[1]], true),
+                    None => (c, e, [0.0, 0.0], false),
+                }
+            }
+        };
+        let command = tau_lin + control;
+        if !(finite3(&command) && finite3(&estimate) && force.iter().all(|x| x.is_finite()) && eta.iter().flatten().all(|x| x.is_finite())) {
+            return RobustOutput::default();
+        }
+        self.eta = eta;
+        self.steps = self.steps.wrapping_add(1);
+        out.valid = true;
+        out.force_n = force;
+        out.force_valid = force_valid;
+        out.estimate_torque_nm = estimate;
+        out.control_torque_nm = control;
+        out.tau_lin_nm = tau_lin;
+        out.command_torque_nm = command;
+        out.eta_p = w;
+        out
+    }
+}
+
+/// Parameters of the numerical differentiation of joint velocities (the "numdiff" acceleration
+/// source): backward difference `a_k = (q̇_k − q̇_{k−1}) / dt`, optionally followed by a
+/// first-order low-pass `y_k = y_{k−1} + β (a_k − y_{k−1})`, `β = 1 − e^{−dt/τ}` (exact
+/// discretisation of `1/(τ s + 1)` for a held input; `τ = 0` → no filter).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NumDiffParams {
+    dt_s: f64,
+    beta: f64,
+}
+
+impl NumDiffParams {
+    /// `dt_s` the sample period, `tau_s ≥ 0` the low-pass time constant (s).
+    pub fn new(dt_s: f64, tau_s: f64) -> Result<Self, ForceParamError> {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(ForceParamError::new("force.robust.dt_s", format!("must be positive and finite, got {dt_s}")));
+        }
+        if !(tau_s.is_finite() && tau_s >= 0.0) {
+            return Err(ForceParamError::new("force.robust.numdiff_tau_s", format!("must be >= 0 and finite, got {tau_s}")));
+        }
+        let beta = if tau_s == 0.0 { 1.0 } else { 1.0 - (-dt_s / tau_s).exp() };
+        Ok(Self { dt_s, beta })
+    }
+}
+
+/// State of [`NumDiffParams`]: the previous velocity and the filter output.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NumDiff {
+    prev: Option<JointVector>,
+    y: JointVector,
+}
+
+impl NumDiff {
+    /// Fresh state (the first step returns zero acceleration).
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Differentiate one sample of velocities (rad/s) → accelerations (rad/s²). Non-finite
+    /// input returns the last output and keeps the state.
+    pub fn step(&mut self, p: &NumDiffParams, dq: &JointVector) -> JointVector {
+        if !finite3(dq) {
+            return self.y;
+        }
+        let a = match self.prev {
+            Some(prev) => (dq - prev) / p.dt_s,
+            None => JointVector::zeros(),
+        };
+        self.prev = Some(*dq);
+        self.y += (a - self.y) * p.beta;
+        self.y
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64, tol: f64) -> bool {
+        (a - b).abs() <= tol * (1.0 + b.abs())
+    }
+
+    #[test]
+    fn load_terms_match_model_payload_difference() {
+        // P_M must equal (M_with(1kg) − M_without) q̈ + (C_with − C_without) q̇ + (g_with − g_without).
+        for model in [ChainModel::arm_2link_paper2(), ChainModel::rehab_3link()] {
+            let q = JointVector::new(0.3, -0.7, 0.4);
+            let dq = JointVector::new(1.1, -0.4, 2.0);
+            let ddq = JointVector::new(-3.0, 5.0, 1.5);
+            let m0 = model.with_payload_kg(0.0);
+            let m1 = model.with_payload_kg(1.0);
+            let lhs = |m: &ChainModel| m.mass_matrix(&q) * ddq + m.coriolis(&q, &dq) * dq + m.gravity_torque(&q);
+            let diff = lhs(&m1) - lhs(&m0);
+            let pm = load_terms(&model, &q, &dq, &ddq);
+            for i in 0..model.joints() {
+                assert!(close(pm[i], diff[i], 1e-9), "joint {i}: {} vs {}", pm[i], diff[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn paper_pm_formula_in_absolute_angles() {
+        // Sec. 5.1.2 writes P_M in absolute angles θ1 = q1, θ2 = q1 + q2; its first entry is the
+        // θ1 row. Map: τ_θ = (τ_q1 − τ_q2, τ_q2).
+        let l: f64 = 0.6;
+        let (q1, q2, dq1, dq2, ddq1, ddq2): (f64, f64, f64, f64, f64, f64) = (0.4, 0.9, 0.7, -1.2, 2.0, -0.5);
+        let (t1, t2, dt1, dt2, ddt1, ddt2) = (q1, q1 + q2, dq1, dq1 + dq2, ddq1, ddq1 + ddq2);
+        let p1 = l * l * ddt1 + l * l * ddt2 * (t2 - t1).cos() - l * l * dt2 * dt2 * (t2 - t1).sin();
+        let p2 = l * l * ddt1 * (t2 - t1).cos() + l * l * ddt2 + l * l * dt1 * dt1 * (t2 - t1).sin();
+        let pm = load_terms(&ChainModel::arm_2link_paper2(), &JointVector::new(q1, q2, 0.0), &JointVector::new(dq1, dq2, 0.0), &JointVector::new(ddq1, ddq2, 0.0));
+        assert!(close(pm[0] - pm[1], p1, 1e-12), "{} vs {p1}", pm[0] - pm[1]);
+        assert!(close(pm[1], p2, 1e-12), "{} vs {p2}", pm[1]);
+    }
+
+    #[test]
+    fn least_squares_inverse_recovers_cartesian_acceleration_on_3_links() {
+        let model = ChainModel::rehab_3link();
+        let q = JointVector::new(-0.8, 1.1, 0.5);
+        let dq = JointVector::new(0.5, -0.3, 0.9);
+        let ddq = JointVector::new(1.0, 2.0, -4.0);
+        let pm = load_terms(&model, &q, &dq, &ddq);
+        let x = jacobian_inv_t(&model.jacobian(&q), &pm, 0.0, 1e-12).expect("regular");
+        let acc = model.jacobian(&q) * ddq + model.jacobian_dot(&q, &dq) * dq;
+        let g = model.gravity();
+        assert!(close(x[0], acc[0] - g[0], 1e-9) && close(x[1], acc[1] - g[1], 1e-9), "{x:?} vs {acc:?}");
+    }
+
+    #[test]
+    fn singular_jacobian_invalidates_force_form_but_not_torque_form() {
+        let q = JointVector::new(0.3, 0.0, 0.0); // stretched arm: J singular
+        let input = RobustInput { q, dq: JointVector::zeros(), ddq: JointVector::new(0.1, 0.0, 0.0) };
+        let pf = RobustParams::paper_2link(1e-4).expect("valid");
+        let mut sf = RobustState::new(&pf);
+        assert!(!sf.step(&pf, &input, false).valid);
+        let pt = RobustParams::new(ChainModel::arm_2link_paper2(), EtaForm::Torque, &[1e5, -5.0], 1e-4, 10.0, 50.0).expect("valid");
+        let mut st = RobustState::new(&pt);
+        let o = st.step(&pt, &input, false);
+        assert!(o.valid && !o.force_valid);
+    }
+
+    #[test]
+    fn non_finite_input_is_rejected_without_touching_state() {
+        let p = RobustParams::paper_2link(1e-4).expect("valid");
+        let mut s = RobustState::new(&p);
+        let good = RobustInput { q: JointVector::new(0.5, 1.0, 0.0), dq: JointVector::zeros(), ddq: JointVector::new(1.0, 0.0, 0.0) };
+        s.step(&p, &good, false);
+        let before = s;
+        let bad = RobustInput { ddq: JointVector::new(f64::NAN, 0.0, 0.0), ..good };
+        let o = s.step(&p, &bad, false);
+        assert!(!o.valid && o.command_torque_nm == JointVector::zeros());
+        assert_eq!(s, before);
+    }
+
+    #[test]
+    fn integrator_chain_is_exact_for_polynomials() {
+        // p = 2 with a constant input w: η̇ = w t, η = w t²/2 exactly under ZOH.
+        let p = RobustParams::new(ChainModel::arm_2link_paper2(), EtaForm::Torque, &[1.0, 1.0, 0.0], 0.01, 1.0, 2.0).expect("valid");
+        let mut s = RobustState::new(&p);
+        let q = JointVector::new(0.5, 1.0, 0.0);
+        // Choose ddq so that P_M is constant: dq = 0 always, ddq fixed (inputs are not integrated by us).
+        let input = RobustInput { q, dq: JointVector::zeros(), ddq: JointVector::new(1.0, 0.5, 0.0) };
+        let w = load_terms(p.model(), &q, &input.dq, &input.ddq);
+        for _ in 0..100 {
+            s.step(&p, &input, false);
+        }
+        let t = 1.0;
+        assert!(close(s.eta[1][0], w[0] * t, 1e-9));
+        assert!(close(s.eta[0][0], w[0] * t * t / 2.0, 1e-9), "{} vs {}", s.eta[0][0], w[0] / 2.0);
+        // hold freezes
+        let frozen = s;
+        s.step(&p, &input, true);
+        assert_eq!(s.eta, frozen.eta);
+    }
+
+    #[test]
+    fn rejects_bad_gains_with_paths() {
+        let m = ChainModel::arm_2link_paper2();
+        let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5], 1e-4, 10.0, 50.0).unwrap_err();
+        assert_eq!(e.path, "force.robust.gains");
+        let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5, -20.0], 1e-4, 10.0, 50.0).unwrap_err();
+        assert_eq!(e.path, "force.robust.gains[1]");
+        let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5, -1.0, 2.0], 1e-4, 10.0, 50.0).unwrap_err();
+        assert_eq!(e.path, "force.robust.gains[1]");
+        let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5, -1.0], 1e-4, 60.0, 50.0).unwrap_err();
+        assert_eq!(e.path, "force.robust.mass_max_kg");
+    }
+
+    #[test]
+    fn numdiff_differentiates_and_filters() {
+        let p = NumDiffParams::new(0.001, 0.0).expect("valid");
+        let mut d = NumDiff::new();
+        assert_eq!(d.step(&p, &JointVector::new(1.0, 0.0, 0.0)), JointVector::zeros());
+        let a = d.step(&p, &JointVector::new(1.002, -0.001, 0.0));
+        assert!(close(a[0], 2.0, 1e-9) && close(a[1], -1.0, 1e-9));
+        let pf = NumDiffParams::new(0.001, 0.01).expect("valid");
+        let mut f = NumDiff::new();
+        f.step(&pf, &JointVector::zeros());
+        let y = f.step(&pf, &JointVector::new(0.001, 0.0, 0.0));
+        assert!(close(y[0], 1.0 - (-0.1f64).exp(), 1e-9));
+    }
+}
