@@ -20,8 +20,13 @@
 //! The Cartesian estimate is `F̂ = J^{-T} τ̂_d` (least squares for a 2×3 `J`).
 //!
 //! # Discretisation
-//! Zero-order hold on the bracket over one period `dt`:
-//! `z_{k+1} = e^{−c dt} z_k + (1 − e^{−c dt})·(Ĉ q̇ + ĝ − τ − p − Ṁ̂ q̇)_k`, `τ̂_{d,k} = z_k + p_k`.
+//! Forward Euler over one period `dt` (requires `c·dt < 1`, checked):
+//! `z_{k+1} = z_k + c·dt·(Ĉ q̇ + ĝ − τ − p − Ṁ̂ q̇ − z)_k`, `τ̂_{d,k} = z_k + p_k`.
+//! Euler (rather than the exponential ZOH form) keeps the weight of the momentum difference
+//! `p_{k+1} − p_k = c·Δ(M̂ q̇)` equal to the weight `c·dt` of the other terms, so that
+//! `τ̂_{d,k+1} = (1 − c dt) τ̂_{d,k} + c·dt·τ_{d,k}` up to `O(dt²)`; the exponential form would
+//! weigh them `c dt` vs `1 − e^{−c dt}` and leave a bias proportional to `M̂ q̈` (2.5 % of it
+//! at `c dt = 0.05`).
 //! Allocation-free and panic-free; non-finite inputs leave the state untouched.
 
 use super::robust::jacobian_inv_t;
@@ -34,7 +39,7 @@ pub struct NdobParams {
     model: ChainModel,
     gain_per_s: f64,
     dt_s: f64,
-    decay: f64,
+    cdt: f64,
 }
 
 impl NdobParams {
@@ -49,7 +54,10 @@ impl NdobParams {
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return Err(ForceParamError::new("force.ndob.dt_s", format!("must be positive and finite, got {dt_s}")));
         }
-        Ok(Self { model: model.with_payload_kg(nominal_load_kg), gain_per_s, dt_s, decay: (-gain_per_s * dt_s).exp() })
+        if gain_per_s * dt_s >= 1.0 {
+            return Err(ForceParamError::new("force.ndob.gain_per_s", format!("gain·dt must be < 1 for the Euler update, got {}", gain_per_s * dt_s)));
+        }
+        Ok(Self { model: model.with_payload_kg(nominal_load_kg), gain_per_s, dt_s, cdt: gain_per_s * dt_s })
     }
     /// The paper's baseline: 2-link arm, nominal 30 kg, `L = 500·I`.
     pub fn paper_2link(dt_s: f64) -> Result<Self, ForceParamError> {
@@ -110,7 +118,7 @@ impl NdobState {
         let z = self.z.unwrap_or(-pvec);
         let dist = z + pvec;
         let bracket = m.coriolis(&qq, &dd) * dd + m.gravity_torque(&qq) - tt - pvec - m.mass_matrix_dot(&qq, &dd) * dd;
-        let z_next = z * p.decay + bracket * (1.0 - p.decay);
+        let z_next = z + (bracket - z) * p.cdt;
         if !(z_next.iter().chain(dist.iter()).all(|x| x.is_finite())) {
             return NdobOutput::default();
         }
