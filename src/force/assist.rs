@@ -143,10 +143,10 @@ impl AssistParams {
     }
 
     /// The paper's comanipulation setting (Sec. 5.2): enabled, `T = 10 ms`, `T_0 = 5 ms`,
-    /// `Φ = 3` (Ψ = 7), 2 joints at 10 kHz, generous limits (500 N·m, 1e7 N·m/s), 10 ms enable
+    /// `Φ = 3` (Ψ = 7), 2 joints at 10 kHz, limits far above the paper's loads (the paper has none: 1e4 N·m, 1e8 N·m/s), 10 ms enable
     /// timeout.
     pub fn paper_2link() -> Result<Self, ForceParamError> {
-        Self::new(true, 0.010, 0.005, 3.0, [500.0; 3], [1e7; 3], 0.010, 1e-4, 2)
+        Self::new(true, 0.010, 0.005, 3.0, [1e4; 3], [1e8; 3], 0.010, 1e-4, 2)
     }
 
     /// Default for the rehabilitation robot at 1 kHz: **disabled**; `T = 50 ms`,
