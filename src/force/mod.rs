@@ -47,7 +47,7 @@ pub use assist::{AssistCommand, AssistParams, AssistPhase, AssistPlan, AssistSta
 pub use lmi::{GainCheckInput, GainReport};
 pub use ndob::{NdobOutput, NdobParams, NdobState};
 pub use operator::{Operator, OperatorOutput, OperatorParams};
-pub use robust::{EtaForm, NumDiff, NumDiffParams, RobustInput, RobustOutput, RobustParams, RobustState};
+pub use robust::{EtaForm, LoadGravity, NumDiff, NumDiffParams, RobustInput, RobustOutput, RobustParams, RobustState};
 
 /// Largest supported estimator order `p`.
 pub const MAX_ORDER: usize = 4;
@@ -102,6 +102,9 @@ pub struct RobustConfig {
     pub damping_m: f64,
     /// Include the model's joint friction in `τ_lin`.
     pub model_friction: bool,
+    /// `in_estimate` (default: `F̂_E` includes the load weight, the robot holds the load) or
+    /// `in_model` (paper verbatim; only sensible in a horizontal plane).
+    pub load_gravity: LoadGravity,
     /// `ρ` to verify in `check-config` (s⁻¹); absent → the largest found.
     pub rho_target: Option<f64>,
 }
@@ -118,6 +121,7 @@ impl Default for RobustConfig {
             numdiff_tau_s: 0.0,
             damping_m: 0.0,
             model_friction: false,
+            load_gravity: LoadGravity::InEstimate,
             rho_target: None,
         }
     }
@@ -220,7 +224,8 @@ impl ForceParams {
         }
         let robust = RobustParams::new(*model, r.form, &r.gains, dt_s, r.mass_min_kg, r.mass_max_kg)?
             .with_damping_m(r.damping_m)
-            .with_model_friction(r.model_friction);
+            .with_model_friction(r.model_friction)
+            .with_load_gravity(r.load_gravity);
         let numdiff = NumDiffParams::new(dt_s, r.numdiff_tau_s)?;
         let ndob = if cfg.ndob.enabled { Some(NdobParams::new(*model, cfg.ndob.nominal_load_kg, cfg.ndob.gain_per_s, dt_s)?) } else { None };
         let a = &cfg.assist;

@@ -24,6 +24,14 @@
 //! - Estimate: `F̂_E = K_0 η`. Per channel `j` the closed loop is
 //!   `(m + K_{p,j}) η_j^(p) = −Σ_{i<p} K_{i,j} η_j^(i) + F_{E,j}` (14–15), whose error dynamics
 //!   (16) are ISS in `(u̇, …, u^(p))` under the LMIs of Theorem 2 (see [`super::lmi`]).
+//! - Load weight ([`LoadGravity`]). The paper keeps every mass-dependent term in `P_M`,
+//!   gravity included ([`LoadGravity::InModel`]). Its loop then drives `η^(p) = p̈ − g_vec` to
+//!   zero, i.e. it cancels only `F_E` and lets the load *fall* (harmless for the paper's
+//!   horizontal arm, where `g_vec = 0`). For a robot in a vertical plane (the rehabilitation
+//!   robot: the patient's leg is the load) the default [`LoadGravity::InEstimate`] leaves the
+//!   load weight out of `P_M` (`P_M = Jᵀ p̈`); the loop then holds the load and
+//!   `F̂_E → F_E + m·g_vec`: the estimate includes the (unknown) load weight. Both are identical
+//!   when `g_vec = 0`.
 //! - Sign conventions: `F_E` is the force *applied to* the load by the environment (human), in
 //!   the base frame; `τ` positive drives `q` positive. In equilibrium `F̂ = −F̂_E`: during the
 //!   estimation the robot holds the load against the human.
@@ -76,9 +84,21 @@ pub enum EtaForm {
     Torque,
 }
 
+/// Where the weight of the (unknown) load goes; see the module docs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LoadGravity {
+    /// Weight lumped into the estimate: `P_M = Jᵀ p̈`, `F̂_E → F_E + m g_vec` (robot holds the load).
+    #[default]
+    InEstimate,
+    /// Paper 002 verbatim: `P_M = Jᵀ (p̈ − g_vec)` (only for a horizontal plane in practice).
+    InModel,
+}
+
 /// Immutable, validated parameters of the robust estimator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobustParams {
+    load_gravity: LoadGravity,
     model: ChainModel,
     form: EtaForm,
     order: usize,
@@ -141,6 +161,7 @@ impl RobustParams {
             ));
         }
         Ok(Self {
+            load_gravity: LoadGravity::InEstimate,
             model: model.with_payload_kg(0.0),
             form,
             order,
@@ -171,6 +192,7 @@ impl RobustParams {
         match Self::new(ChainModel::rehab_3link(), EtaForm::Cartesian, &[4000.0, -1.0], 1e-3, 3.0, 15.0) {
             Ok(p) => p,
             Err(_) => Self {
+                load_gravity: LoadGravity::InEstimate,
                 model: ChainModel::rehab_3link(),
                 form: EtaForm::Cartesian,
                 order: 1,
@@ -195,6 +217,15 @@ impl RobustParams {
     pub fn with_model_friction(mut self, on: bool) -> Self {
         self.model_friction = on;
         self
+    }
+    /// A copy with another treatment of the load weight.
+    pub fn with_load_gravity(mut self, g: LoadGravity) -> Self {
+        self.load_gravity = g;
+        self
+    }
+    /// Treatment of the load weight.
+    pub fn load_gravity(&self) -> LoadGravity {
+        self.load_gravity
     }
     /// A copy with another singularity threshold on `det(J Jᵀ)` (m⁴).
     pub fn with_singular_det_m4(mut self, det: f64) -> Self {
@@ -298,12 +329,21 @@ pub struct RobustState {
     steps: u64,
 }
 
-/// Load terms `P_M = Jᵀ (J q̈ + J̇ q̇ − g_vec)` of a unit point mass at the end effector (N·m/kg).
+/// Load terms `P_M = Jᵀ (J q̈ + J̇ q̇ − g_vec)` of a unit point mass at the end effector (N·m/kg),
+/// gravity included (the paper's definition).
 pub fn load_terms(model: &ChainModel, q: &JointVector, dq: &JointVector, ddq: &JointVector) -> JointVector {
+    load_terms_with(model, q, dq, ddq, LoadGravity::InModel)
+}
+
+/// [`load_terms`] with the weight included (`InModel`) or left out (`InEstimate`: `Jᵀ p̈`).
+pub fn load_terms_with(model: &ChainModel, q: &JointVector, dq: &JointVector, ddq: &JointVector, g: LoadGravity) -> JointVector {
     let j = model.jacobian(q);
     let jd = model.jacobian_dot(q, dq);
-    let g = model.gravity();
-    let acc = j * ddq + jd * dq - Vector2::new(g[0], g[1]);
+    let mut acc = j * ddq + jd * dq;
+    if g == LoadGravity::InModel {
+        let gv = model.gravity();
+        acc -= Vector2::new(gv[0], gv[1]);
+    }
     j.transpose() * acc
 }
 
@@ -363,7 +403,7 @@ impl RobustState {
         }
         let m = &p.model;
         let jac = m.jacobian(&q);
-        let pm = load_terms(m, &q, &dq, &ddq);
+        let pm = load_terms_with(m, &q, &dq, &ddq, p.load_gravity);
         let mut tau_lin = m.mass_matrix(&q) * ddq + m.coriolis(&q, &dq) * dq + m.gravity_torque(&q);
         if p.model_friction {
             tau_lin += m.friction_torque(&dq);
