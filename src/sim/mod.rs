@@ -4,9 +4,49 @@
 //! Cargo forbids a dependency cycle between the two packages. Like the core it is sans-IO:
 //! time advances only through [`Simulator::step`].
 //!
-//! API CONTRACT (stubs; the vcan-sim issue fills the bodies and may add items, but keeps these):
+//! - [`plant`]: series-elastic planar chain, drive controller, RK4.
+//! - [`sensors`]: Netzer VLX-60 and PCB 356A01 models, seeded random streams.
+//! - [`scenario`]: built-in scenarios and TOML scenario files.
+//! - [`engine`]: plant + inputs + sensors, one 1 kHz sample at a time (no frames).
+//! - [`Simulator`]: the engine plus frames (through the DBC codec), bus timing and faults.
+//!
+//! ```no_run
+//! use hodo_gateway::sim::{Scenario, Simulator};
+//! let scenario = Scenario::builtin("case2")?;
+//! let mut sim = Simulator::new(&scenario, 1)?;
+//! let mut frames = Vec::with_capacity(64);
+//! for _ in 0..1000 {
+//!     frames.clear();
+//!     let truth = sim.step(&mut frames); // frames of this sample, bus-time ordered
+//!     # let _ = truth;
+//! }
+//! # Ok::<(), hodo_gateway::sim::SimError>(())
+//! ```
+//!
+//! # Bus timing
+//! Sample `k` is taken at `start + k·1 ms`. Its frames follow on the bus in the order motor
+//! encoder, link encoder (joint 1, 2, 3), accelerometer 1, 2, 3, at
+//! `latency + index·spacing + U(0, jitter)` after the sample instant (defaults 50, 40, 20 µs).
+//! [`Simulator::step`] appends every frame whose bus time falls before the next sample
+//! instant, sorted by time; late (faulted) frames come out in a later step. So the
+//! concatenation of all steps' frames is time-ordered.
+//!
+//! # Faults (per frame, seeded, independent stream)
+//! dropped; duplicated (second copy 5–25 µs later); late (1.5–5 ms); stuck (value frozen for
+//! 10–100 samples while the counter runs); corrupted (one random payload bit flipped, or one
+//! time in four the frame is one byte short); encoder error (Error = 1, Count = 0);
+//! accelerometer overload (one axis at the rail with its Overload bit).
 
-use crate::frame::{Timestamp, TimedFrame};
+pub mod engine;
+pub mod plant;
+pub mod scenario;
+pub mod sensors;
+
+use crate::dbc::{Database, Message, SignalId};
+use crate::frame::{Frame, IfaceName, TimedFrame, Timestamp};
+use engine::{Engine, SensorSample};
+use scenario::ScenarioSpec;
+use sensors::Stream;
 
 /// Errors building a scenario or simulator.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -31,6 +71,9 @@ pub enum SimError {
         /// What was expected.
         what: String,
     },
+    /// The simulator could not be set up (invalid parameters, DBC catalogue missing a message).
+    #[error("simulator setup: {0}")]
+    Setup(String),
 }
 
 /// A named, documented, reproducible scenario.
@@ -38,20 +81,38 @@ pub enum SimError {
 pub struct Scenario {
     /// Name (`case1`, `case2`, `disturbance`, `chirp`, `load`, …).
     pub name: String,
+    /// One-line description.
+    pub description: String,
+    /// Every parameter (robot, plant, trajectory, inputs, sensors, faults).
+    pub spec: ScenarioSpec,
 }
 
 impl Scenario {
     /// Built-in scenarios: `(name, one-line description)`.
     pub fn list() -> &'static [(&'static str, &'static str)] {
-        &[]
+        scenario::BUILTIN
     }
     /// A built-in scenario by name.
-    pub fn builtin(_name: &str) -> Result<Self, SimError> {
-        todo!("vcan-sim issue")
+    pub fn builtin(name: &str) -> Result<Self, SimError> {
+        let spec = scenario::builtin_spec(name)
+            .ok_or_else(|| SimError::UnknownScenario { name: name.to_string(), known: scenario::known_names() })?;
+        Ok(Self::from_spec(spec))
     }
     /// A scenario described in TOML; `origin` names the file in errors.
-    pub fn from_toml(_text: &str, _origin: &str) -> Result<Self, SimError> {
-        todo!("vcan-sim issue")
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, SimError> {
+        Ok(Self::from_spec(scenario::parse_toml(text, origin)?))
+    }
+    /// A scenario from a spec (not validated until [`Simulator::new`]).
+    pub fn from_spec(spec: ScenarioSpec) -> Self {
+        Self { name: spec.name.clone(), description: spec.description.clone(), spec }
+    }
+    /// Number of joints of its robot.
+    pub fn joints(&self) -> usize {
+        scenario::robot_joints(self.spec.robot)
+    }
+    /// Default duration (s).
+    pub fn duration_s(&self) -> f64 {
+        self.spec.duration_s
     }
 }
 
@@ -80,26 +141,604 @@ pub struct TruthSample {
     pub counter: u8,
 }
 
+impl TruthSample {
+    /// The truth CSV header for `n` joints:
+    /// `t,q1..qn,dq1..dqn,ddq1..ddqn,tau1..taun,tau_ext1..tau_extn,fx,fy,mass`.
+    pub fn csv_header(n: usize) -> String {
+        let mut h = String::from("t");
+        for name in ["q", "dq", "ddq", "tau", "tau_ext"] {
+            for i in 1..=n {
+                h.push_str(&format!(",{name}{i}"));
+            }
+        }
+        h.push_str(",fx,fy,mass");
+        h
+    }
+    /// One CSV row (full precision: shortest round-trip representation of each f64).
+    pub fn write_csv_row<W: std::io::Write>(&self, out: &mut W) -> std::io::Result<()> {
+        write!(out, "{}", self.t_s)?;
+        let n = self.joints;
+        for v in [&self.q, &self.dq, &self.ddq, &self.tau, &self.tau_ext] {
+            for x in &v[..n] {
+                write!(out, ",{x}")?;
+            }
+        }
+        writeln!(out, ",{},{},{}", self.force_n[0], self.force_n[1], self.mass_kg)
+    }
+}
+
+/// Options around a simulator: interfaces, epoch, assist.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimOptions {
+    /// Bus time of sample 0 (default 1700000000.000000 s, so logs are reproducible).
+    pub start_time: Timestamp,
+    /// Interface of the sensor frames (default `can0`).
+    pub sensor_iface: IfaceName,
+    /// Interface of the gateway bus: AssistCommand in, AssistEnable out (default `can1`).
+    pub gateway_iface: IfaceName,
+    /// Interface for truth frames (`dbc/truth.dbc`); `None`: no truth frames.
+    pub truth_iface: Option<IfaceName>,
+    /// Apply the gateway's AssistCommand torques to the motors.
+    pub assist: bool,
+    /// Send the operator's AssistEnable frame (Enable = 1) every sample.
+    pub operator_enable: bool,
+}
+
+/// Default epoch of sample 0 (ns).
+pub const DEFAULT_START_NS: u64 = 1_700_000_000_000_000_000;
+
+impl Default for SimOptions {
+    #[allow(clippy::expect_used)]
+    fn default() -> Self {
+        Self {
+            start_time: Timestamp::from_nanos(DEFAULT_START_NS),
+            sensor_iface: IfaceName::new("can0").expect("valid interface literal"),
+            gateway_iface: IfaceName::new("can1").expect("valid interface literal"),
+            truth_iface: None,
+            assist: false,
+            operator_enable: false,
+        }
+    }
+}
+
+/// Counts of what the simulator did (frames and injected faults).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SimStats {
+    /// Samples simulated.
+    pub samples: u64,
+    /// Sensor frames generated (before faults).
+    pub sensor_frames: u64,
+    /// Frames emitted (all interfaces, including duplicates).
+    pub frames_out: u64,
+    /// Dropped.
+    pub dropped: u64,
+    /// Duplicated.
+    pub duplicated: u64,
+    /// Delayed.
+    pub late: u64,
+    /// Stuck episodes started.
+    pub stuck: u64,
+    /// Corrupted.
+    pub corrupted: u64,
+    /// Encoder error flags injected.
+    pub encoder_errors: u64,
+    /// Accelerometer overloads (injected or from the rail).
+    pub overloads: u64,
+    /// Encoding errors (should stay 0).
+    pub encode_errors: u64,
+    /// AssistCommand frames accepted.
+    pub assist_commands: u64,
+    /// AssistCommand frames rejected (bad CRC or length).
+    pub assist_rejected: u64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct EncoderMsg {
+    msg: usize,
+    count: SignalId,
+    error: SignalId,
+    warning: SignalId,
+    counter: SignalId,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct AccelMsg {
+    msg: usize,
+    axis: [SignalId; 3],
+    overload: [SignalId; 3],
+    fault: SignalId,
+    counter: SignalId,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct TruthJointMsg {
+    msg: usize,
+    sig: [SignalId; 5],
+    counter: SignalId,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct TruthEndMsg {
+    msg: usize,
+    sig: [SignalId; 3],
+    counter: SignalId,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct AssistCmdMsg {
+    msg: usize,
+    torque: [SignalId; 3],
+    active: SignalId,
+    crc: SignalId,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct AssistEnableMsg {
+    msg: usize,
+    enable: SignalId,
+    counter: SignalId,
+}
+
+/// The DBC messages and signals the simulator uses, resolved once by name.
+#[derive(Debug, Clone)]
+struct Codec {
+    sensors: Database,
+    gateway: Database,
+    truth: Database,
+    motor: [EncoderMsg; 3],
+    link: [EncoderMsg; 3],
+    accel: [AccelMsg; 3],
+    truth_joint: [TruthJointMsg; 3],
+    truth_end: TruthEndMsg,
+    assist_cmd: AssistCmdMsg,
+    assist_enable: AssistEnableMsg,
+}
+
+fn find<'a>(db: &'a Database, name: &str) -> Result<(usize, &'a Message), SimError> {
+    db.messages
+        .iter()
+        .enumerate()
+        .find(|(_, m)| m.name == name)
+        .ok_or_else(|| SimError::Setup(format!("{}: no message `{name}`", db.origin)))
+}
+
+fn sig(db: &Database, m: &Message, name: &str) -> Result<SignalId, SimError> {
+    m.signal(name).ok_or_else(|| SimError::Setup(format!("{}: message `{}` has no signal `{name}`", db.origin, m.name)))
+}
+
+impl Codec {
+    fn new() -> Result<Self, SimError> {
+        let dbs = Database::builtin().map_err(|e| SimError::Setup(e.to_string()))?;
+        let pick = |suffix: &str| -> Result<Database, SimError> {
+            dbs.iter()
+                .find(|d| d.origin.ends_with(suffix))
+                .cloned()
+                .ok_or_else(|| SimError::Setup(format!("builtin DBC `{suffix}` missing")))
+        };
+        let (sensors, gateway, truth) = (pick("sensors.dbc")?, pick("gateway.dbc")?, pick("truth.dbc")?);
+        let enc = |j: usize, side: &str| -> Result<EncoderMsg, SimError> {
+            let (msg, m) = find(&sensors, &format!("Joint{j}_{side}Encoder"))?;
+            Ok(EncoderMsg {
+                msg,
+                count: sig(&sensors, m, "Count")?,
+                error: sig(&sensors, m, "Error")?,
+                warning: sig(&sensors, m, "Warning")?,
+                counter: sig(&sensors, m, "Counter")?,
+            })
+        };
+        let acc = |j: usize| -> Result<AccelMsg, SimError> {
+            let (msg, m) = find(&sensors, &format!("Joint{j}_Accelerometer"))?;
+            Ok(AccelMsg {
+                msg,
+                axis: [sig(&sensors, m, "AxisX")?, sig(&sensors, m, "AxisY")?, sig(&sensors, m, "AxisZ")?],
+                overload: [sig(&sensors, m, "OverloadX")?, sig(&sensors, m, "OverloadY")?, sig(&sensors, m, "OverloadZ")?],
+                fault: sig(&sensors, m, "SensorFault")?,
+                counter: sig(&sensors, m, "Counter")?,
+            })
+        };
+        let tj = |j: usize| -> Result<TruthJointMsg, SimError> {
+            let (msg, m) = find(&truth, &format!("Truth_Joint{j}"))?;
+            Ok(TruthJointMsg {
+                msg,
+                sig: [
+                    sig(&truth, m, "Q")?,
+                    sig(&truth, m, "Dq")?,
+                    sig(&truth, m, "Ddq")?,
+                    sig(&truth, m, "Tau")?,
+                    sig(&truth, m, "TauExt")?,
+                ],
+                counter: sig(&truth, m, "Counter")?,
+            })
+        };
+        let (msg, m) = find(&truth, "Truth_EndEffector")?;
+        let truth_end = TruthEndMsg {
+            msg,
+            sig: [sig(&truth, m, "Fx")?, sig(&truth, m, "Fy")?, sig(&truth, m, "Mass")?],
+            counter: sig(&truth, m, "Counter")?,
+        };
+        let (msg, m) = find(&gateway, "AssistCommand")?;
+        let assist_cmd = AssistCmdMsg {
+            msg,
+            torque: [sig(&gateway, m, "Joint1Torque")?, sig(&gateway, m, "Joint2Torque")?, sig(&gateway, m, "Joint3Torque")?],
+            active: sig(&gateway, m, "Active")?,
+            crc: sig(&gateway, m, "Crc")?,
+        };
+        let (msg, m) = find(&gateway, "AssistEnable")?;
+        let assist_enable = AssistEnableMsg { msg, enable: sig(&gateway, m, "Enable")?, counter: sig(&gateway, m, "Counter")? };
+        Ok(Self {
+            motor: [enc(1, "Motor")?, enc(2, "Motor")?, enc(3, "Motor")?],
+            link: [enc(1, "Link")?, enc(2, "Link")?, enc(3, "Link")?],
+            accel: [acc(1)?, acc(2)?, acc(3)?],
+            truth_joint: [tj(1)?, tj(2)?, tj(3)?],
+            truth_end,
+            assist_cmd,
+            assist_enable,
+            sensors,
+            gateway,
+            truth,
+        })
+    }
+}
+
+/// Most frames of one sample (6 encoders + 3 accelerometers, duplicates, truth, enable).
+const MAX_SAMPLE_FRAMES: usize = 32;
+/// Most delayed frames in flight.
+const MAX_PENDING: usize = 64;
+/// Sensor frame slots: 2 per joint encoder + 1 accelerometer per link.
+const SLOTS: usize = 9;
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Stuck {
+    remaining: u32,
+    count: u32,
+    volts: [f64; 3],
+}
+
 /// The simulated robot with its sensors.
 #[derive(Debug)]
-pub struct Simulator {}
+pub struct Simulator {
+    engine: Engine,
+    codec: Codec,
+    options: SimOptions,
+    timing: Stream,
+    faults_rng: Stream,
+    pending: [Option<TimedFrame>; MAX_PENDING],
+    stuck: [Stuck; SLOTS],
+    last_truth: TruthSample,
+    enable_counter: u8,
+    assist_torque: [f64; 3],
+    assist_active: bool,
+    assist_time: Timestamp,
+    stats: SimStats,
+}
 
 impl Simulator {
     /// A simulator for `scenario`, reproducible from `seed`.
-    pub fn new(_scenario: &Scenario, _seed: u64) -> Result<Self, SimError> {
-        todo!("vcan-sim issue")
+    pub fn new(scenario: &Scenario, seed: u64) -> Result<Self, SimError> {
+        Self::with_options(scenario, seed, SimOptions::default())
     }
+
+    /// A simulator with explicit interfaces, epoch and assist options.
+    pub fn with_options(scenario: &Scenario, seed: u64, options: SimOptions) -> Result<Self, SimError> {
+        let engine = Engine::new(&scenario.spec, seed)?;
+        Ok(Self {
+            engine,
+            codec: Codec::new()?,
+            options,
+            timing: Stream::new(seed, engine::streams::TIMING),
+            faults_rng: Stream::new(seed, engine::streams::FAULTS),
+            pending: [None; MAX_PENDING],
+            stuck: [Stuck::default(); SLOTS],
+            last_truth: TruthSample::default(),
+            enable_counter: 0,
+            assist_torque: [0.0; 3],
+            assist_active: false,
+            assist_time: Timestamp::default(),
+            stats: SimStats::default(),
+        })
+    }
+
+    /// Number of joints.
+    pub fn joints(&self) -> usize {
+        self.engine.joints()
+    }
+    /// The options.
+    pub fn options(&self) -> &SimOptions {
+        &self.options
+    }
+    /// The numerical engine (true state, calibrations).
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+    /// What happened so far.
+    pub fn stats(&self) -> SimStats {
+        self.stats
+    }
+    /// The truth of the last sample.
+    pub fn last_truth(&self) -> &TruthSample {
+        &self.last_truth
+    }
+
+    /// Sample instant of sample `k`.
+    fn sample_time(&self, k: u64) -> Timestamp {
+        Timestamp::from_nanos(self.options.start_time.as_nanos().saturating_add(k.saturating_mul(1_000_000)))
+    }
+
     /// Advance one 1 kHz sample. The sensor frames of this sample (with their bus times, after
     /// modelled latency, jitter and faults) are appended to `out`; returns the ground truth.
-    pub fn step(&mut self, _out: &mut Vec<TimedFrame>) -> TruthSample {
-        todo!("vcan-sim issue")
+    pub fn step(&mut self, out: &mut Vec<TimedFrame>) -> TruthSample {
+        // Assist: commands older than 20 ms are ignored (the drive falls back to zero assist).
+        let k = self.engine.sample_index();
+        let t_k = self.sample_time(k);
+        let fresh = t_k.saturating_sub(self.assist_time) <= 20_000_000;
+        let n = self.engine.joints();
+        let mut assist = crate::model::JointVector::zeros();
+        if self.options.assist && self.assist_active && fresh {
+            for i in 0..n {
+                assist[i] = self.assist_torque[i];
+            }
+        }
+        self.engine.assist_torque_nm = assist;
+        let (truth, sample) = self.engine.step_sample();
+        self.last_truth = truth;
+        self.stats.samples += 1;
+
+        let mut buf = [None::<TimedFrame>; MAX_SAMPLE_FRAMES];
+        let mut used = 0usize;
+        self.sensor_frames(&sample, t_k, &mut buf, &mut used);
+        let ns = |us: f64| (us * 1e3).max(0.0) as u64;
+        let sensors = &self.engine.spec().sensors;
+        let after_sensors = ns(sensors.latency_us + (2 * n + n) as f64 * sensors.frame_spacing_us);
+        if let Some(iface) = self.options.truth_iface {
+            let t = Timestamp::from_nanos(t_k.as_nanos() + after_sensors);
+            self.truth_frames(&truth, t, iface, &mut buf, &mut used);
+        }
+        if self.options.operator_enable {
+            let t = Timestamp::from_nanos(t_k.as_nanos() + after_sensors + 20_000);
+            self.enable_frame(t, &mut buf, &mut used);
+        }
+        // Merge with delayed frames that are now due; keep the rest pending.
+        let next = self.sample_time(k + 1);
+        for p in self.pending.iter_mut() {
+            if let Some(f) = *p {
+                if f.time < next && used < MAX_SAMPLE_FRAMES {
+                    buf[used] = Some(f);
+                    used += 1;
+                    *p = None;
+                }
+            }
+        }
+        let mut emit = [None::<TimedFrame>; MAX_SAMPLE_FRAMES];
+        let mut m = 0;
+        for f in buf.iter().take(used).flatten() {
+            if f.time >= next {
+                if let Some(slot) = self.pending.iter_mut().find(|p| p.is_none()) {
+                    *slot = Some(*f);
+                }
+            } else {
+                emit[m] = Some(*f);
+                m += 1;
+            }
+        }
+        // Insertion sort by time (stable: equal times keep generation order).
+        for i in 1..m {
+            let mut j = i;
+            while j > 0 && emit[j - 1].map(|f| f.time) > emit[j].map(|f| f.time) {
+                emit.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        for f in emit.iter().take(m).flatten() {
+            out.push(*f);
+        }
+        self.stats.frames_out += m as u64;
+        truth
     }
+
+    fn push(buf: &mut [Option<TimedFrame>; MAX_SAMPLE_FRAMES], used: &mut usize, f: TimedFrame) {
+        if *used < MAX_SAMPLE_FRAMES {
+            buf[*used] = Some(f);
+            *used += 1;
+        }
+    }
+
+    fn sensor_frames(&mut self, s: &SensorSample, t_k: Timestamp, buf: &mut [Option<TimedFrame>; MAX_SAMPLE_FRAMES], used: &mut usize) {
+        let n = s.joints;
+        let counter = (s.index % 256) as i64;
+        let spec = self.engine.spec();
+        let (lat, spacing, jitter) = (spec.sensors.latency_us, spec.sensors.frame_spacing_us, spec.sensors.jitter_us);
+        let faults = spec.faults.clone();
+        let iface = self.options.sensor_iface;
+        let mut index = 0usize;
+        for slot in 0..(3 * n) {
+            let offset_us = lat + index as f64 * spacing + if jitter > 0.0 { self.timing.range(0.0, jitter) } else { 0.0 };
+            index += 1;
+            let time = Timestamp::from_nanos(t_k.as_nanos() + (offset_us * 1e3) as u64);
+            self.stats.sensor_frames += 1;
+            // Value faults first (stuck, encoder error, overload), then the frame is built.
+            let st = &mut self.stuck[slot];
+            let start_stuck = self.faults_rng.chance(faults.stuck);
+            let frame = if slot < 2 * n {
+                let joint = slot / 2;
+                let motor = slot % 2 == 0;
+                let mut count = if motor { s.motor_count[joint] } else { s.link_count[joint] };
+                if st.remaining > 0 {
+                    st.remaining -= 1;
+                    count = st.count;
+                } else if start_stuck {
+                    st.remaining = 10 + self.faults_rng.below(91);
+                    st.count = count;
+                    self.stats.stuck += 1;
+                }
+                let mut error = 0;
+                if self.faults_rng.chance(faults.encoder_error) {
+                    error = 1;
+                    count = 0;
+                    self.stats.encoder_errors += 1;
+                }
+                let warn = s.encoder_warning[joint][usize::from(!motor)];
+                let m = if motor { self.codec.motor[joint] } else { self.codec.link[joint] };
+                let msg = &self.codec.sensors.messages[m.msg];
+                let mut e = msg.encoder();
+                let r = e
+                    .set_raw(m.count, count as i64)
+                    .and_then(|e| e.set_raw(m.error, error))
+                    .and_then(|e| e.set_raw(m.warning, i64::from(warn)))
+                    .and_then(|e| e.set_raw(m.counter, counter))
+                    .map(|e| e.frame());
+                r
+            } else {
+                let link = slot - 2 * n;
+                let mut volts = s.accel_volts[link];
+                let mut over = s.accel_overload[link];
+                if st.remaining > 0 {
+                    st.remaining -= 1;
+                    volts = st.volts;
+                } else if start_stuck {
+                    st.remaining = 10 + self.faults_rng.below(91);
+                    st.volts = volts;
+                    self.stats.stuck += 1;
+                }
+                if self.faults_rng.chance(faults.overload) {
+                    let ax = self.faults_rng.below(3) as usize;
+                    volts[ax] = engine::ACCEL_RAIL_V.copysign(if volts[ax] == 0.0 { 1.0 } else { volts[ax] });
+                    over[ax] = true;
+                }
+                if over.iter().any(|&o| o) {
+                    self.stats.overloads += 1;
+                }
+                let a = self.codec.accel[link];
+                let msg = &self.codec.sensors.messages[a.msg];
+                let mut e = msg.encoder();
+                let mut r = Ok(&mut e);
+                for ax in 0..3 {
+                    r = r.and_then(|e| e.set(a.axis[ax], volts[ax].clamp(-engine::ACCEL_RAIL_V, engine::ACCEL_RAIL_V)));
+                    r = r.and_then(|e| e.set_raw(a.overload[ax], i64::from(over[ax])));
+                }
+                r.and_then(|e| e.set_raw(a.fault, 0)).and_then(|e| e.set_raw(a.counter, counter)).map(|e| e.frame())
+            };
+            let Ok(mut frame) = frame else {
+                self.stats.encode_errors += 1;
+                continue;
+            };
+            // Frame faults.
+            if self.faults_rng.chance(faults.drop) {
+                self.stats.dropped += 1;
+                continue;
+            }
+            if self.faults_rng.chance(faults.corrupt) {
+                frame = self.corrupt(frame);
+                self.stats.corrupted += 1;
+            }
+            let mut tf = TimedFrame { time, iface, frame };
+            if self.faults_rng.chance(faults.late) {
+                let delay_ns = (self.faults_rng.range(1.5, 5.0) * 1e6) as u64;
+                tf.time = Timestamp::from_nanos(time.as_nanos() + delay_ns);
+                self.stats.late += 1;
+            }
+            Self::push(buf, used, tf);
+            if self.faults_rng.chance(faults.duplicate) {
+                let d = (self.faults_rng.range(5.0, 25.0) * 1e3) as u64;
+                Self::push(buf, used, TimedFrame { time: Timestamp::from_nanos(tf.time.as_nanos() + d), ..tf });
+                self.stats.duplicated += 1;
+            }
+        }
+    }
+
+    fn corrupt(&mut self, frame: Frame) -> Frame {
+        let data = frame.data();
+        let mut bytes = [0u8; crate::frame::MAX_DATA_LEN];
+        bytes[..data.len()].copy_from_slice(data);
+        let len = data.len();
+        if len == 0 {
+            return frame;
+        }
+        let truncate = self.faults_rng.below(4) == 0;
+        let new_len = if truncate { len - 1 } else { len };
+        if !truncate {
+            let bit = self.faults_rng.below((len * 8) as u32) as usize;
+            bytes[bit / 8] ^= 1 << (bit % 8);
+        }
+        let rebuilt = if frame.is_fd() {
+            Frame::fd(frame.id(), &bytes[..new_len], frame.flags())
+        } else {
+            Frame::classic(frame.id(), &bytes[..new_len])
+        };
+        rebuilt.unwrap_or(frame)
+    }
+
+    fn truth_frames(&mut self, t: &TruthSample, time: Timestamp, iface: IfaceName, buf: &mut [Option<TimedFrame>; MAX_SAMPLE_FRAMES], used: &mut usize) {
+        let counter = i64::from(t.counter);
+        for j in 0..t.joints {
+            let m = self.codec.truth_joint[j];
+            let msg = &self.codec.truth.messages[m.msg];
+            let mut e = msg.encoder();
+            let vals = [t.q[j], t.dq[j], t.ddq[j], t.tau[j], t.tau_ext[j]];
+            let mut r = Ok(&mut e);
+            for (s, v) in m.sig.iter().zip(vals) {
+                r = r.and_then(|e| e.set(*s, v));
+            }
+            match r.and_then(|e| e.set_raw(m.counter, counter)).map(|e| e.frame()) {
+                Ok(frame) => Self::push(buf, used, TimedFrame { time: Timestamp::from_nanos(time.as_nanos() + j as u64 * 30_000), iface, frame }),
+                Err(_) => self.stats.encode_errors += 1,
+            }
+        }
+        let m = self.codec.truth_end;
+        let msg = &self.codec.truth.messages[m.msg];
+        let mut e = msg.encoder();
+        let r = e
+            .set(m.sig[0], t.force_n[0])
+            .and_then(|e| e.set(m.sig[1], t.force_n[1]))
+            .and_then(|e| e.set(m.sig[2], t.mass_kg))
+            .and_then(|e| e.set_raw(m.counter, counter))
+            .map(|e| e.frame());
+        match r {
+            Ok(frame) => Self::push(buf, used, TimedFrame { time: Timestamp::from_nanos(time.as_nanos() + 3 * 30_000), iface, frame }),
+            Err(_) => self.stats.encode_errors += 1,
+        }
+    }
+
+    fn enable_frame(&mut self, time: Timestamp, buf: &mut [Option<TimedFrame>; MAX_SAMPLE_FRAMES], used: &mut usize) {
+        let m = self.codec.assist_enable;
+        let msg = &self.codec.gateway.messages[m.msg];
+        let mut e = msg.encoder();
+        let r = e.set_raw(m.enable, 1).and_then(|e| e.set_raw(m.counter, i64::from(self.enable_counter))).map(|e| e.frame());
+        self.enable_counter = self.enable_counter.wrapping_add(1);
+        match r {
+            Ok(frame) => Self::push(buf, used, TimedFrame { time, iface: self.options.gateway_iface, frame }),
+            Err(_) => self.stats.encode_errors += 1,
+        }
+    }
+
     /// Feed a frame from the bus (the gateway's assist commands, the operator enable).
-    pub fn handle_frame(&mut self, _frame: &TimedFrame) {
-        todo!("vcan-sim issue")
+    /// AssistCommand frames with a bad length or CRC are ignored (counted in [`SimStats`]).
+    pub fn handle_frame(&mut self, frame: &TimedFrame) {
+        let m = self.codec.assist_cmd;
+        let msg = &self.codec.gateway.messages[m.msg];
+        if frame.frame.id() != msg.id {
+            return;
+        }
+        let data = frame.frame.data();
+        let crc_ok = data.len() == msg.len
+            && msg.decode_raw(&frame.frame, m.crc).ok().flatten()
+                == Some(i64::from(crate::dbc::crc::crc8_j1850(&data[..msg.len - 1])));
+        if !crc_ok {
+            self.stats.assist_rejected += 1;
+            return;
+        }
+        let mut torque = [0.0; 3];
+        for (t, s) in torque.iter_mut().zip(m.torque) {
+            *t = msg.decode_signal(&frame.frame, s).ok().flatten().filter(|v| v.is_finite()).unwrap_or(0.0);
+        }
+        let active = msg.decode_raw(&frame.frame, m.active).ok().flatten() == Some(1);
+        self.assist_torque = if active { torque } else { [0.0; 3] };
+        self.assist_active = active;
+        self.assist_time = frame.time;
+        self.stats.assist_commands += 1;
     }
+
     /// Simulated time of the next sample.
     pub fn now(&self) -> Timestamp {
-        todo!("vcan-sim issue")
+        self.sample_time(self.engine.sample_index())
     }
 }

@@ -1,0 +1,728 @@
+//! Scenario descriptions: the built-in scenarios of the papers and user TOML files.
+//!
+//! A scenario is a [`ScenarioSpec`]: which robot, how its true parameters differ from the
+//! nominal ones (eq. 5 model disturbances), the trajectory, the human torques, lumped
+//! disturbances, the load, the end-effector force, the sensor models and the fault rates. Every
+//! field has a default, so a TOML file names only what it changes, optionally starting from a
+//! built-in with `base = "case2"`.
+//!
+//! ```toml
+//! base = "case2"
+//! description = "case 2 with a 10 % heavier robot and faults"
+//! duration_s = 20.0
+//! [plant]
+//! mass_scale = 1.10
+//! [faults]
+//! drop = 0.001
+//! ```
+
+use super::SimError;
+use serde::{Deserialize, Serialize};
+
+/// Which robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Robot {
+    /// The 3-link sitting rehabilitation robot (`ChainModel::rehab_3link`).
+    Rehab3link,
+    /// The single-joint robot of paper 000 Sec. IV (`ChainModel::single_joint_sec4`).
+    SingleJoint,
+    /// The 2-link horizontal arm of paper 002 Sec. 5.1.2 (`ChainModel::arm_2link_paper2`).
+    Arm2link,
+}
+
+/// True-plant deviations and series-elastic actuator parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantSpec {
+    /// True link masses and inertias = nominal × this (eq. 5 model disturbance).
+    pub mass_scale: f64,
+    /// True link viscous/Coulomb friction = nominal × this.
+    pub friction_scale: f64,
+    /// Spring stiffness k_s per joint (N·m/rad).
+    pub stiffness_nm_per_rad: Vec<f64>,
+    /// Zero-torque offset τ_0 per joint (N·m).
+    pub torque_offset_nm: Vec<f64>,
+    /// Motor inertia at the spring input (kg·m²).
+    pub motor_inertia_kgm2: Vec<f64>,
+    /// Motor viscous damping (N·m·s/rad).
+    pub motor_damping_nms: Vec<f64>,
+    /// Motor Coulomb friction (N·m).
+    pub motor_coulomb_nm: Vec<f64>,
+    /// Gear ratio (motor encoder angle = ratio × θ_m).
+    pub gear_ratio: Vec<f64>,
+    /// Internal integration rate (Hz), a multiple of 1 kHz and ≥ 10 kHz.
+    pub internal_hz: u32,
+    /// Link-loop natural frequency of the drive's controller (Hz); 0 turns the drive off.
+    pub link_bandwidth_hz: f64,
+    /// Motor-loop natural frequency (Hz).
+    pub motor_bandwidth_hz: f64,
+}
+
+impl Default for PlantSpec {
+    fn default() -> Self {
+        Self {
+            mass_scale: 1.05,
+            friction_scale: 1.2,
+            stiffness_nm_per_rad: vec![800.0, 600.0, 300.0],
+            torque_offset_nm: vec![0.0, 0.0, 0.0],
+            motor_inertia_kgm2: vec![0.08, 0.06, 0.03],
+            motor_damping_nms: vec![0.5, 0.4, 0.2],
+            motor_coulomb_nm: vec![0.3, 0.2, 0.1],
+            gear_ratio: vec![1.0, 1.0, 1.0],
+            internal_hz: 10_000,
+            link_bandwidth_hz: 3.0,
+            motor_bandwidth_hz: 20.0,
+        }
+    }
+}
+
+/// The desired joint trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrajectorySpec {
+    /// Initial (and hold) configuration (rad).
+    pub q0_rad: Vec<f64>,
+    /// Periodic lifting motion `q_j(t) = q0_j + A (1 − cos 2πt/T)/2` on these 1-based joints
+    /// (empty: all joints hold).
+    pub lift_joints: Vec<usize>,
+    /// Lifting amplitude A (rad), per entry of `lift_joints`.
+    pub lift_amplitude_rad: f64,
+    /// Lifting period T (s).
+    pub lift_period_s: f64,
+}
+
+impl Default for TrajectorySpec {
+    fn default() -> Self {
+        Self { q0_rad: vec![0.0, -1.4, 1.4], lift_joints: vec![2], lift_amplitude_rad: 1.0, lift_period_s: 4.0 }
+    }
+}
+
+/// Random human torques: smooth pushes with random onsets, durations, amplitudes and signs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HumanSpec {
+    /// On/off.
+    pub enabled: bool,
+    /// Peak torque per joint (N·m); each push draws its amplitude uniformly in [0.3, 1] × this.
+    pub amplitude_nm: Vec<f64>,
+    /// Mean time between push onsets (s, exponential).
+    pub mean_interval_s: f64,
+    /// Push duration range (s); the sin² envelope of duration T has its main lobe below 2/T Hz.
+    pub duration_s: [f64; 2],
+    /// Highest frequency of the push content (Hz); the carrier is drawn below `max_freq_hz − 2/T`.
+    pub max_freq_hz: f64,
+}
+
+impl Default for HumanSpec {
+    fn default() -> Self {
+        Self { enabled: false, amplitude_nm: vec![4.0, 6.0, 1.5], mean_interval_s: 1.2, duration_s: [0.3, 1.5], max_freq_hz: 8.0 }
+    }
+}
+
+/// One sinusoidal lumped disturbance `d_j = A sin(2π f t + φ)` (rad/s²) on a 1-based joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SineDisturbance {
+    /// 1-based joint.
+    pub joint: usize,
+    /// Amplitude (rad/s²).
+    pub amplitude_radps2: f64,
+    /// Frequency (Hz).
+    pub freq_hz: f64,
+    /// Phase (rad).
+    #[serde(default)]
+    pub phase_rad: f64,
+}
+
+/// A linear chirp disturbance `d_j = A sin(2π (f0 t + (f1 − f0) t²/(2 T)))` for `t ≤ T`, then
+/// continuing at `f1` with continuous phase (paper 000 Sec. IV: 6 → 8 Hz in 8 s, 2 rad/s²).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChirpDisturbance {
+    /// 1-based joint.
+    pub joint: usize,
+    /// Amplitude (rad/s²).
+    pub amplitude_radps2: f64,
+    /// Start frequency (Hz).
+    pub f0_hz: f64,
+    /// End frequency (Hz).
+    pub f1_hz: f64,
+    /// Sweep time T (s).
+    pub sweep_s: f64,
+}
+
+/// Lumped disturbances added to the link accelerations.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DisturbanceSpec {
+    /// Sinusoids.
+    pub sines: Vec<SineDisturbance>,
+    /// Chirps.
+    pub chirps: Vec<ChirpDisturbance>,
+}
+
+/// Load mass law at the end effector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LoadLaw {
+    /// `m = base`.
+    Constant,
+    /// `m(t) = amplitude · e^(−t/tau) + base` (paper 002: 40 e^(−t/2) + 10).
+    Exponential,
+    /// Sawtooth from `base` to `base + amplitude` with period `period_s` (paper 002 Fig. 10).
+    Sawtooth,
+}
+
+/// The end-effector load.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoadSpec {
+    /// Law.
+    pub law: LoadLaw,
+    /// Base mass (kg).
+    pub base_kg: f64,
+    /// Amplitude (kg).
+    pub amplitude_kg: f64,
+    /// Exponential time constant (s).
+    pub tau_s: f64,
+    /// Sawtooth period (s).
+    pub period_s: f64,
+    /// Payload the drive's controller assumes (kg).
+    pub nominal_kg: f64,
+}
+
+impl Default for LoadSpec {
+    fn default() -> Self {
+        Self { law: LoadLaw::Constant, base_kg: 0.0, amplitude_kg: 0.0, tau_s: 2.0, period_s: 0.5, nominal_kg: 0.0 }
+    }
+}
+
+impl LoadSpec {
+    /// Load mass at time `t` (s).
+    ///
+    /// The sawtooth of paper 002 is printed as `20(2(t/0.5 − ⌊t/0.5 − 0.5⌋) + 1) + 10`, which
+    /// ranges over [50, 90) kg and contradicts the paper's own bounds `m ∈ [10, 50]`; the
+    /// standard sawtooth `s = 2(x − ⌊x + ½⌋) ∈ [−1, 1)`, `x = t/0.5`, gives
+    /// `m = 20 (s + 1) + 10 ∈ [10, 50)`, which is what is implemented (generalised to
+    /// `base + amplitude (s + 1)/2`).
+    pub fn mass_kg(&self, t: f64) -> f64 {
+        match self.law {
+            LoadLaw::Constant => self.base_kg,
+            LoadLaw::Exponential => self.amplitude_kg * (-t / self.tau_s).exp() + self.base_kg,
+            LoadLaw::Sawtooth => {
+                let x = t / self.period_s;
+                let s = 2.0 * (x - (x + 0.5).floor());
+                self.base_kg + self.amplitude_kg * (s + 1.0) / 2.0
+            }
+        }
+    }
+}
+
+/// Cartesian force at the end effector `F = (Ax cos 2πft, Ay sin 2πft)` (N).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ForceSpec {
+    /// x amplitude (N).
+    pub fx_amplitude_n: f64,
+    /// y amplitude (N).
+    pub fy_amplitude_n: f64,
+    /// Frequency (Hz).
+    pub freq_hz: f64,
+}
+
+/// Sensor model parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorSpec {
+    /// Encoder resolution (counts/turn).
+    pub encoder_resolution: u32,
+    /// Motor-encoder zero offsets (counts).
+    pub motor_zero_offset: Vec<u32>,
+    /// Link-encoder zero offsets (counts).
+    pub link_zero_offset: Vec<u32>,
+    /// Motor-encoder directions (±1).
+    pub motor_direction: Vec<i8>,
+    /// Link-encoder directions (±1).
+    pub link_direction: Vec<i8>,
+    /// Encoder noise amplitude A (rad); σ = A √0.5.
+    pub encoder_noise_rad: f64,
+    /// Probability per encoder frame of the Warning (signal low) bit.
+    pub encoder_warning_rate: f64,
+    /// Accelerometer distances from the joints (m).
+    pub accel_radius_m: Vec<f64>,
+    /// Sensitivities (mV/g), per link [X, Y, Z].
+    pub accel_sensitivity_mv_per_g: Vec<[f64; 3]>,
+    /// Conditioner gain.
+    pub accel_gain: f64,
+    /// Piezo discharge time constant τ_d (s).
+    pub accel_tau_d_s: f64,
+    /// White noise per axis (m/s² rms).
+    pub accel_noise_mps2: f64,
+    /// Structural mode frequency per link (Hz); 0 disables.
+    pub vibration_hz: Vec<f64>,
+    /// Structural mode damping ratio.
+    pub vibration_zeta: f64,
+    /// Coupling κ from tangential acceleration to the mode.
+    pub vibration_coupling: f64,
+    /// White excitation of the mode (m/s² rms per internal step).
+    pub vibration_excitation_mps2: f64,
+    /// Bus time of the first frame after the sample instant (µs).
+    pub latency_us: f64,
+    /// Spacing between consecutive frames of one sample (µs).
+    pub frame_spacing_us: f64,
+    /// Uniform jitter added to each frame (µs).
+    pub jitter_us: f64,
+}
+
+impl Default for SensorSpec {
+    fn default() -> Self {
+        Self {
+            encoder_resolution: 262_144,
+            motor_zero_offset: vec![1200, 250_000, 77_777],
+            link_zero_offset: vec![4000, 131_072, 9000],
+            motor_direction: vec![1, -1, 1],
+            link_direction: vec![1, 1, 1],
+            encoder_noise_rad: 2.618e-5,
+            encoder_warning_rate: 0.0,
+            accel_radius_m: vec![0.25, 0.22, 0.12],
+            accel_sensitivity_mv_per_g: vec![[5.12, 4.98, 5.05], [4.91, 5.07, 5.00], [5.03, 5.10, 4.95]],
+            accel_gain: 100.0,
+            accel_tau_d_s: 0.5,
+            accel_noise_mps2: 0.03,
+            vibration_hz: vec![55.0, 65.0, 75.0],
+            vibration_zeta: 0.02,
+            vibration_coupling: 0.02,
+            vibration_excitation_mps2: 0.0005,
+            latency_us: 50.0,
+            frame_spacing_us: 40.0,
+            jitter_us: 20.0,
+        }
+    }
+}
+
+/// Fault rates (probability per frame, except `stuck`: per frame, start of a stuck episode).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FaultSpec {
+    /// Frame not sent.
+    pub drop: f64,
+    /// Frame sent twice.
+    pub duplicate: f64,
+    /// Frame delayed by 1.5–5 ms.
+    pub late: f64,
+    /// Sensor value frozen for 10–100 ms (counter keeps running).
+    pub stuck: f64,
+    /// One payload bit flipped, or (one time in four) the frame truncated by one byte.
+    pub corrupt: f64,
+    /// Encoder Error flag set (count invalid).
+    pub encoder_error: f64,
+    /// Accelerometer overload (one axis railed and flagged).
+    pub overload: f64,
+}
+
+impl FaultSpec {
+    /// The rates of the `case2-faults` scenario.
+    pub fn typical() -> Self {
+        Self { drop: 1e-3, duplicate: 5e-4, late: 5e-4, stuck: 1e-4, corrupt: 5e-4, encoder_error: 2e-4, overload: 2e-4 }
+    }
+    /// Any fault enabled?
+    pub fn any(&self) -> bool {
+        [self.drop, self.duplicate, self.late, self.stuck, self.corrupt, self.encoder_error, self.overload].iter().any(|&p| p > 0.0)
+    }
+}
+
+/// Everything that defines a scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScenarioSpec {
+    /// Built-in scenario to start from (TOML files only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub base: Option<String>,
+    /// Name.
+    pub name: String,
+    /// One-line description.
+    pub description: String,
+    /// Default duration for the CLI (s).
+    pub duration_s: f64,
+    /// Robot.
+    pub robot: Robot,
+    /// Plant.
+    pub plant: PlantSpec,
+    /// Trajectory.
+    pub trajectory: TrajectorySpec,
+    /// Human torques.
+    pub human: HumanSpec,
+    /// Lumped disturbances.
+    pub disturbance: DisturbanceSpec,
+    /// Load.
+    pub load: LoadSpec,
+    /// End-effector force.
+    pub force: ForceSpec,
+    /// Sensors.
+    pub sensors: SensorSpec,
+    /// Faults.
+    pub faults: FaultSpec,
+}
+
+impl Default for ScenarioSpec {
+    fn default() -> Self {
+        Self {
+            base: None,
+            name: "custom".into(),
+            description: String::new(),
+            duration_s: 10.0,
+            robot: Robot::Rehab3link,
+            plant: PlantSpec::default(),
+            trajectory: TrajectorySpec::default(),
+            human: HumanSpec::default(),
+            disturbance: DisturbanceSpec::default(),
+            load: LoadSpec::default(),
+            force: ForceSpec::default(),
+            sensors: SensorSpec::default(),
+            faults: FaultSpec::default(),
+        }
+    }
+}
+
+/// Built-in scenario names and descriptions.
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("case1", "3-link robot; joint 2 performs the periodic lifting motion (1 rad, 4 s), joints 1 and 3 hold; no external torque (paper 000 Fig. 6)"),
+    ("case2", "case1 plus random human external torques, band-limited to 8 Hz, random amplitudes and onsets (paper 000 Fig. 7)"),
+    ("case2-faults", "case2 with sensor faults: dropped, duplicated, late, stuck, corrupted frames, encoder error, accelerometer overload"),
+    ("disturbance", "case2 plus sinusoidal lumped disturbances of 1 rad/s² at 6, 7 and 8 Hz on joint 2 (paper 000 Sec. V-D)"),
+    ("chirp", "single-joint robot of paper 000 Sec. IV, drive off, lumped disturbance 2 rad/s² sweeping 6 → 8 Hz in 8 s"),
+    ("load", "2-link horizontal arm of paper 002 Sec. 5.1.2 holding a load m(t) = 40 e^(−t/2) + 10 kg, force Fx = 10 cos 2πt, Fy = 10 sin 2πt N"),
+    ("load-sawtooth", "as `load` with a sawtooth load mass from 10 to 50 kg, period 0.5 s (paper 002 Fig. 10)"),
+];
+
+/// The spec of a built-in scenario.
+pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
+    let desc = BUILTIN.iter().find(|(n, _)| *n == name)?.1;
+    let mut s = ScenarioSpec { name: name.into(), description: desc.into(), ..ScenarioSpec::default() };
+    match name {
+        "case1" => {}
+        "case2" => s.human.enabled = true,
+        "case2-faults" => {
+            s.human.enabled = true;
+            s.faults = FaultSpec::typical();
+        }
+        "disturbance" => {
+            s.human.enabled = true;
+            s.disturbance.sines = [6.0, 7.0, 8.0]
+                .iter()
+                .map(|&f| SineDisturbance { joint: 2, amplitude_radps2: 1.0, freq_hz: f, phase_rad: 0.0 })
+                .collect();
+        }
+        "chirp" => {
+            s.robot = Robot::SingleJoint;
+            s.duration_s = 8.0;
+            s.plant.mass_scale = 1.0;
+            s.plant.friction_scale = 1.0;
+            s.plant.link_bandwidth_hz = 0.0;
+            s.trajectory = TrajectorySpec { q0_rad: vec![0.0], lift_joints: vec![], ..TrajectorySpec::default() };
+            s.disturbance.chirps =
+                vec![ChirpDisturbance { joint: 1, amplitude_radps2: 2.0, f0_hz: 6.0, f1_hz: 8.0, sweep_s: 8.0 }];
+        }
+        "load" | "load-sawtooth" => {
+            s.robot = Robot::Arm2link;
+            s.plant.mass_scale = 1.0;
+            s.plant.friction_scale = 1.0;
+            // Paper 002 assumes rigid joints: stiff springs, light motors.
+            s.plant.stiffness_nm_per_rad = vec![20_000.0, 20_000.0];
+            s.plant.motor_inertia_kgm2 = vec![0.05, 0.05];
+            s.plant.link_bandwidth_hz = 2.0;
+            s.trajectory = TrajectorySpec { q0_rad: vec![0.5, 1.2], lift_joints: vec![], ..TrajectorySpec::default() };
+            s.load = LoadSpec {
+                law: if name == "load" { LoadLaw::Exponential } else { LoadLaw::Sawtooth },
+                base_kg: 10.0,
+                amplitude_kg: 40.0,
+                tau_s: 2.0,
+                period_s: 0.5,
+                nominal_kg: 30.0,
+            };
+            s.force = ForceSpec { fx_amplitude_n: 10.0, fy_amplitude_n: 10.0, freq_hz: 1.0 };
+        }
+        _ => return None,
+    }
+    Some(s)
+}
+
+/// 1-based line and column of a byte offset.
+pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(text.len());
+    let before = &text.as_bytes()[..offset];
+    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+    let line_start = before.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+    let column = text.get(line_start..offset).map_or(offset - line_start, |s| s.chars().count()) + 1;
+    (line, column)
+}
+
+/// Position of the first `key =` assignment in the text (for validation errors), or 1:1.
+fn locate_key(text: &str, key: &str) -> (usize, usize) {
+    let mut off = 0;
+    for line in text.split_inclusive('\n') {
+        let trimmed = line.trim_start();
+        if let Some(rest) = trimmed.strip_prefix(key) {
+            if rest.trim_start().starts_with('=') {
+                return line_col(text, off + (line.len() - trimmed.len()));
+            }
+        }
+        off += line.len();
+    }
+    (1, 1)
+}
+
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+/// Parse a TOML scenario; errors carry line and column.
+pub fn parse_toml(text: &str, origin: &str) -> Result<ScenarioSpec, SimError> {
+    let bad = |(line, column): (usize, usize), what: String| SimError::BadScenarioFile { origin: origin.to_string(), line, column, what };
+    // Typed parse first: syntax, unknown keys and wrong types get the span of the culprit.
+    let direct: ScenarioSpec = toml::from_str(text).map_err(|e| {
+        let pos = e.span().map_or((1, 1), |s| line_col(text, s.start));
+        bad(pos, e.message().trim().to_string())
+    })?;
+    let mut spec = match &direct.base {
+        None => direct,
+        Some(base) => {
+            let base_spec = builtin_spec(base).ok_or_else(|| {
+                bad(locate_key(text, "base"), format!("unknown base scenario `{base}`; known: {}", known_names()))
+            })?;
+            let mut table = toml::Table::try_from(&base_spec).map_err(|e| bad((1, 1), e.to_string()))?;
+            let mut over: toml::Table = toml::from_str(text).map_err(|e| bad((1, 1), e.to_string()))?;
+            over.remove("base");
+            let named = over.contains_key("name");
+            merge(&mut table, over);
+            let mut s = table.try_into::<ScenarioSpec>().map_err(|e| bad((1, 1), e.to_string()))?;
+            if !named {
+                s.name = String::new();
+            }
+            s
+        }
+    };
+    if spec.name == "custom" || spec.name.is_empty() {
+        spec.name = std::path::Path::new(origin)
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("custom")
+            .to_string();
+    }
+    validate(&spec).map_err(|(key, what)| bad(locate_key(text, key), what))?;
+    Ok(spec)
+}
+
+/// Comma-separated built-in names.
+pub fn known_names() -> String {
+    BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+}
+
+/// Number of joints of a robot.
+pub fn robot_joints(r: Robot) -> usize {
+    match r {
+        Robot::Rehab3link => 3,
+        Robot::SingleJoint => 1,
+        Robot::Arm2link => 2,
+    }
+}
+
+/// Check a spec; on error the TOML key to point at and what is wrong.
+pub fn validate(s: &ScenarioSpec) -> Result<(), (&'static str, String)> {
+    let n = robot_joints(s.robot);
+    let need = |key: &'static str, len: usize| -> Result<(), (&'static str, String)> {
+        if len < n {
+            Err((key, format!("`{key}` needs {n} entries for this robot, got {len}")))
+        } else {
+            Ok(())
+        }
+    };
+    let positive = |key: &'static str, v: &[f64]| -> Result<(), (&'static str, String)> {
+        match v.iter().take(n).find(|x| !(x.is_finite() && **x > 0.0)) {
+            Some(x) => Err((key, format!("`{key}` must be positive and finite, got {x}"))),
+            None => Ok(()),
+        }
+    };
+    let nonneg = |key: &'static str, v: f64| -> Result<(), (&'static str, String)> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err((key, format!("`{key}` must be non-negative and finite, got {v}")))
+        }
+    };
+    let p = &s.plant;
+    need("stiffness_nm_per_rad", p.stiffness_nm_per_rad.len())?;
+    positive("stiffness_nm_per_rad", &p.stiffness_nm_per_rad)?;
+    need("torque_offset_nm", p.torque_offset_nm.len())?;
+    need("motor_inertia_kgm2", p.motor_inertia_kgm2.len())?;
+    positive("motor_inertia_kgm2", &p.motor_inertia_kgm2)?;
+    need("motor_damping_nms", p.motor_damping_nms.len())?;
+    need("motor_coulomb_nm", p.motor_coulomb_nm.len())?;
+    need("gear_ratio", p.gear_ratio.len())?;
+    positive("gear_ratio", &p.gear_ratio)?;
+    if !(p.mass_scale.is_finite() && p.mass_scale > 0.0) {
+        return Err(("mass_scale", format!("`mass_scale` must be positive, got {}", p.mass_scale)));
+    }
+    nonneg("friction_scale", p.friction_scale)?;
+    if p.internal_hz < 10_000 || p.internal_hz % 1000 != 0 || p.internal_hz > 1_000_000 {
+        return Err(("internal_hz", format!("`internal_hz` must be a multiple of 1000 in 10000..=1000000, got {}", p.internal_hz)));
+    }
+    nonneg("link_bandwidth_hz", p.link_bandwidth_hz)?;
+    nonneg("motor_bandwidth_hz", p.motor_bandwidth_hz)?;
+    let t = &s.trajectory;
+    need("q0_rad", t.q0_rad.len())?;
+    if let Some(j) = t.lift_joints.iter().find(|&&j| j == 0 || j > n) {
+        return Err(("lift_joints", format!("joint {j} out of range 1..={n}")));
+    }
+    if !(t.lift_period_s.is_finite() && t.lift_period_s > 0.0) {
+        return Err(("lift_period_s", "`lift_period_s` must be positive".into()));
+    }
+    let h = &s.human;
+    if h.enabled {
+        need("amplitude_nm", h.amplitude_nm.len())?;
+    }
+    if !(h.mean_interval_s > 0.0 && h.duration_s[0] > 0.0 && h.duration_s[1] >= h.duration_s[0]) {
+        return Err(("mean_interval_s", "human timing must be positive with duration_s = [min, max]".into()));
+    }
+    for d in &s.disturbance.sines {
+        if d.joint == 0 || d.joint > n {
+            return Err(("joint", format!("disturbance joint {} out of range 1..={n}", d.joint)));
+        }
+    }
+    for d in &s.disturbance.chirps {
+        if d.joint == 0 || d.joint > n || !(d.sweep_s > 0.0) {
+            return Err(("joint", format!("chirp joint {} out of range 1..={n} or sweep_s not positive", d.joint)));
+        }
+    }
+    let l = &s.load;
+    nonneg("base_kg", l.base_kg)?;
+    nonneg("nominal_kg", l.nominal_kg)?;
+    if l.law != LoadLaw::Constant {
+        nonneg("amplitude_kg", l.amplitude_kg)?;
+    }
+    if !(l.tau_s > 0.0 && l.period_s > 0.0) {
+        return Err(("tau_s", "load tau_s and period_s must be positive".into()));
+    }
+    let se = &s.sensors;
+    if se.encoder_resolution < 2 || se.encoder_resolution > 16_777_216 {
+        return Err(("encoder_resolution", format!("`encoder_resolution` must be in 2..=2^24, got {}", se.encoder_resolution)));
+    }
+    need("motor_zero_offset", se.motor_zero_offset.len())?;
+    need("link_zero_offset", se.link_zero_offset.len())?;
+    need("motor_direction", se.motor_direction.len())?;
+    need("link_direction", se.link_direction.len())?;
+    if se.motor_direction.iter().chain(&se.link_direction).any(|d| d.abs() != 1) {
+        return Err(("motor_direction", "encoder directions must be +1 or -1".into()));
+    }
+    if se.motor_zero_offset.iter().chain(&se.link_zero_offset).any(|&o| o >= se.encoder_resolution) {
+        return Err(("motor_zero_offset", "zero offsets must be below the resolution".into()));
+    }
+    need("accel_radius_m", se.accel_radius_m.len())?;
+    need("accel_sensitivity_mv_per_g", se.accel_sensitivity_mv_per_g.len())?;
+    if se.accel_sensitivity_mv_per_g.iter().take(n).flatten().any(|x| !(x.is_finite() && *x > 0.0)) {
+        return Err(("accel_sensitivity_mv_per_g", "sensitivities must be positive".into()));
+    }
+    if !(se.accel_gain > 0.0 && se.accel_tau_d_s > 0.0) {
+        return Err(("accel_tau_d_s", "`accel_gain` and `accel_tau_d_s` must be positive".into()));
+    }
+    nonneg("encoder_noise_rad", se.encoder_noise_rad)?;
+    nonneg("accel_noise_mps2", se.accel_noise_mps2)?;
+    nonneg("latency_us", se.latency_us)?;
+    nonneg("jitter_us", se.jitter_us)?;
+    nonneg("frame_spacing_us", se.frame_spacing_us)?;
+    let f = &s.faults;
+    for (key, v) in [
+        ("drop", f.drop),
+        ("duplicate", f.duplicate),
+        ("late", f.late),
+        ("stuck", f.stuck),
+        ("corrupt", f.corrupt),
+        ("encoder_error", f.encoder_error),
+        ("overload", f.overload),
+        ("encoder_warning_rate", se.encoder_warning_rate),
+    ] {
+        if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+            return Err((key, format!("`{key}` is a probability in [0, 1], got {v}")));
+        }
+    }
+    if !(s.duration_s.is_finite() && s.duration_s > 0.0) {
+        return Err(("duration_s", "`duration_s` must be positive".into()));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn all_builtins_validate() {
+        for (name, _) in BUILTIN {
+            let s = builtin_spec(name).expect("listed");
+            assert_eq!(validate(&s), Ok(()), "{name}");
+        }
+        assert!(builtin_spec("nope").is_none());
+    }
+
+    #[test]
+    fn load_laws_match_paper_002() {
+        let mut l = builtin_spec("load").expect("load").load;
+        for t in [0.0, 0.5, 1.0, 2.0, 5.0, 10.0] {
+            let expect = 40.0 * f64::exp(-t / 2.0) + 10.0;
+            assert!((l.mass_kg(t) - expect).abs() < 1e-12);
+        }
+        l.law = LoadLaw::Sawtooth;
+        assert!((l.mass_kg(0.0) - 30.0).abs() < 1e-12);
+        assert!((l.mass_kg(0.125) - 40.0).abs() < 1e-12);
+        assert!((l.mass_kg(0.2499) - 49.996).abs() < 1e-9);
+        assert!((l.mass_kg(0.25) - 10.0).abs() < 1e-12);
+        for k in 0..1000 {
+            let m = l.mass_kg(k as f64 * 0.00731);
+            assert!((10.0..50.0).contains(&m));
+        }
+    }
+
+    #[test]
+    fn toml_errors_have_line_and_column() {
+        let text = "base = \"case2\"\n[plant]\nmass_scale = \"heavy\"\n";
+        match parse_toml(text, "x.toml") {
+            Err(SimError::BadScenarioFile { line, column, origin, .. }) => {
+                assert_eq!((origin.as_str(), line), ("x.toml", 3));
+                assert!(column >= 1);
+            }
+            other => panic!("{other:?}"),
+        }
+        let text = "[plant]\nstiffness_nm_per_rad = [800.0, -1.0, 300.0]\n";
+        match parse_toml(text, "y.toml") {
+            Err(SimError::BadScenarioFile { line, column, what, .. }) => {
+                assert_eq!((line, column), (2, 1), "{what}");
+                assert!(what.contains("positive"));
+            }
+            other => panic!("{other:?}"),
+        }
+        let text = "[plant]\nunknown_key = 3\n";
+        match parse_toml(text, "z.toml") {
+            Err(SimError::BadScenarioFile { line, .. }) => assert_eq!(line, 2),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn toml_base_merges() {
+        let s = parse_toml("base = \"case2\"\nduration_s = 3.0\n[faults]\ndrop = 0.01\n", "mine.toml").expect("valid");
+        assert!(s.human.enabled);
+        assert_eq!(s.duration_s, 3.0);
+        assert_eq!(s.faults.drop, 0.01);
+        assert_eq!(s.name, "mine");
+        let s = parse_toml("[human]\nenabled = true\n", "dir/mine.toml").expect("valid");
+        assert_eq!(s.name, "mine");
+    }
+}
