@@ -12,10 +12,11 @@
 //! ```
 //! Motor side (reflected to the spring input, i.e. after the gear):
 //! ```text
-//!   B θ̈_m + D θ̇_m + F_c tanh(θ̇_m / ε) = τ_m − τ_s
+//!   B θ̈_m + D θ̇_m + F_c s(θ̇_m) = τ_m − τ_s
 //! ```
-//! `τ_f = b ⊙ q̇ + f_c ⊙ tanh(q̇ / ε)` uses the link friction of the true [`ChainModel`]; the
-//! Coulomb sign is smoothed with `ε = 0.01 rad/s` so that RK4 sees a Lipschitz right-hand side.
+//! `τ_f = b ⊙ q̇ + f_c ⊙ s(q̇)` uses the link friction of the true [`ChainModel`]; the
+//! Coulomb sign is smoothed, `s(v) = v/(|v| + ε)` with `ε = 0.01 rad/s`, so that RK4 sees a
+//! Lipschitz right-hand side.
 //! Positive `τ_s` drives `q` positive. The disturbance `d` is added directly to the link
 //! acceleration, as the paper adds it to the lumped disturbance `w` (eq. 6); it is *not* part of
 //! the truth `tau_ext`.
@@ -45,6 +46,13 @@ use nalgebra::{Matrix3, Vector2};
 
 /// Smoothing velocity of the Coulomb sign (rad/s).
 pub const COULOMB_EPS_RADPS: f64 = 0.01;
+
+/// Smoothed sign `v / (|v| + ε)`: odd, continuous with a continuous derivative `ε/(|v|+ε)²`
+/// (≤ 1/ε), within 1 % of sgn(v) for |v| > 100 ε; cheaper than `tanh`.
+#[inline]
+pub fn smooth_sign(v: f64) -> f64 {
+    v / (v.abs() + COULOMB_EPS_RADPS)
+}
 
 #[inline]
 fn u(theta: f64) -> Vector2<f64> {
@@ -216,11 +224,11 @@ impl Dynamics {
         m
     }
 
-    /// Link friction `b q̇ + f_c tanh(q̇/ε)`.
+    /// Link friction `b q̇ + f_c s(q̇)` ([`smooth_sign`]).
     pub fn friction(&self, dq: &JointVector) -> JointVector {
         let mut f = JointVector::zeros();
         for i in 0..self.n {
-            f[i] = self.viscous[i] * dq[i] + self.coulomb[i] * (dq[i] / COULOMB_EPS_RADPS).tanh();
+            f[i] = self.viscous[i] * dq[i] + self.coulomb[i] * smooth_sign(dq[i]);
         }
         f
     }
@@ -366,7 +374,7 @@ impl Plant {
         let mut ddm = JointVector::zeros();
         for i in 0..self.dynamics.joints() {
             let fr = self.sea.motor_damping_nms[i] * s.dtheta_m[i]
-                + self.sea.motor_coulomb_nm[i] * (s.dtheta_m[i] / COULOMB_EPS_RADPS).tanh();
+                + self.sea.motor_coulomb_nm[i] * smooth_sign(s.dtheta_m[i]);
             ddm[i] = (inp.motor_torque_nm[i] - tau_s[i] - fr) / self.sea.motor_inertia_kgm2[i];
         }
         PlantState { q: s.dq, dq: ddq, theta_m: s.dtheta_m, dtheta_m: ddm }

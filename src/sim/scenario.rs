@@ -682,7 +682,7 @@ mod tests {
         l.law = LoadLaw::Sawtooth;
         assert!((l.mass_kg(0.0) - 30.0).abs() < 1e-12);
         assert!((l.mass_kg(0.125) - 40.0).abs() < 1e-12);
-        assert!((l.mass_kg(0.2499) - 49.996).abs() < 1e-9);
+        assert!((l.mass_kg(0.2499) - 49.992).abs() < 1e-9);
         assert!((l.mass_kg(0.25) - 10.0).abs() < 1e-12);
         for k in 0..1000 {
             let m = l.mass_kg(k as f64 * 0.00731);

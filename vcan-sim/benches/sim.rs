@@ -1,2 +1,54 @@
-//! criterion benchmark placeholder (filled by its issue).
-fn main() {}
+//! Simulating 60 s of the 3-link robot with all sensor models (encoders, piezo accelerometers
+//! with vibration, timing jitter, faults) into an in-memory candump log must take ≤ 1 s
+//! (≥ 60× real time). Prints the real-time factor.
+//!
+//! `cargo bench -p vcan-sim --bench sim -- --quick`
+use criterion::{criterion_group, criterion_main, Criterion};
+use hodo_gateway::sim::engine::Engine;
+use hodo_gateway::sim::{Scenario, Simulator};
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+const SECONDS: f64 = 60.0;
+
+fn scenario() -> Scenario {
+    // case2 (human torques) with the typical faults: every sensor model and fault path runs.
+    let mut s = Scenario::builtin("case2-faults").unwrap_or_else(|e| panic!("{e}"));
+    s.spec.sensors.encoder_warning_rate = 1e-4;
+    s
+}
+
+fn log_60s() -> usize {
+    let mut sim = Simulator::new(&scenario(), 1).unwrap_or_else(|e| panic!("{e}"));
+    let mut log: Vec<u8> = Vec::with_capacity(40 << 20);
+    let samples = vcan_sim::samples_for(SECONDS);
+    vcan_sim::simulate_offline(&mut sim, samples, Some(&mut log), None).unwrap_or_else(|e| panic!("{e}"));
+    log.len()
+}
+
+fn engine_60s() {
+    let mut e = Engine::new(&scenario().spec, 1).unwrap_or_else(|e| panic!("{e}"));
+    for _ in 0..vcan_sim::samples_for(SECONDS) {
+        black_box(e.step_sample());
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    // One timed run up front for the headline figure.
+    let t0 = Instant::now();
+    let bytes = log_60s();
+    let el = t0.elapsed().as_secs_f64();
+    println!("vcan-sim: 60 s of case2-faults (3-link, all sensor models) into a {bytes}-byte candump log in {el:.3} s = {:.1}× real time (requirement ≥ 60×)", SECONDS / el);
+    let t0 = Instant::now();
+    engine_60s();
+    let el_e = t0.elapsed().as_secs_f64();
+    println!("vcan-sim: engine only (plant + sensors, no frames): {el_e:.3} s = {:.1}× real time", SECONDS / el_e);
+    let mut g = c.benchmark_group("sim");
+    g.sample_size(10).measurement_time(Duration::from_secs(8)).warm_up_time(Duration::from_secs(1));
+    g.bench_function("case2_faults_60s_to_log", |b| b.iter(|| black_box(log_60s())));
+    g.bench_function("engine_60s", |b| b.iter(engine_60s));
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

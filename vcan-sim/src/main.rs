@@ -1,4 +1,15 @@
-fn main() -> anyhow::Result<()> {
-    println!("vcan-sim: not yet implemented");
-    Ok(())
+//! vcan-sim: a simulated rehabilitation robot that feeds the bus. Thin binary around
+//! [`vcan_sim::run`]; exit codes in `--help`.
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = vcan_sim::Args::parse();
+    match vcan_sim::run(&args) {
+        Ok(code) => ExitCode::from(code),
+        Err(f) => {
+            eprintln!("vcan-sim: error: {:#}", f.error);
+            ExitCode::from(f.code)
+        }
+    }
 }

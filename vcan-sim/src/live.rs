@@ -1,0 +1,195 @@
+//! Real-time output on SocketCAN: absolute-deadline pacing, frame conversion, assist input.
+
+use super::{Args, Failure, EXIT_IO};
+use hodo_gateway::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame};
+use hodo_gateway::sim::{Simulator, TruthSample};
+use socketcan::{CanAnyFrame, CanDataFrame, CanFdFrame, CanFdSocket, EmbeddedFrame, ExtendedId, Id, Socket, StandardId};
+use std::io::{self, Write};
+use std::os::fd::AsRawFd;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_sig: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+fn install_signal_handlers() {
+    let handler: extern "C" fn(libc::c_int) = on_signal;
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, handler as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, handler as libc::sighandler_t);
+    }
+}
+
+/// How to create a virtual CAN FD interface.
+pub const VCAN_HINT: &str = "create a virtual CAN FD bus with: ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 up";
+
+/// Open a CAN FD socket, with a clear error when the interface does not exist.
+pub fn open(name: &str) -> Result<CanFdSocket, Failure> {
+    let sock = CanFdSocket::open(name).map_err(|e| {
+        let missing = e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(libc::ENODEV);
+        let msg = if missing {
+            format!("interface `{name}` does not exist ({e}); {VCAN_HINT}")
+        } else {
+            format!("cannot open CAN interface `{name}`: {e} (is it up? {VCAN_HINT})")
+        };
+        Failure::new(EXIT_IO, anyhow::anyhow!(msg))
+    })?;
+    raise_send_buffer(&sock, 1 << 20);
+    sock.set_nonblocking(true).map_err(|e| Failure::new(EXIT_IO, anyhow::anyhow!("`{name}`: set non-blocking: {e}")))?;
+    Ok(sock)
+}
+
+/// Raise `SO_SNDBUF` so that a burst of a sample's frames never meets ENOBUFS (best effort).
+fn raise_send_buffer(sock: &CanFdSocket, bytes: libc::c_int) {
+    let fd = sock.as_raw_fd();
+    // SAFETY: fd is a valid open socket owned by `sock`; the option value is a c_int that lives
+    // across the call and its size is passed.
+    unsafe {
+        libc::setsockopt(
+            fd,
+            libc::SOL_SOCKET,
+            libc::SO_SNDBUF,
+            (&bytes as *const libc::c_int).cast(),
+            core::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        );
+    }
+}
+
+/// Our frame as a socketcan frame.
+pub fn to_socketcan(f: &Frame) -> Option<CanAnyFrame> {
+    let id: Id = match f.id() {
+        CanId::Standard(raw) => Id::Standard(StandardId::new(raw)?),
+        CanId::Extended(raw) => Id::Extended(ExtendedId::new(raw)?),
+    };
+    if f.kind() != FrameKind::Data {
+        return None;
+    }
+    if f.is_fd() {
+        let flags = socketcan::id::FdFlags::from_bits_truncate(f.flags().0 & (FdFlags::BRS | FdFlags::ESI));
+        CanFdFrame::with_flags(id, f.data(), flags).map(CanAnyFrame::Fd)
+    } else {
+        CanDataFrame::new(id, f.data()).map(CanAnyFrame::Normal)
+    }
+}
+
+/// A socketcan data frame as our frame (remote and error frames: `None`).
+pub fn from_socketcan(f: &CanAnyFrame) -> Option<Frame> {
+    let conv = |id: Id| match id {
+        Id::Standard(s) => CanId::Standard(s.as_raw()),
+        Id::Extended(e) => CanId::Extended(e.as_raw()),
+    };
+    match f {
+        CanAnyFrame::Normal(d) => Frame::classic(conv(d.id()), d.data()).ok(),
+        CanAnyFrame::Fd(d) => Frame::fd(conv(d.id()), d.data(), FdFlags(d.flags().bits() & (FdFlags::BRS | FdFlags::ESI))).ok(),
+        _ => None,
+    }
+}
+
+fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: ts is a valid, writable timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+fn sleep_until_ns(deadline: u64) {
+    let ts = libc::timespec { tv_sec: (deadline / 1_000_000_000) as libc::time_t, tv_nsec: (deadline % 1_000_000_000) as libc::c_long };
+    loop {
+        // SAFETY: ts is a valid timespec; the remaining-time pointer may be null with TIMER_ABSTIME.
+        let r = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
+        if r != libc::EINTR || STOP.load(Ordering::Relaxed) {
+            break;
+        }
+    }
+}
+
+struct Bus {
+    name: IfaceName,
+    sock: CanFdSocket,
+}
+
+/// Run live; returns the exit report line.
+pub fn run(
+    sim: &mut Simulator,
+    sensor_name: &str,
+    args: &Args,
+    samples: u64,
+    mut log: Option<&mut dyn Write>,
+    mut truth: Option<&mut dyn Write>,
+) -> Result<String, Failure> {
+    install_signal_handlers();
+    let opts = *sim.options();
+    let mut buses: Vec<Bus> = vec![Bus { name: opts.sensor_iface, sock: open(sensor_name)? }];
+    for name in [Some(opts.gateway_iface), opts.truth_iface].into_iter().flatten() {
+        if !buses.iter().any(|b| b.name == name) {
+            buses.push(Bus { name, sock: open(name.as_str())? });
+        }
+    }
+    let gateway = buses.iter().position(|b| b.name == opts.gateway_iface).unwrap_or(0);
+    if let Some(t) = truth.as_deref_mut() {
+        writeln!(t, "{}", TruthSample::csv_header(sim.joints())).map_err(|e| Failure::new(EXIT_IO, e))?;
+    }
+    let period_ns = (1e6 / args.speed).round().max(1.0) as u64;
+    let start = monotonic_ns() + 1_000_000;
+    let (mut late, mut worst_late_ns, mut tx_errors, mut sent, mut done) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let mut frames: Vec<TimedFrame> = Vec::with_capacity(64);
+    for k in 0..samples {
+        if STOP.load(Ordering::Relaxed) {
+            break;
+        }
+        let deadline = start + k * period_ns;
+        sleep_until_ns(deadline);
+        let lateness = monotonic_ns().saturating_sub(deadline);
+        worst_late_ns = worst_late_ns.max(lateness);
+        if lateness > period_ns / 2 {
+            late += 1;
+        }
+        // Assist commands that arrived since the last sample (stamped with simulated time).
+        if args.assist {
+            while let Ok(f) = buses[gateway].sock.read_frame() {
+                if let Some(frame) = from_socketcan(&f) {
+                    sim.handle_frame(&TimedFrame { time: sim.now(), iface: opts.gateway_iface, frame });
+                }
+            }
+        }
+        frames.clear();
+        let row = sim.step(&mut frames);
+        for f in &frames {
+            let Some(bus) = buses.iter().find(|b| b.name == f.iface) else { continue };
+            match to_socketcan(&f.frame) {
+                Some(cf) => match bus.sock.write_frame(&cf) {
+                    Ok(()) => sent += 1,
+                    Err(e) if e.raw_os_error() == Some(libc::EINVAL) && f.frame.is_fd() => {
+                        return Err(Failure::new(
+                            EXIT_IO,
+                            anyhow::anyhow!("`{}` does not accept CAN FD frames ({e}): set its MTU to 72 (ip link set {} mtu 72)", f.iface, f.iface),
+                        ));
+                    }
+                    Err(e) if e.raw_os_error() == Some(libc::ENETDOWN) => {
+                        return Err(Failure::new(EXIT_IO, anyhow::anyhow!("`{}` is down ({e}): ip link set {} up", f.iface, f.iface)));
+                    }
+                    Err(_) => tx_errors += 1,
+                },
+                None => tx_errors += 1,
+            }
+            if let Some(l) = log.as_deref_mut() {
+                hodo_gateway::candump::write_line(&mut &mut *l, f).map_err(|e| Failure::new(EXIT_IO, e))?;
+            }
+        }
+        if let Some(t) = truth.as_deref_mut() {
+            row.write_csv_row(&mut &mut *t).map_err(|e| Failure::new(EXIT_IO, e))?;
+        }
+        done += 1;
+    }
+    let elapsed_s = (monotonic_ns().saturating_sub(start)) as f64 * 1e-9;
+    let rate = if elapsed_s > 0.0 { done as f64 / elapsed_s } else { 0.0 };
+    Ok(format!(
+        "{done} samples on {sensor_name} in {elapsed_s:.3} s: achieved {rate:.1} Hz (target {:.1} Hz, speed {}), late cycles {late} (worst {:.0} µs late), {sent} frames sent, {tx_errors} send errors",
+        1e9 / period_ns as f64,
+        args.speed,
+        worst_late_ns as f64 * 1e-3
+    ))
+}
