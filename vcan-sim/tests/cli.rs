@@ -1,0 +1,182 @@
+//! Integration tests of the built `vcan-sim` binary: exit codes and messages, reproducible logs,
+//! the truth CSV, and logs that decode (through the project's codec) to the truth.
+use hodo_gateway::candump::LogReader;
+use hodo_gateway::dbc::Database;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vcan-sim"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().unwrap_or_else(|e| panic!("running vcan-sim: {e}"))
+}
+
+fn code(o: &Output) -> i32 {
+    o.status.code().unwrap_or(-1)
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("vcan-sim-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+    dir.join(name)
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn list_names_every_scenario() {
+    let o = run(&["--list"]);
+    assert_eq!(code(&o), 0);
+    let out = String::from_utf8_lossy(&o.stdout);
+    for name in ["case1", "case2", "case2-faults", "disturbance", "chirp", "load", "load-sawtooth"] {
+        assert!(out.lines().any(|l| l.split_whitespace().next() == Some(name)), "{name} missing in\n{out}");
+    }
+}
+
+#[test]
+fn help_documents_exit_codes() {
+    let o = run(&["--help"]);
+    assert_eq!(code(&o), 0);
+    let out = String::from_utf8_lossy(&o.stdout);
+    for needle in ["Exit codes", "0  success", "2  usage", "3  bad scenario", "4  interface", "ip link add dev vcan0 type vcan"] {
+        assert!(out.contains(needle), "`{needle}` missing in --help");
+    }
+}
+
+#[test]
+fn unknown_scenario_lists_the_known_ones() {
+    let o = run(&["--scenario", "case7", "--log", "-", "--duration", "0.01"]);
+    assert_eq!(code(&o), 3);
+    let e = stderr(&o);
+    assert!(e.contains("unknown scenario `case7`") && e.contains("case2") && e.contains("load-sawtooth"), "{e}");
+}
+
+#[test]
+fn invalid_scenario_file_gives_line_and_column() {
+    let p = tmp("bad.toml");
+    std::fs::write(&p, "base = \"case2\"\n[plant]\nmass_scale = 1.0\nstiffness_nm_per_rad = [800.0, 600.0\n").unwrap_or_else(|e| panic!("{e}"));
+    let o = run(&["--scenario-file", p.to_str().unwrap_or_default(), "--log", "-"]);
+    assert_eq!(code(&o), 3);
+    let e = stderr(&o);
+    let expect = format!("{}:4:", p.display());
+    assert!(e.contains(&expect), "no file:line:col in {e}");
+
+    std::fs::write(&p, "[sensors]\naccel_tau_d_s = -0.5\n").unwrap_or_else(|e| panic!("{e}"));
+    let o = run(&["--scenario-file", p.to_str().unwrap_or_default(), "--log", "-"]);
+    assert_eq!(code(&o), 3);
+    assert!(stderr(&o).contains(&format!("{}:2:1:", p.display())), "{}", stderr(&o));
+}
+
+#[test]
+fn scenario_file_runs() {
+    let p = tmp("ok.toml");
+    std::fs::write(&p, "base = \"chirp\"\nduration_s = 0.05\n[sensors]\njitter_us = 0.0\n").unwrap_or_else(|e| panic!("{e}"));
+    let log = tmp("ok.log");
+    let o = run(&["--scenario-file", p.to_str().unwrap_or_default(), "--log", log.to_str().unwrap_or_default()]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    // 50 samples × 3 frames of the single-joint robot.
+    assert_eq!(String::from_utf8_lossy(&read(&log)).lines().count(), 150);
+}
+
+#[test]
+fn missing_interface_says_how_to_create_vcan0() {
+    let o = run(&["--scenario", "case1", "--iface", "vcannope7", "--duration", "0.01"]);
+    assert_eq!(code(&o), 4, "{}", stderr(&o));
+    assert!(stderr(&o).contains("ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 up"), "{}", stderr(&o));
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    assert_eq!(code(&run(&["--scenario", "case1"])), 2, "nothing to do");
+    assert_eq!(code(&run(&["--log", "-", "--speed", "0"])), 2);
+    assert_eq!(code(&run(&["--log", "-", "--start-time", "yesterday"])), 2);
+    assert_eq!(code(&run(&["--bogus-flag"])), 2);
+}
+
+#[test]
+fn unwritable_log_exits_4() {
+    let o = run(&["--scenario", "case1", "--log", "/nonexistent-dir/x.log", "--duration", "0.01"]);
+    assert_eq!(code(&o), 4, "{}", stderr(&o));
+}
+
+#[test]
+fn same_seed_same_log_bytes_different_seed_different() {
+    let (a, b, c) = (tmp("a.log"), tmp("b.log"), tmp("c.log"));
+    for (p, seed) in [(&a, "1"), (&b, "1"), (&c, "2")] {
+        let o = run(&["--scenario", "case2-faults", "--duration", "1", "--seed", seed, "--log", p.to_str().unwrap_or_default()]);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+    }
+    let (la, lb, lc) = (read(&a), read(&b), read(&c));
+    assert!(la.len() > 100_000);
+    assert_eq!(la, lb, "same seed, same bytes");
+    assert_ne!(la, lc, "different seed, different bytes");
+    let first = String::from_utf8_lossy(&la).lines().next().unwrap_or_default().to_string();
+    assert!(first.starts_with("(1700000000.000"), "fixed epoch: {first}");
+    assert!(first.contains(" can0 "), "{first}");
+}
+
+#[test]
+fn truth_csv_header_rows_and_units() {
+    let csv = tmp("load.csv");
+    let o = run(&["--scenario", "load", "--duration", "0.5", "--truth", csv.to_str().unwrap_or_default()]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&read(&csv)).into_owned();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t,q1,q2,dq1,dq2,ddq1,ddq2,tau1,tau2,tau_ext1,tau_ext2,fx,fy,mass"));
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap_or(f64::NAN)).collect()).collect();
+    assert_eq!(rows.len(), 500);
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r.len(), 14);
+        assert!(r.iter().all(|x| x.is_finite()));
+        let t = k as f64 * 1e-3;
+        assert!((r[0] - t).abs() < 1e-12);
+        // SI units: the load law in kg, the force in N, the angle in rad.
+        assert!((r[13] - (40.0 * (-t / 2.0).exp() + 10.0)).abs() < 1e-9);
+        assert!((r[11] - 10.0 * (std::f64::consts::TAU * t).cos()).abs() < 1e-9);
+        assert!((r[1] - 0.5).abs() < 0.1);
+    }
+}
+
+#[test]
+fn log_decodes_to_the_truth() {
+    let (log, csv) = (tmp("case1.log"), tmp("case1.csv"));
+    let o = run(&["--scenario", "case1", "--duration", "0.5", "--seed", "4", "--log", log.to_str().unwrap_or_default(), "--truth", csv.to_str().unwrap_or_default()]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let sensors = Database::builtin()
+        .unwrap_or_else(|e| panic!("{e}"))
+        .into_iter()
+        .find(|d| d.origin.ends_with("sensors.dbc"))
+        .unwrap_or_else(|| panic!("sensors.dbc"));
+    let truth_text = String::from_utf8_lossy(&read(&csv)).into_owned();
+    let truth: Vec<Vec<f64>> = truth_text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect()).collect();
+    let file = std::fs::File::open(&log).unwrap_or_else(|e| panic!("{e}"));
+    let link2 = sensors.message_by_name("Joint2_LinkEncoder").unwrap_or_else(|| panic!("msg"));
+    let (count_sig, counter_sig) = (link2.signal("Count").unwrap_or_else(|| panic!()), link2.signal("Counter").unwrap_or_else(|| panic!()));
+    let mut seen = 0;
+    for (k, tf) in LogReader::new(std::io::BufReader::new(file), false).filter_map(Result::ok).filter(|f| f.frame.id() == link2.id).enumerate() {
+        let count = link2.decode_signal(&tf.frame, count_sig).ok().flatten().unwrap_or(f64::NAN);
+        let counter = link2.decode_signal(&tf.frame, counter_sig).ok().flatten().unwrap_or(f64::NAN);
+        assert_eq!(counter as usize, k % 256);
+        // SENSORS.md: link encoder of joint 2, zero offset 131072, direction +1.
+        let res = 262_144.0;
+        let mut q = (count - 131_072.0).rem_euclid(res) / res * std::f64::consts::TAU;
+        if q > std::f64::consts::PI {
+            q -= std::f64::consts::TAU;
+        }
+        let q_true = truth[k][2];
+        assert!((q - q_true).abs() < 1.2e-5 + 6.0 * 1.851e-5, "sample {k}: {q} vs {q_true}");
+        // Bus time: within the sample's millisecond.
+        let t_k = 1_700_000_000_000_000_000u64 + k as u64 * 1_000_000;
+        assert!(tf.time.as_nanos() > t_k && tf.time.as_nanos() < t_k + 1_000_000);
+        seen += 1;
+    }
+    assert_eq!(seen, 500);
+}
