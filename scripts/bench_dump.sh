@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Side-by-side throughput of `hodo-gateway dump --log` and `cantools decode --single-line` on the
-# same 1,000,000-line candump log and the same DBC, in one run. Prints both times and the ratio and
-# fails (exit 1) when hodo-gateway is less than 50x faster, or when the two outputs differ.
+# same 1,000,000-line candump log and the same DBC, in one run. Prints both times (wall and CPU)
+# and the ratios, and fails (exit 1) when hodo-gateway is less than 50x faster in CPU time (user +
+# sys of each process: on a shared machine wall time mostly measures the other jobs), or when the
+# two outputs differ byte for byte.
 #
 # Usage: scripts/bench_dump.sh [LINES]     (default 1000000; run from anywhere)
 # Needs: cargo, python3 (installs cantools with pip if missing). Builds the release binary.
@@ -91,30 +93,35 @@ LOG="$WORK/bench.log"
 DBC="$WORK/catalogue.dbc"
 echo "   $(wc -l < "$LOG") lines, $(du -h "$LOG" | cut -f1)"
 
-now() { "$PY" -c 'import time; print(time.perf_counter())'; }
+echo "== timing: hodo-gateway dump --log (release), then python -m cantools decode --single-line"
+"$PY" - "$BIN" "$PY" "$DBC" "$LOG" "$WORK" "$LINES" "$MIN_RATIO" <<'EOF'
+import filecmp, os, resource, subprocess, sys, time
+bin_, py, dbc, log, work, lines, min_ratio = sys.argv[1:8]
+lines, min_ratio = int(lines), float(min_ratio)
 
-echo "== hodo-gateway dump --log (release)"
-t0=$(now)
-"$BIN" dump --dbc "$DBC" --log "$LOG" > "$WORK/hodo.txt"
-t1=$(now)
-echo "== python -m cantools decode --single-line"
-t2=$(now)
-"$PY" -m cantools decode --single-line "$DBC" < "$LOG" > "$WORK/cantools.txt"
-t3=$(now)
+def run(cmd, stdin, out):
+    """Wall time and CPU time (user + sys of the child) of one command."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    with open(out, "wb") as o, (open(stdin, "rb") if stdin else open(os.devnull, "rb")) as i:
+        subprocess.run(cmd, stdin=i, stdout=o, check=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
 
-"$PY" - "$t0" "$t1" "$t2" "$t3" "$LINES" "$MIN_RATIO" "$WORK" <<'EOF'
-import filecmp, os, sys
-t0, t1, t2, t3 = map(float, sys.argv[1:5])
-lines, min_ratio, work = int(sys.argv[5]), float(sys.argv[6]), sys.argv[7]
-hodo, cant = t1 - t0, t3 - t2
-ratio = cant / hodo
-same = filecmp.cmp(os.path.join(work, "hodo.txt"), os.path.join(work, "cantools.txt"), shallow=False)
-print(f"hodo-gateway dump : {hodo:8.3f} s  ({lines / hodo / 1e6:6.2f} M lines/s)")
-print(f"cantools decode -s: {cant:8.3f} s  ({lines / cant / 1e3:6.1f} k lines/s)")
-print(f"ratio             : {ratio:8.1f} x  (required >= {min_ratio:g} x)")
-print(f"outputs identical : {'yes' if same else 'NO'}")
+hodo_out, cant_out = os.path.join(work, "hodo.txt"), os.path.join(work, "cantools.txt")
+hw, hc = run([bin_, "dump", "--dbc", dbc, "--log", log], None, hodo_out)
+cw, cc = run([py, "-m", "cantools", "decode", "--single-line", dbc], log, cant_out)
+same = filecmp.cmp(hodo_out, cant_out, shallow=False)
+load = os.getloadavg()[0]
+print("                     wall time                  CPU time (user+sys)")
+print(f"hodo-gateway dump : {hw:8.3f} s {lines / hw / 1e6:7.2f} M lines/s   {hc:8.3f} s {lines / hc / 1e6:7.2f} M lines/s")
+print(f"cantools decode -s: {cw:8.3f} s {lines / cw / 1e3:7.1f} k lines/s   {cc:8.3f} s {lines / cc / 1e3:7.1f} k lines/s")
+print(f"ratio             : {cw / hw:8.1f} x                     {cc / hc:8.1f} x   (required >= {min_ratio:g} x in CPU time)")
+print(f"outputs identical : {'yes' if same else 'NO'}   (load average {load:.1f} on {os.cpu_count()} CPUs)")
 if not same:
-    sys.exit("FAIL: outputs differ (diff target/bench-dump/hodo.txt target/bench-dump/cantools.txt)")
-if ratio < min_ratio:
-    sys.exit(f"FAIL: ratio {ratio:.1f} < {min_ratio:g}")
+    sys.exit(f"FAIL: outputs differ (diff {hodo_out} {cant_out})")
+if cc / hc < min_ratio:
+    sys.exit(f"FAIL: CPU-time ratio {cc / hc:.1f} < {min_ratio:g}")
 EOF

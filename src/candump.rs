@@ -80,14 +80,27 @@ fn err(line: u64, what: String) -> LogError {
     LogError { line, what }
 }
 
+/// Hex digit value by byte, 0xFF for a non-hex byte.
+static HEX_VAL: [u8; 256] = {
+    let mut t = [0xFFu8; 256];
+    let mut i = 0;
+    while i < 10 {
+        t[b'0' as usize + i] = i as u8;
+        i += 1;
+    }
+    let mut i = 0;
+    while i < 6 {
+        t[b'a' as usize + i] = 10 + i as u8;
+        t[b'A' as usize + i] = 10 + i as u8;
+        i += 1;
+    }
+    t
+};
+
 #[inline]
 fn hex_val(c: u8) -> Option<u8> {
-    match c {
-        b'0'..=b'9' => Some(c - b'0'),
-        b'a'..=b'f' => Some(c - b'a' + 10),
-        b'A'..=b'F' => Some(c - b'A' + 10),
-        _ => None,
-    }
+    let v = HEX_VAL[usize::from(c)];
+    (v != 0xFF).then_some(v)
 }
 
 #[inline]
@@ -112,7 +125,7 @@ pub fn parse_bytes(line: &[u8], line_no: u64) -> Result<Option<TimedFrame>, LogE
     }
 
     // Split into whitespace-separated fields without allocating.
-    let mut fields = s.split(|c| is_blank(*c)).filter(|f| !f.is_empty());
+    let mut fields = Fields { s, pos: 0 };
     let ts_field = fields.next().unwrap_or(&[]);
     let iface_field = fields.next().ok_or_else(|| err(line_no, "missing interface and frame".into()))?;
     let frame_field = fields.next().ok_or_else(|| err(line_no, "missing frame after the interface".into()))?;
@@ -132,6 +145,34 @@ pub fn parse_bytes(line: &[u8], line_no: u64) -> Result<Option<TimedFrame>, LogE
         .ok_or_else(|| err(line_no, format!("bad interface `{}` (1 to 15 bytes, no `/`)", excerpt(iface_field))))?;
     let frame = parse_frame(frame_field).map_err(|what| err(line_no, what))?;
     Ok(Some(TimedFrame { time, iface, frame }))
+}
+
+/// Blank-separated fields of a line.
+struct Fields<'a> {
+    s: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Iterator for Fields<'a> {
+    type Item = &'a [u8];
+    #[inline]
+    fn next(&mut self) -> Option<&'a [u8]> {
+        let s = self.s;
+        let mut i = self.pos;
+        while i < s.len() && is_blank(s[i]) {
+            i += 1;
+        }
+        if i >= s.len() {
+            self.pos = i;
+            return None;
+        }
+        let start = i;
+        while i < s.len() && !is_blank(s[i]) {
+            i += 1;
+        }
+        self.pos = i;
+        Some(&s[start..i])
+    }
 }
 
 /// `(SECONDS.FRACTION)` with 1..=9 fraction digits → nanoseconds.
@@ -173,6 +214,18 @@ fn parse_hex_u32(d: &[u8]) -> Option<u32> {
 
 /// Data bytes: hex pairs with optional `.` separators between bytes.
 fn parse_data(d: &[u8], buf: &mut [u8; MAX_DATA_LEN], max: usize, kind: &str) -> Result<usize, String> {
+    // Fast path: plain hex pairs (what candump writes).
+    if d.len() % 2 == 0 && d.len() / 2 <= max {
+        let mut bad = 0u8;
+        for (o, pair) in buf.iter_mut().zip(d.chunks_exact(2)) {
+            let (hi, lo) = (HEX_VAL[usize::from(pair[0])], HEX_VAL[usize::from(pair[1])]);
+            bad |= (hi | lo) & 0xF0;
+            *o = (hi << 4) | (lo & 0x0F);
+        }
+        if bad == 0 {
+            return Ok(d.len() / 2);
+        }
+    }
     let mut n = 0;
     let mut i = 0;
     while i < d.len() {

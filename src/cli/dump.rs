@@ -233,10 +233,20 @@ fn write_value(m: &Message, frame: &Frame, s: SignalId, raw: bool, with_names: b
         }
     }
     if is_py_int(m, s) {
-        let v = i128::from(r).saturating_mul(sig.factor as i128).saturating_add(sig.offset as i128);
-        let _ = write!(out, "{v}");
+        if sig.factor == 1.0 && sig.offset == 0.0 {
+            let _ = write!(out, "{r}");
+        } else {
+            let v = i128::from(r).saturating_mul(sig.factor as i128).saturating_add(sig.offset as i128);
+            let _ = write!(out, "{v}");
+        }
     } else {
-        let Some(v) = m.decode_signal(frame, s)? else { return Ok(false) };
+        let stored = match sig.kind {
+            ValueKind::Integer => r as f64,
+            ValueKind::Float32 => f64::from(f32::from_bits(r as u32)),
+            ValueKind::Float64 => f64::from_bits(r as u64),
+        };
+        // As the codec's decode_signal: the stored value itself when factor 1 and offset 0.
+        let v = if sig.factor == 1.0 && sig.offset == 0.0 { stored } else { stored * sig.factor + sig.offset };
         if with_names && sig.kind != ValueKind::Integer && !sig.choices.is_empty() && v.is_finite() && v.abs() < 9.2e18 {
             if let Some(name) = sig.choice_name(v.trunc() as i64) {
                 out.push_str(name);
@@ -257,11 +267,12 @@ fn write_value(m: &Message, frame: &Frame, s: SignalId, raw: bool, with_names: b
 /// fixed notation for decimal exponents `-4 <= e < 16` (`1.0`, `0.0001`), else scientific
 /// (`1e-05`, `1.5e+16`); `nan`, `inf`, `-inf`, `-0.0`.
 ///
-/// Rust's `{:e}` gives the shortest length but on an exact tie picks the upper candidate
+/// The digits come from `zmij` (Schubfach: shortest, nearest, ties to even), only the layout is
+/// Python's. Not Rust's `{:e}`: on an exact tie it picks the upper candidate
 /// (`3.52060699462890625` → `…063`, Python `…062`; such ties are common for widened f32
-/// values), so the digits are re-made with `{:.Ne}`, which rounds half to even. Local to `dump`
-/// because `hodo_gateway::dbc::pyfmt::write_py_float` (codec) has that tie bug at the time of
-/// writing; no allocation.
+/// values). That is why this is local to `dump` rather than
+/// `hodo_gateway::dbc::pyfmt::write_py_float` (codec), which has the tie bug at the time of
+/// writing. Checked against 9022 Python reprs (`tests/data/logs/py_float_repr.txt`). No allocation.
 pub(crate) fn write_py_float(w: &mut String, x: f64) -> std::fmt::Result {
     if x.is_nan() {
         w.push_str("nan");
@@ -279,27 +290,23 @@ pub(crate) fn write_py_float(w: &mut String, x: f64) -> std::fmt::Result {
         w.push_str("0.0");
         return Ok(());
     }
-    let mut sci = candump::StackLine::default();
-    let _ = write!(ByteSinkFmt(&mut sci), "{a:e}");
-    let (mut digits, mut exp) = split_sci(sci.as_slice()).ok_or(std::fmt::Error)?;
-    if digits.len > 1 {
-        let mut exact = candump::StackLine::default();
-        let _ = write!(ByteSinkFmt(&mut exact), "{a:.*e}", digits.len - 1);
-        if let Some((d2, e2)) = split_sci(exact.as_slice()) {
-            if core::str::from_utf8(exact.as_slice()).ok().and_then(|t| t.parse::<f64>().ok()) == Some(a) {
-                digits = d2;
-                exp = e2;
-            }
-        }
+    let mut buf = zmij::Buffer::new();
+    let s = buf.format_finite(a);
+    if (1e-4..1e16).contains(&a) {
+        // zmij's layout is Python's in this range (fixed, at least one decimal).
+        w.push_str(s);
+        return Ok(());
     }
+    let (digits, exp) = split_decimal(s.as_bytes()).ok_or(std::fmt::Error)?;
     let d = &digits.buf[..digits.len];
+    // ASCII digits only.
+    let ds = core::str::from_utf8(d).map_err(|_| std::fmt::Error)?;
     let n = d.len() as i32;
-    let push = |w: &mut String, b: &[u8]| w.extend(b.iter().map(|&c| c as char));
     if !(-4..16).contains(&exp) {
-        push(w, &d[..1]);
+        w.push_str(&ds[..1]);
         if n > 1 {
             w.push('.');
-            push(w, &d[1..]);
+            w.push_str(&ds[1..]);
         }
         let _ = write!(w, "e{}{:02}", if exp < 0 { '-' } else { '+' }, exp.unsigned_abs());
     } else if exp < 0 {
@@ -307,58 +314,64 @@ pub(crate) fn write_py_float(w: &mut String, x: f64) -> std::fmt::Result {
         for _ in 0..(-exp - 1) {
             w.push('0');
         }
-        push(w, d);
+        w.push_str(ds);
     } else if exp + 1 >= n {
-        push(w, d);
+        w.push_str(ds);
         for _ in 0..(exp + 1 - n) {
             w.push('0');
         }
         w.push_str(".0");
     } else {
         let k = (exp + 1) as usize;
-        push(w, &d[..k]);
+        w.push_str(&ds[..k]);
         w.push('.');
-        push(w, &d[k..]);
+        w.push_str(&ds[k..]);
     }
     Ok(())
 }
 
-/// Up to 20 significant digits.
+/// Up to 24 significant digits.
 #[derive(Clone, Copy)]
 struct Digits {
-    buf: [u8; 20],
+    buf: [u8; 24],
     len: usize,
 }
 
-/// `d.ddde±x` → (digits without the point, exponent).
-fn split_sci(s: &[u8]) -> Option<(Digits, i32)> {
-    let e = s.iter().position(|&c| c == b'e')?;
-    let mut d = Digits { buf: [0; 20], len: 0 };
-    for &c in &s[..e] {
-        if c.is_ascii_digit() {
-            if d.len == d.buf.len() {
-                return None;
-            }
-            d.buf[d.len] = c;
-            d.len += 1;
+/// A positive decimal in fixed (`123.45`, `0.001`, `100`) or scientific (`1.5e-7`, `1e16`,
+/// `1E+16`) notation → (significant digits without leading/trailing zeros, decimal exponent of
+/// the first digit).
+fn split_decimal(s: &[u8]) -> Option<(Digits, i32)> {
+    let (mant, sci_exp) = match s.iter().position(|&c| c == b'e' || c == b'E') {
+        Some(p) => (&s[..p], core::str::from_utf8(&s[p + 1..]).ok()?.parse::<i32>().ok()?),
+        None => (s, 0),
+    };
+    let dot = mant.iter().position(|&c| c == b'.').unwrap_or(mant.len());
+    let mut d = Digits { buf: [0; 24], len: 0 };
+    let mut exp = None;
+    for (i, &c) in mant.iter().enumerate() {
+        if c == b'.' {
+            continue;
         }
+        if !c.is_ascii_digit() {
+            return None;
+        }
+        if d.len == 0 && c == b'0' {
+            continue;
+        }
+        if d.len == 0 {
+            // Position of this digit relative to the point.
+            exp = Some(if i < dot { (dot - i - 1) as i32 } else { -((i - dot) as i32) });
+        }
+        if d.len == d.buf.len() {
+            return None;
+        }
+        d.buf[d.len] = c;
+        d.len += 1;
     }
-    // Rust never prints trailing zeros in shortest mode; exact mode may (`1.50e0`): drop them.
     while d.len > 1 && d.buf[d.len - 1] == b'0' {
         d.len -= 1;
     }
-    let exp = core::str::from_utf8(&s[e + 1..]).ok()?.parse().ok()?;
-    Some((d, exp))
-}
-
-/// `fmt::Write` over a [`candump::ByteSink`].
-struct ByteSinkFmt<'a, S: candump::ByteSink>(&'a mut S);
-
-impl<S: candump::ByteSink> std::fmt::Write for ByteSinkFmt<'_, S> {
-    fn write_str(&mut self, s: &str) -> std::fmt::Result {
-        self.0.extend_from_slice(s.as_bytes());
-        Ok(())
-    }
+    Some((d, exp? + sci_exp))
 }
 
 /// Relative time as candump prints it: `(SSS.UUUUUU)`.
@@ -407,35 +420,28 @@ struct Csv {
 impl<W: Write> Printer<W> {
     fn new(out: W, dec: Decoder, mode: TimeMode, csv: bool) -> Self {
         let csv = csv.then(|| {
+            // Columns: every selected signal, database by database, message by message, in
+            // cantools' signal order.
             let mut n = 0;
-            let cols = dec
-                .show
-                .iter()
-                .map(|msgs| {
-                    msgs.iter()
-                        .enumerate()
-                        .map(|(mi, show)| {
-                            let _ = mi;
-                            match show {
-                                None => Vec::new(),
-                                Some(Show::All) => Vec::new(), // filled below
-                                Some(Show::Some(s)) => s.iter().map(|&s| (s, 0)).collect(),
-                            }
-                        })
-                        .collect::<Vec<_>>()
-                })
-                .collect::<Vec<_>>();
-            let mut cols = cols;
-            for (di, msgs) in cols.iter_mut().enumerate() {
-                for (mi, c) in msgs.iter_mut().enumerate() {
-                    if let Some(Show::All) = dec.show[di][mi] {
-                        *c = display_order(&dec.cat.databases[di].messages[mi]).into_iter().map(|s| (s, 0)).collect();
-                    }
-                    for e in c.iter_mut() {
-                        e.1 = n;
-                        n += 1;
-                    }
+            let mut cols: Vec<Vec<Vec<(SignalId, usize)>>> = Vec::with_capacity(dec.show.len());
+            for (di, msgs) in dec.show.iter().enumerate() {
+                let mut per_msg = Vec::with_capacity(msgs.len());
+                for (mi, show) in msgs.iter().enumerate() {
+                    let sigs = match show {
+                        None => Vec::new(),
+                        Some(Show::All) => display_order(&dec.cat.databases[di].messages[mi]),
+                        Some(Show::Some(s)) => s.clone(),
+                    };
+                    per_msg.push(
+                        sigs.into_iter()
+                            .map(|s| {
+                                n += 1;
+                                (s, n - 1)
+                            })
+                            .collect(),
+                    );
                 }
+                cols.push(per_msg);
             }
             Csv { cols, values: vec![String::new(); n], row_time: None, last_row_time: None, dirty: false }
         });
@@ -485,7 +491,11 @@ impl<W: Write> Printer<W> {
         let rel = self.relative(tf.time);
         self.line.clear();
         match (self.mode, original) {
-            (TimeMode::Absolute, Some(orig)) => self.line.extend_from_slice(orig),
+            (TimeMode::Absolute, Some(orig)) => {
+                self.out.write_all(orig)?;
+                self.out.write_all(self.text.as_bytes())?;
+                return self.out.write_all(b"\n");
+            }
             (TimeMode::Absolute, None) => format_line(&mut self.line, tf),
             (_, Some(orig)) => {
                 push_relative(&mut self.line, rel);
@@ -500,9 +510,10 @@ impl<W: Write> Printer<W> {
                 format_frame(&mut self.line, &tf.frame);
             }
         }
-        self.line.extend_from_slice(self.text.as_bytes());
-        self.line.push(b'\n');
-        self.out.write_all(&self.line)
+        // Three writes into the BufWriter rather than one more copy into `line`.
+        self.out.write_all(&self.line)?;
+        self.out.write_all(self.text.as_bytes())?;
+        self.out.write_all(b"\n")
     }
 
     fn csv_frame(&mut self, tf: &TimedFrame) -> io::Result<()> {
