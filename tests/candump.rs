@@ -3,6 +3,7 @@
 use hodo_gateway::candump::{parse_line, write_line, LogReader, ReadError};
 use hodo_gateway::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp};
 use rand::{RngExt, SeedableRng};
+use std::io::Write as _;
 
 fn parse(line: &str) -> TimedFrame {
     match parse_line(line, 1) {
@@ -274,4 +275,76 @@ fn random_bytes_never_panic() {
         let _ = LogReader::new(&line[..], true).count();
     }
     assert!(ok > 0, "some mutations stay valid");
+}
+
+/// The fixture log (written by `scripts/gen_dump_fixtures.py` in candump `-l` format and decoded
+/// by cantools) is reproduced byte for byte by reading and writing it.
+#[test]
+fn writer_reproduces_a_candump_l_log() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/logs/robot_5ms.log");
+    let text = std::fs::read_to_string(path).expect("fixture");
+    let mut out = Vec::new();
+    let mut n = 0;
+    for f in LogReader::new(text.as_bytes(), false) {
+        write_line(&mut out, &f.expect("valid fixture")).expect("write");
+        n += 1;
+    }
+    assert_eq!(n, 96);
+    assert_eq!(String::from_utf8(out).expect("ascii"), text);
+}
+
+/// can-utils' own parser (`log2long`, the `parse_canframe` of `canplayer`) reads every line our
+/// writer produces, with the same id, kind and length. Skipped when can-utils is not installed.
+#[test]
+fn can_utils_log2long_reads_what_we_write() {
+    use std::process::{Command, Stdio};
+    let Ok(mut child) = Command::new("log2long").stdin(Stdio::piped()).stdout(Stdio::piped()).spawn() else {
+        eprintln!("log2long (can-utils) not installed: skipped");
+        return;
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let iface = IfaceName::new("can0").expect("iface");
+    let mut frames = Vec::new();
+    let mut log = Vec::new();
+    for i in 0..400u64 {
+        let id = if i % 2 == 0 { CanId::Standard(rng.random_range(0..=0x7FFu16)) } else { CanId::Extended(rng.random_range(0..=0x1FFF_FFFFu32)) };
+        let mut data = [0u8; 64];
+        rng.fill(&mut data[..]);
+        let frame = match i % 5 {
+            0 => Frame::classic(id, &data[..rng.random_range(0..=8usize)]),
+            1 => Frame::fd(id, &data[..usize::from(hodo_gateway::frame::FD_LENGTHS[rng.random_range(0..16usize)])], FdFlags(rng.random_range(0..16u8))),
+            2 => Frame::remote(id, rng.random_range(0..=8u8)),
+            3 => Frame::classic(id, &data[..8]).and_then(|f| f.with_raw_dlc(rng.random_range(9..=15u8))),
+            _ => Frame::error(rng.random_range(0..=0x1FFF_FFFFu32), &data[..8]),
+        }
+        .expect("valid frame");
+        let tf = TimedFrame { time: Timestamp::from_micros(1_700_000_000_000_000 + i), iface, frame };
+        write_line(&mut log, &tf).expect("write");
+        frames.push(tf);
+    }
+    let mut stdin = child.stdin.take().expect("stdin");
+    let writer = std::thread::spawn(move || stdin.write_all(&log));
+    let out = child.wait_with_output().expect("log2long");
+    writer.join().expect("join").expect("write to log2long");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), frames.len(), "log2long printed one line per frame");
+    for (l, f) in lines.iter().zip(&frames) {
+        let fields: Vec<&str> = l.split_whitespace().collect();
+        let id = match f.frame.kind() {
+            FrameKind::Error => format!("{:08X}", f.frame.id().raw() | 0x2000_0000),
+            _ => f.frame.id().to_string(),
+        };
+        assert_eq!(fields[2], id, "{l}");
+        let len = if f.frame.is_fd() { format!("[{:02}]", f.frame.len()) } else { format!("[{}]", f.frame.len()) };
+        assert_eq!(fields[3], len, "{l}");
+        match f.frame.kind() {
+            FrameKind::Remote => assert!(l.contains("remote request"), "{l}"),
+            FrameKind::Error => assert!(l.contains("ERRORFRAME"), "{l}"),
+            FrameKind::Data => {
+                let hex: String = f.frame.data().iter().map(|b| format!("{b:02X}")).collect::<Vec<_>>().join(" ");
+                assert!(l.contains(&hex), "{l} lacks {hex}");
+            }
+        }
+    }
 }

@@ -75,10 +75,25 @@ enum TimeMode {
 /// What to show of one message.
 #[derive(Debug)]
 enum Show {
-    /// Every signal, not raw: cantools' formatting of the whole frame.
+    /// Every signal of a multiplexed message, not raw: the codec's cantools formatting of the
+    /// whole frame (with cantools' multiplexer error texts).
     All,
     /// These signals (cantools' display order), formatted one by one.
-    Some(Vec<SignalId>),
+    Some(Sel),
+}
+
+/// Selected signals of one message with their output pieces precomputed (fewer, larger copies
+/// per frame).
+#[derive(Debug)]
+struct Sel {
+    /// The signals, in cantools' display order.
+    sigs: Vec<SignalId>,
+    /// ` :: Message(`.
+    head: String,
+    /// Per signal `, Signal: ` (the first one is written without the `, `).
+    labels: Vec<String>,
+    /// Per signal ` unit`, or empty (no unit, or `--raw`).
+    units: Vec<String>,
 }
 
 /// The decoding side: catalogue plus per-message display decisions, built once.
@@ -130,7 +145,19 @@ impl Decoder {
                             // cantools' multiplexer checks and texts: the codec's formatter.
                             Some(Show::All)
                         } else {
-                            Some(Show::Some(sel))
+                            let labels = sel.iter().map(|s| format!(", {}: ", m.signals[s.0].name)).collect();
+                            let units = sel
+                                .iter()
+                                .map(|s| {
+                                    let u = &m.signals[s.0].unit;
+                                    if u.is_empty() || raw {
+                                        String::new()
+                                    } else {
+                                        format!(" {u}")
+                                    }
+                                })
+                                .collect();
+                            Some(Show::Some(Sel { sigs: sel, head: format!(" :: {}(", m.name), labels, units }))
                         }
                     })
                     .collect()
@@ -164,29 +191,22 @@ impl Decoder {
         let db: &Database = &self.cat.databases[di];
         let m = &db.messages[mi];
         let data_len = if frame.kind() == FrameKind::Remote { 0 } else { frame.len() };
-        out.push_str(" ::");
         if data_len != m.len {
-            let _ = write!(out, " Wrong data size: {data_len} instead of {} bytes", m.len);
+            let _ = write!(out, " :: Wrong data size: {data_len} instead of {} bytes", m.len);
             return true;
         }
         match show {
             Show::All => {
+                out.push_str(" ::");
                 let _ = db.fmt_cantools(frame, false, out);
             }
-            Show::Some(sigs) => {
-                out.push(' ');
-                out.push_str(&m.name);
-                out.push('(');
+            Show::Some(sel) => {
+                out.push_str(&sel.head);
                 let mut first = true;
-                for &s in sigs {
+                for ((&s, label), unit) in sel.sigs.iter().zip(&sel.labels).zip(&sel.units) {
                     let start = out.len();
-                    if !first {
-                        out.push_str(", ");
-                    }
-                    let sig = &m.signals[s.0];
-                    out.push_str(&sig.name);
-                    out.push_str(": ");
-                    match write_value(m, frame, s, self.raw, true, out) {
+                    out.push_str(if first { &label[2..] } else { label });
+                    match write_value(m, frame, s, self.raw, true, unit, out) {
                         Ok(true) => first = false,
                         // Absent multiplexed signal (or undecodable): leave it out.
                         _ => out.truncate(start),
@@ -209,14 +229,13 @@ fn is_py_int(m: &Message, s: SignalId) -> bool {
 /// Append one signal's value. `with_names`: value-table names and units as cantools prints
 /// them (line mode); otherwise plain numbers (CSV). `raw`: the raw integer (IEEE float signals:
 /// the stored float). `Ok(false)` when the signal is absent (multiplexing).
-fn write_value(m: &Message, frame: &Frame, s: SignalId, raw: bool, with_names: bool, out: &mut String) -> Result<bool, hodo_gateway::dbc::DecodeError> {
+/// `unit`: what to append after a number (` V`, or empty).
+fn write_value(m: &Message, frame: &Frame, s: SignalId, raw: bool, with_names: bool, unit: &str, out: &mut String) -> Result<bool, hodo_gateway::dbc::DecodeError> {
     let sig = &m.signals[s.0];
     let Some(r) = m.decode_raw(frame, s)? else { return Ok(false) };
     if raw {
         match sig.kind {
-            ValueKind::Integer => {
-                let _ = write!(out, "{r}");
-            }
+            ValueKind::Integer => push_i64(out, r),
             ValueKind::Float32 => {
                 let _ = write_py_float(out, f64::from(f32::from_bits(r as u32)));
             }
@@ -234,7 +253,7 @@ fn write_value(m: &Message, frame: &Frame, s: SignalId, raw: bool, with_names: b
     }
     if is_py_int(m, s) {
         if sig.factor == 1.0 && sig.offset == 0.0 {
-            let _ = write!(out, "{r}");
+            push_i64(out, r);
         } else {
             let v = i128::from(r).saturating_mul(sig.factor as i128).saturating_add(sig.offset as i128);
             let _ = write!(out, "{v}");
@@ -255,11 +274,28 @@ fn write_value(m: &Message, frame: &Frame, s: SignalId, raw: bool, with_names: b
         }
         let _ = write_py_float(out, v);
     }
-    if with_names && !sig.unit.is_empty() {
-        out.push(' ');
-        out.push_str(&sig.unit);
-    }
+    out.push_str(unit);
     Ok(true)
+}
+
+/// Append `v` in decimal (faster than `write!` on the hot path).
+fn push_i64(out: &mut String, v: i64) {
+    let mut tmp = [0u8; 20];
+    let mut i = tmp.len();
+    let mut u = v.unsigned_abs();
+    loop {
+        i -= 1;
+        tmp[i] = b'0' + (u % 10) as u8;
+        u /= 10;
+        if u == 0 {
+            break;
+        }
+    }
+    if v < 0 {
+        out.push('-');
+    }
+    // ASCII digits.
+    out.push_str(core::str::from_utf8(&tmp[i..]).unwrap_or("?"));
 }
 
 /// Write `x` as Python's `repr(float)`: the shortest digit string that round-trips, and of the
@@ -430,7 +466,7 @@ impl<W: Write> Printer<W> {
                     let sigs = match show {
                         None => Vec::new(),
                         Some(Show::All) => display_order(&dec.cat.databases[di].messages[mi]),
-                        Some(Show::Some(s)) => s.clone(),
+                        Some(Show::Some(s)) => s.sigs.clone(),
                     };
                     per_msg.push(
                         sigs.into_iter()
@@ -538,7 +574,7 @@ impl<W: Write> Printer<W> {
         for &(s, c) in &csv.cols[di][mi] {
             let v = &mut csv.values[c];
             v.clear();
-            let _ = write_value(m, &tf.frame, s, self.dec.raw, false, v);
+            let _ = write_value(m, &tf.frame, s, self.dec.raw, false, "", v);
         }
         csv.dirty = true;
         Ok(())
@@ -590,6 +626,13 @@ fn is_broken_pipe(e: &io::Error) -> bool {
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let cat = load_catalogue(&args.dbc)?;
     let filter = SignalFilter::new(&args.filter);
+    for pat in &args.filter {
+        let one = SignalFilter::new([pat]);
+        let hits = cat.databases.iter().flat_map(|d| &d.messages).any(|m| (0..m.signals.len()).any(|i| one.signal_selected(m, SignalId(i))));
+        if !hits {
+            eprintln!("hodo-gateway: warning: --filter `{pat}` matches no message or signal");
+        }
+    }
     let dec = Decoder::new(cat, &filter, args.raw);
     let mode = match args.timestamps.as_str() {
         "d" => TimeMode::Delta,
