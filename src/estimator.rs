@@ -9,6 +9,47 @@
 //!   once into immutable parameters; [`EstimatorParams::rehab_default`] is the built-in robot.
 //! - [`EstimatorState::new`] is a fresh state (reset = new state); [`EstimatorState::step`] runs
 //!   one cycle.
+//!
+//! Additions by the estimation-core issue: [`Validity::position`] / [`Validity::velocity`],
+//! [`JointEstimate::hodo_disturbance_rad_s2`], the full config tree, [`EstimatorParams`] fields
+//! (notably `hurwitz`, the per-joint Appendix check that `check-config` prints, and `joint`, the
+//! calibrations), [`EstimatorConfig::single_joint_sec4`], [`EstimatorParams::single_joint_sec4`],
+//! [`RECOVERY_SAMPLES`] and [`default_gains`].
+//!
+//! # TOML form (every key optional; defaults = [`EstimatorConfig::rehab_default`])
+//! ```toml
+//! fs_hz = 1000.0
+//! [robot]
+//! gravity_mps2 = [0.0, -9.80665]
+//! payload_kg = 0.0
+//! links = [ { length_m = 0.40, mass_kg = 4.0, com_m = 0.18, inertia_kgm2 = 0.0633, viscous_nms = 0.5, coulomb_nm = 0.3 }, … ]
+//! [[joints]]                      # one per link
+//! stiffness_nm_per_rad = 800.0
+//! zero_torque_offset_nm = 0.0
+//! gear_ratio = 1.0
+//! motor_encoder = { resolution_counts = 262144, zero_offset_counts = 1200, direction = 1 }
+//! link_encoder = { resolution_counts = 262144, zero_offset_counts = 4000, direction = 1 }
+//! accel = { sensitivity_mv_per_g = [5.12, 4.98, 5.05], conditioner_gain = 100.0, mounting_radius_m = 0.25, full_scale_v = 10.0 }
+//! [velocity]
+//! filter = { kind = "none" }      # or { kind = "first_order", cutoff_hz = 150.0 } / "butterworth2"
+//! max_abs_rad_s = 50.0
+//! [accelerometer]
+//! gravity_compensation = false
+//! discharge_time_constant_s = 0.5
+//! [observer]
+//! model_friction = true
+//! coulomb_smoothing_rad_s = 0.01
+//! external_torque_compensation = true
+//! gm = { km_per_s = [50.0, 50.0, 50.0] }
+//! sosml = { k1 = [..], k2 = [..], k3 = [..], k4 = [..] }
+//! hodo = { k1 = [..], k2 = [..], k3 = [..], k4 = [..], k5 = [..], k6 = [..], l1_rad_s = [..] }
+//! smo = { t1 = [..], t2 = [..], s1 = [..], s2 = [..] }
+//! [output_filter]
+//! order = 5
+//! cutoff_hz = 50.0
+//! [gm_force]
+//! min_singular_value_m = 0.02
+//! ```
 
 use crate::filter::{SosCoeffs, SosFilter};
 use crate::model::{ChainModel, JointVector, LinkParams, MAX_JOINTS};
@@ -1018,6 +1059,30 @@ mod tests {
         assert_eq!(empty, c);
         assert!(toml::from_str::<EstimatorConfig>("bogus = 1").is_err());
         assert!(toml::from_str::<EstimatorConfig>("[observer]\nbogus = 1").is_err());
+    }
+
+    #[test]
+    fn partial_toml_overrides_defaults() {
+        let text = r#"
+            fs_hz = 1000.0
+            [velocity]
+            filter = { kind = "first_order", cutoff_hz = 150.0 }
+            [observer]
+            external_torque_compensation = false
+            gm = { km_per_s = [40.0, 40.0, 40.0] }
+            [[joints]]
+            stiffness_nm_per_rad = 800.0
+            motor_encoder = { resolution_counts = 262144, zero_offset_counts = 1200, direction = 1 }
+            link_encoder = { resolution_counts = 262144, zero_offset_counts = 4000, direction = 1 }
+            accel = { sensitivity_mv_per_g = [5.12, 4.98, 5.05], conditioner_gain = 100.0, mounting_radius_m = 0.25, full_scale_v = 10.0 }
+        "#;
+        let c: EstimatorConfig = toml::from_str(text).unwrap();
+        assert_eq!(c.velocity.filter, VelocityFilter::FirstOrder { cutoff_hz: 150.0 });
+        assert!(!c.observer.external_torque_compensation);
+        assert_eq!(c.observer.hodo, EstimatorConfig::rehab_default().observer.hodo);
+        // One joint listed for a 3-link robot: rejected with its path.
+        let e = EstimatorParams::from_config(&c).unwrap_err();
+        assert!(matches!(&e, ParamError::Invalid { path, .. } if path == "joints"), "{e}");
     }
 
     #[test]
