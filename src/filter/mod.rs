@@ -422,4 +422,19 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn zero_phase_has_no_lag_and_causal_has_the_butterworth_group_delay() {
+        // A 5 Hz sine through the default 5th-order 50 Hz filter at 1 kHz: |H(5 Hz)|² = 1 − 1e-10,
+        // so the zero-phase output equals the input; the causal output lags by the group delay.
+        let c = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
+        let x: Vec<f64> = (0..2000).map(|i| (2.0 * std::f64::consts::PI * 5.0 * i as f64 / 1000.0).sin()).collect();
+        let yy = sosfiltfilt(&c, &x).unwrap();
+        let worst = x.iter().zip(&yy).skip(100).take(1800).fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(worst < 1e-5, "zero-phase deviation {worst}");
+        let y = sosfilt(&c, &x);
+        let causal = x.iter().zip(&y).skip(500).take(1000).fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        // Group delay at 5 Hz ≈ 10 ms → phase ≈ 0.32 rad → max |x − y| ≈ 0.32 (SciPy: 0.31999).
+        assert!(causal > 0.3 && causal < 0.34, "causal deviation {causal}");
+    }
 }
