@@ -89,6 +89,9 @@ pub struct Args {
     /// Send the operator's AssistEnable frame (Enable = 1) every sample.
     #[arg(long)]
     pub operator_enable: bool,
+    /// Pace the output in real time (× --speed) even without --iface (log/truth only).
+    #[arg(long)]
+    pub realtime: bool,
     /// Turn on the typical sensor faults (those of `case2-faults`) in any scenario.
     #[arg(long)]
     pub faults: bool,
@@ -232,7 +235,7 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
     let mut truth = args.truth.as_ref().map(|p| create(p, "truth CSV")).transpose()?;
     let io_fail = |e: io::Error| Failure::new(EXIT_IO, anyhow::Error::new(e).context("writing output"));
     match &args.iface {
-        None => {
+        None if !args.realtime => {
             let t0 = std::time::Instant::now();
             let stats = simulate_offline(&mut sim, samples, log.as_deref_mut().map(|w| w as &mut dyn Write), truth.as_deref_mut().map(|w| w as &mut dyn Write)).map_err(io_fail)?;
             let el = t0.elapsed().as_secs_f64();
@@ -246,8 +249,8 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
                 fault_summary(&stats)
             );
         }
-        Some(name) => {
-            let report = live::run(&mut sim, name, args, samples, log.as_deref_mut().map(|w| w as &mut dyn Write), truth.as_deref_mut().map(|w| w as &mut dyn Write))?;
+        name => {
+            let report = live::run(&mut sim, name.as_deref(), args, samples, log.as_deref_mut().map(|w| w as &mut dyn Write), truth.as_deref_mut().map(|w| w as &mut dyn Write))?;
             eprintln!("vcan-sim: {report}{}", fault_summary(&sim.stats()));
         }
     }

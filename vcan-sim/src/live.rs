@@ -111,10 +111,49 @@ struct Bus {
     sock: CanFdSocket,
 }
 
-/// Run live; returns the exit report line.
+/// Drift-free pacing against absolute deadlines `start + k · period` on `CLOCK_MONOTONIC`.
+#[derive(Debug, Clone, Copy)]
+pub struct Pacer {
+    start_ns: u64,
+    period_ns: u64,
+    /// Cycles woken more than half a period after their deadline.
+    pub late: u64,
+    /// Worst wake-up lateness (ns).
+    pub worst_late_ns: u64,
+}
+
+impl Pacer {
+    /// First deadline 1 ms from now; `speed` × real time (period `1 ms / speed`).
+    pub fn new(speed: f64) -> Self {
+        let period_ns = (1e6 / speed).round().max(1.0) as u64;
+        Self { start_ns: monotonic_ns() + 1_000_000, period_ns, late: 0, worst_late_ns: 0 }
+    }
+    /// Period (ns).
+    pub fn period_ns(&self) -> u64 {
+        self.period_ns
+    }
+    /// Sleep until the deadline of cycle `k` and record the lateness. A late cycle does not
+    /// shift later deadlines (no drift; the loop catches up).
+    pub fn wait(&mut self, k: u64) {
+        let deadline = self.start_ns + k * self.period_ns;
+        sleep_until_ns(deadline);
+        let lateness = monotonic_ns().saturating_sub(deadline);
+        self.worst_late_ns = self.worst_late_ns.max(lateness);
+        if lateness > self.period_ns / 2 {
+            self.late += 1;
+        }
+    }
+    /// Seconds since the first deadline.
+    pub fn elapsed_s(&self) -> f64 {
+        monotonic_ns().saturating_sub(self.start_ns) as f64 * 1e-9
+    }
+}
+
+/// Run in real time (on the interfaces when `sensor_name` is given, else only pacing the
+/// log/truth output); returns the exit report line.
 pub fn run(
     sim: &mut Simulator,
-    sensor_name: &str,
+    sensor_name: Option<&str>,
     args: &Args,
     samples: u64,
     mut log: Option<&mut dyn Write>,
@@ -122,34 +161,30 @@ pub fn run(
 ) -> Result<String, Failure> {
     install_signal_handlers();
     let opts = *sim.options();
-    let mut buses: Vec<Bus> = vec![Bus { name: opts.sensor_iface, sock: open(sensor_name)? }];
-    for name in [Some(opts.gateway_iface), opts.truth_iface].into_iter().flatten() {
-        if !buses.iter().any(|b| b.name == name) {
-            buses.push(Bus { name, sock: open(name.as_str())? });
+    let mut buses: Vec<Bus> = Vec::new();
+    if let Some(sensor_name) = sensor_name {
+        buses.push(Bus { name: opts.sensor_iface, sock: open(sensor_name)? });
+        for name in [Some(opts.gateway_iface), opts.truth_iface].into_iter().flatten() {
+            if !buses.iter().any(|b| b.name == name) {
+                buses.push(Bus { name, sock: open(name.as_str())? });
+            }
         }
     }
-    let gateway = buses.iter().position(|b| b.name == opts.gateway_iface).unwrap_or(0);
+    let gateway = buses.iter().position(|b| b.name == opts.gateway_iface);
     if let Some(t) = truth.as_deref_mut() {
         writeln!(t, "{}", TruthSample::csv_header(sim.joints())).map_err(|e| Failure::new(EXIT_IO, e))?;
     }
-    let period_ns = (1e6 / args.speed).round().max(1.0) as u64;
-    let start = monotonic_ns() + 1_000_000;
-    let (mut late, mut worst_late_ns, mut tx_errors, mut sent, mut done) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let mut pacer = Pacer::new(args.speed);
+    let (mut tx_errors, mut sent, mut done) = (0u64, 0u64, 0u64);
     let mut frames: Vec<TimedFrame> = Vec::with_capacity(64);
     for k in 0..samples {
         if STOP.load(Ordering::Relaxed) {
             break;
         }
-        let deadline = start + k * period_ns;
-        sleep_until_ns(deadline);
-        let lateness = monotonic_ns().saturating_sub(deadline);
-        worst_late_ns = worst_late_ns.max(lateness);
-        if lateness > period_ns / 2 {
-            late += 1;
-        }
+        pacer.wait(k);
         // Assist commands that arrived since the last sample (stamped with simulated time).
-        if args.assist {
-            while let Ok(f) = buses[gateway].sock.read_frame() {
+        if let (true, Some(g)) = (args.assist, gateway) {
+            while let Ok(f) = buses[g].sock.read_frame() {
                 if let Some(frame) = from_socketcan(&f) {
                     sim.handle_frame(&TimedFrame { time: sim.now(), iface: opts.gateway_iface, frame });
                 }
@@ -158,7 +193,7 @@ pub fn run(
         frames.clear();
         let row = sim.step(&mut frames);
         for f in &frames {
-            let Some(bus) = buses.iter().find(|b| b.name == f.iface) else { continue };
+            if let Some(bus) = buses.iter().find(|b| b.name == f.iface) {
             match to_socketcan(&f.frame) {
                 Some(cf) => match bus.sock.write_frame(&cf) {
                     Ok(()) => sent += 1,
@@ -175,6 +210,7 @@ pub fn run(
                 },
                 None => tx_errors += 1,
             }
+            }
             if let Some(l) = log.as_deref_mut() {
                 hodo_gateway::candump::write_line(&mut &mut *l, f).map_err(|e| Failure::new(EXIT_IO, e))?;
             }
@@ -184,12 +220,15 @@ pub fn run(
         }
         done += 1;
     }
-    let elapsed_s = (monotonic_ns().saturating_sub(start)) as f64 * 1e-9;
-    let rate = if elapsed_s > 0.0 { done as f64 / elapsed_s } else { 0.0 };
+    // The last cycle's work ends after its deadline: count the rate over the deadlines kept.
+    let elapsed_s = pacer.elapsed_s();
+    let rate = if elapsed_s > 0.0 { done.saturating_sub(1) as f64 / elapsed_s } else { 0.0 };
     Ok(format!(
-        "{done} samples on {sensor_name} in {elapsed_s:.3} s: achieved {rate:.1} Hz (target {:.1} Hz, speed {}), late cycles {late} (worst {:.0} µs late), {sent} frames sent, {tx_errors} send errors",
-        1e9 / period_ns as f64,
+        "{done} samples {} in {elapsed_s:.3} s: achieved {rate:.1} Hz (target {:.1} Hz, speed {}), late cycles {} (worst {:.0} µs late), {sent} frames sent, {tx_errors} send errors",
+        sensor_name.map_or_else(|| "paced (no interface)".to_string(), |n| format!("on {n}")),
+        1e9 / pacer.period_ns() as f64,
         args.speed,
-        worst_late_ns as f64 * 1e-3
+        pacer.late,
+        pacer.worst_late_ns as f64 * 1e-3
     ))
 }

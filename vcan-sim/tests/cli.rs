@@ -180,3 +180,26 @@ fn log_decodes_to_the_truth() {
     }
     assert_eq!(seen, 500);
 }
+
+#[test]
+fn realtime_pacing_keeps_rate_and_frames() {
+    let (paced, fast) = (tmp("paced.log"), tmp("fast.log"));
+    let t0 = std::time::Instant::now();
+    let o = run(&["--scenario", "chirp", "--duration", "0.4", "--realtime", "--speed", "2", "--log", paced.to_str().unwrap_or_default()]);
+    let wall = t0.elapsed().as_secs_f64();
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("achieved") && e.contains("late cycles"), "{e}");
+    // 400 samples at 2 kHz: 0.2 s of pacing (absolute deadlines, so no accumulated drift).
+    assert!(wall > 0.19, "paced run too fast: {wall} s");
+    let rate: f64 = e
+        .split("achieved ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|r| r.parse().ok())
+        .unwrap_or_else(|| panic!("no rate in {e}"));
+    assert!((1700.0..2100.0).contains(&rate), "achieved {rate} Hz");
+    let o = run(&["--scenario", "chirp", "--duration", "0.4", "--log", fast.to_str().unwrap_or_default()]);
+    assert_eq!(code(&o), 0);
+    assert_eq!(read(&paced), read(&fast), "pacing changes neither frames nor timestamps");
+}
