@@ -537,6 +537,46 @@ mod tests {
     }
 
     #[test]
+    fn accelerometer_input_matches_the_sensors_md_formula() {
+        // a_t,i = Σ_{k≤i} (Σ_{j=k}^{i−1} l_j cos(θ_i − θ_j) + r_i) q̈_k + Σ_{j<i} l_j ω_j² sin(θ_i − θ_j)
+        //         + r_i·0 (centripetal is radial) + g cos θ_i (gravity (0, −g), proper acceleration)
+        let mut spec = builtin_spec("case2").expect("case2");
+        spec.sensors.vibration_coupling = 0.0;
+        let mut e = Engine::new(&spec, 8).expect("engine");
+        let l = [0.40, 0.38, 0.20];
+        let r = [0.25, 0.22, 0.12];
+        let g = crate::model::STANDARD_GRAVITY;
+        let mut worst: f64 = 0.0;
+        for _ in 0..3000 {
+            let (t, s) = e.step_sample();
+            let mut th = [0.0; 3];
+            let mut om = [0.0; 3];
+            let (mut a, mut w) = (0.0, 0.0);
+            for i in 0..3 {
+                a += t.q[i];
+                w += t.dq[i];
+                th[i] = a;
+                om[i] = w;
+            }
+            for i in 0..3 {
+                let mut at = g * th[i].cos();
+                for k in 0..=i {
+                    let mut c = r[i];
+                    for j in k..i {
+                        c += l[j] * (th[i] - th[j]).cos();
+                    }
+                    at += c * t.ddq[k];
+                }
+                for j in 0..i {
+                    at += l[j] * om[j] * om[j] * (th[i] - th[j]).sin();
+                }
+                worst = worst.max((at - s.accel_input_mps2[i][0]).abs());
+            }
+        }
+        assert!(worst < 1e-9, "{worst}");
+    }
+
+    #[test]
     fn case2_has_band_limited_human_torques() {
         let (_, truth, _) = run("case2", 20.0, 5);
         let tau2: Vec<f64> = truth.iter().map(|t| t.tau_ext[1]).collect();

@@ -203,3 +203,19 @@ fn realtime_pacing_keeps_rate_and_frames() {
     assert_eq!(code(&o), 0);
     assert_eq!(read(&paced), read(&fast), "pacing changes neither frames nor timestamps");
 }
+
+#[test]
+fn example_scenario_files_are_valid() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{e}")) {
+        let p = entry.unwrap_or_else(|e| panic!("{e}")).path();
+        if p.extension().is_some_and(|e| e == "toml") {
+            let text = String::from_utf8_lossy(&read(&p)).into_owned();
+            let s = hodo_gateway::sim::Scenario::from_toml(&text, &p.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
+            hodo_gateway::sim::Simulator::new(&s, 1).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 2);
+}
