@@ -360,12 +360,17 @@ impl Engine {
         let mut sample = SensorSample { joints: n, index: self.k, ..SensorSample::default() };
         let se_noise = self.spec.sensors.accel_noise_mps2;
         let vib_w = self.spec.sensors.vibration_excitation_mps2;
+        let mut tau_d = JointVector::zeros();
         for j in 0..self.substeps {
             let t = t_k + j as f64 * self.h;
             let mut inp = self.inputs(t);
             let trig = self.plant.dynamics.trig(&self.state.q);
-            let (qd, dqd, ddqd) = self.desired(t);
-            inp.motor_torque_nm = self.controller.motor_torque(&trig, &self.state, &qd, &dqd, &ddqd) + self.assist_torque_nm;
+            if j == 0 {
+                let (qd, dqd, ddqd) = self.desired(t);
+                // Trig depends on q only, so the nominal model shares it.
+                tau_d = self.controller.desired_torque(&trig, &self.state, &qd, &dqd, &ddqd);
+            }
+            inp.motor_torque_nm = self.controller.motor_torque(&self.state, &tau_d) + self.assist_torque_nm;
             let k1 = self.plant.derivative_trig(&trig, &self.state, &inp);
             // Accelerometers see the proper acceleration at this instant.
             let kin = self.plant.dynamics.kinematics(&trig, &self.state.dq, &k1.dq, true);

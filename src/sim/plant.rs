@@ -27,8 +27,10 @@
 //! column `k` of `M` is `RNEA(q, 0, e_k)` without gravity. A unit test checks both against
 //! [`ChainModel::mass_matrix`], [`ChainModel::coriolis`] and [`ChainModel::gravity_torque`].
 //!
-//! # Controller (the robot's drive, evaluated at every internal step, zero-order hold over one RK4 step)
-//! Computed-torque outer loop on the nominal model (what the robot's own controller knows):
+//! # Controller
+//! Computed-torque outer loop on the nominal model (what the robot's own controller knows), run
+//! once per 1 kHz sample and held; the inner motor loop runs at every internal step (the drive),
+//! held over one RK4 step:
 //! ```text
 //!   τ_d = M̂(q) (q̈_d + K_p,q (q_d − q) + K_d,q (q̇_d − q̇)) + ĥ(q, q̇)        (desired elastic torque)
 //!   θ_m,d = q + (τ_d + τ_0) / k_s                                          (spring deflection target)
@@ -424,12 +426,12 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// Motor torque for the state and the desired trajectory point.
-    pub fn motor_torque(&self, trig: &Trig, s: &PlantState, qd: &JointVector, dqd: &JointVector, ddqd: &JointVector) -> JointVector {
+    /// Outer (link) loop: the desired elastic torque `τ_d` for the state and the desired
+    /// trajectory point. Run once per 1 kHz sample, as the robot's joint controller.
+    pub fn desired_torque(&self, trig: &Trig, s: &PlantState, qd: &JointVector, dqd: &JointVector, ddqd: &JointVector) -> JointVector {
         let n = self.nominal.joints();
-        let mut tau_m = JointVector::zeros();
         if !self.params.enabled {
-            return tau_m;
+            return JointVector::zeros();
         }
         let p = &self.params;
         let kp = p.link_omega_radps * p.link_omega_radps;
@@ -440,8 +442,18 @@ impl Controller {
         }
         let m = self.nominal.mass_matrix(trig);
         let h = self.nominal.inverse(trig, &s.dq, &JointVector::zeros(), true);
-        let tau_d = m * a_ref + h + self.nominal.friction(&s.dq);
-        for i in 0..n {
+        m * a_ref + h + self.nominal.friction(&s.dq)
+    }
+
+    /// Inner (motor) loop: the motor torque that makes the spring deliver `tau_d`. Run at the
+    /// drive rate (every internal step).
+    pub fn motor_torque(&self, s: &PlantState, tau_d: &JointVector) -> JointVector {
+        let mut tau_m = JointVector::zeros();
+        if !self.params.enabled {
+            return tau_m;
+        }
+        let p = &self.params;
+        for i in 0..self.nominal.joints() {
             let k_s = self.sea.stiffness_nm_per_rad[i];
             let b = self.sea.motor_inertia_kgm2[i];
             let kpm = b * p.motor_omega_radps * p.motor_omega_radps;
