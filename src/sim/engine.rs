@@ -611,35 +611,3 @@ mod tests {
         }
     }
 }
-
-#[cfg(test)]
-mod probe {
-    use super::*;
-    #[test]
-    fn probe_print() {
-        for name in ["case1", "case2", "disturbance", "chirp", "load", "load-sawtooth"] {
-            let spec = crate::sim::scenario::builtin_spec(name).expect("b");
-            let mut e = Engine::new(&spec, 1).expect("e");
-            let t0 = std::time::Instant::now();
-            let mut worst = [0.0f64; 3];
-            let mut peak_tau = [0.0f64; 3];
-            let mut peak_ext = [0.0f64; 3];
-            let mut peak_v = [0.0f64; 3];
-            let mut peak_ddq = [0.0f64;3];
-            let mut over = 0;
-            for _ in 0..10000 {
-                let (t, s) = e.step_sample();
-                let (qd, _, _) = e.desired(t.t_s);
-                for i in 0..e.joints() {
-                    worst[i] = worst[i].max((t.q[i] - qd[i]).abs());
-                    peak_tau[i] = peak_tau[i].max(t.tau[i].abs());
-                    peak_ext[i] = peak_ext[i].max(t.tau_ext[i].abs());
-                    peak_ddq[i] = peak_ddq[i].max(t.ddq[i].abs());
-                    peak_v[i] = peak_v[i].max(s.accel_volts[i][0].abs());
-                    over += s.accel_overload[i].iter().filter(|&&o| o).count();
-                }
-            }
-            println!("{name}: {:?} per 10 s; track {worst:?} tau {peak_tau:?} ext {peak_ext:?} ddq {peak_ddq:?} Vx {peak_v:?} over {over}", t0.elapsed());
-        }
-    }
-}

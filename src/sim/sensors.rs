@@ -20,9 +20,11 @@
 //! gravity.
 //!
 //! Structural vibration: one lightly damped mode per link (default 55/65/75 Hz, ζ = 0.02) driven
-//! by the tangential acceleration of the mounting point: `ẍ + 2ζω ẋ + ω² x = ω² κ a_t`, and the
-//! sensor adds `a_v = κ a_t − x`... (its relative response: zero at DC, ≈ κ a_t/(2ζ) at
-//! resonance), on X and Y. Integrated with semi-implicit Euler at the internal step.
+//! by the tangential acceleration of the mounting point plus a small white excitation `w`:
+//! `ẍ + 2ζω ẋ + ω² x = ω² u`, `u = κ a_t + w`, and the sensor adds the mode's relative response
+//! `a_v = u − x` (m/s²; transfer `−(s² + 2ζωs)/(s² + 2ζωs + ω²)`: zero at DC, ≈ `u/(2ζ)` at
+//! resonance) on X and `a_v/2` on Y. Integrated with semi-implicit (symplectic) Euler at the
+//! internal step (`ωh ≈ 0.05` at 80 Hz and 10 kHz).
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -222,6 +224,29 @@ mod tests {
             y = hp.step(1.0);
         }
         assert!(y.abs() < 1e-4);
+    }
+
+    #[test]
+    fn high_pass_matches_scipy_lsim() {
+        // tests/data/sim/piezo_highpass.csv from scripts/gen_sim_fixtures.py (scipy.signal.lsim).
+        let text = include_str!("../../tests/data/sim/piezo_highpass.csv");
+        let rows: Vec<[f64; 3]> = text
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.starts_with('t'))
+            .map(|l| {
+                let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+                [v[0], v[1], v[2]]
+            })
+            .collect();
+        assert_eq!(rows.len(), 4000);
+        let mut hp = HighPass::new(0.5, 1e-3, rows[0][1]);
+        let mut worst: f64 = 0.0;
+        for (k, r) in rows.iter().enumerate() {
+            let y = if k == 0 { hp.output() } else { hp.step(r[1]) };
+            worst = worst.max((y - r[2]).abs());
+        }
+        // The gravity (9.8 m/s²) never shows; the step decays; agreement to rounding.
+        assert!(worst < 1e-9, "max |rust − scipy| = {worst}");
     }
 
     #[test]
