@@ -360,12 +360,17 @@ impl Engine {
         let mut sample = SensorSample { joints: n, index: self.k, ..SensorSample::default() };
         let se_noise = self.spec.sensors.accel_noise_mps2;
         let vib_w = self.spec.sensors.vibration_excitation_mps2;
+        let mut tau_d = JointVector::zeros();
         for j in 0..self.substeps {
             let t = t_k + j as f64 * self.h;
             let mut inp = self.inputs(t);
             let trig = self.plant.dynamics.trig(&self.state.q);
-            let (qd, dqd, ddqd) = self.desired(t);
-            inp.motor_torque_nm = self.controller.motor_torque(&trig, &self.state, &qd, &dqd, &ddqd) + self.assist_torque_nm;
+            if j == 0 {
+                let (qd, dqd, ddqd) = self.desired(t);
+                // Trig depends on q only, so the nominal model shares it.
+                tau_d = self.controller.desired_torque(&trig, &self.state, &qd, &dqd, &ddqd);
+            }
+            inp.motor_torque_nm = self.controller.motor_torque(&self.state, &tau_d) + self.assist_torque_nm;
             let k1 = self.plant.derivative_trig(&trig, &self.state, &inp);
             // Accelerometers see the proper acceleration at this instant.
             let kin = self.plant.dynamics.kinematics(&trig, &self.state.dq, &k1.dq, true);
@@ -537,6 +542,46 @@ mod tests {
     }
 
     #[test]
+    fn accelerometer_input_matches_the_sensors_md_formula() {
+        // a_t,i = Σ_{k≤i} (Σ_{j=k}^{i−1} l_j cos(θ_i − θ_j) + r_i) q̈_k + Σ_{j<i} l_j ω_j² sin(θ_i − θ_j)
+        //         + r_i·0 (centripetal is radial) + g cos θ_i (gravity (0, −g), proper acceleration)
+        let mut spec = builtin_spec("case2").expect("case2");
+        spec.sensors.vibration_coupling = 0.0;
+        let mut e = Engine::new(&spec, 8).expect("engine");
+        let l = [0.40, 0.38, 0.20];
+        let r = [0.25, 0.22, 0.12];
+        let g = crate::model::STANDARD_GRAVITY;
+        let mut worst: f64 = 0.0;
+        for _ in 0..3000 {
+            let (t, s) = e.step_sample();
+            let mut th = [0.0; 3];
+            let mut om = [0.0; 3];
+            let (mut a, mut w) = (0.0, 0.0);
+            for i in 0..3 {
+                a += t.q[i];
+                w += t.dq[i];
+                th[i] = a;
+                om[i] = w;
+            }
+            for i in 0..3 {
+                let mut at = g * th[i].cos();
+                for k in 0..=i {
+                    let mut c = r[i];
+                    for j in k..i {
+                        c += l[j] * (th[i] - th[j]).cos();
+                    }
+                    at += c * t.ddq[k];
+                }
+                for j in 0..i {
+                    at += l[j] * om[j] * om[j] * (th[i] - th[j]).sin();
+                }
+                worst = worst.max((at - s.accel_input_mps2[i][0]).abs());
+            }
+        }
+        assert!(worst < 1e-9, "{worst}");
+    }
+
+    #[test]
     fn case2_has_band_limited_human_torques() {
         let (_, truth, _) = run("case2", 20.0, 5);
         let tau2: Vec<f64> = truth.iter().map(|t| t.tau_ext[1]).collect();
@@ -563,38 +608,6 @@ mod tests {
             assert!((tr.force_n[0] - 10.0 * (TAU * tr.t_s).cos()).abs() < 1e-9);
             assert!((tr.force_n[1] - 10.0 * (TAU * tr.t_s).sin()).abs() < 1e-9);
             assert!(tr.q[0].is_finite() && (tr.q[0] - 0.5).abs() < 0.2, "holds: {}", tr.q[0]);
-        }
-    }
-}
-
-#[cfg(test)]
-mod probe {
-    use super::*;
-    #[test]
-    fn probe_print() {
-        for name in ["case1", "case2", "disturbance", "chirp", "load", "load-sawtooth"] {
-            let spec = crate::sim::scenario::builtin_spec(name).expect("b");
-            let mut e = Engine::new(&spec, 1).expect("e");
-            let t0 = std::time::Instant::now();
-            let mut worst = [0.0f64; 3];
-            let mut peak_tau = [0.0f64; 3];
-            let mut peak_ext = [0.0f64; 3];
-            let mut peak_v = [0.0f64; 3];
-            let mut peak_ddq = [0.0f64;3];
-            let mut over = 0;
-            for _ in 0..10000 {
-                let (t, s) = e.step_sample();
-                let (qd, _, _) = e.desired(t.t_s);
-                for i in 0..e.joints() {
-                    worst[i] = worst[i].max((t.q[i] - qd[i]).abs());
-                    peak_tau[i] = peak_tau[i].max(t.tau[i].abs());
-                    peak_ext[i] = peak_ext[i].max(t.tau_ext[i].abs());
-                    peak_ddq[i] = peak_ddq[i].max(t.ddq[i].abs());
-                    peak_v[i] = peak_v[i].max(s.accel_volts[i][0].abs());
-                    over += s.accel_overload[i].iter().filter(|&&o| o).count();
-                }
-            }
-            println!("{name}: {:?} per 10 s; track {worst:?} tau {peak_tau:?} ext {peak_ext:?} ddq {peak_ddq:?} Vx {peak_v:?} over {over}", t0.elapsed());
         }
     }
 }
