@@ -511,6 +511,7 @@ impl fmt::Display for GainReport {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
 mod tests {
     use super::*;
 

@@ -35,6 +35,10 @@
 //! phase). With the loop open `K_0 η` integrates the load velocity and is not a force; the core
 //! should then reset the state every cycle (or flag `ForceValid = 0`).
 
+// `!(x > 0.0)` is deliberate throughout: it also rejects NaN. Index loops run over several
+// fixed-size arrays at once.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop, clippy::nonminimal_bool)]
+
 pub mod assist;
 pub mod lmi;
 pub mod ndob;
@@ -249,6 +253,7 @@ impl ForceParams {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
 mod tests {
     use super::*;
 

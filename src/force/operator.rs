@@ -87,13 +87,15 @@ impl Operator {
     pub fn new() -> Self {
         Self::default()
     }
-    /// One sample with the load position `x` (m). Non-finite positions hold the last output.
+    /// One sample with the load position `x` (m). Non-finite positions (or an overflowing filter) hold the last output.
     pub fn step(&mut self, p: &OperatorParams, position_m: [f64; 2]) -> OperatorOutput {
         let mut out = OperatorOutput::default();
         for i in 0..2 {
             let e = p.setpoint_m[i] - position_m[i];
-            let y = if e.is_finite() { (p.kd * (p.a1 * e + p.a0 * self.e_prev[i]) - p.d0 * self.y_prev[i]) / p.d1 } else { self.y_prev[i] };
-            if e.is_finite() {
+            let y_new = (p.kd * (p.a1 * e + p.a0 * self.e_prev[i]) - p.d0 * self.y_prev[i]) / p.d1;
+            let ok = e.is_finite() && y_new.is_finite();
+            let y = if ok { y_new } else { self.y_prev[i] };
+            if ok {
                 self.e_prev[i] = e;
                 self.y_prev[i] = y;
             }
@@ -106,6 +108,7 @@ impl Operator {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
 mod tests {
     use super::*;
 

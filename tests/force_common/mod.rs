@@ -6,6 +6,7 @@
 //! Friction: `τ_f = a q̇ + b·tanh(q̇/ε)` per joint: the paper's set-valued `a q̇ + b Sign(q̇)`
 //! (eq. 53–54) regularised with `ε = 1e-3 rad/s` so that a fixed-step integrator can handle the
 //! stick phase (the regularisation time constant, inertia/(b/ε) ≥ 1 ms, is ≥ 10 steps).
+#![allow(clippy::expect_used, clippy::unwrap_used)]
 #![allow(dead_code)]
 
 use hodo_gateway::model::{ChainModel, JointVector};
