@@ -1,1 +1,484 @@
-//! (stub: to be filled by its issue)
+//! The gateway's TOML config: interfaces and DBC files, the role map (which message and signal
+//! plays which role), cycle assembly and watchdog timing, real-time options and the estimator's
+//! own parameters (`[estimator]`, an [`EstimatorConfig`]).
+//!
+//! [`GatewayConfig`] is the serde form (every table `deny_unknown_fields`; every key optional with
+//! the defaults of the embedded [`DEFAULT_CONFIG_TOML`], the simulated rehabilitation robot).
+//! [`GatewayConfig::parse`] reports syntax and type errors with the file, the 1-based line and
+//! column (from toml's byte span) and what was expected; [`GatewayConfig::validate`] turns it into
+//! the immutable [`ValidatedConfig`] (interface names checked, DBC files loaded, estimator
+//! parameters validated) from which [`crate::core::CoreParams`] resolves the role map.
+
+use crate::dbc::{Database, DbcError, BUILTIN_DBC};
+use crate::estimator::{EstimatorConfig, EstimatorParams, ParamError};
+use crate::frame::IfaceName;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The embedded default config (the simulated 3-link rehabilitation robot on `vcan0`).
+pub const DEFAULT_CONFIG_TOML: &str = include_str!("../config/default.toml");
+
+/// Origin string used in errors for the embedded default.
+pub const DEFAULT_CONFIG_ORIGIN: &str = "<embedded default config>";
+
+/// Errors loading or validating a config. Every variant names its origin (file).
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// Could not read the file.
+    #[error("{origin}: cannot read config: {source}")]
+    Io {
+        /// File path.
+        origin: String,
+        /// Underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// TOML syntax error, wrong type, unknown or missing key.
+    #[error("{origin}:{line}:{column}: {message}")]
+    Parse {
+        /// File path.
+        origin: String,
+        /// 1-based line (0 when toml gave no position).
+        line: usize,
+        /// 1-based column in characters (0 when toml gave no position).
+        column: usize,
+        /// What toml said (what was found and what was expected).
+        message: String,
+    },
+    /// A value parses but is out of its valid range.
+    #[error("{origin}: {key}: {what}")]
+    Invalid {
+        /// File path.
+        origin: String,
+        /// Dotted key, e.g. `cycle.bounded_wait_us`.
+        key: String,
+        /// What is wrong and what was expected.
+        what: String,
+    },
+    /// A DBC file named by the config failed to load.
+    #[error("{origin}: dbc: {source}")]
+    Dbc {
+        /// Config file path.
+        origin: String,
+        /// The DBC error (names the DBC file).
+        #[source]
+        source: DbcError,
+    },
+    /// The `[estimator]` table failed validation.
+    #[error("{origin}: estimator.{source}")]
+    Estimator {
+        /// Config file path.
+        origin: String,
+        /// The estimator's own error (dotted path and what was expected).
+        #[source]
+        source: ParamError,
+    },
+}
+
+/// The whole config file.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct GatewayConfig {
+    /// Bus name → network interface.
+    #[serde(default)]
+    pub interfaces: InterfacesConfig,
+    /// Bus name → DBC file.
+    #[serde(default)]
+    pub dbc: DbcConfig,
+    /// Cycle assembly, status and watchdog timing.
+    #[serde(default)]
+    pub cycle: CycleConfig,
+    /// Real-time options of `run`.
+    #[serde(default)]
+    pub realtime: RealtimeConfig,
+    /// Role map: which message and signal plays which role.
+    #[serde(default)]
+    pub roles: RolesConfig,
+    /// Robot model, calibrations, gains and filters; `None` = the built-in robot.
+    #[serde(default)]
+    pub estimator: Option<EstimatorConfig>,
+}
+
+/// `[interfaces]`: bus name → network interface.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InterfacesConfig {
+    /// Sensor bus (sensors.dbc), e.g. `can0`.
+    pub sensors: String,
+    /// Gateway bus (gateway.dbc): estimates out, operator enable in, e.g. `can1`.
+    pub gateway: String,
+}
+
+impl Default for InterfacesConfig {
+    fn default() -> Self {
+        Self { sensors: "vcan0".into(), gateway: "vcan0".into() }
+    }
+}
+
+/// `[dbc]`: bus name → DBC file (`builtin:dbc/<file>.dbc` or a path).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DbcConfig {
+    /// DBC of the sensor bus.
+    pub sensors: String,
+    /// DBC of the gateway bus.
+    pub gateway: String,
+}
+
+impl Default for DbcConfig {
+    fn default() -> Self {
+        Self { sensors: "builtin:dbc/sensors.dbc".into(), gateway: "builtin:dbc/gateway.dbc".into() }
+    }
+}
+
+/// `[cycle]`: cycle assembly and health timing.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CycleConfig {
+    /// Nominal sample period of the sensor nodes (µs).
+    pub sample_period_us: u64,
+    /// Bounded wait after the first frame of a sample (µs); must be < 2 sample periods.
+    pub bounded_wait_us: u64,
+    /// `GatewayStatus` period (ms).
+    pub status_period_ms: u64,
+    /// Per-sensor staleness watchdog (ms).
+    pub stale_timeout_ms: u64,
+}
+
+impl Default for CycleConfig {
+    fn default() -> Self {
+        Self { sample_period_us: 1000, bounded_wait_us: 600, status_period_ms: 10, stale_timeout_ms: 5 }
+    }
+}
+
+/// `[realtime]`: options of `run`. Each one that is set must succeed, or `run` exits 5.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeConfig {
+    /// SCHED_FIFO priority 1..=99.
+    pub sched_fifo_priority: Option<i32>,
+    /// CPUs to pin the gateway thread to.
+    pub cpu_affinity: Option<Vec<usize>>,
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)`.
+    pub mlockall: bool,
+    /// `SO_RCVBUF` of the receive sockets (bytes).
+    pub rcvbuf_bytes: usize,
+}
+
+impl Default for RealtimeConfig {
+    fn default() -> Self {
+        Self { sched_fifo_priority: None, cpu_affinity: None, mlockall: false, rcvbuf_bytes: 1 << 20 }
+    }
+}
+
+/// `[roles]`: the role map. Defaults are the catalogue names of `dbc/`.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RolesConfig {
+    /// Per joint, in joint order (1..=3).
+    pub joints: Vec<JointRoles>,
+    /// Signal names inside every encoder message.
+    pub encoder_signals: EncoderSignals,
+    /// Signal names inside every accelerometer message.
+    pub accelerometer_signals: AccelSignals,
+    /// Output message of the interaction force.
+    pub interaction_force: String,
+    /// Output message of the gateway status.
+    pub status: String,
+    /// Input message of the operator's dead-man enable.
+    pub assist_enable: String,
+    /// Output message of the assist torque commands.
+    pub assist_command: String,
+}
+
+impl Default for RolesConfig {
+    fn default() -> Self {
+        Self {
+            joints: (1..=3).map(JointRoles::catalogue).collect(),
+            encoder_signals: EncoderSignals::default(),
+            accelerometer_signals: AccelSignals::default(),
+            interaction_force: "InteractionForce".into(),
+            status: "GatewayStatus".into(),
+            assist_enable: "AssistEnable".into(),
+            assist_command: "AssistCommand".into(),
+        }
+    }
+}
+
+/// The messages of one joint (`[[roles.joints]]`).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointRoles {
+    /// Motor-side encoder message (sensor bus).
+    pub motor_encoder: String,
+    /// Link-side encoder message (sensor bus).
+    pub link_encoder: String,
+    /// Link accelerometer message (sensor bus).
+    pub accelerometer: String,
+    /// Estimates output message (gateway bus).
+    pub estimates: String,
+}
+
+impl JointRoles {
+    /// The catalogue names of joint `j` (1-based).
+    pub fn catalogue(j: usize) -> Self {
+        Self {
+            motor_encoder: format!("Joint{j}_MotorEncoder"),
+            link_encoder: format!("Joint{j}_LinkEncoder"),
+            accelerometer: format!("Joint{j}_Accelerometer"),
+            estimates: format!("Joint{j}_Estimates"),
+        }
+    }
+}
+
+/// Signal names of an encoder message.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EncoderSignals {
+    /// Absolute count.
+    pub count: String,
+    /// Error flag (1 = position invalid).
+    pub error: String,
+    /// Sample counter.
+    pub counter: String,
+}
+
+impl Default for EncoderSignals {
+    fn default() -> Self {
+        Self { count: "Count".into(), error: "Error".into(), counter: "Counter".into() }
+    }
+}
+
+/// Signal names of an accelerometer message.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AccelSignals {
+    /// Tangential axis voltage.
+    pub axis_x: String,
+    /// Radial axis voltage.
+    pub axis_y: String,
+    /// Normal axis voltage.
+    pub axis_z: String,
+    /// Overload flag X.
+    pub overload_x: String,
+    /// Overload flag Y.
+    pub overload_y: String,
+    /// Overload flag Z.
+    pub overload_z: String,
+    /// Sensor / conditioner fault flag.
+    pub fault: String,
+    /// Sample counter.
+    pub counter: String,
+}
+
+impl Default for AccelSignals {
+    fn default() -> Self {
+        Self {
+            axis_x: "AxisX".into(),
+            axis_y: "AxisY".into(),
+            axis_z: "AxisZ".into(),
+            overload_x: "OverloadX".into(),
+            overload_y: "OverloadY".into(),
+            overload_z: "OverloadZ".into(),
+            fault: "SensorFault".into(),
+            counter: "Counter".into(),
+        }
+    }
+}
+
+/// 1-based (line, column) of byte offset `pos` in `text` (column counted in characters).
+pub fn line_column(text: &str, pos: usize) -> (usize, usize) {
+    let pos = pos.min(text.len());
+    let before = text.get(..pos).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let column = before.get(line_start..).map_or(0, |s| s.chars().count()) + 1;
+    (line, column)
+}
+
+impl Default for GatewayConfig {
+    fn default() -> Self {
+        Self {
+            interfaces: InterfacesConfig::default(),
+            dbc: DbcConfig::default(),
+            cycle: CycleConfig::default(),
+            realtime: RealtimeConfig::default(),
+            roles: RolesConfig::default(),
+            estimator: None,
+        }
+    }
+}
+
+impl GatewayConfig {
+    /// Parse TOML text; `origin` names it in errors (file:line:column: message).
+    pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        toml::from_str::<Self>(text).map_err(|e| {
+            let (line, column) = e.span().map_or((0, 0), |s| line_column(text, s.start));
+            ConfigError::Parse { origin: origin.to_string(), line, column, message: e.message().trim().to_string() }
+        })
+    }
+
+    /// The embedded default config.
+    pub fn embedded_default() -> Result<Self, ConfigError> {
+        Self::parse(DEFAULT_CONFIG_TOML, DEFAULT_CONFIG_ORIGIN)
+    }
+
+    /// Read and parse a config file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { origin: origin.clone(), source })?;
+        Self::parse(&text, &origin)
+    }
+
+    /// Check ranges, load the DBC files and validate the estimator parameters. `origin` is the
+    /// config's path (DBC paths are relative to its directory) or [`DEFAULT_CONFIG_ORIGIN`].
+    pub fn validate(&self, origin: &str) -> Result<ValidatedConfig, ConfigError> {
+        let invalid = |key: &str, what: String| ConfigError::Invalid { origin: origin.to_string(), key: key.to_string(), what };
+        let iface = |key: &str, name: &str| {
+            IfaceName::new(name).ok_or_else(|| invalid(key, format!("`{name}` is not an interface name (1..=15 bytes, no whitespace or `/`)")))
+        };
+        let sensors_iface = iface("interfaces.sensors", &self.interfaces.sensors)?;
+        let gateway_iface = iface("interfaces.gateway", &self.interfaces.gateway)?;
+        let c = &self.cycle;
+        if !(100..=100_000).contains(&c.sample_period_us) {
+            return Err(invalid("cycle.sample_period_us", format!("{} is outside 100..=100000 µs", c.sample_period_us)));
+        }
+        if c.bounded_wait_us == 0 || c.bounded_wait_us >= 2 * c.sample_period_us {
+            return Err(invalid(
+                "cycle.bounded_wait_us",
+                format!("{} µs: expected 1 ..< 2 × sample_period_us = {} µs", c.bounded_wait_us, 2 * c.sample_period_us),
+            ));
+        }
+        if c.status_period_ms == 0 || c.status_period_ms > 10_000 {
+            return Err(invalid("cycle.status_period_ms", format!("{} is outside 1..=10000 ms", c.status_period_ms)));
+        }
+        if c.stale_timeout_ms == 0 || c.stale_timeout_ms * 1000 < c.sample_period_us {
+            return Err(invalid("cycle.stale_timeout_ms", format!("{} ms: expected at least one sample period", c.stale_timeout_ms)));
+        }
+        let r = &self.realtime;
+        if let Some(p) = r.sched_fifo_priority {
+            if !(1..=99).contains(&p) {
+                return Err(invalid("realtime.sched_fifo_priority", format!("{p} is outside 1..=99")));
+            }
+        }
+        if let Some(cpus) = &r.cpu_affinity {
+            if cpus.is_empty() || cpus.iter().any(|&c| c >= 1024) {
+                return Err(invalid("realtime.cpu_affinity", "expected a non-empty list of CPU numbers < 1024".into()));
+            }
+        }
+        if !(4096..=(256 << 20)).contains(&r.rcvbuf_bytes) {
+            return Err(invalid("realtime.rcvbuf_bytes", format!("{} is outside 4096..=268435456", r.rcvbuf_bytes)));
+        }
+        let n = self.roles.joints.len();
+        if !(1..=crate::model::MAX_JOINTS).contains(&n) {
+            return Err(invalid("roles.joints", format!("{n} joints: expected 1..={}", crate::model::MAX_JOINTS)));
+        }
+        let base = Path::new(origin).parent().map(Path::to_path_buf).unwrap_or_default();
+        let sensors_db = load_dbc(&self.dbc.sensors, &base, origin)?;
+        let gateway_db = load_dbc(&self.dbc.gateway, &base, origin)?;
+        let estimator = match &self.estimator {
+            Some(e) => EstimatorParams::from_config(e).map_err(|source| ConfigError::Estimator { origin: origin.to_string(), source })?,
+            None => EstimatorParams::rehab_default(),
+        };
+        if estimator.joints != n {
+            return Err(invalid("roles.joints", format!("{n} joints in the role map but the estimator has {}", estimator.joints)));
+        }
+        Ok(ValidatedConfig { origin: origin.to_string(), config: self.clone(), sensors_iface, gateway_iface, sensors_db, gateway_db, estimator })
+    }
+}
+
+/// Load `builtin:<name>` or a path (relative to `base`).
+fn load_dbc(spec: &str, base: &Path, origin: &str) -> Result<Database, ConfigError> {
+    let res = if let Some(name) = spec.strip_prefix("builtin:") {
+        match BUILTIN_DBC.iter().find(|(n, _)| *n == name) {
+            Some((n, text)) => Database::parse(text, n),
+            None => {
+                let known: Vec<String> = BUILTIN_DBC.iter().map(|(n, _)| format!("builtin:{n}")).collect();
+                return Err(ConfigError::Invalid {
+                    origin: origin.to_string(),
+                    key: "dbc".into(),
+                    what: format!("unknown builtin DBC `{spec}`; known: {}", known.join(", ")),
+                });
+            }
+        }
+    } else {
+        let p = PathBuf::from(spec);
+        Database::load(&if p.is_absolute() { p } else { base.join(p) })
+    };
+    res.map_err(|source| ConfigError::Dbc { origin: origin.to_string(), source })
+}
+
+/// A config that passed every check: interfaces, loaded DBC files, estimator parameters.
+#[derive(Debug, Clone)]
+pub struct ValidatedConfig {
+    /// Where it came from.
+    pub origin: String,
+    /// The serde form.
+    pub config: GatewayConfig,
+    /// Sensor bus interface.
+    pub sensors_iface: IfaceName,
+    /// Gateway bus interface.
+    pub gateway_iface: IfaceName,
+    /// Sensor bus DBC.
+    pub sensors_db: Database,
+    /// Gateway bus DBC.
+    pub gateway_db: Database,
+    /// Validated estimator parameters.
+    pub estimator: EstimatorParams,
+}
+
+/// Load `path` (or the embedded default when `None`) and validate it.
+pub fn load_validated(path: Option<&Path>) -> Result<ValidatedConfig, ConfigError> {
+    match path {
+        Some(p) => GatewayConfig::load(p)?.validate(&p.display().to_string()),
+        None => GatewayConfig::embedded_default()?.validate(DEFAULT_CONFIG_ORIGIN),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_default_equals_serde_defaults() {
+        let parsed = GatewayConfig::embedded_default();
+        assert!(parsed.is_ok(), "{parsed:?}");
+        assert_eq!(parsed.ok(), Some(GatewayConfig::default()));
+        // An empty file is the default too.
+        assert_eq!(GatewayConfig::parse("", "x").ok(), Some(GatewayConfig::default()));
+    }
+
+    #[test]
+    fn line_column_counts_from_one() {
+        assert_eq!(line_column("a\nbc\nd", 0), (1, 1));
+        assert_eq!(line_column("a\nbc\nd", 3), (2, 2));
+        assert_eq!(line_column("a\nbc\nd", 5), (3, 1));
+    }
+
+    #[test]
+    fn unknown_key_names_line_and_column() {
+        let text = "[cycle]\nsample_period_us = 1000\n  bounded_wiat_us = 600\n";
+        match GatewayConfig::parse(text, "bad.toml") {
+            Err(ConfigError::Parse { origin, line, column, message }) => {
+                assert_eq!(origin, "bad.toml");
+                assert_eq!((line, column), (3, 3), "{message}");
+                assert!(message.contains("bounded_wiat_us"), "{message}");
+                assert!(message.contains("bounded_wait_us"), "expected keys listed: {message}");
+            }
+            other => panic!("expected a parse error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn wrong_type_names_line_and_column() {
+        let text = "[interfaces]\nsensors = 5\n";
+        match GatewayConfig::parse(text, "t.toml") {
+            Err(e @ ConfigError::Parse { line: 2, column: 11, .. }) => {
+                let s = e.to_string();
+                assert!(s.starts_with("t.toml:2:11: "), "{s}");
+                assert!(s.contains("string"), "{s}");
+            }
+            other => panic!("expected a parse error at 2:11, got {other:?}"),
+        }
+    }
+}
