@@ -330,7 +330,8 @@ impl GatewayConfig {
         Self::parse(&text, &origin)
     }
 
-    /// Check ranges, load the DBC files and validate the estimator parameters. `origin` is the
+    /// Check ranges and interface names and load the DBC files (the estimator parameters are
+    /// validated by [`ValidatedConfig::estimator_params`]). `origin` is the
     /// config's path (DBC paths are relative to its directory) or [`DEFAULT_CONFIG_ORIGIN`].
     pub fn validate(&self, origin: &str) -> Result<ValidatedConfig, ConfigError> {
         let invalid = |key: &str, what: String| ConfigError::Invalid { origin: origin.to_string(), key: key.to_string(), what };
@@ -376,14 +377,7 @@ impl GatewayConfig {
         let base = Path::new(origin).parent().map(Path::to_path_buf).unwrap_or_default();
         let sensors_db = load_dbc(&self.dbc.sensors, &base, origin)?;
         let gateway_db = load_dbc(&self.dbc.gateway, &base, origin)?;
-        let estimator = match &self.estimator {
-            Some(e) => EstimatorParams::from_config(e).map_err(|source| ConfigError::Estimator { origin: origin.to_string(), source })?,
-            None => EstimatorParams::rehab_default(),
-        };
-        if estimator.joints != n {
-            return Err(invalid("roles.joints", format!("{n} joints in the role map but the estimator has {}", estimator.joints)));
-        }
-        Ok(ValidatedConfig { origin: origin.to_string(), config: self.clone(), sensors_iface, gateway_iface, sensors_db, gateway_db, estimator })
+        Ok(ValidatedConfig { origin: origin.to_string(), config: self.clone(), sensors_iface, gateway_iface, sensors_db, gateway_db })
     }
 }
 
@@ -423,8 +417,26 @@ pub struct ValidatedConfig {
     pub sensors_db: Database,
     /// Gateway bus DBC.
     pub gateway_db: Database,
-    /// Validated estimator parameters.
-    pub estimator: EstimatorParams,
+}
+
+impl ValidatedConfig {
+    /// Validate `[estimator]` (or take the built-in robot when it is absent) and check that it
+    /// has as many joints as the role map.
+    pub fn estimator_params(&self) -> Result<EstimatorParams, ConfigError> {
+        let estimator = match &self.config.estimator {
+            Some(e) => EstimatorParams::from_config(e).map_err(|source| ConfigError::Estimator { origin: self.origin.clone(), source })?,
+            None => EstimatorParams::rehab_default(),
+        };
+        let n = self.config.roles.joints.len();
+        if estimator.joints != n {
+            return Err(ConfigError::Invalid {
+                origin: self.origin.clone(),
+                key: "roles.joints".into(),
+                what: format!("{n} joints in the role map but the estimator has {}", estimator.joints),
+            });
+        }
+        Ok(estimator)
+    }
 }
 
 /// Load `path` (or the embedded default when `None`) and validate it.

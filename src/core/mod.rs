@@ -402,7 +402,7 @@ impl GatewayParams {
     /// From a validated config.
     pub fn from_validated(v: &ValidatedConfig) -> Result<Self, ConfigError> {
         let core = CoreParams::from_validated(v).map_err(|e| ConfigError::Invalid { origin: v.origin.clone(), key: "roles".into(), what: e.to_string() })?;
-        Ok(Self { core, estimator: v.estimator.clone() })
+        Ok(Self { core, estimator: v.estimator_params()? })
     }
 }
 
@@ -688,6 +688,11 @@ impl<E: CycleEstimator> Gateway<E> {
             (Some(a), Some(b)) => Some(a.min(b)),
             (a, b) => a.or(b),
         }
+    }
+
+    /// Deadline of the oldest open cycle, if any (used to flush at the end of the input).
+    pub fn next_cycle_deadline(&self) -> Option<Timestamp> {
+        self.open[0].map(|c| c.deadline)
     }
 
     /// The next output frame, in order.

@@ -1,0 +1,107 @@
+//! Offline replay: the same core over a candump log. Each log line's timestamp is the `now` of
+//! its frame; deadlines that pass between two lines are handled at the deadline itself
+//! ([`super::handle_deadlines_until`]); at the end the open cycles are closed at their deadlines
+//! ([`super::flush_cycles`]). Output frames are written as candump lines on the gateway
+//! interface named by the config; with `all`, the input lines are copied too (each before the
+//! outputs it caused, after the outputs of the deadlines that passed before it).
+
+use super::{flush_cycles, handle_deadlines_until};
+use crate::frame::TimedFrame;
+use crate::candump::{write_line, LogReader, ReadError};
+use crate::core::{CycleEstimator, Gateway};
+use std::io::{BufRead, Write};
+
+/// Errors of a replay.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// Reading or parsing the input log.
+    #[error("{origin}: {source}")]
+    Read {
+        /// Input path.
+        origin: String,
+        /// Underlying error (names the line).
+        #[source]
+        source: ReadError,
+    },
+    /// Writing the output log.
+    #[error("writing output: {0}")]
+    Write(#[from] std::io::Error),
+}
+
+/// What a replay did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ReplaySummary {
+    /// Input frames read.
+    pub frames_in: u64,
+    /// Output frames written (not counting copied input frames).
+    pub frames_out: u64,
+    /// Malformed lines skipped (with `skip_bad`).
+    pub skipped: u64,
+}
+
+/// Replay options.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ReplayOptions {
+    /// Also copy the input frames to the output.
+    pub all: bool,
+    /// Skip malformed lines instead of failing.
+    pub skip_bad: bool,
+}
+
+/// Run `gw` over the log `input` (named `origin` in errors), writing to `out`. `progress` is
+/// called every 65536 input frames with the number of frames so far.
+pub fn replay<E: CycleEstimator, R: BufRead, W: Write>(
+    gw: &mut Gateway<E>,
+    input: R,
+    origin: &str,
+    out: &mut W,
+    opts: ReplayOptions,
+    mut progress: impl FnMut(u64),
+) -> Result<ReplaySummary, ReplayError> {
+    let mut reader = LogReader::new(input, opts.skip_bad);
+    let mut sum = ReplaySummary::default();
+    let mut err: Option<std::io::Error> = None;
+    loop {
+        let tf = match reader.next_frame() {
+            Ok(Some(tf)) => tf,
+            Ok(None) => break,
+            Err(source) => return Err(ReplayError::Read { origin: origin.to_string(), source }),
+        };
+        sum.frames_in += 1;
+        if sum.frames_in & 0xFFFF == 0 {
+            progress(sum.frames_in);
+        }
+        let mut sink = |o: TimedFrame| {
+            sum.frames_out += 1;
+            if let Err(e) = write_line(out, &o) {
+                err.get_or_insert(e);
+            }
+        };
+        handle_deadlines_until(gw, tf.time, &mut sink);
+        gw.handle_frame(tf.time, &tf);
+        drop(sink);
+        if opts.all {
+            write_line(out, &tf)?;
+        }
+        while let Some(o) = gw.poll_transmit() {
+            sum.frames_out += 1;
+            write_line(out, &o)?;
+        }
+        if let Some(e) = err.take() {
+            return Err(e.into());
+        }
+    }
+    flush_cycles(gw, |o| {
+        sum.frames_out += 1;
+        if let Err(e) = write_line(out, &o) {
+            err.get_or_insert(e);
+        }
+    });
+    if let Some(e) = err.take() {
+        return Err(e.into());
+    }
+    out.flush()?;
+    sum.skipped = reader.skipped;
+    Ok(sum)
+}
+
