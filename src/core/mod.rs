@@ -77,6 +77,7 @@
 //! socket write separately).
 
 pub mod histogram;
+pub mod testkit;
 
 pub use histogram::LatencyHistogram;
 
@@ -661,6 +662,11 @@ impl<E: CycleEstimator> Gateway<E> {
     /// Latency histogram so far (cycle's first frame → close).
     pub fn latency(&self) -> &LatencyHistogram {
         &self.hist
+    }
+
+    /// The estimator.
+    pub fn estimator(&self) -> &E {
+        &self.est
     }
 
     /// The parameters.

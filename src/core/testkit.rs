@@ -1,0 +1,158 @@
+//! Helpers for tests and benchmarks of the core: synthetic sensor frames encoded through the
+//! DBC codec (by message/signal name, never by layout), and a deterministic stand-in estimator.
+//!
+//! Synthetic samples carry their sample index `k` in the data: encoder counts are
+//! `(1000·k + 10·j + side) mod resolution` (side 0 motor, 1 link) and accelerometer `AxisX` is
+//! `(k mod 256)·0.02 V`, so a test can check that a cycle never mixes samples.
+
+use super::{CoreParams, CycleEstimator};
+use crate::config::{GatewayConfig, ValidatedConfig, DEFAULT_CONFIG_ORIGIN};
+use crate::dbc::{Database, Message};
+use crate::estimator::{CycleInput, CycleOutput, Validity};
+use crate::frame::{IfaceName, TimedFrame, Timestamp};
+
+/// Encoder resolution used by the synthetic counts.
+pub const TEST_RESOLUTION: u64 = 262_144;
+
+/// The embedded default config, validated (no estimator parameters needed).
+pub fn default_validated() -> ValidatedConfig {
+    match GatewayConfig::embedded_default().and_then(|c| c.validate(DEFAULT_CONFIG_ORIGIN)) {
+        Ok(v) => v,
+        Err(e) => panic!("embedded default config must validate: {e}"),
+    }
+}
+
+/// Core parameters of the embedded default.
+pub fn default_core_params() -> CoreParams {
+    match CoreParams::from_validated(&default_validated()) {
+        Ok(p) => p,
+        Err(e) => panic!("embedded role map must resolve: {e}"),
+    }
+}
+
+/// Which sensor frames exist, in bus order: joint-major, motor, link, accelerometer.
+#[derive(Debug, Clone)]
+pub struct SensorFrames {
+    msgs: Vec<(usize, usize, Message)>,
+    iface: IfaceName,
+}
+
+impl SensorFrames {
+    /// From the sensor DBC of a validated config.
+    pub fn new(v: &ValidatedConfig) -> Self {
+        let db: &Database = &v.sensors_db;
+        let mut msgs = Vec::new();
+        for (j, r) in v.config.roles.joints.iter().enumerate() {
+            for (side, name) in [&r.motor_encoder, &r.link_encoder, &r.accelerometer].into_iter().enumerate() {
+                if let Some(m) = db.message_by_name(name) {
+                    msgs.push((j, side, m.clone()));
+                }
+            }
+        }
+        Self { msgs, iface: v.sensors_iface }
+    }
+
+    /// Number of frames per sample.
+    pub fn len(&self) -> usize {
+        self.msgs.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.msgs.is_empty()
+    }
+
+    /// Frame `i` (0..len) of sample `k`, stamped `t`.
+    pub fn frame(&self, i: usize, k: u64, t: Timestamp) -> TimedFrame {
+        self.frame_with(i, k, t, false)
+    }
+
+    /// Frame `i` of sample `k` with its error/fault flag set when `bad`.
+    pub fn frame_with(&self, i: usize, k: u64, t: Timestamp, bad: bool) -> TimedFrame {
+        let (j, side, m) = &self.msgs[i];
+        let mut e = m.encoder();
+        let s = |n: &str| m.signal(n).unwrap_or(crate::dbc::SignalId(usize::MAX));
+        let counter = (k % 256) as i64;
+        if *side < 2 {
+            let count = (1000 * k + 10 * *j as u64 + *side as u64) % TEST_RESOLUTION;
+            let _ = e.set_raw(s("Count"), count as i64);
+            let _ = e.set_raw(s("Error"), i64::from(bad));
+        } else {
+            let _ = e.set(s("AxisX"), (k % 256) as f64 * 0.02);
+            let _ = e.set(s("AxisY"), 0.1);
+            let _ = e.set(s("AxisZ"), -0.1);
+            let _ = e.set_raw(s("SensorFault"), i64::from(bad));
+        }
+        let _ = e.set_raw(s("Counter"), counter);
+        TimedFrame { time: t, iface: self.iface, frame: e.frame() }
+    }
+
+    /// All frames of sample `k`, frame `i` at `t0 + i·spacing_ns`.
+    pub fn sample(&self, k: u64, t0: Timestamp, spacing_ns: u64) -> Vec<TimedFrame> {
+        (0..self.len()).map(|i| self.frame(i, k, Timestamp(t0.0 + i as u64 * spacing_ns))).collect()
+    }
+}
+
+/// The sample index tags found in a cycle input (`None` where a sensor is missing).
+pub fn input_tags(input: &CycleInput, joints: usize) -> Vec<Option<u64>> {
+    let mut out = Vec::new();
+    for j in input.joints.iter().take(joints) {
+        out.push(j.motor.map(|e| u64::from(e.count) / 1000));
+        out.push(j.link.map(|e| u64::from(e.count) / 1000));
+        out.push(j.accel.map(|a| (a.volts[0] / 0.02).round() as u64));
+    }
+    out
+}
+
+/// A deterministic stand-in estimator: outputs derived from the input counts, valid when the
+/// joint's inputs are present. Optionally records every input.
+#[derive(Debug, Default, Clone)]
+pub struct TagEstimator {
+    /// Inputs seen (only when `record`).
+    pub inputs: Vec<CycleInput>,
+    /// Record inputs.
+    pub record: bool,
+    /// Resets seen.
+    pub resets: u64,
+    /// Return NaN for HODO of joint 1 at this step index.
+    pub nan_at: Option<u64>,
+    steps: u64,
+}
+
+impl TagEstimator {
+    /// A recording stand-in.
+    pub fn recording() -> Self {
+        Self { record: true, ..Self::default() }
+    }
+}
+
+impl CycleEstimator for TagEstimator {
+    fn step(&mut self, input: &CycleInput) -> CycleOutput {
+        if self.record {
+            self.inputs.push(*input);
+        }
+        let mut out = CycleOutput::default();
+        for (e, j) in out.joints.iter_mut().zip(input.joints.iter()) {
+            let m = j.motor.map_or(0.0, |e| f64::from(e.count));
+            let l = j.link.map_or(0.0, |e| f64::from(e.count));
+            e.hodo_raw = m;
+            e.hodo = m;
+            e.sosml = l;
+            e.momentum = m - l;
+            e.accelerometer = j.accel.map_or(0.0, |a| a.volts[0]);
+            e.torque_nm = m - l;
+            e.ext_torque_nm = 0.5;
+            e.valid = Validity { hodo: true, sosml: true, momentum: true, accelerometer: true, torque: true, ext_torque: true };
+        }
+        if self.nan_at == Some(self.steps) {
+            out.joints[0].hodo = f64::NAN;
+        }
+        out.gm_force_n = [1.0, -2.0];
+        out.gm_force_valid = true;
+        self.steps += 1;
+        out
+    }
+    fn reset(&mut self) {
+        self.resets += 1;
+    }
+}

@@ -1,0 +1,365 @@
+//! Cycle assembly, frame accounting, validity and status of the sans-IO core, driven by
+//! synthetic sensor frames (encoded through the DBC codec) and a deterministic stand-in
+//! estimator that lets us check which samples each cycle was built from.
+
+use hodo_gateway::config::ValidatedConfig;
+use hodo_gateway::core::testkit::{default_validated, input_tags, SensorFrames, TagEstimator};
+use hodo_gateway::core::{CoreParams, FrameStats, Gateway};
+use hodo_gateway::dbc::crc::crc8_j1850;
+use hodo_gateway::frame::{CanId, Frame, TimedFrame, Timestamp};
+use hodo_gateway::runtime::{feed_frame, flush_cycles};
+
+const MS: u64 = 1_000_000;
+const US: u64 = 1_000;
+
+struct Rig {
+    v: ValidatedConfig,
+    sf: SensorFrames,
+    gw: Gateway<TagEstimator>,
+    out: Vec<TimedFrame>,
+    fed: u64,
+}
+
+impl Rig {
+    fn new() -> Self {
+        let v = default_validated();
+        let p = CoreParams::from_validated(&v).expect("roles");
+        let sf = SensorFrames::new(&v);
+        let gw = Gateway::with_estimator(&p, TagEstimator::recording());
+        Self { v, sf, gw, out: Vec::new(), fed: 0 }
+    }
+    fn feed(&mut self, tf: TimedFrame) {
+        self.fed += 1;
+        let out = &mut self.out;
+        feed_frame(&mut self.gw, &tf, |o| out.push(o));
+    }
+    /// Sample k at time k ms + 100 µs, frames 20 µs apart, skipping `skip` indices.
+    fn sample(&mut self, k: u64, skip: &[usize]) {
+        for i in 0..self.sf.len() {
+            if !skip.contains(&i) {
+                let f = self.sf.frame(i, k, t_of(k, i));
+                self.feed(f);
+            }
+        }
+    }
+    fn flush(&mut self) {
+        let out = &mut self.out;
+        flush_cycles(&mut self.gw, |o| out.push(o));
+    }
+    fn stats(&self) -> FrameStats {
+        self.gw.stats().frames
+    }
+    /// Decoded signal of an output frame.
+    fn sig(&self, f: &Frame, name: &str) -> f64 {
+        let m = self.v.gateway_db.message_by_id(f.id()).expect("output id in gateway.dbc");
+        let s = m.signal(name).unwrap_or_else(|| panic!("{} has no {name}", m.name));
+        m.decode_signal(f, s).expect("decodes").expect("present")
+    }
+    fn outputs_named(&self, name: &str) -> Vec<TimedFrame> {
+        let id = self.v.gateway_db.message_by_name(name).expect("msg").id;
+        self.out.iter().filter(|o| o.frame.id() == id).copied().collect()
+    }
+    fn tags(&self) -> Vec<Vec<Option<u64>>> {
+        self.gw_est().inputs.iter().map(|i| input_tags(i, 3)).collect()
+    }
+    fn gw_est(&self) -> &TagEstimator {
+        self.gw.estimator()
+    }
+}
+
+fn t_of(k: u64, i: usize) -> Timestamp {
+    Timestamp(1_000 * MS + k * MS + 100 * US + i as u64 * 20 * US)
+}
+
+/// Every present sensor of every cycle carries the same sample index.
+fn assert_never_mixed(tags: &[Vec<Option<u64>>]) {
+    for (c, t) in tags.iter().enumerate() {
+        let present: Vec<u64> = t.iter().flatten().copied().collect();
+        assert!(!present.is_empty(), "cycle {c} had no input");
+        // Accelerometer tags are k mod 256; encoder tags are k (mod 262 for the 18-bit count).
+        let k = present[0] % 256;
+        assert!(present.iter().all(|&x| x % 256 == k % 256 || (x % 262) == (k % 262)), "cycle {c} mixes samples: {t:?}");
+    }
+}
+
+#[test]
+fn complete_cycles_close_when_all_frames_are_in() {
+    let mut r = Rig::new();
+    for k in 0..100 {
+        r.sample(k, &[]);
+    }
+    r.flush();
+    let s = r.stats();
+    assert_eq!(s, FrameStats { used: 900, ..FrameStats::default() });
+    assert_eq!(r.gw.stats().cycles, 100);
+    assert_eq!(r.gw.stats().cycles_incomplete, 0);
+    let tags = r.tags();
+    assert_never_mixed(&tags);
+    for (k, t) in tags.iter().enumerate() {
+        assert_eq!(t[0], Some(k as u64), "cycle {k} is sample {k}");
+    }
+    // Per cycle: 3 estimates + force, in order, stamped at the completing frame's time.
+    let j2 = r.outputs_named("Joint2_Estimates");
+    assert_eq!(j2.len(), 100);
+    for (k, o) in j2.iter().enumerate() {
+        assert_eq!(o.time, t_of(k as u64, 8), "closed by its last frame, no waiting");
+        assert_eq!(r.sig(&o.frame, "Counter"), (k % 256) as f64);
+        assert_eq!(r.sig(&o.frame, "HodoValid"), 1.0);
+        assert_eq!(r.sig(&o.frame, "TorqueValid"), 1.0);
+        // Stand-in: Torque = motor − link count = −1.
+        assert_eq!(r.sig(&o.frame, "Torque"), -1.0);
+        let d = o.frame.data();
+        assert_eq!(d[d.len() - 1], crc8_j1850(&d[..d.len() - 1]), "CRC-8 J1850 over all bytes before it");
+    }
+    let order: Vec<u32> = r.out.iter().take(4).map(|o| o.frame.id().raw()).collect();
+    assert_eq!(order, vec![0x201, 0x202, 0x203, 0x210]);
+    // Latency = last frame − first frame of the cycle = 8 × 20 µs.
+    assert_eq!(r.gw.latency().max_ns(), 160 * US);
+}
+
+#[test]
+fn missing_frame_closes_at_the_bounded_wait_and_invalidates_dependents() {
+    let mut r = Rig::new();
+    for k in 0..30 {
+        // Joint 2 link encoder (index 4) missing in sample 12.
+        let skip: &[usize] = if k == 12 { &[4] } else { &[] };
+        r.sample(k, skip);
+    }
+    r.flush();
+    assert_eq!(r.gw.stats().cycles, 30);
+    assert_eq!(r.gw.stats().cycles_incomplete, 1);
+    // The next frame of that sensor (sample 13) follows a gap in its counter.
+    assert_eq!(r.stats().used, 30 * 9 - 2);
+    assert_eq!(r.stats().counter_gap, 1);
+    assert_never_mixed(&r.tags());
+    let j1 = r.outputs_named("Joint1_Estimates");
+    let j2 = r.outputs_named("Joint2_Estimates");
+    // Closed at first frame + 600 µs, before sample 13 arrived.
+    assert_eq!(j2[12].time, Timestamp(t_of(12, 0).0 + 600 * US));
+    assert_eq!(r.sig(&j2[12].frame, "TorqueValid"), 0.0, "joint 2 torque needs its link encoder");
+    assert_eq!(r.sig(&j1[12].frame, "TorqueValid"), 1.0, "joint 1 torque does not");
+    for j in [&j1, &j2] {
+        assert_eq!(r.sig(&j[12].frame, "HodoValid"), 0.0, "the observers need every encoder");
+        assert_eq!(r.sig(&j[11].frame, "HodoValid"), 1.0);
+        assert_eq!(r.sig(&j[13].frame, "HodoValid"), 1.0, "valid again with the next complete cycle");
+    }
+    let force = r.outputs_named("InteractionForce");
+    assert_eq!(r.sig(&force[12].frame, "GmForceValid"), 0.0);
+    assert_eq!(r.sig(&force[13].frame, "GmForceValid"), 1.0);
+    assert_eq!(r.sig(&force[13].frame, "ForceValid"), 0.0, "robust force not wired in yet");
+    // Status windows: the one holding sample 12 reports the stale encoder, the next does not.
+    let st = r.outputs_named("GatewayStatus");
+    assert!(st.len() >= 2);
+    assert_eq!(r.sig(&st[0].frame, "FaultStaleEncoder"), 0.0);
+    assert_eq!(r.sig(&st[1].frame, "FaultStaleEncoder"), 1.0);
+    assert_eq!(r.sig(&st[1].frame, "CyclesIncomplete"), 1.0);
+    if st.len() > 2 {
+        assert_eq!(r.sig(&st[2].frame, "FaultStaleEncoder"), 0.0);
+    }
+}
+
+#[test]
+fn duplicate_late_and_reordered_frames() {
+    let mut r = Rig::new();
+    r.sample(0, &[]);
+    // Sample 1: frames in reverse order, with frame 3 duplicated (second copy carries sample 1
+    // data too, but must be dropped, not double-counted).
+    for i in (0..9).rev() {
+        let f = r.sf.frame(i, 1, t_of(1, 8 - i));
+        r.feed(f);
+        if i == 3 {
+            r.feed(f);
+        }
+    }
+    // Sample 2 and 3 interleaved across the cycle boundary: the last frame of 2 arrives after
+    // the first frames of 3, within 2's bounded wait (two open cycles absorb it).
+    let t2 = t_of(2, 0).0;
+    let mut t = t2;
+    for i in 0..8 {
+        let f = r.sf.frame(i, 2, Timestamp(t));
+        r.feed(f);
+        t += 20 * US;
+    }
+    for i in 0..3 {
+        let f = r.sf.frame(i, 3, Timestamp(t));
+        r.feed(f);
+        t += 20 * US;
+    }
+    let f = r.sf.frame(8, 2, Timestamp(t));
+    r.feed(f);
+    assert!(t < t2 + 600 * US);
+    for i in 3..9 {
+        t += 20 * US;
+        let f = r.sf.frame(i, 3, Timestamp(t));
+        r.feed(f);
+    }
+    // A frame of sample 1 again, long after: late.
+    let f = r.sf.frame(0, 1, t_of(4, 0));
+    r.feed(f);
+    r.sample(4, &[0]);
+    let f = r.sf.frame(0, 4, t_of(4, 9));
+    r.feed(f);
+    r.flush();
+    let s = r.stats();
+    assert_eq!(s.duplicate, 1);
+    assert_eq!(s.late, 1);
+    assert_eq!(s.used, 5 * 9);
+    assert_eq!(s.total(), r.fed);
+    assert_eq!(r.gw.stats().cycles, 5);
+    assert_eq!(r.gw.stats().cycles_incomplete, 0);
+    let tags = r.tags();
+    assert_never_mixed(&tags);
+    for (k, t) in tags.iter().enumerate() {
+        assert!(t.iter().all(|x| x.is_some()), "cycle {k} complete");
+        assert_eq!(t[0], Some(k as u64));
+    }
+}
+
+#[test]
+fn every_frame_class_is_counted_exactly_once() {
+    let mut r = Rig::new();
+    r.sample(0, &[]);
+    let t = t_of(1, 0);
+    let iface = r.v.sensors_iface;
+    // Unknown id (a truth frame or anything else).
+    r.feed(TimedFrame { time: t, iface, frame: Frame::classic(CanId::Standard(0x7AB), &[1, 2]).unwrap() });
+    // Wrong length: a sensor id with 3 bytes; and a remote frame.
+    let good = r.sf.frame(0, 1, t);
+    let short = Frame::fd(good.frame.id(), &good.frame.data()[..3], Default::default()).unwrap();
+    r.feed(TimedFrame { time: t, iface, frame: short });
+    r.feed(TimedFrame { time: t, iface, frame: Frame::remote(good.frame.id(), 5).unwrap() });
+    // Extended id 0x101 is not the standard 0x101.
+    r.feed(TimedFrame { time: t, iface, frame: Frame::fd(CanId::Extended(0x101), good.frame.data(), Default::default()).unwrap() });
+    // Error frame.
+    r.feed(TimedFrame { time: t, iface, frame: Frame::error(0x4, &[0; 8]).unwrap() });
+    // Invalid value: encoder error flag, accelerometer fault (sample 1, still completes it).
+    for i in 0..9 {
+        let f = r.sf.frame_with(i, 1, t_of(1, i), i == 0 || i == 5);
+        r.feed(f);
+    }
+    // Counter gap: sample 2 skipped entirely; sample 3's frames are each after a gap.
+    r.sample(3, &[]);
+    for k in 4..15 {
+        r.sample(k, &[]);
+    }
+    r.flush();
+    let s = r.stats();
+    assert_eq!(s.unknown_id, 2);
+    assert_eq!(s.wrong_length, 2);
+    assert_eq!(s.error_frame, 1);
+    assert_eq!(s.invalid_value, 2);
+    assert_eq!(s.counter_gap, 9);
+    assert_eq!(s.used, 9 + 7 + 11 * 9);
+    assert_eq!(s.duplicate + s.late, 0);
+    assert_eq!(s.total(), r.fed, "each frame in exactly one class");
+    let j1 = r.outputs_named("Joint1_Estimates");
+    let j2 = r.outputs_named("Joint2_Estimates");
+    let j3 = r.outputs_named("Joint3_Estimates");
+    // Cycle 1: joint-1 motor encoder flagged an error, joint-2 accelerometer a fault.
+    assert_eq!(r.sig(&j1[1].frame, "TorqueValid"), 0.0);
+    assert_eq!(r.sig(&j2[1].frame, "TorqueValid"), 1.0);
+    assert_eq!(r.sig(&j1[1].frame, "AccelerometerValid"), 0.0, "needs every encoder");
+    assert_eq!(r.sig(&j3[1].frame, "AccelerometerValid"), 0.0, "needs the accelerometers of links 1..=3");
+    assert_eq!(r.sig(&j1[2].frame, "AccelerometerValid"), 1.0);
+    let st = r.outputs_named("GatewayStatus");
+    let last = st.last().unwrap();
+    let f = &last.frame;
+    assert_eq!(r.sig(f, "FramesUnknownId"), 2.0);
+    assert_eq!(r.sig(f, "FramesWrongLength"), 2.0);
+    assert_eq!(r.sig(f, "FramesError"), 1.0);
+    assert_eq!(r.sig(f, "FramesInvalidValue"), 2.0);
+    assert_eq!(r.sig(f, "FramesCounterGap"), 9.0);
+    assert_eq!(r.sig(f, "FaultInvalidEncoder"), 1.0);
+    assert_eq!(r.sig(f, "FaultInvalidAccel"), 1.0);
+}
+
+#[test]
+fn status_every_10_ms_with_counters_latency_and_crc() {
+    let mut r = Rig::new();
+    for k in 0..55 {
+        r.sample(k, &[]);
+    }
+    r.flush();
+    let st = r.outputs_named("GatewayStatus");
+    // First frame at 1000.1 ms: status at +10, +20, … ≤ last input time (1054.26 ms).
+    assert_eq!(st.len(), 5);
+    for (n, s) in st.iter().enumerate() {
+        assert_eq!(s.time, Timestamp(t_of(0, 0).0 + (n as u64 + 1) * 10 * MS));
+        assert_eq!(r.sig(&s.frame, "Counter"), n as f64);
+        let d = s.frame.data();
+        assert_eq!(d[31], crc8_j1850(&d[..31]));
+        assert_eq!(r.sig(&s.frame, "WorstLatency"), 160.0, "µs, first → last frame of a cycle");
+        assert_eq!(r.sig(&s.frame, "FaultStaleEncoder"), 0.0);
+        assert_eq!(r.sig(&s.frame, "FaultStaleAccel"), 0.0);
+        assert_eq!(r.sig(&s.frame, "Joint2Valid"), 1.0);
+        assert_eq!(r.sig(&s.frame, "ForceValid"), 0.0);
+    }
+    // At +10 ms, samples 0..=9 are closed (sample 10 starts at 1010.1 ms).
+    assert_eq!(r.sig(&st[0].frame, "CycleCounter"), 10.0);
+    assert_eq!(r.sig(&st[0].frame, "FramesUsed"), 90.0);
+}
+
+#[test]
+fn watchdog_reports_a_stale_accelerometer_and_recovers() {
+    let mut r = Rig::new();
+    for k in 0..60 {
+        // Joint 3 accelerometer (index 8) silent for samples 10..=29.
+        let skip: &[usize] = if (10..30).contains(&k) { &[8] } else { &[] };
+        r.sample(k, skip);
+    }
+    r.flush();
+    let st = r.outputs_named("GatewayStatus");
+    let stale: Vec<f64> = st.iter().map(|s| r.sig(&s.frame, "FaultStaleAccel")).collect();
+    // Windows (0.1, 10.1], (10.1, 20.1], … ms: samples 10..=29 fall in the 2nd and 3rd.
+    assert_eq!(stale, vec![0.0, 1.0, 1.0, 0.0, 0.0]);
+    assert!(st.iter().all(|s| r.sig(&s.frame, "FaultStaleEncoder") == 0.0));
+    let j3 = r.outputs_named("Joint3_Estimates");
+    let j2 = r.outputs_named("Joint2_Estimates");
+    assert_eq!(r.sig(&j3[15].frame, "AccelerometerValid"), 0.0);
+    assert_eq!(r.sig(&j3[15].frame, "HodoValid"), 1.0, "encoder-only estimates stay valid");
+    assert_eq!(r.sig(&j2[15].frame, "AccelerometerValid"), 1.0);
+    assert_eq!(r.sig(&j3[31].frame, "AccelerometerValid"), 1.0);
+}
+
+#[test]
+fn watchdog_reports_silence_when_no_cycle_closes() {
+    let mut r = Rig::new();
+    r.sample(0, &[]);
+    // Nothing for 50 ms, then a junk frame: the deadlines in between emit status frames.
+    let t = Timestamp(t_of(0, 0).0 + 50 * MS);
+    r.feed(TimedFrame { time: t, iface: r.v.sensors_iface, frame: Frame::classic(CanId::Standard(0x7FF), &[]).unwrap() });
+    let st = r.outputs_named("GatewayStatus");
+    assert_eq!(st.len(), 5);
+    assert_eq!(r.sig(&st[0].frame, "FaultStaleEncoder"), 1.0, "5 ms watchdog");
+    assert_eq!(r.sig(&st[4].frame, "FaultStaleAccel"), 1.0);
+    assert_eq!(r.sig(&st[4].frame, "CycleCounter"), 1.0);
+}
+
+#[test]
+fn non_finite_estimate_is_sent_invalid_and_resets_the_estimator() {
+    let v = default_validated();
+    let p = CoreParams::from_validated(&v).unwrap();
+    let sf = SensorFrames::new(&v);
+    let mut est = TagEstimator::default();
+    est.nan_at = Some(3);
+    let mut gw = Gateway::with_estimator(&p, est);
+    let mut out = Vec::new();
+    for k in 0..20 {
+        for i in 0..9 {
+            feed_frame(&mut gw, &sf.frame(i, k, t_of(k, i)), |o| out.push(o));
+        }
+    }
+    assert_eq!(gw.stats().estimator_resets, 1);
+    assert_eq!(gw.estimator().resets, 1);
+    let id = v.gateway_db.message_by_name("Joint1_Estimates").unwrap().id;
+    let m = v.gateway_db.message_by_id(id).unwrap();
+    let j1: Vec<&TimedFrame> = out.iter().filter(|o| o.frame.id() == id).collect();
+    let get = |f: &Frame, n: &str| m.decode_signal(f, m.signal(n).unwrap()).unwrap().unwrap();
+    assert_eq!(get(&j1[3].frame, "HodoValid"), 0.0);
+    assert_eq!(get(&j1[3].frame, "HodoAccel"), 0.0, "non-finite sent as 0");
+    assert_eq!(get(&j1[4].frame, "HodoValid"), 1.0);
+    let sid = v.gateway_db.message_by_name("GatewayStatus").unwrap().id;
+    let sm = v.gateway_db.message_by_id(sid).unwrap();
+    let st: Vec<&TimedFrame> = out.iter().filter(|o| o.frame.id() == sid).collect();
+    assert_eq!(sm.decode_signal(&st[0].frame, sm.signal("FaultEstimator").unwrap()).unwrap(), Some(1.0));
+}
