@@ -142,7 +142,7 @@ impl CycleEstimator for TagEstimator {
             e.accelerometer = j.accel.map_or(0.0, |a| a.volts[0]);
             e.torque_nm = m - l;
             e.ext_torque_nm = 0.5;
-            e.valid = Validity { hodo: true, sosml: true, momentum: true, accelerometer: true, torque: true, ext_torque: true };
+            e.valid = Validity { hodo: true, sosml: true, momentum: true, accelerometer: true, torque: true, ext_torque: true, position: true, velocity: true };
         }
         if self.nan_at == Some(self.steps) {
             out.joints[0].hodo = f64::NAN;
