@@ -1,0 +1,88 @@
+//! Zero heap allocations per frame and per cycle in steady state, with the real estimation
+//! pipeline, including junk frames of every class. A counting global allocator counts the
+//! allocations of this test's thread only.
+
+use hodo_gateway::core::testkit::{default_validated, SensorFrames};
+use hodo_gateway::core::{Gateway, GatewayParams};
+use hodo_gateway::frame::{CanId, Frame, TimedFrame, Timestamp};
+use hodo_gateway::runtime::feed_frame;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards to the system allocator; only adds a thread-local counter.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static A: Counting = Counting;
+
+fn allocs() -> u64 {
+    ALLOCS.with(Cell::get)
+}
+
+#[test]
+fn steady_state_cycles_do_not_allocate() {
+    let v = default_validated();
+    let params = GatewayParams::from_validated(&v).expect("params");
+    let sf = SensorFrames::new(&v);
+    let mut gw = Gateway::new(&params);
+    let iface = v.sensors_iface;
+    let mut frames: Vec<TimedFrame> = Vec::new();
+    for k in 0..1200u64 {
+        let t0 = 1_000_000_000 + k * 1_000_000;
+        for i in 0..sf.len() {
+            // Some frames missing, duplicated, flagged invalid.
+            if k % 97 == 5 && i == 3 {
+                continue;
+            }
+            let f = sf.frame_with(i, k, Timestamp(t0 + i as u64 * 20_000), k % 89 == 7 && i == 2);
+            frames.push(f);
+            if k % 53 == 1 {
+                frames.push(f);
+            }
+        }
+        // Junk: unknown ids, wrong length, error frames, remote frames.
+        let t = Timestamp(t0 + 500_000);
+        frames.push(TimedFrame { time: t, iface, frame: Frame::classic(CanId::Standard((k % 0x7FF) as u16), &[k as u8; 8]).unwrap() });
+        frames.push(TimedFrame { time: t, iface, frame: Frame::classic(CanId::Standard(0x101), &[1, 2]).unwrap() });
+        frames.push(TimedFrame { time: t, iface, frame: Frame::error(0x10, &[0; 8]).unwrap() });
+        frames.push(TimedFrame { time: t, iface, frame: Frame::remote(CanId::Standard(0x111), 8).unwrap() });
+    }
+    let mut out: Vec<TimedFrame> = Vec::with_capacity(frames.len() * 2);
+    let warm = frames.len() / 6;
+    for f in &frames[..warm] {
+        feed_frame(&mut gw, f, |o| out.push(o));
+    }
+    let before = allocs();
+    let cycles_before = gw.stats().cycles;
+    for f in &frames[warm..] {
+        feed_frame(&mut gw, f, |o| out.push(o));
+    }
+    let n_alloc = allocs() - before;
+    let cycles = gw.stats().cycles - cycles_before;
+    println!("{} frames, {cycles} cycles, {} outputs: {n_alloc} allocations", frames.len() - warm, out.len());
+    assert!(cycles > 900, "{cycles}");
+    let s = gw.stats().frames;
+    assert!(s.duplicate > 0 && s.unknown_id > 0 && s.wrong_length > 0 && s.error_frame > 0 && s.invalid_value > 0);
+    assert_eq!(n_alloc, 0, "the per-frame / per-cycle path must not allocate");
+}
