@@ -94,6 +94,11 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
     }
 }
 
+/// A config error as an [`ExitError`] with code 3 (its message names file, line and column).
+pub fn config_error(e: hodo_gateway::config::ConfigError) -> anyhow::Error {
+    ExitError::new(EXIT_BAD_INPUT, e.to_string()).into()
+}
+
 /// Map an error to its exit code: an [`ExitError`] carries its own; parse errors of untrusted
 /// input are 3; I/O errors are 4; anything else is 5.
 pub fn exit_code_for(err: &anyhow::Error) -> u8 {

@@ -1,10 +1,97 @@
-//! `hodo-gateway run` (stub: to be filled by its issue).
+//! `hodo-gateway run [--config FILE] [--iface-sensors IF] [--iface-gateway IF]`: the gateway live
+//! on SocketCAN. SIGINT/SIGTERM: flush, print the final counters, exit 0. SIGUSR1: print the
+//! counters. Real-time options that are configured but not permitted: exit 5.
+
+use super::{config_error, ExitError, EXIT_IO, EXIT_OK, EXIT_RUNTIME};
+use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
+use hodo_gateway::core::{Gateway, GatewayParams};
+use hodo_gateway::runtime::live::{self, Control, LiveOptions};
+use hodo_gateway::runtime::rt;
+use hodo_gateway::runtime::socketcan::SocketCanBus;
+use std::path::PathBuf;
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Gateway config (TOML); the embedded default (vcan0) when omitted.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override `interfaces.sensors`.
+    #[arg(long, value_name = "IF")]
+    pub iface_sensors: Option<String>,
+    /// Override `interfaces.gateway`.
+    #[arg(long, value_name = "IF")]
+    pub iface_gateway: Option<String>,
+}
 
 /// Run the subcommand; returns the exit code.
-pub fn run(_args: Args) -> anyhow::Result<u8> {
-    anyhow::bail!("`run` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<u8> {
+    let (mut cfg, origin) = match &args.config {
+        Some(p) => (GatewayConfig::load(p).map_err(config_error)?, p.display().to_string()),
+        None => (GatewayConfig::embedded_default().map_err(config_error)?, DEFAULT_CONFIG_ORIGIN.to_string()),
+    };
+    if let Some(i) = args.iface_sensors {
+        cfg.interfaces.sensors = i;
+    }
+    if let Some(i) = args.iface_gateway {
+        cfg.interfaces.gateway = i;
+    }
+    let v = cfg.validate(&origin).map_err(config_error)?;
+    let params = GatewayParams::from_validated(&v).map_err(config_error)?;
+
+    // Real-time options first, on the thread that will run the whole (current-thread) runtime.
+    match rt::apply(&v.config.realtime) {
+        Ok(done) => {
+            for d in done {
+                tracing::info!("real-time: {d}");
+            }
+        }
+        Err(e) => return Err(ExitError::new(EXIT_RUNTIME, format!("real-time option not applied: {e}")).into()),
+    }
+
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    runtime.block_on(async move {
+        let mut bus = SocketCanBus::open(&[v.sensors_iface, v.gateway_iface], v.config.realtime.rcvbuf_bytes)
+            .map_err(|e| ExitError::new(EXIT_IO, format!("cannot open CAN interface: {e} (is it up? `ip link show`)")))?;
+        tracing::info!(
+            "running: sensors on {}, estimates on {} (config {origin}); bounded wait {} µs, status every {} ms",
+            v.sensors_iface,
+            v.gateway_iface,
+            v.config.cycle.bounded_wait_us,
+            v.config.cycle.status_period_ms
+        );
+        let (tx, mut rx) = tokio::sync::mpsc::channel::<Control>(8);
+        spawn_signals(tx)?;
+        let mut gw = Gateway::new(&params);
+        let summary = live::run(&mut gw, &mut bus, &LiveOptions::default(), &mut rx).await;
+        live::log_stats(&gw, "final counters");
+        eprintln!("hodo-gateway: final counters: {}", gw.stats());
+        eprintln!("hodo-gateway: latency first input frame -> cycle close: {}", gw.latency());
+        eprintln!("hodo-gateway: latency cycle close -> socket write: {}", summary.write_latency);
+        eprintln!(
+            "hodo-gateway: send errors {}, interface-down events {}, deadline overruns {}, frames without kernel timestamp {}",
+            summary.send_errors, summary.down_events, summary.overruns, bus.untimestamped
+        );
+        Ok::<u8, anyhow::Error>(EXIT_OK)
+    })
+}
+
+fn spawn_signals(tx: tokio::sync::mpsc::Sender<Control>) -> anyhow::Result<()> {
+    use tokio::signal::unix::{signal, SignalKind};
+    let mut int = signal(SignalKind::interrupt())?;
+    let mut term = signal(SignalKind::terminate())?;
+    let mut usr1 = signal(SignalKind::user_defined1())?;
+    tokio::spawn(async move {
+        loop {
+            let c = tokio::select! {
+                _ = int.recv() => Control::Shutdown,
+                _ = term.recv() => Control::Shutdown,
+                _ = usr1.recv() => Control::PrintStats,
+            };
+            if tx.send(c).await.is_err() || c == Control::Shutdown {
+                break;
+            }
+        }
+    });
+    Ok(())
 }

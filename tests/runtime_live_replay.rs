@@ -1,0 +1,161 @@
+//! The live driver over the in-process bus produces byte-identical output to the replay of the
+//! same frames; interface down/up is reported in the status; a junk flood is absorbed with
+//! every frame counted. Frames come from the simulator's `case2-faults` (missing, duplicated,
+//! late frames) so the paths are exercised off the happy path too.
+
+use hodo_gateway::candump::{parse_line, write_line};
+use hodo_gateway::core::testkit::default_validated;
+use hodo_gateway::core::{Gateway, GatewayParams};
+use hodo_gateway::frame::{CanId, Frame, TimedFrame};
+use hodo_gateway::runtime::live::{self, Control, EndReason, LiveOptions};
+use hodo_gateway::runtime::mem::mem_bus;
+use hodo_gateway::runtime::replay::{replay, ReplayOptions};
+use hodo_gateway::runtime::BusEvent;
+use hodo_gateway::sim::{Scenario, Simulator};
+
+fn sim_log(scenario: &str, samples: usize, seed: u64) -> String {
+    let sc = Scenario::builtin(scenario).expect("scenario");
+    let mut sim = Simulator::new(&sc, seed).expect("sim");
+    let mut frames = Vec::new();
+    for _ in 0..samples {
+        sim.step(&mut frames);
+    }
+    frames.sort_by_key(|f| f.time);
+    let mut log = Vec::new();
+    for f in &frames {
+        write_line(&mut log, f).expect("write");
+    }
+    String::from_utf8(log).expect("utf8")
+}
+
+fn parse_log(text: &str) -> Vec<TimedFrame> {
+    text.lines().enumerate().filter_map(|(i, l)| parse_line(l, i as u64 + 1).expect("valid line")).collect()
+}
+
+fn replay_bytes(params: &GatewayParams, log: &str) -> (Vec<u8>, hodo_gateway::core::GatewayStats) {
+    let mut gw = Gateway::new(params);
+    let mut out = Vec::new();
+    replay(&mut gw, log.as_bytes(), "mem.log", &mut out, ReplayOptions::default(), |_| {}).expect("replay");
+    (out, *gw.stats())
+}
+
+/// Drive the live loop over the in-memory bus; `inject` may add events between frames.
+fn live_frames(params: &GatewayParams, frames: Vec<TimedFrame>, inject: impl Fn(usize) -> Option<BusEvent> + Send + 'static) -> (Vec<TimedFrame>, hodo_gateway::core::GatewayStats, live::LiveSummary) {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().expect("runtime");
+    rt.block_on(async move {
+        let (mut bus, mut peer) = mem_bus(256);
+        let (_ctl_tx, mut ctl_rx) = tokio::sync::mpsc::channel::<Control>(4);
+        let mut gw = Gateway::new(params);
+        let sender = tokio::spawn(async move {
+            for (i, f) in frames.into_iter().enumerate() {
+                if let Some(ev) = inject(i) {
+                    peer.event(ev).await;
+                }
+                peer.send(f).await;
+                if i % 64 == 0 {
+                    tokio::task::yield_now().await;
+                }
+            }
+            peer
+        });
+        let opts = LiveOptions { stats_interval: None, ..LiveOptions::default() };
+        // The sender keeps `peer` alive until it has sent everything; then dropping it closes
+        // the bus and the loop flushes.
+        let run = live::run(&mut gw, &mut bus, &opts, &mut ctl_rx);
+        let (summary, peer) = tokio::join!(run, async {
+            let mut p = sender.await.expect("sender");
+            // Collect nothing here; drop to close the bus.
+            let mut got = Vec::new();
+            while let Ok(f) = p.rx_out.try_recv() {
+                got.push(f);
+            }
+            (p, got)
+        });
+        let (mut p, mut got) = peer;
+        drop(bus);
+        while let Some(f) = p.rx_out.recv().await {
+            got.push(f);
+        }
+        (got, *gw.stats(), summary)
+    })
+}
+
+#[test]
+fn live_over_in_process_bus_equals_replay_byte_for_byte() {
+    let v = default_validated();
+    let params = GatewayParams::from_validated(&v).expect("params");
+    let log = sim_log("case2-faults", 1500, 7);
+    let frames = parse_log(&log);
+    let (replayed, rs) = replay_bytes(&params, &log);
+    let (live_out, ls, summary) = live_frames(&params, frames.clone(), |_| None);
+    assert_eq!(summary.ended, EndReason::BusClosed);
+    let mut live_bytes = Vec::new();
+    for f in &live_out {
+        write_line(&mut live_bytes, f).expect("write");
+    }
+    assert_eq!(rs, ls, "same counters");
+    assert!(rs.cycles > 1400, "{rs}");
+    assert_eq!(rs.frames.total(), frames.len() as u64);
+    assert!(!replayed.is_empty());
+    assert_eq!(replayed.len(), live_bytes.len());
+    assert!(replayed == live_bytes, "live output differs from replay");
+    println!("{} input frames, {} output bytes identical; {rs}", frames.len(), replayed.len());
+}
+
+#[test]
+fn interface_down_is_reported_and_cleared() {
+    let v = default_validated();
+    let params = GatewayParams::from_validated(&v).expect("params");
+    let log = sim_log("case2", 120, 3);
+    let frames = parse_log(&log);
+    let n = frames.len();
+    let iface = v.sensors_iface;
+    let (out, _, summary) = live_frames(&params, frames, move |i| {
+        if i == n / 4 {
+            Some(BusEvent::Down(iface))
+        } else if i == n / 2 {
+            Some(BusEvent::Up(iface))
+        } else {
+            None
+        }
+    });
+    assert_eq!(summary.down_events, 1);
+    let m = v.gateway_db.message_by_name("GatewayStatus").expect("status");
+    let sig = m.signal("FaultInterfaceDown").expect("sig");
+    let bits: Vec<f64> = out.iter().filter(|o| o.frame.id() == m.id).map(|o| m.decode_signal(&o.frame, sig).unwrap().unwrap()).collect();
+    assert!(bits.len() >= 10, "{bits:?}");
+    assert_eq!(bits[0], 0.0);
+    assert!(bits.contains(&1.0), "{bits:?}");
+    assert_eq!(*bits.last().unwrap(), 0.0, "cleared after the interface returned: {bits:?}");
+}
+
+#[test]
+fn junk_flood_is_absorbed_and_counted() {
+    let v = default_validated();
+    let params = GatewayParams::from_validated(&v).expect("params");
+    let log = sim_log("case2", 300, 5);
+    let good = parse_log(&log);
+    // 20 junk frames per sensor frame: unknown ids, wrong lengths, error frames.
+    let mut frames = Vec::new();
+    for (i, f) in good.iter().enumerate() {
+        for j in 0..20u32 {
+            let id = CanId::Standard(0x400 + ((i as u32 * 20 + j) % 0x300) as u16);
+            let frame = match j % 4 {
+                0 => Frame::error(0x20, &[0; 8]).unwrap(),
+                1 => Frame::classic(f.frame.id(), &[0xAA; 3]).unwrap(),
+                _ => Frame::classic(id, &[j as u8; 8]).unwrap(),
+            };
+            frames.push(TimedFrame { time: f.time, iface: f.iface, frame });
+        }
+        frames.push(*f);
+    }
+    let total = frames.len() as u64;
+    let (out, stats, _) = live_frames(&params, frames, |_| None);
+    let s = stats.frames;
+    assert_eq!(s.total(), total);
+    assert_eq!(s.error_frame, good.len() as u64 * 5);
+    assert_eq!(s.wrong_length, good.len() as u64 * 5);
+    assert_eq!(stats.cycles_incomplete, 0, "junk never displaces good frames");
+    assert!(stats.cycles >= 299, "{stats}");
+    assert_eq!(out.len() as u64, stats.frames_out);
+}
