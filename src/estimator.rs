@@ -297,21 +297,23 @@ pub struct GmForceConfig {
     pub min_singular_value_m: f64,
 }
 
-/// Default gains (per joint, identical for all joints), tuned at 1 kHz for the 18-bit encoder
-/// quantization (see `tests/paper_hodo.rs`: Sec. IV-A reproduction).
+/// Default gains of the rehabilitation robot (per joint, identical for all joints), tuned at
+/// 1 kHz with the 18-bit encoder quantization on the 3-link robot (`tests/estimator_rehab.rs`).
 ///
 /// The sign gains are small: with velocity from differentiated quantized angles, the
 /// discontinuous terms pass quantization noise, so the linear terms set the bandwidth. HODO:
 /// `s³ + K₂s² + K₄s + K₆` with `K₆ = 0.45 K₂K₄` (Routh: `K₂K₄ > K₆`; Appendix: `K₂K₄ > 2K₆`
-/// keeps `A` Hurwitz for every `L₁`).
+/// keeps `A` Hurwitz for every `L₁`). `K₂ = 450 /s`: higher gains track faster disturbances
+/// (the Sec. IV-A test uses twice the bandwidth, `tests/paper_hodo.rs`) but pass more
+/// velocity-quantization noise; lower gains lean on the nominal model, whose torque term carries
+/// the quantization of both encoders times `k_s` (~0.015 N·m).
 pub mod default_gains {
     /// HODO `[K1..K6]`.
-    pub const HODO: [f64; 6] = [1.0, 900.0, 5.0, 7.0e4, 50.0, 0.45 * 900.0 * 7.0e4];
-    /// SOSML `[K1..K4]`: same `K1, K2` (same noise level), `K4` raised to match the HODO's
-    /// filtered noise.
-    pub const SOSML: [f64; 4] = [1.0, 900.0, 5.0, 8.0e4];
-    /// SMO `[T1, T2, S1, S2]` (momentum units: `S1` in N·m/s).
-    pub const SMO: [f64; 4] = [2.0, 900.0, 10.0, 8.0e4];
+    pub const HODO: [f64; 6] = [1.0, 450.0, 5.0, 1.75e4, 50.0, 0.45 * 450.0 * 1.75e4];
+    /// SOSML `[K1..K4]`: same `K1, K2` as the HODO (same noise level).
+    pub const SOSML: [f64; 4] = [1.0, 450.0, 5.0, 2.0e4];
+    /// SMO `[T1, T2, S1, S2]` (momentum units: `S1` in N·m/s); `S2 = (T2/1.4)²`, damping ≈ 0.7.
+    pub const SMO: [f64; 4] = [2.0, 450.0, 10.0, 1.0e5];
     /// GM `K_m` (1/s): 8 Hz corner.
     pub const GM_KM: f64 = 50.0;
     /// `L₁` (rad/s).
@@ -356,7 +358,7 @@ impl ObserverConfig {
         let v = |x: f64| vec![x; n];
         Self {
             model_friction: true,
-            coulomb_smoothing_rad_s: 0.05,
+            coulomb_smoothing_rad_s: 0.01,
             external_torque_compensation: true,
             gm: GmConfig { km_per_s: v(d::GM_KM) },
             sosml: SosmlConfig { k1: v(d::SOSML[0]), k2: v(d::SOSML[1]), k3: v(d::SOSML[2]), k4: v(d::SOSML[3]) },
@@ -675,9 +677,11 @@ const CH_MOMENTUM: usize = 2;
 const CH_ACCEL: usize = 3;
 const CHANNELS: usize = 4;
 
-/// Number of cycles after good data returns until the dynamics-based estimates (HODO, SOSML,
-/// momentum, GM) are valid again: the first good link angle only re-primes the velocity
-/// difference, the second gives a velocity and the observers run.
+/// Maximum number of cycles after good data returns until the dynamics-based estimates (HODO,
+/// SOSML, momentum, GM) are valid again: after a link-encoder outage the first good link angle
+/// only re-primes the velocity difference and the second gives a velocity, so the observers run
+/// (and the estimates are valid) on the 2nd good cycle; after any other outage (motor encoder)
+/// on the 1st. Accelerometer estimates: on the 1st good cycle, or with the velocity.
 pub const RECOVERY_SAMPLES: usize = 2;
 
 #[derive(Debug, Clone, Copy)]
@@ -729,20 +733,6 @@ pub struct EstimatorState {
     filter_primed: [[bool; CHANNELS]; MAX_JOINTS],
     filter_in: [[f64; CHANNELS]; MAX_JOINTS],
     last: CycleOutput,
-}
-
-/// Set a DF2T cascade to its steady state for a constant input `x` (like `sosfilt_zi · x`).
-fn prime_steady_state(f: &mut SosFilter, x: f64) {
-    let mut u = x;
-    let n = f.coeffs.n_sections.min(f.coeffs.sections.len());
-    for s in 0..n {
-        let [b0, b1, b2, _, a1, a2] = f.coeffs.sections[s];
-        let den = 1.0 + a1 + a2;
-        let g = if den != 0.0 { (b0 + b1 + b2) / den } else { 1.0 };
-        let y = g * u;
-        f.state[s] = [y - b0 * u, b2 * u - a2 * y];
-        u = y;
-    }
 }
 
 impl EstimatorState {
@@ -884,7 +874,7 @@ impl EstimatorState {
             for ch in 0..CHANNELS {
                 if let Some(x) = raw[i][ch] {
                     if !self.filter_primed[i][ch] {
-                        prime_steady_state(&mut self.filters[i][ch], x);
+                        self.filters[i][ch].set_steady_state(x);
                         self.filter_primed[i][ch] = true;
                     }
                     self.filter_in[i][ch] = x;
