@@ -43,35 +43,51 @@ ip -details link show vcan0 2>&1 | head -n 3
 
 tmp=$(mktemp -d)
 
+# candump in the background, started for sure: exec over 9p is slow under TCG, so a frame sent
+# right after spawning candump can come before its socket is bound. Probe frames (ID 7FF) are
+# sent until one shows in the output; the caller then sends, and stop_candump ends it.
+start_candump() { # start_candump FILE IFACE: sets cd_pid
+    timeout 30 candump -L "$2" >"$1" &
+    cd_pid=$!
+    local i
+    for i in $(seq 1 40); do
+        cansend "$2" 7FF#00
+        sleep 0.25
+        grep -q " $2 7FF#00\$" "$1" && return 0
+        kill -0 $cd_pid 2>/dev/null || return 1
+    done
+    return 1
+}
+stop_candump() { # stop_candump FILE: ends candump, drops the probe frames from FILE
+    sleep 0.5
+    kill -INT $cd_pid 2>/dev/null
+    wait $cd_pid 2>/dev/null
+    grep -v ' 7FF#00$' "$1" >"$1.clean"
+    mv "$1.clean" "$1"
+}
 # cansend → candump -L: a classic frame arrives, byte for byte.
 chk_classic() {
-    timeout 5 candump -L -n 1 vcan0 >"$tmp/classic" &
-    local p=$!
-    sleep 0.3
+    start_candump "$tmp/classic" vcan0 || return 1
     cansend vcan0 123#DEADBEEF
-    wait $p || return 1
+    stop_candump "$tmp/classic"
     grep -q ' vcan0 123#DEADBEEF$' "$tmp/classic" || { cat "$tmp/classic"; return 1; }
 }
 # A CAN FD frame (64 bytes, BRS) needs mtu 72 on the link and on both sockets.
 chk_fd() {
     local data
     data=$(printf '%02X' $(seq 0 63))
-    timeout 5 candump -L -n 1 vcan0 >"$tmp/fd" &
-    local p=$!
-    sleep 0.3
+    start_candump "$tmp/fd" vcan0 || return 1
     cansend vcan0 "201##1$data"
-    wait $p || return 1
+    stop_candump "$tmp/fd"
     # candump prints the FD flags nibble with CANFD_FDF (0x04) set on newer can-utils: 1 or 5.
     grep -Eq " vcan0 201##[15]$data\$" "$tmp/fd" || { cat "$tmp/fd"; return 1; }
 }
 # canplayer replays a candump -L log into vcan0 (the live-equals-replay tests rely on it).
 chk_canplayer() {
     printf '(1.000000) vcan0 101#0102030405\n(1.001000) vcan0 102#0607080900\n(1.002000) vcan0 300##10011\n' >"$tmp/in.log"
-    timeout 5 candump -L -n 3 vcan0 >"$tmp/played" &
-    local p=$!
-    sleep 0.3
-    timeout 5 canplayer -I "$tmp/in.log" || return 1
-    wait $p || return 1
+    start_candump "$tmp/played" vcan0 || return 1
+    timeout 10 canplayer -I "$tmp/in.log" || return 1
+    stop_candump "$tmp/played"
     # compare interface, id and data; the FD flags nibble may carry CANFD_FDF (0x04)
     local norm='s/^[^ ]* //; s/##[0-9A-F]/##/'
     [ "$(sed "$norm" "$tmp/played")" = "$(sed "$norm" "$tmp/in.log")" ] || { cat "$tmp/played"; return 1; }
@@ -96,6 +112,7 @@ tail -n +1 --pid=$tp -f "$results/tests.log" 2>/dev/null
 wait $tp
 trc=$?
 t_tests1=$(uptime_s)
+if [ -n "${VCAN_TRACE:-}" ]; then PS4='+ $(cut -d" " -f1 /proc/uptime) '; set -x; fi
 [ $trc = 124 ] && echo "vcan-guest: the test binary TIMED OUT after ${VCAN_TEST_TIMEOUT} s"
 tp_n=$(sed -n 's/^test result: .* \([0-9]*\) passed; \([0-9]*\) failed.*/\1/p' "$results/tests.log" | tail -n 1)
 tf_n=$(sed -n 's/^test result: .* \([0-9]*\) passed; \([0-9]*\) failed.*/\2/p' "$results/tests.log" | tail -n 1)
@@ -110,5 +127,6 @@ failed=$((failed + tf_n))
 awk -v a="$t_tests0" -v b="$t_tests1" 'BEGIN { printf "tests: %.1f s (guest clock)\n", b - a }' >>"$results/timing"
 echo "vcan: $passed passed, $failed failed" >"$results/summary"
 rm -rf "$tmp"
+echo "vcan-guest: done at $(uptime_s) s uptime: $(cat "$results/summary")"
 if [ $failed = 0 ]; then echo 0 >"$results/rc"; else echo 1 >"$results/rc"; fi
 sync
