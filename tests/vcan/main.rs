@@ -1,4 +1,19 @@
 //! Integration tests against a real SocketCAN `vcan0` (feature `vcan-tests`; run by
 //! `tests/vcan/run`, which boots a VM when the host kernel has no vcan).
+//!
+//! They run the built binaries (`hodo-gateway`, and `vcan-sim` next to it) and judge
+//! correctness by sample counters, never by wall-clock rate; every wait has a timeout. The
+//! simulator is slowed down (`VCAN_SPEED`, default 0.1) because the VM cannot carry 1 kHz.
+//! Tests share vcan0, so they run one at a time.
 
+mod can;
+mod common;
+mod session;
+mod source;
+
+mod bad_input;
+mod iface;
 mod infra;
+mod inspect;
+mod live_replay;
+mod sim_gateway;

@@ -1,0 +1,167 @@
+//! Bad input while the gateway runs: unknown IDs, wrong lengths, error frames and late frames
+//! with cansend; a duplicate frame, a counter jump and invalid values in the sensor stream; a
+//! 10× flood. The gateway never panics, counts each class (GatewayStatus), flags validity and
+//! recovers within 10 cycles after the faults stop.
+
+use crate::can::{cansend_spec, CanSocket};
+use crate::common::*;
+use crate::session::Session;
+use crate::source::{Fault, Source};
+use hodo_gateway::frame::{CanId, FdFlags, Frame};
+use std::time::Duration;
+
+const VALID_BITS: [&str; 6] =
+    ["HodoValid", "SosmlValid", "MomentumValid", "AccelerometerValid", "TorqueValid", "ExtTorqueValid"];
+
+/// Valid bits of the estimate frames of one set: `[joint][bit]`.
+fn valid_bits(cat: &Catalog, tl: &Timeline, set: &EstSet) -> [[bool; 6]; 3] {
+    let mut v = [[false; 6]; 3];
+    for (j, row) in v.iter_mut().enumerate() {
+        if let Some(i) = set.idx[j] {
+            for (b, name) in VALID_BITS.iter().enumerate() {
+                row[b] = cat.value(tl.frame(i), name) == Some(1.0);
+            }
+        }
+    }
+    v
+}
+
+#[test]
+fn bad_input_is_counted_flagged_and_recovered_from() {
+    let _g = serial();
+    let cat = Catalog::load();
+    let mut s = Session::start("bad_input", false);
+    let src = Source::start(11);
+    src.advance(60); // clean warm-up
+    s.assert_gateway_alive("in the clean warm-up");
+    let clean_until = s.captured();
+
+    let enc1 = cat.sensor("Joint1_MotorEncoder");
+    let mut injected_unknown = 0usize;
+    // unknown IDs (FD and classic)
+    cansend("555##1112233");
+    cansend("556#01");
+    injected_unknown += 2;
+    // wrong length: an encoder id with 3 bytes instead of its DBC length
+    let short = Frame::fd(enc1.id, &[0xAA, 0xBB, 0xCC], FdFlags(FdFlags::BRS)).expect("frame");
+    cansend(&cansend_spec(&short));
+    // an error frame (controller problem class)
+    let err = Frame::error(0x004, &[0, 0x04, 0, 0, 0, 0, 0, 0]).expect("error frame");
+    cansend(&cansend_spec(&err));
+    // a late frame: the last Joint1 motor-encoder frame seen, sent again after its cycle closed
+    let last_enc = s
+        .capture
+        .as_ref()
+        .expect("capture")
+        .snapshot()
+        .iter()
+        .rev()
+        .find(|r| r.frame.id() == enc1.id)
+        .map(|r| r.frame)
+        .expect("an encoder frame on the bus");
+    src.advance(3);
+    cansend(&cansend_spec(&last_enc));
+    // in-stream: duplicate, counter jump, invalid values (error flag, count out of range)
+    src.inject(Fault::Duplicate);
+    src.inject(Fault::Drop(3));
+    src.inject(Fault::SetRaw { msg: "Joint1_MotorEncoder".into(), signal: "Error".into(), raw: 1 });
+    src.inject(Fault::SetRaw { msg: "Joint1_MotorEncoder".into(), signal: "Count".into(), raw: (1 << 24) - 1 });
+    src.inject(Fault::SetRaw { msg: "Joint2_Accelerometer".into(), signal: "SensorFault".into(), raw: 1 });
+    // a 10× flood: ten times the sensor frame rate, for 30 sample periods, of an unknown id
+    let flood_sock = CanSocket::open(IFACE, 1 << 20).expect("flood socket");
+    let per_sample = 10 * cat.sensors.messages.len();
+    let flood_id = CanId::standard(0x5AA).expect("id");
+    for n in 0..30 {
+        let start = src.samples();
+        for i in 0..per_sample {
+            let f = Frame::fd(flood_id, &[(n as u8), (i as u8), 0, 0, 0, 0, 0, 0], FdFlags(FdFlags::BRS)).expect("frame");
+            flood_sock.send(&f).expect("flood send");
+        }
+        injected_unknown += per_sample;
+        assert!(wait_until(Duration::from_secs(10), || src.samples() > start), "source stalled during the flood");
+    }
+    let faults_end = s.captured();
+    s.assert_gateway_alive("under bad input");
+    src.advance(60); // clean again
+    s.assert_gateway_alive("after bad input");
+    let sent = src.finish();
+    std::thread::sleep(Duration::from_millis(300));
+    let (rx, _, _gw) = s.finish();
+    let tl = Timeline::new(&cat, rx);
+    println!("samples sent {}, on the bus {}, estimate sets {}", sent.len(), tl.samples.len(), tl.sets.len());
+
+    // Counts each class: the last GatewayStatus against what was injected and what the bus saw.
+    assert!(!tl.status.is_empty(), "no GatewayStatus frames");
+    let last = tl.status.len() - 1;
+    let st = |sig: &str| tl.status_value(&cat, last, sig) as usize;
+    for sig in [
+        "FramesUsed",
+        "FramesUnknownId",
+        "FramesWrongLength",
+        "FramesCounterGap",
+        "FramesDuplicate",
+        "FramesLate",
+        "FramesInvalidValue",
+        "FramesError",
+        "CyclesIncomplete",
+    ] {
+        println!("GatewayStatus.{sig} = {}", st(sig));
+    }
+    let foreign = tl
+        .rx
+        .iter()
+        .filter(|r| r.frame.kind() == hodo_gateway::frame::FrameKind::Data)
+        .filter(|r| !cat.is_sensor(&r.frame) && !cat.is_gateway_output(&r.frame))
+        .count();
+    assert_eq!(foreign, injected_unknown, "unknown-id frames on the bus vs injected (capture lost frames?)");
+    assert_eq!(st("FramesUnknownId"), injected_unknown % 65536, "unknown ids counted");
+    assert_eq!(st("FramesWrongLength"), 1, "wrong-length frames counted");
+    assert_eq!(st("FramesError"), 1, "error frames counted");
+    assert!(st("FramesLate") >= 1, "the late frame was not counted as late");
+    assert!(st("FramesDuplicate") >= 1, "the duplicate frame was not counted");
+    assert!(st("FramesCounterGap") >= 1, "the counter jump was not counted");
+    assert!(st("FramesInvalidValue") >= 2, "invalid values (encoder error flag, accelerometer sensor fault) not counted");
+
+    // Flags validity: some status frame raised the invalid-encoder and invalid-accel faults, and
+    // some Joint1 estimate set had TorqueValid = 0 during the faults.
+    let any_status = |sig: &str| (0..tl.status.len()).any(|k| tl.status_value(&cat, k, sig) == 1.0);
+    assert!(any_status("FaultInvalidEncoder"), "FaultInvalidEncoder never raised");
+    assert!(any_status("FaultInvalidAccel"), "FaultInvalidAccel never raised");
+    let fault_sets: Vec<&EstSet> = tl
+        .sets
+        .iter()
+        .filter(|x| x.idx.iter().flatten().any(|&i| i >= clean_until && i < faults_end))
+        .collect();
+    assert!(
+        fault_sets.iter().any(|x| !valid_bits(&cat, &tl, x)[0][4]),
+        "Joint1 TorqueValid stayed 1 through an encoder error flag"
+    );
+
+    // Recovers within 10 cycles: every valid bit that was 1 in the clean warm-up is 1 again in
+    // every set from the 11th sample after the last fault on.
+    let warm: Vec<&EstSet> = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i < clean_until)).skip(20).collect();
+    assert!(warm.len() >= 10, "too few clean warm-up cycles ({})", warm.len());
+    let mut expect = [[true; 6]; 3];
+    for x in &warm {
+        let v = valid_bits(&cat, &tl, x);
+        for j in 0..3 {
+            for b in 0..6 {
+                expect[j][b] &= v[j][b];
+            }
+        }
+    }
+    println!("valid in the clean warm-up: {expect:?}");
+    let last_fault_sample = tl.samples.iter().rposition(|smp| smp.first_idx < faults_end).expect("samples");
+    let after: Vec<&EstSet> = tl.sets.iter().filter(|x| x.sample.is_some_and(|k| k >= last_fault_sample + 10)).collect();
+    assert!(after.len() >= 20, "too few cycles after the faults ({})", after.len());
+    for x in &after {
+        let v = valid_bits(&cat, &tl, x);
+        for j in 0..3 {
+            for b in 0..6 {
+                assert!(!expect[j][b] || v[j][b], "Joint{} {} still 0 at sample {:?}, >= 10 cycles after the faults", j + 1, VALID_BITS[b], x.sample);
+            }
+        }
+    }
+    let breaks = tl.counter_breaks();
+    println!("estimate counter breaks (position, prev, next): {breaks:?}");
+}

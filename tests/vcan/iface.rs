@@ -1,0 +1,47 @@
+//! `ip link set vcan0 down`, then `up`, while the gateway runs: it survives and resumes.
+
+use crate::common::*;
+use crate::session::Session;
+use crate::source::Source;
+use std::process::Command;
+use std::time::Duration;
+
+fn ip_link(state: &str) {
+    let mut c = Command::new("ip");
+    c.args(["link", "set", IFACE, state]);
+    let (st, _, err) = run_timeout(c, Duration::from_secs(10));
+    assert!(st.is_some_and(|s| s.success()), "ip link set {IFACE} {state} failed: {st:?} {err}");
+}
+
+#[test]
+fn interface_down_up_mid_run_gateway_survives_and_resumes() {
+    let _g = serial();
+    let cat = Catalog::load();
+    let mut s = Session::start("iface_down_up", false);
+    let src = Source::start(5);
+    src.advance(50);
+    let before = s.captured();
+    ip_link("down");
+    std::thread::sleep(Duration::from_secs(1));
+    let errs_down = src.send_errors.load(std::sync::atomic::Ordering::Relaxed);
+    ip_link("up");
+    let up_at = s.captured();
+    s.assert_gateway_alive("after the interface went down and up");
+    src.advance(80);
+    s.assert_gateway_alive("after resuming");
+    src.finish();
+    let (rx, _, _gw) = s.finish();
+    let tl = Timeline::new(&cat, rx);
+    println!("source send errors while down: {errs_down}; frames before down {before}, at up {up_at}");
+    let pre = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i < before)).count();
+    let post: Vec<&EstSet> = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i >= up_at)).collect();
+    println!("estimate sets before down: {pre}, after up: {}", post.len());
+    assert!(pre >= 20, "too few estimate sets before the link went down ({pre})");
+    assert!(post.len() >= 50, "the gateway did not resume: {} estimate sets after up", post.len());
+    // after up, one set per cycle again: consecutive counters from the 10th set on
+    let tail = &post[10.min(post.len())..];
+    let gaps = tail.windows(2).filter(|w| w[1].counter != w[0].counter.wrapping_add(1)).count();
+    assert_eq!(gaps, 0, "estimate counters not consecutive after resuming");
+    let down_flag = (0..tl.status.len()).any(|k| tl.status_value(&cat, k, "FaultInterfaceDown") == 1.0);
+    println!("GatewayStatus.FaultInterfaceDown raised: {down_flag}");
+}

@@ -1,0 +1,148 @@
+//! vcan-sim case2 → `hodo-gateway run` → estimate frames on vcan0, captured by the test and by
+//! `candump -L`: one set of estimates per cycle (judged by sample counters), counts that add up,
+//! estimates that track the simulator's ground truth; timing printed as figures.
+
+use crate::can::parse_candump_line;
+use crate::common::*;
+use crate::session::Session;
+use hodo_gateway::sim::{Scenario, Simulator};
+
+/// Robot seconds simulated.
+const DURATION_S: f64 = 1.5;
+const SEED: u64 = 7;
+/// Cycles skipped before comparing with the truth (observer and filter start-up).
+const SETTLE_CYCLES: usize = 200;
+/// Torque (Hooke's law on two encoders): RMS error bound, relative to the truth's RMS, plus
+/// an absolute floor for encoder quantization (N·m).
+const TORQUE_REL: f64 = 0.05;
+const TORQUE_ABS_NM: f64 = 0.05;
+/// HODO raw acceleration: RMS error bound relative to the truth's RMS, plus a floor (rad/s²).
+const HODO_REL: f64 = 0.30;
+const HODO_ABS: f64 = 0.5;
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    if n == 0 { f64::NAN } else { (s / n as f64).sqrt() }
+}
+
+#[test]
+fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
+    let _g = serial();
+    let cat = Catalog::load();
+    let mut s = Session::start("sim_gateway", true);
+    let sim = s.run_sim(DURATION_S, SEED);
+    s.assert_gateway_alive("during the simulation");
+    sim.assert_no_panic();
+    let (rx, candump, _gw) = s.finish();
+    let tl = Timeline::new(&cat, rx);
+
+    let n_samples = tl.samples.len();
+    let expected = (DURATION_S * 1000.0).round() as usize;
+    println!("samples on the bus: {n_samples} (expected {expected}), estimate sets: {}", tl.sets.len());
+    assert!(n_samples + 2 >= expected, "the simulator put only {n_samples} samples on vcan0, expected {expected}");
+    let per_sample: Vec<usize> = tl.samples.iter().map(|s| s.frames).collect();
+    let full = cat.sensors.messages.len();
+    let incomplete = per_sample.iter().filter(|&&n| n != full).count();
+    println!("samples with a missing/extra sensor frame on the bus: {incomplete}");
+
+    // Every cycle yields one set of estimate frames: the sets' counters run +1 mod 256 with no
+    // gap or repeat, one per sample, each set complete and answering a sample with its counter.
+    assert!(!tl.sets.is_empty(), "no estimate frames on vcan0");
+    let breaks = tl.counter_breaks();
+    assert!(breaks.is_empty(), "estimate counters not consecutive (position, prev, next): {:?}", &breaks[..breaks.len().min(10)]);
+    let incomplete_sets: Vec<usize> = tl.sets.iter().enumerate().filter(|(_, x)| !x.complete()).map(|(i, _)| i).collect();
+    assert!(incomplete_sets.is_empty(), "{} estimate sets miss a frame, first at {:?}", incomplete_sets.len(), incomplete_sets.first());
+    assert_eq!(tl.sets.len(), n_samples, "one estimate set per sample");
+    let unmatched = tl.sets.iter().filter(|x| x.sample.is_none()).count();
+    assert_eq!(unmatched, 0, "estimate sets whose Counter matches no recent sample");
+    let mut answered: Vec<usize> = tl.sets.iter().filter_map(|x| x.sample).collect();
+    answered.dedup();
+    assert_eq!(answered.len(), n_samples, "each sample answered exactly once, in order");
+    assert_eq!(tl.bad_crc, 0, "output frames with a wrong CRC");
+
+    // Frame counts add up: each output message once per cycle; the last GatewayStatus has
+    // counted every cycle and every sensor frame, and every foreign frame as unknown.
+    for name in Catalog::estimate_names() {
+        let id = cat.gw(name).id;
+        let n = tl.rx.iter().filter(|r| r.frame.id() == id).count();
+        assert_eq!(n, n_samples, "{name}: {n} frames for {n_samples} cycles");
+    }
+    assert!(!tl.status.is_empty(), "no GatewayStatus frames");
+    let last = tl.status.len() - 1;
+    let cycles = tl.status_value(&cat, last, "CycleCounter") as usize;
+    let used = tl.status_value(&cat, last, "FramesUsed") as usize;
+    let unknown = tl.status_value(&cat, last, "FramesUnknownId") as usize;
+    let sensor_frames: usize = per_sample.iter().sum();
+    let foreign = tl.rx.iter().filter(|r| !cat.is_sensor(&r.frame) && !cat.is_gateway_output(&r.frame)).count();
+    // candump's probe frames (0x7FF) were sent before the gateway started
+    let probes_before = tl.rx.iter().take_while(|r| r.frame.id() != cat.gw("GatewayStatus").id).filter(|r| !cat.is_sensor(&r.frame)).count();
+    println!("status: CycleCounter {cycles}, FramesUsed {used}, FramesUnknownId {unknown}; bus: {sensor_frames} sensor frames, {foreign} foreign ({probes_before} before the gateway)");
+    assert_eq!(cycles, n_samples, "GatewayStatus.CycleCounter vs cycles on the bus");
+    assert_eq!(used, sensor_frames % 65536, "GatewayStatus.FramesUsed vs sensor frames on the bus");
+    assert_eq!(unknown, (foreign - probes_before) % 65536, "GatewayStatus.FramesUnknownId vs foreign frames");
+    for sig in ["FramesWrongLength", "FramesError", "FramesInvalidValue"] {
+        assert_eq!(tl.status_value(&cat, last, sig), 0.0, "GatewayStatus.{sig} in a clean run");
+    }
+    for sig in ["FramesCounterGap", "FramesDuplicate", "FramesLate", "CyclesIncomplete"] {
+        println!("status {sig} = {}", tl.status_value(&cat, last, sig));
+    }
+
+    // candump -L saw the same estimate frames, byte for byte, in the same order.
+    let ours: Vec<(u32, Vec<u8>)> = tl
+        .rx
+        .iter()
+        .filter(|r| cat.estimate_slot(&r.frame).is_some())
+        .map(|r| (r.frame.id().raw(), r.frame.data().to_vec()))
+        .collect();
+    let theirs: Vec<(u32, Vec<u8>)> = candump
+        .iter()
+        .filter_map(|l| parse_candump_line(l))
+        .filter(|(_, _, f)| cat.estimate_slot(f).is_some())
+        .map(|(_, _, f)| (f.id().raw(), f.data().to_vec()))
+        .collect();
+    println!("candump -L: {} lines, {} estimate frames", candump.len(), theirs.len());
+    assert_eq!(theirs.len(), ours.len(), "candump -L and the test captured different numbers of estimate frames");
+    assert!(theirs == ours, "candump -L and the test captured different estimate payloads");
+
+    // The estimates track the ground truth (same engine, scenario and seed, in process).
+    let scenario = Scenario::builtin("case2").expect("scenario case2");
+    let mut sim = Simulator::new(&scenario, SEED).expect("simulator");
+    let mut scratch = Vec::new();
+    let truth: Vec<_> = (0..n_samples)
+        .map(|_| {
+            scratch.clear();
+            sim.step(&mut scratch)
+        })
+        .collect();
+    for (k, (t, smp)) in truth.iter().zip(&tl.samples).enumerate().take(20) {
+        assert_eq!(t.counter, smp.counter, "truth sample {k} counter vs the bus");
+    }
+    for j in 0..3 {
+        let name = Catalog::estimate_names()[j];
+        let mut torque = Vec::new();
+        let mut hodo = Vec::new();
+        for set in tl.sets.iter().skip(SETTLE_CYCLES) {
+            let (Some(k), Some(i)) = (set.sample, set.idx[j]) else { continue };
+            let f = tl.frame(i);
+            let t = &truth[k];
+            if cat.value(f, "TorqueValid") == Some(1.0) {
+                torque.push((cat.value(f, "Torque").unwrap_or(f64::NAN), t.tau[j]));
+            }
+            if cat.value(f, "HodoValid") == Some(1.0) {
+                hodo.push((cat.value(f, "HodoAccelRaw").unwrap_or(f64::NAN), t.ddq[j]));
+            }
+        }
+        let n = tl.sets.len().saturating_sub(SETTLE_CYCLES);
+        assert!(torque.len() * 10 >= n * 9, "{name}: TorqueValid in only {} of {n} cycles", torque.len());
+        assert!(hodo.len() * 10 >= n * 9, "{name}: HodoValid in only {} of {n} cycles", hodo.len());
+        let te = rms(torque.iter().map(|(e, t)| e - t));
+        let tr = rms(torque.iter().map(|(_, t)| *t));
+        let he = rms(hodo.iter().map(|(e, t)| e - t));
+        let hr = rms(hodo.iter().map(|(_, t)| *t));
+        println!("{name}: torque RMS error {te:.4} N.m (truth RMS {tr:.4}); HODO raw RMS error {he:.4} rad/s^2 (truth RMS {hr:.4})");
+        assert!(te <= TORQUE_REL * tr + TORQUE_ABS_NM, "{name}: torque RMS error {te} > {TORQUE_REL}*{tr}+{TORQUE_ABS_NM}");
+        assert!(he <= HODO_REL * hr + HODO_ABS, "{name}: HODO RMS error {he} > {HODO_REL}*{hr}+{HODO_ABS}");
+    }
+
+    print_timing("sim->gateway", &tl);
+}
