@@ -363,6 +363,8 @@ pub struct Sample {
     pub last_ts_ns: u64,
     /// Index (in the capture) of its first frame.
     pub first_idx: usize,
+    /// Index (in the capture) of its last frame.
+    pub last_idx: usize,
 }
 
 /// One set of estimate frames (one per cycle).
@@ -372,7 +374,9 @@ pub struct EstSet {
     pub counter: u8,
     /// Capture index per slot (Joint1..3_Estimates, InteractionForce).
     pub idx: [Option<usize>; 4],
-    /// Sample it answers (by counter, searching back from the latest sample), if found.
+    /// Sample it answers: the gateway closes one cycle per sample, in order, and its output
+    /// Counter is its own cycle index, so set n answers the n-th sample that arrived after the
+    /// gateway was up (its first GatewayStatus frame). None if there is no such sample.
     pub sample: Option<usize>,
     /// Kernel time of its first frame.
     pub ts_ns: u64,
@@ -413,13 +417,23 @@ impl Timeline {
         for (i, r) in rx.iter().enumerate() {
             let f = &r.frame;
             if cat.is_sensor(f) {
+                // wrong-length frames cannot be decoded: not part of any sample
+                if cat.sensors.message_by_id(f.id()).is_some_and(|m| m.len != f.len()) {
+                    continue;
+                }
                 let Some(c) = cat.counter(f) else { continue };
-                match samples.last_mut() {
-                    Some(s) if s.counter == c => {
+                // a late or duplicate frame joins the recent sample with its counter
+                let n = samples.len();
+                match (n.saturating_sub(4)..n).rev().find(|&k| samples[k].counter == c) {
+                    Some(k) => {
+                        let s = &mut samples[k];
                         s.frames += 1;
-                        s.last_ts_ns = r.ts_ns;
+                        if k + 1 == n {
+                            s.last_ts_ns = r.ts_ns;
+                            s.last_idx = i;
+                        }
                     }
-                    _ => samples.push(Sample { counter: c, frames: 1, last_ts_ns: r.ts_ns, first_idx: i }),
+                    None => samples.push(Sample { counter: c, frames: 1, last_ts_ns: r.ts_ns, first_idx: i, last_idx: i }),
                 }
             } else if let Some(slot) = cat.estimate_slot(f) {
                 if !Catalog::crc_ok(f) {
@@ -430,11 +444,9 @@ impl Timeline {
                 match open {
                     Some(s) => s.idx[slot] = Some(i),
                     None => {
-                        let n = samples.len();
-                        let sample = (n.saturating_sub(8)..n).rev().find(|&k| samples[k].counter == c);
                         let mut idx = [None; 4];
                         idx[slot] = Some(i);
-                        sets.push(EstSet { counter: c, idx, sample, ts_ns: r.ts_ns });
+                        sets.push(EstSet { counter: c, idx, sample: None, ts_ns: r.ts_ns });
                     }
                 }
             } else if cat.is_status(f) {
@@ -444,6 +456,11 @@ impl Timeline {
                 status.push(i);
                 status_sample.push(samples.len().checked_sub(1));
             }
+        }
+        let up = status.first().copied().unwrap_or(usize::MAX);
+        let base = samples.iter().position(|s| s.first_idx > up).unwrap_or(samples.len());
+        for (n, set) in sets.iter_mut().enumerate() {
+            set.sample = Some(base + n).filter(|&k| k < samples.len());
         }
         Self { rx, samples, sets, status, status_sample, bad_crc }
     }
