@@ -49,15 +49,20 @@ pub fn workdir(name: &str) -> PathBuf {
     d
 }
 
-/// The gateway config the tests use: both buses on vcan0, a large receive buffer, and cycle
-/// timing relaxed for a slowed-down simulator (a sample every 1/speed ms).
+/// The gateway config the tests use: both buses on vcan0, a large receive buffer, and the
+/// cycle timing of the bus as it runs here: the simulator slowed to `speed()` sends a sample
+/// every 1/speed ms, so `cycle.sample_period_us` (wall-clock cycle assembly and watchdog; the
+/// estimators' own dt comes from `[estimator]`, unchanged) is scaled by 1/speed, the bounded
+/// wait is half a period and the stale timeout 20 periods.
 pub fn write_config(dir: &Path) -> PathBuf {
-    let period_ms = (1.0 / speed()).ceil() as u64;
+    let period_us = ((1000.0 / speed()).round() as u64).clamp(1000, 100_000);
     let text = format!(
-        "# written by tests/vcan\n[interfaces]\nsensors = \"{IFACE}\"\ngateway = \"{IFACE}\"\n\n\
-         [cycle]\nbounded_wait_us = {}\nstale_timeout_ms = {}\n\n[realtime]\nrcvbuf_bytes = 8388608\n",
-        (period_ms * 1000 / 2).max(600),
-        (period_ms * 20).max(5),
+        "# written by tests/vcan (simulator speed {})\n[interfaces]\nsensors = \"{IFACE}\"\ngateway = \"{IFACE}\"\n\n\
+         [cycle]\nsample_period_us = {period_us}\nbounded_wait_us = {}\nstale_timeout_ms = {}\n\n\
+         [realtime]\nrcvbuf_bytes = 8388608\n",
+        speed(),
+        period_us / 2,
+        (period_us * 20 / 1000).max(5),
     );
     let p = dir.join("gateway.toml");
     std::fs::write(&p, text).expect("write config");
