@@ -38,7 +38,7 @@ fn dump_shows_live_estimates_decoded() {
         let Some((_, _, f)) = parse_candump_line(head.trim()) else { continue };
         let torque = cat.value(&f, "Torque").expect("Torque");
         let printed = tail
-            .split("Torque: ")
+            .split(", Torque: ")
             .nth(1)
             .and_then(|t| t.split(|c: char| c == ' ' || c == ',' || c == ')').next())
             .and_then(|t| t.parse::<f64>().ok())

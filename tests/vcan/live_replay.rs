@@ -51,7 +51,9 @@ fn canplayer_live_output_equals_replay() {
     // 3. replay the same log offline
     let out = dir.join("replay.log");
     let mut c = Command::new(gateway_bin());
-    c.arg("replay").arg(&log).arg("-o").arg(&out);
+    // the same config as live (cycle timing of the slowed bus)
+    let cfg = write_config(&dir);
+    c.arg("replay").arg(&log).arg("-o").arg(&out).arg("--config").arg(&cfg);
     let (st, _, err) = run_timeout(c, Duration::from_secs(180));
     assert!(st.is_some_and(|s| s.success()), "hodo-gateway replay failed: {st:?}\n{err}");
     let text = std::fs::read_to_string(&out).expect("replay output");
