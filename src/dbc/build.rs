@@ -355,6 +355,8 @@ fn build_signal(dbc: &Dbc, m: &can_dbc::Message, s: &can_dbc::Signal, len: usize
         dbc_range,
         enc_min,
         enc_max,
+        raw_lo: if signed { -(2f64.powi(size - 1)) } else { 0.0 },
+        raw_hi_excl: if signed { 2f64.powi(size - 1) } else { 2f64.powi(size) },
     })
 }
 

@@ -35,6 +35,22 @@ pub struct BitLayout {
     pub(crate) shift: u8,
     /// Field width in bits (1..=64).
     pub(crate) size: u8,
+    /// Right shift of the field inside a 16-byte window starting at `byte_lo` (fast path).
+    pub(crate) shift16: u8,
+    /// `size` low bits set.
+    pub(crate) mask: u64,
+}
+
+/// Padding so that a 16-byte window at any start byte of a 64-byte payload stays in bounds.
+pub(crate) const PADDED_LEN: usize = 80;
+
+/// The payload copied into a zero-padded buffer for the fixed-window fast path.
+#[inline]
+pub(crate) fn padded(data: &[u8]) -> [u8; PADDED_LEN] {
+    let mut buf = [0u8; PADDED_LEN];
+    let n = data.len().min(64);
+    buf[..n].copy_from_slice(&data[..n]);
+    buf
 }
 
 impl BitLayout {
@@ -61,7 +77,12 @@ impl BitLayout {
             ByteOrder::LittleEndian => off,
             ByteOrder::BigEndian => 8 * nbytes - off - size,
         };
-        Some(Self { order, byte_lo: byte_lo as u8, nbytes: nbytes as u8, shift: shift as u8, size: size as u8 })
+        let shift16 = match order {
+            ByteOrder::LittleEndian => off,
+            ByteOrder::BigEndian => 128 - off - size,
+        };
+        let mask = if size == 64 { u64::MAX } else { (1u64 << size) - 1 };
+        Some(Self { order, byte_lo: byte_lo as u8, nbytes: nbytes as u8, shift: shift as u8, size: size as u8, shift16: shift16 as u8, mask })
     }
 
     /// Bits of the payload this signal occupies, as a 512-bit mask (bit `i` of word `i/64` =
@@ -115,6 +136,15 @@ impl BitLayout {
     /// (checked by the caller; a shorter slice yields 0, never a panic).
     #[inline]
     pub(crate) fn extract(&self, data: &[u8]) -> u64 {
+        let lo = self.byte_lo as usize;
+        // Fast path: one 16-byte load (always taken on a `padded` buffer).
+        if let Some(Ok(w)) = data.get(lo..lo + 16).map(<[u8; 16]>::try_from) {
+            let v = match self.order {
+                ByteOrder::LittleEndian => u128::from_le_bytes(w),
+                ByteOrder::BigEndian => u128::from_be_bytes(w),
+            };
+            return ((v >> self.shift16) as u64) & self.mask;
+        }
         ((self.read_window(data) >> self.shift) & self.field_mask()) as u64
     }
 
@@ -170,6 +200,10 @@ mod tests {
         // Does not fit.
         assert!(BitLayout::new(ByteOrder::LittleEndian, 60, 8, 8).is_none());
         assert!(BitLayout::new(ByteOrder::BigEndian, 0, 2, 1).is_none());
+        // Fast path (padded buffer) agrees with the exact-length path.
+        let d = [0xAB, 0xC0];
+        assert_eq!(m.extract(&padded(&d)), m.extract(&d));
+        assert_eq!(l.extract(&padded(&[0xA0, 0xBC])), 0xBCA);
         assert_eq!(sign_extend(0xFFF, 12), -1);
         assert_eq!(sign_extend(0x7FF, 12), 2047);
     }
@@ -180,6 +214,11 @@ mod tests {
         let mut d = [0u8; 9];
         l.insert(&mut d, 0xDEAD_BEEF_0123_4567);
         assert_eq!(l.extract(&d), 0xDEAD_BEEF_0123_4567);
+        assert_eq!(l.extract(&padded(&d)), 0xDEAD_BEEF_0123_4567);
+        let m = BitLayout::new(ByteOrder::BigEndian, 4, 64, 9).unwrap_or_else(|| unreachable!());
+        let mut e = [0u8; 9];
+        m.insert(&mut e, 0x0123_4567_89AB_CDEF);
+        assert_eq!((m.extract(&e), m.extract(&padded(&e))), (0x0123_4567_89AB_CDEF, 0x0123_4567_89AB_CDEF));
         assert_eq!(d[0] & 0x07, 0);
     }
 }

@@ -60,7 +60,7 @@ pub use layout::ByteOrder;
 
 use crate::frame::{CanId, FdFlags, Frame, FrameKind};
 use core::fmt;
-use layout::{sign_extend, BitLayout};
+use layout::{padded, sign_extend, BitLayout};
 use std::path::Path;
 
 /// The project's DBC files, embedded at build time so the binary needs no files at run time.
@@ -237,6 +237,9 @@ pub struct Signal {
     /// Encodable physical range (DBC range ∩ raw field range), for error reports.
     enc_min: f64,
     enc_max: f64,
+    /// Integer signals: smallest raw value and 2^bits (unsigned) / 2^(bits−1) (signed), exact.
+    raw_lo: f64,
+    raw_hi_excl: f64,
 }
 
 impl Signal {
@@ -313,17 +316,12 @@ impl Signal {
                     return Err(out_of_range());
                 }
                 let raw = raw.round_ties_even();
-                let in_table = raw.abs() < 9.2e18 && self.choice_name(raw as i64).is_some();
+                let in_table = !self.choices.is_empty() && raw.abs() < 9.2e18 && self.choice_name(raw as i64).is_some();
                 if !in_table {
                     self.check_dbc_range(value).map_err(|_| out_of_range())?;
                 }
                 let size = self.layout.size as i32;
-                let (lo, hi_excl) = if self.signed {
-                    (-(2f64.powi(size - 1)), 2f64.powi(size - 1))
-                } else {
-                    (0.0, 2f64.powi(size))
-                };
-                if raw < lo || raw >= hi_excl {
+                if raw < self.raw_lo || raw >= self.raw_hi_excl {
                     return Err(out_of_range());
                 }
                 Ok(if self.signed {
@@ -634,7 +632,8 @@ impl Message {
     #[inline]
     pub fn decode_signal(&self, frame: &Frame, sig: SignalId) -> Result<Option<f64>, DecodeError> {
         self.check_frame(frame)?;
-        let data = frame.data();
+        let buf = padded(frame.data());
+        let data = &buf[..];
         let Some(s) = self.signals.get(sig.0) else { return Ok(None) };
         if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
             return Ok(None);
@@ -646,7 +645,8 @@ impl Message {
     /// Unsigned 64-bit values above `i64::MAX` come back as their two's-complement bit pattern.
     pub fn decode_raw(&self, frame: &Frame, sig: SignalId) -> Result<Option<i64>, DecodeError> {
         self.check_frame(frame)?;
-        let data = frame.data();
+        let buf = padded(frame.data());
+        let data = &buf[..];
         let Some(s) = self.signals.get(sig.0) else { return Ok(None) };
         if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
             return Ok(None);
@@ -658,7 +658,8 @@ impl Message {
     /// slots skipped). Absent multiplexed signals are written as NaN. No allocation.
     pub fn decode_all(&self, frame: &Frame, out: &mut [f64]) -> Result<(), DecodeError> {
         self.check_frame(frame)?;
-        let data = frame.data();
+        let buf = padded(frame.data());
+        let data = &buf[..];
         for (i, (s, o)) in self.signals.iter().zip(out.iter_mut()).enumerate() {
             *o = if s.multiplexed_by.is_some() && !self.present(data, i) { f64::NAN } else { s.physical(s.layout.extract(data)) };
         }
@@ -672,7 +673,8 @@ impl Message {
     /// `raw`. A frame longer than the message is decoded from its declared bytes.
     pub fn fmt_decoded(&self, frame: &Frame, raw: bool, w: &mut impl fmt::Write) -> Result<(), FormatError> {
         self.check_frame(frame)?;
-        let data = frame.data();
+        let buf = padded(frame.data());
+        let data = &buf[..];
         w.write_str(&self.name)?;
         w.write_char('(')?;
         let mut first = true;
