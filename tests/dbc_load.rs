@@ -262,3 +262,21 @@ fn ids_are_never_truncated() {
     let pseudo = "BO_ 3221225472 VECTOR__INDEPENDENT_SIG_MSG: 0 Vector__XXX\n SG_ Orphan : 0|8@1+ (1,0) [0|0] \"\" N\n";
     assert!(Database::parse(&format!("{HEAD}{pseudo}"), "t").unwrap().messages.is_empty());
 }
+
+/// dbc/README.md documents every message and signal of the catalogue and the busload figures.
+#[test]
+fn readme_documents_the_catalogue() {
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc/README.md")).unwrap();
+    for db in Database::builtin().unwrap() {
+        assert!(readme.contains(&format!("`{}`", db.origin)), "{}", db.origin);
+        for m in &db.messages {
+            assert!(readme.contains(&format!("| {} |", m.name)), "README lacks message {}", m.name);
+            for s in &m.signals {
+                assert!(readme.contains(&format!("| {} |", s.name)), "README lacks signal {}.{}", m.name, s.name);
+            }
+        }
+        let load = hodo_gateway::busload::bus_load(&db);
+        let fig = format!("**{:.2} %**", load.load_percent);
+        assert!(readme.contains(&fig), "README lacks the load figure {fig} of {}", load.name);
+    }
+}

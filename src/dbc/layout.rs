@@ -152,6 +152,19 @@ impl BitLayout {
     #[inline]
     pub(crate) fn insert(&self, data: &mut [u8], bits: u64) {
         let lo = self.byte_lo as usize;
+        // Fast path: read-modify-write one 16-byte window (bits outside the field unchanged).
+        if let Some(w) = data.get_mut(lo..lo + 16) {
+            if let Ok(arr) = <[u8; 16]>::try_from(&*w) {
+                let m = (self.mask as u128) << self.shift16;
+                let put = ((bits as u128) << self.shift16) & m;
+                let out = match self.order {
+                    ByteOrder::LittleEndian => ((u128::from_le_bytes(arr) & !m) | put).to_le_bytes(),
+                    ByteOrder::BigEndian => ((u128::from_be_bytes(arr) & !m) | put).to_be_bytes(),
+                };
+                w.copy_from_slice(&out);
+                return;
+            }
+        }
         let n = self.nbytes as usize;
         let mask = self.field_mask() << self.shift;
         let v = (self.read_window(data) & !mask) | (((bits as u128) << self.shift) & mask);
@@ -197,6 +210,11 @@ mod tests {
         let mut d = [0u8; 2];
         m.insert(&mut d, 0x123);
         assert_eq!(d, [0x12, 0x30]);
+        let mut wide = [0xFFu8; 32];
+        m.insert(&mut wide, 0x123);
+        assert_eq!(wide[..3], [0x12, 0x3F, 0xFF]);
+        l.insert(&mut wide, 0x000);
+        assert_eq!(wide[..3], [0x02, 0x00, 0xFF]);
         // Does not fit.
         assert!(BitLayout::new(ByteOrder::LittleEndian, 60, 8, 8).is_none());
         assert!(BitLayout::new(ByteOrder::BigEndian, 0, 2, 1).is_none());

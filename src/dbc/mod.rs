@@ -726,7 +726,7 @@ impl MessageEncoder<'_> {
     pub fn set(&mut self, sig: SignalId, value: f64) -> Result<&mut Self, EncodeError> {
         let s = self.message.signals.get(sig.0).ok_or(EncodeError::NoSuchSignal)?;
         let bits = s.encode_value(value)?;
-        s.layout.insert(&mut self.data[..self.message.len], bits);
+        s.layout.insert(&mut self.data, bits);
         Ok(self)
     }
     /// Set a signal's raw integer value, erroring when it does not fit.
@@ -734,7 +734,7 @@ impl MessageEncoder<'_> {
     pub fn set_raw(&mut self, sig: SignalId, raw: i64) -> Result<&mut Self, EncodeError> {
         let s = self.message.signals.get(sig.0).ok_or(EncodeError::NoSuchSignal)?;
         let bits = s.check_raw(raw)?;
-        s.layout.insert(&mut self.data[..self.message.len], bits);
+        s.layout.insert(&mut self.data, bits);
         Ok(self)
     }
     /// The payload so far (message length).
