@@ -357,7 +357,7 @@ pub fn format_frame<S: ByteSink + ?Sized>(out: &mut S, frame: &Frame) {
     out.push(b'#');
     if frame.kind() == FrameKind::Remote {
         out.push(b'R');
-        if frame.len() > 0 {
+        if !frame.is_empty() {
             out.push(HEX_UPPER[frame.len() & 0xF]);
             if let Some(d) = frame.raw_dlc() {
                 out.push(b'_');
