@@ -524,8 +524,8 @@ pub struct EstimatorParams {
     pub velocity: VelocityParams,
     /// Accelerometer gravity compensation on/off.
     pub gravity_compensation: bool,
-    /// `β = τ_d / (τ_d + h)` of the high-pass model.
-    pub highpass_beta: f64,
+    /// `(α, gain)` of the high-pass model ([`HighPassState::coefficients`]).
+    pub highpass: (f64, f64),
     /// Friction modelled in the nominal terms.
     pub model_friction: bool,
     /// Coulomb smoothing `ε` (rad/s).
@@ -682,7 +682,7 @@ impl EstimatorParams {
             joint,
             velocity,
             gravity_compensation: cfg.accelerometer.gravity_compensation,
-            highpass_beta: tau_d / (tau_d + dt_s),
+            highpass: HighPassState::coefficients(tau_d, dt_s),
             model_friction: o.model_friction,
             coulomb_smoothing_rad_s: o.coulomb_smoothing_rad_s,
             external_torque_compensation: o.external_torque_compensation,
@@ -891,7 +891,7 @@ impl EstimatorState {
             let hp = if p.gravity_compensation {
                 // −g·u⊥(θ) with u⊥ = (−sin θ, cos θ).
                 let x = g[0] * theta.sin() - g[1] * theta.cos();
-                self.highpass[i].step(p.highpass_beta, x)
+                self.highpass[i].step(p.highpass.0, p.highpass.1, x)
             } else {
                 0.0
             };

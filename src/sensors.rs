@@ -47,8 +47,9 @@
 //! high-pass `s τ_d / (1 + s τ_d)`. By default neither is inverted (at the gateway's frequencies
 //! of interest, above ~1 Hz, the high-pass passes; the gravity projection then appears as a
 //! slowly decaying term). With `gravity_compensation = true`, the gateway subtracts the model of
-//! the gravity term: `−g·u⊥(θ_i)` passed through the same first-order high-pass, discretized by
-//! backward Euler, `y[k] = β (y[k−1] + x[k] − x[k−1])`, `β = τ_d / (τ_d + h)`, started at rest
+//! the gravity term: `−g·u⊥(θ_i)` passed through the same first-order high-pass, discretized as
+//! the simulator's sensor model (`sim::sensors::HighPass`) does, step-invariant for a ramp input:
+//! `y[k] = α y[k−1] + (τ_d/h)(1 − α)(x[k] − x[k−1])`, `α = exp(−h/τ_d)`, started at rest
 //! (`y = 0`, the constant gravity reading having decayed before start). The high-pass acting on
 //! the motion itself is never inverted (that would integrate drift).
 
@@ -361,8 +362,8 @@ pub fn joint_accels_from_tangential(
     out
 }
 
-/// First-order high-pass model of the 356A01 discharge (backward Euler, module doc), used for the
-/// optional gravity compensation. Reset = `default()`.
+/// First-order high-pass model of the 356A01 discharge (module doc), used for the optional
+/// gravity compensation. Reset = `default()`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct HighPassState {
     started: bool,
@@ -371,16 +372,21 @@ pub struct HighPassState {
 }
 
 impl HighPassState {
-    /// Filter one sample with `beta = τ_d / (τ_d + h)`.
+    /// The coefficients `(α, gain) = (exp(−h/τ_d), (τ_d/h)(1 − α))`.
+    pub fn coefficients(tau_d_s: f64, dt_s: f64) -> (f64, f64) {
+        let alpha = (-dt_s / tau_d_s).exp();
+        (alpha, tau_d_s / dt_s * (1.0 - alpha))
+    }
+    /// Filter one sample with the [`Self::coefficients`] `(alpha, gain)`.
     #[inline]
-    pub fn step(&mut self, beta: f64, x: f64) -> f64 {
+    pub fn step(&mut self, alpha: f64, gain: f64, x: f64) -> f64 {
         if !self.started {
             self.started = true;
             self.prev_x = x;
             self.y = 0.0;
             return 0.0;
         }
-        self.y = beta * (self.y + x - self.prev_x);
+        self.y = alpha * self.y + gain * (x - self.prev_x);
         self.prev_x = x;
         self.y
     }

@@ -70,9 +70,10 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
     let mut st = EstimatorState::new(&p);
     let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
     let (mut f_truth, mut f_num) = (SosFilter::new(bw), SosFilter::new(bw));
-    let beta = 0.5 / (0.5 + H);
-    // Sensor high-pass state per link (same discretization as the gateway's model, started at
-    // rest: the constant gravity reading has decayed before t = 0).
+    let alpha = (-H / 0.5f64).exp();
+    let hp_gain = 0.5 / H * (1.0 - alpha);
+    // Sensor high-pass state per link (the simulator's discretization, `sim::sensors::HighPass`,
+    // started at rest: the constant gravity reading has decayed before t = 0).
     let mut hp_prev = [0.0; 3];
     let mut hp_y = [0.0; 3];
     let mut q2_hist = [0.0f64; 3];
@@ -96,7 +97,7 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
             if k == 0 {
                 hp_prev[i] = at;
             }
-            hp_y[i] = if k == 0 { 0.0 } else { beta * (hp_y[i] + at - hp_prev[i]) };
+            hp_y[i] = if k == 0 { 0.0 } else { alpha * hp_y[i] + hp_gain * (at - hp_prev[i]) };
             hp_prev[i] = at;
             input.joints[i] = JointInput {
                 motor: Some(EncoderSample { count: motor, error: false }),
