@@ -47,5 +47,33 @@ fn bench_cycle(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_cycle);
+/// Thread CPU time (s): robust to the machine being shared (criterion's wall-clock figure grows
+/// with the load average on these 2-core machines).
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: valid pointer to a timespec; CLOCK_THREAD_CPUTIME_ID is supported on Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+fn cpu_time_figure(_c: &mut Criterion) {
+    let p = EstimatorParams::rehab_default();
+    let data = inputs(&p, 4096);
+    let mut st = EstimatorState::new(&p);
+    for input in &data {
+        st.step(&p, input);
+    }
+    let cycles = 200_000;
+    let t0 = thread_cpu_s();
+    for k in 0..cycles {
+        black_box(st.step(&p, black_box(&data[k & 4095])));
+    }
+    let dt = thread_cpu_s() - t0;
+    println!("estimator_cycle_3joint: {:.3} µs CPU time per cycle over {cycles} cycles (target ≤ 2 µs)", dt / cycles as f64 * 1e6);
+}
+
+criterion_group!(benches, bench_cycle, cpu_time_figure);
 criterion_main!(benches);

@@ -867,7 +867,7 @@ impl EstimatorState {
                     raw[i][CH_SOSML] = Some(res.sosml[i]);
                     raw[i][CH_MOMENTUM] = Some(res.momentum[i]);
                 }
-                if let Some(f) = gm_force(p, n, &q, &res.ext) {
+                if let Some(f) = gm_force(p, n, &res.jacobian, &res.ext) {
                     out.gm_force_n = f;
                     out.gm_force_valid = true;
                 }
@@ -941,10 +941,9 @@ impl EstimatorState {
         let dqv = JointVector::from_column_slice(dq);
         let tv = JointVector::from_column_slice(tau);
         let model = &p.model;
-        let m = model.mass_matrix(&qv);
+        let terms = model.dynamics_terms(&qv, &dqv);
+        let (m, c, gq) = (terms.m, terms.c, terms.g);
         let chol = m.cholesky()?;
-        let c = model.coriolis(&qv, &dqv);
-        let gq = model.gravity_torque(&qv);
         let mut fr = JointVector::zeros();
         if p.model_friction {
             for (i, l) in model.links().iter().enumerate() {
@@ -1003,6 +1002,7 @@ impl EstimatorState {
             return None;
         }
         self.started = true;
+        r.jacobian = terms.jacobian;
         Some(r)
     }
 }
@@ -1014,6 +1014,7 @@ struct ObserverResult {
     sosml: [f64; MAX_JOINTS],
     momentum: [f64; MAX_JOINTS],
     ext: [f64; MAX_JOINTS],
+    jacobian: nalgebra::Matrix2x3<f64>,
 }
 
 fn link_lengths(p: &EstimatorParams) -> [f64; MAX_JOINTS] {
@@ -1025,11 +1026,10 @@ fn link_lengths(p: &EstimatorParams) -> [f64; MAX_JOINTS] {
 }
 
 /// `(J Jᵀ)⁻¹ J τ̂_ext`, or `None` for one joint or when `σ_min(J)` is below the threshold.
-fn gm_force(p: &EstimatorParams, n: usize, q: &[f64; 3], ext: &[f64; 3]) -> Option<[f64; 2]> {
+fn gm_force(p: &EstimatorParams, n: usize, j: &nalgebra::Matrix2x3<f64>, ext: &[f64; 3]) -> Option<[f64; 2]> {
     if n < 2 {
         return None;
     }
-    let j = p.model.jacobian(&JointVector::from_column_slice(q));
     let a = j * j.transpose();
     let (a11, a12, a22) = (a[(0, 0)], a[(0, 1)], a[(1, 1)]);
     let tr = a11 + a22;

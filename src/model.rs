@@ -70,6 +70,19 @@ pub enum ModelError {
     },
 }
 
+/// `M`, `C`, `g` and `J` at one state ([`ChainModel::dynamics_terms`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DynamicsTerms {
+    /// `M(q)`.
+    pub m: JointMatrix,
+    /// `C(q, q̇)`.
+    pub c: JointMatrix,
+    /// `g(q)`.
+    pub g: JointVector,
+    /// End-effector `J(q)`.
+    pub jacobian: Matrix2x3<f64>,
+}
+
 /// An immutable, validated planar chain. Build with [`ChainModel::new`] or a built-in config.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChainModel {
@@ -243,6 +256,86 @@ impl ChainModel {
             d.set_column(k, &col);
         }
         d
+    }
+
+    /// `M(q)`, `C(q, q̇)`, `g(q)` and the end-effector `J(q)` in one pass, with the link
+    /// directions' sines and cosines computed once (the estimator's per-cycle path). Equal to
+    /// [`Self::mass_matrix`], [`Self::coriolis`], [`Self::gravity_torque`], [`Self::jacobian`]
+    /// up to rounding (tested).
+    pub fn dynamics_terms(&self, q: &JointVector, dq: &JointVector) -> DynamicsTerms {
+        let th = self.thetas(q);
+        let mut uu = [Vector2::zeros(); MAX_JOINTS];
+        let mut up = [Vector2::zeros(); MAX_JOINTS];
+        for i in 0..self.n {
+            let (s, c) = th[i].sin_cos();
+            uu[i] = Vector2::new(c, s);
+            up[i] = Vector2::new(-s, c);
+        }
+        // Point Jacobian of the point at distance c on link i, and its derivatives wrt q_r.
+        let jac = |i: usize, c: f64| {
+            let mut jv = Matrix2x3::zeros();
+            for k in 0..=i {
+                let mut col = c * up[i];
+                for j in k..i {
+                    col += self.links[j].length_m * up[j];
+                }
+                jv.set_column(k, &col);
+            }
+            jv
+        };
+        let jac_dq = |i: usize, c: f64, r: usize| {
+            let mut d = Matrix2x3::zeros();
+            if r > i {
+                return d;
+            }
+            for k in 0..=i {
+                let mut col = -c * uu[i];
+                for j in k.max(r)..i {
+                    col -= self.links[j].length_m * uu[j];
+                }
+                d.set_column(k, &col);
+            }
+            d
+        };
+        let mut m = JointMatrix::zeros();
+        let mut g = JointVector::zeros();
+        let mut dm = [JointMatrix::zeros(); MAX_JOINTS];
+        let mut add_point = |mass: f64, i: usize, c: f64, m: &mut JointMatrix, g: &mut JointVector| {
+            let jv = jac(i, c);
+            *m += mass * jv.transpose() * jv;
+            *g -= mass * jv.transpose() * self.gravity;
+            for (r, d) in dm.iter_mut().enumerate().take(self.n) {
+                let t = jac_dq(i, c, r).transpose() * jv;
+                *d += mass * (t + t.transpose());
+            }
+        };
+        for i in 0..self.n {
+            let l = &self.links[i];
+            add_point(l.mass_kg, i, l.com_m, &mut m, &mut g);
+            for a in 0..=i {
+                for b in 0..=i {
+                    m[(a, b)] += l.inertia_kgm2;
+                }
+            }
+        }
+        let last = self.n - 1;
+        if self.payload_kg > 0.0 {
+            add_point(self.payload_kg, last, self.links[last].length_m, &mut m, &mut g);
+        }
+        for k in self.n..MAX_JOINTS {
+            m[(k, k)] = 1.0;
+        }
+        let mut c = JointMatrix::zeros();
+        for k in 0..self.n {
+            for j in 0..self.n {
+                let mut s = 0.0;
+                for r in 0..self.n {
+                    s += 0.5 * (dm[r][(k, j)] + dm[j][(k, r)] - dm[k][(r, j)]) * dq[r];
+                }
+                c[(k, j)] = s;
+            }
+        }
+        DynamicsTerms { m, c, g, jacobian: jac(last, self.links[last].length_m) }
     }
 
     /// Inertia matrix `M(q)` (kg·m²), symmetric positive definite.
@@ -462,6 +555,21 @@ mod tests {
                 let fd = (m.mass_matrix(&(q + h * dq)) - m.mass_matrix(&(q - h * dq))) / (2.0 * h);
                 let md = m.mass_matrix_dot(&q, &dq);
                 assert!((fd - md).abs().max() < 1e-6 * (1.0 + md.abs().max()), "Ṁ {md} vs fd {fd}");
+            }
+        }
+    }
+
+    #[test]
+    fn dynamics_terms_match_the_separate_functions() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for m in models() {
+            for _ in 0..50 {
+                let (q, dq) = random_state(&mut rng, m.joints());
+                let d = m.dynamics_terms(&q, &dq);
+                assert!((d.m - m.mass_matrix(&q)).abs().max() < 1e-12);
+                assert!((d.c - m.coriolis(&q, &dq)).abs().max() < 1e-12);
+                assert!((d.g - m.gravity_torque(&q)).abs().max() < 1e-12);
+                assert!((d.jacobian - m.jacobian(&q)).abs().max() < 1e-12);
             }
         }
     }
