@@ -23,7 +23,9 @@ fn run(args: &[&str], stdin: Option<&[u8]>) -> Output {
         .spawn()
         .expect("spawn hodo-gateway");
     if let Some(input) = stdin {
-        child.stdin.take().expect("stdin").write_all(input).expect("write stdin");
+        // The binary may exit (e.g. on a bad argument) before reading stdin: a broken pipe here
+        // is not a test failure; the exit code and stderr are checked by the caller.
+        let _ = child.stdin.take().expect("stdin").write_all(input);
     }
     child.wait_with_output().expect("wait")
 }
