@@ -1,0 +1,234 @@
+//! Real-time output on SocketCAN: absolute-deadline pacing, frame conversion, assist input.
+
+use super::{Args, Failure, EXIT_IO};
+use hodo_gateway::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame};
+use hodo_gateway::sim::{Simulator, TruthSample};
+use socketcan::{CanAnyFrame, CanDataFrame, CanFdFrame, CanFdSocket, EmbeddedFrame, ExtendedId, Id, Socket, StandardId};
+use std::io::{self, Write};
+use std::os::fd::AsRawFd;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_sig: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+fn install_signal_handlers() {
+    let handler: extern "C" fn(libc::c_int) = on_signal;
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, handler as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, handler as libc::sighandler_t);
+    }
+}
+
+/// How to create a virtual CAN FD interface.
+pub const VCAN_HINT: &str = "create a virtual CAN FD bus with: ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 up";
+
+/// Open a CAN FD socket, with a clear error when the interface does not exist.
+pub fn open(name: &str) -> Result<CanFdSocket, Failure> {
+    let sock = CanFdSocket::open(name).map_err(|e| {
+        let missing = e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(libc::ENODEV);
+        let msg = if missing {
+            format!("interface `{name}` does not exist ({e}); {VCAN_HINT}")
+        } else {
+            format!("cannot open CAN interface `{name}`: {e} (is it up? {VCAN_HINT})")
+        };
+        Failure::new(EXIT_IO, anyhow::anyhow!(msg))
+    })?;
+    raise_send_buffer(&sock, 1 << 20);
+    sock.set_nonblocking(true).map_err(|e| Failure::new(EXIT_IO, anyhow::anyhow!("`{name}`: set non-blocking: {e}")))?;
+    Ok(sock)
+}
+
+/// Raise `SO_SNDBUF` so that a burst of a sample's frames never meets ENOBUFS (best effort).
+fn raise_send_buffer(sock: &CanFdSocket, bytes: libc::c_int) {
+    let fd = sock.as_raw_fd();
+    // SAFETY: fd is a valid open socket owned by `sock`; the option value is a c_int that lives
+    // across the call and its size is passed.
+    unsafe {
+        libc::setsockopt(
+            fd,
+            libc::SOL_SOCKET,
+            libc::SO_SNDBUF,
+            (&bytes as *const libc::c_int).cast(),
+            core::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        );
+    }
+}
+
+/// Our frame as a socketcan frame.
+pub fn to_socketcan(f: &Frame) -> Option<CanAnyFrame> {
+    let id: Id = match f.id() {
+        CanId::Standard(raw) => Id::Standard(StandardId::new(raw)?),
+        CanId::Extended(raw) => Id::Extended(ExtendedId::new(raw)?),
+    };
+    if f.kind() != FrameKind::Data {
+        return None;
+    }
+    if f.is_fd() {
+        let flags = socketcan::id::FdFlags::from_bits_truncate(f.flags().0 & (FdFlags::BRS | FdFlags::ESI));
+        CanFdFrame::with_flags(id, f.data(), flags).map(CanAnyFrame::Fd)
+    } else {
+        CanDataFrame::new(id, f.data()).map(CanAnyFrame::Normal)
+    }
+}
+
+/// A socketcan data frame as our frame (remote and error frames: `None`).
+pub fn from_socketcan(f: &CanAnyFrame) -> Option<Frame> {
+    let conv = |id: Id| match id {
+        Id::Standard(s) => CanId::Standard(s.as_raw()),
+        Id::Extended(e) => CanId::Extended(e.as_raw()),
+    };
+    match f {
+        CanAnyFrame::Normal(d) => Frame::classic(conv(d.id()), d.data()).ok(),
+        CanAnyFrame::Fd(d) => Frame::fd(conv(d.id()), d.data(), FdFlags(d.flags().bits() & (FdFlags::BRS | FdFlags::ESI))).ok(),
+        _ => None,
+    }
+}
+
+fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: ts is a valid, writable timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+fn sleep_until_ns(deadline: u64) {
+    let ts = libc::timespec { tv_sec: (deadline / 1_000_000_000) as libc::time_t, tv_nsec: (deadline % 1_000_000_000) as libc::c_long };
+    loop {
+        // SAFETY: ts is a valid timespec; the remaining-time pointer may be null with TIMER_ABSTIME.
+        let r = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
+        if r != libc::EINTR || STOP.load(Ordering::Relaxed) {
+            break;
+        }
+    }
+}
+
+struct Bus {
+    name: IfaceName,
+    sock: CanFdSocket,
+}
+
+/// Drift-free pacing against absolute deadlines `start + k · period` on `CLOCK_MONOTONIC`.
+#[derive(Debug, Clone, Copy)]
+pub struct Pacer {
+    start_ns: u64,
+    period_ns: u64,
+    /// Cycles woken more than half a period after their deadline.
+    pub late: u64,
+    /// Worst wake-up lateness (ns).
+    pub worst_late_ns: u64,
+}
+
+impl Pacer {
+    /// First deadline 1 ms from now; `speed` × real time (period `1 ms / speed`).
+    pub fn new(speed: f64) -> Self {
+        let period_ns = (1e6 / speed).round().max(1.0) as u64;
+        Self { start_ns: monotonic_ns() + 1_000_000, period_ns, late: 0, worst_late_ns: 0 }
+    }
+    /// Period (ns).
+    pub fn period_ns(&self) -> u64 {
+        self.period_ns
+    }
+    /// Sleep until the deadline of cycle `k` and record the lateness. A late cycle does not
+    /// shift later deadlines (no drift; the loop catches up).
+    pub fn wait(&mut self, k: u64) {
+        let deadline = self.start_ns + k * self.period_ns;
+        sleep_until_ns(deadline);
+        let lateness = monotonic_ns().saturating_sub(deadline);
+        self.worst_late_ns = self.worst_late_ns.max(lateness);
+        if lateness > self.period_ns / 2 {
+            self.late += 1;
+        }
+    }
+    /// Seconds since the first deadline.
+    pub fn elapsed_s(&self) -> f64 {
+        monotonic_ns().saturating_sub(self.start_ns) as f64 * 1e-9
+    }
+}
+
+/// Run in real time (on the interfaces when `sensor_name` is given, else only pacing the
+/// log/truth output); returns the exit report line.
+pub fn run(
+    sim: &mut Simulator,
+    sensor_name: Option<&str>,
+    args: &Args,
+    samples: u64,
+    mut log: Option<&mut dyn Write>,
+    mut truth: Option<&mut dyn Write>,
+) -> Result<String, Failure> {
+    install_signal_handlers();
+    let opts = *sim.options();
+    let mut buses: Vec<Bus> = Vec::new();
+    if let Some(sensor_name) = sensor_name {
+        buses.push(Bus { name: opts.sensor_iface, sock: open(sensor_name)? });
+        for name in [Some(opts.gateway_iface), opts.truth_iface].into_iter().flatten() {
+            if !buses.iter().any(|b| b.name == name) {
+                buses.push(Bus { name, sock: open(name.as_str())? });
+            }
+        }
+    }
+    let gateway = buses.iter().position(|b| b.name == opts.gateway_iface);
+    if let Some(t) = truth.as_deref_mut() {
+        writeln!(t, "{}", TruthSample::csv_header(sim.joints())).map_err(|e| Failure::new(EXIT_IO, e))?;
+    }
+    let mut pacer = Pacer::new(args.speed);
+    let (mut tx_errors, mut sent, mut done) = (0u64, 0u64, 0u64);
+    let mut frames: Vec<TimedFrame> = Vec::with_capacity(64);
+    for k in 0..samples {
+        if STOP.load(Ordering::Relaxed) {
+            break;
+        }
+        pacer.wait(k);
+        // Assist commands that arrived since the last sample (stamped with simulated time).
+        if let (true, Some(g)) = (args.assist, gateway) {
+            while let Ok(f) = buses[g].sock.read_frame() {
+                if let Some(frame) = from_socketcan(&f) {
+                    sim.handle_frame(&TimedFrame { time: sim.now(), iface: opts.gateway_iface, frame });
+                }
+            }
+        }
+        frames.clear();
+        let row = sim.step(&mut frames);
+        for f in &frames {
+            if let Some(bus) = buses.iter().find(|b| b.name == f.iface) {
+            match to_socketcan(&f.frame) {
+                Some(cf) => match bus.sock.write_frame(&cf) {
+                    Ok(()) => sent += 1,
+                    Err(e) if e.raw_os_error() == Some(libc::EINVAL) && f.frame.is_fd() => {
+                        return Err(Failure::new(
+                            EXIT_IO,
+                            anyhow::anyhow!("`{}` does not accept CAN FD frames ({e}): set its MTU to 72 (ip link set {} mtu 72)", f.iface, f.iface),
+                        ));
+                    }
+                    Err(e) if e.raw_os_error() == Some(libc::ENETDOWN) => {
+                        return Err(Failure::new(EXIT_IO, anyhow::anyhow!("`{}` is down ({e}): ip link set {} up", f.iface, f.iface)));
+                    }
+                    Err(_) => tx_errors += 1,
+                },
+                None => tx_errors += 1,
+            }
+            }
+            if let Some(l) = log.as_deref_mut() {
+                hodo_gateway::candump::write_line(&mut &mut *l, f).map_err(|e| Failure::new(EXIT_IO, e))?;
+            }
+        }
+        if let Some(t) = truth.as_deref_mut() {
+            row.write_csv_row(&mut &mut *t).map_err(|e| Failure::new(EXIT_IO, e))?;
+        }
+        done += 1;
+    }
+    // The last cycle's work ends after its deadline: count the rate over the deadlines kept.
+    let elapsed_s = pacer.elapsed_s();
+    let rate = if elapsed_s > 0.0 { done.saturating_sub(1) as f64 / elapsed_s } else { 0.0 };
+    Ok(format!(
+        "{done} samples {} in {elapsed_s:.3} s: achieved {rate:.1} Hz (target {:.1} Hz, speed {}), late cycles {} (worst {:.0} µs late), {sent} frames sent, {tx_errors} send errors",
+        sensor_name.map_or_else(|| "paced (no interface)".to_string(), |n| format!("on {n}")),
+        1e9 / pacer.period_ns() as f64,
+        args.speed,
+        pacer.late,
+        pacer.worst_late_ns as f64 * 1e-3
+    ))
+}
