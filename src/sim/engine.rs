@@ -361,6 +361,13 @@ impl Engine {
         let se_noise = self.spec.sensors.accel_noise_mps2;
         let vib_w = self.spec.sensors.vibration_excitation_mps2;
         let mut tau_d = JointVector::zeros();
+        // White excitation of the structural modes: drawn per sample, held over its sub-steps.
+        let mut vib_excite = [0.0; MAX_JOINTS];
+        if vib_w > 0.0 {
+            for w in vib_excite.iter_mut().take(n) {
+                *w = vib_w * self.acc_rng.normal();
+            }
+        }
         for j in 0..self.substeps {
             let t = t_k + j as f64 * self.h;
             let mut inp = self.inputs(t);
@@ -376,8 +383,7 @@ impl Engine {
             let kin = self.plant.dynamics.kinematics(&trig, &self.state.dq, &k1.dq, true);
             for i in 0..n {
                 let a = kin.point_proper_accel(i, self.accel[i].radius_m);
-                let w = if vib_w > 0.0 { vib_w * self.acc_rng.normal() } else { 0.0 };
-                let v = self.vib[i].step(self.h, a[0], w);
+                let v = self.vib[i].step(self.h, a[0], vib_excite[i]);
                 let input = [a[0] + v, a[1] + 0.5 * v, 0.0];
                 for ax in 0..3 {
                     self.hp[i][ax].step(input[ax]);

@@ -211,17 +211,44 @@ impl Dynamics {
         tau
     }
 
-    /// Mass matrix `M(q)` (inactive diagonal 1).
+    /// Mass matrix `M(q)` (inactive diagonal 1), in closed form:
+    /// `M = Σ_i (m_i J_iᵀ J_i + I_i 1_{a,b ≤ i}) + m_p J_eᵀ J_e`, with column `k ≤ i` of the
+    /// Jacobian of a point at distance `c` on link `i` equal to `Σ_{j=k}^{i−1} l_j u⊥(θ_j) + c u⊥(θ_i)`.
     pub fn mass_matrix(&self, trig: &Trig) -> Matrix3<f64> {
-        let mut m = Matrix3::identity();
-        let z = JointVector::zeros();
-        for c in 0..self.n {
-            let mut e = JointVector::zeros();
-            e[c] = 1.0;
-            let col = self.inverse(trig, &z, &e, false);
-            for r in 0..self.n {
-                m[(r, c)] = col[r];
+        let mut m = Matrix3::zeros();
+        let perp = |i: usize| Vector2::new(-trig.u[i].y, trig.u[i].x);
+        let mut add_point = |m: &mut Matrix3<f64>, mass: f64, i: usize, c: f64| {
+            if mass == 0.0 {
+                return;
             }
+            let mut cols = [Vector2::zeros(); MAX_JOINTS];
+            let mut v = c * perp(i);
+            cols[i] = v;
+            for k in (0..i).rev() {
+                v += self.len[k] * perp(k);
+                cols[k] = v;
+            }
+            for a in 0..=i {
+                for b in 0..=a {
+                    let d = mass * cols[a].dot(&cols[b]);
+                    m[(a, b)] += d;
+                    if a != b {
+                        m[(b, a)] += d;
+                    }
+                }
+            }
+        };
+        for i in 0..self.n {
+            add_point(&mut m, self.mass[i], i, self.com[i]);
+            for a in 0..=i {
+                for b in 0..=i {
+                    m[(a, b)] += self.inertia[i];
+                }
+            }
+        }
+        add_point(&mut m, self.payload_kg, self.n - 1, self.len[self.n - 1]);
+        for k in self.n..MAX_JOINTS {
+            m[(k, k)] = 1.0;
         }
         m
     }
@@ -250,10 +277,37 @@ impl Dynamics {
     }
 }
 
-/// Solve a symmetric positive definite 3×3 (n×n block) system by Cholesky; `None` if not SPD.
+/// Solve `M x = rhs` for a symmetric positive definite 3×3 `M` by an unrolled `L D Lᵀ`
+/// factorisation (no square roots); `None` if a pivot is not positive or not finite.
 #[inline]
 pub fn solve_spd(m: &Matrix3<f64>, rhs: &JointVector) -> Option<JointVector> {
-    m.cholesky().map(|c| c.solve(rhs))
+    let d0 = m[(0, 0)];
+    if !(d0 > 0.0) {
+        return None;
+    }
+    let l10 = m[(1, 0)] / d0;
+    let l20 = m[(2, 0)] / d0;
+    let d1 = m[(1, 1)] - l10 * l10 * d0;
+    if !(d1 > 0.0) {
+        return None;
+    }
+    let l21 = (m[(2, 1)] - l20 * l10 * d0) / d1;
+    let d2 = m[(2, 2)] - l20 * l20 * d0 - l21 * l21 * d1;
+    if !(d2 > 0.0) {
+        return None;
+    }
+    let y0 = rhs[0];
+    let y1 = rhs[1] - l10 * y0;
+    let y2 = rhs[2] - l20 * y0 - l21 * y1;
+    let x2 = y2 / d2;
+    let x1 = y1 / d1 - l21 * x2;
+    let x0 = y0 / d0 - l10 * x1 - l20 * x2;
+    let x = JointVector::new(x0, x1, x2);
+    if x.iter().all(|v| v.is_finite()) {
+        Some(x)
+    } else {
+        None
+    }
 }
 
 /// Series-elastic actuator and controller parameters (per joint; entries `≥ n` ignored).
@@ -498,6 +552,10 @@ mod tests {
                 assert!((reference - ours).abs().max() < 1e-9 * (1.0 + reference.abs().max()), "{reference} vs {ours}");
                 let mm = d.mass_matrix(&tr);
                 assert!((mm - model.mass_matrix(&q)).abs().max() < 1e-10);
+                // The L D Lᵀ solve agrees with nalgebra's Cholesky.
+                let x = solve_spd(&mm, &reference).expect("spd");
+                let x_ref = mm.cholesky().expect("spd").solve(&reference);
+                assert!((x - x_ref).abs().max() < 1e-9 * (1.0 + x_ref.abs().max()), "{x} vs {x_ref}");
                 let j = d.jacobian(&tr);
                 assert!((j - model.jacobian(&q)).abs().max() < 1e-12);
             }

@@ -265,7 +265,7 @@ pub struct SensorSpec {
     pub vibration_zeta: f64,
     /// Coupling κ from tangential acceleration to the mode.
     pub vibration_coupling: f64,
-    /// White excitation of the mode (m/s² rms per internal step).
+    /// White excitation of the mode (m/s² rms, drawn per 1 kHz sample).
     pub vibration_excitation_mps2: f64,
     /// Bus time of the first frame after the sample instant (µs).
     pub latency_us: f64,
@@ -293,7 +293,7 @@ impl Default for SensorSpec {
             vibration_hz: vec![55.0, 65.0, 75.0],
             vibration_zeta: 0.02,
             vibration_coupling: 0.02,
-            vibration_excitation_mps2: 0.0005,
+            vibration_excitation_mps2: 0.002,
             latency_us: 50.0,
             frame_spacing_us: 40.0,
             jitter_us: 20.0,

@@ -33,16 +33,28 @@ fn engine_60s() {
     }
 }
 
+/// CPU time of this thread (s): on a shared, overloaded machine wall time overstates the cost.
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: ts is a valid, writable timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
 fn bench(c: &mut Criterion) {
-    // One timed run up front for the headline figure.
-    let t0 = Instant::now();
+    // One timed run up front for the headline figure (wall and CPU time).
+    let (t0, c0) = (Instant::now(), thread_cpu_s());
     let bytes = log_60s();
-    let el = t0.elapsed().as_secs_f64();
-    println!("vcan-sim: 60 s of case2-faults (3-link, all sensor models) into a {bytes}-byte candump log in {el:.3} s = {:.1}× real time (requirement ≥ 60×)", SECONDS / el);
-    let t0 = Instant::now();
+    let (el, cpu) = (t0.elapsed().as_secs_f64(), thread_cpu_s() - c0);
+    println!(
+        "vcan-sim: 60 s of case2-faults (3-link, all sensor models) into a {bytes}-byte candump log: wall {el:.3} s = {:.1}× real time, CPU {cpu:.3} s = {:.1}× real time (requirement ≥ 60×)",
+        SECONDS / el,
+        SECONDS / cpu
+    );
+    let (t0, c0) = (Instant::now(), thread_cpu_s());
     engine_60s();
-    let el_e = t0.elapsed().as_secs_f64();
-    println!("vcan-sim: engine only (plant + sensors, no frames): {el_e:.3} s = {:.1}× real time", SECONDS / el_e);
+    let (el_e, cpu_e) = (t0.elapsed().as_secs_f64(), thread_cpu_s() - c0);
+    println!("vcan-sim: engine only (plant + sensors, no frames): wall {el_e:.3} s = {:.1}×, CPU {cpu_e:.3} s = {:.1}× real time", SECONDS / el_e, SECONDS / cpu_e);
     let mut g = c.benchmark_group("sim");
     g.sample_size(10).measurement_time(Duration::from_secs(8)).warm_up_time(Duration::from_secs(1));
     g.bench_function("case2_faults_60s_to_log", |b| b.iter(|| black_box(log_60s())));
