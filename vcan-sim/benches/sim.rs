@@ -11,15 +11,15 @@ use std::time::{Duration, Instant};
 
 const SECONDS: f64 = 60.0;
 
-fn scenario() -> Scenario {
-    // case2 (human torques) with the typical faults: every sensor model and fault path runs.
-    let mut s = Scenario::builtin("case2-faults").unwrap_or_else(|e| panic!("{e}"));
-    s.spec.sensors.encoder_warning_rate = 1e-4;
-    s
+fn scenario(name: &str) -> Scenario {
+    // case2: human torques, every sensor model (encoder quantization + noise, piezo high-pass,
+    // structural vibration, accelerometer noise, bus latency and jitter); case2-faults adds
+    // every fault path.
+    Scenario::builtin(name).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn log_60s() -> usize {
-    let mut sim = Simulator::new(&scenario(), 1).unwrap_or_else(|e| panic!("{e}"));
+fn log_60s(name: &str) -> usize {
+    let mut sim = Simulator::new(&scenario(name), 1).unwrap_or_else(|e| panic!("{e}"));
     let mut log: Vec<u8> = Vec::with_capacity(40 << 20);
     let samples = vcan_sim::samples_for(SECONDS);
     vcan_sim::simulate_offline(&mut sim, samples, Some(&mut log), None).unwrap_or_else(|e| panic!("{e}"));
@@ -27,7 +27,7 @@ fn log_60s() -> usize {
 }
 
 fn engine_60s() {
-    let mut e = Engine::new(&scenario().spec, 1).unwrap_or_else(|e| panic!("{e}"));
+    let mut e = Engine::new(&scenario("case2").spec, 1).unwrap_or_else(|e| panic!("{e}"));
     for _ in 0..vcan_sim::samples_for(SECONDS) {
         black_box(e.step_sample());
     }
@@ -42,22 +42,25 @@ fn thread_cpu_s() -> f64 {
 }
 
 fn bench(c: &mut Criterion) {
-    // One timed run up front for the headline figure (wall and CPU time).
-    let (t0, c0) = (Instant::now(), thread_cpu_s());
-    let bytes = log_60s();
-    let (el, cpu) = (t0.elapsed().as_secs_f64(), thread_cpu_s() - c0);
-    println!(
-        "vcan-sim: 60 s of case2-faults (3-link, all sensor models) into a {bytes}-byte candump log: wall {el:.3} s = {:.1}× real time, CPU {cpu:.3} s = {:.1}× real time (requirement ≥ 60×)",
-        SECONDS / el,
-        SECONDS / cpu
-    );
+    // One timed run up front for the headline figures (wall and CPU time).
+    for name in ["case2", "case2-faults"] {
+        let (t0, c0) = (Instant::now(), thread_cpu_s());
+        let bytes = log_60s(name);
+        let (el, cpu) = (t0.elapsed().as_secs_f64(), thread_cpu_s() - c0);
+        println!(
+            "vcan-sim: 60 s of {name} (3-link, all sensor models) into a {bytes}-byte candump log: wall {el:.3} s = {:.1}× real time, CPU {cpu:.3} s = {:.1}× real time (requirement ≥ 60×)",
+            SECONDS / el,
+            SECONDS / cpu
+        );
+    }
     let (t0, c0) = (Instant::now(), thread_cpu_s());
     engine_60s();
     let (el_e, cpu_e) = (t0.elapsed().as_secs_f64(), thread_cpu_s() - c0);
     println!("vcan-sim: engine only (plant + sensors, no frames): wall {el_e:.3} s = {:.1}×, CPU {cpu_e:.3} s = {:.1}× real time", SECONDS / el_e, SECONDS / cpu_e);
     let mut g = c.benchmark_group("sim");
     g.sample_size(10).measurement_time(Duration::from_secs(8)).warm_up_time(Duration::from_secs(1));
-    g.bench_function("case2_faults_60s_to_log", |b| b.iter(|| black_box(log_60s())));
+    g.bench_function("case2_60s_to_log", |b| b.iter(|| black_box(log_60s("case2"))));
+    g.bench_function("case2_faults_60s_to_log", |b| b.iter(|| black_box(log_60s("case2-faults"))));
     g.bench_function("engine_60s", |b| b.iter(engine_60s));
     g.finish();
 }
