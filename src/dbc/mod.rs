@@ -1,11 +1,53 @@
 //! The one DBC codec: parse DBC text once (with `can-dbc`) into precomputed per-signal layouts,
 //! then decode and encode frames with no heap allocation.
 //!
-//! API CONTRACT (stubs; the foundation issue fills the bodies — keep these signatures):
-//! - [`Database::parse`] / [`Database::load`] / [`Database::builtin`] build a database once.
-//! - [`Database::message_by_id`] / [`Database::message_by_name`] find a [`Message`].
+//! # API
+//! - [`Database::parse`] / [`Database::load`] / [`Database::builtin`] build a database once;
+//!   [`Catalogue`] searches several (one per bus) together.
+//! - [`Database::message_by_id`] (binary search over a sorted id table) /
+//!   [`Database::message_index_by_id`] / [`Database::message_by_name`] find a [`Message`].
 //! - [`Message::signal`] resolves a signal name to a [`SignalId`] once at start-up; the hot path
-//!   then calls [`Message::decode_signal`] / [`MessageEncoder::set`] by id.
+//!   then calls [`Message::decode_signal`] / [`Message::decode_all`] / [`MessageEncoder::set`]
+//!   by id. [`Message::fmt_decoded`] and [`Database::fmt_cantools`] print a frame exactly as
+//!   `cantools decode --single-line` does (for `dump`); [`SignalFilter`] does the
+//!   `Message` / `Message.signal` glob filters.
+//!
+//! ```
+//! use hodo_gateway::dbc::Database;
+//! let dbs = Database::builtin().unwrap();
+//! let est = dbs[1].message_by_name("Joint1_Estimates").unwrap();
+//! let hodo = est.signal("HodoAccel").unwrap();
+//! let mut e = est.encoder();
+//! e.set(hodo, -1.5).unwrap();
+//! let frame = e.frame();
+//! assert_eq!(est.decode_signal(&frame, hodo), Ok(Some(-1.5)));
+//! let mut line = String::new();
+//! dbs[1].fmt_cantools(&frame, false, &mut line).unwrap();
+//! assert!(line.starts_with(" Joint1_Estimates(HodoAccelRaw: 0.0 rad/s^2, HodoAccel: -1.5 rad/s^2,"));
+//! ```
+//!
+//! # Semantics (checked against cantools 45, `tests/dbc_cantools.rs`)
+//! - Layouts: Intel and Motorola byte order (DBC start-bit conventions, see `layout`), 1..=64
+//!   bits at any bit position, signed (two's complement) or unsigned, IEEE float32/float64 via
+//!   `SIG_VALTYPE_`, scale/offset, value tables, simple (`M`/`mN`) and extended
+//!   (`SG_MUL_VAL_`, nested `mNM`) multiplexing. A multiplexed signal whose page is not selected
+//!   decodes as `Ok(None)`.
+//! - Ids: DBC id bit 31 set = 29-bit extended id; `0x301` standard and `0x00000301` extended are
+//!   different messages. Frame format from `VFrameFormat` (`StandardCAN_FD`/`ExtendedCAN_FD` =
+//!   CAN FD), bit rate switch from `CANFD_BRS` (default on), period from `GenMsgCycleTime`,
+//!   bus facts from `DBName`, `BusType`, `Baudrate`, `BaudrateCANFD`.
+//! - Decoding: physical = raw · factor + offset in f64 (the raw value itself when factor = 1 and
+//!   offset = 0), bit-identical to cantools. Remote and error frames and frames shorter than the
+//!   DBC length are typed errors; longer frames decode from the declared bytes.
+//! - Encoding rounds like cantools, i.e. Python's `round`: **to nearest, ties to even**
+//!   (`2.5 → 2`, `3.5 → 4`) — not ties away from zero. Out of the raw field or of the DBC range
+//!   (when min < max, with cantools' tolerance of |factor|·1e-6; value-table entries exempt) is
+//!   [`EncodeError::OutOfRange`], never wrapped. Float32 signals round the f64 to the nearest
+//!   f32. See [`MessageEncoder::set`].
+//! - Load-time checks: syntax errors name the file, line and column; signals beyond the
+//!   message, overlapping signals, duplicate ids or names, classic frames over 8 bytes, FD
+//!   lengths that are no DLC length, ids that do not fit 11/29 bits are [`DbcError::Invalid`]
+//!   naming the message and signal.
 
 mod build;
 pub mod catalogue;
@@ -264,8 +306,11 @@ impl Signal {
         let raw = if self.identity { value } else { (value - self.offset) / self.factor };
         match self.kind {
             ValueKind::Integer => {
-                if !value.is_finite() || !raw.is_finite() {
+                if !value.is_finite() {
                     return Err(EncodeError::NotFinite);
+                }
+                if !raw.is_finite() {
+                    return Err(out_of_range());
                 }
                 let raw = raw.round_ties_even();
                 let in_table = raw.abs() < 9.2e18 && self.choice_name(raw as i64).is_some();
@@ -473,11 +518,12 @@ impl Database {
             return write!(w, " Wrong data size: {} instead of {} bytes", frame.len(), m.len);
         }
         if let Some((expected, got)) = m.bad_multiplexer(frame.data()) {
+            // cantools: "expected multiplexer id 0, 1 or 2, but got 5" (sorted page values).
             w.write_str(" expected multiplexer id ")?;
-            let vals = &m.signals[expected.0].mux_values_of_switch(m, expected);
-            for (i, v) in vals.iter().enumerate() {
+            let count = m.mux_values(expected).count();
+            for (i, v) in m.mux_values(expected).enumerate() {
                 if i > 0 {
-                    w.write_str(if i + 1 == vals.len() { " or " } else { ", " })?;
+                    w.write_str(if i + 1 == count { " or " } else { ", " })?;
                 }
                 write!(w, "{v}")?;
             }
@@ -488,23 +534,6 @@ impl Database {
             Ok(()) => Ok(()),
             Err(_) => Err(fmt::Error),
         }
-    }
-}
-
-impl Signal {
-    /// Distinct single values of `switch` that select some signal of `m`, sorted (for the
-    /// cantools multiplexer error text).
-    fn mux_values_of_switch(&self, m: &Message, switch: SignalId) -> Vec<u64> {
-        let mut v: Vec<u64> = m
-            .signals
-            .iter()
-            .filter_map(|s| s.multiplexed_by.as_ref())
-            .filter(|c| c.switch == switch)
-            .flat_map(|c| c.ranges.iter().flat_map(|&(lo, hi)| lo..=hi.min(lo.saturating_add(4096))))
-            .collect();
-        v.sort_unstable();
-        v.dedup();
-        v
     }
 }
 
@@ -529,6 +558,26 @@ impl Message {
             FrameKind::Data if frame.len() < self.len => Err(DecodeError::WrongLength { got: frame.len(), expected: self.len }),
             FrameKind::Data => Ok(()),
         }
+    }
+
+    /// The distinct switch values (ascending) that select some page of multiplexor `switch`.
+    /// No allocation: each step finds the next larger value over all ranges.
+    fn mux_values(&self, switch: SignalId) -> impl Iterator<Item = u64> + '_ {
+        let mut next: Option<u64> = Some(0);
+        core::iter::from_fn(move || {
+            let from = next?;
+            let v = self
+                .signals
+                .iter()
+                .filter_map(|s| s.multiplexed_by.as_ref())
+                .filter(|c| c.switch == switch)
+                .flat_map(|c| c.ranges.iter())
+                .filter(|&&(_, hi)| hi >= from)
+                .map(|&(lo, _)| lo.max(from))
+                .min();
+            next = v.and_then(|x| x.checked_add(1));
+            v
+        })
     }
 
     /// Whether signal `sig` is present in this payload (its multiplexor chain selects it).
