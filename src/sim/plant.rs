@@ -217,7 +217,7 @@ impl Dynamics {
     pub fn mass_matrix(&self, trig: &Trig) -> Matrix3<f64> {
         let mut m = Matrix3::zeros();
         let perp = |i: usize| Vector2::new(-trig.u[i].y, trig.u[i].x);
-        let mut add_point = |m: &mut Matrix3<f64>, mass: f64, i: usize, c: f64| {
+        let add_point = |m: &mut Matrix3<f64>, mass: f64, i: usize, c: f64| {
             if mass == 0.0 {
                 return;
             }
