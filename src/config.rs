@@ -11,6 +11,7 @@
 
 use crate::dbc::{Database, DbcError, BUILTIN_DBC};
 use crate::estimator::{EstimatorConfig, EstimatorParams, ParamError};
+use crate::force::{ForceConfig, ForceParamError, ForceParams};
 use crate::frame::IfaceName;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -64,6 +65,15 @@ pub enum ConfigError {
         #[source]
         source: DbcError,
     },
+    /// The `[force]` table failed validation.
+    #[error("{origin}: {source}")]
+    Force {
+        /// Config file path.
+        origin: String,
+        /// The force module's error (dotted path and what was expected).
+        #[source]
+        source: ForceParamError,
+    },
     /// The `[estimator]` table failed validation.
     #[error("{origin}: estimator.{source}")]
     Estimator {
@@ -97,6 +107,9 @@ pub struct GatewayConfig {
     /// Robot model, calibrations, gains and filters; `None` = the built-in robot.
     #[serde(default)]
     pub estimator: Option<EstimatorConfig>,
+    /// Robust interaction-force estimator, NDOB baseline and assist mode (`[force]`).
+    #[serde(default)]
+    pub force: ForceConfig,
 }
 
 /// `[interfaces]`: bus name → network interface.
@@ -305,6 +318,7 @@ impl Default for GatewayConfig {
             realtime: RealtimeConfig::default(),
             roles: RolesConfig::default(),
             estimator: None,
+            force: ForceConfig::default(),
         }
     }
 }
@@ -436,6 +450,11 @@ impl ValidatedConfig {
             });
         }
         Ok(estimator)
+    }
+
+    /// Validate `[force]` for the estimator's robot model and sample period.
+    pub fn force_params(&self, estimator: &EstimatorParams) -> Result<ForceParams, ConfigError> {
+        ForceParams::from_config(&self.config.force, &estimator.model, estimator.dt_s).map_err(|source| ConfigError::Force { origin: self.origin.clone(), source })
     }
 }
 

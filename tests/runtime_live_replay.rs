@@ -43,7 +43,7 @@ fn replay_bytes(params: &GatewayParams, log: &str) -> (Vec<u8>, hodo_gateway::co
 fn live_frames(params: &GatewayParams, frames: Vec<TimedFrame>, inject: impl Fn(usize) -> Option<BusEvent> + Send + 'static) -> (Vec<TimedFrame>, hodo_gateway::core::GatewayStats, live::LiveSummary) {
     let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().expect("runtime");
     rt.block_on(async move {
-        let (mut bus, mut peer) = mem_bus(256);
+        let (mut bus, peer) = mem_bus(256);
         let (_ctl_tx, mut ctl_rx) = tokio::sync::mpsc::channel::<Control>(4);
         let mut gw = Gateway::new(params);
         let sender = tokio::spawn(async move {
@@ -56,24 +56,15 @@ fn live_frames(params: &GatewayParams, frames: Vec<TimedFrame>, inject: impl Fn(
                     tokio::task::yield_now().await;
                 }
             }
-            peer
+            // Closing the bus ends the live loop (which then flushes the open cycles).
+            peer.close()
         });
         let opts = LiveOptions { stats_interval: None, ..LiveOptions::default() };
-        // The sender keeps `peer` alive until it has sent everything; then dropping it closes
-        // the bus and the loop flushes.
-        let run = live::run(&mut gw, &mut bus, &opts, &mut ctl_rx);
-        let (summary, peer) = tokio::join!(run, async {
-            let mut p = sender.await.expect("sender");
-            // Collect nothing here; drop to close the bus.
-            let mut got = Vec::new();
-            while let Ok(f) = p.rx_out.try_recv() {
-                got.push(f);
-            }
-            (p, got)
-        });
-        let (mut p, mut got) = peer;
+        let summary = live::run(&mut gw, &mut bus, &opts, &mut ctl_rx).await;
+        let mut rx = sender.await.expect("sender");
         drop(bus);
-        while let Some(f) = p.rx_out.recv().await {
+        let mut got = Vec::new();
+        while let Some(f) = rx.recv().await {
             got.push(f);
         }
         (got, *gw.stats(), summary)

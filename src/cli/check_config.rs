@@ -1,10 +1,116 @@
-//! `hodo-gateway check-config` (stub: to be filled by its issue).
+//! `hodo-gateway check-config [FILE]`: validate a config (the embedded default when no file is
+//! given) without running, and print what was derived: interfaces, DBC files and the resolved
+//! role map, cycle timing, the HODO Hurwitz report per joint, the output Butterworth
+//! coefficients, the robust-force gain (LMI) report. Exit 0 when every check passes, 1 when a
+//! check fails, 3 when the config is invalid.
+
+use super::{config_error, EXIT_CHECK_FAILED, EXIT_OK};
+use hodo_gateway::config::load_validated;
+use hodo_gateway::core::CoreParams;
+use std::fmt::Write as _;
+use std::path::PathBuf;
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Config file (TOML); the embedded default when omitted.
+    pub file: Option<PathBuf>,
+}
 
 /// Run the subcommand; returns the exit code.
-pub fn run(_args: Args) -> anyhow::Result<u8> {
-    anyhow::bail!("`check-config` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<u8> {
+    let v = load_validated(args.file.as_deref()).map_err(config_error)?;
+    let core = CoreParams::from_validated(&v).map_err(|e| config_error(hodo_gateway::config::ConfigError::Invalid { origin: v.origin.clone(), key: "roles".into(), what: e.to_string() }))?;
+    let est = v.estimator_params().map_err(config_error)?;
+    let force = v.force_params(&est).map_err(config_error)?;
+    let c = &v.config;
+    let mut s = String::new();
+    let mut failed = Vec::new();
+    let _ = writeln!(s, "config: {} — valid", v.origin);
+    let _ = writeln!(s, "interfaces: sensors = {}, gateway = {}", v.sensors_iface, v.gateway_iface);
+    for (bus, db) in [("sensors", &v.sensors_db), ("gateway", &v.gateway_db)] {
+        let b = &db.bus;
+        let _ = writeln!(
+            s,
+            "dbc {bus}: {} ({}, {} messages, {} kbit/s{})",
+            db.origin,
+            b.name,
+            db.messages.len(),
+            b.bitrate / 1000,
+            b.data_bitrate.map_or(String::new(), |d| format!(", FD data {} kbit/s", d / 1000))
+        );
+    }
+    let _ = writeln!(s, "roles:");
+    for (j, r) in c.roles.joints.iter().enumerate() {
+        let id = |n: &str| v.sensors_db.message_by_name(n).map_or("?".to_string(), |m| format!("0x{:X}", m.id.raw()));
+        let oid = v.gateway_db.message_by_name(&r.estimates).map_or("?".to_string(), |m| format!("0x{:X}", m.id.raw()));
+        let _ = writeln!(
+            s,
+            "  joint {}: motor {} ({}), link {} ({}), accelerometer {} ({}) -> {} ({})",
+            j + 1,
+            r.motor_encoder,
+            id(&r.motor_encoder),
+            r.link_encoder,
+            id(&r.link_encoder),
+            r.accelerometer,
+            id(&r.accelerometer),
+            r.estimates,
+            oid
+        );
+    }
+    let _ = writeln!(s, "  outputs per cycle: {} frames; status `{}` every {} ms", core.frames_per_cycle(), c.roles.status, c.cycle.status_period_ms);
+    let _ = writeln!(
+        s,
+        "cycle: sample period {} µs, bounded wait {} µs, staleness watchdog {} ms",
+        c.cycle.sample_period_us, c.cycle.bounded_wait_us, c.cycle.stale_timeout_ms
+    );
+    let _ = writeln!(
+        s,
+        "estimator: {} joints, dt = {} s (fs = {} Hz)",
+        est.joints,
+        est.dt_s,
+        1.0 / est.dt_s
+    );
+    let _ = writeln!(s, "HODO Appendix check (A(e1) of eq. 28 Hurwitz over 0 < |e1| <= L1):");
+    for (j, h) in est.hurwitz.iter().enumerate().take(est.joints) {
+        let _ = writeln!(
+            s,
+            "  joint {}: {} — worst Re(eig) = {:.4e} at |e1| = {:.4} rad/s, min Routh margin {:.4e}, L1 = {} rad/s, {} samples",
+            j + 1,
+            if h.hurwitz { "Hurwitz" } else { "NOT Hurwitz" },
+            h.worst_real_part,
+            h.worst_at_e1,
+            h.min_routh_margin,
+            h.l1_rad_s,
+            h.samples
+        );
+        if !h.hurwitz {
+            failed.push(format!("HODO gains of joint {} are not Hurwitz over |e1| <= L1", j + 1));
+        }
+    }
+    let f = &est.output_filter;
+    let _ = writeln!(s, "output Butterworth low-pass, {} second-order sections [b0 b1 b2 a0 a1 a2]:", f.n_sections);
+    for sec in f.sections.iter().take(f.n_sections) {
+        let _ = writeln!(s, "  [{}]", sec.iter().map(|x| format!("{x:+.12e}")).collect::<Vec<_>>().join(" "));
+    }
+    if force.robust_enabled {
+        let r = force.gain_report();
+        let _ = write!(s, "{r}");
+        if !r.all_ok() {
+            failed.push("robust force gains fail the Theorem 2 check".into());
+        }
+    } else {
+        let _ = writeln!(s, "robust force estimator: disabled (force.robust.enabled = false)");
+    }
+    let _ = writeln!(s, "bus load: see `hodo-gateway busload` (worst case of the DBC catalogue at its bitrates)");
+    print!("{s}");
+    if failed.is_empty() {
+        println!("check-config: all checks passed");
+        Ok(EXIT_OK)
+    } else {
+        for f in &failed {
+            println!("check-config: FAILED: {f}");
+        }
+        Ok(EXIT_CHECK_FAILED)
+    }
 }

@@ -50,6 +50,10 @@ impl MemPeer {
     pub async fn event(&self, ev: BusEvent) -> bool {
         self.tx.send(ev).await.is_ok()
     }
+    /// Close the bus (the gateway sees [`BusEvent::Closed`]) and keep the gateway's output.
+    pub fn close(self) -> mpsc::UnboundedReceiver<TimedFrame> {
+        self.rx_out
+    }
     /// Advance the clock without a frame (time passes on a silent bus).
     pub fn advance_to(&self, t: Timestamp) {
         self.clock.fetch_max(t.as_nanos(), Ordering::SeqCst);
