@@ -96,6 +96,9 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     if force.robust_enabled {
         let r = force.gain_report();
         let _ = write!(s, "{r}");
+        if !s.ends_with('\n') {
+            s.push('\n');
+        }
         if !r.all_ok() {
             failed.push("robust force gains fail the Theorem 2 check".into());
         }
