@@ -84,6 +84,7 @@ pub use histogram::LatencyHistogram;
 use crate::config::{ConfigError, ValidatedConfig};
 use crate::dbc::{crc::crc8_j1850, Database, EncodeError, Message, MessageEncoder, SignalId};
 use crate::estimator::{AccelSample, CycleInput, CycleOutput, EncoderSample, EstimatorParams, EstimatorState};
+use crate::force::{AssistState, AssistTorques, ForceParams, NumDiff, RobustInput, RobustState};
 use crate::frame::{CanId, FrameKind, IfaceName, TimedFrame, Timestamp};
 use crate::model::MAX_JOINTS;
 
@@ -208,6 +209,18 @@ struct ForceRole {
 }
 
 #[derive(Debug, Clone)]
+struct AssistRole {
+    message: Message,
+    /// Joint1Torque .. Joint3Torque.
+    torque: [SignalId; MAX_JOINTS],
+    active: SignalId,
+    phase: SignalId,
+    limited: SignalId,
+    counter: SignalId,
+    crc: SignalId,
+}
+
+#[derive(Debug, Clone)]
 struct StatusRole {
     message: Message,
     cycle_counter: SignalId,
@@ -241,7 +254,8 @@ pub struct CoreParams {
     /// Staleness watchdog timeout (ns).
     pub stale_timeout_ns: u64,
     inputs: Vec<InputRole>,
-    assist_enable: Option<(CanId, usize)>,
+    assist_enable: Option<(CanId, usize, Option<Message>, SignalId)>,
+    assist_cmd: Option<AssistRole>,
     estimates: Vec<EstimatesRole>,
     force: ForceRole,
     status: StatusRole,
@@ -362,7 +376,18 @@ impl CoreParams {
             counter,
             crc,
         };
-        let assist_enable = gdb.message_by_name(&r.assist_enable).map(|m| (m.id, m.len));
+        let assist_enable = gdb.message_by_name(&r.assist_enable).map(|m| {
+            let en = m.signal("Enable").unwrap_or(SignalId(usize::MAX));
+            (m.id, m.len, Some(m.clone()), en)
+        });
+        let assist_cmd = match gdb.message_by_name(&r.assist_command) {
+            Some(m) => {
+                let torque = sigs(m, "assist_command", ["Joint1Torque", "Joint2Torque", "Joint3Torque"])?;
+                let [active, phase, limited, counter, crc] = sigs(m, "assist_command", ["Active", "Phase", "Limited", "Counter", "Crc"])?;
+                Some(AssistRole { message: m.clone(), torque, active, phase, limited, counter, crc })
+            }
+            None => None,
+        };
         let c = &cfg.cycle;
         Ok(Self {
             gateway_iface: v.gateway_iface,
@@ -373,6 +398,7 @@ impl CoreParams {
             stale_timeout_ns: c.stale_timeout_ms * 1_000_000,
             inputs,
             assist_enable,
+            assist_cmd,
             estimates,
             force,
             status,
@@ -390,20 +416,24 @@ impl CoreParams {
     }
 }
 
-/// Everything the gateway needs: core timing/roles and the estimator parameters.
+/// Everything the gateway needs: core timing/roles, the estimator and the force parameters.
 #[derive(Debug, Clone)]
 pub struct GatewayParams {
     /// Timing and role map.
     pub core: CoreParams,
     /// Estimator parameters.
     pub estimator: EstimatorParams,
+    /// Robust force estimator and assist mode (`[force]`).
+    pub force: ForceParams,
 }
 
 impl GatewayParams {
     /// From a validated config.
     pub fn from_validated(v: &ValidatedConfig) -> Result<Self, ConfigError> {
         let core = CoreParams::from_validated(v).map_err(|e| ConfigError::Invalid { origin: v.origin.clone(), key: "roles".into(), what: e.to_string() })?;
-        Ok(Self { core, estimator: v.estimator_params()? })
+        let estimator = v.estimator_params()?;
+        let force = v.force_params(&estimator)?;
+        Ok(Self { core, estimator, force })
     }
 }
 
@@ -591,11 +621,24 @@ fn flag(enc: &mut MessageEncoder<'_>, s: SignalId, b: bool) -> Result<(), Encode
     enc.set_raw(s, i64::from(b)).map(|_| ())
 }
 
+/// The robust force estimator and the assist state machine (paper 002), run after the
+/// estimator each cycle when `force.robust.enabled`.
+#[derive(Debug, Clone)]
+struct ForceChannel {
+    p: ForceParams,
+    robust: RobustState,
+    assist: AssistState,
+    numdiff: NumDiff,
+}
+
 /// The sans-IO gateway state machine (see the module doc).
 #[derive(Debug)]
 pub struct Gateway<E = PipelineEstimator> {
     p: CoreParams,
     est: E,
+    force: Option<ForceChannel>,
+    assist_active: bool,
+    assist_inhibited: bool,
     open: [Option<OpenCycle>; OPEN_CYCLES],
     last_closed: Option<(u8, Timestamp)>,
     last_counter: [Option<u8>; MAX_SLOTS],
@@ -607,6 +650,7 @@ pub struct Gateway<E = PipelineEstimator> {
     window_worst_latency_ns: u64,
     hist: LatencyHistogram,
     status_counter: u8,
+    assist_counter: u8,
     last_joint_valid: [bool; MAX_JOINTS],
     last_force_valid: bool,
     iface_down: bool,
@@ -617,7 +661,12 @@ pub struct Gateway<E = PipelineEstimator> {
 impl Gateway<PipelineEstimator> {
     /// A fresh gateway with the real estimation pipeline.
     pub fn new(params: &GatewayParams) -> Self {
-        Self::with_estimator(&params.core, PipelineEstimator::new(&params.estimator))
+        let mut gw = Self::with_estimator(&params.core, PipelineEstimator::new(&params.estimator));
+        if params.force.robust_enabled {
+            let p = params.force.clone();
+            gw.force = Some(ForceChannel { robust: RobustState::new(&p.robust), assist: AssistState::new(), numdiff: NumDiff::new(), p });
+        }
+        gw
     }
 }
 
@@ -635,6 +684,9 @@ impl<E: CycleEstimator> Gateway<E> {
         Self {
             p: params.clone(),
             est,
+            force: None,
+            assist_active: false,
+            assist_inhibited: false,
             open: [None; OPEN_CYCLES],
             last_closed: None,
             last_counter: [None; MAX_SLOTS],
@@ -646,6 +698,7 @@ impl<E: CycleEstimator> Gateway<E> {
             window_worst_latency_ns: 0,
             hist: LatencyHistogram::default(),
             status_counter: 0,
+            assist_counter: 0,
             last_joint_valid: [false; MAX_JOINTS],
             last_force_valid: false,
             iface_down: false,
@@ -740,12 +793,17 @@ impl<E: CycleEstimator> Gateway<E> {
         }
         let id = f.id();
         let Some(slot) = self.p.inputs.iter().position(|r| r.id == id) else {
-            match self.p.assist_enable {
-                Some((aid, len)) if aid == id => {
-                    if f.kind() == FrameKind::Data && f.len() == len {
-                        st.used += 1;
-                    } else {
-                        st.wrong_length += 1;
+            match &self.p.assist_enable {
+                Some((aid, len, m, en)) if *aid == id => {
+                    let bit = m.as_ref().and_then(|m| m.decode_raw(f, *en).ok().flatten());
+                    match bit {
+                        Some(b) if f.kind() == FrameKind::Data && f.len() == *len => {
+                            st.used += 1;
+                            if let Some(fc) = self.force.as_mut() {
+                                fc.assist.handle_enable(tf.time, b != 0);
+                            }
+                        }
+                        _ => st.wrong_length += 1,
                     }
                 }
                 _ => st.unknown_id += 1,
@@ -937,19 +995,72 @@ impl<E: CycleEstimator> Gateway<E> {
             });
             self.last_joint_valid[j] = valid.hodo && valid.torque;
         }
+        // Robust force and assist (paper 002), when enabled.
+        let inputs_ok = enc_all && out.joints.iter().take(n).all(|e| e.valid.hodo) && !nonfinite;
+        let mut force_n = [0.0; 2];
+        let mut force_valid = false;
+        let mut cmd = None;
+        if let Some(fc) = self.force.as_mut() {
+            let mut q = crate::model::JointVector::zeros();
+            let mut dq = crate::model::JointVector::zeros();
+            let mut hodo = crate::model::JointVector::zeros();
+            for j in 0..n.min(3) {
+                q[j] = out.joints[j].q_rad;
+                dq[j] = out.joints[j].dq_rad_s;
+                hodo[j] = out.joints[j].hodo;
+            }
+            let nd = fc.numdiff.step(&fc.p.numdiff, &dq);
+            let ddq = match fc.p.acceleration {
+                crate::force::AccelSource::Numdiff => nd,
+                _ => hodo,
+            };
+            let plan = fc.assist.plan(&fc.p.assist, now, inputs_ok);
+            // With the assist loop open the estimator's state is not a force (paper 002, Sec.
+            // 3.2): keep it fresh and flag the force invalid.
+            if plan.restart || !plan.active {
+                fc.robust = RobustState::new(&fc.p.robust);
+            }
+            let est = fc.robust.step(&fc.p.robust, &RobustInput { q, dq, ddq }, plan.hold_estimate());
+            let c = fc.assist.command(
+                &fc.p.assist,
+                &plan,
+                &AssistTorques { valid: est.valid && inputs_ok, tau_lin_nm: est.tau_lin_nm, control_nm: est.control_torque_nm, estimate_nm: est.estimate_torque_nm },
+            );
+            force_n = est.force_n;
+            force_valid = est.valid && est.force_valid && inputs_ok && plan.active && force_n.iter().all(|x| x.is_finite());
+            self.assist_active = c.active;
+            self.assist_inhibited = fc.p.assist.enabled() && c.inhibited();
+            if fc.p.assist.enabled() {
+                cmd = Some(c);
+            }
+        }
         let f = &self.p.force;
         let gm_ok = out.gm_force_valid && !nonfinite;
         let mut gm_sent = false;
+        let mut fv_sent = false;
         o.emit(&f.message, f.counter, counter, f.crc, |enc| {
-            put(enc, f.values[0], 0.0);
-            put(enc, f.values[1], 0.0);
-            let a = put(enc, f.values[2], out.gm_force_n[0]);
-            let b = put(enc, f.values[3], out.gm_force_n[1]);
-            gm_sent = gm_ok && a && b;
-            flag(enc, f.force_valid, false)?;
+            let a = put(enc, f.values[0], force_n[0]);
+            let b = put(enc, f.values[1], force_n[1]);
+            fv_sent = force_valid && a && b;
+            let c = put(enc, f.values[2], out.gm_force_n[0]);
+            let d = put(enc, f.values[3], out.gm_force_n[1]);
+            gm_sent = gm_ok && c && d;
+            flag(enc, f.force_valid, fv_sent)?;
             flag(enc, f.gm_valid, gm_sent)
         });
-        self.last_force_valid = false;
+        self.last_force_valid = fv_sent;
+        if let (Some(c), Some(r)) = (cmd, self.p.assist_cmd.as_ref()) {
+            let counter = self.assist_counter;
+            self.assist_counter = self.assist_counter.wrapping_add(1);
+            o.emit(&r.message, r.counter, counter, r.crc, |enc| {
+                for (s, t) in r.torque.iter().zip(c.torque_nm) {
+                    put(enc, *s, if c.active { t } else { 0.0 });
+                }
+                flag(enc, r.active, c.active)?;
+                flag(enc, r.phase, c.phase.bit())?;
+                flag(enc, r.limited, c.limited)
+            });
+        }
     }
 
     fn emit_status(&mut self, t: Timestamp) {
@@ -969,13 +1080,14 @@ impl<E: CycleEstimator> Gateway<E> {
         let worst_us = (self.window_worst_latency_ns / 1_000).min(u64::from(u16::MAX));
         let jv = self.last_joint_valid;
         let force_valid = self.last_force_valid;
+        let (assist_active, assist_inhibited) = (self.assist_active, self.assist_inhibited);
         let counter = self.status_counter;
         self.status_counter = self.status_counter.wrapping_add(1);
         let st = &self.p.status;
         let mut o = Out { queue: &mut self.queue, stats: &mut self.stats, faults: &mut self.window, iface: self.p.gateway_iface, now: t };
         o.emit(&st.message, st.counter, counter, st.crc, |enc| {
             enc.set_raw(st.cycle_counter, (s.cycles & 0xFFFF_FFFF) as i64)?;
-            let bits = [w.stale_encoder, w.stale_accel, w.invalid_encoder, w.invalid_accel, w.interface_down, w.overrun, w.estimator, false];
+            let bits = [w.stale_encoder, w.stale_accel, w.invalid_encoder, w.invalid_accel, w.interface_down, w.overrun, w.estimator, assist_inhibited];
             for (sig, b) in st.faults.iter().zip(bits) {
                 flag(enc, *sig, b)?;
             }
@@ -983,7 +1095,7 @@ impl<E: CycleEstimator> Gateway<E> {
                 flag(enc, *sig, b)?;
             }
             flag(enc, st.force_valid, force_valid)?;
-            flag(enc, st.assist_active, false)?;
+            flag(enc, st.assist_active, assist_active)?;
             let fs = s.frames;
             let counts = [fs.used, fs.unknown_id, fs.wrong_length, fs.counter_gap, fs.duplicate, fs.late, fs.invalid_value, fs.error_frame];
             for (sig, c) in st.frames.iter().zip(counts) {
