@@ -146,7 +146,7 @@ fn missing_frame_closes_at_the_bounded_wait_and_invalidates_dependents() {
     let force = r.outputs_named("InteractionForce");
     assert_eq!(r.sig(&force[12].frame, "GmForceValid"), 0.0);
     assert_eq!(r.sig(&force[13].frame, "GmForceValid"), 1.0);
-    assert_eq!(r.sig(&force[13].frame, "ForceValid"), 0.0, "robust force not wired in yet");
+    assert_eq!(r.sig(&force[13].frame, "ForceValid"), 0.0, "stand-in setup runs no robust force estimator");
     // Status windows: the one holding sample 12 reports the stale encoder, the next does not.
     let st = r.outputs_named("GatewayStatus");
     assert!(st.len() >= 2);

@@ -62,8 +62,12 @@
 //! its last fresh, valid sample is older than `cycle.stale_timeout_ms` (or it was never seen).
 //!
 //! # Outputs
-//! Per closed cycle, in this order: `Joint{1..n}_Estimates`, `InteractionForce` (robust force
-//! `Fx, Fy` invalid until the force estimator is wired in; `GmFx, GmFy` from the GM observer). Every
+//! Per closed cycle, in this order: `Joint{1..n}_Estimates`, `InteractionForce` (`GmFx, GmFy`
+//! from the GM observer; `Fx, Fy` from the robust estimator of paper 002 when
+//! `force.robust.enabled`, valid only while the assist loop is closed — with the loop open its
+//! state is not a force (paper 002, Sec. 3.2), so it is reset every cycle and `ForceValid = 0`),
+//! then `AssistCommand` when `force.assist.enabled` (zero torque with `Active = 0` while
+//! inhibited: no operator `AssistEnable`, or invalid inputs; `AssistInhibited` in the status). Every
 //! `status_period_ms` (time-based, so it keeps coming when the sensors stop): `GatewayStatus`, with
 //! the fault bits latched over the window, running frame-class totals modulo 2^16 and the worst
 //! latency of the window. Each output frame has a rolling `Counter` (the estimates and force
