@@ -53,7 +53,8 @@ pub fn workdir(name: &str) -> PathBuf {
 /// cycle timing of the bus as it runs here: the simulator slowed to `speed()` sends a sample
 /// every 1/speed ms, so `cycle.sample_period_us` (wall-clock cycle assembly and watchdog; the
 /// estimators' own dt comes from `[estimator]`, unchanged) is scaled by 1/speed, the bounded
-/// wait is half a period and the stale timeout 20 periods.
+/// wait is 1.5 periods (the VM can stall a sender for milliseconds inside a sample; the core
+/// accepts up to 2 periods) and the stale timeout 20 periods.
 pub fn write_config(dir: &Path) -> PathBuf {
     let period_us = ((1000.0 / speed()).round() as u64).clamp(1000, 100_000);
     let text = format!(
@@ -61,7 +62,7 @@ pub fn write_config(dir: &Path) -> PathBuf {
          [cycle]\nsample_period_us = {period_us}\nbounded_wait_us = {}\nstale_timeout_ms = {}\n\n\
          [realtime]\nrcvbuf_bytes = 8388608\n",
         speed(),
-        period_us / 2,
+        period_us * 3 / 2,
         (period_us * 20 / 1000).max(5),
     );
     let p = dir.join("gateway.toml");
@@ -478,6 +479,24 @@ impl Timeline {
     /// Status value of the status frame `k` (index into `status`).
     pub fn status_value(&self, cat: &Catalog, k: usize, sig: &str) -> f64 {
         cat.value(self.frame(self.status[k]), sig).unwrap_or_else(|| panic!("GatewayStatus.{sig} missing"))
+    }
+
+    /// Change of a GatewayStatus total from the first status frame to the last.
+    pub fn status_delta(&self, cat: &Catalog, sig: &str) -> usize {
+        let last = self.status.len() - 1;
+        (self.status_value(cat, last, sig) as usize).wrapping_sub(self.status_value(cat, 0, sig) as usize) % 65536
+    }
+
+    /// Frames on the bus between the first and the last status frame that are neither sensor
+    /// frames nor the gateway's outputs (what the gateway counts as unknown ids), and the
+    /// gateway's own outputs in that window (counted too if its socket sees them).
+    pub fn foreign_between_status(&self, cat: &Catalog) -> (usize, usize) {
+        let (a, b) = (self.status[0], self.status[self.status.len() - 1]);
+        let w = &self.rx[a + 1..b];
+        let data = |r: &&Rx| r.frame.kind() == FrameKind::Data;
+        let foreign = w.iter().filter(data).filter(|r| !cat.is_sensor(&r.frame) && !cat.is_gateway_output(&r.frame)).count();
+        let own = w.iter().filter(data).filter(|r| cat.is_gateway_output(&r.frame)).count();
+        (foreign, own)
     }
 
     /// Estimate-set counters consecutive mod 256? Returns the list of (position, prev, next) breaks.

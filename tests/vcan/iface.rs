@@ -35,7 +35,9 @@ fn interface_down_up_mid_run_gateway_survives_and_resumes() {
     println!("source send errors while down: {errs_down}; frames before down {before}, at up {up_at}");
     let pre = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i < before)).count();
     let post: Vec<&EstSet> = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i >= up_at)).collect();
-    println!("estimate sets before down: {pre}, after up: {}", post.len());
+    let est_before = tl.rx[..before].iter().filter(|r| cat.estimate_slot(&r.frame).is_some()).count();
+    let status_before = tl.rx[..before].iter().filter(|r| cat.is_status(&r.frame)).count();
+    println!("estimate sets before down: {pre} ({est_before} estimate frames, {status_before} status frames), after up: {}", post.len());
     assert!(pre >= 20, "too few estimate sets before the link went down ({pre})");
     assert!(post.len() >= 50, "the gateway did not resume: {} estimate sets after up", post.len());
     // after up, one set per cycle again: consecutive counters from the 10th set on

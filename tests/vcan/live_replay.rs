@@ -66,6 +66,14 @@ fn canplayer_live_output_equals_replay() {
     println!("estimate frames: live {}, replay {}", live.len(), replayed.len());
     assert!(live.len() >= 4 * 400, "too few live estimate frames ({})", live.len());
     let first_diff = live.iter().zip(&replayed).position(|(a, b)| a != b);
+    let n_diff = live.iter().zip(&replayed).filter(|(a, b)| a != b).count();
+    if let Some(i) = first_diff {
+        let hex = |d: &[u8]| d.iter().map(|b| format!("{b:02X}")).collect::<String>();
+        println!("{n_diff} of {} estimate frames differ; first at {i}:", live.len().min(replayed.len()));
+        for k in i..(i + 3).min(live.len()).min(replayed.len()) {
+            println!("  live   {:03X}##{}\n  replay {:03X}##{}", live[k].0, hex(&live[k].1), replayed[k].0, hex(&replayed[k].1));
+        }
+    }
     assert_eq!(first_diff, None, "live and replay differ first at estimate frame {first_diff:?}");
     assert_eq!(live.len(), replayed.len(), "live and replay emitted different numbers of estimate frames");
 }

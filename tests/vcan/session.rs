@@ -7,6 +7,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
+/// Id of the frames that probe whether the gateway is up (an unknown id to it).
+pub const PROBE_ID: u16 = 0x7FE;
+
 /// Gateway + capture (+ optional candump) on vcan0.
 #[derive(Debug)]
 pub struct Session {
@@ -56,13 +59,27 @@ impl Session {
         s
     }
 
+    /// The core's clock runs on received frames, so a silent bus gets no GatewayStatus: probe
+    /// with unknown-id frames (0x7FE, counted by the gateway as unknown ids) every 200 ms until
+    /// the first GatewayStatus appears.
     fn wait_gateway_up(&mut self) {
         let cat = Catalog::load();
         let status_id = cat.gw("GatewayStatus").id;
+        let probe = hodo_gateway::frame::Frame::classic(
+            hodo_gateway::frame::CanId::standard(PROBE_ID).expect("id"),
+            &[0],
+        )
+        .expect("probe");
+        let sock = crate::can::CanSocket::open(IFACE, 1 << 16).expect("probe socket");
         let cap = self.capture.as_ref().expect("capture");
         let gw = self.gateway.as_mut().expect("gateway");
         let up = wait_until(Duration::from_secs(60), || {
-            !gw.alive() || cap.snapshot().iter().any(|r| r.frame.id() == status_id)
+            if !gw.alive() {
+                return true;
+            }
+            let _ = sock.send(&probe);
+            std::thread::sleep(Duration::from_millis(200));
+            cap.snapshot().iter().any(|r| r.frame.id() == status_id)
         });
         if !gw.alive() {
             panic!(
@@ -71,7 +88,7 @@ impl Session {
                 gw.stderr_tail()
             );
         }
-        assert!(up, "`hodo-gateway run` sent no GatewayStatus within 60 s; stderr:\n{}", gw.stderr_tail());
+        assert!(up, "`hodo-gateway run` sent no GatewayStatus within 60 s of probing; stderr:\n{}", gw.stderr_tail());
     }
 
     /// Gateway still running (fails with its stderr if not).
