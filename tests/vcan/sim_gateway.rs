@@ -89,7 +89,14 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
     let sensor_frames: usize = per_sample.iter().sum();
     println!("status: CycleCounter {cycles}, FramesUsed {used}, FramesUnknownId {unknown}; bus: {sensor_frames} sensor frames");
     assert_eq!(cycles, n_samples, "GatewayStatus.CycleCounter vs cycles on the bus");
-    assert_eq!(used, sensor_frames % 65536, "GatewayStatus.FramesUsed vs sensor frames on the bus");
+    // every received frame is counted in exactly one class (core doc): the sensor frames on the
+    // bus are the used ones plus those counted as counter gap, late, duplicate or invalid
+    let classes: usize = ["FramesUsed", "FramesCounterGap", "FramesLate", "FramesDuplicate", "FramesInvalidValue", "FramesWrongLength"]
+        .iter()
+        .map(|sig| tl.status_value(&cat, last, sig) as usize)
+        .sum();
+    println!("sensor-frame classes sum {classes} (FramesUsed {used}) vs {sensor_frames} sensor frames on the bus");
+    assert_eq!(classes % 65536, sensor_frames % 65536, "GatewayStatus frame classes vs sensor frames on the bus");
     // Unknown ids from the first status frame to the last (before it: the start-up probes).
     // The gateway's own outputs count as unknown ids if its receive socket sees them (core doc).
     let (foreign, own) = tl.foreign_between_status(&cat);
