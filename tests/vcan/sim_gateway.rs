@@ -16,9 +16,11 @@ const SETTLE_CYCLES: usize = 200;
 /// an absolute floor for encoder quantization (N·m).
 const TORQUE_REL: f64 = 0.05;
 const TORQUE_ABS_NM: f64 = 0.05;
-/// HODO raw acceleration: RMS error bound relative to the truth's RMS, plus a floor (rad/s²).
-const HODO_REL: f64 = 0.30;
-const HODO_ABS: f64 = 0.5;
+/// HODO acceleration after the causal low-pass (`HodoAccel`; the raw one carries the
+/// quantization noise of the encoders and is only printed): RMS error bound relative to the
+/// truth's RMS, plus a floor (rad/s²). Loose: it includes the filter's lag.
+const HODO_REL: f64 = 0.5;
+const HODO_ABS: f64 = 1.0;
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
@@ -148,6 +150,7 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         let name = Catalog::estimate_names()[j];
         let mut torque = Vec::new();
         let mut hodo = Vec::new();
+        let mut raw = Vec::new();
         for set in tl.sets.iter().skip(SETTLE_CYCLES) {
             let (Some(k), Some(i)) = (set.sample, set.idx[j]) else { continue };
             let f = tl.frame(i);
@@ -156,7 +159,8 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
                 torque.push((cat.value(f, "Torque").unwrap_or(f64::NAN), t.tau[j]));
             }
             if cat.value(f, "HodoValid") == Some(1.0) {
-                hodo.push((cat.value(f, "HodoAccelRaw").unwrap_or(f64::NAN), t.ddq[j]));
+                hodo.push((cat.value(f, "HodoAccel").unwrap_or(f64::NAN), t.ddq[j]));
+                raw.push((cat.value(f, "HodoAccelRaw").unwrap_or(f64::NAN), t.ddq[j]));
             }
         }
         let n = tl.sets.len().saturating_sub(SETTLE_CYCLES);
@@ -166,7 +170,8 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         let tr = rms(torque.iter().map(|(_, t)| *t));
         let he = rms(hodo.iter().map(|(e, t)| e - t));
         let hr = rms(hodo.iter().map(|(_, t)| *t));
-        println!("{name}: torque RMS error {te:.4} N.m (truth RMS {tr:.4}); HODO raw RMS error {he:.4} rad/s^2 (truth RMS {hr:.4})");
+        let re = rms(raw.iter().map(|(e, t)| e - t));
+        println!("{name}: torque RMS error {te:.4} N.m (truth RMS {tr:.4}); HODO filtered RMS error {he:.4} rad/s^2, raw {re:.4} (truth RMS {hr:.4})");
         assert!(te <= TORQUE_REL * tr + TORQUE_ABS_NM, "{name}: torque RMS error {te} > {TORQUE_REL}*{tr}+{TORQUE_ABS_NM}");
         assert!(he <= HODO_REL * hr + HODO_ABS, "{name}: HODO RMS error {he} > {HODO_REL}*{hr}+{HODO_ABS}");
     }
