@@ -37,6 +37,7 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
     sim.assert_no_panic();
     let (rx, candump, _gw) = s.finish();
     let tl = Timeline::new(&cat, rx);
+    print_timing("sim->gateway", &tl); // figures first: printed even when an assertion fails
 
     let n_samples = tl.samples.len();
     let expected = (DURATION_S * 1000.0).round() as usize;
@@ -176,5 +177,4 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         assert!(he <= HODO_REL * hr + HODO_ABS, "{name}: HODO RMS error {he} > {HODO_REL}*{hr}+{HODO_ABS}");
     }
 
-    print_timing("sim->gateway", &tl);
 }
