@@ -16,9 +16,11 @@ const SETTLE_CYCLES: usize = 200;
 /// an absolute floor for encoder quantization (N·m).
 const TORQUE_REL: f64 = 0.05;
 const TORQUE_ABS_NM: f64 = 0.05;
-/// HODO raw acceleration: RMS error bound relative to the truth's RMS, plus a floor (rad/s²).
-const HODO_REL: f64 = 0.30;
-const HODO_ABS: f64 = 0.5;
+/// HODO acceleration after the causal low-pass (`HodoAccel`; the raw one carries the
+/// quantization noise of the encoders and is only printed): RMS error bound relative to the
+/// truth's RMS, plus a floor (rad/s²). Loose: it includes the filter's lag.
+const HODO_REL: f64 = 0.5;
+const HODO_ABS: f64 = 1.0;
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
@@ -35,6 +37,7 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
     sim.assert_no_panic();
     let (rx, candump, _gw) = s.finish();
     let tl = Timeline::new(&cat, rx);
+    print_timing("sim->gateway", &tl); // figures first: printed even when an assertion fails
 
     let n_samples = tl.samples.len();
     let expected = (DURATION_S * 1000.0).round() as usize;
@@ -89,7 +92,14 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
     let sensor_frames: usize = per_sample.iter().sum();
     println!("status: CycleCounter {cycles}, FramesUsed {used}, FramesUnknownId {unknown}; bus: {sensor_frames} sensor frames");
     assert_eq!(cycles, n_samples, "GatewayStatus.CycleCounter vs cycles on the bus");
-    assert_eq!(used, sensor_frames % 65536, "GatewayStatus.FramesUsed vs sensor frames on the bus");
+    // every received frame is counted in exactly one class (core doc): the sensor frames on the
+    // bus are the used ones plus those counted as counter gap, late, duplicate or invalid
+    let classes: usize = ["FramesUsed", "FramesCounterGap", "FramesLate", "FramesDuplicate", "FramesInvalidValue", "FramesWrongLength"]
+        .iter()
+        .map(|sig| tl.status_value(&cat, last, sig) as usize)
+        .sum();
+    println!("sensor-frame classes sum {classes} (FramesUsed {used}) vs {sensor_frames} sensor frames on the bus");
+    assert_eq!(classes % 65536, sensor_frames % 65536, "GatewayStatus frame classes vs sensor frames on the bus");
     // Unknown ids from the first status frame to the last (before it: the start-up probes).
     // The gateway's own outputs count as unknown ids if its receive socket sees them (core doc).
     let (foreign, own) = tl.foreign_between_status(&cat);
@@ -141,6 +151,7 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         let name = Catalog::estimate_names()[j];
         let mut torque = Vec::new();
         let mut hodo = Vec::new();
+        let mut raw = Vec::new();
         for set in tl.sets.iter().skip(SETTLE_CYCLES) {
             let (Some(k), Some(i)) = (set.sample, set.idx[j]) else { continue };
             let f = tl.frame(i);
@@ -149,7 +160,8 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
                 torque.push((cat.value(f, "Torque").unwrap_or(f64::NAN), t.tau[j]));
             }
             if cat.value(f, "HodoValid") == Some(1.0) {
-                hodo.push((cat.value(f, "HodoAccelRaw").unwrap_or(f64::NAN), t.ddq[j]));
+                hodo.push((cat.value(f, "HodoAccel").unwrap_or(f64::NAN), t.ddq[j]));
+                raw.push((cat.value(f, "HodoAccelRaw").unwrap_or(f64::NAN), t.ddq[j]));
             }
         }
         let n = tl.sets.len().saturating_sub(SETTLE_CYCLES);
@@ -159,10 +171,10 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         let tr = rms(torque.iter().map(|(_, t)| *t));
         let he = rms(hodo.iter().map(|(e, t)| e - t));
         let hr = rms(hodo.iter().map(|(_, t)| *t));
-        println!("{name}: torque RMS error {te:.4} N.m (truth RMS {tr:.4}); HODO raw RMS error {he:.4} rad/s^2 (truth RMS {hr:.4})");
+        let re = rms(raw.iter().map(|(e, t)| e - t));
+        println!("{name}: torque RMS error {te:.4} N.m (truth RMS {tr:.4}); HODO filtered RMS error {he:.4} rad/s^2, raw {re:.4} (truth RMS {hr:.4})");
         assert!(te <= TORQUE_REL * tr + TORQUE_ABS_NM, "{name}: torque RMS error {te} > {TORQUE_REL}*{tr}+{TORQUE_ABS_NM}");
         assert!(he <= HODO_REL * hr + HODO_ABS, "{name}: HODO RMS error {he} > {HODO_REL}*{hr}+{HODO_ABS}");
     }
 
-    print_timing("sim->gateway", &tl);
 }
