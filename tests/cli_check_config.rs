@@ -24,6 +24,9 @@ fn embedded_default_passes_and_prints_what_it_derived() {
     }
     // Three sections of the 5th-order 50 Hz Butterworth at 1 kHz; first b0 as SciPy's butter(5, 50, fs=1000, output='sos').
     assert!(out.contains("+5.979578037000e-5"), "{out}");
+    // Bus load of both buses, as `hodo-gateway busload` computes it (dbc/README.md figures).
+    assert!(out.contains("bus load sensors (SensorBus): 48.42 %"), "{out}");
+    assert!(out.contains("bus load gateway (GatewayBus): 56.27 %"), "{out}");
 }
 
 #[test]

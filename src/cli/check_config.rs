@@ -17,7 +17,10 @@ pub struct Args {
     pub file: Option<PathBuf>,
 }
 
-/// Run the subcommand; returns the exit code.
+/// Worst-case bus load above which `check-config` fails (as `busload`'s default `--limit`).
+const BUS_LOAD_LIMIT_PERCENT: f64 = 80.0;
+
+/// Validate a config and print what was derived from it; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let v = load_validated(args.file.as_deref()).map_err(config_error)?;
     let core = CoreParams::from_validated(&v).map_err(|e| config_error(hodo_gateway::config::ConfigError::Invalid { origin: v.origin.clone(), key: "roles".into(), what: e.to_string() }))?;
@@ -105,7 +108,20 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     } else {
         let _ = writeln!(s, "robust force estimator: disabled (force.robust.enabled = false)");
     }
-    let _ = writeln!(s, "bus load: see `hodo-gateway busload` (worst case of the DBC catalogue at its bitrates)");
+    for (bus, db) in [("sensors", &v.sensors_db), ("gateway", &v.gateway_db)] {
+        let load = hodo_gateway::busload::bus_load(db);
+        let ok = load.load_percent <= BUS_LOAD_LIMIT_PERCENT;
+        let _ = writeln!(
+            s,
+            "bus load {bus} ({}): {:.2} % worst case (limit {BUS_LOAD_LIMIT_PERCENT} %) {}",
+            load.name,
+            load.load_percent,
+            if ok { "ok" } else { "OVER" }
+        );
+        if !ok {
+            failed.push(format!("{bus} bus load {:.2} % exceeds {BUS_LOAD_LIMIT_PERCENT} %", load.load_percent));
+        }
+    }
     print!("{s}");
     if failed.is_empty() {
         println!("check-config: all checks passed");
