@@ -325,16 +325,7 @@ impl ChainModel {
         for k in self.n..MAX_JOINTS {
             m[(k, k)] = 1.0;
         }
-        let mut c = JointMatrix::zeros();
-        for k in 0..self.n {
-            for j in 0..self.n {
-                let mut s = 0.0;
-                for r in 0..self.n {
-                    s += 0.5 * (dm[r][(k, j)] + dm[j][(k, r)] - dm[k][(r, j)]) * dq[r];
-                }
-                c[(k, j)] = s;
-            }
-        }
+        let c = self.christoffel_coriolis(&dm, dq);
         DynamicsTerms { m, c, g, jacobian: jac(last, self.links[last].length_m) }
     }
 
@@ -398,6 +389,11 @@ impl ChainModel {
         for (r, d) in dm.iter_mut().enumerate().take(self.n) {
             *d = self.mass_matrix_dq(&th, r);
         }
+        self.christoffel_coriolis(&dm, dq)
+    }
+
+    /// `C_kj = Σ_r ½(∂M_kj/∂q_r + ∂M_kr/∂q_j − ∂M_rj/∂q_k) q̇_r` from `dm[r] = ∂M/∂q_r`.
+    fn christoffel_coriolis(&self, dm: &[JointMatrix; MAX_JOINTS], dq: &JointVector) -> JointMatrix {
         let mut c = JointMatrix::zeros();
         for k in 0..self.n {
             for j in 0..self.n {
