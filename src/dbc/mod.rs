@@ -631,19 +631,19 @@ impl Message {
     /// The frame's id is not compared with the message's.
     #[inline]
     pub fn decode_signal(&self, frame: &Frame, sig: SignalId) -> Result<Option<f64>, DecodeError> {
-        self.check_frame(frame)?;
-        let buf = padded(frame.data());
-        let data = &buf[..];
-        let Some(s) = self.signals.get(sig.0) else { return Ok(None) };
-        if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
-            return Ok(None);
-        }
-        Ok(Some(s.physical(s.layout.extract(data))))
+        Ok(self.extract_present(frame, sig)?.map(|(s, bits)| s.physical(bits)))
     }
 
     /// Decode one signal to its raw integer value (float signals: the bits as stored).
     /// Unsigned 64-bit values above `i64::MAX` come back as their two's-complement bit pattern.
     pub fn decode_raw(&self, frame: &Frame, sig: SignalId) -> Result<Option<i64>, DecodeError> {
+        Ok(self.extract_present(frame, sig)?.map(|(s, bits)| s.raw_i64(bits)))
+    }
+
+    /// Check the frame, then extract the signal's stored bits; `None` when the signal id is not
+    /// this message's or a multiplexed signal is absent from this frame.
+    #[inline]
+    fn extract_present(&self, frame: &Frame, sig: SignalId) -> Result<Option<(&Signal, u64)>, DecodeError> {
         self.check_frame(frame)?;
         let buf = padded(frame.data());
         let data = &buf[..];
@@ -651,7 +651,7 @@ impl Message {
         if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
             return Ok(None);
         }
-        Ok(Some(s.raw_i64(s.layout.extract(data))))
+        Ok(Some((s, s.layout.extract(data))))
     }
 
     /// Decode every signal into `out` (index = signal index; extra slots untouched, missing
