@@ -1,36 +1,12 @@
 //! Proves that `EstimatorState::step` performs zero heap allocations per cycle, over many
 //! cycles with valid and invalid inputs (error flags, missing frames, NaN/∞ volts, out-of-range
-//! counts, encoder glitches), with a counting `#[global_allocator]`.
+//! counts, encoder glitches), with the shared counting `#[global_allocator]` of `tests/support/counting_alloc.rs`.
 
 use hodo_gateway::estimator::{AccelSample, CycleInput, EncoderSample, EstimatorConfig, EstimatorParams, EstimatorState, JointInput};
 use hodo_gateway::sensors::VelocityFilter;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-struct Counting;
-
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator, only counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
 
 fn inputs(p: &EstimatorParams, k: usize) -> CycleInput {
     let t = k as f64 * 1e-3;
@@ -63,20 +39,20 @@ fn count_allocs(p: &EstimatorParams, cycles: usize) -> (usize, f64) {
     let mut st = EstimatorState::new(p);
     let precomputed: Vec<CycleInput> = (0..cycles).map(|k| inputs(p, k)).collect();
     let mut acc = 0.0;
-    let before = ALLOCS.load(Ordering::SeqCst);
-    for input in &precomputed {
-        let out = st.step(p, input);
-        acc += out.joints[0].hodo + out.gm_force_n[0];
-    }
-    (ALLOCS.load(Ordering::SeqCst) - before, acc)
+    let ((), n) = counting_alloc::armed(|| {
+        for input in &precomputed {
+            let out = st.step(p, input);
+            acc += out.joints[0].hodo + out.gm_force_n[0];
+        }
+    });
+    (n, acc)
 }
 
 #[test]
 fn step_never_allocates() {
     // The counter works: a Vec allocates.
-    let b = ALLOCS.load(Ordering::SeqCst);
-    let v = std::hint::black_box(vec![1u8; 16]);
-    assert!(ALLOCS.load(Ordering::SeqCst) > b && v.len() == 16);
+    let (v, n) = counting_alloc::armed(|| std::hint::black_box(vec![1u8; 16]));
+    assert!(n > 0 && v.len() == 16);
     let rehab = EstimatorParams::rehab_default();
     let mut cfg = EstimatorConfig::rehab_default();
     cfg.velocity.filter = VelocityFilter::Butterworth2 { cutoff_hz: 150.0 };

@@ -1,44 +1,13 @@
 //! Zero heap allocations per frame and per cycle in steady state, with the real estimation
-//! pipeline, including junk frames of every class. A counting global allocator counts the
-//! allocations of this test's thread only.
+//! pipeline, including junk frames of every class. The shared counting global allocator
+//! (`tests/support/counting_alloc.rs`) counts the allocations of this test's thread only.
 
 use hodo_gateway::core::testkit::{default_validated, SensorFrames};
 use hodo_gateway::core::{Gateway, GatewayParams};
 use hodo_gateway::frame::{CanId, Frame, TimedFrame, Timestamp};
 use hodo_gateway::runtime::feed_frame;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards to the system allocator; only adds a thread-local counter.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static A: Counting = Counting;
-
-fn allocs() -> u64 {
-    ALLOCS.with(Cell::get)
-}
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
 
 #[test]
 fn steady_state_cycles_do_not_allocate() {
@@ -73,12 +42,15 @@ fn steady_state_cycles_do_not_allocate() {
     for f in &frames[..warm] {
         feed_frame(&mut gw, f, |o| out.push(o));
     }
-    let before = allocs();
+    // The counter works: a Vec allocates.
+    let (v, n) = counting_alloc::armed(|| std::hint::black_box(vec![1u8; 16]));
+    assert!(n > 0 && v.len() == 16);
     let cycles_before = gw.stats().cycles;
-    for f in &frames[warm..] {
-        feed_frame(&mut gw, f, |o| out.push(o));
-    }
-    let n_alloc = allocs() - before;
+    let ((), n_alloc) = counting_alloc::armed(|| {
+        for f in &frames[warm..] {
+            feed_frame(&mut gw, f, |o| out.push(o));
+        }
+    });
     let cycles = gw.stats().cycles - cycles_before;
     println!("{} frames, {cycles} cycles, {} outputs: {n_alloc} allocations", frames.len() - warm, out.len());
     assert!(cycles > 900, "{cycles}");
