@@ -16,6 +16,10 @@ fn main() -> ExitCode {
     init_tracing();
     match cli::run(parsed) {
         Ok(code) => ExitCode::from(code),
+        // `hodo-gateway demo | head`: a reader that went away is not an error.
+        Err(e) if e.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)) => {
+            ExitCode::from(cli::EXIT_OK)
+        }
         Err(e) => {
             eprintln!("hodo-gateway: error: {e:#}");
             ExitCode::from(cli::exit_code_for(&e))
