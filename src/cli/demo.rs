@@ -51,7 +51,8 @@ pub struct Args {
     #[arg(long, default_value = "auto")]
     pub iface: String,
     /// On an interface: real-time pacing factor (1 = 1 kHz; 0.1 = 100 Hz for slow machines and
-    /// VMs). Frames and their sample counters are unchanged.
+    /// VMs). Frames and their sample counters are unchanged; the gateway's cycle timing
+    /// (`cycle.sample_period_us`, `bounded_wait_us`, `stale_timeout_ms`) is divided by it.
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
 }
@@ -183,6 +184,12 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         let mut cfg = v.config.clone();
         cfg.interfaces.sensors = i.as_str().to_string();
         cfg.interfaces.gateway = i.as_str().to_string();
+        // The bus runs `speed` times real time: the gateway's wall-clock cycle timing (cycle
+        // assembly, bounded wait, watchdog) scales with it; the estimators' dt does not.
+        let scale = |x: u64| ((x as f64 / args.speed).round() as u64).max(1);
+        cfg.cycle.sample_period_us = scale(cfg.cycle.sample_period_us);
+        cfg.cycle.bounded_wait_us = scale(cfg.cycle.bounded_wait_us);
+        cfg.cycle.stale_timeout_ms = scale(cfg.cycle.stale_timeout_ms);
         v = cfg.validate(&v.origin).map_err(config_error)?;
     }
     let params = GatewayParams::from_validated(&v).map_err(config_error)?;

@@ -12,6 +12,7 @@ mod session;
 mod source;
 
 mod bad_input;
+mod demo;
 mod iface;
 mod infra;
 mod inspect;
