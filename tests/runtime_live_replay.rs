@@ -114,7 +114,8 @@ fn interface_down_is_reported_and_cleared() {
     let m = v.gateway_db.message_by_name("GatewayStatus").expect("status");
     let sig = m.signal("FaultInterfaceDown").expect("sig");
     let bits: Vec<f64> = out.iter().filter(|o| o.frame.id() == m.id).map(|o| m.decode_signal(&o.frame, sig).unwrap().unwrap()).collect();
-    assert!(bits.len() >= 10, "{bits:?}");
+    // the status frames due while down are refused by the bus (lost, as on SocketCAN)
+    assert!(bits.len() >= 6, "{bits:?}");
     assert_eq!(bits[0], 0.0);
     assert!(bits.contains(&1.0), "{bits:?}");
     assert_eq!(*bits.last().unwrap(), 0.0, "cleared after the interface returned: {bits:?}");
@@ -149,4 +150,81 @@ fn junk_flood_is_absorbed_and_counted() {
     assert_eq!(stats.cycles_incomplete, 0, "junk never displaces good frames");
     assert!(stats.cycles >= 299, "{stats}");
     assert_eq!(out.len() as u64, stats.frames_out);
+}
+
+/// The status frames the core emits while the interface is down cannot be sent (the bus refuses
+/// them), so the fault must still be in the first status frame after the interface returns —
+/// the finding of the VM test `iface` (`FaultInterfaceDown` never seen on vcan0): the window
+/// used to be cleared by the lost frames. The gateway also resumes one set per cycle after up.
+#[test]
+fn interface_down_flag_reaches_the_bus_after_up_and_cycles_resume() {
+    let v = default_validated();
+    let params = GatewayParams::from_validated(&v).expect("params");
+    let frames = parse_log(&sim_log("case2", 300, 3));
+    let iface = v.sensors_iface;
+    let period_ns = 1_000_000u64;
+    let t0 = frames[0].time.as_nanos();
+    // samples 0..100 before, then 200 ms silent and down (200 status periods of 10 ms
+    // have passed when it returns), then the rest
+    let (before, after): (Vec<_>, Vec<_>) = frames.into_iter().partition(|f| f.time.as_nanos() < t0 + 100 * period_ns);
+    let down_at = t0 + 100 * period_ns;
+    let up_at = down_at + 200 * period_ns;
+    let after: Vec<TimedFrame> = after.into_iter().map(|mut f| {
+        f.time = hodo_gateway::frame::Timestamp::from_nanos(f.time.as_nanos() + 200 * period_ns);
+        f
+    }).collect();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().expect("runtime");
+    let (out, summary) = rt.block_on(async move {
+        let (mut bus, peer) = mem_bus(256);
+        let (_ctl_tx, mut ctl_rx) = tokio::sync::mpsc::channel::<Control>(4);
+        let mut gw = Gateway::new(&params);
+        let sender = tokio::spawn(async move {
+            for f in before {
+                peer.send(f).await;
+                tokio::task::yield_now().await;
+            }
+            peer.event(BusEvent::Down(iface)).await;
+            // time passes on the silent, down bus; the gateway handles its status deadlines
+            for k in 1..=200u64 {
+                peer.advance_to(hodo_gateway::frame::Timestamp::from_nanos(down_at + k * period_ns));
+                tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+            }
+            peer.advance_to(hodo_gateway::frame::Timestamp::from_nanos(up_at));
+            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+            peer.event(BusEvent::Up(iface)).await;
+            for f in after {
+                peer.send(f).await;
+                tokio::task::yield_now().await;
+            }
+            peer.close()
+        });
+        let opts = LiveOptions { stats_interval: None, ..LiveOptions::default() };
+        let summary = live::run(&mut gw, &mut bus, &opts, &mut ctl_rx).await;
+        let mut rx = sender.await.expect("sender");
+        drop(bus);
+        let mut got = Vec::new();
+        while let Some(f) = rx.recv().await {
+            got.push(f);
+        }
+        (got, summary)
+    });
+    assert_eq!(summary.down_events, 1);
+    let m = v.gateway_db.message_by_name("GatewayStatus").expect("status");
+    let sig = m.signal("FaultInterfaceDown").expect("sig");
+    let status: Vec<(u64, f64)> = out
+        .iter()
+        .filter(|o| o.frame.id() == m.id)
+        .map(|o| (o.time.as_nanos(), m.decode_signal(&o.frame, sig).unwrap().unwrap()))
+        .collect();
+    // status frames were emitted (and refused) while down: none on the bus from that window
+    assert!(summary.send_errors >= 15, "status frames while down were not refused: {} send errors", summary.send_errors);
+    assert!(status.iter().all(|&(t, _)| t <= down_at || t >= up_at), "a status frame got out while down");
+    let first_after = status.iter().find(|&&(t, _)| t >= up_at).expect("a status frame after up");
+    assert_eq!(first_after.1, 1.0, "the first status frame after the interface returned does not report it: {status:?}");
+    assert!(status.iter().filter(|&&(t, _)| t < down_at).all(|&(_, b)| b == 0.0), "fault before the interface went down");
+    assert_eq!(status.last().expect("status").1, 0.0, "fault not cleared after the interface returned");
+    // cycles resume: an estimate set for (almost) every sample after up
+    let est = v.gateway_db.message_by_name("Joint1_Estimates").expect("est").id;
+    let n_after = out.iter().filter(|o| o.frame.id() == est && o.time.as_nanos() >= up_at).count();
+    assert!(n_after >= 195, "only {n_after} estimate sets after up (200 samples sent)");
 }

@@ -732,7 +732,9 @@ impl<E: CycleEstimator> Gateway<E> {
     }
 
     /// The driver reports an interface down (`true`) or back up (`false`); latched into the
-    /// status window's `FaultInterfaceDown`.
+    /// status window's `FaultInterfaceDown`, and into every following window until one starts
+    /// with the interface up (so the first status frame sent after the interface returns has
+    /// `FaultInterfaceDown = 1`: the ones emitted while it was down could not be sent).
     pub fn set_interface_down(&mut self, down: bool) {
         self.iface_down = down;
         self.window.interface_down |= down;
@@ -1111,6 +1113,9 @@ impl<E: CycleEstimator> Gateway<E> {
         });
         self.stats.status_frames += 1;
         self.window = Faults::default();
+        // An interface still down carries into the next window: the status frames sent while
+        // it is down are lost with it, and the first one after it is back must still say so.
+        self.window.interface_down = self.iface_down;
         self.window_worst_latency_ns = 0;
     }
 }

@@ -4,7 +4,10 @@
 //! ([`MemPeer`]). The peer sends frames stamped with their bus time; the clock of the bus is the
 //! time of the last frame the peer sent (pushed *before* the clock advances, so when the driver
 //! sees the clock at `t`, every frame up to `t` is already in the channel). Events `Down`/`Up`
-//! can be injected to exercise fault handling. Dropping the peer closes the bus.
+//! can be injected to exercise fault handling; from the moment the gateway has received a
+//! `Down` until it receives the next `Up`, its writes fail with [`BusError::Down`] (as on a
+//! SocketCAN interface that is down: what it sends meanwhile is lost). Dropping the peer closes
+//! the bus.
 
 use super::{Bus, BusError, BusEvent};
 use crate::frame::{TimedFrame, Timestamp};
@@ -19,6 +22,7 @@ pub struct MemBus {
     tx_out: mpsc::UnboundedSender<TimedFrame>,
     clock: Arc<AtomicU64>,
     closed: bool,
+    down: bool,
 }
 
 /// The robot's (or test's) end of the in-process bus.
@@ -36,7 +40,7 @@ pub fn mem_bus(capacity: usize) -> (MemBus, MemPeer) {
     let (tx, rx) = mpsc::channel(capacity.max(1));
     let (tx_out, rx_out) = mpsc::unbounded_channel();
     let clock = Arc::new(AtomicU64::new(0));
-    (MemBus { rx, tx_out, clock: clock.clone(), closed: false }, MemPeer { tx, rx_out, clock })
+    (MemBus { rx, tx_out, clock: clock.clone(), closed: false, down: false }, MemPeer { tx, rx_out, clock })
 }
 
 impl MemPeer {
@@ -60,13 +64,25 @@ impl MemPeer {
     }
 }
 
+impl MemBus {
+    /// Track the interface state the gateway has been told about.
+    fn note(&mut self, ev: BusEvent) -> BusEvent {
+        match ev {
+            BusEvent::Down(_) => self.down = true,
+            BusEvent::Up(_) => self.down = false,
+            _ => {}
+        }
+        ev
+    }
+}
+
 impl Bus for MemBus {
     async fn recv(&mut self) -> BusEvent {
         if self.closed {
             return std::future::pending().await;
         }
         match self.rx.recv().await {
-            Some(ev) => ev,
+            Some(ev) => self.note(ev),
             None => {
                 self.closed = true;
                 BusEvent::Closed
@@ -78,7 +94,7 @@ impl Bus for MemBus {
             return None;
         }
         match self.rx.try_recv() {
-            Ok(ev) => Some(ev),
+            Ok(ev) => Some(self.note(ev)),
             Err(mpsc::error::TryRecvError::Empty) => None,
             Err(mpsc::error::TryRecvError::Disconnected) => {
                 self.closed = true;
@@ -87,6 +103,9 @@ impl Bus for MemBus {
         }
     }
     fn send(&mut self, frame: &TimedFrame) -> Result<(), BusError> {
+        if self.down {
+            return Err(BusError::Down(frame.iface));
+        }
         // A dropped receiver just means nobody listens (as on a real bus).
         let _ = self.tx_out.send(*frame);
         Ok(())
