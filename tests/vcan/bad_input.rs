@@ -87,7 +87,8 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
     s.assert_gateway_alive("after bad input");
     let sent = src.finish();
     std::thread::sleep(Duration::from_millis(300));
-    let (rx, _, _gw) = s.finish();
+    let (rx, _, gw) = s.finish();
+    let s_gateway_stderr = Some(gw.stderr());
     let tl = Timeline::new(&cat, rx);
     println!("samples sent {}, on the bus {}, estimate sets {}", sent.len(), tl.samples.len(), tl.sets.len());
 
@@ -153,6 +154,24 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
         }
     }
     println!("valid in the clean warm-up: {expect:?}");
+    // Diagnosis: the warm-up sets with an invalid torque, their frames and their sample.
+    for x in warm.iter().filter(|x| (0..3).any(|j| !valid_bits(&cat, &tl, x)[j][4])).take(8) {
+        let smp = x.sample.map(|k| &tl.samples[k]);
+        println!(
+            "  set counter {} sample {:?} complete {} idx {:?} valid {:?}; sample frames {:?}",
+            x.counter,
+            x.sample,
+            x.complete(),
+            x.idx,
+            valid_bits(&cat, &tl, x),
+            smp.map(|s| (s.counter, s.frames, s.first_idx, s.last_idx))
+        );
+    }
+    if let Some(gw) = s_gateway_stderr.as_deref() {
+        for l in gw.lines().filter(|l| l.contains("counters") || l.contains("send errors") || l.contains("WARN")).take(12) {
+            println!("  gateway: {l}");
+        }
+    }
     // not vacuous: on clean input at least each joint's torque (both encoders fresh) is valid
     for (j, row) in expect.iter().enumerate() {
         assert!(row[4], "Joint{} TorqueValid was not 1 throughout the clean warm-up: nothing to recover to", j + 1);
