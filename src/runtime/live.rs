@@ -127,18 +127,8 @@ pub async fn run<E: CycleEstimator, B: Bus>(gw: &mut Gateway<E>, bus: &mut B, op
             ev = tx.bus.recv() => {
                 let mut ev = Some(ev);
                 while let Some(e) = ev {
-                    match e {
-                        BusEvent::Frame(tf) => feed_frame(gw, &tf, |o| tx.send(o)),
-                        BusEvent::Down(i) => {
-                            down_events += 1;
-                            tracing::warn!("interface {i} is down or gone; waiting for it to return");
-                            gw.set_interface_down(true);
-                        }
-                        BusEvent::Up(i) => {
-                            tracing::info!("interface {i} is back");
-                            gw.set_interface_down(false);
-                        }
-                        BusEvent::Closed => break 'outer EndReason::BusClosed,
+                    if on_event(gw, &mut tx, &mut down_events, e) {
+                        break 'outer EndReason::BusClosed;
                     }
                     ev = tx.bus.try_recv();
                 }
@@ -146,11 +136,8 @@ pub async fn run<E: CycleEstimator, B: Bus>(gw: &mut Gateway<E>, bus: &mut B, op
             _ = sleep_opt(wait) => {
                 // Frames already received come first: they may be stamped before the deadline.
                 while let Some(e) = tx.bus.try_recv() {
-                    match e {
-                        BusEvent::Frame(tf) => feed_frame(gw, &tf, |o| tx.send(o)),
-                        BusEvent::Down(_) => { down_events += 1; gw.set_interface_down(true) }
-                        BusEvent::Up(_) => gw.set_interface_down(false),
-                        BusEvent::Closed => break 'outer EndReason::BusClosed,
+                    if on_event(gw, &mut tx, &mut down_events, e) {
+                        break 'outer EndReason::BusClosed;
                     }
                 }
                 let now = tx.bus.now();
@@ -167,6 +154,24 @@ pub async fn run<E: CycleEstimator, B: Bus>(gw: &mut Gateway<E>, bus: &mut B, op
     };
     flush_cycles(gw, |o| tx.send(o));
     LiveSummary { ended, write_latency: tx.write_latency, send_errors: tx.send_errors, down_events, overruns }
+}
+
+/// One bus event; returns true when the bus closed.
+fn on_event<E: CycleEstimator, B: Bus>(gw: &mut Gateway<E>, tx: &mut Sender<'_, B>, down_events: &mut u64, e: BusEvent) -> bool {
+    match e {
+        BusEvent::Frame(tf) => feed_frame(gw, &tf, |o| tx.send(o)),
+        BusEvent::Down(i) => {
+            *down_events += 1;
+            tracing::warn!("interface {i} is down or gone; waiting for it to return");
+            gw.set_interface_down(true);
+        }
+        BusEvent::Up(i) => {
+            tracing::info!("interface {i} is back");
+            gw.set_interface_down(false);
+        }
+        BusEvent::Closed => return true,
+    }
+    false
 }
 
 async fn sleep_opt(d: Option<Duration>) {

@@ -394,3 +394,22 @@ impl Bus for SocketCanBus {
         true
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn link_state_reads_index_and_up_flag_of_loopback_and_none_for_a_missing_interface() {
+        let ctl = ctl_socket().expect("AF_UNIX socket");
+        let lo = IfaceName::new("lo").expect("name");
+        let sys_index: i32 = std::fs::read_to_string("/sys/class/net/lo/ifindex").expect("sysfs").trim().parse().expect("index");
+        assert_eq!(link_state(&ctl, &lo), Some((sys_index, true)));
+        assert!(iface_is_up(&lo));
+        let missing = IfaceName::new("nosuchif0").expect("name");
+        assert_eq!(link_state(&ctl, &missing), None);
+        assert!(!iface_is_up(&missing));
+        // the longest legal name (15 bytes) keeps its NUL terminator
+        assert_eq!(link_state(&ctl, &IfaceName::new("abcdefghijklmno").expect("name")), None);
+    }
+}

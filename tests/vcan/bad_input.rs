@@ -7,6 +7,7 @@ use crate::can::{cansend_spec, CanSocket};
 use crate::common::*;
 use crate::session::Session;
 use crate::source::{Fault, Source};
+use hodo_gateway::estimator::RECOVERY_SAMPLES;
 use hodo_gateway::frame::{CanId, FdFlags, Frame};
 use std::time::Duration;
 
@@ -26,8 +27,20 @@ fn valid_bits(cat: &Catalog, tl: &Timeline, set: &EstSet) -> [[bool; 6]; 3] {
     v
 }
 
+/// Was a known failure ("joint 3's estimates never valid on clean input in the VM"): a test
+/// defect, not a gateway one. The VM now and then stalls the source thread (or its whole vCPU,
+/// on a loaded host) for longer than the bounded wait in the middle of a sample's nine frames;
+/// on the bus (kernel receive timestamps, which the gateway uses) that sample is then spread
+/// wider than `cycle.bounded_wait_us`, so the gateway rightly closes its cycle at the deadline
+/// without the frames still to come and flags what depends on them invalid. The frames go out
+/// in the order motor/link encoder of joints 1, 2, 3, then the accelerometers, so a cut inside
+/// the burst most often leaves only joint 3's torque without its encoders — and one such
+/// cycle in the warm-up made "TorqueValid of joint 3 throughout the warm-up" false. (Seen in
+/// the VM: 1 to 36 incomplete cycles per run on clean input, each one a sample spread wider
+/// than the bounded wait on the bus.) Validity is therefore judged only on the cycles whose
+/// sample, and the [`RECOVERY_SAMPLES`] before it (the estimator's documented re-priming after
+/// an outage), arrived complete within the bounded wait on the bus; the others are printed.
 #[test]
-#[ignore = "known failure under the TCG VM: estimates of joint 3 never become valid on clean input there (valid in-process); run with --ignored; see the vcan issue note"]
 fn bad_input_is_counted_flagged_and_recovered_from() {
     let _g = serial();
     let cat = Catalog::load();
@@ -142,7 +155,25 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
 
     // Recovers within 10 cycles: every valid bit that was 1 in the clean warm-up is 1 again in
     // every set from the 11th sample after the last fault on.
-    let warm: Vec<&EstSet> = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i < clean_until)).skip(20).collect();
+    // Samples that arrived complete within the bounded wait on the bus (kernel timestamps).
+    let wait_ns = cycle_timing_us().1 * 1000;
+    let spreads = sample_spreads(&cat, tl.rx.iter().map(|r| (r.ts_ns, r.frame)));
+    assert_eq!(spreads.len(), tl.samples.len(), "sample cut differs from the timeline's");
+    let n_frames = cat.sensors.messages.len();
+    let timely: Vec<bool> = spreads.iter().map(|&(_, n, d)| n == n_frames && d <= wait_ns).collect();
+    let untimely: Vec<(usize, u8, usize, u64)> =
+        spreads.iter().enumerate().filter(|(k, _)| !timely[*k]).map(|(k, s)| (k, s.0, s.1, s.2 / 1000)).collect();
+    println!(
+        "samples not complete within the bounded wait ({} µs) on the bus (index, counter, frames, spread µs): {} {:?}",
+        wait_ns / 1000,
+        untimely.len(),
+        &untimely[..untimely.len().min(16)]
+    );
+    // judged: its sample and the RECOVERY_SAMPLES before it were timely
+    let judged = |x: &&EstSet| x.sample.is_some_and(|k| k >= RECOVERY_SAMPLES && (k - RECOVERY_SAMPLES..=k).all(|i| timely[i]));
+    let all_warm: Vec<&EstSet> = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i < clean_until)).skip(20).collect();
+    let warm: Vec<&EstSet> = all_warm.iter().copied().filter(judged).collect();
+    println!("warm-up sets: {} ({} judged)", all_warm.len(), warm.len());
     assert!(warm.len() >= 10, "too few clean warm-up cycles ({})", warm.len());
     let mut expect = [[true; 6]; 3];
     for x in &warm {
@@ -155,12 +186,13 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
     }
     println!("valid in the clean warm-up: {expect:?}");
     // Diagnosis: the warm-up sets with an invalid torque, their frames and their sample.
-    for x in warm.iter().filter(|x| (0..3).any(|j| !valid_bits(&cat, &tl, x)[j][4])).take(8) {
+    for x in all_warm.iter().filter(|x| (0..3).any(|j| !valid_bits(&cat, &tl, x)[j][4])).take(8) {
         let smp = x.sample.map(|k| &tl.samples[k]);
         println!(
-            "  set counter {} sample {:?} complete {} idx {:?} valid {:?}; sample frames {:?}",
+            "  warm-up set with an invalid torque: counter {} sample {:?} judged {} complete {} idx {:?} valid {:?}; sample (counter, frames, first, last) {:?}",
             x.counter,
             x.sample,
+            judged(x),
             x.complete(),
             x.idx,
             valid_bits(&cat, &tl, x),
@@ -177,8 +209,13 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
         assert!(row[4], "Joint{} TorqueValid was not 1 throughout the clean warm-up: nothing to recover to", j + 1);
     }
     let last_fault_sample = tl.samples.iter().rposition(|smp| smp.first_idx < faults_end).expect("samples");
-    let after: Vec<&EstSet> = tl.sets.iter().filter(|x| x.sample.is_some_and(|k| k >= last_fault_sample + 10)).collect();
-    assert!(after.len() >= 20, "too few cycles after the faults ({})", after.len());
+    let all_after: Vec<&EstSet> = tl.sets.iter().filter(|x| x.sample.is_some_and(|k| k >= last_fault_sample + 10)).collect();
+    let after: Vec<&EstSet> = all_after.iter().copied().filter(judged).collect();
+    println!("sets >= 10 cycles after the faults: {} ({} judged)", all_after.len(), after.len());
+    for x in all_after.iter().filter(|x| !judged(x)) {
+        println!("  not judged: sample {:?} valid {:?}", x.sample, valid_bits(&cat, &tl, x));
+    }
+    assert!(after.len() >= 20, "too few judged cycles after the faults ({})", after.len());
     for x in &after {
         let v = valid_bits(&cat, &tl, x);
         for j in 0..3 {

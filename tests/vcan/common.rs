@@ -56,18 +56,48 @@ pub fn workdir(name: &str) -> PathBuf {
 /// wait is 1.5 periods (the VM can stall a sender for milliseconds inside a sample; the core
 /// accepts up to 2 periods) and the stale timeout 20 periods.
 pub fn write_config(dir: &Path) -> PathBuf {
-    let period_us = ((1000.0 / speed()).round() as u64).clamp(1000, 100_000);
+    let (period_us, wait_us) = cycle_timing_us();
     let text = format!(
         "# written by tests/vcan (simulator speed {})\n[interfaces]\nsensors = \"{IFACE}\"\ngateway = \"{IFACE}\"\n\n\
          [cycle]\nsample_period_us = {period_us}\nbounded_wait_us = {}\nstale_timeout_ms = {}\n\n\
          [realtime]\nrcvbuf_bytes = 8388608\n",
         speed(),
-        period_us * 3 / 2,
+        wait_us,
         (period_us * 20 / 1000).max(5),
     );
     let p = dir.join("gateway.toml");
     std::fs::write(&p, text).expect("write config");
     p
+}
+
+/// `(cycle.sample_period_us, cycle.bounded_wait_us)` of the test config ([`write_config`]).
+pub fn cycle_timing_us() -> (u64, u64) {
+    let period_us = ((1000.0 / speed()).round() as u64).clamp(1000, 100_000);
+    (period_us, period_us * 3 / 2)
+}
+
+/// Per sample on the bus, in bus order: (counter, sensor frames, spread from its first to its
+/// last frame in ns, by kernel receive time). A frame joins the most recent of the last 4
+/// samples with its counter (as [`Timeline`] does), so a straggler after the next sample
+/// started still counts for its own; an older one starts no sample.
+pub fn sample_spreads(cat: &Catalog, frames: impl IntoIterator<Item = (u64, Frame)>) -> Vec<(u8, usize, u64)> {
+    let mut v: Vec<(u8, usize, u64, u64)> = Vec::new();
+    for (t, f) in frames {
+        if !cat.is_sensor(&f) || cat.sensors.message_by_id(f.id()).is_some_and(|m| m.len != f.len()) {
+            continue;
+        }
+        let Some(c) = cat.counter(&f) else { continue };
+        let n = v.len();
+        match (n.saturating_sub(4)..n).rev().find(|&k| v[k].0 == c) {
+            Some(k) => {
+                v[k].1 += 1;
+                v[k].3 = v[k].3.max(t);
+            }
+            None if v.last().is_some_and(|l| (c.wrapping_sub(l.0) as i8) <= 0) => {}
+            None => v.push((c, 1, t, t)),
+        }
+    }
+    v.into_iter().map(|(c, n, a, b)| (c, n, b.saturating_sub(a))).collect()
 }
 
 /// A spawned process, killed on drop; stdout and stderr go to files.
@@ -439,6 +469,9 @@ impl Timeline {
                             s.last_idx = i;
                         }
                     }
+                    // a straggler of an older sample (e.g. a re-sent frame) starts no sample:
+                    // the gateway counts it late and opens no cycle for it
+                    None if samples.last().is_some_and(|l| (c.wrapping_sub(l.counter) as i8) <= 0) => {}
                     None => samples.push(Sample { counter: c, frames: 1, last_ts_ns: r.ts_ns, first_idx: i, last_idx: i }),
                 }
             } else if let Some(slot) = cat.estimate_slot(f) {

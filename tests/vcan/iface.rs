@@ -13,8 +13,14 @@ fn ip_link(state: &str) {
     assert!(st.is_some_and(|s| s.success()), "ip link set {IFACE} {state} failed: {st:?} {err}");
 }
 
+/// Was a known failure (FaultInterfaceDown never on the bus, no cycles after `up`); three gateway
+/// bugs, all fixed in the gateway: (1) the socket's `ENETDOWN` comes as `EPOLLERR` only, which
+/// the tokio readable wait never saw; (2) the reopen poll was a sleep inside `Bus::recv`, re-created
+/// (so reset) every time the live loop's 10 ms status deadline fired first, so a dropped socket was
+/// never reopened; (3) the status frames due while down are lost with the interface, and they
+/// cleared the latched fault, so the first frame after `up` said 0. Covered in-process by
+/// `tests/runtime_live_replay.rs::interface_down_flag_reaches_the_bus_after_up_and_cycles_resume`.
 #[test]
-#[ignore = "known failure: FaultInterfaceDown is not raised on vcan0 down and fewer than 50 cycles follow `up` in the VM; run with --ignored; see the vcan issue note"]
 fn interface_down_up_mid_run_gateway_survives_and_resumes() {
     let _g = serial();
     let cat = Catalog::load();
@@ -31,7 +37,7 @@ fn interface_down_up_mid_run_gateway_survives_and_resumes() {
     src.advance(80);
     s.assert_gateway_alive("after resuming");
     src.finish();
-    let (rx, _, _gw) = s.finish();
+    let (rx, _, gw_proc) = s.finish();
     let tl = Timeline::new(&cat, rx);
     println!("source send errors while down: {errs_down}; frames before down {before}, at up {up_at}");
     let pre = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i < before)).count();
@@ -47,4 +53,7 @@ fn interface_down_up_mid_run_gateway_survives_and_resumes() {
     assert_eq!(gaps, 0, "estimate counters not consecutive after resuming");
     let down_flag = (0..tl.status.len()).any(|k| tl.status_value(&cat, k, "FaultInterfaceDown") == 1.0);
     println!("GatewayStatus.FaultInterfaceDown raised: {down_flag}");
+    assert!(down_flag, "no GatewayStatus frame reported FaultInterfaceDown");
+    let gw = gw_proc.stderr();
+    assert!(gw.contains("interface-down events 1"), "the gateway did not count one interface-down event:\n{}", gw_proc.stderr_tail());
 }

@@ -71,25 +71,6 @@ fn print_diff(what: &str, live: &[Est], other: &[Est]) -> Option<usize> {
     d
 }
 
-/// Per sample counter run: (counter, frames, spread first→last frame in ns), in bus order.
-fn spreads(cat: &Catalog, frames: &[(u64, hodo_gateway::frame::Frame)]) -> Vec<(u8, usize, u64)> {
-    let mut out: Vec<(u8, usize, u64, u64)> = Vec::new();
-    for (t, f) in frames {
-        if !cat.is_sensor(f) {
-            continue;
-        }
-        let Some(c) = cat.counter(f) else { continue };
-        match out.last_mut() {
-            Some(s) if s.0 == c => {
-                s.1 += 1;
-                s.3 = *t;
-            }
-            _ => out.push((c, 1, *t, *t)),
-        }
-    }
-    out.into_iter().map(|(c, n, a, b)| (c, n, b - a)).collect()
-}
-
 #[test]
 fn canplayer_live_output_equals_replay() {
     let _g = serial();
@@ -154,13 +135,8 @@ fn canplayer_live_output_equals_replay() {
 
     // Diagnosis (printed): where the source log and the bus during playback disagree about
     // which samples were spread wider than the bounded wait.
-    let wait_ns = std::fs::read_to_string(&cfg)
-        .expect("config")
-        .lines()
-        .find_map(|l| l.strip_prefix("bounded_wait_us = ").and_then(|v| v.trim().parse::<u64>().ok()))
-        .expect("bounded_wait_us in the test config")
-        * 1000;
-    let (sa, sb) = (spreads(&cat, &src_frames), spreads(&cat, &rx_frames));
+    let wait_ns = cycle_timing_us().1 * 1000;
+    let (sa, sb) = (sample_spreads(&cat, src_frames.iter().copied()), sample_spreads(&cat, rx_frames.iter().copied()));
     let slow = |v: &[(u8, usize, u64)]| v.iter().enumerate().filter(|(_, s)| s.2 > wait_ns || s.1 != 9).map(|(i, s)| (i, (s.0, s.1, s.2 / 1000))).collect::<BTreeMap<_, _>>();
     let (xa, xb) = (slow(&sa), slow(&sb));
     println!("samples (index, counter, frames, spread µs) wider than the bounded wait ({} µs) or not 9 frames:", wait_ns / 1000);
