@@ -172,6 +172,16 @@ impl Proc {
         None
     }
 
+    /// Send a signal to the process (if it is still running).
+    pub fn signal(&mut self, sig: libc::c_int) {
+        if self.try_status().is_none() {
+            if let Some(c) = self.child.as_ref() {
+                // SAFETY: signalling our own child by pid.
+                unsafe { libc::kill(c.id() as libc::pid_t, sig) };
+            }
+        }
+    }
+
     /// Stdout so far.
     pub fn stdout(&self) -> String {
         std::fs::read_to_string(&self.out).unwrap_or_default()
@@ -253,8 +263,13 @@ pub struct Capture {
 impl Capture {
     /// Start capturing on `iface` (the socket is bound before this returns).
     pub fn start(iface: &str) -> Self {
-        let sock = CanSocket::open(iface, 16 << 20).unwrap_or_else(|e| panic!("open {iface}: {e}"));
-        sock.set_read_timeout(Some(Duration::from_millis(50))).expect("timeout");
+        let open = |iface: &str| {
+            let sock = CanSocket::open(iface, 16 << 20)?;
+            sock.set_read_timeout(Some(Duration::from_millis(50)))?;
+            Ok::<_, std::io::Error>(sock)
+        };
+        let mut sock = open(iface).unwrap_or_else(|e| panic!("open {iface}: {e}"));
+        let name = iface.to_string();
         let stop = Arc::new(AtomicBool::new(false));
         let count = Arc::new(AtomicUsize::new(0));
         let frames = Arc::new(Mutex::new(Vec::with_capacity(100_000)));
@@ -270,6 +285,16 @@ impl Capture {
                     // the interface went down (ENETDOWN): keep listening
                     Err(e) if e.raw_os_error() == Some(libc::ENETDOWN) => {
                         std::thread::sleep(Duration::from_millis(20))
+                    }
+                    // the interface was deleted (ENODEV): reopen by name once it is back
+                    Err(e) if e.raw_os_error() == Some(libc::ENODEV) => {
+                        while !s.load(Ordering::Relaxed) {
+                            std::thread::sleep(Duration::from_millis(2));
+                            if let Ok(n) = open(&name) {
+                                sock = n;
+                                break;
+                            }
+                        }
                     }
                     Err(e) => return Err(e.to_string()),
                 }

@@ -16,4 +16,6 @@ mod iface;
 mod infra;
 mod inspect;
 mod live_replay;
+mod recreate;
+mod signals;
 mod sim_gateway;

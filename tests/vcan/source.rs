@@ -63,7 +63,7 @@ pub fn with_raw(m: &Message, f: &Frame, signal: &str, raw: i64) -> Frame {
 impl Source {
     /// Start streaming case2 from `seed`.
     pub fn start(seed: u64) -> Self {
-        let sock = CanSocket::open(IFACE, 1 << 20).expect("source socket");
+        let mut sock = CanSocket::open(IFACE, 1 << 20).expect("source socket");
         let scenario = Scenario::builtin("case2").expect("scenario case2");
         let mut sim = Simulator::new(&scenario, seed).expect("simulator");
         let stop = Arc::new(AtomicBool::new(false));
@@ -106,9 +106,17 @@ impl Source {
                         }
                         _ => {}
                     }
+                    let mut gone = false;
                     for f in &frames {
-                        if sock.send(f).is_err() {
+                        if let Err(e) = sock.send(f) {
                             se.fetch_add(1, Ordering::Relaxed);
+                            gone |= matches!(e.raw_os_error(), Some(libc::ENODEV | libc::ENXIO));
+                        }
+                    }
+                    // the interface was deleted: reopen by name (once per sample) when it is back
+                    if gone {
+                        if let Ok(n) = CanSocket::open(IFACE, 1 << 20) {
+                            sock = n;
                         }
                     }
                     sent.push((idx, truth.counter));
