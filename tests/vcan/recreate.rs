@@ -93,20 +93,21 @@ fn interface_deleted_and_recreated_mid_run_gateway_resumes() {
     let back = err.lines().find(|l| l.contains(&format!("interface {IFACE} is back"))).and_then(tracing_time_ns);
     let ms = |t: Option<u64>, from: u64| t.map_or("none".to_string(), |t| format!("{:.1} ms", (t as f64 - from as f64) / 1e6));
     println!("estimate sets before delete: {pre}, after re-creation: {}", post.len());
-    println!(
-        "TIMING recreate: `ip link set {IFACE} up` took {:.1} ms; from its return: gateway reopened (its log) {}, first sensor frame {}, first estimate {}, first valid estimate {} (HODO needs {} good cycles = {:.0} ms at speed {}); gateway link check period while down {} ms",
-        (t_up1 - t_up0) as f64 / 1e6,
-        ms(back, t_up1),
-        ms(first_sensor, t_up1),
-        ms(first_est, t_up1),
-        ms(first_valid, t_up1),
-        hodo_gateway::estimator::RECOVERY_SAMPLES,
-        hodo_gateway::estimator::RECOVERY_SAMPLES as f64 / speed(),
-        speed(),
-        REOPEN_BACKOFF.as_millis()
-    );
-    if let (Some(v), Some(f)) = (first_valid, first_sensor) {
-        println!("TIMING recreate: first valid estimate {:.1} ms after the first sensor frame on the new interface", (v as f64 - f as f64) / 1e6);
+    // The link comes up somewhere inside the `ip link set up` command (slow exec in the VM);
+    // the source tries every sample period, so its first frame that gets through is at most
+    // one period (1 ms / speed) after the link came up: the reference for the figures.
+    let period_ms = 1.0 / speed();
+    match first_sensor {
+        Some(f0) => println!(
+            "TIMING recreate: link up inside [{}, {}] of the first sensor frame on the new interface (which is <= {period_ms:.0} ms after it); from that frame: gateway reopened (its log) {}, first estimate {}, first valid estimate {}; the gateway checks the link every {} ms while down (issue #5 bound: 100 ms)",
+            ms(Some(t_up0), f0),
+            ms(Some(t_up1), f0),
+            ms(back, f0),
+            ms(first_est, f0),
+            ms(first_valid, f0),
+            REOPEN_BACKOFF.as_millis()
+        ),
+        None => println!("TIMING recreate: no sensor frame after re-creation"),
     }
     assert!(pre >= 20, "too few estimate sets before the delete ({pre})");
     assert!(err.contains("interface-down events 1"), "the gateway did not count one interface-down event:\n{}", gw.stderr_tail());
