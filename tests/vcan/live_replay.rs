@@ -17,7 +17,9 @@
 //! full nanoseconds (`candump -L` prints microseconds; a deadline compare can flip inside one
 //! µs), leaves out the gateway's own outputs (its socket does not receive its own frames), and
 //! replays that. The comparison with replay of the source log is still printed (not asserted),
-//! with the samples whose spread exceeded the bounded wait on one side only.
+//! with the samples whose spread exceeded the bounded wait on one side only. The suspected race
+//! (a live deadline handled before a frame stamped earlier was read) did not show: live equalled
+//! this replay byte for byte also in a run with 36 cycles closed at their deadline.
 
 use crate::can::{cansend_spec, parse_candump_line, Rx};
 use crate::common::*;
