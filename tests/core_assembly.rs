@@ -363,3 +363,34 @@ fn non_finite_estimate_is_sent_invalid_and_resets_the_estimator() {
     let st: Vec<&TimedFrame> = out.iter().filter(|o| o.frame.id() == sid).collect();
     assert_eq!(sm.decode_signal(&st[0].frame, sm.signal("FaultEstimator").unwrap()).unwrap(), Some(1.0));
 }
+
+/// Whole samples lost (no frame of them at all) or a long silence: the estimator is told once
+/// (`CycleEstimator::gap`) before the next cycle, and `cycle_gaps` counts it. An incomplete but
+/// present sample, or consecutive samples, are no gap.
+#[test]
+fn whole_lost_samples_and_silence_are_announced_as_gaps() {
+    let mut r = Rig::new();
+    for k in 0..10 {
+        r.sample(k, &[]);
+    }
+    r.sample(10, &[4]); // one frame missing: incomplete, not a gap
+    for k in 11..20 {
+        r.sample(k, &[]);
+    }
+    assert_eq!((r.gw_est().gaps, r.gw.stats().cycle_gaps), (0, 0));
+    // Samples 20..=22 lost entirely.
+    for k in 23..30 {
+        r.sample(k, &[]);
+    }
+    assert_eq!((r.gw_est().gaps, r.gw.stats().cycle_gaps), (1, 1));
+    // A silence longer than FORGET_AFTER_PERIODS; the sensors come back with counter 256 + 30,
+    // which is the successor of 29 modulo 256 — still a gap, as the reference was forgotten.
+    for k in 256 + 30..256 + 40 {
+        r.sample(k, &[]);
+    }
+    r.flush();
+    assert_eq!((r.gw_est().gaps, r.gw.stats().cycle_gaps), (2, 2));
+    assert!(r.gw.stats().to_string().contains(" gaps=2"), "{}", r.gw.stats());
+    // Gaps are not estimator inputs: one recorded input per closed cycle.
+    assert_eq!(r.tags().len() as u64, r.gw.stats().cycles);
+}

@@ -52,6 +52,13 @@
 //! After a silence of more than 64 sample periods with no open cycle, the counter reference is
 //! forgotten, so a restarted sensor node is accepted whatever its counter.
 //!
+//! **Gap**: a cycle whose sample counter is not the successor of the last closed cycle's (whole
+//! samples lost), or the first cycle after such a silence, is announced to the estimator
+//! ([`CycleEstimator::gap`]) before it runs, and counted (`gaps=` in the counters). The
+//! estimator then re-primes as after an outage of every sensor: no velocity difference or
+//! observer step spans the gap; that cycle's dynamics-based estimates are invalid and they are
+//! valid again from the next one ([`crate::estimator::RECOVERY_SAMPLES`]).
+//!
 //! # Validity and the staleness watchdog
 //! An estimate is valid only if the estimator says so *and* its inputs of this very cycle are
 //! present and valid: `Torque` needs both encoders of its joint; the observers (`Hodo`, `Sosml`,
@@ -110,6 +117,16 @@ pub trait CycleEstimator {
     fn step(&mut self, input: &CycleInput) -> CycleOutput;
     /// Reset to a fresh state.
     fn reset(&mut self);
+    /// Whole samples were lost between the previous cycle and the next one (a sample counter
+    /// that skips, or a silence long enough that the counter reference was forgotten): the next
+    /// cycle must not be treated as the successor of the previous one, or every backward
+    /// difference (velocity) and every observer step would span the gap as if it were one
+    /// period. The default is one step on an all-missing input — an outage of every sensor —
+    /// whose output is discarded, so the estimator re-primes exactly as after any outage
+    /// (see [`crate::estimator::RECOVERY_SAMPLES`]).
+    fn gap(&mut self) {
+        let _ = self.step(&CycleInput::default());
+    }
 }
 
 /// The real estimation pipeline: [`EstimatorParams`] + [`EstimatorState`].
@@ -488,6 +505,9 @@ pub struct GatewayStats {
     pub encode_errors: u64,
     /// Estimator resets after a non-finite output.
     pub estimator_resets: u64,
+    /// Cycles that did not follow the previous one (whole samples lost, or a silence): the
+    /// estimator was told ([`CycleEstimator::gap`]) and re-primes.
+    pub cycle_gaps: u64,
 }
 
 impl core::fmt::Display for GatewayStats {
@@ -496,7 +516,7 @@ impl core::fmt::Display for GatewayStats {
         write!(
             f,
             "frames: total={} used={} unknown_id={} wrong_length={} counter_gap={} duplicate={} late={} invalid_value={} error={}; \
-             cycles={} incomplete={} out={} status={} queue_overflows={} encode_errors={} estimator_resets={}",
+             cycles={} incomplete={} out={} status={} queue_overflows={} encode_errors={} estimator_resets={} gaps={}",
             s.total(),
             s.used,
             s.unknown_id,
@@ -512,7 +532,8 @@ impl core::fmt::Display for GatewayStats {
             self.status_frames,
             self.queue_overflows,
             self.encode_errors,
-            self.estimator_resets
+            self.estimator_resets,
+            self.cycle_gaps
         )
     }
 }
@@ -906,6 +927,16 @@ impl<E: CycleEstimator> Gateway<E> {
     fn close_oldest(&mut self, now: Timestamp) {
         let Some(c) = self.open[0].take() else { return };
         self.open[0] = self.open[1].take();
+        // Not the successor of the last closed cycle: whole samples were lost (or the counter
+        // reference was forgotten after a silence, `last_closed == None` with cycles run).
+        let gap = match self.last_closed {
+            Some((prev, _)) => c.counter.wrapping_sub(prev) != 1,
+            None => self.stats.cycles > 0,
+        };
+        if gap {
+            self.est.gap();
+            self.stats.cycle_gaps += 1;
+        }
         self.last_closed = Some((c.counter, now));
         let cycle_index = self.stats.cycles;
         self.stats.cycles += 1;

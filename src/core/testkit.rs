@@ -116,6 +116,8 @@ pub struct TagEstimator {
     pub resets: u64,
     /// Return NaN for HODO of joint 1 at this step index.
     pub nan_at: Option<u64>,
+    /// Gaps announced ([`CycleEstimator::gap`]); not recorded as inputs.
+    pub gaps: u64,
     steps: u64,
 }
 
@@ -154,5 +156,8 @@ impl CycleEstimator for TagEstimator {
     }
     fn reset(&mut self) {
         self.resets += 1;
+    }
+    fn gap(&mut self) {
+        self.gaps += 1;
     }
 }
