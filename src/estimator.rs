@@ -58,7 +58,7 @@ use crate::observer::hodo::{hurwitz_report, HodoParams, HodoState, HurwitzReport
 use crate::observer::smo::{SmoParams, SmoState};
 use crate::observer::sosml::{SosmlParams, SosmlState};
 use crate::observer::GainError;
-use crate::sensors::{
+use crate::sensors::{MAX_BRIDGE_SAMPLES, 
     elastic_torque_nm, joint_accels_from_tangential, AccelCalibration, EncoderCalibration, EncoderUnwrap, HighPassState, VelocityFilter,
     VelocityParams, VelocityState,
 };
@@ -719,7 +719,8 @@ const CH_ACCEL: usize = 3;
 const CHANNELS: usize = 4;
 
 /// Maximum number of cycles after good data returns until the dynamics-based estimates (HODO,
-/// SOSML, momentum, GM) are valid again: after a link-encoder outage the first good link angle
+/// SOSML, momentum, GM) are valid again. A short outage (≤ [`crate::sensors::MAX_BRIDGE_SAMPLES`]
+/// cycles) is bridged and valid on the 1st good cycle; after a longer link-encoder outage the first good link angle
 /// only re-primes the velocity difference and the second gives a velocity, so the observers run
 /// (and the estimates are valid) on the 2nd good cycle; after any other outage (motor encoder)
 /// on the 1st. Accelerometer estimates: on the 1st good cycle, or with the velocity.
@@ -753,13 +754,24 @@ struct Observers {
 /// of range, velocity glitch) mark the affected estimates invalid: torque needs both encoders
 /// of its joint; every dynamics-based estimate needs all joints; the accelerometer of joint `i`
 /// needs the readings and angles of links `1..=i`. During an outage the observer states are
-/// **frozen** (not updated), so they stay finite. When data returns, the first good cycle
-/// re-primes the velocity; on the second ([`RECOVERY_SAMPLES`]) the observers restart from
-/// their frozen disturbance estimates with `x̂₁` re-seeded to the measured velocity/momentum and
-/// the GM integral re-based on the current momentum (keeping its estimate), and the estimates
-/// are valid again. Every Butterworth channel is fed its last valid input while invalid, so
-/// it stays finite and continuous; after recovery it shows its normal transient (≈ 30 samples
-/// for 5th order, 50 Hz). Should a computed value ever be non-finite, the cycle's observer
+/// **frozen** (not updated), so they stay finite.
+///
+/// A **short outage** (at most [`crate::sensors::MAX_BRIDGE_SAMPLES`] cycles, e.g. one lost
+/// frame or a few lost samples, see [`crate::core::CycleEstimator::gap`]) is **bridged**: the
+/// velocity is differenced against the last good angle over the elapsed periods, and on the
+/// first good cycle the observers first catch up the missed steps on that cycle's measurements,
+/// so their time stays aligned with the robot's; the estimates are valid again at once. (Found
+/// in a replay with one joint-1 link frame dropped every 22 samples: freezing and re-seeding
+/// raised the filtered HODO RMS error from 0.39 to 3.2 rad/s²; bridging with a coasting filter,
+/// below, gives 0.59.)
+///
+/// After a **longer outage** the first good cycle re-primes the velocity; on the second
+/// ([`RECOVERY_SAMPLES`]) the observers restart from their frozen disturbance estimates with
+/// `x̂₁` re-seeded to the measured velocity/momentum and the GM integral re-based on the current
+/// momentum (keeping its estimate), and the estimates are valid again. While a channel has no
+/// input, its Butterworth **coasts** on its own last output (not the last raw input, whose one
+/// repeated noise sample is a kick the filter rings on for ≈ 30 samples), so it stays finite and
+/// continuous. Should a computed value ever be non-finite, the cycle's observer
 /// update is discarded (state restored) and the estimates are marked invalid.
 #[derive(Debug, Clone)]
 pub struct EstimatorState {
@@ -770,6 +782,8 @@ pub struct EstimatorState {
     obs: Observers,
     started: bool,
     was_valid: bool,
+    /// Cycles the observers missed since they last ran (while `was_valid` held before them).
+    missed: u32,
     filters: [[SosFilter; CHANNELS]; MAX_JOINTS],
     filter_primed: [[bool; CHANNELS]; MAX_JOINTS],
     filter_in: [[f64; CHANNELS]; MAX_JOINTS],
@@ -793,6 +807,7 @@ impl EstimatorState {
             },
             started: false,
             was_valid: false,
+            missed: 0,
             filters: [[f; CHANNELS]; MAX_JOINTS],
             filter_primed: [[false; CHANNELS]; MAX_JOINTS],
             filter_in: [[0.0; CHANNELS]; MAX_JOINTS],
@@ -853,7 +868,23 @@ impl EstimatorState {
         // 3. Observers.
         let mut raw = [[None::<f64>; CHANNELS]; MAX_JOINTS];
         if all_ok {
-            if let Some(res) = self.run_observers(p, n, &q, &dq, &tau) {
+            // A short outage after valid running (≤ MAX_BRIDGE_SAMPLES cycles) is bridged: the
+            // observers first catch up the missed steps on this cycle's measurements (the
+            // velocity is then the mean over the outage, see `VelocityState::step`), so their
+            // clocks stay aligned with the robot's and no re-seeding transient follows.
+            let catch_up = if self.started && (1..=MAX_BRIDGE_SAMPLES).contains(&self.missed) { self.missed } else { 0 };
+            if catch_up > 0 {
+                self.was_valid = true;
+            }
+            let mut res = None;
+            for _ in 0..=catch_up {
+                res = self.run_observers(p, n, &q, &dq, &tau);
+                if res.is_none() {
+                    break;
+                }
+            }
+            self.missed = 0;
+            if let Some(res) = res {
                 for i in 0..n {
                     let e = &mut out.joints[i];
                     e.hodo_raw = res.hodo[i];
@@ -876,6 +907,9 @@ impl EstimatorState {
                 self.was_valid = false;
             }
         } else {
+            if self.was_valid || self.missed > 0 {
+                self.missed = self.missed.saturating_add(1);
+            }
             self.was_valid = false;
         }
 
@@ -919,6 +953,20 @@ impl EstimatorState {
                         self.filter_primed[i][ch] = true;
                     }
                     self.filter_in[i][ch] = x;
+                } else if self.filter_primed[i][ch] {
+                    // No input this cycle: the filter coasts on its own last output (held in
+                    // `out` from the previous cycle). Holding the last *raw* input instead
+                    // would repeat one noise sample, a low-frequency kick the filter rings on.
+                    let e = &out.joints[i];
+                    let y_prev = match ch {
+                        CH_HODO => e.hodo,
+                        CH_SOSML => e.sosml,
+                        CH_MOMENTUM => e.momentum,
+                        _ => e.accelerometer,
+                    };
+                    if y_prev.is_finite() {
+                        self.filter_in[i][ch] = y_prev;
+                    }
                 }
                 if self.filter_primed[i][ch] {
                     let y = self.filters[i][ch].step(self.filter_in[i][ch]);

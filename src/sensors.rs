@@ -212,10 +212,15 @@ impl VelocityParams {
     }
 }
 
+/// Longest run of missing link angles that [`VelocityState::step`] bridges (samples).
+pub const MAX_BRIDGE_SAMPLES: u32 = 4;
+
 /// Velocity state of one joint. Reset = `default()`.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct VelocityState {
     prev_q: Option<f64>,
+    /// Samples missed since `prev_q` (bridged up to [`MAX_BRIDGE_SAMPLES`]).
+    missed: u32,
     primed: bool,
     y: f64,
     sos: Option<SosFilter>,
@@ -224,14 +229,28 @@ pub struct VelocityState {
 impl VelocityState {
     /// Next filtered velocity (rad/s) from the link angle `q` (rad), or `None` while priming,
     /// during an outage (`q = None`) or on a glitch.
+    ///
+    /// A short outage (at most [`MAX_BRIDGE_SAMPLES`] missing angles) is bridged: the next good
+    /// angle is differenced against the last good one over the elapsed periods,
+    /// `v = (q_k − q_{k−m−1}) / ((m + 1)·dt)`, so the velocity is valid again on the first good
+    /// sample (the mean velocity over the outage, the same backward difference on a longer
+    /// baseline). A longer outage forgets the last angle and the next one re-primes.
     #[inline]
     pub fn step(&mut self, p: &VelocityParams, q: Option<f64>) -> Option<f64> {
         let Some(q) = q else {
-            self.prev_q = None;
+            if self.prev_q.is_some() {
+                self.missed += 1;
+                if self.missed > MAX_BRIDGE_SAMPLES {
+                    self.prev_q = None;
+                    self.missed = 0;
+                }
+            }
             return None;
         };
+        let span = f64::from(self.missed + 1) * p.dt_s;
+        self.missed = 0;
         let prev = self.prev_q.replace(q);
-        let v = (q - prev?) / p.dt_s;
+        let v = (q - prev?) / span;
         if !(v.abs() <= p.max_abs_rad_s) {
             self.prev_q = None;
             self.primed = false;
@@ -259,6 +278,7 @@ impl VelocityState {
     /// Mark an outage: the next valid angle re-primes the difference.
     pub fn interrupt(&mut self) {
         self.prev_q = None;
+        self.missed = 0;
         self.primed = false;
     }
 }

@@ -54,10 +54,13 @@
 //!
 //! **Gap**: a cycle whose sample counter is not the successor of the last closed cycle's (whole
 //! samples lost), or the first cycle after such a silence, is announced to the estimator
-//! ([`CycleEstimator::gap`]) before it runs, and counted (`gaps=` in the counters). The
-//! estimator then re-primes as after an outage of every sensor: no velocity difference or
-//! observer step spans the gap; that cycle's dynamics-based estimates are invalid and they are
-//! valid again from the next one ([`crate::estimator::RECOVERY_SAMPLES`]).
+//! ([`CycleEstimator::gap`], with the number of samples lost) before it runs, and counted
+//! (`gaps=` in the counters). The estimator treats it as an outage of every sensor for that many
+//! samples: a gap of up to [`crate::sensors::MAX_BRIDGE_SAMPLES`] is bridged (velocity over the
+//! elapsed periods, observers catch up), a longer one re-primes — no velocity difference or
+//! observer step spans the gap as if it were one period; that cycle's dynamics-based estimates
+//! are invalid and they are valid again from the next one
+//! ([`crate::estimator::RECOVERY_SAMPLES`]).
 //!
 //! # Validity and the staleness watchdog
 //! An estimate is valid only if the estimator says so *and* its inputs of this very cycle are
@@ -110,6 +113,10 @@ pub const OPEN_CYCLES: usize = 2;
 /// Silence (in sample periods) after which the counter reference is forgotten.
 pub const FORGET_AFTER_PERIODS: u64 = 64;
 
+/// Most all-missing steps [`CycleEstimator::gap`] makes: one more than the estimator bridges, so
+/// a longer gap always re-primes.
+pub const GAP_STEPS_MAX: u32 = crate::sensors::MAX_BRIDGE_SAMPLES + 1;
+
 /// One estimator run per closed cycle. Implemented by the real pipeline ([`PipelineEstimator`]);
 /// tests may plug in a deterministic stand-in.
 pub trait CycleEstimator {
@@ -117,15 +124,18 @@ pub trait CycleEstimator {
     fn step(&mut self, input: &CycleInput) -> CycleOutput;
     /// Reset to a fresh state.
     fn reset(&mut self);
-    /// Whole samples were lost between the previous cycle and the next one (a sample counter
-    /// that skips, or a silence long enough that the counter reference was forgotten): the next
-    /// cycle must not be treated as the successor of the previous one, or every backward
-    /// difference (velocity) and every observer step would span the gap as if it were one
-    /// period. The default is one step on an all-missing input — an outage of every sensor —
-    /// whose output is discarded, so the estimator re-primes exactly as after any outage
-    /// (see [`crate::estimator::RECOVERY_SAMPLES`]).
-    fn gap(&mut self) {
-        let _ = self.step(&CycleInput::default());
+    /// `lost_samples` whole samples were lost between the previous cycle and the next one (a
+    /// sample counter that skips; `u32::MAX` when unknown, after a silence long enough that the
+    /// counter reference was forgotten): the next cycle must not be treated as the successor of
+    /// the previous one, or every backward difference (velocity) and every observer step would
+    /// span the gap as if it were one period. The default steps the estimator once per lost
+    /// sample on an all-missing input — an outage of every sensor — discarding the outputs, at
+    /// most [`GAP_STEPS_MAX`] times: a short gap is then bridged exactly like a short outage,
+    /// and a longer one makes the estimator re-prime (see [`crate::estimator::RECOVERY_SAMPLES`]).
+    fn gap(&mut self, lost_samples: u32) {
+        for _ in 0..lost_samples.min(GAP_STEPS_MAX) {
+            let _ = self.step(&CycleInput::default());
+        }
     }
 }
 
@@ -929,12 +939,13 @@ impl<E: CycleEstimator> Gateway<E> {
         self.open[0] = self.open[1].take();
         // Not the successor of the last closed cycle: whole samples were lost (or the counter
         // reference was forgotten after a silence, `last_closed == None` with cycles run).
-        let gap = match self.last_closed {
-            Some((prev, _)) => c.counter.wrapping_sub(prev) != 1,
-            None => self.stats.cycles > 0,
+        let lost = match self.last_closed {
+            Some((prev, _)) => u32::from(c.counter.wrapping_sub(prev).wrapping_sub(1)),
+            None if self.stats.cycles > 0 => u32::MAX,
+            None => 0,
         };
-        if gap {
-            self.est.gap();
+        if lost > 0 {
+            self.est.gap(lost);
             self.stats.cycle_gaps += 1;
         }
         self.last_closed = Some((c.counter, now));

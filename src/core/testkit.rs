@@ -157,7 +157,7 @@ impl CycleEstimator for TagEstimator {
     fn reset(&mut self) {
         self.resets += 1;
     }
-    fn gap(&mut self) {
+    fn gap(&mut self, _lost_samples: u32) {
         self.gaps += 1;
     }
 }

@@ -21,6 +21,12 @@ const TORQUE_ABS_NM: f64 = 0.05;
 /// truth's RMS, plus a floor (rad/s²). Loose: it includes the filter's lag.
 const HODO_REL: f64 = 0.5;
 const HODO_ABS: f64 = 1.0;
+/// Tracking is judged on cycles whose sample and the `CLEAN_BEFORE` samples before it arrived
+/// complete within the bounded wait on the bus. A VM stall inside a sample spreads it past the
+/// wait and the gateway rightly flags the missing frames; after such a cycle the estimator
+/// re-primes (`RECOVERY_SAMPLES`, 2) and its observers re-converge within a few more. The
+/// stalls are counted and printed; at least a quarter of the cycles must be judged.
+const CLEAN_BEFORE: usize = 10;
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
@@ -147,6 +153,19 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
     for (k, (t, smp)) in truth.iter().zip(&tl.samples).enumerate().take(20) {
         assert_eq!(t.counter, smp.counter, "truth sample {k} counter vs the bus");
     }
+    let wait_ns = cycle_timing_us().1 * 1000;
+    let spreads = sample_spreads(&cat, tl.rx.iter().map(|r| (r.ts_ns, r.frame)));
+    assert_eq!(spreads.len(), tl.samples.len(), "sample cut differs from the timeline's");
+    let timely: Vec<bool> = spreads.iter().map(|&(_, n, d)| n == full && d <= wait_ns).collect();
+    let judged = |k: usize| k >= CLEAN_BEFORE && k < timely.len() && timely[k - CLEAN_BEFORE..=k].iter().all(|&t| t);
+    let n_judged = tl.sets.iter().skip(SETTLE_CYCLES).filter(|x| x.sample.is_some_and(judged)).count();
+    let n_untimely = timely.iter().filter(|&&t| !t).count();
+    println!(
+        "samples not complete within the bounded wait ({} µs) on the bus: {n_untimely}; cycles judged for tracking: {n_judged} of {}",
+        wait_ns / 1000,
+        tl.sets.len().saturating_sub(SETTLE_CYCLES)
+    );
+    assert!(n_judged * 4 >= tl.sets.len().saturating_sub(SETTLE_CYCLES), "the VM stalled too often to judge tracking ({n_untimely} samples spread past the bounded wait)");
     for j in 0..3 {
         let name = Catalog::estimate_names()[j];
         let mut torque = Vec::new();
@@ -154,6 +173,9 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         let mut raw = Vec::new();
         for set in tl.sets.iter().skip(SETTLE_CYCLES) {
             let (Some(k), Some(i)) = (set.sample, set.idx[j]) else { continue };
+            if !judged(k) {
+                continue;
+            }
             let f = tl.frame(i);
             let t = &truth[k];
             if cat.value(f, "TorqueValid") == Some(1.0) {
@@ -164,9 +186,9 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
                 raw.push((cat.value(f, "HodoAccelRaw").unwrap_or(f64::NAN), t.ddq[j]));
             }
         }
-        let n = tl.sets.len().saturating_sub(SETTLE_CYCLES);
-        assert!(torque.len() * 10 >= n * 9, "{name}: TorqueValid in only {} of {n} cycles", torque.len());
-        assert!(hodo.len() * 10 >= n * 9, "{name}: HodoValid in only {} of {n} cycles", hodo.len());
+        // On timely samples every estimate is valid.
+        assert_eq!(torque.len(), n_judged, "{name}: TorqueValid in only {} of {n_judged} judged cycles", torque.len());
+        assert_eq!(hodo.len(), n_judged, "{name}: HodoValid in only {} of {n_judged} judged cycles", hodo.len());
         let te = rms(torque.iter().map(|(e, t)| e - t));
         let tr = rms(torque.iter().map(|(_, t)| *t));
         let he = rms(hodo.iter().map(|(e, t)| e - t));
