@@ -326,6 +326,15 @@ fn build_signal(dbc: &Dbc, m: &can_dbc::Message, s: &can_dbc::Signal, len: usize
         ValueKind::Float32 => (-(f32::MAX as f64), f32::MAX as f64),
         ValueKind::Float64 => (f64::MIN, f64::MAX),
     };
+    // Raw values `set_raw` accepts: the field's range as i64.
+    let (set_raw_min, set_raw_max): (i64, i64) = match kind {
+        ValueKind::Integer if signed && size >= 64 => (i64::MIN, i64::MAX),
+        ValueKind::Integer if signed => (-(1i64 << (size - 1)), (1i64 << (size - 1)) - 1),
+        ValueKind::Integer if size >= 63 => (0, i64::MAX),
+        ValueKind::Integer => (0, (1i64 << size) - 1),
+        ValueKind::Float32 => (0, i64::from(u32::MAX)),
+        ValueKind::Float64 => (i64::MIN, i64::MAX),
+    };
     let (a, b) = (raw_lo * s.factor + s.offset, raw_hi * s.factor + s.offset);
     let (mut enc_min, mut enc_max) = if a <= b { (a, b) } else { (b, a) };
     if dbc_range {
@@ -352,11 +361,14 @@ fn build_signal(dbc: &Dbc, m: &can_dbc::Message, s: &can_dbc::Signal, len: usize
         layout,
         identity,
         py_int,
-        dbc_range,
         enc_min,
         enc_max,
         raw_lo: if signed { -(2f64.powi(size - 1)) } else { 0.0 },
         raw_hi_excl: if signed { 2f64.powi(size - 1) } else { 2f64.powi(size) },
+        range_lo: if dbc_range { min - s.factor.abs() * 1e-6 } else { f64::NEG_INFINITY },
+        range_hi: if dbc_range { max + s.factor.abs() * 1e-6 } else { f64::INFINITY },
+        set_raw_min,
+        set_raw_max,
     })
 }
 

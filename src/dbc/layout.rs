@@ -39,6 +39,13 @@ pub struct BitLayout {
     pub(crate) shift16: u8,
     /// `size` low bits set.
     pub(crate) mask: u64,
+    /// Encode fast path: first byte of an 8-byte window (`<= 56`) of a 64-byte payload that
+    /// holds the whole field, read as a `u64` in `order`…
+    pub(crate) win: u8,
+    /// … and the right shift of the field inside that `u64`.
+    pub(crate) wshift: u8,
+    /// The field fits no 8-byte window (over 57 bits at an odd offset): [`BitLayout::insert`].
+    pub(crate) wide: bool,
 }
 
 /// Padding so that a 16-byte window at any start byte of a 64-byte payload stays in bounds.
@@ -82,7 +89,29 @@ impl BitLayout {
             ByteOrder::BigEndian => 128 - off - size,
         };
         let mask = if size == 64 { u64::MAX } else { (1u64 << size) - 1 };
-        Some(Self { order, byte_lo: byte_lo as u8, nbytes: nbytes as u8, shift: shift as u8, size: size as u8, shift16: shift16 as u8, mask })
+        // The 8-byte window: at the first byte touched, moved back to byte 56 at the end of a
+        // 64-byte payload. LE: the field's low bit is window bit `first_bit − 8·win`; BE: the
+        // field's first network bit is window bit `first_bit − 8·win` counted from the MSB.
+        let win = byte_lo.min(56);
+        let rel = first_bit - 8 * win;
+        let wide = rel + size > 64;
+        let wshift = match order {
+            _ if wide => 0,
+            ByteOrder::LittleEndian => rel,
+            ByteOrder::BigEndian => 64 - rel - size,
+        };
+        Some(Self {
+            order,
+            byte_lo: byte_lo as u8,
+            nbytes: nbytes as u8,
+            shift: shift as u8,
+            size: size as u8,
+            shift16: shift16 as u8,
+            mask,
+            win: win as u8,
+            wshift: wshift as u8,
+            wide,
+        })
     }
 
     /// Bits of the payload this signal occupies, as a 512-bit mask (bit `i` of word `i/64` =
@@ -146,6 +175,23 @@ impl BitLayout {
             return ((v >> self.shift16) as u64) & self.mask;
         }
         ((self.read_window(data) >> self.shift) & self.field_mask()) as u64
+    }
+
+    /// [`Self::insert`] into a full 64-byte payload (the encoder's buffer): one read-modify-write
+    /// of the 8-byte window that holds the field (the `u128` path for the rare wider fields).
+    #[inline]
+    pub(crate) fn insert64(&self, data: &mut [u8; crate::frame::MAX_DATA_LEN], bits: u64) {
+        if self.wide {
+            return self.insert(data, bits);
+        }
+        let w = usize::from(self.win).min(crate::frame::MAX_DATA_LEN - 8);
+        let Some(Ok(word)) = data.get_mut(w..w + 8).map(<&mut [u8; 8]>::try_from) else { return };
+        let m = self.mask << self.wshift;
+        let put = (bits << self.wshift) & m;
+        *word = match self.order {
+            ByteOrder::LittleEndian => ((u64::from_le_bytes(*word) & !m) | put).to_le_bytes(),
+            ByteOrder::BigEndian => ((u64::from_be_bytes(*word) & !m) | put).to_be_bytes(),
+        };
     }
 
     /// Write `bits` (already range-checked to `size` bits) into the field, leaving other bits.
@@ -224,6 +270,39 @@ mod tests {
         assert_eq!(l.extract(&padded(&[0xA0, 0xBC])), 0xBCA);
         assert_eq!(sign_extend(0xFFF, 12), -1);
         assert_eq!(sign_extend(0x7FF, 12), 2047);
+    }
+
+    #[test]
+    fn insert64_agrees_with_insert_everywhere() {
+        // Every start bit, size and byte order that fits a 64-byte payload, over a
+        // pseudo-random background: the 8-byte-window fast path writes the same bytes.
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut checked = 0;
+        for order in [ByteOrder::LittleEndian, ByteOrder::BigEndian] {
+            for size in 1..=64u64 {
+                for start in 0..512u64 {
+                    let Some(l) = BitLayout::new(order, start, size, 64) else { continue };
+                    let mut a = [0u8; 64];
+                    for b in a.iter_mut() {
+                        *b = next() as u8;
+                    }
+                    let mut b = a;
+                    let bits = next() & l.mask;
+                    l.insert(&mut a, bits);
+                    l.insert64(&mut b, bits);
+                    assert_eq!(a, b, "{order:?} start {start} size {size}");
+                    assert_eq!(l.extract(&b), bits);
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 40_000, "{checked}");
     }
 
     #[test]

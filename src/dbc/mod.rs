@@ -232,14 +232,19 @@ pub struct Signal {
     identity: bool,
     /// cantools decodes this signal to a Python `int` (integer signal, integral scale/offset).
     py_int: bool,
-    /// [min, max] is checked on encode (min < max).
-    dbc_range: bool,
     /// Encodable physical range (DBC range ∩ raw field range), for error reports.
     enc_min: f64,
     enc_max: f64,
     /// Integer signals: smallest raw value and 2^bits (unsigned) / 2^(bits−1) (signed), exact.
     raw_lo: f64,
     raw_hi_excl: f64,
+    /// cantools' range check precomputed: `min − |factor|·1e-6` and `max + |factor|·1e-6`
+    /// (−∞ / +∞ when the DBC gives no range), see [`Signal::in_dbc_range`].
+    range_lo: f64,
+    range_hi: f64,
+    /// Raw values [`MessageEncoder::set_raw`] accepts (the field's range clamped to `i64`).
+    set_raw_min: i64,
+    set_raw_max: i64,
 }
 
 impl Signal {
@@ -288,80 +293,87 @@ impl Signal {
     }
 
     /// Raw bits → bits to store, checking the raw field range.
+    #[inline]
     fn check_raw(&self, raw: i64) -> Result<u64, EncodeError> {
-        let size = self.layout.size as u32;
+        if raw < self.set_raw_min || raw > self.set_raw_max {
+            return Err(self.raw_out_of_range(raw));
+        }
+        // `mask` has `size` low bits set (all 64 for a 64-bit field).
+        Ok((raw as u64) & self.layout.mask)
+    }
+
+    /// The error of a raw value outside the field (cold path of [`Signal::check_raw`]).
+    #[cold]
+    #[inline(never)]
+    fn raw_out_of_range(&self, raw: i64) -> EncodeError {
+        let size = u32::from(self.layout.size);
         let (lo, hi): (i128, i128) = match self.kind {
             ValueKind::Integer if self.signed => (-(1i128 << (size - 1)), (1i128 << (size - 1)) - 1),
             ValueKind::Integer => (0, (1i128 << size) - 1),
             ValueKind::Float32 => (0, u32::MAX as i128),
             ValueKind::Float64 => (i64::MIN as i128, i64::MAX as i128),
         };
-        let r = raw as i128;
-        if r < lo || r > hi {
-            return Err(EncodeError::OutOfRange { value: raw as f64, min: lo as f64, max: hi as f64 });
-        }
-        Ok(if size >= 64 { raw as u64 } else { (raw as u64) & ((1u64 << size) - 1) })
+        EncodeError::OutOfRange { value: raw as f64, min: lo as f64, max: hi as f64 }
+    }
+
+    /// The error of a physical value that cannot be encoded (cold path).
+    #[cold]
+    #[inline(never)]
+    fn out_of_range(&self, value: f64) -> EncodeError {
+        EncodeError::OutOfRange { value, min: self.enc_min, max: self.enc_max }
     }
 
     /// Physical value → bits to store (cantools' rounding and range rules; see [`MessageEncoder::set`]).
+    #[inline]
     fn encode_value(&self, value: f64) -> Result<u64, EncodeError> {
-        let out_of_range = || EncodeError::OutOfRange { value, min: self.enc_min, max: self.enc_max };
-        let raw = if self.identity { value } else { (value - self.offset) / self.factor };
         match self.kind {
-            ValueKind::Integer => {
-                if !value.is_finite() {
-                    return Err(EncodeError::NotFinite);
-                }
-                if !raw.is_finite() {
-                    return Err(out_of_range());
-                }
-                let raw = raw.round_ties_even();
-                let in_table = !self.choices.is_empty() && raw.abs() < 9.2e18 && self.choice_name(raw as i64).is_some();
-                if !in_table {
-                    self.check_dbc_range(value).map_err(|_| out_of_range())?;
-                }
-                let size = self.layout.size as i32;
-                if raw < self.raw_lo || raw >= self.raw_hi_excl {
-                    return Err(out_of_range());
-                }
-                Ok(if self.signed {
-                    let r = raw as i64 as u64;
-                    if size >= 64 {
-                        r
-                    } else {
-                        r & ((1u64 << size) - 1)
-                    }
-                } else {
-                    raw as u64
-                })
-            }
+            // The gateway's output signals: keep this path short.
             ValueKind::Float32 => {
-                self.check_dbc_range(value).map_err(|_| out_of_range())?;
+                if !self.in_dbc_range(value) {
+                    return Err(self.out_of_range(value));
+                }
+                let raw = if self.identity { value } else { (value - self.offset) / self.factor };
                 let f = raw as f32;
                 if f.is_infinite() && raw.is_finite() {
-                    return Err(out_of_range());
+                    return Err(self.out_of_range(value));
                 }
                 Ok(u64::from(f.to_bits()))
             }
             ValueKind::Float64 => {
-                self.check_dbc_range(value).map_err(|_| out_of_range())?;
-                Ok(raw.to_bits())
+                if !self.in_dbc_range(value) {
+                    return Err(self.out_of_range(value));
+                }
+                Ok(if self.identity { value } else { (value - self.offset) / self.factor }.to_bits())
             }
+            ValueKind::Integer => self.encode_integer(value),
         }
     }
 
+    fn encode_integer(&self, value: f64) -> Result<u64, EncodeError> {
+        if !value.is_finite() {
+            return Err(EncodeError::NotFinite);
+        }
+        let raw = if self.identity { value } else { (value - self.offset) / self.factor };
+        if !raw.is_finite() {
+            return Err(self.out_of_range(value));
+        }
+        let raw = raw.round_ties_even();
+        let in_table = !self.choices.is_empty() && raw.abs() < 9.2e18 && self.choice_name(raw as i64).is_some();
+        if !in_table && !self.in_dbc_range(value) {
+            return Err(self.out_of_range(value));
+        }
+        if raw < self.raw_lo || raw >= self.raw_hi_excl {
+            return Err(self.out_of_range(value));
+        }
+        Ok(if self.signed { (raw as i64 as u64) & self.layout.mask } else { raw as u64 })
+    }
+
     /// cantools' range check: `value < min − |factor|·1e-6` or `value > max + |factor|·1e-6`
-    /// is out of range (NaN passes, as in cantools).
-    fn check_dbc_range(&self, value: f64) -> Result<(), ()> {
-        if !self.dbc_range {
-            return Ok(());
-        }
-        let tol = self.factor.abs() * 1e-6;
-        if value < self.min - tol || value > self.max + tol {
-            Err(())
-        } else {
-            Ok(())
-        }
+    /// is out of range (NaN passes, as in cantools). The bounds are precomputed at load time
+    /// with the same f64 operations (±∞ when the DBC has no range, min ≥ max).
+    #[inline]
+    fn in_dbc_range(&self, value: f64) -> bool {
+        !(value < self.range_lo || value > self.range_hi)
     }
 
     /// Write the decoded value as `str()` of cantools' decoded value, plus ` unit` for numbers.
@@ -726,7 +738,7 @@ impl MessageEncoder<'_> {
     pub fn set(&mut self, sig: SignalId, value: f64) -> Result<&mut Self, EncodeError> {
         let s = self.message.signals.get(sig.0).ok_or(EncodeError::NoSuchSignal)?;
         let bits = s.encode_value(value)?;
-        s.layout.insert(&mut self.data, bits);
+        s.layout.insert64(&mut self.data, bits);
         Ok(self)
     }
     /// Set a signal's raw integer value, erroring when it does not fit.
@@ -734,7 +746,7 @@ impl MessageEncoder<'_> {
     pub fn set_raw(&mut self, sig: SignalId, raw: i64) -> Result<&mut Self, EncodeError> {
         let s = self.message.signals.get(sig.0).ok_or(EncodeError::NoSuchSignal)?;
         let bits = s.check_raw(raw)?;
-        s.layout.insert(&mut self.data, bits);
+        s.layout.insert64(&mut self.data, bits);
         Ok(self)
     }
     /// The payload so far (message length).
