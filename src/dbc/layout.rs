@@ -174,6 +174,18 @@ impl BitLayout {
             };
             return ((v >> self.shift16) as u64) & self.mask;
         }
+        // One 8-byte load when the window starts at the first byte touched and fits `data`
+        // (the usual case for a field in a short classic or FD payload).
+        let w = usize::from(self.win);
+        if w == lo && !self.wide {
+            if let Some(Ok(word)) = data.get(w..w + 8).map(<[u8; 8]>::try_from) {
+                let v = match self.order {
+                    ByteOrder::LittleEndian => u64::from_le_bytes(word),
+                    ByteOrder::BigEndian => u64::from_be_bytes(word),
+                };
+                return (v >> self.wshift) & self.mask;
+            }
+        }
         ((self.read_window(data) >> self.shift) & self.field_mask()) as u64
     }
 
@@ -298,6 +310,11 @@ mod tests {
                     l.insert64(&mut b, bits);
                     assert_eq!(a, b, "{order:?} start {start} size {size}");
                     assert_eq!(l.extract(&b), bits);
+                    // Exact-length payloads (every extract path: 16-byte, 8-byte, byte loop).
+                    let end = usize::from(l.byte_lo) + usize::from(l.nbytes);
+                    for len in end..(end + 9).min(64) {
+                        assert_eq!(l.extract(&b[..len]), bits, "{order:?} start {start} size {size} len {len}");
+                    }
                     checked += 1;
                 }
             }

@@ -657,8 +657,9 @@ impl Message {
     #[inline]
     fn extract_present(&self, frame: &Frame, sig: SignalId) -> Result<Option<(&Signal, u64)>, DecodeError> {
         self.check_frame(frame)?;
-        let buf = padded(frame.data());
-        let data = &buf[..];
+        // No zero-padded copy: after `check_frame` every field lies inside `data`, and
+        // `extract` reads it exactly (a padded copy per signal cost a store-forwarding stall).
+        let data = frame.data();
         let Some(s) = self.signals.get(sig.0) else { return Ok(None) };
         if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
             return Ok(None);
