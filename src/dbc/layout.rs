@@ -191,10 +191,10 @@ impl BitLayout {
 
     /// [`Self::insert`] into a full 64-byte payload (the encoder's buffer): one read-modify-write
     /// of the 8-byte window that holds the field (the `u128` path for the rare wider fields).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn insert64(&self, data: &mut [u8; crate::frame::MAX_DATA_LEN], bits: u64) {
         if self.wide {
-            return self.insert(data, bits);
+            return self.insert_wide(data, bits);
         }
         let w = usize::from(self.win).min(crate::frame::MAX_DATA_LEN - 8);
         let Some(Ok(word)) = data.get_mut(w..w + 8).map(<&mut [u8; 8]>::try_from) else { return };
@@ -204,6 +204,12 @@ impl BitLayout {
             ByteOrder::LittleEndian => ((u64::from_le_bytes(*word) & !m) | put).to_le_bytes(),
             ByteOrder::BigEndian => ((u64::from_be_bytes(*word) & !m) | put).to_be_bytes(),
         };
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn insert_wide(&self, data: &mut [u8], bits: u64) {
+        self.insert(data, bits);
     }
 
     /// Write `bits` (already range-checked to `size` bits) into the field, leaving other bits.
