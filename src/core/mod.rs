@@ -1132,9 +1132,10 @@ impl Sample {
 
 /// Decode a sensor frame: `(counter, sample)`, or `None` when the codec refuses it.
 fn decode(role: &InputRole, f: &crate::frame::Frame) -> Option<(u8, Sample)> {
-    let m = &role.message;
-    let raw = |s: SignalId| m.decode_raw(f, s).ok().flatten();
-    let phys = |s: SignalId| m.decode_signal(f, s).ok().flatten();
+    // One kind/length check for all the signals of the frame.
+    let r = role.message.reader(f).ok()?;
+    let raw = |s: SignalId| r.raw(s);
+    let phys = |s: SignalId| r.signal(s);
     match role.kind {
         SensorKind::Accelerometer => {
             let s = role.sigs;

@@ -8,7 +8,8 @@
 //!   [`Database::message_index_by_id`] / [`Database::message_by_name`] find a [`Message`].
 //! - [`Message::signal`] resolves a signal name to a [`SignalId`] once at start-up; the hot path
 //!   then calls [`Message::decode_signal`] / [`Message::decode_all`] / [`MessageEncoder::set`]
-//!   by id. [`Message::fmt_decoded`] and [`Database::fmt_cantools`] print a frame exactly as
+//!   by id; [`Message::reader`] checks a frame once for decoding several of its signals
+//!   ([`FrameReader`]). [`Message::fmt_decoded`] and [`Database::fmt_cantools`] print a frame exactly as
 //!   `cantools decode --single-line` does (for `dump`); [`SignalFilter`] does the
 //!   `Message` / `Message.signal` glob filters.
 //!
@@ -655,18 +656,17 @@ impl Message {
     /// Check the frame, then extract the signal's stored bits; `None` when the signal id is not
     /// this message's or a multiplexed signal is absent from this frame.
     #[inline]
-    fn extract_present(&self, frame: &Frame, sig: SignalId) -> Result<Option<(&Signal, u64)>, DecodeError> {
-        self.check_frame(frame)?;
-        // No zero-padded copy: after `check_frame` every field lies inside `data`, and
-        // `extract` reads it exactly (a padded copy per signal cost a store-forwarding stall).
-        let data = frame.data();
-        let Some(s) = self.signals.get(sig.0) else { return Ok(None) };
-        if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
-            return Ok(None);
-        }
-        Ok(Some((s, s.layout.extract(data))))
+    fn extract_present<'a>(&'a self, frame: &'a Frame, sig: SignalId) -> Result<Option<(&'a Signal, u64)>, DecodeError> {
+        Ok(self.reader(frame)?.extract(sig))
     }
 
+    /// Check a frame once (kind and length, as [`Message::decode_signal`] does) and decode
+    /// several of its signals from the returned [`FrameReader`] without checking again.
+    #[inline]
+    pub fn reader<'a>(&'a self, frame: &'a Frame) -> Result<FrameReader<'a>, DecodeError> {
+        self.check_frame(frame)?;
+        Ok(FrameReader { message: self, data: frame.data() })
+    }
     /// Decode every signal into `out` (index = signal index; extra slots untouched, missing
     /// slots skipped). Absent multiplexed signals are written as NaN. No allocation.
     pub fn decode_all(&self, frame: &Frame, out: &mut [f64]) -> Result<(), DecodeError> {
@@ -711,6 +711,42 @@ impl Message {
     /// Start encoding a frame of this message (all bytes zero). No allocation.
     pub fn encoder(&self) -> MessageEncoder<'_> {
         MessageEncoder { message: self, data: [0; crate::frame::MAX_DATA_LEN] }
+    }
+}
+
+/// A frame already checked against its message ([`Message::reader`]): signals decode from it
+/// exactly as [`Message::decode_signal`] / [`Message::decode_raw`] would.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameReader<'a> {
+    message: &'a Message,
+    /// The payload (at least the message length).
+    data: &'a [u8],
+}
+
+impl<'a> FrameReader<'a> {
+    /// The signal's stored bits; `None` when the id is not the message's or a multiplexed
+    /// signal is absent. No zero-padded copy: every field lies inside `data` (checked length)
+    /// and `extract` reads it in place.
+    #[inline]
+    fn extract(&self, sig: SignalId) -> Option<(&'a Signal, u64)> {
+        let m = self.message;
+        let s = m.signals.get(sig.0)?;
+        if s.multiplexed_by.is_some() && !m.present(self.data, sig.0) {
+            return None;
+        }
+        Some((s, s.layout.extract(self.data)))
+    }
+
+    /// Physical value, as [`Message::decode_signal`].
+    #[inline]
+    pub fn signal(&self, sig: SignalId) -> Option<f64> {
+        self.extract(sig).map(|(s, bits)| s.physical(bits))
+    }
+
+    /// Raw value, as [`Message::decode_raw`].
+    #[inline]
+    pub fn raw(&self, sig: SignalId) -> Option<i64> {
+        self.extract(sig).map(|(s, bits)| s.raw_i64(bits))
     }
 }
 
@@ -772,5 +808,52 @@ impl MessageEncoder<'_> {
         };
         // The length was validated when the DBC was loaded, so the fallback is never taken.
         r.unwrap_or(m.template)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_reader_decodes_as_decode_signal_and_decode_raw() {
+        // Every message and signal of the project's DBC files over pseudo-random payloads of
+        // the declared length and longer; the reader agrees bit for bit with the per-signal
+        // calls, and refuses what they refuse.
+        let dbs = Database::builtin().unwrap_or_else(|_| unreachable!());
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut checked = 0;
+        for db in &dbs {
+            for m in &db.messages {
+                for extra in [0usize, 1] {
+                    let len = crate::frame::FD_LENGTHS.iter().map(|&l| usize::from(l)).find(|&l| l >= m.len + extra).unwrap_or(m.len);
+                    for _ in 0..50 {
+                        let data: Vec<u8> = (0..len)
+                            .map(|_| {
+                                x ^= x << 13;
+                                x ^= x >> 7;
+                                x ^= x << 17;
+                                x as u8
+                            })
+                            .collect();
+                        let frame = if len <= 8 && !m.fd { Frame::classic(m.id, &data) } else { Frame::fd(m.id, &data, FdFlags(0)) };
+                        let Ok(frame) = frame else { continue };
+                        let r = m.reader(&frame).unwrap_or_else(|e| unreachable!("{e}"));
+                        for i in 0..m.signals.len() + 1 {
+                            let s = SignalId(i);
+                            let a = m.decode_signal(&frame, s).unwrap_or_else(|e| unreachable!("{e}"));
+                            assert_eq!(r.signal(s).map(f64::to_bits), a.map(f64::to_bits), "{} {i}", m.name);
+                            assert_eq!(r.raw(s), m.decode_raw(&frame, s).unwrap_or_else(|e| unreachable!("{e}")), "{} {i}", m.name);
+                            checked += 1;
+                        }
+                    }
+                }
+                if m.len > 0 {
+                    let short = Frame::fd(m.id, &[0; 0], FdFlags(0)).unwrap_or_else(|_| unreachable!());
+                    assert_eq!(m.reader(&short).map(|_| ()), Err(DecodeError::WrongLength { got: 0, expected: m.len }));
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked}");
     }
 }
