@@ -50,6 +50,9 @@ pub struct ReplayOptions {
 
 /// Run `gw` over the log `input` (named `origin` in errors), writing to `out`. `progress` is
 /// called every 65536 input frames with the number of frames so far.
+///
+/// Each output line is formatted on the stack and handed to `out` with one `write_all`: give
+/// a buffered writer (the CLI uses a 1 MiB `BufWriter`), never a raw file or socket.
 pub fn replay<E: CycleEstimator, R: BufRead, W: Write>(
     gw: &mut Gateway<E>,
     input: R,
@@ -71,15 +74,13 @@ pub fn replay<E: CycleEstimator, R: BufRead, W: Write>(
         if sum.frames_in & 0xFFFF == 0 {
             progress(sum.frames_in);
         }
-        let mut sink = |o: TimedFrame| {
+        handle_deadlines_until(gw, tf.time, &mut |o: TimedFrame| {
             sum.frames_out += 1;
             if let Err(e) = write_line(out, &o) {
                 err.get_or_insert(e);
             }
-        };
-        handle_deadlines_until(gw, tf.time, &mut sink);
+        });
         gw.handle_frame(tf.time, &tf);
-        drop(sink);
         if opts.all {
             write_line(out, &tf)?;
         }
