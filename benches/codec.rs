@@ -42,23 +42,40 @@ fn codec(c: &mut Criterion) {
         let counter = m.signal("Counter").expect("Counter");
         let crc = m.signal("Crc").expect("Crc");
         let n = m.signals.len();
-        c.bench_function(&format!("encode {name} ({n} signals, {} B, + CRC)", m.len), |b| {
+        // One output frame as the core builds it: every value and flag, Counter, CRC, frame.
+        let encode_one = |k: u8| {
+            let mut e = m.encoder();
+            for i in 0..n {
+                let s = SignalId(i);
+                if s == counter || s == crc {
+                    continue;
+                }
+                let v = if m.signals[i].size == 1 { 1.0 } else { black_box(1.25) * f64::from(k) };
+                e.set(s, v).expect("in range");
+            }
+            e.set_raw(counter, i64::from(k)).expect("counter");
+            let sum = crc8_j1850(&e.payload()[..m.len - 1]);
+            e.set_raw(crc, i64::from(sum)).expect("crc");
+            e.frame()
+        };
+        let title = format!("encode {name} ({n} signals, {} B, + CRC)", m.len);
+        // Headline in thread CPU time (robust to the shared machine), best of 5 × 200 000.
+        let reps = 200_000u32;
+        let best = (0..5)
+            .map(|_| {
+                let t = thread_cpu_s();
+                for k in 0..reps {
+                    black_box(encode_one(black_box(k as u8)));
+                }
+                thread_cpu_s() - t
+            })
+            .fold(f64::INFINITY, f64::min);
+        println!("{title}: {:.1} ns CPU time per frame (best of 5 x {reps})", best / f64::from(reps) * 1e9);
+        c.bench_function(&title, |b| {
             let mut k = 0u8;
             b.iter(|| {
-                let mut e = m.encoder();
-                for i in 0..n {
-                    let s = SignalId(i);
-                    if s == counter || s == crc {
-                        continue;
-                    }
-                    let v = if m.signals[i].size == 1 { 1.0 } else { black_box(1.25) * f64::from(k) };
-                    e.set(s, v).expect("in range");
-                }
-                e.set_raw(counter, i64::from(k)).expect("counter");
-                let sum = crc8_j1850(&e.payload()[..m.len - 1]);
-                e.set_raw(crc, i64::from(sum)).expect("crc");
                 k = k.wrapping_add(1);
-                black_box(e.frame())
+                black_box(encode_one(k))
             })
         });
     }
@@ -73,6 +90,17 @@ fn codec(c: &mut Criterion) {
             black_box(text.len())
         })
     });
+}
+
+/// Thread CPU time (s).
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: valid pointer to a timespec; CLOCK_THREAD_CPUTIME_ID is supported on Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
 criterion_group!(benches, codec);
