@@ -8,7 +8,8 @@
 //!   [`Database::message_index_by_id`] / [`Database::message_by_name`] find a [`Message`].
 //! - [`Message::signal`] resolves a signal name to a [`SignalId`] once at start-up; the hot path
 //!   then calls [`Message::decode_signal`] / [`Message::decode_all`] / [`MessageEncoder::set`]
-//!   by id. [`Message::fmt_decoded`] and [`Database::fmt_cantools`] print a frame exactly as
+//!   by id; [`Message::reader`] checks a frame once for decoding several of its signals
+//!   ([`FrameReader`]). [`Message::fmt_decoded`] and [`Database::fmt_cantools`] print a frame exactly as
 //!   `cantools decode --single-line` does (for `dump`); [`SignalFilter`] does the
 //!   `Message` / `Message.signal` glob filters.
 //!
@@ -232,14 +233,19 @@ pub struct Signal {
     identity: bool,
     /// cantools decodes this signal to a Python `int` (integer signal, integral scale/offset).
     py_int: bool,
-    /// [min, max] is checked on encode (min < max).
-    dbc_range: bool,
     /// Encodable physical range (DBC range ∩ raw field range), for error reports.
     enc_min: f64,
     enc_max: f64,
     /// Integer signals: smallest raw value and 2^bits (unsigned) / 2^(bits−1) (signed), exact.
     raw_lo: f64,
     raw_hi_excl: f64,
+    /// cantools' range check precomputed: `min − |factor|·1e-6` and `max + |factor|·1e-6`
+    /// (−∞ / +∞ when the DBC gives no range), see [`Signal::in_dbc_range`].
+    range_lo: f64,
+    range_hi: f64,
+    /// Raw values [`MessageEncoder::set_raw`] accepts (the field's range clamped to `i64`).
+    set_raw_min: i64,
+    set_raw_max: i64,
 }
 
 impl Signal {
@@ -288,80 +294,87 @@ impl Signal {
     }
 
     /// Raw bits → bits to store, checking the raw field range.
+    #[inline]
     fn check_raw(&self, raw: i64) -> Result<u64, EncodeError> {
-        let size = self.layout.size as u32;
+        if raw < self.set_raw_min || raw > self.set_raw_max {
+            return Err(self.raw_out_of_range(raw));
+        }
+        // `mask` has `size` low bits set (all 64 for a 64-bit field).
+        Ok((raw as u64) & self.layout.mask)
+    }
+
+    /// The error of a raw value outside the field (cold path of [`Signal::check_raw`]).
+    #[cold]
+    #[inline(never)]
+    fn raw_out_of_range(&self, raw: i64) -> EncodeError {
+        let size = u32::from(self.layout.size);
         let (lo, hi): (i128, i128) = match self.kind {
             ValueKind::Integer if self.signed => (-(1i128 << (size - 1)), (1i128 << (size - 1)) - 1),
             ValueKind::Integer => (0, (1i128 << size) - 1),
             ValueKind::Float32 => (0, u32::MAX as i128),
             ValueKind::Float64 => (i64::MIN as i128, i64::MAX as i128),
         };
-        let r = raw as i128;
-        if r < lo || r > hi {
-            return Err(EncodeError::OutOfRange { value: raw as f64, min: lo as f64, max: hi as f64 });
-        }
-        Ok(if size >= 64 { raw as u64 } else { (raw as u64) & ((1u64 << size) - 1) })
+        EncodeError::OutOfRange { value: raw as f64, min: lo as f64, max: hi as f64 }
+    }
+
+    /// The error of a physical value that cannot be encoded (cold path).
+    #[cold]
+    #[inline(never)]
+    fn out_of_range(&self, value: f64) -> EncodeError {
+        EncodeError::OutOfRange { value, min: self.enc_min, max: self.enc_max }
     }
 
     /// Physical value → bits to store (cantools' rounding and range rules; see [`MessageEncoder::set`]).
+    #[inline]
     fn encode_value(&self, value: f64) -> Result<u64, EncodeError> {
-        let out_of_range = || EncodeError::OutOfRange { value, min: self.enc_min, max: self.enc_max };
-        let raw = if self.identity { value } else { (value - self.offset) / self.factor };
         match self.kind {
-            ValueKind::Integer => {
-                if !value.is_finite() {
-                    return Err(EncodeError::NotFinite);
-                }
-                if !raw.is_finite() {
-                    return Err(out_of_range());
-                }
-                let raw = raw.round_ties_even();
-                let in_table = !self.choices.is_empty() && raw.abs() < 9.2e18 && self.choice_name(raw as i64).is_some();
-                if !in_table {
-                    self.check_dbc_range(value).map_err(|_| out_of_range())?;
-                }
-                let size = self.layout.size as i32;
-                if raw < self.raw_lo || raw >= self.raw_hi_excl {
-                    return Err(out_of_range());
-                }
-                Ok(if self.signed {
-                    let r = raw as i64 as u64;
-                    if size >= 64 {
-                        r
-                    } else {
-                        r & ((1u64 << size) - 1)
-                    }
-                } else {
-                    raw as u64
-                })
-            }
+            // The gateway's output signals: keep this path short.
             ValueKind::Float32 => {
-                self.check_dbc_range(value).map_err(|_| out_of_range())?;
+                if !self.in_dbc_range(value) {
+                    return Err(self.out_of_range(value));
+                }
+                let raw = if self.identity { value } else { (value - self.offset) / self.factor };
                 let f = raw as f32;
                 if f.is_infinite() && raw.is_finite() {
-                    return Err(out_of_range());
+                    return Err(self.out_of_range(value));
                 }
                 Ok(u64::from(f.to_bits()))
             }
             ValueKind::Float64 => {
-                self.check_dbc_range(value).map_err(|_| out_of_range())?;
-                Ok(raw.to_bits())
+                if !self.in_dbc_range(value) {
+                    return Err(self.out_of_range(value));
+                }
+                Ok(if self.identity { value } else { (value - self.offset) / self.factor }.to_bits())
             }
+            ValueKind::Integer => self.encode_integer(value),
         }
     }
 
+    fn encode_integer(&self, value: f64) -> Result<u64, EncodeError> {
+        if !value.is_finite() {
+            return Err(EncodeError::NotFinite);
+        }
+        let raw = if self.identity { value } else { (value - self.offset) / self.factor };
+        if !raw.is_finite() {
+            return Err(self.out_of_range(value));
+        }
+        let raw = raw.round_ties_even();
+        let in_table = !self.choices.is_empty() && raw.abs() < 9.2e18 && self.choice_name(raw as i64).is_some();
+        if !in_table && !self.in_dbc_range(value) {
+            return Err(self.out_of_range(value));
+        }
+        if raw < self.raw_lo || raw >= self.raw_hi_excl {
+            return Err(self.out_of_range(value));
+        }
+        Ok(if self.signed { (raw as i64 as u64) & self.layout.mask } else { raw as u64 })
+    }
+
     /// cantools' range check: `value < min − |factor|·1e-6` or `value > max + |factor|·1e-6`
-    /// is out of range (NaN passes, as in cantools).
-    fn check_dbc_range(&self, value: f64) -> Result<(), ()> {
-        if !self.dbc_range {
-            return Ok(());
-        }
-        let tol = self.factor.abs() * 1e-6;
-        if value < self.min - tol || value > self.max + tol {
-            Err(())
-        } else {
-            Ok(())
-        }
+    /// is out of range (NaN passes, as in cantools). The bounds are precomputed at load time
+    /// with the same f64 operations (±∞ when the DBC has no range, min ≥ max).
+    #[inline]
+    fn in_dbc_range(&self, value: f64) -> bool {
+        !(value < self.range_lo || value > self.range_hi)
     }
 
     /// Write the decoded value as `str()` of cantools' decoded value, plus ` unit` for numbers.
@@ -643,17 +656,17 @@ impl Message {
     /// Check the frame, then extract the signal's stored bits; `None` when the signal id is not
     /// this message's or a multiplexed signal is absent from this frame.
     #[inline]
-    fn extract_present(&self, frame: &Frame, sig: SignalId) -> Result<Option<(&Signal, u64)>, DecodeError> {
-        self.check_frame(frame)?;
-        let buf = padded(frame.data());
-        let data = &buf[..];
-        let Some(s) = self.signals.get(sig.0) else { return Ok(None) };
-        if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
-            return Ok(None);
-        }
-        Ok(Some((s, s.layout.extract(data))))
+    fn extract_present<'a>(&'a self, frame: &'a Frame, sig: SignalId) -> Result<Option<(&'a Signal, u64)>, DecodeError> {
+        Ok(self.reader(frame)?.extract(sig))
     }
 
+    /// Check a frame once (kind and length, as [`Message::decode_signal`] does) and decode
+    /// several of its signals from the returned [`FrameReader`] without checking again.
+    #[inline]
+    pub fn reader<'a>(&'a self, frame: &'a Frame) -> Result<FrameReader<'a>, DecodeError> {
+        self.check_frame(frame)?;
+        Ok(FrameReader { message: self, data: frame.data() })
+    }
     /// Decode every signal into `out` (index = signal index; extra slots untouched, missing
     /// slots skipped). Absent multiplexed signals are written as NaN. No allocation.
     pub fn decode_all(&self, frame: &Frame, out: &mut [f64]) -> Result<(), DecodeError> {
@@ -701,6 +714,42 @@ impl Message {
     }
 }
 
+/// A frame already checked against its message ([`Message::reader`]): signals decode from it
+/// exactly as [`Message::decode_signal`] / [`Message::decode_raw`] would.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameReader<'a> {
+    message: &'a Message,
+    /// The payload (at least the message length).
+    data: &'a [u8],
+}
+
+impl<'a> FrameReader<'a> {
+    /// The signal's stored bits; `None` when the id is not the message's or a multiplexed
+    /// signal is absent. No zero-padded copy: every field lies inside `data` (checked length)
+    /// and `extract` reads it in place.
+    #[inline]
+    fn extract(&self, sig: SignalId) -> Option<(&'a Signal, u64)> {
+        let m = self.message;
+        let s = m.signals.get(sig.0)?;
+        if s.multiplexed_by.is_some() && !m.present(self.data, sig.0) {
+            return None;
+        }
+        Some((s, s.layout.extract(self.data)))
+    }
+
+    /// Physical value, as [`Message::decode_signal`].
+    #[inline]
+    pub fn signal(&self, sig: SignalId) -> Option<f64> {
+        self.extract(sig).map(|(s, bits)| s.physical(bits))
+    }
+
+    /// Raw value, as [`Message::decode_raw`].
+    #[inline]
+    pub fn raw(&self, sig: SignalId) -> Option<i64> {
+        self.extract(sig).map(|(s, bits)| s.raw_i64(bits))
+    }
+}
+
 /// Builds one frame of a message on the stack.
 #[derive(Debug)]
 pub struct MessageEncoder<'a> {
@@ -726,7 +775,7 @@ impl MessageEncoder<'_> {
     pub fn set(&mut self, sig: SignalId, value: f64) -> Result<&mut Self, EncodeError> {
         let s = self.message.signals.get(sig.0).ok_or(EncodeError::NoSuchSignal)?;
         let bits = s.encode_value(value)?;
-        s.layout.insert(&mut self.data, bits);
+        s.layout.insert64(&mut self.data, bits);
         Ok(self)
     }
     /// Set a signal's raw integer value, erroring when it does not fit.
@@ -734,7 +783,7 @@ impl MessageEncoder<'_> {
     pub fn set_raw(&mut self, sig: SignalId, raw: i64) -> Result<&mut Self, EncodeError> {
         let s = self.message.signals.get(sig.0).ok_or(EncodeError::NoSuchSignal)?;
         let bits = s.check_raw(raw)?;
-        s.layout.insert(&mut self.data, bits);
+        s.layout.insert64(&mut self.data, bits);
         Ok(self)
     }
     /// The payload so far (message length).
@@ -759,5 +808,52 @@ impl MessageEncoder<'_> {
         };
         // The length was validated when the DBC was loaded, so the fallback is never taken.
         r.unwrap_or(m.template)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_reader_decodes_as_decode_signal_and_decode_raw() {
+        // Every message and signal of the project's DBC files over pseudo-random payloads of
+        // the declared length and longer; the reader agrees bit for bit with the per-signal
+        // calls, and refuses what they refuse.
+        let dbs = Database::builtin().unwrap_or_else(|_| unreachable!());
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut checked = 0;
+        for db in &dbs {
+            for m in &db.messages {
+                for extra in [0usize, 1] {
+                    let len = crate::frame::FD_LENGTHS.iter().map(|&l| usize::from(l)).find(|&l| l >= m.len + extra).unwrap_or(m.len);
+                    for _ in 0..50 {
+                        let data: Vec<u8> = (0..len)
+                            .map(|_| {
+                                x ^= x << 13;
+                                x ^= x >> 7;
+                                x ^= x << 17;
+                                x as u8
+                            })
+                            .collect();
+                        let frame = if len <= 8 && !m.fd { Frame::classic(m.id, &data) } else { Frame::fd(m.id, &data, FdFlags(0)) };
+                        let Ok(frame) = frame else { continue };
+                        let r = m.reader(&frame).unwrap_or_else(|e| unreachable!("{e}"));
+                        for i in 0..m.signals.len() + 1 {
+                            let s = SignalId(i);
+                            let a = m.decode_signal(&frame, s).unwrap_or_else(|e| unreachable!("{e}"));
+                            assert_eq!(r.signal(s).map(f64::to_bits), a.map(f64::to_bits), "{} {i}", m.name);
+                            assert_eq!(r.raw(s), m.decode_raw(&frame, s).unwrap_or_else(|e| unreachable!("{e}")), "{} {i}", m.name);
+                            checked += 1;
+                        }
+                    }
+                }
+                if m.len > 0 {
+                    let short = Frame::fd(m.id, &[0; 0], FdFlags(0)).unwrap_or_else(|_| unreachable!());
+                    assert_eq!(m.reader(&short).map(|_| ()), Err(DecodeError::WrongLength { got: 0, expected: m.len }));
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked}");
     }
 }
