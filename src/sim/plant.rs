@@ -253,6 +253,114 @@ impl Dynamics {
         m
     }
 
+    /// The bias `h = C(q, q̇) q̇ + g(q)` and the mass matrix `M(q)` of one right-hand-side
+    /// evaluation, in one straight-line pass on plain scalars. Bit-identical to
+    /// `(inverse(trig, dq, 0, true), mass_matrix(trig))`: the same IEEE operations in the same
+    /// order (including the multiplications by the zero joint acceleration, which fix the signs
+    /// of zeros), only without the generic `Kinematics` arrays, closures and per-entry symmetric
+    /// writes (`M` is accumulated on its lower triangle and mirrored: both halves received the
+    /// same terms). Checked bit for bit in the tests.
+    #[inline]
+    pub fn bias_and_mass(&self, trig: &Trig, dq: &JointVector) -> (JointVector, Matrix3<f64>) {
+        // One monomorphised copy per chain length: the loops unroll, the indices are constants.
+        match self.n {
+            1 => self.bias_and_mass_n::<1>(trig, dq),
+            2 => self.bias_and_mass_n::<2>(trig, dq),
+            _ => self.bias_and_mass_n::<3>(trig, dq),
+        }
+    }
+
+    #[inline(always)]
+    fn bias_and_mass_n<const N: usize>(&self, trig: &Trig, dq: &JointVector) -> (JointVector, Matrix3<f64>) {
+        let n = N;
+        let (mut ux, mut uy) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        for i in 0..n {
+            ux[i] = trig.u[i].x;
+            uy[i] = trig.u[i].y;
+        }
+        // Forward pass (kinematics with q̈ = 0): perp u⊥ = (−u_y, u_x).
+        let (mut om_a, mut al_a) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        let (mut jax, mut jay) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        let (mut om, mut al) = (0.0f64, 0.0f64);
+        let (mut ax, mut ay) = (-self.gravity.x, -self.gravity.y);
+        for i in 0..n {
+            om += dq[i];
+            al += 0.0;
+            om_a[i] = om;
+            al_a[i] = al;
+            jax[i] = ax;
+            jay[i] = ay;
+            let s1 = al * self.len[i];
+            let s2 = om * om * self.len[i];
+            ax += s1 * -uy[i] - s2 * ux[i];
+            ay += s1 * ux[i] - s2 * uy[i];
+        }
+        // Backward pass (RNEA).
+        let last = n - 1;
+        let s1 = al_a[last] * self.len[last];
+        let s2 = om_a[last] * om_a[last] * self.len[last];
+        let (mut fx, mut fy) = (
+            self.payload_kg * (jax[last] + s1 * -uy[last] - s2 * ux[last]),
+            self.payload_kg * (jay[last] + s1 * ux[last] - s2 * uy[last]),
+        );
+        let mut n_next = 0.0f64;
+        let mut h = JointVector::zeros();
+        for i in (0..n).rev() {
+            let s1 = al_a[i] * self.com[i];
+            let s2 = om_a[i] * om_a[i] * self.com[i];
+            let acx = jax[i] + s1 * -uy[i] - s2 * ux[i];
+            let acy = jay[i] + s1 * ux[i] - s2 * uy[i];
+            let (mx, my) = (self.mass[i] * acx, self.mass[i] * acy);
+            let (rx, ry) = (self.com[i] * ux[i], self.com[i] * uy[i]);
+            let (lx, ly) = (self.len[i] * ux[i], self.len[i] * uy[i]);
+            let nm = n_next + self.inertia[i] * al_a[i] + (rx * my - ry * mx) + (lx * fy - ly * fx);
+            h[i] = nm;
+            fx += mx;
+            fy += my;
+            n_next = nm;
+        }
+        // Mass matrix, lower triangle m[a][b], b ≤ a.
+        let mut m = [[0.0f64; MAX_JOINTS]; MAX_JOINTS];
+        let add_point = |m: &mut [[f64; MAX_JOINTS]; MAX_JOINTS], mass: f64, i: usize, c: f64| {
+            if mass == 0.0 {
+                return;
+            }
+            let (mut cx, mut cy) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+            let (mut vx, mut vy) = (c * -uy[i], c * ux[i]);
+            cx[i] = vx;
+            cy[i] = vy;
+            for k in (0..i).rev() {
+                vx += self.len[k] * -uy[k];
+                vy += self.len[k] * ux[k];
+                cx[k] = vx;
+                cy[k] = vy;
+            }
+            for a in 0..=i {
+                for b in 0..=a {
+                    m[a][b] += mass * (cx[a] * cx[b] + cy[a] * cy[b]);
+                }
+            }
+        };
+        for i in 0..n {
+            add_point(&mut m, self.mass[i], i, self.com[i]);
+            for a in 0..=i {
+                for b in 0..=a {
+                    m[a][b] += self.inertia[i];
+                }
+            }
+        }
+        add_point(&mut m, self.payload_kg, last, self.len[last]);
+        for k in n..MAX_JOINTS {
+            m[k][k] = 1.0;
+        }
+        let mm = Matrix3::new(
+            m[0][0], m[1][0], m[2][0], //
+            m[1][0], m[1][1], m[2][1], //
+            m[2][0], m[2][1], m[2][2],
+        );
+        (h, mm)
+    }
+
     /// Link friction `b q̇ + f_c s(q̇)` ([`smooth_sign`]).
     pub fn friction(&self, dq: &JointVector) -> JointVector {
         let mut f = JointVector::zeros();
@@ -403,16 +511,39 @@ impl Plant {
 
     /// As [`Plant::link_accel`] with the trig of `s.q` precomputed.
     pub fn link_accel_trig(&self, trig: &Trig, s: &PlantState, inp: &PlantInputs) -> JointVector {
+        match self.dynamics.joints() {
+            1 => self.link_accel_n::<1>(trig, s, inp, &self.elastic_torque_n::<1>(s)),
+            2 => self.link_accel_n::<2>(trig, s, inp, &self.elastic_torque_n::<2>(s)),
+            _ => self.link_accel_n::<3>(trig, s, inp, &self.elastic_torque_n::<3>(s)),
+        }
+    }
+
+    /// [`Plant::elastic_torque`] for a chain of `N` joints (loops unrolled).
+    #[inline(always)]
+    fn elastic_torque_n<const N: usize>(&self, s: &PlantState) -> JointVector {
+        let mut t = JointVector::zeros();
+        for i in 0..N {
+            t[i] = self.sea.stiffness_nm_per_rad[i] * (s.theta_m[i] - s.q[i]) - self.sea.torque_offset_nm[i];
+        }
+        t
+    }
+
+    /// [`Plant::link_accel_trig`] for `N` joints given `τ_s`: the same operations in the same
+    /// order, monomorphised so the per-joint loops unroll.
+    #[inline(always)]
+    fn link_accel_n<const N: usize>(&self, trig: &Trig, s: &PlantState, inp: &PlantInputs, tau_s: &JointVector) -> JointVector {
         let d = &self.dynamics;
-        let tau_s = self.elastic_torque(s);
-        let h = d.inverse(trig, &s.dq, &JointVector::zeros(), true);
-        let rhs = tau_s + inp.tau_ext_nm - h - d.friction(&s.dq);
-        let m = d.mass_matrix(trig);
+        let (h, m) = d.bias_and_mass_n::<N>(trig, &s.dq);
+        let mut fric = JointVector::zeros();
+        for i in 0..N {
+            fric[i] = d.viscous[i] * s.dq[i] + d.coulomb[i] * smooth_sign(s.dq[i]);
+        }
+        let rhs = tau_s + inp.tau_ext_nm - h - fric;
         let mut a = solve_spd(&m, &rhs).unwrap_or_else(JointVector::zeros);
-        for i in 0..d.joints() {
+        for i in 0..N {
             a[i] += inp.disturbance_radps2[i];
         }
-        for i in d.joints()..MAX_JOINTS {
+        for i in N..MAX_JOINTS {
             a[i] = 0.0;
         }
         a
@@ -425,10 +556,19 @@ impl Plant {
 
     /// State derivative with the trig of `s.q` precomputed.
     pub fn derivative_trig(&self, trig: &Trig, s: &PlantState, inp: &PlantInputs) -> PlantState {
-        let ddq = self.link_accel_trig(trig, s, inp);
-        let tau_s = self.elastic_torque(s);
+        match self.dynamics.joints() {
+            1 => self.derivative_n::<1>(trig, s, inp),
+            2 => self.derivative_n::<2>(trig, s, inp),
+            _ => self.derivative_n::<3>(trig, s, inp),
+        }
+    }
+
+    #[inline(always)]
+    fn derivative_n<const N: usize>(&self, trig: &Trig, s: &PlantState, inp: &PlantInputs) -> PlantState {
+        let tau_s = self.elastic_torque_n::<N>(s);
+        let ddq = self.link_accel_n::<N>(trig, s, inp, &tau_s);
         let mut ddm = JointVector::zeros();
-        for i in 0..self.dynamics.joints() {
+        for i in 0..N {
             let fr = self.sea.motor_damping_nms[i] * s.dtheta_m[i]
                 + self.sea.motor_coulomb_nm[i] * smooth_sign(s.dtheta_m[i]);
             ddm[i] = (inp.motor_torque_nm[i] - tau_s[i] - fr) / self.sea.motor_inertia_kgm2[i];
@@ -558,6 +698,41 @@ mod tests {
                 assert!((x - x_ref).abs().max() < 1e-9 * (1.0 + x_ref.abs().max()), "{x} vs {x_ref}");
                 let j = d.jacobian(&tr);
                 assert!((j - model.jacobian(&q)).abs().max() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn bias_and_mass_is_bit_identical_to_rnea_and_mass_matrix() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let models = [
+            ChainModel::rehab_3link(),
+            ChainModel::single_joint_sec4(),
+            ChainModel::arm_2link_paper2().with_payload_kg(30.0),
+            ChainModel::rehab_3link().with_payload_kg(2.0),
+        ];
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for model in models {
+            let d = Dynamics::new(&model);
+            let n = model.joints();
+            for trial in 0..300 {
+                let mut q = JointVector::zeros();
+                let mut dq = JointVector::zeros();
+                for i in 0..n {
+                    q[i] = rng.random_range(-3.0..3.0);
+                    // Exact zeros and signed zeros too (rest, equilibrium starts).
+                    dq[i] = match trial % 3 {
+                        0 => 0.0,
+                        1 => -0.0,
+                        _ => rng.random_range(-4.0..4.0),
+                    };
+                }
+                let tr = d.trig(&q);
+                let (h, m) = d.bias_and_mass(&tr, &dq);
+                let h_ref = d.inverse(&tr, &dq, &JointVector::zeros(), true);
+                let m_ref = d.mass_matrix(&tr);
+                assert_eq!(bits(h.as_slice()), bits(h_ref.as_slice()), "h {h} vs {h_ref}");
+                assert_eq!(bits(m.as_slice()), bits(m_ref.as_slice()), "M {m} vs {m_ref}");
             }
         }
     }

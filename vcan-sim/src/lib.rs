@@ -176,24 +176,29 @@ pub fn samples_for(duration_s: f64) -> u64 {
 pub fn simulate_offline(
     sim: &mut Simulator,
     samples: u64,
-    mut log: Option<&mut dyn Write>,
+    log: Option<&mut dyn Write>,
     mut truth: Option<&mut dyn Write>,
 ) -> io::Result<hodo_gateway::sim::SimStats> {
     if let Some(t) = truth.as_deref_mut() {
         writeln!(t, "{}", TruthSample::csv_header(sim.joints()))?;
     }
     let mut frames: Vec<TimedFrame> = Vec::with_capacity(64);
+    // Lines go into one large buffer (`logfmt`: byte-identical to `candump::write_line`).
+    let mut log = log.map(logfmt::LogWriter::new);
     for _ in 0..samples {
         frames.clear();
         let row = sim.step(&mut frames);
-        if let Some(l) = log.as_deref_mut() {
+        if let Some(l) = log.as_mut() {
             for f in &frames {
-                hodo_gateway::candump::write_line(&mut &mut *l, f)?;
+                l.write_frame(f)?;
             }
         }
         if let Some(t) = truth.as_deref_mut() {
             row.write_csv_row(&mut &mut *t)?;
         }
+    }
+    if let Some(l) = log.as_mut() {
+        l.flush()?;
     }
     Ok(sim.stats())
 }
@@ -271,3 +276,4 @@ fn fault_summary(s: &hodo_gateway::sim::SimStats) -> String {
 }
 
 pub mod live;
+pub mod logfmt;
