@@ -8,7 +8,7 @@
 //! sub-step with the proper acceleration at the sub-step's start.
 
 use super::plant::{Controller, ControllerParams, Dynamics, Plant, PlantInputs, PlantState, SeaParams};
-use super::scenario::{robot_joints, Robot, ScenarioSpec};
+use super::scenario::{robot_joints, DriveMode, Robot, ScenarioSpec};
 use super::sensors::{AccelParams, EncoderParams, HighPass, Stream, VibrationMode};
 use super::{SimError, TruthSample};
 use crate::model::{ChainModel, JointVector, LinkParams, MAX_JOINTS};
@@ -162,8 +162,12 @@ pub struct Engine {
     acc_rng: Stream,
     enc_sigma: f64,
     q0: JointVector,
-    /// Extra motor torque (assist commands), N·m.
+    /// Extra motor torque (assist commands), N·m; in [`DriveMode::Torque`] the desired joint torque.
     pub assist_torque_nm: JointVector,
+    /// A fresh, active assist command is present (set by the simulator each sample).
+    pub assist_active: bool,
+    /// Torque-mode hold torque: the elastic torque of the initial equilibrium (N·m).
+    hold_torque_nm: JointVector,
 }
 
 fn arr3<T: Copy + Default>(v: &[T], n: usize) -> [T; MAX_JOINTS] {
@@ -210,7 +214,8 @@ impl Engine {
         let controller = Controller {
             nominal: Dynamics::new(&nominal_model.with_payload_kg(spec.load.nominal_kg)),
             params: ControllerParams {
-                enabled: p.link_bandwidth_hz > 0.0,
+                // In torque mode the motor loop always runs (it delivers the commanded torque).
+                enabled: p.link_bandwidth_hz > 0.0 || p.drive == DriveMode::Torque,
                 link_omega_radps: TAU * p.link_bandwidth_hz,
                 link_zeta: 0.9,
                 motor_omega_radps: TAU * p.motor_bandwidth_hz,
@@ -256,7 +261,10 @@ impl Engine {
             enc_sigma: se.encoder_noise_rad * 0.5f64.sqrt(),
             q0,
             assist_torque_nm: JointVector::zeros(),
+            assist_active: false,
+            hold_torque_nm: JointVector::zeros(),
         };
+        e.hold_torque_nm = e.plant.elastic_torque(&e.state);
         // The piezo filters start settled on the initial (static) proper acceleration.
         let inp = e.inputs(0.0);
         let ddq = e.plant.link_accel(&e.state, &inp);
@@ -372,12 +380,18 @@ impl Engine {
             let t = t_k + j as f64 * self.h;
             let mut inp = self.inputs(t);
             let trig = self.plant.dynamics.trig(&self.state.q);
-            if j == 0 {
-                let (qd, dqd, ddqd) = self.desired(t);
-                // Trig depends on q only, so the nominal model shares it.
-                tau_d = self.controller.desired_torque(&trig, &self.state, &qd, &dqd, &ddqd);
+            if self.spec.plant.drive == DriveMode::Torque {
+                // Joint-torque drive: the command is the desired spring torque (hold otherwise).
+                tau_d = if self.assist_active { self.assist_torque_nm } else { self.hold_torque_nm };
+                inp.motor_torque_nm = self.controller.motor_torque(&self.state, &tau_d);
+            } else {
+                if j == 0 {
+                    let (qd, dqd, ddqd) = self.desired(t);
+                    // Trig depends on q only, so the nominal model shares it.
+                    tau_d = self.controller.desired_torque(&trig, &self.state, &qd, &dqd, &ddqd);
+                }
+                inp.motor_torque_nm = self.controller.motor_torque(&self.state, &tau_d) + self.assist_torque_nm;
             }
-            inp.motor_torque_nm = self.controller.motor_torque(&self.state, &tau_d) + self.assist_torque_nm;
             let k1 = self.plant.derivative_trig(&trig, &self.state, &inp);
             // Accelerometers see the proper acceleration at this instant.
             let kin = self.plant.dynamics.kinematics(&trig, &self.state.dq, &k1.dq, true);

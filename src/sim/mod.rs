@@ -473,12 +473,14 @@ impl Simulator {
         let fresh = t_k.saturating_sub(self.assist_time) <= 20_000_000;
         let n = self.engine.joints();
         let mut assist = crate::model::JointVector::zeros();
-        if self.options.assist && self.assist_active && fresh {
+        let applied = self.options.assist && self.assist_active && fresh;
+        if applied {
             for i in 0..n {
                 assist[i] = self.assist_torque[i];
             }
         }
         self.engine.assist_torque_nm = assist;
+        self.engine.assist_active = applied;
         let (truth, sample) = self.engine.step_sample();
         self.last_truth = truth;
         self.stats.samples += 1;

@@ -31,6 +31,22 @@ pub enum Robot {
     Arm2link,
 }
 
+/// What the drive does with its commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DriveMode {
+    /// The drive's own computed-torque controller tracks the trajectory; the gateway's
+    /// AssistCommand torques (with `--assist`) are added to the motor torques.
+    #[default]
+    Position,
+    /// Joint-torque mode: the gateway's AssistCommand torques (with `--assist`) are the desired
+    /// elastic joint torques `τ_d` of the drive's inner motor (spring-deflection) loop, and the
+    /// trajectory loop is off. While no fresh active command arrives the drive holds the static
+    /// joint torque of the initial equilibrium (robot and load at `q0`, as a brake would). This
+    /// is how a torque-controlled SEA robot takes the `τ = τ_lin + Jᵀ F̂` of paper 002.
+    Torque,
+}
+
 /// True-plant deviations and series-elastic actuator parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -57,6 +73,8 @@ pub struct PlantSpec {
     pub link_bandwidth_hz: f64,
     /// Motor-loop natural frequency (Hz).
     pub motor_bandwidth_hz: f64,
+    /// Position (trajectory) or joint-torque drive.
+    pub drive: DriveMode,
 }
 
 impl Default for PlantSpec {
@@ -73,6 +91,7 @@ impl Default for PlantSpec {
             internal_hz: 10_000,
             link_bandwidth_hz: 3.0,
             motor_bandwidth_hz: 20.0,
+            drive: DriveMode::Position,
         }
     }
 }
@@ -394,6 +413,8 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("chirp", "single-joint robot of paper 000 Sec. IV, drive off, lumped disturbance 2 rad/s² sweeping 6 → 8 Hz in 8 s"),
     ("load", "2-link horizontal arm of paper 002 Sec. 5.1.2 holding a load m(t) = 40 e^(−t/2) + 10 kg, force Fx = 10 cos 2πt, Fy = 10 sin 2πt N"),
     ("load-sawtooth", "as `load` with a sawtooth load mass from 10 to 50 kg, period 0.5 s (paper 002 Fig. 10)"),
+    ("load3", "3-link rehabilitation robot in joint-torque drive (stiff SEAs) holding m(t) = 40 e^(−t/2) + 10 kg at the end effector, force Fx = 10 cos 2πt, Fy = 10 sin 2πt N; run with --assist: the gateway's AssistCommand (τ_lin + Jᵀ F̂) closes the loop"),
+    ("load3-sawtooth", "as `load3` with the sawtooth load mass from 10 to 50 kg, period 0.5 s (paper 002 Fig. 10)"),
 ];
 
 /// The spec of a built-in scenario.
@@ -440,6 +461,32 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
                 tau_s: 2.0,
                 period_s: 0.5,
                 nominal_kg: 30.0,
+            };
+            s.force = ForceSpec { fx_amplitude_n: 10.0, fy_amplitude_n: 10.0, freq_hz: 1.0 };
+        }
+        "load3" | "load3-sawtooth" => {
+            // Paper 002's loop on the rehabilitation robot: the estimator's torque is applied
+            // through torque-controlled, nearly rigid SEAs (k_s = 1e5 N·m/rad, B = 0.05 kg·m²;
+            // the motor loop at 60 Hz, ζ = 0.7, gives a spring-torque loop at
+            // √((k_s + K_p,m)/B) ≈ 1460 rad/s, well above the estimator's ρ ≤ 450 rad/s).
+            s.plant.mass_scale = 1.0;
+            s.plant.friction_scale = 1.0;
+            s.plant.stiffness_nm_per_rad = vec![1e5, 1e5, 1e5];
+            s.plant.motor_inertia_kgm2 = vec![0.05, 0.05, 0.05];
+            s.plant.motor_coulomb_nm = vec![0.0, 0.0, 0.0];
+            s.plant.motor_bandwidth_hz = 60.0;
+            s.plant.drive = DriveMode::Torque;
+            s.duration_s = 6.0;
+            // End effector at (0.63, 0.08) m, elbow bent: the estimation loop is a velocity loop
+            // (the load creeps down at |u|/K_0), so start well inside the workspace.
+            s.trajectory = TrajectorySpec { q0_rad: vec![1.2, -1.6, -0.4], lift_joints: vec![], ..TrajectorySpec::default() };
+            s.load = LoadSpec {
+                law: if name == "load3" { LoadLaw::Exponential } else { LoadLaw::Sawtooth },
+                base_kg: 10.0,
+                amplitude_kg: 40.0,
+                tau_s: 2.0,
+                period_s: 0.5,
+                nominal_kg: 0.0,
             };
             s.force = ForceSpec { fx_amplitude_n: 10.0, fy_amplitude_n: 10.0, freq_hz: 1.0 };
         }

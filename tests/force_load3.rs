@@ -1,0 +1,225 @@
+//! Paper 002's robust estimator on the 3-link rehabilitation robot at 1 kHz against vcan-sim's
+//! `load3` scenario (issue #7, Sec. 4 item "the same estimator also runs on the 3-link
+//! rehabilitation robot"), closed loop and in-process: the simulator's sensor frames go through
+//! the gateway core (`runtime::feed_frame`, the same path as live and replay), and the
+//! gateway's `AssistCommand` frames (`τ = τ_lin + Jᵀ F̂`, paper 002 eq. 9 + 13) go back to the
+//! simulator, whose drive is in joint-torque mode (`DriveMode::Torque`: the command is the
+//! desired spring torque of stiff SEAs). The operator's `AssistEnable` comes from the
+//! simulator (`operator_enable`).
+//!
+//! Load `m(t) = 40 e^(−t/2) + 10` kg at the end effector, `F = (10 cos 2πt, 10 sin 2πt)` N,
+//! link friction of the rehabilitation robot (not modelled in the estimator), encoders with
+//! the VLX-60 quantisation and noise, accelerometers, bus latency and jitter.
+//!
+//! Gains for the 10–50 kg load at 1 kHz: `K_0 = 4000`, `K_1 = −1` (checked by Theorem 2 and the
+//! sampled-loop check of the gain report). The assist cycle is set to one long estimation
+//! phase (`T = 9 s`, `T_0 = 4.5 s`, `Φ = 0`; the runs are ≤ 4.5 s), so the loop is the plain estimation controller
+//! over the whole run.
+//!
+//! Reference (default `LoadGravity::InEstimate`, as `force_rehab`): the estimate converges to
+//! `u = F + m g_vec − J^{-T} τ_f` (the load's weight and the friction seen at the end effector
+//! are part of the external force the loop balances). Bound after the transient: the ISS
+//! bound `γ·sup|u̇|` of the gain report with `sup|u̇| ≤ 20π + 20 kg/s · g` N/s (`ṁ(0) = −20 kg/s`),
+//! plus a stated margin for the 1 kHz loop through the bus: 3 samples of `sup|u̇|` (sensor →
+//! gateway → command → drive is one sample of delay more than the in-process loop of
+//! `force_rehab`, plus the numerical differentiation) and 0.5 N for the velocity and
+//! acceleration noise from the encoder quantisation (2.4e-5 rad) and noise (1.85e-5 rad rms).
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+use hodo_gateway::config::GatewayConfig;
+use hodo_gateway::core::{Gateway, GatewayParams};
+use hodo_gateway::force::lmi::{verify, GainCheckInput};
+use hodo_gateway::force::robust::jacobian_inv_t;
+use hodo_gateway::model::{JointVector, STANDARD_GRAVITY};
+use hodo_gateway::runtime::feed_frame;
+use hodo_gateway::sim::{Scenario, SimOptions, Simulator};
+
+const CONFIG: &str = "\
+[force.robust]
+gains = [4000.0, -1.0]
+mass_min_kg = 10.0
+mass_max_kg = 50.0
+acceleration = \"numdiff\"
+numdiff_tau_s = 0.003
+[force.assist]
+enabled = true
+cycle_s = 9.0
+estimation_s = 4.5
+phi = 0.0
+max_torque_nm = [3000.0, 3000.0, 3000.0]
+max_rate_nm_per_s = [1e7, 1e7, 1e7]
+enable_timeout_s = 0.010
+";
+
+/// K_0 of `CONFIG`.
+const K0: f64 = 4000.0;
+/// Window of the averaged error (samples of 1 ms).
+const WINDOW: usize = 50;
+/// Encoder quantum (rad) and noise σ (rad) of the simulated VLX-60.
+const QUANTUM_RAD: f64 = std::f64::consts::TAU / 262_144.0;
+const SIGMA_RAD: f64 = 2.618e-5 * std::f64::consts::FRAC_1_SQRT_2;
+
+/// Transient excluded from the error (s).
+const TRANSIENT_S: f64 = 0.5;
+
+struct Run {
+    /// Per valid force frame after the transient: estimate − reference (N).
+    errors: Vec<[f64; 2]>,
+    max_err: f64,
+    rms_err: f64,
+    samples: usize,
+    valid: usize,
+    max_drift_m: f64,
+    /// Creep bound ∫|u|/K_0 dt over the same interval (m).
+    creep_m: f64,
+    /// Largest Frobenius norm of J over the run (m).
+    max_jacobian_m: f64,
+}
+
+fn run(scenario: &str, secs: f64) -> (Run, hodo_gateway::force::GainReport) {
+    let cfg = GatewayConfig::parse(CONFIG, "load3.toml").expect("parse");
+    let v = cfg.validate("load3.toml").expect("valid");
+    let params = GatewayParams::from_validated(&v).expect("params");
+    let report = verify(&GainCheckInput::from_params(&params.force.robust, None, Some(params.force.assist.estimation_s())));
+    let mut gw = Gateway::new(&params);
+    let sc = Scenario::builtin(scenario).expect("scenario");
+    let opts = SimOptions { operator_enable: true, assist: true, ..SimOptions::default() };
+    let mut sim = Simulator::with_options(&sc, 7, opts).expect("sim");
+    let force = v.gateway_db.message_by_name("InteractionForce").expect("InteractionForce");
+    let (fx, fy, fv) = (force.signal("Fx").unwrap(), force.signal("Fy").unwrap(), force.signal("ForceValid").unwrap());
+    let dyn_ = sim.engine().plant().dynamics;
+    let x0 = {
+        let tr = dyn_.trig(&sim.engine().state().q);
+        end_effector(&dyn_.lengths(), &tr.theta)
+    };
+    let mut frames = Vec::new();
+    let mut outs = Vec::new();
+    let (mut max_err, mut sum2, mut samples, mut valid, mut max_drift) = (0.0f64, 0.0, 0, 0, 0.0f64);
+    let mut errors = Vec::new();
+    let (mut creep, mut max_jn) = (0.0f64, 0.0f64);
+    for _ in 0..(secs * 1000.0) as usize {
+        frames.clear();
+        let truth = sim.step(&mut frames);
+        for f in &frames {
+            feed_frame(&mut gw, f, |o| outs.push(o));
+        }
+        // The reference at this sample: u = F + m g_vec − J^{-T} τ_f (true friction).
+        let q = JointVector::new(truth.q[0], truth.q[1], truth.q[2]);
+        let dq = JointVector::new(truth.dq[0], truth.dq[1], truth.dq[2]);
+        let tr = dyn_.trig(&q);
+        let tf = dyn_.friction(&dq);
+        let fj = jacobian_inv_t(&dyn_.jacobian(&tr), &tf, 0.0, 1e-12).expect("regular configuration");
+        let reference = [truth.force_n[0] - fj[0], truth.force_n[1] - truth.mass_kg * STANDARD_GRAVITY - fj[1]];
+        let x = end_effector(&dyn_.lengths(), &tr.theta);
+        max_jn = max_jn.max(dyn_.jacobian(&tr).norm());
+        // The loop holds the load up to the creep velocity |u|/K_0 (F̂_E = K_0 η, η the change
+        // of the end-effector velocity), as in `force_rehab`.
+        creep += (reference[0].powi(2) + reference[1].powi(2)).sqrt() / K0 * 1e-3;
+        max_drift = max_drift.max(((x[0] - x0[0]).powi(2) + (x[1] - x0[1]).powi(2)).sqrt());
+        for o in outs.drain(..) {
+            sim.handle_frame(&o);
+            if o.frame.id() == force.id && truth.t_s >= TRANSIENT_S {
+                samples += 1;
+                if force.decode_raw(&o.frame, fv).unwrap() == Some(1) {
+                    valid += 1;
+                    let e = [
+                        force.decode_signal(&o.frame, fx).unwrap().unwrap() - reference[0],
+                        force.decode_signal(&o.frame, fy).unwrap().unwrap() - reference[1],
+                    ];
+                    errors.push(e);
+                    let err = e[0].abs().max(e[1].abs());
+                    max_err = max_err.max(err);
+                    sum2 += err * err;
+                }
+            }
+        }
+    }
+    let rms_err = (sum2 / valid.max(1) as f64).sqrt();
+    (Run { errors, max_err, rms_err, samples, valid, max_drift_m: max_drift, creep_m: creep, max_jacobian_m: max_jn }, report)
+}
+
+/// Largest |mean error| over any window of `w` consecutive samples (per axis, max of the two).
+fn max_window_mean(e: &[[f64; 2]], w: usize) -> f64 {
+    let mut worst: f64 = 0.0;
+    let mut sum = [0.0; 2];
+    for (k, x) in e.iter().enumerate() {
+        sum[0] += x[0];
+        sum[1] += x[1];
+        if k >= w {
+            sum[0] -= e[k - w][0];
+            sum[1] -= e[k - w][1];
+        }
+        if k + 1 >= w {
+            worst = worst.max((sum[0] / w as f64).abs()).max((sum[1] / w as f64).abs());
+        }
+    }
+    worst
+}
+
+fn end_effector(len: &[f64; 3], theta: &[f64; 3]) -> [f64; 2] {
+    let mut p = [0.0; 2];
+    for i in 0..3 {
+        p[0] += len[i] * theta[i].cos();
+        p[1] += len[i] * theta[i].sin();
+    }
+    p
+}
+
+#[test]
+fn load3_closed_loop_force_error_within_the_iss_bound() {
+    let (r, rep) = run("load3", 4.0);
+    println!("{rep}");
+    assert!(rep.all_ok(), "gains must pass the check for 10–50 kg at 1 kHz");
+    let sup_udot = 20.0 * std::f64::consts::PI + 20.0 * STANDARD_GRAVITY;
+    let iss = rep.iss_gain_s * sup_udot;
+    // 1 kHz margin: 3 samples of sup|u̇| (bus delay, backward difference, ZOH).
+    let m_rate = 3.0 * 1e-3 * sup_udot;
+    // Quantisation/noise margin of the WINDOW-mean estimate: F̂_E = K_0 η with η the measured
+    // end-effector velocity, whose WINDOW mean errs by the difference of two position errors
+    // over the window; per axis 3σ of ‖J‖_F √(Δ²/12 + σ_n²), twice, over WINDOW ms.
+    let sigma_p = r.max_jacobian_m * (QUANTUM_RAD * QUANTUM_RAD / 12.0 + SIGMA_RAD * SIGMA_RAD).sqrt();
+    let m_quant = K0 * 2.0 * 3.0 * sigma_p / (WINDOW as f64 * 1e-3);
+    let bound = iss + m_rate + m_quant;
+    let mean_err = max_window_mean(&r.errors, WINDOW);
+    println!(
+        "load3 (3-link @1 kHz through the gateway core, closed loop), after {TRANSIENT_S} s: \
+         max |{WINDOW} ms mean of F̂_E − (F + m g − J^-T τ_f)| = {mean_err:.3} N ≤ ISS {iss:.3} N + 1 kHz {m_rate:.3} N + quantisation {m_quant:.3} N = {bound:.3} N; \
+         per sample max {:.2} N, rms {:.2} N; {} of {} force frames valid; end-effector drift {:.0} mm (creep bound {:.0} mm)",
+        r.max_err,
+        r.rms_err,
+        r.valid,
+        r.samples,
+        r.max_drift_m * 1e3,
+        r.creep_m * 1e3
+    );
+    for w in [1, 10, 20, 100, 200] {
+        println!("  window {w:3} ms: max |mean error| {:.3} N", max_window_mean(&r.errors, w));
+    }
+    assert!(r.samples >= 3400, "one InteractionForce per cycle: {}", r.samples);
+    assert_eq!(r.valid, r.samples, "the force is valid while the loop is closed");
+    assert!(mean_err <= bound, "{mean_err} > {bound}");
+    // Per sample the estimate carries the measured-velocity noise × K_0 (rms ≈ 20 N); it stays
+    // below the smallest load weight (10 kg · g) the loop balances.
+    assert!(r.max_err < 10.0 * STANDARD_GRAVITY, "per-sample error {}", r.max_err);
+    assert!(r.max_drift_m <= 1.2 * r.creep_m, "drift {} m vs creep {} m", r.max_drift_m, r.creep_m);
+}
+
+#[test]
+fn load3_sawtooth_stays_bounded() {
+    // Sawtooth mass (Fig. 10): each 40 kg jump is a new transient; the estimate stays bounded
+    // and the robot keeps the load.
+    let (r, _) = run("load3-sawtooth", 3.0);
+    println!(
+        "load3-sawtooth: max |F̂_E − (F + m g − J^-T τ_f)| = {:.1} N (jumps of 392 N in the weight), rms {:.2} N, drift {:.0} mm (creep bound {:.0} mm)",
+        r.max_err,
+        r.rms_err,
+        r.max_drift_m * 1e3,
+        r.creep_m * 1e3
+    );
+    assert_eq!(r.valid, r.samples);
+    // Each jump of the weight (40 kg · g = 392 N) is a step in u: the error jumps by it and
+    // settles (no overshoot beyond the step plus the noise).
+    let jump = 40.0 * STANDARD_GRAVITY;
+    assert!(r.max_err.is_finite() && r.max_err < 1.25 * jump, "{}", r.max_err);
+    assert!(r.max_drift_m <= 1.2 * r.creep_m, "drift {} m vs creep {} m", r.max_drift_m, r.creep_m);
+}
