@@ -11,6 +11,7 @@ use super::plant::{Controller, ControllerParams, Dynamics, Plant, PlantInputs, P
 use super::scenario::{robot_joints, DriveMode, Robot, ScenarioSpec};
 use super::sensors::{AccelParams, EncoderParams, HighPass, Stream, VibrationMode};
 use super::{SimError, TruthSample};
+use crate::force::operator::{Operator, OperatorOutput, OperatorParams};
 use crate::model::{ChainModel, JointVector, LinkParams, MAX_JOINTS};
 use core::f64::consts::{PI, TAU};
 
@@ -168,6 +169,21 @@ pub struct Engine {
     pub assist_active: bool,
     /// Torque-mode hold torque: the elastic torque of the initial equilibrium (N·m).
     hold_torque_nm: JointVector,
+    /// The emulated operator (parameters, state) and its output of the current sample.
+    operator: Option<(OperatorParams, Operator)>,
+    operator_out: OperatorOutput,
+    /// The interval after the last sample, until [`Engine::finish_interval`].
+    pending: Option<Pending>,
+}
+
+/// The first RK4 stage of the interval after a sample, kept until the interval is integrated.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    t_k: f64,
+    inp: PlantInputs,
+    k1: PlantState,
+    tau_d: JointVector,
+    vib_excite: [f64; MAX_JOINTS],
 }
 
 fn arr3<T: Copy + Default>(v: &[T], n: usize) -> [T; MAX_JOINTS] {
@@ -192,11 +208,12 @@ impl Engine {
         let true_links: Vec<LinkParams> = nominal_model
             .links()
             .iter()
-            .map(|l| LinkParams {
+            .enumerate()
+            .map(|(i, l)| LinkParams {
                 mass_kg: l.mass_kg * p.mass_scale,
                 inertia_kgm2: l.inertia_kgm2 * p.mass_scale,
-                viscous_nms: l.viscous_nms * p.friction_scale,
-                coulomb_nm: l.coulomb_nm * p.friction_scale,
+                viscous_nms: p.link_viscous_nms.get(i).copied().unwrap_or(l.viscous_nms * p.friction_scale),
+                coulomb_nm: p.link_coulomb_nm.get(i).copied().unwrap_or(l.coulomb_nm * p.friction_scale),
                 ..*l
             })
             .collect();
@@ -239,6 +256,14 @@ impl Engine {
             a.radius_m = se.accel_radius_m[i];
             a.sensitivity_mv_per_g = se.accel_sensitivity_mv_per_g[i];
         }
+        let operator = if spec.operator.enabled {
+            let o = &spec.operator;
+            let params = OperatorParams::new(o.setpoint_m, o.kd_n_per_m, o.td_s, o.tpl_s, o.saturation_n, DT_S)
+                .map_err(|e| SimError::Setup(format!("scenario `{}`: operator: {e}", spec.name)))?;
+            Some((params, Operator::new()))
+        } else {
+            None
+        };
         let substeps = p.internal_hz / 1000;
         let h = DT_S / substeps as f64;
         let mut e = Self {
@@ -263,6 +288,9 @@ impl Engine {
             assist_torque_nm: JointVector::zeros(),
             assist_active: false,
             hold_torque_nm: JointVector::zeros(),
+            operator,
+            operator_out: OperatorOutput::default(),
+            pending: None,
         };
         e.hold_torque_nm = e.plant.elastic_torque(&e.state);
         // The piezo filters start settled on the initial (static) proper acceleration.
@@ -286,6 +314,10 @@ impl Engine {
     /// The scenario.
     pub fn spec(&self) -> &ScenarioSpec {
         &self.spec
+    }
+    /// Internal steps per 1 kHz sample.
+    pub fn substeps(&self) -> u32 {
+        self.substeps
     }
     /// Index of the next sample.
     pub fn sample_index(&self) -> u64 {
@@ -345,7 +377,30 @@ impl Engine {
     fn force(&self, t: f64) -> [f64; 2] {
         let f = &self.spec.force;
         let w = TAU * f.freq_hz * t;
-        [f.fx_amplitude_n * w.cos(), f.fy_amplitude_n * w.sin()]
+        let mut out = [f.fx_amplitude_n * w.cos(), f.fy_amplitude_n * w.sin()];
+        if self.operator.is_some() {
+            out[0] += self.operator_out.force_n[0];
+            out[1] += self.operator_out.force_n[1];
+        }
+        out
+    }
+
+    /// The operator's output of the last sample (`None` without an operator).
+    pub fn operator_output(&self) -> Option<OperatorOutput> {
+        self.operator.map(|_| self.operator_out)
+    }
+
+    /// True end-effector position (m) of the current state.
+    pub fn end_effector_m(&self) -> [f64; 2] {
+        let d = &self.plant.dynamics;
+        let tr = d.trig(&self.state.q);
+        let len = d.lengths();
+        let mut p = [0.0; 2];
+        for i in 0..self.n {
+            p[0] += len[i] * tr.u[i].x;
+            p[1] += len[i] * tr.u[i].y;
+        }
+        p
     }
 
     /// External inputs at `t` (advances the human generator; call with non-decreasing `t`).
@@ -360,15 +415,37 @@ impl Engine {
         PlantInputs { motor_torque_nm: JointVector::zeros(), tau_ext_nm: tau_ext, disturbance_radps2: self.disturbance(t) }
     }
 
-    /// Take sample `k` at `t_k` and integrate to `t_{k+1}`.
+    /// Take sample `k` at `t_k` and integrate to `t_{k+1}` (with the current assist command
+    /// held over the interval).
     pub fn step_sample(&mut self) -> (TruthSample, SensorSample) {
+        let out = self.take_sample();
+        let a = (self.assist_torque_nm, self.assist_active);
+        self.finish_interval(|_| a);
+        out
+    }
+
+    /// Take sample `k` at `t_k`: the truth and sensor readings of the state at `t_k`, and the
+    /// first RK4 stage of the interval `[t_k, t_{k+1})` (with the assist command in
+    /// [`Engine::assist_torque_nm`] / [`Engine::assist_active`] at `t_k`). The interval itself is
+    /// integrated by [`Engine::finish_interval`] (called by [`Engine::step_sample`], or by the
+    /// simulator once it knows the commands that arrived during the interval). A pending
+    /// interval is finished first (with the current command).
+    pub fn take_sample(&mut self) -> (TruthSample, SensorSample) {
+        if self.pending.is_some() {
+            let a = (self.assist_torque_nm, self.assist_active);
+            self.finish_interval(|_| a);
+        }
         let n = self.n;
         let t_k = self.k as f64 * DT_S;
-        let mut truth = TruthSample::default();
         let mut sample = SensorSample { joints: n, index: self.k, ..SensorSample::default() };
         let se_noise = self.spec.sensors.accel_noise_mps2;
         let vib_w = self.spec.sensors.vibration_excitation_mps2;
         let mut tau_d = JointVector::zeros();
+        // The operator looks at the load at the sample instant; its force is held over the sample.
+        if let Some((params, mut op)) = self.operator {
+            self.operator_out = op.step(&params, self.end_effector_m());
+            self.operator = Some((params, op));
+        }
         // White excitation of the structural modes: drawn per sample, held over its sub-steps.
         let mut vib_excite = [0.0; MAX_JOINTS];
         if vib_w > 0.0 {
@@ -376,55 +453,77 @@ impl Engine {
                 *w = vib_w * self.acc_rng.normal();
             }
         }
-        for j in 0..self.substeps {
-            let t = t_k + j as f64 * self.h;
-            let mut inp = self.inputs(t);
-            let trig = self.plant.dynamics.trig(&self.state.q);
-            if self.spec.plant.drive == DriveMode::Torque {
-                // Joint-torque drive: the command is the desired spring torque (hold otherwise).
-                tau_d = if self.assist_active { self.assist_torque_nm } else { self.hold_torque_nm };
-                inp.motor_torque_nm = self.controller.motor_torque(&self.state, &tau_d);
-            } else {
-                if j == 0 {
-                    let (qd, dqd, ddqd) = self.desired(t);
-                    // Trig depends on q only, so the nominal model shares it.
-                    tau_d = self.controller.desired_torque(&trig, &self.state, &qd, &dqd, &ddqd);
-                }
-                inp.motor_torque_nm = self.controller.motor_torque(&self.state, &tau_d) + self.assist_torque_nm;
-            }
-            let k1 = self.plant.derivative_trig(&trig, &self.state, &inp);
-            // Accelerometers see the proper acceleration at this instant.
-            let kin = self.plant.dynamics.kinematics(&trig, &self.state.dq, &k1.dq, true);
-            for i in 0..n {
-                let a = kin.point_proper_accel(i, self.accel[i].radius_m);
-                let v = self.vib[i].step(self.h, a[0], vib_excite[i]);
-                let input = [a[0] + v, a[1] + 0.5 * v, 0.0];
-                for ax in 0..3 {
-                    self.hp[i][ax].step(input[ax]);
-                }
-                if j == 0 {
-                    sample.accel_input_mps2[i] = input;
-                }
-            }
-            if j == 0 {
-                truth = TruthSample {
-                    t_s: t_k,
-                    joints: n,
-                    q: arr3(self.state.q.as_slice(), n),
-                    dq: arr3(self.state.dq.as_slice(), n),
-                    ddq: arr3(k1.dq.as_slice(), n),
-                    tau: arr3(self.plant.elastic_torque(&self.state).as_slice(), n),
-                    tau_ext: arr3(inp.tau_ext_nm.as_slice(), n),
-                    force_n: self.force(t),
-                    mass_kg: self.plant.dynamics.payload_kg,
-                    counter: (self.k % 256) as u8,
-                };
-                self.read_sensors(&mut sample, se_noise);
-            }
-            self.state = self.plant.rk4_with_k1(&self.state, &k1, &inp, self.h);
-        }
+        let (inp, k1) = self.substep_stage(0, t_k, &mut tau_d, &vib_excite, Some(&mut sample));
+        let truth = TruthSample {
+            t_s: t_k,
+            joints: n,
+            q: arr3(self.state.q.as_slice(), n),
+            dq: arr3(self.state.dq.as_slice(), n),
+            ddq: arr3(k1.dq.as_slice(), n),
+            tau: arr3(self.plant.elastic_torque(&self.state).as_slice(), n),
+            tau_ext: arr3(inp.tau_ext_nm.as_slice(), n),
+            force_n: self.force(t_k),
+            mass_kg: self.plant.dynamics.payload_kg,
+            counter: (self.k % 256) as u8,
+        };
+        self.read_sensors(&mut sample, se_noise);
+        self.pending = Some(Pending { t_k, inp, k1, tau_d, vib_excite });
         self.k += 1;
         (truth, sample)
+    }
+
+    /// Integrate the interval of the last [`Engine::take_sample`] to the next sample instant.
+    /// `assist_at(j)` gives the assist command `(torque, active)` in effect from sub-step `j`
+    /// (`1..internal_hz/1000`; sub-step 0 used the command at the sample instant). No-op
+    /// without a pending interval.
+    pub fn finish_interval(&mut self, mut assist_at: impl FnMut(u32) -> (JointVector, bool)) {
+        let Some(p) = self.pending.take() else { return };
+        self.state = self.plant.rk4_with_k1(&self.state, &p.k1, &p.inp, self.h);
+        let mut tau_d = p.tau_d;
+        for j in 1..self.substeps {
+            let (torque, active) = assist_at(j);
+            self.assist_torque_nm = torque;
+            self.assist_active = active;
+            let t = p.t_k + j as f64 * self.h;
+            let (inp, k1) = self.substep_stage(j, t, &mut tau_d, &p.vib_excite, None);
+            self.state = self.plant.rk4_with_k1(&self.state, &k1, &inp, self.h);
+        }
+    }
+
+    /// Inputs and first RK4 stage of sub-step `j` at `t`; advances the accelerometer filters.
+    #[inline]
+    fn substep_stage(&mut self, j: u32, t: f64, tau_d: &mut JointVector, vib_excite: &[f64; MAX_JOINTS], sample: Option<&mut SensorSample>) -> (PlantInputs, PlantState) {
+        let n = self.n;
+        let mut inp = self.inputs(t);
+        let trig = self.plant.dynamics.trig(&self.state.q);
+        if self.spec.plant.drive == DriveMode::Torque {
+            // Joint-torque drive: the command is the desired spring torque (hold otherwise).
+            *tau_d = if self.assist_active { self.assist_torque_nm } else { self.hold_torque_nm };
+            inp.motor_torque_nm = self.controller.motor_torque(&self.state, tau_d);
+        } else {
+            if j == 0 {
+                let (qd, dqd, ddqd) = self.desired(t);
+                // Trig depends on q only, so the nominal model shares it.
+                *tau_d = self.controller.desired_torque(&trig, &self.state, &qd, &dqd, &ddqd);
+            }
+            inp.motor_torque_nm = self.controller.motor_torque(&self.state, tau_d) + self.assist_torque_nm;
+        }
+        let k1 = self.plant.derivative_trig(&trig, &self.state, &inp);
+        // Accelerometers see the proper acceleration at this instant.
+        let kin = self.plant.dynamics.kinematics(&trig, &self.state.dq, &k1.dq, true);
+        let mut sample = sample;
+        for i in 0..n {
+            let a = kin.point_proper_accel(i, self.accel[i].radius_m);
+            let v = self.vib[i].step(self.h, a[0], vib_excite[i]);
+            let input = [a[0] + v, a[1] + 0.5 * v, 0.0];
+            for ax in 0..3 {
+                self.hp[i][ax].step(input[ax]);
+            }
+            if let Some(s) = sample.as_deref_mut() {
+                s.accel_input_mps2[i] = input;
+            }
+        }
+        (inp, k1)
     }
 
     fn read_sensors(&mut self, sample: &mut SensorSample, noise: f64) {
@@ -617,6 +716,45 @@ mod tests {
         let (_, t2, _) = run("case2", 3.0, 6);
         assert_eq!(t1, truth[..3000].to_vec());
         assert_ne!(t1, t2);
+    }
+
+    #[test]
+    fn comanip_operator_pushes_the_load_towards_the_set_point() {
+        // No commands: the torque drive holds zero torque (horizontal arm); the operator alone
+        // moves the load from (1.02, 0.42) m towards (0.5, 0.5) m against the joint friction.
+        let (e, truth, _) = run("comanip", 3.0, 1);
+        let x = e.end_effector_m();
+        assert!(((x[0] - 0.5).powi(2) + (x[1] - 0.5).powi(2)).sqrt() < 0.05, "{x:?}");
+        // The first sample: the 0.52 m error through the operator's lead saturates x at −250 N.
+        assert_eq!(truth[0].force_n[0], -250.0);
+        let f = e.operator_output().expect("operator");
+        assert!(f.force_n[0].abs() < 250.0 && !f.saturated[0]);
+    }
+
+    #[test]
+    fn torque_drive_delivers_the_commanded_joint_torque() {
+        // load3 with a command of the hold torque plus 5 N·m on joint 3. Once the deflection
+        // loop has settled (≈ 3 ms at √((k_s + K_p,m)/B) ≈ 1460 rad/s, ζ = 0.7) the spring
+        // delivers the command up to the reflected motor inertia, τ_s = τ_d − k_s/(k_s + K_p,m)·B q̈.
+        let spec = builtin_spec("load3").expect("load3");
+        let mut e = Engine::new(&spec, 1).expect("engine");
+        let hold = e.plant.elastic_torque(&e.state);
+        let cmd = hold + JointVector::new(0.0, 0.0, 5.0);
+        e.assist_torque_nm = cmd;
+        e.assist_active = true;
+        let b = spec.plant.motor_inertia_kgm2[0];
+        let kpm = b * (TAU * spec.plant.motor_bandwidth_hz).powi(2);
+        let ks = spec.plant.stiffness_nm_per_rad[0];
+        let mut worst: f64 = 0.0;
+        for k in 0..30 {
+            let tr = e.step_sample().0;
+            if k >= 10 {
+                for i in 0..3 {
+                    worst = worst.max((tr.tau[i] - (cmd[i] - ks / (ks + kpm) * b * tr.ddq[i])).abs());
+                }
+            }
+        }
+        assert!(worst < 0.05, "{worst}");
     }
 
     #[test]

@@ -406,11 +406,22 @@ pub struct Simulator {
     stuck: [Stuck; SLOTS],
     last_truth: TruthSample,
     enable_counter: u8,
-    assist_torque: [f64; 3],
-    assist_active: bool,
-    assist_time: Timestamp,
+    /// Received AssistCommands not yet in effect (bus-time order) and the one in effect.
+    assist_queue: [Option<AssistCmd>; MAX_QUEUED_CMDS],
+    assist_current: Option<AssistCmd>,
     stats: SimStats,
 }
+
+/// A received AssistCommand.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct AssistCmd {
+    time: Timestamp,
+    torque: [f64; 3],
+    active: bool,
+}
+
+/// Most AssistCommands waiting for their bus time.
+const MAX_QUEUED_CMDS: usize = 8;
 
 impl Simulator {
     /// A simulator for `scenario`, reproducible from `seed`.
@@ -431,9 +442,8 @@ impl Simulator {
             stuck: [Stuck::default(); SLOTS],
             last_truth: TruthSample::default(),
             enable_counter: 0,
-            assist_torque: [0.0; 3],
-            assist_active: false,
-            assist_time: Timestamp::default(),
+            assist_queue: [None; MAX_QUEUED_CMDS],
+            assist_current: None,
             stats: SimStats::default(),
         })
     }
@@ -466,22 +476,29 @@ impl Simulator {
 
     /// Advance one 1 kHz sample. The sensor frames of this sample (with their bus times, after
     /// modelled latency, jitter and faults) are appended to `out`; returns the ground truth.
+    ///
+    /// The interval after the previous sample is integrated first, with the assist commands
+    /// [`Simulator::handle_frame`] received meanwhile applied from their bus time on (at the
+    /// internal step), as the drive applies a command when it arrives; then sample `k` is taken.
     pub fn step(&mut self, out: &mut Vec<TimedFrame>) -> TruthSample {
-        // Assist: commands older than 20 ms are ignored (the drive falls back to zero assist).
         let k = self.engine.sample_index();
         let t_k = self.sample_time(k);
-        let fresh = t_k.saturating_sub(self.assist_time) <= 20_000_000;
-        let n = self.engine.joints();
-        let mut assist = crate::model::JointVector::zeros();
-        let applied = self.options.assist && self.assist_active && fresh;
-        if applied {
-            for i in 0..n {
-                assist[i] = self.assist_torque[i];
-            }
+        if k > 0 {
+            let t_prev = self.sample_time(k - 1).as_nanos();
+            let sub_ns = 1_000_000 / u64::from(self.engine.substeps().max(1));
+            let (options, queue, current) = (&self.options, &mut self.assist_queue, &mut self.assist_current);
+            self.engine.finish_interval(|j| {
+                let t = Timestamp::from_nanos(t_prev + u64::from(j) * sub_ns);
+                Self::advance_commands(queue, current, t);
+                Self::applied(options, current, t)
+            });
         }
+        Self::advance_commands(&mut self.assist_queue, &mut self.assist_current, t_k);
+        let (assist, applied) = Self::applied(&self.options, &self.assist_current, t_k);
         self.engine.assist_torque_nm = assist;
         self.engine.assist_active = applied;
-        let (truth, sample) = self.engine.step_sample();
+        let n = self.engine.joints();
+        let (truth, sample) = self.engine.take_sample();
         self.last_truth = truth;
         self.stats.samples += 1;
 
@@ -535,6 +552,44 @@ impl Simulator {
         }
         self.stats.frames_out += m as u64;
         truth
+    }
+
+    /// Make the queued commands with bus time `≤ t` current (in arrival order).
+    fn advance_commands(queue: &mut [Option<AssistCmd>; MAX_QUEUED_CMDS], current: &mut Option<AssistCmd>, t: Timestamp) {
+        for slot in queue.iter_mut() {
+            match *slot {
+                Some(c) if c.time <= t => {
+                    *current = Some(c);
+                    *slot = None;
+                }
+                Some(_) => break,
+                None => {}
+            }
+        }
+        // Keep the queue packed (oldest first).
+        let mut w = 0;
+        for r in 0..MAX_QUEUED_CMDS {
+            if let Some(c) = queue[r] {
+                queue[r] = None;
+                queue[w] = Some(c);
+                w += 1;
+            }
+        }
+    }
+
+    /// The motor torque the drive applies at `t` from the current command: commands older than
+    /// 20 ms are ignored (the drive falls back to zero assist / its hold torque).
+    fn applied(options: &SimOptions, current: &Option<AssistCmd>, t: Timestamp) -> (crate::model::JointVector, bool) {
+        let mut assist = crate::model::JointVector::zeros();
+        match current {
+            Some(c) if options.assist && c.active && t.saturating_sub(c.time) <= 20_000_000 => {
+                for i in 0..3 {
+                    assist[i] = c.torque[i];
+                }
+                (assist, true)
+            }
+            _ => (assist, false),
+        }
     }
 
     fn push(buf: &mut [Option<TimedFrame>; MAX_SAMPLE_FRAMES], used: &mut usize, f: TimedFrame) {
@@ -733,9 +788,22 @@ impl Simulator {
             *t = msg.decode_signal(&frame.frame, s).ok().flatten().filter(|v| v.is_finite()).unwrap_or(0.0);
         }
         let active = msg.decode_raw(&frame.frame, m.active).ok().flatten() == Some(1);
-        self.assist_torque = if active { torque } else { [0.0; 3] };
-        self.assist_active = active;
-        self.assist_time = frame.time;
+        let cmd = AssistCmd { time: frame.time, torque: if active { torque } else { [0.0; 3] }, active };
+        // Queued in bus-time order; a full queue drops its oldest entry.
+        let q = &mut self.assist_queue;
+        if q[MAX_QUEUED_CMDS - 1].is_some() {
+            if let Some(c) = q[0] {
+                self.assist_current = Some(c);
+            }
+            q.rotate_left(1);
+            q[MAX_QUEUED_CMDS - 1] = None;
+        }
+        let mut pos = q.iter().position(|c| c.is_none()).unwrap_or(MAX_QUEUED_CMDS - 1);
+        while pos > 0 && q[pos - 1].is_some_and(|c| c.time > cmd.time) {
+            q[pos] = q[pos - 1];
+            pos -= 1;
+        }
+        q[pos] = Some(cmd);
         self.stats.assist_commands += 1;
     }
 

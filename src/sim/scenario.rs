@@ -75,6 +75,12 @@ pub struct PlantSpec {
     pub motor_bandwidth_hz: f64,
     /// Position (trajectory) or joint-torque drive.
     pub drive: DriveMode,
+    /// True link viscous friction per joint (N·m·s/rad), replacing the model's × `friction_scale`
+    /// (empty: the model's).
+    pub link_viscous_nms: Vec<f64>,
+    /// True link Coulomb friction per joint (N·m), replacing the model's × `friction_scale`
+    /// (empty: the model's).
+    pub link_coulomb_nm: Vec<f64>,
 }
 
 impl Default for PlantSpec {
@@ -92,6 +98,8 @@ impl Default for PlantSpec {
             link_bandwidth_hz: 3.0,
             motor_bandwidth_hz: 20.0,
             drive: DriveMode::Position,
+            link_viscous_nms: Vec::new(),
+            link_coulomb_nm: Vec::new(),
         }
     }
 }
@@ -250,6 +258,33 @@ pub struct ForceSpec {
     pub freq_hz: f64,
 }
 
+/// The emulated human operator of paper 002, Sec. 5.2 (eq. 55; `hodo_gateway::force::operator`):
+/// per Cartesian direction `F_H = sat_{±F_max}(K_d (T_d s + 1)/(T_PL s + 1) (x_d − x))` on the
+/// true load position `x`, run once per 1 kHz sample (Tustin) and held over the sample; the force
+/// acts at the end effector in addition to [`ForceSpec`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OperatorSpec {
+    /// On/off.
+    pub enabled: bool,
+    /// Set point `x_d` (m).
+    pub setpoint_m: [f64; 2],
+    /// `K_d` (N/m).
+    pub kd_n_per_m: f64,
+    /// `T_d` (s).
+    pub td_s: f64,
+    /// `T_PL` (s).
+    pub tpl_s: f64,
+    /// `F_max` (N).
+    pub saturation_n: f64,
+}
+
+impl Default for OperatorSpec {
+    fn default() -> Self {
+        Self { enabled: false, setpoint_m: [0.5, 0.5], kd_n_per_m: 250.0, td_s: 1.0, tpl_s: 1.0 / core::f64::consts::TAU, saturation_n: 250.0 }
+    }
+}
+
 /// Sensor model parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -378,6 +413,8 @@ pub struct ScenarioSpec {
     pub load: LoadSpec,
     /// End-effector force.
     pub force: ForceSpec,
+    /// Emulated human operator at the end effector.
+    pub operator: OperatorSpec,
     /// Sensors.
     pub sensors: SensorSpec,
     /// Faults.
@@ -398,6 +435,7 @@ impl Default for ScenarioSpec {
             disturbance: DisturbanceSpec::default(),
             load: LoadSpec::default(),
             force: ForceSpec::default(),
+            operator: OperatorSpec::default(),
             sensors: SensorSpec::default(),
             faults: FaultSpec::default(),
         }
@@ -415,6 +453,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("load-sawtooth", "as `load` with a sawtooth load mass from 10 to 50 kg, period 0.5 s (paper 002 Fig. 10)"),
     ("load3", "3-link rehabilitation robot in joint-torque drive (stiff SEAs) holding m(t) = 40 e^(−t/2) + 10 kg at the end effector, force Fx = 10 cos 2πt, Fy = 10 sin 2πt N; run with --assist: the gateway's AssistCommand (τ_lin + Jᵀ F̂) closes the loop"),
     ("load3-sawtooth", "as `load3` with the sawtooth load mass from 10 to 50 kg, period 0.5 s (paper 002 Fig. 10)"),
+    ("comanip", "2-link arm of paper 002 Sec. 5.2 in joint-torque drive, load m(t) = 40 e^(−t/2) + 10 kg, joint friction 5 N·m·s + 2 N·m, the emulated operator H(s) = 250 (1 + s)/(s/2π + 1), ±250 N, pushing the load to (0.5, 0.5) m from (q1, q2) = (π/4, 0); with --assist the gateway's AssistCommand amplifies the human"),
 ];
 
 /// The spec of a built-in scenario.
@@ -489,6 +528,25 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
                 nominal_kg: 0.0,
             };
             s.force = ForceSpec { fx_amplitude_n: 10.0, fy_amplitude_n: 10.0, freq_hz: 1.0 };
+        }
+        "comanip" => {
+            s.robot = Robot::Arm2link;
+            s.duration_s = 8.0;
+            s.plant.mass_scale = 1.0;
+            s.plant.friction_scale = 1.0;
+            // Paper 002, Sec. 5.2: a = 5 N·m·s, b = 2 N·m per joint (not in the estimator).
+            s.plant.link_viscous_nms = vec![5.0, 5.0];
+            s.plant.link_coulomb_nm = vec![2.0, 2.0];
+            // Stiff torque-controlled SEAs, as `load3`.
+            s.plant.stiffness_nm_per_rad = vec![1e5, 1e5];
+            s.plant.motor_inertia_kgm2 = vec![0.05, 0.05];
+            s.plant.motor_coulomb_nm = vec![0.0, 0.0];
+            s.plant.motor_bandwidth_hz = 60.0;
+            s.plant.drive = DriveMode::Torque;
+            // The paper's angles are absolute: (θ1, θ2) = (π/4, 0) is q = (π/4, −π/4).
+            s.trajectory = TrajectorySpec { q0_rad: vec![core::f64::consts::FRAC_PI_4, -core::f64::consts::FRAC_PI_4], lift_joints: vec![], ..TrajectorySpec::default() };
+            s.load = LoadSpec { law: LoadLaw::Exponential, base_kg: 10.0, amplitude_kg: 40.0, tau_s: 2.0, period_s: 0.5, nominal_kg: 0.0 };
+            s.operator.enabled = true;
         }
         _ => return None,
     }
@@ -623,6 +681,14 @@ pub fn validate(s: &ScenarioSpec) -> Result<(), (&'static str, String)> {
         return Err(("internal_hz", format!("`internal_hz` must be a multiple of 1000 in 10000..=1000000, got {}", p.internal_hz)));
     }
     nonneg("link_bandwidth_hz", p.link_bandwidth_hz)?;
+    for (key, v) in [("link_viscous_nms", &p.link_viscous_nms), ("link_coulomb_nm", &p.link_coulomb_nm)] {
+        if !v.is_empty() {
+            need(key, v.len())?;
+            if let Some(x) = v.iter().take(n).find(|x| !(x.is_finite() && **x >= 0.0)) {
+                return Err((key, format!("`{key}` must be non-negative and finite, got {x}")));
+            }
+        }
+    }
     nonneg("motor_bandwidth_hz", p.motor_bandwidth_hz)?;
     let t = &s.trajectory;
     need("q0_rad", t.q0_rad.len())?;

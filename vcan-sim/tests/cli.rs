@@ -36,7 +36,7 @@ fn list_names_every_scenario() {
     let o = run(&["--list"]);
     assert_eq!(code(&o), 0);
     let out = String::from_utf8_lossy(&o.stdout);
-    for name in ["case1", "case2", "case2-faults", "disturbance", "chirp", "load", "load-sawtooth"] {
+    for name in ["case1", "case2", "case2-faults", "disturbance", "chirp", "load", "load-sawtooth", "load3", "load3-sawtooth", "comanip"] {
         assert!(out.lines().any(|l| l.split_whitespace().next() == Some(name)), "{name} missing in\n{out}");
     }
 }
