@@ -396,9 +396,9 @@ impl Engine {
         let tr = d.trig(&self.state.q);
         let len = d.lengths();
         let mut p = [0.0; 2];
-        for i in 0..self.n {
-            p[0] += len[i] * tr.u[i].x;
-            p[1] += len[i] * tr.u[i].y;
+        for (l, u) in len.iter().zip(&tr.u).take(self.n) {
+            p[0] += l * u.x;
+            p[1] += l * u.y;
         }
         p
     }

@@ -270,6 +270,8 @@ impl Dynamics {
         }
     }
 
+    // Index loops over several fixed-size arrays at once, in the order of the generic code.
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn bias_and_mass_n<const N: usize>(&self, trig: &Trig, dq: &JointVector) -> (JointVector, Matrix3<f64>) {
         let n = N;
