@@ -20,10 +20,13 @@
 //! `u = F + m g_vec − J^{-T} τ_f` (the load's weight and the friction seen at the end effector
 //! are part of the external force the loop balances). Bound after the transient: the ISS
 //! bound `γ·sup|u̇|` of the gain report with `sup|u̇| ≤ 20π + 20 kg/s · g` N/s (`ṁ(0) = −20 kg/s`),
-//! plus a stated margin for the 1 kHz loop through the bus: 3 samples of `sup|u̇|` (sensor →
-//! gateway → command → drive is one sample of delay more than the in-process loop of
-//! `force_rehab`, plus the numerical differentiation) and 0.5 N for the velocity and
-//! acceleration noise from the encoder quantisation (2.4e-5 rad) and noise (1.85e-5 rad rms).
+//! plus stated margins for the 1 kHz loop through the bus: 3 samples of `sup|u̇|` (the command
+//! reaches the drive ≈ 0.5 ms after the sample, later than in the in-process loop of
+//! `force_rehab`; ZOH; the numerical differentiation), and a quantisation/noise margin. Per
+//! sample, `F̂_E = K_0 η` carries K_0 × the measured end-effector velocity noise (≈ 20 N rms from
+//! the 2.4e-5 rad quantum and 1.85e-5 rad noise, differentiated at 1 kHz), so the bound is
+//! checked on the 50 ms mean of the error, with the margin `K_0 · 2 · 3σ_p / 50 ms`,
+//! `σ_p = ‖J‖_F √(Δ²/12 + σ_n²)` (the mean velocity errs by two position errors over the window).
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 use hodo_gateway::config::GatewayConfig;
