@@ -364,12 +364,15 @@ impl Signal {
         }
     }
 
-    /// Write the decoded value as `str()` of cantools' decoded value, plus ` unit` for numbers.
-    fn fmt_value(&self, bits: u64, raw: bool, w: &mut impl fmt::Write) -> fmt::Result {
-        if !raw && !self.choices.is_empty() {
+    /// What cantools' `decode` returns for these raw bits: with `choices`, the value-table name
+    /// of `int(raw)` (the raw value before scaling; Python's `int()` truncates a float) when
+    /// there is one; else an `int` for integer signals with integral factor and offset
+    /// (`raw · factor + offset` exactly), else a `float` (see [`Message::decode_signal`]).
+    #[inline]
+    fn py_value(&self, bits: u64, choices: bool) -> PyValue<'_> {
+        if choices && !self.choices.is_empty() {
             let key = match self.kind {
                 ValueKind::Integer => Some(self.raw_i64(bits)),
-                // Python's int() of a float truncates.
                 _ => {
                     let x = self.physical_raw_float(bits);
                     if x.is_finite() && x.abs() < 9.2e18 {
@@ -380,15 +383,23 @@ impl Signal {
                 }
             };
             if let Some(name) = key.and_then(|k| self.choice_name(k)) {
-                return w.write_str(name);
+                return PyValue::Choice(name);
             }
         }
         if self.py_int {
             let r: i128 = if self.signed { sign_extend(bits, self.layout.size) as i128 } else { bits as i128 };
-            let v = r.saturating_mul(self.factor as i128).saturating_add(self.offset as i128);
-            write!(w, "{v}")?;
+            PyValue::Int(if self.identity { r } else { r.saturating_mul(self.factor as i128).saturating_add(self.offset as i128) })
         } else {
-            pyfmt::write_py_float(w, self.physical(bits))?;
+            PyValue::Float(self.physical(bits))
+        }
+    }
+
+    /// Write the decoded value as `str()` of cantools' decoded value, plus ` unit` for numbers.
+    fn fmt_value(&self, bits: u64, raw: bool, w: &mut impl fmt::Write) -> fmt::Result {
+        match self.py_value(bits, !raw) {
+            PyValue::Choice(name) => return w.write_str(name),
+            PyValue::Int(v) => pyfmt::write_py_int(w, v)?,
+            PyValue::Float(x) => pyfmt::write_py_float(w, x)?,
         }
         if !self.unit.is_empty() {
             w.write_char(' ')?;
@@ -403,6 +414,33 @@ impl Signal {
             ValueKind::Float64 => f64::from_bits(bits),
             ValueKind::Integer => self.raw_i64(bits) as f64,
         }
+    }
+}
+
+/// A decoded signal value as cantools' `Message.decode` returns it; Python's `str()` of it is
+/// what `cantools decode` prints ([`pyfmt`] formats the numbers).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PyValue<'a> {
+    /// A value-table entry's name (printed without unit).
+    Choice(&'a str),
+    /// A Python `int`: integer signal with integral factor and offset.
+    Int(i128),
+    /// A Python `float`.
+    Float(f64),
+}
+
+/// A frame's payload, checked against a message ([`Message::payload`]) and zero-padded once,
+/// so that several signals decode from it without repeating the checks and the copy.
+/// Decoding it with another message than the one that checked it gives meaningless values
+/// (never a panic).
+#[derive(Clone)]
+pub struct Payload {
+    buf: [u8; layout::PADDED_LEN],
+}
+
+impl fmt::Debug for Payload {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Payload").finish_non_exhaustive()
     }
 }
 
@@ -500,20 +538,28 @@ impl Database {
     ///
     /// Like the cantools command line (strict mode) a frame longer than the DBC length is a
     /// `Wrong data size` here, although [`Message::decode_signal`] accepts it. `raw = true`
-    /// prints value-table entries as numbers (`cantools decode -c`). Remote and error frames
-    /// (which the cantools log reader does not produce) print ` remote frame` / ` error frame`.
+    /// prints value-table entries as numbers (`cantools decode -c`).
+    ///
+    /// Remote and error frames as the cantools command line treats their candump lines
+    /// (checked with cantools 45.1, `tests/data/logs/odd.log`): a remote request counts as 0
+    /// data bytes (` Wrong data size: 0 instead of 5 bytes`; ` Unknown frame id …` for an
+    /// unknown id). An error frame, or a frame with a raw DLC (`_B`), is a line cantools' log
+    /// reader does not parse: it prints the log line alone, and this writes nothing.
     pub fn fmt_cantools(&self, frame: &Frame, raw: bool, w: &mut impl fmt::Write) -> fmt::Result {
+        if frame.kind() == FrameKind::Error || frame.raw_dlc().is_some() {
+            return Ok(());
+        }
         let Some(m) = self.message_by_id(frame.id()) else {
             let id = frame.id().raw();
             return write!(w, " Unknown frame id {id} (0x{id:x})");
         };
-        match frame.kind() {
-            FrameKind::Remote => return w.write_str(" remote frame"),
-            FrameKind::Error => return w.write_str(" error frame"),
-            FrameKind::Data => {}
+        let data_len = if frame.kind() == FrameKind::Remote { 0 } else { frame.len() };
+        if data_len != m.len {
+            return write!(w, " Wrong data size: {data_len} instead of {} bytes", m.len);
         }
-        if frame.len() != m.len {
-            return write!(w, " Wrong data size: {} instead of {} bytes", frame.len(), m.len);
+        if frame.kind() == FrameKind::Remote {
+            // A zero-length message: cantools decodes the empty payload.
+            return write!(w, " {}()", m.name);
         }
         if let Some((expected, got)) = m.bad_multiplexer(frame.data()) {
             // cantools: "expected multiplexer id 0, 1 or 2, but got 5" (sorted page values).
@@ -644,14 +690,48 @@ impl Message {
     /// this message's or a multiplexed signal is absent from this frame.
     #[inline]
     fn extract_present(&self, frame: &Frame, sig: SignalId) -> Result<Option<(&Signal, u64)>, DecodeError> {
+        Ok(self.bits_in(&self.payload(frame)?, sig))
+    }
+
+    /// Check the frame as every decode does ([`Message::check_frame`]) and copy its payload
+    /// once into a zero-padded buffer, for [`Message::raw_in`], [`Message::value_in`] and
+    /// [`Message::py_value_in`] on several signals. No allocation.
+    #[inline]
+    pub fn payload(&self, frame: &Frame) -> Result<Payload, DecodeError> {
         self.check_frame(frame)?;
-        let buf = padded(frame.data());
-        let data = &buf[..];
-        let Some(s) = self.signals.get(sig.0) else { return Ok(None) };
+        Ok(Payload { buf: padded(frame.data()) })
+    }
+
+    /// The signal and its stored bits; `None` when the signal id is not this message's or a
+    /// multiplexed signal is absent from this payload.
+    #[inline]
+    fn bits_in(&self, p: &Payload, sig: SignalId) -> Option<(&Signal, u64)> {
+        let data = &p.buf[..];
+        let s = self.signals.get(sig.0)?;
         if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
-            return Ok(None);
+            return None;
         }
-        Ok(Some((s, s.layout.extract(data))))
+        Some((s, s.layout.extract(data)))
+    }
+
+    /// As [`Message::decode_raw`], on a checked payload; `None` when absent.
+    #[inline]
+    pub fn raw_in(&self, p: &Payload, sig: SignalId) -> Option<i64> {
+        self.bits_in(p, sig).map(|(s, bits)| s.raw_i64(bits))
+    }
+
+    /// As [`Message::decode_signal`], on a checked payload; `None` when absent.
+    #[inline]
+    pub fn value_in(&self, p: &Payload, sig: SignalId) -> Option<f64> {
+        self.bits_in(p, sig).map(|(s, bits)| s.physical(bits))
+    }
+
+    /// The value cantools' `decode` gives this signal (value-table names only with
+    /// `choices`), on a checked payload; `None` when absent. What [`Message::fmt_decoded`]
+    /// prints, before the unit.
+    #[inline]
+    pub fn py_value_in(&self, p: &Payload, sig: SignalId, choices: bool) -> Option<PyValue<'_>> {
+        self.bits_in(p, sig).map(|(s, bits)| s.py_value(bits, choices))
     }
 
     /// Decode every signal into `out` (index = signal index; extra slots untouched, missing

@@ -1,15 +1,26 @@
 //! Number formatting exactly as Python's `str()` prints it, so that decoded frames print
 //! byte-for-byte like `cantools decode` (which formats values with f-strings, i.e. `str(value)`).
+//! The one number formatter of the crate: the codec's [`super::Database::fmt_cantools`] and
+//! `hodo-gateway dump` both use it.
 //!
-//! - `int`: decimal digits.
-//! - `float` (`repr`, "short" style): the shortest digit string that round-trips, in fixed
+//! - `int`: decimal digits ([`PyIntBuf`]).
+//! - `float` (`repr`, "short" style, [`PyFloatBuf`]): the shortest digit string that
+//!   round-trips and, of the candidates of that length, the one nearest to the value, **exact
+//!   ties to the even last digit** (David Gay's `dtoa` mode 0, which CPython uses). Fixed
 //!   notation when the decimal exponent `e` (value = d.ddd × 10^e) satisfies `-4 <= e < 16`,
-//!   always with at least one digit after the point (`1.0`); otherwise scientific with the
-//!   mantissa's point only when it has more than one digit and an exponent of at least two
+//!   always with at least one digit after the point (`1.0`); otherwise scientific, the
+//!   mantissa's point only when it has more than one digit, an exponent of at least two
 //!   digits with sign (`1e-05`, `1.5e+16`). `inf`, `-inf`, `nan`, `-0.0`.
 //!
-//! Rust's `{:e}` also prints the shortest round-tripping digits, so only the layout differs.
-//! No heap allocation: digits go through a small stack buffer.
+//! The digits come from `zmij` (Schubfach: shortest, nearest, ties to even, as Gay's); only
+//! the layout outside `zmij`'s fixed range is done here. Rust's own `{:e}` is *not* usable: on
+//! an exact tie it may take the upper candidate (`3.52060699462890625` → `…063`, Python
+//! `…062`); such ties are common among widened f32 values. Checked against Python's `repr` on
+//! 9022 values (`tests/data/logs/py_float_repr.txt`, `scripts/gen_dump_fixtures.py`) and on 38
+//! exact ties (`tests/data/py_float_ties.txt`, `scripts/gen_py_float_ties.py`).
+//!
+//! No heap allocation and no `core::fmt` machinery: digits go to small stack buffers and come
+//! back as `&str`.
 
 use core::fmt::{self, Write};
 
@@ -26,6 +37,24 @@ impl<const N: usize> StackBuf<N> {
     pub(crate) fn as_bytes(&self) -> &[u8] {
         &self.buf[..self.len]
     }
+    /// Append bytes; silently truncated at capacity (callers size `N` for their worst case).
+    #[inline]
+    fn push_bytes(&mut self, b: &[u8]) {
+        let n = b.len().min(N - self.len);
+        self.buf[self.len..self.len + n].copy_from_slice(&b[..n]);
+        self.len += n;
+    }
+    #[inline]
+    fn push(&mut self, c: u8) {
+        if self.len < N {
+            self.buf[self.len] = c;
+            self.len += 1;
+        }
+    }
+    /// The text (ASCII by construction; an empty string if not).
+    fn as_str(&self) -> &str {
+        core::str::from_utf8(self.as_bytes()).unwrap_or("")
+    }
 }
 
 impl<const N: usize> Write for StackBuf<N> {
@@ -41,146 +70,188 @@ impl<const N: usize> Write for StackBuf<N> {
     }
 }
 
+/// Scratch space for [`PyFloatBuf::format`]; cheap to create (no initialisation of the digit
+/// buffer), reusable.
+pub struct PyFloatBuf {
+    digits: zmij::Buffer,
+    /// Scientific layouts (longest: `-2.2250738585072014e-308`, 24 bytes).
+    text: StackBuf<32>,
+}
+
+impl fmt::Debug for PyFloatBuf {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("PyFloatBuf")
+    }
+}
+
+impl Default for PyFloatBuf {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl PyFloatBuf {
+    /// A fresh buffer.
+    #[inline]
+    pub fn new() -> Self {
+        Self { digits: zmij::Buffer::new(), text: StackBuf::new() }
+    }
+
+    /// `repr(x)` as Python prints it (see the module docs).
+    #[inline]
+    pub fn format(&mut self, x: f64) -> &str {
+        let a = x.abs();
+        if (1e-4..1e16).contains(&a) {
+            // zmij's own layout is Python's in this range (fixed, at least one decimal; zmij
+            // is fixed for decimal exponents -5..=15), sign included.
+            return self.digits.format_finite(x);
+        }
+        self.format_other(x)
+    }
+
+    /// Everything outside the fixed range: zero, non-finite, scientific notation.
+    #[cold]
+    fn format_other(&mut self, x: f64) -> &str {
+        if x.is_nan() {
+            return "nan";
+        }
+        if x.is_infinite() {
+            return if x < 0.0 { "-inf" } else { "inf" };
+        }
+        if x == 0.0 {
+            return if x.is_sign_negative() { "-0.0" } else { "0.0" };
+        }
+        let Some((digits, exp)) = split_decimal(self.digits.format_finite(x.abs()).as_bytes()) else {
+            return "nan"; // not reached: zmij prints digits, a point and an exponent only
+        };
+        let d = &digits.buf[..digits.len];
+        let t = &mut self.text;
+        t.len = 0;
+        if x.is_sign_negative() {
+            t.push(b'-');
+        }
+        // |x| < 1e-4 or >= 1e16: the decimal exponent is outside -4..16 here.
+        t.push(d[0]);
+        if d.len() > 1 {
+            t.push(b'.');
+            t.push_bytes(&d[1..]);
+        }
+        t.push(b'e');
+        t.push(if exp < 0 { b'-' } else { b'+' });
+        let e = exp.unsigned_abs();
+        if e >= 100 {
+            t.push(b'0' + (e / 100) as u8);
+        }
+        t.push(b'0' + (e / 10 % 10) as u8);
+        t.push(b'0' + (e % 10) as u8);
+        t.as_str()
+    }
+}
+
+/// Up to 24 significant digits.
+#[derive(Clone, Copy)]
+struct Digits {
+    buf: [u8; 24],
+    len: usize,
+}
+
+/// A positive decimal in fixed (`123.45`, `0.001`, `100`) or scientific (`1.5e-7`, `1e16`,
+/// `1E+16`) notation → (significant digits without leading/trailing zeros, decimal exponent of
+/// the first digit).
+fn split_decimal(s: &[u8]) -> Option<(Digits, i32)> {
+    let (mant, sci_exp) = match s.iter().position(|&c| c == b'e' || c == b'E') {
+        Some(p) => (&s[..p], core::str::from_utf8(&s[p + 1..]).ok()?.parse::<i32>().ok()?),
+        None => (s, 0),
+    };
+    let dot = mant.iter().position(|&c| c == b'.').unwrap_or(mant.len());
+    let mut d = Digits { buf: [0; 24], len: 0 };
+    let mut exp = None;
+    for (i, &c) in mant.iter().enumerate() {
+        if c == b'.' {
+            continue;
+        }
+        if !c.is_ascii_digit() {
+            return None;
+        }
+        if d.len == 0 && c == b'0' {
+            continue;
+        }
+        if d.len == 0 {
+            // Position of this digit relative to the point.
+            exp = Some(if i < dot { (dot - i - 1) as i32 } else { -((i - dot) as i32) });
+        }
+        if d.len == d.buf.len() {
+            return None;
+        }
+        d.buf[d.len] = c;
+        d.len += 1;
+    }
+    while d.len > 1 && d.buf[d.len - 1] == b'0' {
+        d.len -= 1;
+    }
+    Some((d, exp? + sci_exp))
+}
+
+/// Scratch space for [`PyIntBuf::format`] (Python `str(int)`).
+#[derive(Debug)]
+pub struct PyIntBuf {
+    buf: [u8; 40],
+}
+
+impl Default for PyIntBuf {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl PyIntBuf {
+    /// A fresh buffer.
+    #[inline]
+    pub const fn new() -> Self {
+        Self { buf: [0; 40] }
+    }
+
+    /// Decimal digits of `v`, `-` when negative (40 bytes hold any `i128`).
+    #[inline]
+    pub fn format(&mut self, v: i128) -> &str {
+        let mut i = self.buf.len();
+        let mut u = v.unsigned_abs();
+        // u64 arithmetic for the usual sizes (u128 division is slow).
+        while u > u128::from(u64::MAX) {
+            i -= 1;
+            self.buf[i] = b'0' + (u % 10) as u8;
+            u /= 10;
+        }
+        let mut w = u as u64;
+        loop {
+            i -= 1;
+            self.buf[i] = b'0' + (w % 10) as u8;
+            w /= 10;
+            if w == 0 {
+                break;
+            }
+        }
+        if v < 0 {
+            i -= 1;
+            self.buf[i] = b'-';
+        }
+        core::str::from_utf8(&self.buf[i..]).unwrap_or("")
+    }
+}
+
 /// Write `x` as Python's `repr(float)` does.
 pub fn write_py_float(w: &mut impl Write, x: f64) -> fmt::Result {
-    if x.is_nan() {
-        return w.write_str("nan");
-    }
-    if x.is_infinite() {
-        return w.write_str(if x < 0.0 { "-inf" } else { "inf" });
-    }
-    if x.is_sign_negative() {
-        w.write_char('-')?;
-    }
-    let a = x.abs();
-    if a == 0.0 {
-        return w.write_str("0.0");
-    }
-    let mut sci = StackBuf::<40>::new();
-    write!(sci, "{a:e}")?;
-    let s = sci.as_bytes();
-    let e_pos = s.iter().position(|&c| c == b'e').ok_or(fmt::Error)?;
-    let mut digits = StackBuf::<24>::new();
-    for &c in &s[..e_pos] {
-        if c.is_ascii_digit() {
-            digits.write_char(c as char)?;
-        }
-    }
-    let exp: i32 = core::str::from_utf8(&s[e_pos + 1..]).ok().and_then(|t| t.parse().ok()).ok_or(fmt::Error)?;
-    let mut exp = exp;
-    fix_tie(a, &mut digits, &mut exp)?;
-    let d = digits.as_bytes();
-    let dstr = core::str::from_utf8(d).map_err(|_| fmt::Error)?;
-    let n = d.len() as i32;
-    if !(-4..16).contains(&exp) {
-        w.write_str(&dstr[..1])?;
-        if n > 1 {
-            w.write_char('.')?;
-            w.write_str(&dstr[1..])?;
-        }
-        let sign = if exp < 0 { '-' } else { '+' };
-        write!(w, "e{sign}{:02}", exp.unsigned_abs())
-    } else if exp >= 0 {
-        let int_len = exp + 1;
-        if n <= int_len {
-            w.write_str(dstr)?;
-            for _ in 0..(int_len - n) {
-                w.write_char('0')?;
-            }
-            w.write_str(".0")
-        } else {
-            w.write_str(&dstr[..int_len as usize])?;
-            w.write_char('.')?;
-            w.write_str(&dstr[int_len as usize..])
-        }
-    } else {
-        w.write_str("0.")?;
-        for _ in 0..(-exp - 1) {
-            w.write_char('0')?;
-        }
-        w.write_str(dstr)
-    }
+    w.write_str(PyFloatBuf::new().format(x))
 }
 
-/// Python (David Gay's dtoa) breaks an exact tie between two shortest candidates towards the
-/// even last digit; Rust's shortest formatting may take the other one (`-9.4643096923828125`
-/// prints as `…813` in Rust, `…812` in Python). Detect the tie with an exact expansion and
-/// switch to the even candidate when it also round-trips.
-fn fix_tie(a: f64, digits: &mut StackBuf<24>, exp: &mut i32) -> fmt::Result {
-    let n = digits.len;
-    if n == 0 || n >= 20 {
-        return Ok(());
-    }
-    // Cheap screen: the (n+1)-th significant digit of the exact value must be 5.
-    let mut probe = StackBuf::<48>::new();
-    write!(probe, "{a:.n$e}")?;
-    let pd: StackBuf<48> = sig_digits(probe.as_bytes())?;
-    if pd.as_bytes().get(n) != Some(&b'5') {
-        return Ok(());
-    }
-    // Exact expansion (a double has at most 767 significant digits).
-    let mut exact = StackBuf::<840>::new();
-    write!(exact, "{a:.800e}")?;
-    let e_pos = exact.as_bytes().iter().position(|&c| c == b'e').ok_or(fmt::Error)?;
-    let e_exp: i32 = core::str::from_utf8(&exact.as_bytes()[e_pos + 1..]).ok().and_then(|t| t.parse().ok()).ok_or(fmt::Error)?;
-    let ed = sig_digits::<840>(exact.as_bytes())?;
-    let eb = ed.as_bytes();
-    if e_exp != *exp || eb.get(n) != Some(&b'5') || eb[n + 1..].iter().any(|&c| c != b'0') {
-        return Ok(());
-    }
-    // Candidates: truncated (down) and down + 1 unit in the last place (up).
-    let mut down = StackBuf::<24>::new();
-    down.write_str(core::str::from_utf8(&eb[..n]).map_err(|_| fmt::Error)?)?;
-    let mut up = StackBuf::<24>::new();
-    up.write_str(core::str::from_utf8(&eb[..n]).map_err(|_| fmt::Error)?)?;
-    let mut i = n;
-    loop {
-        if i == 0 {
-            return Ok(()); // carry out of the top digit: leave Rust's choice
-        }
-        i -= 1;
-        if up.buf[i] == b'9' {
-            up.buf[i] = b'0';
-        } else {
-            up.buf[i] += 1;
-            break;
-        }
-    }
-    let even = if (down.buf[n - 1] - b'0') % 2 == 0 { down } else { up };
-    if even.as_bytes() == digits.as_bytes() {
-        return Ok(());
-    }
-    // Take it only if it round-trips.
-    let mut text = StackBuf::<48>::new();
-    let eb = even.as_bytes();
-    text.write_char(eb[0] as char)?;
-    text.write_char('.')?;
-    text.write_str(core::str::from_utf8(&eb[1..]).map_err(|_| fmt::Error)?)?;
-    write!(text, "0e{exp}")?;
-    let back: Option<f64> = core::str::from_utf8(text.as_bytes()).ok().and_then(|t| t.parse().ok());
-    if back == Some(a) {
-        *digits = even;
-    }
-    Ok(())
-}
-
-/// The significant digits of a `{:e}`-formatted number (mantissa without the point).
-fn sig_digits<const N: usize>(s: &[u8]) -> Result<StackBuf<N>, fmt::Error> {
-    let mut out = StackBuf::<N>::new();
-    for &c in s {
-        if c == b'e' {
-            break;
-        }
-        if c.is_ascii_digit() {
-            out.write_char(c as char)?;
-        }
-    }
-    Ok(out)
+/// Write `v` as Python's `str(int)` does.
+pub fn write_py_int(w: &mut impl Write, v: i128) -> fmt::Result {
+    w.write_str(PyIntBuf::new().format(v))
 }
 
 #[cfg(test)]
 mod tests {
-    use super::write_py_float;
+    use super::{write_py_float, PyIntBuf};
 
     fn py(x: f64) -> String {
         let mut s = String::new();
@@ -190,7 +261,7 @@ mod tests {
 
     #[test]
     fn matches_python_repr() {
-        // Expected strings are what CPython 3.11 prints for repr(x).
+        // Expected strings are what CPython 3.11 prints for repr(x) (`python3 -c 'print(repr(x))'`).
         let cases: &[(f64, &str)] = &[
             (0.0, "0.0"),
             (-0.0, "-0.0"),
@@ -200,20 +271,32 @@ mod tests {
             (0.0002, "0.0002"),
             (0.0001, "0.0001"),
             (0.00001, "1e-05"),
+            (9.999999999999999e-05, "9.999999999999999e-05"),
+            (0.00012345, "0.00012345"),
             (1.5e-7, "1.5e-07"),
+            (1e-7, "1e-07"),
             (123456.789, "123456.789"),
             (1e15, "1000000000000000.0"),
+            (9999999999999998.0, "9999999999999998.0"),
             (1e16, "1e+16"),
+            (1.5e16, "1.5e+16"),
             (1.2345678901234567e16, "1.2345678901234568e+16"),
+            (1.152921504606847e18, "1.152921504606847e+18"),
+            (1e22, "1e+22"),
+            (1e100, "1e+100"),
+            (-1e300, "-1e+300"),
             (3.4e38, "3.4e+38"),
             (f64::from(0.1f32), "0.10000000149011612"),
             (f64::INFINITY, "inf"),
             (f64::NEG_INFINITY, "-inf"),
             (f64::NAN, "nan"),
             (5e-324, "5e-324"),
+            (2.2250738585072014e-308, "2.2250738585072014e-308"),
+            (-2.2250738585072014e-308, "-2.2250738585072014e-308"),
             (1.7976931348623157e308, "1.7976931348623157e+308"),
             (-6.5536, "-6.5536"),
             (100.0, "100.0"),
+            (0.30000000000000004, "0.30000000000000004"),
             (-9.4643096923828125, "-9.464309692382812"),
             (0.5, "0.5"),
             (2.5e-5, "2.5e-05"),
@@ -221,5 +304,48 @@ mod tests {
         for (x, want) in cases {
             assert_eq!(py(*x), *want, "formatting {x:?}");
         }
+    }
+
+    /// `(hex bits, repr)` lines of a fixture → number of values checked.
+    fn check_fixture(path: &str) -> usize {
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        let mut n = 0;
+        for line in text.lines() {
+            let (bits, want) = line.split_once(' ').unwrap_or_default();
+            let x = f64::from_bits(u64::from_str_radix(bits, 16).unwrap_or_default());
+            assert_eq!(py(x), want, "bits {bits}");
+            n += 1;
+        }
+        n
+    }
+
+    /// Against Python's `repr()` of 9022 values (tests/data/logs/py_float_repr.txt,
+    /// scripts/gen_dump_fixtures.py): widened f32, random f64 bit patterns, edge cases.
+    #[test]
+    fn floats_print_as_python_repr() {
+        let n = check_fixture(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/logs/py_float_repr.txt"));
+        assert!(n > 9000, "fixture read ({n} values)");
+    }
+
+    /// Exact ties between two shortest candidates go to the even digit, as Python's repr
+    /// (tests/data/py_float_ties.txt from scripts/gen_py_float_ties.py, which also asserts that
+    /// every value there is an exact tie). Rounding ties up fails this, e.g. on
+    /// `3.52060699462890625` (Python `3.5206069946289062`, tie-up `…063`).
+    #[test]
+    fn exact_ties_round_half_to_even_like_python() {
+        let n = check_fixture(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/py_float_ties.txt"));
+        assert!(n >= 30, "fixture read ({n} values)");
+        assert_eq!(py(3.52060699462890625), "3.5206069946289062");
+        assert_eq!(py(-2.0265579223632812e-06), "-2.0265579223632812e-06");
+    }
+
+    #[test]
+    fn ints_as_python_str() {
+        let mut b = PyIntBuf::new();
+        assert_eq!(b.format(0), "0");
+        assert_eq!(b.format(-7), "-7");
+        assert_eq!(b.format(i128::from(i64::MIN)), "-9223372036854775808");
+        assert_eq!(b.format(i128::from(u64::MAX) * 10 + 5), "184467440737095516155");
+        assert_eq!(b.format(i128::MIN), "-170141183460469231731687303715884105728");
     }
 }
