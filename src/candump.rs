@@ -110,7 +110,143 @@ fn is_blank(c: u8) -> bool {
 
 /// Parse one candump log line given as bytes (need not be UTF-8). Trailing `\n` / `\r\n` are
 /// ignored. `Ok(None)` for a blank line.
+#[inline]
 pub fn parse_bytes(line: &[u8], line_no: u64) -> Result<Option<TimedFrame>, LogError> {
+    match parse_canonical(line) {
+        Some(f) => Ok(Some(f)),
+        None => parse_general(line, line_no),
+    }
+}
+
+/// The fast path of [`parse_bytes`]: only the canonical `candump -l` shape,
+/// `(SECS.FRAC) IFACE ID#HEX` or `ID##FHEX`, single spaces, an optional ` R`/` T`, a standard
+/// id <= 7FF or an extended id without flag bits, printable-ASCII interface name; `None` for
+/// anything else (blank, malformed, remote, error frame, raw DLC, dots, tabs, ...), which
+/// [`parse_general`] then handles. Whenever this returns a frame, [`parse_general`] returns
+/// the same frame for the same line (`tests/candump.rs` checks both on every fixture line and
+/// on random mutations); it just gets there in one pass with no field splitting.
+#[inline]
+fn parse_canonical(line: &[u8]) -> Option<TimedFrame> {
+    let mut s = line;
+    if let [rest @ .., b'\n'] = s {
+        s = rest;
+    }
+    while let [rest @ .., b'\r'] = s {
+        s = rest;
+    }
+    // `(SECS.FRAC) ` with 1..=20 second digits and 1..=9 fraction digits.
+    if s.first() != Some(&b'(') {
+        return None;
+    }
+    let mut i = 1;
+    let mut secs: u64 = 0;
+    while let Some(&c) = s.get(i) {
+        let d = c.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        secs = secs.checked_mul(10)?.checked_add(u64::from(d))?;
+        i += 1;
+    }
+    if i == 1 || i > 21 || s.get(i) != Some(&b'.') {
+        return None;
+    }
+    i += 1;
+    let frac_start = i;
+    let mut ns: u64 = 0;
+    while let Some(&c) = s.get(i) {
+        let d = c.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        ns = ns * 10 + u64::from(d);
+        i += 1;
+        if i - frac_start > 9 {
+            return None;
+        }
+    }
+    let frac_len = i - frac_start;
+    if frac_len == 0 || s.get(i..i + 2) != Some(b") ") {
+        return None;
+    }
+    ns *= POW10[9 - frac_len];
+    let time = Timestamp(secs.checked_mul(1_000_000_000)?.checked_add(ns)?);
+    i += 2;
+    // IFACE: 1..=15 printable ASCII bytes other than `/`, then one space.
+    let iface_start = i;
+    while let Some(&c) = s.get(i) {
+        if c == b' ' {
+            break;
+        }
+        if !(0x21..0x7F).contains(&c) || c == b'/' {
+            return None;
+        }
+        i += 1;
+    }
+    if i == iface_start || i - iface_start > 15 || s.get(i) != Some(&b' ') {
+        return None;
+    }
+    let iface = IfaceName::new(core::str::from_utf8(&s[iface_start..i]).ok()?)?;
+    i += 1;
+    // ID: 3 or 8 hex digits, then `#`.
+    let id_start = i;
+    let mut raw: u32 = 0;
+    while let Some(&c) = s.get(i) {
+        let v = HEX_VAL[usize::from(c)];
+        if v > 0xF || i - id_start >= 8 {
+            break;
+        }
+        raw = (raw << 4) | u32::from(v);
+        i += 1;
+    }
+    let id = match i - id_start {
+        3 if raw <= 0x7FF => CanId::Standard(raw as u16),
+        8 if raw & 0xE000_0000 == 0 => CanId::Extended(raw),
+        _ => return None,
+    };
+    if s.get(i) != Some(&b'#') {
+        return None;
+    }
+    i += 1;
+    let mut fd_flags = None;
+    if s.get(i) == Some(&b'#') {
+        let f = HEX_VAL[usize::from(*s.get(i + 1)?)];
+        if f > 0xF {
+            return None;
+        }
+        fd_flags = Some(FdFlags(f));
+        i += 2;
+    }
+    // Hex pairs up to the end of the field.
+    let mut buf = [0u8; MAX_DATA_LEN];
+    let mut n = 0;
+    while let Some(pair) = s.get(i..i + 2) {
+        let (hi, lo) = (HEX_VAL[usize::from(pair[0])], HEX_VAL[usize::from(pair[1])]);
+        if (hi | lo) > 0xF || n == MAX_DATA_LEN {
+            break;
+        }
+        buf[n] = (hi << 4) | lo;
+        n += 1;
+        i += 2;
+    }
+    // The end of the line, or ` R` / ` T` and the end.
+    match &s[i.min(s.len())..] {
+        [] | [b' ', b'R' | b'T'] => {}
+        _ => return None,
+    }
+    let frame = match fd_flags {
+        None if n <= 8 => Frame::classic(id, &buf[..n]).ok()?,
+        Some(flags) if FD_LENGTHS.contains(&(n as u8)) => Frame::fd(id, &buf[..n], flags).ok()?,
+        _ => return None,
+    };
+    Some(TimedFrame { time, iface, frame })
+}
+
+/// Powers of ten for padding a 1..=9 digit fraction to nanoseconds.
+const POW10: [u64; 10] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000, 1_000_000_000];
+
+/// [`parse_bytes`] for every accepted syntax, and the typed errors naming the line.
+fn parse_general(line: &[u8], line_no: u64) -> Result<Option<TimedFrame>, LogError> {
     let mut end = line.len();
     while end > 0 && matches!(line[end - 1], b'\n' | b'\r' | b' ' | b'\t') {
         end -= 1;
@@ -565,6 +701,150 @@ impl<R: BufRead> LogReader<R> {
     }
 }
 
+/// Position of the first `\n` in `s`: eight bytes at a time (the lines are short, the file long).
+#[inline]
+fn find_newline(s: &[u8]) -> Option<usize> {
+    const LO: u64 = 0x0101_0101_0101_0101;
+    const HI: u64 = 0x8080_8080_8080_8080;
+    const NL: u64 = 0x0A0A_0A0A_0A0A_0A0A;
+    let mut chunks = s.chunks_exact(8);
+    let mut base = 0;
+    for c in &mut chunks {
+        let mut w = [0u8; 8];
+        w.copy_from_slice(c);
+        let x = u64::from_le_bytes(w) ^ NL;
+        // A zero byte of x (a `\n`) sets its high bit here; the lowest flagged byte is exact.
+        let z = x.wrapping_sub(LO) & !x & HI;
+        if z != 0 {
+            return Some(base + (z.trailing_zeros() / 8) as usize);
+        }
+        base += 8;
+    }
+    chunks.remainder().iter().position(|&c| c == b'\n').map(|p| base + p)
+}
+
+/// Size of one [`LogScanner`] read.
+const SCAN_CHUNK: usize = 1 << 20;
+
+/// Reads a candump log in large chunks and parses each line where it lies in the chunk (no
+/// per-line copy, no per-line `BufRead` call): the fast reader behind `dump --log`. Lines,
+/// line numbers, errors (including "line too long") and `--skip-bad` counting are those of
+/// [`LogReader`]; one buffer of about 1 MiB is allocated up front, nothing per line.
+#[derive(Debug)]
+pub struct LogScanner<R> {
+    inner: R,
+    /// Skip and count malformed lines instead of failing (`--skip-bad`).
+    pub skip_bad: bool,
+    /// Malformed lines skipped so far.
+    pub skipped: u64,
+    /// Lines read so far.
+    pub line_no: u64,
+    buf: Vec<u8>,
+    /// Unread bytes are `buf[pos..end]`.
+    pos: usize,
+    end: usize,
+    eof: bool,
+    /// Inside an over-long line already reported: drop bytes up to the next `\n`.
+    discarding: bool,
+}
+
+/// One line of the scanner: where it is in the buffer, or that it was too long.
+enum ScanLine {
+    At(usize, usize),
+    TooLong,
+}
+
+impl<R: std::io::Read> LogScanner<R> {
+    /// A scanner over `inner` (read directly in large chunks: no `BufReader` needed).
+    pub fn new(inner: R, skip_bad: bool) -> Self {
+        Self { inner, skip_bad, skipped: 0, line_no: 0, buf: vec![0; SCAN_CHUNK + MAX_LINE_LEN + 1], pos: 0, end: 0, eof: false, discarding: false }
+    }
+
+    /// Move the unread bytes to the front and read more; sets `eof` when the source is done.
+    fn refill(&mut self) -> std::io::Result<()> {
+        self.buf.copy_within(self.pos..self.end, 0);
+        self.end -= self.pos;
+        self.pos = 0;
+        loop {
+            match self.inner.read(&mut self.buf[self.end..]) {
+                Ok(0) => {
+                    self.eof = true;
+                    return Ok(());
+                }
+                Ok(n) => {
+                    self.end += n;
+                    return Ok(());
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// The next line without its `\n`, `None` at end of input.
+    fn next_line(&mut self) -> std::io::Result<Option<ScanLine>> {
+        loop {
+            if let Some(i) = find_newline(&self.buf[self.pos..self.end]) {
+                let (a, b) = (self.pos, self.pos + i);
+                self.pos = b + 1;
+                if std::mem::take(&mut self.discarding) {
+                    continue;
+                }
+                return Ok(Some(if b - a > MAX_LINE_LEN { ScanLine::TooLong } else { ScanLine::At(a, b) }));
+            }
+            if self.discarding {
+                self.pos = self.end;
+            } else if self.end - self.pos > MAX_LINE_LEN {
+                // No newline within the limit: report the line now, drop the rest of it.
+                self.pos = self.end;
+                self.discarding = true;
+                return Ok(Some(ScanLine::TooLong));
+            }
+            if self.eof {
+                if self.pos == self.end {
+                    return Ok(None);
+                }
+                // Last line without a newline.
+                let (a, b) = (self.pos, self.end);
+                self.pos = self.end;
+                if std::mem::take(&mut self.discarding) {
+                    return Ok(None);
+                }
+                return Ok(Some(ScanLine::At(a, b)));
+            }
+            self.refill()?;
+        }
+    }
+
+    /// The next frame and its line as read (without the line ending, as
+    /// [`LogReader::last_line`]); `Ok(None)` at end of input.
+    pub fn next_frame(&mut self) -> Result<Option<(TimedFrame, &[u8])>, ReadError> {
+        loop {
+            let Some(line) = self.next_line()? else { return Ok(None) };
+            self.line_no += 1;
+            let (result, range) = match line {
+                ScanLine::TooLong => (Err(err(self.line_no, format!("line too long (more than {MAX_LINE_LEN} bytes)"))), (0, 0)),
+                ScanLine::At(a, b) => (parse_bytes(&self.buf[a..b], self.line_no), (a, b)),
+            };
+            match result {
+                Ok(Some(f)) => {
+                    let mut line = &self.buf[range.0..range.1];
+                    while let [rest @ .., b'\r'] = line {
+                        line = rest;
+                    }
+                    return Ok(Some((f, line)));
+                }
+                Ok(None) => continue,
+                Err(_) if self.skip_bad => {
+                    self.skipped += 1;
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+}
+
 impl<R: BufRead> Iterator for LogReader<R> {
     type Item = Result<TimedFrame, ReadError>;
     fn next(&mut self) -> Option<Self::Item> {
@@ -581,6 +861,74 @@ mod tests {
         let f = parse_line("(1436509052.249713) can0 123#DEADBEEF", 1).ok().flatten();
         let f = f.map(|f| (f.time.as_nanos(), f.iface.to_string(), f.frame.id(), f.frame.data().to_vec()));
         assert_eq!(f, Some((1_436_509_052_249_713_000, "can0".into(), CanId::Standard(0x123), vec![0xDE, 0xAD, 0xBE, 0xEF])));
+    }
+
+    /// Whenever the one-pass fast path accepts a line, the general parser gives the same
+    /// frame: every line of the fixture logs, hand-picked edge cases and 200 random one-byte
+    /// mutations of each (replace, insert, delete with bytes that matter to the syntax).
+    #[test]
+    fn canonical_fast_path_agrees_with_the_general_parser() {
+        use rand::{RngExt, SeedableRng};
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/logs/");
+        let robot = std::fs::read(format!("{dir}robot_5ms.log")).unwrap_or_default();
+        let odd = std::fs::read(format!("{dir}odd.log")).unwrap_or_default();
+        let mut lines: Vec<Vec<u8>> = robot.split(|&c| c == b'\n').chain(odd.split(|&c| c == b'\n')).map(<[u8]>::to_vec).collect();
+        let robot_lines = robot.split(|&c| c == b'\n').filter(|l| !l.is_empty()).count();
+        assert!(robot_lines > 90, "fixture read");
+        for extra in [
+            "(1.5) can0 123#",
+            "(0.123456789) vcan1 7ff#0a0B",
+            "(18446744073.709551615) can0 123#00",
+            "(18446744073.709551616) can0 123#00",
+            "(99999999999999999999.0) can0 123#00",
+            "(1436509052.249713) can0 800#00",
+            "(1436509052.249713) can0 1FFFFFFF#00",
+            "(1436509052.249713) can0 3FFFFFFF#00",
+            "(1436509052.249713) can0 123#001122334455667788",
+            "(1436509052.249713) can0 123##F00112233445566778899AABB",
+            "(1436509052.249713) can0 123##100112233445566778899AA",
+            "(1436509052.249713) can0 123#0011 R\r\n",
+            "(1436509052.249713) can0 123#0011 T ",
+            "(1436509052.249713) can0 123#0011 X",
+            "(1436509052.249713) abcdefghijklmnop 123#00",
+            "(1436509052.249713) abcdefghijklmno 123#00",
+            "(1436509052.249713) c\u{e9} 123#00",
+            "(1436509052.249713) can0 123#11.22",
+            "(1436509052.249713)\tcan0 123#00",
+        ] {
+            lines.push(extra.as_bytes().to_vec());
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0xFA57);
+        let alphabet = b"0123456789abcdefABCDEF#(). RT_\t\r\n/x\x00\xff";
+        let (mut fast, mut checked) = (0, 0);
+        let mut check = |l: &[u8]| {
+            checked += 1;
+            if let Some(f) = parse_canonical(l) {
+                fast += 1;
+                assert_eq!(parse_general(l, 7), Ok(Some(f)), "{}", String::from_utf8_lossy(l));
+            }
+        };
+        for base in &lines {
+            check(base);
+            for _ in 0..200 {
+                let mut l = base.clone();
+                let c = alphabet[rng.random_range(0..alphabet.len())];
+                let at = rng.random_range(0..=l.len());
+                match rng.random_range(0..3u8) {
+                    0 if at < l.len() => l[at] = c,
+                    1 => l.insert(at, c),
+                    _ if at < l.len() => {
+                        l.remove(at);
+                    }
+                    _ => l.push(c),
+                }
+                check(&l);
+            }
+        }
+        // The fast path must really be the common path: every robot_5ms.log line takes it.
+        let robot_fast = robot.split(|&c| c == b'\n').filter(|l| !l.is_empty() && parse_canonical(l).is_some()).count();
+        assert_eq!(robot_fast, robot_lines);
+        assert!(fast > 5_000 && checked > 20_000, "fast {fast} of {checked}");
     }
 
     #[test]
