@@ -348,3 +348,89 @@ fn can_utils_log2long_reads_what_we_write() {
         }
     }
 }
+
+/// A reader that hands out at most a few bytes per `read` (line and chunk boundaries anywhere).
+struct Trickle<'a> {
+    data: &'a [u8],
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl std::io::Read for Trickle<'_> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.rng.random_range(1..=300usize).min(buf.len()).min(self.data.len());
+        buf[..n].copy_from_slice(&self.data[..n]);
+        self.data = &self.data[n..];
+        Ok(n)
+    }
+}
+
+/// Every (line number, frame, line) or error the reader gives, to the end or the first error.
+fn read_all_lines(mut next: impl FnMut() -> Result<Option<(TimedFrame, Vec<u8>)>, ReadError>, line_no: impl Fn() -> u64) -> Vec<Result<(u64, TimedFrame, Vec<u8>), String>> {
+    let mut v = Vec::new();
+    loop {
+        match next() {
+            Ok(Some((f, l))) => v.push(Ok((line_no(), f, l))),
+            Ok(None) => return v,
+            Err(e) => {
+                v.push(Err(e.to_string()));
+                return v;
+            }
+        }
+    }
+}
+
+/// `LogScanner` (the fast reader of `dump --log`) gives exactly what `LogReader` gives: the
+/// same frames, lines (without line ending), line numbers, errors, skipped counts, on input
+/// with CRLF, blank lines, over-long lines (at, around and far beyond MAX_LINE_LEN), a last
+/// line without newline, read a few bytes at a time.
+#[test]
+fn log_scanner_reads_like_log_reader() {
+    use hodo_gateway::candump::{LogScanner, MAX_LINE_LEN};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5CA7);
+    let good = ["(1.000000) can0 123#DEADBEEF", "(2.5) vcan1 18FF0001##1001122334455667788990011223344", "(3.000000) can0 101#R", "(4.0) can0 20000004#0004000000000000", "(5.0) can1 090#0105000000000000_B"];
+    let mut text = Vec::new();
+    for i in 0..400 {
+        match rng.random_range(0..10u8) {
+            0 => text.extend_from_slice(b"\r\n"),
+            1 => text.extend_from_slice(b"not a frame\n"),
+            2 => {
+                let len = [MAX_LINE_LEN - 1, MAX_LINE_LEN, MAX_LINE_LEN + 1, 3 * MAX_LINE_LEN][rng.random_range(0..4usize)];
+                // A valid frame padded with blanks (trimmed by the parser) to `len` bytes:
+                // only the length decides between a frame and "line too long".
+                text.extend_from_slice(good[0].as_bytes());
+                text.extend(std::iter::repeat_n(b' ', len - good[0].len()));
+                text.push(b'\n');
+            }
+            _ => {
+                text.extend_from_slice(good[i % good.len()].as_bytes());
+                text.extend_from_slice(if rng.random::<bool>() { b"\r\n" } else { b"\n" });
+            }
+        }
+    }
+    text.extend_from_slice(good[0].as_bytes()); // no final newline
+    for skip in [true, false] {
+        let mut r = LogReader::new(std::io::BufReader::with_capacity(64, &text[..]), skip);
+        let mut want = Vec::new();
+        loop {
+            match r.next_frame() {
+                Ok(Some(f)) => want.push(Ok((r.line_no, f, r.last_line().to_vec()))),
+                Ok(None) => break,
+                Err(e) => {
+                    want.push(Err(e.to_string()));
+                    break;
+                }
+            }
+        }
+        let scanner = std::cell::RefCell::new(LogScanner::new(Trickle { data: &text, rng: rand_chacha::ChaCha8Rng::seed_from_u64(9) }, skip));
+        let got = read_all_lines(|| scanner.borrow_mut().next_frame().map(|o| o.map(|(f, l)| (f, l.to_vec()))), || scanner.borrow().line_no);
+        assert_eq!(got.len(), want.len(), "skip {skip}");
+        assert_eq!(got, want, "skip {skip}");
+        if skip {
+            let s = scanner.borrow();
+            assert_eq!((s.skipped, s.line_no), (r.skipped, r.line_no));
+            assert!(s.skipped > 50 && got.len() > 200, "{} skipped, {} frames", s.skipped, got.len());
+        } else {
+            assert!(matches!(got.last(), Some(Err(_))), "stops at the first bad line");
+        }
+    }
+}

@@ -25,13 +25,22 @@
 //! `--csv` writes one row per timestamp (frames with equal timestamps share a row), one column
 //! per selected signal (`Message.signal`, cantools' signal order), the last value held, empty
 //! until the first value; numbers as Python prints them, value tables as numbers.
+//!
+//! # Speed (`scripts/bench_dump.sh`: at least 50× the CPU time of `cantools decode -s`)
+//! The log is read in 1 MiB chunks and parsed where it lies ([`candump::LogScanner`]); the id
+//! goes through a dense table for standard ids; per message the constant text (` :: Name(`,
+//! `, Signal: `, ` unit`) is built once, so a line is a few copies plus the numbers
+//! (`dbc::pyfmt`, the crate's one Python number formatter); the frame is checked and padded
+//! once ([`Message::payload`]) for all its signals; output goes into one buffer written to
+//! the standard output file descriptor in chunks of about 1 MiB (no `fmt`, no per-line
+//! locking or flushing; a live interface flushes whenever no frame is pending).
 
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
-use hodo_gateway::candump::{self, format_frame, format_line, push_decimal, LogReader, ReadError};
-use hodo_gateway::dbc::{ByteOrder, Catalogue, Database, DbcError, Message, SignalFilter, SignalId, ValueKind};
-use hodo_gateway::frame::{Frame, FrameKind, TimedFrame, Timestamp};
-use std::fmt::Write as _;
-use std::io::{self, BufRead, BufWriter, Write};
+use hodo_gateway::candump::{self, format_frame, format_line, push_decimal, LogScanner, ReadError};
+use hodo_gateway::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
+use hodo_gateway::dbc::{ByteOrder, Catalogue, Database, DbcError, Message, Payload, PyValue, SignalFilter, SignalId, ValueKind};
+use hodo_gateway::frame::{CanId, Frame, FrameKind, TimedFrame, Timestamp};
+use std::io::{self, Write};
 use std::path::PathBuf;
 
 /// Arguments.
@@ -82,24 +91,74 @@ enum Show {
     Some(Sel),
 }
 
+/// One selected signal with its constant text.
+#[derive(Debug)]
+struct SelSig {
+    id: SignalId,
+    /// `, Signal: ` (the first shown signal is written without the `, `).
+    label: Box<[u8]>,
+    /// ` unit`, or empty (no unit, or `--raw`).
+    unit: Box<[u8]>,
+}
+
 /// Selected signals of one message with their output pieces precomputed (fewer, larger copies
 /// per frame).
 #[derive(Debug)]
 struct Sel {
     /// The signals, in cantools' display order.
-    sigs: Vec<SignalId>,
+    sigs: Vec<SelSig>,
     /// ` :: Message(`.
-    head: String,
-    /// Per signal `, Signal: ` (the first one is written without the `, `).
-    labels: Vec<String>,
-    /// Per signal ` unit`, or empty (no unit, or `--raw`).
-    units: Vec<String>,
+    head: Box<[u8]>,
+}
+
+/// Id → (database, message), first database first: a dense table for the 2048 standard ids,
+/// a sorted list for extended ones.
+#[derive(Debug)]
+struct IdTable {
+    standard: Vec<Option<(u32, u32)>>,
+    extended: Vec<(u32, (u32, u32))>,
+}
+
+impl IdTable {
+    fn new(cat: &Catalogue) -> Self {
+        let mut standard = vec![None; 0x800];
+        let mut extended: Vec<(u32, (u32, u32))> = Vec::new();
+        for (di, d) in cat.databases.iter().enumerate() {
+            for (mi, m) in d.messages.iter().enumerate() {
+                let at = (di as u32, mi as u32);
+                match m.id {
+                    CanId::Standard(raw) => {
+                        if let Some(slot) = standard.get_mut(usize::from(raw)) {
+                            slot.get_or_insert(at);
+                        }
+                    }
+                    CanId::Extended(raw) => {
+                        if !extended.iter().any(|&(id, _)| id == raw) {
+                            extended.push((raw, at));
+                        }
+                    }
+                }
+            }
+        }
+        extended.sort_by_key(|&(id, _)| id);
+        Self { standard, extended }
+    }
+
+    #[inline]
+    fn get(&self, id: CanId) -> Option<(usize, usize)> {
+        let at = match id {
+            CanId::Standard(raw) => *self.standard.get(usize::from(raw))?,
+            CanId::Extended(raw) => self.extended.binary_search_by_key(&raw, |&(k, _)| k).ok().map(|i| self.extended[i].1),
+        };
+        at.map(|(d, m)| (d as usize, m as usize))
+    }
 }
 
 /// The decoding side: catalogue plus per-message display decisions, built once.
 #[derive(Debug)]
 struct Decoder {
     cat: Catalogue,
+    ids: IdTable,
     /// `show[db][msg]`: `None` = filtered out.
     show: Vec<Vec<Option<Show>>>,
     /// Any filter given (unknown ids and error frames are then hidden).
@@ -126,6 +185,28 @@ fn display_order(m: &Message) -> Vec<SignalId> {
     v.into_iter().map(|(_, i)| SignalId(i)).collect()
 }
 
+/// `fmt::Write` into a byte buffer (for the codec's `fmt_cantools`, multiplexed messages only).
+struct VecWriter<'a>(&'a mut Vec<u8>);
+
+impl std::fmt::Write for VecWriter<'_> {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        self.0.extend_from_slice(s.as_bytes());
+        Ok(())
+    }
+}
+
+/// Append `v` in decimal.
+#[inline]
+fn push_int(out: &mut Vec<u8>, v: i128) {
+    out.extend_from_slice(PyIntBuf::new().format(v).as_bytes());
+}
+
+/// Append `v` as Python's `repr(float)`.
+#[inline]
+fn push_float(out: &mut Vec<u8>, v: f64) {
+    out.extend_from_slice(PyFloatBuf::new().format(v).as_bytes());
+}
+
 impl Decoder {
     fn new(cat: Catalogue, filter: &SignalFilter, raw: bool) -> Self {
         let show = cat
@@ -145,34 +226,34 @@ impl Decoder {
                             // cantools' multiplexer checks and texts: the codec's formatter.
                             Some(Show::All)
                         } else {
-                            let labels = sel.iter().map(|s| format!(", {}: ", m.signals[s.0].name)).collect();
-                            let units = sel
+                            let sigs = sel
                                 .iter()
-                                .map(|s| {
-                                    let u = &m.signals[s.0].unit;
-                                    if u.is_empty() || raw {
-                                        String::new()
-                                    } else {
-                                        format!(" {u}")
-                                    }
+                                .map(|&s| {
+                                    let sig = &m.signals[s.0];
+                                    let unit = if sig.unit.is_empty() || raw { String::new() } else { format!(" {}", sig.unit) };
+                                    SelSig { id: s, label: format!(", {}: ", sig.name).into_bytes().into(), unit: unit.into_bytes().into() }
                                 })
                                 .collect();
-                            Some(Show::Some(Sel { sigs: sel, head: format!(" :: {}(", m.name), labels, units }))
+                            Some(Show::Some(Sel { sigs, head: format!(" :: {}(", m.name).into_bytes().into() }))
                         }
                     })
                     .collect()
             })
             .collect();
-        Self { cat, show, filtered: !filter.is_empty(), raw }
+        let ids = IdTable::new(&cat);
+        Self { cat, ids, show, filtered: !filter.is_empty(), raw }
     }
 
     /// (database index, message index) of the frame's id, first database first.
+    #[inline]
     fn lookup(&self, frame: &Frame) -> Option<(usize, usize)> {
-        self.cat.databases.iter().enumerate().find_map(|(di, d)| d.message_index_by_id(frame.id()).map(|mi| (di, mi)))
+        self.ids.get(frame.id())
     }
 
-    /// Append ` :: …` for this frame to `out`. Returns false when the frame is filtered out.
-    fn describe(&self, frame: &Frame, out: &mut String) -> bool {
+    /// Append ` :: …` for this frame to `out`. Returns false when the frame is filtered out
+    /// (`out` may then hold a partial text: the caller truncates).
+    #[inline]
+    fn describe(&self, frame: &Frame, out: &mut Vec<u8>) -> bool {
         let found = self.lookup(frame);
         if frame.kind() == FrameKind::Error || frame.raw_dlc().is_some() {
             // cantools' log reader does not parse these lines: it prints them alone.
@@ -184,7 +265,7 @@ impl Decoder {
                 return false;
             }
             let id = frame.id().raw();
-            let _ = write!(out, " :: Unknown frame id {id} (0x{id:x})");
+            let _ = std::fmt::Write::write_fmt(&mut VecWriter(out), format_args!(" :: Unknown frame id {id} (0x{id:x})"));
             return true;
         };
         let Some(show) = &self.show[di][mi] else { return false };
@@ -192,222 +273,64 @@ impl Decoder {
         let m = &db.messages[mi];
         let data_len = if frame.kind() == FrameKind::Remote { 0 } else { frame.len() };
         if data_len != m.len {
-            let _ = write!(out, " :: Wrong data size: {data_len} instead of {} bytes", m.len);
+            let _ = std::fmt::Write::write_fmt(&mut VecWriter(out), format_args!(" :: Wrong data size: {data_len} instead of {} bytes", m.len));
             return true;
         }
         match show {
             Show::All => {
-                out.push_str(" ::");
-                let _ = db.fmt_cantools(frame, false, out);
+                out.extend_from_slice(b" ::");
+                let _ = db.fmt_cantools(frame, false, &mut VecWriter(out));
             }
             Show::Some(sel) => {
-                out.push_str(&sel.head);
-                let mut first = true;
-                for ((&s, label), unit) in sel.sigs.iter().zip(&sel.labels).zip(&sel.units) {
-                    let start = out.len();
-                    out.push_str(if first { &label[2..] } else { label });
-                    match write_value(m, frame, s, self.raw, true, unit, out) {
-                        Ok(true) => first = false,
-                        // Absent multiplexed signal (or undecodable): leave it out.
-                        _ => out.truncate(start),
+                out.extend_from_slice(&sel.head);
+                // A remote request of a zero-length message has no signals to show.
+                if let Ok(p) = m.payload(frame) {
+                    let mut first = true;
+                    for s in &sel.sigs {
+                        let start = out.len();
+                        out.extend_from_slice(if first { &s.label[2..] } else { &s.label });
+                        if write_value(m, &p, s.id, self.raw, true, &s.unit, out) {
+                            first = false;
+                        } else {
+                            // Absent multiplexed signal: leave it out.
+                            out.truncate(start);
+                        }
                     }
                 }
-                out.push(')');
+                out.push(b')');
             }
         }
         true
     }
 }
 
-/// Whether cantools decodes this signal to a Python `int` (integer signal with integral factor
-/// and offset, `conversion.py`); otherwise a `float`.
-fn is_py_int(m: &Message, s: SignalId) -> bool {
-    let sig = &m.signals[s.0];
-    sig.kind == ValueKind::Integer && sig.factor.fract() == 0.0 && sig.offset.fract() == 0.0
-}
-
 /// Append one signal's value. `with_names`: value-table names and units as cantools prints
 /// them (line mode); otherwise plain numbers (CSV). `raw`: the raw integer (IEEE float signals:
-/// the stored float). `Ok(false)` when the signal is absent (multiplexing).
+/// the stored float). `false` when the signal is absent (multiplexing).
 /// `unit`: what to append after a number (` V`, or empty).
-fn write_value(m: &Message, frame: &Frame, s: SignalId, raw: bool, with_names: bool, unit: &str, out: &mut String) -> Result<bool, hodo_gateway::dbc::DecodeError> {
-    let sig = &m.signals[s.0];
-    let Some(r) = m.decode_raw(frame, s)? else { return Ok(false) };
+#[inline]
+fn write_value(m: &Message, p: &Payload, s: SignalId, raw: bool, with_names: bool, unit: &[u8], out: &mut Vec<u8>) -> bool {
     if raw {
-        match sig.kind {
-            ValueKind::Integer => push_i64(out, r),
-            ValueKind::Float32 => {
-                let _ = write_py_float(out, f64::from(f32::from_bits(r as u32)));
-            }
-            ValueKind::Float64 => {
-                let _ = write_py_float(out, f64::from_bits(r as u64));
-            }
+        let Some(r) = m.raw_in(p, s) else { return false };
+        match m.signals[s.0].kind {
+            ValueKind::Integer => push_int(out, i128::from(r)),
+            ValueKind::Float32 => push_float(out, f64::from(f32::from_bits(r as u32))),
+            ValueKind::Float64 => push_float(out, f64::from_bits(r as u64)),
         }
-        return Ok(true);
+        return true;
     }
-    if with_names && sig.kind == ValueKind::Integer {
-        if let Some(name) = sig.choice_name(r) {
-            out.push_str(name);
-            return Ok(true);
+    // The value cantools' decode returns (the codec decides int, float or value-table name).
+    match m.py_value_in(p, s, with_names) {
+        None => return false,
+        Some(PyValue::Choice(name)) => {
+            out.extend_from_slice(name.as_bytes());
+            return true;
         }
+        Some(PyValue::Int(v)) => push_int(out, v),
+        Some(PyValue::Float(v)) => push_float(out, v),
     }
-    if is_py_int(m, s) {
-        if sig.factor == 1.0 && sig.offset == 0.0 {
-            push_i64(out, r);
-        } else {
-            let v = i128::from(r).saturating_mul(sig.factor as i128).saturating_add(sig.offset as i128);
-            let _ = write!(out, "{v}");
-        }
-    } else {
-        let stored = match sig.kind {
-            ValueKind::Integer => r as f64,
-            ValueKind::Float32 => f64::from(f32::from_bits(r as u32)),
-            ValueKind::Float64 => f64::from_bits(r as u64),
-        };
-        // As the codec's decode_signal: the stored value itself when factor 1 and offset 0.
-        let v = if sig.factor == 1.0 && sig.offset == 0.0 { stored } else { stored * sig.factor + sig.offset };
-        if with_names && sig.kind != ValueKind::Integer && !sig.choices.is_empty() && v.is_finite() && v.abs() < 9.2e18 {
-            if let Some(name) = sig.choice_name(v.trunc() as i64) {
-                out.push_str(name);
-                return Ok(true);
-            }
-        }
-        let _ = write_py_float(out, v);
-    }
-    out.push_str(unit);
-    Ok(true)
-}
-
-/// Append `v` in decimal (faster than `write!` on the hot path).
-fn push_i64(out: &mut String, v: i64) {
-    let mut tmp = [0u8; 20];
-    let mut i = tmp.len();
-    let mut u = v.unsigned_abs();
-    loop {
-        i -= 1;
-        tmp[i] = b'0' + (u % 10) as u8;
-        u /= 10;
-        if u == 0 {
-            break;
-        }
-    }
-    if v < 0 {
-        out.push('-');
-    }
-    // ASCII digits.
-    out.push_str(core::str::from_utf8(&tmp[i..]).unwrap_or("?"));
-}
-
-/// Write `x` as Python's `repr(float)`: the shortest digit string that round-trips, and of the
-/// candidates of that length the one nearest to `x`, ties to even (David Gay's `dtoa` mode 0);
-/// fixed notation for decimal exponents `-4 <= e < 16` (`1.0`, `0.0001`), else scientific
-/// (`1e-05`, `1.5e+16`); `nan`, `inf`, `-inf`, `-0.0`.
-///
-/// The digits come from `zmij` (Schubfach: shortest, nearest, ties to even), only the layout is
-/// Python's. Not Rust's `{:e}`: on an exact tie it picks the upper candidate
-/// (`3.52060699462890625` → `…063`, Python `…062`; such ties are common for widened f32
-/// values). That is why this is local to `dump` rather than
-/// `hodo_gateway::dbc::pyfmt::write_py_float` (codec), which has the tie bug at the time of
-/// writing. Checked against 9022 Python reprs (`tests/data/logs/py_float_repr.txt`). No allocation.
-pub(crate) fn write_py_float(w: &mut String, x: f64) -> std::fmt::Result {
-    if x.is_nan() {
-        w.push_str("nan");
-        return Ok(());
-    }
-    if x.is_infinite() {
-        w.push_str(if x < 0.0 { "-inf" } else { "inf" });
-        return Ok(());
-    }
-    if x.is_sign_negative() {
-        w.push('-');
-    }
-    let a = x.abs();
-    if a == 0.0 {
-        w.push_str("0.0");
-        return Ok(());
-    }
-    let mut buf = zmij::Buffer::new();
-    let s = buf.format_finite(a);
-    if (1e-4..1e16).contains(&a) {
-        // zmij's layout is Python's in this range (fixed, at least one decimal).
-        w.push_str(s);
-        return Ok(());
-    }
-    let (digits, exp) = split_decimal(s.as_bytes()).ok_or(std::fmt::Error)?;
-    let d = &digits.buf[..digits.len];
-    // ASCII digits only.
-    let ds = core::str::from_utf8(d).map_err(|_| std::fmt::Error)?;
-    let n = d.len() as i32;
-    if !(-4..16).contains(&exp) {
-        w.push_str(&ds[..1]);
-        if n > 1 {
-            w.push('.');
-            w.push_str(&ds[1..]);
-        }
-        let _ = write!(w, "e{}{:02}", if exp < 0 { '-' } else { '+' }, exp.unsigned_abs());
-    } else if exp < 0 {
-        w.push_str("0.");
-        for _ in 0..(-exp - 1) {
-            w.push('0');
-        }
-        w.push_str(ds);
-    } else if exp + 1 >= n {
-        w.push_str(ds);
-        for _ in 0..(exp + 1 - n) {
-            w.push('0');
-        }
-        w.push_str(".0");
-    } else {
-        let k = (exp + 1) as usize;
-        w.push_str(&ds[..k]);
-        w.push('.');
-        w.push_str(&ds[k..]);
-    }
-    Ok(())
-}
-
-/// Up to 24 significant digits.
-#[derive(Clone, Copy)]
-struct Digits {
-    buf: [u8; 24],
-    len: usize,
-}
-
-/// A positive decimal in fixed (`123.45`, `0.001`, `100`) or scientific (`1.5e-7`, `1e16`,
-/// `1E+16`) notation → (significant digits without leading/trailing zeros, decimal exponent of
-/// the first digit).
-fn split_decimal(s: &[u8]) -> Option<(Digits, i32)> {
-    let (mant, sci_exp) = match s.iter().position(|&c| c == b'e' || c == b'E') {
-        Some(p) => (&s[..p], core::str::from_utf8(&s[p + 1..]).ok()?.parse::<i32>().ok()?),
-        None => (s, 0),
-    };
-    let dot = mant.iter().position(|&c| c == b'.').unwrap_or(mant.len());
-    let mut d = Digits { buf: [0; 24], len: 0 };
-    let mut exp = None;
-    for (i, &c) in mant.iter().enumerate() {
-        if c == b'.' {
-            continue;
-        }
-        if !c.is_ascii_digit() {
-            return None;
-        }
-        if d.len == 0 && c == b'0' {
-            continue;
-        }
-        if d.len == 0 {
-            // Position of this digit relative to the point.
-            exp = Some(if i < dot { (dot - i - 1) as i32 } else { -((i - dot) as i32) });
-        }
-        if d.len == d.buf.len() {
-            return None;
-        }
-        d.buf[d.len] = c;
-        d.len += 1;
-    }
-    while d.len > 1 && d.buf[d.len - 1] == b'0' {
-        d.len -= 1;
-    }
-    Some((d, exp? + sci_exp))
+    out.extend_from_slice(unit);
+    true
 }
 
 /// Relative time as candump prints it: `(SSS.UUUUUU)`.
@@ -431,15 +354,20 @@ fn push_seconds(out: &mut Vec<u8>, ns: u64) {
     }
 }
 
+/// Output is written to the sink in chunks of about this size.
+const OUT_CHUNK: usize = 1 << 20;
+
 /// Where output goes, and the per-mode state.
 struct Printer<W: Write> {
     out: W,
+    /// Pending output (written when it reaches [`OUT_CHUNK`], and at the end).
+    buf: Vec<u8>,
     dec: Decoder,
     mode: TimeMode,
     first: Option<Timestamp>,
     prev: Option<Timestamp>,
-    line: Vec<u8>,
-    text: String,
+    /// Scratch for the decoded text in the relative-time modes.
+    text: Vec<u8>,
     csv: Option<Csv>,
 }
 
@@ -447,7 +375,7 @@ struct Printer<W: Write> {
 struct Csv {
     /// `col[db][msg]` → (signal, column) pairs.
     cols: Vec<Vec<Vec<(SignalId, usize)>>>,
-    values: Vec<String>,
+    values: Vec<Vec<u8>>,
     row_time: Option<Timestamp>,
     last_row_time: Option<Timestamp>,
     dirty: bool,
@@ -466,7 +394,7 @@ impl<W: Write> Printer<W> {
                     let sigs = match show {
                         None => Vec::new(),
                         Some(Show::All) => display_order(&dec.cat.databases[di].messages[mi]),
-                        Some(Show::Some(s)) => s.sigs.clone(),
+                        Some(Show::Some(s)) => s.sigs.iter().map(|s| s.id).collect(),
                     };
                     per_msg.push(
                         sigs.into_iter()
@@ -479,9 +407,9 @@ impl<W: Write> Printer<W> {
                 }
                 cols.push(per_msg);
             }
-            Csv { cols, values: vec![String::new(); n], row_time: None, last_row_time: None, dirty: false }
+            Csv { cols, values: vec![Vec::new(); n], row_time: None, last_row_time: None, dirty: false }
         });
-        Self { out, dec, mode, first: None, prev: None, line: Vec::with_capacity(512), text: String::with_capacity(1024), csv }
+        Self { out, buf: Vec::with_capacity(OUT_CHUNK + 64 * 1024), dec, mode, first: None, prev: None, text: Vec::with_capacity(1024), csv }
     }
 
     fn header(&mut self) -> io::Result<()> {
@@ -499,10 +427,28 @@ impl<W: Write> Printer<W> {
             }
         }
         h.push('\n');
-        self.out.write_all(h.as_bytes())
+        self.buf.extend_from_slice(h.as_bytes());
+        Ok(())
+    }
+
+    /// Write out the pending output once it has grown to a chunk.
+    #[inline]
+    fn maybe_write(&mut self) -> io::Result<()> {
+        if self.buf.len() >= OUT_CHUNK {
+            self.write_pending()?;
+        }
+        Ok(())
+    }
+
+    /// Write out all pending output.
+    fn write_pending(&mut self) -> io::Result<()> {
+        let r = self.out.write_all(&self.buf);
+        self.buf.clear();
+        r
     }
 
     /// Relative time of `t` in this mode (nanoseconds), updating first/prev.
+    #[inline]
     fn relative(&mut self, t: Timestamp) -> u64 {
         let first = *self.first.get_or_insert(t);
         let prev = self.prev.replace(t).unwrap_or(t);
@@ -514,42 +460,49 @@ impl<W: Write> Printer<W> {
     }
 
     /// One frame. `original`: the log line as read (echoed in absolute mode).
+    #[inline]
     fn frame(&mut self, tf: &TimedFrame, original: Option<&[u8]>) -> io::Result<()> {
         // `-t z` counts from the first frame of the source, shown or not (as candump).
         self.first.get_or_insert(tf.time);
         if self.csv.is_some() {
             return self.csv_frame(tf);
         }
+        if let (TimeMode::Absolute, Some(orig)) = (self.mode, original) {
+            // The common case: the line as read, then the text, straight into the output.
+            let start = self.buf.len();
+            self.buf.extend_from_slice(orig);
+            if !self.dec.describe(&tf.frame, &mut self.buf) {
+                self.buf.truncate(start);
+                return Ok(());
+            }
+            self.prev = Some(tf.time);
+            self.buf.push(b'\n');
+            return self.maybe_write();
+        }
         self.text.clear();
         if !self.dec.describe(&tf.frame, &mut self.text) {
             return Ok(());
         }
         let rel = self.relative(tf.time);
-        self.line.clear();
+        let line = &mut self.buf;
         match (self.mode, original) {
-            (TimeMode::Absolute, Some(orig)) => {
-                self.out.write_all(orig)?;
-                self.out.write_all(self.text.as_bytes())?;
-                return self.out.write_all(b"\n");
-            }
-            (TimeMode::Absolute, None) => format_line(&mut self.line, tf),
+            (TimeMode::Absolute, _) => format_line(line, tf),
             (_, Some(orig)) => {
-                push_relative(&mut self.line, rel);
+                push_relative(line, rel);
                 let after = orig.iter().position(|&c| c == b')').map_or(&orig[..0], |p| &orig[p + 1..]);
-                self.line.extend_from_slice(after);
+                line.extend_from_slice(after);
             }
             (_, None) => {
-                push_relative(&mut self.line, rel);
-                self.line.push(b' ');
-                self.line.extend_from_slice(tf.iface.as_str().as_bytes());
-                self.line.push(b' ');
-                format_frame(&mut self.line, &tf.frame);
+                push_relative(line, rel);
+                line.push(b' ');
+                line.extend_from_slice(tf.iface.as_str().as_bytes());
+                line.push(b' ');
+                format_frame(line, &tf.frame);
             }
         }
-        // Three writes into the BufWriter rather than one more copy into `line`.
-        self.out.write_all(&self.line)?;
-        self.out.write_all(self.text.as_bytes())?;
-        self.out.write_all(b"\n")
+        line.extend_from_slice(&self.text);
+        line.push(b'\n');
+        self.maybe_write()
     }
 
     fn csv_frame(&mut self, tf: &TimedFrame) -> io::Result<()> {
@@ -559,11 +512,10 @@ impl<W: Write> Printer<W> {
         if cols.is_empty() || tf.frame.kind() != FrameKind::Data {
             return Ok(());
         }
-        {
-            let m = &self.dec.cat.databases[di].messages[mi];
-            if m.check_frame(&tf.frame).is_err() || tf.frame.len() != m.len {
-                return Ok(());
-            }
+        let m = &self.dec.cat.databases[di].messages[mi];
+        let Ok(p) = m.payload(&tf.frame) else { return Ok(()) };
+        if tf.frame.len() != m.len {
+            return Ok(());
         }
         if csv.row_time.is_some_and(|t| t != tf.time) && csv.dirty {
             self.flush_row()?;
@@ -574,7 +526,7 @@ impl<W: Write> Printer<W> {
         for &(s, c) in &csv.cols[di][mi] {
             let v = &mut csv.values[c];
             v.clear();
-            let _ = write_value(m, &tf.frame, s, self.dec.raw, false, "", v);
+            let _ = write_value(m, &p, s, self.dec.raw, false, b"", v);
         }
         csv.dirty = true;
         Ok(())
@@ -590,22 +542,28 @@ impl<W: Write> Printer<W> {
             TimeMode::Delta => t.saturating_sub(csv.last_row_time.unwrap_or(t)),
         };
         csv.last_row_time = Some(t);
-        self.line.clear();
-        push_seconds(&mut self.line, ns);
+        let line = &mut self.buf;
+        push_seconds(line, ns);
         for v in &csv.values {
-            self.line.push(b',');
-            self.line.extend_from_slice(v.as_bytes());
+            line.push(b',');
+            line.extend_from_slice(v);
         }
-        self.line.push(b'\n');
+        line.push(b'\n');
         csv.dirty = false;
-        self.out.write_all(&self.line)
+        self.maybe_write()
+    }
+
+    /// Write out everything pending (a live interface calls this whenever it would wait).
+    fn flush(&mut self) -> io::Result<()> {
+        self.write_pending()?;
+        self.out.flush()
     }
 
     fn finish(&mut self) -> io::Result<()> {
         if self.csv.as_ref().is_some_and(|c| c.dirty) {
             self.flush_row()?;
         }
-        self.out.flush()
+        self.flush()
     }
 }
 
@@ -620,6 +578,17 @@ fn load_catalogue(paths: &[PathBuf]) -> anyhow::Result<Catalogue> {
 /// True for the error a closed pipe gives (`dump … | head`).
 fn is_broken_pipe(e: &io::Error) -> bool {
     e.kind() == io::ErrorKind::BrokenPipe
+}
+
+/// The standard output as an unbuffered file (a duplicate of descriptor 1): the printer
+/// buffers itself, so `Stdout`'s line buffering and locking would only add copies. Falls back
+/// to `Stdout` if the descriptor cannot be duplicated.
+fn stdout_sink() -> Box<dyn Write> {
+    use std::os::fd::AsFd;
+    match io::stdout().as_fd().try_clone_to_owned() {
+        Ok(fd) => Box::new(std::fs::File::from(fd)),
+        Err(_) => Box::new(io::stdout()),
+    }
 }
 
 /// Run the subcommand; returns the exit code.
@@ -639,9 +608,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         "z" => TimeMode::Zero,
         _ => TimeMode::Absolute,
     };
-    let stdout = io::stdout();
-    let out = BufWriter::with_capacity(1 << 16, stdout.lock());
-    let mut p = Printer::new(out, dec, mode, args.csv);
+    let mut p = Printer::new(stdout_sink(), dec, mode, args.csv);
     let result = match (&args.log, &args.iface) {
         (Some(path), _) => dump_log(&mut p, path, args.skip_bad),
         (None, Some(iface)) => live::dump_live(&mut p, iface),
@@ -662,23 +629,21 @@ fn out_err(e: io::Error) -> anyhow::Error {
 fn dump_log<W: Write>(p: &mut Printer<W>, path: &PathBuf, skip_bad: bool) -> anyhow::Result<u8> {
     let is_stdin = path.as_os_str() == "-";
     let name = if is_stdin { "<stdin>".to_string() } else { path.display().to_string() };
-    let input: Box<dyn BufRead> = if is_stdin {
-        Box::new(io::BufReader::with_capacity(1 << 16, io::stdin().lock()))
+    let input: Box<dyn io::Read> = if is_stdin {
+        Box::new(io::stdin().lock())
     } else {
-        let f = std::fs::File::open(path).map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?;
-        Box::new(io::BufReader::with_capacity(1 << 16, f))
+        Box::new(std::fs::File::open(path).map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?)
     };
-    let mut reader = LogReader::new(input, skip_bad);
+    let mut reader = LogScanner::new(input, skip_bad);
     p.header().map_err(out_err)?;
     loop {
         match reader.next_frame() {
-            Ok(Some(tf)) => {
-                // Borrow the reader's line buffer only for this call.
-                let orig = reader.last_line();
-                p.frame(&tf, Some(orig)).map_err(out_err)?;
-            }
+            Ok(Some((tf, orig))) => p.frame(&tf, Some(orig)).map_err(out_err)?,
             Ok(None) => break,
-            Err(ReadError::Io(e)) => return Err(anyhow::Error::new(ExitError::new(EXIT_IO, format!("{name}: {e}")))),
+            Err(ReadError::Io(e)) => {
+                p.finish().map_err(out_err)?;
+                return Err(anyhow::Error::new(ExitError::new(EXIT_IO, format!("{name}: {e}"))));
+            }
             Err(ReadError::Malformed(e)) => {
                 p.finish().map_err(out_err)?;
                 return Err(anyhow::Error::new(ExitError::new(EXIT_BAD_INPUT, format!("{name}: {e}"))));
@@ -730,7 +695,7 @@ mod live {
                 }
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
                     // Nothing pending: show what we have, then wait.
-                    p.out.flush().map_err(out_err)?;
+                    p.flush().map_err(out_err)?;
                     let mut pfd = libc::pollfd { fd: sock.as_raw_fd(), events: libc::POLLIN, revents: 0 };
                     // SAFETY: one valid pollfd, count 1, infinite timeout.
                     let r = unsafe { libc::poll(&mut pfd, 1, -1) };
@@ -751,25 +716,3 @@ mod live {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::write_py_float;
-
-    /// Against Python's `repr()` (tests/data/logs/py_float_repr.txt, scripts/gen_dump_fixtures.py).
-    #[test]
-    fn floats_print_as_python_repr() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/logs/py_float_repr.txt");
-        let text = std::fs::read_to_string(path).unwrap_or_default();
-        let mut n = 0;
-        let mut s = String::new();
-        for line in text.lines() {
-            let (bits, want) = line.split_once(' ').unwrap_or_default();
-            let x = f64::from_bits(u64::from_str_radix(bits, 16).unwrap_or_default());
-            s.clear();
-            assert!(write_py_float(&mut s, x).is_ok());
-            assert_eq!(s, want, "bits {bits}");
-            n += 1;
-        }
-        assert!(n > 9000, "fixture read ({n} values)");
-    }
-}
