@@ -236,7 +236,7 @@ fn parse_canonical(line: &[u8]) -> Option<TimedFrame> {
     }
     let frame = match fd_flags {
         None if n <= 8 => Frame::classic(id, &buf[..n]).ok()?,
-        Some(flags) if FD_LENGTHS.contains(&(n as u8)) => Frame::fd(id, &buf[..n], flags).ok()?,
+        Some(flags) if matches!(n, 0..=8 | 12 | 16 | 20 | 24 | 32 | 48 | 64) => Frame::fd(id, &buf[..n], flags).ok()?,
         _ => return None,
     };
     Some(TimedFrame { time, iface, frame })

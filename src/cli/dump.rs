@@ -99,6 +99,10 @@ struct SelSig {
     label: Box<[u8]>,
     /// ` unit`, or empty (no unit, or `--raw`).
     unit: Box<[u8]>,
+    /// What follows a number: ` unit` and the next label (`, Next: `), or ` unit)` at the end.
+    after_number: Box<[u8]>,
+    /// What follows a value-table name: the next label, or `)`.
+    after_name: Box<[u8]>,
 }
 
 /// Selected signals of one message with their output pieces precomputed (fewer, larger copies
@@ -109,6 +113,22 @@ struct Sel {
     sigs: Vec<SelSig>,
     /// ` :: Message(`.
     head: Box<[u8]>,
+    /// ` :: Message(First: `: the head and the first label.
+    open: Box<[u8]>,
+    /// No selected signal is multiplexed: all are always present, so the text between two
+    /// values is constant (`open`, `after_number` / `after_name`).
+    fixed: bool,
+}
+
+/// What [`write_value`] wrote.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Wrote {
+    /// Nothing: the signal is absent (multiplexing).
+    Absent,
+    /// A number (a unit may follow).
+    Number,
+    /// A value-table name (no unit).
+    Name,
 }
 
 /// Id → (database, message), first database first: a dense table for the 2048 standard ids,
@@ -198,7 +218,7 @@ impl std::fmt::Write for VecWriter<'_> {
 /// Append `v` in decimal.
 #[inline]
 fn push_int(out: &mut Vec<u8>, v: i128) {
-    out.extend_from_slice(PyIntBuf::new().format(v).as_bytes());
+    out.extend_from_slice(PyIntBuf::new().format_bytes(v));
 }
 
 /// Append `v` as Python's `repr(float)`.
@@ -226,15 +246,26 @@ impl Decoder {
                             // cantools' multiplexer checks and texts: the codec's formatter.
                             Some(Show::All)
                         } else {
+                            let label = |s: SignalId| format!(", {}: ", m.signals[s.0].name);
                             let sigs = sel
                                 .iter()
-                                .map(|&s| {
+                                .enumerate()
+                                .map(|(k, &s)| {
                                     let sig = &m.signals[s.0];
                                     let unit = if sig.unit.is_empty() || raw { String::new() } else { format!(" {}", sig.unit) };
-                                    SelSig { id: s, label: format!(", {}: ", sig.name).into_bytes().into(), unit: unit.into_bytes().into() }
+                                    let next = sel.get(k + 1).map_or_else(|| ")".to_string(), |&n| label(n));
+                                    SelSig {
+                                        id: s,
+                                        label: label(s).into_bytes().into(),
+                                        after_number: format!("{unit}{next}").into_bytes().into(),
+                                        after_name: next.into_bytes().into(),
+                                        unit: unit.into_bytes().into(),
+                                    }
                                 })
                                 .collect();
-                            Some(Show::Some(Sel { sigs, head: format!(" :: {}(", m.name).into_bytes().into() }))
+                            let fixed = sel.iter().all(|s| m.signals[s.0].multiplexed_by.is_none());
+                            let open = format!(" :: {}({}: ", m.name, m.signals[sel[0].0].name);
+                            Some(Show::Some(Sel { sigs, head: format!(" :: {}(", m.name).into_bytes().into(), open: open.into_bytes().into(), fixed }))
                         }
                     })
                     .collect()
@@ -282,19 +313,34 @@ impl Decoder {
                 let _ = db.fmt_cantools(frame, false, &mut VecWriter(out));
             }
             Show::Some(sel) => {
-                out.extend_from_slice(&sel.head);
                 // A remote request of a zero-length message has no signals to show.
-                if let Ok(p) = m.payload(frame) {
-                    let mut first = true;
+                let Ok(p) = m.payload(frame) else {
+                    out.extend_from_slice(&sel.head);
+                    out.push(b')');
+                    return true;
+                };
+                if sel.fixed {
+                    // Every signal present: value, constant text, value, constant text, ...
+                    out.extend_from_slice(&sel.open);
                     for s in &sel.sigs {
-                        let start = out.len();
-                        out.extend_from_slice(if first { &s.label[2..] } else { &s.label });
-                        if write_value(m, &p, s.id, self.raw, true, &s.unit, out) {
-                            first = false;
-                        } else {
-                            // Absent multiplexed signal: leave it out.
-                            out.truncate(start);
-                        }
+                        let after = match write_value(m, &p, s.id, self.raw, true, b"", out) {
+                            Wrote::Name => &s.after_name,
+                            _ => &s.after_number,
+                        };
+                        out.extend_from_slice(after);
+                    }
+                    return true;
+                }
+                out.extend_from_slice(&sel.head);
+                let mut first = true;
+                for s in &sel.sigs {
+                    let start = out.len();
+                    out.extend_from_slice(if first { &s.label[2..] } else { &s.label });
+                    if write_value(m, &p, s.id, self.raw, true, &s.unit, out) == Wrote::Absent {
+                        // Absent multiplexed signal: leave it out.
+                        out.truncate(start);
+                    } else {
+                        first = false;
                     }
                 }
                 out.push(b')');
@@ -306,31 +352,30 @@ impl Decoder {
 
 /// Append one signal's value. `with_names`: value-table names and units as cantools prints
 /// them (line mode); otherwise plain numbers (CSV). `raw`: the raw integer (IEEE float signals:
-/// the stored float). `false` when the signal is absent (multiplexing).
-/// `unit`: what to append after a number (` V`, or empty).
+/// the stored float). `unit`: what to append after a number (` V`, or empty).
 #[inline]
-fn write_value(m: &Message, p: &Payload, s: SignalId, raw: bool, with_names: bool, unit: &[u8], out: &mut Vec<u8>) -> bool {
+fn write_value(m: &Message, p: &Payload, s: SignalId, raw: bool, with_names: bool, unit: &[u8], out: &mut Vec<u8>) -> Wrote {
     if raw {
-        let Some(r) = m.raw_in(p, s) else { return false };
+        let Some(r) = m.raw_in(p, s) else { return Wrote::Absent };
         match m.signals[s.0].kind {
             ValueKind::Integer => push_int(out, i128::from(r)),
             ValueKind::Float32 => push_float(out, f64::from(f32::from_bits(r as u32))),
             ValueKind::Float64 => push_float(out, f64::from_bits(r as u64)),
         }
-        return true;
+        return Wrote::Number;
     }
     // The value cantools' decode returns (the codec decides int, float or value-table name).
     match m.py_value_in(p, s, with_names) {
-        None => return false,
+        None => return Wrote::Absent,
         Some(PyValue::Choice(name)) => {
             out.extend_from_slice(name.as_bytes());
-            return true;
+            return Wrote::Name;
         }
         Some(PyValue::Int(v)) => push_int(out, v),
         Some(PyValue::Float(v)) => push_float(out, v),
     }
     out.extend_from_slice(unit);
-    true
+    Wrote::Number
 }
 
 /// Relative time as candump prints it: `(SSS.UUUUUU)`.

@@ -214,6 +214,12 @@ impl PyIntBuf {
     /// Decimal digits of `v`, `-` when negative (40 bytes hold any `i128`).
     #[inline]
     pub fn format(&mut self, v: i128) -> &str {
+        core::str::from_utf8(self.format_bytes(v)).unwrap_or("")
+    }
+
+    /// [`PyIntBuf::format`] as bytes (ASCII), without the UTF-8 check.
+    #[inline]
+    pub fn format_bytes(&mut self, v: i128) -> &[u8] {
         let mut i = self.buf.len();
         let mut u = v.unsigned_abs();
         // u64 arithmetic for the usual sizes (u128 division is slow).
@@ -223,21 +229,39 @@ impl PyIntBuf {
             u /= 10;
         }
         let mut w = u as u64;
-        loop {
+        // Two digits per division.
+        while w >= 100 {
+            let r = (w % 100) as usize;
+            w /= 100;
+            i -= 2;
+            self.buf[i..i + 2].copy_from_slice(&DIGIT_PAIRS[2 * r..2 * r + 2]);
+        }
+        if w >= 10 {
+            i -= 2;
+            self.buf[i..i + 2].copy_from_slice(&DIGIT_PAIRS[2 * w as usize..2 * w as usize + 2]);
+        } else {
             i -= 1;
-            self.buf[i] = b'0' + (w % 10) as u8;
-            w /= 10;
-            if w == 0 {
-                break;
-            }
+            self.buf[i] = b'0' + w as u8;
         }
         if v < 0 {
             i -= 1;
             self.buf[i] = b'-';
         }
-        core::str::from_utf8(&self.buf[i..]).unwrap_or("")
+        &self.buf[i..]
     }
 }
+
+/// `00` to `99`.
+static DIGIT_PAIRS: [u8; 200] = {
+    let mut t = [0u8; 200];
+    let mut i = 0;
+    while i < 100 {
+        t[2 * i] = b'0' + (i / 10) as u8;
+        t[2 * i + 1] = b'0' + (i % 10) as u8;
+        i += 1;
+    }
+    t
+};
 
 /// Write `x` as Python's `repr(float)` does.
 pub fn write_py_float(w: &mut impl Write, x: f64) -> fmt::Result {
@@ -344,6 +368,9 @@ mod tests {
         let mut b = PyIntBuf::new();
         assert_eq!(b.format(0), "0");
         assert_eq!(b.format(-7), "-7");
+        for v in [9i128, 10, 99, 100, 101, 999, 1000, 281782, -65536, 1 << 40] {
+            assert_eq!(b.format(v), v.to_string());
+        }
         assert_eq!(b.format(i128::from(i64::MIN)), "-9223372036854775808");
         assert_eq!(b.format(i128::from(u64::MAX) * 10 + 5), "184467440737095516155");
         assert_eq!(b.format(i128::MIN), "-170141183460469231731687303715884105728");
