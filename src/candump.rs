@@ -134,6 +134,43 @@ fn parse_canonical(line: &[u8]) -> Option<TimedFrame> {
     while let [rest @ .., b'\r'] = s {
         s = rest;
     }
+    let (tf, i) = canonical_head(s, &mut IfaceCache::default())?;
+    // The end of the line, or ` R` / ` T` and the end.
+    match &s[i..] {
+        [] | [b' ', b'R' | b'T'] => Some(tf),
+        _ => None,
+    }
+}
+
+/// The last interface name seen, so that a log of one or two interfaces does not validate
+/// the same name on every line.
+#[derive(Debug, Default, Clone, Copy)]
+struct IfaceCache {
+    /// The name's bytes (at most 15), their count, the validated name.
+    last: Option<([u8; 15], usize, IfaceName)>,
+}
+
+impl IfaceCache {
+    #[inline]
+    fn get(&mut self, b: &[u8]) -> Option<IfaceName> {
+        if let Some((bytes, len, name)) = &self.last {
+            if &bytes[..*len] == b {
+                return Some(*name);
+            }
+        }
+        let name = IfaceName::new(core::str::from_utf8(b).ok()?)?;
+        let mut bytes = [0u8; 15];
+        bytes.get_mut(..b.len())?.copy_from_slice(b);
+        self.last = Some((bytes, b.len(), name));
+        Some(name)
+    }
+}
+
+/// The frame of a canonical line (see [`parse_canonical`]) up to the end of its data: the
+/// frame and the index just after the last data digit, or `None` (not canonical, or `s` ends
+/// inside the line). What follows the data is the caller's to check.
+#[inline]
+fn canonical_head(s: &[u8], ifaces: &mut IfaceCache) -> Option<(TimedFrame, usize)> {
     // `(SECS.FRAC) ` with 1..=20 second digits and 1..=9 fraction digits.
     if s.first() != Some(&b'(') {
         return None;
@@ -186,7 +223,7 @@ fn parse_canonical(line: &[u8]) -> Option<TimedFrame> {
     if i == iface_start || i - iface_start > 15 || s.get(i) != Some(&b' ') {
         return None;
     }
-    let iface = IfaceName::new(core::str::from_utf8(&s[iface_start..i]).ok()?)?;
+    let iface = ifaces.get(&s[iface_start..i])?;
     i += 1;
     // ID: 3 or 8 hex digits, then `#`.
     let id_start = i;
@@ -229,17 +266,12 @@ fn parse_canonical(line: &[u8]) -> Option<TimedFrame> {
         n += 1;
         i += 2;
     }
-    // The end of the line, or ` R` / ` T` and the end.
-    match &s[i.min(s.len())..] {
-        [] | [b' ', b'R' | b'T'] => {}
-        _ => return None,
-    }
     let frame = match fd_flags {
         None if n <= 8 => Frame::classic(id, &buf[..n]).ok()?,
         Some(flags) if matches!(n, 0..=8 | 12 | 16 | 20 | 24 | 32 | 48 | 64) => Frame::fd(id, &buf[..n], flags).ok()?,
         _ => return None,
     };
-    Some(TimedFrame { time, iface, frame })
+    Some((TimedFrame { time, iface, frame }, i.min(s.len())))
 }
 
 /// Powers of ten for padding a 1..=9 digit fraction to nanoseconds.
@@ -746,6 +778,7 @@ pub struct LogScanner<R> {
     eof: bool,
     /// Inside an over-long line already reported: drop bytes up to the next `\n`.
     discarding: bool,
+    ifaces: IfaceCache,
 }
 
 /// One line of the scanner: where it is in the buffer, or that it was too long.
@@ -757,7 +790,7 @@ enum ScanLine {
 impl<R: std::io::Read> LogScanner<R> {
     /// A scanner over `inner` (read directly in large chunks: no `BufReader` needed).
     pub fn new(inner: R, skip_bad: bool) -> Self {
-        Self { inner, skip_bad, skipped: 0, line_no: 0, buf: vec![0; SCAN_CHUNK + MAX_LINE_LEN + 1], pos: 0, end: 0, eof: false, discarding: false }
+        Self { inner, skip_bad, skipped: 0, line_no: 0, buf: vec![0; SCAN_CHUNK + MAX_LINE_LEN + 1], pos: 0, end: 0, eof: false, discarding: false, ifaces: IfaceCache::default() }
     }
 
     /// Move the unread bytes to the front and read more; sets `eof` when the source is done.
@@ -819,6 +852,27 @@ impl<R: std::io::Read> LogScanner<R> {
     /// The next frame and its line as read (without the line ending, as
     /// [`LogReader::last_line`]); `Ok(None)` at end of input.
     pub fn next_frame(&mut self) -> Result<Option<(TimedFrame, &[u8])>, ReadError> {
+        // The common case in one pass: a canonical line parsed where it starts, its end found
+        // by the parser (no separate newline search). Anything else takes the general path.
+        if !self.discarding {
+            let rest = &self.buf[self.pos..self.end];
+            if let Some((f, i)) = canonical_head(rest, &mut self.ifaces) {
+                let mut j = i;
+                if let [b' ', b'R' | b'T', ..] = rest[j..] {
+                    j += 2;
+                }
+                let content_end = j;
+                while rest.get(j) == Some(&b'\r') {
+                    j += 1;
+                }
+                if rest.get(j) == Some(&b'\n') {
+                    let start = self.pos;
+                    self.pos += j + 1;
+                    self.line_no += 1;
+                    return Ok(Some((f, &self.buf[start..start + content_end])));
+                }
+            }
+        }
         loop {
             let Some(line) = self.next_line()? else { return Ok(None) };
             self.line_no += 1;

@@ -387,7 +387,7 @@ fn read_all_lines(mut next: impl FnMut() -> Result<Option<(TimedFrame, Vec<u8>)>
 fn log_scanner_reads_like_log_reader() {
     use hodo_gateway::candump::{LogScanner, MAX_LINE_LEN};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5CA7);
-    let good = ["(1.000000) can0 123#DEADBEEF", "(2.5) vcan1 18FF0001##1001122334455667788990011223344", "(3.000000) can0 101#R", "(4.0) can0 20000004#0004000000000000", "(5.0) can1 090#0105000000000000_B"];
+    let good = ["(1.000000) can0 123#DEADBEEF", "(2.5) vcan1 18FF0001##1001122334455667788990011223344", "(3.000000) can0 101#R", "(4.0) can0 20000004#0004000000000000", "(5.0) can1 090#0105000000000000_B", "(6.000000) can1 090#0107 T", "(7.000000) can0 123#00 R\r\r"];
     let mut text = Vec::new();
     for i in 0..400 {
         match rng.random_range(0..10u8) {
