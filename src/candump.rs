@@ -154,7 +154,8 @@ impl IfaceCache {
     #[inline]
     fn get(&mut self, b: &[u8]) -> Option<IfaceName> {
         if let Some((bytes, len, name)) = &self.last {
-            if &bytes[..*len] == b {
+            // A byte loop: for names of a few bytes cheaper than a `bcmp` call.
+            if *len == b.len() && bytes.iter().zip(b).all(|(x, y)| x == y) {
                 return Some(*name);
             }
         }

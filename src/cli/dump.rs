@@ -100,9 +100,42 @@ struct SelSig {
     /// ` unit`, or empty (no unit, or `--raw`).
     unit: Box<[u8]>,
     /// What follows a number: ` unit` and the next label (`, Next: `), or ` unit)` at the end.
-    after_number: Box<[u8]>,
+    after_number: Piece,
     /// What follows a value-table name: the next label, or `)`.
-    after_name: Box<[u8]>,
+    after_name: Piece,
+}
+
+/// A constant piece of output text stored in 16-byte blocks (zero-padded), appended with
+/// fixed-size copies and a truncation: for the short pieces of a line cheaper than a `memcpy`
+/// call of a variable length.
+#[derive(Debug)]
+struct Piece {
+    blocks: Box<[[u8; 16]]>,
+    len: usize,
+}
+
+impl Piece {
+    fn new(text: &str) -> Self {
+        let b = text.as_bytes();
+        let blocks = b
+            .chunks(16)
+            .map(|c| {
+                let mut a = [0u8; 16];
+                a[..c.len()].copy_from_slice(c);
+                a
+            })
+            .collect();
+        Self { blocks, len: b.len() }
+    }
+
+    #[inline]
+    fn push_to(&self, out: &mut Vec<u8>) {
+        let end = out.len() + self.len;
+        for b in self.blocks.iter() {
+            out.extend_from_slice(b);
+        }
+        out.truncate(end);
+    }
 }
 
 /// Selected signals of one message with their output pieces precomputed (fewer, larger copies
@@ -257,8 +290,8 @@ impl Decoder {
                                     SelSig {
                                         id: s,
                                         label: label(s).into_bytes().into(),
-                                        after_number: format!("{unit}{next}").into_bytes().into(),
-                                        after_name: next.into_bytes().into(),
+                                        after_number: Piece::new(&format!("{unit}{next}")),
+                                        after_name: Piece::new(&next),
                                         unit: unit.into_bytes().into(),
                                     }
                                 })
@@ -327,7 +360,7 @@ impl Decoder {
                             Wrote::Name => &s.after_name,
                             _ => &s.after_number,
                         };
-                        out.extend_from_slice(after);
+                        after.push_to(out);
                     }
                     return true;
                 }
@@ -374,7 +407,9 @@ fn write_value(m: &Message, p: &Payload, s: SignalId, raw: bool, with_names: boo
         Some(PyValue::Int(v)) => push_int(out, v),
         Some(PyValue::Float(v)) => push_float(out, v),
     }
-    out.extend_from_slice(unit);
+    if !unit.is_empty() {
+        out.extend_from_slice(unit);
+    }
     Wrote::Number
 }
 
