@@ -1,5 +1,7 @@
 //! Codec speed: ns per frame for decoding every signal of each sensor frame and encoding the
-//! output frames. Run: `cargo bench --bench codec -- --quick`.
+//! output frames, and the pieces of a `dump --log` line (candump parsing, Python number text;
+//! the whole command is measured against cantools by `scripts/bench_dump.sh`).
+//! Run: `cargo bench --bench codec -- --quick`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hodo_gateway::dbc::{crc::crc8_j1850, Database, SignalId};
@@ -75,5 +77,34 @@ fn codec(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, codec);
+/// The pieces of a `dump --log` line: parsing a candump line, Python float/int text.
+fn dump_pieces(c: &mut Criterion) {
+    use hodo_gateway::candump::parse_bytes;
+    use hodo_gateway::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
+    let line = b"(1765686000.000300) can1 201##1B8F94DC0DC419FC0E3943240B749994095F9BC3F9B2B00C001C26040370000BE";
+    c.bench_function("candump parse_bytes (canonical FD line, 32 B)", |b| b.iter(|| parse_bytes(black_box(line), 1).ok().flatten().map(|f| f.frame.len())));
+    let odd = b"(1765686000.000300)  can1\t201##1B8F94DC0DC419FC0E3943240B749994095F9BC3F9B2B00C001C26040370000BE ";
+    c.bench_function("candump parse_bytes (same frame, general path)", |b| b.iter(|| parse_bytes(black_box(odd), 1).ok().flatten().map(|f| f.frame.len())));
+    let xs: Vec<f64> = (0..64).map(|i| f64::from((i as f32 - 31.5) * 0.123_456_7)).collect();
+    c.bench_function("pyfmt repr of 64 widened f32 values", |b| {
+        b.iter(|| {
+            let mut n = 0;
+            for &x in black_box(&xs) {
+                n += PyFloatBuf::new().format(x).len();
+            }
+            n
+        })
+    });
+    c.bench_function("pyfmt str of 64 ints", |b| {
+        b.iter(|| {
+            let mut n = 0;
+            for i in 0..64i128 {
+                n += PyIntBuf::new().format_bytes(black_box(i * 4099)).len();
+            }
+            n
+        })
+    });
+}
+
+criterion_group!(benches, codec, dump_pieces);
 criterion_main!(benches);

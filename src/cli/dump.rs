@@ -103,6 +103,54 @@ struct SelSig {
     after_number: Piece,
     /// What follows a value-table name: the next label, or `)`.
     after_name: Piece,
+    /// Fields of at most [`TABLE_BITS`] bits (flags, counters, value tables), not `--raw`: the
+    /// whole text (value, unit, what follows) for every possible field value, rendered once at
+    /// start-up with the same code as the per-frame path.
+    table: Option<Table>,
+}
+
+/// Largest field width whose texts are tabulated (2^8 entries).
+const TABLE_BITS: u32 = 8;
+
+/// Pre-rendered texts by field value, padded to 16-byte blocks (see [`Piece`]).
+#[derive(Debug)]
+struct Table {
+    blocks: Vec<[u8; 16]>,
+    /// Per field value: first block, block count, text length.
+    entries: Vec<(u32, u32, u32)>,
+}
+
+impl Table {
+    fn new(m: &Message, s: SignalId, after_number: &str, after_name: &str) -> Self {
+        let mut t = Table { blocks: Vec::new(), entries: Vec::new() };
+        let mut text = Vec::new();
+        for bits in 0..(1u64 << m.signals[s.0].size) {
+            text.clear();
+            let after = match m.py_value_of_bits(s, bits, true) {
+                Some(v) if push_py_value(&mut text, v) == Wrote::Name => after_name,
+                _ => after_number,
+            };
+            text.extend_from_slice(after.as_bytes());
+            let first = t.blocks.len() as u32;
+            for c in text.chunks(16) {
+                let mut a = [0u8; 16];
+                a[..c.len()].copy_from_slice(c);
+                t.blocks.push(a);
+            }
+            t.entries.push((first, t.blocks.len() as u32 - first, text.len() as u32));
+        }
+        t
+    }
+
+    #[inline]
+    fn push_to(&self, bits: u64, out: &mut Vec<u8>) {
+        let Some(&(first, n, len)) = self.entries.get(bits as usize) else { return };
+        let end = out.len() + len as usize;
+        for b in self.blocks.iter().skip(first as usize).take(n as usize) {
+            out.extend_from_slice(b);
+        }
+        out.truncate(end);
+    }
 }
 
 /// A constant piece of output text stored in 16-byte blocks (zero-padded), appended with
@@ -147,7 +195,7 @@ struct Sel {
     /// ` :: Message(`.
     head: Box<[u8]>,
     /// ` :: Message(First: `: the head and the first label.
-    open: Box<[u8]>,
+    open: Piece,
     /// No selected signal is multiplexed: all are always present, so the text between two
     /// values is constant (`open`, `after_number` / `after_name`).
     fixed: bool,
@@ -287,10 +335,13 @@ impl Decoder {
                                     let sig = &m.signals[s.0];
                                     let unit = if sig.unit.is_empty() || raw { String::new() } else { format!(" {}", sig.unit) };
                                     let next = sel.get(k + 1).map_or_else(|| ")".to_string(), |&n| label(n));
+                                    let after_number = format!("{unit}{next}");
+                                    let small = sig.size <= TABLE_BITS && !raw && sig.multiplexed_by.is_none();
                                     SelSig {
                                         id: s,
                                         label: label(s).into_bytes().into(),
-                                        after_number: Piece::new(&format!("{unit}{next}")),
+                                        table: small.then(|| Table::new(m, s, &after_number, &next)),
+                                        after_number: Piece::new(&after_number),
                                         after_name: Piece::new(&next),
                                         unit: unit.into_bytes().into(),
                                     }
@@ -298,7 +349,7 @@ impl Decoder {
                                 .collect();
                             let fixed = sel.iter().all(|s| m.signals[s.0].multiplexed_by.is_none());
                             let open = format!(" :: {}({}: ", m.name, m.signals[sel[0].0].name);
-                            Some(Show::Some(Sel { sigs, head: format!(" :: {}(", m.name).into_bytes().into(), open: open.into_bytes().into(), fixed }))
+                            Some(Show::Some(Sel { sigs, head: format!(" :: {}(", m.name).into_bytes().into(), open: Piece::new(&open), fixed }))
                         }
                     })
                     .collect()
@@ -354,8 +405,12 @@ impl Decoder {
                 };
                 if sel.fixed {
                     // Every signal present: value, constant text, value, constant text, ...
-                    out.extend_from_slice(&sel.open);
+                    sel.open.push_to(out);
                     for s in &sel.sigs {
+                        if let Some(t) = &s.table {
+                            t.push_to(m.bits_of(&p, s.id).unwrap_or(0), out);
+                            continue;
+                        }
                         let after = match write_value(m, &p, s.id, self.raw, true, b"", out) {
                             Wrote::Name => &s.after_name,
                             _ => &s.after_number,
@@ -398,17 +453,24 @@ fn write_value(m: &Message, p: &Payload, s: SignalId, raw: bool, with_names: boo
         return Wrote::Number;
     }
     // The value cantools' decode returns (the codec decides int, float or value-table name).
-    match m.py_value_in(p, s, with_names) {
-        None => return Wrote::Absent,
-        Some(PyValue::Choice(name)) => {
+    let Some(v) = m.py_value_in(p, s, with_names) else { return Wrote::Absent };
+    let wrote = push_py_value(out, v);
+    if wrote == Wrote::Number && !unit.is_empty() {
+        out.extend_from_slice(unit);
+    }
+    wrote
+}
+
+/// Append a decoded value as Python's `str()` prints it.
+#[inline]
+fn push_py_value(out: &mut Vec<u8>, v: PyValue<'_>) -> Wrote {
+    match v {
+        PyValue::Choice(name) => {
             out.extend_from_slice(name.as_bytes());
             return Wrote::Name;
         }
-        Some(PyValue::Int(v)) => push_int(out, v),
-        Some(PyValue::Float(v)) => push_float(out, v),
-    }
-    if !unit.is_empty() {
-        out.extend_from_slice(unit);
+        PyValue::Int(v) => push_int(out, v),
+        PyValue::Float(v) => push_float(out, v),
     }
     Wrote::Number
 }

@@ -734,6 +734,21 @@ impl Message {
         self.bits_in(p, sig).map(|(s, bits)| s.py_value(bits, choices))
     }
 
+    /// The signal's field bits (zero-extended, as stored: `size` low bits) on a checked
+    /// payload; `None` when absent. With [`Message::py_value_of_bits`], for callers that
+    /// tabulate the text of small fields once.
+    #[inline]
+    pub fn bits_of(&self, p: &Payload, sig: SignalId) -> Option<u64> {
+        self.bits_in(p, sig).map(|(_, bits)| bits)
+    }
+
+    /// What [`Message::py_value_in`] gives for a field holding `bits` (only the signal's
+    /// `size` low bits are used). `None` for a signal id not of this message.
+    pub fn py_value_of_bits(&self, sig: SignalId, bits: u64, choices: bool) -> Option<PyValue<'_>> {
+        let s = self.signals.get(sig.0)?;
+        Some(s.py_value(bits & s.layout.mask, choices))
+    }
+
     /// Decode every signal into `out` (index = signal index; extra slots untouched, missing
     /// slots skipped). Absent multiplexed signals are written as NaN. No allocation.
     pub fn decode_all(&self, frame: &Frame, out: &mut [f64]) -> Result<(), DecodeError> {
