@@ -4,6 +4,8 @@
 //! - [`parse_line`] parses one line into a [`crate::frame::TimedFrame`] (or `None` for a blank line).
 //! - [`LogReader`] iterates a `BufRead` line by line with line numbers, optionally skipping and
 //!   counting malformed lines.
+//! - [`LogScanner`] does the same over any `Read` in 1 MiB chunks, parsing each line where it
+//!   lies (the fast reader of `dump --log`; same lines, numbers, errors and skip counts).
 //! - [`write_line`] formats a frame as candump does (6 decimals), for `canplayer` and
 //!   `cantools decode`.
 //!
