@@ -157,7 +157,7 @@ impl Frame {
         if data.len() > MAX_DATA_LEN {
             return Err(FrameError::TooLong { len: data.len(), max: MAX_DATA_LEN, kind: "CAN FD" });
         }
-        if !FD_LENGTHS.contains(&(data.len() as u8)) {
+        if !matches!(data.len(), 0..=8 | 12 | 16 | 20 | 24 | 32 | 48 | 64) {
             return Err(FrameError::BadFdLength { len: data.len() });
         }
         Ok(Self::from_parts(id, FrameKind::Data, true, flags, data))
@@ -229,6 +229,12 @@ impl Frame {
     /// Raw DLC 9..=15 of an 8-byte classic frame, if one was given.
     pub const fn raw_dlc(&self) -> Option<u8> {
         self.raw_dlc
+    }
+    /// The whole payload buffer: [`Frame::data`] followed by zeros (every constructor zeroes
+    /// the bytes from `len` on, and nothing writes them later). Lets decoders read fixed-size
+    /// windows in place, as from a zero-padded copy, without the copy.
+    pub(crate) const fn padded_data(&self) -> &[u8; MAX_DATA_LEN] {
+        &self.data
     }
     /// The payload (empty for remote frames).
     pub fn data(&self) -> &[u8] {

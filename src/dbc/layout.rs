@@ -48,11 +48,14 @@ pub struct BitLayout {
     pub(crate) wide: bool,
 }
 
-/// Padding so that a 16-byte window at any start byte of a 64-byte payload stays in bounds.
+/// Padding so that a 16-byte window at any start byte of a 64-byte payload stays in bounds
+/// (tests compare in-place reads against it; decoders read [`crate::frame::Frame`]'s own
+/// zero-padded buffer).
+#[cfg(test)]
 pub(crate) const PADDED_LEN: usize = 80;
 
 /// The payload copied into a zero-padded buffer for the fixed-window fast path.
-#[inline]
+#[cfg(test)]
 pub(crate) fn padded(data: &[u8]) -> [u8; PADDED_LEN] {
     let mut buf = [0u8; PADDED_LEN];
     let n = data.len().min(64);

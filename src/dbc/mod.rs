@@ -61,7 +61,7 @@ pub use layout::ByteOrder;
 
 use crate::frame::{CanId, FdFlags, Frame, FrameKind};
 use core::fmt;
-use layout::{padded, sign_extend, BitLayout};
+use layout::{sign_extend, BitLayout};
 use std::path::Path;
 
 /// The project's DBC files, embedded at build time so the binary needs no files at run time.
@@ -444,7 +444,8 @@ pub enum PyValue<'a> {
 
 /// A frame's payload, checked against a message ([`Message::payload`]: kind and length) once,
 /// so that several signals decode from it without repeating the checks. Fields are read in
-/// place (every field lies within the checked length). Decoding it with another message than
+/// place from the frame's zero-padded buffer ([`Frame`] keeps the bytes after its length zero),
+/// so the 16-byte window of [`layout`] applies without a copy. Decoding it with another message than
 /// the one that checked it gives meaningless values (never a panic).
 #[derive(Clone, Copy)]
 pub struct Payload<'a> {
@@ -712,7 +713,7 @@ impl Message {
     #[inline]
     pub fn payload<'f>(&self, frame: &'f Frame) -> Result<Payload<'f>, DecodeError> {
         self.check_frame(frame)?;
-        Ok(Payload { data: frame.data() })
+        Ok(Payload { data: frame.padded_data() })
     }
 
     /// The signal and its stored bits; `None` when the signal id is not this message's or a
@@ -767,14 +768,13 @@ impl Message {
     #[inline]
     pub fn reader<'a>(&'a self, frame: &'a Frame) -> Result<FrameReader<'a>, DecodeError> {
         self.check_frame(frame)?;
-        Ok(FrameReader { message: self, data: frame.data() })
+        Ok(FrameReader { message: self, data: frame.padded_data() })
     }
     /// Decode every signal into `out` (index = signal index; extra slots untouched, missing
     /// slots skipped). Absent multiplexed signals are written as NaN. No allocation.
     pub fn decode_all(&self, frame: &Frame, out: &mut [f64]) -> Result<(), DecodeError> {
         self.check_frame(frame)?;
-        let buf = padded(frame.data());
-        let data = &buf[..];
+        let data = &frame.padded_data()[..];
         for (i, (s, o)) in self.signals.iter().zip(out.iter_mut()).enumerate() {
             *o = if s.multiplexed_by.is_some() && !self.present(data, i) { f64::NAN } else { s.physical(s.layout.extract(data)) };
         }
@@ -788,8 +788,7 @@ impl Message {
     /// `raw`. A frame longer than the message is decoded from its declared bytes.
     pub fn fmt_decoded(&self, frame: &Frame, raw: bool, w: &mut impl fmt::Write) -> Result<(), FormatError> {
         self.check_frame(frame)?;
-        let buf = padded(frame.data());
-        let data = &buf[..];
+        let data = &frame.padded_data()[..];
         w.write_str(&self.name)?;
         w.write_char('(')?;
         let mut first = true;
@@ -821,7 +820,7 @@ impl Message {
 #[derive(Debug, Clone, Copy)]
 pub struct FrameReader<'a> {
     message: &'a Message,
-    /// The payload (at least the message length).
+    /// The frame's zero-padded payload buffer (at least the message length is checked).
     data: &'a [u8],
 }
 
