@@ -183,14 +183,14 @@ pub fn simulate_offline(
         writeln!(t, "{}", TruthSample::csv_header(sim.joints()))?;
     }
     let mut frames: Vec<TimedFrame> = Vec::with_capacity(64);
-    // Lines go into one large buffer (`logfmt`: byte-identical to `candump::write_line`).
-    let mut log = log.map(logfmt::LogWriter::new);
+    // Lines go through one large buffer; `candump::write_line` formats each into a stack line.
+    let mut log = log.map(|w| io::BufWriter::with_capacity(1 << 20, w));
     for _ in 0..samples {
         frames.clear();
         let row = sim.step(&mut frames);
         if let Some(l) = log.as_mut() {
             for f in &frames {
-                l.write_frame(f)?;
+                hodo_gateway::candump::write_line(l, f)?;
             }
         }
         if let Some(t) = truth.as_deref_mut() {
@@ -276,4 +276,3 @@ fn fault_summary(s: &hodo_gateway::sim::SimStats) -> String {
 }
 
 pub mod live;
-pub mod logfmt;
