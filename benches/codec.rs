@@ -8,6 +8,10 @@ use hodo_gateway::dbc::{crc::crc8_j1850, Database, SignalId};
 use hodo_gateway::frame::{FdFlags, Frame};
 use std::hint::black_box;
 
+#[path = "support/cpu_time.rs"]
+mod cpu_time;
+use cpu_time::thread_cpu_s;
+
 fn codec(c: &mut Criterion) {
     let dbs = Database::builtin().expect("builtin DBC");
     let (sensors, gateway) = (&dbs[0], &dbs[1]);
@@ -94,16 +98,6 @@ fn codec(c: &mut Criterion) {
     });
 }
 
-/// Thread CPU time (s).
-fn thread_cpu_s() -> f64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: valid pointer to a timespec; CLOCK_THREAD_CPUTIME_ID is supported on Linux.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
 
 
 /// The pieces of a `dump --log` line: parsing a candump line, Python float/int text.

@@ -9,6 +9,10 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use hodo_gateway::estimator::{AccelSample, CycleInput, EncoderSample, EstimatorParams, EstimatorState, JointInput};
 use std::hint::black_box;
 
+#[path = "support/cpu_time.rs"]
+mod cpu_time;
+use cpu_time::thread_cpu_s;
+
 fn inputs(p: &EstimatorParams, n: usize) -> Vec<CycleInput> {
     (0..n)
         .map(|k| {
@@ -47,17 +51,6 @@ fn bench_cycle(c: &mut Criterion) {
     });
 }
 
-/// Thread CPU time (s): robust to the machine being shared (criterion's wall-clock figure grows
-/// with the load average on these 2-core machines).
-fn thread_cpu_s() -> f64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: valid pointer to a timespec; CLOCK_THREAD_CPUTIME_ID is supported on Linux.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
 
 fn cpu_time_figure(_c: &mut Criterion) {
     let p = EstimatorParams::rehab_default();

@@ -21,6 +21,10 @@ use hodo_gateway::runtime::{feed_frame, flush_cycles};
 use hodo_gateway::sim::{Scenario, Simulator};
 use std::hint::black_box;
 
+#[path = "support/cpu_time.rs"]
+mod cpu_time;
+use cpu_time::thread_cpu_s;
+
 fn sim_log(samples: usize) -> (Vec<u8>, u64) {
     let sc = Scenario::builtin("case2").expect("case2");
     let mut sim = Simulator::new(&sc, 1).expect("sim");
@@ -36,16 +40,6 @@ fn sim_log(samples: usize) -> (Vec<u8>, u64) {
     (log, frames.len() as u64)
 }
 
-/// Thread CPU time (s).
-fn thread_cpu_s() -> f64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: valid pointer to a timespec; CLOCK_THREAD_CPUTIME_ID is supported on Linux.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
 
 /// Best-of-`runs` thread CPU seconds of `f`.
 fn best_cpu(runs: usize, mut f: impl FnMut()) -> f64 {
