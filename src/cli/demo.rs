@@ -154,8 +154,10 @@ fn choose_mode(args: &Args) -> Result<Mode, ExitError> {
     match args.iface.as_str() {
         "in-process" => Ok(Mode::InProcess),
         "auto" => {
-            let vcan0 = IfaceName::new("vcan0").expect("valid name");
-            Ok(if iface_is_up(&vcan0) { Mode::Iface(vcan0) } else { Mode::InProcess })
+            Ok(match IfaceName::new("vcan0") {
+                Some(vcan0) if iface_is_up(&vcan0) => Mode::Iface(vcan0),
+                _ => Mode::InProcess,
+            })
         }
         name => {
             let i = IfaceName::new(name).ok_or_else(|| ExitError::new(super::EXIT_USAGE, format!("--iface: `{name}` is not an interface name")))?;
