@@ -41,7 +41,7 @@
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
 use hodo_gateway::candump::{self, format_frame, format_line, push_decimal, LogScanner, ReadError};
 use hodo_gateway::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
-use hodo_gateway::dbc::{ByteOrder, Catalogue, Database, DbcError, Message, Payload, PyValue, SignalFilter, SignalId, ValueKind};
+use hodo_gateway::dbc::{ByteOrder, Catalogue, Database, DbcError, FrameReader, Message, PyValue, SignalFilter, SignalId, ValueKind};
 use hodo_gateway::frame::{CanId, Frame, FrameKind, TimedFrame, Timestamp};
 use std::io::{self, Write};
 use std::path::PathBuf;
@@ -401,7 +401,7 @@ impl Decoder {
             }
             Show::Some(sel) => {
                 // A remote request of a zero-length message has no signals to show.
-                let Ok(p) = m.payload(frame) else {
+                let Ok(p) = m.reader(frame) else {
                     out.extend_from_slice(&sel.head);
                     out.push(b')');
                     return true;
@@ -411,7 +411,7 @@ impl Decoder {
                     sel.open.push_to(out);
                     for s in &sel.sigs {
                         if let Some(t) = &s.table {
-                            t.push_to(m.bits_of(&p, s.id).unwrap_or(0), out);
+                            t.push_to(p.bits(s.id).unwrap_or(0), out);
                             continue;
                         }
                         let after = match write_value(m, &p, s.id, self.raw, true, b"", out) {
@@ -445,9 +445,9 @@ impl Decoder {
 /// them (line mode); otherwise plain numbers (CSV). `raw`: the raw integer (IEEE float signals:
 /// the stored float). `unit`: what to append after a number (` V`, or empty).
 #[inline]
-fn write_value(m: &Message, p: &Payload, s: SignalId, raw: bool, with_names: bool, unit: &[u8], out: &mut Vec<u8>) -> Wrote {
+fn write_value(m: &Message, p: &FrameReader<'_>, s: SignalId, raw: bool, with_names: bool, unit: &[u8], out: &mut Vec<u8>) -> Wrote {
     if raw {
-        let Some(r) = m.raw_in(p, s) else { return Wrote::Absent };
+        let Some(r) = p.raw(s) else { return Wrote::Absent };
         match m.signals[s.0].kind {
             ValueKind::Integer => push_int(out, i128::from(r)),
             ValueKind::Float32 => push_float(out, f64::from(f32::from_bits(r as u32))),
@@ -456,7 +456,7 @@ fn write_value(m: &Message, p: &Payload, s: SignalId, raw: bool, with_names: boo
         return Wrote::Number;
     }
     // The value cantools' decode returns (the codec decides int, float or value-table name).
-    let Some(v) = m.py_value_in(p, s, with_names) else { return Wrote::Absent };
+    let Some(v) = p.py_value(s, with_names) else { return Wrote::Absent };
     let wrote = push_py_value(out, v);
     if wrote == Wrote::Number && !unit.is_empty() {
         out.extend_from_slice(unit);
@@ -658,7 +658,7 @@ impl<W: Write> Printer<W> {
             return Ok(());
         }
         let m = &self.dec.cat.databases[di].messages[mi];
-        let Ok(p) = m.payload(&tf.frame) else { return Ok(()) };
+        // A data frame (checked above) of exactly the message's length: `reader` accepts it.
         if tf.frame.len() != m.len {
             return Ok(());
         }
@@ -666,6 +666,7 @@ impl<W: Write> Printer<W> {
             self.flush_row()?;
         }
         let m = &self.dec.cat.databases[di].messages[mi];
+        let Ok(p) = m.reader(&tf.frame) else { return Ok(()) };
         let Some(csv) = self.csv.as_mut() else { return Ok(()) };
         csv.row_time = Some(tf.time);
         for &(s, c) in &csv.cols[di][mi] {

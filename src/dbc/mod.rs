@@ -442,22 +442,6 @@ pub enum PyValue<'a> {
     Float(f64),
 }
 
-/// A frame's payload, checked against a message ([`Message::payload`]: kind and length) once,
-/// so that several signals decode from it without repeating the checks. Fields are read in
-/// place from the frame's zero-padded buffer ([`Frame`] keeps the bytes after its length zero),
-/// so the 16-byte window of [`layout`] applies without a copy. Decoding it with another message than
-/// the one that checked it gives meaningless values (never a panic).
-#[derive(Clone, Copy)]
-pub struct Payload<'a> {
-    data: &'a [u8],
-}
-
-impl fmt::Debug for Payload<'_> {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("Payload").field("len", &self.data.len()).finish()
-    }
-}
-
 /// One message: its id, length, signals and their layouts.
 #[derive(Debug, Clone)]
 pub struct Message {
@@ -707,57 +691,9 @@ impl Message {
         Ok(self.reader(frame)?.extract(sig))
     }
 
-    /// Check the frame as every decode does ([`Message::check_frame`]) once, for
-    /// [`Message::raw_in`], [`Message::value_in`] and [`Message::py_value_in`] on several
-    /// signals. No copy and no allocation: fields are read in place.
-    #[inline]
-    pub fn payload<'f>(&self, frame: &'f Frame) -> Result<Payload<'f>, DecodeError> {
-        self.check_frame(frame)?;
-        Ok(Payload { data: frame.padded_data() })
-    }
-
-    /// The signal and its stored bits; `None` when the signal id is not this message's or a
-    /// multiplexed signal is absent from this payload.
-    #[inline]
-    fn bits_in(&self, p: &Payload<'_>, sig: SignalId) -> Option<(&Signal, u64)> {
-        let data = p.data;
-        let s = self.signals.get(sig.0)?;
-        if s.multiplexed_by.is_some() && !self.present(data, sig.0) {
-            return None;
-        }
-        Some((s, s.layout.extract(data)))
-    }
-
-    /// As [`Message::decode_raw`], on a checked payload; `None` when absent.
-    #[inline]
-    pub fn raw_in(&self, p: &Payload<'_>, sig: SignalId) -> Option<i64> {
-        self.bits_in(p, sig).map(|(s, bits)| s.raw_i64(bits))
-    }
-
-    /// As [`Message::decode_signal`], on a checked payload; `None` when absent.
-    #[inline]
-    pub fn value_in(&self, p: &Payload<'_>, sig: SignalId) -> Option<f64> {
-        self.bits_in(p, sig).map(|(s, bits)| s.physical(bits))
-    }
-
-    /// The value cantools' `decode` gives this signal (value-table names only with
-    /// `choices`), on a checked payload; `None` when absent. What [`Message::fmt_decoded`]
-    /// prints, before the unit.
-    #[inline]
-    pub fn py_value_in(&self, p: &Payload<'_>, sig: SignalId, choices: bool) -> Option<PyValue<'_>> {
-        self.bits_in(p, sig).map(|(s, bits)| s.py_value(bits, choices))
-    }
-
-    /// The signal's field bits (zero-extended, as stored: `size` low bits) on a checked
-    /// payload; `None` when absent. With [`Message::py_value_of_bits`], for callers that
-    /// tabulate the text of small fields once.
-    #[inline]
-    pub fn bits_of(&self, p: &Payload<'_>, sig: SignalId) -> Option<u64> {
-        self.bits_in(p, sig).map(|(_, bits)| bits)
-    }
-
-    /// What [`Message::py_value_in`] gives for a field holding `bits` (only the signal's
-    /// `size` low bits are used). `None` for a signal id not of this message.
+    /// What [`FrameReader::py_value`] gives for a field holding `bits` (only the signal's
+    /// `size` low bits are used). `None` for a signal id not of this message. For callers that
+    /// tabulate the text of small fields once ([`FrameReader::bits`]).
     pub fn py_value_of_bits(&self, sig: SignalId, bits: u64, choices: bool) -> Option<PyValue<'_>> {
         let s = self.signals.get(sig.0)?;
         Some(s.py_value(bits & s.layout.mask, choices))
@@ -815,8 +751,11 @@ impl Message {
     }
 }
 
-/// A frame already checked against its message ([`Message::reader`]): signals decode from it
-/// exactly as [`Message::decode_signal`] / [`Message::decode_raw`] would.
+/// A frame already checked against its message ([`Message::reader`]: kind and length), so that
+/// several signals decode from it without repeating the checks, exactly as
+/// [`Message::decode_signal`] / [`Message::decode_raw`] would. Fields are read in place from
+/// the frame's zero-padded buffer ([`Frame`] keeps the bytes after its length zero), so the
+/// 16-byte window of [`layout`] applies without a copy.
 #[derive(Debug, Clone, Copy)]
 pub struct FrameReader<'a> {
     message: &'a Message,
@@ -826,8 +765,7 @@ pub struct FrameReader<'a> {
 
 impl<'a> FrameReader<'a> {
     /// The signal's stored bits; `None` when the id is not the message's or a multiplexed
-    /// signal is absent. No zero-padded copy: every field lies inside `data` (checked length)
-    /// and `extract` reads it in place.
+    /// signal is absent.
     #[inline]
     fn extract(&self, sig: SignalId) -> Option<(&'a Signal, u64)> {
         let m = self.message;
@@ -848,6 +786,20 @@ impl<'a> FrameReader<'a> {
     #[inline]
     pub fn raw(&self, sig: SignalId) -> Option<i64> {
         self.extract(sig).map(|(s, bits)| s.raw_i64(bits))
+    }
+
+    /// The value cantools' `decode` gives this signal (value-table names only with
+    /// `choices`); what [`Message::fmt_decoded`] prints, before the unit.
+    #[inline]
+    pub fn py_value(&self, sig: SignalId, choices: bool) -> Option<PyValue<'a>> {
+        self.extract(sig).map(|(s, bits)| s.py_value(bits, choices))
+    }
+
+    /// The signal's field bits (zero-extended, as stored: `size` low bits); see
+    /// [`Message::py_value_of_bits`].
+    #[inline]
+    pub fn bits(&self, sig: SignalId) -> Option<u64> {
+        self.extract(sig).map(|(_, bits)| bits)
     }
 }
 
