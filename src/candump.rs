@@ -517,44 +517,9 @@ const HEX_UPPER: &[u8; 16] = b"0123456789ABCDEF";
 /// Append the candump text of `frame` (`123#DEADBEEF`, `123##1…`, `123#R4`, …) to `out`.
 /// At most 3 + 8 + 2 + 1 + 128 bytes; `out` is not cleared first.
 pub fn format_frame<S: ByteSink + ?Sized>(out: &mut S, frame: &Frame) {
-    let id = frame.id();
-    match frame.kind() {
-        FrameKind::Error => push_hex_u32(out, id.raw() | CAN_ERR_FLAG, 8),
-        _ => match id {
-            CanId::Standard(raw) => push_hex_u32(out, u32::from(raw), 3),
-            CanId::Extended(raw) => push_hex_u32(out, raw, 8),
-        },
-    }
-    out.push(b'#');
-    if frame.kind() == FrameKind::Remote {
-        out.push(b'R');
-        if !frame.is_empty() {
-            out.push(HEX_UPPER[frame.len() & 0xF]);
-            if let Some(d) = frame.raw_dlc() {
-                out.push(b'_');
-                out.push(HEX_UPPER[usize::from(d & 0xF)]);
-            }
-        }
-        return;
-    }
-    if frame.is_fd() {
-        out.push(b'#');
-        out.push(HEX_UPPER[usize::from(frame.flags().0 & 0xF)]);
-    }
-    for &b in frame.data() {
-        out.push(HEX_UPPER[usize::from(b >> 4)]);
-        out.push(HEX_UPPER[usize::from(b & 0xF)]);
-    }
-    if let Some(d) = frame.raw_dlc() {
-        out.push(b'_');
-        out.push(HEX_UPPER[usize::from(d & 0xF)]);
-    }
-}
-
-fn push_hex_u32<S: ByteSink + ?Sized>(out: &mut S, v: u32, digits: u32) {
-    for i in (0..digits).rev() {
-        out.push(HEX_UPPER[((v >> (4 * i)) & 0xF) as usize]);
-    }
+    let mut buf = [0u8; LINE_CAP];
+    let n = frame_bytes(&mut buf, 0, frame);
+    out.extend_from_slice(&buf[..n]);
 }
 
 /// Append `(SSSSSSSSSS.UUUUUU)` (candump `-l`: 10-digit zero-padded seconds, microseconds).
@@ -589,17 +554,14 @@ pub fn push_decimal<S: ByteSink + ?Sized>(out: &mut S, mut v: u64, width: usize)
 
 /// Append a whole candump log line without the newline.
 pub fn format_line<S: ByteSink + ?Sized>(out: &mut S, frame: &TimedFrame) {
-    format_timestamp(out, frame.time);
-    out.push(b' ');
-    out.extend_from_slice(frame.iface.as_str().as_bytes());
-    out.push(b' ');
-    format_frame(out, &frame.frame);
+    let mut buf = [0u8; LINE_CAP];
+    let n = line_bytes(&mut buf, frame);
+    out.extend_from_slice(&buf[..n.saturating_sub(1)]);
 }
 
-/// Write one frame as a candump log line (with trailing newline). Formats on the stack and
-/// issues one `write_all`. Same bytes as [`format_line`] plus `\n` (the test
-/// `fast_writer_matches_format_line` checks every frame kind), with table-driven hex and
-/// decimal digits.
+/// Write one frame as a candump log line (with trailing newline). Formats on the stack, with
+/// table-driven hex and decimal digits, and issues one `write_all`. [`format_line`] and
+/// [`format_frame`] are the same text (all three go through `line_bytes` / `frame_bytes`).
 #[inline]
 pub fn write_line<W: Write>(out: &mut W, frame: &TimedFrame) -> std::io::Result<()> {
     let mut line = [0u8; LINE_CAP];
@@ -673,8 +635,14 @@ fn line_bytes(buf: &mut [u8; LINE_CAP], tf: &TimedFrame) -> usize {
     pos += name.len();
     buf[pos] = b' ';
     pos += 1;
+    pos = frame_bytes(buf, pos, &tf.frame);
+    buf[pos] = b'\n';
+    pos + 1
+}
 
-    let frame = &tf.frame;
+/// The frame's text (`ID#DATA`, `ID##FDATA`, `ID#R4`, …, see [`format_frame`]) into `buf` from
+/// `pos`; returns the position after it. At most 3 + 8 + 2 + 1 + 128 bytes.
+fn frame_bytes(buf: &mut [u8; LINE_CAP], mut pos: usize, frame: &Frame) -> usize {
     let hex_id = |buf: &mut [u8; LINE_CAP], pos: usize, v: u32, digits: usize| {
         for (k, d) in buf[pos..pos + digits].iter_mut().enumerate() {
             *d = HEX_UPPER[((v >> (4 * (digits - 1 - k))) & 0xF) as usize];
@@ -720,8 +688,7 @@ fn line_bytes(buf: &mut [u8; LINE_CAP], tf: &TimedFrame) -> usize {
             pos += 2;
         }
     }
-    buf[pos] = b'\n';
-    pos + 1
+    pos
 }
 
 /// Where the formatters append bytes: a `Vec<u8>` or a fixed stack buffer.
@@ -1108,7 +1075,11 @@ mod tests {
     }
 
     #[test]
-    fn fast_writer_matches_format_line() {
+    /// `write_line`'s table-driven timestamp against [`format_timestamp`] (the general
+    /// `push_decimal` form, also its fallback after the year 2286), around every frame kind and
+    /// interface-name length. The frame text itself has one formatter (`frame_bytes`); its
+    /// literal expectations for each variant are in `tests/candump.rs`.
+    fn fast_timestamp_matches_format_timestamp() {
         let iface = |n: &str| IfaceName::new(n).unwrap_or_else(|| unreachable!());
         let data: Vec<u8> = (0..64u8).map(|i| i.wrapping_mul(37) ^ 0xA5).collect();
         let mut frames = Vec::new();
@@ -1137,7 +1108,11 @@ mod tests {
                 let name = ["can0", "vcan15", "a", "fifteen_bytes_x"][(k + i) % 4];
                 let tf = TimedFrame { time: Timestamp(t), iface: iface(name), frame };
                 let mut reference = Vec::new();
-                format_line(&mut reference, &tf);
+                format_timestamp(&mut reference, tf.time);
+                reference.push(b' ');
+                reference.extend_from_slice(tf.iface.as_str().as_bytes());
+                reference.push(b' ');
+                format_frame(&mut reference, &tf.frame);
                 reference.push(b'\n');
                 let mut fast = Vec::new();
                 write_line(&mut fast, &tf).unwrap_or_else(|_| unreachable!());
