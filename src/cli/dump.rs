@@ -721,11 +721,6 @@ fn load_catalogue(paths: &[PathBuf]) -> anyhow::Result<Catalogue> {
     })
 }
 
-/// True for the error a closed pipe gives (`dump … | head`).
-fn is_broken_pipe(e: &io::Error) -> bool {
-    e.kind() == io::ErrorKind::BrokenPipe
-}
-
 /// The standard output as an unbuffered file (a duplicate of descriptor 1): the printer
 /// buffers itself, so `Stdout`'s line buffering and locking would only add copies. Falls back
 /// to `Stdout` if the descriptor cannot be duplicated.
@@ -755,15 +750,12 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         _ => TimeMode::Absolute,
     };
     let mut p = Printer::new(stdout_sink(), dec, mode, args.csv);
-    let result = match (&args.log, &args.iface) {
+    // A closed output pipe (`dump … | head`) comes back as an `io::Error` of kind BrokenPipe;
+    // `main` ends quietly with 0 on it, as for every subcommand.
+    match (&args.log, &args.iface) {
         (Some(path), _) => dump_log(&mut p, path, args.skip_bad),
         (None, Some(iface)) => live::dump_live(&mut p, iface),
         (None, None) => Err(anyhow::Error::new(ExitError::new(super::EXIT_USAGE, "give an interface or --log FILE"))),
-    };
-    match result {
-        Ok(code) => Ok(code),
-        Err(e) if e.downcast_ref::<io::Error>().is_some_and(is_broken_pipe) => Ok(EXIT_OK),
-        Err(e) => Err(e),
     }
 }
 
