@@ -27,7 +27,7 @@
 //!   only an error for that frame. While down, writes fail with [`BusError::Down`] at once.
 
 use super::{Bus, BusError, BusEvent};
-use crate::frame::{CanId, FdFlags, Frame, IfaceName, TimedFrame, Timestamp};
+use crate::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp};
 use socketcan::{CanAnyFrame, EmbeddedFrame, Frame as _, Socket as _, SocketOptions};
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 use std::time::{Duration, SystemTime};
@@ -155,11 +155,22 @@ pub fn from_socketcan(f: &CanAnyFrame) -> Option<Frame> {
     }
 }
 
-fn sc_id(id: CanId) -> Option<socketcan::Id> {
-    Some(match id {
+/// Our data frame as a socketcan frame (the FD flags BRS and ESI carried over); `None` for
+/// remote and error frames, which the gateway and the simulator never send.
+pub fn to_socketcan(f: &Frame) -> Option<CanAnyFrame> {
+    if f.kind() != FrameKind::Data {
+        return None;
+    }
+    let id = match f.id() {
         CanId::Standard(r) => socketcan::Id::Standard(socketcan::StandardId::new(r)?),
         CanId::Extended(r) => socketcan::Id::Extended(socketcan::ExtendedId::new(r)?),
-    })
+    };
+    if f.is_fd() {
+        let flags = socketcan::id::FdFlags::from_bits_truncate(f.flags().0 & (FdFlags::BRS | FdFlags::ESI));
+        socketcan::CanFdFrame::with_flags(id, f.data(), flags).map(CanAnyFrame::Fd)
+    } else {
+        socketcan::CanDataFrame::new(id, f.data()).map(CanAnyFrame::Normal)
+    }
 }
 
 impl SocketCanBus {
@@ -358,23 +369,9 @@ impl Bus for SocketCanBus {
             return Err(BusError::Down(tf.iface));
         };
         let s = s.get_ref();
-        let f = &tf.frame;
-        let id = sc_id(f.id()).ok_or(BusError::NoSuchInterface(tf.iface))?;
-        let res = if f.is_fd() {
-            let mut flags = socketcan::id::FdFlags::empty();
-            if f.flags().brs() {
-                flags |= socketcan::id::FdFlags::BRS;
-            }
-            match socketcan::CanFdFrame::with_flags(id, f.data(), flags) {
-                Some(fd) => s.write_frame(&fd),
-                None => return Ok(()),
-            }
-        } else {
-            match socketcan::CanDataFrame::new(id, f.data()) {
-                Some(d) => s.write_frame(&d),
-                None => return Ok(()),
-            }
-        };
+        // Not representable (never for the gateway's own frames): nothing to send.
+        let Some(frame) = to_socketcan(&tf.frame) else { return Ok(()) };
+        let res = s.write_frame(&frame);
         match res {
             Ok(()) => Ok(()),
             Err(e) if matches!(e.raw_os_error(), Some(libc::ENETDOWN | libc::ENODEV | libc::ENXIO)) => {

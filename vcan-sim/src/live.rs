@@ -1,9 +1,11 @@
-//! Real-time output on SocketCAN: absolute-deadline pacing, frame conversion, assist input.
+//! Real-time output on SocketCAN: absolute-deadline pacing and assist input (frame conversion:
+//! `hodo_gateway::runtime::socketcan`, shared with the gateway).
 
 use super::{Args, Failure, EXIT_IO};
-use hodo_gateway::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame};
+use hodo_gateway::frame::{FrameKind, IfaceName, TimedFrame};
+use hodo_gateway::runtime::socketcan::{from_socketcan, to_socketcan};
 use hodo_gateway::sim::{Simulator, TruthSample};
-use socketcan::{CanAnyFrame, CanDataFrame, CanFdFrame, CanFdSocket, EmbeddedFrame, ExtendedId, Id, Socket, StandardId};
+use socketcan::{CanFdSocket, Socket};
 use std::io::{self, Write};
 use std::os::fd::AsRawFd;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -55,36 +57,6 @@ fn raise_send_buffer(sock: &CanFdSocket, bytes: libc::c_int) {
             (&bytes as *const libc::c_int).cast(),
             core::mem::size_of::<libc::c_int>() as libc::socklen_t,
         );
-    }
-}
-
-/// Our frame as a socketcan frame.
-pub fn to_socketcan(f: &Frame) -> Option<CanAnyFrame> {
-    let id: Id = match f.id() {
-        CanId::Standard(raw) => Id::Standard(StandardId::new(raw)?),
-        CanId::Extended(raw) => Id::Extended(ExtendedId::new(raw)?),
-    };
-    if f.kind() != FrameKind::Data {
-        return None;
-    }
-    if f.is_fd() {
-        let flags = socketcan::id::FdFlags::from_bits_truncate(f.flags().0 & (FdFlags::BRS | FdFlags::ESI));
-        CanFdFrame::with_flags(id, f.data(), flags).map(CanAnyFrame::Fd)
-    } else {
-        CanDataFrame::new(id, f.data()).map(CanAnyFrame::Normal)
-    }
-}
-
-/// A socketcan data frame as our frame (remote and error frames: `None`).
-pub fn from_socketcan(f: &CanAnyFrame) -> Option<Frame> {
-    let conv = |id: Id| match id {
-        Id::Standard(s) => CanId::Standard(s.as_raw()),
-        Id::Extended(e) => CanId::Extended(e.as_raw()),
-    };
-    match f {
-        CanAnyFrame::Normal(d) => Frame::classic(conv(d.id()), d.data()).ok(),
-        CanAnyFrame::Fd(d) => Frame::fd(conv(d.id()), d.data(), FdFlags(d.flags().bits() & (FdFlags::BRS | FdFlags::ESI))).ok(),
-        _ => None,
     }
 }
 
@@ -185,7 +157,8 @@ pub fn run(
         // Assist commands that arrived since the last sample (stamped with simulated time).
         if let (true, Some(g)) = (args.assist, gateway) {
             while let Ok(f) = buses[g].sock.read_frame() {
-                if let Some(frame) = from_socketcan(&f) {
+                // Data frames only: a remote or error frame carries no command.
+                if let Some(frame) = from_socketcan(&f).filter(|fr| fr.kind() == FrameKind::Data) {
                     sim.handle_frame(&TimedFrame { time: sim.now(), iface: opts.gateway_iface, frame });
                 }
             }
