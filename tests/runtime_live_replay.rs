@@ -8,7 +8,7 @@ use hodo_gateway::core::testkit::default_validated;
 use hodo_gateway::core::{Gateway, GatewayParams};
 use hodo_gateway::frame::{CanId, Frame, TimedFrame};
 use hodo_gateway::runtime::live::{self, Control, EndReason, LiveOptions};
-use hodo_gateway::runtime::mem::mem_bus;
+use hodo_gateway::runtime::mem::{mem_bus, MemPeer};
 use hodo_gateway::runtime::replay::{replay, ReplayOptions};
 use hodo_gateway::runtime::BusEvent;
 use hodo_gateway::sim::{Scenario, Simulator};
@@ -39,26 +39,19 @@ fn replay_bytes(params: &GatewayParams, log: &str) -> (Vec<u8>, hodo_gateway::co
     (out, *gw.stats())
 }
 
-/// Drive the live loop over the in-memory bus; `inject` may add events between frames.
-fn live_frames(params: &GatewayParams, frames: Vec<TimedFrame>, inject: impl Fn(usize) -> Option<BusEvent> + Send + 'static) -> (Vec<TimedFrame>, hodo_gateway::core::GatewayStats, live::LiveSummary) {
+/// Run the live loop over the in-memory bus while `script` drives its peer (frames, events,
+/// bus time); the script ends by closing the bus (`peer.close()`), which ends the loop (it
+/// then flushes the open cycles). Returns what the gateway wrote, its counters and summary.
+fn live_with<F>(params: &GatewayParams, script: impl FnOnce(MemPeer) -> F) -> (Vec<TimedFrame>, hodo_gateway::core::GatewayStats, live::LiveSummary)
+where
+    F: std::future::Future<Output = tokio::sync::mpsc::UnboundedReceiver<TimedFrame>> + Send + 'static,
+{
     let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().expect("runtime");
     rt.block_on(async move {
         let (mut bus, peer) = mem_bus(256);
         let (_ctl_tx, mut ctl_rx) = tokio::sync::mpsc::channel::<Control>(4);
         let mut gw = Gateway::new(params);
-        let sender = tokio::spawn(async move {
-            for (i, f) in frames.into_iter().enumerate() {
-                if let Some(ev) = inject(i) {
-                    peer.event(ev).await;
-                }
-                peer.send(f).await;
-                if i % 64 == 0 {
-                    tokio::task::yield_now().await;
-                }
-            }
-            // Closing the bus ends the live loop (which then flushes the open cycles).
-            peer.close()
-        });
+        let sender = tokio::spawn(script(peer));
         let opts = LiveOptions { stats_interval: None, ..LiveOptions::default() };
         let summary = live::run(&mut gw, &mut bus, &opts, &mut ctl_rx).await;
         let mut rx = sender.await.expect("sender");
@@ -68,6 +61,22 @@ fn live_frames(params: &GatewayParams, frames: Vec<TimedFrame>, inject: impl Fn(
             got.push(f);
         }
         (got, *gw.stats(), summary)
+    })
+}
+
+/// Drive the live loop over the in-memory bus; `inject` may add events between frames.
+fn live_frames(params: &GatewayParams, frames: Vec<TimedFrame>, inject: impl Fn(usize) -> Option<BusEvent> + Send + 'static) -> (Vec<TimedFrame>, hodo_gateway::core::GatewayStats, live::LiveSummary) {
+    live_with(params, |peer| async move {
+        for (i, f) in frames.into_iter().enumerate() {
+            if let Some(ev) = inject(i) {
+                peer.event(ev).await;
+            }
+            peer.send(f).await;
+            if i % 64 == 0 {
+                tokio::task::yield_now().await;
+            }
+        }
+        peer.close()
     })
 }
 
@@ -173,40 +182,25 @@ fn interface_down_flag_reaches_the_bus_after_up_and_cycles_resume() {
         f.time = hodo_gateway::frame::Timestamp::from_nanos(f.time.as_nanos() + 200 * period_ns);
         f
     }).collect();
-    let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().expect("runtime");
-    let (out, summary) = rt.block_on(async move {
-        let (mut bus, peer) = mem_bus(256);
-        let (_ctl_tx, mut ctl_rx) = tokio::sync::mpsc::channel::<Control>(4);
-        let mut gw = Gateway::new(&params);
-        let sender = tokio::spawn(async move {
-            for f in before {
-                peer.send(f).await;
-                tokio::task::yield_now().await;
-            }
-            peer.event(BusEvent::Down(iface)).await;
-            // time passes on the silent, down bus; the gateway handles its status deadlines
-            for k in 1..=200u64 {
-                peer.advance_to(hodo_gateway::frame::Timestamp::from_nanos(down_at + k * period_ns));
-                tokio::time::sleep(std::time::Duration::from_millis(1)).await;
-            }
-            peer.advance_to(hodo_gateway::frame::Timestamp::from_nanos(up_at));
-            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
-            peer.event(BusEvent::Up(iface)).await;
-            for f in after {
-                peer.send(f).await;
-                tokio::task::yield_now().await;
-            }
-            peer.close()
-        });
-        let opts = LiveOptions { stats_interval: None, ..LiveOptions::default() };
-        let summary = live::run(&mut gw, &mut bus, &opts, &mut ctl_rx).await;
-        let mut rx = sender.await.expect("sender");
-        drop(bus);
-        let mut got = Vec::new();
-        while let Some(f) = rx.recv().await {
-            got.push(f);
+    let (out, _, summary) = live_with(&params, |peer| async move {
+        for f in before {
+            peer.send(f).await;
+            tokio::task::yield_now().await;
         }
-        (got, summary)
+        peer.event(BusEvent::Down(iface)).await;
+        // time passes on the silent, down bus; the gateway handles its status deadlines
+        for k in 1..=200u64 {
+            peer.advance_to(hodo_gateway::frame::Timestamp::from_nanos(down_at + k * period_ns));
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+        }
+        peer.advance_to(hodo_gateway::frame::Timestamp::from_nanos(up_at));
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+        peer.event(BusEvent::Up(iface)).await;
+        for f in after {
+            peer.send(f).await;
+            tokio::task::yield_now().await;
+        }
+        peer.close()
     });
     assert_eq!(summary.down_events, 1);
     let m = v.gateway_db.message_by_name("GatewayStatus").expect("status");
