@@ -29,6 +29,9 @@
 //! `σ_p = ‖J‖_F √(Δ²/12 + σ_n²)` (the mean velocity errs by two position errors over the window).
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
+mod force_common;
+
+use force_common::{ROBUST_1KHZ_K0, ROBUST_1KHZ_TOML};
 use hodo_gateway::config::GatewayConfig;
 use hodo_gateway::core::{Gateway, GatewayParams};
 use hodo_gateway::force::lmi::{verify, GainCheckInput};
@@ -37,13 +40,8 @@ use hodo_gateway::model::{JointVector, STANDARD_GRAVITY};
 use hodo_gateway::runtime::feed_frame;
 use hodo_gateway::sim::{Scenario, SimOptions, Simulator};
 
-const CONFIG: &str = "\
-[force.robust]
-gains = [4000.0, -1.0]
-mass_min_kg = 10.0
-mass_max_kg = 50.0
-acceleration = \"numdiff\"
-numdiff_tau_s = 0.003
+/// `[force.assist]` of this test, after [`ROBUST_1KHZ_TOML`].
+const ASSIST: &str = "\
 [force.assist]
 enabled = true
 cycle_s = 9.0
@@ -54,8 +52,8 @@ max_rate_nm_per_s = [1e7, 1e7, 1e7]
 enable_timeout_s = 0.010
 ";
 
-/// K_0 of `CONFIG`.
-const K0: f64 = 4000.0;
+/// K_0 of the config.
+const K0: f64 = ROBUST_1KHZ_K0;
 /// Window of the averaged error (samples of 1 ms).
 const WINDOW: usize = 50;
 /// Encoder quantum (rad) and noise σ (rad) of the simulated VLX-60.
@@ -80,7 +78,7 @@ struct Run {
 }
 
 fn run(scenario: &str, secs: f64) -> (Run, hodo_gateway::force::GainReport) {
-    let cfg = GatewayConfig::parse(CONFIG, "load3.toml").expect("parse");
+    let cfg = GatewayConfig::parse(&format!("{ROBUST_1KHZ_TOML}{ASSIST}"), "load3.toml").expect("parse");
     let v = cfg.validate("load3.toml").expect("valid");
     let params = GatewayParams::from_validated(&v).expect("params");
     let report = verify(&GainCheckInput::from_params(&params.force.robust, None, Some(params.force.assist.estimation_s())));

@@ -17,6 +17,9 @@
 //! loop is closed.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
+mod force_common;
+
+use force_common::ROBUST_1KHZ_TOML;
 use hodo_gateway::config::GatewayConfig;
 use hodo_gateway::core::{Gateway, GatewayParams};
 use hodo_gateway::estimator::{EstimatorConfig, ObserverConfig, RobotConfig};
@@ -24,13 +27,8 @@ use hodo_gateway::model::ChainModel;
 use hodo_gateway::runtime::feed_frame;
 use hodo_gateway::sim::{Scenario, SimOptions, Simulator};
 
-const FORCE: &str = "\
-[force.robust]
-gains = [4000.0, -1.0]
-mass_min_kg = 10.0
-mass_max_kg = 50.0
-acceleration = \"numdiff\"
-numdiff_tau_s = 0.003
+/// `[force.assist]` of this test, after [`ROBUST_1KHZ_TOML`].
+const ASSIST: &str = "\
 [force.assist]
 enabled = true
 cycle_s = 0.010
@@ -147,8 +145,9 @@ fn report(name: &str, o: &Outcome) {
 /// motion driven by the commands.
 #[test]
 fn comanip_sim_and_gateway_close_the_assist_loop() {
-    let h = run(FORCE, false);
-    let a = run(FORCE, true);
+    let force = format!("{ROBUST_1KHZ_TOML}{ASSIST}");
+    let h = run(&force, false);
+    let a = run(&force, true);
     report("human alone (no assist)", &h);
     report("gateway assist Φ = 3, T = 10 ms", &a);
     assert_eq!(h.applied_fraction, 0.0, "without --assist the drive ignores the commands");
@@ -173,8 +172,9 @@ fn comanip_sim_and_gateway_close_the_assist_loop() {
 #[test]
 #[ignore = "assist amplification (Ψ = 7) does not settle at the gateway's 1 kHz; see the doc comment"]
 fn comanip_with_the_gateway_assist_reaches_the_set_point_better_and_desaturates_sooner() {
-    let h = run(FORCE, false);
-    let a = run(FORCE, true);
+    let force = format!("{ROBUST_1KHZ_TOML}{ASSIST}");
+    let h = run(&force, false);
+    let a = run(&force, true);
     report("human alone (no assist)", &h);
     report("gateway assist Φ = 3, T = 10 ms", &a);
     assert!(a.applied_fraction > 0.99, "the gateway commands every cycle");
