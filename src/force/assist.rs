@@ -11,6 +11,40 @@
 //! estimator from the frozen Cartesian estimate and the current `J` (torque form: the frozen
 //! `τ̂_E`).
 //!
+//! # Choosing T, T_0 and K_0 at 1 kHz
+//! The paper's example (`K_0 = 1e5`, `T = 10 ms`, `T_0 = 5 ms`) runs at 10 kHz, where the
+//! estimator settles in `T_s = 3 ms < T_0`. At the gateway's 1 kHz those numbers do not carry
+//! over; three constraints set the design (p = 1):
+//! 1. **Estimation loop.** In the estimation phase the robot applies `F̂ = −K_0 η − K_1 η̇`,
+//!    a velocity loop around the load with crossover `ω_c ≈ K_0/(m + K_1)`. The sample delay
+//!    (≈ 1.5 samples with the zero-order hold) and the drive's torque bandwidth `ω_d` cost
+//!    `1.5·dt·ω_c + atan(ω_c/ω_d)` of phase; at the lightest load `ω_c` is largest, so `K_0`
+//!    is bounded by `M_min + K_1`. For 10–50 kg, a 60 Hz torque drive and 1 ms:
+//!    `K_0 = 3500`, `K_1 = −1` gives `ω_c` = 390 s⁻¹ at 10 kg and, by this first-order
+//!    estimate, ≈ 10° of phase margin; `K_0 = 4500` has none and oscillates at the light end
+//!    (measured in `tests/sim_comanip.rs`). `K_0 = 3000` is calmer but settles too slowly at
+//!    50 kg (item 2): the human force saturates again after the first transient.
+//! 2. **T_0 against T_s.** The paper asks `T_0 > T_s`; its bound `T_s = 3·4/ρ` with
+//!    `ρ = 2 K_0/(M_max + K_1)` is 84 ms here (`check-config` prints it and "T_0 > T_s: NO"),
+//!    and the loop's own time constant gives `3 (m + K_1)/K_0` = 42 ms at 50 kg, 8 ms at 10 kg.
+//!    `T_0 = 25 ms` covers the mid range. A phase shorter than `T_s` is not fatal: the chain
+//!    resumes where it was frozen, so the estimate keeps converging across cycles (Theorem 4,
+//!    which `check-config` also checks, holds: ISS over the cycle), but while it converges
+//!    the average assist falls short of `Φ`.
+//! 3. **T small against the human.** The amplification phase is a delay of up to `T` in the
+//!    human's amplified position loop; at `T = 100 ms` the loop (human spring 1.6 kN/m at high
+//!    frequency, gain ×(1 + Φ)) goes unstable (measured with the in-process plant of `tests/assist_comanipulation.rs` at
+//!    1 ms). `T = 50 ms` (20 Hz, twenty times the 1 Hz
+//!    corner of the emulated operator) works.
+//!
+//! The acceleration feeding `η̇` should be the plain backward difference (`numdiff_tau_s = 0`):
+//! a low-pass there adds its lag to the loop of item 1. For p = 1, `η` is then the
+//! end-effector velocity (plus a constant) and the held estimate `K_0 η` carries the velocity
+//! noise `K_0 σ_v`, which the amplification multiplies by `Ψ`. The strategy therefore needs
+//! gyro-grade velocity (paper 002 uses 16-bit gyroscopes): 24-bit noise-free encoders work
+//! (`tests/sim_comanip.rs`: 0.96 mm final error vs 8.6 mm for the human alone); the VLX-60
+//! noise of 2.6e-5 rad does not (94 mm).
+//!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
 //! frame had `Enable = 1` and arrived no more than `enable_timeout_s` ago, the caller's inputs
