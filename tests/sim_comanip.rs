@@ -189,7 +189,7 @@ fn comanip_sim_and_gateway_close_the_assist_loop() {
 /// Paper 002's claim (Fig. 12–14), through the simulator at 1 kHz, for three seeds: with
 /// assistance the set point is reached more accurately (friction leaves the human alone with a
 /// steady-state error) and the human force leaves saturation sooner and spends less time there.
-/// Measured (seed 3): final error 0.96 mm vs 8.62 mm; first out of saturation at 0.141 s vs
+/// Measured (seed 3): final error 1.12 mm vs 8.62 mm; first out of saturation at 0.141 s vs
 /// 0.193 s; 0.141 s vs 0.193 s saturated in total.
 #[test]
 fn comanip_with_the_gateway_assist_reaches_the_set_point_better_and_desaturates_sooner() {

@@ -42,7 +42,7 @@
 //! end-effector velocity (plus a constant) and the held estimate `K_0 η` carries the velocity
 //! noise `K_0 σ_v`, which the amplification multiplies by `Ψ`. The strategy therefore needs
 //! gyro-grade velocity (paper 002 uses 16-bit gyroscopes): 24-bit noise-free encoders work
-//! (`tests/sim_comanip.rs`: 0.96 mm final error vs 8.6 mm for the human alone); the VLX-60
+//! (`tests/sim_comanip.rs`: 1.1 mm final error vs 8.6 mm for the human alone); the VLX-60
 //! noise of 2.6e-5 rad does not (94 mm).
 //!
 //! # Safety logic

@@ -62,7 +62,11 @@
 //! `m z² + (K_1 − m + K_0 dt) z − K_1` (p = 1), checked by [`super::lmi::GainReport`]. The
 //! output-then-update order would replace `K_1` by `K_1 − K_0 dt` and is unstable for the
 //! paper's gains at 10 kHz. While the assist mode is in its amplification phase the chain is
-//! frozen (`hold = true`, paper eq. 23: the estimate is kept constant).
+//! frozen (`hold = true`, paper eq. 23: the estimate is kept constant). The first step after a
+//! hold does not integrate either: its `w_k` describes the last interval of the amplification
+//! phase, in which `Ψ Jᵀ F̂_H` rather than `F̂` acted, so eq. 12 does not hold over it
+//! (integrating it would book that interval's velocity gain as force, a kick of
+//! `K_0·dt·w_k` at every phase change: 1 ms of the amplified motion at 1 kHz).
 //!
 //! # Per-cycle guarantees
 //! [`RobustState::step`] is allocation-free and never panics: non-finite inputs, a singular
@@ -327,6 +331,8 @@ pub struct RobustState {
     /// `eta[i][j] = η_j^(i)`.
     eta: [[f64; MAX_JOINTS]; MAX_ORDER],
     steps: u64,
+    /// The previous step held the chain (assist amplification phase).
+    held: bool,
 }
 
 /// Load terms `P_M = Jᵀ (J q̈ + J̇ q̇ − g_vec)` of a unit point mass at the end effector (N·m/kg),
@@ -368,7 +374,7 @@ fn finite3(v: &JointVector) -> bool {
 impl RobustState {
     /// Fresh state: null initial estimate (`η^(i) = 0`).
     pub fn new(_p: &RobustParams) -> Self {
-        Self { eta: [[0.0; MAX_JOINTS]; MAX_ORDER], steps: 0 }
+        Self { eta: [[0.0; MAX_JOINTS]; MAX_ORDER], steps: 0, held: false }
     }
 
     /// Steps run since the reset.
@@ -427,7 +433,7 @@ impl RobustState {
         }
         // Integrate over the interval the newest acceleration describes (update, then output).
         let mut eta = self.eta;
-        if !hold {
+        if !hold && !self.held {
             let dt = p.dt_s;
             for j in 0..ch {
                 for i in 0..p.order {
@@ -473,6 +479,7 @@ impl RobustState {
             return RobustOutput::default();
         }
         self.eta = eta;
+        self.held = hold;
         self.steps = self.steps.wrapping_add(1);
         out.valid = true;
         out.force_n = force;
@@ -603,6 +610,21 @@ mod tests {
         let mut st = RobustState::new(&pt);
         let o = st.step(&pt, &input, false);
         assert!(o.valid && !o.force_valid);
+    }
+
+    #[test]
+    fn the_chain_is_frozen_while_held_and_on_the_first_step_after() {
+        let p = RobustParams::paper_2link(1e-3).expect("valid");
+        let mut s = RobustState::new(&p);
+        let input = RobustInput { q: JointVector::new(0.5, 1.0, 0.0), dq: JointVector::zeros(), ddq: JointVector::new(1.0, 0.0, 0.0) };
+        let e1 = s.step(&p, &input, false).force_n;
+        assert!(e1[0] != 0.0 || e1[1] != 0.0, "an estimation step integrates");
+        for _ in 0..3 {
+            assert_eq!(s.step(&p, &input, true).force_n, e1, "held");
+        }
+        assert_eq!(s.step(&p, &input, false).force_n, e1, "w of the first step after the hold covers the amplification");
+        let e2 = s.step(&p, &input, false).force_n;
+        assert!(close(e2[0], 2.0 * e1[0], 1e-9) && close(e2[1], 2.0 * e1[1], 1e-9), "{e2:?} vs 2 × {e1:?}");
     }
 
     #[test]
