@@ -140,6 +140,8 @@ pub struct JointEstimate {
     pub momentum: f64,
     /// Accelerometer-derived acceleration, filtered.
     pub accelerometer: f64,
+    /// Accelerometer-derived acceleration before the low-pass (rad/s²).
+    pub accelerometer_raw: f64,
     /// Elastic joint torque (N·m).
     pub torque_nm: f64,
     /// GM-observer external torque (N·m).
@@ -940,6 +942,7 @@ impl EstimatorState {
         for i in 0..n {
             if let Some(a) = acc[i] {
                 raw[i][CH_ACCEL] = Some(a);
+                out.joints[i].accelerometer_raw = a;
                 out.joints[i].valid.accelerometer = true;
             }
         }

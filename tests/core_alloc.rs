@@ -2,7 +2,11 @@
 //! pipeline, including junk frames of every class. The shared counting global allocator
 //! (`tests/support/counting_alloc.rs`) counts the allocations of this test's thread only.
 
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+use hodo_gateway::config::{GatewayConfig, ValidatedConfig};
 use hodo_gateway::core::testkit::{default_validated, SensorFrames};
+use hodo_gateway::force::VelocitySource;
 use hodo_gateway::core::{Gateway, GatewayParams};
 use hodo_gateway::frame::{CanId, Frame, TimedFrame, Timestamp};
 use hodo_gateway::runtime::feed_frame;
@@ -11,7 +15,20 @@ mod counting_alloc;
 
 #[test]
 fn steady_state_cycles_do_not_allocate() {
-    let v = default_validated();
+    steady_state_cycles_do_not_allocate_with(default_validated());
+}
+
+/// The same with the robust estimator on the accelerometer-aided velocity and assist enabled
+/// in config (no enable frame: the assist logic runs and inhibits).
+#[test]
+fn steady_state_cycles_with_aided_velocity_and_assist_do_not_allocate() {
+    let mut cfg = GatewayConfig::embedded_default().expect("default");
+    cfg.force.robust.velocity = VelocitySource::AccelerometerAided;
+    cfg.force.assist.enabled = true;
+    steady_state_cycles_do_not_allocate_with(cfg.validate("aided.toml").expect("valid"));
+}
+
+fn steady_state_cycles_do_not_allocate_with(v: ValidatedConfig) {
     let params = GatewayParams::from_validated(&v).expect("params");
     let sf = SensorFrames::new(&v);
     let mut gw = Gateway::new(&params);

@@ -1,11 +1,10 @@
 //! The per-frame decode, encode and format paths do not allocate (counting global allocator).
 
 use hodo_gateway::dbc::{Database, SignalId};
-use std::sync::atomic::Ordering;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
-use counting_alloc::{ALLOCS, ARMED};
+use counting_alloc::ARMED;
 
 #[test]
 fn decode_and_encode_do_not_allocate() {
@@ -38,6 +37,6 @@ fn decode_and_encode_do_not_allocate() {
         gateway.fmt_cantools(&f, false, &mut text).unwrap();
     }
     ARMED.with(|a| a.set(false));
-    assert_eq!(ALLOCS.load(Ordering::Relaxed), 0, "allocations in the per-frame path");
+    assert_eq!(counting_alloc::count(), 0, "allocations in the per-frame path");
     assert!(acc_sum.is_finite());
 }

@@ -1,19 +1,18 @@
 //! The per-cycle paths of `hodo_gateway::force` (robust estimator, numerical differentiation,
-//! NDOB, assist plan/command, operator) do not allocate (counting global allocator) and never
+//! aided velocity, NDOB, assist plan/command, operator) do not allocate (counting global allocator) and never
 //! panic, on seeded random inputs including NaN, ±∞, huge values and singular configurations.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 use hodo_gateway::force::{
-    AssistParams, AssistState, AssistTorques, EtaForm, NdobParams, NdobState, NumDiff, NumDiffParams, Operator, OperatorParams, RobustInput, RobustParams, RobustState,
+    AidedVelocity, AidedVelocityParams, AssistParams, AssistState, AssistTorques, EtaForm, NdobParams, NdobState, NumDiff, NumDiffParams, Operator, OperatorParams, RobustInput, RobustParams, RobustState,
 };
 use hodo_gateway::frame::Timestamp;
 use hodo_gateway::model::{ChainModel, JointVector};
 use rand::{RngExt, SeedableRng};
-use std::sync::atomic::Ordering;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
-use counting_alloc::{ALLOCS, ARMED};
+use counting_alloc::ARMED;
 
 fn wild(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
     match rng.random_range(0..10u32) {
@@ -51,8 +50,10 @@ fn per_cycle_paths_do_not_allocate_or_panic() {
     let mut diff = NumDiff::new();
     let mut assist = AssistState::new();
     let mut human = Operator::new();
+    let avp = AidedVelocityParams::from_bandwidth(3.0, 1e-3).expect("valid");
+    let mut aided = AidedVelocity::new();
     let mut valid_outputs = 0usize;
-    ALLOCS.store(0, Ordering::Relaxed);
+    counting_alloc::reset();
     ARMED.with(|a| a.set(true));
     for k in 0..20_000u64 {
         let tame = rng.random_range(0..4u32) != 0;
@@ -80,6 +81,8 @@ fn per_cycle_paths_do_not_allocate_or_panic() {
             assert!(cmd.torque_nm.iter().all(|x| x.is_finite()));
             assert!(cmd.active || cmd.torque_nm == [0.0; 3]);
         }
+        let v = aided.step(&avp, q[0], (rng.random_range(0..4u32) != 0).then_some(ddq[0]), dq[0]);
+        assert!(v.is_finite() || !dq[0].is_finite(), "aided velocity {v} from q {} a {} dq {}", q[0], ddq[0], dq[0]);
         let tau = vec3(&mut rng, tame);
         let o = ns.step(&ndob, &q, &dq, &tau);
         assert!(!o.valid || o.disturbance_nm.iter().all(|x| x.is_finite()));
@@ -87,7 +90,7 @@ fn per_cycle_paths_do_not_allocate_or_panic() {
         assert!(f.force_n.iter().all(|x| x.is_finite() && x.abs() <= 250.0));
     }
     ARMED.with(|a| a.set(false));
-    let allocs = ALLOCS.load(Ordering::Relaxed);
+    let allocs = counting_alloc::count();
     println!("60000 estimator steps ({valid_outputs} valid), 20000 NDOB/assist/operator steps: {allocs} allocations");
     assert_eq!(allocs, 0);
     assert!(valid_outputs > 10_000);

@@ -8,15 +8,15 @@
 //!
 //! The gateway runs at 1 kHz (the paper's example runs at 10 kHz), so the strategy is the
 //! 1 kHz design of `force::assist` ("Choosing T, T_0 and K_0 at 1 kHz"): `K_0 = 3500`,
-//! `K_1 = −1`, q̈ by plain backward difference, `T = 50 ms`, `T_0 = 25 ms`, `Φ = 3` (the
+//! `K_1 = −1`, q̈ by plain backward difference of the velocity, `T = 50 ms`, `T_0 = 25 ms`, `Φ = 3` (the
 //! paper's `Ψ = 7`). The paper's own `T = 10 ms`, `T_0 = 5 ms` needs its 10 kHz estimator
-//! (`T_s = 3 ms`); at 1 kHz it does not settle (measured: 106 mm final error).
+//! (`T_s = 3 ms`); at 1 kHz it does not settle (measured: 339 mm final error).
 //!
-//! Sensing: the `comanip` scenario's link encoders are 24-bit and noise-free, standing in for
-//! the paper's 16-bit gyroscopes (the bus carries no velocity). With the VLX-60 noise of the
-//! rehabilitation-robot scenarios (2.6e-5 rad) the amplified estimate `Ψ K_0 η` carries
-//! `Ψ K_0 σ_v` ≈ 0.5 kN of noise and the assisted loop does not settle (measured: 94 mm final
-//! error vs 8.6 mm for the human alone): see the note on issue #7.
+//! Sensing: the scenario's sensors are those of every other scenario (VLX-60 link encoders,
+//! 18-bit with 2.6e-5 rad noise; PCB 356A01 accelerometers). The paper measures velocity with
+//! gyroscopes; the bus carries none, and the backward difference of the encoders is far too
+//! noisy for the amplified estimate `Ψ K_0 η` (≈ 0.5 kN of noise: the loop does not settle).
+//! The gateway therefore runs its accelerometer-aided velocity (`force::velocity`, 3 Hz).
 //!
 //! Two runs per seed: without assist (the simulator ignores the commands; the drive applies
 //! no torque, the human alone moves the load against friction) and with assist.
@@ -39,6 +39,8 @@ mass_min_kg = 10.0
 mass_max_kg = 50.0
 acceleration = \"numdiff\"
 numdiff_tau_s = 0.0
+velocity = \"accelerometer_aided\"
+velocity_bandwidth_hz = 3.0
 
 [force.assist]
 enabled = true
@@ -49,9 +51,6 @@ max_torque_nm = [2000.0, 2000.0, 2000.0]
 max_rate_nm_per_s = [1e7, 1e7, 1e7]
 enable_timeout_s = 0.010
 ";
-
-/// Link-encoder resolution of the `comanip` scenario (counts/turn).
-const COMANIP_ENCODER_COUNTS: u32 = 1 << 24;
 
 const SECS: f64 = 8.0;
 
@@ -66,8 +65,6 @@ fn gateway_params(force: &str) -> GatewayParams {
     est.joints.truncate(2);
     for j in &mut est.joints {
         j.stiffness_nm_per_rad = 1e5;
-        j.motor_encoder.resolution_counts = COMANIP_ENCODER_COUNTS;
-        j.link_encoder.resolution_counts = COMANIP_ENCODER_COUNTS;
     }
     est.observer = ObserverConfig::defaults_for(2);
     cfg.estimator = Some(est);
@@ -189,8 +186,11 @@ fn comanip_sim_and_gateway_close_the_assist_loop() {
 /// Paper 002's claim (Fig. 12–14), through the simulator at 1 kHz, for three seeds: with
 /// assistance the set point is reached more accurately (friction leaves the human alone with a
 /// steady-state error) and the human force leaves saturation sooner and spends less time there.
-/// Measured (seed 3): final error 1.12 mm vs 8.62 mm; first out of saturation at 0.141 s vs
-/// 0.193 s; 0.141 s vs 0.193 s saturated in total.
+/// Measured (seed 3): final error 2.41 mm vs 8.62 mm; first out of saturation at 0.147 s vs
+/// 0.193 s; mean |F_H| 11.0 N vs 10.8 N.
+///
+/// And why the aided velocity: with the encoder velocity alone the same design does not
+/// settle.
 #[test]
 fn comanip_with_the_gateway_assist_reaches_the_set_point_better_and_desaturates_sooner() {
     for seed in [1, 2, 3] {
@@ -200,8 +200,14 @@ fn comanip_with_the_gateway_assist_reaches_the_set_point_better_and_desaturates_
         report(&format!("seed {seed}: gateway assist Φ = 3"), &a);
         assert!(a.applied_fraction > 0.99, "the gateway commands every cycle");
         assert!(h.final_error_m > 2e-3, "{}", h.final_error_m);
-        assert!(a.final_error_m < 0.25 * h.final_error_m, "seed {seed}: {} vs {}", a.final_error_m, h.final_error_m);
+        assert!(a.final_error_m < 0.4 * h.final_error_m, "seed {seed}: {} vs {}", a.final_error_m, h.final_error_m);
         assert!(a.first_desaturated_s < 0.85 * h.first_desaturated_s, "seed {seed}: {} vs {}", a.first_desaturated_s, h.first_desaturated_s);
         assert!(a.saturated_s < h.saturated_s, "seed {seed}: {} vs {}", a.saturated_s, h.saturated_s);
     }
+    let encoder_only = COMANIP_1KHZ_TOML.replace("velocity = \"accelerometer_aided\"", "velocity = \"encoder\"");
+    assert_ne!(encoder_only, COMANIP_1KHZ_TOML);
+    let h = run(COMANIP_1KHZ_TOML, false, 3);
+    let e = run(&encoder_only, true, 3);
+    report("seed 3: assist, encoder velocity", &e);
+    assert!(e.final_error_m > h.final_error_m, "encoder velocity: {} vs {}", e.final_error_m, h.final_error_m);
 }

@@ -102,6 +102,13 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         if !s.ends_with('\n') {
             s.push('\n');
         }
+        let _ = match force.velocity {
+            hodo_gateway::force::VelocitySource::Encoder => writeln!(s, "  velocity: encoder (backward difference of the link angle)"),
+            hodo_gateway::force::VelocitySource::AccelerometerAided => {
+                let (l1, l2) = force.aided_velocity.gains();
+                writeln!(s, "  velocity: accelerometer_aided, f_c = {} Hz (l_1 = {l1:.6e}, l_2 = {l2:.6e} 1/s)", force.aided_velocity.bandwidth_hz())
+            }
+        };
         if !r.all_ok() {
             failed.push("robust force gains fail the Theorem 2 check".into());
         }

@@ -98,7 +98,7 @@ pub use histogram::LatencyHistogram;
 use crate::config::{ConfigError, ValidatedConfig};
 use crate::dbc::{crc::crc8_j1850, Database, EncodeError, Message, MessageEncoder, SignalId};
 use crate::estimator::{AccelSample, CycleInput, CycleOutput, EncoderSample, EstimatorParams, EstimatorState};
-use crate::force::{AssistState, AssistTorques, ForceParams, NumDiff, RobustInput, RobustState};
+use crate::force::{AidedVelocity, AssistState, AssistTorques, ForceParams, NumDiff, RobustInput, RobustState, VelocitySource};
 use crate::frame::{CanId, FrameKind, IfaceName, TimedFrame, Timestamp};
 use crate::model::MAX_JOINTS;
 
@@ -664,6 +664,7 @@ struct ForceChannel {
     robust: RobustState,
     assist: AssistState,
     numdiff: NumDiff,
+    aided: [AidedVelocity; MAX_JOINTS],
 }
 
 /// The sans-IO gateway state machine (see the module doc).
@@ -699,7 +700,7 @@ impl Gateway<PipelineEstimator> {
         let mut gw = Self::with_estimator(&params.core, PipelineEstimator::new(&params.estimator));
         if params.force.robust_enabled {
             let p = params.force.clone();
-            gw.force = Some(ForceChannel { robust: RobustState::new(&p.robust), assist: AssistState::new(), numdiff: NumDiff::new(), p });
+            gw.force = Some(ForceChannel { robust: RobustState::new(&p.robust), assist: AssistState::new(), numdiff: NumDiff::new(), aided: [AidedVelocity::new(); MAX_JOINTS], p });
         }
         gw
     }
@@ -1053,9 +1054,17 @@ impl<E: CycleEstimator> Gateway<E> {
             let mut dq = crate::model::JointVector::zeros();
             let mut hodo = crate::model::JointVector::zeros();
             for j in 0..n.min(3) {
-                q[j] = out.joints[j].q_rad;
-                dq[j] = out.joints[j].dq_rad_s;
-                hodo[j] = out.joints[j].hodo;
+                let e = &out.joints[j];
+                q[j] = e.q_rad;
+                dq[j] = e.dq_rad_s;
+                hodo[j] = e.hodo;
+                if fc.p.velocity == VelocitySource::AccelerometerAided {
+                    if inputs_ok {
+                        dq[j] = fc.aided[j].step(&fc.p.aided_velocity, q[j], e.valid.accelerometer.then_some(e.accelerometer_raw), dq[j]);
+                    } else {
+                        fc.aided[j] = AidedVelocity::new();
+                    }
+                }
             }
             let nd = fc.numdiff.step(&fc.p.numdiff, &dq);
             let ddq = match fc.p.acceleration {

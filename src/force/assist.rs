@@ -41,9 +41,11 @@
 //! a low-pass there adds its lag to the loop of item 1. For p = 1, `η` is then the
 //! end-effector velocity (plus a constant) and the held estimate `K_0 η` carries the velocity
 //! noise `K_0 σ_v`, which the amplification multiplies by `Ψ`. The strategy therefore needs
-//! gyro-grade velocity (paper 002 uses 16-bit gyroscopes): 24-bit noise-free encoders work
-//! (`tests/sim_comanip.rs`: 1.1 mm final error vs 8.6 mm for the human alone); the VLX-60
-//! noise of 2.6e-5 rad does not (94 mm).
+//! gyro-grade velocity (paper 002 uses 16-bit gyroscopes). The backward difference of the
+//! VLX-60 encoders (σ_v ≈ 0.03 rad/s) is not: the assisted loop does not settle (60 mm final
+//! error vs 8.6 mm for the human alone). The accelerometer-aided velocity of
+//! [`super::velocity`] (`force.robust.velocity = "accelerometer_aided"`, 3 Hz) is:
+//! `tests/sim_comanip.rs` reaches 2.0–2.4 mm with the same sensors.
 //!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`

@@ -10,6 +10,7 @@
 //! - [`ndob`]: Chen et al. (2000) nonlinear disturbance observer with a nominal load.
 //! - [`assist`]: Sec. 4 estimation/amplification cycle with enable, validity, torque and rate
 //!   limits, as a pure state machine.
+//! - [`velocity`]: accelerometer-aided joint velocity (encoder + 356A01 fusion) for the assist.
 //! - [`operator`]: the emulated human operator of Sec. 5.2 (for the simulator and tests).
 //!
 //! [`ForceConfig`] is the serde (TOML) form, validated once by [`ForceParams::from_config`]
@@ -44,6 +45,7 @@ pub mod lmi;
 pub mod ndob;
 pub mod operator;
 pub mod robust;
+pub mod velocity;
 
 use crate::model::{ChainModel, MAX_JOINTS};
 
@@ -52,6 +54,7 @@ pub use lmi::{GainCheckInput, GainReport};
 pub use ndob::{NdobOutput, NdobParams, NdobState};
 pub use operator::{Operator, OperatorOutput, OperatorParams};
 pub use robust::{EtaForm, LoadGravity, NumDiff, NumDiffParams, RobustInput, RobustOutput, RobustParams, RobustState};
+pub use velocity::{AidedVelocity, AidedVelocityParams};
 
 /// Largest supported estimator order `p`.
 pub const MAX_ORDER: usize = 4;
@@ -84,6 +87,18 @@ pub enum AccelSource {
     Numdiff,
 }
 
+/// Source of the joint velocities fed to the estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VelocitySource {
+    /// The estimation core's encoder velocity (backward difference of the link angle).
+    #[default]
+    Encoder,
+    /// Link angle fused with the accelerometer-derived acceleration ([`velocity`]): the
+    /// low-noise velocity the assist mode needs with real encoders.
+    AccelerometerAided,
+}
+
 /// `[force.robust]`.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -102,6 +117,10 @@ pub struct RobustConfig {
     pub acceleration: AccelSource,
     /// Low-pass time constant after numerical differentiation (s), 0 = none.
     pub numdiff_tau_s: f64,
+    /// `encoder` or `accelerometer_aided`.
+    pub velocity: VelocitySource,
+    /// Bandwidth `f_c` of the accelerometer-aided velocity observer (Hz).
+    pub velocity_bandwidth_hz: f64,
     /// Damping of the least-squares `J^{-T}` (m).
     pub damping_m: f64,
     /// Include the model's joint friction in `τ_lin`.
@@ -123,6 +142,8 @@ impl Default for RobustConfig {
             mass_max_kg: 15.0,
             acceleration: AccelSource::Hodo,
             numdiff_tau_s: 0.0,
+            velocity: VelocitySource::Encoder,
+            velocity_bandwidth_hz: 3.0,
             damping_m: 0.0,
             model_friction: false,
             load_gravity: LoadGravity::InEstimate,
@@ -206,6 +227,10 @@ pub struct ForceParams {
     pub acceleration: AccelSource,
     /// Numerical differentiation (used when `acceleration = numdiff`).
     pub numdiff: NumDiffParams,
+    /// Velocity source.
+    pub velocity: VelocitySource,
+    /// Accelerometer-aided velocity observer (used when `velocity = accelerometer_aided`).
+    pub aided_velocity: AidedVelocityParams,
     /// NDOB baseline, when enabled.
     pub ndob: Option<NdobParams>,
     /// Assist mode.
@@ -231,13 +256,14 @@ impl ForceParams {
             .with_model_friction(r.model_friction)
             .with_load_gravity(r.load_gravity);
         let numdiff = NumDiffParams::new(dt_s, r.numdiff_tau_s)?;
+        let aided_velocity = AidedVelocityParams::from_bandwidth(r.velocity_bandwidth_hz, dt_s)?;
         let ndob = if cfg.ndob.enabled { Some(NdobParams::new(*model, cfg.ndob.nominal_load_kg, cfg.ndob.gain_per_s, dt_s)?) } else { None };
         let a = &cfg.assist;
         let assist = AssistParams::new(a.enabled, a.cycle_s, a.estimation_s, a.phi, a.max_torque_nm, a.max_rate_nm_per_s, a.enable_timeout_s, dt_s, model.joints())?;
         if a.enabled && !r.enabled {
             return Err(ForceParamError::new("force.assist.enabled", "assist needs force.robust.enabled = true"));
         }
-        Ok(Self { robust_enabled: r.enabled, robust, acceleration: r.acceleration, numdiff, ndob, assist, rho_target: r.rho_target })
+        Ok(Self { robust_enabled: r.enabled, robust, acceleration: r.acceleration, numdiff, velocity: r.velocity, aided_velocity, ndob, assist, rho_target: r.rho_target })
     }
 
     /// Defaults for the built-in rehabilitation robot at 1 kHz.

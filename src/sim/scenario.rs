@@ -547,15 +547,8 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.trajectory = TrajectorySpec { q0_rad: vec![core::f64::consts::FRAC_PI_4, -core::f64::consts::FRAC_PI_4], lift_joints: vec![], ..TrajectorySpec::default() };
             s.load = LoadSpec { law: LoadLaw::Exponential, base_kg: 10.0, amplitude_kg: 40.0, tau_s: 2.0, period_s: 0.5, nominal_kg: 0.0 };
             s.operator.enabled = true;
-            // Paper 002 measures velocity with 16-bit gyroscopes; the bus carries only encoder
-            // counts, so the gateway differentiates them. Gyro-grade velocity needs 24-bit
-            // (the DBC's full `Count` width), noise-free link encoders: a 1 ms velocity
-            // quantum of 2π/2²⁴/1 ms = 3.7e-4 rad/s. The assist amplifies the estimate
-            // `K_0 η` (η = the end-effector velocity for p = 1) by Ψ = 7, so encoder noise
-            // is amplified K_0 Ψ-fold: with the VLX-60 noise of the other scenarios
-            // (2.6e-5 rad) the assisted loop does not settle (see tests/sim_comanip.rs).
-            s.sensors.encoder_resolution = 1 << 24;
-            s.sensors.encoder_noise_rad = 0.0;
+            // Sensors as every other scenario (VLX-60, 356A01): the gateway's assist runs on
+            // its accelerometer-aided velocity (tests/sim_comanip.rs).
         }
         _ => return None,
     }

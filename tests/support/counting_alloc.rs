@@ -2,28 +2,27 @@
 //! include it with `#[path = "support/counting_alloc.rs"] mod counting_alloc;`.
 //!
 //! It forwards to the system allocator and counts allocations made on a thread while that
-//! thread is armed (`ARMED`), so the test harness's own threads do not disturb the count.
+//! thread is armed (`ARMED`), in a per-thread counter, so neither the test harness's own
+//! threads nor another armed test running in parallel disturb the count.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The allocator.
 pub struct Counting;
 
-/// Allocations counted while armed.
-pub static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
 thread_local! {
     /// Whether allocations on this thread are counted.
     pub static ARMED: Cell<bool> = const { Cell::new(false) };
+    /// Allocations counted on this thread while armed.
+    pub static ALLOCS: Cell<usize> = const { Cell::new(0) };
 }
 
 // SAFETY: forwards to the system allocator; only counts.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
         if ARMED.with(|a| a.get()) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
+            ALLOCS.with(|n| n.set(n.get() + 1));
         }
         // SAFETY: same contract as ours.
         unsafe { System.alloc(l) }
@@ -40,9 +39,21 @@ static A: Counting = Counting;
 /// Run `f` armed; returns its result and the number of allocations it made on this thread.
 #[allow(dead_code)]
 pub fn armed<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    let before = ALLOCS.load(Ordering::Relaxed);
+    let before = ALLOCS.with(|n| n.get());
     ARMED.with(|a| a.set(true));
     let r = f();
     ARMED.with(|a| a.set(false));
-    (r, ALLOCS.load(Ordering::Relaxed) - before)
+    (r, ALLOCS.with(|n| n.get()) - before)
+}
+
+/// Allocations counted on this thread so far.
+#[allow(dead_code)]
+pub fn count() -> usize {
+    ALLOCS.with(|n| n.get())
+}
+
+/// Reset this thread's count.
+#[allow(dead_code)]
+pub fn reset() {
+    ALLOCS.with(|n| n.set(0));
 }
