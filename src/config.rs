@@ -11,7 +11,7 @@
 
 use crate::dbc::{Database, DbcError, BUILTIN_DBC};
 use crate::estimator::{EstimatorConfig, EstimatorParams, ParamError};
-use crate::force::{ForceConfig, ForceParamError, ForceParams};
+use crate::force::{ForceConfig, ForceParamError, ForceParams, VelocitySource};
 use crate::frame::IfaceName;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -453,8 +453,22 @@ impl ValidatedConfig {
     }
 
     /// Validate `[force]` for the estimator's robot model and sample period.
+    ///
+    /// `force.robust.velocity = "accelerometer_aided"` on a robot with gravity in its plane
+    /// needs `estimator.accelerometer.gravity_compensation = true`: the 356A01 is AC-coupled,
+    /// so without the compensation the changing gravity projection reaches the fused velocity
+    /// as an acceleration bias of several rad/s² (measured on `load3`) and the loop diverges.
     pub fn force_params(&self, estimator: &EstimatorParams) -> Result<ForceParams, ConfigError> {
-        ForceParams::from_config(&self.config.force, &estimator.model, estimator.dt_s).map_err(|source| ConfigError::Force { origin: self.origin.clone(), source })
+        let err = |source| ConfigError::Force { origin: self.origin.clone(), source };
+        let r = &self.config.force.robust;
+        let g = estimator.model.gravity();
+        if r.enabled && r.velocity == VelocitySource::AccelerometerAided && (g[0] != 0.0 || g[1] != 0.0) && !estimator.gravity_compensation {
+            return Err(err(ForceParamError::new(
+                "force.robust.velocity",
+                "accelerometer_aided needs estimator.accelerometer.gravity_compensation = true on a robot with gravity in its plane (the 356A01 is AC-coupled: the changing gravity projection would bias the velocity)",
+            )));
+        }
+        ForceParams::from_config(&self.config.force, &estimator.model, estimator.dt_s).map_err(err)
     }
 }
 
@@ -469,6 +483,23 @@ pub fn load_validated(path: Option<&Path>) -> Result<ValidatedConfig, ConfigErro
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn aided_velocity_with_gravity_needs_the_gravity_compensation() {
+        let check = |gc: bool| {
+            let mut c = GatewayConfig::default();
+            c.force.robust.velocity = VelocitySource::AccelerometerAided;
+            let mut e = EstimatorConfig::rehab_default();
+            e.accelerometer.gravity_compensation = gc;
+            c.estimator = Some(e);
+            let v = c.validate("aided.toml").map_err(|e| e.to_string())?;
+            let est = v.estimator_params().map_err(|e| e.to_string())?;
+            v.force_params(&est).map(|_| ()).map_err(|e| e.to_string())
+        };
+        let e = check(false).expect_err("the rehabilitation robot has gravity in its plane");
+        assert!(e.contains("force.robust.velocity") && e.contains("gravity_compensation"), "{e}");
+        assert_eq!(check(true), Ok(()));
+    }
 
     #[test]
     fn embedded_default_equals_serde_defaults() {

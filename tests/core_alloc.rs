@@ -24,6 +24,9 @@ fn steady_state_cycles_do_not_allocate() {
 fn steady_state_cycles_with_aided_velocity_and_assist_do_not_allocate() {
     let mut cfg = GatewayConfig::embedded_default().expect("default");
     cfg.force.robust.velocity = VelocitySource::AccelerometerAided;
+    let mut est = hodo_gateway::estimator::EstimatorConfig::rehab_default();
+    est.accelerometer.gravity_compensation = true;
+    cfg.estimator = Some(est);
     cfg.force.assist.enabled = true;
     steady_state_cycles_do_not_allocate_with(cfg.validate("aided.toml").expect("valid"));
 }

@@ -33,6 +33,8 @@ mod force_common;
 
 use force_common::{ROBUST_1KHZ_K0, ROBUST_1KHZ_TOML};
 use hodo_gateway::config::GatewayConfig;
+use hodo_gateway::estimator::EstimatorConfig;
+use hodo_gateway::force::VelocitySource;
 use hodo_gateway::core::{Gateway, GatewayParams};
 use hodo_gateway::force::lmi::{verify, GainCheckInput};
 use hodo_gateway::force::robust::jacobian_inv_t;
@@ -77,8 +79,24 @@ struct Run {
     max_jacobian_m: f64,
 }
 
-fn run(scenario: &str, secs: f64) -> (Run, hodo_gateway::force::GainReport) {
-    let cfg = GatewayConfig::parse(&format!("{ROBUST_1KHZ_TOML}{ASSIST}"), "load3.toml").expect("parse");
+/// Velocity fed to the robust estimator.
+#[derive(Clone, Copy, PartialEq)]
+enum Velocity {
+    /// The encoder velocity (backward difference of the VLX-60 link angles).
+    Encoder,
+    /// `force.robust.velocity = "accelerometer_aided"`, with the accelerometers' gravity
+    /// compensation this vertical-plane robot needs.
+    Aided,
+}
+
+fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_gateway::force::GainReport) {
+    let mut cfg = GatewayConfig::parse(&format!("{ROBUST_1KHZ_TOML}{ASSIST}"), "load3.toml").expect("parse");
+    if velocity == Velocity::Aided {
+        cfg.force.robust.velocity = VelocitySource::AccelerometerAided;
+        let mut est = EstimatorConfig::rehab_default();
+        est.accelerometer.gravity_compensation = true;
+        cfg.estimator = Some(est);
+    }
     let v = cfg.validate("load3.toml").expect("valid");
     let params = GatewayParams::from_validated(&v).expect("params");
     let report = verify(&GainCheckInput::from_params(&params.force.robust, None, Some(params.force.assist.estimation_s())));
@@ -168,7 +186,7 @@ fn end_effector(len: &[f64; 3], theta: &[f64; 3]) -> [f64; 2] {
 
 #[test]
 fn load3_closed_loop_force_error_within_the_iss_bound() {
-    let (r, rep) = run("load3", 4.0);
+    let (r, rep) = run("load3", 4.0, Velocity::Encoder);
     println!("{rep}");
     assert!(rep.all_ok(), "gains must pass the check for 10–50 kg at 1 kHz");
     let sup_udot = 20.0 * std::f64::consts::PI + 20.0 * STANDARD_GRAVITY;
@@ -209,7 +227,7 @@ fn load3_closed_loop_force_error_within_the_iss_bound() {
 fn load3_sawtooth_stays_bounded() {
     // Sawtooth mass (Fig. 10): each 40 kg jump is a new transient; the estimate stays bounded
     // and the robot keeps the load.
-    let (r, _) = run("load3-sawtooth", 3.0);
+    let (r, _) = run("load3-sawtooth", 3.0, Velocity::Encoder);
     println!(
         "load3-sawtooth: max |F̂_E − (F + m g − J^-T τ_f)| = {:.1} N (jumps of 392 N in the weight), rms {:.2} N, drift {:.0} mm (creep bound {:.0} mm)",
         r.max_err,
@@ -222,5 +240,33 @@ fn load3_sawtooth_stays_bounded() {
     // settles (no overshoot beyond the step plus the noise).
     let jump = 40.0 * STANDARD_GRAVITY;
     assert!(r.max_err.is_finite() && r.max_err < 1.25 * jump, "{}", r.max_err);
+    assert!(r.max_drift_m <= 1.2 * r.creep_m, "drift {} m vs creep {} m", r.max_drift_m, r.creep_m);
+}
+
+/// The accelerometer-aided velocity (`force::velocity`) takes the encoder noise out of the
+/// per-sample estimate: `K_0 η` no longer carries `K_0 σ_v`. Measured: per sample max 3.4 N,
+/// rms 1.1 N (encoder velocity: 74 N, 20 N); the 50 ms mean stays within the same bound.
+#[test]
+fn load3_aided_velocity_takes_the_encoder_noise_out_of_the_estimate() {
+    let (enc, _) = run("load3", 4.0, Velocity::Encoder);
+    let (r, rep) = run("load3", 4.0, Velocity::Aided);
+    println!(
+        "load3, aided velocity: per sample max {:.2} N, rms {:.2} N (encoder velocity: max {:.2} N, rms {:.2} N); 50 ms mean max {:.3} N; drift {:.0} mm (creep bound {:.0} mm)",
+        r.max_err,
+        r.rms_err,
+        enc.max_err,
+        enc.rms_err,
+        max_window_mean(&r.errors, WINDOW),
+        r.max_drift_m * 1e3,
+        r.creep_m * 1e3
+    );
+    assert!(rep.all_ok());
+    assert_eq!(r.valid, r.samples, "the force is valid while the loop is closed");
+    assert!(r.rms_err < 0.2 * enc.rms_err && r.max_err < 0.2 * enc.max_err, "{} / {} vs {} / {}", r.rms_err, r.max_err, enc.rms_err, enc.max_err);
+    let sup_udot = 20.0 * std::f64::consts::PI + 20.0 * STANDARD_GRAVITY;
+    let bound = rep.iss_gain_s * sup_udot + 3.0 * 1e-3 * sup_udot;
+    // Without the velocity noise the 50 ms mean meets the ISS bound plus the 1 kHz margin
+    // alone (no quantisation margin).
+    assert!(max_window_mean(&r.errors, WINDOW) <= bound, "{} > {bound}", max_window_mean(&r.errors, WINDOW));
     assert!(r.max_drift_m <= 1.2 * r.creep_m, "drift {} m vs creep {} m", r.max_drift_m, r.creep_m);
 }

@@ -103,6 +103,10 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             s.push('\n');
         }
         let _ = match force.velocity {
+            hodo_gateway::force::VelocitySource::Encoder if force.assist.enabled() => writeln!(
+                s,
+                "  velocity: encoder (backward difference of the link angle); note: the assist amplifies its noise (Psi K_0 sigma_v), consider force.robust.velocity = \"accelerometer_aided\""
+            ),
             hodo_gateway::force::VelocitySource::Encoder => writeln!(s, "  velocity: encoder (backward difference of the link angle)"),
             hodo_gateway::force::VelocitySource::AccelerometerAided => {
                 let (l1, l2) = force.aided_velocity.gains();

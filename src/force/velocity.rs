@@ -36,6 +36,13 @@
 //! default), the VLX-60 noise and the 356A01's 0.03 m/s² at 0.25 m, the velocity noise at
 //! rest drops from 2.1e-2 rad/s (backward difference) to 9.7e-4 rad/s (unit test below).
 //!
+//! Gravity: on a robot with gravity in its plane (the rehabilitation robot) the 356A01's AC
+//! coupling passes the *changing* gravity projection; the estimator's accelerometer gravity
+//! compensation (`estimator.accelerometer.gravity_compensation = true`) removes it, and the
+//! config validation requires it with this velocity source (without it `load3` shows biases
+//! of 2–5 rad/s² and the loop diverges). With it, on `load3` (3-link, 10–50 kg, 1 kHz) the
+//! per-sample force estimate drops from 20 N rms to 1.1 N rms (`tests/force_load3.rs`).
+//!
 //! A missing accelerometer sample reuses the previous acceleration. Priming: the first step
 //! takes `q̂ = q_k` and the encoder velocity as `v̂`. Allocation-free and panic-free; non-finite
 //! inputs leave the state untouched and return the encoder velocity.
