@@ -465,7 +465,7 @@ fn write_value(m: &Message, p: &FrameReader<'_>, s: SignalId, raw: bool, with_na
 }
 
 /// Append a decoded value as Python's `str()` prints it.
-#[inline]
+#[inline(always)]
 fn push_py_value(out: &mut Vec<u8>, v: PyValue<'_>) -> Wrote {
     match v {
         PyValue::Choice(name) => {
@@ -474,6 +474,7 @@ fn push_py_value(out: &mut Vec<u8>, v: PyValue<'_>) -> Wrote {
         }
         PyValue::Int(v) => push_int(out, v),
         PyValue::Float(v) => push_float(out, v),
+        PyValue::Scaled { value, raw, scale } => out.extend_from_slice(PyFloatBuf::new().format_scaled_bytes(value, raw, scale)),
     }
     Wrote::Number
 }

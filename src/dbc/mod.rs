@@ -233,6 +233,9 @@ pub struct Signal {
     identity: bool,
     /// cantools decodes this signal to a Python `int` (integer signal, integral scale/offset).
     py_int: bool,
+    /// Integer signals decoded to a `float` whose scale and offset are short decimals (raw
+    /// values fit `i64`): the formatter's decimal fast path ([`pyfmt::DecimalScale`]).
+    decimal: Option<pyfmt::DecimalScale>,
     /// Encodable physical range (DBC range ∩ raw field range), for error reports.
     enc_min: f64,
     enc_max: f64,
@@ -402,6 +405,8 @@ impl Signal {
         if self.py_int {
             let r: i128 = if self.signed { sign_extend(bits, self.layout.size) as i128 } else { bits as i128 };
             PyValue::Int(if self.identity { r } else { r.saturating_mul(self.factor as i128).saturating_add(self.offset as i128) })
+        } else if let Some(scale) = &self.decimal {
+            PyValue::Scaled { value: self.physical(bits), raw: self.raw_i64(bits), scale }
         } else {
             PyValue::Float(self.physical(bits))
         }
@@ -413,6 +418,7 @@ impl Signal {
             PyValue::Choice(name) => return w.write_str(name),
             PyValue::Int(v) => pyfmt::write_py_int(w, v)?,
             PyValue::Float(x) => pyfmt::write_py_float(w, x)?,
+            PyValue::Scaled { value, raw, scale } => w.write_str(pyfmt::PyFloatBuf::new().format_scaled(value, raw, scale))?,
         }
         if !self.unit.is_empty() {
             w.write_char(' ')?;
@@ -440,6 +446,17 @@ pub enum PyValue<'a> {
     Int(i128),
     /// A Python `float`.
     Float(f64),
+    /// A Python `float`, `value`, of an integer signal with a decimal scale: also the raw
+    /// value, so that [`pyfmt::PyFloatBuf::format_scaled`] can print it without the
+    /// shortest-digits search (same text as [`PyValue::Float`] of `value`).
+    Scaled {
+        /// The physical value (`raw · factor + offset` in `f64`).
+        value: f64,
+        /// The raw field value.
+        raw: i64,
+        /// The signal's scale and offset as decimals.
+        scale: &'a pyfmt::DecimalScale,
+    },
 }
 
 /// One message: its id, length, signals and their layouts.

@@ -19,6 +19,10 @@
 //! 9022 values (`tests/data/logs/py_float_repr.txt`, `scripts/gen_dump_fixtures.py`) and on 38
 //! exact ties (`tests/data/py_float_ties.txt`, `scripts/gen_py_float_ties.py`).
 //!
+//! Scaled-integer signals with decimal scale and offset (`0.0002 V`) take a decimal fast path
+//! when it provably gives the same text ([`DecimalScale`], [`PyFloatBuf::format_scaled`]);
+//! everything else goes through `zmij`.
+//!
 //! No heap allocation and no `core::fmt` machinery: digits go to small stack buffers and come
 //! back as `&str`.
 
@@ -109,6 +113,83 @@ impl PyFloatBuf {
         self.format_other(x)
     }
 
+    /// `repr(x)` for `x`, the physical value of raw value `raw` of a signal with this
+    /// decimal scale (see [`DecimalScale`]): the decimal `(raw·c + o)·10^-k` when it is
+    /// `repr(x)`, else [`PyFloatBuf::format`].
+    #[inline]
+    pub fn format_scaled(&mut self, x: f64, raw: i64, d: &DecimalScale) -> &str {
+        core::str::from_utf8(self.format_scaled_bytes(x, raw, d)).unwrap_or("")
+    }
+
+    /// [`PyFloatBuf::format_scaled`] as bytes (ASCII), without the UTF-8 check.
+    #[inline]
+    pub fn format_scaled_bytes(&mut self, x: f64, raw: i64, d: &DecimalScale) -> &[u8] {
+        match self.scaled_fast(x, raw, d) {
+            Some(len) => &self.text.buf[self.text.buf.len() - len..],
+            None => self.format(x).as_bytes(),
+        }
+    }
+
+    /// The fast path of [`PyFloatBuf::format_scaled`]: the text right-aligned in `text.buf`,
+    /// its length; `None` when not applicable.
+    #[inline]
+    fn scaled_fast(&mut self, x: f64, raw: i64, d: &DecimalScale) -> Option<usize> {
+        let n = raw.checked_mul(d.c)?.checked_add(d.o)?;
+        let mut u = n.unsigned_abs();
+        let mut frac = usize::from(d.k);
+        if u == 0 || u >= POW10_I64[15] as u64 || (n as f64) / POW10_F64[frac] != x || x.abs() < 1e-4 {
+            return None;
+        }
+        // Trailing zeros of the fraction go (u != 0: the loop ends).
+        while frac > 0 && u % 10 == 0 {
+            u /= 10;
+            frac -= 1;
+        }
+        // Right to left: at most 15 digits, the point, a `0` (integral value, or the integer
+        // part of `0.0012`) and the sign: 18 bytes of the 32. Two digits at a time.
+        let b = &mut self.text.buf;
+        let mut i = b.len();
+        if frac == 0 {
+            i -= 2;
+            b[i..i + 2].copy_from_slice(b".0");
+        } else {
+            // The fraction: `frac` digits (leading zeros included), then the point.
+            let mut left = frac;
+            while left >= 2 {
+                let r = (u % 100) as usize;
+                u /= 100;
+                i -= 2;
+                b[i..i + 2].copy_from_slice(&DIGIT_PAIRS[2 * r..2 * r + 2]);
+                left -= 2;
+            }
+            if left == 1 {
+                i -= 1;
+                b[i] = b'0' + (u % 10) as u8;
+                u /= 10;
+            }
+            i -= 1;
+            b[i] = b'.';
+        }
+        while u >= 100 {
+            let r = (u % 100) as usize;
+            u /= 100;
+            i -= 2;
+            b[i..i + 2].copy_from_slice(&DIGIT_PAIRS[2 * r..2 * r + 2]);
+        }
+        if u >= 10 {
+            i -= 2;
+            b[i..i + 2].copy_from_slice(&DIGIT_PAIRS[2 * u as usize..2 * u as usize + 2]);
+        } else {
+            i -= 1;
+            b[i] = b'0' + u as u8;
+        }
+        if n < 0 {
+            i -= 1;
+            b[i] = b'-';
+        }
+        Some(b.len() - i)
+    }
+
     /// Everything outside the fixed range: zero, non-finite, scientific notation.
     #[cold]
     fn format_other(&mut self, x: f64) -> &str {
@@ -146,6 +227,72 @@ impl PyFloatBuf {
         t.push(b'0' + (e % 10) as u8);
         t.as_str()
     }
+}
+
+/// `10^k` for `k` = 0..=15, exact in `f64` and `i64`.
+const POW10_F64: [f64; 16] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15];
+const POW10_I64: [i64; 16] = {
+    let mut t = [1i64; 16];
+    let mut i = 1;
+    while i < 16 {
+        t[i] = t[i - 1] * 10;
+        i += 1;
+    }
+    t
+};
+
+/// The scale and offset of a scaled-integer signal as decimals with a common exponent:
+/// `scale` is the `f64` nearest to `c·10^-k` and `offset` the one nearest to `o·10^-k`
+/// (`0.0002` → `c = 2, k = 4`; `0.05, -40` → `5, -4000, 2`). Found once per signal
+/// ([`DecimalScale::new`]); then [`PyFloatBuf::format_scaled`] prints most values of the
+/// signal with integer arithmetic instead of the shortest-digits search.
+///
+/// # Why the fast path prints `repr(v)`
+/// For a raw value `r` the physical value is `v = r·scale + offset` in `f64` (the codec's
+/// arithmetic, unchanged). Let `n = r·c + o` (exact, in `i64`) and `D = n·10^-k`, the value
+/// the DBC's decimals describe. The fast path is taken only when
+/// 1. `1 <= |n| < 10^15` (so `D` has at most 15 significant digits) and `1e-4 <= |v|`, and
+/// 2. `v == (n as f64) / 10^k`: both operands are exact (`|n| < 2^53`, `10^k <= 10^15`), so
+///    IEEE division returns the double nearest to `D` (Clinger's fast path): `D` round-trips
+///    to `v`.
+///
+/// Any two distinct decimals of at most 15 significant digits in the normal range are distinct
+/// doubles (`DBL_DIG = 15`). Python's `repr(v)` is the shortest decimal that round-trips to
+/// `v`; it is no longer than `D`, so it has at most 15 digits too and, rounding to the same
+/// `v`, is `D` itself. `D` is then printed with `repr`'s layout for `1e-4 <= |v| < 1e16`:
+/// fixed notation, trailing zeros stripped, at least one digit after the point (`1.0`); `D`
+/// and `v` lie on the same side of `1e-4` (a decimal below `0.0001` rounds to at most the
+/// double of `0.0001`, and only `0.0001` itself rounds to it). Everything else — zero (whose
+/// sign `n` does not know), `|v| < 1e-4`, a `v` that is not the double of `D` (e.g.
+/// `17510·0.0002 = 3.5020000000000002`), overflow — goes to [`PyFloatBuf::format`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DecimalScale {
+    c: i64,
+    o: i64,
+    k: u8,
+}
+
+impl DecimalScale {
+    /// The smallest `k <= 15` for which both `scale` and `offset` are `f64` parses of
+    /// decimals with `k` places; `None` when there is none or `scale` is 0.
+    pub fn new(scale: f64, offset: f64) -> Option<Self> {
+        (0..POW10_F64.len()).find_map(|k| {
+            let c = decimal_at(scale, k)?;
+            let o = decimal_at(offset, k)?;
+            (c != 0).then_some(Self { c, o, k: k as u8 })
+        })
+    }
+}
+
+/// `n` with `x` the `f64` nearest to `n·10^-k` (`|n| < 2^53`: the division is exact-operand,
+/// correctly rounded), if there is such an `n` near `x·10^k`.
+fn decimal_at(x: f64, k: usize) -> Option<i64> {
+    let p = POW10_F64[k];
+    let n = (x * p).round();
+    if !n.is_finite() || n.abs() >= 9_007_199_254_740_992.0 {
+        return None;
+    }
+    (n / p == x).then_some(n as i64)
 }
 
 /// Up to 24 significant digits.
@@ -275,7 +422,7 @@ pub fn write_py_int(w: &mut impl Write, v: i128) -> fmt::Result {
 
 #[cfg(test)]
 mod tests {
-    use super::{write_py_float, PyIntBuf};
+    use super::{write_py_float, DecimalScale, PyFloatBuf, PyIntBuf};
 
     fn py(x: f64) -> String {
         let mut s = String::new();
@@ -361,6 +508,64 @@ mod tests {
         assert!(n >= 30, "fixture read ({n} values)");
         assert_eq!(py(3.52060699462890625), "3.5206069946289062");
         assert_eq!(py(-2.0265579223632812e-06), "-2.0265579223632812e-06");
+    }
+
+    /// The decimal fast path prints exactly what the shortest-digits path prints, for every
+    /// raw value in ±20,000 and sampled raws up to 2^40, over many decimal scales (positive
+    /// and negative, binary fractions too) and offsets; and it is taken for most values (else
+    /// this test would only check the fallback).
+    #[test]
+    fn scaled_fast_path_equals_the_shortest_digits() {
+        let scales = [0.1, 0.01, 0.001, 0.0002, 1e-5, 0.05, 0.0625, 0.5, 0.25, 0.125, 0.3, 0.7, 1.5, 2.0, 0.02, 1e-4, -0.1, -0.001, -0.0002, 0.00390625, 3.0517578125e-5];
+        let offsets = [0.0, -40.0, 0.5, 100.0, -0.25, 273.15, -1000.5, 0.001, -3.2768];
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut sampled = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 24) as i64 - (1i64 << 39)
+        };
+        let (mut fast, mut total) = (0u64, 0u64);
+        for &scale in &scales {
+            for &offset in &offsets {
+                // 2^-15 needs 15 places: with a non-zero integral offset `o` would pass 2^53.
+                let Some(d) = DecimalScale::new(scale, offset) else {
+                    assert!(scale == 3.0517578125e-5 && offset != 0.0, "no decimal scale for {scale} / {offset}");
+                    continue;
+                };
+                let raws = (-20_000i64..=20_000).chain((0..20_000).map(|_| sampled())).chain([i64::MAX, i64::MIN, 1 << 50, -(1 << 52)]);
+                for raw in raws {
+                    // The codec's arithmetic (Signal::physical).
+                    let v = raw as f64 * scale + offset;
+                    let mut a = PyFloatBuf::new();
+                    let mut b = PyFloatBuf::new();
+                    let took = a.scaled_fast(v, raw, &d);
+                    let got = match took {
+                        Some(len) => core::str::from_utf8(&a.text.buf[32 - len..]).unwrap_or("?"),
+                        None => a.format(v),
+                    };
+                    assert_eq!(got, b.format(v), "raw {raw} scale {scale} offset {offset}");
+                    assert_eq!(a.format_scaled(v, raw, &d), b.format(v));
+                    fast += u64::from(took.is_some());
+                    total += 1;
+                }
+            }
+        }
+        assert!(fast * 2 > total, "fast path taken for {fast} of {total}");
+        // What the DBC decimals are.
+        assert_eq!(DecimalScale::new(0.0002, 0.0), Some(DecimalScale { c: 2, o: 0, k: 4 }));
+        assert_eq!(DecimalScale::new(0.05, -40.0), Some(DecimalScale { c: 5, o: -4000, k: 2 }));
+        assert_eq!(DecimalScale::new(0.0, 1.0), None);
+        assert_eq!(DecimalScale::new(f64::from(0.1f32), 0.0), None, "0.10000000149011612 needs 17 digits");
+        // Layouts: integral, leading zeros, negative, zero (fallback keeps the sign).
+        let d = DecimalScale::new(0.0002, 0.0).unwrap_or_else(|| unreachable!());
+        let mut b = PyFloatBuf::new();
+        assert_eq!(b.format_scaled(1.0, 5000, &d), "1.0");
+        assert_eq!(b.format_scaled(0.0002, 1, &d), "0.0002");
+        assert_eq!(b.format_scaled(-6.5536, -32768, &d), "-6.5536");
+        assert_eq!(b.format_scaled(3.5020000000000002, 17510, &d), "3.5020000000000002");
+        assert_eq!(b.format_scaled(-0.0, 0, &d), "-0.0");
+        assert_eq!(b.format_scaled(0.0, 0, &d), "0.0");
     }
 
     #[test]
