@@ -101,6 +101,10 @@ lines, min_ratio = int(lines), float(min_ratio)
 
 def run(cmd, stdin, out):
     """Wall time and CPU time (user + sys of the child) of one command."""
+    # The previous run's output (~264 MB) is deleted before the clock starts: truncating it
+    # in `open(out, "wb")` would be counted in the wall time.
+    if os.path.exists(out):
+        os.remove(out)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     with open(out, "wb") as o, (open(stdin, "rb") if stdin else open(os.devnull, "rb")) as i:
