@@ -144,27 +144,37 @@ fn parse_canonical(line: &[u8]) -> Option<TimedFrame> {
     }
 }
 
-/// The last interface name seen, so that a log of one or two interfaces does not validate
-/// the same name on every line.
+/// The last two interface names seen, so that a log of one or two interfaces (`can0` in,
+/// `can1` out, interleaved) does not validate the same name on every line.
 #[derive(Debug, Default, Clone, Copy)]
 struct IfaceCache {
-    /// The name's bytes (at most 15), their count, the validated name.
+    /// The name's bytes (at most 15), their count, the validated name: the latest first.
     last: Option<([u8; 15], usize, IfaceName)>,
+    prev: Option<([u8; 15], usize, IfaceName)>,
+}
+
+/// Whether a cache entry holds the name `b`. A byte loop: for names of a few bytes cheaper
+/// than a `bcmp` call.
+#[inline]
+fn same_name(e: &Option<([u8; 15], usize, IfaceName)>, b: &[u8]) -> Option<IfaceName> {
+    let (bytes, len, name) = e.as_ref()?;
+    (*len == b.len() && bytes.iter().zip(b).all(|(x, y)| x == y)).then_some(*name)
 }
 
 impl IfaceCache {
     #[inline]
     fn get(&mut self, b: &[u8]) -> Option<IfaceName> {
-        if let Some((bytes, len, name)) = &self.last {
-            // A byte loop: for names of a few bytes cheaper than a `bcmp` call.
-            if *len == b.len() && bytes.iter().zip(b).all(|(x, y)| x == y) {
-                return Some(*name);
-            }
+        if let Some(name) = same_name(&self.last, b) {
+            return Some(name);
+        }
+        if let Some(name) = same_name(&self.prev, b) {
+            core::mem::swap(&mut self.last, &mut self.prev);
+            return Some(name);
         }
         let name = IfaceName::new(core::str::from_utf8(b).ok()?)?;
         let mut bytes = [0u8; 15];
         bytes.get_mut(..b.len())?.copy_from_slice(b);
-        self.last = Some((bytes, b.len(), name));
+        self.prev = self.last.replace((bytes, b.len(), name));
         Some(name)
     }
 }
@@ -257,9 +267,21 @@ fn canonical_head(s: &[u8], ifaces: &mut IfaceCache) -> Option<(TimedFrame, usiz
         fd_flags = Some(FdFlags(f));
         i += 2;
     }
-    // Hex pairs up to the end of the field.
+    // Hex pairs up to the end of the field: four bytes (eight digits) at a time while they
+    // are all hex digits, then pair by pair.
     let mut buf = [0u8; MAX_DATA_LEN];
     let mut n = 0;
+    while n + 4 <= MAX_DATA_LEN {
+        let Some(Ok(c)) = s.get(i..i + 8).map(<[u8; 8]>::try_from) else { break };
+        let h = |k: usize| HEX_VAL[usize::from(c[k])];
+        let (h0, h1, h2, h3, h4, h5, h6, h7) = (h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7));
+        if (h0 | h1 | h2 | h3 | h4 | h5 | h6 | h7) > 0xF {
+            break;
+        }
+        buf[n..n + 4].copy_from_slice(&[(h0 << 4) | h1, (h2 << 4) | h3, (h4 << 4) | h5, (h6 << 4) | h7]);
+        n += 4;
+        i += 8;
+    }
     while let Some(pair) = s.get(i..i + 2) {
         let (hi, lo) = (HEX_VAL[usize::from(pair[0])], HEX_VAL[usize::from(pair[1])]);
         if (hi | lo) > 0xF || n == MAX_DATA_LEN {
@@ -269,9 +291,10 @@ fn canonical_head(s: &[u8], ifaces: &mut IfaceCache) -> Option<(TimedFrame, usiz
         n += 1;
         i += 2;
     }
+    // `buf` is zero after the `n` decoded bytes: the frame takes it as it is.
     let frame = match fd_flags {
-        None if n <= 8 => Frame::classic(id, &buf[..n]).ok()?,
-        Some(flags) if matches!(n, 0..=8 | 12 | 16 | 20 | 24 | 32 | 48 | 64) => Frame::fd(id, &buf[..n], flags).ok()?,
+        None if n <= 8 => Frame::data_from_padded(id, false, FdFlags::default(), buf, n),
+        Some(flags) if matches!(n, 0..=8 | 12 | 16 | 20 | 24 | 32 | 48 | 64) => Frame::data_from_padded(id, true, flags, buf, n),
         _ => return None,
     };
     Some((TimedFrame { time, iface, frame }, i.min(s.len())))

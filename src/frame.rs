@@ -187,6 +187,15 @@ impl Frame {
         ))
     }
 
+    /// A data frame from a payload buffer that is already zero from `len` on (the invariant
+    /// of [`Frame::padded_data`]), without copying it again: for parsers that decode into a
+    /// zeroed buffer. The caller has checked `len` (classic: `<= 8`; FD: one of
+    /// [`FD_LENGTHS`]); a `len` over 64 is clamped.
+    #[inline]
+    pub(crate) fn data_from_padded(id: CanId, fd: bool, flags: FdFlags, data: [u8; MAX_DATA_LEN], len: usize) -> Self {
+        Self { id, kind: FrameKind::Data, fd, flags, len: len.min(MAX_DATA_LEN) as u8, raw_dlc: None, data }
+    }
+
     fn from_parts(id: CanId, kind: FrameKind, fd: bool, flags: FdFlags, data: &[u8]) -> Self {
         let mut buf = [0u8; MAX_DATA_LEN];
         buf[..data.len()].copy_from_slice(data);
