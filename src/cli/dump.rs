@@ -41,7 +41,7 @@
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
 use hodo_gateway::candump::{self, format_frame, format_line, push_decimal, LogScanner, ReadError};
 use hodo_gateway::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
-use hodo_gateway::dbc::{ByteOrder, Catalogue, Database, DbcError, FrameReader, Message, PyValue, SignalFilter, SignalId, ValueKind};
+use hodo_gateway::dbc::{ByteOrder, Catalogue, Database, DbcError, Field, FrameReader, Message, PyValue, SignalFilter, SignalId, ValueKind};
 use hodo_gateway::frame::{CanId, Frame, FrameKind, TimedFrame, Timestamp};
 use std::io::{self, Write};
 use std::path::PathBuf;
@@ -98,6 +98,8 @@ enum Show {
 #[derive(Debug)]
 struct SelSig {
     id: SignalId,
+    /// The signal's field when it is not multiplexed.
+    field: Option<Field>,
     /// `, Signal: ` (the first shown signal is written without the `, `).
     label: Box<[u8]>,
     /// ` unit`, or empty (no unit, or `--raw`).
@@ -342,6 +344,7 @@ impl Decoder {
                                     let small = sig.size <= TABLE_BITS && !raw && sig.multiplexed_by.is_none();
                                     SelSig {
                                         id: s,
+                                        field: m.field(s),
                                         label: label(s).into_bytes().into(),
                                         table: small.then(|| Table::new(m, s, &after_number, &next)),
                                         after_number: Piece::new(&after_number),
@@ -410,14 +413,22 @@ impl Decoder {
                     // Every signal present: value, constant text, value, constant text, ...
                     sel.open.push_to(out);
                     for s in &sel.sigs {
-                        if let Some(t) = &s.table {
-                            t.push_to(p.bits(s.id).unwrap_or(0), out);
-                            continue;
-                        }
-                        let after = match write_value(m, &p, s.id, self.raw, true, b"", out) {
-                            Wrote::Name => &s.after_name,
-                            _ => &s.after_number,
+                        let wrote = match (&s.field, self.raw) {
+                            // Not multiplexed (so far all of them here): the field read directly.
+                            (Some(f), false) => {
+                                let bits = p.field_bits(f);
+                                if let Some(t) = &s.table {
+                                    t.push_to(bits, out);
+                                    continue;
+                                }
+                                match m.py_value_of_bits(s.id, bits, true) {
+                                    Some(v) => push_py_value(out, v),
+                                    None => Wrote::Absent,
+                                }
+                            }
+                            _ => write_value(m, &p, s.id, self.raw, true, b"", out),
                         };
+                        let after = if wrote == Wrote::Name { &s.after_name } else { &s.after_number };
                         after.push_to(out);
                     }
                     return true;

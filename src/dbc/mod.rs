@@ -711,9 +711,18 @@ impl Message {
     /// What [`FrameReader::py_value`] gives for a field holding `bits` (only the signal's
     /// `size` low bits are used). `None` for a signal id not of this message. For callers that
     /// tabulate the text of small fields once ([`FrameReader::bits`]).
+    #[inline]
     pub fn py_value_of_bits(&self, sig: SignalId, bits: u64, choices: bool) -> Option<PyValue<'_>> {
         let s = self.signals.get(sig.0)?;
         Some(s.py_value(bits & s.layout.mask, choices))
+    }
+
+    /// The field of a signal that is not multiplexed (always present), for reading it from
+    /// many frames of this message with [`FrameReader::field_bits`] without looking the
+    /// signal up each time. `None` for a multiplexed signal or a signal id not of this message.
+    pub fn field(&self, sig: SignalId) -> Option<Field> {
+        let s = self.signals.get(sig.0)?;
+        s.multiplexed_by.is_none().then_some(Field { layout: s.layout })
     }
 
     /// Check a frame once (kind and length, as [`Message::decode_signal`] does) and decode
@@ -817,6 +826,22 @@ impl<'a> FrameReader<'a> {
     #[inline]
     pub fn bits(&self, sig: SignalId) -> Option<u64> {
         self.extract(sig).map(|(_, bits)| bits)
+    }
+}
+
+/// Where one always-present signal lives in its message's frames ([`Message::field`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Field {
+    layout: BitLayout,
+}
+
+impl FrameReader<'_> {
+    /// The bits of a field of this reader's message ([`Message::field`]), as
+    /// [`FrameReader::bits`] gives them. A field of another message reads that message's bit
+    /// positions from this frame (no panic).
+    #[inline(always)]
+    pub fn field_bits(&self, f: &Field) -> u64 {
+        f.layout.extract(self.data)
     }
 }
 
