@@ -148,33 +148,33 @@ fn parse_canonical(line: &[u8]) -> Option<TimedFrame> {
 /// `can1` out, interleaved) does not validate the same name on every line.
 #[derive(Debug, Default, Clone, Copy)]
 struct IfaceCache {
-    /// The name's bytes (at most 15), their count, the validated name: the latest first.
-    last: Option<([u8; 15], usize, IfaceName)>,
-    prev: Option<([u8; 15], usize, IfaceName)>,
-}
-
-/// Whether a cache entry holds the name `b`. A byte loop: for names of a few bytes cheaper
-/// than a `bcmp` call.
-#[inline]
-fn same_name(e: &Option<([u8; 15], usize, IfaceName)>, b: &[u8]) -> Option<IfaceName> {
-    let (bytes, len, name) = e.as_ref()?;
-    (*len == b.len() && bytes.iter().zip(b).all(|(x, y)| x == y)).then_some(*name)
+    /// The name's bytes (at most 15) as a little-endian `u128`, its length, the validated
+    /// name: the latest first.
+    last: Option<(u128, usize, IfaceName)>,
+    prev: Option<(u128, usize, IfaceName)>,
 }
 
 impl IfaceCache {
+    /// The name `s[start..end]` (at most 15 bytes). With 16 bytes of `s` from `start` (a
+    /// canonical line has them) it is compared as one masked `u128`.
     #[inline]
-    fn get(&mut self, b: &[u8]) -> Option<IfaceName> {
-        if let Some(name) = same_name(&self.last, b) {
-            return Some(name);
+    fn get(&mut self, s: &[u8], start: usize, end: usize) -> Option<IfaceName> {
+        let len = end.checked_sub(start)?;
+        let Some(Ok(w)) = s.get(start..start + 16).map(<[u8; 16]>::try_from) else {
+            return IfaceName::new(core::str::from_utf8(s.get(start..end)?).ok()?);
+        };
+        // len <= 15: the shift is at most 120.
+        let key = u128::from_le_bytes(w) & ((1u128 << (8 * len.min(15))) - 1);
+        match (self.last, self.prev) {
+            (Some((k, l, name)), _) if k == key && l == len => return Some(name),
+            (_, Some((k, l, name))) if k == key && l == len => {
+                core::mem::swap(&mut self.last, &mut self.prev);
+                return Some(name);
+            }
+            _ => {}
         }
-        if let Some(name) = same_name(&self.prev, b) {
-            core::mem::swap(&mut self.last, &mut self.prev);
-            return Some(name);
-        }
-        let name = IfaceName::new(core::str::from_utf8(b).ok()?)?;
-        let mut bytes = [0u8; 15];
-        bytes.get_mut(..b.len())?.copy_from_slice(b);
-        self.prev = self.last.replace((bytes, b.len(), name));
+        let name = IfaceName::new(core::str::from_utf8(s.get(start..end)?).ok()?)?;
+        self.prev = self.last.replace((key, len, name));
         Some(name)
     }
 }
@@ -188,6 +188,72 @@ fn canonical_head(s: &[u8], ifaces: &mut IfaceCache) -> Option<(TimedFrame, usiz
     if s.first() != Some(&b'(') {
         return None;
     }
+    // The usual shape, `(SSSSSSSSSS.UUUUUU) `, with word-at-a-time digits; any other shape
+    // digit by digit ([`general_time`], the same value for this one).
+    let (time, mut i) = match ten_dot_six(s) {
+        Some(t) => t,
+        None => general_time(s)?,
+    };
+    let time = Timestamp(time);
+    // IFACE: 1..=15 printable ASCII bytes other than `/`, then one space.
+    let iface_start = i;
+    while let Some(&c) = s.get(i) {
+        if c == b' ' {
+            break;
+        }
+        if !(0x21..0x7F).contains(&c) || c == b'/' {
+            return None;
+        }
+        i += 1;
+    }
+    if i == iface_start || i - iface_start > 15 || s.get(i) != Some(&b' ') {
+        return None;
+    }
+    let iface = ifaces.get(s, iface_start, i)?;
+    i += 1;
+    canonical_frame(s, i, time, iface)
+}
+
+/// Eight ASCII digits (the first in the low byte) → their value, or `None` if one is not a
+/// digit. (A byte below `0`, or at or above `:`, sets its high bit in one of the two terms; a
+/// borrow or carry between bytes needs such a byte: the check never accepts a non-digit.)
+#[inline]
+fn eight_digits(w: u64) -> Option<u64> {
+    const ZEROS: u64 = 0x3030_3030_3030_3030;
+    if (w.wrapping_sub(ZEROS) | w.wrapping_add(0x4646_4646_4646_4646)) & 0x8080_8080_8080_8080 != 0 {
+        return None;
+    }
+    // Digit pairs, then quads, then all eight (Lemire's SWAR parse).
+    let d = w - ZEROS;
+    let d = d.wrapping_mul(10).wrapping_add(d >> 8);
+    let d = ((d & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32)).wrapping_add(((d >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32)))) >> 32;
+    Some(d)
+}
+
+/// `(SSSSSSSSSS.UUUUUU) ` (10 second digits, 6 fraction digits: candump's own format) →
+/// nanoseconds and the index after the `) `.
+#[inline]
+fn ten_dot_six(s: &[u8]) -> Option<(u64, usize)> {
+    let h = s.get(..20)?;
+    if h[11] != b'.' || h[18] != b')' || h[19] != b' ' {
+        return None;
+    }
+    let word = |a: usize| h.get(a..a + 8).and_then(|b| <[u8; 8]>::try_from(b).ok()).map(u64::from_le_bytes);
+    let hi = eight_digits(word(1)?)?;
+    let (s9, s10) = (h[9].wrapping_sub(b'0'), h[10].wrapping_sub(b'0'));
+    if s9 > 9 || s10 > 9 {
+        return None;
+    }
+    let secs = hi * 100 + u64::from(s9) * 10 + u64::from(s10);
+    // Bytes 10..18 are `S.UUUUUU`: the first two replaced by `00`.
+    let frac = eight_digits((word(10)? & !0xFFFF) | 0x3030)?;
+    Some((secs * 1_000_000_000 + frac * 1_000, 20))
+}
+
+/// `(SECS.FRAC) ` with 1..=20 second digits and 1..=9 fraction digits → nanoseconds and the
+/// index after the `) `.
+#[inline]
+fn general_time(s: &[u8]) -> Option<(u64, usize)> {
     let mut i = 1;
     let mut secs: u64 = 0;
     while let Some(&c) = s.get(i) {
@@ -220,24 +286,12 @@ fn canonical_head(s: &[u8], ifaces: &mut IfaceCache) -> Option<(TimedFrame, usiz
         return None;
     }
     ns *= POW10[9 - frac_len];
-    let time = Timestamp(secs.checked_mul(1_000_000_000)?.checked_add(ns)?);
-    i += 2;
-    // IFACE: 1..=15 printable ASCII bytes other than `/`, then one space.
-    let iface_start = i;
-    while let Some(&c) = s.get(i) {
-        if c == b' ' {
-            break;
-        }
-        if !(0x21..0x7F).contains(&c) || c == b'/' {
-            return None;
-        }
-        i += 1;
-    }
-    if i == iface_start || i - iface_start > 15 || s.get(i) != Some(&b' ') {
-        return None;
-    }
-    let iface = ifaces.get(&s[iface_start..i])?;
-    i += 1;
+    Some((secs.checked_mul(1_000_000_000)?.checked_add(ns)?, i + 2))
+}
+
+/// The rest of [`canonical_head`] from the id at `s[i..]`.
+#[inline]
+fn canonical_frame(s: &[u8], mut i: usize, time: Timestamp, iface: IfaceName) -> Option<(TimedFrame, usize)> {
     // ID: 3 or 8 hex digits, then `#`.
     let id_start = i;
     let mut raw: u32 = 0;
@@ -1032,6 +1086,43 @@ mod tests {
     /// Whenever the one-pass fast path accepts a line, the general parser gives the same
     /// frame: every line of the fixture logs, hand-picked edge cases and 200 random one-byte
     /// mutations of each (replace, insert, delete with bytes that matter to the syntax).
+    #[test]
+    fn word_at_a_time_timestamp_agrees_with_the_digit_loop() {
+        // Every byte value at every position of candump's own shape (and one byte further):
+        // whenever the word-at-a-time parse accepts, the digit loop gives the same time.
+        let mut accepted = 0;
+        for base in [&b"(1765686000.000300) can0"[..], b"(0000000000.000000) x", b"(9999999999.999999) y"] {
+            assert_eq!(ten_dot_six(base), general_time(base), "{}", String::from_utf8_lossy(base));
+            for at in 0..21 {
+                for b in 0..=255u8 {
+                    let mut l = base.to_vec();
+                    l[at] = b;
+                    if let Some(t) = ten_dot_six(&l) {
+                        assert_eq!(Some(t), general_time(&l), "{}", String::from_utf8_lossy(&l));
+                        accepted += 1;
+                    }
+                }
+            }
+        }
+        // Per base: any byte at 0 (the caller checks the `(`) and at 20 (after the shape), the
+        // original `.`, `)`, ` `, and each of the 10 digits at each of the 16 digit positions.
+        assert_eq!(accepted, 3 * (256 + 256 + 3 + 16 * 10), "{accepted}");
+        // Eight digits against the plain loop, and a non-digit anywhere is refused.
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let digits: [u8; 8] = core::array::from_fn(|k| b'0' + ((x >> (5 * k)) % 10) as u8);
+            let want = digits.iter().fold(0u64, |v, &d| v * 10 + u64::from(d - b'0'));
+            assert_eq!(eight_digits(u64::from_le_bytes(digits)), Some(want));
+            let mut bad = digits;
+            bad[(x >> 50) as usize % 8] = (x >> 56) as u8;
+            let ok = bad.iter().all(u8::is_ascii_digit);
+            assert_eq!(eight_digits(u64::from_le_bytes(bad)).is_some(), ok, "{bad:?}");
+        }
+    }
+
     #[test]
     fn canonical_fast_path_agrees_with_the_general_parser() {
         use rand::{RngExt, SeedableRng};
