@@ -384,7 +384,7 @@ impl Signal {
     /// of `int(raw)` (the raw value before scaling; Python's `int()` truncates a float) when
     /// there is one; else an `int` for integer signals with integral factor and offset
     /// (`raw · factor + offset` exactly), else a `float` (see [`Message::decode_signal`]).
-    #[inline]
+    #[inline(always)]
     fn py_value(&self, bits: u64, choices: bool) -> PyValue<'_> {
         if choices && !self.choices.is_empty() {
             let key = match self.kind {
