@@ -124,8 +124,8 @@ const TABLE_BITS: u32 = 8;
 #[derive(Debug)]
 struct Table {
     blocks: Vec<[u8; 16]>,
-    /// Per field value: first block, block count, text length.
-    entries: Vec<(u32, u32, u32)>,
+    /// Per field value: first block, text length.
+    entries: Vec<(u32, u32)>,
 }
 
 impl Table {
@@ -145,20 +145,40 @@ impl Table {
                 a[..c.len()].copy_from_slice(c);
                 t.blocks.push(a);
             }
-            t.entries.push((first, t.blocks.len() as u32 - first, text.len() as u32));
+            t.entries.push((first, text.len() as u32));
         }
+        // One zero block after the last text: every text starts at least 32 bytes before the end.
+        t.blocks.push([0; 16]);
         t
     }
 
     #[inline]
     fn push_to(&self, bits: u64, out: &mut Vec<u8>) {
-        let Some(&(first, n, len)) = self.entries.get(bits as usize) else { return };
-        let end = out.len() + len as usize;
-        for b in self.blocks.iter().skip(first as usize).take(n as usize) {
-            out.extend_from_slice(b);
-        }
-        out.truncate(end);
+        let Some(&(first, len)) = self.entries.get(bits as usize) else { return };
+        let flat = self.blocks.as_flattened();
+        push_padded(out, flat.get(16 * first as usize..).unwrap_or_default(), len as usize);
     }
+}
+
+/// Append the first `len` bytes of `padded` (`len` rounded up to 16, and at least 32, bytes
+/// are there): one 32-byte copy, 16-byte copies for longer texts, then a truncation. Cheaper
+/// for the short texts of a line than a `memcpy` call of a variable length.
+#[inline(always)]
+fn push_padded(out: &mut Vec<u8>, padded: &[u8], len: usize) {
+    let end = out.len() + len;
+    let Some(Ok(head)) = padded.get(..32).map(<&[u8; 32]>::try_from) else {
+        out.extend_from_slice(padded.get(..len).unwrap_or(padded));
+        return;
+    };
+    out.extend_from_slice(head);
+    if len > 32 {
+        for b in padded.get(32..len.next_multiple_of(16)).unwrap_or_default().chunks_exact(16) {
+            if let Ok(b) = <&[u8; 16]>::try_from(b) {
+                out.extend_from_slice(b);
+            }
+        }
+    }
+    out.truncate(end);
 }
 
 /// A constant piece of output text stored in 16-byte blocks (zero-padded), appended with
@@ -173,7 +193,7 @@ struct Piece {
 impl Piece {
     fn new(text: &str) -> Self {
         let b = text.as_bytes();
-        let blocks = b
+        let mut blocks: Vec<[u8; 16]> = b
             .chunks(16)
             .map(|c| {
                 let mut a = [0u8; 16];
@@ -181,16 +201,16 @@ impl Piece {
                 a
             })
             .collect();
-        Self { blocks, len: b.len() }
+        // At least 32 bytes for `push_padded`.
+        while blocks.len() < 2 {
+            blocks.push([0; 16]);
+        }
+        Self { blocks: blocks.into(), len: b.len() }
     }
 
     #[inline]
     fn push_to(&self, out: &mut Vec<u8>) {
-        let end = out.len() + self.len;
-        for b in self.blocks.iter() {
-            out.extend_from_slice(b);
-        }
-        out.truncate(end);
+        push_padded(out, self.blocks.as_flattened(), self.len);
     }
 }
 
