@@ -36,10 +36,11 @@
 //! into one buffer written to the standard output file descriptor in chunks of about 1 MiB
 //! (no `fmt`, no per-line locking or flushing; a live interface flushes whenever no frame is
 //! pending). Always-present signals are read through a precomputed [`Field`]; scaled-integer
-//! signals with decimal scales print through `pyfmt`'s decimal fast path. Callgrind on the
-//! first 100,000 lines of the benchmark log: about 2,730 instructions per line, about 2,560
-//! without loading the DBC (2,990 before the field and decimal paths, 5,700 before this
-//! design).
+//! signals with decimal scales print through `pyfmt`'s decimal fast path; constant texts go
+//! out as one 32-byte copy and a truncation. Callgrind on the first 100,000 lines of the
+//! benchmark log, after the 21 M instructions of start-up (DBC parsing): about 2,130
+//! instructions per line (2,780 before the fixed-size copies, fields, decimal path and
+//! word-at-a-time timestamps; 5,700 before this design).
 
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
 use hodo_gateway::candump::{self, format_frame, format_line, push_decimal, LogScanner, ReadError};
