@@ -35,13 +35,17 @@
 //! frame is checked and padded once ([`Message::payload`]) for all its signals; output goes
 //! into one buffer written to the standard output file descriptor in chunks of about 1 MiB
 //! (no `fmt`, no per-line locking or flushing; a live interface flushes whenever no frame is
-//! pending). Callgrind on the first 100,000 lines of the benchmark log: about 2,750
-//! instructions per line (5,700 before this design).
+//! pending). Always-present signals are read through a precomputed [`Field`]; scaled-integer
+//! signals with decimal scales print through `pyfmt`'s decimal fast path; constant texts go
+//! out as one 32-byte copy and a truncation. Callgrind on the first 100,000 lines of the
+//! benchmark log, after the 21 M instructions of start-up (DBC parsing): about 2,130
+//! instructions per line (2,780 before the fixed-size copies, fields, decimal path and
+//! word-at-a-time timestamps; 5,700 before this design).
 
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
 use hodo_gateway::candump::{self, format_frame, format_line, push_decimal, LogScanner, ReadError};
 use hodo_gateway::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
-use hodo_gateway::dbc::{ByteOrder, Catalogue, Database, DbcError, FrameReader, Message, PyValue, SignalFilter, SignalId, ValueKind};
+use hodo_gateway::dbc::{ByteOrder, Catalogue, Database, DbcError, Field, FrameReader, Message, PyValue, SignalFilter, SignalId, ValueKind};
 use hodo_gateway::frame::{CanId, Frame, FrameKind, TimedFrame, Timestamp};
 use std::io::{self, Write};
 use std::path::PathBuf;
@@ -98,6 +102,8 @@ enum Show {
 #[derive(Debug)]
 struct SelSig {
     id: SignalId,
+    /// The signal's field when it is not multiplexed.
+    field: Option<Field>,
     /// `, Signal: ` (the first shown signal is written without the `, `).
     label: Box<[u8]>,
     /// ` unit`, or empty (no unit, or `--raw`).
@@ -119,8 +125,8 @@ const TABLE_BITS: u32 = 8;
 #[derive(Debug)]
 struct Table {
     blocks: Vec<[u8; 16]>,
-    /// Per field value: first block, block count, text length.
-    entries: Vec<(u32, u32, u32)>,
+    /// Per field value: first block, text length.
+    entries: Vec<(u32, u32)>,
 }
 
 impl Table {
@@ -140,20 +146,40 @@ impl Table {
                 a[..c.len()].copy_from_slice(c);
                 t.blocks.push(a);
             }
-            t.entries.push((first, t.blocks.len() as u32 - first, text.len() as u32));
+            t.entries.push((first, text.len() as u32));
         }
+        // One zero block after the last text: every text starts at least 32 bytes before the end.
+        t.blocks.push([0; 16]);
         t
     }
 
     #[inline]
     fn push_to(&self, bits: u64, out: &mut Vec<u8>) {
-        let Some(&(first, n, len)) = self.entries.get(bits as usize) else { return };
-        let end = out.len() + len as usize;
-        for b in self.blocks.iter().skip(first as usize).take(n as usize) {
-            out.extend_from_slice(b);
-        }
-        out.truncate(end);
+        let Some(&(first, len)) = self.entries.get(bits as usize) else { return };
+        let flat = self.blocks.as_flattened();
+        push_padded(out, flat.get(16 * first as usize..).unwrap_or_default(), len as usize);
     }
+}
+
+/// Append the first `len` bytes of `padded` (`len` rounded up to 16, and at least 32, bytes
+/// are there): one 32-byte copy, 16-byte copies for longer texts, then a truncation. Cheaper
+/// for the short texts of a line than a `memcpy` call of a variable length.
+#[inline(always)]
+fn push_padded(out: &mut Vec<u8>, padded: &[u8], len: usize) {
+    let end = out.len() + len;
+    let Some(Ok(head)) = padded.get(..32).map(<&[u8; 32]>::try_from) else {
+        out.extend_from_slice(padded.get(..len).unwrap_or(padded));
+        return;
+    };
+    out.extend_from_slice(head);
+    if len > 32 {
+        for b in padded.get(32..len.next_multiple_of(16)).unwrap_or_default().chunks_exact(16) {
+            if let Ok(b) = <&[u8; 16]>::try_from(b) {
+                out.extend_from_slice(b);
+            }
+        }
+    }
+    out.truncate(end);
 }
 
 /// A constant piece of output text stored in 16-byte blocks (zero-padded), appended with
@@ -168,7 +194,7 @@ struct Piece {
 impl Piece {
     fn new(text: &str) -> Self {
         let b = text.as_bytes();
-        let blocks = b
+        let mut blocks: Vec<[u8; 16]> = b
             .chunks(16)
             .map(|c| {
                 let mut a = [0u8; 16];
@@ -176,16 +202,16 @@ impl Piece {
                 a
             })
             .collect();
-        Self { blocks, len: b.len() }
+        // At least 32 bytes for `push_padded`.
+        while blocks.len() < 2 {
+            blocks.push([0; 16]);
+        }
+        Self { blocks: blocks.into(), len: b.len() }
     }
 
     #[inline]
     fn push_to(&self, out: &mut Vec<u8>) {
-        let end = out.len() + self.len;
-        for b in self.blocks.iter() {
-            out.extend_from_slice(b);
-        }
-        out.truncate(end);
+        push_padded(out, self.blocks.as_flattened(), self.len);
     }
 }
 
@@ -342,6 +368,7 @@ impl Decoder {
                                     let small = sig.size <= TABLE_BITS && !raw && sig.multiplexed_by.is_none();
                                     SelSig {
                                         id: s,
+                                        field: m.field(s),
                                         label: label(s).into_bytes().into(),
                                         table: small.then(|| Table::new(m, s, &after_number, &next)),
                                         after_number: Piece::new(&after_number),
@@ -410,14 +437,22 @@ impl Decoder {
                     // Every signal present: value, constant text, value, constant text, ...
                     sel.open.push_to(out);
                     for s in &sel.sigs {
-                        if let Some(t) = &s.table {
-                            t.push_to(p.bits(s.id).unwrap_or(0), out);
-                            continue;
-                        }
-                        let after = match write_value(m, &p, s.id, self.raw, true, b"", out) {
-                            Wrote::Name => &s.after_name,
-                            _ => &s.after_number,
+                        let wrote = match (&s.field, self.raw) {
+                            // Not multiplexed (so far all of them here): the field read directly.
+                            (Some(f), false) => {
+                                let bits = p.field_bits(f);
+                                if let Some(t) = &s.table {
+                                    t.push_to(bits, out);
+                                    continue;
+                                }
+                                match m.py_value_of_bits(s.id, bits, true) {
+                                    Some(v) => push_py_value(out, v),
+                                    None => Wrote::Absent,
+                                }
+                            }
+                            _ => write_value(m, &p, s.id, self.raw, true, b"", out),
                         };
+                        let after = if wrote == Wrote::Name { &s.after_name } else { &s.after_number };
                         after.push_to(out);
                     }
                     return true;
@@ -465,7 +500,7 @@ fn write_value(m: &Message, p: &FrameReader<'_>, s: SignalId, raw: bool, with_na
 }
 
 /// Append a decoded value as Python's `str()` prints it.
-#[inline]
+#[inline(always)]
 fn push_py_value(out: &mut Vec<u8>, v: PyValue<'_>) -> Wrote {
     match v {
         PyValue::Choice(name) => {
@@ -474,6 +509,7 @@ fn push_py_value(out: &mut Vec<u8>, v: PyValue<'_>) -> Wrote {
         }
         PyValue::Int(v) => push_int(out, v),
         PyValue::Float(v) => push_float(out, v),
+        PyValue::Scaled { value, raw, scale } => out.extend_from_slice(PyFloatBuf::new().format_scaled_bytes(value, raw, scale)),
     }
     Wrote::Number
 }

@@ -233,6 +233,9 @@ pub struct Signal {
     identity: bool,
     /// cantools decodes this signal to a Python `int` (integer signal, integral scale/offset).
     py_int: bool,
+    /// Integer signals decoded to a `float` whose scale and offset are short decimals (raw
+    /// values fit `i64`): the formatter's decimal fast path ([`pyfmt::DecimalScale`]).
+    decimal: Option<pyfmt::DecimalScale>,
     /// Encodable physical range (DBC range ∩ raw field range), for error reports.
     enc_min: f64,
     enc_max: f64,
@@ -381,7 +384,7 @@ impl Signal {
     /// of `int(raw)` (the raw value before scaling; Python's `int()` truncates a float) when
     /// there is one; else an `int` for integer signals with integral factor and offset
     /// (`raw · factor + offset` exactly), else a `float` (see [`Message::decode_signal`]).
-    #[inline]
+    #[inline(always)]
     fn py_value(&self, bits: u64, choices: bool) -> PyValue<'_> {
         if choices && !self.choices.is_empty() {
             let key = match self.kind {
@@ -402,6 +405,8 @@ impl Signal {
         if self.py_int {
             let r: i128 = if self.signed { sign_extend(bits, self.layout.size) as i128 } else { bits as i128 };
             PyValue::Int(if self.identity { r } else { r.saturating_mul(self.factor as i128).saturating_add(self.offset as i128) })
+        } else if let Some(scale) = &self.decimal {
+            PyValue::Scaled { value: self.physical(bits), raw: self.raw_i64(bits), scale }
         } else {
             PyValue::Float(self.physical(bits))
         }
@@ -413,6 +418,7 @@ impl Signal {
             PyValue::Choice(name) => return w.write_str(name),
             PyValue::Int(v) => pyfmt::write_py_int(w, v)?,
             PyValue::Float(x) => pyfmt::write_py_float(w, x)?,
+            PyValue::Scaled { value, raw, scale } => w.write_str(pyfmt::PyFloatBuf::new().format_scaled(value, raw, scale))?,
         }
         if !self.unit.is_empty() {
             w.write_char(' ')?;
@@ -440,6 +446,17 @@ pub enum PyValue<'a> {
     Int(i128),
     /// A Python `float`.
     Float(f64),
+    /// A Python `float`, `value`, of an integer signal with a decimal scale: also the raw
+    /// value, so that [`pyfmt::PyFloatBuf::format_scaled`] can print it without the
+    /// shortest-digits search (same text as [`PyValue::Float`] of `value`).
+    Scaled {
+        /// The physical value (`raw · factor + offset` in `f64`).
+        value: f64,
+        /// The raw field value.
+        raw: i64,
+        /// The signal's scale and offset as decimals.
+        scale: &'a pyfmt::DecimalScale,
+    },
 }
 
 /// One message: its id, length, signals and their layouts.
@@ -694,9 +711,18 @@ impl Message {
     /// What [`FrameReader::py_value`] gives for a field holding `bits` (only the signal's
     /// `size` low bits are used). `None` for a signal id not of this message. For callers that
     /// tabulate the text of small fields once ([`FrameReader::bits`]).
+    #[inline]
     pub fn py_value_of_bits(&self, sig: SignalId, bits: u64, choices: bool) -> Option<PyValue<'_>> {
         let s = self.signals.get(sig.0)?;
         Some(s.py_value(bits & s.layout.mask, choices))
+    }
+
+    /// The field of a signal that is not multiplexed (always present), for reading it from
+    /// many frames of this message with [`FrameReader::field_bits`] without looking the
+    /// signal up each time. `None` for a multiplexed signal or a signal id not of this message.
+    pub fn field(&self, sig: SignalId) -> Option<Field> {
+        let s = self.signals.get(sig.0)?;
+        s.multiplexed_by.is_none().then_some(Field { layout: s.layout })
     }
 
     /// Check a frame once (kind and length, as [`Message::decode_signal`] does) and decode
@@ -800,6 +826,22 @@ impl<'a> FrameReader<'a> {
     #[inline]
     pub fn bits(&self, sig: SignalId) -> Option<u64> {
         self.extract(sig).map(|(_, bits)| bits)
+    }
+}
+
+/// Where one always-present signal lives in its message's frames ([`Message::field`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Field {
+    layout: BitLayout,
+}
+
+impl FrameReader<'_> {
+    /// The bits of a field of this reader's message ([`Message::field`]), as
+    /// [`FrameReader::bits`] gives them. A field of another message reads that message's bit
+    /// positions from this frame (no panic).
+    #[inline(always)]
+    pub fn field_bits(&self, f: &Field) -> u64 {
+        f.layout.extract(self.data)
     }
 }
 
