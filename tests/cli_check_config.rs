@@ -38,6 +38,26 @@ fn robot_example_passes() {
 }
 
 #[test]
+fn comanip_example_passes_and_reports_the_1khz_design() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/comanip.toml");
+    let (code, out, err) = check(&[p.as_os_str()]);
+    assert_eq!(code, Some(0), "{out}{err}");
+    assert!(out.contains("estimator: 2 joints"), "{out}");
+    assert!(out.contains("gains K_0..K_p = [3500.0, -1.0], load 10..50 kg"), "{out}");
+    assert!(out.contains("Theorem 4 (T_0 = 0.025 s)") && out.contains("): ISS"), "{out}");
+    assert!(out.contains("velocity: accelerometer_aided, f_c = 3 Hz"), "{out}");
+}
+
+#[test]
+fn aided_velocity_without_gravity_compensation_is_exit_3() {
+    let p = tmp("aided.toml", "[force.robust]\nvelocity = \"accelerometer_aided\"\n");
+    let (code, _, err) = check(&[p.as_os_str()]);
+    assert_eq!(code, Some(3), "{err}");
+    assert!(err.contains("force.robust.velocity") && err.contains("gravity_compensation = true"), "{err}");
+    let _ = std::fs::remove_file(p);
+}
+
+#[test]
 fn unknown_key_is_exit_3_with_line_and_column() {
     let p = tmp("unknown.toml", "[interfaces]\nsensors = \"can0\"\n\n[cycle]\n  bounded_wiat_us = 500\n");
     let (code, _, err) = check(&[p.as_os_str()]);

@@ -6,10 +6,10 @@
 //! core (`runtime::feed_frame`, as live and replay), and the gateway's `AssistCommand` frames go
 //! back to the simulator (`Simulator::handle_frame`; joint-torque drive).
 //!
-//! The gateway runs at 1 kHz (the paper's example runs at 10 kHz), so the strategy is the
-//! 1 kHz design of `force::assist` ("Choosing T, T_0 and K_0 at 1 kHz"): `K_0 = 3500`,
-//! `K_1 = −1`, q̈ by plain backward difference of the velocity, `T = 50 ms`, `T_0 = 25 ms`, `Φ = 3` (the
-//! paper's `Ψ = 7`). The paper's own `T = 10 ms`, `T_0 = 5 ms` needs its 10 kHz estimator
+//! The gateway runs `config/comanip.toml` at 1 kHz (the paper's example runs at 10 kHz): the
+//! 1 kHz design of `force::assist` ("Choosing T, T_0 and K_0 at 1 kHz"), `K_0 = 3500`,
+//! `K_1 = −1`, q̈ by plain backward difference of the velocity, `T = 50 ms`, `T_0 = 25 ms`,
+//! `Φ = 3` (the paper's `Ψ = 7`). The paper's own `T = 10 ms`, `T_0 = 5 ms` needs its 10 kHz estimator
 //! (`T_s = 3 ms`); at 1 kHz it does not settle (measured: 339 mm final error).
 //!
 //! Sensing: the scenario's sensors are those of every other scenario (VLX-60 link encoders,
@@ -22,53 +22,23 @@
 //! no torque, the human alone moves the load against friction) and with assist.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
-mod force_common;
-
 use hodo_gateway::config::GatewayConfig;
 use hodo_gateway::core::{Gateway, GatewayParams};
-use hodo_gateway::estimator::{EstimatorConfig, ObserverConfig, RobotConfig};
-use hodo_gateway::model::ChainModel;
+use hodo_gateway::force::VelocitySource;
 use hodo_gateway::runtime::feed_frame;
 use hodo_gateway::sim::{Scenario, SimOptions, Simulator};
-
-/// The 1 kHz comanipulation design: robust estimator and `[force.assist]`.
-const COMANIP_1KHZ_TOML: &str = "\
-[force.robust]
-gains = [3500.0, -1.0]
-mass_min_kg = 10.0
-mass_max_kg = 50.0
-acceleration = \"numdiff\"
-numdiff_tau_s = 0.0
-velocity = \"accelerometer_aided\"
-velocity_bandwidth_hz = 3.0
-
-[force.assist]
-enabled = true
-cycle_s = 0.050
-estimation_s = 0.025
-phi = 3.0
-max_torque_nm = [2000.0, 2000.0, 2000.0]
-max_rate_nm_per_s = [1e7, 1e7, 1e7]
-enable_timeout_s = 0.010
-";
+use std::path::Path;
 
 const SECS: f64 = 8.0;
 
-/// The gateway configured for the simulator's 2-link arm: the default calibrations of its first
-/// two joints, the arm's nominal model (no load), the scenario's spring stiffness.
-fn gateway_params(force: &str) -> GatewayParams {
-    let mut cfg = GatewayConfig::parse(force, "comanip.toml").expect("parse");
-    cfg.roles.joints.truncate(2);
-    let mut est = EstimatorConfig::rehab_default();
-    let arm = ChainModel::arm_2link_paper2();
-    est.robot = RobotConfig { links: arm.links().to_vec(), gravity_mps2: arm.gravity(), payload_kg: 0.0 };
-    est.joints.truncate(2);
-    for j in &mut est.joints {
-        j.stiffness_nm_per_rad = 1e5;
-    }
-    est.observer = ObserverConfig::defaults_for(2);
-    cfg.estimator = Some(est);
-    let v = cfg.validate("comanip.toml").expect("valid");
+/// `config/comanip.toml`: the gateway configured for the simulator's 2-link arm and the 1 kHz
+/// assist design (the file a user runs with `hodo-gateway run --config`).
+fn comanip_config() -> GatewayConfig {
+    GatewayConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("config/comanip.toml")).expect("config/comanip.toml")
+}
+
+fn gateway_params(cfg: &GatewayConfig) -> GatewayParams {
+    let v = cfg.clone().validate("config/comanip.toml").expect("valid");
     GatewayParams::from_validated(&v).expect("params")
 }
 
@@ -89,8 +59,8 @@ struct Outcome {
     max_command_nm: f64,
 }
 
-fn run(force: &str, assist: bool, seed: u64) -> Outcome {
-    let params = gateway_params(force);
+fn run(cfg: &GatewayConfig, assist: bool, seed: u64) -> Outcome {
+    let params = gateway_params(cfg);
     let mut gw = Gateway::new(&params);
     let sc = Scenario::builtin("comanip").expect("comanip");
     let opts = SimOptions { operator_enable: true, assist, ..SimOptions::default() };
@@ -169,8 +139,9 @@ fn report(name: &str, o: &Outcome) {
 /// friction.
 #[test]
 fn comanip_sim_and_gateway_close_the_assist_loop() {
-    let h = run(COMANIP_1KHZ_TOML, false, 3);
-    let a = run(COMANIP_1KHZ_TOML, true, 3);
+    let cfg = comanip_config();
+    let h = run(&cfg, false, 3);
+    let a = run(&cfg, true, 3);
     report("human alone (no assist)", &h);
     report("gateway assist Φ = 3, T = 50 ms", &a);
     assert_eq!(h.applied_fraction, 0.0, "without --assist the drive ignores the commands");
@@ -193,9 +164,10 @@ fn comanip_sim_and_gateway_close_the_assist_loop() {
 /// settle.
 #[test]
 fn comanip_with_the_gateway_assist_reaches_the_set_point_better_and_desaturates_sooner() {
+    let cfg = comanip_config();
     for seed in [1, 2, 3] {
-        let h = run(COMANIP_1KHZ_TOML, false, seed);
-        let a = run(COMANIP_1KHZ_TOML, true, seed);
+        let h = run(&cfg, false, seed);
+        let a = run(&cfg, true, seed);
         report(&format!("seed {seed}: human alone (no assist)"), &h);
         report(&format!("seed {seed}: gateway assist Φ = 3"), &a);
         assert!(a.applied_fraction > 0.99, "the gateway commands every cycle");
@@ -204,9 +176,10 @@ fn comanip_with_the_gateway_assist_reaches_the_set_point_better_and_desaturates_
         assert!(a.first_desaturated_s < 0.85 * h.first_desaturated_s, "seed {seed}: {} vs {}", a.first_desaturated_s, h.first_desaturated_s);
         assert!(a.saturated_s < h.saturated_s, "seed {seed}: {} vs {}", a.saturated_s, h.saturated_s);
     }
-    let encoder_only = COMANIP_1KHZ_TOML.replace("velocity = \"accelerometer_aided\"", "velocity = \"encoder\"");
-    assert_ne!(encoder_only, COMANIP_1KHZ_TOML);
-    let h = run(COMANIP_1KHZ_TOML, false, 3);
+    let mut encoder_only = cfg.clone();
+    assert_eq!(cfg.force.robust.velocity, VelocitySource::AccelerometerAided);
+    encoder_only.force.robust.velocity = VelocitySource::Encoder;
+    let h = run(&cfg, false, 3);
     let e = run(&encoder_only, true, 3);
     report("seed 3: assist, encoder velocity", &e);
     assert!(e.final_error_m > h.final_error_m, "encoder velocity: {} vs {}", e.final_error_m, h.final_error_m);

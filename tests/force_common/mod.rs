@@ -12,8 +12,8 @@
 use hodo_gateway::model::{ChainModel, JointVector};
 
 /// The robust estimator's config at the gateway's 1 kHz (`K_0 = 4000`, `K_1 = −1`, masses
-/// 10–50 kg, q̈ by numerical differentiation), shared by the 1 kHz closed-loop tests through the
-/// simulator (`force_load3`, `sim_comanip`), which append their own `[force.assist]`.
+/// 10–50 kg, q̈ by numerical differentiation) of the closed-loop test through the simulator on
+/// the 3-link robot (`force_load3`), which appends its own `[force.assist]`.
 pub const ROBUST_1KHZ_TOML: &str = "\
 [force.robust]
 gains = [4000.0, -1.0]
