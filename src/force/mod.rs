@@ -22,6 +22,8 @@
 //! //       let mut robust = RobustState::new(&fp.robust); let mut assist = AssistState::new();
 //! //       let mut numdiff = NumDiff::new();
 //! // on an AssistEnable frame: assist.handle_enable(now, enable_bit);
+//! // velocity = accelerometer_aided: per joint, while the inputs are valid (else a fresh state):
+//! //       dq[j] = aided[j].step(&fp.aided_velocity, q[j], accel_raw[j], dq_encoder[j]);
 //! let ddq = match fp.acceleration { AccelSource::Hodo => hodo_ddq, AccelSource::Numdiff => numdiff.step(&fp.numdiff, &dq) };
 //! let plan = assist.plan(&fp.assist, now, inputs_valid);
 //! if plan.restart { robust = RobustState::new(&fp.robust); }
