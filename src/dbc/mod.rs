@@ -781,7 +781,7 @@ impl Message {
 /// several signals decode from it without repeating the checks, exactly as
 /// [`Message::decode_signal`] / [`Message::decode_raw`] would. Fields are read in place from
 /// the frame's zero-padded buffer ([`Frame`] keeps the bytes after its length zero), so the
-/// 16-byte window of [`layout`] applies without a copy.
+/// 16-byte window of `layout` applies without a copy.
 #[derive(Debug, Clone, Copy)]
 pub struct FrameReader<'a> {
     message: &'a Message,

@@ -1,5 +1,5 @@
 //! Baseline: the nonlinear disturbance observer (NDOB) of Chen, Ballance, Gawthrop & O'Reilly
-//! (2000; ref. [39] of paper 002), with a *nominal* load mass — the comparison of paper 002,
+//! (2000; ref. \[39\] of paper 002), with a *nominal* load mass — the comparison of paper 002,
 //! Sec. 5.1.2 (`L = 500·I`, nominal load 30 kg).
 //!
 //! # Continuous equations

@@ -1,4 +1,4 @@
-//! Sliding-mode momentum observer, the comparison method of ref. [19] (Garofalo et al., ICRA
+//! Sliding-mode momentum observer, the comparison method of ref. \[19\] (Garofalo et al., ICRA
 //! 2019), one joint.
 //!
 //! # Continuous equations
