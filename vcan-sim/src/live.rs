@@ -2,10 +2,10 @@
 //! `hodo_gateway::runtime::socketcan`, shared with the gateway).
 
 use super::{Args, Failure, EXIT_IO};
-use hodo_gateway::frame::{FrameKind, IfaceName, TimedFrame};
+use hodo_gateway::frame::{FrameKind, IfaceName, TimedFrame, Timestamp};
 use hodo_gateway::runtime::socketcan::{from_socketcan, to_socketcan};
 use hodo_gateway::sim::{Simulator, TruthSample};
-use socketcan::{CanFdSocket, Socket};
+use socketcan::{CanFdSocket, Socket, SocketOptions};
 use std::io::{self, Write};
 use std::os::fd::AsRawFd;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -40,6 +40,9 @@ pub fn open(name: &str) -> Result<CanFdSocket, Failure> {
         Failure::new(EXIT_IO, anyhow::anyhow!(msg))
     })?;
     raise_send_buffer(&sock, 1 << 20);
+    // Kernel receive timestamps (SO_TIMESTAMP) for the assist commands' arrival times; without
+    // them a command counts from the next sample.
+    let _ = sock.set_recv_timestamp(true);
     sock.set_nonblocking(true).map_err(|e| Failure::new(EXIT_IO, anyhow::anyhow!("`{name}`: set non-blocking: {e}")))?;
     Ok(sock)
 }
@@ -119,6 +122,22 @@ impl Pacer {
     pub fn elapsed_s(&self) -> f64 {
         monotonic_ns().saturating_sub(self.start_ns) as f64 * 1e-9
     }
+    /// The first deadline on the realtime clock (the clock of the kernel's receive
+    /// timestamps), ns since the UNIX epoch.
+    pub fn start_realtime_ns(&self) -> i128 {
+        let now_rt = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i128);
+        now_rt - (monotonic_ns() as i128 - self.start_ns as i128)
+    }
+}
+
+/// Simulated time at which a frame received at the realtime instant `rx_ns` (kernel
+/// timestamp) reached the bus: sample `k`'s deadline is `start_rt + k·period` and its sample time
+/// `t_0 + k·1 ms`, so wall time maps to simulated time by `speed`. Clamped to
+/// `[lo_ns, hi_ns]`, the interval about to be integrated.
+pub fn sim_time_of(rx_ns: i128, start_rt_ns: i128, t0_ns: u64, speed: f64, lo_ns: u64, hi_ns: u64) -> u64 {
+    // The offset in f64 (exact to well below 1 ns for any run length), the epoch in integers.
+    let offset = ((rx_ns - start_rt_ns) as f64 * speed).round() as i128;
+    (i128::from(t0_ns) + offset).clamp(i128::from(lo_ns), i128::from(hi_ns)) as u64
 }
 
 /// Run in real time (on the interfaces when `sensor_name` is given, else only pacing the
@@ -147,6 +166,7 @@ pub fn run(
         writeln!(t, "{}", TruthSample::csv_header(sim.joints())).map_err(|e| Failure::new(EXIT_IO, e))?;
     }
     let mut pacer = Pacer::new(args.speed);
+    let (start_rt, t0) = (pacer.start_realtime_ns(), opts.start_time.as_nanos());
     let (mut tx_errors, mut sent, mut done) = (0u64, 0u64, 0u64);
     let mut frames: Vec<TimedFrame> = Vec::with_capacity(64);
     for k in 0..samples {
@@ -154,12 +174,21 @@ pub fn run(
             break;
         }
         pacer.wait(k);
-        // Assist commands that arrived since the last sample (stamped with simulated time).
+        // Assist commands that arrived since the last sample, stamped with the simulated time
+        // of their kernel receive timestamp: the simulator applies each from that instant of
+        // the interval it integrates next, as a drive applies a command when it arrives
+        // (`sim.now()` is the end of that interval: the fallback without a timestamp).
         if let (true, Some(g)) = (args.assist, gateway) {
-            while let Ok(f) = buses[g].sock.read_frame() {
+            let hi = sim.now().as_nanos();
+            let lo = hi.saturating_sub(1_000_000);
+            while let Ok((f, ts)) = buses[g].sock.read_frame_with_timestamps() {
                 // Data frames only: a remote or error frame carries no command.
                 if let Some(frame) = from_socketcan(&f).filter(|fr| fr.kind() == FrameKind::Data) {
-                    sim.handle_frame(&TimedFrame { time: sim.now(), iface: opts.gateway_iface, frame });
+                    let t = match ts.socket.and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()) {
+                        Some(d) => sim_time_of(d.as_nanos() as i128, start_rt, t0, args.speed, lo, hi),
+                        None => hi,
+                    };
+                    sim.handle_frame(&TimedFrame { time: Timestamp::from_nanos(t), iface: opts.gateway_iface, frame });
                 }
             }
         }
@@ -204,4 +233,23 @@ pub fn run(
         pacer.late,
         pacer.worst_late_ns as f64 * 1e-3
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sim_time_of;
+
+    #[test]
+    fn receive_times_map_to_simulated_time_by_speed_and_clamp_to_the_interval() {
+        let (start_rt, t0) = (1_800_000_000_000_000_000i128, 1_700_000_000_000_000_000u64);
+        // At 0.1 × real time a sample lasts 10 ms of wall time: 25 ms after the first deadline
+        // is 2.5 ms of simulated time.
+        let (lo, hi) = (t0 + 2_000_000, t0 + 3_000_000);
+        assert_eq!(sim_time_of(start_rt + 25_000_000, start_rt, t0, 0.1, lo, hi), t0 + 2_500_000);
+        // At real time, 2.2 ms after the first deadline.
+        assert_eq!(sim_time_of(start_rt + 2_200_000, start_rt, t0, 1.0, lo, hi), t0 + 2_200_000);
+        // Before the interval (read late) or after it: clamped.
+        assert_eq!(sim_time_of(start_rt, start_rt, t0, 1.0, lo, hi), lo);
+        assert_eq!(sim_time_of(start_rt + 9_000_000, start_rt, t0, 1.0, lo, hi), hi);
+    }
 }
