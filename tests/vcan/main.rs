@@ -11,6 +11,7 @@ mod common;
 mod session;
 mod source;
 
+mod assist;
 mod bad_input;
 mod demo;
 mod iface;

@@ -47,10 +47,15 @@ impl Session {
     /// Capture, optionally candump, then the gateway with the test config; waits until the
     /// gateway is up (its first GatewayStatus frame) or fails with its stderr.
     pub fn start(name: &str, with_candump: bool) -> Self {
+        Self::start_with(name, with_candump, write_config)
+    }
+
+    /// [`Session::start`] with the config file written by `config(dir)`.
+    pub fn start_with(name: &str, with_candump: bool, config: impl FnOnce(&Path) -> PathBuf) -> Self {
         let dir = workdir(name);
         let capture = Capture::start(IFACE);
         let candump = with_candump.then(|| start_candump(&dir, "candump"));
-        let cfg = write_config(&dir);
+        let cfg = config(&dir);
         let mut c = Command::new(gateway_bin());
         c.arg("run").arg("--config").arg(&cfg).env("RUST_BACKTRACE", "1");
         let gateway = Proc::spawn("gateway", &dir, c);

@@ -1,0 +1,152 @@
+//! The assist loop of paper 002 over real sockets: `vcan-sim --scenario comanip --assist
+//! --operator-enable` ⇄ `hodo-gateway run` with `config/comanip.toml` on vcan0. The simulator's
+//! operator sends `AssistEnable`, the gateway answers every cycle with `AssistCommand`, the
+//! simulator applies each command from its kernel receive time. Judged on the simulator's
+//! ground truth: the set point is reached more accurately and the operator's force leaves
+//! saturation sooner than with the human alone (the same scenario and seed without assist, run
+//! in-process), as in `tests/sim_comanip.rs`.
+//!
+//! The bus runs at `speed()` × real time, so the config's wall-clock constants are scaled by
+//! `1/speed` (cycle assembly and watchdog as in [`write_config`], the assist cycle `T`, `T_0`
+//! and the enable timeout); the estimator's own `dt` (`fs_hz`) is unchanged, so per sample the
+//! loop is the in-process one. VM stalls that break a cycle inhibit the assist (stale inputs)
+//! and restart it: counted and printed.
+
+use crate::common::*;
+use crate::session::Session;
+use hodo_gateway::config::GatewayConfig;
+use hodo_gateway::model::{ChainModel, JointVector};
+use hodo_gateway::sim::{Scenario, SimOptions, Simulator};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+/// Robot seconds simulated (the paper's figures run 8 s; the steady state needs them).
+const DURATION_S: f64 = 8.0;
+const SEED: u64 = 3;
+/// The set point of the emulated operator (m).
+const SET_POINT: [f64; 2] = [0.5, 0.5];
+/// The operator's force saturation (N).
+const SATURATION_N: f64 = 250.0;
+
+/// One truth sample: link angles and the operator's force on the load.
+#[derive(Clone, Copy)]
+struct Row {
+    q: [f64; 2],
+    f: [f64; 2],
+}
+
+/// Time (s) of the first sample in which the operator's force is out of saturation.
+fn first_desaturated_s(rows: &[Row]) -> f64 {
+    rows.iter().position(|r| r.f.iter().all(|f| f.abs() < SATURATION_N - 1e-9)).map_or(f64::INFINITY, |k| k as f64 * 1e-3)
+}
+
+fn write_comanip_config(dir: &Path) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut cfg = GatewayConfig::load(&root.join("config/comanip.toml")).expect("config/comanip.toml");
+    let (period_us, wait_us) = cycle_timing_us();
+    cfg.interfaces.sensors = IFACE.into();
+    cfg.interfaces.gateway = IFACE.into();
+    cfg.cycle.sample_period_us = period_us;
+    cfg.cycle.bounded_wait_us = wait_us;
+    cfg.cycle.stale_timeout_ms = (period_us * 20 / 1000).max(5);
+    cfg.realtime.rcvbuf_bytes = 8 << 20;
+    let slow = 1.0 / speed();
+    let a = &mut cfg.force.assist;
+    a.cycle_s *= slow;
+    a.estimation_s *= slow;
+    a.enable_timeout_s *= slow;
+    let p = dir.join("comanip.toml");
+    std::fs::write(&p, toml::to_string(&cfg).expect("serialize")).expect("write config");
+    p
+}
+
+/// Mean distance to the set point over the last 0.5 s (one row per 1 ms sample).
+fn final_error_m(rows: &[Row]) -> f64 {
+    let arm = ChainModel::arm_2link_paper2();
+    let tail = &rows[rows.len().saturating_sub(500)..];
+    let d: f64 = tail
+        .iter()
+        .map(|r| {
+            let x = arm.end_effector(&JointVector::new(r.q[0], r.q[1], 0.0));
+            ((x[0] - SET_POINT[0]).powi(2) + (x[1] - SET_POINT[1]).powi(2)).sqrt()
+        })
+        .sum();
+    d / tail.len().max(1) as f64
+}
+
+/// The human alone: the same scenario and seed without assist, in-process (deterministic).
+fn human_alone() -> Vec<Row> {
+    let sc = Scenario::builtin("comanip").expect("comanip");
+    let opts = SimOptions { operator_enable: true, assist: false, ..SimOptions::default() };
+    let mut sim = Simulator::with_options(&sc, SEED, opts).expect("sim");
+    let mut frames = Vec::new();
+    (0..(DURATION_S * 1000.0) as usize)
+        .map(|_| {
+            frames.clear();
+            let t = sim.step(&mut frames);
+            Row { q: [t.q[0], t.q[1]], f: t.force_n }
+        })
+        .collect()
+}
+
+#[test]
+fn assist_over_vcan_reaches_the_set_point_better_and_desaturates_sooner() {
+    let _g = serial();
+    let cat = Catalog::load();
+    let mut s = Session::start_with("assist", false, write_comanip_config);
+    let truth = s.dir.join("truth.csv");
+    let mut c = Command::new(sim_bin());
+    c.args(["--scenario", "comanip", "--iface", IFACE, "--assist", "--operator-enable"])
+        .arg("--duration")
+        .arg(format!("{DURATION_S}"))
+        .arg("--seed")
+        .arg(SEED.to_string())
+        .arg("--speed")
+        .arg(format!("{}", speed()))
+        .arg("--truth")
+        .arg(&truth);
+    let mut sim = Proc::spawn("vcan-sim", &s.dir, c);
+    let limit = Duration::from_secs_f64(DURATION_S / speed() + 60.0);
+    let st = sim.wait_timeout(limit);
+    assert!(st.is_some_and(|s| s.success()), "vcan-sim failed or timed out ({st:?}):\n{}", sim.stderr_tail());
+    s.assert_gateway_alive("during the simulation");
+    let (rx, _, _gw) = s.finish();
+
+    // The gateway's commands on the bus: one per cycle, active unless inhibited.
+    let cmd = cat.gw("AssistCommand");
+    let active = cmd.signal("Active").expect("Active");
+    let (mut commands, mut live) = (0usize, 0usize);
+    for r in rx.iter().filter(|r| r.frame.id() == cmd.id) {
+        commands += 1;
+        live += usize::from(cmd.decode_raw(&r.frame, active).ok().flatten() == Some(1));
+    }
+    let text = std::fs::read_to_string(&truth).expect("truth CSV");
+    // Columns: t, q1, q2, dq1, dq2, ddq1, ddq2, tau1, tau2, tau_ext1, tau_ext2, fx, fy, mass.
+    assert!(text.starts_with("t,q1,q2,") && text.lines().next().is_some_and(|h| h.ends_with(",fx,fy,mass")), "truth CSV header");
+    let q: Vec<Row> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().expect("number")).collect();
+            Row { q: [v[1], v[2]], f: [v[11], v[12]] }
+        })
+        .collect();
+    let alone = human_alone();
+    let (h, a) = (final_error_m(&alone), final_error_m(&q));
+    let (hd, ad) = (first_desaturated_s(&alone), first_desaturated_s(&q));
+    println!(
+        "assist over {IFACE} at {}× real time: {} truth samples, {commands} AssistCommand frames, {live} active ({:.1} %); final |x − x_d| {:.2} mm with assist vs {:.2} mm for the human alone; human force out of saturation at {ad:.3} s vs {hd:.3} s",
+        speed(),
+        q.len(),
+        100.0 * live as f64 / commands.max(1) as f64,
+        a * 1e3,
+        h * 1e3
+    );
+    assert_eq!(q.len(), (DURATION_S * 1000.0) as usize, "one truth row per sample");
+    assert!(commands as f64 >= 0.9 * q.len() as f64, "the gateway commands every cycle: {commands}");
+    assert!(live as f64 >= 0.9 * commands as f64, "commands active (the operator's enable arrives): {live} of {commands}");
+    assert!(h > 2e-3, "friction leaves the human alone off the set point: {h}");
+    assert!(a < 0.5 * h, "assist: {a} m vs human alone {h} m");
+    assert!(hd > 0.05 && ad < 0.85 * hd, "desaturation: assist {ad} s vs human alone {hd} s");
+}
