@@ -182,5 +182,10 @@ fn comanip_with_the_gateway_assist_reaches_the_set_point_better_and_desaturates_
     let h = run(&cfg, false, 3);
     let e = run(&encoder_only, true, 3);
     report("seed 3: assist, encoder velocity", &e);
-    assert!(e.final_error_m > h.final_error_m, "encoder velocity: {} vs {}", e.final_error_m, h.final_error_m);
+    assert!(
+        e.final_error_m > h.final_error_m,
+        "the encoder velocity alone now settles ({} m vs {} m for the human alone): update the sensing notes of force::assist and this test",
+        e.final_error_m,
+        h.final_error_m
+    );
 }
