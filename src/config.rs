@@ -481,6 +481,7 @@ pub fn load_validated(path: Option<&Path>) -> Result<ValidatedConfig, ConfigErro
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
 mod tests {
     use super::*;
 
