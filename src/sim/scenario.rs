@@ -226,6 +226,13 @@ impl Default for LoadSpec {
 }
 
 impl LoadSpec {
+    /// Paper 002's load (Sec. 5.1.2, Fig. 9–10): `m(t) = 40 e^(−t/2) + 10` kg, or the sawtooth
+    /// between 10 and 50 kg with period 0.5 s; `nominal_kg` is what the drive's controller
+    /// assumes.
+    pub fn paper002(law: LoadLaw, nominal_kg: f64) -> Self {
+        Self { law, base_kg: 10.0, amplitude_kg: 40.0, tau_s: 2.0, period_s: 0.5, nominal_kg }
+    }
+
     /// Load mass at time `t` (s).
     ///
     /// The sawtooth of paper 002 is printed as `20(2(t/0.5 − ⌊t/0.5 − 0.5⌋) + 1) + 10`, which
@@ -493,14 +500,7 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.plant.motor_inertia_kgm2 = vec![0.05, 0.05];
             s.plant.link_bandwidth_hz = 2.0;
             s.trajectory = TrajectorySpec { q0_rad: vec![0.5, 1.2], lift_joints: vec![], ..TrajectorySpec::default() };
-            s.load = LoadSpec {
-                law: if name == "load" { LoadLaw::Exponential } else { LoadLaw::Sawtooth },
-                base_kg: 10.0,
-                amplitude_kg: 40.0,
-                tau_s: 2.0,
-                period_s: 0.5,
-                nominal_kg: 30.0,
-            };
+            s.load = LoadSpec::paper002(if name == "load" { LoadLaw::Exponential } else { LoadLaw::Sawtooth }, 30.0);
             s.force = ForceSpec { fx_amplitude_n: 10.0, fy_amplitude_n: 10.0, freq_hz: 1.0 };
         }
         "load3" | "load3-sawtooth" => {
@@ -519,14 +519,7 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             // End effector at (0.63, 0.08) m, elbow bent: the estimation loop is a velocity loop
             // (the load creeps down at |u|/K_0), so start well inside the workspace.
             s.trajectory = TrajectorySpec { q0_rad: vec![1.2, -1.6, -0.4], lift_joints: vec![], ..TrajectorySpec::default() };
-            s.load = LoadSpec {
-                law: if name == "load3" { LoadLaw::Exponential } else { LoadLaw::Sawtooth },
-                base_kg: 10.0,
-                amplitude_kg: 40.0,
-                tau_s: 2.0,
-                period_s: 0.5,
-                nominal_kg: 0.0,
-            };
+            s.load = LoadSpec::paper002(if name == "load3" { LoadLaw::Exponential } else { LoadLaw::Sawtooth }, 0.0);
             s.force = ForceSpec { fx_amplitude_n: 10.0, fy_amplitude_n: 10.0, freq_hz: 1.0 };
         }
         "comanip" => {
@@ -545,7 +538,7 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.plant.drive = DriveMode::Torque;
             // The paper's angles are absolute: (θ1, θ2) = (π/4, 0) is q = (π/4, −π/4).
             s.trajectory = TrajectorySpec { q0_rad: vec![core::f64::consts::FRAC_PI_4, -core::f64::consts::FRAC_PI_4], lift_joints: vec![], ..TrajectorySpec::default() };
-            s.load = LoadSpec { law: LoadLaw::Exponential, base_kg: 10.0, amplitude_kg: 40.0, tau_s: 2.0, period_s: 0.5, nominal_kg: 0.0 };
+            s.load = LoadSpec::paper002(LoadLaw::Exponential, 0.0);
             s.operator.enabled = true;
             // Sensors as every other scenario (VLX-60, 356A01): the gateway's assist runs on
             // its accelerometer-aided velocity (tests/sim_comanip.rs).
