@@ -81,7 +81,8 @@ pub fn system_now() -> Timestamp {
     to_ts(SystemTime::now())
 }
 
-fn to_ts(t: SystemTime) -> Timestamp {
+/// A kernel receive timestamp (or any [`SystemTime`]) as a [`Timestamp`]; 0 before the epoch.
+pub fn to_ts(t: SystemTime) -> Timestamp {
     Timestamp(t.duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64))
 }
 

@@ -3,7 +3,7 @@
 
 use super::{Args, Failure, EXIT_IO};
 use hodo_gateway::frame::{FrameKind, IfaceName, TimedFrame, Timestamp};
-use hodo_gateway::runtime::socketcan::{from_socketcan, to_socketcan};
+use hodo_gateway::runtime::socketcan::{from_socketcan, system_now, to_socketcan, to_ts};
 use hodo_gateway::sim::{Simulator, TruthSample};
 use socketcan::{CanFdSocket, Socket, SocketOptions};
 use std::io::{self, Write};
@@ -40,7 +40,7 @@ pub fn open(name: &str) -> Result<CanFdSocket, Failure> {
         Failure::new(EXIT_IO, anyhow::anyhow!(msg))
     })?;
     raise_send_buffer(&sock, 1 << 20);
-    // Kernel receive timestamps (SO_TIMESTAMP) for the assist commands' arrival times; without
+    // Kernel receive timestamps (SO_TIMESTAMPNS) for the assist commands' arrival times; without
     // them a command counts from the next sample.
     let _ = sock.set_recv_timestamp(true);
     sock.set_nonblocking(true).map_err(|e| Failure::new(EXIT_IO, anyhow::anyhow!("`{name}`: set non-blocking: {e}")))?;
@@ -125,8 +125,7 @@ impl Pacer {
     /// The first deadline on the realtime clock (the clock of the kernel's receive
     /// timestamps), ns since the UNIX epoch.
     pub fn start_realtime_ns(&self) -> i128 {
-        let now_rt = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i128);
-        now_rt - (monotonic_ns() as i128 - self.start_ns as i128)
+        i128::from(system_now().as_nanos()) - (i128::from(monotonic_ns()) - i128::from(self.start_ns))
     }
 }
 
@@ -184,8 +183,8 @@ pub fn run(
             while let Ok((f, ts)) = buses[g].sock.read_frame_with_timestamps() {
                 // Data frames only: a remote or error frame carries no command.
                 if let Some(frame) = from_socketcan(&f).filter(|fr| fr.kind() == FrameKind::Data) {
-                    let t = match ts.socket.and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()) {
-                        Some(d) => sim_time_of(d.as_nanos() as i128, start_rt, t0, args.speed, lo, hi),
+                    let t = match ts.socket {
+                        Some(rx) => sim_time_of(i128::from(to_ts(rx).as_nanos()), start_rt, t0, args.speed, lo, hi),
                         None => hi,
                     };
                     sim.handle_frame(&TimedFrame { time: Timestamp::from_nanos(t), iface: opts.gateway_iface, frame });
