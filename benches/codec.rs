@@ -4,8 +4,8 @@
 //! Run: `cargo bench --bench codec -- --quick`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use hodo_gateway::dbc::{crc::crc8_j1850, Database, SignalId};
-use hodo_gateway::frame::{FdFlags, Frame};
+use hodo_can::dbc::{crc::crc8_j1850, Database, SignalId};
+use hodo_can::frame::{FdFlags, Frame};
 use std::hint::black_box;
 
 #[path = "support/cpu_time.rs"]
@@ -102,8 +102,8 @@ fn codec(c: &mut Criterion) {
 
 /// The pieces of a `dump --log` line: parsing a candump line, Python float/int text.
 fn dump_pieces(c: &mut Criterion) {
-    use hodo_gateway::candump::parse_bytes;
-    use hodo_gateway::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
+    use hodo_can::candump::parse_bytes;
+    use hodo_can::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
     let line = b"(1765686000.000300) can1 201##1B8F94DC0DC419FC0E3943240B749994095F9BC3F9B2B00C001C26040370000BE";
     c.bench_function("candump parse_bytes (canonical FD line, 32 B)", |b| b.iter(|| parse_bytes(black_box(line), 1).ok().flatten().map(|f| f.frame.len())));
     let odd = b"(1765686000.000300)  can1\t201##1B8F94DC0DC419FC0E3943240B749994095F9BC3F9B2B00C001C26040370000BE ";

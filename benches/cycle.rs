@@ -6,7 +6,7 @@
 //! Run: `cargo bench --bench cycle -- --quick`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use hodo_gateway::estimator::{AccelSample, CycleInput, EncoderSample, EstimatorParams, EstimatorState, JointInput};
+use hodo_estimation::estimator::{AccelSample, CycleInput, EncoderSample, EstimatorParams, EstimatorState, JointInput};
 use std::hint::black_box;
 
 #[path = "support/cpu_time.rs"]

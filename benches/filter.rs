@@ -2,7 +2,7 @@
 //! `sosfiltfilt`. Run: `cargo bench --bench filter -- --quick`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use hodo_gateway::filter::{sosfiltfilt, SosCoeffs, SosFilter};
+use hodo_estimation::filter::{sosfiltfilt, SosCoeffs, SosFilter};
 use std::hint::black_box;
 
 fn bench_step(c: &mut Criterion) {

@@ -2,9 +2,8 @@
 //! 2-link paper setting), NDOB step, assist plan + command.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use hodo_gateway::force::{AssistParams, AssistState, AssistTorques, NdobParams, NdobState, RobustInput, RobustParams, RobustState};
-use hodo_gateway::frame::Timestamp;
-use hodo_gateway::model::JointVector;
+use hodo_estimation::force::{AssistParams, AssistState, AssistTorques, NdobParams, NdobState, RobustInput, RobustParams, RobustState};
+use hodo_estimation::model::JointVector;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -31,9 +30,9 @@ fn bench(c: &mut Criterion) {
     c.bench_function("assist_plan_command", |b| {
         b.iter(|| {
             k += 1;
-            let now = Timestamp::from_micros(k * 1000);
-            sa.handle_enable(now, true);
-            let plan = sa.plan(&ap, now, true);
+            let now_ns = k * 1_000_000;
+            sa.handle_enable(now_ns, true);
+            let plan = sa.plan(&ap, now_ns, true);
             black_box(sa.command(&ap, &plan, black_box(&t)))
         })
     });

@@ -12,13 +12,15 @@
 //! - `full`: [`replay`] itself (parse → core → write, output to a sink).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use hodo_gateway::candump::{write_line, LogReader};
-use hodo_gateway::core::testkit::default_validated;
-use hodo_gateway::core::{Gateway, GatewayParams};
-use hodo_gateway::frame::TimedFrame;
+use hodo_can::candump::{write_line, LogReader};
+#[path = "../tests/support/testkit.rs"]
+mod testkit;
+use testkit::default_validated;
+use hodo_core::{Gateway, GatewayParams};
+use hodo_can::frame::TimedFrame;
 use hodo_gateway::runtime::replay::{replay, ReplayOptions};
-use hodo_gateway::runtime::{feed_frame, flush_cycles};
-use hodo_gateway::sim::{Scenario, Simulator};
+use hodo_core::drive::{feed_frame, flush_cycles};
+use vcan_sim::{Scenario, Simulator};
 use std::hint::black_box;
 
 #[path = "support/cpu_time.rs"]
@@ -72,7 +74,7 @@ fn core_only(params: &GatewayParams, frames: &[TimedFrame], mut sink: impl FnMut
 
 fn bench(c: &mut Criterion) {
     let v = default_validated();
-    let params = GatewayParams::from_validated(&v).expect("params");
+    let params = v.params.clone();
     let (log, n) = sim_log(20_000);
     let frames = parse_all(&log);
     let mut outputs = Vec::new();

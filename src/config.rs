@@ -7,12 +7,14 @@
 //! [`GatewayConfig::parse`] reports syntax and type errors with the file, the 1-based line and
 //! column (from toml's byte span) and what was expected; [`GatewayConfig::validate`] turns it into
 //! the immutable [`ValidatedConfig`] (interface names checked, DBC files loaded, estimator
-//! parameters validated) from which [`crate::core::CoreParams`] resolves the role map.
+//! parameters validated) from which [`hodo_core::CoreParams`] resolves the role map.
 
-use crate::dbc::{Database, DbcError, BUILTIN_DBC};
-use crate::estimator::{EstimatorConfig, EstimatorParams, ParamError};
-use crate::force::{ForceConfig, ForceParamError, ForceParams, VelocitySource};
-use crate::frame::IfaceName;
+use hodo_can::dbc::{Database, DbcError, BUILTIN_DBC};
+use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, ParamError};
+use hodo_estimation::force::{ForceConfig, ForceParamError, ForceParams, VelocitySource};
+use hodo_can::frame::IfaceName;
+use hodo_core::roles::{CycleConfig, RolesConfig};
+use hodo_core::{CoreParams, GatewayParams};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -144,26 +146,6 @@ impl Default for DbcConfig {
     }
 }
 
-/// `[cycle]`: cycle assembly and health timing.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CycleConfig {
-    /// Nominal sample period of the sensor nodes (µs).
-    pub sample_period_us: u64,
-    /// Bounded wait after the first frame of a sample (µs); must be < 2 sample periods.
-    pub bounded_wait_us: u64,
-    /// `GatewayStatus` period (ms).
-    pub status_period_ms: u64,
-    /// Per-sensor staleness watchdog (ms).
-    pub stale_timeout_ms: u64,
-}
-
-impl Default for CycleConfig {
-    fn default() -> Self {
-        Self { sample_period_us: 1000, bounded_wait_us: 600, status_period_ms: 10, stale_timeout_ms: 5 }
-    }
-}
-
 /// `[realtime]`: options of `run`. Each one that is set must succeed, or `run` exits 5.
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -181,121 +163,6 @@ pub struct RealtimeConfig {
 impl Default for RealtimeConfig {
     fn default() -> Self {
         Self { sched_fifo_priority: None, cpu_affinity: None, mlockall: false, rcvbuf_bytes: 1 << 20 }
-    }
-}
-
-/// `[roles]`: the role map. Defaults are the catalogue names of `dbc/`.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RolesConfig {
-    /// Per joint, in joint order (1..=3).
-    pub joints: Vec<JointRoles>,
-    /// Signal names inside every encoder message.
-    pub encoder_signals: EncoderSignals,
-    /// Signal names inside every accelerometer message.
-    pub accelerometer_signals: AccelSignals,
-    /// Output message of the interaction force.
-    pub interaction_force: String,
-    /// Output message of the gateway status.
-    pub status: String,
-    /// Input message of the operator's dead-man enable.
-    pub assist_enable: String,
-    /// Output message of the assist torque commands.
-    pub assist_command: String,
-}
-
-impl Default for RolesConfig {
-    fn default() -> Self {
-        Self {
-            joints: (1..=3).map(JointRoles::catalogue).collect(),
-            encoder_signals: EncoderSignals::default(),
-            accelerometer_signals: AccelSignals::default(),
-            interaction_force: "InteractionForce".into(),
-            status: "GatewayStatus".into(),
-            assist_enable: "AssistEnable".into(),
-            assist_command: "AssistCommand".into(),
-        }
-    }
-}
-
-/// The messages of one joint (`[[roles.joints]]`).
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct JointRoles {
-    /// Motor-side encoder message (sensor bus).
-    pub motor_encoder: String,
-    /// Link-side encoder message (sensor bus).
-    pub link_encoder: String,
-    /// Link accelerometer message (sensor bus).
-    pub accelerometer: String,
-    /// Estimates output message (gateway bus).
-    pub estimates: String,
-}
-
-impl JointRoles {
-    /// The catalogue names of joint `j` (1-based).
-    pub fn catalogue(j: usize) -> Self {
-        Self {
-            motor_encoder: format!("Joint{j}_MotorEncoder"),
-            link_encoder: format!("Joint{j}_LinkEncoder"),
-            accelerometer: format!("Joint{j}_Accelerometer"),
-            estimates: format!("Joint{j}_Estimates"),
-        }
-    }
-}
-
-/// Signal names of an encoder message.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EncoderSignals {
-    /// Absolute count.
-    pub count: String,
-    /// Error flag (1 = position invalid).
-    pub error: String,
-    /// Sample counter.
-    pub counter: String,
-}
-
-impl Default for EncoderSignals {
-    fn default() -> Self {
-        Self { count: "Count".into(), error: "Error".into(), counter: "Counter".into() }
-    }
-}
-
-/// Signal names of an accelerometer message.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AccelSignals {
-    /// Tangential axis voltage.
-    pub axis_x: String,
-    /// Radial axis voltage.
-    pub axis_y: String,
-    /// Normal axis voltage.
-    pub axis_z: String,
-    /// Overload flag X.
-    pub overload_x: String,
-    /// Overload flag Y.
-    pub overload_y: String,
-    /// Overload flag Z.
-    pub overload_z: String,
-    /// Sensor / conditioner fault flag.
-    pub fault: String,
-    /// Sample counter.
-    pub counter: String,
-}
-
-impl Default for AccelSignals {
-    fn default() -> Self {
-        Self {
-            axis_x: "AxisX".into(),
-            axis_y: "AxisY".into(),
-            axis_z: "AxisZ".into(),
-            overload_x: "OverloadX".into(),
-            overload_y: "OverloadY".into(),
-            overload_z: "OverloadZ".into(),
-            fault: "SensorFault".into(),
-            counter: "Counter".into(),
-        }
     }
 }
 
@@ -344,9 +211,9 @@ impl GatewayConfig {
         Self::parse(&text, &origin)
     }
 
-    /// Check ranges and interface names and load the DBC files (the estimator parameters are
-    /// validated by [`ValidatedConfig::estimator_params`]). `origin` is the
-    /// config's path (DBC paths are relative to its directory) or [`DEFAULT_CONFIG_ORIGIN`].
+    /// Check ranges and interface names, load the DBC files, resolve the role map and validate
+    /// the estimator and force parameters: every check a later step could fail on. `origin` is
+    /// the config's path (DBC paths are relative to its directory) or [`DEFAULT_CONFIG_ORIGIN`].
     pub fn validate(&self, origin: &str) -> Result<ValidatedConfig, ConfigError> {
         let invalid = |key: &str, what: String| ConfigError::Invalid { origin: origin.to_string(), key: key.to_string(), what };
         let iface = |key: &str, name: &str| {
@@ -385,13 +252,25 @@ impl GatewayConfig {
             return Err(invalid("realtime.rcvbuf_bytes", format!("{} is outside 4096..=268435456", r.rcvbuf_bytes)));
         }
         let n = self.roles.joints.len();
-        if !(1..=crate::model::MAX_JOINTS).contains(&n) {
-            return Err(invalid("roles.joints", format!("{n} joints: expected 1..={}", crate::model::MAX_JOINTS)));
+        if !(1..=hodo_estimation::model::MAX_JOINTS).contains(&n) {
+            return Err(invalid("roles.joints", format!("{n} joints: expected 1..={}", hodo_estimation::model::MAX_JOINTS)));
         }
         let base = Path::new(origin).parent().map(Path::to_path_buf).unwrap_or_default();
         let sensors_db = load_dbc(&self.dbc.sensors, &base, origin)?;
         let gateway_db = load_dbc(&self.dbc.gateway, &base, origin)?;
-        Ok(ValidatedConfig { origin: origin.to_string(), config: self.clone(), sensors_iface, gateway_iface, sensors_db, gateway_db })
+        let core = CoreParams::new(&self.roles, &self.cycle, &sensors_db, &gateway_db, gateway_iface)
+            .map_err(|e| invalid("roles", e.to_string()))?;
+        let estimator = estimator_params(self, origin)?;
+        let force = force_params(self, origin, &estimator)?;
+        Ok(ValidatedConfig {
+            origin: origin.to_string(),
+            config: self.clone(),
+            sensors_iface,
+            gateway_iface,
+            sensors_db,
+            gateway_db,
+            params: GatewayParams { core, estimator, force },
+        })
     }
 }
 
@@ -416,7 +295,8 @@ fn load_dbc(spec: &str, base: &Path, origin: &str) -> Result<Database, ConfigErr
     res.map_err(|source| ConfigError::Dbc { origin: origin.to_string(), source })
 }
 
-/// A config that passed every check: interfaces, loaded DBC files, estimator parameters.
+/// A config that passed every check: interfaces, loaded DBC files, the role map, estimator and
+/// force parameters.
 #[derive(Debug, Clone)]
 pub struct ValidatedConfig {
     /// Where it came from.
@@ -431,20 +311,21 @@ pub struct ValidatedConfig {
     pub sensors_db: Database,
     /// Gateway bus DBC.
     pub gateway_db: Database,
+    /// The immutable parameters of the gateway: role map and timing, estimator, force.
+    pub params: GatewayParams,
 }
 
-impl ValidatedConfig {
-    /// Validate `[estimator]` (or take the built-in robot when it is absent) and check that it
-    /// has as many joints as the role map.
-    pub fn estimator_params(&self) -> Result<EstimatorParams, ConfigError> {
-        let estimator = match &self.config.estimator {
-            Some(e) => EstimatorParams::from_config(e).map_err(|source| ConfigError::Estimator { origin: self.origin.clone(), source })?,
+/// Validate `[estimator]` (or take the built-in robot when it is absent) and check that it has
+/// as many joints as the role map.
+fn estimator_params(cfg: &GatewayConfig, origin: &str) -> Result<EstimatorParams, ConfigError> {
+        let estimator = match &cfg.estimator {
+            Some(e) => EstimatorParams::from_config(e).map_err(|source| ConfigError::Estimator { origin: origin.to_string(), source })?,
             None => EstimatorParams::rehab_default(),
         };
-        let n = self.config.roles.joints.len();
+        let n = cfg.roles.joints.len();
         if estimator.joints != n {
             return Err(ConfigError::Invalid {
-                origin: self.origin.clone(),
+                origin: origin.to_string(),
                 key: "roles.joints".into(),
                 what: format!("{n} joints in the role map but the estimator has {}", estimator.joints),
             });
@@ -452,15 +333,15 @@ impl ValidatedConfig {
         Ok(estimator)
     }
 
-    /// Validate `[force]` for the estimator's robot model and sample period.
+/// Validate `[force]` for the estimator's robot model and sample period.
     ///
     /// `force.robust.velocity = "accelerometer_aided"` on a robot with gravity in its plane
     /// needs `estimator.accelerometer.gravity_compensation = true`: the 356A01 is AC-coupled,
     /// so without the compensation the changing gravity projection reaches the fused velocity
     /// as an acceleration bias of several rad/s² (measured on `load3`) and the loop diverges.
-    pub fn force_params(&self, estimator: &EstimatorParams) -> Result<ForceParams, ConfigError> {
-        let err = |source| ConfigError::Force { origin: self.origin.clone(), source };
-        let r = &self.config.force.robust;
+fn force_params(cfg: &GatewayConfig, origin: &str, estimator: &EstimatorParams) -> Result<ForceParams, ConfigError> {
+        let err = |source| ConfigError::Force { origin: origin.to_string(), source };
+        let r = &cfg.force.robust;
         let g = estimator.model.gravity();
         if r.enabled && r.velocity == VelocitySource::AccelerometerAided && (g[0] != 0.0 || g[1] != 0.0) && !estimator.gravity_compensation {
             return Err(err(ForceParamError::new(
@@ -468,8 +349,7 @@ impl ValidatedConfig {
                 "accelerometer_aided needs estimator.accelerometer.gravity_compensation = true on a robot with gravity in its plane (the 356A01 is AC-coupled: the changing gravity projection would bias the velocity)",
             )));
         }
-        ForceParams::from_config(&self.config.force, &estimator.model, estimator.dt_s).map_err(err)
-    }
+        ForceParams::from_config(&cfg.force, &estimator.model, estimator.dt_s).map_err(err)
 }
 
 /// Load `path` (or the embedded default when `None`) and validate it.
@@ -493,9 +373,7 @@ mod tests {
             let mut e = EstimatorConfig::rehab_default();
             e.accelerometer.gravity_compensation = gc;
             c.estimator = Some(e);
-            let v = c.validate("aided.toml").map_err(|e| e.to_string())?;
-            let est = v.estimator_params().map_err(|e| e.to_string())?;
-            v.force_params(&est).map(|_| ()).map_err(|e| e.to_string())
+            c.validate("aided.toml").map(|_| ()).map_err(|e| e.to_string())
         };
         let e = check(false).expect_err("the rehabilitation robot has gravity in its plane");
         assert!(e.contains("force.robust.velocity") && e.contains("gravity_compensation"), "{e}");

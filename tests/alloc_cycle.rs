@@ -2,8 +2,8 @@
 //! cycles with valid and invalid inputs (error flags, missing frames, NaN/∞ volts, out-of-range
 //! counts, encoder glitches), with the shared counting `#[global_allocator]` of `tests/support/counting_alloc.rs`.
 
-use hodo_gateway::estimator::{AccelSample, CycleInput, EncoderSample, EstimatorConfig, EstimatorParams, EstimatorState, JointInput};
-use hodo_gateway::sensors::VelocityFilter;
+use hodo_estimation::estimator::{AccelSample, CycleInput, EncoderSample, EstimatorConfig, EstimatorParams, EstimatorState, JointInput};
+use hodo_estimation::sensors::VelocityFilter;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;

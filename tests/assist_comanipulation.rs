@@ -13,9 +13,9 @@
 mod force_common;
 
 use force_common::{mass_exponential, quantise, Friction, Plant};
-use hodo_gateway::force::{AssistParams, AssistState, AssistTorques, NumDiff, NumDiffParams, Operator, OperatorParams, RobustInput, RobustParams, RobustState};
-use hodo_gateway::frame::Timestamp;
-use hodo_gateway::model::{ChainModel, JointVector};
+use vcan_sim::operator::{Operator, OperatorParams};
+use hodo_estimation::force::{AssistParams, AssistState, AssistTorques, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState};
+use hodo_estimation::model::{ChainModel, JointVector};
 
 const DT: f64 = 1e-4;
 const SECS: f64 = 8.0;
@@ -54,7 +54,7 @@ fn run(mode: Mode) -> Outcome {
     let mut active = 0usize;
     for k in 0..steps {
         let t = k as f64 * DT;
-        let now = Timestamp::from_nanos((k as u64) * 100_000);
+        let now_ns = (k as u64) * 100_000;
         let mut q = plant.q;
         let mut dq = plant.dq;
         for i in 0..2 {
@@ -72,8 +72,8 @@ fn run(mode: Mode) -> Outcome {
             Mode::Human => JointVector::zeros(),
             Mode::HumanAndLinks => est.step(&rp, &RobustInput { q, dq, ddq }, false).tau_lin_nm,
             Mode::Assist => {
-                assist.handle_enable(now, true);
-                let plan = assist.plan(&ap, now, true);
+                assist.handle_enable(now_ns, true);
+                let plan = assist.plan(&ap, now_ns, true);
                 if plan.restart {
                     est = RobustState::new(&rp);
                 }

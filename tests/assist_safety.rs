@@ -4,16 +4,16 @@
 //! invalid, or when the estimator output is invalid; and it never starts without all of them.
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::needless_range_loop)]
 
-use hodo_gateway::force::{AssistCommand, AssistParams, AssistState, AssistTorques, Inhibit};
-use hodo_gateway::frame::Timestamp;
-use hodo_gateway::model::JointVector;
+use hodo_estimation::force::{AssistCommand, AssistParams, AssistState, AssistTorques, Inhibit};
+use hodo_estimation::model::JointVector;
 
 fn params() -> AssistParams {
     AssistParams::rehab_default().with_enabled(true)
 }
 
-fn ms(k: u64) -> Timestamp {
-    Timestamp::from_micros(k * 1000)
+/// `k` ms in ns.
+fn ms(k: u64) -> u64 {
+    k * 1_000_000
 }
 
 fn torques() -> AssistTorques {

@@ -1,7 +1,7 @@
 //! Bus load of the project's catalogue (must fit the 1 kHz cycle) and the `busload` command.
 
-use hodo_gateway::busload::{bus_load, fd_frame_bits, FrameBits};
-use hodo_gateway::dbc::Database;
+use hodo_can::busload::{bus_load, fd_frame_bits, FrameBits};
+use hodo_can::dbc::Database;
 use std::process::Command;
 
 const LIMIT_PERCENT: f64 = 80.0;

@@ -1,7 +1,7 @@
 //! candump log lines: every variant real logs contain, round trips, malformed lines, fuzz.
 
-use hodo_gateway::candump::{parse_line, write_line, LogReader, ReadError};
-use hodo_gateway::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp};
+use hodo_can::candump::{parse_line, write_line, LogReader, ReadError};
+use hodo_can::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp};
 use rand::{RngExt, SeedableRng};
 use std::io::Write as _;
 
@@ -230,7 +230,7 @@ fn random_frames_round_trip() {
         rng.fill(&mut data[..]);
         let frame = match rng.random_range(0..5u8) {
             0 => Frame::classic(id, &data[..rng.random_range(0..=8usize)]),
-            1 => Frame::fd(id, &data[..usize::from(hodo_gateway::frame::FD_LENGTHS[rng.random_range(0..16usize)])], FdFlags(rng.random_range(0..16u8))),
+            1 => Frame::fd(id, &data[..usize::from(hodo_can::frame::FD_LENGTHS[rng.random_range(0..16usize)])], FdFlags(rng.random_range(0..16u8))),
             2 => Frame::remote(id, rng.random_range(0..=8u8)),
             3 => Frame::classic(id, &data[..8]).and_then(|f| f.with_raw_dlc(rng.random_range(9..=15u8))),
             _ => Frame::error(rng.random_range(0..=0x1FFF_FFFFu32), &data[..rng.random_range(0..=8usize)]),
@@ -267,7 +267,7 @@ fn random_bytes_never_panic() {
             }
             l
         };
-        if let Ok(Some(_)) = hodo_gateway::candump::parse_bytes(&line, i) {
+        if let Ok(Some(_)) = hodo_can::candump::parse_bytes(&line, i) {
             ok += 1;
         }
         // The reader too, on many lines at once.
@@ -312,7 +312,7 @@ fn can_utils_log2long_reads_what_we_write() {
         rng.fill(&mut data[..]);
         let frame = match i % 5 {
             0 => Frame::classic(id, &data[..rng.random_range(0..=8usize)]),
-            1 => Frame::fd(id, &data[..usize::from(hodo_gateway::frame::FD_LENGTHS[rng.random_range(0..16usize)])], FdFlags(rng.random_range(0..16u8))),
+            1 => Frame::fd(id, &data[..usize::from(hodo_can::frame::FD_LENGTHS[rng.random_range(0..16usize)])], FdFlags(rng.random_range(0..16u8))),
             2 => Frame::remote(id, rng.random_range(0..=8u8)),
             3 => Frame::classic(id, &data[..8]).and_then(|f| f.with_raw_dlc(rng.random_range(9..=15u8))),
             _ => Frame::error(rng.random_range(0..=0x1FFF_FFFFu32), &data[..8]),
@@ -385,7 +385,7 @@ fn read_all_lines(mut next: impl FnMut() -> Result<Option<(TimedFrame, Vec<u8>)>
 /// line without newline, read a few bytes at a time.
 #[test]
 fn log_scanner_reads_like_log_reader() {
-    use hodo_gateway::candump::{LogScanner, MAX_LINE_LEN};
+    use hodo_can::candump::{LogScanner, MAX_LINE_LEN};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5CA7);
     let good = ["(1.000000) can0 123#DEADBEEF", "(2.5) vcan1 18FF0001##1001122334455667788990011223344", "(3.000000) can0 101#R", "(4.0) can0 20000004#0004000000000000", "(5.0) can1 090#0105000000000000_B", "(6.000000) can1 090#0107 T", "(7.000000) can0 123#00 R\r\r"];
     let mut text = Vec::new();

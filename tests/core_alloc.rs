@@ -5,11 +5,13 @@
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 use hodo_gateway::config::{GatewayConfig, ValidatedConfig};
-use hodo_gateway::core::testkit::{default_validated, SensorFrames};
-use hodo_gateway::force::VelocitySource;
-use hodo_gateway::core::{Gateway, GatewayParams};
-use hodo_gateway::frame::{CanId, Frame, TimedFrame, Timestamp};
-use hodo_gateway::runtime::feed_frame;
+#[path = "support/testkit.rs"]
+mod testkit;
+use testkit::{default_validated, SensorFrames};
+use hodo_estimation::force::VelocitySource;
+use hodo_core::Gateway;
+use hodo_can::frame::{CanId, Frame, TimedFrame, Timestamp};
+use hodo_core::drive::feed_frame;
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
 
@@ -24,7 +26,7 @@ fn steady_state_cycles_do_not_allocate() {
 fn steady_state_cycles_with_aided_velocity_and_assist_do_not_allocate() {
     let mut cfg = GatewayConfig::embedded_default().expect("default");
     cfg.force.robust.velocity = VelocitySource::AccelerometerAided;
-    let mut est = hodo_gateway::estimator::EstimatorConfig::rehab_default();
+    let mut est = hodo_estimation::estimator::EstimatorConfig::rehab_default();
     est.accelerometer.gravity_compensation = true;
     cfg.estimator = Some(est);
     cfg.force.assist.enabled = true;
@@ -32,7 +34,7 @@ fn steady_state_cycles_with_aided_velocity_and_assist_do_not_allocate() {
 }
 
 fn steady_state_cycles_do_not_allocate_with(v: ValidatedConfig) {
-    let params = GatewayParams::from_validated(&v).expect("params");
+    let params = v.params.clone();
     let sf = SensorFrames::new(&v);
     let mut gw = Gateway::new(&params);
     let iface = v.sensors_iface;

@@ -3,11 +3,13 @@
 //! estimator that lets us check which samples each cycle was built from.
 
 use hodo_gateway::config::ValidatedConfig;
-use hodo_gateway::core::testkit::{default_validated, input_tags, SensorFrames, TagEstimator};
-use hodo_gateway::core::{CoreParams, FrameStats, Gateway};
-use hodo_gateway::dbc::crc::crc8_j1850;
-use hodo_gateway::frame::{CanId, Frame, TimedFrame, Timestamp};
-use hodo_gateway::runtime::{feed_frame, flush_cycles};
+#[path = "support/testkit.rs"]
+mod testkit;
+use testkit::{default_validated, input_tags, SensorFrames, TagEstimator};
+use hodo_core::{FrameStats, Gateway};
+use hodo_can::dbc::crc::crc8_j1850;
+use hodo_can::frame::{CanId, Frame, TimedFrame, Timestamp};
+use hodo_core::drive::{feed_frame, flush_cycles};
 
 const MS: u64 = 1_000_000;
 const US: u64 = 1_000;
@@ -23,7 +25,7 @@ struct Rig {
 impl Rig {
     fn new() -> Self {
         let v = default_validated();
-        let p = CoreParams::from_validated(&v).expect("roles");
+        let p = v.params.core.clone();
         let sf = SensorFrames::new(&v);
         let gw = Gateway::with_estimator(&p, TagEstimator::recording());
         Self { v, sf, gw, out: Vec::new(), fed: 0 }
@@ -338,7 +340,7 @@ fn watchdog_reports_silence_when_no_cycle_closes() {
 #[test]
 fn non_finite_estimate_is_sent_invalid_and_resets_the_estimator() {
     let v = default_validated();
-    let p = CoreParams::from_validated(&v).unwrap();
+    let p = v.params.core.clone();
     let sf = SensorFrames::new(&v);
     let mut est = TagEstimator::default();
     est.nan_at = Some(3);

@@ -3,14 +3,14 @@
 //! with it (simulator's operator panel on).
 
 use hodo_gateway::config::GatewayConfig;
-use hodo_gateway::core::{Gateway, GatewayParams};
-use hodo_gateway::runtime::feed_frame;
-use hodo_gateway::sim::{Scenario, SimOptions, Simulator};
+use hodo_core::Gateway;
+use hodo_core::drive::feed_frame;
+use vcan_sim::{Scenario, SimOptions, Simulator};
 
 fn run(operator_enable: bool) -> (Vec<f64>, Vec<f64>, usize) {
     let cfg = GatewayConfig::parse("[force.assist]\nenabled = true\n", "assist.toml").expect("parse");
     let v = cfg.validate("assist.toml").expect("valid");
-    let params = GatewayParams::from_validated(&v).expect("params");
+    let params = v.params.clone();
     let mut gw = Gateway::new(&params);
     let sc = Scenario::builtin("case2").expect("case2");
     let opts = SimOptions { operator_enable, assist: true, ..SimOptions::default() };
@@ -33,7 +33,7 @@ fn run(operator_enable: bool) -> (Vec<f64>, Vec<f64>, usize) {
                 n_cmd += 1;
                 active.push(cmd.decode_signal(&o.frame, cmd.signal("Active").unwrap()).unwrap().unwrap());
                 let d = o.frame.data();
-                assert_eq!(d[15], hodo_gateway::dbc::crc::crc8_j1850(&d[..15]));
+                assert_eq!(d[15], hodo_can::dbc::crc::crc8_j1850(&d[..15]));
             }
             if o.frame.id() == st.id {
                 inhibited.push(st.decode_signal(&o.frame, st.signal("AssistInhibited").unwrap()).unwrap().unwrap());

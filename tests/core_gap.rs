@@ -9,11 +9,11 @@
 //!   everything is valid again and tracks the truth as well as before the gap.
 
 use hodo_gateway::config::load_validated;
-use hodo_gateway::core::{Gateway, GatewayParams};
-use hodo_gateway::frame::TimedFrame;
-use hodo_gateway::runtime::feed_frame;
-use hodo_gateway::sensors::MAX_BRIDGE_SAMPLES;
-use hodo_gateway::sim::{Scenario, Simulator};
+use hodo_core::Gateway;
+use hodo_can::frame::TimedFrame;
+use hodo_core::drive::feed_frame;
+use hodo_estimation::sensors::MAX_BRIDGE_SAMPLES;
+use vcan_sim::{Scenario, Simulator};
 
 const SHORT: std::ops::Range<u64> = 1000..1002;
 const LONG: std::ops::Range<u64> = 1500..1506;
@@ -22,7 +22,7 @@ const LONG: std::ops::Range<u64> = 1500..1506;
 fn lost_samples_are_bridged_when_few_and_reprime_when_many() {
     assert!(SHORT.end - SHORT.start <= u64::from(MAX_BRIDGE_SAMPLES) && LONG.end - LONG.start > u64::from(MAX_BRIDGE_SAMPLES));
     let v = load_validated(None).expect("default config");
-    let params = GatewayParams::from_validated(&v).expect("params");
+    let params = v.params.clone();
     let mut gw = Gateway::new(&params);
     let mut sim = Simulator::new(&Scenario::builtin("case1").expect("case1"), 3).expect("sim");
     let msg = v.gateway_db.message_by_name("Joint2_Estimates").expect("Joint2_Estimates");

@@ -6,8 +6,8 @@
 //! Integers must match exactly, scaled values to 1e-12 relative (in practice they are
 //! bit-identical: the same IEEE operations in the same order), formatted lines byte for byte.
 
-use hodo_gateway::dbc::{Database, DecodeError, EncodeError, Message, ValueKind};
-use hodo_gateway::frame::{FdFlags, Frame, FD_LENGTHS};
+use hodo_can::dbc::{Database, DecodeError, EncodeError, Message, ValueKind};
+use hodo_can::frame::{FdFlags, Frame, FD_LENGTHS};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -132,7 +132,7 @@ fn decode_matches_cantools() {
             // cantools refuses the whole frame (unknown multiplexer page); we decode the
             // unconditional signals and report the page's signals absent.
             for (i, s) in m.signals.iter().enumerate() {
-                let v = m.decode_signal(&frame, hodo_gateway::dbc::SignalId(i)).unwrap();
+                let v = m.decode_signal(&frame, hodo_can::dbc::SignalId(i)).unwrap();
                 assert_eq!(v.is_some(), s.multiplexed_by.is_none(), "{ctx}: {}", s.name);
             }
         } else {
@@ -143,13 +143,13 @@ fn decode_matches_cantools() {
             // Signals cantools left out (other multiplexer pages) are absent here too.
             for (i, s) in m.signals.iter().enumerate() {
                 if !vals.iter().any(|(n, _)| n == &s.name) {
-                    assert_eq!(m.decode_signal(&frame, hodo_gateway::dbc::SignalId(i)).unwrap(), None, "{ctx}: {} should be absent", s.name);
+                    assert_eq!(m.decode_signal(&frame, hodo_can::dbc::SignalId(i)).unwrap(), None, "{ctx}: {} should be absent", s.name);
                 }
             }
             let mut all = vec![0.0; m.signals.len()];
             m.decode_all(&frame, &mut all).unwrap();
             for (i, s) in m.signals.iter().enumerate() {
-                let one = m.decode_signal(&frame, hodo_gateway::dbc::SignalId(i)).unwrap().unwrap_or(f64::NAN);
+                let one = m.decode_signal(&frame, hodo_can::dbc::SignalId(i)).unwrap().unwrap_or(f64::NAN);
                 assert!(isclose(all[i], one), "{ctx}: decode_all {}", s.name);
             }
         }
@@ -268,9 +268,9 @@ fn parse_candump(line: &str) -> Frame {
     let (id, rest) = spec.split_once('#').unwrap();
     let raw = u32::from_str_radix(id, 16).unwrap();
     let cid = if id.len() == 8 {
-        hodo_gateway::frame::CanId::Extended(raw)
+        hodo_can::frame::CanId::Extended(raw)
     } else {
-        hodo_gateway::frame::CanId::Standard(raw as u16)
+        hodo_can::frame::CanId::Standard(raw as u16)
     };
     if let Some(fd) = rest.strip_prefix('#') {
         let flags = u8::from_str_radix(&fd[..1], 16).unwrap();
@@ -294,10 +294,10 @@ fn remote_error_and_raw_dlc_frames_as_the_cantools_command_line() {
     let logs = root().join("tests/data/logs");
     let log = std::fs::read_to_string(logs.join("odd.log")).unwrap();
     let want = std::fs::read_to_string(logs.join("odd.cantools.txt")).unwrap();
-    let cat = hodo_gateway::dbc::Catalogue::builtin().unwrap();
+    let cat = hodo_can::dbc::Catalogue::builtin().unwrap();
     let (mut remote, mut alone) = (0, 0);
     for (line, want) in log.lines().zip(want.lines()) {
-        let tf = hodo_gateway::candump::parse_line(line, 1).unwrap().unwrap();
+        let tf = hodo_can::candump::parse_line(line, 1).unwrap().unwrap();
         let f = tf.frame;
         let db = cat.message_by_id(f.id()).map_or(&cat.databases[0], |(d, _)| d);
         let mut got = String::new();
@@ -309,7 +309,7 @@ fn remote_error_and_raw_dlc_frames_as_the_cantools_command_line() {
         } else {
             assert_eq!(format!(" ::{got}"), expected, "{line}");
         }
-        remote += usize::from(f.kind() == hodo_gateway::frame::FrameKind::Remote);
+        remote += usize::from(f.kind() == hodo_can::frame::FrameKind::Remote);
     }
     assert_eq!((remote, alone), (2, 2), "odd.log: two remote requests, an error frame and a raw DLC line");
 }

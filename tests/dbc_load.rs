@@ -1,8 +1,8 @@
 //! Every DBC in `dbc/` loads; catalogue facts the rest of the gateway relies on; error reporting
 //! of malformed and inconsistent DBC text; decode/encode edge cases (no panics on untrusted frames).
 
-use hodo_gateway::dbc::{Catalogue, Database, DbcError, DecodeError, EncodeError, SignalFilter, BUILTIN_DBC};
-use hodo_gateway::frame::{CanId, FdFlags, Frame};
+use hodo_can::dbc::{Catalogue, Database, DbcError, DecodeError, EncodeError, SignalFilter, BUILTIN_DBC};
+use hodo_can::frame::{CanId, FdFlags, Frame};
 use std::path::Path;
 
 #[test]
@@ -118,7 +118,7 @@ fn untrusted_frames_get_typed_errors() {
     // Longer than the DBC says: decoded from the declared bytes.
     let long = Frame::fd(m.id, &[0xFF; 12], FdFlags::default()).unwrap();
     assert_eq!(m.decode_raw(&long, sig), Ok(Some(-1)));
-    assert!(m.decode_signal(&long, hodo_gateway::dbc::SignalId(99)).unwrap().is_none());
+    assert!(m.decode_signal(&long, hodo_can::dbc::SignalId(99)).unwrap().is_none());
 }
 
 #[test]
@@ -160,7 +160,7 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
     assert!(e.set_raw(level, 16).is_err());
     e.set_raw(level, -1).unwrap();
     assert_eq!(e.payload()[0] >> 3, 0x1F);
-    assert_eq!(e.set(hodo_gateway::dbc::SignalId(42), 0.0).err(), Some(EncodeError::NoSuchSignal));
+    assert_eq!(e.set(hodo_can::dbc::SignalId(42), 0.0).err(), Some(EncodeError::NoSuchSignal));
 }
 
 #[test]
@@ -170,7 +170,7 @@ fn estimates_frame_round_trip_with_crc() {
     let (hodo, valid, counter, crc) = (m.signal("HodoAccel").unwrap(), m.signal("HodoValid").unwrap(), m.signal("Counter").unwrap(), m.signal("Crc").unwrap());
     let mut e = m.encoder();
     e.set(hodo, -12.75).unwrap().set(valid, 1.0).unwrap().set(counter, 17.0).unwrap();
-    let sum = hodo_gateway::dbc::crc::crc8_j1850(&e.payload()[..31]);
+    let sum = hodo_can::dbc::crc::crc8_j1850(&e.payload()[..31]);
     e.set_raw(crc, i64::from(sum)).unwrap();
     let f = e.frame();
     assert!(f.is_fd() && f.flags().brs() && f.len() == 32 && f.id() == CanId::Standard(0x202));
@@ -200,7 +200,7 @@ fn random_frames_never_panic() {
     let mut text = String::new();
     for _ in 0..3000 {
         let r = next();
-        let len = hodo_gateway::frame::FD_LENGTHS[(r % 16) as usize] as usize;
+        let len = hodo_can::frame::FD_LENGTHS[(r % 16) as usize] as usize;
         let mut data = [0u8; 64];
         for b in data.iter_mut() {
             *b = next() as u8;
@@ -218,13 +218,13 @@ fn random_frames_never_panic() {
             for m in &db.messages {
                 let _ = m.decode_all(&frame, &mut out);
                 for i in 0..m.signals.len() {
-                    let _ = m.decode_raw(&frame, hodo_gateway::dbc::SignalId(i));
+                    let _ = m.decode_raw(&frame, hodo_can::dbc::SignalId(i));
                 }
                 let mut e = m.encoder();
                 for i in 0..m.signals.len() {
                     let v = f64::from_bits(next());
-                    let _ = e.set(hodo_gateway::dbc::SignalId(i), v);
-                    let _ = e.set_raw(hodo_gateway::dbc::SignalId(i), next() as i64);
+                    let _ = e.set(hodo_can::dbc::SignalId(i), v);
+                    let _ = e.set_raw(hodo_can::dbc::SignalId(i), next() as i64);
                 }
                 let _ = e.frame();
             }
@@ -244,7 +244,7 @@ fn catalogue_lookup_and_filters() {
     assert_eq!(names, ["Joint2_MotorEncoder", "Joint2_LinkEncoder", "Joint2_Accelerometer", "Joint2_Estimates"]);
     let f = SignalFilter::new(["*_Estimates.Hodo*"]);
     let m = cat.message_by_name("Joint1_Estimates").unwrap().1;
-    let sel: Vec<&str> = (0..m.signals.len()).filter(|&i| f.signal_selected(m, hodo_gateway::dbc::SignalId(i))).map(|i| m.signals[i].name.as_str()).collect();
+    let sel: Vec<&str> = (0..m.signals.len()).filter(|&i| f.signal_selected(m, hodo_can::dbc::SignalId(i))).map(|i| m.signals[i].name.as_str()).collect();
     assert_eq!(sel, ["HodoAccelRaw", "HodoAccel", "HodoValid"]);
     assert!(!f.message_selected(cat.message_by_name("GatewayStatus").unwrap().1));
     assert!(SignalFilter::new(Vec::<String>::new()).message_selected(m));
@@ -275,7 +275,7 @@ fn readme_documents_the_catalogue() {
                 assert!(readme.contains(&format!("| {} |", s.name)), "README lacks signal {}.{}", m.name, s.name);
             }
         }
-        let load = hodo_gateway::busload::bus_load(&db);
+        let load = hodo_can::busload::bus_load(&db);
         let fig = format!("**{:.2} %**", load.load_percent);
         assert!(readme.contains(&fig), "README lacks the load figure {fig} of {}", load.name);
     }

@@ -1,6 +1,6 @@
 //! The per-frame decode, encode and format paths do not allocate (counting global allocator).
 
-use hodo_gateway::dbc::{Database, SignalId};
+use hodo_can::dbc::{Database, SignalId};
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;

@@ -3,7 +3,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use hodo_gateway::filter::{SosCoeffs, SosFilter, MAX_ORDER};
+use hodo_estimation::filter::{SosCoeffs, SosFilter, MAX_ORDER};
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;

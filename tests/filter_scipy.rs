@@ -11,7 +11,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::excessive_precision)]
 
-use hodo_gateway::filter::{sosfilt, sosfilt_zi, sosfiltfilt, FilterError, SosCoeffs, SosFilter};
+use hodo_estimation::filter::{sosfilt, sosfilt_zi, sosfiltfilt, FilterError, SosCoeffs, SosFilter};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 

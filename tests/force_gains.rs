@@ -3,8 +3,8 @@
 //! 0.001·sup|u̇|, T_s = 0.003 s, Theorem 4 for T_0 = 5 ms with Γ ∈ [e^−100, e^−100/9].
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
-use hodo_gateway::force::lmi::{verify, GainCheckInput};
-use hodo_gateway::force::{AssistParams, GainReport, RobustParams};
+use hodo_estimation::force::lmi::{verify, GainCheckInput};
+use hodo_estimation::force::{AssistParams, GainReport, RobustParams};
 
 fn isclose(a: f64, b: f64, rtol: f64) -> bool {
     (a - b).abs() <= rtol * b.abs().max(1e-300)

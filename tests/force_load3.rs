@@ -1,7 +1,7 @@
 //! Paper 002's robust estimator on the 3-link rehabilitation robot at 1 kHz against vcan-sim's
 //! `load3` scenario (issue #7, Sec. 4 item "the same estimator also runs on the 3-link
 //! rehabilitation robot"), closed loop and in-process: the simulator's sensor frames go through
-//! the gateway core (`runtime::feed_frame`, the same path as live and replay), and the
+//! the gateway core (`hodo_core::drive::feed_frame`, the same path as live and replay), and the
 //! gateway's `AssistCommand` frames (`τ = τ_lin + Jᵀ F̂`, paper 002 eq. 9 + 13) go back to the
 //! simulator, whose drive is in joint-torque mode (`DriveMode::Torque`: the command is the
 //! desired spring torque of stiff SEAs). The operator's `AssistEnable` comes from the
@@ -33,14 +33,14 @@ mod force_common;
 
 use force_common::{ROBUST_1KHZ_K0, ROBUST_1KHZ_TOML};
 use hodo_gateway::config::GatewayConfig;
-use hodo_gateway::estimator::EstimatorConfig;
-use hodo_gateway::force::VelocitySource;
-use hodo_gateway::core::{Gateway, GatewayParams};
-use hodo_gateway::force::lmi::{verify, GainCheckInput};
-use hodo_gateway::force::robust::jacobian_inv_t;
-use hodo_gateway::model::{JointVector, STANDARD_GRAVITY};
-use hodo_gateway::runtime::feed_frame;
-use hodo_gateway::sim::{Scenario, SimOptions, Simulator};
+use hodo_estimation::estimator::EstimatorConfig;
+use hodo_estimation::force::VelocitySource;
+use hodo_core::Gateway;
+use hodo_estimation::force::lmi::{verify, GainCheckInput};
+use hodo_estimation::force::robust::jacobian_inv_t;
+use hodo_estimation::model::{JointVector, STANDARD_GRAVITY};
+use hodo_core::drive::feed_frame;
+use vcan_sim::{Scenario, SimOptions, Simulator};
 
 /// `[force.assist]` of this test, after [`ROBUST_1KHZ_TOML`].
 const ASSIST: &str = "\
@@ -89,7 +89,7 @@ enum Velocity {
     Aided,
 }
 
-fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_gateway::force::GainReport) {
+fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::force::GainReport) {
     let mut cfg = GatewayConfig::parse(&format!("{ROBUST_1KHZ_TOML}{ASSIST}"), "load3.toml").expect("parse");
     if velocity == Velocity::Aided {
         cfg.force.robust.velocity = VelocitySource::AccelerometerAided;
@@ -98,7 +98,7 @@ fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_gateway::for
         cfg.estimator = Some(est);
     }
     let v = cfg.validate("load3.toml").expect("valid");
-    let params = GatewayParams::from_validated(&v).expect("params");
+    let params = v.params.clone();
     let report = verify(&GainCheckInput::from_params(&params.force.robust, None, Some(params.force.assist.estimation_s())));
     let mut gw = Gateway::new(&params);
     let sc = Scenario::builtin(scenario).expect("scenario");

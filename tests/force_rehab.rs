@@ -15,10 +15,10 @@
 mod force_common;
 
 use force_common::{rotating_force, Friction, Plant};
-use hodo_gateway::force::lmi::{verify, GainCheckInput};
-use hodo_gateway::force::robust::jacobian_inv_t;
-use hodo_gateway::force::{NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState};
-use hodo_gateway::model::{ChainModel, JointVector, STANDARD_GRAVITY};
+use hodo_estimation::force::lmi::{verify, GainCheckInput};
+use hodo_estimation::force::robust::jacobian_inv_t;
+use hodo_estimation::force::{NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState};
+use hodo_estimation::model::{ChainModel, JointVector, STANDARD_GRAVITY};
 
 const DT: f64 = 1e-3;
 
@@ -86,7 +86,7 @@ fn rehab_3link_1khz_force_form_tracks_force_plus_load_weight() {
 #[test]
 fn torque_form_estimates_joint_torque_near_singularity() {
     let dt = 1e-4;
-    let p = RobustParams::new(ChainModel::arm_2link_paper2(), hodo_gateway::force::EtaForm::Torque, &[1e5, -5.0], dt, 10.0, 50.0).expect("valid");
+    let p = RobustParams::new(ChainModel::arm_2link_paper2(), hodo_estimation::force::EtaForm::Torque, &[1e5, -5.0], dt, 10.0, 50.0).expect("valid");
     let nd = NumDiffParams::new(dt, 0.0).expect("valid");
     let mut s = RobustState::new(&p);
     let mut diff = NumDiff::new();

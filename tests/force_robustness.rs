@@ -1,13 +1,13 @@
-//! The per-cycle paths of `hodo_gateway::force` (robust estimator, numerical differentiation,
+//! The per-cycle paths of `hodo_estimation::force` (robust estimator, numerical differentiation,
 //! aided velocity, NDOB, assist plan/command, operator) do not allocate (counting global allocator) and never
 //! panic, on seeded random inputs including NaN, ±∞, huge values and singular configurations.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
-use hodo_gateway::force::{
-    AidedVelocity, AidedVelocityParams, AssistParams, AssistState, AssistTorques, EtaForm, NdobParams, NdobState, NumDiff, NumDiffParams, Operator, OperatorParams, RobustInput, RobustParams, RobustState,
+use vcan_sim::operator::{Operator, OperatorParams};
+use hodo_estimation::force::{
+    AidedVelocity, AidedVelocityParams, AssistParams, AssistState, AssistTorques, EtaForm, NdobParams, NdobState, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState,
 };
-use hodo_gateway::frame::Timestamp;
-use hodo_gateway::model::{ChainModel, JointVector};
+use hodo_estimation::model::{ChainModel, JointVector};
 use rand::{RngExt, SeedableRng};
 
 #[path = "support/counting_alloc.rs"]
@@ -61,11 +61,11 @@ fn per_cycle_paths_do_not_allocate_or_panic() {
         let dq = vec3(&mut rng, tame);
         let ddq = diff.step(&nd, &dq);
         let ddq = if rng.random_range(0..5u32) == 0 { vec3(&mut rng, false) } else { ddq };
-        let now = Timestamp::from_micros(k * 1000);
+        let now_ns = k * 1_000_000;
         if rng.random_range(0..3u32) != 0 {
-            assist.handle_enable(now, rng.random_range(0..8u32) != 0);
+            assist.handle_enable(now_ns, rng.random_range(0..8u32) != 0);
         }
-        let plan = assist.plan(&ap, now, rng.random_range(0..10u32) != 0);
+        let plan = assist.plan(&ap, now_ns, rng.random_range(0..10u32) != 0);
         for (p, s) in params.iter().zip(states.iter_mut()) {
             if plan.restart {
                 *s = RobustState::new(p);

@@ -12,8 +12,8 @@
 mod force_common;
 
 use force_common::{mass_exponential, mass_sawtooth, quantise, rotating_force, Friction, Plant};
-use hodo_gateway::force::{NdobParams, NdobState, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState};
-use hodo_gateway::model::{ChainModel, JointVector};
+use hodo_estimation::force::{NdobParams, NdobState, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState};
+use hodo_estimation::model::{ChainModel, JointVector};
 
 const DT: f64 = 1e-4;
 const SUP_FDOT: f64 = 20.0 * std::f64::consts::PI;
@@ -60,7 +60,7 @@ fn run_robust(mass: &dyn Fn(f64) -> f64, secs: f64, friction: bool, quantised: b
         let mut reference = f;
         if friction {
             let tf = fr.torque(&plant.dq, 2);
-            let jt = hodo_gateway::force::robust::jacobian_inv_t(&plant.model.jacobian(&plant.q), &tf, 0.0, 1e-12).expect("regular");
+            let jt = hodo_estimation::force::robust::jacobian_inv_t(&plant.model.jacobian(&plant.q), &tf, 0.0, 1e-12).expect("regular");
             reference = [f[0] - jt[0], f[1] - jt[1]];
         }
         run.t.push(t);

@@ -3,15 +3,17 @@
 //! every frame counted. Frames come from the simulator's `case2-faults` (missing, duplicated,
 //! late frames) so the paths are exercised off the happy path too.
 
-use hodo_gateway::candump::{parse_line, write_line};
-use hodo_gateway::core::testkit::default_validated;
-use hodo_gateway::core::{Gateway, GatewayParams};
-use hodo_gateway::frame::{CanId, Frame, TimedFrame};
+use hodo_can::candump::{parse_line, write_line};
+#[path = "support/testkit.rs"]
+mod testkit;
+use testkit::default_validated;
+use hodo_core::{Gateway, GatewayParams};
+use hodo_can::frame::{CanId, Frame, TimedFrame};
 use hodo_gateway::runtime::live::{self, Control, EndReason, LiveOptions};
-use hodo_gateway::runtime::mem::{mem_bus, MemPeer};
+use hodo_bus::mem::{mem_bus, MemPeer};
 use hodo_gateway::runtime::replay::{replay, ReplayOptions};
-use hodo_gateway::runtime::BusEvent;
-use hodo_gateway::sim::{Scenario, Simulator};
+use hodo_bus::BusEvent;
+use vcan_sim::{Scenario, Simulator};
 
 fn sim_log(scenario: &str, samples: usize, seed: u64) -> String {
     let sc = Scenario::builtin(scenario).expect("scenario");
@@ -32,7 +34,7 @@ fn parse_log(text: &str) -> Vec<TimedFrame> {
     text.lines().enumerate().filter_map(|(i, l)| parse_line(l, i as u64 + 1).expect("valid line")).collect()
 }
 
-fn replay_bytes(params: &GatewayParams, log: &str) -> (Vec<u8>, hodo_gateway::core::GatewayStats) {
+fn replay_bytes(params: &GatewayParams, log: &str) -> (Vec<u8>, hodo_core::GatewayStats) {
     let mut gw = Gateway::new(params);
     let mut out = Vec::new();
     replay(&mut gw, log.as_bytes(), "mem.log", &mut out, ReplayOptions::default(), |_| {}).expect("replay");
@@ -42,7 +44,7 @@ fn replay_bytes(params: &GatewayParams, log: &str) -> (Vec<u8>, hodo_gateway::co
 /// Run the live loop over the in-memory bus while `script` drives its peer (frames, events,
 /// bus time); the script ends by closing the bus (`peer.close()`), which ends the loop (it
 /// then flushes the open cycles). Returns what the gateway wrote, its counters and summary.
-fn live_with<F>(params: &GatewayParams, script: impl FnOnce(MemPeer) -> F) -> (Vec<TimedFrame>, hodo_gateway::core::GatewayStats, live::LiveSummary)
+fn live_with<F>(params: &GatewayParams, script: impl FnOnce(MemPeer) -> F) -> (Vec<TimedFrame>, hodo_core::GatewayStats, live::LiveSummary)
 where
     F: std::future::Future<Output = tokio::sync::mpsc::UnboundedReceiver<TimedFrame>> + Send + 'static,
 {
@@ -65,7 +67,7 @@ where
 }
 
 /// Drive the live loop over the in-memory bus; `inject` may add events between frames.
-fn live_frames(params: &GatewayParams, frames: Vec<TimedFrame>, inject: impl Fn(usize) -> Option<BusEvent> + Send + 'static) -> (Vec<TimedFrame>, hodo_gateway::core::GatewayStats, live::LiveSummary) {
+fn live_frames(params: &GatewayParams, frames: Vec<TimedFrame>, inject: impl Fn(usize) -> Option<BusEvent> + Send + 'static) -> (Vec<TimedFrame>, hodo_core::GatewayStats, live::LiveSummary) {
     live_with(params, |peer| async move {
         for (i, f) in frames.into_iter().enumerate() {
             if let Some(ev) = inject(i) {
@@ -83,7 +85,7 @@ fn live_frames(params: &GatewayParams, frames: Vec<TimedFrame>, inject: impl Fn(
 #[test]
 fn live_over_in_process_bus_equals_replay_byte_for_byte() {
     let v = default_validated();
-    let params = GatewayParams::from_validated(&v).expect("params");
+    let params = v.params.clone();
     let log = sim_log("case2-faults", 1500, 7);
     let frames = parse_log(&log);
     let (replayed, rs) = replay_bytes(&params, &log);
@@ -105,7 +107,7 @@ fn live_over_in_process_bus_equals_replay_byte_for_byte() {
 #[test]
 fn interface_down_is_reported_and_cleared() {
     let v = default_validated();
-    let params = GatewayParams::from_validated(&v).expect("params");
+    let params = v.params.clone();
     let log = sim_log("case2", 120, 3);
     let frames = parse_log(&log);
     let n = frames.len();
@@ -133,7 +135,7 @@ fn interface_down_is_reported_and_cleared() {
 #[test]
 fn junk_flood_is_absorbed_and_counted() {
     let v = default_validated();
-    let params = GatewayParams::from_validated(&v).expect("params");
+    let params = v.params.clone();
     let log = sim_log("case2", 300, 5);
     let good = parse_log(&log);
     // 20 junk frames per sensor frame: unknown ids, wrong lengths, error frames.
@@ -168,7 +170,7 @@ fn junk_flood_is_absorbed_and_counted() {
 #[test]
 fn interface_down_flag_reaches_the_bus_after_up_and_cycles_resume() {
     let v = default_validated();
-    let params = GatewayParams::from_validated(&v).expect("params");
+    let params = v.params.clone();
     let frames = parse_log(&sim_log("case2", 300, 3));
     let iface = v.sensors_iface;
     let period_ns = 1_000_000u64;
@@ -179,7 +181,7 @@ fn interface_down_flag_reaches_the_bus_after_up_and_cycles_resume() {
     let down_at = t0 + 100 * period_ns;
     let up_at = down_at + 200 * period_ns;
     let after: Vec<TimedFrame> = after.into_iter().map(|mut f| {
-        f.time = hodo_gateway::frame::Timestamp::from_nanos(f.time.as_nanos() + 200 * period_ns);
+        f.time = hodo_can::frame::Timestamp::from_nanos(f.time.as_nanos() + 200 * period_ns);
         f
     }).collect();
     let (out, _, summary) = live_with(&params, |peer| async move {
@@ -190,10 +192,10 @@ fn interface_down_flag_reaches_the_bus_after_up_and_cycles_resume() {
         peer.event(BusEvent::Down(iface)).await;
         // time passes on the silent, down bus; the gateway handles its status deadlines
         for k in 1..=200u64 {
-            peer.advance_to(hodo_gateway::frame::Timestamp::from_nanos(down_at + k * period_ns));
+            peer.advance_to(hodo_can::frame::Timestamp::from_nanos(down_at + k * period_ns));
             tokio::time::sleep(std::time::Duration::from_millis(1)).await;
         }
-        peer.advance_to(hodo_gateway::frame::Timestamp::from_nanos(up_at));
+        peer.advance_to(hodo_can::frame::Timestamp::from_nanos(up_at));
         tokio::time::sleep(std::time::Duration::from_millis(20)).await;
         peer.event(BusEvent::Up(iface)).await;
         for f in after {

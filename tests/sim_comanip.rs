@@ -3,7 +3,7 @@
 //! 5 N·m·s + 2 N·m not modelled by the estimator, the emulated operator
 //! H(s) = 250 (1 + s)/(s/2π + 1) saturated at ±250 N pushing the load to (0.5, 0.5) m from
 //! (q1, q2) = (π/4, 0) in the paper's absolute angles) feeds its sensor frames to the gateway
-//! core (`runtime::feed_frame`, as live and replay), and the gateway's `AssistCommand` frames go
+//! core (`hodo_core::drive::feed_frame`, as live and replay), and the gateway's `AssistCommand` frames go
 //! back to the simulator (`Simulator::handle_frame`; joint-torque drive).
 //!
 //! The gateway runs `config/comanip.toml` at 1 kHz (the paper's example runs at 10 kHz): the
@@ -23,10 +23,10 @@
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 use hodo_gateway::config::GatewayConfig;
-use hodo_gateway::core::{Gateway, GatewayParams};
-use hodo_gateway::force::VelocitySource;
-use hodo_gateway::runtime::feed_frame;
-use hodo_gateway::sim::{Scenario, SimOptions, Simulator};
+use hodo_core::{Gateway, GatewayParams};
+use hodo_estimation::force::VelocitySource;
+use hodo_core::drive::feed_frame;
+use vcan_sim::{Scenario, SimOptions, Simulator};
 use std::path::Path;
 
 const SECS: f64 = 8.0;
@@ -39,7 +39,7 @@ fn comanip_config() -> GatewayConfig {
 
 fn gateway_params(cfg: &GatewayConfig) -> GatewayParams {
     let v = cfg.clone().validate("config/comanip.toml").expect("valid");
-    GatewayParams::from_validated(&v).expect("params")
+    v.params.clone()
 }
 
 #[derive(Debug)]
@@ -65,7 +65,7 @@ fn run(cfg: &GatewayConfig, assist: bool, seed: u64) -> Outcome {
     let sc = Scenario::builtin("comanip").expect("comanip");
     let opts = SimOptions { operator_enable: true, assist, ..SimOptions::default() };
     let mut sim = Simulator::with_options(&sc, seed, opts).expect("sim");
-    let cmd_msg = hodo_gateway::dbc::Database::builtin()
+    let cmd_msg = hodo_can::dbc::Database::builtin()
         .unwrap()
         .into_iter()
         .find(|d| d.origin.ends_with("gateway.dbc"))

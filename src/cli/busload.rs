@@ -1,9 +1,9 @@
 //! `hodo-gateway busload`: worst-case load per bus of the DBC catalogue (see
-//! `hodo_gateway::busload` for the bit arithmetic).
+//! `hodo_can::busload` for the bit arithmetic).
 
 use super::{ExitError, EXIT_CHECK_FAILED, EXIT_IO, EXIT_OK};
-use hodo_gateway::busload::{bus_load, BusLoad};
-use hodo_gateway::dbc::{Database, DbcError};
+use hodo_can::busload::{bus_load, BusLoad};
+use hodo_can::dbc::{Database, DbcError};
 use std::io::Write;
 use std::path::PathBuf;
 

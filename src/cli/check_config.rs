@@ -6,7 +6,6 @@
 
 use super::{config_error, EXIT_CHECK_FAILED, EXIT_OK};
 use hodo_gateway::config::load_validated;
-use hodo_gateway::core::CoreParams;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -23,9 +22,7 @@ const BUS_LOAD_LIMIT_PERCENT: f64 = 80.0;
 /// Validate a config and print what was derived from it; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let v = load_validated(args.file.as_deref()).map_err(config_error)?;
-    let core = CoreParams::from_validated(&v).map_err(|e| config_error(hodo_gateway::config::ConfigError::Invalid { origin: v.origin.clone(), key: "roles".into(), what: e.to_string() }))?;
-    let est = v.estimator_params().map_err(config_error)?;
-    let force = v.force_params(&est).map_err(config_error)?;
+    let (core, est, force) = (&v.params.core, &v.params.estimator, &v.params.force);
     let c = &v.config;
     let mut s = String::new();
     let mut failed = Vec::new();
@@ -103,12 +100,12 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             s.push('\n');
         }
         let _ = match force.velocity {
-            hodo_gateway::force::VelocitySource::Encoder if force.assist.enabled() => writeln!(
+            hodo_estimation::force::VelocitySource::Encoder if force.assist.enabled() => writeln!(
                 s,
                 "  velocity: encoder (backward difference of the link angle); note: the assist amplifies its noise (Psi K_0 sigma_v), consider force.robust.velocity = \"accelerometer_aided\""
             ),
-            hodo_gateway::force::VelocitySource::Encoder => writeln!(s, "  velocity: encoder (backward difference of the link angle)"),
-            hodo_gateway::force::VelocitySource::AccelerometerAided => {
+            hodo_estimation::force::VelocitySource::Encoder => writeln!(s, "  velocity: encoder (backward difference of the link angle)"),
+            hodo_estimation::force::VelocitySource::AccelerometerAided => {
                 let (l1, l2) = force.aided_velocity.gains();
                 writeln!(s, "  velocity: accelerometer_aided, f_c = {} Hz (l_1 = {l1:.6e}, l_2 = {l2:.6e} 1/s)", force.aided_velocity.bandwidth_hz())
             }
@@ -120,7 +117,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         let _ = writeln!(s, "robust force estimator: disabled (force.robust.enabled = false)");
     }
     for (bus, db) in [("sensors", &v.sensors_db), ("gateway", &v.gateway_db)] {
-        let load = hodo_gateway::busload::bus_load(db);
+        let load = hodo_can::busload::bus_load(db);
         let ok = load.load_percent <= BUS_LOAD_LIMIT_PERCENT;
         let _ = writeln!(
             s,

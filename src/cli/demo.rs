@@ -16,15 +16,16 @@
 //!   truth by cycle index, as in-process; lost cycles are reported.
 
 use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
-use hodo_gateway::candump::format_line;
+use hodo_can::candump::format_line;
 use hodo_gateway::config::{load_validated, ValidatedConfig};
-use hodo_gateway::core::{Gateway, GatewayParams};
-use hodo_gateway::dbc::{Database, Message};
-use hodo_gateway::frame::{IfaceName, TimedFrame};
+use hodo_core::Gateway;
+use hodo_can::dbc::{Database, Message};
+use hodo_can::frame::{IfaceName, TimedFrame};
 use hodo_gateway::runtime::live::{self, Control, LiveOptions};
-use hodo_gateway::runtime::socketcan::{iface_is_up, SocketCanBus};
-use hodo_gateway::runtime::{feed_frame, flush_cycles, Bus, BusEvent};
-use hodo_gateway::sim::{Scenario, SimOptions, Simulator, TruthSample};
+use hodo_bus::socketcan::{iface_is_up, SocketCanBus};
+use hodo_bus::{Bus, BusEvent};
+use hodo_core::drive::{feed_frame, flush_cycles};
+use vcan_sim::{Scenario, SimOptions, Simulator, TruthSample};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -194,7 +195,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         cfg.cycle.stale_timeout_ms = scale(cfg.cycle.stale_timeout_ms);
         v = cfg.validate(&v.origin).map_err(config_error)?;
     }
-    let params = GatewayParams::from_validated(&v).map_err(config_error)?;
+    let params = v.params.clone();
     let scenario = Scenario::builtin(&args.scenario).map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
     let sim_opts = SimOptions { sensor_iface: v.sensors_iface, gateway_iface: v.gateway_iface, ..SimOptions::default() };
     let mut sim = Simulator::with_options(&scenario, args.seed, sim_opts).map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;

@@ -43,10 +43,10 @@
 //! word-at-a-time timestamps; 5,700 before this design).
 
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
-use hodo_gateway::candump::{self, format_frame, format_line, push_decimal, LogScanner, ReadError};
-use hodo_gateway::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
-use hodo_gateway::dbc::{ByteOrder, Catalogue, Database, DbcError, Field, FrameReader, Message, PyValue, SignalFilter, SignalId, ValueKind};
-use hodo_gateway::frame::{CanId, Frame, FrameKind, TimedFrame, Timestamp};
+use hodo_can::candump::{self, format_frame, format_line, push_decimal, LogScanner, ReadError};
+use hodo_can::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
+use hodo_can::dbc::{ByteOrder, Catalogue, Database, DbcError, Field, FrameReader, Message, PyValue, SignalFilter, SignalId, ValueKind};
+use hodo_can::frame::{CanId, Frame, FrameKind, TimedFrame, Timestamp};
 use std::io::{self, Write};
 use std::path::PathBuf;
 
@@ -842,7 +842,7 @@ mod live {
 
     /// Our frame from a socketcan frame; `None` for one we cannot represent.
     fn convert(f: &CanAnyFrame) -> Option<Frame> {
-        use hodo_gateway::frame::{CanId, FdFlags};
+        use hodo_can::frame::{CanId, FdFlags};
         let id_of = |word: u32| if word & CAN_EFF_FLAG != 0 { CanId::extended(word & CAN_ERR_MASK) } else { CanId::standard((word & 0x7FF) as u16) };
         match f {
             CanAnyFrame::Normal(d) => Frame::classic(id_of(d.id_word())?, d.data()).ok(),
@@ -853,7 +853,7 @@ mod live {
     }
 
     pub(super) fn dump_live<W: Write>(p: &mut Printer<W>, iface: &str) -> anyhow::Result<u8> {
-        let name = hodo_gateway::frame::IfaceName::new(iface).ok_or_else(|| ExitError::new(super::super::EXIT_USAGE, format!("bad interface name `{iface}`")))?;
+        let name = hodo_can::frame::IfaceName::new(iface).ok_or_else(|| ExitError::new(super::super::EXIT_USAGE, format!("bad interface name `{iface}`")))?;
         let sock = CanFdSocket::open(iface).map_err(|e| ExitError::new(EXIT_IO, format!("{iface}: {e}")))?;
         let kernel_ts = sock.set_recv_timestamp(true).is_ok();
         sock.set_nonblocking(true).map_err(|e| ExitError::new(EXIT_IO, format!("{iface}: {e}")))?;

@@ -1,12 +1,12 @@
 //! `hodo-gateway filter`: Butterworth-filter columns of a CSV file (causal or zero-phase).
 //!
-//! A thin layer over [`hodo_gateway::filter::csv::filter_csv`] (see there for the accepted CSV).
+//! A thin layer over [`hodo_estimation::filter::csv::filter_csv`] (see there for the accepted CSV).
 //! Exit codes: 0 ok; 2 bad order/cutoff/sample rate; 3 bad CSV (message has file:line) or too few
 //! rows for zero-phase; 4 input file missing/unreadable or output not writable.
 
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
-use hodo_gateway::filter::csv::{filter_csv, CsvError, CsvFilterSpec};
-use hodo_gateway::filter::SosCoeffs;
+use hodo_estimation::filter::csv::{filter_csv, CsvError, CsvFilterSpec};
+use hodo_estimation::filter::SosCoeffs;
 use std::io::Read;
 use std::path::PathBuf;
 

@@ -106,9 +106,9 @@ pub fn exit_code_for(err: &anyhow::Error) -> u8 {
         if let Some(e) = cause.downcast_ref::<ExitError>() {
             return e.code;
         }
-        if cause.is::<hodo_gateway::dbc::DbcError>()
-            || cause.is::<hodo_gateway::candump::ReadError>()
-            || cause.is::<hodo_gateway::candump::LogError>()
+        if cause.is::<hodo_can::dbc::DbcError>()
+            || cause.is::<hodo_can::candump::ReadError>()
+            || cause.is::<hodo_can::candump::LogError>()
         {
             return EXIT_BAD_INPUT;
         }

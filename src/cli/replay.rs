@@ -4,7 +4,7 @@
 use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
 use anyhow::Context;
 use hodo_gateway::config::load_validated;
-use hodo_gateway::core::{Gateway, GatewayParams};
+use hodo_core::Gateway;
 use hodo_gateway::runtime::replay::{replay, ReplayError, ReplayOptions};
 use std::io::{BufReader, BufWriter, IsTerminal, Write};
 use std::path::PathBuf;
@@ -31,7 +31,7 @@ pub struct Args {
 /// Run the subcommand; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let v = load_validated(args.config.as_deref()).map_err(config_error)?;
-    let params = GatewayParams::from_validated(&v).map_err(config_error)?;
+    let params = v.params.clone();
     let mut gw = Gateway::new(&params);
     let origin = args.input.display().to_string();
     let file = std::fs::File::open(&args.input).map_err(|e| ExitError::new(EXIT_IO, format!("{origin}: {e}")))?;
@@ -57,7 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let sum = match res {
         Ok(s) => s,
         Err(e @ ReplayError::Read { .. }) => {
-            let io = matches!(&e, ReplayError::Read { source: hodo_gateway::candump::ReadError::Io(_), .. });
+            let io = matches!(&e, ReplayError::Read { source: hodo_can::candump::ReadError::Io(_), .. });
             return Err(ExitError::new(if io { EXIT_IO } else { EXIT_BAD_INPUT }, e.to_string()).into());
         }
         Err(e) => return Err(ExitError::new(EXIT_IO, e.to_string()).into()),

@@ -4,10 +4,10 @@
 
 use super::{config_error, ExitError, EXIT_IO, EXIT_OK, EXIT_RUNTIME};
 use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
-use hodo_gateway::core::{Gateway, GatewayParams};
+use hodo_core::Gateway;
 use hodo_gateway::runtime::live::{self, Control, LiveOptions};
 use hodo_gateway::runtime::rt;
-use hodo_gateway::runtime::socketcan::SocketCanBus;
+use hodo_bus::socketcan::SocketCanBus;
 use std::path::PathBuf;
 
 /// Arguments.
@@ -37,7 +37,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         cfg.interfaces.gateway = i;
     }
     let v = cfg.validate(&origin).map_err(config_error)?;
-    let params = GatewayParams::from_validated(&v).map_err(config_error)?;
+    let params = v.params.clone();
 
     // Real-time options first, on the thread that will run the whole (current-thread) runtime.
     match rt::apply(&v.config.realtime) {

@@ -11,9 +11,10 @@
 //! `stats_interval`. On shutdown or when the bus closes, the cycles still open are closed at
 //! their deadlines ([`super::flush_cycles`]) and written.
 
-use super::{feed_frame, flush_cycles, handle_deadlines_until, Bus, BusEvent};
-use crate::core::{CycleEstimator, Gateway, LatencyHistogram};
-use crate::frame::TimedFrame;
+use hodo_bus::{Bus, BusEvent};
+use hodo_core::drive::{feed_frame, flush_cycles, handle_deadlines_until};
+use hodo_core::{CycleEstimator, Gateway, LatencyHistogram};
+use hodo_can::frame::TimedFrame;
 use std::time::Duration;
 use tokio::sync::mpsc;
 

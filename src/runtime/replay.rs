@@ -5,10 +5,10 @@
 //! interface named by the config; with `all`, the input lines are copied too (each before the
 //! outputs it caused, after the outputs of the deadlines that passed before it).
 
-use super::{flush_cycles, handle_deadlines_until};
-use crate::frame::TimedFrame;
-use crate::candump::{write_line, LogReader, ReadError};
-use crate::core::{CycleEstimator, Gateway};
+use hodo_core::drive::{flush_cycles, handle_deadlines_until};
+use hodo_can::frame::TimedFrame;
+use hodo_can::candump::{write_line, LogReader, ReadError};
+use hodo_core::{CycleEstimator, Gateway};
 use std::io::{BufRead, Write};
 
 /// Errors of a replay.

@@ -9,7 +9,7 @@
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 #![allow(dead_code)]
 
-use hodo_gateway::model::{ChainModel, JointVector};
+use hodo_estimation::model::{ChainModel, JointVector};
 
 /// The robust estimator's config at the gateway's 1 kHz (`K_0 = 4000`, `K_1 = −1`, masses
 /// 10–50 kg, q̈ by numerical differentiation) of the closed-loop test through the simulator on

@@ -15,8 +15,8 @@
 use crate::common::*;
 use crate::session::Session;
 use hodo_gateway::config::GatewayConfig;
-use hodo_gateway::model::{ChainModel, JointVector};
-use hodo_gateway::sim::{Scenario, SimOptions, Simulator};
+use hodo_estimation::model::{ChainModel, JointVector};
+use vcan_sim::{Scenario, SimOptions, Simulator};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;

@@ -7,8 +7,8 @@ use crate::can::{cansend_spec, CanSocket};
 use crate::common::*;
 use crate::session::Session;
 use crate::source::{Fault, Source};
-use hodo_gateway::estimator::RECOVERY_SAMPLES;
-use hodo_gateway::frame::{CanId, FdFlags, Frame};
+use hodo_estimation::estimator::RECOVERY_SAMPLES;
+use hodo_can::frame::{CanId, FdFlags, Frame};
 use std::time::Duration;
 
 const VALID_BITS: [&str; 6] =

@@ -1,8 +1,8 @@
 //! A minimal raw SocketCAN socket for the tests (classic, FD and error frames; kernel receive
 //! timestamps), written directly on libc so that the tests see exactly what the kernel delivers.
-//! Frames are converted to and from [`hodo_gateway::frame::Frame`].
+//! Frames are converted to and from [`hodo_can::frame::Frame`].
 
-use hodo_gateway::frame::{CanId, FdFlags, Frame, FrameKind};
+use hodo_can::frame::{CanId, FdFlags, Frame, FrameKind};
 use std::io;
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 use std::time::Duration;

@@ -6,8 +6,8 @@
 #![allow(dead_code)]
 
 use crate::can::{CanSocket, Rx};
-use hodo_gateway::dbc::{crc::crc8_j1850, Database, Message};
-use hodo_gateway::frame::{CanId, Frame, FrameKind};
+use hodo_can::dbc::{crc::crc8_j1850, Database, Message};
+use hodo_can::frame::{CanId, Frame, FrameKind};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};

@@ -94,7 +94,7 @@ fn canplayer_live_output_equals_replay() {
     let lines = strip_probes(&rec.stdout());
     let log = dir.join("sensors.log");
     std::fs::write(&log, lines.join("\n") + "\n").expect("write log");
-    let src_frames: Vec<(u64, hodo_gateway::frame::Frame)> =
+    let src_frames: Vec<(u64, hodo_can::frame::Frame)> =
         lines.iter().filter_map(|l| parse_candump_line(l)).map(|(t, _, f)| ((t * 1e9).round() as u64, f)).collect();
     let n_sensor = src_frames.iter().filter(|(_, f)| cat.is_sensor(f)).count();
     println!("recorded {} frames ({n_sensor} sensor frames)", lines.len());
@@ -124,7 +124,7 @@ fn canplayer_live_output_equals_replay() {
         .map(|r| format!("({}.{:09}) {IFACE} {}\n", r.ts_ns / 1_000_000_000, r.ts_ns % 1_000_000_000, cansend_spec(&r.frame)))
         .collect();
     std::fs::write(&rx_log, text).expect("write received log");
-    let rx_frames: Vec<(u64, hodo_gateway::frame::Frame)> = received.iter().map(|r| (r.ts_ns, r.frame)).collect();
+    let rx_frames: Vec<(u64, hodo_can::frame::Frame)> = received.iter().map(|r| (r.ts_ns, r.frame)).collect();
     let n_rx_sensor = rx_frames.iter().filter(|(_, f)| cat.is_sensor(f)).count();
     println!("received during the live run: {} frames ({n_rx_sensor} sensor frames)", received.len());
     assert_eq!(n_rx_sensor, n_sensor, "canplayer or the capture lost sensor frames");

@@ -7,7 +7,7 @@
 use crate::common::*;
 use crate::session::Session;
 use crate::source::Source;
-use hodo_gateway::runtime::socketcan::REOPEN_BACKOFF;
+use hodo_bus::socketcan::REOPEN_BACKOFF;
 use std::process::Command;
 use std::time::{Duration, SystemTime};
 

@@ -70,8 +70,8 @@ impl Session {
     fn wait_gateway_up(&mut self) {
         let cat = Catalog::load();
         let status_id = cat.gw("GatewayStatus").id;
-        let probe = hodo_gateway::frame::Frame::classic(
-            hodo_gateway::frame::CanId::standard(PROBE_ID).expect("id"),
+        let probe = hodo_can::frame::Frame::classic(
+            hodo_can::frame::CanId::standard(PROBE_ID).expect("id"),
             &[0],
         )
         .expect("probe");

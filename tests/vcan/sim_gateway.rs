@@ -5,7 +5,7 @@
 use crate::can::parse_candump_line;
 use crate::common::*;
 use crate::session::Session;
-use hodo_gateway::sim::{Scenario, Simulator};
+use vcan_sim::{Scenario, Simulator};
 
 /// Robot seconds simulated.
 const DURATION_S: f64 = 1.5;

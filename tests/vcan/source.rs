@@ -1,4 +1,4 @@
-//! An in-process sensor source: the library's simulation engine (`hodo_gateway::sim`, the
+//! An in-process sensor source: the library's simulation engine (`vcan_sim`, the
 //! engine vcan-sim runs) paced at `speed()` onto vcan0 by a thread, with in-stream faults that
 //! need a place inside a cycle (duplicate frame, dropped samples = counter jump, a replaced
 //! frame with an invalid value). Faults that can come at any time are sent with cansend by the
@@ -8,9 +8,9 @@
 
 use crate::can::CanSocket;
 use crate::common::*;
-use hodo_gateway::dbc::{Message, SignalId};
-use hodo_gateway::frame::Frame;
-use hodo_gateway::sim::{Scenario, Simulator};
+use hodo_can::dbc::{Message, SignalId};
+use hodo_can::frame::Frame;
+use vcan_sim::{Scenario, Simulator};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};

@@ -5,8 +5,8 @@
 //!
 //! `cargo bench -p vcan-sim --bench sim -- --quick`
 use criterion::{criterion_group, criterion_main, Criterion};
-use hodo_gateway::sim::engine::Engine;
-use hodo_gateway::sim::{Scenario, Simulator};
+use vcan_sim::engine::Engine;
+use vcan_sim::{Scenario, Simulator};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -27,8 +27,8 @@ fn log_60s(name: &str) -> usize {
 
 fn log_60s_into(name: &str, log: &mut dyn std::io::Write) {
     let mut sim = Simulator::new(&scenario(name), 1).unwrap_or_else(|e| panic!("{e}"));
-    let samples = vcan_sim::samples_for(SECONDS);
-    vcan_sim::simulate_offline(&mut sim, samples, Some(log), None).unwrap_or_else(|e| panic!("{e}"));
+    let samples = vcan_sim::cli::samples_for(SECONDS);
+    vcan_sim::cli::simulate_offline(&mut sim, samples, Some(log), None).unwrap_or_else(|e| panic!("{e}"));
 }
 
 /// The `vcan-sim --log FILE` path: a file in the temp directory, as the CLI opens it.
@@ -60,7 +60,7 @@ fn best_of(runs: usize, mut f: impl FnMut() -> u64) -> (f64, f64, u64) {
 
 fn engine_60s() {
     let mut e = Engine::new(&scenario("case2").spec, 1).unwrap_or_else(|e| panic!("{e}"));
-    for _ in 0..vcan_sim::samples_for(SECONDS) {
+    for _ in 0..vcan_sim::cli::samples_for(SECONDS) {
         black_box(e.step_sample());
     }
 }

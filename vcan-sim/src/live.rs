@@ -1,10 +1,10 @@
 //! Real-time output on SocketCAN: absolute-deadline pacing and assist input (frame conversion:
-//! `hodo_gateway::runtime::socketcan`, shared with the gateway).
+//! `hodo_bus::socketcan`, shared with the gateway).
 
-use super::{Args, Failure, EXIT_IO};
-use hodo_gateway::frame::{FrameKind, IfaceName, TimedFrame, Timestamp};
-use hodo_gateway::runtime::socketcan::{from_socketcan, system_now, to_socketcan, to_ts};
-use hodo_gateway::sim::{Simulator, TruthSample};
+use crate::cli::{Args, Failure, EXIT_IO};
+use hodo_can::frame::{FrameKind, IfaceName, TimedFrame, Timestamp};
+use hodo_bus::socketcan::{from_socketcan, system_now, to_socketcan, to_ts};
+use crate::{Simulator, TruthSample};
 use socketcan::{CanFdSocket, Socket, SocketOptions};
 use std::io::{self, Write};
 use std::os::fd::AsRawFd;
@@ -213,7 +213,7 @@ pub fn run(
             }
             }
             if let Some(l) = log.as_deref_mut() {
-                hodo_gateway::candump::write_line(&mut &mut *l, f).map_err(|e| Failure::new(EXIT_IO, e))?;
+                hodo_can::candump::write_line(&mut &mut *l, f).map_err(|e| Failure::new(EXIT_IO, e))?;
             }
         }
         if let Some(t) = truth.as_deref_mut() {

@@ -1,7 +1,7 @@
 //! Integration tests of the built `vcan-sim` binary: exit codes and messages, reproducible logs,
 //! the truth CSV, and logs that decode (through the project's codec) to the truth.
-use hodo_gateway::candump::LogReader;
-use hodo_gateway::dbc::Database;
+use hodo_can::candump::LogReader;
+use hodo_can::dbc::Database;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -212,8 +212,8 @@ fn example_scenario_files_are_valid() {
         let p = entry.unwrap_or_else(|e| panic!("{e}")).path();
         if p.extension().is_some_and(|e| e == "toml") {
             let text = String::from_utf8_lossy(&read(&p)).into_owned();
-            let s = hodo_gateway::sim::Scenario::from_toml(&text, &p.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
-            hodo_gateway::sim::Simulator::new(&s, 1).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            let s = vcan_sim::Scenario::from_toml(&text, &p.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
+            vcan_sim::Simulator::new(&s, 1).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
             n += 1;
         }
     }

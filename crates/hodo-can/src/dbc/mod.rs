@@ -14,7 +14,7 @@
 //!   `Message` / `Message.signal` glob filters.
 //!
 //! ```
-//! use hodo_gateway::dbc::Database;
+//! use hodo_can::dbc::Database;
 //! let dbs = Database::builtin().unwrap();
 //! let est = dbs[1].message_by_name("Joint1_Estimates").unwrap();
 //! let hodo = est.signal("HodoAccel").unwrap();
@@ -66,9 +66,9 @@ use std::path::Path;
 
 /// The project's DBC files, embedded at build time so the binary needs no files at run time.
 pub const BUILTIN_DBC: &[(&str, &str)] = &[
-    ("dbc/sensors.dbc", include_str!("../../dbc/sensors.dbc")),
-    ("dbc/gateway.dbc", include_str!("../../dbc/gateway.dbc")),
-    ("dbc/truth.dbc", include_str!("../../dbc/truth.dbc")),
+    ("dbc/sensors.dbc", include_str!("../../../../dbc/sensors.dbc")),
+    ("dbc/gateway.dbc", include_str!("../../../../dbc/gateway.dbc")),
+    ("dbc/truth.dbc", include_str!("../../../../dbc/truth.dbc")),
 ];
 
 /// Errors loading a DBC file.

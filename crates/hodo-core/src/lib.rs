@@ -7,7 +7,7 @@
 //!          ──handle_timeout(now)──────▶         ◀──poll_timeout()───  (deadline of the bounded wait
 //!                                                                       or of the next status frame)
 //! ```
-//! The live driver ([`crate::runtime::live`]) and the replay driver ([`crate::runtime::replay`])
+//! The live driver (`hodo_gateway::runtime::live`) and the replay driver (`hodo_gateway::runtime::replay`)
 //! use it identically: before handing over a frame received at `t`, they call
 //! `handle_timeout(d)` for every deadline `d = poll_timeout() <= t`, passing `d` itself as the
 //! time. Because every decision depends only on the sequence of those calls and their times (the
@@ -56,11 +56,11 @@
 //! samples lost), or the first cycle after such a silence, is announced to the estimator
 //! ([`CycleEstimator::gap`], with the number of samples lost) before it runs, and counted
 //! (`gaps=` in the counters). The estimator treats it as an outage of every sensor for that many
-//! samples: a gap of up to [`crate::sensors::MAX_BRIDGE_SAMPLES`] is bridged (velocity over the
+//! samples: a gap of up to [`hodo_estimation::sensors::MAX_BRIDGE_SAMPLES`] is bridged (velocity over the
 //! elapsed periods, observers catch up), a longer one re-primes — no velocity difference or
 //! observer step spans the gap as if it were one period; that cycle's dynamics-based estimates
 //! are invalid and they are valid again from the next one
-//! ([`crate::estimator::RECOVERY_SAMPLES`]).
+//! ([`hodo_estimation::estimator::RECOVERY_SAMPLES`]).
 //!
 //! # Validity and the staleness watchdog
 //! An estimate is valid only if the estimator says so *and* its inputs of this very cycle are
@@ -90,17 +90,18 @@
 //! closed (in the core the "write" is the `now` of the closing call; the live driver measures the
 //! socket write separately).
 
+pub mod drive;
 pub mod histogram;
-pub mod testkit;
+pub mod roles;
 
 pub use histogram::LatencyHistogram;
 
-use crate::config::{ConfigError, ValidatedConfig};
-use crate::dbc::{crc::crc8_j1850, Database, EncodeError, Message, MessageEncoder, SignalId};
-use crate::estimator::{AccelSample, CycleInput, CycleOutput, EncoderSample, EstimatorParams, EstimatorState};
-use crate::force::{AidedVelocity, AssistState, AssistTorques, ForceParams, NumDiff, RobustInput, RobustState, VelocitySource};
-use crate::frame::{CanId, FrameKind, IfaceName, TimedFrame, Timestamp};
-use crate::model::MAX_JOINTS;
+use crate::roles::{CycleConfig, RolesConfig};
+use hodo_can::dbc::{crc::crc8_j1850, Database, EncodeError, Message, MessageEncoder, SignalId};
+use hodo_estimation::estimator::{AccelSample, CycleInput, CycleOutput, EncoderSample, EstimatorParams, EstimatorState};
+use hodo_estimation::force::{AidedVelocity, AssistState, AssistTorques, ForceParams, NumDiff, RobustInput, RobustState, VelocitySource};
+use hodo_can::frame::{CanId, FrameKind, IfaceName, TimedFrame, Timestamp};
+use hodo_estimation::model::MAX_JOINTS;
 
 /// Sensors per joint: motor encoder, link encoder, accelerometer.
 pub const SENSORS_PER_JOINT: usize = 3;
@@ -115,7 +116,7 @@ pub const FORGET_AFTER_PERIODS: u64 = 64;
 
 /// Most all-missing steps [`CycleEstimator::gap`] makes: one more than the estimator bridges, so
 /// a longer gap always re-primes.
-pub const GAP_STEPS_MAX: u32 = crate::sensors::MAX_BRIDGE_SAMPLES + 1;
+pub const GAP_STEPS_MAX: u32 = hodo_estimation::sensors::MAX_BRIDGE_SAMPLES + 1;
 
 /// One estimator run per closed cycle. Implemented by the real pipeline ([`PipelineEstimator`]);
 /// tests may plug in a deterministic stand-in.
@@ -131,7 +132,7 @@ pub trait CycleEstimator {
     /// span the gap as if it were one period. The default steps the estimator once per lost
     /// sample on an all-missing input — an outage of every sensor — discarding the outputs, at
     /// most [`GAP_STEPS_MAX`] times: a short gap is then bridged exactly like a short outage,
-    /// and a longer one makes the estimator re-prime (see [`crate::estimator::RECOVERY_SAMPLES`]).
+    /// and a longer one makes the estimator re-prime (see [`hodo_estimation::estimator::RECOVERY_SAMPLES`]).
     fn gap(&mut self, lost_samples: u32) {
         for _ in 0..lost_samples.min(GAP_STEPS_MAX) {
             let _ = self.step(&CycleInput::default());
@@ -317,11 +318,11 @@ fn output(db: &Database, role: &str, name: &str) -> Result<Message, RoleError> {
 }
 
 impl CoreParams {
-    /// Resolve the role map of a validated config against its DBC files.
-    pub fn from_validated(v: &ValidatedConfig) -> Result<Self, RoleError> {
-        let cfg = &v.config;
-        let r = &cfg.roles;
-        let (sdb, gdb) = (&v.sensors_db, &v.gateway_db);
+    /// Resolve the role map against the DBC files of the two buses: `sensors_db` holds the
+    /// sensor messages, `gateway_db` the outputs and the operator's enable. Output frames are
+    /// stamped with `gateway_iface`. The timing is taken as given (range checks are the
+    /// config loader's).
+    pub fn new(r: &RolesConfig, c: &CycleConfig, sdb: &Database, gdb: &Database, gateway_iface: IfaceName) -> Result<Self, RoleError> {
         let es = &r.encoder_signals;
         let asg = &r.accelerometer_signals;
         let mut inputs = Vec::new();
@@ -419,9 +420,8 @@ impl CoreParams {
             }
             None => None,
         };
-        let c = &cfg.cycle;
         Ok(Self {
-            gateway_iface: v.gateway_iface,
+            gateway_iface,
             joints: r.joints.len(),
             sample_period_ns: c.sample_period_us * 1_000,
             bounded_wait_ns: c.bounded_wait_us * 1_000,
@@ -456,16 +456,6 @@ pub struct GatewayParams {
     pub estimator: EstimatorParams,
     /// Robust force estimator and assist mode (`[force]`).
     pub force: ForceParams,
-}
-
-impl GatewayParams {
-    /// From a validated config.
-    pub fn from_validated(v: &ValidatedConfig) -> Result<Self, ConfigError> {
-        let core = CoreParams::from_validated(v).map_err(|e| ConfigError::Invalid { origin: v.origin.clone(), key: "roles".into(), what: e.to_string() })?;
-        let estimator = v.estimator_params()?;
-        let force = v.force_params(&estimator)?;
-        Ok(Self { core, estimator, force })
-    }
 }
 
 /// Per-class counts of received frames. Every received frame is in exactly one class.
@@ -838,7 +828,7 @@ impl<E: CycleEstimator> Gateway<E> {
                         Some(b) if f.kind() == FrameKind::Data && f.len() == *len => {
                             st.used += 1;
                             if let Some(fc) = self.force.as_mut() {
-                                fc.assist.handle_enable(tf.time, b != 0);
+                                fc.assist.handle_enable(tf.time.0, b != 0);
                             }
                         }
                         _ => st.wrong_length += 1,
@@ -1050,9 +1040,9 @@ impl<E: CycleEstimator> Gateway<E> {
         let mut force_valid = false;
         let mut cmd = None;
         if let Some(fc) = self.force.as_mut() {
-            let mut q = crate::model::JointVector::zeros();
-            let mut dq = crate::model::JointVector::zeros();
-            let mut hodo = crate::model::JointVector::zeros();
+            let mut q = hodo_estimation::model::JointVector::zeros();
+            let mut dq = hodo_estimation::model::JointVector::zeros();
+            let mut hodo = hodo_estimation::model::JointVector::zeros();
             for j in 0..n.min(3) {
                 let e = &out.joints[j];
                 q[j] = e.q_rad;
@@ -1068,10 +1058,10 @@ impl<E: CycleEstimator> Gateway<E> {
             }
             let nd = fc.numdiff.step(&fc.p.numdiff, &dq);
             let ddq = match fc.p.acceleration {
-                crate::force::AccelSource::Numdiff => nd,
+                hodo_estimation::force::AccelSource::Numdiff => nd,
                 _ => hodo,
             };
-            let plan = fc.assist.plan(&fc.p.assist, now, inputs_ok);
+            let plan = fc.assist.plan(&fc.p.assist, now.0, inputs_ok);
             // With the assist loop open the estimator's state is not a force (paper 002, Sec.
             // 3.2): keep it fresh and flag the force invalid.
             if plan.restart || !plan.active {
@@ -1187,7 +1177,7 @@ impl Sample {
 }
 
 /// Decode a sensor frame: `(counter, sample)`, or `None` when the codec refuses it.
-fn decode(role: &InputRole, f: &crate::frame::Frame) -> Option<(u8, Sample)> {
+fn decode(role: &InputRole, f: &hodo_can::frame::Frame) -> Option<(u8, Sample)> {
     // One kind/length check for all the signals of the frame.
     let r = role.message.reader(f).ok()?;
     let raw = |s: SignalId| r.raw(s);

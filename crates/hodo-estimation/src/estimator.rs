@@ -1,6 +1,6 @@
 //! The per-cycle estimation pipeline for all joints: sensor values → joint angles → elastic
 //! torque → GM, SOSML, HODO and sliding-mode momentum observers → Butterworth on every output
-//! channel. Pure, allocation-free, never panics. The sans-IO [`crate::core`] calls it once per
+//! channel. Pure, allocation-free, never panics. The sans-IO [`hodo_core`] calls it once per
 //! assembled 1 kHz cycle.
 //!
 //! API CONTRACT (stubs; the estimation-core issue fills the bodies and may add fields, but keeps
@@ -759,7 +759,7 @@ struct Observers {
 /// **frozen** (not updated), so they stay finite.
 ///
 /// A **short outage** (at most [`crate::sensors::MAX_BRIDGE_SAMPLES`] cycles, e.g. one lost
-/// frame or a few lost samples, see [`crate::core::CycleEstimator::gap`]) is **bridged**: the
+/// frame or a few lost samples, see [`hodo_core::CycleEstimator::gap`]) is **bridged**: the
 /// velocity is differenced against the last good angle over the elapsed periods, and on the
 /// first good cycle the observers first catch up the missed steps on that cycle's measurements,
 /// so their time stays aligned with the robot's; the estimates are valid again at once. (Found

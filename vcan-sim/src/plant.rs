@@ -43,7 +43,7 @@
 //! Classic fixed-step RK4 at `internal_hz` (default 10 kHz, 10 sub-steps per 1 kHz sample); the
 //! controller, external inputs and disturbance are held constant over each RK4 step (ZOH).
 
-use crate::model::{ChainModel, JointVector, MAX_JOINTS};
+use hodo_estimation::model::{ChainModel, JointVector, MAX_JOINTS};
 use nalgebra::{Matrix3, Vector2};
 
 /// Smoothing velocity of the Coulomb sign (rad/s).
@@ -747,7 +747,7 @@ mod tests {
         let k = d.kinematics(&d.trig(&q), &JointVector::zeros(), &JointVector::zeros(), true);
         // Link 1 at θ = 0.3: proper acceleration +g upward, projected on u⊥ and u.
         let a = k.point_proper_accel(0, 0.25);
-        let g = crate::model::STANDARD_GRAVITY;
+        let g = hodo_estimation::model::STANDARD_GRAVITY;
         assert!((a[0] - g * 0.3f64.cos()).abs() < 1e-12);
         assert!((a[1] - g * 0.3f64.sin()).abs() < 1e-12);
     }

@@ -11,8 +11,8 @@ use super::plant::{Controller, ControllerParams, Dynamics, Plant, PlantInputs, P
 use super::scenario::{robot_joints, DriveMode, Robot, ScenarioSpec};
 use super::sensors::{AccelParams, EncoderParams, HighPass, Stream, VibrationMode};
 use super::{SimError, TruthSample};
-use crate::force::operator::{Operator, OperatorOutput, OperatorParams};
-use crate::model::{ChainModel, JointVector, LinkParams, MAX_JOINTS};
+use crate::operator::{Operator, OperatorOutput, OperatorParams};
+use hodo_estimation::model::{ChainModel, JointVector, LinkParams, MAX_JOINTS};
 use core::f64::consts::{PI, TAU};
 
 /// Sample period (s).
@@ -549,7 +549,7 @@ impl Engine {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::scenario::builtin_spec;
+    use crate::scenario::builtin_spec;
 
     fn run(name: &str, seconds: f64, seed: u64) -> (Engine, Vec<TruthSample>, Vec<SensorSample>) {
         let spec = builtin_spec(name).expect("builtin");
@@ -656,7 +656,7 @@ mod tests {
         // The input of link 2's X axis is the proper tangential acceleration: at rest it is the
         // projection of +g on u⊥(θ2).
         let th2 = truth[0].q[0] + truth[0].q[1];
-        let g = crate::model::STANDARD_GRAVITY;
+        let g = hodo_estimation::model::STANDARD_GRAVITY;
         assert!((s[0].accel_input_mps2[1][0] - g * th2.cos()).abs() < 0.05, "{} vs {}", s[0].accel_input_mps2[1][0], g * th2.cos());
     }
 
@@ -669,7 +669,7 @@ mod tests {
         let mut e = Engine::new(&spec, 8).expect("engine");
         let l = [0.40, 0.38, 0.20];
         let r = [0.25, 0.22, 0.12];
-        let g = crate::model::STANDARD_GRAVITY;
+        let g = hodo_estimation::model::STANDARD_GRAVITY;
         let mut worst: f64 = 0.0;
         for _ in 0..3000 {
             let (t, s) = e.step_sample();

@@ -10,7 +10,7 @@
 //! the bus.
 
 use super::{Bus, BusError, BusEvent};
-use crate::frame::{TimedFrame, Timestamp};
+use hodo_can::frame::{TimedFrame, Timestamp};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use tokio::sync::mpsc;

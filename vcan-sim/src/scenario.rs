@@ -265,7 +265,7 @@ pub struct ForceSpec {
     pub freq_hz: f64,
 }
 
-/// The emulated human operator of paper 002, Sec. 5.2 (eq. 55; `hodo_gateway::force::operator`):
+/// The emulated human operator of paper 002, Sec. 5.2 (eq. 55; `crate::operator`):
 /// per Cartesian direction `F_H = sat_{±F_max}(K_d (T_d s + 1)/(T_PL s + 1) (x_d − x))` on the
 /// true load position `x`, run once per 1 kHz sample (Tustin) and held over the sample; the force
 /// acts at the end effector in addition to [`ForceSpec`].

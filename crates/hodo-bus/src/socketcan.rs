@@ -27,7 +27,7 @@
 //!   only an error for that frame. While down, writes fail with [`BusError::Down`] at once.
 
 use super::{Bus, BusError, BusEvent};
-use crate::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp};
+use hodo_can::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp};
 use socketcan::{CanAnyFrame, EmbeddedFrame, Frame as _, Socket as _, SocketOptions};
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 use std::time::{Duration, SystemTime};

@@ -494,7 +494,7 @@ mod tests {
     /// scripts/gen_dump_fixtures.py): widened f32, random f64 bit patterns, edge cases.
     #[test]
     fn floats_print_as_python_repr() {
-        let n = check_fixture(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/logs/py_float_repr.txt"));
+        let n = check_fixture(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/logs/py_float_repr.txt"));
         assert!(n > 9000, "fixture read ({n} values)");
     }
 
@@ -504,7 +504,7 @@ mod tests {
     /// `3.52060699462890625` (Python `3.5206069946289062`, tie-up `…063`).
     #[test]
     fn exact_ties_round_half_to_even_like_python() {
-        let n = check_fixture(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/py_float_ties.txt"));
+        let n = check_fixture(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/py_float_ties.txt"));
         assert!(n >= 30, "fixture read ({n} values)");
         assert_eq!(py(3.52060699462890625), "3.5206069946289062");
         assert_eq!(py(-2.0265579223632812e-06), "-2.0265579223632812e-06");

@@ -1126,7 +1126,7 @@ mod tests {
     #[test]
     fn canonical_fast_path_agrees_with_the_general_parser() {
         use rand::{RngExt, SeedableRng};
-        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/logs/");
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/logs/");
         let robot = std::fs::read(format!("{dir}robot_5ms.log")).unwrap_or_default();
         let odd = std::fs::read(format!("{dir}odd.log")).unwrap_or_default();
         let mut lines: Vec<Vec<u8>> = robot.split(|&c| c == b'\n').chain(odd.split(|&c| c == b'\n')).map(<[u8]>::to_vec).collect();

@@ -5,16 +5,18 @@
 //! `(1000·k + 10·j + side) mod resolution` (side 0 motor, 1 link) and accelerometer `AxisX` is
 //! `(k mod 256)·0.02 V`, so a test can check that a cycle never mixes samples.
 
-use super::{CoreParams, CycleEstimator};
-use crate::config::{GatewayConfig, ValidatedConfig, DEFAULT_CONFIG_ORIGIN};
-use crate::dbc::{Database, Message};
-use crate::estimator::{CycleInput, CycleOutput, Validity};
-use crate::frame::{IfaceName, TimedFrame, Timestamp};
+#![allow(dead_code)] // each test crate uses a part of it
+
+use hodo_core::{CoreParams, CycleEstimator};
+use hodo_gateway::config::{GatewayConfig, ValidatedConfig, DEFAULT_CONFIG_ORIGIN};
+use hodo_can::dbc::{Database, Message};
+use hodo_estimation::estimator::{CycleInput, CycleOutput, Validity};
+use hodo_can::frame::{IfaceName, TimedFrame, Timestamp};
 
 /// Encoder resolution used by the synthetic counts.
 pub const TEST_RESOLUTION: u64 = 262_144;
 
-/// The embedded default config, validated (no estimator parameters needed).
+/// The embedded default config, validated.
 pub fn default_validated() -> ValidatedConfig {
     match GatewayConfig::embedded_default().and_then(|c| c.validate(DEFAULT_CONFIG_ORIGIN)) {
         Ok(v) => v,
@@ -24,10 +26,7 @@ pub fn default_validated() -> ValidatedConfig {
 
 /// Core parameters of the embedded default.
 pub fn default_core_params() -> CoreParams {
-    match CoreParams::from_validated(&default_validated()) {
-        Ok(p) => p,
-        Err(e) => panic!("embedded role map must resolve: {e}"),
-    }
+    default_validated().params.core
 }
 
 /// Which sensor frames exist, in bus order: joint-major, motor, link, accelerometer.
@@ -71,7 +70,7 @@ impl SensorFrames {
     pub fn frame_with(&self, i: usize, k: u64, t: Timestamp, bad: bool) -> TimedFrame {
         let (j, side, m) = &self.msgs[i];
         let mut e = m.encoder();
-        let s = |n: &str| m.signal(n).unwrap_or(crate::dbc::SignalId(usize::MAX));
+        let s = |n: &str| m.signal(n).unwrap_or(hodo_can::dbc::SignalId(usize::MAX));
         let counter = (k % 256) as i64;
         if *side < 2 {
             let count = (1000 * k + 10 * *j as u64 + *side as u64) % TEST_RESOLUTION;

@@ -59,7 +59,7 @@
 //! inhibition is *not* rate limited.
 //!
 //! # Use per 1 ms cycle
-//! 1. `plan = state.plan(&p, now, inputs_valid)` — decides activity and the phase;
+//! 1. `plan = state.plan(&p, now_ns, inputs_valid)` — decides activity and the phase;
 //! 2. if `plan.restart`: reset the robust estimator (fresh state: null initial estimate, so
 //!    the first commands do not carry an estimate integrated while the loop was open);
 //! 3. run the estimator with `hold = plan.hold_estimate()`;
@@ -68,7 +68,6 @@
 //! Allocation-free and panic-free.
 
 use super::ForceParamError;
-use crate::frame::Timestamp;
 use crate::model::{JointVector, MAX_JOINTS};
 
 /// Immutable assist parameters.
@@ -297,10 +296,10 @@ impl AssistCommand {
 /// Per-run state. Reset = [`AssistState::new`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AssistState {
-    last_enable: Option<Timestamp>,
+    last_enable: Option<u64>,
     enable_bit: bool,
     active: bool,
-    origin: Timestamp,
+    origin: u64,
     prev_torque: [f64; MAX_JOINTS],
 }
 
@@ -310,9 +309,10 @@ impl AssistState {
         Self::default()
     }
 
-    /// Handle a decoded `AssistEnable` frame received at `now`.
-    pub fn handle_enable(&mut self, now: Timestamp, enable: bool) {
-        self.last_enable = Some(now);
+    /// Handle a decoded `AssistEnable` frame received at `now_ns` (ns, any fixed epoch: the same
+    /// time base as [`Self::plan`]).
+    pub fn handle_enable(&mut self, now_ns: u64, enable: bool) {
+        self.last_enable = Some(now_ns);
         self.enable_bit = enable;
     }
 
@@ -321,14 +321,14 @@ impl AssistState {
         self.active
     }
 
-    fn inhibit_reason(&self, p: &AssistParams, now: Timestamp, inputs_valid: bool) -> Option<Inhibit> {
+    fn inhibit_reason(&self, p: &AssistParams, now_ns: u64, inputs_valid: bool) -> Option<Inhibit> {
         if !p.enabled {
             return Some(Inhibit::Disabled);
         }
         match self.last_enable {
             None => return Some(Inhibit::NotEnabled),
             Some(t) => {
-                if now.saturating_sub(t) > p.enable_timeout_ns {
+                if now_ns.saturating_sub(t) > p.enable_timeout_ns {
                     return Some(Inhibit::EnableTimeout);
                 }
                 if !self.enable_bit {
@@ -348,8 +348,8 @@ impl AssistState {
     }
 
     /// Decide this step's activity and phase. `inputs_valid`: all sensor inputs fresh and valid.
-    pub fn plan(&mut self, p: &AssistParams, now: Timestamp, inputs_valid: bool) -> AssistPlan {
-        match self.inhibit_reason(p, now, inputs_valid) {
+    pub fn plan(&mut self, p: &AssistParams, now_ns: u64, inputs_valid: bool) -> AssistPlan {
+        match self.inhibit_reason(p, now_ns, inputs_valid) {
             Some(r) => {
                 self.stop();
                 AssistPlan { active: false, phase: AssistPhase::Estimation, restart: false, inhibit: Some(r) }
@@ -358,10 +358,10 @@ impl AssistState {
                 let restart = !self.active;
                 if restart {
                     self.active = true;
-                    self.origin = now;
+                    self.origin = now_ns;
                     self.prev_torque = [0.0; MAX_JOINTS];
                 }
-                let in_cycle = now.saturating_sub(self.origin) % p.cycle_ns.max(1);
+                let in_cycle = now_ns.saturating_sub(self.origin) % p.cycle_ns.max(1);
                 let phase = if in_cycle < p.estimation_ns { AssistPhase::Estimation } else { AssistPhase::Amplification };
                 AssistPlan { active: true, phase, restart, inhibit: None }
             }
@@ -408,8 +408,8 @@ impl AssistState {
 mod tests {
     use super::*;
 
-    fn ms(t: u64) -> Timestamp {
-        Timestamp::from_micros(t * 1000)
+    fn ms(t: u64) -> u64 {
+        t * 1_000_000
     }
 
     #[test]

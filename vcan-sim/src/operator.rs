@@ -17,7 +17,7 @@
 //! operator starts at rest (`e_{−1} = y_{−1} = 0`), so the first sample sees the error appear as
 //! a step (initial force `≈ K_d T_d/T_PL · e₀`, saturated).
 
-use super::ForceParamError;
+use hodo_estimation::force::ForceParamError;
 
 /// Immutable operator parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]

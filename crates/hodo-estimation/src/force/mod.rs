@@ -11,7 +11,6 @@
 //! - [`assist`]: Sec. 4 estimation/amplification cycle with enable, validity, torque and rate
 //!   limits, as a pure state machine.
 //! - [`velocity`]: accelerometer-aided joint velocity (encoder + 356A01 fusion) for the assist.
-//! - [`operator`]: the emulated human operator of Sec. 5.2 (for the simulator and tests).
 //!
 //! [`ForceConfig`] is the serde (TOML) form, validated once by [`ForceParams::from_config`]
 //! into immutable parameters; errors name the dotted parameter path (`force.robust.gains[1]`).
@@ -45,7 +44,6 @@
 pub mod assist;
 pub mod lmi;
 pub mod ndob;
-pub mod operator;
 pub mod robust;
 pub mod velocity;
 
@@ -54,7 +52,6 @@ use crate::model::{ChainModel, MAX_JOINTS};
 pub use assist::{AssistCommand, AssistParams, AssistPhase, AssistPlan, AssistState, AssistTorques, Inhibit};
 pub use lmi::{GainCheckInput, GainReport};
 pub use ndob::{NdobOutput, NdobParams, NdobState};
-pub use operator::{Operator, OperatorOutput, OperatorParams};
 pub use robust::{EtaForm, LoadGravity, NumDiff, NumDiffParams, RobustInput, RobustOutput, RobustParams, RobustState};
 pub use velocity::{AidedVelocity, AidedVelocityParams};
 

@@ -1,0 +1,277 @@
+//! vcan-sim: the simulated rehabilitation robot of `crate` put on a bus.
+//!
+//! This crate is the IO side only: command line, real-time pacing on SocketCAN, candump log and
+//! truth CSV output. The plant, sensors, scenarios and frames are `crate` (sans-IO).
+//!
+//! - Offline (`--log FILE` and/or `--truth FILE.csv`, no `--iface`): as fast as possible; the log
+//!   carries the simulated bus times starting at `--start-time` (default 1700000000.000000), so
+//!   the same `--seed` gives byte-identical logs.
+//! - Live (`--iface IFACE`): one sample per period `1 ms / --speed`, scheduled against absolute
+//!   deadlines with `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)` (no drift); frames and
+//!   counters are the same as offline, only the pacing changes. At exit it reports the achieved
+//!   rate and the late cycles (woken more than half a period after the deadline).
+
+use anyhow::Context as _;
+use clap::Parser;
+use hodo_can::frame::{IfaceName, TimedFrame, Timestamp};
+use crate::{Scenario, SimError, SimOptions, Simulator, TruthSample};
+use std::io::{self, BufWriter, Write};
+use std::path::PathBuf;
+
+/// Exit code: success.
+pub const EXIT_OK: u8 = 0;
+/// Exit code: bad command line (clap's own usage errors also exit 2).
+pub const EXIT_USAGE: u8 = 2;
+/// Exit code: unknown scenario, invalid scenario file or parameters.
+pub const EXIT_SCENARIO: u8 = 3;
+/// Exit code: interface or file I/O error.
+pub const EXIT_IO: u8 = 4;
+
+const AFTER_HELP: &str = "\
+Examples:
+  vcan-sim --scenario case2 --iface vcan0 --duration 10 --seed 1
+  vcan-sim --scenario chirp --log chirp.log --truth chirp.csv --duration 8
+  vcan-sim --scenario-file my.toml --log my.log
+  vcan-sim --list
+
+A virtual CAN FD bus: ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 up
+
+Exit codes:
+  0  success
+  2  usage error (bad or missing arguments)
+  3  bad scenario: unknown name, invalid scenario file (reported with line and column) or parameters
+  4  interface or I/O error (missing interface, cannot write the log or truth file)";
+
+/// Command line of `vcan-sim`.
+#[derive(Debug, Parser)]
+#[command(name = "vcan-sim", version, about = "Simulated 3-joint series-elastic rehabilitation robot on a CAN bus (or into a candump log)", after_help = AFTER_HELP)]
+pub struct Args {
+    /// Built-in scenario (see --list).
+    #[arg(long, default_value = "case2", conflicts_with = "scenario_file")]
+    pub scenario: String,
+    /// Scenario described in a TOML file (optionally `base = "case2"` plus overrides).
+    #[arg(long, value_name = "FILE")]
+    pub scenario_file: Option<PathBuf>,
+    /// List the built-in scenarios and exit.
+    #[arg(long)]
+    pub list: bool,
+    /// Random seed: same seed, same frames.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Simulated duration in seconds (default: the scenario's).
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+    /// Sensor interface: send in real time on this SocketCAN interface (e.g. vcan0, can0).
+    #[arg(long, value_name = "IFACE")]
+    pub iface: Option<String>,
+    /// Gateway-bus interface for AssistCommand in / AssistEnable out (default: can1 in logs,
+    /// the sensor interface live).
+    #[arg(long, value_name = "IFACE")]
+    pub gateway_iface: Option<String>,
+    /// Also put the ground truth (dbc/truth.dbc) on this interface (or with this name in the log).
+    #[arg(long, value_name = "IFACE")]
+    pub truth_iface: Option<String>,
+    /// Pace at FACTOR × real time (live only; frames and counters unchanged).
+    #[arg(long, default_value_t = 1.0, value_name = "FACTOR")]
+    pub speed: f64,
+    /// Write the frames as a candump log (`-` for stdout). Without --iface: as fast as possible.
+    #[arg(long, value_name = "FILE")]
+    pub log: Option<PathBuf>,
+    /// Write the ground truth CSV, one row per 1 kHz sample.
+    #[arg(long, value_name = "FILE.csv")]
+    pub truth: Option<PathBuf>,
+    /// Bus time of sample 0 in the log, seconds since the UNIX epoch (6 decimals max).
+    #[arg(long, default_value = "1700000000.000000", value_name = "SECONDS")]
+    pub start_time: String,
+    /// Apply the gateway's AssistCommand torques to the motors.
+    #[arg(long)]
+    pub assist: bool,
+    /// Send the operator's AssistEnable frame (Enable = 1) every sample.
+    #[arg(long)]
+    pub operator_enable: bool,
+    /// Pace the output in real time (× --speed) even without --iface (log/truth only).
+    #[arg(long)]
+    pub realtime: bool,
+    /// Turn on the typical sensor faults (those of `case2-faults`) in any scenario.
+    #[arg(long)]
+    pub faults: bool,
+}
+
+/// An error with its exit code.
+#[derive(Debug)]
+pub struct Failure {
+    /// Exit code.
+    pub code: u8,
+    /// The error.
+    pub error: anyhow::Error,
+}
+
+impl Failure {
+    pub(crate) fn new(code: u8, error: impl Into<anyhow::Error>) -> Self {
+        Self { code, error: error.into() }
+    }
+}
+
+fn scenario_failure(e: SimError) -> Failure {
+    Failure::new(EXIT_SCENARIO, e)
+}
+
+/// Parse `SECONDS[.FRACTION]` (up to 9 decimals) into a timestamp, exactly.
+pub fn parse_start_time(s: &str) -> Option<Timestamp> {
+    let (int, frac) = s.split_once('.').unwrap_or((s, ""));
+    if int.is_empty() || !int.bytes().all(|b| b.is_ascii_digit()) || frac.len() > 9 || !frac.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    let secs: u64 = int.parse().ok()?;
+    let mut frac_ns: u64 = 0;
+    for (i, b) in frac.bytes().enumerate() {
+        frac_ns += u64::from(b - b'0') * 10u64.pow(8 - i as u32);
+    }
+    secs.checked_mul(1_000_000_000)?.checked_add(frac_ns).map(Timestamp::from_nanos)
+}
+
+fn iface(name: &str) -> Result<IfaceName, Failure> {
+    IfaceName::new(name).ok_or_else(|| Failure::new(EXIT_USAGE, anyhow::anyhow!("`{name}` is not a valid interface name (1..=15 bytes, no spaces or `/`)")))
+}
+
+/// The scenario the arguments select (with `--faults` applied).
+pub fn load_scenario(args: &Args) -> Result<Scenario, Failure> {
+    let mut scenario = match &args.scenario_file {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading scenario file {}", path.display()))
+                .map_err(|e| Failure::new(EXIT_SCENARIO, e))?;
+            Scenario::from_toml(&text, &path.display().to_string()).map_err(scenario_failure)?
+        }
+        None => Scenario::builtin(&args.scenario).map_err(scenario_failure)?,
+    };
+    if args.faults {
+        scenario.spec.faults = crate::scenario::FaultSpec::typical();
+    }
+    Ok(scenario)
+}
+
+/// Build the simulator options from the arguments.
+pub fn sim_options(args: &Args) -> Result<SimOptions, Failure> {
+    let start_time = parse_start_time(&args.start_time).ok_or_else(|| {
+        Failure::new(EXIT_USAGE, anyhow::anyhow!("--start-time `{}`: expected seconds like 1700000000.000000", args.start_time))
+    })?;
+    let sensor_iface = iface(args.iface.as_deref().unwrap_or("can0"))?;
+    let gateway_iface = match (&args.gateway_iface, &args.iface) {
+        (Some(g), _) => iface(g)?,
+        (None, Some(_)) => sensor_iface,
+        (None, None) => iface("can1")?,
+    };
+    let truth_iface = args.truth_iface.as_deref().map(iface).transpose()?;
+    Ok(SimOptions { start_time, sensor_iface, gateway_iface, truth_iface, assist: args.assist, operator_enable: args.operator_enable })
+}
+
+/// Number of 1 kHz samples in `duration_s`.
+pub fn samples_for(duration_s: f64) -> u64 {
+    (duration_s * 1000.0).round().max(0.0) as u64
+}
+
+/// Simulate `samples` samples as fast as possible, writing the candump log and/or truth CSV.
+/// Returns the simulator's statistics.
+pub fn simulate_offline(
+    sim: &mut Simulator,
+    samples: u64,
+    log: Option<&mut dyn Write>,
+    mut truth: Option<&mut dyn Write>,
+) -> io::Result<crate::SimStats> {
+    if let Some(t) = truth.as_deref_mut() {
+        writeln!(t, "{}", TruthSample::csv_header(sim.joints()))?;
+    }
+    let mut frames: Vec<TimedFrame> = Vec::with_capacity(64);
+    // Lines go through one large buffer; `candump::write_line` formats each into a stack line.
+    let mut log = log.map(|w| io::BufWriter::with_capacity(1 << 20, w));
+    for _ in 0..samples {
+        frames.clear();
+        let row = sim.step(&mut frames);
+        if let Some(l) = log.as_mut() {
+            for f in &frames {
+                hodo_can::candump::write_line(l, f)?;
+            }
+        }
+        if let Some(t) = truth.as_deref_mut() {
+            row.write_csv_row(&mut &mut *t)?;
+        }
+    }
+    if let Some(l) = log.as_mut() {
+        l.flush()?;
+    }
+    Ok(sim.stats())
+}
+
+fn create(path: &PathBuf, what: &str) -> Result<Box<dyn Write>, Failure> {
+    if path.as_os_str() == "-" {
+        return Ok(Box::new(BufWriter::new(io::stdout())));
+    }
+    let f = std::fs::File::create(path)
+        .with_context(|| format!("creating {what} {}", path.display()))
+        .map_err(|e| Failure::new(EXIT_IO, e))?;
+    Ok(Box::new(BufWriter::with_capacity(1 << 16, f)))
+}
+
+/// Run the program; returns the exit code or a failure with its code.
+pub fn run(args: &Args) -> Result<u8, Failure> {
+    if args.list {
+        let width = Scenario::list().iter().map(|(n, _)| n.len()).max().unwrap_or(0);
+        for (name, desc) in Scenario::list() {
+            println!("{name:width$}  {desc}");
+        }
+        return Ok(EXIT_OK);
+    }
+    let scenario = load_scenario(args)?;
+    let duration = args.duration.unwrap_or(scenario.duration_s());
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(Failure::new(EXIT_USAGE, anyhow::anyhow!("--duration must be positive, got {duration}")));
+    }
+    if !(args.speed.is_finite() && args.speed > 0.0) {
+        return Err(Failure::new(EXIT_USAGE, anyhow::anyhow!("--speed must be positive, got {}", args.speed)));
+    }
+    if args.iface.is_none() && args.log.is_none() && args.truth.is_none() {
+        return Err(Failure::new(EXIT_USAGE, anyhow::anyhow!("nothing to do: give --iface (live), --log FILE and/or --truth FILE.csv (see --help)")));
+    }
+    let options = sim_options(args)?;
+    let mut sim = Simulator::with_options(&scenario, args.seed, options).map_err(scenario_failure)?;
+    let samples = samples_for(duration);
+    let mut log = args.log.as_ref().map(|p| create(p, "log")).transpose()?;
+    let mut truth = args.truth.as_ref().map(|p| create(p, "truth CSV")).transpose()?;
+    let io_fail = |e: io::Error| Failure::new(EXIT_IO, anyhow::Error::new(e).context("writing output"));
+    match &args.iface {
+        None if !args.realtime => {
+            let t0 = std::time::Instant::now();
+            let stats = simulate_offline(&mut sim, samples, log.as_deref_mut().map(|w| w as &mut dyn Write), truth.as_deref_mut().map(|w| w as &mut dyn Write)).map_err(io_fail)?;
+            let el = t0.elapsed().as_secs_f64();
+            eprintln!(
+                "vcan-sim: {} `{}` seed {}: {samples} samples ({duration} s) in {el:.3} s ({:.0}× real time), {} frames{}",
+                if args.log.is_some() { "logged" } else { "simulated" },
+                scenario.name,
+                args.seed,
+                duration / el.max(1e-9),
+                stats.frames_out,
+                fault_summary(&stats)
+            );
+        }
+        name => {
+            let report = crate::live::run(&mut sim, name.as_deref(), args, samples, log.as_deref_mut().map(|w| w as &mut dyn Write), truth.as_deref_mut().map(|w| w as &mut dyn Write))?;
+            eprintln!("vcan-sim: {report}{}", fault_summary(&sim.stats()));
+        }
+    }
+    for w in [log.as_deref_mut(), truth.as_deref_mut()].into_iter().flatten() {
+        w.flush().map_err(io_fail)?;
+    }
+    Ok(EXIT_OK)
+}
+
+fn fault_summary(s: &crate::SimStats) -> String {
+    if s.dropped + s.duplicated + s.late + s.stuck + s.corrupted + s.encoder_errors + s.overloads == 0 {
+        return String::new();
+    }
+    format!(
+        "; faults: {} dropped, {} duplicated, {} late, {} stuck, {} corrupted, {} encoder errors, {} overloads",
+        s.dropped, s.duplicated, s.late, s.stuck, s.corrupted, s.encoder_errors, s.overloads
+    )
+}
+
