@@ -135,10 +135,12 @@ impl Catalogue {
         Self { databases }
     }
     /// The project's builtin DBC files ([`super::BUILTIN_DBC`]).
+    #[cfg(feature = "parse")]
     pub fn builtin() -> Result<Self, DbcError> {
         Database::builtin().map(Self::new)
     }
     /// Load DBC files.
+    #[cfg(feature = "parse")]
     pub fn load<P: AsRef<Path>>(paths: &[P]) -> Result<Self, DbcError> {
         paths.iter().map(|p| Database::load(p.as_ref())).collect::<Result<Vec<_>, _>>().map(Self::new)
     }

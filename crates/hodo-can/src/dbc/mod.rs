@@ -50,6 +50,7 @@
 //!   lengths that are no DLC length, ids that do not fit 11/29 bits are [`DbcError::Invalid`]
 //!   naming the message and signal.
 
+#[cfg(feature = "parse")]
 mod build;
 pub mod catalogue;
 pub mod crc;
@@ -512,10 +513,12 @@ pub enum FormatError {
 
 impl Database {
     /// Parse DBC text; `origin` names it in errors.
+    #[cfg(feature = "parse")]
     pub fn parse(text: &str, origin: &str) -> Result<Self, DbcError> {
         build::build(text, origin)
     }
     /// Read and parse a DBC file.
+    #[cfg(feature = "parse")]
     pub fn load(path: &Path) -> Result<Self, DbcError> {
         let origin = path.display().to_string();
         let bytes = std::fs::read(path).map_err(|source| DbcError::Io { origin: origin.clone(), source })?;
@@ -527,6 +530,7 @@ impl Database {
         Self::parse(&text, &origin)
     }
     /// The project's embedded DBC files, in [`BUILTIN_DBC`] order.
+    #[cfg(feature = "parse")]
     pub fn builtin() -> Result<Vec<Self>, DbcError> {
         BUILTIN_DBC.iter().map(|(name, text)| Self::parse(text, name)).collect()
     }
