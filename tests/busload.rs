@@ -2,13 +2,11 @@
 
 use hodo_can::busload::{bus_load, fd_frame_bits, FrameBits};
 use hodo_can::dbc::Database;
-use std::process::Command;
+use support::{hodo_gateway, isclose};
+
+mod support;
 
 const LIMIT_PERCENT: f64 = 80.0;
-
-fn isclose(a: f64, b: f64, rel: f64) -> bool {
-    (a - b).abs() <= rel * a.abs().max(b.abs())
-}
 
 #[test]
 fn catalogue_fits_every_bus() {
@@ -47,7 +45,7 @@ fn classic_formula_on_a_fixture() {
 }
 
 fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_hodo-gateway")).arg("busload").args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
+    let out = hodo_gateway().arg("busload").args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
     (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 

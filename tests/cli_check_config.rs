@@ -1,19 +1,17 @@
 //! `hodo-gateway check-config` via the built binary: the embedded default, the robot example,
 //! and invalid configs (exit 3 with file:line:column and what was expected).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod support;
+
+use std::path::Path;
+use std::process::Output;
+use support::{hodo_gateway, TempDir};
 
 fn check(args: &[&std::ffi::OsStr]) -> (Option<i32>, String, String) {
-    let o: Output = Command::new(env!("CARGO_BIN_EXE_hodo-gateway")).arg("check-config").args(args).output().expect("run");
+    let o: Output = hodo_gateway().arg("check-config").args(args).output().expect("run");
     (o.status.code(), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
-fn tmp(name: &str, text: &str) -> PathBuf {
-    let p = std::env::temp_dir().join(format!("hodo-cli-check-{}-{name}", std::process::id()));
-    std::fs::write(&p, text).expect("write");
-    p
-}
 
 #[test]
 fn embedded_default_passes_and_prints_what_it_derived() {
@@ -50,55 +48,51 @@ fn comanip_example_passes_and_reports_the_1khz_design() {
 
 #[test]
 fn aided_velocity_without_gravity_compensation_is_exit_3() {
-    let p = tmp("aided.toml", "[force.robust]\nvelocity = \"accelerometer_aided\"\n");
+    let dir = TempDir::new("check-config");
+    let p = dir.write("aided.toml", "[force.robust]\nvelocity = \"accelerometer_aided\"\n");
     let (code, _, err) = check(&[p.as_os_str()]);
     assert_eq!(code, Some(3), "{err}");
     assert!(err.contains("force.robust.velocity") && err.contains("gravity_compensation = true"), "{err}");
-    let _ = std::fs::remove_file(p);
 }
 
 #[test]
 fn unknown_key_is_exit_3_with_line_and_column() {
-    let p = tmp("unknown.toml", "[interfaces]\nsensors = \"can0\"\n\n[cycle]\n  bounded_wiat_us = 500\n");
+    let dir = TempDir::new("check-config");
+    let p = dir.write("unknown.toml", "[interfaces]\nsensors = \"can0\"\n\n[cycle]\n  bounded_wiat_us = 500\n");
     let (code, _, err) = check(&[p.as_os_str()]);
     assert_eq!(code, Some(3), "{err}");
     assert!(err.contains(&format!("{}:5:3:", p.display())), "{err}");
     assert!(err.contains("bounded_wiat_us") && err.contains("bounded_wait_us"), "says what was expected: {err}");
-    let _ = std::fs::remove_file(p);
 }
 
 #[test]
 fn syntax_error_and_wrong_type_name_line_and_column() {
-    let p = tmp("syntax.toml", "[realtime]\nmlockall = yes\n");
+    let dir = TempDir::new("check-config");
+    let p = dir.write("syntax.toml", "[realtime]\nmlockall = yes\n");
     let (code, _, err) = check(&[p.as_os_str()]);
     assert_eq!(code, Some(3), "{err}");
     assert!(err.contains(":2:12:"), "{err}");
-    let p2 = tmp("type.toml", "[[roles.joints]]\nmotor_encoder = 1\n");
+    let p2 = dir.write("type.toml", "[[roles.joints]]\nmotor_encoder = 1\n");
     let (code, _, err) = check(&[p2.as_os_str()]);
     assert_eq!(code, Some(3), "{err}");
     assert!(err.contains(":2:17:") && err.contains("string"), "{err}");
-    for f in [p, p2] {
-        let _ = std::fs::remove_file(f);
-    }
 }
 
 #[test]
 fn out_of_range_values_and_unknown_messages_are_exit_3() {
-    let p = tmp("range.toml", "[cycle]\nbounded_wait_us = 5000\n");
+    let dir = TempDir::new("check-config");
+    let p = dir.write("range.toml", "[cycle]\nbounded_wait_us = 5000\n");
     let (code, _, err) = check(&[p.as_os_str()]);
     assert_eq!(code, Some(3), "{err}");
     assert!(err.contains("cycle.bounded_wait_us") && err.contains("expected"), "{err}");
-    let p2 = tmp("role.toml", "[[roles.joints]]\nmotor_encoder = \"NoSuchMsg\"\nlink_encoder = \"Joint1_LinkEncoder\"\naccelerometer = \"Joint1_Accelerometer\"\nestimates = \"Joint1_Estimates\"\n");
+    let p2 = dir.write("role.toml", "[[roles.joints]]\nmotor_encoder = \"NoSuchMsg\"\nlink_encoder = \"Joint1_LinkEncoder\"\naccelerometer = \"Joint1_Accelerometer\"\nestimates = \"Joint1_Estimates\"\n");
     let (code, _, err) = check(&[p2.as_os_str()]);
     assert_eq!(code, Some(3), "{err}");
     assert!(err.contains("NoSuchMsg"), "{err}");
-    let p3 = tmp("est.toml", "[estimator]\nfs_hz = -1.0\n");
+    let p3 = dir.write("est.toml", "[estimator]\nfs_hz = -1.0\n");
     let (code, _, err) = check(&[p3.as_os_str()]);
     assert_eq!(code, Some(3), "{err}");
     assert!(err.contains("fs_hz"), "{err}");
     let (code, _, _) = check(&[std::ffi::OsStr::new("/nonexistent/x.toml")]);
     assert_eq!(code, Some(3), "unreadable config is bad input (named in the message)");
-    for f in [p, p2, p3] {
-        let _ = std::fs::remove_file(f);
-    }
 }

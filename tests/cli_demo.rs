@@ -1,11 +1,13 @@
 //! `hodo-gateway demo --duration 2` via the built binary: runs with no hardware and no files,
 //! prints decoded estimates and the RMS table.
 
-use std::process::Command;
+use support::hodo_gateway;
+
+mod support;
 
 #[test]
 fn demo_runs_and_prints_the_rms_table() {
-    let o = Command::new(env!("CARGO_BIN_EXE_hodo-gateway")).args(["demo", "--duration", "2"]).output().expect("run");
+    let o = hodo_gateway().args(["demo", "--duration", "2"]).output().expect("run");
     let out = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{out}{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.lines().filter(|l| l.contains(":: Joint2_Estimates(")).count() >= 19, "every 100th cycle: {out}");

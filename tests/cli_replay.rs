@@ -5,17 +5,12 @@ use hodo_can::candump::parse_line;
 use hodo_can::dbc::crc::crc8_j1850;
 use hodo_can::dbc::Database;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use support::{hodo_gateway as bin, TempDir};
+
+mod support;
 
 const FIXTURE: &str = "tests/data/runtime/case2_faults_300ms.log";
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hodo-gateway"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    std::env::temp_dir().join(format!("hodo-cli-replay-{}-{name}", std::process::id()))
-}
 
 fn fixture() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(FIXTURE)
@@ -23,7 +18,8 @@ fn fixture() -> PathBuf {
 
 #[test]
 fn replay_writes_valid_output_frames() {
-    let out = tmp("out.log");
+    let dir = TempDir::new("replay");
+    let out = dir.join("out.log");
     let r = bin().args(["replay"]).arg(fixture()).arg("-o").arg(&out).output().expect("run");
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(0), "{stderr}");
@@ -49,12 +45,12 @@ fn replay_writes_valid_output_frames() {
     assert_eq!(per_id.get("InteractionForce"), Some(&300));
     assert!(per_id.get("GatewayStatus").is_some_and(|&n| (29..=30).contains(&n)), "{per_id:?}");
     assert!(!per_id.contains_key("AssistCommand"), "assist is off by default");
-    let _ = std::fs::remove_file(out);
 }
 
 #[test]
 fn replay_all_copies_input_frames_in_order() {
-    let out = tmp("all.log");
+    let dir = TempDir::new("replay");
+    let out = dir.join("all.log");
     let r = bin().args(["replay", "--all"]).arg(fixture()).arg("-o").arg(&out).output().expect("run");
     assert_eq!(r.status.code(), Some(0), "{}", String::from_utf8_lossy(&r.stderr));
     let input = std::fs::read_to_string(fixture()).expect("fixture");
@@ -63,29 +59,26 @@ fn replay_all_copies_input_frames_in_order() {
     let orig: Vec<&str> = input.lines().collect();
     assert_eq!(copied, orig);
     assert!(output.lines().count() > orig.len() + 600);
-    let _ = std::fs::remove_file(out);
 }
 
 #[test]
 fn replay_errors_have_exit_codes() {
+    let dir = TempDir::new("replay");
     // Missing input: 4.
-    let r = bin().args(["replay", "/nonexistent/in.log", "-o"]).arg(tmp("x.log")).output().expect("run");
+    let r = bin().args(["replay", "/nonexistent/in.log", "-o"]).arg(dir.join("x.log")).output().expect("run");
     assert_eq!(r.status.code(), Some(4));
     // Malformed line: 3, naming the line.
-    let bad = tmp("bad.log");
+    let bad = dir.join("bad.log");
     std::fs::write(&bad, "(1700000000.000063) can0 101##14B0A000000\n(17000x) can0 101#00\n").expect("write");
-    let r = bin().arg("replay").arg(&bad).arg("-o").arg(tmp("y.log")).output().expect("run");
+    let r = bin().arg("replay").arg(&bad).arg("-o").arg(dir.join("y.log")).output().expect("run");
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(3), "{stderr}");
     assert!(stderr.contains("line 2"), "{stderr}");
     // Invalid config: 3.
-    let cfg = tmp("bad.toml");
+    let cfg = dir.join("bad.toml");
     std::fs::write(&cfg, "[cycle]\nbounded_wait_us = \"soon\"\n").expect("write");
-    let r = bin().arg("replay").arg(fixture()).arg("-o").arg(tmp("z.log")).arg("--config").arg(&cfg).output().expect("run");
+    let r = bin().arg("replay").arg(fixture()).arg("-o").arg(dir.join("z.log")).arg("--config").arg(&cfg).output().expect("run");
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(3), "{stderr}");
     assert!(stderr.contains(":2:19:"), "line:column of the value: {stderr}");
-    for f in [bad, cfg] {
-        let _ = std::fs::remove_file(f);
-    }
 }

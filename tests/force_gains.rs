@@ -5,10 +5,10 @@
 
 use hodo_estimation::force::lmi::{verify, GainCheckInput};
 use hodo_estimation::force::{AssistParams, GainReport, RobustParams};
+use support::isclose;
 
-fn isclose(a: f64, b: f64, rtol: f64) -> bool {
-    (a - b).abs() <= rtol * b.abs().max(1e-300)
-}
+#[path = "support/num.rs"]
+mod support;
 
 fn paper_report(rho: Option<f64>) -> GainReport {
     let p = RobustParams::paper_2link(1e-4).expect("paper gains are valid");

@@ -2,8 +2,12 @@
 //! the truth CSV, and logs that decode (through the project's codec) to the truth.
 use hodo_can::candump::LogReader;
 use hodo_can::dbc::Database;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
+use tmp::TempDir;
+
+#[path = "../../tests/support/tmp.rs"]
+mod tmp;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_vcan-sim"))
@@ -19,12 +23,6 @@ fn code(o: &Output) -> i32 {
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("vcan-sim-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
-    dir.join(name)
 }
 
 fn read(p: &Path) -> Vec<u8> {
@@ -61,7 +59,8 @@ fn unknown_scenario_lists_the_known_ones() {
 
 #[test]
 fn invalid_scenario_file_gives_line_and_column() {
-    let p = tmp("bad.toml");
+    let dir = TempDir::new("vcan-sim");
+    let p = dir.join("bad.toml");
     std::fs::write(&p, "base = \"case2\"\n[plant]\nmass_scale = 1.0\nstiffness_nm_per_rad = [800.0, 600.0\n").unwrap_or_else(|e| panic!("{e}"));
     let o = run(&["--scenario-file", p.to_str().unwrap_or_default(), "--log", "-"]);
     assert_eq!(code(&o), 3);
@@ -77,9 +76,10 @@ fn invalid_scenario_file_gives_line_and_column() {
 
 #[test]
 fn scenario_file_runs() {
-    let p = tmp("ok.toml");
+    let dir = TempDir::new("vcan-sim");
+    let p = dir.join("ok.toml");
     std::fs::write(&p, "base = \"chirp\"\nduration_s = 0.05\n[sensors]\njitter_us = 0.0\n").unwrap_or_else(|e| panic!("{e}"));
-    let log = tmp("ok.log");
+    let log = dir.join("ok.log");
     let o = run(&["--scenario-file", p.to_str().unwrap_or_default(), "--log", log.to_str().unwrap_or_default()]);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     // 50 samples × 3 frames of the single-joint robot.
@@ -109,7 +109,8 @@ fn unwritable_log_exits_4() {
 
 #[test]
 fn same_seed_same_log_bytes_different_seed_different() {
-    let (a, b, c) = (tmp("a.log"), tmp("b.log"), tmp("c.log"));
+    let dir = TempDir::new("vcan-sim");
+    let (a, b, c) = (dir.join("a.log"), dir.join("b.log"), dir.join("c.log"));
     for (p, seed) in [(&a, "1"), (&b, "1"), (&c, "2")] {
         let o = run(&["--scenario", "case2-faults", "--duration", "1", "--seed", seed, "--log", p.to_str().unwrap_or_default()]);
         assert_eq!(code(&o), 0, "{}", stderr(&o));
@@ -125,7 +126,8 @@ fn same_seed_same_log_bytes_different_seed_different() {
 
 #[test]
 fn truth_csv_header_rows_and_units() {
-    let csv = tmp("load.csv");
+    let dir = TempDir::new("vcan-sim");
+    let csv = dir.join("load.csv");
     let o = run(&["--scenario", "load", "--duration", "0.5", "--truth", csv.to_str().unwrap_or_default()]);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     let text = String::from_utf8_lossy(&read(&csv)).into_owned();
@@ -147,7 +149,8 @@ fn truth_csv_header_rows_and_units() {
 
 #[test]
 fn log_decodes_to_the_truth() {
-    let (log, csv) = (tmp("case1.log"), tmp("case1.csv"));
+    let dir = TempDir::new("vcan-sim");
+    let (log, csv) = (dir.join("case1.log"), dir.join("case1.csv"));
     let o = run(&["--scenario", "case1", "--duration", "0.5", "--seed", "4", "--log", log.to_str().unwrap_or_default(), "--truth", csv.to_str().unwrap_or_default()]);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     let sensors = Database::builtin()
@@ -183,7 +186,8 @@ fn log_decodes_to_the_truth() {
 
 #[test]
 fn realtime_pacing_keeps_rate_and_frames() {
-    let (paced, fast) = (tmp("paced.log"), tmp("fast.log"));
+    let dir = TempDir::new("vcan-sim");
+    let (paced, fast) = (dir.join("paced.log"), dir.join("fast.log"));
     let t0 = std::time::Instant::now();
     let o = run(&["--scenario", "chirp", "--duration", "0.4", "--realtime", "--speed", "2", "--log", paced.to_str().unwrap_or_default()]);
     let wall = t0.elapsed().as_secs_f64();
