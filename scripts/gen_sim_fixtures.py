@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Reference fixture for the simulator's PCB 356A01 piezo model (src/sim/sensors.rs), from SciPy.
+"""Reference fixture for the simulator's PCB 356A01 piezo model (vcan-sim/src/sensors.rs), from SciPy.
 
 The accelerometer's discharge high-pass H(s) = tau_d s / (tau_d s + 1) is simulated with
 scipy.signal.lsim, which treats the input as linear between samples (exactly the assumption of
