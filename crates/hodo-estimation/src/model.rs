@@ -53,8 +53,8 @@ pub struct LinkParams {
 /// Errors in a model description.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
-    /// Number of links not in 1..=3.
-    #[error("a chain needs 1 to 3 links, got {0}")]
+    /// Number of links not in `1..=MAX_JOINTS`.
+    #[error("a chain needs 1 to {max} links, got {0}", max = MAX_JOINTS)]
     BadLinkCount(usize),
     /// A parameter is negative, zero where it must be positive, or not finite.
     #[error("link {link}: {what} must be {rule}, got {value}")]
@@ -171,7 +171,7 @@ impl ChainModel {
             coulomb_nm,
         };
         Self {
-            n: 3,
+            n: MAX_JOINTS,
             links: [l(0.40, 4.0, 0.5, 0.3), l(0.38, 3.0, 0.4, 0.2), l(0.20, 1.2, 0.2, 0.1)],
             gravity: Vector2::new(0.0, -STANDARD_GRAVITY),
             payload_kg: 0.0,

@@ -68,7 +68,7 @@
 //! Allocation-free and panic-free.
 
 use super::ForceParamError;
-use crate::model::{JointVector, MAX_JOINTS};
+use crate::model::{ChainModel, JointVector, MAX_JOINTS};
 
 /// Immutable assist parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -181,14 +181,15 @@ impl AssistParams {
     /// `Φ = 3` (Ψ = 7), 2 joints at 10 kHz, limits far above the paper's loads (the paper has none: 1e4 N·m, 1e8 N·m/s), 10 ms enable
     /// timeout.
     pub fn paper_2link() -> Result<Self, ForceParamError> {
-        Self::new(true, 0.010, 0.005, 3.0, [1e4; 3], [1e8; 3], 0.010, 1e-4, 2)
+        Self::new(true, 0.010, 0.005, 3.0, [1e4; MAX_JOINTS], [1e8; MAX_JOINTS], 0.010, 1e-4, 2)
     }
 
     /// Default for the rehabilitation robot at 1 kHz: **disabled**; `T = 50 ms`,
     /// `T_0 = 25 ms` (> `T_s` ≈ 21 ms of [`super::robust::RobustParams::rehab_default`]),
     /// `Φ = 1` (Ψ = 3), limits 40/30/15 N·m and 20 000 N·m/s, 10 ms enable timeout.
     pub fn rehab_default() -> Self {
-        match Self::new(false, 0.050, 0.025, 1.0, [40.0, 30.0, 15.0], [2e4; 3], 0.010, 1e-3, 3) {
+        let joints = ChainModel::rehab_3link().joints();
+        match Self::new(false, 0.050, 0.025, 1.0, [40.0, 30.0, 15.0], [2e4; MAX_JOINTS], 0.010, 1e-3, joints) {
             Ok(p) => p,
             Err(_) => Self {
                 enabled: false,
@@ -196,12 +197,12 @@ impl AssistParams {
                 estimation_ns: 25_000_000,
                 phi: 1.0,
                 psi: 3.0,
-                max_torque_nm: [0.0; 3],
-                max_step_nm: [0.0; 3],
-                max_rate_nm_per_s: [1.0; 3],
+                max_torque_nm: [0.0; MAX_JOINTS],
+                max_step_nm: [0.0; MAX_JOINTS],
+                max_rate_nm_per_s: [1.0; MAX_JOINTS],
                 enable_timeout_ns: 10_000_000,
                 dt_s: 1e-3,
-                joints: 3,
+                joints,
             },
         }
     }
@@ -421,7 +422,7 @@ mod tests {
 
     #[test]
     fn phases_follow_the_cycle() {
-        let p = AssistParams::new(true, 0.010, 0.005, 3.0, [100.0; 3], [1e9; 3], 0.010, 1e-3, 2).expect("valid");
+        let p = AssistParams::new(true, 0.010, 0.005, 3.0, [100.0; MAX_JOINTS], [1e9; MAX_JOINTS], 0.010, 1e-3, 2).expect("valid");
         let mut s = AssistState::new();
         let mut phases = vec![];
         for k in 0..20u64 {
@@ -437,7 +438,7 @@ mod tests {
 
     #[test]
     fn limits_clip_torque_and_rate() {
-        let p = AssistParams::new(true, 0.010, 0.005, 3.0, [10.0; 3], [2000.0; 3], 0.010, 1e-3, 2).expect("valid");
+        let p = AssistParams::new(true, 0.010, 0.005, 3.0, [10.0; MAX_JOINTS], [2000.0; MAX_JOINTS], 0.010, 1e-3, 2).expect("valid");
         let mut s = AssistState::new();
         s.handle_enable(ms(0), true);
         let plan = s.plan(&p, ms(0), true);
@@ -462,6 +463,6 @@ mod tests {
         s.handle_enable(ms(0), true);
         let plan = s.plan(&p, ms(0), true);
         let c = s.command(&p, &plan, &AssistTorques { valid: true, tau_lin_nm: JointVector::new(1.0, 1.0, 0.0), ..Default::default() });
-        assert!(!c.active && c.torque_nm == [0.0; 3] && c.inhibit == Some(Inhibit::Disabled) && !c.inhibited());
+        assert!(!c.active && c.torque_nm == [0.0; MAX_JOINTS] && c.inhibit == Some(Inhibit::Disabled) && !c.inhibited());
     }
 }

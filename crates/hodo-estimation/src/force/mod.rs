@@ -197,7 +197,7 @@ impl Default for AssistConfig {
             estimation_s: 0.025,
             phi: 1.0,
             max_torque_nm: [40.0, 30.0, 15.0],
-            max_rate_nm_per_s: [2e4; 3],
+            max_rate_nm_per_s: [2e4; MAX_JOINTS],
             enable_timeout_s: 0.010,
         }
     }

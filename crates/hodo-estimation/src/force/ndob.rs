@@ -31,7 +31,7 @@
 
 use super::robust::jacobian_inv_t;
 use super::ForceParamError;
-use crate::model::{ChainModel, JointVector};
+use crate::model::{ChainModel, JointVector, MAX_JOINTS};
 
 /// Immutable NDOB parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,7 +112,7 @@ impl NdobState {
         let m = &p.model;
         let c = p.gain_per_s;
         let mut pvec = m.mass_matrix(&qq) * dd * c;
-        for k in n..3 {
+        for k in n..MAX_JOINTS {
             pvec[k] = 0.0;
         }
         let z = self.z.unwrap_or(-pvec);

@@ -200,7 +200,7 @@ impl RobustParams {
                 model: ChainModel::rehab_3link(),
                 form: EtaForm::Cartesian,
                 order: 1,
-                gains: [[4000.0; 3], [-1.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]],
+                gains: [[4000.0; MAX_JOINTS], [-1.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]],
                 dt_s: 1e-3,
                 mass_min_kg: 3.0,
                 mass_max_kg: 15.0,
@@ -466,8 +466,8 @@ impl RobustState {
                 (c, e, [fe[0], fe[1]], true)
             }
             EtaForm::Torque => {
-                let c = JointVector::new(fhat[0], fhat[1], fhat[2]);
-                let e = JointVector::new(fe[0], fe[1], fe[2]);
+                let c = JointVector::from(fhat);
+                let e = JointVector::from(fe);
                 match jacobian_inv_t(&jac, &e, p.damping_m, p.singular_det_m4) {
                     Some(f) => (c, e, [f[0], f[1]], true),
                     None => (c, e, [0.0, 0.0], false),
