@@ -1,13 +1,12 @@
 //! Butterworth low-pass filters as second-order sections, matching `scipy.signal`.
 //!
-//! API CONTRACT (keep these signatures):
 //! - [`SosCoeffs::butterworth_lowpass`] designs like `butter(N, fc, fs=fs, output='sos')`.
-//! - [`SosFilter`] is the per-channel causal state (`sosfilt`), allocation-free per sample.
-//! - [`sosfiltfilt`] is the zero-phase offline filter (default `padtype='odd'`).
-//!
-//! Also: [`sosfilt`] (offline causal, zero initial state), [`sosfilt_zi`] (steady-state initial
-//! state), [`SosFilter::new_steady_state`], [`SosCoeffs::padlen`], and [`csv::filter_csv`] (the
-//! engine of `hodo-gateway filter`).
+//! - [`SosFilter`] is the per-channel causal state (`sosfilt`), allocation-free per sample;
+//!   [`SosFilter::new_steady_state`] starts it at the steady state of a constant input.
+//! - [`sosfiltfilt`] is the zero-phase offline filter (default `padtype='odd'`, padding
+//!   [`SosCoeffs::padlen`]).
+//! - [`sosfilt`] is the offline causal filter from a zero initial state, [`sosfilt_zi`] the
+//!   steady-state initial state, and [`csv::filter_csv`] the engine of `hodo-gateway filter`.
 //!
 //! # Design (continuous → discrete)
 //! The analog Butterworth low-pass of order N and angular cutoff ω_a (rad/s) is

@@ -4,7 +4,7 @@
 //! ref. \[19\] ([`smo`]).
 //!
 //! Every observer here is **scalar** (one joint); the coupling between joints enters only through
-//! the nominal-model terms (`f`, `f*`, `τ + Cᵀq̇ − g`) that the caller ([`crate::estimator`])
+//! the nominal-model terms (`f`, `f*`, `τ + Cᵀq̇ − g`) that the caller (the per-cycle estimator)
 //! computes from `M̂, Ĉ, ĝ` once per cycle and passes in. Config and state are apart: each
 //! observer has an immutable, validated `…Params` (gains and `dt_s`, with precomputed constants)
 //! and a `Copy` `…State`; reset = a fresh state.
