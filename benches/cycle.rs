@@ -6,7 +6,8 @@
 //! Run: `cargo bench --bench cycle -- --quick`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use hodo_estimation::estimator::{AccelSample, CycleInput, EncoderSample, EstimatorParams, EstimatorState, JointInput};
+use hodo_estimation::estimator::{EstimatorParams, EstimatorState};
+use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample, JointInput};
 use std::hint::black_box;
 
 #[path = "support/cpu_time.rs"]

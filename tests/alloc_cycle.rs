@@ -2,7 +2,8 @@
 //! cycles with valid and invalid inputs (error flags, missing frames, NaN/∞ volts, out-of-range
 //! counts, encoder glitches), with the shared counting `#[global_allocator]` of `tests/support/counting_alloc.rs`.
 
-use hodo_estimation::estimator::{AccelSample, CycleInput, EncoderSample, EstimatorConfig, EstimatorParams, EstimatorState, JointInput};
+use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, EstimatorState};
+use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample, JointInput};
 use hodo_estimation::sensors::VelocityFilter;
 
 #[path = "support/counting_alloc.rs"]

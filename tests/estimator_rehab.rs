@@ -16,9 +16,10 @@
 //! carries the quantization of both encoders times `k_s`) and unfiltered (by ≥ 3×); the elastic
 //! torque matches within two encoder quanta; all estimates are valid.
 
-use hodo_estimation::estimator::{AccelSample, CycleInput, EncoderSample, EstimatorConfig, EstimatorParams, EstimatorState, JointInput};
+use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, EstimatorState};
 use hodo_estimation::filter::{SosCoeffs, SosFilter};
 use hodo_estimation::model::{ChainModel, JointVector, STANDARD_GRAVITY};
+use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample, JointInput};
 use std::f64::consts::{PI, TAU};
 
 const H: f64 = 1e-3;

@@ -13,11 +13,12 @@
 //! filter to every estimate). Its coefficients are checked against SciPy in
 //! `tests/filter_scipy.rs`.
 
-use hodo_estimation::estimator::{CycleInput, EncoderSample, EstimatorParams, EstimatorState, JointInput, RECOVERY_SAMPLES};
+use hodo_estimation::estimator::{EstimatorParams, EstimatorState, RECOVERY_SAMPLES};
 use hodo_estimation::filter::{SosCoeffs, SosFilter};
 use hodo_estimation::model::{ChainModel, JointVector};
 use hodo_estimation::observer::hodo::{HodoParams, HodoState};
 use hodo_estimation::observer::sosml::{SosmlParams, SosmlState};
+use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample, JointInput};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::TAU;
@@ -295,7 +296,7 @@ fn bad_values_mark_invalid_keep_state_finite_and_recover() {
     let good = |q: f64| {
         let c = cal.count_for_angle(q);
         let e = Some(EncoderSample { count: c, error: false });
-        let accel = Some(hodo_estimation::estimator::AccelSample { volts: [0.0; 3], overload: false, fault: false });
+        let accel = Some(AccelSample { volts: [0.0; 3], overload: false, fault: false });
         JointInput { motor: e, link: e, accel }
     };
     type Fault = fn(JointInput) -> JointInput;
@@ -317,15 +318,15 @@ fn bad_values_mark_invalid_keep_state_finite_and_recover() {
             j
         }, true),
         ("accel NaN", |mut j| {
-            j.accel = Some(hodo_estimation::estimator::AccelSample { volts: [f64::NAN, 0.0, 0.0], overload: false, fault: false });
+            j.accel = Some(AccelSample { volts: [f64::NAN, 0.0, 0.0], overload: false, fault: false });
             j
         }, false),
         ("accel inf", |mut j| {
-            j.accel = Some(hodo_estimation::estimator::AccelSample { volts: [0.0, f64::INFINITY, 0.0], overload: false, fault: false });
+            j.accel = Some(AccelSample { volts: [0.0, f64::INFINITY, 0.0], overload: false, fault: false });
             j
         }, false),
         ("accel overload", |mut j| {
-            j.accel = j.accel.map(|a| hodo_estimation::estimator::AccelSample { overload: true, ..a });
+            j.accel = j.accel.map(|a| AccelSample { overload: true, ..a });
             j
         }, false),
     ];

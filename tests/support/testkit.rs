@@ -10,7 +10,8 @@
 use hodo_core::{CoreParams, CycleEstimator};
 use hodo_gateway::config::{GatewayConfig, ValidatedConfig, DEFAULT_CONFIG_ORIGIN};
 use hodo_can::dbc::{Database, Message};
-use hodo_estimation::estimator::{CycleInput, CycleOutput, Validity};
+use hodo_estimation::estimator::{CycleOutput, Validity};
+use hodo_estimation::sensors::CycleInput;
 use hodo_can::frame::{IfaceName, TimedFrame, Timestamp};
 
 /// Encoder resolution used by the synthetic counts.

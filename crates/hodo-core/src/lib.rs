@@ -98,7 +98,8 @@ pub use histogram::LatencyHistogram;
 
 use crate::roles::{CycleConfig, RolesConfig};
 use hodo_can::dbc::{crc::crc8_j1850, Database, EncodeError, Message, MessageEncoder, SignalId};
-use hodo_estimation::estimator::{AccelSample, CycleInput, CycleOutput, EncoderSample, EstimatorParams, EstimatorState};
+use hodo_estimation::estimator::{CycleOutput, EstimatorParams, EstimatorState};
+use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample};
 use hodo_estimation::force::{AidedVelocity, AssistState, AssistTorques, ForceParams, NumDiff, RobustInput, RobustState, VelocitySource};
 use hodo_can::frame::{CanId, FrameKind, IfaceName, TimedFrame, Timestamp};
 use hodo_estimation::model::MAX_JOINTS;

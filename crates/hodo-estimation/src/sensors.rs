@@ -3,6 +3,11 @@
 //! m/s² → joint accelerations. Conventions are those of `SENSORS.md` (shared with the simulator).
 //! Everything here is allocation-free and never panics; invalid inputs yield `None`.
 //!
+//! # Samples
+//! [`EncoderSample`] and [`AccelSample`] are the readings as decoded from their frames;
+//! [`JointInput`] groups the three sensors of one joint and [`CycleInput`] all joints of one
+//! cycle (the input of the per-cycle estimator). A missing or stale frame is `None`.
+//!
 //! # Encoders
 //! `count = (zero_offset + direction · round(angle / 2π · resolution)) mod resolution`, so
 //! `angle = direction · (count − zero_offset) · 2π / resolution` modulo a turn. The first valid
@@ -53,9 +58,46 @@
 //! (`y = 0`, the constant gravity reading having decayed before start). The high-pass acting on
 //! the motion itself is never inverted (that would integrate drift).
 
-use crate::estimator::{AccelSample, EncoderSample};
 use crate::filter::{SosCoeffs, SosFilter};
 use crate::model::{MAX_JOINTS, STANDARD_GRAVITY};
+
+/// One encoder reading as decoded from its frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EncoderSample {
+    /// Absolute count within one turn.
+    pub count: u32,
+    /// The encoder's error flag.
+    pub error: bool,
+}
+
+/// One accelerometer reading as decoded from its frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AccelSample {
+    /// Conditioned output voltages X (tangential), Y (radial), Z (normal to the plane), in V.
+    pub volts: [f64; 3],
+    /// Any axis overloaded.
+    pub overload: bool,
+    /// Sensor/conditioner fault.
+    pub fault: bool,
+}
+
+/// Inputs of one joint in one cycle; `None` when the frame was missing or stale.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointInput {
+    /// Motor-side encoder.
+    pub motor: Option<EncoderSample>,
+    /// Link-side encoder.
+    pub link: Option<EncoderSample>,
+    /// Link accelerometer.
+    pub accel: Option<AccelSample>,
+}
+
+/// Inputs of one cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CycleInput {
+    /// Per joint (the first `joints` of the estimator parameters are used).
+    pub joints: [JointInput; MAX_JOINTS],
+}
 
 /// Calibration of one Netzer VLX-60 encoder.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -465,7 +507,7 @@ mod tests {
         assert!(cal.tangential_mps2(Some(AccelSample { volts: [11.0, 0.0, 0.0], overload: false, fault: false })).is_none());
         assert!(cal.tangential_mps2(Some(AccelSample { volts: [1.0, 0.0, 0.0], overload: true, fault: false })).is_none());
         // Triangular solve against the point kinematics p̈·u⊥ computed independently by finite
-        // differences of the sensor positions.
+        // differences of the sensor positions, on a chain of MAX_JOINTS links.
         let l = [0.4, 0.38, 0.2];
         let r = [0.25, 0.22, 0.12];
         let q0 = [0.3, -0.7, 0.4];
@@ -483,7 +525,7 @@ mod tests {
             (p, th)
         };
         let h = 1e-4;
-        let mut a_t = [None; 3];
+        let mut a_t = [None; MAX_JOINTS];
         for (i, a) in a_t.iter_mut().enumerate() {
             let (p1, _) = pos(h, i);
             let (p0, th) = pos(0.0, i);
@@ -491,13 +533,13 @@ mod tests {
             let acc = [(p1[0] - 2.0 * p0[0] + pm[0]) / (h * h), (p1[1] - 2.0 * p0[1] + pm[1]) / (h * h)];
             *a = Some(-th.sin() * acc[0] + th.cos() * acc[1]);
         }
-        let got = joint_accels_from_tangential(3, &l, &r, &q0, &dq, &a_t);
-        for i in 0..3 {
+        let got = joint_accels_from_tangential(MAX_JOINTS, &l, &r, &q0, &dq, &a_t);
+        for i in 0..MAX_JOINTS {
             assert!((got[i].unwrap() - ddq[i]).abs() < 1e-4, "joint {i}: {:?}", got[i]);
         }
         let mut missing = a_t;
         missing[1] = None;
-        let got = joint_accels_from_tangential(3, &l, &r, &q0, &dq, &missing);
+        let got = joint_accels_from_tangential(MAX_JOINTS, &l, &r, &q0, &dq, &missing);
         assert!(got[0].is_some() && got[1].is_none() && got[2].is_none());
     }
 }
