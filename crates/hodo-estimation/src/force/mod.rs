@@ -11,6 +11,8 @@
 //! - [`assist`]: Sec. 4 estimation/amplification cycle with enable, validity, torque and rate
 //!   limits, as a pure state machine.
 //! - [`velocity`]: accelerometer-aided joint velocity (encoder + 356A01 fusion) for the assist.
+//! - [`pipeline`]: the per-cycle sequence of all of the above as one step, config/state split
+//!   [`ForceParams`] + [`ForceState`].
 //!
 //! [`ForceConfig`] is the serde (TOML) form, validated once by [`ForceParams::from_config`]
 //! into immutable parameters; errors name the dotted parameter path (`force.robust.gains[1]`).
@@ -18,24 +20,20 @@
 //! # Per-cycle use by the gateway core (1 kHz)
 //! ```ignore
 //! // once: let fp = ForceParams::from_config(&cfg.force, &model, dt_s)?;
-//! //       let mut robust = RobustState::new(&fp.robust); let mut assist = AssistState::new();
-//! //       let mut numdiff = NumDiff::new();
-//! // on an AssistEnable frame: assist.handle_enable(now, enable_bit);
-//! // velocity = accelerometer_aided: per joint, while the inputs are valid (else a fresh state):
-//! //       dq[j] = aided[j].step(&fp.aided_velocity, q[j], accel_raw[j], dq_encoder[j]);
-//! let ddq = match fp.acceleration { AccelSource::Hodo => hodo_ddq, AccelSource::Numdiff => numdiff.step(&fp.numdiff, &dq) };
-//! let plan = assist.plan(&fp.assist, now, inputs_valid);
-//! if plan.restart { robust = RobustState::new(&fp.robust); }
-//! let est = robust.step(&fp.robust, &RobustInput { q, dq, ddq }, plan.hold_estimate());
-//! let cmd = assist.command(&fp.assist, &plan, &AssistTorques { valid: est.valid,
-//!     tau_lin_nm: est.tau_lin_nm, control_nm: est.control_torque_nm, estimate_nm: est.estimate_torque_nm });
-//! // InteractionForce.Fx/Fy = est.force_n, ForceValid = est.valid && est.force_valid (see below)
-//! // AssistCommand: cmd.torque_nm, cmd.active, cmd.phase.bit(), cmd.limited
+//! //       let mut force = ForceState::new(&fp);
+//! // on an AssistEnable frame: force.handle_enable(now_ns, enable_bit);
+//! // per closed cycle, after the estimation core:
+//! let out = force.step(&fp, &ForceInput { q, dq, hodo_ddq, accel_rad_s2, now_ns, inputs_ok });
+//! // InteractionForce.Fx/Fy = out.force_n, ForceValid = out.force_valid
+//! // AssistCommand (when out.assist is Some): torque_nm, active, phase.bit(), limited
 //! ```
+//! [`ForceState::step`] documents the sequence inside the step (velocity and acceleration
+//! sources, [`AssistState::plan`], [`RobustState::step`], [`AssistState::command`]).
+//!
 //! Note (paper 002, Sec. 3.2): the estimator is an *estimation controller*; `F̂_E` is the
 //! external force only while its torque `τ_lin + Jᵀ F̂` is applied (assist active, estimation
-//! phase). With the loop open `K_0 η` integrates the load velocity and is not a force; the core
-//! should then reset the state every cycle (or flag `ForceValid = 0`).
+//! phase). With the loop open `K_0 η` integrates the load velocity and is not a force: the
+//! pipeline then resets the state every cycle and reports `force_valid = false`.
 
 // `!(x > 0.0)` is deliberate throughout: it also rejects NaN. Index loops run over several
 // fixed-size arrays at once.
@@ -44,6 +42,7 @@
 pub mod assist;
 pub mod lmi;
 pub mod ndob;
+pub mod pipeline;
 pub mod robust;
 pub mod velocity;
 
@@ -52,6 +51,7 @@ use crate::model::{ChainModel, MAX_JOINTS};
 pub use assist::{AssistCommand, AssistParams, AssistPhase, AssistPlan, AssistState, AssistTorques, Inhibit};
 pub use lmi::{GainCheckInput, GainReport};
 pub use ndob::{NdobOutput, NdobParams, NdobState};
+pub use pipeline::{ForceInput, ForceOutput, ForceState};
 pub use robust::{EtaForm, LoadGravity, NumDiff, NumDiffParams, RobustInput, RobustOutput, RobustParams, RobustState};
 pub use velocity::{AidedVelocity, AidedVelocityParams};
 

@@ -1,0 +1,168 @@
+//! The per-cycle force pipeline of paper 002: velocity source, acceleration source, the assist
+//! plan, the robust estimator and the assist command, as one step. Config/state split: the
+//! immutable [`ForceParams`] + [`ForceState`] (reset = [`ForceState::new`]). Plain numbers in
+//! ([`ForceInput`]), plain numbers out ([`ForceOutput`]); no heap allocation, no panic.
+
+use super::{AccelSource, AidedVelocity, AssistCommand, AssistState, AssistTorques, ForceParams, NumDiff, RobustInput, RobustState, VelocitySource};
+use crate::model::{JointVector, MAX_JOINTS};
+
+/// Inputs of one cycle (SI units; entries `≥` the model's joint count are ignored).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ForceInput {
+    /// Link angles (rad).
+    pub q: JointVector,
+    /// Joint velocities of the estimation core (rad/s): the encoder velocity.
+    pub dq: JointVector,
+    /// HODO joint accelerations of the estimation core (rad/s²).
+    pub hodo_ddq: JointVector,
+    /// Accelerometer-derived joint accelerations before the low-pass (rad/s²), `None` where the
+    /// accelerometer estimate of that joint is invalid this cycle.
+    pub accel_rad_s2: [Option<f64>; MAX_JOINTS],
+    /// Time of the cycle (ns, the time base of [`ForceState::handle_enable`]).
+    pub now_ns: u64,
+    /// Every sensor input of this cycle is present and valid and the estimation core's outputs
+    /// the pipeline depends on are valid and finite.
+    pub inputs_ok: bool,
+}
+
+/// Outputs of one cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ForceOutput {
+    /// Cartesian interaction force `F̂_E` (N), base frame.
+    pub force_n: [f64; 2],
+    /// `force_n` is a force: the estimator ran on valid inputs, `J` is not singular, the values
+    /// are finite and the assist loop is closed (with the loop open the estimator's state is not
+    /// a force, paper 002 Sec. 3.2).
+    pub force_valid: bool,
+    /// The assist command of this cycle, when `force.assist.enabled` (zero torque with
+    /// `active = false` while inhibited).
+    pub assist: Option<AssistCommand>,
+}
+
+/// Per-run state of the pipeline. Reset = [`ForceState::new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceState {
+    robust: RobustState,
+    assist: AssistState,
+    numdiff: NumDiff,
+    aided: [AidedVelocity; MAX_JOINTS],
+}
+
+impl ForceState {
+    /// Fresh state for `p`: estimator chain at zero, assist inactive with no enable seen,
+    /// velocity observers and the differentiator unprimed.
+    pub fn new(p: &ForceParams) -> Self {
+        Self { robust: RobustState::new(&p.robust), assist: AssistState::new(), numdiff: NumDiff::new(), aided: [AidedVelocity::new(); MAX_JOINTS] }
+    }
+
+    /// Handle a decoded `AssistEnable` frame received at `now_ns` (see
+    /// [`AssistState::handle_enable`]).
+    pub fn handle_enable(&mut self, now_ns: u64, enable: bool) {
+        self.assist.handle_enable(now_ns, enable);
+    }
+
+    /// Whether the assist is currently live.
+    pub fn assist_active(&self) -> bool {
+        self.assist.is_active()
+    }
+
+    /// One cycle (1 kHz), in this order:
+    /// 1. Velocity: `encoder` takes `input.dq`; `accelerometer_aided` fuses, per joint, the link
+    ///    angle with the accelerometer acceleration while `inputs_ok`
+    ///    (`dq[j] = aided[j].step(q[j], accel[j], dq[j])`), and resets that joint's observer
+    ///    otherwise (the encoder velocity is used then).
+    /// 2. Acceleration: the differentiator steps on the velocities every cycle;
+    ///    `ddq = numdiff.step(dq)` for `acceleration = numdiff`, `ddq = hodo_ddq` for `hodo`.
+    /// 3. `plan = assist.plan(now, inputs_ok)`.
+    /// 4. The robust state is reset when the assist just became active (`plan.restart`) or is
+    ///    inactive: with the loop open its state is not a force (paper 002, Sec. 3.2).
+    /// 5. `est = robust.step(RobustInput { q, dq, ddq }, plan.hold_estimate())`.
+    /// 6. `cmd = assist.command(plan, AssistTorques { valid: est.valid && inputs_ok, tau_lin:
+    ///    est.tau_lin_nm, control: est.control_torque_nm, estimate: est.estimate_torque_nm })`
+    ///    (always formed, so the assist state follows; returned only when the assist is enabled).
+    /// 7. `force_valid = est.valid && est.force_valid && inputs_ok && plan.active` and `force_n`
+    ///    finite.
+    pub fn step(&mut self, p: &ForceParams, input: &ForceInput) -> ForceOutput {
+        let q = input.q;
+        let mut dq = input.dq;
+        if p.velocity == VelocitySource::AccelerometerAided {
+            for j in 0..p.robust.model().joints().min(MAX_JOINTS) {
+                if input.inputs_ok {
+                    dq[j] = self.aided[j].step(&p.aided_velocity, q[j], input.accel_rad_s2[j], dq[j]);
+                } else {
+                    self.aided[j] = AidedVelocity::new();
+                }
+            }
+        }
+        let nd = self.numdiff.step(&p.numdiff, &dq);
+        let ddq = match p.acceleration {
+            AccelSource::Numdiff => nd,
+            AccelSource::Hodo => input.hodo_ddq,
+        };
+        let plan = self.assist.plan(&p.assist, input.now_ns, input.inputs_ok);
+        if plan.restart || !plan.active {
+            self.robust = RobustState::new(&p.robust);
+        }
+        let est = self.robust.step(&p.robust, &RobustInput { q, dq, ddq }, plan.hold_estimate());
+        let cmd = self.assist.command(
+            &p.assist,
+            &plan,
+            &AssistTorques { valid: est.valid && input.inputs_ok, tau_lin_nm: est.tau_lin_nm, control_nm: est.control_torque_nm, estimate_nm: est.estimate_torque_nm },
+        );
+        let force_n = est.force_n;
+        let force_valid = est.valid && est.force_valid && input.inputs_ok && plan.active && force_n.iter().all(|x| x.is_finite());
+        ForceOutput { force_n, force_valid, assist: p.assist.enabled().then_some(cmd) }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn input(k: u64, inputs_ok: bool) -> ForceInput {
+        let t = k as f64 * 1e-3;
+        ForceInput {
+            q: JointVector::new(-0.4 + 0.1 * t.sin(), 0.8, -0.3),
+            dq: JointVector::new(0.1 * t.cos(), 0.0, 0.0),
+            hodo_ddq: JointVector::new(-0.1 * t.sin(), 0.0, 0.0),
+            accel_rad_s2: [Some(-0.1 * t.sin()), Some(0.0), None],
+            now_ns: k * 1_000_000,
+            inputs_ok,
+        }
+    }
+
+    #[test]
+    fn open_loop_force_is_invalid_and_no_command_when_assist_disabled() {
+        let p = ForceParams::rehab_default().expect("valid");
+        let mut s = ForceState::new(&p);
+        for k in 0..50 {
+            let out = s.step(&p, &input(k, true));
+            assert!(!out.force_valid, "assist disabled: the loop is open");
+            assert!(out.assist.is_none());
+        }
+        assert!(!s.assist_active());
+    }
+
+    #[test]
+    fn assist_closes_the_loop_while_enabled() {
+        let mut cfg = super::super::ForceConfig::default();
+        cfg.assist.enabled = true;
+        cfg.robust.velocity = VelocitySource::AccelerometerAided;
+        let p = ForceParams::from_config(&cfg, &crate::model::ChainModel::rehab_3link(), 1e-3).expect("valid");
+        let mut s = ForceState::new(&p);
+        let out = s.step(&p, &input(0, true));
+        assert!(out.assist.is_some_and(|c| !c.active && c.inhibited()), "no enable seen yet");
+        for k in 1..20 {
+            s.handle_enable(k * 1_000_000, true);
+            let out = s.step(&p, &input(k, true));
+            let c = out.assist.expect("assist enabled");
+            assert!(c.active && s.assist_active(), "step {k}");
+            assert!(out.force_valid, "step {k}");
+            assert!(out.force_n.iter().all(|x| x.is_finite()));
+        }
+        let out = s.step(&p, &input(20, false));
+        assert!(!out.force_valid && out.assist.is_some_and(|c| !c.active && c.torque_nm == [0.0; MAX_JOINTS]));
+        assert_eq!(ForceState::new(&p), ForceState::new(&p));
+    }
+}
