@@ -1,7 +1,15 @@
 //! The core's own configuration, in its serde form (the `[cycle]` and `[roles]` tables of the
 //! gateway's TOML): which message and signal plays which role, and the cycle timing. Resolved
 //! against the DBC files by [`crate::CoreParams::new`].
+//!
+//! Every message and every signal the core reads or writes is named here; the defaults are the
+//! catalogue names of `dbc/`. The signal tables (`[roles.encoder_signals]`,
+//! `[roles.accelerometer_signals]`, `[roles.assist_enable_signals]` for the inputs;
+//! `[roles.estimates_signals]`, `[roles.interaction_force_signals]`,
+//! `[roles.assist_command_signals]`, `[roles.status_signals]` for the outputs) apply to every
+//! message of their role. Unknown keys are errors.
 
+use hodo_estimation::model::MAX_JOINTS;
 use serde::{Deserialize, Serialize};
 
 /// `[cycle]`: cycle assembly and health timing.
@@ -42,6 +50,16 @@ pub struct RolesConfig {
     pub assist_enable: String,
     /// Output message of the assist torque commands.
     pub assist_command: String,
+    /// Signal names inside the operator's enable message.
+    pub assist_enable_signals: AssistEnableSignals,
+    /// Signal names inside every estimates message.
+    pub estimates_signals: EstimatesSignals,
+    /// Signal names inside the interaction force message.
+    pub interaction_force_signals: InteractionForceSignals,
+    /// Signal names inside the assist command message.
+    pub assist_command_signals: AssistCommandSignals,
+    /// Signal names inside the gateway status message.
+    pub status_signals: StatusSignals,
 }
 
 impl Default for RolesConfig {
@@ -54,6 +72,11 @@ impl Default for RolesConfig {
             status: "GatewayStatus".into(),
             assist_enable: "AssistEnable".into(),
             assist_command: "AssistCommand".into(),
+            assist_enable_signals: AssistEnableSignals::default(),
+            estimates_signals: EstimatesSignals::default(),
+            interaction_force_signals: InteractionForceSignals::default(),
+            assist_command_signals: AssistCommandSignals::default(),
+            status_signals: StatusSignals::default(),
         }
     }
 }
@@ -139,3 +162,234 @@ impl Default for AccelSignals {
     }
 }
 
+
+/// Signal names of the operator's enable message (`[roles.assist_enable_signals]`). The message
+/// is optional: without it in the gateway DBC, the assist never sees an enable; a frame of it
+/// that lacks this signal is counted `wrong_length`.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AssistEnableSignals {
+    /// Dead-man bit (1 = the operator enables the assist).
+    pub enable: String,
+}
+
+impl Default for AssistEnableSignals {
+    fn default() -> Self {
+        Self { enable: "Enable".into() }
+    }
+}
+
+/// Signal names of a `Joint{i}_Estimates` message (`[roles.estimates_signals]`): the estimates
+/// of one joint, each with its validity flag, then the rolling counter and the CRC.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatesSignals {
+    /// HODO acceleration before the output low-pass (rad/s²).
+    pub hodo_raw: String,
+    /// HODO acceleration (rad/s²).
+    pub hodo: String,
+    /// SOSML acceleration (rad/s²).
+    pub sosml: String,
+    /// Sliding-mode momentum observer acceleration (rad/s²).
+    pub momentum: String,
+    /// Accelerometer-derived acceleration (rad/s²).
+    pub accelerometer: String,
+    /// Joint torque from the two encoders (N·m).
+    pub torque: String,
+    /// External joint torque (N·m).
+    pub ext_torque: String,
+    /// Validity of `hodo_raw` and `hodo`.
+    pub hodo_valid: String,
+    /// Validity of `sosml`.
+    pub sosml_valid: String,
+    /// Validity of `momentum`.
+    pub momentum_valid: String,
+    /// Validity of `accelerometer`.
+    pub accelerometer_valid: String,
+    /// Validity of `torque`.
+    pub torque_valid: String,
+    /// Validity of `ext_torque`.
+    pub ext_torque_valid: String,
+    /// Rolling counter (cycle index mod 256).
+    pub counter: String,
+    /// CRC-8 SAE J1850 over the bytes before it (the last byte).
+    pub crc: String,
+}
+
+impl Default for EstimatesSignals {
+    fn default() -> Self {
+        Self {
+            hodo_raw: "HodoAccelRaw".into(),
+            hodo: "HodoAccel".into(),
+            sosml: "SosmlAccel".into(),
+            momentum: "MomentumAccel".into(),
+            accelerometer: "AccelerometerAccel".into(),
+            torque: "Torque".into(),
+            ext_torque: "ExtTorque".into(),
+            hodo_valid: "HodoValid".into(),
+            sosml_valid: "SosmlValid".into(),
+            momentum_valid: "MomentumValid".into(),
+            accelerometer_valid: "AccelerometerValid".into(),
+            torque_valid: "TorqueValid".into(),
+            ext_torque_valid: "ExtTorqueValid".into(),
+            counter: "Counter".into(),
+            crc: "Crc".into(),
+        }
+    }
+}
+
+/// Signal names of the interaction force message (`[roles.interaction_force_signals]`).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InteractionForceSignals {
+    /// Robust estimate (paper 002), x (N).
+    pub fx: String,
+    /// Robust estimate (paper 002), y (N).
+    pub fy: String,
+    /// Generalized-momentum estimate, x (N).
+    pub gm_fx: String,
+    /// Generalized-momentum estimate, y (N).
+    pub gm_fy: String,
+    /// Validity of `fx`, `fy`.
+    pub force_valid: String,
+    /// Validity of `gm_fx`, `gm_fy`.
+    pub gm_force_valid: String,
+    /// Rolling counter (cycle index mod 256).
+    pub counter: String,
+    /// CRC-8 SAE J1850 over the bytes before it (the last byte).
+    pub crc: String,
+}
+
+impl Default for InteractionForceSignals {
+    fn default() -> Self {
+        Self {
+            fx: "Fx".into(),
+            fy: "Fy".into(),
+            gm_fx: "GmFx".into(),
+            gm_fy: "GmFy".into(),
+            force_valid: "ForceValid".into(),
+            gm_force_valid: "GmForceValid".into(),
+            counter: "Counter".into(),
+            crc: "Crc".into(),
+        }
+    }
+}
+
+/// Signal names of the assist command message (`[roles.assist_command_signals]`). The message is
+/// optional (no assist commands without it in the gateway DBC); when present, every signal is
+/// required.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AssistCommandSignals {
+    /// Torque command per joint, in joint order (N·m); all three are required.
+    pub joint_torque: [String; MAX_JOINTS],
+    /// The command is live.
+    pub active: String,
+    /// Assist phase bit (0 estimation, 1 amplification).
+    pub phase: String,
+    /// A torque or rate limit clipped some joint.
+    pub limited: String,
+    /// Rolling counter (+1 per frame).
+    pub counter: String,
+    /// CRC-8 SAE J1850 over the bytes before it (the last byte).
+    pub crc: String,
+}
+
+impl Default for AssistCommandSignals {
+    fn default() -> Self {
+        Self {
+            joint_torque: ["Joint1Torque".into(), "Joint2Torque".into(), "Joint3Torque".into()],
+            active: "Active".into(),
+            phase: "Phase".into(),
+            limited: "Limited".into(),
+            counter: "Counter".into(),
+            crc: "Crc".into(),
+        }
+    }
+}
+
+/// Signal names of the gateway status message (`[roles.status_signals]`).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StatusSignals {
+    /// Cycles closed (mod 2^32).
+    pub cycle_counter: String,
+    /// A sensor frame missing in a cycle, or an encoder stale, in the window.
+    pub fault_stale_encoder: String,
+    /// Same for an accelerometer.
+    pub fault_stale_accel: String,
+    /// An encoder reported an error in the window.
+    pub fault_invalid_encoder: String,
+    /// An accelerometer reported overload or fault in the window.
+    pub fault_invalid_accel: String,
+    /// An interface was down in the window.
+    pub fault_interface_down: String,
+    /// A deadline was handled late or the transmit queue overflowed in the window.
+    pub fault_overrun: String,
+    /// The estimator was reset after a non-finite output in the window.
+    pub fault_estimator: String,
+    /// The assist is enabled in the config but not commanding.
+    pub assist_inhibited: String,
+    /// Per joint, in joint order: the last cycle's HODO and torque were valid; all three are
+    /// required.
+    pub joint_valid: [String; MAX_JOINTS],
+    /// The last cycle's robust force was valid.
+    pub force_valid: String,
+    /// The assist is commanding.
+    pub assist_active: String,
+    /// Running total of frames used (mod 2^16).
+    pub frames_used: String,
+    /// Running total of frames with an unknown identifier (mod 2^16).
+    pub frames_unknown_id: String,
+    /// Running total of frames of the wrong length (mod 2^16).
+    pub frames_wrong_length: String,
+    /// Running total of frames after a counter gap (mod 2^16).
+    pub frames_counter_gap: String,
+    /// Running total of duplicate frames (mod 2^16).
+    pub frames_duplicate: String,
+    /// Running total of late frames (mod 2^16).
+    pub frames_late: String,
+    /// Running total of frames with an invalid value (mod 2^16).
+    pub frames_invalid_value: String,
+    /// Running total of error frames (mod 2^16).
+    pub frames_error: String,
+    /// Worst latency of the window (µs).
+    pub worst_latency: String,
+    /// Running total of incomplete cycles (mod 2^16).
+    pub cycles_incomplete: String,
+    /// Rolling counter (+1 per frame).
+    pub counter: String,
+    /// CRC-8 SAE J1850 over the bytes before it (the last byte).
+    pub crc: String,
+}
+
+impl Default for StatusSignals {
+    fn default() -> Self {
+        Self {
+            cycle_counter: "CycleCounter".into(),
+            fault_stale_encoder: "FaultStaleEncoder".into(),
+            fault_stale_accel: "FaultStaleAccel".into(),
+            fault_invalid_encoder: "FaultInvalidEncoder".into(),
+            fault_invalid_accel: "FaultInvalidAccel".into(),
+            fault_interface_down: "FaultInterfaceDown".into(),
+            fault_overrun: "FaultOverrun".into(),
+            fault_estimator: "FaultEstimator".into(),
+            assist_inhibited: "AssistInhibited".into(),
+            joint_valid: ["Joint1Valid".into(), "Joint2Valid".into(), "Joint3Valid".into()],
+            force_valid: "ForceValid".into(),
+            assist_active: "AssistActive".into(),
+            frames_used: "FramesUsed".into(),
+            frames_unknown_id: "FramesUnknownId".into(),
+            frames_wrong_length: "FramesWrongLength".into(),
+            frames_counter_gap: "FramesCounterGap".into(),
+            frames_duplicate: "FramesDuplicate".into(),
+            frames_late: "FramesLate".into(),
+            frames_invalid_value: "FramesInvalidValue".into(),
+            frames_error: "FramesError".into(),
+            worst_latency: "WorstLatency".into(),
+            cycles_incomplete: "CyclesIncomplete".into(),
+            counter: "Counter".into(),
+            crc: "Crc".into(),
+        }
+    }
+}

@@ -1,0 +1,390 @@
+//! Cycle assembly: decoding and classifying the received frames, the open cycles (by sample
+//! counter) and the closing bookkeeping (lost samples, health of each sensor). The rules are
+//! those of the crate documentation ("Cycle assembly"); this module only decides, the
+//! [`crate::Gateway`] runs the estimator and emits.
+
+use crate::bindings::{AccelBinding, EncoderBinding, InputBinding, SensorBinding, SensorKind};
+use crate::params::CoreParams;
+use hodo_can::dbc::FrameReader;
+use hodo_can::frame::{Frame, FrameKind, TimedFrame, Timestamp};
+use hodo_estimation::estimator::{AccelSample, CycleInput, EncoderSample};
+use hodo_estimation::model::MAX_JOINTS;
+
+/// Sensors per joint: motor encoder, link encoder, accelerometer.
+pub const SENSORS_PER_JOINT: usize = 3;
+/// Maximum number of input sensor slots.
+pub const MAX_SLOTS: usize = MAX_JOINTS * SENSORS_PER_JOINT;
+/// Open cycles kept at once.
+pub const OPEN_CYCLES: usize = 2;
+/// Silence (in sample periods) after which the counter reference is forgotten.
+pub const FORGET_AFTER_PERIODS: u64 = 64;
+
+/// Per-class counts of received frames. Every received frame is in exactly one class.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FrameStats {
+    /// Used by a cycle (or the operator enable).
+    pub used: u64,
+    /// Identifier with no input role.
+    pub unknown_id: u64,
+    /// Remote frame or payload length ≠ the DBC's.
+    pub wrong_length: u64,
+    /// Used, but after a gap in that sensor's sample counter.
+    pub counter_gap: u64,
+    /// Second frame of a sensor for the same sample.
+    pub duplicate: u64,
+    /// Its cycle was already closed.
+    pub late: u64,
+    /// Error / overload / fault flag set.
+    pub invalid_value: u64,
+    /// SocketCAN error frame.
+    pub error_frame: u64,
+}
+
+impl FrameStats {
+    /// Sum of all classes (= frames received).
+    pub fn total(&self) -> u64 {
+        self.used + self.unknown_id + self.wrong_length + self.counter_gap + self.duplicate + self.late + self.invalid_value + self.error_frame
+    }
+}
+
+/// A cycle being filled.
+#[derive(Debug, Clone, Copy)]
+struct OpenCycle {
+    counter: u8,
+    deadline: Timestamp,
+    first_rx: Timestamp,
+    /// Slots received (bit = slot).
+    filled: u16,
+    /// Slots received with an invalid value.
+    invalid: u16,
+    input: CycleInput,
+}
+
+/// A cycle as it closes: its input and what the status and the validity rules need to know.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ClosedCycle {
+    /// The estimator's input (`None` where a sensor is missing).
+    pub input: CycleInput,
+    /// Receive time of its first frame.
+    pub first_rx: Timestamp,
+    /// Whole samples lost since the previous closed cycle (`u32::MAX` when unknown, after the
+    /// counter reference was forgotten); 0 for a successor.
+    pub lost: u32,
+    /// At least one sensor is missing.
+    pub incomplete: bool,
+    /// An encoder is missing.
+    pub missing_encoder: bool,
+    /// An accelerometer is missing.
+    pub missing_accel: bool,
+    /// An encoder reported an error.
+    pub invalid_encoder: bool,
+    /// An accelerometer reported overload or fault.
+    pub invalid_accel: bool,
+    /// Slots present with a valid value (bit = slot).
+    ok: u16,
+}
+
+/// Input health of one closed cycle, per joint.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Health {
+    /// Both encoders of the joint present and valid.
+    pub encoders: [bool; MAX_JOINTS],
+    /// The joint's accelerometer present and valid.
+    pub accel: [bool; MAX_JOINTS],
+    /// Every encoder of every joint present and valid.
+    pub all_encoders: bool,
+}
+
+impl ClosedCycle {
+    /// Which inputs of this cycle are present and valid, for the `joints` first joints.
+    pub fn health(&self, inputs: &[InputBinding], joints: usize) -> Health {
+        let mut motor_ok = [false; MAX_JOINTS];
+        let mut link_ok = [false; MAX_JOINTS];
+        let mut accel = [false; MAX_JOINTS];
+        for (slot, r) in inputs.iter().enumerate() {
+            let good = self.ok & (1 << slot) != 0;
+            match r.sensor.kind() {
+                SensorKind::Accelerometer => accel[r.joint] = good,
+                SensorKind::MotorEncoder => motor_ok[r.joint] = good,
+                SensorKind::LinkEncoder => link_ok[r.joint] = good,
+            }
+        }
+        let mut encoders = [false; MAX_JOINTS];
+        for j in 0..joints {
+            encoders[j] = motor_ok[j] && link_ok[j];
+        }
+        let all_encoders = encoders[..joints].iter().all(|&b| b);
+        Health { encoders, accel, all_encoders }
+    }
+}
+
+/// What a received frame was, for the gateway.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Received {
+    /// The operator's enable, with its bit.
+    Enable(bool),
+    /// A sensor frame that filled its cycle; opening that cycle closed the oldest open one
+    /// first (`evicted`, to be run before any cycle [`Assembler::pop_complete`] returns).
+    Sample {
+        /// The cycle closed incomplete to make room.
+        evicted: Option<ClosedCycle>,
+    },
+    /// Counted and dropped.
+    Dropped,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Sample {
+    Encoder(EncoderSample),
+    Accel(AccelSample),
+}
+
+impl Sample {
+    fn is_valid(&self) -> bool {
+        match self {
+            Self::Encoder(e) => !e.error,
+            Self::Accel(a) => !a.overload && !a.fault && a.volts.iter().all(|v| v.is_finite()),
+        }
+    }
+}
+
+fn decode_encoder(r: &FrameReader<'_>, b: &EncoderBinding) -> Option<(u8, EncoderSample)> {
+    let count = r.raw(b.count)?;
+    let error = r.raw(b.error)? != 0;
+    let counter = r.raw(b.counter)?;
+    let count = u32::try_from(count).ok()?;
+    Some(((counter & 0xFF) as u8, EncoderSample { count, error }))
+}
+
+fn decode_accel(r: &FrameReader<'_>, b: &AccelBinding) -> Option<(u8, AccelSample)> {
+    let counter = r.raw(b.counter)?;
+    let [x, y, z] = b.axis;
+    let volts = [r.signal(x)?, r.signal(y)?, r.signal(z)?];
+    let [ox, oy, oz] = b.overload;
+    let overload = r.raw(ox)? != 0 || r.raw(oy)? != 0 || r.raw(oz)? != 0;
+    let fault = r.raw(b.fault)? != 0;
+    Some(((counter & 0xFF) as u8, AccelSample { volts, overload, fault }))
+}
+
+/// Decode a sensor frame: `(counter, sample)`, or `None` when the codec refuses it.
+fn decode(role: &InputBinding, f: &Frame) -> Option<(u8, Sample)> {
+    // One kind/length check for all the signals of the frame.
+    let r = role.message.reader(f).ok()?;
+    match &role.sensor {
+        SensorBinding::Accelerometer(b) => decode_accel(&r, b).map(|(c, a)| (c, Sample::Accel(a))),
+        SensorBinding::MotorEncoder(b) | SensorBinding::LinkEncoder(b) => decode_encoder(&r, b).map(|(c, e)| (c, Sample::Encoder(e))),
+    }
+}
+
+/// The open cycles and the per-sensor counter and freshness references.
+#[derive(Debug, Clone)]
+pub(crate) struct Assembler {
+    open: [Option<OpenCycle>; OPEN_CYCLES],
+    /// Counter and close time of the last closed cycle (`None` at start and after a silence).
+    last_closed: Option<(u8, Timestamp)>,
+    /// A cycle was ever closed.
+    closed_any: bool,
+    last_counter: [Option<u8>; MAX_SLOTS],
+    last_fresh: [Option<Timestamp>; MAX_SLOTS],
+    slots: usize,
+    all_mask: u16,
+    enc_mask: u16,
+}
+
+impl Assembler {
+    /// Nothing open, no reference.
+    pub fn new(p: &CoreParams) -> Self {
+        let n = p.inputs.len();
+        let all_mask = if n >= 16 { u16::MAX } else { (1u16 << n) - 1 };
+        let enc_mask = p.inputs.iter().enumerate().filter(|(_, r)| r.sensor.kind() != SensorKind::Accelerometer).fold(0u16, |m, (i, _)| m | (1 << i));
+        Self {
+            open: [None; OPEN_CYCLES],
+            last_closed: None,
+            closed_any: false,
+            last_counter: [None; MAX_SLOTS],
+            last_fresh: [None; MAX_SLOTS],
+            slots: n,
+            all_mask,
+            enc_mask,
+        }
+    }
+
+    /// Deadline of the oldest open cycle.
+    pub fn oldest_deadline(&self) -> Option<Timestamp> {
+        self.open[0].map(|c| c.deadline)
+    }
+
+    /// Close the oldest open cycle if its deadline is `<= now`; the flag says it was handled more
+    /// than `late_after_ns` after its deadline.
+    pub fn pop_due(&mut self, now: Timestamp, late_after_ns: u64) -> Option<(ClosedCycle, bool)> {
+        let c = self.open[0]?;
+        if c.deadline > now {
+            return None;
+        }
+        let late = now.saturating_sub(c.deadline) > late_after_ns;
+        self.close_oldest(now).map(|c| (c, late))
+    }
+
+    /// Close the oldest open cycle if all of its frames are in.
+    pub fn pop_complete(&mut self, now: Timestamp) -> Option<ClosedCycle> {
+        if self.open[0].is_some_and(|c| c.filled == self.all_mask) {
+            self.close_oldest(now)
+        } else {
+            None
+        }
+    }
+
+    fn close_oldest(&mut self, now: Timestamp) -> Option<ClosedCycle> {
+        let c = self.open[0].take()?;
+        self.open[0] = self.open[1].take();
+        // Not the successor of the last closed cycle: whole samples were lost (or the counter
+        // reference was forgotten after a silence, `last_closed == None` with cycles run).
+        let lost = match self.last_closed {
+            Some((prev, _)) => u32::from(c.counter.wrapping_sub(prev).wrapping_sub(1)),
+            None if self.closed_any => u32::MAX,
+            None => 0,
+        };
+        self.last_closed = Some((c.counter, now));
+        self.closed_any = true;
+        let missing = self.all_mask & !c.filled;
+        Some(ClosedCycle {
+            input: c.input,
+            first_rx: c.first_rx,
+            lost,
+            incomplete: missing != 0,
+            missing_encoder: missing & self.enc_mask != 0,
+            missing_accel: missing & !self.enc_mask != 0,
+            invalid_encoder: c.invalid & self.enc_mask != 0,
+            invalid_accel: c.invalid & !self.enc_mask != 0,
+            ok: c.filled & !c.invalid,
+        })
+    }
+
+    /// Staleness watchdog at `t`: `(encoder, accelerometer)`, whether some sensor of that kind
+    /// has no fresh, valid sample newer than `timeout_ns` (or never had one).
+    pub fn stale(&self, t: Timestamp, timeout_ns: u64) -> (bool, bool) {
+        let (mut enc, mut acc) = (false, false);
+        for (slot, f) in self.last_fresh.iter().enumerate().take(self.slots) {
+            if f.is_none_or(|f| t.saturating_sub(f) > timeout_ns) {
+                if self.enc_mask & (1 << slot) != 0 {
+                    enc = true;
+                } else {
+                    acc = true;
+                }
+            }
+        }
+        (enc, acc)
+    }
+
+    /// Classify the frame `tf` received at `now` (counted in `st`) and fill its cycle.
+    pub fn receive(&mut self, p: &CoreParams, now: Timestamp, tf: &TimedFrame, st: &mut FrameStats) -> Received {
+        let f = &tf.frame;
+        if f.kind() == FrameKind::Error {
+            st.error_frame += 1;
+            return Received::Dropped;
+        }
+        let id = f.id();
+        let Some(slot) = p.inputs.iter().position(|r| r.id == id) else {
+            return match &p.assist_enable {
+                Some(en) if en.id == id => {
+                    let bit = en.enable.and_then(|s| en.message.decode_raw(f, s).ok().flatten());
+                    match bit {
+                        Some(b) if f.kind() == FrameKind::Data && f.len() == en.message.len => {
+                            st.used += 1;
+                            Received::Enable(b != 0)
+                        }
+                        _ => {
+                            st.wrong_length += 1;
+                            Received::Dropped
+                        }
+                    }
+                }
+                _ => {
+                    st.unknown_id += 1;
+                    Received::Dropped
+                }
+            };
+        };
+        let role = &p.inputs[slot];
+        if f.kind() != FrameKind::Data || f.len() != role.message.len {
+            st.wrong_length += 1;
+            return Received::Dropped;
+        }
+        let Some((counter, sample)) = decode(role, f) else {
+            st.wrong_length += 1;
+            return Received::Dropped;
+        };
+        // Forget the counter reference after a long silence.
+        if self.open[0].is_none() {
+            if let Some((_, t)) = self.last_closed {
+                if now.saturating_sub(t) > FORGET_AFTER_PERIODS * p.sample_period_ns {
+                    self.last_closed = None;
+                    self.last_counter = [None; MAX_SLOTS];
+                }
+            }
+        }
+        // Locate its cycle.
+        let bit = 1u16 << slot;
+        let mut evicted = None;
+        let idx = match self.open.iter().position(|c| c.is_some_and(|c| c.counter == counter)) {
+            Some(i) => {
+                if self.open[i].is_some_and(|c| c.filled & bit != 0) {
+                    st.duplicate += 1;
+                    return Received::Dropped;
+                }
+                i
+            }
+            None => {
+                let newest = self.open.iter().rev().flatten().next().map(|c| c.counter).or(self.last_closed.map(|(c, _)| c));
+                if let Some(r) = newest {
+                    if (counter.wrapping_sub(r) as i8) <= 0 {
+                        st.late += 1;
+                        return Received::Dropped;
+                    }
+                }
+                if self.open[OPEN_CYCLES - 1].is_some() {
+                    evicted = self.close_oldest(now);
+                }
+                let i = self.open.iter().position(Option::is_none).unwrap_or(OPEN_CYCLES - 1);
+                self.open[i] = Some(OpenCycle {
+                    counter,
+                    deadline: Timestamp(now.0 + p.bounded_wait_ns),
+                    first_rx: tf.time,
+                    filled: 0,
+                    invalid: 0,
+                    input: CycleInput::default(),
+                });
+                i
+            }
+        };
+        // Classify and fill.
+        let valid = sample.is_valid();
+        let gap = self.last_counter[slot].is_some_and(|c| (counter.wrapping_sub(c) as i8) > 1);
+        if self.last_counter[slot].is_none_or(|c| (counter.wrapping_sub(c) as i8) > 0) {
+            self.last_counter[slot] = Some(counter);
+        }
+        if !valid {
+            st.invalid_value += 1;
+        } else if gap {
+            st.counter_gap += 1;
+        } else {
+            st.used += 1;
+        }
+        if valid {
+            self.last_fresh[slot] = Some(tf.time);
+        }
+        if let Some(c) = self.open[idx].as_mut() {
+            c.filled |= bit;
+            if !valid {
+                c.invalid |= bit;
+            }
+            let j = &mut c.input.joints[role.joint];
+            match sample {
+                Sample::Encoder(e) if role.sensor.kind() == SensorKind::MotorEncoder => j.motor = Some(e),
+                Sample::Encoder(e) => j.link = Some(e),
+                Sample::Accel(a) => j.accel = Some(a),
+            }
+        }
+        Received::Sample { evicted }
+    }
+}
