@@ -105,7 +105,6 @@
 //! Per cycle, from the receive timestamp of the cycle's first frame to the `now` at which it was
 //! closed (in the core the "write" is the `now` of the closing call; the live driver measures the
 //! socket write separately).
-
 //!
 //! # Layout
 //! - [`roles`]: the serde role map and cycle timing (`[roles]`, `[cycle]`).
@@ -137,7 +136,7 @@ use crate::emit::{FrameQueue, Out, StatusReport};
 use hodo_can::frame::{TimedFrame, Timestamp};
 use hodo_estimation::estimator::{CycleInput, CycleOutput, EstimatorParams, EstimatorState};
 use hodo_estimation::force::{ForceInput, ForceParams, ForceState};
-use hodo_estimation::model::{JointVector, MAX_JOINTS};
+use hodo_estimation::model::MAX_JOINTS;
 
 /// Most all-missing steps [`CycleEstimator::gap`] makes: one more than the estimator bridges, so
 /// a longer gap always re-primes.
@@ -442,14 +441,12 @@ impl<E: CycleEstimator> Gateway<E> {
         let mut cmd = None;
         if let Some(f) = self.force.as_mut() {
             let mut input = ForceInput { now_ns: now.0, inputs_ok, ..ForceInput::default() };
-            let (mut q, mut dq, mut hodo) = (JointVector::zeros(), JointVector::zeros(), JointVector::zeros());
-            for (j, e) in out.joints.iter().enumerate().take(n.min(MAX_JOINTS)) {
-                q[j] = e.q_rad;
-                dq[j] = e.dq_rad_s;
-                hodo[j] = e.hodo;
+            for (j, e) in out.joints.iter().enumerate().take(n) {
+                input.q[j] = e.q_rad;
+                input.dq[j] = e.dq_rad_s;
+                input.hodo_ddq[j] = e.hodo;
                 input.accel_rad_s2[j] = e.valid.accelerometer.then_some(e.accelerometer_raw);
             }
-            (input.q, input.dq, input.hodo_ddq) = (q, dq, hodo);
             let r = f.state.step(&f.p, &input);
             force_n = r.force_n;
             force_valid = r.force_valid;

@@ -1,0 +1,133 @@
+//! The role map names every signal the core reads or writes: a gateway DBC whose signals are
+//! renamed works once the `[roles.*_signals]` tables name them, and produces the same bytes;
+//! without them, validation names the missing signal.
+
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+use hodo_can::dbc::BUILTIN_DBC;
+use hodo_can::frame::{TimedFrame, Timestamp};
+use hodo_core::drive::{feed_frame, flush_cycles};
+use hodo_core::{CycleEstimator, Gateway};
+use hodo_gateway::config::{GatewayConfig, ValidatedConfig};
+#[path = "support/testkit.rs"]
+mod testkit;
+use testkit::{default_validated, SensorFrames, TagEstimator};
+
+const MS: u64 = 1_000_000;
+
+/// The builtin gateway DBC with some signals renamed (same layout), written to a temp file.
+fn renamed_gateway_dbc(tag: &str) -> String {
+    let text = BUILTIN_DBC.iter().find(|(n, _)| *n == "dbc/gateway.dbc").map(|(_, t)| *t).expect("builtin gateway.dbc");
+    let renames = [("HodoAccelRaw", "HodoRaw"), ("Fx", "ForceX"), ("FramesLate", "LateFrames"), ("Joint2Torque", "Torque2"), ("Enable", "DeadMan")];
+    // Whole identifiers only (`Enable`, not `AssistEnable`), in every section that names them.
+    let mut renamed = String::with_capacity(text.len());
+    let mut word = String::new();
+    for c in text.chars().chain(std::iter::once('\n')) {
+        if c.is_ascii_alphanumeric() || c == '_' {
+            word.push(c);
+            continue;
+        }
+        renamed.push_str(renames.iter().find(|(from, _)| *from == word).map_or(word.as_str(), |(_, to)| to));
+        word.clear();
+        renamed.push(c);
+    }
+    renamed.pop();
+    for (from, to) in renames {
+        assert!(!renamed.contains(&format!(" SG_ {from} ")) && renamed.contains(&format!(" SG_ {to} ")), "{from}");
+    }
+    let p = std::env::temp_dir().join(format!("hodo-core-roles-{}-{tag}.dbc", std::process::id()));
+    std::fs::write(&p, renamed).expect("write dbc");
+    p.display().to_string()
+}
+
+fn validate(toml: &str) -> Result<ValidatedConfig, String> {
+    GatewayConfig::parse(toml, "roles.toml").and_then(|c| c.validate("roles.toml")).map_err(|e| e.to_string())
+}
+
+const RENAMES: &str = "[roles.estimates_signals]\nhodo_raw = \"HodoRaw\"\n\
+    [roles.interaction_force_signals]\nfx = \"ForceX\"\n\
+    [roles.status_signals]\nframes_late = \"LateFrames\"\n\
+    [roles.assist_command_signals]\njoint_torque = [\"Joint1Torque\", \"Torque2\", \"Joint3Torque\"]\n\
+    [roles.assist_enable_signals]\nenable = \"DeadMan\"\n";
+
+/// 50 samples of every sensor, one enable frame per sample; the output frames and the stats.
+fn run(v: &ValidatedConfig, sensors: &SensorFrames) -> (Vec<TimedFrame>, hodo_core::GatewayStats) {
+    run_with(Gateway::with_estimator(&v.params.core, TagEstimator::default()), v, sensors)
+}
+
+fn run_with<E: CycleEstimator>(mut gw: Gateway<E>, v: &ValidatedConfig, sensors: &SensorFrames) -> (Vec<TimedFrame>, hodo_core::GatewayStats) {
+    let en = v.gateway_db.message_by_name("AssistEnable").expect("AssistEnable");
+    let mut out = Vec::new();
+    for k in 0..50u64 {
+        let t0 = 1_000 * MS + k * MS;
+        for f in sensors.sample(k, Timestamp(t0), 20_000) {
+            feed_frame(&mut gw, &f, |o| out.push(o));
+        }
+        let mut e = en.encoder();
+        for (name, v) in [("DeadMan", 1), ("Enable", 1), ("Counter", (k % 256) as i64)] {
+            if let Some(s) = en.signal(name) {
+                e.set_raw(s, v).expect("encodes");
+            }
+        }
+        feed_frame(&mut gw, &TimedFrame { time: Timestamp(t0 + 500_000), iface: v.gateway_iface, frame: e.frame() }, |o| out.push(o));
+    }
+    flush_cycles(&mut gw, |o| out.push(o));
+    (out, *gw.stats())
+}
+
+#[test]
+fn renamed_signals_named_in_the_role_map_give_the_same_bytes() {
+    let v0 = default_validated();
+    let sensors = SensorFrames::new(&v0);
+    let dbc = renamed_gateway_dbc("same");
+    let v1 = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n{RENAMES}")).expect("renamed config validates");
+    let (a, sa) = run(&v0, &sensors);
+    let (b, sb) = run(&v1, &sensors);
+    assert!(a.len() > 100, "{}", a.len());
+    assert_eq!(a, b);
+    assert_eq!(sa, sb);
+    assert_eq!(sa.frames.wrong_length, 0);
+    assert_eq!(sa.frames.used, 50 * (sensors.len() as u64 + 1));
+    // The real pipeline with the assist: the command frames too.
+    let assist = "[force.assist]\nenabled = true\n";
+    let v0 = validate(assist).expect("assist config validates");
+    let v1 = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n{RENAMES}{assist}")).expect("renamed config validates");
+    let (a, _) = run_with(Gateway::new(&v0.params), &v0, &sensors);
+    let (b, _) = run_with(Gateway::new(&v1.params), &v1, &sensors);
+    let cmd = v0.gateway_db.message_by_name("AssistCommand").expect("AssistCommand").id;
+    assert_eq!(a.iter().filter(|o| o.frame.id() == cmd).count(), 50);
+    assert_eq!(a, b);
+    let _ = std::fs::remove_file(dbc);
+}
+
+#[test]
+fn a_renamed_signal_the_role_map_does_not_know_is_an_error_naming_it() {
+    let dbc = renamed_gateway_dbc("missing");
+    let e = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n")).expect_err("must fail");
+    assert!(e.contains("roles.joints[0].estimates") && e.contains("`HodoAccelRaw`"), "{e}");
+    let only_estimates = format!("[dbc]\ngateway = \"{dbc}\"\n[roles.estimates_signals]\nhodo_raw = \"HodoRaw\"\n");
+    let e = validate(&only_estimates).expect_err("must fail");
+    assert!(e.contains("roles.interaction_force") && e.contains("`Fx`"), "{e}");
+    let _ = std::fs::remove_file(dbc);
+}
+
+#[test]
+fn an_enable_message_without_its_signal_is_counted_wrong_length() {
+    let v0 = default_validated();
+    let sensors = SensorFrames::new(&v0);
+    let dbc = renamed_gateway_dbc("enable");
+    let without_enable = RENAMES.replace("enable = \"DeadMan\"", "");
+    let v = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n{without_enable}")).expect("the enable signal is optional");
+    let (_, s) = run(&v, &sensors);
+    assert_eq!(s.frames.wrong_length, 50);
+    assert_eq!(s.frames.used, 50 * sensors.len() as u64);
+    let _ = std::fs::remove_file(dbc);
+}
+
+#[test]
+fn unknown_keys_in_the_signal_tables_are_errors() {
+    for table in ["estimates_signals", "interaction_force_signals", "status_signals", "assist_command_signals", "assist_enable_signals"] {
+        let e = GatewayConfig::parse(&format!("[roles.{table}]\nno_such_signal = \"X\"\n"), "t.toml").expect_err("unknown key");
+        assert!(e.to_string().contains("no_such_signal"), "{table}: {e}");
+    }
+}
