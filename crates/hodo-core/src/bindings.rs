@@ -3,7 +3,6 @@
 //! [`crate::CoreParams::new`]; the per-frame paths only use the ids). Signal names come from the
 //! serde tables of [`crate::roles`].
 
-use crate::params::RoleError;
 use crate::roles::{AccelSignals, AssistCommandSignals, EncoderSignals, EstimatesSignals, InteractionForceSignals, StatusSignals};
 use hodo_can::dbc::{Database, Message, SignalId};
 use hodo_can::frame::CanId;
@@ -18,6 +17,39 @@ pub enum SensorKind {
     LinkEncoder,
     /// Link accelerometer.
     Accelerometer,
+}
+
+/// Errors resolving the role map against the DBC files.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RoleError {
+    /// A message named by the role map is not in its DBC.
+    #[error("roles.{role}: no message `{name}` in {dbc}")]
+    NoMessage {
+        /// Dotted role key.
+        role: String,
+        /// Message name.
+        name: String,
+        /// DBC origin.
+        dbc: String,
+    },
+    /// A signal is not in its message.
+    #[error("roles.{role}: message `{message}` has no signal `{signal}`")]
+    NoSignal {
+        /// Dotted role key.
+        role: String,
+        /// Message name.
+        message: String,
+        /// Signal name.
+        signal: String,
+    },
+    /// A message cannot play the role (e.g. two roles share an id).
+    #[error("roles.{role}: {what}")]
+    Unsuitable {
+        /// Dotted role key.
+        role: String,
+        /// What is wrong.
+        what: String,
+    },
 }
 
 /// The message named `name` in `db`, for the role `role` (a dotted key under `roles.`).

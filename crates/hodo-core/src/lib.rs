@@ -126,10 +126,10 @@ pub mod histogram;
 pub mod roles;
 
 pub use assembly::{FrameStats, FORGET_AFTER_PERIODS, MAX_SLOTS, OPEN_CYCLES, SENSORS_PER_JOINT};
-pub use bindings::SensorKind;
+pub use bindings::{RoleError, SensorKind};
 pub use emit::{Faults, QUEUE_CAPACITY};
 pub use histogram::LatencyHistogram;
-pub use params::{CoreParams, GatewayParams, RoleError};
+pub use params::{CoreParams, GatewayParams};
 
 use crate::assembly::{Assembler, ClosedCycle, Health, Received};
 use crate::emit::{FrameQueue, Out, StatusReport};

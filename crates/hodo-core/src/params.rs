@@ -1,45 +1,12 @@
 //! The immutable parameters of the gateway: the cycle timing and the role map resolved against
 //! the DBC files ([`CoreParams`]), with the estimator and force parameters ([`GatewayParams`]).
 
-use crate::bindings::{message, AssistBinding, EnableBinding, EstimatesBinding, ForceBinding, InputBinding, SensorKind, StatusBinding};
+use crate::bindings::{message, RoleError, AssistBinding, EnableBinding, EstimatesBinding, ForceBinding, InputBinding, SensorKind, StatusBinding};
 use crate::roles::{CycleConfig, RolesConfig};
 use hodo_can::dbc::Database;
 use hodo_can::frame::IfaceName;
 use hodo_estimation::estimator::EstimatorParams;
 use hodo_estimation::force::ForceParams;
-
-/// Errors resolving the role map against the DBC files.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum RoleError {
-    /// A message named by the role map is not in its DBC.
-    #[error("roles.{role}: no message `{name}` in {dbc}")]
-    NoMessage {
-        /// Dotted role key.
-        role: String,
-        /// Message name.
-        name: String,
-        /// DBC origin.
-        dbc: String,
-    },
-    /// A signal is not in its message.
-    #[error("roles.{role}: message `{message}` has no signal `{signal}`")]
-    NoSignal {
-        /// Dotted role key.
-        role: String,
-        /// Message name.
-        message: String,
-        /// Signal name.
-        signal: String,
-    },
-    /// A message cannot play the role (e.g. two roles share an id).
-    #[error("roles.{role}: {what}")]
-    Unsuitable {
-        /// Dotted role key.
-        role: String,
-        /// What is wrong.
-        what: String,
-    },
-}
 
 /// Immutable parameters of the core: timing and the role map resolved against the DBC files.
 #[derive(Debug, Clone)]
