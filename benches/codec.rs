@@ -4,7 +4,8 @@
 //! Run: `cargo bench --bench codec -- --quick`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use hodo_can::dbc::{crc::crc8_j1850, Database, SignalId};
+use hodo_can::dbc::{crc::crc8_j1850, Database};
+use hodo_inspect::cantools::Renderer;
 use hodo_can::frame::{FdFlags, Frame};
 use std::hint::black_box;
 
@@ -51,12 +52,11 @@ fn codec(c: &mut Criterion) {
         // One output frame as the core builds it: every value and flag, Counter, CRC, frame.
         let encode_one = |k: u8| {
             let mut e = m.encoder();
-            for i in 0..n {
-                let s = SignalId(i);
+            for (s, sig) in m.signal_ids().zip(&m.signals) {
                 if s == counter || s == crc {
                     continue;
                 }
-                let v = if m.signals[i].size == 1 { 1.0 } else { black_box(1.25) * f64::from(k) };
+                let v = if sig.size == 1 { 1.0 } else { black_box(1.25) * f64::from(k) };
                 e.set(s, v).expect("in range");
             }
             e.set_raw(counter, i64::from(k)).expect("counter");
@@ -89,10 +89,11 @@ fn codec(c: &mut Criterion) {
     let est = gateway.message_by_name("Joint1_Estimates").expect("estimates");
     let est_frame = est.encoder().frame();
     let mut text = String::with_capacity(1024);
+    let gateway_text = Renderer::for_database(gateway);
     c.bench_function("fmt_cantools Joint1_Estimates (dump line)", |b| {
         b.iter(|| {
             text.clear();
-            gateway.fmt_cantools(black_box(&est_frame), false, &mut text).expect("fmt");
+            gateway_text.fmt_cantools(black_box(&est_frame), false, &mut text).expect("fmt");
             black_box(text.len())
         })
     });
@@ -103,7 +104,7 @@ fn codec(c: &mut Criterion) {
 /// The pieces of a `dump --log` line: parsing a candump line, Python float/int text.
 fn dump_pieces(c: &mut Criterion) {
     use hodo_can::candump::parse_bytes;
-    use hodo_can::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
+    use hodo_inspect::pyfmt::{PyFloatBuf, PyIntBuf};
     let line = b"(1765686000.000300) can1 201##1B8F94DC0DC419FC0E3943240B749994095F9BC3F9B2B00C001C26040370000BE";
     c.bench_function("candump parse_bytes (canonical FD line, 32 B)", |b| b.iter(|| parse_bytes(black_box(line), 1).ok().flatten().map(|f| f.frame.len())));
     let odd = b"(1765686000.000300)  can1\t201##1B8F94DC0DC419FC0E3943240B749994095F9BC3F9B2B00C001C26040370000BE ";

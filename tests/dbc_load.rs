@@ -118,7 +118,9 @@ fn untrusted_frames_get_typed_errors() {
     // Longer than the DBC says: decoded from the declared bytes.
     let long = Frame::fd(m.id, &[0xFF; 12], FdFlags::default()).unwrap();
     assert_eq!(m.decode_raw(&long, sig), Ok(Some(-1)));
-    assert!(m.decode_signal(&long, hodo_can::dbc::SignalId(99)).unwrap().is_none());
+    // A signal id of a message with more signals: none of this message's.
+    let foreign = x.messages.iter().flat_map(|o| o.signal_ids()).find(|s| s.index() >= m.signals.len()).unwrap();
+    assert!(m.decode_signal(&long, foreign).unwrap().is_none());
 }
 
 #[test]
@@ -131,9 +133,9 @@ fn multiplexed_signals_absent_on_other_pages() {
     let f = e.frame();
     assert_eq!(m.decode_signal(&f, temp), Ok(None));
     assert_eq!(m.decode_signal(&f, speed), Ok(Some(12.345)));
-    assert_eq!(m.signals[page.0].choice_name(1), Some("Motion"));
+    assert_eq!(m.signals[page.index()].choice_name(1), Some("Motion"));
     let mut s = String::new();
-    m.fmt_decoded(&f, false, &mut s).unwrap();
+    hodo_inspect::cantools::MessageFormat::new(m).fmt_decoded(&f, false, &mut s).unwrap();
     assert_eq!(s, "Exotic_Mux(Page: Motion, Common: 0, P1_Speed: 12.345 m/s, Crc: 0)");
 }
 
@@ -160,7 +162,8 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
     assert!(e.set_raw(level, 16).is_err());
     e.set_raw(level, -1).unwrap();
     assert_eq!(e.payload()[0] >> 3, 0x1F);
-    assert_eq!(e.set(hodo_can::dbc::SignalId(42), 0.0).err(), Some(EncodeError::NoSuchSignal));
+    let foreign = x.messages.iter().flat_map(|o| o.signal_ids()).find(|s| s.index() >= m.signals.len()).unwrap();
+    assert_eq!(e.set(foreign, 0.0).err(), Some(EncodeError::NoSuchSignal));
 }
 
 #[test]
@@ -196,6 +199,7 @@ fn random_frames_never_panic() {
     };
     let mut dbs = Database::builtin().unwrap();
     dbs.push(exotic());
+    let texts: Vec<hodo_inspect::cantools::Renderer<'_>> = dbs.iter().map(hodo_inspect::cantools::Renderer::for_database).collect();
     let mut out = [0.0f64; 64];
     let mut text = String::new();
     for _ in 0..3000 {
@@ -212,19 +216,19 @@ fn random_frames_never_panic() {
             2 => Frame::classic(id, &data[..len.min(8)]).unwrap(),
             _ => Frame::fd(id, &data[..len], FdFlags::default()).unwrap(),
         };
-        for db in &dbs {
+        for (db, db_text) in dbs.iter().zip(&texts) {
             text.clear();
-            let _ = db.fmt_cantools(&frame, r & 1 == 0, &mut text);
+            let _ = db_text.fmt_cantools(&frame, r & 1 == 0, &mut text);
             for m in &db.messages {
                 let _ = m.decode_all(&frame, &mut out);
-                for i in 0..m.signals.len() {
-                    let _ = m.decode_raw(&frame, hodo_can::dbc::SignalId(i));
+                for s in m.signal_ids() {
+                    let _ = m.decode_raw(&frame, s);
                 }
                 let mut e = m.encoder();
-                for i in 0..m.signals.len() {
+                for s in m.signal_ids() {
                     let v = f64::from_bits(next());
-                    let _ = e.set(hodo_can::dbc::SignalId(i), v);
-                    let _ = e.set_raw(hodo_can::dbc::SignalId(i), next() as i64);
+                    let _ = e.set(s, v);
+                    let _ = e.set_raw(s, next() as i64);
                 }
                 let _ = e.frame();
             }
@@ -244,7 +248,7 @@ fn catalogue_lookup_and_filters() {
     assert_eq!(names, ["Joint2_MotorEncoder", "Joint2_LinkEncoder", "Joint2_Accelerometer", "Joint2_Estimates"]);
     let f = SignalFilter::new(["*_Estimates.Hodo*"]);
     let m = cat.message_by_name("Joint1_Estimates").unwrap().1;
-    let sel: Vec<&str> = (0..m.signals.len()).filter(|&i| f.signal_selected(m, hodo_can::dbc::SignalId(i))).map(|i| m.signals[i].name.as_str()).collect();
+    let sel: Vec<&str> = m.signal_ids().filter(|&s| f.signal_selected(m, s)).map(|s| m.signals[s.index()].name.as_str()).collect();
     assert_eq!(sel, ["HodoAccelRaw", "HodoAccel", "HodoValid"]);
     assert!(!f.message_selected(cat.message_by_name("GatewayStatus").unwrap().1));
     assert!(SignalFilter::new(Vec::<String>::new()).message_selected(m));

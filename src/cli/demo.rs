@@ -19,7 +19,8 @@ use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
 use hodo_can::candump::format_line;
 use hodo_gateway::config::{load_validated, ValidatedConfig};
 use hodo_core::Gateway;
-use hodo_can::dbc::{Database, Message};
+use hodo_can::dbc::Message;
+use hodo_inspect::cantools::Renderer;
 use hodo_can::frame::{IfaceName, TimedFrame};
 use hodo_gateway::runtime::live::{self, Control, LiveOptions};
 use hodo_bus::socketcan::{iface_is_up, SocketCanBus};
@@ -92,7 +93,8 @@ impl Acc {
 /// Collects the decoded estimate frames (per joint, per estimate, in cycle order) and prints
 /// every `every`-th Joint2_Estimates frame.
 struct Collector<'a> {
-    gdb: &'a Database,
+    /// The gateway database's cantools text.
+    text: Renderer<'a>,
     est_msgs: Vec<Option<&'a Message>>,
     n: usize,
     every: u64,
@@ -105,7 +107,7 @@ impl<'a> Collector<'a> {
     fn new(v: &'a ValidatedConfig, n: usize, every: u64) -> Self {
         let gdb = &v.gateway_db;
         let est_msgs = v.config.roles.joints.iter().map(|r| gdb.message_by_name(&r.estimates)).collect();
-        Self { gdb, est_msgs, n, every, est: vec![Vec::new(); n], valid: vec![Vec::new(); n], printed_cycle: 0 }
+        Self { text: Renderer::for_database(gdb), est_msgs, n, every, est: vec![Vec::new(); n], valid: vec![Vec::new(); n], printed_cycle: 0 }
     }
 
     fn handle(&mut self, o: &TimedFrame, out: &mut dyn Write) -> std::io::Result<()> {
@@ -135,7 +137,7 @@ impl<'a> Collector<'a> {
                     let mut line = Vec::new();
                     format_line(&mut line, o);
                     let mut dec = String::new();
-                    let _ = self.gdb.fmt_cantools(&o.frame, false, &mut dec);
+                    let _ = self.text.fmt_cantools(&o.frame, false, &mut dec);
                     writeln!(out, "{} ::{dec}", String::from_utf8_lossy(&line))?;
                 }
                 self.printed_cycle += 1;

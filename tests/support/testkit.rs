@@ -70,19 +70,29 @@ impl SensorFrames {
     pub fn frame_with(&self, i: usize, k: u64, t: Timestamp, bad: bool) -> TimedFrame {
         let (j, side, m) = &self.msgs[i];
         let mut e = m.encoder();
-        let s = |n: &str| m.signal(n).unwrap_or(hodo_can::dbc::SignalId(usize::MAX));
+        // A signal the message lacks is left out.
+        let set = |e: &mut hodo_can::dbc::MessageEncoder<'_>, n: &str, v: f64| {
+            if let Some(s) = m.signal(n) {
+                let _ = e.set(s, v);
+            }
+        };
+        let set_raw = |e: &mut hodo_can::dbc::MessageEncoder<'_>, n: &str, v: i64| {
+            if let Some(s) = m.signal(n) {
+                let _ = e.set_raw(s, v);
+            }
+        };
         let counter = (k % 256) as i64;
         if *side < 2 {
             let count = (1000 * k + 10 * *j as u64 + *side as u64) % TEST_RESOLUTION;
-            let _ = e.set_raw(s("Count"), count as i64);
-            let _ = e.set_raw(s("Error"), i64::from(bad));
+            set_raw(&mut e, "Count", count as i64);
+            set_raw(&mut e, "Error", i64::from(bad));
         } else {
-            let _ = e.set(s("AxisX"), (k % 256) as f64 * 0.02);
-            let _ = e.set(s("AxisY"), 0.1);
-            let _ = e.set(s("AxisZ"), -0.1);
-            let _ = e.set_raw(s("SensorFault"), i64::from(bad));
+            set(&mut e, "AxisX", (k % 256) as f64 * 0.02);
+            set(&mut e, "AxisY", 0.1);
+            set(&mut e, "AxisZ", -0.1);
+            set_raw(&mut e, "SensorFault", i64::from(bad));
         }
-        let _ = e.set_raw(s("Counter"), counter);
+        set_raw(&mut e, "Counter", counter);
         TimedFrame { time: t, iface: self.iface, frame: e.frame() }
     }
 

@@ -8,7 +8,7 @@
 
 use crate::can::CanSocket;
 use crate::common::*;
-use hodo_can::dbc::{Message, SignalId};
+use hodo_can::dbc::Message;
 use hodo_can::frame::Frame;
 use vcan_sim::{Scenario, Simulator};
 use std::collections::VecDeque;
@@ -51,9 +51,9 @@ pub struct Source {
 /// DBC (no layout in code).
 pub fn with_raw(m: &Message, f: &Frame, signal: &str, raw: i64) -> Frame {
     let mut enc = m.encoder();
-    for i in 0..m.signals.len() {
-        let v = m.decode_raw(f, SignalId(i)).ok().flatten().unwrap_or(0);
-        enc.set_raw(SignalId(i), v).expect("re-encode");
+    for s in m.signal_ids() {
+        let v = m.decode_raw(f, s).ok().flatten().unwrap_or(0);
+        enc.set_raw(s, v).expect("re-encode");
     }
     let s = m.signal(signal).unwrap_or_else(|| panic!("{} has no {signal}", m.name));
     enc.set_raw(s, raw).expect("set raw");

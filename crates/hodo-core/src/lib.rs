@@ -286,7 +286,7 @@ pub struct CoreParams {
     /// Staleness watchdog timeout (ns).
     pub stale_timeout_ns: u64,
     inputs: Vec<InputRole>,
-    assist_enable: Option<(CanId, usize, Option<Message>, SignalId)>,
+    assist_enable: Option<(CanId, usize, Option<Message>, Option<SignalId>)>,
     assist_cmd: Option<AssistRole>,
     estimates: Vec<EstimatesRole>,
     force: ForceRole,
@@ -297,16 +297,8 @@ fn msg<'a>(db: &'a Database, role: &str, name: &str) -> Result<&'a Message, Role
     db.message_by_name(name).ok_or_else(|| RoleError::NoMessage { role: role.into(), name: name.into(), dbc: db.origin.clone() })
 }
 
-fn sig(m: &Message, role: &str, name: &str) -> Result<SignalId, RoleError> {
-    m.signal(name).ok_or_else(|| RoleError::NoSignal { role: role.into(), message: m.name.clone(), signal: name.into() })
-}
-
 fn sigs<const N: usize>(m: &Message, role: &str, names: [&str; N]) -> Result<[SignalId; N], RoleError> {
-    let mut out = [SignalId(0); N];
-    for (o, n) in out.iter_mut().zip(names) {
-        *o = sig(m, role, n)?;
-    }
-    Ok(out)
+    m.signals_by_name(names).map_err(|n| RoleError::NoSignal { role: role.into(), message: m.name.clone(), signal: n.into() })
 }
 
 fn output(db: &Database, role: &str, name: &str) -> Result<Message, RoleError> {
@@ -409,7 +401,7 @@ impl CoreParams {
             crc,
         };
         let assist_enable = gdb.message_by_name(&r.assist_enable).map(|m| {
-            let en = m.signal("Enable").unwrap_or(SignalId(usize::MAX));
+            let en = m.signal("Enable");
             (m.id, m.len, Some(m.clone()), en)
         });
         let assist_cmd = match gdb.message_by_name(&r.assist_command) {
@@ -823,7 +815,7 @@ impl<E: CycleEstimator> Gateway<E> {
         let Some(slot) = self.p.inputs.iter().position(|r| r.id == id) else {
             match &self.p.assist_enable {
                 Some((aid, len, m, en)) if *aid == id => {
-                    let bit = m.as_ref().and_then(|m| m.decode_raw(f, *en).ok().flatten());
+                    let bit = m.as_ref().zip(*en).and_then(|(m, en)| m.decode_raw(f, en).ok().flatten());
                     match bit {
                         Some(b) if f.kind() == FrameKind::Data && f.len() == *len => {
                             st.used += 1;

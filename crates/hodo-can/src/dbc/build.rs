@@ -243,8 +243,8 @@ fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Messag
     resolve_multiplexing(dbc, m, &mut signals, origin)?;
     check_overlaps(&name, &signals, origin)?;
 
-    let mut display_order: Vec<usize> = (0..signals.len()).collect();
-    display_order.sort_by_key(|&i| {
+    let mut display_order: Vec<SignalId> = (0..signals.len()).map(SignalId).collect();
+    display_order.sort_by_key(|&SignalId(i)| {
         let s = &signals[i];
         match s.byte_order {
             ByteOrder::BigEndian => 8 * (s.start_bit / 8) + (7 - s.start_bit % 8),
@@ -316,9 +316,6 @@ fn build_signal(dbc: &Dbc, m: &can_dbc::Message, s: &can_dbc::Signal, len: usize
         }
     }
     let identity = s.factor == 1.0 && s.offset == 0.0;
-    let py_int = kind == ValueKind::Integer && s.factor.fract() == 0.0 && s.offset.fract() == 0.0 && s.factor.abs() < 9e18 && s.offset.abs() < 9e18;
-    // Raw values of the field fit `i64` (signed, or at most 63 bits unsigned).
-    let decimal = if kind == ValueKind::Integer && !py_int && (signed || s.size <= 63) { super::pyfmt::DecimalScale::new(s.factor, s.offset) } else { None };
     let dbc_range = min < max;
     // Raw field range in physical units.
     let size = s.size as i32;
@@ -362,8 +359,6 @@ fn build_signal(dbc: &Dbc, m: &can_dbc::Message, s: &can_dbc::Signal, len: usize
         multiplexed_by: None,
         layout,
         identity,
-        py_int,
-        decimal,
         enc_min,
         enc_max,
         raw_lo: if signed { -(2f64.powi(size - 1)) } else { 0.0 },

@@ -1,7 +1,7 @@
 //! Number formatting exactly as Python's `str()` prints it, so that decoded frames print
 //! byte-for-byte like `cantools decode` (which formats values with f-strings, i.e. `str(value)`).
-//! The one number formatter of the crate: the codec's [`super::Database::fmt_cantools`] and
-//! `hodo-gateway dump` both use it.
+//! The one Python number formatter of the project: [`crate::cantools`] and [`crate::dump`]
+//! both print through it.
 //!
 //! - `int`: decimal digits ([`PyIntBuf`]).
 //! - `float` (`repr`, "short" style, [`PyFloatBuf`]): the shortest digit string that
@@ -23,64 +23,23 @@
 //! when it provably gives the same text ([`DecimalScale`], [`PyFloatBuf::format_scaled`]);
 //! everything else goes through `zmij`.
 //!
-//! No heap allocation and no `core::fmt` machinery: digits go to small stack buffers and come
-//! back as `&str`.
+//! No heap allocation and no `core::fmt` machinery: digits go to small stack buffers
+//! (`heapless::Vec`) and come back as `&str`.
 
 use core::fmt::{self, Write};
-
-/// A fixed-capacity stack string for formatting without allocation.
-pub(crate) struct StackBuf<const N: usize> {
-    buf: [u8; N],
-    len: usize,
-}
-
-impl<const N: usize> StackBuf<N> {
-    pub(crate) const fn new() -> Self {
-        Self { buf: [0; N], len: 0 }
-    }
-    pub(crate) fn as_bytes(&self) -> &[u8] {
-        &self.buf[..self.len]
-    }
-    /// Append bytes; silently truncated at capacity (callers size `N` for their worst case).
-    #[inline]
-    fn push_bytes(&mut self, b: &[u8]) {
-        let n = b.len().min(N - self.len);
-        self.buf[self.len..self.len + n].copy_from_slice(&b[..n]);
-        self.len += n;
-    }
-    #[inline]
-    fn push(&mut self, c: u8) {
-        if self.len < N {
-            self.buf[self.len] = c;
-            self.len += 1;
-        }
-    }
-    /// The text (ASCII by construction; an empty string if not).
-    fn as_str(&self) -> &str {
-        core::str::from_utf8(self.as_bytes()).unwrap_or("")
-    }
-}
-
-impl<const N: usize> Write for StackBuf<N> {
-    fn write_str(&mut self, s: &str) -> fmt::Result {
-        let b = s.as_bytes();
-        let end = self.len.checked_add(b.len()).ok_or(fmt::Error)?;
-        if end > N {
-            return Err(fmt::Error);
-        }
-        self.buf[self.len..end].copy_from_slice(b);
-        self.len = end;
-        Ok(())
-    }
-}
+use heapless::Vec as StackVec;
 
 /// Scratch space for [`PyFloatBuf::format`]; cheap to create (no initialisation of the digit
 /// buffer), reusable.
 pub struct PyFloatBuf {
     digits: zmij::Buffer,
-    /// Scientific layouts (longest: `-2.2250738585072014e-308`, 24 bytes).
-    text: StackBuf<32>,
+    /// Scientific layouts (longest: `-2.2250738585072014e-308`, 24 bytes) and the decimal
+    /// fast path's text (right-aligned in all [`TEXT_CAP`] bytes).
+    text: StackVec<u8, TEXT_CAP>,
 }
+
+/// Capacity of [`PyFloatBuf`]'s text.
+const TEXT_CAP: usize = 32;
 
 impl fmt::Debug for PyFloatBuf {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -98,7 +57,7 @@ impl PyFloatBuf {
     /// A fresh buffer.
     #[inline]
     pub fn new() -> Self {
-        Self { digits: zmij::Buffer::new(), text: StackBuf::new() }
+        Self { digits: zmij::Buffer::new(), text: StackVec::new() }
     }
 
     /// `repr(x)` as Python prints it (see the module docs).
@@ -125,12 +84,12 @@ impl PyFloatBuf {
     #[inline]
     pub fn format_scaled_bytes(&mut self, x: f64, raw: i64, d: &DecimalScale) -> &[u8] {
         match self.scaled_fast(x, raw, d) {
-            Some(len) => &self.text.buf[self.text.buf.len() - len..],
+            Some(len) => self.text.get(TEXT_CAP - len..).unwrap_or_default(),
             None => self.format(x).as_bytes(),
         }
     }
 
-    /// The fast path of [`PyFloatBuf::format_scaled`]: the text right-aligned in `text.buf`,
+    /// The fast path of [`PyFloatBuf::format_scaled`]: the text right-aligned in `text`,
     /// its length; `None` when not applicable.
     #[inline]
     fn scaled_fast(&mut self, x: f64, raw: i64, d: &DecimalScale) -> Option<usize> {
@@ -147,7 +106,9 @@ impl PyFloatBuf {
         }
         // Right to left: at most 15 digits, the point, a `0` (integral value, or the integer
         // part of `0.0012`) and the sign: 18 bytes of the 32. Two digits at a time.
-        let b = &mut self.text.buf;
+        self.text.clear();
+        self.text.resize(TEXT_CAP, 0).ok()?;
+        let b = self.text.as_mut_slice();
         let mut i = b.len();
         if frac == 0 {
             i -= 2;
@@ -205,27 +166,29 @@ impl PyFloatBuf {
         let Some((digits, exp)) = split_decimal(self.digits.format_finite(x.abs()).as_bytes()) else {
             return "nan"; // not reached: zmij prints digits, a point and an exponent only
         };
-        let d = &digits.buf[..digits.len];
+        let d = digits.as_slice();
+        // At most 1 + 17 + 1 + 1 + 1 + 3 bytes: every push fits the 32.
         let t = &mut self.text;
-        t.len = 0;
+        t.clear();
         if x.is_sign_negative() {
-            t.push(b'-');
+            let _ = t.push(b'-');
         }
         // |x| < 1e-4 or >= 1e16: the decimal exponent is outside -4..16 here.
-        t.push(d[0]);
+        let _ = t.push(d[0]);
         if d.len() > 1 {
-            t.push(b'.');
-            t.push_bytes(&d[1..]);
+            let _ = t.push(b'.');
+            let _ = t.extend_from_slice(&d[1..]);
         }
-        t.push(b'e');
-        t.push(if exp < 0 { b'-' } else { b'+' });
+        let _ = t.push(b'e');
+        let _ = t.push(if exp < 0 { b'-' } else { b'+' });
         let e = exp.unsigned_abs();
         if e >= 100 {
-            t.push(b'0' + (e / 100) as u8);
+            let _ = t.push(b'0' + (e / 100) as u8);
         }
-        t.push(b'0' + (e / 10 % 10) as u8);
-        t.push(b'0' + (e % 10) as u8);
-        t.as_str()
+        let _ = t.push(b'0' + (e / 10 % 10) as u8);
+        let _ = t.push(b'0' + (e % 10) as u8);
+        // ASCII by construction.
+        core::str::from_utf8(t).unwrap_or("")
     }
 }
 
@@ -296,11 +259,7 @@ fn decimal_at(x: f64, k: usize) -> Option<i64> {
 }
 
 /// Up to 24 significant digits.
-#[derive(Clone, Copy)]
-struct Digits {
-    buf: [u8; 24],
-    len: usize,
-}
+type Digits = StackVec<u8, 24>;
 
 /// A positive decimal in fixed (`123.45`, `0.001`, `100`) or scientific (`1.5e-7`, `1e16`,
 /// `1E+16`) notation → (significant digits without leading/trailing zeros, decimal exponent of
@@ -311,7 +270,7 @@ fn split_decimal(s: &[u8]) -> Option<(Digits, i32)> {
         None => (s, 0),
     };
     let dot = mant.iter().position(|&c| c == b'.').unwrap_or(mant.len());
-    let mut d = Digits { buf: [0; 24], len: 0 };
+    let mut d = Digits::new();
     let mut exp = None;
     for (i, &c) in mant.iter().enumerate() {
         if c == b'.' {
@@ -320,21 +279,17 @@ fn split_decimal(s: &[u8]) -> Option<(Digits, i32)> {
         if !c.is_ascii_digit() {
             return None;
         }
-        if d.len == 0 && c == b'0' {
+        if d.is_empty() && c == b'0' {
             continue;
         }
-        if d.len == 0 {
+        if d.is_empty() {
             // Position of this digit relative to the point.
             exp = Some(if i < dot { (dot - i - 1) as i32 } else { -((i - dot) as i32) });
         }
-        if d.len == d.buf.len() {
-            return None;
-        }
-        d.buf[d.len] = c;
-        d.len += 1;
+        d.push(c).ok()?;
     }
-    while d.len > 1 && d.buf[d.len - 1] == b'0' {
-        d.len -= 1;
+    while d.len() > 1 && d.last() == Some(&b'0') {
+        d.pop();
     }
     Some((d, exp? + sci_exp))
 }
@@ -422,7 +377,7 @@ pub fn write_py_int(w: &mut impl Write, v: i128) -> fmt::Result {
 
 #[cfg(test)]
 mod tests {
-    use super::{write_py_float, DecimalScale, PyFloatBuf, PyIntBuf};
+    use super::{write_py_float, DecimalScale, PyFloatBuf, PyIntBuf, TEXT_CAP};
 
     fn py(x: f64) -> String {
         let mut s = String::new();
@@ -541,7 +496,7 @@ mod tests {
                     let mut b = PyFloatBuf::new();
                     let took = a.scaled_fast(v, raw, &d);
                     let got = match took {
-                        Some(len) => core::str::from_utf8(&a.text.buf[32 - len..]).unwrap_or("?"),
+                        Some(len) => core::str::from_utf8(&a.text[TEXT_CAP - len..]).unwrap_or("?"),
                         None => a.format(v),
                     };
                     assert_eq!(got, b.format(v), "raw {raw} scale {scale} offset {offset}");
