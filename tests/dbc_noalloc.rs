@@ -29,8 +29,8 @@ fn decode_and_encode_do_not_allocate() {
         acc_sum += sensors.messages[id].decode_signal(&enc_frame, enc_ids[0]).unwrap().unwrap_or(0.0);
         acc.decode_all(&acc_frame, &mut out).unwrap();
         let mut e = est.encoder();
-        for s in 0..7 {
-            e.set(est_ids[s], f64::from(i) * 0.5).unwrap();
+        for &s in &est_ids[..7] {
+            e.set(s, f64::from(i) * 0.5).unwrap();
         }
         e.set_raw(est_ids[14], 3).unwrap();
         let f = e.frame();

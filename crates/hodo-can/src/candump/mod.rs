@@ -1,0 +1,71 @@
+//! candump log files (`candump -l` / `-L` format): `(1436509052.249713) can0 123#DEADBEEF`.
+//!
+//! - [`parse_line`] / [`parse_bytes`] parse one line into a [`crate::frame::TimedFrame`] (or
+//!   `None` for a blank line).
+//! - [`LogReader`] iterates a `BufRead` line by line with line numbers, optionally skipping and
+//!   counting malformed lines.
+//! - [`LogScanner`] does the same over any `Read` in 1 MiB chunks, parsing each line where it
+//!   lies (the fast reader of `dump --log`; same lines, numbers, errors and skip counts).
+//! - [`write_line`] formats a frame as candump does (6 decimals), for `canplayer` and
+//!   `cantools decode`; [`format_line`], [`format_frame`], [`format_timestamp`] append the
+//!   same texts to a [`ByteSink`].
+//!
+//! # Accepted line syntax (can-utils `lib.c` `parse_canframe`, plus the log prefix)
+//! ```text
+//! (SECONDS.FRACTION) IFACE FRAME [R|T]
+//! FRAME := ID '#' DATA ['_' RAWDLC]      classic data (0..=8 bytes; raw DLC 9..=F only with 8 bytes)
+//!        | ID '#' 'R' [LEN ['_' RAWDLC]] remote request, LEN 0..=8 (raw DLC only with LEN 8)
+//!        | ID '##' FLAGS DATA            CAN FD, FLAGS one hex nibble (BRS=1, ESI=2, FDF=4)
+//! ID     := 3 hex digits (standard, <= 7FF) | 8 hex digits (extended; with 0x20000000 set:
+//!           an error frame whose class is the rest of the id)
+//! DATA   := pairs of hex digits, optionally separated by '.' (as `cansend` accepts)
+//! ```
+//! The fraction has 1 to 9 digits (candump writes 6, some tools 9) and is stored in nanoseconds.
+//! The optional ` R` / ` T` (received / transmitted) suffix of `candump -x` is accepted and
+//! dropped. Blank lines (spaces, tabs, CR) are `Ok(None)`; a trailing `\r` (CRLF files) is
+//! ignored. Hex digits may be upper or lower case.
+//!
+//! Parsing works on bytes and allocates nothing unless the line is malformed (the error message
+//! is a `String`). [`LogReader`] reuses one line buffer for the whole file.
+//!
+//! # Written syntax
+//! [`write_line`] writes what `candump -l` writes: `(%010u.%06u) iface frame\n`, upper-case hex,
+//! `R`/`R<len>` for remote frames, `_<rawdlc>` for a raw DLC, `##<flags>` for FD frames, error
+//! frames as 8 hex digits with `0x20000000` set. Nanoseconds are truncated to microseconds, as
+//! the kernel's `timeval` would be.
+
+mod canonical;
+mod parse;
+mod scanner;
+mod write;
+
+pub use parse::{parse_bytes, parse_line};
+pub use scanner::{LogReader, LogScanner};
+pub use write::{format_frame, format_line, format_timestamp, push_decimal, write_line, ByteSink};
+
+/// SocketCAN's error-frame flag in the 32-bit id word (`CAN_ERR_FLAG`).
+pub const CAN_ERR_FLAG: u32 = 0x2000_0000;
+
+/// Longest line [`LogReader`] accepts (an FD frame line is about 170 bytes; this leaves room).
+pub const MAX_LINE_LEN: usize = 4096;
+
+/// A malformed log line.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("line {line}: {what}")]
+pub struct LogError {
+    /// 1-based line number.
+    pub line: u64,
+    /// What was wrong, e.g. "bad timestamp `(12.3x)`".
+    pub what: String,
+}
+
+/// Errors reading a log.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// I/O error reading the underlying stream.
+    #[error("reading log: {0}")]
+    Io(#[from] std::io::Error),
+    /// A malformed line (when not skipping).
+    #[error(transparent)]
+    Malformed(#[from] LogError),
+}

@@ -1,0 +1,257 @@
+//! Reading candump logs: [`LogReader`] line by line over a `BufRead`, [`LogScanner`] in large
+//! chunks over any `Read` (the fast reader of `dump --log`).
+
+use super::canonical::{canonical_head, IfaceCache};
+use super::parse::{err, parse_bytes};
+use super::{ReadError, MAX_LINE_LEN};
+use crate::frame::TimedFrame;
+use std::io::BufRead;
+
+/// Reads a candump log line by line.
+#[derive(Debug)]
+pub struct LogReader<R> {
+    /// Source.
+    pub inner: R,
+    /// Skip and count malformed lines instead of failing (`--skip-bad`).
+    pub skip_bad: bool,
+    /// Malformed lines skipped so far.
+    pub skipped: u64,
+    /// Lines read so far.
+    pub line_no: u64,
+    /// Reused line buffer (no per-line allocation).
+    buf: Vec<u8>,
+}
+
+impl<R: BufRead> LogReader<R> {
+    /// A reader over `inner`.
+    pub fn new(inner: R, skip_bad: bool) -> Self {
+        Self { inner, skip_bad, skipped: 0, line_no: 0, buf: Vec::with_capacity(256) }
+    }
+
+    /// The raw bytes of the line last returned (or skipped), without its line ending.
+    pub fn last_line(&self) -> &[u8] {
+        let mut end = self.buf.len();
+        while end > 0 && matches!(self.buf[end - 1], b'\n' | b'\r') {
+            end -= 1;
+        }
+        &self.buf[..end]
+    }
+
+    /// Read the next frame; `Ok(None)` at end of input. Like [`Iterator::next`] without the
+    /// `Option<Result>` wrapping.
+    pub fn next_frame(&mut self) -> Result<Option<TimedFrame>, ReadError> {
+        loop {
+            self.buf.clear();
+            let n = <&mut R as std::io::Read>::take(&mut self.inner, MAX_LINE_LEN as u64 + 1).read_until(b'\n', &mut self.buf)?;
+            if n == 0 {
+                return Ok(None);
+            }
+            self.line_no += 1;
+            let result = if self.buf.len() > MAX_LINE_LEN && self.buf.last() != Some(&b'\n') {
+                // Discard the rest of the over-long line.
+                loop {
+                    let avail = self.inner.fill_buf()?;
+                    if avail.is_empty() {
+                        break;
+                    }
+                    match avail.iter().position(|&c| c == b'\n') {
+                        Some(p) => {
+                            self.inner.consume(p + 1);
+                            break;
+                        }
+                        None => {
+                            let l = avail.len();
+                            self.inner.consume(l);
+                        }
+                    }
+                }
+                Err(err(self.line_no, format!("line too long (more than {MAX_LINE_LEN} bytes)")))
+            } else {
+                parse_bytes(&self.buf, self.line_no)
+            };
+            match result {
+                Ok(Some(f)) => return Ok(Some(f)),
+                Ok(None) => continue,
+                Err(_) if self.skip_bad => {
+                    self.skipped += 1;
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+}
+
+/// Position of the first `\n` in `s`: eight bytes at a time (the lines are short, the file long).
+#[inline]
+fn find_newline(s: &[u8]) -> Option<usize> {
+    const LO: u64 = 0x0101_0101_0101_0101;
+    const HI: u64 = 0x8080_8080_8080_8080;
+    const NL: u64 = 0x0A0A_0A0A_0A0A_0A0A;
+    let mut chunks = s.chunks_exact(8);
+    let mut base = 0;
+    for c in &mut chunks {
+        let mut w = [0u8; 8];
+        w.copy_from_slice(c);
+        let x = u64::from_le_bytes(w) ^ NL;
+        // A zero byte of x (a `\n`) sets its high bit here; the lowest flagged byte is exact.
+        let z = x.wrapping_sub(LO) & !x & HI;
+        if z != 0 {
+            return Some(base + (z.trailing_zeros() / 8) as usize);
+        }
+        base += 8;
+    }
+    chunks.remainder().iter().position(|&c| c == b'\n').map(|p| base + p)
+}
+
+/// Size of one [`LogScanner`] read.
+const SCAN_CHUNK: usize = 1 << 20;
+
+/// Reads a candump log in large chunks and parses each line where it lies in the chunk (no
+/// per-line copy, no per-line `BufRead` call): the fast reader behind `dump --log`. Lines,
+/// line numbers, errors (including "line too long") and `--skip-bad` counting are those of
+/// [`LogReader`]; one buffer of about 1 MiB is allocated up front, nothing per line.
+#[derive(Debug)]
+pub struct LogScanner<R> {
+    inner: R,
+    /// Skip and count malformed lines instead of failing (`--skip-bad`).
+    pub skip_bad: bool,
+    /// Malformed lines skipped so far.
+    pub skipped: u64,
+    /// Lines read so far.
+    pub line_no: u64,
+    buf: Vec<u8>,
+    /// Unread bytes are `buf[pos..end]`.
+    pos: usize,
+    end: usize,
+    eof: bool,
+    /// Inside an over-long line already reported: drop bytes up to the next `\n`.
+    discarding: bool,
+    ifaces: IfaceCache,
+}
+
+/// One line of the scanner: where it is in the buffer, or that it was too long.
+enum ScanLine {
+    At(usize, usize),
+    TooLong,
+}
+
+impl<R: std::io::Read> LogScanner<R> {
+    /// A scanner over `inner` (read directly in large chunks: no `BufReader` needed).
+    pub fn new(inner: R, skip_bad: bool) -> Self {
+        Self { inner, skip_bad, skipped: 0, line_no: 0, buf: vec![0; SCAN_CHUNK + MAX_LINE_LEN + 1], pos: 0, end: 0, eof: false, discarding: false, ifaces: IfaceCache::default() }
+    }
+
+    /// Move the unread bytes to the front and read more; sets `eof` when the source is done.
+    fn refill(&mut self) -> std::io::Result<()> {
+        self.buf.copy_within(self.pos..self.end, 0);
+        self.end -= self.pos;
+        self.pos = 0;
+        loop {
+            match self.inner.read(&mut self.buf[self.end..]) {
+                Ok(0) => {
+                    self.eof = true;
+                    return Ok(());
+                }
+                Ok(n) => {
+                    self.end += n;
+                    return Ok(());
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// The next line without its `\n`, `None` at end of input.
+    fn next_line(&mut self) -> std::io::Result<Option<ScanLine>> {
+        loop {
+            if let Some(i) = find_newline(&self.buf[self.pos..self.end]) {
+                let (a, b) = (self.pos, self.pos + i);
+                self.pos = b + 1;
+                if std::mem::take(&mut self.discarding) {
+                    continue;
+                }
+                return Ok(Some(if b - a > MAX_LINE_LEN { ScanLine::TooLong } else { ScanLine::At(a, b) }));
+            }
+            if self.discarding {
+                self.pos = self.end;
+            } else if self.end - self.pos > MAX_LINE_LEN {
+                // No newline within the limit: report the line now, drop the rest of it.
+                self.pos = self.end;
+                self.discarding = true;
+                return Ok(Some(ScanLine::TooLong));
+            }
+            if self.eof {
+                if self.pos == self.end {
+                    return Ok(None);
+                }
+                // Last line without a newline.
+                let (a, b) = (self.pos, self.end);
+                self.pos = self.end;
+                if std::mem::take(&mut self.discarding) {
+                    return Ok(None);
+                }
+                return Ok(Some(ScanLine::At(a, b)));
+            }
+            self.refill()?;
+        }
+    }
+
+    /// The next frame and its line as read (without the line ending, as
+    /// [`LogReader::last_line`]); `Ok(None)` at end of input.
+    pub fn next_frame(&mut self) -> Result<Option<(TimedFrame, &[u8])>, ReadError> {
+        // The common case in one pass: a canonical line parsed where it starts, its end found
+        // by the parser (no separate newline search). Anything else takes the general path.
+        if !self.discarding {
+            let rest = &self.buf[self.pos..self.end];
+            if let Some((f, i)) = canonical_head(rest, &mut self.ifaces) {
+                let mut j = i;
+                if let [b' ', b'R' | b'T', ..] = rest[j..] {
+                    j += 2;
+                }
+                let content_end = j;
+                while rest.get(j) == Some(&b'\r') {
+                    j += 1;
+                }
+                if rest.get(j) == Some(&b'\n') {
+                    let start = self.pos;
+                    self.pos += j + 1;
+                    self.line_no += 1;
+                    return Ok(Some((f, &self.buf[start..start + content_end])));
+                }
+            }
+        }
+        loop {
+            let Some(line) = self.next_line()? else { return Ok(None) };
+            self.line_no += 1;
+            let (result, range) = match line {
+                ScanLine::TooLong => (Err(err(self.line_no, format!("line too long (more than {MAX_LINE_LEN} bytes)"))), (0, 0)),
+                ScanLine::At(a, b) => (parse_bytes(&self.buf[a..b], self.line_no), (a, b)),
+            };
+            match result {
+                Ok(Some(f)) => {
+                    let mut line = &self.buf[range.0..range.1];
+                    while let [rest @ .., b'\r'] = line {
+                        line = rest;
+                    }
+                    return Ok(Some((f, line)));
+                }
+                Ok(None) => continue,
+                Err(_) if self.skip_bad => {
+                    self.skipped += 1;
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+}
+
+impl<R: BufRead> Iterator for LogReader<R> {
+    type Item = Result<TimedFrame, ReadError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_frame().transpose()
+    }
+}
+
