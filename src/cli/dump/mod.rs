@@ -5,6 +5,7 @@
 //! each frame, as `cantools decode --single-line` prints it or as CSV, is `hodo_inspect::dump`.
 
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
+// `candump`, `Frame`, `TimedFrame` and `Timestamp` serve the live source (`use super::*`).
 use hodo_can::candump::{self, LogScanner, ReadError};
 use hodo_can::dbc::{Catalogue, DbcError, SignalFilter};
 use hodo_can::frame::{Frame, TimedFrame, Timestamp};
