@@ -215,6 +215,8 @@ pub struct VelocityParams {
     kind: VelocityKind,
 }
 
+// Parameters, built once: staying `Copy` matters more than the 400 bytes of the SOS variant.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum VelocityKind {
     None,

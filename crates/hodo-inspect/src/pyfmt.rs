@@ -376,6 +376,8 @@ pub fn write_py_int(w: &mut impl Write, v: i128) -> fmt::Result {
 }
 
 #[cfg(test)]
+// The literals are the exact decimal expansions of the binary values under test.
+#[allow(clippy::excessive_precision)]
 mod tests {
     use super::{write_py_float, DecimalScale, PyFloatBuf, PyIntBuf, TEXT_CAP};
 

@@ -216,7 +216,7 @@ fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Messag
         && dbc
             .resolved_message_attribute(m.id, "CANFD_BRS")
             .and_then(|v| enum_value(dbc, "CANFD_BRS", v, &["0", "1"]))
-            .map_or(true, |s| s.trim() != "0");
+            .is_none_or(|s| s.trim() != "0");
     if fd {
         if !FD_LENGTHS.contains(&(len.min(255) as u8)) || len > 64 {
             return Err(invalid(origin, format!("message {name}: {len} bytes is not a CAN FD length (0..=8, 12, 16, 20, 24, 32, 48, 64)")));

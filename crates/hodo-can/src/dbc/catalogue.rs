@@ -48,23 +48,23 @@ fn glob_generic<T: PartialEq + Copy + IsStar>(p: &[T], t: &[T]) -> bool {
 }
 
 trait IsStar {
-    fn is_star(self) -> bool;
-    fn is_question(self) -> bool;
+    fn is_star(&self) -> bool;
+    fn is_question(&self) -> bool;
 }
 impl IsStar for u8 {
-    fn is_star(self) -> bool {
-        self == b'*'
+    fn is_star(&self) -> bool {
+        *self == b'*'
     }
-    fn is_question(self) -> bool {
-        self == b'?'
+    fn is_question(&self) -> bool {
+        *self == b'?'
     }
 }
 impl IsStar for char {
-    fn is_star(self) -> bool {
-        self == '*'
+    fn is_star(&self) -> bool {
+        *self == '*'
     }
-    fn is_question(self) -> bool {
-        self == '?'
+    fn is_question(&self) -> bool {
+        *self == '?'
     }
 }
 
