@@ -1,81 +1,62 @@
-//! Real-time output on SocketCAN: absolute-deadline pacing and assist input (frame conversion:
-//! `hodo_bus::socketcan`, shared with the gateway).
+//! Real-time output on SocketCAN: absolute-deadline pacing and assist input. Sockets, frame
+//! conversion and receive times are the gateway's SocketCAN adapter (`hodo_bus::socketcan`).
 
 use crate::cli::{Args, Failure, EXIT_IO};
-use hodo_can::frame::{FrameKind, IfaceName, TimedFrame, Timestamp};
-use hodo_bus::socketcan::{from_socketcan, system_now, to_socketcan, to_ts};
 use crate::{Simulator, TruthSample};
-use socketcan::{CanFdSocket, Socket, SocketOptions};
+use hodo_bus::socketcan::{self, system_now, CanFdSocket, SocketSetup};
+use hodo_can::frame::{FrameKind, IfaceName, TimedFrame, Timestamp};
+use nix::errno::Errno;
+use nix::time::{clock_gettime, clock_nanosleep, ClockId, ClockNanosleepFlags};
+use std::ffi::c_int;
 use std::io::{self, Write};
-use std::os::fd::AsRawFd;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
-extern "C" fn on_signal(_sig: libc::c_int) {
+extern "C" fn on_signal(_sig: c_int) {
     STOP.store(true, Ordering::Relaxed);
 }
 
 fn install_signal_handlers() {
-    let handler: extern "C" fn(libc::c_int) = on_signal;
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, handler as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, handler as libc::sighandler_t);
+    use nix::sys::signal::{signal, SigHandler, Signal};
+    for sig in [Signal::SIGINT, Signal::SIGTERM] {
+        // No safe API installs a handler (std has none; tokio's needs a runtime this loop does
+        // not have).
+        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+        let _ = unsafe { signal(sig, SigHandler::Handler(on_signal)) };
     }
 }
 
 /// How to create a virtual CAN FD interface.
 pub const VCAN_HINT: &str = "create a virtual CAN FD bus with: ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 up";
 
-/// Open a CAN FD socket, with a clear error when the interface does not exist.
+/// The simulator's sockets: `SO_SNDBUF` raised so that a burst of a sample's frames never meets
+/// `ENOBUFS`; default receive buffer; no error frames (only assist commands are read).
+const SETUP: SocketSetup = SocketSetup { rcvbuf_bytes: None, sndbuf_bytes: Some(1 << 20), error_frames: false };
+
+/// Open a CAN FD socket (non-blocking, kernel receive timestamps for the assist commands'
+/// arrival times), with a clear error when the interface does not exist.
 pub fn open(name: &str) -> Result<CanFdSocket, Failure> {
-    let sock = CanFdSocket::open(name).map_err(|e| {
-        let missing = e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(libc::ENODEV);
+    socketcan::open(name, &SETUP).map_err(|e| {
+        let missing = e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(Errno::ENODEV as i32);
         let msg = if missing {
             format!("interface `{name}` does not exist ({e}); {VCAN_HINT}")
         } else {
             format!("cannot open CAN interface `{name}`: {e} (is it up? {VCAN_HINT})")
         };
         Failure::new(EXIT_IO, anyhow::anyhow!(msg))
-    })?;
-    raise_send_buffer(&sock, 1 << 20);
-    // Kernel receive timestamps (SO_TIMESTAMPNS) for the assist commands' arrival times; without
-    // them a command counts from the next sample.
-    let _ = sock.set_recv_timestamp(true);
-    sock.set_nonblocking(true).map_err(|e| Failure::new(EXIT_IO, anyhow::anyhow!("`{name}`: set non-blocking: {e}")))?;
-    Ok(sock)
-}
-
-/// Raise `SO_SNDBUF` so that a burst of a sample's frames never meets ENOBUFS (best effort).
-fn raise_send_buffer(sock: &CanFdSocket, bytes: libc::c_int) {
-    let fd = sock.as_raw_fd();
-    // SAFETY: fd is a valid open socket owned by `sock`; the option value is a c_int that lives
-    // across the call and its size is passed.
-    unsafe {
-        libc::setsockopt(
-            fd,
-            libc::SOL_SOCKET,
-            libc::SO_SNDBUF,
-            (&bytes as *const libc::c_int).cast(),
-            core::mem::size_of::<libc::c_int>() as libc::socklen_t,
-        );
-    }
+    })
 }
 
 fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: ts is a valid, writable timespec.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+    // CLOCK_MONOTONIC cannot fail on Linux.
+    clock_gettime(ClockId::CLOCK_MONOTONIC).map_or(0, |t| t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64)
 }
 
 fn sleep_until_ns(deadline: u64) {
-    let ts = libc::timespec { tv_sec: (deadline / 1_000_000_000) as libc::time_t, tv_nsec: (deadline % 1_000_000_000) as libc::c_long };
-    loop {
-        // SAFETY: ts is a valid timespec; the remaining-time pointer may be null with TIMER_ABSTIME.
-        let r = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut()) };
-        if r != libc::EINTR || STOP.load(Ordering::Relaxed) {
+    let ts = nix::sys::time::TimeSpec::from_duration(std::time::Duration::from_nanos(deadline));
+    while clock_nanosleep(ClockId::CLOCK_MONOTONIC, ClockNanosleepFlags::TIMER_ABSTIME, &ts) == Err(Errno::EINTR) {
+        if STOP.load(Ordering::Relaxed) {
             break;
         }
     }
@@ -180,13 +161,10 @@ pub fn run(
         if let (true, Some(g)) = (args.assist, gateway) {
             let hi = sim.now().as_nanos();
             let lo = hi.saturating_sub(1_000_000);
-            while let Ok((f, ts)) = buses[g].sock.read_frame_with_timestamps() {
+            while let Ok(r) = socketcan::read(&buses[g].sock) {
                 // Data frames only: a remote or error frame carries no command.
-                if let Some(frame) = from_socketcan(&f).filter(|fr| fr.kind() == FrameKind::Data) {
-                    let t = match ts.socket {
-                        Some(rx) => sim_time_of(i128::from(to_ts(rx).as_nanos()), start_rt, t0, args.speed, lo, hi),
-                        None => hi,
-                    };
+                if let Some(frame) = r.frame.filter(|fr| fr.kind() == FrameKind::Data) {
+                    let t = if r.kernel_time { sim_time_of(i128::from(r.time.as_nanos()), start_rt, t0, args.speed, lo, hi) } else { hi };
                     sim.handle_frame(&TimedFrame { time: Timestamp::from_nanos(t), iface: opts.gateway_iface, frame });
                 }
             }
@@ -195,22 +173,19 @@ pub fn run(
         let row = sim.step(&mut frames);
         for f in &frames {
             if let Some(bus) = buses.iter().find(|b| b.name == f.iface) {
-            match to_socketcan(&f.frame) {
-                Some(cf) => match bus.sock.write_frame(&cf) {
-                    Ok(()) => sent += 1,
-                    Err(e) if e.raw_os_error() == Some(libc::EINVAL) && f.frame.is_fd() => {
+                match socketcan::write(&bus.sock, &f.frame) {
+                    Ok(true) => sent += 1,
+                    Err(e) if e.raw_os_error() == Some(Errno::EINVAL as i32) && f.frame.is_fd() => {
                         return Err(Failure::new(
                             EXIT_IO,
                             anyhow::anyhow!("`{}` does not accept CAN FD frames ({e}): set its MTU to 72 (ip link set {} mtu 72)", f.iface, f.iface),
                         ));
                     }
-                    Err(e) if e.raw_os_error() == Some(libc::ENETDOWN) => {
+                    Err(e) if e.raw_os_error() == Some(Errno::ENETDOWN as i32) => {
                         return Err(Failure::new(EXIT_IO, anyhow::anyhow!("`{}` is down ({e}): ip link set {} up", f.iface, f.iface)));
                     }
-                    Err(_) => tx_errors += 1,
-                },
-                None => tx_errors += 1,
-            }
+                    Ok(false) | Err(_) => tx_errors += 1,
+                }
             }
             if let Some(l) = log.as_deref_mut() {
                 hodo_can::candump::write_line(&mut &mut *l, f).map_err(|e| Failure::new(EXIT_IO, e))?;

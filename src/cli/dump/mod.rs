@@ -27,7 +27,7 @@
 //! until the first value; numbers as Python prints them, value tables as numbers.
 //!
 //! # Speed (`scripts/bench_dump.sh`: at least 50× the CPU time of `cantools decode -s`)
-//! The log is read in 1 MiB chunks and parsed where it lies ([`candump::LogScanner`]); the id
+//! The log is read in 1 MiB chunks and parsed where it lies ([`LogScanner`]); the id
 //! goes through a dense table for standard ids; per message the constant text (` :: Name(`,
 //! `, Signal: `, ` unit`) is built once, so a line is a few copies plus the numbers
 //! (`dbc::pyfmt`, the crate's one Python number formatter); fields of at most 8 bits (flags,
@@ -43,7 +43,7 @@
 //! word-at-a-time timestamps; 5,700 before this design).
 
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
-use hodo_can::candump::{self, format_frame, format_line, push_decimal, LogScanner, ReadError};
+use hodo_can::candump::{format_frame, format_line, push_decimal, LogScanner, ReadError};
 use hodo_can::dbc::pyfmt::{PyFloatBuf, PyIntBuf};
 use hodo_can::dbc::{ByteOrder, Catalogue, Database, DbcError, Field, FrameReader, Message, PyValue, SignalFilter, SignalId, ValueKind};
 use hodo_can::frame::{CanId, Frame, FrameKind, TimedFrame, Timestamp};

@@ -1,7 +1,17 @@
-//! The SocketCAN [`Bus`]: one non-blocking `socketcan::CanFdSocket` per distinct interface (CAN
-//! FD and classic frames) in a tokio `AsyncFd`, `SO_RCVBUF` raised, `SO_TIMESTAMPNS` kernel
-//! receive timestamps (fallback: the receive time read from the clock when the kernel sent none),
-//! error frames enabled.
+//! The one SocketCAN adapter: used by the gateway's live driver ([`SocketCanBus`]), live
+//! `dump` and the simulator's live mode alike.
+//! - [`open`]: a CAN FD raw socket (classic frames too), non-blocking, kernel receive
+//!   timestamps (`SO_TIMESTAMPNS`), receive / send buffer and error frames as the caller's
+//!   [`SocketSetup`] says; [`read`] one frame with its receive time, [`wait_readable`].
+//! - [`from_socketcan`] / [`to_socketcan`]: the frame conversion both ways (the rules: module
+//!   `convert`).
+//! - [`to_ts`] / [`system_now`]: the time base of the kernel timestamps (ns since the UNIX
+//!   epoch); a frame the kernel sent without a timestamp gets [`system_now`] and is counted.
+//! - [`link_state`] / [`iface_is_up`]: the interface by name.
+//!
+//! # The bus
+//! [`SocketCanBus`] is the [`Bus`] of the live driver: one socket per distinct interface in a
+//! tokio `AsyncFd`, error frames enabled, `SO_RCVBUF` raised.
 //!
 //! # Interface down, removed, re-created
 //! The socket is bound to the interface's index. The kernel tells such a socket (net/can/raw.c,
@@ -26,11 +36,18 @@
 //!   event is delivered by the next `recv` / `try_recv`); a full buffer (`EAGAIN`, `ENOBUFS`) is
 //!   only an error for that frame. While down, writes fail with [`BusError::Down`] at once.
 
+mod convert;
+mod socket;
+
+pub use convert::{from_socketcan, to_socketcan};
+pub use socket::{ctl_socket, iface_is_up, link_state, open, read, system_now, to_ts, wait_readable, write, Received, SocketSetup};
+/// The socket type of [`open`] (one raw socket for CAN FD and classic frames).
+pub use socketcan::CanFdSocket;
+
 use super::{Bus, BusError, BusEvent};
-use hodo_can::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp};
-use socketcan::{CanAnyFrame, EmbeddedFrame, Frame as _, Socket as _, SocketOptions};
-use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
-use std::time::{Duration, SystemTime};
+use hodo_can::frame::{IfaceName, TimedFrame, Timestamp};
+use std::os::unix::net::UnixDatagram;
+use std::time::Duration;
 use tokio::io::unix::AsyncFd;
 use tokio::io::Interest;
 
@@ -42,7 +59,7 @@ pub const LINK_CHECK_UP: Duration = Duration::from_millis(100);
 struct Port {
     name: IfaceName,
     /// The socket (non-blocking), `None` after the interface disappeared.
-    sock: Option<AsyncFd<socketcan::CanFdSocket>>,
+    sock: Option<AsyncFd<CanFdSocket>>,
     /// Index the socket is bound to.
     ifindex: i32,
     /// Last reported state (false between a `Down` and the next `Up`).
@@ -55,7 +72,8 @@ impl std::fmt::Debug for Port {
     }
 }
 
-/// Events waiting to be delivered (at most one per port and kind).
+/// Events waiting to be delivered: at most a `Down` and an `Up` per port between two reads
+/// (two ports), with room to spare; one more is counted in [`SocketCanBus::events_dropped`].
 const PENDING: usize = 8;
 
 /// The SocketCAN bus.
@@ -63,78 +81,30 @@ const PENDING: usize = 8;
 pub struct SocketCanBus {
     ports: Vec<Port>,
     rcvbuf_bytes: usize,
-    /// An `AF_UNIX` datagram socket for the interface ioctls (`None` only without interfaces).
-    ctl: Option<OwnedFd>,
+    /// The socket for the interface queries (`None` only without interfaces).
+    ctl: Option<UnixDatagram>,
     /// When the interfaces are checked next (see the module doc).
     next_check: tokio::time::Instant,
-    pending: [Option<BusEvent>; PENDING],
+    pending: heapless::Deque<BusEvent, PENDING>,
     /// Frames received without a kernel timestamp (clock fallback used).
     pub untimestamped: u64,
     /// Received frames that could not be represented (never expected).
     pub unconvertible: u64,
     /// Interface checks done (link state polls).
     pub link_checks: u64,
+    /// Interface events not delivered because the pending queue was full (never expected).
+    pub events_dropped: u64,
 }
 
-/// Current time as a [`Timestamp`] (ns since the UNIX epoch).
-pub fn system_now() -> Timestamp {
-    to_ts(SystemTime::now())
+/// The setup of the bus's sockets.
+fn bus_setup(rcvbuf_bytes: usize) -> SocketSetup {
+    SocketSetup { rcvbuf_bytes: Some(rcvbuf_bytes), sndbuf_bytes: None, error_frames: true }
 }
 
-/// A kernel receive timestamp (or any [`SystemTime`]) as a [`Timestamp`]; 0 before the epoch.
-pub fn to_ts(t: SystemTime) -> Timestamp {
-    Timestamp(t.duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64))
-}
-
-/// A control socket for [`link_state`].
-pub fn ctl_socket() -> std::io::Result<OwnedFd> {
-    // SAFETY: plain syscall; on success we own the new descriptor.
-    let fd = unsafe { libc::socket(libc::AF_UNIX, libc::SOCK_DGRAM | libc::SOCK_CLOEXEC, 0) };
-    if fd < 0 {
-        return Err(std::io::Error::last_os_error());
-    }
-    // SAFETY: a fresh descriptor owned by nobody else.
-    Ok(unsafe { OwnedFd::from_raw_fd(fd) })
-}
-
-/// The interface's index and whether it is administratively up (`IFF_UP`), by name, with
-/// `SIOCGIFINDEX` / `SIOCGIFFLAGS` on `ctl`; `None` if there is no such interface (or the
-/// query fails). No allocation.
-pub fn link_state(ctl: &OwnedFd, name: &IfaceName) -> Option<(i32, bool)> {
-    // SAFETY: a zeroed ifreq is valid; the name (<= 15 bytes) is copied with its NUL kept;
-    // the ioctls only write inside the struct; the union fields read are the ones just set.
-    unsafe {
-        let mut ifr: libc::ifreq = std::mem::zeroed();
-        for (d, s) in ifr.ifr_name.iter_mut().zip(name.as_str().as_bytes().iter().take(libc::IFNAMSIZ - 1)) {
-            *d = *s as libc::c_char;
-        }
-        if libc::ioctl(ctl.as_raw_fd(), libc::SIOCGIFINDEX, &mut ifr) != 0 {
-            return None;
-        }
-        let index = ifr.ifr_ifru.ifru_ifindex;
-        if libc::ioctl(ctl.as_raw_fd(), libc::SIOCGIFFLAGS, &mut ifr) != 0 {
-            return None;
-        }
-        let flags = ifr.ifr_ifru.ifru_flags;
-        Some((index, flags & libc::IFF_UP as libc::c_short != 0))
-    }
-}
-
-/// Whether the interface exists and is administratively up.
-pub fn iface_is_up(name: &IfaceName) -> bool {
-    ctl_socket().ok().and_then(|c| link_state(&c, name)).is_some_and(|(_, up)| up)
-}
-
-fn open_socket(name: &IfaceName, rcvbuf: usize) -> std::io::Result<AsyncFd<socketcan::CanFdSocket>> {
-    let s = socketcan::CanFdSocket::open(name.as_str())?;
-    s.set_nonblocking(true)?;
-    s.set_recv_timestamp(true)?;
-    s.set_error_filter_accept_all()?;
-    let v = libc::c_int::try_from(rcvbuf).unwrap_or(libc::c_int::MAX);
-    // SO_RCVBUFFORCE (needs CAP_NET_ADMIN) first, then the capped SO_RCVBUF.
-    if s.set_socket_option_int(libc::SOL_SOCKET, libc::SO_RCVBUFFORCE, v).is_err() {
-        s.set_socket_option_int(libc::SOL_SOCKET, libc::SO_RCVBUF, v)?;
-    }
+fn open_socket(name: &IfaceName, rcvbuf: usize) -> std::io::Result<AsyncFd<CanFdSocket>> {
+    let s = open(name.as_str(), &bus_setup(rcvbuf))?;
+    // Not `AsyncFd::new` / `with_interest` (deprecated, unsound) nor socketcan's tokio socket
+    // (it waits for readable only, which misses the socket errors: module doc).
     // SAFETY: `s` owns its descriptor, which stays open and the same until the AsyncFd (which
     // owns `s`) is dropped; `as_raw_fd` always returns it.
     Ok(unsafe { AsyncFd::register_with_interest(s, Interest::READABLE | Interest::ERROR) }?)
@@ -143,35 +113,6 @@ fn open_socket(name: &IfaceName, rcvbuf: usize) -> std::io::Result<AsyncFd<socke
 /// How a socket error is handled.
 fn is_transient(e: &std::io::Error) -> bool {
     matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::Interrupted)
-}
-
-/// Our frame from a socketcan frame (`None` if it cannot be represented).
-pub fn from_socketcan(f: &CanAnyFrame) -> Option<Frame> {
-    let id = |ext: bool, raw: u32| if ext { CanId::extended(raw) } else { u16::try_from(raw).ok().and_then(CanId::standard) };
-    match f {
-        CanAnyFrame::Normal(d) => Frame::classic(id(d.is_extended(), d.raw_id())?, d.data()).ok(),
-        CanAnyFrame::Remote(r) => Frame::remote(id(r.is_extended(), r.raw_id())?, r.dlc() as u8).ok(),
-        CanAnyFrame::Error(e) => Frame::error(e.error_bits(), e.data()).ok(),
-        CanAnyFrame::Fd(d) => Frame::fd(id(d.is_extended(), d.raw_id())?, d.data(), FdFlags(d.flags().bits() & 0x3)).ok(),
-    }
-}
-
-/// Our data frame as a socketcan frame (the FD flags BRS and ESI carried over); `None` for
-/// remote and error frames, which the gateway and the simulator never send.
-pub fn to_socketcan(f: &Frame) -> Option<CanAnyFrame> {
-    if f.kind() != FrameKind::Data {
-        return None;
-    }
-    let id = match f.id() {
-        CanId::Standard(r) => socketcan::Id::Standard(socketcan::StandardId::new(r)?),
-        CanId::Extended(r) => socketcan::Id::Extended(socketcan::ExtendedId::new(r)?),
-    };
-    if f.is_fd() {
-        let flags = socketcan::id::FdFlags::from_bits_truncate(f.flags().0 & (FdFlags::BRS | FdFlags::ESI));
-        socketcan::CanFdFrame::with_flags(id, f.data(), flags).map(CanAnyFrame::Fd)
-    } else {
-        socketcan::CanDataFrame::new(id, f.data()).map(CanAnyFrame::Normal)
-    }
 }
 
 impl SocketCanBus {
@@ -196,31 +137,27 @@ impl SocketCanBus {
             return Err(BusError::Io { iface: ports[2].name, source: std::io::Error::other("at most two distinct interfaces") });
         }
         let next_check = tokio::time::Instant::now() + LINK_CHECK_UP;
-        Ok(Self { ports, rcvbuf_bytes, ctl, next_check, pending: [None; PENDING], untimestamped: 0, unconvertible: 0, link_checks: 0 })
+        Ok(Self { ports, rcvbuf_bytes, ctl, next_check, pending: heapless::Deque::new(), untimestamped: 0, unconvertible: 0, link_checks: 0, events_dropped: 0 })
     }
 
     fn push_event(&mut self, ev: BusEvent) {
-        if let Some(slot) = self.pending.iter_mut().find(|p| p.is_none()) {
-            *slot = Some(ev);
+        if self.pending.push_back(ev).is_err() {
+            self.events_dropped += 1;
         }
     }
 
     fn pop_event(&mut self) -> Option<BusEvent> {
-        let ev = self.pending[0].take()?;
-        self.pending.rotate_left(1);
-        Some(ev)
+        self.pending.pop_front()
     }
 
-    fn convert(&mut self, i: usize, f: CanAnyFrame, ts: Option<SystemTime>) -> Option<BusEvent> {
-        let time = match ts {
-            Some(t) => to_ts(t),
-            None => {
-                self.untimestamped += 1;
-                system_now()
-            }
-        };
-        match from_socketcan(&f) {
-            Some(frame) => Some(BusEvent::Frame(TimedFrame { time, iface: self.ports[i].name, frame })),
+    /// A frame read on port `i` as an event (counting the clock fallback and what cannot be
+    /// represented).
+    fn event(&mut self, i: usize, r: Received) -> Option<BusEvent> {
+        if !r.kernel_time {
+            self.untimestamped += 1;
+        }
+        match r.frame {
+            Some(frame) => Some(BusEvent::Frame(TimedFrame { time: r.time, iface: self.ports[i].name, frame })),
             None => {
                 self.unconvertible += 1;
                 None
@@ -295,10 +232,10 @@ impl SocketCanBus {
     fn read_now(&mut self, i: usize) -> Option<BusEvent> {
         let r = {
             let sock = self.ports[i].sock.as_ref()?;
-            sock.get_ref().read_frame_with_timestamps()
+            read(sock.get_ref())
         };
         match r {
-            Ok((f, ts)) => self.convert(i, f, ts.socket),
+            Ok(r) => self.event(i, r),
             Err(e) if is_transient(&e) => None,
             Err(e) => {
                 self.fail(i, &e);
@@ -309,13 +246,13 @@ impl SocketCanBus {
 }
 
 /// Wait until port `p`'s socket is readable or has an error; then read (non-blocking).
-async fn read_port(p: Option<&Port>) -> std::io::Result<(CanAnyFrame, socketcan::CanTimestamps)> {
+async fn read_port(p: Option<&Port>) -> std::io::Result<Received> {
     let Some(s) = p.and_then(|p| p.sock.as_ref()) else {
         return std::future::pending().await;
     };
     loop {
         let mut g = s.ready(Interest::READABLE | Interest::ERROR).await?;
-        match g.try_io(|inner| inner.get_ref().read_frame_with_timestamps()) {
+        match g.try_io(|inner| read(inner.get_ref())) {
             Ok(r) => return r,
             Err(_would_block) => continue,
         }
@@ -338,8 +275,8 @@ impl Bus for SocketCanBus {
                 }
             };
             match r {
-                Ok((f, ts)) => {
-                    if let Some(ev) = self.convert(i, f, ts.socket) {
+                Ok(r) => {
+                    if let Some(ev) = self.event(i, r) {
                         return ev;
                     }
                 }
@@ -369,12 +306,9 @@ impl Bus for SocketCanBus {
         let Some(s) = port.sock.as_ref().filter(|_| port.up) else {
             return Err(BusError::Down(tf.iface));
         };
-        let s = s.get_ref();
-        // Not representable (never for the gateway's own frames): nothing to send.
-        let Some(frame) = to_socketcan(&tf.frame) else { return Ok(()) };
-        let res = s.write_frame(&frame);
-        match res {
-            Ok(()) => Ok(()),
+        // A frame that cannot be sent (never one of the gateway's own): nothing written.
+        match write(s.get_ref(), &tf.frame) {
+            Ok(_) => Ok(()),
             Err(e) if matches!(e.raw_os_error(), Some(libc::ENETDOWN | libc::ENODEV | libc::ENXIO)) => {
                 self.fail(i, &e);
                 Err(BusError::Down(tf.iface))
@@ -394,20 +328,23 @@ impl Bus for SocketCanBus {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
 mod tests {
     use super::*;
 
     #[test]
-    fn link_state_reads_index_and_up_flag_of_loopback_and_none_for_a_missing_interface() {
-        let ctl = ctl_socket().expect("AF_UNIX socket");
-        let lo = IfaceName::new("lo").expect("name");
-        let sys_index: i32 = std::fs::read_to_string("/sys/class/net/lo/ifindex").expect("sysfs").trim().parse().expect("index");
-        assert_eq!(link_state(&ctl, &lo), Some((sys_index, true)));
-        assert!(iface_is_up(&lo));
-        let missing = IfaceName::new("nosuchif0").expect("name");
-        assert_eq!(link_state(&ctl, &missing), None);
-        assert!(!iface_is_up(&missing));
-        // the longest legal name (15 bytes) keeps its NUL terminator
-        assert_eq!(link_state(&ctl, &IfaceName::new("abcdefghijklmno").expect("name")), None);
+    fn a_full_event_queue_counts_the_events_it_cannot_hold_and_keeps_the_order() {
+        let mut bus = SocketCanBus::open(&[], 1 << 16).expect("no interfaces to open");
+        let (a, b) = (IfaceName::new("can0").expect("name"), IfaceName::new("can1").expect("name"));
+        bus.push_event(BusEvent::Down(a));
+        bus.push_event(BusEvent::Up(b));
+        for _ in 0..PENDING {
+            bus.push_event(BusEvent::Down(b));
+        }
+        assert_eq!(bus.events_dropped, 2);
+        assert_eq!(bus.pop_event(), Some(BusEvent::Down(a)));
+        assert_eq!(bus.pop_event(), Some(BusEvent::Up(b)));
+        let rest = std::iter::from_fn(|| bus.pop_event()).count();
+        assert_eq!(rest, PENDING - 2);
     }
 }
