@@ -1,7 +1,6 @@
-//! vcan-sim: the simulated rehabilitation robot of `crate` put on a bus.
-//!
-//! This crate is the IO side only: command line, real-time pacing on SocketCAN, candump log and
-//! truth CSV output. The plant, sensors, scenarios and frames are `crate` (sans-IO).
+//! The `vcan-sim` command line: the binary's I/O side together with [`crate::live`] (command
+//! line, candump log and truth CSV output; real-time pacing on SocketCAN in `live`). The plant,
+//! sensors, scenarios and frames are the sans-IO engine of this crate.
 //!
 //! - Offline (`--log FILE` and/or `--truth FILE.csv`, no `--iface`): as fast as possible; the log
 //!   carries the simulated bus times starting at `--start-time` (default 1700000000.000000), so
@@ -265,13 +264,22 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
     Ok(EXIT_OK)
 }
 
+/// The injected faults, then what the simulator's bounded buffers could not hold (each part
+/// only when it is not zero).
 fn fault_summary(s: &crate::SimStats) -> String {
-    if s.dropped + s.duplicated + s.late + s.stuck + s.corrupted + s.encoder_errors + s.overloads == 0 {
-        return String::new();
+    let mut out = String::new();
+    if s.dropped + s.duplicated + s.late + s.stuck + s.corrupted + s.encoder_errors + s.overloads > 0 {
+        out = format!(
+            "; faults: {} dropped, {} duplicated, {} late, {} stuck, {} corrupted, {} encoder errors, {} overloads",
+            s.dropped, s.duplicated, s.late, s.stuck, s.corrupted, s.encoder_errors, s.overloads
+        );
     }
-    format!(
-        "; faults: {} dropped, {} duplicated, {} late, {} stuck, {} corrupted, {} encoder errors, {} overloads",
-        s.dropped, s.duplicated, s.late, s.stuck, s.corrupted, s.encoder_errors, s.overloads
-    )
+    if s.frames_lost > 0 {
+        out.push_str(&format!("; {} frames lost (frame buffers full)", s.frames_lost));
+    }
+    if s.assist_early > 0 {
+        out.push_str(&format!("; {} assist commands applied early (command queue full)", s.assist_early));
+    }
+    out
 }
 

@@ -13,14 +13,15 @@ use super::sensors::{AccelParams, EncoderParams, HighPass, Stream, VibrationMode
 use super::{SimError, TruthSample};
 use crate::operator::{Operator, OperatorOutput, OperatorParams};
 use hodo_estimation::model::{ChainModel, JointVector, LinkParams, MAX_JOINTS};
-use core::f64::consts::{PI, TAU};
+use core::f64::consts::TAU;
+use inputs::Human;
+
+mod inputs;
 
 /// Sample period (s).
 pub const DT_S: f64 = 1e-3;
 /// Largest voltage the DBC accelerometer signals carry (V).
 pub const ACCEL_RAIL_V: f64 = 6.5534;
-/// Most simultaneous human pushes per joint.
-const MAX_PUSHES: usize = 4;
 
 /// Stream numbers of the seeded RNG (one independent stream per purpose).
 pub mod streams {
@@ -55,91 +56,6 @@ pub struct SensorSample {
     pub accel_overload: [[bool; 3]; MAX_JOINTS],
     /// Accelerometer input before the high-pass (proper acceleration + vibration, m/s²), for tests.
     pub accel_input_mps2: [[f64; 3]; MAX_JOINTS],
-}
-
-#[derive(Debug, Clone, Copy, Default)]
-struct Push {
-    active: bool,
-    t0: f64,
-    dur: f64,
-    amp: f64,
-    freq: f64,
-    phase: f64,
-}
-
-#[derive(Debug, Clone)]
-struct Human {
-    enabled: bool,
-    n: usize,
-    amplitude: [f64; MAX_JOINTS],
-    mean_interval: f64,
-    dur: [f64; 2],
-    fmax: f64,
-    next_onset: [f64; MAX_JOINTS],
-    pushes: [[Push; MAX_PUSHES]; MAX_JOINTS],
-    rng: Stream,
-}
-
-impl Human {
-    fn new(spec: &ScenarioSpec, n: usize, seed: u64) -> Self {
-        let h = &spec.human;
-        let mut rng = Stream::new(seed, streams::HUMAN);
-        let mut amplitude = [0.0; MAX_JOINTS];
-        for (i, a) in amplitude.iter_mut().enumerate().take(n) {
-            *a = h.amplitude_nm.get(i).copied().unwrap_or(0.0);
-        }
-        let mut next_onset = [f64::INFINITY; MAX_JOINTS];
-        if h.enabled {
-            for o in next_onset.iter_mut().take(n) {
-                // First push after a short settling time.
-                *o = 0.5 + h.mean_interval_s * -(1.0 - rng.uniform()).ln();
-            }
-        }
-        Self {
-            enabled: h.enabled,
-            n,
-            amplitude,
-            mean_interval: h.mean_interval_s,
-            dur: h.duration_s,
-            fmax: h.max_freq_hz,
-            next_onset,
-            pushes: [[Push::default(); MAX_PUSHES]; MAX_JOINTS],
-            rng,
-        }
-    }
-
-    /// Human joint torques at `t` (must be called with non-decreasing `t`).
-    fn torque(&mut self, t: f64) -> JointVector {
-        let mut tau = JointVector::zeros();
-        if !self.enabled {
-            return tau;
-        }
-        for j in 0..self.n {
-            while t >= self.next_onset[j] {
-                let t0 = self.next_onset[j];
-                let dur = self.rng.range(self.dur[0], self.dur[1]);
-                let amp = self.amplitude[j] * self.rng.range(0.3, 1.0) * if self.rng.uniform() < 0.5 { -1.0 } else { 1.0 };
-                let fc_max = (self.fmax - 2.0 / dur).max(0.0);
-                let freq = if self.rng.uniform() < 0.5 { 0.0 } else { self.rng.range(0.0, fc_max) };
-                let phase = self.rng.range(0.0, TAU);
-                if let Some(slot) = self.pushes[j].iter_mut().find(|p| !p.active) {
-                    *slot = Push { active: true, t0, dur, amp, freq, phase };
-                }
-                self.next_onset[j] = t0 + self.mean_interval * -(1.0 - self.rng.uniform()).ln();
-            }
-            for p in self.pushes[j].iter_mut().filter(|p| p.active) {
-                let s = t - p.t0;
-                if s >= p.dur {
-                    p.active = false;
-                    continue;
-                }
-                let env = (PI * s / p.dur).sin();
-                let carrier = if p.freq > 0.0 { (TAU * p.freq * s + p.phase).cos() } else { 1.0 };
-                tau[j] += p.amp * env * env * carrier;
-            }
-        }
-        tau
-    }
 }
 
 /// The numerical engine.
@@ -340,51 +256,6 @@ impl Engine {
         self.accel
     }
 
-    /// Desired trajectory `(q_d, q̇_d, q̈_d)` at `t`.
-    pub fn desired(&self, t: f64) -> (JointVector, JointVector, JointVector) {
-        let tr = &self.spec.trajectory;
-        let mut q = self.q0;
-        let mut dq = JointVector::zeros();
-        let mut ddq = JointVector::zeros();
-        let w = TAU / tr.lift_period_s;
-        for &j in &tr.lift_joints {
-            let i = j - 1;
-            let a = tr.lift_amplitude_rad / 2.0;
-            q[i] += a * (1.0 - (w * t).cos());
-            dq[i] = a * w * (w * t).sin();
-            ddq[i] = a * w * w * (w * t).cos();
-        }
-        (q, dq, ddq)
-    }
-
-    fn disturbance(&self, t: f64) -> JointVector {
-        let mut d = JointVector::zeros();
-        for s in &self.spec.disturbance.sines {
-            d[s.joint - 1] += s.amplitude_radps2 * (TAU * s.freq_hz * t + s.phase_rad).sin();
-        }
-        for c in &self.spec.disturbance.chirps {
-            let k = (c.f1_hz - c.f0_hz) / c.sweep_s;
-            let phase = if t <= c.sweep_s {
-                c.f0_hz * t + 0.5 * k * t * t
-            } else {
-                c.f0_hz * c.sweep_s + 0.5 * k * c.sweep_s * c.sweep_s + c.f1_hz * (t - c.sweep_s)
-            };
-            d[c.joint - 1] += c.amplitude_radps2 * (TAU * phase).sin();
-        }
-        d
-    }
-
-    fn force(&self, t: f64) -> [f64; 2] {
-        let f = &self.spec.force;
-        let w = TAU * f.freq_hz * t;
-        let mut out = [f.fx_amplitude_n * w.cos(), f.fy_amplitude_n * w.sin()];
-        if self.operator.is_some() {
-            out[0] += self.operator_out.force_n[0];
-            out[1] += self.operator_out.force_n[1];
-        }
-        out
-    }
-
     /// The operator's output of the last sample (`None` without an operator).
     pub fn operator_output(&self) -> Option<OperatorOutput> {
         self.operator.map(|_| self.operator_out)
@@ -401,18 +272,6 @@ impl Engine {
             p[1] += l * u.y;
         }
         p
-    }
-
-    /// External inputs at `t` (advances the human generator; call with non-decreasing `t`).
-    fn inputs(&mut self, t: f64) -> PlantInputs {
-        self.plant.dynamics.payload_kg = self.spec.load.mass_kg(t);
-        let mut tau_ext = self.human.torque(t);
-        let f = self.force(t);
-        if f[0] != 0.0 || f[1] != 0.0 {
-            let j = self.plant.dynamics.jacobian(&self.plant.dynamics.trig(&self.state.q));
-            tau_ext += j.transpose() * nalgebra::Vector2::new(f[0], f[1]);
-        }
-        PlantInputs { motor_torque_nm: JointVector::zeros(), tau_ext_nm: tau_ext, disturbance_radps2: self.disturbance(t) }
     }
 
     /// Take sample `k` at `t_k` and integrate to `t_{k+1}` (with the current assist command
