@@ -4,6 +4,7 @@
 //! thread CPU time) for an in-memory log and for a log file written as `vcan-sim --log` does.
 //!
 //! `cargo bench -p vcan-sim --bench sim -- --quick`
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 use criterion::{criterion_group, criterion_main, Criterion};
 use vcan_sim::engine::Engine;
 use vcan_sim::{Scenario, Simulator};

@@ -58,7 +58,6 @@ pub mod cli;
 mod codec;
 pub mod engine;
 mod faults;
-pub mod live;
 pub mod operator;
 pub mod plant;
 pub mod scenario;
@@ -376,10 +375,8 @@ impl Simulator {
         let (lat, spacing, jitter) = (spec.sensors.latency_us, spec.sensors.frame_spacing_us, spec.sensors.jitter_us);
         let faults = spec.faults.clone();
         let iface = self.options.sensor_iface;
-        let mut index = 0usize;
         for slot in 0..(3 * n) {
-            let offset_us = lat + index as f64 * spacing + if jitter > 0.0 { self.timing.range(0.0, jitter) } else { 0.0 };
-            index += 1;
+            let offset_us = lat + slot as f64 * spacing + if jitter > 0.0 { self.timing.range(0.0, jitter) } else { 0.0 };
             let time = Timestamp::from_nanos(t_k.as_nanos() + (offset_us * 1e3) as u64);
             self.stats.sensor_frames += 1;
             // Value faults first (stuck, encoder error, overload), then the frame is built.

@@ -1,5 +1,6 @@
 //! Integration tests of the built `vcan-sim` binary: exit codes and messages, reproducible logs,
 //! the truth CSV, and logs that decode (through the project's codec) to the truth.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 use hodo_can::candump::LogReader;
 use hodo_can::dbc::Database;
 use std::path::Path;

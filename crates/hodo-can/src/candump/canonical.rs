@@ -3,7 +3,7 @@
 //! the general parser gives the same frame (tested below on every fixture line and on random
 //! mutations).
 
-use super::parse::HEX_VAL;
+use super::HEX_VAL;
 use crate::frame::{CanId, FdFlags, Frame, IfaceName, TimedFrame, Timestamp, MAX_DATA_LEN};
 
 /// The fast path of [`super::parse_bytes`]: only the canonical `candump -l` shape,

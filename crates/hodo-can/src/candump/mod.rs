@@ -69,3 +69,20 @@ pub enum ReadError {
     #[error(transparent)]
     Malformed(#[from] LogError),
 }
+
+/// Hex digit value by byte, 0xFF for a non-hex byte.
+pub(crate) static HEX_VAL: [u8; 256] = {
+    let mut t = [0xFFu8; 256];
+    let mut i = 0;
+    while i < 10 {
+        t[b'0' as usize + i] = i as u8;
+        i += 1;
+    }
+    let mut i = 0;
+    while i < 6 {
+        t[b'a' as usize + i] = 10 + i as u8;
+        t[b'A' as usize + i] = 10 + i as u8;
+        i += 1;
+    }
+    t
+};

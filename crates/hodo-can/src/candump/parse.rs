@@ -2,7 +2,7 @@
 //! naming the line (the canonical shape goes through [`super::canonical`] first).
 
 use super::canonical::parse_canonical;
-use super::{LogError, CAN_ERR_FLAG};
+use super::{LogError, CAN_ERR_FLAG, HEX_VAL};
 use crate::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp, FD_LENGTHS, MAX_DATA_LEN};
 
 /// Parse one candump log line. `Ok(None)` for a blank line. `line_no` is used in errors.
@@ -23,23 +23,6 @@ fn excerpt(b: &[u8]) -> String {
 pub(super) fn err(line: u64, what: String) -> LogError {
     LogError { line, what }
 }
-
-/// Hex digit value by byte, 0xFF for a non-hex byte.
-pub(super) static HEX_VAL: [u8; 256] = {
-    let mut t = [0xFFu8; 256];
-    let mut i = 0;
-    while i < 10 {
-        t[b'0' as usize + i] = i as u8;
-        i += 1;
-    }
-    let mut i = 0;
-    while i < 6 {
-        t[b'a' as usize + i] = 10 + i as u8;
-        t[b'A' as usize + i] = 10 + i as u8;
-        i += 1;
-    }
-    t
-};
 
 #[inline]
 fn hex_val(c: u8) -> Option<u8> {

@@ -1,4 +1,4 @@
-//! The `vcan-sim` command line: the binary's I/O side together with [`crate::live`] (command
+//! The `vcan-sim` command line: the binary's I/O side together with [`live`] (command
 //! line, candump log and truth CSV output; real-time pacing on SocketCAN in `live`). The plant,
 //! sensors, scenarios and frames are the sans-IO engine of this crate.
 //!
@@ -9,6 +9,8 @@
 //!   deadlines with `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)` (no drift); frames and
 //!   counters are the same as offline, only the pacing changes. At exit it reports the achieved
 //!   rate and the late cycles (woken more than half a period after the deadline).
+
+pub mod live;
 
 use anyhow::Context as _;
 use clap::Parser;
@@ -254,7 +256,7 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
             );
         }
         name => {
-            let report = crate::live::run(&mut sim, name.as_deref(), args, samples, log.as_deref_mut().map(|w| w as &mut dyn Write), truth.as_deref_mut().map(|w| w as &mut dyn Write))?;
+            let report = live::run(&mut sim, name.as_deref(), args, samples, log.as_deref_mut().map(|w| w as &mut dyn Write), truth.as_deref_mut().map(|w| w as &mut dyn Write))?;
             eprintln!("vcan-sim: {report}{}", fault_summary(&sim.stats()));
         }
     }

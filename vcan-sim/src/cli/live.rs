@@ -1,7 +1,7 @@
 //! Real-time output on SocketCAN: absolute-deadline pacing and assist input. Sockets, frame
 //! conversion and receive times are the gateway's SocketCAN adapter (`hodo_bus::socketcan`).
 
-use crate::cli::{Args, Failure, EXIT_IO};
+use super::{Args, Failure, EXIT_IO};
 use crate::{Simulator, TruthSample};
 use hodo_bus::socketcan::{self, system_now, CanFdSocket, SocketSetup};
 use hodo_can::frame::{FrameKind, IfaceName, TimedFrame, Timestamp};
