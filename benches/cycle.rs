@@ -24,9 +24,21 @@ fn inputs(p: &EstimatorParams, n: usize) -> Vec<CycleInput> {
                 let q = -0.4 + 0.3 * (3.1 * t + i as f64).sin();
                 let tau = 3.0 * (2.0 * t).cos();
                 input.joints[i] = JointInput {
-                    motor: Some(EncoderSample { count: jp.motor_encoder.count_for_angle(q + tau / jp.stiffness_nm_per_rad), error: false }),
-                    link: Some(EncoderSample { count: jp.link_encoder.count_for_angle(q), error: false }),
-                    accel: Some(AccelSample { volts: [0.05 * (20.0 * t).sin(), 0.4, 0.01], overload: false, fault: false }),
+                    motor: Some(EncoderSample {
+                        count: jp
+                            .motor_encoder
+                            .count_for_angle(q + tau / jp.stiffness_nm_per_rad),
+                        error: false,
+                    }),
+                    link: Some(EncoderSample {
+                        count: jp.link_encoder.count_for_angle(q),
+                        error: false,
+                    }),
+                    accel: Some(AccelSample {
+                        volts: [0.05 * (20.0 * t).sin(), 0.4, 0.01],
+                        overload: false,
+                        fault: false,
+                    }),
                 };
             }
             input
@@ -52,7 +64,6 @@ fn bench_cycle(c: &mut Criterion) {
     });
 }
 
-
 fn cpu_time_figure(_c: &mut Criterion) {
     let p = EstimatorParams::rehab_default();
     let data = inputs(&p, 4096);
@@ -66,7 +77,10 @@ fn cpu_time_figure(_c: &mut Criterion) {
         black_box(st.step(&p, black_box(&data[k & 4095])));
     }
     let dt = thread_cpu_s() - t0;
-    println!("estimator_cycle_3joint: {:.3} µs CPU time per cycle over {cycles} cycles (target ≤ 2 µs)", dt / cycles as f64 * 1e6);
+    println!(
+        "estimator_cycle_3joint: {:.3} µs CPU time per cycle over {cycles} cycles (target ≤ 2 µs)",
+        dt / cycles as f64 * 1e6
+    );
 }
 
 criterion_group!(benches, bench_cycle, cpu_time_figure);

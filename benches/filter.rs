@@ -33,7 +33,9 @@ fn bench_filtfilt(c: &mut Criterion) {
     let x: Vec<f64> = (0..10_000).map(|i| (i as f64 * 0.01).sin()).collect();
     let mut g = c.benchmark_group("sosfiltfilt");
     g.throughput(Throughput::Elements(x.len() as u64));
-    g.bench_function("order5_10k_samples", |b| b.iter(|| black_box(sosfiltfilt(&coeffs, black_box(&x)))));
+    g.bench_function("order5_10k_samples", |b| {
+        b.iter(|| black_box(sosfiltfilt(&coeffs, black_box(&x))))
+    });
     g.finish();
 }
 

@@ -15,13 +15,13 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use hodo_can::candump::{write_line, LogReader};
 #[path = "../tests/support/testkit.rs"]
 mod testkit;
-use testkit::default_validated;
-use hodo_core::{Gateway, GatewayParams};
 use hodo_can::frame::TimedFrame;
-use hodo_gateway::runtime::replay::{replay, ReplayOptions};
 use hodo_core::drive::{feed_frame, flush_cycles};
-use vcan_sim::{Scenario, Simulator};
+use hodo_core::{Gateway, GatewayParams};
+use hodo_gateway::runtime::replay::{replay, ReplayOptions};
 use std::hint::black_box;
+use testkit::default_validated;
+use vcan_sim::{Scenario, Simulator};
 
 #[path = "support/cpu_time.rs"]
 mod cpu_time;
@@ -41,7 +41,6 @@ fn sim_log(samples: usize) -> (Vec<u8>, u64) {
     }
     (log, frames.len() as u64)
 }
-
 
 /// Best-of-`runs` thread CPU seconds of `f`.
 fn best_cpu(runs: usize, mut f: impl FnMut()) -> f64 {
@@ -89,9 +88,11 @@ fn bench(c: &mut Criterion) {
             black_box(&f);
         }
     });
-    let core = best_cpu(runs, || core_only(&params, black_box(&frames), |o| {
-        black_box(o);
-    }));
+    let core = best_cpu(runs, || {
+        core_only(&params, black_box(&frames), |o| {
+            black_box(o);
+        })
+    });
     let write = best_cpu(runs, || {
         text.clear();
         for o in &outputs {
@@ -102,7 +103,17 @@ fn bench(c: &mut Criterion) {
     let mut sum = None;
     let full = best_cpu(runs, || {
         let mut gw = Gateway::new(&params);
-        sum = Some(replay(&mut gw, &log[..], "bench.log", &mut std::io::sink(), ReplayOptions::default(), |_| {}).expect("replay"));
+        sum = Some(
+            replay(
+                &mut gw,
+                &log[..],
+                "bench.log",
+                &mut std::io::sink(),
+                ReplayOptions::default(),
+                |_| {},
+            )
+            .expect("replay"),
+        );
     });
     let sum = sum.expect("ran");
     let per = |s: f64| s / n as f64 * 1e9;
@@ -130,13 +141,25 @@ fn bench(c: &mut Criterion) {
             }
         })
     });
-    g.bench_function("core_only", |b| b.iter(|| core_only(&params, black_box(&frames), |o| {
-        black_box(o);
-    })));
+    g.bench_function("core_only", |b| {
+        b.iter(|| {
+            core_only(&params, black_box(&frames), |o| {
+                black_box(o);
+            })
+        })
+    });
     g.bench_function("case2_20s_to_sink", |b| {
         b.iter(|| {
             let mut gw = Gateway::new(&params);
-            replay(&mut gw, &log[..], "bench.log", &mut std::io::sink(), ReplayOptions::default(), |_| {}).expect("replay")
+            replay(
+                &mut gw,
+                &log[..],
+                "bench.log",
+                &mut std::io::sink(),
+                ReplayOptions::default(),
+                |_| {},
+            )
+            .expect("replay")
         })
     });
     g.finish();

@@ -3,8 +3,8 @@
 //! counts, encoder glitches), with the shared counting `#[global_allocator]` of `tests/support/counting_alloc.rs`.
 
 use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, EstimatorState};
-use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample, JointInput};
 use hodo_estimation::sensors::VelocityFilter;
+use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample, JointInput};
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -16,19 +16,58 @@ fn inputs(p: &EstimatorParams, k: usize) -> CycleInput {
         let jp = &p.joint[i];
         let q = 0.3 * (6.0 * t + i as f64).sin();
         let tau = 2.0 * (3.0 * t).cos();
-        let link = Some(EncoderSample { count: jp.link_encoder.count_for_angle(q), error: false });
-        let motor = Some(EncoderSample { count: jp.motor_encoder.count_for_angle(q + tau / jp.stiffness_nm_per_rad), error: false });
-        let accel = Some(AccelSample { volts: [0.1 * (20.0 * t).sin(), 0.5, 0.0], overload: false, fault: false });
+        let link = Some(EncoderSample {
+            count: jp.link_encoder.count_for_angle(q),
+            error: false,
+        });
+        let motor = Some(EncoderSample {
+            count: jp
+                .motor_encoder
+                .count_for_angle(q + tau / jp.stiffness_nm_per_rad),
+            error: false,
+        });
+        let accel = Some(AccelSample {
+            volts: [0.1 * (20.0 * t).sin(), 0.5, 0.0],
+            overload: false,
+            fault: false,
+        });
         let mut j = JointInput { motor, link, accel };
         // Sprinkle every kind of bad input.
         match (k / 37 + i) % 11 {
             1 => j.link = j.link.map(|e| EncoderSample { error: true, ..e }),
             2 => j.motor = None,
-            3 => j.accel = Some(AccelSample { volts: [f64::NAN, 0.0, 0.0], overload: false, fault: false }),
-            4 => j.accel = Some(AccelSample { volts: [f64::INFINITY, 0.0, 0.0], overload: false, fault: false }),
-            5 => j.link = Some(EncoderSample { count: u32::MAX, error: false }),
-            6 => j.accel = j.accel.map(|a| AccelSample { overload: true, ..a }),
-            7 if k % 5 == 0 => j.link = Some(EncoderSample { count: (jp.link_encoder.count_for_angle(q) + 50_000) % 262_144, error: false }),
+            3 => {
+                j.accel = Some(AccelSample {
+                    volts: [f64::NAN, 0.0, 0.0],
+                    overload: false,
+                    fault: false,
+                })
+            }
+            4 => {
+                j.accel = Some(AccelSample {
+                    volts: [f64::INFINITY, 0.0, 0.0],
+                    overload: false,
+                    fault: false,
+                })
+            }
+            5 => {
+                j.link = Some(EncoderSample {
+                    count: u32::MAX,
+                    error: false,
+                })
+            }
+            6 => {
+                j.accel = j.accel.map(|a| AccelSample {
+                    overload: true,
+                    ..a
+                })
+            }
+            7 if k % 5 == 0 => {
+                j.link = Some(EncoderSample {
+                    count: (jp.link_encoder.count_for_angle(q) + 50_000) % 262_144,
+                    error: false,
+                })
+            }
             _ => {}
         }
         input.joints[i] = j;
@@ -60,7 +99,11 @@ fn step_never_allocates() {
     cfg.accelerometer.gravity_compensation = true;
     let variant = EstimatorParams::from_config(&cfg).unwrap();
     let single = EstimatorParams::single_joint_sec4();
-    for (name, p) in [("rehab", &rehab), ("butterworth velocity + gravity compensation", &variant), ("single joint", &single)] {
+    for (name, p) in [
+        ("rehab", &rehab),
+        ("butterworth velocity + gravity compensation", &variant),
+        ("single joint", &single),
+    ] {
         let (n, acc) = count_allocs(p, 20_000);
         println!("{name}: {n} allocations in 20000 cycles (checksum {acc:.3})");
         assert_eq!(n, 0, "{name}: step allocated");

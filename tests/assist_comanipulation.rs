@@ -13,9 +13,12 @@
 mod force_common;
 
 use force_common::{mass_exponential, quantise, Friction, Plant};
-use vcan_sim::operator::{Operator, OperatorParams};
-use hodo_estimation::force::{AssistParams, AssistState, AssistTorques, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState};
+use hodo_estimation::force::{
+    AssistParams, AssistState, AssistTorques, NumDiff, NumDiffParams, RobustInput, RobustParams,
+    RobustState,
+};
 use hodo_estimation::model::{ChainModel, JointVector};
+use vcan_sim::operator::{Operator, OperatorParams};
 
 const DT: f64 = 1e-4;
 const SECS: f64 = 8.0;
@@ -44,7 +47,11 @@ fn run(mode: Mode) -> Outcome {
     let mut assist = AssistState::new();
     let mut diff = NumDiff::new();
     let mut human = Operator::new();
-    let q0 = JointVector::new(std::f64::consts::FRAC_PI_4, -std::f64::consts::FRAC_PI_4, 0.0);
+    let q0 = JointVector::new(
+        std::f64::consts::FRAC_PI_4,
+        -std::f64::consts::FRAC_PI_4,
+        0.0,
+    );
     let mut plant = Plant::new(ChainModel::arm_2link_paper2(), q0);
     plant.friction = Some(Friction::paper());
     let steps = (SECS / DT).round() as usize;
@@ -78,7 +85,16 @@ fn run(mode: Mode) -> Outcome {
                     est = RobustState::new(&rp);
                 }
                 let out = est.step(&rp, &RobustInput { q, dq, ddq }, plan.hold_estimate());
-                let cmd = assist.command(&ap, &plan, &AssistTorques { valid: out.valid, tau_lin_nm: out.tau_lin_nm, control_nm: out.control_torque_nm, estimate_nm: out.estimate_torque_nm });
+                let cmd = assist.command(
+                    &ap,
+                    &plan,
+                    &AssistTorques {
+                        valid: out.valid,
+                        tau_lin_nm: out.tau_lin_nm,
+                        control_nm: out.control_torque_nm,
+                        estimate_nm: out.estimate_torque_nm,
+                    },
+                );
                 if cmd.active {
                     active += 1;
                 }
@@ -94,7 +110,13 @@ fn run(mode: Mode) -> Outcome {
     }
     let final_error_m = err_tail.iter().sum::<f64>() / err_tail.len() as f64;
     let peak_error_late_m = err_tail.iter().cloned().fold(0.0, f64::max);
-    Outcome { final_error_m, last_saturated_s: last_sat, peak_error_late_m, mean_abs_force_n: abs_force / steps as f64, assist_active_fraction: active as f64 / steps as f64 }
+    Outcome {
+        final_error_m,
+        last_saturated_s: last_sat,
+        peak_error_late_m,
+        mean_abs_force_n: abs_force / steps as f64,
+        assist_active_fraction: active as f64 / steps as f64,
+    }
 }
 
 #[test]
@@ -102,7 +124,11 @@ fn assistance_reaches_the_set_point_more_accurately_and_desaturates_sooner() {
     let h = run(Mode::Human);
     let hl = run(Mode::HumanAndLinks);
     let a = run(Mode::Assist);
-    for (name, o) in [("human", &h), ("human + links compensation", &hl), ("estimation + amplification", &a)] {
+    for (name, o) in [
+        ("human", &h),
+        ("human + links compensation", &hl),
+        ("estimation + amplification", &a),
+    ] {
         println!(
             "{name:28}: final |x − x_d| = {:.2} mm (max over last 0.5 s {:.2} mm), human force saturated until t = {:.3} s, mean |F_H| = {:.1} N, assist active {:.0} %",
             o.final_error_m * 1e3,
@@ -116,7 +142,16 @@ fn assistance_reaches_the_set_point_more_accurately_and_desaturates_sooner() {
     // Without assistance friction leaves a steady-state error (Fig. 13).
     assert!(h.final_error_m > 2e-3 && hl.final_error_m > 2e-3);
     // With assistance the set point is approached much more accurately.
-    assert!(a.final_error_m < 0.5 * h.final_error_m.min(hl.final_error_m), "{} vs {}", a.final_error_m, h.final_error_m);
+    assert!(
+        a.final_error_m < 0.5 * h.final_error_m.min(hl.final_error_m),
+        "{} vs {}",
+        a.final_error_m,
+        h.final_error_m
+    );
     // The human force leaves saturation sooner (Fig. 14).
-    assert!(h.last_saturated_s > 0.0 && a.last_saturated_s < h.last_saturated_s && a.last_saturated_s < hl.last_saturated_s);
+    assert!(
+        h.last_saturated_s > 0.0
+            && a.last_saturated_s < h.last_saturated_s
+            && a.last_saturated_s < hl.last_saturated_s
+    );
 }

@@ -34,7 +34,10 @@ fn malformed(line: &str, line_no: u64, needle: &str) {
             assert_eq!(e.line, line_no);
             let msg = e.to_string();
             assert!(msg.starts_with(&format!("line {line_no}: ")), "{msg}");
-            assert!(msg.contains(needle), "`{line}`: expected `{needle}` in `{msg}`");
+            assert!(
+                msg.contains(needle),
+                "`{line}`: expected `{needle}` in `{msg}`"
+            );
         }
         Ok(f) => panic!("`{line}` should be malformed, got {f:?}"),
     }
@@ -42,7 +45,10 @@ fn malformed(line: &str, line_no: u64, needle: &str) {
 
 #[test]
 fn classic_standard() {
-    let f = round_trip("(1436509052.249713) can0 123#DEADBEEF", "(1436509052.249713) can0 123#DEADBEEF");
+    let f = round_trip(
+        "(1436509052.249713) can0 123#DEADBEEF",
+        "(1436509052.249713) can0 123#DEADBEEF",
+    );
     assert_eq!(f.time, Timestamp(1_436_509_052_249_713_000));
     assert_eq!(f.iface.as_str(), "can0");
     assert_eq!(f.frame.id(), CanId::Standard(0x123));
@@ -50,27 +56,48 @@ fn classic_standard() {
     assert!(!f.frame.is_fd());
     assert_eq!(f.frame.data(), &[0xDE, 0xAD, 0xBE, 0xEF]);
     // Lower-case hex is accepted, written upper-case; empty payload.
-    round_trip("(1.000001) vcan1 7ff#0a0b", "(0000000001.000001) vcan1 7FF#0A0B");
-    let e = round_trip("(0000000001.000000) can0 000#", "(0000000001.000000) can0 000#");
+    round_trip(
+        "(1.000001) vcan1 7ff#0a0b",
+        "(0000000001.000001) vcan1 7FF#0A0B",
+    );
+    let e = round_trip(
+        "(0000000001.000000) can0 000#",
+        "(0000000001.000000) can0 000#",
+    );
     assert!(e.frame.is_empty());
     // `cansend`-style dots between bytes.
-    assert_eq!(parse("(1.0) can0 123#11.22.33").frame.data(), &[0x11, 0x22, 0x33]);
+    assert_eq!(
+        parse("(1.0) can0 123#11.22.33").frame.data(),
+        &[0x11, 0x22, 0x33]
+    );
 }
 
 #[test]
 fn classic_extended() {
-    let f = round_trip("(1436509052.249713) can0 18FF0001#0102030405060708", "(1436509052.249713) can0 18FF0001#0102030405060708");
+    let f = round_trip(
+        "(1436509052.249713) can0 18FF0001#0102030405060708",
+        "(1436509052.249713) can0 18FF0001#0102030405060708",
+    );
     assert_eq!(f.frame.id(), CanId::Extended(0x18FF_0001));
     // Extended 0x123 is not standard 0x123.
-    let g = round_trip("(1.000000) can0 00000123#01", "(0000000001.000000) can0 00000123#01");
+    let g = round_trip(
+        "(1.000000) can0 00000123#01",
+        "(0000000001.000000) can0 00000123#01",
+    );
     assert_eq!(g.frame.id(), CanId::Extended(0x123));
     assert_ne!(g.frame.id(), parse("(1.0) can0 123#01").frame.id());
 }
 
 #[test]
 fn timestamps_with_6_and_9_decimals() {
-    assert_eq!(parse("(1436509052.249713) can0 123#").time, Timestamp(1_436_509_052_249_713_000));
-    assert_eq!(parse("(1436509052.249713123) can0 123#").time, Timestamp(1_436_509_052_249_713_123));
+    assert_eq!(
+        parse("(1436509052.249713) can0 123#").time,
+        Timestamp(1_436_509_052_249_713_000)
+    );
+    assert_eq!(
+        parse("(1436509052.249713123) can0 123#").time,
+        Timestamp(1_436_509_052_249_713_123)
+    );
     assert_eq!(parse("(0.5) can0 123#").time, Timestamp(500_000_000));
     // Written with 6 decimals (truncated, as a kernel timeval), 10-digit seconds as candump -l.
     let f = parse("(12.345678999) can0 123#");
@@ -83,19 +110,34 @@ fn remote_frames() {
     assert_eq!(r.frame.kind(), FrameKind::Remote);
     assert_eq!(r.frame.len(), 0);
     let r4 = round_trip("(1.000000) can0 123#R4", "(0000000001.000000) can0 123#R4");
-    assert_eq!((r4.frame.kind(), r4.frame.len(), r4.frame.data().len()), (FrameKind::Remote, 4, 0));
-    let r8 = round_trip("(1.000000) can0 12345678#R8_C", "(0000000001.000000) can0 12345678#R8_C");
+    assert_eq!(
+        (r4.frame.kind(), r4.frame.len(), r4.frame.data().len()),
+        (FrameKind::Remote, 4, 0)
+    );
+    let r8 = round_trip(
+        "(1.000000) can0 12345678#R8_C",
+        "(0000000001.000000) can0 12345678#R8_C",
+    );
     assert_eq!((r8.frame.len(), r8.frame.raw_dlc()), (8, Some(0xC)));
     // `R0` means length 0 and is written as plain `R`.
-    assert_eq!(write(&parse("(1.0) can0 123#R0")), "(0000000001.000000) can0 123#R\n");
+    assert_eq!(
+        write(&parse("(1.0) can0 123#R0")),
+        "(0000000001.000000) can0 123#R\n"
+    );
 }
 
 #[test]
 fn raw_dlc_suffix() {
-    let f = round_trip("(1.000000) can0 123#1122334455667788_B", "(0000000001.000000) can0 123#1122334455667788_B");
+    let f = round_trip(
+        "(1.000000) can0 123#1122334455667788_B",
+        "(0000000001.000000) can0 123#1122334455667788_B",
+    );
     assert_eq!(f.frame.raw_dlc(), Some(0xB));
     assert_eq!(f.frame.len(), 8);
-    round_trip("(1.000000) can0 123#1122334455667788_f", "(0000000001.000000) can0 123#1122334455667788_F");
+    round_trip(
+        "(1.000000) can0 123#1122334455667788_f",
+        "(0000000001.000000) can0 123#1122334455667788_F",
+    );
 }
 
 #[test]
@@ -117,18 +159,27 @@ fn can_fd_with_every_flags_nibble() {
         assert!(f.frame.flags().brs());
     }
     // Extended FD.
-    let e = round_trip("(1.000000) can0 18FF0001##5000102030405060708090A0B", "(0000000001.000000) can0 18FF0001##5000102030405060708090A0B");
+    let e = round_trip(
+        "(1.000000) can0 18FF0001##5000102030405060708090A0B",
+        "(0000000001.000000) can0 18FF0001##5000102030405060708090A0B",
+    );
     assert_eq!(e.frame.id(), CanId::Extended(0x18FF_0001));
     assert_eq!(e.frame.len(), 12);
 }
 
 #[test]
 fn error_frames() {
-    let f = round_trip("(1.000000) can0 20000004#0004000000000000", "(0000000001.000000) can0 20000004#0004000000000000");
+    let f = round_trip(
+        "(1.000000) can0 20000004#0004000000000000",
+        "(0000000001.000000) can0 20000004#0004000000000000",
+    );
     assert_eq!(f.frame.kind(), FrameKind::Error);
     assert_eq!(f.frame.id().raw(), 0x4);
     assert_eq!(f.frame.data(), &[0, 4, 0, 0, 0, 0, 0, 0]);
-    round_trip("(1.000000) can0 20000100#", "(0000000001.000000) can0 20000100#");
+    round_trip(
+        "(1.000000) can0 20000100#",
+        "(0000000001.000000) can0 20000100#",
+    );
 }
 
 #[test]
@@ -152,7 +203,11 @@ fn malformed_lines_name_line_and_fault() {
     malformed("(1436509052.2497131234) can0 123#00", 7, "bad timestamp"); // 10 decimals
     malformed("(1436509052) can0 123#00", 2, "bad timestamp");
     malformed("(99999999999999999999.0) can0 123#00", 2, "bad timestamp"); // overflow
-    malformed("(1.0) a_very_long_interface_name 123#00", 3, "bad interface");
+    malformed(
+        "(1.0) a_very_long_interface_name 123#00",
+        3,
+        "bad interface",
+    );
     malformed("(1.0) can0", 4, "missing frame");
     malformed("(1.0)", 4, "missing interface");
     malformed("(1.0) can0 12#00", 5, "bad id");
@@ -164,8 +219,16 @@ fn malformed_lines_name_line_and_fault() {
     malformed("(1.0) can0 123#123", 8, "odd number of hex digits");
     malformed("(1.0) can0 123#1G", 8, "bad hex digit");
     malformed("(1.0) can0 123#112233445566778899", 9, "too long");
-    malformed("(1.0) can0 123##1112233445566778899", 10, "bad CAN FD length");
-    malformed(&format!("(1.0) can0 123##1{}", "00".repeat(65)), 10, "too long");
+    malformed(
+        "(1.0) can0 123##1112233445566778899",
+        10,
+        "bad CAN FD length",
+    );
+    malformed(
+        &format!("(1.0) can0 123##1{}", "00".repeat(65)),
+        10,
+        "too long",
+    );
     malformed("(1.0) can0 123##", 10, "missing flags");
     malformed("(1.0) can0 123##G00", 10, "bad CAN FD flags");
     malformed("(1.0) can0 123#112233_B", 11, "bad raw DLC");
@@ -176,7 +239,11 @@ fn malformed_lines_name_line_and_fault() {
     malformed("(1.0) can0 123#RX1", 12, "bad remote frame");
     malformed("(1.0) can0 123#00 X", 13, "trailing text");
     malformed("(1.0) can0 123#00 R junk", 13, "trailing text");
-    malformed("(1.0) can0 20000004##100", 14, "error frame cannot be CAN FD");
+    malformed(
+        "(1.0) can0 20000004##100",
+        14,
+        "error frame cannot be CAN FD",
+    );
 }
 
 #[test]
@@ -211,7 +278,9 @@ fn reader_rejects_overlong_lines_and_continues() {
     assert_eq!((r.skipped, r.line_no), (1, 2));
     let mut r = LogReader::new(log.as_bytes(), false);
     match r.next() {
-        Some(Err(ReadError::Malformed(e))) => assert!(e.to_string().contains("line 1: line too long"), "{e}"),
+        Some(Err(ReadError::Malformed(e))) => {
+            assert!(e.to_string().contains("line 1: line too long"), "{e}")
+        }
         other => panic!("{other:?}"),
     }
 }
@@ -230,13 +299,25 @@ fn random_frames_round_trip() {
         rng.fill(&mut data[..]);
         let frame = match rng.random_range(0..5u8) {
             0 => Frame::classic(id, &data[..rng.random_range(0..=8usize)]),
-            1 => Frame::fd(id, &data[..usize::from(hodo_can::frame::FD_LENGTHS[rng.random_range(0..16usize)])], FdFlags(rng.random_range(0..16u8))),
+            1 => Frame::fd(
+                id,
+                &data[..usize::from(hodo_can::frame::FD_LENGTHS[rng.random_range(0..16usize)])],
+                FdFlags(rng.random_range(0..16u8)),
+            ),
             2 => Frame::remote(id, rng.random_range(0..=8u8)),
-            3 => Frame::classic(id, &data[..8]).and_then(|f| f.with_raw_dlc(rng.random_range(9..=15u8))),
-            _ => Frame::error(rng.random_range(0..=0x1FFF_FFFFu32), &data[..rng.random_range(0..=8usize)]),
+            3 => Frame::classic(id, &data[..8])
+                .and_then(|f| f.with_raw_dlc(rng.random_range(9..=15u8))),
+            _ => Frame::error(
+                rng.random_range(0..=0x1FFF_FFFFu32),
+                &data[..rng.random_range(0..=8usize)],
+            ),
         }
         .expect("valid frame");
-        let tf = TimedFrame { time: Timestamp::from_micros(rng.random_range(0..4_000_000_000_000_000u64)), iface, frame };
+        let tf = TimedFrame {
+            time: Timestamp::from_micros(rng.random_range(0..4_000_000_000_000_000u64)),
+            iface,
+            frame,
+        };
         let line = write(&tf);
         assert_eq!(parse(&line), tf, "{line}");
     }
@@ -251,7 +332,9 @@ fn random_bytes_never_panic() {
     let mut ok = 0;
     for i in 0..20_000 {
         let mut line: Vec<u8> = if i % 2 == 0 {
-            (0..rng.random_range(0..80usize)).map(|_| alphabet[rng.random_range(0..alphabet.len())]).collect()
+            (0..rng.random_range(0..80usize))
+                .map(|_| alphabet[rng.random_range(0..alphabet.len())])
+                .collect()
         } else {
             // Mutate a valid line.
             let mut l = valid.to_vec();
@@ -298,7 +381,11 @@ fn writer_reproduces_a_candump_l_log() {
 #[test]
 fn can_utils_log2long_reads_what_we_write() {
     use std::process::{Command, Stdio};
-    let Ok(mut child) = Command::new("log2long").stdin(Stdio::piped()).stdout(Stdio::piped()).spawn() else {
+    let Ok(mut child) = Command::new("log2long")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+    else {
         eprintln!("log2long (can-utils) not installed: skipped");
         return;
     };
@@ -307,18 +394,31 @@ fn can_utils_log2long_reads_what_we_write() {
     let mut frames = Vec::new();
     let mut log = Vec::new();
     for i in 0..400u64 {
-        let id = if i % 2 == 0 { CanId::Standard(rng.random_range(0..=0x7FFu16)) } else { CanId::Extended(rng.random_range(0..=0x1FFF_FFFFu32)) };
+        let id = if i % 2 == 0 {
+            CanId::Standard(rng.random_range(0..=0x7FFu16))
+        } else {
+            CanId::Extended(rng.random_range(0..=0x1FFF_FFFFu32))
+        };
         let mut data = [0u8; 64];
         rng.fill(&mut data[..]);
         let frame = match i % 5 {
             0 => Frame::classic(id, &data[..rng.random_range(0..=8usize)]),
-            1 => Frame::fd(id, &data[..usize::from(hodo_can::frame::FD_LENGTHS[rng.random_range(0..16usize)])], FdFlags(rng.random_range(0..16u8))),
+            1 => Frame::fd(
+                id,
+                &data[..usize::from(hodo_can::frame::FD_LENGTHS[rng.random_range(0..16usize)])],
+                FdFlags(rng.random_range(0..16u8)),
+            ),
             2 => Frame::remote(id, rng.random_range(0..=8u8)),
-            3 => Frame::classic(id, &data[..8]).and_then(|f| f.with_raw_dlc(rng.random_range(9..=15u8))),
+            3 => Frame::classic(id, &data[..8])
+                .and_then(|f| f.with_raw_dlc(rng.random_range(9..=15u8))),
             _ => Frame::error(rng.random_range(0..=0x1FFF_FFFFu32), &data[..8]),
         }
         .expect("valid frame");
-        let tf = TimedFrame { time: Timestamp::from_micros(1_700_000_000_000_000 + i), iface, frame };
+        let tf = TimedFrame {
+            time: Timestamp::from_micros(1_700_000_000_000_000 + i),
+            iface,
+            frame,
+        };
         write_line(&mut log, &tf).expect("write");
         frames.push(tf);
     }
@@ -328,7 +428,11 @@ fn can_utils_log2long_reads_what_we_write() {
     writer.join().expect("join").expect("write to log2long");
     let text = String::from_utf8_lossy(&out.stdout);
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines.len(), frames.len(), "log2long printed one line per frame");
+    assert_eq!(
+        lines.len(),
+        frames.len(),
+        "log2long printed one line per frame"
+    );
     for (l, f) in lines.iter().zip(&frames) {
         let fields: Vec<&str> = l.split_whitespace().collect();
         let id = match f.frame.kind() {
@@ -336,13 +440,23 @@ fn can_utils_log2long_reads_what_we_write() {
             _ => f.frame.id().to_string(),
         };
         assert_eq!(fields[2], id, "{l}");
-        let len = if f.frame.is_fd() { format!("[{:02}]", f.frame.len()) } else { format!("[{}]", f.frame.len()) };
+        let len = if f.frame.is_fd() {
+            format!("[{:02}]", f.frame.len())
+        } else {
+            format!("[{}]", f.frame.len())
+        };
         assert_eq!(fields[3], len, "{l}");
         match f.frame.kind() {
             FrameKind::Remote => assert!(l.contains("remote request"), "{l}"),
             FrameKind::Error => assert!(l.contains("ERRORFRAME"), "{l}"),
             FrameKind::Data => {
-                let hex: String = f.frame.data().iter().map(|b| format!("{b:02X}")).collect::<Vec<_>>().join(" ");
+                let hex: String = f
+                    .frame
+                    .data()
+                    .iter()
+                    .map(|b| format!("{b:02X}"))
+                    .collect::<Vec<_>>()
+                    .join(" ");
                 assert!(l.contains(&hex), "{l} lacks {hex}");
             }
         }
@@ -357,7 +471,11 @@ struct Trickle<'a> {
 
 impl std::io::Read for Trickle<'_> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let n = self.rng.random_range(1..=300usize).min(buf.len()).min(self.data.len());
+        let n = self
+            .rng
+            .random_range(1..=300usize)
+            .min(buf.len())
+            .min(self.data.len());
         buf[..n].copy_from_slice(&self.data[..n]);
         self.data = &self.data[n..];
         Ok(n)
@@ -365,7 +483,10 @@ impl std::io::Read for Trickle<'_> {
 }
 
 /// Every (line number, frame, line) or error the reader gives, to the end or the first error.
-fn read_all_lines(mut next: impl FnMut() -> Result<Option<(TimedFrame, Vec<u8>)>, ReadError>, line_no: impl Fn() -> u64) -> Vec<Result<(u64, TimedFrame, Vec<u8>), String>> {
+fn read_all_lines(
+    mut next: impl FnMut() -> Result<Option<(TimedFrame, Vec<u8>)>, ReadError>,
+    line_no: impl Fn() -> u64,
+) -> Vec<Result<(u64, TimedFrame, Vec<u8>), String>> {
     let mut v = Vec::new();
     loop {
         match next() {
@@ -387,14 +508,27 @@ fn read_all_lines(mut next: impl FnMut() -> Result<Option<(TimedFrame, Vec<u8>)>
 fn log_scanner_reads_like_log_reader() {
     use hodo_can::candump::{LogScanner, MAX_LINE_LEN};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5CA7);
-    let good = ["(1.000000) can0 123#DEADBEEF", "(2.5) vcan1 18FF0001##1001122334455667788990011223344", "(3.000000) can0 101#R", "(4.0) can0 20000004#0004000000000000", "(5.0) can1 090#0105000000000000_B", "(6.000000) can1 090#0107 T", "(7.000000) can0 123#00 R\r\r"];
+    let good = [
+        "(1.000000) can0 123#DEADBEEF",
+        "(2.5) vcan1 18FF0001##1001122334455667788990011223344",
+        "(3.000000) can0 101#R",
+        "(4.0) can0 20000004#0004000000000000",
+        "(5.0) can1 090#0105000000000000_B",
+        "(6.000000) can1 090#0107 T",
+        "(7.000000) can0 123#00 R\r\r",
+    ];
     let mut text = Vec::new();
     for i in 0..400 {
         match rng.random_range(0..10u8) {
             0 => text.extend_from_slice(b"\r\n"),
             1 => text.extend_from_slice(b"not a frame\n"),
             2 => {
-                let len = [MAX_LINE_LEN - 1, MAX_LINE_LEN, MAX_LINE_LEN + 1, 3 * MAX_LINE_LEN][rng.random_range(0..4usize)];
+                let len = [
+                    MAX_LINE_LEN - 1,
+                    MAX_LINE_LEN,
+                    MAX_LINE_LEN + 1,
+                    3 * MAX_LINE_LEN,
+                ][rng.random_range(0..4usize)];
                 // A valid frame padded with blanks (trimmed by the parser) to `len` bytes:
                 // only the length decides between a frame and "line too long".
                 text.extend_from_slice(good[0].as_bytes());
@@ -421,16 +555,38 @@ fn log_scanner_reads_like_log_reader() {
                 }
             }
         }
-        let scanner = std::cell::RefCell::new(LogScanner::new(Trickle { data: &text, rng: rand_chacha::ChaCha8Rng::seed_from_u64(9) }, skip));
-        let got = read_all_lines(|| scanner.borrow_mut().next_frame().map(|o| o.map(|(f, l)| (f, l.to_vec()))), || scanner.borrow().line_no);
+        let scanner = std::cell::RefCell::new(LogScanner::new(
+            Trickle {
+                data: &text,
+                rng: rand_chacha::ChaCha8Rng::seed_from_u64(9),
+            },
+            skip,
+        ));
+        let got = read_all_lines(
+            || {
+                scanner
+                    .borrow_mut()
+                    .next_frame()
+                    .map(|o| o.map(|(f, l)| (f, l.to_vec())))
+            },
+            || scanner.borrow().line_no,
+        );
         assert_eq!(got.len(), want.len(), "skip {skip}");
         assert_eq!(got, want, "skip {skip}");
         if skip {
             let s = scanner.borrow();
             assert_eq!((s.skipped, s.line_no), (r.skipped, r.line_no));
-            assert!(s.skipped > 50 && got.len() > 200, "{} skipped, {} frames", s.skipped, got.len());
+            assert!(
+                s.skipped > 50 && got.len() > 200,
+                "{} skipped, {} frames",
+                s.skipped,
+                got.len()
+            );
         } else {
-            assert!(matches!(got.last(), Some(Err(_))), "stops at the first bad line");
+            assert!(
+                matches!(got.last(), Some(Err(_))),
+                "stops at the first bad line"
+            );
         }
     }
 }

@@ -10,7 +10,9 @@ fn bin() -> Command {
 }
 
 fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/logs").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/logs")
+        .join(name)
 }
 
 fn read(name: &str) -> String {
@@ -18,11 +20,22 @@ fn read(name: &str) -> String {
 }
 
 fn dump(args: &[&str]) -> Output {
-    bin().arg("dump").args(args).output().expect("run hodo-gateway")
+    bin()
+        .arg("dump")
+        .args(args)
+        .output()
+        .expect("run hodo-gateway")
 }
 
 fn dump_stdin(args: &[&str], input: &[u8]) -> Output {
-    let mut child = bin().arg("dump").args(args).stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("spawn");
+    let mut child = bin()
+        .arg("dump")
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
     let mut stdin = child.stdin.take().expect("stdin");
     let input = input.to_vec();
     let writer = std::thread::spawn(move || {
@@ -34,7 +47,12 @@ fn dump_stdin(args: &[&str], input: &[u8]) -> Output {
 }
 
 fn ok_stdout(out: &Output) -> String {
-    assert_eq!(out.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8(out.stdout.clone()).expect("utf-8")
 }
 
@@ -43,7 +61,11 @@ fn assert_same_lines(got: &str, want: &str) {
     for (i, (g, w)) in got.lines().zip(want.lines()).enumerate() {
         assert_eq!(g, w, "line {} differs", i + 1);
     }
-    assert_eq!(got.lines().count(), want.lines().count(), "line counts differ");
+    assert_eq!(
+        got.lines().count(),
+        want.lines().count(),
+        "line counts differ"
+    );
     assert_eq!(got, want);
 }
 
@@ -66,7 +88,12 @@ fn unknown_ids_bad_lengths_remote_error_and_fd_flags_like_cantools() {
 #[test]
 fn one_dbc_file_like_the_cantools_command_line() {
     let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc/sensors.dbc");
-    let got = ok_stdout(&dump(&["--dbc", &dbc.display().to_string(), "--log", &log_path("robot_5ms.log")]));
+    let got = ok_stdout(&dump(&[
+        "--dbc",
+        &dbc.display().to_string(),
+        "--log",
+        &log_path("robot_5ms.log"),
+    ]));
     assert_same_lines(&got, &read("robot_5ms.sensors.cantools.txt"));
 }
 
@@ -79,26 +106,56 @@ fn stdin_and_crlf_give_the_same_output() {
 
 #[test]
 fn message_filter_keeps_exactly_the_matching_frames() {
-    let got = ok_stdout(&dump(&["--log", &log_path("robot_5ms.log"), "--filter", "Joint2*"]));
-    let want: String = read("robot_5ms.cantools.txt").lines().filter(|l| l.contains(":: Joint2_")).map(|l| format!("{l}\n")).collect();
+    let got = ok_stdout(&dump(&[
+        "--log",
+        &log_path("robot_5ms.log"),
+        "--filter",
+        "Joint2*",
+    ]));
+    let want: String = read("robot_5ms.cantools.txt")
+        .lines()
+        .filter(|l| l.contains(":: Joint2_"))
+        .map(|l| format!("{l}\n"))
+        .collect();
     assert!(want.lines().count() >= 15, "fixture has joint 2 frames");
     assert_same_lines(&got, &want);
     // Two patterns add up.
-    let got = ok_stdout(&dump(&["--log", &log_path("robot_5ms.log"), "--filter", "Joint2*", "--filter", "InteractionForce"]));
+    let got = ok_stdout(&dump(&[
+        "--log",
+        &log_path("robot_5ms.log"),
+        "--filter",
+        "Joint2*",
+        "--filter",
+        "InteractionForce",
+    ]));
     assert_eq!(got.lines().count(), want.lines().count() + 5);
 }
 
 #[test]
 fn signal_filter_shows_only_those_signals_with_cantools_values() {
-    let got = ok_stdout(&dump(&["--log", &log_path("robot_5ms.log"), "--filter", "Joint?_Estimates.Hodo*"]));
-    let full: Vec<&str> = read("robot_5ms.cantools.txt").leak().lines().filter(|l| l.contains("_Estimates(")).collect();
+    let got = ok_stdout(&dump(&[
+        "--log",
+        &log_path("robot_5ms.log"),
+        "--filter",
+        "Joint?_Estimates.Hodo*",
+    ]));
+    let full: Vec<&str> = read("robot_5ms.cantools.txt")
+        .leak()
+        .lines()
+        .filter(|l| l.contains("_Estimates("))
+        .collect();
     let lines: Vec<&str> = got.lines().collect();
     assert_eq!(lines.len(), full.len());
     for (g, f) in lines.iter().zip(&full) {
         // e.g. `Joint1_Estimates(HodoAccelRaw: nan rad/s^2, HodoAccel: -1.73… rad/s^2, HodoValid: Invalid)`
         let inner = g.split(":: ").nth(1).expect("decoded part");
-        let sigs: Vec<&str> = inner[inner.find('(').expect("(") + 1..inner.len() - 1].split(", ").collect();
-        let names: Vec<&str> = sigs.iter().map(|s| s.split(": ").next().unwrap_or("")).collect();
+        let sigs: Vec<&str> = inner[inner.find('(').expect("(") + 1..inner.len() - 1]
+            .split(", ")
+            .collect();
+        let names: Vec<&str> = sigs
+            .iter()
+            .map(|s| s.split(": ").next().unwrap_or(""))
+            .collect();
         assert_eq!(names, ["HodoAccelRaw", "HodoAccel", "HodoValid"], "{g}");
         for s in sigs {
             assert!(f.contains(s), "`{s}` not in cantools line `{f}`");
@@ -118,14 +175,27 @@ fn relative_timestamps_as_candump() {
         })
         .collect();
     for (mode, expect_us) in [
-        ("z", stamps.iter().map(|t| t - stamps[0]).collect::<Vec<_>>()),
-        ("d", stamps.iter().enumerate().map(|(i, t)| t - stamps[i.saturating_sub(1)]).collect()),
+        (
+            "z",
+            stamps.iter().map(|t| t - stamps[0]).collect::<Vec<_>>(),
+        ),
+        (
+            "d",
+            stamps
+                .iter()
+                .enumerate()
+                .map(|(i, t)| t - stamps[i.saturating_sub(1)])
+                .collect(),
+        ),
     ] {
         let got = ok_stdout(&dump(&["--log", &log_path("robot_5ms.log"), "-t", mode]));
         assert_eq!(got.lines().count(), want.lines().count());
         for ((g, w), us) in got.lines().zip(want.lines()).zip(&expect_us) {
             let stamp = format!("({:03}.{:06})", us / 1_000_000, us % 1_000_000);
-            assert!(g.starts_with(&stamp), "-t {mode}: `{g}` should start with {stamp}");
+            assert!(
+                g.starts_with(&stamp),
+                "-t {mode}: `{g}` should start with {stamp}"
+            );
             assert_eq!(&g[g.find(')').expect(")")..], &w[w.find(')').expect(")")..]);
         }
     }
@@ -133,17 +203,34 @@ fn relative_timestamps_as_candump() {
 
 #[test]
 fn raw_values_scale_to_the_cantools_values() {
-    let got = ok_stdout(&dump(&["--log", &log_path("robot_5ms.log"), "--raw", "--filter", "Joint1_Accelerometer"]));
-    let want: Vec<&str> = read("robot_5ms.cantools.txt").leak().lines().filter(|l| l.contains(":: Joint1_Accelerometer(")).collect();
+    let got = ok_stdout(&dump(&[
+        "--log",
+        &log_path("robot_5ms.log"),
+        "--raw",
+        "--filter",
+        "Joint1_Accelerometer",
+    ]));
+    let want: Vec<&str> = read("robot_5ms.cantools.txt")
+        .leak()
+        .lines()
+        .filter(|l| l.contains(":: Joint1_Accelerometer("))
+        .collect();
     assert_eq!(got.lines().count(), want.len());
     let value = |line: &str, sig: &str| -> f64 {
         let rest = &line[line.find(&format!("{sig}: ")).expect(sig) + sig.len() + 2..];
-        rest.split([',', ' ', ')']).next().expect("value").parse().expect("number")
+        rest.split([',', ' ', ')'])
+            .next()
+            .expect("value")
+            .parse()
+            .expect("number")
     };
     for (g, w) in got.lines().zip(want) {
         for axis in ["AxisX", "AxisY", "AxisZ"] {
             let (raw, phys) = (value(g, axis), value(w, axis));
-            assert!((raw * 0.0002 - phys).abs() <= 1e-12, "{axis}: raw {raw} vs {phys}");
+            assert!(
+                (raw * 0.0002 - phys).abs() <= 1e-12,
+                "{axis}: raw {raw} vs {phys}"
+            );
             assert_eq!(raw.fract(), 0.0);
         }
         assert!(g.contains("OverloadX: 0"), "{g}");
@@ -155,15 +242,27 @@ fn raw_values_scale_to_the_cantools_values() {
 fn csv_matches_the_cantools_table() {
     let got = ok_stdout(&dump(&["--log", &log_path("robot_5ms.log"), "--csv"]));
     assert_same_lines(&got, &read("robot_5ms.csv"));
-    let got = ok_stdout(&dump(&["--log", &log_path("robot_5ms.log"), "--csv", "--filter", "Joint2*"]));
+    let got = ok_stdout(&dump(&[
+        "--log",
+        &log_path("robot_5ms.log"),
+        "--csv",
+        "--filter",
+        "Joint2*",
+    ]));
     assert_same_lines(&got, &read("robot_5ms.joint2.csv"));
 }
 
 #[test]
 fn csv_merges_equal_timestamps_and_holds_values() {
     let log = "(10.000000) can1 090#0101\n(10.000000) can1 090#0102\n(10.000000) can0 123#00\n(10.000500) can1 090#0003\n";
-    let got = ok_stdout(&dump_stdin(&["--log", "-", "--csv", "--filter", "AssistEnable", "-t", "z"], log.as_bytes()));
-    assert_eq!(got, "time,AssistEnable.Enable,AssistEnable.Counter\n0.000000,1,2\n0.000500,0,3\n");
+    let got = ok_stdout(&dump_stdin(
+        &["--log", "-", "--csv", "--filter", "AssistEnable", "-t", "z"],
+        log.as_bytes(),
+    ));
+    assert_eq!(
+        got,
+        "time,AssistEnable.Enable,AssistEnable.Counter\n0.000000,1,2\n0.000500,0,3\n"
+    );
 }
 
 #[test]
@@ -189,11 +288,15 @@ fn malformed_line_is_exit_3_naming_the_line() {
 
 #[test]
 fn skip_bad_counts_on_stderr_and_exits_0() {
-    let log = "(1.000000) can1 090#0101\nnot a frame\n(2.000000) can1 090#01\n(3.000000) can1 090#0102\n";
+    let log =
+        "(1.000000) can1 090#0101\nnot a frame\n(2.000000) can1 090#01\n(3.000000) can1 090#0102\n";
     let out = dump_stdin(&["--log", "-", "--skip-bad"], log.as_bytes());
     let stdout = ok_stdout(&out);
     assert_eq!(stdout.lines().count(), 3);
-    assert!(stdout.contains("(2.000000) can1 090#01 :: Wrong data size: 1 instead of 2 bytes"), "{stdout}");
+    assert!(
+        stdout.contains("(2.000000) can1 090#01 :: Wrong data size: 1 instead of 2 bytes"),
+        "{stdout}"
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("skipped 1 malformed line"));
 }
 
@@ -203,18 +306,38 @@ fn closed_pipe_ends_quietly() {
     let one = read("robot_5ms.log");
     let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_dump_pipe.log");
     std::fs::write(&path, one.repeat(500)).expect("write temp log");
-    let mut child = bin().args(["dump", "--log"]).arg(&path).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("spawn");
+    let mut child = bin()
+        .args(["dump", "--log"])
+        .arg(&path)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
     let mut stdout = child.stdout.take().expect("stdout");
     let mut first = [0u8; 64];
     stdout.read_exact(&mut first).expect("some output");
     drop(stdout);
     let out = child.wait_with_output().expect("wait");
-    assert_eq!(out.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&out.stderr));
-    assert!(out.stderr.is_empty(), "quiet: {}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.stderr.is_empty(),
+        "quiet: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
 fn missing_interface_is_exit_4() {
     let out = dump(&["nosuchcan7"]);
-    assert_eq!(out.status.code(), Some(4), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

@@ -7,11 +7,11 @@
 use hodo_gateway::config::{GatewayConfig, ValidatedConfig};
 #[path = "support/testkit.rs"]
 mod testkit;
-use testkit::{default_validated, SensorFrames};
-use hodo_estimation::force::VelocitySource;
-use hodo_core::Gateway;
 use hodo_can::frame::{CanId, Frame, TimedFrame, Timestamp};
 use hodo_core::drive::feed_frame;
+use hodo_core::Gateway;
+use hodo_estimation::force::VelocitySource;
+use testkit::{default_validated, SensorFrames};
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
 
@@ -46,7 +46,12 @@ fn steady_state_cycles_do_not_allocate_with(v: ValidatedConfig) {
             if k % 97 == 5 && i == 3 {
                 continue;
             }
-            let f = sf.frame_with(i, k, Timestamp(t0 + i as u64 * 20_000), k % 89 == 7 && i == 2);
+            let f = sf.frame_with(
+                i,
+                k,
+                Timestamp(t0 + i as u64 * 20_000),
+                k % 89 == 7 && i == 2,
+            );
             frames.push(f);
             if k % 53 == 1 {
                 frames.push(f);
@@ -54,10 +59,26 @@ fn steady_state_cycles_do_not_allocate_with(v: ValidatedConfig) {
         }
         // Junk: unknown ids, wrong length, error frames, remote frames.
         let t = Timestamp(t0 + 500_000);
-        frames.push(TimedFrame { time: t, iface, frame: Frame::classic(CanId::Standard((k % 0x7FF) as u16), &[k as u8; 8]).unwrap() });
-        frames.push(TimedFrame { time: t, iface, frame: Frame::classic(CanId::Standard(0x101), &[1, 2]).unwrap() });
-        frames.push(TimedFrame { time: t, iface, frame: Frame::error(0x10, &[0; 8]).unwrap() });
-        frames.push(TimedFrame { time: t, iface, frame: Frame::remote(CanId::Standard(0x111), 8).unwrap() });
+        frames.push(TimedFrame {
+            time: t,
+            iface,
+            frame: Frame::classic(CanId::Standard((k % 0x7FF) as u16), &[k as u8; 8]).unwrap(),
+        });
+        frames.push(TimedFrame {
+            time: t,
+            iface,
+            frame: Frame::classic(CanId::Standard(0x101), &[1, 2]).unwrap(),
+        });
+        frames.push(TimedFrame {
+            time: t,
+            iface,
+            frame: Frame::error(0x10, &[0; 8]).unwrap(),
+        });
+        frames.push(TimedFrame {
+            time: t,
+            iface,
+            frame: Frame::remote(CanId::Standard(0x111), 8).unwrap(),
+        });
     }
     let mut out: Vec<TimedFrame> = Vec::with_capacity(frames.len() * 2);
     let warm = frames.len() / 6;
@@ -74,9 +95,22 @@ fn steady_state_cycles_do_not_allocate_with(v: ValidatedConfig) {
         }
     });
     let cycles = gw.stats().cycles - cycles_before;
-    println!("{} frames, {cycles} cycles, {} outputs: {n_alloc} allocations", frames.len() - warm, out.len());
+    println!(
+        "{} frames, {cycles} cycles, {} outputs: {n_alloc} allocations",
+        frames.len() - warm,
+        out.len()
+    );
     assert!(cycles > 900, "{cycles}");
     let s = gw.stats().frames;
-    assert!(s.duplicate > 0 && s.unknown_id > 0 && s.wrong_length > 0 && s.error_frame > 0 && s.invalid_value > 0);
-    assert_eq!(n_alloc, 0, "the per-frame / per-cycle path must not allocate");
+    assert!(
+        s.duplicate > 0
+            && s.unknown_id > 0
+            && s.wrong_length > 0
+            && s.error_frame > 0
+            && s.invalid_value > 0
+    );
+    assert_eq!(
+        n_alloc, 0,
+        "the per-frame / per-cycle path must not allocate"
+    );
 }

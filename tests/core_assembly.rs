@@ -5,11 +5,11 @@
 use hodo_gateway::config::ValidatedConfig;
 #[path = "support/testkit.rs"]
 mod testkit;
-use testkit::{default_validated, input_tags, SensorFrames, TagEstimator};
-use hodo_core::{FrameStats, Gateway};
 use hodo_can::dbc::crc::crc8_j1850;
 use hodo_can::frame::{CanId, Frame, TimedFrame, Timestamp};
 use hodo_core::drive::{feed_frame, flush_cycles};
+use hodo_core::{FrameStats, Gateway};
+use testkit::{default_validated, input_tags, SensorFrames, TagEstimator};
 
 const MS: u64 = 1_000_000;
 const US: u64 = 1_000;
@@ -28,7 +28,13 @@ impl Rig {
         let p = v.params.core.clone();
         let sf = SensorFrames::new(&v);
         let gw = Gateway::with_estimator(&p, TagEstimator::recording());
-        Self { v, sf, gw, out: Vec::new(), fed: 0 }
+        Self {
+            v,
+            sf,
+            gw,
+            out: Vec::new(),
+            fed: 0,
+        }
     }
     fn feed(&mut self, tf: TimedFrame) {
         self.fed += 1;
@@ -53,16 +59,30 @@ impl Rig {
     }
     /// Decoded signal of an output frame.
     fn sig(&self, f: &Frame, name: &str) -> f64 {
-        let m = self.v.gateway_db.message_by_id(f.id()).expect("output id in gateway.dbc");
-        let s = m.signal(name).unwrap_or_else(|| panic!("{} has no {name}", m.name));
+        let m = self
+            .v
+            .gateway_db
+            .message_by_id(f.id())
+            .expect("output id in gateway.dbc");
+        let s = m
+            .signal(name)
+            .unwrap_or_else(|| panic!("{} has no {name}", m.name));
         m.decode_signal(f, s).expect("decodes").expect("present")
     }
     fn outputs_named(&self, name: &str) -> Vec<TimedFrame> {
         let id = self.v.gateway_db.message_by_name(name).expect("msg").id;
-        self.out.iter().filter(|o| o.frame.id() == id).copied().collect()
+        self.out
+            .iter()
+            .filter(|o| o.frame.id() == id)
+            .copied()
+            .collect()
     }
     fn tags(&self) -> Vec<Vec<Option<u64>>> {
-        self.gw_est().inputs.iter().map(|i| input_tags(i, 3)).collect()
+        self.gw_est()
+            .inputs
+            .iter()
+            .map(|i| input_tags(i, 3))
+            .collect()
     }
     fn gw_est(&self) -> &TagEstimator {
         self.gw.estimator()
@@ -80,7 +100,12 @@ fn assert_never_mixed(tags: &[Vec<Option<u64>>]) {
         assert!(!present.is_empty(), "cycle {c} had no input");
         // Accelerometer tags are k mod 256; encoder tags are k (mod 262 for the 18-bit count).
         let k = present[0] % 256;
-        assert!(present.iter().all(|&x| x % 256 == k % 256 || (x % 262) == (k % 262)), "cycle {c} mixes samples: {t:?}");
+        assert!(
+            present
+                .iter()
+                .all(|&x| x % 256 == k % 256 || (x % 262) == (k % 262)),
+            "cycle {c} mixes samples: {t:?}"
+        );
     }
 }
 
@@ -92,7 +117,13 @@ fn complete_cycles_close_when_all_frames_are_in() {
     }
     r.flush();
     let s = r.stats();
-    assert_eq!(s, FrameStats { used: 900, ..FrameStats::default() });
+    assert_eq!(
+        s,
+        FrameStats {
+            used: 900,
+            ..FrameStats::default()
+        }
+    );
     assert_eq!(r.gw.stats().cycles, 100);
     assert_eq!(r.gw.stats().cycles_incomplete, 0);
     let tags = r.tags();
@@ -104,14 +135,22 @@ fn complete_cycles_close_when_all_frames_are_in() {
     let j2 = r.outputs_named("Joint2_Estimates");
     assert_eq!(j2.len(), 100);
     for (k, o) in j2.iter().enumerate() {
-        assert_eq!(o.time, t_of(k as u64, 8), "closed by its last frame, no waiting");
+        assert_eq!(
+            o.time,
+            t_of(k as u64, 8),
+            "closed by its last frame, no waiting"
+        );
         assert_eq!(r.sig(&o.frame, "Counter"), (k % 256) as f64);
         assert_eq!(r.sig(&o.frame, "HodoValid"), 1.0);
         assert_eq!(r.sig(&o.frame, "TorqueValid"), 1.0);
         // Stand-in: Torque = motor − link count = −1.
         assert_eq!(r.sig(&o.frame, "Torque"), -1.0);
         let d = o.frame.data();
-        assert_eq!(d[d.len() - 1], crc8_j1850(&d[..d.len() - 1]), "CRC-8 J1850 over all bytes before it");
+        assert_eq!(
+            d[d.len() - 1],
+            crc8_j1850(&d[..d.len() - 1]),
+            "CRC-8 J1850 over all bytes before it"
+        );
     }
     let order: Vec<u32> = r.out.iter().take(4).map(|o| o.frame.id().raw()).collect();
     assert_eq!(order, vec![0x201, 0x202, 0x203, 0x210]);
@@ -138,17 +177,37 @@ fn missing_frame_closes_at_the_bounded_wait_and_invalidates_dependents() {
     let j2 = r.outputs_named("Joint2_Estimates");
     // Closed at first frame + 600 µs, before sample 13 arrived.
     assert_eq!(j2[12].time, Timestamp(t_of(12, 0).0 + 600 * US));
-    assert_eq!(r.sig(&j2[12].frame, "TorqueValid"), 0.0, "joint 2 torque needs its link encoder");
-    assert_eq!(r.sig(&j1[12].frame, "TorqueValid"), 1.0, "joint 1 torque does not");
+    assert_eq!(
+        r.sig(&j2[12].frame, "TorqueValid"),
+        0.0,
+        "joint 2 torque needs its link encoder"
+    );
+    assert_eq!(
+        r.sig(&j1[12].frame, "TorqueValid"),
+        1.0,
+        "joint 1 torque does not"
+    );
     for j in [&j1, &j2] {
-        assert_eq!(r.sig(&j[12].frame, "HodoValid"), 0.0, "the observers need every encoder");
+        assert_eq!(
+            r.sig(&j[12].frame, "HodoValid"),
+            0.0,
+            "the observers need every encoder"
+        );
         assert_eq!(r.sig(&j[11].frame, "HodoValid"), 1.0);
-        assert_eq!(r.sig(&j[13].frame, "HodoValid"), 1.0, "valid again with the next complete cycle");
+        assert_eq!(
+            r.sig(&j[13].frame, "HodoValid"),
+            1.0,
+            "valid again with the next complete cycle"
+        );
     }
     let force = r.outputs_named("InteractionForce");
     assert_eq!(r.sig(&force[12].frame, "GmForceValid"), 0.0);
     assert_eq!(r.sig(&force[13].frame, "GmForceValid"), 1.0);
-    assert_eq!(r.sig(&force[13].frame, "ForceValid"), 0.0, "stand-in setup runs no robust force estimator");
+    assert_eq!(
+        r.sig(&force[13].frame, "ForceValid"),
+        0.0,
+        "stand-in setup runs no robust force estimator"
+    );
     // Status windows: the one holding sample 12 reports the stale encoder, the next does not.
     let st = r.outputs_named("GatewayStatus");
     assert!(st.len() >= 2);
@@ -224,16 +283,41 @@ fn every_frame_class_is_counted_exactly_once() {
     let t = t_of(1, 0);
     let iface = r.v.sensors_iface;
     // Unknown id (a truth frame or anything else).
-    r.feed(TimedFrame { time: t, iface, frame: Frame::classic(CanId::Standard(0x7AB), &[1, 2]).unwrap() });
+    r.feed(TimedFrame {
+        time: t,
+        iface,
+        frame: Frame::classic(CanId::Standard(0x7AB), &[1, 2]).unwrap(),
+    });
     // Wrong length: a sensor id with 3 bytes; and a remote frame.
     let good = r.sf.frame(0, 1, t);
     let short = Frame::fd(good.frame.id(), &good.frame.data()[..3], Default::default()).unwrap();
-    r.feed(TimedFrame { time: t, iface, frame: short });
-    r.feed(TimedFrame { time: t, iface, frame: Frame::remote(good.frame.id(), 5).unwrap() });
+    r.feed(TimedFrame {
+        time: t,
+        iface,
+        frame: short,
+    });
+    r.feed(TimedFrame {
+        time: t,
+        iface,
+        frame: Frame::remote(good.frame.id(), 5).unwrap(),
+    });
     // Extended id 0x101 is not the standard 0x101.
-    r.feed(TimedFrame { time: t, iface, frame: Frame::fd(CanId::Extended(0x101), good.frame.data(), Default::default()).unwrap() });
+    r.feed(TimedFrame {
+        time: t,
+        iface,
+        frame: Frame::fd(
+            CanId::Extended(0x101),
+            good.frame.data(),
+            Default::default(),
+        )
+        .unwrap(),
+    });
     // Error frame.
-    r.feed(TimedFrame { time: t, iface, frame: Frame::error(0x4, &[0; 8]).unwrap() });
+    r.feed(TimedFrame {
+        time: t,
+        iface,
+        frame: Frame::error(0x4, &[0; 8]).unwrap(),
+    });
     // Invalid value: encoder error flag, accelerometer fault (sample 1, still completes it).
     for i in 0..9 {
         let f = r.sf.frame_with(i, 1, t_of(1, i), i == 0 || i == 5);
@@ -260,8 +344,16 @@ fn every_frame_class_is_counted_exactly_once() {
     // Cycle 1: joint-1 motor encoder flagged an error, joint-2 accelerometer a fault.
     assert_eq!(r.sig(&j1[1].frame, "TorqueValid"), 0.0);
     assert_eq!(r.sig(&j2[1].frame, "TorqueValid"), 1.0);
-    assert_eq!(r.sig(&j1[1].frame, "AccelerometerValid"), 0.0, "needs every encoder");
-    assert_eq!(r.sig(&j3[1].frame, "AccelerometerValid"), 0.0, "needs the accelerometers of links 1..=3");
+    assert_eq!(
+        r.sig(&j1[1].frame, "AccelerometerValid"),
+        0.0,
+        "needs every encoder"
+    );
+    assert_eq!(
+        r.sig(&j3[1].frame, "AccelerometerValid"),
+        0.0,
+        "needs the accelerometers of links 1..=3"
+    );
     assert_eq!(r.sig(&j1[2].frame, "AccelerometerValid"), 1.0);
     let st = r.outputs_named("GatewayStatus");
     let last = st.last().unwrap();
@@ -290,7 +382,11 @@ fn status_every_10_ms_with_counters_latency_and_crc() {
         assert_eq!(r.sig(&s.frame, "Counter"), n as f64);
         let d = s.frame.data();
         assert_eq!(d[31], crc8_j1850(&d[..31]));
-        assert_eq!(r.sig(&s.frame, "WorstLatency"), 160.0, "µs, first → last frame of a cycle");
+        assert_eq!(
+            r.sig(&s.frame, "WorstLatency"),
+            160.0,
+            "µs, first → last frame of a cycle"
+        );
         assert_eq!(r.sig(&s.frame, "FaultStaleEncoder"), 0.0);
         assert_eq!(r.sig(&s.frame, "FaultStaleAccel"), 0.0);
         assert_eq!(r.sig(&s.frame, "Joint2Valid"), 1.0);
@@ -311,14 +407,23 @@ fn watchdog_reports_a_stale_accelerometer_and_recovers() {
     }
     r.flush();
     let st = r.outputs_named("GatewayStatus");
-    let stale: Vec<f64> = st.iter().map(|s| r.sig(&s.frame, "FaultStaleAccel")).collect();
+    let stale: Vec<f64> = st
+        .iter()
+        .map(|s| r.sig(&s.frame, "FaultStaleAccel"))
+        .collect();
     // Windows (0.1, 10.1], (10.1, 20.1], … ms: samples 10..=29 fall in the 2nd and 3rd.
     assert_eq!(stale, vec![0.0, 1.0, 1.0, 0.0, 0.0]);
-    assert!(st.iter().all(|s| r.sig(&s.frame, "FaultStaleEncoder") == 0.0));
+    assert!(st
+        .iter()
+        .all(|s| r.sig(&s.frame, "FaultStaleEncoder") == 0.0));
     let j3 = r.outputs_named("Joint3_Estimates");
     let j2 = r.outputs_named("Joint2_Estimates");
     assert_eq!(r.sig(&j3[15].frame, "AccelerometerValid"), 0.0);
-    assert_eq!(r.sig(&j3[15].frame, "HodoValid"), 1.0, "encoder-only estimates stay valid");
+    assert_eq!(
+        r.sig(&j3[15].frame, "HodoValid"),
+        1.0,
+        "encoder-only estimates stay valid"
+    );
     assert_eq!(r.sig(&j2[15].frame, "AccelerometerValid"), 1.0);
     assert_eq!(r.sig(&j3[31].frame, "AccelerometerValid"), 1.0);
 }
@@ -329,10 +434,18 @@ fn watchdog_reports_silence_when_no_cycle_closes() {
     r.sample(0, &[]);
     // Nothing for 50 ms, then a junk frame: the deadlines in between emit status frames.
     let t = Timestamp(t_of(0, 0).0 + 50 * MS);
-    r.feed(TimedFrame { time: t, iface: r.v.sensors_iface, frame: Frame::classic(CanId::Standard(0x7FF), &[]).unwrap() });
+    r.feed(TimedFrame {
+        time: t,
+        iface: r.v.sensors_iface,
+        frame: Frame::classic(CanId::Standard(0x7FF), &[]).unwrap(),
+    });
     let st = r.outputs_named("GatewayStatus");
     assert_eq!(st.len(), 5);
-    assert_eq!(r.sig(&st[0].frame, "FaultStaleEncoder"), 1.0, "5 ms watchdog");
+    assert_eq!(
+        r.sig(&st[0].frame, "FaultStaleEncoder"),
+        1.0,
+        "5 ms watchdog"
+    );
     assert_eq!(r.sig(&st[4].frame, "FaultStaleAccel"), 1.0);
     assert_eq!(r.sig(&st[4].frame, "CycleCounter"), 1.0);
 }
@@ -363,7 +476,11 @@ fn non_finite_estimate_is_sent_invalid_and_resets_the_estimator() {
     let sid = v.gateway_db.message_by_name("GatewayStatus").unwrap().id;
     let sm = v.gateway_db.message_by_id(sid).unwrap();
     let st: Vec<&TimedFrame> = out.iter().filter(|o| o.frame.id() == sid).collect();
-    assert_eq!(sm.decode_signal(&st[0].frame, sm.signal("FaultEstimator").unwrap()).unwrap(), Some(1.0));
+    assert_eq!(
+        sm.decode_signal(&st[0].frame, sm.signal("FaultEstimator").unwrap())
+            .unwrap(),
+        Some(1.0)
+    );
 }
 
 /// Whole samples lost (no frame of them at all) or a long silence: the estimator is told once
@@ -392,7 +509,11 @@ fn whole_lost_samples_and_silence_are_announced_as_gaps() {
     }
     r.flush();
     assert_eq!((r.gw_est().gaps, r.gw.stats().cycle_gaps), (2, 2));
-    assert!(r.gw.stats().to_string().contains(" gaps=2"), "{}", r.gw.stats());
+    assert!(
+        r.gw.stats().to_string().contains(" gaps=2"),
+        "{}",
+        r.gw.stats()
+    );
     // Gaps are not estimator inputs: one recorded input per closed cycle.
     assert_eq!(r.tags().len() as u64, r.gw.stats().cycles);
 }

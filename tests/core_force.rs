@@ -2,21 +2,29 @@
 //! cycle; inhibited (Active = 0, status `AssistInhibited`) without the operator's enable, active
 //! with it (simulator's operator panel on).
 
-use hodo_gateway::config::GatewayConfig;
-use hodo_core::Gateway;
 use hodo_core::drive::feed_frame;
+use hodo_core::Gateway;
+use hodo_gateway::config::GatewayConfig;
 use vcan_sim::{Scenario, SimOptions, Simulator};
 
 fn run(operator_enable: bool) -> (Vec<f64>, Vec<f64>, usize) {
-    let cfg = GatewayConfig::parse("[force.assist]\nenabled = true\n", "assist.toml").expect("parse");
+    let cfg =
+        GatewayConfig::parse("[force.assist]\nenabled = true\n", "assist.toml").expect("parse");
     let v = cfg.validate("assist.toml").expect("valid");
     let params = v.params.clone();
     let mut gw = Gateway::new(&params);
     let sc = Scenario::builtin("case2").expect("case2");
-    let opts = SimOptions { operator_enable, assist: true, ..SimOptions::default() };
+    let opts = SimOptions {
+        operator_enable,
+        assist: true,
+        ..SimOptions::default()
+    };
     let mut sim = Simulator::with_options(&sc, 2, opts).expect("sim");
     let cmd = v.gateway_db.message_by_name("AssistCommand").expect("cmd");
-    let st = v.gateway_db.message_by_name("GatewayStatus").expect("status");
+    let st = v
+        .gateway_db
+        .message_by_name("GatewayStatus")
+        .expect("status");
     let (mut active, mut inhibited, mut n_cmd) = (Vec::new(), Vec::new(), 0);
     let mut frames = Vec::new();
     let mut outs = Vec::new();
@@ -31,12 +39,20 @@ fn run(operator_enable: bool) -> (Vec<f64>, Vec<f64>, usize) {
             sim.handle_frame(&o);
             if o.frame.id() == cmd.id {
                 n_cmd += 1;
-                active.push(cmd.decode_signal(&o.frame, cmd.signal("Active").unwrap()).unwrap().unwrap());
+                active.push(
+                    cmd.decode_signal(&o.frame, cmd.signal("Active").unwrap())
+                        .unwrap()
+                        .unwrap(),
+                );
                 let d = o.frame.data();
                 assert_eq!(d[15], hodo_can::dbc::crc::crc8_j1850(&d[..15]));
             }
             if o.frame.id() == st.id {
-                inhibited.push(st.decode_signal(&o.frame, st.signal("AssistInhibited").unwrap()).unwrap().unwrap());
+                inhibited.push(
+                    st.decode_signal(&o.frame, st.signal("AssistInhibited").unwrap())
+                        .unwrap()
+                        .unwrap(),
+                );
             }
         }
     }

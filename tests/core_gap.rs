@@ -8,11 +8,11 @@
 //!   torque (which needs only this cycle's encoders) is valid, and from the next cycle on
 //!   everything is valid again and tracks the truth as well as before the gap.
 
-use hodo_gateway::config::load_validated;
-use hodo_core::Gateway;
 use hodo_can::frame::TimedFrame;
 use hodo_core::drive::feed_frame;
+use hodo_core::Gateway;
 use hodo_estimation::sensors::MAX_BRIDGE_SAMPLES;
+use hodo_gateway::config::load_validated;
 use vcan_sim::{Scenario, Simulator};
 
 const SHORT: std::ops::Range<u64> = 1000..1002;
@@ -20,13 +20,23 @@ const LONG: std::ops::Range<u64> = 1500..1506;
 
 #[test]
 fn lost_samples_are_bridged_when_few_and_reprime_when_many() {
-    assert!(SHORT.end - SHORT.start <= u64::from(MAX_BRIDGE_SAMPLES) && LONG.end - LONG.start > u64::from(MAX_BRIDGE_SAMPLES));
+    assert!(
+        SHORT.end - SHORT.start <= u64::from(MAX_BRIDGE_SAMPLES)
+            && LONG.end - LONG.start > u64::from(MAX_BRIDGE_SAMPLES)
+    );
     let v = load_validated(None).expect("default config");
     let params = v.params.clone();
     let mut gw = Gateway::new(&params);
     let mut sim = Simulator::new(&Scenario::builtin("case1").expect("case1"), 3).expect("sim");
-    let msg = v.gateway_db.message_by_name("Joint2_Estimates").expect("Joint2_Estimates");
-    let sig = |f: &TimedFrame, name: &str| msg.decode_signal(&f.frame, msg.signal(name).expect("signal")).expect("decodes").expect("present");
+    let msg = v
+        .gateway_db
+        .message_by_name("Joint2_Estimates")
+        .expect("Joint2_Estimates");
+    let sig = |f: &TimedFrame, name: &str| {
+        msg.decode_signal(&f.frame, msg.signal(name).expect("signal"))
+            .expect("decodes")
+            .expect("present")
+    };
     // (HodoValid, TorqueValid, HodoAccelRaw, HodoAccel) per Joint2_Estimates frame, one per kept sample.
     let mut rows = Vec::new();
     let mut truths = Vec::new();
@@ -44,13 +54,21 @@ fn lost_samples_are_bridged_when_few_and_reprime_when_many() {
         for f in &frames {
             feed_frame(&mut gw, f, |o| {
                 if o.frame.id() == msg.id {
-                    rows.push((sig(&o, "HodoValid"), sig(&o, "TorqueValid"), sig(&o, "HodoAccelRaw"), sig(&o, "HodoAccel")));
+                    rows.push((
+                        sig(&o, "HodoValid"),
+                        sig(&o, "TorqueValid"),
+                        sig(&o, "HodoAccelRaw"),
+                        sig(&o, "HodoAccel"),
+                    ));
                 }
             });
         }
     }
     assert_eq!(gw.stats().cycle_gaps, 2, "{}", gw.stats());
-    assert!(rows.len() + 1 >= kept.len(), "one Joint2_Estimates per kept sample (the last may still be open)");
+    assert!(
+        rows.len() + 1 >= kept.len(),
+        "one Joint2_Estimates per kept sample (the last may still be open)"
+    );
     let err = |i: usize| rows[i].2 - truths[i].ddq[1];
     let rms = |r: std::ops::Range<usize>| {
         let n = r.len() as f64;
@@ -61,29 +79,53 @@ fn lost_samples_are_bridged_when_few_and_reprime_when_many() {
     // Filtered HODO: RMS error against the truth over a window.
     let frms = |r: std::ops::Range<usize>| {
         let n = r.len() as f64;
-        (r.map(|i| (rows[i].3 - truths[i].ddq[1]).powi(2)).sum::<f64>() / n).sqrt()
+        (r.map(|i| (rows[i].3 - truths[i].ddq[1]).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
     };
 
     // Short gap: valid at once, no kick (raw or after the Butterworth, whose ring-down from a
     // kick would last ≈ 30 cycles).
     let s = at(SHORT.end);
     let noise = rms(s - 400..s);
-    assert!(rows[s - 1].0 == 1.0 && rows[s].0 == 1.0 && rows[s].1 == 1.0, "bridged: valid across the short gap: {:?}", &rows[s - 1..=s]);
-    println!("short gap: raw HODO error right after {:.3}, RMS before {noise:.3} rad/s^2", err(s));
-    assert!(err(s).abs() < 4.0 * noise && err(s + 1).abs() < 4.0 * noise, "kick after the bridged gap: {} {} (noise RMS {noise})", err(s), err(s + 1));
+    assert!(
+        rows[s - 1].0 == 1.0 && rows[s].0 == 1.0 && rows[s].1 == 1.0,
+        "bridged: valid across the short gap: {:?}",
+        &rows[s - 1..=s]
+    );
+    println!(
+        "short gap: raw HODO error right after {:.3}, RMS before {noise:.3} rad/s^2",
+        err(s)
+    );
+    assert!(
+        err(s).abs() < 4.0 * noise && err(s + 1).abs() < 4.0 * noise,
+        "kick after the bridged gap: {} {} (noise RMS {noise})",
+        err(s),
+        err(s + 1)
+    );
     let (f_before, f_after) = (frms(s - 200..s), frms(s..s + 40));
     println!("short gap: filtered HODO RMS error 200 cycles before {f_before:.3}, 40 after {f_after:.3} rad/s^2");
     // What remains is the observers' small transient after catching up on one measurement
     // (≈ 1.9 rad/s² peak after the filter here); re-priming instead, or holding a raw noise
     // sample in the filter, rings several times larger.
-    assert!(f_after < 2.5 * f_before.max(0.05), "filtered HODO rings after the bridged gap: {f_after} vs {f_before}");
+    assert!(
+        f_after < 2.5 * f_before.max(0.05),
+        "filtered HODO rings after the bridged gap: {f_after} vs {f_before}"
+    );
 
     // Long gap: re-primes.
     let l = at(LONG.end);
     assert_eq!(rows[l - 1].0, 1.0, "valid before the gap");
-    assert_eq!(rows[l].0, 0.0, "HODO across the long gap must be invalid (it would span 7 ms as 1 ms)");
+    assert_eq!(
+        rows[l].0, 0.0,
+        "HODO across the long gap must be invalid (it would span 7 ms as 1 ms)"
+    );
     assert_eq!(rows[l].1, 1.0, "torque needs only this cycle's encoders");
-    assert!(rows[l + 1..].iter().all(|r| r.0 == 1.0 && r.1 == 1.0), "valid again from the next cycle on");
+    assert!(
+        rows[l + 1..].iter().all(|r| r.0 == 1.0 && r.1 == 1.0),
+        "valid again from the next cycle on"
+    );
     let before = rms(l - 400..l);
     let recovered = rms(l + 1..l + 400);
     println!("long gap: raw HODO RMS error, 400 cycles before: {before:.3}, 400 after: {recovered:.3} rad/s^2");

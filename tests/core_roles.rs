@@ -17,8 +17,18 @@ const MS: u64 = 1_000_000;
 
 /// The builtin gateway DBC with some signals renamed (same layout), written to a temp file.
 fn renamed_gateway_dbc(tag: &str) -> String {
-    let text = BUILTIN_DBC.iter().find(|(n, _)| *n == "dbc/gateway.dbc").map(|(_, t)| *t).expect("builtin gateway.dbc");
-    let renames = [("HodoAccelRaw", "HodoRaw"), ("Fx", "ForceX"), ("FramesLate", "LateFrames"), ("Joint2Torque", "Torque2"), ("Enable", "DeadMan")];
+    let text = BUILTIN_DBC
+        .iter()
+        .find(|(n, _)| *n == "dbc/gateway.dbc")
+        .map(|(_, t)| *t)
+        .expect("builtin gateway.dbc");
+    let renames = [
+        ("HodoAccelRaw", "HodoRaw"),
+        ("Fx", "ForceX"),
+        ("FramesLate", "LateFrames"),
+        ("Joint2Torque", "Torque2"),
+        ("Enable", "DeadMan"),
+    ];
     // Whole identifiers only (`Enable`, not `AssistEnable`), in every section that names them.
     let mut renamed = String::with_capacity(text.len());
     let mut word = String::new();
@@ -27,13 +37,21 @@ fn renamed_gateway_dbc(tag: &str) -> String {
             word.push(c);
             continue;
         }
-        renamed.push_str(renames.iter().find(|(from, _)| *from == word).map_or(word.as_str(), |(_, to)| to));
+        renamed.push_str(
+            renames
+                .iter()
+                .find(|(from, _)| *from == word)
+                .map_or(word.as_str(), |(_, to)| to),
+        );
         word.clear();
         renamed.push(c);
     }
     renamed.pop();
     for (from, to) in renames {
-        assert!(!renamed.contains(&format!(" SG_ {from} ")) && renamed.contains(&format!(" SG_ {to} ")), "{from}");
+        assert!(
+            !renamed.contains(&format!(" SG_ {from} ")) && renamed.contains(&format!(" SG_ {to} ")),
+            "{from}"
+        );
     }
     let p = std::env::temp_dir().join(format!("hodo-core-roles-{}-{tag}.dbc", std::process::id()));
     std::fs::write(&p, renamed).expect("write dbc");
@@ -41,7 +59,9 @@ fn renamed_gateway_dbc(tag: &str) -> String {
 }
 
 fn validate(toml: &str) -> Result<ValidatedConfig, String> {
-    GatewayConfig::parse(toml, "roles.toml").and_then(|c| c.validate("roles.toml")).map_err(|e| e.to_string())
+    GatewayConfig::parse(toml, "roles.toml")
+        .and_then(|c| c.validate("roles.toml"))
+        .map_err(|e| e.to_string())
 }
 
 const RENAMES: &str = "[roles.estimates_signals]\nhodo_raw = \"HodoRaw\"\n\
@@ -52,11 +72,22 @@ const RENAMES: &str = "[roles.estimates_signals]\nhodo_raw = \"HodoRaw\"\n\
 
 /// 50 samples of every sensor, one enable frame per sample; the output frames and the stats.
 fn run(v: &ValidatedConfig, sensors: &SensorFrames) -> (Vec<TimedFrame>, hodo_core::GatewayStats) {
-    run_with(Gateway::with_estimator(&v.params.core, TagEstimator::default()), v, sensors)
+    run_with(
+        Gateway::with_estimator(&v.params.core, TagEstimator::default()),
+        v,
+        sensors,
+    )
 }
 
-fn run_with<E: CycleEstimator>(mut gw: Gateway<E>, v: &ValidatedConfig, sensors: &SensorFrames) -> (Vec<TimedFrame>, hodo_core::GatewayStats) {
-    let en = v.gateway_db.message_by_name("AssistEnable").expect("AssistEnable");
+fn run_with<E: CycleEstimator>(
+    mut gw: Gateway<E>,
+    v: &ValidatedConfig,
+    sensors: &SensorFrames,
+) -> (Vec<TimedFrame>, hodo_core::GatewayStats) {
+    let en = v
+        .gateway_db
+        .message_by_name("AssistEnable")
+        .expect("AssistEnable");
     let mut out = Vec::new();
     for k in 0..50u64 {
         let t0 = 1_000 * MS + k * MS;
@@ -69,7 +100,15 @@ fn run_with<E: CycleEstimator>(mut gw: Gateway<E>, v: &ValidatedConfig, sensors:
                 e.set_raw(s, v).expect("encodes");
             }
         }
-        feed_frame(&mut gw, &TimedFrame { time: Timestamp(t0 + 500_000), iface: v.gateway_iface, frame: e.frame() }, |o| out.push(o));
+        feed_frame(
+            &mut gw,
+            &TimedFrame {
+                time: Timestamp(t0 + 500_000),
+                iface: v.gateway_iface,
+                frame: e.frame(),
+            },
+            |o| out.push(o),
+        );
     }
     flush_cycles(&mut gw, |o| out.push(o));
     (out, *gw.stats())
@@ -80,7 +119,8 @@ fn renamed_signals_named_in_the_role_map_give_the_same_bytes() {
     let v0 = default_validated();
     let sensors = SensorFrames::new(&v0);
     let dbc = renamed_gateway_dbc("same");
-    let v1 = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n{RENAMES}")).expect("renamed config validates");
+    let v1 = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n{RENAMES}"))
+        .expect("renamed config validates");
     let (a, sa) = run(&v0, &sensors);
     let (b, sb) = run(&v1, &sensors);
     assert!(a.len() > 100, "{}", a.len());
@@ -91,10 +131,15 @@ fn renamed_signals_named_in_the_role_map_give_the_same_bytes() {
     // The real pipeline with the assist: the command frames too.
     let assist = "[force.assist]\nenabled = true\n";
     let v0 = validate(assist).expect("assist config validates");
-    let v1 = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n{RENAMES}{assist}")).expect("renamed config validates");
+    let v1 = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n{RENAMES}{assist}"))
+        .expect("renamed config validates");
     let (a, _) = run_with(Gateway::new(&v0.params), &v0, &sensors);
     let (b, _) = run_with(Gateway::new(&v1.params), &v1, &sensors);
-    let cmd = v0.gateway_db.message_by_name("AssistCommand").expect("AssistCommand").id;
+    let cmd = v0
+        .gateway_db
+        .message_by_name("AssistCommand")
+        .expect("AssistCommand")
+        .id;
     assert_eq!(a.iter().filter(|o| o.frame.id() == cmd).count(), 50);
     assert_eq!(a, b);
     let _ = std::fs::remove_file(dbc);
@@ -104,10 +149,17 @@ fn renamed_signals_named_in_the_role_map_give_the_same_bytes() {
 fn a_renamed_signal_the_role_map_does_not_know_is_an_error_naming_it() {
     let dbc = renamed_gateway_dbc("missing");
     let e = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n")).expect_err("must fail");
-    assert!(e.contains("roles.joints[0].estimates") && e.contains("`HodoAccelRaw`"), "{e}");
-    let only_estimates = format!("[dbc]\ngateway = \"{dbc}\"\n[roles.estimates_signals]\nhodo_raw = \"HodoRaw\"\n");
+    assert!(
+        e.contains("roles.joints[0].estimates") && e.contains("`HodoAccelRaw`"),
+        "{e}"
+    );
+    let only_estimates =
+        format!("[dbc]\ngateway = \"{dbc}\"\n[roles.estimates_signals]\nhodo_raw = \"HodoRaw\"\n");
     let e = validate(&only_estimates).expect_err("must fail");
-    assert!(e.contains("roles.interaction_force") && e.contains("`Fx`"), "{e}");
+    assert!(
+        e.contains("roles.interaction_force") && e.contains("`Fx`"),
+        "{e}"
+    );
     let _ = std::fs::remove_file(dbc);
 }
 
@@ -117,7 +169,8 @@ fn an_enable_message_without_its_signal_is_counted_wrong_length() {
     let sensors = SensorFrames::new(&v0);
     let dbc = renamed_gateway_dbc("enable");
     let without_enable = RENAMES.replace("enable = \"DeadMan\"", "");
-    let v = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n{without_enable}")).expect("the enable signal is optional");
+    let v = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n{without_enable}"))
+        .expect("the enable signal is optional");
     let (_, s) = run(&v, &sensors);
     assert_eq!(s.frames.wrong_length, 50);
     assert_eq!(s.frames.used, 50 * sensors.len() as u64);
@@ -126,8 +179,18 @@ fn an_enable_message_without_its_signal_is_counted_wrong_length() {
 
 #[test]
 fn unknown_keys_in_the_signal_tables_are_errors() {
-    for table in ["estimates_signals", "interaction_force_signals", "status_signals", "assist_command_signals", "assist_enable_signals"] {
-        let e = GatewayConfig::parse(&format!("[roles.{table}]\nno_such_signal = \"X\"\n"), "t.toml").expect_err("unknown key");
+    for table in [
+        "estimates_signals",
+        "interaction_force_signals",
+        "status_signals",
+        "assist_command_signals",
+        "assist_enable_signals",
+    ] {
+        let e = GatewayConfig::parse(
+            &format!("[roles.{table}]\nno_such_signal = \"X\"\n"),
+            "t.toml",
+        )
+        .expect_err("unknown key");
         assert!(e.to_string().contains("no_such_signal"), "{table}: {e}");
     }
 }

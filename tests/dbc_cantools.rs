@@ -17,12 +17,16 @@ fn root() -> PathBuf {
 }
 
 fn fixture(name: &str) -> String {
-    std::fs::read_to_string(root().join("tests/data/dbc").join(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+    std::fs::read_to_string(root().join("tests/data/dbc").join(name))
+        .unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
 fn unhex(s: &str) -> Vec<u8> {
     assert!(s.len() % 2 == 0, "odd hex {s}");
-    (0..s.len()).step_by(2).map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap()).collect()
+    (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
+        .collect()
 }
 
 fn hex(b: &[u8]) -> String {
@@ -51,7 +55,9 @@ fn parse_values(s: &str) -> Vec<(String, Val)> {
     }
     s.split(';')
         .map(|kv| {
-            let (k, v) = kv.split_once('=').unwrap_or_else(|| panic!("bad pair {kv}"));
+            let (k, v) = kv
+                .split_once('=')
+                .unwrap_or_else(|| panic!("bad pair {kv}"));
             (k.to_string(), parse_val(v))
         })
         .collect()
@@ -66,7 +72,9 @@ struct Dbs(HashMap<String, Database>);
 
 impl Dbs {
     fn get(&mut self, file: &str) -> &Database {
-        self.0.entry(file.to_string()).or_insert_with(|| Database::load(&root().join(file)).unwrap_or_else(|e| panic!("{e}")))
+        self.0
+            .entry(file.to_string())
+            .or_insert_with(|| Database::load(&root().join(file)).unwrap_or_else(|e| panic!("{e}")))
     }
 }
 
@@ -77,14 +85,23 @@ fn frame_for(m: &Message, data: &[u8]) -> Frame {
         return Frame::classic(m.id, data).unwrap();
     }
     let mut v = data.to_vec();
-    let target = FD_LENGTHS.iter().map(|&l| l as usize).find(|&l| l >= v.len()).expect("payload too long");
+    let target = FD_LENGTHS
+        .iter()
+        .map(|&l| l as usize)
+        .find(|&l| l >= v.len())
+        .expect("payload too long");
     v.resize(target, 0);
     Frame::fd(m.id, &v, FdFlags(FdFlags::BRS)).unwrap()
 }
 
 fn check_value(m: &Message, frame: &Frame, name: &str, want: Val, ctx: &str) {
-    let sig = m.signal(name).unwrap_or_else(|| panic!("{ctx}: no signal {name}"));
-    let got = m.decode_signal(frame, sig).unwrap().unwrap_or_else(|| panic!("{ctx}: {name} absent"));
+    let sig = m
+        .signal(name)
+        .unwrap_or_else(|| panic!("{ctx}: no signal {name}"));
+    let got = m
+        .decode_signal(frame, sig)
+        .unwrap()
+        .unwrap_or_else(|| panic!("{ctx}: {name} absent"));
     match want {
         Val::Int(i) => {
             let s = &m.signals[sig.index()];
@@ -94,7 +111,10 @@ fn check_value(m: &Message, frame: &Frame, name: &str, want: Val, ctx: &str) {
             }
             assert_eq!(got, i as f64, "{ctx}: {name}");
         }
-        Val::Float(f) => assert!(isclose(got, f), "{ctx}: {name}: got {got:?}, cantools {f:?}"),
+        Val::Float(f) => assert!(
+            isclose(got, f),
+            "{ctx}: {name}: got {got:?}, cantools {f:?}"
+        ),
     }
 }
 
@@ -110,16 +130,23 @@ fn decode_matches_cantools() {
         }
         let cols: Vec<&str> = line.split('\t').collect();
         assert_eq!(cols.len(), 6, "line {}", lineno + 1);
-        let (file, mname, hx, values, want_line, want_raw) = (cols[0], cols[1], cols[2], cols[3], cols[4], cols[5]);
+        let (file, mname, hx, values, want_line, want_raw) =
+            (cols[0], cols[1], cols[2], cols[3], cols[4], cols[5]);
         files.insert(file.to_string());
         let ctx = format!("cantools_decode.tsv:{} {mname} {hx}", lineno + 1);
         let db = dbs.get(file);
-        let m = db.message_by_name(mname).unwrap_or_else(|| panic!("{ctx}: no message"));
+        let m = db
+            .message_by_name(mname)
+            .unwrap_or_else(|| panic!("{ctx}: no message"));
         let data = unhex(hx);
         let frame = frame_for(m, &data);
 
         // The text after `::` of `cantools decode -s` (strict length, as the command line).
-        let exact = if data.len() == m.len { frame } else { frame_for_exact(m, &data) };
+        let exact = if data.len() == m.len {
+            frame
+        } else {
+            frame_for_exact(m, &data)
+        };
         let text = Renderer::for_database(db);
         for (raw, want) in [(false, want_line), (true, want_raw)] {
             let mut s = String::new();
@@ -129,7 +156,14 @@ fn decode_matches_cantools() {
 
         if values == "SHORT" {
             let sig = m.signal(&m.signals[0].name).unwrap();
-            assert_eq!(m.decode_signal(&exact, sig), Err(DecodeError::WrongLength { got: data.len(), expected: m.len }), "{ctx}");
+            assert_eq!(
+                m.decode_signal(&exact, sig),
+                Err(DecodeError::WrongLength {
+                    got: data.len(),
+                    expected: m.len
+                }),
+                "{ctx}"
+            );
         } else if values == "ERR" || values == "LONG:ERR" {
             // cantools refuses the whole frame (unknown multiplexer page); we decode the
             // unconditional signals and report the page's signals absent.
@@ -145,14 +179,23 @@ fn decode_matches_cantools() {
             // Signals cantools left out (other multiplexer pages) are absent here too.
             for (id, s) in m.signal_ids().zip(&m.signals) {
                 if !vals.iter().any(|(n, _)| n == &s.name) {
-                    assert_eq!(m.decode_signal(&frame, id).unwrap(), None, "{ctx}: {} should be absent", s.name);
+                    assert_eq!(
+                        m.decode_signal(&frame, id).unwrap(),
+                        None,
+                        "{ctx}: {} should be absent",
+                        s.name
+                    );
                 }
             }
             let mut all = vec![0.0; m.signals.len()];
             m.decode_all(&frame, &mut all).unwrap();
             for (id, s) in m.signal_ids().zip(&m.signals) {
                 let one = m.decode_signal(&frame, id).unwrap().unwrap_or(f64::NAN);
-                assert!(isclose(all[id.index()], one), "{ctx}: decode_all {}", s.name);
+                assert!(
+                    isclose(all[id.index()], one),
+                    "{ctx}: decode_all {}",
+                    s.name
+                );
             }
         }
         n += 1;
@@ -165,7 +208,10 @@ fn decode_matches_cantools() {
             continue;
         }
         let rel = format!("dbc/{}", p.file_name().unwrap().to_string_lossy());
-        assert!(files.contains(&rel), "no fixtures for {rel}: re-run scripts/gen_cantools_fixtures.py");
+        assert!(
+            files.contains(&rel),
+            "no fixtures for {rel}: re-run scripts/gen_cantools_fixtures.py"
+        );
     }
     assert!(files.contains("tests/data/dbc/exotic.dbc"));
 }
@@ -208,10 +254,16 @@ fn encode_matches_cantools() {
             let s = &m.signals[sig.index()];
             let r = match v {
                 // Integers beyond 2^53 are not f64-exact: the raw setter takes them exactly.
-                Val::Int(i) if i.abs() > (1i128 << 53) && s.factor == 1.0 && s.offset == 0.0 => match i64::try_from(i) {
-                    Ok(r) => enc.set_raw(sig, r).map(|_| ()),
-                    Err(_) => Err(EncodeError::OutOfRange { value: i as f64, min: 0.0, max: 0.0 }),
-                },
+                Val::Int(i) if i.abs() > (1i128 << 53) && s.factor == 1.0 && s.offset == 0.0 => {
+                    match i64::try_from(i) {
+                        Ok(r) => enc.set_raw(sig, r).map(|_| ()),
+                        Err(_) => Err(EncodeError::OutOfRange {
+                            value: i as f64,
+                            min: 0.0,
+                            max: 0.0,
+                        }),
+                    }
+                }
                 Val::Int(i) => enc.set(sig, i as f64).map(|_| ()),
                 Val::Float(f) => enc.set(sig, f).map(|_| ()),
             };
@@ -230,15 +282,26 @@ fn encode_matches_cantools() {
                 if non_finite && kind == ValueKind::Integer {
                     assert_eq!(e, EncodeError::NotFinite, "{ctx} ({class})");
                 } else {
-                    assert!(matches!(e, EncodeError::OutOfRange { .. }), "{ctx}: {e:?} for cantools {class}");
+                    assert!(
+                        matches!(e, EncodeError::OutOfRange { .. }),
+                        "{ctx}: {e:?} for cantools {class}"
+                    );
                 }
                 rejected += 1;
             }
-            (None, Some((e, _, _))) => panic!("{ctx}: we reject ({e}) what cantools encodes as {result}"),
-            (Some(class), None) => panic!("{ctx}: cantools rejects ({class}) what we encode as {}", hex(enc.payload())),
+            (None, Some((e, _, _))) => {
+                panic!("{ctx}: we reject ({e}) what cantools encodes as {result}")
+            }
+            (Some(class), None) => panic!(
+                "{ctx}: cantools rejects ({class}) what we encode as {}",
+                hex(enc.payload())
+            ),
         }
     }
-    assert!(ok > 300 && rejected > 200, "{ok} encoded, {rejected} rejected");
+    assert!(
+        ok > 300 && rejected > 200,
+        "{ok} encoded, {rejected} rejected"
+    );
 }
 
 /// The real `cantools decode -s` command line: `<candump line> :: <decoded>`.
@@ -257,7 +320,9 @@ fn command_line_output_matches_cantools_decode() {
         let db = db.as_ref().unwrap();
         let frame = parse_candump(l);
         let mut got = format!("{l} ::");
-        Renderer::for_database(db).fmt_cantools(&frame, false, &mut got).unwrap();
+        Renderer::for_database(db)
+            .fmt_cantools(&frame, false, &mut got)
+            .unwrap();
         assert_eq!(got, want);
         n += 1;
     }
@@ -301,9 +366,13 @@ fn remote_error_and_raw_dlc_frames_as_the_cantools_command_line() {
     for (line, want) in log.lines().zip(want.lines()) {
         let tf = hodo_can::candump::parse_line(line, 1).unwrap().unwrap();
         let f = tf.frame;
-        let db = cat.message_by_id(f.id()).map_or(&cat.databases[0], |(d, _)| d);
+        let db = cat
+            .message_by_id(f.id())
+            .map_or(&cat.databases[0], |(d, _)| d);
         let mut got = String::new();
-        Renderer::for_database(db).fmt_cantools(&f, false, &mut got).unwrap();
+        Renderer::for_database(db)
+            .fmt_cantools(&f, false, &mut got)
+            .unwrap();
         let expected = want.strip_prefix(line).unwrap();
         if expected.is_empty() {
             alone += 1;
@@ -313,5 +382,9 @@ fn remote_error_and_raw_dlc_frames_as_the_cantools_command_line() {
         }
         remote += usize::from(f.kind() == hodo_can::frame::FrameKind::Remote);
     }
-    assert_eq!((remote, alone), (2, 2), "odd.log: two remote requests, an error frame and a raw DLC line");
+    assert_eq!(
+        (remote, alone),
+        (2, 2),
+        "odd.log: two remote requests, an error frame and a raw DLC line"
+    );
 }

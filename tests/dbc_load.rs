@@ -1,7 +1,9 @@
 //! Every DBC in `dbc/` loads; catalogue facts the rest of the gateway relies on; error reporting
 //! of malformed and inconsistent DBC text; decode/encode edge cases (no panics on untrusted frames).
 
-use hodo_can::dbc::{Catalogue, Database, DbcError, DecodeError, EncodeError, SignalFilter, BUILTIN_DBC};
+use hodo_can::dbc::{
+    Catalogue, Database, DbcError, DecodeError, EncodeError, SignalFilter, BUILTIN_DBC,
+};
 use hodo_can::frame::{CanId, FdFlags, Frame};
 use std::path::Path;
 
@@ -17,13 +19,18 @@ fn every_dbc_file_loads() {
             n += 1;
         }
     }
-    assert_eq!(n, BUILTIN_DBC.len(), "every file in dbc/ is embedded in BUILTIN_DBC");
+    assert_eq!(
+        n,
+        BUILTIN_DBC.len(),
+        "every file in dbc/ is embedded in BUILTIN_DBC"
+    );
     let dbs = Database::builtin().unwrap();
     assert_eq!(dbs.len(), 3);
 }
 
 fn exotic() -> Database {
-    Database::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dbc/exotic.dbc")).unwrap()
+    Database::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dbc/exotic.dbc"))
+        .unwrap()
 }
 
 const HEAD: &str = "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: N\n\n";
@@ -37,7 +44,10 @@ fn syntax_errors_name_file_line_and_column() {
     let e = parse_err("BO_ 16 M: 8 N\n SG_ A : 0|8@1+ (1,0) [0|0 \"\" N\n");
     let s = e.to_string();
     assert!(matches!(e, DbcError::Syntax { .. }), "{e:?}");
-    assert!(s.starts_with("test.dbc: DBC syntax error: line 10, column "), "{s}");
+    assert!(
+        s.starts_with("test.dbc: DBC syntax error: line 10, column "),
+        "{s}"
+    );
 }
 
 #[test]
@@ -72,24 +82,54 @@ fn inconsistent_dbc_is_invalid_naming_message_and_signal() {
 #[test]
 fn missing_file_is_io_error() {
     let e = Database::load(Path::new("no/such.dbc")).unwrap_err();
-    assert!(matches!(e, DbcError::Io { .. }) && e.to_string().starts_with("no/such.dbc: "), "{e}");
+    assert!(
+        matches!(e, DbcError::Io { .. }) && e.to_string().starts_with("no/such.dbc: "),
+        "{e}"
+    );
 }
 
 #[test]
 fn bus_info_and_message_attributes() {
     let dbs = Database::builtin().unwrap();
     let s = &dbs[0];
-    assert_eq!((s.bus.name.as_str(), s.bus.bitrate, s.bus.data_bitrate, s.bus.bus_type.as_str()), ("SensorBus", 1_000_000, Some(5_000_000), "CAN FD"));
+    assert_eq!(
+        (
+            s.bus.name.as_str(),
+            s.bus.bitrate,
+            s.bus.data_bitrate,
+            s.bus.bus_type.as_str()
+        ),
+        ("SensorBus", 1_000_000, Some(5_000_000), "CAN FD")
+    );
     let enc = s.message_by_name("Joint1_MotorEncoder").unwrap();
-    assert_eq!((enc.id, enc.len, enc.fd, enc.brs, enc.period_ms, enc.sender.as_str()), (CanId::Standard(0x101), 5, true, true, Some(1), "JointNode1"));
+    assert_eq!(
+        (
+            enc.id,
+            enc.len,
+            enc.fd,
+            enc.brs,
+            enc.period_ms,
+            enc.sender.as_str()
+        ),
+        (CanId::Standard(0x101), 5, true, true, Some(1), "JointNode1")
+    );
     let g = &dbs[1];
     let en = g.message_by_name("AssistEnable").unwrap();
     assert!(!en.fd && !en.brs);
-    assert_eq!(g.message_by_name("GatewayStatus").unwrap().period_ms, Some(10));
+    assert_eq!(
+        g.message_by_name("GatewayStatus").unwrap().period_ms,
+        Some(10)
+    );
     let t = &dbs[2];
-    assert_eq!(t.message_by_name("Truth_Joint1").unwrap().id, CanId::Extended(0x18FF_0101));
+    assert_eq!(
+        t.message_by_name("Truth_Joint1").unwrap().id,
+        CanId::Extended(0x18FF_0101)
+    );
     let x = exotic();
-    assert_eq!((x.bus.bitrate, x.bus.data_bitrate), (500_000, Some(2_000_000)));
+    assert_eq!(
+        (x.bus.bitrate, x.bus.data_bitrate),
+        (500_000, Some(2_000_000))
+    );
     let fd64 = x.message_by_name("Exotic_FD64").unwrap();
     assert!(fd64.fd && !fd64.brs);
     assert_eq!(x.message_by_name("Exotic_Choices").unwrap().period_ms, None);
@@ -98,10 +138,19 @@ fn bus_info_and_message_attributes() {
 #[test]
 fn standard_and_extended_0x301_are_different_messages() {
     let x = exotic();
-    assert_eq!(x.message_by_id(CanId::Standard(0x301)).unwrap().name, "Exotic_Float");
-    assert_eq!(x.message_by_id(CanId::Extended(0x301)).unwrap().name, "Exotic_Extended301");
+    assert_eq!(
+        x.message_by_id(CanId::Standard(0x301)).unwrap().name,
+        "Exotic_Float"
+    );
+    assert_eq!(
+        x.message_by_id(CanId::Extended(0x301)).unwrap().name,
+        "Exotic_Extended301"
+    );
     assert!(x.message_by_id(CanId::Standard(0x302)).is_none());
-    assert_eq!(x.message_index_by_id(CanId::Standard(0x7FF)), x.message_index_by_name("Exotic_Choices"));
+    assert_eq!(
+        x.message_index_by_id(CanId::Standard(0x7FF)),
+        x.message_index_by_name("Exotic_Choices")
+    );
 }
 
 #[test]
@@ -114,12 +163,23 @@ fn untrusted_frames_get_typed_errors() {
     let err = Frame::error(0x4, &[0; 8]).unwrap();
     assert_eq!(m.decode_signal(&err, sig), Err(DecodeError::ErrorFrame));
     let short = Frame::classic(m.id, &[0; 7]).unwrap();
-    assert_eq!(m.decode_signal(&short, sig), Err(DecodeError::WrongLength { got: 7, expected: 8 }));
+    assert_eq!(
+        m.decode_signal(&short, sig),
+        Err(DecodeError::WrongLength {
+            got: 7,
+            expected: 8
+        })
+    );
     // Longer than the DBC says: decoded from the declared bytes.
     let long = Frame::fd(m.id, &[0xFF; 12], FdFlags::default()).unwrap();
     assert_eq!(m.decode_raw(&long, sig), Ok(Some(-1)));
     // A signal id of a message with more signals: none of this message's.
-    let foreign = x.messages.iter().flat_map(|o| o.signal_ids()).find(|s| s.index() >= m.signals.len()).unwrap();
+    let foreign = x
+        .messages
+        .iter()
+        .flat_map(|o| o.signal_ids())
+        .find(|s| s.index() >= m.signals.len())
+        .unwrap();
     assert!(m.decode_signal(&long, foreign).unwrap().is_none());
 }
 
@@ -127,7 +187,11 @@ fn untrusted_frames_get_typed_errors() {
 fn multiplexed_signals_absent_on_other_pages() {
     let x = exotic();
     let m = x.message_by_name("Exotic_Mux").unwrap();
-    let (page, temp, speed) = (m.signal("Page").unwrap(), m.signal("P0_Temp").unwrap(), m.signal("P1_Speed").unwrap());
+    let (page, temp, speed) = (
+        m.signal("Page").unwrap(),
+        m.signal("P0_Temp").unwrap(),
+        m.signal("P1_Speed").unwrap(),
+    );
     let mut e = m.encoder();
     e.set(page, 1.0).unwrap().set(speed, 12.345).unwrap();
     let f = e.frame();
@@ -135,23 +199,42 @@ fn multiplexed_signals_absent_on_other_pages() {
     assert_eq!(m.decode_signal(&f, speed), Ok(Some(12.345)));
     assert_eq!(m.signals[page.index()].choice_name(1), Some("Motion"));
     let mut s = String::new();
-    hodo_inspect::cantools::MessageFormat::new(m).fmt_decoded(&f, false, &mut s).unwrap();
-    assert_eq!(s, "Exotic_Mux(Page: Motion, Common: 0, P1_Speed: 12.345 m/s, Crc: 0)");
+    hodo_inspect::cantools::MessageFormat::new(m)
+        .fmt_decoded(&f, false, &mut s)
+        .unwrap();
+    assert_eq!(
+        s,
+        "Exotic_Mux(Page: Motion, Common: 0, P1_Speed: 12.345 m/s, Crc: 0)"
+    );
 }
 
 #[test]
 fn encoding_rounds_half_to_even_and_never_wraps() {
     let x = exotic();
     let m = x.message_by_name("Exotic_Choices").unwrap();
-    let (mode, level, big) = (m.signal("Mode").unwrap(), m.signal("Level").unwrap(), m.signal("Big").unwrap());
+    let (mode, level, big) = (
+        m.signal("Mode").unwrap(),
+        m.signal("Level").unwrap(),
+        m.signal("Big").unwrap(),
+    );
     let mut e = m.encoder();
     // Python's round (cantools): ties to even.
     for (v, raw) in [(2.5, 2u8), (3.5, 4), (0.5, 0), (199.5, 200), (7.49, 7)] {
         e.set(big, v).unwrap();
         assert_eq!(e.payload()[1], raw, "{v}");
     }
-    assert!(matches!(e.set(big, 200.5), Err(EncodeError::OutOfRange { min: 0.0, max: 200.0, .. })));
-    assert!(matches!(e.set(big, -1.0), Err(EncodeError::OutOfRange { .. })));
+    assert!(matches!(
+        e.set(big, 200.5),
+        Err(EncodeError::OutOfRange {
+            min: 0.0,
+            max: 200.0,
+            ..
+        })
+    ));
+    assert!(matches!(
+        e.set(big, -1.0),
+        Err(EncodeError::OutOfRange { .. })
+    ));
     assert_eq!(e.set(big, f64::NAN).err(), Some(EncodeError::NotFinite));
     // Value-table entry outside [min|max]: accepted, as cantools does.
     e.set(mode, 7.0).unwrap();
@@ -162,7 +245,12 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
     assert!(e.set_raw(level, 16).is_err());
     e.set_raw(level, -1).unwrap();
     assert_eq!(e.payload()[0] >> 3, 0x1F);
-    let foreign = x.messages.iter().flat_map(|o| o.signal_ids()).find(|s| s.index() >= m.signals.len()).unwrap();
+    let foreign = x
+        .messages
+        .iter()
+        .flat_map(|o| o.signal_ids())
+        .find(|s| s.index() >= m.signals.len())
+        .unwrap();
     assert_eq!(e.set(foreign, 0.0).err(), Some(EncodeError::NoSuchSignal));
 }
 
@@ -170,9 +258,19 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
 fn estimates_frame_round_trip_with_crc() {
     let g = &Database::builtin().unwrap()[1];
     let m = g.message_by_name("Joint2_Estimates").unwrap();
-    let (hodo, valid, counter, crc) = (m.signal("HodoAccel").unwrap(), m.signal("HodoValid").unwrap(), m.signal("Counter").unwrap(), m.signal("Crc").unwrap());
+    let (hodo, valid, counter, crc) = (
+        m.signal("HodoAccel").unwrap(),
+        m.signal("HodoValid").unwrap(),
+        m.signal("Counter").unwrap(),
+        m.signal("Crc").unwrap(),
+    );
     let mut e = m.encoder();
-    e.set(hodo, -12.75).unwrap().set(valid, 1.0).unwrap().set(counter, 17.0).unwrap();
+    e.set(hodo, -12.75)
+        .unwrap()
+        .set(valid, 1.0)
+        .unwrap()
+        .set(counter, 17.0)
+        .unwrap();
     let sum = hodo_can::dbc::crc::crc8_j1850(&e.payload()[..31]);
     e.set_raw(crc, i64::from(sum)).unwrap();
     let f = e.frame();
@@ -181,7 +279,10 @@ fn estimates_frame_round_trip_with_crc() {
     assert_eq!(m.decode_raw(&f, crc), Ok(Some(i64::from(sum))));
     // f64 → f32: rounded to the nearest float32; beyond the DBC range rejected.
     e.set(hodo, 0.1).unwrap();
-    assert_eq!(m.decode_signal(&e.frame(), hodo), Ok(Some(f64::from(0.1f32))));
+    assert_eq!(
+        m.decode_signal(&e.frame(), hodo),
+        Ok(Some(f64::from(0.1f32)))
+    );
     assert!(e.set(hodo, 1e39).is_err());
     let classic = g.message_by_name("AssistEnable").unwrap().encoder().frame();
     assert!(!classic.is_fd() && classic.len() == 2);
@@ -199,7 +300,10 @@ fn random_frames_never_panic() {
     };
     let mut dbs = Database::builtin().unwrap();
     dbs.push(exotic());
-    let texts: Vec<hodo_inspect::cantools::Renderer<'_>> = dbs.iter().map(hodo_inspect::cantools::Renderer::for_database).collect();
+    let texts: Vec<hodo_inspect::cantools::Renderer<'_>> = dbs
+        .iter()
+        .map(hodo_inspect::cantools::Renderer::for_database)
+        .collect();
     let mut out = [0.0f64; 64];
     let mut text = String::new();
     for _ in 0..3000 {
@@ -209,7 +313,11 @@ fn random_frames_never_panic() {
         for b in data.iter_mut() {
             *b = next() as u8;
         }
-        let id = if r & 0x100 != 0 { CanId::Extended((r >> 20) as u32 & 0x1FFF_FFFF) } else { CanId::Standard((r >> 20) as u16 & 0x7FF) };
+        let id = if r & 0x100 != 0 {
+            CanId::Extended((r >> 20) as u32 & 0x1FFF_FFFF)
+        } else {
+            CanId::Standard((r >> 20) as u16 & 0x7FF)
+        };
         let frame = match (r >> 9) % 4 {
             0 => Frame::remote(id, (len % 9) as u8).unwrap(),
             1 => Frame::error((r >> 32) as u32, &data[..len.min(8)]).unwrap(),
@@ -240,15 +348,33 @@ fn random_frames_never_panic() {
 fn catalogue_lookup_and_filters() {
     let cat = Catalogue::builtin().unwrap();
     let (db, m) = cat.message_by_id(CanId::Standard(0x202)).unwrap();
-    assert_eq!((db.origin.as_str(), m.name.as_str()), ("dbc/gateway.dbc", "Joint2_Estimates"));
+    assert_eq!(
+        (db.origin.as_str(), m.name.as_str()),
+        ("dbc/gateway.dbc", "Joint2_Estimates")
+    );
     assert!(cat.message_by_name("Truth_EndEffector").is_some());
     assert!(cat.ids_in_several_files().is_empty());
     let f = SignalFilter::new(["Joint2*"]);
-    let names: Vec<&str> = cat.messages_matching(&f).map(|(_, m)| m.name.as_str()).collect();
-    assert_eq!(names, ["Joint2_MotorEncoder", "Joint2_LinkEncoder", "Joint2_Accelerometer", "Joint2_Estimates"]);
+    let names: Vec<&str> = cat
+        .messages_matching(&f)
+        .map(|(_, m)| m.name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "Joint2_MotorEncoder",
+            "Joint2_LinkEncoder",
+            "Joint2_Accelerometer",
+            "Joint2_Estimates"
+        ]
+    );
     let f = SignalFilter::new(["*_Estimates.Hodo*"]);
     let m = cat.message_by_name("Joint1_Estimates").unwrap().1;
-    let sel: Vec<&str> = m.signal_ids().filter(|&s| f.signal_selected(m, s)).map(|s| m.signals[s.index()].name.as_str()).collect();
+    let sel: Vec<&str> = m
+        .signal_ids()
+        .filter(|&s| f.signal_selected(m, s))
+        .map(|s| m.signals[s.index()].name.as_str())
+        .collect();
     assert_eq!(sel, ["HodoAccelRaw", "HodoAccel", "HodoValid"]);
     assert!(!f.message_selected(cat.message_by_name("GatewayStatus").unwrap().1));
     assert!(SignalFilter::new(Vec::<String>::new()).message_selected(m));
@@ -256,31 +382,63 @@ fn catalogue_lookup_and_filters() {
 
 #[test]
 fn ids_are_never_truncated() {
-    for (id, ok) in [("2047", true), ("2048", false), ("65537", false), ("2147483648", true), ("2684354559", true), ("2684354560", false)] {
-        let r = Database::parse(&format!("{HEAD}BO_ {id} M: 1 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n"), "t.dbc");
+    for (id, ok) in [
+        ("2047", true),
+        ("2048", false),
+        ("65537", false),
+        ("2147483648", true),
+        ("2684354559", true),
+        ("2684354560", false),
+    ] {
+        let r = Database::parse(
+            &format!("{HEAD}BO_ {id} M: 1 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n"),
+            "t.dbc",
+        );
         assert_eq!(r.is_ok(), ok, "{id}: {r:?}");
         if let Err(e) = r {
             assert!(e.to_string().contains("line 9: message M"), "{e}");
         }
     }
     let pseudo = "BO_ 3221225472 VECTOR__INDEPENDENT_SIG_MSG: 0 Vector__XXX\n SG_ Orphan : 0|8@1+ (1,0) [0|0] \"\" N\n";
-    assert!(Database::parse(&format!("{HEAD}{pseudo}"), "t").unwrap().messages.is_empty());
+    assert!(Database::parse(&format!("{HEAD}{pseudo}"), "t")
+        .unwrap()
+        .messages
+        .is_empty());
 }
 
 /// dbc/README.md documents every message and signal of the catalogue and the busload figures.
 #[test]
 fn readme_documents_the_catalogue() {
-    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc/README.md")).unwrap();
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("dbc/README.md"))
+            .unwrap();
     for db in Database::builtin().unwrap() {
-        assert!(readme.contains(&format!("`{}`", db.origin)), "{}", db.origin);
+        assert!(
+            readme.contains(&format!("`{}`", db.origin)),
+            "{}",
+            db.origin
+        );
         for m in &db.messages {
-            assert!(readme.contains(&format!("| {} |", m.name)), "README lacks message {}", m.name);
+            assert!(
+                readme.contains(&format!("| {} |", m.name)),
+                "README lacks message {}",
+                m.name
+            );
             for s in &m.signals {
-                assert!(readme.contains(&format!("| {} |", s.name)), "README lacks signal {}.{}", m.name, s.name);
+                assert!(
+                    readme.contains(&format!("| {} |", s.name)),
+                    "README lacks signal {}.{}",
+                    m.name,
+                    s.name
+                );
             }
         }
         let load = hodo_can::busload::bus_load(&db);
         let fig = format!("**{:.2} %**", load.load_percent);
-        assert!(readme.contains(&fig), "README lacks the load figure {fig} of {}", load.name);
+        assert!(
+            readme.contains(&fig),
+            "README lacks the load figure {fig} of {}",
+            load.name
+        );
     }
 }

@@ -26,7 +26,10 @@ fn decode_and_encode_do_not_allocate() {
     let mut acc_sum = 0.0;
     for i in 0..1000 {
         let id = sensors.message_index_by_id(enc_frame.id()).unwrap();
-        acc_sum += sensors.messages[id].decode_signal(&enc_frame, enc_ids[0]).unwrap().unwrap_or(0.0);
+        acc_sum += sensors.messages[id]
+            .decode_signal(&enc_frame, enc_ids[0])
+            .unwrap()
+            .unwrap_or(0.0);
         acc.decode_all(&acc_frame, &mut out).unwrap();
         let mut e = est.encoder();
         for &s in &est_ids[..7] {
@@ -41,6 +44,10 @@ fn decode_and_encode_do_not_allocate() {
         gateway_text.fmt_cantools(&f, false, &mut text).unwrap();
     }
     ARMED.with(|a| a.set(false));
-    assert_eq!(counting_alloc::count(), 0, "allocations in the per-frame path");
+    assert_eq!(
+        counting_alloc::count(),
+        0,
+        "allocations in the per-frame path"
+    );
     assert!(acc_sum.is_finite());
 }

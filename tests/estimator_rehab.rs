@@ -36,7 +36,11 @@ fn traj(t: f64) -> (JointVector, JointVector, JointVector) {
 
 /// Human-like external torque on joint 2 (N·m).
 fn tau_ext(t: f64) -> JointVector {
-    JointVector::new(0.0, 1.5 * (TAU * 1.3 * t).sin() + 0.8 * (TAU * 4.0 * t).sin(), 0.0)
+    JointVector::new(
+        0.0,
+        1.5 * (TAU * 1.3 * t).sin() + 0.8 * (TAU * 4.0 * t).sin(),
+        0.0,
+    )
 }
 
 /// Tangential proper acceleration `(p̈ − g)·u⊥(θ_i)` of the sensor on link `i` at radius `r`.
@@ -58,7 +62,10 @@ fn tangential(model: &ChainModel, i: usize, r: f64, t: f64) -> f64 {
     let (p0, th) = pos(t);
     let (pm, _) = pos(t - d);
     let g = model.gravity();
-    let acc = [(p1[0] - 2.0 * p0[0] + pm[0]) / (d * d) - g[0], (p1[1] - 2.0 * p0[1] + pm[1]) / (d * d) - g[1]];
+    let acc = [
+        (p1[0] - 2.0 * p0[0] + pm[0]) / (d * d) - g[0],
+        (p1[1] - 2.0 * p0[1] + pm[1]) / (d * d) - g[1],
+    ];
     -th.sin() * acc[0] + th.cos() * acc[1]
 }
 
@@ -79,7 +86,8 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
     let mut hp_y = [0.0; 3];
     let mut q2_hist = [0.0f64; 3];
     let (mut sq_hodo_raw, mut sq_num_raw) = (0.0, 0.0);
-    let (mut sq_hodo, mut sq_num, mut sq_acc, mut sq_sosml, mut sq_mom, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
+    let (mut sq_hodo, mut sq_num, mut sq_acc, mut sq_sosml, mut sq_mom, mut n) =
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0usize);
     let mut max_tau_err = 0.0f64;
     let mut peak = 0.0f64;
     let mut force_valid = 0usize;
@@ -87,7 +95,11 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
         let t = k as f64 * H;
         let (q, dq, ddq) = traj(t);
         let ext = tau_ext(t);
-        let tau = model.mass_matrix(&q) * ddq + model.coriolis(&q, &dq) * dq + model.gravity_torque(&q) + model.friction_torque(&dq) - ext;
+        let tau = model.mass_matrix(&q) * ddq
+            + model.coriolis(&q, &dq) * dq
+            + model.gravity_torque(&q)
+            + model.friction_torque(&dq)
+            - ext;
         let mut input = CycleInput::default();
         for i in 0..3 {
             let jp = &p.joint[i];
@@ -98,23 +110,50 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
             if k == 0 {
                 hp_prev[i] = at;
             }
-            hp_y[i] = if k == 0 { 0.0 } else { alpha * hp_y[i] + hp_gain * (at - hp_prev[i]) };
+            hp_y[i] = if k == 0 {
+                0.0
+            } else {
+                alpha * hp_y[i] + hp_gain * (at - hp_prev[i])
+            };
             hp_prev[i] = at;
             input.joints[i] = JointInput {
-                motor: Some(EncoderSample { count: motor, error: false }),
-                link: Some(EncoderSample { count: link, error: false }),
-                accel: Some(AccelSample { volts: [jp.accel.mps2_to_volts(0, hp_y[i]), 0.0, 0.0], overload: false, fault: false }),
+                motor: Some(EncoderSample {
+                    count: motor,
+                    error: false,
+                }),
+                link: Some(EncoderSample {
+                    count: link,
+                    error: false,
+                }),
+                accel: Some(AccelSample {
+                    volts: [jp.accel.mps2_to_volts(0, hp_y[i]), 0.0, 0.0],
+                    overload: false,
+                    fault: false,
+                }),
             };
         }
         let out = st.step(&p, &input);
         // Numerical double differentiation of the measured joint-2 angle.
         q2_hist = [q2_hist[1], q2_hist[2], out.joints[1].q_rad];
-        let num = if k >= 2 { (q2_hist[2] - 2.0 * q2_hist[1] + q2_hist[0]) / (H * H) } else { 0.0 };
+        let num = if k >= 2 {
+            (q2_hist[2] - 2.0 * q2_hist[1] + q2_hist[0]) / (H * H)
+        } else {
+            0.0
+        };
         let num_f = f_num.step(num);
         let truth_f = f_truth.step(if k == 0 { 0.0 } else { ddq[1] });
         if t >= 1.0 {
             let j = out.joints[1];
-            assert!(j.valid.hodo && j.valid.sosml && j.valid.momentum && j.valid.accelerometer && j.valid.torque && j.valid.ext_torque, "{:?}", j.valid);
+            assert!(
+                j.valid.hodo
+                    && j.valid.sosml
+                    && j.valid.momentum
+                    && j.valid.accelerometer
+                    && j.valid.torque
+                    && j.valid.ext_torque,
+                "{:?}",
+                j.valid
+            );
             sq_hodo += (j.hodo - truth_f).powi(2);
             sq_hodo_raw += (j.hodo_raw - ddq[1]).powi(2);
             // The second difference is centred one sample back.
@@ -136,13 +175,28 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
     println!("joint 2, filtered, vs filtered truth (peak {peak:.2} rad/s²), RMS errors: HODO {hodo:.4}, SOSML {sosml:.4}, momentum {mom:.4}, accelerometer {acc:.4}, numerical 2nd difference {num:.4} rad/s²");
     let (hodo_raw, num_raw) = (r(sq_hodo_raw), r(sq_num_raw));
     println!("unfiltered: HODO {hodo_raw:.3}, numerical 2nd difference {num_raw:.3} rad/s² RMS");
-    println!("max elastic-torque error {max_tau_err:.4} N·m; gm_force valid in {force_valid}/{n} cycles");
+    println!(
+        "max elastic-torque error {max_tau_err:.4} N·m; gm_force valid in {force_valid}/{n} cycles"
+    );
     // Stated bound: HODO RMS error below 5 % of the peak joint-2 acceleration (≈ 1.18 rad/s²).
     assert!(hodo < 0.05 * peak, "HODO RMS {hodo} vs peak {peak}");
-    assert!(hodo < num, "HODO {hodo} must beat numerical differentiation {num} (filtered)");
-    assert!(3.0 * hodo_raw < num_raw, "HODO {hodo_raw} must beat numerical differentiation {num_raw} (unfiltered) by 3×");
-    let ks_max = p.joint.iter().map(|j| j.stiffness_nm_per_rad).fold(0.0, f64::max);
-    assert!(max_tau_err <= 2.0 * ks_max * TAU / 262_144.0, "torque error {max_tau_err}");
+    assert!(
+        hodo < num,
+        "HODO {hodo} must beat numerical differentiation {num} (filtered)"
+    );
+    assert!(
+        3.0 * hodo_raw < num_raw,
+        "HODO {hodo_raw} must beat numerical differentiation {num_raw} (unfiltered) by 3×"
+    );
+    let ks_max = p
+        .joint
+        .iter()
+        .map(|j| j.stiffness_nm_per_rad)
+        .fold(0.0, f64::max);
+    assert!(
+        max_tau_err <= 2.0 * ks_max * TAU / 262_144.0,
+        "torque error {max_tau_err}"
+    );
     assert_eq!(force_valid, n);
     let _ = (PI, STANDARD_GRAVITY);
 }

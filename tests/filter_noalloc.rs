@@ -27,7 +27,10 @@ fn per_sample_filtering_does_not_allocate() {
             s + f.step(f64::NAN)
         });
         assert!(sum.is_nan());
-        assert_eq!(n, 0, "order {order}: {n} allocations on the per-sample path");
+        assert_eq!(
+            n, 0,
+            "order {order}: {n} allocations on the per-sample path"
+        );
     }
     // The counter does count (the test can fail).
     let (v, n) = armed(|| vec![1.0_f64; 8]);

@@ -9,9 +9,16 @@
 //!   vacuous);
 //! - `sosfilt` / `sosfiltfilt` outputs within 1e-10·max|x|.
 
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::excessive_precision)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::excessive_precision
+)]
 
-use hodo_estimation::filter::{sosfilt, sosfilt_zi, sosfiltfilt, FilterError, SosCoeffs, SosFilter};
+use hodo_estimation::filter::{
+    sosfilt, sosfilt_zi, sosfiltfilt, FilterError, SosCoeffs, SosFilter,
+};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -24,8 +31,15 @@ fn read_csv(name: &str) -> (Vec<String>, Vec<Vec<String>>) {
     let path = data_dir().join(name);
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header: Vec<String> = lines.next().expect("header").split(',').map(str::to_owned).collect();
-    let rows = lines.map(|l| l.split(',').map(str::to_owned).collect::<Vec<_>>()).collect();
+    let header: Vec<String> = lines
+        .next()
+        .expect("header")
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_owned).collect::<Vec<_>>())
+        .collect();
     (header, rows)
 }
 
@@ -41,7 +55,21 @@ fn key(order: usize, fc: f64, fs: f64) -> DesignKey {
 
 fn scipy_designs() -> BTreeMap<DesignKey, Vec<[f64; 6]>> {
     let (header, rows) = read_csv("butter.csv");
-    assert_eq!(header, ["order", "cutoff_hz", "fs_hz", "section", "b0", "b1", "b2", "a0", "a1", "a2"]);
+    assert_eq!(
+        header,
+        [
+            "order",
+            "cutoff_hz",
+            "fs_hz",
+            "section",
+            "b0",
+            "b1",
+            "b2",
+            "a0",
+            "a1",
+            "a2"
+        ]
+    );
     let mut out: BTreeMap<DesignKey, Vec<[f64; 6]>> = BTreeMap::new();
     for r in rows {
         let k = key(r[0].parse().expect("order"), f(&r[1]), f(&r[2]));
@@ -76,14 +104,22 @@ fn coeff_error(got: &[[f64; 6]], want: &[[f64; 6]]) -> f64 {
 #[test]
 fn butter_sos_equals_scipy_for_all_fixture_designs() {
     let designs = scipy_designs();
-    assert!(designs.len() >= 8 * 14, "fixture has {} designs", designs.len());
+    assert!(
+        designs.len() >= 8 * 14,
+        "fixture has {} designs",
+        designs.len()
+    );
     let (mut worst, mut n_coeffs, mut n_exact) = (0.0_f64, 0usize, 0usize);
     for (&(order, fc_bits, fs_bits), want) in &designs {
         let (fc, fs) = (f64::from_bits(fc_bits), f64::from_bits(fs_bits));
         let c = SosCoeffs::butterworth_lowpass(order, fc, fs)
             .unwrap_or_else(|e| panic!("order {order} fc {fc} fs {fs}: {e}"));
         let err = coeff_error(c.sections(), want);
-        assert!(err <= 1e-12, "order {order} fc {fc} fs {fs}: normalized error {err:e}\n got {:?}\nwant {want:?}", c.sections());
+        assert!(
+            err <= 1e-12,
+            "order {order} fc {fc} fs {fs}: normalized error {err:e}\n got {:?}\nwant {want:?}",
+            c.sections()
+        );
         worst = worst.max(err);
         for (g, w) in c.sections().iter().zip(want) {
             for (a, b) in g.iter().zip(w) {
@@ -105,7 +141,14 @@ fn butter_sos_equals_scipy_for_all_fixture_designs() {
 fn reference_example_from_scipy_filtering_md() {
     // butter(5, 50, fs=1000, output='sos'), as printed in /work/shared/reference/scipy-filtering.md.
     let want = [
-        [5.9795780370003229e-05, 1.1959156074000646e-04, 5.9795780370003229e-05, 1.0, -0.72654252800536101, 0.0],
+        [
+            5.9795780370003229e-05,
+            1.1959156074000646e-04,
+            5.9795780370003229e-05,
+            1.0,
+            -0.72654252800536101,
+            0.0,
+        ],
         [1.0, 2.0, 1.0, 1.0, -1.5216904260722459, 0.60000000000000009],
         [1.0, 1.0, 0.0, 1.0, -1.7363101655347295, 0.82566454862066063],
     ];
@@ -132,7 +175,10 @@ struct Case {
 
 fn cases() -> Vec<Case> {
     let (header, rows) = read_csv("filt_cases.csv");
-    assert_eq!(header, ["name", "order", "cutoff_hz", "fs_hz", "n", "padlen", "seed"]);
+    assert_eq!(
+        header,
+        ["name", "order", "cutoff_hz", "fs_hz", "n", "padlen", "seed"]
+    );
     rows.into_iter()
         .map(|r| {
             let (h, data) = read_csv(&format!("filt_{}.csv", r[0]));
@@ -158,7 +204,10 @@ fn cases() -> Vec<Case> {
 fn rel_err(got: &[f64], want: &[f64], x: &[f64]) -> f64 {
     assert_eq!(got.len(), want.len());
     let amp = x.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    got.iter().zip(want).fold(0.0_f64, |m, (g, w)| m.max((g - w).abs())) / amp
+    got.iter()
+        .zip(want)
+        .fold(0.0_f64, |m, (g, w)| m.max((g - w).abs()))
+        / amp
 }
 
 #[test]
@@ -166,27 +215,51 @@ fn sosfilt_and_sosfiltfilt_equal_scipy() {
     let designs = scipy_designs();
     let cases = cases();
     assert!(cases.len() >= 8);
-    assert!(cases.iter().any(|c| c.x.len() <= c.padlen + 5), "need cases just longer than padlen");
+    assert!(
+        cases.iter().any(|c| c.x.len() <= c.padlen + 5),
+        "need cases just longer than padlen"
+    );
     for c in &cases {
         let ours = SosCoeffs::butterworth_lowpass(c.order, c.fc, c.fs).expect("design");
-        let theirs = SosCoeffs::from_sections(&designs[&key(c.order, c.fc, c.fs)]).expect("scipy sos");
+        let theirs =
+            SosCoeffs::from_sections(&designs[&key(c.order, c.fc, c.fs)]).expect("scipy sos");
         assert_eq!(ours.padlen(), c.padlen, "{}", c.name);
         for (label, coeffs) in [("our design", &ours), ("scipy's sos", &theirs)] {
             let y = sosfilt(coeffs, &c.x);
             let e1 = rel_err(&y, &c.y_sosfilt, &c.x);
             let yy = sosfiltfilt(coeffs, &c.x).expect("long enough");
             let e2 = rel_err(&yy, &c.y_sosfiltfilt, &c.x);
-            println!("{:>20} n={:>5} padlen={:>2} {label:>11}: sosfilt {e1:.2e}, sosfiltfilt {e2:.2e}", c.name, c.x.len(), c.padlen);
-            assert!(e1 <= 1e-10, "{} ({label}) sosfilt relative error {e1:e}", c.name);
-            assert!(e2 <= 1e-10, "{} ({label}) sosfiltfilt relative error {e2:e}", c.name);
+            println!(
+                "{:>20} n={:>5} padlen={:>2} {label:>11}: sosfilt {e1:.2e}, sosfiltfilt {e2:.2e}",
+                c.name,
+                c.x.len(),
+                c.padlen
+            );
+            assert!(
+                e1 <= 1e-10,
+                "{} ({label}) sosfilt relative error {e1:e}",
+                c.name
+            );
+            assert!(
+                e2 <= 1e-10,
+                "{} ({label}) sosfiltfilt relative error {e2:e}",
+                c.name
+            );
             // The streaming filter is the same computation as sosfilt.
             let mut f = SosFilter::new(*coeffs);
-            assert!(c.x.iter().zip(&y).all(|(x, y)| f.step(*x).to_bits() == y.to_bits()));
+            assert!(c
+                .x
+                .iter()
+                .zip(&y)
+                .all(|(x, y)| f.step(*x).to_bits() == y.to_bits()));
         }
         // One sample fewer than SciPy accepts is an error, as in SciPy.
         assert_eq!(
             sosfiltfilt(&ours, &c.x[..c.padlen]),
-            Err(FilterError::TooShort { len: c.padlen, padlen: c.padlen })
+            Err(FilterError::TooShort {
+                len: c.padlen,
+                padlen: c.padlen
+            })
         );
     }
 }
@@ -201,14 +274,20 @@ fn sosfilt_zi_is_the_step_steady_state() {
         let (fc, fs) = (f64::from_bits(fc_bits), f64::from_bits(fs_bits));
         let c = SosCoeffs::butterworth_lowpass(order, fc, fs).expect("design");
         let gain = c.dc_gain();
-        assert!((gain - 1.0).abs() <= 1e-6, "order {order} fc {fc} fs {fs}: DC gain {gain}");
+        assert!(
+            (gain - 1.0).abs() <= 1e-6,
+            "order {order} fc {fc} fs {fs}: DC gain {gain}"
+        );
         let zi = sosfilt_zi(&c);
         let mut filt = SosFilter::new(c);
         filt.state = zi;
         for _ in 0..50 {
             let y = filt.step(1.0);
             worst = worst.max((y - gain).abs());
-            assert!((y - gain).abs() <= 1e-10, "order {order} fc {fc} fs {fs}: {y} vs DC gain {gain}");
+            assert!(
+                (y - gain).abs() <= 1e-10,
+                "order {order} fc {fc} fs {fs}: {y} vs DC gain {gain}"
+            );
         }
     }
     println!("steady-state start: worst |y - dc_gain| = {worst:e}");

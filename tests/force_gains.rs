@@ -13,7 +13,11 @@ mod support;
 fn paper_report(rho: Option<f64>) -> GainReport {
     let p = RobustParams::paper_2link(1e-4).expect("paper gains are valid");
     let assist = AssistParams::paper_2link().expect("valid");
-    verify(&GainCheckInput::from_params(&p, rho, Some(assist.estimation_s())))
+    verify(&GainCheckInput::from_params(
+        &p,
+        rho,
+        Some(assist.estimation_s()),
+    ))
 }
 
 #[test]
@@ -44,8 +48,16 @@ fn paper_theorem4_gamma_range_and_varsigma() {
     let rep = paper_report(Some(4000.0));
     let d = rep.discrete.expect("T_0 given");
     assert_eq!(d.estimation_s, 0.005);
-    assert!(isclose(d.gamma_range.0, (-100.0f64).exp(), 1e-9), "{:e}", d.gamma_range.0);
-    assert!(isclose(d.gamma_range.1, (-100.0f64 / 9.0).exp(), 1e-9), "{:e}", d.gamma_range.1);
+    assert!(
+        isclose(d.gamma_range.0, (-100.0f64).exp(), 1e-9),
+        "{:e}",
+        d.gamma_range.0
+    );
+    assert!(
+        isclose(d.gamma_range.1, (-100.0f64 / 9.0).exp(), 1e-9),
+        "{:e}",
+        d.gamma_range.1
+    );
     assert_eq!(d.omega, vec![1.0]);
     assert_eq!(d.varsigma_required, 0.5);
     assert!(d.feasible && d.varsigma_max > 0.99, "{}", d.varsigma_max);
@@ -62,7 +74,13 @@ fn rho_above_the_maximum_is_infeasible() {
 #[test]
 fn display_names_the_figures() {
     let text = paper_report(Some(4000.0)).to_string();
-    for needle in ["rho = 4000", "P = [1.000000]", "T_s = 0.003", "Theorem 4", "overall: OK"] {
+    for needle in [
+        "rho = 4000",
+        "P = [1.000000]",
+        "T_s = 0.003",
+        "Theorem 4",
+        "overall: OK",
+    ] {
         assert!(text.contains(needle), "missing {needle:?} in\n{text}");
     }
 }

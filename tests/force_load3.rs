@@ -32,14 +32,14 @@
 mod force_common;
 
 use force_common::{ROBUST_1KHZ_K0, ROBUST_1KHZ_TOML};
-use hodo_gateway::config::GatewayConfig;
-use hodo_estimation::estimator::EstimatorConfig;
-use hodo_estimation::force::VelocitySource;
+use hodo_core::drive::feed_frame;
 use hodo_core::Gateway;
+use hodo_estimation::estimator::EstimatorConfig;
 use hodo_estimation::force::lmi::{verify, GainCheckInput};
 use hodo_estimation::force::robust::jacobian_inv_t;
+use hodo_estimation::force::VelocitySource;
 use hodo_estimation::model::{JointVector, STANDARD_GRAVITY};
-use hodo_core::drive::feed_frame;
+use hodo_gateway::config::GatewayConfig;
 use vcan_sim::{Scenario, SimOptions, Simulator};
 
 /// `[force.assist]` of this test, after [`ROBUST_1KHZ_TOML`].
@@ -90,7 +90,8 @@ enum Velocity {
 }
 
 fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::force::GainReport) {
-    let mut cfg = GatewayConfig::parse(&format!("{ROBUST_1KHZ_TOML}{ASSIST}"), "load3.toml").expect("parse");
+    let mut cfg =
+        GatewayConfig::parse(&format!("{ROBUST_1KHZ_TOML}{ASSIST}"), "load3.toml").expect("parse");
     if velocity == Velocity::Aided {
         cfg.force.robust.velocity = VelocitySource::AccelerometerAided;
         let mut est = EstimatorConfig::rehab_default();
@@ -99,13 +100,28 @@ fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::
     }
     let v = cfg.validate("load3.toml").expect("valid");
     let params = v.params.clone();
-    let report = verify(&GainCheckInput::from_params(&params.force.robust, None, Some(params.force.assist.estimation_s())));
+    let report = verify(&GainCheckInput::from_params(
+        &params.force.robust,
+        None,
+        Some(params.force.assist.estimation_s()),
+    ));
     let mut gw = Gateway::new(&params);
     let sc = Scenario::builtin(scenario).expect("scenario");
-    let opts = SimOptions { operator_enable: true, assist: true, ..SimOptions::default() };
+    let opts = SimOptions {
+        operator_enable: true,
+        assist: true,
+        ..SimOptions::default()
+    };
     let mut sim = Simulator::with_options(&sc, 7, opts).expect("sim");
-    let force = v.gateway_db.message_by_name("InteractionForce").expect("InteractionForce");
-    let (fx, fy, fv) = (force.signal("Fx").unwrap(), force.signal("Fy").unwrap(), force.signal("ForceValid").unwrap());
+    let force = v
+        .gateway_db
+        .message_by_name("InteractionForce")
+        .expect("InteractionForce");
+    let (fx, fy, fv) = (
+        force.signal("Fx").unwrap(),
+        force.signal("Fy").unwrap(),
+        force.signal("ForceValid").unwrap(),
+    );
     let dyn_ = sim.engine().plant().dynamics;
     let x0 = {
         let tr = dyn_.trig(&sim.engine().state().q);
@@ -113,7 +129,8 @@ fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::
     };
     let mut frames = Vec::new();
     let mut outs = Vec::new();
-    let (mut max_err, mut sum2, mut samples, mut valid, mut max_drift) = (0.0f64, 0.0, 0, 0, 0.0f64);
+    let (mut max_err, mut sum2, mut samples, mut valid, mut max_drift) =
+        (0.0f64, 0.0, 0, 0, 0.0f64);
     let mut errors = Vec::new();
     let (mut creep, mut max_jn) = (0.0f64, 0.0f64);
     for _ in 0..(secs * 1000.0) as usize {
@@ -127,8 +144,12 @@ fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::
         let dq = JointVector::new(truth.dq[0], truth.dq[1], truth.dq[2]);
         let tr = dyn_.trig(&q);
         let tf = dyn_.friction(&dq);
-        let fj = jacobian_inv_t(&dyn_.jacobian(&tr), &tf, 0.0, 1e-12).expect("regular configuration");
-        let reference = [truth.force_n[0] - fj[0], truth.force_n[1] - truth.mass_kg * STANDARD_GRAVITY - fj[1]];
+        let fj =
+            jacobian_inv_t(&dyn_.jacobian(&tr), &tf, 0.0, 1e-12).expect("regular configuration");
+        let reference = [
+            truth.force_n[0] - fj[0],
+            truth.force_n[1] - truth.mass_kg * STANDARD_GRAVITY - fj[1],
+        ];
         let x = end_effector(&dyn_.lengths(), &tr.theta);
         max_jn = max_jn.max(dyn_.jacobian(&tr).norm());
         // The loop holds the load up to the creep velocity |u|/K_0 (F̂_E = K_0 η, η the change
@@ -154,7 +175,19 @@ fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::
         }
     }
     let rms_err = (sum2 / valid.max(1) as f64).sqrt();
-    (Run { errors, max_err, rms_err, samples, valid, max_drift_m: max_drift, creep_m: creep, max_jacobian_m: max_jn }, report)
+    (
+        Run {
+            errors,
+            max_err,
+            rms_err,
+            samples,
+            valid,
+            max_drift_m: max_drift,
+            creep_m: creep,
+            max_jacobian_m: max_jn,
+        },
+        report,
+    )
 }
 
 /// Largest |mean error| over any window of `w` consecutive samples (per axis, max of the two).
@@ -169,7 +202,9 @@ fn max_window_mean(e: &[[f64; 2]], w: usize) -> f64 {
             sum[1] -= e[k - w][1];
         }
         if k + 1 >= w {
-            worst = worst.max((sum[0] / w as f64).abs()).max((sum[1] / w as f64).abs());
+            worst = worst
+                .max((sum[0] / w as f64).abs())
+                .max((sum[1] / w as f64).abs());
         }
     }
     worst
@@ -188,7 +223,10 @@ fn end_effector(len: &[f64; 3], theta: &[f64; 3]) -> [f64; 2] {
 fn load3_closed_loop_force_error_within_the_iss_bound() {
     let (r, rep) = run("load3", 4.0, Velocity::Encoder);
     println!("{rep}");
-    assert!(rep.all_ok(), "gains must pass the check for 10–50 kg at 1 kHz");
+    assert!(
+        rep.all_ok(),
+        "gains must pass the check for 10–50 kg at 1 kHz"
+    );
     let sup_udot = 20.0 * std::f64::consts::PI + 20.0 * STANDARD_GRAVITY;
     let iss = rep.iss_gain_s * sup_udot;
     // 1 kHz margin: 3 samples of sup|u̇| (bus delay, backward difference, ZOH).
@@ -196,7 +234,8 @@ fn load3_closed_loop_force_error_within_the_iss_bound() {
     // Quantisation/noise margin of the WINDOW-mean estimate: F̂_E = K_0 η with η the measured
     // end-effector velocity, whose WINDOW mean errs by the difference of two position errors
     // over the window; per axis 3σ of ‖J‖_F √(Δ²/12 + σ_n²), twice, over WINDOW ms.
-    let sigma_p = r.max_jacobian_m * (QUANTUM_RAD * QUANTUM_RAD / 12.0 + SIGMA_RAD * SIGMA_RAD).sqrt();
+    let sigma_p =
+        r.max_jacobian_m * (QUANTUM_RAD * QUANTUM_RAD / 12.0 + SIGMA_RAD * SIGMA_RAD).sqrt();
     let m_quant = K0 * 2.0 * 3.0 * sigma_p / (WINDOW as f64 * 1e-3);
     let bound = iss + m_rate + m_quant;
     let mean_err = max_window_mean(&r.errors, WINDOW);
@@ -212,15 +251,34 @@ fn load3_closed_loop_force_error_within_the_iss_bound() {
         r.creep_m * 1e3
     );
     for w in [1, 10, 20, 100, 200] {
-        println!("  window {w:3} ms: max |mean error| {:.3} N", max_window_mean(&r.errors, w));
+        println!(
+            "  window {w:3} ms: max |mean error| {:.3} N",
+            max_window_mean(&r.errors, w)
+        );
     }
-    assert!(r.samples >= 3400, "one InteractionForce per cycle: {}", r.samples);
-    assert_eq!(r.valid, r.samples, "the force is valid while the loop is closed");
+    assert!(
+        r.samples >= 3400,
+        "one InteractionForce per cycle: {}",
+        r.samples
+    );
+    assert_eq!(
+        r.valid, r.samples,
+        "the force is valid while the loop is closed"
+    );
     assert!(mean_err <= bound, "{mean_err} > {bound}");
     // Per sample the estimate carries the measured-velocity noise × K_0 (rms ≈ 20 N); it stays
     // below the smallest load weight (10 kg · g) the loop balances.
-    assert!(r.max_err < 10.0 * STANDARD_GRAVITY, "per-sample error {}", r.max_err);
-    assert!(r.max_drift_m <= 1.2 * r.creep_m, "drift {} m vs creep {} m", r.max_drift_m, r.creep_m);
+    assert!(
+        r.max_err < 10.0 * STANDARD_GRAVITY,
+        "per-sample error {}",
+        r.max_err
+    );
+    assert!(
+        r.max_drift_m <= 1.2 * r.creep_m,
+        "drift {} m vs creep {} m",
+        r.max_drift_m,
+        r.creep_m
+    );
 }
 
 #[test]
@@ -239,8 +297,17 @@ fn load3_sawtooth_stays_bounded() {
     // Each jump of the weight (40 kg · g = 392 N) is a step in u: the error jumps by it and
     // settles (no overshoot beyond the step plus the noise).
     let jump = 40.0 * STANDARD_GRAVITY;
-    assert!(r.max_err.is_finite() && r.max_err < 1.25 * jump, "{}", r.max_err);
-    assert!(r.max_drift_m <= 1.2 * r.creep_m, "drift {} m vs creep {} m", r.max_drift_m, r.creep_m);
+    assert!(
+        r.max_err.is_finite() && r.max_err < 1.25 * jump,
+        "{}",
+        r.max_err
+    );
+    assert!(
+        r.max_drift_m <= 1.2 * r.creep_m,
+        "drift {} m vs creep {} m",
+        r.max_drift_m,
+        r.creep_m
+    );
 }
 
 /// The accelerometer-aided velocity (`force::velocity`) takes the encoder noise out of the
@@ -261,12 +328,31 @@ fn load3_aided_velocity_takes_the_encoder_noise_out_of_the_estimate() {
         r.creep_m * 1e3
     );
     assert!(rep.all_ok());
-    assert_eq!(r.valid, r.samples, "the force is valid while the loop is closed");
-    assert!(r.rms_err < 0.2 * enc.rms_err && r.max_err < 0.2 * enc.max_err, "{} / {} vs {} / {}", r.rms_err, r.max_err, enc.rms_err, enc.max_err);
+    assert_eq!(
+        r.valid, r.samples,
+        "the force is valid while the loop is closed"
+    );
+    assert!(
+        r.rms_err < 0.2 * enc.rms_err && r.max_err < 0.2 * enc.max_err,
+        "{} / {} vs {} / {}",
+        r.rms_err,
+        r.max_err,
+        enc.rms_err,
+        enc.max_err
+    );
     let sup_udot = 20.0 * std::f64::consts::PI + 20.0 * STANDARD_GRAVITY;
     let bound = rep.iss_gain_s * sup_udot + 3.0 * 1e-3 * sup_udot;
     // Without the velocity noise the 50 ms mean meets the ISS bound plus the 1 kHz margin
     // alone (no quantisation margin).
-    assert!(max_window_mean(&r.errors, WINDOW) <= bound, "{} > {bound}", max_window_mean(&r.errors, WINDOW));
-    assert!(r.max_drift_m <= 1.2 * r.creep_m, "drift {} m vs creep {} m", r.max_drift_m, r.creep_m);
+    assert!(
+        max_window_mean(&r.errors, WINDOW) <= bound,
+        "{} > {bound}",
+        max_window_mean(&r.errors, WINDOW)
+    );
+    assert!(
+        r.max_drift_m <= 1.2 * r.creep_m,
+        "drift {} m vs creep {} m",
+        r.max_drift_m,
+        r.creep_m
+    );
 }

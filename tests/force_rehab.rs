@@ -32,7 +32,11 @@ fn run(p: &RobustParams, secs: f64) -> (f64, f64, f64, f64) {
     let mut diff = NumDiff::new();
     let q0 = JointVector::new(-0.9, -0.8, 0.7);
     let mut plant = Plant::new(ChainModel::rehab_3link(), q0);
-    let fr = Friction { viscous_nms: 0.5, coulomb_nm: 0.0, eps_rad_s: 1e-3 };
+    let fr = Friction {
+        viscous_nms: 0.5,
+        coulomb_nm: 0.0,
+        eps_rad_s: 1e-3,
+    };
     plant.friction = Some(Friction { ..fr });
     let mut max_err: f64 = 0.0;
     let mut max_drift: f64 = 0.0;
@@ -41,14 +45,26 @@ fn run(p: &RobustParams, secs: f64) -> (f64, f64, f64, f64) {
     for k in 0..(secs / DT) as usize {
         let t = k as f64 * DT;
         let ddq = diff.step(&nd, &plant.dq);
-        let out = s.step(p, &RobustInput { q: plant.q, dq: plant.dq, ddq }, false);
+        let out = s.step(
+            p,
+            &RobustInput {
+                q: plant.q,
+                dq: plant.dq,
+                ddq,
+            },
+            false,
+        );
         assert!(out.valid && out.force_valid, "t = {t}");
         let f = rotating_force(t);
         let tf = fr.torque(&plant.dq, 3);
         let fj = jacobian_inv_t(&plant.model.jacobian(&plant.q), &tf, 0.0, 1e-12).expect("regular");
         let reference = [f[0] - fj[0], f[1] - mass(t) * STANDARD_GRAVITY - fj[1]];
         if t >= 0.2 {
-            max_err = max_err.max((out.force_n[0] - reference[0]).abs().max((out.force_n[1] - reference[1]).abs()));
+            max_err = max_err.max(
+                (out.force_n[0] - reference[0])
+                    .abs()
+                    .max((out.force_n[1] - reference[1]).abs()),
+            );
         }
         max_f = max_f.max(out.force_n[0].abs().max(out.force_n[1].abs()));
         // The loop holds the load at the creep velocity ṗ = F̂_E/K_0 (η = ∫p̈ = ṗ − ṗ_0).
@@ -77,7 +93,6 @@ fn rehab_3link_1khz_force_form_tracks_force_plus_load_weight() {
     assert!(drift <= 1.2 * creep, "drift {drift} vs creep {creep}");
 }
 
-
 /// Remark 3's torque form near a singularity: the paper's 2-link arm at 10 kHz with the
 /// elbow almost stretched (q2 = 0.05 rad, det(J Jᵀ) ≈ 3e-4 m⁴), constant load 20 kg, constant
 /// joint torque disturbance τ_E = Jᵀ F. The joint-space estimate converges to τ_E without any
@@ -86,17 +101,36 @@ fn rehab_3link_1khz_force_form_tracks_force_plus_load_weight() {
 #[test]
 fn torque_form_estimates_joint_torque_near_singularity() {
     let dt = 1e-4;
-    let p = RobustParams::new(ChainModel::arm_2link_paper2(), hodo_estimation::force::EtaForm::Torque, &[1e5, -5.0], dt, 10.0, 50.0).expect("valid");
+    let p = RobustParams::new(
+        ChainModel::arm_2link_paper2(),
+        hodo_estimation::force::EtaForm::Torque,
+        &[1e5, -5.0],
+        dt,
+        10.0,
+        50.0,
+    )
+    .expect("valid");
     let nd = NumDiffParams::new(dt, 0.0).expect("valid");
     let mut s = RobustState::new(&p);
     let mut diff = NumDiff::new();
-    let mut plant = Plant::new(ChainModel::arm_2link_paper2(), JointVector::new(0.3, 0.05, 0.0));
+    let mut plant = Plant::new(
+        ChainModel::arm_2link_paper2(),
+        JointVector::new(0.3, 0.05, 0.0),
+    );
     let f = [4.0, -6.0];
     let tau_e = plant.model.jacobian(&plant.q).transpose() * nalgebra::Vector2::new(f[0], f[1]);
     let mut last = None;
     for _ in 0..2000 {
         let ddq = diff.step(&nd, &plant.dq);
-        let out = s.step(&p, &RobustInput { q: plant.q, dq: plant.dq, ddq }, false);
+        let out = s.step(
+            &p,
+            &RobustInput {
+                q: plant.q,
+                dq: plant.dq,
+                ddq,
+            },
+            false,
+        );
         assert!(out.valid);
         last = Some(out);
         plant.step(dt, &out.command_torque_nm, &move |_| f, &|_| 20.0);

@@ -3,12 +3,13 @@
 //! panic, on seeded random inputs including NaN, ±∞, huge values and singular configurations.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
-use vcan_sim::operator::{Operator, OperatorParams};
 use hodo_estimation::force::{
-    AidedVelocity, AidedVelocityParams, AssistParams, AssistState, AssistTorques, EtaForm, NdobParams, NdobState, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState,
+    AidedVelocity, AidedVelocityParams, AssistParams, AssistState, AssistTorques, EtaForm,
+    NdobParams, NdobState, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState,
 };
 use hodo_estimation::model::{ChainModel, JointVector};
 use rand::{RngExt, SeedableRng};
+use vcan_sim::operator::{Operator, OperatorParams};
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -28,7 +29,11 @@ fn wild(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
 fn vec3(rng: &mut rand_chacha::ChaCha8Rng, tame: bool) -> JointVector {
     let mut v = JointVector::zeros();
     for i in 0..3 {
-        v[i] = if tame { rng.random_range(-3.0..3.0) } else { wild(rng) };
+        v[i] = if tame {
+            rng.random_range(-3.0..3.0)
+        } else {
+            wild(rng)
+        };
     }
     v
 }
@@ -38,7 +43,15 @@ fn per_cycle_paths_do_not_allocate_or_panic() {
     let params = [
         RobustParams::rehab_default(),
         RobustParams::paper_2link(1e-4).expect("valid"),
-        RobustParams::new(ChainModel::rehab_3link(), EtaForm::Torque, &[100.0, 5.0, 1.0, 0.0, -0.5], 1e-3, 1.0, 5.0).expect("valid"),
+        RobustParams::new(
+            ChainModel::rehab_3link(),
+            EtaForm::Torque,
+            &[100.0, 5.0, 1.0, 0.0, -0.5],
+            1e-3,
+            1.0,
+            5.0,
+        )
+        .expect("valid"),
     ];
     let ndob = NdobParams::paper_2link(1e-4).expect("valid");
     let nd = NumDiffParams::new(1e-3, 0.002).expect("valid");
@@ -60,7 +73,11 @@ fn per_cycle_paths_do_not_allocate_or_panic() {
         let q = vec3(&mut rng, tame);
         let dq = vec3(&mut rng, tame);
         let ddq = diff.step(&nd, &dq);
-        let ddq = if rng.random_range(0..5u32) == 0 { vec3(&mut rng, false) } else { ddq };
+        let ddq = if rng.random_range(0..5u32) == 0 {
+            vec3(&mut rng, false)
+        } else {
+            ddq
+        };
         let now_ns = k * 1_000_000;
         if rng.random_range(0..3u32) != 0 {
             assist.handle_enable(now_ns, rng.random_range(0..8u32) != 0);
@@ -77,12 +94,32 @@ fn per_cycle_paths_do_not_allocate_or_panic() {
             } else {
                 assert_eq!(out.command_torque_nm, JointVector::zeros());
             }
-            let cmd = assist.command(&ap, &plan, &AssistTorques { valid: out.valid, tau_lin_nm: out.tau_lin_nm, control_nm: out.control_torque_nm, estimate_nm: out.estimate_torque_nm });
+            let cmd = assist.command(
+                &ap,
+                &plan,
+                &AssistTorques {
+                    valid: out.valid,
+                    tau_lin_nm: out.tau_lin_nm,
+                    control_nm: out.control_torque_nm,
+                    estimate_nm: out.estimate_torque_nm,
+                },
+            );
             assert!(cmd.torque_nm.iter().all(|x| x.is_finite()));
             assert!(cmd.active || cmd.torque_nm == [0.0; 3]);
         }
-        let v = aided.step(&avp, q[0], (rng.random_range(0..4u32) != 0).then_some(ddq[0]), dq[0]);
-        assert!(v.is_finite() || !dq[0].is_finite(), "aided velocity {v} from q {} a {} dq {}", q[0], ddq[0], dq[0]);
+        let v = aided.step(
+            &avp,
+            q[0],
+            (rng.random_range(0..4u32) != 0).then_some(ddq[0]),
+            dq[0],
+        );
+        assert!(
+            v.is_finite() || !dq[0].is_finite(),
+            "aided velocity {v} from q {} a {} dq {}",
+            q[0],
+            ddq[0],
+            dq[0]
+        );
         let tau = vec3(&mut rng, tame);
         let o = ns.step(&ndob, &q, &dq, &tau);
         assert!(!o.valid || o.disturbance_nm.iter().all(|x| x.is_finite()));

@@ -12,14 +12,20 @@
 mod force_common;
 
 use force_common::{mass_exponential, mass_sawtooth, quantise, rotating_force, Friction, Plant};
-use hodo_estimation::force::{NdobParams, NdobState, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState};
+use hodo_estimation::force::{
+    NdobParams, NdobState, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState,
+};
 use hodo_estimation::model::{ChainModel, JointVector};
 
 const DT: f64 = 1e-4;
 const SUP_FDOT: f64 = 20.0 * std::f64::consts::PI;
 
 fn q0() -> JointVector {
-    JointVector::new(std::f64::consts::FRAC_PI_4, std::f64::consts::FRAC_PI_2, 0.0)
+    JointVector::new(
+        std::f64::consts::FRAC_PI_4,
+        std::f64::consts::FRAC_PI_2,
+        0.0,
+    )
 }
 
 struct Run {
@@ -41,7 +47,12 @@ fn run_robust(mass: &dyn Fn(f64) -> f64, secs: f64, friction: bool, quantised: b
     }
     let fr = Friction::paper();
     let steps = (secs / DT).round() as usize;
-    let mut run = Run { t: vec![], err: vec![], est: vec![], mass: vec![] };
+    let mut run = Run {
+        t: vec![],
+        err: vec![],
+        est: vec![],
+        mass: vec![],
+    };
     for k in 0..steps {
         let t = k as f64 * DT;
         let (mut q, mut dq) = (plant.q, plant.dq);
@@ -60,12 +71,19 @@ fn run_robust(mass: &dyn Fn(f64) -> f64, secs: f64, friction: bool, quantised: b
         let mut reference = f;
         if friction {
             let tf = fr.torque(&plant.dq, 2);
-            let jt = hodo_estimation::force::robust::jacobian_inv_t(&plant.model.jacobian(&plant.q), &tf, 0.0, 1e-12).expect("regular");
+            let jt = hodo_estimation::force::robust::jacobian_inv_t(
+                &plant.model.jacobian(&plant.q),
+                &tf,
+                0.0,
+                1e-12,
+            )
+            .expect("regular");
             reference = [f[0] - jt[0], f[1] - jt[1]];
         }
         run.t.push(t);
         run.est.push(out.force_n);
-        run.err.push([out.force_n[0] - reference[0], out.force_n[1] - reference[1]]);
+        run.err
+            .push([out.force_n[0] - reference[0], out.force_n[1] - reference[1]]);
         run.mass.push(mass(t));
         plant.step(DT, &out.command_torque_nm, &rotating_force, mass);
     }
@@ -73,7 +91,12 @@ fn run_robust(mass: &dyn Fn(f64) -> f64, secs: f64, friction: bool, quantised: b
 }
 
 fn max_abs_err_after(run: &Run, t0: f64) -> f64 {
-    run.t.iter().zip(&run.err).filter(|(t, _)| **t >= t0).map(|(_, e)| e[0].abs().max(e[1].abs())).fold(0.0, f64::max)
+    run.t
+        .iter()
+        .zip(&run.err)
+        .filter(|(t, _)| **t >= t0)
+        .map(|(_, e)| e[0].abs().max(e[1].abs()))
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -123,7 +146,8 @@ fn ndob_with_nominal_mass_shows_mass_dependent_error() {
         let m = mass_exponential(t);
         // predicted mass-mismatch error: −(m − m_nom) p̈
         let ddq = plant.accel(&plant.q, &plant.dq, &tau, f, m);
-        let acc = plant.model.jacobian(&plant.q) * ddq + plant.model.jacobian_dot(&plant.q, &plant.dq) * plant.dq;
+        let acc = plant.model.jacobian(&plant.q) * ddq
+            + plant.model.jacobian_dot(&plant.q, &plant.dq) * plant.dq;
         // In joint space (where the observer filters): τ_d = Jᵀ(F − (m − 30) p̈).
         let jt = plant.model.jacobian(&plant.q).transpose();
         let pred_c = nalgebra::Vector2::new(-(m - 30.0) * acc[0], -(m - 30.0) * acc[1]);
@@ -144,8 +168,14 @@ fn ndob_with_nominal_mass_shows_mass_dependent_error() {
     let rms = (se / (2.0 * steps as f64)).sqrt();
     let rel = (sd / sp).sqrt();
     println!("NDOB (30 kg nominal, L = 500 I): rms error {rms:.3} N, max {max_err:.3} N; residual of τ̂_d vs low-passed Jᵀ(F − (m−30)·p̈), relative to the mismatch term: {:.3} %", rel * 100.0);
-    assert!(rms > 1.0, "NDOB error should be large with a wrong mass: {rms}");
-    assert!(rel < 0.01, "NDOB error is the mass-mismatch term: relative residual {rel}");
+    assert!(
+        rms > 1.0,
+        "NDOB error should be large with a wrong mass: {rms}"
+    );
+    assert!(
+        rel < 0.01,
+        "NDOB error is the mass-mismatch term: relative residual {rel}"
+    );
     let robust = run_robust(&mass_exponential, 3.0, false, false);
     let robust_max = max_abs_err_after(&robust, 0.05);
     println!("robust estimator on the same load: max error {robust_max:.4} N");
@@ -157,7 +187,11 @@ fn ndob_with_nominal_mass_shows_mass_dependent_error() {
 #[test]
 fn robust_with_friction_and_quantisation_is_bounded_and_converges_to_force_plus_friction() {
     let run = run_robust(&mass_exponential, 2.0, true, true);
-    let max_est = run.est.iter().map(|e| e[0].abs().max(e[1].abs())).fold(0.0, f64::max);
+    let max_est = run
+        .est
+        .iter()
+        .map(|e| e[0].abs().max(e[1].abs()))
+        .fold(0.0, f64::max);
     // 10 ms moving average (one assist cycle) of the error after the transient.
     let w = 100;
     let mut worst_avg: f64 = 0.0;
@@ -175,5 +209,8 @@ fn robust_with_friction_and_quantisation_is_bounded_and_converges_to_force_plus_
     let rms = (sq / cnt).sqrt();
     println!("friction + quantisation: max |F̂_E| {max_est:.2} N, rms error vs F − J^-T τ_f {rms:.3} N, worst 10 ms-average error {worst_avg:.4} N");
     assert!(max_est < 40.0, "bounded: {max_est}");
-    assert!(worst_avg < 1.0, "converges on average to force + friction: {worst_avg}");
+    assert!(
+        worst_avg < 1.0,
+        "converges on average to force + friction: {worst_avg}"
+    );
 }

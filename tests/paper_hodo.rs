@@ -63,7 +63,12 @@ struct Plant<W: Fn(f64) -> f64> {
 
 impl<W: Fn(f64) -> f64> Plant<W> {
     fn new(w: W) -> Self {
-        Self { t: 0.0, q: 0.0, dq: 0.0, w }
+        Self {
+            t: 0.0,
+            q: 0.0,
+            dq: 0.0,
+            w,
+        }
     }
     fn accel(&self, t: f64, q: f64) -> f64 {
         f_nominal(q) + (self.w)(t)
@@ -115,7 +120,13 @@ struct Run {
     sosml_acc_raw: f64,
 }
 
-fn run_pair(kh: [f64; 6], ks: [f64; 4], w: impl Fn(f64) -> f64 + Copy, gauss_sd: f64, seed: u64) -> Run {
+fn run_pair(
+    kh: [f64; 6],
+    ks: [f64; 4],
+    w: impl Fn(f64) -> f64 + Copy,
+    gauss_sd: f64,
+    seed: u64,
+) -> Run {
     let hp = HodoParams::new(kh, H).unwrap();
     let sp = SosmlParams::new(ks, H).unwrap();
     let mut plant = Plant::new(w);
@@ -123,7 +134,8 @@ fn run_pair(kh: [f64; 6], ks: [f64; 4], w: impl Fn(f64) -> f64 + Copy, gauss_sd:
     let mut prev = measure(plant.q, gauss_sd, &mut rng);
     let mut hs = HodoState::new(0.0);
     let mut ss = SosmlState::new(0.0);
-    let (mut f_w, mut f_a, mut f_hd, mut f_sd, mut f_ha, mut f_sa) = (butter(), butter(), butter(), butter(), butter(), butter());
+    let (mut f_w, mut f_a, mut f_hd, mut f_sd, mut f_ha, mut f_sa) =
+        (butter(), butter(), butter(), butter(), butter(), butter());
     let mut sq = [0.0; 6];
     let mut count = 0;
     for k in 1..=8000 {
@@ -179,7 +191,10 @@ fn sec4a_hodo_observes_fast_chirp_disturbance_better_than_sosml() {
         "noise level (filtered accel RMS at rest, Gaussian {GAUSS_SD:.3e} rad + quantization): HODO {:.4}, SOSML {:.4} rad/s² (ratio {noise_ratio:.3}); raw HODO {:.3}, SOSML {:.3}",
         noise.hodo_acc, noise.sosml_acc, noise.hodo_acc_raw, noise.sosml_acc_raw
     );
-    assert!((0.85..=1.15).contains(&noise_ratio), "observers not at the same noise level: {noise:?}");
+    assert!(
+        (0.85..=1.15).contains(&noise_ratio),
+        "observers not at the same noise level: {noise:?}"
+    );
 
     let r = run_pair(kh, ks, chirp, 0.0, 12);
     let ratio = r.sosml_dist / r.hodo_dist;
@@ -189,9 +204,15 @@ fn sec4a_hodo_observes_fast_chirp_disturbance_better_than_sosml() {
         100.0 * r.hodo_dist / 2.0,
         r.sosml_dist
     );
-    println!("  acceleration RMS error (filtered): HODO {:.4}, SOSML {:.4} rad/s²", r.hodo_acc, r.sosml_acc);
+    println!(
+        "  acceleration RMS error (filtered): HODO {:.4}, SOSML {:.4} rad/s²",
+        r.hodo_acc, r.sosml_acc
+    );
     assert!(ratio >= 3.0, "HODO must be ≥ 3× better: {r:?}");
-    assert!(r.hodo_dist < 0.1 * 2.0, "HODO error must be < 10 % of the amplitude: {r:?}");
+    assert!(
+        r.hodo_dist < 0.1 * 2.0,
+        "HODO error must be < 10 % of the amplitude: {r:?}"
+    );
 }
 
 /// Raw (unfiltered) RMS of the acceleration estimate of the HODO at rest under Gaussian noise.
@@ -236,7 +257,10 @@ fn sec4b_k1_changes_noise_more_than_k2() {
     let d1 = k1_hi - k1_lo;
     let d2 = k2_hi - k2_lo;
     assert!(d1 > 0.0, "more K1 must mean more noise");
-    assert!(d1 > 2.0 * d2.abs(), "K1 must change the noise more than K2: ΔK1 {d1:.3}, ΔK2 {d2:.3}");
+    assert!(
+        d1 > 2.0 * d2.abs(),
+        "K1 must change the noise more than K2: ΔK1 {d1:.3}, ΔK2 {d2:.3}"
+    );
 }
 
 /// Finite-time convergence from a wrong initial state (noise-free, exact angles): with
@@ -269,7 +293,10 @@ fn finite_time_convergence_from_wrong_initial_state() {
         errs.push((out.disturbance_rad_s2 - w(t - 0.5 * H)).abs());
     }
     let k0 = last_off + 1;
-    let max_err_after = errs[(k0 + 200).min(errs.len() - 1)..].iter().cloned().fold(0.0, f64::max);
+    let max_err_after = errs[(k0 + 200).min(errs.len() - 1)..]
+        .iter()
+        .cloned()
+        .fold(0.0, f64::max);
     let initial_err = errs[0];
     println!(
         "from |x̂2 − w| = {initial_err:.2}: e1 = 0 exactly for every sample from {k0} ({:.3} s) to the end (4 s); max |x̂2 − w| from 0.2 s later: {max_err_after:.4} rad/s²",
@@ -295,40 +322,93 @@ fn bad_values_mark_invalid_keep_state_finite_and_recover() {
     let mut plant = Plant::new(w);
     let good = |q: f64| {
         let c = cal.count_for_angle(q);
-        let e = Some(EncoderSample { count: c, error: false });
-        let accel = Some(AccelSample { volts: [0.0; 3], overload: false, fault: false });
-        JointInput { motor: e, link: e, accel }
+        let e = Some(EncoderSample {
+            count: c,
+            error: false,
+        });
+        let accel = Some(AccelSample {
+            volts: [0.0; 3],
+            overload: false,
+            fault: false,
+        });
+        JointInput {
+            motor: e,
+            link: e,
+            accel,
+        }
     };
     type Fault = fn(JointInput) -> JointInput;
     let faults: [(&str, Fault, bool); 7] = [
-        ("link error flag", |mut j| {
-            j.link = j.link.map(|e| EncoderSample { error: true, ..e });
-            j
-        }, true),
-        ("motor error flag", |mut j| {
-            j.motor = j.motor.map(|e| EncoderSample { error: true, ..e });
-            j
-        }, true),
-        ("missing link frame", |mut j| {
-            j.link = None;
-            j
-        }, true),
-        ("count out of range", |mut j| {
-            j.link = Some(EncoderSample { count: u32::MAX, error: false });
-            j
-        }, true),
-        ("accel NaN", |mut j| {
-            j.accel = Some(AccelSample { volts: [f64::NAN, 0.0, 0.0], overload: false, fault: false });
-            j
-        }, false),
-        ("accel inf", |mut j| {
-            j.accel = Some(AccelSample { volts: [0.0, f64::INFINITY, 0.0], overload: false, fault: false });
-            j
-        }, false),
-        ("accel overload", |mut j| {
-            j.accel = j.accel.map(|a| AccelSample { overload: true, ..a });
-            j
-        }, false),
+        (
+            "link error flag",
+            |mut j| {
+                j.link = j.link.map(|e| EncoderSample { error: true, ..e });
+                j
+            },
+            true,
+        ),
+        (
+            "motor error flag",
+            |mut j| {
+                j.motor = j.motor.map(|e| EncoderSample { error: true, ..e });
+                j
+            },
+            true,
+        ),
+        (
+            "missing link frame",
+            |mut j| {
+                j.link = None;
+                j
+            },
+            true,
+        ),
+        (
+            "count out of range",
+            |mut j| {
+                j.link = Some(EncoderSample {
+                    count: u32::MAX,
+                    error: false,
+                });
+                j
+            },
+            true,
+        ),
+        (
+            "accel NaN",
+            |mut j| {
+                j.accel = Some(AccelSample {
+                    volts: [f64::NAN, 0.0, 0.0],
+                    overload: false,
+                    fault: false,
+                });
+                j
+            },
+            false,
+        ),
+        (
+            "accel inf",
+            |mut j| {
+                j.accel = Some(AccelSample {
+                    volts: [0.0, f64::INFINITY, 0.0],
+                    overload: false,
+                    fault: false,
+                });
+                j
+            },
+            false,
+        ),
+        (
+            "accel overload",
+            |mut j| {
+                j.accel = j.accel.map(|a| AccelSample {
+                    overload: true,
+                    ..a
+                });
+                j
+            },
+            false,
+        ),
     ];
     let mut k = 0usize;
     let mut f_truth = butter();
@@ -364,7 +444,10 @@ fn bad_values_mark_invalid_keep_state_finite_and_recover() {
             let (out, _, _) = step(&mut st, &mut plant, Some(fault));
             let v = out.joints[0].valid;
             if kills_dynamics {
-                assert!(!v.hodo && !v.sosml && !v.momentum && !v.ext_torque, "{name}: {v:?}");
+                assert!(
+                    !v.hodo && !v.sosml && !v.momentum && !v.ext_torque,
+                    "{name}: {v:?}"
+                );
             } else {
                 assert!(v.hodo && !v.accelerometer, "{name}: {v:?}");
             }
@@ -405,7 +488,13 @@ fn bad_values_mark_invalid_keep_state_finite_and_recover() {
         } else {
             assert_eq!(valid_at, 1, "{name}");
         }
-        assert!(post_rms <= 1.5 * raw_rms, "{name}: raw RMS {post_rms} vs {raw_rms} before");
-        assert!(within_at <= 40, "{name}: filtered HODO settled only after {within_at}");
+        assert!(
+            post_rms <= 1.5 * raw_rms,
+            "{name}: raw RMS {post_rms} vs {raw_rms} before"
+        );
+        assert!(
+            within_at <= 40,
+            "{name}: filtered HODO settled only after {within_at}"
+        );
     }
 }

@@ -22,19 +22,20 @@
 //! no torque, the human alone moves the load against friction) and with assist.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
-use hodo_gateway::config::GatewayConfig;
+use hodo_core::drive::feed_frame;
 use hodo_core::{Gateway, GatewayParams};
 use hodo_estimation::force::VelocitySource;
-use hodo_core::drive::feed_frame;
-use vcan_sim::{Scenario, SimOptions, Simulator};
+use hodo_gateway::config::GatewayConfig;
 use std::path::Path;
+use vcan_sim::{Scenario, SimOptions, Simulator};
 
 const SECS: f64 = 8.0;
 
 /// `config/comanip.toml`: the gateway configured for the simulator's 2-link arm and the 1 kHz
 /// assist design (the file a user runs with `hodo-gateway run --config`).
 fn comanip_config() -> GatewayConfig {
-    GatewayConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("config/comanip.toml")).expect("config/comanip.toml")
+    GatewayConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("config/comanip.toml"))
+        .expect("config/comanip.toml")
 }
 
 fn gateway_params(cfg: &GatewayConfig) -> GatewayParams {
@@ -63,7 +64,11 @@ fn run(cfg: &GatewayConfig, assist: bool, seed: u64) -> Outcome {
     let params = gateway_params(cfg);
     let mut gw = Gateway::new(&params);
     let sc = Scenario::builtin("comanip").expect("comanip");
-    let opts = SimOptions { operator_enable: true, assist, ..SimOptions::default() };
+    let opts = SimOptions {
+        operator_enable: true,
+        assist,
+        ..SimOptions::default()
+    };
     let mut sim = Simulator::with_options(&sc, seed, opts).expect("sim");
     let cmd_msg = hodo_can::dbc::Database::builtin()
         .unwrap()
@@ -76,12 +81,16 @@ fn run(cfg: &GatewayConfig, assist: bool, seed: u64) -> Outcome {
     let (mut frames, mut outs) = (Vec::new(), Vec::new());
     let (mut tail, mut last_sat, mut abs_f) = (Vec::new(), 0.0, 0.0);
     let (mut first_desat, mut sat_time) = (None, 0.0);
-    let (mut applied, mut commands, mut amplification, mut max_cmd) = (0usize, 0usize, 0usize, 0.0f64);
+    let (mut applied, mut commands, mut amplification, mut max_cmd) =
+        (0usize, 0usize, 0usize, 0.0f64);
     let samples = (SECS * 1000.0) as usize;
     for _ in 0..samples {
         frames.clear();
         let truth = sim.step(&mut frames);
-        let op = sim.engine().operator_output().expect("the scenario has an operator");
+        let op = sim
+            .engine()
+            .operator_output()
+            .expect("the scenario has an operator");
         applied += usize::from(sim.engine().assist_active);
         if op.saturated[0] || op.saturated[1] {
             last_sat = truth.t_s;
@@ -96,8 +105,14 @@ fn run(cfg: &GatewayConfig, assist: bool, seed: u64) -> Outcome {
         for o in outs.drain(..) {
             if o.frame.id() == cmd_msg.id {
                 commands += 1;
-                let ph = cmd_msg.decode_raw(&o.frame, cmd_msg.signal("Phase").unwrap()).unwrap().unwrap();
-                let t1 = cmd_msg.decode_signal(&o.frame, cmd_msg.signal("Joint1Torque").unwrap()).unwrap().unwrap();
+                let ph = cmd_msg
+                    .decode_raw(&o.frame, cmd_msg.signal("Phase").unwrap())
+                    .unwrap()
+                    .unwrap();
+                let t1 = cmd_msg
+                    .decode_signal(&o.frame, cmd_msg.signal("Joint1Torque").unwrap())
+                    .unwrap()
+                    .unwrap();
                 amplification += usize::from(ph == 1);
                 max_cmd = max_cmd.max(t1.abs());
             }
@@ -144,12 +159,27 @@ fn comanip_sim_and_gateway_close_the_assist_loop() {
     let a = run(&cfg, true, 3);
     report("human alone (no assist)", &h);
     report("gateway assist Φ = 3, T = 50 ms", &a);
-    assert_eq!(h.applied_fraction, 0.0, "without --assist the drive ignores the commands");
-    assert!(a.applied_fraction > 0.99, "the drive applies the gateway's command every cycle: {}", a.applied_fraction);
-    assert!((a.amplification_fraction - 0.5).abs() < 0.02, "T_0 = T/2: {}", a.amplification_fraction);
+    assert_eq!(
+        h.applied_fraction, 0.0,
+        "without --assist the drive ignores the commands"
+    );
+    assert!(
+        a.applied_fraction > 0.99,
+        "the drive applies the gateway's command every cycle: {}",
+        a.applied_fraction
+    );
+    assert!(
+        (a.amplification_fraction - 0.5).abs() < 0.02,
+        "T_0 = T/2: {}",
+        a.amplification_fraction
+    );
     // The human alone: saturated at the start (the 0.53 m step error), out of saturation within
     // 0.5 s, and at the set point within 2 cm after 8 s despite the joint friction.
-    assert!(h.last_saturated_s > 0.05 && h.last_saturated_s < 0.5, "{}", h.last_saturated_s);
+    assert!(
+        h.last_saturated_s > 0.05 && h.last_saturated_s < 0.5,
+        "{}",
+        h.last_saturated_s
+    );
     assert!(h.final_error_m < 0.02, "{}", h.final_error_m);
     assert!(a.max_command_nm > 1.0, "the commands move the robot");
 }
@@ -170,14 +200,35 @@ fn comanip_with_the_gateway_assist_reaches_the_set_point_better_and_desaturates_
         let a = run(&cfg, true, seed);
         report(&format!("seed {seed}: human alone (no assist)"), &h);
         report(&format!("seed {seed}: gateway assist Φ = 3"), &a);
-        assert!(a.applied_fraction > 0.99, "the gateway commands every cycle");
+        assert!(
+            a.applied_fraction > 0.99,
+            "the gateway commands every cycle"
+        );
         assert!(h.final_error_m > 2e-3, "{}", h.final_error_m);
-        assert!(a.final_error_m < 0.4 * h.final_error_m, "seed {seed}: {} vs {}", a.final_error_m, h.final_error_m);
-        assert!(a.first_desaturated_s < 0.85 * h.first_desaturated_s, "seed {seed}: {} vs {}", a.first_desaturated_s, h.first_desaturated_s);
-        assert!(a.saturated_s < h.saturated_s, "seed {seed}: {} vs {}", a.saturated_s, h.saturated_s);
+        assert!(
+            a.final_error_m < 0.4 * h.final_error_m,
+            "seed {seed}: {} vs {}",
+            a.final_error_m,
+            h.final_error_m
+        );
+        assert!(
+            a.first_desaturated_s < 0.85 * h.first_desaturated_s,
+            "seed {seed}: {} vs {}",
+            a.first_desaturated_s,
+            h.first_desaturated_s
+        );
+        assert!(
+            a.saturated_s < h.saturated_s,
+            "seed {seed}: {} vs {}",
+            a.saturated_s,
+            h.saturated_s
+        );
     }
     let mut encoder_only = cfg.clone();
-    assert_eq!(cfg.force.robust.velocity, VelocitySource::AccelerometerAided);
+    assert_eq!(
+        cfg.force.robust.velocity,
+        VelocitySource::AccelerometerAided
+    );
     encoder_only.force.robust.velocity = VelocitySource::Encoder;
     let h = run(&cfg, false, 3);
     let e = run(&encoder_only, true, 3);

@@ -12,9 +12,9 @@
 //! their deadlines ([`super::flush_cycles`]) and written.
 
 use hodo_bus::{Bus, BusEvent};
+use hodo_can::frame::TimedFrame;
 use hodo_core::drive::{feed_frame, flush_cycles, handle_deadlines_until};
 use hodo_core::{CycleEstimator, Gateway, LatencyHistogram};
-use hodo_can::frame::TimedFrame;
 use std::time::Duration;
 use tokio::sync::mpsc;
 
@@ -38,7 +38,10 @@ pub struct LiveOptions {
 
 impl Default for LiveOptions {
     fn default() -> Self {
-        Self { overrun_threshold_ns: 500_000, stats_interval: Some(Duration::from_secs(10)) }
+        Self {
+            overrun_threshold_ns: 500_000,
+            stats_interval: Some(Duration::from_secs(10)),
+        }
     }
 }
 
@@ -78,7 +81,8 @@ impl<B: Bus> Sender<'_, B> {
         match self.bus.send(&o) {
             Ok(()) => {
                 self.last_error_logged = false;
-                self.write_latency.record(self.bus.now().saturating_sub(o.time));
+                self.write_latency
+                    .record(self.bus.now().saturating_sub(o.time));
             }
             Err(e) => {
                 self.send_errors += 1;
@@ -97,8 +101,18 @@ pub fn log_stats<E: CycleEstimator>(gw: &Gateway<E>, what: &str) {
 }
 
 /// Run the live loop until shutdown or until the bus closes.
-pub async fn run<E: CycleEstimator, B: Bus>(gw: &mut Gateway<E>, bus: &mut B, opts: &LiveOptions, ctrl: &mut mpsc::Receiver<Control>) -> LiveSummary {
-    let mut tx = Sender { bus, write_latency: LatencyHistogram::default(), send_errors: 0, last_error_logged: false };
+pub async fn run<E: CycleEstimator, B: Bus>(
+    gw: &mut Gateway<E>,
+    bus: &mut B,
+    opts: &LiveOptions,
+    ctrl: &mut mpsc::Receiver<Control>,
+) -> LiveSummary {
+    let mut tx = Sender {
+        bus,
+        write_latency: LatencyHistogram::default(),
+        send_errors: 0,
+        last_error_logged: false,
+    };
     let mut down_events = 0u64;
     let mut overruns = 0u64;
     let mut ctrl_open = true;
@@ -154,11 +168,22 @@ pub async fn run<E: CycleEstimator, B: Bus>(gw: &mut Gateway<E>, bus: &mut B, op
         }
     };
     flush_cycles(gw, |o| tx.send(o));
-    LiveSummary { ended, write_latency: tx.write_latency, send_errors: tx.send_errors, down_events, overruns }
+    LiveSummary {
+        ended,
+        write_latency: tx.write_latency,
+        send_errors: tx.send_errors,
+        down_events,
+        overruns,
+    }
 }
 
 /// One bus event; returns true when the bus closed.
-fn on_event<E: CycleEstimator, B: Bus>(gw: &mut Gateway<E>, tx: &mut Sender<'_, B>, down_events: &mut u64, e: BusEvent) -> bool {
+fn on_event<E: CycleEstimator, B: Bus>(
+    gw: &mut Gateway<E>,
+    tx: &mut Sender<'_, B>,
+    down_events: &mut u64,
+    e: BusEvent,
+) -> bool {
     match e {
         BusEvent::Frame(tf) => feed_frame(gw, &tf, |o| tx.send(o)),
         BusEvent::Down(i) => {

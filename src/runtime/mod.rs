@@ -15,5 +15,3 @@
 pub mod live;
 pub mod replay;
 pub mod rt;
-
-

@@ -26,7 +26,11 @@ fn check(rc: libc::c_int, option: &'static str, perm_hint: &'static str) -> Resu
         Some(libc::EPERM) | Some(libc::EACCES) | Some(libc::ENOMEM) => perm_hint,
         _ => "",
     };
-    Err(RtError { option, source, hint })
+    Err(RtError {
+        option,
+        source,
+        hint,
+    })
 }
 
 /// Apply the configured options to the calling thread / process; returns what was applied.
@@ -42,11 +46,17 @@ pub fn apply(cfg: &RealtimeConfig) -> Result<Vec<String>, RtError> {
             }
             libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
         };
-        check(rc, "realtime.cpu_affinity", " (is every listed CPU online and allowed by the cgroup/cpuset?)")?;
+        check(
+            rc,
+            "realtime.cpu_affinity",
+            " (is every listed CPU online and allowed by the cgroup/cpuset?)",
+        )?;
         done.push(format!("cpu affinity {cpus:?}"));
     }
     if let Some(prio) = cfg.sched_fifo_priority {
-        let param = libc::sched_param { sched_priority: prio };
+        let param = libc::sched_param {
+            sched_priority: prio,
+        };
         // SAFETY: plain syscall on the calling thread with a valid param struct.
         let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
         check(rc, "realtime.sched_fifo_priority", " (needs CAP_SYS_NICE or an RLIMIT_RTPRIO >= the priority; systemd: AmbientCapabilities=CAP_SYS_NICE or LimitRTPRIO=)")?;

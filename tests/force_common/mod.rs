@@ -34,7 +34,11 @@ pub struct Friction {
 
 impl Friction {
     pub fn paper() -> Self {
-        Self { viscous_nms: 5.0, coulomb_nm: 2.0, eps_rad_s: 1e-3 }
+        Self {
+            viscous_nms: 5.0,
+            coulomb_nm: 2.0,
+            eps_rad_s: 1e-3,
+        }
     }
     pub fn torque(&self, dq: &JointVector, n: usize) -> JointVector {
         let mut f = JointVector::zeros();
@@ -55,21 +59,41 @@ pub struct Plant {
 
 impl Plant {
     pub fn new(model: ChainModel, q0: JointVector) -> Self {
-        Self { model: model.with_payload_kg(0.0), q: q0, dq: JointVector::zeros(), t_s: 0.0, friction: None }
+        Self {
+            model: model.with_payload_kg(0.0),
+            q: q0,
+            dq: JointVector::zeros(),
+            t_s: 0.0,
+            friction: None,
+        }
     }
 
-    pub fn accel(&self, q: &JointVector, dq: &JointVector, tau: &JointVector, f: [f64; 2], m: f64) -> JointVector {
+    pub fn accel(
+        &self,
+        q: &JointVector,
+        dq: &JointVector,
+        tau: &JointVector,
+        f: [f64; 2],
+        m: f64,
+    ) -> JointVector {
         let mm = self.model.with_payload_kg(m);
         let mut total = tau + mm.jacobian(q).transpose() * Vector2::new(f[0], f[1]);
         if let Some(fr) = &self.friction {
             total -= fr.torque(dq, mm.joints());
         }
-        mm.forward_dynamics(q, dq, &total, false).expect("finite plant state")
+        mm.forward_dynamics(q, dq, &total, false)
+            .expect("finite plant state")
     }
 
     /// Advance one step of `dt` with torque `tau` held; `force(t)` and `mass(t)` are sampled at
     /// the RK4 stages.
-    pub fn step(&mut self, dt: f64, tau: &JointVector, force: &dyn Fn(f64) -> [f64; 2], mass: &dyn Fn(f64) -> f64) {
+    pub fn step(
+        &mut self,
+        dt: f64,
+        tau: &JointVector,
+        force: &dyn Fn(f64) -> [f64; 2],
+        mass: &dyn Fn(f64) -> f64,
+    ) {
         let t = self.t_s;
         let (q, v) = (self.q, self.dq);
         let k1v = self.accel(&q, &v, tau, force(t), mass(t));

@@ -14,12 +14,12 @@
 
 use crate::common::*;
 use crate::session::Session;
-use hodo_gateway::config::GatewayConfig;
 use hodo_estimation::model::{ChainModel, JointVector};
-use vcan_sim::{Scenario, SimOptions, Simulator};
+use hodo_gateway::config::GatewayConfig;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
+use vcan_sim::{Scenario, SimOptions, Simulator};
 
 /// Robot seconds simulated (the paper's figures run 8 s; the steady state needs them).
 const DURATION_S: f64 = 8.0;
@@ -38,12 +38,15 @@ struct Row {
 
 /// Time (s) of the first sample in which the operator's force is out of saturation.
 fn first_desaturated_s(rows: &[Row]) -> f64 {
-    rows.iter().position(|r| r.f.iter().all(|f| f.abs() < SATURATION_N - 1e-9)).map_or(f64::INFINITY, |k| k as f64 * 1e-3)
+    rows.iter()
+        .position(|r| r.f.iter().all(|f| f.abs() < SATURATION_N - 1e-9))
+        .map_or(f64::INFINITY, |k| k as f64 * 1e-3)
 }
 
 fn write_comanip_config(dir: &Path) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mut cfg = GatewayConfig::load(&root.join("config/comanip.toml")).expect("config/comanip.toml");
+    let mut cfg =
+        GatewayConfig::load(&root.join("config/comanip.toml")).expect("config/comanip.toml");
     let (period_us, wait_us) = cycle_timing_us();
     cfg.interfaces.sensors = IFACE.into();
     cfg.interfaces.gateway = IFACE.into();
@@ -78,14 +81,21 @@ fn final_error_m(rows: &[Row]) -> f64 {
 /// The human alone: the same scenario and seed without assist, in-process (deterministic).
 fn human_alone() -> Vec<Row> {
     let sc = Scenario::builtin("comanip").expect("comanip");
-    let opts = SimOptions { operator_enable: true, assist: false, ..SimOptions::default() };
+    let opts = SimOptions {
+        operator_enable: true,
+        assist: false,
+        ..SimOptions::default()
+    };
     let mut sim = Simulator::with_options(&sc, SEED, opts).expect("sim");
     let mut frames = Vec::new();
     (0..(DURATION_S * 1000.0) as usize)
         .map(|_| {
             frames.clear();
             let t = sim.step(&mut frames);
-            Row { q: [t.q[0], t.q[1]], f: t.force_n }
+            Row {
+                q: [t.q[0], t.q[1]],
+                f: t.force_n,
+            }
         })
         .collect()
 }
@@ -97,19 +107,30 @@ fn assist_over_vcan_reaches_the_set_point_better_and_desaturates_sooner() {
     let mut s = Session::start_with("assist", false, write_comanip_config);
     let truth = s.dir.join("truth.csv");
     let mut c = Command::new(sim_bin());
-    c.args(["--scenario", "comanip", "--iface", IFACE, "--assist", "--operator-enable"])
-        .arg("--duration")
-        .arg(format!("{DURATION_S}"))
-        .arg("--seed")
-        .arg(SEED.to_string())
-        .arg("--speed")
-        .arg(format!("{}", speed()))
-        .arg("--truth")
-        .arg(&truth);
+    c.args([
+        "--scenario",
+        "comanip",
+        "--iface",
+        IFACE,
+        "--assist",
+        "--operator-enable",
+    ])
+    .arg("--duration")
+    .arg(format!("{DURATION_S}"))
+    .arg("--seed")
+    .arg(SEED.to_string())
+    .arg("--speed")
+    .arg(format!("{}", speed()))
+    .arg("--truth")
+    .arg(&truth);
     let mut sim = Proc::spawn("vcan-sim", &s.dir, c);
     let limit = Duration::from_secs_f64(DURATION_S / speed() + 60.0);
     let st = sim.wait_timeout(limit);
-    assert!(st.is_some_and(|s| s.success()), "vcan-sim failed or timed out ({st:?}):\n{}", sim.stderr_tail());
+    assert!(
+        st.is_some_and(|s| s.success()),
+        "vcan-sim failed or timed out ({st:?}):\n{}",
+        sim.stderr_tail()
+    );
     s.assert_gateway_alive("during the simulation");
     let (rx, _, _gw) = s.finish();
 
@@ -123,13 +144,23 @@ fn assist_over_vcan_reaches_the_set_point_better_and_desaturates_sooner() {
     }
     let text = std::fs::read_to_string(&truth).expect("truth CSV");
     // Columns: t, q1, q2, dq1, dq2, ddq1, ddq2, tau1, tau2, tau_ext1, tau_ext2, fx, fy, mass.
-    assert!(text.starts_with("t,q1,q2,") && text.lines().next().is_some_and(|h| h.ends_with(",fx,fy,mass")), "truth CSV header");
+    assert!(
+        text.starts_with("t,q1,q2,")
+            && text
+                .lines()
+                .next()
+                .is_some_and(|h| h.ends_with(",fx,fy,mass")),
+        "truth CSV header"
+    );
     let q: Vec<Row> = text
         .lines()
         .skip(1)
         .map(|l| {
             let v: Vec<f64> = l.split(',').map(|x| x.parse().expect("number")).collect();
-            Row { q: [v[1], v[2]], f: [v[11], v[12]] }
+            Row {
+                q: [v[1], v[2]],
+                f: [v[11], v[12]],
+            }
         })
         .collect();
     let alone = human_alone();
@@ -143,10 +174,26 @@ fn assist_over_vcan_reaches_the_set_point_better_and_desaturates_sooner() {
         a * 1e3,
         h * 1e3
     );
-    assert_eq!(q.len(), (DURATION_S * 1000.0) as usize, "one truth row per sample");
-    assert!(commands as f64 >= 0.9 * q.len() as f64, "the gateway commands every cycle: {commands}");
-    assert!(live as f64 >= 0.9 * commands as f64, "commands active (the operator's enable arrives): {live} of {commands}");
-    assert!(h > 2e-3, "friction leaves the human alone off the set point: {h}");
+    assert_eq!(
+        q.len(),
+        (DURATION_S * 1000.0) as usize,
+        "one truth row per sample"
+    );
+    assert!(
+        commands as f64 >= 0.9 * q.len() as f64,
+        "the gateway commands every cycle: {commands}"
+    );
+    assert!(
+        live as f64 >= 0.9 * commands as f64,
+        "commands active (the operator's enable arrives): {live} of {commands}"
+    );
+    assert!(
+        h > 2e-3,
+        "friction leaves the human alone off the set point: {h}"
+    );
     assert!(a < 0.5 * h, "assist: {a} m vs human alone {h} m");
-    assert!(hd > 0.05 && ad < 0.85 * hd, "desaturation: assist {ad} s vs human alone {hd} s");
+    assert!(
+        hd > 0.05 && ad < 0.85 * hd,
+        "desaturation: assist {ad} s vs human alone {hd} s"
+    );
 }

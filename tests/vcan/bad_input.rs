@@ -7,12 +7,18 @@ use crate::can::{cansend_spec, CanSocket};
 use crate::common::*;
 use crate::session::Session;
 use crate::source::{Fault, Source};
-use hodo_estimation::estimator::RECOVERY_SAMPLES;
 use hodo_can::frame::{CanId, FdFlags, Frame};
+use hodo_estimation::estimator::RECOVERY_SAMPLES;
 use std::time::Duration;
 
-const VALID_BITS: [&str; 6] =
-    ["HodoValid", "SosmlValid", "MomentumValid", "AccelerometerValid", "TorqueValid", "ExtTorqueValid"];
+const VALID_BITS: [&str; 6] = [
+    "HodoValid",
+    "SosmlValid",
+    "MomentumValid",
+    "AccelerometerValid",
+    "TorqueValid",
+    "ExtTorqueValid",
+];
 
 /// Valid bits of the estimate frames of one set: `[joint][bit]`.
 fn valid_bits(cat: &Catalog, tl: &Timeline, set: &EstSet) -> [[bool; 6]; 3] {
@@ -80,9 +86,21 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
     // in-stream: duplicate, counter jump, invalid values (error flag, count out of range)
     src.inject(Fault::Duplicate);
     src.inject(Fault::Drop(3));
-    src.inject(Fault::SetRaw { msg: "Joint1_MotorEncoder".into(), signal: "Error".into(), raw: 1 });
-    src.inject(Fault::SetRaw { msg: "Joint1_MotorEncoder".into(), signal: "Count".into(), raw: (1 << 24) - 1 });
-    src.inject(Fault::SetRaw { msg: "Joint2_Accelerometer".into(), signal: "SensorFault".into(), raw: 1 });
+    src.inject(Fault::SetRaw {
+        msg: "Joint1_MotorEncoder".into(),
+        signal: "Error".into(),
+        raw: 1,
+    });
+    src.inject(Fault::SetRaw {
+        msg: "Joint1_MotorEncoder".into(),
+        signal: "Count".into(),
+        raw: (1 << 24) - 1,
+    });
+    src.inject(Fault::SetRaw {
+        msg: "Joint2_Accelerometer".into(),
+        signal: "SensorFault".into(),
+        raw: 1,
+    });
     // a 10× flood: ten times the sensor frame rate, for 30 sample periods, of an unknown id
     let flood_sock = CanSocket::open(IFACE, 1 << 20).expect("flood socket");
     let per_sample = 10 * cat.sensors.messages.len();
@@ -90,11 +108,19 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
     for n in 0..30 {
         let start = src.samples();
         for i in 0..per_sample {
-            let f = Frame::fd(flood_id, &[(n as u8), (i as u8), 0, 0, 0, 0, 0, 0], FdFlags(FdFlags::BRS)).expect("frame");
+            let f = Frame::fd(
+                flood_id,
+                &[(n as u8), (i as u8), 0, 0, 0, 0, 0, 0],
+                FdFlags(FdFlags::BRS),
+            )
+            .expect("frame");
             flood_sock.send(&f).expect("flood send");
         }
         injected_unknown += per_sample;
-        assert!(wait_until(Duration::from_secs(10), || src.samples() > start), "source stalled during the flood");
+        assert!(
+            wait_until(Duration::from_secs(10), || src.samples() > start),
+            "source stalled during the flood"
+        );
     }
     let faults_end = s.captured();
     s.assert_gateway_alive("under bad input");
@@ -105,7 +131,12 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
     let (rx, _, gw) = s.finish();
     let s_gateway_stderr = Some(gw.stderr());
     let tl = Timeline::new(&cat, rx);
-    println!("samples sent {}, on the bus {}, estimate sets {}", sent.len(), tl.samples.len(), tl.sets.len());
+    println!(
+        "samples sent {}, on the bus {}, estimate sets {}",
+        sent.len(),
+        tl.samples.len(),
+        tl.sets.len()
+    );
 
     // Counts each class: the last GatewayStatus against what was injected and what the bus saw.
     assert!(!tl.status.is_empty(), "no GatewayStatus frames");
@@ -125,7 +156,10 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
         println!("GatewayStatus.{sig} = {}", st(sig));
     }
     let (foreign, own) = tl.foreign_between_status(&cat);
-    assert_eq!(foreign, injected_unknown, "unknown-id frames on the bus vs injected (capture lost frames?)");
+    assert_eq!(
+        foreign, injected_unknown,
+        "unknown-id frames on the bus vs injected (capture lost frames?)"
+    );
     let d_unknown = tl.status_delta(&cat, "FramesUnknownId");
     assert!(
         d_unknown.abs_diff(foreign) <= 1 || d_unknown.abs_diff(foreign + own) <= 2,
@@ -134,21 +168,44 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
     );
     assert_eq!(st("FramesWrongLength"), 1, "wrong-length frames counted");
     assert_eq!(st("FramesError"), 1, "error frames counted");
-    assert!(st("FramesLate") >= 1, "the late frame was not counted as late");
-    assert!(st("FramesDuplicate") >= 1, "the duplicate frame was not counted");
-    assert!(st("FramesCounterGap") >= 1, "the counter jump was not counted");
+    assert!(
+        st("FramesLate") >= 1,
+        "the late frame was not counted as late"
+    );
+    assert!(
+        st("FramesDuplicate") >= 1,
+        "the duplicate frame was not counted"
+    );
+    assert!(
+        st("FramesCounterGap") >= 1,
+        "the counter jump was not counted"
+    );
     // >= 1, not 3: in the VM an injected frame can arrive after its cycle closed (then it is late)
-    assert!(st("FramesInvalidValue") >= 1, "invalid values (encoder error flag, accelerometer sensor fault) not counted");
+    assert!(
+        st("FramesInvalidValue") >= 1,
+        "invalid values (encoder error flag, accelerometer sensor fault) not counted"
+    );
 
     // Flags validity: some status frame raised the invalid-encoder and invalid-accel faults, and
     // some Joint1 estimate set had TorqueValid = 0 during the faults.
     let any_status = |sig: &str| (0..tl.status.len()).any(|k| tl.status_value(&cat, k, sig) == 1.0);
-    assert!(any_status("FaultInvalidEncoder"), "FaultInvalidEncoder never raised");
-    assert!(any_status("FaultInvalidAccel"), "FaultInvalidAccel never raised");
+    assert!(
+        any_status("FaultInvalidEncoder"),
+        "FaultInvalidEncoder never raised"
+    );
+    assert!(
+        any_status("FaultInvalidAccel"),
+        "FaultInvalidAccel never raised"
+    );
     let fault_sets: Vec<&EstSet> = tl
         .sets
         .iter()
-        .filter(|x| x.idx.iter().flatten().any(|&i| i >= clean_until && i < faults_end))
+        .filter(|x| {
+            x.idx
+                .iter()
+                .flatten()
+                .any(|&i| i >= clean_until && i < faults_end)
+        })
         .collect();
     assert!(
         fault_sets.iter().any(|x| !valid_bits(&cat, &tl, x)[0][4]),
@@ -160,11 +217,22 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
     // Samples that arrived complete within the bounded wait on the bus (kernel timestamps).
     let wait_ns = cycle_timing_us().1 * 1000;
     let spreads = sample_spreads(&cat, tl.rx.iter().map(|r| (r.ts_ns, r.frame)));
-    assert_eq!(spreads.len(), tl.samples.len(), "sample cut differs from the timeline's");
+    assert_eq!(
+        spreads.len(),
+        tl.samples.len(),
+        "sample cut differs from the timeline's"
+    );
     let n_frames = cat.sensors.messages.len();
-    let timely: Vec<bool> = spreads.iter().map(|&(_, n, d)| n == n_frames && d <= wait_ns).collect();
-    let untimely: Vec<(usize, u8, usize, u64)> =
-        spreads.iter().enumerate().filter(|(k, _)| !timely[*k]).map(|(k, s)| (k, s.0, s.1, s.2 / 1000)).collect();
+    let timely: Vec<bool> = spreads
+        .iter()
+        .map(|&(_, n, d)| n == n_frames && d <= wait_ns)
+        .collect();
+    let untimely: Vec<(usize, u8, usize, u64)> = spreads
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| !timely[*k])
+        .map(|(k, s)| (k, s.0, s.1, s.2 / 1000))
+        .collect();
     println!(
         "samples not complete within the bounded wait ({} µs) on the bus (index, counter, frames, spread µs): {} {:?}",
         wait_ns / 1000,
@@ -172,11 +240,23 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
         &untimely[..untimely.len().min(16)]
     );
     // judged: its sample and the RECOVERY_SAMPLES before it were timely
-    let judged = |x: &&EstSet| x.sample.is_some_and(|k| k >= RECOVERY_SAMPLES && (k - RECOVERY_SAMPLES..=k).all(|i| timely[i]));
-    let all_warm: Vec<&EstSet> = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i < clean_until)).skip(20).collect();
+    let judged = |x: &&EstSet| {
+        x.sample
+            .is_some_and(|k| k >= RECOVERY_SAMPLES && (k - RECOVERY_SAMPLES..=k).all(|i| timely[i]))
+    };
+    let all_warm: Vec<&EstSet> = tl
+        .sets
+        .iter()
+        .filter(|x| x.idx.iter().flatten().all(|&i| i < clean_until))
+        .skip(20)
+        .collect();
     let warm: Vec<&EstSet> = all_warm.iter().copied().filter(judged).collect();
     println!("warm-up sets: {} ({} judged)", all_warm.len(), warm.len());
-    assert!(warm.len() >= 10, "too few clean warm-up cycles ({})", warm.len());
+    assert!(
+        warm.len() >= 10,
+        "too few clean warm-up cycles ({})",
+        warm.len()
+    );
     let mut expect = [[true; 6]; 3];
     for x in &warm {
         let v = valid_bits(&cat, &tl, x);
@@ -188,7 +268,11 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
     }
     println!("valid in the clean warm-up: {expect:?}");
     // Diagnosis: the warm-up sets with an invalid torque, their frames and their sample.
-    for x in all_warm.iter().filter(|x| (0..3).any(|j| !valid_bits(&cat, &tl, x)[j][4])).take(8) {
+    for x in all_warm
+        .iter()
+        .filter(|x| (0..3).any(|j| !valid_bits(&cat, &tl, x)[j][4]))
+        .take(8)
+    {
         let smp = x.sample.map(|k| &tl.samples[k]);
         println!(
             "  warm-up set with an invalid torque: counter {} sample {:?} judged {} complete {} idx {:?} valid {:?}; sample (counter, frames, first, last) {:?}",
@@ -202,27 +286,61 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
         );
     }
     if let Some(gw) = s_gateway_stderr.as_deref() {
-        for l in gw.lines().filter(|l| l.contains("counters") || l.contains("send errors") || l.contains("WARN")).take(12) {
+        for l in gw
+            .lines()
+            .filter(|l| l.contains("counters") || l.contains("send errors") || l.contains("WARN"))
+            .take(12)
+        {
             println!("  gateway: {l}");
         }
     }
     // not vacuous: on clean input at least each joint's torque (both encoders fresh) is valid
     for (j, row) in expect.iter().enumerate() {
-        assert!(row[4], "Joint{} TorqueValid was not 1 throughout the clean warm-up: nothing to recover to", j + 1);
+        assert!(
+            row[4],
+            "Joint{} TorqueValid was not 1 throughout the clean warm-up: nothing to recover to",
+            j + 1
+        );
     }
-    let last_fault_sample = tl.samples.iter().rposition(|smp| smp.first_idx < faults_end).expect("samples");
-    let all_after: Vec<&EstSet> = tl.sets.iter().filter(|x| x.sample.is_some_and(|k| k >= last_fault_sample + 10)).collect();
+    let last_fault_sample = tl
+        .samples
+        .iter()
+        .rposition(|smp| smp.first_idx < faults_end)
+        .expect("samples");
+    let all_after: Vec<&EstSet> = tl
+        .sets
+        .iter()
+        .filter(|x| x.sample.is_some_and(|k| k >= last_fault_sample + 10))
+        .collect();
     let after: Vec<&EstSet> = all_after.iter().copied().filter(judged).collect();
-    println!("sets >= 10 cycles after the faults: {} ({} judged)", all_after.len(), after.len());
+    println!(
+        "sets >= 10 cycles after the faults: {} ({} judged)",
+        all_after.len(),
+        after.len()
+    );
     for x in all_after.iter().filter(|x| !judged(x)) {
-        println!("  not judged: sample {:?} valid {:?}", x.sample, valid_bits(&cat, &tl, x));
+        println!(
+            "  not judged: sample {:?} valid {:?}",
+            x.sample,
+            valid_bits(&cat, &tl, x)
+        );
     }
-    assert!(after.len() >= 20, "too few judged cycles after the faults ({})", after.len());
+    assert!(
+        after.len() >= 20,
+        "too few judged cycles after the faults ({})",
+        after.len()
+    );
     for x in &after {
         let v = valid_bits(&cat, &tl, x);
         for j in 0..3 {
             for b in 0..6 {
-                assert!(!expect[j][b] || v[j][b], "Joint{} {} still 0 at sample {:?}, >= 10 cycles after the faults", j + 1, VALID_BITS[b], x.sample);
+                assert!(
+                    !expect[j][b] || v[j][b],
+                    "Joint{} {} still 0 at sample {:?}, >= 10 cycles after the faults",
+                    j + 1,
+                    VALID_BITS[b],
+                    x.sample
+                );
             }
         }
     }

@@ -58,7 +58,11 @@ pub struct CanSocket {
 }
 
 fn cvt(r: libc::c_int) -> io::Result<libc::c_int> {
-    if r < 0 { Err(io::Error::last_os_error()) } else { Ok(r) }
+    if r < 0 {
+        Err(io::Error::last_os_error())
+    } else {
+        Ok(r)
+    }
 }
 
 impl CanSocket {
@@ -69,22 +73,61 @@ impl CanSocket {
         unsafe {
             let idx = libc::if_nametoindex(name.as_ptr());
             if idx == 0 {
-                return Err(io::Error::new(io::ErrorKind::NotFound, format!("no interface {iface}")));
+                return Err(io::Error::new(
+                    io::ErrorKind::NotFound,
+                    format!("no interface {iface}"),
+                ));
             }
-            let raw = cvt(libc::socket(AF_CAN, libc::SOCK_RAW | libc::SOCK_CLOEXEC, CAN_RAW))?;
+            let raw = cvt(libc::socket(
+                AF_CAN,
+                libc::SOCK_RAW | libc::SOCK_CLOEXEC,
+                CAN_RAW,
+            ))?;
             let fd = OwnedFd::from_raw_fd(raw);
             let on: libc::c_int = 1;
             let setopt = |level, name, val: *const libc::c_void, len| {
-                cvt(libc::setsockopt(raw, level, name, val, len as libc::socklen_t))
+                cvt(libc::setsockopt(
+                    raw,
+                    level,
+                    name,
+                    val,
+                    len as libc::socklen_t,
+                ))
             };
-            setopt(SOL_CAN_RAW, CAN_RAW_FD_FRAMES, (&on as *const libc::c_int).cast(), 4)?;
+            setopt(
+                SOL_CAN_RAW,
+                CAN_RAW_FD_FRAMES,
+                (&on as *const libc::c_int).cast(),
+                4,
+            )?;
             let errmask: u32 = CAN_ERR_MASK;
-            setopt(SOL_CAN_RAW, CAN_RAW_ERR_FILTER, (&errmask as *const u32).cast(), 4)?;
+            setopt(
+                SOL_CAN_RAW,
+                CAN_RAW_ERR_FILTER,
+                (&errmask as *const u32).cast(),
+                4,
+            )?;
             let rb = rcvbuf as libc::c_int;
-            if setopt(libc::SOL_SOCKET, libc::SO_RCVBUFFORCE, (&rb as *const libc::c_int).cast(), 4).is_err() {
-                let _ = setopt(libc::SOL_SOCKET, libc::SO_RCVBUF, (&rb as *const libc::c_int).cast(), 4);
+            if setopt(
+                libc::SOL_SOCKET,
+                libc::SO_RCVBUFFORCE,
+                (&rb as *const libc::c_int).cast(),
+                4,
+            )
+            .is_err()
+            {
+                let _ = setopt(
+                    libc::SOL_SOCKET,
+                    libc::SO_RCVBUF,
+                    (&rb as *const libc::c_int).cast(),
+                    4,
+                );
             }
-            let addr = SockaddrCan { family: AF_CAN as u16, ifindex: idx as libc::c_int, addr: [0; 16] };
+            let addr = SockaddrCan {
+                family: AF_CAN as u16,
+                ifindex: idx as libc::c_int,
+                addr: [0; 16],
+            };
             cvt(libc::bind(
                 raw,
                 (&addr as *const SockaddrCan).cast(),
@@ -97,8 +140,14 @@ impl CanSocket {
     /// Set the receive timeout (None = block).
     pub fn set_read_timeout(&self, t: Option<Duration>) -> io::Result<()> {
         let tv = match t {
-            Some(d) => libc::timeval { tv_sec: d.as_secs() as _, tv_usec: d.subsec_micros() as _ },
-            None => libc::timeval { tv_sec: 0, tv_usec: 0 },
+            Some(d) => libc::timeval {
+                tv_sec: d.as_secs() as _,
+                tv_usec: d.subsec_micros() as _,
+            },
+            None => libc::timeval {
+                tv_sec: 0,
+                tv_usec: 0,
+            },
         };
         // SAFETY: valid fd and a local timeval.
         cvt(unsafe {
@@ -115,10 +164,21 @@ impl CanSocket {
 
     /// Receive one frame; `Ok(None)` on timeout.
     pub fn recv(&self) -> io::Result<Option<Rx>> {
-        let mut f = RawFrame { can_id: 0, len: 0, flags: 0, res0: 0, len8_dlc: 0, data: [0; 64] };
+        let mut f = RawFrame {
+            can_id: 0,
+            len: 0,
+            flags: 0,
+            res0: 0,
+            len8_dlc: 0,
+            data: [0; 64],
+        };
         // SAFETY: reading at most sizeof(RawFrame) bytes into a local repr(C) struct.
         let n = unsafe {
-            libc::read(self.fd.as_raw_fd(), (&mut f as *mut RawFrame).cast(), std::mem::size_of::<RawFrame>())
+            libc::read(
+                self.fd.as_raw_fd(),
+                (&mut f as *mut RawFrame).cast(),
+                std::mem::size_of::<RawFrame>(),
+            )
         };
         if n < 0 {
             let e = io::Error::last_os_error();
@@ -128,17 +188,34 @@ impl CanSocket {
                 _ => Err(e),
             };
         }
-        let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
         // SAFETY: SIOCGSTAMPNS writes one timespec.
-        unsafe { libc::ioctl(self.fd.as_raw_fd(), SIOCGSTAMPNS as _, &mut ts as *mut libc::timespec) };
+        unsafe {
+            libc::ioctl(
+                self.fd.as_raw_fd(),
+                SIOCGSTAMPNS as _,
+                &mut ts as *mut libc::timespec,
+            )
+        };
         let ts_ns = ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64;
-        let frame = from_raw(&f, n as usize).map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
+        let frame =
+            from_raw(&f, n as usize).map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
         Ok(Some(Rx { ts_ns, frame }))
     }
 
     /// Send one frame (classic, FD or error).
     pub fn send(&self, frame: &Frame) -> io::Result<()> {
-        let mut f = RawFrame { can_id: 0, len: 0, flags: 0, res0: 0, len8_dlc: 0, data: [0; 64] };
+        let mut f = RawFrame {
+            can_id: 0,
+            len: 0,
+            flags: 0,
+            res0: 0,
+            len8_dlc: 0,
+            data: [0; 64],
+        };
         let id = frame.id();
         f.can_id = match id {
             CanId::Standard(r) => u32::from(r),
@@ -159,7 +236,11 @@ impl CanSocket {
         };
         // SAFETY: writing `size` bytes of a local repr(C) struct of at least that size.
         let n = unsafe { libc::write(self.fd.as_raw_fd(), (&f as *const RawFrame).cast(), size) };
-        if n < 0 { Err(io::Error::last_os_error()) } else { Ok(()) }
+        if n < 0 {
+            Err(io::Error::last_os_error())
+        } else {
+            Ok(())
+        }
     }
 }
 
@@ -206,18 +287,29 @@ pub fn cansend_spec(frame: &Frame) -> String {
 /// Parse one `candump -L` line: `(ts) iface id#data` / `id##Fdata` / `id#R`.
 pub fn parse_candump_line(line: &str) -> Option<(f64, String, Frame)> {
     let mut it = line.split_whitespace();
-    let ts: f64 = it.next()?.trim_start_matches('(').trim_end_matches(')').parse().ok()?;
+    let ts: f64 = it
+        .next()?
+        .trim_start_matches('(')
+        .trim_end_matches(')')
+        .parse()
+        .ok()?;
     let iface = it.next()?.to_string();
     let body = it.next()?;
     let (id_s, rest) = body.split_once('#')?;
     let raw = u32::from_str_radix(id_s, 16).ok()?;
     let hexdec = |s: &str| -> Option<Vec<u8>> {
-        (0..s.len() / 2).map(|i| u8::from_str_radix(s.get(2 * i..2 * i + 2)?, 16).ok()).collect()
+        (0..s.len() / 2)
+            .map(|i| u8::from_str_radix(s.get(2 * i..2 * i + 2)?, 16).ok())
+            .collect()
     };
     let frame = if id_s.len() == 8 && raw & CAN_ERR_FLAG != 0 {
         Frame::error(raw & CAN_ERR_MASK, &hexdec(rest)?).ok()?
     } else {
-        let id = if id_s.len() == 8 { CanId::extended(raw)? } else { CanId::standard(raw as u16)? };
+        let id = if id_s.len() == 8 {
+            CanId::extended(raw)?
+        } else {
+            CanId::standard(raw as u16)?
+        };
         if let Some(fd) = rest.strip_prefix('#') {
             let flags = u8::from_str_radix(fd.get(..1)?, 16).ok()?;
             Frame::fd(id, &hexdec(&fd[1..])?, FdFlags(flags & 0x3)).ok()?

@@ -26,7 +26,10 @@ pub fn serial() -> MutexGuard<'static, ()> {
 
 /// Simulator slow-down (`--speed`): the VM cannot carry 1 kHz × 9 frames reliably.
 pub fn speed() -> f64 {
-    std::env::var("VCAN_SPEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1)
+    std::env::var("VCAN_SPEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.1)
 }
 
 /// The gateway binary.
@@ -37,7 +40,11 @@ pub fn gateway_bin() -> PathBuf {
 /// The simulator binary, next to the gateway's (`cargo build -p vcan-sim`).
 pub fn sim_bin() -> PathBuf {
     let p = gateway_bin().with_file_name("vcan-sim");
-    assert!(p.exists(), "{} is missing: build it first with `cargo build -p vcan-sim`", p.display());
+    assert!(
+        p.exists(),
+        "{} is missing: build it first with `cargo build -p vcan-sim`",
+        p.display()
+    );
     p
 }
 
@@ -80,10 +87,18 @@ pub fn cycle_timing_us() -> (u64, u64) {
 /// last frame in ns, by kernel receive time). A frame joins the most recent of the last 4
 /// samples with its counter (as [`Timeline`] does), so a straggler after the next sample
 /// started still counts for its own; an older one starts no sample.
-pub fn sample_spreads(cat: &Catalog, frames: impl IntoIterator<Item = (u64, Frame)>) -> Vec<(u8, usize, u64)> {
+pub fn sample_spreads(
+    cat: &Catalog,
+    frames: impl IntoIterator<Item = (u64, Frame)>,
+) -> Vec<(u8, usize, u64)> {
     let mut v: Vec<(u8, usize, u64, u64)> = Vec::new();
     for (t, f) in frames {
-        if !cat.is_sensor(&f) || cat.sensors.message_by_id(f.id()).is_some_and(|m| m.len != f.len()) {
+        if !cat.is_sensor(&f)
+            || cat
+                .sensors
+                .message_by_id(f.id())
+                .is_some_and(|m| m.len != f.len())
+        {
             continue;
         }
         let Some(c) = cat.counter(&f) else { continue };
@@ -97,7 +112,9 @@ pub fn sample_spreads(cat: &Catalog, frames: impl IntoIterator<Item = (u64, Fram
             None => v.push((c, 1, t, t)),
         }
     }
-    v.into_iter().map(|(c, n, a, b)| (c, n, b.saturating_sub(a))).collect()
+    v.into_iter()
+        .map(|(c, n, a, b)| (c, n, b.saturating_sub(a)))
+        .collect()
 }
 
 /// A spawned process, killed on drop; stdout and stderr go to files.
@@ -121,8 +138,16 @@ impl Proc {
         cmd.stdin(Stdio::null())
             .stdout(std::fs::File::create(&out).expect("stdout file"))
             .stderr(std::fs::File::create(&err).expect("stderr file"));
-        let child = cmd.spawn().unwrap_or_else(|e| panic!("cannot start {name} ({cmd:?}): {e}"));
-        Self { name: name.into(), child: Some(child), out, err, status: None }
+        let child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {name} ({cmd:?}): {e}"));
+        Self {
+            name: name.into(),
+            child: Some(child),
+            out,
+            err,
+            status: None,
+        }
     }
 
     /// Still running?
@@ -199,7 +224,12 @@ impl Proc {
     /// Fails the test if the process panicked (its stderr says so).
     pub fn assert_no_panic(&self) {
         let e = self.stderr();
-        assert!(!e.contains("panicked"), "{} panicked:\n{}", self.name, self.stderr_tail());
+        assert!(
+            !e.contains("panicked"),
+            "{} panicked:\n{}",
+            self.name,
+            self.stderr_tail()
+        );
     }
 }
 
@@ -236,7 +266,10 @@ pub fn cansend(spec: &str) {
     let mut c = Command::new("cansend");
     c.args([IFACE, spec]);
     let (st, _, err) = run_timeout(c, Duration::from_secs(10));
-    assert!(st.is_some_and(|s| s.success()), "cansend {IFACE} {spec} failed: {st:?} {err}");
+    assert!(
+        st.is_some_and(|s| s.success()),
+        "cansend {IFACE} {spec} failed: {st:?} {err}"
+    );
 }
 
 /// Poll `cond` every 20 ms until true or `t` passed.
@@ -301,7 +334,12 @@ impl Capture {
             }
             Ok(())
         });
-        Self { stop, count, frames, handle: Some(handle) }
+        Self {
+            stop,
+            count,
+            frames,
+            handle: Some(handle),
+        }
     }
     /// Frames so far.
     pub fn count(&self) -> usize {
@@ -309,7 +347,10 @@ impl Capture {
     }
     /// A copy of the frames so far.
     pub fn snapshot(&self) -> Vec<Rx> {
-        self.frames.lock().unwrap_or_else(|e| e.into_inner()).clone()
+        self.frames
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
     }
     /// Stop and return everything.
     pub fn finish(mut self) -> Vec<Rx> {
@@ -347,21 +388,32 @@ impl Catalog {
     pub fn load() -> Self {
         let mut dbs = Database::builtin().expect("builtin DBC files parse");
         let mut take = |needle: &str| {
-            let i = dbs.iter().position(|d| d.origin.contains(needle)).unwrap_or_else(|| panic!("no {needle} DBC"));
+            let i = dbs
+                .iter()
+                .position(|d| d.origin.contains(needle))
+                .unwrap_or_else(|| panic!("no {needle} DBC"));
             dbs.remove(i)
         };
         let sensors = take("sensors");
         let gateway = take("gateway");
         let truth = take("truth");
-        Self { sensors, gateway, truth }
+        Self {
+            sensors,
+            gateway,
+            truth,
+        }
     }
     /// Gateway-bus message by name.
     pub fn gw(&self, name: &str) -> &Message {
-        self.gateway.message_by_name(name).unwrap_or_else(|| panic!("gateway.dbc has no {name}"))
+        self.gateway
+            .message_by_name(name)
+            .unwrap_or_else(|| panic!("gateway.dbc has no {name}"))
     }
     /// Sensor-bus message by name.
     pub fn sensor(&self, name: &str) -> &Message {
-        self.sensors.message_by_name(name).unwrap_or_else(|| panic!("sensors.dbc has no {name}"))
+        self.sensors
+            .message_by_name(name)
+            .unwrap_or_else(|| panic!("sensors.dbc has no {name}"))
     }
     /// Is this a sensor frame (known id, data)?
     pub fn is_sensor(&self, f: &Frame) -> bool {
@@ -369,14 +421,21 @@ impl Catalog {
     }
     /// The output messages of one cycle, in a fixed order: Joint1..3_Estimates, InteractionForce.
     pub fn estimate_names() -> [&'static str; 4] {
-        ["Joint1_Estimates", "Joint2_Estimates", "Joint3_Estimates", "InteractionForce"]
+        [
+            "Joint1_Estimates",
+            "Joint2_Estimates",
+            "Joint3_Estimates",
+            "InteractionForce",
+        ]
     }
     /// Index 0..4 in [`Catalog::estimate_names`] of an estimate frame.
     pub fn estimate_slot(&self, f: &Frame) -> Option<usize> {
         if f.kind() != FrameKind::Data {
             return None;
         }
-        Self::estimate_names().iter().position(|n| self.gw(n).id == f.id())
+        Self::estimate_names()
+            .iter()
+            .position(|n| self.gw(n).id == f.id())
     }
     /// Is this a GatewayStatus frame?
     pub fn is_status(&self, f: &Frame) -> bool {
@@ -385,7 +444,10 @@ impl Catalog {
     /// Sent by the gateway (estimates, force, status, assist command)?
     pub fn is_gateway_output(&self, f: &Frame) -> bool {
         f.kind() == FrameKind::Data
-            && self.gateway.message_by_id(f.id()).is_some_and(|m| m.sender == "Gateway")
+            && self
+                .gateway
+                .message_by_id(f.id())
+                .is_some_and(|m| m.sender == "Gateway")
     }
     /// A signal of a frame by name (message found by id in any catalogue).
     pub fn value(&self, f: &Frame, signal: &str) -> Option<f64> {
@@ -479,13 +541,20 @@ impl Timeline {
             let f = &r.frame;
             if cat.is_sensor(f) {
                 // wrong-length frames cannot be decoded: not part of any sample
-                if cat.sensors.message_by_id(f.id()).is_some_and(|m| m.len != f.len()) {
+                if cat
+                    .sensors
+                    .message_by_id(f.id())
+                    .is_some_and(|m| m.len != f.len())
+                {
                     continue;
                 }
                 let Some(c) = cat.counter(f) else { continue };
                 // a late or duplicate frame joins the recent sample with its counter
                 let n = samples.len();
-                match (n.saturating_sub(4)..n).rev().find(|&k| samples[k].counter == c) {
+                match (n.saturating_sub(4)..n)
+                    .rev()
+                    .find(|&k| samples[k].counter == c)
+                {
                     Some(k) => {
                         let s = &mut samples[k];
                         s.frames += 1;
@@ -496,21 +565,38 @@ impl Timeline {
                     }
                     // a straggler of an older sample (e.g. a re-sent frame) starts no sample:
                     // the gateway counts it late and opens no cycle for it
-                    None if samples.last().is_some_and(|l| (c.wrapping_sub(l.counter) as i8) <= 0) => {}
-                    None => samples.push(Sample { counter: c, frames: 1, last_ts_ns: r.ts_ns, first_idx: i, last_idx: i }),
+                    None if samples
+                        .last()
+                        .is_some_and(|l| (c.wrapping_sub(l.counter) as i8) <= 0) => {}
+                    None => samples.push(Sample {
+                        counter: c,
+                        frames: 1,
+                        last_ts_ns: r.ts_ns,
+                        first_idx: i,
+                        last_idx: i,
+                    }),
                 }
             } else if let Some(slot) = cat.estimate_slot(f) {
                 if !Catalog::crc_ok(f) {
                     bad_crc += 1;
                 }
-                let Some(c) = cat.value(f, "Counter").map(|v| v as u8) else { continue };
-                let open = sets.last_mut().filter(|s| s.counter == c && s.idx[slot].is_none());
+                let Some(c) = cat.value(f, "Counter").map(|v| v as u8) else {
+                    continue;
+                };
+                let open = sets
+                    .last_mut()
+                    .filter(|s| s.counter == c && s.idx[slot].is_none());
                 match open {
                     Some(s) => s.idx[slot] = Some(i),
                     None => {
                         let mut idx = [None; 4];
                         idx[slot] = Some(i);
-                        sets.push(EstSet { counter: c, idx, sample: None, ts_ns: r.ts_ns });
+                        sets.push(EstSet {
+                            counter: c,
+                            idx,
+                            sample: None,
+                            ts_ns: r.ts_ns,
+                        });
                     }
                 }
             } else if cat.is_status(f) {
@@ -522,11 +608,21 @@ impl Timeline {
             }
         }
         let up = status.first().copied().unwrap_or(usize::MAX);
-        let base = samples.iter().position(|s| s.first_idx > up).unwrap_or(samples.len());
+        let base = samples
+            .iter()
+            .position(|s| s.first_idx > up)
+            .unwrap_or(samples.len());
         for (n, set) in sets.iter_mut().enumerate() {
             set.sample = Some(base + n).filter(|&k| k < samples.len());
         }
-        Self { rx, samples, sets, status, status_sample, bad_crc }
+        Self {
+            rx,
+            samples,
+            sets,
+            status,
+            status_sample,
+            bad_crc,
+        }
     }
 
     /// A frame by capture index.
@@ -536,13 +632,16 @@ impl Timeline {
 
     /// Status value of the status frame `k` (index into `status`).
     pub fn status_value(&self, cat: &Catalog, k: usize, sig: &str) -> f64 {
-        cat.value(self.frame(self.status[k]), sig).unwrap_or_else(|| panic!("GatewayStatus.{sig} missing"))
+        cat.value(self.frame(self.status[k]), sig)
+            .unwrap_or_else(|| panic!("GatewayStatus.{sig} missing"))
     }
 
     /// Change of a GatewayStatus total from the first status frame to the last.
     pub fn status_delta(&self, cat: &Catalog, sig: &str) -> usize {
         let last = self.status.len() - 1;
-        (self.status_value(cat, last, sig) as usize).wrapping_sub(self.status_value(cat, 0, sig) as usize) % 65536
+        (self.status_value(cat, last, sig) as usize)
+            .wrapping_sub(self.status_value(cat, 0, sig) as usize)
+            % 65536
     }
 
     /// Frames on the bus between the first and the last status frame that are neither sensor
@@ -552,8 +651,16 @@ impl Timeline {
         let (a, b) = (self.status[0], self.status[self.status.len() - 1]);
         let w = &self.rx[a + 1..b];
         let data = |r: &&Rx| r.frame.kind() == FrameKind::Data;
-        let foreign = w.iter().filter(data).filter(|r| !cat.is_sensor(&r.frame) && !cat.is_gateway_output(&r.frame)).count();
-        let own = w.iter().filter(data).filter(|r| cat.is_gateway_output(&r.frame)).count();
+        let foreign = w
+            .iter()
+            .filter(data)
+            .filter(|r| !cat.is_sensor(&r.frame) && !cat.is_gateway_output(&r.frame))
+            .count();
+        let own = w
+            .iter()
+            .filter(data)
+            .filter(|r| cat.is_gateway_output(&r.frame))
+            .count();
         (foreign, own)
     }
 
@@ -594,11 +701,15 @@ pub fn percentile(v: &[f64], p: f64) -> f64 {
 pub fn print_timing(label: &str, tl: &Timeline) {
     let lat = tl.latencies_us();
     let rate = match (tl.sets.first(), tl.sets.last()) {
-        (Some(a), Some(b)) if b.ts_ns > a.ts_ns => (tl.sets.len() - 1) as f64 / ((b.ts_ns - a.ts_ns) as f64 / 1e9),
+        (Some(a), Some(b)) if b.ts_ns > a.ts_ns => {
+            (tl.sets.len() - 1) as f64 / ((b.ts_ns - a.ts_ns) as f64 / 1e9)
+        }
         _ => f64::NAN,
     };
     let in_vm = std::path::Path::new("/sys/class/dmi/id/sys_vendor").exists()
-        && std::fs::read_to_string("/sys/class/dmi/id/sys_vendor").unwrap_or_default().contains("QEMU");
+        && std::fs::read_to_string("/sys/class/dmi/id/sys_vendor")
+            .unwrap_or_default()
+            .contains("QEMU");
     println!(
         "TIMING {label}: cycle rate {rate:.1} Hz (simulator at speed {} = nominal {:.0} Hz); \
          end-to-end latency last sensor frame -> estimate frame over {} cycles: median {:.0} us, \

@@ -10,7 +10,10 @@ fn ip_link(state: &str) {
     let mut c = Command::new("ip");
     c.args(["link", "set", IFACE, state]);
     let (st, _, err) = run_timeout(c, Duration::from_secs(10));
-    assert!(st.is_some_and(|s| s.success()), "ip link set {IFACE} {state} failed: {st:?} {err}");
+    assert!(
+        st.is_some_and(|s| s.success()),
+        "ip link set {IFACE} {state} failed: {st:?} {err}"
+    );
 }
 
 /// Was a known failure (FaultInterfaceDown never on the bus, no cycles after `up`); three gateway
@@ -39,21 +42,55 @@ fn interface_down_up_mid_run_gateway_survives_and_resumes() {
     src.finish();
     let (rx, _, gw_proc) = s.finish();
     let tl = Timeline::new(&cat, rx);
-    println!("source send errors while down: {errs_down}; frames before down {before}, at up {up_at}");
-    let pre = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i < before)).count();
-    let post: Vec<&EstSet> = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i >= up_at)).collect();
-    let est_before = tl.rx[..before].iter().filter(|r| cat.estimate_slot(&r.frame).is_some()).count();
-    let status_before = tl.rx[..before].iter().filter(|r| cat.is_status(&r.frame)).count();
+    println!(
+        "source send errors while down: {errs_down}; frames before down {before}, at up {up_at}"
+    );
+    let pre = tl
+        .sets
+        .iter()
+        .filter(|x| x.idx.iter().flatten().all(|&i| i < before))
+        .count();
+    let post: Vec<&EstSet> = tl
+        .sets
+        .iter()
+        .filter(|x| x.idx.iter().flatten().all(|&i| i >= up_at))
+        .collect();
+    let est_before = tl.rx[..before]
+        .iter()
+        .filter(|r| cat.estimate_slot(&r.frame).is_some())
+        .count();
+    let status_before = tl.rx[..before]
+        .iter()
+        .filter(|r| cat.is_status(&r.frame))
+        .count();
     println!("estimate sets before down: {pre} ({est_before} estimate frames, {status_before} status frames), after up: {}", post.len());
-    assert!(pre >= 20, "too few estimate sets before the link went down ({pre})");
-    assert!(post.len() >= 50, "the gateway did not resume: {} estimate sets after up", post.len());
+    assert!(
+        pre >= 20,
+        "too few estimate sets before the link went down ({pre})"
+    );
+    assert!(
+        post.len() >= 50,
+        "the gateway did not resume: {} estimate sets after up",
+        post.len()
+    );
     // after up, one set per cycle again: consecutive counters from the 10th set on
     let tail = &post[10.min(post.len())..];
-    let gaps = tail.windows(2).filter(|w| w[1].counter != w[0].counter.wrapping_add(1)).count();
+    let gaps = tail
+        .windows(2)
+        .filter(|w| w[1].counter != w[0].counter.wrapping_add(1))
+        .count();
     assert_eq!(gaps, 0, "estimate counters not consecutive after resuming");
-    let down_flag = (0..tl.status.len()).any(|k| tl.status_value(&cat, k, "FaultInterfaceDown") == 1.0);
+    let down_flag =
+        (0..tl.status.len()).any(|k| tl.status_value(&cat, k, "FaultInterfaceDown") == 1.0);
     println!("GatewayStatus.FaultInterfaceDown raised: {down_flag}");
-    assert!(down_flag, "no GatewayStatus frame reported FaultInterfaceDown");
+    assert!(
+        down_flag,
+        "no GatewayStatus frame reported FaultInterfaceDown"
+    );
     let gw = gw_proc.stderr();
-    assert!(gw.contains("interface-down events 1"), "the gateway did not count one interface-down event:\n{}", gw_proc.stderr_tail());
+    assert!(
+        gw.contains("interface-down events 1"),
+        "the gateway did not count one interface-down event:\n{}",
+        gw_proc.stderr_tail()
+    );
 }

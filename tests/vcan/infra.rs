@@ -1,6 +1,8 @@
 //! The infrastructure check: a `CanFdSocket` on vcan0 exchanges frames with another socket.
 
-use socketcan::{CanAnyFrame, CanFdFrame, CanFdSocket, EmbeddedFrame, Frame as _, Socket, StandardId};
+use socketcan::{
+    CanAnyFrame, CanFdFrame, CanFdSocket, EmbeddedFrame, Frame as _, Socket, StandardId,
+};
 use std::time::Duration;
 
 #[test]
@@ -11,7 +13,9 @@ fn canfd_socket_exchanges_a_frame_on_vcan0() {
     let id = StandardId::new(0x2A5).expect("id");
     let frame = CanFdFrame::new(id, &data).expect("fd frame");
     tx.write_frame(&frame).expect("write");
-    let got = rx.read_frame_timeout(Duration::from_secs(2)).expect("read within 2 s");
+    let got = rx
+        .read_frame_timeout(Duration::from_secs(2))
+        .expect("read within 2 s");
     match got {
         CanAnyFrame::Fd(f) => {
             assert_eq!(f.data(), &data[..]);

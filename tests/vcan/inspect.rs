@@ -19,7 +19,9 @@ fn dump_shows_live_estimates_decoded() {
     let mut dump = Proc::spawn("dump", &s.dir, c);
     let seen = wait_until(Duration::from_secs(60), || {
         let out = dump.stdout();
-        !out.is_empty() && out.matches("Joint1_Estimates").count() >= 20 && out.contains("InteractionForce")
+        !out.is_empty()
+            && out.matches("Joint1_Estimates").count() >= 20
+            && out.contains("InteractionForce")
     });
     dump.stop(Duration::from_secs(5));
     src.finish();
@@ -34,8 +36,12 @@ fn dump_shows_live_estimates_decoded() {
     // Each Joint1_Estimates line carries the frame; its decoded Torque must be printed.
     let mut checked = 0;
     for line in out.lines().filter(|l| l.contains("Joint1_Estimates")) {
-        let Some((head, tail)) = line.split_once("::") else { continue };
-        let Some((_, _, f)) = parse_candump_line(head.trim()) else { continue };
+        let Some((head, tail)) = line.split_once("::") else {
+            continue;
+        };
+        let Some((_, _, f)) = parse_candump_line(head.trim()) else {
+            continue;
+        };
         let torque = cat.value(&f, "Torque").expect("Torque");
         let printed = tail
             .split(", Torque: ")
@@ -47,9 +53,15 @@ fn dump_shows_live_estimates_decoded() {
             (printed - torque).abs() <= 1e-4 * torque.abs().max(1.0),
             "dump printed Torque {printed}, the frame holds {torque}: {line}"
         );
-        assert!(tail.contains("HodoAccel") && tail.contains("rad/s^2"), "signals or units missing: {line}");
+        assert!(
+            tail.contains("HodoAccel") && tail.contains("rad/s^2"),
+            "signals or units missing: {line}"
+        );
         checked += 1;
     }
-    assert!(checked >= 10, "only {checked} Joint1_Estimates lines could be checked");
+    assert!(
+        checked >= 10,
+        "only {checked} Joint1_Estimates lines could be checked"
+    );
     println!("dump: {checked} Joint1_Estimates lines checked against the frames");
 }

@@ -35,9 +35,18 @@ type Est = (u32, Vec<u8>);
 
 fn replay(log: &Path, out: &Path, cfg: &Path, cat: &Catalog) -> Vec<Est> {
     let mut c = Command::new(gateway_bin());
-    c.arg("replay").arg(log).arg("-o").arg(out).arg("--config").arg(cfg);
+    c.arg("replay")
+        .arg(log)
+        .arg("-o")
+        .arg(out)
+        .arg("--config")
+        .arg(cfg);
     let (st, _, err) = run_timeout(c, Duration::from_secs(180));
-    assert!(st.is_some_and(|s| s.success()), "hodo-gateway replay {} failed: {st:?}\n{err}", log.display());
+    assert!(
+        st.is_some_and(|s| s.success()),
+        "hodo-gateway replay {} failed: {st:?}\n{err}",
+        log.display()
+    );
     let text = std::fs::read_to_string(out).expect("replay output");
     text.lines()
         .filter_map(parse_candump_line)
@@ -48,7 +57,10 @@ fn replay(log: &Path, out: &Path, cfg: &Path, cat: &Catalog) -> Vec<Est> {
 
 /// Index of the first differing estimate frame (or the shorter length if one is a prefix).
 fn first_diff(a: &[Est], b: &[Est]) -> Option<usize> {
-    a.iter().zip(b).position(|(x, y)| x != y).or((a.len() != b.len()).then(|| a.len().min(b.len())))
+    a.iter()
+        .zip(b)
+        .position(|(x, y)| x != y)
+        .or((a.len() != b.len()).then(|| a.len().min(b.len())))
 }
 
 fn print_diff(what: &str, live: &[Est], other: &[Est]) -> Option<usize> {
@@ -66,7 +78,13 @@ fn print_diff(what: &str, live: &[Est], other: &[Est]) -> Option<usize> {
                 i / 4
             );
             for k in i..(i + 4).min(live.len()).min(other.len()) {
-                println!("  live   {:03X}##{}\n  {what:6} {:03X}##{}", live[k].0, hex(&live[k].1), other[k].0, hex(&other[k].1));
+                println!(
+                    "  live   {:03X}##{}\n  {what:6} {:03X}##{}",
+                    live[k].0,
+                    hex(&live[k].1),
+                    other[k].0,
+                    hex(&other[k].1)
+                );
             }
         }
     }
@@ -88,68 +106,139 @@ fn canplayer_live_output_equals_replay() {
         .arg(format!("{}", speed()));
     let mut sim = Proc::spawn("vcan-sim", &dir, c);
     let st = sim.wait_timeout(Duration::from_secs_f64(DURATION_S / speed() + 60.0));
-    assert!(st.is_some_and(|s| s.success()), "vcan-sim failed ({st:?}): {}", sim.stderr_tail());
+    assert!(
+        st.is_some_and(|s| s.success()),
+        "vcan-sim failed ({st:?}): {}",
+        sim.stderr_tail()
+    );
     std::thread::sleep(Duration::from_millis(300));
     rec.stop(Duration::from_secs(5));
     let lines = strip_probes(&rec.stdout());
     let log = dir.join("sensors.log");
     std::fs::write(&log, lines.join("\n") + "\n").expect("write log");
-    let src_frames: Vec<(u64, hodo_can::frame::Frame)> =
-        lines.iter().filter_map(|l| parse_candump_line(l)).map(|(t, _, f)| ((t * 1e9).round() as u64, f)).collect();
+    let src_frames: Vec<(u64, hodo_can::frame::Frame)> = lines
+        .iter()
+        .filter_map(|l| parse_candump_line(l))
+        .map(|(t, _, f)| ((t * 1e9).round() as u64, f))
+        .collect();
     let n_sensor = src_frames.iter().filter(|(_, f)| cat.is_sensor(f)).count();
     println!("recorded {} frames ({n_sensor} sensor frames)", lines.len());
-    assert!(n_sensor >= 9 * 400, "the recording has only {n_sensor} sensor frames");
+    assert!(
+        n_sensor >= 9 * 400,
+        "the recording has only {n_sensor} sensor frames"
+    );
 
     // 2. play it live into the gateway
     let s = Session::start("live_replay", false);
     let mut c = Command::new("timeout");
     c.arg("300").arg("canplayer").arg("-I").arg(&log);
-    let (st, _, err) = run_timeout(c, Duration::from_secs_f64(DURATION_S / speed() * 3.0 + 60.0));
-    assert!(st.is_some_and(|s| s.success()), "canplayer failed: {st:?} {err}");
+    let (st, _, err) = run_timeout(
+        c,
+        Duration::from_secs_f64(DURATION_S / speed() * 3.0 + 60.0),
+    );
+    assert!(
+        st.is_some_and(|s| s.success()),
+        "canplayer failed: {st:?} {err}"
+    );
     let (rx, _, gw) = s.finish();
     let live: Vec<Est> = rx
         .iter()
         .filter(|r| cat.estimate_slot(&r.frame).is_some())
         .map(|r| (r.frame.id().raw(), r.frame.data().to_vec()))
         .collect();
-    let final_counters = gw.stderr().lines().filter(|l| l.contains("final counters") || l.contains("send errors")).collect::<Vec<_>>().join("\n");
+    let final_counters = gw
+        .stderr()
+        .lines()
+        .filter(|l| l.contains("final counters") || l.contains("send errors"))
+        .collect::<Vec<_>>()
+        .join("\n");
     println!("{final_counters}");
 
     // 3. the log of what the gateway received: the capture minus the gateway's own outputs,
     //    kernel timestamps with nanoseconds
-    let received: Vec<&Rx> = rx.iter().filter(|r| !cat.is_gateway_output(&r.frame)).collect();
+    let received: Vec<&Rx> = rx
+        .iter()
+        .filter(|r| !cat.is_gateway_output(&r.frame))
+        .collect();
     let rx_log = dir.join("received.log");
     let text: String = received
         .iter()
-        .map(|r| format!("({}.{:09}) {IFACE} {}\n", r.ts_ns / 1_000_000_000, r.ts_ns % 1_000_000_000, cansend_spec(&r.frame)))
+        .map(|r| {
+            format!(
+                "({}.{:09}) {IFACE} {}\n",
+                r.ts_ns / 1_000_000_000,
+                r.ts_ns % 1_000_000_000,
+                cansend_spec(&r.frame)
+            )
+        })
         .collect();
     std::fs::write(&rx_log, text).expect("write received log");
-    let rx_frames: Vec<(u64, hodo_can::frame::Frame)> = received.iter().map(|r| (r.ts_ns, r.frame)).collect();
+    let rx_frames: Vec<(u64, hodo_can::frame::Frame)> =
+        received.iter().map(|r| (r.ts_ns, r.frame)).collect();
     let n_rx_sensor = rx_frames.iter().filter(|(_, f)| cat.is_sensor(f)).count();
-    println!("received during the live run: {} frames ({n_rx_sensor} sensor frames)", received.len());
-    assert_eq!(n_rx_sensor, n_sensor, "canplayer or the capture lost sensor frames");
+    println!(
+        "received during the live run: {} frames ({n_rx_sensor} sensor frames)",
+        received.len()
+    );
+    assert_eq!(
+        n_rx_sensor, n_sensor,
+        "canplayer or the capture lost sensor frames"
+    );
 
     // 4. replay both offline with the live config
     let cfg = write_config(&dir);
     let of_received = replay(&rx_log, &dir.join("replay_received.log"), &cfg, &cat);
     let of_source = replay(&log, &dir.join("replay_source.log"), &cfg, &cat);
-    println!("estimate frames: live {}, replay of the received log {}, replay of the source log {}", live.len(), of_received.len(), of_source.len());
+    println!(
+        "estimate frames: live {}, replay of the received log {}, replay of the source log {}",
+        live.len(),
+        of_received.len(),
+        of_source.len()
+    );
 
     // Diagnosis (printed): where the source log and the bus during playback disagree about
     // which samples were spread wider than the bounded wait.
     let wait_ns = cycle_timing_us().1 * 1000;
-    let (sa, sb) = (sample_spreads(&cat, src_frames.iter().copied()), sample_spreads(&cat, rx_frames.iter().copied()));
-    let slow = |v: &[(u8, usize, u64)]| v.iter().enumerate().filter(|(_, s)| s.2 > wait_ns || s.1 != 9).map(|(i, s)| (i, (s.0, s.1, s.2 / 1000))).collect::<BTreeMap<_, _>>();
+    let (sa, sb) = (
+        sample_spreads(&cat, src_frames.iter().copied()),
+        sample_spreads(&cat, rx_frames.iter().copied()),
+    );
+    let slow = |v: &[(u8, usize, u64)]| {
+        v.iter()
+            .enumerate()
+            .filter(|(_, s)| s.2 > wait_ns || s.1 != 9)
+            .map(|(i, s)| (i, (s.0, s.1, s.2 / 1000)))
+            .collect::<BTreeMap<_, _>>()
+    };
     let (xa, xb) = (slow(&sa), slow(&sb));
     println!("samples (index, counter, frames, spread µs) wider than the bounded wait ({} µs) or not 9 frames:", wait_ns / 1000);
-    println!("  in the source log:   {:?}", xa.iter().take(12).map(|(i, v)| (*i, v.0, v.1, v.2)).collect::<Vec<_>>());
-    println!("  on the bus (played): {:?}", xb.iter().take(12).map(|(i, v)| (*i, v.0, v.1, v.2)).collect::<Vec<_>>());
+    println!(
+        "  in the source log:   {:?}",
+        xa.iter()
+            .take(12)
+            .map(|(i, v)| (*i, v.0, v.1, v.2))
+            .collect::<Vec<_>>()
+    );
+    println!(
+        "  on the bus (played): {:?}",
+        xb.iter()
+            .take(12)
+            .map(|(i, v)| (*i, v.0, v.1, v.2))
+            .collect::<Vec<_>>()
+    );
     let d_src = print_diff("source", &live, &of_source);
     let d_rx = print_diff("recv", &live, &of_received);
     if let Some(d) = d_src {
         println!("first divergence from the source replay at cycle {}; spreads there: source {:?}, bus {:?}", d / 4, sa.get(d / 4), sb.get(d / 4));
     }
 
-    assert!(live.len() >= 4 * 400, "too few live estimate frames ({})", live.len());
-    assert_eq!(d_rx, None, "live and replay of the received log differ first at estimate frame {d_rx:?}");
+    assert!(
+        live.len() >= 4 * 400,
+        "too few live estimate frames ({})",
+        live.len()
+    );
+    assert_eq!(
+        d_rx, None,
+        "live and replay of the received log differ first at estimate frame {d_rx:?}"
+    );
 }

@@ -15,11 +15,16 @@ fn ip(args: &[&str]) {
     let mut c = Command::new("ip");
     c.args(args);
     let (st, _, err) = run_timeout(c, Duration::from_secs(10));
-    assert!(st.is_some_and(|s| s.success()), "ip {args:?} failed: {st:?} {err}");
+    assert!(
+        st.is_some_and(|s| s.success()),
+        "ip {args:?} failed: {st:?} {err}"
+    );
 }
 
 fn now_ns() -> u64 {
-    SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// vcan0 exists again (CAN FD mtu, up) when the test ends, whatever happened.
@@ -36,7 +41,9 @@ impl Drop for Restore {
 /// ns since the epoch of the first `YYYY-MM-DDTHH:MM:SS.ffffffZ` in a tracing line.
 fn tracing_time_ns(line: &str) -> Option<u64> {
     let b = line.as_bytes();
-    let i = (0..(b.len() + 1).saturating_sub(27)).find(|&i| b[i..i + 4].iter().all(u8::is_ascii_digit) && b[i + 4] == b'-' && b[i + 10] == b'T')?;
+    let i = (0..(b.len() + 1).saturating_sub(27)).find(|&i| {
+        b[i..i + 4].iter().all(u8::is_ascii_digit) && b[i + 4] == b'-' && b[i + 10] == b'T'
+    })?;
     let t = line.get(i..i + 27)?;
     let num = |a: usize, b: usize| t.get(a..b).and_then(|x| x.parse::<i64>().ok());
     let (y, m, d) = (num(0, 4)?, num(5, 7)?, num(8, 10)?);
@@ -54,8 +61,14 @@ fn tracing_time_ns(line: &str) -> Option<u64> {
 
 #[test]
 fn tracing_time_parses_utc() {
-    assert_eq!(tracing_time_ns("\u{1b}[2m1970-01-01T00:00:01.000002Z\u{1b}[0m INFO x"), Some(1_000_002_000));
-    assert_eq!(tracing_time_ns("2026-12-15T14:33:19.382080Z"), Some(1_797_345_199_382_080_000));
+    assert_eq!(
+        tracing_time_ns("\u{1b}[2m1970-01-01T00:00:01.000002Z\u{1b}[0m INFO x"),
+        Some(1_000_002_000)
+    );
+    assert_eq!(
+        tracing_time_ns("2026-12-15T14:33:19.382080Z"),
+        Some(1_797_345_199_382_080_000)
+    );
 }
 
 #[test]
@@ -81,18 +94,40 @@ fn interface_deleted_and_recreated_mid_run_gateway_resumes() {
     let (rx, _, gw) = s.finish();
     let err = gw.stderr();
     let tl = Timeline::new(&cat, rx);
-    let pre = tl.sets.iter().filter(|x| x.idx.iter().flatten().all(|&i| i < before)).count();
+    let pre = tl
+        .sets
+        .iter()
+        .filter(|x| x.idx.iter().flatten().all(|&i| i < before))
+        .count();
     let post: Vec<&EstSet> = tl.sets.iter().filter(|x| x.ts_ns > t_up0).collect();
     let valid = |x: &EstSet| {
         x.complete()
-            && (0..3).all(|j| ["HodoValid", "TorqueValid"].iter().all(|b| cat.value(tl.frame(x.idx[j].unwrap_or(0)), b) == Some(1.0)))
+            && (0..3).all(|j| {
+                ["HodoValid", "TorqueValid"]
+                    .iter()
+                    .all(|b| cat.value(tl.frame(x.idx[j].unwrap_or(0)), b) == Some(1.0))
+            })
     };
-    let first_sensor = tl.rx.iter().find(|r| r.ts_ns > t_up0 && cat.is_sensor(&r.frame)).map(|r| r.ts_ns);
+    let first_sensor = tl
+        .rx
+        .iter()
+        .find(|r| r.ts_ns > t_up0 && cat.is_sensor(&r.frame))
+        .map(|r| r.ts_ns);
     let first_est = post.first().map(|x| x.ts_ns);
     let first_valid = post.iter().find(|x| valid(x)).map(|x| x.ts_ns);
-    let back = err.lines().find(|l| l.contains(&format!("interface {IFACE} is back"))).and_then(tracing_time_ns);
-    let ms = |t: Option<u64>, from: u64| t.map_or("none".to_string(), |t| format!("{:.1} ms", (t as f64 - from as f64) / 1e6));
-    println!("estimate sets before delete: {pre}, after re-creation: {}", post.len());
+    let back = err
+        .lines()
+        .find(|l| l.contains(&format!("interface {IFACE} is back")))
+        .and_then(tracing_time_ns);
+    let ms = |t: Option<u64>, from: u64| {
+        t.map_or("none".to_string(), |t| {
+            format!("{:.1} ms", (t as f64 - from as f64) / 1e6)
+        })
+    };
+    println!(
+        "estimate sets before delete: {pre}, after re-creation: {}",
+        post.len()
+    );
     // The link comes up somewhere inside the `ip link set up` command (slow exec in the VM);
     // the source tries every sample period, so its first frame that gets through is at most
     // one period (1 ms / speed) after the link came up: the reference for the figures.
@@ -110,11 +145,26 @@ fn interface_deleted_and_recreated_mid_run_gateway_resumes() {
         None => println!("TIMING recreate: no sensor frame after re-creation"),
     }
     assert!(pre >= 20, "too few estimate sets before the delete ({pre})");
-    assert!(err.contains("interface-down events 1"), "the gateway did not count one interface-down event:\n{}", gw.stderr_tail());
-    assert!(back.is_some(), "the gateway never logged the interface back:\n{}", gw.stderr_tail());
-    assert!(post.len() >= 50, "the gateway did not resume: {} estimate sets after re-creation", post.len());
+    assert!(
+        err.contains("interface-down events 1"),
+        "the gateway did not count one interface-down event:\n{}",
+        gw.stderr_tail()
+    );
+    assert!(
+        back.is_some(),
+        "the gateway never logged the interface back:\n{}",
+        gw.stderr_tail()
+    );
+    assert!(
+        post.len() >= 50,
+        "the gateway did not resume: {} estimate sets after re-creation",
+        post.len()
+    );
     assert!(first_valid.is_some(), "no valid estimate after re-creation");
     let tail = &post[10.min(post.len())..];
-    let gaps = tail.windows(2).filter(|w| w[1].counter != w[0].counter.wrapping_add(1)).count();
+    let gaps = tail
+        .windows(2)
+        .filter(|w| w[1].counter != w[0].counter.wrapping_add(1))
+        .count();
     assert_eq!(gaps, 0, "estimate counters not consecutive after resuming");
 }

@@ -34,13 +34,20 @@ pub fn start_candump(dir: &Path, file: &str) -> Proc {
         std::thread::sleep(Duration::from_millis(100));
         p.stdout().contains(" 7FF#00")
     });
-    assert!(ok, "candump -L {IFACE} did not start within 30 s: {}", p.stderr_tail());
+    assert!(
+        ok,
+        "candump -L {IFACE} did not start within 30 s: {}",
+        p.stderr_tail()
+    );
     p
 }
 
 /// candump -L lines without the probe frames.
 pub fn strip_probes(text: &str) -> Vec<String> {
-    text.lines().filter(|l| !l.ends_with(" 7FF#00") && !l.trim().is_empty()).map(String::from).collect()
+    text.lines()
+        .filter(|l| !l.ends_with(" 7FF#00") && !l.trim().is_empty())
+        .map(String::from)
+        .collect()
 }
 
 impl Session {
@@ -51,15 +58,27 @@ impl Session {
     }
 
     /// [`Session::start`] with the config file written by `config(dir)`.
-    pub fn start_with(name: &str, with_candump: bool, config: impl FnOnce(&Path) -> PathBuf) -> Self {
+    pub fn start_with(
+        name: &str,
+        with_candump: bool,
+        config: impl FnOnce(&Path) -> PathBuf,
+    ) -> Self {
         let dir = workdir(name);
         let capture = Capture::start(IFACE);
         let candump = with_candump.then(|| start_candump(&dir, "candump"));
         let cfg = config(&dir);
         let mut c = Command::new(gateway_bin());
-        c.arg("run").arg("--config").arg(&cfg).env("RUST_BACKTRACE", "1");
+        c.arg("run")
+            .arg("--config")
+            .arg(&cfg)
+            .env("RUST_BACKTRACE", "1");
         let gateway = Proc::spawn("gateway", &dir, c);
-        let mut s = Self { dir, capture: Some(capture), candump, gateway: Some(gateway) };
+        let mut s = Self {
+            dir,
+            capture: Some(capture),
+            candump,
+            gateway: Some(gateway),
+        };
         s.wait_gateway_up();
         s
     }
@@ -93,13 +112,22 @@ impl Session {
                 gw.stderr_tail()
             );
         }
-        assert!(up, "`hodo-gateway run` sent no GatewayStatus within 60 s of probing; stderr:\n{}", gw.stderr_tail());
+        assert!(
+            up,
+            "`hodo-gateway run` sent no GatewayStatus within 60 s of probing; stderr:\n{}",
+            gw.stderr_tail()
+        );
     }
 
     /// Gateway still running (fails with its stderr if not).
     pub fn assert_gateway_alive(&mut self, when: &str) {
         let gw = self.gateway.as_mut().expect("gateway");
-        assert!(gw.alive(), "the gateway died {when}: {:?}\n{}", gw.wait_timeout(Duration::ZERO), gw.stderr_tail());
+        assert!(
+            gw.alive(),
+            "the gateway died {when}: {:?}\n{}",
+            gw.wait_timeout(Duration::ZERO),
+            gw.stderr_tail()
+        );
         gw.assert_no_panic();
     }
 
@@ -121,8 +149,16 @@ impl Session {
         let mut p = Proc::spawn("vcan-sim", &self.dir, c);
         let limit = Duration::from_secs_f64(duration_s / speed() + 60.0);
         let st = p.wait_timeout(limit);
-        assert!(st.is_some(), "vcan-sim did not finish within {limit:?}: {}", p.stderr_tail());
-        assert!(st.is_some_and(|s| s.success()), "vcan-sim failed ({st:?}):\n{}", p.stderr_tail());
+        assert!(
+            st.is_some(),
+            "vcan-sim did not finish within {limit:?}: {}",
+            p.stderr_tail()
+        );
+        assert!(
+            st.is_some_and(|s| s.success()),
+            "vcan-sim failed ({st:?}):\n{}",
+            p.stderr_tail()
+        );
         p
     }
 
@@ -131,10 +167,18 @@ impl Session {
     pub fn finish(mut self) -> (Vec<crate::can::Rx>, Vec<String>, Proc) {
         std::thread::sleep(Duration::from_millis(500));
         let mut gw = self.gateway.take().expect("gateway");
-        assert!(gw.alive(), "the gateway died: {:?}\n{}", gw.wait_timeout(Duration::ZERO), gw.stderr_tail());
+        assert!(
+            gw.alive(),
+            "the gateway died: {:?}\n{}",
+            gw.wait_timeout(Duration::ZERO),
+            gw.stderr_tail()
+        );
         let st = gw.stop(Duration::from_secs(10));
         gw.assert_no_panic();
-        assert!(st.is_some(), "the gateway did not stop within 10 s of SIGINT");
+        assert!(
+            st.is_some(),
+            "the gateway did not stop within 10 s of SIGINT"
+        );
         let rx = self.capture.take().expect("capture").finish();
         let lines = match self.candump.take() {
             Some(mut p) => {

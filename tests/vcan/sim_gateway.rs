@@ -30,7 +30,11 @@ const CLEAN_BEFORE: usize = 10;
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
-    if n == 0 { f64::NAN } else { (s / n as f64).sqrt() }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (s / n as f64).sqrt()
+    }
 }
 
 #[test]
@@ -47,8 +51,14 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
 
     let n_samples = tl.samples.len();
     let expected = (DURATION_S * 1000.0).round() as usize;
-    println!("samples on the bus: {n_samples} (expected {expected}), estimate sets: {}", tl.sets.len());
-    assert!(n_samples + 2 >= expected, "the simulator put only {n_samples} samples on vcan0, expected {expected}");
+    println!(
+        "samples on the bus: {n_samples} (expected {expected}), estimate sets: {}",
+        tl.sets.len()
+    );
+    assert!(
+        n_samples + 2 >= expected,
+        "the simulator put only {n_samples} samples on vcan0, expected {expected}"
+    );
     let per_sample: Vec<usize> = tl.samples.iter().map(|s| s.frames).collect();
     let full = cat.sensors.messages.len();
     let incomplete = per_sample.iter().filter(|&&n| n != full).count();
@@ -58,9 +68,24 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
     // gap or repeat, one per sample, each set complete and answering a sample with its counter.
     assert!(!tl.sets.is_empty(), "no estimate frames on vcan0");
     let breaks = tl.counter_breaks();
-    assert!(breaks.is_empty(), "estimate counters not consecutive (position, prev, next): {:?}", &breaks[..breaks.len().min(10)]);
-    let incomplete_sets: Vec<usize> = tl.sets.iter().enumerate().filter(|(_, x)| !x.complete()).map(|(i, _)| i).collect();
-    assert!(incomplete_sets.is_empty(), "{} estimate sets miss a frame, first at {:?}", incomplete_sets.len(), incomplete_sets.first());
+    assert!(
+        breaks.is_empty(),
+        "estimate counters not consecutive (position, prev, next): {:?}",
+        &breaks[..breaks.len().min(10)]
+    );
+    let incomplete_sets: Vec<usize> = tl
+        .sets
+        .iter()
+        .enumerate()
+        .filter(|(_, x)| !x.complete())
+        .map(|(i, _)| i)
+        .collect();
+    assert!(
+        incomplete_sets.is_empty(),
+        "{} estimate sets miss a frame, first at {:?}",
+        incomplete_sets.len(),
+        incomplete_sets.first()
+    );
     assert_eq!(tl.sets.len(), n_samples, "one estimate set per sample");
     // causality: set n comes after the first frame of the n-th sample. A set before the
     // sample's last frame means the cycle was closed by its bounded wait (a sender stalled in
@@ -79,7 +104,11 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
     }
     println!("cycles closed before their last sensor frame (bounded wait, VM stalls): {early}");
     if !before_start.is_empty() {
-        println!("WARNING: {} estimate sets came before the n-th sample started (first: {:?})", before_start.len(), &before_start[..before_start.len().min(5)]);
+        println!(
+            "WARNING: {} estimate sets came before the n-th sample started (first: {:?})",
+            before_start.len(),
+            &before_start[..before_start.len().min(5)]
+        );
     }
     assert_eq!(tl.bad_crc, 0, "output frames with a wrong CRC");
 
@@ -97,15 +126,29 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
     let unknown = tl.status_value(&cat, last, "FramesUnknownId") as usize;
     let sensor_frames: usize = per_sample.iter().sum();
     println!("status: CycleCounter {cycles}, FramesUsed {used}, FramesUnknownId {unknown}; bus: {sensor_frames} sensor frames");
-    assert_eq!(cycles, n_samples, "GatewayStatus.CycleCounter vs cycles on the bus");
+    assert_eq!(
+        cycles, n_samples,
+        "GatewayStatus.CycleCounter vs cycles on the bus"
+    );
     // every received frame is counted in exactly one class (core doc): the sensor frames on the
     // bus are the used ones plus those counted as counter gap, late, duplicate or invalid
-    let classes: usize = ["FramesUsed", "FramesCounterGap", "FramesLate", "FramesDuplicate", "FramesInvalidValue", "FramesWrongLength"]
-        .iter()
-        .map(|sig| tl.status_value(&cat, last, sig) as usize)
-        .sum();
+    let classes: usize = [
+        "FramesUsed",
+        "FramesCounterGap",
+        "FramesLate",
+        "FramesDuplicate",
+        "FramesInvalidValue",
+        "FramesWrongLength",
+    ]
+    .iter()
+    .map(|sig| tl.status_value(&cat, last, sig) as usize)
+    .sum();
     println!("sensor-frame classes sum {classes} (FramesUsed {used}) vs {sensor_frames} sensor frames on the bus");
-    assert_eq!(classes % 65536, sensor_frames % 65536, "GatewayStatus frame classes vs sensor frames on the bus");
+    assert_eq!(
+        classes % 65536,
+        sensor_frames % 65536,
+        "GatewayStatus frame classes vs sensor frames on the bus"
+    );
     // Unknown ids from the first status frame to the last (before it: the start-up probes).
     // The gateway's own outputs count as unknown ids if its receive socket sees them (core doc).
     let (foreign, own) = tl.foreign_between_status(&cat);
@@ -117,9 +160,18 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         foreign + own
     );
     for sig in ["FramesWrongLength", "FramesError", "FramesInvalidValue"] {
-        assert_eq!(tl.status_value(&cat, last, sig), 0.0, "GatewayStatus.{sig} in a clean run");
+        assert_eq!(
+            tl.status_value(&cat, last, sig),
+            0.0,
+            "GatewayStatus.{sig} in a clean run"
+        );
     }
-    for sig in ["FramesCounterGap", "FramesDuplicate", "FramesLate", "CyclesIncomplete"] {
+    for sig in [
+        "FramesCounterGap",
+        "FramesDuplicate",
+        "FramesLate",
+        "CyclesIncomplete",
+    ] {
         println!("status {sig} = {}", tl.status_value(&cat, last, sig));
     }
 
@@ -136,9 +188,20 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         .filter(|(_, _, f)| cat.estimate_slot(f).is_some())
         .map(|(_, _, f)| (f.id().raw(), f.data().to_vec()))
         .collect();
-    println!("candump -L: {} lines, {} estimate frames", candump.len(), theirs.len());
-    assert_eq!(theirs.len(), ours.len(), "candump -L and the test captured different numbers of estimate frames");
-    assert!(theirs == ours, "candump -L and the test captured different estimate payloads");
+    println!(
+        "candump -L: {} lines, {} estimate frames",
+        candump.len(),
+        theirs.len()
+    );
+    assert_eq!(
+        theirs.len(),
+        ours.len(),
+        "candump -L and the test captured different numbers of estimate frames"
+    );
+    assert!(
+        theirs == ours,
+        "candump -L and the test captured different estimate payloads"
+    );
 
     // The estimates track the ground truth (same engine, scenario and seed, in process).
     let scenario = Scenario::builtin("case2").expect("scenario case2");
@@ -151,14 +214,31 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         })
         .collect();
     for (k, (t, smp)) in truth.iter().zip(&tl.samples).enumerate().take(20) {
-        assert_eq!(t.counter, smp.counter, "truth sample {k} counter vs the bus");
+        assert_eq!(
+            t.counter, smp.counter,
+            "truth sample {k} counter vs the bus"
+        );
     }
     let wait_ns = cycle_timing_us().1 * 1000;
     let spreads = sample_spreads(&cat, tl.rx.iter().map(|r| (r.ts_ns, r.frame)));
-    assert_eq!(spreads.len(), tl.samples.len(), "sample cut differs from the timeline's");
-    let timely: Vec<bool> = spreads.iter().map(|&(_, n, d)| n == full && d <= wait_ns).collect();
-    let judged = |k: usize| k >= CLEAN_BEFORE && k < timely.len() && timely[k - CLEAN_BEFORE..=k].iter().all(|&t| t);
-    let n_judged = tl.sets.iter().skip(SETTLE_CYCLES).filter(|x| x.sample.is_some_and(judged)).count();
+    assert_eq!(
+        spreads.len(),
+        tl.samples.len(),
+        "sample cut differs from the timeline's"
+    );
+    let timely: Vec<bool> = spreads
+        .iter()
+        .map(|&(_, n, d)| n == full && d <= wait_ns)
+        .collect();
+    let judged = |k: usize| {
+        k >= CLEAN_BEFORE && k < timely.len() && timely[k - CLEAN_BEFORE..=k].iter().all(|&t| t)
+    };
+    let n_judged = tl
+        .sets
+        .iter()
+        .skip(SETTLE_CYCLES)
+        .filter(|x| x.sample.is_some_and(judged))
+        .count();
     let n_untimely = timely.iter().filter(|&&t| !t).count();
     println!(
         "samples not complete within the bounded wait ({} µs) on the bus: {n_untimely}; cycles judged for tracking: {n_judged} of {}",
@@ -172,7 +252,9 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         let mut hodo = Vec::new();
         let mut raw = Vec::new();
         for set in tl.sets.iter().skip(SETTLE_CYCLES) {
-            let (Some(k), Some(i)) = (set.sample, set.idx[j]) else { continue };
+            let (Some(k), Some(i)) = (set.sample, set.idx[j]) else {
+                continue;
+            };
             if !judged(k) {
                 continue;
             }
@@ -187,16 +269,31 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
             }
         }
         // On timely samples every estimate is valid.
-        assert_eq!(torque.len(), n_judged, "{name}: TorqueValid in only {} of {n_judged} judged cycles", torque.len());
-        assert_eq!(hodo.len(), n_judged, "{name}: HodoValid in only {} of {n_judged} judged cycles", hodo.len());
+        assert_eq!(
+            torque.len(),
+            n_judged,
+            "{name}: TorqueValid in only {} of {n_judged} judged cycles",
+            torque.len()
+        );
+        assert_eq!(
+            hodo.len(),
+            n_judged,
+            "{name}: HodoValid in only {} of {n_judged} judged cycles",
+            hodo.len()
+        );
         let te = rms(torque.iter().map(|(e, t)| e - t));
         let tr = rms(torque.iter().map(|(_, t)| *t));
         let he = rms(hodo.iter().map(|(e, t)| e - t));
         let hr = rms(hodo.iter().map(|(_, t)| *t));
         let re = rms(raw.iter().map(|(e, t)| e - t));
         println!("{name}: torque RMS error {te:.4} N.m (truth RMS {tr:.4}); HODO filtered RMS error {he:.4} rad/s^2, raw {re:.4} (truth RMS {hr:.4})");
-        assert!(te <= TORQUE_REL * tr + TORQUE_ABS_NM, "{name}: torque RMS error {te} > {TORQUE_REL}*{tr}+{TORQUE_ABS_NM}");
-        assert!(he <= HODO_REL * hr + HODO_ABS, "{name}: HODO RMS error {he} > {HODO_REL}*{hr}+{HODO_ABS}");
+        assert!(
+            te <= TORQUE_REL * tr + TORQUE_ABS_NM,
+            "{name}: torque RMS error {te} > {TORQUE_REL}*{tr}+{TORQUE_ABS_NM}"
+        );
+        assert!(
+            he <= HODO_REL * hr + HODO_ABS,
+            "{name}: HODO RMS error {he} > {HODO_REL}*{hr}+{HODO_ABS}"
+        );
     }
-
 }

@@ -10,12 +10,12 @@ use crate::can::CanSocket;
 use crate::common::*;
 use hodo_can::dbc::Message;
 use hodo_can::frame::Frame;
-use vcan_sim::{Scenario, Simulator};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+use vcan_sim::{Scenario, Simulator};
 
 /// A fault placed in the stream at the next sample.
 #[derive(Debug, Clone)]
@@ -55,7 +55,9 @@ pub fn with_raw(m: &Message, f: &Frame, signal: &str, raw: i64) -> Frame {
         let v = m.decode_raw(f, s).ok().flatten().unwrap_or(0);
         enc.set_raw(s, v).expect("re-encode");
     }
-    let s = m.signal(signal).unwrap_or_else(|| panic!("{} has no {signal}", m.name));
+    let s = m
+        .signal(signal)
+        .unwrap_or_else(|| panic!("{} has no {signal}", m.name));
     enc.set_raw(s, raw).expect("set raw");
     enc.frame()
 }
@@ -84,7 +86,11 @@ impl Source {
                 let truth = sim.step(&mut out);
                 let idx = kk.fetch_add(1, Ordering::Relaxed);
                 n += 1;
-                let fault = if drop_left == 0 { ff.lock().unwrap_or_else(|e| e.into_inner()).pop_front() } else { None };
+                let fault = if drop_left == 0 {
+                    ff.lock().unwrap_or_else(|e| e.into_inner()).pop_front()
+                } else {
+                    None
+                };
                 if let Some(Fault::Drop(d)) = fault {
                     drop_left = d;
                 }
@@ -128,7 +134,13 @@ impl Source {
             }
             sent
         });
-        Self { stop, k, faults, send_errors, handle: Some(handle) }
+        Self {
+            stop,
+            k,
+            faults,
+            send_errors,
+            handle: Some(handle),
+        }
     }
 
     /// Samples generated so far.
@@ -140,20 +152,29 @@ impl Source {
     pub fn advance(&self, n: usize) {
         let target = self.samples() + n;
         let t = Duration::from_secs_f64(n as f64 * 1e-3 / speed() * 5.0 + 10.0);
-        assert!(wait_until(t, || self.samples() >= target), "the source stalled");
+        assert!(
+            wait_until(t, || self.samples() >= target),
+            "the source stalled"
+        );
     }
 
     /// Queue a fault for the next sample and wait until it has been applied.
     pub fn inject(&self, f: Fault) {
         let extra = if let Fault::Drop(d) = f { d } else { 0 };
-        self.faults.lock().unwrap_or_else(|e| e.into_inner()).push_back(f);
+        self.faults
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push_back(f);
         self.advance(2 + extra);
     }
 
     /// Stop; returns (sample index, counter) of every sample sent.
     pub fn finish(mut self) -> Vec<(usize, u8)> {
         self.stop.store(true, Ordering::Relaxed);
-        self.handle.take().map(|h| h.join().expect("source thread")).unwrap_or_default()
+        self.handle
+            .take()
+            .map(|h| h.join().expect("source thread"))
+            .unwrap_or_default()
     }
 }
 

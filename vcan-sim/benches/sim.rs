@@ -6,10 +6,10 @@
 //! `cargo bench -p vcan-sim --bench sim -- --quick`
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 use criterion::{criterion_group, criterion_main, Criterion};
-use vcan_sim::engine::Engine;
-use vcan_sim::{Scenario, Simulator};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
+use vcan_sim::engine::Engine;
+use vcan_sim::{Scenario, Simulator};
 
 const SECONDS: f64 = 60.0;
 
@@ -29,12 +29,14 @@ fn log_60s(name: &str) -> usize {
 fn log_60s_into(name: &str, log: &mut dyn std::io::Write) {
     let mut sim = Simulator::new(&scenario(name), 1).unwrap_or_else(|e| panic!("{e}"));
     let samples = vcan_sim::cli::samples_for(SECONDS);
-    vcan_sim::cli::simulate_offline(&mut sim, samples, Some(log), None).unwrap_or_else(|e| panic!("{e}"));
+    vcan_sim::cli::simulate_offline(&mut sim, samples, Some(log), None)
+        .unwrap_or_else(|e| panic!("{e}"));
 }
 
 /// The `vcan-sim --log FILE` path: a file in the temp directory, as the CLI opens it.
 fn log_60s_file(name: &str) -> u64 {
-    let path = std::env::temp_dir().join(format!("vcan-sim-bench-{}-{name}.log", std::process::id()));
+    let path =
+        std::env::temp_dir().join(format!("vcan-sim-bench-{}-{name}.log", std::process::id()));
     {
         let f = std::fs::File::create(&path).unwrap_or_else(|e| panic!("{e}"));
         let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
@@ -68,7 +70,8 @@ fn engine_60s() {
 
 /// CPU time of this thread (s): on a shared, overloaded machine wall time overstates the cost.
 fn thread_cpu_s() -> f64 {
-    nix::time::clock_gettime(nix::time::ClockId::CLOCK_THREAD_CPUTIME_ID).map_or(0.0, |ts| ts.tv_sec() as f64 + ts.tv_nsec() as f64 * 1e-9)
+    nix::time::clock_gettime(nix::time::ClockId::CLOCK_THREAD_CPUTIME_ID)
+        .map_or(0.0, |ts| ts.tv_sec() as f64 + ts.tv_nsec() as f64 * 1e-9)
 }
 
 fn bench(c: &mut Criterion) {
@@ -76,7 +79,13 @@ fn bench(c: &mut Criterion) {
     // shared machine the CPU figure is the meaningful one; wall time includes waiting for a core.
     for name in ["case2", "case2-faults"] {
         for (sink, file) in [("in-memory", false), ("file", true)] {
-            let (el, cpu, bytes) = best_of(3, || if file { log_60s_file(name) } else { log_60s(name) as u64 });
+            let (el, cpu, bytes) = best_of(3, || {
+                if file {
+                    log_60s_file(name)
+                } else {
+                    log_60s(name) as u64
+                }
+            });
             println!(
                 "vcan-sim: 60 s of {name} (3-link, all sensor models) into a {bytes}-byte {sink} candump log: wall {el:.3} s = {:.1}× real time, CPU {cpu:.3} s = {:.1}× real time (requirement ≥ 60×)",
                 SECONDS / el,
@@ -90,9 +99,15 @@ fn bench(c: &mut Criterion) {
     });
     println!("vcan-sim: engine only (plant + sensors, no frames): wall {el_e:.3} s = {:.1}×, CPU {cpu_e:.3} s = {:.1}× real time", SECONDS / el_e, SECONDS / cpu_e);
     let mut g = c.benchmark_group("sim");
-    g.sample_size(10).measurement_time(Duration::from_secs(8)).warm_up_time(Duration::from_secs(1));
-    g.bench_function("case2_60s_to_log", |b| b.iter(|| black_box(log_60s("case2"))));
-    g.bench_function("case2_faults_60s_to_log", |b| b.iter(|| black_box(log_60s("case2-faults"))));
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(8))
+        .warm_up_time(Duration::from_secs(1));
+    g.bench_function("case2_60s_to_log", |b| {
+        b.iter(|| black_box(log_60s("case2")))
+    });
+    g.bench_function("case2_faults_60s_to_log", |b| {
+        b.iter(|| black_box(log_60s("case2-faults")))
+    });
     g.bench_function("engine_60s", |b| b.iter(engine_60s));
     g.finish();
 }

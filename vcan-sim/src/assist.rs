@@ -39,7 +39,11 @@ impl AssistQueue {
             self.current = Some(self.queued.remove(0));
             self.early += 1;
         }
-        let pos = self.queued.iter().rposition(|c| c.time <= cmd.time).map_or(0, |p| p + 1);
+        let pos = self
+            .queued
+            .iter()
+            .rposition(|c| c.time <= cmd.time)
+            .map_or(0, |p| p + 1);
         // Room was made above.
         let _ = self.queued.insert(pos, cmd);
     }
@@ -56,7 +60,9 @@ impl AssistQueue {
     pub fn applied(&self, options: &SimOptions, t: Timestamp) -> (JointVector, bool) {
         let mut assist = JointVector::zeros();
         match self.current {
-            Some(c) if options.assist && c.active && t.saturating_sub(c.time) <= COMMAND_TIMEOUT_NS => {
+            Some(c)
+                if options.assist && c.active && t.saturating_sub(c.time) <= COMMAND_TIMEOUT_NS =>
+            {
                 for i in 0..3 {
                     assist[i] = c.torque[i];
                 }
@@ -72,18 +78,28 @@ mod tests {
     use super::*;
 
     fn cmd(ms: u64, torque: f64) -> AssistCmd {
-        AssistCmd { time: Timestamp::from_nanos(ms * 1_000_000), torque: [torque; 3], active: true }
+        AssistCmd {
+            time: Timestamp::from_nanos(ms * 1_000_000),
+            torque: [torque; 3],
+            active: true,
+        }
     }
 
     #[test]
     fn commands_take_effect_at_their_bus_time_in_time_order() {
-        let opts = SimOptions { assist: true, ..SimOptions::default() };
+        let opts = SimOptions {
+            assist: true,
+            ..SimOptions::default()
+        };
         let mut q = AssistQueue::default();
         q.push(cmd(3, 3.0));
         q.push(cmd(1, 1.0));
         q.push(cmd(2, 2.0));
         q.advance(Timestamp::from_nanos(500_000));
-        assert_eq!(q.applied(&opts, Timestamp::from_nanos(500_000)), (JointVector::zeros(), false));
+        assert_eq!(
+            q.applied(&opts, Timestamp::from_nanos(500_000)),
+            (JointVector::zeros(), false)
+        );
         q.advance(Timestamp::from_nanos(2_000_000));
         assert_eq!(q.applied(&opts, Timestamp::from_nanos(2_000_000)).0[0], 2.0);
         // 20 ms after its bus time a command no longer applies.
@@ -96,15 +112,24 @@ mod tests {
 
     #[test]
     fn a_full_queue_puts_its_oldest_command_in_effect_early_and_counts_it() {
-        let opts = SimOptions { assist: true, ..SimOptions::default() };
+        let opts = SimOptions {
+            assist: true,
+            ..SimOptions::default()
+        };
         let mut q = AssistQueue::default();
         for k in 0..MAX_QUEUED_CMDS as u64 + 2 {
             q.push(cmd(10 + k, k as f64));
         }
         assert_eq!(q.early, 2);
         // The second oldest is in effect although its bus time (11 ms) has not come.
-        assert_eq!(q.applied(&opts, Timestamp::from_nanos(11_000_000)).0[0], 1.0);
+        assert_eq!(
+            q.applied(&opts, Timestamp::from_nanos(11_000_000)).0[0],
+            1.0
+        );
         q.advance(Timestamp::from_nanos(12_000_000));
-        assert_eq!(q.applied(&opts, Timestamp::from_nanos(12_000_000)).0[0], 2.0);
+        assert_eq!(
+            q.applied(&opts, Timestamp::from_nanos(12_000_000)).0[0],
+            2.0
+        );
     }
 }

@@ -78,7 +78,12 @@ fn find<'a>(db: &'a Database, name: &str) -> Result<(usize, &'a Message), SimErr
 }
 
 fn sig(db: &Database, m: &Message, name: &str) -> Result<SignalId, SimError> {
-    m.signal(name).ok_or_else(|| SimError::Setup(format!("{}: message `{}` has no signal `{name}`", db.origin, m.name)))
+    m.signal(name).ok_or_else(|| {
+        SimError::Setup(format!(
+            "{}: message `{}` has no signal `{name}`",
+            db.origin, m.name
+        ))
+    })
 }
 
 impl Codec {
@@ -91,7 +96,11 @@ impl Codec {
                 .cloned()
                 .ok_or_else(|| SimError::Setup(format!("builtin DBC `{suffix}` missing")))
         };
-        let (sensors, gateway, truth) = (pick("sensors.dbc")?, pick("gateway.dbc")?, pick("truth.dbc")?);
+        let (sensors, gateway, truth) = (
+            pick("sensors.dbc")?,
+            pick("gateway.dbc")?,
+            pick("truth.dbc")?,
+        );
         let enc = |j: usize, side: &str| -> Result<EncoderMsg, SimError> {
             let (msg, m) = find(&sensors, &format!("Joint{j}_{side}Encoder"))?;
             Ok(EncoderMsg {
@@ -106,8 +115,16 @@ impl Codec {
             let (msg, m) = find(&sensors, &format!("Joint{j}_Accelerometer"))?;
             Ok(AccelMsg {
                 msg,
-                axis: [sig(&sensors, m, "AxisX")?, sig(&sensors, m, "AxisY")?, sig(&sensors, m, "AxisZ")?],
-                overload: [sig(&sensors, m, "OverloadX")?, sig(&sensors, m, "OverloadY")?, sig(&sensors, m, "OverloadZ")?],
+                axis: [
+                    sig(&sensors, m, "AxisX")?,
+                    sig(&sensors, m, "AxisY")?,
+                    sig(&sensors, m, "AxisZ")?,
+                ],
+                overload: [
+                    sig(&sensors, m, "OverloadX")?,
+                    sig(&sensors, m, "OverloadY")?,
+                    sig(&sensors, m, "OverloadZ")?,
+                ],
                 fault: sig(&sensors, m, "SensorFault")?,
                 counter: sig(&sensors, m, "Counter")?,
             })
@@ -129,18 +146,30 @@ impl Codec {
         let (msg, m) = find(&truth, "Truth_EndEffector")?;
         let truth_end = TruthEndMsg {
             msg,
-            sig: [sig(&truth, m, "Fx")?, sig(&truth, m, "Fy")?, sig(&truth, m, "Mass")?],
+            sig: [
+                sig(&truth, m, "Fx")?,
+                sig(&truth, m, "Fy")?,
+                sig(&truth, m, "Mass")?,
+            ],
             counter: sig(&truth, m, "Counter")?,
         };
         let (msg, m) = find(&gateway, "AssistCommand")?;
         let assist_cmd = AssistCmdMsg {
             msg,
-            torque: [sig(&gateway, m, "Joint1Torque")?, sig(&gateway, m, "Joint2Torque")?, sig(&gateway, m, "Joint3Torque")?],
+            torque: [
+                sig(&gateway, m, "Joint1Torque")?,
+                sig(&gateway, m, "Joint2Torque")?,
+                sig(&gateway, m, "Joint3Torque")?,
+            ],
             active: sig(&gateway, m, "Active")?,
             crc: sig(&gateway, m, "Crc")?,
         };
         let (msg, m) = find(&gateway, "AssistEnable")?;
-        let assist_enable = AssistEnableMsg { msg, enable: sig(&gateway, m, "Enable")?, counter: sig(&gateway, m, "Counter")? };
+        let assist_enable = AssistEnableMsg {
+            msg,
+            enable: sig(&gateway, m, "Enable")?,
+            counter: sig(&gateway, m, "Counter")?,
+        };
         Ok(Self {
             motor: [enc(1, "Motor")?, enc(2, "Motor")?, enc(3, "Motor")?],
             link: [enc(1, "Link")?, enc(2, "Link")?, enc(3, "Link")?],
@@ -156,8 +185,20 @@ impl Codec {
     }
 
     /// The frame of joint `joint`'s motor (`motor`) or link encoder.
-    pub(crate) fn encoder_frame(&self, joint: usize, motor: bool, count: u32, error: i64, warning: bool, counter: i64) -> Result<Frame, EncodeError> {
-        let m = if motor { self.motor[joint] } else { self.link[joint] };
+    pub(crate) fn encoder_frame(
+        &self,
+        joint: usize,
+        motor: bool,
+        count: u32,
+        error: i64,
+        warning: bool,
+        counter: i64,
+    ) -> Result<Frame, EncodeError> {
+        let m = if motor {
+            self.motor[joint]
+        } else {
+            self.link[joint]
+        };
         let msg = &self.sensors.messages[m.msg];
         let mut e = msg.encoder();
         e.set_raw(m.count, count as i64)
@@ -169,20 +210,37 @@ impl Codec {
 
     /// The accelerometer frame of link `link`: volts per axis (clamped to the rail) and their
     /// overload bits.
-    pub(crate) fn accel_frame(&self, link: usize, volts: [f64; 3], over: [bool; 3], counter: i64) -> Result<Frame, EncodeError> {
+    pub(crate) fn accel_frame(
+        &self,
+        link: usize,
+        volts: [f64; 3],
+        over: [bool; 3],
+        counter: i64,
+    ) -> Result<Frame, EncodeError> {
         let a = self.accel[link];
         let msg = &self.sensors.messages[a.msg];
         let mut e = msg.encoder();
         let mut r = Ok(&mut e);
         for ax in 0..3 {
-            r = r.and_then(|e| e.set(a.axis[ax], volts[ax].clamp(-crate::engine::ACCEL_RAIL_V, crate::engine::ACCEL_RAIL_V)));
+            r = r.and_then(|e| {
+                e.set(
+                    a.axis[ax],
+                    volts[ax].clamp(-crate::engine::ACCEL_RAIL_V, crate::engine::ACCEL_RAIL_V),
+                )
+            });
             r = r.and_then(|e| e.set_raw(a.overload[ax], i64::from(over[ax])));
         }
-        r.and_then(|e| e.set_raw(a.fault, 0)).and_then(|e| e.set_raw(a.counter, counter)).map(|e| e.frame())
+        r.and_then(|e| e.set_raw(a.fault, 0))
+            .and_then(|e| e.set_raw(a.counter, counter))
+            .map(|e| e.frame())
     }
 
     /// The truth frame of joint `j` (`dbc/truth.dbc`).
-    pub(crate) fn truth_joint_frame(&self, t: &TruthSample, j: usize) -> Result<Frame, EncodeError> {
+    pub(crate) fn truth_joint_frame(
+        &self,
+        t: &TruthSample,
+        j: usize,
+    ) -> Result<Frame, EncodeError> {
         let m = self.truth_joint[j];
         let msg = &self.truth.messages[m.msg];
         let mut e = msg.encoder();
@@ -191,7 +249,8 @@ impl Codec {
         for (s, v) in m.sig.iter().zip(vals) {
             r = r.and_then(|e| e.set(*s, v));
         }
-        r.and_then(|e| e.set_raw(m.counter, i64::from(t.counter))).map(|e| e.frame())
+        r.and_then(|e| e.set_raw(m.counter, i64::from(t.counter)))
+            .map(|e| e.frame())
     }
 
     /// The end-effector truth frame (force, load mass).
@@ -211,7 +270,9 @@ impl Codec {
         let m = self.assist_enable;
         let msg = &self.gateway.messages[m.msg];
         let mut e = msg.encoder();
-        e.set_raw(m.enable, 1).and_then(|e| e.set_raw(m.counter, i64::from(counter))).map(|e| e.frame())
+        e.set_raw(m.enable, 1)
+            .and_then(|e| e.set_raw(m.counter, i64::from(counter)))
+            .map(|e| e.frame())
     }
 
     /// An AssistCommand from a received frame: `None` for another message, `Some(None)` for
@@ -227,15 +288,26 @@ impl Codec {
         let data = frame.frame.data();
         let crc_ok = data.len() == msg.len
             && msg.decode_raw(&frame.frame, m.crc).ok().flatten()
-                == Some(i64::from(hodo_can::dbc::crc::crc8_j1850(&data[..msg.len - 1])));
+                == Some(i64::from(hodo_can::dbc::crc::crc8_j1850(
+                    &data[..msg.len - 1],
+                )));
         if !crc_ok {
             return Some(None);
         }
         let mut torque = [0.0; 3];
         for (t, s) in torque.iter_mut().zip(m.torque) {
-            *t = msg.decode_signal(&frame.frame, s).ok().flatten().filter(|v| v.is_finite()).unwrap_or(0.0);
+            *t = msg
+                .decode_signal(&frame.frame, s)
+                .ok()
+                .flatten()
+                .filter(|v| v.is_finite())
+                .unwrap_or(0.0);
         }
         let active = msg.decode_raw(&frame.frame, m.active).ok().flatten() == Some(1);
-        Some(Some(AssistCmd { time: frame.time, torque: if active { torque } else { [0.0; 3] }, active }))
+        Some(Some(AssistCmd {
+            time: frame.time,
+            torque: if active { torque } else { [0.0; 3] },
+            active,
+        }))
     }
 }

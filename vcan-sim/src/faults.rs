@@ -45,7 +45,11 @@ pub(crate) fn corrupt(rng: &mut Stream, frame: Frame) -> Frame {
         let bit = rng.below((len * 8) as u32) as usize;
         bytes[bit / 8] ^= 1 << (bit % 8);
     }
-    let rebuilt = if frame.is_fd() { Frame::fd(frame.id(), &bytes[..new_len], frame.flags()) } else { Frame::classic(frame.id(), &bytes[..new_len]) };
+    let rebuilt = if frame.is_fd() {
+        Frame::fd(frame.id(), &bytes[..new_len], frame.flags())
+    } else {
+        Frame::classic(frame.id(), &bytes[..new_len])
+    };
     rebuilt.unwrap_or(frame)
 }
 

@@ -120,8 +120,10 @@ impl Scenario {
     }
     /// A built-in scenario by name.
     pub fn builtin(name: &str) -> Result<Self, SimError> {
-        let spec = scenario::builtin_spec(name)
-            .ok_or_else(|| SimError::UnknownScenario { name: name.to_string(), known: scenario::known_names() })?;
+        let spec = scenario::builtin_spec(name).ok_or_else(|| SimError::UnknownScenario {
+            name: name.to_string(),
+            known: scenario::known_names(),
+        })?;
         Ok(Self::from_spec(spec))
     }
     /// A scenario described in TOML; `origin` names the file in errors.
@@ -130,7 +132,11 @@ impl Scenario {
     }
     /// A scenario from a spec (not validated until [`Simulator::new`]).
     pub fn from_spec(spec: ScenarioSpec) -> Self {
-        Self { name: spec.name.clone(), description: spec.description.clone(), spec }
+        Self {
+            name: spec.name.clone(),
+            description: spec.description.clone(),
+            spec,
+        }
     }
     /// Number of joints of its robot.
     pub fn joints(&self) -> usize {
@@ -246,7 +252,11 @@ impl Simulator {
     }
 
     /// A simulator with explicit interfaces, epoch and assist options.
-    pub fn with_options(scenario: &Scenario, seed: u64, options: SimOptions) -> Result<Self, SimError> {
+    pub fn with_options(
+        scenario: &Scenario,
+        seed: u64,
+        options: SimOptions,
+    ) -> Result<Self, SimError> {
         let engine = Engine::new(&scenario.spec, seed)?;
         Ok(Self {
             engine,
@@ -277,7 +287,10 @@ impl Simulator {
     }
     /// What happened so far.
     pub fn stats(&self) -> SimStats {
-        SimStats { assist_early: self.assist.early, ..self.stats }
+        SimStats {
+            assist_early: self.assist.early,
+            ..self.stats
+        }
     }
     /// The truth of the last sample.
     pub fn last_truth(&self) -> &TruthSample {
@@ -286,7 +299,12 @@ impl Simulator {
 
     /// Sample instant of sample `k`.
     fn sample_time(&self, k: u64) -> Timestamp {
-        Timestamp::from_nanos(self.options.start_time.as_nanos().saturating_add(k.saturating_mul(1_000_000)))
+        Timestamp::from_nanos(
+            self.options
+                .start_time
+                .as_nanos()
+                .saturating_add(k.saturating_mul(1_000_000)),
+        )
     }
 
     /// Advance one 1 kHz sample. The sensor frames of this sample (with their bus times, after
@@ -343,7 +361,11 @@ impl Simulator {
         }
         let mut emit = SampleFrames::new();
         for f in &buf {
-            let full = if f.time >= next { self.pending.push(*f).is_err() } else { emit.push(*f).is_err() };
+            let full = if f.time >= next {
+                self.pending.push(*f).is_err()
+            } else {
+                emit.push(*f).is_err()
+            };
             if full {
                 self.stats.frames_lost += 1;
             }
@@ -372,11 +394,21 @@ impl Simulator {
         let n = s.joints;
         let counter = (s.index % 256) as i64;
         let spec = self.engine.spec();
-        let (lat, spacing, jitter) = (spec.sensors.latency_us, spec.sensors.frame_spacing_us, spec.sensors.jitter_us);
+        let (lat, spacing, jitter) = (
+            spec.sensors.latency_us,
+            spec.sensors.frame_spacing_us,
+            spec.sensors.jitter_us,
+        );
         let faults = spec.faults.clone();
         let iface = self.options.sensor_iface;
         for slot in 0..(3 * n) {
-            let offset_us = lat + slot as f64 * spacing + if jitter > 0.0 { self.timing.range(0.0, jitter) } else { 0.0 };
+            let offset_us = lat
+                + slot as f64 * spacing
+                + if jitter > 0.0 {
+                    self.timing.range(0.0, jitter)
+                } else {
+                    0.0
+                };
             let time = Timestamp::from_nanos(t_k.as_nanos() + (offset_us * 1e3) as u64);
             self.stats.sensor_frames += 1;
             // Value faults first (stuck, encoder error, overload), then the frame is built.
@@ -385,7 +417,11 @@ impl Simulator {
             let frame = if slot < 2 * n {
                 let joint = slot / 2;
                 let motor = slot % 2 == 0;
-                let mut count = if motor { s.motor_count[joint] } else { s.link_count[joint] };
+                let mut count = if motor {
+                    s.motor_count[joint]
+                } else {
+                    s.link_count[joint]
+                };
                 if st.remaining > 0 {
                     st.remaining -= 1;
                     count = st.count;
@@ -401,7 +437,8 @@ impl Simulator {
                     self.stats.encoder_errors += 1;
                 }
                 let warn = s.encoder_warning[joint][usize::from(!motor)];
-                self.codec.encoder_frame(joint, motor, count, error, warn, counter)
+                self.codec
+                    .encoder_frame(joint, motor, count, error, warn, counter)
             } else {
                 let link = slot - 2 * n;
                 let mut volts = s.accel_volts[link];
@@ -416,7 +453,11 @@ impl Simulator {
                 }
                 if self.faults_rng.chance(faults.overload) {
                     let ax = self.faults_rng.below(3) as usize;
-                    volts[ax] = engine::ACCEL_RAIL_V.copysign(if volts[ax] == 0.0 { 1.0 } else { volts[ax] });
+                    volts[ax] = engine::ACCEL_RAIL_V.copysign(if volts[ax] == 0.0 {
+                        1.0
+                    } else {
+                        volts[ax]
+                    });
                     over[ax] = true;
                 }
                 if over.iter().any(|&o| o) {
@@ -446,7 +487,14 @@ impl Simulator {
             Self::push(&mut self.stats, buf, tf);
             if self.faults_rng.chance(faults.duplicate) {
                 let d = (self.faults_rng.range(5.0, 25.0) * 1e3) as u64;
-                Self::push(&mut self.stats, buf, TimedFrame { time: Timestamp::from_nanos(tf.time.as_nanos() + d), ..tf });
+                Self::push(
+                    &mut self.stats,
+                    buf,
+                    TimedFrame {
+                        time: Timestamp::from_nanos(tf.time.as_nanos() + d),
+                        ..tf
+                    },
+                );
                 self.stats.duplicated += 1;
             }
         }
@@ -454,15 +502,37 @@ impl Simulator {
 
     /// The truth frames of a sample: one per joint, 30 µs apart from `time`, then the end
     /// effector's.
-    fn truth_frames(&mut self, t: &TruthSample, time: Timestamp, iface: IfaceName, buf: &mut SampleFrames) {
+    fn truth_frames(
+        &mut self,
+        t: &TruthSample,
+        time: Timestamp,
+        iface: IfaceName,
+        buf: &mut SampleFrames,
+    ) {
         for j in 0..t.joints {
             match self.codec.truth_joint_frame(t, j) {
-                Ok(frame) => Self::push(&mut self.stats, buf, TimedFrame { time: Timestamp::from_nanos(time.as_nanos() + j as u64 * 30_000), iface, frame }),
+                Ok(frame) => Self::push(
+                    &mut self.stats,
+                    buf,
+                    TimedFrame {
+                        time: Timestamp::from_nanos(time.as_nanos() + j as u64 * 30_000),
+                        iface,
+                        frame,
+                    },
+                ),
                 Err(_) => self.stats.encode_errors += 1,
             }
         }
         match self.codec.truth_end_frame(t) {
-            Ok(frame) => Self::push(&mut self.stats, buf, TimedFrame { time: Timestamp::from_nanos(time.as_nanos() + 3 * 30_000), iface, frame }),
+            Ok(frame) => Self::push(
+                &mut self.stats,
+                buf,
+                TimedFrame {
+                    time: Timestamp::from_nanos(time.as_nanos() + 3 * 30_000),
+                    iface,
+                    frame,
+                },
+            ),
             Err(_) => self.stats.encode_errors += 1,
         }
     }
@@ -471,7 +541,15 @@ impl Simulator {
         let r = self.codec.enable_frame(self.enable_counter);
         self.enable_counter = self.enable_counter.wrapping_add(1);
         match r {
-            Ok(frame) => Self::push(&mut self.stats, buf, TimedFrame { time, iface: self.options.gateway_iface, frame }),
+            Ok(frame) => Self::push(
+                &mut self.stats,
+                buf,
+                TimedFrame {
+                    time,
+                    iface: self.options.gateway_iface,
+                    frame,
+                },
+            ),
             Err(_) => self.stats.encode_errors += 1,
         }
     }

@@ -35,18 +35,44 @@ pub struct OperatorParams {
 
 impl OperatorParams {
     /// `kd_n_per_m = K_d`, `td_s = T_d`, `tpl_s = T_PL`, at sample period `dt_s`.
-    pub fn new(setpoint_m: [f64; 2], kd_n_per_m: f64, td_s: f64, tpl_s: f64, saturation_n: f64, dt_s: f64) -> Result<Self, ForceParamError> {
+    pub fn new(
+        setpoint_m: [f64; 2],
+        kd_n_per_m: f64,
+        td_s: f64,
+        tpl_s: f64,
+        saturation_n: f64,
+        dt_s: f64,
+    ) -> Result<Self, ForceParamError> {
         let checks = [
-            ("sim.operator.kd_n_per_m", kd_n_per_m, kd_n_per_m.is_finite() && kd_n_per_m >= 0.0),
+            (
+                "sim.operator.kd_n_per_m",
+                kd_n_per_m,
+                kd_n_per_m.is_finite() && kd_n_per_m >= 0.0,
+            ),
             ("sim.operator.td_s", td_s, td_s.is_finite() && td_s >= 0.0),
-            ("sim.operator.tpl_s", tpl_s, tpl_s.is_finite() && tpl_s >= 0.0),
-            ("sim.operator.saturation_n", saturation_n, saturation_n.is_finite() && saturation_n >= 0.0),
+            (
+                "sim.operator.tpl_s",
+                tpl_s,
+                tpl_s.is_finite() && tpl_s >= 0.0,
+            ),
+            (
+                "sim.operator.saturation_n",
+                saturation_n,
+                saturation_n.is_finite() && saturation_n >= 0.0,
+            ),
             ("sim.operator.dt_s", dt_s, dt_s.is_finite() && dt_s > 0.0),
-            ("sim.operator.setpoint_m", setpoint_m[0] + setpoint_m[1], setpoint_m.iter().all(|x| x.is_finite())),
+            (
+                "sim.operator.setpoint_m",
+                setpoint_m[0] + setpoint_m[1],
+                setpoint_m.iter().all(|x| x.is_finite()),
+            ),
         ];
         for (path, v, ok) in checks {
             if !ok {
-                return Err(ForceParamError::new(path, format!("out of range or not finite: {v}")));
+                return Err(ForceParamError::new(
+                    path,
+                    format!("out of range or not finite: {v}"),
+                ));
             }
         }
         Ok(Self {
@@ -62,7 +88,14 @@ impl OperatorParams {
 
     /// The paper's operator (eq. 55) at sample period `dt_s`.
     pub fn paper(dt_s: f64) -> Result<Self, ForceParamError> {
-        Self::new([0.5, 0.5], 250.0, 1.0, 1.0 / (2.0 * std::f64::consts::PI), 250.0, dt_s)
+        Self::new(
+            [0.5, 0.5],
+            250.0,
+            1.0,
+            1.0 / (2.0 * std::f64::consts::PI),
+            250.0,
+            dt_s,
+        )
     }
 }
 
@@ -114,12 +147,25 @@ mod tests {
 
     #[test]
     fn dc_gain_and_initial_jump() {
-        let p = OperatorParams::new([0.0, 0.0], 250.0, 1.0, 1.0 / (2.0 * std::f64::consts::PI), 1e9, 1e-4).expect("valid");
+        let p = OperatorParams::new(
+            [0.0, 0.0],
+            250.0,
+            1.0,
+            1.0 / (2.0 * std::f64::consts::PI),
+            1e9,
+            1e-4,
+        )
+        .expect("valid");
         let mut o = Operator::new();
         let first = o.step(&p, [-0.01, 0.0]);
         // Tustin initial value ≈ K_d T_d / T_PL · e (exact: K_d a1/d1 · e).
-        let expect = 250.0 * (2.0 / 1e-4 + 1.0) / (2.0 / (2.0 * std::f64::consts::PI) / 1e-4 + 1.0) * 0.01;
-        assert!((first.force_n[0] - expect).abs() < 1e-9, "{}", first.force_n[0]);
+        let expect =
+            250.0 * (2.0 / 1e-4 + 1.0) / (2.0 / (2.0 * std::f64::consts::PI) / 1e-4 + 1.0) * 0.01;
+        assert!(
+            (first.force_n[0] - expect).abs() < 1e-9,
+            "{}",
+            first.force_n[0]
+        );
         let mut last = first;
         for _ in 0..50_000 {
             last = o.step(&p, [-0.01, 0.0]);

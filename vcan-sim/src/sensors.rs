@@ -93,7 +93,11 @@ impl EncoderParams {
     pub fn count(&self, angle_rad: f64) -> u32 {
         let res = self.resolution as i64;
         let steps = (angle_rad / core::f64::consts::TAU * self.resolution as f64).round();
-        let steps = if steps.is_finite() { (steps as i64).rem_euclid(res) } else { 0 };
+        let steps = if steps.is_finite() {
+            (steps as i64).rem_euclid(res)
+        } else {
+            0
+        };
         (self.zero_offset as i64 + self.direction as i64 * steps).rem_euclid(res) as u32
     }
     /// The angle an ideal decoder reads from a count (within (−π, π]... modulo one turn).
@@ -121,7 +125,12 @@ impl HighPass {
     /// For discharge time constant `tau_d_s` and step `h_s`, starting at steady state for input `a0`.
     pub fn new(tau_d_s: f64, h_s: f64, a0: f64) -> Self {
         let alpha = (-h_s / tau_d_s).exp();
-        Self { alpha, gain: tau_d_s / h_s * (1.0 - alpha), y: 0.0, prev_in: a0 }
+        Self {
+            alpha,
+            gain: tau_d_s / h_s * (1.0 - alpha),
+            y: 0.0,
+            prev_in: a0,
+        }
     }
     /// Feed the next input sample, return the output.
     #[inline]
@@ -149,7 +158,13 @@ pub struct VibrationMode {
 impl VibrationMode {
     /// Mode at `freq_hz` with damping ratio `zeta` and coupling `κ`.
     pub fn new(freq_hz: f64, zeta: f64, coupling: f64, a0: f64) -> Self {
-        Self { omega: core::f64::consts::TAU * freq_hz, zeta, coupling, x: coupling * a0, v: 0.0 }
+        Self {
+            omega: core::f64::consts::TAU * freq_hz,
+            zeta,
+            coupling,
+            x: coupling * a0,
+            v: 0.0,
+        }
     }
     /// Advance by `h` with forcing `a_t` (+ white excitation `w`); returns the vibration
     /// acceleration the sensor sees (m/s²).
@@ -159,7 +174,8 @@ impl VibrationMode {
             return 0.0;
         }
         let drive = self.coupling * a_t + w;
-        let acc = self.omega * self.omega * (drive - self.x) - 2.0 * self.zeta * self.omega * self.v;
+        let acc =
+            self.omega * self.omega * (drive - self.x) - 2.0 * self.zeta * self.omega * self.v;
         self.v += h * acc;
         self.x += h * self.v;
         drive - self.x
@@ -180,11 +196,15 @@ pub struct AccelParams {
 impl AccelParams {
     /// Volts for an acceleration (m/s²) on `axis`.
     pub fn volts(&self, axis: usize, a_mps2: f64) -> f64 {
-        a_mps2 / hodo_estimation::model::STANDARD_GRAVITY * self.sensitivity_mv_per_g[axis] * 1e-3 * self.gain
+        a_mps2 / hodo_estimation::model::STANDARD_GRAVITY
+            * self.sensitivity_mv_per_g[axis]
+            * 1e-3
+            * self.gain
     }
     /// Acceleration (m/s²) for volts on `axis`.
     pub fn accel(&self, axis: usize, v: f64) -> f64 {
-        v / (self.sensitivity_mv_per_g[axis] * 1e-3 * self.gain) * hodo_estimation::model::STANDARD_GRAVITY
+        v / (self.sensitivity_mv_per_g[axis] * 1e-3 * self.gain)
+            * hodo_estimation::model::STANDARD_GRAVITY
     }
 }
 
@@ -194,17 +214,31 @@ mod tests {
 
     #[test]
     fn encoder_round_trip_and_direction() {
-        let e = EncoderParams { resolution: 262_144, zero_offset: 250_000, direction: -1 };
+        let e = EncoderParams {
+            resolution: 262_144,
+            zero_offset: 250_000,
+            direction: -1,
+        };
         for &a in &[0.0, 0.1, -0.1, 1.5, -3.0, 3.1] {
             let c = e.count(a);
             assert!(c < 262_144);
             let back = e.angle(c);
-            assert!((back - a).abs() <= core::f64::consts::TAU / 262_144.0 * 0.5 + 1e-12, "{a} -> {c} -> {back}");
+            assert!(
+                (back - a).abs() <= core::f64::consts::TAU / 262_144.0 * 0.5 + 1e-12,
+                "{a} -> {c} -> {back}"
+            );
         }
         // Reversed: a positive angle lowers the count.
         assert_eq!(e.count(core::f64::consts::TAU / 262_144.0 * 10.0), 249_990);
-        let f = EncoderParams { resolution: 262_144, zero_offset: 1200, direction: 1 };
-        assert_eq!(f.count(-core::f64::consts::TAU / 262_144.0 * 1201.0), 262_143);
+        let f = EncoderParams {
+            resolution: 262_144,
+            zero_offset: 1200,
+            direction: 1,
+        };
+        assert_eq!(
+            f.count(-core::f64::consts::TAU / 262_144.0 * 1201.0),
+            262_143
+        );
     }
 
     #[test]
@@ -219,7 +253,11 @@ mod tests {
             y = hp.step(1.0);
         }
         // After 0.5 s (= τ): e^{-1} of the initial.
-        assert!((y / y0 - (-(4999.0 * h) / tau).exp()).abs() < 1e-9, "{}", y / y0);
+        assert!(
+            (y / y0 - (-(4999.0 * h) / tau).exp()).abs() < 1e-9,
+            "{}",
+            y / y0
+        );
         for _ in 0..50_000 {
             y = hp.step(1.0);
         }
@@ -234,7 +272,10 @@ mod tests {
             .lines()
             .filter(|l| !l.starts_with('#') && !l.starts_with('t'))
             .map(|l| {
-                let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+                let v: Vec<f64> = l
+                    .split(',')
+                    .map(|x| x.parse().unwrap_or(f64::NAN))
+                    .collect();
                 [v[0], v[1], v[2]]
             })
             .collect();
@@ -254,7 +295,14 @@ mod tests {
         // At the corner f_c = 1/(2π τ) the gain is 1/√2; at 10 Hz ≈ 1; at 0.032 Hz ≈ 0.1.
         let tau = 0.5;
         let h = 1e-4;
-        for (f, expect) in [(1.0 / (core::f64::consts::TAU * tau), core::f64::consts::FRAC_1_SQRT_2), (10.0, 0.9988), (0.0318, 0.0995)] {
+        for (f, expect) in [
+            (
+                1.0 / (core::f64::consts::TAU * tau),
+                core::f64::consts::FRAC_1_SQRT_2,
+            ),
+            (10.0, 0.9988),
+            (0.0318, 0.0995),
+        ] {
             let mut hp = HighPass::new(tau, h, 0.0);
             let w = core::f64::consts::TAU * f;
             let n_settle = (10.0 * tau / h) as usize;
@@ -266,7 +314,10 @@ mod tests {
                     peak = peak.max(y.abs());
                 }
             }
-            assert!((peak - expect).abs() < 0.01 * expect + 1e-3, "f {f}: {peak} vs {expect}");
+            assert!(
+                (peak - expect).abs() < 0.01 * expect + 1e-3,
+                "f {f}: {peak} vs {expect}"
+            );
         }
     }
 

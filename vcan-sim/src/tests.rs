@@ -3,13 +3,15 @@
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 use super::*;
+use core::f64::consts::TAU;
 use hodo_can::dbc::Database;
 use hodo_can::frame::Frame;
-use core::f64::consts::TAU;
 
 fn db(name: &str) -> Database {
     let all = Database::builtin().expect("builtin dbc");
-    all.into_iter().find(|d| d.origin.ends_with(name)).expect("dbc present")
+    all.into_iter()
+        .find(|d| d.origin.ends_with(name))
+        .expect("dbc present")
 }
 
 fn decode(db: &Database, f: &Frame, sig: &str) -> f64 {
@@ -61,15 +63,43 @@ fn frames_decode_to_the_truth() {
             assert!(f.frame.is_fd());
         }
         for j in 0..3 {
-            let m = sensors.message_by_name(&format!("Joint{}_MotorEncoder", j + 1)).expect("msg");
-            let l = sensors.message_by_name(&format!("Joint{}_LinkEncoder", j + 1)).expect("msg");
-            let fm = fs.iter().find(|f| f.frame.id() == m.id).expect("motor frame");
-            let fl = fs.iter().find(|f| f.frame.id() == l.id).expect("link frame");
-            let q = angle(decode(&sensors, &fl.frame, "Count"), link_off[j], 1.0, tr.q[j]);
-            assert!((q - tr.q[j]).abs() <= quantum / 2.0 + noise_bound, "joint {j}: q {q} vs {}", tr.q[j]);
-            let theta = angle(decode(&sensors, &fm.frame, "Count"), motor_off[j], motor_dir[j], tr.q[j]);
+            let m = sensors
+                .message_by_name(&format!("Joint{}_MotorEncoder", j + 1))
+                .expect("msg");
+            let l = sensors
+                .message_by_name(&format!("Joint{}_LinkEncoder", j + 1))
+                .expect("msg");
+            let fm = fs
+                .iter()
+                .find(|f| f.frame.id() == m.id)
+                .expect("motor frame");
+            let fl = fs
+                .iter()
+                .find(|f| f.frame.id() == l.id)
+                .expect("link frame");
+            let q = angle(
+                decode(&sensors, &fl.frame, "Count"),
+                link_off[j],
+                1.0,
+                tr.q[j],
+            );
+            assert!(
+                (q - tr.q[j]).abs() <= quantum / 2.0 + noise_bound,
+                "joint {j}: q {q} vs {}",
+                tr.q[j]
+            );
+            let theta = angle(
+                decode(&sensors, &fm.frame, "Count"),
+                motor_off[j],
+                motor_dir[j],
+                tr.q[j],
+            );
             let tau = ks[j] * (theta - q);
-            assert!((tau - tr.tau[j]).abs() <= ks[j] * (quantum + 2.0 * noise_bound), "joint {j}: τ {tau} vs {}", tr.tau[j]);
+            assert!(
+                (tau - tr.tau[j]).abs() <= ks[j] * (quantum + 2.0 * noise_bound),
+                "joint {j}: τ {tau} vs {}",
+                tr.tau[j]
+            );
             assert_eq!(decode(&sensors, &fm.frame, "Error"), 0.0);
             checked += 1;
         }
@@ -83,7 +113,9 @@ fn accelerometer_frames_carry_the_modelled_volts() {
     let s = Scenario::builtin("case1").expect("case1");
     let mut sim = Simulator::new(&s, 2).expect("sim");
     let mut engine = Engine::new(&s.spec, 2).expect("engine");
-    let msg = sensors.message_by_name("Joint2_Accelerometer").expect("msg");
+    let msg = sensors
+        .message_by_name("Joint2_Accelerometer")
+        .expect("msg");
     for _ in 0..3000 {
         let mut out = Vec::new();
         sim.step(&mut out);
@@ -91,7 +123,11 @@ fn accelerometer_frames_carry_the_modelled_volts() {
         let f = out.iter().find(|f| f.frame.id() == msg.id).expect("frame");
         for (ax, name) in ["AxisX", "AxisY", "AxisZ"].iter().enumerate() {
             let v = decode(&sensors, &f.frame, name);
-            assert!((v - sample.accel_volts[1][ax]).abs() <= 0.0001 + 1e-12, "{v} vs {}", sample.accel_volts[1][ax]);
+            assert!(
+                (v - sample.accel_volts[1][ax]).abs() <= 0.0001 + 1e-12,
+                "{v} vs {}",
+                sample.accel_volts[1][ax]
+            );
         }
     }
 }
@@ -111,7 +147,15 @@ fn same_seed_same_frames_different_seed_different() {
 fn fault_rates_roughly_as_configured() {
     let mut s = Scenario::builtin("case1").expect("s");
     let p = 0.01;
-    s.spec.faults = scenario::FaultSpec { drop: p, duplicate: p, late: p, stuck: 0.002, corrupt: p, encoder_error: p, overload: p };
+    s.spec.faults = scenario::FaultSpec {
+        drop: p,
+        duplicate: p,
+        late: p,
+        stuck: 0.002,
+        corrupt: p,
+        encoder_error: p,
+        overload: p,
+    };
     let mut sim = Simulator::new(&s, 3).expect("sim");
     let mut all = Vec::new();
     for _ in 0..4000 {
@@ -129,8 +173,16 @@ fn fault_rates_roughly_as_configured() {
     assert!(within(st.duplicated, p * kept), "dup {}", st.duplicated);
     assert!(within(st.late, p * kept), "late {}", st.late);
     assert!(within(st.corrupted, p * kept), "corrupt {}", st.corrupted);
-    assert!(within(st.encoder_errors, p * 24_000.0), "enc err {}", st.encoder_errors);
-    assert!(within(st.overloads, p * 12_000.0), "overload {}", st.overloads);
+    assert!(
+        within(st.encoder_errors, p * 24_000.0),
+        "enc err {}",
+        st.encoder_errors
+    );
+    assert!(
+        within(st.overloads, p * 12_000.0),
+        "overload {}",
+        st.overloads
+    );
     assert!(st.stuck > 20 && st.stuck < 80, "stuck {}", st.stuck);
     // The log stays time-ordered with late frames, and every frame count adds up.
     assert!(all.windows(2).all(|w| w[0].time <= w[1].time));
@@ -143,7 +195,9 @@ fn fault_rates_roughly_as_configured() {
         .filter(|f| {
             let m = sensors.message_by_id(f.frame.id()).expect("id");
             m.name.contains("Encoder")
-                && m.signal("Error").and_then(|s| m.decode_raw(&f.frame, s).ok().flatten()) == Some(1)
+                && m.signal("Error")
+                    .and_then(|s| m.decode_raw(&f.frame, s).ok().flatten())
+                    == Some(1)
         })
         .count();
     assert!(errors as f64 > 0.5 * p * 24_000.0, "{errors}");
@@ -174,15 +228,24 @@ fn truth_frames_and_operator_enable() {
         // 2-link arm: 4 sensor frames + 2 truth joints + end effector + enable.
         assert_eq!(out.len(), 2 * 3 + 2 + 1 + 1);
         let ee = truth_db.message_by_name("Truth_EndEffector").expect("m");
-        let f = out.iter().find(|f| f.frame.id() == ee.id).expect("truth frame");
+        let f = out
+            .iter()
+            .find(|f| f.frame.id() == ee.id)
+            .expect("truth frame");
         assert_eq!(f.iface.as_str(), "vcan9");
         assert!((decode(&truth_db, &f.frame, "Mass") - tr.mass_kg).abs() < 1e-5 * tr.mass_kg);
         assert!((decode(&truth_db, &f.frame, "Fx") - tr.force_n[0]).abs() < 1e-5);
         let j1 = truth_db.message_by_name("Truth_Joint1").expect("m");
-        let f = out.iter().find(|f| f.frame.id() == j1.id).expect("truth frame");
+        let f = out
+            .iter()
+            .find(|f| f.frame.id() == j1.id)
+            .expect("truth frame");
         assert!((decode(&truth_db, &f.frame, "Q") - tr.q[0]).abs() < 1e-6);
         let en = gw.message_by_name("AssistEnable").expect("m");
-        let f = out.iter().find(|f| f.frame.id() == en.id).expect("enable frame");
+        let f = out
+            .iter()
+            .find(|f| f.frame.id() == en.id)
+            .expect("enable frame");
         assert_eq!(f.iface.as_str(), "can1");
         assert_eq!(decode(&gw, &f.frame, "Enable"), 1.0);
         assert_eq!(decode(&gw, &f.frame, "Counter") as u32, k % 256);
@@ -192,10 +255,13 @@ fn truth_frames_and_operator_enable() {
 fn assist_frame(gw: &Database, torque2: f64, active: bool, good_crc: bool) -> Frame {
     let m = gw.message_by_name("AssistCommand").expect("m");
     let mut e = m.encoder();
-    e.set(m.signal("Joint2Torque").expect("s"), torque2).expect("set");
-    e.set_raw(m.signal("Active").expect("s"), i64::from(active)).expect("set");
+    e.set(m.signal("Joint2Torque").expect("s"), torque2)
+        .expect("set");
+    e.set_raw(m.signal("Active").expect("s"), i64::from(active))
+        .expect("set");
     let crc = hodo_can::dbc::crc::crc8_j1850(&e.payload()[..15]) ^ u8::from(!good_crc);
-    e.set_raw(m.signal("Crc").expect("s"), i64::from(crc)).expect("set");
+    e.set_raw(m.signal("Crc").expect("s"), i64::from(crc))
+        .expect("set");
     e.frame()
 }
 
@@ -204,11 +270,18 @@ fn assist_commands_move_the_robot_only_when_enabled() {
     let gw = db("gateway.dbc");
     let s = Scenario::builtin("case1").expect("s");
     let run_with = |assist: bool, good_crc: bool| {
-        let opts = SimOptions { assist, ..SimOptions::default() };
+        let opts = SimOptions {
+            assist,
+            ..SimOptions::default()
+        };
         let mut sim = Simulator::with_options(&s, 1, opts).expect("sim");
         let mut last = TruthSample::default();
         for _ in 0..500 {
-            let f = TimedFrame { time: sim.now(), iface: opts.gateway_iface, frame: assist_frame(&gw, 5.0, true, good_crc) };
+            let f = TimedFrame {
+                time: sim.now(),
+                iface: opts.gateway_iface,
+                frame: assist_frame(&gw, 5.0, true, good_crc),
+            };
             sim.handle_frame(&f);
             let mut out = Vec::new();
             last = sim.step(&mut out);
@@ -222,7 +295,12 @@ fn assist_commands_move_the_robot_only_when_enabled() {
     assert_eq!(st_bad.assist_rejected, 500);
     // +5 N·m on joint 2's motor: the link-loop stiffness (≈ 0.1 kg·m² · (2π·3)²) yields
     // a positive deviation of a few hundredths of a radian.
-    assert!(pushed.q[1] - base.q[1] > 0.01, "{} vs {}", pushed.q[1], base.q[1]);
+    assert!(
+        pushed.q[1] - base.q[1] > 0.01,
+        "{} vs {}",
+        pushed.q[1],
+        base.q[1]
+    );
     assert_eq!(rejected.q, base.q);
 }
 

@@ -48,7 +48,11 @@ impl TruthSample {
                 write!(out, ",{x}")?;
             }
         }
-        writeln!(out, ",{},{},{}", self.force_n[0], self.force_n[1], self.mass_kg)
+        writeln!(
+            out,
+            ",{},{},{}",
+            self.force_n[0], self.force_n[1], self.mass_kg
+        )
     }
 }
 
@@ -62,6 +66,9 @@ mod tests {
             TruthSample::csv_header(3),
             "t,q1,q2,q3,dq1,dq2,dq3,ddq1,ddq2,ddq3,tau1,tau2,tau3,tau_ext1,tau_ext2,tau_ext3,fx,fy,mass"
         );
-        assert_eq!(TruthSample::csv_header(1), "t,q1,dq1,ddq1,tau1,tau_ext1,fx,fy,mass");
+        assert_eq!(
+            TruthSample::csv_header(1),
+            "t,q1,dq1,ddq1,tau1,tau_ext1,fx,fy,mass"
+        );
     }
 }

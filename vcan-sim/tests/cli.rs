@@ -15,7 +15,10 @@ fn bin() -> Command {
 }
 
 fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap_or_else(|e| panic!("running vcan-sim: {e}"))
+    bin()
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("running vcan-sim: {e}"))
 }
 
 fn code(o: &Output) -> i32 {
@@ -35,8 +38,23 @@ fn list_names_every_scenario() {
     let o = run(&["--list"]);
     assert_eq!(code(&o), 0);
     let out = String::from_utf8_lossy(&o.stdout);
-    for name in ["case1", "case2", "case2-faults", "disturbance", "chirp", "load", "load-sawtooth", "load3", "load3-sawtooth", "comanip"] {
-        assert!(out.lines().any(|l| l.split_whitespace().next() == Some(name)), "{name} missing in\n{out}");
+    for name in [
+        "case1",
+        "case2",
+        "case2-faults",
+        "disturbance",
+        "chirp",
+        "load",
+        "load-sawtooth",
+        "load3",
+        "load3-sawtooth",
+        "comanip",
+    ] {
+        assert!(
+            out.lines()
+                .any(|l| l.split_whitespace().next() == Some(name)),
+            "{name} missing in\n{out}"
+        );
     }
 }
 
@@ -45,7 +63,14 @@ fn help_documents_exit_codes() {
     let o = run(&["--help"]);
     assert_eq!(code(&o), 0);
     let out = String::from_utf8_lossy(&o.stdout);
-    for needle in ["Exit codes", "0  success", "2  usage", "3  bad scenario", "4  interface", "ip link add dev vcan0 type vcan"] {
+    for needle in [
+        "Exit codes",
+        "0  success",
+        "2  usage",
+        "3  bad scenario",
+        "4  interface",
+        "ip link add dev vcan0 type vcan",
+    ] {
         assert!(out.contains(needle), "`{needle}` missing in --help");
     }
 }
@@ -55,33 +80,65 @@ fn unknown_scenario_lists_the_known_ones() {
     let o = run(&["--scenario", "case7", "--log", "-", "--duration", "0.01"]);
     assert_eq!(code(&o), 3);
     let e = stderr(&o);
-    assert!(e.contains("unknown scenario `case7`") && e.contains("case2") && e.contains("load-sawtooth"), "{e}");
+    assert!(
+        e.contains("unknown scenario `case7`")
+            && e.contains("case2")
+            && e.contains("load-sawtooth"),
+        "{e}"
+    );
 }
 
 #[test]
 fn invalid_scenario_file_gives_line_and_column() {
     let dir = TempDir::new("vcan-sim");
     let p = dir.join("bad.toml");
-    std::fs::write(&p, "base = \"case2\"\n[plant]\nmass_scale = 1.0\nstiffness_nm_per_rad = [800.0, 600.0\n").unwrap_or_else(|e| panic!("{e}"));
-    let o = run(&["--scenario-file", p.to_str().unwrap_or_default(), "--log", "-"]);
+    std::fs::write(
+        &p,
+        "base = \"case2\"\n[plant]\nmass_scale = 1.0\nstiffness_nm_per_rad = [800.0, 600.0\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let o = run(&[
+        "--scenario-file",
+        p.to_str().unwrap_or_default(),
+        "--log",
+        "-",
+    ]);
     assert_eq!(code(&o), 3);
     let e = stderr(&o);
     let expect = format!("{}:4:", p.display());
     assert!(e.contains(&expect), "no file:line:col in {e}");
 
     std::fs::write(&p, "[sensors]\naccel_tau_d_s = -0.5\n").unwrap_or_else(|e| panic!("{e}"));
-    let o = run(&["--scenario-file", p.to_str().unwrap_or_default(), "--log", "-"]);
+    let o = run(&[
+        "--scenario-file",
+        p.to_str().unwrap_or_default(),
+        "--log",
+        "-",
+    ]);
     assert_eq!(code(&o), 3);
-    assert!(stderr(&o).contains(&format!("{}:2:1:", p.display())), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!("{}:2:1:", p.display())),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
 fn scenario_file_runs() {
     let dir = TempDir::new("vcan-sim");
     let p = dir.join("ok.toml");
-    std::fs::write(&p, "base = \"chirp\"\nduration_s = 0.05\n[sensors]\njitter_us = 0.0\n").unwrap_or_else(|e| panic!("{e}"));
+    std::fs::write(
+        &p,
+        "base = \"chirp\"\nduration_s = 0.05\n[sensors]\njitter_us = 0.0\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     let log = dir.join("ok.log");
-    let o = run(&["--scenario-file", p.to_str().unwrap_or_default(), "--log", log.to_str().unwrap_or_default()]);
+    let o = run(&[
+        "--scenario-file",
+        p.to_str().unwrap_or_default(),
+        "--log",
+        log.to_str().unwrap_or_default(),
+    ]);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     // 50 samples × 3 frames of the single-joint robot.
     assert_eq!(String::from_utf8_lossy(&read(&log)).lines().count(), 150);
@@ -89,9 +146,20 @@ fn scenario_file_runs() {
 
 #[test]
 fn missing_interface_says_how_to_create_vcan0() {
-    let o = run(&["--scenario", "case1", "--iface", "vcannope7", "--duration", "0.01"]);
+    let o = run(&[
+        "--scenario",
+        "case1",
+        "--iface",
+        "vcannope7",
+        "--duration",
+        "0.01",
+    ]);
     assert_eq!(code(&o), 4, "{}", stderr(&o));
-    assert!(stderr(&o).contains("ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 up"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 up"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -104,7 +172,14 @@ fn usage_errors_exit_2() {
 
 #[test]
 fn unwritable_log_exits_4() {
-    let o = run(&["--scenario", "case1", "--log", "/nonexistent-dir/x.log", "--duration", "0.01"]);
+    let o = run(&[
+        "--scenario",
+        "case1",
+        "--log",
+        "/nonexistent-dir/x.log",
+        "--duration",
+        "0.01",
+    ]);
     assert_eq!(code(&o), 4, "{}", stderr(&o));
 }
 
@@ -113,14 +188,27 @@ fn same_seed_same_log_bytes_different_seed_different() {
     let dir = TempDir::new("vcan-sim");
     let (a, b, c) = (dir.join("a.log"), dir.join("b.log"), dir.join("c.log"));
     for (p, seed) in [(&a, "1"), (&b, "1"), (&c, "2")] {
-        let o = run(&["--scenario", "case2-faults", "--duration", "1", "--seed", seed, "--log", p.to_str().unwrap_or_default()]);
+        let o = run(&[
+            "--scenario",
+            "case2-faults",
+            "--duration",
+            "1",
+            "--seed",
+            seed,
+            "--log",
+            p.to_str().unwrap_or_default(),
+        ]);
         assert_eq!(code(&o), 0, "{}", stderr(&o));
     }
     let (la, lb, lc) = (read(&a), read(&b), read(&c));
     assert!(la.len() > 100_000);
     assert_eq!(la, lb, "same seed, same bytes");
     assert_ne!(la, lc, "different seed, different bytes");
-    let first = String::from_utf8_lossy(&la).lines().next().unwrap_or_default().to_string();
+    let first = String::from_utf8_lossy(&la)
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .to_string();
     assert!(first.starts_with("(1700000000.000"), "fixed epoch: {first}");
     assert!(first.contains(" can0 "), "{first}");
 }
@@ -129,12 +217,28 @@ fn same_seed_same_log_bytes_different_seed_different() {
 fn truth_csv_header_rows_and_units() {
     let dir = TempDir::new("vcan-sim");
     let csv = dir.join("load.csv");
-    let o = run(&["--scenario", "load", "--duration", "0.5", "--truth", csv.to_str().unwrap_or_default()]);
+    let o = run(&[
+        "--scenario",
+        "load",
+        "--duration",
+        "0.5",
+        "--truth",
+        csv.to_str().unwrap_or_default(),
+    ]);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     let text = String::from_utf8_lossy(&read(&csv)).into_owned();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("t,q1,q2,dq1,dq2,ddq1,ddq2,tau1,tau2,tau_ext1,tau_ext2,fx,fy,mass"));
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap_or(f64::NAN)).collect()).collect();
+    assert_eq!(
+        lines.next(),
+        Some("t,q1,q2,dq1,dq2,ddq1,ddq2,tau1,tau2,tau_ext1,tau_ext2,fx,fy,mass")
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse::<f64>().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
     assert_eq!(rows.len(), 500);
     for (k, r) in rows.iter().enumerate() {
         assert_eq!(r.len(), 14);
@@ -152,7 +256,18 @@ fn truth_csv_header_rows_and_units() {
 fn log_decodes_to_the_truth() {
     let dir = TempDir::new("vcan-sim");
     let (log, csv) = (dir.join("case1.log"), dir.join("case1.csv"));
-    let o = run(&["--scenario", "case1", "--duration", "0.5", "--seed", "4", "--log", log.to_str().unwrap_or_default(), "--truth", csv.to_str().unwrap_or_default()]);
+    let o = run(&[
+        "--scenario",
+        "case1",
+        "--duration",
+        "0.5",
+        "--seed",
+        "4",
+        "--log",
+        log.to_str().unwrap_or_default(),
+        "--truth",
+        csv.to_str().unwrap_or_default(),
+    ]);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     let sensors = Database::builtin()
         .unwrap_or_else(|e| panic!("{e}"))
@@ -160,14 +275,39 @@ fn log_decodes_to_the_truth() {
         .find(|d| d.origin.ends_with("sensors.dbc"))
         .unwrap_or_else(|| panic!("sensors.dbc"));
     let truth_text = String::from_utf8_lossy(&read(&csv)).into_owned();
-    let truth: Vec<Vec<f64>> = truth_text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect()).collect();
+    let truth: Vec<Vec<f64>> = truth_text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
     let file = std::fs::File::open(&log).unwrap_or_else(|e| panic!("{e}"));
-    let link2 = sensors.message_by_name("Joint2_LinkEncoder").unwrap_or_else(|| panic!("msg"));
-    let (count_sig, counter_sig) = (link2.signal("Count").unwrap_or_else(|| panic!()), link2.signal("Counter").unwrap_or_else(|| panic!()));
+    let link2 = sensors
+        .message_by_name("Joint2_LinkEncoder")
+        .unwrap_or_else(|| panic!("msg"));
+    let (count_sig, counter_sig) = (
+        link2.signal("Count").unwrap_or_else(|| panic!()),
+        link2.signal("Counter").unwrap_or_else(|| panic!()),
+    );
     let mut seen = 0;
-    for (k, tf) in LogReader::new(std::io::BufReader::new(file), false).filter_map(Result::ok).filter(|f| f.frame.id() == link2.id).enumerate() {
-        let count = link2.decode_signal(&tf.frame, count_sig).ok().flatten().unwrap_or(f64::NAN);
-        let counter = link2.decode_signal(&tf.frame, counter_sig).ok().flatten().unwrap_or(f64::NAN);
+    for (k, tf) in LogReader::new(std::io::BufReader::new(file), false)
+        .filter_map(Result::ok)
+        .filter(|f| f.frame.id() == link2.id)
+        .enumerate()
+    {
+        let count = link2
+            .decode_signal(&tf.frame, count_sig)
+            .ok()
+            .flatten()
+            .unwrap_or(f64::NAN);
+        let counter = link2
+            .decode_signal(&tf.frame, counter_sig)
+            .ok()
+            .flatten()
+            .unwrap_or(f64::NAN);
         assert_eq!(counter as usize, k % 256);
         // SENSORS.md: link encoder of joint 2, zero offset 131072, direction +1.
         let res = 262_144.0;
@@ -176,7 +316,10 @@ fn log_decodes_to_the_truth() {
             q -= std::f64::consts::TAU;
         }
         let q_true = truth[k][2];
-        assert!((q - q_true).abs() < 1.2e-5 + 6.0 * 1.851e-5, "sample {k}: {q} vs {q_true}");
+        assert!(
+            (q - q_true).abs() < 1.2e-5 + 6.0 * 1.851e-5,
+            "sample {k}: {q} vs {q_true}"
+        );
         // Bus time: within the sample's millisecond.
         let t_k = 1_700_000_000_000_000_000u64 + k as u64 * 1_000_000;
         assert!(tf.time.as_nanos() > t_k && tf.time.as_nanos() < t_k + 1_000_000);
@@ -190,7 +333,17 @@ fn realtime_pacing_keeps_rate_and_frames() {
     let dir = TempDir::new("vcan-sim");
     let (paced, fast) = (dir.join("paced.log"), dir.join("fast.log"));
     let t0 = std::time::Instant::now();
-    let o = run(&["--scenario", "chirp", "--duration", "0.4", "--realtime", "--speed", "2", "--log", paced.to_str().unwrap_or_default()]);
+    let o = run(&[
+        "--scenario",
+        "chirp",
+        "--duration",
+        "0.4",
+        "--realtime",
+        "--speed",
+        "2",
+        "--log",
+        paced.to_str().unwrap_or_default(),
+    ]);
     let wall = t0.elapsed().as_secs_f64();
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     let e = stderr(&o);
@@ -204,9 +357,20 @@ fn realtime_pacing_keeps_rate_and_frames() {
         .and_then(|r| r.parse().ok())
         .unwrap_or_else(|| panic!("no rate in {e}"));
     assert!((1700.0..2100.0).contains(&rate), "achieved {rate} Hz");
-    let o = run(&["--scenario", "chirp", "--duration", "0.4", "--log", fast.to_str().unwrap_or_default()]);
+    let o = run(&[
+        "--scenario",
+        "chirp",
+        "--duration",
+        "0.4",
+        "--log",
+        fast.to_str().unwrap_or_default(),
+    ]);
     assert_eq!(code(&o), 0);
-    assert_eq!(read(&paced), read(&fast), "pacing changes neither frames nor timestamps");
+    assert_eq!(
+        read(&paced),
+        read(&fast),
+        "pacing changes neither frames nor timestamps"
+    );
 }
 
 #[test]
@@ -217,7 +381,8 @@ fn example_scenario_files_are_valid() {
         let p = entry.unwrap_or_else(|e| panic!("{e}")).path();
         if p.extension().is_some_and(|e| e == "toml") {
             let text = String::from_utf8_lossy(&read(&p)).into_owned();
-            let s = vcan_sim::Scenario::from_toml(&text, &p.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
+            let s = vcan_sim::Scenario::from_toml(&text, &p.display().to_string())
+                .unwrap_or_else(|e| panic!("{e}"));
             vcan_sim::Simulator::new(&s, 1).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
             n += 1;
         }

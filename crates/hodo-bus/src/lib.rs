@@ -56,4 +56,3 @@ pub trait Bus {
     /// only reported as overrun on a real clock.
     fn real_time(&self) -> bool;
 }
-

@@ -40,7 +40,16 @@ pub fn mem_bus(capacity: usize) -> (MemBus, MemPeer) {
     let (tx, rx) = mpsc::channel(capacity.max(1));
     let (tx_out, rx_out) = mpsc::unbounded_channel();
     let clock = Arc::new(AtomicU64::new(0));
-    (MemBus { rx, tx_out, clock: clock.clone(), closed: false, down: false }, MemPeer { tx, rx_out, clock })
+    (
+        MemBus {
+            rx,
+            tx_out,
+            clock: clock.clone(),
+            closed: false,
+            down: false,
+        },
+        MemPeer { tx, rx_out, clock },
+    )
 }
 
 impl MemPeer {

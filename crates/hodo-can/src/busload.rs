@@ -65,7 +65,10 @@ pub const fn fd_frame_bits(extended: bool, n: u32) -> FrameBits {
     let nominal_bits = (header * 5).div_ceil(4) + 13;
     let crc: u32 = if n <= 16 { 17 } else { 21 };
     let data_bits = ((5 + 8 * n) * 5).div_ceil(4) + 4 + crc + (4 + crc).div_ceil(4);
-    FrameBits { nominal_bits, data_bits }
+    FrameBits {
+        nominal_bits,
+        data_bits,
+    }
 }
 
 /// One message's share of its bus.
@@ -125,7 +128,10 @@ pub fn message_bits(m: &Message) -> FrameBits {
     if m.fd {
         fd_frame_bits(m.id.is_extended(), n)
     } else {
-        FrameBits { nominal_bits: classic_frame_bits(m.id.is_extended(), n), data_bits: 0 }
+        FrameBits {
+            nominal_bits: classic_frame_bits(m.id.is_extended(), n),
+            data_bits: 0,
+        }
     }
 }
 
@@ -139,8 +145,13 @@ pub fn bus_load(db: &Database) -> BusLoad {
         .iter()
         .map(|m| {
             let bits = message_bits(m);
-            let data_rate = if m.fd && m.brs { data.unwrap_or(nominal) } else { nominal };
-            let t_s = f64::from(bits.nominal_bits) / nominal + f64::from(bits.data_bits) / data_rate;
+            let data_rate = if m.fd && m.brs {
+                data.unwrap_or(nominal)
+            } else {
+                nominal
+            };
+            let t_s =
+                f64::from(bits.nominal_bits) / nominal + f64::from(bits.data_bits) / data_rate;
             let per_s = m.period_ms.map_or(0.0, |p| 1000.0 / f64::from(p));
             busy_s += t_s * per_s;
             MessageLoad {
@@ -157,7 +168,11 @@ pub fn bus_load(db: &Database) -> BusLoad {
             }
         })
         .collect();
-    let name = if db.bus.name.is_empty() { db.origin.clone() } else { db.bus.name.clone() };
+    let name = if db.bus.name.is_empty() {
+        db.origin.clone()
+    } else {
+        db.bus.name.clone()
+    };
     BusLoad {
         name,
         origin: db.origin.clone(),
@@ -181,15 +196,45 @@ mod tests {
         assert_eq!(classic_frame_bits(false, 0), 55);
         // FD standard id: ceil(17·5/4) = 22, + 13 = 35.
         // n = 5: ceil(1.25·45) = 57, + 4 + 17 + ceil(21/4) = 6 → 84.
-        assert_eq!(fd_frame_bits(false, 5), FrameBits { nominal_bits: 35, data_bits: 84 });
+        assert_eq!(
+            fd_frame_bits(false, 5),
+            FrameBits {
+                nominal_bits: 35,
+                data_bits: 84
+            }
+        );
         // n = 8: ceil(1.25·69) = 87 → 114.
-        assert_eq!(fd_frame_bits(false, 8), FrameBits { nominal_bits: 35, data_bits: 114 });
+        assert_eq!(
+            fd_frame_bits(false, 8),
+            FrameBits {
+                nominal_bits: 35,
+                data_bits: 114
+            }
+        );
         // n = 16: ceil(1.25·133) = 167 → 194 (CRC-17 still).
-        assert_eq!(fd_frame_bits(false, 16), FrameBits { nominal_bits: 35, data_bits: 194 });
+        assert_eq!(
+            fd_frame_bits(false, 16),
+            FrameBits {
+                nominal_bits: 35,
+                data_bits: 194
+            }
+        );
         // n = 20: CRC-21: ceil(1.25·165) = 207, + 4 + 21 + ceil(25/4) = 7 → 239.
-        assert_eq!(fd_frame_bits(false, 20), FrameBits { nominal_bits: 35, data_bits: 239 });
+        assert_eq!(
+            fd_frame_bits(false, 20),
+            FrameBits {
+                nominal_bits: 35,
+                data_bits: 239
+            }
+        );
         // n = 64: ceil(1.25·517) = 647 → 679.
-        assert_eq!(fd_frame_bits(false, 64), FrameBits { nominal_bits: 35, data_bits: 679 });
+        assert_eq!(
+            fd_frame_bits(false, 64),
+            FrameBits {
+                nominal_bits: 35,
+                data_bits: 679
+            }
+        );
         // Extended id: ceil(36·5/4) = 45, + 13 = 58.
         assert_eq!(fd_frame_bits(true, 24).nominal_bits, 58);
         assert_eq!(fd_frame_bits(true, 24).data_bits, 279);

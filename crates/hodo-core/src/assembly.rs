@@ -7,8 +7,8 @@ use crate::bindings::{AccelBinding, EncoderBinding, InputBinding, SensorBinding,
 use crate::params::CoreParams;
 use hodo_can::dbc::FrameReader;
 use hodo_can::frame::{Frame, FrameKind, TimedFrame, Timestamp};
-use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample};
 use hodo_estimation::model::MAX_JOINTS;
+use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample};
 
 /// Sensors per joint: motor encoder, link encoder, accelerometer.
 pub const SENSORS_PER_JOINT: usize = 3;
@@ -43,7 +43,14 @@ pub struct FrameStats {
 impl FrameStats {
     /// Sum of all classes (= frames received).
     pub fn total(&self) -> u64 {
-        self.used + self.unknown_id + self.wrong_length + self.counter_gap + self.duplicate + self.late + self.invalid_value + self.error_frame
+        self.used
+            + self.unknown_id
+            + self.wrong_length
+            + self.counter_gap
+            + self.duplicate
+            + self.late
+            + self.invalid_value
+            + self.error_frame
     }
 }
 
@@ -114,7 +121,11 @@ impl ClosedCycle {
             encoders[j] = motor_ok[j] && link_ok[j];
         }
         let all_encoders = encoders[..joints].iter().all(|&b| b);
-        Health { encoders, accel, all_encoders }
+        Health {
+            encoders,
+            accel,
+            all_encoders,
+        }
     }
 }
 
@@ -163,7 +174,14 @@ fn decode_accel(r: &FrameReader<'_>, b: &AccelBinding) -> Option<(u8, AccelSampl
     let [ox, oy, oz] = b.overload;
     let overload = r.raw(ox)? != 0 || r.raw(oy)? != 0 || r.raw(oz)? != 0;
     let fault = r.raw(b.fault)? != 0;
-    Some(((counter & 0xFF) as u8, AccelSample { volts, overload, fault }))
+    Some((
+        (counter & 0xFF) as u8,
+        AccelSample {
+            volts,
+            overload,
+            fault,
+        },
+    ))
 }
 
 /// Decode a sensor frame: `(counter, sample)`, or `None` when the codec refuses it.
@@ -172,7 +190,9 @@ fn decode(role: &InputBinding, f: &Frame) -> Option<(u8, Sample)> {
     let r = role.message.reader(f).ok()?;
     match &role.sensor {
         SensorBinding::Accelerometer(b) => decode_accel(&r, b).map(|(c, a)| (c, Sample::Accel(a))),
-        SensorBinding::MotorEncoder(b) | SensorBinding::LinkEncoder(b) => decode_encoder(&r, b).map(|(c, e)| (c, Sample::Encoder(e))),
+        SensorBinding::MotorEncoder(b) | SensorBinding::LinkEncoder(b) => {
+            decode_encoder(&r, b).map(|(c, e)| (c, Sample::Encoder(e)))
+        }
     }
 }
 
@@ -196,7 +216,12 @@ impl Assembler {
     pub fn new(p: &CoreParams) -> Self {
         let n = p.inputs.len();
         let all_mask = if n >= 16 { u16::MAX } else { (1u16 << n) - 1 };
-        let enc_mask = p.inputs.iter().enumerate().filter(|(_, r)| r.sensor.kind() != SensorKind::Accelerometer).fold(0u16, |m, (i, _)| m | (1 << i));
+        let enc_mask = p
+            .inputs
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.sensor.kind() != SensorKind::Accelerometer)
+            .fold(0u16, |m, (i, _)| m | (1 << i));
         Self {
             open: [None; OPEN_CYCLES],
             last_closed: None,
@@ -277,7 +302,13 @@ impl Assembler {
     }
 
     /// Classify the frame `tf` received at `now` (counted in `st`) and fill its cycle.
-    pub fn receive(&mut self, p: &CoreParams, now: Timestamp, tf: &TimedFrame, st: &mut FrameStats) -> Received {
+    pub fn receive(
+        &mut self,
+        p: &CoreParams,
+        now: Timestamp,
+        tf: &TimedFrame,
+        st: &mut FrameStats,
+    ) -> Received {
         let f = &tf.frame;
         if f.kind() == FrameKind::Error {
             st.error_frame += 1;
@@ -287,7 +318,9 @@ impl Assembler {
         let Some(slot) = p.inputs.iter().position(|r| r.id == id) else {
             return match &p.assist_enable {
                 Some(en) if en.id == id => {
-                    let bit = en.enable.and_then(|s| en.message.decode_raw(f, s).ok().flatten());
+                    let bit = en
+                        .enable
+                        .and_then(|s| en.message.decode_raw(f, s).ok().flatten());
                     match bit {
                         Some(b) if f.kind() == FrameKind::Data && f.len() == en.message.len => {
                             st.used += 1;
@@ -326,7 +359,11 @@ impl Assembler {
         // Locate its cycle.
         let bit = 1u16 << slot;
         let mut evicted = None;
-        let idx = match self.open.iter().position(|c| c.is_some_and(|c| c.counter == counter)) {
+        let idx = match self
+            .open
+            .iter()
+            .position(|c| c.is_some_and(|c| c.counter == counter))
+        {
             Some(i) => {
                 if self.open[i].is_some_and(|c| c.filled & bit != 0) {
                     st.duplicate += 1;
@@ -335,7 +372,14 @@ impl Assembler {
                 i
             }
             None => {
-                let newest = self.open.iter().rev().flatten().next().map(|c| c.counter).or(self.last_closed.map(|(c, _)| c));
+                let newest = self
+                    .open
+                    .iter()
+                    .rev()
+                    .flatten()
+                    .next()
+                    .map(|c| c.counter)
+                    .or(self.last_closed.map(|(c, _)| c));
                 if let Some(r) = newest {
                     if (counter.wrapping_sub(r) as i8) <= 0 {
                         st.late += 1;
@@ -345,7 +389,11 @@ impl Assembler {
                 if self.open[OPEN_CYCLES - 1].is_some() {
                     evicted = self.close_oldest(now);
                 }
-                let i = self.open.iter().position(Option::is_none).unwrap_or(OPEN_CYCLES - 1);
+                let i = self
+                    .open
+                    .iter()
+                    .position(Option::is_none)
+                    .unwrap_or(OPEN_CYCLES - 1);
                 self.open[i] = Some(OpenCycle {
                     counter,
                     deadline: Timestamp(now.0 + p.bounded_wait_ns),
@@ -380,7 +428,9 @@ impl Assembler {
             }
             let j = &mut c.input.joints[role.joint];
             match sample {
-                Sample::Encoder(e) if role.sensor.kind() == SensorKind::MotorEncoder => j.motor = Some(e),
+                Sample::Encoder(e) if role.sensor.kind() == SensorKind::MotorEncoder => {
+                    j.motor = Some(e)
+                }
                 Sample::Encoder(e) => j.link = Some(e),
                 Sample::Accel(a) => j.accel = Some(a),
             }

@@ -3,7 +3,10 @@
 //! [`crate::CoreParams::new`]; the per-frame paths only use the ids). Signal names come from the
 //! serde tables of [`crate::roles`].
 
-use crate::roles::{AccelSignals, AssistCommandSignals, EncoderSignals, EstimatesSignals, InteractionForceSignals, StatusSignals};
+use crate::roles::{
+    AccelSignals, AssistCommandSignals, EncoderSignals, EstimatesSignals, InteractionForceSignals,
+    StatusSignals,
+};
 use hodo_can::dbc::{Database, Message, SignalId};
 use hodo_can::frame::CanId;
 use hodo_estimation::model::MAX_JOINTS;
@@ -53,18 +56,41 @@ pub enum RoleError {
 }
 
 /// The message named `name` in `db`, for the role `role` (a dotted key under `roles.`).
-pub(crate) fn message<'a>(db: &'a Database, role: &str, name: &str) -> Result<&'a Message, RoleError> {
-    db.message_by_name(name).ok_or_else(|| RoleError::NoMessage { role: role.into(), name: name.into(), dbc: db.origin.clone() })
+pub(crate) fn message<'a>(
+    db: &'a Database,
+    role: &str,
+    name: &str,
+) -> Result<&'a Message, RoleError> {
+    db.message_by_name(name)
+        .ok_or_else(|| RoleError::NoMessage {
+            role: role.into(),
+            name: name.into(),
+            dbc: db.origin.clone(),
+        })
 }
 
 fn signal(m: &Message, role: &str, name: &str) -> Result<SignalId, RoleError> {
-    m.signal(name).ok_or_else(|| RoleError::NoSignal { role: role.into(), message: m.name.clone(), signal: name.into() })
+    m.signal(name).ok_or_else(|| RoleError::NoSignal {
+        role: role.into(),
+        message: m.name.clone(),
+        signal: name.into(),
+    })
 }
 
 /// The ids of `names`, in order; the first missing one is the error.
-fn signals<const N: usize>(m: &Message, role: &str, names: [&str; N]) -> Result<[SignalId; N], RoleError> {
-    let ids = names.into_iter().map(|n| signal(m, role, n)).collect::<Result<Vec<_>, _>>()?;
-    ids.try_into().map_err(|_| RoleError::Unsuitable { role: role.into(), what: format!("expected {N} signals") })
+fn signals<const N: usize>(
+    m: &Message,
+    role: &str,
+    names: [&str; N],
+) -> Result<[SignalId; N], RoleError> {
+    let ids = names
+        .into_iter()
+        .map(|n| signal(m, role, n))
+        .collect::<Result<Vec<_>, _>>()?;
+    ids.try_into().map_err(|_| RoleError::Unsuitable {
+        role: role.into(),
+        what: format!("expected {N} signals"),
+    })
 }
 
 /// Signals of an encoder message.
@@ -80,7 +106,11 @@ pub(crate) struct EncoderBinding {
 
 impl EncoderBinding {
     fn resolve(m: &Message, role: &str, s: &EncoderSignals) -> Result<Self, RoleError> {
-        Ok(Self { count: signal(m, role, &s.count)?, error: signal(m, role, &s.error)?, counter: signal(m, role, &s.counter)? })
+        Ok(Self {
+            count: signal(m, role, &s.count)?,
+            error: signal(m, role, &s.error)?,
+            counter: signal(m, role, &s.counter)?,
+        })
     }
 }
 
@@ -100,8 +130,16 @@ pub(crate) struct AccelBinding {
 impl AccelBinding {
     fn resolve(m: &Message, role: &str, s: &AccelSignals) -> Result<Self, RoleError> {
         Ok(Self {
-            axis: signals(m, role, [&s.axis_x, &s.axis_y, &s.axis_z].map(String::as_str))?,
-            overload: signals(m, role, [&s.overload_x, &s.overload_y, &s.overload_z].map(String::as_str))?,
+            axis: signals(
+                m,
+                role,
+                [&s.axis_x, &s.axis_y, &s.axis_z].map(String::as_str),
+            )?,
+            overload: signals(
+                m,
+                role,
+                [&s.overload_x, &s.overload_y, &s.overload_z].map(String::as_str),
+            )?,
             fault: signal(m, role, &s.fault)?,
             counter: signal(m, role, &s.counter)?,
         })
@@ -145,13 +183,31 @@ pub(crate) struct InputBinding {
 
 impl InputBinding {
     /// Resolve the sensor `kind` of joint `joint` played by message `m`.
-    pub fn resolve(m: &Message, role: &str, joint: usize, kind: SensorKind, enc: &EncoderSignals, acc: &AccelSignals) -> Result<Self, RoleError> {
+    pub fn resolve(
+        m: &Message,
+        role: &str,
+        joint: usize,
+        kind: SensorKind,
+        enc: &EncoderSignals,
+        acc: &AccelSignals,
+    ) -> Result<Self, RoleError> {
         let sensor = match kind {
-            SensorKind::MotorEncoder => SensorBinding::MotorEncoder(EncoderBinding::resolve(m, role, enc)?),
-            SensorKind::LinkEncoder => SensorBinding::LinkEncoder(EncoderBinding::resolve(m, role, enc)?),
-            SensorKind::Accelerometer => SensorBinding::Accelerometer(AccelBinding::resolve(m, role, acc)?),
+            SensorKind::MotorEncoder => {
+                SensorBinding::MotorEncoder(EncoderBinding::resolve(m, role, enc)?)
+            }
+            SensorKind::LinkEncoder => {
+                SensorBinding::LinkEncoder(EncoderBinding::resolve(m, role, enc)?)
+            }
+            SensorKind::Accelerometer => {
+                SensorBinding::Accelerometer(AccelBinding::resolve(m, role, acc)?)
+            }
         };
-        Ok(Self { id: m.id, message: m.clone(), joint, sensor })
+        Ok(Self {
+            id: m.id,
+            message: m.clone(),
+            joint,
+            sensor,
+        })
     }
 }
 
@@ -170,7 +226,11 @@ pub(crate) struct EnableBinding {
 impl EnableBinding {
     /// The enable message `m` with its signal `enable` (optional).
     pub fn resolve(m: &Message, enable: &str) -> Self {
-        Self { id: m.id, message: m.clone(), enable: m.signal(enable) }
+        Self {
+            id: m.id,
+            message: m.clone(),
+            enable: m.signal(enable),
+        }
     }
 }
 
@@ -191,14 +251,21 @@ impl OutputFrame {
     fn message<'a>(db: &'a Database, role: &str, name: &str) -> Result<&'a Message, RoleError> {
         let m = message(db, role, name)?;
         if m.len < 2 {
-            return Err(RoleError::Unsuitable { role: role.into(), what: format!("`{name}` is too short for a Counter and a Crc byte") });
+            return Err(RoleError::Unsuitable {
+                role: role.into(),
+                what: format!("`{name}` is too short for a Counter and a Crc byte"),
+            });
         }
         Ok(m)
     }
 
     /// `m` with its signals `counter` and `crc`.
     fn resolve(m: &Message, role: &str, counter: &str, crc: &str) -> Result<Self, RoleError> {
-        Ok(Self { counter: signal(m, role, counter)?, crc: signal(m, role, crc)?, message: m.clone() })
+        Ok(Self {
+            counter: signal(m, role, counter)?,
+            crc: signal(m, role, crc)?,
+            message: m.clone(),
+        })
     }
 }
 
@@ -229,11 +296,23 @@ pub(crate) struct EstimatesBinding {
 
 impl EstimatesBinding {
     /// Resolve the estimates message `name` of `db`.
-    pub fn resolve(db: &Database, role: &str, name: &str, s: &EstimatesSignals) -> Result<Self, RoleError> {
+    pub fn resolve(
+        db: &Database,
+        role: &str,
+        name: &str,
+        s: &EstimatesSignals,
+    ) -> Result<Self, RoleError> {
         let m = OutputFrame::message(db, role, name)?;
         let sig = |n: &str| signal(m, role, n);
-        let (hodo_raw, hodo, sosml, momentum, accelerometer, torque, ext_torque) =
-            (sig(&s.hodo_raw)?, sig(&s.hodo)?, sig(&s.sosml)?, sig(&s.momentum)?, sig(&s.accelerometer)?, sig(&s.torque)?, sig(&s.ext_torque)?);
+        let (hodo_raw, hodo, sosml, momentum, accelerometer, torque, ext_torque) = (
+            sig(&s.hodo_raw)?,
+            sig(&s.hodo)?,
+            sig(&s.sosml)?,
+            sig(&s.momentum)?,
+            sig(&s.accelerometer)?,
+            sig(&s.torque)?,
+            sig(&s.ext_torque)?,
+        );
         let valid = EstimatesValidBinding {
             hodo: sig(&s.hodo_valid)?,
             sosml: sig(&s.sosml_valid)?,
@@ -243,7 +322,17 @@ impl EstimatesBinding {
             ext_torque: sig(&s.ext_torque_valid)?,
         };
         let frame = OutputFrame::resolve(m, role, &s.counter, &s.crc)?;
-        Ok(Self { hodo_raw, hodo, sosml, momentum, accelerometer, torque, ext_torque, valid, frame })
+        Ok(Self {
+            hodo_raw,
+            hodo,
+            sosml,
+            momentum,
+            accelerometer,
+            torque,
+            ext_torque,
+            valid,
+            frame,
+        })
     }
 }
 
@@ -261,13 +350,26 @@ pub(crate) struct ForceBinding {
 
 impl ForceBinding {
     /// Resolve the interaction force message `name` of `db`.
-    pub fn resolve(db: &Database, role: &str, name: &str, s: &InteractionForceSignals) -> Result<Self, RoleError> {
+    pub fn resolve(
+        db: &Database,
+        role: &str,
+        name: &str,
+        s: &InteractionForceSignals,
+    ) -> Result<Self, RoleError> {
         let m = OutputFrame::message(db, role, name)?;
         let sig = |n: &str| signal(m, role, n);
         let (fx, fy, gm_fx, gm_fy) = (sig(&s.fx)?, sig(&s.fy)?, sig(&s.gm_fx)?, sig(&s.gm_fy)?);
         let (force_valid, gm_force_valid) = (sig(&s.force_valid)?, sig(&s.gm_force_valid)?);
         let frame = OutputFrame::resolve(m, role, &s.counter, &s.crc)?;
-        Ok(Self { fx, fy, gm_fx, gm_fy, force_valid, gm_force_valid, frame })
+        Ok(Self {
+            fx,
+            fy,
+            gm_fx,
+            gm_fy,
+            force_valid,
+            gm_force_valid,
+            frame,
+        })
     }
 }
 
@@ -286,9 +388,19 @@ impl AssistBinding {
     /// Resolve the assist command message `m`.
     pub fn resolve(m: &Message, role: &str, s: &AssistCommandSignals) -> Result<Self, RoleError> {
         let joint_torque = signals(m, role, s.joint_torque.each_ref().map(String::as_str))?;
-        let (active, phase, limited) = (signal(m, role, &s.active)?, signal(m, role, &s.phase)?, signal(m, role, &s.limited)?);
+        let (active, phase, limited) = (
+            signal(m, role, &s.active)?,
+            signal(m, role, &s.phase)?,
+            signal(m, role, &s.limited)?,
+        );
         let frame = OutputFrame::resolve(m, role, &s.counter, &s.crc)?;
-        Ok(Self { joint_torque, active, phase, limited, frame })
+        Ok(Self {
+            joint_torque,
+            active,
+            phase,
+            limited,
+            frame,
+        })
     }
 }
 
@@ -335,7 +447,12 @@ pub(crate) struct StatusBinding {
 
 impl StatusBinding {
     /// Resolve the status message `name` of `db`.
-    pub fn resolve(db: &Database, role: &str, name: &str, s: &StatusSignals) -> Result<Self, RoleError> {
+    pub fn resolve(
+        db: &Database,
+        role: &str,
+        name: &str,
+        s: &StatusSignals,
+    ) -> Result<Self, RoleError> {
         let m = OutputFrame::message(db, role, name)?;
         let sig = |n: &str| signal(m, role, n);
         let faults = FaultBinding {
@@ -359,9 +476,24 @@ impl StatusBinding {
             invalid_value: sig(&s.frames_invalid_value)?,
             error_frame: sig(&s.frames_error)?,
         };
-        let (cycle_counter, force_valid, assist_active) = (sig(&s.cycle_counter)?, sig(&s.force_valid)?, sig(&s.assist_active)?);
-        let (worst_latency, cycles_incomplete) = (sig(&s.worst_latency)?, sig(&s.cycles_incomplete)?);
+        let (cycle_counter, force_valid, assist_active) = (
+            sig(&s.cycle_counter)?,
+            sig(&s.force_valid)?,
+            sig(&s.assist_active)?,
+        );
+        let (worst_latency, cycles_incomplete) =
+            (sig(&s.worst_latency)?, sig(&s.cycles_incomplete)?);
         let frame = OutputFrame::resolve(m, role, &s.counter, &s.crc)?;
-        Ok(Self { frame, cycle_counter, faults, joint_valid, force_valid, assist_active, frames, worst_latency, cycles_incomplete })
+        Ok(Self {
+            frame,
+            cycle_counter,
+            faults,
+            joint_valid,
+            force_valid,
+            assist_active,
+            frames,
+            worst_latency,
+            cycles_incomplete,
+        })
     }
 }

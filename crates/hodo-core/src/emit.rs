@@ -51,7 +51,12 @@ pub(crate) struct Out<'a> {
 
 impl Out<'_> {
     /// Encode `f` with `fill`, then Counter and CRC; queue it.
-    fn emit(&mut self, f: &OutputFrame, counter: u8, fill: impl FnOnce(&mut MessageEncoder<'_>) -> Result<(), EncodeError>) {
+    fn emit(
+        &mut self,
+        f: &OutputFrame,
+        counter: u8,
+        fill: impl FnOnce(&mut MessageEncoder<'_>) -> Result<(), EncodeError>,
+    ) {
         let m = &f.message;
         let mut enc = m.encoder();
         if fill(&mut enc).is_err() {
@@ -65,7 +70,11 @@ impl Out<'_> {
         if enc.set_raw(f.crc, i64::from(crc)).is_err() {
             self.stats.encode_errors += 1;
         }
-        let tf = TimedFrame { time: self.now, iface: self.iface, frame: enc.frame() };
+        let tf = TimedFrame {
+            time: self.now,
+            iface: self.iface,
+            frame: enc.frame(),
+        };
         if self.queue.push_back(tf).is_ok() {
             self.stats.frames_out += 1;
         } else {
@@ -77,7 +86,13 @@ impl Out<'_> {
     /// `Joint{i}_Estimates` of one joint: the values of `e` with their flags `e.valid`, each
     /// cleared when its value does not encode and, except the torque, when the cycle's outputs
     /// were not finite (`nonfinite`). Returns the flags as sent.
-    pub fn estimates(&mut self, b: &EstimatesBinding, counter: u8, e: &JointEstimate, nonfinite: bool) -> Validity {
+    pub fn estimates(
+        &mut self,
+        b: &EstimatesBinding,
+        counter: u8,
+        e: &JointEstimate,
+        nonfinite: bool,
+    ) -> Validity {
         let mut valid = e.valid;
         self.emit(&b.frame, counter, |enc| {
             let v = &mut valid;
@@ -97,7 +112,14 @@ impl Out<'_> {
             v.torque = ok[5];
             v.ext_torque = ok[6] && !nonfinite;
             let f = &b.valid;
-            for (s, on) in [(f.hodo, v.hodo), (f.sosml, v.sosml), (f.momentum, v.momentum), (f.accelerometer, v.accelerometer), (f.torque, v.torque), (f.ext_torque, v.ext_torque)] {
+            for (s, on) in [
+                (f.hodo, v.hodo),
+                (f.sosml, v.sosml),
+                (f.momentum, v.momentum),
+                (f.accelerometer, v.accelerometer),
+                (f.torque, v.torque),
+                (f.ext_torque, v.ext_torque),
+            ] {
                 flag(enc, s, on)?;
             }
             Ok(())
@@ -108,7 +130,15 @@ impl Out<'_> {
     /// `InteractionForce`: the robust force `force_n` (flag `force_valid`) and the GM force
     /// `gm_force_n` (flag `gm_valid`), each flag cleared when a value does not encode. Returns
     /// the robust force flag as sent.
-    pub fn force(&mut self, b: &ForceBinding, counter: u8, force_n: [f64; 2], force_valid: bool, gm_force_n: [f64; 2], gm_valid: bool) -> bool {
+    pub fn force(
+        &mut self,
+        b: &ForceBinding,
+        counter: u8,
+        force_n: [f64; 2],
+        force_valid: bool,
+        gm_force_n: [f64; 2],
+        gm_valid: bool,
+    ) -> bool {
         let mut fv_sent = false;
         self.emit(&b.frame, counter, |enc| {
             let x = put(enc, b.fx, force_n[0]);

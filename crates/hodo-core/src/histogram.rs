@@ -19,7 +19,13 @@ pub struct LatencyHistogram {
 
 impl Default for LatencyHistogram {
     fn default() -> Self {
-        Self { counts: [0; BUCKETS + 1], n: 0, sum_ns: 0, max_ns: 0, min_ns: u64::MAX }
+        Self {
+            counts: [0; BUCKETS + 1],
+            n: 0,
+            sum_ns: 0,
+            max_ns: 0,
+            min_ns: u64::MAX,
+        }
     }
 }
 
@@ -59,7 +65,11 @@ impl LatencyHistogram {
         for (i, c) in self.counts.iter().enumerate() {
             acc += c;
             if acc >= target {
-                return if i == BUCKETS { self.max_ns } else { ((i as u64 + 1) * BUCKET_NS).min(self.max_ns) };
+                return if i == BUCKETS {
+                    self.max_ns
+                } else {
+                    ((i as u64 + 1) * BUCKET_NS).min(self.max_ns)
+                };
             }
         }
         self.max_ns

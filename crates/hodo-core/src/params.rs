@@ -1,7 +1,10 @@
 //! The immutable parameters of the gateway: the cycle timing and the role map resolved against
 //! the DBC files ([`CoreParams`]), with the estimator and force parameters ([`GatewayParams`]).
 
-use crate::bindings::{message, RoleError, AssistBinding, EnableBinding, EstimatesBinding, ForceBinding, InputBinding, SensorKind, StatusBinding};
+use crate::bindings::{
+    message, AssistBinding, EnableBinding, EstimatesBinding, ForceBinding, InputBinding, RoleError,
+    SensorKind, StatusBinding,
+};
 use crate::roles::{CycleConfig, RolesConfig};
 use hodo_can::dbc::Database;
 use hodo_can::frame::IfaceName;
@@ -39,30 +42,66 @@ impl CoreParams {
     /// Resolve the role map against the DBC files of the two buses: `sdb` holds the sensor
     /// messages, `gdb` the outputs and the operator's enable. Output frames are stamped with
     /// `gateway_iface`. The timing is taken as given (range checks are the config loader's).
-    pub fn new(r: &RolesConfig, c: &CycleConfig, sdb: &Database, gdb: &Database, gateway_iface: IfaceName) -> Result<Self, RoleError> {
+    pub fn new(
+        r: &RolesConfig,
+        c: &CycleConfig,
+        sdb: &Database,
+        gdb: &Database,
+        gateway_iface: IfaceName,
+    ) -> Result<Self, RoleError> {
         let mut inputs: Vec<InputBinding> = Vec::new();
         let mut estimates = Vec::new();
         for (j, jr) in r.joints.iter().enumerate() {
             for (kind, key, name) in [
                 (SensorKind::MotorEncoder, "motor_encoder", &jr.motor_encoder),
                 (SensorKind::LinkEncoder, "link_encoder", &jr.link_encoder),
-                (SensorKind::Accelerometer, "accelerometer", &jr.accelerometer),
+                (
+                    SensorKind::Accelerometer,
+                    "accelerometer",
+                    &jr.accelerometer,
+                ),
             ] {
                 let role = format!("joints[{j}].{key}");
                 let m = message(sdb, &role, name)?;
-                let input = InputBinding::resolve(m, &role, j, kind, &r.encoder_signals, &r.accelerometer_signals)?;
+                let input = InputBinding::resolve(
+                    m,
+                    &role,
+                    j,
+                    kind,
+                    &r.encoder_signals,
+                    &r.accelerometer_signals,
+                )?;
                 if inputs.iter().any(|i| i.id == m.id) {
-                    return Err(RoleError::Unsuitable { role, what: format!("`{name}` ({}) already plays another role", m.id) });
+                    return Err(RoleError::Unsuitable {
+                        role,
+                        what: format!("`{name}` ({}) already plays another role", m.id),
+                    });
                 }
                 inputs.push(input);
             }
-            estimates.push(EstimatesBinding::resolve(gdb, &format!("joints[{j}].estimates"), &jr.estimates, &r.estimates_signals)?);
+            estimates.push(EstimatesBinding::resolve(
+                gdb,
+                &format!("joints[{j}].estimates"),
+                &jr.estimates,
+                &r.estimates_signals,
+            )?);
         }
-        let interaction_force = ForceBinding::resolve(gdb, "interaction_force", &r.interaction_force, &r.interaction_force_signals)?;
+        let interaction_force = ForceBinding::resolve(
+            gdb,
+            "interaction_force",
+            &r.interaction_force,
+            &r.interaction_force_signals,
+        )?;
         let status = StatusBinding::resolve(gdb, "status", &r.status, &r.status_signals)?;
-        let assist_enable = gdb.message_by_name(&r.assist_enable).map(|m| EnableBinding::resolve(m, &r.assist_enable_signals.enable));
+        let assist_enable = gdb
+            .message_by_name(&r.assist_enable)
+            .map(|m| EnableBinding::resolve(m, &r.assist_enable_signals.enable));
         let assist_command = match gdb.message_by_name(&r.assist_command) {
-            Some(m) => Some(AssistBinding::resolve(m, "assist_command", &r.assist_command_signals)?),
+            Some(m) => Some(AssistBinding::resolve(
+                m,
+                "assist_command",
+                &r.assist_command_signals,
+            )?),
             None => None,
         };
         Ok(Self {

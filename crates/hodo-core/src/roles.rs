@@ -28,7 +28,12 @@ pub struct CycleConfig {
 
 impl Default for CycleConfig {
     fn default() -> Self {
-        Self { sample_period_us: 1000, bounded_wait_us: 600, status_period_ms: 10, stale_timeout_ms: 5 }
+        Self {
+            sample_period_us: 1000,
+            bounded_wait_us: 600,
+            status_period_ms: 10,
+            stale_timeout_ms: 5,
+        }
     }
 }
 
@@ -121,7 +126,11 @@ pub struct EncoderSignals {
 
 impl Default for EncoderSignals {
     fn default() -> Self {
-        Self { count: "Count".into(), error: "Error".into(), counter: "Counter".into() }
+        Self {
+            count: "Count".into(),
+            error: "Error".into(),
+            counter: "Counter".into(),
+        }
     }
 }
 
@@ -162,7 +171,6 @@ impl Default for AccelSignals {
     }
 }
 
-
 /// Signal names of the operator's enable message (`[roles.assist_enable_signals]`). The message
 /// is optional: without it in the gateway DBC, the assist never sees an enable; a frame of it
 /// that lacks this signal is counted `wrong_length`.
@@ -175,7 +183,9 @@ pub struct AssistEnableSignals {
 
 impl Default for AssistEnableSignals {
     fn default() -> Self {
-        Self { enable: "Enable".into() }
+        Self {
+            enable: "Enable".into(),
+        }
     }
 }
 
@@ -298,7 +308,11 @@ pub struct AssistCommandSignals {
 impl Default for AssistCommandSignals {
     fn default() -> Self {
         Self {
-            joint_torque: ["Joint1Torque".into(), "Joint2Torque".into(), "Joint3Torque".into()],
+            joint_torque: [
+                "Joint1Torque".into(),
+                "Joint2Torque".into(),
+                "Joint3Torque".into(),
+            ],
             active: "Active".into(),
             phase: "Phase".into(),
             limited: "Limited".into(),
@@ -375,7 +389,11 @@ impl Default for StatusSignals {
             fault_overrun: "FaultOverrun".into(),
             fault_estimator: "FaultEstimator".into(),
             assist_inhibited: "AssistInhibited".into(),
-            joint_valid: ["Joint1Valid".into(), "Joint2Valid".into(), "Joint3Valid".into()],
+            joint_valid: [
+                "Joint1Valid".into(),
+                "Joint2Valid".into(),
+                "Joint3Valid".into(),
+            ],
             force_valid: "ForceValid".into(),
             assist_active: "AssistActive".into(),
             frames_used: "FramesUsed".into(),

@@ -92,8 +92,14 @@ pub struct ChainModel {
     payload_kg: f64,
 }
 
-const ZERO_LINK: LinkParams =
-    LinkParams { length_m: 0.0, mass_kg: 0.0, com_m: 0.0, inertia_kgm2: 0.0, viscous_nms: 0.0, coulomb_nm: 0.0 };
+const ZERO_LINK: LinkParams = LinkParams {
+    length_m: 0.0,
+    mass_kg: 0.0,
+    com_m: 0.0,
+    inertia_kgm2: 0.0,
+    viscous_nms: 0.0,
+    coulomb_nm: 0.0,
+};
 
 #[inline]
 fn u(theta: f64) -> Vector2<f64> {
@@ -107,41 +113,98 @@ fn u_perp(theta: f64) -> Vector2<f64> {
 impl ChainModel {
     /// Validate and build a chain. `gravity_mps2` is the gravity vector in the base frame;
     /// `payload_kg` a point mass at the end effector.
-    pub fn new(links: &[LinkParams], gravity_mps2: [f64; 2], payload_kg: f64) -> Result<Self, ModelError> {
+    pub fn new(
+        links: &[LinkParams],
+        gravity_mps2: [f64; 2],
+        payload_kg: f64,
+    ) -> Result<Self, ModelError> {
         if links.is_empty() || links.len() > MAX_JOINTS {
             return Err(ModelError::BadLinkCount(links.len()));
         }
         for (i, l) in links.iter().enumerate() {
             let link = i + 1;
             let checks: [(&'static str, f64, bool, &'static str); 6] = [
-                ("length_m", l.length_m, l.length_m > 0.0, "positive and finite"),
-                ("mass_kg", l.mass_kg, l.mass_kg >= 0.0, "non-negative and finite"),
+                (
+                    "length_m",
+                    l.length_m,
+                    l.length_m > 0.0,
+                    "positive and finite",
+                ),
+                (
+                    "mass_kg",
+                    l.mass_kg,
+                    l.mass_kg >= 0.0,
+                    "non-negative and finite",
+                ),
                 ("com_m", l.com_m, true, "finite"),
-                ("inertia_kgm2", l.inertia_kgm2, l.inertia_kgm2 >= 0.0, "non-negative and finite"),
-                ("viscous_nms", l.viscous_nms, l.viscous_nms >= 0.0, "non-negative and finite"),
-                ("coulomb_nm", l.coulomb_nm, l.coulomb_nm >= 0.0, "non-negative and finite"),
+                (
+                    "inertia_kgm2",
+                    l.inertia_kgm2,
+                    l.inertia_kgm2 >= 0.0,
+                    "non-negative and finite",
+                ),
+                (
+                    "viscous_nms",
+                    l.viscous_nms,
+                    l.viscous_nms >= 0.0,
+                    "non-negative and finite",
+                ),
+                (
+                    "coulomb_nm",
+                    l.coulomb_nm,
+                    l.coulomb_nm >= 0.0,
+                    "non-negative and finite",
+                ),
             ];
             for (what, value, ok, rule) in checks {
                 if !ok || !value.is_finite() {
-                    return Err(ModelError::BadParam { link, what, rule, value });
+                    return Err(ModelError::BadParam {
+                        link,
+                        what,
+                        rule,
+                        value,
+                    });
                 }
             }
         }
-        for (what, value) in [("gravity x", gravity_mps2[0]), ("gravity y", gravity_mps2[1])] {
+        for (what, value) in [
+            ("gravity x", gravity_mps2[0]),
+            ("gravity y", gravity_mps2[1]),
+        ] {
             if !value.is_finite() {
-                return Err(ModelError::BadParam { link: 0, what, rule: "finite", value });
+                return Err(ModelError::BadParam {
+                    link: 0,
+                    what,
+                    rule: "finite",
+                    value,
+                });
             }
         }
         if !(payload_kg >= 0.0 && payload_kg.is_finite()) {
-            return Err(ModelError::BadParam { link: 0, what: "payload_kg", rule: "non-negative and finite", value: payload_kg });
+            return Err(ModelError::BadParam {
+                link: 0,
+                what: "payload_kg",
+                rule: "non-negative and finite",
+                value: payload_kg,
+            });
         }
         let mut arr = [ZERO_LINK; MAX_JOINTS];
         arr[..links.len()].copy_from_slice(links);
-        let m = Self { n: links.len(), links: arr, gravity: Vector2::new(gravity_mps2[0], gravity_mps2[1]), payload_kg };
+        let m = Self {
+            n: links.len(),
+            links: arr,
+            gravity: Vector2::new(gravity_mps2[0], gravity_mps2[1]),
+            payload_kg,
+        };
         // Every link must contribute inertia, or M is singular.
         let probe = m.mass_matrix(&JointVector::zeros());
         if probe.cholesky().is_none() {
-            return Err(ModelError::BadParam { link: 0, what: "inertia", rule: "such that M(q) is positive definite", value: 0.0 });
+            return Err(ModelError::BadParam {
+                link: 0,
+                what: "inertia",
+                rule: "such that M(q) is positive definite",
+                value: 0.0,
+            });
         }
         Ok(m)
     }
@@ -151,8 +214,20 @@ impl ChainModel {
     /// The base frame's x axis points down (gravity `(+9.80665, 0)`), so `q = 0` hangs along
     /// gravity as the paper's initial configuration.
     pub fn single_joint_sec4() -> Self {
-        let link = LinkParams { length_m: 1.0, mass_kg: 10.0, com_m: 0.5, inertia_kgm2: 2.5, viscous_nms: 0.0, coulomb_nm: 0.0 };
-        Self { n: 1, links: [link, ZERO_LINK, ZERO_LINK], gravity: Vector2::new(STANDARD_GRAVITY, 0.0), payload_kg: 0.0 }
+        let link = LinkParams {
+            length_m: 1.0,
+            mass_kg: 10.0,
+            com_m: 0.5,
+            inertia_kgm2: 2.5,
+            viscous_nms: 0.0,
+            coulomb_nm: 0.0,
+        };
+        Self {
+            n: 1,
+            links: [link, ZERO_LINK, ZERO_LINK],
+            gravity: Vector2::new(STANDARD_GRAVITY, 0.0),
+            payload_kg: 0.0,
+        }
     }
 
     /// The 3-link sitting lower-limb rehabilitation robot of the HODO paper, Sec. V.
@@ -172,7 +247,11 @@ impl ChainModel {
         };
         Self {
             n: MAX_JOINTS,
-            links: [l(0.40, 4.0, 0.5, 0.3), l(0.38, 3.0, 0.4, 0.2), l(0.20, 1.2, 0.2, 0.1)],
+            links: [
+                l(0.40, 4.0, 0.5, 0.3),
+                l(0.38, 3.0, 0.4, 0.2),
+                l(0.20, 1.2, 0.2, 0.1),
+            ],
             gravity: Vector2::new(0.0, -STANDARD_GRAVITY),
             payload_kg: 0.0,
         }
@@ -182,19 +261,39 @@ impl ChainModel {
     /// `J = m l²/12 = 0.06 kg·m²` per link, centres of mass at mid-link, no gravity in the plane.
     /// The load is the payload (set with [`ChainModel::with_payload_kg`]).
     pub fn arm_2link_paper2() -> Self {
-        let link = LinkParams { length_m: 0.6, mass_kg: 2.0, com_m: 0.3, inertia_kgm2: 0.06, viscous_nms: 0.0, coulomb_nm: 0.0 };
-        Self { n: 2, links: [link, link, ZERO_LINK], gravity: Vector2::zeros(), payload_kg: 0.0 }
+        let link = LinkParams {
+            length_m: 0.6,
+            mass_kg: 2.0,
+            com_m: 0.3,
+            inertia_kgm2: 0.06,
+            viscous_nms: 0.0,
+            coulomb_nm: 0.0,
+        };
+        Self {
+            n: 2,
+            links: [link, link, ZERO_LINK],
+            gravity: Vector2::zeros(),
+            payload_kg: 0.0,
+        }
     }
 
     /// A copy with another payload mass (kg). Negative or non-finite values are clamped to 0.
     pub fn with_payload_kg(mut self, payload_kg: f64) -> Self {
-        self.payload_kg = if payload_kg.is_finite() && payload_kg > 0.0 { payload_kg } else { 0.0 };
+        self.payload_kg = if payload_kg.is_finite() && payload_kg > 0.0 {
+            payload_kg
+        } else {
+            0.0
+        };
         self
     }
 
     /// A copy with every link's mass and inertia scaled by `factor` (for model mismatch, eq. 5).
     pub fn scaled_inertia(mut self, factor: f64) -> Self {
-        let f = if factor.is_finite() && factor > 0.0 { factor } else { 1.0 };
+        let f = if factor.is_finite() && factor > 0.0 {
+            factor
+        } else {
+            1.0
+        };
         for l in &mut self.links[..self.n] {
             l.mass_kg *= f;
             l.inertia_kgm2 *= f;
@@ -243,7 +342,13 @@ impl ChainModel {
     }
 
     /// `∂J/∂q_r` of the point Jacobian above.
-    fn point_jacobian_dq(&self, th: &[f64; MAX_JOINTS], i: usize, c: f64, r: usize) -> Matrix2x3<f64> {
+    fn point_jacobian_dq(
+        &self,
+        th: &[f64; MAX_JOINTS],
+        i: usize,
+        c: f64,
+        r: usize,
+    ) -> Matrix2x3<f64> {
         let mut d = Matrix2x3::zeros();
         if r > i {
             return d;
@@ -300,15 +405,16 @@ impl ChainModel {
         let mut m = JointMatrix::zeros();
         let mut g = JointVector::zeros();
         let mut dm = [JointMatrix::zeros(); MAX_JOINTS];
-        let mut add_point = |mass: f64, i: usize, c: f64, m: &mut JointMatrix, g: &mut JointVector| {
-            let jv = jac(i, c);
-            *m += mass * jv.transpose() * jv;
-            *g -= mass * jv.transpose() * self.gravity;
-            for (r, d) in dm.iter_mut().enumerate().take(self.n) {
-                let t = jac_dq(i, c, r).transpose() * jv;
-                *d += mass * (t + t.transpose());
-            }
-        };
+        let mut add_point =
+            |mass: f64, i: usize, c: f64, m: &mut JointMatrix, g: &mut JointVector| {
+                let jv = jac(i, c);
+                *m += mass * jv.transpose() * jv;
+                *g -= mass * jv.transpose() * self.gravity;
+                for (r, d) in dm.iter_mut().enumerate().take(self.n) {
+                    let t = jac_dq(i, c, r).transpose() * jv;
+                    *d += mass * (t + t.transpose());
+                }
+            };
         for i in 0..self.n {
             let l = &self.links[i];
             add_point(l.mass_kg, i, l.com_m, &mut m, &mut g);
@@ -320,13 +426,24 @@ impl ChainModel {
         }
         let last = self.n - 1;
         if self.payload_kg > 0.0 {
-            add_point(self.payload_kg, last, self.links[last].length_m, &mut m, &mut g);
+            add_point(
+                self.payload_kg,
+                last,
+                self.links[last].length_m,
+                &mut m,
+                &mut g,
+            );
         }
         for k in self.n..MAX_JOINTS {
             m[(k, k)] = 1.0;
         }
         let c = self.christoffel_coriolis(&dm, dq);
-        DynamicsTerms { m, c, g, jacobian: jac(last, self.links[last].length_m) }
+        DynamicsTerms {
+            m,
+            c,
+            g,
+            jacobian: jac(last, self.links[last].length_m),
+        }
     }
 
     /// Inertia matrix `M(q)` (kg·m²), symmetric positive definite.
@@ -393,7 +510,11 @@ impl ChainModel {
     }
 
     /// `C_kj = Σ_r ½(∂M_kj/∂q_r + ∂M_kr/∂q_j − ∂M_rj/∂q_k) q̇_r` from `dm[r] = ∂M/∂q_r`.
-    fn christoffel_coriolis(&self, dm: &[JointMatrix; MAX_JOINTS], dq: &JointVector) -> JointMatrix {
+    fn christoffel_coriolis(
+        &self,
+        dm: &[JointMatrix; MAX_JOINTS],
+        dq: &JointVector,
+    ) -> JointMatrix {
         let mut c = JointMatrix::zeros();
         for k in 0..self.n {
             for j in 0..self.n {
@@ -475,7 +596,13 @@ impl ChainModel {
 
     /// Forward dynamics: `q̈ = M⁻¹(τ − C q̇ − g − τ_f)` for total applied torque `tau` (including
     /// external torque). `None` only for non-finite inputs.
-    pub fn forward_dynamics(&self, q: &JointVector, dq: &JointVector, tau: &JointVector, with_friction: bool) -> Option<JointVector> {
+    pub fn forward_dynamics(
+        &self,
+        q: &JointVector,
+        dq: &JointVector,
+        tau: &JointVector,
+        with_friction: bool,
+    ) -> Option<JointVector> {
         let mut rhs = tau - self.coriolis(q, dq) * dq - self.gravity_torque(q);
         if with_friction {
             rhs -= self.friction_torque(dq);
@@ -550,7 +677,10 @@ mod tests {
                 let h = 1e-6;
                 let fd = (m.mass_matrix(&(q + h * dq)) - m.mass_matrix(&(q - h * dq))) / (2.0 * h);
                 let md = m.mass_matrix_dot(&q, &dq);
-                assert!((fd - md).abs().max() < 1e-6 * (1.0 + md.abs().max()), "Ṁ {md} vs fd {fd}");
+                assert!(
+                    (fd - md).abs().max() < 1e-6 * (1.0 + md.abs().max()),
+                    "Ṁ {md} vs fd {fd}"
+                );
             }
         }
     }
@@ -625,7 +755,10 @@ mod tests {
                 dq[i] = 1.0;
             }
             let e0 = m.energy(&q, &dq);
-            let f = |q: &JointVector, dq: &JointVector| m.forward_dynamics(q, dq, &JointVector::zeros(), false).unwrap_or_default();
+            let f = |q: &JointVector, dq: &JointVector| {
+                m.forward_dynamics(q, dq, &JointVector::zeros(), false)
+                    .unwrap_or_default()
+            };
             let h = 1e-4;
             for _ in 0..20_000 {
                 let k1q = dq;
@@ -640,7 +773,10 @@ mod tests {
                 dq += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
             }
             let e1 = m.energy(&q, &dq);
-            assert!((e1 - e0).abs() < 1e-6 * (1.0 + e0.abs()), "energy drift {e0} -> {e1}");
+            assert!(
+                (e1 - e0).abs() < 1e-6 * (1.0 + e0.abs()),
+                "energy drift {e0} -> {e1}"
+            );
         }
     }
 
@@ -649,9 +785,22 @@ mod tests {
         let good = ChainModel::rehab_3link().links()[0];
         assert!(ChainModel::new(&[], [0.0, -9.8], 0.0).is_err());
         assert!(ChainModel::new(&[good; 4], [0.0, -9.8], 0.0).is_err());
-        let bad = LinkParams { length_m: f64::NAN, ..good };
-        assert!(matches!(ChainModel::new(&[bad], [0.0, -9.8], 0.0), Err(ModelError::BadParam { what: "length_m", .. })));
-        let massless = LinkParams { mass_kg: 0.0, inertia_kgm2: 0.0, ..good };
+        let bad = LinkParams {
+            length_m: f64::NAN,
+            ..good
+        };
+        assert!(matches!(
+            ChainModel::new(&[bad], [0.0, -9.8], 0.0),
+            Err(ModelError::BadParam {
+                what: "length_m",
+                ..
+            })
+        ));
+        let massless = LinkParams {
+            mass_kg: 0.0,
+            inertia_kgm2: 0.0,
+            ..good
+        };
         assert!(ChainModel::new(&[massless], [0.0, -9.8], 0.0).is_err());
         assert!(ChainModel::new(&[good, good], [0.0, -9.8], 0.0).is_ok());
     }

@@ -114,15 +114,25 @@ pub struct EncoderCalibration {
 impl EncoderCalibration {
     /// An 18-bit VLX-60 with this offset and direction.
     pub const fn vlx60(zero_offset_counts: u32, direction: i32) -> Self {
-        Self { resolution_counts: 262_144, zero_offset_counts, direction }
+        Self {
+            resolution_counts: 262_144,
+            zero_offset_counts,
+            direction,
+        }
     }
     /// `Err(what)` when the calibration is unusable.
     pub fn check(&self) -> Result<(), String> {
         if self.resolution_counts < 4 {
-            return Err(format!("resolution_counts must be ≥ 4, got {}", self.resolution_counts));
+            return Err(format!(
+                "resolution_counts must be ≥ 4, got {}",
+                self.resolution_counts
+            ));
         }
         if self.zero_offset_counts >= self.resolution_counts {
-            return Err(format!("zero_offset_counts must be < resolution_counts ({}), got {}", self.resolution_counts, self.zero_offset_counts));
+            return Err(format!(
+                "zero_offset_counts must be < resolution_counts ({}), got {}",
+                self.resolution_counts, self.zero_offset_counts
+            ));
         }
         if self.direction != 1 && self.direction != -1 {
             return Err(format!("direction must be 1 or -1, got {}", self.direction));
@@ -138,7 +148,11 @@ impl EncoderCalibration {
     pub fn count_for_angle(&self, angle_rad: f64) -> u32 {
         let res = self.resolution_counts as i64;
         let steps = (angle_rad / std::f64::consts::TAU * res as f64).round();
-        let steps = if steps.is_finite() { (steps as i64).rem_euclid(res) } else { 0 };
+        let steps = if steps.is_finite() {
+            (steps as i64).rem_euclid(res)
+        } else {
+            0
+        };
         (self.zero_offset_counts as i64 + self.direction as i64 * steps).rem_euclid(res) as u32
     }
 }
@@ -182,7 +196,13 @@ impl EncoderUnwrap {
 
 /// Elastic joint torque `τ = k_s (θ_motor / N − q) − τ₀` (N·m).
 #[inline]
-pub fn elastic_torque_nm(stiffness_nm_per_rad: f64, gear_ratio: f64, zero_torque_offset_nm: f64, theta_motor_rad: f64, q_rad: f64) -> f64 {
+pub fn elastic_torque_nm(
+    stiffness_nm_per_rad: f64,
+    gear_ratio: f64,
+    zero_torque_offset_nm: f64,
+    theta_motor_rad: f64,
+    q_rad: f64,
+) -> f64 {
     stiffness_nm_per_rad * (theta_motor_rad / gear_ratio - q_rad) - zero_torque_offset_nm
 }
 
@@ -231,7 +251,9 @@ impl VelocityParams {
             return Err(format!("sample period must be > 0, got {dt_s}"));
         }
         if !(max_abs_rad_s.is_finite() && max_abs_rad_s > 0.0) {
-            return Err(format!("max_abs_rad_s must be finite and > 0, got {max_abs_rad_s}"));
+            return Err(format!(
+                "max_abs_rad_s must be finite and > 0, got {max_abs_rad_s}"
+            ));
         }
         let nyquist = 0.5 / dt_s;
         let check_fc = |fc: f64| {
@@ -245,14 +267,22 @@ impl VelocityParams {
             VelocityFilter::None => VelocityKind::None,
             VelocityFilter::FirstOrder { cutoff_hz } => {
                 let fc = check_fc(cutoff_hz)?;
-                VelocityKind::FirstOrder { alpha: 1.0 - (-std::f64::consts::TAU * fc * dt_s).exp() }
+                VelocityKind::FirstOrder {
+                    alpha: 1.0 - (-std::f64::consts::TAU * fc * dt_s).exp(),
+                }
             }
             VelocityFilter::Butterworth2 { cutoff_hz } => {
                 let fc = check_fc(cutoff_hz)?;
-                VelocityKind::Sos(SosCoeffs::butterworth_lowpass(2, fc, 1.0 / dt_s).map_err(|e| e.to_string())?)
+                VelocityKind::Sos(
+                    SosCoeffs::butterworth_lowpass(2, fc, 1.0 / dt_s).map_err(|e| e.to_string())?,
+                )
             }
         };
-        Ok(Self { dt_s, max_abs_rad_s, kind })
+        Ok(Self {
+            dt_s,
+            max_abs_rad_s,
+            kind,
+        })
     }
 }
 
@@ -346,10 +376,16 @@ impl AccelCalibration {
     pub fn check(&self) -> Result<(), String> {
         for (i, s) in self.sensitivity_mv_per_g.iter().enumerate() {
             if !(s.is_finite() && *s > 0.0) {
-                return Err(format!("sensitivity_mv_per_g[{i}] must be finite and > 0, got {s}"));
+                return Err(format!(
+                    "sensitivity_mv_per_g[{i}] must be finite and > 0, got {s}"
+                ));
             }
         }
-        for (name, v) in [("conditioner_gain", self.conditioner_gain), ("mounting_radius_m", self.mounting_radius_m), ("full_scale_v", self.full_scale_v)] {
+        for (name, v) in [
+            ("conditioner_gain", self.conditioner_gain),
+            ("mounting_radius_m", self.mounting_radius_m),
+            ("full_scale_v", self.full_scale_v),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("{name} must be finite and > 0, got {v}"));
             }
@@ -373,7 +409,11 @@ impl AccelCalibration {
         if s.overload || s.fault {
             return None;
         }
-        if !s.volts.iter().all(|v| v.is_finite() && v.abs() <= self.full_scale_v) {
+        if !s
+            .volts
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= self.full_scale_v)
+        {
             return None;
         }
         Some(self.volts_to_mps2(0, s.volts[0]))
@@ -462,18 +502,49 @@ mod tests {
 
     #[test]
     fn encoder_roundtrip_and_unwrap() {
-        for cal in [EncoderCalibration::vlx60(1200, 1), EncoderCalibration::vlx60(250_000, -1), EncoderCalibration::vlx60(131_072, 1)] {
+        for cal in [
+            EncoderCalibration::vlx60(1200, 1),
+            EncoderCalibration::vlx60(250_000, -1),
+            EncoderCalibration::vlx60(131_072, 1),
+        ] {
             let mut u = EncoderUnwrap::default();
             // Sweep three turns forward and back in 1 mrad steps... coarsely: 0.01 rad steps.
             let mut angle: f64 = -0.5;
             for k in 0..4000 {
                 angle += if k < 2000 { 0.01 } else { -0.01 };
                 let c = cal.count_for_angle(angle);
-                let got = u.angle_rad(&cal, Some(EncoderSample { count: c, error: false })).unwrap();
-                assert!((got - angle).abs() <= cal.quantum_rad(), "{angle} -> {c} -> {got}");
+                let got = u
+                    .angle_rad(
+                        &cal,
+                        Some(EncoderSample {
+                            count: c,
+                            error: false,
+                        }),
+                    )
+                    .unwrap();
+                assert!(
+                    (got - angle).abs() <= cal.quantum_rad(),
+                    "{angle} -> {c} -> {got}"
+                );
             }
-            assert!(u.angle_rad(&cal, Some(EncoderSample { count: 1 << 18, error: false })).is_none());
-            assert!(u.angle_rad(&cal, Some(EncoderSample { count: 0, error: true })).is_none());
+            assert!(u
+                .angle_rad(
+                    &cal,
+                    Some(EncoderSample {
+                        count: 1 << 18,
+                        error: false
+                    })
+                )
+                .is_none());
+            assert!(u
+                .angle_rad(
+                    &cal,
+                    Some(EncoderSample {
+                        count: 0,
+                        error: true
+                    })
+                )
+                .is_none());
             assert!(u.angle_rad(&cal, None).is_none());
         }
     }
@@ -481,12 +552,16 @@ mod tests {
     #[test]
     fn torque_follows_hooke() {
         assert!((elastic_torque_nm(800.0, 1.0, 0.0, 0.011, 0.010) - 0.8).abs() < 1e-12);
-        assert!((elastic_torque_nm(600.0, 2.0, 0.5, 0.022, 0.010) - (600.0 * 0.001 - 0.5)).abs() < 1e-12);
+        assert!(
+            (elastic_torque_nm(600.0, 2.0, 0.5, 0.022, 0.010) - (600.0 * 0.001 - 0.5)).abs()
+                < 1e-12
+        );
     }
 
     #[test]
     fn velocity_primes_filters_and_rejects_glitches() {
-        let p = VelocityParams::new(VelocityFilter::FirstOrder { cutoff_hz: 100.0 }, 1e-3, 50.0).unwrap();
+        let p = VelocityParams::new(VelocityFilter::FirstOrder { cutoff_hz: 100.0 }, 1e-3, 50.0)
+            .unwrap();
         let mut s = VelocityState::default();
         assert_eq!(s.step(&p, Some(0.0)), None);
         let v = s.step(&p, Some(0.001)).unwrap();
@@ -496,18 +571,44 @@ mod tests {
             assert!((v - 1.0).abs() < 1e-9);
         }
         assert_eq!(s.step(&p, Some(10.0)), None); // 10 rad in 1 ms
-        assert!(VelocityParams::new(VelocityFilter::FirstOrder { cutoff_hz: 600.0 }, 1e-3, 50.0).is_err());
+        assert!(
+            VelocityParams::new(VelocityFilter::FirstOrder { cutoff_hz: 600.0 }, 1e-3, 50.0)
+                .is_err()
+        );
     }
 
     #[test]
     fn accel_conversion_and_triangular_solve() {
-        let cal = AccelCalibration { sensitivity_mv_per_g: [5.12, 4.98, 5.05], conditioner_gain: 100.0, mounting_radius_m: 0.25, full_scale_v: 10.0 };
+        let cal = AccelCalibration {
+            sensitivity_mv_per_g: [5.12, 4.98, 5.05],
+            conditioner_gain: 100.0,
+            mounting_radius_m: 0.25,
+            full_scale_v: 10.0,
+        };
         // 1 g on X at 5.12 mV/g × 100 = 0.512 V.
         assert!((cal.volts_to_mps2(0, 0.512) - STANDARD_GRAVITY).abs() < 1e-12);
         assert!((cal.volts_to_mps2(1, cal.mps2_to_volts(1, 3.3)) - 3.3).abs() < 1e-12);
-        assert!(cal.tangential_mps2(Some(AccelSample { volts: [f64::NAN, 0.0, 0.0], overload: false, fault: false })).is_none());
-        assert!(cal.tangential_mps2(Some(AccelSample { volts: [11.0, 0.0, 0.0], overload: false, fault: false })).is_none());
-        assert!(cal.tangential_mps2(Some(AccelSample { volts: [1.0, 0.0, 0.0], overload: true, fault: false })).is_none());
+        assert!(cal
+            .tangential_mps2(Some(AccelSample {
+                volts: [f64::NAN, 0.0, 0.0],
+                overload: false,
+                fault: false
+            }))
+            .is_none());
+        assert!(cal
+            .tangential_mps2(Some(AccelSample {
+                volts: [11.0, 0.0, 0.0],
+                overload: false,
+                fault: false
+            }))
+            .is_none());
+        assert!(cal
+            .tangential_mps2(Some(AccelSample {
+                volts: [1.0, 0.0, 0.0],
+                overload: true,
+                fault: false
+            }))
+            .is_none());
         // Triangular solve against the point kinematics p̈·u⊥ computed independently by finite
         // differences of the sensor positions, on a chain of MAX_JOINTS links.
         let l = [0.4, 0.38, 0.2];
@@ -532,12 +633,19 @@ mod tests {
             let (p1, _) = pos(h, i);
             let (p0, th) = pos(0.0, i);
             let (pm, _) = pos(-h, i);
-            let acc = [(p1[0] - 2.0 * p0[0] + pm[0]) / (h * h), (p1[1] - 2.0 * p0[1] + pm[1]) / (h * h)];
+            let acc = [
+                (p1[0] - 2.0 * p0[0] + pm[0]) / (h * h),
+                (p1[1] - 2.0 * p0[1] + pm[1]) / (h * h),
+            ];
             *a = Some(-th.sin() * acc[0] + th.cos() * acc[1]);
         }
         let got = joint_accels_from_tangential(MAX_JOINTS, &l, &r, &q0, &dq, &a_t);
         for i in 0..MAX_JOINTS {
-            assert!((got[i].unwrap() - ddq[i]).abs() < 1e-4, "joint {i}: {:?}", got[i]);
+            assert!(
+                (got[i].unwrap() - ddq[i]).abs() < 1e-4,
+                "joint {i}: {:?}",
+                got[i]
+            );
         }
         let mut missing = a_t;
         missing[1] = None;

@@ -21,7 +21,9 @@
 
 use crate::pyfmt::{self, DecimalScale, PyFloatBuf};
 use core::fmt::{self, Write};
-use hodo_can::dbc::{Catalogue, Database, DecodeError, FrameReader, Message, Signal, SignalId, ValueKind};
+use hodo_can::dbc::{
+    Catalogue, Database, DecodeError, FrameReader, Message, Signal, SignalId, ValueKind,
+};
 use hodo_can::frame::{Frame, FrameKind};
 
 /// A decoded signal value as cantools' `Message.decode` returns it; Python's `str()` of it is
@@ -54,7 +56,9 @@ impl PyValue<'_> {
             PyValue::Choice(name) => w.write_str(name),
             PyValue::Int(v) => pyfmt::write_py_int(w, v),
             PyValue::Float(x) => pyfmt::write_py_float(w, x),
-            PyValue::Scaled { value, raw, scale } => w.write_str(PyFloatBuf::new().format_scaled(value, raw, scale)),
+            PyValue::Scaled { value, raw, scale } => {
+                w.write_str(PyFloatBuf::new().format_scaled(value, raw, scale))
+            }
         }
     }
 }
@@ -77,10 +81,22 @@ impl SignalFormat {
     /// The format of signal `s`.
     pub fn new(s: &Signal) -> Self {
         let integer = s.kind == ValueKind::Integer;
-        let py_int = integer && s.factor.fract() == 0.0 && s.offset.fract() == 0.0 && s.factor.abs() < 9e18 && s.offset.abs() < 9e18;
+        let py_int = integer
+            && s.factor.fract() == 0.0
+            && s.offset.fract() == 0.0
+            && s.factor.abs() < 9e18
+            && s.offset.abs() < 9e18;
         // Raw values of the field fit `i64` (signed, or at most 63 bits unsigned).
-        let decimal = if integer && !py_int && (s.signed || s.size <= 63) { DecimalScale::new(s.factor, s.offset) } else { None };
-        Self { py_int, identity: s.factor == 1.0 && s.offset == 0.0, decimal }
+        let decimal = if integer && !py_int && (s.signed || s.size <= 63) {
+            DecimalScale::new(s.factor, s.offset)
+        } else {
+            None
+        };
+        Self {
+            py_int,
+            identity: s.factor == 1.0 && s.offset == 0.0,
+            decimal,
+        }
     }
 
     /// What cantools' `decode` returns for signal `s` (the signal this format was made for)
@@ -94,7 +110,11 @@ impl SignalFormat {
             let key = match s.kind {
                 ValueKind::Integer => Some(s.raw_from_bits(bits)),
                 kind => {
-                    let x = if kind == ValueKind::Float32 { f64::from(f32::from_bits(bits as u32)) } else { f64::from_bits(bits) };
+                    let x = if kind == ValueKind::Float32 {
+                        f64::from(f32::from_bits(bits as u32))
+                    } else {
+                        f64::from_bits(bits)
+                    };
                     (x.is_finite() && x.abs() < 9.2e18).then(|| x.trunc() as i64)
                 }
             };
@@ -105,10 +125,23 @@ impl SignalFormat {
         if self.py_int {
             let raw = s.raw_from_bits(bits);
             // Unsigned fields: the bits as stored (a 64-bit field may not fit `i64`).
-            let r = if s.signed { i128::from(raw) } else { i128::from(raw as u64) };
-            PyValue::Int(if self.identity { r } else { r.saturating_mul(s.factor as i128).saturating_add(s.offset as i128) })
+            let r = if s.signed {
+                i128::from(raw)
+            } else {
+                i128::from(raw as u64)
+            };
+            PyValue::Int(if self.identity {
+                r
+            } else {
+                r.saturating_mul(s.factor as i128)
+                    .saturating_add(s.offset as i128)
+            })
         } else if let Some(scale) = &self.decimal {
-            PyValue::Scaled { value: s.physical_from_bits(bits), raw: s.raw_from_bits(bits), scale }
+            PyValue::Scaled {
+                value: s.physical_from_bits(bits),
+                raw: s.raw_from_bits(bits),
+                scale,
+            }
         } else {
             PyValue::Float(s.physical_from_bits(bits))
         }
@@ -137,7 +170,10 @@ pub struct MessageFormat<'a> {
 impl<'a> MessageFormat<'a> {
     /// The formats of `m`'s signals.
     pub fn new(m: &'a Message) -> Self {
-        Self { message: m, signals: m.signals.iter().map(SignalFormat::new).collect() }
+        Self {
+            message: m,
+            signals: m.signals.iter().map(SignalFormat::new).collect(),
+        }
     }
 
     /// The message.
@@ -174,7 +210,11 @@ impl<'a> MessageFormat<'a> {
             return Ok(());
         }
         let m = self.message;
-        let data_len = if frame.kind() == FrameKind::Remote { 0 } else { frame.len() };
+        let data_len = if frame.kind() == FrameKind::Remote {
+            0
+        } else {
+            frame.len()
+        };
         if data_len != m.len {
             return write!(w, " Wrong data size: {data_len} instead of {} bytes", m.len);
         }
@@ -203,14 +243,23 @@ impl<'a> MessageFormat<'a> {
     /// signals left out, numbers as Python's `str()`, value-table names instead of numbers
     /// (and without unit) unless `raw`. A frame longer than the message is decoded from its
     /// declared bytes.
-    pub fn fmt_decoded(&self, frame: &Frame, raw: bool, w: &mut impl Write) -> Result<(), FormatError> {
+    pub fn fmt_decoded(
+        &self,
+        frame: &Frame,
+        raw: bool,
+        w: &mut impl Write,
+    ) -> Result<(), FormatError> {
         let m = self.message;
         let r = m.reader(frame)?;
         w.write_str(&m.name)?;
         w.write_char('(')?;
         let mut first = true;
         for &sig in m.display_order() {
-            let (Some(s), Some(f), Some(bits)) = (m.signal_by_id(sig), self.signal(sig), r.bits(sig)) else { continue };
+            let (Some(s), Some(f), Some(bits)) =
+                (m.signal_by_id(sig), self.signal(sig), r.bits(sig))
+            else {
+                continue;
+            };
             if !first {
                 w.write_str(", ")?;
             }
@@ -250,7 +299,12 @@ impl<'a> Renderer<'a> {
     }
 
     fn of(dbs: &'a [Database]) -> Self {
-        Self { databases: dbs.iter().map(|d| (d, d.messages.iter().map(MessageFormat::new).collect())).collect() }
+        Self {
+            databases: dbs
+                .iter()
+                .map(|d| (d, d.messages.iter().map(MessageFormat::new).collect()))
+                .collect(),
+        }
     }
 
     /// Message `msg` of database `db` (indices into [`Catalogue::databases`] and
@@ -277,7 +331,10 @@ impl<'a> Renderer<'a> {
         if frame.kind() == FrameKind::Error || frame.raw_dlc().is_some() {
             return Ok(());
         }
-        let found = self.databases.iter().find_map(|(d, msgs)| d.message_index_by_id(frame.id()).and_then(|i| msgs.get(i)));
+        let found = self
+            .databases
+            .iter()
+            .find_map(|(d, msgs)| d.message_index_by_id(frame.id()).and_then(|i| msgs.get(i)));
         let Some(mf) = found else {
             let id = frame.id().raw();
             return write!(w, " Unknown frame id {id} (0x{id:x})");

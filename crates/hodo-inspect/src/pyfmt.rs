@@ -57,7 +57,10 @@ impl PyFloatBuf {
     /// A fresh buffer.
     #[inline]
     pub fn new() -> Self {
-        Self { digits: zmij::Buffer::new(), text: StackVec::new() }
+        Self {
+            digits: zmij::Buffer::new(),
+            text: StackVec::new(),
+        }
     }
 
     /// `repr(x)` as Python prints it (see the module docs).
@@ -96,7 +99,11 @@ impl PyFloatBuf {
         let n = raw.checked_mul(d.c)?.checked_add(d.o)?;
         let mut u = n.unsigned_abs();
         let mut frac = usize::from(d.k);
-        if u == 0 || u >= POW10_I64[15] as u64 || (n as f64) / POW10_F64[frac] != x || x.abs() < 1e-4 {
+        if u == 0
+            || u >= POW10_I64[15] as u64
+            || (n as f64) / POW10_F64[frac] != x
+            || x.abs() < 1e-4
+        {
             return None;
         }
         // Trailing zeros of the fraction go (u != 0: the loop ends).
@@ -163,7 +170,8 @@ impl PyFloatBuf {
         if x == 0.0 {
             return if x.is_sign_negative() { "-0.0" } else { "0.0" };
         }
-        let Some((digits, exp)) = split_decimal(self.digits.format_finite(x.abs()).as_bytes()) else {
+        let Some((digits, exp)) = split_decimal(self.digits.format_finite(x.abs()).as_bytes())
+        else {
             return "nan"; // not reached: zmij prints digits, a point and an exponent only
         };
         let d = digits.as_slice();
@@ -193,7 +201,9 @@ impl PyFloatBuf {
 }
 
 /// `10^k` for `k` = 0..=15, exact in `f64` and `i64`.
-const POW10_F64: [f64; 16] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15];
+const POW10_F64: [f64; 16] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+];
 const POW10_I64: [i64; 16] = {
     let mut t = [1i64; 16];
     let mut i = 1;
@@ -266,7 +276,13 @@ type Digits = StackVec<u8, 24>;
 /// the first digit).
 fn split_decimal(s: &[u8]) -> Option<(Digits, i32)> {
     let (mant, sci_exp) = match s.iter().position(|&c| c == b'e' || c == b'E') {
-        Some(p) => (&s[..p], core::str::from_utf8(&s[p + 1..]).ok()?.parse::<i32>().ok()?),
+        Some(p) => (
+            &s[..p],
+            core::str::from_utf8(&s[p + 1..])
+                .ok()?
+                .parse::<i32>()
+                .ok()?,
+        ),
         None => (s, 0),
     };
     let dot = mant.iter().position(|&c| c == b'.').unwrap_or(mant.len());
@@ -284,7 +300,11 @@ fn split_decimal(s: &[u8]) -> Option<(Digits, i32)> {
         }
         if d.is_empty() {
             // Position of this digit relative to the point.
-            exp = Some(if i < dot { (dot - i - 1) as i32 } else { -((i - dot) as i32) });
+            exp = Some(if i < dot {
+                (dot - i - 1) as i32
+            } else {
+                -((i - dot) as i32)
+            });
         }
         d.push(c).ok()?;
     }
@@ -451,7 +471,10 @@ mod tests {
     /// scripts/gen_dump_fixtures.py): widened f32, random f64 bit patterns, edge cases.
     #[test]
     fn floats_print_as_python_repr() {
-        let n = check_fixture(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/logs/py_float_repr.txt"));
+        let n = check_fixture(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/data/logs/py_float_repr.txt"
+        ));
         assert!(n > 9000, "fixture read ({n} values)");
     }
 
@@ -461,7 +484,10 @@ mod tests {
     /// `3.52060699462890625` (Python `3.5206069946289062`, tie-up `…063`).
     #[test]
     fn exact_ties_round_half_to_even_like_python() {
-        let n = check_fixture(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/py_float_ties.txt"));
+        let n = check_fixture(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/data/py_float_ties.txt"
+        ));
         assert!(n >= 30, "fixture read ({n} values)");
         assert_eq!(py(3.52060699462890625), "3.5206069946289062");
         assert_eq!(py(-2.0265579223632812e-06), "-2.0265579223632812e-06");
@@ -473,8 +499,32 @@ mod tests {
     /// this test would only check the fallback).
     #[test]
     fn scaled_fast_path_equals_the_shortest_digits() {
-        let scales = [0.1, 0.01, 0.001, 0.0002, 1e-5, 0.05, 0.0625, 0.5, 0.25, 0.125, 0.3, 0.7, 1.5, 2.0, 0.02, 1e-4, -0.1, -0.001, -0.0002, 0.00390625, 3.0517578125e-5];
-        let offsets = [0.0, -40.0, 0.5, 100.0, -0.25, 273.15, -1000.5, 0.001, -3.2768];
+        let scales = [
+            0.1,
+            0.01,
+            0.001,
+            0.0002,
+            1e-5,
+            0.05,
+            0.0625,
+            0.5,
+            0.25,
+            0.125,
+            0.3,
+            0.7,
+            1.5,
+            2.0,
+            0.02,
+            1e-4,
+            -0.1,
+            -0.001,
+            -0.0002,
+            0.00390625,
+            3.0517578125e-5,
+        ];
+        let offsets = [
+            0.0, -40.0, 0.5, 100.0, -0.25, 273.15, -1000.5, 0.001, -3.2768,
+        ];
         let mut x = 0x2545_F491_4F6C_DD1Du64;
         let mut sampled = || {
             x ^= x << 13;
@@ -487,10 +537,15 @@ mod tests {
             for &offset in &offsets {
                 // 2^-15 needs 15 places: with a non-zero integral offset `o` would pass 2^53.
                 let Some(d) = DecimalScale::new(scale, offset) else {
-                    assert!(scale == 3.0517578125e-5 && offset != 0.0, "no decimal scale for {scale} / {offset}");
+                    assert!(
+                        scale == 3.0517578125e-5 && offset != 0.0,
+                        "no decimal scale for {scale} / {offset}"
+                    );
                     continue;
                 };
-                let raws = (-20_000i64..=20_000).chain((0..20_000).map(|_| sampled())).chain([i64::MAX, i64::MIN, 1 << 50, -(1 << 52)]);
+                let raws = (-20_000i64..=20_000)
+                    .chain((0..20_000).map(|_| sampled()))
+                    .chain([i64::MAX, i64::MIN, 1 << 50, -(1 << 52)]);
                 for raw in raws {
                     // The codec's arithmetic (Signal::physical).
                     let v = raw as f64 * scale + offset;
@@ -510,17 +565,34 @@ mod tests {
         }
         assert!(fast * 2 > total, "fast path taken for {fast} of {total}");
         // What the DBC decimals are.
-        assert_eq!(DecimalScale::new(0.0002, 0.0), Some(DecimalScale { c: 2, o: 0, k: 4 }));
-        assert_eq!(DecimalScale::new(0.05, -40.0), Some(DecimalScale { c: 5, o: -4000, k: 2 }));
+        assert_eq!(
+            DecimalScale::new(0.0002, 0.0),
+            Some(DecimalScale { c: 2, o: 0, k: 4 })
+        );
+        assert_eq!(
+            DecimalScale::new(0.05, -40.0),
+            Some(DecimalScale {
+                c: 5,
+                o: -4000,
+                k: 2
+            })
+        );
         assert_eq!(DecimalScale::new(0.0, 1.0), None);
-        assert_eq!(DecimalScale::new(f64::from(0.1f32), 0.0), None, "0.10000000149011612 needs 17 digits");
+        assert_eq!(
+            DecimalScale::new(f64::from(0.1f32), 0.0),
+            None,
+            "0.10000000149011612 needs 17 digits"
+        );
         // Layouts: integral, leading zeros, negative, zero (fallback keeps the sign).
         let d = DecimalScale::new(0.0002, 0.0).unwrap_or_else(|| unreachable!());
         let mut b = PyFloatBuf::new();
         assert_eq!(b.format_scaled(1.0, 5000, &d), "1.0");
         assert_eq!(b.format_scaled(0.0002, 1, &d), "0.0002");
         assert_eq!(b.format_scaled(-6.5536, -32768, &d), "-6.5536");
-        assert_eq!(b.format_scaled(3.5020000000000002, 17510, &d), "3.5020000000000002");
+        assert_eq!(
+            b.format_scaled(3.5020000000000002, 17510, &d),
+            "3.5020000000000002"
+        );
         assert_eq!(b.format_scaled(-0.0, 0, &d), "-0.0");
         assert_eq!(b.format_scaled(0.0, 0, &d), "0.0");
     }
@@ -534,7 +606,13 @@ mod tests {
             assert_eq!(b.format(v), v.to_string());
         }
         assert_eq!(b.format(i128::from(i64::MIN)), "-9223372036854775808");
-        assert_eq!(b.format(i128::from(u64::MAX) * 10 + 5), "184467440737095516155");
-        assert_eq!(b.format(i128::MIN), "-170141183460469231731687303715884105728");
+        assert_eq!(
+            b.format(i128::from(u64::MAX) * 10 + 5),
+            "184467440737095516155"
+        );
+        assert_eq!(
+            b.format(i128::MIN),
+            "-170141183460469231731687303715884105728"
+        );
     }
 }

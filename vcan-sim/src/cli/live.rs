@@ -32,13 +32,18 @@ pub const VCAN_HINT: &str = "create a virtual CAN FD bus with: ip link add dev v
 
 /// The simulator's sockets: `SO_SNDBUF` raised so that a burst of a sample's frames never meets
 /// `ENOBUFS`; default receive buffer; no error frames (only assist commands are read).
-const SETUP: SocketSetup = SocketSetup { rcvbuf_bytes: None, sndbuf_bytes: Some(1 << 20), error_frames: false };
+const SETUP: SocketSetup = SocketSetup {
+    rcvbuf_bytes: None,
+    sndbuf_bytes: Some(1 << 20),
+    error_frames: false,
+};
 
 /// Open a CAN FD socket (non-blocking, kernel receive timestamps for the assist commands'
 /// arrival times), with a clear error when the interface does not exist.
 pub fn open(name: &str) -> Result<CanFdSocket, Failure> {
     socketcan::open(name, &SETUP).map_err(|e| {
-        let missing = e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(Errno::ENODEV as i32);
+        let missing =
+            e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(Errno::ENODEV as i32);
         let msg = if missing {
             format!("interface `{name}` does not exist ({e}); {VCAN_HINT}")
         } else {
@@ -50,12 +55,19 @@ pub fn open(name: &str) -> Result<CanFdSocket, Failure> {
 
 fn monotonic_ns() -> u64 {
     // CLOCK_MONOTONIC cannot fail on Linux.
-    clock_gettime(ClockId::CLOCK_MONOTONIC).map_or(0, |t| t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64)
+    clock_gettime(ClockId::CLOCK_MONOTONIC).map_or(0, |t| {
+        t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
+    })
 }
 
 fn sleep_until_ns(deadline: u64) {
     let ts = nix::sys::time::TimeSpec::from_duration(std::time::Duration::from_nanos(deadline));
-    while clock_nanosleep(ClockId::CLOCK_MONOTONIC, ClockNanosleepFlags::TIMER_ABSTIME, &ts) == Err(Errno::EINTR) {
+    while clock_nanosleep(
+        ClockId::CLOCK_MONOTONIC,
+        ClockNanosleepFlags::TIMER_ABSTIME,
+        &ts,
+    ) == Err(Errno::EINTR)
+    {
         if STOP.load(Ordering::Relaxed) {
             break;
         }
@@ -82,7 +94,12 @@ impl Pacer {
     /// First deadline 1 ms from now; `speed` × real time (period `1 ms / speed`).
     pub fn new(speed: f64) -> Self {
         let period_ns = (1e6 / speed).round().max(1.0) as u64;
-        Self { start_ns: monotonic_ns() + 1_000_000, period_ns, late: 0, worst_late_ns: 0 }
+        Self {
+            start_ns: monotonic_ns() + 1_000_000,
+            period_ns,
+            late: 0,
+            worst_late_ns: 0,
+        }
     }
     /// Period (ns).
     pub fn period_ns(&self) -> u64 {
@@ -106,7 +123,8 @@ impl Pacer {
     /// The first deadline on the realtime clock (the clock of the kernel's receive
     /// timestamps), ns since the UNIX epoch.
     pub fn start_realtime_ns(&self) -> i128 {
-        i128::from(system_now().as_nanos()) - (i128::from(monotonic_ns()) - i128::from(self.start_ns))
+        i128::from(system_now().as_nanos())
+            - (i128::from(monotonic_ns()) - i128::from(self.start_ns))
     }
 }
 
@@ -114,7 +132,14 @@ impl Pacer {
 /// timestamp) reached the bus: sample `k`'s deadline is `start_rt + k·period` and its sample time
 /// `t_0 + k·1 ms`, so wall time maps to simulated time by `speed`. Clamped to
 /// `[lo_ns, hi_ns]`, the interval about to be integrated.
-pub fn sim_time_of(rx_ns: i128, start_rt_ns: i128, t0_ns: u64, speed: f64, lo_ns: u64, hi_ns: u64) -> u64 {
+pub fn sim_time_of(
+    rx_ns: i128,
+    start_rt_ns: i128,
+    t0_ns: u64,
+    speed: f64,
+    lo_ns: u64,
+    hi_ns: u64,
+) -> u64 {
     // The offset in f64 (exact to well below 1 ns for any run length), the epoch in integers.
     let offset = ((rx_ns - start_rt_ns) as f64 * speed).round() as i128;
     (i128::from(t0_ns) + offset).clamp(i128::from(lo_ns), i128::from(hi_ns)) as u64
@@ -134,16 +159,26 @@ pub fn run(
     let opts = *sim.options();
     let mut buses: Vec<Bus> = Vec::new();
     if let Some(sensor_name) = sensor_name {
-        buses.push(Bus { name: opts.sensor_iface, sock: open(sensor_name)? });
-        for name in [Some(opts.gateway_iface), opts.truth_iface].into_iter().flatten() {
+        buses.push(Bus {
+            name: opts.sensor_iface,
+            sock: open(sensor_name)?,
+        });
+        for name in [Some(opts.gateway_iface), opts.truth_iface]
+            .into_iter()
+            .flatten()
+        {
             if !buses.iter().any(|b| b.name == name) {
-                buses.push(Bus { name, sock: open(name.as_str())? });
+                buses.push(Bus {
+                    name,
+                    sock: open(name.as_str())?,
+                });
             }
         }
     }
     let gateway = buses.iter().position(|b| b.name == opts.gateway_iface);
     if let Some(t) = truth.as_deref_mut() {
-        writeln!(t, "{}", TruthSample::csv_header(sim.joints())).map_err(|e| Failure::new(EXIT_IO, e))?;
+        writeln!(t, "{}", TruthSample::csv_header(sim.joints()))
+            .map_err(|e| Failure::new(EXIT_IO, e))?;
     }
     let mut pacer = Pacer::new(args.speed);
     let (start_rt, t0) = (pacer.start_realtime_ns(), opts.start_time.as_nanos());
@@ -164,8 +199,23 @@ pub fn run(
             while let Ok(r) = socketcan::read(&buses[g].sock) {
                 // Data frames only: a remote or error frame carries no command.
                 if let Some(frame) = r.frame.filter(|fr| fr.kind() == FrameKind::Data) {
-                    let t = if r.kernel_time { sim_time_of(i128::from(r.time.as_nanos()), start_rt, t0, args.speed, lo, hi) } else { hi };
-                    sim.handle_frame(&TimedFrame { time: Timestamp::from_nanos(t), iface: opts.gateway_iface, frame });
+                    let t = if r.kernel_time {
+                        sim_time_of(
+                            i128::from(r.time.as_nanos()),
+                            start_rt,
+                            t0,
+                            args.speed,
+                            lo,
+                            hi,
+                        )
+                    } else {
+                        hi
+                    };
+                    sim.handle_frame(&TimedFrame {
+                        time: Timestamp::from_nanos(t),
+                        iface: opts.gateway_iface,
+                        frame,
+                    });
                 }
             }
         }
@@ -182,23 +232,36 @@ pub fn run(
                         ));
                     }
                     Err(e) if e.raw_os_error() == Some(Errno::ENETDOWN as i32) => {
-                        return Err(Failure::new(EXIT_IO, anyhow::anyhow!("`{}` is down ({e}): ip link set {} up", f.iface, f.iface)));
+                        return Err(Failure::new(
+                            EXIT_IO,
+                            anyhow::anyhow!(
+                                "`{}` is down ({e}): ip link set {} up",
+                                f.iface,
+                                f.iface
+                            ),
+                        ));
                     }
                     Ok(false) | Err(_) => tx_errors += 1,
                 }
             }
             if let Some(l) = log.as_deref_mut() {
-                hodo_can::candump::write_line(&mut &mut *l, f).map_err(|e| Failure::new(EXIT_IO, e))?;
+                hodo_can::candump::write_line(&mut &mut *l, f)
+                    .map_err(|e| Failure::new(EXIT_IO, e))?;
             }
         }
         if let Some(t) = truth.as_deref_mut() {
-            row.write_csv_row(&mut &mut *t).map_err(|e| Failure::new(EXIT_IO, e))?;
+            row.write_csv_row(&mut &mut *t)
+                .map_err(|e| Failure::new(EXIT_IO, e))?;
         }
         done += 1;
     }
     // The last cycle's work ends after its deadline: count the rate over the deadlines kept.
     let elapsed_s = pacer.elapsed_s();
-    let rate = if elapsed_s > 0.0 { done.saturating_sub(1) as f64 / elapsed_s } else { 0.0 };
+    let rate = if elapsed_s > 0.0 {
+        done.saturating_sub(1) as f64 / elapsed_s
+    } else {
+        0.0
+    };
     Ok(format!(
         "{done} samples {} in {elapsed_s:.3} s: achieved {rate:.1} Hz (target {:.1} Hz, speed {}), late cycles {} (worst {:.0} µs late), {sent} frames sent, {tx_errors} send errors",
         sensor_name.map_or_else(|| "paced (no interface)".to_string(), |n| format!("on {n}")),
@@ -219,11 +282,20 @@ mod tests {
         // At 0.1 × real time a sample lasts 10 ms of wall time: 25 ms after the first deadline
         // is 2.5 ms of simulated time.
         let (lo, hi) = (t0 + 2_000_000, t0 + 3_000_000);
-        assert_eq!(sim_time_of(start_rt + 25_000_000, start_rt, t0, 0.1, lo, hi), t0 + 2_500_000);
+        assert_eq!(
+            sim_time_of(start_rt + 25_000_000, start_rt, t0, 0.1, lo, hi),
+            t0 + 2_500_000
+        );
         // At real time, 2.2 ms after the first deadline.
-        assert_eq!(sim_time_of(start_rt + 2_200_000, start_rt, t0, 1.0, lo, hi), t0 + 2_200_000);
+        assert_eq!(
+            sim_time_of(start_rt + 2_200_000, start_rt, t0, 1.0, lo, hi),
+            t0 + 2_200_000
+        );
         // Before the interval (read late) or after it: clamped.
         assert_eq!(sim_time_of(start_rt, start_rt, t0, 1.0, lo, hi), lo);
-        assert_eq!(sim_time_of(start_rt + 9_000_000, start_rt, t0, 1.0, lo, hi), hi);
+        assert_eq!(
+            sim_time_of(start_rt + 9_000_000, start_rt, t0, 1.0, lo, hi),
+            hi
+        );
     }
 }

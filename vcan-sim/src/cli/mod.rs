@@ -12,10 +12,10 @@
 
 pub mod live;
 
+use crate::{Scenario, SimError, SimOptions, Simulator, TruthSample};
 use anyhow::Context as _;
 use clap::Parser;
 use hodo_can::frame::{IfaceName, TimedFrame, Timestamp};
-use crate::{Scenario, SimError, SimOptions, Simulator, TruthSample};
 use std::io::{self, BufWriter, Write};
 use std::path::PathBuf;
 
@@ -109,7 +109,10 @@ pub struct Failure {
 
 impl Failure {
     pub(crate) fn new(code: u8, error: impl Into<anyhow::Error>) -> Self {
-        Self { code, error: error.into() }
+        Self {
+            code,
+            error: error.into(),
+        }
     }
 }
 
@@ -120,7 +123,11 @@ fn scenario_failure(e: SimError) -> Failure {
 /// Parse `SECONDS[.FRACTION]` (up to 9 decimals) into a timestamp, exactly.
 pub fn parse_start_time(s: &str) -> Option<Timestamp> {
     let (int, frac) = s.split_once('.').unwrap_or((s, ""));
-    if int.is_empty() || !int.bytes().all(|b| b.is_ascii_digit()) || frac.len() > 9 || !frac.bytes().all(|b| b.is_ascii_digit()) {
+    if int.is_empty()
+        || !int.bytes().all(|b| b.is_ascii_digit())
+        || frac.len() > 9
+        || !frac.bytes().all(|b| b.is_ascii_digit())
+    {
         return None;
     }
     let secs: u64 = int.parse().ok()?;
@@ -128,11 +135,20 @@ pub fn parse_start_time(s: &str) -> Option<Timestamp> {
     for (i, b) in frac.bytes().enumerate() {
         frac_ns += u64::from(b - b'0') * 10u64.pow(8 - i as u32);
     }
-    secs.checked_mul(1_000_000_000)?.checked_add(frac_ns).map(Timestamp::from_nanos)
+    secs.checked_mul(1_000_000_000)?
+        .checked_add(frac_ns)
+        .map(Timestamp::from_nanos)
 }
 
 fn iface(name: &str) -> Result<IfaceName, Failure> {
-    IfaceName::new(name).ok_or_else(|| Failure::new(EXIT_USAGE, anyhow::anyhow!("`{name}` is not a valid interface name (1..=15 bytes, no spaces or `/`)")))
+    IfaceName::new(name).ok_or_else(|| {
+        Failure::new(
+            EXIT_USAGE,
+            anyhow::anyhow!(
+                "`{name}` is not a valid interface name (1..=15 bytes, no spaces or `/`)"
+            ),
+        )
+    })
 }
 
 /// The scenario the arguments select (with `--faults` applied).
@@ -155,7 +171,13 @@ pub fn load_scenario(args: &Args) -> Result<Scenario, Failure> {
 /// Build the simulator options from the arguments.
 pub fn sim_options(args: &Args) -> Result<SimOptions, Failure> {
     let start_time = parse_start_time(&args.start_time).ok_or_else(|| {
-        Failure::new(EXIT_USAGE, anyhow::anyhow!("--start-time `{}`: expected seconds like 1700000000.000000", args.start_time))
+        Failure::new(
+            EXIT_USAGE,
+            anyhow::anyhow!(
+                "--start-time `{}`: expected seconds like 1700000000.000000",
+                args.start_time
+            ),
+        )
     })?;
     let sensor_iface = iface(args.iface.as_deref().unwrap_or("can0"))?;
     let gateway_iface = match (&args.gateway_iface, &args.iface) {
@@ -164,7 +186,14 @@ pub fn sim_options(args: &Args) -> Result<SimOptions, Failure> {
         (None, None) => iface("can1")?,
     };
     let truth_iface = args.truth_iface.as_deref().map(iface).transpose()?;
-    Ok(SimOptions { start_time, sensor_iface, gateway_iface, truth_iface, assist: args.assist, operator_enable: args.operator_enable })
+    Ok(SimOptions {
+        start_time,
+        sensor_iface,
+        gateway_iface,
+        truth_iface,
+        assist: args.assist,
+        operator_enable: args.operator_enable,
+    })
 }
 
 /// Number of 1 kHz samples in `duration_s`.
@@ -217,7 +246,11 @@ fn create(path: &PathBuf, what: &str) -> Result<Box<dyn Write>, Failure> {
 /// Run the program; returns the exit code or a failure with its code.
 pub fn run(args: &Args) -> Result<u8, Failure> {
     if args.list {
-        let width = Scenario::list().iter().map(|(n, _)| n.len()).max().unwrap_or(0);
+        let width = Scenario::list()
+            .iter()
+            .map(|(n, _)| n.len())
+            .max()
+            .unwrap_or(0);
         for (name, desc) in Scenario::list() {
             println!("{name:width$}  {desc}");
         }
@@ -226,24 +259,42 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
     let scenario = load_scenario(args)?;
     let duration = args.duration.unwrap_or(scenario.duration_s());
     if !(duration.is_finite() && duration > 0.0) {
-        return Err(Failure::new(EXIT_USAGE, anyhow::anyhow!("--duration must be positive, got {duration}")));
+        return Err(Failure::new(
+            EXIT_USAGE,
+            anyhow::anyhow!("--duration must be positive, got {duration}"),
+        ));
     }
     if !(args.speed.is_finite() && args.speed > 0.0) {
-        return Err(Failure::new(EXIT_USAGE, anyhow::anyhow!("--speed must be positive, got {}", args.speed)));
+        return Err(Failure::new(
+            EXIT_USAGE,
+            anyhow::anyhow!("--speed must be positive, got {}", args.speed),
+        ));
     }
     if args.iface.is_none() && args.log.is_none() && args.truth.is_none() {
         return Err(Failure::new(EXIT_USAGE, anyhow::anyhow!("nothing to do: give --iface (live), --log FILE and/or --truth FILE.csv (see --help)")));
     }
     let options = sim_options(args)?;
-    let mut sim = Simulator::with_options(&scenario, args.seed, options).map_err(scenario_failure)?;
+    let mut sim =
+        Simulator::with_options(&scenario, args.seed, options).map_err(scenario_failure)?;
     let samples = samples_for(duration);
     let mut log = args.log.as_ref().map(|p| create(p, "log")).transpose()?;
-    let mut truth = args.truth.as_ref().map(|p| create(p, "truth CSV")).transpose()?;
-    let io_fail = |e: io::Error| Failure::new(EXIT_IO, anyhow::Error::new(e).context("writing output"));
+    let mut truth = args
+        .truth
+        .as_ref()
+        .map(|p| create(p, "truth CSV"))
+        .transpose()?;
+    let io_fail =
+        |e: io::Error| Failure::new(EXIT_IO, anyhow::Error::new(e).context("writing output"));
     match &args.iface {
         None if !args.realtime => {
             let t0 = std::time::Instant::now();
-            let stats = simulate_offline(&mut sim, samples, log.as_deref_mut().map(|w| w as &mut dyn Write), truth.as_deref_mut().map(|w| w as &mut dyn Write)).map_err(io_fail)?;
+            let stats = simulate_offline(
+                &mut sim,
+                samples,
+                log.as_deref_mut().map(|w| w as &mut dyn Write),
+                truth.as_deref_mut().map(|w| w as &mut dyn Write),
+            )
+            .map_err(io_fail)?;
             let el = t0.elapsed().as_secs_f64();
             eprintln!(
                 "vcan-sim: {} `{}` seed {}: {samples} samples ({duration} s) in {el:.3} s ({:.0}× real time), {} frames{}",
@@ -256,11 +307,21 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
             );
         }
         name => {
-            let report = live::run(&mut sim, name.as_deref(), args, samples, log.as_deref_mut().map(|w| w as &mut dyn Write), truth.as_deref_mut().map(|w| w as &mut dyn Write))?;
+            let report = live::run(
+                &mut sim,
+                name.as_deref(),
+                args,
+                samples,
+                log.as_deref_mut().map(|w| w as &mut dyn Write),
+                truth.as_deref_mut().map(|w| w as &mut dyn Write),
+            )?;
             eprintln!("vcan-sim: {report}{}", fault_summary(&sim.stats()));
         }
     }
-    for w in [log.as_deref_mut(), truth.as_deref_mut()].into_iter().flatten() {
+    for w in [log.as_deref_mut(), truth.as_deref_mut()]
+        .into_iter()
+        .flatten()
+    {
         w.flush().map_err(io_fail)?;
     }
     Ok(EXIT_OK)
@@ -270,18 +331,25 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
 /// only when it is not zero).
 fn fault_summary(s: &crate::SimStats) -> String {
     let mut out = String::new();
-    if s.dropped + s.duplicated + s.late + s.stuck + s.corrupted + s.encoder_errors + s.overloads > 0 {
+    if s.dropped + s.duplicated + s.late + s.stuck + s.corrupted + s.encoder_errors + s.overloads
+        > 0
+    {
         out = format!(
             "; faults: {} dropped, {} duplicated, {} late, {} stuck, {} corrupted, {} encoder errors, {} overloads",
             s.dropped, s.duplicated, s.late, s.stuck, s.corrupted, s.encoder_errors, s.overloads
         );
     }
     if s.frames_lost > 0 {
-        out.push_str(&format!("; {} frames lost (frame buffers full)", s.frames_lost));
+        out.push_str(&format!(
+            "; {} frames lost (frame buffers full)",
+            s.frames_lost
+        ));
     }
     if s.assist_early > 0 {
-        out.push_str(&format!("; {} assist commands applied early (command queue full)", s.assist_early));
+        out.push_str(&format!(
+            "; {} assist commands applied early (command queue full)",
+            s.assist_early
+        ));
     }
     out
 }
-

@@ -73,12 +73,25 @@ impl Human {
             while t >= self.next_onset[j] {
                 let t0 = self.next_onset[j];
                 let dur = self.rng.range(self.dur[0], self.dur[1]);
-                let amp = self.amplitude[j] * self.rng.range(0.3, 1.0) * if self.rng.uniform() < 0.5 { -1.0 } else { 1.0 };
+                let amp = self.amplitude[j]
+                    * self.rng.range(0.3, 1.0)
+                    * if self.rng.uniform() < 0.5 { -1.0 } else { 1.0 };
                 let fc_max = (self.fmax - 2.0 / dur).max(0.0);
-                let freq = if self.rng.uniform() < 0.5 { 0.0 } else { self.rng.range(0.0, fc_max) };
+                let freq = if self.rng.uniform() < 0.5 {
+                    0.0
+                } else {
+                    self.rng.range(0.0, fc_max)
+                };
                 let phase = self.rng.range(0.0, TAU);
                 if let Some(slot) = self.pushes[j].iter_mut().find(|p| !p.active) {
-                    *slot = Push { active: true, t0, dur, amp, freq, phase };
+                    *slot = Push {
+                        active: true,
+                        t0,
+                        dur,
+                        amp,
+                        freq,
+                        phase,
+                    };
                 }
                 self.next_onset[j] = t0 + self.mean_interval * -(1.0 - self.rng.uniform()).ln();
             }
@@ -89,7 +102,11 @@ impl Human {
                     continue;
                 }
                 let env = (PI * s / p.dur).sin();
-                let carrier = if p.freq > 0.0 { (TAU * p.freq * s + p.phase).cos() } else { 1.0 };
+                let carrier = if p.freq > 0.0 {
+                    (TAU * p.freq * s + p.phase).cos()
+                } else {
+                    1.0
+                };
                 tau[j] += p.amp * env * env * carrier;
             }
         }
@@ -153,9 +170,16 @@ impl Engine {
         let mut tau_ext = self.human.torque(t);
         let f = self.force(t);
         if f[0] != 0.0 || f[1] != 0.0 {
-            let j = self.plant.dynamics.jacobian(&self.plant.dynamics.trig(&self.state.q));
+            let j = self
+                .plant
+                .dynamics
+                .jacobian(&self.plant.dynamics.trig(&self.state.q));
             tau_ext += j.transpose() * nalgebra::Vector2::new(f[0], f[1]);
         }
-        PlantInputs { motor_torque_nm: JointVector::zeros(), tau_ext_nm: tau_ext, disturbance_radps2: self.disturbance(t) }
+        PlantInputs {
+            motor_torque_nm: JointVector::zeros(),
+            tau_ext_nm: tau_ext,
+            disturbance_radps2: self.disturbance(t),
+        }
     }
 }

@@ -7,13 +7,15 @@
 //! RK4 sub-steps. The accelerometer's high-pass and vibration mode are advanced at every
 //! sub-step with the proper acceleration at the sub-step's start.
 
-use super::plant::{Controller, ControllerParams, Dynamics, Plant, PlantInputs, PlantState, SeaParams};
+use super::plant::{
+    Controller, ControllerParams, Dynamics, Plant, PlantInputs, PlantState, SeaParams,
+};
 use super::scenario::{robot_joints, DriveMode, Robot, ScenarioSpec};
 use super::sensors::{AccelParams, EncoderParams, HighPass, Stream, VibrationMode};
 use super::{SimError, TruthSample};
 use crate::operator::{Operator, OperatorOutput, OperatorParams};
-use hodo_estimation::model::{ChainModel, JointVector, LinkParams, MAX_JOINTS};
 use core::f64::consts::TAU;
+use hodo_estimation::model::{ChainModel, JointVector, LinkParams, MAX_JOINTS};
 use inputs::Human;
 
 mod inputs;
@@ -113,7 +115,8 @@ fn arr3<T: Copy + Default>(v: &[T], n: usize) -> [T; MAX_JOINTS] {
 impl Engine {
     /// Build from a validated spec.
     pub fn new(spec: &ScenarioSpec, seed: u64) -> Result<Self, SimError> {
-        super::scenario::validate(spec).map_err(|(_, what)| SimError::Setup(format!("scenario `{}`: {what}", spec.name)))?;
+        super::scenario::validate(spec)
+            .map_err(|(_, what)| SimError::Setup(format!("scenario `{}`: {what}", spec.name)))?;
         let n = robot_joints(spec.robot);
         let nominal_model = match spec.robot {
             Robot::Rehab3link => ChainModel::rehab_3link(),
@@ -128,13 +131,22 @@ impl Engine {
             .map(|(i, l)| LinkParams {
                 mass_kg: l.mass_kg * p.mass_scale,
                 inertia_kgm2: l.inertia_kgm2 * p.mass_scale,
-                viscous_nms: p.link_viscous_nms.get(i).copied().unwrap_or(l.viscous_nms * p.friction_scale),
-                coulomb_nm: p.link_coulomb_nm.get(i).copied().unwrap_or(l.coulomb_nm * p.friction_scale),
+                viscous_nms: p
+                    .link_viscous_nms
+                    .get(i)
+                    .copied()
+                    .unwrap_or(l.viscous_nms * p.friction_scale),
+                coulomb_nm: p
+                    .link_coulomb_nm
+                    .get(i)
+                    .copied()
+                    .unwrap_or(l.coulomb_nm * p.friction_scale),
                 ..*l
             })
             .collect();
-        let true_model = ChainModel::new(&true_links, nominal_model.gravity(), spec.load.mass_kg(0.0))
-            .map_err(|e| SimError::Setup(format!("true model: {e}")))?;
+        let true_model =
+            ChainModel::new(&true_links, nominal_model.gravity(), spec.load.mass_kg(0.0))
+                .map_err(|e| SimError::Setup(format!("true model: {e}")))?;
         let sea = SeaParams {
             stiffness_nm_per_rad: arr3(&p.stiffness_nm_per_rad, n),
             torque_offset_nm: arr3(&p.torque_offset_nm, n),
@@ -143,7 +155,10 @@ impl Engine {
             motor_coulomb_nm: arr3(&p.motor_coulomb_nm, n),
             gear_ratio: arr3(&p.gear_ratio, n),
         };
-        let plant = Plant { dynamics: Dynamics::new(&true_model), sea };
+        let plant = Plant {
+            dynamics: Dynamics::new(&true_model),
+            sea,
+        };
         let controller = Controller {
             nominal: Dynamics::new(&nominal_model.with_payload_kg(spec.load.nominal_kg)),
             params: ControllerParams {
@@ -159,7 +174,11 @@ impl Engine {
         let q0 = JointVector::from_iterator(arr3(&spec.trajectory.q0_rad, n));
         let state = plant.equilibrium(&q0, &JointVector::zeros());
         let se = &spec.sensors;
-        let mut motor_enc = [EncoderParams { resolution: se.encoder_resolution, zero_offset: 0, direction: 1 }; MAX_JOINTS];
+        let mut motor_enc = [EncoderParams {
+            resolution: se.encoder_resolution,
+            zero_offset: 0,
+            direction: 1,
+        }; MAX_JOINTS];
         let mut link_enc = motor_enc;
         for i in 0..n {
             motor_enc[i].zero_offset = se.motor_zero_offset[i];
@@ -167,15 +186,26 @@ impl Engine {
             link_enc[i].zero_offset = se.link_zero_offset[i];
             link_enc[i].direction = se.link_direction[i];
         }
-        let mut accel = [AccelParams { radius_m: 0.0, sensitivity_mv_per_g: [1.0; 3], gain: se.accel_gain }; MAX_JOINTS];
+        let mut accel = [AccelParams {
+            radius_m: 0.0,
+            sensitivity_mv_per_g: [1.0; 3],
+            gain: se.accel_gain,
+        }; MAX_JOINTS];
         for (i, a) in accel.iter_mut().enumerate().take(n) {
             a.radius_m = se.accel_radius_m[i];
             a.sensitivity_mv_per_g = se.accel_sensitivity_mv_per_g[i];
         }
         let operator = if spec.operator.enabled {
             let o = &spec.operator;
-            let params = OperatorParams::new(o.setpoint_m, o.kd_n_per_m, o.td_s, o.tpl_s, o.saturation_n, DT_S)
-                .map_err(|e| SimError::Setup(format!("scenario `{}`: operator: {e}", spec.name)))?;
+            let params = OperatorParams::new(
+                o.setpoint_m,
+                o.kd_n_per_m,
+                o.td_s,
+                o.tpl_s,
+                o.saturation_n,
+                DT_S,
+            )
+            .map_err(|e| SimError::Setup(format!("scenario `{}`: operator: {e}", spec.name)))?;
             Some((params, Operator::new()))
         } else {
             None
@@ -218,7 +248,11 @@ impl Engine {
             let a = kin.point_proper_accel(i, e.accel[i].radius_m);
             let f = se.vibration_hz.get(i).copied().unwrap_or(0.0);
             e.vib[i] = VibrationMode::new(f, se.vibration_zeta, se.vibration_coupling, a[0]);
-            e.hp[i] = [HighPass::new(se.accel_tau_d_s, h, a[0]), HighPass::new(se.accel_tau_d_s, h, a[1]), HighPass::new(se.accel_tau_d_s, h, 0.0)];
+            e.hp[i] = [
+                HighPass::new(se.accel_tau_d_s, h, a[0]),
+                HighPass::new(se.accel_tau_d_s, h, a[1]),
+                HighPass::new(se.accel_tau_d_s, h, 0.0),
+            ];
         }
         Ok(e)
     }
@@ -296,7 +330,11 @@ impl Engine {
         }
         let n = self.n;
         let t_k = self.k as f64 * DT_S;
-        let mut sample = SensorSample { joints: n, index: self.k, ..SensorSample::default() };
+        let mut sample = SensorSample {
+            joints: n,
+            index: self.k,
+            ..SensorSample::default()
+        };
         let se_noise = self.spec.sensors.accel_noise_mps2;
         let vib_w = self.spec.sensors.vibration_excitation_mps2;
         let mut tau_d = JointVector::zeros();
@@ -326,7 +364,13 @@ impl Engine {
             counter: (self.k % 256) as u8,
         };
         self.read_sensors(&mut sample, se_noise);
-        self.pending = Some(Pending { t_k, inp, k1, tau_d, vib_excite });
+        self.pending = Some(Pending {
+            t_k,
+            inp,
+            k1,
+            tau_d,
+            vib_excite,
+        });
         self.k += 1;
         (truth, sample)
     }
@@ -351,25 +395,42 @@ impl Engine {
 
     /// Inputs and first RK4 stage of sub-step `j` at `t`; advances the accelerometer filters.
     #[inline]
-    fn substep_stage(&mut self, j: u32, t: f64, tau_d: &mut JointVector, vib_excite: &[f64; MAX_JOINTS], sample: Option<&mut SensorSample>) -> (PlantInputs, PlantState) {
+    fn substep_stage(
+        &mut self,
+        j: u32,
+        t: f64,
+        tau_d: &mut JointVector,
+        vib_excite: &[f64; MAX_JOINTS],
+        sample: Option<&mut SensorSample>,
+    ) -> (PlantInputs, PlantState) {
         let n = self.n;
         let mut inp = self.inputs(t);
         let trig = self.plant.dynamics.trig(&self.state.q);
         if self.spec.plant.drive == DriveMode::Torque {
             // Joint-torque drive: the command is the desired spring torque (hold otherwise).
-            *tau_d = if self.assist_active { self.assist_torque_nm } else { self.hold_torque_nm };
+            *tau_d = if self.assist_active {
+                self.assist_torque_nm
+            } else {
+                self.hold_torque_nm
+            };
             inp.motor_torque_nm = self.controller.motor_torque(&self.state, tau_d);
         } else {
             if j == 0 {
                 let (qd, dqd, ddqd) = self.desired(t);
                 // Trig depends on q only, so the nominal model shares it.
-                *tau_d = self.controller.desired_torque(&trig, &self.state, &qd, &dqd, &ddqd);
+                *tau_d = self
+                    .controller
+                    .desired_torque(&trig, &self.state, &qd, &dqd, &ddqd);
             }
-            inp.motor_torque_nm = self.controller.motor_torque(&self.state, tau_d) + self.assist_torque_nm;
+            inp.motor_torque_nm =
+                self.controller.motor_torque(&self.state, tau_d) + self.assist_torque_nm;
         }
         let k1 = self.plant.derivative_trig(&trig, &self.state, &inp);
         // Accelerometers see the proper acceleration at this instant.
-        let kin = self.plant.dynamics.kinematics(&trig, &self.state.dq, &k1.dq, true);
+        let kin = self
+            .plant
+            .dynamics
+            .kinematics(&trig, &self.state.dq, &k1.dq, true);
         let mut sample = sample;
         for i in 0..n {
             let a = kin.point_proper_accel(i, self.accel[i].radius_m);
@@ -438,7 +499,8 @@ mod tests {
         assert!(worst < 0.05, "tracking error {worst} rad");
         // Joint 2 really moves by ~1 rad.
         let q2: Vec<f64> = truth.iter().map(|t| t.q[1]).collect();
-        let span = q2.iter().cloned().fold(f64::MIN, f64::max) - q2.iter().cloned().fold(f64::MAX, f64::min);
+        let span = q2.iter().cloned().fold(f64::MIN, f64::max)
+            - q2.iter().cloned().fold(f64::MAX, f64::min);
         assert!((span - 1.0).abs() < 0.05, "span {span}");
         // ddq is consistent with a finite difference of dq.
         let mut err: f64 = 0.0;
@@ -473,8 +535,14 @@ mod tests {
             e.step_sample();
         }
         let e1 = energy(&e);
-        assert!(e.state.q[0].abs() > 0.1 || e.state.dq[0].abs() > 0.1, "it swings");
-        assert!((e1 - e0).abs() < 1e-6 * e0.abs().max(1.0), "energy drift {e0} -> {e1}");
+        assert!(
+            e.state.q[0].abs() > 0.1 || e.state.dq[0].abs() > 0.1,
+            "it swings"
+        );
+        assert!(
+            (e1 - e0).abs() < 1e-6 * e0.abs().max(1.0),
+            "energy drift {e0} -> {e1}"
+        );
     }
 
     #[test]
@@ -501,7 +569,10 @@ mod tests {
         let var = sum2 / n as f64 - mean * mean;
         // Quantization (q²/12) plus Gaussian noise of σ² = (2.618e-5)² · 0.5.
         let expect = quantum * quantum / 12.0 + 2.618e-5f64.powi(2) * 0.5;
-        assert!((var / expect - 1.0).abs() < 0.15, "var {var} expect {expect}");
+        assert!(
+            (var / expect - 1.0).abs() < 0.15,
+            "var {var} expect {expect}"
+        );
         assert!(distinct.len() >= 3, "noise dithers the count: {distinct:?}");
     }
 
@@ -516,7 +587,12 @@ mod tests {
         // projection of +g on u⊥(θ2).
         let th2 = truth[0].q[0] + truth[0].q[1];
         let g = hodo_estimation::model::STANDARD_GRAVITY;
-        assert!((s[0].accel_input_mps2[1][0] - g * th2.cos()).abs() < 0.05, "{} vs {}", s[0].accel_input_mps2[1][0], g * th2.cos());
+        assert!(
+            (s[0].accel_input_mps2[1][0] - g * th2.cos()).abs() < 0.05,
+            "{} vs {}",
+            s[0].accel_input_mps2[1][0],
+            g * th2.cos()
+        );
     }
 
     #[test]
@@ -566,7 +642,10 @@ mod tests {
         let peak = tau2.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
         assert!(peak > 1.0 && peak < 12.0, "peak {peak}");
         // Energy above 10 Hz is small: compare the second difference with the signal.
-        let d2: f64 = tau2.windows(3).map(|w| (w[2] - 2.0 * w[1] + w[0]).powi(2)).sum::<f64>();
+        let d2: f64 = tau2
+            .windows(3)
+            .map(|w| (w[2] - 2.0 * w[1] + w[0]).powi(2))
+            .sum::<f64>();
         let e: f64 = tau2.iter().map(|x| x * x).sum::<f64>();
         // For content ≤ 8 Hz: |2 − 2cos(2π·8·1e-3)|² ≈ 6.3e-5.
         assert!(d2 / e < 1e-4, "{}", d2 / e);
@@ -583,7 +662,10 @@ mod tests {
         // moves the load from (1.02, 0.42) m towards (0.5, 0.5) m against the joint friction.
         let (e, truth, _) = run("comanip", 3.0, 1);
         let x = e.end_effector_m();
-        assert!(((x[0] - 0.5).powi(2) + (x[1] - 0.5).powi(2)).sqrt() < 0.05, "{x:?}");
+        assert!(
+            ((x[0] - 0.5).powi(2) + (x[1] - 0.5).powi(2)).sqrt() < 0.05,
+            "{x:?}"
+        );
         // The first sample: the 0.52 m error through the operator's lead saturates x at −250 N.
         assert_eq!(truth[0].force_n[0], -250.0);
         let f = e.operator_output().expect("operator");
@@ -609,7 +691,8 @@ mod tests {
             let tr = e.step_sample().0;
             if k >= 10 {
                 for i in 0..3 {
-                    worst = worst.max((tr.tau[i] - (cmd[i] - ks / (ks + kpm) * b * tr.ddq[i])).abs());
+                    worst =
+                        worst.max((tr.tau[i] - (cmd[i] - ks / (ks + kpm) * b * tr.ddq[i])).abs());
                 }
             }
         }
@@ -624,7 +707,11 @@ mod tests {
             assert!((tr.mass_kg - m).abs() < 1e-9);
             assert!((tr.force_n[0] - 10.0 * (TAU * tr.t_s).cos()).abs() < 1e-9);
             assert!((tr.force_n[1] - 10.0 * (TAU * tr.t_s).sin()).abs() < 1e-9);
-            assert!(tr.q[0].is_finite() && (tr.q[0] - 0.5).abs() < 0.2, "holds: {}", tr.q[0]);
+            assert!(
+                tr.q[0].is_finite() && (tr.q[0] - 0.5).abs() < 0.2,
+                "holds: {}",
+                tr.q[0]
+            );
         }
     }
 }

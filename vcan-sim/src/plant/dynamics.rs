@@ -72,7 +72,8 @@ impl Kinematics {
     /// projected on the sensor axes: `[tangential u⊥(θ_i), radial u(θ_i)]` (m/s²).
     pub fn point_proper_accel(&self, i: usize, r_m: f64) -> [f64; 2] {
         let th = self.theta[i];
-        let a = self.joint_acc[i] + self.alpha[i] * r_m * u_perp(th) - self.omega[i] * self.omega[i] * r_m * u(th);
+        let a = self.joint_acc[i] + self.alpha[i] * r_m * u_perp(th)
+            - self.omega[i] * self.omega[i] * r_m * u(th);
         [a.dot(&u_perp(th)), a.dot(&u(th))]
     }
 }
@@ -126,10 +127,20 @@ impl Dynamics {
     }
 
     /// Forward kinematics pass (with gravity as base acceleration `−g` when `with_gravity`).
-    pub fn kinematics(&self, trig: &Trig, dq: &JointVector, ddq: &JointVector, with_gravity: bool) -> Kinematics {
+    pub fn kinematics(
+        &self,
+        trig: &Trig,
+        dq: &JointVector,
+        ddq: &JointVector,
+        with_gravity: bool,
+    ) -> Kinematics {
         let mut k = Kinematics::default();
         let (mut om, mut al) = (0.0, 0.0);
-        let mut a = if with_gravity { -self.gravity } else { Vector2::zeros() };
+        let mut a = if with_gravity {
+            -self.gravity
+        } else {
+            Vector2::zeros()
+        };
         for i in 0..self.n {
             om += dq[i];
             al += ddq[i];
@@ -145,7 +156,13 @@ impl Dynamics {
     }
 
     /// Inverse dynamics `τ = M q̈ + C q̇ + g` (no friction).
-    pub fn inverse(&self, trig: &Trig, dq: &JointVector, ddq: &JointVector, with_gravity: bool) -> JointVector {
+    pub fn inverse(
+        &self,
+        trig: &Trig,
+        dq: &JointVector,
+        ddq: &JointVector,
+        with_gravity: bool,
+    ) -> JointVector {
         let k = self.kinematics(trig, dq, ddq, with_gravity);
         let n = self.n;
         let mut tau = JointVector::zeros();
@@ -153,13 +170,15 @@ impl Dynamics {
         let last = n - 1;
         let ul = trig.u[last];
         let pl = Vector2::new(-ul.y, ul.x);
-        let a_end = k.joint_acc[last] + k.alpha[last] * self.len[last] * pl - k.omega[last] * k.omega[last] * self.len[last] * ul;
+        let a_end = k.joint_acc[last] + k.alpha[last] * self.len[last] * pl
+            - k.omega[last] * k.omega[last] * self.len[last] * ul;
         let mut f_next = self.payload_kg * a_end;
         let mut n_next = 0.0;
         for i in (0..n).rev() {
             let ui = trig.u[i];
             let pi = Vector2::new(-ui.y, ui.x);
-            let a_c = k.joint_acc[i] + k.alpha[i] * self.com[i] * pi - k.omega[i] * k.omega[i] * self.com[i] * ui;
+            let a_c = k.joint_acc[i] + k.alpha[i] * self.com[i] * pi
+                - k.omega[i] * k.omega[i] * self.com[i] * ui;
             let f = f_next + self.mass[i] * a_c;
             let nm = n_next
                 + self.inertia[i] * k.alpha[i]
@@ -234,7 +253,11 @@ impl Dynamics {
     // Index loops over several fixed-size arrays at once, in the order of the generic code.
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
-    pub(super) fn bias_and_mass_n<const N: usize>(&self, trig: &Trig, dq: &JointVector) -> (JointVector, Matrix3<f64>) {
+    pub(super) fn bias_and_mass_n<const N: usize>(
+        &self,
+        trig: &Trig,
+        dq: &JointVector,
+    ) -> (JointVector, Matrix3<f64>) {
         let n = N;
         let (mut ux, mut uy) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
         for i in 0..n {
@@ -407,16 +430,24 @@ mod tests {
                     dq[i] = rng.random_range(-4.0..4.0);
                     ddq[i] = rng.random_range(-10.0..10.0);
                 }
-                let reference = model.mass_matrix(&q) * ddq + model.coriolis(&q, &dq) * dq + model.gravity_torque(&q);
+                let reference = model.mass_matrix(&q) * ddq
+                    + model.coriolis(&q, &dq) * dq
+                    + model.gravity_torque(&q);
                 let tr = d.trig(&q);
                 let ours = d.inverse(&tr, &dq, &ddq, true);
-                assert!((reference - ours).abs().max() < 1e-9 * (1.0 + reference.abs().max()), "{reference} vs {ours}");
+                assert!(
+                    (reference - ours).abs().max() < 1e-9 * (1.0 + reference.abs().max()),
+                    "{reference} vs {ours}"
+                );
                 let mm = d.mass_matrix(&tr);
                 assert!((mm - model.mass_matrix(&q)).abs().max() < 1e-10);
                 // The L D Lᵀ solve agrees with nalgebra's Cholesky.
                 let x = solve_spd(&mm, &reference).expect("spd");
                 let x_ref = mm.cholesky().expect("spd").solve(&reference);
-                assert!((x - x_ref).abs().max() < 1e-9 * (1.0 + x_ref.abs().max()), "{x} vs {x_ref}");
+                assert!(
+                    (x - x_ref).abs().max() < 1e-9 * (1.0 + x_ref.abs().max()),
+                    "{x} vs {x_ref}"
+                );
                 let j = d.jacobian(&tr);
                 assert!((j - model.jacobian(&q)).abs().max() < 1e-12);
             }
@@ -452,8 +483,16 @@ mod tests {
                 let (h, m) = d.bias_and_mass(&tr, &dq);
                 let h_ref = d.inverse(&tr, &dq, &JointVector::zeros(), true);
                 let m_ref = d.mass_matrix(&tr);
-                assert_eq!(bits(h.as_slice()), bits(h_ref.as_slice()), "h {h} vs {h_ref}");
-                assert_eq!(bits(m.as_slice()), bits(m_ref.as_slice()), "M {m} vs {m_ref}");
+                assert_eq!(
+                    bits(h.as_slice()),
+                    bits(h_ref.as_slice()),
+                    "h {h} vs {h_ref}"
+                );
+                assert_eq!(
+                    bits(m.as_slice()),
+                    bits(m_ref.as_slice()),
+                    "M {m} vs {m_ref}"
+                );
             }
         }
     }
@@ -463,7 +502,12 @@ mod tests {
         let model = ChainModel::rehab_3link();
         let d = Dynamics::new(&model);
         let q = JointVector::new(0.3, -1.0, 0.5);
-        let k = d.kinematics(&d.trig(&q), &JointVector::zeros(), &JointVector::zeros(), true);
+        let k = d.kinematics(
+            &d.trig(&q),
+            &JointVector::zeros(),
+            &JointVector::zeros(),
+            true,
+        );
         // Link 1 at θ = 0.3: proper acceleration +g upward, projected on u⊥ and u.
         let a = k.point_proper_accel(0, 0.25);
         let g = hodo_estimation::model::STANDARD_GRAVITY;

@@ -130,7 +130,8 @@ impl Plant {
     pub fn elastic_torque(&self, s: &PlantState) -> JointVector {
         let mut t = JointVector::zeros();
         for i in 0..self.dynamics.joints() {
-            t[i] = self.sea.stiffness_nm_per_rad[i] * (s.theta_m[i] - s.q[i]) - self.sea.torque_offset_nm[i];
+            t[i] = self.sea.stiffness_nm_per_rad[i] * (s.theta_m[i] - s.q[i])
+                - self.sea.torque_offset_nm[i];
         }
         t
     }
@@ -154,7 +155,8 @@ impl Plant {
     fn elastic_torque_n<const N: usize>(&self, s: &PlantState) -> JointVector {
         let mut t = JointVector::zeros();
         for i in 0..N {
-            t[i] = self.sea.stiffness_nm_per_rad[i] * (s.theta_m[i] - s.q[i]) - self.sea.torque_offset_nm[i];
+            t[i] = self.sea.stiffness_nm_per_rad[i] * (s.theta_m[i] - s.q[i])
+                - self.sea.torque_offset_nm[i];
         }
         t
     }
@@ -162,7 +164,13 @@ impl Plant {
     /// [`Plant::link_accel_trig`] for `N` joints given `τ_s`: the same operations in the same
     /// order, monomorphised so the per-joint loops unroll.
     #[inline(always)]
-    fn link_accel_n<const N: usize>(&self, trig: &Trig, s: &PlantState, inp: &PlantInputs, tau_s: &JointVector) -> JointVector {
+    fn link_accel_n<const N: usize>(
+        &self,
+        trig: &Trig,
+        s: &PlantState,
+        inp: &PlantInputs,
+        tau_s: &JointVector,
+    ) -> JointVector {
         let d = &self.dynamics;
         let (h, m) = d.bias_and_mass_n::<N>(trig, &s.dq);
         let mut fric = JointVector::zeros();
@@ -195,7 +203,12 @@ impl Plant {
     }
 
     #[inline(always)]
-    fn derivative_n<const N: usize>(&self, trig: &Trig, s: &PlantState, inp: &PlantInputs) -> PlantState {
+    fn derivative_n<const N: usize>(
+        &self,
+        trig: &Trig,
+        s: &PlantState,
+        inp: &PlantInputs,
+    ) -> PlantState {
         let tau_s = self.elastic_torque_n::<N>(s);
         let ddq = self.link_accel_n::<N>(trig, s, inp, &tau_s);
         let mut ddm = JointVector::zeros();
@@ -204,7 +217,12 @@ impl Plant {
                 + self.sea.motor_coulomb_nm[i] * smooth_sign(s.dtheta_m[i]);
             ddm[i] = (inp.motor_torque_nm[i] - tau_s[i] - fr) / self.sea.motor_inertia_kgm2[i];
         }
-        PlantState { q: s.dq, dq: ddq, theta_m: s.dtheta_m, dtheta_m: ddm }
+        PlantState {
+            q: s.dq,
+            dq: ddq,
+            theta_m: s.dtheta_m,
+            dtheta_m: ddm,
+        }
     }
 
     /// One classic RK4 step of `h` seconds with inputs held.
@@ -214,7 +232,13 @@ impl Plant {
     }
 
     /// RK4 step given the derivative at the start of the step.
-    pub fn rk4_with_k1(&self, s: &PlantState, k1: &PlantState, inp: &PlantInputs, h: f64) -> PlantState {
+    pub fn rk4_with_k1(
+        &self,
+        s: &PlantState,
+        k1: &PlantState,
+        inp: &PlantInputs,
+        h: f64,
+    ) -> PlantState {
         let k1 = *k1;
         let k2 = self.derivative(&s.axpy(0.5 * h, &k1), inp);
         let k3 = self.derivative(&s.axpy(0.5 * h, &k2), inp);
@@ -222,20 +246,34 @@ impl Plant {
         PlantState {
             q: s.q + h / 6.0 * (k1.q + 2.0 * k2.q + 2.0 * k3.q + k4.q),
             dq: s.dq + h / 6.0 * (k1.dq + 2.0 * k2.dq + 2.0 * k3.dq + k4.dq),
-            theta_m: s.theta_m + h / 6.0 * (k1.theta_m + 2.0 * k2.theta_m + 2.0 * k3.theta_m + k4.theta_m),
-            dtheta_m: s.dtheta_m + h / 6.0 * (k1.dtheta_m + 2.0 * k2.dtheta_m + 2.0 * k3.dtheta_m + k4.dtheta_m),
+            theta_m: s.theta_m
+                + h / 6.0 * (k1.theta_m + 2.0 * k2.theta_m + 2.0 * k3.theta_m + k4.theta_m),
+            dtheta_m: s.dtheta_m
+                + h / 6.0 * (k1.dtheta_m + 2.0 * k2.dtheta_m + 2.0 * k3.dtheta_m + k4.dtheta_m),
         }
     }
 
     /// Static equilibrium state at `q` with zero velocity: motor angle so that the spring holds
     /// gravity plus the given external torque.
     pub fn equilibrium(&self, q: &JointVector, tau_ext: &JointVector) -> PlantState {
-        let g = self.dynamics.inverse(&self.dynamics.trig(q), &JointVector::zeros(), &JointVector::zeros(), true);
+        let g = self.dynamics.inverse(
+            &self.dynamics.trig(q),
+            &JointVector::zeros(),
+            &JointVector::zeros(),
+            true,
+        );
         let mut th = *q;
         for i in 0..self.dynamics.joints() {
-            th[i] = q[i] + (g[i] - tau_ext[i] + self.sea.torque_offset_nm[i]) / self.sea.stiffness_nm_per_rad[i];
+            th[i] = q[i]
+                + (g[i] - tau_ext[i] + self.sea.torque_offset_nm[i])
+                    / self.sea.stiffness_nm_per_rad[i];
         }
-        PlantState { q: *q, dq: JointVector::zeros(), theta_m: th, dtheta_m: JointVector::zeros() }
+        PlantState {
+            q: *q,
+            dq: JointVector::zeros(),
+            theta_m: th,
+            dtheta_m: JointVector::zeros(),
+        }
     }
 }
 
@@ -253,7 +291,14 @@ pub struct Controller {
 impl Controller {
     /// Outer (link) loop: the desired elastic torque `τ_d` for the state and the desired
     /// trajectory point. Run once per 1 kHz sample, as the robot's joint controller.
-    pub fn desired_torque(&self, trig: &Trig, s: &PlantState, qd: &JointVector, dqd: &JointVector, ddqd: &JointVector) -> JointVector {
+    pub fn desired_torque(
+        &self,
+        trig: &Trig,
+        s: &PlantState,
+        qd: &JointVector,
+        dqd: &JointVector,
+        ddqd: &JointVector,
+    ) -> JointVector {
         let n = self.nominal.joints();
         if !self.params.enabled {
             return JointVector::zeros();
@@ -266,7 +311,9 @@ impl Controller {
             a_ref[i] = ddqd[i] + kp * (qd[i] - s.q[i]) + kd * (dqd[i] - s.dq[i]);
         }
         let m = self.nominal.mass_matrix(trig);
-        let h = self.nominal.inverse(trig, &s.dq, &JointVector::zeros(), true);
+        let h = self
+            .nominal
+            .inverse(trig, &s.dq, &JointVector::zeros(), true);
         m * a_ref + h + self.nominal.friction(&s.dq)
     }
 
@@ -284,7 +331,9 @@ impl Controller {
             let kpm = b * p.motor_omega_radps * p.motor_omega_radps;
             let kdm = 2.0 * p.motor_zeta * ((k_s + kpm) * b).sqrt();
             let th_d = s.q[i] + (tau_d[i] + self.sea.torque_offset_nm[i]) / k_s;
-            tau_m[i] = tau_d[i] + kpm * (th_d - s.theta_m[i]) + kdm * (s.dq[i] - s.dtheta_m[i])
+            tau_m[i] = tau_d[i]
+                + kpm * (th_d - s.theta_m[i])
+                + kdm * (s.dq[i] - s.dtheta_m[i])
                 + self.sea.motor_damping_nms[i] * s.dtheta_m[i];
         }
         tau_m

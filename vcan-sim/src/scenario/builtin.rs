@@ -1,7 +1,10 @@
 //! The built-in scenarios: paper 000's cases 1 and 2 (with faults, disturbances, chirp), paper
 //! 002's load and co-manipulation scenarios.
 
-use super::{ChirpDisturbance, DriveMode, FaultSpec, ForceSpec, LoadLaw, LoadSpec, Robot, ScenarioSpec, SineDisturbance, TrajectorySpec};
+use super::{
+    ChirpDisturbance, DriveMode, FaultSpec, ForceSpec, LoadLaw, LoadSpec, Robot, ScenarioSpec,
+    SineDisturbance, TrajectorySpec,
+};
 
 /// Built-in scenario names and descriptions.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -20,7 +23,11 @@ pub const BUILTIN: &[(&str, &str)] = &[
 /// The spec of a built-in scenario.
 pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
     let desc = BUILTIN.iter().find(|(n, _)| *n == name)?.1;
-    let mut s = ScenarioSpec { name: name.into(), description: desc.into(), ..ScenarioSpec::default() };
+    let mut s = ScenarioSpec {
+        name: name.into(),
+        description: desc.into(),
+        ..ScenarioSpec::default()
+    };
     match name {
         "case1" => {}
         "case2" => s.human.enabled = true,
@@ -32,7 +39,12 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.human.enabled = true;
             s.disturbance.sines = [6.0, 7.0, 8.0]
                 .iter()
-                .map(|&f| SineDisturbance { joint: 2, amplitude_radps2: 1.0, freq_hz: f, phase_rad: 0.0 })
+                .map(|&f| SineDisturbance {
+                    joint: 2,
+                    amplitude_radps2: 1.0,
+                    freq_hz: f,
+                    phase_rad: 0.0,
+                })
                 .collect();
         }
         "chirp" => {
@@ -41,9 +53,18 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.plant.mass_scale = 1.0;
             s.plant.friction_scale = 1.0;
             s.plant.link_bandwidth_hz = 0.0;
-            s.trajectory = TrajectorySpec { q0_rad: vec![0.0], lift_joints: vec![], ..TrajectorySpec::default() };
-            s.disturbance.chirps =
-                vec![ChirpDisturbance { joint: 1, amplitude_radps2: 2.0, f0_hz: 6.0, f1_hz: 8.0, sweep_s: 8.0 }];
+            s.trajectory = TrajectorySpec {
+                q0_rad: vec![0.0],
+                lift_joints: vec![],
+                ..TrajectorySpec::default()
+            };
+            s.disturbance.chirps = vec![ChirpDisturbance {
+                joint: 1,
+                amplitude_radps2: 2.0,
+                f0_hz: 6.0,
+                f1_hz: 8.0,
+                sweep_s: 8.0,
+            }];
         }
         "load" | "load-sawtooth" => {
             s.robot = Robot::Arm2link;
@@ -53,9 +74,24 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.plant.stiffness_nm_per_rad = vec![20_000.0, 20_000.0];
             s.plant.motor_inertia_kgm2 = vec![0.05, 0.05];
             s.plant.link_bandwidth_hz = 2.0;
-            s.trajectory = TrajectorySpec { q0_rad: vec![0.5, 1.2], lift_joints: vec![], ..TrajectorySpec::default() };
-            s.load = LoadSpec::paper002(if name == "load" { LoadLaw::Exponential } else { LoadLaw::Sawtooth }, 30.0);
-            s.force = ForceSpec { fx_amplitude_n: 10.0, fy_amplitude_n: 10.0, freq_hz: 1.0 };
+            s.trajectory = TrajectorySpec {
+                q0_rad: vec![0.5, 1.2],
+                lift_joints: vec![],
+                ..TrajectorySpec::default()
+            };
+            s.load = LoadSpec::paper002(
+                if name == "load" {
+                    LoadLaw::Exponential
+                } else {
+                    LoadLaw::Sawtooth
+                },
+                30.0,
+            );
+            s.force = ForceSpec {
+                fx_amplitude_n: 10.0,
+                fy_amplitude_n: 10.0,
+                freq_hz: 1.0,
+            };
         }
         "load3" | "load3-sawtooth" => {
             // Paper 002's loop on the rehabilitation robot: the estimator's torque is applied
@@ -72,9 +108,24 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.duration_s = 6.0;
             // End effector at (0.63, 0.08) m, elbow bent: the estimation loop is a velocity loop
             // (the load creeps down at |u|/K_0), so start well inside the workspace.
-            s.trajectory = TrajectorySpec { q0_rad: vec![1.2, -1.6, -0.4], lift_joints: vec![], ..TrajectorySpec::default() };
-            s.load = LoadSpec::paper002(if name == "load3" { LoadLaw::Exponential } else { LoadLaw::Sawtooth }, 0.0);
-            s.force = ForceSpec { fx_amplitude_n: 10.0, fy_amplitude_n: 10.0, freq_hz: 1.0 };
+            s.trajectory = TrajectorySpec {
+                q0_rad: vec![1.2, -1.6, -0.4],
+                lift_joints: vec![],
+                ..TrajectorySpec::default()
+            };
+            s.load = LoadSpec::paper002(
+                if name == "load3" {
+                    LoadLaw::Exponential
+                } else {
+                    LoadLaw::Sawtooth
+                },
+                0.0,
+            );
+            s.force = ForceSpec {
+                fx_amplitude_n: 10.0,
+                fy_amplitude_n: 10.0,
+                freq_hz: 1.0,
+            };
         }
         "comanip" => {
             s.robot = Robot::Arm2link;
@@ -91,7 +142,11 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.plant.motor_bandwidth_hz = 60.0;
             s.plant.drive = DriveMode::Torque;
             // The paper's angles are absolute: (θ1, θ2) = (π/4, 0) is q = (π/4, −π/4).
-            s.trajectory = TrajectorySpec { q0_rad: vec![core::f64::consts::FRAC_PI_4, -core::f64::consts::FRAC_PI_4], lift_joints: vec![], ..TrajectorySpec::default() };
+            s.trajectory = TrajectorySpec {
+                q0_rad: vec![core::f64::consts::FRAC_PI_4, -core::f64::consts::FRAC_PI_4],
+                lift_joints: vec![],
+                ..TrajectorySpec::default()
+            };
             s.load = LoadSpec::paper002(LoadLaw::Exponential, 0.0);
             s.operator.enabled = true;
             // Sensors as every other scenario (VLX-60, 356A01): the gateway's assist runs on
@@ -104,7 +159,11 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
 
 /// Comma-separated built-in names.
 pub fn known_names() -> String {
-    BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+    BUILTIN
+        .iter()
+        .map(|(n, _)| *n)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 #[cfg(test)]

@@ -9,8 +9,14 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let offset = offset.min(text.len());
     let before = &text.as_bytes()[..offset];
     let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-    let line_start = before.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
-    let column = text.get(line_start..offset).map_or(offset - line_start, |s| s.chars().count()) + 1;
+    let line_start = before
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |p| p + 1);
+    let column = text
+        .get(line_start..offset)
+        .map_or(offset - line_start, |s| s.chars().count())
+        + 1;
     (line, column)
 }
 
@@ -42,7 +48,12 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 
 /// Parse a TOML scenario; errors carry line and column.
 pub fn parse_toml(text: &str, origin: &str) -> Result<ScenarioSpec, SimError> {
-    let bad = |(line, column): (usize, usize), what: String| SimError::BadScenarioFile { origin: origin.to_string(), line, column, what };
+    let bad = |(line, column): (usize, usize), what: String| SimError::BadScenarioFile {
+        origin: origin.to_string(),
+        line,
+        column,
+        what,
+    };
     // Typed parse first: syntax, unknown keys and wrong types get the span of the culprit.
     let direct: ScenarioSpec = toml::from_str(text).map_err(|e| {
         let pos = e.span().map_or((1, 1), |s| line_col(text, s.start));
@@ -52,14 +63,21 @@ pub fn parse_toml(text: &str, origin: &str) -> Result<ScenarioSpec, SimError> {
         None => direct,
         Some(base) => {
             let base_spec = builtin_spec(base).ok_or_else(|| {
-                bad(locate_key(text, "base"), format!("unknown base scenario `{base}`; known: {}", known_names()))
+                bad(
+                    locate_key(text, "base"),
+                    format!("unknown base scenario `{base}`; known: {}", known_names()),
+                )
             })?;
-            let mut table = toml::Table::try_from(&base_spec).map_err(|e| bad((1, 1), e.to_string()))?;
-            let mut over: toml::Table = toml::from_str(text).map_err(|e| bad((1, 1), e.to_string()))?;
+            let mut table =
+                toml::Table::try_from(&base_spec).map_err(|e| bad((1, 1), e.to_string()))?;
+            let mut over: toml::Table =
+                toml::from_str(text).map_err(|e| bad((1, 1), e.to_string()))?;
             over.remove("base");
             let named = over.contains_key("name");
             merge(&mut table, over);
-            let mut s = table.try_into::<ScenarioSpec>().map_err(|e| bad((1, 1), e.to_string()))?;
+            let mut s = table
+                .try_into::<ScenarioSpec>()
+                .map_err(|e| bad((1, 1), e.to_string()))?;
             if !named {
                 s.name = String::new();
             }
@@ -86,7 +104,12 @@ mod tests {
     fn toml_errors_have_line_and_column() {
         let text = "base = \"case2\"\n[plant]\nmass_scale = \"heavy\"\n";
         match parse_toml(text, "x.toml") {
-            Err(SimError::BadScenarioFile { line, column, origin, .. }) => {
+            Err(SimError::BadScenarioFile {
+                line,
+                column,
+                origin,
+                ..
+            }) => {
                 assert_eq!((origin.as_str(), line), ("x.toml", 3));
                 assert!(column >= 1);
             }
@@ -94,7 +117,9 @@ mod tests {
         }
         let text = "[plant]\nstiffness_nm_per_rad = [800.0, -1.0, 300.0]\n";
         match parse_toml(text, "y.toml") {
-            Err(SimError::BadScenarioFile { line, column, what, .. }) => {
+            Err(SimError::BadScenarioFile {
+                line, column, what, ..
+            }) => {
                 assert_eq!((line, column), (2, 1), "{what}");
                 assert!(what.contains("positive"));
             }
@@ -108,7 +133,11 @@ mod tests {
     }
     #[test]
     fn toml_base_merges() {
-        let s = parse_toml("base = \"case2\"\nduration_s = 3.0\n[faults]\ndrop = 0.01\n", "mine.toml").expect("valid");
+        let s = parse_toml(
+            "base = \"case2\"\nduration_s = 3.0\n[faults]\ndrop = 0.01\n",
+            "mine.toml",
+        )
+        .expect("valid");
         assert!(s.human.enabled);
         assert_eq!(s.duration_s, 3.0);
         assert_eq!(s.faults.drop, 0.01);

@@ -128,7 +128,12 @@ pub struct TrajectorySpec {
 
 impl Default for TrajectorySpec {
     fn default() -> Self {
-        Self { q0_rad: vec![0.0, -1.4, 1.4], lift_joints: vec![2], lift_amplitude_rad: 1.0, lift_period_s: 4.0 }
+        Self {
+            q0_rad: vec![0.0, -1.4, 1.4],
+            lift_joints: vec![2],
+            lift_amplitude_rad: 1.0,
+            lift_period_s: 4.0,
+        }
     }
 }
 
@@ -150,7 +155,13 @@ pub struct HumanSpec {
 
 impl Default for HumanSpec {
     fn default() -> Self {
-        Self { enabled: false, amplitude_nm: vec![4.0, 6.0, 1.5], mean_interval_s: 1.2, duration_s: [0.3, 1.5], max_freq_hz: 8.0 }
+        Self {
+            enabled: false,
+            amplitude_nm: vec![4.0, 6.0, 1.5],
+            mean_interval_s: 1.2,
+            duration_s: [0.3, 1.5],
+            max_freq_hz: 8.0,
+        }
     }
 }
 
@@ -228,7 +239,14 @@ pub struct LoadSpec {
 
 impl Default for LoadSpec {
     fn default() -> Self {
-        Self { law: LoadLaw::Constant, base_kg: 0.0, amplitude_kg: 0.0, tau_s: 2.0, period_s: 0.5, nominal_kg: 0.0 }
+        Self {
+            law: LoadLaw::Constant,
+            base_kg: 0.0,
+            amplitude_kg: 0.0,
+            tau_s: 2.0,
+            period_s: 0.5,
+            nominal_kg: 0.0,
+        }
     }
 }
 
@@ -237,7 +255,14 @@ impl LoadSpec {
     /// between 10 and 50 kg with period 0.5 s; `nominal_kg` is what the drive's controller
     /// assumes.
     pub fn paper002(law: LoadLaw, nominal_kg: f64) -> Self {
-        Self { law, base_kg: 10.0, amplitude_kg: 40.0, tau_s: 2.0, period_s: 0.5, nominal_kg }
+        Self {
+            law,
+            base_kg: 10.0,
+            amplitude_kg: 40.0,
+            tau_s: 2.0,
+            period_s: 0.5,
+            nominal_kg,
+        }
     }
 
     /// Load mass at time `t` (s).
@@ -295,7 +320,14 @@ pub struct OperatorSpec {
 
 impl Default for OperatorSpec {
     fn default() -> Self {
-        Self { enabled: false, setpoint_m: [0.5, 0.5], kd_n_per_m: 250.0, td_s: 1.0, tpl_s: 1.0 / core::f64::consts::TAU, saturation_n: 250.0 }
+        Self {
+            enabled: false,
+            setpoint_m: [0.5, 0.5],
+            kd_n_per_m: 250.0,
+            td_s: 1.0,
+            tpl_s: 1.0 / core::f64::consts::TAU,
+            saturation_n: 250.0,
+        }
     }
 }
 
@@ -354,7 +386,11 @@ impl Default for SensorSpec {
             encoder_noise_rad: 2.618e-5,
             encoder_warning_rate: 0.0,
             accel_radius_m: vec![0.25, 0.22, 0.12],
-            accel_sensitivity_mv_per_g: vec![[5.12, 4.98, 5.05], [4.91, 5.07, 5.00], [5.03, 5.10, 4.95]],
+            accel_sensitivity_mv_per_g: vec![
+                [5.12, 4.98, 5.05],
+                [4.91, 5.07, 5.00],
+                [5.03, 5.10, 4.95],
+            ],
             accel_gain: 100.0,
             accel_tau_d_s: 0.5,
             accel_noise_mps2: 0.03,
@@ -392,11 +428,29 @@ pub struct FaultSpec {
 impl FaultSpec {
     /// The rates of the `case2-faults` scenario.
     pub fn typical() -> Self {
-        Self { drop: 1e-3, duplicate: 5e-4, late: 5e-4, stuck: 1e-4, corrupt: 5e-4, encoder_error: 2e-4, overload: 2e-4 }
+        Self {
+            drop: 1e-3,
+            duplicate: 5e-4,
+            late: 5e-4,
+            stuck: 1e-4,
+            corrupt: 5e-4,
+            encoder_error: 2e-4,
+            overload: 2e-4,
+        }
     }
     /// Any fault enabled?
     pub fn any(&self) -> bool {
-        [self.drop, self.duplicate, self.late, self.stuck, self.corrupt, self.encoder_error, self.overload].iter().any(|&p| p > 0.0)
+        [
+            self.drop,
+            self.duplicate,
+            self.late,
+            self.stuck,
+            self.corrupt,
+            self.encoder_error,
+            self.overload,
+        ]
+        .iter()
+        .any(|&p| p > 0.0)
     }
 }
 

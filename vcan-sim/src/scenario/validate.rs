@@ -7,7 +7,10 @@ pub fn validate(s: &ScenarioSpec) -> Result<(), (&'static str, String)> {
     let n = robot_joints(s.robot);
     let need = |key: &'static str, len: usize| -> Result<(), (&'static str, String)> {
         if len < n {
-            Err((key, format!("`{key}` needs {n} entries for this robot, got {len}")))
+            Err((
+                key,
+                format!("`{key}` needs {n} entries for this robot, got {len}"),
+            ))
         } else {
             Ok(())
         }
@@ -22,7 +25,10 @@ pub fn validate(s: &ScenarioSpec) -> Result<(), (&'static str, String)> {
         if v.is_finite() && v >= 0.0 {
             Ok(())
         } else {
-            Err((key, format!("`{key}` must be non-negative and finite, got {v}")))
+            Err((
+                key,
+                format!("`{key}` must be non-negative and finite, got {v}"),
+            ))
         }
     };
     let p = &s.plant;
@@ -36,18 +42,33 @@ pub fn validate(s: &ScenarioSpec) -> Result<(), (&'static str, String)> {
     need("gear_ratio", p.gear_ratio.len())?;
     positive("gear_ratio", &p.gear_ratio)?;
     if !(p.mass_scale.is_finite() && p.mass_scale > 0.0) {
-        return Err(("mass_scale", format!("`mass_scale` must be positive, got {}", p.mass_scale)));
+        return Err((
+            "mass_scale",
+            format!("`mass_scale` must be positive, got {}", p.mass_scale),
+        ));
     }
     nonneg("friction_scale", p.friction_scale)?;
     if p.internal_hz < 10_000 || p.internal_hz % 1000 != 0 || p.internal_hz > 1_000_000 {
-        return Err(("internal_hz", format!("`internal_hz` must be a multiple of 1000 in 10000..=1000000, got {}", p.internal_hz)));
+        return Err((
+            "internal_hz",
+            format!(
+                "`internal_hz` must be a multiple of 1000 in 10000..=1000000, got {}",
+                p.internal_hz
+            ),
+        ));
     }
     nonneg("link_bandwidth_hz", p.link_bandwidth_hz)?;
-    for (key, v) in [("link_viscous_nms", &p.link_viscous_nms), ("link_coulomb_nm", &p.link_coulomb_nm)] {
+    for (key, v) in [
+        ("link_viscous_nms", &p.link_viscous_nms),
+        ("link_coulomb_nm", &p.link_coulomb_nm),
+    ] {
         if !v.is_empty() {
             need(key, v.len())?;
             if let Some(x) = v.iter().take(n).find(|x| !(x.is_finite() && **x >= 0.0)) {
-                return Err((key, format!("`{key}` must be non-negative and finite, got {x}")));
+                return Err((
+                    key,
+                    format!("`{key}` must be non-negative and finite, got {x}"),
+                ));
             }
         }
     }
@@ -65,16 +86,28 @@ pub fn validate(s: &ScenarioSpec) -> Result<(), (&'static str, String)> {
         need("amplitude_nm", h.amplitude_nm.len())?;
     }
     if !(h.mean_interval_s > 0.0 && h.duration_s[0] > 0.0 && h.duration_s[1] >= h.duration_s[0]) {
-        return Err(("mean_interval_s", "human timing must be positive with duration_s = [min, max]".into()));
+        return Err((
+            "mean_interval_s",
+            "human timing must be positive with duration_s = [min, max]".into(),
+        ));
     }
     for d in &s.disturbance.sines {
         if d.joint == 0 || d.joint > n {
-            return Err(("joint", format!("disturbance joint {} out of range 1..={n}", d.joint)));
+            return Err((
+                "joint",
+                format!("disturbance joint {} out of range 1..={n}", d.joint),
+            ));
         }
     }
     for d in &s.disturbance.chirps {
         if d.joint == 0 || d.joint > n || !(d.sweep_s > 0.0) {
-            return Err(("joint", format!("chirp joint {} out of range 1..={n} or sweep_s not positive", d.joint)));
+            return Err((
+                "joint",
+                format!(
+                    "chirp joint {} out of range 1..={n} or sweep_s not positive",
+                    d.joint
+                ),
+            ));
         }
     }
     let l = &s.load;
@@ -88,25 +121,62 @@ pub fn validate(s: &ScenarioSpec) -> Result<(), (&'static str, String)> {
     }
     let se = &s.sensors;
     if se.encoder_resolution < 2 || se.encoder_resolution > 16_777_216 {
-        return Err(("encoder_resolution", format!("`encoder_resolution` must be in 2..=2^24, got {}", se.encoder_resolution)));
+        return Err((
+            "encoder_resolution",
+            format!(
+                "`encoder_resolution` must be in 2..=2^24, got {}",
+                se.encoder_resolution
+            ),
+        ));
     }
     need("motor_zero_offset", se.motor_zero_offset.len())?;
     need("link_zero_offset", se.link_zero_offset.len())?;
     need("motor_direction", se.motor_direction.len())?;
     need("link_direction", se.link_direction.len())?;
-    if se.motor_direction.iter().chain(&se.link_direction).any(|d| d.abs() != 1) {
-        return Err(("motor_direction", "encoder directions must be +1 or -1".into()));
+    if se
+        .motor_direction
+        .iter()
+        .chain(&se.link_direction)
+        .any(|d| d.abs() != 1)
+    {
+        return Err((
+            "motor_direction",
+            "encoder directions must be +1 or -1".into(),
+        ));
     }
-    if se.motor_zero_offset.iter().chain(&se.link_zero_offset).any(|&o| o >= se.encoder_resolution) {
-        return Err(("motor_zero_offset", "zero offsets must be below the resolution".into()));
+    if se
+        .motor_zero_offset
+        .iter()
+        .chain(&se.link_zero_offset)
+        .any(|&o| o >= se.encoder_resolution)
+    {
+        return Err((
+            "motor_zero_offset",
+            "zero offsets must be below the resolution".into(),
+        ));
     }
     need("accel_radius_m", se.accel_radius_m.len())?;
-    need("accel_sensitivity_mv_per_g", se.accel_sensitivity_mv_per_g.len())?;
-    if se.accel_sensitivity_mv_per_g.iter().take(n).flatten().any(|x| !(x.is_finite() && *x > 0.0)) {
-        return Err(("accel_sensitivity_mv_per_g", "sensitivities must be positive".into()));
+    need(
+        "accel_sensitivity_mv_per_g",
+        se.accel_sensitivity_mv_per_g.len(),
+    )?;
+    if se
+        .accel_sensitivity_mv_per_g
+        .iter()
+        .take(n)
+        .flatten()
+        .any(|x| !(x.is_finite() && *x > 0.0))
+    {
+        return Err((
+            "accel_sensitivity_mv_per_g",
+            "sensitivities must be positive".into(),
+        ));
     }
     if !(se.accel_gain > 0.0 && se.accel_tau_d_s > 0.0) {
-        return Err(("accel_tau_d_s", "`accel_gain` and `accel_tau_d_s` must be positive".into()));
+        return Err((
+            "accel_tau_d_s",
+            "`accel_gain` and `accel_tau_d_s` must be positive".into(),
+        ));
     }
     nonneg("encoder_noise_rad", se.encoder_noise_rad)?;
     nonneg("accel_noise_mps2", se.accel_noise_mps2)?;

@@ -29,12 +29,27 @@ use socketcan::{CanAnyFrame, EmbeddedFrame, Frame as _};
 /// Our frame from a socketcan frame (module doc: the rules); `None` if it cannot be
 /// represented (never for a frame the kernel delivers).
 pub fn from_socketcan(f: &CanAnyFrame) -> Option<Frame> {
-    let id = |ext: bool, raw: u32| if ext { CanId::extended(raw) } else { u16::try_from(raw).ok().and_then(CanId::standard) };
+    let id = |ext: bool, raw: u32| {
+        if ext {
+            CanId::extended(raw)
+        } else {
+            u16::try_from(raw).ok().and_then(CanId::standard)
+        }
+    };
     match f {
         CanAnyFrame::Normal(d) => Frame::classic(id(d.is_extended(), d.raw_id())?, d.data()).ok(),
-        CanAnyFrame::Remote(r) => Frame::remote(id(r.is_extended(), r.raw_id())?, u8::try_from(r.dlc()).ok()?).ok(),
+        CanAnyFrame::Remote(r) => Frame::remote(
+            id(r.is_extended(), r.raw_id())?,
+            u8::try_from(r.dlc()).ok()?,
+        )
+        .ok(),
         CanAnyFrame::Error(e) => Frame::error(e.error_bits(), e.data()).ok(),
-        CanAnyFrame::Fd(d) => Frame::fd(id(d.is_extended(), d.raw_id())?, d.data(), FdFlags(d.flags().bits() & (FdFlags::BRS | FdFlags::ESI))).ok(),
+        CanAnyFrame::Fd(d) => Frame::fd(
+            id(d.is_extended(), d.raw_id())?,
+            d.data(),
+            FdFlags(d.flags().bits() & (FdFlags::BRS | FdFlags::ESI)),
+        )
+        .ok(),
     }
 }
 
@@ -49,7 +64,8 @@ pub fn to_socketcan(f: &Frame) -> Option<CanAnyFrame> {
         CanId::Extended(r) => socketcan::Id::Extended(socketcan::ExtendedId::new(r)?),
     };
     if f.is_fd() {
-        let flags = socketcan::id::FdFlags::from_bits_truncate(f.flags().0 & (FdFlags::BRS | FdFlags::ESI));
+        let flags =
+            socketcan::id::FdFlags::from_bits_truncate(f.flags().0 & (FdFlags::BRS | FdFlags::ESI));
         socketcan::CanFdFrame::with_flags(id, f.data(), flags).map(CanAnyFrame::Fd)
     } else {
         socketcan::CanDataFrame::new(id, f.data()).map(CanAnyFrame::Normal)
@@ -74,7 +90,12 @@ mod tests {
             // 0x00000123 extended is not 0x123 standard
             Frame::classic(CanId::extended(0x123).expect("id"), &[1; 8]).expect("frame"),
             Frame::fd(std_id(0x201), &[7; 64], FdFlags(FdFlags::BRS)).expect("frame"),
-            Frame::fd(CanId::extended(0x10).expect("id"), &[1; 12], FdFlags(FdFlags::BRS | FdFlags::ESI)).expect("frame"),
+            Frame::fd(
+                CanId::extended(0x10).expect("id"),
+                &[1; 12],
+                FdFlags(FdFlags::BRS | FdFlags::ESI),
+            )
+            .expect("frame"),
         ] {
             let sc = to_socketcan(&f).expect("representable");
             assert_eq!(from_socketcan(&sc), Some(f));

@@ -40,7 +40,10 @@ mod convert;
 mod socket;
 
 pub use convert::{from_socketcan, to_socketcan};
-pub use socket::{ctl_socket, iface_is_up, link_state, open, read, system_now, to_ts, wait_readable, write, Received, SocketSetup};
+pub use socket::{
+    ctl_socket, iface_is_up, link_state, open, read, system_now, to_ts, wait_readable, write,
+    Received, SocketSetup,
+};
 /// The socket type of [`open`] (one raw socket for CAN FD and classic frames).
 pub use socketcan::CanFdSocket;
 
@@ -68,7 +71,12 @@ struct Port {
 
 impl std::fmt::Debug for Port {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Port").field("name", &self.name).field("open", &self.sock.is_some()).field("ifindex", &self.ifindex).field("up", &self.up).finish()
+        f.debug_struct("Port")
+            .field("name", &self.name)
+            .field("open", &self.sock.is_some())
+            .field("ifindex", &self.ifindex)
+            .field("up", &self.up)
+            .finish()
     }
 }
 
@@ -98,7 +106,11 @@ pub struct SocketCanBus {
 
 /// The setup of the bus's sockets.
 fn bus_setup(rcvbuf_bytes: usize) -> SocketSetup {
-    SocketSetup { rcvbuf_bytes: Some(rcvbuf_bytes), sndbuf_bytes: None, error_frames: true }
+    SocketSetup {
+        rcvbuf_bytes: Some(rcvbuf_bytes),
+        sndbuf_bytes: None,
+        error_frames: true,
+    }
 }
 
 fn open_socket(name: &IfaceName, rcvbuf: usize) -> std::io::Result<AsyncFd<CanFdSocket>> {
@@ -112,7 +124,10 @@ fn open_socket(name: &IfaceName, rcvbuf: usize) -> std::io::Result<AsyncFd<CanFd
 
 /// How a socket error is handled.
 fn is_transient(e: &std::io::Error) -> bool {
-    matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::Interrupted)
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::Interrupted
+    )
 }
 
 impl SocketCanBus {
@@ -126,18 +141,42 @@ impl SocketCanBus {
             }
             let c = match ctl.take() {
                 Some(c) => c,
-                None => ctl_socket().map_err(|source| BusError::Io { iface: *name, source })?,
+                None => ctl_socket().map_err(|source| BusError::Io {
+                    iface: *name,
+                    source,
+                })?,
             };
-            let sock = open_socket(name, rcvbuf_bytes).map_err(|source| BusError::Io { iface: *name, source })?;
+            let sock = open_socket(name, rcvbuf_bytes).map_err(|source| BusError::Io {
+                iface: *name,
+                source,
+            })?;
             let ifindex = link_state(&c, name).map_or(0, |(i, _)| i);
             ctl = Some(c);
-            ports.push(Port { name: *name, sock: Some(sock), ifindex, up: true });
+            ports.push(Port {
+                name: *name,
+                sock: Some(sock),
+                ifindex,
+                up: true,
+            });
         }
         if ports.len() > 2 {
-            return Err(BusError::Io { iface: ports[2].name, source: std::io::Error::other("at most two distinct interfaces") });
+            return Err(BusError::Io {
+                iface: ports[2].name,
+                source: std::io::Error::other("at most two distinct interfaces"),
+            });
         }
         let next_check = tokio::time::Instant::now() + LINK_CHECK_UP;
-        Ok(Self { ports, rcvbuf_bytes, ctl, next_check, pending: heapless::Deque::new(), untimestamped: 0, unconvertible: 0, link_checks: 0, events_dropped: 0 })
+        Ok(Self {
+            ports,
+            rcvbuf_bytes,
+            ctl,
+            next_check,
+            pending: heapless::Deque::new(),
+            untimestamped: 0,
+            unconvertible: 0,
+            link_checks: 0,
+            events_dropped: 0,
+        })
     }
 
     fn push_event(&mut self, ev: BusEvent) {
@@ -157,7 +196,11 @@ impl SocketCanBus {
             self.untimestamped += 1;
         }
         match r.frame {
-            Some(frame) => Some(BusEvent::Frame(TimedFrame { time: r.time, iface: self.ports[i].name, frame })),
+            Some(frame) => Some(BusEvent::Frame(TimedFrame {
+                time: r.time,
+                iface: self.ports[i].name,
+                frame,
+            })),
             None => {
                 self.unconvertible += 1;
                 None
@@ -194,7 +237,16 @@ impl SocketCanBus {
                 match state {
                     Some((_, true)) if same => {}
                     _ => {
-                        tracing::warn!("{name}: {}", if state.is_none() { "interface gone" } else if !same { "interface re-created" } else { "interface down" });
+                        tracing::warn!(
+                            "{name}: {}",
+                            if state.is_none() {
+                                "interface gone"
+                            } else if !same {
+                                "interface re-created"
+                            } else {
+                                "interface down"
+                            }
+                        );
                         if !same {
                             p.sock = None;
                         }
@@ -224,7 +276,11 @@ impl SocketCanBus {
                 }
             }
         }
-        let period = if self.ports.iter().all(|p| p.up) { LINK_CHECK_UP } else { REOPEN_BACKOFF };
+        let period = if self.ports.iter().all(|p| p.up) {
+            LINK_CHECK_UP
+        } else {
+            REOPEN_BACKOFF
+        };
         self.next_check = tokio::time::Instant::now() + period;
     }
 
@@ -309,12 +365,20 @@ impl Bus for SocketCanBus {
         // A frame that cannot be sent (never one of the gateway's own): nothing written.
         match write(s.get_ref(), &tf.frame) {
             Ok(_) => Ok(()),
-            Err(e) if matches!(e.raw_os_error(), Some(libc::ENETDOWN | libc::ENODEV | libc::ENXIO)) => {
+            Err(e)
+                if matches!(
+                    e.raw_os_error(),
+                    Some(libc::ENETDOWN | libc::ENODEV | libc::ENXIO)
+                ) =>
+            {
                 self.fail(i, &e);
                 Err(BusError::Down(tf.iface))
             }
             // a full buffer (EAGAIN, ENOBUFS) or another error: this frame only
-            Err(e) => Err(BusError::Io { iface: tf.iface, source: e }),
+            Err(e) => Err(BusError::Io {
+                iface: tf.iface,
+                source: e,
+            }),
         }
     }
 
@@ -335,7 +399,10 @@ mod tests {
     #[test]
     fn a_full_event_queue_counts_the_events_it_cannot_hold_and_keeps_the_order() {
         let mut bus = SocketCanBus::open(&[], 1 << 16).expect("no interfaces to open");
-        let (a, b) = (IfaceName::new("can0").expect("name"), IfaceName::new("can1").expect("name"));
+        let (a, b) = (
+            IfaceName::new("can0").expect("name"),
+            IfaceName::new("can1").expect("name"),
+        );
         bus.push_event(BusEvent::Down(a));
         bus.push_event(BusEvent::Up(b));
         for _ in 0..PENDING {

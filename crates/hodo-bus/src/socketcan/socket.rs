@@ -35,7 +35,9 @@ pub fn open(name: &str, setup: &SocketSetup) -> io::Result<CanFdSocket> {
     }
     if let Some(bytes) = setup.rcvbuf_bytes {
         let v = libc::c_int::try_from(bytes).unwrap_or(libc::c_int::MAX);
-        if s.set_socket_option_int(libc::SOL_SOCKET, libc::SO_RCVBUFFORCE, v).is_err() {
+        if s.set_socket_option_int(libc::SOL_SOCKET, libc::SO_RCVBUFFORCE, v)
+            .is_err()
+        {
             s.as_raw_socket().set_recv_buffer_size(bytes)?;
         }
     }
@@ -66,14 +68,20 @@ pub fn read(sock: &CanFdSocket) -> io::Result<Received> {
         Some(t) => (to_ts(t), true),
         None => (system_now(), false),
     };
-    Ok(Received { frame: from_socketcan(&f), time, kernel_time })
+    Ok(Received {
+        frame: from_socketcan(&f),
+        time,
+        kernel_time,
+    })
 }
 
 /// Write one data frame without blocking (a full buffer is `WouldBlock` / `ENOBUFS`);
 /// `Ok(false)`, nothing written, for a frame [`super::to_socketcan`] does not send (remote,
 /// error).
 pub fn write(sock: &CanFdSocket, f: &Frame) -> io::Result<bool> {
-    let Some(frame) = to_socketcan(f) else { return Ok(false) };
+    let Some(frame) = to_socketcan(f) else {
+        return Ok(false);
+    };
     sock.write_frame(&frame)?;
     Ok(true)
 }
@@ -83,7 +91,9 @@ pub fn write(sock: &CanFdSocket, f: &Frame) -> io::Result<bool> {
 /// interrupted the wait.
 pub fn wait_readable(sock: &CanFdSocket, timeout: Option<Duration>) -> io::Result<bool> {
     use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
-    let timeout = timeout.map_or(PollTimeout::NONE, |d| PollTimeout::try_from(d).unwrap_or(PollTimeout::MAX));
+    let timeout = timeout.map_or(PollTimeout::NONE, |d| {
+        PollTimeout::try_from(d).unwrap_or(PollTimeout::MAX)
+    });
     match poll(&mut [PollFd::new(sock.as_fd(), PollFlags::POLLIN)], timeout) {
         Ok(n) => Ok(n > 0),
         Err(nix::errno::Errno::EINTR) => Ok(false),
@@ -99,7 +109,10 @@ pub fn system_now() -> Timestamp {
 
 /// A kernel receive timestamp (or any [`SystemTime`]) as a [`Timestamp`]; 0 before the epoch.
 pub fn to_ts(t: SystemTime) -> Timestamp {
-    Timestamp(t.duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64))
+    Timestamp(
+        t.duration_since(SystemTime::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64),
+    )
 }
 
 /// A socket for the interface queries of [`link_state`] (an unbound `AF_UNIX` datagram socket:
@@ -119,7 +132,11 @@ pub fn link_state(ctl: &UnixDatagram, name: &IfaceName) -> Option<(i32, bool)> {
     // ones the ioctl just set.
     unsafe {
         let mut ifr: libc::ifreq = std::mem::zeroed();
-        for (d, s) in ifr.ifr_name.iter_mut().zip(name.as_str().as_bytes().iter().take(libc::IFNAMSIZ - 1)) {
+        for (d, s) in ifr
+            .ifr_name
+            .iter_mut()
+            .zip(name.as_str().as_bytes().iter().take(libc::IFNAMSIZ - 1))
+        {
             *d = *s as libc::c_char;
         }
         if libc::ioctl(ctl.as_raw_fd(), libc::SIOCGIFINDEX, &mut ifr) != 0 {
@@ -136,7 +153,10 @@ pub fn link_state(ctl: &UnixDatagram, name: &IfaceName) -> Option<(i32, bool)> {
 
 /// Whether the interface exists and is administratively up.
 pub fn iface_is_up(name: &IfaceName) -> bool {
-    ctl_socket().ok().and_then(|c| link_state(&c, name)).is_some_and(|(_, up)| up)
+    ctl_socket()
+        .ok()
+        .and_then(|c| link_state(&c, name))
+        .is_some_and(|(_, up)| up)
 }
 
 #[cfg(test)]
@@ -148,26 +168,39 @@ mod tests {
     fn link_state_reads_index_and_up_flag_of_loopback_and_none_for_a_missing_interface() {
         let ctl = ctl_socket().expect("AF_UNIX socket");
         let lo = IfaceName::new("lo").expect("name");
-        let sys_index: i32 = std::fs::read_to_string("/sys/class/net/lo/ifindex").expect("sysfs").trim().parse().expect("index");
+        let sys_index: i32 = std::fs::read_to_string("/sys/class/net/lo/ifindex")
+            .expect("sysfs")
+            .trim()
+            .parse()
+            .expect("index");
         assert_eq!(link_state(&ctl, &lo), Some((sys_index, true)));
         assert!(iface_is_up(&lo));
         let missing = IfaceName::new("nosuchif0").expect("name");
         assert_eq!(link_state(&ctl, &missing), None);
         assert!(!iface_is_up(&missing));
         // the longest legal name (15 bytes) keeps its NUL terminator
-        assert_eq!(link_state(&ctl, &IfaceName::new("abcdefghijklmno").expect("name")), None);
+        assert_eq!(
+            link_state(&ctl, &IfaceName::new("abcdefghijklmno").expect("name")),
+            None
+        );
     }
 
     #[test]
     fn opening_a_missing_interface_fails_with_its_error() {
         let e = open("nosuchif0", &SocketSetup::default()).expect_err("no such interface");
-        assert!(e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(libc::ENODEV), "{e}");
+        assert!(
+            e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(libc::ENODEV),
+            "{e}"
+        );
     }
 
     #[test]
     fn receive_times_are_ns_since_the_epoch() {
         let t = SystemTime::UNIX_EPOCH + Duration::new(1_700_000_000, 123_456_789);
         assert_eq!(to_ts(t), Timestamp(1_700_000_000_123_456_789));
-        assert_eq!(to_ts(SystemTime::UNIX_EPOCH - Duration::from_secs(1)), Timestamp(0));
+        assert_eq!(
+            to_ts(SystemTime::UNIX_EPOCH - Duration::from_secs(1)),
+            Timestamp(0)
+        );
     }
 }

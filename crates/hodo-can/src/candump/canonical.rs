@@ -106,13 +106,17 @@ pub(super) fn canonical_head(s: &[u8], ifaces: &mut IfaceCache) -> Option<(Timed
 #[inline]
 fn eight_digits(w: u64) -> Option<u64> {
     const ZEROS: u64 = 0x3030_3030_3030_3030;
-    if (w.wrapping_sub(ZEROS) | w.wrapping_add(0x4646_4646_4646_4646)) & 0x8080_8080_8080_8080 != 0 {
+    if (w.wrapping_sub(ZEROS) | w.wrapping_add(0x4646_4646_4646_4646)) & 0x8080_8080_8080_8080 != 0
+    {
         return None;
     }
     // Digit pairs, then quads, then all eight (Lemire's SWAR parse).
     let d = w - ZEROS;
     let d = d.wrapping_mul(10).wrapping_add(d >> 8);
-    let d = ((d & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32)).wrapping_add(((d >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32)))) >> 32;
+    let d = ((d & 0x0000_00FF_0000_00FF)
+        .wrapping_mul(100 + (1_000_000 << 32))
+        .wrapping_add(((d >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32))))
+        >> 32;
     Some(d)
 }
 
@@ -124,7 +128,11 @@ fn ten_dot_six(s: &[u8]) -> Option<(u64, usize)> {
     if h[11] != b'.' || h[18] != b')' || h[19] != b' ' {
         return None;
     }
-    let word = |a: usize| h.get(a..a + 8).and_then(|b| <[u8; 8]>::try_from(b).ok()).map(u64::from_le_bytes);
+    let word = |a: usize| {
+        h.get(a..a + 8)
+            .and_then(|b| <[u8; 8]>::try_from(b).ok())
+            .map(u64::from_le_bytes)
+    };
     let hi = eight_digits(word(1)?)?;
     let (s9, s10) = (h[9].wrapping_sub(b'0'), h[10].wrapping_sub(b'0'));
     if s9 > 9 || s10 > 9 {
@@ -177,7 +185,12 @@ fn general_time(s: &[u8]) -> Option<(u64, usize)> {
 
 /// The rest of [`canonical_head`] from the id at `s[i..]`.
 #[inline]
-fn canonical_frame(s: &[u8], mut i: usize, time: Timestamp, iface: IfaceName) -> Option<(TimedFrame, usize)> {
+fn canonical_frame(
+    s: &[u8],
+    mut i: usize,
+    time: Timestamp,
+    iface: IfaceName,
+) -> Option<(TimedFrame, usize)> {
     // ID: 3 or 8 hex digits, then `#`.
     let id_start = i;
     let mut raw: u32 = 0;
@@ -212,13 +225,20 @@ fn canonical_frame(s: &[u8], mut i: usize, time: Timestamp, iface: IfaceName) ->
     let mut buf = [0u8; MAX_DATA_LEN];
     let mut n = 0;
     while n + 4 <= MAX_DATA_LEN {
-        let Some(Ok(c)) = s.get(i..i + 8).map(<[u8; 8]>::try_from) else { break };
+        let Some(Ok(c)) = s.get(i..i + 8).map(<[u8; 8]>::try_from) else {
+            break;
+        };
         let h = |k: usize| HEX_VAL[usize::from(c[k])];
         let (h0, h1, h2, h3, h4, h5, h6, h7) = (h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7));
         if (h0 | h1 | h2 | h3 | h4 | h5 | h6 | h7) > 0xF {
             break;
         }
-        buf[n..n + 4].copy_from_slice(&[(h0 << 4) | h1, (h2 << 4) | h3, (h4 << 4) | h5, (h6 << 4) | h7]);
+        buf[n..n + 4].copy_from_slice(&[
+            (h0 << 4) | h1,
+            (h2 << 4) | h3,
+            (h4 << 4) | h5,
+            (h6 << 4) | h7,
+        ]);
         n += 4;
         i += 8;
     }
@@ -234,14 +254,27 @@ fn canonical_frame(s: &[u8], mut i: usize, time: Timestamp, iface: IfaceName) ->
     // `buf` is zero after the `n` decoded bytes: the frame takes it as it is.
     let frame = match fd_flags {
         None if n <= 8 => Frame::data_from_padded(id, false, FdFlags::default(), buf, n),
-        Some(flags) if matches!(n, 0..=8 | 12 | 16 | 20 | 24 | 32 | 48 | 64) => Frame::data_from_padded(id, true, flags, buf, n),
+        Some(flags) if matches!(n, 0..=8 | 12 | 16 | 20 | 24 | 32 | 48 | 64) => {
+            Frame::data_from_padded(id, true, flags, buf, n)
+        }
         _ => return None,
     };
     Some((TimedFrame { time, iface, frame }, i.min(s.len())))
 }
 
 /// Powers of ten for padding a 1..=9 digit fraction to nanoseconds.
-const POW10: [u64; 10] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000, 1_000_000_000];
+const POW10: [u64; 10] = [
+    1,
+    10,
+    100,
+    1_000,
+    10_000,
+    100_000,
+    1_000_000,
+    10_000_000,
+    100_000_000,
+    1_000_000_000,
+];
 
 #[cfg(test)]
 mod tests {
@@ -253,8 +286,17 @@ mod tests {
         // Every byte value at every position of candump's own shape (and one byte further):
         // whenever the word-at-a-time parse accepts, the digit loop gives the same time.
         let mut accepted = 0;
-        for base in [&b"(1765686000.000300) can0"[..], b"(0000000000.000000) x", b"(9999999999.999999) y"] {
-            assert_eq!(ten_dot_six(base), general_time(base), "{}", String::from_utf8_lossy(base));
+        for base in [
+            &b"(1765686000.000300) can0"[..],
+            b"(0000000000.000000) x",
+            b"(9999999999.999999) y",
+        ] {
+            assert_eq!(
+                ten_dot_six(base),
+                general_time(base),
+                "{}",
+                String::from_utf8_lossy(base)
+            );
             for at in 0..21 {
                 for b in 0..=255u8 {
                     let mut l = base.to_vec();
@@ -276,12 +318,18 @@ mod tests {
             x ^= x >> 7;
             x ^= x << 17;
             let digits: [u8; 8] = core::array::from_fn(|k| b'0' + ((x >> (5 * k)) % 10) as u8);
-            let want = digits.iter().fold(0u64, |v, &d| v * 10 + u64::from(d - b'0'));
+            let want = digits
+                .iter()
+                .fold(0u64, |v, &d| v * 10 + u64::from(d - b'0'));
             assert_eq!(eight_digits(u64::from_le_bytes(digits)), Some(want));
             let mut bad = digits;
             bad[(x >> 50) as usize % 8] = (x >> 56) as u8;
             let ok = bad.iter().all(u8::is_ascii_digit);
-            assert_eq!(eight_digits(u64::from_le_bytes(bad)).is_some(), ok, "{bad:?}");
+            assert_eq!(
+                eight_digits(u64::from_le_bytes(bad)).is_some(),
+                ok,
+                "{bad:?}"
+            );
         }
     }
 
@@ -294,8 +342,15 @@ mod tests {
         let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/logs/");
         let robot = std::fs::read(format!("{dir}robot_5ms.log")).unwrap_or_default();
         let odd = std::fs::read(format!("{dir}odd.log")).unwrap_or_default();
-        let mut lines: Vec<Vec<u8>> = robot.split(|&c| c == b'\n').chain(odd.split(|&c| c == b'\n')).map(<[u8]>::to_vec).collect();
-        let robot_lines = robot.split(|&c| c == b'\n').filter(|l| !l.is_empty()).count();
+        let mut lines: Vec<Vec<u8>> = robot
+            .split(|&c| c == b'\n')
+            .chain(odd.split(|&c| c == b'\n'))
+            .map(<[u8]>::to_vec)
+            .collect();
+        let robot_lines = robot
+            .split(|&c| c == b'\n')
+            .filter(|l| !l.is_empty())
+            .count();
         assert!(robot_lines > 90, "fixture read");
         for extra in [
             "(1.5) can0 123#",
@@ -327,7 +382,12 @@ mod tests {
             checked += 1;
             if let Some(f) = parse_canonical(l) {
                 fast += 1;
-                assert_eq!(parse_general(l, 7), Ok(Some(f)), "{}", String::from_utf8_lossy(l));
+                assert_eq!(
+                    parse_general(l, 7),
+                    Ok(Some(f)),
+                    "{}",
+                    String::from_utf8_lossy(l)
+                );
             }
         };
         for base in &lines {
@@ -348,7 +408,10 @@ mod tests {
             }
         }
         // The fast path must really be the common path: every robot_5ms.log line takes it.
-        let robot_fast = robot.split(|&c| c == b'\n').filter(|l| !l.is_empty() && parse_canonical(l).is_some()).count();
+        let robot_fast = robot
+            .split(|&c| c == b'\n')
+            .filter(|l| !l.is_empty() && parse_canonical(l).is_some())
+            .count();
         assert_eq!(robot_fast, robot_lines);
         assert!(fast > 5_000 && checked > 20_000, "fast {fast} of {checked}");
     }

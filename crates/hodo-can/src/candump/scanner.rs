@@ -25,7 +25,13 @@ pub struct LogReader<R> {
 impl<R: BufRead> LogReader<R> {
     /// A reader over `inner`.
     pub fn new(inner: R, skip_bad: bool) -> Self {
-        Self { inner, skip_bad, skipped: 0, line_no: 0, buf: Vec::with_capacity(256) }
+        Self {
+            inner,
+            skip_bad,
+            skipped: 0,
+            line_no: 0,
+            buf: Vec::with_capacity(256),
+        }
     }
 
     /// The raw bytes of the line last returned (or skipped), without its line ending.
@@ -42,7 +48,8 @@ impl<R: BufRead> LogReader<R> {
     pub fn next_frame(&mut self) -> Result<Option<TimedFrame>, ReadError> {
         loop {
             self.buf.clear();
-            let n = <&mut R as std::io::Read>::take(&mut self.inner, MAX_LINE_LEN as u64 + 1).read_until(b'\n', &mut self.buf)?;
+            let n = <&mut R as std::io::Read>::take(&mut self.inner, MAX_LINE_LEN as u64 + 1)
+                .read_until(b'\n', &mut self.buf)?;
             if n == 0 {
                 return Ok(None);
             }
@@ -65,7 +72,10 @@ impl<R: BufRead> LogReader<R> {
                         }
                     }
                 }
-                Err(err(self.line_no, format!("line too long (more than {MAX_LINE_LEN} bytes)")))
+                Err(err(
+                    self.line_no,
+                    format!("line too long (more than {MAX_LINE_LEN} bytes)"),
+                ))
             } else {
                 parse_bytes(&self.buf, self.line_no)
             };
@@ -101,7 +111,11 @@ fn find_newline(s: &[u8]) -> Option<usize> {
         }
         base += 8;
     }
-    chunks.remainder().iter().position(|&c| c == b'\n').map(|p| base + p)
+    chunks
+        .remainder()
+        .iter()
+        .position(|&c| c == b'\n')
+        .map(|p| base + p)
 }
 
 /// Size of one [`LogScanner`] read.
@@ -139,7 +153,18 @@ enum ScanLine {
 impl<R: std::io::Read> LogScanner<R> {
     /// A scanner over `inner` (read directly in large chunks: no `BufReader` needed).
     pub fn new(inner: R, skip_bad: bool) -> Self {
-        Self { inner, skip_bad, skipped: 0, line_no: 0, buf: vec![0; SCAN_CHUNK + MAX_LINE_LEN + 1], pos: 0, end: 0, eof: false, discarding: false, ifaces: IfaceCache::default() }
+        Self {
+            inner,
+            skip_bad,
+            skipped: 0,
+            line_no: 0,
+            buf: vec![0; SCAN_CHUNK + MAX_LINE_LEN + 1],
+            pos: 0,
+            end: 0,
+            eof: false,
+            discarding: false,
+            ifaces: IfaceCache::default(),
+        }
     }
 
     /// Move the unread bytes to the front and read more; sets `eof` when the source is done.
@@ -172,7 +197,11 @@ impl<R: std::io::Read> LogScanner<R> {
                 if std::mem::take(&mut self.discarding) {
                     continue;
                 }
-                return Ok(Some(if b - a > MAX_LINE_LEN { ScanLine::TooLong } else { ScanLine::At(a, b) }));
+                return Ok(Some(if b - a > MAX_LINE_LEN {
+                    ScanLine::TooLong
+                } else {
+                    ScanLine::At(a, b)
+                }));
             }
             if self.discarding {
                 self.pos = self.end;
@@ -223,10 +252,18 @@ impl<R: std::io::Read> LogScanner<R> {
             }
         }
         loop {
-            let Some(line) = self.next_line()? else { return Ok(None) };
+            let Some(line) = self.next_line()? else {
+                return Ok(None);
+            };
             self.line_no += 1;
             let (result, range) = match line {
-                ScanLine::TooLong => (Err(err(self.line_no, format!("line too long (more than {MAX_LINE_LEN} bytes)"))), (0, 0)),
+                ScanLine::TooLong => (
+                    Err(err(
+                        self.line_no,
+                        format!("line too long (more than {MAX_LINE_LEN} bytes)"),
+                    )),
+                    (0, 0),
+                ),
                 ScanLine::At(a, b) => (parse_bytes(&self.buf[a..b], self.line_no), (a, b)),
             };
             match result {
@@ -254,4 +291,3 @@ impl<R: BufRead> Iterator for LogReader<R> {
         self.next_frame().transpose()
     }
 }
-

@@ -204,7 +204,6 @@ impl ByteSink for Vec<u8> {
     }
 }
 
-
 /// A fixed-capacity stack buffer: excess bytes are dropped, never a panic.
 impl<const N: usize> ByteSink for heapless::Vec<u8, N> {
     #[inline]
@@ -232,7 +231,14 @@ mod tests {
         let iface = |n: &str| IfaceName::new(n).unwrap_or_else(|| unreachable!());
         let data: Vec<u8> = (0..64u8).map(|i| i.wrapping_mul(37) ^ 0xA5).collect();
         let mut frames = Vec::new();
-        for id in [CanId::Standard(0), CanId::Standard(0x7FF), CanId::Standard(0x12A), CanId::Extended(0), CanId::Extended(0x1FFF_FFFF), CanId::Extended(0xABCDEF)] {
+        for id in [
+            CanId::Standard(0),
+            CanId::Standard(0x7FF),
+            CanId::Standard(0x12A),
+            CanId::Extended(0),
+            CanId::Extended(0x1FFF_FFFF),
+            CanId::Extended(0xABCDEF),
+        ] {
             for n in 0..=8 {
                 frames.push(Frame::classic(id, &data[..n]));
                 frames.push(Frame::remote(id, n as u8));
@@ -249,13 +255,25 @@ mod tests {
             frames.push(Frame::error(0x0000_0004, &data[..n]));
             frames.push(Frame::error(0x1FFF_FFFF, &data[..n]));
         }
-        let times = [0, 999, 1_000, 1_436_509_052_249_713_999, 9_999_999_999_999_999_999, 10_000_000_000_000_000_000, u64::MAX];
+        let times = [
+            0,
+            999,
+            1_000,
+            1_436_509_052_249_713_999,
+            9_999_999_999_999_999_999,
+            10_000_000_000_000_000_000,
+            u64::MAX,
+        ];
         let mut checked = 0;
         for (k, f) in frames.into_iter().enumerate() {
             let Ok(frame) = f else { continue };
             for (i, &t) in times.iter().enumerate() {
                 let name = ["can0", "vcan15", "a", "fifteen_bytes_x"][(k + i) % 4];
-                let tf = TimedFrame { time: Timestamp(t), iface: iface(name), frame };
+                let tf = TimedFrame {
+                    time: Timestamp(t),
+                    iface: iface(name),
+                    frame,
+                };
                 let mut reference = Vec::new();
                 format_timestamp(&mut reference, tf.time);
                 reference.push(b' ');
@@ -265,7 +283,10 @@ mod tests {
                 reference.push(b'\n');
                 let mut fast = Vec::new();
                 write_line(&mut fast, &tf).unwrap_or_else(|_| unreachable!());
-                assert_eq!(String::from_utf8_lossy(&fast), String::from_utf8_lossy(&reference));
+                assert_eq!(
+                    String::from_utf8_lossy(&fast),
+                    String::from_utf8_lossy(&reference)
+                );
                 checked += 1;
             }
         }

@@ -2,11 +2,14 @@
 //! precomputation and consistency checks. Runs once at start-up; allocation is fine here.
 
 use super::layout::{BitLayout, ByteOrder};
-use super::{BusInfo, Database, DbcError, Message, MuxCondition, Signal, SignalId, ValueKind, DEFAULT_BITRATE};
+use super::{
+    BusInfo, Database, DbcError, Message, MuxCondition, Signal, SignalId, ValueKind,
+    DEFAULT_BITRATE,
+};
 use crate::frame::{CanId, FdFlags, Frame, FD_LENGTHS, MAX_CLASSIC_LEN};
 use can_dbc::{
-    AttributeDefinition, AttributeValue, AttributeValueType, Dbc, MessageId, MultiplexIndicator, NumericValue,
-    SignalExtendedValueType,
+    AttributeDefinition, AttributeValue, AttributeValueType, Dbc, MessageId, MultiplexIndicator,
+    NumericValue, SignalExtendedValueType,
 };
 
 /// `VFrameFormat` enum names by index, as Vector defines them (used when the DBC declares
@@ -31,7 +34,10 @@ const VFRAME_FORMATS: [&str; 16] = [
 ];
 
 fn invalid(origin: &str, detail: String) -> DbcError {
-    DbcError::Invalid { origin: origin.to_string(), detail }
+    DbcError::Invalid {
+        origin: origin.to_string(),
+        detail,
+    }
 }
 
 /// Turn a `can-dbc` error into a syntax error with line and column when the parser knows them.
@@ -40,16 +46,30 @@ fn syntax(origin: &str, e: &can_dbc::DbcError) -> DbcError {
         can_dbc::DbcError::Pest(p) => {
             let text = p.to_string();
             // pest prints " --> L:C", the offending line, and "= expected ...".
-            let pos = text.lines().find_map(|l| l.trim_start().strip_prefix("--> ").map(str::trim).map(str::to_string));
-            let what = text.lines().find_map(|l| l.trim_start().strip_prefix("= ").map(str::to_string)).unwrap_or_else(|| text.clone());
-            match pos.and_then(|p| p.split_once(':').map(|(l, c)| (l.to_string(), c.to_string()))) {
+            let pos = text.lines().find_map(|l| {
+                l.trim_start()
+                    .strip_prefix("--> ")
+                    .map(str::trim)
+                    .map(str::to_string)
+            });
+            let what = text
+                .lines()
+                .find_map(|l| l.trim_start().strip_prefix("= ").map(str::to_string))
+                .unwrap_or_else(|| text.clone());
+            match pos.and_then(|p| {
+                p.split_once(':')
+                    .map(|(l, c)| (l.to_string(), c.to_string()))
+            }) {
                 Some((l, c)) => format!("line {l}, column {c}: {what}"),
                 None => what,
             }
         }
         other => other.to_string(),
     };
-    DbcError::Syntax { origin: origin.to_string(), detail }
+    DbcError::Syntax {
+        origin: origin.to_string(),
+        detail,
+    }
 }
 
 fn can_id(id: MessageId) -> Option<CanId> {
@@ -89,7 +109,8 @@ fn attr_string(v: &AttributeValue) -> String {
 /// The enum names of an attribute definition, if it is an ENUM.
 fn enum_names<'a>(dbc: &'a Dbc, name: &str) -> Option<&'a [String]> {
     dbc.attribute_definitions.iter().find_map(|d| match d {
-        AttributeDefinition::Message(n, AttributeValueType::Enum(v)) | AttributeDefinition::Plain(n, AttributeValueType::Enum(v))
+        AttributeDefinition::Message(n, AttributeValueType::Enum(v))
+        | AttributeDefinition::Plain(n, AttributeValueType::Enum(v))
             if n == name =>
         {
             Some(v.as_slice())
@@ -119,7 +140,10 @@ fn enum_value(dbc: &Dbc, attr: &str, v: &AttributeValue, fallback: &[&str]) -> O
 }
 
 fn db_attr<'a>(dbc: &'a Dbc, name: &str) -> Option<&'a AttributeValue> {
-    dbc.attribute_values_database.iter().find(|a| a.name == name).map(|a| &a.value)
+    dbc.attribute_values_database
+        .iter()
+        .find(|a| a.name == name)
+        .map(|a| &a.value)
 }
 
 fn bus_info(dbc: &Dbc, origin: &str) -> Result<BusInfo, DbcError> {
@@ -127,9 +151,15 @@ fn bus_info(dbc: &Dbc, origin: &str) -> Result<BusInfo, DbcError> {
     let rate = |n: &str| -> Result<Option<u32>, DbcError> {
         match resolved(n) {
             None => Ok(None),
-            Some(v) => match attr_int(v).and_then(|i| u32::try_from(i).ok()).filter(|&r| r > 0) {
+            Some(v) => match attr_int(v)
+                .and_then(|i| u32::try_from(i).ok())
+                .filter(|&r| r > 0)
+            {
                 Some(r) => Ok(Some(r)),
-                None => Err(invalid(origin, format!("network attribute {n} = {v:?} is not a positive bitrate in bit/s"))),
+                None => Err(invalid(
+                    origin,
+                    format!("network attribute {n} = {v:?} is not a positive bitrate in bit/s"),
+                )),
             },
         }
     };
@@ -138,14 +168,23 @@ fn bus_info(dbc: &Dbc, origin: &str) -> Result<BusInfo, DbcError> {
     let nominal = rate("Baudrate")?;
     let is_fd = bus_type.to_ascii_uppercase().replace(['-', '_', ' '], "") == "CANFD";
     let data = if is_fd { rate("BaudrateCANFD")? } else { None };
-    Ok(BusInfo { name, bitrate: nominal.unwrap_or(DEFAULT_BITRATE), data_bitrate: data, bus_type, bitrate_from_dbc: nominal.is_some() })
+    Ok(BusInfo {
+        name,
+        bitrate: nominal.unwrap_or(DEFAULT_BITRATE),
+        data_bitrate: data,
+        bus_type,
+        bitrate_from_dbc: nominal.is_some(),
+    })
 }
 
 pub(super) fn build(text: &str, origin: &str) -> Result<Database, DbcError> {
     check_message_ids(text, origin)?;
     // The parser should never panic, but the text is untrusted: turn a panic into an error.
-    let parsed = std::panic::catch_unwind(|| Dbc::try_from(text))
-        .map_err(|_| DbcError::Syntax { origin: origin.to_string(), detail: "the DBC parser failed on this input".to_string() })?;
+    let parsed =
+        std::panic::catch_unwind(|| Dbc::try_from(text)).map_err(|_| DbcError::Syntax {
+            origin: origin.to_string(),
+            detail: "the DBC parser failed on this input".to_string(),
+        })?;
     let dbc = parsed.map_err(|e| syntax(origin, &e))?;
     let bus = bus_info(&dbc, origin)?;
     let mut messages = Vec::with_capacity(dbc.messages.len());
@@ -156,43 +195,76 @@ pub(super) fn build(text: &str, origin: &str) -> Result<Database, DbcError> {
         }
         messages.push(build_message(&dbc, m, origin)?);
     }
-    let mut by_id: Vec<(CanId, usize)> = messages.iter().enumerate().map(|(i, m)| (m.id, i)).collect();
+    let mut by_id: Vec<(CanId, usize)> = messages
+        .iter()
+        .enumerate()
+        .map(|(i, m)| (m.id, i))
+        .collect();
     by_id.sort_by_key(|(id, _)| *id);
     for w in by_id.windows(2) {
         if let [(a, i), (b, j)] = w {
             if a == b {
                 let (mi, mj) = (&messages[*i].name, &messages[*j].name);
-                return Err(invalid(origin, format!("messages {mi} and {mj} have the same id {a}")));
+                return Err(invalid(
+                    origin,
+                    format!("messages {mi} and {mj} have the same id {a}"),
+                ));
             }
         }
     }
     for (i, m) in messages.iter().enumerate() {
         if let Some(other) = messages[..i].iter().find(|o| o.name == m.name) {
-            return Err(invalid(origin, format!("two messages are named {} (ids {} and {})", m.name, other.id, m.id)));
+            return Err(invalid(
+                origin,
+                format!(
+                    "two messages are named {} (ids {} and {})",
+                    m.name, other.id, m.id
+                ),
+            ));
         }
     }
     // SIG_VALTYPE_ / VAL_ naming a message or signal that does not exist: a typo to report.
     for x in &dbc.signal_extended_value_type_list {
         if dbc.signal_by_name(x.message_id, &x.signal_name).is_none() {
-            return Err(invalid(origin, format!("SIG_VALTYPE_ for unknown signal {} of message id {}", x.signal_name, x.message_id.raw())));
+            return Err(invalid(
+                origin,
+                format!(
+                    "SIG_VALTYPE_ for unknown signal {} of message id {}",
+                    x.signal_name,
+                    x.message_id.raw()
+                ),
+            ));
         }
     }
-    Ok(Database { origin: origin.to_string(), bus, messages, by_id })
+    Ok(Database {
+        origin: origin.to_string(),
+        bus,
+        messages,
+        by_id,
+    })
 }
 
 /// `can-dbc` silently truncates a standard id above 0xFFFF to 16 bits and masks an extended
 /// one to 29 bits; check the `BO_` ids of the text ourselves so that no id changes silently.
 fn check_message_ids(text: &str, origin: &str) -> Result<(), DbcError> {
     for (i, line) in text.lines().enumerate() {
-        let Some(rest) = line.trim_start().strip_prefix("BO_ ") else { continue };
+        let Some(rest) = line.trim_start().strip_prefix("BO_ ") else {
+            continue;
+        };
         let mut it = rest.split_whitespace();
-        let (Some(id), Some(name)) = (it.next(), it.next()) else { continue };
+        let (Some(id), Some(name)) = (it.next(), it.next()) else {
+            continue;
+        };
         let Ok(raw) = id.parse::<u64>() else { continue };
         let name = name.trim_end_matches(':');
         if name == "VECTOR__INDEPENDENT_SIG_MSG" {
             continue;
         }
-        let bad = if raw & (1 << 31) != 0 { raw > 0xFFFF_FFFF || (raw & 0x7FFF_FFFF) > 0x1FFF_FFFF } else { raw > 0x7FF };
+        let bad = if raw & (1 << 31) != 0 {
+            raw > 0xFFFF_FFFF || (raw & 0x7FFF_FFFF) > 0x1FFF_FFFF
+        } else {
+            raw > 0x7FF
+        };
         if bad {
             return Err(invalid(
                 origin,
@@ -205,7 +277,12 @@ fn check_message_ids(text: &str, origin: &str) -> Result<(), DbcError> {
 
 fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Message, DbcError> {
     let name = m.name.clone();
-    let id = can_id(m.id).ok_or_else(|| invalid(origin, format!("message {name}: id {} is out of range", m.id.raw())))?;
+    let id = can_id(m.id).ok_or_else(|| {
+        invalid(
+            origin,
+            format!("message {name}: id {} is out of range", m.id.raw()),
+        )
+    })?;
     let len = usize::try_from(m.size).unwrap_or(usize::MAX);
     let fmt = dbc
         .resolved_message_attribute(m.id, "VFrameFormat")
@@ -227,11 +304,19 @@ fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Messag
             format!("message {name}: {len} bytes is too long for a classic CAN frame (max 8; set VFrameFormat to StandardCAN_FD or ExtendedCAN_FD for CAN FD)"),
         ));
     }
-    let period_ms = match dbc.resolved_message_attribute(m.id, "GenMsgCycleTime").map(|v| (v, attr_int(v))) {
+    let period_ms = match dbc
+        .resolved_message_attribute(m.id, "GenMsgCycleTime")
+        .map(|v| (v, attr_int(v)))
+    {
         None => None,
         Some((_, Some(0))) => None,
         Some((_, Some(p))) if p > 0 => u32::try_from(p).ok(),
-        Some((v, _)) => return Err(invalid(origin, format!("message {name}: GenMsgCycleTime {v:?} is not a period in ms"))),
+        Some((v, _)) => {
+            return Err(invalid(
+                origin,
+                format!("message {name}: GenMsgCycleTime {v:?} is not a period in ms"),
+            ))
+        }
     };
     let comment = dbc.message_comment(m.id).map(str::to_string);
     let sender = m.transmitter.clone().unwrap_or_default();
@@ -253,15 +338,37 @@ fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Messag
     });
     let zeros = [0u8; 64];
     let template = if fd {
-        Frame::fd(id, &zeros[..len], FdFlags(if brs { FdFlags::BRS } else { 0 }))
+        Frame::fd(
+            id,
+            &zeros[..len],
+            FdFlags(if brs { FdFlags::BRS } else { 0 }),
+        )
     } else {
         Frame::classic(id, &zeros[..len])
     }
     .map_err(|e| invalid(origin, format!("message {name}: {e}")))?;
-    Ok(Message { name, id, len, fd, period_ms, sender, signals, brs, comment, display_order, template })
+    Ok(Message {
+        name,
+        id,
+        len,
+        fd,
+        period_ms,
+        sender,
+        signals,
+        brs,
+        comment,
+        display_order,
+        template,
+    })
 }
 
-fn build_signal(dbc: &Dbc, m: &can_dbc::Message, s: &can_dbc::Signal, len: usize, origin: &str) -> Result<Signal, DbcError> {
+fn build_signal(
+    dbc: &Dbc,
+    m: &can_dbc::Message,
+    s: &can_dbc::Signal,
+    len: usize,
+    origin: &str,
+) -> Result<Signal, DbcError> {
     let ctx = || format!("message {}, signal {}", m.name, s.name);
     let byte_order = match s.byte_order {
         can_dbc::ByteOrder::LittleEndian => ByteOrder::LittleEndian,
@@ -279,11 +386,21 @@ fn build_signal(dbc: &Dbc, m: &can_dbc::Message, s: &can_dbc::Signal, len: usize
     };
     if let Some(n) = need {
         if s.size != n {
-            return Err(invalid(origin, format!("{}: a float{n} signal must be {n} bits long, not {}", ctx(), s.size)));
+            return Err(invalid(
+                origin,
+                format!(
+                    "{}: a float{n} signal must be {n} bits long, not {}",
+                    ctx(),
+                    s.size
+                ),
+            ));
         }
     }
     if s.size == 0 || s.size > 64 {
-        return Err(invalid(origin, format!("{}: size {} bits is not 1..=64", ctx(), s.size)));
+        return Err(invalid(
+            origin,
+            format!("{}: size {} bits is not 1..=64", ctx(), s.size),
+        ));
     }
     let layout = BitLayout::new(byte_order, s.start_bit, s.size, len).ok_or_else(|| {
         invalid(
@@ -293,13 +410,25 @@ fn build_signal(dbc: &Dbc, m: &can_dbc::Message, s: &can_dbc::Signal, len: usize
                 ctx(),
                 s.start_bit,
                 s.size,
-                if byte_order == ByteOrder::BigEndian { "Motorola" } else { "Intel" },
+                if byte_order == ByteOrder::BigEndian {
+                    "Motorola"
+                } else {
+                    "Intel"
+                },
                 len
             ),
         )
     })?;
     if !s.factor.is_finite() || s.factor == 0.0 || !s.offset.is_finite() {
-        return Err(invalid(origin, format!("{}: factor {} / offset {} must be finite and the factor non-zero", ctx(), s.factor, s.offset)));
+        return Err(invalid(
+            origin,
+            format!(
+                "{}: factor {} / offset {} must be finite and the factor non-zero",
+                ctx(),
+                s.factor,
+                s.offset
+            ),
+        ));
     }
     let (min, max) = (num(&s.min), num(&s.max));
     let signed = matches!(s.value_type, can_dbc::ValueType::Signed);
@@ -355,24 +484,49 @@ fn build_signal(dbc: &Dbc, m: &can_dbc::Message, s: &can_dbc::Signal, len: usize
         byte_order,
         signed,
         kind,
-        is_multiplexor: matches!(s.multiplexer_indicator, MultiplexIndicator::Multiplexor | MultiplexIndicator::MultiplexorAndMultiplexedSignal(_)),
+        is_multiplexor: matches!(
+            s.multiplexer_indicator,
+            MultiplexIndicator::Multiplexor
+                | MultiplexIndicator::MultiplexorAndMultiplexedSignal(_)
+        ),
         multiplexed_by: None,
         layout,
         identity,
         enc_min,
         enc_max,
         raw_lo: if signed { -(2f64.powi(size - 1)) } else { 0.0 },
-        raw_hi_excl: if signed { 2f64.powi(size - 1) } else { 2f64.powi(size) },
-        range_lo: if dbc_range { min - s.factor.abs() * 1e-6 } else { f64::NEG_INFINITY },
-        range_hi: if dbc_range { max + s.factor.abs() * 1e-6 } else { f64::INFINITY },
+        raw_hi_excl: if signed {
+            2f64.powi(size - 1)
+        } else {
+            2f64.powi(size)
+        },
+        range_lo: if dbc_range {
+            min - s.factor.abs() * 1e-6
+        } else {
+            f64::NEG_INFINITY
+        },
+        range_hi: if dbc_range {
+            max + s.factor.abs() * 1e-6
+        } else {
+            f64::INFINITY
+        },
         set_raw_min,
         set_raw_max,
     })
 }
 
 /// Fill `multiplexed_by`: simple multiplexing (`M` / `mN`) or extended (`SG_MUL_VAL_`).
-fn resolve_multiplexing(dbc: &Dbc, m: &can_dbc::Message, signals: &mut [Signal], origin: &str) -> Result<(), DbcError> {
-    let extended: Vec<_> = dbc.extended_multiplex.iter().filter(|x| x.message_id == m.id).collect();
+fn resolve_multiplexing(
+    dbc: &Dbc,
+    m: &can_dbc::Message,
+    signals: &mut [Signal],
+    origin: &str,
+) -> Result<(), DbcError> {
+    let extended: Vec<_> = dbc
+        .extended_multiplex
+        .iter()
+        .filter(|x| x.message_id == m.id)
+        .collect();
     let plain_switches: Vec<usize> = m
         .signals
         .iter()
@@ -382,14 +536,32 @@ fn resolve_multiplexing(dbc: &Dbc, m: &can_dbc::Message, signals: &mut [Signal],
         .collect();
     for (i, s) in m.signals.iter().enumerate() {
         let value = match s.multiplexer_indicator {
-            MultiplexIndicator::MultiplexedSignal(v) | MultiplexIndicator::MultiplexorAndMultiplexedSignal(v) => v,
+            MultiplexIndicator::MultiplexedSignal(v)
+            | MultiplexIndicator::MultiplexorAndMultiplexedSignal(v) => v,
             _ => continue,
         };
         let cond = if let Some(x) = extended.iter().find(|x| x.signal_name == s.name) {
-            let sw = m.signals.iter().position(|t| t.name == x.multiplexor_signal_name).ok_or_else(|| {
-                invalid(origin, format!("message {}, signal {}: SG_MUL_VAL_ names unknown multiplexor {}", m.name, s.name, x.multiplexor_signal_name))
-            })?;
-            MuxCondition { switch: SignalId(sw), ranges: x.mappings.iter().map(|r| (r.min_value, r.max_value)).collect() }
+            let sw = m
+                .signals
+                .iter()
+                .position(|t| t.name == x.multiplexor_signal_name)
+                .ok_or_else(|| {
+                    invalid(
+                        origin,
+                        format!(
+                            "message {}, signal {}: SG_MUL_VAL_ names unknown multiplexor {}",
+                            m.name, s.name, x.multiplexor_signal_name
+                        ),
+                    )
+                })?;
+            MuxCondition {
+                switch: SignalId(sw),
+                ranges: x
+                    .mappings
+                    .iter()
+                    .map(|r| (r.min_value, r.max_value))
+                    .collect(),
+            }
         } else {
             match plain_switches.as_slice() {
                 [sw] => MuxCondition { switch: SignalId(*sw), ranges: vec![(value, value)] },
@@ -402,9 +574,17 @@ fn resolve_multiplexing(dbc: &Dbc, m: &can_dbc::Message, signals: &mut [Signal],
                 }
             }
         };
-        let Some(sw) = signals.get(cond.switch.0) else { continue };
+        let Some(sw) = signals.get(cond.switch.0) else {
+            continue;
+        };
         if !sw.is_multiplexor || cond.switch.0 == i {
-            return Err(invalid(origin, format!("message {}, signal {}: its multiplexor {} is not a multiplexor signal", m.name, s.name, sw.name)));
+            return Err(invalid(
+                origin,
+                format!(
+                    "message {}, signal {}: its multiplexor {} is not a multiplexor signal",
+                    m.name, s.name, sw.name
+                ),
+            ));
         }
         if let Some(slot) = signals.get_mut(i) {
             slot.multiplexed_by = Some(cond);
@@ -418,7 +598,13 @@ fn resolve_multiplexing(dbc: &Dbc, m: &can_dbc::Message, signals: &mut [Signal],
             cur = c.switch.0;
             steps += 1;
             if steps > signals.len() {
-                return Err(invalid(origin, format!("message {}: multiplexor cycle through signal {}", m.name, signals[i].name)));
+                return Err(invalid(
+                    origin,
+                    format!(
+                        "message {}: multiplexor cycle through signal {}",
+                        m.name, signals[i].name
+                    ),
+                ));
             }
         }
     }
@@ -437,10 +623,18 @@ fn check_overlaps(msg: &str, signals: &[Signal], origin: &str) -> Result<(), Dbc
                     // A page signal and an unconditional one; a page's own switch is unconditional too.
                     true
                 }
-                (Some(x), Some(y)) => x.switch == y.switch && x.ranges.iter().any(|&(l1, h1)| y.ranges.iter().any(|&(l2, h2)| l1 <= h2 && l2 <= h1)),
+                (Some(x), Some(y)) => {
+                    x.switch == y.switch
+                        && x.ranges
+                            .iter()
+                            .any(|&(l1, h1)| y.ranges.iter().any(|&(l2, h2)| l1 <= h2 && l2 <= h1))
+                }
             };
             if coexist && masks[i].iter().zip(&masks[j]).any(|(p, q)| p & q != 0) {
-                return Err(invalid(origin, format!("message {msg}: signals {} and {} overlap", b.name, a.name)));
+                return Err(invalid(
+                    origin,
+                    format!("message {msg}: signals {} and {} overlap", b.name, a.name),
+                ));
             }
         }
     }

@@ -99,8 +99,14 @@ impl SignalFilter {
             .map(|p| {
                 let p = p.as_ref();
                 match p.split_once('.') {
-                    Some((m, s)) => Pattern { message: m.to_string(), signal: Some(s.to_string()) },
-                    None => Pattern { message: p.to_string(), signal: None },
+                    Some((m, s)) => Pattern {
+                        message: m.to_string(),
+                        signal: Some(s.to_string()),
+                    },
+                    None => Pattern {
+                        message: p.to_string(),
+                        signal: None,
+                    },
                 }
             })
             .collect();
@@ -112,13 +118,22 @@ impl SignalFilter {
     }
     /// Whether any signal of this message is selected.
     pub fn message_selected(&self, m: &Message) -> bool {
-        self.is_empty() || self.patterns.iter().any(|p| glob_match(&p.message, &m.name))
+        self.is_empty()
+            || self
+                .patterns
+                .iter()
+                .any(|p| glob_match(&p.message, &m.name))
     }
     /// Whether this signal of this message is selected.
     pub fn signal_selected(&self, m: &Message, sig: SignalId) -> bool {
-        let Some(s) = m.signals.get(sig.0) else { return false };
+        let Some(s) = m.signals.get(sig.0) else {
+            return false;
+        };
         self.is_empty()
-            || self.patterns.iter().any(|p| glob_match(&p.message, &m.name) && p.signal.as_deref().is_none_or(|g| glob_match(g, &s.name)))
+            || self.patterns.iter().any(|p| {
+                glob_match(&p.message, &m.name)
+                    && p.signal.as_deref().is_none_or(|g| glob_match(g, &s.name))
+            })
     }
 }
 
@@ -142,26 +157,50 @@ impl Catalogue {
     /// Load DBC files.
     #[cfg(feature = "parse")]
     pub fn load<P: AsRef<Path>>(paths: &[P]) -> Result<Self, DbcError> {
-        paths.iter().map(|p| Database::load(p.as_ref())).collect::<Result<Vec<_>, _>>().map(Self::new)
+        paths
+            .iter()
+            .map(|p| Database::load(p.as_ref()))
+            .collect::<Result<Vec<_>, _>>()
+            .map(Self::new)
     }
     /// The first database (in load order) with a message of this id, and that message.
     pub fn message_by_id(&self, id: CanId) -> Option<(&Database, &Message)> {
-        self.databases.iter().find_map(|d| d.message_by_id(id).map(|m| (d, m)))
+        self.databases
+            .iter()
+            .find_map(|d| d.message_by_id(id).map(|m| (d, m)))
     }
     /// The first database with a message of this name, and that message.
     pub fn message_by_name(&self, name: &str) -> Option<(&Database, &Message)> {
-        self.databases.iter().find_map(|d| d.message_by_name(name).map(|m| (d, m)))
+        self.databases
+            .iter()
+            .find_map(|d| d.message_by_name(name).map(|m| (d, m)))
     }
     /// Every (database, message) whose message is selected by `filter`.
-    pub fn messages_matching<'a>(&'a self, filter: &'a SignalFilter) -> impl Iterator<Item = (&'a Database, &'a Message)> + 'a {
-        self.databases.iter().flat_map(move |d| d.messages.iter().filter(|m| filter.message_selected(m)).map(move |m| (d, m)))
+    pub fn messages_matching<'a>(
+        &'a self,
+        filter: &'a SignalFilter,
+    ) -> impl Iterator<Item = (&'a Database, &'a Message)> + 'a {
+        self.databases.iter().flat_map(move |d| {
+            d.messages
+                .iter()
+                .filter(|m| filter.message_selected(m))
+                .map(move |m| (d, m))
+        })
     }
     /// Ids that appear in more than one database (the same id on two buses is legal, but a
     /// lookup by id alone then finds the first).
     pub fn ids_in_several_files(&self) -> Vec<CanId> {
-        let mut ids: Vec<CanId> = self.databases.iter().flat_map(|d| d.messages.iter().map(|m| m.id)).collect();
+        let mut ids: Vec<CanId> = self
+            .databases
+            .iter()
+            .flat_map(|d| d.messages.iter().map(|m| m.id))
+            .collect();
         ids.sort();
-        let mut dups: Vec<CanId> = ids.windows(2).filter(|w| w[0] == w[1]).map(|w| w[0]).collect();
+        let mut dups: Vec<CanId> = ids
+            .windows(2)
+            .filter(|w| w[0] == w[1])
+            .map(|w| w[0])
+            .collect();
         dups.dedup();
         dups
     }

@@ -9,7 +9,11 @@ const TABLE: [u8; 256] = {
         let mut crc = i as u8;
         let mut b = 0;
         while b < 8 {
-            crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x1D } else { crc << 1 };
+            crc = if crc & 0x80 != 0 {
+                (crc << 1) ^ 0x1D
+            } else {
+                crc << 1
+            };
             b += 1;
         }
         t[i] = crc;
@@ -69,7 +73,11 @@ const fn crc8_bitwise(bytes: &[u8]) -> u8 {
         crc ^= bytes[i];
         let mut b = 0;
         while b < 8 {
-            crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x1D } else { crc << 1 };
+            crc = if crc & 0x80 != 0 {
+                (crc << 1) ^ 0x1D
+            } else {
+                crc << 1
+            };
             b += 1;
         }
         i += 1;
@@ -89,7 +97,10 @@ mod tests {
     fn table_matches_bitwise() {
         let data: Vec<u8> = (0..=255u8).chain((0..=255u8).rev()).collect();
         for n in 0..data.len() {
-            assert_eq!(super::crc8_j1850(&data[..n]), super::crc8_bitwise(&data[..n]));
+            assert_eq!(
+                super::crc8_j1850(&data[..n]),
+                super::crc8_bitwise(&data[..n])
+            );
         }
     }
 }

@@ -13,19 +13,27 @@ impl Message {
     /// The frame's id is not compared with the message's.
     #[inline]
     pub fn decode_signal(&self, frame: &Frame, sig: SignalId) -> Result<Option<f64>, DecodeError> {
-        Ok(self.extract_present(frame, sig)?.map(|(s, bits)| s.physical(bits)))
+        Ok(self
+            .extract_present(frame, sig)?
+            .map(|(s, bits)| s.physical(bits)))
     }
 
     /// Decode one signal to its raw integer value (float signals: the bits as stored).
     /// Unsigned 64-bit values above `i64::MAX` come back as their two's-complement bit pattern.
     pub fn decode_raw(&self, frame: &Frame, sig: SignalId) -> Result<Option<i64>, DecodeError> {
-        Ok(self.extract_present(frame, sig)?.map(|(s, bits)| s.raw_i64(bits)))
+        Ok(self
+            .extract_present(frame, sig)?
+            .map(|(s, bits)| s.raw_i64(bits)))
     }
 
     /// Check the frame, then extract the signal's stored bits; `None` when the signal id is not
     /// this message's or a multiplexed signal is absent from this frame.
     #[inline]
-    fn extract_present<'a>(&'a self, frame: &'a Frame, sig: SignalId) -> Result<Option<(&'a Signal, u64)>, DecodeError> {
+    fn extract_present<'a>(
+        &'a self,
+        frame: &'a Frame,
+        sig: SignalId,
+    ) -> Result<Option<(&'a Signal, u64)>, DecodeError> {
         Ok(self.reader(frame)?.extract(sig))
     }
 
@@ -34,7 +42,9 @@ impl Message {
     /// signal up each time. `None` for a multiplexed signal or a signal id not of this message.
     pub fn field(&self, sig: SignalId) -> Option<Field> {
         let s = self.signals.get(sig.0)?;
-        s.multiplexed_by.is_none().then_some(Field { layout: s.layout })
+        s.multiplexed_by
+            .is_none()
+            .then_some(Field { layout: s.layout })
     }
 
     /// Check a frame once (kind and length, as [`Message::decode_signal`] does) and decode
@@ -42,7 +52,10 @@ impl Message {
     #[inline]
     pub fn reader<'a>(&'a self, frame: &'a Frame) -> Result<FrameReader<'a>, DecodeError> {
         self.check_frame(frame)?;
-        Ok(FrameReader { message: self, data: frame.padded_data() })
+        Ok(FrameReader {
+            message: self,
+            data: frame.padded_data(),
+        })
     }
 
     /// Decode every signal into `out` (index = signal index; extra slots untouched, missing
@@ -51,7 +64,11 @@ impl Message {
         self.check_frame(frame)?;
         let data = &frame.padded_data()[..];
         for (i, (s, o)) in self.signals.iter().zip(out.iter_mut()).enumerate() {
-            *o = if s.multiplexed_by.is_some() && !self.present(data, i) { f64::NAN } else { s.physical(s.layout.extract(data)) };
+            *o = if s.multiplexed_by.is_some() && !self.present(data, i) {
+                f64::NAN
+            } else {
+                s.physical(s.layout.extract(data))
+            };
         }
         Ok(())
     }
@@ -124,7 +141,6 @@ impl FrameReader<'_> {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,7 +158,11 @@ mod tests {
         for db in &dbs {
             for m in &db.messages {
                 for extra in [0usize, 1] {
-                    let len = crate::frame::FD_LENGTHS.iter().map(|&l| usize::from(l)).find(|&l| l >= m.len + extra).unwrap_or(m.len);
+                    let len = crate::frame::FD_LENGTHS
+                        .iter()
+                        .map(|&l| usize::from(l))
+                        .find(|&l| l >= m.len + extra)
+                        .unwrap_or(m.len);
                     for _ in 0..50 {
                         let data: Vec<u8> = (0..len)
                             .map(|_| {
@@ -152,21 +172,45 @@ mod tests {
                                 x as u8
                             })
                             .collect();
-                        let frame = if len <= 8 && !m.fd { Frame::classic(m.id, &data) } else { Frame::fd(m.id, &data, FdFlags(0)) };
+                        let frame = if len <= 8 && !m.fd {
+                            Frame::classic(m.id, &data)
+                        } else {
+                            Frame::fd(m.id, &data, FdFlags(0))
+                        };
                         let Ok(frame) = frame else { continue };
                         let r = m.reader(&frame).unwrap_or_else(|e| unreachable!("{e}"));
                         for i in 0..m.signals.len() + 1 {
                             let s = SignalId(i);
-                            let a = m.decode_signal(&frame, s).unwrap_or_else(|e| unreachable!("{e}"));
-                            assert_eq!(r.signal(s).map(f64::to_bits), a.map(f64::to_bits), "{} {i}", m.name);
-                            assert_eq!(r.raw(s), m.decode_raw(&frame, s).unwrap_or_else(|e| unreachable!("{e}")), "{} {i}", m.name);
+                            let a = m
+                                .decode_signal(&frame, s)
+                                .unwrap_or_else(|e| unreachable!("{e}"));
+                            assert_eq!(
+                                r.signal(s).map(f64::to_bits),
+                                a.map(f64::to_bits),
+                                "{} {i}",
+                                m.name
+                            );
+                            assert_eq!(
+                                r.raw(s),
+                                m.decode_raw(&frame, s)
+                                    .unwrap_or_else(|e| unreachable!("{e}")),
+                                "{} {i}",
+                                m.name
+                            );
                             checked += 1;
                         }
                     }
                 }
                 if m.len > 0 {
-                    let short = Frame::fd(m.id, &[0; 0], FdFlags(0)).unwrap_or_else(|_| unreachable!());
-                    assert_eq!(m.reader(&short).map(|_| ()), Err(DecodeError::WrongLength { got: 0, expected: m.len }));
+                    let short =
+                        Frame::fd(m.id, &[0; 0], FdFlags(0)).unwrap_or_else(|_| unreachable!());
+                    assert_eq!(
+                        m.reader(&short).map(|_| ()),
+                        Err(DecodeError::WrongLength {
+                            got: 0,
+                            expected: m.len
+                        })
+                    );
                 }
             }
         }

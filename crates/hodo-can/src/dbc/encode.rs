@@ -20,19 +20,29 @@ impl Signal {
     fn raw_out_of_range(&self, raw: i64) -> EncodeError {
         let size = u32::from(self.layout.size);
         let (lo, hi): (i128, i128) = match self.kind {
-            ValueKind::Integer if self.signed => (-(1i128 << (size - 1)), (1i128 << (size - 1)) - 1),
+            ValueKind::Integer if self.signed => {
+                (-(1i128 << (size - 1)), (1i128 << (size - 1)) - 1)
+            }
             ValueKind::Integer => (0, (1i128 << size) - 1),
             ValueKind::Float32 => (0, u32::MAX as i128),
             ValueKind::Float64 => (i64::MIN as i128, i64::MAX as i128),
         };
-        EncodeError::OutOfRange { value: raw as f64, min: lo as f64, max: hi as f64 }
+        EncodeError::OutOfRange {
+            value: raw as f64,
+            min: lo as f64,
+            max: hi as f64,
+        }
     }
 
     /// The error of a physical value that cannot be encoded (cold path).
     #[cold]
     #[inline(never)]
     fn out_of_range(&self, value: f64) -> EncodeError {
-        EncodeError::OutOfRange { value, min: self.enc_min, max: self.enc_max }
+        EncodeError::OutOfRange {
+            value,
+            min: self.enc_min,
+            max: self.enc_max,
+        }
     }
 
     /// Physical value → bits to store (cantools' rounding and range rules; see [`MessageEncoder::set`]).
@@ -44,7 +54,11 @@ impl Signal {
                 if !self.in_dbc_range(value) {
                     return Err(self.out_of_range(value));
                 }
-                let raw = if self.identity { value } else { (value - self.offset) / self.factor };
+                let raw = if self.identity {
+                    value
+                } else {
+                    (value - self.offset) / self.factor
+                };
                 let f = raw as f32;
                 if f.is_infinite() && raw.is_finite() {
                     return Err(self.out_of_range(value));
@@ -55,7 +69,12 @@ impl Signal {
                 if !self.in_dbc_range(value) {
                     return Err(self.out_of_range(value));
                 }
-                Ok(if self.identity { value } else { (value - self.offset) / self.factor }.to_bits())
+                Ok(if self.identity {
+                    value
+                } else {
+                    (value - self.offset) / self.factor
+                }
+                .to_bits())
             }
             ValueKind::Integer => self.encode_integer(value),
         }
@@ -65,19 +84,29 @@ impl Signal {
         if !value.is_finite() {
             return Err(EncodeError::NotFinite);
         }
-        let raw = if self.identity { value } else { (value - self.offset) / self.factor };
+        let raw = if self.identity {
+            value
+        } else {
+            (value - self.offset) / self.factor
+        };
         if !raw.is_finite() {
             return Err(self.out_of_range(value));
         }
         let raw = raw.round_ties_even();
-        let in_table = !self.choices.is_empty() && raw.abs() < 9.2e18 && self.choice_name(raw as i64).is_some();
+        let in_table = !self.choices.is_empty()
+            && raw.abs() < 9.2e18
+            && self.choice_name(raw as i64).is_some();
         if !in_table && !self.in_dbc_range(value) {
             return Err(self.out_of_range(value));
         }
         if raw < self.raw_lo || raw >= self.raw_hi_excl {
             return Err(self.out_of_range(value));
         }
-        Ok(if self.signed { (raw as i64 as u64) & self.layout.mask } else { raw as u64 })
+        Ok(if self.signed {
+            (raw as i64 as u64) & self.layout.mask
+        } else {
+            raw as u64
+        })
     }
 
     /// cantools' range check: `value < min − |factor|·1e-6` or `value > max + |factor|·1e-6`
@@ -92,7 +121,10 @@ impl Signal {
 impl Message {
     /// Start encoding a frame of this message (all bytes zero). No allocation.
     pub fn encoder(&self) -> MessageEncoder<'_> {
-        MessageEncoder { message: self, data: [0; crate::frame::MAX_DATA_LEN] }
+        MessageEncoder {
+            message: self,
+            data: [0; crate::frame::MAX_DATA_LEN],
+        }
     }
 }
 
@@ -119,7 +151,11 @@ impl MessageEncoder<'_> {
     /// - float32 signals: raw rounded to the nearest f32; a finite value beyond the f32 range
     ///   is `OutOfRange` (cantools' C packer would store ∞). NaN is stored as NaN.
     pub fn set(&mut self, sig: SignalId, value: f64) -> Result<&mut Self, EncodeError> {
-        let s = self.message.signals.get(sig.0).ok_or(EncodeError::NoSuchSignal)?;
+        let s = self
+            .message
+            .signals
+            .get(sig.0)
+            .ok_or(EncodeError::NoSuchSignal)?;
         let bits = s.encode_value(value)?;
         s.layout.insert64(&mut self.data, bits);
         Ok(self)
@@ -127,7 +163,11 @@ impl MessageEncoder<'_> {
     /// Set a signal's raw integer value, erroring when it does not fit.
     /// Float signals take their IEEE bit pattern (f32: `0..=u32::MAX`).
     pub fn set_raw(&mut self, sig: SignalId, raw: i64) -> Result<&mut Self, EncodeError> {
-        let s = self.message.signals.get(sig.0).ok_or(EncodeError::NoSuchSignal)?;
+        let s = self
+            .message
+            .signals
+            .get(sig.0)
+            .ok_or(EncodeError::NoSuchSignal)?;
         let bits = s.check_raw(raw)?;
         s.layout.insert64(&mut self.data, bits);
         Ok(self)
@@ -148,7 +188,11 @@ impl MessageEncoder<'_> {
     pub fn frame(&self) -> Frame {
         let m = self.message;
         let r = if m.fd {
-            Frame::fd(m.id, self.payload(), FdFlags(if m.brs { FdFlags::BRS } else { 0 }))
+            Frame::fd(
+                m.id,
+                self.payload(),
+                FdFlags(if m.brs { FdFlags::BRS } else { 0 }),
+            )
         } else {
             Frame::classic(m.id, self.payload())
         };

@@ -66,7 +66,12 @@ pub(crate) fn padded(data: &[u8]) -> [u8; PADDED_LEN] {
 impl BitLayout {
     /// The layout of a signal, or `None` when it does not fit in `len_bytes`
     /// (or `size` is not 1..=64).
-    pub(crate) fn new(order: ByteOrder, start_bit: u64, size: u64, len_bytes: usize) -> Option<Self> {
+    pub(crate) fn new(
+        order: ByteOrder,
+        start_bit: u64,
+        size: u64,
+        len_bytes: usize,
+    ) -> Option<Self> {
         if !(1..=64).contains(&size) {
             return None;
         }
@@ -91,7 +96,11 @@ impl BitLayout {
             ByteOrder::LittleEndian => off,
             ByteOrder::BigEndian => 128 - off - size,
         };
-        let mask = if size == 64 { u64::MAX } else { (1u64 << size) - 1 };
+        let mask = if size == 64 {
+            u64::MAX
+        } else {
+            (1u64 << size) - 1
+        };
         // The 8-byte window: at the first byte touched, moved back to byte 56 at the end of a
         // 64-byte payload. LE: the field's low bit is window bit `first_bit − 8·win`; BE: the
         // field's first network bit is window bit `first_bit − 8·win` counted from the MSB.
@@ -200,7 +209,9 @@ impl BitLayout {
             return self.insert_wide(data, bits);
         }
         let w = usize::from(self.win).min(crate::frame::MAX_DATA_LEN - 8);
-        let Some(Ok(word)) = data.get_mut(w..w + 8).map(<&mut [u8; 8]>::try_from) else { return };
+        let Some(Ok(word)) = data.get_mut(w..w + 8).map(<&mut [u8; 8]>::try_from) else {
+            return;
+        };
         let m = self.mask << self.wshift;
         let put = (bits << self.wshift) & m;
         *word = match self.order {
@@ -225,7 +236,9 @@ impl BitLayout {
                 let m = (self.mask as u128) << self.shift16;
                 let put = ((bits as u128) << self.shift16) & m;
                 let out = match self.order {
-                    ByteOrder::LittleEndian => ((u128::from_le_bytes(arr) & !m) | put).to_le_bytes(),
+                    ByteOrder::LittleEndian => {
+                        ((u128::from_le_bytes(arr) & !m) | put).to_le_bytes()
+                    }
                     ByteOrder::BigEndian => ((u128::from_be_bytes(arr) & !m) | put).to_be_bytes(),
                 };
                 w.copy_from_slice(&out);
@@ -235,7 +248,9 @@ impl BitLayout {
         let n = self.nbytes as usize;
         let mask = self.field_mask() << self.shift;
         let v = (self.read_window(data) & !mask) | (((bits as u128) << self.shift) & mask);
-        let Some(bytes) = data.get_mut(lo..lo + n) else { return };
+        let Some(bytes) = data.get_mut(lo..lo + n) else {
+            return;
+        };
         match self.order {
             ByteOrder::LittleEndian => {
                 for (k, b) in bytes.iter_mut().enumerate() {
@@ -308,7 +323,9 @@ mod tests {
         for order in [ByteOrder::LittleEndian, ByteOrder::BigEndian] {
             for size in 1..=64u64 {
                 for start in 0..512u64 {
-                    let Some(l) = BitLayout::new(order, start, size, 64) else { continue };
+                    let Some(l) = BitLayout::new(order, start, size, 64) else {
+                        continue;
+                    };
                     let mut a = [0u8; 64];
                     for b in a.iter_mut() {
                         *b = next() as u8;
@@ -322,7 +339,11 @@ mod tests {
                     // Exact-length payloads (every extract path: 16-byte, 8-byte, byte loop).
                     let end = usize::from(l.byte_lo) + usize::from(l.nbytes);
                     for len in end..(end + 9).min(64) {
-                        assert_eq!(l.extract(&b[..len]), bits, "{order:?} start {start} size {size} len {len}");
+                        assert_eq!(
+                            l.extract(&b[..len]),
+                            bits,
+                            "{order:?} start {start} size {size} len {len}"
+                        );
                     }
                     checked += 1;
                 }
@@ -341,7 +362,10 @@ mod tests {
         let m = BitLayout::new(ByteOrder::BigEndian, 4, 64, 9).unwrap_or_else(|| unreachable!());
         let mut e = [0u8; 9];
         m.insert(&mut e, 0x0123_4567_89AB_CDEF);
-        assert_eq!((m.extract(&e), m.extract(&padded(&e))), (0x0123_4567_89AB_CDEF, 0x0123_4567_89AB_CDEF));
+        assert_eq!(
+            (m.extract(&e), m.extract(&padded(&e))),
+            (0x0123_4567_89AB_CDEF, 0x0123_4567_89AB_CDEF)
+        );
         assert_eq!(d[0] & 0x07, 0);
     }
 }

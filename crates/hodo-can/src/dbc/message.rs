@@ -58,7 +58,10 @@ impl Database {
     #[cfg(feature = "parse")]
     pub fn load(path: &Path) -> Result<Self, DbcError> {
         let origin = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| DbcError::Io { origin: origin.clone(), source })?;
+        let bytes = std::fs::read(path).map_err(|source| DbcError::Io {
+            origin: origin.clone(),
+            source,
+        })?;
         // DBC files are often cp1252; map non-UTF-8 bytes one-to-one (Latin-1) rather than fail.
         let text = match String::from_utf8(bytes) {
             Ok(s) => s,
@@ -69,15 +72,23 @@ impl Database {
     /// The project's embedded DBC files, in [`BUILTIN_DBC`] order.
     #[cfg(feature = "parse")]
     pub fn builtin() -> Result<Vec<Self>, DbcError> {
-        BUILTIN_DBC.iter().map(|(name, text)| Self::parse(text, name)).collect()
+        BUILTIN_DBC
+            .iter()
+            .map(|(name, text)| Self::parse(text, name))
+            .collect()
     }
     /// The message with this id.
     pub fn message_by_id(&self, id: CanId) -> Option<&Message> {
-        self.message_index_by_id(id).and_then(|i| self.messages.get(i))
+        self.message_index_by_id(id)
+            .and_then(|i| self.messages.get(i))
     }
     /// Index into [`Database::messages`] of the message with this id (binary search, no allocation).
     pub fn message_index_by_id(&self, id: CanId) -> Option<usize> {
-        self.by_id.binary_search_by(|(k, _)| k.cmp(&id)).ok().and_then(|p| self.by_id.get(p)).map(|(_, i)| *i)
+        self.by_id
+            .binary_search_by(|(k, _)| k.cmp(&id))
+            .ok()
+            .and_then(|p| self.by_id.get(p))
+            .map(|(_, i)| *i)
     }
     /// The message with this name.
     pub fn message_by_name(&self, name: &str) -> Option<&Message> {
@@ -92,12 +103,18 @@ impl Database {
 impl Message {
     /// Resolve a signal by name (once, at start-up).
     pub fn signal(&self, name: &str) -> Option<SignalId> {
-        self.signals.iter().position(|s| s.name == name).map(SignalId)
+        self.signals
+            .iter()
+            .position(|s| s.name == name)
+            .map(SignalId)
     }
 
     /// Resolve several signals by name at once: their ids in the order of `names`, or the
     /// first name that is not a signal of this message.
-    pub fn signals_by_name<'n, const N: usize>(&self, names: [&'n str; N]) -> Result<[SignalId; N], &'n str> {
+    pub fn signals_by_name<'n, const N: usize>(
+        &self,
+        names: [&'n str; N],
+    ) -> Result<[SignalId; N], &'n str> {
         let mut ids = [SignalId(0); N];
         for (id, name) in ids.iter_mut().zip(names) {
             *id = self.signal(name).ok_or(name)?;
@@ -111,7 +128,9 @@ impl Message {
     }
 
     /// The ids of all signals, in DBC order ([`Message::signals`] order).
-    pub fn signal_ids(&self) -> impl ExactSizeIterator<Item = SignalId> + DoubleEndedIterator + Clone {
+    pub fn signal_ids(
+        &self,
+    ) -> impl ExactSizeIterator<Item = SignalId> + DoubleEndedIterator + Clone {
         (0..self.signals.len()).map(SignalId)
     }
 
@@ -129,7 +148,10 @@ impl Message {
         match frame.kind() {
             FrameKind::Remote => Err(DecodeError::Remote),
             FrameKind::Error => Err(DecodeError::ErrorFrame),
-            FrameKind::Data if frame.len() < self.len => Err(DecodeError::WrongLength { got: frame.len(), expected: self.len }),
+            FrameKind::Data if frame.len() < self.len => Err(DecodeError::WrongLength {
+                got: frame.len(),
+                expected: self.len,
+            }),
             FrameKind::Data => Ok(()),
         }
     }
@@ -160,11 +182,15 @@ impl Message {
         let mut cur = sig;
         // Chains are acyclic (checked at load); the bound is belt and braces.
         for _ in 0..=self.signals.len() {
-            let Some(s) = self.signals.get(cur) else { return false };
+            let Some(s) = self.signals.get(cur) else {
+                return false;
+            };
             match &s.multiplexed_by {
                 None => return true,
                 Some(c) => {
-                    let Some(sw) = self.signals.get(c.switch.0) else { return false };
+                    let Some(sw) = self.signals.get(c.switch.0) else {
+                        return false;
+                    };
                     if !c.contains(sw.layout.extract(data)) {
                         return false;
                     }
@@ -202,5 +228,4 @@ impl Message {
         }
         None
     }
-
 }

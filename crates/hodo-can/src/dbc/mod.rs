@@ -69,8 +69,14 @@ use crate::frame::CanId;
 
 /// The project's DBC files, embedded at build time so the binary needs no files at run time.
 pub const BUILTIN_DBC: &[(&str, &str)] = &[
-    ("dbc/sensors.dbc", include_str!("../../../../dbc/sensors.dbc")),
-    ("dbc/gateway.dbc", include_str!("../../../../dbc/gateway.dbc")),
+    (
+        "dbc/sensors.dbc",
+        include_str!("../../../../dbc/sensors.dbc"),
+    ),
+    (
+        "dbc/gateway.dbc",
+        include_str!("../../../../dbc/gateway.dbc"),
+    ),
     ("dbc/truth.dbc", include_str!("../../../../dbc/truth.dbc")),
 ];
 

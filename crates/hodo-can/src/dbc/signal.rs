@@ -87,12 +87,18 @@ pub struct Signal {
 impl Signal {
     /// Name of the value-table entry for this raw value, if any.
     pub fn choice_name(&self, raw: i64) -> Option<&str> {
-        self.choices.iter().find(|(v, _)| *v == raw).map(|(_, n)| n.as_str())
+        self.choices
+            .iter()
+            .find(|(v, _)| *v == raw)
+            .map(|(_, n)| n.as_str())
     }
 
     /// Raw value of a value-table entry by name.
     pub fn choice_value(&self, name: &str) -> Option<i64> {
-        self.choices.iter().find(|(_, n)| n == name).map(|(v, _)| *v)
+        self.choices
+            .iter()
+            .find(|(_, n)| n == name)
+            .map(|(v, _)| *v)
     }
 
     /// Smallest and largest physical value [`super::MessageEncoder::set`] accepts.

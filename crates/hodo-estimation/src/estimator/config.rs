@@ -246,27 +246,42 @@ impl Default for EstimatorConfig {
 impl Default for RobotConfig {
     fn default() -> Self {
         let m = ChainModel::rehab_3link();
-        Self { links: m.links().to_vec(), gravity_mps2: m.gravity(), payload_kg: 0.0 }
+        Self {
+            links: m.links().to_vec(),
+            gravity_mps2: m.gravity(),
+            payload_kg: 0.0,
+        }
     }
 }
 impl Default for VelocityConfig {
     fn default() -> Self {
-        Self { filter: VelocityFilter::None, max_abs_rad_s: 50.0 }
+        Self {
+            filter: VelocityFilter::None,
+            max_abs_rad_s: 50.0,
+        }
     }
 }
 impl Default for AccelerometerConfig {
     fn default() -> Self {
-        Self { gravity_compensation: false, discharge_time_constant_s: 0.5 }
+        Self {
+            gravity_compensation: false,
+            discharge_time_constant_s: 0.5,
+        }
     }
 }
 impl Default for OutputFilterConfig {
     fn default() -> Self {
-        Self { order: 5, cutoff_hz: 50.0 }
+        Self {
+            order: 5,
+            cutoff_hz: 50.0,
+        }
     }
 }
 impl Default for GmForceConfig {
     fn default() -> Self {
-        Self { min_singular_value_m: 0.02 }
+        Self {
+            min_singular_value_m: 0.02,
+        }
     }
 }
 impl ObserverConfig {
@@ -278,8 +293,15 @@ impl ObserverConfig {
             model_friction: true,
             coulomb_smoothing_rad_s: 0.01,
             external_torque_compensation: true,
-            gm: GmConfig { km_per_s: v(d::GM_KM) },
-            sosml: SosmlConfig { k1: v(d::SOSML[0]), k2: v(d::SOSML[1]), k3: v(d::SOSML[2]), k4: v(d::SOSML[3]) },
+            gm: GmConfig {
+                km_per_s: v(d::GM_KM),
+            },
+            sosml: SosmlConfig {
+                k1: v(d::SOSML[0]),
+                k2: v(d::SOSML[1]),
+                k3: v(d::SOSML[2]),
+                k4: v(d::SOSML[3]),
+            },
             hodo: HodoConfig {
                 k1: v(d::HODO[0]),
                 k2: v(d::HODO[1]),
@@ -289,7 +311,12 @@ impl ObserverConfig {
                 k6: v(d::HODO[5]),
                 l1_rad_s: v(d::L1),
             },
-            smo: SmoConfig { t1: v(d::SMO[0]), t2: v(d::SMO[1]), s1: v(d::SMO[2]), s2: v(d::SMO[3]) },
+            smo: SmoConfig {
+                t1: v(d::SMO[0]),
+                t2: v(d::SMO[1]),
+                s1: v(d::SMO[2]),
+                s2: v(d::SMO[3]),
+            },
         }
     }
 }
@@ -309,7 +336,8 @@ impl EstimatorConfig {
         let motor_dir: [i32; MAX_JOINTS] = [1, -1, 1];
         let stiffness: [f64; MAX_JOINTS] = [800.0, 600.0, 300.0];
         let radius: [f64; MAX_JOINTS] = [0.25, 0.22, 0.12];
-        let sens: [[f64; 3]; MAX_JOINTS] = [[5.12, 4.98, 5.05], [4.91, 5.07, 5.00], [5.03, 5.10, 4.95]];
+        let sens: [[f64; 3]; MAX_JOINTS] =
+            [[5.12, 4.98, 5.05], [4.91, 5.07, 5.00], [5.03, 5.10, 4.95]];
         let robot = RobotConfig::default();
         let n = robot.links.len().min(MAX_JOINTS);
         let joints = (0..n)
@@ -319,7 +347,12 @@ impl EstimatorConfig {
                 gear_ratio: 1.0,
                 motor_encoder: EncoderCalibration::vlx60(motor_zero[i], motor_dir[i]),
                 link_encoder: EncoderCalibration::vlx60(link_zero[i], 1),
-                accel: AccelCalibration { sensitivity_mv_per_g: sens[i], conditioner_gain: 100.0, mounting_radius_m: radius[i], full_scale_v: 10.0 },
+                accel: AccelCalibration {
+                    sensitivity_mv_per_g: sens[i],
+                    conditioner_gain: 100.0,
+                    mounting_radius_m: radius[i],
+                    full_scale_v: 10.0,
+                },
             })
             .collect();
         Self {
@@ -339,14 +372,23 @@ impl EstimatorConfig {
     pub fn single_joint_sec4() -> Self {
         let m = ChainModel::single_joint_sec4();
         let mut c = Self::rehab_default();
-        c.robot = RobotConfig { links: m.links().to_vec(), gravity_mps2: m.gravity(), payload_kg: 0.0 };
+        c.robot = RobotConfig {
+            links: m.links().to_vec(),
+            gravity_mps2: m.gravity(),
+            payload_kg: 0.0,
+        };
         c.joints = vec![JointConfig {
             stiffness_nm_per_rad: 1000.0,
             zero_torque_offset_nm: 0.0,
             gear_ratio: 1.0,
             motor_encoder: EncoderCalibration::vlx60(0, 1),
             link_encoder: EncoderCalibration::vlx60(0, 1),
-            accel: AccelCalibration { sensitivity_mv_per_g: [5.0; 3], conditioner_gain: 100.0, mounting_radius_m: 0.5, full_scale_v: 10.0 },
+            accel: AccelCalibration {
+                sensitivity_mv_per_g: [5.0; 3],
+                conditioner_gain: 100.0,
+                mounting_radius_m: 0.5,
+                full_scale_v: 10.0,
+            },
         }];
         c.observer = ObserverConfig::defaults_for(1);
         c
@@ -386,12 +428,21 @@ mod tests {
             accel = { sensitivity_mv_per_g = [5.12, 4.98, 5.05], conditioner_gain = 100.0, mounting_radius_m = 0.25, full_scale_v = 10.0 }
         "#;
         let c: EstimatorConfig = toml::from_str(text).unwrap();
-        assert_eq!(c.velocity.filter, VelocityFilter::FirstOrder { cutoff_hz: 150.0 });
+        assert_eq!(
+            c.velocity.filter,
+            VelocityFilter::FirstOrder { cutoff_hz: 150.0 }
+        );
         assert!(!c.observer.external_torque_compensation);
-        assert_eq!(c.observer.hodo, EstimatorConfig::rehab_default().observer.hodo);
+        assert_eq!(
+            c.observer.hodo,
+            EstimatorConfig::rehab_default().observer.hodo
+        );
         // One joint listed for a 3-link robot: rejected with its path.
         let e = EstimatorParams::from_config(&c).unwrap_err();
-        assert!(matches!(&e, ParamError::Invalid { path, .. } if path == "joints"), "{e}");
+        assert!(
+            matches!(&e, ParamError::Invalid { path, .. } if path == "joints"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -56,8 +56,9 @@ mod params;
 mod state;
 
 pub use config::{
-    default_gains, AccelerometerConfig, EstimatorConfig, GmConfig, GmForceConfig, HodoConfig, JointConfig, ObserverConfig, OutputFilterConfig, RobotConfig, SmoConfig,
-    SosmlConfig, VelocityConfig,
+    default_gains, AccelerometerConfig, EstimatorConfig, GmConfig, GmForceConfig, HodoConfig,
+    JointConfig, ObserverConfig, OutputFilterConfig, RobotConfig, SmoConfig, SosmlConfig,
+    VelocityConfig,
 };
 pub use params::{EstimatorParams, JointParams, ParamError, PerJoint};
 pub use state::EstimatorState;

@@ -29,7 +29,10 @@ pub enum ParamError {
 }
 
 fn invalid(path: impl Into<String>, what: impl Into<String>) -> ParamError {
-    ParamError::Invalid { path: path.into(), what: what.into() }
+    ParamError::Invalid {
+        path: path.into(),
+        what: what.into(),
+    }
 }
 
 /// Sensor parameters of one joint (validated).
@@ -91,12 +94,16 @@ pub struct EstimatorParams {
 /// Append to a per-joint list; the joint count is checked against [`MAX_JOINTS`] before, so
 /// this never fails for a validated count.
 fn push<T>(list: &mut PerJoint<T>, value: T) -> Result<(), ParamError> {
-    list.push(value).map_err(|_| invalid("joints", format!("at most {MAX_JOINTS} joints")))
+    list.push(value)
+        .map_err(|_| invalid("joints", format!("at most {MAX_JOINTS} joints")))
 }
 
 fn per_joint<'a>(path: &str, v: &'a [f64], n: usize) -> Result<&'a [f64], ParamError> {
     if v.len() != n {
-        return Err(invalid(path, format!("needs one value per joint ({n}), got {}", v.len())));
+        return Err(invalid(
+            path,
+            format!("needs one value per joint ({n}), got {}", v.len()),
+        ));
     }
     Ok(v)
 }
@@ -105,25 +112,41 @@ impl EstimatorParams {
     /// Validate a config. Errors name the dotted path of the offending parameter.
     pub fn from_config(cfg: &EstimatorConfig) -> Result<Self, ParamError> {
         if !(cfg.fs_hz.is_finite() && cfg.fs_hz > 0.0) {
-            return Err(invalid("fs_hz", format!("must be finite and > 0, got {}", cfg.fs_hz)));
+            return Err(invalid(
+                "fs_hz",
+                format!("must be finite and > 0, got {}", cfg.fs_hz),
+            ));
         }
         let dt_s = 1.0 / cfg.fs_hz;
-        let model = ChainModel::new(&cfg.robot.links, cfg.robot.gravity_mps2, cfg.robot.payload_kg).map_err(|e| {
+        let model = ChainModel::new(
+            &cfg.robot.links,
+            cfg.robot.gravity_mps2,
+            cfg.robot.payload_kg,
+        )
+        .map_err(|e| {
             let path = match &e {
                 ModelError::BadLinkCount(_) => "robot.links".to_string(),
                 ModelError::BadParam { link: 0, .. } => "robot".to_string(),
-                ModelError::BadParam { link, what, .. } => format!("robot.links[{}].{what}", link - 1),
+                ModelError::BadParam { link, what, .. } => {
+                    format!("robot.links[{}].{what}", link - 1)
+                }
             };
             invalid(path, e.to_string())
         })?;
         let n = model.joints();
         if cfg.joints.len() != n {
-            return Err(invalid("joints", format!("needs one entry per link ({n}), got {}", cfg.joints.len())));
+            return Err(invalid(
+                "joints",
+                format!("needs one entry per link ({n}), got {}", cfg.joints.len()),
+            ));
         }
         let mut joint = PerJoint::new();
         for (i, j) in cfg.joints.iter().enumerate() {
             let p = |f: &str| format!("joints[{i}].{f}");
-            for (name, v) in [("stiffness_nm_per_rad", j.stiffness_nm_per_rad), ("gear_ratio", j.gear_ratio)] {
+            for (name, v) in [
+                ("stiffness_nm_per_rad", j.stiffness_nm_per_rad),
+                ("gear_ratio", j.gear_ratio),
+            ] {
                 if !(v.is_finite() && v > 0.0) {
                     return Err(invalid(p(name), format!("must be finite and > 0, got {v}")));
                 }
@@ -131,8 +154,12 @@ impl EstimatorParams {
             if !j.zero_torque_offset_nm.is_finite() {
                 return Err(invalid(p("zero_torque_offset_nm"), "must be finite"));
             }
-            j.motor_encoder.check().map_err(|w| invalid(p("motor_encoder"), w))?;
-            j.link_encoder.check().map_err(|w| invalid(p("link_encoder"), w))?;
+            j.motor_encoder
+                .check()
+                .map_err(|w| invalid(p("motor_encoder"), w))?;
+            j.link_encoder
+                .check()
+                .map_err(|w| invalid(p("link_encoder"), w))?;
             j.accel.check().map_err(|w| invalid(p("accel"), w))?;
             push(
                 &mut joint,
@@ -147,17 +174,28 @@ impl EstimatorParams {
             )?;
         }
 
-        let velocity = VelocityParams::new(cfg.velocity.filter, dt_s, cfg.velocity.max_abs_rad_s).map_err(|w| invalid("velocity", w))?;
+        let velocity = VelocityParams::new(cfg.velocity.filter, dt_s, cfg.velocity.max_abs_rad_s)
+            .map_err(|w| invalid("velocity", w))?;
         let tau_d = cfg.accelerometer.discharge_time_constant_s;
         if !(tau_d.is_finite() && tau_d > 0.0) {
-            return Err(invalid("accelerometer.discharge_time_constant_s", format!("must be finite and > 0, got {tau_d}")));
+            return Err(invalid(
+                "accelerometer.discharge_time_constant_s",
+                format!("must be finite and > 0, got {tau_d}"),
+            ));
         }
         let o = &cfg.observer;
         if !(o.coulomb_smoothing_rad_s.is_finite() && o.coulomb_smoothing_rad_s > 0.0) {
-            return Err(invalid("observer.coulomb_smoothing_rad_s", format!("must be finite and > 0, got {}", o.coulomb_smoothing_rad_s)));
+            return Err(invalid(
+                "observer.coulomb_smoothing_rad_s",
+                format!("must be finite and > 0, got {}", o.coulomb_smoothing_rad_s),
+            ));
         }
         let gain_err = |section: &str, i: usize, e: GainError| {
-            let name = if e.name == "dt_s" { "fs_hz".to_string() } else { format!("observer.{section}.{}[{i}]", e.name) };
+            let name = if e.name == "dt_s" {
+                "fs_hz".to_string()
+            } else {
+                format!("observer.{section}.{}[{i}]", e.name)
+            };
             invalid(name, format!("must be {}, got {}", e.rule, e.value))
         };
         let km = per_joint("observer.gm.km_per_s", &o.gm.km_per_s, n)?;
@@ -191,11 +229,34 @@ impl EstimatorParams {
         let mut smo = PerJoint::new();
         let mut hurwitz = PerJoint::new();
         for i in 0..n {
-            push(&mut gm, GmParams::new(km[i], dt_s).map_err(|e| gain_err("gm", i, GainError { name: "km_per_s", ..e }))?)?;
-            push(&mut sosml, SosmlParams::new([sk[0][i], sk[1][i], sk[2][i], sk[3][i]], dt_s).map_err(|e| gain_err("sosml", i, e))?)?;
-            let hp = HodoParams::new([hk[0][i], hk[1][i], hk[2][i], hk[3][i], hk[4][i], hk[5][i]], dt_s).map_err(|e| gain_err("hodo", i, e))?;
+            push(
+                &mut gm,
+                GmParams::new(km[i], dt_s).map_err(|e| {
+                    gain_err(
+                        "gm",
+                        i,
+                        GainError {
+                            name: "km_per_s",
+                            ..e
+                        },
+                    )
+                })?,
+            )?;
+            push(
+                &mut sosml,
+                SosmlParams::new([sk[0][i], sk[1][i], sk[2][i], sk[3][i]], dt_s)
+                    .map_err(|e| gain_err("sosml", i, e))?,
+            )?;
+            let hp = HodoParams::new(
+                [hk[0][i], hk[1][i], hk[2][i], hk[3][i], hk[4][i], hk[5][i]],
+                dt_s,
+            )
+            .map_err(|e| gain_err("hodo", i, e))?;
             if !(l1[i].is_finite() && l1[i] > 0.0) {
-                return Err(invalid(format!("observer.hodo.l1_rad_s[{i}]"), format!("must be finite and > 0, got {}", l1[i])));
+                return Err(invalid(
+                    format!("observer.hodo.l1_rad_s[{i}]"),
+                    format!("must be finite and > 0, got {}", l1[i]),
+                ));
             }
             let rep = hurwitz_report(&hp, l1[i]);
             if !rep.hurwitz {
@@ -209,13 +270,24 @@ impl EstimatorParams {
             }
             push(&mut hodo, hp)?;
             push(&mut hurwitz, rep)?;
-            push(&mut smo, SmoParams::new(mk[0][i], mk[1][i], mk[2][i], mk[3][i], dt_s).map_err(|e| gain_err("smo", i, e))?)?;
+            push(
+                &mut smo,
+                SmoParams::new(mk[0][i], mk[1][i], mk[2][i], mk[3][i], dt_s)
+                    .map_err(|e| gain_err("smo", i, e))?,
+            )?;
         }
-        let output_filter = SosCoeffs::butterworth_lowpass(cfg.output_filter.order, cfg.output_filter.cutoff_hz, cfg.fs_hz)
-            .map_err(|e| invalid("output_filter", e.to_string()))?;
+        let output_filter = SosCoeffs::butterworth_lowpass(
+            cfg.output_filter.order,
+            cfg.output_filter.cutoff_hz,
+            cfg.fs_hz,
+        )
+        .map_err(|e| invalid("output_filter", e.to_string()))?;
         let sv = cfg.gm_force.min_singular_value_m;
         if !(sv.is_finite() && sv >= 0.0) {
-            return Err(invalid("gm_force.min_singular_value_m", format!("must be finite and ≥ 0, got {sv}")));
+            return Err(invalid(
+                "gm_force.min_singular_value_m",
+                format!("must be finite and ≥ 0, got {sv}"),
+            ));
         }
         Ok(Self {
             joints: n,
@@ -242,17 +314,27 @@ impl EstimatorParams {
         // The built-in config is valid by construction (tested); fall back to a panic-free
         // path is not possible without a value, so this is the one place we rely on it.
         #[allow(clippy::expect_used)]
-        Self::from_config(&EstimatorConfig::rehab_default()).expect("built-in rehab config is valid")
+        Self::from_config(&EstimatorConfig::rehab_default())
+            .expect("built-in rehab config is valid")
     }
     /// The single-joint robot of Sec. IV: `from_config(&EstimatorConfig::single_joint_sec4())`.
     pub fn single_joint_sec4() -> Self {
         #[allow(clippy::expect_used)]
-        Self::from_config(&EstimatorConfig::single_joint_sec4()).expect("built-in single-joint config is valid")
+        Self::from_config(&EstimatorConfig::single_joint_sec4())
+            .expect("built-in single-joint config is valid")
     }
     /// The joint count the per-cycle code iterates: `joints`, bounded by [`MAX_JOINTS`] and by
     /// the length of every per-joint list (all equal for parameters from [`Self::from_config`]).
     pub(super) fn joint_count(&self) -> usize {
-        [self.joint.len(), self.gm.len(), self.sosml.len(), self.hodo.len(), self.smo.len()].into_iter().fold(self.joints.min(MAX_JOINTS), usize::min)
+        [
+            self.joint.len(),
+            self.gm.len(),
+            self.sosml.len(),
+            self.hodo.len(),
+            self.smo.len(),
+        ]
+        .into_iter()
+        .fold(self.joints.min(MAX_JOINTS), usize::min)
     }
 }
 
@@ -265,30 +347,48 @@ mod tests {
         let mut c = EstimatorConfig::rehab_default();
         c.observer.hodo.k3[1] = -1.0;
         let e = EstimatorParams::from_config(&c).unwrap_err();
-        assert!(matches!(&e, ParamError::Invalid { path, .. } if path == "observer.hodo.k3[1]"), "{e}");
+        assert!(
+            matches!(&e, ParamError::Invalid { path, .. } if path == "observer.hodo.k3[1]"),
+            "{e}"
+        );
         let mut c = EstimatorConfig::rehab_default();
         c.observer.sosml.k1.pop();
         let e = EstimatorParams::from_config(&c).unwrap_err();
-        assert!(matches!(&e, ParamError::Invalid { path, .. } if path == "observer.sosml.k1"), "{e}");
+        assert!(
+            matches!(&e, ParamError::Invalid { path, .. } if path == "observer.sosml.k1"),
+            "{e}"
+        );
         let mut c = EstimatorConfig::rehab_default();
         c.joints[2].link_encoder.direction = 0;
         let e = EstimatorParams::from_config(&c).unwrap_err();
-        assert!(matches!(&e, ParamError::Invalid { path, .. } if path == "joints[2].link_encoder"), "{e}");
+        assert!(
+            matches!(&e, ParamError::Invalid { path, .. } if path == "joints[2].link_encoder"),
+            "{e}"
+        );
         let mut c = EstimatorConfig::rehab_default();
         c.observer.hodo.k5[0] = 1e9;
         let e = EstimatorParams::from_config(&c).unwrap_err();
-        assert!(matches!(&e, ParamError::Invalid { path, .. } if path == "observer.hodo[0]"), "{e}");
+        assert!(
+            matches!(&e, ParamError::Invalid { path, .. } if path == "observer.hodo[0]"),
+            "{e}"
+        );
         let mut c = EstimatorConfig::rehab_default();
         c.robot.links[1].mass_kg = f64::NAN;
         let e = EstimatorParams::from_config(&c).unwrap_err();
-        assert!(matches!(&e, ParamError::Invalid { path, .. } if path == "robot.links[1].mass_kg"), "{e}");
+        assert!(
+            matches!(&e, ParamError::Invalid { path, .. } if path == "robot.links[1].mass_kg"),
+            "{e}"
+        );
     }
 
     #[test]
     fn default_gains_pass_the_appendix_check() {
         let p = EstimatorParams::rehab_default();
         for r in &p.hurwitz[..p.joints] {
-            assert!(r.hurwitz && r.worst_real_part < 0.0 && r.min_routh_margin > 0.0, "{r:?}");
+            assert!(
+                r.hurwitz && r.worst_real_part < 0.0 && r.min_routh_margin > 0.0,
+                "{r:?}"
+            );
         }
         let s = EstimatorParams::single_joint_sec4();
         assert_eq!(s.joints, 1);
@@ -296,10 +396,23 @@ mod tests {
 
     #[test]
     fn per_joint_lists_hold_exactly_the_configured_joints() {
-        for p in [EstimatorParams::rehab_default(), EstimatorParams::single_joint_sec4()] {
+        for p in [
+            EstimatorParams::rehab_default(),
+            EstimatorParams::single_joint_sec4(),
+        ] {
             let n = p.joints;
             assert_eq!(p.model.joints(), n);
-            assert_eq!((p.joint.len(), p.gm.len(), p.sosml.len(), p.hodo.len(), p.smo.len(), p.hurwitz.len()), (n, n, n, n, n, n));
+            assert_eq!(
+                (
+                    p.joint.len(),
+                    p.gm.len(),
+                    p.sosml.len(),
+                    p.hodo.len(),
+                    p.smo.len(),
+                    p.hurwitz.len()
+                ),
+                (n, n, n, n, n, n)
+            );
             assert_eq!(p.joint_count(), n);
         }
     }

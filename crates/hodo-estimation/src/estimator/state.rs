@@ -13,7 +13,10 @@ use crate::observer::gm::GmState;
 use crate::observer::hodo::HodoState;
 use crate::observer::smo::SmoState;
 use crate::observer::sosml::SosmlState;
-use crate::sensors::{elastic_torque_nm, joint_accels_from_tangential, CycleInput, EncoderUnwrap, HighPassState, VelocityState, MAX_BRIDGE_SAMPLES};
+use crate::sensors::{
+    elastic_torque_nm, joint_accels_from_tangential, CycleInput, EncoderUnwrap, HighPassState,
+    VelocityState, MAX_BRIDGE_SAMPLES,
+};
 
 /// The output acceleration channels that go through the Butterworth, in filter order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -26,7 +29,8 @@ enum Channel {
 
 impl Channel {
     const COUNT: usize = 4;
-    const ALL: [Channel; Self::COUNT] = [Self::Hodo, Self::Sosml, Self::Momentum, Self::Accelerometer];
+    const ALL: [Channel; Self::COUNT] =
+        [Self::Hodo, Self::Sosml, Self::Momentum, Self::Accelerometer];
 
     /// The filtered output of this channel in a joint's estimate.
     fn filtered_mut(self, e: &mut JointEstimate) -> &mut f64 {
@@ -119,7 +123,11 @@ pub struct EstimatorState {
 impl EstimatorState {
     /// Fresh state for these parameters.
     pub fn new(p: &EstimatorParams) -> Self {
-        let f = OutputFilter { sos: SosFilter::new(p.output_filter), primed: false, input: 0.0 };
+        let f = OutputFilter {
+            sos: SosFilter::new(p.output_filter),
+            primed: false,
+            input: 0.0,
+        };
         Self {
             motor: [EncoderUnwrap::default(); MAX_JOINTS],
             link: [EncoderUnwrap::default(); MAX_JOINTS],
@@ -178,7 +186,13 @@ impl EstimatorState {
                 e.valid.velocity = true;
             }
             let t = match (th_m, ql) {
-                (Some(m), Some(l)) => Some(elastic_torque_nm(jp.stiffness_nm_per_rad, jp.gear_ratio, jp.zero_torque_offset_nm, m, l)),
+                (Some(m), Some(l)) => Some(elastic_torque_nm(
+                    jp.stiffness_nm_per_rad,
+                    jp.gear_ratio,
+                    jp.zero_torque_offset_nm,
+                    m,
+                    l,
+                )),
                 _ => None,
             };
             if let Some(x) = t.filter(|x| x.is_finite()) {
@@ -196,7 +210,11 @@ impl EstimatorState {
             // observers first catch up the missed steps on this cycle's measurements (the
             // velocity is then the mean over the outage, see `VelocityState::step`), so their
             // clocks stay aligned with the robot's and no re-seeding transient follows.
-            let catch_up = if self.started && (1..=MAX_BRIDGE_SAMPLES).contains(&self.missed) { self.missed } else { 0 };
+            let catch_up = if self.started && (1..=MAX_BRIDGE_SAMPLES).contains(&self.missed) {
+                self.missed
+            } else {
+                0
+            };
             if catch_up > 0 {
                 self.was_valid = true;
             }
@@ -279,7 +297,14 @@ impl EstimatorState {
         out
     }
 
-    fn run_observers(&mut self, p: &EstimatorParams, n: usize, q: &[f64; MAX_JOINTS], dq: &[f64; MAX_JOINTS], tau: &[f64; MAX_JOINTS]) -> Option<ObserverResult> {
+    fn run_observers(
+        &mut self,
+        p: &EstimatorParams,
+        n: usize,
+        q: &[f64; MAX_JOINTS],
+        dq: &[f64; MAX_JOINTS],
+        tau: &[f64; MAX_JOINTS],
+    ) -> Option<ObserverResult> {
         let qv = JointVector::from_column_slice(q);
         let dqv = JointVector::from_column_slice(dq);
         let tv = JointVector::from_column_slice(tau);
@@ -297,7 +322,10 @@ impl EstimatorState {
         let base = tv - c * dqv - gq - fr;
         let f_gm = tv + c.transpose() * dqv - gq - fr;
         let mom = m * dqv;
-        if !(base.iter().all(|x| x.is_finite()) && f_gm.iter().all(|x| x.is_finite()) && mom.iter().all(|x| x.is_finite())) {
+        if !(base.iter().all(|x| x.is_finite())
+            && f_gm.iter().all(|x| x.is_finite())
+            && mom.iter().all(|x| x.is_finite()))
+        {
             return None;
         }
         let backup = self.obs;
@@ -322,7 +350,11 @@ impl EstimatorState {
             ext[i] = o.gm[i].step(&p.gm[i], mom[i], f_gm[i]);
         }
         let f = chol.solve(&base);
-        let f_star = if p.external_torque_compensation { chol.solve(&(base + ext)) } else { f };
+        let f_star = if p.external_torque_compensation {
+            chol.solve(&(base + ext))
+        } else {
+            f
+        };
         let mut r = ObserverResult::default();
         let mut sigma = JointVector::zeros();
         for i in 0..n {
@@ -338,7 +370,11 @@ impl EstimatorState {
             r.momentum[i] = mom_acc[i];
         }
         let finite = (0..n).all(|i| {
-            r.hodo[i].is_finite() && r.sosml[i].is_finite() && r.momentum[i].is_finite() && r.ext[i].is_finite() && r.dist[i].is_finite()
+            r.hodo[i].is_finite()
+                && r.sosml[i].is_finite()
+                && r.momentum[i].is_finite()
+                && r.ext[i].is_finite()
+                && r.dist[i].is_finite()
         });
         if !finite {
             self.obs = backup;
@@ -377,7 +413,12 @@ fn mounting_radii(p: &EstimatorParams) -> [f64; MAX_JOINTS] {
 }
 
 /// `(J Jᵀ)⁻¹ J τ̂_ext`, or `None` for one joint or when `σ_min(J)` is below the threshold.
-fn gm_force(p: &EstimatorParams, n: usize, j: &nalgebra::Matrix2x3<f64>, ext: &[f64; MAX_JOINTS]) -> Option<[f64; 2]> {
+fn gm_force(
+    p: &EstimatorParams,
+    n: usize,
+    j: &nalgebra::Matrix2x3<f64>,
+    ext: &[f64; MAX_JOINTS],
+) -> Option<[f64; 2]> {
     if n < 2 {
         return None;
     }
@@ -387,7 +428,9 @@ fn gm_force(p: &EstimatorParams, n: usize, j: &nalgebra::Matrix2x3<f64>, ext: &[
     let det = a11 * a22 - a12 * a12;
     let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
     let lam_min = 0.5 * tr - disc;
-    if !(lam_min.is_finite() && lam_min > 0.0 && lam_min.sqrt() >= p.gm_force_min_singular_value_m) || det <= 0.0 {
+    if !(lam_min.is_finite() && lam_min > 0.0 && lam_min.sqrt() >= p.gm_force_min_singular_value_m)
+        || det <= 0.0
+    {
         return None;
     }
     let b = j * JointVector::from_column_slice(ext);
@@ -410,17 +453,38 @@ mod tests {
         let mut out = CycleOutput::default();
         for k in 0..10 {
             let q = 0.001 * k as f64;
-            let enc = |count| Some(EncoderSample { count, error: false });
+            let enc = |count| {
+                Some(EncoderSample {
+                    count,
+                    error: false,
+                })
+            };
             input.joints[0] = JointInput {
                 motor: enc(jp.motor_encoder.count_for_angle(q)),
                 link: enc(jp.link_encoder.count_for_angle(q)),
                 accel: Some(AccelSample::default()),
             };
             out = s.step(&p, &input);
-            assert!(out.joints[p.joints..].iter().all(|e| *e == JointEstimate::default()), "{:?}", out.joints);
+            assert!(
+                out.joints[p.joints..]
+                    .iter()
+                    .all(|e| *e == JointEstimate::default()),
+                "{:?}",
+                out.joints
+            );
         }
         let v = out.joints[0].valid;
-        assert!(v.position && v.velocity && v.torque && v.hodo && v.sosml && v.momentum && v.ext_torque && v.accelerometer, "{v:?}");
+        assert!(
+            v.position
+                && v.velocity
+                && v.torque
+                && v.hodo
+                && v.sosml
+                && v.momentum
+                && v.ext_torque
+                && v.accelerometer,
+            "{v:?}"
+        );
         assert!(!out.gm_force_valid);
     }
 }

@@ -38,7 +38,10 @@ impl C64 {
         Self::new(self.re, -self.im)
     }
     fn mul(self, o: Self) -> Self {
-        Self::new(self.re * o.re - self.im * o.im, self.re * o.im + self.im * o.re)
+        Self::new(
+            self.re * o.re - self.im * o.im,
+            self.re * o.im + self.im * o.re,
+        )
     }
     /// NumPy's complex division (Smith's algorithm, `loops_arithm_fp` in NumPy 2.x).
     fn div(self, o: Self) -> Self {
@@ -86,7 +89,10 @@ pub(crate) fn butter_zpk(order: usize, wn: f64) -> (Vec<C64>, Vec<C64>, f64) {
         .collect();
 
     // lp2lp_zpk: p *= wo; k *= wo^degree (no zeros, so degree = N).
-    let p_lp: Vec<C64> = poles_analog.iter().map(|p| C64::new(warped * p.re, warped * p.im)).collect();
+    let p_lp: Vec<C64> = poles_analog
+        .iter()
+        .map(|p| C64::new(warped * p.re, warped * p.im))
+        .collect();
     let k_lp = warped.powf(n);
 
     // bilinear_zpk with fs2 = 2*fs = 4: poles (fs2 + p)/(fs2 - p), N zeros at -1,
@@ -96,7 +102,11 @@ pub(crate) fn butter_zpk(order: usize, wn: f64) -> (Vec<C64>, Vec<C64>, f64) {
     let z_z: Vec<C64> = vec![C64::real(-1.0); order];
     let mut den = C64::real(1.0);
     for (i, &p) in p_lp.iter().enumerate() {
-        den = if i == 0 { fs2.sub(p) } else { den.mul(fs2.sub(p)) };
+        den = if i == 0 {
+            fs2.sub(p)
+        } else {
+            den.mul(fs2.sub(p))
+        };
     }
     let k_z = k_lp * C64::real(1.0).div(den).re;
     (z_z, p_z, k_z)
@@ -110,12 +120,18 @@ fn cplxreal(mut z: Vec<C64>) -> Result<Vec<C64>, FilterError> {
     // np.lexsort((abs(z.imag), z.real)): primary real, secondary |imag|; stable.
     z.sort_by(|a, b| cmp(a.re, b.re).then(cmp(a.im.abs(), b.im.abs())));
     let is_real = |c: &C64| c.im.abs() <= tol * c.abs();
-    let zr: Vec<C64> = z.iter().filter(|c| is_real(c)).map(|c| C64::real(c.re)).collect();
+    let zr: Vec<C64> = z
+        .iter()
+        .filter(|c| is_real(c))
+        .map(|c| C64::real(c.re))
+        .collect();
     let rest: Vec<C64> = z.iter().filter(|c| !is_real(c)).copied().collect();
     let mut zp: Vec<C64> = rest.iter().filter(|c| c.im > 0.0).copied().collect();
     let mut zn: Vec<C64> = rest.iter().filter(|c| c.im < 0.0).copied().collect();
     if zp.len() != zn.len() {
-        return Err(FilterError::BadSections("complex value without a matching conjugate"));
+        return Err(FilterError::BadSections(
+            "complex value without a matching conjugate",
+        ));
     }
     // Runs of (nearly) equal real parts are re-sorted by |imag|.
     let mut start = 0;
@@ -133,7 +149,9 @@ fn cplxreal(mut z: Vec<C64>) -> Result<Vec<C64>, FilterError> {
     let mut out = Vec::with_capacity(zp.len() + zr.len());
     for (a, b) in zp.iter().zip(zn.iter()) {
         if a.sub(b.conj()).abs() > tol * b.abs() {
-            return Err(FilterError::BadSections("complex value without a matching conjugate"));
+            return Err(FilterError::BadSections(
+                "complex value without a matching conjugate",
+            ));
         }
         // (zp + conj(zn)) / 2, NumPy divides by (2 + 0j): the same as multiplying by 0.5.
         let s = a.add(b.conj());
@@ -170,7 +188,11 @@ enum Which {
 fn nearest_idx(fro: &[C64], to: C64, which: Which) -> Option<usize> {
     let mut order: Vec<usize> = (0..fro.len()).collect();
     order.sort_by(|&a, &b| {
-        fro[a].sub(to).abs().partial_cmp(&fro[b].sub(to).abs()).unwrap_or(std::cmp::Ordering::Equal)
+        fro[a]
+            .sub(to)
+            .abs()
+            .partial_cmp(&fro[b].sub(to).abs())
+            .unwrap_or(std::cmp::Ordering::Equal)
     });
     order.into_iter().find(|&i| match which {
         Which::Any => true,
@@ -251,12 +273,18 @@ pub(crate) fn zpk2sos_nearest(
         let p1 = p.remove(p1_idx);
         if p1.is_real() && count_real(&p) == 0 {
             // Special case (1): last remaining real pole.
-            let z1_idx = nearest_idx(&z, p1, Which::Real).ok_or(FilterError::BadSections(PAIRING))?;
+            let z1_idx =
+                nearest_idx(&z, p1, Which::Real).ok_or(FilterError::BadSections(PAIRING))?;
             let z1 = z.remove(z1_idx);
             sos[si] = single_zpksos(&[z1, C64::real(0.0)], &[p1, C64::real(0.0)]);
-        } else if p.len() + 1 == z.len() && !p1.is_real() && count_real(&p) == 1 && count_real(&z) == 1 {
+        } else if p.len() + 1 == z.len()
+            && !p1.is_real()
+            && count_real(&p) == 1
+            && count_real(&z) == 1
+        {
             // Special case (2): must pair with a complex zero to keep a real zero for the real pole.
-            let z1_idx = nearest_idx(&z, p1, Which::Complex).ok_or(FilterError::BadSections(PAIRING))?;
+            let z1_idx =
+                nearest_idx(&z, p1, Which::Complex).ok_or(FilterError::BadSections(PAIRING))?;
             let z1 = z.remove(z1_idx);
             sos[si] = single_zpksos(&[z1, z1.conj()], &[p1, p1.conj()]);
         } else {
@@ -271,12 +299,14 @@ pub(crate) fn zpk2sos_nearest(
             if z.is_empty() {
                 sos[si] = single_zpksos(&[], &[p1, p2]);
             } else {
-                let z1_idx = nearest_idx(&z, p1, Which::Any).ok_or(FilterError::BadSections(PAIRING))?;
+                let z1_idx =
+                    nearest_idx(&z, p1, Which::Any).ok_or(FilterError::BadSections(PAIRING))?;
                 let z1 = z.remove(z1_idx);
                 if !z1.is_real() {
                     sos[si] = single_zpksos(&[z1, z1.conj()], &[p1, p2]);
                 } else if !z.is_empty() {
-                    let z2_idx = nearest_idx(&z, p1, Which::Real).ok_or(FilterError::BadSections(PAIRING))?;
+                    let z2_idx = nearest_idx(&z, p1, Which::Real)
+                        .ok_or(FilterError::BadSections(PAIRING))?;
                     let z2 = z.remove(z2_idx);
                     sos[si] = single_zpksos(&[z1, z2], &[p1, p2]);
                 } else {

@@ -70,7 +70,9 @@ pub enum FilterError {
         nyquist_hz: f64,
     },
     /// Signal too short for the zero-phase padding (or empty).
-    #[error("signal of {len} samples is too short for zero-phase filtering (needs more than {padlen})")]
+    #[error(
+        "signal of {len} samples is too short for zero-phase filtering (needs more than {padlen})"
+    )]
     TooShort {
         /// Given length.
         len: usize,
@@ -98,12 +100,20 @@ impl SosCoeffs {
     ///
     /// Errors: [`FilterError::BadOrder`] for order 0 or > 16; [`FilterError::BadCutoff`] unless
     /// `fs_hz` is finite and positive and `0 < cutoff_hz < fs_hz/2`.
-    pub fn butterworth_lowpass(order: usize, cutoff_hz: f64, fs_hz: f64) -> Result<Self, FilterError> {
+    pub fn butterworth_lowpass(
+        order: usize,
+        cutoff_hz: f64,
+        fs_hz: f64,
+    ) -> Result<Self, FilterError> {
         if order == 0 || order > MAX_ORDER {
             return Err(FilterError::BadOrder(order));
         }
         let nyquist_hz = fs_hz / 2.0;
-        let bad = FilterError::BadCutoff { cutoff_hz, fs_hz, nyquist_hz };
+        let bad = FilterError::BadCutoff {
+            cutoff_hz,
+            fs_hz,
+            nyquist_hz,
+        };
         if !(fs_hz.is_finite() && fs_hz > 0.0) {
             return Err(bad);
         }
@@ -113,9 +123,14 @@ impl SosCoeffs {
         }
         let (z, p, k) = design::butter_zpk(order, wn);
         let (sections, n_sections) = design::zpk2sos_nearest(z, p, k)?;
-        let c = Self { sections, n_sections };
+        let c = Self {
+            sections,
+            n_sections,
+        };
         if !c.sections().iter().flatten().all(|v| v.is_finite()) {
-            return Err(FilterError::BadSections("design produced non-finite coefficients"));
+            return Err(FilterError::BadSections(
+                "design produced non-finite coefficients",
+            ));
         }
         Ok(c)
     }
@@ -135,7 +150,10 @@ impl SosCoeffs {
         }
         let mut sections = [[0.0; 6]; MAX_SECTIONS];
         sections[..rows.len()].copy_from_slice(rows);
-        Ok(Self { sections, n_sections: rows.len() })
+        Ok(Self {
+            sections,
+            n_sections: rows.len(),
+        })
     }
 
     /// The sections in use.
@@ -182,7 +200,10 @@ pub struct SosFilter {
 impl SosFilter {
     /// Fresh (zero) state.
     pub fn new(coeffs: SosCoeffs) -> Self {
-        Self { coeffs, state: [[0.0; 2]; MAX_SECTIONS] }
+        Self {
+            coeffs,
+            state: [[0.0; 2]; MAX_SECTIONS],
+        }
     }
 
     /// State as if the input had been `x0` forever ([`sosfilt_zi`]·x0): a constant input `x0`
@@ -216,7 +237,13 @@ impl SosFilter {
     pub fn step(&mut self, x: f64) -> f64 {
         let n = self.coeffs.n_sections;
         let mut cur = x;
-        for (s, z) in self.coeffs.sections.iter().zip(self.state.iter_mut()).take(n) {
+        for (s, z) in self
+            .coeffs
+            .sections
+            .iter()
+            .zip(self.state.iter_mut())
+            .take(n)
+        {
             let y = s[0] * cur + z[0];
             z[0] = s[1] * cur - s[4] * y + z[1];
             z[1] = s[2] * cur - s[5] * y;
@@ -301,7 +328,12 @@ pub fn sosfiltfilt(coeffs: &SosCoeffs, x: &[f64]) -> Result<Vec<f64>, FilterErro
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::excessive_precision)]
+#[allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::excessive_precision
+)]
 mod tests {
     use super::*;
 
@@ -313,7 +345,14 @@ mod tests {
     fn reference_example_5th_order_50hz_at_1khz() {
         // scipy-filtering.md: butter(5, 50, fs=1000, output='sos').
         let want = [
-            [5.9795780370003229e-05, 1.1959156074000646e-04, 5.9795780370003229e-05, 1.0, -0.72654252800536101, 0.0],
+            [
+                5.9795780370003229e-05,
+                1.1959156074000646e-04,
+                5.9795780370003229e-05,
+                1.0,
+                -0.72654252800536101,
+                0.0,
+            ],
             [1.0, 2.0, 1.0, 1.0, -1.5216904260722459, 0.60000000000000009],
             [1.0, 1.0, 0.0, 1.0, -1.7363101655347295, 0.82566454862066063],
         ];
@@ -331,14 +370,32 @@ mod tests {
 
     #[test]
     fn bad_parameters_are_errors() {
-        assert_eq!(SosCoeffs::butterworth_lowpass(0, 50.0, 1000.0), Err(FilterError::BadOrder(0)));
-        assert_eq!(SosCoeffs::butterworth_lowpass(17, 50.0, 1000.0), Err(FilterError::BadOrder(17)));
+        assert_eq!(
+            SosCoeffs::butterworth_lowpass(0, 50.0, 1000.0),
+            Err(FilterError::BadOrder(0))
+        );
+        assert_eq!(
+            SosCoeffs::butterworth_lowpass(17, 50.0, 1000.0),
+            Err(FilterError::BadOrder(17))
+        );
         assert!(SosCoeffs::butterworth_lowpass(16, 50.0, 1000.0).is_ok());
-        for (fc, fs) in [(0.0, 1000.0), (-1.0, 1000.0), (500.0, 1000.0), (600.0, 1000.0), (f64::NAN, 1000.0),
-            (50.0, 0.0), (50.0, -1000.0), (50.0, f64::INFINITY), (50.0, f64::NAN), (f64::INFINITY, 1000.0)]
-        {
+        for (fc, fs) in [
+            (0.0, 1000.0),
+            (-1.0, 1000.0),
+            (500.0, 1000.0),
+            (600.0, 1000.0),
+            (f64::NAN, 1000.0),
+            (50.0, 0.0),
+            (50.0, -1000.0),
+            (50.0, f64::INFINITY),
+            (50.0, f64::NAN),
+            (f64::INFINITY, 1000.0),
+        ] {
             assert!(
-                matches!(SosCoeffs::butterworth_lowpass(5, fc, fs), Err(FilterError::BadCutoff { .. })),
+                matches!(
+                    SosCoeffs::butterworth_lowpass(5, fc, fs),
+                    Err(FilterError::BadCutoff { .. })
+                ),
                 "fc={fc} fs={fs}"
             );
         }
@@ -351,8 +408,17 @@ mod tests {
     #[test]
     fn too_short_and_empty_are_errors_not_panics() {
         let c = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
-        assert_eq!(sosfiltfilt(&c, &[]), Err(FilterError::TooShort { len: 0, padlen: 18 }));
-        assert_eq!(sosfiltfilt(&c, &[1.0; 18]), Err(FilterError::TooShort { len: 18, padlen: 18 }));
+        assert_eq!(
+            sosfiltfilt(&c, &[]),
+            Err(FilterError::TooShort { len: 0, padlen: 18 })
+        );
+        assert_eq!(
+            sosfiltfilt(&c, &[1.0; 18]),
+            Err(FilterError::TooShort {
+                len: 18,
+                padlen: 18
+            })
+        );
         assert_eq!(sosfiltfilt(&c, &[1.0; 19]).map(|v| v.len()), Ok(19));
         for order in 1..=MAX_ORDER {
             let c = SosCoeffs::butterworth_lowpass(order, 10.0, 1000.0).unwrap();
@@ -365,7 +431,9 @@ mod tests {
     #[test]
     fn step_matches_sosfilt_reset_is_fresh_and_nan_is_contained() {
         let c = SosCoeffs::butterworth_lowpass(4, 30.0, 1000.0).unwrap();
-        let x: Vec<f64> = (0..200).map(|i| (i as f64 * 0.1).sin() + if i % 7 == 0 { 1.0 } else { 0.0 }).collect();
+        let x: Vec<f64> = (0..200)
+            .map(|i| (i as f64 * 0.1).sin() + if i % 7 == 0 { 1.0 } else { 0.0 })
+            .collect();
         let y = sosfilt(&c, &x);
         let mut f = SosFilter::new(c);
         for _ in 0..50 {
@@ -408,7 +476,10 @@ mod tests {
                 let mut h = (1.0_f64, 0.0_f64);
                 for r in c.sections() {
                     let ev = |k0: f64, k1: f64, k2: f64| {
-                        (k0 + k1 * w.cos() + k2 * (2.0 * w).cos(), -k1 * w.sin() - k2 * (2.0 * w).sin())
+                        (
+                            k0 + k1 * w.cos() + k2 * (2.0 * w).cos(),
+                            -k1 * w.sin() - k2 * (2.0 * w).sin(),
+                        )
                     };
                     let (nr, ni) = ev(r[0], r[1], r[2]);
                     let (dr, di) = ev(r[3], r[4], r[5]);
@@ -417,7 +488,10 @@ mod tests {
                     h = (h.0 * q.0 - h.1 * q.1, h.0 * q.1 + h.1 * q.0);
                 }
                 let mag = h.0.hypot(h.1);
-                assert!(isclose(mag, std::f64::consts::FRAC_1_SQRT_2, 1e-8), "order {order} fc {fc} fs {fs}: {mag}");
+                assert!(
+                    isclose(mag, std::f64::consts::FRAC_1_SQRT_2, 1e-8),
+                    "order {order} fc {fc} fs {fs}: {mag}"
+                );
             }
         }
     }
@@ -427,12 +501,24 @@ mod tests {
         // A 5 Hz sine through the default 5th-order 50 Hz filter at 1 kHz: |H(5 Hz)|² = 1 − 1e-10,
         // so the zero-phase output equals the input; the causal output lags by the group delay.
         let c = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
-        let x: Vec<f64> = (0..2000).map(|i| (2.0 * std::f64::consts::PI * 5.0 * i as f64 / 1000.0).sin()).collect();
+        let x: Vec<f64> = (0..2000)
+            .map(|i| (2.0 * std::f64::consts::PI * 5.0 * i as f64 / 1000.0).sin())
+            .collect();
         let yy = sosfiltfilt(&c, &x).unwrap();
-        let worst = x.iter().zip(&yy).skip(100).take(1800).fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        let worst = x
+            .iter()
+            .zip(&yy)
+            .skip(100)
+            .take(1800)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(worst < 1e-5, "zero-phase deviation {worst}");
         let y = sosfilt(&c, &x);
-        let causal = x.iter().zip(&y).skip(500).take(1000).fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        let causal = x
+            .iter()
+            .zip(&y)
+            .skip(500)
+            .take(1000)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
         // Group delay at 5 Hz ≈ 10 ms → phase ≈ 0.32 rad → max |x − y| ≈ 0.32 (SciPy: 0.31999).
         assert!(causal > 0.3 && causal < 0.34, "causal deviation {causal}");
     }

@@ -132,30 +132,54 @@ impl AssistParams {
         joints: usize,
     ) -> Result<Self, ForceParamError> {
         if !(cycle_s.is_finite() && cycle_s > 0.0 && cycle_s < 10.0) {
-            return Err(ForceParamError::new("force.assist.cycle_s", format!("must be in (0, 10) s, got {cycle_s}")));
+            return Err(ForceParamError::new(
+                "force.assist.cycle_s",
+                format!("must be in (0, 10) s, got {cycle_s}"),
+            ));
         }
         if !(estimation_s.is_finite() && estimation_s > 0.0 && estimation_s < cycle_s) {
-            return Err(ForceParamError::new("force.assist.estimation_s", format!("must be in (0, cycle_s = {cycle_s}) s, got {estimation_s}")));
+            return Err(ForceParamError::new(
+                "force.assist.estimation_s",
+                format!("must be in (0, cycle_s = {cycle_s}) s, got {estimation_s}"),
+            ));
         }
         if !(phi.is_finite() && phi >= 0.0) {
-            return Err(ForceParamError::new("force.assist.phi", format!("must be >= 0 and finite, got {phi}")));
+            return Err(ForceParamError::new(
+                "force.assist.phi",
+                format!("must be >= 0 and finite, got {phi}"),
+            ));
         }
         if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(ForceParamError::new("force.assist.dt_s", format!("must be positive and finite, got {dt_s}")));
+            return Err(ForceParamError::new(
+                "force.assist.dt_s",
+                format!("must be positive and finite, got {dt_s}"),
+            ));
         }
         if !(1..=MAX_JOINTS).contains(&joints) {
-            return Err(ForceParamError::new("force.assist.joints", format!("must be 1..={MAX_JOINTS}, got {joints}")));
+            return Err(ForceParamError::new(
+                "force.assist.joints",
+                format!("must be 1..={MAX_JOINTS}, got {joints}"),
+            ));
         }
         if !(enable_timeout_s.is_finite() && enable_timeout_s > 0.0 && enable_timeout_s < 10.0) {
-            return Err(ForceParamError::new("force.assist.enable_timeout_s", format!("must be in (0, 10) s, got {enable_timeout_s}")));
+            return Err(ForceParamError::new(
+                "force.assist.enable_timeout_s",
+                format!("must be in (0, 10) s, got {enable_timeout_s}"),
+            ));
         }
         let mut max_step = [0.0; MAX_JOINTS];
         for i in 0..MAX_JOINTS {
             if !(max_torque_nm[i].is_finite() && max_torque_nm[i] >= 0.0) {
-                return Err(ForceParamError::new(format!("force.assist.max_torque_nm[{i}]"), format!("must be >= 0 and finite, got {}", max_torque_nm[i])));
+                return Err(ForceParamError::new(
+                    format!("force.assist.max_torque_nm[{i}]"),
+                    format!("must be >= 0 and finite, got {}", max_torque_nm[i]),
+                ));
             }
             if !(max_rate_nm_per_s[i].is_finite() && max_rate_nm_per_s[i] > 0.0) {
-                return Err(ForceParamError::new(format!("force.assist.max_rate_nm_per_s[{i}]"), format!("must be positive and finite, got {}", max_rate_nm_per_s[i])));
+                return Err(ForceParamError::new(
+                    format!("force.assist.max_rate_nm_per_s[{i}]"),
+                    format!("must be positive and finite, got {}", max_rate_nm_per_s[i]),
+                ));
             }
             max_step[i] = max_rate_nm_per_s[i] * dt_s;
         }
@@ -181,7 +205,17 @@ impl AssistParams {
     /// `Φ = 3` (Ψ = 7), 2 joints at 10 kHz, limits far above the paper's loads (the paper has none: 1e4 N·m, 1e8 N·m/s), 10 ms enable
     /// timeout.
     pub fn paper_2link() -> Result<Self, ForceParamError> {
-        Self::new(true, 0.010, 0.005, 3.0, [1e4; MAX_JOINTS], [1e8; MAX_JOINTS], 0.010, 1e-4, 2)
+        Self::new(
+            true,
+            0.010,
+            0.005,
+            3.0,
+            [1e4; MAX_JOINTS],
+            [1e8; MAX_JOINTS],
+            0.010,
+            1e-4,
+            2,
+        )
     }
 
     /// Default for the rehabilitation robot at 1 kHz: **disabled**; `T = 50 ms`,
@@ -189,7 +223,17 @@ impl AssistParams {
     /// `Φ = 1` (Ψ = 3), limits 40/30/15 N·m and 20 000 N·m/s, 10 ms enable timeout.
     pub fn rehab_default() -> Self {
         let joints = ChainModel::rehab_3link().joints();
-        match Self::new(false, 0.050, 0.025, 1.0, [40.0, 30.0, 15.0], [2e4; MAX_JOINTS], 0.010, 1e-3, joints) {
+        match Self::new(
+            false,
+            0.050,
+            0.025,
+            1.0,
+            [40.0, 30.0, 15.0],
+            [2e4; MAX_JOINTS],
+            0.010,
+            1e-3,
+            joints,
+        ) {
             Ok(p) => p,
             Err(_) => Self {
                 enabled: false,
@@ -353,7 +397,12 @@ impl AssistState {
         match self.inhibit_reason(p, now_ns, inputs_valid) {
             Some(r) => {
                 self.stop();
-                AssistPlan { active: false, phase: AssistPhase::Estimation, restart: false, inhibit: Some(r) }
+                AssistPlan {
+                    active: false,
+                    phase: AssistPhase::Estimation,
+                    restart: false,
+                    inhibit: Some(r),
+                }
             }
             None => {
                 let restart = !self.active;
@@ -363,17 +412,35 @@ impl AssistState {
                     self.prev_torque = [0.0; MAX_JOINTS];
                 }
                 let in_cycle = now_ns.saturating_sub(self.origin) % p.cycle_ns.max(1);
-                let phase = if in_cycle < p.estimation_ns { AssistPhase::Estimation } else { AssistPhase::Amplification };
-                AssistPlan { active: true, phase, restart, inhibit: None }
+                let phase = if in_cycle < p.estimation_ns {
+                    AssistPhase::Estimation
+                } else {
+                    AssistPhase::Amplification
+                };
+                AssistPlan {
+                    active: true,
+                    phase,
+                    restart,
+                    inhibit: None,
+                }
             }
         }
     }
 
     /// Form the command of this step from the plan and the estimator's torques.
-    pub fn command(&mut self, p: &AssistParams, plan: &AssistPlan, t: &AssistTorques) -> AssistCommand {
+    pub fn command(
+        &mut self,
+        p: &AssistParams,
+        plan: &AssistPlan,
+        t: &AssistTorques,
+    ) -> AssistCommand {
         if !plan.active || !self.active {
             self.stop();
-            return AssistCommand { phase: plan.phase, inhibit: plan.inhibit.or(Some(Inhibit::InvalidInputs)), ..AssistCommand::default() };
+            return AssistCommand {
+                phase: plan.phase,
+                inhibit: plan.inhibit.or(Some(Inhibit::InvalidInputs)),
+                ..AssistCommand::default()
+            };
         }
         let mut want = [0.0; MAX_JOINTS];
         for (i, w) in want.iter_mut().enumerate().take(p.joints) {
@@ -384,7 +451,11 @@ impl AssistState {
         }
         if !t.valid || !want.iter().all(|x| x.is_finite()) {
             self.stop();
-            return AssistCommand { phase: plan.phase, inhibit: Some(Inhibit::InvalidInputs), ..AssistCommand::default() };
+            return AssistCommand {
+                phase: plan.phase,
+                inhibit: Some(Inhibit::InvalidInputs),
+                ..AssistCommand::default()
+            };
         }
         let mut out = [0.0; MAX_JOINTS];
         let mut limited = false;
@@ -400,7 +471,13 @@ impl AssistState {
             out[i] = v;
         }
         self.prev_torque = out;
-        AssistCommand { torque_nm: out, active: true, phase: plan.phase, limited, inhibit: None }
+        AssistCommand {
+            torque_nm: out,
+            active: true,
+            phase: plan.phase,
+            limited,
+            inhibit: None,
+        }
     }
 }
 
@@ -422,7 +499,18 @@ mod tests {
 
     #[test]
     fn phases_follow_the_cycle() {
-        let p = AssistParams::new(true, 0.010, 0.005, 3.0, [100.0; MAX_JOINTS], [1e9; MAX_JOINTS], 0.010, 1e-3, 2).expect("valid");
+        let p = AssistParams::new(
+            true,
+            0.010,
+            0.005,
+            3.0,
+            [100.0; MAX_JOINTS],
+            [1e9; MAX_JOINTS],
+            0.010,
+            1e-3,
+            2,
+        )
+        .expect("valid");
         let mut s = AssistState::new();
         let mut phases = vec![];
         for k in 0..20u64 {
@@ -438,11 +526,26 @@ mod tests {
 
     #[test]
     fn limits_clip_torque_and_rate() {
-        let p = AssistParams::new(true, 0.010, 0.005, 3.0, [10.0; MAX_JOINTS], [2000.0; MAX_JOINTS], 0.010, 1e-3, 2).expect("valid");
+        let p = AssistParams::new(
+            true,
+            0.010,
+            0.005,
+            3.0,
+            [10.0; MAX_JOINTS],
+            [2000.0; MAX_JOINTS],
+            0.010,
+            1e-3,
+            2,
+        )
+        .expect("valid");
         let mut s = AssistState::new();
         s.handle_enable(ms(0), true);
         let plan = s.plan(&p, ms(0), true);
-        let t = AssistTorques { valid: true, tau_lin_nm: JointVector::new(50.0, -1.0, 0.0), ..Default::default() };
+        let t = AssistTorques {
+            valid: true,
+            tau_lin_nm: JointVector::new(50.0, -1.0, 0.0),
+            ..Default::default()
+        };
         let c = s.command(&p, &plan, &t);
         assert!(c.active && c.limited);
         assert_eq!(c.torque_nm, [2.0, -1.0, 0.0]); // rate: 2000 N·m/s · 1 ms
@@ -458,11 +561,26 @@ mod tests {
 
     #[test]
     fn disabled_in_config_never_commands() {
-        let p = AssistParams::paper_2link().expect("valid").with_enabled(false);
+        let p = AssistParams::paper_2link()
+            .expect("valid")
+            .with_enabled(false);
         let mut s = AssistState::new();
         s.handle_enable(ms(0), true);
         let plan = s.plan(&p, ms(0), true);
-        let c = s.command(&p, &plan, &AssistTorques { valid: true, tau_lin_nm: JointVector::new(1.0, 1.0, 0.0), ..Default::default() });
-        assert!(!c.active && c.torque_nm == [0.0; MAX_JOINTS] && c.inhibit == Some(Inhibit::Disabled) && !c.inhibited());
+        let c = s.command(
+            &p,
+            &plan,
+            &AssistTorques {
+                valid: true,
+                tau_lin_nm: JointVector::new(1.0, 1.0, 0.0),
+                ..Default::default()
+            },
+        );
+        assert!(
+            !c.active
+                && c.torque_nm == [0.0; MAX_JOINTS]
+                && c.inhibit == Some(Inhibit::Disabled)
+                && !c.inhibited()
+        );
     }
 }

@@ -63,7 +63,11 @@ pub struct GainCheckInput {
 
 impl GainCheckInput {
     /// From validated estimator parameters.
-    pub fn from_params(p: &RobustParams, rho_target: Option<f64>, estimation_s: Option<f64>) -> Self {
+    pub fn from_params(
+        p: &RobustParams,
+        rho_target: Option<f64>,
+        estimation_s: Option<f64>,
+    ) -> Self {
         let k = p.gains();
         Self {
             gains: k[..=p.order()].to_vec(),
@@ -198,11 +202,16 @@ fn scalings(k: &[f64], a_lo: f64, a_hi: f64) -> Vec<f64> {
     let p = (k.len() - 1) as f64;
     let w_lo = (k[0] * a_lo).abs().powf(1.0 / p).max(1e-9);
     let w_hi = (k[0] * a_hi).abs().powf(1.0 / p).max(w_lo);
-    (0..=16).map(|i| w_lo * 0.1 * (100.0 * w_hi / w_lo).powf(i as f64 / 16.0)).collect()
+    (0..=16)
+        .map(|i| w_lo * 0.1 * (100.0 * w_hi / w_lo).powf(i as f64 / 16.0))
+        .collect()
 }
 
 fn weight(p: usize, s: f64) -> DMatrix<f64> {
-    DMatrix::from_diagonal(&DVector::from_iterator(p, (0..p).map(|i| s.powi(-2 * i as i32))))
+    DMatrix::from_diagonal(&DVector::from_iterator(
+        p,
+        (0..p).map(|i| s.powi(-2 * i as i32)),
+    ))
 }
 
 fn hurwitz(a: &DMatrix<f64>) -> bool {
@@ -246,7 +255,10 @@ fn sampled_loop(k: &[f64], m: f64, dt: f64) -> DMatrix<f64> {
 }
 
 fn spectral_radius(a: &DMatrix<f64>) -> f64 {
-    a.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
+    a.complex_eigenvalues()
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max)
 }
 
 fn discrete_check(k: &[f64], mb: (f64, f64), t0: f64, varsigma: f64) -> DiscreteCheck {
@@ -278,19 +290,30 @@ fn discrete_check(k: &[f64], mb: (f64, f64), t0: f64, varsigma: f64) -> Discrete
         }
         q.exp()
     };
-    let grid: Vec<f64> = (0..65).map(|i| s_lo + (s_hi - s_lo) * i as f64 / 64.0).collect();
+    let grid: Vec<f64> = (0..65)
+        .map(|i| s_lo + (s_hi - s_lo) * i as f64 / 64.0)
+        .collect();
     let gammas: Vec<DMatrix<f64>> = grid.iter().map(|&s| q_of(s)).collect();
     let mut nlo = f64::INFINITY;
     let mut nhi: f64 = 0.0;
     for g in &gammas {
-        let n2 = g.clone().singular_values().iter().cloned().fold(0.0, f64::max);
+        let n2 = g
+            .clone()
+            .singular_values()
+            .iter()
+            .cloned()
+            .fold(0.0, f64::max);
         nlo = nlo.min(n2);
         nhi = nhi.max(n2);
     }
     // ς(Ω) = min over the grid of λ_min(I − Ω^{-1/2} Γᵀ Ω Γ Ω^{-1/2}).
     let varsigma_of = |omega: &DMatrix<f64>| -> f64 {
-        let Some(ch) = omega.clone().cholesky() else { return f64::NEG_INFINITY };
-        let Some(linv) = ch.l().try_inverse() else { return f64::NEG_INFINITY };
+        let Some(ch) = omega.clone().cholesky() else {
+            return f64::NEG_INFINITY;
+        };
+        let Some(linv) = ch.l().try_inverse() else {
+            return f64::NEG_INFINITY;
+        };
         let mut v = f64::INFINITY;
         for g in &gammas {
             let m = &linv * (g.transpose() * omega * g) * linv.transpose();
@@ -354,7 +377,10 @@ pub fn verify(input: &GainCheckInput) -> GainReport {
         sampled_pole_max: None,
         estimation_exceeds_settling: None,
     };
-    if !(1..=MAX_ORDER).contains(&p) || !k.iter().all(|x| x.is_finite()) || !(mmin > 0.0 && mmax >= mmin && mmax.is_finite()) {
+    if !(1..=MAX_ORDER).contains(&p)
+        || !k.iter().all(|x| x.is_finite())
+        || !(mmin > 0.0 && mmax >= mmin && mmax.is_finite())
+    {
         return rep;
     }
     let kp = k[p];
@@ -364,8 +390,13 @@ pub fn verify(input: &GainCheckInput) -> GainReport {
     let a_lo = 1.0 / (mmax + kp);
     let a_hi = 1.0 / (mmin + kp);
     let verts = [companion(k, a_lo), companion(k, a_hi)];
-    let masses: Vec<f64> = (0..=32).map(|i| mmin + (mmax - mmin) * i as f64 / 32.0).collect();
-    rep.side_conditions_ok = k[..p].iter().all(|&x| x >= 0.0) && masses.iter().all(|&m| hurwitz(&companion(k, 1.0 / (m + kp))));
+    let masses: Vec<f64> = (0..=32)
+        .map(|i| mmin + (mmax - mmin) * i as f64 / 32.0)
+        .collect();
+    rep.side_conditions_ok = k[..p].iter().all(|&x| x >= 0.0)
+        && masses
+            .iter()
+            .all(|&m| hurwitz(&companion(k, 1.0 / (m + kp))));
 
     let (rho_max, pm) = if p == 1 {
         (2.0 * k[0] * a_lo, DMatrix::from_element(1, 1, 1.0))
@@ -375,7 +406,8 @@ pub fn verify(input: &GainCheckInput) -> GainReport {
         for s in scalings(k, a_lo, a_hi) {
             let q = weight(p, s);
             for i in 0..=16 {
-                if let Some(c) = lyap_ct(&companion(k, a_lo + (a_hi - a_lo) * i as f64 / 16.0), &q) {
+                if let Some(c) = lyap_ct(&companion(k, a_lo + (a_hi - a_lo) * i as f64 / 16.0), &q)
+                {
                     cands.push(c);
                 }
             }
@@ -434,7 +466,12 @@ pub fn verify(input: &GainCheckInput) -> GainReport {
     }
     if let Some(dt) = input.dt_s {
         if dt.is_finite() && dt > 0.0 {
-            rep.sampled_pole_max = Some(masses.iter().map(|&m| spectral_radius(&sampled_loop(k, m, dt))).fold(0.0, f64::max));
+            rep.sampled_pole_max = Some(
+                masses
+                    .iter()
+                    .map(|&m| spectral_radius(&sampled_loop(k, m, dt)))
+                    .fold(0.0, f64::max),
+            );
         }
     }
     rep
@@ -470,21 +507,45 @@ fn fmt_mat(f: &mut fmt::Formatter<'_>, v: &[f64]) -> fmt::Result {
 
 impl fmt::Display for GainReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "robust force estimator (paper 002), p = {}, gains K_0..K_p = {:?}, load {}..{} kg", self.order, self.gains, self.mass_bounds_kg.0, self.mass_bounds_kg.1)?;
-        writeln!(f, "  side conditions (K_i >= 0, m + K_p > 0, Hurwitz over the mass range): {}", if self.side_conditions_ok { "ok" } else { "VIOLATED" })?;
+        writeln!(
+            f,
+            "robust force estimator (paper 002), p = {}, gains K_0..K_p = {:?}, load {}..{} kg",
+            self.order, self.gains, self.mass_bounds_kg.0, self.mass_bounds_kg.1
+        )?;
+        writeln!(
+            f,
+            "  side conditions (K_i >= 0, m + K_p > 0, Hurwitz over the mass range): {}",
+            if self.side_conditions_ok {
+                "ok"
+            } else {
+                "VIOLATED"
+            }
+        )?;
         writeln!(
             f,
             "  Theorem 2 ({}): rho = {:.6} 1/s ({}), largest rho = {:.6} 1/s",
-            if self.analytic { "analytic" } else { "numerical, sufficient" },
+            if self.analytic {
+                "analytic"
+            } else {
+                "numerical, sufficient"
+            },
             self.rho,
-            if self.feasible { "feasible" } else { "NOT feasible" },
+            if self.feasible {
+                "feasible"
+            } else {
+                "NOT feasible"
+            },
             self.rho_max
         )?;
         write!(f, "  P = ")?;
         fmt_mat(f, &self.p_matrix)?;
         writeln!(f, ", lambda_max/lambda_min = {:.6}", self.p_condition)?;
         writeln!(f, "  ISS ultimate bound (eq. 21): |e| <= {:.6e} s * sup|v| (p = 1: v = dF/dt); per unit sup|v|: {:.6e}", self.iss_gain_s, self.iss_gain_v)?;
-        writeln!(f, "  beta(r, t) = sqrt(cond) r exp(-{:.6} t); settling time T_s = {:.6} s", self.beta_rate_per_s, self.settling_s)?;
+        writeln!(
+            f,
+            "  beta(r, t) = sqrt(cond) r exp(-{:.6} t); settling time T_s = {:.6} s",
+            self.beta_rate_per_s, self.settling_s
+        )?;
         if let Some(d) = &self.discrete {
             writeln!(
                 f,
@@ -504,9 +565,18 @@ impl fmt::Display for GainReport {
             writeln!(f, "  T_0 > T_s: {}", if t { "yes" } else { "NO" })?;
         }
         if let Some(r) = self.sampled_pole_max {
-            writeln!(f, "  sampled estimation loop: largest pole |z| = {:.6} ({})", r, if r < 1.0 { "stable" } else { "UNSTABLE" })?;
+            writeln!(
+                f,
+                "  sampled estimation loop: largest pole |z| = {:.6} ({})",
+                r,
+                if r < 1.0 { "stable" } else { "UNSTABLE" }
+            )?;
         }
-        write!(f, "  overall: {}", if self.all_ok() { "OK" } else { "FAILED" })
+        write!(
+            f,
+            "  overall: {}",
+            if self.all_ok() { "OK" } else { "FAILED" }
+        )
     }
 }
 
@@ -526,7 +596,10 @@ mod tests {
             varsigma: 0.5,
             dt_s: Some(1e-4),
         });
-        assert!(rep.side_conditions_ok && rep.feasible && rep.rho_max > 0.0, "{rep}");
+        assert!(
+            rep.side_conditions_ok && rep.feasible && rep.rho_max > 0.0,
+            "{rep}"
+        );
         // The LMI holds at both vertices with the reported P and rho.
         let p = DMatrix::from_row_slice(2, 2, &rep.p_matrix);
         for alpha in [1.0 / 4.5, 1.0 / 0.5] {
@@ -542,7 +615,14 @@ mod tests {
     #[test]
     fn unstable_design_is_reported() {
         // K_1 = 0 with p = 2 gives a marginally stable double integrator: not Hurwitz.
-        let rep = verify(&GainCheckInput { gains: vec![1e4, 0.0, 1.0], mass_bounds_kg: (1.0, 5.0), rho_target: None, estimation_s: None, varsigma: 0.5, dt_s: None });
+        let rep = verify(&GainCheckInput {
+            gains: vec![1e4, 0.0, 1.0],
+            mass_bounds_kg: (1.0, 5.0),
+            rho_target: None,
+            estimation_s: None,
+            varsigma: 0.5,
+            dt_s: None,
+        });
         assert!(!rep.side_conditions_ok && !rep.feasible && !rep.all_ok());
     }
 }

@@ -37,7 +37,11 @@
 
 // `!(x > 0.0)` is deliberate throughout: it also rejects NaN. Index loops run over several
 // fixed-size arrays at once.
-#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop, clippy::nonminimal_bool)]
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::needless_range_loop,
+    clippy::nonminimal_bool
+)]
 
 pub mod assist;
 pub mod lmi;
@@ -48,11 +52,16 @@ pub mod velocity;
 
 use crate::model::{ChainModel, MAX_JOINTS};
 
-pub use assist::{AssistCommand, AssistParams, AssistPhase, AssistPlan, AssistState, AssistTorques, Inhibit};
+pub use assist::{
+    AssistCommand, AssistParams, AssistPhase, AssistPlan, AssistState, AssistTorques, Inhibit,
+};
 pub use lmi::{GainCheckInput, GainReport};
 pub use ndob::{NdobOutput, NdobParams, NdobState};
 pub use pipeline::{ForceInput, ForceOutput, ForceState};
-pub use robust::{EtaForm, LoadGravity, NumDiff, NumDiffParams, RobustInput, RobustOutput, RobustParams, RobustState};
+pub use robust::{
+    EtaForm, LoadGravity, NumDiff, NumDiffParams, RobustInput, RobustOutput, RobustParams,
+    RobustState,
+};
 pub use velocity::{AidedVelocity, AidedVelocityParams};
 
 /// Largest supported estimator order `p`.
@@ -71,7 +80,10 @@ pub struct ForceParamError {
 impl ForceParamError {
     /// Build an error.
     pub fn new(path: impl Into<String>, what: impl Into<String>) -> Self {
-        Self { path: path.into(), what: what.into() }
+        Self {
+            path: path.into(),
+            what: what.into(),
+        }
     }
 }
 
@@ -165,7 +177,11 @@ pub struct NdobConfig {
 
 impl Default for NdobConfig {
     fn default() -> Self {
-        Self { enabled: false, nominal_load_kg: 9.0, gain_per_s: 50.0 }
+        Self {
+            enabled: false,
+            nominal_load_kg: 9.0,
+            gain_per_s: 50.0,
+        }
     }
 }
 
@@ -240,29 +256,72 @@ pub struct ForceParams {
 
 impl ForceParams {
     /// Validate `cfg` for the robot `model` (without load) at the gateway period `dt_s`.
-    pub fn from_config(cfg: &ForceConfig, model: &ChainModel, dt_s: f64) -> Result<Self, ForceParamError> {
+    pub fn from_config(
+        cfg: &ForceConfig,
+        model: &ChainModel,
+        dt_s: f64,
+    ) -> Result<Self, ForceParamError> {
         let r = &cfg.robust;
         if !(r.damping_m.is_finite() && r.damping_m >= 0.0) {
-            return Err(ForceParamError::new("force.robust.damping_m", format!("must be >= 0 and finite, got {}", r.damping_m)));
+            return Err(ForceParamError::new(
+                "force.robust.damping_m",
+                format!("must be >= 0 and finite, got {}", r.damping_m),
+            ));
         }
         if let Some(t) = r.rho_target {
             if !(t.is_finite() && t > 0.0) {
-                return Err(ForceParamError::new("force.robust.rho_target", format!("must be positive and finite, got {t}")));
+                return Err(ForceParamError::new(
+                    "force.robust.rho_target",
+                    format!("must be positive and finite, got {t}"),
+                ));
             }
         }
-        let robust = RobustParams::new(*model, r.form, &r.gains, dt_s, r.mass_min_kg, r.mass_max_kg)?
-            .with_damping_m(r.damping_m)
-            .with_model_friction(r.model_friction)
-            .with_load_gravity(r.load_gravity);
+        let robust =
+            RobustParams::new(*model, r.form, &r.gains, dt_s, r.mass_min_kg, r.mass_max_kg)?
+                .with_damping_m(r.damping_m)
+                .with_model_friction(r.model_friction)
+                .with_load_gravity(r.load_gravity);
         let numdiff = NumDiffParams::new(dt_s, r.numdiff_tau_s)?;
         let aided_velocity = AidedVelocityParams::from_bandwidth(r.velocity_bandwidth_hz, dt_s)?;
-        let ndob = if cfg.ndob.enabled { Some(NdobParams::new(*model, cfg.ndob.nominal_load_kg, cfg.ndob.gain_per_s, dt_s)?) } else { None };
+        let ndob = if cfg.ndob.enabled {
+            Some(NdobParams::new(
+                *model,
+                cfg.ndob.nominal_load_kg,
+                cfg.ndob.gain_per_s,
+                dt_s,
+            )?)
+        } else {
+            None
+        };
         let a = &cfg.assist;
-        let assist = AssistParams::new(a.enabled, a.cycle_s, a.estimation_s, a.phi, a.max_torque_nm, a.max_rate_nm_per_s, a.enable_timeout_s, dt_s, model.joints())?;
+        let assist = AssistParams::new(
+            a.enabled,
+            a.cycle_s,
+            a.estimation_s,
+            a.phi,
+            a.max_torque_nm,
+            a.max_rate_nm_per_s,
+            a.enable_timeout_s,
+            dt_s,
+            model.joints(),
+        )?;
         if a.enabled && !r.enabled {
-            return Err(ForceParamError::new("force.assist.enabled", "assist needs force.robust.enabled = true"));
+            return Err(ForceParamError::new(
+                "force.assist.enabled",
+                "assist needs force.robust.enabled = true",
+            ));
         }
-        Ok(Self { robust_enabled: r.enabled, robust, acceleration: r.acceleration, numdiff, velocity: r.velocity, aided_velocity, ndob, assist, rho_target: r.rho_target })
+        Ok(Self {
+            robust_enabled: r.enabled,
+            robust,
+            acceleration: r.acceleration,
+            numdiff,
+            velocity: r.velocity,
+            aided_velocity,
+            ndob,
+            assist,
+            rho_target: r.rho_target,
+        })
     }
 
     /// Defaults for the built-in rehabilitation robot at 1 kHz.
@@ -273,7 +332,11 @@ impl ForceParams {
     /// Gain verification of the configured estimator (Theorem 2 and, with assist's `T_0`,
     /// Theorem 4).
     pub fn gain_report(&self) -> GainReport {
-        lmi::verify(&GainCheckInput::from_params(&self.robust, self.rho_target, Some(self.assist.estimation_s())))
+        lmi::verify(&GainCheckInput::from_params(
+            &self.robust,
+            self.rho_target,
+            Some(self.assist.estimation_s()),
+        ))
     }
 }
 
@@ -297,13 +360,15 @@ mod tests {
     fn unknown_fields_and_bad_values_name_the_path() {
         let e = toml::from_str::<ForceConfig>("[robust]\ngain = [1.0]\n").unwrap_err();
         assert!(e.to_string().contains("gain"), "{e}");
-        let cfg: ForceConfig = toml::from_str("[robust]\ngains = [1000.0, -1.0]\nmass_min_kg = 0.5\n").expect("parse");
+        let cfg: ForceConfig =
+            toml::from_str("[robust]\ngains = [1000.0, -1.0]\nmass_min_kg = 0.5\n").expect("parse");
         let e = ForceParams::from_config(&cfg, &ChainModel::rehab_3link(), 1e-3).unwrap_err();
         assert_eq!(e.path, "force.robust.gains[1]", "{e}");
         let cfg: ForceConfig = toml::from_str("[assist]\nestimation_s = 0.06\n").expect("parse");
         let e = ForceParams::from_config(&cfg, &ChainModel::rehab_3link(), 1e-3).unwrap_err();
         assert_eq!(e.path, "force.assist.estimation_s");
-        let cfg: ForceConfig = toml::from_str("[assist]\nmax_rate_nm_per_s = [1.0, 0.0, 1.0]\n").expect("parse");
+        let cfg: ForceConfig =
+            toml::from_str("[assist]\nmax_rate_nm_per_s = [1.0, 0.0, 1.0]\n").expect("parse");
         let e = ForceParams::from_config(&cfg, &ChainModel::rehab_3link(), 1e-3).unwrap_err();
         assert_eq!(e.path, "force.assist.max_rate_nm_per_s[1]");
     }

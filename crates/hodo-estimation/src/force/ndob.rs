@@ -44,20 +44,45 @@ pub struct NdobParams {
 
 impl NdobParams {
     /// `model` the robot (its payload is replaced by `nominal_load_kg`), `gain_per_s = c`.
-    pub fn new(model: ChainModel, nominal_load_kg: f64, gain_per_s: f64, dt_s: f64) -> Result<Self, ForceParamError> {
+    pub fn new(
+        model: ChainModel,
+        nominal_load_kg: f64,
+        gain_per_s: f64,
+        dt_s: f64,
+    ) -> Result<Self, ForceParamError> {
         if !(nominal_load_kg.is_finite() && nominal_load_kg >= 0.0) {
-            return Err(ForceParamError::new("force.ndob.nominal_load_kg", format!("must be >= 0 and finite, got {nominal_load_kg}")));
+            return Err(ForceParamError::new(
+                "force.ndob.nominal_load_kg",
+                format!("must be >= 0 and finite, got {nominal_load_kg}"),
+            ));
         }
         if !(gain_per_s.is_finite() && gain_per_s > 0.0) {
-            return Err(ForceParamError::new("force.ndob.gain_per_s", format!("must be positive and finite, got {gain_per_s}")));
+            return Err(ForceParamError::new(
+                "force.ndob.gain_per_s",
+                format!("must be positive and finite, got {gain_per_s}"),
+            ));
         }
         if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(ForceParamError::new("force.ndob.dt_s", format!("must be positive and finite, got {dt_s}")));
+            return Err(ForceParamError::new(
+                "force.ndob.dt_s",
+                format!("must be positive and finite, got {dt_s}"),
+            ));
         }
         if gain_per_s * dt_s >= 1.0 {
-            return Err(ForceParamError::new("force.ndob.gain_per_s", format!("gain·dt must be < 1 for the Euler update, got {}", gain_per_s * dt_s)));
+            return Err(ForceParamError::new(
+                "force.ndob.gain_per_s",
+                format!(
+                    "gain·dt must be < 1 for the Euler update, got {}",
+                    gain_per_s * dt_s
+                ),
+            ));
         }
-        Ok(Self { model: model.with_payload_kg(nominal_load_kg), gain_per_s, dt_s, cdt: gain_per_s * dt_s })
+        Ok(Self {
+            model: model.with_payload_kg(nominal_load_kg),
+            gain_per_s,
+            dt_s,
+            cdt: gain_per_s * dt_s,
+        })
     }
     /// The paper's baseline: 2-link arm, nominal 30 kg, `L = 500·I`.
     pub fn paper_2link(dt_s: f64) -> Result<Self, ForceParamError> {
@@ -96,7 +121,13 @@ impl NdobState {
     }
 
     /// One step with measured `q`, `q̇` and the applied joint torque `τ` (N·m).
-    pub fn step(&mut self, p: &NdobParams, q: &JointVector, dq: &JointVector, tau_nm: &JointVector) -> NdobOutput {
+    pub fn step(
+        &mut self,
+        p: &NdobParams,
+        q: &JointVector,
+        dq: &JointVector,
+        tau_nm: &JointVector,
+    ) -> NdobOutput {
         let n = p.model.joints();
         let mut qq = JointVector::zeros();
         let mut dd = JointVector::zeros();
@@ -106,7 +137,12 @@ impl NdobState {
             dd[i] = dq[i];
             tt[i] = tau_nm[i];
         }
-        if !(qq.iter().chain(dd.iter()).chain(tt.iter()).all(|x| x.is_finite())) {
+        if !(qq
+            .iter()
+            .chain(dd.iter())
+            .chain(tt.iter())
+            .all(|x| x.is_finite()))
+        {
             return NdobOutput::default();
         }
         let m = &p.model;
@@ -117,7 +153,10 @@ impl NdobState {
         }
         let z = self.z.unwrap_or(-pvec);
         let dist = z + pvec;
-        let bracket = m.coriolis(&qq, &dd) * dd + m.gravity_torque(&qq) - tt - pvec - m.mass_matrix_dot(&qq, &dd) * dd;
+        let bracket = m.coriolis(&qq, &dd) * dd + m.gravity_torque(&qq)
+            - tt
+            - pvec
+            - m.mass_matrix_dot(&qq, &dd) * dd;
         let z_next = z + (bracket - z) * p.cdt;
         if !(z_next.iter().chain(dist.iter()).all(|x| x.is_finite())) {
             return NdobOutput::default();
@@ -127,7 +166,12 @@ impl NdobState {
             Some(f) => ([f[0], f[1]], true),
             None => ([0.0; 2], false),
         };
-        NdobOutput { valid: true, disturbance_nm: dist, force_n, force_valid }
+        NdobOutput {
+            valid: true,
+            disturbance_nm: dist,
+            force_n,
+            force_valid,
+        }
     }
 }
 
@@ -153,11 +197,17 @@ mod tests {
             last = s.step(&p, &q, &dq, &tau);
             // semi-implicit Euler plant
             let ext = plant.jacobian(&q).transpose() * f;
-            let ddq = plant.forward_dynamics(&q, &dq, &(tau + ext), false).expect("finite");
+            let ddq = plant
+                .forward_dynamics(&q, &dq, &(tau + ext), false)
+                .expect("finite");
             dq += ddq * dt;
             q += dq * dt;
         }
         assert!(last.valid && last.force_valid);
-        assert!((last.force_n[0] - 3.0).abs() < 0.05 && (last.force_n[1] + 2.0).abs() < 0.05, "{:?}", last.force_n);
+        assert!(
+            (last.force_n[0] - 3.0).abs() < 0.05 && (last.force_n[1] + 2.0).abs() < 0.05,
+            "{:?}",
+            last.force_n
+        );
     }
 }

@@ -3,7 +3,10 @@
 //! immutable [`ForceParams`] + [`ForceState`] (reset = [`ForceState::new`]). Plain numbers in
 //! ([`ForceInput`]), plain numbers out ([`ForceOutput`]); no heap allocation, no panic.
 
-use super::{AccelSource, AidedVelocity, AssistCommand, AssistState, AssistTorques, ForceParams, NumDiff, RobustInput, RobustState, VelocitySource};
+use super::{
+    AccelSource, AidedVelocity, AssistCommand, AssistState, AssistTorques, ForceParams, NumDiff,
+    RobustInput, RobustState, VelocitySource,
+};
 use crate::model::{JointVector, MAX_JOINTS};
 
 /// Inputs of one cycle (SI units; entries `≥` the model's joint count are ignored).
@@ -52,7 +55,12 @@ impl ForceState {
     /// Fresh state for `p`: estimator chain at zero, assist inactive with no enable seen,
     /// velocity observers and the differentiator unprimed.
     pub fn new(p: &ForceParams) -> Self {
-        Self { robust: RobustState::new(&p.robust), assist: AssistState::new(), numdiff: NumDiff::new(), aided: [AidedVelocity::new(); MAX_JOINTS] }
+        Self {
+            robust: RobustState::new(&p.robust),
+            assist: AssistState::new(),
+            numdiff: NumDiff::new(),
+            aided: [AidedVelocity::new(); MAX_JOINTS],
+        }
     }
 
     /// Handle a decoded `AssistEnable` frame received at `now_ns` (see
@@ -88,7 +96,8 @@ impl ForceState {
         if p.velocity == VelocitySource::AccelerometerAided {
             for j in 0..p.robust.model().joints().min(MAX_JOINTS) {
                 if input.inputs_ok {
-                    dq[j] = self.aided[j].step(&p.aided_velocity, q[j], input.accel_rad_s2[j], dq[j]);
+                    dq[j] =
+                        self.aided[j].step(&p.aided_velocity, q[j], input.accel_rad_s2[j], dq[j]);
                 } else {
                     self.aided[j] = AidedVelocity::new();
                 }
@@ -103,15 +112,30 @@ impl ForceState {
         if plan.restart || !plan.active {
             self.robust = RobustState::new(&p.robust);
         }
-        let est = self.robust.step(&p.robust, &RobustInput { q, dq, ddq }, plan.hold_estimate());
+        let est = self
+            .robust
+            .step(&p.robust, &RobustInput { q, dq, ddq }, plan.hold_estimate());
         let cmd = self.assist.command(
             &p.assist,
             &plan,
-            &AssistTorques { valid: est.valid && input.inputs_ok, tau_lin_nm: est.tau_lin_nm, control_nm: est.control_torque_nm, estimate_nm: est.estimate_torque_nm },
+            &AssistTorques {
+                valid: est.valid && input.inputs_ok,
+                tau_lin_nm: est.tau_lin_nm,
+                control_nm: est.control_torque_nm,
+                estimate_nm: est.estimate_torque_nm,
+            },
         );
         let force_n = est.force_n;
-        let force_valid = est.valid && est.force_valid && input.inputs_ok && plan.active && force_n.iter().all(|x| x.is_finite());
-        ForceOutput { force_n, force_valid, assist: p.assist.enabled().then_some(cmd) }
+        let force_valid = est.valid
+            && est.force_valid
+            && input.inputs_ok
+            && plan.active
+            && force_n.iter().all(|x| x.is_finite());
+        ForceOutput {
+            force_n,
+            force_valid,
+            assist: p.assist.enabled().then_some(cmd),
+        }
     }
 }
 
@@ -149,10 +173,14 @@ mod tests {
         let mut cfg = super::super::ForceConfig::default();
         cfg.assist.enabled = true;
         cfg.robust.velocity = VelocitySource::AccelerometerAided;
-        let p = ForceParams::from_config(&cfg, &crate::model::ChainModel::rehab_3link(), 1e-3).expect("valid");
+        let p = ForceParams::from_config(&cfg, &crate::model::ChainModel::rehab_3link(), 1e-3)
+            .expect("valid");
         let mut s = ForceState::new(&p);
         let out = s.step(&p, &input(0, true));
-        assert!(out.assist.is_some_and(|c| !c.active && c.inhibited()), "no enable seen yet");
+        assert!(
+            out.assist.is_some_and(|c| !c.active && c.inhibited()),
+            "no enable seen yet"
+        );
         for k in 1..20 {
             s.handle_enable(k * 1_000_000, true);
             let out = s.step(&p, &input(k, true));
@@ -162,7 +190,12 @@ mod tests {
             assert!(out.force_n.iter().all(|x| x.is_finite()));
         }
         let out = s.step(&p, &input(20, false));
-        assert!(!out.force_valid && out.assist.is_some_and(|c| !c.active && c.torque_nm == [0.0; MAX_JOINTS]));
+        assert!(
+            !out.force_valid
+                && out
+                    .assist
+                    .is_some_and(|c| !c.active && c.torque_nm == [0.0; MAX_JOINTS])
+        );
         assert_eq!(ForceState::new(&p), ForceState::new(&p));
     }
 }

@@ -132,30 +132,53 @@ impl RobustParams {
         if !(1..=MAX_ORDER).contains(&order) {
             return Err(ForceParamError::new(
                 "force.robust.gains",
-                format!("needs K_0..K_p with 1 <= p <= {MAX_ORDER} ({} to {} values), got {}", 2, MAX_ORDER + 1, gains.len()),
+                format!(
+                    "needs K_0..K_p with 1 <= p <= {MAX_ORDER} ({} to {} values), got {}",
+                    2,
+                    MAX_ORDER + 1,
+                    gains.len()
+                ),
             ));
         }
         let mut g = [[0.0; MAX_JOINTS]; MAX_ORDER + 1];
         for (i, &k) in gains.iter().enumerate() {
             if !k.is_finite() {
-                return Err(ForceParamError::new(format!("force.robust.gains[{i}]"), format!("must be finite, got {k}")));
+                return Err(ForceParamError::new(
+                    format!("force.robust.gains[{i}]"),
+                    format!("must be finite, got {k}"),
+                ));
             }
             if i < order && k < 0.0 {
-                return Err(ForceParamError::new(format!("force.robust.gains[{i}]"), format!("K_{i} must be >= 0 (paper 002, eq. 13), got {k}")));
+                return Err(ForceParamError::new(
+                    format!("force.robust.gains[{i}]"),
+                    format!("K_{i} must be >= 0 (paper 002, eq. 13), got {k}"),
+                ));
             }
             g[i] = [k; MAX_JOINTS];
         }
         if gains[0] <= 0.0 {
-            return Err(ForceParamError::new("force.robust.gains[0]", format!("K_0 must be > 0 (it scales the estimate), got {}", gains[0])));
+            return Err(ForceParamError::new(
+                "force.robust.gains[0]",
+                format!("K_0 must be > 0 (it scales the estimate), got {}", gains[0]),
+            ));
         }
         if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(ForceParamError::new("force.robust.dt_s", format!("must be positive and finite, got {dt_s}")));
+            return Err(ForceParamError::new(
+                "force.robust.dt_s",
+                format!("must be positive and finite, got {dt_s}"),
+            ));
         }
         if !(mass_min_kg.is_finite() && mass_min_kg > 0.0) {
-            return Err(ForceParamError::new("force.robust.mass_min_kg", format!("must be positive and finite (M_min > 0), got {mass_min_kg}")));
+            return Err(ForceParamError::new(
+                "force.robust.mass_min_kg",
+                format!("must be positive and finite (M_min > 0), got {mass_min_kg}"),
+            ));
         }
         if !(mass_max_kg.is_finite() && mass_max_kg >= mass_min_kg) {
-            return Err(ForceParamError::new("force.robust.mass_max_kg", format!("must be finite and >= mass_min_kg ({mass_min_kg}), got {mass_max_kg}")));
+            return Err(ForceParamError::new(
+                "force.robust.mass_max_kg",
+                format!("must be finite and >= mass_min_kg ({mass_min_kg}), got {mass_max_kg}"),
+            ));
         }
         let kp = gains[order];
         if mass_min_kg + kp <= 0.0 {
@@ -182,7 +205,14 @@ impl RobustParams {
     /// The paper's setting (Sec. 5.1.2): 2-link horizontal arm, force form, `p = 1`,
     /// `K_1 = −5`, `K_0 = 1e5`, load 10–50 kg, at sample period `dt_s` (the paper: 1e-4 s).
     pub fn paper_2link(dt_s: f64) -> Result<Self, ForceParamError> {
-        Self::new(ChainModel::arm_2link_paper2(), EtaForm::Cartesian, &[1e5, -5.0], dt_s, 10.0, 50.0)
+        Self::new(
+            ChainModel::arm_2link_paper2(),
+            EtaForm::Cartesian,
+            &[1e5, -5.0],
+            dt_s,
+            10.0,
+            50.0,
+        )
     }
 
     /// Default for the 3-link rehabilitation robot at 1 kHz: force form on the 2×3 Jacobian
@@ -193,14 +223,27 @@ impl RobustParams {
     pub fn rehab_default() -> Self {
         // Valid by construction; fall back to the paper's arm only if the constants were edited
         // into an invalid set (then tests fail loudly).
-        match Self::new(ChainModel::rehab_3link(), EtaForm::Cartesian, &[4000.0, -1.0], 1e-3, 3.0, 15.0) {
+        match Self::new(
+            ChainModel::rehab_3link(),
+            EtaForm::Cartesian,
+            &[4000.0, -1.0],
+            1e-3,
+            3.0,
+            15.0,
+        ) {
             Ok(p) => p,
             Err(_) => Self {
                 load_gravity: LoadGravity::InEstimate,
                 model: ChainModel::rehab_3link(),
                 form: EtaForm::Cartesian,
                 order: 1,
-                gains: [[4000.0; MAX_JOINTS], [-1.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS], [0.0; MAX_JOINTS]],
+                gains: [
+                    [4000.0; MAX_JOINTS],
+                    [-1.0; MAX_JOINTS],
+                    [0.0; MAX_JOINTS],
+                    [0.0; MAX_JOINTS],
+                    [0.0; MAX_JOINTS],
+                ],
                 dt_s: 1e-3,
                 mass_min_kg: 3.0,
                 mass_max_kg: 15.0,
@@ -213,7 +256,11 @@ impl RobustParams {
 
     /// A copy with the damping `λ` (m) of the least-squares `J^{-T}` (negative/non-finite → 0).
     pub fn with_damping_m(mut self, damping_m: f64) -> Self {
-        self.damping_m = if damping_m.is_finite() && damping_m > 0.0 { damping_m } else { 0.0 };
+        self.damping_m = if damping_m.is_finite() && damping_m > 0.0 {
+            damping_m
+        } else {
+            0.0
+        };
         self
     }
     /// A copy that includes the model's joint friction in `τ_lin` (off by default, as in the
@@ -337,12 +384,23 @@ pub struct RobustState {
 
 /// Load terms `P_M = Jᵀ (J q̈ + J̇ q̇ − g_vec)` of a unit point mass at the end effector (N·m/kg),
 /// gravity included (the paper's definition).
-pub fn load_terms(model: &ChainModel, q: &JointVector, dq: &JointVector, ddq: &JointVector) -> JointVector {
+pub fn load_terms(
+    model: &ChainModel,
+    q: &JointVector,
+    dq: &JointVector,
+    ddq: &JointVector,
+) -> JointVector {
     load_terms_with(model, q, dq, ddq, LoadGravity::InModel)
 }
 
 /// [`load_terms`] with the weight included (`InModel`) or left out (`InEstimate`: `Jᵀ p̈`).
-pub fn load_terms_with(model: &ChainModel, q: &JointVector, dq: &JointVector, ddq: &JointVector, g: LoadGravity) -> JointVector {
+pub fn load_terms_with(
+    model: &ChainModel,
+    q: &JointVector,
+    dq: &JointVector,
+    ddq: &JointVector,
+    g: LoadGravity,
+) -> JointVector {
     let j = model.jacobian(q);
     let jd = model.jacobian_dot(q, dq);
     let mut acc = j * ddq + jd * dq;
@@ -355,7 +413,12 @@ pub fn load_terms_with(model: &ChainModel, q: &JointVector, dq: &JointVector, dd
 
 /// Damped least-squares `J^{-T} v`: `(J Jᵀ + λ² I)^{-1} J v`; `None` when `det(J Jᵀ + λ²I)` is
 /// below `min_det` or not finite.
-pub fn jacobian_inv_t(j: &Matrix2x3<f64>, v: &JointVector, damping_m: f64, min_det: f64) -> Option<Vector2<f64>> {
+pub fn jacobian_inv_t(
+    j: &Matrix2x3<f64>,
+    v: &JointVector,
+    damping_m: f64,
+    min_det: f64,
+) -> Option<Vector2<f64>> {
     let a: Matrix2<f64> = j * j.transpose() + Matrix2::identity() * (damping_m * damping_m);
     let det = a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)];
     if !det.is_finite() || det.abs() <= min_det {
@@ -374,7 +437,11 @@ fn finite3(v: &JointVector) -> bool {
 impl RobustState {
     /// Fresh state: null initial estimate (`η^(i) = 0`).
     pub fn new(_p: &RobustParams) -> Self {
-        Self { eta: [[0.0; MAX_JOINTS]; MAX_ORDER], steps: 0, held: false }
+        Self {
+            eta: [[0.0; MAX_JOINTS]; MAX_ORDER],
+            steps: 0,
+            held: false,
+        }
     }
 
     /// Steps run since the reset.
@@ -441,7 +508,11 @@ impl RobustState {
                     let mut fac = 1.0;
                     for jj in 1..=(p.order - i) {
                         fac *= dt / jj as f64;
-                        let higher = if i + jj < p.order { self.eta[i + jj][j] } else { w[j] };
+                        let higher = if i + jj < p.order {
+                            self.eta[i + jj][j]
+                        } else {
+                            w[j]
+                        };
                         acc += fac * higher;
                     }
                     eta[i][j] = acc;
@@ -475,7 +546,11 @@ impl RobustState {
             }
         };
         let command = tau_lin + control;
-        if !(finite3(&command) && finite3(&estimate) && force.iter().all(|x| x.is_finite()) && eta.iter().flatten().all(|x| x.is_finite())) {
+        if !(finite3(&command)
+            && finite3(&estimate)
+            && force.iter().all(|x| x.is_finite())
+            && eta.iter().flatten().all(|x| x.is_finite()))
+        {
             return RobustOutput::default();
         }
         self.eta = eta;
@@ -507,12 +582,22 @@ impl NumDiffParams {
     /// `dt_s` the sample period, `tau_s ≥ 0` the low-pass time constant (s).
     pub fn new(dt_s: f64, tau_s: f64) -> Result<Self, ForceParamError> {
         if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(ForceParamError::new("force.robust.dt_s", format!("must be positive and finite, got {dt_s}")));
+            return Err(ForceParamError::new(
+                "force.robust.dt_s",
+                format!("must be positive and finite, got {dt_s}"),
+            ));
         }
         if !(tau_s.is_finite() && tau_s >= 0.0) {
-            return Err(ForceParamError::new("force.robust.numdiff_tau_s", format!("must be >= 0 and finite, got {tau_s}")));
+            return Err(ForceParamError::new(
+                "force.robust.numdiff_tau_s",
+                format!("must be >= 0 and finite, got {tau_s}"),
+            ));
         }
-        let beta = if tau_s == 0.0 { 1.0 } else { 1.0 - (-dt_s / tau_s).exp() };
+        let beta = if tau_s == 0.0 {
+            1.0
+        } else {
+            1.0 - (-dt_s / tau_s).exp()
+        };
         Ok(Self { dt_s, beta })
     }
 }
@@ -563,11 +648,18 @@ mod tests {
             let ddq = JointVector::new(-3.0, 5.0, 1.5);
             let m0 = model.with_payload_kg(0.0);
             let m1 = model.with_payload_kg(1.0);
-            let lhs = |m: &ChainModel| m.mass_matrix(&q) * ddq + m.coriolis(&q, &dq) * dq + m.gravity_torque(&q);
+            let lhs = |m: &ChainModel| {
+                m.mass_matrix(&q) * ddq + m.coriolis(&q, &dq) * dq + m.gravity_torque(&q)
+            };
             let diff = lhs(&m1) - lhs(&m0);
             let pm = load_terms(&model, &q, &dq, &ddq);
             for i in 0..model.joints() {
-                assert!(close(pm[i], diff[i], 1e-9), "joint {i}: {} vs {}", pm[i], diff[i]);
+                assert!(
+                    close(pm[i], diff[i], 1e-9),
+                    "joint {i}: {} vs {}",
+                    pm[i],
+                    diff[i]
+                );
             }
         }
     }
@@ -577,11 +669,19 @@ mod tests {
         // Sec. 5.1.2 writes P_M in absolute angles θ1 = q1, θ2 = q1 + q2; its first entry is the
         // θ1 row. Map: τ_θ = (τ_q1 − τ_q2, τ_q2).
         let l: f64 = 0.6;
-        let (q1, q2, dq1, dq2, ddq1, ddq2): (f64, f64, f64, f64, f64, f64) = (0.4, 0.9, 0.7, -1.2, 2.0, -0.5);
+        let (q1, q2, dq1, dq2, ddq1, ddq2): (f64, f64, f64, f64, f64, f64) =
+            (0.4, 0.9, 0.7, -1.2, 2.0, -0.5);
         let (t1, t2, dt1, dt2, ddt1, ddt2) = (q1, q1 + q2, dq1, dq1 + dq2, ddq1, ddq1 + ddq2);
-        let p1 = l * l * ddt1 + l * l * ddt2 * (t2 - t1).cos() - l * l * dt2 * dt2 * (t2 - t1).sin();
-        let p2 = l * l * ddt1 * (t2 - t1).cos() + l * l * ddt2 + l * l * dt1 * dt1 * (t2 - t1).sin();
-        let pm = load_terms(&ChainModel::arm_2link_paper2(), &JointVector::new(q1, q2, 0.0), &JointVector::new(dq1, dq2, 0.0), &JointVector::new(ddq1, ddq2, 0.0));
+        let p1 =
+            l * l * ddt1 + l * l * ddt2 * (t2 - t1).cos() - l * l * dt2 * dt2 * (t2 - t1).sin();
+        let p2 =
+            l * l * ddt1 * (t2 - t1).cos() + l * l * ddt2 + l * l * dt1 * dt1 * (t2 - t1).sin();
+        let pm = load_terms(
+            &ChainModel::arm_2link_paper2(),
+            &JointVector::new(q1, q2, 0.0),
+            &JointVector::new(dq1, dq2, 0.0),
+            &JointVector::new(ddq1, ddq2, 0.0),
+        );
         assert!(close(pm[0] - pm[1], p1, 1e-12), "{} vs {p1}", pm[0] - pm[1]);
         assert!(close(pm[1], p2, 1e-12), "{} vs {p2}", pm[1]);
     }
@@ -596,17 +696,32 @@ mod tests {
         let x = jacobian_inv_t(&model.jacobian(&q), &pm, 0.0, 1e-12).expect("regular");
         let acc = model.jacobian(&q) * ddq + model.jacobian_dot(&q, &dq) * dq;
         let g = model.gravity();
-        assert!(close(x[0], acc[0] - g[0], 1e-9) && close(x[1], acc[1] - g[1], 1e-9), "{x:?} vs {acc:?}");
+        assert!(
+            close(x[0], acc[0] - g[0], 1e-9) && close(x[1], acc[1] - g[1], 1e-9),
+            "{x:?} vs {acc:?}"
+        );
     }
 
     #[test]
     fn singular_jacobian_invalidates_force_form_but_not_torque_form() {
         let q = JointVector::new(0.3, 0.0, 0.0); // stretched arm: J singular
-        let input = RobustInput { q, dq: JointVector::zeros(), ddq: JointVector::new(0.1, 0.0, 0.0) };
+        let input = RobustInput {
+            q,
+            dq: JointVector::zeros(),
+            ddq: JointVector::new(0.1, 0.0, 0.0),
+        };
         let pf = RobustParams::paper_2link(1e-4).expect("valid");
         let mut sf = RobustState::new(&pf);
         assert!(!sf.step(&pf, &input, false).valid);
-        let pt = RobustParams::new(ChainModel::arm_2link_paper2(), EtaForm::Torque, &[1e5, -5.0], 1e-4, 10.0, 50.0).expect("valid");
+        let pt = RobustParams::new(
+            ChainModel::arm_2link_paper2(),
+            EtaForm::Torque,
+            &[1e5, -5.0],
+            1e-4,
+            10.0,
+            50.0,
+        )
+        .expect("valid");
         let mut st = RobustState::new(&pt);
         let o = st.step(&pt, &input, false);
         assert!(o.valid && !o.force_valid);
@@ -616,25 +731,46 @@ mod tests {
     fn the_chain_is_frozen_while_held_and_on_the_first_step_after() {
         let p = RobustParams::paper_2link(1e-3).expect("valid");
         let mut s = RobustState::new(&p);
-        let input = RobustInput { q: JointVector::new(0.5, 1.0, 0.0), dq: JointVector::zeros(), ddq: JointVector::new(1.0, 0.0, 0.0) };
+        let input = RobustInput {
+            q: JointVector::new(0.5, 1.0, 0.0),
+            dq: JointVector::zeros(),
+            ddq: JointVector::new(1.0, 0.0, 0.0),
+        };
         let e1 = s.step(&p, &input, false).force_n;
-        assert!(e1[0] != 0.0 || e1[1] != 0.0, "an estimation step integrates");
+        assert!(
+            e1[0] != 0.0 || e1[1] != 0.0,
+            "an estimation step integrates"
+        );
         for _ in 0..3 {
             assert_eq!(s.step(&p, &input, true).force_n, e1, "held");
         }
-        assert_eq!(s.step(&p, &input, false).force_n, e1, "w of the first step after the hold covers the amplification");
+        assert_eq!(
+            s.step(&p, &input, false).force_n,
+            e1,
+            "w of the first step after the hold covers the amplification"
+        );
         let e2 = s.step(&p, &input, false).force_n;
-        assert!(close(e2[0], 2.0 * e1[0], 1e-9) && close(e2[1], 2.0 * e1[1], 1e-9), "{e2:?} vs 2 × {e1:?}");
+        assert!(
+            close(e2[0], 2.0 * e1[0], 1e-9) && close(e2[1], 2.0 * e1[1], 1e-9),
+            "{e2:?} vs 2 × {e1:?}"
+        );
     }
 
     #[test]
     fn non_finite_input_is_rejected_without_touching_state() {
         let p = RobustParams::paper_2link(1e-4).expect("valid");
         let mut s = RobustState::new(&p);
-        let good = RobustInput { q: JointVector::new(0.5, 1.0, 0.0), dq: JointVector::zeros(), ddq: JointVector::new(1.0, 0.0, 0.0) };
+        let good = RobustInput {
+            q: JointVector::new(0.5, 1.0, 0.0),
+            dq: JointVector::zeros(),
+            ddq: JointVector::new(1.0, 0.0, 0.0),
+        };
         s.step(&p, &good, false);
         let before = s;
-        let bad = RobustInput { ddq: JointVector::new(f64::NAN, 0.0, 0.0), ..good };
+        let bad = RobustInput {
+            ddq: JointVector::new(f64::NAN, 0.0, 0.0),
+            ..good
+        };
         let o = s.step(&p, &bad, false);
         assert!(!o.valid && o.command_torque_nm == JointVector::zeros());
         assert_eq!(s, before);
@@ -643,18 +779,35 @@ mod tests {
     #[test]
     fn integrator_chain_is_exact_for_polynomials() {
         // p = 2 with a constant input w: η̇ = w t, η = w t²/2 exactly under ZOH.
-        let p = RobustParams::new(ChainModel::arm_2link_paper2(), EtaForm::Torque, &[1.0, 1.0, 0.0], 0.01, 1.0, 2.0).expect("valid");
+        let p = RobustParams::new(
+            ChainModel::arm_2link_paper2(),
+            EtaForm::Torque,
+            &[1.0, 1.0, 0.0],
+            0.01,
+            1.0,
+            2.0,
+        )
+        .expect("valid");
         let mut s = RobustState::new(&p);
         let q = JointVector::new(0.5, 1.0, 0.0);
         // Choose ddq so that P_M is constant: dq = 0 always, ddq fixed (inputs are not integrated by us).
-        let input = RobustInput { q, dq: JointVector::zeros(), ddq: JointVector::new(1.0, 0.5, 0.0) };
+        let input = RobustInput {
+            q,
+            dq: JointVector::zeros(),
+            ddq: JointVector::new(1.0, 0.5, 0.0),
+        };
         let w = load_terms(p.model(), &q, &input.dq, &input.ddq);
         for _ in 0..100 {
             s.step(&p, &input, false);
         }
         let t = 1.0;
         assert!(close(s.eta[1][0], w[0] * t, 1e-9));
-        assert!(close(s.eta[0][0], w[0] * t * t / 2.0, 1e-9), "{} vs {}", s.eta[0][0], w[0] / 2.0);
+        assert!(
+            close(s.eta[0][0], w[0] * t * t / 2.0, 1e-9),
+            "{} vs {}",
+            s.eta[0][0],
+            w[0] / 2.0
+        );
         // hold freezes
         let frozen = s;
         s.step(&p, &input, true);
@@ -666,11 +819,14 @@ mod tests {
         let m = ChainModel::arm_2link_paper2();
         let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5], 1e-4, 10.0, 50.0).unwrap_err();
         assert_eq!(e.path, "force.robust.gains");
-        let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5, -20.0], 1e-4, 10.0, 50.0).unwrap_err();
+        let e =
+            RobustParams::new(m, EtaForm::Cartesian, &[1e5, -20.0], 1e-4, 10.0, 50.0).unwrap_err();
         assert_eq!(e.path, "force.robust.gains[1]");
-        let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5, -1.0, 2.0], 1e-4, 10.0, 50.0).unwrap_err();
+        let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5, -1.0, 2.0], 1e-4, 10.0, 50.0)
+            .unwrap_err();
         assert_eq!(e.path, "force.robust.gains[1]");
-        let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5, -1.0], 1e-4, 60.0, 50.0).unwrap_err();
+        let e =
+            RobustParams::new(m, EtaForm::Cartesian, &[1e5, -1.0], 1e-4, 60.0, 50.0).unwrap_err();
         assert_eq!(e.path, "force.robust.mass_max_kg");
     }
 
@@ -678,7 +834,10 @@ mod tests {
     fn numdiff_differentiates_and_filters() {
         let p = NumDiffParams::new(0.001, 0.0).expect("valid");
         let mut d = NumDiff::new();
-        assert_eq!(d.step(&p, &JointVector::new(1.0, 0.0, 0.0)), JointVector::zeros());
+        assert_eq!(
+            d.step(&p, &JointVector::new(1.0, 0.0, 0.0)),
+            JointVector::zeros()
+        );
         let a = d.step(&p, &JointVector::new(1.002, -0.001, 0.0));
         assert!(close(a[0], 2.0, 1e-9) && close(a[1], -1.0, 1e-9));
         let pf = NumDiffParams::new(0.001, 0.01).expect("valid");

@@ -63,14 +63,27 @@ impl AidedVelocityParams {
     /// The bandwidth must be positive and below a tenth of the sample rate.
     pub fn from_bandwidth(bandwidth_hz: f64, dt_s: f64) -> Result<Self, ForceParamError> {
         if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(ForceParamError::new("force.robust.dt_s", format!("must be positive and finite, got {dt_s}")));
+            return Err(ForceParamError::new(
+                "force.robust.dt_s",
+                format!("must be positive and finite, got {dt_s}"),
+            ));
         }
         let max = 0.1 / dt_s;
         if !(bandwidth_hz.is_finite() && bandwidth_hz > 0.0 && bandwidth_hz <= max) {
-            return Err(ForceParamError::new("force.robust.velocity_bandwidth_hz", format!("must be in (0, {max}] Hz (a tenth of the sample rate), got {bandwidth_hz}")));
+            return Err(ForceParamError::new(
+                "force.robust.velocity_bandwidth_hz",
+                format!(
+                    "must be in (0, {max}] Hz (a tenth of the sample rate), got {bandwidth_hz}"
+                ),
+            ));
         }
         let p = (-std::f64::consts::TAU * bandwidth_hz * dt_s).exp();
-        Ok(Self { dt_s, bandwidth_hz, l1: 1.0 - p * p, l2_per_s: (1.0 - p) * (1.0 - p) / dt_s })
+        Ok(Self {
+            dt_s,
+            bandwidth_hz,
+            l1: 1.0 - p * p,
+            l2_per_s: (1.0 - p) * (1.0 - p) / dt_s,
+        })
     }
 
     /// `f_c` (Hz).
@@ -103,13 +116,24 @@ impl AidedVelocity {
     /// (`None` when the accelerometer is invalid this cycle), the encoder velocity
     /// `encoder_dq_rad_s` (used to prime). Returns the fused velocity (rad/s).
     #[inline]
-    pub fn step(&mut self, p: &AidedVelocityParams, q_rad: f64, accel_rad_s2: Option<f64>, encoder_dq_rad_s: f64) -> f64 {
+    pub fn step(
+        &mut self,
+        p: &AidedVelocityParams,
+        q_rad: f64,
+        accel_rad_s2: Option<f64>,
+        encoder_dq_rad_s: f64,
+    ) -> f64 {
         let a = accel_rad_s2.filter(|a| a.is_finite()).unwrap_or(self.a);
         if !(q_rad.is_finite() && encoder_dq_rad_s.is_finite()) {
             return encoder_dq_rad_s;
         }
         if !self.primed {
-            *self = Self { q: q_rad, v: encoder_dq_rad_s, a, primed: true };
+            *self = Self {
+                q: q_rad,
+                v: encoder_dq_rad_s,
+                a,
+                primed: true,
+            };
             return self.v;
         }
         let dt = p.dt_s;
@@ -118,7 +142,12 @@ impl AidedVelocity {
         let r = q_rad - q_pred;
         let (q, v) = (q_pred + p.l1 * r, v_pred + p.l2_per_s * r);
         if q.is_finite() && v.is_finite() {
-            *self = Self { q, v, a, primed: true };
+            *self = Self {
+                q,
+                v,
+                a,
+                primed: true,
+            };
         }
         self.v
     }
@@ -168,15 +197,25 @@ mod tests {
             let mut worst_late: f64 = 0.0;
             for k in 0..5000 {
                 let t = k as f64 * dt;
-                let v = s.step(&p, (w * t).sin(), Some(-w * w * (w * t).sin() + bias), w * (w * t).cos());
+                let v = s.step(
+                    &p,
+                    (w * t).sin(),
+                    Some(-w * w * (w * t).sin() + bias),
+                    w * (w * t).cos(),
+                );
                 if t > 2.0 {
                     worst_late = worst_late.max((v - w * (w * t).cos() - offset).abs());
                 }
             }
             // What remains is the trapezoidal prediction error, O(dt²).
-            assert!(worst_late < 2e-4, "bias {bias}: offset {offset}, residual {worst_late}");
+            assert!(
+                worst_late < 2e-4,
+                "bias {bias}: offset {offset}, residual {worst_late}"
+            );
         }
-        assert!((0.5 * (l1 / l2 - dt / 2.0) - 2.0 * 0.5 / (std::f64::consts::TAU * 3.0)).abs() < 2e-3);
+        assert!(
+            (0.5 * (l1 / l2 - dt / 2.0) - 2.0 * 0.5 / (std::f64::consts::TAU * 3.0)).abs() < 2e-3
+        );
     }
 
     #[test]
@@ -202,7 +241,10 @@ mod tests {
         }
         let (rms_fd, rms_fused) = ((sum_fd / count).sqrt(), (sum_fused / count).sqrt());
         println!("backward difference {rms_fd:.3e} rad/s rms, fused {rms_fused:.3e} rad/s rms");
-        assert!(rms_fd > 0.02 && rms_fused < rms_fd / 20.0, "backward difference {rms_fd} rad/s, fused {rms_fused} rad/s");
+        assert!(
+            rms_fd > 0.02 && rms_fused < rms_fd / 20.0,
+            "backward difference {rms_fd} rad/s, fused {rms_fused} rad/s"
+        );
     }
 
     #[test]

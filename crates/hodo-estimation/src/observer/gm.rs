@@ -39,7 +39,10 @@ pub struct GmParams {
 impl GmParams {
     /// Validate `K_m > 0` and `dt_s > 0`.
     pub fn new(km_per_s: f64, dt_s: f64) -> Result<Self, GainError> {
-        Ok(Self { km_per_s: positive("km", km_per_s)?, dt_s: positive("dt_s", dt_s)? })
+        Ok(Self {
+            km_per_s: positive("km", km_per_s)?,
+            dt_s: positive("dt_s", dt_s)?,
+        })
     }
 }
 

@@ -60,7 +60,9 @@ impl HodoParams {
             positive(name, v)?;
         }
         positive("dt_s", dt_s)?;
-        Ok(Self { core: StaCore::new(k, dt_s) })
+        Ok(Self {
+            core: StaCore::new(k, dt_s),
+        })
     }
     /// The gains `[K1..K6]`.
     pub fn gains(&self) -> [f64; 6] {
@@ -95,7 +97,13 @@ pub struct HodoOutput {
 impl HodoState {
     /// A state starting at velocity `dq_rad_s` with zero disturbance estimates.
     pub fn new(dq_rad_s: f64) -> Self {
-        Self { x: StaState { x1: dq_rad_s, x2: 0.0, x3: 0.0 } }
+        Self {
+            x: StaState {
+                x1: dq_rad_s,
+                x2: 0.0,
+                x3: 0.0,
+            },
+        }
     }
     /// One step with the measured velocity `dq_rad_s` and the nominal term `f_star` (rad/s²).
     #[inline]
@@ -150,9 +158,15 @@ pub fn appendix_matrix(k: [f64; 6], sigma: f64) -> nalgebra::Matrix3<f64> {
     let [k1, k2, k3, k4, k5, k6] = k;
     let e = sigma * sigma;
     nalgebra::Matrix3::new(
-        -0.5 * (k1 + k2 * sigma), 0.5, 0.0, //
-        -(k3 + e * k4), 0.0, sigma, //
-        -(k5 + e * k6), 0.0, 0.0,
+        -0.5 * (k1 + k2 * sigma),
+        0.5,
+        0.0, //
+        -(k3 + e * k4),
+        0.0,
+        sigma, //
+        -(k5 + e * k6),
+        0.0,
+        0.0,
     )
 }
 
@@ -160,14 +174,19 @@ pub fn appendix_matrix(k: [f64; 6], sigma: f64) -> nalgebra::Matrix3<f64> {
 pub fn hurwitz_report(p: &HodoParams, l1_rad_s: f64) -> HurwitzReport {
     let k = p.gains();
     let [k1, k2, k3, k4, k5, k6] = k;
-    let smax = if l1_rad_s.is_finite() && l1_rad_s > 0.0 { l1_rad_s.sqrt() } else { 0.0 };
+    let smax = if l1_rad_s.is_finite() && l1_rad_s > 0.0 {
+        l1_rad_s.sqrt()
+    } else {
+        0.0
+    };
     let mut worst = f64::NEG_INFINITY;
     let mut worst_at = 0.0;
     let mut min_margin = f64::INFINITY;
     let mut ok = smax > 0.0;
     for i in 1..=HURWITZ_SAMPLES {
         let sigma = smax * i as f64 / HURWITZ_SAMPLES as f64;
-        let margin = (k1 + k2 * sigma) * (k3 + k4 * sigma * sigma) - 2.0 * sigma * (k5 + k6 * sigma * sigma);
+        let margin =
+            (k1 + k2 * sigma) * (k3 + k4 * sigma * sigma) - 2.0 * sigma * (k5 + k6 * sigma * sigma);
         min_margin = min_margin.min(margin);
         let eig = appendix_matrix(k, sigma).complex_eigenvalues();
         let re = eig.iter().map(|c| c.re).fold(f64::NEG_INFINITY, f64::max);
@@ -179,7 +198,14 @@ pub fn hurwitz_report(p: &HodoParams, l1_rad_s: f64) -> HurwitzReport {
             ok = false;
         }
     }
-    HurwitzReport { l1_rad_s, hurwitz: ok, worst_real_part: worst, worst_at_e1: worst_at, min_routh_margin: min_margin, samples: HURWITZ_SAMPLES }
+    HurwitzReport {
+        l1_rad_s,
+        hurwitz: ok,
+        worst_real_part: worst,
+        worst_at_e1: worst_at,
+        min_routh_margin: min_margin,
+        samples: HURWITZ_SAMPLES,
+    }
 }
 
 #[cfg(test)]
@@ -204,7 +230,10 @@ mod tests {
         // Huge K5, K6 break the Routh condition g(σ) > 0 away from σ = 0.
         let bad = HodoParams::new([1.0, 1.0, 1.0, 1.0, 1.0e3, 1.0e3], 1e-3).unwrap();
         let r = hurwitz_report(&bad, 1.0);
-        assert!(!r.hurwitz && r.worst_real_part > 0.0 && r.min_routh_margin < 0.0, "{r:?}");
+        assert!(
+            !r.hurwitz && r.worst_real_part > 0.0 && r.min_routh_margin < 0.0,
+            "{r:?}"
+        );
     }
 
     #[test]
@@ -215,7 +244,9 @@ mod tests {
         // det(λI − A) at a few λ vs the closed form.
         for lam in [-2.0, 0.3, 1.5] {
             let det = (nalgebra::Matrix3::identity() * lam - a).determinant();
-            let poly = lam * lam * lam + 0.5 * (k[0] + k[1] * sigma) * lam * lam + 0.5 * (k[2] + k[3] * sigma * sigma) * lam
+            let poly = lam * lam * lam
+                + 0.5 * (k[0] + k[1] * sigma) * lam * lam
+                + 0.5 * (k[2] + k[3] * sigma * sigma) * lam
                 + 0.5 * sigma * (k[4] + k[5] * sigma * sigma);
             assert!((det - poly).abs() < 1e-9, "{det} vs {poly}");
         }

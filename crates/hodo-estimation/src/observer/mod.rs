@@ -69,7 +69,11 @@ pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64, GainError>
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(GainError { name, rule: "finite and > 0", value })
+        Err(GainError {
+            name,
+            rule: "finite and > 0",
+            value,
+        })
     }
 }
 
@@ -92,13 +96,21 @@ pub fn implicit_sign_step(s: f64, a: f64, b: f64, c: f64) -> SignStep {
     let abs = s.abs();
     if abs <= c {
         let v = if c > 0.0 { s / c } else { 0.0 };
-        return SignStep { e1: 0.0, sqrt_e1: 0.0, v };
+        return SignStep {
+            e1: 0.0,
+            sqrt_e1: 0.0,
+            v,
+        };
     }
     let v = if s > 0.0 { 1.0 } else { -1.0 };
     let d = abs - c;
     // Positive root of a y² + b y − d = 0 in the cancellation-free form.
     let y = 2.0 * d / (b + (b * b + 4.0 * a * d).sqrt());
-    SignStep { e1: v * y * y, sqrt_e1: v * y, v }
+    SignStep {
+        e1: v * y * y,
+        sqrt_e1: v * y,
+        v,
+    }
 }
 
 /// The shared implicit-Euler core of SOSML / HODO / SMO (see the module doc): immutable gains
@@ -161,7 +173,11 @@ impl StaState {
         self.x3 += h * u3;
         self.x2 += h * (self.x3 + u2);
         self.x1 = x1_meas - sol.e1;
-        StaStep { dx1: f + self.x2 + u1, u1, e1: sol.e1 }
+        StaStep {
+            dx1: f + self.x2 + u1,
+            u1,
+            e1: sol.e1,
+        }
     }
 
     /// Whether every state is finite.
@@ -181,7 +197,10 @@ mod tests {
                 let s = i as f64 * 0.0137;
                 let r = implicit_sign_step(s, a, b, c);
                 let back = a * r.e1 + b * r.sqrt_e1 + c * r.v;
-                assert!((back - s).abs() <= 1e-12 * (1.0 + s.abs()), "s {s} -> {r:?} gives {back}");
+                assert!(
+                    (back - s).abs() <= 1e-12 * (1.0 + s.abs()),
+                    "s {s} -> {r:?} gives {back}"
+                );
                 assert!((-1.0..=1.0).contains(&r.v));
                 assert!(r.e1 == 0.0 || r.e1.signum() == r.v);
                 assert!((r.sqrt_e1 * r.sqrt_e1 - r.e1.abs()).abs() < 1e-12);

@@ -34,11 +34,18 @@ impl SmoParams {
         positive("s1", s1)?;
         positive("s2", s2)?;
         positive("dt_s", dt_s)?;
-        Ok(Self { core: StaCore::new([t1, t2, s1, s2, 0.0, 0.0], dt_s) })
+        Ok(Self {
+            core: StaCore::new([t1, t2, s1, s2, 0.0, 0.0], dt_s),
+        })
     }
     /// `[T1, T2, S1, S2]`.
     pub fn gains(&self) -> [f64; 4] {
-        [self.core.k[0], self.core.k[1], self.core.k[2], self.core.k[3]]
+        [
+            self.core.k[0],
+            self.core.k[1],
+            self.core.k[2],
+            self.core.k[3],
+        ]
     }
 }
 
@@ -52,7 +59,13 @@ pub struct SmoState {
 impl SmoState {
     /// A state with `p̂ = p_nms` and `σ = 0`.
     pub fn new(p_nms: f64) -> Self {
-        Self { x: StaState { x1: p_nms, x2: 0.0, x3: 0.0 } }
+        Self {
+            x: StaState {
+                x1: p_nms,
+                x2: 0.0,
+                x3: 0.0,
+            },
+        }
     }
     /// One step with the measured momentum `p_nms` and `f_nm = τ + Ĉᵀq̇ − ĝ − τ̂_f`;
     /// returns `σ = τ̂_ext` (N·m).

@@ -34,11 +34,18 @@ impl SosmlParams {
             positive(name, v)?;
         }
         positive("dt_s", dt_s)?;
-        Ok(Self { core: StaCore::new([k[0], k[1], k[2], k[3], 0.0, 0.0], dt_s) })
+        Ok(Self {
+            core: StaCore::new([k[0], k[1], k[2], k[3], 0.0, 0.0], dt_s),
+        })
     }
     /// The gains `[K1..K4]`.
     pub fn gains(&self) -> [f64; 4] {
-        [self.core.k[0], self.core.k[1], self.core.k[2], self.core.k[3]]
+        [
+            self.core.k[0],
+            self.core.k[1],
+            self.core.k[2],
+            self.core.k[3],
+        ]
     }
 }
 
@@ -63,12 +70,22 @@ pub struct SosmlOutput {
 impl SosmlState {
     /// A state starting at velocity `dq_rad_s` with a zero disturbance estimate.
     pub fn new(dq_rad_s: f64) -> Self {
-        Self { x: StaState { x1: dq_rad_s, x2: 0.0, x3: 0.0 } }
+        Self {
+            x: StaState {
+                x1: dq_rad_s,
+                x2: 0.0,
+                x3: 0.0,
+            },
+        }
     }
     /// One step with the measured velocity and the nominal term `f` (rad/s²).
     #[inline]
     pub fn step(&mut self, p: &SosmlParams, dq_rad_s: f64, f: f64) -> SosmlOutput {
         let s = self.x.step(&p.core, dq_rad_s, f);
-        SosmlOutput { accel_rad_s2: s.dx1, disturbance_rad_s2: self.x.x2, velocity_rad_s: self.x.x1 }
+        SosmlOutput {
+            accel_rad_s2: s.dx1,
+            disturbance_rad_s2: self.x.x2,
+            velocity_rad_s: self.x.x1,
+        }
     }
 }

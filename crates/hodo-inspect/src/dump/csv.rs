@@ -29,7 +29,9 @@ impl<'a> Csv<'a> {
             let mut per_msg = Vec::with_capacity(msgs.len());
             for (mi, show) in msgs.iter().enumerate() {
                 let sigs = match (show, lines.format(di, mi)) {
-                    (Some(Show::All), Some(mf)) => Sig::all(mf, mf.message().display_order().iter().copied()),
+                    (Some(Show::All), Some(mf)) => {
+                        Sig::all(mf, mf.message().display_order().iter().copied())
+                    }
                     (Some(Show::Some(s)), _) => s.sigs.iter().map(|s| s.sig).collect(),
                     _ => Vec::new(),
                 };
@@ -44,7 +46,13 @@ impl<'a> Csv<'a> {
             }
             cols.push(per_msg);
         }
-        Self { cols, values: vec![Vec::new(); n], row_time: None, last_row_time: None, dirty: false }
+        Self {
+            cols,
+            values: vec![Vec::new(); n],
+            row_time: None,
+            last_row_time: None,
+            dirty: false,
+        }
     }
 
     /// The header line: `time,Message.signal,...`.
@@ -52,7 +60,9 @@ impl<'a> Csv<'a> {
         let mut h = String::from("time");
         for (di, msgs) in self.cols.iter().enumerate() {
             for (mi, c) in msgs.iter().enumerate() {
-                let Some(m) = lines.message(di, mi) else { continue };
+                let Some(m) = lines.message(di, mi) else {
+                    continue;
+                };
                 for (s, _) in c {
                     h.push(',');
                     h.push_str(&m.name);
@@ -68,7 +78,11 @@ impl<'a> Csv<'a> {
     /// Whether this frame updates columns: a data frame of a message with columns, of exactly
     /// the message's length. Its (database, message) indices.
     #[inline]
-    pub(super) fn columns_of(&self, lines: &LineRenderer<'_>, tf: &TimedFrame) -> Option<(usize, usize)> {
+    pub(super) fn columns_of(
+        &self,
+        lines: &LineRenderer<'_>,
+        tf: &TimedFrame,
+    ) -> Option<(usize, usize)> {
         let (di, mi) = lines.lookup(&tf.frame)?;
         let cols = self.cols.get(di)?.get(mi)?;
         if cols.is_empty() || tf.frame.kind() != FrameKind::Data {
@@ -81,13 +95,23 @@ impl<'a> Csv<'a> {
     /// Hold the values of the frame's columns (`columns_of` gave `di`, `mi`) for the row at
     /// its timestamp.
     #[inline]
-    pub(super) fn update(&mut self, lines: &LineRenderer<'_>, tf: &TimedFrame, di: usize, mi: usize) {
-        let Some(m) = lines.message(di, mi) else { return };
+    pub(super) fn update(
+        &mut self,
+        lines: &LineRenderer<'_>,
+        tf: &TimedFrame,
+        di: usize,
+        mi: usize,
+    ) {
+        let Some(m) = lines.message(di, mi) else {
+            return;
+        };
         // A data frame of exactly the message's length (`columns_of`): `reader` accepts it.
         let Ok(p) = m.reader(&tf.frame) else { return };
         self.row_time = Some(tf.time);
         for &(s, c) in &self.cols[di][mi] {
-            let Some(v) = self.values.get_mut(c) else { continue };
+            let Some(v) = self.values.get_mut(c) else {
+                continue;
+            };
             v.clear();
             let _ = write_value(&s, &p, lines.raw, false, b"", v);
         }

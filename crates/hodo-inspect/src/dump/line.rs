@@ -3,7 +3,9 @@
 
 use crate::cantools::{MessageFormat, PyValue, Renderer, SignalFormat};
 use crate::pyfmt::{PyFloatBuf, PyIntBuf};
-use hodo_can::dbc::{Catalogue, Field, FrameReader, Message, Signal, SignalFilter, SignalId, ValueKind};
+use hodo_can::dbc::{
+    Catalogue, Field, FrameReader, Message, Signal, SignalFilter, SignalId, ValueKind,
+};
 use hodo_can::frame::{CanId, Frame, FrameKind};
 
 /// What to show of one message.
@@ -26,7 +28,11 @@ pub(super) struct Sig<'a> {
 
 impl<'a> Sig<'a> {
     fn new(m: &MessageFormat<'a>, id: SignalId) -> Option<Self> {
-        Some(Self { id, signal: m.message().signal_by_id(id)?, format: *m.signal(id)? })
+        Some(Self {
+            id,
+            signal: m.message().signal_by_id(id)?,
+            format: *m.signal(id)?,
+        })
     }
 
     /// The signals `ids` of `m` (those that are `m`'s).
@@ -68,11 +74,19 @@ struct Table {
 
 impl Table {
     fn new(s: &Sig<'_>, after_number: &str, after_name: &str) -> Self {
-        let mut t = Table { blocks: Vec::new(), entries: Vec::new() };
+        let mut t = Table {
+            blocks: Vec::new(),
+            entries: Vec::new(),
+        };
         let mut text = Vec::new();
         for bits in 0..(1u64 << s.signal.size) {
             text.clear();
-            let after = if push_py_value(&mut text, s.format.value(s.signal, bits, true)) == Wrote::Name { after_name } else { after_number };
+            let after =
+                if push_py_value(&mut text, s.format.value(s.signal, bits, true)) == Wrote::Name {
+                    after_name
+                } else {
+                    after_number
+                };
             text.extend_from_slice(after.as_bytes());
             let first = t.blocks.len() as u32;
             for c in text.chunks(16) {
@@ -89,9 +103,15 @@ impl Table {
 
     #[inline(always)]
     fn push_to(&self, bits: u64, out: &mut Vec<u8>) {
-        let Some(&(first, len)) = self.entries.get(bits as usize) else { return };
+        let Some(&(first, len)) = self.entries.get(bits as usize) else {
+            return;
+        };
         let flat = self.blocks.as_flattened();
-        push_padded(out, flat.get(16 * first as usize..).unwrap_or_default(), len as usize);
+        push_padded(
+            out,
+            flat.get(16 * first as usize..).unwrap_or_default(),
+            len as usize,
+        );
     }
 }
 
@@ -107,7 +127,11 @@ fn push_padded(out: &mut Vec<u8>, padded: &[u8], len: usize) {
     };
     out.extend_from_slice(head);
     if len > 32 {
-        for b in padded.get(32..len.next_multiple_of(16)).unwrap_or_default().chunks_exact(16) {
+        for b in padded
+            .get(32..len.next_multiple_of(16))
+            .unwrap_or_default()
+            .chunks_exact(16)
+        {
             if let Ok(b) = <&[u8; 16]>::try_from(b) {
                 out.extend_from_slice(b);
             }
@@ -140,7 +164,10 @@ impl Piece {
         while blocks.len() < 2 {
             blocks.push([0; 16]);
         }
-        Self { blocks: blocks.into(), len: b.len() }
+        Self {
+            blocks: blocks.into(),
+            len: b.len(),
+        }
     }
 
     #[inline]
@@ -174,7 +201,11 @@ impl<'a> Sel<'a> {
             .enumerate()
             .map(|(k, s)| {
                 let sig = s.signal;
-                let unit = if sig.unit.is_empty() || raw { String::new() } else { format!(" {}", sig.unit) };
+                let unit = if sig.unit.is_empty() || raw {
+                    String::new()
+                } else {
+                    format!(" {}", sig.unit)
+                };
                 let next = sel.get(k + 1).map_or_else(|| ")".to_string(), label);
                 let after_number = format!("{unit}{next}");
                 let small = sig.size <= TABLE_BITS && !raw && sig.multiplexed_by.is_none();
@@ -192,7 +223,12 @@ impl<'a> Sel<'a> {
         let fixed = sel.iter().all(|s| s.signal.multiplexed_by.is_none());
         let first = sel.first().map_or("", |s| s.signal.name.as_str());
         let open = format!(" :: {}({first}: ", m.name);
-        Self { sigs, head: format!(" :: {}(", m.name).into_bytes().into(), open: Piece::new(&open), fixed }
+        Self {
+            sigs,
+            head: format!(" :: {}(", m.name).into_bytes().into(),
+            open: Piece::new(&open),
+            fixed,
+        }
     }
 }
 
@@ -244,7 +280,11 @@ impl IdTable {
     fn get(&self, id: CanId) -> Option<(usize, usize)> {
         let at = match id {
             CanId::Standard(raw) => *self.standard.get(usize::from(raw))?,
-            CanId::Extended(raw) => self.extended.binary_search_by_key(&raw, |&(k, _)| k).ok().map(|i| self.extended[i].1),
+            CanId::Extended(raw) => self
+                .extended
+                .binary_search_by_key(&raw, |&(k, _)| k)
+                .ok()
+                .map(|i| self.extended[i].1),
         };
         at.map(|(d, m)| (d as usize, m as usize))
     }
@@ -304,10 +344,19 @@ impl<'a> LineRenderer<'a> {
                         if !filter.message_selected(m) {
                             return None;
                         }
-                        let sel = Sig::all(mf, m.display_order().iter().copied().filter(|&s| filter.signal_selected(m, s)));
+                        let sel = Sig::all(
+                            mf,
+                            m.display_order()
+                                .iter()
+                                .copied()
+                                .filter(|&s| filter.signal_selected(m, s)),
+                        );
                         if sel.is_empty() {
                             None
-                        } else if sel.len() == m.signals.len() && !raw && m.signals.iter().any(|s| s.is_multiplexor) {
+                        } else if sel.len() == m.signals.len()
+                            && !raw
+                            && m.signals.iter().any(|s| s.is_multiplexor)
+                        {
                             // cantools' multiplexer checks and texts: the cantools renderer.
                             Some(Show::All)
                         } else {
@@ -317,7 +366,14 @@ impl<'a> LineRenderer<'a> {
                     .collect()
             })
             .collect();
-        Self { cat, ids: IdTable::new(cat), text, show, filtered: !filter.is_empty(), raw }
+        Self {
+            cat,
+            ids: IdTable::new(cat),
+            text,
+            show,
+            filtered: !filter.is_empty(),
+            raw,
+        }
     }
 
     /// (database index, message index) of the frame's id, first database first.
@@ -345,7 +401,8 @@ impl<'a> LineRenderer<'a> {
         let found = self.lookup(frame);
         if frame.kind() == FrameKind::Error || frame.raw_dlc().is_some() {
             // cantools' log reader does not parse these lines: it prints them alone.
-            let selected = frame.kind() == FrameKind::Data && found.and_then(|(d, m)| self.show[d][m].as_ref()).is_some();
+            let selected = frame.kind() == FrameKind::Data
+                && found.and_then(|(d, m)| self.show[d][m].as_ref()).is_some();
             return !self.filtered || selected;
         }
         let Some((di, mi)) = found else {
@@ -353,14 +410,28 @@ impl<'a> LineRenderer<'a> {
                 return false;
             }
             let id = frame.id().raw();
-            let _ = core::fmt::Write::write_fmt(&mut VecWriter(out), format_args!(" :: Unknown frame id {id} (0x{id:x})"));
+            let _ = core::fmt::Write::write_fmt(
+                &mut VecWriter(out),
+                format_args!(" :: Unknown frame id {id} (0x{id:x})"),
+            );
             return true;
         };
-        let Some(show) = &self.show[di][mi] else { return false };
-        let Some(m) = self.message(di, mi) else { return false };
-        let data_len = if frame.kind() == FrameKind::Remote { 0 } else { frame.len() };
+        let Some(show) = &self.show[di][mi] else {
+            return false;
+        };
+        let Some(m) = self.message(di, mi) else {
+            return false;
+        };
+        let data_len = if frame.kind() == FrameKind::Remote {
+            0
+        } else {
+            frame.len()
+        };
         if data_len != m.len {
-            let _ = core::fmt::Write::write_fmt(&mut VecWriter(out), format_args!(" :: Wrong data size: {data_len} instead of {} bytes", m.len));
+            let _ = core::fmt::Write::write_fmt(
+                &mut VecWriter(out),
+                format_args!(" :: Wrong data size: {data_len} instead of {} bytes", m.len),
+            );
             return true;
         }
         match show {
@@ -393,7 +464,11 @@ impl<'a> LineRenderer<'a> {
                             }
                             _ => write_value(&s.sig, &p, self.raw, true, b"", out),
                         };
-                        let after = if wrote == Wrote::Name { &s.after_name } else { &s.after_number };
+                        let after = if wrote == Wrote::Name {
+                            &s.after_name
+                        } else {
+                            &s.after_number
+                        };
                         after.push_to(out);
                     }
                     return true;
@@ -421,9 +496,18 @@ impl<'a> LineRenderer<'a> {
 /// them (line mode); otherwise plain numbers (CSV). `raw`: the raw integer (IEEE float signals:
 /// the stored float). `unit`: what to append after a number (` V`, or empty).
 #[inline]
-pub(super) fn write_value(s: &Sig<'_>, p: &FrameReader<'_>, raw: bool, with_names: bool, unit: &[u8], out: &mut Vec<u8>) -> Wrote {
+pub(super) fn write_value(
+    s: &Sig<'_>,
+    p: &FrameReader<'_>,
+    raw: bool,
+    with_names: bool,
+    unit: &[u8],
+    out: &mut Vec<u8>,
+) -> Wrote {
     if raw {
-        let Some(r) = p.raw(s.id) else { return Wrote::Absent };
+        let Some(r) = p.raw(s.id) else {
+            return Wrote::Absent;
+        };
         match s.signal.kind {
             ValueKind::Integer => push_int(out, i128::from(r)),
             ValueKind::Float32 => push_float(out, f64::from(f32::from_bits(r as u32))),
@@ -432,7 +516,9 @@ pub(super) fn write_value(s: &Sig<'_>, p: &FrameReader<'_>, raw: bool, with_name
         return Wrote::Number;
     }
     // The value cantools' decode returns (int, float or value-table name).
-    let Some(bits) = p.bits(s.id) else { return Wrote::Absent };
+    let Some(bits) = p.bits(s.id) else {
+        return Wrote::Absent;
+    };
     let wrote = push_py_value(out, s.format.value(s.signal, bits, with_names));
     if wrote == Wrote::Number && !unit.is_empty() {
         out.extend_from_slice(unit);
@@ -450,7 +536,9 @@ fn push_py_value(out: &mut Vec<u8>, v: PyValue<'_>) -> Wrote {
         }
         PyValue::Int(v) => push_int(out, v),
         PyValue::Float(v) => push_float(out, v),
-        PyValue::Scaled { value, raw, scale } => out.extend_from_slice(PyFloatBuf::new().format_scaled_bytes(value, raw, scale)),
+        PyValue::Scaled { value, raw, scale } => {
+            out.extend_from_slice(PyFloatBuf::new().format_scaled_bytes(value, raw, scale))
+        }
     }
     Wrote::Number
 }

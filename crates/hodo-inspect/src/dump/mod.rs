@@ -105,7 +105,16 @@ impl<'a, W: Write> Printer<'a, W> {
     /// give an unbuffered sink).
     pub fn new(out: W, lines: LineRenderer<'a>, mode: TimeMode, csv: bool) -> Self {
         let csv = csv.then(|| Csv::new(&lines));
-        Self { out, buf: Vec::with_capacity(OUT_CHUNK + 64 * 1024), lines, mode, first: None, prev: None, text: Vec::with_capacity(1024), csv }
+        Self {
+            out,
+            buf: Vec::with_capacity(OUT_CHUNK + 64 * 1024),
+            lines,
+            mode,
+            first: None,
+            prev: None,
+            text: Vec::with_capacity(1024),
+            csv,
+        }
     }
 
     /// The CSV header line (nothing in line mode).
@@ -175,7 +184,10 @@ impl<'a, W: Write> Printer<'a, W> {
             (TimeMode::Absolute, _) => format_line(line, tf),
             (_, Some(orig)) => {
                 push_relative(line, rel);
-                let after = orig.iter().position(|&c| c == b')').map_or(&orig[..0], |p| &orig[p + 1..]);
+                let after = orig
+                    .iter()
+                    .position(|&c| c == b')')
+                    .map_or(&orig[..0], |p| &orig[p + 1..]);
                 line.extend_from_slice(after);
             }
             (_, None) => {
@@ -193,7 +205,9 @@ impl<'a, W: Write> Printer<'a, W> {
 
     fn csv_frame(&mut self, tf: &TimedFrame) -> io::Result<()> {
         let Some(csv) = &self.csv else { return Ok(()) };
-        let Some((di, mi)) = csv.columns_of(&self.lines, tf) else { return Ok(()) };
+        let Some((di, mi)) = csv.columns_of(&self.lines, tf) else {
+            return Ok(());
+        };
         if csv.row_time.is_some_and(|t| t != tf.time) && csv.dirty {
             self.flush_row()?;
         }
@@ -204,7 +218,9 @@ impl<'a, W: Write> Printer<'a, W> {
     }
 
     fn flush_row(&mut self) -> io::Result<()> {
-        let Some(csv) = self.csv.as_mut() else { return Ok(()) };
+        let Some(csv) = self.csv.as_mut() else {
+            return Ok(());
+        };
         let Some(t) = csv.row_time else { return Ok(()) };
         let first = *self.first.get_or_insert(t);
         let ns = match self.mode {
