@@ -215,6 +215,17 @@ impl GatewayConfig {
     /// the estimator and force parameters: every check a later step could fail on. `origin` is
     /// the config's path (DBC paths are relative to its directory) or [`DEFAULT_CONFIG_ORIGIN`].
     pub fn validate(&self, origin: &str) -> Result<ValidatedConfig, ConfigError> {
+        self.validate_with(origin, true)
+    }
+
+    /// As [`Self::validate`], but HODO gains that fail the Hurwitz check are kept (the failure is
+    /// in `params.estimator.hurwitz`): for `check-config`, which reports it as a failed check.
+    /// Never run a gateway on the result without checking [`ValidatedConfig::gains_failed`].
+    pub fn validate_for_report(&self, origin: &str) -> Result<ValidatedConfig, ConfigError> {
+        self.validate_with(origin, false)
+    }
+
+    fn validate_with(&self, origin: &str, reject_failed_gains: bool) -> Result<ValidatedConfig, ConfigError> {
         let invalid = |key: &str, what: String| ConfigError::Invalid { origin: origin.to_string(), key: key.to_string(), what };
         let iface = |key: &str, name: &str| {
             IfaceName::new(name).ok_or_else(|| invalid(key, format!("`{name}` is not an interface name (1..=15 bytes, no whitespace or `/`)")))
@@ -260,7 +271,7 @@ impl GatewayConfig {
         let gateway_db = load_dbc(&self.dbc.gateway, &base, origin)?;
         let core = CoreParams::new(&self.roles, &self.cycle, &sensors_db, &gateway_db, gateway_iface)
             .map_err(|e| invalid("roles", e.to_string()))?;
-        let estimator = estimator_params(self, origin)?;
+        let estimator = estimator_params(self, origin, reject_failed_gains)?;
         let force = force_params(self, origin, &estimator)?;
         Ok(ValidatedConfig {
             origin: origin.to_string(),
@@ -315,11 +326,52 @@ pub struct ValidatedConfig {
     pub params: GatewayParams,
 }
 
+impl ValidatedConfig {
+    /// Whether some joint's HODO gains fail the Hurwitz check (only possible after
+    /// [`GatewayConfig::validate_for_report`]).
+    pub fn gains_failed(&self) -> bool {
+        let e = &self.params.estimator;
+        e.hurwitz.iter().take(e.joints).any(|h| !h.hurwitz)
+    }
+
+    /// The estimator's sample rate `estimator.fs_hz` against the cycle's
+    /// `1e6 / cycle.sample_period_us`: `Some(what)` when they differ by more than 1e-6 relative
+    /// (the estimator would integrate with the wrong `dt`).
+    pub fn sample_rate_mismatch(&self) -> Option<String> {
+        let fs_cycle = 1e6 / self.config.cycle.sample_period_us as f64;
+        let fs_est = 1.0 / self.params.estimator.dt_s;
+        ((fs_est - fs_cycle).abs() > 1e-6 * fs_cycle).then(|| {
+            format!(
+                "estimator.fs_hz = {fs_est} Hz does not match cycle.sample_period_us = {} µs ({fs_cycle} Hz)",
+                self.config.cycle.sample_period_us
+            )
+        })
+    }
+
+    /// The CPUs of `realtime.cpu_affinity` this process may not run on: those outside its
+    /// allowed set (`sched_getaffinity`: online and permitted by the cgroup/cpuset), which is
+    /// what `run`'s `sched_setaffinity` needs. Empty when no affinity is configured or when the
+    /// allowed set cannot be read.
+    pub fn unavailable_cpus(&self) -> Vec<usize> {
+        let Some(cpus) = &self.config.realtime.cpu_affinity else { return Vec::new() };
+        // SAFETY: a zeroed cpu_set_t is a valid empty set, filled by the kernel; CPU_ISSET only
+        // reads inside it (larger numbers are filtered out before it).
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+                return Vec::new();
+            }
+            cpus.iter().copied().filter(|&c| c >= libc::CPU_SETSIZE as usize || !libc::CPU_ISSET(c, &set)).collect()
+        }
+    }
+}
+
 /// Validate `[estimator]` (or take the built-in robot when it is absent) and check that it has
 /// as many joints as the role map.
-fn estimator_params(cfg: &GatewayConfig, origin: &str) -> Result<EstimatorParams, ConfigError> {
+fn estimator_params(cfg: &GatewayConfig, origin: &str, reject_failed_gains: bool) -> Result<EstimatorParams, ConfigError> {
+        let from = if reject_failed_gains { EstimatorParams::from_config } else { EstimatorParams::from_config_with_report };
         let estimator = match &cfg.estimator {
-            Some(e) => EstimatorParams::from_config(e).map_err(|source| ConfigError::Estimator { origin: origin.to_string(), source })?,
+            Some(e) => from(e).map_err(|source| ConfigError::Estimator { origin: origin.to_string(), source })?,
             None => EstimatorParams::rehab_default(),
         };
         let n = cfg.roles.joints.len();

@@ -94,5 +94,62 @@ fn out_of_range_values_and_unknown_messages_are_exit_3() {
     assert_eq!(code, Some(3), "{err}");
     assert!(err.contains("fs_hz"), "{err}");
     let (code, _, _) = check(&[std::ffi::OsStr::new("/nonexistent/x.toml")]);
-    assert_eq!(code, Some(3), "unreadable config is bad input (named in the message)");
+    assert_eq!(code, Some(4), "an unreadable config is an I/O error");
+}
+
+#[test]
+fn missing_config_is_exit_4_naming_the_file() {
+    let (code, _, err) = check(&[std::ffi::OsStr::new("/nonexistent/x.toml")]);
+    assert_eq!(code, Some(4), "{err}");
+    assert!(err.contains("/nonexistent/x.toml"), "{err}");
+}
+
+/// HODO gains that break the Routh condition on joints 1..=3 (huge K5, K6).
+const NOT_HURWITZ: &str = "[estimator.observer.hodo]\nk1 = [1.0, 1.0, 1.0]\nk2 = [1.0, 1.0, 1.0]\nk3 = [1.0, 1.0, 1.0]\nk4 = [1.0, 1.0, 1.0]\nk5 = [1e3, 1e3, 1e3]\nk6 = [1e3, 1e3, 1e3]\nl1_rad_s = [1.0, 1.0, 1.0]\n";
+
+#[test]
+fn gains_that_are_not_hurwitz_print_the_full_report_and_exit_1() {
+    let dir = TempDir::new("check-config");
+    let p = dir.write("hurwitz.toml", NOT_HURWITZ);
+    let (code, out, err) = check(&[p.as_os_str()]);
+    assert_eq!(code, Some(1), "{out}{err}");
+    assert!(out.contains("joint 1: NOT Hurwitz"), "{out}");
+    // The rest of the report is there too.
+    for needle in ["second-order sections", "Theorem 2", "bus load gateway"] {
+        assert!(out.contains(needle), "missing `{needle}` in:\n{out}");
+    }
+    assert!(out.contains("check-config: FAILED: HODO gains of joint 1 are not Hurwitz"), "{out}");
+    assert!(!out.contains("all checks passed"), "{out}");
+    // `replay` still refuses such a config.
+    let log = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/logs/robot_5ms.log");
+    let o = hodo_gateway()
+        .arg("replay")
+        .arg(&log)
+        .arg("-o")
+        .arg(dir.path().join("out.log"))
+        .arg("--config")
+        .arg(&p)
+        .output()
+        .expect("run");
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not Hurwitz"));
+}
+
+#[test]
+fn estimator_rate_that_does_not_match_the_cycle_is_exit_1() {
+    let dir = TempDir::new("check-config");
+    let p = dir.write("fs.toml", "[estimator]\nfs_hz = 500.0\n");
+    let (code, out, err) = check(&[p.as_os_str()]);
+    assert_eq!(code, Some(1), "{out}{err}");
+    assert!(out.contains("FAILED: estimator.fs_hz = 500 Hz does not match cycle.sample_period_us = 1000"), "{out}");
+}
+
+#[test]
+fn cpu_affinity_naming_a_cpu_absent_here_is_exit_1() {
+    let dir = TempDir::new("check-config");
+    // 1023 is within CPU_SETSIZE (so the config is valid) but not a CPU of this machine.
+    let p = dir.write("cpu.toml", "[realtime]\ncpu_affinity = [1023]\n");
+    let (code, out, err) = check(&[p.as_os_str()]);
+    assert_eq!(code, Some(1), "{out}{err}");
+    assert!(out.contains("FAILED: realtime.cpu_affinity: CPU [1023] not available"), "{out}");
 }

@@ -2,10 +2,16 @@
 //! given) without running, and print what was derived: interfaces, DBC files and the resolved
 //! role map, cycle timing, the HODO Hurwitz report per joint, the output Butterworth
 //! coefficients, the robust-force gain (LMI) report. Exit 0 when every check passes, 1 when a
-//! check fails, 3 when the config is invalid.
+//! check fails (the whole report is printed first), 3 when the config is invalid, 4 when the
+//! file cannot be read.
+//!
+//! Failed checks: HODO gains that are not Hurwitz (which `run` and `replay` refuse as an invalid
+//! config), the robust-force gain check, the bus load, `estimator.fs_hz` against
+//! `cycle.sample_period_us`, and `realtime.cpu_affinity` naming a CPU this process may not run
+//! on here (outside its `sched_getaffinity` set: offline, absent or excluded by the cpuset).
 
 use super::{config_error, EXIT_CHECK_FAILED, EXIT_OK};
-use hodo_gateway::config::load_validated;
+use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -21,7 +27,11 @@ const BUS_LOAD_LIMIT_PERCENT: f64 = 80.0;
 
 /// Validate a config and print what was derived from it; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
-    let v = load_validated(args.file.as_deref()).map_err(config_error)?;
+    let v = match args.file.as_deref() {
+        Some(p) => GatewayConfig::load(p).and_then(|c| c.validate_for_report(&p.display().to_string())),
+        None => GatewayConfig::embedded_default().and_then(|c| c.validate_for_report(DEFAULT_CONFIG_ORIGIN)),
+    }
+    .map_err(config_error)?;
     let (core, est, force) = (&v.params.core, &v.params.estimator, &v.params.force);
     let c = &v.config;
     let mut s = String::new();
@@ -130,14 +140,19 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             failed.push(format!("{bus} bus load {:.2} % exceeds {BUS_LOAD_LIMIT_PERCENT} %", load.load_percent));
         }
     }
-    print!("{s}");
-    if failed.is_empty() {
-        println!("check-config: all checks passed");
-        Ok(EXIT_OK)
-    } else {
-        for f in &failed {
-            println!("check-config: FAILED: {f}");
-        }
-        Ok(EXIT_CHECK_FAILED)
+    if let Some(m) = v.sample_rate_mismatch() {
+        failed.push(m);
     }
+    let bad_cpus = v.unavailable_cpus();
+    if !bad_cpus.is_empty() {
+        failed.push(format!("realtime.cpu_affinity: CPU {bad_cpus:?} not available to this process on this machine (see `nproc`, /sys/devices/system/cpu/online)"));
+    }
+    if failed.is_empty() {
+        s.push_str("check-config: all checks passed\n");
+    }
+    for f in &failed {
+        let _ = writeln!(s, "check-config: FAILED: {f}");
+    }
+    super::write_stdout(s.as_bytes())?;
+    Ok(if failed.is_empty() { EXIT_OK } else { EXIT_CHECK_FAILED })
 }

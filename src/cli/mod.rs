@@ -94,9 +94,21 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
     }
 }
 
-/// A config error as an [`ExitError`] with code 3 (its message names file, line and column).
+/// A config error as an [`ExitError`]: 4 when the file cannot be read, else 3 (the message
+/// names file, line and column).
 pub fn config_error(e: hodo_gateway::config::ConfigError) -> anyhow::Error {
-    ExitError::new(EXIT_BAD_INPUT, e.to_string()).into()
+    let code = if matches!(e, hodo_gateway::config::ConfigError::Io { .. }) { EXIT_IO } else { EXIT_BAD_INPUT };
+    ExitError::new(code, e.to_string()).into()
+}
+
+/// Write `bytes` to the standard output and flush it. A reader that went away gives an
+/// `io::Error` of kind BrokenPipe (which `main` ends quietly on, exit 0); any other failure,
+/// such as a full disk, is an I/O error (exit 4) that names the standard output.
+pub fn write_stdout(bytes: &[u8]) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    out.write_all(bytes).and_then(|()| out.flush()).context("writing standard output")
 }
 
 /// Map an error to its exit code: an [`ExitError`] carries its own; parse errors of untrusted

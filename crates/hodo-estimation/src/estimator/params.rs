@@ -102,8 +102,27 @@ fn per_joint<'a>(path: &str, v: &'a [f64], n: usize) -> Result<&'a [f64], ParamE
 }
 
 impl EstimatorParams {
-    /// Validate a config. Errors name the dotted path of the offending parameter.
+    /// Validate a config. Errors name the dotted path of the offending parameter; HODO gains
+    /// whose appendix matrix is not Hurwitz are an error.
     pub fn from_config(cfg: &EstimatorConfig) -> Result<Self, ParamError> {
+        let p = Self::from_config_with_report(cfg)?;
+        for (i, rep) in p.hurwitz.iter().enumerate().take(p.joints) {
+            if !rep.hurwitz {
+                return Err(invalid(
+                    format!("observer.hodo[{i}]"),
+                    format!(
+                        "appendix matrix A (eq. 28) is not Hurwitz on 0 < |e1| <= {} rad/s: worst eigenvalue real part {:.4e} at |e1| = {:.4e}, min Routh margin {:.4e}",
+                        rep.l1_rad_s, rep.worst_real_part, rep.worst_at_e1, rep.min_routh_margin
+                    ),
+                ));
+            }
+        }
+        Ok(p)
+    }
+
+    /// As [`Self::from_config`], but HODO gains that fail the Hurwitz check are kept: the failure
+    /// is only in [`Self::hurwitz`] (for a report such as `check-config`'s; never run these).
+    pub fn from_config_with_report(cfg: &EstimatorConfig) -> Result<Self, ParamError> {
         if !(cfg.fs_hz.is_finite() && cfg.fs_hz > 0.0) {
             return Err(invalid("fs_hz", format!("must be finite and > 0, got {}", cfg.fs_hz)));
         }
@@ -198,15 +217,6 @@ impl EstimatorParams {
                 return Err(invalid(format!("observer.hodo.l1_rad_s[{i}]"), format!("must be finite and > 0, got {}", l1[i])));
             }
             let rep = hurwitz_report(&hp, l1[i]);
-            if !rep.hurwitz {
-                return Err(invalid(
-                    format!("observer.hodo[{i}]"),
-                    format!(
-                        "appendix matrix A (eq. 28) is not Hurwitz on 0 < |e1| <= {} rad/s: worst eigenvalue real part {:.4e} at |e1| = {:.4e}, min Routh margin {:.4e}",
-                        rep.l1_rad_s, rep.worst_real_part, rep.worst_at_e1, rep.min_routh_margin
-                    ),
-                ));
-            }
             push(&mut hodo, hp)?;
             push(&mut hurwitz, rep)?;
             push(&mut smo, SmoParams::new(mk[0][i], mk[1][i], mk[2][i], mk[3][i], dt_s).map_err(|e| gain_err("smo", i, e))?)?;
