@@ -36,7 +36,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         }
         v
     };
-    let mut out = std::io::stdout().lock();
+    let mut out = super::StdoutWriter::new();
     let mut over = Vec::new();
     for db in &dbs {
         let load = bus_load(db);
@@ -46,9 +46,11 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         }
     }
     if over.is_empty() {
+        out.flush()?;
         Ok(EXIT_OK)
     } else {
         writeln!(out, "FAILED: over the {} % limit: {}", args.limit, over.join(", "))?;
+        out.flush()?;
         Ok(EXIT_CHECK_FAILED)
     }
 }

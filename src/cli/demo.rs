@@ -205,8 +205,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let n = params.core.joints.min(sim.joints());
     let samples = (args.duration * 1000.0).round() as u64;
 
-    let stdout = std::io::stdout();
-    let mut out = std::io::LineWriter::new(stdout.lock());
+    let mut out = std::io::LineWriter::new(super::StdoutWriter::new());
     let where_ = match mode {
         Mode::InProcess if args.iface == "auto" => "in-process (no vcan0 here)".to_string(),
         Mode::InProcess => "in-process".to_string(),

@@ -2,7 +2,8 @@
 //!
 //! A thin layer over [`hodo_estimation::filter::csv::filter_csv`] (see there for the accepted CSV).
 //! Exit codes: 0 ok; 2 bad order/cutoff/sample rate; 3 bad CSV (message has file:line) or too few
-//! rows for zero-phase; 4 input file missing/unreadable or output not writable.
+//! rows for zero-phase; 4 input file missing/unreadable or output not writable (a reader of the
+//! output that goes away is not an error: exit 0).
 
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
 use hodo_estimation::filter::csv::{filter_csv, CsvError, CsvFilterSpec};
@@ -54,11 +55,11 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         }
     };
     let spec = CsvFilterSpec { coeffs, zero_phase: args.zero_phase, columns: args.columns };
-    let stdout = std::io::stdout();
-    let mut out = std::io::BufWriter::new(stdout.lock());
+    let mut out = std::io::BufWriter::new(super::StdoutWriter::new());
     match filter_csv(&input, &name, &spec, &mut out) {
         Ok(()) => Ok(EXIT_OK),
-        Err(e @ CsvError::Write(_)) => Err(ExitError::new(EXIT_IO, e.to_string()).into()),
+        // The `io::Error` is kept: a closed pipe ends quietly (exit 0), a full disk is exit 4.
+        Err(CsvError::Write(e)) => Err(e.into()),
         Err(e) => Err(ExitError::new(EXIT_BAD_INPUT, e.to_string()).into()),
     }
 }

@@ -105,10 +105,44 @@ pub fn config_error(e: hodo_gateway::config::ConfigError) -> anyhow::Error {
 /// `io::Error` of kind BrokenPipe (which `main` ends quietly on, exit 0); any other failure,
 /// such as a full disk, is an I/O error (exit 4) that names the standard output.
 pub fn write_stdout(bytes: &[u8]) -> anyhow::Result<()> {
-    use anyhow::Context as _;
     use std::io::Write as _;
-    let mut out = std::io::stdout().lock();
-    out.write_all(bytes).and_then(|()| out.flush()).context("writing standard output")
+    let mut out = StdoutWriter::new();
+    out.write_all(bytes)?;
+    Ok(out.flush()?)
+}
+
+/// The locked standard output, whose errors name it (`writing standard output: …`) and keep
+/// their kind: BrokenPipe (the reader went away) ends quietly in `main`, any other error
+/// (a full disk) is exit 4.
+pub struct StdoutWriter(std::io::StdoutLock<'static>);
+
+impl StdoutWriter {
+    /// Lock the standard output.
+    pub fn new() -> Self {
+        Self(std::io::stdout().lock())
+    }
+}
+
+impl Default for StdoutWriter {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn label(e: std::io::Error) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("writing standard output: {e}"))
+}
+
+impl std::io::Write for StdoutWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf).map_err(label)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.0.write_all(buf).map_err(label)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush().map_err(label)
+    }
 }
 
 /// Map an error to its exit code: an [`ExitError`] carries its own; parse errors of untrusted

@@ -1,20 +1,31 @@
 //! `hodo-gateway replay IN.log -o OUT.log [--config FILE] [--all]`: the gateway core over a
 //! candump log; output frames written as a candump log (byte-identical to the live path's).
+//!
+//! `-` is the standard input (for `IN.log`) or output (for `-o`). An output that is the same
+//! file as the input (same device and inode: the same path, a hard link or a symbolic link) is
+//! refused before anything is opened for writing (exit 2). A regular output file is written to
+//! a temporary file beside it (`.NAME.tmp-PID`) that is renamed over it at the end, so an
+//! interrupted or failed replay never leaves a half-written log under the final name; other
+//! outputs (`-`, anything under `/dev` or `/proc` such as `/dev/stdout`, a FIFO) are written
+//! in place.
 
-use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
+use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
 use anyhow::Context;
 use hodo_gateway::config::load_validated;
 use hodo_core::Gateway;
 use hodo_gateway::runtime::replay::{replay, ReplayError, ReplayOptions};
-use std::io::{BufReader, BufWriter, IsTerminal, Write};
-use std::path::PathBuf;
+use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Input candump log (`candump -l` format).
+    /// Input candump log (`candump -l` format; `-` = standard input).
     pub input: PathBuf,
-    /// Output candump log of the gateway's frames.
+    /// Output candump log of the gateway's frames (`-` = standard output).
     #[arg(short, long)]
     pub output: PathBuf,
     /// Gateway config (TOML); the embedded default when omitted.
@@ -28,42 +39,111 @@ pub struct Args {
     pub skip_bad: bool,
 }
 
+/// A reader that counts the bytes it has read (for the progress bar).
+struct Counting<R> {
+    inner: R,
+    bytes: Arc<AtomicU64>,
+}
+
+impl<R: Read> Read for Counting<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.bytes.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+}
+
+/// (device, inode) of a file's metadata.
+fn identity(m: &std::fs::Metadata) -> (u64, u64) {
+    (m.dev(), m.ino())
+}
+
+/// Where the output goes: the standard output, a non-regular file written in place, or a
+/// regular file replaced at the end by the temporary file `tmp`.
+enum Output {
+    Stdout,
+    InPlace(PathBuf),
+    Replace { target: PathBuf, tmp: PathBuf },
+}
+
+impl Output {
+    fn name(&self) -> String {
+        match self {
+            Output::Stdout => "<stdout>".into(),
+            Output::InPlace(p) | Output::Replace { target: p, .. } => p.display().to_string(),
+        }
+    }
+}
+
+/// Decide how to write `path`, refusing it when it is the input (`input_id`).
+fn plan_output(path: &Path, input_id: Option<(u64, u64)>, input_name: &str) -> anyhow::Result<Output> {
+    let same = |id: (u64, u64)| input_id == Some(id);
+    let refuse = |out: &str| -> anyhow::Error {
+        ExitError::new(EXIT_USAGE, format!("output {out} is the same file as the input {input_name}: refusing to overwrite the input")).into()
+    };
+    if path.as_os_str() == "-" {
+        use std::os::fd::AsFd;
+        let fd = std::io::stdout().as_fd().try_clone_to_owned();
+        if let Ok(m) = fd.map(std::fs::File::from).and_then(|f| f.metadata()) {
+            if m.is_file() && same(identity(&m)) {
+                return Err(refuse("<stdout>"));
+            }
+        }
+        return Ok(Output::Stdout);
+    }
+    match std::fs::metadata(path) {
+        Ok(m) if same(identity(&m)) => Err(refuse(&path.display().to_string())),
+        Ok(m) if !m.is_file() || path.starts_with("/dev") || path.starts_with("/proc") => Ok(Output::InPlace(path.to_path_buf())),
+        _ => {
+            // Through a symbolic link, replace the file it names, not the link.
+            let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+            let file = target.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_else(|| "replay".into());
+            let tmp = target.with_file_name(format!(".{file}.tmp-{}", std::process::id()));
+            Ok(Output::Replace { target, tmp })
+        }
+    }
+}
+
 /// Run the subcommand; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let v = load_validated(args.config.as_deref()).map_err(config_error)?;
     let params = v.params.clone();
     let mut gw = Gateway::new(&params);
-    let origin = args.input.display().to_string();
-    let file = std::fs::File::open(&args.input).map_err(|e| ExitError::new(EXIT_IO, format!("{origin}: {e}")))?;
-    let size = file.metadata().map(|m| m.len()).unwrap_or(0);
-    let out_file = std::fs::File::create(&args.output).map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", args.output.display())))?;
-    let mut out = BufWriter::with_capacity(1 << 20, out_file);
-    let tty = std::io::stderr().is_terminal();
-    let start = std::time::Instant::now();
-    // ~60 bytes per candump line of a sensor frame: a good enough estimate for a progress bar.
-    let est_total = (size / 60).max(1);
-    let progress = |n: u64| {
-        if tty {
-            let pct = (n * 100 / est_total).min(99);
-            let bar = "#".repeat((pct / 5) as usize);
-            eprint!("\rreplay [{bar:<20}] ~{pct:>2}% {n} frames {:.1} s", start.elapsed().as_secs_f64());
-        }
+    let is_stdin = args.input.as_os_str() == "-";
+    let origin = if is_stdin { "<stdin>".to_string() } else { args.input.display().to_string() };
+    let (input, input_meta): (Box<dyn Read>, _) = if is_stdin {
+        use std::os::fd::AsFd;
+        let meta = std::io::stdin().as_fd().try_clone_to_owned().map(std::fs::File::from).and_then(|f| f.metadata()).ok();
+        (Box::new(std::io::stdin().lock()), meta)
+    } else {
+        let file = std::fs::File::open(&args.input).map_err(|e| ExitError::new(EXIT_IO, format!("{origin}: {e}")))?;
+        let meta = file.metadata().ok();
+        (Box::new(file), meta)
     };
-    let opts = ReplayOptions { all: args.all, skip_bad: args.skip_bad };
-    let res = replay(&mut gw, BufReader::with_capacity(1 << 20, file), &origin, &mut out, opts, progress);
-    if tty {
-        eprintln!();
-    }
-    let sum = match res {
-        Ok(s) => s,
-        Err(e @ ReplayError::Read { .. }) => {
-            let io = matches!(&e, ReplayError::Read { source: hodo_can::candump::ReadError::Io(_), .. });
-            return Err(ExitError::new(if io { EXIT_IO } else { EXIT_BAD_INPUT }, e.to_string()).into());
-        }
-        Err(e) => return Err(ExitError::new(EXIT_IO, e.to_string()).into()),
+    let input_id = input_meta.as_ref().filter(|m| m.is_file()).map(identity);
+    let size = input_meta.as_ref().filter(|m| m.is_file()).map_or(0, |m| m.len());
+    let output = plan_output(&args.output, input_id, &origin)?;
+    let out_name = output.name();
+    let sink: Box<dyn Write> = match &output {
+        Output::Stdout => Box::new(std::io::stdout().lock()),
+        Output::InPlace(p) => Box::new(std::fs::OpenOptions::new().write(true).open(p).map_err(|e| ExitError::new(EXIT_IO, format!("{out_name}: {e}")))?),
+        Output::Replace { tmp, .. } => Box::new(
+            std::fs::OpenOptions::new().write(true).create_new(true).open(tmp).map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", tmp.display())))?,
+        ),
     };
-    out.flush().with_context(|| format!("writing {}", args.output.display()))?;
-    let secs = start.elapsed().as_secs_f64();
+    let res = write_replay(&mut gw, input, size, &origin, sink, &out_name, ReplayOptions { all: args.all, skip_bad: args.skip_bad });
+    let res = match (&output, res) {
+        (Output::Replace { target, tmp }, Ok(sum)) => std::fs::rename(tmp, target).map(|()| sum).map_err(|e| {
+            let _ = std::fs::remove_file(tmp);
+            anyhow::Error::new(e).context(format!("renaming {} to {}", tmp.display(), target.display()))
+        }),
+        (Output::Replace { tmp, .. }, Err(e)) => {
+            let _ = std::fs::remove_file(tmp);
+            Err(e)
+        }
+        (_, r) => r,
+    };
+    let (sum, secs) = res?;
     eprintln!(
         "replay: {} input frames -> {} output frames in {secs:.2} s ({:.2} M frames/s){}",
         sum.frames_in,
@@ -74,4 +154,44 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     eprintln!("replay: {}", gw.stats());
     eprintln!("replay: cycle latency {}", gw.latency());
     Ok(EXIT_OK)
+}
+
+/// The replay itself, from `input` (`size` bytes, 0 when unknown) to `sink`; returns the summary
+/// and the seconds it took. Write errors keep their `io::Error` (a closed pipe ends quietly).
+fn write_replay(
+    gw: &mut Gateway<hodo_core::PipelineEstimator>,
+    input: Box<dyn Read>,
+    size: u64,
+    origin: &str,
+    sink: Box<dyn Write>,
+    out_name: &str,
+    opts: ReplayOptions,
+) -> anyhow::Result<(hodo_gateway::runtime::replay::ReplaySummary, f64)> {
+    let mut out = BufWriter::with_capacity(1 << 20, sink);
+    let bytes = Arc::new(AtomicU64::new(0));
+    let input = BufReader::with_capacity(1 << 20, Counting { inner: input, bytes: Arc::clone(&bytes) });
+    let tty = std::io::stderr().is_terminal();
+    let start = std::time::Instant::now();
+    // The share of the input bytes read so far (read ahead by at most the 1 MiB buffer).
+    let progress = |n: u64| {
+        if tty {
+            let pct = if size > 0 { (bytes.load(Ordering::Relaxed).saturating_mul(100) / size).min(99) } else { 0 };
+            let bar = "#".repeat((pct / 5) as usize);
+            eprint!("\rreplay [{bar:<20}] {pct:>2}% {n} frames {:.1} s", start.elapsed().as_secs_f64());
+        }
+    };
+    let res = replay(gw, input, origin, &mut out, opts, progress);
+    if tty {
+        eprintln!();
+    }
+    let sum = match res {
+        Ok(s) => s,
+        Err(e @ ReplayError::Read { .. }) => {
+            let io = matches!(&e, ReplayError::Read { source: hodo_can::candump::ReadError::Io(_), .. });
+            return Err(ExitError::new(if io { EXIT_IO } else { EXIT_BAD_INPUT }, e.to_string()).into());
+        }
+        Err(ReplayError::Write(e)) => return Err(anyhow::Error::new(e).context(format!("writing {out_name}"))),
+    };
+    out.flush().with_context(|| format!("writing {out_name}"))?;
+    Ok((sum, start.elapsed().as_secs_f64()))
 }

@@ -1,0 +1,75 @@
+//! Every subcommand that writes to the standard output, into a pipe whose reader is already
+//! gone (ends quietly, exit 0, nothing on stderr) and into `/dev/full` (exit 4 with a message).
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use support::{hodo_gateway, TempDir};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn log() -> PathBuf {
+    root().join("tests/data/logs/robot_5ms.log")
+}
+
+/// The subcommands under test, each writing at least one line to the standard output.
+fn commands(dir: &TempDir) -> Vec<(&'static str, Command)> {
+    let csv = dir.write("in.csv", "t,a\n0,1\n1,2\n2,3\n");
+    let mut v = Vec::new();
+    let mut c = hodo_gateway();
+    c.arg("check-config");
+    v.push(("check-config", c));
+    let mut c = hodo_gateway();
+    c.arg("busload");
+    v.push(("busload", c));
+    let mut c = hodo_gateway();
+    c.arg("filter").arg(&csv);
+    v.push(("filter", c));
+    let mut c = hodo_gateway();
+    c.arg("replay").arg(log()).args(["-o", "-"]);
+    v.push(("replay -o -", c));
+    let mut c = hodo_gateway();
+    c.arg("replay").arg(log()).args(["-o", "/dev/stdout"]);
+    v.push(("replay -o /dev/stdout", c));
+    let mut c = hodo_gateway();
+    c.args(["demo", "--duration", "0.2", "--iface", "in-process"]);
+    v.push(("demo", c));
+    v
+}
+
+#[test]
+fn a_closed_pipe_ends_quietly_with_exit_0() {
+    let dir = TempDir::new("closed-pipe");
+    for (name, mut c) in commands(&dir) {
+        let (reader, writer) = std::io::pipe().expect("pipe");
+        drop(reader); // every write of the child fails with EPIPE
+        let o = c.stdout(Stdio::from(writer)).stderr(Stdio::piped()).output().expect("run");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(0), "{name}: {err}");
+        assert!(!err.contains("panicked") && !err.contains("error"), "{name}: {err}");
+    }
+}
+
+#[test]
+fn a_full_disk_is_exit_4_with_a_message() {
+    let dir = TempDir::new("dev-full");
+    for (name, mut c) in commands(&dir) {
+        let full = std::fs::OpenOptions::new().write(true).open("/dev/full").expect("/dev/full");
+        let o = c.stdout(Stdio::from(full)).stderr(Stdio::piped()).output().expect("run");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(4), "{name}: {err}");
+        assert!(err.contains("No space left on device") && err.contains("writing"), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+}
+
+#[test]
+fn replay_into_dev_full_as_output_file_is_exit_4() {
+    let o = hodo_gateway().arg("replay").arg(log()).args(["-o", "/dev/full"]).output().expect("run");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(4), "{err}");
+    assert!(err.contains("writing /dev/full") && err.contains("No space left on device"), "{err}");
+}
