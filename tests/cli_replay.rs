@@ -82,3 +82,80 @@ fn replay_errors_have_exit_codes() {
     assert_eq!(r.status.code(), Some(3), "{stderr}");
     assert!(stderr.contains(":2:19:"), "line:column of the value: {stderr}");
 }
+
+#[test]
+fn replay_refuses_to_overwrite_its_input() {
+    let dir = TempDir::new("replay-self");
+    let s = dir.join("s.log");
+    std::fs::copy(fixture(), &s).expect("copy");
+    let orig = std::fs::read(&s).expect("read");
+    let hard = dir.join("hard.log");
+    std::fs::hard_link(&s, &hard).expect("hard link");
+    let sym = dir.join("sym.log");
+    std::os::unix::fs::symlink(&s, &sym).expect("symlink");
+    for out in [&s, &hard, &sym] {
+        let r = bin().arg("replay").arg(&s).arg("-o").arg(out).output().expect("run");
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{}: {stderr}", out.display());
+        assert!(stderr.contains("same file as the input"), "{stderr}");
+        assert_eq!(std::fs::read(&s).expect("read"), orig, "input intact after -o {}", out.display());
+    }
+    // Standard output redirected to the input file.
+    let r = bin()
+        .arg("replay")
+        .arg(&hard)
+        .args(["-o", "-"])
+        .stdout(std::fs::OpenOptions::new().append(true).open(&s).expect("open"))
+        .output()
+        .expect("run");
+    assert_eq!(r.status.code(), Some(2), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(std::fs::read(&s).expect("read"), orig);
+    let names: Vec<_> = std::fs::read_dir(dir.path()).expect("dir").map(|e| e.expect("entry").file_name()).collect();
+    assert_eq!(names.len(), 3, "nothing else created: {names:?}");
+}
+
+#[test]
+fn a_failed_replay_leaves_the_previous_output_and_no_temporary_file() {
+    let dir = TempDir::new("replay-atomic");
+    let out = dir.join("out.log");
+    std::fs::write(&out, "previous\n").expect("write");
+    let mut bad = std::fs::read_to_string(fixture()).expect("fixture");
+    bad.push_str("(17000x) can0 101#00\n");
+    let inp = dir.write("bad.log", bad);
+    let r = bin().arg("replay").arg(&inp).arg("-o").arg(&out).output().expect("run");
+    assert_eq!(r.status.code(), Some(3), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(std::fs::read_to_string(&out).expect("read"), "previous\n");
+    let names: Vec<_> = std::fs::read_dir(dir.path()).expect("dir").map(|e| e.expect("entry").file_name()).collect();
+    assert_eq!(names.len(), 2, "no temporary file left: {names:?}");
+    // Through a symbolic link, the file it names is replaced (the link stays a link).
+    let link = dir.join("link.log");
+    std::os::unix::fs::symlink(&out, &link).expect("symlink");
+    let r = bin().arg("replay").arg(fixture()).arg("-o").arg(&link).output().expect("run");
+    assert_eq!(r.status.code(), Some(0), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(std::fs::symlink_metadata(&link).expect("link").file_type().is_symlink());
+    assert!(std::fs::read_to_string(&out).expect("read").lines().count() > 600);
+}
+
+#[test]
+fn dash_is_standard_input_and_output() {
+    let input = std::fs::read(fixture()).expect("fixture");
+    let mut child = bin()
+        .args(["replay", "-", "-o", "-"])
+        .current_dir(std::env::temp_dir())
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let mut stdin = child.stdin.take().expect("stdin");
+    let feeder = std::thread::spawn(move || std::io::Write::write_all(&mut stdin, &input));
+    let o = child.wait_with_output().expect("wait");
+    feeder.join().expect("join").expect("feed");
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let dir = TempDir::new("replay-dash");
+    let file_out = dir.join("out.log");
+    let r = bin().arg("replay").arg(fixture()).arg("-o").arg(&file_out).output().expect("run");
+    assert_eq!(r.status.code(), Some(0));
+    assert_eq!(o.stdout, std::fs::read(&file_out).expect("read"), "same frames as into a file");
+    assert!(!std::env::temp_dir().join("-").exists(), "no file named `-`");
+}
