@@ -248,6 +248,18 @@ impl GatewayConfig {
         if c.stale_timeout_ms == 0 || c.stale_timeout_ms * 1000 < c.sample_period_us {
             return Err(invalid("cycle.stale_timeout_ms", format!("{} ms: expected at least one sample period", c.stale_timeout_ms)));
         }
+        let min_silence_ms = c.status_period_ms.max((2 * c.sample_period_us).div_ceil(1000));
+        let max_silence_ms = c.status_period_ms * hodo_core::drive::MAX_STATUS_PER_INPUT as u64;
+        if !(min_silence_ms..=max_silence_ms).contains(&c.max_silence_ms) {
+            return Err(invalid(
+                "cycle.max_silence_ms",
+                format!(
+                    "{} ms: expected {min_silence_ms}..={max_silence_ms} ms (at least a status period and two sample periods, at most {} status periods)",
+                    c.max_silence_ms,
+                    hodo_core::drive::MAX_STATUS_PER_INPUT
+                ),
+            ));
+        }
         let r = &self.realtime;
         if let Some(p) = r.sched_fifo_priority {
             if !(1..=99).contains(&p) {

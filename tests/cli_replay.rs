@@ -159,3 +159,57 @@ fn dash_is_standard_input_and_output() {
     assert_eq!(o.stdout, std::fs::read(&file_out).expect("read"), "same frames as into a file");
     assert!(!std::env::temp_dir().join("-").exists(), "no file named `-`");
 }
+
+#[test]
+fn a_jump_in_time_ends_the_session_with_a_warning_and_bounded_output() {
+    let dir = TempDir::new("replay-jump");
+    let lines: Vec<String> = std::fs::read_to_string(fixture()).expect("fixture").lines().map(str::to_owned).collect();
+    let mid = lines.len() / 2;
+    let mut text = String::new();
+    for (i, l) in lines.iter().enumerate() {
+        if i == mid {
+            let rest = &l[l.find(')').expect("stamp") + 1..];
+            text.push_str(&format!("(2700000000.000100){rest}\n"));
+        } else {
+            text.push_str(l);
+            text.push('\n');
+        }
+    }
+    let inp = dir.write("jump.log", text);
+    let out = dir.join("out.log");
+    let start = std::time::Instant::now();
+    let r = bin().args(["replay", "--all"]).arg(&inp).arg("-o").arg(&out).output().expect("run");
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(0), "{stderr}");
+    assert!(start.elapsed().as_secs() < 20, "ends promptly");
+    assert!(stderr.contains(&format!("jump.log:{}: time jumps by", mid + 1)) && stderr.contains("max_silence_ms = 1000"), "{stderr}");
+    assert!(stderr.contains(&format!("jump.log:{}: time goes backward", mid + 2)), "warned once, at the first such line: {stderr}");
+    assert_eq!(stderr.matches("time goes backward").count(), 1, "{stderr}");
+    // No input line causes more than MAX_OUTPUTS_PER_INPUT outputs (between two copied inputs).
+    let output = std::fs::read_to_string(&out).expect("output");
+    let mut run = 0;
+    let mut worst = 0;
+    for l in output.lines() {
+        // The copied input lines are the sensor bus's (`can0`), the outputs the gateway's.
+        if l.contains(" can0 ") {
+            run = 0;
+        } else {
+            run += 1;
+            worst = worst.max(run);
+        }
+    }
+    assert!(worst <= hodo_core::drive::MAX_OUTPUTS_PER_INPUT, "{worst}");
+    assert!(output.lines().count() < 2 * lines.len(), "{}", output.lines().count());
+}
+
+#[test]
+fn max_silence_ms_is_validated() {
+    let dir = TempDir::new("replay-silence-cfg");
+    for bad in ["0", "5", "20000"] {
+        let cfg = dir.write("s.toml", format!("[cycle]\nmax_silence_ms = {bad}\n"));
+        let r = bin().arg("replay").arg(fixture()).arg("-o").arg(dir.join("o.log")).arg("--config").arg(&cfg).output().expect("run");
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(3), "{bad}: {stderr}");
+        assert!(stderr.contains("cycle.max_silence_ms") && stderr.contains("10..=10000"), "{stderr}");
+    }
+}

@@ -151,6 +151,21 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         sum.frames_in as f64 / secs.max(1e-9) / 1e6,
         if sum.skipped > 0 { format!(", {} malformed lines skipped", sum.skipped) } else { String::new() }
     );
+    let max_silence_ms = v.config.cycle.max_silence_ms;
+    if let Some((line, gap_ns)) = sum.first_silence {
+        eprintln!(
+            "replay: warning: {origin}:{line}: time jumps by {:.6} s, more than cycle.max_silence_ms = {max_silence_ms} ms: session ended (one stale status), resumed at the new time{}",
+            gap_ns as f64 * 1e-9,
+            if sum.silences > 1 { format!(" ({} such silences in all)", sum.silences) } else { String::new() }
+        );
+    }
+    if let Some((line, by_ns)) = sum.first_backward {
+        eprintln!(
+            "replay: warning: {origin}:{line}: time goes backward by {:.6} s ({} line(s) earlier than a line before them)",
+            by_ns as f64 * 1e-9,
+            sum.backward
+        );
+    }
     eprintln!("replay: {}", gw.stats());
     eprintln!("replay: cycle latency {}", gw.latency());
     Ok(EXIT_OK)

@@ -4,11 +4,16 @@
 //! ([`super::flush_cycles`]). Output frames are written as candump lines on the gateway
 //! interface named by the config; with `all`, the input lines are copied too (each before the
 //! outputs it caused, after the outputs of the deadlines that passed before it).
+//!
+//! A jump in the log's time by more than `cycle.max_silence_ms` ends the gateway's session (the
+//! core's rule, [`hodo_core::drive`]), and time that goes backward is counted: the summary says
+//! how often and where first ([`ReplaySummary`]), for the caller to warn about. No input line
+//! causes more than [`hodo_core::drive::MAX_OUTPUTS_PER_INPUT`] output frames.
 
 use hodo_core::drive::{flush_cycles, handle_deadlines_until};
 use hodo_can::frame::TimedFrame;
 use hodo_can::candump::{write_line, LogReader, ReadError};
-use hodo_core::{CycleEstimator, Gateway};
+use hodo_core::{CycleEstimator, Gateway, TimeStep};
 use std::io::{BufRead, Write};
 
 /// Errors of a replay.
@@ -37,6 +42,14 @@ pub struct ReplaySummary {
     pub frames_out: u64,
     /// Malformed lines skipped (with `skip_bad`).
     pub skipped: u64,
+    /// Silences longer than `cycle.max_silence_ms` (each ended a session).
+    pub silences: u64,
+    /// The first of them: (line, length of the silence in ns).
+    pub first_silence: Option<(u64, u64)>,
+    /// Lines whose time is before that of an earlier line.
+    pub backward: u64,
+    /// The first of them: (line, how far back in ns).
+    pub first_backward: Option<(u64, u64)>,
 }
 
 /// Replay options.
@@ -73,6 +86,17 @@ pub fn replay<E: CycleEstimator, R: BufRead, W: Write>(
         sum.frames_in += 1;
         if sum.frames_in & 0xFFFF == 0 {
             progress(sum.frames_in);
+        }
+        match gw.time_step(tf.time) {
+            TimeStep::Forward => {}
+            TimeStep::Silence { gap_ns } => {
+                sum.silences += 1;
+                sum.first_silence.get_or_insert((reader.line_no, gap_ns));
+            }
+            TimeStep::Backward { by_ns } => {
+                sum.backward += 1;
+                sum.first_backward.get_or_insert((reader.line_no, by_ns));
+            }
         }
         handle_deadlines_until(gw, tf.time, &mut |o: TimedFrame| {
             sum.frames_out += 1;

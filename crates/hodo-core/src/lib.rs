@@ -210,6 +210,28 @@ pub struct GatewayStats {
     /// Cycles that did not follow the previous one (whole samples lost, or a silence): the
     /// estimator was told ([`CycleEstimator::gap`]) and re-primes.
     pub cycle_gaps: u64,
+    /// Sessions ended by a silence longer than `cycle.max_silence_ms` ([`Gateway::end_session`]).
+    pub silences: u64,
+    /// Input frames whose time is before that of an earlier input frame.
+    pub time_backward: u64,
+}
+
+/// What the time of the next input means, against the inputs so far ([`Gateway::time_step`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeStep {
+    /// Not before the last input frame, and within `cycle.max_silence_ms` of the last call.
+    Forward,
+    /// Before the last input frame, by `by_ns`.
+    Backward {
+        /// How far back (ns).
+        by_ns: u64,
+    },
+    /// More than `cycle.max_silence_ms` after the last call into the core, by `gap_ns`: the
+    /// session ends ([`Gateway::end_session`]).
+    Silence {
+        /// The silence (ns).
+        gap_ns: u64,
+    },
 }
 
 impl core::fmt::Display for GatewayStats {
@@ -267,6 +289,10 @@ pub struct Gateway<E = PipelineEstimator> {
     last_joint_valid: [bool; MAX_JOINTS],
     last_force_valid: bool,
     iface_down: bool,
+    /// The latest `now` of any call (frame or timeout).
+    last_now: Option<Timestamp>,
+    /// The latest time of an input frame.
+    last_rx: Option<Timestamp>,
 }
 
 impl Gateway<PipelineEstimator> {
@@ -302,6 +328,8 @@ impl<E: CycleEstimator> Gateway<E> {
             last_joint_valid: [false; MAX_JOINTS],
             last_force_valid: false,
             iface_down: false,
+            last_now: None,
+            last_rx: None,
         }
     }
 
@@ -358,8 +386,37 @@ impl<E: CycleEstimator> Gateway<E> {
         self.queue.pop_front()
     }
 
-    /// Close cycles whose bounded wait has passed and emit the status frame when due.
+    /// What an input at `t` means for the session: [`TimeStep::Silence`] when `t` is more than
+    /// `cycle.max_silence_ms` after the latest `now` the core was called with (a driver then
+    /// ends the session, see [`crate::drive::handle_deadlines_until`]), [`TimeStep::Backward`]
+    /// when `t` is before the latest input frame (counted in [`GatewayStats::time_backward`] by
+    /// [`Self::handle_frame`]).
+    pub fn time_step(&self, t: Timestamp) -> TimeStep {
+        match (self.last_now, self.last_rx) {
+            (Some(last), _) if t.0 > last.0.saturating_add(self.p.max_silence_ns) => TimeStep::Silence { gap_ns: t.0 - last.0 },
+            (_, Some(rx)) if t < rx => TimeStep::Backward { by_ns: rx.0 - t.0 },
+            _ => TimeStep::Forward,
+        }
+    }
+
+    /// End the session after a silence: one status frame at the end of the allowed silence
+    /// (`cycle.max_silence_ms` after the latest `now`; every sensor is stale by then), carrying
+    /// the faults of the dead time; the next input frame starts the status clock anew at its own
+    /// time. Close the open cycles first (at their own deadlines, [`Self::next_cycle_deadline`]).
+    pub fn end_session(&mut self) {
+        if let (Some(last), Some(_)) = (self.last_now, self.next_status) {
+            let at = Timestamp(last.0.saturating_add(self.p.max_silence_ns));
+            self.next_status = Some(at);
+            self.handle_timeout(at);
+        }
+        self.next_status = None;
+        self.stats.silences += 1;
+    }
+
+    /// Close cycles whose bounded wait has passed and emit the status frame when due (at most
+    /// one per call: after a late call the status clock restarts at `now`).
     pub fn handle_timeout(&mut self, now: Timestamp) {
+        self.last_now = Some(self.last_now.map_or(now, |l| l.max(now)));
         while let Some((c, late)) = self.asm.pop_due(now, self.p.sample_period_ns) {
             if late {
                 self.window.overrun = true;
@@ -369,16 +426,20 @@ impl<E: CycleEstimator> Gateway<E> {
         if let Some(t) = self.next_status {
             if t <= now {
                 self.emit_status(t);
-                let next = Timestamp(t.0 + self.p.status_period_ns);
-                self.next_status = Some(if next <= now { Timestamp(now.0 + self.p.status_period_ns) } else { next });
+                let next = Timestamp(t.0.saturating_add(self.p.status_period_ns));
+                self.next_status = Some(if next <= now { Timestamp(now.0.saturating_add(self.p.status_period_ns)) } else { next });
             }
         }
     }
 
     /// Handle one received frame at time `now` (its receive timestamp, in replay the log time).
     pub fn handle_frame(&mut self, now: Timestamp, tf: &TimedFrame) {
+        match self.last_rx {
+            Some(rx) if now < rx => self.stats.time_backward += 1,
+            _ => self.last_rx = Some(now),
+        }
         if self.next_status.is_none() {
-            self.next_status = Some(Timestamp(now.0 + self.p.status_period_ns));
+            self.next_status = Some(Timestamp(now.0.saturating_add(self.p.status_period_ns)));
         }
         self.handle_timeout(now);
         match self.asm.receive(&self.p, now, tf, &mut self.stats.frames) {

@@ -23,6 +23,8 @@ pub struct CoreParams {
     pub status_period_ns: u64,
     /// Staleness watchdog timeout (ns).
     pub stale_timeout_ns: u64,
+    /// Longest silence between two inputs that does not end the session (ns).
+    pub max_silence_ns: u64,
     /// Input sensor slots, joint-major: motor encoder, link encoder, accelerometer.
     pub(crate) inputs: Vec<InputBinding>,
     /// The operator's enable, when the gateway DBC has the message.
@@ -72,6 +74,7 @@ impl CoreParams {
             bounded_wait_ns: c.bounded_wait_us * 1_000,
             status_period_ns: c.status_period_ms * 1_000_000,
             stale_timeout_ns: c.stale_timeout_ms * 1_000_000,
+            max_silence_ns: c.max_silence_ms.saturating_mul(1_000_000),
             inputs,
             assist_enable,
             assist_command,

@@ -24,11 +24,14 @@ pub struct CycleConfig {
     pub status_period_ms: u64,
     /// Per-sensor staleness watchdog (ms).
     pub stale_timeout_ms: u64,
+    /// A silence longer than this (ms) between two inputs ends the session: one stale status,
+    /// then the gateway resumes at the new time (see [`crate::drive`]).
+    pub max_silence_ms: u64,
 }
 
 impl Default for CycleConfig {
     fn default() -> Self {
-        Self { sample_period_us: 1000, bounded_wait_us: 600, status_period_ms: 10, stale_timeout_ms: 5 }
+        Self { sample_period_us: 1000, bounded_wait_us: 600, status_period_ms: 10, stale_timeout_ms: 5, max_silence_ms: 1000 }
     }
 }
 
