@@ -275,6 +275,11 @@ impl fmt::Debug for Frame {
 pub struct Timestamp(pub u64);
 
 impl Timestamp {
+    /// The latest time a log may carry: 2^63 − 1 ns, 9223372036.854775807 s (in the year 2262
+    /// since the UNIX epoch). Later times are refused when parsed, so that the deadlines the
+    /// core adds to a time (at most hours) never overflow.
+    pub const LATEST: Timestamp = Timestamp(i64::MAX as u64);
+
     /// From whole nanoseconds.
     pub const fn from_nanos(ns: u64) -> Self {
         Self(ns)

@@ -133,7 +133,9 @@ fn ten_dot_six(s: &[u8]) -> Option<(u64, usize)> {
     let secs = hi * 100 + u64::from(s9) * 10 + u64::from(s10);
     // Bytes 10..18 are `S.UUUUUU`: the first two replaced by `00`.
     let frac = eight_digits((word(10)? & !0xFFFF) | 0x3030)?;
-    Some((secs * 1_000_000_000 + frac * 1_000, 20))
+    let t = secs * 1_000_000_000 + frac * 1_000;
+    // Later than the latest time: the general parser says so.
+    (t <= Timestamp::LATEST.0).then_some((t, 20))
 }
 
 /// `(SECS.FRAC) ` with 1..=20 second digits and 1..=9 fraction digits → nanoseconds and the
@@ -172,7 +174,8 @@ fn general_time(s: &[u8]) -> Option<(u64, usize)> {
         return None;
     }
     ns *= POW10[9 - frac_len];
-    Some((secs.checked_mul(1_000_000_000)?.checked_add(ns)?, i + 2))
+    let t = secs.checked_mul(1_000_000_000)?.checked_add(ns)?;
+    (t <= Timestamp::LATEST.0).then_some((t, i + 2))
 }
 
 /// The rest of [`canonical_head`] from the id at `s[i..]`.

@@ -91,7 +91,7 @@ pub(super) fn parse_general(line: &[u8], line_no: u64) -> Result<Option<TimedFra
         }
     }
 
-    let time = parse_timestamp(ts_field).ok_or_else(|| err(line_no, format!("bad timestamp `{}` (expected `(SECONDS.FRACTION)`)", excerpt(ts_field))))?;
+    let time = parse_timestamp(ts_field).map_err(|why| err(line_no, format!("bad timestamp `{}` ({why})", excerpt(ts_field))))?;
     let iface = core::str::from_utf8(iface_field)
         .ok()
         .and_then(IfaceName::new)
@@ -128,32 +128,36 @@ impl<'a> Iterator for Fields<'a> {
     }
 }
 
-/// `(SECONDS.FRACTION)` with 1..=9 fraction digits → nanoseconds.
-fn parse_timestamp(f: &[u8]) -> Option<Timestamp> {
-    let inner = f.strip_prefix(b"(")?.strip_suffix(b")")?;
-    let dot = inner.iter().position(|&c| c == b'.')?;
+/// `(SECONDS.FRACTION)` with 1..=9 fraction digits → nanoseconds, at most [`Timestamp::LATEST`];
+/// otherwise what is wrong.
+fn parse_timestamp(f: &[u8]) -> Result<Timestamp, &'static str> {
+    const SHAPE: &str = "expected `(SECONDS.FRACTION)`";
+    const RANGE: &str = "out of range: at most 9223372036.854775807 s";
+    let inner = f.strip_prefix(b"(").and_then(|i| i.strip_suffix(b")")).ok_or(SHAPE)?;
+    let dot = inner.iter().position(|&c| c == b'.').ok_or(SHAPE)?;
     let (secs, frac) = (&inner[..dot], &inner[dot + 1..]);
-    if secs.is_empty() || secs.len() > 20 || frac.is_empty() || frac.len() > 9 {
-        return None;
+    if secs.is_empty() || secs.len() > 20 || frac.is_empty() || !secs.iter().chain(frac).all(u8::is_ascii_digit) {
+        return Err(SHAPE);
+    }
+    if frac.len() > 9 {
+        return Err("more than 9 decimals: nanoseconds are the finest resolution");
     }
     let mut s: u64 = 0;
     for &c in secs {
-        if !c.is_ascii_digit() {
-            return None;
-        }
-        s = s.checked_mul(10)?.checked_add(u64::from(c - b'0'))?;
+        s = s.checked_mul(10).and_then(|s| s.checked_add(u64::from(c - b'0'))).ok_or(RANGE)?;
     }
     let mut ns: u64 = 0;
     for &c in frac {
-        if !c.is_ascii_digit() {
-            return None;
-        }
         ns = ns * 10 + u64::from(c - b'0');
     }
     for _ in frac.len()..9 {
         ns *= 10;
     }
-    Some(Timestamp(s.checked_mul(1_000_000_000)?.checked_add(ns)?))
+    let t = s.checked_mul(1_000_000_000).and_then(|s| s.checked_add(ns)).ok_or(RANGE)?;
+    if t > Timestamp::LATEST.0 {
+        return Err(RANGE);
+    }
+    Ok(Timestamp(t))
 }
 
 /// Hex digits → number; `None` on a non-hex digit.
