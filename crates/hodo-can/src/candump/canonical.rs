@@ -256,7 +256,8 @@ mod tests {
         // Every byte value at every position of candump's own shape (and one byte further):
         // whenever the word-at-a-time parse accepts, the digit loop gives the same time.
         let mut accepted = 0;
-        for base in [&b"(1765686000.000300) can0"[..], b"(0000000000.000000) x", b"(9999999999.999999) y"] {
+        for base in [&b"(1765686000.000300) can0"[..], b"(0000000000.000000) x", b"(1199999999.999999) y"] {
+            // (the third: nines wherever a mutation keeps the time within Timestamp::LATEST)
             assert_eq!(ten_dot_six(base), general_time(base), "{}", String::from_utf8_lossy(base));
             for at in 0..21 {
                 for b in 0..=255u8 {
@@ -271,7 +272,13 @@ mod tests {
         }
         // Per base: any byte at 0 (the caller checks the `(`) and at 20 (after the shape), the
         // original `.`, `)`, ` `, and each of the 10 digits at each of the 16 digit positions.
-        assert_eq!(accepted, 3 * (256 + 256 + 3 + 16 * 10), "{accepted}");
+        // Less one: `(9765686000.000300)`, after Timestamp::LATEST.
+        assert_eq!(accepted, 3 * (256 + 256 + 3 + 16 * 10) - 1, "{accepted}");
+        // After Timestamp::LATEST: refused by both.
+        for late in [&b"(9999999999.999999) y"[..], b"(9223372036.854776) y"] {
+            assert_eq!((ten_dot_six(late), general_time(late)), (None, None), "{}", String::from_utf8_lossy(late));
+        }
+        assert!(ten_dot_six(b"(9223372036.854775) y").is_some());
         // Eight digits against the plain loop, and a non-digit anywhere is refused.
         let mut x = 0x9E37_79B9_7F4A_7C15u64;
         for _ in 0..100_000 {
