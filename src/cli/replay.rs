@@ -171,6 +171,15 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     Ok(EXIT_OK)
 }
 
+/// The progress of a replay that has read `read` of `size` input bytes, in percent: 0 when the
+/// size is unknown (standard input, a pipe), at most 99 until the replay ends.
+fn progress_percent(read: u64, size: u64) -> u64 {
+    if size == 0 {
+        return 0;
+    }
+    (u128::from(read) * 100 / u128::from(size)).min(99) as u64
+}
+
 /// The replay itself, from `input` (`size` bytes, 0 when unknown) to `sink`; returns the summary
 /// and the seconds it took. Write errors keep their `io::Error` (a closed pipe ends quietly).
 fn write_replay(
@@ -190,7 +199,7 @@ fn write_replay(
     // The share of the input bytes read so far (read ahead by at most the 1 MiB buffer).
     let progress = |n: u64| {
         if tty {
-            let pct = if size > 0 { (bytes.load(Ordering::Relaxed).saturating_mul(100) / size).min(99) } else { 0 };
+            let pct = progress_percent(bytes.load(Ordering::Relaxed), size);
             let bar = "#".repeat((pct / 5) as usize);
             eprint!("\rreplay [{bar:<20}] {pct:>2}% {n} frames {:.1} s", start.elapsed().as_secs_f64());
         }
@@ -209,4 +218,31 @@ fn write_replay(
     };
     out.flush().with_context(|| format!("writing {out_name}"))?;
     Ok((sum, start.elapsed().as_secs_f64()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::progress_percent;
+
+    #[test]
+    fn progress_is_the_share_of_the_bytes_read() {
+        // Whatever the line length: a log of 30-byte lines half read is at 50 %.
+        assert_eq!(progress_percent(15 * 1000, 30 * 1000), 50);
+        assert_eq!(progress_percent(0, 1000), 0);
+        assert_eq!(progress_percent(1000, 1000), 99, "100 % only when the replay is done");
+        assert_eq!(progress_percent(5, 0), 0, "unknown size");
+        assert_eq!(progress_percent(u64::MAX, u64::MAX), 99, "no overflow");
+    }
+
+    #[test]
+    fn counting_reader_counts_the_bytes_read() {
+        use std::io::Read;
+        let bytes = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let mut r = super::Counting { inner: &b"0123456789"[..], bytes: std::sync::Arc::clone(&bytes) };
+        let mut buf = [0u8; 4];
+        assert_eq!(r.read(&mut buf).ok(), Some(4));
+        let mut rest = Vec::new();
+        assert_eq!(r.read_to_end(&mut rest).ok(), Some(6));
+        assert_eq!(bytes.load(std::sync::atomic::Ordering::Relaxed), 10);
+    }
 }
