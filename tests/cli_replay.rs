@@ -213,3 +213,18 @@ fn max_silence_ms_is_validated() {
         assert!(stderr.contains("cycle.max_silence_ms") && stderr.contains("10..=10000"), "{stderr}");
     }
 }
+
+#[test]
+fn a_replaced_output_keeps_its_permissions_and_a_longer_old_one_leaves_no_tail() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = TempDir::new("replay-perm");
+    let out = dir.join("out.log");
+    std::fs::write(&out, "x".repeat(4 << 20)).expect("write");
+    std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o600)).expect("chmod");
+    let r = bin().arg("replay").arg(fixture()).arg("-o").arg(&out).output().expect("run");
+    assert_eq!(r.status.code(), Some(0), "{}", String::from_utf8_lossy(&r.stderr));
+    let m = std::fs::metadata(&out).expect("meta");
+    assert_eq!(m.permissions().mode() & 0o777, 0o600);
+    let text = std::fs::read_to_string(&out).expect("read");
+    assert!(!text.contains('x') && text.lines().all(|l| l.starts_with('(')), "only the new log");
+}

@@ -6,8 +6,8 @@
 //! refused before anything is opened for writing (exit 2). A regular output file is written to
 //! a temporary file beside it (`.NAME.tmp-PID`) that is renamed over it at the end, so an
 //! interrupted or failed replay never leaves a half-written log under the final name; other
-//! outputs (`-`, anything under `/dev` or `/proc` such as `/dev/stdout`, a FIFO) are written
-//! in place.
+//! outputs (`-`, `/dev/stdout` and the other names of this process's descriptors, a device, a
+//! FIFO) are written in place.
 
 use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
 use anyhow::Context;
@@ -75,6 +75,12 @@ impl Output {
     }
 }
 
+/// `/dev/stdout`, `/dev/stderr`, `/dev/fd/N`, `/proc/self/fd/N`: a descriptor of this process,
+/// written in place even when it is a regular file (the shell's redirection owns that file).
+fn names_own_descriptor(path: &Path) -> bool {
+    path == Path::new("/dev/stdout") || path == Path::new("/dev/stderr") || path.starts_with("/dev/fd") || path.starts_with("/proc/self/fd")
+}
+
 /// Decide how to write `path`, refusing it when it is the input (`input_id`).
 fn plan_output(path: &Path, input_id: Option<(u64, u64)>, input_name: &str) -> anyhow::Result<Output> {
     let same = |id: (u64, u64)| input_id == Some(id);
@@ -93,7 +99,7 @@ fn plan_output(path: &Path, input_id: Option<(u64, u64)>, input_name: &str) -> a
     }
     match std::fs::metadata(path) {
         Ok(m) if same(identity(&m)) => Err(refuse(&path.display().to_string())),
-        Ok(m) if !m.is_file() || path.starts_with("/dev") || path.starts_with("/proc") => Ok(Output::InPlace(path.to_path_buf())),
+        Ok(m) if !m.is_file() || names_own_descriptor(path) => Ok(Output::InPlace(path.to_path_buf())),
         _ => {
             // Through a symbolic link, replace the file it names, not the link.
             let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
@@ -126,10 +132,15 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let out_name = output.name();
     let sink: Box<dyn Write> = match &output {
         Output::Stdout => Box::new(std::io::stdout().lock()),
-        Output::InPlace(p) => Box::new(std::fs::OpenOptions::new().write(true).open(p).map_err(|e| ExitError::new(EXIT_IO, format!("{out_name}: {e}")))?),
-        Output::Replace { tmp, .. } => Box::new(
-            std::fs::OpenOptions::new().write(true).create_new(true).open(tmp).map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", tmp.display())))?,
-        ),
+        Output::InPlace(p) => Box::new(std::fs::File::create(p).map_err(|e| ExitError::new(EXIT_IO, format!("{out_name}: {e}")))?),
+        Output::Replace { target, tmp } => {
+            let f = std::fs::OpenOptions::new().write(true).create_new(true).open(tmp).map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", tmp.display())))?;
+            // A file that is replaced keeps its permissions.
+            if let Ok(m) = std::fs::metadata(target) {
+                let _ = f.set_permissions(m.permissions());
+            }
+            Box::new(f)
+        }
     };
     let res = write_replay(&mut gw, input, size, &origin, sink, &out_name, ReplayOptions { all: args.all, skip_bad: args.skip_bad });
     let res = match (&output, res) {
