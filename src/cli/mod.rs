@@ -3,11 +3,11 @@
 //! # Exit codes
 //! | code | meaning |
 //! |---|---|
-//! | 0 | success |
+//! | 0 | success; also when the reader of the standard output goes away (BrokenPipe) |
 //! | 1 | a check failed (`busload` over the limit, `check-config` found a problem) |
-//! | 2 | usage error (bad arguments; printed by clap) |
+//! | 2 | usage error (bad arguments, printed by clap; `replay` onto its own input) |
 //! | 3 | bad input: malformed log, DBC, config or CSV (the message names file and line) |
-//! | 4 | I/O or interface error (file not found, CAN interface missing or down at start) |
+//! | 4 | I/O or interface error (file not found or unreadable, config included; output not writable or disk full; CAN interface missing or down at start) |
 //! | 5 | runtime error (real-time option not permitted, internal failure) |
 
 pub mod busload;
