@@ -82,3 +82,28 @@ fn backward_time_is_counted_and_causes_no_output_storm() {
     assert_eq!(gw.stats().time_backward, 10 * sf.len() as u64);
     assert!(per_input.iter().all(|o| o.len() <= MAX_OUTPUTS_PER_INPUT));
 }
+
+#[test]
+fn the_worst_case_within_a_session_stays_within_the_bound() {
+    // The most status frames one input can cause: a status every 1 ms, 1000 ms of silence allowed.
+    let mut c = hodo_gateway::config::GatewayConfig::default();
+    c.cycle.status_period_ms = 1;
+    c.cycle.max_silence_ms = 1000;
+    let v = c.validate("worst.toml").expect("valid");
+    let sf = SensorFrames::new(&v);
+    let mut gw = Gateway::new(&v.params);
+    let mut per_input = Vec::new();
+    feed(&mut gw, &sf, 0..10, T0, &mut per_input);
+    // Half a sample short of the limit after the last input of sample 9.
+    feed(&mut gw, &sf, 1009..1010, T0, &mut per_input);
+    assert_eq!(gw.stats().silences, 0);
+    let worst = per_input.iter().map(Vec::len).max().unwrap();
+    assert!(worst > 990 && worst <= MAX_OUTPUTS_PER_INPUT, "{worst} (bound {MAX_OUTPUTS_PER_INPUT})");
+    // One more sample period and it is a silence: a handful of frames instead.
+    let mut gw = Gateway::new(&v.params);
+    let mut per_input = Vec::new();
+    feed(&mut gw, &sf, 0..10, T0, &mut per_input);
+    feed(&mut gw, &sf, 1011..1012, T0, &mut per_input);
+    assert_eq!(gw.stats().silences, 1);
+    assert!(per_input.iter().map(Vec::len).max().unwrap() < 20);
+}

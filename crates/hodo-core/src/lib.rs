@@ -94,7 +94,8 @@
 //! state is not a force (paper 002, Sec. 3.2), so it is reset every cycle and `ForceValid = 0`),
 //! then `AssistCommand` when `force.assist.enabled` (zero torque with `Active = 0` while
 //! inhibited: no operator `AssistEnable`, or invalid inputs; `AssistInhibited` in the status). Every
-//! `status_period_ms` (time-based, so it keeps coming when the sensors stop): `GatewayStatus`, with
+//! `status_period_ms` (time-based, so it keeps coming when the sensors stop; a jump of the time
+//! passed in by more than `cycle.max_silence_ms` ends the session instead, see [`drive`]): `GatewayStatus`, with
 //! the fault bits latched over the window, running frame-class totals modulo 2^16 and the worst
 //! latency of the window. Each output frame has a rolling `Counter` (the estimates and force
 //! frames: the cycle index mod 256; the status: +1 per frame) and a CRC-8 SAE J1850 `Crc` in its
