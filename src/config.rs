@@ -10,11 +10,11 @@
 //! parameters validated) from which [`hodo_core::CoreParams`] resolves the role map.
 
 use hodo_can::dbc::{Database, DbcError, BUILTIN_DBC};
-use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, ParamError};
-use hodo_estimation::force::{ForceConfig, ForceParamError, ForceParams, VelocitySource};
 use hodo_can::frame::IfaceName;
 use hodo_core::roles::{CycleConfig, RolesConfig};
 use hodo_core::{CoreParams, GatewayParams};
+use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, ParamError};
+use hodo_estimation::force::{ForceConfig, ForceParamError, ForceParams, VelocitySource};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -126,7 +126,10 @@ pub struct InterfacesConfig {
 
 impl Default for InterfacesConfig {
     fn default() -> Self {
-        Self { sensors: "vcan0".into(), gateway: "vcan0".into() }
+        Self {
+            sensors: "vcan0".into(),
+            gateway: "vcan0".into(),
+        }
     }
 }
 
@@ -142,7 +145,10 @@ pub struct DbcConfig {
 
 impl Default for DbcConfig {
     fn default() -> Self {
-        Self { sensors: "builtin:dbc/sensors.dbc".into(), gateway: "builtin:dbc/gateway.dbc".into() }
+        Self {
+            sensors: "builtin:dbc/sensors.dbc".into(),
+            gateway: "builtin:dbc/gateway.dbc".into(),
+        }
     }
 }
 
@@ -162,7 +168,12 @@ pub struct RealtimeConfig {
 
 impl Default for RealtimeConfig {
     fn default() -> Self {
-        Self { sched_fifo_priority: None, cpu_affinity: None, mlockall: false, rcvbuf_bytes: 1 << 20 }
+        Self {
+            sched_fifo_priority: None,
+            cpu_affinity: None,
+            mlockall: false,
+            rcvbuf_bytes: 1 << 20,
+        }
     }
 }
 
@@ -195,7 +206,12 @@ impl GatewayConfig {
     pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
         toml::from_str::<Self>(text).map_err(|e| {
             let (line, column) = e.span().map_or((0, 0), |s| line_column(text, s.start));
-            ConfigError::Parse { origin: origin.to_string(), line, column, message: e.message().trim().to_string() }
+            ConfigError::Parse {
+                origin: origin.to_string(),
+                line,
+                column,
+                message: e.message().trim().to_string(),
+            }
         })
     }
 
@@ -207,7 +223,10 @@ impl GatewayConfig {
     /// Read and parse a config file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { origin: origin.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            origin: origin.clone(),
+            source,
+        })?;
         Self::parse(&text, &origin)
     }
 
@@ -215,52 +234,132 @@ impl GatewayConfig {
     /// the estimator and force parameters: every check a later step could fail on. `origin` is
     /// the config's path (DBC paths are relative to its directory) or [`DEFAULT_CONFIG_ORIGIN`].
     pub fn validate(&self, origin: &str) -> Result<ValidatedConfig, ConfigError> {
-        let invalid = |key: &str, what: String| ConfigError::Invalid { origin: origin.to_string(), key: key.to_string(), what };
+        self.validate_with(origin, true)
+    }
+
+    /// As [`Self::validate`], but HODO gains that fail the Hurwitz check are kept (the failure is
+    /// in `params.estimator.hurwitz`): for `check-config`, which reports it as a failed check.
+    /// Never run a gateway on the result without checking [`ValidatedConfig::gains_failed`].
+    pub fn validate_for_report(&self, origin: &str) -> Result<ValidatedConfig, ConfigError> {
+        self.validate_with(origin, false)
+    }
+
+    fn validate_with(
+        &self,
+        origin: &str,
+        reject_failed_gains: bool,
+    ) -> Result<ValidatedConfig, ConfigError> {
+        let invalid = |key: &str, what: String| ConfigError::Invalid {
+            origin: origin.to_string(),
+            key: key.to_string(),
+            what,
+        };
         let iface = |key: &str, name: &str| {
-            IfaceName::new(name).ok_or_else(|| invalid(key, format!("`{name}` is not an interface name (1..=15 bytes, no whitespace or `/`)")))
+            IfaceName::new(name).ok_or_else(|| {
+                invalid(
+                    key,
+                    format!(
+                        "`{name}` is not an interface name (1..=15 bytes, no whitespace or `/`)"
+                    ),
+                )
+            })
         };
         let sensors_iface = iface("interfaces.sensors", &self.interfaces.sensors)?;
         let gateway_iface = iface("interfaces.gateway", &self.interfaces.gateway)?;
         let c = &self.cycle;
         if !(100..=100_000).contains(&c.sample_period_us) {
-            return Err(invalid("cycle.sample_period_us", format!("{} is outside 100..=100000 µs", c.sample_period_us)));
+            return Err(invalid(
+                "cycle.sample_period_us",
+                format!("{} is outside 100..=100000 µs", c.sample_period_us),
+            ));
         }
         if c.bounded_wait_us == 0 || c.bounded_wait_us >= 2 * c.sample_period_us {
             return Err(invalid(
                 "cycle.bounded_wait_us",
-                format!("{} µs: expected 1 ..< 2 × sample_period_us = {} µs", c.bounded_wait_us, 2 * c.sample_period_us),
+                format!(
+                    "{} µs: expected 1 ..< 2 × sample_period_us = {} µs",
+                    c.bounded_wait_us,
+                    2 * c.sample_period_us
+                ),
             ));
         }
         if c.status_period_ms == 0 || c.status_period_ms > 10_000 {
-            return Err(invalid("cycle.status_period_ms", format!("{} is outside 1..=10000 ms", c.status_period_ms)));
+            return Err(invalid(
+                "cycle.status_period_ms",
+                format!("{} is outside 1..=10000 ms", c.status_period_ms),
+            ));
         }
         if c.stale_timeout_ms == 0 || c.stale_timeout_ms * 1000 < c.sample_period_us {
-            return Err(invalid("cycle.stale_timeout_ms", format!("{} ms: expected at least one sample period", c.stale_timeout_ms)));
+            return Err(invalid(
+                "cycle.stale_timeout_ms",
+                format!(
+                    "{} ms: expected at least one sample period",
+                    c.stale_timeout_ms
+                ),
+            ));
+        }
+        let min_silence_ms = c
+            .status_period_ms
+            .max((2 * c.sample_period_us).div_ceil(1000));
+        let max_silence_ms = c.status_period_ms * hodo_core::drive::MAX_STATUS_PER_INPUT as u64;
+        if !(min_silence_ms..=max_silence_ms).contains(&c.max_silence_ms) {
+            return Err(invalid(
+                "cycle.max_silence_ms",
+                format!(
+                    "{} ms: expected {min_silence_ms}..={max_silence_ms} ms (at least a status period and two sample periods, at most {} status periods)",
+                    c.max_silence_ms,
+                    hodo_core::drive::MAX_STATUS_PER_INPUT
+                ),
+            ));
         }
         let r = &self.realtime;
         if let Some(p) = r.sched_fifo_priority {
             if !(1..=99).contains(&p) {
-                return Err(invalid("realtime.sched_fifo_priority", format!("{p} is outside 1..=99")));
+                return Err(invalid(
+                    "realtime.sched_fifo_priority",
+                    format!("{p} is outside 1..=99"),
+                ));
             }
         }
         if let Some(cpus) = &r.cpu_affinity {
             if cpus.is_empty() || cpus.iter().any(|&c| c >= 1024) {
-                return Err(invalid("realtime.cpu_affinity", "expected a non-empty list of CPU numbers < 1024".into()));
+                return Err(invalid(
+                    "realtime.cpu_affinity",
+                    "expected a non-empty list of CPU numbers < 1024".into(),
+                ));
             }
         }
         if !(4096..=(256 << 20)).contains(&r.rcvbuf_bytes) {
-            return Err(invalid("realtime.rcvbuf_bytes", format!("{} is outside 4096..=268435456", r.rcvbuf_bytes)));
+            return Err(invalid(
+                "realtime.rcvbuf_bytes",
+                format!("{} is outside 4096..=268435456", r.rcvbuf_bytes),
+            ));
         }
         let n = self.roles.joints.len();
         if !(1..=hodo_estimation::model::MAX_JOINTS).contains(&n) {
-            return Err(invalid("roles.joints", format!("{n} joints: expected 1..={}", hodo_estimation::model::MAX_JOINTS)));
+            return Err(invalid(
+                "roles.joints",
+                format!(
+                    "{n} joints: expected 1..={}",
+                    hodo_estimation::model::MAX_JOINTS
+                ),
+            ));
         }
-        let base = Path::new(origin).parent().map(Path::to_path_buf).unwrap_or_default();
+        let base = Path::new(origin)
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
         let sensors_db = load_dbc(&self.dbc.sensors, &base, origin)?;
         let gateway_db = load_dbc(&self.dbc.gateway, &base, origin)?;
-        let core = CoreParams::new(&self.roles, &self.cycle, &sensors_db, &gateway_db, gateway_iface)
-            .map_err(|e| invalid("roles", e.to_string()))?;
-        let estimator = estimator_params(self, origin)?;
+        let core = CoreParams::new(
+            &self.roles,
+            &self.cycle,
+            &sensors_db,
+            &gateway_db,
+            gateway_iface,
+        )
+        .map_err(|e| invalid("roles", e.to_string()))?;
+        let estimator = estimator_params(self, origin, reject_failed_gains)?;
         let force = force_params(self, origin, &estimator)?;
         Ok(ValidatedConfig {
             origin: origin.to_string(),
@@ -269,7 +368,11 @@ impl GatewayConfig {
             gateway_iface,
             sensors_db,
             gateway_db,
-            params: GatewayParams { core, estimator, force },
+            params: GatewayParams {
+                core,
+                estimator,
+                force,
+            },
         })
     }
 }
@@ -280,7 +383,10 @@ fn load_dbc(spec: &str, base: &Path, origin: &str) -> Result<Database, ConfigErr
         match BUILTIN_DBC.iter().find(|(n, _)| *n == name) {
             Some((n, text)) => Database::parse(text, n),
             None => {
-                let known: Vec<String> = BUILTIN_DBC.iter().map(|(n, _)| format!("builtin:{n}")).collect();
+                let known: Vec<String> = BUILTIN_DBC
+                    .iter()
+                    .map(|(n, _)| format!("builtin:{n}"))
+                    .collect();
                 return Err(ConfigError::Invalid {
                     origin: origin.to_string(),
                     key: "dbc".into(),
@@ -292,7 +398,10 @@ fn load_dbc(spec: &str, base: &Path, origin: &str) -> Result<Database, ConfigErr
         let p = PathBuf::from(spec);
         Database::load(&if p.is_absolute() { p } else { base.join(p) })
     };
-    res.map_err(|source| ConfigError::Dbc { origin: origin.to_string(), source })
+    res.map_err(|source| ConfigError::Dbc {
+        origin: origin.to_string(),
+        source,
+    })
 }
 
 /// A config that passed every check: interfaces, loaded DBC files, the role map, estimator and
@@ -315,41 +424,112 @@ pub struct ValidatedConfig {
     pub params: GatewayParams,
 }
 
-/// Validate `[estimator]` (or take the built-in robot when it is absent) and check that it has
-/// as many joints as the role map.
-fn estimator_params(cfg: &GatewayConfig, origin: &str) -> Result<EstimatorParams, ConfigError> {
-        let estimator = match &cfg.estimator {
-            Some(e) => EstimatorParams::from_config(e).map_err(|source| ConfigError::Estimator { origin: origin.to_string(), source })?,
-            None => EstimatorParams::rehab_default(),
-        };
-        let n = cfg.roles.joints.len();
-        if estimator.joints != n {
-            return Err(ConfigError::Invalid {
-                origin: origin.to_string(),
-                key: "roles.joints".into(),
-                what: format!("{n} joints in the role map but the estimator has {}", estimator.joints),
-            });
-        }
-        Ok(estimator)
+impl ValidatedConfig {
+    /// Whether some joint's HODO gains fail the Hurwitz check (only possible after
+    /// [`GatewayConfig::validate_for_report`]).
+    pub fn gains_failed(&self) -> bool {
+        let e = &self.params.estimator;
+        e.hurwitz.iter().take(e.joints).any(|h| !h.hurwitz)
     }
 
+    /// The estimator's sample rate `estimator.fs_hz` against the cycle's
+    /// `1e6 / cycle.sample_period_us`: `Some(what)` when they differ by more than 1e-6 relative
+    /// (the estimator would integrate with the wrong `dt`).
+    pub fn sample_rate_mismatch(&self) -> Option<String> {
+        let fs_cycle = 1e6 / self.config.cycle.sample_period_us as f64;
+        let fs_est = 1.0 / self.params.estimator.dt_s;
+        ((fs_est - fs_cycle).abs() > 1e-6 * fs_cycle).then(|| {
+            format!(
+                "estimator.fs_hz = {fs_est} Hz does not match cycle.sample_period_us = {} µs ({fs_cycle} Hz)",
+                self.config.cycle.sample_period_us
+            )
+        })
+    }
+
+    /// The CPUs of `realtime.cpu_affinity` this process may not run on: those outside its
+    /// allowed set (`sched_getaffinity`: online and permitted by the cgroup/cpuset), which is
+    /// what `run`'s `sched_setaffinity` needs. Empty when no affinity is configured or when the
+    /// allowed set cannot be read.
+    pub fn unavailable_cpus(&self) -> Vec<usize> {
+        let Some(cpus) = &self.config.realtime.cpu_affinity else {
+            return Vec::new();
+        };
+        // SAFETY: a zeroed cpu_set_t is a valid empty set, filled by the kernel; CPU_ISSET only
+        // reads inside it (larger numbers are filtered out before it).
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+                return Vec::new();
+            }
+            cpus.iter()
+                .copied()
+                .filter(|&c| c >= libc::CPU_SETSIZE as usize || !libc::CPU_ISSET(c, &set))
+                .collect()
+        }
+    }
+}
+
+/// Validate `[estimator]` (or take the built-in robot when it is absent) and check that it has
+/// as many joints as the role map.
+fn estimator_params(
+    cfg: &GatewayConfig,
+    origin: &str,
+    reject_failed_gains: bool,
+) -> Result<EstimatorParams, ConfigError> {
+    let from = if reject_failed_gains {
+        EstimatorParams::from_config
+    } else {
+        EstimatorParams::from_config_with_report
+    };
+    let estimator = match &cfg.estimator {
+        Some(e) => from(e).map_err(|source| ConfigError::Estimator {
+            origin: origin.to_string(),
+            source,
+        })?,
+        None => EstimatorParams::rehab_default(),
+    };
+    let n = cfg.roles.joints.len();
+    if estimator.joints != n {
+        return Err(ConfigError::Invalid {
+            origin: origin.to_string(),
+            key: "roles.joints".into(),
+            what: format!(
+                "{n} joints in the role map but the estimator has {}",
+                estimator.joints
+            ),
+        });
+    }
+    Ok(estimator)
+}
+
 /// Validate `[force]` for the estimator's robot model and sample period.
-    ///
-    /// `force.robust.velocity = "accelerometer_aided"` on a robot with gravity in its plane
-    /// needs `estimator.accelerometer.gravity_compensation = true`: the 356A01 is AC-coupled,
-    /// so without the compensation the changing gravity projection reaches the fused velocity
-    /// as an acceleration bias of several rad/s² (measured on `load3`) and the loop diverges.
-fn force_params(cfg: &GatewayConfig, origin: &str, estimator: &EstimatorParams) -> Result<ForceParams, ConfigError> {
-        let err = |source| ConfigError::Force { origin: origin.to_string(), source };
-        let r = &cfg.force.robust;
-        let g = estimator.model.gravity();
-        if r.enabled && r.velocity == VelocitySource::AccelerometerAided && (g[0] != 0.0 || g[1] != 0.0) && !estimator.gravity_compensation {
-            return Err(err(ForceParamError::new(
+///
+/// `force.robust.velocity = "accelerometer_aided"` on a robot with gravity in its plane
+/// needs `estimator.accelerometer.gravity_compensation = true`: the 356A01 is AC-coupled,
+/// so without the compensation the changing gravity projection reaches the fused velocity
+/// as an acceleration bias of several rad/s² (measured on `load3`) and the loop diverges.
+fn force_params(
+    cfg: &GatewayConfig,
+    origin: &str,
+    estimator: &EstimatorParams,
+) -> Result<ForceParams, ConfigError> {
+    let err = |source| ConfigError::Force {
+        origin: origin.to_string(),
+        source,
+    };
+    let r = &cfg.force.robust;
+    let g = estimator.model.gravity();
+    if r.enabled
+        && r.velocity == VelocitySource::AccelerometerAided
+        && (g[0] != 0.0 || g[1] != 0.0)
+        && !estimator.gravity_compensation
+    {
+        return Err(err(ForceParamError::new(
                 "force.robust.velocity",
                 "accelerometer_aided needs estimator.accelerometer.gravity_compensation = true on a robot with gravity in its plane (the 356A01 is AC-coupled: the changing gravity projection would bias the velocity)",
             )));
-        }
-        ForceParams::from_config(&cfg.force, &estimator.model, estimator.dt_s).map_err(err)
+    }
+    ForceParams::from_config(&cfg.force, &estimator.model, estimator.dt_s).map_err(err)
 }
 
 /// Load `path` (or the embedded default when `None`) and validate it.
@@ -373,10 +553,15 @@ mod tests {
             let mut e = EstimatorConfig::rehab_default();
             e.accelerometer.gravity_compensation = gc;
             c.estimator = Some(e);
-            c.validate("aided.toml").map(|_| ()).map_err(|e| e.to_string())
+            c.validate("aided.toml")
+                .map(|_| ())
+                .map_err(|e| e.to_string())
         };
         let e = check(false).expect_err("the rehabilitation robot has gravity in its plane");
-        assert!(e.contains("force.robust.velocity") && e.contains("gravity_compensation"), "{e}");
+        assert!(
+            e.contains("force.robust.velocity") && e.contains("gravity_compensation"),
+            "{e}"
+        );
         assert_eq!(check(true), Ok(()));
     }
 
@@ -386,7 +571,10 @@ mod tests {
         assert!(parsed.is_ok(), "{parsed:?}");
         assert_eq!(parsed.ok(), Some(GatewayConfig::default()));
         // An empty file is the default too.
-        assert_eq!(GatewayConfig::parse("", "x").ok(), Some(GatewayConfig::default()));
+        assert_eq!(
+            GatewayConfig::parse("", "x").ok(),
+            Some(GatewayConfig::default())
+        );
     }
 
     #[test]
@@ -400,11 +588,19 @@ mod tests {
     fn unknown_key_names_line_and_column() {
         let text = "[cycle]\nsample_period_us = 1000\n  bounded_wiat_us = 600\n";
         match GatewayConfig::parse(text, "bad.toml") {
-            Err(ConfigError::Parse { origin, line, column, message }) => {
+            Err(ConfigError::Parse {
+                origin,
+                line,
+                column,
+                message,
+            }) => {
                 assert_eq!(origin, "bad.toml");
                 assert_eq!((line, column), (3, 3), "{message}");
                 assert!(message.contains("bounded_wiat_us"), "{message}");
-                assert!(message.contains("bounded_wait_us"), "expected keys listed: {message}");
+                assert!(
+                    message.contains("bounded_wait_us"),
+                    "expected keys listed: {message}"
+                );
             }
             other => panic!("expected a parse error, got {other:?}"),
         }
@@ -414,7 +610,13 @@ mod tests {
     fn wrong_type_names_line_and_column() {
         let text = "[interfaces]\nsensors = 5\n";
         match GatewayConfig::parse(text, "t.toml") {
-            Err(e @ ConfigError::Parse { line: 2, column: 11, .. }) => {
+            Err(
+                e @ ConfigError::Parse {
+                    line: 2,
+                    column: 11,
+                    ..
+                },
+            ) => {
                 let s = e.to_string();
                 assert!(s.starts_with("t.toml:2:11: "), "{s}");
                 assert!(s.contains("string"), "{s}");

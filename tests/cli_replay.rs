@@ -11,7 +11,6 @@ mod support;
 
 const FIXTURE: &str = "tests/data/runtime/case2_faults_300ms.log";
 
-
 fn fixture() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(FIXTURE)
 }
@@ -20,7 +19,13 @@ fn fixture() -> PathBuf {
 fn replay_writes_valid_output_frames() {
     let dir = TempDir::new("replay");
     let out = dir.join("out.log");
-    let r = bin().args(["replay"]).arg(fixture()).arg("-o").arg(&out).output().expect("run");
+    let r = bin()
+        .args(["replay"])
+        .arg(fixture())
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .expect("run");
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(0), "{stderr}");
     assert!(stderr.contains("2701 input frames"), "{stderr}");
@@ -30,29 +35,61 @@ fn replay_writes_valid_output_frames() {
     let mut per_id = std::collections::BTreeMap::new();
     let mut last_t = 0;
     for (i, line) in text.lines().enumerate() {
-        let tf = parse_line(line, i as u64 + 1).expect("valid candump line").expect("not blank");
-        assert_eq!(tf.iface.as_str(), "vcan0", "gateway interface of the default config");
+        let tf = parse_line(line, i as u64 + 1)
+            .expect("valid candump line")
+            .expect("not blank");
+        assert_eq!(
+            tf.iface.as_str(),
+            "vcan0",
+            "gateway interface of the default config"
+        );
         assert!(tf.time.as_nanos() >= last_t, "time-ordered");
         last_t = tf.time.as_nanos();
-        let m = gw.message_by_id(tf.frame.id()).expect("an output message of gateway.dbc");
+        let m = gw
+            .message_by_id(tf.frame.id())
+            .expect("an output message of gateway.dbc");
         assert_eq!(tf.frame.len(), m.len);
         let d = tf.frame.data();
-        assert_eq!(d[d.len() - 1], crc8_j1850(&d[..d.len() - 1]), "CRC of line {}", i + 1);
+        assert_eq!(
+            d[d.len() - 1],
+            crc8_j1850(&d[..d.len() - 1]),
+            "CRC of line {}",
+            i + 1
+        );
         *per_id.entry(m.name.clone()).or_insert(0) += 1;
     }
     // 300 samples, one with a frame dropped: still 300 cycles; status every 10 ms.
     assert_eq!(per_id.get("Joint2_Estimates"), Some(&300), "{per_id:?}");
     assert_eq!(per_id.get("InteractionForce"), Some(&300));
-    assert!(per_id.get("GatewayStatus").is_some_and(|&n| (29..=30).contains(&n)), "{per_id:?}");
-    assert!(!per_id.contains_key("AssistCommand"), "assist is off by default");
+    assert!(
+        per_id
+            .get("GatewayStatus")
+            .is_some_and(|&n| (29..=30).contains(&n)),
+        "{per_id:?}"
+    );
+    assert!(
+        !per_id.contains_key("AssistCommand"),
+        "assist is off by default"
+    );
 }
 
 #[test]
 fn replay_all_copies_input_frames_in_order() {
     let dir = TempDir::new("replay");
     let out = dir.join("all.log");
-    let r = bin().args(["replay", "--all"]).arg(fixture()).arg("-o").arg(&out).output().expect("run");
-    assert_eq!(r.status.code(), Some(0), "{}", String::from_utf8_lossy(&r.stderr));
+    let r = bin()
+        .args(["replay", "--all"])
+        .arg(fixture())
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .expect("run");
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
     let input = std::fs::read_to_string(fixture()).expect("fixture");
     let output = std::fs::read_to_string(&out).expect("output");
     let copied: Vec<&str> = output.lines().filter(|l| l.contains(" can0 ")).collect();
@@ -65,20 +102,307 @@ fn replay_all_copies_input_frames_in_order() {
 fn replay_errors_have_exit_codes() {
     let dir = TempDir::new("replay");
     // Missing input: 4.
-    let r = bin().args(["replay", "/nonexistent/in.log", "-o"]).arg(dir.join("x.log")).output().expect("run");
+    let r = bin()
+        .args(["replay", "/nonexistent/in.log", "-o"])
+        .arg(dir.join("x.log"))
+        .output()
+        .expect("run");
     assert_eq!(r.status.code(), Some(4));
     // Malformed line: 3, naming the line.
     let bad = dir.join("bad.log");
-    std::fs::write(&bad, "(1700000000.000063) can0 101##14B0A000000\n(17000x) can0 101#00\n").expect("write");
-    let r = bin().arg("replay").arg(&bad).arg("-o").arg(dir.join("y.log")).output().expect("run");
+    std::fs::write(
+        &bad,
+        "(1700000000.000063) can0 101##14B0A000000\n(17000x) can0 101#00\n",
+    )
+    .expect("write");
+    let r = bin()
+        .arg("replay")
+        .arg(&bad)
+        .arg("-o")
+        .arg(dir.join("y.log"))
+        .output()
+        .expect("run");
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(3), "{stderr}");
     assert!(stderr.contains("line 2"), "{stderr}");
     // Invalid config: 3.
     let cfg = dir.join("bad.toml");
     std::fs::write(&cfg, "[cycle]\nbounded_wait_us = \"soon\"\n").expect("write");
-    let r = bin().arg("replay").arg(fixture()).arg("-o").arg(dir.join("z.log")).arg("--config").arg(&cfg).output().expect("run");
+    let r = bin()
+        .arg("replay")
+        .arg(fixture())
+        .arg("-o")
+        .arg(dir.join("z.log"))
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .expect("run");
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(3), "{stderr}");
-    assert!(stderr.contains(":2:19:"), "line:column of the value: {stderr}");
+    assert!(
+        stderr.contains(":2:19:"),
+        "line:column of the value: {stderr}"
+    );
+}
+
+#[test]
+fn replay_refuses_to_overwrite_its_input() {
+    let dir = TempDir::new("replay-self");
+    let s = dir.join("s.log");
+    std::fs::copy(fixture(), &s).expect("copy");
+    let orig = std::fs::read(&s).expect("read");
+    let hard = dir.join("hard.log");
+    std::fs::hard_link(&s, &hard).expect("hard link");
+    let sym = dir.join("sym.log");
+    std::os::unix::fs::symlink(&s, &sym).expect("symlink");
+    for out in [&s, &hard, &sym] {
+        let r = bin()
+            .arg("replay")
+            .arg(&s)
+            .arg("-o")
+            .arg(out)
+            .output()
+            .expect("run");
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{}: {stderr}", out.display());
+        assert!(stderr.contains("same file as the input"), "{stderr}");
+        assert_eq!(
+            std::fs::read(&s).expect("read"),
+            orig,
+            "input intact after -o {}",
+            out.display()
+        );
+    }
+    // Standard output redirected to the input file.
+    let r = bin()
+        .arg("replay")
+        .arg(&hard)
+        .args(["-o", "-"])
+        .stdout(
+            std::fs::OpenOptions::new()
+                .append(true)
+                .open(&s)
+                .expect("open"),
+        )
+        .output()
+        .expect("run");
+    assert_eq!(
+        r.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    assert_eq!(std::fs::read(&s).expect("read"), orig);
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name())
+        .collect();
+    assert_eq!(names.len(), 3, "nothing else created: {names:?}");
+}
+
+#[test]
+fn a_failed_replay_leaves_the_previous_output_and_no_temporary_file() {
+    let dir = TempDir::new("replay-atomic");
+    let out = dir.join("out.log");
+    std::fs::write(&out, "previous\n").expect("write");
+    let mut bad = std::fs::read_to_string(fixture()).expect("fixture");
+    bad.push_str("(17000x) can0 101#00\n");
+    let inp = dir.write("bad.log", bad);
+    let r = bin()
+        .arg("replay")
+        .arg(&inp)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .expect("run");
+    assert_eq!(
+        r.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    assert_eq!(std::fs::read_to_string(&out).expect("read"), "previous\n");
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name())
+        .collect();
+    assert_eq!(names.len(), 2, "no temporary file left: {names:?}");
+    // Through a symbolic link, the file it names is replaced (the link stays a link).
+    let link = dir.join("link.log");
+    std::os::unix::fs::symlink(&out, &link).expect("symlink");
+    let r = bin()
+        .arg("replay")
+        .arg(fixture())
+        .arg("-o")
+        .arg(&link)
+        .output()
+        .expect("run");
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    assert!(std::fs::symlink_metadata(&link)
+        .expect("link")
+        .file_type()
+        .is_symlink());
+    assert!(std::fs::read_to_string(&out).expect("read").lines().count() > 600);
+}
+
+#[test]
+fn dash_is_standard_input_and_output() {
+    let input = std::fs::read(fixture()).expect("fixture");
+    let mut child = bin()
+        .args(["replay", "-", "-o", "-"])
+        .current_dir(std::env::temp_dir())
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let mut stdin = child.stdin.take().expect("stdin");
+    let feeder = std::thread::spawn(move || std::io::Write::write_all(&mut stdin, &input));
+    let o = child.wait_with_output().expect("wait");
+    feeder.join().expect("join").expect("feed");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let dir = TempDir::new("replay-dash");
+    let file_out = dir.join("out.log");
+    let r = bin()
+        .arg("replay")
+        .arg(fixture())
+        .arg("-o")
+        .arg(&file_out)
+        .output()
+        .expect("run");
+    assert_eq!(r.status.code(), Some(0));
+    assert_eq!(
+        o.stdout,
+        std::fs::read(&file_out).expect("read"),
+        "same frames as into a file"
+    );
+    assert!(
+        !std::env::temp_dir().join("-").exists(),
+        "no file named `-`"
+    );
+}
+
+#[test]
+fn a_jump_in_time_ends_the_session_with_a_warning_and_bounded_output() {
+    let dir = TempDir::new("replay-jump");
+    let lines: Vec<String> = std::fs::read_to_string(fixture())
+        .expect("fixture")
+        .lines()
+        .map(str::to_owned)
+        .collect();
+    let mid = lines.len() / 2;
+    let mut text = String::new();
+    for (i, l) in lines.iter().enumerate() {
+        if i == mid {
+            let rest = &l[l.find(')').expect("stamp") + 1..];
+            text.push_str(&format!("(2700000000.000100){rest}\n"));
+        } else {
+            text.push_str(l);
+            text.push('\n');
+        }
+    }
+    let inp = dir.write("jump.log", text);
+    let out = dir.join("out.log");
+    let start = std::time::Instant::now();
+    let r = bin()
+        .args(["replay", "--all"])
+        .arg(&inp)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .expect("run");
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(0), "{stderr}");
+    assert!(start.elapsed().as_secs() < 20, "ends promptly");
+    assert!(
+        stderr.contains(&format!("jump.log:{}: time jumps by", mid + 1))
+            && stderr.contains("max_silence_ms = 1000"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains(&format!("jump.log:{}: time goes backward", mid + 2)),
+        "warned once, at the first such line: {stderr}"
+    );
+    assert_eq!(stderr.matches("time goes backward").count(), 1, "{stderr}");
+    // No input line causes more than MAX_OUTPUTS_PER_INPUT outputs (between two copied inputs).
+    let output = std::fs::read_to_string(&out).expect("output");
+    let mut run = 0;
+    let mut worst = 0;
+    for l in output.lines() {
+        // The copied input lines are the sensor bus's (`can0`), the outputs the gateway's.
+        if l.contains(" can0 ") {
+            run = 0;
+        } else {
+            run += 1;
+            worst = worst.max(run);
+        }
+    }
+    assert!(worst <= hodo_core::drive::MAX_OUTPUTS_PER_INPUT, "{worst}");
+    assert!(
+        output.lines().count() < 2 * lines.len(),
+        "{}",
+        output.lines().count()
+    );
+}
+
+#[test]
+fn max_silence_ms_is_validated() {
+    let dir = TempDir::new("replay-silence-cfg");
+    for bad in ["0", "5", "20000"] {
+        let cfg = dir.write("s.toml", format!("[cycle]\nmax_silence_ms = {bad}\n"));
+        let r = bin()
+            .arg("replay")
+            .arg(fixture())
+            .arg("-o")
+            .arg(dir.join("o.log"))
+            .arg("--config")
+            .arg(&cfg)
+            .output()
+            .expect("run");
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(3), "{bad}: {stderr}");
+        assert!(
+            stderr.contains("cycle.max_silence_ms") && stderr.contains("10..=10000"),
+            "{stderr}"
+        );
+    }
+}
+
+#[test]
+fn a_replaced_output_keeps_its_permissions_and_a_longer_old_one_leaves_no_tail() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = TempDir::new("replay-perm");
+    let out = dir.join("out.log");
+    std::fs::write(&out, "x".repeat(4 << 20)).expect("write");
+    std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o600)).expect("chmod");
+    let r = bin()
+        .arg("replay")
+        .arg(fixture())
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .expect("run");
+    assert_eq!(
+        r.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    let m = std::fs::metadata(&out).expect("meta");
+    assert_eq!(m.permissions().mode() & 0o777, 0o600);
+    let text = std::fs::read_to_string(&out).expect("read");
+    assert!(
+        !text.contains('x') && text.lines().all(|l| l.starts_with('(')),
+        "only the new log"
+    );
 }

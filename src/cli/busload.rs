@@ -21,7 +21,11 @@ pub struct Args {
 /// Run the subcommand; returns the exit code (1 when a bus exceeds the limit).
 pub fn run(args: Args) -> anyhow::Result<u8> {
     if !(args.limit.is_finite() && args.limit > 0.0) {
-        return Err(ExitError::new(super::EXIT_USAGE, format!("--limit must be a positive percentage, not {}", args.limit)).into());
+        return Err(ExitError::new(
+            super::EXIT_USAGE,
+            format!("--limit must be a positive percentage, not {}", args.limit),
+        )
+        .into());
     }
     let dbs = if args.dbc.is_empty() {
         Database::builtin()?
@@ -30,13 +34,15 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         for p in &args.dbc {
             match Database::load(p) {
                 Ok(db) => v.push(db),
-                Err(e @ DbcError::Io { .. }) => return Err(ExitError::new(EXIT_IO, e.to_string()).into()),
+                Err(e @ DbcError::Io { .. }) => {
+                    return Err(ExitError::new(EXIT_IO, e.to_string()).into())
+                }
                 Err(e) => return Err(e.into()),
             }
         }
         v
     };
-    let mut out = std::io::stdout().lock();
+    let mut out = super::StdoutWriter::new();
     let mut over = Vec::new();
     for db in &dbs {
         let load = bus_load(db);
@@ -46,9 +52,16 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         }
     }
     if over.is_empty() {
+        out.flush()?;
         Ok(EXIT_OK)
     } else {
-        writeln!(out, "FAILED: over the {} % limit: {}", args.limit, over.join(", "))?;
+        writeln!(
+            out,
+            "FAILED: over the {} % limit: {}",
+            args.limit,
+            over.join(", ")
+        )?;
+        out.flush()?;
         Ok(EXIT_CHECK_FAILED)
     }
 }
@@ -66,9 +79,19 @@ fn print_bus(out: &mut impl Write, load: &BusLoad, limit: f64) -> std::io::Resul
         Some(d) => format!("CAN FD, {} nominal, {} data", kbit(load.bitrate), kbit(d)),
         None => format!("CAN, {}", kbit(load.bitrate)),
     };
-    let assumed = if load.bitrate_from_dbc { "" } else { " (no Baudrate attribute: assumed)" };
+    let assumed = if load.bitrate_from_dbc {
+        ""
+    } else {
+        " (no Baudrate attribute: assumed)"
+    };
     writeln!(out, "Bus {} ({}): {rates}{assumed}", load.name, load.origin)?;
-    let w = load.messages.iter().map(|m| m.name.len()).max().unwrap_or(7).max(7);
+    let w = load
+        .messages
+        .iter()
+        .map(|m| m.name.len())
+        .max()
+        .unwrap_or(7)
+        .max(7);
     writeln!(
         out,
         "  {:<w$}  {:>8}  {:>3}  {:<6}  {:>7}  {:>14}  {:>8}  {:>10}  {:>9}",
@@ -81,8 +104,19 @@ fn print_bus(out: &mut impl Write, load: &BusLoad, limit: f64) -> std::io::Resul
             (false, _) => "CAN",
         };
         let period = m.period_ms.map_or("-".to_string(), |p| format!("{p} ms"));
-        let bits = if m.fd { format!("{}+{}", m.bits.nominal_bits, m.bits.data_bits) } else { m.bits.total().to_string() };
-        let (bps, us) = if m.period_ms.is_some() { (format!("{:.0}", m.bits_per_s), format!("{:.1}", m.busy_us_per_s)) } else { ("-".into(), "-".into()) };
+        let bits = if m.fd {
+            format!("{}+{}", m.bits.nominal_bits, m.bits.data_bits)
+        } else {
+            m.bits.total().to_string()
+        };
+        let (bps, us) = if m.period_ms.is_some() {
+            (
+                format!("{:.0}", m.bits_per_s),
+                format!("{:.1}", m.busy_us_per_s),
+            )
+        } else {
+            ("-".into(), "-".into())
+        };
         writeln!(
             out,
             "  {:<w$}  {:>8}  {:>3}  {:<6}  {:>7}  {:>14}  {:>8.2}  {:>10}  {:>9}",
@@ -99,9 +133,21 @@ fn print_bus(out: &mut impl Write, load: &BusLoad, limit: f64) -> std::io::Resul
     }
     let aperiodic: Vec<&str> = load.aperiodic().map(|m| m.name.as_str()).collect();
     if !aperiodic.is_empty() {
-        writeln!(out, "  no GenMsgCycleTime (excluded): {}", aperiodic.join(", "))?;
+        writeln!(
+            out,
+            "  no GenMsgCycleTime (excluded): {}",
+            aperiodic.join(", ")
+        )?;
     }
-    let verdict = if load.load_percent > limit { "OVER LIMIT" } else { "ok" };
-    writeln!(out, "  load: {:.2} % (limit {limit} %) {verdict}", load.load_percent)?;
+    let verdict = if load.load_percent > limit {
+        "OVER LIMIT"
+    } else {
+        "ok"
+    };
+    writeln!(
+        out,
+        "  load: {:.2} % (limit {limit} %) {verdict}",
+        load.load_percent
+    )?;
     writeln!(out)
 }

@@ -2,10 +2,16 @@
 //! given) without running, and print what was derived: interfaces, DBC files and the resolved
 //! role map, cycle timing, the HODO Hurwitz report per joint, the output Butterworth
 //! coefficients, the robust-force gain (LMI) report. Exit 0 when every check passes, 1 when a
-//! check fails, 3 when the config is invalid.
+//! check fails (the whole report is printed first), 3 when the config is invalid, 4 when the
+//! file cannot be read.
+//!
+//! Failed checks: HODO gains that are not Hurwitz (which `run` and `replay` refuse as an invalid
+//! config), the robust-force gain check, the bus load, `estimator.fs_hz` against
+//! `cycle.sample_period_us`, and `realtime.cpu_affinity` naming a CPU this process may not run
+//! on here (outside its `sched_getaffinity` set: offline, absent or excluded by the cpuset).
 
 use super::{config_error, EXIT_CHECK_FAILED, EXIT_OK};
-use hodo_gateway::config::load_validated;
+use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -21,13 +27,24 @@ const BUS_LOAD_LIMIT_PERCENT: f64 = 80.0;
 
 /// Validate a config and print what was derived from it; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
-    let v = load_validated(args.file.as_deref()).map_err(config_error)?;
+    let v = match args.file.as_deref() {
+        Some(p) => {
+            GatewayConfig::load(p).and_then(|c| c.validate_for_report(&p.display().to_string()))
+        }
+        None => GatewayConfig::embedded_default()
+            .and_then(|c| c.validate_for_report(DEFAULT_CONFIG_ORIGIN)),
+    }
+    .map_err(config_error)?;
     let (core, est, force) = (&v.params.core, &v.params.estimator, &v.params.force);
     let c = &v.config;
     let mut s = String::new();
     let mut failed = Vec::new();
     let _ = writeln!(s, "config: {} — valid", v.origin);
-    let _ = writeln!(s, "interfaces: sensors = {}, gateway = {}", v.sensors_iface, v.gateway_iface);
+    let _ = writeln!(
+        s,
+        "interfaces: sensors = {}, gateway = {}",
+        v.sensors_iface, v.gateway_iface
+    );
     for (bus, db) in [("sensors", &v.sensors_db), ("gateway", &v.gateway_db)] {
         let b = &db.bus;
         let _ = writeln!(
@@ -37,13 +54,21 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             b.name,
             db.messages.len(),
             b.bitrate / 1000,
-            b.data_bitrate.map_or(String::new(), |d| format!(", FD data {} kbit/s", d / 1000))
+            b.data_bitrate
+                .map_or(String::new(), |d| format!(", FD data {} kbit/s", d / 1000))
         );
     }
     let _ = writeln!(s, "roles:");
     for (j, r) in c.roles.joints.iter().enumerate() {
-        let id = |n: &str| v.sensors_db.message_by_name(n).map_or("?".to_string(), |m| format!("0x{:X}", m.id.raw()));
-        let oid = v.gateway_db.message_by_name(&r.estimates).map_or("?".to_string(), |m| format!("0x{:X}", m.id.raw()));
+        let id = |n: &str| {
+            v.sensors_db
+                .message_by_name(n)
+                .map_or("?".to_string(), |m| format!("0x{:X}", m.id.raw()))
+        };
+        let oid = v
+            .gateway_db
+            .message_by_name(&r.estimates)
+            .map_or("?".to_string(), |m| format!("0x{:X}", m.id.raw()));
         let _ = writeln!(
             s,
             "  joint {}: motor {} ({}), link {} ({}), accelerometer {} ({}) -> {} ({})",
@@ -58,7 +83,13 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             oid
         );
     }
-    let _ = writeln!(s, "  outputs per cycle: {} frames; status `{}` every {} ms", core.frames_per_cycle(), c.roles.status, c.cycle.status_period_ms);
+    let _ = writeln!(
+        s,
+        "  outputs per cycle: {} frames; status `{}` every {} ms",
+        core.frames_per_cycle(),
+        c.roles.status,
+        c.cycle.status_period_ms
+    );
     let _ = writeln!(
         s,
         "cycle: sample period {} µs, bounded wait {} µs, staleness watchdog {} ms",
@@ -71,7 +102,10 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         est.dt_s,
         1.0 / est.dt_s
     );
-    let _ = writeln!(s, "HODO Appendix check (A(e1) of eq. 28 Hurwitz over 0 < |e1| <= L1):");
+    let _ = writeln!(
+        s,
+        "HODO Appendix check (A(e1) of eq. 28 Hurwitz over 0 < |e1| <= L1):"
+    );
     for (j, h) in est.hurwitz.iter().enumerate().take(est.joints) {
         let _ = writeln!(
             s,
@@ -85,13 +119,27 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             h.samples
         );
         if !h.hurwitz {
-            failed.push(format!("HODO gains of joint {} are not Hurwitz over |e1| <= L1", j + 1));
+            failed.push(format!(
+                "HODO gains of joint {} are not Hurwitz over |e1| <= L1",
+                j + 1
+            ));
         }
     }
     let f = &est.output_filter;
-    let _ = writeln!(s, "output Butterworth low-pass, {} second-order sections [b0 b1 b2 a0 a1 a2]:", f.n_sections);
+    let _ = writeln!(
+        s,
+        "output Butterworth low-pass, {} second-order sections [b0 b1 b2 a0 a1 a2]:",
+        f.n_sections
+    );
     for sec in f.sections.iter().take(f.n_sections) {
-        let _ = writeln!(s, "  [{}]", sec.iter().map(|x| format!("{x:+.12e}")).collect::<Vec<_>>().join(" "));
+        let _ = writeln!(
+            s,
+            "  [{}]",
+            sec.iter()
+                .map(|x| format!("{x:+.12e}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
     }
     if force.robust_enabled {
         let r = force.gain_report();
@@ -114,7 +162,10 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             failed.push("robust force gains fail the Theorem 2 check".into());
         }
     } else {
-        let _ = writeln!(s, "robust force estimator: disabled (force.robust.enabled = false)");
+        let _ = writeln!(
+            s,
+            "robust force estimator: disabled (force.robust.enabled = false)"
+        );
     }
     for (bus, db) in [("sensors", &v.sensors_db), ("gateway", &v.gateway_db)] {
         let load = hodo_can::busload::bus_load(db);
@@ -127,17 +178,29 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             if ok { "ok" } else { "OVER" }
         );
         if !ok {
-            failed.push(format!("{bus} bus load {:.2} % exceeds {BUS_LOAD_LIMIT_PERCENT} %", load.load_percent));
+            failed.push(format!(
+                "{bus} bus load {:.2} % exceeds {BUS_LOAD_LIMIT_PERCENT} %",
+                load.load_percent
+            ));
         }
     }
-    print!("{s}");
+    if let Some(m) = v.sample_rate_mismatch() {
+        failed.push(m);
+    }
+    let bad_cpus = v.unavailable_cpus();
+    if !bad_cpus.is_empty() {
+        failed.push(format!("realtime.cpu_affinity: CPU {bad_cpus:?} not available to this process on this machine (see `nproc`, /sys/devices/system/cpu/online)"));
+    }
     if failed.is_empty() {
-        println!("check-config: all checks passed");
-        Ok(EXIT_OK)
-    } else {
-        for f in &failed {
-            println!("check-config: FAILED: {f}");
-        }
-        Ok(EXIT_CHECK_FAILED)
+        s.push_str("check-config: all checks passed\n");
     }
+    for f in &failed {
+        let _ = writeln!(s, "check-config: FAILED: {f}");
+    }
+    super::write_stdout(s.as_bytes())?;
+    Ok(if failed.is_empty() {
+        EXIT_OK
+    } else {
+        EXIT_CHECK_FAILED
+    })
 }

@@ -16,19 +16,19 @@
 //!   truth by cycle index, as in-process; lost cycles are reported.
 
 use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
-use hodo_can::candump::format_line;
-use hodo_gateway::config::{load_validated, ValidatedConfig};
-use hodo_core::Gateway;
-use hodo_can::dbc::Message;
-use hodo_inspect::cantools::Renderer;
-use hodo_can::frame::{IfaceName, TimedFrame};
-use hodo_gateway::runtime::live::{self, Control, LiveOptions};
 use hodo_bus::socketcan::{iface_is_up, SocketCanBus};
 use hodo_bus::{Bus, BusEvent};
+use hodo_can::candump::format_line;
+use hodo_can::dbc::Message;
+use hodo_can::frame::{IfaceName, TimedFrame};
 use hodo_core::drive::{feed_frame, flush_cycles};
-use vcan_sim::{Scenario, SimOptions, Simulator, TruthSample};
+use hodo_core::Gateway;
+use hodo_gateway::config::{load_validated, ValidatedConfig};
+use hodo_gateway::runtime::live::{self, Control, LiveOptions};
+use hodo_inspect::cantools::Renderer;
 use std::io::Write;
 use std::path::PathBuf;
+use vcan_sim::{Scenario, SimOptions, Simulator, TruthSample};
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
@@ -106,8 +106,22 @@ struct Collector<'a> {
 impl<'a> Collector<'a> {
     fn new(v: &'a ValidatedConfig, n: usize, every: u64) -> Self {
         let gdb = &v.gateway_db;
-        let est_msgs = v.config.roles.joints.iter().map(|r| gdb.message_by_name(&r.estimates)).collect();
-        Self { text: Renderer::for_database(gdb), est_msgs, n, every, est: vec![Vec::new(); n], valid: vec![Vec::new(); n], printed_cycle: 0 }
+        let est_msgs = v
+            .config
+            .roles
+            .joints
+            .iter()
+            .map(|r| gdb.message_by_name(&r.estimates))
+            .collect();
+        Self {
+            text: Renderer::for_database(gdb),
+            est_msgs,
+            n,
+            every,
+            est: vec![Vec::new(); n],
+            valid: vec![Vec::new(); n],
+            printed_cycle: 0,
+        }
     }
 
     fn handle(&mut self, o: &TimedFrame, out: &mut dyn Write) -> std::io::Result<()> {
@@ -120,7 +134,11 @@ impl<'a> Collector<'a> {
             let mut ok = [false; 5];
             for (k, (_, sig)) in ESTIMATES.iter().enumerate() {
                 if let Some(s) = m.signal(sig) {
-                    vals[k] = m.decode_signal(&o.frame, s).ok().flatten().unwrap_or(f64::NAN);
+                    vals[k] = m
+                        .decode_signal(&o.frame, s)
+                        .ok()
+                        .flatten()
+                        .unwrap_or(f64::NAN);
                 }
                 let vname = match *sig {
                     "HodoAccel" | "HodoAccelRaw" => "HodoValid",
@@ -128,7 +146,10 @@ impl<'a> Collector<'a> {
                     "MomentumAccel" => "MomentumValid",
                     _ => "AccelerometerValid",
                 };
-                ok[k] = m.signal(vname).and_then(|s| m.decode_signal(&o.frame, s).ok().flatten()) == Some(1.0);
+                ok[k] = m
+                    .signal(vname)
+                    .and_then(|s| m.decode_signal(&o.frame, s).ok().flatten())
+                    == Some(1.0);
             }
             self.est[j].push(vals);
             self.valid[j].push(ok);
@@ -156,14 +177,17 @@ enum Mode {
 fn choose_mode(args: &Args) -> Result<Mode, ExitError> {
     match args.iface.as_str() {
         "in-process" => Ok(Mode::InProcess),
-        "auto" => {
-            Ok(match IfaceName::new("vcan0") {
-                Some(vcan0) if iface_is_up(&vcan0) => Mode::Iface(vcan0),
-                _ => Mode::InProcess,
-            })
-        }
+        "auto" => Ok(match IfaceName::new("vcan0") {
+            Some(vcan0) if iface_is_up(&vcan0) => Mode::Iface(vcan0),
+            _ => Mode::InProcess,
+        }),
         name => {
-            let i = IfaceName::new(name).ok_or_else(|| ExitError::new(super::EXIT_USAGE, format!("--iface: `{name}` is not an interface name")))?;
+            let i = IfaceName::new(name).ok_or_else(|| {
+                ExitError::new(
+                    super::EXIT_USAGE,
+                    format!("--iface: `{name}` is not an interface name"),
+                )
+            })?;
             if !iface_is_up(&i) {
                 return Err(ExitError::new(
                     EXIT_IO,
@@ -198,19 +222,27 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         v = cfg.validate(&v.origin).map_err(config_error)?;
     }
     let params = v.params.clone();
-    let scenario = Scenario::builtin(&args.scenario).map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
-    let sim_opts = SimOptions { sensor_iface: v.sensors_iface, gateway_iface: v.gateway_iface, ..SimOptions::default() };
-    let mut sim = Simulator::with_options(&scenario, args.seed, sim_opts).map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
+    let scenario = Scenario::builtin(&args.scenario)
+        .map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
+    let sim_opts = SimOptions {
+        sensor_iface: v.sensors_iface,
+        gateway_iface: v.gateway_iface,
+        ..SimOptions::default()
+    };
+    let mut sim = Simulator::with_options(&scenario, args.seed, sim_opts)
+        .map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
     let mut gw = Gateway::new(&params);
     let n = params.core.joints.min(sim.joints());
     let samples = (args.duration * 1000.0).round() as u64;
 
-    let stdout = std::io::stdout();
-    let mut out = std::io::LineWriter::new(stdout.lock());
+    let mut out = std::io::LineWriter::new(super::StdoutWriter::new());
     let where_ = match mode {
         Mode::InProcess if args.iface == "auto" => "in-process (no vcan0 here)".to_string(),
         Mode::InProcess => "in-process".to_string(),
-        Mode::Iface(i) => format!("on {i} through the kernel, live, at {}× real time", args.speed),
+        Mode::Iface(i) => format!(
+            "on {i} through the kernel, live, at {}× real time",
+            args.speed
+        ),
     };
     writeln!(
         out,
@@ -221,8 +253,19 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let mut col = Collector::new(&v, n, args.every);
     let mut truths = Vec::with_capacity(samples as usize);
     match mode {
-        Mode::InProcess => run_in_process(&mut sim, &mut gw, samples, &mut truths, &mut col, &mut out)?,
-        Mode::Iface(_) => run_on_iface(&v, &mut sim, &mut gw, samples, args.speed, &mut truths, &mut col, &mut out)?,
+        Mode::InProcess => {
+            run_in_process(&mut sim, &mut gw, samples, &mut truths, &mut col, &mut out)?
+        }
+        Mode::Iface(_) => run_on_iface(
+            &v,
+            &mut sim,
+            &mut gw,
+            samples,
+            args.speed,
+            &mut truths,
+            &mut col,
+            &mut out,
+        )?,
     }
     report(&mut out, &gw, &truths, &col, args.duration)?;
     Ok(EXIT_OK)
@@ -277,7 +320,9 @@ fn run_on_iface(
     let rcvbuf = v.config.realtime.rcvbuf_bytes;
     let ifaces = [v.sensors_iface, v.gateway_iface];
     let open_err = |e| ExitError::new(EXIT_IO, format!("cannot open CAN interface: {e}"));
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
     runtime.block_on(async {
         let mut gw_bus = SocketCanBus::open(&ifaces, rcvbuf).map_err(open_err)?;
         let mut sim_bus = SocketCanBus::open(&ifaces, rcvbuf).map_err(open_err)?;
@@ -344,7 +389,13 @@ fn run_on_iface(
 }
 
 /// The stats lines and the RMS table. Cycle i of the gateway is sample i of the simulator.
-fn report(out: &mut dyn Write, gw: &Gateway, truths: &[TruthSample], col: &Collector<'_>, duration: f64) -> std::io::Result<()> {
+fn report(
+    out: &mut dyn Write,
+    gw: &Gateway,
+    truths: &[TruthSample],
+    col: &Collector<'_>,
+    duration: f64,
+) -> std::io::Result<()> {
     let n = col.n;
     let samples = truths.len();
     writeln!(out)?;
@@ -352,7 +403,10 @@ fn report(out: &mut dyn Write, gw: &Gateway, truths: &[TruthSample], col: &Colle
     writeln!(out, "gateway: cycle latency {}", gw.latency())?;
     let cycles = col.est.first().map_or(0, Vec::len);
     if cycles != samples {
-        writeln!(out, "note: {cycles} cycles for {samples} samples; estimates are aligned by cycle index")?;
+        writeln!(
+            out,
+            "note: {cycles} cycles for {samples} samples; estimates are aligned by cycle index"
+        )?;
     }
     let mut joint2 = [Acc::default(); 5];
     let mut all = [Acc::default(); 5];
@@ -362,7 +416,9 @@ fn report(out: &mut dyn Write, gw: &Gateway, truths: &[TruthSample], col: &Colle
             continue;
         }
         for j in 0..n {
-            let (Some(e), Some(ok)) = (col.est[j].get(i), col.valid[j].get(i)) else { continue };
+            let (Some(e), Some(ok)) = (col.est[j].get(i), col.valid[j].get(i)) else {
+                continue;
+            };
             for k in 0..5 {
                 if !ok[k] || !e[k].is_finite() {
                     invalid[k] += 1;
@@ -387,9 +443,20 @@ fn report(out: &mut dyn Write, gw: &Gateway, truths: &[TruthSample], col: &Colle
         out,
         "RMS error of the joint acceleration estimates vs. ground truth (rad/s^2), window t >= {TRANSIENT_S} s .. {duration} s, {n} joints:"
     )?;
-    writeln!(out, "{:<20} {:>12} {:>12} {:>14}", "estimate", "joint 2", "all joints", "invalid samples")?;
+    writeln!(
+        out,
+        "{:<20} {:>12} {:>12} {:>14}",
+        "estimate", "joint 2", "all joints", "invalid samples"
+    )?;
     for (k, (name, _)) in ESTIMATES.iter().enumerate() {
-        writeln!(out, "{:<20} {:>12.4} {:>12.4} {:>14}", name, joint2[k].rms(), all[k].rms(), invalid[k])?;
+        writeln!(
+            out,
+            "{:<20} {:>12.4} {:>12.4} {:>14}",
+            name,
+            joint2[k].rms(),
+            all[k].rms(),
+            invalid[k]
+        )?;
     }
     writeln!(out, "(RMS of the true joint-2 acceleration in the window: {rms_truth2:.4} rad/s^2; filtered estimates include the 50 Hz Butterworth's lag)")?;
     out.flush()

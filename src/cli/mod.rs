@@ -3,11 +3,11 @@
 //! # Exit codes
 //! | code | meaning |
 //! |---|---|
-//! | 0 | success |
+//! | 0 | success; also when the reader of the standard output goes away (BrokenPipe) |
 //! | 1 | a check failed (`busload` over the limit, `check-config` found a problem) |
-//! | 2 | usage error (bad arguments; printed by clap) |
+//! | 2 | usage error (bad arguments, printed by clap; `replay` onto its own input) |
 //! | 3 | bad input: malformed log, DBC, config or CSV (the message names file and line) |
-//! | 4 | I/O or interface error (file not found, CAN interface missing or down at start) |
+//! | 4 | I/O or interface error (file not found or unreadable, config included; output not writable or disk full; CAN interface missing or down at start) |
 //! | 5 | runtime error (real-time option not permitted, internal failure) |
 
 pub mod busload;
@@ -46,7 +46,10 @@ pub struct ExitError {
 impl ExitError {
     /// An error with this code and message.
     pub fn new(code: u8, message: impl Into<String>) -> Self {
-        Self { code, message: message.into() }
+        Self {
+            code,
+            message: message.into(),
+        }
     }
 }
 
@@ -94,9 +97,59 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
     }
 }
 
-/// A config error as an [`ExitError`] with code 3 (its message names file, line and column).
+/// A config error as an [`ExitError`]: 4 when the file cannot be read, else 3 (the message
+/// names file, line and column).
 pub fn config_error(e: hodo_gateway::config::ConfigError) -> anyhow::Error {
-    ExitError::new(EXIT_BAD_INPUT, e.to_string()).into()
+    let code = if matches!(e, hodo_gateway::config::ConfigError::Io { .. }) {
+        EXIT_IO
+    } else {
+        EXIT_BAD_INPUT
+    };
+    ExitError::new(code, e.to_string()).into()
+}
+
+/// Write `bytes` to the standard output and flush it. A reader that went away gives an
+/// `io::Error` of kind BrokenPipe (which `main` ends quietly on, exit 0); any other failure,
+/// such as a full disk, is an I/O error (exit 4) that names the standard output.
+pub fn write_stdout(bytes: &[u8]) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut out = StdoutWriter::new();
+    out.write_all(bytes)?;
+    Ok(out.flush()?)
+}
+
+/// The locked standard output, whose errors name it (`writing standard output: …`) and keep
+/// their kind: BrokenPipe (the reader went away) ends quietly in `main`, any other error
+/// (a full disk) is exit 4.
+pub struct StdoutWriter(std::io::StdoutLock<'static>);
+
+impl StdoutWriter {
+    /// Lock the standard output.
+    pub fn new() -> Self {
+        Self(std::io::stdout().lock())
+    }
+}
+
+impl Default for StdoutWriter {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn label(e: std::io::Error) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("writing standard output: {e}"))
+}
+
+impl std::io::Write for StdoutWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf).map_err(label)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.0.write_all(buf).map_err(label)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush().map_err(label)
+    }
 }
 
 /// Map an error to its exit code: an [`ExitError`] carries its own; parse errors of untrusted

@@ -3,11 +3,11 @@
 //! counters. Real-time options that are configured but not permitted: exit 5.
 
 use super::{config_error, ExitError, EXIT_IO, EXIT_OK, EXIT_RUNTIME};
-use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
+use hodo_bus::socketcan::SocketCanBus;
 use hodo_core::Gateway;
+use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
 use hodo_gateway::runtime::live::{self, Control, LiveOptions};
 use hodo_gateway::runtime::rt;
-use hodo_bus::socketcan::SocketCanBus;
 use std::path::PathBuf;
 
 /// Arguments.
@@ -27,8 +27,14 @@ pub struct Args {
 /// Run the subcommand; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let (mut cfg, origin) = match &args.config {
-        Some(p) => (GatewayConfig::load(p).map_err(config_error)?, p.display().to_string()),
-        None => (GatewayConfig::embedded_default().map_err(config_error)?, DEFAULT_CONFIG_ORIGIN.to_string()),
+        Some(p) => (
+            GatewayConfig::load(p).map_err(config_error)?,
+            p.display().to_string(),
+        ),
+        None => (
+            GatewayConfig::embedded_default().map_err(config_error)?,
+            DEFAULT_CONFIG_ORIGIN.to_string(),
+        ),
     };
     if let Some(i) = args.iface_sensors {
         cfg.interfaces.sensors = i;
@@ -46,10 +52,16 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
                 tracing::info!("real-time: {d}");
             }
         }
-        Err(e) => return Err(ExitError::new(EXIT_RUNTIME, format!("real-time option not applied: {e}")).into()),
+        Err(e) => {
+            return Err(
+                ExitError::new(EXIT_RUNTIME, format!("real-time option not applied: {e}")).into(),
+            )
+        }
     }
 
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
     runtime.block_on(async move {
         let mut bus = SocketCanBus::open(&[v.sensors_iface, v.gateway_iface], v.config.realtime.rcvbuf_bytes)
             .map_err(|e| ExitError::new(EXIT_IO, format!("cannot open CAN interface: {e} (is it up? `ip link show`)")))?;

@@ -7,12 +7,12 @@
 
 #![allow(dead_code)] // each test crate uses a part of it
 
-use hodo_core::{CoreParams, CycleEstimator};
-use hodo_gateway::config::{GatewayConfig, ValidatedConfig, DEFAULT_CONFIG_ORIGIN};
 use hodo_can::dbc::{Database, Message, MessageEncoder};
+use hodo_can::frame::{IfaceName, TimedFrame, Timestamp};
+use hodo_core::{CoreParams, CycleEstimator};
 use hodo_estimation::estimator::{CycleOutput, Validity};
 use hodo_estimation::sensors::CycleInput;
-use hodo_can::frame::{IfaceName, TimedFrame, Timestamp};
+use hodo_gateway::config::{GatewayConfig, ValidatedConfig, DEFAULT_CONFIG_ORIGIN};
 
 /// Encoder resolution used by the synthetic counts.
 pub const TEST_RESOLUTION: u64 = 262_144;
@@ -43,13 +43,19 @@ impl SensorFrames {
         let db: &Database = &v.sensors_db;
         let mut msgs = Vec::new();
         for (j, r) in v.config.roles.joints.iter().enumerate() {
-            for (side, name) in [&r.motor_encoder, &r.link_encoder, &r.accelerometer].into_iter().enumerate() {
+            for (side, name) in [&r.motor_encoder, &r.link_encoder, &r.accelerometer]
+                .into_iter()
+                .enumerate()
+            {
                 if let Some(m) = db.message_by_name(name) {
                     msgs.push((j, side, m.clone()));
                 }
             }
         }
-        Self { msgs, iface: v.sensors_iface }
+        Self {
+            msgs,
+            iface: v.sensors_iface,
+        }
     }
 
     /// Number of frames per sample.
@@ -94,12 +100,18 @@ impl SensorFrames {
             set_raw(&mut e, "SensorFault", i64::from(bad));
         }
         set_raw(&mut e, "Counter", counter);
-        TimedFrame { time: t, iface: self.iface, frame: e.frame() }
+        TimedFrame {
+            time: t,
+            iface: self.iface,
+            frame: e.frame(),
+        }
     }
 
     /// All frames of sample `k`, frame `i` at `t0 + i·spacing_ns`.
     pub fn sample(&self, k: u64, t0: Timestamp, spacing_ns: u64) -> Vec<TimedFrame> {
-        (0..self.len()).map(|i| self.frame(i, k, Timestamp(t0.0 + i as u64 * spacing_ns))).collect()
+        (0..self.len())
+            .map(|i| self.frame(i, k, Timestamp(t0.0 + i as u64 * spacing_ns)))
+            .collect()
     }
 }
 
@@ -134,7 +146,10 @@ pub struct TagEstimator {
 impl TagEstimator {
     /// A recording stand-in.
     pub fn recording() -> Self {
-        Self { record: true, ..Self::default() }
+        Self {
+            record: true,
+            ..Self::default()
+        }
     }
 }
 
@@ -154,7 +169,16 @@ impl CycleEstimator for TagEstimator {
             e.accelerometer = j.accel.map_or(0.0, |a| a.volts[0]);
             e.torque_nm = m - l;
             e.ext_torque_nm = 0.5;
-            e.valid = Validity { hodo: true, sosml: true, momentum: true, accelerometer: true, torque: true, ext_torque: true, position: true, velocity: true };
+            e.valid = Validity {
+                hodo: true,
+                sosml: true,
+                momentum: true,
+                accelerometer: true,
+                torque: true,
+                ext_torque: true,
+                position: true,
+                velocity: true,
+            };
         }
         if self.nan_at == Some(self.steps) {
             out.joints[0].hodo = f64::NAN;

@@ -147,15 +147,29 @@ impl Frame {
     /// A classic data frame (`data.len() <= 8`).
     pub fn classic(id: CanId, data: &[u8]) -> Result<Self, FrameError> {
         if data.len() > MAX_CLASSIC_LEN {
-            return Err(FrameError::TooLong { len: data.len(), max: MAX_CLASSIC_LEN, kind: "classic" });
+            return Err(FrameError::TooLong {
+                len: data.len(),
+                max: MAX_CLASSIC_LEN,
+                kind: "classic",
+            });
         }
-        Ok(Self::from_parts(id, FrameKind::Data, false, FdFlags::default(), data))
+        Ok(Self::from_parts(
+            id,
+            FrameKind::Data,
+            false,
+            FdFlags::default(),
+            data,
+        ))
     }
 
     /// A CAN FD data frame; `data.len()` must be one of [`FD_LENGTHS`].
     pub fn fd(id: CanId, data: &[u8], flags: FdFlags) -> Result<Self, FrameError> {
         if data.len() > MAX_DATA_LEN {
-            return Err(FrameError::TooLong { len: data.len(), max: MAX_DATA_LEN, kind: "CAN FD" });
+            return Err(FrameError::TooLong {
+                len: data.len(),
+                max: MAX_DATA_LEN,
+                kind: "CAN FD",
+            });
         }
         if !matches!(data.len(), 0..=8 | 12 | 16 | 20 | 24 | 32 | 48 | 64) {
             return Err(FrameError::BadFdLength { len: data.len() });
@@ -166,7 +180,11 @@ impl Frame {
     /// A remote transmission request with requested length `dlc` (0..=8).
     pub fn remote(id: CanId, dlc: u8) -> Result<Self, FrameError> {
         if dlc as usize > MAX_CLASSIC_LEN {
-            return Err(FrameError::TooLong { len: dlc as usize, max: MAX_CLASSIC_LEN, kind: "classic" });
+            return Err(FrameError::TooLong {
+                len: dlc as usize,
+                max: MAX_CLASSIC_LEN,
+                kind: "classic",
+            });
         }
         let mut f = Self::from_parts(id, FrameKind::Remote, false, FdFlags::default(), &[]);
         f.len = dlc;
@@ -176,7 +194,11 @@ impl Frame {
     /// An error frame; `class` is the SocketCAN error class (the id without `CAN_ERR_FLAG`).
     pub fn error(class: u32, data: &[u8]) -> Result<Self, FrameError> {
         if data.len() > MAX_CLASSIC_LEN {
-            return Err(FrameError::TooLong { len: data.len(), max: MAX_CLASSIC_LEN, kind: "classic" });
+            return Err(FrameError::TooLong {
+                len: data.len(),
+                max: MAX_CLASSIC_LEN,
+                kind: "classic",
+            });
         }
         Ok(Self::from_parts(
             CanId::Extended(class & MAX_EXTENDED_ID),
@@ -192,14 +214,36 @@ impl Frame {
     /// zeroed buffer. The caller has checked `len` (classic: `<= 8`; FD: one of
     /// [`FD_LENGTHS`]); a `len` over 64 is clamped.
     #[inline]
-    pub(crate) fn data_from_padded(id: CanId, fd: bool, flags: FdFlags, data: [u8; MAX_DATA_LEN], len: usize) -> Self {
-        Self { id, kind: FrameKind::Data, fd, flags, len: len.min(MAX_DATA_LEN) as u8, raw_dlc: None, data }
+    pub(crate) fn data_from_padded(
+        id: CanId,
+        fd: bool,
+        flags: FdFlags,
+        data: [u8; MAX_DATA_LEN],
+        len: usize,
+    ) -> Self {
+        Self {
+            id,
+            kind: FrameKind::Data,
+            fd,
+            flags,
+            len: len.min(MAX_DATA_LEN) as u8,
+            raw_dlc: None,
+            data,
+        }
     }
 
     fn from_parts(id: CanId, kind: FrameKind, fd: bool, flags: FdFlags, data: &[u8]) -> Self {
         let mut buf = [0u8; MAX_DATA_LEN];
         buf[..data.len()].copy_from_slice(data);
-        Self { id, kind, fd, flags, len: data.len() as u8, raw_dlc: None, data: buf }
+        Self {
+            id,
+            kind,
+            fd,
+            flags,
+            len: data.len() as u8,
+            raw_dlc: None,
+            data: buf,
+        }
     }
 
     /// Set the raw DLC (9..=15) of an 8-byte classic data frame, as candump's `_B` suffix.
@@ -275,6 +319,11 @@ impl fmt::Debug for Frame {
 pub struct Timestamp(pub u64);
 
 impl Timestamp {
+    /// The latest time a log may carry: 2^63 − 1 ns, 9223372036.854775807 s (in the year 2262
+    /// since the UNIX epoch). Later times are refused when parsed, so that the deadlines the
+    /// core adds to a time (at most hours) never overflow.
+    pub const LATEST: Timestamp = Timestamp(i64::MAX as u64);
+
     /// From whole nanoseconds.
     pub const fn from_nanos(ns: u64) -> Self {
         Self(ns)
@@ -309,12 +358,19 @@ impl IfaceName {
     /// `None` when the name is empty, longer than 15 bytes, or has whitespace or `/`.
     pub fn new(name: &str) -> Option<Self> {
         let b = name.as_bytes();
-        if b.is_empty() || b.len() > 15 || b.iter().any(|c| c.is_ascii_whitespace() || *c == b'/' || *c == 0) {
+        if b.is_empty()
+            || b.len() > 15
+            || b.iter()
+                .any(|c| c.is_ascii_whitespace() || *c == b'/' || *c == 0)
+        {
             return None;
         }
         let mut bytes = [0u8; 15];
         bytes[..b.len()].copy_from_slice(b);
-        Some(Self { len: b.len() as u8, bytes })
+        Some(Self {
+            len: b.len() as u8,
+            bytes,
+        })
     }
     /// The name as a string.
     pub fn as_str(&self) -> &str {
@@ -368,14 +424,19 @@ mod tests {
         assert!(Frame::fd(id, &[0; 65], FdFlags::default()).is_err());
         let f = Frame::classic(id, &[1; 8]).and_then(|f| f.with_raw_dlc(12));
         assert_eq!(f.map(|f| f.raw_dlc()), Ok(Some(12)));
-        assert!(Frame::classic(id, &[1; 7]).and_then(|f| f.with_raw_dlc(12)).is_err());
+        assert!(Frame::classic(id, &[1; 7])
+            .and_then(|f| f.with_raw_dlc(12))
+            .is_err());
         let r = Frame::remote(id, 4).map(|f| (f.len(), f.data().len()));
         assert_eq!(r, Ok((4, 0)));
     }
 
     #[test]
     fn iface_names() {
-        assert_eq!(IfaceName::new("vcan0").map(|n| n.to_string()), Some("vcan0".to_string()));
+        assert_eq!(
+            IfaceName::new("vcan0").map(|n| n.to_string()),
+            Some("vcan0".to_string())
+        );
         assert!(IfaceName::new("").is_none());
         assert!(IfaceName::new("a_very_long_interface").is_none());
         assert!(IfaceName::new("can 0").is_none());

@@ -94,7 +94,8 @@
 //! state is not a force (paper 002, Sec. 3.2), so it is reset every cycle and `ForceValid = 0`),
 //! then `AssistCommand` when `force.assist.enabled` (zero torque with `Active = 0` while
 //! inhibited: no operator `AssistEnable`, or invalid inputs; `AssistInhibited` in the status). Every
-//! `status_period_ms` (time-based, so it keeps coming when the sensors stop): `GatewayStatus`, with
+//! `status_period_ms` (time-based, so it keeps coming when the sensors stop; a jump of the time
+//! passed in by more than `cycle.max_silence_ms` ends the session instead, see [`drive`]): `GatewayStatus`, with
 //! the fault bits latched over the window, running frame-class totals modulo 2^16 and the worst
 //! latency of the window. Each output frame has a rolling `Counter` (the estimates and force
 //! frames: the cycle index mod 256; the status: +1 per frame) and a CRC-8 SAE J1850 `Crc` in its
@@ -136,8 +137,8 @@ use crate::emit::{FrameQueue, Out, StatusReport};
 use hodo_can::frame::{TimedFrame, Timestamp};
 use hodo_estimation::estimator::{CycleOutput, EstimatorParams, EstimatorState};
 use hodo_estimation::force::{ForceInput, ForceParams, ForceState};
-use hodo_estimation::sensors::CycleInput;
 use hodo_estimation::model::MAX_JOINTS;
+use hodo_estimation::sensors::CycleInput;
 
 /// Most all-missing steps [`CycleEstimator::gap`] makes: one more than the estimator bridges, so
 /// a longer gap always re-primes.
@@ -175,7 +176,10 @@ pub struct PipelineEstimator {
 impl PipelineEstimator {
     /// A fresh pipeline for `params`.
     pub fn new(params: &EstimatorParams) -> Self {
-        Self { params: params.clone(), state: EstimatorState::new(params) }
+        Self {
+            params: params.clone(),
+            state: EstimatorState::new(params),
+        }
     }
 }
 
@@ -210,6 +214,28 @@ pub struct GatewayStats {
     /// Cycles that did not follow the previous one (whole samples lost, or a silence): the
     /// estimator was told ([`CycleEstimator::gap`]) and re-primes.
     pub cycle_gaps: u64,
+    /// Sessions ended by a silence longer than `cycle.max_silence_ms` ([`Gateway::end_session`]).
+    pub silences: u64,
+    /// Input frames whose time is before that of an earlier input frame.
+    pub time_backward: u64,
+}
+
+/// What the time of the next input means, against the inputs so far ([`Gateway::time_step`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeStep {
+    /// Not before the last input frame, and within `cycle.max_silence_ms` of the last call.
+    Forward,
+    /// Before the last input frame, by `by_ns`.
+    Backward {
+        /// How far back (ns).
+        by_ns: u64,
+    },
+    /// More than `cycle.max_silence_ms` after the last call into the core, by `gap_ns`: the
+    /// session ends ([`Gateway::end_session`]).
+    Silence {
+        /// The silence (ns).
+        gap_ns: u64,
+    },
 }
 
 impl core::fmt::Display for GatewayStats {
@@ -267,6 +293,10 @@ pub struct Gateway<E = PipelineEstimator> {
     last_joint_valid: [bool; MAX_JOINTS],
     last_force_valid: bool,
     iface_down: bool,
+    /// The latest `now` of any call (frame or timeout).
+    last_now: Option<Timestamp>,
+    /// The latest time of an input frame.
+    last_rx: Option<Timestamp>,
 }
 
 impl Gateway<PipelineEstimator> {
@@ -275,7 +305,10 @@ impl Gateway<PipelineEstimator> {
     pub fn new(params: &GatewayParams) -> Self {
         let mut gw = Self::with_estimator(&params.core, PipelineEstimator::new(&params.estimator));
         if params.force.robust_enabled {
-            gw.force = Some(Force { state: ForceState::new(&params.force), p: params.force.clone() });
+            gw.force = Some(Force {
+                state: ForceState::new(&params.force),
+                p: params.force.clone(),
+            });
         }
         gw
     }
@@ -302,6 +335,8 @@ impl<E: CycleEstimator> Gateway<E> {
             last_joint_valid: [false; MAX_JOINTS],
             last_force_valid: false,
             iface_down: false,
+            last_now: None,
+            last_rx: None,
         }
     }
 
@@ -358,8 +393,41 @@ impl<E: CycleEstimator> Gateway<E> {
         self.queue.pop_front()
     }
 
-    /// Close cycles whose bounded wait has passed and emit the status frame when due.
+    /// What an input at `t` means for the session: [`TimeStep::Silence`] when `t` is more than
+    /// `cycle.max_silence_ms` after the latest `now` the core was called with (a driver then
+    /// ends the session, see [`crate::drive::handle_deadlines_until`]), [`TimeStep::Backward`]
+    /// when `t` is before the latest input frame (counted in [`GatewayStats::time_backward`] by
+    /// [`Self::handle_frame`]).
+    pub fn time_step(&self, t: Timestamp) -> TimeStep {
+        match (self.last_now, self.last_rx) {
+            (Some(last), _) if t.0 > last.0.saturating_add(self.p.max_silence_ns) => {
+                TimeStep::Silence {
+                    gap_ns: t.0 - last.0,
+                }
+            }
+            (_, Some(rx)) if t < rx => TimeStep::Backward { by_ns: rx.0 - t.0 },
+            _ => TimeStep::Forward,
+        }
+    }
+
+    /// End the session after a silence: one status frame at the end of the allowed silence
+    /// (`cycle.max_silence_ms` after the latest `now`; every sensor is stale by then), carrying
+    /// the faults of the dead time; the next input frame starts the status clock anew at its own
+    /// time. Close the open cycles first (at their own deadlines, [`Self::next_cycle_deadline`]).
+    pub fn end_session(&mut self) {
+        if let (Some(last), Some(_)) = (self.last_now, self.next_status) {
+            let at = Timestamp(last.0.saturating_add(self.p.max_silence_ns));
+            self.next_status = Some(at);
+            self.handle_timeout(at);
+        }
+        self.next_status = None;
+        self.stats.silences += 1;
+    }
+
+    /// Close cycles whose bounded wait has passed and emit the status frame when due (at most
+    /// one per call: after a late call the status clock restarts at `now`).
     pub fn handle_timeout(&mut self, now: Timestamp) {
+        self.last_now = Some(self.last_now.map_or(now, |l| l.max(now)));
         while let Some((c, late)) = self.asm.pop_due(now, self.p.sample_period_ns) {
             if late {
                 self.window.overrun = true;
@@ -369,16 +437,24 @@ impl<E: CycleEstimator> Gateway<E> {
         if let Some(t) = self.next_status {
             if t <= now {
                 self.emit_status(t);
-                let next = Timestamp(t.0 + self.p.status_period_ns);
-                self.next_status = Some(if next <= now { Timestamp(now.0 + self.p.status_period_ns) } else { next });
+                let next = Timestamp(t.0.saturating_add(self.p.status_period_ns));
+                self.next_status = Some(if next <= now {
+                    Timestamp(now.0.saturating_add(self.p.status_period_ns))
+                } else {
+                    next
+                });
             }
         }
     }
 
     /// Handle one received frame at time `now` (its receive timestamp, in replay the log time).
     pub fn handle_frame(&mut self, now: Timestamp, tf: &TimedFrame) {
+        match self.last_rx {
+            Some(rx) if now < rx => self.stats.time_backward += 1,
+            _ => self.last_rx = Some(now),
+        }
         if self.next_status.is_none() {
-            self.next_status = Some(Timestamp(now.0 + self.p.status_period_ns));
+            self.next_status = Some(Timestamp(now.0.saturating_add(self.p.status_period_ns)));
         }
         self.handle_timeout(now);
         match self.asm.receive(&self.p, now, tf, &mut self.stats.frames) {
@@ -430,18 +506,29 @@ impl<E: CycleEstimator> Gateway<E> {
         }
 
         let counter = cycle_index as u8;
-        let mut o = Out { queue: &mut self.queue, stats: &mut self.stats, faults: &mut self.window, iface: self.p.gateway_iface, now };
+        let mut o = Out {
+            queue: &mut self.queue,
+            stats: &mut self.stats,
+            faults: &mut self.window,
+            iface: self.p.gateway_iface,
+            now,
+        };
         for (j, b) in self.p.estimates.iter().enumerate().take(n) {
             let sent = o.estimates(b, counter, &out.joints[j], nonfinite);
             self.last_joint_valid[j] = sent.hodo && sent.torque;
         }
         // Robust force and assist (paper 002), when enabled.
-        let inputs_ok = health.all_encoders && out.joints.iter().take(n).all(|e| e.valid.hodo) && !nonfinite;
+        let inputs_ok =
+            health.all_encoders && out.joints.iter().take(n).all(|e| e.valid.hodo) && !nonfinite;
         let mut force_n = [0.0; 2];
         let mut force_valid = false;
         let mut cmd = None;
         if let Some(f) = self.force.as_mut() {
-            let mut input = ForceInput { now_ns: now.0, inputs_ok, ..ForceInput::default() };
+            let mut input = ForceInput {
+                now_ns: now.0,
+                inputs_ok,
+                ..ForceInput::default()
+            };
             for (j, e) in out.joints.iter().enumerate().take(n) {
                 input.q[j] = e.q_rad;
                 input.dq[j] = e.dq_rad_s;
@@ -456,7 +543,14 @@ impl<E: CycleEstimator> Gateway<E> {
             cmd = r.assist;
         }
         let gm_valid = out.gm_force_valid && !nonfinite;
-        self.last_force_valid = o.force(&self.p.interaction_force, counter, force_n, force_valid, out.gm_force_n, gm_valid);
+        self.last_force_valid = o.force(
+            &self.p.interaction_force,
+            counter,
+            force_n,
+            force_valid,
+            out.gm_force_n,
+            gm_valid,
+        );
         if let (Some(a), Some(b)) = (cmd, self.p.assist_command.as_ref()) {
             let counter = self.assist_counter;
             self.assist_counter = self.assist_counter.wrapping_add(1);
@@ -483,7 +577,13 @@ impl<E: CycleEstimator> Gateway<E> {
         };
         let counter = self.status_counter;
         self.status_counter = self.status_counter.wrapping_add(1);
-        let mut o = Out { queue: &mut self.queue, stats: &mut self.stats, faults: &mut self.window, iface: self.p.gateway_iface, now: t };
+        let mut o = Out {
+            queue: &mut self.queue,
+            stats: &mut self.stats,
+            faults: &mut self.window,
+            iface: self.p.gateway_iface,
+            now: t,
+        };
         o.status(&self.p.status, counter, &report);
         self.stats.status_frames += 1;
         self.window = Faults::default();
@@ -521,6 +621,7 @@ fn restrict_validity(out: &mut CycleOutput, h: &Health, n: usize) -> bool {
         }
     }
     out.gm_force_valid &= h.all_encoders;
-    nonfinite |= out.gm_force_valid && !(out.gm_force_n[0].is_finite() && out.gm_force_n[1].is_finite());
+    nonfinite |=
+        out.gm_force_valid && !(out.gm_force_n[0].is_finite() && out.gm_force_n[1].is_finite());
     nonfinite
 }

@@ -15,10 +15,16 @@ use std::path::PathBuf;
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
-#[command(after_help = "Examples:\n  hodo-gateway dump can0\n  hodo-gateway dump --log tests/data/logs/robot_5ms.log --filter 'Joint2*'\n  hodo-gateway dump --log run.log --csv --filter '*_Estimates.Hodo*' > hodo.csv")]
+#[command(
+    after_help = "Examples:\n  hodo-gateway dump can0\n  hodo-gateway dump --log tests/data/logs/robot_5ms.log --filter 'Joint2*'\n  hodo-gateway dump --log run.log --csv --filter '*_Estimates.Hodo*' > hodo.csv"
+)]
 pub struct Args {
     /// Live SocketCAN interface to read (e.g. `can0`); or give `--log`.
-    #[arg(value_name = "IFACE", required_unless_present = "log", conflicts_with = "log")]
+    #[arg(
+        value_name = "IFACE",
+        required_unless_present = "log",
+        conflicts_with = "log"
+    )]
     pub iface: Option<String>,
     /// Read a candump log instead (`-` = standard input).
     #[arg(long, value_name = "FILE")]
@@ -45,7 +51,11 @@ pub struct Args {
 }
 
 fn load_catalogue(paths: &[PathBuf]) -> anyhow::Result<Catalogue> {
-    let r = if paths.is_empty() { Catalogue::builtin() } else { Catalogue::load(paths) };
+    let r = if paths.is_empty() {
+        Catalogue::builtin()
+    } else {
+        Catalogue::load(paths)
+    };
     r.map_err(|e| match e {
         DbcError::Io { .. } => anyhow::Error::new(ExitError::new(EXIT_IO, e.to_string())),
         other => anyhow::Error::new(other),
@@ -69,7 +79,11 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let filter = SignalFilter::new(&args.filter);
     for pat in &args.filter {
         let one = SignalFilter::new([pat]);
-        let hits = cat.databases.iter().flat_map(|d| &d.messages).any(|m| m.signal_ids().any(|s| one.signal_selected(m, s)));
+        let hits = cat
+            .databases
+            .iter()
+            .flat_map(|d| &d.messages)
+            .any(|m| m.signal_ids().any(|s| one.signal_selected(m, s)));
         if !hits {
             eprintln!("hodo-gateway: warning: --filter `{pat}` matches no message or signal");
         }
@@ -86,7 +100,10 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     match (&args.log, &args.iface) {
         (Some(path), _) => dump_log(&mut p, path, args.skip_bad),
         (None, Some(iface)) => live::dump_live(&mut p, iface),
-        (None, None) => Err(anyhow::Error::new(ExitError::new(super::EXIT_USAGE, "give an interface or --log FILE"))),
+        (None, None) => Err(anyhow::Error::new(ExitError::new(
+            super::EXIT_USAGE,
+            "give an interface or --log FILE",
+        ))),
     }
 }
 
@@ -97,11 +114,18 @@ fn out_err(e: io::Error) -> anyhow::Error {
 
 fn dump_log<W: Write>(p: &mut Printer<W>, path: &PathBuf, skip_bad: bool) -> anyhow::Result<u8> {
     let is_stdin = path.as_os_str() == "-";
-    let name = if is_stdin { "<stdin>".to_string() } else { path.display().to_string() };
+    let name = if is_stdin {
+        "<stdin>".to_string()
+    } else {
+        path.display().to_string()
+    };
     let input: Box<dyn io::Read> = if is_stdin {
         Box::new(io::stdin().lock())
     } else {
-        Box::new(std::fs::File::open(path).map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?)
+        Box::new(
+            std::fs::File::open(path)
+                .map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?,
+        )
     };
     let mut reader = LogScanner::new(input, skip_bad);
     p.header().map_err(out_err)?;
@@ -111,17 +135,26 @@ fn dump_log<W: Write>(p: &mut Printer<W>, path: &PathBuf, skip_bad: bool) -> any
             Ok(None) => break,
             Err(ReadError::Io(e)) => {
                 p.finish().map_err(out_err)?;
-                return Err(anyhow::Error::new(ExitError::new(EXIT_IO, format!("{name}: {e}"))));
+                return Err(anyhow::Error::new(ExitError::new(
+                    EXIT_IO,
+                    format!("{name}: {e}"),
+                )));
             }
             Err(ReadError::Malformed(e)) => {
                 p.finish().map_err(out_err)?;
-                return Err(anyhow::Error::new(ExitError::new(EXIT_BAD_INPUT, format!("{name}: {e}"))));
+                return Err(anyhow::Error::new(ExitError::new(
+                    EXIT_BAD_INPUT,
+                    format!("{name}: {e}"),
+                )));
             }
         }
     }
     p.finish().map_err(out_err)?;
     if reader.skipped > 0 {
-        eprintln!("hodo-gateway: {name}: skipped {} malformed line(s) of {}", reader.skipped, reader.line_no);
+        eprintln!(
+            "hodo-gateway: {name}: skipped {} malformed line(s) of {}",
+            reader.skipped, reader.line_no
+        );
     }
     Ok(EXIT_OK)
 }

@@ -141,7 +141,9 @@ fn ten_dot_six(s: &[u8]) -> Option<(u64, usize)> {
     let secs = hi * 100 + u64::from(s9) * 10 + u64::from(s10);
     // Bytes 10..18 are `S.UUUUUU`: the first two replaced by `00`.
     let frac = eight_digits((word(10)? & !0xFFFF) | 0x3030)?;
-    Some((secs * 1_000_000_000 + frac * 1_000, 20))
+    let t = secs * 1_000_000_000 + frac * 1_000;
+    // Later than the latest time: the general parser says so.
+    (t <= Timestamp::LATEST.0).then_some((t, 20))
 }
 
 /// `(SECS.FRAC) ` with 1..=20 second digits and 1..=9 fraction digits → nanoseconds and the
@@ -180,7 +182,8 @@ fn general_time(s: &[u8]) -> Option<(u64, usize)> {
         return None;
     }
     ns *= POW10[9 - frac_len];
-    Some((secs.checked_mul(1_000_000_000)?.checked_add(ns)?, i + 2))
+    let t = secs.checked_mul(1_000_000_000)?.checked_add(ns)?;
+    (t <= Timestamp::LATEST.0).then_some((t, i + 2))
 }
 
 /// The rest of [`canonical_head`] from the id at `s[i..]`.
@@ -289,8 +292,9 @@ mod tests {
         for base in [
             &b"(1765686000.000300) can0"[..],
             b"(0000000000.000000) x",
-            b"(9999999999.999999) y",
+            b"(1199999999.999999) y",
         ] {
+            // (the third: nines wherever a mutation keeps the time within Timestamp::LATEST)
             assert_eq!(
                 ten_dot_six(base),
                 general_time(base),
@@ -310,7 +314,18 @@ mod tests {
         }
         // Per base: any byte at 0 (the caller checks the `(`) and at 20 (after the shape), the
         // original `.`, `)`, ` `, and each of the 10 digits at each of the 16 digit positions.
-        assert_eq!(accepted, 3 * (256 + 256 + 3 + 16 * 10), "{accepted}");
+        // Less one: `(9765686000.000300)`, after Timestamp::LATEST.
+        assert_eq!(accepted, 3 * (256 + 256 + 3 + 16 * 10) - 1, "{accepted}");
+        // After Timestamp::LATEST: refused by both.
+        for late in [&b"(9999999999.999999) y"[..], b"(9223372036.854776) y"] {
+            assert_eq!(
+                (ten_dot_six(late), general_time(late)),
+                (None, None),
+                "{}",
+                String::from_utf8_lossy(late)
+            );
+        }
+        assert!(ten_dot_six(b"(9223372036.854775) y").is_some());
         // Eight digits against the plain loop, and a non-digit anywhere is refused.
         let mut x = 0x9E37_79B9_7F4A_7C15u64;
         for _ in 0..100_000 {

@@ -3,7 +3,9 @@
 
 use super::canonical::parse_canonical;
 use super::{LogError, CAN_ERR_FLAG, HEX_VAL};
-use crate::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp, FD_LENGTHS, MAX_DATA_LEN};
+use crate::frame::{
+    CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp, FD_LENGTHS, MAX_DATA_LEN,
+};
 
 /// Parse one candump log line. `Ok(None)` for a blank line. `line_no` is used in errors.
 pub fn parse_line(line: &str, line_no: u64) -> Result<Option<TimedFrame>, LogError> {
@@ -63,22 +65,48 @@ pub(super) fn parse_general(line: &[u8], line_no: u64) -> Result<Option<TimedFra
     // Split into whitespace-separated fields without allocating.
     let mut fields = Fields { s, pos: 0 };
     let ts_field = fields.next().unwrap_or(&[]);
-    let iface_field = fields.next().ok_or_else(|| err(line_no, "missing interface and frame".into()))?;
-    let frame_field = fields.next().ok_or_else(|| err(line_no, "missing frame after the interface".into()))?;
+    let iface_field = fields
+        .next()
+        .ok_or_else(|| err(line_no, "missing interface and frame".into()))?;
+    let frame_field = fields
+        .next()
+        .ok_or_else(|| err(line_no, "missing frame after the interface".into()))?;
     if let Some(extra) = fields.next() {
         if extra != b"R" && extra != b"T" {
-            return Err(err(line_no, format!("unexpected trailing text `{}` (only ` R` or ` T` may follow the frame)", excerpt(extra))));
+            return Err(err(
+                line_no,
+                format!(
+                    "unexpected trailing text `{}` (only ` R` or ` T` may follow the frame)",
+                    excerpt(extra)
+                ),
+            ));
         }
         if let Some(more) = fields.next() {
-            return Err(err(line_no, format!("unexpected trailing text `{}`", excerpt(more))));
+            return Err(err(
+                line_no,
+                format!("unexpected trailing text `{}`", excerpt(more)),
+            ));
         }
     }
 
-    let time = parse_timestamp(ts_field).ok_or_else(|| err(line_no, format!("bad timestamp `{}` (expected `(SECONDS.FRACTION)`)", excerpt(ts_field))))?;
+    let time = parse_timestamp(ts_field).map_err(|why| {
+        err(
+            line_no,
+            format!("bad timestamp `{}` ({why})", excerpt(ts_field)),
+        )
+    })?;
     let iface = core::str::from_utf8(iface_field)
         .ok()
         .and_then(IfaceName::new)
-        .ok_or_else(|| err(line_no, format!("bad interface `{}` (1 to 15 bytes, no `/`)", excerpt(iface_field))))?;
+        .ok_or_else(|| {
+            err(
+                line_no,
+                format!(
+                    "bad interface `{}` (1 to 15 bytes, no `/`)",
+                    excerpt(iface_field)
+                ),
+            )
+        })?;
     let frame = parse_frame(frame_field).map_err(|what| err(line_no, what))?;
     Ok(Some(TimedFrame { time, iface, frame }))
 }
@@ -111,32 +139,49 @@ impl<'a> Iterator for Fields<'a> {
     }
 }
 
-/// `(SECONDS.FRACTION)` with 1..=9 fraction digits → nanoseconds.
-fn parse_timestamp(f: &[u8]) -> Option<Timestamp> {
-    let inner = f.strip_prefix(b"(")?.strip_suffix(b")")?;
-    let dot = inner.iter().position(|&c| c == b'.')?;
+/// `(SECONDS.FRACTION)` with 1..=9 fraction digits → nanoseconds, at most [`Timestamp::LATEST`];
+/// otherwise what is wrong.
+fn parse_timestamp(f: &[u8]) -> Result<Timestamp, &'static str> {
+    const SHAPE: &str = "expected `(SECONDS.FRACTION)`";
+    const RANGE: &str = "out of range: at most 9223372036.854775807 s";
+    let inner = f
+        .strip_prefix(b"(")
+        .and_then(|i| i.strip_suffix(b")"))
+        .ok_or(SHAPE)?;
+    let dot = inner.iter().position(|&c| c == b'.').ok_or(SHAPE)?;
     let (secs, frac) = (&inner[..dot], &inner[dot + 1..]);
-    if secs.is_empty() || secs.len() > 20 || frac.is_empty() || frac.len() > 9 {
-        return None;
+    if secs.is_empty()
+        || secs.len() > 20
+        || frac.is_empty()
+        || !secs.iter().chain(frac).all(u8::is_ascii_digit)
+    {
+        return Err(SHAPE);
+    }
+    if frac.len() > 9 {
+        return Err("more than 9 decimals: nanoseconds are the finest resolution");
     }
     let mut s: u64 = 0;
     for &c in secs {
-        if !c.is_ascii_digit() {
-            return None;
-        }
-        s = s.checked_mul(10)?.checked_add(u64::from(c - b'0'))?;
+        s = s
+            .checked_mul(10)
+            .and_then(|s| s.checked_add(u64::from(c - b'0')))
+            .ok_or(RANGE)?;
     }
     let mut ns: u64 = 0;
     for &c in frac {
-        if !c.is_ascii_digit() {
-            return None;
-        }
         ns = ns * 10 + u64::from(c - b'0');
     }
     for _ in frac.len()..9 {
         ns *= 10;
     }
-    Some(Timestamp(s.checked_mul(1_000_000_000)?.checked_add(ns)?))
+    let t = s
+        .checked_mul(1_000_000_000)
+        .and_then(|s| s.checked_add(ns))
+        .ok_or(RANGE)?;
+    if t > Timestamp::LATEST.0 {
+        return Err(RANGE);
+    }
+    Ok(Timestamp(t))
 }
 
 /// Hex digits → number; `None` on a non-hex digit.
@@ -149,7 +194,12 @@ fn parse_hex_u32(d: &[u8]) -> Option<u32> {
 }
 
 /// Data bytes: hex pairs with optional `.` separators between bytes.
-fn parse_data(d: &[u8], buf: &mut [u8; MAX_DATA_LEN], max: usize, kind: &str) -> Result<usize, String> {
+fn parse_data(
+    d: &[u8],
+    buf: &mut [u8; MAX_DATA_LEN],
+    max: usize,
+    kind: &str,
+) -> Result<usize, String> {
     // Fast path: plain hex pairs (what candump writes).
     if d.len() % 2 == 0 && d.len() / 2 <= max {
         let mut bad = 0u8;
@@ -169,16 +219,30 @@ fn parse_data(d: &[u8], buf: &mut [u8; MAX_DATA_LEN], max: usize, kind: &str) ->
             i += 1;
             continue;
         }
-        let hi = hex_val(d[i]).ok_or_else(|| format!("bad hex digit `{}` in data `{}`", d[i].escape_ascii(), excerpt(d)))?;
+        let hi = hex_val(d[i]).ok_or_else(|| {
+            format!(
+                "bad hex digit `{}` in data `{}`",
+                d[i].escape_ascii(),
+                excerpt(d)
+            )
+        })?;
         let Some(&lo_c) = d.get(i + 1) else {
             return Err(format!("odd number of hex digits in data `{}`", excerpt(d)));
         };
         if lo_c == b'.' {
             return Err(format!("odd number of hex digits in data `{}`", excerpt(d)));
         }
-        let lo = hex_val(lo_c).ok_or_else(|| format!("bad hex digit `{}` in data `{}`", lo_c.escape_ascii(), excerpt(d)))?;
+        let lo = hex_val(lo_c).ok_or_else(|| {
+            format!(
+                "bad hex digit `{}` in data `{}`",
+                lo_c.escape_ascii(),
+                excerpt(d)
+            )
+        })?;
         if n >= max {
-            return Err(format!("data too long: more than {max} bytes for a {kind} frame"));
+            return Err(format!(
+                "data too long: more than {max} bytes for a {kind} frame"
+            ));
         }
         buf[n] = (hi << 4) | lo;
         n += 1;
@@ -189,9 +253,14 @@ fn parse_data(d: &[u8], buf: &mut [u8; MAX_DATA_LEN], max: usize, kind: &str) ->
 
 /// `ID#...` → frame.
 fn parse_frame(f: &[u8]) -> Result<Frame, String> {
-    let hash = f.iter().position(|&c| c == b'#').ok_or_else(|| format!("bad frame `{}`: no `#` after the id", excerpt(f)))?;
+    let hash = f
+        .iter()
+        .position(|&c| c == b'#')
+        .ok_or_else(|| format!("bad frame `{}`: no `#` after the id", excerpt(f)))?;
     let (id_digits, rest) = (&f[..hash], &f[hash + 1..]);
-    let raw = parse_hex_u32(id_digits).filter(|_| !id_digits.is_empty()).ok_or_else(|| format!("bad id `{}`: not hex", excerpt(id_digits)))?;
+    let raw = parse_hex_u32(id_digits)
+        .filter(|_| !id_digits.is_empty())
+        .ok_or_else(|| format!("bad id `{}`: not hex", excerpt(id_digits)))?;
     enum IdKind {
         Id(CanId),
         Error(u32),
@@ -204,12 +273,25 @@ fn parse_frame(f: &[u8]) -> Result<Frame, String> {
         ),
         8 if raw & CAN_ERR_FLAG != 0 => {
             if raw & 0xC000_0000 != 0 {
-                return Err(format!("bad id `{}`: EFF/RTR flag bits set on an error frame", excerpt(id_digits)));
+                return Err(format!(
+                    "bad id `{}`: EFF/RTR flag bits set on an error frame",
+                    excerpt(id_digits)
+                ));
             }
             IdKind::Error(raw & !CAN_ERR_FLAG)
         }
-        8 => IdKind::Id(CanId::extended(raw).ok_or_else(|| format!("bad id `{}`: extended id above 1FFFFFFF", excerpt(id_digits)))?),
-        n => return Err(format!("bad id `{}`: {n} hex digits (3 for standard, 8 for extended)", excerpt(id_digits))),
+        8 => IdKind::Id(CanId::extended(raw).ok_or_else(|| {
+            format!(
+                "bad id `{}`: extended id above 1FFFFFFF",
+                excerpt(id_digits)
+            )
+        })?),
+        n => {
+            return Err(format!(
+                "bad id `{}`: {n} hex digits (3 for standard, 8 for extended)",
+                excerpt(id_digits)
+            ))
+        }
     };
     let mut buf = [0u8; MAX_DATA_LEN];
 
@@ -221,10 +303,17 @@ fn parse_frame(f: &[u8]) -> Result<Frame, String> {
         let Some((&fl, data)) = fd.split_first() else {
             return Err("bad CAN FD frame: missing flags nibble after `##`".into());
         };
-        let flags = hex_val(fl).ok_or_else(|| format!("bad CAN FD flags `{}` (one hex digit 0-F)", fl.escape_ascii()))?;
+        let flags = hex_val(fl).ok_or_else(|| {
+            format!(
+                "bad CAN FD flags `{}` (one hex digit 0-F)",
+                fl.escape_ascii()
+            )
+        })?;
         let n = parse_data(data, &mut buf, MAX_DATA_LEN, "CAN FD")?;
         if !FD_LENGTHS.contains(&(n as u8)) {
-            return Err(format!("bad CAN FD length {n} (0..=8, 12, 16, 20, 24, 32, 48, 64)"));
+            return Err(format!(
+                "bad CAN FD length {n} (0..=8, 12, 16, 20, 24, 32, 48, 64)"
+            ));
         }
         return Frame::fd(id, &buf[..n], FdFlags(flags)).map_err(|e| e.to_string());
     }
@@ -238,15 +327,29 @@ fn parse_frame(f: &[u8]) -> Result<Frame, String> {
             [] => (0, None),
             [l] => (*l, None),
             [l, b'_', d] => (*l, Some(*d)),
-            _ => return Err(format!("bad remote frame `R{}` (expected `R`, `R0`..`R8` or `R8_9`..`R8_F`)", excerpt(r))),
+            _ => {
+                return Err(format!(
+                    "bad remote frame `R{}` (expected `R`, `R0`..`R8` or `R8_9`..`R8_F`)",
+                    excerpt(r)
+                ))
+            }
         };
-        let len = if r.is_empty() { 0 } else { hex_val(len).filter(|l| *l <= 8).ok_or_else(|| format!("bad remote frame length `{}` (0-8)", len.escape_ascii()))? };
+        let len = if r.is_empty() {
+            0
+        } else {
+            hex_val(len)
+                .filter(|l| *l <= 8)
+                .ok_or_else(|| format!("bad remote frame length `{}` (0-8)", len.escape_ascii()))?
+        };
         let frame = Frame::remote(id, len).map_err(|e| e.to_string())?;
         return match raw_dlc {
             None => Ok(frame),
             Some(d) => {
-                let dlc = hex_val(d).ok_or_else(|| format!("bad raw DLC `{}`", d.escape_ascii()))?;
-                frame.with_raw_dlc(dlc).map_err(|e| format!("bad raw DLC: {e}"))
+                let dlc =
+                    hex_val(d).ok_or_else(|| format!("bad raw DLC `{}`", d.escape_ascii()))?;
+                frame
+                    .with_raw_dlc(dlc)
+                    .map_err(|e| format!("bad raw DLC: {e}"))
             }
         };
     }
@@ -272,8 +375,12 @@ fn parse_frame(f: &[u8]) -> Result<Frame, String> {
     .map_err(|e| e.to_string())?;
     match raw_dlc {
         None => Ok(frame),
-        Some(_) if frame.kind() == FrameKind::Error => Err("bad raw DLC: not allowed on an error frame".into()),
-        Some(dlc) => frame.with_raw_dlc(dlc).map_err(|e| format!("bad raw DLC: {e}")),
+        Some(_) if frame.kind() == FrameKind::Error => {
+            Err("bad raw DLC: not allowed on an error frame".into())
+        }
+        Some(dlc) => frame
+            .with_raw_dlc(dlc)
+            .map_err(|e| format!("bad raw DLC: {e}")),
     }
 }
 
@@ -283,8 +390,25 @@ mod tests {
 
     #[test]
     fn parses_the_doc_example() {
-        let f = parse_line("(1436509052.249713) can0 123#DEADBEEF", 1).ok().flatten();
-        let f = f.map(|f| (f.time.as_nanos(), f.iface.to_string(), f.frame.id(), f.frame.data().to_vec()));
-        assert_eq!(f, Some((1_436_509_052_249_713_000, "can0".into(), CanId::Standard(0x123), vec![0xDE, 0xAD, 0xBE, 0xEF])));
+        let f = parse_line("(1436509052.249713) can0 123#DEADBEEF", 1)
+            .ok()
+            .flatten();
+        let f = f.map(|f| {
+            (
+                f.time.as_nanos(),
+                f.iface.to_string(),
+                f.frame.id(),
+                f.frame.data().to_vec(),
+            )
+        });
+        assert_eq!(
+            f,
+            Some((
+                1_436_509_052_249_713_000,
+                "can0".into(),
+                CanId::Standard(0x123),
+                vec![0xDE, 0xAD, 0xBE, 0xEF]
+            ))
+        );
     }
 }

@@ -114,17 +114,27 @@ pub enum CsvError {
 }
 
 /// Filter the CSV `input` (named `file` in messages) according to `spec` and write it to `out`.
-pub fn filter_csv(input: &[u8], file: &str, spec: &CsvFilterSpec, out: &mut dyn Write) -> Result<(), CsvError> {
+pub fn filter_csv(
+    input: &[u8],
+    file: &str,
+    spec: &CsvFilterSpec,
+    out: &mut dyn Write,
+) -> Result<(), CsvError> {
     let text = std::str::from_utf8(input).map_err(|e| CsvError::NotUtf8 {
         file: file.to_owned(),
-        line: 1 + input[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count(),
+        line: 1 + input[..e.valid_up_to()]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count(),
     })?;
     let mut lines = text
         .split('\n')
         .enumerate()
         .map(|(i, l)| (i + 1, l.strip_suffix('\r').unwrap_or(l)))
         .filter(|(_, l)| !l.trim().is_empty());
-    let (header_line, header_text) = lines.next().ok_or_else(|| CsvError::NoHeader { file: file.to_owned() })?;
+    let (header_line, header_text) = lines.next().ok_or_else(|| CsvError::NoHeader {
+        file: file.to_owned(),
+    })?;
     let header: Vec<&str> = header_text.split(',').collect();
     let names: Vec<&str> = header.iter().map(|h| h.trim()).collect();
 
@@ -134,7 +144,11 @@ pub fn filter_csv(input: &[u8], file: &str, spec: &CsvFilterSpec, out: &mut dyn 
             let mut idx = Vec::with_capacity(want.len());
             for name in want {
                 let name = name.trim();
-                let mut hits = names.iter().enumerate().filter(|(_, h)| **h == name).map(|(i, _)| i);
+                let mut hits = names
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, h)| **h == name)
+                    .map(|(i, _)| i);
                 let first = hits.next().ok_or_else(|| CsvError::UnknownColumn {
                     file: file.to_owned(),
                     line: header_line,
@@ -142,7 +156,11 @@ pub fn filter_csv(input: &[u8], file: &str, spec: &CsvFilterSpec, out: &mut dyn 
                     header: header_text.to_owned(),
                 })?;
                 if hits.next().is_some() {
-                    return Err(CsvError::AmbiguousColumn { file: file.to_owned(), line: header_line, name: name.to_owned() });
+                    return Err(CsvError::AmbiguousColumn {
+                        file: file.to_owned(),
+                        line: header_line,
+                        name: name.to_owned(),
+                    });
                 }
                 if !idx.contains(&first) {
                     idx.push(first);
@@ -158,7 +176,12 @@ pub fn filter_csv(input: &[u8], file: &str, spec: &CsvFilterSpec, out: &mut dyn 
     for (line, l) in lines {
         let fields: Vec<&str> = l.split(',').collect();
         if fields.len() != header.len() {
-            return Err(CsvError::Ragged { file: file.to_owned(), line, got: fields.len(), want: header.len() });
+            return Err(CsvError::Ragged {
+                file: file.to_owned(),
+                line,
+                got: fields.len(),
+                want: header.len(),
+            });
         }
         for (sig, &c) in signals.iter_mut().zip(&selected) {
             let t = fields[c].trim();
@@ -246,11 +269,17 @@ mod tests {
     #[test]
     fn errors_name_file_and_line() {
         let e = run("t,a\n0,1\n1,x\n", &spec(false, None)).unwrap_err();
-        assert_eq!(e.to_string(), "in.csv:3: column 'a' (field 2): not a number: \"x\"");
+        assert_eq!(
+            e.to_string(),
+            "in.csv:3: column 'a' (field 2): not a number: \"x\""
+        );
         let e = run("t,a\n0,1\n1,2,3\n", &spec(false, None)).unwrap_err();
         assert_eq!(e.to_string(), "in.csv:3: 3 fields, but the header has 2");
         let e = run("t,a\n0,1\n", &spec(false, Some(&["q"]))).unwrap_err();
-        assert!(e.to_string().starts_with("in.csv:1: unknown column 'q'"), "{e}");
+        assert!(
+            e.to_string().starts_with("in.csv:1: unknown column 'q'"),
+            "{e}"
+        );
         let e = run("t,a,a\n0,1,1\n", &spec(false, Some(&["a"]))).unwrap_err();
         assert!(matches!(e, CsvError::AmbiguousColumn { .. }));
         let e = run("\n\n", &spec(false, None)).unwrap_err();
