@@ -2,6 +2,7 @@
 //! output frames, and the pieces of a `dump --log` line (candump parsing, Python number text;
 //! the whole command is measured against cantools by `scripts/bench_dump.sh`).
 //! Run: `cargo bench --bench codec -- --quick`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hodo_can::dbc::{crc::crc8_j1850, Database};

@@ -4,6 +4,7 @@
 //! output acceleration channels, and the GM end-effector force. Target: ≤ 2 µs per cycle.
 //!
 //! Run: `cargo bench --bench cycle -- --quick`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hodo_estimation::estimator::{EstimatorParams, EstimatorState};

@@ -1,5 +1,6 @@
 //! Per-sample cost of the causal Butterworth filter (`SosFilter::step`) and of offline
 //! `sosfiltfilt`. Run: `cargo bench --bench filter -- --quick`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use hodo_estimation::filter::{sosfiltfilt, SosCoeffs, SosFilter};

@@ -1,5 +1,6 @@
 //! Per-cycle cost of the force layer: robust estimator step (3-link force form, 1 kHz defaults;
 //! 2-link paper setting), NDOB step, assist plan + command.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hodo_estimation::force::{

@@ -10,6 +10,7 @@
 //!   outputs drained but not formatted;
 //! - `write`: formatting the output frames as candump lines into a reused buffer;
 //! - `full`: [`replay`] itself (parse → core → write, output to a sink).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use hodo_can::candump::{write_line, LogReader};

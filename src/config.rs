@@ -88,7 +88,7 @@ pub enum ConfigError {
 }
 
 /// The whole config file.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct GatewayConfig {
     /// Bus name → network interface.
@@ -185,20 +185,6 @@ pub fn line_column(text: &str, pos: usize) -> (usize, usize) {
     let line_start = before.rfind('\n').map_or(0, |i| i + 1);
     let column = before.get(line_start..).map_or(0, |s| s.chars().count()) + 1;
     (line, column)
-}
-
-impl Default for GatewayConfig {
-    fn default() -> Self {
-        Self {
-            interfaces: InterfacesConfig::default(),
-            dbc: DbcConfig::default(),
-            cycle: CycleConfig::default(),
-            realtime: RealtimeConfig::default(),
-            roles: RolesConfig::default(),
-            estimator: None,
-            force: ForceConfig::default(),
-        }
-    }
 }
 
 impl GatewayConfig {

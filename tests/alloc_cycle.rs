@@ -1,6 +1,7 @@
 //! Proves that `EstimatorState::step` performs zero heap allocations per cycle, over many
 //! cycles with valid and invalid inputs (error flags, missing frames, NaN/∞ volts, out-of-range
 //! counts, encoder glitches), with the shared counting `#[global_allocator]` of `tests/support/counting_alloc.rs`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, EstimatorState};
 use hodo_estimation::sensors::VelocityFilter;

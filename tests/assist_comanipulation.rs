@@ -8,7 +8,7 @@
 //! estimation/amplification assist (Φ = 3, T = 10 ms, T_0 = 5 ms, Ψ = 7). The test asserts the
 //! paper's two claims with the figures measured here: with assistance the set point is reached
 //! more accurately and the human force leaves saturation sooner.
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 mod force_common;
 

@@ -2,7 +2,12 @@
 //! assist enabled): commanding stops (zero torque, `active = false`, an inhibit reason) within
 //! 2 cycles when the enable frame stops, when it says `Enable = 0`, when inputs go stale or
 //! invalid, or when the estimator output is invalid; and it never starts without all of them.
-#![allow(clippy::expect_used, clippy::unwrap_used, clippy::needless_range_loop)]
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    clippy::needless_range_loop,
+    clippy::panic
+)]
 
 use hodo_estimation::force::{AssistCommand, AssistParams, AssistState, AssistTorques, Inhibit};
 use hodo_estimation::model::JointVector;

@@ -1,4 +1,5 @@
 //! Bus load of the project's catalogue (must fit the 1 kHz cycle) and the `busload` command.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_can::busload::{bus_load, fd_frame_bits, FrameBits};
 use hodo_can::dbc::Database;

@@ -1,4 +1,5 @@
 //! candump log lines: every variant real logs contain, round trips, malformed lines, fuzz.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_can::candump::{parse_line, write_line, LogReader, ReadError};
 use hodo_can::frame::{CanId, FdFlags, Frame, FrameKind, IfaceName, TimedFrame, Timestamp};
@@ -482,11 +483,14 @@ impl std::io::Read for Trickle<'_> {
     }
 }
 
-/// Every (line number, frame, line) or error the reader gives, to the end or the first error.
+/// One line as the reader gave it: (line number, frame, the line's bytes), or the error.
+type ReadLine = Result<(u64, TimedFrame, Vec<u8>), String>;
+
+/// Every line or error the reader gives, to the end or the first error.
 fn read_all_lines(
     mut next: impl FnMut() -> Result<Option<(TimedFrame, Vec<u8>)>, ReadError>,
     line_no: impl Fn() -> u64,
-) -> Vec<Result<(u64, TimedFrame, Vec<u8>), String>> {
+) -> Vec<ReadLine> {
     let mut v = Vec::new();
     loop {
         match next() {

@@ -2,7 +2,7 @@
 //! decimals is a malformed line, on the fast path and the general parser alike, and `replay`
 //! refuses it (exit 3, naming the line) instead of writing wrapped times.
 
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 mod support;
 

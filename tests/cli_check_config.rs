@@ -1,5 +1,6 @@
 //! `hodo-gateway check-config` via the built binary: the embedded default, the robot example,
 //! and invalid configs (exit 3 with file:line:column and what was expected).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod support;
 

@@ -1,5 +1,6 @@
 //! `hodo-gateway demo --duration 2` via the built binary: runs with no hardware and no files,
 //! prints decoded estimates and the RMS table.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use support::hodo_gateway;
 

@@ -1,5 +1,6 @@
 //! `hodo-gateway dump` run as a program on the fixture logs of `tests/data/logs/`, compared with
 //! what cantools printed for them (`scripts/gen_dump_fixtures.py`).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};

@@ -1,7 +1,7 @@
 //! Every subcommand that writes to the standard output, into a pipe whose reader is already
 //! gone (ends quietly, exit 0, nothing on stderr) and into `/dev/full` (exit 4 with a message).
 
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 mod support;
 

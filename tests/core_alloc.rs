@@ -2,7 +2,7 @@
 //! pipeline, including junk frames of every class. The shared counting global allocator
 //! (`tests/support/counting_alloc.rs`) counts the allocations of this test's thread only.
 
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 use hodo_gateway::config::{GatewayConfig, ValidatedConfig};
 #[path = "support/testkit.rs"]

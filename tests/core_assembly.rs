@@ -1,6 +1,7 @@
 //! Cycle assembly, frame accounting, validity and status of the sans-IO core, driven by
 //! synthetic sensor frames (encoded through the DBC codec) and a deterministic stand-in
 //! estimator that lets us check which samples each cycle was built from.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_gateway::config::ValidatedConfig;
 #[path = "support/testkit.rs"]

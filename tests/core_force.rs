@@ -1,6 +1,7 @@
 //! The force branch in the core: with `[force.assist] enabled = true`, an `AssistCommand` per
 //! cycle; inhibited (Active = 0, status `AssistInhibited`) without the operator's enable, active
 //! with it (simulator's operator panel on).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_core::drive::feed_frame;
 use hodo_core::Gateway;

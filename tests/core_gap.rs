@@ -7,6 +7,7 @@
 //!   or an observer step across it as if it were one period: its HODO estimate is invalid, its
 //!   torque (which needs only this cycle's encoders) is valid, and from the next cycle on
 //!   everything is valid again and tracks the truth as well as before the gap.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_can::frame::TimedFrame;
 use hodo_core::drive::feed_frame;

@@ -2,7 +2,7 @@
 //! renamed works once the `[roles.*_signals]` tables name them, and produces the same bytes;
 //! without them, validation names the missing signal.
 
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 use hodo_can::dbc::BUILTIN_DBC;
 use hodo_can::frame::{TimedFrame, Timestamp};

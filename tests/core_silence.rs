@@ -3,7 +3,7 @@
 //! time; time that goes backward is counted; no input causes more than
 //! `MAX_OUTPUTS_PER_INPUT` output frames.
 
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 #[path = "support/testkit.rs"]
 mod testkit;

@@ -5,6 +5,7 @@
 //! multiplexed pages, value tables, standard and extended 0x301, CAN FD, odd bit positions).
 //! Integers must match exactly, scaled values to 1e-12 relative (in practice they are
 //! bit-identical: the same IEEE operations in the same order), formatted lines byte for byte.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_can::dbc::{Database, DecodeError, EncodeError, Message, ValueKind};
 use hodo_can::frame::{FdFlags, Frame, FD_LENGTHS};

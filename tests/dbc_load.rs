@@ -1,5 +1,6 @@
 //! Every DBC in `dbc/` loads; catalogue facts the rest of the gateway relies on; error reporting
 //! of malformed and inconsistent DBC text; decode/encode edge cases (no panics on untrusted frames).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_can::dbc::{
     Catalogue, Database, DbcError, DecodeError, EncodeError, SignalFilter, BUILTIN_DBC,

@@ -1,4 +1,5 @@
 //! The per-frame decode, encode and format paths do not allocate (counting global allocator).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_can::dbc::{Database, SignalId};
 use hodo_inspect::cantools::Renderer;

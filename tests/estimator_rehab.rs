@@ -15,6 +15,7 @@
 //! equally filtered truth; here the margin is small, because the torque term of the nominal model
 //! carries the quantization of both encoders times `k_s`) and unfiltered (by ≥ 3×); the elastic
 //! torque matches within two encoder quanta; all estimates are valid.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, EstimatorState};
 use hodo_estimation::filter::{SosCoeffs, SosFilter};

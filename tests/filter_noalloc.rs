@@ -1,7 +1,7 @@
 //! The per-sample path (`SosFilter::step`, `process_in_place`, `reset`, `set_steady_state`,
 //! `is_finite`) does not allocate (counting global allocator, armed only around the calls).
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_estimation::filter::{SosCoeffs, SosFilter, MAX_ORDER};
 

@@ -27,7 +27,7 @@
 //! the 2.4e-5 rad quantum and 1.85e-5 rad noise, differentiated at 1 kHz), so the bound is
 //! checked on the 50 ms mean of the error, with the margin `K_0 · 2 · 3σ_p / 50 ms`,
 //! `σ_p = ‖J‖_F √(Δ²/12 + σ_n²)` (the mean velocity errs by two position errors over the window).
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 mod force_common;
 

@@ -10,7 +10,7 @@
 //! `F + m g_vec` (minus the friction seen at the end effector). ISS bound from the gain check:
 //! `γ·sup|u̇|` with `u = F + m g_vec`, `sup|u̇| ≤ 20π + 3·9.81` N/s, plus a discretisation margin
 //! of 3 samples of `sup|u̇|` (as in `force_validation`).
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 mod force_common;
 

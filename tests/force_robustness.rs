@@ -1,7 +1,7 @@
 //! The per-cycle paths of `hodo_estimation::force` (robust estimator, numerical differentiation,
 //! aided velocity, NDOB, assist plan/command, operator) do not allocate (counting global allocator) and never
 //! panic, on seeded random inputs including NaN, ±∞, huge values and singular configurations.
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 use hodo_estimation::force::{
     AidedVelocity, AidedVelocityParams, AssistParams, AssistState, AssistTorques, EtaForm,

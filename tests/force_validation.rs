@@ -7,7 +7,7 @@
 //! plus a stated discretisation margin of `3·dt·sup|Ḟ| ≈ 0.019 N` (the estimate at step k is
 //! built from the acceleration over [k−1, k] and the applied torque is held for one period:
 //! up to ~3 samples of lag of a signal changing at sup|Ḟ|).
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 mod force_common;
 

@@ -12,6 +12,7 @@
 //! the estimate and the truth (the same causal filter, so lags cancel; Sec. V-A applies this
 //! filter to every estimate). Its coefficients are checked against SciPy in
 //! `tests/filter_scipy.rs`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_estimation::estimator::{EstimatorParams, EstimatorState, RECOVERY_SAMPLES};
 use hodo_estimation::filter::{SosCoeffs, SosFilter};

@@ -2,6 +2,7 @@
 //! same frames; interface down/up is reported in the status; a junk flood is absorbed with
 //! every frame counted. Frames come from the simulator's `case2-faults` (missing, duplicated,
 //! late frames) so the paths are exercised off the happy path too.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_can::candump::{parse_line, write_line};
 #[path = "support/testkit.rs"]

@@ -20,7 +20,7 @@
 //!
 //! Two runs per seed: without assist (the simulator ignores the commands; the drive applies
 //! no torque, the human alone moves the load against friction) and with assist.
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 use hodo_core::drive::feed_frame;
 use hodo_core::{Gateway, GatewayParams};

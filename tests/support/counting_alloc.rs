@@ -5,6 +5,7 @@
 //! thread is armed (`ARMED`), in a per-thread counter, so neither the test harness's own
 //! threads nor another armed test running in parallel disturb the count.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // a test helper that cannot do its job stops the test
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 

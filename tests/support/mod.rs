@@ -5,6 +5,7 @@
 //! included separately, with `#[path]`, by the tests that need them: the first installs a global
 //! allocator, the second needs the gateway's config.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // a test helper that cannot do its job stops the test
 #![allow(dead_code)] // each test crate uses a part of it
 
 pub mod num;

@@ -1,6 +1,7 @@
 //! Float comparison for tests, with the semantics of Python's `math.isclose` (and numpy's
 //! `isclose` with a symmetric tolerance), so a tolerance reads the same everywhere.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // a test helper that cannot do its job stops the test
 #![allow(dead_code)] // each test crate uses a part of it
 
 /// `a` and `b` are equal, or both finite and `|a − b| <= rel_tol · max(|a|, |b|)`.

@@ -5,6 +5,7 @@
 //! `(1000·k + 10·j + side) mod resolution` (side 0 motor, 1 link) and accelerometer `AxisX` is
 //! `(k mod 256)·0.02 V`, so a test can check that a cycle never mixes samples.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // a test helper that cannot do its job stops the test
 #![allow(dead_code)] // each test crate uses a part of it
 
 use hodo_can::dbc::{Database, Message, MessageEncoder};

@@ -1,7 +1,7 @@
 //! Temporary directories for tests, removed when dropped (also when the test fails).
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // a test helper that cannot do its job stops the test
 #![allow(dead_code)] // each test crate uses a part of it
-#![allow(clippy::panic)] // a test helper that cannot do its job stops the test
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};

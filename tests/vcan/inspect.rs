@@ -46,7 +46,7 @@ fn dump_shows_live_estimates_decoded() {
         let printed = tail
             .split(", Torque: ")
             .nth(1)
-            .and_then(|t| t.split(|c: char| c == ' ' || c == ',' || c == ')').next())
+            .and_then(|t| t.split([' ', ',', ')']).next())
             .and_then(|t| t.parse::<f64>().ok())
             .unwrap_or_else(|| panic!("no `Torque: <number>` in: {line}"));
         assert!(

@@ -5,7 +5,7 @@
 //! correctness by sample counters, never by wall-clock rate; every wait has a timeout. The
 //! simulator is slowed down (`VCAN_SPEED`, default 0.1) because the VM cannot carry 1 kHz.
 //! Tests share vcan0, so they run one at a time.
-#![allow(clippy::expect_used, clippy::unwrap_used)]
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 mod can;
 mod common;

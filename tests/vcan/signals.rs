@@ -12,7 +12,7 @@ fn final_cycles(stderr: &str) -> Option<usize> {
     let l = stderr
         .lines()
         .find(|l| l.starts_with("hodo-gateway: final counters:"))?;
-    l.split(|c: char| c == ' ' || c == ';')
+    l.split([' ', ';'])
         .find_map(|w| w.strip_prefix("cycles="))
         .and_then(|v| v.parse().ok())
 }
