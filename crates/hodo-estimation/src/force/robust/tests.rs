@@ -1,0 +1,210 @@
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+use super::*;
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * (1.0 + b.abs())
+}
+
+#[test]
+fn load_terms_match_model_payload_difference() {
+    // P_M must equal (M_with(1kg) − M_without) q̈ + (C_with − C_without) q̇ + (g_with − g_without).
+    for model in [ChainModel::arm_2link_paper2(), ChainModel::rehab_3link()] {
+        let q = JointVector::new(0.3, -0.7, 0.4);
+        let dq = JointVector::new(1.1, -0.4, 2.0);
+        let ddq = JointVector::new(-3.0, 5.0, 1.5);
+        let m0 = model.with_payload_kg(0.0);
+        let m1 = model.with_payload_kg(1.0);
+        let lhs = |m: &ChainModel| {
+            m.mass_matrix(&q) * ddq + m.coriolis(&q, &dq) * dq + m.gravity_torque(&q)
+        };
+        let diff = lhs(&m1) - lhs(&m0);
+        let pm = load_terms(&model, &q, &dq, &ddq);
+        for i in 0..model.joints() {
+            assert!(
+                close(pm[i], diff[i], 1e-9),
+                "joint {i}: {} vs {}",
+                pm[i],
+                diff[i]
+            );
+        }
+    }
+}
+
+#[test]
+fn paper_pm_formula_in_absolute_angles() {
+    // Sec. 5.1.2 writes P_M in absolute angles θ1 = q1, θ2 = q1 + q2; its first entry is the
+    // θ1 row. Map: τ_θ = (τ_q1 − τ_q2, τ_q2).
+    let l: f64 = 0.6;
+    let (q1, q2, dq1, dq2, ddq1, ddq2): (f64, f64, f64, f64, f64, f64) =
+        (0.4, 0.9, 0.7, -1.2, 2.0, -0.5);
+    let (t1, t2, dt1, dt2, ddt1, ddt2) = (q1, q1 + q2, dq1, dq1 + dq2, ddq1, ddq1 + ddq2);
+    let p1 = l * l * ddt1 + l * l * ddt2 * (t2 - t1).cos() - l * l * dt2 * dt2 * (t2 - t1).sin();
+    let p2 = l * l * ddt1 * (t2 - t1).cos() + l * l * ddt2 + l * l * dt1 * dt1 * (t2 - t1).sin();
+    let pm = load_terms(
+        &ChainModel::arm_2link_paper2(),
+        &JointVector::new(q1, q2, 0.0),
+        &JointVector::new(dq1, dq2, 0.0),
+        &JointVector::new(ddq1, ddq2, 0.0),
+    );
+    assert!(close(pm[0] - pm[1], p1, 1e-12), "{} vs {p1}", pm[0] - pm[1]);
+    assert!(close(pm[1], p2, 1e-12), "{} vs {p2}", pm[1]);
+}
+
+#[test]
+fn least_squares_inverse_recovers_cartesian_acceleration_on_3_links() {
+    let model = ChainModel::rehab_3link();
+    let q = JointVector::new(-0.8, 1.1, 0.5);
+    let dq = JointVector::new(0.5, -0.3, 0.9);
+    let ddq = JointVector::new(1.0, 2.0, -4.0);
+    let pm = load_terms(&model, &q, &dq, &ddq);
+    let x = jacobian_inv_t(&model.jacobian(&q), &pm, 0.0, 1e-12).expect("regular");
+    let acc = model.jacobian(&q) * ddq + model.jacobian_dot(&q, &dq) * dq;
+    let g = model.gravity();
+    assert!(
+        close(x[0], acc[0] - g[0], 1e-9) && close(x[1], acc[1] - g[1], 1e-9),
+        "{x:?} vs {acc:?}"
+    );
+}
+
+#[test]
+fn singular_jacobian_invalidates_force_form_but_not_torque_form() {
+    let q = JointVector::new(0.3, 0.0, 0.0); // stretched arm: J singular
+    let input = RobustInput {
+        q,
+        dq: JointVector::zeros(),
+        ddq: JointVector::new(0.1, 0.0, 0.0),
+    };
+    let pf = RobustParams::paper_2link(1e-4).expect("valid");
+    let mut sf = RobustState::new(&pf);
+    assert!(!sf.step(&pf, &input, false).valid);
+    let pt = RobustParams::new(
+        ChainModel::arm_2link_paper2(),
+        EtaForm::Torque,
+        &[1e5, -5.0],
+        1e-4,
+        10.0,
+        50.0,
+    )
+    .expect("valid");
+    let mut st = RobustState::new(&pt);
+    let o = st.step(&pt, &input, false);
+    assert!(o.valid && !o.force_valid);
+}
+
+#[test]
+fn the_chain_is_frozen_while_held_and_on_the_first_step_after() {
+    let p = RobustParams::paper_2link(1e-3).expect("valid");
+    let mut s = RobustState::new(&p);
+    let input = RobustInput {
+        q: JointVector::new(0.5, 1.0, 0.0),
+        dq: JointVector::zeros(),
+        ddq: JointVector::new(1.0, 0.0, 0.0),
+    };
+    let e1 = s.step(&p, &input, false).force_n;
+    assert!(
+        e1[0] != 0.0 || e1[1] != 0.0,
+        "an estimation step integrates"
+    );
+    for _ in 0..3 {
+        assert_eq!(s.step(&p, &input, true).force_n, e1, "held");
+    }
+    assert_eq!(
+        s.step(&p, &input, false).force_n,
+        e1,
+        "w of the first step after the hold covers the amplification"
+    );
+    let e2 = s.step(&p, &input, false).force_n;
+    assert!(
+        close(e2[0], 2.0 * e1[0], 1e-9) && close(e2[1], 2.0 * e1[1], 1e-9),
+        "{e2:?} vs 2 × {e1:?}"
+    );
+}
+
+#[test]
+fn non_finite_input_is_rejected_without_touching_state() {
+    let p = RobustParams::paper_2link(1e-4).expect("valid");
+    let mut s = RobustState::new(&p);
+    let good = RobustInput {
+        q: JointVector::new(0.5, 1.0, 0.0),
+        dq: JointVector::zeros(),
+        ddq: JointVector::new(1.0, 0.0, 0.0),
+    };
+    s.step(&p, &good, false);
+    let before = s;
+    let bad = RobustInput {
+        ddq: JointVector::new(f64::NAN, 0.0, 0.0),
+        ..good
+    };
+    let o = s.step(&p, &bad, false);
+    assert!(!o.valid && o.command_torque_nm == JointVector::zeros());
+    assert_eq!(s, before);
+}
+
+#[test]
+fn integrator_chain_is_exact_for_polynomials() {
+    // p = 2 with a constant input w: η̇ = w t, η = w t²/2 exactly under ZOH.
+    let p = RobustParams::new(
+        ChainModel::arm_2link_paper2(),
+        EtaForm::Torque,
+        &[1.0, 1.0, 0.0],
+        0.01,
+        1.0,
+        2.0,
+    )
+    .expect("valid");
+    let mut s = RobustState::new(&p);
+    let q = JointVector::new(0.5, 1.0, 0.0);
+    // Choose ddq so that P_M is constant: dq = 0 always, ddq fixed (inputs are not integrated by us).
+    let input = RobustInput {
+        q,
+        dq: JointVector::zeros(),
+        ddq: JointVector::new(1.0, 0.5, 0.0),
+    };
+    let w = load_terms(p.model(), &q, &input.dq, &input.ddq);
+    for _ in 0..100 {
+        s.step(&p, &input, false);
+    }
+    let t = 1.0;
+    assert!(close(s.eta[1][0], w[0] * t, 1e-9));
+    assert!(
+        close(s.eta[0][0], w[0] * t * t / 2.0, 1e-9),
+        "{} vs {}",
+        s.eta[0][0],
+        w[0] / 2.0
+    );
+    // hold freezes
+    let frozen = s;
+    s.step(&p, &input, true);
+    assert_eq!(s.eta, frozen.eta);
+}
+
+#[test]
+fn rejects_bad_gains_with_paths() {
+    let m = ChainModel::arm_2link_paper2();
+    let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5], 1e-4, 10.0, 50.0).unwrap_err();
+    assert_eq!(e.path, "force.robust.gains");
+    let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5, -20.0], 1e-4, 10.0, 50.0).unwrap_err();
+    assert_eq!(e.path, "force.robust.gains[1]");
+    let e =
+        RobustParams::new(m, EtaForm::Cartesian, &[1e5, -1.0, 2.0], 1e-4, 10.0, 50.0).unwrap_err();
+    assert_eq!(e.path, "force.robust.gains[1]");
+    let e = RobustParams::new(m, EtaForm::Cartesian, &[1e5, -1.0], 1e-4, 60.0, 50.0).unwrap_err();
+    assert_eq!(e.path, "force.robust.mass_max_kg");
+}
+
+#[test]
+fn numdiff_differentiates_and_filters() {
+    let p = NumDiffParams::new(0.001, 0.0).expect("valid");
+    let mut d = NumDiff::new();
+    assert_eq!(
+        d.step(&p, &JointVector::new(1.0, 0.0, 0.0)),
+        JointVector::zeros()
+    );
+    let a = d.step(&p, &JointVector::new(1.002, -0.001, 0.0));
+    assert!(close(a[0], 2.0, 1e-9) && close(a[1], -1.0, 1e-9));
+    let pf = NumDiffParams::new(0.001, 0.01).expect("valid");
+    let mut f = NumDiff::new();
+    f.step(&pf, &JointVector::zeros());
+    let y = f.step(&pf, &JointVector::new(0.001, 0.0, 0.0));
+    assert!(close(y[0], 1.0 - (-0.1f64).exp(), 1e-9));
+}
