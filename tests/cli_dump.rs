@@ -342,3 +342,54 @@ fn missing_interface_is_exit_4() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// The raw values `--raw` and `--csv --raw` print for every signal kind (signed and unsigned
+/// integers of 1 to 64 bits in both byte orders, float32 and float64) are cantools'
+/// `decode_simple(decode_choices=False, scaling=False)` values (`raw_kinds.tsv`).
+#[test]
+fn raw_values_of_every_signal_kind_are_cantools_raw_values() {
+    let dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dbc/raw_kinds.dbc");
+    let dbc = dbc.to_str().unwrap();
+    let log = log_path("raw_kinds.log");
+    let want: Vec<(String, String)> = read("raw_kinds.tsv")
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let (m, v) = l.split_once('\t').unwrap();
+            let v = v.strip_prefix("V=").unwrap();
+            (m.to_string(), v.to_string())
+        })
+        .collect();
+    assert_eq!(want.len(), 2600);
+    let same = |got: &str, want: &str, ctx: &str| {
+        let (t, w) = want.split_once(':').unwrap();
+        if t == "i" {
+            assert_eq!(got, w, "{ctx}");
+        } else {
+            let (g, w): (f64, f64) = (got.parse().unwrap(), w.parse().unwrap());
+            assert!(g == w || (g.is_nan() && w.is_nan()), "{ctx}: {g} vs {w}");
+        }
+    };
+    let lines = ok_stdout(&dump(&["--log", &log, "--dbc", dbc, "--raw"]));
+    assert_eq!(lines.lines().count(), want.len());
+    for (l, (m, w)) in lines.lines().zip(&want) {
+        let v = l
+            .split_once(&format!(":: {m}(V: "))
+            .unwrap_or_else(|| panic!("{l}: {m}"))
+            .1
+            .strip_suffix(')')
+            .unwrap();
+        same(v, w, l);
+    }
+    let csv = ok_stdout(&dump(&["--log", &log, "--dbc", dbc, "--raw", "--csv"]));
+    let mut rows = csv.lines();
+    let header: Vec<&str> = rows.next().unwrap().split(',').collect();
+    let mut n = 0;
+    for (row, (m, w)) in rows.zip(&want) {
+        // Each row holds the latest value of every signal; the frame's own is in its column.
+        let col = header.iter().position(|h| *h == format!("{m}.V")).unwrap();
+        same(row.split(',').nth(col).unwrap(), w, row);
+        n += 1;
+    }
+    assert_eq!(n, want.len());
+}

@@ -509,7 +509,9 @@ pub(super) fn write_value(
             return Wrote::Absent;
         };
         match s.signal.kind {
-            ValueKind::Integer => push_int(out, i128::from(r)),
+            // Unsigned fields: the bits as stored (a 64-bit field may not fit `i64`).
+            ValueKind::Integer if s.signal.signed => push_int(out, i128::from(r)),
+            ValueKind::Integer => push_int(out, i128::from(r as u64)),
             ValueKind::Float32 => push_float(out, f64::from(f32::from_bits(r as u32))),
             ValueKind::Float64 => push_float(out, f64::from_bits(r as u64)),
         }
