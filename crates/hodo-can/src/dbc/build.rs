@@ -2,6 +2,7 @@
 //! precomputation and consistency checks. Runs once at start-up; allocation is fine here.
 
 use super::layout::{BitLayout, ByteOrder};
+use super::lines::{non_ascii_on_line, signal_lines};
 use super::{
     BusInfo, Database, DbcError, Message, MuxCondition, Signal, SignalId, ValueKind,
     DEFAULT_BITRATE,
@@ -41,7 +42,9 @@ fn invalid(origin: &str, detail: String) -> DbcError {
 }
 
 /// Turn a `can-dbc` error into a syntax error with line and column when the parser knows them.
-fn syntax(origin: &str, e: &can_dbc::DbcError) -> DbcError {
+/// A character outside ASCII on the offending line (DBC names are ASCII) is named instead of
+/// the grammar rules the parser expected.
+fn syntax(origin: &str, src: &str, e: &can_dbc::DbcError) -> DbcError {
     let detail = match e {
         can_dbc::DbcError::Pest(p) => {
             let text = p.to_string();
@@ -60,7 +63,13 @@ fn syntax(origin: &str, e: &can_dbc::DbcError) -> DbcError {
                 p.split_once(':')
                     .map(|(l, c)| (l.to_string(), c.to_string()))
             }) {
-                Some((l, c)) => format!("line {l}, column {c}: {what}"),
+                Some((l, c)) => match l.parse().ok().and_then(|n| non_ascii_on_line(src, n)) {
+                    Some((col, ch)) => format!(
+                        "line {l}, column {col}: character {ch:?} (U+{:04X}) is not allowed here (DBC names and keywords are ASCII letters, digits and _)",
+                        u32::from(ch)
+                    ),
+                    None => format!("line {l}, column {c}: {what}"),
+                },
                 None => what,
             }
         }
@@ -185,7 +194,7 @@ pub(super) fn build(text: &str, origin: &str) -> Result<Database, DbcError> {
             origin: origin.to_string(),
             detail: "the DBC parser failed on this input".to_string(),
         })?;
-    let dbc = parsed.map_err(|e| syntax(origin, &e))?;
+    let dbc = parsed.map_err(|e| syntax(origin, text, &e))?;
     let bus = bus_info(&dbc, origin)?;
     let mut messages = Vec::with_capacity(dbc.messages.len());
     for m in &dbc.messages {
@@ -221,6 +230,21 @@ pub(super) fn build(text: &str, origin: &str) -> Result<Database, DbcError> {
                     m.name, other.id, m.id
                 ),
             ));
+        }
+    }
+    for m in &messages {
+        for (i, sig) in m.signals.iter().enumerate() {
+            if m.signals[..i].iter().any(|o| o.name == sig.name) {
+                let lines = signal_lines(text, m.id, &sig.name);
+                let at = match lines.as_slice() {
+                    [a, b, ..] => format!("lines {a} and {b}: "),
+                    _ => String::new(),
+                };
+                return Err(invalid(
+                    origin,
+                    format!("{at}message {}: two signals are named {}", m.name, sig.name),
+                ));
+            }
         }
     }
     // SIG_VALTYPE_ / VAL_ naming a message or signal that does not exist: a typo to report.

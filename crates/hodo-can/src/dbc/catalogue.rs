@@ -154,14 +154,43 @@ impl Catalogue {
     pub fn builtin() -> Result<Self, DbcError> {
         Database::builtin().map(Self::new)
     }
-    /// Load DBC files.
     #[cfg(feature = "parse")]
+    /// Load DBC files searched together (one bus): a frame id defined in two of them is an
+    /// error naming both files and lines, as a lookup by id would find only the first.
     pub fn load<P: AsRef<Path>>(paths: &[P]) -> Result<Self, DbcError> {
-        paths
+        let cat = paths
             .iter()
             .map(|p| Database::load(p.as_ref()))
             .collect::<Result<Vec<_>, _>>()
-            .map(Self::new)
+            .map(Self::new)?;
+        if let Some(&id) = cat.ids_in_several_files().first() {
+            let at = |d: &Database| {
+                let m = d.message_by_id(id).map_or("", |m| m.name.as_str());
+                let line = std::fs::read(&d.origin)
+                    .ok()
+                    .map(|b| String::from_utf8_lossy(&b).into_owned())
+                    .and_then(|t| super::lines::message_line(&t, id));
+                match line {
+                    Some(l) => format!("{}:{l} ({m})", d.origin),
+                    None => format!("{} ({m})", d.origin),
+                }
+            };
+            let mut files = cat
+                .databases
+                .iter()
+                .filter(|d| d.message_by_id(id).is_some());
+            if let (Some(a), Some(b)) = (files.next(), files.next()) {
+                return Err(DbcError::Invalid {
+                    origin: a.origin.clone(),
+                    detail: format!(
+                        "frame id {id} is defined in two DBC files: {} and {}",
+                        at(a),
+                        at(b)
+                    ),
+                });
+            }
+        }
+        Ok(cat)
     }
     /// The first database (in load order) with a message of this id, and that message.
     pub fn message_by_id(&self, id: CanId) -> Option<(&Database, &Message)> {

@@ -43,10 +43,12 @@
 //!   (when min < max, with cantools' tolerance of |factor|·1e-6; value-table entries exempt) is
 //!   [`EncodeError::OutOfRange`], never wrapped. Float32 signals round the f64 to the nearest
 //!   f32. See [`MessageEncoder::set`].
-//! - Load-time checks: syntax errors name the file, line and column; signals beyond the
-//!   message, overlapping signals, duplicate ids or names, classic frames over 8 bytes, FD
-//!   lengths that are no DLC length, ids that do not fit 11/29 bits are [`DbcError::Invalid`]
-//!   naming the message and signal.
+//! - Load-time checks: syntax errors name the file, line and column (and the character, when
+//!   it is outside ASCII); signals beyond the message, overlapping signals, duplicate ids,
+//!   message names or signal names within a message (with their lines), classic frames over 8
+//!   bytes, FD lengths that are no DLC length, ids that do not fit 11/29 bits are
+//!   [`DbcError::Invalid`] naming the message and signal. [`Catalogue::load`] refuses a frame
+//!   id defined in two of its files, naming both files and lines.
 
 #[cfg(feature = "parse")]
 mod build;
@@ -55,6 +57,8 @@ pub mod crc;
 mod decode;
 mod encode;
 mod layout;
+#[cfg(feature = "parse")]
+mod lines;
 mod message;
 mod signal;
 
