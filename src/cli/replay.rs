@@ -11,6 +11,7 @@
 
 use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
 use anyhow::Context;
+use hodo_can::candump::{skipped_report, too_many_bad};
 use hodo_core::Gateway;
 use hodo_gateway::config::load_validated;
 use hodo_gateway::runtime::replay::{replay, ReplayError, ReplayOptions};
@@ -34,7 +35,9 @@ pub struct Args {
     /// Also copy the input frames to the output.
     #[arg(long)]
     pub all: bool,
-    /// Skip malformed log lines (counted) instead of failing.
+    /// Skip malformed log lines instead of failing: their count and the first 5 (number and
+    /// reason) go to stderr. Still exit 3 (and leave no output file) when more than half the
+    /// lines are malformed or no line holds a frame.
     #[arg(long)]
     pub skip_bad: bool,
 }
@@ -186,6 +189,32 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             skip_bad: args.skip_bad,
         },
     );
+    let res = res.and_then(|(sum, secs)| {
+        if sum.skipped > 0 {
+            eprintln!(
+                "{}",
+                skipped_report("replay: ", &origin, sum.skipped, sum.lines, &sum.first_bad)
+            );
+        }
+        if too_many_bad(sum.skipped, sum.lines, sum.frames_in) {
+            return Err(anyhow::Error::new(ExitError::new(
+                EXIT_BAD_INPUT,
+                format!(
+                    "{origin}: {} of {} lines malformed{}: not a candump log?",
+                    sum.skipped,
+                    sum.lines,
+                    if sum.frames_in == 0 { ", no frame" } else { "" }
+                ),
+            )));
+        }
+        if sum.frames_in == 0 {
+            eprintln!(
+                "replay: warning: {origin}: no frames in the log ({} line(s))",
+                sum.lines
+            );
+        }
+        Ok((sum, secs))
+    });
     let res = match (&output, res) {
         (Output::Replace { target, tmp }, Ok(sum)) => {
             std::fs::rename(tmp, target).map(|()| sum).map_err(|e| {

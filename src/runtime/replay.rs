@@ -10,7 +10,7 @@
 //! how often and where first ([`ReplaySummary`]), for the caller to warn about. No input line
 //! causes more than [`hodo_core::drive::MAX_OUTPUTS_PER_INPUT`] output frames.
 
-use hodo_can::candump::{write_line, LogReader, ReadError};
+use hodo_can::candump::{write_line, LogError, LogReader, ReadError};
 use hodo_can::frame::TimedFrame;
 use hodo_core::drive::{flush_cycles, handle_deadlines_until};
 use hodo_core::{CycleEstimator, Gateway, TimeStep};
@@ -34,7 +34,7 @@ pub enum ReplayError {
 }
 
 /// What a replay did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct ReplaySummary {
     /// Input frames read.
     pub frames_in: u64,
@@ -42,6 +42,10 @@ pub struct ReplaySummary {
     pub frames_out: u64,
     /// Malformed lines skipped (with `skip_bad`).
     pub skipped: u64,
+    /// The first [`hodo_can::candump::SHOWN_BAD_LINES`] of them, with numbers and reasons.
+    pub first_bad: Vec<LogError>,
+    /// Lines read.
+    pub lines: u64,
     /// Silences longer than `cycle.max_silence_ms` (each ended a session).
     pub silences: u64,
     /// The first of them: (line, length of the silence in ns).
@@ -132,5 +136,7 @@ pub fn replay<E: CycleEstimator, R: BufRead, W: Write>(
     }
     out.flush()?;
     sum.skipped = reader.skipped;
+    sum.lines = reader.line_no;
+    sum.first_bad = reader.first_bad;
     Ok(sum)
 }

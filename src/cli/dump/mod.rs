@@ -6,7 +6,7 @@
 
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
 // `TimedFrame` also serves the live source (`use super::*`).
-use hodo_can::candump::{LogScanner, ReadError};
+use hodo_can::candump::{skipped_report, too_many_bad, LogScanner, ReadError};
 use hodo_can::dbc::{Catalogue, DbcError, SignalFilter};
 use hodo_can::frame::TimedFrame;
 use hodo_inspect::dump::{LineRenderer, Printer, TimeMode};
@@ -45,7 +45,9 @@ pub struct Args {
     /// CSV: one row per timestamp, one column per selected signal, last value held.
     #[arg(long)]
     pub csv: bool,
-    /// Skip malformed log lines (counted on stderr) instead of failing.
+    /// Skip malformed log lines instead of failing: their count and the first 5 (number and
+    /// reason) go to stderr. Still exit 3 when more than half the lines are malformed or no
+    /// line holds a frame.
     #[arg(long)]
     pub skip_bad: bool,
 }
@@ -76,6 +78,12 @@ fn stdout_sink() -> Box<dyn Write> {
 /// Run the subcommand; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let cat = load_catalogue(&args.dbc)?;
+    for db in cat.databases.iter().filter(|d| d.messages.is_empty()) {
+        eprintln!(
+            "hodo-gateway: warning: {}: the DBC defines no messages: its frames are not decoded",
+            db.origin
+        );
+    }
     let filter = SignalFilter::new(&args.filter);
     for pat in &args.filter {
         let one = SignalFilter::new([pat]);
@@ -129,9 +137,13 @@ fn dump_log<W: Write>(p: &mut Printer<W>, path: &PathBuf, skip_bad: bool) -> any
     };
     let mut reader = LogScanner::new(input, skip_bad);
     p.header().map_err(out_err)?;
+    let mut frames: u64 = 0;
     loop {
         match reader.next_frame() {
-            Ok(Some((tf, orig))) => p.frame(&tf, Some(orig)).map_err(out_err)?,
+            Ok(Some((tf, orig))) => {
+                frames += 1;
+                p.frame(&tf, Some(orig)).map_err(out_err)?
+            }
             Ok(None) => break,
             Err(ReadError::Io(e)) => {
                 p.finish().map_err(out_err)?;
@@ -152,8 +164,30 @@ fn dump_log<W: Write>(p: &mut Printer<W>, path: &PathBuf, skip_bad: bool) -> any
     p.finish().map_err(out_err)?;
     if reader.skipped > 0 {
         eprintln!(
-            "hodo-gateway: {name}: skipped {} malformed line(s) of {}",
-            reader.skipped, reader.line_no
+            "{}",
+            skipped_report(
+                "hodo-gateway: ",
+                &name,
+                reader.skipped,
+                reader.line_no,
+                &reader.first_bad
+            )
+        );
+        if too_many_bad(reader.skipped, reader.line_no, frames) {
+            return Err(anyhow::Error::new(ExitError::new(
+                EXIT_BAD_INPUT,
+                format!(
+                    "{name}: {} of {} lines malformed{}: not a candump log?",
+                    reader.skipped,
+                    reader.line_no,
+                    if frames == 0 { ", no frame" } else { "" }
+                ),
+            )));
+        }
+    } else if frames == 0 {
+        eprintln!(
+            "hodo-gateway: warning: {name}: no frames in the log ({} line(s))",
+            reader.line_no
         );
     }
     Ok(EXIT_OK)

@@ -49,6 +49,37 @@ pub const CAN_ERR_FLAG: u32 = 0x2000_0000;
 /// Longest line [`LogReader`] accepts (an FD frame line is about 170 bytes; this leaves room).
 pub const MAX_LINE_LEN: usize = 4096;
 
+/// How many skipped lines `--skip-bad` shows (with their numbers and reasons).
+pub const SHOWN_BAD_LINES: usize = 5;
+
+/// `--skip-bad`'s limit: a log of which more than half the lines were malformed, or in which
+/// no line held a frame while some were skipped, is not the log it claims to be (exit 3).
+pub fn too_many_bad(skipped: u64, lines: u64, frames: u64) -> bool {
+    skipped > 0 && (frames == 0 || skipped.saturating_mul(2) > lines)
+}
+
+/// The `--skip-bad` report for stderr: the count, then the first skipped lines, each as
+/// `origin:line: reason`, one per line (`prefix` starts each of them).
+pub fn skipped_report(
+    prefix: &str,
+    origin: &str,
+    skipped: u64,
+    lines: u64,
+    first: &[LogError],
+) -> String {
+    use core::fmt::Write;
+    let mut s = format!("{prefix}{origin}: skipped {skipped} malformed line(s) of {lines}");
+    if skipped > first.len() as u64 {
+        let _ = write!(s, ", the first {}:", first.len());
+    } else {
+        s.push(':');
+    }
+    for e in first {
+        let _ = write!(s, "\n{prefix}  {origin}:{}: {}", e.line, e.what);
+    }
+    s
+}
+
 /// A malformed log line.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("line {line}: {what}")]

@@ -3,7 +3,7 @@
 
 use super::canonical::{canonical_head, IfaceCache};
 use super::parse::{err, parse_bytes};
-use super::{ReadError, MAX_LINE_LEN};
+use super::{LogError, ReadError, MAX_LINE_LEN, SHOWN_BAD_LINES};
 use crate::frame::TimedFrame;
 use std::io::BufRead;
 
@@ -16,6 +16,8 @@ pub struct LogReader<R> {
     pub skip_bad: bool,
     /// Malformed lines skipped so far.
     pub skipped: u64,
+    /// The first [`SHOWN_BAD_LINES`] lines skipped, with their numbers and reasons.
+    pub first_bad: Vec<LogError>,
     /// Lines read so far.
     pub line_no: u64,
     /// Reused line buffer (no per-line allocation).
@@ -29,6 +31,7 @@ impl<R: BufRead> LogReader<R> {
             inner,
             skip_bad,
             skipped: 0,
+            first_bad: Vec::new(),
             line_no: 0,
             buf: Vec::with_capacity(256),
         }
@@ -82,8 +85,11 @@ impl<R: BufRead> LogReader<R> {
             match result {
                 Ok(Some(f)) => return Ok(Some(f)),
                 Ok(None) => continue,
-                Err(_) if self.skip_bad => {
+                Err(e) if self.skip_bad => {
                     self.skipped += 1;
+                    if self.first_bad.len() < SHOWN_BAD_LINES {
+                        self.first_bad.push(e);
+                    }
                     continue;
                 }
                 Err(e) => return Err(e.into()),
@@ -132,6 +138,8 @@ pub struct LogScanner<R> {
     pub skip_bad: bool,
     /// Malformed lines skipped so far.
     pub skipped: u64,
+    /// The first [`SHOWN_BAD_LINES`] lines skipped, with their numbers and reasons.
+    pub first_bad: Vec<LogError>,
     /// Lines read so far.
     pub line_no: u64,
     buf: Vec<u8>,
@@ -157,6 +165,7 @@ impl<R: std::io::Read> LogScanner<R> {
             inner,
             skip_bad,
             skipped: 0,
+            first_bad: Vec::new(),
             line_no: 0,
             buf: vec![0; SCAN_CHUNK + MAX_LINE_LEN + 1],
             pos: 0,
@@ -275,8 +284,11 @@ impl<R: std::io::Read> LogScanner<R> {
                     return Ok(Some((f, line)));
                 }
                 Ok(None) => continue,
-                Err(_) if self.skip_bad => {
+                Err(e) if self.skip_bad => {
                     self.skipped += 1;
+                    if self.first_bad.len() < SHOWN_BAD_LINES {
+                        self.first_bad.push(e);
+                    }
                     continue;
                 }
                 Err(e) => return Err(e.into()),
