@@ -2,7 +2,7 @@
 //! on SocketCAN. SIGINT/SIGTERM: flush, print the final counters, exit 0. SIGUSR1: print the
 //! counters. Real-time options that are configured but not permitted: exit 5.
 
-use super::{config_error, ExitError, EXIT_IO, EXIT_OK, EXIT_RUNTIME};
+use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_RUNTIME};
 use hodo_bus::socketcan::SocketCanBus;
 use hodo_core::Gateway;
 use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
@@ -36,6 +36,22 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             DEFAULT_CONFIG_ORIGIN.to_string(),
         ),
     };
+    // An interface given on the command line is checked here, so that its error names the
+    // option rather than the config it overrides.
+    for (opt, value) in [
+        ("--iface-sensors", &args.iface_sensors),
+        ("--iface-gateway", &args.iface_gateway),
+    ] {
+        if let Some(name) = value.as_deref() {
+            if hodo_can::frame::IfaceName::new(name).is_none() {
+                return Err(ExitError::new(
+                    EXIT_BAD_INPUT,
+                    format!("{opt}: `{name}` is not an interface name (1..=15 bytes, no whitespace or `/`)"),
+                )
+                .into());
+            }
+        }
+    }
     if let Some(i) = args.iface_sensors {
         cfg.interfaces.sensors = i;
     }
