@@ -86,10 +86,7 @@ impl<R: BufRead> LogReader<R> {
                 Ok(Some(f)) => return Ok(Some(f)),
                 Ok(None) => continue,
                 Err(e) if self.skip_bad => {
-                    self.skipped += 1;
-                    if self.first_bad.len() < SHOWN_BAD_LINES {
-                        self.first_bad.push(e);
-                    }
+                    note_skipped(&mut self.skipped, &mut self.first_bad, e);
                     continue;
                 }
                 Err(e) => return Err(e.into()),
@@ -285,10 +282,7 @@ impl<R: std::io::Read> LogScanner<R> {
                 }
                 Ok(None) => continue,
                 Err(e) if self.skip_bad => {
-                    self.skipped += 1;
-                    if self.first_bad.len() < SHOWN_BAD_LINES {
-                        self.first_bad.push(e);
-                    }
+                    note_skipped(&mut self.skipped, &mut self.first_bad, e);
                     continue;
                 }
                 Err(e) => return Err(e.into()),
@@ -301,5 +295,13 @@ impl<R: BufRead> Iterator for LogReader<R> {
     type Item = Result<TimedFrame, ReadError>;
     fn next(&mut self) -> Option<Self::Item> {
         self.next_frame().transpose()
+    }
+}
+
+/// Count a skipped line, keeping the first [`SHOWN_BAD_LINES`] for the report (both readers).
+fn note_skipped(skipped: &mut u64, first_bad: &mut Vec<LogError>, e: LogError) {
+    *skipped += 1;
+    if first_bad.len() < SHOWN_BAD_LINES {
+        first_bad.push(e);
     }
 }
