@@ -177,6 +177,7 @@ impl CycleEstimator for TagEstimator {
                 accelerometer: true,
                 torque: true,
                 ext_torque: true,
+                fused: true,
                 position: true,
                 velocity: true,
             };

@@ -278,6 +278,7 @@ pub(crate) struct EstimatesValidBinding {
     pub accelerometer: SignalId,
     pub torque: SignalId,
     pub ext_torque: SignalId,
+    pub fused: SignalId,
 }
 
 /// A `Joint{i}_Estimates` output.
@@ -291,6 +292,7 @@ pub(crate) struct EstimatesBinding {
     pub accelerometer: SignalId,
     pub torque: SignalId,
     pub ext_torque: SignalId,
+    pub fused: SignalId,
     pub valid: EstimatesValidBinding,
 }
 
@@ -320,7 +322,9 @@ impl EstimatesBinding {
             accelerometer: sig(&s.accelerometer_valid)?,
             torque: sig(&s.torque_valid)?,
             ext_torque: sig(&s.ext_torque_valid)?,
+            fused: sig(&s.fused_valid)?,
         };
+        let fused = sig(&s.fused)?;
         let frame = OutputFrame::resolve(m, role, &s.counter, &s.crc)?;
         Ok(Self {
             hodo_raw,
@@ -330,6 +334,7 @@ impl EstimatesBinding {
             accelerometer,
             torque,
             ext_torque,
+            fused,
             valid,
             frame,
         })

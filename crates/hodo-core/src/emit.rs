@@ -104,6 +104,7 @@ impl Out<'_> {
                 put(enc, b.accelerometer, e.accelerometer) & v.accelerometer,
                 put(enc, b.torque, e.torque_nm) & v.torque,
                 put(enc, b.ext_torque, e.ext_torque_nm) & v.ext_torque,
+                put(enc, b.fused, e.fused) & v.fused,
             ];
             v.hodo = ok[0] && ok[1] && !nonfinite;
             v.sosml = ok[2] && !nonfinite;
@@ -111,6 +112,7 @@ impl Out<'_> {
             v.accelerometer = ok[4] && !nonfinite;
             v.torque = ok[5];
             v.ext_torque = ok[6] && !nonfinite;
+            v.fused = ok[7] && !nonfinite;
             let f = &b.valid;
             for (s, on) in [
                 (f.hodo, v.hodo),
@@ -119,6 +121,7 @@ impl Out<'_> {
                 (f.accelerometer, v.accelerometer),
                 (f.torque, v.torque),
                 (f.ext_torque, v.ext_torque),
+                (f.fused, v.fused),
             ] {
                 flag(enc, s, on)?;
             }

@@ -212,6 +212,8 @@ pub struct EstimatesSignals {
     pub torque: String,
     /// External joint torque (N·m).
     pub ext_torque: String,
+    /// Fused acceleration (HODO + accelerometers, `hodo_estimation::fusion`) (rad/s²).
+    pub fused: String,
     /// Validity of `hodo_raw` and `hodo`.
     pub hodo_valid: String,
     /// Validity of `sosml`.
@@ -224,6 +226,8 @@ pub struct EstimatesSignals {
     pub torque_valid: String,
     /// Validity of `ext_torque`.
     pub ext_torque_valid: String,
+    /// Validity of `fused`.
+    pub fused_valid: String,
     /// Rolling counter (cycle index mod 256).
     pub counter: String,
     /// CRC-8 SAE J1850 over the bytes before it (the last byte).
@@ -240,12 +244,14 @@ impl Default for EstimatesSignals {
             accelerometer: "AccelerometerAccel".into(),
             torque: "Torque".into(),
             ext_torque: "ExtTorque".into(),
+            fused: "FusedAccel".into(),
             hodo_valid: "HodoValid".into(),
             sosml_valid: "SosmlValid".into(),
             momentum_valid: "MomentumValid".into(),
             accelerometer_valid: "AccelerometerValid".into(),
             torque_valid: "TorqueValid".into(),
             ext_torque_valid: "ExtTorqueValid".into(),
+            fused_valid: "FusedValid".into(),
             counter: "Counter".into(),
             crc: "Crc".into(),
         }

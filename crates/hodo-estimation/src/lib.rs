@@ -19,6 +19,7 @@
 pub mod estimator;
 pub mod filter;
 pub mod force;
+pub mod fusion;
 pub mod model;
 pub mod observer;
 pub mod sensors;

@@ -3,6 +3,7 @@
 //! and the default observer gains ([`default_gains`]). Validation is
 //! [`super::EstimatorParams::from_config`].
 
+use crate::fusion::FusionConfig;
 use crate::model::{ChainModel, LinkParams, MAX_JOINTS};
 use crate::sensors::{AccelCalibration, EncoderCalibration, VelocityFilter};
 
@@ -28,7 +29,7 @@ use crate::sensors::{AccelCalibration, EncoderCalibration, VelocityFilter};
 /// filter = { kind = "none" }      # or { kind = "first_order", cutoff_hz = 150.0 } / "butterworth2"
 /// max_abs_rad_s = 50.0
 /// [accelerometer]
-/// gravity_compensation = false
+/// gravity_compensation = true
 /// discharge_time_constant_s = 0.5
 /// [observer]
 /// model_friction = true
@@ -43,6 +44,10 @@ use crate::sensors::{AccelCalibration, EncoderCalibration, VelocityFilter};
 /// cutoff_hz = 50.0
 /// [gm_force]
 /// min_singular_value_m = 0.02
+/// [fusion]
+/// crossover_hz = 6.0
+/// model_lowpass_hz = 60.0
+/// accelerometer_lowpass_hz = 50.0
 /// ```
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -63,6 +68,8 @@ pub struct EstimatorConfig {
     pub output_filter: OutputFilterConfig,
     /// End-effector force from the GM external torque.
     pub gm_force: GmForceConfig,
+    /// The fused acceleration estimate ([`crate::fusion`]).
+    pub fusion: FusionConfig,
 }
 
 /// Nominal robot model.
@@ -115,7 +122,10 @@ pub struct VelocityConfig {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AccelerometerConfig {
-    /// Subtract the gravity projection passed through the sensor's high-pass model.
+    /// Subtract the gravity projection passed through the sensor's high-pass model. On by
+    /// default: the rehabilitation robot moves in a vertical plane, and without it the
+    /// AC-coupled 356A01 sees the changing gravity projection as 2–5 rad/s² of joint acceleration
+    /// whenever the links rotate. Turn it off only for a robot whose plane is horizontal.
     pub gravity_compensation: bool,
     /// Discharge time constant `τ_d` of the 356A01 + conditioner (s).
     pub discharge_time_constant_s: f64,
@@ -264,7 +274,7 @@ impl Default for VelocityConfig {
 impl Default for AccelerometerConfig {
     fn default() -> Self {
         Self {
-            gravity_compensation: false,
+            gravity_compensation: true,
             discharge_time_constant_s: 0.5,
         }
     }
@@ -364,6 +374,7 @@ impl EstimatorConfig {
             observer: ObserverConfig::defaults_for(n),
             output_filter: OutputFilterConfig::default(),
             gm_force: GmForceConfig::default(),
+            fusion: FusionConfig::default(),
         }
     }
 

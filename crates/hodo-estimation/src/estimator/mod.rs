@@ -27,6 +27,8 @@
 //! 5. The same Butterworth on the HODO, SOSML, momentum and accelerometer channels of every
 //!    joint (so the lags match); `hodo_raw` is the HODO before it.
 //! 6. `gm_force_n = (J Jᵀ)⁻¹ J τ̂_ext` when `σ_min(J) ≥ threshold` (never for one joint).
+//! 7. The fused acceleration ([`crate::fusion`]) from `hodo_raw` and `accelerometer_raw`, with
+//!    its own filtering (not the output Butterworth); valid when both are.
 //!
 //! # Invalid inputs
 //! Missing (`None`) or invalid inputs (error flag, overload, fault, NaN/∞, count or voltage out
@@ -85,6 +87,8 @@ pub struct Validity {
     pub momentum: bool,
     /// Accelerometer-derived acceleration.
     pub accelerometer: bool,
+    /// Fused acceleration ([`crate::fusion`]): HODO and accelerometer both valid.
+    pub fused: bool,
     /// Dual-encoder torque.
     pub torque: bool,
     /// GM external torque.
@@ -115,6 +119,9 @@ pub struct JointEstimate {
     pub accelerometer: f64,
     /// Accelerometer-derived acceleration before the low-pass (rad/s²).
     pub accelerometer_raw: f64,
+    /// Complementary fusion of `hodo_raw` and `accelerometer_raw` ([`crate::fusion`]), with its
+    /// own filtering (rad/s²).
+    pub fused: f64,
     /// Elastic joint torque (N·m).
     pub torque_nm: f64,
     /// GM-observer external torque (N·m).

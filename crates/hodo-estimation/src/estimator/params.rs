@@ -3,6 +3,7 @@
 
 use super::config::EstimatorConfig;
 use crate::filter::SosCoeffs;
+use crate::fusion::FusionParams;
 use crate::model::{ChainModel, ModelError, MAX_JOINTS};
 use crate::observer::gm::GmParams;
 use crate::observer::hodo::{hurwitz_report, HodoParams, HurwitzReport};
@@ -89,6 +90,8 @@ pub struct EstimatorParams {
     pub output_filter: SosCoeffs,
     /// GM force singularity threshold (m).
     pub gm_force_min_singular_value_m: f64,
+    /// The fused acceleration's coefficients.
+    pub fusion: FusionParams,
 }
 
 /// Append to a per-joint list; the joint count is checked against [`MAX_JOINTS`] before, so
@@ -299,6 +302,9 @@ impl EstimatorParams {
                 format!("must be finite and ≥ 0, got {sv}"),
             ));
         }
+        let highpass = HighPassState::coefficients(tau_d, dt_s);
+        let fusion = FusionParams::new(&cfg.fusion, dt_s, highpass)
+            .map_err(|e| invalid("fusion", e.to_string()))?;
         Ok(Self {
             joints: n,
             dt_s,
@@ -306,7 +312,7 @@ impl EstimatorParams {
             joint,
             velocity,
             gravity_compensation: cfg.accelerometer.gravity_compensation,
-            highpass: HighPassState::coefficients(tau_d, dt_s),
+            highpass,
             model_friction: o.model_friction,
             coulomb_smoothing_rad_s: o.coulomb_smoothing_rad_s,
             external_torque_compensation: o.external_torque_compensation,
@@ -317,6 +323,7 @@ impl EstimatorParams {
             hurwitz,
             output_filter,
             gm_force_min_singular_value_m: sv,
+            fusion,
         })
     }
     /// The built-in simulated 3-link rehabilitation robot: `from_config(&rehab_default())`.

@@ -8,6 +8,7 @@ use core::ops::{Index, IndexMut};
 use super::params::EstimatorParams;
 use super::{CycleOutput, JointEstimate, Validity};
 use crate::filter::SosFilter;
+use crate::fusion::FusionState;
 use crate::model::{JointVector, MAX_JOINTS};
 use crate::observer::gm::GmState;
 use crate::observer::hodo::HodoState;
@@ -117,6 +118,7 @@ pub struct EstimatorState {
     /// Cycles the observers missed since they last ran (while `was_valid` held before them).
     missed: u32,
     filters: [PerChannel<OutputFilter>; MAX_JOINTS],
+    fusion: [FusionState; MAX_JOINTS],
     last: CycleOutput,
 }
 
@@ -143,6 +145,7 @@ impl EstimatorState {
             was_valid: false,
             missed: 0,
             filters: [PerChannel([f; Channel::COUNT]); MAX_JOINTS],
+            fusion: [FusionState::default(); MAX_JOINTS],
             last: CycleOutput::default(),
         }
     }
@@ -291,6 +294,20 @@ impl EstimatorState {
         for i in 0..n {
             for ch in Channel::ALL {
                 self.filters[i][ch].step(raw[i][ch], ch.filtered_mut(&mut out.joints[i]));
+            }
+        }
+
+        // 7. The fused acceleration, from the raw HODO and accelerometer channels.
+        for i in 0..n {
+            let e = &mut out.joints[i];
+            let fused = self.fusion[i].step(
+                &p.fusion,
+                raw[i][Channel::Hodo],
+                raw[i][Channel::Accelerometer],
+            );
+            if let Some(x) = fused {
+                e.fused = x;
+                e.valid.fused = true;
             }
         }
         self.last = out;
