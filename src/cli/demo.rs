@@ -1,8 +1,19 @@
-//! `hodo-gateway demo [--duration SECS] [--seed N] [--iface auto|in-process|IFACE] [--speed X]`:
-//! the simulated robot (scenario `case2`, the paper's human-in-the-loop case) and the gateway,
-//! with no hardware and no files. Prints every 100th cycle's `Joint2_Estimates` candump-style with
-//! its decoded signals, then a table of RMS errors of the joint-acceleration estimates against the
-//! simulator's ground truth, for joint 2 and over all joints, after an initial transient of 1 s.
+//! `hodo-gateway demo [--scenario X] [--duration SECS] [--seed N] [--iface auto|in-process|IFACE] [--speed X]`:
+//! the simulated robot (default scenario `case2`, the paper's human-in-the-loop case) and the
+//! gateway, with no hardware and no files. Prints every 100th cycle's `Joint2_Estimates` (joint 1
+//! on the single-joint robot) candump-style with its decoded signals, then a table of RMS errors
+//! of the joint-acceleration estimates against the simulator's ground truth, for that joint and
+//! over all joints, after an initial transient of 1 s; for the scenarios with an external force
+//! (paper 002), also the RMS errors of the force estimates.
+//!
+//! Each scenario knows its robot ([`scenario_config`]): the 3-link rehabilitation robot runs on
+//! the embedded default config (`load3*` adds the robust estimator and the assist loop of
+//! `tests/force_load3.rs`), the 2-link arm of paper 002 on `config/comanip.toml` (embedded), the
+//! single joint of paper 000 Sec. IV on the default config reduced to one joint with
+//! `EstimatorConfig::single_joint_sec4`. A `--config` whose robot (joint count and link lengths)
+//! is not the scenario's is refused, naming the one that fits. When the config enables the
+//! assist, the simulator applies the gateway's `AssistCommand` and sends the operator's enable,
+//! so the loop is closed in-process.
 //!
 //! Two modes, chosen by `--iface` (default `auto`):
 //! - **in-process** (`in-process`, or `auto` when the kernel has no `vcan0`): the simulator's frames
@@ -23,11 +34,14 @@ use hodo_can::dbc::Message;
 use hodo_can::frame::{IfaceName, TimedFrame};
 use hodo_core::drive::{feed_frame, flush_cycles};
 use hodo_core::Gateway;
-use hodo_gateway::config::{load_validated, ValidatedConfig};
+use hodo_estimation::estimator::EstimatorConfig;
+use hodo_estimation::model::ChainModel;
+use hodo_gateway::config::{load_validated, ConfigError, GatewayConfig, ValidatedConfig};
 use hodo_gateway::runtime::live::{self, Control, LiveOptions};
 use hodo_inspect::cantools::Renderer;
 use std::io::Write;
 use std::path::PathBuf;
+use vcan_sim::scenario::Robot;
 use vcan_sim::{Scenario, SimOptions, Simulator, TruthSample};
 
 /// Arguments.
@@ -45,7 +59,7 @@ pub struct Args {
     /// Print every N-th cycle of Joint2_Estimates (0: none).
     #[arg(long, default_value_t = 100)]
     pub every: u64,
-    /// Gateway config; the embedded default when omitted.
+    /// Gateway config; the one that fits the scenario's robot when omitted.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Where sim and gateway meet: `auto` (vcan0 if the kernel has it and it is up, else
@@ -62,13 +76,129 @@ pub struct Args {
 /// Transient excluded from the RMS table (s).
 pub const TRANSIENT_S: f64 = 1.0;
 
-const ESTIMATES: [(&str, &str); 5] = [
-    ("HODO (filtered)", "HodoAccel"),
-    ("HODO (raw)", "HodoAccelRaw"),
-    ("SOSML", "SosmlAccel"),
-    ("momentum observer", "MomentumAccel"),
-    ("accelerometers", "AccelerometerAccel"),
+/// Shortest statistics window after the transient (s): 1000 samples at 1 kHz.
+pub const MIN_WINDOW_S: f64 = 1.0;
+
+/// Rows of the table: name, signal, validity signal.
+const ESTIMATES: [(&str, &str, &str); NEST] = [
+    ("HODO (filtered)", "HodoAccel", "HodoValid"),
+    ("HODO (raw)", "HodoAccelRaw", "HodoValid"),
+    ("SOSML", "SosmlAccel", "SosmlValid"),
+    ("momentum observer", "MomentumAccel", "MomentumValid"),
+    ("accelerometers", "AccelerometerAccel", "AccelerometerValid"),
+    ("fused", "FusedAccel", "FusedValid"),
 ];
+const NEST: usize = 6;
+
+/// Force rows: name, x, y, validity signal of `InteractionForce`.
+const FORCES: [(&str, &str, &str, &str); 2] = [
+    ("robust (paper 002)", "Fx", "Fy", "ForceValid"),
+    ("GM observer", "GmFx", "GmFy", "GmForceValid"),
+];
+
+/// The robust estimator and assist loop of `tests/force_load3.rs` (10–50 kg load at 1 kHz, one
+/// long estimation phase), with the accelerometer-aided velocity.
+const LOAD3_TOML: &str = "\
+[force.robust]
+gains = [4000.0, -1.0]
+mass_min_kg = 10.0
+mass_max_kg = 50.0
+acceleration = \"numdiff\"
+numdiff_tau_s = 0.003
+velocity = \"accelerometer_aided\"
+[force.assist]
+enabled = true
+cycle_s = 9.0
+estimation_s = 4.5
+phi = 0.0
+max_torque_nm = [3000.0, 3000.0, 3000.0]
+max_rate_nm_per_s = [1e7, 1e7, 1e7]
+enable_timeout_s = 0.010
+";
+
+/// `config/comanip.toml`, the 2-link arm of paper 002.
+const COMANIP_TOML: &str = include_str!("../../config/comanip.toml");
+
+/// The robot model a scenario simulates (the simulator's nominal model).
+fn scenario_model(s: &Scenario) -> ChainModel {
+    match s.spec.robot {
+        Robot::Rehab3link => ChainModel::rehab_3link(),
+        Robot::SingleJoint => ChainModel::single_joint_sec4(),
+        Robot::Arm2link => ChainModel::arm_2link_paper2(),
+    }
+}
+
+/// The gateway config that fits a scenario's robot, and how to name it in messages.
+pub fn scenario_config(s: &Scenario) -> Result<(GatewayConfig, &'static str), ConfigError> {
+    Ok(match s.spec.robot {
+        Robot::Rehab3link if s.name.starts_with("load3") => (
+            GatewayConfig::parse(LOAD3_TOML, "demo's load3 config")?,
+            "the embedded default with the robust estimator and assist of tests/force_load3.rs",
+        ),
+        Robot::Rehab3link => (
+            GatewayConfig::embedded_default()?,
+            "the embedded default (config/default.toml)",
+        ),
+        Robot::Arm2link if s.name.starts_with("load") => {
+            // Paper 002 Sec. 5.1.2: the arm holds the load under its position controller
+            // (no assist), on springs of 2e4 N·m/rad.
+            let mut c = GatewayConfig::parse(COMANIP_TOML, "config/comanip.toml")?;
+            c.force.assist.enabled = false;
+            if let Some(e) = c.estimator.as_mut() {
+                for j in &mut e.joints {
+                    j.stiffness_nm_per_rad = 2.0e4;
+                }
+            }
+            (
+                c,
+                "config/comanip.toml with the assist off and the SEA stiffness 2e4 N·m/rad of `load`",
+            )
+        }
+        Robot::Arm2link => (
+            GatewayConfig::parse(COMANIP_TOML, "config/comanip.toml")?,
+            "config/comanip.toml",
+        ),
+        Robot::SingleJoint => {
+            let mut c = GatewayConfig::embedded_default()?;
+            c.roles.joints.truncate(1);
+            c.estimator = Some(EstimatorConfig::single_joint_sec4());
+            (
+                c,
+                "the embedded default reduced to one joint (EstimatorConfig::single_joint_sec4)",
+            )
+        }
+    })
+}
+
+/// `Err(why)` when the config's robot is not the scenario's: joint count and link lengths.
+fn check_robot(v: &ValidatedConfig, s: &Scenario) -> Result<(), String> {
+    let want = scenario_model(s);
+    let have = &v.params.estimator.model;
+    let lengths = |m: &ChainModel| -> Vec<f64> { m.links().iter().map(|l| l.length_m).collect() };
+    let (a, b) = (lengths(have), lengths(&want));
+    if a.len() == b.len() && a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= 1e-9) {
+        Ok(())
+    } else {
+        Err(format!(
+            "describes a {}-joint robot with links {a:?} m, but scenario `{}` simulates a {}-joint robot with links {b:?} m",
+            a.len(),
+            s.name,
+            b.len()
+        ))
+    }
+}
+
+/// "1st", "2nd", "3rd", "4th", …, "11th", "12th", "13th", "21st".
+fn ordinal(n: u64) -> String {
+    let suffix = match (n % 10, n % 100) {
+        (_, 11..=13) => "th",
+        (1, _) => "st",
+        (2, _) => "nd",
+        (3, _) => "rd",
+        _ => "th",
+    };
+    format!("{n}{suffix}")
+}
 
 #[derive(Default, Clone, Copy)]
 struct Acc {
@@ -81,13 +211,15 @@ impl Acc {
         self.sum_sq += e * e;
         self.n += 1;
     }
-    fn rms(&self) -> f64 {
-        if self.n == 0 {
-            f64::NAN
-        } else {
-            (self.sum_sq / self.n as f64).sqrt()
-        }
+    fn rms(&self) -> Option<f64> {
+        let r = (self.sum_sq / self.n as f64).sqrt();
+        (self.n > 0 && r.is_finite()).then_some(r)
     }
+}
+
+/// An RMS cell: the value, or `-` when no sample was valid.
+fn cell(r: Option<f64>) -> String {
+    r.map_or_else(|| "-".to_string(), |x| format!("{x:.4}"))
 }
 
 /// Collects the decoded estimate frames (per joint, per estimate, in cycle order) and prints
@@ -96,10 +228,15 @@ struct Collector<'a> {
     /// The gateway database's cantools text.
     text: Renderer<'a>,
     est_msgs: Vec<Option<&'a Message>>,
+    force_msg: Option<&'a Message>,
     n: usize,
+    /// The joint whose frames are printed (joint 2, or joint 1 of a single joint).
+    shown: usize,
     every: u64,
-    est: Vec<Vec<[f64; 5]>>,
-    valid: Vec<Vec<[bool; 5]>>,
+    est: Vec<Vec<[f64; NEST]>>,
+    valid: Vec<Vec<[bool; NEST]>>,
+    /// Per cycle and row of [`FORCES`]: the force, or `None` when not valid.
+    force: Vec<[Option<[f64; 2]>; 2]>,
     printed_cycle: u64,
 }
 
@@ -116,8 +253,11 @@ impl<'a> Collector<'a> {
         Self {
             text: Renderer::for_database(gdb),
             est_msgs,
+            force_msg: gdb.message_by_name(&v.config.roles.interaction_force),
             n,
+            shown: n.min(2).saturating_sub(1),
             every,
+            force: Vec::new(),
             est: vec![Vec::new(); n],
             valid: vec![Vec::new(); n],
             printed_cycle: 0,
@@ -125,14 +265,29 @@ impl<'a> Collector<'a> {
     }
 
     fn handle(&mut self, o: &TimedFrame, out: &mut dyn Write) -> std::io::Result<()> {
+        if let Some(m) = self.force_msg.filter(|m| m.id == o.frame.id()) {
+            let get = |name: &str| {
+                m.signal(name)
+                    .and_then(|s| m.decode_signal(&o.frame, s).ok().flatten())
+            };
+            let mut row = [None; 2];
+            for (r, (_, x, y, valid)) in row.iter_mut().zip(FORCES) {
+                if get(valid) == Some(1.0) {
+                    if let (Some(x), Some(y)) = (get(x), get(y)) {
+                        *r = Some([x, y]);
+                    }
+                }
+            }
+            self.force.push(row);
+        }
         for (j, m) in self.est_msgs.iter().enumerate().take(self.n) {
             let Some(m) = m else { continue };
             if o.frame.id() != m.id {
                 continue;
             }
-            let mut vals = [f64::NAN; 5];
-            let mut ok = [false; 5];
-            for (k, (_, sig)) in ESTIMATES.iter().enumerate() {
+            let mut vals = [f64::NAN; NEST];
+            let mut ok = [false; NEST];
+            for (k, (_, sig, vname)) in ESTIMATES.iter().enumerate() {
                 if let Some(s) = m.signal(sig) {
                     vals[k] = m
                         .decode_signal(&o.frame, s)
@@ -140,12 +295,6 @@ impl<'a> Collector<'a> {
                         .flatten()
                         .unwrap_or(f64::NAN);
                 }
-                let vname = match *sig {
-                    "HodoAccel" | "HodoAccelRaw" => "HodoValid",
-                    "SosmlAccel" => "SosmlValid",
-                    "MomentumAccel" => "MomentumValid",
-                    _ => "AccelerometerValid",
-                };
                 ok[k] = m
                     .signal(vname)
                     .and_then(|s| m.decode_signal(&o.frame, s).ok().flatten())
@@ -153,7 +302,7 @@ impl<'a> Collector<'a> {
             }
             self.est[j].push(vals);
             self.valid[j].push(ok);
-            if j == 1 {
+            if j == self.shown {
                 if self.every > 0 && self.printed_cycle % self.every == 0 {
                     let mut line = Vec::new();
                     format_line(&mut line, o);
@@ -207,8 +356,35 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     if !(args.speed > 0.0 && args.speed <= 10.0) {
         return Err(ExitError::new(super::EXIT_USAGE, "--speed must be in (0, 10]").into());
     }
+    if args.duration < TRANSIENT_S + MIN_WINDOW_S {
+        return Err(ExitError::new(
+            super::EXIT_USAGE,
+            format!(
+                "--duration {}: the statistics start after the {TRANSIENT_S} s transient of the observers and the filter, and need at least {MIN_WINDOW_S} s after it; use --duration {} or more",
+                args.duration,
+                TRANSIENT_S + MIN_WINDOW_S
+            ),
+        )
+        .into());
+    }
+    let scenario = Scenario::builtin(&args.scenario)
+        .map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
     let mode = choose_mode(&args)?;
-    let mut v = load_validated(args.config.as_deref()).map_err(config_error)?;
+    let (fitting, fitting_name) = scenario_config(&scenario).map_err(config_error)?;
+    let mut v = match args.config.as_deref() {
+        Some(path) => load_validated(Some(path)).map_err(config_error)?,
+        None => fitting.validate(fitting_name).map_err(config_error)?,
+    };
+    if let Err(why) = check_robot(&v, &scenario) {
+        return Err(ExitError::new(
+            EXIT_BAD_INPUT,
+            format!(
+                "{}: {why}; the config that fits is {fitting_name} (omit --config to use it)",
+                v.origin
+            ),
+        )
+        .into());
+    }
     if let Mode::Iface(i) = mode {
         let mut cfg = v.config.clone();
         cfg.interfaces.sensors = i.as_str().to_string();
@@ -222,11 +398,14 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         v = cfg.validate(&v.origin).map_err(config_error)?;
     }
     let params = v.params.clone();
-    let scenario = Scenario::builtin(&args.scenario)
-        .map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
+    // With the assist enabled, the simulator applies the gateway's AssistCommand and the operator
+    // holds the enable: the loop is closed through the demo.
+    let assist = params.force.assist.enabled();
     let sim_opts = SimOptions {
         sensor_iface: v.sensors_iface,
         gateway_iface: v.gateway_iface,
+        assist,
+        operator_enable: assist,
         ..SimOptions::default()
     };
     let mut sim = Simulator::with_options(&scenario, args.seed, sim_opts)
@@ -244,13 +423,29 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             args.speed
         ),
     };
+    let mut col = Collector::new(&v, n, args.every);
+    let shown = v
+        .config
+        .roles
+        .joints
+        .get(col.shown)
+        .map_or("estimates", |r| r.estimates.as_str());
+    let frames = match args.every {
+        0 => format!("no {shown} frames printed (--every 0)"),
+        1 => format!("every {shown} frame:"),
+        k => format!("every {} {shown} frame:", ordinal(k)),
+    };
     writeln!(
         out,
-        "demo: scenario `{}` ({}), seed {}, {} s simulated {where_}; every {}th Joint2_Estimates frame:",
-        scenario.name, scenario.description, args.seed, args.duration, args.every
+        "demo: scenario `{}` ({}), seed {}, {} s simulated {where_}, config: {}{}; {frames}",
+        scenario.name,
+        scenario.description,
+        args.seed,
+        args.duration,
+        v.origin,
+        if assist { ", assist loop closed" } else { "" },
     )?;
 
-    let mut col = Collector::new(&v, n, args.every);
     let mut truths = Vec::with_capacity(samples as usize);
     match mode {
         Mode::InProcess => {
@@ -408,9 +603,10 @@ fn report(
             "note: {cycles} cycles for {samples} samples; estimates are aligned by cycle index"
         )?;
     }
-    let mut joint2 = [Acc::default(); 5];
-    let mut all = [Acc::default(); 5];
-    let mut invalid = [0u64; 5];
+    let shown = col.shown;
+    let mut joint2 = [Acc::default(); NEST];
+    let mut all = [Acc::default(); NEST];
+    let mut invalid = [0u64; NEST];
     for (i, t) in truths.iter().enumerate() {
         if t.t_s < TRANSIENT_S {
             continue;
@@ -419,14 +615,14 @@ fn report(
             let (Some(e), Some(ok)) = (col.est[j].get(i), col.valid[j].get(i)) else {
                 continue;
             };
-            for k in 0..5 {
+            for k in 0..NEST {
                 if !ok[k] || !e[k].is_finite() {
                     invalid[k] += 1;
                     continue;
                 }
                 let err = e[k] - t.ddq[j];
                 all[k].add(err);
-                if j == 1 {
+                if j == shown {
                     joint2[k].add(err);
                 }
             }
@@ -435,7 +631,7 @@ fn report(
     let rms_truth2 = {
         let mut a = Acc::default();
         for t in truths.iter().filter(|t| t.t_s >= TRANSIENT_S) {
-            a.add(t.ddq[1]);
+            a.add(t.ddq[shown]);
         }
         a.rms()
     };
@@ -446,18 +642,63 @@ fn report(
     writeln!(
         out,
         "{:<20} {:>12} {:>12} {:>14}",
-        "estimate", "joint 2", "all joints", "invalid samples"
+        "estimate",
+        format!("joint {}", shown + 1),
+        "all joints",
+        "invalid samples"
     )?;
-    for (k, (name, _)) in ESTIMATES.iter().enumerate() {
+    for (k, (name, _, _)) in ESTIMATES.iter().enumerate() {
         writeln!(
             out,
-            "{:<20} {:>12.4} {:>12.4} {:>14}",
+            "{:<20} {:>12} {:>12} {:>14}",
             name,
-            joint2[k].rms(),
-            all[k].rms(),
+            cell(joint2[k].rms()),
+            cell(all[k].rms()),
             invalid[k]
         )?;
     }
-    writeln!(out, "(RMS of the true joint-2 acceleration in the window: {rms_truth2:.4} rad/s^2; filtered estimates include the 50 Hz Butterworth's lag)")?;
+    writeln!(out, "(RMS of the true joint-{} acceleration in the window: {} rad/s^2; filtered estimates include the 50 Hz Butterworth's lag; `fused` has its own, shorter one; `-`: no valid sample)", shown + 1, cell(rms_truth2))?;
+    if truths.iter().any(|t| t.force_n != [0.0, 0.0]) {
+        force_table(out, truths, col, duration)?;
+    }
     out.flush()
+}
+
+/// RMS of `|F̂ − F|` (N) of each force estimate against the simulator's external force. Cycle
+/// `i` of the force frames is sample `i`.
+fn force_table(
+    out: &mut dyn Write,
+    truths: &[TruthSample],
+    col: &Collector<'_>,
+    duration: f64,
+) -> std::io::Result<()> {
+    let mut acc = [Acc::default(); 2];
+    let mut invalid = [0u64; 2];
+    let mut truth = Acc::default();
+    for (t, f) in truths.iter().zip(&col.force) {
+        if t.t_s < TRANSIENT_S {
+            continue;
+        }
+        truth.add(t.force_n[0].hypot(t.force_n[1]));
+        for k in 0..2 {
+            match f[k] {
+                Some([x, y]) => acc[k].add((x - t.force_n[0]).hypot(y - t.force_n[1])),
+                None => invalid[k] += 1,
+            }
+        }
+    }
+    writeln!(
+        out,
+        "RMS error |F_est - F| of the end-effector force estimates (N), window t >= {TRANSIENT_S} s .. {duration} s:"
+    )?;
+    writeln!(out, "{:<20} {:>12} {:>14}", "estimate", "|F| error", "invalid samples")?;
+    for (k, (name, _, _, _)) in FORCES.iter().enumerate() {
+        writeln!(out, "{:<20} {:>12} {:>14}", name, cell(acc[k].rms()), invalid[k])?;
+    }
+    writeln!(
+        out,
+        "(RMS of the true |F|: {} N; the robust force is valid only while the assist loop is closed; the NDOB baseline is not emitted by the gateway: tests/force_validation.rs compares it)",
+        cell(truth.rms())
+    )
+
 }
