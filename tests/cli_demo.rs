@@ -1,64 +1,177 @@
-//! `hodo-gateway demo --duration 2` via the built binary: runs with no hardware and no files,
-//! prints decoded estimates and the RMS table.
+//! `hodo-gateway demo` via the built binary: runs with no hardware and no files, prints decoded
+//! estimates and the RMS table, on every scenario `vcan-sim --list` prints (the list is
+//! `vcan_sim::Scenario::list()`), with the config that fits the scenario's robot.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use support::hodo_gateway;
 
 mod support;
 
+struct Demo {
+    code: Option<i32>,
+    out: String,
+    err: String,
+}
+
+fn demo(args: &[&str]) -> Demo {
+    let o = hodo_gateway().arg("demo").args(args).output().expect("run");
+    Demo {
+        code: o.status.code(),
+        out: String::from_utf8_lossy(&o.stdout).into_owned(),
+        err: String::from_utf8_lossy(&o.stderr).into_owned(),
+    }
+}
+
+/// The numbers of the table row starting with `name` (`-` cells are left out).
+fn row(out: &str, name: &str) -> Vec<f64> {
+    let l = out
+        .lines()
+        .find(|l| l.starts_with(name))
+        .unwrap_or_else(|| panic!("no row {name}: {out}"));
+    l[name.len()..]
+        .split_whitespace()
+        .filter_map(|x| x.parse().ok())
+        .collect()
+}
+
+fn truth_rms(out: &str) -> f64 {
+    out.split("acceleration in the window: ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("truth rms: {out}"))
+}
+
+const ROWS: [&str; 6] = [
+    "HODO (filtered)",
+    "HODO (raw)",
+    "SOSML",
+    "momentum observer",
+    "accelerometers",
+    "fused",
+];
+
 #[test]
 fn demo_runs_and_prints_the_rms_table() {
-    let o = hodo_gateway()
-        .args(["demo", "--duration", "2"])
-        .output()
-        .expect("run");
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{out}{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    // The default run (case2, seed 1, 5 s): the window 1–5 s holds several of the human's
+    // torque pulses (a 1 s window may hold none: truth RMS 1.5 against 5 rad/s² over 1–3 s).
+    let d = demo(&[]);
+    assert_eq!(d.code, Some(0), "{}{}", d.out, d.err);
+    let out = &d.out;
     assert!(
         out.lines()
             .filter(|l| l.contains(":: Joint2_Estimates("))
             .count()
-            >= 19,
+            >= 49,
         "every 100th cycle: {out}"
     );
+    assert!(out.contains("every 100th Joint2_Estimates frame:"), "{out}");
+    assert!(out.contains("FusedAccel: "), "the fused signal is decoded: {out}");
     assert!(out.contains("window t >= 1 s"), "{out}");
-    let row = |name: &str| -> Vec<f64> {
-        let l = out
-            .lines()
-            .find(|l| l.starts_with(name))
-            .unwrap_or_else(|| panic!("no row {name}: {out}"));
-        l[name.len()..]
-            .split_whitespace()
-            .filter_map(|x| x.parse().ok())
-            .collect()
-    };
-    for name in [
-        "HODO (filtered)",
-        "SOSML",
-        "momentum observer",
-        "accelerometers",
-    ] {
-        let r = row(name);
+    for name in ROWS {
+        let r = row(out, name);
         assert_eq!(r.len(), 3, "{name}: {r:?}");
         assert!(r[0].is_finite() && r[1].is_finite(), "{name}: {r:?}");
         assert_eq!(r[2], 0.0, "{name}: no invalid samples in a fault-free run");
     }
-    // The HODO estimate must track the truth far better than the truth's own magnitude.
-    let hodo = row("HODO (filtered)");
-    let truth_rms: f64 = out
-        .split("true joint-2 acceleration in the window: ")
-        .nth(1)
-        .and_then(|s| s.split_whitespace().next())
-        .and_then(|s| s.parse().ok())
-        .expect("truth rms");
+    // Every filtered estimate must track case2's joint-2 acceleration far better than its own
+    // magnitude: the lag of the 50 Hz Butterworth alone costs ≈ 0.2 × the truth RMS on case2
+    // (≈ 1.0 of ≈ 5 rad/s², issue #15), so 0.4 × leaves room for the estimator's noise.
+    // Before the gravity compensation was on by default, the accelerometer row was 1.4 × the
+    // truth RMS (7.6 against 5.4 rad/s² on a 20 s run).
+    let truth = truth_rms(out);
+    assert!(truth > 1.0, "case2 moves joint 2: {truth}");
+    for name in ["HODO (filtered)", "SOSML", "momentum observer", "accelerometers"] {
+        let r = row(out, name);
+        assert!(
+            r[0] < 0.4 * truth,
+            "{name}: joint 2 RMS {} vs truth RMS {truth}",
+            r[0]
+        );
+    }
+    // The fused estimate, without the Butterworth's lag, beats every other one on this run; the
+    // 0.7× target of issue #15 over 3 seeds × 3 scenarios is tests/fusion_target.rs. Measured
+    // here: 0.57 × over 1–3 s; the bound 0.85 × allows for one short run's variance.
+    let best = ["HODO (filtered)", "SOSML", "momentum observer", "accelerometers"]
+        .iter()
+        .map(|n| row(out, n)[0])
+        .fold(f64::INFINITY, f64::min);
+    let fused = row(out, "fused")[0];
+    assert!(fused < 0.85 * best, "fused {fused} vs best {best}");
+}
+
+#[test]
+fn demo_runs_every_scenario_with_a_finite_table() {
+    for (name, _) in vcan_sim::Scenario::list() {
+        let d = demo(&["--scenario", name, "--duration", "2", "--every", "0"]);
+        assert_eq!(d.code, Some(0), "{name}: {}{}", d.out, d.err);
+        let out = &d.out;
+        assert!(
+            out.contains("frames printed (--every 0)") && !out.contains("0th"),
+            "{name}: {out}"
+        );
+        for bad in ["NaN", "nan", "inf"] {
+            assert!(!out.contains(bad), "{name}: `{bad}` in {out}");
+        }
+        assert!(truth_rms(out).is_finite(), "{name}");
+        for r in ROWS {
+            let v = row(out, r);
+            // Value(s) and the invalid count; a fault-free run has valid samples on every row.
+            assert!(v.len() >= 2, "{name}: row {r}: {v:?} in {out}");
+            assert!(v.iter().all(|x| x.is_finite()), "{name}: {r}: {v:?}");
+        }
+        // The paper-002 scenarios print the force table next to it.
+        let paper2 = name.starts_with("load") || *name == "comanip";
+        assert_eq!(
+            out.contains("RMS error |F_est - F|"),
+            paper2,
+            "{name}: {out}"
+        );
+        if paper2 {
+            let gm = row(out, "GM observer");
+            assert!(gm[0].is_finite(), "{name}: {gm:?}");
+        }
+    }
+}
+
+#[test]
+fn paper2_assist_scenarios_close_the_loop() {
+    let d = demo(&["--scenario", "comanip", "--duration", "2", "--every", "0"]);
+    assert_eq!(d.code, Some(0), "{}{}", d.out, d.err);
+    assert!(d.out.contains("assist loop closed"), "{}", d.out);
+    // The robust force is valid only while the loop is closed: no invalid sample here.
+    let r = row(&d.out, "robust (paper 002)");
+    assert_eq!(r.len(), 2, "{r:?}");
+    assert_eq!(r[1], 0.0, "{}", d.out);
+}
+
+#[test]
+fn a_config_for_another_robot_is_refused_naming_the_one_that_fits() {
+    let comanip = concat!(env!("CARGO_MANIFEST_DIR"), "/config/comanip.toml");
+    let d = demo(&["--scenario", "case2", "--config", comanip]);
+    assert_eq!(d.code, Some(3), "{}{}", d.out, d.err);
     assert!(
-        hodo[0] < 0.5 * truth_rms.max(1.0),
-        "HODO joint 2 RMS {} vs truth RMS {truth_rms}",
-        hodo[0]
+        d.err.contains("2-joint robot")
+            && d.err.contains("3-joint robot")
+            && d.err.contains("config/default.toml"),
+        "{}",
+        d.err
     );
+    let d = demo(&["--scenario", "comanip", "--duration", "2", "--every", "0"]);
+    assert_eq!(d.code, Some(0), "{}", d.err);
+    let d = demo(&["--scenario", "chirp", "--config", comanip]);
+    assert_eq!(d.code, Some(3), "{}", d.err);
+    assert!(d.err.contains("single_joint_sec4"), "{}", d.err);
+}
+
+#[test]
+fn a_window_too_short_for_the_statistics_is_refused() {
+    let d = demo(&["--duration", "1"]);
+    assert_eq!(d.code, Some(2), "{}{}", d.out, d.err);
+    assert!(
+        d.err.contains("1 s transient") && d.err.contains("--duration 2"),
+        "{}",
+        d.err
+    );
+    assert!(d.out.is_empty(), "nothing printed: {}", d.out);
 }

@@ -499,3 +499,118 @@ fn bad_values_mark_invalid_keep_state_finite_and_recover() {
         );
     }
 }
+
+/// The design procedure of the default gains (`default_gains`, `EstimatorConfig::rehab_default`):
+/// HODO from a bandwidth ([`HodoParams::from_bandwidth`]: the linear part's three poles at
+/// `−2π f_b`), `f_b` chosen so that the HODO's filtered acceleration noise at rest equals the
+/// default SOSML's, measured as in the Sec. IV-A test (single joint at rest, Gaussian position
+/// noise + VLX-60 quantization, the 50 Hz Butterworth on both): the ratio must lie within ±15 %,
+/// the tolerance of that test. Lower and higher bandwidths must move the noise the right way
+/// (the noise rises with the bandwidth), so the check is of the choice, not of a coincidence.
+#[test]
+fn default_hodo_bandwidth_is_at_the_sosml_noise_level() {
+    use hodo_estimation::estimator::default_gains as d;
+    let design = |f: f64| {
+        HodoParams::from_bandwidth(f, [d::HODO[0], d::HODO[2], d::HODO[4]], H)
+            .unwrap()
+            .gains()
+    };
+    let noise = |kh: [f64; 6]| {
+        let r = run_pair(kh, d::SOSML, |_| 0.0, GAUSS_SD, 11);
+        r.hodo_acc / r.sosml_acc
+    };
+    let k = design(d::HODO_BANDWIDTH_HZ);
+    for (a, b) in k.iter().zip(d::HODO) {
+        assert!((a - b).abs() <= 1e-9 * b.abs(), "default_gains::HODO is the design: {k:?} vs {:?}", d::HODO);
+    }
+    let at = noise(k);
+    let lo = noise(design(0.5 * d::HODO_BANDWIDTH_HZ));
+    let hi = noise(design(2.0 * d::HODO_BANDWIDTH_HZ));
+    println!(
+        "HODO/SOSML filtered noise at rest: f_b = {:.2} Hz: {at:.3}; half: {lo:.3}; double: {hi:.3}",
+        d::HODO_BANDWIDTH_HZ
+    );
+    assert!((0.85..=1.15).contains(&at), "not at the SOSML's noise level: {at}");
+    assert!(lo < at && at < hi, "noise must rise with the bandwidth: {lo} {at} {hi}");
+}
+
+/// Acceleration errors of the HODO and SOSML (Sec. IV-A gains, equal noise) on the single joint
+/// with disturbance `w` and an encoder of quantum `quantum_rad` (no Gaussian noise):
+/// `(paper, aligned)`, each `[HODO, SOSML]` RMS after 1 s. *paper*: the causal 50 Hz
+/// Butterworth on the estimate against the zero-phase (`sosfiltfilt`) filtered truth, as Sec. V
+/// compares (the filter's lag counts); *aligned*: the same causal filter on estimate and truth
+/// (the lag cancels).
+fn accel_errors(w: impl Fn(f64) -> f64 + Copy, quantum_rad: f64) -> ([f64; 2], [f64; 2]) {
+    use hodo_estimation::filter::sosfiltfilt;
+    let hp = HodoParams::new(SEC4A_HODO, H).unwrap();
+    let sp = SosmlParams::new(SEC4A_SOSML, H).unwrap();
+    let mut plant = Plant::new(w);
+    let meas = |q: f64| (q / quantum_rad).round() * quantum_rad;
+    let mut prev = meas(plant.q);
+    let mut hs = HodoState::new(0.0);
+    let mut ss = SosmlState::new(0.0);
+    let (mut fh, mut fs, mut ft) = (butter(), butter(), butter());
+    let (mut est, mut truth, mut truth_c) = (vec![], vec![], vec![]);
+    for k in 1..=8000 {
+        plant.advance();
+        let t = k as f64 * H;
+        let qm = meas(plant.q);
+        let v = (qm - prev) / H;
+        prev = qm;
+        let f = f_nominal(qm);
+        let a = plant.accel(t, plant.q);
+        est.push([
+            fh.step(hs.step(&hp, v, f).accel_rad_s2),
+            fs.step(ss.step(&sp, v, f).accel_rad_s2),
+        ]);
+        truth.push(a);
+        truth_c.push(ft.step(a));
+    }
+    let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
+    let zp = sosfiltfilt(&bw, &truth).unwrap();
+    let mut sq = [[0.0; 2]; 2];
+    let n = est.len() - 1000;
+    for k in 1000..est.len() {
+        for i in 0..2 {
+            sq[0][i] += (est[k][i] - zp[k]).powi(2);
+            sq[1][i] += (est[k][i] - truth_c[k]).powi(2);
+        }
+    }
+    let r = |s: [f64; 2]| [rms(s[0], n), rms(s[1], n)];
+    (r(sq[0]), r(sq[1]))
+}
+
+/// Sec. IV-A's acceleration claim at equal noise, and the conditions under which it holds.
+/// HODO observes the chirp disturbance ≥ 3× better than SOSML (above), but its *acceleration*
+/// estimate gains only what the disturbance error contributes next to the noise both share
+/// (eq. 26: the same `K₁, K₂`). Measured here: at the paper's chirp (6→8 Hz, 2 rad/s²) and the
+/// VLX-60 quantum, the two are within 5 % of each other, lag-aligned; the HODO's advantage grows
+/// with the disturbance's bandwidth (the SOSML's disturbance estimate, one integrator short,
+/// lags a fast `w`) and with a finer encoder (less of the shared noise floor). Asserted: at the
+/// paper's condition the two agree within 10 % (the claim "HODO's acceleration is better" does
+/// not hold there); with a 16→20 Hz chirp and a 2²⁴-count encoder, HODO is ≥ 1.3× better
+/// lag-aligned — the bound is the measured ratio with a margin for the seedless quantization's
+/// sensitivity to the sweep.
+#[test]
+fn sec4a_acceleration_advantage_needs_a_fast_disturbance_and_a_fine_encoder() {
+    let fast = |t: f64| 2.0 * (TAU * (16.0 * t + t * t / 4.0)).sin();
+    let fine = TAU / 16_777_216.0;
+    let cases: [(&str, &dyn Fn(f64) -> f64, f64); 4] = [
+        ("chirp 6-8 Hz, 2^18", &chirp, QUANTUM),
+        ("chirp 6-8 Hz, 2^24", &chirp, fine),
+        ("chirp 16-20 Hz, 2^18", &fast, QUANTUM),
+        ("chirp 16-20 Hz, 2^24", &fast, fine),
+    ];
+    let mut ratios = Vec::new();
+    for (name, w, q) in cases {
+        let (paper, aligned) = accel_errors(|t| w(t), q);
+        let r = [paper[1] / paper[0], aligned[1] / aligned[0]];
+        println!(
+            "{name}: acceleration RMS error paper-way HODO {:.4} SOSML {:.4} (SOSML/HODO {:.3}); lag-aligned HODO {:.4} SOSML {:.4} ({:.3})",
+            paper[0], paper[1], r[0], aligned[0], aligned[1], r[1]
+        );
+        ratios.push(r);
+    }
+    assert!((0.9..=1.1).contains(&ratios[0][1]), "paper condition: {ratios:?}");
+    assert!(ratios[3][1] >= 1.3, "fast disturbance, fine encoder: {ratios:?}");
+}

@@ -125,6 +125,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             ));
         }
     }
+    observer_design(&mut s, est);
     let f = &est.output_filter;
     let _ = writeln!(
         s,
@@ -203,4 +204,33 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     } else {
         EXIT_CHECK_FAILED
     })
+}
+
+/// The observers' design figures per joint: the HODO's linear-part bandwidth
+/// (`HodoParams::linear_bandwidth_hz`) and the raw acceleration noise eq. 26 predicts for the
+/// HODO and the SOSML from the link encoder's quantization (backward-difference velocity).
+fn observer_design(s: &mut String, est: &hodo_estimation::estimator::EstimatorParams) {
+    use hodo_estimation::observer::hodo::{eq26_noise_rms, quantized_velocity_sd_rad_s};
+    let _ = writeln!(
+        s,
+        "observer design (HodoParams::from_bandwidth: poles of s^3 + K2 s^2 + K4 s + K6 at -2π f_b; eq. 26 noise from the link encoder's quantization):"
+    );
+    for j in 0..est.joints {
+        let (Some(h), Some(so), Some(jp)) = (est.hodo.get(j), est.sosml.get(j), est.joint.get(j))
+        else {
+            continue;
+        };
+        let sd = quantized_velocity_sd_rad_s(f64::from(jp.link_encoder.resolution_counts), est.dt_s);
+        let [k1, k2, ..] = h.gains();
+        let [s1, s2, ..] = so.gains();
+        let _ = writeln!(
+            s,
+            "  joint {}: HODO bandwidth {:.2} Hz (K6^(1/3)/2π); velocity noise {:.3e} rad/s RMS -> eq. 26 raw acceleration noise HODO {:.3} rad/s^2 (K1 = {k1}, K2 = {k2}), SOSML {:.3} rad/s^2 (K1 = {s1}, K2 = {s2})",
+            j + 1,
+            h.linear_bandwidth_hz(),
+            sd,
+            eq26_noise_rms(k1, k2, sd),
+            eq26_noise_rms(s1, s2, sd),
+        );
+    }
 }

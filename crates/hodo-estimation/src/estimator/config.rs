@@ -225,19 +225,25 @@ pub struct GmForceConfig {
     pub min_singular_value_m: f64,
 }
 
-/// Default gains of the rehabilitation robot (per joint, identical for all joints), tuned at
-/// 1 kHz with the 18-bit encoder quantization on the 3-link robot (`tests/estimator_rehab.rs`).
+/// Default gains of the rehabilitation robot (per joint, identical for all joints) at 1 kHz with
+/// the 18-bit encoder quantization.
 ///
 /// The sign gains are small: with velocity from differentiated quantized angles, the
-/// discontinuous terms pass quantization noise, so the linear terms set the bandwidth. HODO:
-/// `s³ + K₂s² + K₄s + K₆` with `K₆ = 0.45 K₂K₄` (Routh: `K₂K₄ > K₆`; Appendix: `K₂K₄ > 2K₆`
-/// keeps `A` Hurwitz for every `L₁`). `K₂ = 450 /s`: higher gains track faster disturbances
-/// (the Sec. IV-A test uses twice the bandwidth, `tests/paper_hodo.rs`) but pass more
-/// velocity-quantization noise; lower gains lean on the nominal model, whose torque term carries
-/// the quantization of both encoders times `k_s` (~0.015 N·m).
+/// discontinuous terms pass quantization noise (eq. 26: `K₁|κ|^½`), so the linear terms set the
+/// bandwidth. Design procedure of the HODO: [`crate::observer::hodo::HodoParams::from_bandwidth`]
+/// places the three poles of the linear part `s³ + K₂s² + K₄s + K₆` at `−ω`; `ω = 100 rad/s`
+/// (15.9 Hz) is where the HODO's filtered acceleration noise at rest equals the SOSML's
+/// (`tests/paper_hodo.rs`, `default_hodo_bandwidth_is_at_the_sosml_noise_level`, measured as in
+/// its Sec. IV-A test), so the two are compared at equal noise. Higher bandwidths track faster
+/// disturbances (the Sec. IV-A test uses more) but pass more velocity-quantization noise; lower
+/// ones lean on the nominal model, whose torque term carries the quantization of both encoders
+/// times `k_s` (~0.015 N·m). The SOSML keeps `K₂ = 450 /s`, `K₄ = 2·10⁴ /s²` (poles −50, −400).
 pub mod default_gains {
-    /// HODO `[K1..K6]`.
-    pub const HODO: [f64; 6] = [1.0, 450.0, 5.0, 1.75e4, 50.0, 0.45 * 450.0 * 1.75e4];
+    /// Bandwidth of the HODO's linear part (Hz), `HodoParams::from_bandwidth`.
+    pub const HODO_BANDWIDTH_HZ: f64 = 100.0 / core::f64::consts::TAU;
+    /// HODO `[K1..K6]` = `HodoParams::from_bandwidth(HODO_BANDWIDTH_HZ, [1, 5, 50])`: poles at
+    /// −100 rad/s, `K₂ = 3ω`, `K₄ = 3ω²`, `K₆ = ω³`.
+    pub const HODO: [f64; 6] = [1.0, 300.0, 5.0, 3.0e4, 50.0, 1.0e6];
     /// SOSML `[K1..K4]`: same `K1, K2` as the HODO (same noise level).
     pub const SOSML: [f64; 4] = [1.0, 450.0, 5.0, 2.0e4];
     /// SMO `[T1, T2, S1, S2]` (momentum units: `S1` in N·m/s); `S2 = (T2/1.4)²`, damping ≈ 0.7.

@@ -64,6 +64,30 @@ impl HodoParams {
             core: StaCore::new(k, dt_s),
         })
     }
+    /// Gains from a bandwidth: the linear part of the error dynamics (the terms `K₂, K₄, K₆`;
+    /// the sign terms vanish relative to them once `|e₁|` is past the dead band),
+    /// `e₁' = −K₂e₁ + e₂`, `e₂' = −K₄e₁ + e₃`, `e₃' = −K₆e₁`, has the characteristic polynomial
+    /// `s³ + K₂s² + K₄s + K₆`; this places its three poles at `s = −ω`, `ω = 2π·bandwidth_hz`
+    /// (binomial: `K₂ = 3ω`, `K₄ = 3ω²`, `K₆ = ω³`, critically damped, no overshoot of the
+    /// disturbance estimate). `sign_gains` are `[K₁, K₃, K₅]`. The Appendix condition holds for
+    /// every `L₁` when also `K₂K₃ > 2K₅` (`g(σ)` of the module doc is then a cubic in `σ` with
+    /// positive coefficients: `K₁K₃`, `K₂K₃ − 2K₅`, `K₁K₄`, `K₂K₄ − 2K₆ = 7ω³`).
+    pub fn from_bandwidth(
+        bandwidth_hz: f64,
+        sign_gains: [f64; 3],
+        dt_s: f64,
+    ) -> Result<Self, GainError> {
+        positive("bandwidth_hz", bandwidth_hz)?;
+        let w = core::f64::consts::TAU * bandwidth_hz;
+        let [k1, k3, k5] = sign_gains;
+        Self::new([k1, 3.0 * w, k3, 3.0 * w * w, k5, w * w * w], dt_s)
+    }
+    /// The bandwidth of the linear part (Hz): `K₆^⅓ / 2π`, the geometric mean of the magnitudes
+    /// of the three poles of `s³ + K₂s² + K₄s + K₆` (exactly the pole of
+    /// [`Self::from_bandwidth`]).
+    pub fn linear_bandwidth_hz(&self) -> f64 {
+        self.core.k[5].cbrt() / core::f64::consts::TAU
+    }
     /// The gains `[K1..K6]`.
     pub fn gains(&self) -> [f64; 6] {
         self.core.k
@@ -116,6 +140,29 @@ impl HodoState {
             velocity_rad_s: self.x.x1,
         }
     }
+}
+
+/// Eq. 26: near `e₁ = 0` a velocity measurement noise `κ` enters the acceleration estimate as
+/// `K₁|κ|^½ sgn κ + K₂κ`. For zero-mean Gaussian `κ` of standard deviation `sigma_rad_s`, the RMS
+/// of that term (rad/s²) is `√(K₁² E|κ| + 2K₁K₂ E|κ|^{3/2} + K₂² σ²)`, with `E|κ| = σ√(2/π)` and
+/// `E|κ|^{3/2} = σ^{3/2} 2^{3/4} Γ(5/4)/√π`. This is the raw (unfiltered) noise of the HODO and of
+/// the SOSML (eq. 10 has the same first line) from the velocity alone; the nominal term `f*` adds
+/// the torque's encoder noise, and the observer's higher states add their own part.
+pub fn eq26_noise_rms(k1: f64, k2: f64, sigma_rad_s: f64) -> f64 {
+    // Γ(5/4).
+    const GAMMA_5_4: f64 = 0.906_402_477_055_477;
+    let s = sigma_rad_s.abs();
+    let e1 = s * (2.0 / core::f64::consts::PI).sqrt();
+    let e32 = s.powf(1.5) * 2f64.powf(0.75) * GAMMA_5_4 / core::f64::consts::PI.sqrt();
+    (k1 * k1 * e1 + 2.0 * k1 * k2 * e32 + k2 * k2 * s * s).sqrt()
+}
+
+/// Standard deviation (rad/s) of the backward-difference velocity `(q[k] − q[k−1])/h` of an
+/// encoder of `resolution_counts` per turn with independent uniform quantization errors: two
+/// errors of variance `Δ²/12`, `Δ = 2π/resolution_counts`, over `h = dt_s`.
+pub fn quantized_velocity_sd_rad_s(resolution_counts: f64, dt_s: f64) -> f64 {
+    let q = core::f64::consts::TAU / resolution_counts;
+    (2.0 * q * q / 12.0).sqrt() / dt_s
 }
 
 /// Result of the Appendix stability check of one joint's HODO gains.
@@ -234,6 +281,43 @@ mod tests {
             !r.hurwitz && r.worst_real_part > 0.0 && r.min_routh_margin < 0.0,
             "{r:?}"
         );
+    }
+
+    #[test]
+    fn from_bandwidth_places_a_triple_pole() {
+        let p = HodoParams::from_bandwidth(20.0, [1.0, 5.0, 50.0], 1e-3).unwrap();
+        let [_, k2, _, k4, _, k6] = p.gains();
+        let w = core::f64::consts::TAU * 20.0;
+        // The companion matrix of s³ + K2 s² + K4 s + K6: every eigenvalue at −ω (a triple
+        // root is only resolved to ~ε^⅓ relative, hence the 1e-4 tolerance).
+        let c = nalgebra::Matrix3::new(-k2, -k4, -k6, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
+        for e in c.complex_eigenvalues().iter() {
+            assert!((e.re + w).abs() < 1e-4 * w && e.im.abs() < 1e-4 * w, "{e}");
+        }
+        assert!((p.linear_bandwidth_hz() - 20.0).abs() < 1e-9);
+        assert!(hurwitz_report(&p, 10.0).hurwitz);
+        assert!(HodoParams::from_bandwidth(0.0, [1.0; 3], 1e-3).is_err());
+    }
+
+    #[test]
+    fn eq26_noise_matches_a_monte_carlo_estimate() {
+        // E over a Gaussian κ by a fine midpoint quadrature of the density (not the closed form).
+        let (k1, k2, sd) = (3.0, 300.0, 0.01);
+        let n = 200_000;
+        let lim = 10.0 * sd;
+        let dx = 2.0 * lim / n as f64;
+        let mut m2 = 0.0;
+        for i in 0..n {
+            let x = -lim + (i as f64 + 0.5) * dx;
+            let pdf = (-0.5 * (x / sd).powi(2)).exp() / (sd * (core::f64::consts::TAU).sqrt());
+            let v = k1 * x.abs().sqrt() * x.signum() + k2 * x;
+            m2 += v * v * pdf * dx;
+        }
+        let r = eq26_noise_rms(k1, k2, sd);
+        assert!((r - m2.sqrt()).abs() < 1e-6 * r, "{r} vs {}", m2.sqrt());
+        // 18-bit encoder at 1 kHz: Δ = 2.4e-5 rad, σ = Δ/√6 / h.
+        let s = quantized_velocity_sd_rad_s(262_144.0, 1e-3);
+        assert!((s - 9.786e-3).abs() < 1e-5, "{s}");
     }
 
     #[test]
