@@ -129,7 +129,10 @@ def gen_robot_log(db, rng):
                               "MomentumAccel": acc[3], "AccelerometerAccel": acc[4],
                               "Torque": 3.5 * (j + 1) + rng.uniform(-0.05, 0.05), "ExtTorque": rng.uniform(-0.5, 0.5),
                               "HodoValid": valid, "SosmlValid": valid, "MomentumValid": valid,
-                              "AccelerometerValid": 1, "TorqueValid": 1, "ExtTorqueValid": valid}, ctr)
+                              "AccelerometerValid": 1, "TorqueValid": 1, "ExtTorqueValid": valid,
+                              # The fused estimate: the mean of the filtered HODO and the
+                              # accelerometers' (no extra random draw, so the other values stay).
+                              "FusedAccel": 0.5 * (acc[1] + acc[4]), "FusedValid": valid}, ctr)
             lines.append(line(to, "can1", m.frame_id, m.is_extended_frame, data, True))
             to += 11
         m, data = encode(db, "InteractionForce",
