@@ -272,10 +272,10 @@ fn estimates_frame_round_trip_with_crc() {
         .unwrap()
         .set(counter, 17.0)
         .unwrap();
-    let sum = hodo_can::dbc::crc::crc8_j1850(&e.payload()[..31]);
+    let sum = hodo_can::dbc::crc::crc8_j1850(&e.payload()[..47]);
     e.set_raw(crc, i64::from(sum)).unwrap();
     let f = e.frame();
-    assert!(f.is_fd() && f.flags().brs() && f.len() == 32 && f.id() == CanId::Standard(0x202));
+    assert!(f.is_fd() && f.flags().brs() && f.len() == 48 && f.id() == CanId::Standard(0x202));
     assert_eq!(m.decode_signal(&f, hodo), Ok(Some(-12.75)));
     assert_eq!(m.decode_raw(&f, crc), Ok(Some(i64::from(sum))));
     // f64 → f32: rounded to the nearest float32; beyond the DBC range rejected.
