@@ -18,7 +18,7 @@
 use hodo_core::drive::{feed_frame, flush_cycles};
 use hodo_core::Gateway;
 use hodo_estimation::filter::{sosfiltfilt, SosCoeffs};
-use hodo_gateway::config::load_validated;
+use hodo_gateway::config::GatewayConfig;
 use vcan_sim::{Scenario, SimOptions, Simulator};
 
 const DURATION_S: f64 = 10.0;
@@ -37,7 +37,16 @@ const FUSED: usize = 4;
 
 /// Per estimate: the joint-2 error samples in the window.
 fn run(scenario: &str, seed: u64) -> Vec<Vec<f64>> {
-    let v = load_validated(None).expect("default config");
+    run_with(scenario, seed, true)
+}
+
+/// As [`run`], with the HODO's external-torque compensation (Sec. V-C) on or off.
+fn run_with(scenario: &str, seed: u64, compensation: bool) -> Vec<Vec<f64>> {
+    let mut cfg = GatewayConfig::embedded_default().expect("default config");
+    let mut est = cfg.estimator.clone().unwrap_or_default();
+    est.observer.external_torque_compensation = compensation;
+    cfg.estimator = Some(est);
+    let v = cfg.validate("default").expect("valid");
     let mut gw = Gateway::new(&v.params);
     let sc = Scenario::builtin(scenario).expect("scenario");
     let opts = SimOptions {
@@ -69,10 +78,11 @@ fn run(scenario: &str, seed: u64) -> Vec<Vec<f64>> {
         }
     }
     flush_cycles(&mut gw, |o| outputs.push(o));
-    for o in outputs.iter().filter(|o| o.frame.id() == m.id) {
+    for (i, o) in outputs.iter().filter(|o| o.frame.id() == m.id).enumerate() {
         for (k, (s, ok)) in sigs.iter().enumerate() {
             let valid = m.decode_signal(&o.frame, *ok).unwrap() == Some(1.0);
-            assert!(valid, "{scenario}/{seed}: {} invalid in a fault-free run", SIGNALS[k].0);
+            // Valid from the 2nd cycle on (the velocity needs two angles).
+            assert!(valid || i < 2, "{scenario}/{seed}: {} invalid at cycle {i} of a fault-free run", SIGNALS[k].0);
             est[k].push(m.decode_signal(&o.frame, *s).unwrap().unwrap());
         }
     }
@@ -131,6 +141,14 @@ fn fused_estimate_beats_every_other_by_the_issue_15_target() {
             }
         }
         let ratio = total[FUSED] / best;
+        if *seed == 1 {
+            for (k, (name, _, _)) in SIGNALS.iter().enumerate() {
+                println!(
+                    "  {scenario} s1 {name:<15} total {:.3}  bands 0-1 {:.3}  1-5 {:.3}  5-8 {:.3}",
+                    total[k], b[k][0], b[k][1], b[k][2]
+                );
+            }
+        }
         println!(
             "{scenario:<11} s{seed}  {:.3} {:.3} {:.3} {:.3} | {:.3} ({ratio:.3}) ; {:.3}/{:.3}/{:.3} | {:.3}/{:.3}/{:.3}",
             total[0], total[1], total[2], total[3], total[FUSED],
@@ -149,4 +167,27 @@ fn fused_estimate_beats_every_other_by_the_issue_15_target() {
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// Paper 000 Fig. 8: the external-torque compensation (Sec. V-C, `f* = f + M̂⁻¹τ̂_ext`) lowers the
+/// HODO's acceleration error in 0–5 Hz on `case2` (human torques band-limited to 8 Hz). Measured
+/// over 3 seeds as emitted (HODO through the 50 Hz Butterworth), the 0–5 Hz band = LP₅ of the
+/// error (module doc). Asserted: lower with the compensation on every seed.
+#[test]
+fn external_torque_compensation_lowers_the_0_5_hz_error() {
+    let lp5 = |e: &[f64]| {
+        let c = SosCoeffs::butterworth_lowpass(4, 5.0, FS_HZ).unwrap();
+        rms(&sosfiltfilt(&c, e).unwrap())
+    };
+    let runs: Vec<_> = std::thread::scope(|sc| {
+        let h: Vec<_> = [true, false]
+            .into_iter()
+            .map(|on| sc.spawn(move || (1..=3).map(|seed| lp5(&run_with("case2", seed, on)[0])).collect::<Vec<_>>()))
+            .collect();
+        h.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    println!("case2, HODO 0-5 Hz RMS error with / without external-torque compensation: {:.3?} / {:.3?}", runs[0], runs[1]);
+    for (on, off) in runs[0].iter().zip(&runs[1]) {
+        assert!(on < off, "with {on} vs without {off}");
+    }
 }
