@@ -595,7 +595,8 @@ fn accel_errors(w: impl Fn(f64) -> f64 + Copy, quantum_rad: f64) -> ([f64; 2], [
 fn sec4a_acceleration_advantage_needs_a_fast_disturbance_and_a_fine_encoder() {
     let fast = |t: f64| 2.0 * (TAU * (16.0 * t + t * t / 4.0)).sin();
     let fine = TAU / 16_777_216.0;
-    let cases: [(&str, &dyn Fn(f64) -> f64, f64); 4] = [
+    type Disturbance<'a> = &'a dyn Fn(f64) -> f64;
+    let cases: [(&str, Disturbance<'_>, f64); 4] = [
         ("chirp 6-8 Hz, 2^18", &chirp, QUANTUM),
         ("chirp 6-8 Hz, 2^24", &chirp, fine),
         ("chirp 16-20 Hz, 2^18", &fast, QUANTUM),
@@ -603,7 +604,7 @@ fn sec4a_acceleration_advantage_needs_a_fast_disturbance_and_a_fine_encoder() {
     ];
     let mut ratios = Vec::new();
     for (name, w, q) in cases {
-        let (paper, aligned) = accel_errors(|t| w(t), q);
+        let (paper, aligned) = accel_errors(w, q);
         let r = [paper[1] / paper[0], aligned[1] / aligned[0]];
         println!(
             "{name}: acceleration RMS error paper-way HODO {:.4} SOSML {:.4} (SOSML/HODO {:.3}); lag-aligned HODO {:.4} SOSML {:.4} ({:.3})",

@@ -271,8 +271,10 @@ mod tests {
     #[test]
     fn config_is_validated() {
         let hp = HighPassState::coefficients(0.5, DT);
-        let mut c = FusionConfig::default();
-        c.crossover_hz = 0.0;
+        let mut c = FusionConfig {
+            crossover_hz: 0.0,
+            ..FusionConfig::default()
+        };
         assert!(matches!(
             FusionParams::new(&c, DT, hp),
             Err(FusionError::Frequency { name: "crossover_hz", .. })
