@@ -95,7 +95,7 @@ fn command_prints_every_bus_and_passes() {
         "Bus GatewayBus",
         "Bus TruthBus",
         "load: 48.42 %",
-        "load: 56.27 %",
+        "load: 65.87 %",
         "load: 43.82 %",
         "Joint2_Estimates",
         "FD+BRS",

@@ -32,6 +32,8 @@ fn embedded_default_passes_and_prints_what_it_derived() {
         "Joint2_MotorEncoder (0x103)",
         "bounded wait 600",
         "all checks passed",
+        "observer design",
+        "HODO bandwidth 24.26 Hz",
     ] {
         assert!(out.contains(needle), "missing `{needle}` in:\n{out}");
     }
@@ -43,7 +45,7 @@ fn embedded_default_passes_and_prints_what_it_derived() {
         "{out}"
     );
     assert!(
-        out.contains("bus load gateway (GatewayBus): 56.27 %"),
+        out.contains("bus load gateway (GatewayBus): 65.87 %"),
         "{out}"
     );
 }
@@ -81,7 +83,8 @@ fn aided_velocity_without_gravity_compensation_is_exit_3() {
     let dir = TempDir::new("check-config");
     let p = dir.write(
         "aided.toml",
-        "[force.robust]\nvelocity = \"accelerometer_aided\"\n",
+        // The compensation is on by default; this config turns it off explicitly.
+        "[force.robust]\nvelocity = \"accelerometer_aided\"\n[estimator.accelerometer]\ngravity_compensation = false\n",
     );
     let (code, _, err) = check(&[p.as_os_str()]);
     assert_eq!(code, Some(3), "{err}");

@@ -37,7 +37,8 @@ fn commands(dir: &TempDir) -> Vec<(&'static str, Command)> {
     c.arg("replay").arg(log()).args(["-o", "/dev/stdout"]);
     v.push(("replay -o /dev/stdout", c));
     let mut c = hodo_gateway();
-    c.args(["demo", "--duration", "0.2", "--iface", "in-process"]);
+    // The shortest demo with statistics (a shorter window is refused).
+    c.args(["demo", "--duration", "2", "--iface", "in-process"]);
     v.push(("demo", c));
     v
 }

@@ -501,37 +501,35 @@ fn bad_values_mark_invalid_keep_state_finite_and_recover() {
 }
 
 /// The design procedure of the default gains (`default_gains`, `EstimatorConfig::rehab_default`):
-/// HODO from a bandwidth ([`HodoParams::from_bandwidth`]: the linear part's three poles at
-/// `−2π f_b`), `f_b` chosen so that the HODO's filtered acceleration noise at rest equals the
-/// default SOSML's, measured as in the Sec. IV-A test (single joint at rest, Gaussian position
-/// noise + VLX-60 quantization, the 50 Hz Butterworth on both): the ratio must lie within ±15 %,
-/// the tolerance of that test. Lower and higher bandwidths must move the noise the right way
-/// (the noise rises with the bandwidth), so the check is of the choice, not of a coincidence.
+/// the HODO's linear part by its poles ([`HodoParams::from_poles`], `default_gains::HODO_POLES`),
+/// at the SOSML's noise level, measured as in the Sec. IV-A test (single joint at rest, Gaussian
+/// position noise + VLX-60 quantization, the 50 Hz Butterworth on both): HODO/SOSML within
+/// ±15 %, the tolerance of that test. The critically damped design
+/// ([`HodoParams::from_bandwidth`]) reaches the same level at 15.9 Hz (poles at −100 rad/s);
+/// half and double that bandwidth must move the noise the right way (it rises with the
+/// bandwidth), so the check is of the procedure, not of a coincidence.
 #[test]
-fn default_hodo_bandwidth_is_at_the_sosml_noise_level() {
+fn default_hodo_gains_are_at_the_sosml_noise_level() {
     use hodo_estimation::estimator::default_gains as d;
-    let design = |f: f64| {
-        HodoParams::from_bandwidth(f, [d::HODO[0], d::HODO[2], d::HODO[4]], H)
-            .unwrap()
-            .gains()
-    };
+    let sign = [d::HODO[0], d::HODO[2], d::HODO[4]];
+    let (p, f, z) = d::HODO_POLES;
+    let k = HodoParams::from_poles(p, f, z, sign, H).unwrap().gains();
+    for (a, b) in k.iter().zip(d::HODO) {
+        assert!((a - b).abs() <= 1e-9 * b.abs(), "HODO_POLES give {k:?}, not {:?}", d::HODO);
+    }
     let noise = |kh: [f64; 6]| {
         let r = run_pair(kh, d::SOSML, |_| 0.0, GAUSS_SD, 11);
         r.hodo_acc / r.sosml_acc
     };
-    let k = design(d::HODO_BANDWIDTH_HZ);
-    for (a, b) in k.iter().zip(d::HODO) {
-        assert!((a - b).abs() <= 1e-9 * b.abs(), "default_gains::HODO is the design: {k:?} vs {:?}", d::HODO);
-    }
-    let at = noise(k);
-    let lo = noise(design(0.5 * d::HODO_BANDWIDTH_HZ));
-    let hi = noise(design(2.0 * d::HODO_BANDWIDTH_HZ));
+    let bw = |f: f64| HodoParams::from_bandwidth(f, sign, H).unwrap().gains();
+    let fb = 100.0 / TAU;
+    let (at, binomial, lo, hi) = (noise(d::HODO), noise(bw(fb)), noise(bw(0.5 * fb)), noise(bw(2.0 * fb)));
     println!(
-        "HODO/SOSML filtered noise at rest: f_b = {:.2} Hz: {at:.3}; half: {lo:.3}; double: {hi:.3}",
-        d::HODO_BANDWIDTH_HZ
+        "HODO/SOSML filtered noise at rest: default gains {at:.3}; from_bandwidth {fb:.2} Hz: {binomial:.3}, half: {lo:.3}, double: {hi:.3}"
     );
-    assert!((0.85..=1.15).contains(&at), "not at the SOSML's noise level: {at}");
-    assert!(lo < at && at < hi, "noise must rise with the bandwidth: {lo} {at} {hi}");
+    assert!((0.85..=1.15).contains(&at), "default gains not at the SOSML's noise level: {at}");
+    assert!((0.85..=1.15).contains(&binomial), "from_bandwidth({fb}): {binomial}");
+    assert!(lo < binomial && binomial < hi, "noise must rise with the bandwidth: {lo} {binomial} {hi}");
 }
 
 /// Acceleration errors of the HODO and SOSML (Sec. IV-A gains, equal noise) on the single joint

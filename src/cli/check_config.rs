@@ -213,7 +213,7 @@ fn observer_design(s: &mut String, est: &hodo_estimation::estimator::EstimatorPa
     use hodo_estimation::observer::hodo::{eq26_noise_rms, quantized_velocity_sd_rad_s};
     let _ = writeln!(
         s,
-        "observer design (HodoParams::from_bandwidth: poles of s^3 + K2 s^2 + K4 s + K6 at -2π f_b; eq. 26 noise from the link encoder's quantization):"
+        "observer design (linear part s^3 + K2 s^2 + K4 s + K6, HodoParams::from_poles / from_bandwidth; eq. 26 noise from the link encoder's quantization):"
     );
     for j in 0..est.joints {
         let (Some(h), Some(so), Some(jp)) = (est.hodo.get(j), est.sosml.get(j), est.joint.get(j))

@@ -226,24 +226,35 @@ pub struct GmForceConfig {
 }
 
 /// Default gains of the rehabilitation robot (per joint, identical for all joints) at 1 kHz with
-/// the 18-bit encoder quantization.
+/// the 18-bit encoder quantization (`tests/estimator_rehab.rs`).
 ///
 /// The sign gains are small: with velocity from differentiated quantized angles, the
 /// discontinuous terms pass quantization noise (eq. 26: `K₁|κ|^½`), so the linear terms set the
-/// bandwidth. Design procedure of the HODO: [`crate::observer::hodo::HodoParams::from_bandwidth`]
-/// places the three poles of the linear part `s³ + K₂s² + K₄s + K₆` at `−ω`; `ω = 100 rad/s`
-/// (15.9 Hz) is where the HODO's filtered acceleration noise at rest equals the SOSML's
-/// (`tests/paper_hodo.rs`, `default_hodo_bandwidth_is_at_the_sosml_noise_level`, measured as in
-/// its Sec. IV-A test), so the two are compared at equal noise. Higher bandwidths track faster
-/// disturbances (the Sec. IV-A test uses more) but pass more velocity-quantization noise; lower
-/// ones lean on the nominal model, whose torque term carries the quantization of both encoders
-/// times `k_s` (~0.015 N·m). The SOSML keeps `K₂ = 450 /s`, `K₄ = 2·10⁴ /s²` (poles −50, −400).
+/// bandwidth. Design procedure of the HODO:
+/// 1. Equal noise with the SOSML: the same `K₁ = 1`, `K₂ = 450 /s`, the gains through which
+///    the velocity noise enters both (eq. 26); `tests/paper_hodo.rs`
+///    (`default_hodo_gains_are_at_the_sosml_noise_level`) measures the filtered noise at rest as
+///    in its Sec. IV-A test: HODO/SOSML within ±15 %.
+/// 2. The linear part `s³ + K₂s² + K₄s + K₆` by its poles
+///    ([`crate::observer::hodo::HodoParams::from_poles`]): a real pole at −428.46 rad/s and a
+///    pair at 14.47 Hz with ζ = 0.1184, i.e. `K₄ = 1.75·10⁴`, `K₆ = 0.45 K₂K₄` (Appendix:
+///    `K₂K₄ > 2K₆` keeps `A` Hurwitz for every `L₁`). The pair sits inside the band of the
+///    human's torques (≤ 8 Hz … 15 Hz) at low `K₄`, which keeps the velocity noise the observer's
+///    second and third states integrate small. The critically damped alternative at the same
+///    noise level ([`crate::observer::hodo::HodoParams::from_bandwidth`] at 15.9 Hz, poles
+///    at −100 rad/s, `K₂ = 300`) was measured and is worse where it matters: on the prescribed
+///    3-link motion of `tests/estimator_rehab.rs` its filtered error is 0.128 rad/s² against
+///    0.116 for these gains and 0.118 for a numerical double difference.
+///
+/// Higher gains track faster disturbances (the Sec. IV-A test uses twice the bandwidth) but pass
+/// more velocity-quantization noise; lower gains lean on the nominal model, whose torque term
+/// carries the quantization of both encoders times `k_s` (~0.015 N·m).
 pub mod default_gains {
-    /// Bandwidth of the HODO's linear part (Hz), `HodoParams::from_bandwidth`.
-    pub const HODO_BANDWIDTH_HZ: f64 = 100.0 / core::f64::consts::TAU;
-    /// HODO `[K1..K6]` = `HodoParams::from_bandwidth(HODO_BANDWIDTH_HZ, [1, 5, 50])`: poles at
-    /// −100 rad/s, `K₂ = 3ω`, `K₄ = 3ω²`, `K₆ = ω³`.
-    pub const HODO: [f64; 6] = [1.0, 300.0, 5.0, 3.0e4, 50.0, 1.0e6];
+    /// Poles of the HODO's linear part: `(real pole rad/s, pair Hz, pair ζ)` for
+    /// `HodoParams::from_poles` (they reproduce [`HODO`] to 1e-9 relative, tested).
+    pub const HODO_POLES: (f64, f64, f64) = (428.459_833_031_576_2, 14.474_268_101_902_31, 0.118_424_780_580_056_4);
+    /// HODO `[K1..K6]`.
+    pub const HODO: [f64; 6] = [1.0, 450.0, 5.0, 1.75e4, 50.0, 0.45 * 450.0 * 1.75e4];
     /// SOSML `[K1..K4]`: same `K1, K2` as the HODO (same noise level).
     pub const SOSML: [f64; 4] = [1.0, 450.0, 5.0, 2.0e4];
     /// SMO `[T1, T2, S1, S2]` (momentum units: `S1` in N·m/s); `S2 = (T2/1.4)²`, damping ≈ 0.7.

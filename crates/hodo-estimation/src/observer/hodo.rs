@@ -79,8 +79,28 @@ impl HodoParams {
     ) -> Result<Self, GainError> {
         positive("bandwidth_hz", bandwidth_hz)?;
         let w = core::f64::consts::TAU * bandwidth_hz;
+        Self::from_poles(w, bandwidth_hz, 1.0, sign_gains, dt_s)
+    }
+    /// Gains from the poles of the linear part: a real pole at `−real_pole_rad_s` and a pair
+    /// of natural frequency `ω = 2π·pair_hz` and damping `pair_zeta`,
+    /// `s³ + K₂s² + K₄s + K₆ = (s + p)(s² + 2ζωs + ω²)`: `K₂ = p + 2ζω`, `K₄ = ω² + 2ζωp`,
+    /// `K₆ = pω²`. [`Self::from_bandwidth`] is `p = ω`, `ζ = 1`.
+    pub fn from_poles(
+        real_pole_rad_s: f64,
+        pair_hz: f64,
+        pair_zeta: f64,
+        sign_gains: [f64; 3],
+        dt_s: f64,
+    ) -> Result<Self, GainError> {
+        positive("real_pole_rad_s", real_pole_rad_s)?;
+        positive("pair_hz", pair_hz)?;
+        positive("pair_zeta", pair_zeta)?;
+        let (p, w, z) = (real_pole_rad_s, core::f64::consts::TAU * pair_hz, pair_zeta);
         let [k1, k3, k5] = sign_gains;
-        Self::new([k1, 3.0 * w, k3, 3.0 * w * w, k5, w * w * w], dt_s)
+        Self::new(
+            [k1, p + 2.0 * z * w, k3, w * w + 2.0 * z * w * p, k5, p * w * w],
+            dt_s,
+        )
     }
     /// The bandwidth of the linear part (Hz): `K₆^⅓ / 2π`, the geometric mean of the magnitudes
     /// of the three poles of `s³ + K₂s² + K₄s + K₆` (exactly the pole of
@@ -297,6 +317,12 @@ mod tests {
         assert!((p.linear_bandwidth_hz() - 20.0).abs() < 1e-9);
         assert!(hurwitz_report(&p, 10.0).hurwitz);
         assert!(HodoParams::from_bandwidth(0.0, [1.0; 3], 1e-3).is_err());
+        // from_poles: (s + 2)(s² + 2·0.5·ω s + ω²) with ω = 2π·1 Hz.
+        let w = core::f64::consts::TAU;
+        let g = HodoParams::from_poles(2.0, 1.0, 0.5, [1.0; 3], 1e-3).unwrap().gains();
+        for (a, b) in [(g[1], 2.0 + w), (g[3], w * w + 2.0 * w), (g[5], 2.0 * w * w)] {
+            assert!((a - b).abs() < 1e-12 * b, "{g:?}");
+        }
     }
 
     #[test]
