@@ -66,7 +66,10 @@ fn demo_runs_and_prints_the_rms_table() {
         "every 100th cycle: {out}"
     );
     assert!(out.contains("every 100th Joint2_Estimates frame:"), "{out}");
-    assert!(out.contains("FusedAccel: "), "the fused signal is decoded: {out}");
+    assert!(
+        out.contains("FusedAccel: "),
+        "the fused signal is decoded: {out}"
+    );
     assert!(out.contains("window t >= 1 s"), "{out}");
     for name in ROWS {
         let r = row(out, name);
@@ -81,7 +84,12 @@ fn demo_runs_and_prints_the_rms_table() {
     // truth RMS (7.6 against 5.4 rad/s² on a 20 s run).
     let truth = truth_rms(out);
     assert!(truth > 1.0, "case2 moves joint 2: {truth}");
-    for name in ["HODO (filtered)", "SOSML", "momentum observer", "accelerometers"] {
+    for name in [
+        "HODO (filtered)",
+        "SOSML",
+        "momentum observer",
+        "accelerometers",
+    ] {
         let r = row(out, name);
         assert!(
             r[0] < 0.4 * truth,
@@ -92,10 +100,15 @@ fn demo_runs_and_prints_the_rms_table() {
     // The fused estimate, without the Butterworth's lag, beats every other one on this run; the
     // 0.7× target of issue #15 over 3 seeds × 3 scenarios is tests/fusion_target.rs. Measured
     // here: 0.57 × over 1–3 s; the bound 0.85 × allows for one short run's variance.
-    let best = ["HODO (filtered)", "SOSML", "momentum observer", "accelerometers"]
-        .iter()
-        .map(|n| row(out, n)[0])
-        .fold(f64::INFINITY, f64::min);
+    let best = [
+        "HODO (filtered)",
+        "SOSML",
+        "momentum observer",
+        "accelerometers",
+    ]
+    .iter()
+    .map(|n| row(out, n)[0])
+    .fold(f64::INFINITY, f64::min);
     let fused = row(out, "fused")[0];
     assert!(fused < 0.85 * best, "fused {fused} vs best {best}");
 }

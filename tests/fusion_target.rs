@@ -82,7 +82,11 @@ fn run_with(scenario: &str, seed: u64, compensation: bool) -> Vec<Vec<f64>> {
         for (k, (s, ok)) in sigs.iter().enumerate() {
             let valid = m.decode_signal(&o.frame, *ok).unwrap() == Some(1.0);
             // Valid from the 2nd cycle on (the velocity needs two angles).
-            assert!(valid || i < 2, "{scenario}/{seed}: {} invalid at cycle {i} of a fault-free run", SIGNALS[k].0);
+            assert!(
+                valid || i < 2,
+                "{scenario}/{seed}: {} invalid at cycle {i} of a fault-free run",
+                SIGNALS[k].0
+            );
             est[k].push(m.decode_signal(&o.frame, *s).unwrap().unwrap());
         }
     }
@@ -124,7 +128,13 @@ fn fused_estimate_beats_every_other_by_the_issue_15_target() {
         let (a, b) = runs.split_at(runs.len() / 2);
         let h: Vec<_> = [a, b]
             .into_iter()
-            .map(|part| sc.spawn(move || part.iter().map(|(s, seed)| run(s, *seed)).collect::<Vec<_>>()))
+            .map(|part| {
+                sc.spawn(move || {
+                    part.iter()
+                        .map(|(s, seed)| run(s, *seed))
+                        .collect::<Vec<_>>()
+                })
+            })
             .collect();
         h.into_iter().flat_map(|h| h.join().unwrap()).collect()
     });
@@ -182,11 +192,20 @@ fn external_torque_compensation_lowers_the_0_5_hz_error() {
     let runs: Vec<_> = std::thread::scope(|sc| {
         let h: Vec<_> = [true, false]
             .into_iter()
-            .map(|on| sc.spawn(move || (1..=3).map(|seed| lp5(&run_with("case2", seed, on)[0])).collect::<Vec<_>>()))
+            .map(|on| {
+                sc.spawn(move || {
+                    (1..=3)
+                        .map(|seed| lp5(&run_with("case2", seed, on)[0]))
+                        .collect::<Vec<_>>()
+                })
+            })
             .collect();
         h.into_iter().map(|h| h.join().unwrap()).collect()
     });
-    println!("case2, HODO 0-5 Hz RMS error with / without external-torque compensation: {:.3?} / {:.3?}", runs[0], runs[1]);
+    println!(
+        "case2, HODO 0-5 Hz RMS error with / without external-torque compensation: {:.3?} / {:.3?}",
+        runs[0], runs[1]
+    );
     for (on, off) in runs[0].iter().zip(&runs[1]) {
         assert!(on < off, "with {on} vs without {off}");
     }

@@ -85,7 +85,9 @@ pub struct FusionParams {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FusionError {
     /// A frequency out of range.
-    #[error("{name}: must be finite, > 0 and below the Nyquist frequency {nyquist_hz} Hz, got {value}")]
+    #[error(
+        "{name}: must be finite, > 0 and below the Nyquist frequency {nyquist_hz} Hz, got {value}"
+    )]
     Frequency {
         /// Field name.
         name: &'static str,
@@ -95,7 +97,9 @@ pub enum FusionError {
         nyquist_hz: f64,
     },
     /// The crossover is not below the two noise low-passes.
-    #[error("crossover_hz ({crossover_hz}) must be below model_lowpass_hz and accelerometer_lowpass_hz")]
+    #[error(
+        "crossover_hz ({crossover_hz}) must be below model_lowpass_hz and accelerometer_lowpass_hz"
+    )]
     Order {
         /// The crossover.
         crossover_hz: f64,
@@ -277,7 +281,10 @@ mod tests {
         };
         assert!(matches!(
             FusionParams::new(&c, DT, hp),
-            Err(FusionError::Frequency { name: "crossover_hz", .. })
+            Err(FusionError::Frequency {
+                name: "crossover_hz",
+                ..
+            })
         ));
         c.crossover_hz = 80.0;
         assert!(matches!(
