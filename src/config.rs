@@ -490,6 +490,10 @@ fn estimator_params(
 
 /// Validate `[force]` for the estimator's robot model and sample period.
 ///
+/// On a robot with gravity in its plane the assist is accepted only with `force.assist.phi =
+/// 0` (and, checked by [`ForceParams::from_config`], a load-weight calibration and
+/// `load_gravity = "in_estimate"`): see the README's assist section.
+///
 /// `force.robust.velocity = "accelerometer_aided"` on a robot with gravity in its plane
 /// needs `estimator.accelerometer.gravity_compensation = true`: the 356A01 is AC-coupled,
 /// so without the compensation the changing gravity projection reaches the fused velocity
@@ -515,7 +519,48 @@ fn force_params(
                 "accelerometer_aided needs estimator.accelerometer.gravity_compensation = true on a robot with gravity in its plane (the 356A01 is AC-coupled: the changing gravity projection would bias the velocity)",
             )));
     }
-    ForceParams::from_config(&cfg.force, &estimator.model, estimator.dt_s).map_err(err)
+    if cfg.force.assist.enabled && (g[0] != 0.0 || g[1] != 0.0) && cfg.force.assist.phi > 0.0 {
+        return Err(err(ForceParamError::new(
+            "force.assist.phi",
+            format!("must be 0 on a robot with gravity in its plane, got {}: the amplification phase has no velocity feedback, so the bias of the held estimate (load-mass error, joint friction) is amplified by Psi and integrated; on vcan-sim's load3-comanip a passive operator's leg drifts by 30 mm (phi = 0) to 220 mm (phi = 1) over 2 s, and the assist does not beat the human alone (tests/assist_load3.rs)", cfg.force.assist.phi),
+        )));
+    }
+    let fp = ForceParams::from_config(&cfg.force, &estimator.model, estimator.dt_s).map_err(err)?;
+    if fp.assist.enabled() {
+        let rep = assist_loop_report(&cfg.force, &fp, estimator);
+        if !rep.margin_ok() {
+            return Err(err(ForceParamError::new(
+                "force.robust",
+                format!("the assist loop model finds the loop {} (largest pole |z| = {:.4} at m = {:.2} kg, task-space inertia {:.2} kg; with {} more samples of command delay |z| = {:.4}, required < 1): with the acceleration and velocity sources as configured ({:?}, {:?}) the estimation loop does not hold the load; acceleration = \"numdiff\" with numdiff_tau_s = 0 and velocity = \"accelerometer_aided\" pass for the default gains (hodo-gateway check-config prints the model)",
+                    if rep.stable() { "stable without the required margin" } else { "unstable" },
+                    rep.pole_max, rep.worst_at_kg.0, rep.worst_at_kg.1,
+                    hodo_estimation::force::loop_model::EXTRA_DELAY_SAMPLES,
+                    rep.pole_max_extra_delay, fp.acceleration, fp.velocity),
+            )));
+        }
+    }
+    Ok(fp)
+}
+
+/// The assist loop model ([`hodo_estimation::force::loop_model`]) of validated force
+/// parameters, with the estimation core's output filter (the `hodo` source).
+pub fn assist_loop_report(
+    cfg: &ForceConfig,
+    fp: &ForceParams,
+    estimator: &EstimatorParams,
+) -> hodo_estimation::force::loop_model::LoopReport {
+    use hodo_estimation::force::loop_model::{verify, LoopModelInput};
+    let a = &cfg.assist;
+    verify(&LoopModelInput::from_params(
+        &fp.robust,
+        fp.velocity,
+        &fp.aided_velocity,
+        fp.acceleration,
+        &fp.numdiff,
+        &estimator.output_filter,
+        (a.task_inertia_kg[0], a.task_inertia_kg[1]),
+        a.command_delay_s,
+    ))
 }
 
 /// Load `path` (or the embedded default when `None`) and validate it.

@@ -25,6 +25,30 @@ pub struct Args {
 /// Worst-case bus load above which `check-config` fails (as `busload`'s default `--limit`).
 const BUS_LOAD_LIMIT_PERCENT: f64 = 80.0;
 
+/// The assist loop model's verdict (`force::loop_model`: delays, sources, `τ_lin` feedback,
+/// command delay) and, when the assist is enabled, a failure when it is unstable or without
+/// the stated margin. Also says that the HODO check above is a necessary condition only.
+fn assist_loop_lines(
+    s: &mut String,
+    failed: &mut Vec<String>,
+    cfg: &hodo_estimation::force::ForceConfig,
+    force: &hodo_estimation::force::ForceParams,
+    est: &hodo_estimation::estimator::EstimatorParams,
+) {
+    let rep = hodo_gateway::config::assist_loop_report(cfg, force, est);
+    let _ = writeln!(s, "{rep}");
+    if force.weight.is_some() {
+        let _ = writeln!(
+            s,
+            "  assist load weight: measured over the first {} s of every activation (operator passive), then held by a gravity term",
+            cfg.assist.weight_calibration_s
+        );
+    }
+    if force.assist.enabled() && !rep.margin_ok() {
+        failed.push("the assist loop model finds the estimation loop unstable or without the required delay margin".into());
+    }
+}
+
 /// Validate a config and print what was derived from it; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let v = match args.file.as_deref() {
@@ -104,7 +128,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     );
     let _ = writeln!(
         s,
-        "HODO Appendix check (A(e1) of eq. 28 Hurwitz over 0 < |e1| <= L1):"
+        "HODO Appendix check (A(e1) of eq. 28 Hurwitz over 0 < |e1| <= L1, pointwise: a necessary condition only; the Appendix's proof needs one common Lyapunov matrix P for all e1, which is not searched):"
     );
     for (j, h) in est.hurwitz.iter().enumerate().take(est.joints) {
         let _ = writeln!(
@@ -161,6 +185,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         if !r.all_ok() {
             failed.push("robust force gains fail the Theorem 2 check".into());
         }
+        assist_loop_lines(&mut s, &mut failed, &c.force, force, est);
     } else {
         let _ = writeln!(
             s,

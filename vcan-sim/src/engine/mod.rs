@@ -339,9 +339,12 @@ impl Engine {
         let vib_w = self.spec.sensors.vibration_excitation_mps2;
         let mut tau_d = JointVector::zeros();
         // The operator looks at the load at the sample instant; its force is held over the sample.
+        // Before `operator.start_s` it is passive: no force, its filter at rest.
         if let Some((params, mut op)) = self.operator {
-            self.operator_out = op.step(&params, self.end_effector_m());
-            self.operator = Some((params, op));
+            if t_k + 0.5 * DT_S >= self.spec.operator.start_s {
+                self.operator_out = op.step(&params, self.end_effector_m());
+                self.operator = Some((params, op));
+            }
         }
         // White excitation of the structural modes: drawn per sample, held over its sub-steps.
         let mut vib_excite = [0.0; MAX_JOINTS];

@@ -17,6 +17,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("load-sawtooth", "as `load` with a sawtooth load mass from 10 to 50 kg, period 0.5 s (paper 002 Fig. 10)"),
     ("load3", "3-link rehabilitation robot in joint-torque drive (stiff SEAs) holding m(t) = 40 e^(−t/2) + 10 kg at the end effector, force Fx = 10 cos 2πt, Fy = 10 sin 2πt N; run with --assist: the gateway's AssistCommand (τ_lin + Jᵀ F̂) closes the loop"),
     ("load3-sawtooth", "as `load3` with the sawtooth load mass from 10 to 50 kg, period 0.5 s (paper 002 Fig. 10)"),
+    ("load3-comanip", "3-link rehabilitation robot as `load3` (joint-torque drive, stiff SEAs) joint friction 5 N·m·s + 2 N·m, holding a constant 8 kg leg at the end effector (0.63, 0.08) m; the emulated operator H(s) = 250 (1 + s)/(s/2π + 1), ±250 N, passive for the first 0.5 s, then pushing the load to (0.45, 0.30) m; run with --assist: the gateway measures the weight while the operator is passive, holds it, and amplifies the human"),
     ("comanip", "2-link arm of paper 002 Sec. 5.2 in joint-torque drive, load m(t) = 40 e^(−t/2) + 10 kg, joint friction 5 N·m·s + 2 N·m, the emulated operator H(s) = 250 (1 + s)/(s/2π + 1), ±250 N, pushing the load to (0.5, 0.5) m from (q1, q2) = (π/4, 0); with --assist the gateway's AssistCommand amplifies the human"),
 ];
 
@@ -126,6 +127,37 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
                 fy_amplitude_n: 10.0,
                 freq_hz: 1.0,
             };
+        }
+        "load3-comanip" => {
+            // The drive and plant of `load3`.
+            s.plant.mass_scale = 1.0;
+            s.plant.friction_scale = 1.0;
+            s.plant.stiffness_nm_per_rad = vec![1e5, 1e5, 1e5];
+            s.plant.motor_inertia_kgm2 = vec![0.05, 0.05, 0.05];
+            s.plant.motor_coulomb_nm = vec![0.0, 0.0, 0.0];
+            s.plant.motor_bandwidth_hz = 60.0;
+            s.plant.drive = DriveMode::Torque;
+            // Joint friction of paper 002's comanipulation example (Sec. 5.2: a = 5 N·m·s,
+            // b = 2 N·m per joint), not modelled by the estimator.
+            s.plant.link_viscous_nms = vec![5.0, 5.0, 5.0];
+            s.plant.link_coulomb_nm = vec![2.0, 2.0, 2.0];
+            s.duration_s = 6.0;
+            s.trajectory = TrajectorySpec {
+                q0_rad: vec![1.2, -1.6, -0.4],
+                lift_joints: vec![],
+                ..TrajectorySpec::default()
+            };
+            // A leg and foot of constant mass (paper 002's Assumption 2), inside the default
+            // gains' 3–15 kg.
+            s.load = LoadSpec {
+                law: LoadLaw::Constant,
+                base_kg: 8.0,
+                ..LoadSpec::default()
+            };
+            s.operator.enabled = true;
+            s.operator.setpoint_m = [0.45, 0.30];
+            // Passive while the gateway measures the weight (force.assist.weight_calibration_s).
+            s.operator.start_s = 0.5;
         }
         "comanip" => {
             s.robot = Robot::Arm2link;

@@ -316,6 +316,8 @@ pub struct OperatorSpec {
     pub tpl_s: f64,
     /// `F_max` (N).
     pub saturation_n: f64,
+    /// The operator is passive (no force, filter at rest) before this time (s).
+    pub start_s: f64,
 }
 
 impl Default for OperatorSpec {
@@ -327,6 +329,7 @@ impl Default for OperatorSpec {
             td_s: 1.0,
             tpl_s: 1.0 / core::f64::consts::TAU,
             saturation_n: 250.0,
+            start_s: 0.0,
         }
     }
 }

@@ -31,6 +31,7 @@ pub fn validate(s: &ScenarioSpec) -> Result<(), (&'static str, String)> {
             ))
         }
     };
+    nonneg("start_s", s.operator.start_s)?;
     let p = &s.plant;
     need("stiffness_nm_per_rad", p.stiffness_nm_per_rad.len())?;
     positive("stiffness_nm_per_rad", &p.stiffness_nm_per_rad)?;

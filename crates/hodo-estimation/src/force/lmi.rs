@@ -567,7 +567,7 @@ impl fmt::Display for GainReport {
         if let Some(r) = self.sampled_pole_max {
             writeln!(
                 f,
-                "  sampled estimation loop: largest pole |z| = {:.6} ({})",
+                "  sampled estimation loop, ideal (no delays, exact acceleration; see the assist loop model): largest pole |z| = {:.6} ({})",
                 r,
                 if r < 1.0 { "stable" } else { "UNSTABLE" }
             )?;

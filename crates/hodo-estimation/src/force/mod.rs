@@ -7,9 +7,13 @@
 //!   [`robust::RobustState`].
 //! - [`lmi`]: Theorem 2 (eq. 17–21), settling time (Sec. 4.4), Theorem 4 (eq. 26–41), sampled
 //!   loop check; [`lmi::GainReport`] implements `Display` for `check-config`.
+//! - [`loop_model`]: the sampled assist loop as it runs (delays, sources, `τ_lin` feedback,
+//!   command delay), its poles over the load and arm inertia ranges.
 //! - [`ndob`]: Chen et al. (2000) nonlinear disturbance observer with a nominal load.
 //! - [`assist`]: Sec. 4 estimation/amplification cycle with enable, validity, torque and rate
 //!   limits, as a pure state machine.
+//! - [`weight`]: the load's weight measured while the operator is passive and held by a
+//!   gravity term, so that the assist amplifies the human's force only.
 //! - [`velocity`]: accelerometer-aided joint velocity (encoder + 356A01 fusion) for the assist.
 //! - [`pipeline`]: the per-cycle sequence of all of the above as one step, config/state split
 //!   [`ForceParams`] + [`ForceState`].
@@ -45,10 +49,12 @@
 
 pub mod assist;
 pub mod lmi;
+pub mod loop_model;
 pub mod ndob;
 pub mod pipeline;
 pub mod robust;
 pub mod velocity;
+pub mod weight;
 
 use crate::model::{ChainModel, MAX_JOINTS};
 
@@ -63,6 +69,7 @@ pub use robust::{
     RobustState,
 };
 pub use velocity::{AidedVelocity, AidedVelocityParams};
+pub use weight::{LoadWeight, LoadWeightParams};
 
 /// Largest supported estimator order `p`.
 pub const MAX_ORDER: usize = 4;
@@ -203,6 +210,17 @@ pub struct AssistConfig {
     pub max_rate_nm_per_s: [f64; MAX_JOINTS],
     /// Enable-frame timeout (s).
     pub enable_timeout_s: f64,
+    /// Load-weight calibration window `T_w` after every activation (s; [`weight`]): the
+    /// operator is passive, the estimator holds the load and its weight is measured, then
+    /// held by a gravity term. Used on a robot with gravity in its plane, where it must be
+    /// positive (0 = none, refused there); ignored without gravity.
+    pub weight_calibration_s: f64,
+    /// Range of the arm's task-space inertia `Λ = (J M_R⁻¹ Jᵀ)⁻¹` over its workspace (kg), for
+    /// the loop model ([`loop_model`]); the rehabilitation robot's is 0.6–8.5 kg.
+    pub task_inertia_kg: [f64; 2],
+    /// Sample → command in effect at the drive (s): sensor frames, computation and the
+    /// command's bus time, for the loop model.
+    pub command_delay_s: f64,
 }
 
 impl Default for AssistConfig {
@@ -215,6 +233,9 @@ impl Default for AssistConfig {
             max_torque_nm: [40.0, 30.0, 15.0],
             max_rate_nm_per_s: [2e4; MAX_JOINTS],
             enable_timeout_s: 0.010,
+            weight_calibration_s: 0.2,
+            task_inertia_kg: [0.6, 8.5],
+            command_delay_s: 0.0005,
         }
     }
 }
@@ -250,6 +271,9 @@ pub struct ForceParams {
     pub ndob: Option<NdobParams>,
     /// Assist mode.
     pub assist: AssistParams,
+    /// Load-weight calibration and gravity term of the assist ([`weight`]), on a robot with
+    /// gravity in its plane.
+    pub weight: Option<LoadWeightParams>,
     /// `ρ` to verify.
     pub rho_target: Option<f64>,
 }
@@ -311,6 +335,46 @@ impl ForceParams {
                 "assist needs force.robust.enabled = true",
             ));
         }
+        if !(a.weight_calibration_s.is_finite()
+            && a.weight_calibration_s >= 0.0
+            && a.weight_calibration_s < 10.0)
+        {
+            return Err(ForceParamError::new(
+                "force.assist.weight_calibration_s",
+                format!("must be in [0, 10) s, got {}", a.weight_calibration_s),
+            ));
+        }
+        let ti = a.task_inertia_kg;
+        if !(ti[0].is_finite() && ti[1].is_finite() && ti[0] >= 0.0 && ti[1] >= ti[0]) {
+            return Err(ForceParamError::new(
+                "force.assist.task_inertia_kg",
+                format!("must be [lo, hi] with 0 <= lo <= hi, finite, got {ti:?}"),
+            ));
+        }
+        if !(a.command_delay_s.is_finite() && a.command_delay_s > 0.0 && a.command_delay_s < 0.1)
+        {
+            return Err(ForceParamError::new(
+                "force.assist.command_delay_s",
+                format!("must be in (0, 0.1) s, got {}", a.command_delay_s),
+            ));
+        }
+        let g = model.gravity();
+        let gravity_in_plane = g[0] != 0.0 || g[1] != 0.0;
+        let weight = LoadWeightParams::new(g, a.weight_calibration_s, dt_s);
+        if a.enabled && gravity_in_plane {
+            if weight.is_none() {
+                return Err(ForceParamError::new(
+                    "force.assist.weight_calibration_s",
+                    format!("must be at least 2 samples on a robot with gravity in its plane, got {} s: without the load-weight calibration the amplification phase applies Psi times the load's weight (the estimate holds F_E + m g) and drives the load down", a.weight_calibration_s),
+                ));
+            }
+            if r.load_gravity == LoadGravity::InModel {
+                return Err(ForceParamError::new(
+                    "force.robust.load_gravity",
+                    "in_model cancels only F_E and lets the load fall on a robot with gravity in its plane; the assist needs in_estimate",
+                ));
+            }
+        }
         Ok(Self {
             robust_enabled: r.enabled,
             robust,
@@ -320,6 +384,7 @@ impl ForceParams {
             aided_velocity,
             ndob,
             assist,
+            weight: if a.enabled { weight } else { None },
             rho_target: r.rho_target,
         })
     }

@@ -4,8 +4,8 @@
 //! ([`ForceInput`]), plain numbers out ([`ForceOutput`]); no heap allocation, no panic.
 
 use super::{
-    AccelSource, AidedVelocity, AssistCommand, AssistState, AssistTorques, ForceParams, NumDiff,
-    RobustInput, RobustState, VelocitySource,
+    AccelSource, AidedVelocity, AssistCommand, AssistPhase, AssistState, AssistTorques,
+    ForceParams, LoadWeight, NumDiff, RobustInput, RobustState, VelocitySource,
 };
 use crate::model::{JointVector, MAX_JOINTS};
 
@@ -49,6 +49,7 @@ pub struct ForceState {
     assist: AssistState,
     numdiff: NumDiff,
     aided: [AidedVelocity; MAX_JOINTS],
+    weight: LoadWeight,
 }
 
 impl ForceState {
@@ -60,6 +61,7 @@ impl ForceState {
             assist: AssistState::new(),
             numdiff: NumDiff::new(),
             aided: [AidedVelocity::new(); MAX_JOINTS],
+            weight: LoadWeight::new(),
         }
     }
 
@@ -82,14 +84,21 @@ impl ForceState {
     /// 2. Acceleration: the differentiator steps on the velocities every cycle;
     ///    `ddq = numdiff.step(dq)` for `acceleration = numdiff`, `ddq = hodo_ddq` for `hodo`.
     /// 3. `plan = assist.plan(now, inputs_ok)`.
-    /// 4. The robust state is reset when the assist just became active (`plan.restart`) or is
-    ///    inactive: with the loop open its state is not a force (paper 002, Sec. 3.2).
-    /// 5. `est = robust.step(RobustInput { q, dq, ddq }, plan.hold_estimate())`.
-    /// 6. `cmd = assist.command(plan, AssistTorques { valid: est.valid && inputs_ok, tau_lin:
-    ///    est.tau_lin_nm, control: est.control_torque_nm, estimate: est.estimate_torque_nm })`
-    ///    (always formed, so the assist state follows; returned only when the assist is enabled).
-    /// 7. `force_valid = est.valid && est.force_valid && inputs_ok && plan.active` and `force_n`
-    ///    finite.
+    /// 4. The robust state and the load weight ([`super::weight`]) are reset when the assist
+    ///    just became active (`plan.restart`) or is inactive: with the loop open its state is
+    ///    not a force (paper 002, Sec. 3.2).
+    /// 5. On a robot with gravity in its plane, while the weight calibrates the phase is the
+    ///    estimation phase (`plan.phase = Estimation`, no amplification).
+    /// 6. `est = robust.step(RobustInput { q, dq, ddq }, plan.hold_estimate())`; while
+    ///    calibrating, `weight.observe(est.force_n)`.
+    /// 7. `cmd = assist.command(plan, AssistTorques { valid: est.valid && inputs_ok, tau_lin:
+    ///    est.tau_lin_nm + τ_w, control: est.control_torque_nm, estimate:
+    ///    est.estimate_torque_nm })` with the gravity term `τ_w = −m̂ Jᵀ g_vec` once calibrated
+    ///    (zero before and without gravity); always formed, so the assist state follows;
+    ///    returned only when the assist is enabled.
+    /// 8. `force_n = F̂_E + m̂ g_vec` (the external force including the load's weight, as
+    ///    without the assist); `force_valid = est.valid && est.force_valid && inputs_ok &&
+    ///    plan.active` and `force_n` finite.
     pub fn step(&mut self, p: &ForceParams, input: &ForceInput) -> ForceOutput {
         let q = input.q;
         let mut dq = input.dq;
@@ -108,24 +117,46 @@ impl ForceState {
             AccelSource::Numdiff => nd,
             AccelSource::Hodo => input.hodo_ddq,
         };
-        let plan = self.assist.plan(&p.assist, input.now_ns, input.inputs_ok);
+        let mut plan = self.assist.plan(&p.assist, input.now_ns, input.inputs_ok);
         if plan.restart || !plan.active {
             self.robust = RobustState::new(&p.robust);
+            self.weight = LoadWeight::new();
+        }
+        let calibrating = match &p.weight {
+            Some(w) if plan.active => self.weight.calibrating(w),
+            _ => false,
+        };
+        if calibrating {
+            plan.phase = AssistPhase::Estimation;
         }
         let est = self
             .robust
             .step(&p.robust, &RobustInput { q, dq, ddq }, plan.hold_estimate());
+        let mut tau_lin_nm = est.tau_lin_nm;
+        let mut force_n = est.force_n;
+        if let Some(w) = &p.weight {
+            if calibrating {
+                self.weight.observe(
+                    w,
+                    est.force_n,
+                    est.valid && est.force_valid && input.inputs_ok,
+                );
+            } else if plan.active {
+                tau_lin_nm += self.weight.torque_nm(w, p.robust.model(), &q);
+                let wn = self.weight.weight_n(w);
+                force_n = [force_n[0] + wn[0], force_n[1] + wn[1]];
+            }
+        }
         let cmd = self.assist.command(
             &p.assist,
             &plan,
             &AssistTorques {
                 valid: est.valid && input.inputs_ok,
-                tau_lin_nm: est.tau_lin_nm,
+                tau_lin_nm,
                 control_nm: est.control_torque_nm,
                 estimate_nm: est.estimate_torque_nm,
             },
         );
-        let force_n = est.force_n;
         let force_valid = est.valid
             && est.force_valid
             && input.inputs_ok

@@ -600,6 +600,11 @@ impl NumDiffParams {
         };
         Ok(Self { dt_s, beta })
     }
+
+    /// The low-pass factor `β` (1 = no filter).
+    pub fn beta(&self) -> f64 {
+        self.beta
+    }
 }
 
 /// State of [`NumDiffParams`]: the previous velocity and the filter output.

@@ -1,0 +1,419 @@
+//! The sampled estimation loop of the assist as it runs: plant, delays, the configured velocity
+//! and acceleration sources, the `τ_lin = M_R q̈_meas` feedback, the estimator and the command's
+//! delay, per Cartesian channel. Runs once at start-up (`check-config`, config validation), so
+//! it may allocate.
+//!
+//! # Model (per channel, sample period `dt`, linear)
+//! The robot's task-space inertia `Λ = (J M_R⁻¹ Jᵀ)⁻¹` (kg) and the load `m` (kg) move under the
+//! robot's force; with `τ = τ_lin + Jᵀ F̂`, `τ_lin = M_R q̈_meas + D_R` (`D_R` cancels, the
+//! Coriolis and `J̇` terms are neglected: small at assist speeds), the task space obeys
+//!
+//! `(Λ + m) p̈(t) = f(t)`,  `f_k = Λ w_k + F̂_k`  (N),
+//!
+//! where `w_k` is the acceleration source (m/s², as the estimator's `η^(p)`) and `F̂_k = −Σ_{i<p}
+//! K_i η^(i)_k − K_p w_k` with the chain of [`super::robust`] (update, then output). `f_k` is
+//! computed from the samples at `k·dt` and takes effect `D = command_delay_s` later (sensor
+//! frames, computation, the bus; `0 < D`), held until the next one takes effect (ZOH): with
+//! `D = n dt + δ`, `0 < δ ≤ dt`, the force `f_{k−n−1}` acts over `[k dt, k dt + δ)` and `f_{k−n}`
+//! over `[k dt + δ, (k+1) dt)`; the double integrator is propagated exactly over both pieces.
+//!
+//! Sensors (noise-free, so the model gives the loop's poles):
+//! - position `y_k = p(k dt)`; acceleration `a_k = p̈(k dt)` (the force in effect at the sample
+//!   instant over `Λ + m`): what the accelerometers and an ideal HODO measure;
+//! - velocity `encoder`: `v_k = (y_k − y_{k−1})/dt` (the half-sample delay of the backward
+//!   difference); `accelerometer_aided`: the observer of [`super::velocity`] on `y_k`, `a_k`;
+//! - acceleration `numdiff`: `w_k = LP((v_k − v_{k−1})/dt)` of [`super::robust::NumDiff`];
+//!   `hodo`: the output Butterworth of the estimation core (the SOS sections given) on `a_k`:
+//!   HODO's own observer lag is left out (it is an ideal acceleration here), the filter's
+//!   ≈ 10 samples of group delay are not.
+//!
+//! The loop is linear; its transition matrix is built column by column by stepping the loop
+//! from the unit states, and its poles are the eigenvalues. The verdict takes the largest pole
+//! modulus over a grid of `m ∈ [M_min, M_max]` (9 points) and `Λ ∈ [Λ_min, Λ_max]` (5 points).
+//!
+//! # Margin
+//! Required: the loop is stable (`|z| < 1`) with the configured delay and still stable with
+//! half a sample more ([`EXTRA_DELAY_SAMPLES`]): the jitter of the cycle closing (the bounded
+//! wait of 0.6 ms against the 1 ms period) and of the command's bus time. A full sample is
+//! not required: the default sources lose stability between 0.5 and 1 sample of extra delay
+//! (measured with this model: |z| = 1.13 at +1 sample for `accelerometer_aided` + `numdiff`).
+//!
+//! Measured with the default gains (K_0 = 4000, K_1 = −1, 3–15 kg, Λ 0.6–8.5 kg, 0.5 ms):
+//! `hodo` (after the 50 Hz Butterworth) |z| = 1.13 for either velocity source, unstable;
+//! `numdiff` with the encoder velocity 1.05, unstable (the backward difference's half sample
+//! plus the command delay); `numdiff` with `accelerometer_aided` 0.98 (the observer's own 3 Hz
+//! pole; the loop's poles are inside it), stable with the margin.
+
+use std::fmt;
+
+use nalgebra::DMatrix;
+
+use super::robust::RobustParams;
+use super::{AccelSource, AidedVelocityParams, NumDiffParams, VelocitySource};
+use crate::filter::SosCoeffs;
+
+/// The stated margin: the loop must stay stable with this much more command delay (samples).
+pub const EXTRA_DELAY_SAMPLES: f64 = 0.5;
+
+/// What the loop model needs (per channel; all channels share the gains).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopModelInput {
+    /// `[K_0, …, K_p]`.
+    pub gains: Vec<f64>,
+    /// `[M_min, M_max]` (kg).
+    pub mass_bounds_kg: (f64, f64),
+    /// Range of the arm's task-space inertia `Λ` (kg).
+    pub task_inertia_kg: (f64, f64),
+    /// Sample period (s).
+    pub dt_s: f64,
+    /// Sample → command in effect (s), `> 0`.
+    pub command_delay_s: f64,
+    /// Velocity source.
+    pub velocity: VelocitySource,
+    /// Accelerometer-aided observer gains `(l_1, l_2)` (1, 1/s).
+    pub aided_gains: (f64, f64),
+    /// Acceleration source.
+    pub acceleration: AccelSource,
+    /// Low-pass factor `β` of the numerical differentiation (1 = none).
+    pub numdiff_beta: f64,
+    /// The output Butterworth after HODO (`hodo` source).
+    pub hodo_filter: SosCoeffs,
+}
+
+impl LoopModelInput {
+    /// From validated parameters; `hodo_filter` is the estimation core's output filter.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_params(
+        robust: &RobustParams,
+        velocity: VelocitySource,
+        aided: &AidedVelocityParams,
+        acceleration: AccelSource,
+        numdiff: &NumDiffParams,
+        hodo_filter: &SosCoeffs,
+        task_inertia_kg: (f64, f64),
+        command_delay_s: f64,
+    ) -> Self {
+        let k = robust.gains();
+        Self {
+            gains: k[..=robust.order()].to_vec(),
+            mass_bounds_kg: robust.mass_bounds_kg(),
+            task_inertia_kg,
+            dt_s: robust.dt_s(),
+            command_delay_s,
+            velocity,
+            aided_gains: aided.gains(),
+            acceleration,
+            numdiff_beta: numdiff.beta(),
+            hodo_filter: *hodo_filter,
+        }
+    }
+}
+
+/// Verdict of the loop model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopReport {
+    /// Largest pole modulus over the grid, configured delay.
+    pub pole_max: f64,
+    /// Where: `(m, Λ)` (kg).
+    pub worst_at_kg: (f64, f64),
+    /// Largest pole modulus with [`EXTRA_DELAY_SAMPLES`] more samples of delay.
+    pub pole_max_extra_delay: f64,
+    /// The configured delay (s).
+    pub command_delay_s: f64,
+    /// Sources, for the report.
+    pub velocity: VelocitySource,
+    /// Acceleration source.
+    pub acceleration: AccelSource,
+}
+
+impl LoopReport {
+    /// Stable with the configured delay.
+    pub fn stable(&self) -> bool {
+        self.pole_max < 1.0
+    }
+    /// Stable with the configured delay and with [`EXTRA_DELAY_SAMPLES`] more (the stated margin).
+    pub fn margin_ok(&self) -> bool {
+        self.stable() && self.pole_max_extra_delay < 1.0
+    }
+}
+
+/// Index layout of the loop state.
+struct Layout {
+    p: usize,
+    fifo: usize,
+    n_fifo: usize,
+    y_prev: usize,
+    aided: usize,
+    nd: usize,
+    bw: usize,
+    n_bw: usize,
+    eta: usize,
+    order: usize,
+    len: usize,
+}
+
+impl Layout {
+    fn new(order: usize, n_fifo: usize, n_sections: usize) -> Self {
+        let p = 0; // v (the position is implicit, see `step`)
+        let fifo = 1;
+        let y_prev = fifo + n_fifo;
+        let aided = y_prev + 1; // q̂, v̂, a_prev
+        let nd = aided + 3; // v_prev, lp
+        let bw = nd + 2;
+        let n_bw = 2 * n_sections;
+        let eta = bw + n_bw;
+        Self {
+            p,
+            fifo,
+            n_fifo,
+            y_prev,
+            aided,
+            nd,
+            bw,
+            n_bw,
+            eta,
+            order,
+            len: eta + order,
+        }
+    }
+}
+
+/// One step of the loop from state `x` (see the module docs). `fifo[0]` is the oldest
+/// command (in effect at the sample instant), `fifo[n_fifo − 1]` the newest.
+///
+/// The loop is invariant to a constant shift of the position (it measures velocities and
+/// observer residuals only; the p = 1 estimator is a velocity loop), which is a pole at
+/// `z = 1` of no consequence for stability. It is removed by keeping the position-like states
+/// (`y_{k−1}`, `q̂`) relative to the current position `p_k` and dropping `p` from the state.
+fn step(inp: &LoopModelInput, l: &Layout, m_total: f64, lambda: f64, delta: f64, x: &[f64]) -> Vec<f64> {
+    let dt = inp.dt_s;
+    let mut nx = vec![0.0; l.len];
+    let (pos, vel) = (0.0, x[l.p]);
+    let f_a = x[l.fifo];
+    let a = f_a / m_total;
+    let y = pos;
+    // Velocity source.
+    let v = match inp.velocity {
+        VelocitySource::Encoder => (y - x[l.y_prev]) / dt,
+        VelocitySource::AccelerometerAided => {
+            let (l1, l2) = inp.aided_gains;
+            let (qh, vh, ap) = (x[l.aided], x[l.aided + 1], x[l.aided + 2]);
+            let vm = vh + dt * (ap + a) / 2.0;
+            let qm = qh + dt * (vh + vm) / 2.0;
+            let r = y - qm;
+            nx[l.aided] = qm + l1 * r;
+            nx[l.aided + 1] = vm + l2 * r;
+            nx[l.aided + 2] = a;
+            vm + l2 * r
+        }
+    };
+    nx[l.y_prev] = y;
+    // Numerical differentiation (always stepped, as the pipeline).
+    let d = (v - x[l.nd]) / dt;
+    let lp = x[l.nd + 1] + inp.numdiff_beta * (d - x[l.nd + 1]);
+    nx[l.nd] = v;
+    nx[l.nd + 1] = lp;
+    // Butterworth on the sampled acceleration (direct form II transposed per section).
+    let mut s = a;
+    for (i, sec) in inp
+        .hodo_filter
+        .sections
+        .iter()
+        .take(inp.hodo_filter.n_sections)
+        .enumerate()
+    {
+        let (z0, z1) = (x[l.bw + 2 * i], x[l.bw + 2 * i + 1]);
+        let out = sec[0] * s + z0;
+        nx[l.bw + 2 * i] = sec[1] * s - sec[4] * out + z1;
+        nx[l.bw + 2 * i + 1] = sec[2] * s - sec[5] * out;
+        s = out;
+    }
+    let w = match inp.acceleration {
+        AccelSource::Numdiff => lp,
+        AccelSource::Hodo => s,
+    };
+    // Estimator chain: update, then output.
+    let k = &inp.gains;
+    let po = l.order;
+    let mut eta = vec![0.0; po];
+    for i in 0..po {
+        let mut acc = x[l.eta + i];
+        let mut fac = 1.0;
+        for jj in 1..=(po - i) {
+            fac *= dt / jj as f64;
+            let higher = if i + jj < po { x[l.eta + i + jj] } else { w };
+            acc += fac * higher;
+        }
+        eta[i] = acc;
+    }
+    let mut fhat = -k[po] * w;
+    for i in 0..po {
+        fhat -= k[i] * eta[i];
+        nx[l.eta + i] = eta[i];
+    }
+    let f_new = lambda * w + fhat;
+    // Command FIFO: the force after the switch at k dt + δ is fifo[1] (or the new one).
+    let f_b = if l.n_fifo >= 2 { x[l.fifo + 1] } else { f_new };
+    for i in 0..l.n_fifo.saturating_sub(1) {
+        nx[l.fifo + i] = x[l.fifo + i + 1];
+    }
+    nx[l.fifo + l.n_fifo - 1] = f_new;
+    if l.n_fifo == 1 {
+        nx[l.fifo] = f_new;
+    }
+    // Plant: f_a over [0, δ), f_b over [δ, dt).
+    let rest = dt - delta;
+    let dp = dt * vel + (f_a * (delta * dt - delta * delta / 2.0) + f_b * rest * rest / 2.0) / m_total;
+    nx[l.p] = vel + (f_a * delta + f_b * rest) / m_total;
+    // Relative to the new position p_{k+1} = pos + dp.
+    nx[l.y_prev] -= pos + dp;
+    if inp.velocity == VelocitySource::AccelerometerAided {
+        nx[l.aided] -= pos + dp;
+    }
+    nx
+}
+
+/// The loop's transition matrix for one `(m, Λ)` and delay (s).
+pub fn transition(inp: &LoopModelInput, m_kg: f64, lambda_kg: f64, delay_s: f64) -> DMatrix<f64> {
+    let dt = inp.dt_s;
+    // D = n dt + δ, 0 < δ ≤ dt.
+    let n = ((delay_s / dt).ceil() as usize).max(1) - 1;
+    let delta = delay_s - n as f64 * dt;
+    let order = inp.gains.len().saturating_sub(1).max(1);
+    let l = Layout::new(order, n + 1, inp.hodo_filter.n_sections);
+    let mut a = DMatrix::zeros(l.len, l.len);
+    let mut e = vec![0.0; l.len];
+    for c in 0..l.len {
+        e.iter_mut().for_each(|x| *x = 0.0);
+        e[c] = 1.0;
+        let col = step(inp, &l, m_kg + lambda_kg, lambda_kg, delta, &e);
+        for r in 0..l.len {
+            a[(r, c)] = col[r];
+        }
+    }
+    let _ = l.n_bw;
+    a
+}
+
+/// Largest pole modulus. With the `numdiff` source the loop conserves exactly
+/// `η − v_meas + dt (1/β − 1) LP` (the integral of the differentiated velocity is the velocity:
+/// the velocity the loop holds, set at the reset); that pole at `z = 1` is the reference
+/// of the velocity loop, not an instability, and is removed (the one eigenvalue within 1e-7
+/// of 1).
+fn spectral_radius(a: &DMatrix<f64>, deflate_one: bool) -> f64 {
+    let eig = a.complex_eigenvalues();
+    let skip = if deflate_one {
+        eig.iter()
+            .enumerate()
+            .filter(|(_, z)| (*z - nalgebra::Complex::new(1.0, 0.0)).norm() < 1e-7)
+            .map(|(i, _)| i)
+            .next()
+    } else {
+        None
+    };
+    eig.iter()
+        .enumerate()
+        .filter(|(i, _)| Some(*i) != skip)
+        .map(|(_, z)| z.norm())
+        .fold(0.0, f64::max)
+}
+
+/// Largest pole modulus over the grid for one delay, and where.
+fn worst(inp: &LoopModelInput, delay_s: f64) -> (f64, (f64, f64)) {
+    let (m0, m1) = inp.mass_bounds_kg;
+    let (l0, l1) = inp.task_inertia_kg;
+    let mut best = (0.0, (m0, l0));
+    for i in 0..=8 {
+        let m = m0 + (m1 - m0) * i as f64 / 8.0;
+        for j in 0..=4 {
+            let lam = l0 + (l1 - l0) * j as f64 / 4.0;
+            let r = spectral_radius(
+                &transition(inp, m, lam, delay_s),
+                inp.acceleration == AccelSource::Numdiff,
+            );
+            let r = if r.is_finite() { r } else { f64::INFINITY };
+            if r > best.0 {
+                best = (r, (m, lam));
+            }
+        }
+    }
+    best
+}
+
+/// Run the loop model. Degenerate inputs (non-positive period or delay, no gains) give an
+/// unstable verdict.
+pub fn verify(inp: &LoopModelInput) -> LoopReport {
+    let ok = inp.dt_s > 0.0
+        && inp.dt_s.is_finite()
+        && inp.command_delay_s > 0.0
+        && inp.command_delay_s < 1.0
+        && inp.gains.len() >= 2
+        && inp.gains.iter().all(|k| k.is_finite())
+        && inp.mass_bounds_kg.0 > 0.0
+        && inp.task_inertia_kg.0 >= 0.0
+        && inp.task_inertia_kg.1 >= inp.task_inertia_kg.0;
+    if !ok {
+        return LoopReport {
+            pole_max: f64::INFINITY,
+            worst_at_kg: inp.mass_bounds_kg,
+            pole_max_extra_delay: f64::INFINITY,
+            command_delay_s: inp.command_delay_s,
+            velocity: inp.velocity,
+            acceleration: inp.acceleration,
+        };
+    }
+    let (r, at) = worst(inp, inp.command_delay_s);
+    let (r2, _) = worst(inp, inp.command_delay_s + EXTRA_DELAY_SAMPLES * inp.dt_s);
+    LoopReport {
+        pole_max: r,
+        worst_at_kg: at,
+        pole_max_extra_delay: r2,
+        command_delay_s: inp.command_delay_s,
+        velocity: inp.velocity,
+        acceleration: inp.acceleration,
+    }
+}
+
+impl fmt::Display for LoopReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "  assist loop model (velocity {:?}, acceleration {:?}, tau_lin feedback, command delay {} ms): largest pole |z| = {:.6} at m = {:.2} kg, Lambda = {:.2} kg ({}); with {} more samples of delay |z| = {:.6} ({})",
+            self.velocity,
+            self.acceleration,
+            self.command_delay_s * 1e3,
+            self.pole_max,
+            self.worst_at_kg.0,
+            self.worst_at_kg.1,
+            if self.stable() { "stable" } else { "UNSTABLE" },
+            EXTRA_DELAY_SAMPLES,
+            self.pole_max_extra_delay,
+            if self.margin_ok() { "margin ok" } else { "margin NOT met" }
+        )
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn explore() {
+        let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).expect("bw");
+        let rp = RobustParams::rehab_default();
+        let aided = AidedVelocityParams::from_bandwidth(3.0, 1e-3).unwrap();
+        let nd = NumDiffParams::new(1e-3, 0.0).unwrap();
+        for vel in [VelocitySource::Encoder, VelocitySource::AccelerometerAided] {
+            for acc in [AccelSource::Hodo, AccelSource::Numdiff] {
+                for lam in [(0.0, 0.0), (0.6, 8.5)] {
+                    for d in [1e-6, 0.5e-3] {
+                        let inp = LoopModelInput::from_params(&rp, vel, &aided, acc, &nd, &bw, lam, d);
+                        let r = verify(&inp);
+                        println!("{vel:?} {acc:?} lam {lam:?} d {d}: {r}");
+                    }
+                }
+            }
+        }
+    }
+}

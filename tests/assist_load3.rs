@@ -1,0 +1,323 @@
+//! The comanipulation assist (paper 002, Sec. 4) on the vertical rehabilitation robot, closed
+//! loop through vcan-sim and the gateway core in-process (as `sim_comanip` on the arm): the
+//! simulator's `load3-comanip` scenario (the 3-link robot of `load3` in joint-torque drive,
+//! a constant 8 kg leg at the end effector, the emulated operator of paper 002 eq. 55, passive
+//! for the first 0.5 s, then pushing the load to (0.45, 0.30) m) feeds its sensor frames to
+//! the gateway (`hodo_core::drive::feed_frame`), and the gateway's `AssistCommand` frames go
+//! back to the simulator.
+//!
+//! The gateway runs the default gains (`K_0 = 4000`, `K_1 = −1`, 3–15 kg), the default assist
+//! cycle (`T = 50 ms`, `T_0 = 25 ms`, `Φ = 1`, `Ψ = 3`) and the default load-weight
+//! calibration (`force::weight`, `T_w = 0.2 s`), with the accelerometer-aided velocity (and
+//! the accelerometers' gravity compensation it needs on this robot), the backward-difference
+//! acceleration (the sources the loop model accepts for assist, `force::loop_model`) and
+//! torque limits above the 8 kg leg's holding torque (≈ 90 N·m at joint 1 with the links).
+//!
+//! The load's weight: with the estimate holding `F_E + m g`, amplifying it drives the load
+//! down with `Ψ m g`; the gateway measures `m̂` while the operator is passive and holds it with
+//! a gravity term, and the amplification applies `Ψ` to the human's force only.
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
+
+use hodo_can::dbc::crc::crc8_j1850;
+use hodo_can::dbc::Message;
+use hodo_core::drive::feed_frame;
+use hodo_core::{Gateway, GatewayParams};
+use hodo_estimation::estimator::EstimatorConfig;
+use hodo_estimation::force::{AccelSource, VelocitySource};
+use hodo_estimation::model::{ChainModel, JointVector};
+use hodo_gateway::config::GatewayConfig;
+use vcan_sim::scenario::builtin_spec;
+use vcan_sim::{Scenario, SimOptions, Simulator};
+
+/// The leg's mass in `load3-comanip` (kg).
+const LEG_KG: f64 = 8.0;
+/// The operator starts pushing at (s).
+const OPERATOR_START_S: f64 = 0.5;
+
+/// The test's config with `[force.assist] phi = phi`.
+fn config(phi: f64) -> GatewayConfig {
+    let text = "\
+[force.robust]
+velocity = \"accelerometer_aided\"
+acceleration = \"numdiff\"
+numdiff_tau_s = 0.0
+[force.assist]
+enabled = true
+max_torque_nm = [300.0, 200.0, 100.0]
+max_rate_nm_per_s = [1e6, 1e6, 1e6]
+";
+    let mut c = GatewayConfig::parse(text, "assist_load3.toml").expect("parse");
+    c.force.assist.phi = phi;
+    let mut est = EstimatorConfig::rehab_default();
+    est.accelerometer.gravity_compensation = true;
+    c.estimator = Some(est);
+    assert_eq!(c.force.robust.acceleration, AccelSource::Numdiff);
+    assert_eq!(c.force.robust.velocity, VelocitySource::AccelerometerAided);
+    c
+}
+
+/// The validated parameters of `cfg`; with `phi > 0` validation refuses the assist on this
+/// robot (see the last test), so the config is validated with `phi = 0` and the assist's
+/// `phi` is set afterwards, to measure what the refusal prevents.
+fn params(cfg: &GatewayConfig) -> GatewayParams {
+    let mut c = cfg.clone();
+    let phi = c.force.assist.phi;
+    c.force.assist.phi = 0.0;
+    let mut p = c.validate("assist_load3.toml").expect("valid").params.clone();
+    let a = &cfg.force.assist;
+    p.force.assist = hodo_estimation::force::AssistParams::new(
+        a.enabled,
+        a.cycle_s,
+        a.estimation_s,
+        phi,
+        a.max_torque_nm,
+        a.max_rate_nm_per_s,
+        a.enable_timeout_s,
+        1e-3,
+        3,
+    )
+    .expect("valid");
+    p
+}
+
+#[derive(Clone, Copy, PartialEq, Debug)]
+enum Mode {
+    /// The gateway's commands.
+    Assist,
+    /// The human alone: the drive holds the robot's and the leg's true weight (ideal gravity
+    /// compensation from the simulator's state, computed by this test), no assist.
+    HumanAlone,
+}
+
+struct Outcome {
+    /// End-effector position per sample (m).
+    x: Vec<[f64; 2]>,
+    /// Phase bit of the command in effect per sample (false before any).
+    amplification: Vec<bool>,
+    /// Operator saturated per sample.
+    saturated: Vec<bool>,
+    /// Samples in which the drive applied an active command.
+    applied: usize,
+}
+
+fn assist_message() -> Message {
+    hodo_can::dbc::Database::builtin()
+        .unwrap()
+        .into_iter()
+        .find(|d| d.origin.ends_with("gateway.dbc"))
+        .unwrap()
+        .message_by_name("AssistCommand")
+        .unwrap()
+        .clone()
+}
+
+fn run(params: &GatewayParams, operator: bool, mode: Mode, secs: f64) -> Outcome {
+    let mut gw = Gateway::new(params);
+    let mut spec = builtin_spec("load3-comanip").expect("scenario");
+    spec.operator.enabled = operator;
+    let sc = Scenario::from_spec(spec);
+    let opts = SimOptions {
+        operator_enable: true,
+        assist: true,
+        ..SimOptions::default()
+    };
+    let mut sim = Simulator::with_options(&sc, 5, opts).expect("sim");
+    let msg = assist_message();
+    let sig = |n: &str| msg.signal(n).unwrap();
+    let (t1, t2, t3, act, ph, crc) = (
+        sig("Joint1Torque"),
+        sig("Joint2Torque"),
+        sig("Joint3Torque"),
+        sig("Active"),
+        sig("Phase"),
+        sig("Crc"),
+    );
+    let hold_model = ChainModel::rehab_3link().with_payload_kg(LEG_KG);
+    let mut out = Outcome {
+        x: vec![],
+        amplification: vec![],
+        saturated: vec![],
+        applied: 0,
+    };
+    let (mut frames, mut outs) = (Vec::new(), Vec::new());
+    let mut phase = false;
+    for _ in 0..(secs * 1000.0) as usize {
+        frames.clear();
+        let truth = sim.step(&mut frames);
+        out.applied += usize::from(sim.engine().assist_active);
+        out.saturated.push(
+            sim.engine()
+                .operator_output()
+                .is_some_and(|o| o.saturated[0] || o.saturated[1]),
+        );
+        for f in &frames {
+            feed_frame(&mut gw, f, |o| outs.push(o));
+        }
+        for mut o in outs.drain(..) {
+            if o.frame.id() == msg.id {
+                match mode {
+                    Mode::Assist => {
+                        phase = msg.decode_raw(&o.frame, ph).unwrap() == Some(1);
+                    }
+                    Mode::HumanAlone => {
+                        let q = JointVector::new(truth.q[0], truth.q[1], truth.q[2]);
+                        let g = hold_model.gravity_torque(&q);
+                        let mut e = msg.encoder();
+                        e.set(t1, g[0]).unwrap();
+                        e.set(t2, g[1]).unwrap();
+                        e.set(t3, g[2]).unwrap();
+                        e.set_raw(act, 1).unwrap();
+                        let c = crc8_j1850(&e.payload()[..msg.len - 1]);
+                        e.set_raw(crc, i64::from(c)).unwrap();
+                        o.frame = e.frame();
+                    }
+                }
+            }
+            sim.handle_frame(&o);
+        }
+        out.x.push(sim.engine().end_effector_m());
+        out.amplification.push(phase);
+    }
+    out
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+}
+
+/// Largest distance from `x[from]` over `x[from..to]`, over the samples whose amplification
+/// flag is `amp` (`None`: all).
+fn drift(o: &Outcome, from: usize, to: usize, amp: Option<bool>) -> f64 {
+    (from..to)
+        .filter(|&k| amp.is_none_or(|a| o.amplification[k] == a))
+        .map(|k| dist(o.x[k], o.x[from]))
+        .fold(0.0, f64::max)
+}
+
+/// Operator force zero, t = 0.5..2.5 s (after the 0.2 s calibration and the stop of its creep):
+/// the largest drift (m) in the estimation and in the amplification phases, and the fraction
+/// of those samples in the amplification phase.
+fn hold(p: &GatewayParams) -> (f64, f64, f64) {
+    let o = run(p, false, Mode::Assist, 2.5);
+    let (from, to) = (500, 2500);
+    let amp = o.amplification[from..to].iter().filter(|&&a| a).count();
+    assert!(
+        o.applied as f64 > 0.99 * o.x.len() as f64,
+        "the drive applies the commands"
+    );
+    (
+        drift(&o, from, to, Some(false)),
+        drift(&o, from, to, Some(true)),
+        amp as f64 / (to - from) as f64,
+    )
+}
+
+/// Operator force zero. The weight separation removes the drive-down of the amplified weight:
+/// without it (`weight = None`) the amplification applies `Ψ (F̂_E ≈ m g)` and the leg falls.
+/// With it the remaining bias of the held estimate (the mass error, the joint friction the
+/// estimator booked during the calibration's creep) is still amplified by `Ψ` and integrated
+/// by the amplification phase, which has no velocity feedback (and the estimation phase keeps
+/// the velocity it resumes with): the leg drifts by more than the issue's 5 mm over 2 s, for
+/// `Φ = 0` and more for `Φ = 1`. Printed; this is why `Φ > 0` is refused on this robot.
+#[test]
+fn passive_operator_the_weight_is_held_and_not_amplified() {
+    let mut rows = vec![];
+    for phi in [0.0, 1.0] {
+        let p = params(&config(phi));
+        assert!(p.force.weight.is_some(), "gravity in the plane: calibration on");
+        let mut no_weight = p.clone();
+        no_weight.force.weight = None;
+        let with = hold(&p);
+        let without = hold(&no_weight);
+        println!(
+            "Φ = {phi}: drift over 2 s with the weight held: estimation phase {:.2} mm, amplification phase {:.2} mm ({:.0} % of the samples); without: {:.0} mm / {:.0} mm",
+            with.0 * 1e3,
+            with.1 * 1e3,
+            with.2 * 1e2,
+            without.0 * 1e3,
+            without.1 * 1e3
+        );
+        // T_0 = T/2: half of the samples are in the amplification phase.
+        assert!((with.2 - 0.5).abs() < 0.02, "{}", with.2);
+        rows.push((phi, with, without));
+    }
+    let (_, w0, n0) = rows[0];
+    // Φ = 0: the weight held takes the drift down by more than 10 times (measured: 30 mm vs
+    // 857 mm over 2 s; the 5 mm of the issue are not met: the bias is amplified by Ψ = 1).
+    assert!(
+        10.0 * w0.0.max(w0.1) < n0.0.max(n0.1),
+        "{:?} vs {:?}",
+        w0,
+        n0
+    );
+}
+
+/// Time from the operator's start until its force first leaves saturation on both axes (s).
+fn first_desaturated_s(o: &Outcome) -> f64 {
+    let start = (OPERATOR_START_S * 1000.0) as usize;
+    (start..o.saturated.len())
+        .find(|&k| !o.saturated[k])
+        .map_or(f64::INFINITY, |k| (k - start) as f64 * 1e-3)
+}
+
+/// Operator pushing to a set point: the assist (Φ = 1, weight held) against the human alone
+/// (the robot then holds the robot's and the leg's true weight, ideally), the comparison
+/// `sim_comanip` makes on the arm: final error and time to leave saturation, printed.
+#[test]
+fn pushing_operator_assist_against_the_human_alone() {
+    let p = params(&config(1.0));
+    let secs = 6.0;
+    let setpoint = builtin_spec("load3-comanip")
+        .expect("scenario")
+        .operator
+        .setpoint_m;
+    let tail = |o: &Outcome| {
+        let k0 = o.x.len() - 500;
+        o.x[k0..].iter().map(|&x| dist(x, setpoint)).sum::<f64>() / 500.0
+    };
+    let h = run(&p, true, Mode::HumanAlone, secs);
+    let a = run(&p, true, Mode::Assist, secs);
+    let (eh, ea) = (tail(&h), tail(&a));
+    let (sh, sa) = (first_desaturated_s(&h), first_desaturated_s(&a));
+    println!(
+        "human alone: final error {:.2} mm, out of saturation after {:.3} s; assist Φ = 1: {:.2} mm, {:.3} s",
+        eh * 1e3,
+        sh,
+        ea * 1e3,
+        sa
+    );
+    assert!(
+        h.saturated[(OPERATOR_START_S * 1000.0) as usize],
+        "the step to the set point saturates the operator"
+    );
+    // Both reach the set point within the operator's 250 N/m against 2 N·m of Coulomb friction
+    // per joint (a few mm); the assist does not beat the human alone here (measured 8.9 mm vs
+    // 7.1 mm, 60 ms vs 42 ms): reported, and the reason `Φ > 0` is refused on this robot.
+    assert!(eh < 0.02 && ea < 0.02, "{eh} / {ea} m");
+}
+
+/// Without the load-weight calibration, or with an amplification `Φ > 0`, the assist is
+/// refused on this robot, with the reason.
+#[test]
+fn assist_without_the_weight_calibration_or_with_phi_is_refused_on_the_vertical_robot() {
+    let e = config(1.0)
+        .validate("assist_load3.toml")
+        .map(|_| ())
+        .expect_err("refused");
+    let s = e.to_string();
+    assert!(
+        s.contains("force.assist.phi") && s.contains("gravity in its plane"),
+        "{s}"
+    );
+    let mut cfg = config(0.0);
+    cfg.force.assist.weight_calibration_s = 0.0;
+    let e = cfg
+        .validate("assist_load3.toml")
+        .map(|_| ())
+        .expect_err("refused");
+    let s = e.to_string();
+    assert!(
+        s.contains("force.assist.weight_calibration_s") && s.contains("load's weight"),
+        "{s}"
+    );
+}
