@@ -221,7 +221,9 @@ pub struct GmForceConfig {
 /// The sign gains are small: with velocity from differentiated quantized angles, the
 /// discontinuous terms pass quantization noise, so the linear terms set the bandwidth. HODO:
 /// `s³ + K₂s² + K₄s + K₆` with `K₆ = 0.45 K₂K₄` (Routh: `K₂K₄ > K₆`; Appendix: `K₂K₄ > 2K₆`
-/// keeps `A` Hurwitz for every `L₁`). `K₂ = 450 /s`: higher gains track faster disturbances
+/// together with `K₂K₃ ≥ 2K₅` keeps `A` Hurwitz for every `L₁`, since then every coefficient
+/// of `g(σ) = K₁K₃ + (K₂K₃ − 2K₅)σ + K₁K₄σ² + (K₂K₄ − 2K₆)σ³` is non-negative; here
+/// `K₂K₃ = 2250 ≥ 2K₅ = 100`). `K₂ = 450 /s`: higher gains track faster disturbances
 /// (the Sec. IV-A test uses twice the bandwidth, `tests/paper_hodo.rs`) but pass more
 /// velocity-quantization noise; lower gains lean on the nominal model, whose torque term carries
 /// the quantization of both encoders times `k_s` (~0.015 N·m).

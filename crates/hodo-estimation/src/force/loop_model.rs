@@ -295,17 +295,18 @@ pub fn transition(inp: &LoopModelInput, m_kg: f64, lambda_kg: f64, delay_s: f64)
     a
 }
 
-/// Largest pole modulus. With the `numdiff` source the loop conserves exactly
-/// `η − v_meas + dt (1/β − 1) LP` (the integral of the differentiated velocity is the velocity:
-/// the velocity the loop holds, set at the reset); that pole at `z = 1` is the reference
-/// of the velocity loop, not an instability, and is removed (the one eigenvalue within 1e-7
-/// of 1).
+/// Largest pole modulus, without the loop's velocity-reference pole. The p = 1 estimator is a
+/// velocity loop whose reference (the velocity at the reset) is a conserved quantity, a pole
+/// at exactly `z = 1` that is not an instability: with `numdiff` the loop conserves
+/// `η − v_meas + dt (1/β − 1) LP` (the integral of the differentiated velocity is the
+/// velocity); with `hodo` it sees accelerations only, so a constant velocity offset is
+/// invariant. That one eigenvalue (within 1e-7 of 1) is removed.
 fn spectral_radius(a: &DMatrix<f64>, deflate_one: bool) -> f64 {
     let eig = a.complex_eigenvalues();
     let skip = if deflate_one {
         eig.iter()
             .enumerate()
-            .filter(|(_, z)| (*z - nalgebra::Complex::new(1.0, 0.0)).norm() < 1e-7)
+            .filter(|(_, z)| (**z - nalgebra::Complex::new(1.0, 0.0)).norm() < 1e-7)
             .map(|(i, _)| i)
             .next()
     } else {
@@ -318,6 +319,11 @@ fn spectral_radius(a: &DMatrix<f64>, deflate_one: bool) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Largest pole modulus of the loop for one load `m_kg`, arm inertia `lambda_kg` and delay.
+pub fn pole_max(inp: &LoopModelInput, m_kg: f64, lambda_kg: f64, delay_s: f64) -> f64 {
+    spectral_radius(&transition(inp, m_kg, lambda_kg, delay_s), true)
+}
+
 /// Largest pole modulus over the grid for one delay, and where.
 fn worst(inp: &LoopModelInput, delay_s: f64) -> (f64, (f64, f64)) {
     let (m0, m1) = inp.mass_bounds_kg;
@@ -327,10 +333,7 @@ fn worst(inp: &LoopModelInput, delay_s: f64) -> (f64, (f64, f64)) {
         let m = m0 + (m1 - m0) * i as f64 / 8.0;
         for j in 0..=4 {
             let lam = l0 + (l1 - l0) * j as f64 / 4.0;
-            let r = spectral_radius(
-                &transition(inp, m, lam, delay_s),
-                inp.acceleration == AccelSource::Numdiff,
-            );
+            let r = pole_max(inp, m, lam, delay_s);
             let r = if r.is_finite() { r } else { f64::INFINITY };
             if r > best.0 {
                 best = (r, (m, lam));
@@ -393,27 +396,3 @@ impl fmt::Display for LoopReport {
     }
 }
 
-#[cfg(test)]
-#[allow(clippy::expect_used, clippy::unwrap_used)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn explore() {
-        let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).expect("bw");
-        let rp = RobustParams::rehab_default();
-        let aided = AidedVelocityParams::from_bandwidth(3.0, 1e-3).unwrap();
-        let nd = NumDiffParams::new(1e-3, 0.0).unwrap();
-        for vel in [VelocitySource::Encoder, VelocitySource::AccelerometerAided] {
-            for acc in [AccelSource::Hodo, AccelSource::Numdiff] {
-                for lam in [(0.0, 0.0), (0.6, 8.5)] {
-                    for d in [1e-6, 0.5e-3] {
-                        let inp = LoopModelInput::from_params(&rp, vel, &aided, acc, &nd, &bw, lam, d);
-                        let r = verify(&inp);
-                        println!("{vel:?} {acc:?} lam {lam:?} d {d}: {r}");
-                    }
-                }
-            }
-        }
-    }
-}

@@ -38,7 +38,12 @@
 //! ```
 //!
 //! All coefficients are positive for `σ > 0`, so by Routh–Hurwitz `A` is Hurwitz iff
-//! `g(σ) = (K₁ + K₂σ)(K₃ + K₄σ²) − 2σ(K₅ + K₆σ²) > 0`. The report samples `σ` densely on
+//! `g(σ) = (K₁ + K₂σ)(K₃ + K₄σ²) − 2σ(K₅ + K₆σ²) > 0`. Expanded,
+//! `g(σ) = K₁K₃ + (K₂K₃ − 2K₅)σ + K₁K₄σ² + (K₂K₄ − 2K₆)σ³`: `K₂K₄ > 2K₆` alone does not make
+//! `A` Hurwitz for every `L₁`; with `K₂K₃ ≥ 2K₅` as well every coefficient is non-negative
+//! (sufficient). The check is pointwise in `e₁`, so it is a *necessary* condition of the
+//! Appendix's proof, not a sufficient one: `A` depends on the state, and the proof needs one
+//! common Lyapunov matrix `P` for all `e₁`, which is not searched. The report samples `σ` densely on
 //! `(0, √L₁]`, evaluates `g` and the eigenvalues, and gives the worst (largest) eigenvalue real part.
 //! At `e₁ = 0` exactly, `A` has a zero eigenvalue (the paper treats that case separately).
 //!

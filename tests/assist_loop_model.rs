@@ -1,0 +1,183 @@
+//! The assist loop model (`force::loop_model`) against a closed-loop time simulation over a
+//! grid of gains, sources, loads and arm inertias: predicted unstable → the simulation
+//! diverges; predicted stable → it settles.
+//!
+//! The simulation does not use the model's matrices: a continuous double integrator of mass
+//! `Λ + m` integrated in 50 sub-steps per 1 ms sample, the command taking effect at its sample
+//! time plus the delay (an event inside the sample), the production filter and observers
+//! (`filter::SosFilter` for the Butterworth after HODO, `force::NumDiff`,
+//! `force::AidedVelocity`) on the sampled position and acceleration, the p = 1 chain of
+//! `force::robust` (`η += dt w`, `F̂ = −K_0 η − K_1 w`) and the command `Λ w + F̂`.
+//!
+//! Verdict of the simulation, from a 10 mm/s initial error of the velocity reference over 3 s:
+//! *diverged* when the acceleration of the last 0.2 s exceeds 100 times the largest of the
+//! first 20 samples; *settled* when the
+//! velocity change over the last 0.2 s is below 1e-6 of the initial error. A pole at
+//! |z| ≥ 1.002 grows by ≥ e⁶ over 3000 samples, one at |z| ≤ 0.995 decays by ≤ e⁻¹⁵; cases
+//! whose predicted pole lies in between are skipped as too close to call in 3 s.
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
+
+use hodo_estimation::filter::{SosCoeffs, SosFilter};
+use hodo_estimation::force::loop_model::{pole_max, LoopModelInput};
+use hodo_estimation::force::{
+    AccelSource, AidedVelocity, AidedVelocityParams, NumDiff, NumDiffParams, VelocitySource,
+};
+use hodo_estimation::model::JointVector;
+
+const DT: f64 = 1e-3;
+const SUB: usize = 50;
+
+struct Case {
+    k0: f64,
+    k1: f64,
+    m: f64,
+    lambda: f64,
+    delay_s: f64,
+    velocity: VelocitySource,
+    acceleration: AccelSource,
+}
+
+/// Closed-loop simulation; returns (first |a|, max |a| over the last 0.2 s, |Δv| over the last
+/// 0.2 s).
+fn simulate(c: &Case, bw: &SosCoeffs) -> (f64, f64, f64) {
+    let aided_p = AidedVelocityParams::from_bandwidth(3.0, DT).unwrap();
+    let nd_p = NumDiffParams::new(DT, 0.0).unwrap();
+    let mut aided = AidedVelocity::new();
+    let mut nd = NumDiff::new();
+    let mut filt = SosFilter::new(*bw);
+    let total = c.m + c.lambda;
+    let (mut x, mut v) = (0.0f64, 0.0f64);
+    let mut y_prev = 0.0;
+    // The initial error: the velocity reference off by 10 mm/s (η = v + 0.01).
+    let mut eta = 0.01;
+    // Commands waiting for their time: (time, force); the force in effect.
+    let mut pending: Vec<(f64, f64)> = vec![];
+    let mut f_now = 0.0;
+    let steps = 3000;
+    let (mut first_a, mut late_a, mut v_late0, mut v_end) = (None, 0.0f64, 0.0, 0.0);
+    let mut primed = false;
+    for k in 0..steps {
+        let t = k as f64 * DT;
+        // Sample: position and the acceleration at the instant.
+        let a = f_now / total;
+        let v_enc = if primed { (x - y_prev) / DT } else { v };
+        primed = true;
+        y_prev = x;
+        let vm = match c.velocity {
+            VelocitySource::Encoder => v_enc,
+            VelocitySource::AccelerometerAided => aided.step(&aided_p, x, Some(a), v_enc),
+        };
+        let d = nd.step(&nd_p, &JointVector::new(vm, 0.0, 0.0))[0];
+        let h = filt.step(a);
+        let w = match c.acceleration {
+            AccelSource::Numdiff => d,
+            AccelSource::Hodo => h,
+        };
+        eta += DT * w;
+        let fhat = -c.k0 * eta - c.k1 * w;
+        pending.push((t + c.delay_s, c.lambda * w + fhat));
+        if k < 20 {
+            first_a = Some(first_a.unwrap_or(0.0f64).max(a.abs()));
+        }
+        if k >= steps - 200 {
+            late_a = late_a.max(a.abs());
+        }
+        if k == steps - 200 {
+            v_late0 = v;
+        }
+        // Plant over the sample, commands taking effect at their time.
+        let h_s = DT / SUB as f64;
+        for s in 0..SUB {
+            let ts = t + s as f64 * h_s;
+            while let Some(&(tc, f)) = pending.first() {
+                if tc <= ts + 1e-12 {
+                    f_now = f;
+                    pending.remove(0);
+                } else {
+                    break;
+                }
+            }
+            let acc = f_now / total;
+            x += h_s * v + 0.5 * h_s * h_s * acc;
+            v += h_s * acc;
+        }
+        v_end = v;
+        if !v.is_finite() || v.abs() > 1e6 {
+            return (first_a.unwrap_or(1e-9), f64::INFINITY, f64::INFINITY);
+        }
+    }
+    (first_a.unwrap_or(1e-9), late_a, (v_end - v_late0).abs())
+}
+
+#[test]
+fn loop_model_verdict_matches_the_closed_loop_simulation() {
+    let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
+    let aided = AidedVelocityParams::from_bandwidth(3.0, DT).unwrap();
+    let nd = NumDiffParams::new(DT, 0.0).unwrap();
+    let (mut stable, mut unstable, mut skipped) = (0, 0, 0);
+    for velocity in [VelocitySource::Encoder, VelocitySource::AccelerometerAided] {
+        for acceleration in [AccelSource::Hodo, AccelSource::Numdiff] {
+            for (k0, k1) in [(500.0, -1.0), (2000.0, -1.0), (4000.0, -1.0), (4000.0, 2.0), (12000.0, -1.0)] {
+                for (m, lambda) in [(3.0, 0.6), (15.0, 8.5), (9.0, 0.0)] {
+                    for delay_s in [0.2e-3, 0.5e-3, 1.5e-3] {
+                        let c = Case {
+                            k0,
+                            k1,
+                            m,
+                            lambda,
+                            delay_s,
+                            velocity,
+                            acceleration,
+                        };
+                        let inp = LoopModelInput {
+                            gains: vec![k0, k1],
+                            mass_bounds_kg: (m, m),
+                            task_inertia_kg: (lambda, lambda),
+                            dt_s: DT,
+                            command_delay_s: delay_s,
+                            velocity,
+                            aided_gains: aided.gains(),
+                            acceleration,
+                            numdiff_beta: nd.beta(),
+                            hodo_filter: bw,
+                        };
+                        let r = pole_max(&inp, m, lambda, delay_s);
+                        let (a0, a_late, dv_late) = simulate(&c, &bw);
+                        let tag = format!("{velocity:?}/{acceleration:?} K0 {k0} K1 {k1} m {m} Λ {lambda} delay {delay_s}: |z| = {r:.4}, sim a0 {a0:.3e} a_late {a_late:.3e} dv_late {dv_late:.3e}");
+                        if r >= 1.002 {
+                            unstable += 1;
+                            assert!(a_late > 100.0 * a0, "predicted unstable, did not diverge: {tag}");
+                        } else if r <= 0.995 {
+                            stable += 1;
+                            assert!(dv_late < 1e-6 * 0.01, "predicted stable, did not settle: {tag}");
+                        } else {
+                            skipped += 1;
+                            println!("too close to call: {tag}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+    println!("{stable} predicted stable and settled, {unstable} predicted unstable and diverged, {skipped} too close to call");
+    assert!(stable >= 20 && unstable >= 20, "the grid covers both verdicts: {stable} / {unstable}");
+}
+
+/// The validation (used by `run`, `replay` and `check-config`) refuses the assist when the
+/// model finds the loop unstable: the default sources (`hodo` after the 50 Hz Butterworth,
+/// encoder velocity) on the horizontal arm's config, and accepts the shipped `comanip` design.
+#[test]
+fn validation_refuses_an_unstable_assist_loop_and_accepts_the_comanip_design() {
+    use hodo_gateway::config::GatewayConfig;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/comanip.toml");
+    let good = GatewayConfig::load(&path).expect("comanip.toml");
+    assert!(good.clone().validate("comanip.toml").is_ok());
+    let mut bad = good;
+    bad.force.robust.acceleration = AccelSource::Hodo;
+    let e = bad
+        .validate("comanip.toml")
+        .map(|_| ())
+        .expect_err("hodo source refused");
+    let s = e.to_string();
+    assert!(s.contains("force.robust") && s.contains("unstable"), "{s}");
+}
