@@ -63,7 +63,11 @@ fn params(cfg: &GatewayConfig) -> GatewayParams {
     let mut c = cfg.clone();
     let phi = c.force.assist.phi;
     c.force.assist.phi = 0.0;
-    let mut p = c.validate("assist_load3.toml").expect("valid").params.clone();
+    let mut p = c
+        .validate("assist_load3.toml")
+        .expect("valid")
+        .params
+        .clone();
     let a = &cfg.force.assist;
     p.force.assist = hodo_estimation::force::AssistParams::new(
         a.enabled,
@@ -224,7 +228,10 @@ fn passive_operator_the_weight_is_held_and_not_amplified() {
     let mut rows = vec![];
     for phi in [0.0, 1.0] {
         let p = params(&config(phi));
-        assert!(p.force.weight.is_some(), "gravity in the plane: calibration on");
+        assert!(
+            p.force.weight.is_some(),
+            "gravity in the plane: calibration on"
+        );
         let mut no_weight = p.clone();
         no_weight.force.weight = None;
         let with = hold(&p);

@@ -117,7 +117,13 @@ fn loop_model_verdict_matches_the_closed_loop_simulation() {
     let (mut stable, mut unstable, mut skipped) = (0, 0, 0);
     for velocity in [VelocitySource::Encoder, VelocitySource::AccelerometerAided] {
         for acceleration in [AccelSource::Hodo, AccelSource::Numdiff] {
-            for (k0, k1) in [(500.0, -1.0), (2000.0, -1.0), (4000.0, -1.0), (4000.0, 2.0), (12000.0, -1.0)] {
+            for (k0, k1) in [
+                (500.0, -1.0),
+                (2000.0, -1.0),
+                (4000.0, -1.0),
+                (4000.0, 2.0),
+                (12000.0, -1.0),
+            ] {
                 for (m, lambda) in [(3.0, 0.6), (15.0, 8.5), (9.0, 0.0)] {
                     for delay_s in [0.2e-3, 0.5e-3, 1.5e-3] {
                         let c = Case {
@@ -146,10 +152,16 @@ fn loop_model_verdict_matches_the_closed_loop_simulation() {
                         let tag = format!("{velocity:?}/{acceleration:?} K0 {k0} K1 {k1} m {m} Λ {lambda} delay {delay_s}: |z| = {r:.4}, sim a0 {a0:.3e} a_late {a_late:.3e} dv_late {dv_late:.3e}");
                         if r >= 1.002 {
                             unstable += 1;
-                            assert!(a_late > 100.0 * a0, "predicted unstable, did not diverge: {tag}");
+                            assert!(
+                                a_late > 100.0 * a0,
+                                "predicted unstable, did not diverge: {tag}"
+                            );
                         } else if r <= 0.995 {
                             stable += 1;
-                            assert!(dv_late < 1e-6 * 0.01, "predicted stable, did not settle: {tag}");
+                            assert!(
+                                dv_late < 1e-6 * 0.01,
+                                "predicted stable, did not settle: {tag}"
+                            );
                         } else {
                             skipped += 1;
                             println!("too close to call: {tag}");
@@ -160,7 +172,10 @@ fn loop_model_verdict_matches_the_closed_loop_simulation() {
         }
     }
     println!("{stable} predicted stable and settled, {unstable} predicted unstable and diverged, {skipped} too close to call");
-    assert!(stable >= 20 && unstable >= 20, "the grid covers both verdicts: {stable} / {unstable}");
+    assert!(
+        stable >= 20 && unstable >= 20,
+        "the grid covers both verdicts: {stable} / {unstable}"
+    );
 }
 
 /// The validation (used by `run`, `replay` and `check-config`) refuses the assist when the

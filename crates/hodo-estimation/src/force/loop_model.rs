@@ -185,7 +185,14 @@ impl Layout {
 /// observer residuals only; the p = 1 estimator is a velocity loop), which is a pole at
 /// `z = 1` of no consequence for stability. It is removed by keeping the position-like states
 /// (`y_{k−1}`, `q̂`) relative to the current position `p_k` and dropping `p` from the state.
-fn step(inp: &LoopModelInput, l: &Layout, m_total: f64, lambda: f64, delta: f64, x: &[f64]) -> Vec<f64> {
+fn step(
+    inp: &LoopModelInput,
+    l: &Layout,
+    m_total: f64,
+    lambda: f64,
+    delta: f64,
+    x: &[f64],
+) -> Vec<f64> {
     let dt = inp.dt_s;
     let mut nx = vec![0.0; l.len];
     let (pos, vel) = (0.0, x[l.p]);
@@ -263,7 +270,8 @@ fn step(inp: &LoopModelInput, l: &Layout, m_total: f64, lambda: f64, delta: f64,
     }
     // Plant: f_a over [0, δ), f_b over [δ, dt).
     let rest = dt - delta;
-    let dp = dt * vel + (f_a * (delta * dt - delta * delta / 2.0) + f_b * rest * rest / 2.0) / m_total;
+    let dp =
+        dt * vel + (f_a * (delta * dt - delta * delta / 2.0) + f_b * rest * rest / 2.0) / m_total;
     nx[l.p] = vel + (f_a * delta + f_b * rest) / m_total;
     // Relative to the new position p_{k+1} = pos + dp.
     nx[l.y_prev] -= pos + dp;
@@ -395,4 +403,3 @@ impl fmt::Display for LoopReport {
         )
     }
 }
-

@@ -351,8 +351,7 @@ impl ForceParams {
                 format!("must be [lo, hi] with 0 <= lo <= hi, finite, got {ti:?}"),
             ));
         }
-        if !(a.command_delay_s.is_finite() && a.command_delay_s > 0.0 && a.command_delay_s < 0.1)
-        {
+        if !(a.command_delay_s.is_finite() && a.command_delay_s > 0.0 && a.command_delay_s < 0.1) {
             return Err(ForceParamError::new(
                 "force.assist.command_delay_s",
                 format!("must be in (0, 0.1) s, got {}", a.command_delay_s),
