@@ -17,7 +17,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("load-sawtooth", "as `load` with a sawtooth load mass from 10 to 50 kg, period 0.5 s (paper 002 Fig. 10)"),
     ("load3", "3-link rehabilitation robot in joint-torque drive (stiff SEAs) holding m(t) = 40 e^(−t/2) + 10 kg at the end effector, force Fx = 10 cos 2πt, Fy = 10 sin 2πt N; run with --assist: the gateway's AssistCommand (τ_lin + Jᵀ F̂) closes the loop"),
     ("load3-sawtooth", "as `load3` with the sawtooth load mass from 10 to 50 kg, period 0.5 s (paper 002 Fig. 10)"),
-    ("load3-comanip", "3-link rehabilitation robot as `load3` (joint-torque drive, stiff SEAs) joint friction 5 N·m·s + 2 N·m, holding a constant 8 kg leg at the end effector (0.63, 0.08) m; the emulated operator H(s) = 250 (1 + s)/(s/2π + 1), ±250 N, passive for the first 0.5 s, then pushing the load to (0.45, 0.30) m; run with --assist: the gateway measures the weight while the operator is passive, holds it, and amplifies the human"),
+    ("load3-comanip", "3-link rehabilitation robot as `load3` (joint-torque drive, stiff SEAs), joint friction 5 N·m·s + 2 N·m, holding a constant 8 kg leg at the end effector (0.63, 0.08) m; the emulated operator H(s) = 250 (1 + s)/(s/2π + 1), ±250 N, passive for the first 0.5 s, then pushing the load to (0.45, 0.30) m; run with --assist: the gateway measures the weight while the operator is passive, holds it, and amplifies the human"),
     ("comanip", "2-link arm of paper 002 Sec. 5.2 in joint-torque drive, load m(t) = 40 e^(−t/2) + 10 kg, joint friction 5 N·m·s + 2 N·m, the emulated operator H(s) = 250 (1 + s)/(s/2π + 1), ±250 N, pushing the load to (0.5, 0.5) m from (q1, q2) = (π/4, 0); with --assist the gateway's AssistCommand amplifies the human"),
 ];
 
