@@ -38,7 +38,12 @@
 //!    corner of the emulated operator) works.
 //!
 //! The acceleration feeding `η̇` should be the plain backward difference (`numdiff_tau_s = 0`):
-//! a low-pass there adds its lag to the loop of item 1. For p = 1, `η` is then the
+//! a low-pass there adds its lag to the loop of item 1. The first-order estimate of item 1
+//! leaves out the sources' delays, the `τ_lin` feedback over the arm's inertia and the command
+//! delay; [`super::loop_model`] has them, and the config validation refuses an assist whose
+//! loop it finds unstable (the `hodo` source after the 50 Hz Butterworth is, for every gain
+//! tried). On a robot with gravity in its plane the load's weight is separated by
+//! [`super::weight`]. For p = 1, `η` is then the
 //! end-effector velocity (plus a constant) and the held estimate `K_0 η` carries the velocity
 //! noise `K_0 σ_v`, which the amplification multiplies by `Ψ`. The strategy therefore needs
 //! gyro-grade velocity (paper 002 uses 16-bit gyroscopes). The backward difference of the

@@ -217,8 +217,10 @@ impl RobustParams {
 
     /// Default for the 3-link rehabilitation robot at 1 kHz: force form on the 2×3 Jacobian
     /// (least squares), `p = 1`, `K_0 = 4000`, `K_1 = −1`, load (the patient's leg and foot)
-    /// 3–15 kg. Sampled-loop poles stay within |z| ≤ 0.72 over the mass range (see
-    /// [`super::lmi::verify`]); continuous `ρ_max = 2 K_0/(M_max + K_1) ≈ 571 s⁻¹`,
+    /// 3–15 kg. The ideal sampled loop (no delays, exact acceleration) has its poles within
+    /// |z| ≤ 0.72 over the mass range ([`super::lmi::verify`]); the loop as it runs
+    /// ([`super::loop_model`]) is unstable with the default `hodo` source (|z| = 1.13) and
+    /// stable with `numdiff` + `accelerometer_aided` (0.98); continuous `ρ_max = 2 K_0/(M_max + K_1) ≈ 571 s⁻¹`,
     /// `T_s ≈ 21 ms`.
     pub fn rehab_default() -> Self {
         // Valid by construction; fall back to the paper's arm only if the constants were edited
