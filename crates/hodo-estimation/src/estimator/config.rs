@@ -237,8 +237,10 @@ pub struct GmForceConfig {
 ///    in its Sec. IV-A test: HODO/SOSML within ±15 %.
 /// 2. The linear part `s³ + K₂s² + K₄s + K₆` by its poles
 ///    ([`crate::observer::hodo::HodoParams::from_poles`]): a real pole at −428.46 rad/s and a
-///    pair at 14.47 Hz with ζ = 0.1184, i.e. `K₄ = 1.75·10⁴`, `K₆ = 0.45 K₂K₄` (Appendix:
-///    `K₂K₄ > 2K₆` keeps `A` Hurwitz for every `L₁`). The pair sits inside the band of the
+///    pair at 14.47 Hz with ζ = 0.1184, i.e. `K₄ = 1.75·10⁴`, `K₆ = 0.45 K₂K₄` (Routh: `K₂K₄ > K₆`;
+///    Appendix: `K₂K₄ > 2K₆` together with `K₂K₃ ≥ 2K₅` keeps `A` Hurwitz for every `L₁`, since
+///    then every coefficient of `g(σ) = K₁K₃ + (K₂K₃ − 2K₅)σ + K₁K₄σ² + (K₂K₄ − 2K₆)σ³` is
+///    non-negative; here `K₂K₃ = 2250 ≥ 2K₅ = 100`). The pair sits inside the band of the
 ///    human's torques (≤ 8 Hz … 15 Hz) at low `K₄`, which keeps the velocity noise the observer's
 ///    second and third states integrate small. The critically damped alternative at the same
 ///    noise level ([`crate::observer::hodo::HodoParams::from_bandwidth`] at 15.9 Hz, poles
