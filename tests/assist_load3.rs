@@ -43,6 +43,7 @@ acceleration = \"numdiff\"
 numdiff_tau_s = 0.0
 [force.assist]
 enabled = true
+allow_on_gravity_robot = true
 max_torque_nm = [300.0, 200.0, 100.0]
 max_rate_nm_per_s = [1e6, 1e6, 1e6]
 ";
@@ -327,4 +328,25 @@ fn assist_without_the_weight_calibration_or_with_phi_is_refused_on_the_vertical_
         s.contains("force.assist.weight_calibration_s") && s.contains("load's weight"),
         "{s}"
     );
+}
+
+/// Without `allow_on_gravity_robot`, any assist is refused on this robot (even `Φ = 0`: the
+/// passive operator's leg drifts beyond 5 mm in 2 s), and the message names the override.
+#[test]
+fn assist_is_refused_on_the_vertical_robot_unless_explicitly_allowed() {
+    let mut cfg = config(0.0);
+    cfg.force.assist.allow_on_gravity_robot = false;
+    let s = cfg
+        .validate("assist_load3.toml")
+        .map(|_| ())
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        s.contains("force.assist.enabled")
+            && s.contains("gravity in its plane")
+            && s.contains("allow_on_gravity_robot"),
+        "{s}"
+    );
+    cfg.force.assist.allow_on_gravity_robot = true;
+    assert!(cfg.validate("assist_load3.toml").is_ok());
 }

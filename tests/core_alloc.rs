@@ -30,6 +30,7 @@ fn steady_state_cycles_with_aided_velocity_and_assist_do_not_allocate() {
     est.accelerometer.gravity_compensation = true;
     cfg.estimator = Some(est);
     cfg.force.assist.enabled = true;
+    cfg.force.assist.allow_on_gravity_robot = true;
     // What the validation accepts for the assist on this robot: the loop model's sources and
     // no amplification while gravity is in its plane (README, assist section).
     cfg.force.robust.acceleration = hodo_estimation::force::AccelSource::Numdiff;

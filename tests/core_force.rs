@@ -10,7 +10,7 @@ use vcan_sim::{Scenario, SimOptions, Simulator};
 
 fn run(operator_enable: bool) -> (Vec<f64>, Vec<f64>, usize) {
     let cfg =
-        GatewayConfig::parse("[force.robust]\nacceleration = \"numdiff\"\nvelocity = \"accelerometer_aided\"\n[estimator.accelerometer]\ngravity_compensation = true\n[force.assist]\nenabled = true\nphi = 0.0\n", "assist.toml").expect("parse");
+        GatewayConfig::parse("[force.robust]\nacceleration = \"numdiff\"\nvelocity = \"accelerometer_aided\"\n[estimator.accelerometer]\ngravity_compensation = true\n[force.assist]\nenabled = true\nallow_on_gravity_robot = true\nphi = 0.0\n", "assist.toml").expect("parse");
     let v = cfg.validate("assist.toml").expect("valid");
     let params = v.params.clone();
     let mut gw = Gateway::new(&params);

@@ -129,7 +129,7 @@ fn renamed_signals_named_in_the_role_map_give_the_same_bytes() {
     assert_eq!(sa.frames.wrong_length, 0);
     assert_eq!(sa.frames.used, 50 * (sensors.len() as u64 + 1));
     // The real pipeline with the assist: the command frames too.
-    let assist = "[force.robust]\nacceleration = \"numdiff\"\nvelocity = \"accelerometer_aided\"\n[estimator.accelerometer]\ngravity_compensation = true\n[force.assist]\nenabled = true\nphi = 0.0\n";
+    let assist = "[force.robust]\nacceleration = \"numdiff\"\nvelocity = \"accelerometer_aided\"\n[estimator.accelerometer]\ngravity_compensation = true\n[force.assist]\nenabled = true\nallow_on_gravity_robot = true\nphi = 0.0\n";
     let v0 = validate(assist).expect("assist config validates");
     let v1 = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n{RENAMES}{assist}"))
         .expect("renamed config validates");

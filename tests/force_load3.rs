@@ -49,6 +49,7 @@ enabled = true
 cycle_s = 9.0
 estimation_s = 4.5
 phi = 0.0
+allow_on_gravity_robot = true
 max_torque_nm = [3000.0, 3000.0, 3000.0]
 max_rate_nm_per_s = [1e7, 1e7, 1e7]
 enable_timeout_s = 0.010

@@ -221,6 +221,11 @@ pub struct AssistConfig {
     /// Sample → command in effect at the drive (s): sensor frames, computation and the
     /// command's bus time, for the loop model.
     pub command_delay_s: f64,
+    /// Accept `enabled = true` on a robot with gravity in its plane (default `false`: refused
+    /// there, because a passive operator's load drifts by more than 5 mm over 2 s; README's
+    /// assist section). Meant for simulation experiments such as `vcan-sim`'s `load3`
+    /// scenarios; `phi` must still be 0 there.
+    pub allow_on_gravity_robot: bool,
 }
 
 impl Default for AssistConfig {
@@ -236,6 +241,7 @@ impl Default for AssistConfig {
             weight_calibration_s: 0.2,
             task_inertia_kg: [0.6, 8.5],
             command_delay_s: 0.0005,
+            allow_on_gravity_robot: false,
         }
     }
 }
