@@ -9,14 +9,23 @@
 //!   deadlines with `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)` (no drift); frames and
 //!   counters are the same as offline, only the pacing changes. At exit it reports the achieved
 //!   rate and the late cycles (woken more than half a period after the deadline).
+//! - Output files ([`output`]): `--log` and `--truth` must be two different files (exit 2
+//!   otherwise); a regular file appears under its name only once it is complete. A reader of
+//!   the standard output that goes away (`--list | head`, `--log - | head`) ends the program
+//!   quietly with exit 0; a full disk is exit 4 with a message.
+//! - Times: `--start-time` and every time of the run must be at most
+//!   [`Timestamp::LATEST`] (2^63 − 1 ns, in 2262), as the candump readers require; a later
+//!   one is refused (exit 2), never wrapped.
 
 pub mod live;
+pub mod output;
 
 use crate::{Scenario, SimError, SimOptions, Simulator, TruthSample};
 use anyhow::Context as _;
 use clap::Parser;
 use hodo_can::frame::{IfaceName, TimedFrame, Timestamp};
-use std::io::{self, BufWriter, Write};
+use output::OutFile;
+use std::io::{self, Write};
 use std::path::PathBuf;
 
 /// Exit code: success.
@@ -39,9 +48,12 @@ A virtual CAN FD bus: ip link add dev vcan0 type vcan && ip link set vcan0 mtu 7
 
 Exit codes:
   0  success
-  2  usage error (bad or missing arguments)
+  2  usage error (bad or missing arguments; --log and --truth naming the same file;
+     a --start-time or end of run after 9223372036.854775807 s, 2^63-1 ns)
   3  bad scenario: unknown name, invalid scenario file (reported with line and column) or parameters
-  4  interface or I/O error (missing interface, cannot write the log or truth file)";
+  4  interface or I/O error (missing interface, cannot write the log or truth file, disk full)
+
+A reader of the standard output that goes away (`--log - | head`) ends the run quietly (exit 0).";
 
 /// Command line of `vcan-sim`.
 #[derive(Debug, Parser)]
@@ -120,7 +132,8 @@ fn scenario_failure(e: SimError) -> Failure {
     Failure::new(EXIT_SCENARIO, e)
 }
 
-/// Parse `SECONDS[.FRACTION]` (up to 9 decimals) into a timestamp, exactly.
+/// Parse `SECONDS[.FRACTION]` (up to 9 decimals) into a timestamp, exactly; `None` when it is
+/// malformed or after [`Timestamp::LATEST`].
 pub fn parse_start_time(s: &str) -> Option<Timestamp> {
     let (int, frac) = s.split_once('.').unwrap_or((s, ""));
     if int.is_empty()
@@ -137,7 +150,30 @@ pub fn parse_start_time(s: &str) -> Option<Timestamp> {
     }
     secs.checked_mul(1_000_000_000)?
         .checked_add(frac_ns)
+        .filter(|&ns| ns <= Timestamp::LATEST.as_nanos())
         .map(Timestamp::from_nanos)
+}
+
+/// Margin after the last sample for the frames the faults delay (a late frame is at most a few
+/// samples late; one second bounds it with room to spare).
+const END_MARGIN_NS: u64 = 1_000_000_000;
+
+/// Refuse a run whose last time (`start` + `samples` ms + [`END_MARGIN_NS`]) would be after
+/// [`Timestamp::LATEST`].
+fn check_end_time(start: Timestamp, samples: u64) -> Result<(), Failure> {
+    let end = samples
+        .checked_mul(1_000_000)
+        .and_then(|d| d.checked_add(END_MARGIN_NS))
+        .and_then(|d| d.checked_add(start.as_nanos()));
+    match end {
+        Some(ns) if ns <= Timestamp::LATEST.as_nanos() => Ok(()),
+        _ => Err(Failure::new(
+            EXIT_USAGE,
+            anyhow::anyhow!(
+                "--start-time plus --duration ends after 9223372036.854775807 s (2^63-1 ns, the latest time a candump log can hold)"
+            ),
+        )),
+    }
 }
 
 fn iface(name: &str) -> Result<IfaceName, Failure> {
@@ -174,7 +210,7 @@ pub fn sim_options(args: &Args) -> Result<SimOptions, Failure> {
         Failure::new(
             EXIT_USAGE,
             anyhow::anyhow!(
-                "--start-time `{}`: expected seconds like 1700000000.000000",
+                "--start-time `{}`: expected seconds like 1700000000.000000 (at most 9 decimals, at most 9223372036.854775807)",
                 args.start_time
             ),
         )
@@ -233,28 +269,33 @@ pub fn simulate_offline(
     Ok(sim.stats())
 }
 
-fn create(path: &PathBuf, what: &str) -> Result<Box<dyn Write>, Failure> {
-    if path.as_os_str() == "-" {
-        return Ok(Box::new(BufWriter::new(io::stdout())));
+/// `--list`: the built-in scenarios, one a line.
+fn list() -> Result<u8, Failure> {
+    let width = Scenario::list()
+        .iter()
+        .map(|(n, _)| n.len())
+        .max()
+        .unwrap_or(0);
+    let mut text = String::new();
+    for (name, desc) in Scenario::list() {
+        text.push_str(&format!("{name:width$}  {desc}\n"));
     }
-    let f = std::fs::File::create(path)
-        .with_context(|| format!("creating {what} {}", path.display()))
-        .map_err(|e| Failure::new(EXIT_IO, e))?;
-    Ok(Box::new(BufWriter::with_capacity(1 << 16, f)))
+    let mut out = io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(|e| {
+            Failure::new(
+                EXIT_IO,
+                io::Error::new(e.kind(), format!("writing standard output: {e}")),
+            )
+        })?;
+    Ok(EXIT_OK)
 }
 
 /// Run the program; returns the exit code or a failure with its code.
 pub fn run(args: &Args) -> Result<u8, Failure> {
     if args.list {
-        let width = Scenario::list()
-            .iter()
-            .map(|(n, _)| n.len())
-            .max()
-            .unwrap_or(0);
-        for (name, desc) in Scenario::list() {
-            println!("{name:width$}  {desc}");
-        }
-        return Ok(EXIT_OK);
+        return list();
     }
     let scenario = load_scenario(args)?;
     let duration = args.duration.unwrap_or(scenario.duration_s());
@@ -274,37 +315,44 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
         return Err(Failure::new(EXIT_USAGE, anyhow::anyhow!("nothing to do: give --iface (live), --log FILE and/or --truth FILE.csv (see --help)")));
     }
     let options = sim_options(args)?;
+    let samples = samples_for(duration);
+    check_end_time(options.start_time, samples)?;
+    output::check_distinct(args.log.as_deref(), args.truth.as_deref())?;
     let mut sim =
         Simulator::with_options(&scenario, args.seed, options).map_err(scenario_failure)?;
-    let samples = samples_for(duration);
-    let mut log = args.log.as_ref().map(|p| create(p, "log")).transpose()?;
+    let mut log = args
+        .log
+        .as_deref()
+        .map(|p| OutFile::create(p, "log"))
+        .transpose()?;
     let mut truth = args
         .truth
-        .as_ref()
-        .map(|p| create(p, "truth CSV"))
+        .as_deref()
+        .map(|p| OutFile::create(p, "truth CSV"))
         .transpose()?;
-    let io_fail =
-        |e: io::Error| Failure::new(EXIT_IO, anyhow::Error::new(e).context("writing output"));
-    match &args.iface {
+    // The error names its output (`OutFile` labels it) and keeps its kind.
+    let io_fail = |e: io::Error| Failure::new(EXIT_IO, e);
+    // The outputs are complete (flushed, renamed) before the summary line is printed.
+    let summary = match &args.iface {
         None if !args.realtime => {
             let t0 = std::time::Instant::now();
             let stats = simulate_offline(
                 &mut sim,
                 samples,
-                log.as_deref_mut().map(|w| w as &mut dyn Write),
-                truth.as_deref_mut().map(|w| w as &mut dyn Write),
+                log.as_mut().map(|w| w as &mut dyn Write),
+                truth.as_mut().map(|w| w as &mut dyn Write),
             )
             .map_err(io_fail)?;
             let el = t0.elapsed().as_secs_f64();
-            eprintln!(
-                "vcan-sim: {} `{}` seed {}: {samples} samples ({duration} s) in {el:.3} s ({:.0}× real time), {} frames{}",
+            format!(
+                "{} `{}` seed {}: {samples} samples ({duration} s) in {el:.3} s ({:.0}× real time), {} frames{}",
                 if args.log.is_some() { "logged" } else { "simulated" },
                 scenario.name,
                 args.seed,
                 duration / el.max(1e-9),
                 stats.frames_out,
                 fault_summary(&stats)
-            );
+            )
         }
         name => {
             let report = live::run(
@@ -312,18 +360,16 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
                 name.as_deref(),
                 args,
                 samples,
-                log.as_deref_mut().map(|w| w as &mut dyn Write),
-                truth.as_deref_mut().map(|w| w as &mut dyn Write),
+                log.as_mut().map(|w| w as &mut dyn Write),
+                truth.as_mut().map(|w| w as &mut dyn Write),
             )?;
-            eprintln!("vcan-sim: {report}{}", fault_summary(&sim.stats()));
+            format!("{report}{}", fault_summary(&sim.stats()))
         }
+    };
+    for w in [log, truth].into_iter().flatten() {
+        w.finish()?;
     }
-    for w in [log.as_deref_mut(), truth.as_deref_mut()]
-        .into_iter()
-        .flatten()
-    {
-        w.flush().map_err(io_fail)?;
-    }
+    eprintln!("vcan-sim: {summary}");
     Ok(EXIT_OK)
 }
 
