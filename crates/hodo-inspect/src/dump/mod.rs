@@ -14,7 +14,10 @@
 //! From a log with [`TimeMode::Absolute`] the line is echoed as it was read (so 9-decimal
 //! timestamps and ` R`/` T` suffixes stay); with [`TimeMode::Delta`] / [`TimeMode::Zero`] the
 //! timestamp is replaced by candump's relative `(SSS.UUUUUU)`. A frame without its log line (a
-//! live interface) prints the candump `-l` line.
+//! live interface) prints the candump `-l` line. A time before the previous frame (`-t d`) or the
+//! first one (`-t z`) is shown as a negative span, `(-000.000100)` (candump itself prints
+//! `(000.000000)`, which hides that the log went back in time); the CSV time column likewise
+//! (`-0.000100`).
 //!
 //! Deviation from cantools, on purpose: standard `101` and extended `00000101` are different
 //! messages here (cantools looks both up as 0x101), and lower-case hex is decoded (cantools'
@@ -60,17 +63,59 @@ pub enum TimeMode {
     Zero,
 }
 
-/// Relative time as candump prints it: `(SSS.UUUUUU)`.
-fn push_relative(out: &mut Vec<u8>, ns: u64) {
+/// A span of time with its sign: `t − reference` in nanoseconds, which is negative when `t` is
+/// earlier (a log whose time goes backward).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Span {
+    negative: bool,
+    ns: u64,
+}
+
+impl Span {
+    /// The absolute time `t` (never negative).
+    fn absolute(t: Timestamp) -> Self {
+        Self {
+            negative: false,
+            ns: t.as_nanos(),
+        }
+    }
+
+    /// `t − reference`.
+    fn between(t: Timestamp, reference: Timestamp) -> Self {
+        if t >= reference {
+            Self {
+                negative: false,
+                ns: t.saturating_sub(reference),
+            }
+        } else {
+            Self {
+                negative: true,
+                ns: reference.saturating_sub(t),
+            }
+        }
+    }
+}
+
+/// Relative time as candump prints it: `(SSS.UUUUUU)`, with a `-` before a negative span.
+fn push_relative(out: &mut Vec<u8>, span: Span) {
+    let ns = span.ns;
     out.push(b'(');
+    if span.negative {
+        out.push(b'-');
+    }
     push_decimal(out, ns / 1_000_000_000, 3);
     out.push(b'.');
     push_decimal(out, (ns % 1_000_000_000) / 1_000, 6);
     out.push(b')');
 }
 
-/// Seconds for the CSV time column: 6 decimals, or 9 when the time has sub-microsecond digits.
-fn push_seconds(out: &mut Vec<u8>, ns: u64) {
+/// Seconds for the CSV time column: 6 decimals, or 9 when the time has sub-microsecond digits;
+/// `-` before a negative span.
+fn push_seconds(out: &mut Vec<u8>, span: Span) {
+    let ns = span.ns;
+    if span.negative {
+        out.push(b'-');
+    }
     push_decimal(out, ns / 1_000_000_000, 1);
     out.push(b'.');
     let frac = ns % 1_000_000_000;
@@ -141,15 +186,15 @@ impl<'a, W: Write> Printer<'a, W> {
         r
     }
 
-    /// Relative time of `t` in this mode (nanoseconds), updating first/prev.
+    /// Time of `t` in this mode, updating first/prev.
     #[inline]
-    fn relative(&mut self, t: Timestamp) -> u64 {
+    fn relative(&mut self, t: Timestamp) -> Span {
         let first = *self.first.get_or_insert(t);
         let prev = self.prev.replace(t).unwrap_or(t);
         match self.mode {
-            TimeMode::Absolute => t.as_nanos(),
-            TimeMode::Delta => t.saturating_sub(prev),
-            TimeMode::Zero => t.saturating_sub(first),
+            TimeMode::Absolute => Span::absolute(t),
+            TimeMode::Delta => Span::between(t, prev),
+            TimeMode::Zero => Span::between(t, first),
         }
     }
 
@@ -223,13 +268,13 @@ impl<'a, W: Write> Printer<'a, W> {
         };
         let Some(t) = csv.row_time else { return Ok(()) };
         let first = *self.first.get_or_insert(t);
-        let ns = match self.mode {
-            TimeMode::Absolute => t.as_nanos(),
-            TimeMode::Zero => t.saturating_sub(first),
-            TimeMode::Delta => t.saturating_sub(csv.last_row_time.unwrap_or(t)),
+        let span = match self.mode {
+            TimeMode::Absolute => Span::absolute(t),
+            TimeMode::Zero => Span::between(t, first),
+            TimeMode::Delta => Span::between(t, csv.last_row_time.unwrap_or(t)),
         };
         csv.last_row_time = Some(t);
-        push_seconds(&mut self.buf, ns);
+        push_seconds(&mut self.buf, span);
         csv.push_values(&mut self.buf);
         self.buf.push(b'\n');
         csv.dirty = false;
