@@ -197,3 +197,177 @@ fn missing_file_exits_4_and_bad_design_exits_2() {
         "cutoff 600",
     );
 }
+
+fn ok_stdout(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "exit {:?}, stderr: {}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout.clone()).expect("utf8")
+}
+
+#[test]
+fn numbers_are_printed_as_python_prints_them() {
+    // A first-order filter of a constant: the first outputs are b0·x. Python's repr writes
+    // 1e-05-sized values in exponent form and whole numbers with ".0", as `dump --csv` does.
+    let out = ok_stdout(&run(
+        &["--order", "1", "--cutoff", "1", "--fs", "1000"],
+        Some(b"t,a,b\n0,0.001,0\n"),
+    ));
+    let row: Vec<&str> = out.lines().nth(1).expect("row").split(',').collect();
+    let x: f64 = row[1].parse().expect("number");
+    assert!(row[1].contains("e-06"), "{}", row[1]);
+    // scipy.signal.sosfilt(scipy.signal.butter(1, 1, fs=1000, output='sos'), [0.001])[0];
+    // 1e-18 absolute is 3e-13 relative: the rounding of two independent designs.
+    assert!((x - 3.1317642291927055e-06).abs() < 1e-18, "{x}");
+    assert_eq!(row[2], "0.0");
+    assert_eq!(row[0], "0", "the unfiltered time column is copied");
+}
+
+#[test]
+fn non_finite_values_and_gaps_are_errors_naming_line_and_column() {
+    for zero_phase in [false, true] {
+        let mut args = vec![];
+        if zero_phase {
+            args.push("--zero-phase");
+        }
+        let mut input = String::from("t,a\n");
+        for i in 0..20 {
+            input.push_str(&format!("{i},{}\n", if i == 12 { "NaN" } else { "1.5" }));
+        }
+        assert_fails(
+            &run(&args, Some(input.as_bytes())),
+            3,
+            "<stdin>:14: column 'a' (field 2): \"NaN\" is not finite",
+        );
+        let input = input.replace("NaN", "");
+        assert_fails(
+            &run(&args, Some(input.as_bytes())),
+            3,
+            "<stdin>:14: column 'a' (field 2): empty cell after the column's first value",
+        );
+    }
+}
+
+#[test]
+fn a_numerically_unusable_design_is_refused() {
+    // 1e-6 Hz at 1 kHz: SciPy's and our sections lose the DC gain (sosfiltfilt gave NaN).
+    assert_fails(
+        &run(
+            &["--zero-phase", "--cutoff", "0.000001"],
+            Some(b"t,a\n0,1\n"),
+        ),
+        2,
+        "numerically unusable design",
+    );
+    // 0.01 Hz is still fine (DC gain within 1e-6): a constant stays that constant.
+    let mut input = String::from("t,a\n");
+    for i in 0..100 {
+        input.push_str(&format!("{i},2.5\n"));
+    }
+    let out = ok_stdout(&run(&["--zero-phase", "--cutoff", "0.01"], Some(input.as_bytes())));
+    for l in out.lines().skip(1) {
+        let v: f64 = l.split(',').nth(1).expect("a").parse().expect("num");
+        assert!((v - 2.5).abs() < 2.5e-6, "{l}"); // MAX_DC_GAIN_ERROR relative, twice (forward and back)
+    }
+}
+
+#[test]
+fn dump_csv_feeds_filter_flags_and_counters_copied_and_refused_by_name() {
+    let log = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/logs/robot_5ms.log");
+    let csv = ok_stdout(
+        &hodo_gateway()
+            .args(["dump", "--csv", "--filter", "Joint1*", "--log"])
+            .arg(&log)
+            .output()
+            .expect("dump"),
+    );
+    let out = run(&[], Some(csv.as_bytes()));
+    let text = ok_stdout(&out);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("copied unfiltered")
+            && err.contains("Joint1_MotorEncoder.Counter")
+            && err.contains("Joint1_Estimates.HodoValid")
+            && err.contains("Joint1_MotorEncoder.Error"),
+        "{err}"
+    );
+    let (inp, got) = (table(&csv), table(&text));
+    assert_eq!(inp.len(), got.len());
+    for (c, name) in inp[0].iter().enumerate() {
+        let discrete = ["Counter", "Crc", "Valid", "Error", "Warning", "Overload", "Fault"]
+            .iter()
+            .any(|k| name.ends_with(k) || name.contains(&format!(".{k}")));
+        let same = inp.iter().zip(&got).all(|(a, b)| a[c] == b[c]);
+        if discrete || c == 0 {
+            assert!(same, "{name} must be copied unchanged");
+        } else if name.ends_with(".Count") {
+            assert!(!same, "{name} must be filtered");
+        }
+    }
+    assert_fails(
+        &run(&["--columns", "Joint1_MotorEncoder.Counter"], Some(csv.as_bytes())),
+        3,
+        "column 'Joint1_MotorEncoder.Counter' is a counter: it cannot be filtered",
+    );
+}
+
+/// VmHWM (peak resident set) of a running process, in kB.
+fn peak_rss_kb(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).expect("status");
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .expect("VmHWM")
+}
+
+#[test]
+fn causal_mode_streams_in_constant_memory() {
+    // 48 MB of CSV through stdin; the peak RSS is read while the child still waits for the
+    // end of its input, so everything before has passed through it. Reading the whole input
+    // (as before) needs more than the input's size; streaming needs the binary, the DBC
+    // catalogue and a few buffers: the bound of 24 MB is half the input.
+    let mut child = hodo_gateway()
+        .args(["filter", "--columns", "a,b"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let pid = child.id();
+    let mut stdout = child.stdout.take().expect("stdout");
+    let reader = std::thread::spawn(move || {
+        let mut n = 0u64;
+        let mut buf = vec![0u8; 1 << 16];
+        loop {
+            match std::io::Read::read(&mut stdout, &mut buf) {
+                Ok(0) | Err(_) => return n,
+                Ok(k) => n += k as u64,
+            }
+        }
+    });
+    let mut stdin = child.stdin.take().expect("stdin");
+    let mut block = String::new();
+    for i in 0..10_000 {
+        block.push_str(&format!("{i}.000000,{:.6},{:.6}\n", (i as f64).sin(), (i as f64).cos()));
+    }
+    stdin.write_all(b"t,a,b\n").expect("header");
+    let mut written = 0usize;
+    while written < 48 << 20 {
+        stdin.write_all(block.as_bytes()).expect("write");
+        written += block.len();
+    }
+    stdin.flush().expect("flush");
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let peak_kb = peak_rss_kb(pid);
+    drop(stdin);
+    let out = child.wait_with_output().expect("wait");
+    let bytes_out = reader.join().expect("reader");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    println!("causal filter: {} MB in, {} MB out, peak RSS {peak_kb} kB", written >> 20, bytes_out >> 20);
+    assert!(bytes_out > written as u64, "every row written");
+    assert!(peak_kb < 24 * 1024, "peak RSS {peak_kb} kB for {written} bytes of input");
+}
