@@ -11,7 +11,7 @@
 //! Checked:
 //! - every frame is counted in exactly one class (`FrameStats::total` = frames fed, and each
 //!   class at least the garbage of its kind);
-//! - memory stays flat: RSS (`/proc/self/statm`) sampled every 10 s of simulated time; growth
+//! - memory stays flat: RSS (`/proc/self/statm`) sampled every 5 s of simulated time; growth
 //!   after the warm-up (the first 60 s) under 1 MB;
 //! - after the flood, with the 9 clean frames per sample only, every joint's HODO estimate is
 //!   valid again within 10 cycles.
@@ -173,7 +173,7 @@ fn flood_every_frame_counted_memory_flat_estimates_recover() {
             });
         }
         fed += flood.len() as u64;
-        if k % 10_000 == 9_999 {
+        if k % 5_000 == 4_999 {
             let r = rss_kb();
             samples_rss.push(r);
             if k + 1 == WARMUP_S * 1000 {
@@ -225,7 +225,7 @@ fn flood_every_frame_counted_memory_flat_estimates_recover() {
         s.error_frame, st.cycles, st.cycle_gaps, st.estimator_resets
     );
     println!(
-        "flood: RSS after warm-up {rss_warm} kB, max after {rss_max} kB (growth {} kB); samples (kB, every 10 s): {:?}",
+        "flood: RSS after warm-up {rss_warm} kB, max after {rss_max} kB (growth {} kB); samples (kB, every 5 s): {:?}",
         rss_max - rss_warm,
         samples_rss
     );

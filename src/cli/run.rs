@@ -100,6 +100,10 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             "hodo-gateway: send errors {}, interface-down events {}, deadline overruns {}, frames without kernel timestamp {}",
             summary.send_errors, summary.down_events, summary.overruns, bus.untimestamped
         );
+        eprintln!(
+            "hodo-gateway: frames dropped by the kernel (receive queue full, SO_RXQ_OVFL) {}, interface events dropped {}",
+            bus.rx_dropped, bus.events_dropped
+        );
         Ok::<u8, anyhow::Error>(EXIT_OK)
     })
 }

@@ -162,6 +162,8 @@ pub async fn run<E: CycleEstimator, B: Bus>(
                         gw.note_overrun();
                     }
                 }
+                // Frames the kernel dropped go into the next status frame.
+                gw.set_rx_overflow(tx.bus.rx_dropped());
                 handle_deadlines_until(gw, now, &mut |o| tx.send(o));
             }
             _ = tick => log_stats(gw, "counters"),

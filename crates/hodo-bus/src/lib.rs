@@ -55,4 +55,9 @@ pub trait Bus {
     /// Whether [`Bus::now`] is a real clock (false for a virtual test clock): timer lateness is
     /// only reported as overrun on a real clock.
     fn real_time(&self) -> bool;
+    /// Frames the kernel dropped from the receive queues so far (`SO_RXQ_OVFL`), a running
+    /// total; 0 for a bus that cannot lose frames.
+    fn rx_dropped(&self) -> u64 {
+        0
+    }
 }

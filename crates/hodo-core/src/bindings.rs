@@ -443,6 +443,7 @@ pub(crate) struct StatusBinding {
     pub frames: FrameCountBinding,
     pub worst_latency: SignalId,
     pub cycles_incomplete: SignalId,
+    pub rx_overflow: SignalId,
 }
 
 impl StatusBinding {
@@ -481,8 +482,11 @@ impl StatusBinding {
             sig(&s.force_valid)?,
             sig(&s.assist_active)?,
         );
-        let (worst_latency, cycles_incomplete) =
-            (sig(&s.worst_latency)?, sig(&s.cycles_incomplete)?);
+        let (worst_latency, cycles_incomplete, rx_overflow) = (
+            sig(&s.worst_latency)?,
+            sig(&s.cycles_incomplete)?,
+            sig(&s.frames_rx_overflow)?,
+        );
         let frame = OutputFrame::resolve(m, role, &s.counter, &s.crc)?;
         Ok(Self {
             frame,
@@ -494,6 +498,7 @@ impl StatusBinding {
             frames,
             worst_latency,
             cycles_incomplete,
+            rx_overflow,
         })
     }
 }

@@ -201,6 +201,7 @@ impl Out<'_> {
             }
             enc.set_raw(b.worst_latency, s.worst_latency_us as i64)?;
             enc.set_raw(b.cycles_incomplete, (s.cycles_incomplete & 0xFFFF) as i64)?;
+            enc.set_raw(b.rx_overflow, (s.rx_overflow & 0xFFFF) as i64)?;
             Ok(())
         });
     }
@@ -227,6 +228,8 @@ pub(crate) struct StatusReport {
     pub worst_latency_us: u64,
     /// Incomplete cycles so far.
     pub cycles_incomplete: u64,
+    /// Frames dropped by the kernel from the receive queues so far.
+    pub rx_overflow: u64,
 }
 
 /// Set a float signal: a non-finite or unencodable value is sent as 0 and reported `false`.

@@ -218,6 +218,10 @@ pub struct GatewayStats {
     pub silences: u64,
     /// Input frames whose time is before that of an earlier input frame.
     pub time_backward: u64,
+    /// Frames the kernel dropped from the driver's socket receive queues (`SO_RXQ_OVFL`), as
+    /// the driver reports them ([`Gateway::set_rx_overflow`]); never seen by the classifier,
+    /// so not part of [`FrameStats::total`].
+    pub rx_overflow: u64,
 }
 
 /// What the time of the next input means, against the inputs so far ([`Gateway::time_step`]).
@@ -367,6 +371,13 @@ impl<E: CycleEstimator> Gateway<E> {
     pub fn set_interface_down(&mut self, down: bool) {
         self.iface_down = down;
         self.window.interface_down |= down;
+    }
+
+    /// The driver reports the total of frames the kernel dropped from its receive queues so
+    /// far (`SO_RXQ_OVFL`); a total below the one already known is ignored (the count never
+    /// goes back). Sent in every following `GatewayStatus` (`FramesRxOverflow`).
+    pub fn set_rx_overflow(&mut self, total: u64) {
+        self.stats.rx_overflow = self.stats.rx_overflow.max(total);
     }
 
     /// The driver reports that it handled a deadline late (timer or scheduling overrun).
@@ -574,6 +585,7 @@ impl<E: CycleEstimator> Gateway<E> {
             frames: self.stats.frames,
             worst_latency_us: (self.window_worst_latency_ns / 1_000).min(u64::from(u16::MAX)),
             cycles_incomplete: self.stats.cycles_incomplete,
+            rx_overflow: self.stats.rx_overflow,
         };
         let counter = self.status_counter;
         self.status_counter = self.status_counter.wrapping_add(1);

@@ -371,6 +371,8 @@ pub struct StatusSignals {
     pub frames_invalid_value: String,
     /// Running total of error frames (mod 2^16).
     pub frames_error: String,
+    /// Running total of frames the kernel dropped from the receive queues (mod 2^16).
+    pub frames_rx_overflow: String,
     /// Worst latency of the window (µs).
     pub worst_latency: String,
     /// Running total of incomplete cycles (mod 2^16).
@@ -408,6 +410,7 @@ impl Default for StatusSignals {
             frames_late: "FramesLate".into(),
             frames_invalid_value: "FramesInvalidValue".into(),
             frames_error: "FramesError".into(),
+            frames_rx_overflow: "FramesRxOverflow".into(),
             worst_latency: "WorstLatency".into(),
             cycles_incomplete: "CyclesIncomplete".into(),
             counter: "Counter".into(),

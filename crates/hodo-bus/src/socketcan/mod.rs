@@ -67,6 +67,9 @@ struct Port {
     ifindex: i32,
     /// Last reported state (false between a `Down` and the next `Up`).
     up: bool,
+    /// The socket's last `SO_RXQ_OVFL` count (the kernel's running total for this socket,
+    /// modulo 2^32; 0 for a new socket).
+    rx_dropped_last: u32,
 }
 
 impl std::fmt::Debug for Port {
@@ -102,6 +105,10 @@ pub struct SocketCanBus {
     pub link_checks: u64,
     /// Interface events not delivered because the pending queue was full (never expected).
     pub events_dropped: u64,
+    /// Frames the kernel dropped from the sockets' receive queues because they were full
+    /// (`SO_RXQ_OVFL`), summed over the sockets: known when the next frame is read on the
+    /// socket ([`Bus::rx_dropped`]).
+    pub rx_dropped: u64,
 }
 
 /// The setup of the bus's sockets.
@@ -157,6 +164,7 @@ impl SocketCanBus {
                 sock: Some(sock),
                 ifindex,
                 up: true,
+                rx_dropped_last: 0,
             });
         }
         if ports.len() > 2 {
@@ -176,6 +184,7 @@ impl SocketCanBus {
             unconvertible: 0,
             link_checks: 0,
             events_dropped: 0,
+            rx_dropped: 0,
         })
     }
 
@@ -194,6 +203,10 @@ impl SocketCanBus {
     fn event(&mut self, i: usize, r: Received) -> Option<BusEvent> {
         if !r.kernel_time {
             self.untimestamped += 1;
+        }
+        if let (Some(n), Some(p)) = (r.rx_dropped, self.ports.get_mut(i)) {
+            self.rx_dropped += u64::from(n.wrapping_sub(p.rx_dropped_last));
+            p.rx_dropped_last = n;
         }
         match r.frame {
             Some(frame) => Some(BusEvent::Frame(TimedFrame {
@@ -264,6 +277,7 @@ impl SocketCanBus {
                             Ok(s) => {
                                 p.sock = Some(s);
                                 p.ifindex = idx;
+                                p.rx_dropped_last = 0;
                             }
                             Err(e) => {
                                 tracing::debug!("{name}: reopen failed: {e}");
@@ -352,6 +366,10 @@ impl Bus for SocketCanBus {
             }
         }
         None
+    }
+
+    fn rx_dropped(&self) -> u64 {
+        self.rx_dropped
     }
 
     fn send(&mut self, tf: &TimedFrame) -> Result<(), BusError> {

@@ -1,18 +1,20 @@
-//! One SocketCAN socket: open and set up ([`open`]), read a frame with its receive time
-//! ([`read`]), wait for one ([`wait_readable`]), write one ([`write`]), the kernel-timestamp
+//! One SocketCAN socket: open and set up ([`open`]), read a frame with its receive time and the
+//! kernel's count of frames dropped from the socket's receive queue ([`read`]), wait for one ([`wait_readable`]), write one ([`write`]), the kernel-timestamp
 //! time base ([`to_ts`], [`system_now`]) and the interface's link state by name
 //! ([`link_state`], [`iface_is_up`]).
 
 use super::convert::{from_socketcan, to_socketcan};
 use hodo_can::frame::{Frame, IfaceName, Timestamp};
-use socketcan::{CanFdSocket, Socket as _, SocketOptions};
+use socketcan::{CanAnyFrame, CanFdSocket, Socket as _, SocketOptions};
 use std::io;
 use std::os::fd::{AsFd as _, AsRawFd as _};
 use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, SystemTime};
 
 /// How [`open`] sets up a socket beyond what every socket gets: CAN FD (classic frames too),
-/// non-blocking, kernel receive timestamps (`SO_TIMESTAMPNS`).
+/// non-blocking, kernel receive timestamps (`SO_TIMESTAMPNS`), the receive-queue drop counter
+/// (`SO_RXQ_OVFL`: every received frame carries the number of frames the kernel dropped for
+/// this socket so far, because its receive buffer was full).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SocketSetup {
     /// Receive buffer: `SO_RCVBUFFORCE` (needs `CAP_NET_ADMIN`), else `SO_RCVBUF` (capped by
@@ -30,6 +32,7 @@ pub fn open(name: &str, setup: &SocketSetup) -> io::Result<CanFdSocket> {
     let s = CanFdSocket::open(name)?;
     s.set_nonblocking(true)?;
     s.set_recv_timestamp(true)?;
+    s.set_socket_option_int(libc::SOL_SOCKET, libc::SO_RXQ_OVFL, 1)?;
     if setup.error_frames {
         s.set_error_filter_accept_all()?;
     }
@@ -58,20 +61,111 @@ pub struct Received {
     pub time: Timestamp,
     /// Whether `time` is the kernel's receive timestamp.
     pub kernel_time: bool,
+    /// Frames the kernel dropped for this socket so far (`SO_RXQ_OVFL`, a running total modulo
+    /// 2^32 kept by the kernel), `None` when the message carried no count.
+    pub rx_dropped: Option<u32>,
+}
+
+/// The control-message buffer of [`read`]: room for `SO_TIMESTAMPNS` (a `timespec`) and
+/// `SO_RXQ_OVFL` (a `u32`), with headroom, aligned for `cmsghdr`.
+#[repr(C, align(8))]
+struct Ctrl([u8; 128]);
+
+/// `CAN_MTU` / `CANFD_MTU`: what `recvmsg` returns for a classic or an FD frame.
+const CAN_MTU: usize = std::mem::size_of::<libc::can_frame>();
+const CANFD_MTU: usize = std::mem::size_of::<libc::canfd_frame>();
+
+/// One `recvmsg` on `fd` into `raw`, with its control messages parsed: the length read, the
+/// `SO_TIMESTAMPNS` time and the `SO_RXQ_OVFL` count. No allocation.
+fn recv_raw(
+    fd: std::os::fd::RawFd,
+    raw: &mut libc::canfd_frame,
+) -> io::Result<(usize, Option<libc::timespec>, Option<u32>)> {
+    // socketcan's `read_frame_with_timestamps` drops every control message but the timestamps,
+    // and no safe wrapper (std, nix without allocation, socketcan) returns SO_RXQ_OVFL.
+    // SAFETY: the iovec points at `raw` (a plain C struct, any bytes valid) with its size; the
+    // control buffer is `ctrl`, aligned for cmsghdr, with its size; both outlive the call. The
+    // CMSG_* macros only walk inside `msg.msg_control` up to `msg_controllen` as set by the
+    // kernel, and each payload is read unaligned after checking its length.
+    unsafe {
+        let mut ctrl = Ctrl([0u8; 128]);
+        let mut iov = libc::iovec {
+            iov_base: (raw as *mut libc::canfd_frame).cast::<libc::c_void>(),
+            iov_len: CANFD_MTU,
+        };
+        let mut msg: libc::msghdr = std::mem::zeroed();
+        msg.msg_iov = &mut iov;
+        msg.msg_iovlen = 1;
+        msg.msg_control = ctrl.0.as_mut_ptr().cast::<libc::c_void>();
+        msg.msg_controllen = ctrl.0.len() as _;
+        let n = libc::recvmsg(fd, &mut msg, 0);
+        if n < 0 {
+            return Err(io::Error::last_os_error());
+        }
+        let ts_len = libc::CMSG_LEN(std::mem::size_of::<libc::timespec>() as u32) as usize;
+        let u32_len = libc::CMSG_LEN(std::mem::size_of::<u32>() as u32) as usize;
+        let (mut ts, mut dropped) = (None, None);
+        let mut c = libc::CMSG_FIRSTHDR(&msg);
+        while !c.is_null() {
+            let (level, kind, len) = ((*c).cmsg_level, (*c).cmsg_type, (*c).cmsg_len as usize);
+            let data = libc::CMSG_DATA(c);
+            match (level, kind) {
+                (libc::SOL_SOCKET, libc::SO_TIMESTAMPNS) if len >= ts_len => {
+                    ts = Some(std::ptr::read_unaligned(data.cast::<libc::timespec>()));
+                }
+                (libc::SOL_SOCKET, libc::SO_RXQ_OVFL) if len >= u32_len => {
+                    dropped = Some(std::ptr::read_unaligned(data.cast::<u32>()));
+                }
+                _ => {}
+            }
+            c = libc::CMSG_NXTHDR(&msg, c);
+        }
+        Ok((n as usize, ts, dropped))
+    }
 }
 
 /// Read one frame (`WouldBlock` when none is queued on the non-blocking socket; a socket
 /// error, e.g. `ENETDOWN` after the link went down, comes back once as the error).
 pub fn read(sock: &CanFdSocket) -> io::Result<Received> {
-    let (f, ts) = sock.read_frame_with_timestamps()?;
-    let (time, kernel_time) = match ts.socket {
-        Some(t) => (to_ts(t), true),
+    // SAFETY: an all-zero canfd_frame is a valid value (a plain C struct of integers).
+    let mut raw: libc::canfd_frame = unsafe { std::mem::zeroed() };
+    let (n, ts, rx_dropped) = recv_raw(sock.as_raw_fd(), &mut raw)?;
+    let any: CanAnyFrame = match n {
+        CANFD_MTU => raw.into(),
+        CAN_MTU => {
+            // SAFETY: an all-zero can_frame is valid; a classic frame's first CAN_MTU bytes
+            // have can_frame's layout (the kernel wrote them so), and both structs hold at
+            // least CAN_MTU bytes.
+            let classic: libc::can_frame = unsafe {
+                let mut c: libc::can_frame = std::mem::zeroed();
+                std::ptr::copy_nonoverlapping(
+                    (&raw as *const libc::canfd_frame).cast::<u8>(),
+                    (&mut c as *mut libc::can_frame).cast::<u8>(),
+                    CAN_MTU,
+                );
+                c
+            };
+            classic.into()
+        }
+        _ => return Err(io::Error::from(io::ErrorKind::InvalidData)),
+    };
+    let (time, kernel_time) = match ts {
+        Some(t) => (
+            Timestamp(
+                u64::try_from(t.tv_sec)
+                    .unwrap_or(0)
+                    .saturating_mul(1_000_000_000)
+                    .saturating_add(u64::try_from(t.tv_nsec).unwrap_or(0)),
+            ),
+            true,
+        ),
         None => (system_now(), false),
     };
     Ok(Received {
-        frame: from_socketcan(&f),
+        frame: from_socketcan(&any),
         time,
         kernel_time,
+        rx_dropped,
     })
 }
 
