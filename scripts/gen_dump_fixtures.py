@@ -152,7 +152,7 @@ def gen_robot_log(db, rng):
                               "AssistActive": 0, "FramesUsed": 9000, "FramesUnknownId": 0,
                               "FramesWrongLength": 0, "FramesCounterGap": 1, "FramesDuplicate": 0,
                               "FramesLate": 0, "FramesInvalidValue": 0, "FramesError": 0,
-                              "WorstLatency": 412, "CyclesIncomplete": 0}, ctr)
+                              "WorstLatency": 412, "CyclesIncomplete": 0, "FramesRxOverflow": 0}, ctr)
             lines.append(line(to, "can1", m.frame_id, m.is_extended_frame, data, True))
     return lines
 
