@@ -15,6 +15,7 @@ mod source;
 mod assist;
 mod bad_input;
 mod demo;
+mod flood;
 mod iface;
 mod infra;
 mod inspect;
