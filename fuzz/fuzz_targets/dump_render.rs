@@ -111,7 +111,7 @@ fn frames(mut rest: &[u8], ids: &[CanId]) -> Vec<TimedFrame> {
         rest = &tail[take..];
         let frame = match kind & 7 {
             0 | 1 => Frame::classic(id, &data[..n]),
-            2 => Frame::remote(id, (len % 9) as u8),
+            2 => Frame::remote(id, len % 9),
             3 => Frame::fd(id, &data[..n], FdFlags(len >> 4)),
             4 => Frame::error(u32::from(data[0]), &data[..8]),
             5 => Frame::classic(id, &data[..8]).and_then(|f| f.with_raw_dlc(9 + len % 7)),

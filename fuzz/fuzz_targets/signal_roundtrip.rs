@@ -19,8 +19,11 @@ use hodo_can::dbc::{Catalogue, Message, Signal, SignalId, ValueKind};
 use libfuzzer_sys::fuzz_target;
 use std::sync::OnceLock;
 
-fn catalogue() -> &'static (Catalogue, Vec<(usize, usize, SignalId)>) {
-    static C: OnceLock<(Catalogue, Vec<(usize, usize, SignalId)>)> = OnceLock::new();
+/// The catalogue and every (database, message, signal) of it.
+type Signals = (Catalogue, Vec<(usize, usize, SignalId)>);
+
+fn catalogue() -> &'static Signals {
+    static C: OnceLock<Signals> = OnceLock::new();
     C.get_or_init(|| {
         let cat = Catalogue::builtin().unwrap_or_else(|e| panic!("builtin DBC: {e}"));
         let mut all = Vec::new();
