@@ -10,7 +10,7 @@
 //! unfiltered columns are copied byte for byte, filtered ones read back as numbers.
 #![no_main]
 
-use hodo_estimation::filter::csv::{filter_csv, CsvFilterSpec};
+use hodo_estimation::filter::csv::{filter_csv, rust_display, CsvFilterSpec};
 use hodo_estimation::filter::SosCoeffs;
 use libfuzzer_sys::fuzz_target;
 
@@ -39,9 +39,11 @@ fuzz_target!(|input: &[u8]| {
         coeffs,
         zero_phase: flags & 1 != 0,
         columns,
+        unfilterable: Vec::new(),
+        format: rust_display,
     };
     let mut out = Vec::new();
-    if filter_csv(text, "fuzz.csv", &spec, &mut out).is_err() {
+    if filter_csv(&mut &text[..], "fuzz.csv", &spec, &mut out).is_err() {
         return;
     }
     let out = std::str::from_utf8(&out).unwrap_or_else(|e| panic!("output not UTF-8: {e}"));
