@@ -16,6 +16,7 @@ pub mod demo;
 pub mod dump;
 pub mod filter;
 pub mod replay;
+pub mod report;
 pub mod run;
 
 use clap::{Parser, Subcommand};
@@ -76,6 +77,8 @@ pub enum Command {
     Replay(replay::Args),
     /// Show frames decoded, candump-style, from an interface or a log.
     Dump(dump::Args),
+    /// Judge the acceleration estimates on recorded logs: tables (Markdown, JSON) and figures (PNG).
+    Report(report::Args),
     /// Worst-case bus load of the DBC catalogue at its documented bitrates.
     Busload(busload::Args),
     /// Butterworth-filter columns of a CSV (causal or zero-phase).
@@ -91,6 +94,7 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Run(a) => run::run(a),
         Command::Replay(a) => replay::run(a),
         Command::Dump(a) => dump::run(a),
+        Command::Report(a) => report::run(a),
         Command::Busload(a) => busload::run(a),
         Command::Filter(a) => filter::run(a),
         Command::CheckConfig(a) => check_config::run(a),

@@ -14,7 +14,7 @@ use anyhow::Context;
 use hodo_can::candump::{skipped_report, too_many_bad};
 use hodo_core::Gateway;
 use hodo_gateway::config::load_validated;
-use hodo_gateway::runtime::replay::{replay, ReplayError, ReplayOptions};
+use hodo_gateway::runtime::replay::{replay_mapped, IfaceMap, ReplayError, ReplayOptions};
 use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
@@ -177,8 +177,10 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             Box::new(f)
         }
     };
+    let ifaces = IfaceMap::new(v.sensors_iface, v.gateway_iface);
     let res = write_replay(
         &mut gw,
+        ifaces,
         input,
         size,
         &origin,
@@ -244,6 +246,9 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             String::new()
         }
     );
+    if let Some(w) = sum.ifaces.as_ref().and_then(|m| m.warning("replay: ", &origin)) {
+        eprintln!("{w}");
+    }
     let max_silence_ms = v.config.cycle.max_silence_ms;
     if let Some((line, gap_ns)) = sum.first_silence {
         eprintln!(
@@ -277,6 +282,7 @@ fn progress_percent(read: u64, size: u64) -> u64 {
 /// and the seconds it took. Write errors keep their `io::Error` (a closed pipe ends quietly).
 fn write_replay(
     gw: &mut Gateway<hodo_core::PipelineEstimator>,
+    ifaces: IfaceMap,
     input: Box<dyn Read>,
     size: u64,
     origin: &str,
@@ -306,7 +312,7 @@ fn write_replay(
             );
         }
     };
-    let res = replay(gw, input, origin, &mut out, opts, progress);
+    let res = replay_mapped(gw, input, origin, &mut out, opts, Some(ifaces), progress);
     if tty {
         eprintln!();
     }

@@ -54,6 +54,8 @@ pub struct ReplaySummary {
     pub backward: u64,
     /// The first of them: (line, how far back in ns).
     pub first_backward: Option<(u64, u64)>,
+    /// What the interface rule ([`IfaceMap`]) did, for its warning.
+    pub ifaces: Option<IfaceMap>,
 }
 
 /// Replay options.
@@ -76,10 +78,25 @@ pub fn replay<E: CycleEstimator, R: BufRead, W: Write>(
     origin: &str,
     out: &mut W,
     opts: ReplayOptions,
+    progress: impl FnMut(u64),
+) -> Result<ReplaySummary, ReplayError> {
+    replay_mapped(gw, input, origin, out, opts, None, progress)
+}
+
+/// [`replay`] with the interface rule of [`IfaceMap`] (None: every frame is taken); the map
+/// is returned in [`ReplaySummary::ifaces`].
+pub fn replay_mapped<E: CycleEstimator, R: BufRead, W: Write>(
+    gw: &mut Gateway<E>,
+    input: R,
+    origin: &str,
+    out: &mut W,
+    opts: ReplayOptions,
+    mut ifaces: Option<IfaceMap>,
     mut progress: impl FnMut(u64),
 ) -> Result<ReplaySummary, ReplayError> {
     let mut reader = LogReader::new(input, opts.skip_bad);
     let mut sum = ReplaySummary::default();
+
     let mut err: Option<std::io::Error> = None;
     loop {
         let tf = match reader.next_frame() {
@@ -95,6 +112,12 @@ pub fn replay<E: CycleEstimator, R: BufRead, W: Write>(
         sum.frames_in += 1;
         if sum.frames_in & 0xFFFF == 0 {
             progress(sum.frames_in);
+        }
+        if !ifaces.as_mut().is_none_or(|m| m.accept(&tf.iface)) {
+            if opts.all {
+                write_line(out, &tf)?;
+            }
+            continue;
         }
         match gw.time_step(tf.time) {
             TimeStep::Forward => {}
@@ -138,5 +161,83 @@ pub fn replay<E: CycleEstimator, R: BufRead, W: Write>(
     sum.skipped = reader.skipped;
     sum.lines = reader.line_no;
     sum.first_bad = reader.first_bad;
+    sum.ifaces = ifaces;
     Ok(sum)
+}
+
+/// How the interfaces of a log are matched to the config's buses (replay and report).
+///
+/// Decided by the log's first frame: when its interface is one of the config's
+/// (`interfaces.sensors`, `interfaces.gateway`), only frames on those interfaces are taken and
+/// frames on any other are ignored (counted in [`IfaceMap::ignored`], named in
+/// [`IfaceMap::other`]); otherwise the log's interfaces match none of the config's buses (a
+/// `vcan-sim` log on `can0`/`can1` with the default config's `vcan0`) and every frame is taken,
+/// as if it were on its bus ([`IfaceMap::matches_none`], for a warning). The frame's id says
+/// which bus it belongs to either way: the core ignores ids it has no role for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IfaceMap {
+    buses: [hodo_can::frame::IfaceName; 2],
+    decided: Option<bool>,
+    /// Frames ignored because their interface is none of the config's.
+    pub ignored: u64,
+    /// The interfaces seen that are none of the config's (at most 8, first seen first).
+    pub other: Vec<hodo_can::frame::IfaceName>,
+}
+
+impl IfaceMap {
+    /// A map onto the config's sensor and gateway interfaces.
+    pub fn new(sensors: hodo_can::frame::IfaceName, gateway: hodo_can::frame::IfaceName) -> Self {
+        Self {
+            buses: [sensors, gateway],
+            decided: None,
+            ignored: 0,
+            other: Vec::new(),
+        }
+    }
+
+    /// Whether to take a frame seen on `iface`.
+    #[inline]
+    pub fn accept(&mut self, iface: &hodo_can::frame::IfaceName) -> bool {
+        let known = self.buses.contains(iface);
+        if !known && self.other.len() < 8 && !self.other.contains(iface) {
+            self.other.push(*iface);
+        }
+        let matching = *self.decided.get_or_insert(known);
+        if matching && !known {
+            self.ignored += 1;
+            return false;
+        }
+        true
+    }
+
+    /// The log's interfaces matched none of the config's: every frame was taken.
+    pub fn matches_none(&self) -> bool {
+        self.decided == Some(false)
+    }
+
+    /// The warning to print, if any (`what:` prefix, e.g. `replay: `).
+    pub fn warning(&self, what: &str, origin: &str) -> Option<String> {
+        let names = |v: &[hodo_can::frame::IfaceName]| {
+            v.iter().map(|i| i.as_str().to_string()).collect::<Vec<_>>().join(", ")
+        };
+        let buses = format!(
+            "sensors = {}, gateway = {}",
+            self.buses[0].as_str(),
+            self.buses[1].as_str()
+        );
+        if self.matches_none() {
+            Some(format!(
+                "{what}warning: {origin}: the log's interfaces ({}) match none of the config's buses ({buses}): every frame is taken as if on its bus",
+                names(&self.other)
+            ))
+        } else if self.ignored > 0 {
+            Some(format!(
+                "{what}warning: {origin}: {} frame(s) on interfaces that are none of the config's buses ({buses}) ignored: {}",
+                self.ignored,
+                names(&self.other)
+            ))
+        } else {
+            None
+        }
+    }
 }

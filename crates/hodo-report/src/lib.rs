@@ -1,0 +1,73 @@
+//! The numerics of `hodo-gateway report`: how good are the acceleration estimates on a
+//! recorded log? (The first paper's Sec. V evaluation, as one command.)
+//!
+//! - [`collect`]: frames (log order) → a [`Recording`], one row per 1 kHz sample.
+//! - [`analysis`]: the zero-phase reference `q̈_ref` from the link encoder, the baseline, and
+//!   per joint and estimate the error statistics against it and against the truth.
+//! - [`compare`]: RMS / max / mean, lag, band errors over segments with margins.
+//! - [`spectrum`]: amplitude spectra and band mean squares (FFT).
+//!
+//! No I/O: the binary reads the logs, feeds the frames, and writes Markdown, JSON and PNG.
+//! Memory: a [`Recording`] holds about 190 bytes per sample for 3 joints (f32 values, as on the
+//! bus); the analysis adds a few f64 copies of one joint at a time.
+
+pub mod analysis;
+pub mod collect;
+pub mod compare;
+pub mod spectrum;
+
+pub use analysis::{analyze, JointData, Params, Report};
+pub use collect::{Collector, JointNames, Recording, TruthRow};
+
+/// Errors of a report: each one says what is wrong with the input (no NaN tables).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReportError {
+    /// No sensor frame of the reported joints in the window.
+    #[error("no sensor frames of the config's joints in the log (or in the --from/--to window): check --config (message names and ids) and the log's contents")]
+    NoSensorFrames,
+    /// Every link encoder reading of the (only) reported joints is invalid.
+    #[error("joint {0}: every link encoder sample is invalid (error flag or count out of range): no reference can be computed")]
+    AllInvalid(usize),
+    /// No segment is long enough.
+    #[error("window shorter than the filter needs: the longest run of valid link encoder samples has {longest} samples; the reference needs at least {needed} (sosfiltfilt padding {padlen}, margin {margin} samples at each end)")]
+    TooShort {
+        /// Longest segment (samples).
+        longest: usize,
+        /// Needed (samples).
+        needed: usize,
+        /// Filter padding (samples).
+        padlen: usize,
+        /// Margin (samples).
+        margin: usize,
+    },
+    /// A joint that the recording does not have.
+    #[error("joint {0} is not configured (the config has {1} joints)")]
+    NoJoint(usize, usize),
+    /// The configured filter cannot be designed or applied.
+    #[error("filter: {0}")]
+    Filter(String),
+}
+
+/// The positions of a time-series window of `seconds` (at most) in the middle of the interior
+/// of the longest segment: (segment index, range of positions).
+pub fn figure_window(
+    data: &JointData,
+    margin: usize,
+    fs_hz: f64,
+    seconds: f64,
+) -> Option<(usize, std::ops::Range<usize>)> {
+    let (k, s) = data.segs.iter().enumerate().max_by_key(|(_, s)| s.len)?;
+    let (lo, hi) = (margin, s.len.saturating_sub(margin));
+    if lo >= hi {
+        return None;
+    }
+    let want = ((seconds * fs_hz) as usize).min(hi - lo);
+    let start = lo + (hi - lo - want) / 2;
+    Some((k, start..start + want))
+}
+
+/// The interior of the longest segment, for the spectra figures: (segment index, range).
+pub fn spectrum_range(data: &JointData, margin: usize) -> Option<(usize, std::ops::Range<usize>)> {
+    let (k, s) = data.segs.iter().enumerate().max_by_key(|(_, s)| s.len)?;
+    (2 * margin < s.len).then(|| (k, margin..s.len - margin))
+}

@@ -1,0 +1,409 @@
+//! `report`'s PNG figures, drawn with `plotters` and the embedded DejaVu Sans
+//! (`assets/fonts/`, no system fonts):
+//!
+//! | file | size (px) | what |
+//! |---|---|---|
+//! | `joint<N>_timeseries.png` | 1200 × 600 | a window of the reference, every estimate (and the truth) over time (paper 1, Fig. 6b/7b) |
+//! | `joint<N>_spectra.png` | 1200 × 900 | amplitude spectra 0–8 Hz of reference and estimates (Fig. 6c/7c), and of each error (Fig. 9) |
+//! | `joint<N>_rms.png` | 1200 × 600 | RMS error per estimate: total and per band |
+//! | `force.png` | 1200 × 700 | force estimates against the truth, x and y (paper 2, Fig. 9–10), when truth is present |
+//!
+//! The spectra use the interior of the longest segment; where an estimate is invalid there,
+//! its value is replaced by the reference's (the error by 0), as the caption says.
+
+use hodo_report::analysis::{JointData, Report, BANDS_HZ};
+use hodo_report::collect::Recording;
+use hodo_report::spectrum::amplitude_spectrum;
+use hodo_report::{figure_window, spectrum_range};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Time-series figure size.
+pub const TIMESERIES_PX: (u32, u32) = (1200, 600);
+/// Spectra figure size.
+pub const SPECTRA_PX: (u32, u32) = (1200, 900);
+/// RMS bar chart size.
+pub const RMS_PX: (u32, u32) = (1200, 600);
+/// Force figure size.
+pub const FORCE_PX: (u32, u32) = (1200, 700);
+
+/// Highest frequency of the spectra (Hz): 0–8 Hz as in the paper, with room for the 8 Hz line.
+const SPECTRUM_MAX_HZ: f64 = 8.5;
+
+static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
+
+type DrawResult<T> = Result<T, Box<dyn std::error::Error>>;
+
+/// Estimate colours (tab10), in estimate order; the reference is black, the truth grey.
+const COLORS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+fn color(i: usize) -> RGBColor {
+    COLORS[i % COLORS.len()]
+}
+
+fn register_font() -> DrawResult<()> {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    let mut res = Ok(());
+    ONCE.call_once(|| {
+        res = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+            .map_err(|_| "the embedded font is not a valid TTF".to_string());
+    });
+    res.map_err(Into::into)
+}
+
+fn range_of<'a>(vals: impl Iterator<Item = &'a f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in vals.filter(|v| v.is_finite()) {
+        lo = lo.min(*v);
+        hi = hi.max(*v);
+    }
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// Draw every figure; returns their file names (relative to `dir`).
+pub fn draw_all(
+    dir: &Path,
+    r: &Report,
+    data: &[JointData],
+    rec: &Recording,
+    window_s: f64,
+) -> DrawResult<Vec<String>> {
+    register_font()?;
+    let margin = (r.margin_s * r.fs_hz).round() as usize;
+    let mut files = Vec::new();
+    let mut force_window = None;
+    for (jr, d) in r.joints.iter().zip(data) {
+        if jr.status != "ok" {
+            continue;
+        }
+        if let Some((k, range)) = figure_window(d, margin, r.fs_hz, window_s) {
+            let name = format!("joint{}_timeseries.png", d.joint);
+            timeseries(&dir.join(&name), r.fs_hz, d, k, range.clone())?;
+            files.push(name);
+            force_window.get_or_insert((d.segs[k].row0 + range.start, range.len()));
+        }
+        if let Some((k, range)) = spectrum_range(d, margin) {
+            let name = format!("joint{}_spectra.png", d.joint);
+            spectra(&dir.join(&name), r.fs_hz, d, k, range)?;
+            files.push(name);
+        }
+        let name = format!("joint{}_rms.png", d.joint);
+        rms_bars(&dir.join(&name), r, jr)?;
+        files.push(name);
+    }
+    if let Some((row0, len)) = force_window {
+        if rec.force.truth_fx.iter().any(|v| v.is_finite()) && !rec.force.estimates.is_empty() {
+            let name = "force.png".to_string();
+            force(&dir.join(&name), r.fs_hz, rec, row0, len)?;
+            files.push(name);
+        }
+    }
+    Ok(files)
+}
+
+fn timeseries(
+    path: &Path,
+    fs: f64,
+    d: &JointData,
+    k: usize,
+    range: std::ops::Range<usize>,
+) -> DrawResult<()> {
+    let seg = &d.segs[k];
+    let t = |i: usize| (seg.row0 + i) as f64 / fs;
+    let root = BitMapBackend::new(path, TIMESERIES_PX).into_drawing_area();
+    root.fill(&WHITE)?;
+    let all = range.clone().flat_map(|i| {
+        std::iter::once(&seg.reference[i]).chain(d.estimates.iter().map(move |e| &e[k][i]))
+    });
+    let (lo, hi) = range_of(all);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("Joint {}: acceleration estimates and the zero-phase reference", d.joint),
+            ("sans-serif", 24),
+        )
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t(range.start)..t(range.end - 1), lo..hi)?;
+    chart
+        .configure_mesh()
+        .x_desc("time since the first sample (s)")
+        .y_desc("joint acceleration (rad/s²)")
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for (n, (name, e)) in d.names.iter().zip(&d.estimates).enumerate() {
+        let c = color(n);
+        chart
+            .draw_series(LineSeries::new(
+                range.clone().filter(|&i| e[k][i].is_finite()).map(|i| (t(i), e[k][i])),
+                c.stroke_width(1),
+            ))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
+    }
+    if d.truth[k].iter().any(|v| v.is_finite()) {
+        let g = RGBColor(120, 120, 120);
+        chart
+            .draw_series(LineSeries::new(
+                range.clone().filter(|&i| d.truth[k][i].is_finite()).map(|i| (t(i), d.truth[k][i])),
+                g.stroke_width(2),
+            ))?
+            .label("truth")
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], g.stroke_width(3)));
+    }
+    chart
+        .draw_series(LineSeries::new(
+            range.clone().map(|i| (t(i), seg.reference[i])),
+            BLACK.stroke_width(2),
+        ))?
+        .label("reference q̈_ref")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(3)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn spectra(
+    path: &Path,
+    fs: f64,
+    d: &JointData,
+    k: usize,
+    range: std::ops::Range<usize>,
+) -> DrawResult<()> {
+    let seg = &d.segs[k];
+    let reference: Vec<f64> = seg.reference[range.clone()].to_vec();
+    let (f, ref_amp) = amplitude_spectrum(&reference, fs, SPECTRUM_MAX_HZ);
+    let mut est_amp = Vec::new();
+    let mut err_amp = Vec::new();
+    for e in &d.estimates {
+        let x: Vec<f64> = range
+            .clone()
+            .zip(&reference)
+            .map(|(i, r)| if e[k][i].is_finite() { e[k][i] } else { *r })
+            .collect();
+        let err: Vec<f64> = x.iter().zip(&reference).map(|(a, b)| a - b).collect();
+        est_amp.push(amplitude_spectrum(&x, fs, SPECTRUM_MAX_HZ).1);
+        err_amp.push(amplitude_spectrum(&err, fs, SPECTRUM_MAX_HZ).1);
+    }
+    let root = BitMapBackend::new(path, SPECTRA_PX).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (top, bottom) = root.split_vertically(SPECTRA_PX.1 / 2);
+    let secs = range.len() as f64 / fs;
+    let panels = [
+        (
+            top,
+            format!("Joint {}: amplitude spectra, {secs:.1} s window", d.joint),
+            "amplitude (rad/s²)",
+            est_amp,
+            true,
+        ),
+        (
+            bottom,
+            format!("Joint {}: amplitude spectra of the error (estimate − reference)", d.joint),
+            "error amplitude (rad/s²)",
+            err_amp,
+            false,
+        ),
+    ];
+    for (area, title, ylab, amps, with_ref) in panels {
+        let hi = amps
+            .iter()
+            .flatten()
+            .chain(if with_ref { ref_amp.iter() } else { [].iter() })
+            .skip(0)
+            .fold(0.0f64, |m, v| m.max(*v))
+            .max(1e-9)
+            * 1.08;
+        let mut chart = ChartBuilder::on(&area)
+            .caption(title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..SPECTRUM_MAX_HZ, 0.0..hi)?;
+        chart
+            .configure_mesh()
+            .x_desc("frequency (Hz)")
+            .y_desc(ylab)
+            .x_labels(18)
+            .label_style(("sans-serif", 15))
+            .axis_desc_style(("sans-serif", 17))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for (n, (name, a)) in d.names.iter().zip(&amps).enumerate() {
+            let c = color(n);
+            chart
+                .draw_series(LineSeries::new(f.iter().copied().zip(a.iter().copied()), c.stroke_width(2)))?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
+        }
+        if with_ref {
+            chart
+                .draw_series(LineSeries::new(
+                    f.iter().copied().zip(ref_amp.iter().copied()),
+                    BLACK.stroke_width(2),
+                ))?
+                .label("reference")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(3)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn rms_bars(path: &Path, r: &Report, jr: &hodo_report::analysis::JointReport) -> DrawResult<()> {
+    let groups: Vec<(String, Vec<f64>)> = jr
+        .estimates
+        .iter()
+        .filter_map(|e| {
+            let c = e.vs_reference.as_ref()?;
+            let mut v = vec![c.rms];
+            v.extend((0..3).map(|b| c.bands_rms.get(b).copied().unwrap_or(0.0)));
+            Some((e.name.clone(), v))
+        })
+        .collect();
+    let labels = ["total".to_string()]
+        .into_iter()
+        .chain(BANDS_HZ.iter().take(3).map(|[lo, hi]| format!("{lo}–{hi} Hz")))
+        .collect::<Vec<_>>();
+    let hi = groups.iter().flat_map(|(_, v)| v).fold(0.0f64, |m, v| m.max(*v)).max(1e-9) * 1.1;
+    let root = BitMapBackend::new(path, RMS_PX).into_drawing_area();
+    root.fill(&WHITE)?;
+    let n = groups.len().max(1);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("Joint {}: RMS error against the reference, total and per band", jr.joint),
+            ("sans-serif", 24),
+        )
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..n as f64, 0.0..hi)?;
+    let names: Vec<String> = groups.iter().map(|(g, _)| g.clone()).collect();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 1e-6 {
+                names.get(i).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc("RMS error (rad/s²)")
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    let w = 0.8 / labels.len() as f64;
+    for (b, label) in labels.iter().enumerate() {
+        let c = color(b);
+        chart
+            .draw_series(groups.iter().enumerate().map(|(g, (_, v))| {
+                let x0 = g as f64 + 0.1 + b as f64 * w;
+                Rectangle::new([(x0, 0.0), (x0 + w * 0.9, v[b])], c.filled())
+            }))?
+            .label(label.as_str())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], c.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()?;
+    let _ = r;
+    root.present()?;
+    Ok(())
+}
+
+fn force(path: &Path, fs: f64, rec: &Recording, row0: usize, len: usize) -> DrawResult<()> {
+    let rows = row0..(row0 + len).min(rec.len());
+    let t = |i: usize| i as f64 / fs;
+    let root = BitMapBackend::new(path, FORCE_PX).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (top, bottom) = root.split_vertically(FORCE_PX.1 / 2);
+    for (axis, area, truth) in [("x", top, &rec.force.truth_fx), ("y", bottom, &rec.force.truth_fy)] {
+        let cols: Vec<(&str, &hodo_report::collect::Column)> = rec
+            .force
+            .estimates
+            .iter()
+            .map(|(n, x, y)| (n.as_str(), if axis == "x" { x } else { y }))
+            .collect();
+        let vals: Vec<f64> = rows
+            .clone()
+            .flat_map(|i| cols.iter().filter_map(move |(_, c)| c.get(i)).chain(truth.get(i).copied()))
+            .collect();
+        let (lo, hi) = range_of(vals.iter());
+        let mut chart = ChartBuilder::on(&area)
+            .caption(format!("Interaction force F{axis}: estimates against the truth"), ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(t(rows.start)..t(rows.end.saturating_sub(1)), lo..hi)?;
+        chart
+            .configure_mesh()
+            .x_desc("time since the first sample (s)")
+            .y_desc(format!("F{axis} (N)"))
+            .label_style(("sans-serif", 15))
+            .axis_desc_style(("sans-serif", 17))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for (n, (name, c)) in cols.iter().enumerate() {
+            let col = color(n);
+            chart
+                .draw_series(LineSeries::new(
+                    rows.clone().filter_map(|i| c.get(i).map(|v| (t(i), v))),
+                    col.stroke_width(2),
+                ))?
+                .label(*name)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(3)));
+        }
+        chart
+            .draw_series(LineSeries::new(
+                rows.clone().filter(|&i| truth[i].is_finite()).map(|i| (t(i), truth[i])),
+                BLACK.stroke_width(2),
+            ))?
+            .label("truth")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(3)));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}

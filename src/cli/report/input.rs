@@ -1,0 +1,276 @@
+//! `report`'s input: the logs merged by time, the interface rule, recorded or replayed
+//! estimates, and the truth CSV.
+
+use super::super::{ExitError, EXIT_BAD_INPUT, EXIT_IO};
+use hodo_can::candump::{LogReader, ReadError};
+use hodo_can::frame::TimedFrame;
+use hodo_core::drive::{flush_cycles, handle_deadlines_until};
+use hodo_core::Gateway;
+use hodo_gateway::config::ValidatedConfig;
+use hodo_gateway::runtime::replay::IfaceMap;
+use hodo_report::{Collector, Recording, TruthRow};
+use std::io::{BufRead, BufReader, Read};
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+/// Frames looked at to decide whether the logs hold the gateway's estimates.
+pub const PEEK_FRAMES: usize = 10_000;
+
+/// A reader that counts the bytes it has read (for the progress bar).
+struct Counting<R> {
+    inner: R,
+    bytes: Arc<AtomicU64>,
+}
+
+impl<R: Read> Read for Counting<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.bytes.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+}
+
+/// One log with its next frame.
+struct Source {
+    name: String,
+    reader: LogReader<Box<dyn BufRead>>,
+    next: Option<TimedFrame>,
+    ifaces: IfaceMap,
+}
+
+/// The logs merged by time (ties: the earlier log on the command line first), each through
+/// its own interface rule.
+pub struct Merged {
+    sources: Vec<Source>,
+    /// Bytes read so far, all logs.
+    pub bytes: Arc<AtomicU64>,
+    /// Total bytes of the logs (0 when unknown).
+    pub total_bytes: u64,
+    /// Frames taken.
+    pub frames: u64,
+}
+
+fn read_err(name: &str, e: ReadError) -> anyhow::Error {
+    let code = if matches!(e, ReadError::Io(_)) { EXIT_IO } else { EXIT_BAD_INPUT };
+    ExitError::new(code, format!("{name}: {e}")).into()
+}
+
+impl Merged {
+    /// Open the logs (`-` = standard input, at most once).
+    pub fn open(paths: &[std::path::PathBuf], v: &ValidatedConfig) -> anyhow::Result<Self> {
+        let bytes = Arc::new(AtomicU64::new(0));
+        let mut sources = Vec::new();
+        let mut total = 0;
+        for p in paths {
+            let (name, inner): (String, Box<dyn Read>) = if p.as_os_str() == "-" {
+                ("<stdin>".into(), Box::new(std::io::stdin()))
+            } else {
+                let name = p.display().to_string();
+                let f = std::fs::File::open(p)
+                    .map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?;
+                total += f.metadata().map(|m| m.len()).unwrap_or(0);
+                (name, Box::new(f))
+            };
+            let counted: Box<dyn BufRead> = Box::new(BufReader::with_capacity(
+                1 << 20,
+                Counting {
+                    inner,
+                    bytes: Arc::clone(&bytes),
+                },
+            ));
+            let mut reader = LogReader::new(counted, false);
+            let mut ifaces = IfaceMap::new(v.sensors_iface, v.gateway_iface);
+            let next = next_taken(&mut reader, &mut ifaces).map_err(|e| read_err(&name, e))?;
+            sources.push(Source {
+                name,
+                reader,
+                next,
+                ifaces,
+            });
+        }
+        Ok(Self {
+            sources,
+            bytes,
+            total_bytes: total,
+            frames: 0,
+        })
+    }
+
+    /// The next frame in time order.
+    pub fn next_frame(&mut self) -> anyhow::Result<Option<TimedFrame>> {
+        let Some(k) = self
+            .sources
+            .iter()
+            .enumerate()
+            .filter_map(|(k, s)| s.next.map(|f| (k, f.time)))
+            .min_by_key(|&(k, t)| (t, k))
+            .map(|(k, _)| k)
+        else {
+            return Ok(None);
+        };
+        let s = &mut self.sources[k];
+        let out = s.next.take();
+        s.next = next_taken(&mut s.reader, &mut s.ifaces).map_err(|e| read_err(&s.name, e))?;
+        self.frames += 1;
+        Ok(out)
+    }
+
+    /// The interface warnings, one per log that needs one.
+    pub fn warnings(&self) -> Vec<String> {
+        self.sources
+            .iter()
+            .filter_map(|s| s.ifaces.warning("report: ", &s.name))
+            .collect()
+    }
+}
+
+fn next_taken(
+    r: &mut LogReader<Box<dyn BufRead>>,
+    m: &mut IfaceMap,
+) -> Result<Option<TimedFrame>, ReadError> {
+    while let Some(f) = r.next_frame()? {
+        if m.accept(&f.iface) {
+            return Ok(Some(f));
+        }
+    }
+    Ok(None)
+}
+
+/// Where the estimates came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The logs' own `Joint*_Estimates` frames.
+    Recorded,
+    /// The core run over the logs' sensor frames (as `replay`).
+    Replayed,
+}
+
+impl Mode {
+    /// As written in the report.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Recorded => "recorded",
+            Mode::Replayed => "replayed",
+        }
+    }
+}
+
+/// Feed every frame of `logs` to `col`: the recorded estimates when one of the first
+/// [`PEEK_FRAMES`] frames is an estimates frame of the config's joints, else through the core.
+/// `tick` is called every 65536 frames.
+pub fn feed(
+    logs: &mut Merged,
+    v: &ValidatedConfig,
+    col: &mut Collector<'_>,
+    mut tick: impl FnMut(&Merged),
+) -> anyhow::Result<Mode> {
+    let est_ids: Vec<_> = v
+        .config
+        .roles
+        .joints
+        .iter()
+        .filter_map(|j| v.gateway_db.message_by_name(&j.estimates).map(|m| m.id))
+        .collect();
+    let mut peek = Vec::with_capacity(PEEK_FRAMES);
+    while peek.len() < PEEK_FRAMES {
+        match logs.next_frame()? {
+            Some(f) => peek.push(f),
+            None => break,
+        }
+    }
+    let recorded = peek.iter().any(|f| est_ids.contains(&f.frame.id()));
+    let mut buffered = peek.into_iter();
+    let mut next = |logs: &mut Merged| -> anyhow::Result<Option<TimedFrame>> {
+        match buffered.next() {
+            Some(f) => Ok(Some(f)),
+            None => logs.next_frame(),
+        }
+    };
+    let mut n: u64 = 0;
+    if recorded {
+        while let Some(f) = next(logs)? {
+            col.push(f.time, &f.frame);
+            n += 1;
+            if n & 0xFFFF == 0 {
+                tick(logs);
+            }
+        }
+        return Ok(Mode::Recorded);
+    }
+    let mut gw = Gateway::new(&v.params);
+    while let Some(tf) = next(logs)? {
+        let _ = gw.time_step(tf.time);
+        handle_deadlines_until(&mut gw, tf.time, &mut |o: TimedFrame| col.push(o.time, &o.frame));
+        col.push(tf.time, &tf.frame);
+        gw.handle_frame(tf.time, &tf);
+        while let Some(o) = gw.poll_transmit() {
+            col.push(o.time, &o.frame);
+        }
+        n += 1;
+        if n & 0xFFFF == 0 {
+            tick(logs);
+        }
+    }
+    flush_cycles(&mut gw, |o| col.push(o.time, &o.frame));
+    Ok(Mode::Replayed)
+}
+
+/// Read the `vcan-sim` truth CSV into `rec`: columns `ddq<j>`, `tau<j>`, `tau_ext<j>` for
+/// joints 1..=n, `fx`, `fy` (others ignored); data row n is sample n. Returns the rows read.
+pub fn read_truth(path: &Path, rec: &mut Recording) -> anyhow::Result<usize> {
+    let name = path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?;
+    let bad = |line: usize, what: String| -> anyhow::Error {
+        ExitError::new(EXIT_BAD_INPUT, format!("{name}:{line}: {what}")).into()
+    };
+    let mut lines = BufReader::with_capacity(1 << 20, file).lines();
+    let header = match lines.next() {
+        Some(h) => h.map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?,
+        None => return Err(bad(1, "empty file: not a vcan-sim truth CSV".into())),
+    };
+    let cols: Vec<String> = header.split(',').map(|c| c.trim().to_string()).collect();
+    let col = |c: &str| -> anyhow::Result<usize> {
+        cols.iter().position(|h| h == c).ok_or_else(|| {
+            bad(1, format!("no column `{c}` (a vcan-sim --truth CSV has t,q1..,ddq1..,tau1..,tau_ext1..,fx,fy)"))
+        })
+    };
+    let mut idx = Vec::new();
+    for j in 1..=rec.joints.len() {
+        idx.push([col(&format!("ddq{j}"))?, col(&format!("tau{j}"))?, col(&format!("tau_ext{j}"))?]);
+    }
+    let (fx, fy) = (col("fx")?, col("fy")?);
+    let mut r = TruthRow::default();
+    let mut n = 0;
+    let mut fields: Vec<f64> = Vec::with_capacity(cols.len());
+    for (i, line) in lines.enumerate() {
+        let line = line.map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?;
+        let line_no = i + 2;
+        if line.trim().is_empty() {
+            continue;
+        }
+        fields.clear();
+        for (k, f) in line.split(',').enumerate() {
+            let v = f.trim().parse::<f64>().map_err(|_| {
+                bad(line_no, format!("column `{}`: not a number: {f:?}", cols.get(k).map_or("?", |c| c.as_str())))
+            })?;
+            fields.push(v);
+        }
+        if fields.len() != cols.len() {
+            return Err(bad(line_no, format!("{} fields, the header has {}", fields.len(), cols.len())));
+        }
+        r.ddq.clear();
+        r.tau.clear();
+        r.tau_ext.clear();
+        for [a, t, e] in &idx {
+            r.ddq.push(fields[*a]);
+            r.tau.push(fields[*t]);
+            r.tau_ext.push(fields[*e]);
+        }
+        r.fx = fields[fx];
+        r.fy = fields[fy];
+        rec.set_truth_row(n, &r);
+        n += 1;
+    }
+    Ok(n)
+}

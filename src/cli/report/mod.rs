@@ -1,0 +1,177 @@
+//! `hodo-gateway report LOG... [--config FILE] [--truth FILE.csv] [-o DIR] [--from S] [--to S]
+//! [--joint N]`: how good are the estimates on this recording? Reads the logs ([`input`]),
+//! computes with `hodo_report`, writes `DIR/report.md`, `DIR/report.json` ([`write`]) and the
+//! PNG figures ([`figures`]).
+
+mod figures;
+mod input;
+mod write;
+
+use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
+use hodo_gateway::config::{load_validated, ValidatedConfig};
+use hodo_report::{analyze, Collector, JointNames, Params};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+/// Arguments.
+#[derive(Debug, clap::Args)]
+#[command(
+    after_help = "Examples:\n  vcan-sim --scenario case2 --duration 20 --log case2.log --truth case2.csv\n  hodo-gateway report case2.log --truth case2.csv -o report/\n  hodo-gateway report can0.log can1.log --config config/robot.toml --from 5 --to 65 --joint 2"
+)]
+pub struct Args {
+    /// Candump logs (`candump -l`; several are merged by time; `-` = standard input).
+    #[arg(required = true, value_name = "LOG")]
+    pub logs: Vec<PathBuf>,
+    /// Gateway config (TOML); the embedded default when omitted.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Ground truth: the `vcan-sim --truth` CSV of the same run (row n = sample n).
+    #[arg(long, value_name = "FILE.csv")]
+    pub truth: Option<PathBuf>,
+    /// Output directory (created).
+    #[arg(short, long, default_value = "report", value_name = "DIR")]
+    pub output: PathBuf,
+    /// Window start, seconds since the first sample.
+    #[arg(long, value_name = "S")]
+    pub from: Option<f64>,
+    /// Window end, seconds since the first sample.
+    #[arg(long, value_name = "S")]
+    pub to: Option<f64>,
+    /// Report only this joint (1-based).
+    #[arg(long, value_name = "N")]
+    pub joint: Option<usize>,
+    /// Samples excluded at both ends of every segment, seconds.
+    #[arg(long, value_name = "S", default_value_t = 0.5)]
+    pub margin: f64,
+    /// Length of the time-series figure's window, seconds.
+    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    pub window: f64,
+}
+
+/// The report's parameters from the config and the arguments.
+fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
+    let est = v
+        .config
+        .estimator
+        .clone()
+        .unwrap_or_else(hodo_estimation::estimator::EstimatorConfig::rehab_default);
+    let links = v.params.estimator.joint.iter().map(|j| j.link_encoder).collect();
+    let mut p = Params::new(
+        1.0 / v.params.estimator.dt_s,
+        est.output_filter.order,
+        est.output_filter.cutoff_hz,
+        links,
+    );
+    let usage = |m: String| anyhow::Error::new(ExitError::new(EXIT_USAGE, m));
+    for (name, s) in [("--from", a.from), ("--to", a.to)] {
+        if s.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
+            return Err(usage(format!("{name} must be a number of seconds ≥ 0")));
+        }
+    }
+    if let (Some(f), Some(t)) = (a.from, a.to) {
+        if t <= f {
+            return Err(usage(format!("--to {t} must be after --from {f}")));
+        }
+    }
+    if !(a.margin.is_finite() && a.margin >= 0.0) {
+        return Err(usage("--margin must be a number of seconds ≥ 0".into()));
+    }
+    p.from_s = a.from;
+    p.to_s = a.to;
+    p.margin_s = a.margin;
+    let n = v.config.roles.joints.len();
+    if let Some(j) = a.joint {
+        if j == 0 || j > n {
+            return Err(usage(format!("--joint {j}: the config has joints 1..={n}")));
+        }
+        p.joints = Some(vec![j - 1]);
+    }
+    Ok(p)
+}
+
+fn joint_names(v: &ValidatedConfig) -> Vec<JointNames> {
+    let r = &v.config.roles;
+    r.joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| JointNames {
+            sensors: vec![j.motor_encoder.clone(), j.link_encoder.clone(), j.accelerometer.clone()],
+            link_encoder: j.link_encoder.clone(),
+            count_signal: r.encoder_signals.count.clone(),
+            error_signal: r.encoder_signals.error.clone(),
+            counter_signal: r.encoder_signals.counter.clone(),
+            estimates: j.estimates.clone(),
+            truth: format!("Truth_Joint{}", i + 1),
+        })
+        .collect()
+}
+
+/// Run the subcommand; returns the exit code.
+pub fn run(args: Args) -> anyhow::Result<u8> {
+    if args.logs.iter().filter(|p| p.as_os_str() == "-").count() > 1 {
+        return Err(ExitError::new(EXIT_USAGE, "`-` (standard input) can be given once").into());
+    }
+    let v = load_validated(args.config.as_deref()).map_err(config_error)?;
+    let p = params(&v, &args)?;
+    let start = std::time::Instant::now();
+    // The config's DBC files and the truth catalogue (truth frames in the log are used).
+    let mut dbs = vec![v.sensors_db.clone(), v.gateway_db.clone()];
+    if let Ok(b) = hodo_can::dbc::Database::builtin() {
+        dbs.extend(b.into_iter().filter(|d| d.message_by_name("Truth_Joint1").is_some()));
+    }
+    let mut col = Collector::new(&dbs, &joint_names(&v), &v.config.roles.interaction_force, v.params.core.sample_period_ns)
+        .map_err(|e| ExitError::new(EXIT_BAD_INPUT, format!("{}: {e}", v.origin)))?;
+    let mut logs = input::Merged::open(&args.logs, &v)?;
+    let bar = if std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(logs.total_bytes.max(1));
+        b.set_style(
+            indicatif::ProgressStyle::with_template("report [{bar:30}] {percent:>3}% {msg} {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mode = input::feed(&mut logs, &v, &mut col, |m| {
+        bar.set_position(m.bytes.load(std::sync::atomic::Ordering::Relaxed));
+        bar.set_message(format!("{} frames", m.frames));
+    })?;
+    bar.finish_and_clear();
+    for w in logs.warnings() {
+        eprintln!("{w}");
+    }
+    let mut rec = col.finish();
+    let mut truth_rows = 0;
+    if let Some(t) = &args.truth {
+        truth_rows = input::read_truth(t, &mut rec)?;
+    }
+    let read_s = start.elapsed().as_secs_f64();
+    let (report, data) = analyze(&rec, &p).map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
+    std::fs::create_dir_all(&args.output)
+        .map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", args.output.display())))?;
+    let meta = write::Meta {
+        logs: args.logs.iter().map(|p| p.display().to_string()).collect(),
+        config: v.origin.clone(),
+        mode: mode.as_str(),
+        frames: logs.frames,
+        sensor_frames: rec.sensor_frames,
+        estimate_frames: rec.estimate_frames,
+        truth_frames: rec.truth_frames,
+        truth_csv: args.truth.as_ref().map(|t| t.display().to_string()),
+        truth_csv_rows: truth_rows,
+        unplaced_estimate_frames: rec.unplaced_estimate_frames,
+        dropped_old_frames: rec.too_old_frames,
+    };
+    let figs = figures::draw_all(&args.output, &report, &data, &rec, args.window)
+        .map_err(|e| ExitError::new(EXIT_IO, format!("{}: drawing figures: {e}", args.output.display())))?;
+    write::write_all(&args.output, &meta, &report, &figs)?;
+    eprintln!(
+        "report: {} frames ({} estimates) in {:.2} s, analysis {:.2} s: {}",
+        logs.frames,
+        mode.as_str(),
+        read_s,
+        start.elapsed().as_secs_f64() - read_s,
+        args.output.join("report.md").display()
+    );
+    Ok(EXIT_OK)
+}
