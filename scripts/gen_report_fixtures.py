@@ -8,17 +8,20 @@ Run from the repository root after a release build (`cargo build --release --wor
 Installs scipy==1.17.*, numpy and cantools from PyPI if they are missing.
 
 Writes:
-  case2_faults_4s.log       `vcan-sim --scenario case2-faults --seed 5 --duration 4 --truth-iface can0`
-                            replayed with `hodo-gateway replay --all` (sensor, truth and estimate frames)
-  case2_faults_4s.sensors.log  the same log without the estimate frames (the report runs the core)
-  expected.json             per joint: the reference at a few positions, and per estimate the RMS,
+  <case>.log                for <case> = disturbance, case2-faults: `vcan-sim --scenario <case> --seed 5
+                            --duration 2.5 --truth-iface can0` replayed with `hodo-gateway replay --all`
+                            (sensor, truth and estimate frames; without the gateway's frames it is the
+                            input of the report's replay mode). `disturbance` has every sample valid
+                            (band errors of every estimate); `case2-faults` has gaps and invalid samples
+                            (segments, invalid counts).
+  <case>.expected.json             per joint: the reference at a few positions, and per estimate the RMS,
                             max, mean, lag, RMS aligned and band RMS errors against the reference
                             and against the truth; the reference against the truth.
 
 The method (see crates/hodo-report/src/analysis.rs and compare.rs) re-implemented here:
 sample index from the sensor Counter and time; estimate frames to the oldest unestimated sample;
 link angle unwrapped as the estimator does; segments split at invalid/missing samples; central
-second difference; sosfiltfilt (default padding); margin of round(0.5 s * fs) at each end;
+second difference; sosfiltfilt (default padding); margin of round(0.1 s * fs) at each end (the test's --margin 0.1);
 lag by coarse (step 5) then fine search over -20..100 samples; band errors from the FFT of
 maximal valid runs of at least 1 s, pooled by run length.
 """
@@ -51,7 +54,9 @@ OUT = os.path.join(ROOT, "tests", "data", "report")
 BIN = os.path.join(ROOT, "target", "release")
 FS = 1000.0
 ORDER, CUTOFF = 5, 50.0
-MARGIN = int(round(0.5 * FS))
+# The test runs the report with `--margin 0.1` so that the 2.5 s logs keep long valid runs.
+MARGIN_S = 0.1
+MARGIN = int(round(MARGIN_S * FS))
 LAG_MIN, LAG_MAX, LAG_STEP = -20, 100, 5
 MIN_RUN = int(round(1.0 * FS))
 BANDS = [(0.0, 1.0), (1.0, 5.0), (5.0, 8.0), (8.0, 20.0), (20.0, 50.0), (50.0, float("inf"))]
@@ -60,13 +65,17 @@ RES = 262144
 LINK_ZERO = [4000, 131072, 9000]
 
 
-def generate():
+CASES = ["disturbance", "case2-faults"]
+
+
+def generate(case):
     os.makedirs(OUT, exist_ok=True)
-    raw = os.path.join(OUT, "case2_faults_4s.sensors.log")
-    full = os.path.join(OUT, "case2_faults_4s.log")
-    subprocess.check_call([os.path.join(BIN, "vcan-sim"), "--scenario", "case2-faults", "--seed", "5",
-                           "--duration", "4", "--truth-iface", "can0", "--log", raw])
+    raw = os.path.join(OUT, f"{case}.sensors.log.tmp")
+    full = os.path.join(OUT, f"{case}.log")
+    subprocess.check_call([os.path.join(BIN, "vcan-sim"), "--scenario", case, "--seed", "5",
+                           "--duration", "2.5", "--truth-iface", "can0", "--log", raw])
     subprocess.check_call([os.path.join(BIN, "hodo-gateway"), "replay", "--all", raw, "-o", full])
+    os.remove(raw)
     return full
 
 
@@ -124,7 +133,9 @@ def collect(frames, db, n_joints=3):
         if m is None:
             continue
         name = m.name
-        sig = m.decode(data, decode_choices=False, scaling=True)
+        if len(data) < m.length:
+            continue  # wrong length: the Rust reader refuses it too
+        sig = m.decode(data[:m.length], decode_choices=False, scaling=True)
         if name.startswith("Joint") and ("Encoder" in name or "Accelerometer" in name):
             j = int(name[5]) - 1
             c = int(sig["Counter"])
@@ -295,7 +306,7 @@ def analyze(path, db):
         refs = [s["ref"] for s in segs]
         est = {}
         for name in names:
-            fl = flag.get(name, name[:name.index("Accel")] + "Valid")
+            fl = flag.get(name, name[:name.rindex("Accel")] + "Valid")
             per = []
             for s in segs:
                 v = np.full(s["len"], np.nan)
@@ -315,17 +326,19 @@ def analyze(path, db):
             out["estimates"][name] = {"vs_reference": compare(segs, per, refs), "vs_truth": compare(segs, per, truth)}
         out["reference_vs_truth"] = compare(segs, refs, truth)
         joints.append(out)
-    return {"fs_hz": FS, "margin": MARGIN, "first_index": first, "rows": n_rows, "joints": joints}
+    return {"fs_hz": FS, "margin_s": MARGIN_S, "first_index": first, "rows": n_rows, "joints": joints}
 
 
 def main():
-    full = generate()
     db = load_db()
-    exp = analyze(full, db)
-    with open(os.path.join(OUT, "expected.json"), "w") as f:
-        json.dump(exp, f, indent=1)
-        f.write("\n")
-    print("wrote", os.path.join(OUT, "expected.json"))
+    for case in CASES:
+        full = os.path.join(OUT, f"{case}.log") if "--no-generate" in sys.argv else generate(case)
+        exp = analyze(full, db)
+        out = os.path.join(OUT, f"{case}.expected.json")
+        with open(out, "w") as f:
+            json.dump(exp, f, indent=1)
+            f.write("\n")
+        print("wrote", out)
 
 
 if __name__ == "__main__":

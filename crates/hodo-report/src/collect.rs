@@ -40,13 +40,13 @@ pub const VALID_FLAGS: &[(&str, &str)] = &[
     ("FusedAccel", "FusedValid"),
 ];
 
-/// The validity flag of the estimate signal `name`: [`VALID_FLAGS`], else the part before
-/// `Accel` followed by `Valid` (`FooAccelRaw` → `FooValid`).
+/// The validity flag of the estimate signal `name`: [`VALID_FLAGS`], else the part before the
+/// last `Accel` followed by `Valid` (`FooAccelRaw` → `FooValid`).
 pub fn valid_flag_name(name: &str) -> String {
     if let Some((_, f)) = VALID_FLAGS.iter().find(|(s, _)| *s == name) {
         return (*f).to_string();
     }
-    match name.find("Accel") {
+    match name.rfind("Accel") {
         Some(i) => format!("{}Valid", &name[..i]),
         None => format!("{name}Valid"),
     }

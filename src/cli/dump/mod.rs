@@ -45,11 +45,33 @@ pub struct Args {
     /// CSV: one row per timestamp, one column per selected signal, last value held.
     #[arg(long)]
     pub csv: bool,
+    /// With --csv: one row per period (`1ms`, `500us`, `0.01s`, `10ms`) on the grid of its
+    /// multiples, each column forward-filled; rows start once every column has a value.
+    #[arg(long, value_name = "DURATION", requires = "csv", value_parser = parse_period)]
+    pub period: Option<u64>,
     /// Skip malformed log lines instead of failing: their count and the first 5 (number and
     /// reason) go to stderr. Still exit 3 when more than half the lines are malformed or no
     /// line holds a frame.
     #[arg(long)]
     pub skip_bad: bool,
+}
+
+/// A duration with a unit (`ns`, `us`, `ms`, `s`) as nanoseconds, at least 1 µs.
+pub fn parse_period(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (num, scale) = [("ns", 1.0), ("us", 1e3), ("µs", 1e3), ("ms", 1e6), ("s", 1e9)]
+        .iter()
+        .find_map(|(u, k)| t.strip_suffix(u).map(|n| (n, *k)))
+        .ok_or_else(|| format!("`{s}`: give a unit: ns, us, ms or s (e.g. 1ms)"))?;
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: not a number followed by a unit"))?;
+    let ns = (v * scale).round();
+    if !(ns.is_finite() && ns >= 1e3 && ns <= 3.6e12) {
+        return Err(format!("`{s}`: the period must be between 1us and 1 hour"));
+    }
+    Ok(ns as u64)
 }
 
 fn load_catalogue(paths: &[PathBuf]) -> anyhow::Result<Catalogue> {
@@ -103,10 +125,13 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         _ => TimeMode::Absolute,
     };
     let mut p = Printer::new(stdout_sink(), lines, mode, args.csv);
+    if let Some(ns) = args.period {
+        p = p.with_period(ns);
+    }
     // A closed output pipe (`dump … | head`) comes back as an `io::Error` of kind BrokenPipe;
     // `main` ends quietly with 0 on it, as for every subcommand.
     match (&args.log, &args.iface) {
-        (Some(path), _) => dump_log(&mut p, path, args.skip_bad),
+        (Some(path), _) => dump_log(&mut p, path, args.skip_bad, args.period.is_some()),
         (None, Some(iface)) => live::dump_live(&mut p, iface),
         (None, None) => Err(anyhow::Error::new(ExitError::new(
             super::EXIT_USAGE,
@@ -120,7 +145,12 @@ fn out_err(e: io::Error) -> anyhow::Error {
     anyhow::Error::new(e)
 }
 
-fn dump_log<W: Write>(p: &mut Printer<W>, path: &PathBuf, skip_bad: bool) -> anyhow::Result<u8> {
+fn dump_log<W: Write>(
+    p: &mut Printer<W>,
+    path: &PathBuf,
+    skip_bad: bool,
+    period: bool,
+) -> anyhow::Result<u8> {
     let is_stdin = path.as_os_str() == "-";
     let name = if is_stdin {
         "<stdin>".to_string()
@@ -162,6 +192,13 @@ fn dump_log<W: Write>(p: &mut Printer<W>, path: &PathBuf, skip_bad: bool) -> any
         }
     }
     p.finish().map_err(out_err)?;
+    let unfilled = p.unfilled_columns();
+    if period && !unfilled.is_empty() {
+        eprintln!(
+            "hodo-gateway: warning: {name}: no value for {} in the log, so no row (--period writes rows once every column has a value; leave them out with --filter)",
+            unfilled.join(", ")
+        );
+    }
     if reader.skipped > 0 {
         eprintln!(
             "{}",

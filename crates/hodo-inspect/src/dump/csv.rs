@@ -1,5 +1,14 @@
 //! `dump --csv`: one row per timestamp (frames with equal timestamps share a row), one column
 //! per selected signal, the last value held.
+//!
+//! `dump --csv --period P` ([`Period`]): one row per period instead, on the grid of multiples
+//! of P (in absolute time, so that two dumps of the same bus line up). The row of the period
+//! `[k·P, (k+1)·P)` is stamped `k·P` and holds, for each column, the last value received before
+//! `(k+1)·P`: the value of the period's last frame, or, when none came in it, the last earlier
+//! one (forward fill). Rows start with the first period by which every column has had a value,
+//! so no row has an empty cell (a column that never gets one means no row at all: the caller
+//! warns). Every period from there to the last frame's is written, also when no frame came in
+//! it. A frame earlier than the current period (time going backward) counts in the current one.
 
 use super::line::{write_value, LineRenderer, Show, Sig};
 use hodo_can::frame::{FrameKind, TimedFrame, Timestamp};
@@ -17,6 +26,21 @@ pub(super) struct Csv<'a> {
     pub(super) last_row_time: Option<Timestamp>,
     /// A value arrived since the last row was written.
     pub(super) dirty: bool,
+    /// Per column: a value has arrived.
+    pub(super) filled: Vec<bool>,
+    /// Columns still without a value.
+    pub(super) unfilled: usize,
+    /// `--period`: one row per period.
+    pub(super) period: Option<Period>,
+}
+
+/// State of `--period`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Period {
+    /// P (ns), at least 1.
+    pub(super) ns: u64,
+    /// Start of the current period (a multiple of P), once a frame has come.
+    pub(super) start: Option<u64>,
 }
 
 impl<'a> Csv<'a> {
@@ -52,6 +76,9 @@ impl<'a> Csv<'a> {
             row_time: None,
             last_row_time: None,
             dirty: false,
+            filled: vec![false; n],
+            unfilled: n,
+            period: None,
         }
     }
 
@@ -114,8 +141,32 @@ impl<'a> Csv<'a> {
             };
             v.clear();
             let _ = write_value(&s, &p, lines.raw, false, b"", v);
+            if let Some(f) = self.filled.get_mut(c) {
+                if !*f {
+                    *f = true;
+                    self.unfilled -= 1;
+                }
+            }
         }
         self.dirty = true;
+    }
+
+    /// Names of the columns that never had a value (`Message.signal`).
+    pub(super) fn unfilled_names(&self, lines: &LineRenderer<'_>) -> Vec<String> {
+        let mut out = Vec::new();
+        for (di, msgs) in self.cols.iter().enumerate() {
+            for (mi, c) in msgs.iter().enumerate() {
+                let Some(m) = lines.message(di, mi) else {
+                    continue;
+                };
+                for (s, col) in c {
+                    if !self.filled.get(*col).copied().unwrap_or(true) {
+                        out.push(format!("{}.{}", m.name, s.signal.name));
+                    }
+                }
+            }
+        }
+        out
     }
 
     /// Append the held values as the rest of a row (`,v1,v2,...`).

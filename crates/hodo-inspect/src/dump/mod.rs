@@ -23,7 +23,8 @@
 //! CSV ([`Printer::new`] with `csv`): one row per timestamp (frames with equal timestamps share
 //! a row), one column per selected signal (`Message.signal`, cantools' signal order), the last
 //! value held, empty until the first value; numbers as Python prints them, value tables as
-//! numbers.
+//! numbers. With [`Printer::with_period`] (`--period`): one row per period, forward-filled,
+//! starting when every column has a value (the rule is in `csv.rs`).
 //!
 //! # Speed (`scripts/bench_dump.sh`: at least 50× the CPU time of `cantools decode -s`)
 //! The log is parsed where it lies (`hodo_can::candump::LogScanner`); the id goes through a
@@ -117,6 +118,26 @@ impl<'a, W: Write> Printer<'a, W> {
         }
     }
 
+    /// CSV with one row per period of `period_ns` (> 0) instead of one per timestamp.
+    pub fn with_period(mut self, period_ns: u64) -> Self {
+        if let Some(c) = self.csv.as_mut() {
+            c.period = Some(csv::Period {
+                ns: period_ns.max(1),
+                start: None,
+            });
+        }
+        self
+    }
+
+    /// CSV columns that never had a value (`Message.signal`): with a period, rows start only
+    /// once every column has one.
+    pub fn unfilled_columns(&self) -> Vec<String> {
+        self.csv
+            .as_ref()
+            .map(|c| c.unfilled_names(&self.lines))
+            .unwrap_or_default()
+    }
+
     /// The CSV header line (nothing in line mode).
     pub fn header(&mut self) -> io::Result<()> {
         if let Some(csv) = &self.csv {
@@ -205,6 +226,9 @@ impl<'a, W: Write> Printer<'a, W> {
 
     fn csv_frame(&mut self, tf: &TimedFrame) -> io::Result<()> {
         let Some(csv) = &self.csv else { return Ok(()) };
+        if let Some(p) = csv.period {
+            return self.period_frame(tf, p);
+        }
         let Some((di, mi)) = csv.columns_of(&self.lines, tf) else {
             return Ok(());
         };
@@ -236,6 +260,52 @@ impl<'a, W: Write> Printer<'a, W> {
         self.maybe_write()
     }
 
+    /// `--period`: close the periods that end at or before this frame, then take its values.
+    fn period_frame(&mut self, tf: &TimedFrame, p: csv::Period) -> io::Result<()> {
+        let t = tf.time.as_nanos();
+        let mut start = p.start.unwrap_or(t - t % p.ns);
+        while t >= start.saturating_add(p.ns) {
+            self.period_row(start)?;
+            start += p.ns;
+        }
+        let Some(csv) = self.csv.as_mut() else {
+            return Ok(());
+        };
+        csv.period = Some(csv::Period {
+            ns: p.ns,
+            start: Some(start),
+        });
+        if let Some((di, mi)) = csv.columns_of(&self.lines, tf) {
+            if let Some(csv) = self.csv.as_mut() {
+                csv.update(&self.lines, tf, di, mi);
+            }
+        }
+        Ok(())
+    }
+
+    /// The row of the period starting at `start` (ns), when every column has a value.
+    fn period_row(&mut self, start: u64) -> io::Result<()> {
+        let Some(csv) = self.csv.as_mut() else {
+            return Ok(());
+        };
+        if csv.unfilled > 0 {
+            return Ok(());
+        }
+        let t = Timestamp(start);
+        let first = *self.first.get_or_insert(t);
+        let ns = match self.mode {
+            TimeMode::Absolute => start,
+            TimeMode::Zero => start.saturating_sub(first.as_nanos() - first.as_nanos() % csv.period.map_or(1, |p| p.ns)),
+            TimeMode::Delta => start.saturating_sub(csv.last_row_time.map_or(start, |t| t.as_nanos())),
+        };
+        csv.last_row_time = Some(t);
+        push_seconds(&mut self.buf, ns);
+        csv.push_values(&mut self.buf);
+        self.buf.push(b'\n');
+        csv.dirty = false;
+        self.maybe_write()
+    }
+
     /// Write out everything pending (a live source calls this whenever it would wait).
     pub fn flush(&mut self) -> io::Result<()> {
         self.write_pending()?;
@@ -244,6 +314,14 @@ impl<'a, W: Write> Printer<'a, W> {
 
     /// The last CSV row, if one is pending, then [`Printer::flush`].
     pub fn finish(&mut self) -> io::Result<()> {
+        if let Some(start) = self.csv.as_ref().and_then(|c| c.period).and_then(|p| p.start) {
+            self.period_row(start)?;
+            if let Some(c) = self.csv.as_mut() {
+                c.period = None;
+                c.dirty = false;
+            }
+            return self.flush();
+        }
         if self.csv.as_ref().is_some_and(|c| c.dirty) {
             self.flush_row()?;
         }
