@@ -75,11 +75,16 @@ pub struct Params {
     pub lag_max_s: f64,
     /// Shortest run used for band errors (s).
     pub min_run_s: f64,
+    /// Length of the time-series figure's window (s).
+    pub figure_window_s: f64,
+    /// Longest stretch used for the spectra figures (s).
+    pub spectrum_max_s: f64,
 }
 
 impl Params {
     /// The defaults for a config's sample rate, filter and calibrations: margin 0.5 s, lags
-    /// −20…100 ms, band runs of at least 1 s.
+    /// −20…100 ms, band runs of at least 1 s; figures: a 2 s time series, spectra over at most
+    /// 60 s.
     pub fn new(fs_hz: f64, order: usize, cutoff_hz: f64, links: Vec<EncoderCalibration>) -> Self {
         Self {
             fs_hz,
@@ -93,6 +98,8 @@ impl Params {
             lag_min_s: -0.020,
             lag_max_s: 0.100,
             min_run_s: 1.0,
+            figure_window_s: 2.0,
+            spectrum_max_s: 60.0,
         }
     }
 }
@@ -229,7 +236,23 @@ pub struct Report {
     pub force: Vec<ForceReport>,
 }
 
-/// What the figures need besides the numbers: per reported joint, the segments and the series.
+/// A stretch of one segment's interior, for a figure: the reference, every estimate (NaN where
+/// invalid) and the truth (NaN where absent) over the same samples.
+#[derive(Debug, Clone, Default)]
+pub struct Window {
+    /// Row of the first sample (time = row / fs since the first sample).
+    pub row0: usize,
+    /// q̈_ref.
+    pub reference: Vec<f64>,
+    /// Per estimate, same order as [`JointData::names`].
+    pub estimates: Vec<Vec<f64>>,
+    /// Truth.
+    pub truth: Vec<f64>,
+}
+
+/// What the figures need besides the numbers: per reported joint, the used segments (their
+/// reference and baseline) and two windows: the middle `figure_window_s` of the longest
+/// segment's interior (time series) and its middle `spectrum_max_s` at most (spectra).
 #[derive(Debug, Clone, Default)]
 pub struct JointData {
     /// Joint number (1-based).
@@ -238,10 +261,32 @@ pub struct JointData {
     pub segs: Vec<Seg>,
     /// Names of the estimates, baseline last.
     pub names: Vec<String>,
-    /// Estimates per segment (NaN = invalid), same order as `names`.
-    pub estimates: Vec<Vec<Vec<f64>>>,
-    /// Truth per segment (NaN = absent).
-    pub truth: Vec<Vec<f64>>,
+    /// The time-series window.
+    pub timeseries: Option<Window>,
+    /// The spectra window.
+    pub spectrum: Option<Window>,
+}
+
+/// The middle `len` positions (at most) of the interior of the longest segment.
+fn middle(segs: &[Seg], margin: usize, len: usize) -> Option<(usize, std::ops::Range<usize>)> {
+    let (k, s) = segs.iter().enumerate().max_by_key(|(_, s)| s.len)?;
+    let (lo, hi) = (margin, s.len.saturating_sub(margin));
+    if lo >= hi {
+        return None;
+    }
+    let want = len.min(hi - lo);
+    let start = lo + (hi - lo - want) / 2;
+    Some((k, start..start + want))
+}
+
+fn window_of(segs: &[Seg], at: &Option<(usize, std::ops::Range<usize>)>, truth: &[Vec<f64>]) -> Option<Window> {
+    let (k, r) = at.clone()?;
+    Some(Window {
+        row0: segs[k].row0 + r.start,
+        reference: segs[k].reference[r.clone()].to_vec(),
+        estimates: Vec::new(),
+        truth: truth[k][r].to_vec(),
+    })
 }
 
 fn column_dense(c: &Column, segs: &[Seg]) -> Vec<Vec<f64>> {
@@ -394,8 +439,11 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
         let truth = truth_dense(&js.truth_ddq, &segs);
         let has_truth = truth.iter().flatten().any(|v| !v.is_nan());
         let mut names = Vec::new();
-        let mut dense = Vec::new();
         let mut estimates = Vec::new();
+        let ts_at = middle(&segs, margin, (p.figure_window_s * fs) as usize);
+        let sp_at = middle(&segs, margin, (p.spectrum_max_s * fs) as usize);
+        let mut timeseries = window_of(&segs, &ts_at, &truth);
+        let mut spectrum = window_of(&segs, &sp_at, &truth);
         let mut est_cols: Vec<(&str, Option<&Column>)> =
             js.estimates.iter().map(|c| (c.name.as_str(), Some(c))).collect();
         est_cols.push(("Baseline", None));
@@ -431,7 +479,11 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
                 vs_truth,
             });
             names.push(name.to_string());
-            dense.push(d);
+            for (w, at) in [(&mut timeseries, &ts_at), (&mut spectrum, &sp_at)] {
+                if let (Some(w), Some((k, r))) = (w.as_mut(), at) {
+                    w.estimates.push(d[*k][r.clone()].to_vec());
+                }
+            }
         }
         let reference_vs_truth = if has_truth {
             let interior = compare(&segs, &spec, &reference, &truth);
@@ -462,8 +514,8 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
             joint: j + 1,
             segs,
             names,
-            estimates: dense,
-            truth,
+            timeseries,
+            spectrum,
         });
     }
     if reports.iter().all(|r| r.status == "no sensor frames") {

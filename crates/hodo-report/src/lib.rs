@@ -16,7 +16,7 @@ pub mod collect;
 pub mod compare;
 pub mod spectrum;
 
-pub use analysis::{analyze, JointData, Params, Report};
+pub use analysis::{analyze, JointData, Params, Report, Window};
 pub use collect::{Collector, JointNames, Recording, TruthRow};
 
 /// Errors of a report: each one says what is wrong with the input (no NaN tables).
@@ -46,28 +46,4 @@ pub enum ReportError {
     /// The configured filter cannot be designed or applied.
     #[error("filter: {0}")]
     Filter(String),
-}
-
-/// The positions of a time-series window of `seconds` (at most) in the middle of the interior
-/// of the longest segment: (segment index, range of positions).
-pub fn figure_window(
-    data: &JointData,
-    margin: usize,
-    fs_hz: f64,
-    seconds: f64,
-) -> Option<(usize, std::ops::Range<usize>)> {
-    let (k, s) = data.segs.iter().enumerate().max_by_key(|(_, s)| s.len)?;
-    let (lo, hi) = (margin, s.len.saturating_sub(margin));
-    if lo >= hi {
-        return None;
-    }
-    let want = ((seconds * fs_hz) as usize).min(hi - lo);
-    let start = lo + (hi - lo - want) / 2;
-    Some((k, start..start + want))
-}
-
-/// The interior of the longest segment, for the spectra figures: (segment index, range).
-pub fn spectrum_range(data: &JointData, margin: usize) -> Option<(usize, std::ops::Range<usize>)> {
-    let (k, s) = data.segs.iter().enumerate().max_by_key(|(_, s)| s.len)?;
-    (2 * margin < s.len).then(|| (k, margin..s.len - margin))
 }

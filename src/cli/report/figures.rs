@@ -8,13 +8,13 @@
 //! | `joint<N>_rms.png` | 1200 × 600 | RMS error per estimate: total and per band |
 //! | `force.png` | 1200 × 700 | force estimates against the truth, x and y (paper 2, Fig. 9–10), when truth is present |
 //!
-//! The spectra use the interior of the longest segment; where an estimate is invalid there,
-//! its value is replaced by the reference's (the error by 0), as the caption says.
+//! The time series shows the middle 2 s (`--window`) of the longest segment's interior; the
+//! spectra use the middle of that interior, at most 60 s (resolution 1/60 Hz or better), and
+//! where an estimate is invalid there its value is replaced by the reference's (the error by 0).
 
-use hodo_report::analysis::{JointData, Report, BANDS_HZ};
+use hodo_report::analysis::{JointData, Report, Window, BANDS_HZ};
 use hodo_report::collect::Recording;
 use hodo_report::spectrum::amplitude_spectrum;
-use hodo_report::{figure_window, spectrum_range};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -79,25 +79,23 @@ pub fn draw_all(
     r: &Report,
     data: &[JointData],
     rec: &Recording,
-    window_s: f64,
 ) -> DrawResult<Vec<String>> {
     register_font()?;
-    let margin = (r.margin_s * r.fs_hz).round() as usize;
     let mut files = Vec::new();
     let mut force_window = None;
     for (jr, d) in r.joints.iter().zip(data) {
         if jr.status != "ok" {
             continue;
         }
-        if let Some((k, range)) = figure_window(d, margin, r.fs_hz, window_s) {
+        if let Some(w) = d.timeseries.as_ref().filter(|w| w.reference.len() > 1) {
             let name = format!("joint{}_timeseries.png", d.joint);
-            timeseries(&dir.join(&name), r.fs_hz, d, k, range.clone())?;
+            timeseries(&dir.join(&name), r.fs_hz, d, w)?;
             files.push(name);
-            force_window.get_or_insert((d.segs[k].row0 + range.start, range.len()));
+            force_window.get_or_insert((w.row0, w.reference.len()));
         }
-        if let Some((k, range)) = spectrum_range(d, margin) {
+        if let Some(w) = d.spectrum.as_ref().filter(|w| w.reference.len() > 1) {
             let name = format!("joint{}_spectra.png", d.joint);
-            spectra(&dir.join(&name), r.fs_hz, d, k, range)?;
+            spectra(&dir.join(&name), r.fs_hz, d, w)?;
             files.push(name);
         }
         let name = format!("joint{}_rms.png", d.joint);
@@ -114,21 +112,21 @@ pub fn draw_all(
     Ok(files)
 }
 
-fn timeseries(
-    path: &Path,
-    fs: f64,
-    d: &JointData,
-    k: usize,
-    range: std::ops::Range<usize>,
-) -> DrawResult<()> {
-    let seg = &d.segs[k];
-    let t = |i: usize| (seg.row0 + i) as f64 / fs;
+fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()> {
+    let t = |i: usize| (w.row0 + i) as f64 / fs;
+    let range = 0..w.reference.len();
     let root = BitMapBackend::new(path, TIMESERIES_PX).into_drawing_area();
     root.fill(&WHITE)?;
+    // The vertical range follows the reference, the truth and the filtered estimates: an
+    // unfiltered one (`…Raw`) is noise of tens of rad/s² and is drawn clipped, thin and light.
+    let scaled: Vec<usize> = (0..d.names.len()).filter(|&n| !d.names[n].ends_with("Raw")).collect();
     let all = range.clone().flat_map(|i| {
-        std::iter::once(&seg.reference[i]).chain(d.estimates.iter().map(move |e| &e[k][i]))
+        std::iter::once(&w.reference[i])
+            .chain(std::iter::once(&w.truth[i]))
+            .chain(scaled.iter().map(move |&n| &w.estimates[n][i]))
     });
     let (lo, hi) = range_of(all);
+    let (lo, hi) = (lo - 0.15 * (hi - lo), hi + 0.15 * (hi - lo));
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!("Joint {}: acceleration estimates and the zero-phase reference", d.joint),
@@ -146,21 +144,26 @@ fn timeseries(
         .axis_desc_style(("sans-serif", 18))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    for (n, (name, e)) in d.names.iter().zip(&d.estimates).enumerate() {
+    for (n, (name, e)) in d.names.iter().zip(&w.estimates).enumerate() {
+        let raw = name.ends_with("Raw");
         let c = color(n);
+        let style = if raw { c.mix(0.2).stroke_width(1) } else { c.stroke_width(2) };
         chart
             .draw_series(LineSeries::new(
-                range.clone().filter(|&i| e[k][i].is_finite()).map(|i| (t(i), e[k][i])),
-                c.stroke_width(1),
+                range
+                    .clone()
+                    .filter(|&i| e[i].is_finite())
+                    .map(|i| (t(i), e[i].clamp(lo, hi))),
+                style,
             ))?
-            .label(name.as_str())
+            .label(if raw { format!("{name} (clipped)") } else { name.clone() })
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
     }
-    if d.truth[k].iter().any(|v| v.is_finite()) {
+    if w.truth.iter().any(|v| v.is_finite()) {
         let g = RGBColor(120, 120, 120);
         chart
             .draw_series(LineSeries::new(
-                range.clone().filter(|&i| d.truth[k][i].is_finite()).map(|i| (t(i), d.truth[k][i])),
+                range.clone().filter(|&i| w.truth[i].is_finite()).map(|i| (t(i), w.truth[i])),
                 g.stroke_width(2),
             ))?
             .label("truth")
@@ -168,10 +171,10 @@ fn timeseries(
     }
     chart
         .draw_series(LineSeries::new(
-            range.clone().map(|i| (t(i), seg.reference[i])),
+            range.clone().map(|i| (t(i), w.reference[i])),
             BLACK.stroke_width(2),
         ))?
-        .label("reference q̈_ref")
+        .label("reference (zero-phase)")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(3)));
     chart
         .configure_series_labels()
@@ -184,32 +187,25 @@ fn timeseries(
     Ok(())
 }
 
-fn spectra(
-    path: &Path,
-    fs: f64,
-    d: &JointData,
-    k: usize,
-    range: std::ops::Range<usize>,
-) -> DrawResult<()> {
-    let seg = &d.segs[k];
-    let reference: Vec<f64> = seg.reference[range.clone()].to_vec();
-    let (f, ref_amp) = amplitude_spectrum(&reference, fs, SPECTRUM_MAX_HZ);
+fn spectra(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()> {
+    let reference = &w.reference;
+    let (f, ref_amp) = amplitude_spectrum(reference, fs, SPECTRUM_MAX_HZ);
     let mut est_amp = Vec::new();
     let mut err_amp = Vec::new();
-    for e in &d.estimates {
-        let x: Vec<f64> = range
-            .clone()
-            .zip(&reference)
-            .map(|(i, r)| if e[k][i].is_finite() { e[k][i] } else { *r })
+    for e in &w.estimates {
+        let x: Vec<f64> = e
+            .iter()
+            .zip(reference)
+            .map(|(v, r)| if v.is_finite() { *v } else { *r })
             .collect();
-        let err: Vec<f64> = x.iter().zip(&reference).map(|(a, b)| a - b).collect();
+        let err: Vec<f64> = x.iter().zip(reference).map(|(a, b)| a - b).collect();
         est_amp.push(amplitude_spectrum(&x, fs, SPECTRUM_MAX_HZ).1);
         err_amp.push(amplitude_spectrum(&err, fs, SPECTRUM_MAX_HZ).1);
     }
     let root = BitMapBackend::new(path, SPECTRA_PX).into_drawing_area();
     root.fill(&WHITE)?;
     let (top, bottom) = root.split_vertically(SPECTRA_PX.1 / 2);
-    let secs = range.len() as f64 / fs;
+    let secs = reference.len() as f64 / fs;
     let panels = [
         (
             top,

@@ -76,6 +76,10 @@ fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
     if !(a.margin.is_finite() && a.margin >= 0.0) {
         return Err(usage("--margin must be a number of seconds ≥ 0".into()));
     }
+    if !(a.window.is_finite() && a.window > 0.0) {
+        return Err(usage("--window must be a number of seconds > 0".into()));
+    }
+    p.figure_window_s = a.window;
     p.from_s = a.from;
     p.to_s = a.to;
     p.margin_s = a.margin;
@@ -162,7 +166,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         unplaced_estimate_frames: rec.unplaced_estimate_frames,
         dropped_old_frames: rec.too_old_frames,
     };
-    let figs = figures::draw_all(&args.output, &report, &data, &rec, args.window)
+    let figs = figures::draw_all(&args.output, &report, &data, &rec)
         .map_err(|e| ExitError::new(EXIT_IO, format!("{}: drawing figures: {e}", args.output.display())))?;
     write::write_all(&args.output, &meta, &report, &figs)?;
     eprintln!(
