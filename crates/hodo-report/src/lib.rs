@@ -8,8 +8,8 @@
 //! - [`spectrum`]: amplitude spectra and band mean squares (FFT).
 //!
 //! No I/O: the binary reads the logs, feeds the frames, and writes Markdown, JSON and PNG.
-//! Memory: a [`Recording`] holds about 190 bytes per sample for 3 joints (f32 values, as on the
-//! bus); the analysis adds a few f64 copies of one joint at a time.
+//! Memory: a [`Recording`] holds about 140 bytes per sample for 3 joints (f32 values, as on the
+//! bus; truth adds 88 when present); the analysis adds a few f64 copies of one joint at a time.
 
 pub mod analysis;
 pub mod collect;
