@@ -35,7 +35,8 @@ fn rows(csv: &str) -> Vec<(u64, String)> {
         .map(|l| {
             let (t, rest) = l.split_once(',').unwrap();
             let (s, frac) = t.split_once('.').unwrap();
-            let ns = s.parse::<u64>().unwrap() * 1_000_000_000 + format!("{frac:0<9}").parse::<u64>().unwrap();
+            let ns = s.parse::<u64>().unwrap() * 1_000_000_000
+                + format!("{frac:0<9}").parse::<u64>().unwrap();
             (ns, rest.to_string())
         })
         .collect()
@@ -43,7 +44,14 @@ fn rows(csv: &str) -> Vec<(u64, String)> {
 
 #[test]
 fn one_forward_filled_row_per_period_without_empty_cells() {
-    let filters = ["--filter", "Joint2_Estimates.HodoAccel", "--filter", "Joint2_LinkEncoder.Count", "--filter", "Truth_Joint2.Ddq"];
+    let filters = [
+        "--filter",
+        "Joint2_Estimates.HodoAccel",
+        "--filter",
+        "Joint2_LinkEncoder.Count",
+        "--filter",
+        "Truth_Joint2.Ddq",
+    ];
     let mut a = vec!["--csv", "--period", "1ms"];
     a.extend_from_slice(&filters);
     let (period_csv, err, code) = dump(&a);
@@ -51,7 +59,11 @@ fn one_forward_filled_row_per_period_without_empty_cells() {
     let mut b = vec!["--csv"];
     b.extend_from_slice(&filters);
     let (plain_csv, _, _) = dump(&b);
-    assert_eq!(period_csv.lines().next(), plain_csv.lines().next(), "same header");
+    assert_eq!(
+        period_csv.lines().next(),
+        plain_csv.lines().next(),
+        "same header"
+    );
     let p = rows(&period_csv);
     let q = rows(&plain_csv);
     assert!(p.len() > 2000, "{} rows", p.len());
@@ -60,13 +72,20 @@ fn one_forward_filled_row_per_period_without_empty_cells() {
     }
     assert_eq!(p[0].0 % 1_000_000, 0, "on the grid of multiples of 1 ms");
     for (t, rest) in &p {
-        assert!(!rest.split(',').any(str::is_empty), "empty cell at {t}: {rest}");
+        assert!(
+            !rest.split(',').any(str::is_empty),
+            "empty cell at {t}: {rest}"
+        );
         // The last per-timestamp row before the end of the period.
         let last = q.iter().rev().find(|(u, _)| *u < t + 1_000_000).unwrap();
         assert_eq!(rest, &last.1, "row {t}");
     }
     // The first row is the first period by which every column has a value.
-    let first_full = q.iter().find(|(_, r)| !r.split(',').any(str::is_empty)).unwrap().0;
+    let first_full = q
+        .iter()
+        .find(|(_, r)| !r.split(',').any(str::is_empty))
+        .unwrap()
+        .0;
     assert_eq!(p[0].0, first_full - first_full % 1_000_000);
     // The last row is the period of the last frame.
     let last_time = q.last().unwrap().0;
@@ -76,19 +95,39 @@ fn one_forward_filled_row_per_period_without_empty_cells() {
     let dir = TempDir::new("dump-period");
     let csv = dir.write("p.csv", &period_csv);
     let out = hodo_gateway()
-        .args(["filter", "--zero-phase", "--columns", "Joint2_Estimates.HodoAccel"])
+        .args([
+            "filter",
+            "--zero-phase",
+            "--columns",
+            "Joint2_Estimates.HodoAccel",
+        ])
         .arg(&csv)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
 fn a_column_that_never_has_a_value_is_named() {
-    let (csv, err, code) = dump(&["--csv", "--period", "10ms", "--filter", "AssistCommand.Joint1Torque", "--filter", "Joint1_LinkEncoder.Count"]);
+    let (csv, err, code) = dump(&[
+        "--csv",
+        "--period",
+        "10ms",
+        "--filter",
+        "AssistCommand.Joint1Torque",
+        "--filter",
+        "Joint1_LinkEncoder.Count",
+    ]);
     assert_eq!(code, Some(0));
     assert_eq!(csv.lines().count(), 1, "header only");
-    assert!(err.contains("no value for AssistCommand.Joint1Torque"), "{err}");
+    assert!(
+        err.contains("no value for AssistCommand.Joint1Torque"),
+        "{err}"
+    );
 }
 
 #[test]

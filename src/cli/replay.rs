@@ -177,19 +177,20 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             Box::new(f)
         }
     };
-    let ifaces = IfaceMap::new(v.sensors_iface, v.gateway_iface);
     let res = write_replay(
         &mut gw,
-        ifaces,
         input,
         size,
         &origin,
         sink,
         &out_name,
-        ReplayOptions {
-            all: args.all,
-            skip_bad: args.skip_bad,
-        },
+        (
+            ReplayOptions {
+                all: args.all,
+                skip_bad: args.skip_bad,
+            },
+            IfaceMap::new(v.sensors_iface, v.gateway_iface),
+        ),
     );
     let res = res.and_then(|(sum, secs)| {
         if sum.skipped > 0 {
@@ -246,7 +247,11 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             String::new()
         }
     );
-    if let Some(w) = sum.ifaces.as_ref().and_then(|m| m.warning("replay: ", &origin)) {
+    if let Some(w) = sum
+        .ifaces
+        .as_ref()
+        .and_then(|m| m.warning("replay: ", &origin))
+    {
         eprintln!("{w}");
     }
     let max_silence_ms = v.config.cycle.max_silence_ms;
@@ -278,17 +283,16 @@ fn progress_percent(read: u64, size: u64) -> u64 {
     (u128::from(read) * 100 / u128::from(size)).min(99) as u64
 }
 
-/// The replay itself, from `input` (`size` bytes, 0 when unknown) to `sink`; returns the summary
-/// and the seconds it took. Write errors keep their `io::Error` (a closed pipe ends quietly).
+/// The replay itself, from `input` (`size` bytes, 0 when unknown) to `sink`, with the options
+/// and the interface rule; returns the summary and the seconds it took. Write errors keep their `io::Error` (a closed pipe ends quietly).
 fn write_replay(
     gw: &mut Gateway<hodo_core::PipelineEstimator>,
-    ifaces: IfaceMap,
     input: Box<dyn Read>,
     size: u64,
     origin: &str,
     sink: Box<dyn Write>,
     out_name: &str,
-    opts: ReplayOptions,
+    (opts, ifaces): (ReplayOptions, IfaceMap),
 ) -> anyhow::Result<(hodo_gateway::runtime::replay::ReplaySummary, f64)> {
     let mut out = BufWriter::with_capacity(1 << 20, sink);
     let bytes = Arc::new(AtomicU64::new(0));

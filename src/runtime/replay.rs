@@ -218,7 +218,10 @@ impl IfaceMap {
     /// The warning to print, if any (`what:` prefix, e.g. `replay: `).
     pub fn warning(&self, what: &str, origin: &str) -> Option<String> {
         let names = |v: &[hodo_can::frame::IfaceName]| {
-            v.iter().map(|i| i.as_str().to_string()).collect::<Vec<_>>().join(", ")
+            v.iter()
+                .map(|i| i.as_str().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
         };
         let buses = format!(
             "sensors = {}, gateway = {}",

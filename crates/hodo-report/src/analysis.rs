@@ -279,7 +279,11 @@ fn middle(segs: &[Seg], margin: usize, len: usize) -> Option<(usize, std::ops::R
     Some((k, start..start + want))
 }
 
-fn window_of(segs: &[Seg], at: &Option<(usize, std::ops::Range<usize>)>, truth: &[Vec<f64>]) -> Option<Window> {
+fn window_of(
+    segs: &[Seg],
+    at: &Option<(usize, std::ops::Range<usize>)>,
+    truth: &[Vec<f64>],
+) -> Option<Window> {
     let (k, r) = at.clone()?;
     Some(Window {
         row0: segs[k].row0 + r.start,
@@ -303,14 +307,25 @@ fn truth_dense(t: &[f64], segs: &[Seg]) -> Vec<Vec<f64>> {
     segs.iter()
         .map(|s| {
             (s.row0..s.row0 + s.len)
-                .map(|r| t.get(r).copied().filter(|v| v.is_finite()).unwrap_or(f64::NAN))
+                .map(|r| {
+                    t.get(r)
+                        .copied()
+                        .filter(|v| v.is_finite())
+                        .unwrap_or(f64::NAN)
+                })
                 .collect()
         })
         .collect()
 }
 
-fn summary(name: &str, c: &Column, truth: Option<&[f64]>, rows: std::ops::Range<usize>) -> Option<Summary> {
-    let (mut n, mut bad, mut sum, mut sq, mut lo, mut hi) = (0usize, 0usize, 0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY);
+fn summary(
+    name: &str,
+    c: &Column,
+    truth: Option<&[f64]>,
+    rows: std::ops::Range<usize>,
+) -> Option<Summary> {
+    let (mut n, mut bad, mut sum, mut sq, mut lo, mut hi) =
+        (0usize, 0usize, 0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY);
     let (mut tn, mut tsum, mut tsq, mut tmax) = (0usize, 0.0, 0.0, 0.0f64);
     for r in rows {
         let Some(v) = c.get(r) else {
@@ -380,7 +395,11 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
         let Some(js) = rec.joints.get(j) else {
             return Err(ReportError::NoJoint(j + 1, rec.joints.len()));
         };
-        let cal = p.link_encoders.get(j).copied().unwrap_or_else(|| EncoderCalibration::vlx60(0, 1));
+        let cal = p
+            .link_encoders
+            .get(j)
+            .copied()
+            .unwrap_or_else(|| EncoderCalibration::vlx60(0, 1));
         // 1. Angles of every row (the unwrapper runs from row 0).
         let mut unwrap = EncoderUnwrap::default();
         let q: Vec<Option<f64>> = js
@@ -395,7 +414,10 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
             })
             .collect();
         let win = from..to;
-        let link_missing = win.clone().filter(|&r| js.link_count[r] == NO_COUNT).count();
+        let link_missing = win
+            .clone()
+            .filter(|&r| js.link_count[r] == NO_COUNT)
+            .count();
         let link_invalid = win
             .clone()
             .filter(|&r| js.link_count[r] != NO_COUNT && q[r].is_none())
@@ -444,8 +466,11 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
         let sp_at = middle(&segs, margin, (p.spectrum_max_s * fs) as usize);
         let mut timeseries = window_of(&segs, &ts_at, &truth);
         let mut spectrum = window_of(&segs, &sp_at, &truth);
-        let mut est_cols: Vec<(&str, Option<&Column>)> =
-            js.estimates.iter().map(|c| (c.name.as_str(), Some(c))).collect();
+        let mut est_cols: Vec<(&str, Option<&Column>)> = js
+            .estimates
+            .iter()
+            .map(|c| (c.name.as_str(), Some(c)))
+            .collect();
         est_cols.push(("Baseline", None));
         for (name, col) in est_cols {
             let d = match col {
@@ -467,7 +492,9 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
                 }
             }
             let vs_reference = compare(&segs, &spec, &d, &reference);
-            let vs_truth = has_truth.then(|| compare(&segs, &spec, &d, &truth)).flatten();
+            let vs_truth = has_truth
+                .then(|| compare(&segs, &spec, &d, &truth))
+                .flatten();
             estimates.push(EstimateReport {
                 name: name.to_string(),
                 valid_flag: col.and_then(|c| c.valid_flag.clone()),
@@ -488,11 +515,13 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
         let reference_vs_truth = if has_truth {
             let interior = compare(&segs, &spec, &reference, &truth);
             let kept = stats_over(&segs, |s| 0..s.len, &reference, &truth);
-            interior.zip(kept).map(|(interior, (n, rms, _, _))| ReferenceFloor {
-                interior,
-                rms_ends_kept: rms,
-                samples_ends_kept: n,
-            })
+            interior
+                .zip(kept)
+                .map(|(interior, (n, rms, _, _))| ReferenceFloor {
+                    interior,
+                    rms_ends_kept: rms,
+                    samples_ends_kept: n,
+                })
         } else {
             None
         };
@@ -505,10 +534,24 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
             link_invalid,
             segments: infos,
             interior_samples,
-            estimates: if segs.is_empty() { Vec::new() } else { estimates },
+            estimates: if segs.is_empty() {
+                Vec::new()
+            } else {
+                estimates
+            },
             reference_vs_truth,
-            torque: summary("Torque", &js.torque, tt.then_some(&js.truth_tau[..]), from..to),
-            ext_torque: summary("ExtTorque", &js.ext_torque, tt.then_some(&js.truth_tau_ext[..]), from..to),
+            torque: summary(
+                "Torque",
+                &js.torque,
+                tt.then_some(&js.truth_tau[..]),
+                from..to,
+            ),
+            ext_torque: summary(
+                "ExtTorque",
+                &js.ext_torque,
+                tt.then_some(&js.truth_tau_ext[..]),
+                from..to,
+            ),
         });
         data.push(JointData {
             joint: j + 1,
@@ -521,7 +564,11 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
     if reports.iter().all(|r| r.status == "no sensor frames") {
         return Err(ReportError::NoSensorFrames);
     }
-    if let Some(bad) = reports.iter().find(|r| r.status != "ok").filter(|_| reports.iter().all(|r| r.status != "ok")) {
+    if let Some(bad) = reports
+        .iter()
+        .find(|r| r.status != "ok")
+        .filter(|_| reports.iter().all(|r| r.status != "ok"))
+    {
         return Err(match bad.status.as_str() {
             "every link encoder sample is invalid" => ReportError::AllInvalid(bad.joint),
             _ => ReportError::TooShort {
@@ -557,7 +604,10 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
             filter_order: p.filter_order,
             cutoff_hz: p.cutoff_hz,
             margin_s: margin as f64 / fs,
-            lag_range_ms: [spec.lag_min as f64 * 1000.0 / fs, spec.lag_max as f64 * 1000.0 / fs],
+            lag_range_ms: [
+                spec.lag_min as f64 * 1000.0 / fs,
+                spec.lag_max as f64 * 1000.0 / fs,
+            ],
             window_s: [from as f64 / fs, to as f64 / fs],
             bands_hz: BANDS_HZ
                 .iter()

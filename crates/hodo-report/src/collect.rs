@@ -379,7 +379,9 @@ impl<'a> Collector<'a> {
             let mut js = JointSeries::default();
             let mut accel = Vec::new();
             for sid in m.signal_ids() {
-                let Some(s) = m.signal_by_id(sid) else { continue };
+                let Some(s) = m.signal_by_id(sid) else {
+                    continue;
+                };
                 if !is_accel_estimate(&s.name) {
                     continue;
                 }
@@ -502,7 +504,11 @@ impl<'a> Collector<'a> {
         let Ok(k) = self.routes.binary_search_by_key(&frame.id(), |r| r.id) else {
             return;
         };
-        let (msg, kind, counter) = (self.routes[k].msg, self.routes[k].kind, self.routes[k].counter);
+        let (msg, kind, counter) = (
+            self.routes[k].msg,
+            self.routes[k].kind,
+            self.routes[k].counter,
+        );
         let Ok(rd) = msg.reader(frame) else { return };
         let counter = counter.and_then(|s| rd.raw(s)).map(|c| c as u8);
         match kind {
@@ -517,7 +523,9 @@ impl<'a> Collector<'a> {
                     }
                     Some(s) => s,
                 };
-                let Some(row) = self.checked_row(s) else { return };
+                let Some(row) = self.checked_row(s) else {
+                    return;
+                };
                 if let Some((n, _)) = self.newest {
                     if s > n {
                         self.newest = Some((s, time));
@@ -548,10 +556,12 @@ impl<'a> Collector<'a> {
                     c.set(row, rd.signal(*s).unwrap_or(f64::NAN), flag(*f));
                 }
                 if let Some((s, f)) = es.torque {
-                    js.torque.set(row, rd.signal(s).unwrap_or(f64::NAN), flag(f));
+                    js.torque
+                        .set(row, rd.signal(s).unwrap_or(f64::NAN), flag(f));
                 }
                 if let Some((s, f)) = es.ext {
-                    js.ext_torque.set(row, rd.signal(s).unwrap_or(f64::NAN), flag(f));
+                    js.ext_torque
+                        .set(row, rd.signal(s).unwrap_or(f64::NAN), flag(f));
                 }
             }
             Kind::Force => {
@@ -560,8 +570,7 @@ impl<'a> Collector<'a> {
                     return;
                 };
                 self.last_force = Some(row as i64 + self.rec.first_index);
-                for ((_, x, y), (xs, ys, v)) in
-                    self.rec.force.estimates.iter_mut().zip(&self.force)
+                for ((_, x, y), (xs, ys, v)) in self.rec.force.estimates.iter_mut().zip(&self.force)
                 {
                     let ok = v.is_none_or(|f| rd.raw(f) == Some(1));
                     x.set(row, rd.signal(*xs).unwrap_or(f64::NAN), ok);
@@ -630,117 +639,5 @@ impl<'a> Collector<'a> {
 }
 
 #[cfg(test)]
-mod tests {
-    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-    use super::*;
-    use hodo_can::frame::Frame;
-
-    /// A catalogue with one joint whose estimates message has an estimate the code has never
-    /// heard of (`FusedAccel` with `FusedValid`) and one without a flag (`SpareAccel`).
-    const DBC: &str = r#"VERSION ""
-BS_:
-BU_: A B
-BO_ 257 J1_Motor: 5 A
- SG_ Count : 0|24@1+ (1,0) [0|16777215] "" B
- SG_ Error : 24|1@1+ (1,0) [0|1] "" B
- SG_ Counter : 32|8@1+ (1,0) [0|255] "" B
-BO_ 258 J1_Link: 5 A
- SG_ Count : 0|24@1+ (1,0) [0|16777215] "" B
- SG_ Error : 24|1@1+ (1,0) [0|1] "" B
- SG_ Counter : 32|8@1+ (1,0) [0|255] "" B
-BO_ 513 J1_Est: 8 A
- SG_ HodoAccel : 0|16@1- (0.01,0) [-300|300] "" B
- SG_ FusedAccel : 16|16@1- (0.01,0) [-300|300] "" B
- SG_ SpareAccel : 32|16@1- (0.01,0) [-300|300] "" B
- SG_ HodoValid : 48|1@1+ (1,0) [0|1] "" B
- SG_ FusedValid : 49|1@1+ (1,0) [0|1] "" B
- SG_ Counter : 56|8@1+ (1,0) [0|255] "" B
-"#;
-
-    fn names() -> Vec<JointNames> {
-        vec![JointNames {
-            sensors: vec!["J1_Motor".into(), "J1_Link".into()],
-            link_encoder: "J1_Link".into(),
-            count_signal: "Count".into(),
-            error_signal: "Error".into(),
-            counter_signal: "Counter".into(),
-            estimates: "J1_Est".into(),
-            truth: "Truth_Joint1".into(),
-        }]
-    }
-
-    fn frame(db: &Database, msg: &str, sigs: &[(&str, f64)]) -> Frame {
-        let m = db.message_by_name(msg).unwrap();
-        let mut e = m.encoder();
-        for (s, v) in sigs {
-            e.set(m.signal(s).unwrap(), *v).unwrap();
-        }
-        e.frame()
-    }
-
-    #[test]
-    fn the_flag_rule_covers_the_table_and_new_names() {
-        assert_eq!(valid_flag_name("HodoAccelRaw"), "HodoValid");
-        assert_eq!(valid_flag_name("AccelerometerAccel"), "AccelerometerValid");
-        assert_eq!(valid_flag_name("FusedAccel"), "FusedValid");
-        assert_eq!(valid_flag_name("KalmanAccelRaw"), "KalmanValid");
-        assert!(is_accel_estimate("FusedAccel") && !is_accel_estimate("AccelerometerValid"));
-    }
-
-    #[test]
-    fn every_accel_signal_of_the_dbc_is_an_estimate_with_its_flag() {
-        let db = Database::parse(DBC, "test.dbc").unwrap();
-        let dbs = [db];
-        let mut c = Collector::new(&dbs, &names(), "InteractionForce", 1_000_000).unwrap();
-        let ms = |k: u64| Timestamp(1_700_000_000_000_000_000 + k * 1_000_000);
-        for k in 0..4u64 {
-            let n = k as f64;
-            c.push(ms(k), &frame(&dbs[0], "J1_Motor", &[("Count", 10.0), ("Counter", n)]));
-            c.push(ms(k), &frame(&dbs[0], "J1_Link", &[("Count", 20.0 + n), ("Counter", n)]));
-            let fused_ok = if k == 2 { 0.0 } else { 1.0 };
-            c.push(
-                ms(k),
-                &frame(
-                    &dbs[0],
-                    "J1_Est",
-                    &[("HodoAccel", n), ("FusedAccel", 2.0 * n), ("SpareAccel", 3.0), ("HodoValid", 1.0), ("FusedValid", fused_ok)],
-                ),
-            );
-        }
-        let rec = c.finish();
-        assert_eq!(rec.len(), 4);
-        let est = &rec.joints[0].estimates;
-        let cols: Vec<(&str, Option<&str>)> = est.iter().map(|c| (c.name.as_str(), c.valid_flag.as_deref())).collect();
-        assert_eq!(
-            cols,
-            [("HodoAccel", Some("HodoValid")), ("FusedAccel", Some("FusedValid")), ("SpareAccel", None)]
-        );
-        assert_eq!(est[1].get(1), Some(2.0));
-        assert_eq!(est[1].state[2], INVALID);
-        assert_eq!(est[1].get(3), Some(6.0));
-        assert_eq!(est[2].get(2), Some(3.0));
-        assert_eq!(rec.joints[0].link_count, [20, 21, 22, 23]);
-    }
-
-    #[test]
-    fn counters_wrap_and_silences_keep_their_length() {
-        let db = Database::parse(DBC, "test.dbc").unwrap();
-        let dbs = [db];
-        let mut c = Collector::new(&dbs, &names(), "InteractionForce", 1_000_000).unwrap();
-        let t0 = 1_700_000_000_000_000_000u64;
-        // Samples 250..=255, then 0 (= 256), then a silence of 300 samples (counter 300 % 256).
-        let samples: Vec<u64> = (250..=256).chain([556]).collect();
-        for s in samples {
-            c.push(
-                Timestamp(t0 + s * 1_000_000 + 40_000),
-                &frame(&dbs[0], "J1_Link", &[("Count", s as f64), ("Counter", (s % 256) as f64)]),
-            );
-        }
-        let rec = c.finish();
-        assert_eq!(rec.first_index, 250);
-        assert_eq!(rec.len(), 556 - 250 + 1);
-        assert_eq!(rec.joints[0].link_count[6], 256);
-        assert_eq!(rec.joints[0].link_count[306], 556);
-        assert_eq!(rec.joints[0].link_count[7], NO_COUNT);
-    }
-}
+#[path = "collect_tests.rs"]
+mod tests;

@@ -79,7 +79,11 @@ mod tests {
         assert!((a[0] - 0.5).abs() < 1e-12);
         assert!((a[14] - 3.0).abs() < 1e-12, "{}", a[14]);
         assert!(a[13] < 1e-12 && a[15] < 1e-12);
-        let ms = band_mean_squares(&x, fs, &[[0.0, 1.0], [1.0, 5.0], [5.0, 8.0], [8.0, f64::INFINITY]]);
+        let ms = band_mean_squares(
+            &x,
+            fs,
+            &[[0.0, 1.0], [1.0, 5.0], [5.0, 8.0], [8.0, f64::INFINITY]],
+        );
         assert!((ms[0] - 0.25).abs() < 1e-12);
         assert!(ms[1] < 1e-20);
         assert!((ms[2] - 4.5).abs() < 1e-12);

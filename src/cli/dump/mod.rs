@@ -59,16 +59,22 @@ pub struct Args {
 /// A duration with a unit (`ns`, `us`, `ms`, `s`) as nanoseconds, at least 1 µs.
 pub fn parse_period(s: &str) -> Result<u64, String> {
     let t = s.trim();
-    let (num, scale) = [("ns", 1.0), ("us", 1e3), ("µs", 1e3), ("ms", 1e6), ("s", 1e9)]
-        .iter()
-        .find_map(|(u, k)| t.strip_suffix(u).map(|n| (n, *k)))
-        .ok_or_else(|| format!("`{s}`: give a unit: ns, us, ms or s (e.g. 1ms)"))?;
+    let (num, scale) = [
+        ("ns", 1.0),
+        ("us", 1e3),
+        ("µs", 1e3),
+        ("ms", 1e6),
+        ("s", 1e9),
+    ]
+    .iter()
+    .find_map(|(u, k)| t.strip_suffix(u).map(|n| (n, *k)))
+    .ok_or_else(|| format!("`{s}`: give a unit: ns, us, ms or s (e.g. 1ms)"))?;
     let v: f64 = num
         .trim()
         .parse()
         .map_err(|_| format!("`{s}`: not a number followed by a unit"))?;
     let ns = (v * scale).round();
-    if !(ns.is_finite() && ns >= 1e3 && ns <= 3.6e12) {
+    if !(1e3..=3.6e12).contains(&ns) {
         return Err(format!("`{s}`: the period must be between 1us and 1 hour"));
     }
     Ok(ns as u64)

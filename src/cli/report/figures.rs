@@ -119,7 +119,9 @@ fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()>
     root.fill(&WHITE)?;
     // The vertical range follows the reference, the truth and the filtered estimates: an
     // unfiltered one (`…Raw`) is noise of tens of rad/s² and is drawn clipped, thin and light.
-    let scaled: Vec<usize> = (0..d.names.len()).filter(|&n| !d.names[n].ends_with("Raw")).collect();
+    let scaled: Vec<usize> = (0..d.names.len())
+        .filter(|&n| !d.names[n].ends_with("Raw"))
+        .collect();
     let all = range.clone().flat_map(|i| {
         std::iter::once(&w.reference[i])
             .chain(std::iter::once(&w.truth[i]))
@@ -129,7 +131,10 @@ fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()>
     let (lo, hi) = (lo - 0.15 * (hi - lo), hi + 0.15 * (hi - lo));
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!("Joint {}: acceleration estimates and the zero-phase reference", d.joint),
+            format!(
+                "Joint {}: acceleration estimates and the zero-phase reference",
+                d.joint
+            ),
             ("sans-serif", 24),
         )
         .margin(12)
@@ -147,7 +152,11 @@ fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()>
     for (n, (name, e)) in d.names.iter().zip(&w.estimates).enumerate() {
         let raw = name.ends_with("Raw");
         let c = color(n);
-        let style = if raw { c.mix(0.2).stroke_width(1) } else { c.stroke_width(2) };
+        let style = if raw {
+            c.mix(0.2).stroke_width(1)
+        } else {
+            c.stroke_width(2)
+        };
         chart
             .draw_series(LineSeries::new(
                 range
@@ -156,14 +165,21 @@ fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()>
                     .map(|i| (t(i), e[i].clamp(lo, hi))),
                 style,
             ))?
-            .label(if raw { format!("{name} (clipped)") } else { name.clone() })
+            .label(if raw {
+                format!("{name} (clipped)")
+            } else {
+                name.clone()
+            })
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
     }
     if w.truth.iter().any(|v| v.is_finite()) {
         let g = RGBColor(120, 120, 120);
         chart
             .draw_series(LineSeries::new(
-                range.clone().filter(|&i| w.truth[i].is_finite()).map(|i| (t(i), w.truth[i])),
+                range
+                    .clone()
+                    .filter(|&i| w.truth[i].is_finite())
+                    .map(|i| (t(i), w.truth[i])),
                 g.stroke_width(2),
             ))?
             .label("truth")
@@ -216,7 +232,10 @@ fn spectra(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()> {
         ),
         (
             bottom,
-            format!("Joint {}: amplitude spectra of the error (estimate − reference)", d.joint),
+            format!(
+                "Joint {}: amplitude spectra of the error (estimate − reference)",
+                d.joint
+            ),
             "error amplitude (rad/s²)",
             err_amp,
             false,
@@ -227,7 +246,6 @@ fn spectra(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()> {
             .iter()
             .flatten()
             .chain(if with_ref { ref_amp.iter() } else { [].iter() })
-            .skip(0)
             .fold(0.0f64, |m, v| m.max(*v))
             .max(1e-9)
             * 1.08;
@@ -249,7 +267,10 @@ fn spectra(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()> {
         for (n, (name, a)) in d.names.iter().zip(&amps).enumerate() {
             let c = color(n);
             chart
-                .draw_series(LineSeries::new(f.iter().copied().zip(a.iter().copied()), c.stroke_width(2)))?
+                .draw_series(LineSeries::new(
+                    f.iter().copied().zip(a.iter().copied()),
+                    c.stroke_width(2),
+                ))?
                 .label(name.as_str())
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
         }
@@ -287,15 +308,28 @@ fn rms_bars(path: &Path, r: &Report, jr: &hodo_report::analysis::JointReport) ->
         .collect();
     let labels = ["total".to_string()]
         .into_iter()
-        .chain(BANDS_HZ.iter().take(3).map(|[lo, hi]| format!("{lo}–{hi} Hz")))
+        .chain(
+            BANDS_HZ
+                .iter()
+                .take(3)
+                .map(|[lo, hi]| format!("{lo}–{hi} Hz")),
+        )
         .collect::<Vec<_>>();
-    let hi = groups.iter().flat_map(|(_, v)| v).fold(0.0f64, |m, v| m.max(*v)).max(1e-9) * 1.1;
+    let hi = groups
+        .iter()
+        .flat_map(|(_, v)| v)
+        .fold(0.0f64, |m, v| m.max(*v))
+        .max(1e-9)
+        * 1.1;
     let root = BitMapBackend::new(path, RMS_PX).into_drawing_area();
     root.fill(&WHITE)?;
     let n = groups.len().max(1);
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!("Joint {}: RMS error against the reference, total and per band", jr.joint),
+            format!(
+                "Joint {}: RMS error against the reference, total and per band",
+                jr.joint
+            ),
             ("sans-serif", 24),
         )
         .margin(12)
@@ -349,7 +383,10 @@ fn force(path: &Path, fs: f64, rec: &Recording, row0: usize, len: usize) -> Draw
     let root = BitMapBackend::new(path, FORCE_PX).into_drawing_area();
     root.fill(&WHITE)?;
     let (top, bottom) = root.split_vertically(FORCE_PX.1 / 2);
-    for (axis, area, truth) in [("x", top, &rec.force.truth_fx), ("y", bottom, &rec.force.truth_fy)] {
+    for (axis, area, truth) in [
+        ("x", top, &rec.force.truth_fx),
+        ("y", bottom, &rec.force.truth_fy),
+    ] {
         let cols: Vec<(&str, &hodo_report::collect::Column)> = rec
             .force
             .estimates
@@ -358,11 +395,18 @@ fn force(path: &Path, fs: f64, rec: &Recording, row0: usize, len: usize) -> Draw
             .collect();
         let vals: Vec<f64> = rows
             .clone()
-            .flat_map(|i| cols.iter().filter_map(move |(_, c)| c.get(i)).chain(truth.get(i).copied()))
+            .flat_map(|i| {
+                cols.iter()
+                    .filter_map(move |(_, c)| c.get(i))
+                    .chain(truth.get(i).copied())
+            })
             .collect();
         let (lo, hi) = range_of(vals.iter());
         let mut chart = ChartBuilder::on(&area)
-            .caption(format!("Interaction force F{axis}: estimates against the truth"), ("sans-serif", 22))
+            .caption(
+                format!("Interaction force F{axis}: estimates against the truth"),
+                ("sans-serif", 22),
+            )
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(70)
@@ -387,7 +431,9 @@ fn force(path: &Path, fs: f64, rec: &Recording, row0: usize, len: usize) -> Draw
         }
         chart
             .draw_series(LineSeries::new(
-                rows.clone().filter(|&i| truth[i].is_finite()).map(|i| (t(i), truth[i])),
+                rows.clone()
+                    .filter(|&i| truth[i].is_finite())
+                    .map(|i| (t(i), truth[i])),
                 BLACK.stroke_width(2),
             ))?
             .label("truth")

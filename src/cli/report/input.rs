@@ -52,7 +52,11 @@ pub struct Merged {
 }
 
 fn read_err(name: &str, e: ReadError) -> anyhow::Error {
-    let code = if matches!(e, ReadError::Io(_)) { EXIT_IO } else { EXIT_BAD_INPUT };
+    let code = if matches!(e, ReadError::Io(_)) {
+        EXIT_IO
+    } else {
+        EXIT_BAD_INPUT
+    };
     ExitError::new(code, format!("{name}: {e}")).into()
 }
 
@@ -201,7 +205,9 @@ pub fn feed(
     let mut gw = Gateway::new(&v.params);
     while let Some(tf) = next(logs)? {
         let _ = gw.time_step(tf.time);
-        handle_deadlines_until(&mut gw, tf.time, &mut |o: TimedFrame| col.push(o.time, &o.frame));
+        handle_deadlines_until(&mut gw, tf.time, &mut |o: TimedFrame| {
+            col.push(o.time, &o.frame)
+        });
         col.push(tf.time, &tf.frame);
         gw.handle_frame(tf.time, &tf);
         while let Some(o) = gw.poll_transmit() {
@@ -220,7 +226,8 @@ pub fn feed(
 /// joints 1..=n, `fx`, `fy` (others ignored); data row n is sample n. Returns the rows read.
 pub fn read_truth(path: &Path, rec: &mut Recording) -> anyhow::Result<usize> {
     let name = path.display().to_string();
-    let file = std::fs::File::open(path).map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?;
+    let file =
+        std::fs::File::open(path).map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?;
     let bad = |line: usize, what: String| -> anyhow::Error {
         ExitError::new(EXIT_BAD_INPUT, format!("{name}:{line}: {what}")).into()
     };
@@ -237,7 +244,11 @@ pub fn read_truth(path: &Path, rec: &mut Recording) -> anyhow::Result<usize> {
     };
     let mut idx = Vec::new();
     for j in 1..=rec.joints.len() {
-        idx.push([col(&format!("ddq{j}"))?, col(&format!("tau{j}"))?, col(&format!("tau_ext{j}"))?]);
+        idx.push([
+            col(&format!("ddq{j}"))?,
+            col(&format!("tau{j}"))?,
+            col(&format!("tau_ext{j}"))?,
+        ]);
     }
     let (fx, fy) = (col("fx")?, col("fy")?);
     let mut r = TruthRow::default();
@@ -252,12 +263,21 @@ pub fn read_truth(path: &Path, rec: &mut Recording) -> anyhow::Result<usize> {
         fields.clear();
         for (k, f) in line.split(',').enumerate() {
             let v = f.trim().parse::<f64>().map_err(|_| {
-                bad(line_no, format!("column `{}`: not a number: {f:?}", cols.get(k).map_or("?", |c| c.as_str())))
+                bad(
+                    line_no,
+                    format!(
+                        "column `{}`: not a number: {f:?}",
+                        cols.get(k).map_or("?", |c| c.as_str())
+                    ),
+                )
             })?;
             fields.push(v);
         }
         if fields.len() != cols.len() {
-            return Err(bad(line_no, format!("{} fields, the header has {}", fields.len(), cols.len())));
+            return Err(bad(
+                line_no,
+                format!("{} fields, the header has {}", fields.len(), cols.len()),
+            ));
         }
         r.ddq.clear();
         r.tau.clear();

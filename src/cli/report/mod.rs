@@ -55,7 +55,13 @@ fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
         .estimator
         .clone()
         .unwrap_or_else(hodo_estimation::estimator::EstimatorConfig::rehab_default);
-    let links = v.params.estimator.joint.iter().map(|j| j.link_encoder).collect();
+    let links = v
+        .params
+        .estimator
+        .joint
+        .iter()
+        .map(|j| j.link_encoder)
+        .collect();
     let mut p = Params::new(
         1.0 / v.params.estimator.dt_s,
         est.output_filter.order,
@@ -99,7 +105,11 @@ fn joint_names(v: &ValidatedConfig) -> Vec<JointNames> {
         .iter()
         .enumerate()
         .map(|(i, j)| JointNames {
-            sensors: vec![j.motor_encoder.clone(), j.link_encoder.clone(), j.accelerometer.clone()],
+            sensors: vec![
+                j.motor_encoder.clone(),
+                j.link_encoder.clone(),
+                j.accelerometer.clone(),
+            ],
             link_encoder: j.link_encoder.clone(),
             count_signal: r.encoder_signals.count.clone(),
             error_signal: r.encoder_signals.error.clone(),
@@ -121,16 +131,26 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     // The config's DBC files and the truth catalogue (truth frames in the log are used).
     let mut dbs = vec![v.sensors_db.clone(), v.gateway_db.clone()];
     if let Ok(b) = hodo_can::dbc::Database::builtin() {
-        dbs.extend(b.into_iter().filter(|d| d.message_by_name("Truth_Joint1").is_some()));
+        dbs.extend(
+            b.into_iter()
+                .filter(|d| d.message_by_name("Truth_Joint1").is_some()),
+        );
     }
-    let mut col = Collector::new(&dbs, &joint_names(&v), &v.config.roles.interaction_force, v.params.core.sample_period_ns)
-        .map_err(|e| ExitError::new(EXIT_BAD_INPUT, format!("{}: {e}", v.origin)))?;
+    let mut col = Collector::new(
+        &dbs,
+        &joint_names(&v),
+        &v.config.roles.interaction_force,
+        v.params.core.sample_period_ns,
+    )
+    .map_err(|e| ExitError::new(EXIT_BAD_INPUT, format!("{}: {e}", v.origin)))?;
     let mut logs = input::Merged::open(&args.logs, &v)?;
     let bar = if std::io::stderr().is_terminal() {
         let b = indicatif::ProgressBar::new(logs.total_bytes.max(1));
         b.set_style(
-            indicatif::ProgressStyle::with_template("report [{bar:30}] {percent:>3}% {msg} {elapsed}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            indicatif::ProgressStyle::with_template(
+                "report [{bar:30}] {percent:>3}% {msg} {elapsed}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         b
     } else {
@@ -150,7 +170,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         truth_rows = input::read_truth(t, &mut rec)?;
     }
     let read_s = start.elapsed().as_secs_f64();
-    let (report, data) = analyze(&rec, &p).map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
+    let (report, data) =
+        analyze(&rec, &p).map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
     std::fs::create_dir_all(&args.output)
         .map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", args.output.display())))?;
     let meta = write::Meta {
@@ -166,8 +187,12 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         unplaced_estimate_frames: rec.unplaced_estimate_frames,
         dropped_old_frames: rec.too_old_frames,
     };
-    let figs = figures::draw_all(&args.output, &report, &data, &rec)
-        .map_err(|e| ExitError::new(EXIT_IO, format!("{}: drawing figures: {e}", args.output.display())))?;
+    let figs = figures::draw_all(&args.output, &report, &data, &rec).map_err(|e| {
+        ExitError::new(
+            EXIT_IO,
+            format!("{}: drawing figures: {e}", args.output.display()),
+        )
+    })?;
     write::write_all(&args.output, &meta, &report, &figs)?;
     eprintln!(
         "report: {} frames ({} estimates) in {:.2} s, analysis {:.2} s: {}",

@@ -87,7 +87,15 @@ fn band_label(b: &[Option<f64>; 2]) -> String {
 pub fn markdown(meta: &Meta, r: &Report, figures: &[String]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Estimator report\n");
-    let _ = writeln!(s, "- Logs: {}", meta.logs.iter().map(|l| format!("`{l}`")).collect::<Vec<_>>().join(", "));
+    let _ = writeln!(
+        s,
+        "- Logs: {}",
+        meta.logs
+            .iter()
+            .map(|l| format!("`{l}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     let _ = writeln!(s, "- Config: `{}`", meta.config);
     let _ = writeln!(
         s,
@@ -145,8 +153,13 @@ pub fn markdown(meta: &Meta, r: &Report, figures: &[String]) -> String {
                 let _ = writeln!(
                     s,
                     "| {} | {axis} | {} | {:.3} | {:.3} | {} | {} | {} |",
-                    f.name, v.samples, v.mean, v.rms,
-                    num(v.rms_vs_truth, 3), num(v.max_abs_vs_truth, 3), num(v.mean_vs_truth, 3)
+                    f.name,
+                    v.samples,
+                    v.mean,
+                    v.rms,
+                    num(v.rms_vs_truth, 3),
+                    num(v.max_abs_vs_truth, 3),
+                    num(v.mean_vs_truth, 3)
                 );
             }
         }
@@ -192,7 +205,10 @@ fn joint_section(s: &mut String, j: &JointReport, bands: &[String]) {
         return;
     }
     let has_truth = j.estimates.iter().any(|e| e.vs_truth.is_some());
-    let _ = write!(s, "| estimate | valid | invalid | RMS | max | mean | lag (ms) | RMS aligned |");
+    let _ = write!(
+        s,
+        "| estimate | valid | invalid | RMS | max | mean | lag (ms) | RMS aligned |"
+    );
     for b in bands {
         let _ = write!(s, " {b} |");
     }
@@ -234,15 +250,28 @@ fn joint_section(s: &mut String, j: &JointReport, bands: &[String]) {
                 .join(", ")
         );
     }
-    let rows: Vec<&Summary> = [j.torque.as_ref(), j.ext_torque.as_ref()].into_iter().flatten().collect();
+    let rows: Vec<&Summary> = [j.torque.as_ref(), j.ext_torque.as_ref()]
+        .into_iter()
+        .flatten()
+        .collect();
     if !rows.is_empty() {
-        let _ = writeln!(s, "| signal | samples | invalid | mean (N·m) | RMS | min | max | RMS error vs truth |");
+        let _ = writeln!(
+            s,
+            "| signal | samples | invalid | mean (N·m) | RMS | min | max | RMS error vs truth |"
+        );
         let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
         for t in rows {
             let _ = writeln!(
                 s,
                 "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {} |",
-                t.name, t.samples, t.invalid_samples, t.mean, t.rms, t.min, t.max, num(t.rms_vs_truth, 4)
+                t.name,
+                t.samples,
+                t.invalid_samples,
+                t.mean,
+                t.rms,
+                t.min,
+                t.max,
+                num(t.rms_vs_truth, 4)
             );
         }
         let _ = writeln!(s);

@@ -295,8 +295,12 @@ impl<'a, W: Write> Printer<'a, W> {
         let first = *self.first.get_or_insert(t);
         let ns = match self.mode {
             TimeMode::Absolute => start,
-            TimeMode::Zero => start.saturating_sub(first.as_nanos() - first.as_nanos() % csv.period.map_or(1, |p| p.ns)),
-            TimeMode::Delta => start.saturating_sub(csv.last_row_time.map_or(start, |t| t.as_nanos())),
+            TimeMode::Zero => start.saturating_sub(
+                first.as_nanos() - first.as_nanos() % csv.period.map_or(1, |p| p.ns),
+            ),
+            TimeMode::Delta => {
+                start.saturating_sub(csv.last_row_time.map_or(start, |t| t.as_nanos()))
+            }
         };
         csv.last_row_time = Some(t);
         push_seconds(&mut self.buf, ns);
@@ -314,7 +318,12 @@ impl<'a, W: Write> Printer<'a, W> {
 
     /// The last CSV row, if one is pending, then [`Printer::flush`].
     pub fn finish(&mut self) -> io::Result<()> {
-        if let Some(start) = self.csv.as_ref().and_then(|c| c.period).and_then(|p| p.start) {
+        if let Some(start) = self
+            .csv
+            .as_ref()
+            .and_then(|c| c.period)
+            .and_then(|p| p.start)
+        {
             self.period_row(start)?;
             if let Some(c) = self.csv.as_mut() {
                 c.period = None;
