@@ -14,7 +14,7 @@ use anyhow::Context;
 use hodo_can::candump::{skipped_report, too_many_bad};
 use hodo_core::Gateway;
 use hodo_gateway::config::load_validated;
-use hodo_gateway::runtime::replay::{replay, ReplayError, ReplayOptions};
+use hodo_gateway::runtime::replay::{replay_mapped, IfaceMap, ReplayError, ReplayOptions};
 use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
@@ -184,10 +184,13 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         &origin,
         sink,
         &out_name,
-        ReplayOptions {
-            all: args.all,
-            skip_bad: args.skip_bad,
-        },
+        (
+            ReplayOptions {
+                all: args.all,
+                skip_bad: args.skip_bad,
+            },
+            IfaceMap::new(v.sensors_iface, v.gateway_iface),
+        ),
     );
     let res = res.and_then(|(sum, secs)| {
         if sum.skipped > 0 {
@@ -244,6 +247,13 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             String::new()
         }
     );
+    if let Some(w) = sum
+        .ifaces
+        .as_ref()
+        .and_then(|m| m.warning("replay: ", &origin))
+    {
+        eprintln!("{w}");
+    }
     let max_silence_ms = v.config.cycle.max_silence_ms;
     if let Some((line, gap_ns)) = sum.first_silence {
         eprintln!(
@@ -273,8 +283,8 @@ fn progress_percent(read: u64, size: u64) -> u64 {
     (u128::from(read) * 100 / u128::from(size)).min(99) as u64
 }
 
-/// The replay itself, from `input` (`size` bytes, 0 when unknown) to `sink`; returns the summary
-/// and the seconds it took. Write errors keep their `io::Error` (a closed pipe ends quietly).
+/// The replay itself, from `input` (`size` bytes, 0 when unknown) to `sink`, with the options
+/// and the interface rule; returns the summary and the seconds it took. Write errors keep their `io::Error` (a closed pipe ends quietly).
 fn write_replay(
     gw: &mut Gateway<hodo_core::PipelineEstimator>,
     input: Box<dyn Read>,
@@ -282,7 +292,7 @@ fn write_replay(
     origin: &str,
     sink: Box<dyn Write>,
     out_name: &str,
-    opts: ReplayOptions,
+    (opts, ifaces): (ReplayOptions, IfaceMap),
 ) -> anyhow::Result<(hodo_gateway::runtime::replay::ReplaySummary, f64)> {
     let mut out = BufWriter::with_capacity(1 << 20, sink);
     let bytes = Arc::new(AtomicU64::new(0));
@@ -306,7 +316,7 @@ fn write_replay(
             );
         }
     };
-    let res = replay(gw, input, origin, &mut out, opts, progress);
+    let res = replay_mapped(gw, input, origin, &mut out, opts, Some(ifaces), progress);
     if tty {
         eprintln!();
     }
