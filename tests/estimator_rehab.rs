@@ -14,7 +14,11 @@
 //! differentiation of the same encoder: filtered (both through the gateway's Butterworth, vs the
 //! equally filtered truth; here the margin is small, because the torque term of the nominal model
 //! carries the quantization of both encoders times `k_s`) and unfiltered (by ≥ 3×); the elastic
-//! torque matches within two encoder quanta; all estimates are valid.
+//! torque matches within two encoder quanta; all estimates are valid. The other channels against
+//! the truth: the accelerometer error is the one the piezo high-pass predicts; SOSML, momentum,
+//! the GM external torque (vs the truth through the GM's first-order response, eq. 18) and the GM
+//! end-effector force (vs the least-squares force of that torque, from a finite-difference
+//! Jacobian) stay within a stated margin of their measured errors.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, EstimatorState};
@@ -70,10 +74,76 @@ fn tangential(model: &ChainModel, i: usize, r: f64, t: f64) -> f64 {
     -th.sin() * acc[0] + th.cos() * acc[1]
 }
 
-#[test]
-fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
+/// The configuration this test's bounds were measured with, every value the estimates depend on
+/// set here (not taken from the defaults, which other work tunes): the rehabilitation robot's
+/// calibration, gravity-compensated accelerometers, friction and external-torque compensation on,
+/// and the observer gains below.
+fn pinned_config() -> EstimatorConfig {
     let mut cfg = EstimatorConfig::rehab_default();
     cfg.accelerometer.gravity_compensation = true;
+    cfg.accelerometer.discharge_time_constant_s = 0.5;
+    cfg.output_filter.order = 5;
+    cfg.output_filter.cutoff_hz = 50.0;
+    cfg.gm_force.min_singular_value_m = 0.02;
+    let o = &mut cfg.observer;
+    o.model_friction = true;
+    o.coulomb_smoothing_rad_s = 0.01;
+    o.external_torque_compensation = true;
+    let v = |x: f64| vec![x; 3];
+    o.gm.km_per_s = v(GM_KM);
+    let [k1, k2, k3, k4, k5, k6] = [1.0, 450.0, 5.0, 1.75e4, 50.0, 0.45 * 450.0 * 1.75e4];
+    o.hodo.k1 = v(k1);
+    o.hodo.k2 = v(k2);
+    o.hodo.k3 = v(k3);
+    o.hodo.k4 = v(k4);
+    o.hodo.k5 = v(k5);
+    o.hodo.k6 = v(k6);
+    o.hodo.l1_rad_s = v(10.0);
+    (o.sosml.k1, o.sosml.k2, o.sosml.k3, o.sosml.k4) = (v(1.0), v(450.0), v(5.0), v(2.0e4));
+    (o.smo.t1, o.smo.t2, o.smo.s1, o.smo.s2) = (v(2.0), v(450.0), v(10.0), v(1.0e5));
+    cfg
+}
+
+/// GM observer gain `K_m` (1/s) of [`pinned_config`].
+const GM_KM: f64 = 50.0;
+
+/// End-effector (tip of link 3) position of the prescribed motion, from the link lengths.
+fn tip(model: &ChainModel, q: &JointVector) -> [f64; 2] {
+    let mut th = 0.0;
+    let mut p = [0.0, 0.0];
+    for j in 0..3 {
+        th += q[j];
+        p[0] += model.links()[j].length_m * th.cos();
+        p[1] += model.links()[j].length_m * th.sin();
+    }
+    p
+}
+
+/// The end-effector force `F` that best explains `τ` (least squares of `Jᵀ F = τ`), with the
+/// Jacobian taken by central differences of [`tip`] (independent of the model's analytic one)
+/// and the normal equations solved by Cramer's rule.
+fn ls_force(model: &ChainModel, q: &JointVector, tau: &JointVector) -> [f64; 2] {
+    let d = 1e-6;
+    let mut jac = [[0.0; 3]; 2];
+    for k in 0..3 {
+        let (mut qp, mut qm) = (*q, *q);
+        qp[k] += d;
+        qm[k] -= d;
+        let (a, b) = (tip(model, &qp), tip(model, &qm));
+        jac[0][k] = (a[0] - b[0]) / (2.0 * d);
+        jac[1][k] = (a[1] - b[1]) / (2.0 * d);
+    }
+    let dot = |x: &[f64; 3], y: &[f64; 3]| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+    let t = [tau[0], tau[1], tau[2]];
+    let (a11, a12, a22) = (dot(&jac[0], &jac[0]), dot(&jac[0], &jac[1]), dot(&jac[1], &jac[1]));
+    let (b1, b2) = (dot(&jac[0], &t), dot(&jac[1], &t));
+    let det = a11 * a22 - a12 * a12;
+    [(a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det]
+}
+
+#[test]
+fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
+    let cfg = pinned_config();
     let p = EstimatorParams::from_config(&cfg).unwrap();
     let model = p.model;
     let mut st = EstimatorState::new(&p);
@@ -92,6 +162,11 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
     let mut max_tau_err = 0.0f64;
     let mut peak = 0.0f64;
     let mut force_valid = 0usize;
+    // GM reference: the true external torque through the observer's ideal first-order response
+    // `ṙ = K_m (τ_ext − r)` (eq. 18), discretized like the observer (backward Euler).
+    let mut ext_ref = JointVector::zeros();
+    let (mut sq_ext, mut sq_ext_truth, mut sq_fx, mut sq_fy, mut sq_f_truth) =
+        (0.0, 0.0, 0.0, 0.0, 0.0);
     for k in 0..5000 {
         let t = k as f64 * H;
         let (q, dq, ddq) = traj(t);
@@ -134,6 +209,7 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
             };
         }
         let out = st.step(&p, &input);
+        ext_ref = (ext_ref + H * GM_KM * ext) / (1.0 + H * GM_KM);
         // Numerical double differentiation of the measured joint-2 angle.
         q2_hist = [q2_hist[1], q2_hist[2], out.joints[1].q_rad];
         let num = if k >= 2 {
@@ -169,6 +245,12 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
                 max_tau_err = max_tau_err.max((out.joints[i].torque_nm - tau[i]).abs());
             }
             force_valid += out.gm_force_valid as usize;
+            sq_ext += (j.ext_torque_nm - ext_ref[1]).powi(2);
+            sq_ext_truth += ext_ref[1].powi(2);
+            let f_ref = ls_force(&model, &q, &ext_ref);
+            sq_fx += (out.gm_force_n[0] - f_ref[0]).powi(2);
+            sq_fy += (out.gm_force_n[1] - f_ref[1]).powi(2);
+            sq_f_truth += f_ref[0].powi(2) + f_ref[1].powi(2);
         }
     }
     let r = |s: f64| (s / n as f64).sqrt();
@@ -181,6 +263,11 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
     );
     // Stated bound: HODO RMS error below 5 % of the peak joint-2 acceleration (≈ 1.18 rad/s²).
     assert!(hodo < 0.05 * peak, "HODO RMS {hodo} vs peak {peak}");
+    // The paper's claim that the HODO beats numerical differentiation, checked as an ordering.
+    // The margin is small (measured 0.1164 vs 0.1183, 1.6 %) because after the same 50 Hz
+    // Butterworth both are limited by encoder quantization (the HODO through the torque term,
+    // the 2nd difference directly); the run is deterministic, so the ordering is reproducible.
+    // The unfiltered comparison below carries the margin (measured 4.2×).
     assert!(
         hodo < num,
         "HODO {hodo} must beat numerical differentiation {num} (filtered)"
@@ -199,5 +286,39 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
         "torque error {max_tau_err}"
     );
     assert_eq!(force_valid, n);
+    let (ext_err, ext_rms) = (r(sq_ext), r(sq_ext_truth));
+    let (fx_err, fy_err, f_rms) = (r(sq_fx), r(sq_fy), r(sq_f_truth));
+    println!("joint 2 external torque: RMS error {ext_err:.4} N·m vs the lagged truth (RMS {ext_rms:.3} N·m); GM force RMS error x {fx_err:.3}, y {fy_err:.3} N (truth RMS {f_rms:.3} N)");
+
+    // The accelerometer channel cannot follow the 0.5 Hz lift: the piezo's discharge high-pass
+    // H(s) = sτ/(1 + sτ), τ = 0.5 s, passes it with |1 − H(jω)| = 1/√(1 + (ωτ)²) = 0.537 of the
+    // acceleration left out, i.e. an RMS error of 0.537·peak/√2 for a sinusoid (≈ 1.12 rad/s²).
+    // The estimator does not undo the high-pass, so that is the expected error; 5 % margin.
+    let wt = TAU * 0.5 * 0.5;
+    let acc_model = peak / (1.0 + wt * wt).sqrt() / 2f64.sqrt();
+    assert!(
+        acc < 1.05 * acc_model,
+        "accelerometer RMS error {acc} vs the high-pass model's {acc_model}"
+    );
+    // HODO (eq. 24, with GM compensation) beats the SOSML it extends (paper 000, Sec. V).
+    assert!(hodo < sosml, "HODO {hodo} vs SOSML {sosml}");
+    // Bounds measured on this deterministic run (encoder quantization is the only noise, no
+    // random seed, so a value moves only when the code does), with a 30 % margin: room for a
+    // numerically different but equivalent implementation, while a wrong term fails by far
+    // (a dropped −ĝ puts the joint-2 gravity torque, ~10 N·m, into the GM estimate and
+    // ~40 rad/s² into the momentum acceleration; a flipped force component errs by 2|F|).
+    let measured = [
+        ("SOSML RMS error (rad/s²)", sosml, 0.2266),
+        ("momentum RMS error (rad/s²)", mom, 0.9915),
+        ("GM external torque RMS error (N·m)", ext_err, 0.1975),
+        ("GM force x RMS error (N)", fx_err, 0.181),
+        ("GM force y RMS error (N)", fy_err, 0.359),
+    ];
+    for (what, v, m) in measured {
+        assert!(v <= 1.3 * m, "{what}: {v} above 1.3 × the measured {m}");
+    }
+    // The references are not degenerate: the external torque and force are far above the
+    // errors allowed.
+    assert!(ext_rms > 4.0 * 1.3 * 0.1975 && f_rms > 20.0 * 1.3 * 0.359);
     let _ = (PI, STANDARD_GRAVITY);
 }
