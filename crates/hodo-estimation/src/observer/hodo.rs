@@ -236,6 +236,45 @@ mod tests {
         );
     }
 
+    /// Routh–Hurwitz margin of `A(σ)` from the matrix invariants, not from the closed form:
+    /// `det(λI − A) = λ³ + a₂λ² + a₁λ + a₀` with `a₂ = −tr A`, `a₁` = sum of the principal 2×2
+    /// minors, `a₀ = −det A`; a cubic with positive coefficients is Hurwitz iff `a₂a₁ > a₀`, and
+    /// `g = 4(a₂a₁ − a₀)` is the module doc's `g(σ)` when the matrix is eq. 28's.
+    fn routh_from_invariants(a: &nalgebra::Matrix3<f64>) -> f64 {
+        let a2 = -a.trace();
+        let minor = |i: usize, j: usize| a[(i, i)] * a[(j, j)] - a[(i, j)] * a[(j, i)];
+        let a1 = minor(0, 1) + minor(0, 2) + minor(1, 2);
+        let a0 = -a.determinant();
+        4.0 * (a2 * a1 - a0)
+    }
+
+    /// Gains `[1, 1, 1, 1, 1, K₆]` put the boundary `g(σ) = 0` at `σ = 1` for `K₆ = 1`:
+    /// `g = (1 + σ)(1 + σ²) − 2σ(1 + K₆σ²)`, which is `(1 − σ)(1 + σ²)` at `K₆ = 1`. With
+    /// `L₁ = 1` (σ up to 1, the last sample exactly at 1), `K₆` just below 1 is Hurwitz by a thin
+    /// margin and just above is not.
+    #[test]
+    fn routh_margin_flips_just_across_the_boundary() {
+        for (k6, hurwitz) in [(1.0 - 1e-3, true), (1.0 + 1e-3, false)] {
+            let k = [1.0, 1.0, 1.0, 1.0, 1.0, k6];
+            let r = hurwitz_report(&HodoParams::new(k, 1e-3).unwrap(), 1.0);
+            let mut min_g = f64::INFINITY;
+            for i in 1..=HURWITZ_SAMPLES {
+                let sigma = i as f64 / HURWITZ_SAMPLES as f64;
+                min_g = min_g.min(routh_from_invariants(&appendix_matrix(k, sigma)));
+            }
+            // g(1) = 2 − 2K₆ = ∓2e-3 is the minimum; rounding of the invariants is ~1e-15.
+            assert!((min_g - (2.0 - 2.0 * k6)).abs() < 1e-12, "{min_g}");
+            assert!(
+                (r.min_routh_margin - min_g).abs() < 1e-12,
+                "report {} vs independent {min_g}",
+                r.min_routh_margin
+            );
+            assert_eq!(r.hurwitz, hurwitz, "K6 = {k6}: {r:?}");
+            assert_eq!(r.min_routh_margin > 0.0, hurwitz, "{r:?}");
+            assert_eq!(r.worst_real_part < 0.0, hurwitz, "{r:?}");
+        }
+    }
+
     #[test]
     fn characteristic_polynomial_matches_matrix() {
         let k = [3.0, 5.0, 7.0, 11.0, 13.0, 17.0];
