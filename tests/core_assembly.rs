@@ -10,7 +10,9 @@ use hodo_can::dbc::crc::crc8_j1850;
 use hodo_can::frame::{CanId, Frame, TimedFrame, Timestamp};
 use hodo_core::drive::{feed_frame, flush_cycles};
 use hodo_core::{FrameStats, Gateway};
-use testkit::{default_validated, input_tags, SensorFrames, TagEstimator};
+use testkit::{
+    default_validated, input_tags, tag_values, SensorFrames, TagEstimator, TAG_GM_FORCE_N,
+};
 
 const MS: u64 = 1_000_000;
 const US: u64 = 1_000;
@@ -144,7 +146,7 @@ fn complete_cycles_close_when_all_frames_are_in() {
         assert_eq!(r.sig(&o.frame, "Counter"), (k % 256) as f64);
         assert_eq!(r.sig(&o.frame, "HodoValid"), 1.0);
         assert_eq!(r.sig(&o.frame, "TorqueValid"), 1.0);
-        // Stand-in: Torque = motor − link count = −1.
+        // Stand-in: Torque = motor − link count = −1 (the other signals: next test).
         assert_eq!(r.sig(&o.frame, "Torque"), -1.0);
         let d = o.frame.data();
         assert_eq!(
@@ -517,4 +519,105 @@ fn whole_lost_samples_and_silence_are_announced_as_gaps() {
     );
     // Gaps are not estimator inputs: one recorded input per closed cycle.
     assert_eq!(r.tags().len() as u64, r.gw.stats().cycles);
+}
+
+/// Names of the value signals of `Joint{i}_Estimates`, in [`tag_values`]' order, and of their
+/// validity flags (the two HODO values share `HodoValid`).
+const VALUE_SIGNALS: [&str; 7] = [
+    "HodoAccelRaw",
+    "HodoAccel",
+    "SosmlAccel",
+    "MomentumAccel",
+    "AccelerometerAccel",
+    "Torque",
+    "ExtTorque",
+];
+const FLAG_SIGNALS: [&str; 6] = [
+    "HodoValid",
+    "SosmlValid",
+    "MomentumValid",
+    "AccelerometerValid",
+    "TorqueValid",
+    "ExtTorqueValid",
+];
+
+/// Every emitted estimate carries its own channel: the stand-in gives each channel of each joint
+/// a distinct value and clears the validity flags in a pattern that runs through every
+/// combination, and each decoded signal of every joint's frame, and the GM force with its flag,
+/// must be the value (rounded to float32, the signals' type) and flag of its own channel in
+/// that very cycle. Swapping two signals, two flags, two joints or a sign fails here.
+#[test]
+fn every_estimate_signal_and_flag_is_its_own_channel() {
+    let mut r = Rig::new();
+    r.gw = Gateway::with_estimator(&r.v.params.core, TagEstimator::patterned());
+    let cycles = 128u64;
+    for k in 0..cycles {
+        r.sample(k, &[]);
+    }
+    r.flush();
+    assert_eq!(r.gw.stats().cycles, cycles);
+    let inputs = r.gw_est().inputs.clone();
+    let force = r.outputs_named("InteractionForce");
+    assert_eq!(force.len() as u64, cycles);
+    let mut seen = [[0usize; 2]; 6];
+    for j in 0..3 {
+        let frames = r.outputs_named(&format!("Joint{}_Estimates", j + 1));
+        assert_eq!(frames.len() as u64, cycles);
+        for (k, o) in frames.iter().enumerate() {
+            let ji = &inputs[k].joints[j];
+            let (m, l) = (ji.motor.unwrap().count, ji.link.unwrap().count);
+            let want = tag_values(f64::from(m), f64::from(l), ji.accel.unwrap().volts[0]);
+            for (name, w) in VALUE_SIGNALS.iter().zip(want) {
+                assert_eq!(
+                    r.sig(&o.frame, name),
+                    f64::from(w as f32),
+                    "joint {} cycle {k}: {name}",
+                    j + 1
+                );
+            }
+            for (c, name) in FLAG_SIGNALS.iter().enumerate() {
+                let on = TagEstimator::valid_at(k as u64, j, c);
+                assert_eq!(
+                    r.sig(&o.frame, name),
+                    f64::from(u8::from(on)),
+                    "joint {} cycle {k}: {name}",
+                    j + 1
+                );
+                seen[c][usize::from(on)] += 1;
+            }
+        }
+    }
+    assert!(seen.iter().all(|s| s[0] > 0 && s[1] > 0), "{seen:?}");
+    for (k, o) in force.iter().enumerate() {
+        assert_eq!(r.sig(&o.frame, "GmFx"), TAG_GM_FORCE_N[0], "cycle {k}");
+        assert_eq!(r.sig(&o.frame, "GmFy"), TAG_GM_FORCE_N[1], "cycle {k}");
+        assert_eq!(
+            r.sig(&o.frame, "GmForceValid"),
+            f64::from(u8::from(k % 3 != 0)),
+            "cycle {k}"
+        );
+    }
+    // The status frame's per-joint flag is "HODO and torque sent valid" in the last cycle
+    // closed before it (the last InteractionForce emitted before it).
+    let (force_id, status_id) = (force[0].frame.id(), r.outputs_named("GatewayStatus")[0].frame.id());
+    let mut closed = 0u64;
+    let mut statuses = 0;
+    for o in &r.out {
+        if o.frame.id() == force_id {
+            closed += 1;
+        } else if o.frame.id() == status_id && closed > 0 {
+            statuses += 1;
+            let last = closed - 1;
+            for j in 0..3 {
+                let want = TagEstimator::valid_at(last, j, 0) && TagEstimator::valid_at(last, j, 4);
+                assert_eq!(
+                    r.sig(&o.frame, &format!("Joint{}Valid", j + 1)),
+                    f64::from(u8::from(want)),
+                    "status after cycle {last}, joint {}",
+                    j + 1
+                );
+            }
+        }
+    }
+    assert!(statuses >= 10, "{statuses} status frames");
 }

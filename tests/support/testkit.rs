@@ -127,8 +127,10 @@ pub fn input_tags(input: &CycleInput, joints: usize) -> Vec<Option<u64>> {
     out
 }
 
-/// A deterministic stand-in estimator: outputs derived from the input counts, valid when the
-/// joint's inputs are present. Optionally records every input.
+/// A deterministic stand-in estimator: outputs derived from the input counts, every channel a
+/// distinct value (see [`TagEstimator::expected`]), so a test can check that each decoded signal
+/// carries its own channel. Optionally records every input, and optionally clears the validity
+/// flags in a per-cycle pattern ([`TagEstimator::flag_pattern`]).
 #[derive(Debug, Default, Clone)]
 pub struct TagEstimator {
     /// Inputs seen (only when `record`).
@@ -141,8 +143,29 @@ pub struct TagEstimator {
     pub nan_at: Option<u64>,
     /// Gaps announced ([`CycleEstimator::gap`]); not recorded as inputs.
     pub gaps: u64,
+    /// Clear validity flags by [`TagEstimator::valid_at`] instead of all valid.
+    pub flag_pattern: bool,
     steps: u64,
 }
+
+/// The stand-in's values of one joint, in the order of `Joint{i}_Estimates`' signals:
+/// `HodoAccelRaw, HodoAccel, SosmlAccel, MomentumAccel, AccelerometerAccel, Torque, ExtTorque`.
+/// Distinct eighths above the motor count `m` (exact in float32 for counts below 2²⁰), the
+/// accelerometer's X volts, and `m − l` for the torque.
+pub fn tag_values(m: f64, l: f64, accel_x_v: f64) -> [f64; 7] {
+    [
+        m + 0.125,
+        m + 0.25,
+        m + 0.375,
+        m + 0.5,
+        accel_x_v + 1000.0,
+        m - l,
+        m + 0.625,
+    ]
+}
+
+/// The stand-in's GM force `[Fx, Fy]` (N): distinct components of opposite signs.
+pub const TAG_GM_FORCE_N: [f64; 2] = [1.0, -2.0];
 
 impl TagEstimator {
     /// A recording stand-in.
@@ -152,6 +175,22 @@ impl TagEstimator {
             ..Self::default()
         }
     }
+
+    /// A recording stand-in whose flags follow [`TagEstimator::valid_at`].
+    pub fn patterned() -> Self {
+        Self {
+            record: true,
+            flag_pattern: true,
+            ..Self::default()
+        }
+    }
+
+    /// With [`TagEstimator::flag_pattern`]: whether channel `c` (0 HODO, 1 SOSML, 2 momentum,
+    /// 3 accelerometer, 4 torque, 5 external torque) of joint `j` is valid at step `k`: bit `c`
+    /// of `k + 7j` modulo 64, so over 64 cycles every combination of flags occurs once per joint.
+    pub fn valid_at(k: u64, j: usize, c: usize) -> bool {
+        ((k + 7 * j as u64) % 64) >> c & 1 == 1
+    }
 }
 
 impl CycleEstimator for TagEstimator {
@@ -160,23 +199,27 @@ impl CycleEstimator for TagEstimator {
             self.inputs.push(*input);
         }
         let mut out = CycleOutput::default();
-        for (e, j) in out.joints.iter_mut().zip(input.joints.iter()) {
+        let k = self.steps;
+        let pattern = self.flag_pattern;
+        for (jn, (e, j)) in out.joints.iter_mut().zip(input.joints.iter()).enumerate() {
             let m = j.motor.map_or(0.0, |e| f64::from(e.count));
             let l = j.link.map_or(0.0, |e| f64::from(e.count));
-            e.hodo_raw = m;
-            e.hodo = m;
-            e.sosml = l;
-            e.momentum = m - l;
-            e.accelerometer = j.accel.map_or(0.0, |a| a.volts[0]);
-            e.torque_nm = m - l;
-            e.ext_torque_nm = 0.5;
+            let v = tag_values(m, l, j.accel.map_or(0.0, |a| a.volts[0]));
+            e.hodo_raw = v[0];
+            e.hodo = v[1];
+            e.sosml = v[2];
+            e.momentum = v[3];
+            e.accelerometer = v[4];
+            e.torque_nm = v[5];
+            e.ext_torque_nm = v[6];
+            let on = |c: usize| !pattern || Self::valid_at(k, jn, c);
             e.valid = Validity {
-                hodo: true,
-                sosml: true,
-                momentum: true,
-                accelerometer: true,
-                torque: true,
-                ext_torque: true,
+                hodo: on(0),
+                sosml: on(1),
+                momentum: on(2),
+                accelerometer: on(3),
+                torque: on(4),
+                ext_torque: on(5),
                 position: true,
                 velocity: true,
             };
@@ -184,8 +227,8 @@ impl CycleEstimator for TagEstimator {
         if self.nan_at == Some(self.steps) {
             out.joints[0].hodo = f64::NAN;
         }
-        out.gm_force_n = [1.0, -2.0];
-        out.gm_force_valid = true;
+        out.gm_force_n = TAG_GM_FORCE_N;
+        out.gm_force_valid = !pattern || k % 3 != 0;
         self.steps += 1;
         out
     }
