@@ -2,7 +2,8 @@
 //! with samples removed entirely (no frame of them reaches the gateway).
 //! - 2 samples lost (≤ `MAX_BRIDGE_SAMPLES`): bridged. The velocity is differenced over the 3
 //!   elapsed periods and the observers catch up, so the first cycle after the gap is valid, its
-//!   raw HODO error is of the size it has anywhere else, and the filtered HODO does not ring.
+//!   raw HODO differs from a gap-free run of the same seed by less than its own error, the
+//!   filtered HODO does not ring, and the run rejoins the gap-free one.
 //! - 6 samples lost (more than the bridge): the cycle after the gap must not compute a velocity
 //!   or an observer step across it as if it were one period: its HODO estimate is invalid, its
 //!   torque (which needs only this cycle's encoders) is valid, and from the next cycle on
@@ -18,6 +19,16 @@ use vcan_sim::{Scenario, Simulator};
 
 const SHORT: std::ops::Range<u64> = 1000..1002;
 const LONG: std::ops::Range<u64> = 1500..1506;
+/// The value signals of `Joint2_Estimates` compared with the gap-free run.
+const VALUES: [&str; 7] = [
+    "HodoAccelRaw",
+    "HodoAccel",
+    "SosmlAccel",
+    "MomentumAccel",
+    "AccelerometerAccel",
+    "Torque",
+    "ExtTorque",
+];
 
 #[test]
 fn lost_samples_are_bridged_when_few_and_reprime_when_many() {
@@ -28,6 +39,8 @@ fn lost_samples_are_bridged_when_few_and_reprime_when_many() {
     let v = load_validated(None).expect("default config");
     let params = v.params.clone();
     let mut gw = Gateway::new(&params);
+    // The same seed without a gap: the reference the bridged cycles are compared with.
+    let mut gw_ref = Gateway::new(&params);
     let mut sim = Simulator::new(&Scenario::builtin("case1").expect("case1"), 3).expect("sim");
     let msg = v
         .gateway_db
@@ -43,15 +56,24 @@ fn lost_samples_are_bridged_when_few_and_reprime_when_many() {
     let mut truths = Vec::new();
     let mut frames = Vec::new();
     let mut kept = Vec::new(); // sample index of each cycle the gateway saw
+    let mut ref_rows = Vec::new(); // VALUES of the gap-free run, per sample
+    let mut gap_rows = Vec::new(); // VALUES of the run with gaps, per kept sample
     for k in 0..2000u64 {
         frames.clear();
         let truth = sim.step(&mut frames);
+        frames.sort_by_key(|f| f.time);
+        for f in &frames {
+            feed_frame(&mut gw_ref, f, |o| {
+                if o.frame.id() == msg.id {
+                    ref_rows.push(VALUES.map(|n| sig(&o, n)));
+                }
+            });
+        }
         if SHORT.contains(&k) || LONG.contains(&k) {
             continue;
         }
         truths.push(truth);
         kept.push(k);
-        frames.sort_by_key(|f| f.time);
         for f in &frames {
             feed_frame(&mut gw, f, |o| {
                 if o.frame.id() == msg.id {
@@ -61,6 +83,7 @@ fn lost_samples_are_bridged_when_few_and_reprime_when_many() {
                         sig(&o, "HodoAccelRaw"),
                         sig(&o, "HodoAccel"),
                     ));
+                    gap_rows.push(VALUES.map(|n| sig(&o, n)));
                 }
             });
         }
@@ -99,12 +122,41 @@ fn lost_samples_are_bridged_when_few_and_reprime_when_many() {
         "short gap: raw HODO error right after {:.3}, RMS before {noise:.3} rad/s^2",
         err(s)
     );
+    // Against the gap-free run of the same seed (identical up to the gap): the two lost samples
+    // cost less than the estimate's own error. The catch-up steps run on the first good cycle's
+    // measurements, not the lost ones, so the bridged cycles differ from the gap-free run, but
+    // the raw HODO by less than its error RMS (`noise`) over the 40 cycles after the gap.
+    let max_diff = |c: usize, w: std::ops::Range<usize>| {
+        w.map(|i| (gap_rows[i][c] - ref_rows[kept[i] as usize][c]).abs())
+            .fold(0.0, f64::max)
+    };
+    assert_eq!(ref_rows.len(), 2000);
+    for (c, name) in VALUES.iter().enumerate() {
+        println!(
+            "short gap vs the gap-free run: {name} max |diff| 400 before {:.4}, 40 after {:.4}, 41..400 after {:.4}",
+            max_diff(c, s - 400..s),
+            max_diff(c, s..s + 40),
+            max_diff(c, s + 40..s + 400)
+        );
+        assert_eq!(max_diff(c, 0..s), 0.0, "{name}: identical before the gap");
+    }
     assert!(
-        err(s).abs() < 4.0 * noise && err(s + 1).abs() < 4.0 * noise,
-        "kick after the bridged gap: {} {} (noise RMS {noise})",
-        err(s),
-        err(s + 1)
+        max_diff(0, s..s + 40) < noise,
+        "kick after the bridged gap: raw HODO {} from the gap-free run (error RMS {noise})",
+        max_diff(0, s..s + 40)
     );
+    // Once the transient has passed (40 cycles, the Butterworth's ring-down), the bridged run
+    // rejoins the gap-free one because the observers' clocks stayed aligned: measured (seed 3,
+    // deterministic) 0.028 rad/s² filtered HODO and 0.0002 N·m external torque; without the
+    // catch-up steps (clocks 2 ms behind) 0.075 and 0.0010. Bounds: 1.5× the measured values.
+    for (c, measured) in [(1, 0.0284), (6, 0.0002)] {
+        let d = max_diff(c, s + 40..s + 400);
+        assert!(
+            d < 1.5 * measured,
+            "{}: {d} from the gap-free run 41..400 cycles after the bridged gap",
+            VALUES[c]
+        );
+    }
     let (f_before, f_after) = (frms(s - 200..s), frms(s..s + 40));
     println!("short gap: filtered HODO RMS error 200 cycles before {f_before:.3}, 40 after {f_after:.3} rad/s^2");
     // What remains is the observers' small transient after catching up on one measurement
