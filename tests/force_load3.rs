@@ -256,10 +256,11 @@ fn load3_closed_loop_force_error_within_the_iss_bound() {
             max_window_mean(&r.errors, w)
         );
     }
-    assert!(
-        r.samples >= 3400,
-        "one InteractionForce per cycle: {}",
-        r.samples
+    // One InteractionForce per 1 ms cycle after the transient: (4 s − 0.5 s) × 1 kHz.
+    assert_eq!(
+        r.samples,
+        ((4.0 - TRANSIENT_S) * 1e3).round() as usize,
+        "one InteractionForce per cycle"
     );
     assert_eq!(
         r.valid, r.samples,
@@ -273,6 +274,10 @@ fn load3_closed_loop_force_error_within_the_iss_bound() {
         "per-sample error {}",
         r.max_err
     );
+    // The creep bound integrates |u|/K_0, the end-effector velocity at which F̂_E = K_0 η lets
+    // the load's weight and force through; the estimation error adds |e|/K_0 on top. With |e|
+    // within the ISS bound above (≈ 16 N) and |u| at least the lightest load's weight
+    // (10 kg · g = 98 N), that is at most 16 % more: 1.2× (measured 1.01×).
     assert!(
         r.max_drift_m <= 1.2 * r.creep_m,
         "drift {} m vs creep {} m",
@@ -295,13 +300,16 @@ fn load3_sawtooth_stays_bounded() {
     );
     assert_eq!(r.valid, r.samples);
     // Each jump of the weight (40 kg · g = 392 N) is a step in u: the error jumps by it and
-    // settles (no overshoot beyond the step plus the noise).
+    // settles (no overshoot beyond the step plus the noise). The per-sample noise of the
+    // encoder-velocity estimate peaks at 74 N in the steady run above, so step + noise is
+    // 466 N = 1.19 jumps; bound 1.25 jumps (measured 442 N = 1.13).
     let jump = 40.0 * STANDARD_GRAVITY;
     assert!(
         r.max_err.is_finite() && r.max_err < 1.25 * jump,
         "{}",
         r.max_err
     );
+    // Same creep argument as the steady load (measured 1.00×).
     assert!(
         r.max_drift_m <= 1.2 * r.creep_m,
         "drift {} m vs creep {} m",
@@ -332,6 +340,9 @@ fn load3_aided_velocity_takes_the_encoder_noise_out_of_the_estimate() {
         r.valid, r.samples,
         "the force is valid while the loop is closed"
     );
+    // The encoder run's per-sample error is K_0 times its velocity noise; with that noise taken
+    // out, at least 5× less is required (measured 19× in RMS, 22× at the peak: what remains is
+    // the accelerometer noise integrated by the complementary filter).
     assert!(
         r.rms_err < 0.2 * enc.rms_err && r.max_err < 0.2 * enc.max_err,
         "{} / {} vs {} / {}",
@@ -349,6 +360,7 @@ fn load3_aided_velocity_takes_the_encoder_noise_out_of_the_estimate() {
         "{} > {bound}",
         max_window_mean(&r.errors, WINDOW)
     );
+    // Same creep argument as the encoder-velocity run (measured 1.04×).
     assert!(
         r.max_drift_m <= 1.2 * r.creep_m,
         "drift {} m vs creep {} m",

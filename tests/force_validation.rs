@@ -207,10 +207,27 @@ fn robust_with_friction_and_quantisation_is_bounded_and_converges_to_force_plus_
         }
     }
     let rms = (sq / cnt).sqrt();
-    println!("friction + quantisation: max |F̂_E| {max_est:.2} N, rms error vs F − J^-T τ_f {rms:.3} N, worst 10 ms-average error {worst_avg:.4} N");
-    assert!(max_est < 40.0, "bounded: {max_est}");
+    // The reference the estimate converges to, F − J^-T τ_f = F̂_E − error, at its peak.
+    let max_ref = run
+        .est
+        .iter()
+        .zip(&run.err)
+        .skip(start)
+        .map(|(e, r)| (e[0] - r[0]).abs().max((e[1] - r[1]).abs()))
+        .fold(0.0, f64::max);
+    println!("friction + quantisation: max |F̂_E| {max_est:.2} N (reference F − J^-T τ_f peaks at {max_ref:.2} N), rms error vs F − J^-T τ_f {rms:.3} N, worst 10 ms-average error {worst_avg:.4} N");
+    // Bounded: never above the reference's peak by more than 5 standard deviations of the
+    // per-sample error (the noise of the differentiated quantised velocity; measured 15.5 N vs
+    // 9.8 + 5·1.78 = 18.7 N).
     assert!(
-        worst_avg < 1.0,
+        max_est < max_ref + 5.0 * rms,
+        "bounded: {max_est} vs {max_ref} + 5 × {rms}"
+    );
+    // Converges on average: the 10 ms average removes most of that noise (1.78 N per sample is
+    // ≈ 0.18 N over 100 samples if white); what is left must stay under 10 % of the 10 N force
+    // amplitude, 1 N (measured 0.24 N).
+    assert!(
+        worst_avg < 0.1 * 10.0,
         "converges on average to force + friction: {worst_avg}"
     );
 }
