@@ -11,7 +11,7 @@ use hodo_can::dbc::{Database, DecodeError, EncodeError, Message, ValueKind};
 use hodo_can::frame::{FdFlags, Frame, FD_LENGTHS};
 use hodo_inspect::cantools::Renderer;
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -348,9 +348,63 @@ fn parse_candump(line: &str) -> Frame {
     }
 }
 
+/// The committed fixtures are those of today's DBC files: every message of every file the
+/// generator covers (dbc/*.dbc and exotic.dbc) has its decode cases (the script's 24 random
+/// payloads at least) and encode cases, cantools' decoded values name exactly the message's
+/// signals (over all its cases, so every multiplexed page), and no fixture names a message that
+/// is gone. A DBC edited without re-running `scripts/gen_cantools_fixtures.py` fails here.
 #[test]
-fn fixtures_script_is_committed() {
-    assert!(Path::new(&root().join("scripts/gen_cantools_fixtures.py")).exists());
+fn fixtures_cover_every_message_of_the_current_dbc_files() {
+    let script = std::fs::read_to_string(root().join("scripts/gen_cantools_fixtures.py")).unwrap();
+    assert!(script.contains("tests/data/dbc/exotic.dbc"));
+    let mut files: Vec<String> = std::fs::read_dir(root().join("dbc"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".dbc"))
+        .map(|n| format!("dbc/{n}"))
+        .collect();
+    files.push("tests/data/dbc/exotic.dbc".into());
+    type Key = (String, String);
+    let mut decode: HashMap<Key, (usize, std::collections::BTreeSet<String>)> = HashMap::new();
+    for l in fixture("cantools_decode.tsv").lines().filter(|l| !l.starts_with('#')) {
+        let c: Vec<&str> = l.split('\t').collect();
+        let e = decode.entry((c[0].to_string(), c[1].to_string())).or_default();
+        e.0 += 1;
+        // "SHORT"/"ERR" cases decode nothing; over-length payloads are marked "LONG:".
+        let values = c[3].strip_prefix("LONG:").unwrap_or(c[3]);
+        if values.contains('=') {
+            e.1.extend(parse_values(values).into_iter().map(|(n, _)| n));
+        }
+    }
+    let mut encode: HashMap<Key, usize> = HashMap::new();
+    for l in fixture("cantools_encode.tsv").lines().filter(|l| !l.starts_with('#')) {
+        let c: Vec<&str> = l.split('\t').collect();
+        *encode.entry((c[0].to_string(), c[1].to_string())).or_default() += 1;
+    }
+    let mut want = std::collections::HashSet::new();
+    for f in &files {
+        let db = Database::load(&root().join(f)).unwrap_or_else(|e| panic!("{e}"));
+        assert!(!db.messages.is_empty(), "{f}");
+        for m in &db.messages {
+            let key = (f.clone(), m.name.clone());
+            let (n, names) = decode
+                .get(&key)
+                .unwrap_or_else(|| panic!("{f} {}: no decode fixture", m.name));
+            assert!(*n >= 24, "{f} {}: {n} decode cases", m.name);
+            let signals: std::collections::BTreeSet<String> =
+                m.signals.iter().map(|s| s.name.clone()).collect();
+            assert_eq!(names, &signals, "{f} {}: signals decoded by cantools", m.name);
+            assert!(
+                encode.get(&key).is_some_and(|&n| n > 0),
+                "{f} {}: no encode case",
+                m.name
+            );
+            want.insert(key);
+        }
+    }
+    for key in decode.keys().chain(encode.keys()) {
+        assert!(want.contains(key), "fixture for a message no DBC has: {key:?}");
+    }
 }
 
 /// Remote, error and raw-DLC frames as the real cantools command line prints their candump

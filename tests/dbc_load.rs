@@ -5,7 +5,7 @@
 use hodo_can::dbc::{
     Catalogue, Database, DbcError, DecodeError, EncodeError, SignalFilter, BUILTIN_DBC,
 };
-use hodo_can::frame::{CanId, FdFlags, Frame};
+use hodo_can::frame::{CanId, FdFlags, Frame, FrameKind};
 use std::path::Path;
 
 #[test]
@@ -307,6 +307,7 @@ fn random_frames_never_panic() {
         .collect();
     let mut out = [0.0f64; 64];
     let mut text = String::new();
+    let (mut counts, mut round_trips) = ([0usize; 2], 0usize);
     for _ in 0..3000 {
         let r = next();
         let len = hodo_can::frame::FD_LENGTHS[(r % 16) as usize] as usize;
@@ -329,20 +330,53 @@ fn random_frames_never_panic() {
             text.clear();
             let _ = db_text.fmt_cantools(&frame, r & 1 == 0, &mut text);
             for m in &db.messages {
-                let _ = m.decode_all(&frame, &mut out);
+                // The frame is judged by kind first, then by length, never by its content.
+                let want = match frame.kind() {
+                    FrameKind::Remote => Err(DecodeError::Remote),
+                    FrameKind::Error => Err(DecodeError::ErrorFrame),
+                    _ if frame.len() < m.len => Err(DecodeError::WrongLength {
+                        got: frame.len(),
+                        expected: m.len,
+                    }),
+                    _ => Ok(()),
+                };
+                assert_eq!(m.decode_all(&frame, &mut out), want, "{} {frame:?}", m.name);
+                counts[usize::from(want.is_ok())] += 1;
                 for s in m.signal_ids() {
-                    let _ = m.decode_raw(&frame, s);
+                    let (raw, phys) = (m.decode_raw(&frame, s), m.decode_signal(&frame, s));
+                    match want {
+                        Err(e) => assert!(raw == Err(e) && phys == Err(e), "{}", m.name),
+                        // decode_all, decode_signal and decode_raw agree (NaN = absent).
+                        Ok(()) => match phys.unwrap() {
+                            Some(v) => {
+                                let o = out[s.index()];
+                                assert!(o == v || (o.is_nan() && v.is_nan()), "{}", m.name);
+                                assert!(raw.unwrap().is_some());
+                            }
+                            None => assert!(out[s.index()].is_nan() && raw == Ok(None)),
+                        },
+                    }
                 }
                 let mut e = m.encoder();
                 for s in m.signal_ids() {
                     let v = f64::from_bits(next());
                     let _ = e.set(s, v);
-                    let _ = e.set_raw(s, next() as i64);
+                    let x = next() as i64;
+                    // A raw value the encoder accepts reads back unchanged (when present).
+                    if e.set_raw(s, x).is_ok() {
+                        if let Ok(Some(y)) = m.decode_raw(&e.frame(), s) {
+                            assert_eq!(y, x, "{}.{}", m.name, m.signals[s.index()].name);
+                            round_trips += 1;
+                        }
+                    }
                 }
-                let _ = e.frame();
+                assert_eq!(e.frame().len(), m.len);
             }
         }
     }
+    // Both outcomes and the raw round trip were exercised (not a vacuous loop).
+    assert!(counts[0] > 1000 && counts[1] > 1000, "{counts:?}");
+    assert!(round_trips > 1000, "{round_trips}");
 }
 
 #[test]
