@@ -378,17 +378,22 @@ fn writer_reproduces_a_candump_l_log() {
 }
 
 /// can-utils' own parser (`log2long`, the `parse_canframe` of `canplayer`) reads every line our
-/// writer produces, with the same id, kind and length. Skipped when can-utils is not installed.
+/// writer produces, with the same id, kind and length. Fails when can-utils is not installed
+/// (`scripts/test-all` installs it before `cargo test`), so the reference cannot go missing
+/// silently.
 #[test]
 fn can_utils_log2long_reads_what_we_write() {
     use std::process::{Command, Stdio};
-    let Ok(mut child) = Command::new("log2long")
+    let mut child = match Command::new("log2long")
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()
-    else {
-        eprintln!("log2long (can-utils) not installed: skipped");
-        return;
+    {
+        Ok(c) => c,
+        Err(e) => panic!(
+            "log2long (Debian package can-utils) is needed as the reference parser: {e}; \
+             `apt-get install can-utils`, or run scripts/test-all as root, which installs it"
+        ),
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let iface = IfaceName::new("can0").expect("iface");
