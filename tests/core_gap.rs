@@ -14,7 +14,10 @@ use hodo_can::frame::TimedFrame;
 use hodo_core::drive::feed_frame;
 use hodo_core::Gateway;
 use hodo_estimation::sensors::MAX_BRIDGE_SAMPLES;
-use hodo_gateway::config::load_validated;
+use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
+
+#[path = "support/pinned.rs"]
+mod pinned;
 use vcan_sim::{Scenario, Simulator};
 
 const SHORT: std::ops::Range<u64> = 1000..1002;
@@ -36,7 +39,12 @@ fn lost_samples_are_bridged_when_few_and_reprime_when_many() {
         SHORT.end - SHORT.start <= u64::from(MAX_BRIDGE_SAMPLES)
             && LONG.end - LONG.start > u64::from(MAX_BRIDGE_SAMPLES)
     );
-    let v = load_validated(None).expect("default config");
+    // The default config with the estimator pinned (gains, filters, options of
+    // `support/pinned.rs`; accelerometers without gravity compensation): the bounds below were
+    // measured with it and must not move with the defaults.
+    let mut c = GatewayConfig::embedded_default().expect("default config");
+    c.estimator = Some(pinned::pinned_estimator(false));
+    let v = c.validate(DEFAULT_CONFIG_ORIGIN).expect("pinned config");
     let params = v.params.clone();
     let mut gw = Gateway::new(&params);
     // The same seed without a gap: the reference the bridged cycles are compared with.

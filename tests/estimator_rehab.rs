@@ -21,11 +21,15 @@
 //! Jacobian) stay within a stated margin of their measured errors.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, EstimatorState};
+use hodo_estimation::estimator::{EstimatorParams, EstimatorState};
 use hodo_estimation::filter::{SosCoeffs, SosFilter};
 use hodo_estimation::model::{ChainModel, JointVector, STANDARD_GRAVITY};
 use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample, JointInput};
 use std::f64::consts::{PI, TAU};
+
+#[path = "support/pinned.rs"]
+mod pinned;
+use pinned::GM_KM;
 
 const H: f64 = 1e-3;
 
@@ -74,39 +78,6 @@ fn tangential(model: &ChainModel, i: usize, r: f64, t: f64) -> f64 {
     -th.sin() * acc[0] + th.cos() * acc[1]
 }
 
-/// The configuration this test's bounds were measured with, every value the estimates depend on
-/// set here (not taken from the defaults, which other work tunes): the rehabilitation robot's
-/// calibration, gravity-compensated accelerometers, friction and external-torque compensation on,
-/// and the observer gains below.
-fn pinned_config() -> EstimatorConfig {
-    let mut cfg = EstimatorConfig::rehab_default();
-    cfg.accelerometer.gravity_compensation = true;
-    cfg.accelerometer.discharge_time_constant_s = 0.5;
-    cfg.output_filter.order = 5;
-    cfg.output_filter.cutoff_hz = 50.0;
-    cfg.gm_force.min_singular_value_m = 0.02;
-    let o = &mut cfg.observer;
-    o.model_friction = true;
-    o.coulomb_smoothing_rad_s = 0.01;
-    o.external_torque_compensation = true;
-    let v = |x: f64| vec![x; 3];
-    o.gm.km_per_s = v(GM_KM);
-    let [k1, k2, k3, k4, k5, k6] = [1.0, 450.0, 5.0, 1.75e4, 50.0, 0.45 * 450.0 * 1.75e4];
-    o.hodo.k1 = v(k1);
-    o.hodo.k2 = v(k2);
-    o.hodo.k3 = v(k3);
-    o.hodo.k4 = v(k4);
-    o.hodo.k5 = v(k5);
-    o.hodo.k6 = v(k6);
-    o.hodo.l1_rad_s = v(10.0);
-    (o.sosml.k1, o.sosml.k2, o.sosml.k3, o.sosml.k4) = (v(1.0), v(450.0), v(5.0), v(2.0e4));
-    (o.smo.t1, o.smo.t2, o.smo.s1, o.smo.s2) = (v(2.0), v(450.0), v(10.0), v(1.0e5));
-    cfg
-}
-
-/// GM observer gain `K_m` (1/s) of [`pinned_config`].
-const GM_KM: f64 = 50.0;
-
 /// End-effector (tip of link 3) position of the prescribed motion, from the link lengths.
 fn tip(model: &ChainModel, q: &JointVector) -> [f64; 2] {
     let mut th = 0.0;
@@ -143,7 +114,9 @@ fn ls_force(model: &ChainModel, q: &JointVector, tau: &JointVector) -> [f64; 2] 
 
 #[test]
 fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
-    let cfg = pinned_config();
+    // Every value the bounds below depend on is set explicitly (gravity-compensated
+    // accelerometers, the gains of `support/pinned.rs`), not taken from the defaults.
+    let cfg = pinned::pinned_estimator(true);
     let p = EstimatorParams::from_config(&cfg).unwrap();
     let model = p.model;
     let mut st = EstimatorState::new(&p);

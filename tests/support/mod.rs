@@ -1,9 +1,10 @@
 //! Helpers shared by the integration tests (`mod support;` in a test file): the binary under
 //! test, temporary files that are removed, and float comparison.
 //!
-//! The counting allocator (`counting_alloc.rs`) and the core's test kit (`testkit.rs`) are
-//! included separately, with `#[path]`, by the tests that need them: the first installs a global
-//! allocator, the second needs the gateway's config.
+//! The counting allocator (`counting_alloc.rs`), the core's test kit (`testkit.rs`) and the
+//! pinned estimator config (`pinned.rs`) are included separately, with `#[path]`, by the tests
+//! that need them: the first installs a global allocator, the others need the gateway's or the
+//! estimator's config.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // a test helper that cannot do its job stops the test
 #![allow(dead_code)] // each test crate uses a part of it
