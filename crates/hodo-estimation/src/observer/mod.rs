@@ -208,6 +208,48 @@ mod tests {
         }
     }
 
+    /// One step satisfies the implicit-Euler equations of the module doc, checked term by term
+    /// from the state before and after: `x̂₃⁺ = x̂₃ + h u₃⁺`, `x̂₂⁺ = x̂₂ + h(x̂₃⁺ + u₂⁺)`,
+    /// `x̂₁⁺ = x̂₁ + h(f + x̂₂⁺ + u₁⁺)`, `e₁⁺ = x₁ − x̂₁⁺`, with `u₁ = K₁|e₁|^½ sgn e₁ + K₂e₁`,
+    /// `u₂ = K₃ v + K₄e₁`, `u₃ = K₅ v + K₆e₁` and `v = sgn e₁` (or, inside the dead band where
+    /// `e₁⁺ = 0`, the `v ∈ [−1, 1]` the `x̂₃` update implies). Nonzero `x̂₂, x̂₃` so that every
+    /// term of the prediction counts.
+    #[test]
+    fn one_step_satisfies_the_implicit_euler_equations() {
+        let k = [3.0, 40.0, 50.0, 900.0, 700.0, 8000.0];
+        let h = 1e-3;
+        let p = StaCore::new(k, h);
+        // (measured x1, f): far outside the dead band either way, and inside it (the prediction
+        // is 0.50448 for f = 3, the band half-width h²K₃ + h³K₅ = 5.07e-5).
+        for &(x1_meas, f, outside) in &[(0.9, 2.0, true), (-0.4, -1.0, true), (0.5045, 3.0, false)] {
+            let before = StaState {
+                x1: 0.5,
+                x2: 1.5,
+                x3: -20.0,
+            };
+            let mut st = before;
+            let out = st.step(&p, x1_meas, f);
+            let e1 = out.e1;
+            assert_eq!(e1 != 0.0, outside, "{out:?}");
+            let v = if outside {
+                e1.signum()
+            } else {
+                (st.x3 - before.x3) / (h * k[4])
+            };
+            assert!((-1.0..=1.0).contains(&v), "v {v}");
+            let tol = 1e-12;
+            let u1 = k[0] * e1.abs().sqrt() * e1.signum() + k[1] * e1;
+            let u2 = k[2] * v + k[3] * e1;
+            let u3 = k[4] * v + k[5] * e1;
+            assert!((out.u1 - u1).abs() < tol, "u1 {} vs {u1}", out.u1);
+            assert!((st.x3 - (before.x3 + h * u3)).abs() < tol, "x3 {st:?}");
+            assert!((st.x2 - (before.x2 + h * (st.x3 + u2))).abs() < tol, "x2 {st:?}");
+            assert!((st.x1 - (before.x1 + h * (f + st.x2 + u1))).abs() < tol, "x1 {st:?}");
+            assert!((st.x1 - (x1_meas - e1)).abs() < tol, "e1 {st:?}");
+            assert!((out.dx1 - (f + st.x2 + u1)).abs() < tol, "dx1 {out:?}");
+        }
+    }
+
     #[test]
     fn core_reaches_exact_sliding_without_noise() {
         // Constant disturbance 3 on a pure integrator: the observer must lock exactly.
