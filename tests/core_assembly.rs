@@ -599,7 +599,10 @@ fn every_estimate_signal_and_flag_is_its_own_channel() {
     }
     // The status frame's per-joint flag is "HODO and torque sent valid" in the last cycle
     // closed before it (the last InteractionForce emitted before it).
-    let (force_id, status_id) = (force[0].frame.id(), r.outputs_named("GatewayStatus")[0].frame.id());
+    let (force_id, status_id) = (
+        force[0].frame.id(),
+        r.outputs_named("GatewayStatus")[0].frame.id(),
+    );
     let mut closed = 0u64;
     let mut statuses = 0;
     for o in &r.out {

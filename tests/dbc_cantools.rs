@@ -366,9 +366,14 @@ fn fixtures_cover_every_message_of_the_current_dbc_files() {
     files.push("tests/data/dbc/exotic.dbc".into());
     type Key = (String, String);
     let mut decode: HashMap<Key, (usize, std::collections::BTreeSet<String>)> = HashMap::new();
-    for l in fixture("cantools_decode.tsv").lines().filter(|l| !l.starts_with('#')) {
+    for l in fixture("cantools_decode.tsv")
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+    {
         let c: Vec<&str> = l.split('\t').collect();
-        let e = decode.entry((c[0].to_string(), c[1].to_string())).or_default();
+        let e = decode
+            .entry((c[0].to_string(), c[1].to_string()))
+            .or_default();
         e.0 += 1;
         // "SHORT"/"ERR" cases decode nothing; over-length payloads are marked "LONG:".
         let values = c[3].strip_prefix("LONG:").unwrap_or(c[3]);
@@ -377,9 +382,14 @@ fn fixtures_cover_every_message_of_the_current_dbc_files() {
         }
     }
     let mut encode: HashMap<Key, usize> = HashMap::new();
-    for l in fixture("cantools_encode.tsv").lines().filter(|l| !l.starts_with('#')) {
+    for l in fixture("cantools_encode.tsv")
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+    {
         let c: Vec<&str> = l.split('\t').collect();
-        *encode.entry((c[0].to_string(), c[1].to_string())).or_default() += 1;
+        *encode
+            .entry((c[0].to_string(), c[1].to_string()))
+            .or_default() += 1;
     }
     let mut want = std::collections::HashSet::new();
     for f in &files {
@@ -393,7 +403,11 @@ fn fixtures_cover_every_message_of_the_current_dbc_files() {
             assert!(*n >= 24, "{f} {}: {n} decode cases", m.name);
             let signals: std::collections::BTreeSet<String> =
                 m.signals.iter().map(|s| s.name.clone()).collect();
-            assert_eq!(names, &signals, "{f} {}: signals decoded by cantools", m.name);
+            assert_eq!(
+                names, &signals,
+                "{f} {}: signals decoded by cantools",
+                m.name
+            );
             assert!(
                 encode.get(&key).is_some_and(|&n| n > 0),
                 "{f} {}: no encode case",
@@ -403,7 +417,10 @@ fn fixtures_cover_every_message_of_the_current_dbc_files() {
         }
     }
     for key in decode.keys().chain(encode.keys()) {
-        assert!(want.contains(key), "fixture for a message no DBC has: {key:?}");
+        assert!(
+            want.contains(key),
+            "fixture for a message no DBC has: {key:?}"
+        );
     }
 }
 

@@ -106,7 +106,11 @@ fn ls_force(model: &ChainModel, q: &JointVector, tau: &JointVector) -> [f64; 2] 
     }
     let dot = |x: &[f64; 3], y: &[f64; 3]| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
     let t = [tau[0], tau[1], tau[2]];
-    let (a11, a12, a22) = (dot(&jac[0], &jac[0]), dot(&jac[0], &jac[1]), dot(&jac[1], &jac[1]));
+    let (a11, a12, a22) = (
+        dot(&jac[0], &jac[0]),
+        dot(&jac[0], &jac[1]),
+        dot(&jac[1], &jac[1]),
+    );
     let (b1, b2) = (dot(&jac[0], &t), dot(&jac[1], &t));
     let det = a11 * a22 - a12 * a12;
     [(a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det]

@@ -221,7 +221,8 @@ mod tests {
         let p = StaCore::new(k, h);
         // (measured x1, f): far outside the dead band either way, and inside it (the prediction
         // is 0.50448 for f = 3, the band half-width h²K₃ + h³K₅ = 5.07e-5).
-        for &(x1_meas, f, outside) in &[(0.9, 2.0, true), (-0.4, -1.0, true), (0.5045, 3.0, false)] {
+        for &(x1_meas, f, outside) in &[(0.9, 2.0, true), (-0.4, -1.0, true), (0.5045, 3.0, false)]
+        {
             let before = StaState {
                 x1: 0.5,
                 x2: 1.5,
@@ -243,8 +244,14 @@ mod tests {
             let u3 = k[4] * v + k[5] * e1;
             assert!((out.u1 - u1).abs() < tol, "u1 {} vs {u1}", out.u1);
             assert!((st.x3 - (before.x3 + h * u3)).abs() < tol, "x3 {st:?}");
-            assert!((st.x2 - (before.x2 + h * (st.x3 + u2))).abs() < tol, "x2 {st:?}");
-            assert!((st.x1 - (before.x1 + h * (f + st.x2 + u1))).abs() < tol, "x1 {st:?}");
+            assert!(
+                (st.x2 - (before.x2 + h * (st.x3 + u2))).abs() < tol,
+                "x2 {st:?}"
+            );
+            assert!(
+                (st.x1 - (before.x1 + h * (f + st.x2 + u1))).abs() < tol,
+                "x1 {st:?}"
+            );
             assert!((st.x1 - (x1_meas - e1)).abs() < tol, "e1 {st:?}");
             assert!((out.dx1 - (f + st.x2 + u1)).abs() < tol, "dx1 {out:?}");
         }
