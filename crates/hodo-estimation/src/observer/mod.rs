@@ -258,6 +258,23 @@ mod tests {
     }
 
     #[test]
+    fn state_is_finite_only_when_every_state_is() {
+        let ok = StaState {
+            x1: 1.0,
+            x2: -2.0,
+            x3: 3.0,
+        };
+        assert!(ok.is_finite());
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for i in 0..3 {
+                let mut s = ok;
+                *[&mut s.x1, &mut s.x2, &mut s.x3][i] = bad;
+                assert!(!s.is_finite(), "{s:?}");
+            }
+        }
+    }
+
+    #[test]
     fn core_reaches_exact_sliding_without_noise() {
         // Constant disturbance 3 on a pure integrator: the observer must lock exactly.
         let p = StaCore::new([20.0, 60.0, 400.0, 900.0, 0.0, 0.0], 1e-3);
