@@ -108,4 +108,25 @@ mod tests {
         assert!((r - 2.0 * (1.0 - (-5.0f64).exp())).abs() < 0.02, "r {r}");
         assert!(GmParams::new(0.0, 1e-3).is_err());
     }
+
+    /// With `ṗ = F + τ_ext` sampled exactly (`p[k] = p(0) + k h (F + τ_ext)`), the discrete
+    /// observer of the module doc is the backward-Euler first-order lag
+    /// `r[k] = (r[k−1] + h K_m τ_ext) / (1 + h K_m)`, to rounding; the first step only sets
+    /// `p(0)` and returns 0.
+    #[test]
+    fn discrete_observer_is_the_backward_euler_lag() {
+        let (km, h) = (50.0, 1e-3);
+        let p = GmParams::new(km, h).unwrap();
+        let (p0, f, ext) = (0.7, 1.5, 2.0);
+        let mut st = GmState::default();
+        assert_eq!(st.step(&p, p0, f), 0.0);
+        let mut want = 0.0;
+        for k in 1..=300 {
+            let r = st.step(&p, p0 + k as f64 * h * (f + ext), f);
+            want = (want + h * km * ext) / (1.0 + h * km);
+            assert!((r - want).abs() < 1e-12, "step {k}: r {r} vs {want}");
+            assert_eq!(r, st.ext_torque_nm());
+        }
+        assert!(st.is_finite());
+    }
 }

@@ -234,6 +234,16 @@ mod tests {
             !r.hurwitz && r.worst_real_part > 0.0 && r.min_routh_margin < 0.0,
             "{r:?}"
         );
+        // The worst real part is reported with the |e₁| where A has it (a sample of the grid).
+        let r = hurwitz_report(&bad, 0.5);
+        let sigma = r.worst_at_e1.sqrt();
+        assert!(sigma > 0.0 && sigma <= 0.5f64.sqrt() + 1e-12, "{r:?}");
+        let re = appendix_matrix(bad.gains(), sigma)
+            .complex_eigenvalues()
+            .iter()
+            .map(|c| c.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!((re - r.worst_real_part).abs() < 1e-9, "{re} vs {r:?}");
     }
 
     /// Routh–Hurwitz margin of `A(σ)` from the matrix invariants, not from the closed form:

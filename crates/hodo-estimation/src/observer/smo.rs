@@ -79,3 +79,25 @@ impl SmoState {
         self.x.x2
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A constant external torque on a free unit inertia (`ṗ = F + τ_ext`, `F = 1.5 N·m`,
+    /// `τ_ext = 2 N·m`): `σ` locks onto `τ_ext` (the core's exact sliding, see the module doc),
+    /// and `step` and `ext_torque_nm` report the same `σ`.
+    #[test]
+    fn sigma_converges_to_a_constant_external_torque() {
+        let p = SmoParams::new(2.0, 450.0, 10.0, 1.0e5, 1e-3).unwrap();
+        assert_eq!(p.gains(), [2.0, 450.0, 10.0, 1.0e5]);
+        let mut st = SmoState::new(0.3);
+        let mut sigma = 0.0;
+        for k in 1..=2000 {
+            let p_nms = 0.3 + 3.5 * k as f64 * 1e-3;
+            sigma = st.step(&p, p_nms, 1.5);
+            assert_eq!(sigma, st.ext_torque_nm());
+        }
+        assert!((sigma - 2.0).abs() < 1e-6, "σ {sigma}");
+    }
+}

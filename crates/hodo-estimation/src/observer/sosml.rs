@@ -89,3 +89,20 @@ impl SosmlState {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gains_are_kept_and_validated() {
+        let p = SosmlParams::new([1.0, 450.0, 5.0, 2.0e4], 1e-3).unwrap();
+        assert_eq!(p.gains(), [1.0, 450.0, 5.0, 2.0e4]);
+        assert_eq!(
+            SosmlParams::new([1.0, 450.0, -5.0, 2.0e4], 1e-3)
+                .unwrap_err()
+                .name,
+            "k3"
+        );
+    }
+}
