@@ -105,4 +105,19 @@ mod tests {
             "k3"
         );
     }
+
+    /// A constant disturbance `w = 3 rad/s²` on top of the model term `f = 1 rad/s²`, velocity
+    /// measured exactly: the acceleration estimate `f + x̂₂ + u₁` locks onto `f + w` and `x̂₂`
+    /// onto `w` (exact sliding of the implicit discretization).
+    #[test]
+    fn acceleration_locks_onto_model_plus_disturbance() {
+        let p = SosmlParams::new([1.0, 450.0, 5.0, 2.0e4], 1e-3).unwrap();
+        let mut st = SosmlState::new(0.2);
+        let mut out = SosmlOutput::default();
+        for k in 1..=3000 {
+            out = st.step(&p, 0.2 + 4.0 * k as f64 * 1e-3, 1.0);
+        }
+        assert!((out.accel_rad_s2 - 4.0).abs() < 1e-6, "{out:?}");
+        assert!((st.x.x2 - 3.0).abs() < 1e-6, "{st:?}");
+    }
 }
