@@ -283,6 +283,12 @@ mod tests {
             assert_eq!(r.min_routh_margin > 0.0, hurwitz, "{r:?}");
             assert_eq!(r.worst_real_part < 0.0, hurwitz, "{r:?}");
         }
+        // Exactly on the boundary, K₆ = 1: g(1) = 2·2 − 2·2 = 0 in floating point too (small
+        // integers), A has a pair on the imaginary axis there, and the report must not call it
+        // Hurwitz (whatever sign the eigenvalue solver's rounding gives that pair).
+        let r = hurwitz_report(&HodoParams::new([1.0; 6], 1e-3).unwrap(), 1.0);
+        assert_eq!(r.min_routh_margin, 0.0, "{r:?}");
+        assert!(!r.hurwitz, "{r:?}");
     }
 
     #[test]
