@@ -128,5 +128,10 @@ mod tests {
             assert_eq!(r, st.ext_torque_nm());
         }
         assert!(st.is_finite());
+        for i in 0..3 {
+            let mut bad = st;
+            *[&mut bad.p0, &mut bad.integral, &mut bad.r][i] = f64::NAN;
+            assert!(!bad.is_finite(), "{bad:?}");
+        }
     }
 }

@@ -215,6 +215,11 @@ mod tests {
     #[test]
     fn gains_are_validated() {
         assert!(HodoParams::new([1.0; 6], 1e-3).is_ok());
+        let p = HodoParams::new([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 2e-3).unwrap();
+        assert_eq!(
+            (p.gains(), p.dt_s()),
+            ([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 2e-3)
+        );
         let e = HodoParams::new([1.0, 1.0, 0.0, 1.0, 1.0, 1.0], 1e-3).unwrap_err();
         assert_eq!(e.name, "k3");
         assert!(HodoParams::new([1.0, f64::NAN, 1.0, 1.0, 1.0, 1.0], 1e-3).is_err());
