@@ -287,6 +287,11 @@ mod tests {
     #[test]
     fn gains_are_validated() {
         assert!(HodoParams::new([1.0; 6], 1e-3).is_ok());
+        let p = HodoParams::new([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 2e-3).unwrap();
+        assert_eq!(
+            (p.gains(), p.dt_s()),
+            ([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 2e-3)
+        );
         let e = HodoParams::new([1.0, 1.0, 0.0, 1.0, 1.0, 1.0], 1e-3).unwrap_err();
         assert_eq!(e.name, "k3");
         assert!(HodoParams::new([1.0, f64::NAN, 1.0, 1.0, 1.0, 1.0], 1e-3).is_err());
@@ -306,6 +311,61 @@ mod tests {
             !r.hurwitz && r.worst_real_part > 0.0 && r.min_routh_margin < 0.0,
             "{r:?}"
         );
+        // The worst real part is reported with the |e₁| where A has it (a sample of the grid).
+        let r = hurwitz_report(&bad, 0.5);
+        let sigma = r.worst_at_e1.sqrt();
+        assert!(sigma > 0.0 && sigma <= 0.5f64.sqrt() + 1e-12, "{r:?}");
+        let re = appendix_matrix(bad.gains(), sigma)
+            .complex_eigenvalues()
+            .iter()
+            .map(|c| c.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!((re - r.worst_real_part).abs() < 1e-9, "{re} vs {r:?}");
+    }
+
+    /// Routh–Hurwitz margin of `A(σ)` from the matrix invariants, not from the closed form:
+    /// `det(λI − A) = λ³ + a₂λ² + a₁λ + a₀` with `a₂ = −tr A`, `a₁` = sum of the principal 2×2
+    /// minors, `a₀ = −det A`; a cubic with positive coefficients is Hurwitz iff `a₂a₁ > a₀`, and
+    /// `g = 4(a₂a₁ − a₀)` is the module doc's `g(σ)` when the matrix is eq. 28's.
+    fn routh_from_invariants(a: &nalgebra::Matrix3<f64>) -> f64 {
+        let a2 = -a.trace();
+        let minor = |i: usize, j: usize| a[(i, i)] * a[(j, j)] - a[(i, j)] * a[(j, i)];
+        let a1 = minor(0, 1) + minor(0, 2) + minor(1, 2);
+        let a0 = -a.determinant();
+        4.0 * (a2 * a1 - a0)
+    }
+
+    /// Gains `[1, 1, 1, 1, 1, K₆]` put the boundary `g(σ) = 0` at `σ = 1` for `K₆ = 1`:
+    /// `g = (1 + σ)(1 + σ²) − 2σ(1 + K₆σ²)`, which is `(1 − σ)(1 + σ²)` at `K₆ = 1`. With
+    /// `L₁ = 1` (σ up to 1, the last sample exactly at 1), `K₆` just below 1 is Hurwitz by a thin
+    /// margin and just above is not.
+    #[test]
+    fn routh_margin_flips_just_across_the_boundary() {
+        for (k6, hurwitz) in [(1.0 - 1e-3, true), (1.0 + 1e-3, false)] {
+            let k = [1.0, 1.0, 1.0, 1.0, 1.0, k6];
+            let r = hurwitz_report(&HodoParams::new(k, 1e-3).unwrap(), 1.0);
+            let mut min_g = f64::INFINITY;
+            for i in 1..=HURWITZ_SAMPLES {
+                let sigma = i as f64 / HURWITZ_SAMPLES as f64;
+                min_g = min_g.min(routh_from_invariants(&appendix_matrix(k, sigma)));
+            }
+            // g(1) = 2 − 2K₆ = ∓2e-3 is the minimum; rounding of the invariants is ~1e-15.
+            assert!((min_g - (2.0 - 2.0 * k6)).abs() < 1e-12, "{min_g}");
+            assert!(
+                (r.min_routh_margin - min_g).abs() < 1e-12,
+                "report {} vs independent {min_g}",
+                r.min_routh_margin
+            );
+            assert_eq!(r.hurwitz, hurwitz, "K6 = {k6}: {r:?}");
+            assert_eq!(r.min_routh_margin > 0.0, hurwitz, "{r:?}");
+            assert_eq!(r.worst_real_part < 0.0, hurwitz, "{r:?}");
+        }
+        // Exactly on the boundary, K₆ = 1: g(1) = 2·2 − 2·2 = 0 in floating point too (small
+        // integers), A has a pair on the imaginary axis there, and the report must not call it
+        // Hurwitz (whatever sign the eigenvalue solver's rounding gives that pair).
+        let r = hurwitz_report(&HodoParams::new([1.0; 6], 1e-3).unwrap(), 1.0);
+        assert_eq!(r.min_routh_margin, 0.0, "{r:?}");
+        assert!(!r.hurwitz, "{r:?}");
     }
 
     #[test]
