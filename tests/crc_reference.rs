@@ -42,10 +42,11 @@ fn crc_matches_the_independent_reference_on_the_committed_log() {
         lengths.insert(data.len());
         n += 1;
     }
-    // Every output message kind of the log: 16 (AssistCommand), 20 (InteractionForce) and
-    // 32 bytes (estimates, status), so the slicing-by-8 path and its tail are both exercised.
+    // Every output message kind of the log: 16 (AssistCommand), 20 (InteractionForce), 32
+    // (status) and 48 bytes (estimates), so the slicing-by-8 path and its tail are both
+    // exercised.
     assert!(n >= 20, "{n} rows");
-    assert_eq!(lengths.into_iter().collect::<Vec<_>>(), vec![16, 20, 32]);
+    assert_eq!(lengths.into_iter().collect::<Vec<_>>(), vec![16, 20, 32, 48]);
 }
 
 #[test]
@@ -55,7 +56,10 @@ fn crc_literal_bytes() {
     assert_eq!(crc8_j1850(&[0x00, 0x00, 0x00, 0x00]), 0x59);
     assert_eq!(crc8_j1850(&[0xF2, 0x01, 0x83]), 0x37);
     assert_eq!(crc8_j1850(&[0x0F, 0xAA, 0x00, 0x55]), 0x79);
-    // The first Joint1_Estimates frame of the committed log (line 15): 31 bytes, Crc 0xD8.
+    // The first Joint1_Estimates frame of the committed log (line 15): 47 bytes, Crc 0x1A.
+    let d = hex("0000C07FAFD6DDBF0870733FF4634C3FF2343CC0E58360400DC9A23D18000000259015C000000000000000000000FA1A");
+    assert_eq!(crc8_j1850(&d[..47]), 0x1A);
+    // A 32-byte frame of the earlier layout (31 bytes covered), Crc 0xD8.
     let d = hex("0000C07FAFD6DDBF0870733FF4634C3FF2343CC0E58360400DC9A23D1800FAD8");
     assert_eq!(crc8_j1850(&d[..31]), 0xD8);
 }
