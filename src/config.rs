@@ -520,7 +520,10 @@ fn force_params(
                 "accelerometer_aided needs estimator.accelerometer.gravity_compensation = true on a robot with gravity in its plane (the 356A01 is AC-coupled: the changing gravity projection would bias the velocity)",
             )));
     }
-    if cfg.force.assist.enabled && (g[0] != 0.0 || g[1] != 0.0) && !cfg.force.assist.allow_on_gravity_robot {
+    if cfg.force.assist.enabled
+        && (g[0] != 0.0 || g[1] != 0.0)
+        && !cfg.force.assist.allow_on_gravity_robot
+    {
         return Err(err(ForceParamError::new(
             "force.assist.enabled",
             "the assist is refused on a robot with gravity in its plane: with the operator passive, the load held by the estimation loop and the weight term drifts by 30 mm over 2 s on vcan-sim's load3-comanip (limit 5 mm) and the amplification does not beat the human alone (tests/assist_load3.rs; README, section on the assist); set force.assist.allow_on_gravity_robot = true only for simulation experiments",

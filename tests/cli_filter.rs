@@ -267,7 +267,10 @@ fn a_numerically_unusable_design_is_refused() {
     for i in 0..100 {
         input.push_str(&format!("{i},2.5\n"));
     }
-    let out = ok_stdout(&run(&["--zero-phase", "--cutoff", "0.01"], Some(input.as_bytes())));
+    let out = ok_stdout(&run(
+        &["--zero-phase", "--cutoff", "0.01"],
+        Some(input.as_bytes()),
+    ));
     for l in out.lines().skip(1) {
         let v: f64 = l.split(',').nth(1).expect("a").parse().expect("num");
         assert!((v - 2.5).abs() < 2.5e-6, "{l}"); // MAX_DC_GAIN_ERROR relative, twice (forward and back)
@@ -297,9 +300,11 @@ fn dump_csv_feeds_filter_flags_and_counters_copied_and_refused_by_name() {
     let (inp, got) = (table(&csv), table(&text));
     assert_eq!(inp.len(), got.len());
     for (c, name) in inp[0].iter().enumerate() {
-        let discrete = ["Counter", "Crc", "Valid", "Error", "Warning", "Overload", "Fault"]
-            .iter()
-            .any(|k| name.ends_with(k) || name.contains(&format!(".{k}")));
+        let discrete = [
+            "Counter", "Crc", "Valid", "Error", "Warning", "Overload", "Fault",
+        ]
+        .iter()
+        .any(|k| name.ends_with(k) || name.contains(&format!(".{k}")));
         let same = inp.iter().zip(&got).all(|(a, b)| a[c] == b[c]);
         if discrete || c == 0 {
             assert!(same, "{name} must be copied unchanged");
@@ -308,7 +313,10 @@ fn dump_csv_feeds_filter_flags_and_counters_copied_and_refused_by_name() {
         }
     }
     assert_fails(
-        &run(&["--columns", "Joint1_MotorEncoder.Counter"], Some(csv.as_bytes())),
+        &run(
+            &["--columns", "Joint1_MotorEncoder.Counter"],
+            Some(csv.as_bytes()),
+        ),
         3,
         "column 'Joint1_MotorEncoder.Counter' is a counter: it cannot be filtered",
     );
@@ -352,7 +360,11 @@ fn causal_mode_streams_in_constant_memory() {
     let mut stdin = child.stdin.take().expect("stdin");
     let mut block = String::new();
     for i in 0..10_000 {
-        block.push_str(&format!("{i}.000000,{:.6},{:.6}\n", (i as f64).sin(), (i as f64).cos()));
+        block.push_str(&format!(
+            "{i}.000000,{:.6},{:.6}\n",
+            (i as f64).sin(),
+            (i as f64).cos()
+        ));
     }
     stdin.write_all(b"t,a,b\n").expect("header");
     let mut written = 0usize;
@@ -366,8 +378,19 @@ fn causal_mode_streams_in_constant_memory() {
     drop(stdin);
     let out = child.wait_with_output().expect("wait");
     let bytes_out = reader.join().expect("reader");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    println!("causal filter: {} MB in, {} MB out, peak RSS {peak_kb} kB", written >> 20, bytes_out >> 20);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!(
+        "causal filter: {} MB in, {} MB out, peak RSS {peak_kb} kB",
+        written >> 20,
+        bytes_out >> 20
+    );
     assert!(bytes_out > written as u64, "every row written");
-    assert!(peak_kb < 24 * 1024, "peak RSS {peak_kb} kB for {written} bytes of input");
+    assert!(
+        peak_kb < 24 * 1024,
+        "peak RSS {peak_kb} kB for {written} bytes of input"
+    );
 }

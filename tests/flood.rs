@@ -116,8 +116,11 @@ fn flood_every_frame_counted_memory_flat_estimates_recover() {
             flood.push(TimedFrame {
                 time: t,
                 iface,
-                frame: Frame::classic(CanId::Standard(0x700 + rng.random_range(0..0xFF)), &data[..len])
-                    .unwrap(),
+                frame: Frame::classic(
+                    CanId::Standard(0x700 + rng.random_range(0..0xFF)),
+                    &data[..len],
+                )
+                .unwrap(),
             });
             // A sensor id with a wrong length (every third a remote frame).
             let real = frames[(i as usize) % frames.len()];

@@ -515,7 +515,11 @@ fn default_hodo_gains_are_at_the_sosml_noise_level() {
     let (p, f, z) = d::HODO_POLES;
     let k = HodoParams::from_poles(p, f, z, sign, H).unwrap().gains();
     for (a, b) in k.iter().zip(d::HODO) {
-        assert!((a - b).abs() <= 1e-9 * b.abs(), "HODO_POLES give {k:?}, not {:?}", d::HODO);
+        assert!(
+            (a - b).abs() <= 1e-9 * b.abs(),
+            "HODO_POLES give {k:?}, not {:?}",
+            d::HODO
+        );
     }
     let noise = |kh: [f64; 6]| {
         let r = run_pair(kh, d::SOSML, |_| 0.0, GAUSS_SD, 11);
@@ -523,13 +527,27 @@ fn default_hodo_gains_are_at_the_sosml_noise_level() {
     };
     let bw = |f: f64| HodoParams::from_bandwidth(f, sign, H).unwrap().gains();
     let fb = 100.0 / TAU;
-    let (at, binomial, lo, hi) = (noise(d::HODO), noise(bw(fb)), noise(bw(0.5 * fb)), noise(bw(2.0 * fb)));
+    let (at, binomial, lo, hi) = (
+        noise(d::HODO),
+        noise(bw(fb)),
+        noise(bw(0.5 * fb)),
+        noise(bw(2.0 * fb)),
+    );
     println!(
         "HODO/SOSML filtered noise at rest: default gains {at:.3}; from_bandwidth {fb:.2} Hz: {binomial:.3}, half: {lo:.3}, double: {hi:.3}"
     );
-    assert!((0.85..=1.15).contains(&at), "default gains not at the SOSML's noise level: {at}");
-    assert!((0.85..=1.15).contains(&binomial), "from_bandwidth({fb}): {binomial}");
-    assert!(lo < binomial && binomial < hi, "noise must rise with the bandwidth: {lo} {binomial} {hi}");
+    assert!(
+        (0.85..=1.15).contains(&at),
+        "default gains not at the SOSML's noise level: {at}"
+    );
+    assert!(
+        (0.85..=1.15).contains(&binomial),
+        "from_bandwidth({fb}): {binomial}"
+    );
+    assert!(
+        lo < binomial && binomial < hi,
+        "noise must rise with the bandwidth: {lo} {binomial} {hi}"
+    );
 }
 
 /// Acceleration errors of the HODO and SOSML (Sec. IV-A gains, equal noise) on the single joint
@@ -610,6 +628,12 @@ fn sec4a_acceleration_advantage_needs_a_fast_disturbance_and_a_fine_encoder() {
         );
         ratios.push(r);
     }
-    assert!((0.9..=1.1).contains(&ratios[0][1]), "paper condition: {ratios:?}");
-    assert!(ratios[3][1] >= 1.3, "fast disturbance, fine encoder: {ratios:?}");
+    assert!(
+        (0.9..=1.1).contains(&ratios[0][1]),
+        "paper condition: {ratios:?}"
+    );
+    assert!(
+        ratios[3][1] >= 1.3,
+        "fast disturbance, fine encoder: {ratios:?}"
+    );
 }

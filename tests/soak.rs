@@ -119,20 +119,30 @@ fn soak_one_hour_of_case2_faults() {
     let q = per_minute.len() / 4;
     if q > 0 {
         let mean = |v: &[u64]| v.iter().sum::<u64>() as f64 / v.len() as f64;
-        let (first, last) = (mean(&per_minute[..q]), mean(&per_minute[per_minute.len() - q..]));
+        let (first, last) = (
+            mean(&per_minute[..q]),
+            mean(&per_minute[per_minute.len() - q..]),
+        );
         println!("soak: cycles per minute, first quarter {first:.1}, last quarter {last:.1}");
-        assert!(last >= first - 100.0, "cycles per minute fell from {first} to {last}");
+        assert!(
+            last >= first - 100.0,
+            "cycles per minute fell from {first} to {last}"
+        );
     }
     // The status at the last 10 ms boundary counts the cycles closed up to then: at most the
     // cycles of one status period (10) behind the count before the flush.
     let reported = last_status_cycles.expect("status frames") as u64;
     let behind = (cycles_at_status % (1 << 32)).wrapping_sub(reported);
-    assert!(behind <= 10, "status CycleCounter {reported} vs {cycles_at_status} cycles");
+    assert!(
+        behind <= 10,
+        "status CycleCounter {reported} vs {cycles_at_status} cycles"
+    );
     assert_eq!(st.estimator_resets, 0, "no estimator reset");
     // A gap in the cycle sequence (the estimator re-primes) comes from a fault that breaks a
     // sensor's sample sequence: a dropped, late, stuck or corrupted frame (measured: 959 gaps
     // for 68,000 such faults).
-    let sequence_faults = sim_stats.dropped + sim_stats.late + sim_stats.stuck + sim_stats.corrupted;
+    let sequence_faults =
+        sim_stats.dropped + sim_stats.late + sim_stats.stuck + sim_stats.corrupted;
     assert!(
         st.cycle_gaps <= sequence_faults,
         "{} gaps but only {sequence_faults} faults that break a sample sequence",

@@ -245,7 +245,8 @@ fn observer_design(s: &mut String, est: &hodo_estimation::estimator::EstimatorPa
         else {
             continue;
         };
-        let sd = quantized_velocity_sd_rad_s(f64::from(jp.link_encoder.resolution_counts), est.dt_s);
+        let sd =
+            quantized_velocity_sd_rad_s(f64::from(jp.link_encoder.resolution_counts), est.dt_s);
         let [k1, k2, ..] = h.gains();
         let [s1, s2, ..] = so.gains();
         let _ = writeln!(

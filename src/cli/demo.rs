@@ -600,14 +600,23 @@ fn force_table(
         out,
         "RMS error |F_est - F| of the end-effector force estimates (N), window t >= {TRANSIENT_S} s .. {duration} s:"
     )?;
-    writeln!(out, "{:<20} {:>12} {:>14}", "estimate", "|F| error", "invalid samples")?;
+    writeln!(
+        out,
+        "{:<20} {:>12} {:>14}",
+        "estimate", "|F| error", "invalid samples"
+    )?;
     for (k, (name, _, _, _)) in FORCES.iter().enumerate() {
-        writeln!(out, "{:<20} {:>12} {:>14}", name, cell(acc[k].rms()), invalid[k])?;
+        writeln!(
+            out,
+            "{:<20} {:>12} {:>14}",
+            name,
+            cell(acc[k].rms()),
+            invalid[k]
+        )?;
     }
     writeln!(
         out,
         "(RMS of the true |F|: {} N; the robust force is valid only while the assist loop is closed; the NDOB baseline is not emitted by the gateway: tests/force_validation.rs compares it)",
         cell(truth.rms())
     )
-
 }

@@ -97,9 +97,12 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let (name, mut input): (String, Box<dyn BufRead>) = match args.file.as_deref() {
         Some(p) if p.as_os_str() != "-" => {
             let name = p.display().to_string();
-            let f =
-                std::fs::File::open(p).map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?;
-            (name, Box::new(std::io::BufReader::with_capacity(1 << 16, f)))
+            let f = std::fs::File::open(p)
+                .map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?;
+            (
+                name,
+                Box::new(std::io::BufReader::with_capacity(1 << 16, f)),
+            )
         }
         _ => ("<stdin>".to_owned(), Box::new(std::io::stdin().lock())),
     };

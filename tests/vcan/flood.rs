@@ -17,8 +17,11 @@ use std::time::Duration;
 fn small_rcvbuf_config(dir: &Path) -> PathBuf {
     let p = write_config(dir);
     let text = std::fs::read_to_string(&p).expect("config");
-    std::fs::write(&p, text.replace("rcvbuf_bytes = 8388608", "rcvbuf_bytes = 4096"))
-        .expect("write config");
+    std::fs::write(
+        &p,
+        text.replace("rcvbuf_bytes = 8388608", "rcvbuf_bytes = 4096"),
+    )
+    .expect("write config");
     p
 }
 
@@ -38,7 +41,9 @@ fn cangen_flood_beside_the_simulator_counters_add_up_and_overflow_is_counted() {
     // cangen: random ids, lengths and payloads (FD and classic), as fast as the VM sends them,
     // for the time of the simulation.
     let mut c = Command::new("timeout");
-    c.args(["-s", "INT", "120", "cangen", IFACE, "-g", "0", "-I", "r", "-L", "r", "-D", "r", "-f", "-i"]);
+    c.args([
+        "-s", "INT", "120", "cangen", IFACE, "-g", "0", "-I", "r", "-L", "r", "-D", "r", "-f", "-i",
+    ]);
     let mut gen = Proc::spawn("cangen", &s.dir, c);
     let sim = s.run_sim(1.0, 3);
     s.assert_gateway_alive("during the flood");
@@ -86,7 +91,10 @@ fn cangen_flood_beside_the_simulator_counters_add_up_and_overflow_is_counted() {
     );
     assert_eq!(classes, total, "the classes add up to the total: {line}");
     assert!(total > 1000, "the gateway saw the traffic: {line}");
-    assert!(dropped > 0, "a 4 kB receive buffer under cangen -g 0 must overflow: {err}");
+    assert!(
+        dropped > 0,
+        "a 4 kB receive buffer under cangen -g 0 must overflow: {err}"
+    );
     let last = *reported.last().expect("status frames during the flood");
     assert!(
         last <= dropped % 65536 || dropped >= 65536,

@@ -32,13 +32,23 @@ fn commands(dir: &TempDir) -> Vec<(&'static str, Command)> {
     c.args(["--log", "-", "--duration", "2"]);
     v.push(("--log -", c));
     let mut c = bin();
-    c.args(["--log", "-", "--duration", "2", "--truth"]).arg(&truth);
+    c.args(["--log", "-", "--duration", "2", "--truth"])
+        .arg(&truth);
     v.push(("--log - --truth FILE", c));
     let mut c = bin();
-    c.args(["--truth", "-", "--duration", "2", "--log"]).arg(&log);
+    c.args(["--truth", "-", "--duration", "2", "--log"])
+        .arg(&log);
     v.push(("--truth - --log FILE", c));
     let mut c = bin();
-    c.args(["--log", "-", "--duration", "0.1", "--realtime", "--speed", "20"]);
+    c.args([
+        "--log",
+        "-",
+        "--duration",
+        "0.1",
+        "--realtime",
+        "--speed",
+        "20",
+    ]);
     v.push(("--log - --realtime", c));
     v
 }
@@ -198,10 +208,22 @@ fn start_times_that_would_wrap_are_refused() {
     }
     // The latest start that fits: a run of 10 ms plus the 1 s margin for late frames.
     let o = bin()
-        .args(["--log", "-", "--start-time", "9223372035.844775807", "--duration", "0.01"])
+        .args([
+            "--log",
+            "-",
+            "--start-time",
+            "9223372035.844775807",
+            "--duration",
+            "0.01",
+        ])
         .output()
         .expect("run");
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let text = String::from_utf8(o.stdout).unwrap();
     let last = text.lines().last().unwrap();
     assert!(last.starts_with("(9223372035.85"), "{last}");

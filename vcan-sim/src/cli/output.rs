@@ -38,7 +38,10 @@ fn names_own_descriptor(path: &Path) -> bool {
 fn stdout_identity() -> Option<(u64, u64)> {
     use std::os::fd::AsFd;
     let fd = io::stdout().as_fd().try_clone_to_owned().ok()?;
-    std::fs::File::from(fd).metadata().ok().map(|m| identity(&m))
+    std::fs::File::from(fd)
+        .metadata()
+        .ok()
+        .map(|m| identity(&m))
 }
 
 /// What an output name denotes, for comparing two outputs before either is opened.
@@ -137,14 +140,12 @@ impl OutFile {
                 }
                 old => {
                     // Through a symbolic link, replace the file it names, not the link.
-                    let target =
-                        std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+                    let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
                     let file = target
                         .file_name()
                         .map(|f| f.to_string_lossy().into_owned())
                         .unwrap_or_else(|| "vcan-sim".into());
-                    let tmp =
-                        target.with_file_name(format!(".{file}.tmp-{}", std::process::id()));
+                    let tmp = target.with_file_name(format!(".{file}.tmp-{}", std::process::id()));
                     let f = std::fs::OpenOptions::new()
                         .write(true)
                         .create_new(true)

@@ -254,7 +254,11 @@ pub struct GmForceConfig {
 pub mod default_gains {
     /// Poles of the HODO's linear part: `(real pole rad/s, pair Hz, pair ζ)` for
     /// `HodoParams::from_poles` (they reproduce [`HODO`] to 1e-9 relative, tested).
-    pub const HODO_POLES: (f64, f64, f64) = (428.459_833_031_576_2, 14.474_268_101_902_31, 0.118_424_780_580_056_4);
+    pub const HODO_POLES: (f64, f64, f64) = (
+        428.459_833_031_576_2,
+        14.474_268_101_902_31,
+        0.118_424_780_580_056_4,
+    );
     /// HODO `[K1..K6]`.
     pub const HODO: [f64; 6] = [1.0, 450.0, 5.0, 1.75e4, 50.0, 0.45 * 450.0 * 1.75e4];
     /// SOSML `[K1..K4]`: same `K1, K2` as the HODO (same noise level).

@@ -103,7 +103,14 @@ impl HodoParams {
         let (p, w, z) = (real_pole_rad_s, core::f64::consts::TAU * pair_hz, pair_zeta);
         let [k1, k3, k5] = sign_gains;
         Self::new(
-            [k1, p + 2.0 * z * w, k3, w * w + 2.0 * z * w * p, k5, p * w * w],
+            [
+                k1,
+                p + 2.0 * z * w,
+                k3,
+                w * w + 2.0 * z * w * p,
+                k5,
+                p * w * w,
+            ],
             dt_s,
         )
     }
@@ -384,8 +391,14 @@ mod tests {
         assert!(HodoParams::from_bandwidth(0.0, [1.0; 3], 1e-3).is_err());
         // from_poles: (s + 2)(s² + 2·0.5·ω s + ω²) with ω = 2π·1 Hz.
         let w = core::f64::consts::TAU;
-        let g = HodoParams::from_poles(2.0, 1.0, 0.5, [1.0; 3], 1e-3).unwrap().gains();
-        for (a, b) in [(g[1], 2.0 + w), (g[3], w * w + 2.0 * w), (g[5], 2.0 * w * w)] {
+        let g = HodoParams::from_poles(2.0, 1.0, 0.5, [1.0; 3], 1e-3)
+            .unwrap()
+            .gains();
+        for (a, b) in [
+            (g[1], 2.0 + w),
+            (g[3], w * w + 2.0 * w),
+            (g[5], 2.0 * w * w),
+        ] {
             assert!((a - b).abs() < 1e-12 * b, "{g:?}");
         }
     }

@@ -348,7 +348,13 @@ impl<'a, W: Write> Printer<'a, W> {
             }
         };
         csv.last_row_time = Some(t);
-        push_seconds(&mut self.buf, Span { negative: false, ns });
+        push_seconds(
+            &mut self.buf,
+            Span {
+                negative: false,
+                ns,
+            },
+        );
         csv.push_values(&mut self.buf);
         self.buf.push(b'\n');
         csv.dirty = false;

@@ -80,8 +80,21 @@ fn non_finite_values_are_errors_naming_line_and_column() {
         for bad in ["NaN", "inf", "-inf", "1e999"] {
             let input = format!("t,a,b\n0,1,1\n1,1,{bad}\n");
             let e = run(&input, &spec(zero_phase, None)).unwrap_err();
-            assert!(matches!(e, CsvError::NonFinite { line: 3, field: 3, .. }), "{e}");
-            assert!(e.to_string().starts_with("in.csv:3: column 'b' (field 3)"), "{e}");
+            assert!(
+                matches!(
+                    e,
+                    CsvError::NonFinite {
+                        line: 3,
+                        field: 3,
+                        ..
+                    }
+                ),
+                "{e}"
+            );
+            assert!(
+                e.to_string().starts_with("in.csv:3: column 'b' (field 3)"),
+                "{e}"
+            );
         }
     }
 }
@@ -142,8 +155,11 @@ fn unfilterable_columns_are_skipped_by_default_and_refused_by_name() {
     assert_eq!(sum.skipped, [("M.Counter".to_owned(), "a counter")]);
     assert_eq!(sum.rows, 1);
     assert!(String::from_utf8(out).unwrap().ends_with(",7\n"));
-    let e = run("t,a,M.Counter\n0,1,7\n", &spec(false, Some(&["a", "M.Counter"])))
-        .unwrap_err();
+    let e = run(
+        "t,a,M.Counter\n0,1,7\n",
+        &spec(false, Some(&["a", "M.Counter"])),
+    )
+    .unwrap_err();
     assert_eq!(
         e.to_string(),
         "in.csv:1: column 'M.Counter' is a counter: it cannot be filtered"
