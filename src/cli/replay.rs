@@ -42,10 +42,10 @@ pub struct Args {
     pub skip_bad: bool,
 }
 
-/// A reader that counts the bytes it has read (for the progress bar).
-struct Counting<R> {
-    inner: R,
-    bytes: Arc<AtomicU64>,
+/// A reader that counts the bytes it has read (for the progress bars of replay and report).
+pub(crate) struct Counting<R> {
+    pub(crate) inner: R,
+    pub(crate) bytes: Arc<AtomicU64>,
 }
 
 impl<R: Read> Read for Counting<R> {

@@ -1,6 +1,7 @@
 //! `report`'s input: the logs merged by time, the interface rule, recorded or replayed
 //! estimates, and the truth CSV.
 
+use super::super::replay::Counting;
 use super::super::{ExitError, EXIT_BAD_INPUT, EXIT_IO};
 use hodo_can::candump::{LogReader, ReadError};
 use hodo_can::frame::TimedFrame;
@@ -11,25 +12,11 @@ use hodo_gateway::runtime::replay::IfaceMap;
 use hodo_report::{Collector, Recording, TruthRow};
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::AtomicU64;
 use std::sync::Arc;
 
 /// Frames looked at to decide whether the logs hold the gateway's estimates.
 pub const PEEK_FRAMES: usize = 10_000;
-
-/// A reader that counts the bytes it has read (for the progress bar).
-struct Counting<R> {
-    inner: R,
-    bytes: Arc<AtomicU64>,
-}
-
-impl<R: Read> Read for Counting<R> {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let n = self.inner.read(buf)?;
-        self.bytes.fetch_add(n as u64, Ordering::Relaxed);
-        Ok(n)
-    }
-}
 
 /// One log with its next frame.
 struct Source {
