@@ -521,6 +521,43 @@ fn whole_lost_samples_and_silence_are_announced_as_gaps() {
     assert_eq!(r.tags().len() as u64, r.gw.stats().cycles);
 }
 
+/// One frame whose counter bits are corrupted (here bit 6: sample 10's frame 4 says 74) must
+/// not move the counter reference: before the plausibility rule it opened a cycle for 74, and
+/// every genuine frame of samples 11..=19 was then `late` (the `case2-faults` soak lost 0.45 %
+/// of its cycles that way). A genuine jump (sensor nodes restarted with another counter, no
+/// silence) is accepted as soon as a second sensor carries the same counter.
+#[test]
+fn a_corrupted_counter_is_refused_and_a_confirmed_jump_is_accepted() {
+    let mut r = Rig::new();
+    for k in 0..10 {
+        r.sample(k, &[]);
+    }
+    r.sample(10, &[4]);
+    let f = r.sf.frame(4, 10 + 64, t_of(10, 4));
+    r.feed(f);
+    for k in 11..20 {
+        r.sample(k, &[]);
+    }
+    let s = r.stats();
+    assert_eq!((s.invalid_value, s.late), (1, 0), "{s:?}");
+    assert_eq!(r.gw.stats().cycle_gaps, 0);
+    // The sensors jump by 100 samples at sample 20's time.
+    for k in 20..30 {
+        for i in 0..r.sf.len() {
+            let f = r.sf.frame(i, k + 100, t_of(k, i));
+            r.feed(f);
+        }
+    }
+    r.flush();
+    let s = r.stats();
+    assert_eq!(s.invalid_value, 2, "the jump's first frame waits for a second sensor: {s:?}");
+    assert_eq!(s.total(), r.fed);
+    assert_eq!(r.gw.stats().cycles, 30, "no sample lost but the jump's first frame");
+    assert_eq!(r.gw.stats().cycle_gaps, 1, "the jump is a gap");
+    assert_eq!(r.gw.stats().cycles_incomplete, 2, "sample 10 without frame 4, sample 120 without frame 0");
+    assert_never_mixed(&r.tags());
+}
+
 /// Names of the value signals of `Joint{i}_Estimates`, in [`tag_values`]' order, and of their
 /// validity flags (the two HODO values share `HodoValid`).
 const VALUE_SIGNALS: [&str; 8] = [

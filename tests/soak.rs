@@ -4,11 +4,12 @@
 //!
 //! Checked:
 //! - frames in = frames classified (`FrameStats::total`), at the end and at every minute;
-//! - no drift in the cycle count: the cycles closed in every simulated minute stay within 2 % of
-//!   the 60,000 samples of that minute (the faults cost some cycles: measured 0.45 % over the
-//!   hour, 76 to 674 a minute with seed 11; 2 % is about twice the worst minute),
-//!   the shortfall of the last minute is no larger than that of the first ones (no trend), and
-//!   the `CycleCounter` of the last `GatewayStatus` is the core's count of cycles (mod 2^32);
+//! - no lost sample and no drift in the cycle count: every sample closes a cycle (measured:
+//!   3,600,000 cycles for 3,600,000 samples with seed 11; a corrupted frame once cost up to
+//!   127 samples by moving the counter reference ahead, 0.45 % of the hour, until the core's
+//!   counter plausibility rule, `hodo_core` crate doc, "implausible counter"), every simulated
+//!   minute closes 60,000 cycles give or take the one across its boundary, and the
+//!   `CycleCounter` of the last `GatewayStatus` is the core's count of cycles (mod 2^32);
 //! - no estimator reset: the faults give invalid or missing samples (counted, and the joint's
 //!   estimates invalid meanwhile), never a non-finite estimator output, so
 //!   `estimator_resets` stays 0; the gaps in the cycle sequence (`cycle_gaps`, after which the
@@ -110,23 +111,23 @@ fn soak_one_hour_of_case2_faults() {
         empty_samples
     );
     assert!(st.cycles <= samples, "never more cycles than samples");
+    // Every sample closes its cycle: a dropped, late, duplicated, stuck or corrupted frame costs
+    // at most its own sample's completeness, never the sample. The bound allows for a corrupted
+    // counter that lands, within the plausibility window, on a sample not yet open (the frames
+    // of the sample it skips would be late); measured: 0 lost over the hour with seed 11.
+    let lost_allowed = (samples / 100_000).max(1);
+    assert!(
+        samples - st.cycles <= lost_allowed,
+        "{} of {samples} samples closed no cycle",
+        samples - st.cycles
+    );
+    assert!(st.cycle_gaps <= lost_allowed, "{} gaps", st.cycle_gaps);
+    // No drift: every minute closes its 60,000 cycles, give or take the cycle that closes
+    // across a minute's boundary and the losses allowed above.
     for (m, &c) in per_minute.iter().enumerate() {
-        assert!((58_800..=60_000).contains(&c), "minute {m}: {c} cycles");
-    }
-    // No trend: the last quarter of the hour loses no more cycles than the first, within the
-    // spread of the Poisson-distributed fault counts (a margin of 100 cycles a minute, against
-    // a mean loss of about 270).
-    let q = per_minute.len() / 4;
-    if q > 0 {
-        let mean = |v: &[u64]| v.iter().sum::<u64>() as f64 / v.len() as f64;
-        let (first, last) = (
-            mean(&per_minute[..q]),
-            mean(&per_minute[per_minute.len() - q..]),
-        );
-        println!("soak: cycles per minute, first quarter {first:.1}, last quarter {last:.1}");
         assert!(
-            last >= first - 100.0,
-            "cycles per minute fell from {first} to {last}"
+            c.abs_diff(60_000) <= 1 + lost_allowed,
+            "minute {m}: {c} cycles"
         );
     }
     // The status at the last 10 ms boundary counts the cycles closed up to then: at most the

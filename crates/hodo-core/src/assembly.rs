@@ -34,7 +34,8 @@ pub struct FrameStats {
     pub duplicate: u64,
     /// Its cycle was already closed.
     pub late: u64,
-    /// Error / overload / fault flag set.
+    /// Error / overload / fault flag set, or a sample counter too far ahead of the time
+    /// elapsed that no second sensor confirms (a corrupted counter; dropped).
     pub invalid_value: u64,
     /// SocketCAN error frame.
     pub error_frame: u64,
@@ -209,6 +210,8 @@ pub(crate) struct Assembler {
     slots: usize,
     all_mask: u16,
     enc_mask: u16,
+    /// A counter jump not yet confirmed: its counter and the slots that carried it.
+    pending_jump: Option<(u8, u16)>,
 }
 
 impl Assembler {
@@ -231,6 +234,39 @@ impl Assembler {
             slots: n,
             all_mask,
             enc_mask,
+            pending_jump: None,
+        }
+    }
+
+    /// Whether a frame of slot `bit` whose counter is `ahead` samples ahead of the newest
+    /// reference `(counter, time)` may open a new cycle at `now`: the counter may run at most
+    /// one sample ahead of the whole sample periods elapsed since the reference (the one
+    /// covers the arrival jitter of the next sample's first frame, up to a period early), so
+    /// a single frame whose counter bits were corrupted cannot move the reference (every
+    /// genuine frame of the samples in between would then be `late`: up to 127 samples lost).
+    /// A larger jump (a sensor node that restarted with another counter) is accepted once a
+    /// frame of a second sensor carries the same counter.
+    fn plausible(&mut self, p: &CoreParams, now: Timestamp, r: (u8, Timestamp), counter: u8, bit: u16) -> bool {
+        let ahead = u64::from(counter.wrapping_sub(r.0));
+        let period = p.sample_period_ns.max(1);
+        let elapsed = now.saturating_sub(r.1) / period;
+        if ahead <= elapsed + 1 {
+            self.pending_jump = None;
+            return true;
+        }
+        match self.pending_jump {
+            Some((c, slots)) if c == counter && slots & bit == 0 => {
+                self.pending_jump = None;
+                true
+            }
+            Some((c, slots)) if c == counter => {
+                self.pending_jump = Some((c, slots | bit));
+                false
+            }
+            _ => {
+                self.pending_jump = Some((counter, bit));
+                false
+            }
         }
     }
 
@@ -372,17 +408,23 @@ impl Assembler {
                 i
             }
             None => {
+                // The newest reference: the newest open cycle (since it opened) or the last
+                // closed one (since it closed).
                 let newest = self
                     .open
                     .iter()
                     .rev()
                     .flatten()
                     .next()
-                    .map(|c| c.counter)
-                    .or(self.last_closed.map(|(c, _)| c));
+                    .map(|c| (c.counter, Timestamp(c.deadline.0.saturating_sub(p.bounded_wait_ns))))
+                    .or(self.last_closed);
                 if let Some(r) = newest {
-                    if (counter.wrapping_sub(r) as i8) <= 0 {
+                    if (counter.wrapping_sub(r.0) as i8) <= 0 {
                         st.late += 1;
+                        return Received::Dropped;
+                    }
+                    if !self.plausible(p, now, r, counter, 1u16 << slot) {
+                        st.invalid_value += 1;
                         return Received::Dropped;
                     }
                 }
