@@ -1,8 +1,11 @@
 //! Several DBC files (one per bus) searched together, and `*`/`?` glob filters on
 //! `Message` or `Message.signal` names (for `dump --filter 'Joint2*'`).
 
-use super::{Database, DbcError, Message, SignalId};
+#[cfg(feature = "parse")]
+use super::DbcError;
+use super::{Database, Message, SignalId};
 use crate::frame::CanId;
+#[cfg(feature = "parse")]
 use std::path::Path;
 
 /// Simple glob: `*` matches any run of characters (also empty), `?` exactly one; everything

@@ -65,7 +65,8 @@ pub(crate) fn padded(data: &[u8]) -> [u8; PADDED_LEN] {
 
 impl BitLayout {
     /// The layout of a signal, or `None` when it does not fit in `len_bytes`
-    /// (or `size` is not 1..=64).
+    /// (or `size` is not 1..=64). Used by the DBC builder (feature `parse`) and the tests.
+    #[cfg_attr(not(feature = "parse"), allow(dead_code))]
     pub(crate) fn new(
         order: ByteOrder,
         start_bit: u64,
@@ -128,6 +129,7 @@ impl BitLayout {
 
     /// Bits of the payload this signal occupies, as a 512-bit mask (bit `i` of word `i/64` =
     /// payload bit `i` in little-endian numbering), for overlap checks at load time.
+    #[cfg_attr(not(feature = "parse"), allow(dead_code))]
     pub(crate) fn occupied(&self) -> [u64; 8] {
         let mut m = [0u64; 8];
         let field = self.field_mask() << self.shift;
