@@ -254,7 +254,7 @@ impl core::fmt::Display for GatewayStats {
         write!(
             f,
             "frames: total={} used={} unknown_id={} wrong_length={} counter_gap={} duplicate={} late={} invalid_value={} error={}; \
-             cycles={} incomplete={} out={} status={} queue_overflows={} encode_errors={} estimator_resets={} gaps={}",
+             cycles={} incomplete={} out={} status={} queue_overflows={} encode_errors={} estimator_resets={} gaps={} rx_overflow={}",
             s.total(),
             s.used,
             s.unknown_id,
@@ -271,7 +271,8 @@ impl core::fmt::Display for GatewayStats {
             self.queue_overflows,
             self.encode_errors,
             self.estimator_resets,
-            self.cycle_gaps
+            self.cycle_gaps,
+            self.rx_overflow
         )
     }
 }
