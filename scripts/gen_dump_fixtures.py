@@ -137,7 +137,8 @@ def gen_robot_log(db, rng):
             to += 11
         m, data = encode(db, "InteractionForce",
                          {"Fx": 12.5 + k + rng.gauss(0, 0.1), "Fy": -3.25 + rng.gauss(0, 0.1),
-                          "GmFx": 12.0 + k, "GmFy": -3.0, "ForceValid": 1, "GmForceValid": 1}, ctr)
+                          "GmFx": 12.0 + k, "GmFy": -3.0, "ForceValid": 1, "GmForceValid": 1,
+                          "NdobFx": 13.0 + k, "NdobFy": -2.5, "NdobForceValid": 1}, ctr)
         lines.append(line(to, "can1", m.frame_id, m.is_extended_frame, data, True))
         to += 11
         active = 1 if k >= 3 else 0

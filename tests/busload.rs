@@ -38,10 +38,10 @@ fn catalogue_figures_by_hand() {
     // 6 · (35 µs + 84/5 µs) + 3 · (35 µs + 114/5 µs) = 310.8 + 173.4 = 484.2 µs per ms.
     assert!(isclose(by("SensorBus").load_percent, 48.42, 1e-9));
     // Gateway bus: classic 2-byte enable 75 µs, 16-byte command 35 + 38.8, 3 × 48-byte
-    // estimates 3 · (35 + 103.8), 20-byte force 35 + 47.8, 32-byte status every 10 ms 10.68.
+    // estimates 3 · (35 + 103.8), 32-byte force 35 + 71.8, 32-byte status every 10 ms 10.68.
     assert!(isclose(
         by("GatewayBus").load_percent,
-        (75.0 + 73.8 + 416.4 + 82.8 + 10.68) / 10.0,
+        (75.0 + 73.8 + 416.4 + 106.8 + 10.68) / 10.0,
         1e-9
     ));
     // Truth bus: extended ids, 58 arbitration bits; 3 × 24 bytes + 1 × 16 bytes.
@@ -95,7 +95,7 @@ fn command_prints_every_bus_and_passes() {
         "Bus GatewayBus",
         "Bus TruthBus",
         "load: 48.42 %",
-        "load: 65.87 %",
+        "load: 68.27 %",
         "load: 43.82 %",
         "Joint2_Estimates",
         "FD+BRS",

@@ -45,7 +45,7 @@ fn embedded_default_passes_and_prints_what_it_derived() {
         "{out}"
     );
     assert!(
-        out.contains("bus load gateway (GatewayBus): 65.87 %"),
+        out.contains("bus load gateway (GatewayBus): 68.27 %"),
         "{out}"
     );
 }

@@ -141,8 +141,10 @@ fn demo_runs_every_scenario_with_a_finite_table() {
             "{name}: {out}"
         );
         if paper2 {
-            let gm = row(out, "GM observer");
-            assert!(gm[0].is_finite(), "{name}: {gm:?}");
+            for r in ["GM observer", "NDOB (nominal load)"] {
+                let v = row(out, r);
+                assert!(v[0].is_finite(), "{name}: {r}: {v:?}");
+            }
         }
     }
 }
@@ -156,6 +158,40 @@ fn paper2_assist_scenarios_close_the_loop() {
     let r = row(&d.out, "robust (paper 002)");
     assert_eq!(r.len(), 2, "{r:?}");
     assert_eq!(r[1], 0.0, "{}", d.out);
+}
+
+/// Paper 002's comparison (Sec. 5.1.2, Fig. 9–10), as the gateway emits it: the NDOB with
+/// the paper's nominal 30 kg and `L = 500 I` (config/comanip.toml) against the robust
+/// estimator, on the comanipulation run whose load `40 e^{−t/2} + 10` kg falls from 34 kg to
+/// 13 kg over the window 1–5 s. The NDOB's error holds `(m − 30)` times the load's
+/// acceleration, so it grows as the mass leaves the nominal one; the robust estimator has no
+/// nominal mass. Measured (seed of the demo): robust 9.6 N, NDOB 41.5 N, GM observer 22.2 N
+/// RMS, against 5.2 N RMS of the true force. The bound: the robust error at most half the
+/// NDOB's (the paper's figures show the NDOB error an order of magnitude above).
+///
+/// On `load` the arm is held still by its position controller, so the mass-mismatch term is
+/// small and the NDOB follows the true force (measured 2.3 N RMS against 10 N of force):
+/// bounded by a third of the force's RMS, which a wrong sign or a missing term exceeds.
+#[test]
+fn the_ndob_baseline_is_emitted_and_the_robust_estimator_beats_it_under_the_unknown_mass() {
+    let d = demo(&["--scenario", "comanip", "--duration", "5", "--every", "0"]);
+    assert_eq!(d.code, Some(0), "{}{}", d.out, d.err);
+    let robust = row(&d.out, "robust (paper 002)");
+    let ndob = row(&d.out, "NDOB (nominal load)");
+    assert_eq!(ndob[1], 0.0, "the NDOB needs no closed loop: {}", d.out);
+    assert!(robust[0] < 0.5 * ndob[0], "{}", d.out);
+
+    let d = demo(&["--scenario", "load", "--duration", "2", "--every", "0"]);
+    assert_eq!(d.code, Some(0), "{}{}", d.out, d.err);
+    let ndob = row(&d.out, "NDOB (nominal load)");
+    let truth = d
+        .out
+        .lines()
+        .find_map(|l| l.strip_prefix("(RMS of the true |F|: "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|v| v.parse::<f64>().ok())
+        .expect("true force RMS");
+    assert!(ndob[1] == 0.0 && ndob[0] < truth / 3.0, "{}", d.out);
 }
 
 #[test]

@@ -92,10 +92,12 @@ const ESTIMATES: [(&str, &str, &str); NEST] = [
 const NEST: usize = 6;
 
 /// Force rows: name, x, y, validity signal of `InteractionForce`.
-const FORCES: [(&str, &str, &str, &str); 2] = [
+const FORCES: [(&str, &str, &str, &str); NFORCE] = [
     ("robust (paper 002)", "Fx", "Fy", "ForceValid"),
+    ("NDOB (nominal load)", "NdobFx", "NdobFy", "NdobForceValid"),
     ("GM observer", "GmFx", "GmFy", "GmForceValid"),
 ];
+const NFORCE: usize = 3;
 
 /// "1st", "2nd", "3rd", "4th", …, "11th", "12th", "13th", "21st".
 fn ordinal(n: u64) -> String {
@@ -145,7 +147,7 @@ struct Collector<'a> {
     est: Vec<Vec<[f64; NEST]>>,
     valid: Vec<Vec<[bool; NEST]>>,
     /// Per cycle and row of [`FORCES`]: the force, or `None` when not valid.
-    force: Vec<[Option<[f64; 2]>; 2]>,
+    force: Vec<[Option<[f64; 2]>; NFORCE]>,
     printed_cycle: u64,
 }
 
@@ -179,7 +181,7 @@ impl<'a> Collector<'a> {
                 m.signal(name)
                     .and_then(|s| m.decode_signal(&o.frame, s).ok().flatten())
             };
-            let mut row = [None; 2];
+            let mut row = [None; NFORCE];
             for (r, (_, x, y, valid)) in row.iter_mut().zip(FORCES) {
                 if get(valid) == Some(1.0) {
                     if let (Some(x), Some(y)) = (get(x), get(y)) {
@@ -581,15 +583,15 @@ fn force_table(
     col: &Collector<'_>,
     duration: f64,
 ) -> std::io::Result<()> {
-    let mut acc = [Acc::default(); 2];
-    let mut invalid = [0u64; 2];
+    let mut acc = [Acc::default(); NFORCE];
+    let mut invalid = [0u64; NFORCE];
     let mut truth = Acc::default();
     for (t, f) in truths.iter().zip(&col.force) {
         if t.t_s < TRANSIENT_S {
             continue;
         }
         truth.add(t.force_n[0].hypot(t.force_n[1]));
-        for k in 0..2 {
+        for k in 0..NFORCE {
             match f[k] {
                 Some([x, y]) => acc[k].add((x - t.force_n[0]).hypot(y - t.force_n[1])),
                 None => invalid[k] += 1,
@@ -616,7 +618,7 @@ fn force_table(
     }
     writeln!(
         out,
-        "(RMS of the true |F|: {} N; the robust force is valid only while the assist loop is closed; the NDOB baseline is not emitted by the gateway: tests/force_validation.rs compares it)",
+        "(RMS of the true |F|: {} N; the robust force is valid only while the assist loop is closed; the NDOB's error holds its nominal-mass error, force.ndob.nominal_load_kg)",
         cell(truth.rms())
     )
 }

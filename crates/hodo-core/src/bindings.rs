@@ -341,16 +341,20 @@ impl EstimatesBinding {
     }
 }
 
+/// The signals of one force estimate of `InteractionForce`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ForceSignals {
+    pub x: SignalId,
+    pub y: SignalId,
+    pub valid: SignalId,
+}
+
 /// The `InteractionForce` output.
 #[derive(Debug, Clone)]
 pub(crate) struct ForceBinding {
     pub frame: OutputFrame,
-    pub fx: SignalId,
-    pub fy: SignalId,
-    pub gm_fx: SignalId,
-    pub gm_fy: SignalId,
-    pub force_valid: SignalId,
-    pub gm_force_valid: SignalId,
+    /// Robust (paper 002), generalized-momentum and NDOB estimates, in that order.
+    pub estimates: [ForceSignals; 3],
 }
 
 impl ForceBinding {
@@ -363,18 +367,20 @@ impl ForceBinding {
     ) -> Result<Self, RoleError> {
         let m = OutputFrame::message(db, role, name)?;
         let sig = |n: &str| signal(m, role, n);
-        let (fx, fy, gm_fx, gm_fy) = (sig(&s.fx)?, sig(&s.fy)?, sig(&s.gm_fx)?, sig(&s.gm_fy)?);
-        let (force_valid, gm_force_valid) = (sig(&s.force_valid)?, sig(&s.gm_force_valid)?);
+        let est = |x: &str, y: &str, v: &str| -> Result<ForceSignals, RoleError> {
+            Ok(ForceSignals {
+                x: sig(x)?,
+                y: sig(y)?,
+                valid: sig(v)?,
+            })
+        };
+        let estimates = [
+            est(&s.fx, &s.fy, &s.force_valid)?,
+            est(&s.gm_fx, &s.gm_fy, &s.gm_force_valid)?,
+            est(&s.ndob_fx, &s.ndob_fy, &s.ndob_force_valid)?,
+        ];
         let frame = OutputFrame::resolve(m, role, &s.counter, &s.crc)?;
-        Ok(Self {
-            fx,
-            fy,
-            gm_fx,
-            gm_fy,
-            force_valid,
-            gm_force_valid,
-            frame,
-        })
+        Ok(Self { frame, estimates })
     }
 }
 

@@ -130,29 +130,26 @@ impl Out<'_> {
         valid
     }
 
-    /// `InteractionForce`: the robust force `force_n` (flag `force_valid`) and the GM force
-    /// `gm_force_n` (flag `gm_valid`), each flag cleared when a value does not encode. Returns
-    /// the robust force flag as sent.
+    /// `InteractionForce`: per estimate (robust, GM, NDOB, in [`ForceBinding::estimates`]'
+    /// order) its force `(x, y)` in N and its validity, each flag cleared when a value does not
+    /// encode. Returns the robust force flag as sent.
     pub fn force(
         &mut self,
         b: &ForceBinding,
         counter: u8,
-        force_n: [f64; 2],
-        force_valid: bool,
-        gm_force_n: [f64; 2],
-        gm_valid: bool,
+        estimates: [([f64; 2], bool); 3],
     ) -> bool {
-        let mut fv_sent = false;
+        let mut sent = [false; 3];
         self.emit(&b.frame, counter, |enc| {
-            let x = put(enc, b.fx, force_n[0]);
-            let y = put(enc, b.fy, force_n[1]);
-            fv_sent = force_valid && x && y;
-            let gx = put(enc, b.gm_fx, gm_force_n[0]);
-            let gy = put(enc, b.gm_fy, gm_force_n[1]);
-            flag(enc, b.force_valid, fv_sent)?;
-            flag(enc, b.gm_force_valid, gm_valid && gx && gy)
+            for ((s, (f, valid)), sent) in b.estimates.iter().zip(estimates).zip(&mut sent) {
+                let x = put(enc, s.x, f[0]);
+                let y = put(enc, s.y, f[1]);
+                *sent = valid && x && y;
+                flag(enc, s.valid, *sent)?;
+            }
+            Ok(())
         });
-        fv_sent
+        sent[0]
     }
 
     /// `AssistCommand`: the torques of `c` (zero while inactive), `Active`, `Phase`, `Limited`.

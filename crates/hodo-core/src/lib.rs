@@ -97,7 +97,9 @@
 //! renamed in `[roles]`, see [`roles`].) Per closed cycle, in this order: `Joint{1..n}_Estimates`, `InteractionForce` (`GmFx, GmFy`
 //! from the GM observer; `Fx, Fy` from the robust estimator of paper 002 when
 //! `force.robust.enabled`, valid only while the assist loop is closed — with the loop open its
-//! state is not a force (paper 002, Sec. 3.2), so it is reset every cycle and `ForceValid = 0`),
+//! state is not a force (paper 002, Sec. 3.2), so it is reset every cycle and `ForceValid = 0`;
+//! `NdobFx, NdobFy` from the NDOB baseline with its nominal load when `force.ndob.enabled`,
+//! valid whenever its inputs are),
 //! then `AssistCommand` when `force.assist.enabled` (zero torque with `Active = 0` while
 //! inhibited: no operator `AssistEnable`, or invalid inputs; `AssistInhibited` in the status). Every
 //! `status_period_ms` (time-based, so it keeps coming when the sensors stop; a jump of the time
@@ -311,11 +313,11 @@ pub struct Gateway<E = PipelineEstimator> {
 }
 
 impl Gateway<PipelineEstimator> {
-    /// A fresh gateway with the real estimation pipeline, and the robust force step when
-    /// `force.robust.enabled`.
+    /// A fresh gateway with the real estimation pipeline, and the force step when
+    /// `force.robust.enabled` or `force.ndob.enabled`.
     pub fn new(params: &GatewayParams) -> Self {
         let mut gw = Self::with_estimator(&params.core, PipelineEstimator::new(&params.estimator));
-        if params.force.robust_enabled {
+        if params.force.robust_enabled || params.force.ndob.is_some() {
             gw.force = Some(Force {
                 state: ForceState::new(&params.force),
                 p: params.force.clone(),
@@ -540,6 +542,7 @@ impl<E: CycleEstimator> Gateway<E> {
             health.all_encoders && out.joints.iter().take(n).all(|e| e.valid.hodo) && !nonfinite;
         let mut force_n = [0.0; 2];
         let mut force_valid = false;
+        let (mut ndob_force_n, mut ndob_valid) = ([0.0; 2], false);
         let mut cmd = None;
         if let Some(f) = self.force.as_mut() {
             let mut input = ForceInput {
@@ -552,10 +555,13 @@ impl<E: CycleEstimator> Gateway<E> {
                 input.dq[j] = e.dq_rad_s;
                 input.hodo_ddq[j] = e.hodo;
                 input.accel_rad_s2[j] = e.valid.accelerometer.then_some(e.accelerometer_raw);
+                input.torque_nm[j] = e.torque_nm;
             }
             let r = f.state.step(&f.p, &input);
             force_n = r.force_n;
             force_valid = r.force_valid;
+            ndob_force_n = r.ndob_force_n;
+            ndob_valid = r.ndob_force_valid;
             self.assist_active = r.assist.is_some_and(|a| a.active);
             self.assist_inhibited = r.assist.is_some_and(|a| a.inhibited());
             cmd = r.assist;
@@ -564,10 +570,11 @@ impl<E: CycleEstimator> Gateway<E> {
         self.last_force_valid = o.force(
             &self.p.interaction_force,
             counter,
-            force_n,
-            force_valid,
-            out.gm_force_n,
-            gm_valid,
+            [
+                (force_n, force_valid),
+                (out.gm_force_n, gm_valid),
+                (ndob_force_n, ndob_valid),
+            ],
         );
         if let (Some(a), Some(b)) = (cmd, self.p.assist_command.as_ref()) {
             let counter = self.assist_counter;

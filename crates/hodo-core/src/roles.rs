@@ -274,6 +274,12 @@ pub struct InteractionForceSignals {
     pub force_valid: String,
     /// Validity of `gm_fx`, `gm_fy`.
     pub gm_force_valid: String,
+    /// NDOB baseline (nominal load), x (N).
+    pub ndob_fx: String,
+    /// NDOB baseline (nominal load), y (N).
+    pub ndob_fy: String,
+    /// Validity of `ndob_fx`, `ndob_fy`.
+    pub ndob_force_valid: String,
     /// Rolling counter (cycle index mod 256).
     pub counter: String,
     /// CRC-8 SAE J1850 over the bytes before it (the last byte).
@@ -289,6 +295,9 @@ impl Default for InteractionForceSignals {
             gm_fy: "GmFy".into(),
             force_valid: "ForceValid".into(),
             gm_force_valid: "GmForceValid".into(),
+            ndob_fx: "NdobFx".into(),
+            ndob_fy: "NdobFy".into(),
+            ndob_force_valid: "NdobForceValid".into(),
             counter: "Counter".into(),
             crc: "Crc".into(),
         }

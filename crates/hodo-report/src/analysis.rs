@@ -203,7 +203,7 @@ pub struct JointReport {
 /// Force against the truth, per estimate.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ForceReport {
-    /// `robust` or `gm`.
+    /// `robust`, `gm` or `ndob` ([`crate::collect::FORCE_SIGNALS`]).
     pub name: String,
     /// Fx.
     pub x: Summary,

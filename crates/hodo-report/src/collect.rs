@@ -162,6 +162,7 @@ pub struct ForceSeries {
 pub const FORCE_SIGNALS: &[(&str, &str, &str, &str)] = &[
     ("robust", "Fx", "Fy", "ForceValid"),
     ("gm", "GmFx", "GmFy", "GmForceValid"),
+    ("ndob", "NdobFx", "NdobFy", "NdobForceValid"),
 ];
 
 /// Everything the report reads from the logs, one row per sample.

@@ -27,8 +27,9 @@
 //! //       let mut force = ForceState::new(&fp);
 //! // on an AssistEnable frame: force.handle_enable(now_ns, enable_bit);
 //! // per closed cycle, after the estimation core:
-//! let out = force.step(&fp, &ForceInput { q, dq, hodo_ddq, accel_rad_s2, now_ns, inputs_ok });
+//! let out = force.step(&fp, &ForceInput { q, dq, hodo_ddq, accel_rad_s2, torque_nm, now_ns, inputs_ok });
 //! // InteractionForce.Fx/Fy = out.force_n, ForceValid = out.force_valid
+//! // InteractionForce.NdobFx/NdobFy = out.ndob_force_n, NdobForceValid = out.ndob_force_valid
 //! // AssistCommand (when out.assist is Some): torque_nm, active, phase.bit(), limited
 //! ```
 //! [`ForceState::step`] documents the sequence inside the step (velocity and acceleration
@@ -170,7 +171,9 @@ impl Default for RobustConfig {
     }
 }
 
-/// `[force.ndob]`.
+/// `[force.ndob]`: the NDOB baseline of paper 002's comparison, emitted as
+/// `InteractionForce.NdobFx/NdobFy` (on by default: it needs no assist loop, so every run has a
+/// force estimate to compare with the GM observer's and, in simulation, with the truth).
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NdobConfig {
@@ -185,7 +188,7 @@ pub struct NdobConfig {
 impl Default for NdobConfig {
     fn default() -> Self {
         Self {
-            enabled: false,
+            enabled: true,
             nominal_load_kg: 9.0,
             gain_per_s: 50.0,
         }

@@ -1,11 +1,11 @@
 //! The per-cycle force pipeline of paper 002: velocity source, acceleration source, the assist
-//! plan, the robust estimator and the assist command, as one step. Config/state split: the
+//! plan, the robust estimator and the assist command, and the NDOB baseline, as one step. Config/state split: the
 //! immutable [`ForceParams`] + [`ForceState`] (reset = [`ForceState::new`]). Plain numbers in
 //! ([`ForceInput`]), plain numbers out ([`ForceOutput`]); no heap allocation, no panic.
 
 use super::{
     AccelSource, AidedVelocity, AssistCommand, AssistPhase, AssistState, AssistTorques,
-    ForceParams, LoadWeight, NumDiff, RobustInput, RobustState, VelocitySource,
+    ForceParams, LoadWeight, NdobState, NumDiff, RobustInput, RobustState, VelocitySource,
 };
 use crate::model::{JointVector, MAX_JOINTS};
 
@@ -21,6 +21,9 @@ pub struct ForceInput {
     /// Accelerometer-derived joint accelerations before the low-pass (rad/s²), `None` where the
     /// accelerometer estimate of that joint is invalid this cycle.
     pub accel_rad_s2: [Option<f64>; MAX_JOINTS],
+    /// Joint torques measured by the series-elastic joints (N·m, Hooke's law on the two
+    /// encoders): the torque acting on the links, the NDOB's `τ`.
+    pub torque_nm: JointVector,
     /// Time of the cycle (ns, the time base of [`ForceState::handle_enable`]).
     pub now_ns: u64,
     /// Every sensor input of this cycle is present and valid and the estimation core's outputs
@@ -40,6 +43,14 @@ pub struct ForceOutput {
     /// The assist command of this cycle, when `force.assist.enabled` (zero torque with
     /// `active = false` while inhibited).
     pub assist: Option<AssistCommand>,
+    /// The NDOB baseline's Cartesian force `J^{-T} τ̂_d` (N), base frame; it holds the
+    /// interaction force and the load-mass error `(m − m_nom)` times the load's acceleration
+    /// and gravity ([`super::ndob`]).
+    pub ndob_force_n: [f64; 2],
+    /// `ndob_force_n` is valid: the NDOB is enabled (`force.ndob.enabled`), its inputs of this
+    /// cycle are valid, `J` is not singular and the values are finite. Unlike the robust force
+    /// it needs no closed loop: it observes the measured joint torque.
+    pub ndob_force_valid: bool,
 }
 
 /// Per-run state of the pipeline. Reset = [`ForceState::new`].
@@ -50,6 +61,7 @@ pub struct ForceState {
     numdiff: NumDiff,
     aided: [AidedVelocity; MAX_JOINTS],
     weight: LoadWeight,
+    ndob: Option<NdobState>,
 }
 
 impl ForceState {
@@ -62,6 +74,7 @@ impl ForceState {
             numdiff: NumDiff::new(),
             aided: [AidedVelocity::new(); MAX_JOINTS],
             weight: LoadWeight::new(),
+            ndob: p.ndob.as_ref().map(NdobState::new),
         }
     }
 
@@ -99,6 +112,15 @@ impl ForceState {
     /// 8. `force_n = F̂_E + m̂ g_vec` (the external force including the load's weight, as
     ///    without the assist); `force_valid = est.valid && est.force_valid && inputs_ok &&
     ///    plan.active` and `force_n` finite.
+    /// 9. NDOB (when `force.ndob.enabled`): while `inputs_ok`, `ndob.step(q, dq,
+    ///    input.torque_nm)` with the velocity of step 1 (the robust estimator's source, so the
+    ///    two are compared on the same velocity: the NDOB's `p = c M̂ q̇` passes the velocity's
+    ///    noise times `c` straight through) and the measured joint torque; otherwise the NDOB
+    ///    is reset (its state would integrate a torque it did not see), and its next step
+    ///    starts again from `τ̂_d = 0`.
+    ///
+    /// With `force.robust.enabled = false` (and so no assist) steps 1–8 are skipped: only the
+    /// NDOB runs, and `force_valid` is false.
     pub fn step(&mut self, p: &ForceParams, input: &ForceInput) -> ForceOutput {
         let q = input.q;
         let mut dq = input.dq;
@@ -112,6 +134,37 @@ impl ForceState {
                 }
             }
         }
+        let (ndob_force_n, ndob_force_valid) = self.step_ndob(p, input, &dq);
+        let mut out = if p.robust_enabled {
+            self.step_robust(p, input, dq)
+        } else {
+            ForceOutput::default()
+        };
+        out.ndob_force_n = ndob_force_n;
+        out.ndob_force_valid = ndob_force_valid;
+        out
+    }
+
+    fn step_ndob(
+        &mut self,
+        p: &ForceParams,
+        input: &ForceInput,
+        dq: &JointVector,
+    ) -> ([f64; 2], bool) {
+        let (Some(np), Some(state)) = (&p.ndob, self.ndob.as_mut()) else {
+            return ([0.0; 2], false);
+        };
+        if !input.inputs_ok {
+            *state = NdobState::new(np);
+            return ([0.0; 2], false);
+        }
+        let o = state.step(np, &input.q, dq, &input.torque_nm);
+        let valid = o.valid && o.force_valid && o.force_n.iter().all(|x| x.is_finite());
+        (o.force_n, valid)
+    }
+
+    fn step_robust(&mut self, p: &ForceParams, input: &ForceInput, dq: JointVector) -> ForceOutput {
+        let q = input.q;
         let nd = self.numdiff.step(&p.numdiff, &dq);
         let ddq = match p.acceleration {
             AccelSource::Numdiff => nd,
@@ -166,6 +219,7 @@ impl ForceState {
             force_n,
             force_valid,
             assist: p.assist.enabled().then_some(cmd),
+            ..ForceOutput::default()
         }
     }
 }
@@ -182,6 +236,7 @@ mod tests {
             dq: JointVector::new(0.1 * t.cos(), 0.0, 0.0),
             hodo_ddq: JointVector::new(-0.1 * t.sin(), 0.0, 0.0),
             accel_rad_s2: [Some(-0.1 * t.sin()), Some(0.0), None],
+            torque_nm: JointVector::new(20.0, -5.0, 1.0),
             now_ns: k * 1_000_000,
             inputs_ok,
         }
@@ -228,5 +283,37 @@ mod tests {
                     .is_some_and(|c| !c.active && c.torque_nm == [0.0; MAX_JOINTS])
         );
         assert_eq!(ForceState::new(&p), ForceState::new(&p));
+    }
+
+    #[test]
+    fn ndob_runs_on_the_measured_torque_without_the_robust_estimator_and_resets_on_bad_inputs() {
+        let mut cfg = super::super::ForceConfig::default();
+        cfg.robust.enabled = false;
+        assert!(cfg.ndob.enabled, "on by default");
+        let model = crate::model::ChainModel::rehab_3link();
+        let p = ForceParams::from_config(&cfg, &model, 1e-3).expect("valid");
+        let np = p.ndob.expect("ndob params");
+        let mut s = ForceState::new(&p);
+        let mut direct = NdobState::new(&np);
+        for k in 0..30 {
+            let i = input(k, true);
+            let out = s.step(&p, &i);
+            let d = direct.step(&np, &i.q, &i.dq, &i.torque_nm);
+            assert!(out.ndob_force_valid && d.force_valid, "step {k}");
+            assert_eq!(out.ndob_force_n, d.force_n, "step {k}: the encoder velocity, as given");
+            assert!(!out.force_valid && out.assist.is_none());
+        }
+        assert_ne!(s.step(&p, &input(30, true)).ndob_force_n, [0.0; 2]);
+        let out = s.step(&p, &input(31, false));
+        assert!(!out.ndob_force_valid);
+        // After the bad cycle the NDOB starts again from a null estimate (as a fresh one).
+        let mut fresh = NdobState::new(&np);
+        let i = input(32, true);
+        let out = s.step(&p, &i);
+        assert_eq!(out.ndob_force_n, fresh.step(&np, &i.q, &i.dq, &i.torque_nm).force_n);
+        cfg.ndob.enabled = false;
+        let p = ForceParams::from_config(&cfg, &model, 1e-3).expect("valid");
+        let mut s = ForceState::new(&p);
+        assert!(!s.step(&p, &input(0, true)).ndob_force_valid);
     }
 }
