@@ -193,6 +193,16 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             "robust force estimator: disabled (force.robust.enabled = false)"
         );
     }
+    let _ = match force.ndob.as_ref() {
+        Some(n) => writeln!(
+            s,
+            "NDOB baseline (paper 002's comparison, InteractionForce.NdobFx/NdobFy): nominal load {} kg, L = c I with c = {} 1/s (a first-order low-pass of the disturbance, {:.2} Hz)",
+            c.force.ndob.nominal_load_kg,
+            n.gain_per_s(),
+            n.gain_per_s() / std::f64::consts::TAU
+        ),
+        None => writeln!(s, "NDOB baseline: disabled (force.ndob.enabled = false)"),
+    };
     for (bus, db) in [("sensors", &v.sensors_db), ("gateway", &v.gateway_db)] {
         let load = hodo_can::busload::bus_load(db);
         let ok = load.load_percent <= BUS_LOAD_LIMIT_PERCENT;
