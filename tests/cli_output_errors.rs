@@ -6,7 +6,10 @@
 mod support;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
+use support::stdout_edges::{
+    assert_exit_4_saying, assert_quiet_exit_0, into_closed_pipe, into_dev_full,
+};
 use support::{hodo_gateway, TempDir};
 
 fn root() -> &'static Path {
@@ -47,19 +50,7 @@ fn commands(dir: &TempDir) -> Vec<(&'static str, Command)> {
 fn a_closed_pipe_ends_quietly_with_exit_0() {
     let dir = TempDir::new("closed-pipe");
     for (name, mut c) in commands(&dir) {
-        let (reader, writer) = std::io::pipe().expect("pipe");
-        drop(reader); // every write of the child fails with EPIPE
-        let o = c
-            .stdout(Stdio::from(writer))
-            .stderr(Stdio::piped())
-            .output()
-            .expect("run");
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(0), "{name}: {err}");
-        assert!(
-            !err.contains("panicked") && !err.contains("error"),
-            "{name}: {err}"
-        );
+        assert_quiet_exit_0(name, &into_closed_pipe(&mut c));
     }
 }
 
@@ -67,22 +58,9 @@ fn a_closed_pipe_ends_quietly_with_exit_0() {
 fn a_full_disk_is_exit_4_with_a_message() {
     let dir = TempDir::new("dev-full");
     for (name, mut c) in commands(&dir) {
-        let full = std::fs::OpenOptions::new()
-            .write(true)
-            .open("/dev/full")
-            .expect("/dev/full");
-        let o = c
-            .stdout(Stdio::from(full))
-            .stderr(Stdio::piped())
-            .output()
-            .expect("run");
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(4), "{name}: {err}");
-        assert!(
-            err.contains("No space left on device") && err.contains("writing"),
-            "{name}: {err}"
-        );
-        assert!(!err.contains("panicked"), "{name}: {err}");
+        let r = into_dev_full(&mut c);
+        assert_exit_4_saying(name, &r, "No space left on device");
+        assert!(r.err.contains("writing"), "{name}: {}", r.err);
     }
 }
 

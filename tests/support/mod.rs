@@ -10,6 +10,7 @@
 #![allow(dead_code)] // each test crate uses a part of it
 
 pub mod num;
+pub mod stdout_edges;
 pub mod tmp;
 
 #[allow(unused_imports)] // not every test crate compares floats

@@ -2,9 +2,12 @@
 //! whose reader is gone (exit 0, quietly) and into `/dev/full` (exit 4 with a message); `--log`
 //! and `--truth` naming one file (exit 2, the file untouched); times that would wrap (exit 2).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-use std::process::{Command, Stdio};
+use std::process::Command;
+use stdout_edges::{assert_exit_4_saying, assert_quiet_exit_0, into_closed_pipe, into_dev_full};
 use tmp::TempDir;
 
+#[path = "../../tests/support/stdout_edges.rs"]
+mod stdout_edges;
 #[path = "../../tests/support/tmp.rs"]
 mod tmp;
 
@@ -57,19 +60,7 @@ fn commands(dir: &TempDir) -> Vec<(&'static str, Command)> {
 fn a_closed_pipe_ends_quietly_with_exit_0() {
     let dir = TempDir::new("sim-closed-pipe");
     for (name, mut c) in commands(&dir) {
-        let (reader, writer) = std::io::pipe().expect("pipe");
-        drop(reader); // every write of the child fails with EPIPE
-        let o = c
-            .stdout(Stdio::from(writer))
-            .stderr(Stdio::piped())
-            .output()
-            .expect("run");
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(0), "{name}: {err}");
-        assert!(
-            !err.contains("panicked") && !err.contains("error"),
-            "{name}: {err}"
-        );
+        assert_quiet_exit_0(name, &into_closed_pipe(&mut c));
     }
 }
 
@@ -80,22 +71,8 @@ fn a_full_disk_is_exit_4_with_a_message() {
         if name == "--help" || name == "--version" {
             continue; // clap prints these itself (exit 0 whatever the write gave)
         }
-        let full = std::fs::OpenOptions::new()
-            .write(true)
-            .open("/dev/full")
-            .expect("/dev/full");
-        let o = c
-            .stdout(Stdio::from(full))
-            .stderr(Stdio::piped())
-            .output()
-            .expect("run");
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(4), "{name}: {err}");
-        assert!(
-            err.contains("writing standard output: No space left on device"),
-            "{name}: {err}"
-        );
-        assert!(!err.contains("panicked"), "{name}: {err}");
+        let r = into_dev_full(&mut c);
+        assert_exit_4_saying(name, &r, "writing standard output: No space left on device");
     }
     // A file argument that is full names it.
     let o = bin()
