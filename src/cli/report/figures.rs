@@ -15,6 +15,7 @@
 use hodo_report::analysis::{JointData, Report, Window, BANDS_HZ};
 use hodo_report::collect::Recording;
 use hodo_report::spectrum::amplitude_spectrum;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -48,6 +49,27 @@ const COLORS: [RGBColor; 8] = [
 
 fn color(i: usize) -> RGBColor {
     COLORS[i % COLORS.len()]
+}
+
+/// The legend mark of a line series: a short stroke of its colour.
+fn legend_line<C: Color>(c: C) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    let style = c.stroke_width(3);
+    move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style)
+}
+
+/// The legend box every figure draws: upper right, on a translucent white, labels at `font_px`.
+fn draw_legend<'a>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    font_px: u32,
+) -> DrawResult<()> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", font_px))
+        .draw()?;
+    Ok(())
 }
 
 fn register_font() -> DrawResult<()> {
@@ -170,7 +192,7 @@ fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()>
             } else {
                 name.clone()
             })
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
+            .legend(legend_line(c));
     }
     if w.truth.iter().any(|v| v.is_finite()) {
         let g = RGBColor(120, 120, 120);
@@ -183,7 +205,7 @@ fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()>
                 g.stroke_width(2),
             ))?
             .label("truth")
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], g.stroke_width(3)));
+            .legend(legend_line(g));
     }
     chart
         .draw_series(LineSeries::new(
@@ -191,14 +213,8 @@ fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()>
             BLACK.stroke_width(2),
         ))?
         .label("reference (zero-phase)")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(3)));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()?;
+        .legend(legend_line(BLACK));
+    draw_legend(&mut chart, 15)?;
     root.present()?;
     Ok(())
 }
@@ -272,7 +288,7 @@ fn spectra(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()> {
                     c.stroke_width(2),
                 ))?
                 .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
+                .legend(legend_line(c));
         }
         if with_ref {
             chart
@@ -281,15 +297,9 @@ fn spectra(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()> {
                     BLACK.stroke_width(2),
                 ))?
                 .label("reference")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(3)));
+                .legend(legend_line(BLACK));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()?;
+        draw_legend(&mut chart, 14)?;
     }
     root.present()?;
     Ok(())
@@ -365,13 +375,7 @@ fn rms_bars(path: &Path, r: &Report, jr: &hodo_report::analysis::JointReport) ->
             .label(label.as_str())
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], c.filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()?;
+    draw_legend(&mut chart, 15)?;
     let _ = r;
     root.present()?;
     Ok(())
@@ -427,7 +431,7 @@ fn force(path: &Path, fs: f64, rec: &Recording, row0: usize, len: usize) -> Draw
                     col.stroke_width(2),
                 ))?
                 .label(*name)
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(3)));
+                .legend(legend_line(col));
         }
         chart
             .draw_series(LineSeries::new(
@@ -437,14 +441,8 @@ fn force(path: &Path, fs: f64, rec: &Recording, row0: usize, len: usize) -> Draw
                 BLACK.stroke_width(2),
             ))?
             .label("truth")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(3)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()?;
+            .legend(legend_line(BLACK));
+        draw_legend(&mut chart, 14)?;
     }
     root.present()?;
     Ok(())
