@@ -16,6 +16,10 @@
 //! The load's weight: with the estimate holding `F_E + m g`, amplifying it drives the load
 //! down with `Ψ m g`; the gateway measures `m̂` while the operator is passive and holds it with
 //! a gravity term, and the amplification applies `Ψ` to the human's force only.
+//!
+//! The amplification phase's deadband and damping (`force::assist`, "Deadband and damping":
+//! `deadband_n = 3`, `damping_n_s_per_m = 400`) hold the residual bias of the estimate (mass
+//! error, friction booked during the calibration) instead of amplifying and integrating it.
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 use hodo_can::dbc::crc::crc8_j1850;
@@ -46,6 +50,8 @@ enabled = true
 allow_on_gravity_robot = true
 max_torque_nm = [300.0, 200.0, 100.0]
 max_rate_nm_per_s = [1e6, 1e6, 1e6]
+deadband_n = 3.0
+damping_n_s_per_m = 400.0
 ";
     let mut c = GatewayConfig::parse(text, "assist_load3.toml").expect("parse");
     c.force.assist.phi = phi;
@@ -81,6 +87,10 @@ fn params(cfg: &GatewayConfig) -> GatewayParams {
         1e-3,
         3,
     )
+    .expect("valid")
+    .with_damping_n_s_per_m(a.damping_n_s_per_m)
+    .expect("valid")
+    .with_deadband_n(a.deadband_n)
     .expect("valid");
     p
 }
@@ -220,10 +230,10 @@ fn hold(p: &GatewayParams) -> (f64, f64, f64) {
 /// Operator force zero. The weight separation removes the drive-down of the amplified weight:
 /// without it (`weight = None`) the amplification applies `Ψ (F̂_E ≈ m g)` and the leg falls.
 /// With it the remaining bias of the held estimate (the mass error, the joint friction the
-/// estimator booked during the calibration's creep) is still amplified by `Ψ` and integrated
-/// by the amplification phase, which has no velocity feedback (and the estimation phase keeps
-/// the velocity it resumes with): the leg drifts by more than the issue's 5 mm over 2 s, for
-/// `Φ = 0` and more for `Φ = 1`. Printed; this is why `Φ > 0` is refused on this robot.
+/// estimator booked during the calibration's creep) is inside the deadband: the amplification
+/// phase holds it and its damping brakes the velocity the phase would otherwise leave to the
+/// estimation phase. The issue's criterion: drift ≤ 5 mm over 2 s in both phases, `Φ = 0` and
+/// `Φ = 1` (measured < 1 mm; without the deadband and the damping 30 mm and 220 mm).
 #[test]
 fn passive_operator_the_weight_is_held_and_not_amplified() {
     let mut rows = vec![];
@@ -249,15 +259,17 @@ fn passive_operator_the_weight_is_held_and_not_amplified() {
         assert!((with.2 - 0.5).abs() < 0.02, "{}", with.2);
         rows.push((phi, with, without));
     }
-    let (_, w0, n0) = rows[0];
-    // Φ = 0: the weight held takes the drift down by more than 10 times (measured: 30 mm vs
-    // 857 mm over 2 s; the 5 mm of the issue are not met: the bias is amplified by Ψ = 1).
-    assert!(
-        10.0 * w0.0.max(w0.1) < n0.0.max(n0.1),
-        "{:?} vs {:?}",
-        w0,
-        n0
-    );
+    for (phi, with, without) in rows {
+        // The issue's limit, in both phases.
+        assert!(
+            with.0 <= 5e-3 && with.1 <= 5e-3,
+            "Φ = {phi}: drift {:?} m over 2 s, limit 5 mm",
+            with
+        );
+        // Without the weight separation the leg falls (measured > 500 mm): the test's scenario
+        // does exercise the weight.
+        assert!(without.0.max(without.1) > 0.1, "Φ = {phi}: {without:?}");
+    }
 }
 
 /// Time from the operator's start until its force first leaves saturation on both axes (s).
@@ -298,10 +310,15 @@ fn pushing_operator_assist_against_the_human_alone() {
         h.saturated[(OPERATOR_START_S * 1000.0) as usize],
         "the step to the set point saturates the operator"
     );
-    // Both reach the set point within the operator's 250 N/m against 2 N·m of Coulomb friction
-    // per joint (a few mm); the assist does not beat the human alone here (measured 8.9 mm vs
-    // 7.1 mm, 60 ms vs 42 ms): reported, and the reason `Φ > 0` is refused on this robot.
-    assert!(eh < 0.02 && ea < 0.02, "{eh} / {ea} m");
+    // The human alone reaches the set point within the operator's 250 N/m against 2 N·m of
+    // Coulomb friction per joint (a few mm). The assist converges too, but its deadband holds
+    // the load where the operator's force falls below F_db = 3 N (3 N / 250 N/m = 12 mm, plus
+    // the friction): it does not beat the human alone here (measured 32.9 mm vs 7.1 mm, 51 ms
+    // vs 42 ms; 8.9 mm and 60 ms without the deadband and damping). Reported, not asserted
+    // either way: this is the reason `Φ > 0` stays refused on this robot. The bound is the
+    // convergence check: well below the 285 mm from the start to the set point, 1.5 times
+    // the measured assist error.
+    assert!(eh < 0.02 && ea < 0.05, "{eh} / {ea} m");
 }
 
 /// Without the load-weight calibration, or with an amplification `Φ > 0`, the assist is
@@ -331,7 +348,8 @@ fn assist_without_the_weight_calibration_or_with_phi_is_refused_on_the_vertical_
 }
 
 /// Without `allow_on_gravity_robot`, any assist is refused on this robot (even `Φ = 0`: the
-/// passive operator's leg drifts beyond 5 mm in 2 s), and the message names the override.
+/// passive operator is held only with the deadband and damping, and the pushing operator does
+/// not beat the human alone), and the message names the override.
 #[test]
 fn assist_is_refused_on_the_vertical_robot_unless_explicitly_allowed() {
     let mut cfg = config(0.0);

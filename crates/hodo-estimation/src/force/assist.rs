@@ -52,6 +52,41 @@
 //! [`super::velocity`] (`force.robust.velocity = "accelerometer_aided"`, 3 Hz) is:
 //! `tests/sim_comanip.rs` reaches 2.0–2.4 mm with the same sensors.
 //!
+//! # Deadband and damping of the amplification phase (off by default)
+//! Two optional terms, both zero by default (then the law above is paper 002's verbatim, as
+//! `tests/sim_comanip.rs` runs it on the horizontal arm). They act in the amplification phase
+//! only, on the frozen Cartesian estimate `F̂_E` (N, base frame; after the weight separation of
+//! [`super::weight`] it is the human's force plus the residual bias `b`: the mass error and the
+//! joint friction booked during the calibration), with `v = J(q) q̇` the end-effector velocity
+//! (m/s, from the configured velocity source):
+//!
+//! `τ_k = τ_lin,k + g(|F̂_E|) Jᵀ F̂_E − D Jᵀ J q̇_k`  (N·m),
+//!
+//! `g(f) = (1 + Ψ) s(f) − 1`,  `s(f) = max(0, 1 − F_db/f)`  (`F_db = force.assist.deadband_n`, N;
+//! `D = force.assist.damping_n_s_per_m`, N·s/m).
+//!
+//! - **Deadband.** The load's net force in the amplification phase is `F_E − F̂_E + (1 + Ψ)
+//!   s F̂_E`: outside the deadband the human's force is amplified by `(1 + Ψ)` less a constant
+//!   `(1 + Ψ) F_db` (`g → Ψ` for `|F̂_E| ≫ F_db`); inside it (`s = 0`, `g = −1`) the robot keeps
+//!   applying the estimation phase's holding force `−F̂_E`, so a bias `|b| < F_db` is held, not
+//!   amplified by `Ψ` and integrated. `g` is continuous at `|F̂_E| = F_db`. `F_db = 0` gives
+//!   `g = Ψ`.
+//! - **Damping.** The amplification phase has no feedback otherwise; the velocity it adds is
+//!   not booked by the estimator (see [`super::robust`]) and the estimation phase keeps it.
+//!   `−D v` brakes it with time constant `(m + Λ − Λ)/D = m/D` (`τ_lin` cancels the arm's
+//!   inertia `Λ`): 20 ms for the 8 kg leg at `D = 400`.
+//! - Loop model: [`super::loop_model`] models the estimation phase's loop, which neither term
+//!   changes. The amplification phase with `D` is a velocity loop `m v̇ = −D v` sampled with
+//!   the command delay; `D dt/M_min = 0.13` at 1 kHz for 3 kg and `D = 400`, far inside the
+//!   stability bound (≈ 1 for a one-sample delay), so it is not modelled there.
+//!
+//! Measured on vcan-sim's `load3-comanip` (`tests/assist_load3.rs`, `F_db = 3 N`, `D = 400
+//! N·s/m`): a passive operator's leg drifts by < 1 mm over 2 s in both phases for `Φ = 0` and
+//! `Φ = 1` (30 mm and 220 mm without the terms); the pushing operator does not do better than
+//! alone: the deadband and the hold stop the load where the operator's force falls below
+//! `F_db` (final error ≈ 33 mm against 7.1 mm for the human alone, saturation left after
+//! 51 ms against 42 ms). The refusal on gravity robots therefore stays.
+//!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
 //! frame had `Enable = 1` and arrived no more than `enable_timeout_s` ago, the caller's inputs
@@ -89,6 +124,8 @@ pub struct AssistParams {
     enable_timeout_ns: u64,
     dt_s: f64,
     joints: usize,
+    damping_n_s_per_m: f64,
+    deadband_n: f64,
 }
 
 /// Phase of the assist cycle (the DBC `Phase` bit: 0 estimation, 1 amplification).
@@ -203,7 +240,59 @@ impl AssistParams {
             enable_timeout_ns: (enable_timeout_s * 1e9).round() as u64,
             dt_s,
             joints,
+            damping_n_s_per_m: 0.0,
+            deadband_n: 0.0,
         })
+    }
+
+    /// A copy with the amplification phase's damping `D` (N·s/m; see [`AssistState::command_with`]).
+    /// Negative or non-finite values are an error.
+    pub fn with_damping_n_s_per_m(mut self, d: f64) -> Result<Self, ForceParamError> {
+        if !(d.is_finite() && d >= 0.0) {
+            return Err(ForceParamError::new(
+                "force.assist.damping_n_s_per_m",
+                format!("must be >= 0 and finite, got {d}"),
+            ));
+        }
+        self.damping_n_s_per_m = d;
+        Ok(self)
+    }
+
+    /// A copy with the deadband `F_db` (N) on the estimated human force.
+    pub fn with_deadband_n(mut self, f: f64) -> Result<Self, ForceParamError> {
+        if !(f.is_finite() && f >= 0.0) {
+            return Err(ForceParamError::new(
+                "force.assist.deadband_n",
+                format!("must be >= 0 and finite, got {f}"),
+            ));
+        }
+        self.deadband_n = f;
+        Ok(self)
+    }
+
+    /// The deadband `F_db` (N), 0 = none (paper 002).
+    pub fn deadband_n(&self) -> f64 {
+        self.deadband_n
+    }
+
+    /// The gain on the frozen estimate `Jᵀ F̂_E` in the amplification phase for an estimate of
+    /// magnitude `force_n` (N): `(1 + Ψ) s − 1`, `s = max(0, 1 − F_db/|F̂_E|)` (`Ψ` when
+    /// `F_db = 0`).
+    pub fn estimate_gain(&self, force_n: f64) -> f64 {
+        if self.deadband_n <= 0.0 {
+            return self.psi;
+        }
+        let s = if force_n > self.deadband_n {
+            1.0 - self.deadband_n / force_n
+        } else {
+            0.0
+        };
+        (1.0 + self.psi) * s - 1.0
+    }
+
+    /// The amplification phase's damping `D` (N·s/m), 0 = none (paper 002).
+    pub fn damping_n_s_per_m(&self) -> f64 {
+        self.damping_n_s_per_m
     }
 
     /// The paper's comanipulation setting (Sec. 5.2): enabled, `T = 10 ms`, `T_0 = 5 ms`,
@@ -252,6 +341,8 @@ impl AssistParams {
                 enable_timeout_ns: 10_000_000,
                 dt_s: 1e-3,
                 joints,
+                damping_n_s_per_m: 0.0,
+                deadband_n: 0.0,
             },
         }
     }
@@ -439,6 +530,20 @@ impl AssistState {
         plan: &AssistPlan,
         t: &AssistTorques,
     ) -> AssistCommand {
+        self.command_with(p, plan, t, p.psi, &JointVector::zeros())
+    }
+
+    /// [`Self::command`] with the amplification phase's torque `τ_lin + estimate_gain·Jᵀ F̂_E +
+    /// amplification_extra_nm` (N·m): the pipeline passes [`AssistParams::estimate_gain`] and
+    /// the damping `−D Jᵀ J q̇` (module docs, "Deadband and damping").
+    pub fn command_with(
+        &mut self,
+        p: &AssistParams,
+        plan: &AssistPlan,
+        t: &AssistTorques,
+        estimate_gain: f64,
+        amplification_extra_nm: &JointVector,
+    ) -> AssistCommand {
         if !plan.active || !self.active {
             self.stop();
             return AssistCommand {
@@ -451,7 +556,9 @@ impl AssistState {
         for (i, w) in want.iter_mut().enumerate().take(p.joints) {
             *w = match plan.phase {
                 AssistPhase::Estimation => t.tau_lin_nm[i] + t.control_nm[i],
-                AssistPhase::Amplification => t.tau_lin_nm[i] + p.psi * t.estimate_nm[i],
+                AssistPhase::Amplification => {
+                    t.tau_lin_nm[i] + estimate_gain * t.estimate_nm[i] + amplification_extra_nm[i]
+                }
             };
         }
         if !t.valid || !want.iter().all(|x| x.is_finite()) {
@@ -487,105 +594,4 @@ impl AssistState {
 }
 
 #[cfg(test)]
-#[allow(clippy::expect_used, clippy::unwrap_used)]
-mod tests {
-    use super::*;
-
-    fn ms(t: u64) -> u64 {
-        t * 1_000_000
-    }
-
-    #[test]
-    fn psi_of_the_paper_is_7() {
-        let p = AssistParams::paper_2link().expect("valid");
-        assert!((p.psi() - 7.0).abs() < 1e-12, "{}", p.psi());
-        assert!((AssistParams::rehab_default().psi() - 3.0).abs() < 1e-12);
-    }
-
-    #[test]
-    fn phases_follow_the_cycle() {
-        let p = AssistParams::new(
-            true,
-            0.010,
-            0.005,
-            3.0,
-            [100.0; MAX_JOINTS],
-            [1e9; MAX_JOINTS],
-            0.010,
-            1e-3,
-            2,
-        )
-        .expect("valid");
-        let mut s = AssistState::new();
-        let mut phases = vec![];
-        for k in 0..20u64 {
-            s.handle_enable(ms(k), true);
-            let plan = s.plan(&p, ms(k), true);
-            assert!(plan.active);
-            assert_eq!(plan.restart, k == 0);
-            phases.push(plan.phase.bit());
-        }
-        let expect: Vec<bool> = (0..20).map(|k| k % 10 >= 5).collect();
-        assert_eq!(phases, expect);
-    }
-
-    #[test]
-    fn limits_clip_torque_and_rate() {
-        let p = AssistParams::new(
-            true,
-            0.010,
-            0.005,
-            3.0,
-            [10.0; MAX_JOINTS],
-            [2000.0; MAX_JOINTS],
-            0.010,
-            1e-3,
-            2,
-        )
-        .expect("valid");
-        let mut s = AssistState::new();
-        s.handle_enable(ms(0), true);
-        let plan = s.plan(&p, ms(0), true);
-        let t = AssistTorques {
-            valid: true,
-            tau_lin_nm: JointVector::new(50.0, -1.0, 0.0),
-            ..Default::default()
-        };
-        let c = s.command(&p, &plan, &t);
-        assert!(c.active && c.limited);
-        assert_eq!(c.torque_nm, [2.0, -1.0, 0.0]); // rate: 2000 N·m/s · 1 ms
-        let mut last = c;
-        for k in 1..10 {
-            s.handle_enable(ms(k), true);
-            let plan = s.plan(&p, ms(k), true);
-            last = s.command(&p, &plan, &t);
-        }
-        assert_eq!(last.torque_nm[0], 10.0);
-        assert!(last.limited);
-    }
-
-    #[test]
-    fn disabled_in_config_never_commands() {
-        let p = AssistParams::paper_2link()
-            .expect("valid")
-            .with_enabled(false);
-        let mut s = AssistState::new();
-        s.handle_enable(ms(0), true);
-        let plan = s.plan(&p, ms(0), true);
-        let c = s.command(
-            &p,
-            &plan,
-            &AssistTorques {
-                valid: true,
-                tau_lin_nm: JointVector::new(1.0, 1.0, 0.0),
-                ..Default::default()
-            },
-        );
-        assert!(
-            !c.active
-                && c.torque_nm == [0.0; MAX_JOINTS]
-                && c.inhibit == Some(Inhibit::Disabled)
-                && !c.inhibited()
-        );
-    }
-}
+mod tests;

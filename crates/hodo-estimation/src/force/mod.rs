@@ -226,6 +226,10 @@ pub struct AssistConfig {
     /// assist section). Meant for simulation experiments such as `vcan-sim`'s `load3`
     /// scenarios; `phi` must still be 0 there.
     pub allow_on_gravity_robot: bool,
+    /// Damping `D` of the amplification phase (N·s/m, [`assist`]), 0 = none (paper 002).
+    pub damping_n_s_per_m: f64,
+    /// Deadband `F_db` on the estimated human force (N, [`assist`]), 0 = none (paper 002).
+    pub deadband_n: f64,
 }
 
 impl Default for AssistConfig {
@@ -242,6 +246,8 @@ impl Default for AssistConfig {
             task_inertia_kg: [0.6, 8.5],
             command_delay_s: 0.0005,
             allow_on_gravity_robot: false,
+            damping_n_s_per_m: 0.0,
+            deadband_n: 0.0,
         }
     }
 }
@@ -334,7 +340,9 @@ impl ForceParams {
             a.enable_timeout_s,
             dt_s,
             model.joints(),
-        )?;
+        )?
+        .with_damping_n_s_per_m(a.damping_n_s_per_m)?
+        .with_deadband_n(a.deadband_n)?;
         if a.enabled && !r.enabled {
             return Err(ForceParamError::new(
                 "force.assist.enabled",

@@ -95,7 +95,9 @@ impl ForceState {
     ///    est.tau_lin_nm + τ_w, control: est.control_torque_nm, estimate:
     ///    est.estimate_torque_nm })` with the gravity term `τ_w = −m̂ Jᵀ g_vec` once calibrated
     ///    (zero before and without gravity); always formed, so the assist state follows;
-    ///    returned only when the assist is enabled.
+    ///    returned only when the assist is enabled. In the amplification phase the gain on
+    ///    the estimate is `AssistParams::estimate_gain(|est.force_n|)` and the damping
+    ///    `−D Jᵀ J dq` is added (both `Ψ` and zero by default; [`super::assist`]).
     /// 8. `force_n = F̂_E + m̂ g_vec` (the external force including the load's weight, as
     ///    without the assist); `force_valid = est.valid && est.force_valid && inputs_ok &&
     ///    plan.active` and `force_n` finite.
@@ -147,7 +149,14 @@ impl ForceState {
                 force_n = [force_n[0] + wn[0], force_n[1] + wn[1]];
             }
         }
-        let cmd = self.assist.command(
+        let d = p.assist.damping_n_s_per_m();
+        let damping_nm = if d > 0.0 && plan.hold_estimate() {
+            let jac = p.robust.model().jacobian(&q);
+            -(jac.transpose() * (jac * dq)) * d
+        } else {
+            JointVector::zeros()
+        };
+        let cmd = self.assist.command_with(
             &p.assist,
             &plan,
             &AssistTorques {
@@ -156,6 +165,8 @@ impl ForceState {
                 control_nm: est.control_torque_nm,
                 estimate_nm: est.estimate_torque_nm,
             },
+            p.assist.estimate_gain(est.force_n[0].hypot(est.force_n[1])),
+            &damping_nm,
         );
         let force_valid = est.valid
             && est.force_valid

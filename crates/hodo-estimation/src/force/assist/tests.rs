@@ -1,0 +1,117 @@
+//! Unit tests of the assist state machine.
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+use super::*;
+
+fn ms(t: u64) -> u64 {
+    t * 1_000_000
+}
+
+#[test]
+fn psi_of_the_paper_is_7() {
+    let p = AssistParams::paper_2link().expect("valid");
+    assert!((p.psi() - 7.0).abs() < 1e-12, "{}", p.psi());
+    assert!((AssistParams::rehab_default().psi() - 3.0).abs() < 1e-12);
+}
+
+#[test]
+fn deadband_gain_holds_inside_and_tends_to_psi_outside() {
+    let p = AssistParams::rehab_default();
+    assert_eq!(p.estimate_gain(0.3), 3.0, "no deadband: Ψ");
+    let p = p.with_deadband_n(3.0).expect("valid");
+    // Inside: −1 (the holding force −F̂_E); at the edge: continuous; far out: → Ψ = 3.
+    assert_eq!(p.estimate_gain(0.0), -1.0);
+    assert_eq!(p.estimate_gain(2.9), -1.0);
+    assert!((p.estimate_gain(3.0) + 1.0).abs() < 1e-12);
+    // f = 6 N: s = 1/2, g = 4·0.5 − 1 = 1 (hand-computed).
+    assert!((p.estimate_gain(6.0) - 1.0).abs() < 1e-12);
+    assert!((p.estimate_gain(3e5) - 3.0).abs() < 1e-3);
+    assert!(p.with_deadband_n(-1.0).is_err() && p.with_damping_n_s_per_m(f64::NAN).is_err());
+}
+
+#[test]
+fn phases_follow_the_cycle() {
+    let p = AssistParams::new(
+        true,
+        0.010,
+        0.005,
+        3.0,
+        [100.0; MAX_JOINTS],
+        [1e9; MAX_JOINTS],
+        0.010,
+        1e-3,
+        2,
+    )
+    .expect("valid");
+    let mut s = AssistState::new();
+    let mut phases = vec![];
+    for k in 0..20u64 {
+        s.handle_enable(ms(k), true);
+        let plan = s.plan(&p, ms(k), true);
+        assert!(plan.active);
+        assert_eq!(plan.restart, k == 0);
+        phases.push(plan.phase.bit());
+    }
+    let expect: Vec<bool> = (0..20).map(|k| k % 10 >= 5).collect();
+    assert_eq!(phases, expect);
+}
+
+#[test]
+fn limits_clip_torque_and_rate() {
+    let p = AssistParams::new(
+        true,
+        0.010,
+        0.005,
+        3.0,
+        [10.0; MAX_JOINTS],
+        [2000.0; MAX_JOINTS],
+        0.010,
+        1e-3,
+        2,
+    )
+    .expect("valid");
+    let mut s = AssistState::new();
+    s.handle_enable(ms(0), true);
+    let plan = s.plan(&p, ms(0), true);
+    let t = AssistTorques {
+        valid: true,
+        tau_lin_nm: JointVector::new(50.0, -1.0, 0.0),
+        ..Default::default()
+    };
+    let c = s.command(&p, &plan, &t);
+    assert!(c.active && c.limited);
+    assert_eq!(c.torque_nm, [2.0, -1.0, 0.0]); // rate: 2000 N·m/s · 1 ms
+    let mut last = c;
+    for k in 1..10 {
+        s.handle_enable(ms(k), true);
+        let plan = s.plan(&p, ms(k), true);
+        last = s.command(&p, &plan, &t);
+    }
+    assert_eq!(last.torque_nm[0], 10.0);
+    assert!(last.limited);
+}
+
+#[test]
+fn disabled_in_config_never_commands() {
+    let p = AssistParams::paper_2link()
+        .expect("valid")
+        .with_enabled(false);
+    let mut s = AssistState::new();
+    s.handle_enable(ms(0), true);
+    let plan = s.plan(&p, ms(0), true);
+    let c = s.command(
+        &p,
+        &plan,
+        &AssistTorques {
+            valid: true,
+            tau_lin_nm: JointVector::new(1.0, 1.0, 0.0),
+            ..Default::default()
+        },
+    );
+    assert!(
+        !c.active
+            && c.torque_nm == [0.0; MAX_JOINTS]
+            && c.inhibit == Some(Inhibit::Disabled)
+            && !c.inhibited()
+    );
+}
