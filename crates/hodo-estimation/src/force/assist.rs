@@ -80,12 +80,19 @@
 //!   the command delay; `D dt/M_min = 0.13` at 1 kHz for 3 kg and `D = 400`, far inside the
 //!   stability bound (≈ 1 for a one-sample delay), so it is not modelled there.
 //!
-//! Measured on vcan-sim's `load3-comanip` (`tests/assist_load3.rs`, `F_db = 3 N`, `D = 400
-//! N·s/m`): a passive operator's leg drifts by < 1 mm over 2 s in both phases for `Φ = 0` and
-//! `Φ = 1` (30 mm and 220 mm without the terms); the pushing operator does not do better than
-//! alone: the deadband and the hold stop the load where the operator's force falls below
-//! `F_db` (final error ≈ 33 mm against 7.1 mm for the human alone, saturation left after
-//! 51 ms against 42 ms). The refusal on gravity robots therefore stays.
+//! - `D` acts in every amplification phase, not only inside the deadband: it also damps the
+//!   human's amplified loop (the frozen estimate is a sample-and-hold of up to `T` in it, see
+//!   item 3 above). Fading `D` out with `s` (no damping for large estimates) made that loop
+//!   diverge on `load3-comanip` (`T = 20 ms`, `T_0 = 5 ms`: 200–840 mm final error).
+//!
+//! Measured on vcan-sim's `load3-comanip` (`tests/assist_load3.rs`, default `T`, `T_0`,
+//! `F_db = 3 N`, `D = 400 N·s/m`): a passive operator's leg drifts by < 1 mm over 2 s in both
+//! phases for `Φ = 0` and `Φ = 1` (30 mm and 220 mm without the terms). The pushing operator
+//! does not do better than alone: 32.9 mm final error against 7.1 mm, saturation left after
+//! 51 ms against 42 ms. The estimate amplified is `F_H` *less the joint friction* (paper 002
+//! leaves friction to the estimate), so in the friction-limited final approach the assist
+//! adds no net force, and `D` slows that approach further. The refusal on gravity robots
+//! therefore stays.
 //!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
@@ -279,16 +286,21 @@ impl AssistParams {
     /// magnitude `force_n` (N): `(1 + Ψ) s − 1`, `s = max(0, 1 − F_db/|F̂_E|)` (`Ψ` when
     /// `F_db = 0`).
     pub fn estimate_gain(&self, force_n: f64) -> f64 {
+        (1.0 + self.psi) * self.deadband_scale(force_n) - 1.0
+    }
+
+    /// `s(f) = max(0, 1 − F_db/f)` for an estimate of magnitude `force_n` (N); 1 without a
+    /// deadband.
+    pub fn deadband_scale(&self, force_n: f64) -> f64 {
         if self.deadband_n <= 0.0 {
-            return self.psi;
-        }
-        let s = if force_n > self.deadband_n {
+            1.0
+        } else if force_n > self.deadband_n {
             1.0 - self.deadband_n / force_n
         } else {
             0.0
-        };
-        (1.0 + self.psi) * s - 1.0
+        }
     }
+
 
     /// The amplification phase's damping `D` (N·s/m), 0 = none (paper 002).
     pub fn damping_n_s_per_m(&self) -> f64 {

@@ -149,6 +149,7 @@ impl ForceState {
                 force_n = [force_n[0] + wn[0], force_n[1] + wn[1]];
             }
         }
+        let f_abs = est.force_n[0].hypot(est.force_n[1]);
         let d = p.assist.damping_n_s_per_m();
         let damping_nm = if d > 0.0 && plan.hold_estimate() {
             let jac = p.robust.model().jacobian(&q);
@@ -165,7 +166,7 @@ impl ForceState {
                 control_nm: est.control_torque_nm,
                 estimate_nm: est.estimate_torque_nm,
             },
-            p.assist.estimate_gain(est.force_n[0].hypot(est.force_n[1])),
+            p.assist.estimate_gain(f_abs),
             &damping_nm,
         );
         let force_valid = est.valid
