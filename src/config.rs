@@ -493,7 +493,9 @@ fn estimator_params(
 /// On a robot with gravity in its plane the assist is refused unless
 /// `force.assist.allow_on_gravity_robot = true` (simulation experiments), and then only with
 /// `force.assist.phi = 0` (and, checked by [`ForceParams::from_config`], a load-weight calibration and
-/// `load_gravity = "in_estimate"`): see the README's assist section.
+/// `load_gravity = "in_estimate"`): the passive operator's load is held (with
+/// `force.assist.deadband_n` and `damping_n_s_per_m`) but the assisted operator does not beat the
+/// human alone on vcan-sim's `load3-comanip`; see the README's assist section.
 ///
 /// `force.robust.velocity = "accelerometer_aided"` on a robot with gravity in its plane
 /// needs `estimator.accelerometer.gravity_compensation = true`: the 356A01 is AC-coupled,
@@ -526,13 +528,13 @@ fn force_params(
     {
         return Err(err(ForceParamError::new(
             "force.assist.enabled",
-            "the assist is refused on a robot with gravity in its plane: with the operator passive, the load held by the estimation loop and the weight term drifts by 30 mm over 2 s on vcan-sim's load3-comanip (limit 5 mm) and the amplification does not beat the human alone (tests/assist_load3.rs; README, section on the assist); set force.assist.allow_on_gravity_robot = true only for simulation experiments",
+            "the assist is refused on a robot with gravity in its plane: on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 32.9 mm vs 7.1 mm with force.assist.deadband_n = 3 and damping_n_s_per_m = 400, which hold a passive operator's leg within 1 mm over 2 s; without them it drifts by 30 mm, limit 5 mm) (tests/assist_load3.rs; README, section on the assist); set force.assist.allow_on_gravity_robot = true only for simulation experiments",
         )));
     }
     if cfg.force.assist.enabled && (g[0] != 0.0 || g[1] != 0.0) && cfg.force.assist.phi > 0.0 {
         return Err(err(ForceParamError::new(
             "force.assist.phi",
-            format!("must be 0 on a robot with gravity in its plane, got {}: the amplification phase has no velocity feedback, so the bias of the held estimate (load-mass error, joint friction) is amplified by Psi and integrated; on vcan-sim's load3-comanip a passive operator's leg drifts by 30 mm (phi = 0) to 220 mm (phi = 1) over 2 s, and the assist does not beat the human alone (tests/assist_load3.rs)", cfg.force.assist.phi),
+            format!("must be 0 on a robot with gravity in its plane, got {}: the amplified estimate is the human's force less the joint friction, and on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 32.9 mm vs 7.1 mm, out of saturation after 51 ms vs 42 ms, with force.assist.deadband_n = 3 and damping_n_s_per_m = 400; without them a passive operator's leg drifts by 30 mm (phi = 0) to 220 mm (phi = 1) over 2 s) (tests/assist_load3.rs)", cfg.force.assist.phi),
         )));
     }
     let fp = ForceParams::from_config(&cfg.force, &estimator.model, estimator.dt_s).map_err(err)?;
