@@ -63,6 +63,26 @@ damping_n_s_per_m = 400.0
     c
 }
 
+/// [`config`] with the joint friction of `load3-comanip` (5 N·m·s, 2 N·m per joint, as an
+/// identification would give it) in the estimator's model and in `τ_lin`
+/// (`force.robust.model_friction`), a shorter cycle (`T = 20 ms`, `T_0 = 5 ms`: three time
+/// constants `(m + K_1)/K_0` of the 8 kg leg's estimation loop) and `F_db = 2 N`, `D = 300`.
+fn config_friction_compensated(phi: f64) -> GatewayConfig {
+    let mut c = config(phi);
+    c.force.robust.model_friction = true;
+    c.force.assist.cycle_s = 0.020;
+    c.force.assist.estimation_s = 0.005;
+    c.force.assist.deadband_n = 2.0;
+    c.force.assist.damping_n_s_per_m = 300.0;
+    if let Some(e) = c.estimator.as_mut() {
+        for l in &mut e.robot.links {
+            l.viscous_nms = 5.0;
+            l.coulomb_nm = 2.0;
+        }
+    }
+    c
+}
+
 /// The validated parameters of `cfg`; with `phi > 0` validation refuses the assist on this
 /// robot (see the last test), so the config is validated with `phi = 0` and the assist's
 /// `phi` is set afterwards, to measure what the refusal prevents.
@@ -319,6 +339,48 @@ fn pushing_operator_assist_against_the_human_alone() {
     // convergence check: well below the 285 mm from the start to the set point, 1.5 times
     // the measured assist error.
     assert!(eh < 0.02 && ea < 0.05, "{eh} / {ea} m");
+}
+
+/// The friction-compensated variant ([`config_friction_compensated`]): the estimate amplified
+/// is then the human's force rather than the human's force less the friction, and the shorter
+/// cycle starts the first amplification phase 5 ms after the operator's step instead of 25 ms.
+/// Asserted: the passive leg's drift limit (5 mm over 2 s, both phases, `Φ = 0` and `Φ = 1`;
+/// measured ≈ 2 mm) and the time to leave saturation against the human alone (measured 40 ms
+/// vs 42 ms). The final error is printed only: it is not robust to the design's parameters
+/// (4.2 mm here, but 8–40 mm for `F_db` in 0.5–2 N and `D` in 300–700 N·s/m), so it does not
+/// show that the assist beats the human alone.
+#[test]
+fn friction_compensated_variant_passive_hold_and_saturation_time() {
+    for phi in [0.0, 1.0] {
+        let p = params(&config_friction_compensated(phi));
+        let (e, a, _) = hold(&p);
+        println!(
+            "friction compensated, Φ = {phi}: drift over 2 s: estimation phase {:.2} mm, amplification phase {:.2} mm",
+            e * 1e3,
+            a * 1e3
+        );
+        assert!(e <= 5e-3 && a <= 5e-3, "Φ = {phi}: {e} / {a} m, limit 5 mm");
+    }
+    let p = params(&config_friction_compensated(1.0));
+    let setpoint = builtin_spec("load3-comanip")
+        .expect("scenario")
+        .operator
+        .setpoint_m;
+    let h = run(&p, true, Mode::HumanAlone, 6.0);
+    let a = run(&p, true, Mode::Assist, 6.0);
+    let tail = |o: &Outcome| {
+        let k0 = o.x.len() - 500;
+        o.x[k0..].iter().map(|&x| dist(x, setpoint)).sum::<f64>() / 500.0
+    };
+    let (sh, sa) = (first_desaturated_s(&h), first_desaturated_s(&a));
+    println!(
+        "friction compensated: human alone {:.2} mm, {:.3} s; assist Φ = 1: {:.2} mm, {:.3} s",
+        tail(&h) * 1e3,
+        sh,
+        tail(&a) * 1e3,
+        sa
+    );
+    assert!(sa < sh, "assist {sa} s vs human alone {sh} s");
 }
 
 /// Without the load-weight calibration, or with an amplification `Φ > 0`, the assist is
