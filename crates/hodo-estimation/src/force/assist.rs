@@ -91,7 +91,11 @@
 //! does not do better than alone: 32.9 mm final error against 7.1 mm, saturation left after
 //! 51 ms against 42 ms. The estimate amplified is `F_H` *less the joint friction* (paper 002
 //! leaves friction to the estimate), so in the friction-limited final approach the assist
-//! adds no net force, and `D` slows that approach further. The refusal on gravity robots
+//! adds no net force, and `D` slows that approach further. With the plant's joint friction in
+//! the model and in `τ_lin` (`force.robust.model_friction`), `T = 20 ms`, `T_0 = 5 ms`,
+//! `F_db = 2 N`, `D = 300`, the passive drift stays ≈ 2 mm and saturation is left after 40 ms
+//! (42 ms alone), and the final error is 4.2 mm, but that error is not robust to `F_db` and `D`
+//! (8–40 mm for `F_db` in 0.5–2 N, `D` in 300–700 N·s/m). The refusal on gravity robots
 //! therefore stays.
 //!
 //! # Safety logic
