@@ -50,7 +50,9 @@ fn embedded_default_passes_and_prints_what_it_derived() {
     );
     // The NDOB baseline of the defaults ([force.ndob]: 9 kg, c = 50 1/s, 50/2π Hz).
     assert!(
-        out.contains("NDOB baseline") && out.contains("nominal load 9 kg, L = c I with c = 50 1/s") && out.contains("7.96 Hz"),
+        out.contains("NDOB baseline")
+            && out.contains("nominal load 9 kg, L = c I with c = 50 1/s")
+            && out.contains("7.96 Hz"),
         "{out}"
     );
 }

@@ -550,11 +550,22 @@ fn a_corrupted_counter_is_refused_and_a_confirmed_jump_is_accepted() {
     }
     r.flush();
     let s = r.stats();
-    assert_eq!(s.invalid_value, 2, "the jump's first frame waits for a second sensor: {s:?}");
+    assert_eq!(
+        s.invalid_value, 2,
+        "the jump's first frame waits for a second sensor: {s:?}"
+    );
     assert_eq!(s.total(), r.fed);
-    assert_eq!(r.gw.stats().cycles, 30, "no sample lost but the jump's first frame");
+    assert_eq!(
+        r.gw.stats().cycles,
+        30,
+        "no sample lost but the jump's first frame"
+    );
     assert_eq!(r.gw.stats().cycle_gaps, 1, "the jump is a gap");
-    assert_eq!(r.gw.stats().cycles_incomplete, 2, "sample 10 without frame 4, sample 120 without frame 0");
+    assert_eq!(
+        r.gw.stats().cycles_incomplete,
+        2,
+        "sample 10 without frame 4, sample 120 without frame 0"
+    );
     assert_never_mixed(&r.tags());
 }
 

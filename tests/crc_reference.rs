@@ -46,10 +46,7 @@ fn crc_matches_the_independent_reference_on_the_committed_log() {
     // status) and 48 bytes (estimates), so the slicing-by-8 path and its tail are both
     // exercised.
     assert!(n >= 20, "{n} rows");
-    assert_eq!(
-        lengths.into_iter().collect::<Vec<_>>(),
-        vec![16, 32, 48]
-    );
+    assert_eq!(lengths.into_iter().collect::<Vec<_>>(), vec![16, 32, 48]);
 }
 
 #[test]

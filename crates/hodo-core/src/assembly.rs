@@ -246,7 +246,14 @@ impl Assembler {
     /// genuine frame of the samples in between would then be `late`: up to 127 samples lost).
     /// A larger jump (a sensor node that restarted with another counter) is accepted once a
     /// frame of a second sensor carries the same counter.
-    fn plausible(&mut self, p: &CoreParams, now: Timestamp, r: (u8, Timestamp), counter: u8, bit: u16) -> bool {
+    fn plausible(
+        &mut self,
+        p: &CoreParams,
+        now: Timestamp,
+        r: (u8, Timestamp),
+        counter: u8,
+        bit: u16,
+    ) -> bool {
         let ahead = u64::from(counter.wrapping_sub(r.0));
         let period = p.sample_period_ns.max(1);
         let elapsed = now.saturating_sub(r.1) / period;
@@ -416,7 +423,12 @@ impl Assembler {
                     .rev()
                     .flatten()
                     .next()
-                    .map(|c| (c.counter, Timestamp(c.deadline.0.saturating_sub(p.bounded_wait_ns))))
+                    .map(|c| {
+                        (
+                            c.counter,
+                            Timestamp(c.deadline.0.saturating_sub(p.bounded_wait_ns)),
+                        )
+                    })
                     .or(self.last_closed);
                 if let Some(r) = newest {
                     if (counter.wrapping_sub(r.0) as i8) <= 0 {

@@ -305,7 +305,6 @@ impl AssistParams {
         }
     }
 
-
     /// The amplification phase's damping `D` (N·s/m), 0 = none (paper 002).
     pub fn damping_n_s_per_m(&self) -> f64 {
         self.damping_n_s_per_m

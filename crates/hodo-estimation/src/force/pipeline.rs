@@ -312,7 +312,10 @@ mod tests {
             let out = s.step(&p, &i);
             let d = direct.step(&np, &i.q, &i.dq, &i.torque_nm);
             assert!(out.ndob_force_valid && d.force_valid, "step {k}");
-            assert_eq!(out.ndob_force_n, d.force_n, "step {k}: the encoder velocity, as given");
+            assert_eq!(
+                out.ndob_force_n, d.force_n,
+                "step {k}: the encoder velocity, as given"
+            );
             assert!(!out.force_valid && out.assist.is_none());
         }
         assert_ne!(s.step(&p, &input(30, true)).ndob_force_n, [0.0; 2]);
@@ -322,7 +325,10 @@ mod tests {
         let mut fresh = NdobState::new(&np);
         let i = input(32, true);
         let out = s.step(&p, &i);
-        assert_eq!(out.ndob_force_n, fresh.step(&np, &i.q, &i.dq, &i.torque_nm).force_n);
+        assert_eq!(
+            out.ndob_force_n,
+            fresh.step(&np, &i.q, &i.dq, &i.torque_nm).force_n
+        );
         cfg.ndob.enabled = false;
         let p = ForceParams::from_config(&cfg, &model, 1e-3).expect("valid");
         let mut s = ForceState::new(&p);
