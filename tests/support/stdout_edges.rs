@@ -25,6 +25,9 @@ fn run(c: &mut Command, stdout: Stdio) -> Ran {
 }
 
 /// Run `c` with its standard output a pipe whose reader is gone: every write fails with EPIPE.
+/// (`std::io::pipe` is Rust 1.87: the test suite needs it, the crates' 1.85 MSRV is for
+/// building them.)
+#[allow(clippy::incompatible_msrv)]
 pub fn into_closed_pipe(c: &mut Command) -> Ran {
     let (reader, writer) = std::io::pipe().expect("pipe");
     drop(reader);
