@@ -14,7 +14,10 @@
 //! - memory stays flat: RSS (`/proc/self/statm`) sampled every 5 s of simulated time; growth
 //!   after the warm-up (the first 60 s) under 1 MB;
 //! - after the flood, with the 9 clean frames per sample only, every joint's HODO estimate is
-//!   valid again within 10 cycles.
+//!   valid again within 10 cycles. So that this is a recovery and not a no-op, the flood's
+//!   last 50 samples lose every well-formed frame of joint 2's link encoder (the genuine one,
+//!   its duplicates and stale copies): the estimates that need all encoders are invalid when
+//!   the flood ends (asserted).
 //!
 //! Length: 10 minutes of simulated time in release (`scripts/test-all` runs
 //! `cargo test --release --test flood`, about 20 s on 2 cores); a debug build (the workspace
@@ -37,6 +40,8 @@ const FLOOD_S: u64 = if cfg!(debug_assertions) { 20 } else { 600 };
 const WARMUP_S: u64 = if cfg!(debug_assertions) { 5 } else { 60 };
 /// Clean samples after the flood.
 const AFTER: u64 = 200;
+/// Last samples of the flood without joint 2's link encoder.
+const BLACKOUT: u64 = 50;
 /// Allowed RSS growth after warm-up (issue #13: under 1 MB).
 const MAX_GROWTH_KB: i64 = 1024;
 
@@ -86,6 +91,14 @@ fn flood_every_frame_counted_memory_flat_estimates_recover() {
         std::collections::VecDeque::with_capacity(8);
     let mut fed = 0u64;
     let mut garbage = [0u64; 5];
+    let link2 = v
+        .sensors_db
+        .message_by_name("Joint2_LinkEncoder")
+        .expect("Joint2_LinkEncoder")
+        .clone();
+    // Well-formed copies of link2 removed by the blackout (genuine, duplicate or stale), and
+    // each joint's last HodoValid sent during the flood.
+    let (mut blacked_out, mut last_valid) = (0u64, [true; 3]);
     let mut outputs = 0u64;
     // Joint estimates sent with HodoValid = 0 during the flood.
     let mut invalid_during = 0u64;
@@ -165,12 +178,22 @@ fn flood_every_frame_counted_memory_flat_estimates_recover() {
         }
         history.push_back(frames.clone());
         flood.sort_by_key(|f| f.time);
+        if k + BLACKOUT >= samples {
+            let before = flood.len();
+            flood.retain(|f| {
+                !(f.frame.id() == link2.id
+                    && f.frame.kind() == hodo_can::frame::FrameKind::Data
+                    && f.frame.len() == link2.len)
+            });
+            blacked_out += (before - flood.len()) as u64;
+        }
         for f in &flood {
             feed_frame(&mut gw, f, |o| {
                 outputs += 1;
-                for (m, sig) in &est {
-                    if o.frame.id() == m.id && m.decode_raw(&o.frame, *sig).unwrap() != Some(1) {
-                        invalid_during += 1;
+                for (j, (m, sig)) in est.iter().enumerate() {
+                    if o.frame.id() == m.id {
+                        last_valid[j] = m.decode_raw(&o.frame, *sig).unwrap() == Some(1);
+                        invalid_during += u64::from(!last_valid[j]);
                     }
                 }
             });
@@ -223,7 +246,8 @@ fn flood_every_frame_counted_memory_flat_estimates_recover() {
     println!(
         "flood: {FLOOD_S} s simulated in {flood_wall:.1} s wall; {fed} frames in, {total} classified: \
          used {} unknown_id {} wrong_length {} counter_gap {} duplicate {} late {} invalid_value {} error {}; \
-         cycles {} (gaps {}, estimator resets {}), {outputs} outputs, {invalid_during} joint estimates invalid during the flood",
+         cycles {} (gaps {}, estimator resets {}), {outputs} outputs, {invalid_during} joint estimates invalid during the flood \
+         ({blacked_out} frames of Joint2_LinkEncoder removed in its last {BLACKOUT} samples)",
         s.used, s.unknown_id, s.wrong_length, s.counter_gap, s.duplicate, s.late, s.invalid_value,
         s.error_frame, st.cycles, st.cycle_gaps, st.estimator_resets
     );
@@ -242,8 +266,12 @@ fn flood_every_frame_counted_memory_flat_estimates_recover() {
     assert!(s.wrong_length >= garbage[1], "{s:?}");
     assert!(s.error_frame >= garbage[4], "{s:?}");
     assert!(
-        s.duplicate + s.late + s.counter_gap >= garbage[2] + garbage[3],
+        s.duplicate + s.late + s.counter_gap + blacked_out >= garbage[2] + garbage[3] + BLACKOUT,
         "{s:?}"
+    );
+    assert!(
+        blacked_out >= BLACKOUT && last_valid.iter().all(|&v| !v),
+        "the blackout invalidates the estimates before the flood ends: {last_valid:?}, {blacked_out} frames removed"
     );
     assert!(
         rss_max - rss_warm < MAX_GROWTH_KB,
