@@ -259,25 +259,14 @@ impl AssistParams {
     /// A copy with the amplification phase's damping `D` (N·s/m; see [`AssistState::command_with`]).
     /// Negative or non-finite values are an error.
     pub fn with_damping_n_s_per_m(mut self, d: f64) -> Result<Self, ForceParamError> {
-        if !(d.is_finite() && d >= 0.0) {
-            return Err(ForceParamError::new(
-                "force.assist.damping_n_s_per_m",
-                format!("must be >= 0 and finite, got {d}"),
-            ));
-        }
-        self.damping_n_s_per_m = d;
+        self.damping_n_s_per_m =
+            ForceParamError::non_negative("force.assist.damping_n_s_per_m", d)?;
         Ok(self)
     }
 
     /// A copy with the deadband `F_db` (N) on the estimated human force.
     pub fn with_deadband_n(mut self, f: f64) -> Result<Self, ForceParamError> {
-        if !(f.is_finite() && f >= 0.0) {
-            return Err(ForceParamError::new(
-                "force.assist.deadband_n",
-                format!("must be >= 0 and finite, got {f}"),
-            ));
-        }
-        self.deadband_n = f;
+        self.deadband_n = ForceParamError::non_negative("force.assist.deadband_n", f)?;
         Ok(self)
     }
 

@@ -93,6 +93,18 @@ impl ForceParamError {
             what: what.into(),
         }
     }
+
+    /// `value` itself when it is finite and `>= 0`, else the error naming `path`.
+    pub fn non_negative(path: &str, value: f64) -> Result<f64, Self> {
+        if value.is_finite() && value >= 0.0 {
+            Ok(value)
+        } else {
+            Err(Self::new(
+                path,
+                format!("must be >= 0 and finite, got {value}"),
+            ))
+        }
+    }
 }
 
 /// Source of the joint accelerations fed to the estimator.
