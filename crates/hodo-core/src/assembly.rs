@@ -210,7 +210,7 @@ pub(crate) struct Assembler {
     slots: usize,
     all_mask: u16,
     enc_mask: u16,
-    /// A counter jump not yet confirmed: its counter and the slots that carried it.
+    /// A counter jump not yet confirmed: its counter and the slot bit of the frame that carried it.
     pending_jump: Option<(u8, u16)>,
 }
 
@@ -262,14 +262,11 @@ impl Assembler {
             return true;
         }
         match self.pending_jump {
-            Some((c, slots)) if c == counter && slots & bit == 0 => {
+            Some((c, first)) if c == counter && first != bit => {
                 self.pending_jump = None;
                 true
             }
-            Some((c, slots)) if c == counter => {
-                self.pending_jump = Some((c, slots | bit));
-                false
-            }
+            Some((c, _)) if c == counter => false,
             _ => {
                 self.pending_jump = Some((counter, bit));
                 false
@@ -435,7 +432,7 @@ impl Assembler {
                         st.late += 1;
                         return Received::Dropped;
                     }
-                    if !self.plausible(p, now, r, counter, 1u16 << slot) {
+                    if !self.plausible(p, now, r, counter, bit) {
                         st.invalid_value += 1;
                         return Received::Dropped;
                     }

@@ -62,8 +62,9 @@
 //!   `FaultInvalidAccel` is set for the status window.
 //! - **implausible counter**: a frame that would open a new cycle with a counter more than one
 //!   sample ahead of the whole sample periods elapsed since the newest cycle opened (or, with
-//!   none open, since the last one closed): `invalid_value`, dropped, unless a frame of another sensor carries the same
-//!   counter (then the jump is genuine, e.g. a restarted node, and that frame opens the cycle).
+//!   none open, since the last one closed): `invalid_value`, dropped, unless a frame of another
+//!   sensor carries the same counter (then the jump is genuine, e.g. a restarted node, and that
+//!   frame opens the cycle).
 //!   One frame whose counter bits are corrupted would otherwise move the reference ahead and
 //!   make every genuine frame of the samples in between `late` (up to 127 samples lost).
 //! - **counter gap**: a valid frame of a sensor whose counter is more than one ahead of that

@@ -1,6 +1,7 @@
 //! The per-cycle force pipeline of paper 002: velocity source, acceleration source, the assist
-//! plan, the robust estimator and the assist command, and the NDOB baseline, as one step. Config/state split: the
-//! immutable [`ForceParams`] + [`ForceState`] (reset = [`ForceState::new`]). Plain numbers in
+//! plan, the robust estimator and the assist command, and the NDOB baseline, as one step.
+//! Config/state split: the immutable [`ForceParams`] + [`ForceState`] (reset =
+//! [`ForceState::new`]). Plain numbers in
 //! ([`ForceInput`]), plain numbers out ([`ForceOutput`]); no heap allocation, no panic.
 
 use super::{
@@ -121,8 +122,8 @@ impl ForceState {
     ///    is reset (its state would integrate a torque it did not see), and its next step
     ///    starts again from `τ̂_d = 0`.
     ///
-    /// With `force.robust.enabled = false` (and so no assist) steps 1–8 are skipped: only the
-    /// NDOB runs, and `force_valid` is false.
+    /// With `force.robust.enabled = false` (and so no assist) steps 2–8 are skipped: only the
+    /// velocity source and the NDOB run, and `force_valid` is false.
     pub fn step(&mut self, p: &ForceParams, input: &ForceInput) -> ForceOutput {
         let q = input.q;
         let mut dq = input.dq;
