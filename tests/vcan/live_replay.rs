@@ -113,7 +113,10 @@ fn canplayer_live_output_equals_replay() {
     );
     std::thread::sleep(Duration::from_millis(300));
     rec.stop(Duration::from_secs(5));
-    let lines = strip_probes(&rec.stdout());
+    let lines: Vec<String> = strip_probes(&rec.stdout())
+        .into_iter()
+        .filter(|l| !l.starts_with("DROPCOUNT"))
+        .collect();
     let log = dir.join("sensors.log");
     std::fs::write(&log, lines.join("\n") + "\n").expect("write log");
     let src_frames: Vec<(u64, hodo_can::frame::Frame)> = lines

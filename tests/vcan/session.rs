@@ -23,11 +23,26 @@ pub struct Session {
     pub gateway: Option<Proc>,
 }
 
-/// Start `candump -L vcan0 > file` and wait until it really listens (probe frames 0x7FF,
-/// removed from the file by [`strip_probes`]): exec is slow in the VM.
+/// Socket receive buffer of the `candump` recorder (bytes, `candump -r`; as root it may exceed
+/// `rmem_max`): about 10,000 frames at ≈ 800 B of kernel memory each, some 0.7 s of the test
+/// bus (≈ 15 frames per ms), so a TCG stall of the recorder does not overflow it.
+const CANDUMP_RCVBUF_BYTES: &str = "8388608";
+
+/// Start `candump -L -d vcan0 > file` and wait until it really listens (probe frames 0x7FF,
+/// removed from the file by [`strip_probes`]): exec is slow in the VM. `-d` reports the frames
+/// its socket dropped as `DROPCOUNT` lines ([`candump_drops`]), so a test can tell a stall of
+/// the recorder from a frame the gateway did not send.
 pub fn start_candump(dir: &Path, file: &str) -> Proc {
     let mut c = Command::new("timeout");
-    c.args(["300", "candump", "-L", IFACE]);
+    c.args([
+        "300",
+        "candump",
+        "-L",
+        "-d",
+        "-r",
+        CANDUMP_RCVBUF_BYTES,
+        IFACE,
+    ]);
     let p = Proc::spawn(file, dir, c);
     let ok = wait_until(Duration::from_secs(30), || {
         cansend("7FF#00");
@@ -42,12 +57,27 @@ pub fn start_candump(dir: &Path, file: &str) -> Proc {
     p
 }
 
-/// candump -L lines without the probe frames.
+/// candump -L lines without the probe frames (`DROPCOUNT` reports kept: see
+/// [`candump_drops`]; [`parse_candump_line`](crate::can::parse_candump_line) skips them).
 pub fn strip_probes(text: &str) -> Vec<String> {
     text.lines()
         .filter(|l| !l.ends_with(" 7FF#00") && !l.trim().is_empty())
         .map(String::from)
         .collect()
+}
+
+/// Frames the recorder's socket dropped: the largest `(total drops N)` of candump's `-d`
+/// reports (`DROPCOUNT: dropped 2 CAN frames on 'vcan0' socket (total drops 5)`), 0 without.
+pub fn candump_drops(lines: &[String]) -> u64 {
+    lines
+        .iter()
+        .filter(|l| l.starts_with("DROPCOUNT"))
+        .filter_map(|l| {
+            let n = l.rsplit_once("(total drops ")?.1.strip_suffix(')')?;
+            n.trim().parse::<u64>().ok()
+        })
+        .max()
+        .unwrap_or(0)
 }
 
 impl Session {

@@ -4,7 +4,7 @@
 
 use crate::can::parse_candump_line;
 use crate::common::*;
-use crate::session::Session;
+use crate::session::{candump_drops, Session};
 use vcan_sim::{Scenario, Simulator};
 
 /// Robot seconds simulated.
@@ -188,20 +188,38 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         .filter(|(_, _, f)| cat.estimate_slot(f).is_some())
         .map(|(_, _, f)| (f.id().raw(), f.data().to_vec()))
         .collect();
+    // candump's own socket may overflow when the VM stalls the recorder (TCG): its `-d`
+    // reports count those frames, so the check is by counters: every frame candump printed is
+    // one of ours, in order, and the ones it did not print are the ones its socket dropped
+    // (the drop count covers all frames; a dropped frame may also be a sensor frame, hence ≤).
+    let drops = candump_drops(&candump);
     println!(
-        "candump -L: {} lines, {} estimate frames",
+        "candump -L: {} lines, {} estimate frames, {drops} frames dropped by its socket",
         candump.len(),
         theirs.len()
     );
-    assert_eq!(
-        theirs.len(),
-        ours.len(),
-        "candump -L and the test captured different numbers of estimate frames"
-    );
-    assert!(
-        theirs == ours,
-        "candump -L and the test captured different estimate payloads"
-    );
+    if drops == 0 {
+        assert_eq!(
+            theirs.len(),
+            ours.len(),
+            "candump -L and the test captured different numbers of estimate frames (no drops reported)"
+        );
+        assert!(
+            theirs == ours,
+            "candump -L and the test captured different estimate payloads"
+        );
+    } else {
+        let missing = ours.len().saturating_sub(theirs.len()) as u64;
+        assert!(
+            theirs.len() <= ours.len() && missing <= drops,
+            "candump -L lacks {missing} estimate frames but its socket dropped only {drops}"
+        );
+        let mut it = ours.iter();
+        assert!(
+            theirs.iter().all(|f| it.any(|o| o == f)),
+            "candump -L's estimate frames are not the test's, in order"
+        );
+    }
 
     // The estimates track the ground truth (same engine, scenario and seed, in process).
     let scenario = Scenario::builtin("case2").expect("scenario case2");
