@@ -194,6 +194,26 @@ fn the_ndob_baseline_is_emitted_and_the_robust_estimator_beats_it_under_the_unkn
     assert!(ndob[1] == 0.0 && ndob[0] < truth / 3.0, "{}", d.out);
 }
 
+/// `load3` (the 3-link robot holding a 50 → 10 kg load, `config/load3.toml`): the robust
+/// estimator is its own closed loop in the estimation phase, and its estimate is the external
+/// force *including the load's weight* (`F + m g`, `load_gravity = "in_estimate"`), which the
+/// demo compares it with. The demo's default 5 s used to run into an amplification phase
+/// (`T = 9 s`, `T_0 = 4.5 s`) that dropped the load (843 N of error, the joints at hundreds of
+/// rad/s²); with `T_0 = T` the load is held. Bound: a fifth of the true force's RMS (10 N; measured
+/// 0.98 N): the weight left out of the reference (100–500 N) or a dropped load exceeds it.
+#[test]
+fn load3_holds_the_load_and_the_robust_estimate_is_the_force_plus_the_weight() {
+    let d = demo(&["--scenario", "load3", "--every", "0"]);
+    assert_eq!(d.code, Some(0), "{}{}", d.out, d.err);
+    let robust = row(&d.out, "robust (paper 002)");
+    assert!(robust[1] == 0.0 && robust[0] < 2.0, "{}", d.out);
+    assert!(
+        d.out.contains("its row is |F_est - (F + m g)|"),
+        "the table says what the robust row is compared with: {}",
+        d.out
+    );
+}
+
 #[test]
 fn a_config_for_another_robot_is_refused_naming_the_one_that_fits() {
     let comanip = concat!(env!("CARGO_MANIFEST_DIR"), "/config/comanip.toml");

@@ -12,8 +12,8 @@
 //! the VLX-60 quantisation and noise, accelerometers, bus latency and jitter.
 //!
 //! Gains for the 10–50 kg load at 1 kHz: `K_0 = 4000`, `K_1 = −1` (checked by Theorem 2 and the
-//! sampled-loop check of the gain report). The assist cycle is set to one long estimation
-//! phase (`T = 9 s`, `T_0 = 4.5 s`, `Φ = 0`; the runs are ≤ 4.5 s), so the loop is the plain estimation controller
+//! sampled-loop check of the gain report). The assist runs its estimation phase only
+//! (`T_0 = T`, `Φ = 0`: `config/load3.toml`), so the loop is the plain estimation controller
 //! over the whole run.
 //!
 //! Reference (default `LoadGravity::InEstimate`, as `force_rehab`): the estimate converges to
@@ -29,9 +29,6 @@
 //! `σ_p = ‖J‖_F √(Δ²/12 + σ_n²)` (the mean velocity errs by two position errors over the window).
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
-mod force_common;
-
-use force_common::{ROBUST_1KHZ_K0, ROBUST_1KHZ_TOML};
 use hodo_core::drive::feed_frame;
 use hodo_core::Gateway;
 use hodo_estimation::estimator::EstimatorConfig;
@@ -42,21 +39,12 @@ use hodo_estimation::model::{JointVector, STANDARD_GRAVITY};
 use hodo_gateway::config::GatewayConfig;
 use vcan_sim::{Scenario, SimOptions, Simulator};
 
-/// `[force.assist]` of this test, after [`ROBUST_1KHZ_TOML`].
-const ASSIST: &str = "\
-[force.assist]
-enabled = true
-cycle_s = 9.0
-estimation_s = 4.5
-phi = 0.0
-allow_on_gravity_robot = true
-max_torque_nm = [3000.0, 3000.0, 3000.0]
-max_rate_nm_per_s = [1e7, 1e7, 1e7]
-enable_timeout_s = 0.010
-";
+/// The config: `config/load3.toml` (the demo's and vcan-sim's `load3` config), whose
+/// velocity source each run sets.
+const LOAD3_TOML: &str = include_str!("../config/load3.toml");
 
-/// K_0 of the config.
-const K0: f64 = ROBUST_1KHZ_K0;
+/// K_0 of the config (`force.robust.gains[0]`, asserted in [`run`]).
+const K0: f64 = 4000.0;
 /// Window of the averaged error (samples of 1 ms).
 const WINDOW: usize = 50;
 /// Encoder quantum (rad) and noise σ (rad) of the simulated VLX-60.
@@ -91,8 +79,12 @@ enum Velocity {
 }
 
 fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::force::GainReport) {
-    let mut cfg =
-        GatewayConfig::parse(&format!("{ROBUST_1KHZ_TOML}{ASSIST}"), "load3.toml").expect("parse");
+    let mut cfg = GatewayConfig::parse(LOAD3_TOML, "config/load3.toml").expect("parse");
+    assert_eq!(cfg.force.robust.gains.first(), Some(&K0));
+    assert!(
+        cfg.force.assist.estimation_s == cfg.force.assist.cycle_s && cfg.force.assist.phi == 0.0
+    );
+    cfg.force.robust.velocity = VelocitySource::Encoder;
     if velocity == Velocity::Aided {
         cfg.force.robust.velocity = VelocitySource::AccelerometerAided;
         let mut est = EstimatorConfig::rehab_default();

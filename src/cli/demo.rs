@@ -7,8 +7,8 @@
 //! (paper 002), also the RMS errors of the force estimates.
 //!
 //! Each scenario knows its robot ([`scenario_config`]): the 3-link rehabilitation robot runs on
-//! the embedded default config (`load3*` adds the robust estimator and the assist loop of
-//! `tests/force_load3.rs`), the 2-link arm of paper 002 on `config/comanip.toml` (embedded), the
+//! the embedded default config (`load3*`: `config/load3.toml`, embedded, the robust estimator
+//! as its own closed loop, as `tests/force_load3.rs` runs it), the 2-link arm of paper 002 on `config/comanip.toml` (embedded), the
 //! single joint of paper 000 Sec. IV on the default config reduced to one joint with
 //! `EstimatorConfig::single_joint_sec4`. A `--config` whose robot (joint count and link lengths)
 //! is not the scenario's is refused, naming the one that fits. When the config enables the
@@ -34,6 +34,7 @@ use hodo_can::dbc::Message;
 use hodo_can::frame::{IfaceName, TimedFrame};
 use hodo_core::drive::{feed_frame, flush_cycles};
 use hodo_core::Gateway;
+use hodo_estimation::force::LoadGravity;
 use hodo_gateway::config::{load_validated, ValidatedConfig};
 use hodo_gateway::runtime::live::{self, Control, LiveOptions};
 use hodo_inspect::cantools::Renderer;
@@ -373,7 +374,14 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             &mut out,
         )?,
     }
-    report(&mut out, &gw, &truths, &col, args.duration)?;
+    // The robust estimate holds the load's weight (`LoadGravity::InEstimate`: `F̂_E → F_E + m
+    // g_vec`), so its row is compared with that; with the weight in the model, with `F_E`.
+    let r = &params.force.robust;
+    let robust_gravity = match r.load_gravity() {
+        LoadGravity::InEstimate => r.model().gravity(),
+        LoadGravity::InModel => [0.0, 0.0],
+    };
+    report(&mut out, &gw, &truths, &col, args.duration, robust_gravity)?;
     Ok(EXIT_OK)
 }
 
@@ -501,6 +509,7 @@ fn report(
     truths: &[TruthSample],
     col: &Collector<'_>,
     duration: f64,
+    robust_gravity: [f64; 2],
 ) -> std::io::Result<()> {
     let n = col.n;
     let samples = truths.len();
@@ -570,19 +579,23 @@ fn report(
     }
     writeln!(out, "(RMS of the true joint-{} acceleration in the window: {} rad/s^2; filtered estimates include the 50 Hz Butterworth's lag; `fused` has its own, shorter one; `-`: no valid sample)", shown + 1, cell(rms_truth2))?;
     if truths.iter().any(|t| t.force_n != [0.0, 0.0]) {
-        force_table(out, truths, col, duration)?;
+        force_table(out, truths, col, duration, robust_gravity)?;
     }
     out.flush()
 }
 
-/// RMS of `|F̂ − F|` (N) of each force estimate against the simulator's external force. Cycle
+/// RMS of `|F̂ − F|` (N) of each force estimate against the simulator's external force `F`;
+/// the robust row (0) against `F + m g_vec` with `g_vec = robust_gravity` (what it estimates:
+/// the external force including the load's weight; zero without gravity in the plane). Cycle
 /// `i` of the force frames is sample `i`.
 fn force_table(
     out: &mut dyn Write,
     truths: &[TruthSample],
     col: &Collector<'_>,
     duration: f64,
+    robust_gravity: [f64; 2],
 ) -> std::io::Result<()> {
+    let with_weight = robust_gravity != [0.0, 0.0];
     let mut acc = [Acc::default(); NFORCE];
     let mut invalid = [0u64; NFORCE];
     let mut truth = Acc::default();
@@ -592,8 +605,13 @@ fn force_table(
         }
         truth.add(t.force_n[0].hypot(t.force_n[1]));
         for k in 0..NFORCE {
+            let mut r = t.force_n;
+            if k == 0 {
+                r[0] += t.mass_kg * robust_gravity[0];
+                r[1] += t.mass_kg * robust_gravity[1];
+            }
             match f[k] {
-                Some([x, y]) => acc[k].add((x - t.force_n[0]).hypot(y - t.force_n[1])),
+                Some([x, y]) => acc[k].add((x - r[0]).hypot(y - r[1])),
                 None => invalid[k] += 1,
             }
         }
@@ -614,6 +632,12 @@ fn force_table(
             name,
             cell(acc[k].rms()),
             invalid[k]
+        )?;
+    }
+    if with_weight {
+        writeln!(
+            out,
+            "(the robust estimate includes the load's weight, force.robust.load_gravity = \"in_estimate\": its row is |F_est - (F + m g)|)"
         )?;
     }
     writeln!(

@@ -10,20 +10,6 @@
 #![allow(dead_code)]
 
 use hodo_estimation::model::{ChainModel, JointVector};
-
-/// The robust estimator's config at the gateway's 1 kHz (`K_0 = 4000`, `K_1 = −1`, masses
-/// 10–50 kg, q̈ by numerical differentiation) of the closed-loop test through the simulator on
-/// the 3-link robot (`force_load3`), which appends its own `[force.assist]`.
-pub const ROBUST_1KHZ_TOML: &str = "\
-[force.robust]
-gains = [4000.0, -1.0]
-mass_min_kg = 10.0
-mass_max_kg = 50.0
-acceleration = \"numdiff\"
-numdiff_tau_s = 0.003
-";
-/// `K_0` of [`ROBUST_1KHZ_TOML`].
-pub const ROBUST_1KHZ_K0: f64 = 4000.0;
 use nalgebra::Vector2;
 
 pub struct Friction {

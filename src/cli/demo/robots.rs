@@ -7,26 +7,9 @@ use hodo_gateway::config::{ConfigError, GatewayConfig, ValidatedConfig};
 use vcan_sim::scenario::Robot;
 use vcan_sim::Scenario;
 
-/// The robust estimator and assist loop of `tests/force_load3.rs` (10–50 kg load at 1 kHz, one
-/// long estimation phase), with the accelerometer-aided velocity.
-const LOAD3_TOML: &str = "\
-[force.robust]
-gains = [4000.0, -1.0]
-mass_min_kg = 10.0
-mass_max_kg = 50.0
-acceleration = \"numdiff\"
-numdiff_tau_s = 0.003
-velocity = \"accelerometer_aided\"
-[force.assist]
-enabled = true
-cycle_s = 9.0
-estimation_s = 4.5
-phi = 0.0
-allow_on_gravity_robot = true
-max_torque_nm = [3000.0, 3000.0, 3000.0]
-max_rate_nm_per_s = [1e7, 1e7, 1e7]
-enable_timeout_s = 0.010
-";
+/// `config/load3.toml`: the robust estimator of `tests/force_load3.rs` as its own closed loop
+/// (10–50 kg load at 1 kHz, the estimation phase only), with the accelerometer-aided velocity.
+const LOAD3_TOML: &str = include_str!("../../../config/load3.toml");
 
 /// `config/comanip.toml`, the 2-link arm of paper 002.
 const COMANIP_TOML: &str = include_str!("../../../config/comanip.toml");
@@ -44,8 +27,8 @@ fn scenario_model(s: &Scenario) -> ChainModel {
 pub fn scenario_config(s: &Scenario) -> Result<(GatewayConfig, &'static str), ConfigError> {
     Ok(match s.spec.robot {
         Robot::Rehab3link if s.name.starts_with("load3") => (
-            GatewayConfig::parse(LOAD3_TOML, "demo's load3 config")?,
-            "the embedded default with the robust estimator and assist of tests/force_load3.rs",
+            GatewayConfig::parse(LOAD3_TOML, "config/load3.toml")?,
+            "config/load3.toml (the robust estimator as its own closed loop)",
         ),
         Robot::Rehab3link => (
             GatewayConfig::embedded_default()?,

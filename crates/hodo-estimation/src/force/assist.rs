@@ -11,6 +11,12 @@
 //! estimator from the frozen Cartesian estimate and the current `J` (torque form: the frozen
 //! `τ̂_E`).
 //!
+//! `T_0 = T` (`estimation_s = cycle_s`) is the estimation phase only: the closed-loop
+//! estimator of paper 002, Sec. 3 (eq. 9 + 13: the robot holds the load with `τ_lin + Jᵀ F̂`
+//! and the estimate is the external force), with no amplification (`Φ` must be 0, `Ψ` is 0).
+//! That is how `demo --scenario load3` and `tests/force_load3.rs` run the estimator
+//! (`config/load3.toml`).
+//!
 //! # Choosing T, T_0 and K_0 at 1 kHz
 //! The paper's example (`K_0 = 1e5`, `T = 10 ms`, `T_0 = 5 ms`) runs at 10 kHz, where the
 //! estimator settles in `T_s = 3 ms < T_0`. At the gateway's 1 kHz those numbers do not carry
@@ -190,16 +196,27 @@ impl AssistParams {
                 format!("must be in (0, 10) s, got {cycle_s}"),
             ));
         }
-        if !(estimation_s.is_finite() && estimation_s > 0.0 && estimation_s < cycle_s) {
+        if !(estimation_s.is_finite() && estimation_s > 0.0 && estimation_s <= cycle_s) {
             return Err(ForceParamError::new(
                 "force.assist.estimation_s",
-                format!("must be in (0, cycle_s = {cycle_s}) s, got {estimation_s}"),
+                format!(
+                    "must be in (0, cycle_s = {cycle_s}] s (= cycle_s: the estimation phase only), got {estimation_s}"
+                ),
             ));
         }
         if !(phi.is_finite() && phi >= 0.0) {
             return Err(ForceParamError::new(
                 "force.assist.phi",
                 format!("must be >= 0 and finite, got {phi}"),
+            ));
+        }
+        let estimation_only = (estimation_s * 1e9).round() >= (cycle_s * 1e9).round();
+        if estimation_only && phi != 0.0 {
+            return Err(ForceParamError::new(
+                "force.assist.phi",
+                format!(
+                    "must be 0 with estimation_s = cycle_s = {cycle_s} s (the estimation phase only: nothing is amplified), got {phi}; for amplification make estimation_s shorter than cycle_s"
+                ),
             ));
         }
         if !(dt_s.is_finite() && dt_s > 0.0) {
@@ -238,7 +255,12 @@ impl AssistParams {
         }
         let cycle_ns = (cycle_s * 1e9).round() as u64;
         let estimation_ns = (estimation_s * 1e9).round() as u64;
-        let psi = (phi * cycle_s + estimation_s) / (cycle_s - estimation_s);
+        // T_0 = T: no amplification phase, so no Ψ (0 rather than the division by zero).
+        let psi = if estimation_only {
+            0.0
+        } else {
+            (phi * cycle_s + estimation_s) / (cycle_s - estimation_s)
+        };
         Ok(Self {
             enabled,
             cycle_ns,
@@ -370,6 +392,10 @@ impl AssistParams {
     /// Enabled in config.
     pub fn enabled(&self) -> bool {
         self.enabled
+    }
+    /// `T_0 = T`: every step is in the estimation phase (no amplification, `Ψ = 0`).
+    pub fn estimation_only(&self) -> bool {
+        self.estimation_ns >= self.cycle_ns
     }
     /// Enable-frame timeout (s).
     pub fn enable_timeout_s(&self) -> f64 {

@@ -57,6 +57,53 @@ fn phases_follow_the_cycle() {
 }
 
 #[test]
+fn estimation_only_never_amplifies_and_needs_phi_zero() {
+    let mk = |phi: f64| {
+        AssistParams::new(
+            true,
+            0.010,
+            0.010,
+            phi,
+            [100.0; MAX_JOINTS],
+            [1e9; MAX_JOINTS],
+            0.010,
+            1e-3,
+            2,
+        )
+    };
+    let p = mk(0.0).expect("T_0 = T is valid with Φ = 0");
+    assert!(p.estimation_only());
+    assert_eq!(p.psi(), 0.0);
+    let mut s = AssistState::new();
+    for k in 0..35u64 {
+        s.handle_enable(ms(k), true);
+        let plan = s.plan(&p, ms(k), true);
+        assert!(
+            plan.active && plan.phase == AssistPhase::Estimation,
+            "k = {k}"
+        );
+    }
+    let e = mk(1.0).expect_err("Φ > 0 with T_0 = T");
+    assert!(e.to_string().contains("force.assist.phi"), "{e}");
+    // T_0 > T stays an error; T_0 < T is the alternating cycle.
+    assert!(AssistParams::new(
+        true,
+        0.010,
+        0.011,
+        0.0,
+        [1.0; MAX_JOINTS],
+        [1.0; MAX_JOINTS],
+        0.01,
+        1e-3,
+        2
+    )
+    .is_err());
+    assert!(!AssistParams::paper_2link()
+        .expect("valid")
+        .estimation_only());
+}
+
+#[test]
 fn limits_clip_torque_and_rate() {
     let p = AssistParams::new(
         true,
