@@ -134,6 +134,23 @@ fn bus_info_and_message_attributes() {
     let fd64 = x.message_by_name("Exotic_FD64").unwrap();
     assert!(fd64.fd && !fd64.brs);
     assert_eq!(x.message_by_name("Exotic_Choices").unwrap().period_ms, None);
+    // A FLOAT-typed cycle time: an integral value is a period, a fractional one is refused.
+    let float_period = |v: &str| {
+        Database::parse(
+            &format!("{HEAD}BO_ 16 M: 1 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n\nBA_DEF_ BO_ \"GenMsgCycleTime\" FLOAT 0 10000;\nBA_ \"GenMsgCycleTime\" BO_ 16 {v};\n"),
+            "t.dbc",
+        )
+    };
+    assert_eq!(
+        float_period("10.0")
+            .unwrap()
+            .message_by_name("M")
+            .unwrap()
+            .period_ms,
+        Some(10)
+    );
+    let e = float_period("10.5").unwrap_err().to_string();
+    assert!(e.contains("GenMsgCycleTime"), "{e}");
 }
 
 #[test]
@@ -242,7 +259,8 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
     assert!(e.set(mode, 6.0).is_err());
     // No DBC range ([0|0]): the raw field range applies, -16..=15 for 5 signed bits.
     e.set(level, -16.0).unwrap();
-    assert!(e.set(level, 16.0).is_err());
+    assert!(e.set(level, 16.0).is_err() && e.set(level, -17.0).is_err());
+    assert_eq!(m.signals[level.index()].encodable_range(), (-16.0, 15.0));
     assert!(e.set_raw(level, 16).is_err());
     e.set_raw(level, -1).unwrap();
     assert_eq!(e.payload()[0] >> 3, 0x1F);

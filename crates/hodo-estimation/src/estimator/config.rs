@@ -467,6 +467,8 @@ mod tests {
             VelocityFilter::FirstOrder { cutoff_hz: 150.0 }
         );
         assert!(!c.observer.external_torque_compensation);
+        // `gear_ratio` absent: 1 (direct drive), not 0.
+        assert_eq!(c.joints[0].gear_ratio, 1.0);
         assert_eq!(
             c.observer.hodo,
             EstimatorConfig::rehab_default().observer.hodo

@@ -398,6 +398,30 @@ mod tests {
         );
     }
 
+    /// The "> 0 and finite" checks at their boundary: 0 is refused (and, for the Coulomb
+    /// smoothing, so are a negative value and NaN: both halves of the test are needed).
+    #[test]
+    fn positive_parameters_refuse_zero() {
+        let path_of = |c: &EstimatorConfig| match EstimatorParams::from_config(c) {
+            Err(ParamError::Invalid { path, .. }) => path,
+            other => panic!("accepted: {other:?}"),
+        };
+        let mut c = EstimatorConfig::rehab_default();
+        c.fs_hz = 0.0;
+        assert_eq!(path_of(&c), "fs_hz");
+        let mut c = EstimatorConfig::rehab_default();
+        c.joints[1].gear_ratio = 0.0;
+        assert_eq!(path_of(&c), "joints[1].gear_ratio");
+        let mut c = EstimatorConfig::rehab_default();
+        c.joints[0].stiffness_nm_per_rad = 0.0;
+        assert_eq!(path_of(&c), "joints[0].stiffness_nm_per_rad");
+        for v in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+            let mut c = EstimatorConfig::rehab_default();
+            c.observer.coulomb_smoothing_rad_s = v;
+            assert_eq!(path_of(&c), "observer.coulomb_smoothing_rad_s", "{v}");
+        }
+    }
+
     #[test]
     fn default_gains_pass_the_appendix_check() {
         let p = EstimatorParams::rehab_default();
