@@ -62,6 +62,7 @@ fn inconsistent_dbc_is_invalid_naming_message_and_signal() {
         ("BO_ 16 M: 2 N\n SG_ P m1 : 0|8@1+ (1,0) [0|0] \"\" N\n", &["signal P", "no multiplexor"]),
         ("BO_ 16 M: 8 N\n SG_ F : 0|16@1- (1,0) [0|0] \"\" N\n\nSIG_VALTYPE_ 16 F : 1;\n", &["signal F", "float32"]),
         ("BO_ 16 M: 8 N\n SG_ Z : 0|8@1+ (0,0) [0|0] \"\" N\n", &["signal Z", "factor"]),
+        ("BO_ 16 M: 2 N\n SG_ A m0M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ B m0M : 4|4@1+ (1,0) [0|0] \"\" N\n\nSG_MUL_VAL_ 16 A B 0-0;\nSG_MUL_VAL_ 16 B A 0-0;\n", &["message M", "multiplexor cycle"]),
     ];
     for (body, needles) in cases {
         let e = parse_err(body);

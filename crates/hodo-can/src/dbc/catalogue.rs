@@ -255,5 +255,8 @@ mod tests {
         assert!(glob_match("Exact", "Exact"));
         assert!(!glob_match("Exact", "exact"));
         assert!(glob_match("µ?", "µs"));
+        // `?` is one character, not one byte, also when only the text is non-ASCII.
+        assert!(glob_match("?", "µ") && glob_match("T?", "Tµ"));
+        assert!(!glob_match("??", "µ"));
     }
 }
