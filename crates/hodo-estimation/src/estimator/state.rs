@@ -461,6 +461,63 @@ mod tests {
     use super::*;
     use crate::sensors::{AccelSample, EncoderSample, JointInput};
 
+    /// One sample of a 1 Hz, 0.3 rad sine of the link (motor 0.01 rad ahead of it: a spring
+    /// torque), link encoder flagged in error when `link_error`.
+    fn sine_input(p: &EstimatorParams, k: u64, link_error: bool) -> CycleInput {
+        let jp = p.joint[0];
+        let q = 0.3 * (std::f64::consts::TAU * k as f64 * 1e-3).sin();
+        let mut input = CycleInput::default();
+        input.joints[0] = JointInput {
+            motor: Some(EncoderSample {
+                count: jp.motor_encoder.count_for_angle(q + 0.01),
+                error: false,
+            }),
+            link: Some(EncoderSample {
+                count: jp.link_encoder.count_for_angle(q),
+                error: link_error,
+            }),
+            accel: Some(AccelSample::default()),
+        };
+        input
+    }
+
+    /// An outage longer than the bridge (here 20 cycles of a flagged link encoder) is not
+    /// caught up: the observers restart from the measurement, the GM observer keeping its
+    /// estimate (`GmState::restart_keep_estimate`), so the external torque resumes where it
+    /// was instead of integrating the momentum gained over the outage in one cycle. Checked
+    /// two cycles after the outage (the first re-primes the velocity): the estimate has moved
+    /// from its value before the outage by less than half of what the uninterrupted run's moved
+    /// over the same time (the synthetic motion is not a dynamic one, so the GM estimate is
+    /// large and changes fast: measured 2.8 N·m vs 8.0 N·m; with catch-up steps across the
+    /// outage, `started && …` → `||`, 20.5 N·m).
+    #[test]
+    fn a_long_outage_restarts_the_observers_instead_of_catching_up() {
+        let p = EstimatorParams::single_joint_sec4();
+        let outage = 300..320u64;
+        let mut with = EstimatorState::new(&p);
+        let mut without = EstimatorState::new(&p);
+        let (mut a, mut b) = (CycleOutput::default(), CycleOutput::default());
+        let mut before = 0.0;
+        // The first cycle after the outage re-primes the velocity (no difference across it);
+        // the observers run again on the next.
+        for k in 0..=outage.end + 1 {
+            a = with.step(&p, &sine_input(&p, k, outage.contains(&k)));
+            b = without.step(&p, &sine_input(&p, k, false));
+            if k + 1 == outage.start {
+                before = a.joints[0].ext_torque_nm;
+            }
+        }
+        let (ea, eb) = (a.joints[0], b.joints[0]);
+        assert!(ea.valid.ext_torque && eb.valid.ext_torque, "{ea:?}");
+        let moved = (ea.ext_torque_nm - before).abs();
+        let uninterrupted = (eb.ext_torque_nm - before).abs();
+        println!(
+            "GM before the outage {before:.4} N·m, after it {:.4} (moved {moved:.2}), without the outage {:.4} (moved {uninterrupted:.2})",
+            ea.ext_torque_nm, eb.ext_torque_nm
+        );
+        assert!(moved < 0.5 * uninterrupted, "{moved} vs {uninterrupted}");
+    }
+
     #[test]
     fn joints_beyond_the_configured_count_stay_default() {
         let p = EstimatorParams::single_joint_sec4();
