@@ -263,6 +263,23 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
     assert!(e.set(level, 16.0).is_err() && e.set(level, -17.0).is_err());
     assert_eq!(m.signals[level.index()].encodable_range(), (-16.0, 15.0));
     assert!(e.set_raw(level, 16).is_err());
+    // The raw error names the field's range: signed -16..=15 here, unsigned 0..=255 for Big.
+    assert_eq!(
+        e.set_raw(level, 16).err(),
+        Some(EncodeError::OutOfRange {
+            value: 16.0,
+            min: -16.0,
+            max: 15.0
+        })
+    );
+    assert_eq!(
+        e.set_raw(big, 256).err(),
+        Some(EncodeError::OutOfRange {
+            value: 256.0,
+            min: 0.0,
+            max: 255.0
+        })
+    );
     e.set_raw(level, -1).unwrap();
     assert_eq!(e.payload()[0] >> 3, 0x1F);
     let foreign = x

@@ -518,6 +518,30 @@ mod tests {
         assert!(moved < 0.5 * uninterrupted, "{moved} vs {uninterrupted}");
     }
 
+    /// The GM force needs `σ_min(J)` above the configured threshold: near the stretched pose
+    /// (`det(J Jᵀ) > 0` but `σ_min` tiny) there is none; away from it, `(J Jᵀ)⁻¹ J τ` solves
+    /// `Jᵀ F = τ` for a `τ` made from a known `F`.
+    #[test]
+    fn gm_force_is_refused_near_a_singular_pose() {
+        let p = EstimatorParams::rehab_default();
+        let n = p.joints;
+        let f = nalgebra::Vector2::new(3.0, -2.0);
+        let tau_of = |j: &nalgebra::Matrix2x3<f64>| {
+            let t = j.transpose() * f;
+            [t[0], t[1], t[2]]
+        };
+        let j = p.model.jacobian(&JointVector::new(-0.4, 0.8, -0.3));
+        let got = gm_force(&p, n, &j, &tau_of(&j)).expect("regular pose");
+        assert!(
+            (got[0] - 3.0).abs() < 1e-9 && (got[1] + 2.0).abs() < 1e-9,
+            "{got:?}"
+        );
+        let j = p.model.jacobian(&JointVector::new(0.3, 1e-4, 1e-4));
+        let a = j * j.transpose();
+        assert!(a.determinant() > 0.0, "the test needs det > 0 here");
+        assert_eq!(gm_force(&p, n, &j, &tau_of(&j)), None);
+    }
+
     #[test]
     fn joints_beyond_the_configured_count_stay_default() {
         let p = EstimatorParams::single_joint_sec4();
