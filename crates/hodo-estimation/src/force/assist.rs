@@ -104,6 +104,15 @@
 //! (8–40 mm for `F_db` in 0.5–2 N, `D` in 300–700 N·s/m). The refusal on gravity robots
 //! therefore stays.
 //!
+//! Tried and not adopted: a hysteresis on the deadband (amplify once `|F̂_E| > F_db`, stop
+//! once it falls below `F_rel < F_db`), so that a pushing operator keeps the amplification
+//! down to `F_rel` while a passive one never reaches `F_db`. With the friction-compensated
+//! variant above (`F_db = 3 N`, `F_rel = 1 N`, `D = 300`) the passive drift stayed ≈ 2 mm and
+//! the pushing operator reached 2.8 mm (7.1 mm alone), but 9–38 mm for `F_rel` = 0.5 or 1.5 N
+//! and 21–77 mm for `D` = 200–700 N·s/m: at low `D` the human's amplified loop (the frozen
+//! estimate is a sample-and-hold in it) rings by hundreds of mm, at high `D` the approach
+//! creeps. The limit is that loop's damping, not the deadband.
+//!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
 //! frame had `Enable = 1` and arrived no more than `enable_timeout_s` ago, the caller's inputs
