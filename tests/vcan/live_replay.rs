@@ -113,9 +113,11 @@ fn canplayer_live_output_equals_replay() {
     );
     std::thread::sleep(Duration::from_millis(300));
     rec.stop(Duration::from_secs(5));
+    // Frame lines only: candump's `-d`/`-r` reports (DROPCOUNT, buffer messages) are not log
+    // lines for canplayer.
     let lines: Vec<String> = strip_probes(&rec.stdout())
         .into_iter()
-        .filter(|l| !l.starts_with("DROPCOUNT"))
+        .filter(|l| parse_candump_line(l).is_some())
         .collect();
     let log = dir.join("sensors.log");
     std::fs::write(&log, lines.join("\n") + "\n").expect("write log");
