@@ -627,5 +627,32 @@ impl ChainModel {
     }
 }
 
+/// The end-effector force `F` whose joint torques are `τ = Jᵀ F`, by least squares:
+/// `F = (J Jᵀ)⁻¹ J τ` (N, base frame, for `τ` in N·m and a 2×3 `J` in m); `None` when the
+/// smallest singular value of `J`, `σ_min = √λ_min(J Jᵀ)`, is below `min_singular_value_m`
+/// (m; near a singular pose `1/σ_min` amplifies the torque's noise without bound) or the result
+/// is not finite. Used by the GM force and the NDOB force.
+pub fn force_from_joint_torque(
+    j: &Matrix2x3<f64>,
+    tau_nm: &JointVector,
+    min_singular_value_m: f64,
+) -> Option<[f64; 2]> {
+    let a = j * j.transpose();
+    let (a11, a12, a22) = (a[(0, 0)], a[(0, 1)], a[(1, 1)]);
+    let tr = a11 + a22;
+    let det = a11 * a22 - a12 * a12;
+    let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
+    let lam_min = 0.5 * tr - disc;
+    if !(lam_min.is_finite() && lam_min > 0.0 && lam_min.sqrt() >= min_singular_value_m)
+        || det <= 0.0
+    {
+        return None;
+    }
+    let b = j * tau_nm;
+    let fx = (a22 * b[0] - a12 * b[1]) / det;
+    let fy = (a11 * b[1] - a12 * b[0]) / det;
+    (fx.is_finite() && fy.is_finite()).then_some([fx, fy])
+}
+
 #[cfg(test)]
 mod tests;

@@ -429,7 +429,8 @@ fn mounting_radii(p: &EstimatorParams) -> [f64; MAX_JOINTS] {
     r
 }
 
-/// `(J Jᵀ)⁻¹ J τ̂_ext`, or `None` for one joint or when `σ_min(J)` is below the threshold.
+/// `(J Jᵀ)⁻¹ J τ̂_ext`, or `None` for one joint or when `σ_min(J)` is below the threshold
+/// ([`crate::model::force_from_joint_torque`]).
 fn gm_force(
     p: &EstimatorParams,
     n: usize,
@@ -439,21 +440,11 @@ fn gm_force(
     if n < 2 {
         return None;
     }
-    let a = j * j.transpose();
-    let (a11, a12, a22) = (a[(0, 0)], a[(0, 1)], a[(1, 1)]);
-    let tr = a11 + a22;
-    let det = a11 * a22 - a12 * a12;
-    let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
-    let lam_min = 0.5 * tr - disc;
-    if !(lam_min.is_finite() && lam_min > 0.0 && lam_min.sqrt() >= p.gm_force_min_singular_value_m)
-        || det <= 0.0
-    {
-        return None;
-    }
-    let b = j * JointVector::from_column_slice(ext);
-    let fx = (a22 * b[0] - a12 * b[1]) / det;
-    let fy = (a11 * b[1] - a12 * b[0]) / det;
-    (fx.is_finite() && fy.is_finite()).then_some([fx, fy])
+    crate::model::force_from_joint_torque(
+        j,
+        &JointVector::from_column_slice(ext),
+        p.gm_force_min_singular_value_m,
+    )
 }
 
 #[cfg(test)]

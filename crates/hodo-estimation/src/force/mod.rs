@@ -195,6 +195,9 @@ pub struct NdobConfig {
     pub nominal_load_kg: f64,
     /// `L = c·I`, `c` in s⁻¹.
     pub gain_per_s: f64,
+    /// The force `J^{-T} τ̂_d` is valid only where the Jacobian's smallest singular value is at
+    /// least this (m), as the GM force's `[estimator.gm_force] min_singular_value_m`.
+    pub min_singular_value_m: f64,
 }
 
 impl Default for NdobConfig {
@@ -203,6 +206,7 @@ impl Default for NdobConfig {
             enabled: true,
             nominal_load_kg: 9.0,
             gain_per_s: 50.0,
+            min_singular_value_m: ndob::NDOB_MIN_SINGULAR_VALUE_M,
         }
     }
 }
@@ -335,12 +339,10 @@ impl ForceParams {
         let numdiff = NumDiffParams::new(dt_s, r.numdiff_tau_s)?;
         let aided_velocity = AidedVelocityParams::from_bandwidth(r.velocity_bandwidth_hz, dt_s)?;
         let ndob = if cfg.ndob.enabled {
-            Some(NdobParams::new(
-                *model,
-                cfg.ndob.nominal_load_kg,
-                cfg.ndob.gain_per_s,
-                dt_s,
-            )?)
+            Some(
+                NdobParams::new(*model, cfg.ndob.nominal_load_kg, cfg.ndob.gain_per_s, dt_s)?
+                    .with_min_singular_value_m(cfg.ndob.min_singular_value_m)?,
+            )
         } else {
             None
         };

@@ -29,9 +29,8 @@
 //! at `c dt = 0.05`).
 //! Allocation-free and panic-free; non-finite inputs leave the state untouched.
 
-use super::robust::jacobian_inv_t;
 use super::ForceParamError;
-use crate::model::{ChainModel, JointVector, MAX_JOINTS};
+use crate::model::{force_from_joint_torque, ChainModel, JointVector, MAX_JOINTS};
 
 /// Immutable NDOB parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,7 +39,12 @@ pub struct NdobParams {
     gain_per_s: f64,
     dt_s: f64,
     cdt: f64,
+    min_singular_value_m: f64,
 }
+
+/// Default of [`NdobParams::with_min_singular_value_m`] (m): the GM force's
+/// (`[estimator.gm_force] min_singular_value_m`).
+pub const NDOB_MIN_SINGULAR_VALUE_M: f64 = 0.02;
 
 impl NdobParams {
     /// `model` the robot (its payload is replaced by `nominal_load_kg`), `gain_per_s = c`.
@@ -82,7 +86,15 @@ impl NdobParams {
             gain_per_s,
             dt_s,
             cdt: gain_per_s * dt_s,
+            min_singular_value_m: NDOB_MIN_SINGULAR_VALUE_M,
         })
+    }
+    /// A copy whose force is valid only where `σ_min(J) ≥ sv` (m; see
+    /// [`force_from_joint_torque`]). Negative or non-finite values are an error.
+    pub fn with_min_singular_value_m(mut self, sv: f64) -> Result<Self, ForceParamError> {
+        self.min_singular_value_m =
+            ForceParamError::non_negative("force.ndob.min_singular_value_m", sv)?;
+        Ok(self)
     }
     /// The paper's baseline: 2-link arm, nominal 30 kg, `L = 500·I`.
     pub fn paper_2link(dt_s: f64) -> Result<Self, ForceParamError> {
@@ -103,7 +115,7 @@ pub struct NdobOutput {
     pub disturbance_nm: JointVector,
     /// `J^{-T} τ̂_d` (N); valid only with `force_valid`.
     pub force_n: [f64; 2],
-    /// Whether `force_n` is valid (non-singular `J`).
+    /// Whether `force_n` is valid (`σ_min(J)` at least the configured minimum).
     pub force_valid: bool,
 }
 
@@ -162,10 +174,11 @@ impl NdobState {
             return NdobOutput::default();
         }
         self.z = Some(z_next);
-        let (force_n, force_valid) = match jacobian_inv_t(&m.jacobian(&qq), &dist, 0.0, 1e-8) {
-            Some(f) => ([f[0], f[1]], true),
-            None => ([0.0; 2], false),
-        };
+        let (force_n, force_valid) =
+            match force_from_joint_torque(&m.jacobian(&qq), &dist, p.min_singular_value_m) {
+                Some(f) => (f, true),
+                None => ([0.0; 2], false),
+            };
         NdobOutput {
             valid: true,
             disturbance_nm: dist,
@@ -209,5 +222,29 @@ mod tests {
             "{:?}",
             last.force_n
         );
+    }
+
+    /// Near a singular pose (arm stretched: `σ_min(J)` below a millimetre, the default is 20 mm) the
+    /// disturbance torque is still estimated but its force is invalid: `J^{-T}` would amplify
+    /// it by `1/σ_min`. A threshold of 0 accepts the pose; a negative one is refused.
+    #[test]
+    fn force_is_invalid_near_a_singular_pose() {
+        let p = NdobParams::new(ChainModel::arm_2link_paper2(), 20.0, 200.0, 1e-4).expect("valid");
+        let q = JointVector::new(0.4, 1e-3, 0.0);
+        let (dq, tau) = (JointVector::zeros(), JointVector::new(1.0, 0.5, 0.0));
+        let mut s = NdobState::new(&p);
+        let mut last = NdobOutput::default();
+        for _ in 0..3 {
+            last = s.step(&p, &q, &dq, &tau);
+        }
+        assert!(last.valid && !last.force_valid, "{last:?}");
+        let p0 = p.with_min_singular_value_m(0.0).expect("valid");
+        let mut s = NdobState::new(&p0);
+        for _ in 0..3 {
+            last = s.step(&p0, &q, &dq, &tau);
+        }
+        assert!(last.valid && last.force_valid, "{last:?}");
+        assert!(p.with_min_singular_value_m(-1e-3).is_err());
+        assert!(p.with_min_singular_value_m(f64::NAN).is_err());
     }
 }
