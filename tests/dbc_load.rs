@@ -49,6 +49,18 @@ fn syntax_errors_name_file_line_and_column() {
         s.starts_with("test.dbc: DBC syntax error: line 10, column "),
         "{s}"
     );
+    // A character outside ASCII: its own line and 1-based column (the 'é' is the 7th).
+    let e = parse_err("BO_ 16 M: 2 N\n SG_ Xé : 0|8@1+ (1,0) [0|0] \"\" N\n").to_string();
+    assert!(e.contains("line 10, column 7: character 'é'"), "{e}");
+    // Two signals of one name: both lines (10 and 11 after the 9-line head).
+    let e = parse_err(
+        "BO_ 16 M: 2 N\n SG_ X : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ X : 4|4@1+ (1,0) [0|0] \"\" N\n",
+    )
+    .to_string();
+    assert!(
+        e.contains("lines 10 and 11: message M: two signals are named X"),
+        "{e}"
+    );
 }
 
 #[test]
