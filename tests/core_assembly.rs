@@ -161,6 +161,53 @@ fn complete_cycles_close_when_all_frames_are_in() {
     assert_eq!(r.gw.latency().max_ns(), 160 * US);
 }
 
+/// Each axis of the 356A01's conditioner reports its own overload bit; any one of them marks
+/// the accelerometer sample overloaded (the sample the estimator gets), none of them does not.
+#[test]
+fn one_axis_overload_marks_the_accelerometer_sample_overloaded() {
+    for axis in [
+        None,
+        Some("OverloadX"),
+        Some("OverloadY"),
+        Some("OverloadZ"),
+    ] {
+        let mut r = Rig::new();
+        let m =
+            r.v.sensors_db
+                .message_by_name("Joint1_Accelerometer")
+                .expect("joint 1's accelerometer")
+                .clone();
+        let accel_index = 2; // motor, link, accelerometer of joint 1
+        for k in 0..3 {
+            for i in 0..r.sf.len() {
+                let mut f = r.sf.frame(i, k, t_of(k, i));
+                if i == accel_index {
+                    assert_eq!(f.frame.id(), m.id);
+                    let mut e = m.encoder();
+                    for (n, v) in [("AxisX", 0.1), ("AxisY", 0.1), ("AxisZ", -0.1)] {
+                        e.set(m.signal(n).unwrap(), v).unwrap();
+                    }
+                    e.set_raw(m.signal("Counter").unwrap(), (k % 256) as i64)
+                        .unwrap();
+                    if let Some(a) = axis {
+                        e.set_raw(m.signal(a).unwrap(), 1).unwrap();
+                    }
+                    f.frame = e.frame();
+                }
+                r.feed(f);
+            }
+        }
+        r.flush();
+        let inputs = &r.gw_est().inputs;
+        assert_eq!(inputs.len(), 3, "{axis:?}");
+        for inp in inputs {
+            let a = inp.joints[0].accel.expect("accelerometer sample");
+            assert_eq!(a.overload, axis.is_some(), "{axis:?}: {a:?}");
+            assert!(!a.fault);
+        }
+    }
+}
+
 #[test]
 fn missing_frame_closes_at_the_bounded_wait_and_invalidates_dependents() {
     let mut r = Rig::new();

@@ -323,3 +323,50 @@ pub(crate) fn zpk2sos_nearest(
     }
     Ok((sos, n_sections))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// NumPy's complex division by exactly zero (`loops_arithm_fp`, the `in2r == 0 && in2i == 0`
+    /// branch): each part divided by `|0|`, so `(1 + 1j) / 0 = inf + inf·j`, `(−1 + 0j) / 0 =
+    /// −inf + nan·j` (0/0). The bilinear transform never divides by zero, so only this pins it.
+    #[test]
+    fn complex_division_by_zero_follows_numpy() {
+        let q = C64::new(1.0, 1.0).div(C64::new(0.0, 0.0));
+        assert!(q.re == f64::INFINITY && q.im == f64::INFINITY, "{q:?}");
+        let q = C64::new(-1.0, 0.0).div(C64::new(0.0, 0.0));
+        assert!(q.re == f64::NEG_INFINITY && q.im.is_nan(), "{q:?}");
+        // Smith's two branches away from zero: (1 + 2j) / (3 + 4j) = (11 + 2j) / 25.
+        for (b, want) in [
+            (C64::new(3.0, 4.0), C64::new(11.0 / 25.0, 2.0 / 25.0)),
+            (C64::new(4.0, 3.0), C64::new(10.0 / 25.0, 5.0 / 25.0)),
+        ] {
+            let q = C64::new(1.0, 2.0).div(b);
+            assert!(
+                (q.re - want.re).abs() < 1e-15 && (q.im - want.im).abs() < 1e-15,
+                "{q:?}"
+            );
+        }
+    }
+
+    /// SciPy's `_cplxreal` sorts by real part, then re-sorts each run of *nearly* equal real
+    /// parts (within `100·eps·|z|`) by `|imag|`: `1 + 2j` and `(1 + 1e-15) + 1j` form one run, so
+    /// the pair with the smaller imaginary part comes first although its real part is larger.
+    /// Butterworth poles never share a real part, so the filter tests do not reach this.
+    #[test]
+    fn cplxreal_resorts_runs_of_nearly_equal_real_parts_by_imag() {
+        let a = C64::new(1.0, 2.0);
+        let b = C64::new(1.0 + 1e-15, 1.0);
+        let z = vec![a, a.conj(), b, b.conj(), C64::real(-0.5)];
+        let out = cplxreal(z).expect("conjugate pairs");
+        assert_eq!(out.len(), 3);
+        assert_eq!((out[0].re, out[0].im), (b.re, b.im));
+        assert_eq!((out[1].re, out[1].im), (a.re, a.im));
+        assert_eq!((out[2].re, out[2].im), (-0.5, 0.0));
+        // Far apart real parts keep the real-part order.
+        let c = C64::new(1.5, 1.0);
+        let out = cplxreal(vec![a, a.conj(), c, c.conj()]).expect("pairs");
+        assert_eq!((out[0].re, out[1].re), (1.0, 1.5));
+    }
+}
