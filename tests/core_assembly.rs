@@ -437,8 +437,18 @@ fn status_every_10_ms_with_counters_latency_and_crc() {
             160.0,
             "µs, first → last frame of a cycle"
         );
-        assert_eq!(r.sig(&s.frame, "FaultStaleEncoder"), 0.0);
-        assert_eq!(r.sig(&s.frame, "FaultStaleAccel"), 0.0);
+        // A clean run: no fault flag of any kind.
+        for fault in [
+            "FaultStaleEncoder",
+            "FaultStaleAccel",
+            "FaultInvalidEncoder",
+            "FaultInvalidAccel",
+            "FaultInterfaceDown",
+            "FaultOverrun",
+            "FaultEstimator",
+        ] {
+            assert_eq!(r.sig(&s.frame, fault), 0.0, "{fault}");
+        }
         assert_eq!(r.sig(&s.frame, "Joint2Valid"), 1.0);
         assert_eq!(r.sig(&s.frame, "ForceValid"), 0.0);
     }
@@ -720,4 +730,80 @@ fn every_estimate_signal_and_flag_is_its_own_channel() {
         }
     }
     assert!(statuses >= 10, "{statuses} status frames");
+}
+
+/// The stand-in estimator with one value channel of joint 1 (index into [`VALUE_SIGNALS`])
+/// set to 1e39 N·m or rad/s²: finite, but beyond `f32`.
+struct Unencodable(TagEstimator, usize);
+
+impl hodo_core::CycleEstimator for Unencodable {
+    fn step(
+        &mut self,
+        input: &hodo_estimation::sensors::CycleInput,
+    ) -> hodo_estimation::estimator::CycleOutput {
+        let mut out = self.0.step(input);
+        let e = &mut out.joints[0];
+        let slot = [
+            &mut e.hodo_raw,
+            &mut e.hodo,
+            &mut e.sosml,
+            &mut e.momentum,
+            &mut e.accelerometer,
+            &mut e.torque_nm,
+            &mut e.ext_torque_nm,
+            &mut e.fused,
+        ];
+        if let Some(v) = slot.into_iter().nth(self.1) {
+            *v = 1e39;
+        }
+        out
+    }
+    fn reset(&mut self) {
+        self.0.reset();
+    }
+}
+
+/// A finite value that does not encode (beyond the `f32` of the DBC) is sent as 0 with its
+/// flag cleared, and only its own flag: both HODO values carry `HodoValid`, every other value
+/// its own flag (the estimates are otherwise all valid).
+#[test]
+fn a_value_that_does_not_encode_clears_its_own_flag_only() {
+    // Value channel → flag index in FLAG_SIGNALS.
+    let flag_of = [0usize, 0, 1, 2, 3, 4, 5, 6];
+    for (ch, &fl) in flag_of.iter().enumerate() {
+        let mut r = Rig::new();
+        let mut gw =
+            Gateway::with_estimator(&r.v.params.core, Unencodable(TagEstimator::recording(), ch));
+        let mut out = Vec::new();
+        for k in 0..4 {
+            for i in 0..r.sf.len() {
+                feed_frame(&mut gw, &r.sf.frame(i, k, t_of(k, i)), |o| out.push(o));
+            }
+        }
+        flush_cycles(&mut gw, |o| out.push(o));
+        r.out = out;
+        let frames = r.outputs_named("Joint1_Estimates");
+        assert_eq!(frames.len(), 4);
+        for o in &frames {
+            assert_eq!(
+                r.sig(&o.frame, VALUE_SIGNALS[ch]),
+                0.0,
+                "{}",
+                VALUE_SIGNALS[ch]
+            );
+            for (c, name) in FLAG_SIGNALS.iter().enumerate() {
+                assert_eq!(
+                    r.sig(&o.frame, name),
+                    if c == fl { 0.0 } else { 1.0 },
+                    "{} too large: {name}",
+                    VALUE_SIGNALS[ch]
+                );
+            }
+        }
+        // Joint 2 is untouched.
+        let j2 = r.outputs_named("Joint2_Estimates");
+        assert!(j2
+            .iter()
+            .all(|o| FLAG_SIGNALS.iter().all(|n| r.sig(&o.frame, n) == 1.0)));
+    }
 }

@@ -163,6 +163,59 @@ fn a_renamed_signal_the_role_map_does_not_know_is_an_error_naming_it() {
     let _ = std::fs::remove_file(dbc);
 }
 
+/// The builtin gateway DBC with `old` (which it holds once) replaced by `replacement`, written
+/// to a temp file.
+fn edited_gateway_dbc(tag: &str, old: &str, replacement: &str) -> String {
+    let text = BUILTIN_DBC
+        .iter()
+        .find(|(n, _)| *n == "dbc/gateway.dbc")
+        .map(|(_, t)| *t)
+        .expect("builtin gateway.dbc");
+    assert_eq!(text.matches(old).count(), 1, "{old}");
+    let p = std::env::temp_dir().join(format!("hodo-core-roles-{}-{tag}.dbc", std::process::id()));
+    std::fs::write(&p, text.replace(old, replacement)).expect("write dbc");
+    p.display().to_string()
+}
+
+/// An output message's rolling counter must hold 0–255 and its CRC must be the last byte
+/// (the CRC-8 is computed over the bytes before it): a 4-bit counter or a CRC moved into a
+/// reserved bit range are refused at validation, naming the signal, instead of failing to
+/// encode in every cycle or protecting the wrong bytes.
+#[test]
+fn output_counter_and_crc_must_fit_the_rolling_counter_and_the_last_byte() {
+    let cases = [
+        (
+            " SG_ Counter : 112|8@1+ (1,0) [0|255] \"\" JointNode1",
+            " SG_ Counter : 112|4@1+ (1,0) [0|15] \"\" JointNode1",
+            "`AssistCommand.Counter` must be an unsigned",
+        ),
+        (
+            " SG_ Crc : 120|8@1+ (1,0) [0|255] \"\" JointNode1",
+            " SG_ Crc : 104|8@1+ (1,0) [0|255] \"\" JointNode1",
+            "`AssistCommand.Crc` must be an unsigned, unmultiplexed 8-bit signal filling the last byte",
+        ),
+        (
+            " SG_ Crc : 120|8@1+ (1,0) [0|255] \"\" JointNode1",
+            " SG_ Crc : 120|8@1- (1,0) [-128|127] \"\" JointNode1",
+            "`AssistCommand.Crc` must be an unsigned",
+        ),
+    ];
+    for (i, (old, new, needle)) in cases.into_iter().enumerate() {
+        let dbc = edited_gateway_dbc(&format!("crc{i}"), old, new);
+        let e = validate(&format!("[dbc]\ngateway = \"{dbc}\"\n")).expect_err("must fail");
+        assert!(e.contains(needle), "{new}: {e}");
+        let _ = std::fs::remove_file(dbc);
+    }
+    // The same CRC written big-endian in the last byte (start bit 127, @0) is accepted.
+    let dbc = edited_gateway_dbc(
+        "crc-be",
+        " SG_ Crc : 120|8@1+ (1,0) [0|255] \"\" JointNode1",
+        " SG_ Crc : 127|8@0+ (1,0) [0|255] \"\" JointNode1",
+    );
+    validate(&format!("[dbc]\ngateway = \"{dbc}\"\n")).expect("big-endian CRC byte");
+    let _ = std::fs::remove_file(dbc);
+}
+
 #[test]
 fn an_enable_message_without_its_signal_is_counted_wrong_length() {
     let v0 = default_validated();

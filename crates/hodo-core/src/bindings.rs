@@ -7,7 +7,7 @@ use crate::roles::{
     AccelSignals, AssistCommandSignals, EncoderSignals, EstimatesSignals, InteractionForceSignals,
     StatusSignals,
 };
-use hodo_can::dbc::{Database, Message, SignalId};
+use hodo_can::dbc::{ByteOrder, Database, Message, Signal, SignalId, ValueKind};
 use hodo_can::frame::CanId;
 use hodo_estimation::model::MAX_JOINTS;
 
@@ -259,11 +259,45 @@ impl OutputFrame {
         Ok(m)
     }
 
-    /// `m` with its signals `counter` and `crc`.
+    /// `m` with its signals `counter` and `crc`: the counter an unsigned integer of at least 8
+    /// bits (it runs 0–255), the CRC an unsigned 8-bit integer filling the last byte (the
+    /// CRC-8 covers the bytes before it), neither multiplexed. Anything else would fail to
+    /// encode in every cycle, or protect the wrong bytes.
     fn resolve(m: &Message, role: &str, counter: &str, crc: &str) -> Result<Self, RoleError> {
+        let (c, k) = (signal(m, role, counter)?, signal(m, role, crc)?);
+        let unsuitable = |what: String| RoleError::Unsuitable {
+            role: role.into(),
+            what,
+        };
+        let plain =
+            |s: &Signal| s.kind == ValueKind::Integer && !s.signed && s.multiplexed_by.is_none();
+        let cs = &m.signals[c.index()];
+        if !(plain(cs) && cs.size >= 8) {
+            return Err(unsuitable(format!(
+                "`{}.{counter}` must be an unsigned, unmultiplexed integer signal of at least 8 bits (the rolling counter runs 0-255), got {}{} bits",
+                m.name,
+                if cs.signed { "signed " } else { "" },
+                cs.size
+            )));
+        }
+        let ks = &m.signals[k.index()];
+        let last_byte = (m.len as u32).saturating_sub(1) * 8;
+        let in_last_byte = match ks.byte_order {
+            ByteOrder::LittleEndian => ks.start_bit == last_byte,
+            ByteOrder::BigEndian => ks.start_bit == last_byte + 7,
+        };
+        if !(plain(ks) && ks.size == 8 && in_last_byte) {
+            return Err(unsuitable(format!(
+                "`{}.{crc}` must be an unsigned, unmultiplexed 8-bit signal filling the last byte (start bit {last_byte}|8@1+ or {}|8@0+: the CRC-8 covers the bytes before it), got start bit {}, {} bits",
+                m.name,
+                last_byte + 7,
+                ks.start_bit,
+                ks.size
+            )));
+        }
         Ok(Self {
-            counter: signal(m, role, counter)?,
-            crc: signal(m, role, crc)?,
+            counter: c,
+            crc: k,
             message: m.clone(),
         })
     }
