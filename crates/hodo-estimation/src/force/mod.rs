@@ -440,6 +440,45 @@ impl ForceParams {
 mod tests {
     use super::*;
 
+    /// The assist's range checks, each at a value just outside: the error names the key.
+    #[test]
+    fn assist_ranges_are_refused_naming_the_key() {
+        let model = ChainModel::rehab_3link();
+        let check = |f: &dyn Fn(&mut AssistConfig), key: &str| {
+            let mut c = ForceConfig::default();
+            f(&mut c.assist);
+            let e = ForceParams::from_config(&c, &model, 1e-3).expect_err(key);
+            assert_eq!(e.path, key, "{e}");
+        };
+        check(
+            &|a| a.task_inertia_kg = [5.0, 1.0],
+            "force.assist.task_inertia_kg",
+        );
+        check(
+            &|a| a.task_inertia_kg = [-1.0, 2.0],
+            "force.assist.task_inertia_kg",
+        );
+        check(
+            &|a| a.task_inertia_kg = [f64::NAN, 2.0],
+            "force.assist.task_inertia_kg",
+        );
+        check(&|a| a.command_delay_s = 0.0, "force.assist.command_delay_s");
+        check(&|a| a.command_delay_s = 0.1, "force.assist.command_delay_s");
+        check(
+            &|a| a.weight_calibration_s = -1e-3,
+            "force.assist.weight_calibration_s",
+        );
+        check(
+            &|a| a.weight_calibration_s = 10.0,
+            "force.assist.weight_calibration_s",
+        );
+        // The edges that are inside.
+        let mut c = ForceConfig::default();
+        c.assist.task_inertia_kg = [0.0, 0.0];
+        c.assist.weight_calibration_s = 0.0;
+        ForceParams::from_config(&c, &model, 1e-3).expect("lo = hi = 0, no calibration");
+    }
+
     #[test]
     fn default_config_round_trips_and_validates() {
         let text = toml::to_string(&ForceConfig::default()).expect("serialize");
