@@ -214,21 +214,6 @@ pub struct HurwitzReport {
     pub samples: usize,
 }
 
-impl std::fmt::Display for HurwitzReport {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{}: A (eq. 28) over 0 < |e1| <= {} rad/s ({} samples): worst eigenvalue real part {:.4e} at |e1| = {:.4e} rad/s, min Routh margin {:.4e}",
-            if self.hurwitz { "Hurwitz" } else { "NOT Hurwitz" },
-            self.l1_rad_s,
-            self.samples,
-            self.worst_real_part,
-            self.worst_at_e1,
-            self.min_routh_margin
-        )
-    }
-}
-
 /// Number of samples used by [`hurwitz_report`].
 pub const HURWITZ_SAMPLES: usize = 4000;
 
