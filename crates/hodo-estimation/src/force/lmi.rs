@@ -612,6 +612,31 @@ mod tests {
         assert!(rep.sampled_pole_max.is_some_and(|r| r < 1.0));
     }
 
+    /// Theorem 4 for p = 1 in closed form: `ς_max = 1 − exp(−2 K_0 T_0/(M_max + K_1))`, feasible
+    /// when it reaches the required `ς = 0.5`: `T_0 = 25 ms` does at 10–50 kg, `T_0 = 0.1 ms`
+    /// does not (too short an estimation phase to converge).
+    #[test]
+    fn theorem_4_for_p1_matches_its_closed_form() {
+        for (t0, feasible) in [(0.025, true), (1e-4, false)] {
+            let rep = verify(&GainCheckInput {
+                gains: vec![4000.0, -1.0],
+                mass_bounds_kg: (10.0, 50.0),
+                rho_target: None,
+                estimation_s: Some(t0),
+                varsigma: 0.5,
+                dt_s: None,
+            });
+            let d = rep.discrete.as_ref().expect("T_0 given");
+            let want = 1.0 - (-2.0 * 4000.0 * t0 / 49.0_f64).exp();
+            assert!(
+                (d.varsigma_max - want).abs() < 1e-12,
+                "{} vs {want}",
+                d.varsigma_max
+            );
+            assert_eq!(d.feasible, feasible, "T_0 = {t0}: {rep}");
+        }
+    }
+
     #[test]
     fn unstable_design_is_reported() {
         // K_1 = 0 with p = 2 gives a marginally stable double integrator: not Hurwitz.
