@@ -212,6 +212,24 @@ fn load3_holds_the_load_and_the_robust_estimate_is_the_force_plus_the_weight() {
         "the table says what the robust row is compared with: {}",
         d.out
     );
+    // Over 30 s the load creeps into a near-singular pose (the scenario's mass falls from 50 to
+    // 10 kg while the held weight is the first 0.2 s's): there every reported force is flagged
+    // invalid by the same rule, σ_min(J) ≥ 0.02 m (`force.min_singular_value_m`, the GM
+    // force's), so the three rows count the same invalid samples and the robust row stays within
+    // the true force's RMS (measured 5.8 N; 229.6 N when the flag ignored the pose).
+    let d = demo(&["--scenario", "load3", "--duration", "30", "--every", "0"]);
+    assert_eq!(d.code, Some(0), "{}{}", d.out, d.err);
+    let (robust, ndob, gm) = (
+        row(&d.out, "robust (paper 002)"),
+        row(&d.out, "NDOB (nominal load)"),
+        row(&d.out, "GM observer"),
+    );
+    assert!(
+        robust[1] > 0.0 && robust[1] == ndob[1] && ndob[1] == gm[1],
+        "{}",
+        d.out
+    );
+    assert!(robust[0] < 10.0, "{}", d.out);
 }
 
 #[test]

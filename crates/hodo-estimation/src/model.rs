@@ -627,6 +627,19 @@ impl ChainModel {
     }
 }
 
+/// Whether the smallest singular value of the 2×3 Jacobian `j`, `σ_min = √λ_min(J Jᵀ)` (m),
+/// is positive and at least `min_singular_value_m`: away enough from a singular pose for
+/// `J^{-T}` (which amplifies by `1/σ_min`) to give a usable force.
+pub fn well_conditioned(j: &Matrix2x3<f64>, min_singular_value_m: f64) -> bool {
+    let a = j * j.transpose();
+    let (a11, a12, a22) = (a[(0, 0)], a[(0, 1)], a[(1, 1)]);
+    let tr = a11 + a22;
+    let det = a11 * a22 - a12 * a12;
+    let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
+    let lam_min = 0.5 * tr - disc;
+    lam_min.is_finite() && lam_min > 0.0 && lam_min.sqrt() >= min_singular_value_m
+}
+
 /// The end-effector force `F` whose joint torques are `τ = Jᵀ F`, by least squares:
 /// `F = (J Jᵀ)⁻¹ J τ` (N, base frame, for `τ` in N·m and a 2×3 `J` in m); `None` when the
 /// smallest singular value of `J`, `σ_min = √λ_min(J Jᵀ)`, is below `min_singular_value_m`
@@ -639,13 +652,8 @@ pub fn force_from_joint_torque(
 ) -> Option<[f64; 2]> {
     let a = j * j.transpose();
     let (a11, a12, a22) = (a[(0, 0)], a[(0, 1)], a[(1, 1)]);
-    let tr = a11 + a22;
     let det = a11 * a22 - a12 * a12;
-    let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
-    let lam_min = 0.5 * tr - disc;
-    if !(lam_min.is_finite() && lam_min > 0.0 && lam_min.sqrt() >= min_singular_value_m)
-        || det <= 0.0
-    {
+    if !well_conditioned(j, min_singular_value_m) || det <= 0.0 {
         return None;
     }
     let b = j * tau_nm;

@@ -195,9 +195,6 @@ pub struct NdobConfig {
     pub nominal_load_kg: f64,
     /// `L = c·I`, `c` in s⁻¹.
     pub gain_per_s: f64,
-    /// The force `J^{-T} τ̂_d` is valid only where the Jacobian's smallest singular value is at
-    /// least this (m), as the GM force's `[estimator.gm_force] min_singular_value_m`.
-    pub min_singular_value_m: f64,
 }
 
 impl Default for NdobConfig {
@@ -206,7 +203,6 @@ impl Default for NdobConfig {
             enabled: true,
             nominal_load_kg: 9.0,
             gain_per_s: 50.0,
-            min_singular_value_m: ndob::NDOB_MIN_SINGULAR_VALUE_M,
         }
     }
 }
@@ -272,9 +268,14 @@ impl Default for AssistConfig {
 }
 
 /// `[force]`: the whole section.
-#[derive(Debug, Clone, PartialEq, Default, serde::Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ForceConfig {
+    /// The reported forces (robust and NDOB, `InteractionForce`) are valid only where the
+    /// Jacobian's smallest singular value `σ_min(J)` is at least this (m): near a singular pose
+    /// `J^{-T}` amplifies the torque's noise by `1/σ_min`. As the GM force's
+    /// `[estimator.gm_force] min_singular_value_m`; 0 = only exactly singular poses.
+    pub min_singular_value_m: f64,
     /// Robust estimator.
     pub robust: RobustConfig,
     /// NDOB baseline.
@@ -282,6 +283,20 @@ pub struct ForceConfig {
     /// Assist mode.
     pub assist: AssistConfig,
 }
+
+impl Default for ForceConfig {
+    fn default() -> Self {
+        Self {
+            min_singular_value_m: MIN_SINGULAR_VALUE_M,
+            robust: RobustConfig::default(),
+            ndob: NdobConfig::default(),
+            assist: AssistConfig::default(),
+        }
+    }
+}
+
+/// Default of `[force] min_singular_value_m` (m), the GM force's default.
+pub const MIN_SINGULAR_VALUE_M: f64 = 0.02;
 
 /// Immutable, validated force parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -307,6 +322,8 @@ pub struct ForceParams {
     pub weight: Option<LoadWeightParams>,
     /// `ρ` to verify.
     pub rho_target: Option<f64>,
+    /// The reported forces are valid only where `σ_min(J)` is at least this (m).
+    pub min_singular_value_m: f64,
 }
 
 impl ForceParams {
@@ -341,7 +358,7 @@ impl ForceParams {
         let ndob = if cfg.ndob.enabled {
             Some(
                 NdobParams::new(*model, cfg.ndob.nominal_load_kg, cfg.ndob.gain_per_s, dt_s)?
-                    .with_min_singular_value_m(cfg.ndob.min_singular_value_m)?,
+                    .with_min_singular_value_m(cfg.min_singular_value_m)?,
             )
         } else {
             None
@@ -416,6 +433,10 @@ impl ForceParams {
             assist,
             weight: if a.enabled { weight } else { None },
             rho_target: r.rho_target,
+            min_singular_value_m: ForceParamError::non_negative(
+                "force.min_singular_value_m",
+                cfg.min_singular_value_m,
+            )?,
         })
     }
 
@@ -472,6 +493,10 @@ mod tests {
             &|a| a.weight_calibration_s = 10.0,
             "force.assist.weight_calibration_s",
         );
+        let mut c = ForceConfig::default();
+        c.min_singular_value_m = -1e-3;
+        let e = ForceParams::from_config(&c, &model, 1e-3).expect_err("negative");
+        assert_eq!(e.path, "force.min_singular_value_m", "{e}");
         // The edges that are inside.
         let mut c = ForceConfig::default();
         c.assist.task_inertia_kg = [0.0, 0.0];

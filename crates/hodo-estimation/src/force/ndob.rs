@@ -42,10 +42,6 @@ pub struct NdobParams {
     min_singular_value_m: f64,
 }
 
-/// Default of [`NdobParams::with_min_singular_value_m`] (m): the GM force's
-/// (`[estimator.gm_force] min_singular_value_m`).
-pub const NDOB_MIN_SINGULAR_VALUE_M: f64 = 0.02;
-
 impl NdobParams {
     /// `model` the robot (its payload is replaced by `nominal_load_kg`), `gain_per_s = c`.
     pub fn new(
@@ -86,14 +82,14 @@ impl NdobParams {
             gain_per_s,
             dt_s,
             cdt: gain_per_s * dt_s,
-            min_singular_value_m: NDOB_MIN_SINGULAR_VALUE_M,
+            min_singular_value_m: super::MIN_SINGULAR_VALUE_M,
         })
     }
     /// A copy whose force is valid only where `σ_min(J) ≥ sv` (m; see
     /// [`force_from_joint_torque`]). Negative or non-finite values are an error.
     pub fn with_min_singular_value_m(mut self, sv: f64) -> Result<Self, ForceParamError> {
         self.min_singular_value_m =
-            ForceParamError::non_negative("force.ndob.min_singular_value_m", sv)?;
+            ForceParamError::non_negative("force.min_singular_value_m", sv)?;
         Ok(self)
     }
     /// The paper's baseline: 2-link arm, nominal 30 kg, `L = 500·I`.

@@ -8,7 +8,7 @@ use super::{
     AccelSource, AidedVelocity, AssistCommand, AssistPhase, AssistState, AssistTorques,
     ForceParams, LoadWeight, NdobState, NumDiff, RobustInput, RobustState, VelocitySource,
 };
-use crate::model::{JointVector, MAX_JOINTS};
+use crate::model::{well_conditioned, JointVector, MAX_JOINTS};
 
 /// Inputs of one cycle (SI units; entries `≥` the model's joint count are ignored).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -114,7 +114,8 @@ impl ForceState {
     ///    `−D Jᵀ J dq` is added (both `Ψ` and zero by default; [`super::assist`]).
     /// 8. `force_n = F̂_E + m̂ g_vec` (the external force including the load's weight, as
     ///    without the assist); `force_valid = est.valid && est.force_valid && inputs_ok &&
-    ///    plan.active` and `force_n` finite.
+    ///    plan.active`, `force_n` finite and `σ_min(J(q)) ≥ force.min_singular_value_m` (the
+    ///    flag only: the loop and the assist command run on as before).
     /// 9. NDOB (when `force.ndob.enabled`): while `inputs_ok`, `ndob.step(q, dq,
     ///    input.torque_nm)` with the velocity of step 1 (the robust estimator's source, so the
     ///    two are compared on the same velocity: the NDOB's `p = c M̂ q̇` passes the velocity's
@@ -227,7 +228,8 @@ impl ForceState {
             && est.force_valid
             && input.inputs_ok
             && plan.active
-            && force_n.iter().all(|x| x.is_finite());
+            && force_n.iter().all(|x| x.is_finite())
+            && well_conditioned(&p.robust.model().jacobian(&q), p.min_singular_value_m);
         ForceOutput {
             force_n,
             force_valid,
