@@ -493,8 +493,10 @@ mod tests {
             &|a| a.weight_calibration_s = 10.0,
             "force.assist.weight_calibration_s",
         );
-        let mut c = ForceConfig::default();
-        c.min_singular_value_m = -1e-3;
+        let c = ForceConfig {
+            min_singular_value_m: -1e-3,
+            ..ForceConfig::default()
+        };
         let e = ForceParams::from_config(&c, &model, 1e-3).expect_err("negative");
         assert_eq!(e.path, "force.min_singular_value_m", "{e}");
         // The edges that are inside.
