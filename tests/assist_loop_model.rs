@@ -196,3 +196,46 @@ fn validation_refuses_an_unstable_assist_loop_and_accepts_the_comanip_design() {
     let s = e.to_string();
     assert!(s.contains("force.robust") && s.contains("unstable"), "{s}");
 }
+
+/// `verify` takes the worst pole over its grid of loads and arm inertias, inside the configured
+/// ranges, and reports where: the brute-force maximum of `pole_max` over a finer grid of the
+/// same ranges is no larger (up to the grid's resolution) and lies at a point of the ranges.
+#[test]
+fn the_worst_pole_is_searched_inside_the_configured_ranges() {
+    use hodo_estimation::force::loop_model::verify;
+    let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
+    let aided = AidedVelocityParams::from_bandwidth(3.0, DT).unwrap();
+    let nd = NumDiffParams::new(DT, 0.0).unwrap();
+    let inp = LoopModelInput {
+        gains: vec![4000.0, -1.0],
+        mass_bounds_kg: (3.0, 15.0),
+        task_inertia_kg: (0.6, 8.5),
+        dt_s: DT,
+        command_delay_s: 0.5e-3,
+        velocity: VelocitySource::AccelerometerAided,
+        aided_gains: aided.gains(),
+        acceleration: AccelSource::Numdiff,
+        numdiff_beta: nd.beta(),
+        hodo_filter: bw,
+    };
+    let rep = verify(&inp);
+    let (m, lam) = rep.worst_at_kg;
+    assert!(
+        (3.0..=15.0).contains(&m) && (0.6..=8.5).contains(&lam),
+        "worst at {:?}",
+        rep.worst_at_kg
+    );
+    assert_eq!(rep.pole_max, pole_max(&inp, m, lam, 0.5e-3));
+    let mut brute = 0.0f64;
+    for i in 0..=24 {
+        for j in 0..=16 {
+            let (mi, lj) = (3.0 + 12.0 * i as f64 / 24.0, 0.6 + 7.9 * j as f64 / 16.0);
+            brute = brute.max(pole_max(&inp, mi, lj, 0.5e-3));
+        }
+    }
+    assert!(
+        rep.pole_max <= brute + 1e-12 && rep.pole_max >= brute - 1e-3,
+        "{} vs {brute}",
+        rep.pole_max
+    );
+}

@@ -328,10 +328,6 @@ impl RobustParams {
     pub fn damping_m(&self) -> f64 {
         self.damping_m
     }
-    /// Singularity threshold on `det(J Jᵀ)` (m⁴).
-    pub fn singular_det_m4(&self) -> f64 {
-        self.singular_det_m4
-    }
     /// Number of channels: 2 (force form) or `n` (torque form).
     pub fn channels(&self) -> usize {
         match self.form {
