@@ -498,6 +498,23 @@ impl ChainModel {
         md
     }
 
+    /// [`Self::coriolis`] and [`Self::mass_matrix_dot`] together, with `∂M/∂q_r` computed once
+    /// for both (the NDOB's per-cycle path); bit for bit the same values as the two calls.
+    pub fn coriolis_and_mass_matrix_dot(
+        &self,
+        q: &JointVector,
+        dq: &JointVector,
+    ) -> (JointMatrix, JointMatrix) {
+        let th = self.thetas(q);
+        let mut dm = [JointMatrix::zeros(); MAX_JOINTS];
+        let mut md = JointMatrix::zeros();
+        for (r, d) in dm.iter_mut().enumerate().take(self.n) {
+            *d = self.mass_matrix_dq(&th, r);
+            md += *d * dq[r];
+        }
+        (self.christoffel_coriolis(&dm, dq), md)
+    }
+
     /// Coriolis/centripetal matrix `C(q, q̇)` from the Christoffel symbols of the first kind:
     /// `C_kj = Σ_r ½(∂M_kj/∂q_r + ∂M_kr/∂q_j − ∂M_rj/∂q_k) q̇_r`.
     pub fn coriolis(&self, q: &JointVector, dq: &JointVector) -> JointMatrix {

@@ -161,10 +161,8 @@ impl NdobState {
         }
         let z = self.z.unwrap_or(-pvec);
         let dist = z + pvec;
-        let bracket = m.coriolis(&qq, &dd) * dd + m.gravity_torque(&qq)
-            - tt
-            - pvec
-            - m.mass_matrix_dot(&qq, &dd) * dd;
+        let (cor, m_dot) = m.coriolis_and_mass_matrix_dot(&qq, &dd);
+        let bracket = cor * dd + m.gravity_torque(&qq) - tt - pvec - m_dot * dd;
         let z_next = z + (bracket - z) * p.cdt;
         if !(z_next.iter().chain(dist.iter()).all(|x| x.is_finite())) {
             return NdobOutput::default();

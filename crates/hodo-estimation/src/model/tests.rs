@@ -173,3 +173,18 @@ fn invalid_params_are_rejected() {
     assert!(ChainModel::new(&[massless], [0.0, -9.8], 0.0).is_err());
     assert!(ChainModel::new(&[good, good], [0.0, -9.8], 0.0).is_ok());
 }
+
+/// The NDOB's combined call gives bit for bit what `coriolis` and `mass_matrix_dot` give
+/// (the logged `NdobFx`/`NdobFy` of earlier versions stay byte-identical).
+#[test]
+fn coriolis_and_mass_matrix_dot_equal_the_two_calls_exactly() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for m in models() {
+        for _ in 0..100 {
+            let (q, dq) = random_state(&mut rng, m.joints());
+            let (c, md) = m.coriolis_and_mass_matrix_dot(&q, &dq);
+            assert_eq!(c, m.coriolis(&q, &dq));
+            assert_eq!(md, m.mass_matrix_dot(&q, &dq));
+        }
+    }
+}
