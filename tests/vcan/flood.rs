@@ -76,10 +76,26 @@ fn cangen_flood_beside_the_simulator_counters_add_up_and_overflow_is_counted() {
         .and_then(|n| n.trim().parse().ok())
         .unwrap_or_else(|| panic!("no SO_RXQ_OVFL count in:\n{err}"));
     let status_id = cat.gw("GatewayStatus").id;
+    // cangen's random ids hit 0x300 too: only the gateway's own frames. A valid CRC is not
+    // enough (one random 32-byte frame in 256 has one): the gateway's CycleCounter also only
+    // grows, by less than the run's cycles, while a random frame's is any 32-bit value.
+    let mut last_cycle: Option<f64> = None;
     let reported: Vec<u64> = rx
         .iter()
-        // cangen's random ids hit 0x300 too: only the gateway's own frames (valid CRC).
         .filter(|r| r.frame.id() == status_id && Catalog::crc_ok(&r.frame))
+        .filter(|r| {
+            let Some(c) = cat.value(&r.frame, "CycleCounter") else {
+                return false;
+            };
+            let ok = match last_cycle {
+                None => c < 1e6,
+                Some(l) => c >= l && c < l + 1e5,
+            };
+            if ok {
+                last_cycle = Some(c);
+            }
+            ok
+        })
         .filter_map(|r| cat.value(&r.frame, "FramesRxOverflow"))
         .map(|v| v as u64)
         .collect();
@@ -100,8 +116,23 @@ fn cangen_flood_beside_the_simulator_counters_add_up_and_overflow_is_counted() {
         last <= dropped % 65536 || dropped >= 65536,
         "FramesRxOverflow {last} above the final count {dropped}"
     );
-    assert!(
-        reported.windows(2).all(|w| w[1] >= w[0] || w[0] > 60000),
-        "FramesRxOverflow never goes back: {reported:?}"
-    );
+    // The signal is the total modulo 2^16 (16 bits). Below 65,536 drops it never goes back.
+    // Above, it wraps, and the captured status frames (the capture drops frames too under the
+    // flood) can be far apart: unwrapped with each step taken forward modulo 2^16, the total
+    // it reports must not exceed the kernel's final count. (A run in the VM dropped 181,703
+    // frames; the old check, a wrap only after a value above 60,000, failed on 48,118 → 37,999.)
+    if dropped < 65536 {
+        assert!(
+            reported.windows(2).all(|w| w[1] >= w[0]),
+            "FramesRxOverflow never goes back: {reported:?}"
+        );
+    } else {
+        let unwrapped = reported
+            .windows(2)
+            .fold(reported[0], |acc, w| acc + ((w[1] + 65536 - w[0]) % 65536));
+        assert!(
+            unwrapped <= dropped,
+            "FramesRxOverflow unwrapped to {unwrapped}, above the kernel's {dropped}: {reported:?}"
+        );
+    }
 }
