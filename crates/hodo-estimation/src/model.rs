@@ -649,7 +649,11 @@ impl ChainModel {
 /// `J^{-T}` (which amplifies by `1/σ_min`) to give a usable force.
 pub fn well_conditioned(j: &Matrix2x3<f64>, min_singular_value_m: f64) -> bool {
     let a = j * j.transpose();
-    let (a11, a12, a22) = (a[(0, 0)], a[(0, 1)], a[(1, 1)]);
+    jjt_well_conditioned(a[(0, 0)], a[(0, 1)], a[(1, 1)], min_singular_value_m)
+}
+
+/// [`well_conditioned`] from the entries `a11, a12, a22` of the symmetric `J Jᵀ`.
+fn jjt_well_conditioned(a11: f64, a12: f64, a22: f64, min_singular_value_m: f64) -> bool {
     let tr = a11 + a22;
     let det = a11 * a22 - a12 * a12;
     let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
@@ -670,7 +674,7 @@ pub fn force_from_joint_torque(
     let a = j * j.transpose();
     let (a11, a12, a22) = (a[(0, 0)], a[(0, 1)], a[(1, 1)]);
     let det = a11 * a22 - a12 * a12;
-    if !well_conditioned(j, min_singular_value_m) || det <= 0.0 {
+    if !jjt_well_conditioned(a11, a12, a22, min_singular_value_m) || det <= 0.0 {
         return None;
     }
     let b = j * tau_nm;
