@@ -133,15 +133,21 @@ struct Outcome {
     saturated: Vec<bool>,
     /// Samples in which the drive applied an active command.
     applied: usize,
+    /// The operator's force per sample (N, base frame; zero while passive).
+    operator_n: Vec<[f64; 2]>,
+    /// The gateway's estimate of the external force without the leg's weight per sample: the
+    /// `InteractionForce` frame's `Fx`, `Fy` (`F̂_E + m̂ g_vec`) less the true weight `m g_vec`,
+    /// which is `F̂_E` up to the calibration's mass error (N; NaN before the first frame).
+    estimate_n: Vec<[f64; 2]>,
 }
 
-fn assist_message() -> Message {
+fn gateway_message(name: &str) -> Message {
     hodo_can::dbc::Database::builtin()
         .unwrap()
         .into_iter()
         .find(|d| d.origin.ends_with("gateway.dbc"))
         .unwrap()
-        .message_by_name("AssistCommand")
+        .message_by_name(name)
         .unwrap()
         .clone()
 }
@@ -157,7 +163,7 @@ fn run(params: &GatewayParams, operator: bool, mode: Mode, secs: f64) -> Outcome
         ..SimOptions::default()
     };
     let mut sim = Simulator::with_options(&sc, 5, opts).expect("sim");
-    let msg = assist_message();
+    let msg = gateway_message("AssistCommand");
     let sig = |n: &str| msg.signal(n).unwrap();
     let (t1, t2, t3, act, ph, crc) = (
         sig("Joint1Torque"),
@@ -173,7 +179,16 @@ fn run(params: &GatewayParams, operator: bool, mode: Mode, secs: f64) -> Outcome
         amplification: vec![],
         saturated: vec![],
         applied: 0,
+        operator_n: vec![],
+        estimate_n: vec![],
     };
+    let force_msg = gateway_message("InteractionForce");
+    let (fx, fy) = (
+        force_msg.signal("Fx").unwrap(),
+        force_msg.signal("Fy").unwrap(),
+    );
+    let weight_n = [0.0, -LEG_KG * 9.81];
+    let mut estimate = [f64::NAN; 2];
     let (mut frames, mut outs) = (Vec::new(), Vec::new());
     let mut phase = false;
     for _ in 0..(secs * 1000.0) as usize {
@@ -189,6 +204,12 @@ fn run(params: &GatewayParams, operator: bool, mode: Mode, secs: f64) -> Outcome
             feed_frame(&mut gw, f, |o| outs.push(o));
         }
         for mut o in outs.drain(..) {
+            if o.frame.id() == force_msg.id {
+                let f = |s| force_msg.decode_signal(&o.frame, s).ok().flatten();
+                if let (Some(x), Some(y)) = (f(fx), f(fy)) {
+                    estimate = [x - weight_n[0], y - weight_n[1]];
+                }
+            }
             if o.frame.id() == msg.id {
                 match mode {
                     Mode::Assist => {
@@ -211,6 +232,12 @@ fn run(params: &GatewayParams, operator: bool, mode: Mode, secs: f64) -> Outcome
             sim.handle_frame(&o);
         }
         out.x.push(sim.engine().end_effector_m());
+        out.operator_n.push(
+            sim.engine()
+                .operator_output()
+                .map_or([0.0; 2], |o| o.force_n),
+        );
+        out.estimate_n.push(estimate);
         out.amplification.push(phase);
     }
     out
@@ -230,11 +257,17 @@ fn drift(o: &Outcome, from: usize, to: usize, amp: Option<bool>) -> f64 {
 }
 
 /// Operator force zero, t = 0.5..2.5 s (after the 0.2 s calibration and the stop of its creep):
-/// the largest drift (m) in the estimation and in the amplification phases, and the fraction
-/// of those samples in the amplification phase.
-fn hold(p: &GatewayParams) -> (f64, f64, f64) {
+/// the largest drift (m) in the estimation and in the amplification phases, the fraction
+/// of those samples in the amplification phase, and the largest `|F̂_E|` (N: the residual bias
+/// of the estimate, which the design keeps inside the deadband).
+fn hold(p: &GatewayParams) -> (f64, f64, f64, f64) {
     let o = run(p, false, Mode::Assist, 2.5);
     let (from, to) = (500, 2500);
+    let bias = o.estimate_n[from..to]
+        .iter()
+        .map(|e| e[0].hypot(e[1]))
+        .fold(0.0, f64::max);
+
     let amp = o.amplification[from..to].iter().filter(|&&a| a).count();
     assert!(
         o.applied as f64 > 0.99 * o.x.len() as f64,
@@ -244,6 +277,7 @@ fn hold(p: &GatewayParams) -> (f64, f64, f64) {
         drift(&o, from, to, Some(false)),
         drift(&o, from, to, Some(true)),
         amp as f64 / (to - from) as f64,
+        bias,
     )
 }
 
@@ -253,7 +287,9 @@ fn hold(p: &GatewayParams) -> (f64, f64, f64) {
 /// estimator booked during the calibration's creep) is inside the deadband: the amplification
 /// phase holds it and its damping brakes the velocity the phase would otherwise leave to the
 /// estimation phase. The criterion: drift ≤ 5 mm over 2 s in both phases, `Φ = 0` and
-/// `Φ = 1` (measured < 1 mm; without the deadband and the damping 30 mm and 220 mm).
+/// `Φ = 1` (measured < 1 mm; without the deadband and the damping 30 mm and 220 mm). The
+/// premise is checked too: the largest `|F̂_E|` stays below `F_db = 3 N` (measured 2.4–2.6 N;
+/// without the weight separation 35–75 N).
 #[test]
 fn passive_operator_the_weight_is_held_and_not_amplified() {
     let mut rows = vec![];
@@ -268,10 +304,11 @@ fn passive_operator_the_weight_is_held_and_not_amplified() {
         let with = hold(&p);
         let without = hold(&no_weight);
         println!(
-            "Φ = {phi}: drift over 2 s with the weight held: estimation phase {:.2} mm, amplification phase {:.2} mm ({:.0} % of the samples); without: {:.0} mm / {:.0} mm",
+            "Φ = {phi}: drift over 2 s with the weight held: estimation phase {:.2} mm, amplification phase {:.2} mm ({:.0} % of the samples), largest |F̂_E| {:.2} N; without: {:.0} mm / {:.0} mm",
             with.0 * 1e3,
             with.1 * 1e3,
             with.2 * 1e2,
+            with.3,
             without.0 * 1e3,
             without.1 * 1e3
         );
@@ -286,10 +323,39 @@ fn passive_operator_the_weight_is_held_and_not_amplified() {
             "Φ = {phi}: drift {:?} m over 2 s, limit 5 mm",
             with
         );
+        // The residual bias is held, not amplified, only while it is inside the deadband.
+        assert!(
+            with.3 < 3.0,
+            "Φ = {phi}: |F̂_E| up to {} N, F_db = 3 N",
+            with.3
+        );
         // Without the weight separation the leg falls (measured > 500 mm): the test's scenario
         // does exercise the weight.
         assert!(without.0.max(without.1) > 0.1, "Φ = {phi}: {without:?}");
     }
+}
+
+/// The estimate the amplification phase amplifies, against the operator's force it stands
+/// for, over the samples `from..to`: (rms of `|F̂_E − F_H|` at the freezes, i.e. the first
+/// sample of each amplification phase against the operator's force of the sample before;
+/// rms of `|F_H|` there; rms of `|F̂_E − F_H|` 3 ms into each estimation phase), N.
+fn freeze_errors(o: &Outcome, from: usize, to: usize) -> (f64, f64, f64) {
+    let err = |k: usize, j: usize| {
+        let (e, h) = (o.estimate_n[k], o.operator_n[j]);
+        (e[0] - h[0]).hypot(e[1] - h[1])
+    };
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
+    let (mut at_freeze, mut force, mut early) = (vec![], vec![], vec![]);
+    for k in from.max(1)..to.min(o.x.len() - 3) {
+        if o.amplification[k] && !o.amplification[k - 1] {
+            at_freeze.push(err(k, k - 1));
+            force.push(o.operator_n[k - 1][0].hypot(o.operator_n[k - 1][1]));
+        }
+        if !o.amplification[k] && o.amplification[k - 1] && !o.amplification[k + 3] {
+            early.push(err(k + 3, k + 3));
+        }
+    }
+    (rms(&at_freeze), rms(&force), rms(&early))
 }
 
 /// Time from the operator's start until its force first leaves saturation on both axes (s).
@@ -302,7 +368,9 @@ fn first_desaturated_s(o: &Outcome) -> f64 {
 
 /// Operator pushing to a set point: the assist (Φ = 1, weight held) against the human alone
 /// (the robot then holds the robot's and the leg's true weight, ideally), the comparison
-/// `sim_comanip` makes on the arm: final error and time to leave saturation, printed.
+/// `sim_comanip` makes on the arm: final error and time to leave saturation, printed, with the
+/// frozen estimate's error against the operator's force over the approach (28 N rms for
+/// `|F_H|` ≈ 97 N rms; `force::assist`, "What limits it").
 #[test]
 fn pushing_operator_assist_against_the_human_alone() {
     let p = params(&config(1.0));
@@ -319,6 +387,10 @@ fn pushing_operator_assist_against_the_human_alone() {
     let a = run(&p, true, Mode::Assist, secs);
     let (eh, ea) = (tail(&h), tail(&a));
     let (sh, sa) = (first_desaturated_s(&h), first_desaturated_s(&a));
+    let (fe, fh, fe3) = freeze_errors(&a, 500, 1500);
+    println!(
+        "assist Φ = 1, 0.5-1.5 s: the frozen estimate is off the operator's force by {fe:.1} N rms (|F_H| {fh:.1} N rms); 3 ms into an estimation phase by {fe3:.1} N rms"
+    );
     println!(
         "human alone: final error {:.2} mm, out of saturation after {:.3} s; assist Φ = 1: {:.2} mm, {:.3} s",
         eh * 1e3,
@@ -346,20 +418,24 @@ fn pushing_operator_assist_against_the_human_alone() {
 /// cycle starts the first amplification phase 5 ms after the operator's step instead of 25 ms.
 /// Asserted: the passive leg's drift limit (5 mm over 2 s, both phases, `Φ = 0` and `Φ = 1`;
 /// measured ≈ 2 mm) and the time to leave saturation against the human alone (measured 40 ms
-/// vs 42 ms). The final error is printed only: it is not robust to the design's parameters
-/// (4.2 mm here, but 8–40 mm for `F_db` in 0.5–2 N and `D` in 300–700 N·s/m), so it does not
-/// show that the assist beats the human alone.
+/// vs 42 ms), and the passive estimate inside the deadband. The final error is printed only:
+/// it is not robust to the design's parameters (4.2 mm here, but 8–40 mm for `F_db` in
+/// 0.5–2 N and `D` in 300–700 N·s/m), so it does not show that the assist beats the human
+/// alone. Printed as well: the frozen estimate against the operator's force (188 N rms over
+/// the approach: `T_0 = 5 ms` freezes the switch transient; `force::assist`, "What limits it").
 #[test]
 fn friction_compensated_variant_passive_hold_and_saturation_time() {
     for phi in [0.0, 1.0] {
         let p = params(&config_friction_compensated(phi));
-        let (e, a, _) = hold(&p);
+        let (e, a, _, bias) = hold(&p);
         println!(
-            "friction compensated, Φ = {phi}: drift over 2 s: estimation phase {:.2} mm, amplification phase {:.2} mm",
+            "friction compensated, Φ = {phi}: drift over 2 s: estimation phase {:.2} mm, amplification phase {:.2} mm, largest |F̂_E| {bias:.2} N",
             e * 1e3,
             a * 1e3
         );
         assert!(e <= 5e-3 && a <= 5e-3, "Φ = {phi}: {e} / {a} m, limit 5 mm");
+        // Inside this variant's deadband F_db = 2 N (measured 1.7-1.9 N).
+        assert!(bias < 2.0, "Φ = {phi}: |F̂_E| up to {bias} N, F_db = 2 N");
     }
     let p = params(&config_friction_compensated(1.0));
     let setpoint = builtin_spec("load3-comanip")
@@ -373,6 +449,10 @@ fn friction_compensated_variant_passive_hold_and_saturation_time() {
         o.x[k0..].iter().map(|&x| dist(x, setpoint)).sum::<f64>() / 500.0
     };
     let (sh, sa) = (first_desaturated_s(&h), first_desaturated_s(&a));
+    let (fe, fh, fe3) = freeze_errors(&a, 500, 1500);
+    println!(
+        "friction compensated, 0.5-1.5 s: the frozen estimate is off the operator's force by {fe:.1} N rms (|F_H| {fh:.1} N rms); 3 ms into an estimation phase by {fe3:.1} N rms"
+    );
     println!(
         "friction compensated: human alone {:.2} mm, {:.3} s; assist Φ = 1: {:.2} mm, {:.3} s",
         tail(&h) * 1e3,

@@ -113,6 +113,30 @@
 //! estimate is a sample-and-hold in it) rings by hundreds of mm, at high `D` the approach
 //! creeps. The limit is that loop's damping, not the deadband.
 //!
+//! **What limits it (measured, session 8): the estimate frozen for the amplification is not
+//! the operator's force while the leg moves.** `tests/assist_load3.rs` prints the frozen
+//! `F̂_E` against the operator's force at each freeze. Over the approach (0.5–1.5 s,
+//! `|F_H|` ≈ 97 N rms) it is off by 28 N rms with the default cycle (`T_0 = 25 ms`) and by
+//! 188 N rms with the friction-compensated variant's `T_0 = 5 ms`. The error is a transient
+//! of every switch from the amplification phase back to the estimation phase:
+//! - the command steps from `τ_lin + Ψ Jᵀ F̂_E` to `τ_lin + Jᵀ F̂`, and the estimator assumes
+//!   the step acts at once (paper 002: `τ` applied = `τ` commanded);
+//! - it acts late: one sample of command delay, and the drive's torque loop (60 Hz in
+//!   `load3-comanip`); `τ_lin`'s `M_R q̈` uses a differentiated acceleration that lags the
+//!   step as well. The difference is booked as external force;
+//! - with `T_0 = 45 ms` and noise-free sensors the error is 290 N rms 2–3 ms into the phase,
+//!   100 N at 8 ms, 60 N at 12 ms and 18 N at 20 ms; with a 200 Hz drive the peak is 230 N
+//!   (the drive is one part of it).
+//!
+//! A short `T_0` freezes that transient and amplifies it; a long one puts a long hold in the
+//! human's amplified loop (item 3 above). In the final approach (3–6 s, `|F_H|` 1.5–2.5 N,
+//! near the friction stall of the human alone) the friction-compensated variants' estimate
+//! is 1–5 N off, as large as the force: whatever deadband holds the passive leg also decides
+//! where the assisted load stops, which is why the final error is not robust. The next step,
+//! not done: take the torque the drive did not apply (the series-elastic joints' measured
+//! torque less the command of the previous cycle, mapped by `J^{-T}`) out of the estimate,
+//! so that it stops depending on the drive's lag, and then choose `T_0` again.
+//!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
 //! frame had `Enable = 1` and arrived no more than `enable_timeout_s` ago, the caller's inputs
