@@ -206,8 +206,8 @@ impl ForceState {
         }
         let f_abs = est.force_n[0].hypot(est.force_n[1]);
         let d = p.assist.damping_n_s_per_m();
+        let jac = &est.jacobian;
         let damping_nm = if d > 0.0 && plan.hold_estimate() {
-            let jac = p.robust.model().jacobian(&q);
             -(jac.transpose() * (jac * dq)) * d
         } else {
             JointVector::zeros()
@@ -229,7 +229,7 @@ impl ForceState {
             && input.inputs_ok
             && plan.active
             && force_n.iter().all(|x| x.is_finite())
-            && well_conditioned(&p.robust.model().jacobian(&q), p.min_singular_value_m);
+            && well_conditioned(jac, p.min_singular_value_m);
         ForceOutput {
             force_n,
             force_valid,

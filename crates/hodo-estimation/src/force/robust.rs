@@ -368,6 +368,9 @@ pub struct RobustOutput {
     pub command_torque_nm: JointVector,
     /// The integrator input `η^(p)` of this step, per channel (m/s² or m²/s²).
     pub eta_p: [f64; MAX_JOINTS],
+    /// The Jacobian `J(q)` of this step (m; zero when not [`Self::valid`]), for the callers
+    /// that need it again in the same cycle.
+    pub jacobian: Matrix2x3<f64>,
 }
 
 /// Per-channel state: the integrator chain `η^(0..p−1)`. Reset = [`RobustState::new`].
@@ -562,6 +565,7 @@ impl RobustState {
         out.tau_lin_nm = tau_lin;
         out.command_torque_nm = command;
         out.eta_p = w;
+        out.jacobian = jac;
         out
     }
 }
