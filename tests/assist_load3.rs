@@ -57,6 +57,11 @@ damping_n_s_per_m = 400.0
     c.force.assist.phi = phi;
     let mut est = EstimatorConfig::rehab_default();
     est.accelerometer.gravity_compensation = true;
+    // The scenario's stiff SEAs (as `config/load3.toml`), so the measured joint torque is the
+    // plant's; the assist itself does not use it.
+    for j in &mut est.joints {
+        j.stiffness_nm_per_rad = 1e5;
+    }
     c.estimator = Some(est);
     assert_eq!(c.force.robust.acceleration, AccelSource::Numdiff);
     assert_eq!(c.force.robust.velocity, VelocitySource::AccelerometerAided);

@@ -66,6 +66,11 @@ struct Run {
     creep_m: f64,
     /// Largest Frobenius norm of J over the run (m).
     max_jacobian_m: f64,
+    /// Per joint: RMS of the gateway's measured joint torque (`JointN_Estimates.Torque`,
+    /// Hooke's law on the two encoders) less the simulator's elastic joint torque (N·m), and
+    /// the number of samples compared.
+    torque_rms_err_nm: [f64; 3],
+    torque_samples: usize,
 }
 
 /// Velocity fed to the robust estimator.
@@ -87,7 +92,10 @@ fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::
     cfg.force.robust.velocity = VelocitySource::Encoder;
     if velocity == Velocity::Aided {
         cfg.force.robust.velocity = VelocitySource::AccelerometerAided;
-        let mut est = EstimatorConfig::rehab_default();
+        let mut est = cfg
+            .estimator
+            .clone()
+            .unwrap_or_else(EstimatorConfig::rehab_default);
         est.accelerometer.gravity_compensation = true;
         cfg.estimator = Some(est);
     }
@@ -115,6 +123,21 @@ fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::
         force.signal("Fy").unwrap(),
         force.signal("ForceValid").unwrap(),
     );
+    let torque_sig: Vec<_> = (1..=3)
+        .map(|j| {
+            let m = v
+                .gateway_db
+                .message_by_name(&format!("Joint{j}_Estimates"))
+                .expect("JointN_Estimates");
+            (
+                m.id,
+                m.signal("Torque").unwrap(),
+                m.signal("TorqueValid").unwrap(),
+                m,
+            )
+        })
+        .collect();
+    let (mut torque_sum2, mut torque_n) = ([0.0f64; 3], [0usize; 3]);
     let dyn_ = sim.engine().plant().dynamics;
     let x0 = {
         let tr = dyn_.trig(&sim.engine().state().q);
@@ -150,6 +173,13 @@ fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::
         creep += (reference[0].powi(2) + reference[1].powi(2)).sqrt() / K0 * 1e-3;
         max_drift = max_drift.max(((x[0] - x0[0]).powi(2) + (x[1] - x0[1]).powi(2)).sqrt());
         for o in outs.drain(..) {
+            for (j, (id, sig, valid, m)) in torque_sig.iter().enumerate() {
+                if o.frame.id() == *id && m.decode_raw(&o.frame, *valid).unwrap() == Some(1) {
+                    let t = m.decode_signal(&o.frame, *sig).unwrap().unwrap();
+                    torque_sum2[j] += (t - truth.tau[j]).powi(2);
+                    torque_n[j] += 1;
+                }
+            }
             sim.handle_frame(&o);
             if o.frame.id() == force.id && truth.t_s >= TRANSIENT_S {
                 samples += 1;
@@ -178,6 +208,10 @@ fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::
             max_drift_m: max_drift,
             creep_m: creep,
             max_jacobian_m: max_jn,
+            torque_rms_err_nm: std::array::from_fn(|j| {
+                (torque_sum2[j] / torque_n[j].max(1) as f64).sqrt()
+            }),
+            torque_samples: torque_n.into_iter().min().unwrap_or(0),
         },
         report,
     )
@@ -360,4 +394,29 @@ fn load3_aided_velocity_takes_the_encoder_noise_out_of_the_estimate() {
         r.max_drift_m,
         r.creep_m
     );
+}
+
+/// The config's SEA stiffness is the scenario's (10⁵ N·m/rad; `config/load3.toml`'s
+/// `[estimator]` table): the gateway's measured joint torque is the plant's elastic torque up
+/// to the encoders' quantisation and noise. Hooke's law `τ = k (θ_m − q)` on two independent
+/// angles errs by `k √(2 (Δ²/12 + σ_n²))` RMS (2.8 N·m: one 18-bit count is 2.4 N·m here);
+/// asserted within 0.5–1.5 times that. With the built-in 800/600/300 N·m/rad the torque was
+/// 125–333 times too small (an error of the whole holding torque, tens of N·m).
+#[test]
+fn load3_measured_joint_torque_is_the_plants_within_the_encoder_quantum() {
+    let (r, _) = run("load3", 1.0, Velocity::Encoder);
+    let k = 1e5;
+    let predicted = k * (2.0 * (QUANTUM_RAD.powi(2) / 12.0 + SIGMA_RAD.powi(2))).sqrt();
+    println!(
+        "load3: measured joint torque − plant's, RMS per joint {:.2?} N·m over {} samples (predicted {predicted:.2} N·m)",
+        r.torque_rms_err_nm, r.torque_samples
+    );
+    assert!(r.torque_samples >= 900, "{}", r.torque_samples);
+    for (j, e) in r.torque_rms_err_nm.iter().enumerate() {
+        assert!(
+            (0.5 * predicted..=1.5 * predicted).contains(e),
+            "joint {}: {e} N·m, predicted {predicted} N·m",
+            j + 1
+        );
+    }
 }
