@@ -528,7 +528,7 @@ fn force_params(
     {
         return Err(err(ForceParamError::new(
             "force.assist.enabled",
-            "the assist is refused on a robot with gravity in its plane: on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 32.9 mm vs 7.1 mm with force.assist.deadband_n = 3 and damping_n_s_per_m = 400, which hold a passive operator's leg within 1 mm over 2 s; without them it drifts by 30 mm, limit 5 mm) (tests/assist_load3.rs; README, section on the assist); set force.assist.allow_on_gravity_robot = true only for simulation experiments",
+            "the assist is refused on a robot with gravity in its plane: on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 32.9 mm vs 7.1 mm with force.assist.deadband_n = 3 and damping_n_s_per_m = 400, which hold a passive operator's leg within 1 mm over 2 s for one noise realisation but let it drift by 27-31 mm for two of seven; without them it drifts by 30 mm, limit 5 mm) (tests/assist_load3.rs; README, section on the assist); set force.assist.allow_on_gravity_robot = true only for simulation experiments",
         )));
     }
     if cfg.force.assist.enabled && (g[0] != 0.0 || g[1] != 0.0) && cfg.force.assist.phi > 0.0 {

@@ -35,6 +35,9 @@ use vcan_sim::{Scenario, SimOptions, Simulator};
 
 /// The leg's mass in `load3-comanip` (kg).
 const LEG_KG: f64 = 8.0;
+/// The simulator's seed of the sensor noise (one realisation; the passive test also reports
+/// seeds 1–7).
+const SEED: u64 = 5;
 /// The operator starts pushing at (s).
 const OPERATOR_START_S: f64 = 0.5;
 
@@ -158,6 +161,11 @@ fn gateway_message(name: &str) -> Message {
 }
 
 fn run(params: &GatewayParams, operator: bool, mode: Mode, secs: f64) -> Outcome {
+    run_seeded(params, operator, mode, secs, SEED)
+}
+
+/// [`run`] with the simulator's noise seed `seed`.
+fn run_seeded(params: &GatewayParams, operator: bool, mode: Mode, secs: f64, seed: u64) -> Outcome {
     let mut gw = Gateway::new(params);
     let mut spec = builtin_spec("load3-comanip").expect("scenario");
     spec.operator.enabled = operator;
@@ -167,7 +175,7 @@ fn run(params: &GatewayParams, operator: bool, mode: Mode, secs: f64) -> Outcome
         assist: true,
         ..SimOptions::default()
     };
-    let mut sim = Simulator::with_options(&sc, 5, opts).expect("sim");
+    let mut sim = Simulator::with_options(&sc, seed, opts).expect("sim");
     let msg = gateway_message("AssistCommand");
     let sig = |n: &str| msg.signal(n).unwrap();
     let (t1, t2, t3, act, ph, crc) = (
@@ -266,7 +274,12 @@ fn drift(o: &Outcome, from: usize, to: usize, amp: Option<bool>) -> f64 {
 /// of those samples in the amplification phase, and the largest `|F̂_E|` (N: the residual bias
 /// of the estimate, which the design keeps inside the deadband).
 fn hold(p: &GatewayParams) -> (f64, f64, f64, f64) {
-    let o = run(p, false, Mode::Assist, 2.5);
+    hold_seeded(p, SEED)
+}
+
+/// [`hold`] with the simulator's noise seed `seed`.
+fn hold_seeded(p: &GatewayParams, seed: u64) -> (f64, f64, f64, f64) {
+    let o = run_seeded(p, false, Mode::Assist, 2.5, seed);
     let (from, to) = (500, 2500);
     let bias = o.estimate_n[from..to]
         .iter()
@@ -294,7 +307,8 @@ fn hold(p: &GatewayParams) -> (f64, f64, f64, f64) {
 /// estimation phase. The criterion: drift ≤ 5 mm over 2 s in both phases, `Φ = 0` and
 /// `Φ = 1` (measured < 1 mm; without the deadband and the damping 30 mm and 220 mm). The
 /// premise is checked too: the largest `|F̂_E|` stays below `F_db = 3 N` (measured 2.4–2.6 N;
-/// without the weight separation 35–75 N).
+/// without the weight separation 35–75 N). This is one noise realisation ([`SEED`]); the next
+/// test shows that the hold does not meet the criterion for every one.
 #[test]
 fn passive_operator_the_weight_is_held_and_not_amplified() {
     let mut rows = vec![];
@@ -338,6 +352,33 @@ fn passive_operator_the_weight_is_held_and_not_amplified() {
         // does exercise the weight.
         assert!(without.0.max(without.1) > 0.1, "Φ = {phi}: {without:?}");
     }
+}
+
+/// The passive hold of the test above (`Φ = 1`) over the simulator's noise seeds 1–7. Not
+/// every realisation holds: in 2 of the 7 (seeds 2 and 6) noise lifts the frozen estimate's
+/// x component above the deadband once, and from then on it alternates in sign from one assist
+/// cycle to the next (±13–23 N, a period-2 oscillation of the cycle-to-cycle loop, 100 ms)
+/// while the leg drifts by 27–31 mm over 2 s. That is a reason the assist stays refused on this
+/// robot (README, assist section). Asserted for every seed: the weight separation's effect
+/// (the leg does not fall: below 50 mm, against more than 500 mm without it). Printed: each
+/// seed's drift and its largest `|F̂_E|`, and how many meet the 5 mm criterion.
+#[test]
+fn passive_operator_over_noise_seeds() {
+    let p = params(&config(1.0));
+    let mut met = 0;
+    for seed in 1..=7 {
+        let (e, a, _, bias) = hold_seeded(&p, seed);
+        let ok = e <= 5e-3 && a <= 5e-3;
+        met += usize::from(ok);
+        println!(
+            "seed {seed}: drift over 2 s: estimation phase {:.2} mm, amplification phase {:.2} mm, largest |F̂_E| {bias:.2} N{}",
+            e * 1e3,
+            a * 1e3,
+            if ok { "" } else { "  (over the 5 mm criterion)" }
+        );
+        assert!(e.max(a) < 0.05, "seed {seed}: the leg falls: {e} / {a} m");
+    }
+    println!("passive hold, Φ = 1: {met} of 7 noise seeds within 5 mm over 2 s");
 }
 
 /// The estimate the amplification phase amplifies, against the operator's force it stands

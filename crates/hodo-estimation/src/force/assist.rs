@@ -93,7 +93,10 @@
 //!
 //! Measured on vcan-sim's `load3-comanip` (`tests/assist_load3.rs`, default `T`, `T_0`,
 //! `F_db = 3 N`, `D = 400 N·s/m`): a passive operator's leg drifts by < 1 mm over 2 s in both
-//! phases for `Φ = 0` and `Φ = 1` (30 mm and 220 mm without the terms). The pushing operator
+//! phases for `Φ = 0` and `Φ = 1` with the test's noise seed (30 mm and 220 mm without the
+//! terms), but not with every seed: over seeds 1–7 (`Φ = 1`) five stay within 2.2 mm and two
+//! drift by 27–31 mm, the frozen estimate's x component alternating in sign from one cycle to
+//! the next (±13–23 N) once noise has lifted it over the deadband. The pushing operator
 //! does not do better than alone: 32.9 mm final error against 7.1 mm, saturation left after
 //! 51 ms against 42 ms. The estimate amplified is `F_H` *less the joint friction* (paper 002
 //! leaves friction to the estimate), so in the friction-limited final approach the assist
@@ -132,10 +135,20 @@
 //! human's amplified loop (item 3 above). In the final approach (3–6 s, `|F_H|` 1.5–2.5 N,
 //! near the friction stall of the human alone) the friction-compensated variants' estimate
 //! is 1–5 N off, as large as the force: whatever deadband holds the passive leg also decides
-//! where the assisted load stops, which is why the final error is not robust. The next step,
-//! not done: take the torque the drive did not apply (the series-elastic joints' measured
-//! torque less the command of the previous cycle, mapped by `J^{-T}`) out of the estimate,
-//! so that it stops depending on the drive's lag, and then choose `T_0` again.
+//! where the assisted load stops, which is why the final error is not robust.
+//!
+//! Tried and not adopted (session 8; the patch and the sweep are kept with the closing note):
+//! take the torque the drive did not apply out of the estimate,
+//! `F̂_E ← F̂_E − s(|c|) c`, `c_k = c_{k−1} + α (J^{-T}(τ_meas,k−1 − τ_cmd,k−1) − c_{k−1})`
+//! (`τ_meas` the series-elastic joints' measured torque, `α = dt/(1 ms + dt)`, updated in the
+//! estimation phases, `s` a soft threshold of 10 N against the torque's quantisation: one
+//! encoder count is 2.4 N·m with `load3-comanip`'s stiff springs). Of the alignments and time
+//! constants fitted, this one explains most of the transient (24 N rms left of 94 N over the
+//! first 40 ms of each estimation phase). It cuts the transient's peak from 290 N to 50 N and
+//! lets `T = 20 ms`, `T_0 = 5 ms` meet all three bars for the test's noise seed over most of
+//! `F_db` 1.5–4 N × `D` 50–150 N·s/m (43 of 75 points; every point with `F_db = 3 N`,
+//! `D ≥ 75`), but not over the noise seeds: with seed 1 the final error is 22–24 mm at
+//! `F_db = 3 N`, and with seed 4 the passive leg drifts by 7–24 mm.
 //!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`

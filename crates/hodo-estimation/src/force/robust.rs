@@ -42,7 +42,7 @@
 //! [`RobustParams::damping_m`], 0 by default). For `n = 2` and `λ = 0` it is exactly `J^{-T}`;
 //! for `n = 3`, because `P_M = Jᵀ (p̈ − g_vec)` lies in the range of `Jᵀ`, it still returns
 //! `p̈ − g_vec` exactly. The control `Jᵀ F̂` then acts only in the task space; the null-space
-//! motion is left to `τ_lin`. When `det(J Jᵀ)` falls below [`RobustParams::singular_det_m4`] the
+//! motion is left to `τ_lin`. When `det(J Jᵀ)` falls below the singularity threshold (1e-8 m⁴) the
 //! force form marks its output invalid (use the torque form there).
 //!
 //! # Discretisation (sample period `dt_s`)
