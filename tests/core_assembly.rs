@@ -626,6 +626,97 @@ fn a_corrupted_counter_is_refused_and_a_confirmed_jump_is_accepted() {
     assert_never_mixed(&r.tags());
 }
 
+/// A corrupted counter just before a genuine jump (no plausible frame in between) must not
+/// block the jump: the jump's first frame replaces the pending, unconfirmed counter, and the
+/// second sensor's frame confirms it (cargo-mutants: with the pending counter kept whatever the
+/// new frame says, every frame of the jump was refused).
+#[test]
+fn a_corrupted_counter_right_before_a_jump_does_not_block_it() {
+    let mut r = Rig::new();
+    for k in 0..10 {
+        r.sample(k, &[]);
+    }
+    // At sample 10's time: frame 4 says 10 + 64 (corrupted), then every sensor jumps by 100.
+    let f = r.sf.frame(4, 10 + 64, t_of(10, 4));
+    r.feed(f);
+    for k in 10..20 {
+        for i in 0..r.sf.len() {
+            let f = r.sf.frame(i, k + 100, t_of(k, i));
+            r.feed(f);
+        }
+    }
+    r.flush();
+    let s = r.stats();
+    assert_eq!(
+        s.invalid_value, 2,
+        "the corrupted frame and the jump's first frame only: {s:?}"
+    );
+    assert_eq!(r.gw.stats().cycles, 20, "{:?}", r.gw.stats());
+    assert_never_mixed(&r.tags());
+}
+
+/// A driver that does not drain the transmit queue: the queue keeps its first
+/// `QUEUE_CAPACITY` frames and every later frame is counted `queue_overflows`, one each:
+/// nothing is lost silently (cargo-mutants: the count as `*=` stayed at 0).
+#[test]
+fn a_full_transmit_queue_counts_every_frame_it_refuses() {
+    let mut r = Rig::new();
+    for k in 0..40 {
+        for i in 0..r.sf.len() {
+            let f = r.sf.frame(i, k, t_of(k, i));
+            r.gw.handle_frame(f.time, &f);
+        }
+    }
+    let s = *r.gw.stats();
+    let cap = hodo_core::QUEUE_CAPACITY as u64;
+    assert_eq!(s.frames_out, cap, "{s:?}");
+    // Per closed cycle 3 estimate frames and the force frame, plus the status frames: each one
+    // counted, sent or refused.
+    assert!(s.queue_overflows > 0, "{s:?}");
+    assert_eq!(
+        s.frames_out + s.queue_overflows,
+        4 * s.cycles + s.status_frames,
+        "{s:?}"
+    );
+    let mut drained = 0;
+    while r.gw.poll_transmit().is_some() {
+        drained += 1;
+    }
+    assert_eq!(drained, cap);
+}
+
+/// A cycle closed by its deadline is an overrun only when it is handled *more* than one sample
+/// period after the deadline: exactly one period late is still on time (cargo-mutants: `>` →
+/// `>=` flagged it). Judged on the first `GatewayStatus` frame's `FaultOverrun`.
+#[test]
+fn a_cycle_closed_one_period_after_its_deadline_is_not_an_overrun() {
+    let overrun_with_delay = |extra_ns: u64| {
+        let mut r = Rig::new();
+        let period = r.v.params.core.sample_period_ns;
+        r.sample(0, &[4]); // incomplete: closes at its deadline
+        let deadline = r.gw.next_cycle_deadline().expect("open cycle");
+        let out = &mut r.out;
+        r.gw.handle_timeout(Timestamp(deadline.0 + period + extra_ns));
+        while let Some(o) = r.gw.poll_transmit() {
+            out.push(o);
+        }
+        // Then on time until the first status frame.
+        let status_after = r.v.params.core.status_period_ns / MS + 3;
+        for k in 3..status_after + 3 {
+            r.sample(k, &[]);
+        }
+        let status = r.outputs_named("GatewayStatus");
+        assert!(!status.is_empty(), "a status frame within the run");
+        r.sig(&status[0].frame, "FaultOverrun")
+    };
+    assert_eq!(
+        overrun_with_delay(0),
+        0.0,
+        "one period after the deadline: on time"
+    );
+    assert_eq!(overrun_with_delay(1), 1.0, "one period and 1 ns: late");
+}
+
 /// Names of the value signals of `Joint{i}_Estimates`, in [`tag_values`]' order, and of their
 /// validity flags (the two HODO values share `HodoValid`).
 const VALUE_SIGNALS: [&str; 8] = [

@@ -230,6 +230,60 @@ fn an_enable_message_without_its_signal_is_counted_wrong_length() {
     let _ = std::fs::remove_file(dbc);
 }
 
+/// An `AssistEnable` frame that is not the DBC's (one byte longer, or a remote frame of its
+/// length) is counted `wrong_length` and not taken as an enable, even where its first byte
+/// says `Enable = 1` (cargo-mutants: with the kind-and-length guard dropped, the longer frame
+/// was used).
+#[test]
+fn an_enable_frame_of_the_wrong_length_or_kind_is_not_an_enable() {
+    use hodo_can::frame::Frame;
+    let v = default_validated();
+    let en = v
+        .gateway_db
+        .message_by_name("AssistEnable")
+        .expect("AssistEnable");
+    let mut gw = Gateway::with_estimator(&v.params.core, TagEstimator::default());
+    let mut out = Vec::new();
+    let feed = |gw: &mut Gateway<TagEstimator>, frame: Frame, k: u64, out: &mut Vec<_>| {
+        feed_frame(
+            gw,
+            &TimedFrame {
+                time: Timestamp(1_000 * MS + k * MS),
+                iface: v.gateway_iface,
+                frame,
+            },
+            |o| out.push(o),
+        );
+    };
+    let mut long = vec![0u8; en.len + 1];
+    long[0] = 1; // Enable = 1
+    feed(
+        &mut gw,
+        Frame::classic(en.id, &long).expect("frame"),
+        0,
+        &mut out,
+    );
+    feed(
+        &mut gw,
+        Frame::remote(en.id, en.len as u8).expect("frame"),
+        1,
+        &mut out,
+    );
+    let s = *gw.stats();
+    assert_eq!((s.frames.wrong_length, s.frames.used), (2, 0), "{s:?}");
+    // The DBC's own frame is used.
+    let mut good = vec![0u8; en.len];
+    good[0] = 1;
+    feed(
+        &mut gw,
+        Frame::classic(en.id, &good).expect("frame"),
+        2,
+        &mut out,
+    );
+    let s = *gw.stats();
+    assert_eq!((s.frames.wrong_length, s.frames.used), (2, 1), "{s:?}");
+}
+
 #[test]
 fn unknown_keys_in_the_signal_tables_are_errors() {
     for table in [

@@ -420,6 +420,18 @@ mod tests {
             c.observer.coulomb_smoothing_rad_s = v;
             assert_eq!(path_of(&c), "observer.coulomb_smoothing_rad_s", "{v}");
         }
+        // Both halves of "finite and ≥ 0" (cargo-mutants: `&&` → `||` accepted −1 and ∞).
+        for v in [-1e-3, f64::NAN, f64::INFINITY] {
+            let mut c = EstimatorConfig::rehab_default();
+            c.gm_force.min_singular_value_m = v;
+            assert_eq!(path_of(&c), "gm_force.min_singular_value_m", "{v}");
+        }
+        let mut c = EstimatorConfig::rehab_default();
+        c.gm_force.min_singular_value_m = 0.0;
+        assert!(
+            EstimatorParams::from_config(&c).is_ok(),
+            "0 turns the check off"
+        );
     }
 
     #[test]

@@ -504,6 +504,17 @@ mod tests {
         c.assist.task_inertia_kg = [0.0, 0.0];
         c.assist.weight_calibration_s = 0.0;
         ForceParams::from_config(&c, &model, 1e-3).expect("lo = hi = 0, no calibration");
+        // `rho_target`: positive and finite, or absent (cargo-mutants: `t > 0` → `t < 0`
+        // refused every positive value and took the negative ones).
+        for t in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let mut c = ForceConfig::default();
+            c.robust.rho_target = Some(t);
+            let e = ForceParams::from_config(&c, &model, 1e-3).expect_err("refused");
+            assert_eq!(e.path, "force.robust.rho_target", "{t}: {e}");
+        }
+        let mut c = ForceConfig::default();
+        c.robust.rho_target = Some(100.0);
+        ForceParams::from_config(&c, &model, 1e-3).expect("a positive target");
     }
 
     #[test]
