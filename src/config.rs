@@ -528,13 +528,13 @@ fn force_params(
     {
         return Err(err(ForceParamError::new(
             "force.assist.enabled",
-            "the assist is refused on a robot with gravity in its plane: on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 32.9 mm vs 7.1 mm with force.assist.deadband_n = 3 and damping_n_s_per_m = 400, which hold a passive operator's leg within 1 mm over 2 s for one noise realisation but let it drift by 27-31 mm for two of seven; without them it drifts by 30 mm, limit 5 mm) (tests/assist_load3.rs; README, section on the assist); set force.assist.allow_on_gravity_robot = true only for simulation experiments",
+            "the assist is refused on a robot with gravity in its plane: on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 36.8 mm vs 7.1 mm with force.assist.deadband_n = 4 and damping_n_s_per_m = 400, which hold a passive operator's leg within 1 mm over 2 s, for twelve noise seeds; without them it drifts by 30 mm, limit 5 mm) (tests/assist_load3.rs; README, section on the assist); set force.assist.allow_on_gravity_robot = true only for simulation experiments",
         )));
     }
     if cfg.force.assist.enabled && (g[0] != 0.0 || g[1] != 0.0) && cfg.force.assist.phi > 0.0 {
         return Err(err(ForceParamError::new(
             "force.assist.phi",
-            format!("must be 0 on a robot with gravity in its plane, got {}: the amplified estimate is the human's force less the joint friction, and on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 32.9 mm vs 7.1 mm, out of saturation after 51 ms vs 42 ms, with force.assist.deadband_n = 3 and damping_n_s_per_m = 400; without them a passive operator's leg drifts by 30 mm (phi = 0) to 220 mm (phi = 1) over 2 s) (tests/assist_load3.rs)", cfg.force.assist.phi),
+            format!("must be 0 on a robot with gravity in its plane, got {}: the amplified estimate is the human's force less the joint friction, and on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 36.8 mm vs 7.1 mm, out of saturation after 50 ms vs 42 ms, with force.assist.deadband_n = 4 and damping_n_s_per_m = 400; without them a passive operator's leg drifts by 30 mm (phi = 0) to 220 mm (phi = 1) over 2 s) (tests/assist_load3.rs)", cfg.force.assist.phi),
         )));
     }
     let fp = ForceParams::from_config(&cfg.force, &estimator.model, estimator.dt_s).map_err(err)?;

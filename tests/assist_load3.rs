@@ -18,8 +18,9 @@
 //! a gravity term, and the amplification applies `Ψ` to the human's force only.
 //!
 //! The amplification phase's deadband and damping (`force::assist`, "Deadband and damping":
-//! `deadband_n = 3`, `damping_n_s_per_m = 400`) hold the residual bias of the estimate (mass
+//! `deadband_n = 4`, `damping_n_s_per_m = 400`) hold the residual bias of the estimate (mass
 //! error, friction booked during the calibration) instead of amplifying and integrating it.
+//! With `deadband_n = 3` two of seven noise seeds ran away (below, `passive_operator_over_noise_seeds`).
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 use hodo_can::dbc::crc::crc8_j1850;
@@ -53,7 +54,7 @@ enabled = true
 allow_on_gravity_robot = true
 max_torque_nm = [300.0, 200.0, 100.0]
 max_rate_nm_per_s = [1e6, 1e6, 1e6]
-deadband_n = 3.0
+deadband_n = 4.0
 damping_n_s_per_m = 400.0
 ";
     let mut c = GatewayConfig::parse(text, "assist_load3.toml").expect("parse");
@@ -305,10 +306,10 @@ fn hold_seeded(p: &GatewayParams, seed: u64) -> (f64, f64, f64, f64) {
 /// estimator booked during the calibration's creep) is inside the deadband: the amplification
 /// phase holds it and its damping brakes the velocity the phase would otherwise leave to the
 /// estimation phase. The issue's criterion: drift ≤ 5 mm over 2 s in both phases, `Φ = 0` and
-/// `Φ = 1` (measured < 1 mm; without the deadband and the damping 30 mm and 220 mm). The
-/// premise is checked too: the largest `|F̂_E|` stays below `F_db = 3 N` (measured 2.4–2.6 N;
+/// `Φ = 1` (measured ≈ 1 mm; without the deadband and the damping 30 mm and 220 mm). The
+/// premise is checked too: the largest `|F̂_E|` stays below `F_db = 4 N` (measured 3.3 N;
 /// without the weight separation 35–75 N). This is one noise realisation ([`SEED`]); the next
-/// test shows that the hold does not meet the criterion for every one.
+/// test runs twelve.
 #[test]
 fn passive_operator_the_weight_is_held_and_not_amplified() {
     let mut rows = vec![];
@@ -344,8 +345,8 @@ fn passive_operator_the_weight_is_held_and_not_amplified() {
         );
         // The residual bias is held, not amplified, only while it is inside the deadband.
         assert!(
-            with.3 < 3.0,
-            "Φ = {phi}: |F̂_E| up to {} N, F_db = 3 N",
+            with.3 < 4.0,
+            "Φ = {phi}: |F̂_E| up to {} N, F_db = 4 N",
             with.3
         );
         // Without the weight separation the leg falls (measured > 500 mm): the test's scenario
@@ -354,31 +355,29 @@ fn passive_operator_the_weight_is_held_and_not_amplified() {
     }
 }
 
-/// The passive hold of the test above (`Φ = 1`) over the simulator's noise seeds 1–7. Not
-/// every realisation holds: in 2 of the 7 (seeds 2 and 6) noise lifts the frozen estimate's
-/// x component above the deadband once, and from then on it alternates in sign from one assist
-/// cycle to the next (±13–23 N, a period-2 oscillation of the cycle-to-cycle loop, 100 ms)
-/// while the leg drifts by 27–31 mm over 2 s. That is a reason the assist stays refused on this
-/// robot (README, assist section). Asserted for every seed: the weight separation's effect
-/// (the leg does not fall: below 50 mm, against more than 500 mm without it). Printed: each
-/// seed's drift and its largest `|F̂_E|`, and how many meet the 5 mm criterion.
+/// The passive hold of the test above (`Φ = 1`) over the simulator's noise seeds 1–12: the
+/// issue's criterion (≤ 5 mm over 2 s, both phases) for every one (measured 0.5–1.0 mm).
+/// With `F_db = 3 N` it failed for 2 of the first 7 (seeds 2 and 6: noise lifted the frozen
+/// estimate's x component over the deadband once, and from then on it alternated in sign from
+/// one assist cycle to the next, ±13–23 N, a period-2 oscillation of the cycle-to-cycle loop,
+/// while the leg drifted by 27–31 mm); `F_db = 4 N` (or `D = 800 N·s/m`, or `F_db = 5 N` with
+/// `D = 600`) held all twelve within 1.5 mm. A brief excursion of `|F̂_E|` over `F_db` is not
+/// a failure by itself (seed 6 reaches 4.4 N and holds): printed, not asserted.
 #[test]
 fn passive_operator_over_noise_seeds() {
     let p = params(&config(1.0));
-    let mut met = 0;
-    for seed in 1..=7 {
+    for seed in 1..=12 {
         let (e, a, _, bias) = hold_seeded(&p, seed);
-        let ok = e <= 5e-3 && a <= 5e-3;
-        met += usize::from(ok);
         println!(
-            "seed {seed}: drift over 2 s: estimation phase {:.2} mm, amplification phase {:.2} mm, largest |F̂_E| {bias:.2} N{}",
+            "seed {seed}: drift over 2 s: estimation phase {:.2} mm, amplification phase {:.2} mm, largest |F̂_E| {bias:.2} N",
             e * 1e3,
             a * 1e3,
-            if ok { "" } else { "  (over the 5 mm criterion)" }
         );
-        assert!(e.max(a) < 0.05, "seed {seed}: the leg falls: {e} / {a} m");
+        assert!(
+            e <= 5e-3 && a <= 5e-3,
+            "seed {seed}: drift {e} / {a} m over 2 s, limit 5 mm"
+        );
     }
-    println!("passive hold, Φ = 1: {met} of 7 noise seeds within 5 mm over 2 s");
 }
 
 /// The estimate the amplification phase amplifies, against the operator's force it stands
@@ -450,11 +449,11 @@ fn pushing_operator_assist_against_the_human_alone() {
     );
     // The human alone reaches the set point within the operator's 250 N/m against 2 N·m of
     // Coulomb friction per joint (a few mm). The assist converges too, but its deadband holds
-    // the load where the operator's force falls below F_db = 3 N (3 N / 250 N/m = 12 mm, plus
-    // the friction): it does not beat the human alone here (measured 32.9 mm vs 7.1 mm, 51 ms
+    // the load where the operator's force falls below F_db = 4 N (4 N / 250 N/m = 16 mm, plus
+    // the friction): it does not beat the human alone here (measured 36.8 mm vs 7.1 mm, 50 ms
     // vs 42 ms; 8.9 mm and 60 ms without the deadband and damping). Reported, not asserted
     // either way: this is the reason `Φ > 0` stays refused on this robot. The bound is the
-    // convergence check: well below the 285 mm from the start to the set point, 1.5 times
+    // convergence check: well below the 285 mm from the start to the set point, 1.36 times
     // the measured assist error.
     assert!(eh < 0.02 && ea < 0.05, "{eh} / {ea} m");
 }

@@ -92,13 +92,13 @@
 //!   diverge on `load3-comanip` (`T = 20 ms`, `T_0 = 5 ms`: 200–840 mm final error).
 //!
 //! Measured on vcan-sim's `load3-comanip` (`tests/assist_load3.rs`, default `T`, `T_0`,
-//! `F_db = 3 N`, `D = 400 N·s/m`): a passive operator's leg drifts by < 1 mm over 2 s in both
-//! phases for `Φ = 0` and `Φ = 1` with the test's noise seed (30 mm and 220 mm without the
-//! terms), but not with every seed: over seeds 1–7 (`Φ = 1`) five stay within 2.2 mm and two
-//! drift by 27–31 mm, the frozen estimate's x component alternating in sign from one cycle to
-//! the next (±13–23 N) once noise has lifted it over the deadband. The pushing operator
-//! does not do better than alone: 32.9 mm final error against 7.1 mm, saturation left after
-//! 51 ms against 42 ms. The estimate amplified is `F_H` *less the joint friction* (paper 002
+//! `F_db = 4 N`, `D = 400 N·s/m`): a passive operator's leg drifts by ≈ 1 mm over 2 s in both
+//! phases for `Φ = 0` and `Φ = 1` (30 mm and 220 mm without the terms), and by 0.5–1.0 mm for
+//! each of the noise seeds 1–12 (`Φ = 1`). With `F_db = 3 N` two of seven seeds drifted by
+//! 27–31 mm: noise lifted the frozen estimate's x component over the deadband once, and from
+//! then on it alternated in sign from one cycle to the next (±13–23 N). The pushing operator
+//! does not do better than alone: 36.8 mm final error against 7.1 mm, saturation left after
+//! 50 ms against 42 ms. The estimate amplified is `F_H` *less the joint friction* (paper 002
 //! leaves friction to the estimate), so in the friction-limited final approach the assist
 //! adds no net force, and `D` slows that approach further. With the plant's joint friction in
 //! the model and in `τ_lin` (`force.robust.model_friction`), `T = 20 ms`, `T_0 = 5 ms`,
