@@ -148,7 +148,10 @@
 //! lets `T = 20 ms`, `T_0 = 5 ms` meet all three bars for the test's noise seed over most of
 //! `F_db` 1.5–4 N × `D` 50–150 N·s/m (43 of 75 points; every point with `F_db = 3 N`,
 //! `D ≥ 75`), but not over the noise seeds: with seed 1 the final error is 22–24 mm at
-//! `F_db = 3 N`, and with seed 4 the passive leg drifts by 7–24 mm.
+//! `F_db = 3 N`, and with seed 4 the passive leg drifts by 7–24 mm. Nor with `F_db = 4 N` at
+//! `T`/`T_0` = 20/5, 30/10 or 50/25 ms and `D` = 100–400 N·s/m: over seeds 1–6 the final
+//! error scatters over 2–26 mm (the human alone: 7.1 mm), and one seed or another drifts
+//! beyond 5 mm when passive at all but one of those points.
 //!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
