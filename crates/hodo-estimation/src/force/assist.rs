@@ -151,7 +151,7 @@
 //! `F_db = 3 N`, and with seed 4 the passive leg drifts by 7–24 mm. Nor with `F_db = 4 N` at
 //! `T`/`T_0` = 20/5, 30/10 or 50/25 ms and `D` = 100–400 N·s/m: over seeds 1–6 the final
 //! error scatters over 2–26 mm (the human alone: 7.1 mm), and one seed or another drifts
-//! beyond 5 mm when passive at all but one of those points.
+//! beyond 5 mm when passive at three of the five points tried.
 //!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
