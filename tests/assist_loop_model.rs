@@ -30,6 +30,8 @@ const SUB: usize = 50;
 struct Case {
     k0: f64,
     k1: f64,
+    /// `K_2` for a p = 2 chain (`None`: p = 1).
+    k2: Option<f64>,
     m: f64,
     lambda: f64,
     delay_s: f64,
@@ -50,6 +52,8 @@ fn simulate(c: &Case, bw: &SosCoeffs) -> (f64, f64, f64) {
     let mut y_prev = 0.0;
     // The initial error: the velocity reference off by 10 mm/s (η = v + 0.01).
     let mut eta = 0.01;
+    // p = 2: η̇, the chain's second state (η is then position-like, η̇ the velocity).
+    let mut eta1 = 0.0;
     // Commands waiting for their time: (time, force); the force in effect.
     let mut pending: Vec<(f64, f64)> = vec![];
     let mut f_now = 0.0;
@@ -73,8 +77,18 @@ fn simulate(c: &Case, bw: &SosCoeffs) -> (f64, f64, f64) {
             AccelSource::Numdiff => d,
             AccelSource::Hodo => h,
         };
-        eta += DT * w;
-        let fhat = -c.k0 * eta - c.k1 * w;
+        let fhat = match c.k2 {
+            None => {
+                eta += DT * w;
+                -c.k0 * eta - c.k1 * w
+            }
+            Some(k2) => {
+                // robust.rs: η_k = η + dt η̇ + dt²/2 w, η̇_k = η̇ + dt w (update, then output).
+                eta += DT * eta1 + 0.5 * DT * DT * w;
+                eta1 += DT * w;
+                -c.k0 * eta - c.k1 * eta1 - k2 * w
+            }
+        };
         pending.push((t + c.delay_s, c.lambda * w + fhat));
         if k < 20 {
             first_a = Some(first_a.unwrap_or(0.0f64).max(a.abs()));
@@ -129,6 +143,7 @@ fn loop_model_verdict_matches_the_closed_loop_simulation() {
                         let c = Case {
                             k0,
                             k1,
+                            k2: None,
                             m,
                             lambda,
                             delay_s,
@@ -175,6 +190,77 @@ fn loop_model_verdict_matches_the_closed_loop_simulation() {
     assert!(
         stable >= 20 && unstable >= 20,
         "the grid covers both verdicts: {stable} / {unstable}"
+    );
+}
+
+/// The same comparison for a p = 2 chain (`F̂ = −K_0 η − K_1 η̇ − K_2 w`), whose discretisation
+/// (`η_k = η + dt η̇ + dt²/2 w`) the model has to reproduce: the simulation's chain is written
+/// from `force::robust`'s docs, not from the model (cargo-mutants: with the model's `η` fed by
+/// `w` instead of `η̇` the p = 2 verdicts were wrong, and no p = 1 test could see it).
+#[test]
+fn loop_model_verdict_matches_the_simulation_for_p2() {
+    let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
+    let aided = AidedVelocityParams::from_bandwidth(3.0, DT).unwrap();
+    let nd = NumDiffParams::new(DT, 0.0).unwrap();
+    let (mut stable, mut unstable) = (0, 0);
+    for velocity in [VelocitySource::Encoder, VelocitySource::AccelerometerAided] {
+        for (k0, k1, k2) in [
+            (1e4, 500.0, -1.0),
+            (1e5, 2000.0, -1.0),
+            (4e5, 4000.0, -1.0),
+            (4e6, 4000.0, -1.0),
+            (1e5, 12000.0, 2.0),
+        ] {
+            for (m, lambda) in [(3.0, 0.6), (15.0, 8.5)] {
+                let delay_s = 0.5e-3;
+                let c = Case {
+                    k0,
+                    k1,
+                    k2: Some(k2),
+                    m,
+                    lambda,
+                    delay_s,
+                    velocity,
+                    acceleration: AccelSource::Numdiff,
+                };
+                let inp = LoopModelInput {
+                    gains: vec![k0, k1, k2],
+                    mass_bounds_kg: (m, m),
+                    task_inertia_kg: (lambda, lambda),
+                    dt_s: DT,
+                    command_delay_s: delay_s,
+                    velocity,
+                    aided_gains: aided.gains(),
+                    acceleration: AccelSource::Numdiff,
+                    numdiff_beta: nd.beta(),
+                    hodo_filter: bw,
+                };
+                let r = pole_max(&inp, m, lambda, delay_s);
+                let (a0, a_late, dv_late) = simulate(&c, &bw);
+                let tag = format!("{velocity:?} K {k0}/{k1}/{k2} m {m} Λ {lambda}: |z| = {r:.4}, sim a0 {a0:.3e} a_late {a_late:.3e} dv_late {dv_late:.3e}");
+                println!("{tag}");
+                if r >= 1.002 {
+                    unstable += 1;
+                    assert!(
+                        a_late > 100.0 * a0,
+                        "predicted unstable, did not diverge: {tag}"
+                    );
+                } else if r <= 0.995 {
+                    stable += 1;
+                    assert!(
+                        dv_late < 1e-6 * 0.01,
+                        "predicted stable, did not settle: {tag}"
+                    );
+                }
+            }
+        }
+    }
+    println!(
+        "p = 2: {stable} predicted stable and settled, {unstable} predicted unstable and diverged"
+    );
+    assert!(
+        stable >= 3 && unstable >= 3,
+        "both verdicts: {stable} / {unstable}"
     );
 }
 

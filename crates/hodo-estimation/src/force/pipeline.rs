@@ -337,4 +337,23 @@ mod tests {
         let mut s = ForceState::new(&p);
         assert!(!s.step(&p, &input(0, true)).ndob_force_valid);
     }
+
+    /// At the stretched pose (`J` singular) the NDOB still runs on valid inputs, but its
+    /// Cartesian force is not reported valid (cargo-mutants: with `valid && force_valid` →
+    /// `||` the step's own validity sufficed).
+    #[test]
+    fn ndob_force_is_invalid_at_a_singular_pose() {
+        let mut cfg = super::super::ForceConfig::default();
+        cfg.robust.enabled = false;
+        let model = crate::model::ChainModel::rehab_3link();
+        let p = ForceParams::from_config(&cfg, &model, 1e-3).expect("valid");
+        let mut s = ForceState::new(&p);
+        let mut i = input(0, true);
+        let out = s.step(&p, &i);
+        assert!(out.ndob_force_valid, "a regular pose first");
+        i.q = JointVector::new(0.3, 0.0, 0.0);
+        i.now_ns += 1_000_000;
+        let out = s.step(&p, &i);
+        assert!(!out.ndob_force_valid, "{out:?}");
+    }
 }

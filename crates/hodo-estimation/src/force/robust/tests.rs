@@ -208,3 +208,18 @@ fn numdiff_differentiates_and_filters() {
     let y = f.step(&pf, &JointVector::new(0.001, 0.0, 0.0));
     assert!(close(y[0], 1.0 - (-0.1f64).exp(), 1e-9));
 }
+
+/// The configured treatment of the load's weight reaches the parameters and is reported by
+/// `load_gravity()` (the demo picks the reference of the robust row from it: `F + m g` for
+/// `in_estimate`, `F` for `in_model`; cargo-mutants: the getter as `Default::default()`
+/// always said `in_estimate`).
+#[test]
+fn load_gravity_is_the_configured_one() {
+    let model = ChainModel::rehab_3link();
+    for g in [LoadGravity::InEstimate, LoadGravity::InModel] {
+        let mut cfg = super::super::ForceConfig::default();
+        cfg.robust.load_gravity = g;
+        let p = super::super::ForceParams::from_config(&cfg, &model, 1e-3).expect("valid");
+        assert_eq!(p.robust.load_gravity(), g);
+    }
+}
