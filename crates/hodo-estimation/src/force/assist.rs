@@ -151,7 +151,11 @@
 //! `F_db = 3 N`, and with seed 4 the passive leg drifts by 7–24 mm. Nor with `F_db = 4 N` at
 //! `T`/`T_0` = 20/5, 30/10 or 50/25 ms and `D` = 100–400 N·s/m: over seeds 1–6 the final
 //! error scatters over 2–26 mm (the human alone: 7.1 mm), and one seed or another drifts
-//! beyond 5 mm when passive at three of the five points tried.
+//! beyond 5 mm when passive at three of the five points tried. Freezing the mean of `F̂_E`
+//! over the last 10 ms of the estimation phase instead of its last value (less noise, so a
+//! smaller deadband), with the friction compensated: over seeds 1–6 the final error is
+//! 1.3–37 mm, and seed 4 drifts by 11–33 mm when passive, at `F_db` 1–2 N, `T`/`T_0` 50/25
+//! and 20/10 ms.
 //!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
