@@ -137,7 +137,7 @@
 //! is 1–5 N off, as large as the force: whatever deadband holds the passive leg also decides
 //! where the assisted load stops, which is why the final error is not robust.
 //!
-//! Tried and not adopted (session 8; the patch and the sweep are kept with the closing note):
+//! Tried and not adopted (session 8; the experiment code is not kept, the law is):
 //! take the torque the drive did not apply out of the estimate,
 //! `F̂_E ← F̂_E − s(|c|) c`, `c_k = c_{k−1} + α (J^{-T}(τ_meas,k−1 − τ_cmd,k−1) − c_{k−1})`
 //! (`τ_meas` the series-elastic joints' measured torque, `α = dt/(1 ms + dt)`, updated in the
