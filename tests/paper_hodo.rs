@@ -454,6 +454,12 @@ fn bad_values_mark_invalid_keep_state_finite_and_recover() {
             }
             let h = st.hodo_state(0).unwrap();
             assert!(h.x.is_finite(), "{name}: state {h:?}");
+            if v.hodo {
+                // The state reported is the one behind this cycle's output (x̂₂ is the
+                // disturbance estimate sent), not a fresh one.
+                assert_eq!(h.x.x2, out.joints[0].hodo_disturbance_rad_s2, "{name}");
+                assert_ne!(h.x.x2, 0.0, "{name}: a disturbance is observed");
+            }
             assert!(out.joints[0].hodo.is_finite() && out.joints[0].hodo_raw.is_finite());
         }
         let mut valid_at = None;

@@ -420,6 +420,12 @@ mod tests {
             c.observer.coulomb_smoothing_rad_s = v;
             assert_eq!(path_of(&c), "observer.coulomb_smoothing_rad_s", "{v}");
         }
+        // HODO's L₁ must be > 0 (cargo-mutants: `> 0` → `>= 0` accepted 0).
+        for v in [0.0, -1.0, f64::NAN] {
+            let mut c = EstimatorConfig::rehab_default();
+            c.observer.hodo.l1_rad_s[2] = v;
+            assert_eq!(path_of(&c), "observer.hodo.l1_rad_s[2]", "{v}");
+        }
         // Both halves of "finite and ≥ 0" (cargo-mutants: `&&` → `||` accepted −1 and ∞).
         for v in [-1e-3, f64::NAN, f64::INFINITY] {
             let mut c = EstimatorConfig::rehab_default();

@@ -509,6 +509,70 @@ mod tests {
         assert!(moved < 0.5 * uninterrupted, "{moved} vs {uninterrupted}");
     }
 
+    /// The accelerometers' gravity compensation uses each link's absolute angle `θ_i = Σ q_j`
+    /// with its sign. With the robot's plane tilted (gravity with an x component) the reading
+    /// of a swinging link carries `g_x sin θ`, which an angle of the wrong sign would double
+    /// instead of cancel (cargo-mutants: `θ += q` → `θ −= q` survived, because with the
+    /// default gravity `(0, −g)` only `cos θ` enters). The sensor is modelled here as the
+    /// piezo's first-order high-pass of `r q̈ + g_x sin θ − g_y cos θ`; the estimate must be the
+    /// same high-pass of `r q̈` alone, over `r`.
+    #[test]
+    fn gravity_compensation_uses_the_signed_link_angle() {
+        let mut c = crate::estimator::EstimatorConfig::single_joint_sec4();
+        c.robot.gravity_mps2 = [9.81, 0.0];
+        c.accelerometer.gravity_compensation = true;
+        let p = EstimatorParams::from_config(&c).expect("valid");
+        let jp = p.joint[0];
+        let r = jp.accel.mounting_radius_m;
+        let tau_d = c.accelerometer.discharge_time_constant_s;
+        let (alpha, gain) = crate::sensors::HighPassState::coefficients(tau_d, 1e-3);
+        let g = p.model.gravity();
+        let mut s = EstimatorState::new(&p);
+        let (mut hp_all, mut hp_acc) = (
+            crate::sensors::HighPassState::default(),
+            crate::sensors::HighPassState::default(),
+        );
+        let (w, amp) = (std::f64::consts::TAU * 0.5, 0.5);
+        let (mut sq_err, mut sq_wrong, mut n) = (0.0, 0.0, 0usize);
+        for k in 0..3000u64 {
+            let t = k as f64 * 1e-3;
+            let q = amp * (w * t).sin();
+            let ddq = -amp * w * w * (w * t).sin();
+            let x = g[0] * q.sin() - g[1] * q.cos();
+            let reading = hp_all.step(alpha, gain, r * ddq + x);
+            let want = hp_acc.step(alpha, gain, r * ddq) / r;
+            let mut input = CycleInput::default();
+            input.joints[0] = JointInput {
+                motor: Some(EncoderSample {
+                    count: jp.motor_encoder.count_for_angle(q),
+                    error: false,
+                }),
+                link: Some(EncoderSample {
+                    count: jp.link_encoder.count_for_angle(q),
+                    error: false,
+                }),
+                accel: Some(AccelSample {
+                    volts: [jp.accel.mps2_to_volts(0, reading), 0.0, 0.0],
+                    overload: false,
+                    fault: false,
+                }),
+            };
+            let o = s.step(&p, &input).joints[0];
+            if t >= 1.0 {
+                assert!(o.valid.accelerometer, "cycle {k}");
+                sq_err += (o.accelerometer_raw - want).powi(2);
+                // What the wrong sign would leave: twice the gravity term, high-passed.
+                sq_wrong += (2.0 * g[0] * q.sin() / r).powi(2);
+                n += 1;
+            }
+        }
+        let (err, wrong) = ((sq_err / n as f64).sqrt(), (sq_wrong / n as f64).sqrt());
+        println!(
+            "tilted plane: accelerometer RMS error {err:.4} rad/s² (a sign error: ≈ {wrong:.1})"
+        );
+        assert!(err < 0.05 * wrong, "{err} vs {wrong}");
+    }
+
     /// The GM force needs `σ_min(J)` above the configured threshold: near the stretched pose
     /// (`det(J Jᵀ) > 0` but `σ_min` tiny) there is none; away from it, `(J Jᵀ)⁻¹ J τ` solves
     /// `Jᵀ F = τ` for a `τ` made from a known `F`.

@@ -11,6 +11,10 @@ fn ms(t: u64) -> u64 {
 fn psi_of_the_paper_is_7() {
     let p = AssistParams::paper_2link().expect("valid");
     assert!((p.psi() - 7.0).abs() < 1e-12, "{}", p.psi());
+    // The getters report the configured T and T_0 (cargo-mutants: `cycle_s → 1.0`).
+    assert_eq!((p.cycle_s(), p.estimation_s()), (0.010, 0.005));
+    let d = AssistParams::rehab_default();
+    assert_eq!((d.cycle_s(), d.estimation_s()), (0.050, 0.025));
     assert!((AssistParams::rehab_default().psi() - 3.0).abs() < 1e-12);
 }
 
