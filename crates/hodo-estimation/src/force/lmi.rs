@@ -637,6 +637,79 @@ mod tests {
         }
     }
 
+    /// p = 2, the ISS gain per unit `sup|v|` (eq. 21 with paper 002's `B(α)` of eq. 16, whose
+    /// only nonzero row is `(K_1 α, 1)`): `γ_v = γ·max_{α ∈ {α_lo, α_hi}} √(1 + (K_1 α)²)`
+    /// (cargo-mutants: `(K_i α)²` written as a sum survived, every other test being p = 1).
+    #[test]
+    fn iss_gain_per_unit_v_uses_the_papers_b_for_p2() {
+        let (k0, k1, k2) = (1e5, 2000.0, -1.0);
+        let (mmin, mmax) = (10.0, 50.0);
+        let rep = verify(&GainCheckInput {
+            gains: vec![k0, k1, k2],
+            mass_bounds_kg: (mmin, mmax),
+            rho_target: None,
+            estimation_s: None,
+            varsigma: 0.5,
+            dt_s: None,
+        });
+        assert!(rep.feasible && rep.iss_gain_s.is_finite(), "{rep}");
+        let b = |a: f64| (1.0 + (k1 * a).powi(2)).sqrt();
+        let want = rep.iss_gain_s * b(1.0 / (mmax + k2)).max(b(1.0 / (mmin + k2)));
+        assert!(
+            (rep.iss_gain_v - want).abs() <= 1e-12 * want,
+            "{} vs {want}",
+            rep.iss_gain_v
+        );
+    }
+
+    /// p = 2, Theorem 4: whatever `Ω` the search finds, the contraction over the estimation
+    /// phase cannot beat the spectral radius of the phase's transition `Γ(σ) = exp(Q(σ))`,
+    /// `Q = [[0, T_0], [−K_0 σ, −K_1 σ]]`, `σ = T_0 α` (eq. 16 over `T_0` in scaled states:
+    /// the eigenvalues are `T_0` times those of `A(α)`), so
+    /// `ς_max ≤ 1 − max_σ ρ(Γ(σ))²`, with `ρ(Γ) = max |e^λ|` over the eigenvalues `λ` of `Q`
+    /// (closed form for 2 × 2), at the ends of the σ range. An upper bound only, and loose
+    /// (0.56 where the search finds 0.25 at `T_0 = 20 ms`): the cargo-mutants survivor
+    /// `−K_i σ` → `−K_i/σ` (0.49) stays under it, see `docs/mutants.md`.
+    #[test]
+    fn theorem_4_for_p2_respects_the_spectral_bound() {
+        let (k0, k1, k2) = (1e5, 2000.0, -1.0);
+        let (mmin, mmax) = (10.0, 50.0);
+        for t0 in [0.002, 0.005, 0.02] {
+            let rep = verify(&GainCheckInput {
+                gains: vec![k0, k1, k2],
+                mass_bounds_kg: (mmin, mmax),
+                rho_target: None,
+                estimation_s: Some(t0),
+                varsigma: 0.5,
+                dt_s: None,
+            });
+            let d = rep.discrete.as_ref().expect("T_0 given");
+            let rho_of = |sigma: f64| {
+                // λ² + K_1 σ λ + K_0 σ T_0 = 0.
+                let (b, c) = (k1 * sigma, k0 * sigma * t0);
+                let disc = b * b - 4.0 * c;
+                let re_max = if disc >= 0.0 {
+                    (-b + disc.sqrt()) / 2.0
+                } else {
+                    -b / 2.0
+                };
+                re_max.exp()
+            };
+            // σ = T_0 α (the code's σ range: T_0/(M_max + K_p) .. T_0/(M_min + K_p)).
+            let worst = rho_of(t0 / (mmax + k2)).max(rho_of(t0 / (mmin + k2)));
+            let bound = 1.0 - worst * worst;
+            println!(
+                "T_0 = {t0}: ς_max {:.6}, spectral bound {bound:.6}",
+                d.varsigma_max
+            );
+            assert!(
+                d.varsigma_max <= bound + 1e-9,
+                "T_0 = {t0}: ς_max {} above the spectral bound {bound}",
+                d.varsigma_max
+            );
+        }
+    }
+
     #[test]
     fn unstable_design_is_reported() {
         // K_1 = 0 with p = 2 gives a marginally stable double integrator: not Hurwitz.
