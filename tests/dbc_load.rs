@@ -93,6 +93,18 @@ fn inconsistent_dbc_is_invalid_naming_message_and_signal() {
     assert!(e.contains("18 bytes is not a CAN FD length"), "{e}");
 }
 
+/// An enum attribute's index is read against the file's own `BA_DEF_` names, not against the
+/// usual order: here `VFrameFormat` lists `StandardCAN_FD` first, so value 0 is CAN FD and a
+/// 12-byte message is valid (cargo-mutants: with the definition never found, index 0 fell back
+/// to the usual `StandardCAN` and the message was refused as too long for classic CAN).
+#[test]
+fn enum_attribute_indices_use_the_files_own_names() {
+    let body = "BO_ 16 M: 12 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n\nBA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN_FD\",\"StandardCAN\";\nBA_DEF_DEF_ \"VFrameFormat\" \"StandardCAN\";\nBA_ \"VFrameFormat\" BO_ 16 0;\n";
+    let db = Database::parse(&format!("{HEAD}{body}"), "t").expect("12 bytes of CAN FD");
+    let m = db.message_by_name("M").expect("M");
+    assert!(m.fd, "{m:?}");
+}
+
 #[test]
 fn missing_file_is_io_error() {
     let e = Database::load(Path::new("no/such.dbc")).unwrap_err();
