@@ -325,3 +325,45 @@ fn the_worst_pole_is_searched_inside_the_configured_ranges() {
         rep.pole_max
     );
 }
+
+/// `verify` refuses each malformed input on its own (reported as an infinite pole, i.e.
+/// unstable), whatever the other fields: a period or command delay out of range, fewer than
+/// two gains, a non-finite gain, no positive mass, a negative or inverted inertia range
+/// (cargo-mutants: one `&&` of the check as `||` let a bad period through when the later
+/// fields were fine).
+#[test]
+fn verify_refuses_each_malformed_input() {
+    use hodo_estimation::force::loop_model::verify;
+    let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
+    let aided = AidedVelocityParams::from_bandwidth(3.0, DT).unwrap();
+    let nd = NumDiffParams::new(DT, 0.0).unwrap();
+    let good = LoopModelInput {
+        gains: vec![4000.0, -1.0],
+        mass_bounds_kg: (3.0, 15.0),
+        task_inertia_kg: (0.6, 8.5),
+        dt_s: DT,
+        command_delay_s: 0.5e-3,
+        velocity: VelocitySource::AccelerometerAided,
+        aided_gains: aided.gains(),
+        acceleration: AccelSource::Numdiff,
+        numdiff_beta: nd.beta(),
+        hodo_filter: bw,
+    };
+    assert!(verify(&good).pole_max < 1.0, "the good input is stable");
+    let bad: [(&str, fn(&mut LoopModelInput)); 9] = [
+        ("dt 0", |i| i.dt_s = 0.0),
+        ("dt NaN", |i| i.dt_s = f64::NAN),
+        ("delay 0", |i| i.command_delay_s = 0.0),
+        ("delay 1 s", |i| i.command_delay_s = 1.0),
+        ("one gain", |i| i.gains = vec![4000.0]),
+        ("NaN gain", |i| i.gains = vec![4000.0, f64::NAN]),
+        ("mass 0", |i| i.mass_bounds_kg = (0.0, 15.0)),
+        ("negative inertia", |i| i.task_inertia_kg = (-0.1, 8.5)),
+        ("inverted inertia", |i| i.task_inertia_kg = (8.5, 0.6)),
+    ];
+    for (name, f) in bad {
+        let mut inp = good.clone();
+        f(&mut inp);
+        assert_eq!(verify(&inp).pole_max, f64::INFINITY, "{name}");
+    }
+}

@@ -105,6 +105,26 @@ fn enum_attribute_indices_use_the_files_own_names() {
     assert!(m.fd, "{m:?}");
 }
 
+/// Float signals with a scaling: a float32 field without a DBC range encodes up to ±`f32::MAX`
+/// raw (so `factor · f32::MAX` physical, both signs), and a float64 value goes out as
+/// `(value − offset)/factor` and decodes back (cargo-mutants: the float32 lower end without
+/// its minus, and the float64 division as `%`, both survived).
+#[test]
+fn scaled_float_signals_encode_their_range_and_round_trip() {
+    let body = "BO_ 16 M: 12 N\n SG_ F : 0|32@1- (2,0) [0|0] \"\" N\n SG_ D : 32|64@1- (0.5,1) [0|0] \"\" N\n\nSIG_VALTYPE_ 16 F : 1;\nSIG_VALTYPE_ 16 D : 2;\nBA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN\",\"ExtendedCAN\",\"r\",\"J1939PG\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"StandardCAN_FD\",\"ExtendedCAN_FD\";\nBA_ \"VFrameFormat\" BO_ 16 14;\n";
+    let db = Database::parse(&format!("{HEAD}{body}"), "t").expect("valid");
+    let m = db.message_by_name("M").expect("M");
+    let (f, d) = (m.signal("F").unwrap(), m.signal("D").unwrap());
+    let fmax = 2.0 * f64::from(f32::MAX);
+    assert_eq!(m.signals[f.index()].encodable_range(), (-fmax, fmax));
+    let mut e = m.encoder();
+    e.set(d, 10.0).unwrap();
+    let frame = e.frame();
+    let raw = u64::from_le_bytes(frame.data()[4..12].try_into().unwrap());
+    assert_eq!(f64::from_bits(raw), 18.0, "(10 − 1) / 0.5");
+    assert_eq!(m.decode_signal(&frame, d).unwrap(), Some(10.0));
+}
+
 #[test]
 fn missing_file_is_io_error() {
     let e = Database::load(Path::new("no/such.dbc")).unwrap_err();
