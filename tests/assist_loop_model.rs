@@ -350,7 +350,8 @@ fn verify_refuses_each_malformed_input() {
         hodo_filter: bw,
     };
     assert!(verify(&good).pole_max < 1.0, "the good input is stable");
-    let bad: [(&str, fn(&mut LoopModelInput)); 9] = [
+    type Spoil = fn(&mut LoopModelInput);
+    let bad: [(&str, Spoil); 9] = [
         ("dt 0", |i| i.dt_s = 0.0),
         ("dt NaN", |i| i.dt_s = f64::NAN),
         ("delay 0", |i| i.command_delay_s = 0.0),
