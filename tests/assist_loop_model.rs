@@ -132,6 +132,7 @@ fn loop_model_verdict_matches_the_closed_loop_simulation() {
     for velocity in [VelocitySource::Encoder, VelocitySource::AccelerometerAided] {
         for acceleration in [AccelSource::Hodo, AccelSource::Numdiff] {
             for (k0, k1) in [
+                (60.0, -1.0),
                 (500.0, -1.0),
                 (2000.0, -1.0),
                 (4000.0, -1.0),
@@ -163,6 +164,7 @@ fn loop_model_verdict_matches_the_closed_loop_simulation() {
                             hodo_filter: bw,
                         };
                         let r = pole_max(&inp, m, lambda, delay_s);
+                        assert!(r.is_finite(), "pole {r} for {velocity:?}/{acceleration:?} K0 {k0} K1 {k1} m {m} Λ {lambda}");
                         let (a0, a_late, dv_late) = simulate(&c, &bw);
                         let tag = format!("{velocity:?}/{acceleration:?} K0 {k0} K1 {k1} m {m} Λ {lambda} delay {delay_s}: |z| = {r:.4}, sim a0 {a0:.3e} a_late {a_late:.3e} dv_late {dv_late:.3e}");
                         if r >= 1.002 {
@@ -236,6 +238,7 @@ fn loop_model_verdict_matches_the_simulation_for_p2() {
                     hodo_filter: bw,
                 };
                 let r = pole_max(&inp, m, lambda, delay_s);
+                assert!(r.is_finite(), "pole {r}");
                 let (a0, a_late, dv_late) = simulate(&c, &bw);
                 let tag = format!("{velocity:?} K {k0}/{k1}/{k2} m {m} Λ {lambda}: |z| = {r:.4}, sim a0 {a0:.3e} a_late {a_late:.3e} dv_late {dv_late:.3e}");
                 println!("{tag}");

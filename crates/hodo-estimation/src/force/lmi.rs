@@ -254,7 +254,12 @@ fn sampled_loop(k: &[f64], m: f64, dt: f64) -> DMatrix<f64> {
     a
 }
 
+/// Largest eigenvalue modulus; infinite for a matrix with a non-finite entry (no meaningful
+/// poles, and the eigenvalue iteration need not end on one).
 fn spectral_radius(a: &DMatrix<f64>) -> f64 {
+    if !a.iter().all(|x| x.is_finite()) {
+        return f64::INFINITY;
+    }
     a.complex_eigenvalues()
         .iter()
         .map(|z| z.norm())

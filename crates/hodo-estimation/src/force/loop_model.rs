@@ -308,8 +308,13 @@ pub fn transition(inp: &LoopModelInput, m_kg: f64, lambda_kg: f64, delay_s: f64)
 /// at exactly `z = 1` that is not an instability: with `numdiff` the loop conserves
 /// `η − v_meas + dt (1/β − 1) LP` (the integral of the differentiated velocity is the
 /// velocity); with `hodo` it sees accelerations only, so a constant velocity offset is
-/// invariant. That one eigenvalue (within 1e-7 of 1) is removed.
+/// invariant. That one eigenvalue (within 1e-7 of 1) is removed. A matrix with a non-finite
+/// entry has no meaningful poles (and the eigenvalue iteration need not end on one): its
+/// radius is reported as infinite, i.e. unstable.
 fn spectral_radius(a: &DMatrix<f64>, deflate_one: bool) -> f64 {
+    if !a.iter().all(|x| x.is_finite()) {
+        return f64::INFINITY;
+    }
     let eig = a.complex_eigenvalues();
     let skip = if deflate_one {
         eig.iter()
