@@ -462,7 +462,8 @@ fn pushing_operator_assist_against_the_human_alone() {
 /// is then the human's force rather than the human's force less the friction, and the shorter
 /// cycle starts the first amplification phase 5 ms after the operator's step instead of 25 ms.
 /// Asserted: the passive leg's drift limit (5 mm over 2 s, both phases, `Φ = 0` and `Φ = 1`;
-/// measured ≈ 2 mm) and the time to leave saturation against the human alone (measured 40 ms
+/// measured ≈ 2 mm with the test's seed; not with every seed: seed 4 drifts by 6–17 mm, so
+/// unlike the default design's this hold is not robust) and the time to leave saturation against the human alone (measured 40 ms
 /// vs 42 ms), and the passive estimate inside the deadband. The final error is printed only:
 /// it is not robust to the design's parameters (4.2 mm here, but 8–40 mm for `F_db` in
 /// 0.5–2 N and `D` in 300–700 N·s/m), so it does not show that the assist beats the human
