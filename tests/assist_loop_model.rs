@@ -39,6 +39,50 @@ struct Case {
     acceleration: AccelSource,
 }
 
+/// The production filter after HODO: 5th-order Butterworth, 50 Hz at 1 kHz.
+fn hodo_butterworth() -> SosCoeffs {
+    SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap()
+}
+
+/// The loop model's input for one design, with the production observers: the aided velocity
+/// at 3 Hz, the backward difference without low-pass, [`hodo_butterworth`].
+fn model_input(
+    gains: Vec<f64>,
+    mass_bounds_kg: (f64, f64),
+    task_inertia_kg: (f64, f64),
+    command_delay_s: f64,
+    velocity: VelocitySource,
+    acceleration: AccelSource,
+) -> LoopModelInput {
+    LoopModelInput {
+        gains,
+        mass_bounds_kg,
+        task_inertia_kg,
+        dt_s: DT,
+        command_delay_s,
+        velocity,
+        aided_gains: AidedVelocityParams::from_bandwidth(3.0, DT)
+            .unwrap()
+            .gains(),
+        acceleration,
+        numdiff_beta: NumDiffParams::new(DT, 0.0).unwrap().beta(),
+        hodo_filter: hodo_butterworth(),
+    }
+}
+
+/// The rehabilitation robot's assist design (`K_0 = 4000`, `K_1 = −1`, 3–15 kg, arm 0.6–8.5 kg,
+/// 0.5 ms command delay) with the sources the assist accepts.
+fn aided_numdiff_design() -> LoopModelInput {
+    model_input(
+        vec![4000.0, -1.0],
+        (3.0, 15.0),
+        (0.6, 8.5),
+        0.5e-3,
+        VelocitySource::AccelerometerAided,
+        AccelSource::Numdiff,
+    )
+}
+
 /// Closed-loop simulation; returns (first |a|, max |a| over the last 0.2 s, |Δv| over the last
 /// 0.2 s).
 fn simulate(c: &Case, bw: &SosCoeffs) -> (f64, f64, f64) {
@@ -125,9 +169,7 @@ fn simulate(c: &Case, bw: &SosCoeffs) -> (f64, f64, f64) {
 
 #[test]
 fn loop_model_verdict_matches_the_closed_loop_simulation() {
-    let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
-    let aided = AidedVelocityParams::from_bandwidth(3.0, DT).unwrap();
-    let nd = NumDiffParams::new(DT, 0.0).unwrap();
+    let bw = hodo_butterworth();
     let (mut stable, mut unstable, mut skipped) = (0, 0, 0);
     for velocity in [VelocitySource::Encoder, VelocitySource::AccelerometerAided] {
         for acceleration in [AccelSource::Hodo, AccelSource::Numdiff] {
@@ -151,18 +193,14 @@ fn loop_model_verdict_matches_the_closed_loop_simulation() {
                             velocity,
                             acceleration,
                         };
-                        let inp = LoopModelInput {
-                            gains: vec![k0, k1],
-                            mass_bounds_kg: (m, m),
-                            task_inertia_kg: (lambda, lambda),
-                            dt_s: DT,
-                            command_delay_s: delay_s,
+                        let inp = model_input(
+                            vec![k0, k1],
+                            (m, m),
+                            (lambda, lambda),
+                            delay_s,
                             velocity,
-                            aided_gains: aided.gains(),
                             acceleration,
-                            numdiff_beta: nd.beta(),
-                            hodo_filter: bw,
-                        };
+                        );
                         let r = pole_max(&inp, m, lambda, delay_s);
                         assert!(r.is_finite(), "pole {r} for {velocity:?}/{acceleration:?} K0 {k0} K1 {k1} m {m} Λ {lambda}");
                         let (a0, a_late, dv_late) = simulate(&c, &bw);
@@ -201,9 +239,7 @@ fn loop_model_verdict_matches_the_closed_loop_simulation() {
 /// `w` instead of `η̇` the p = 2 verdicts were wrong, and no p = 1 test could see it).
 #[test]
 fn loop_model_verdict_matches_the_simulation_for_p2() {
-    let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
-    let aided = AidedVelocityParams::from_bandwidth(3.0, DT).unwrap();
-    let nd = NumDiffParams::new(DT, 0.0).unwrap();
+    let bw = hodo_butterworth();
     let (mut stable, mut unstable) = (0, 0);
     for velocity in [VelocitySource::Encoder, VelocitySource::AccelerometerAided] {
         for (k0, k1, k2) in [
@@ -225,18 +261,14 @@ fn loop_model_verdict_matches_the_simulation_for_p2() {
                     velocity,
                     acceleration: AccelSource::Numdiff,
                 };
-                let inp = LoopModelInput {
-                    gains: vec![k0, k1, k2],
-                    mass_bounds_kg: (m, m),
-                    task_inertia_kg: (lambda, lambda),
-                    dt_s: DT,
-                    command_delay_s: delay_s,
+                let inp = model_input(
+                    vec![k0, k1, k2],
+                    (m, m),
+                    (lambda, lambda),
+                    delay_s,
                     velocity,
-                    aided_gains: aided.gains(),
-                    acceleration: AccelSource::Numdiff,
-                    numdiff_beta: nd.beta(),
-                    hodo_filter: bw,
-                };
+                    AccelSource::Numdiff,
+                );
                 let r = pole_max(&inp, m, lambda, delay_s);
                 assert!(r.is_finite(), "pole {r}");
                 let (a0, a_late, dv_late) = simulate(&c, &bw);
@@ -292,21 +324,7 @@ fn validation_refuses_an_unstable_assist_loop_and_accepts_the_comanip_design() {
 #[test]
 fn the_worst_pole_is_searched_inside_the_configured_ranges() {
     use hodo_estimation::force::loop_model::verify;
-    let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
-    let aided = AidedVelocityParams::from_bandwidth(3.0, DT).unwrap();
-    let nd = NumDiffParams::new(DT, 0.0).unwrap();
-    let inp = LoopModelInput {
-        gains: vec![4000.0, -1.0],
-        mass_bounds_kg: (3.0, 15.0),
-        task_inertia_kg: (0.6, 8.5),
-        dt_s: DT,
-        command_delay_s: 0.5e-3,
-        velocity: VelocitySource::AccelerometerAided,
-        aided_gains: aided.gains(),
-        acceleration: AccelSource::Numdiff,
-        numdiff_beta: nd.beta(),
-        hodo_filter: bw,
-    };
+    let inp = aided_numdiff_design();
     let rep = verify(&inp);
     let (m, lam) = rep.worst_at_kg;
     assert!(
@@ -337,21 +355,7 @@ fn the_worst_pole_is_searched_inside_the_configured_ranges() {
 #[test]
 fn verify_refuses_each_malformed_input() {
     use hodo_estimation::force::loop_model::verify;
-    let bw = SosCoeffs::butterworth_lowpass(5, 50.0, 1000.0).unwrap();
-    let aided = AidedVelocityParams::from_bandwidth(3.0, DT).unwrap();
-    let nd = NumDiffParams::new(DT, 0.0).unwrap();
-    let good = LoopModelInput {
-        gains: vec![4000.0, -1.0],
-        mass_bounds_kg: (3.0, 15.0),
-        task_inertia_kg: (0.6, 8.5),
-        dt_s: DT,
-        command_delay_s: 0.5e-3,
-        velocity: VelocitySource::AccelerometerAided,
-        aided_gains: aided.gains(),
-        acceleration: AccelSource::Numdiff,
-        numdiff_beta: nd.beta(),
-        hodo_filter: bw,
-    };
+    let good = aided_numdiff_design();
     assert!(verify(&good).pole_max < 1.0, "the good input is stable");
     type Spoil = fn(&mut LoopModelInput);
     let bad: [(&str, Spoil); 9] = [
