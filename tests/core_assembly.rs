@@ -46,9 +46,13 @@ impl Rig {
     }
     /// Sample k at time k ms + 100 µs, frames 20 µs apart, skipping `skip` indices.
     fn sample(&mut self, k: u64, skip: &[usize]) {
+        self.sample_counted(k, k, skip);
+    }
+    /// Sample `k`'s frames (at sample `k`'s times) carrying the counter of sample `counter`.
+    fn sample_counted(&mut self, k: u64, counter: u64, skip: &[usize]) {
         for i in 0..self.sf.len() {
             if !skip.contains(&i) {
-                let f = self.sf.frame(i, k, t_of(k, i));
+                let f = self.sf.frame(i, counter, t_of(k, i));
                 self.feed(f);
             }
         }
@@ -600,10 +604,7 @@ fn a_corrupted_counter_is_refused_and_a_confirmed_jump_is_accepted() {
     assert_eq!(r.gw.stats().cycle_gaps, 0);
     // The sensors jump by 100 samples at sample 20's time.
     for k in 20..30 {
-        for i in 0..r.sf.len() {
-            let f = r.sf.frame(i, k + 100, t_of(k, i));
-            r.feed(f);
-        }
+        r.sample_counted(k, k + 100, &[]);
     }
     r.flush();
     let s = r.stats();
@@ -640,10 +641,7 @@ fn a_corrupted_counter_right_before_a_jump_does_not_block_it() {
     let f = r.sf.frame(4, 10 + 64, t_of(10, 4));
     r.feed(f);
     for k in 10..20 {
-        for i in 0..r.sf.len() {
-            let f = r.sf.frame(i, k + 100, t_of(k, i));
-            r.feed(f);
-        }
+        r.sample_counted(k, k + 100, &[]);
     }
     r.flush();
     let s = r.stats();
