@@ -39,7 +39,7 @@
 
 use std::fmt;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{Complex, DMatrix, DVector};
 
 use super::robust::RobustParams;
 use super::MAX_ORDER;
@@ -254,16 +254,19 @@ fn sampled_loop(k: &[f64], m: f64, dt: f64) -> DMatrix<f64> {
     a
 }
 
-/// Largest eigenvalue modulus; infinite for a matrix with a non-finite entry (no meaningful
-/// poles, and the eigenvalue iteration need not end on one).
+/// The eigenvalues of `a`; `None` for a matrix with a non-finite entry (no meaningful poles,
+/// and the eigenvalue iteration need not end on one). Shared with [`super::loop_model`].
+pub(super) fn finite_eigenvalues(a: &DMatrix<f64>) -> Option<DVector<Complex<f64>>> {
+    a.iter()
+        .all(|x| x.is_finite())
+        .then(|| a.complex_eigenvalues())
+}
+
+/// Largest eigenvalue modulus; infinite for a matrix with a non-finite entry.
 fn spectral_radius(a: &DMatrix<f64>) -> f64 {
-    if !a.iter().all(|x| x.is_finite()) {
-        return f64::INFINITY;
-    }
-    a.complex_eigenvalues()
-        .iter()
-        .map(|z| z.norm())
-        .fold(0.0, f64::max)
+    finite_eigenvalues(a).map_or(f64::INFINITY, |e| {
+        e.iter().map(|z| z.norm()).fold(0.0, f64::max)
+    })
 }
 
 fn discrete_check(k: &[f64], mb: (f64, f64), t0: f64, varsigma: f64) -> DiscreteCheck {

@@ -311,20 +311,13 @@ pub fn transition(inp: &LoopModelInput, m_kg: f64, lambda_kg: f64, delay_s: f64)
 /// invariant. That one eigenvalue (within 1e-7 of 1) is removed. A matrix with a non-finite
 /// entry has no meaningful poles (and the eigenvalue iteration need not end on one): its
 /// radius is reported as infinite, i.e. unstable.
-fn spectral_radius(a: &DMatrix<f64>, deflate_one: bool) -> f64 {
-    if !a.iter().all(|x| x.is_finite()) {
+fn spectral_radius(a: &DMatrix<f64>) -> f64 {
+    let Some(eig) = super::lmi::finite_eigenvalues(a) else {
         return f64::INFINITY;
-    }
-    let eig = a.complex_eigenvalues();
-    let skip = if deflate_one {
-        eig.iter()
-            .enumerate()
-            .filter(|(_, z)| (**z - nalgebra::Complex::new(1.0, 0.0)).norm() < 1e-7)
-            .map(|(i, _)| i)
-            .next()
-    } else {
-        None
     };
+    let skip = eig
+        .iter()
+        .position(|z| (*z - nalgebra::Complex::new(1.0, 0.0)).norm() < 1e-7);
     eig.iter()
         .enumerate()
         .filter(|(i, _)| Some(*i) != skip)
@@ -334,7 +327,7 @@ fn spectral_radius(a: &DMatrix<f64>, deflate_one: bool) -> f64 {
 
 /// Largest pole modulus of the loop for one load `m_kg`, arm inertia `lambda_kg` and delay.
 pub fn pole_max(inp: &LoopModelInput, m_kg: f64, lambda_kg: f64, delay_s: f64) -> f64 {
-    spectral_radius(&transition(inp, m_kg, lambda_kg, delay_s), true)
+    spectral_radius(&transition(inp, m_kg, lambda_kg, delay_s))
 }
 
 /// Largest pole modulus over the grid for one delay, and where.
