@@ -420,3 +420,18 @@ fn load3_measured_joint_torque_is_the_plants_within_the_encoder_quantum() {
         );
     }
 }
+
+/// `config/load3.toml`'s `[estimator]` table is the built-in rehabilitation robot with the
+/// scenario's stiffness and nothing else: an `[estimator]` table replaces the built-in one as a
+/// whole, so the file carries a full copy, which must not drift from the built-in.
+#[test]
+fn load3_estimator_table_is_the_builtin_with_the_scenarios_stiffness() {
+    let cfg = GatewayConfig::parse(LOAD3_TOML, "config/load3.toml").expect("parse");
+    let mut est = cfg.estimator.expect("an [estimator] table");
+    let builtin = EstimatorConfig::rehab_default();
+    for (j, b) in est.joints.iter_mut().zip(&builtin.joints) {
+        assert_eq!(j.stiffness_nm_per_rad, 1e5);
+        j.stiffness_nm_per_rad = b.stiffness_nm_per_rad;
+    }
+    assert_eq!(est, builtin);
+}
