@@ -27,7 +27,6 @@ use hodo_can::dbc::crc::crc8_j1850;
 use hodo_can::dbc::Message;
 use hodo_core::drive::feed_frame;
 use hodo_core::{Gateway, GatewayParams};
-use hodo_estimation::estimator::EstimatorConfig;
 use hodo_estimation::force::{AccelSource, VelocitySource};
 use hodo_estimation::model::{ChainModel, JointVector};
 use hodo_gateway::config::GatewayConfig;
@@ -59,14 +58,16 @@ damping_n_s_per_m = 400.0
 ";
     let mut c = GatewayConfig::parse(text, "assist_load3.toml").expect("parse");
     c.force.assist.phi = phi;
-    let mut est = EstimatorConfig::rehab_default();
-    est.accelerometer.gravity_compensation = true;
-    // The scenario's stiff SEAs (as `config/load3.toml`), so the measured joint torque is the
-    // plant's; the assist itself does not use it.
-    for j in &mut est.joints {
-        j.stiffness_nm_per_rad = 1e5;
-    }
-    c.estimator = Some(est);
+    // The estimation core of `config/load3.toml`: the built-in robot with the scenario's stiff
+    // SEAs (so the measured joint torque is the plant's; the assist itself does not use it)
+    // and the accelerometers' gravity compensation.
+    let load3 = GatewayConfig::parse(include_str!("../config/load3.toml"), "config/load3.toml")
+        .expect("config/load3.toml");
+    c.estimator = load3.estimator;
+    assert!(c
+        .estimator
+        .as_ref()
+        .is_some_and(|e| e.accelerometer.gravity_compensation));
     assert_eq!(c.force.robust.acceleration, AccelSource::Numdiff);
     assert_eq!(c.force.robust.velocity, VelocitySource::AccelerometerAided);
     c
