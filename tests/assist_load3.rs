@@ -444,15 +444,23 @@ fn pushing_operator_assist_against_the_human_alone() {
         ea * 1e3,
         sa
     );
+    // Speed over the last 0.5 s: the human alone has stopped, the assisted leg still creeps.
+    let speed = |o: &Outcome| dist(o.x[o.x.len() - 1], o.x[o.x.len() - 501]) / 0.5;
+    println!(
+        "speed over the last 0.5 s: human alone {:.2} mm/s, assist {:.2} mm/s",
+        speed(&h) * 1e3,
+        speed(&a) * 1e3
+    );
     assert!(
         h.saturated[(OPERATOR_START_S * 1000.0) as usize],
         "the step to the set point saturates the operator"
     );
-    // The human alone reaches the set point within the operator's 250 N/m against 2 N·m of
-    // Coulomb friction per joint (a few mm). The assist converges too, but its deadband holds
-    // the load where the operator's force falls below F_db = 4 N (4 N / 250 N/m = 16 mm, plus
-    // the friction): it does not beat the human alone here (measured 36.8 mm vs 7.1 mm, 50 ms
-    // vs 42 ms; 8.9 mm and 60 ms without the deadband and damping). Reported, not asserted
+    // The human alone ends 7.1 mm from the set point (the operator's 250 N/m: 1.8 N against
+    // the joints' Coulomb friction of 2 N·m each), creeping at 0.9 mm/s. The assisted leg ends
+    // 37 mm away, creeping at 4 mm/s (both printed): near F_db = 4 N the gain on
+    // the frozen estimate is ≈ 0, and the estimation phase holds the leg half of each cycle. It
+    // does not beat the human alone here (measured 36.8 mm vs 7.1 mm, 50 ms vs 42 ms; 8.9 mm
+    // and 60 ms without the deadband and damping). Reported, not asserted
     // either way: this is the reason `Φ > 0` stays refused on this robot. The bound is the
     // convergence check: well below the 285 mm from the start to the set point, 1.36 times
     // the measured assist error.

@@ -157,6 +157,29 @@
 //! 1.3–37 mm, and seed 4 drifts by 11–33 mm when passive, at `F_db` 1–2 N, `T`/`T_0` 50/25
 //! and 20/10 ms.
 //!
+//! **Why the default design ends far from the set point (measured, session 9).** It is not
+//! stalled: over the last 0.5 s of 6 the assisted leg still creeps towards the set point at
+//! 4.1 mm/s (the human alone, 7 mm away, at 0.9 mm/s), with the
+//! operator's force at ≈ 8 N and the frozen estimate at ≈ 5.5 N (the sliding joint friction is
+//! booked as the difference). Near `F_db = 4 N` the gain `g` is ≈ 0, so the amplification
+//! phase adds almost nothing, while the estimation phase (half of each cycle) holds the leg
+//! against the human: in the final approach the assisted leg moves *slower* than the human
+//! alone. What the deadband must hold: with the operator passive the estimate at rest has a
+//! mean of 0.5 N or less and a standard deviation of 1.0–1.3 N (x) and 0.5 N (y), wandering
+//! over ≈ 0.1–0.3 s (seeds 1 and 6; `K_0` times the aided velocity's low-frequency noise), with
+//! peaks of 2.3–4.4 N over seeds 1–6. The human alone ends where its force has fallen to
+//! 1.77 N (7.08 mm × 250 N/m). To beat it, the assist would have to amplify forces below that level,
+//! where the passive estimate's noise is as large as the force. Tried and not adopted
+//! (seeds 1–6 or 1–3):
+//! - `g = 0` inside the deadband (`g = Ψ s`: the robot neither holds nor amplifies the small
+//!   estimate, the human acts alone there): with `F_db = 4 N` the passive leg drifts by
+//!   5.9–32 mm (two seeds run away, `|F̂_E|` up to 24 N) and the pushing operator ends at
+//!   31–34 mm; with `F_db = 2 N`, 6.9–37 mm and 11.7–15.4 mm;
+//! - a square-wave dither of ±2 or ±4 N·m per joint (2 or 5 ms half period) in the
+//!   amplification phase, against the joints' static friction: the final error is unchanged
+//!   (36.8–39.6 mm), and at 5 ms the passive leg drifts by 12–14 mm. The friction is not what
+//!   stops the assisted leg.
+//!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
 //! frame had `Enable = 1` and arrived no more than `enable_timeout_s` ago, the caller's inputs
