@@ -319,7 +319,8 @@ fn validation_refuses_an_unstable_assist_loop_and_accepts_the_comanip_design() {
 }
 
 /// `verify` takes the worst pole over its grid of loads and arm inertias, inside the configured
-/// ranges, and reports where: the brute-force maximum of `pole_max` over a finer grid of the
+/// ranges, and reports where (a node of the documented grid; cargo-mutants: an inertia grid
+/// starting at 0 instead of `Λ_min` passed the range check); the brute-force maximum of `pole_max` over a finer grid of the
 /// same ranges is no larger (up to the grid's resolution) and lies at a point of the ranges.
 #[test]
 fn the_worst_pole_is_searched_inside_the_configured_ranges() {
@@ -333,6 +334,15 @@ fn the_worst_pole_is_searched_inside_the_configured_ranges() {
         rep.worst_at_kg
     );
     assert_eq!(rep.pole_max, pole_max(&inp, m, lam, 0.5e-3));
+    // A node of the documented grid (module docs: 9 loads × 5 inertias, ends included).
+    let node = |x: f64, lo: f64, hi: f64, n: u32| {
+        (0..=n).any(|i| (x - (lo + (hi - lo) * f64::from(i) / f64::from(n))).abs() < 1e-12)
+    };
+    assert!(
+        node(m, 3.0, 15.0, 8) && node(lam, 0.6, 8.5, 4),
+        "worst at {:?}, not a node of the 9 × 5 grid",
+        rep.worst_at_kg
+    );
     let mut brute = 0.0f64;
     for i in 0..=24 {
         for j in 0..=16 {

@@ -718,6 +718,75 @@ mod tests {
         }
     }
 
+    /// p = 2, Theorem 4: the reported `Ω` is a certificate (`ς(Ω)` recomputed here over the
+    /// phase transitions `Γ(σ) = exp([[0, T_0], [−K_0 σ, −K_1 σ]])` on 65 points of
+    /// `σ ∈ [T_0/(M_max + K_2), T_0/(M_min + K_2)]`, is the reported `ς_max`), and the search does better than `Ω = I`, whose `ς`
+    /// is `1 − max_σ ‖Γ(σ)‖₂²` (cargo-mutants: the discrete Lyapunov candidates dropped, or
+    /// never kept, passed every other test).
+    #[test]
+    fn theorem_4_for_p2_the_search_beats_the_identity_and_its_omega_certifies() {
+        let (k0, k1, k2) = (1e5, 2000.0, -1.0);
+        let (mmin, mmax) = (10.0, 50.0);
+        for t0 in [0.005, 0.02] {
+            let rep = verify(&GainCheckInput {
+                gains: vec![k0, k1, k2],
+                mass_bounds_kg: (mmin, mmax),
+                rho_target: None,
+                estimation_s: Some(t0),
+                varsigma: 0.1,
+                dt_s: None,
+            });
+            let d = rep.discrete.as_ref().expect("T_0 given");
+            let omega = nalgebra::Matrix2::from_row_slice(&d.omega);
+            let omega_inv = omega.try_inverse().expect("Ω invertible");
+            let (mut v_identity, mut v_omega) = (f64::INFINITY, f64::INFINITY);
+            let (s_lo, s_hi) = (t0 / (mmax + k2), t0 / (mmin + k2));
+            for i in 0..=64 {
+                let sigma = s_lo + (s_hi - s_lo) * i as f64 / 64.0;
+                let g = nalgebra::Matrix2::new(0.0, t0, -k0 * sigma, -k1 * sigma).exp();
+                let n = g.singular_values().max();
+                v_identity = v_identity.min(1.0 - n * n);
+                // λ_max(Ω⁻¹ Γᵀ Ω Γ): the eigenvalues of Ω^{-1/2} Γᵀ Ω Γ Ω^{-1/2}.
+                let e = (omega_inv * g.transpose() * omega * g).eigenvalues();
+                let hi = e.map_or(f64::NAN, |e| e.max());
+                v_omega = v_omega.min(1.0 - hi);
+            }
+            println!(
+                "T_0 = {t0}: ς_max {:.6}, ς(Ω) recomputed {v_omega:.6}, ς(I) {v_identity:.6}",
+                d.varsigma_max
+            );
+            assert!(
+                (v_omega - d.varsigma_max).abs() < 1e-6,
+                "T_0 = {t0}: ς(Ω) {v_omega} vs reported {}",
+                d.varsigma_max
+            );
+            assert!(
+                d.varsigma_max > v_identity + 0.01,
+                "T_0 = {t0}: the search ({}) does not beat Ω = I ({v_identity})",
+                d.varsigma_max
+            );
+        }
+    }
+
+    /// p = 3: `A(α)` is Hurwitz iff `K_2 α · K_1 α > K_0 α` (Routh), i.e. for `m + K_3 <
+    /// K_1 K_2/K_0`: with `K = (1, 10, 10, 0)` below 100 kg. The side conditions hold over
+    /// 1–50 kg and fail over 1–150 kg (cargo-mutants: the mass grid stretched past `M_max`
+    /// passed every other test, whose designs are Hurwitz for every mass).
+    #[test]
+    fn side_conditions_follow_the_mass_range_for_p3() {
+        for (mmax, ok) in [(50.0, true), (99.0, true), (150.0, false)] {
+            let rep = verify(&GainCheckInput {
+                gains: vec![1.0, 10.0, 10.0, 0.0],
+                mass_bounds_kg: (1.0, mmax),
+                rho_target: None,
+                estimation_s: None,
+                varsigma: 0.5,
+                dt_s: None,
+            });
+            assert_eq!(rep.side_conditions_ok, ok, "1..{mmax} kg: {rep}");
+        }
+    }
+
     #[test]
     fn unstable_design_is_reported() {
         // K_1 = 0 with p = 2 gives a marginally stable double integrator: not Hurwitz.

@@ -401,3 +401,56 @@ impl fmt::Display for LoopReport {
         )
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::force::AidedVelocity;
+
+    /// The model's replica of the accelerometer-aided velocity observer is the pipeline's
+    /// [`AidedVelocity`] step: from the same estimate `(q̂, v̂, a_prev)`, measured position and
+    /// acceleration, the velocity the model feeds on (stored as the differentiator's `v_prev`)
+    /// and its `v̂` are the observer's (cargo-mutants: the trapezoid `dt (v̂ + v_m)/2` of the
+    /// position prediction as `× 2` passed every verdict test: the poles moved, the verdicts
+    /// did not).
+    #[test]
+    fn the_aided_velocity_replica_is_the_pipelines_observer() {
+        let dt = 1e-3;
+        let aided = AidedVelocityParams::from_bandwidth(3.0, dt).expect("valid");
+        let inp = LoopModelInput {
+            gains: vec![4000.0, -1.0],
+            mass_bounds_kg: (3.0, 15.0),
+            task_inertia_kg: (0.6, 8.5),
+            dt_s: dt,
+            command_delay_s: 0.5e-3,
+            velocity: VelocitySource::AccelerometerAided,
+            aided_gains: aided.gains(),
+            acceleration: AccelSource::Numdiff,
+            numdiff_beta: 1.0,
+            hodo_filter: SosCoeffs::butterworth_lowpass(5, 50.0, 1e3).expect("valid"),
+        };
+        let l = Layout::new(1, 1, inp.hodo_filter.n_sections);
+        let (m_total, f_a) = (10.0, 3.0);
+        let mut x = vec![0.0; l.len];
+        x[l.fifo] = f_a;
+        // q̂ relative to the current position (which the model takes as 0), v̂, a_prev.
+        let (qh, vh, ap) = (2e-4, 0.05, -0.7);
+        x[l.aided] = qh;
+        x[l.aided + 1] = vh;
+        x[l.aided + 2] = ap;
+        let nx = step(&inp, &l, m_total, 2.0, 0.5e-3, &x);
+        let mut obs = AidedVelocity::new();
+        // Prime with the estimate, then one step at the measured position 0 with the
+        // acceleration the model's plant has (f_a/m).
+        obs.step(&aided, qh, Some(ap), vh);
+        let v = obs.step(&aided, 0.0, Some(f_a / m_total), 0.0);
+        assert!((nx[l.nd] - v).abs() < 1e-15, "{} vs {v}", nx[l.nd]);
+        assert!(
+            (nx[l.aided + 1] - v).abs() < 1e-15,
+            "{} vs {v}",
+            nx[l.aided + 1]
+        );
+        assert_eq!(nx[l.aided + 2], f_a / m_total);
+    }
+}

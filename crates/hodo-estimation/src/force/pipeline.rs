@@ -300,6 +300,71 @@ mod tests {
         assert_eq!(ForceState::new(&p), ForceState::new(&p));
     }
 
+    /// On a robot with gravity in its plane the reported force is the estimate plus the held
+    /// weight, `F̂_E + m̂ g_vec`, in both components. With the plane tilted (`g_vec = (3, −9.3)`
+    /// m/s²) and a constant acceleration input the p = 1 chain integrates, so the estimate is
+    /// linear in time (checked); the calibration takes `m̂ = mean (F̂_E·g_vec)/|g_vec|²` over
+    /// the second half of its 0.2 s, and afterwards (estimation phase) the force is the
+    /// extrapolated estimate plus `m̂ g_vec` (cargo-mutants: the x component's `+` as `−` passed, the other robots' gravity
+    /// having no x component).
+    #[test]
+    fn reported_force_adds_the_held_weight_in_both_components() {
+        let g = [3.0, -9.3];
+        let model =
+            crate::model::ChainModel::new(crate::model::ChainModel::rehab_3link().links(), g, 0.0)
+                .expect("valid");
+        let mut cfg = super::super::ForceConfig::default();
+        cfg.assist.enabled = true;
+        let p = ForceParams::from_config(&cfg, &model, 1e-3).expect("valid");
+        assert!(p.weight.is_some(), "gravity in the plane: calibration on");
+        assert_eq!(p.acceleration, AccelSource::Hodo);
+        let mut s = ForceState::new(&p);
+        let inp = |k: u64| ForceInput {
+            q: JointVector::new(-0.4, 0.8, -0.3),
+            hodo_ddq: JointVector::new(0.5, -0.2, 0.1),
+            now_ns: k * 1_000_000,
+            inputs_ok: true,
+            accel_rad_s2: [Some(0.0); MAX_JOINTS],
+            ..ForceInput::default()
+        };
+        let mut f = vec![];
+        for k in 0..300 {
+            s.handle_enable(k * 1_000_000, true);
+            f.push(s.step(&p, &inp(k)).force_n);
+        }
+        // During the calibration (steps 0..200) the reported force is the estimate itself.
+        let slope = [f[150][0] - f[149][0], f[150][1] - f[149][1]];
+        for k in [101, 180, 199] {
+            for i in 0..2 {
+                let d = f[k][i] - f[k - 1][i];
+                assert!(
+                    (d - slope[i]).abs() < 1e-9 * slope[i].abs().max(1.0),
+                    "step {k}: not linear"
+                );
+            }
+        }
+        let g2 = g[0] * g[0] + g[1] * g[1];
+        let m = f[100..200]
+            .iter()
+            .map(|e| (e[0] * g[0] + e[1] * g[1]) / g2)
+            .sum::<f64>()
+            / 100.0;
+        assert!(m.abs() > 0.1, "m̂ {m}");
+        // Step 210: the estimation phase of the first assist cycle after the calibration (the
+        // amplification phase would freeze the estimate).
+        let k = 210;
+        let est = [
+            f[199][0] + slope[0] * (k - 199) as f64,
+            f[199][1] + slope[1] * (k - 199) as f64,
+        ];
+        let want = [est[0] + m * g[0], est[1] + m * g[1]];
+        assert!(
+            (f[k][0] - want[0]).abs() < 1e-6 && (f[k][1] - want[1]).abs() < 1e-6,
+            "{:?} vs {want:?} (m̂ {m} kg)",
+            f[k]
+        );
+    }
+
     #[test]
     fn ndob_runs_on_the_measured_torque_without_the_robust_estimator_and_resets_on_bad_inputs() {
         let mut cfg = super::super::ForceConfig::default();

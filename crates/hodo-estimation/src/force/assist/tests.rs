@@ -55,9 +55,39 @@ fn phases_follow_the_cycle() {
         assert!(plan.active);
         assert_eq!(plan.restart, k == 0);
         phases.push(plan.phase.bit());
+        // The command carries the plan's phase and that phase's law: `τ_lin + Jᵀ F̂` in the
+        // estimation phase, `τ_lin + Ψ Jᵀ F̂_E` (Ψ = 7) in the amplification phase
+        // (cargo-mutants: the command's phase left at its default passed every other test).
+        let t = AssistTorques {
+            valid: true,
+            tau_lin_nm: JointVector::new(1.0, 0.0, 0.0),
+            control_nm: JointVector::new(0.5, 0.0, 0.0),
+            estimate_nm: JointVector::new(0.25, 0.0, 0.0),
+        };
+        let c = s.command(&p, &plan, &t);
+        assert!(c.active && c.inhibit.is_none());
+        assert_eq!(c.phase, plan.phase, "step {k}");
+        let want = if plan.phase.bit() {
+            1.0 + 7.0 * 0.25
+        } else {
+            1.5
+        };
+        assert!(
+            (c.torque_nm[0] - want).abs() < 1e-12,
+            "step {k}: {:?}",
+            c.torque_nm
+        );
     }
     let expect: Vec<bool> = (0..20).map(|k| k % 10 >= 5).collect();
     assert_eq!(phases, expect);
+    // An invalid estimator output inhibits the command, which still reports the phase
+    // (cargo-mutants: that field left at its default passed).
+    s.handle_enable(ms(25), true);
+    let plan = s.plan(&p, ms(25), true);
+    assert_eq!(plan.phase, AssistPhase::Amplification);
+    let c = s.command(&p, &plan, &AssistTorques::default());
+    assert!(!c.active && c.inhibit == Some(Inhibit::InvalidInputs));
+    assert_eq!(c.phase, AssistPhase::Amplification);
 }
 
 #[test]
