@@ -178,7 +178,16 @@
 //! - a square-wave dither of ±2 or ±4 N·m per joint (2 or 5 ms half period) in the
 //!   amplification phase, against the joints' static friction: the final error is unchanged
 //!   (36.8–39.6 mm), and at 5 ms the passive leg drifts by 12–14 mm. The friction is not what
-//!   stops the assisted leg.
+//!   stops the assisted leg;
+//! - a smaller `K_0`, for less noise: the passive estimate's peaks fall from 2.3–2.9 N
+//!   (`K_0 = 4000`) to 1.5–1.8 N (2000) and 1.0–1.4 N (1000), but the deadband that noise would
+//!   allow does not hold the passive leg (2 N at 2000: 4.9–14 mm; 1.5 N at 1000: 14–29 mm), and
+//!   the pushing operator still ends 28–36 mm away: the deadband is not what limits the final
+//!   error either;
+//! - more amplification, `Φ = 2` or `3` (`Ψ` = 5, 7, as on the arm): the pushing operator ends
+//!   10–20 mm away, still worse than alone and later out of saturation (53–70 ms), and the
+//!   passive leg runs away (48–280 mm, `|F̂_E|` up to 290 N): the cycle-to-cycle loop of the
+//!   velocity each amplification phase leaves, which the estimation phase keeps, diverges.
 //!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
