@@ -260,5 +260,13 @@ mod tests {
         let before = s;
         assert_eq!(s.step(&p, f64::NAN, Some(1.0), 0.25), 0.25);
         assert_eq!(s, before);
+        // An update that overflows in one of the two states only (here the velocity: primed
+        // at 0.8e308 rad/s, then a residual of 1.5e308 rad) is not taken either; the last finite
+        // state stays (cargo-mutants: the guard's `&&` as `||` took it).
+        let mut s = AidedVelocity::new();
+        s.step(&p, 0.0, Some(0.0), 0.8e308);
+        let before = s;
+        assert_eq!(s.step(&p, 1.5e308, Some(0.0), 0.0), 0.8e308);
+        assert_eq!(s, before);
     }
 }
