@@ -187,7 +187,11 @@
 //! - more amplification, `Φ = 2` or `3` (`Ψ` = 5, 7, as on the arm): the pushing operator ends
 //!   10–20 mm away, still worse than alone and later out of saturation (53–70 ms), and the
 //!   passive leg runs away (48–280 mm, `|F̂_E|` up to 290 N): the cycle-to-cycle loop of the
-//!   velocity each amplification phase leaves, which the estimation phase keeps, diverges.
+//!   velocity each amplification phase leaves, which the estimation phase keeps, diverges;
+//! - the chain integrating through the amplification phase (only the output frozen), so that
+//!   the next estimation phase brakes the velocity the amplification left instead of keeping
+//!   it: worse. With `F_db = 4 N`, `D = 400` the passive leg holds (≤ 0.9 mm) but the pushing
+//!   operator ends 50–79 mm away; without the damping the loop diverges (passive 1.5 m).
 //!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
