@@ -787,6 +787,26 @@ mod tests {
         }
     }
 
+    /// A zero lower mass bound is refused even where `M_min + K_p > 0` would let the rest of
+    /// the check run (cargo-mutants: `M_min > 0` as `≥ 0` passed, every other test's `K_p`
+    /// being negative, which the `M_min + K_p > 0` guard refuses on its own).
+    #[test]
+    fn a_zero_lower_mass_bound_is_refused() {
+        let check = |mmin: f64| {
+            verify(&GainCheckInput {
+                gains: vec![1e4, 200.0, 0.5],
+                mass_bounds_kg: (mmin, 5.0),
+                rho_target: None,
+                estimation_s: None,
+                varsigma: 0.5,
+                dt_s: None,
+            })
+        };
+        assert!(check(1.0).feasible, "the same design from 1 kg is feasible");
+        let rep = check(0.0);
+        assert!(!rep.feasible && !rep.side_conditions_ok, "{rep}");
+    }
+
     #[test]
     fn unstable_design_is_reported() {
         // K_1 = 0 with p = 2 gives a marginally stable double integrator: not Hurwitz.

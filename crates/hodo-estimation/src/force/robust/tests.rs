@@ -66,6 +66,42 @@ fn least_squares_inverse_recovers_cartesian_acceleration_on_3_links() {
     );
 }
 
+/// The least-squares damping `λ` is kept when positive and finite (else 0) and reported, and the
+/// step's `η^(p)` input is then the damped solution `(J Jᵀ + λ² I)^{-1} J P_M`, computed here
+/// with nalgebra (cargo-mutants: the getter `damping_m → 1.0` passed).
+#[test]
+fn least_squares_damping_is_kept_reported_and_used() {
+    let p = RobustParams::rehab_default();
+    assert_eq!(p.damping_m(), 0.0, "off by default");
+    for bad in [-0.1, f64::NAN, f64::INFINITY] {
+        assert_eq!(p.with_damping_m(bad).damping_m(), 0.0, "{bad}");
+    }
+    let lam = 0.05;
+    let pd = p.with_damping_m(lam);
+    assert_eq!(pd.damping_m(), lam);
+    let (q, dq, ddq) = (
+        JointVector::new(-0.8, 1.1, 0.5),
+        JointVector::new(0.5, -0.3, 0.9),
+        JointVector::new(1.0, 2.0, -4.0),
+    );
+    let out = RobustState::new(&pd).step(&pd, &RobustInput { q, dq, ddq }, false);
+    assert!(out.valid);
+    let j = pd.model().jacobian(&q);
+    let pm = load_terms_with(pd.model(), &q, &dq, &ddq, LoadGravity::InEstimate);
+    let a = j * j.transpose() + nalgebra::Matrix2::identity() * (lam * lam);
+    let want = a.try_inverse().expect("regular") * (j * pm);
+    assert!(
+        close(out.eta_p[0], want[0], 1e-12) && close(out.eta_p[1], want[1], 1e-12),
+        "{:?} vs {want:?}",
+        out.eta_p
+    );
+    let undamped = RobustState::new(&p).step(&p, &RobustInput { q, dq, ddq }, false);
+    assert!(
+        (undamped.eta_p[0] - out.eta_p[0]).abs() > 1e-6,
+        "λ changes the solution"
+    );
+}
+
 #[test]
 fn singular_jacobian_invalidates_force_form_but_not_torque_form() {
     let q = JointVector::new(0.3, 0.0, 0.0); // stretched arm: J singular
