@@ -420,6 +420,17 @@ mod tests {
             c.observer.coulomb_smoothing_rad_s = v;
             assert_eq!(path_of(&c), "observer.coulomb_smoothing_rad_s", "{v}");
         }
+        // The accelerometers' discharge time constant (the sensor's high-pass) likewise
+        // (cargo-mutants: `> 0` → `>= 0` accepted 0).
+        for v in [0.0, -0.5, f64::NAN, f64::INFINITY] {
+            let mut c = EstimatorConfig::rehab_default();
+            c.accelerometer.discharge_time_constant_s = v;
+            assert_eq!(
+                path_of(&c),
+                "accelerometer.discharge_time_constant_s",
+                "{v}"
+            );
+        }
         // HODO's L₁ must be > 0 (cargo-mutants: `> 0` → `>= 0` accepted 0).
         for v in [0.0, -1.0, f64::NAN] {
             let mut c = EstimatorConfig::rehab_default();
