@@ -268,9 +268,34 @@ fn missing_frame_closes_at_the_bounded_wait_and_invalidates_dependents() {
     assert_eq!(r.sig(&st[0].frame, "FaultStaleEncoder"), 0.0);
     assert_eq!(r.sig(&st[1].frame, "FaultStaleEncoder"), 1.0);
     assert_eq!(r.sig(&st[1].frame, "CyclesIncomplete"), 1.0);
+    // An encoder was missing, not an accelerometer (the 5 ms watchdog does not fire for one
+    // sample).
+    assert_eq!(r.sig(&st[1].frame, "FaultStaleAccel"), 0.0);
     if st.len() > 2 {
         assert_eq!(r.sig(&st[2].frame, "FaultStaleEncoder"), 0.0);
     }
+}
+
+/// One accelerometer frame missing for one sample (joint 3's, index 8, sample 12): the cycle
+/// closes incomplete and the window holding it reports `FaultStaleAccel`, not
+/// `FaultStaleEncoder`; the 5 ms watchdog does not fire for one sample, so the flag is the
+/// closed cycle's own (cargo-mutants: the accelerometer mask's `!` dropped, which makes a
+/// missing accelerometer look like a missing encoder, passed the 20-sample watchdog test).
+#[test]
+fn a_missing_accelerometer_frame_is_reported_as_such_in_its_window() {
+    let mut r = Rig::new();
+    for k in 0..30 {
+        let skip: &[usize] = if k == 12 { &[8] } else { &[] };
+        r.sample(k, skip);
+    }
+    r.flush();
+    assert_eq!(r.gw.stats().cycles_incomplete, 1);
+    let st = r.outputs_named("GatewayStatus");
+    assert!(st.len() >= 2);
+    assert_eq!(r.sig(&st[0].frame, "FaultStaleAccel"), 0.0);
+    assert_eq!(r.sig(&st[1].frame, "FaultStaleAccel"), 1.0);
+    assert_eq!(r.sig(&st[1].frame, "FaultStaleEncoder"), 0.0);
+    assert_eq!(r.sig(&st[1].frame, "CyclesIncomplete"), 1.0);
 }
 
 #[test]

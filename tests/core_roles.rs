@@ -216,6 +216,94 @@ fn output_counter_and_crc_must_fit_the_rolling_counter_and_the_last_byte() {
     let _ = std::fs::remove_file(dbc);
 }
 
+/// The builtin sensor DBC with `old` (which it holds once) replaced by `replacement`, written
+/// to a temp file.
+fn edited_sensors_dbc(tag: &str, old: &str, replacement: &str) -> String {
+    let text = BUILTIN_DBC
+        .iter()
+        .find(|(n, _)| *n == "dbc/sensors.dbc")
+        .map(|(_, t)| *t)
+        .expect("builtin sensors.dbc");
+    assert_eq!(text.matches(old).count(), 1, "{old}");
+    let p = std::env::temp_dir().join(format!(
+        "hodo-core-roles-sensors-{}-{tag}.dbc",
+        std::process::id()
+    ));
+    std::fs::write(&p, text.replace(old, replacement)).expect("write dbc");
+    p.display().to_string()
+}
+
+/// The builtin `Joint1_MotorEncoder` message.
+const MOTOR1: &str = "BO_ 257 Joint1_MotorEncoder: 5 JointNode1
+ SG_ Count : 0|24@1+ (1,0) [0|16777215] \"count\" Gateway
+ SG_ Error : 24|1@1+ (1,0) [0|1] \"\" Gateway
+ SG_ Warning : 25|1@1+ (1,0) [0|1] \"\" Gateway
+ SG_ Counter : 32|8@1+ (1,0) [0|255] \"\" Gateway
+";
+
+/// An encoder's count must be an unsigned, unmultiplexed integer signal of at most 32 bits
+/// (the absolute count): a signed, a 40-bit, a multiplexed or a float count is refused at validation, naming the
+/// signal, instead of dropping the frames whose count does not read as one.
+#[test]
+fn an_encoder_count_that_is_not_an_unsigned_integer_of_32_bits_is_refused() {
+    let signed = MOTOR1.replace(
+        "Count : 0|24@1+ (1,0) [0|16777215]",
+        "Count : 0|24@1- (1,0) [-8388608|8388607]",
+    );
+    let wide = "BO_ 257 Joint1_MotorEncoder: 8 JointNode1
+ SG_ Count : 0|40@1+ (1,0) [0|1099511627775] \"count\" Gateway
+ SG_ Error : 40|1@1+ (1,0) [0|1] \"\" Gateway
+ SG_ Warning : 41|1@1+ (1,0) [0|1] \"\" Gateway
+ SG_ Counter : 48|8@1+ (1,0) [0|255] \"\" Gateway
+";
+    let multiplexed = MOTOR1
+        .replace(" SG_ Count :", " SG_ Count m1 :")
+        .replace(" SG_ Warning :", " SG_ Warning M :");
+    let float = "BO_ 257 Joint1_MotorEncoder: 8 JointNode1
+ SG_ Count : 0|32@1+ (1,0) [0|16777215] \"count\" Gateway
+ SG_ Error : 40|1@1+ (1,0) [0|1] \"\" Gateway
+ SG_ Warning : 41|1@1+ (1,0) [0|1] \"\" Gateway
+ SG_ Counter : 48|8@1+ (1,0) [0|255] \"\" Gateway
+
+SIG_VALTYPE_ 257 Count : 1;
+";
+    for (i, new) in [signed.as_str(), wide, multiplexed.as_str(), float]
+        .into_iter()
+        .enumerate()
+    {
+        let dbc = edited_sensors_dbc(&format!("count{i}"), MOTOR1, new);
+        let e = validate(&format!("[dbc]\nsensors = \"{dbc}\"\n")).expect_err("must fail");
+        assert!(
+            e.contains("`Joint1_MotorEncoder.Count` must be an unsigned, unmultiplexed integer signal of at most 32 bits"),
+            "{new}: {e}"
+        );
+        let _ = std::fs::remove_file(dbc);
+    }
+    let dbc = edited_sensors_dbc("count-ok", MOTOR1, MOTOR1);
+    validate(&format!("[dbc]\nsensors = \"{dbc}\"\n")).expect("the builtin layout");
+    let _ = std::fs::remove_file(dbc);
+}
+
+/// A sensor frame whose bound signals cannot all be read (here the encoder's `Error` flag,
+/// multiplexed by the `Warning` bit, which the frames leave 0) is counted `wrong_length`, as
+/// a frame of another layout, and its data is not used (cargo-mutants: that count's `+=` as
+/// `*=` passed).
+#[test]
+fn a_sensor_frame_without_one_of_its_signals_is_counted_wrong_length() {
+    let v0 = default_validated();
+    let sensors = SensorFrames::new(&v0);
+    let mux = MOTOR1
+        .replace(" SG_ Error :", " SG_ Error m1 :")
+        .replace(" SG_ Warning :", " SG_ Warning M :");
+    let dbc = edited_sensors_dbc("mux", MOTOR1, &mux);
+    let v = validate(&format!("[dbc]\nsensors = \"{dbc}\"\n")).expect("valid");
+    let (_, s) = run(&v, &sensors);
+    assert_eq!(s.frames.wrong_length, 50, "{s:?}");
+    // The other sensors' frames and the enable frames.
+    assert_eq!(s.frames.used, 50 * sensors.len() as u64);
+    let _ = std::fs::remove_file(dbc);
+}
+
 #[test]
 fn an_enable_message_without_its_signal_is_counted_wrong_length() {
     let v0 = default_validated();

@@ -105,9 +105,35 @@ pub(crate) struct EncoderBinding {
 }
 
 impl EncoderBinding {
+    /// The count must be an unsigned, unmultiplexed integer signal of at most 32 bits: the
+    /// absolute count is `0..resolution` (a `u32`), and a frame whose count could not be read
+    /// as one would be dropped in every cycle.
     fn resolve(m: &Message, role: &str, s: &EncoderSignals) -> Result<Self, RoleError> {
+        let count = signal(m, role, &s.count)?;
+        let cs = &m.signals[count.index()];
+        if !(cs.kind == ValueKind::Integer
+            && !cs.signed
+            && cs.size <= 32
+            && cs.multiplexed_by.is_none())
+        {
+            return Err(RoleError::Unsuitable {
+                role: role.into(),
+                what: format!(
+                    "`{}.{}` must be an unsigned, unmultiplexed integer signal of at most 32 bits (the absolute encoder count), got a {}{}-bit {} signal{}",
+                    m.name,
+                    s.count,
+                    if cs.signed { "signed " } else { "" },
+                    cs.size,
+                    match cs.kind {
+                        ValueKind::Integer => "integer",
+                        _ => "floating-point",
+                    },
+                    if cs.multiplexed_by.is_some() { ", multiplexed" } else { "" }
+                ),
+            });
+        }
         Ok(Self {
-            count: signal(m, role, &s.count)?,
+            count,
             error: signal(m, role, &s.error)?,
             counter: signal(m, role, &s.counter)?,
         })

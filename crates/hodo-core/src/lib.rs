@@ -45,7 +45,8 @@
 //! - **unknown ID**: an identifier that plays no input role (this includes the gateway's own output
 //!   messages and the simulator's truth frames when they share the bus): `unknown_id`.
 //! - **wrong length**: a remote frame, or a payload length different from the DBC message's
-//!   declared length: `wrong_length`; its data is not used.
+//!   declared length, or a frame whose bound signals cannot all be read (a multiplexed signal
+//!   its multiplexor does not select): `wrong_length`; its data is not used.
 //! - **missing**: the cycle closes at its deadline without that sensor; the sensor's input is
 //!   `None` for this cycle, every estimate that depends on it is sent with its `*Valid` flag 0,
 //!   `CyclesIncomplete` is incremented and the status fault bit `FaultStaleEncoder` /

@@ -218,6 +218,38 @@ mod tests {
         );
     }
 
+    /// On the vertical rehabilitation robot, held still against its (nominal) weight and an
+    /// external force `F` (`τ = ĝ(q) − Jᵀ F`), the disturbance is `τ_d = ĝ − τ = Jᵀ F` and
+    /// the NDOB's force converges to `F` (cargo-mutants: `Ĉ q̇ + ĝ` as `Ĉ q̇ − ĝ` passed, the
+    /// other tests' arm having no gravity).
+    #[test]
+    fn holds_the_weight_and_finds_the_force_with_gravity_in_the_plane() {
+        let dt = 1e-3;
+        let m_nom = 4.0;
+        let robot = ChainModel::rehab_3link();
+        let p = NdobParams::new(robot, m_nom, 100.0, dt).expect("valid");
+        let nominal = robot.with_payload_kg(m_nom);
+        let q = JointVector::new(-0.6, 0.9, 0.4);
+        let dq = JointVector::zeros();
+        let f = nalgebra::Vector2::new(12.0, -7.0);
+        let tau = nominal.gravity_torque(&q) - nominal.jacobian(&q).transpose() * f;
+        assert!(
+            nominal.gravity_torque(&q).norm() > 10.0,
+            "gravity matters here"
+        );
+        let mut s = NdobState::new(&p);
+        let mut last = NdobOutput::default();
+        for _ in 0..2000 {
+            last = s.step(&p, &q, &dq, &tau);
+        }
+        assert!(last.valid && last.force_valid);
+        assert!(
+            (last.force_n[0] - f[0]).abs() < 1e-6 && (last.force_n[1] - f[1]).abs() < 1e-6,
+            "{:?} vs {f:?}",
+            last.force_n
+        );
+    }
+
     /// Near a singular pose (arm stretched: `σ_min(J)` below a millimetre, the default is 20 mm) the
     /// disturbance torque is still estimated but its force is invalid: `J^{-T}` would amplify
     /// it by `1/σ_min`. A threshold of 0 accepts the pose; a negative one is refused.
