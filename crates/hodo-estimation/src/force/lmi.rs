@@ -51,7 +51,7 @@ pub struct GainCheckInput {
     pub gains: Vec<f64>,
     /// `[M_min, M_max]` (kg).
     pub mass_bounds_kg: (f64, f64),
-    /// The `ρ` to verify (s⁻¹); `None` → report the largest found.
+    /// The `ρ` to verify (s⁻¹); `None` (or a value ≤ 0) → report the largest found.
     pub rho_target: Option<f64>,
     /// Estimation phase `T_0` (s) for Theorem 4; `None` → skipped.
     pub estimation_s: Option<f64>,
@@ -439,13 +439,9 @@ pub fn verify(input: &GainCheckInput) -> GainReport {
     let cond = if lo > 0.0 { hi / lo } else { f64::INFINITY };
     rep.p_matrix = pm.transpose().iter().cloned().collect();
     rep.p_condition = cond;
+    // A positive target is verified as given (infeasible above ρ_max, below).
     let rho = match input.rho_target {
-        Some(t) if t > 0.0 && t <= rho_max => t,
-        Some(t) if t > 0.0 => {
-            rep.rho = t;
-            rep.feasible = false;
-            t
-        }
+        Some(t) if t > 0.0 => t,
         _ => rho_max,
     };
     rep.rho = rho;
@@ -805,6 +801,36 @@ mod tests {
         assert!(check(1.0).feasible, "the same design from 1 kg is feasible");
         let rep = check(0.0);
         assert!(!rep.feasible && !rep.side_conditions_ok, "{rep}");
+    }
+
+    /// A `ρ` target (p = 1: `ρ_max = 2 K_0/(M_max + K_1)` = 163.3 s⁻¹ for 10–50 kg) is verified
+    /// when it is at most `ρ_max` and reported as infeasible, with the target, above it; no
+    /// target (or a non-positive one) takes `ρ_max` (cargo-mutants: the "above" arm's `t > 0`
+    /// as `t == 0` passed, no test setting a target).
+    #[test]
+    fn a_rho_target_is_verified_up_to_rho_max_and_refused_above() {
+        let check = |t: Option<f64>| {
+            verify(&GainCheckInput {
+                gains: vec![4000.0, -1.0],
+                mass_bounds_kg: (10.0, 50.0),
+                rho_target: t,
+                estimation_s: None,
+                varsigma: 0.5,
+                dt_s: None,
+            })
+        };
+        let rho_max = 2.0 * 4000.0 / 49.0;
+        for t in [None, Some(-1.0), Some(0.0)] {
+            let r = check(t);
+            assert!(r.feasible && (r.rho - rho_max).abs() < 1e-9, "{t:?}: {r}");
+        }
+        let r = check(Some(100.0));
+        assert!(r.feasible && r.rho == 100.0, "{r}");
+        let r = check(Some(200.0));
+        assert!(
+            !r.feasible && r.rho == 200.0 && (r.rho_max - rho_max).abs() < 1e-9,
+            "{r}"
+        );
     }
 
     #[test]
