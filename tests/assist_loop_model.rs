@@ -343,6 +343,24 @@ fn the_worst_pole_is_searched_inside_the_configured_ranges() {
         "worst at {:?}, not a node of the 9 × 5 grid",
         rep.worst_at_kg
     );
+    // The margin's pole: the same grid with EXTRA_DELAY_SAMPLES more samples of delay
+    // (cargo-mutants: that delay's `+` as `×` passed).
+    use hodo_estimation::force::loop_model::EXTRA_DELAY_SAMPLES;
+    let mut extra = 0.0f64;
+    for i in 0..=8 {
+        for j in 0..=4 {
+            let (mi, lj) = (
+                3.0 + 12.0 * f64::from(i) / 8.0,
+                0.6 + 7.9 * f64::from(j) / 4.0,
+            );
+            extra = extra.max(pole_max(&inp, mi, lj, 0.5e-3 + EXTRA_DELAY_SAMPLES * 1e-3));
+        }
+    }
+    assert!(
+        (rep.pole_max_extra_delay - extra).abs() < 1e-12,
+        "{} vs {extra}",
+        rep.pole_max_extra_delay
+    );
     let mut brute = 0.0f64;
     for i in 0..=24 {
         for j in 0..=16 {

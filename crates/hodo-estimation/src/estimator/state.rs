@@ -595,6 +595,40 @@ mod tests {
         let a = j * j.transpose();
         assert!(a.determinant() > 0.0, "the test needs det > 0 here");
         assert_eq!(gm_force(&p, n, &j, &tau_of(&j)), None);
+        // Two joints (the arm of paper 002; the third column of J is zero) have a force, one
+        // joint has none (cargo-mutants: `n < 2` as `n == 2` passed, every estimator test but
+        // the 1-joint one running 3 joints).
+        let arm = crate::model::ChainModel::arm_2link_paper2();
+        let j = arm.jacobian(&JointVector::new(0.4, 1.2, 0.0));
+        let got = gm_force(&p, 2, &j, &tau_of(&j)).expect("two joints");
+        assert!(
+            (got[0] - 3.0).abs() < 1e-9 && (got[1] + 2.0).abs() < 1e-9,
+            "{got:?}"
+        );
+        assert_eq!(gm_force(&p, 1, &j, &tau_of(&j)), None);
+    }
+
+    /// The accelerometer estimate of a link needs its angle *and* its velocity (the
+    /// centripetal terms): in the first cycle the velocity is not primed yet, so the
+    /// accelerometer channel is invalid although the angle and the accelerometer sample are
+    /// (cargo-mutants: the chain's `q_ok && velocity` as `||` passed).
+    #[test]
+    fn the_accelerometer_estimate_waits_for_the_velocity() {
+        let p = EstimatorParams::single_joint_sec4();
+        let mut s = EstimatorState::new(&p);
+        let first = s.step(&p, &sine_input(&p, 0, false)).joints[0];
+        assert!(
+            first.valid.position && !first.valid.velocity,
+            "{:?}",
+            first.valid
+        );
+        assert!(!first.valid.accelerometer, "{:?}", first.valid);
+        let second = s.step(&p, &sine_input(&p, 1, false)).joints[0];
+        assert!(
+            second.valid.velocity && second.valid.accelerometer,
+            "{:?}",
+            second.valid
+        );
     }
 
     #[test]

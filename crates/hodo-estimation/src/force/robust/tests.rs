@@ -102,6 +102,43 @@ fn least_squares_damping_is_kept_reported_and_used() {
     );
 }
 
+/// One step from a fresh state is the module docs' difference equation: `η_1 = dt·w_1`,
+/// `F̂_1 = −K_0 η_1 − K_1 w_1` (the control force, with its `−K_p w` term), `F̂_E = K_0 η_1`,
+/// on the paper's 2-link arm with `p = 1` (cargo-mutants: the sign of the `K_p w` term passed:
+/// it shifts the loop's effective mass `m + K_1` by `2 K_1`, which the closed-loop tests absorb).
+#[test]
+fn one_step_is_the_difference_equation() {
+    let (k0, k1, dt) = (1e5, -5.0, 1e-4);
+    let p = RobustParams::new(
+        ChainModel::arm_2link_paper2(),
+        EtaForm::Cartesian,
+        &[k0, k1],
+        dt,
+        10.0,
+        50.0,
+    )
+    .expect("valid");
+    let input = RobustInput {
+        q: JointVector::new(0.4, 1.2, 0.0),
+        dq: JointVector::new(0.3, -0.2, 0.0),
+        ddq: JointVector::new(2.0, 1.0, 0.0),
+    };
+    let out = RobustState::new(&p).step(&p, &input, false);
+    assert!(out.valid);
+    let w = out.eta_p;
+    let jt = p.model().jacobian(&input.q).transpose();
+    let fhat = nalgebra::Vector2::new(-k0 * dt * w[0] - k1 * w[0], -k0 * dt * w[1] - k1 * w[1]);
+    let control = jt * fhat;
+    for i in 0..2 {
+        assert!(
+            close(out.control_torque_nm[i], control[i], 1e-12),
+            "{i}: {:?} vs {control:?}",
+            out.control_torque_nm
+        );
+        assert!(close(out.force_n[i], k0 * dt * w[i], 1e-12), "{i}");
+    }
+}
+
 #[test]
 fn singular_jacobian_invalidates_force_form_but_not_torque_form() {
     let q = JointVector::new(0.3, 0.0, 0.0); // stretched arm: J singular
