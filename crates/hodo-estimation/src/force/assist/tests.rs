@@ -22,7 +22,10 @@ fn psi_of_the_paper_is_7() {
 fn deadband_gain_holds_inside_and_tends_to_psi_outside() {
     let p = AssistParams::rehab_default();
     assert_eq!(p.estimate_gain(0.3), 3.0, "no deadband: Ψ");
+    assert_eq!(p.deadband_n(), 0.0, "none by default");
     let p = p.with_deadband_n(3.0).expect("valid");
+    // The getter reports it (cargo-mutants: `deadband_n → −1.0` passed).
+    assert_eq!(p.deadband_n(), 3.0);
     // Inside: −1 (the holding force −F̂_E); at the edge: continuous; far out: → Ψ = 3.
     assert_eq!(p.estimate_gain(0.0), -1.0);
     assert_eq!(p.estimate_gain(2.9), -1.0);
