@@ -845,5 +845,23 @@ mod tests {
             dt_s: None,
         });
         assert!(!rep.side_conditions_ok && !rep.feasible && !rep.all_ok());
+        // p = 1 with K_0 < 0: ρ_max = 2 K_0 α_lo < 0, P = 1 (finite condition). No ISS
+        // figures are derived from a non-positive ρ: the gains stay infinite, not negative
+        // (cargo-mutants: `ρ > 0 && cond finite` as `||` reported a negative gain).
+        let rep = verify(&GainCheckInput {
+            gains: vec![-100.0, 1.0],
+            mass_bounds_kg: (1.0, 5.0),
+            rho_target: None,
+            estimation_s: None,
+            varsigma: 0.5,
+            dt_s: None,
+        });
+        assert!(rep.rho_max < 0.0 && !rep.feasible, "{rep}");
+        assert!(
+            rep.iss_gain_s == f64::INFINITY
+                && rep.iss_gain_v == f64::INFINITY
+                && rep.settling_s == f64::INFINITY,
+            "{rep}"
+        );
     }
 }

@@ -174,6 +174,11 @@ mod tests {
     fn error_poles_are_where_the_bandwidth_puts_them() {
         let dt = 1e-3;
         let p = AidedVelocityParams::from_bandwidth(5.0, dt).expect("valid");
+        assert_eq!(
+            p.bandwidth_hz(),
+            5.0,
+            "the getter (cargo-mutants: `→ 0.0` passed)"
+        );
         let (l1, l2) = p.gains();
         let z = (-std::f64::consts::TAU * 5.0 * dt).exp();
         // z² − (2 − l1 − l2 dt) z + (1 − l1) = (z − p)².
