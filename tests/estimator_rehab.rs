@@ -299,3 +299,104 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
     assert!(ext_rms > 4.0 * 1.3 * 0.1975 && f_rms > 20.0 * 1.3 * 0.359);
     let _ = (PI, STANDARD_GRAVITY);
 }
+
+/// Every joint moving: 0.4 rad at 1.1, 0.8 and 1.4 Hz about the pose of [`traj`].
+fn traj_all(t: f64) -> (JointVector, JointVector, JointVector) {
+    let (a, f, q0) = ([0.4, 0.4, 0.4], [1.1, 0.8, 1.4], [-0.4, -0.6, 0.3]);
+    let (mut q, mut dq, mut ddq) = (
+        JointVector::zeros(),
+        JointVector::zeros(),
+        JointVector::zeros(),
+    );
+    for i in 0..3 {
+        let w = TAU * f[i];
+        q[i] = q0[i] + a[i] * (w * t).sin();
+        dq[i] = a[i] * w * (w * t).cos();
+        ddq[i] = -a[i] * w * w * (w * t).sin();
+    }
+    (q, dq, ddq)
+}
+
+/// The GM external torque of every joint with every joint moving ([`traj_all`], peak joint
+/// speeds 2.0–3.5 rad/s) under a human-like torque on each joint: the observer's input
+/// `τ + Cᵀ q̇ − ĝ` (eq. 17) then carries a Coriolis part `Cᵀ q̇` (1.24 N·m RMS at joint 2,
+/// 0.18 at joint 3, none at joint 1), where the single-joint lift of the test above has almost
+/// none (cargo-mutants: that term's sign flipped
+/// passed it). Checked per joint against the true torque through the observer's first-order
+/// response (eq. 18), within 30 % of the measured error (deterministic run, encoder
+/// quantization the only noise), and that error far below the Coriolis term's RMS.
+#[test]
+fn gm_external_torque_with_every_joint_moving() {
+    let cfg = pinned::pinned_estimator(true);
+    let p = EstimatorParams::from_config(&cfg).unwrap();
+    let model = p.model;
+    let mut st = EstimatorState::new(&p);
+    let ext_of = |t: f64| {
+        JointVector::new(
+            2.0 * (TAU * 0.7 * t).sin(),
+            1.5 * (TAU * 1.3 * t).sin(),
+            0.8 * (TAU * 1.9 * t).cos(),
+        )
+    };
+    let mut ext_ref = JointVector::zeros();
+    let (mut sq_err, mut sq_cor, mut n) = ([0.0; 3], [0.0; 3], 0usize);
+    for k in 0..5000 {
+        let t = k as f64 * H;
+        let (q, dq, ddq) = traj_all(t);
+        let ext = ext_of(t);
+        let tau = model.mass_matrix(&q) * ddq
+            + model.coriolis(&q, &dq) * dq
+            + model.gravity_torque(&q)
+            + model.friction_torque(&dq)
+            - ext;
+        let mut input = CycleInput::default();
+        for i in 0..3 {
+            let jp = &p.joint[i];
+            let enc = |count| {
+                Some(EncoderSample {
+                    count,
+                    error: false,
+                })
+            };
+            input.joints[i] = JointInput {
+                motor: enc(jp
+                    .motor_encoder
+                    .count_for_angle(q[i] + tau[i] / jp.stiffness_nm_per_rad)),
+                link: enc(jp.link_encoder.count_for_angle(q[i])),
+                accel: None,
+            };
+        }
+        let out = st.step(&p, &input);
+        ext_ref = (ext_ref + H * GM_KM * ext) / (1.0 + H * GM_KM);
+        if t >= 1.0 {
+            let cor = model.coriolis(&q, &dq).transpose() * dq;
+            for i in 0..3 {
+                assert!(out.joints[i].valid.ext_torque, "cycle {k}");
+                sq_err[i] += (out.joints[i].ext_torque_nm - ext_ref[i]).powi(2);
+                sq_cor[i] += cor[i].powi(2);
+            }
+            n += 1;
+        }
+    }
+    let r = |s: f64| (s / n as f64).sqrt();
+    let (err, cor) = (sq_err.map(r), sq_cor.map(r));
+    println!(
+        "every joint moving: GM external torque RMS error {:.4} / {:.4} / {:.4} N·m; RMS of Cᵀq̇ {:.3} / {:.3} / {:.3} N·m",
+        err[0], err[1], err[2], cor[0], cor[1], cor[2]
+    );
+    // Joint 1's error is the largest: its momentum is the largest, and the observer's
+    // velocity (a backward difference, half a sample late) errs by `M q̈ dt/2`, times `K_m`.
+    let measured = [1.0186, 0.4144, 0.0580];
+    for i in 0..3 {
+        assert!(
+            err[i] <= 1.3 * measured[i],
+            "joint {}: {} above 1.3 × the measured {}",
+            i + 1,
+            err[i],
+            measured[i]
+        );
+    }
+    // The Coriolis part is large where it is checked: a sign error in it (2 Cᵀq̇) exceeds the
+    // bound several times on joint 2.
+    assert!(2.0 * cor[1] > 3.0 * 1.3 * measured[1], "{cor:?}");
+}

@@ -604,8 +604,12 @@ mod tests {
             rep.side_conditions_ok && rep.feasible && rep.rho_max > 0.0,
             "{rep}"
         );
-        // The LMI holds at both vertices with the reported P and rho.
+        // The LMI holds at both vertices with the reported P and rho; P is reported normalised
+        // to λ_max = 1 (cargo-mutants: the normalisation dropped passed).
         let p = DMatrix::from_row_slice(2, 2, &rep.p_matrix);
+        let (lo, hi) = sym_eigs(&p);
+        assert!((hi - 1.0).abs() < 1e-12 && lo > 0.0, "λ(P) = {lo}, {hi}");
+        assert!((rep.p_condition - hi / lo).abs() < 1e-9 * rep.p_condition);
         for alpha in [1.0 / 4.5, 1.0 / 0.5] {
             let a = companion(&rep.gains, alpha);
             let s = &p * &a + a.transpose() * &p + &p * rep.rho;
