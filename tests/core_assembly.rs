@@ -517,6 +517,24 @@ fn watchdog_reports_a_stale_accelerometer_and_recovers() {
     assert_eq!(r.sig(&j3[31].frame, "AccelerometerValid"), 1.0);
 }
 
+/// The watchdog tells encoders from accelerometers by the sensor's slot: joint 2's link
+/// encoder (slot 4) silent for samples 10..=29 is a stale *encoder* in the windows holding
+/// them, never a stale accelerometer (cargo-mutants: the slot mask `1 << slot` as `1 >> slot`,
+/// right for slot 0 only, passed the accelerometer test above).
+#[test]
+fn watchdog_reports_a_stale_encoder_of_a_later_slot_as_an_encoder() {
+    let mut r = Rig::new();
+    for k in 0..60 {
+        let skip: &[usize] = if (10..30).contains(&k) { &[4] } else { &[] };
+        r.sample(k, skip);
+    }
+    r.flush();
+    let st = r.outputs_named("GatewayStatus");
+    let flag = |name: &str| -> Vec<f64> { st.iter().map(|s| r.sig(&s.frame, name)).collect() };
+    assert_eq!(flag("FaultStaleEncoder"), vec![0.0, 1.0, 1.0, 0.0, 0.0]);
+    assert_eq!(flag("FaultStaleAccel"), vec![0.0; 5]);
+}
+
 #[test]
 fn watchdog_reports_silence_when_no_cycle_closes() {
     let mut r = Rig::new();
