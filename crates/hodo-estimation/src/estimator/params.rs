@@ -389,6 +389,15 @@ mod tests {
             matches!(&e, ParamError::Invalid { path, .. } if path == "observer.hodo[0]"),
             "{e}"
         );
+        // The GM gain's error names the config key `km_per_s`, not the observer's own name for
+        // it (cargo-mutants: the rename dropped passed).
+        let mut c = EstimatorConfig::rehab_default();
+        c.observer.gm.km_per_s[2] = -5.0;
+        let e = EstimatorParams::from_config(&c).unwrap_err();
+        assert!(
+            matches!(&e, ParamError::Invalid { path, .. } if path == "observer.gm.km_per_s[2]"),
+            "{e}"
+        );
         let mut c = EstimatorConfig::rehab_default();
         c.robot.links[1].mass_kg = f64::NAN;
         let e = EstimatorParams::from_config(&c).unwrap_err();

@@ -365,6 +365,58 @@ mod tests {
         );
     }
 
+    /// Every activation starts afresh: after the enable lapses and returns, the load's weight
+    /// is calibrated again (the first `T_w` = 0.2 s is one long estimation phase), although the
+    /// assist cycle (`T_0` = 25 ms of 50) would otherwise amplify within it (cargo-mutants:
+    /// the reset's `restart || !active` as `&&`, which never resets, passed).
+    #[test]
+    fn a_new_activation_calibrates_the_weight_again() {
+        let mut cfg = super::super::ForceConfig::default();
+        cfg.assist.enabled = true;
+        let p = ForceParams::from_config(&cfg, &crate::model::ChainModel::rehab_3link(), 1e-3)
+            .expect("valid");
+        assert!(
+            p.weight.is_some(),
+            "the rehabilitation robot has gravity in its plane"
+        );
+        let mut s = ForceState::new(&p);
+        let phases = |s: &mut ForceState, ks: std::ops::Range<u64>, enable: bool| {
+            ks.map(|k| {
+                if enable {
+                    s.handle_enable(k * 1_000_000, true);
+                }
+                s.step(&p, &input(k, true))
+                    .assist
+                    .map(|c| (c.active, c.phase))
+            })
+            .collect::<Vec<_>>()
+        };
+        let first = phases(&mut s, 0..300, true);
+        let amplifying = |v: &[Option<(bool, AssistPhase)>]| {
+            v.iter()
+                .filter(|c| **c == Some((true, AssistPhase::Amplification)))
+                .count()
+        };
+        assert_eq!(amplifying(&first[..200]), 0, "calibrating");
+        assert!(
+            amplifying(&first[200..]) > 0,
+            "amplifying after the calibration"
+        );
+        // The enable lapses (10 ms timeout), then returns.
+        let lapse = phases(&mut s, 300..330, false);
+        assert!(
+            lapse[20..].iter().all(|c| c.is_some_and(|(a, _)| !a)),
+            "inactive"
+        );
+        let again = phases(&mut s, 330..700, true);
+        assert!(
+            again.iter().all(|c| c.is_some_and(|(a, _)| a)),
+            "active again"
+        );
+        assert_eq!(amplifying(&again[..200]), 0, "calibrating again");
+        assert!(amplifying(&again[200..]) > 0);
+    }
+
     #[test]
     fn ndob_runs_on_the_measured_torque_without_the_robust_estimator_and_resets_on_bad_inputs() {
         let mut cfg = super::super::ForceConfig::default();

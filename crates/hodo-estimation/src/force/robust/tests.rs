@@ -164,6 +164,33 @@ fn singular_jacobian_invalidates_force_form_but_not_torque_form() {
     assert!(o.valid && !o.force_valid);
 }
 
+/// The singularity threshold on `det(J Jᵀ)`: at a pose where it is 1e-10 m⁴ (the paper's arm
+/// with `q_2` = 2.8e-5 rad) the default 1e-8 refuses the force form, a threshold of 0
+/// accepts it, and a negative or non-finite threshold is ignored (the default stays;
+/// cargo-mutants: the guard's `finite && ≥ 0` as `||` took −1 and refused nothing).
+#[test]
+fn the_singularity_threshold_is_kept_only_when_valid() {
+    let p = RobustParams::paper_2link(1e-4).expect("valid");
+    let q = JointVector::new(0.3, 2.8e-5, 0.0);
+    let j = p.model().jacobian(&q);
+    let det = (j * j.transpose()).determinant();
+    assert!(det > 0.0 && det < 1e-9, "det(J Jᵀ) = {det}");
+    let input = RobustInput {
+        q,
+        dq: JointVector::zeros(),
+        ddq: JointVector::new(0.1, 0.0, 0.0),
+    };
+    let valid = |p: &RobustParams| RobustState::new(p).step(p, &input, false).valid;
+    assert!(!valid(&p), "the default 1e-8 refuses it");
+    assert!(valid(&p.with_singular_det_m4(0.0)), "0 accepts it");
+    for bad in [-1.0, f64::NAN, f64::INFINITY] {
+        assert!(
+            !valid(&p.with_singular_det_m4(bad)),
+            "{bad}: the default stays"
+        );
+    }
+}
+
 #[test]
 fn the_chain_is_frozen_while_held_and_on_the_first_step_after() {
     let p = RobustParams::paper_2link(1e-3).expect("valid");
