@@ -446,6 +446,37 @@ fn every_frame_class_is_counted_exactly_once() {
     assert_eq!(r.sig(f, "FaultInvalidAccel"), 1.0);
 }
 
+/// An invalid value is reported by its sensor kind: an encoder's `Error` flag alone sets
+/// `FaultInvalidEncoder` only, an accelerometer's `SensorFault` alone `FaultInvalidAccel`
+/// only, in the window holding the sample (cargo-mutants: the accelerometer mask's `!`
+/// dropped, which reports an invalid accelerometer as an invalid encoder, passed the test
+/// above, where both are flagged together).
+#[test]
+fn an_invalid_value_is_reported_by_its_sensor_kind() {
+    for (bad, enc, acc) in [(4usize, 1.0, 0.0), (5, 0.0, 1.0)] {
+        let mut r = Rig::new();
+        for k in 0..30u64 {
+            if k == 12 {
+                for i in 0..9 {
+                    let f = r.sf.frame_with(i, k, t_of(k, i), i == bad);
+                    r.feed(f);
+                }
+            } else {
+                r.sample(k, &[]);
+            }
+        }
+        r.flush();
+        let st = r.outputs_named("GatewayStatus");
+        assert!(st.len() >= 2);
+        let f = &st[1].frame;
+        assert_eq!(r.sig(f, "FramesInvalidValue"), 1.0, "sensor {bad}");
+        assert_eq!(r.sig(f, "FaultInvalidEncoder"), enc, "sensor {bad}");
+        assert_eq!(r.sig(f, "FaultInvalidAccel"), acc, "sensor {bad}");
+        assert_eq!(r.sig(&st[0].frame, "FaultInvalidEncoder"), 0.0);
+        assert_eq!(r.sig(&st[0].frame, "FaultInvalidAccel"), 0.0);
+    }
+}
+
 #[test]
 fn status_every_10_ms_with_counters_latency_and_crc() {
     let mut r = Rig::new();

@@ -738,6 +738,9 @@ mod tests {
             });
             let d = rep.discrete.as_ref().expect("T_0 given");
             let omega = nalgebra::Matrix2::from_row_slice(&d.omega);
+            // Reported normalised to λ_max = 1 (cargo-mutants: the normalisation dropped passed).
+            let lam = omega.symmetric_eigenvalues();
+            assert!((lam.max() - 1.0).abs() < 1e-12, "λ(Ω) = {lam:?}");
             let omega_inv = omega.try_inverse().expect("Ω invertible");
             let (mut v_identity, mut v_omega) = (f64::INFINITY, f64::INFINITY);
             let (s_lo, s_hi) = (t0 / (mmax + k2), t0 / (mmin + k2));
