@@ -26,7 +26,8 @@ pub struct FrameStats {
     pub used: u64,
     /// Identifier with no input role.
     pub unknown_id: u64,
-    /// Remote frame or payload length ≠ the DBC's.
+    /// Remote frame, payload length ≠ the DBC's, or a bound signal its multiplexor does not
+    /// select.
     pub wrong_length: u64,
     /// Used, but after a gap in that sensor's sample counter.
     pub counter_gap: u64,
@@ -487,5 +488,29 @@ impl Assembler {
             }
         }
         Received::Sample { evicted }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The total is the plain sum of the classes: with a distinct power of two in each, every
+    /// class shows in its own bit (cargo-mutants: one `+` as `*` passed, the tests' counts of
+    /// two classes being equal, 2 and 2).
+    #[test]
+    fn the_total_is_the_sum_of_every_class() {
+        let s = FrameStats {
+            used: 1,
+            unknown_id: 2,
+            wrong_length: 4,
+            counter_gap: 8,
+            duplicate: 16,
+            late: 32,
+            invalid_value: 64,
+            error_frame: 128,
+        };
+        assert_eq!(s.total(), 255);
+        assert_eq!(FrameStats::default().total(), 0);
     }
 }

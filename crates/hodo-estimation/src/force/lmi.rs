@@ -840,6 +840,44 @@ mod tests {
         );
     }
 
+    /// The sampled estimation loop's largest pole, p = 1, against the roots of its
+    /// characteristic polynomial `m z² + (K_1 − m + K_0 dt) z − K_1` (`force::robust`'s docs)
+    /// over the check's 33 masses, solved here in closed form: stable at 1 kHz for
+    /// `K_0 = 4000` on 10–50 kg, unstable for `K_0 = 1e5` (cargo-mutants: `spectral_radius →
+    /// −1.0` passed, the tests asking only for a pole below 1).
+    #[test]
+    fn the_sampled_loop_pole_is_the_characteristic_polynomials() {
+        let dt = 1e-3;
+        for (k0, stable) in [(4000.0, true), (1e5, false)] {
+            let k1 = -1.0;
+            let rep = verify(&GainCheckInput {
+                gains: vec![k0, k1],
+                mass_bounds_kg: (10.0, 50.0),
+                rho_target: None,
+                estimation_s: None,
+                varsigma: 0.5,
+                dt_s: Some(dt),
+            });
+            let worst = (0..=32)
+                .map(|i| {
+                    let m = 10.0 + 40.0 * f64::from(i) / 32.0;
+                    let (b, c) = ((k1 - m + k0 * dt) / m, -k1 / m);
+                    let disc = b * b - 4.0 * c;
+                    if disc >= 0.0 {
+                        ((-b + disc.sqrt()) / 2.0)
+                            .abs()
+                            .max(((-b - disc.sqrt()) / 2.0).abs())
+                    } else {
+                        c.sqrt()
+                    }
+                })
+                .fold(0.0, f64::max);
+            let got = rep.sampled_pole_max.expect("dt given");
+            assert!((got - worst).abs() < 1e-9, "K_0 = {k0}: {got} vs {worst}");
+            assert_eq!(got < 1.0, stable, "K_0 = {k0}: {got}");
+        }
+    }
+
     #[test]
     fn unstable_design_is_reported() {
         // K_1 = 0 with p = 2 gives a marginally stable double integrator: not Hurwitz.

@@ -11,6 +11,8 @@ fn ms(t: u64) -> u64 {
 fn psi_of_the_paper_is_7() {
     let p = AssistParams::paper_2link().expect("valid");
     assert!((p.psi() - 7.0).abs() < 1e-12, "{}", p.psi());
+    // Φ as given (cargo-mutants: `phi → 1.0` passed).
+    assert_eq!(p.phi(), 3.0);
     // The getters report the configured T and T_0 (cargo-mutants: `cycle_s → 1.0`).
     assert_eq!((p.cycle_s(), p.estimation_s()), (0.010, 0.005));
     let d = AssistParams::rehab_default();
