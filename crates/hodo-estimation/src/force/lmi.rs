@@ -788,6 +788,19 @@ mod tests {
             });
             assert_eq!(rep.side_conditions_ok, ok, "1..{mmax} kg: {rep}");
         }
+        // Theorem 4 runs for p = 3 too (a 3 × 3 Ω from the 9 × 9 Kronecker system;
+        // cargo-mutants: its identity sized `p + p`, right for p = 2 only, passed).
+        let rep = verify(&GainCheckInput {
+            gains: vec![1.0, 10.0, 10.0, 0.0],
+            mass_bounds_kg: (1.0, 50.0),
+            rho_target: None,
+            estimation_s: Some(0.5),
+            varsigma: 0.1,
+            dt_s: None,
+        });
+        let d = rep.discrete.as_ref().expect("T_0 given");
+        assert_eq!(d.omega.len(), 9, "{rep}");
+        assert!(d.varsigma_max.is_finite(), "{rep}");
     }
 
     /// A zero lower mass bound is refused even where `M_min + K_p > 0` would let the rest of
@@ -876,6 +889,46 @@ mod tests {
             assert!((got - worst).abs() < 1e-9, "K_0 = {k0}: {got} vs {worst}");
             assert_eq!(got < 1.0, stable, "K_0 = {k0}: {got}");
         }
+    }
+
+    /// The sampled loop for p = 2, built here from the docs' difference equation (ZOH-exact
+    /// chain `η₀' = η₀ + dt η₁ + dt²/2 b'`, `η₁' = η₁ + dt b'`, input
+    /// `b' = −(K₀ η₀ + K₁ η₁ + K₂ b)/m`): the same largest pole over the 33 masses (cargo-mutants:
+    /// the chain's `dt^j/j!` written `dt·j`, which is the same for p = 1, passed).
+    #[test]
+    fn the_sampled_loop_for_p2_is_the_zoh_chain() {
+        let (k, dt) = ([1e4, 200.0, -0.5], 1e-3);
+        let rep = verify(&GainCheckInput {
+            gains: k.to_vec(),
+            mass_bounds_kg: (1.0, 5.0),
+            rho_target: None,
+            estimation_s: None,
+            varsigma: 0.5,
+            dt_s: Some(dt),
+        });
+        let worst = (0..=32)
+            .map(|i| {
+                let m = 1.0 + 4.0 * f64::from(i) / 32.0;
+                let r = [-k[0] / m, -k[1] / m, -k[2] / m];
+                let a = nalgebra::Matrix3::new(
+                    1.0 + dt * dt / 2.0 * r[0],
+                    dt + dt * dt / 2.0 * r[1],
+                    dt * dt / 2.0 * r[2],
+                    dt * r[0],
+                    1.0 + dt * r[1],
+                    dt * r[2],
+                    r[0],
+                    r[1],
+                    r[2],
+                );
+                a.complex_eigenvalues()
+                    .iter()
+                    .map(|z| z.norm())
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max);
+        let got = rep.sampled_pole_max.expect("dt given");
+        assert!((got - worst).abs() < 1e-9, "{got} vs {worst}");
     }
 
     #[test]

@@ -453,4 +453,30 @@ mod tests {
         );
         assert_eq!(nx[l.aided + 2], f_a / m_total);
     }
+
+    /// The command FIFO of a delay over two samples (2.5 ms at 1 kHz: three entries) shifts by
+    /// one per step and takes the new command at its end (cargo-mutants: the shift reading
+    /// `fifo[i − 1]` passed, every test's delay leaving at most two entries).
+    #[test]
+    fn the_command_fifo_shifts_by_one_sample() {
+        let aided = AidedVelocityParams::from_bandwidth(3.0, 1e-3).expect("valid");
+        let inp = LoopModelInput {
+            gains: vec![4000.0, -1.0],
+            mass_bounds_kg: (3.0, 15.0),
+            task_inertia_kg: (0.6, 8.5),
+            dt_s: 1e-3,
+            command_delay_s: 2.5e-3,
+            velocity: VelocitySource::Encoder,
+            aided_gains: aided.gains(),
+            acceleration: AccelSource::Numdiff,
+            numdiff_beta: 1.0,
+            hodo_filter: SosCoeffs::butterworth_lowpass(5, 50.0, 1e3).expect("valid"),
+        };
+        let l = Layout::new(1, 3, inp.hodo_filter.n_sections);
+        let mut x = vec![0.0; l.len];
+        x[l.p] = 0.7;
+        x[l.fifo..l.fifo + 3].copy_from_slice(&[1.0, 2.0, 3.0]);
+        let nx = step(&inp, &l, 10.0, 2.0, 0.5e-3, &x);
+        assert_eq!(&nx[l.fifo..l.fifo + 2], &[2.0, 3.0]);
+    }
 }

@@ -186,6 +186,12 @@ mod tests {
         assert!(AidedVelocityParams::from_bandwidth(0.0, dt).is_err());
         assert!(AidedVelocityParams::from_bandwidth(200.0, dt).is_err());
         assert!(AidedVelocityParams::from_bandwidth(f64::NAN, dt).is_err());
+        // A bad period is named as such (cargo-mutants: its `finite && > 0` as `||` let −1 ms
+        // and ∞ through, to fail as a bandwidth out of range).
+        for bad in [-1e-3, 0.0, f64::INFINITY, f64::NAN] {
+            let e = AidedVelocityParams::from_bandwidth(5.0, bad).expect_err("refused");
+            assert!(e.to_string().contains("force.robust.dt_s"), "{bad}: {e}");
+        }
     }
 
     #[test]
