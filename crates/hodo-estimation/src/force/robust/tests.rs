@@ -123,8 +123,13 @@ fn one_step_is_the_difference_equation() {
         dq: JointVector::new(0.3, -0.2, 0.0),
         ddq: JointVector::new(2.0, 1.0, 0.0),
     };
-    let out = RobustState::new(&p).step(&p, &input, false);
+    let mut st = RobustState::new(&p);
+    let out = st.step(&p, &input, false);
     assert!(out.valid);
+    // The gains as given, 0 beyond the order (cargo-mutants: `gain → 0.0` passed), and the
+    // state's estimate is the output's (`estimate → K_0 + η` passed).
+    assert_eq!((p.gain(0), p.gain(1), p.gain(2)), (k0, k1, 0.0));
+    assert_eq!(st.estimate(&p)[..2], out.force_n);
     let w = out.eta_p;
     let jt = p.model().jacobian(&input.q).transpose();
     let fhat = nalgebra::Vector2::new(-k0 * dt * w[0] - k1 * w[0], -k0 * dt * w[1] - k1 * w[1]);
