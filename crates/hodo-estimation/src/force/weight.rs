@@ -156,6 +156,8 @@ mod tests {
     fn mass_is_the_mean_gravity_projection_over_the_second_half() {
         let g = [0.0, -STANDARD_GRAVITY];
         let p = LoadWeightParams::new(g, 0.010, 1e-3).expect("gravity in the plane");
+        // 10 ms at 1 kHz (cargo-mutants: the getter `→ 1` passed).
+        assert_eq!(p.calibration_steps(), 10);
         assert!(LoadWeightParams::new([0.0, 0.0], 0.2, 1e-3).is_none());
         assert!(LoadWeightParams::new(g, 0.0, 1e-3).is_none());
         let mut w = LoadWeight::new();
