@@ -163,18 +163,30 @@ fn a_renamed_signal_the_role_map_does_not_know_is_an_error_naming_it() {
     let _ = std::fs::remove_file(dbc);
 }
 
-/// The builtin gateway DBC with `old` (which it holds once) replaced by `replacement`, written
-/// to a temp file.
-fn edited_gateway_dbc(tag: &str, old: &str, replacement: &str) -> String {
+/// The builtin DBC `file` (e.g. `dbc/gateway.dbc`) with `old` (which it holds once) replaced
+/// by `replacement`, written to a temp file.
+fn edited_builtin_dbc(file: &str, tag: &str, old: &str, replacement: &str) -> String {
     let text = BUILTIN_DBC
         .iter()
-        .find(|(n, _)| *n == "dbc/gateway.dbc")
+        .find(|(n, _)| *n == file)
         .map(|(_, t)| *t)
-        .expect("builtin gateway.dbc");
+        .expect("builtin DBC");
     assert_eq!(text.matches(old).count(), 1, "{old}");
-    let p = std::env::temp_dir().join(format!("hodo-core-roles-{}-{tag}.dbc", std::process::id()));
+    let stem = file.trim_start_matches("dbc/").trim_end_matches(".dbc");
+    let p = std::env::temp_dir().join(format!(
+        "hodo-core-roles-{stem}-{}-{tag}.dbc",
+        std::process::id()
+    ));
     std::fs::write(&p, text.replace(old, replacement)).expect("write dbc");
     p.display().to_string()
+}
+
+fn edited_gateway_dbc(tag: &str, old: &str, replacement: &str) -> String {
+    edited_builtin_dbc("dbc/gateway.dbc", tag, old, replacement)
+}
+
+fn edited_sensors_dbc(tag: &str, old: &str, replacement: &str) -> String {
+    edited_builtin_dbc("dbc/sensors.dbc", tag, old, replacement)
 }
 
 /// An output message's rolling counter must hold 0–255 and its CRC must be the last byte
@@ -214,23 +226,6 @@ fn output_counter_and_crc_must_fit_the_rolling_counter_and_the_last_byte() {
     );
     validate(&format!("[dbc]\ngateway = \"{dbc}\"\n")).expect("big-endian CRC byte");
     let _ = std::fs::remove_file(dbc);
-}
-
-/// The builtin sensor DBC with `old` (which it holds once) replaced by `replacement`, written
-/// to a temp file.
-fn edited_sensors_dbc(tag: &str, old: &str, replacement: &str) -> String {
-    let text = BUILTIN_DBC
-        .iter()
-        .find(|(n, _)| *n == "dbc/sensors.dbc")
-        .map(|(_, t)| *t)
-        .expect("builtin sensors.dbc");
-    assert_eq!(text.matches(old).count(), 1, "{old}");
-    let p = std::env::temp_dir().join(format!(
-        "hodo-core-roles-sensors-{}-{tag}.dbc",
-        std::process::id()
-    ));
-    std::fs::write(&p, text.replace(old, replacement)).expect("write dbc");
-    p.display().to_string()
 }
 
 /// The builtin `Joint1_MotorEncoder` message.

@@ -78,6 +78,22 @@ fn tangential(model: &ChainModel, i: usize, r: f64, t: f64) -> f64 {
     -th.sin() * acc[0] + th.cos() * acc[1]
 }
 
+/// The joint torques that produce the motion `(q, q̇, q̈)` against the external torque `ext`:
+/// the model's inverse dynamics, friction with its exact sign (N·m).
+fn driving_torque(
+    model: &ChainModel,
+    q: &JointVector,
+    dq: &JointVector,
+    ddq: &JointVector,
+    ext: &JointVector,
+) -> JointVector {
+    model.mass_matrix(q) * ddq
+        + model.coriolis(q, dq) * dq
+        + model.gravity_torque(q)
+        + model.friction_torque(dq)
+        - ext
+}
+
 /// End-effector (tip of link 3) position of the prescribed motion, from the link lengths.
 fn tip(model: &ChainModel, q: &JointVector) -> [f64; 2] {
     let mut th = 0.0;
@@ -148,11 +164,7 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
         let t = k as f64 * H;
         let (q, dq, ddq) = traj(t);
         let ext = tau_ext(t);
-        let tau = model.mass_matrix(&q) * ddq
-            + model.coriolis(&q, &dq) * dq
-            + model.gravity_torque(&q)
-            + model.friction_torque(&dq)
-            - ext;
+        let tau = driving_torque(&model, &q, &dq, &ddq, &ext);
         let mut input = CycleInput::default();
         for i in 0..3 {
             let jp = &p.joint[i];
@@ -344,11 +356,7 @@ fn gm_external_torque_with_every_joint_moving() {
         let t = k as f64 * H;
         let (q, dq, ddq) = traj_all(t);
         let ext = ext_of(t);
-        let tau = model.mass_matrix(&q) * ddq
-            + model.coriolis(&q, &dq) * dq
-            + model.gravity_torque(&q)
-            + model.friction_torque(&dq)
-            - ext;
+        let tau = driving_torque(&model, &q, &dq, &ddq, &ext);
         let mut input = CycleInput::default();
         for i in 0..3 {
             let jp = &p.joint[i];

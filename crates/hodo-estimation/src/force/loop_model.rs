@@ -408,6 +408,28 @@ mod tests {
     use super::*;
     use crate::force::AidedVelocity;
 
+    /// The default gains and ranges at 1 kHz, the backward-difference acceleration, a 3 Hz
+    /// aided-velocity observer (also returned), with `velocity` and the command delay (s).
+    fn input(
+        velocity: VelocitySource,
+        command_delay_s: f64,
+    ) -> (LoopModelInput, AidedVelocityParams) {
+        let aided = AidedVelocityParams::from_bandwidth(3.0, 1e-3).expect("valid");
+        let inp = LoopModelInput {
+            gains: vec![4000.0, -1.0],
+            mass_bounds_kg: (3.0, 15.0),
+            task_inertia_kg: (0.6, 8.5),
+            dt_s: 1e-3,
+            command_delay_s,
+            velocity,
+            aided_gains: aided.gains(),
+            acceleration: AccelSource::Numdiff,
+            numdiff_beta: 1.0,
+            hodo_filter: SosCoeffs::butterworth_lowpass(5, 50.0, 1e3).expect("valid"),
+        };
+        (inp, aided)
+    }
+
     /// The model's replica of the accelerometer-aided velocity observer is the pipeline's
     /// [`AidedVelocity`] step: from the same estimate `(q̂, v̂, a_prev)`, measured position and
     /// acceleration, the velocity the model feeds on (stored as the differentiator's `v_prev`)
@@ -416,20 +438,7 @@ mod tests {
     /// did not).
     #[test]
     fn the_aided_velocity_replica_is_the_pipelines_observer() {
-        let dt = 1e-3;
-        let aided = AidedVelocityParams::from_bandwidth(3.0, dt).expect("valid");
-        let inp = LoopModelInput {
-            gains: vec![4000.0, -1.0],
-            mass_bounds_kg: (3.0, 15.0),
-            task_inertia_kg: (0.6, 8.5),
-            dt_s: dt,
-            command_delay_s: 0.5e-3,
-            velocity: VelocitySource::AccelerometerAided,
-            aided_gains: aided.gains(),
-            acceleration: AccelSource::Numdiff,
-            numdiff_beta: 1.0,
-            hodo_filter: SosCoeffs::butterworth_lowpass(5, 50.0, 1e3).expect("valid"),
-        };
+        let (inp, aided) = input(VelocitySource::AccelerometerAided, 0.5e-3);
         let l = Layout::new(1, 1, inp.hodo_filter.n_sections);
         let (m_total, f_a) = (10.0, 3.0);
         let mut x = vec![0.0; l.len];
@@ -459,19 +468,7 @@ mod tests {
     /// `fifo[i − 1]` passed, every test's delay leaving at most two entries).
     #[test]
     fn the_command_fifo_shifts_by_one_sample() {
-        let aided = AidedVelocityParams::from_bandwidth(3.0, 1e-3).expect("valid");
-        let inp = LoopModelInput {
-            gains: vec![4000.0, -1.0],
-            mass_bounds_kg: (3.0, 15.0),
-            task_inertia_kg: (0.6, 8.5),
-            dt_s: 1e-3,
-            command_delay_s: 2.5e-3,
-            velocity: VelocitySource::Encoder,
-            aided_gains: aided.gains(),
-            acceleration: AccelSource::Numdiff,
-            numdiff_beta: 1.0,
-            hodo_filter: SosCoeffs::butterworth_lowpass(5, 50.0, 1e3).expect("valid"),
-        };
+        let (inp, _) = input(VelocitySource::Encoder, 2.5e-3);
         let l = Layout::new(1, 3, inp.hodo_filter.n_sections);
         let mut x = vec![0.0; l.len];
         x[l.p] = 0.7;
