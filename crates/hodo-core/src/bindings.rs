@@ -77,6 +77,11 @@ fn signal(m: &Message, role: &str, name: &str) -> Result<SignalId, RoleError> {
     })
 }
 
+/// An unsigned, unmultiplexed integer signal: what a count, a rolling counter or a CRC must be.
+fn plain_unsigned_integer(s: &Signal) -> bool {
+    s.kind == ValueKind::Integer && !s.signed && s.multiplexed_by.is_none()
+}
+
 /// The ids of `names`, in order; the first missing one is the error.
 fn signals<const N: usize>(
     m: &Message,
@@ -111,11 +116,7 @@ impl EncoderBinding {
     fn resolve(m: &Message, role: &str, s: &EncoderSignals) -> Result<Self, RoleError> {
         let count = signal(m, role, &s.count)?;
         let cs = &m.signals[count.index()];
-        if !(cs.kind == ValueKind::Integer
-            && !cs.signed
-            && cs.size <= 32
-            && cs.multiplexed_by.is_none())
-        {
+        if !(plain_unsigned_integer(cs) && cs.size <= 32) {
             return Err(RoleError::Unsuitable {
                 role: role.into(),
                 what: format!(
@@ -295,10 +296,8 @@ impl OutputFrame {
             role: role.into(),
             what,
         };
-        let plain =
-            |s: &Signal| s.kind == ValueKind::Integer && !s.signed && s.multiplexed_by.is_none();
         let cs = &m.signals[c.index()];
-        if !(plain(cs) && cs.size >= 8) {
+        if !(plain_unsigned_integer(cs) && cs.size >= 8) {
             return Err(unsuitable(format!(
                 "`{}.{counter}` must be an unsigned, unmultiplexed integer signal of at least 8 bits (the rolling counter runs 0-255), got {}{} bits",
                 m.name,
@@ -312,7 +311,7 @@ impl OutputFrame {
             ByteOrder::LittleEndian => ks.start_bit == last_byte,
             ByteOrder::BigEndian => ks.start_bit == last_byte + 7,
         };
-        if !(plain(ks) && ks.size == 8 && in_last_byte) {
+        if !(plain_unsigned_integer(ks) && ks.size == 8 && in_last_byte) {
             return Err(unsuitable(format!(
                 "`{}.{crc}` must be an unsigned, unmultiplexed 8-bit signal filling the last byte (start bit {last_byte}|8@1+ or {}|8@0+: the CRC-8 covers the bytes before it), got start bit {}, {} bits",
                 m.name,
