@@ -368,5 +368,14 @@ mod tests {
         let c = C64::new(1.5, 1.0);
         let out = cplxreal(vec![a, a.conj(), c, c.conj()]).expect("pairs");
         assert_eq!((out[0].re, out[1].re), (1.0, 1.5));
+        // "Nearly" is relative to the earlier value's modulus, `diff(re) <= tol * abs(zp[:-1])`:
+        // SciPy 1.17 (`_cplxreal`) returns `[1+0.001j, 1+100j]` for these two pairs (a real-part
+        // step of 1e-13 against 100 × 2.2e-14 · |1+100j|), which is a run; scaled by the later
+        // value's modulus (≈ 1) it would not be (cargo-mutants: `zp[stop − 1]` as `zp[stop / 1]`).
+        let big = C64::new(1.0, 100.0);
+        let small = C64::new(1.0 + 1e-13, 0.001);
+        let out = cplxreal(vec![big, big.conj(), small, small.conj()]).expect("pairs");
+        assert_eq!((out[0].re, out[0].im), (small.re, small.im));
+        assert_eq!((out[1].re, out[1].im), (big.re, big.im));
     }
 }

@@ -931,6 +931,32 @@ mod tests {
         assert!((got - worst).abs() < 1e-9, "{got} vs {worst}");
     }
 
+    /// A p = 1 input (`K_0 = 4000`, `K_1 = −1`, 3–15 kg, no discrete checks) for the tests to
+    /// vary.
+    fn input_p1() -> GainCheckInput {
+        GainCheckInput {
+            gains: vec![4000.0, -1.0],
+            mass_bounds_kg: (3.0, 15.0),
+            rho_target: None,
+            estimation_s: None,
+            varsigma: 0.5,
+            dt_s: None,
+        }
+    }
+
+    /// The report prints `P` row by row, rows separated by `; ` (cargo-mutants: the row
+    /// separator's `r > 0` as `r < 0` printed the rows run together).
+    #[test]
+    fn the_report_prints_p_by_rows() {
+        let mut rep = verify(&input_p1());
+        rep.p_matrix = vec![1.0, 0.25, 0.25, 0.5];
+        let text = rep.to_string();
+        assert!(
+            text.contains("P = [1.000000 0.250000; 0.250000 0.500000]"),
+            "{text}"
+        );
+    }
+
     #[test]
     fn unstable_design_is_reported() {
         // K_1 = 0 with p = 2 gives a marginally stable double integrator: not Hurwitz.
@@ -955,6 +981,13 @@ mod tests {
             dt_s: None,
         });
         assert!(rep.rho_max < 0.0 && !rep.feasible, "{rep}");
+        // K_0 = 0: ρ_max = 0 exactly, P = 1. A zero rate certifies nothing (cargo-mutants:
+        // `ρ > 0` as `ρ >= 0` in the verdict reported this design feasible).
+        let zero = verify(&GainCheckInput {
+            gains: vec![0.0, -1.0],
+            ..input_p1()
+        });
+        assert!(zero.rho_max == 0.0 && !zero.feasible, "{zero}");
         assert!(
             rep.iss_gain_s == f64::INFINITY
                 && rep.iss_gain_v == f64::INFINITY

@@ -250,6 +250,25 @@ mod tests {
         );
     }
 
+    /// The observer starts from the momentum it first sees (`z_0 = −c M(q) q̇`), so a chain
+    /// already moving at the first sample, with no external torque, shows no disturbance
+    /// then: the first output is `z_0 + c M q̇ = 0`, not a step of `2 c M q̇` (cargo-mutants:
+    /// `z_0 = +c M q̇` passed, every other test starting at rest).
+    #[test]
+    fn a_chain_moving_at_the_first_sample_shows_no_disturbance() {
+        let p = NdobParams::new(ChainModel::arm_2link_paper2(), 20.0, 200.0, 1e-3).expect("valid");
+        let q = JointVector::new(0.4, 1.2, 0.0);
+        let dq = JointVector::new(0.8, -0.5, 0.0);
+        let mut s = NdobState::new(&p);
+        let first = s.step(&p, &q, &dq, &JointVector::zeros());
+        assert!(first.valid, "{first:?}");
+        assert!(
+            first.disturbance_nm.iter().all(|t| t.abs() < 1e-12),
+            "{:?}",
+            first.disturbance_nm
+        );
+    }
+
     /// Near a singular pose (arm stretched: `σ_min(J)` below a millimetre, the default is 20 mm) the
     /// disturbance torque is still estimated but its force is invalid: `J^{-T}` would amplify
     /// it by `1/σ_min`. A threshold of 0 accepts the pose; a negative one is refused.

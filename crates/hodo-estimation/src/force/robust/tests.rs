@@ -245,6 +245,33 @@ fn non_finite_input_is_rejected_without_touching_state() {
     assert_eq!(s, before);
 }
 
+/// Finite inputs whose torques overflow are refused too. While the chain is held the estimate
+/// stays the finite frozen one, so the command (`τ_lin` with `C(q, q̇) q̇` of a velocity of
+/// 1e200 rad/s) is the only non-finite output: it alone must invalidate the step
+/// (cargo-mutants: `command finite && estimate finite` as `||` passed an infinite command).
+#[test]
+fn an_overflowing_command_is_refused_while_held() {
+    let p = RobustParams::paper_2link(1e-3).expect("valid");
+    let mut s = RobustState::new(&p);
+    let good = RobustInput {
+        q: JointVector::new(0.5, 1.0, 0.0),
+        dq: JointVector::zeros(),
+        ddq: JointVector::new(1.0, 0.0, 0.0),
+    };
+    assert!(s.step(&p, &good, false).valid);
+    let before = s;
+    let huge = RobustInput {
+        dq: JointVector::new(1e200, -1e200, 0.0),
+        ..good
+    };
+    let o = s.step(&p, &huge, true);
+    assert!(
+        !o.valid && o.command_torque_nm == JointVector::zeros(),
+        "{o:?}"
+    );
+    assert_eq!(s, before);
+}
+
 #[test]
 fn integrator_chain_is_exact_for_polynomials() {
     // p = 2 with a constant input w: η̇ = w t, η = w t²/2 exactly under ZOH.
