@@ -589,16 +589,26 @@ impl fmt::Display for GainReport {
 mod tests {
     use super::*;
 
+    /// The gains and the mass range, with no `ρ` target, no discrete checks (Theorem 4, the
+    /// sampled loop) and the required `ς = 0.5`.
+    fn input(gains: &[f64], mass_bounds_kg: (f64, f64)) -> GainCheckInput {
+        GainCheckInput {
+            gains: gains.to_vec(),
+            mass_bounds_kg,
+            rho_target: None,
+            estimation_s: None,
+            varsigma: 0.5,
+            dt_s: None,
+        }
+    }
+
     #[test]
     fn p2_numerical_certifies_a_hurwitz_design() {
         // (m − 0.5) λ² + 200 λ + 1e4: Hurwitz over 1..5 kg.
         let rep = verify(&GainCheckInput {
-            gains: vec![1e4, 200.0, -0.5],
-            mass_bounds_kg: (1.0, 5.0),
-            rho_target: None,
             estimation_s: Some(0.2),
-            varsigma: 0.5,
             dt_s: Some(1e-4),
+            ..input(&[1e4, 200.0, -0.5], (1.0, 5.0))
         });
         assert!(
             rep.side_conditions_ok && rep.feasible && rep.rho_max > 0.0,
@@ -627,12 +637,8 @@ mod tests {
     fn theorem_4_for_p1_matches_its_closed_form() {
         for (t0, feasible) in [(0.025, true), (1e-4, false)] {
             let rep = verify(&GainCheckInput {
-                gains: vec![4000.0, -1.0],
-                mass_bounds_kg: (10.0, 50.0),
-                rho_target: None,
                 estimation_s: Some(t0),
-                varsigma: 0.5,
-                dt_s: None,
+                ..input(&[4000.0, -1.0], (10.0, 50.0))
             });
             let d = rep.discrete.as_ref().expect("T_0 given");
             let want = 1.0 - (-2.0 * 4000.0 * t0 / 49.0_f64).exp();
@@ -652,14 +658,7 @@ mod tests {
     fn iss_gain_per_unit_v_uses_the_papers_b_for_p2() {
         let (k0, k1, k2) = (1e5, 2000.0, -1.0);
         let (mmin, mmax) = (10.0, 50.0);
-        let rep = verify(&GainCheckInput {
-            gains: vec![k0, k1, k2],
-            mass_bounds_kg: (mmin, mmax),
-            rho_target: None,
-            estimation_s: None,
-            varsigma: 0.5,
-            dt_s: None,
-        });
+        let rep = verify(&input(&[k0, k1, k2], (mmin, mmax)));
         assert!(rep.feasible && rep.iss_gain_s.is_finite(), "{rep}");
         let b = |a: f64| (1.0 + (k1 * a).powi(2)).sqrt();
         let want = rep.iss_gain_s * b(1.0 / (mmax + k2)).max(b(1.0 / (mmin + k2)));
@@ -684,12 +683,8 @@ mod tests {
         let (mmin, mmax) = (10.0, 50.0);
         for t0 in [0.002, 0.005, 0.02] {
             let rep = verify(&GainCheckInput {
-                gains: vec![k0, k1, k2],
-                mass_bounds_kg: (mmin, mmax),
-                rho_target: None,
                 estimation_s: Some(t0),
-                varsigma: 0.5,
-                dt_s: None,
+                ..input(&[k0, k1, k2], (mmin, mmax))
             });
             let d = rep.discrete.as_ref().expect("T_0 given");
             let rho_of = |sigma: f64| {
@@ -729,12 +724,9 @@ mod tests {
         let (mmin, mmax) = (10.0, 50.0);
         for t0 in [0.005, 0.02] {
             let rep = verify(&GainCheckInput {
-                gains: vec![k0, k1, k2],
-                mass_bounds_kg: (mmin, mmax),
-                rho_target: None,
                 estimation_s: Some(t0),
                 varsigma: 0.1,
-                dt_s: None,
+                ..input(&[k0, k1, k2], (mmin, mmax))
             });
             let d = rep.discrete.as_ref().expect("T_0 given");
             let omega = nalgebra::Matrix2::from_row_slice(&d.omega);
@@ -778,25 +770,15 @@ mod tests {
     #[test]
     fn side_conditions_follow_the_mass_range_for_p3() {
         for (mmax, ok) in [(50.0, true), (99.0, true), (150.0, false)] {
-            let rep = verify(&GainCheckInput {
-                gains: vec![1.0, 10.0, 10.0, 0.0],
-                mass_bounds_kg: (1.0, mmax),
-                rho_target: None,
-                estimation_s: None,
-                varsigma: 0.5,
-                dt_s: None,
-            });
+            let rep = verify(&input(&[1.0, 10.0, 10.0, 0.0], (1.0, mmax)));
             assert_eq!(rep.side_conditions_ok, ok, "1..{mmax} kg: {rep}");
         }
         // Theorem 4 runs for p = 3 too (a 3 × 3 Ω from the 9 × 9 Kronecker system;
         // cargo-mutants: its identity sized `p + p`, right for p = 2 only, passed).
         let rep = verify(&GainCheckInput {
-            gains: vec![1.0, 10.0, 10.0, 0.0],
-            mass_bounds_kg: (1.0, 50.0),
-            rho_target: None,
             estimation_s: Some(0.5),
             varsigma: 0.1,
-            dt_s: None,
+            ..input(&[1.0, 10.0, 10.0, 0.0], (1.0, 50.0))
         });
         let d = rep.discrete.as_ref().expect("T_0 given");
         assert_eq!(d.omega.len(), 9, "{rep}");
@@ -808,16 +790,7 @@ mod tests {
     /// being negative, which the `M_min + K_p > 0` guard refuses on its own).
     #[test]
     fn a_zero_lower_mass_bound_is_refused() {
-        let check = |mmin: f64| {
-            verify(&GainCheckInput {
-                gains: vec![1e4, 200.0, 0.5],
-                mass_bounds_kg: (mmin, 5.0),
-                rho_target: None,
-                estimation_s: None,
-                varsigma: 0.5,
-                dt_s: None,
-            })
-        };
+        let check = |mmin: f64| verify(&input(&[1e4, 200.0, 0.5], (mmin, 5.0)));
         assert!(check(1.0).feasible, "the same design from 1 kg is feasible");
         let rep = check(0.0);
         assert!(!rep.feasible && !rep.side_conditions_ok, "{rep}");
@@ -831,12 +804,8 @@ mod tests {
     fn a_rho_target_is_verified_up_to_rho_max_and_refused_above() {
         let check = |t: Option<f64>| {
             verify(&GainCheckInput {
-                gains: vec![4000.0, -1.0],
-                mass_bounds_kg: (10.0, 50.0),
                 rho_target: t,
-                estimation_s: None,
-                varsigma: 0.5,
-                dt_s: None,
+                ..input(&[4000.0, -1.0], (10.0, 50.0))
             })
         };
         let rho_max = 2.0 * 4000.0 / 49.0;
@@ -864,12 +833,8 @@ mod tests {
         for (k0, stable) in [(4000.0, true), (1e5, false)] {
             let k1 = -1.0;
             let rep = verify(&GainCheckInput {
-                gains: vec![k0, k1],
-                mass_bounds_kg: (10.0, 50.0),
-                rho_target: None,
-                estimation_s: None,
-                varsigma: 0.5,
                 dt_s: Some(dt),
+                ..input(&[k0, k1], (10.0, 50.0))
             });
             let worst = (0..=32)
                 .map(|i| {
@@ -899,12 +864,8 @@ mod tests {
     fn the_sampled_loop_for_p2_is_the_zoh_chain() {
         let (k, dt) = ([1e4, 200.0, -0.5], 1e-3);
         let rep = verify(&GainCheckInput {
-            gains: k.to_vec(),
-            mass_bounds_kg: (1.0, 5.0),
-            rho_target: None,
-            estimation_s: None,
-            varsigma: 0.5,
             dt_s: Some(dt),
+            ..input(&k, (1.0, 5.0))
         });
         let worst = (0..=32)
             .map(|i| {
@@ -934,14 +895,7 @@ mod tests {
     /// A p = 1 input (`K_0 = 4000`, `K_1 = −1`, 3–15 kg, no discrete checks) for the tests to
     /// vary.
     fn input_p1() -> GainCheckInput {
-        GainCheckInput {
-            gains: vec![4000.0, -1.0],
-            mass_bounds_kg: (3.0, 15.0),
-            rho_target: None,
-            estimation_s: None,
-            varsigma: 0.5,
-            dt_s: None,
-        }
+        input(&[4000.0, -1.0], (3.0, 15.0))
     }
 
     /// The report prints `P` row by row, rows separated by `; ` (cargo-mutants: the row
@@ -960,26 +914,12 @@ mod tests {
     #[test]
     fn unstable_design_is_reported() {
         // K_1 = 0 with p = 2 gives a marginally stable double integrator: not Hurwitz.
-        let rep = verify(&GainCheckInput {
-            gains: vec![1e4, 0.0, 1.0],
-            mass_bounds_kg: (1.0, 5.0),
-            rho_target: None,
-            estimation_s: None,
-            varsigma: 0.5,
-            dt_s: None,
-        });
+        let rep = verify(&input(&[1e4, 0.0, 1.0], (1.0, 5.0)));
         assert!(!rep.side_conditions_ok && !rep.feasible && !rep.all_ok());
         // p = 1 with K_0 < 0: ρ_max = 2 K_0 α_lo < 0, P = 1 (finite condition). No ISS
         // figures are derived from a non-positive ρ: the gains stay infinite, not negative
         // (cargo-mutants: `ρ > 0 && cond finite` as `||` reported a negative gain).
-        let rep = verify(&GainCheckInput {
-            gains: vec![-100.0, 1.0],
-            mass_bounds_kg: (1.0, 5.0),
-            rho_target: None,
-            estimation_s: None,
-            varsigma: 0.5,
-            dt_s: None,
-        });
+        let rep = verify(&input(&[-100.0, 1.0], (1.0, 5.0)));
         assert!(rep.rho_max < 0.0 && !rep.feasible, "{rep}");
         // K_0 = 0: ρ_max = 0 exactly, P = 1. A zero rate certifies nothing (cargo-mutants:
         // `ρ > 0` as `ρ >= 0` in the verdict reported this design feasible).

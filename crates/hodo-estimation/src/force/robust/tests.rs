@@ -196,15 +196,20 @@ fn the_singularity_threshold_is_kept_only_when_valid() {
     }
 }
 
+/// The 2-link arm at rest at `q = (0.5, 1.0)` rad with `q̈ = (1, 0)` rad/s².
+fn accelerating_from_rest() -> RobustInput {
+    RobustInput {
+        q: JointVector::new(0.5, 1.0, 0.0),
+        dq: JointVector::zeros(),
+        ddq: JointVector::new(1.0, 0.0, 0.0),
+    }
+}
+
 #[test]
 fn the_chain_is_frozen_while_held_and_on_the_first_step_after() {
     let p = RobustParams::paper_2link(1e-3).expect("valid");
     let mut s = RobustState::new(&p);
-    let input = RobustInput {
-        q: JointVector::new(0.5, 1.0, 0.0),
-        dq: JointVector::zeros(),
-        ddq: JointVector::new(1.0, 0.0, 0.0),
-    };
+    let input = accelerating_from_rest();
     let e1 = s.step(&p, &input, false).force_n;
     assert!(
         e1[0] != 0.0 || e1[1] != 0.0,
@@ -229,11 +234,7 @@ fn the_chain_is_frozen_while_held_and_on_the_first_step_after() {
 fn non_finite_input_is_rejected_without_touching_state() {
     let p = RobustParams::paper_2link(1e-4).expect("valid");
     let mut s = RobustState::new(&p);
-    let good = RobustInput {
-        q: JointVector::new(0.5, 1.0, 0.0),
-        dq: JointVector::zeros(),
-        ddq: JointVector::new(1.0, 0.0, 0.0),
-    };
+    let good = accelerating_from_rest();
     s.step(&p, &good, false);
     let before = s;
     let bad = RobustInput {
@@ -253,11 +254,7 @@ fn non_finite_input_is_rejected_without_touching_state() {
 fn an_overflowing_command_is_refused_while_held() {
     let p = RobustParams::paper_2link(1e-3).expect("valid");
     let mut s = RobustState::new(&p);
-    let good = RobustInput {
-        q: JointVector::new(0.5, 1.0, 0.0),
-        dq: JointVector::zeros(),
-        ddq: JointVector::new(1.0, 0.0, 0.0),
-    };
+    let good = accelerating_from_rest();
     assert!(s.step(&p, &good, false).valid);
     let before = s;
     let huge = RobustInput {
