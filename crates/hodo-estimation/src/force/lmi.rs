@@ -773,6 +773,16 @@ mod tests {
             let rep = verify(&input(&[1.0, 10.0, 10.0, 0.0], (1.0, mmax)));
             assert_eq!(rep.side_conditions_ok, ok, "1..{mmax} kg: {rep}");
         }
+        // With `K_3 = −0.5` the effective mass is `m + K_3`: Routh's `K_2 K_1 > K_0 (m + K_3)`
+        // holds up to m = 100.5 kg, so 1..100 kg is Hurwitz and 1..101 kg is not (cargo-mutants:
+        // `1/(m + K_p)` as `1/(m − K_p)`, the same for `K_3 = 0`, passed).
+        for (mmax, ok) in [(100.0, true), (101.0, false)] {
+            let rep = verify(&input(&[1.0, 10.0, 10.0, -0.5], (1.0, mmax)));
+            assert_eq!(
+                rep.side_conditions_ok, ok,
+                "1..{mmax} kg, K_3 = -0.5: {rep}"
+            );
+        }
         // Theorem 4 runs for p = 3 too (a 3 × 3 Ω from the 9 × 9 Kronecker system;
         // cargo-mutants: its identity sized `p + p`, right for p = 2 only, passed).
         let rep = verify(&GainCheckInput {

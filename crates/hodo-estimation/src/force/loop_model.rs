@@ -435,7 +435,7 @@ mod tests {
     /// acceleration, the velocity the model feeds on (stored as the differentiator's `v_prev`)
     /// and its `v̂` are the observer's (cargo-mutants: the trapezoid `dt (v̂ + v_m)/2` of the
     /// position prediction as `× 2` passed every verdict test: the poles moved, the verdicts
-    /// did not).
+    /// did not). So is its `q̂`.
     #[test]
     fn the_aided_velocity_replica_is_the_pipelines_observer() {
         let (inp, aided) = input(VelocitySource::AccelerometerAided, 0.5e-3);
@@ -461,6 +461,15 @@ mod tests {
             nx[l.aided + 1]
         );
         assert_eq!(nx[l.aided + 2], f_a / m_total);
+        // The model keeps `q̂` relative to the next position, as `y_prev` (the measured 0):
+        // `q̂ − y_prev` is the observer's absolute `q̂` (cargo-mutants: `q_m + l_1 r` as
+        // `q_m · l_1 r` passed, only the velocities being compared).
+        let qh_next = nx[l.aided] - nx[l.y_prev];
+        assert!(
+            (qh_next - obs.position_rad()).abs() < 1e-18,
+            "{qh_next} vs {}",
+            obs.position_rad()
+        );
     }
 
     /// The command FIFO of a delay over two samples (2.5 ms at 1 kHz: three entries) shifts by

@@ -515,6 +515,14 @@ mod tests {
         let mut c = ForceConfig::default();
         c.robust.rho_target = Some(100.0);
         ForceParams::from_config(&c, &model, 1e-3).expect("a positive target");
+        // `damping_m`: finite and ≥ 0; 0 (the default) is inside (cargo-mutants: `finite && ≥ 0`
+        // as `||` took −0.01 and ∞).
+        for d in [-0.01, f64::INFINITY, f64::NAN] {
+            let mut c = ForceConfig::default();
+            c.robust.damping_m = d;
+            let e = ForceParams::from_config(&c, &model, 1e-3).expect_err("refused");
+            assert_eq!(e.path, "force.robust.damping_m", "{d}: {e}");
+        }
     }
 
     #[test]

@@ -151,6 +151,12 @@ impl AidedVelocity {
         }
         self.v
     }
+
+    /// The position estimate `q̂` (rad), for the loop model's replica test.
+    #[cfg(test)]
+    pub(crate) fn position_rad(&self) -> f64 {
+        self.q
+    }
 }
 
 #[cfg(test)]
