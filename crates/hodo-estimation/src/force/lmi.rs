@@ -669,6 +669,26 @@ mod tests {
         );
     }
 
+    /// p = 2, the ISS figures of Theorem 2 from the reported `ρ` and `P` (paper 002 eq. 20,
+    /// 21 and Sec. 4.4): `γ = (4/ρ) λ_max/λ_min`, the rate of `β` is `(λ_min/λ_max) ρ/4`, and
+    /// `T_s = 3 (4/ρ) λ_max/λ_min`. With p = 2 the condition of `P` is not 1, so each factor
+    /// shows (cargo-mutants: `(4/ρ)·cond` as `(4/ρ)/cond` passed, every other test of `γ`
+    /// being p = 1 or relative).
+    #[test]
+    fn iss_figures_are_eq_20_and_21_with_the_reported_p() {
+        let rep = verify(&input(&[1e5, 2000.0, -1.0], (10.0, 50.0)));
+        let cond = rep.p_condition;
+        assert!(rep.feasible && cond > 1.5 && cond.is_finite(), "{rep}");
+        let gamma = 4.0 / rep.rho * cond;
+        for (got, want) in [
+            (rep.iss_gain_s, gamma),
+            (rep.beta_rate_per_s, rep.rho / 4.0 / cond),
+            (rep.settling_s, 3.0 * gamma),
+        ] {
+            assert!((got - want).abs() <= 1e-12 * want, "{got} vs {want}: {rep}");
+        }
+    }
+
     /// p = 2, Theorem 4: whatever `Ω` the search finds, the contraction over the estimation
     /// phase cannot beat the spectral radius of the phase's transition `Γ(σ) = exp(Q(σ))`,
     /// `Q = [[0, T_0], [−K_0 σ, −K_1 σ]]`, `σ = T_0 α` (eq. 16 over `T_0` in scaled states:

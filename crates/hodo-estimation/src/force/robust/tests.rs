@@ -336,6 +336,40 @@ fn numdiff_differentiates_and_filters() {
     f.step(&pf, &JointVector::zeros());
     let y = f.step(&pf, &JointVector::new(0.001, 0.0, 0.0));
     assert!(close(y[0], 1.0 - (-0.1f64).exp(), 1e-9));
+    // The reported β is the factor the step applies (the loop model takes it from there;
+    // cargo-mutants: the getter as 1.0 passed, every assist test running unfiltered).
+    assert!(close(pf.beta(), y[0], 1e-12), "{} vs {}", pf.beta(), y[0]);
+    assert_eq!(p.beta(), 1.0);
+}
+
+/// `τ_lin = M̂(q) q̈ + Ĉ(q, q̇) q̇ + ĝ(q)` is the model's inverse dynamics: the model's forward
+/// dynamics under `τ_lin` give back the measured `q̈`, with every joint moving on the vertical
+/// robot (cargo-mutants: `M q̈ + C q̇` as `M q̈ − C q̇` passed, no test checking `τ_lin` with
+/// the chain moving).
+#[test]
+fn tau_lin_is_the_models_inverse_dynamics() {
+    let p = RobustParams::rehab_default();
+    let mut s = RobustState::new(&p);
+    let input = RobustInput {
+        q: JointVector::new(-0.6, 0.9, 0.4),
+        dq: JointVector::new(1.2, -0.8, 1.5),
+        ddq: JointVector::new(0.7, 2.0, -1.1),
+    };
+    let out = s.step(&p, &input, false);
+    assert!(out.valid, "{out:?}");
+    let back = p
+        .model
+        .forward_dynamics(&input.q, &input.dq, &out.tau_lin_nm, false)
+        .expect("finite");
+    assert!(
+        (back - input.ddq).norm() < 1e-9,
+        "{back:?} vs {:?}",
+        input.ddq
+    );
+    assert!(
+        (p.model.coriolis(&input.q, &input.dq) * input.dq).norm() > 0.1,
+        "the velocity terms matter here"
+    );
 }
 
 /// The configured treatment of the load's weight reaches the parameters and is reported by
