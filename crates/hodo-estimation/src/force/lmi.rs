@@ -649,6 +649,18 @@ mod tests {
             );
             assert_eq!(d.feasible, feasible, "T_0 = {t0}: {rep}");
         }
+        // A required `ς = 0` (no contraction over a cycle) certifies nothing, for p = 1 (closed
+        // form) and p = 2 (the Ω search), though `ς_max ≥ 0` (cargo-mutants: `ς > 0` as
+        // `ς ≥ 0` in the closed form's verdict passed).
+        for gains in [&[4000.0, -1.0][..], &[1e5, 2000.0, -1.0][..]] {
+            let rep = verify(&GainCheckInput {
+                estimation_s: Some(0.025),
+                varsigma: 0.0,
+                ..input(gains, (10.0, 50.0))
+            });
+            let d = rep.discrete.as_ref().expect("T_0 given");
+            assert!(d.varsigma_max > 0.0 && !d.feasible, "{gains:?}: {rep}");
+        }
     }
 
     /// p = 2, the ISS gain per unit `sup|v|` (eq. 21 with paper 002's `B(α)` of eq. 16, whose

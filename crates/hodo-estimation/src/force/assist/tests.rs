@@ -175,6 +175,20 @@ fn limits_clip_torque_and_rate() {
     }
     assert_eq!(last.torque_nm[0], 10.0);
     assert!(last.limited);
+    // Inside both limits on every joint: nothing is clipped and `limited` says so
+    // (cargo-mutants: `v != want` as `==` passed, the one joint inside the limits above
+    // setting the flag as the clipped one did).
+    let mut s = AssistState::new();
+    s.handle_enable(ms(0), true);
+    let plan = s.plan(&p, ms(0), true);
+    let inside = AssistTorques {
+        valid: true,
+        tau_lin_nm: JointVector::new(1.5, -1.0, 0.0),
+        ..Default::default()
+    };
+    let c = s.command(&p, &plan, &inside);
+    assert!(c.active && !c.limited, "{c:?}");
+    assert_eq!(c.torque_nm, [1.5, -1.0, 0.0]);
 }
 
 #[test]
