@@ -484,5 +484,10 @@ mod tests {
         x[l.fifo..l.fifo + 3].copy_from_slice(&[1.0, 2.0, 3.0]);
         let nx = step(&inp, &l, 10.0, 2.0, 0.5e-3, &x);
         assert_eq!(&nx[l.fifo..l.fifo + 2], &[2.0, 3.0]);
+        // The plant (10 kg in all) feels the oldest command, 1 N, for the first δ = 0.5 ms of
+        // the period and the next one, 2 N, for the other 0.5 ms: Δv = (1 · 0.5 + 2 · 0.5) ms
+        // / 10 kg (cargo-mutants: `fifo[1]` read as `fifo[0]` passed).
+        let want = 0.7 + (1.0 * 0.5e-3 + 2.0 * 0.5e-3) / 10.0;
+        assert!((nx[l.p] - want).abs() < 1e-15, "{} vs {want}", nx[l.p]);
     }
 }
