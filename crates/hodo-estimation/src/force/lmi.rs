@@ -953,6 +953,26 @@ mod tests {
         );
     }
 
+    /// Gains that are no design come back as an infeasible report, never a panic: none at all,
+    /// a non-finite one, more than `MAX_ORDER + 1` (cargo-mutants: the guard's `order out of
+    /// range || gain not finite` as `&&` let the empty list through to `K_p = k[p]`).
+    #[test]
+    fn gains_that_are_no_design_give_an_infeasible_report() {
+        let too_many = vec![1.0; MAX_ORDER + 2];
+        for gains in [
+            &[][..],
+            &[f64::NAN, -1.0][..],
+            &[4000.0, f64::INFINITY][..],
+            &too_many[..],
+        ] {
+            let rep = verify(&input(gains, (3.0, 15.0)));
+            assert!(
+                !rep.feasible && !rep.side_conditions_ok && !rep.all_ok(),
+                "{gains:?}: {rep}"
+            );
+        }
+    }
+
     #[test]
     fn unstable_design_is_reported() {
         // K_1 = 0 with p = 2 gives a marginally stable double integrator: not Hurwitz.
