@@ -141,6 +141,31 @@ fn a_gap_after_the_first_value_is_an_error() {
     }
 }
 
+/// The summary counts the data rows written, blank lines not, in both modes (cargo-mutants:
+/// the zero-phase count's `+= 1` as `*= 1` passed, every row count checked being causal).
+#[test]
+fn the_summary_counts_the_data_rows_in_both_modes() {
+    let mut input = String::from("t,a\n");
+    for k in 0..30 {
+        input.push_str(&format!("{k},{}\n", k % 3));
+        if k == 10 {
+            input.push('\n');
+        }
+    }
+    for zero_phase in [false, true] {
+        let mut out = Vec::new();
+        let sum = filter_csv(
+            &mut input.as_bytes(),
+            "in.csv",
+            &spec(zero_phase, None),
+            &mut out,
+        )
+        .unwrap();
+        assert_eq!(sum.rows, 30, "zero_phase {zero_phase}");
+        assert_eq!(String::from_utf8(out).unwrap().lines().count(), 31);
+    }
+}
+
 #[test]
 fn unfilterable_columns_are_skipped_by_default_and_refused_by_name() {
     let mut out = Vec::new();

@@ -215,3 +215,22 @@ fn disabled_in_config_never_commands() {
             && !c.inhibited()
     );
 }
+
+/// An enable frame keeps the assist on for `enable_timeout_s` to the nanosecond: active at
+/// exactly that age ("no more than … ago", the safety logic's words), stopped 1 ns later
+/// (cargo-mutants: `age > timeout` as `>=` passed, `tests/assist_safety.rs` checking the stop
+/// within a window of cycles).
+#[test]
+fn the_enable_timeout_is_inclusive_to_the_nanosecond() {
+    let p = AssistParams::rehab_default().with_enabled(true);
+    let timeout_ns = (p.enable_timeout_s() * 1e9).round() as u64;
+    assert!(timeout_ns > 0);
+    let mut s = AssistState::new();
+    s.handle_enable(ms(3), true);
+    assert!(s.plan(&p, ms(3) + timeout_ns, true).active);
+    let late = s.plan(&p, ms(3) + timeout_ns + 1, true);
+    assert!(
+        !late.active && late.inhibit == Some(Inhibit::EnableTimeout),
+        "{late:?}"
+    );
+}
