@@ -958,7 +958,7 @@ mod tests {
     /// range || gain not finite` as `&&` let the empty list through to `K_p = k[p]`).
     #[test]
     fn gains_that_are_no_design_give_an_infeasible_report() {
-        let too_many = vec![1.0; MAX_ORDER + 2];
+        let too_many = [1.0; MAX_ORDER + 2];
         for gains in [
             &[][..],
             &[f64::NAN, -1.0][..],
