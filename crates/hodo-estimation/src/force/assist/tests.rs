@@ -234,3 +234,48 @@ fn the_enable_timeout_is_inclusive_to_the_nanosecond() {
         "{late:?}"
     );
 }
+
+/// An inhibition stops the assist: the next activation is a restart (a new cycle origin, so it
+/// opens with the estimation phase, and the limiter ramps from zero torque again), not a
+/// continuation of the torque reached before (cargo-mutants: `stop` as a no-op passed,
+/// `tests/assist_safety.rs` ramping torques too small to tell).
+#[test]
+fn an_inhibition_makes_the_next_activation_a_restart_from_zero_torque() {
+    let p = AssistParams::new(
+        true,
+        0.010,
+        0.005,
+        3.0,
+        [10.0; MAX_JOINTS],
+        [2000.0; MAX_JOINTS],
+        0.010,
+        1e-3,
+        2,
+    )
+    .expect("valid");
+    let t = AssistTorques {
+        valid: true,
+        tau_lin_nm: JointVector::new(50.0, 0.0, 0.0),
+        ..Default::default()
+    };
+    let mut s = AssistState::new();
+    let mut last = AssistCommand::default();
+    for k in 0..13 {
+        s.handle_enable(ms(k), true);
+        let plan = s.plan(&p, ms(k), true);
+        assert_eq!(plan.restart, k == 0, "step {k}");
+        last = s.command(&p, &plan, &t);
+    }
+    assert_eq!(last.torque_nm[0], 10.0, "at the torque limit");
+    s.handle_enable(ms(13), false);
+    let off = s.plan(&p, ms(13), true);
+    assert!(!off.active && off.inhibit == Some(Inhibit::NotEnabled));
+    assert_eq!(s.command(&p, &off, &t).torque_nm, [0.0; MAX_JOINTS]);
+    // Re-enabled 7 ms into what was the amplification phase of the old cycle.
+    s.handle_enable(ms(17), true);
+    let plan = s.plan(&p, ms(17), true);
+    assert!(plan.active && plan.restart, "{plan:?}");
+    assert_eq!(plan.phase, AssistPhase::Estimation);
+    let c = s.command(&p, &plan, &t);
+    assert_eq!(c.torque_nm[0], 2.0, "one rate step from zero: {c:?}");
+}
