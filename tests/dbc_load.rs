@@ -495,6 +495,25 @@ fn catalogue_lookup_and_filters() {
     assert!(SignalFilter::new(Vec::<String>::new()).message_selected(m));
 }
 
+/// Without a DBC range the encodable range is the raw field's range through the scaling:
+/// `raw · factor + offset` at both ends, 0 and 255 → 10 and 137.5 for `(0.5, 10)`, and
+/// reversed by a negative factor (cargo-mutants: the upper end's `+ offset` as `− offset`
+/// passed, the other tests' unranged signals having no offset).
+#[test]
+fn an_unranged_signal_encodes_its_raw_range_through_factor_and_offset() {
+    let db = Database::parse(
+        &format!(
+            "{HEAD}BO_ 16 M: 2 N\n SG_ Up : 0|8@1+ (0.5,10) [0|0] \"\" N\n SG_ Down : 8|8@1+ (-2,3) [0|0] \"\" N\n"
+        ),
+        "t.dbc",
+    )
+    .unwrap();
+    let m = db.message_by_name("M").unwrap();
+    let range = |n: &str| m.signals[m.signal(n).unwrap().index()].encodable_range();
+    assert_eq!(range("Up"), (10.0, 137.5));
+    assert_eq!(range("Down"), (-507.0, 3.0));
+}
+
 #[test]
 fn ids_are_never_truncated() {
     for (id, ok) in [
@@ -504,6 +523,9 @@ fn ids_are_never_truncated() {
         ("2147483648", true),
         ("2684354559", true),
         ("2684354560", false),
+        // Bit 31 set and the low 29 bits a valid extended id, but above 32 bits
+        // (cargo-mutants: `raw > 0xFFFF_FFFF` as `==` took 0x1_8000_0000).
+        ("6442450944", false),
     ] {
         let r = Database::parse(
             &format!("{HEAD}BO_ {id} M: 1 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n"),

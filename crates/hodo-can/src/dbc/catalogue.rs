@@ -242,6 +242,33 @@ impl Catalogue {
 mod tests {
     use super::glob_match;
 
+    /// An id defined in two databases is reported once; ids of one database are not
+    /// (cargo-mutants: `ids_in_several_files` as an empty list passed, `Catalogue::load`'s
+    /// error being tested only through the CLI).
+    #[cfg(feature = "parse")]
+    #[test]
+    fn ids_in_several_files_lists_the_shared_ones() {
+        use super::{Catalogue, Database};
+        use crate::frame::CanId;
+        let db = |ids: &[u32], origin: &str| {
+            let mut text = String::from("VERSION \"\"\nBU_: N\n");
+            for id in ids {
+                text.push_str(&format!(
+                    "BO_ {id} M{id}: 1 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n"
+                ));
+            }
+            Database::parse(&text, origin).expect("valid")
+        };
+        let cat = Catalogue::new(vec![
+            db(&[0x10, 0x20, 0x30], "a.dbc"),
+            db(&[0x20, 0x40], "b.dbc"),
+        ]);
+        assert_eq!(cat.ids_in_several_files(), [CanId::Standard(0x20)]);
+        assert!(Catalogue::new(vec![db(&[0x10, 0x20], "a.dbc")])
+            .ids_in_several_files()
+            .is_empty());
+    }
+
     #[test]
     fn globs() {
         assert!(glob_match("Joint2*", "Joint2_Estimates"));

@@ -197,6 +197,12 @@ mod tests {
                                 "{} {i}",
                                 m.name
                             );
+                            // An always-present signal's field reads the same bits
+                            // (cargo-mutants: `field_bits` as 0 passed here, only the
+                            // dump's tests reading fields).
+                            if let Some(f) = m.field(s) {
+                                assert_eq!(Some(r.field_bits(&f)), r.bits(s), "{} {i}", m.name);
+                            }
                             checked += 1;
                         }
                     }

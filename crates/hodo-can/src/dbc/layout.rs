@@ -283,6 +283,38 @@ pub(crate) fn sign_extend(bits: u64, size: u8) -> i64 {
 mod tests {
     use super::*;
 
+    /// `occupied` marks exactly the payload bits that `insert` writes, for both byte orders,
+    /// one to 64 bits, at starts across byte boundaries (cargo-mutants: the big-endian byte
+    /// index `nbytes − 1 − k` as `+ k` passed, no overlap test having a multi-byte Motorola
+    /// signal).
+    #[test]
+    fn occupied_is_the_bits_insert_writes() {
+        let mut checked = 0;
+        for order in [ByteOrder::LittleEndian, ByteOrder::BigEndian] {
+            for size in [1u64, 5, 8, 12, 16, 29, 33, 64] {
+                for start in [0u64, 3, 7, 12, 23, 40, 63, 100] {
+                    let nbytes = 16;
+                    let Some(l) = BitLayout::new(order, start, size, nbytes) else {
+                        continue;
+                    };
+                    let mut d = [0u8; 16];
+                    l.insert(&mut d, u64::MAX);
+                    let occ = l.occupied();
+                    for (b, byte) in d.iter().enumerate() {
+                        for j in 0..8 {
+                            let i = 8 * b + j;
+                            let want = byte >> j & 1 == 1;
+                            let got = occ[i / 64] >> (i % 64) & 1 == 1;
+                            assert_eq!(got, want, "{order:?} start {start} size {size} bit {i}");
+                        }
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 80, "{checked}");
+    }
+
     #[test]
     fn intel_and_motorola_positions() {
         // Intel 12 bits at start 4: bits 4..16 → high nibble of byte 0 and all of byte 1.

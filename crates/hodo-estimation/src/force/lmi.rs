@@ -661,6 +661,18 @@ mod tests {
             let d = rep.discrete.as_ref().expect("T_0 given");
             assert!(d.varsigma_max > 0.0 && !d.feasible, "{gains:?}: {rep}");
         }
+        // A `T_0` that is no duration skips Theorem 4 (cargo-mutants: `finite && > 0` as `||`
+        // ran it for −10 ms and ∞).
+        for t0 in [-0.01, 0.0, f64::INFINITY, f64::NAN] {
+            let rep = verify(&GainCheckInput {
+                estimation_s: Some(t0),
+                ..input(&[4000.0, -1.0], (10.0, 50.0))
+            });
+            assert!(
+                rep.discrete.is_none() && rep.estimation_exceeds_settling.is_none(),
+                "T_0 = {t0}: {rep}"
+            );
+        }
     }
 
     /// p = 2, the ISS gain per unit `sup|v|` (eq. 21 with paper 002's `B(α)` of eq. 16, whose
