@@ -305,6 +305,8 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
     // No DBC range ([0|0]): the raw field range applies, -16..=15 for 5 signed bits.
     e.set(level, -16.0).unwrap();
     assert!(e.set(level, 16.0).is_err() && e.set(level, -17.0).is_err());
+    // The raw range's lower end too (cargo-mutants: `−2^(size−1)` as `−2^(size+1)` passed).
+    assert!(e.set_raw(level, -16).is_ok() && e.set_raw(level, -17).is_err());
     assert_eq!(m.signals[level.index()].encodable_range(), (-16.0, 15.0));
     assert!(e.set_raw(level, 16).is_err());
     // The raw error names the field's range: signed -16..=15 here, unsigned 0..=255 for Big.
@@ -512,6 +514,29 @@ fn an_unranged_signal_encodes_its_raw_range_through_factor_and_offset() {
     let range = |n: &str| m.signals[m.signal(n).unwrap().index()].encodable_range();
     assert_eq!(range("Up"), (10.0, 137.5));
     assert_eq!(range("Down"), (-507.0, 3.0));
+}
+
+/// A bitrate attribute must be a positive number of bit/s: 0 is refused naming the attribute
+/// (cargo-mutants: `r > 0` as `r >= 0` took it).
+#[test]
+fn a_zero_bitrate_is_refused() {
+    let text = |rate: u32| {
+        format!(
+            "{HEAD}BO_ 16 M: 1 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n\nBA_DEF_  \"Baudrate\" INT 0 1000000;\nBA_DEF_DEF_  \"Baudrate\" {rate};\n"
+        )
+    };
+    assert_eq!(
+        Database::parse(&text(250_000), "t.dbc")
+            .unwrap()
+            .bus
+            .bitrate,
+        250_000
+    );
+    let e = Database::parse(&text(0), "t.dbc").unwrap_err().to_string();
+    assert!(
+        e.contains("Baudrate") && e.contains("positive bitrate"),
+        "{e}"
+    );
 }
 
 #[test]

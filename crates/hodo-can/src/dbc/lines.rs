@@ -52,3 +52,19 @@ pub(super) fn signal_lines(text: &str, id: CanId, name: &str) -> Vec<usize> {
         .map(|(i, _)| i + 1)
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `BO_` lines write extended ids with bit 31 set; the lookup finds both kinds
+    /// (cargo-mutants: `| (1 << 31)` as `&` found no extended id, so the two-files error lost
+    /// its line numbers for them).
+    #[test]
+    fn message_line_finds_standard_and_extended_ids() {
+        let text = "VERSION \"\"\n\nBO_ 16 A: 1 N\nBO_ 2550136833 B: 8 N\n";
+        assert_eq!(message_line(text, CanId::Standard(16)), Some(3));
+        assert_eq!(message_line(text, CanId::Extended(0x1800_0001)), Some(4));
+        assert_eq!(message_line(text, CanId::Extended(16)), None);
+    }
+}

@@ -472,6 +472,39 @@ mod tests {
         );
     }
 
+    /// For p = 2 the estimator chain steps as the pipeline's (zero-order hold on the
+    /// acceleration `w`): `η₀' = η₀ + dt η₁ + dt²/2 w`, `η₁' = η₁ + dt w` (cargo-mutants: the
+    /// chain's `dt/j` as `dt % j`, the same for p = 1, passed).
+    #[test]
+    fn the_estimator_chain_for_p2_is_the_zoh_integrator() {
+        let (mut inp, _) = input(VelocitySource::Encoder, 0.5e-3);
+        inp.gains = vec![1e4, 200.0, -0.5];
+        let l = Layout::new(2, 1, inp.hodo_filter.n_sections);
+        let mut x = vec![0.0; l.len];
+        x[l.p] = 0.3;
+        x[l.y_prev] = -2e-4;
+        x[l.nd] = 0.1;
+        x[l.eta] = 1e-3;
+        x[l.eta + 1] = 0.02;
+        let nx = step(&inp, &l, 10.0, 2.0, 0.5e-3, &x);
+        // With `numdiff` unfiltered the acceleration the chain integrates is the
+        // differentiator's output, which the model stores as its state.
+        let (dt, w) = (inp.dt_s, nx[l.nd + 1]);
+        assert!(w.abs() > 1.0, "{w}");
+        let want0 = 1e-3 + dt * 0.02 + dt * dt / 2.0 * w;
+        let want1 = 0.02 + dt * w;
+        assert!(
+            (nx[l.eta] - want0).abs() < 1e-15,
+            "{} vs {want0}",
+            nx[l.eta]
+        );
+        assert!(
+            (nx[l.eta + 1] - want1).abs() < 1e-15,
+            "{} vs {want1}",
+            nx[l.eta + 1]
+        );
+    }
+
     /// The command FIFO of a delay over two samples (2.5 ms at 1 kHz: three entries) shifts by
     /// one per step and takes the new command at its end (cargo-mutants: the shift reading
     /// `fifo[i − 1]` passed, every test's delay leaving at most two entries).

@@ -162,7 +162,9 @@ mod tests {
         assert!(LoadWeightParams::new(g, 0.0, 1e-3).is_none());
         let mut w = LoadWeight::new();
         for k in 0..10 {
-            assert!(w.calibrating(&p));
+            // No mass until the window is over (cargo-mutants: `window over && samples > 0` as
+            // `||` set the running mean from the first second-half sample on).
+            assert!(w.calibrating(&p) && w.mass_kg().is_none(), "step {k}");
             // First half: anything (the loop settles); second half: 5 kg and 7 kg, a horizontal
             // force that must not count, and one invalid sample.
             let kg = if k < 5 {
