@@ -305,6 +305,14 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
     // No DBC range ([0|0]): the raw field range applies, -16..=15 for 5 signed bits.
     e.set(level, -16.0).unwrap();
     assert!(e.set(level, 16.0).is_err() && e.set(level, -17.0).is_err());
+    // The mutable payload is the message's bytes, the ones `payload` reads (cargo-mutants:
+    // `payload_mut` as an empty slice passed).
+    let len = e.payload().len();
+    assert_eq!(e.payload_mut().len(), len);
+    e.payload_mut()[len - 1] ^= 0xA5;
+    let last = e.payload()[len - 1];
+    e.payload_mut()[len - 1] ^= 0xA5;
+    assert_eq!(last ^ 0xA5, e.payload()[len - 1]);
     // The raw range's lower end too (cargo-mutants: `−2^(size−1)` as `−2^(size+1)` passed).
     assert!(e.set_raw(level, -16).is_ok() && e.set_raw(level, -17).is_err());
     assert_eq!(m.signals[level.index()].encodable_range(), (-16.0, 15.0));
