@@ -547,6 +547,37 @@ fn a_zero_bitrate_is_refused() {
     );
 }
 
+/// The display order is cantools' `sort_signals_by_start_bit` (cantools 40 gives
+/// `A C E B D G F` for this message): Motorola start bits renumbered `8·(sb/8) + 7 − sb%8`,
+/// Intel as they are, so the Motorola `F` (start 41, key 46) follows the Intel `G` (44)
+/// (cargo-mutants: `7 − sb%8` as `7 / sb % 8` passed, the dump's tests being outside the
+/// codec's scope).
+#[test]
+fn display_order_is_cantools_sort_by_start_bit() {
+    let sg = |name: &str, at: &str| format!(" SG_ {name} : {at} (1,0) [0|0] \"\" N\n");
+    let text = [
+        ("B", "8|4@1+"),
+        ("F", "41|2@0+"),
+        ("D", "16|8@0+"),
+        ("A", "7|4@0+"),
+        ("G", "44|2@1+"),
+        ("E", "0|1@0+"),
+        ("C", "3|3@0+"),
+    ]
+    .iter()
+    .fold(format!("{HEAD}BO_ 100 T: 8 N\n"), |t, (n, at)| {
+        t + &sg(n, at)
+    });
+    let db = Database::parse(&text, "t.dbc").unwrap();
+    let m = db.message_by_name("T").unwrap();
+    let names: Vec<&str> = m
+        .display_order()
+        .iter()
+        .map(|&s| m.signals[s.index()].name.as_str())
+        .collect();
+    assert_eq!(names, ["A", "C", "E", "B", "D", "G", "F"]);
+}
+
 #[test]
 fn ids_are_never_truncated() {
     for (id, ok) in [
