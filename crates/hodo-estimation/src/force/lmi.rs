@@ -672,6 +672,13 @@ mod tests {
                 rep.discrete.is_none() && rep.estimation_exceeds_settling.is_none(),
                 "T_0 = {t0}: {rep}"
             );
+            // Likewise a period that is no duration skips the sampled loop (cargo-mutants:
+            // `finite && > 0` as `||` there too).
+            let rep = verify(&GainCheckInput {
+                dt_s: Some(t0),
+                ..input(&[4000.0, -1.0], (10.0, 50.0))
+            });
+            assert!(rep.sampled_pole_max.is_none(), "dt = {t0}: {rep}");
         }
     }
 

@@ -505,6 +505,55 @@ mod tests {
         );
     }
 
+    /// With the `hodo` source the chain integrates the plant's acceleration after the 5th-order
+    /// Butterworth; the model's replica of that filter is `sosfilt` (over two steps, so the
+    /// sections' state enters; cargo-mutants: `b_0 s + z_0` as `b_0 s − z_0` passed).
+    #[test]
+    fn the_hodo_filter_replica_is_sosfilt() {
+        let (mut inp, _) = input(VelocitySource::Encoder, 0.5e-3);
+        inp.acceleration = AccelSource::Hodo;
+        let l = Layout::new(1, 1, inp.hodo_filter.n_sections);
+        let m_total = 10.0;
+        let mut x = vec![0.0; l.len];
+        x[l.fifo] = 3.0;
+        let x1 = step(&inp, &l, m_total, 2.0, 0.5e-3, &x);
+        let x2 = step(&inp, &l, m_total, 2.0, 0.5e-3, &x1);
+        // The acceleration each step's filter took: the oldest command over the total mass.
+        let a = [x[l.fifo] / m_total, x1[l.fifo] / m_total];
+        let y = crate::filter::sosfilt(&inp.hodo_filter, &a);
+        // p = 1: η' = η + dt w, so w = Δη/dt.
+        let dt = inp.dt_s;
+        let w = [(x1[l.eta] - x[l.eta]) / dt, (x2[l.eta] - x1[l.eta]) / dt];
+        for k in 0..2 {
+            assert!(
+                (w[k] - y[k]).abs() <= 1e-9 * y[k].abs().max(1e-12),
+                "step {k}: {} vs {}",
+                w[k],
+                y[k]
+            );
+        }
+        assert!(y[1].abs() > 0.0 && a[1] != a[0], "{a:?} {y:?}");
+    }
+
+    /// The report says what `check-config` prints: the sources, the largest pole and its
+    /// verdict (cargo-mutants: `Display` as an empty string passed).
+    #[test]
+    fn the_report_prints_the_sources_the_pole_and_the_verdict() {
+        let (inp, _) = input(VelocitySource::AccelerometerAided, 0.5e-3);
+        let rep = verify(&inp);
+        let text = rep.to_string();
+        assert!(
+            text.contains("assist loop model (velocity AccelerometerAided, acceleration Numdiff")
+                && text.contains(&format!("largest pole |z| = {:.6}", rep.pole_max))
+                && text.contains(if rep.stable() {
+                    "(stable)"
+                } else {
+                    "(UNSTABLE)"
+                }),
+            "{text}"
+        );
+    }
+
     /// The command FIFO of a delay over two samples (2.5 ms at 1 kHz: three entries) shifts by
     /// one per step and takes the new command at its end (cargo-mutants: the shift reading
     /// `fifo[i − 1]` passed, every test's delay leaving at most two entries).
