@@ -142,9 +142,10 @@ fn estimation_only_never_amplifies_and_needs_phi_zero() {
         .estimation_only());
 }
 
-#[test]
-fn limits_clip_torque_and_rate() {
-    let p = AssistParams::new(
+/// The paper's cycle (10 ms, 5 ms, Φ = 3) on two joints with limits of 10 N·m and
+/// 2000 N·m/s (2 N·m per 1 ms step), a 10 ms enable timeout.
+fn limited_params() -> AssistParams {
+    AssistParams::new(
         true,
         0.010,
         0.005,
@@ -155,7 +156,12 @@ fn limits_clip_torque_and_rate() {
         1e-3,
         2,
     )
-    .expect("valid");
+    .expect("valid")
+}
+
+#[test]
+fn limits_clip_torque_and_rate() {
+    let p = limited_params();
     let mut s = AssistState::new();
     s.handle_enable(ms(0), true);
     let plan = s.plan(&p, ms(0), true);
@@ -241,18 +247,7 @@ fn the_enable_timeout_is_inclusive_to_the_nanosecond() {
 /// `tests/assist_safety.rs` ramping torques too small to tell).
 #[test]
 fn an_inhibition_makes_the_next_activation_a_restart_from_zero_torque() {
-    let p = AssistParams::new(
-        true,
-        0.010,
-        0.005,
-        3.0,
-        [10.0; MAX_JOINTS],
-        [2000.0; MAX_JOINTS],
-        0.010,
-        1e-3,
-        2,
-    )
-    .expect("valid");
+    let p = limited_params();
     let t = AssistTorques {
         valid: true,
         tau_lin_nm: JointVector::new(50.0, 0.0, 0.0),
