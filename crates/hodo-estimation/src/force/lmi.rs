@@ -953,17 +953,11 @@ mod tests {
         assert!((got - worst).abs() < 1e-9, "{got} vs {worst}");
     }
 
-    /// A p = 1 input (`K_0 = 4000`, `K_1 = −1`, 3–15 kg, no discrete checks) for the tests to
-    /// vary.
-    fn input_p1() -> GainCheckInput {
-        input(&[4000.0, -1.0], (3.0, 15.0))
-    }
-
     /// The report prints `P` row by row, rows separated by `; ` (cargo-mutants: the row
     /// separator's `r > 0` as `r < 0` printed the rows run together).
     #[test]
     fn the_report_prints_p_by_rows() {
-        let mut rep = verify(&input_p1());
+        let mut rep = verify(&input(&[4000.0, -1.0], (3.0, 15.0)));
         rep.p_matrix = vec![1.0, 0.25, 0.25, 0.5];
         let text = rep.to_string();
         assert!(
@@ -1004,10 +998,7 @@ mod tests {
         assert!(rep.rho_max < 0.0 && !rep.feasible, "{rep}");
         // K_0 = 0: ρ_max = 0 exactly, P = 1. A zero rate certifies nothing (cargo-mutants:
         // `ρ > 0` as `ρ >= 0` in the verdict reported this design feasible).
-        let zero = verify(&GainCheckInput {
-            gains: vec![0.0, -1.0],
-            ..input_p1()
-        });
+        let zero = verify(&input(&[0.0, -1.0], (3.0, 15.0)));
         assert!(zero.rho_max == 0.0 && !zero.feasible, "{zero}");
         assert!(
             rep.iss_gain_s == f64::INFINITY
