@@ -274,3 +274,38 @@ fn an_inhibition_makes_the_next_activation_a_restart_from_zero_torque() {
     let c = s.command(&p, &plan, &t);
     assert_eq!(c.torque_nm[0], 2.0, "one rate step from zero: {c:?}");
 }
+
+#[test]
+fn an_inhibited_command_still_reports_the_cycles_phase() {
+    // The `Phase` bit of an inhibited command is the plan's (cargo-mutants: dropping `phase`
+    // from the inactive return of `command_with`, leaving the default `Estimation`, passed).
+    let p = limited_params();
+    let mut s = AssistState::new();
+    s.handle_enable(ms(0), true);
+    let _ = s.plan(&p, ms(0), true);
+    s.handle_enable(ms(7), true);
+    let plan = s.plan(&p, ms(7), true);
+    assert!(
+        plan.active && plan.phase == AssistPhase::Amplification,
+        "{plan:?}"
+    );
+    // Invalid estimator output: inhibited, in the amplification phase, and the state stops.
+    let invalid = AssistTorques::default();
+    let c = s.command(&p, &plan, &invalid);
+    assert!(
+        !c.active && c.inhibit == Some(Inhibit::InvalidInputs),
+        "{c:?}"
+    );
+    assert_eq!(c.phase, AssistPhase::Amplification);
+    // The same plan again, now with the state stopped: still the plan's phase.
+    let valid = AssistTorques {
+        valid: true,
+        ..Default::default()
+    };
+    let c = s.command(&p, &plan, &valid);
+    assert!(
+        !c.active && c.inhibit == Some(Inhibit::InvalidInputs),
+        "{c:?}"
+    );
+    assert_eq!(c.phase, AssistPhase::Amplification);
+}
