@@ -571,5 +571,18 @@ mod tests {
         // / 10 kg (cargo-mutants: `fifo[1]` read as `fifo[0]` passed).
         let want = 0.7 + (1.0 * 0.5e-3 + 2.0 * 0.5e-3) / 10.0;
         assert!((nx[l.p] - want).abs() < 1e-15, "{} vs {want}", nx[l.p]);
+        // The position moves as two segments of constant acceleration, 1 N then 2 N over
+        // 10 kg, each 0.5 ms; the model keeps `y_{k−1}` relative to the new position, so it
+        // holds −Δp (cargo-mutants: `δ dt − δ²/2` as `δ dt + δ²/2` passed, the velocity being
+        // the only plant state checked).
+        let (d, a1, a2) = (0.5e-3, 0.1, 0.2);
+        let (p1, v1) = (0.7 * d + a1 * d * d / 2.0, 0.7 + a1 * d);
+        let dp = p1 + v1 * d + a2 * d * d / 2.0;
+        assert!(
+            (nx[l.y_prev] + dp).abs() < 1e-17,
+            "{} vs {}",
+            nx[l.y_prev],
+            -dp
+        );
     }
 }

@@ -228,6 +228,10 @@ fn the_chain_is_frozen_while_held_and_on_the_first_step_after() {
         close(e2[0], 2.0 * e1[0], 1e-9) && close(e2[1], 2.0 * e1[1], 1e-9),
         "{e2:?} vs 2 × {e1:?}"
     );
+    // Every accepted step counts, held or not; a fresh state has none (cargo-mutants:
+    // `steps()` as 0 or 1 passed, no test reading it).
+    assert_eq!(s.steps(), 6);
+    assert_eq!(RobustState::new(&p).steps(), 0);
 }
 
 #[test]
