@@ -472,37 +472,46 @@ mod tests {
         );
     }
 
-    /// For p = 2 the estimator chain steps as the pipeline's (zero-order hold on the
-    /// acceleration `w`): `η₀' = η₀ + dt η₁ + dt²/2 w`, `η₁' = η₁ + dt w` (cargo-mutants: the
-    /// chain's `dt/j` as `dt % j`, the same for p = 1, passed).
-    #[test]
-    fn the_estimator_chain_for_p2_is_the_zoh_integrator() {
+    /// One step of the estimator chain of order `gains.len() − 1` from `eta`, with the
+    /// `numdiff` source unfiltered: the chain's states after it, `dt` and the acceleration `w`
+    /// the chain integrated (the differentiator's output, which the model stores as a state).
+    fn chain_step(gains: Vec<f64>, eta: &[f64]) -> (Vec<f64>, f64, f64) {
         let (mut inp, _) = input(VelocitySource::Encoder, 0.5e-3);
-        inp.gains = vec![1e4, 200.0, -0.5];
-        let l = Layout::new(2, 1, inp.hodo_filter.n_sections);
+        inp.gains = gains;
+        let l = Layout::new(eta.len(), 1, inp.hodo_filter.n_sections);
         let mut x = vec![0.0; l.len];
         x[l.p] = 0.3;
         x[l.y_prev] = -2e-4;
         x[l.nd] = 0.1;
-        x[l.eta] = 1e-3;
-        x[l.eta + 1] = 0.02;
+        x[l.eta..l.eta + eta.len()].copy_from_slice(eta);
         let nx = step(&inp, &l, 10.0, 2.0, 0.5e-3, &x);
-        // With `numdiff` unfiltered the acceleration the chain integrates is the
-        // differentiator's output, which the model stores as its state.
-        let (dt, w) = (inp.dt_s, nx[l.nd + 1]);
+        let w = nx[l.nd + 1];
         assert!(w.abs() > 1.0, "{w}");
-        let want0 = 1e-3 + dt * 0.02 + dt * dt / 2.0 * w;
-        let want1 = 0.02 + dt * w;
-        assert!(
-            (nx[l.eta] - want0).abs() < 1e-15,
-            "{} vs {want0}",
-            nx[l.eta]
-        );
-        assert!(
-            (nx[l.eta + 1] - want1).abs() < 1e-15,
-            "{} vs {want1}",
-            nx[l.eta + 1]
-        );
+        (nx[l.eta..l.eta + eta.len()].to_vec(), inp.dt_s, w)
+    }
+
+    /// For p = 2 and p = 3 the estimator chain steps as the pipeline's (zero-order hold on the
+    /// acceleration `w`): `η₀' = η₀ + dt η₁ + dt²/2 w`, `η₁' = η₁ + dt w`, and for p = 3, where
+    /// a middle state integrates a higher one and `w`, `η₀' = η₀ + dt η₁ + dt²/2 η₂ + dt³/6 w`,
+    /// `η₁' = η₁ + dt η₂ + dt²/2 w`, `η₂' = η₂ + dt w` (cargo-mutants: the chain's `dt/j` as
+    /// `dt % j`, the same for p = 1, passed; so did the higher state's index `eta + i + jj` as
+    /// `eta − i + jj`, the same for `i = 0` and so for p ≤ 2).
+    #[test]
+    fn the_estimator_chain_for_p2_and_p3_is_the_zoh_integrator() {
+        let e = [1e-3, 0.02, -0.7];
+        let (got, dt, w) = chain_step(vec![1e4, 200.0, -0.5], &e[..2]);
+        let want2 = [e[0] + dt * e[1] + dt * dt / 2.0 * w, e[1] + dt * w];
+        let (got3, dt, w3) = chain_step(vec![1e5, 3e3, 30.0, -0.5], &e);
+        let want3 = [
+            e[0] + dt * e[1] + dt * dt / 2.0 * e[2] + dt * dt * dt / 6.0 * w3,
+            e[1] + dt * e[2] + dt * dt / 2.0 * w3,
+            e[2] + dt * w3,
+        ];
+        for (got, want) in [(&got[..], &want2[..]), (&got3[..], &want3[..])] {
+            for (i, (g, w)) in got.iter().zip(want).enumerate() {
+                assert!((g - w).abs() < 1e-15, "p = {}, η{i}: {g} vs {w}", got.len());
+            }
+        }
     }
 
     /// With the `hodo` source the chain integrates the plant's acceleration after the 5th-order
