@@ -455,6 +455,36 @@ mod tests {
         assert!(!s.step(&p, &input(0, true)).ndob_force_valid);
     }
 
+    /// With the torque form at the stretched pose (`J` singular) the estimate is no valid
+    /// Cartesian force, so the load-weight calibration takes no sample from it: after its
+    /// 0.2 s there is no mass (and the assist keeps calibrating) rather than a mass of 0 kg
+    /// from the zero force the step reports (cargo-mutants: the sample's validity
+    /// `valid && force_valid && inputs_ok` as `(valid && force_valid) || inputs_ok` passed).
+    #[test]
+    fn a_singular_pose_gives_the_weight_calibration_no_sample() {
+        let mut cfg = super::super::ForceConfig::default();
+        cfg.assist.enabled = true;
+        cfg.robust.form = super::super::EtaForm::Torque;
+        let p = ForceParams::from_config(&cfg, &crate::model::ChainModel::rehab_3link(), 1e-3)
+            .expect("valid");
+        let w = p
+            .weight
+            .as_ref()
+            .expect("gravity in the plane: calibration on");
+        let mut s = ForceState::new(&p);
+        for k in 0..300 {
+            s.handle_enable(k * 1_000_000, true);
+            let mut i = input(k, true);
+            if k >= 50 {
+                i.q = JointVector::new(0.3, 0.0, 0.0);
+            }
+            let out = s.step(&p, &i);
+            assert!(k < 50 || !out.force_valid, "step {k}: {out:?}");
+        }
+        assert_eq!(s.weight.mass_kg(), None);
+        assert!(s.weight.calibrating(w));
+    }
+
     /// At the stretched pose (`J` singular) the NDOB still runs on valid inputs, but its
     /// Cartesian force is not reported valid (cargo-mutants: with `valid && force_valid` →
     /// `||` the step's own validity sufficed).
