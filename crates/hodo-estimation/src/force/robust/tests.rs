@@ -285,6 +285,9 @@ fn integrator_chain_is_exact_for_polynomials() {
         2.0,
     )
     .expect("valid");
+    // The order is the gains' count less one (cargo-mutants: `order() → 1` passed; the LMI
+    // and loop-model inputs take `K_0..=K_p` through it).
+    assert_eq!(p.order(), 2);
     let mut s = RobustState::new(&p);
     let q = JointVector::new(0.5, 1.0, 0.0);
     // Choose ddq so that P_M is constant: dq = 0 always, ddq fixed (inputs are not integrated by us).
