@@ -563,6 +563,28 @@ mod tests {
         );
     }
 
+    /// The stated margin needs both poles inside the unit circle: a loop stable with its
+    /// configured delay but not with the extra half sample has no margin (cargo-mutants:
+    /// `stable() && extra < 1` as `||`, i.e. `stable()` alone, passed).
+    #[test]
+    fn the_margin_needs_the_extra_delay_stable_too() {
+        let (inp, _) = input(VelocitySource::AccelerometerAided, 0.5e-3);
+        let mut rep = verify(&inp);
+        for (pole, extra, stable, margin) in [
+            (0.90, 0.95, true, true),
+            (0.90, 1.05, true, false),
+            (1.01, 1.05, false, false),
+        ] {
+            rep.pole_max = pole;
+            rep.pole_max_extra_delay = extra;
+            assert_eq!(
+                (rep.stable(), rep.margin_ok()),
+                (stable, margin),
+                "{pole} {extra}"
+            );
+        }
+    }
+
     /// The command FIFO of a delay over two samples (2.5 ms at 1 kHz: three entries) shifts by
     /// one per step and takes the new command at its end (cargo-mutants: the shift reading
     /// `fifo[i − 1]` passed, every test's delay leaving at most two entries).
