@@ -313,6 +313,12 @@ mod tests {
             .map(|c| c.re)
             .fold(f64::NEG_INFINITY, f64::max);
         assert!((re - r.worst_real_part).abs() < 1e-9, "{re} vs {r:?}");
+        // No range to check (`L₁` zero, negative or not finite) certifies nothing, also for
+        // gains that pass on every range: every sample is then `σ = 0`, where `A` has an
+        // eigenvalue 0 (so cargo-mutants' start `ok = smax > 0` as `>=` is equivalent).
+        for l1 in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(!hurwitz_report(&good, l1).hurwitz, "L₁ = {l1}");
+        }
     }
 
     /// Routh–Hurwitz margin of `A(σ)` from the matrix invariants, not from the closed form:
