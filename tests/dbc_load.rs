@@ -74,6 +74,9 @@ fn inconsistent_dbc_is_invalid_naming_message_and_signal() {
         ("BO_ 16 M: 2 N\n SG_ P m1 : 0|8@1+ (1,0) [0|0] \"\" N\n", &["signal P", "no multiplexor"]),
         ("BO_ 16 M: 8 N\n SG_ F : 0|16@1- (1,0) [0|0] \"\" N\n\nSIG_VALTYPE_ 16 F : 1;\n", &["signal F", "float32"]),
         ("BO_ 16 M: 8 N\n SG_ Z : 0|8@1+ (0,0) [0|0] \"\" N\n", &["signal Z", "factor"]),
+        // Two signals of the same page of one multiplexor coexist (cargo-mutants: the
+        // same-switch test `==` as `!=` passed, no case had an overlap within a page).
+        ("BO_ 16 M: 3 N\n SG_ S M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|8@1+ (1,0) [0|0] \"\" N\n SG_ B m0 : 12|8@1+ (1,0) [0|0] \"\" N\n", &["message M", "A and B overlap"]),
         ("BO_ 16 M: 2 N\n SG_ A m0M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ B m0M : 4|4@1+ (1,0) [0|0] \"\" N\n\nSG_MUL_VAL_ 16 A B 0-0;\nSG_MUL_VAL_ 16 B A 0-0;\n", &["message M", "multiplexor cycle"]),
     ];
     for (body, needles) in cases {
@@ -315,6 +318,8 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
     assert_eq!(last ^ 0xA5, e.payload()[len - 1]);
     // The raw range's lower end too (cargo-mutants: `−2^(size−1)` as `−2^(size+1)` passed).
     assert!(e.set_raw(level, -16).is_ok() && e.set_raw(level, -17).is_err());
+    // And its upper end, 2^(size−1) − 1 (cargo-mutants: `1 << (size − 1)` as `>>` passed).
+    assert!(e.set_raw(level, 15).is_ok());
     assert_eq!(m.signals[level.index()].encodable_range(), (-16.0, 15.0));
     assert!(e.set_raw(level, 16).is_err());
     // The raw error names the field's range: signed -16..=15 here, unsigned 0..=255 for Big.
