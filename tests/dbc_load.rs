@@ -199,6 +199,12 @@ fn bus_info_and_message_attributes() {
     );
     let e = float_period("10.5").unwrap_err().to_string();
     assert!(e.contains("GenMsgCycleTime"), "{e}");
+    // A negative one is no period either, and is refused, not dropped (cargo-mutants: the
+    // arm's guard `p > 0` as `true` passed, turning −10 into no period); 0 is no period.
+    let e = float_period("-10.0").unwrap_err().to_string();
+    assert!(e.contains("is not a period in ms"), "{e}");
+    let zero = float_period("0.0").unwrap();
+    assert_eq!(zero.message_by_name("M").unwrap().period_ms, None);
 }
 
 #[test]
@@ -316,6 +322,11 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
     let last = e.payload()[len - 1];
     e.payload_mut()[len - 1] ^= 0xA5;
     assert_eq!(last ^ 0xA5, e.payload()[len - 1]);
+    // `clear` zeroes the payload for reuse (cargo-mutants: `clear` as a no-op passed).
+    let before = e.payload().to_vec();
+    assert!(before.iter().any(|&b| b != 0), "{before:?}");
+    e.clear();
+    assert!(e.payload().iter().all(|&b| b == 0), "{:?}", e.payload());
     // The raw range's lower end too (cargo-mutants: `−2^(size−1)` as `−2^(size+1)` passed).
     assert!(e.set_raw(level, -16).is_ok() && e.set_raw(level, -17).is_err());
     // And its upper end, 2^(size−1) − 1 (cargo-mutants: `1 << (size − 1)` as `>>` passed).
