@@ -659,3 +659,44 @@ fn readme_documents_the_catalogue() {
         );
     }
 }
+
+/// `Catalogue::load` reads the files it is given, in order, and refuses a frame id defined
+/// in two of them, naming both files and lines (cargo-mutants: `load` as an empty catalogue
+/// passed, its error being tested only through the CLI's `dump --dbc`).
+#[test]
+fn catalogue_load_reads_its_files_and_refuses_an_id_in_two() {
+    let gateway = concat!(env!("CARGO_MANIFEST_DIR"), "/dbc/gateway.dbc");
+    let sensors = concat!(env!("CARGO_MANIFEST_DIR"), "/dbc/sensors.dbc");
+    let cat = Catalogue::load(&[sensors, gateway]).unwrap();
+    let (db, m) = cat.message_by_id(CanId::Standard(0x202)).unwrap();
+    assert_eq!(
+        (db.origin.as_str(), m.name.as_str()),
+        (gateway, "Joint2_Estimates")
+    );
+    assert!(cat.ids_in_several_files().is_empty());
+    let e = Catalogue::load(&[gateway, gateway])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("is defined in two DBC files") && e.matches(&format!("{gateway}:")).count() >= 2,
+        "{e}"
+    );
+}
+
+/// The DBC range check is cantools': out of range only beyond `min − |factor|·1e-6` or
+/// `max + |factor|·1e-6`, so a value exactly at either tolerance bound encodes (cargo-mutants:
+/// `value < lo` as `<=` passed, no test sitting on the bound).
+#[test]
+fn the_dbc_range_tolerance_bounds_are_inclusive() {
+    let db = Database::parse(
+        &format!("{HEAD}BO_ 16 M: 1 N\n SG_ X : 0|8@1+ (1,0) [0|100] \"\" N\n"),
+        "t.dbc",
+    )
+    .unwrap();
+    let m = db.message_by_name("M").unwrap();
+    let x = m.signal("X").unwrap();
+    let mut e = m.encoder();
+    let (lo, hi) = (0.0 - 1.0 * 1e-6, 100.0 + 1.0 * 1e-6);
+    assert!(e.set(x, lo).is_ok() && e.set(x, hi).is_ok());
+    assert!(e.set(x, -2e-6).is_err() && e.set(x, 100.000002).is_err());
+}

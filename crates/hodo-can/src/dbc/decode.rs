@@ -199,8 +199,19 @@ mod tests {
                             );
                             // An always-present signal's field reads the same bits
                             // (cargo-mutants: `field_bits` as 0 passed here, only the
-                            // dump's tests reading fields).
-                            if let Some(f) = m.field(s) {
+                            // dump's tests reading fields); exactly those have a field, an
+                            // id past the last signal none (`field` as `None` passed,
+                            // skipping the check).
+                            let field = m.field(s);
+                            assert_eq!(
+                                field.is_some(),
+                                m.signals
+                                    .get(i)
+                                    .is_some_and(|sg| sg.multiplexed_by.is_none()),
+                                "{} {i}",
+                                m.name
+                            );
+                            if let Some(f) = field {
                                 assert_eq!(Some(r.field_bits(&f)), r.bits(s), "{} {i}", m.name);
                             }
                             checked += 1;
