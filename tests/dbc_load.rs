@@ -74,6 +74,12 @@ fn inconsistent_dbc_is_invalid_naming_message_and_signal() {
         ("BO_ 16 M: 2 N\n SG_ P m1 : 0|8@1+ (1,0) [0|0] \"\" N\n", &["signal P", "no multiplexor"]),
         ("BO_ 16 M: 8 N\n SG_ F : 0|16@1- (1,0) [0|0] \"\" N\n\nSIG_VALTYPE_ 16 F : 1;\n", &["signal F", "float32"]),
         ("BO_ 16 M: 8 N\n SG_ Z : 0|8@1+ (0,0) [0|0] \"\" N\n", &["signal Z", "factor"]),
+        // A size outside 1..=64 and a page selected by a signal that is no multiplexor are
+        // refused, each by its own check (cargo-mutants: `size == 0 || size > 64` as `&&` and
+        // `!is_multiplexor || switch == self` as `&&` passed, the layout or nothing refusing
+        // them instead).
+        ("BO_ 16 M: 8 N\n SG_ Z : 0|0@1+ (1,0) [0|0] \"\" N\n", &["signal Z", "is not 1..=64"]),
+        ("BO_ 16 M: 2 N\n SG_ K M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ S : 4|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|8@1+ (1,0) [0|0] \"\" N\n\nSG_MUL_VAL_ 16 A S 0-0;\n", &["signal A", "its multiplexor S is not a multiplexor signal"]),
         // Two signals of the same page of one multiplexor coexist (cargo-mutants: the
         // same-switch test `==` as `!=` passed, no case had an overlap within a page).
         ("BO_ 16 M: 3 N\n SG_ S M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|8@1+ (1,0) [0|0] \"\" N\n SG_ B m0 : 12|8@1+ (1,0) [0|0] \"\" N\n", &["message M", "A and B overlap"]),
