@@ -52,6 +52,14 @@ fn syntax_errors_name_file_line_and_column() {
     // A character outside ASCII: its own line and 1-based column (the 'é' is the 7th).
     let e = parse_err("BO_ 16 M: 2 N\n SG_ Xé : 0|8@1+ (1,0) [0|0] \"\" N\n").to_string();
     assert!(e.contains("line 10, column 7: character 'é'"), "{e}");
+    // Inside double quotes (a unit) any character is allowed: the error on that line is the
+    // parser's own, not the 'µ' (cargo-mutants: the quote toggle `quoted = !quoted` as
+    // `quoted = quoted` passed).
+    let e = parse_err("BO_ 16 M: 2 N\n SG_ X : 0|8@1+ (1,0) [0|0 \"µm\" N\n").to_string();
+    assert!(
+        e.contains("line 10, column ") && !e.contains("character 'µ'"),
+        "{e}"
+    );
     // Two signals of one name: both lines (10 and 11 after the 9-line head).
     let e = parse_err(
         "BO_ 16 M: 2 N\n SG_ X : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ X : 4|4@1+ (1,0) [0|0] \"\" N\n",
@@ -284,6 +292,11 @@ fn multiplexed_signals_absent_on_other_pages() {
         s,
         "Exotic_Mux(Page: Motion, Common: 0, P1_Speed: 12.345 m/s, Crc: 0)"
     );
+    // A page the multiplexor selects is valid; a value no page has is reported with its
+    // switch (cantools refuses to decode such a frame).
+    assert_eq!(m.invalid_multiplexer(&f), None);
+    e.set_raw(page, 5).unwrap();
+    assert_eq!(m.invalid_multiplexer(&e.frame()), Some((page, 5)));
 }
 
 #[test]
@@ -328,6 +341,17 @@ fn encoding_rounds_half_to_even_and_never_wraps() {
     let last = e.payload()[len - 1];
     e.payload_mut()[len - 1] ^= 0xA5;
     assert_eq!(last ^ 0xA5, e.payload()[len - 1]);
+    // A value-table entry by name, and no entry for a name the table lacks (cargo-mutants:
+    // `choice_value` as `Some(0)` and as `None` passed).
+    let sm = &m.signals[mode.index()];
+    assert_eq!(
+        (
+            sm.choice_value("Auto"),
+            sm.choice_value("Invalid"),
+            sm.choice_value("auto")
+        ),
+        (Some(2), Some(7), None)
+    );
     // `clear` zeroes the payload for reuse (cargo-mutants: `clear` as a no-op passed).
     let before = e.payload().to_vec();
     assert!(before.iter().any(|&b| b != 0), "{before:?}");
@@ -705,4 +729,26 @@ fn the_dbc_range_tolerance_bounds_are_inclusive() {
     let (lo, hi) = (0.0 - 1.0 * 1e-6, 100.0 + 1.0 * 1e-6);
     assert!(e.set(x, lo).is_ok() && e.set(x, hi).is_ok());
     assert!(e.set(x, -2e-6).is_err() && e.set(x, 100.000002).is_err());
+}
+
+/// Only a multiplexor that is present is checked: a sub-multiplexor on a page its own
+/// multiplexor does not select holds arbitrary bits, which select nothing and are no error
+/// (cargo-mutants: the skip `!is_multiplexor || !present` as `&&` passed, checking absent
+/// multiplexors too).
+#[test]
+fn an_absent_sub_multiplexor_is_not_an_invalid_multiplexer() {
+    let body = "BO_ 16 M: 2 N\n SG_ K M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ S m1M : 4|4@1+ (1,0) [0|0] \"\" N\n SG_ A m3 : 8|8@1+ (1,0) [0|0] \"\" N\n SG_ B m0 : 8|8@1+ (1,0) [0|0] \"\" N\n\nSG_MUL_VAL_ 16 S K 1-1;\nSG_MUL_VAL_ 16 A S 3-3;\nSG_MUL_VAL_ 16 B K 0-0;\n";
+    let db = Database::parse(&format!("{HEAD}{body}"), "t.dbc").unwrap();
+    let m = db.message_by_name("M").unwrap();
+    let (k, s) = (m.signal("K").unwrap(), m.signal("S").unwrap());
+    // K = 0 selects B; S (page 1 of K) is absent, its bits 5.
+    let frame = |kv: i64, sv: i64| {
+        let mut e = m.encoder();
+        e.set_raw(k, kv).unwrap().set_raw(s, sv).unwrap();
+        e.frame()
+    };
+    assert_eq!(m.invalid_multiplexer(&frame(0, 5)), None);
+    // Present (K = 1) with a value no page has, it is reported; with page 3, not.
+    assert_eq!(m.invalid_multiplexer(&frame(1, 5)), Some((s, 5)));
+    assert_eq!(m.invalid_multiplexer(&frame(1, 3)), None);
 }

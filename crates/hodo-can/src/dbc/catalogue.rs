@@ -285,5 +285,8 @@ mod tests {
         // `?` is one character, not one byte, also when only the text is non-ASCII.
         assert!(glob_match("?", "µ") && glob_match("T?", "Tµ"));
         assert!(!glob_match("??", "µ"));
+        // `*` in a non-ASCII pattern (matched by characters; cargo-mutants: the character
+        // form's `is_star` as `false` passed, only `?` being tested there).
+        assert!(glob_match("µ*", "µm/s") && glob_match("*µ", "xµ") && !glob_match("µ*", "m"));
     }
 }
