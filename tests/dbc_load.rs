@@ -36,6 +36,9 @@ fn exotic() -> Database {
 
 const HEAD: &str = "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: N\n\n";
 
+/// The attributes that make message 16 CAN FD (`VFrameFormat` = `StandardCAN_FD`).
+const FD_16: &str = "BA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN\",\"ExtendedCAN\",\"r\",\"J1939PG\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"StandardCAN_FD\",\"ExtendedCAN_FD\";\nBA_DEF_DEF_ \"VFrameFormat\" \"StandardCAN\";\nBA_ \"VFrameFormat\" BO_ 16 14;\n";
+
 fn parse_err(body: &str) -> DbcError {
     Database::parse(&format!("{HEAD}{body}"), "test.dbc").unwrap_err()
 }
@@ -105,7 +108,7 @@ fn inconsistent_dbc_is_invalid_naming_message_and_signal() {
     // Pages of one multiplexor may share bits; an FD length that is not a DLC length may not.
     let ok = "BO_ 16 M: 2 N\n SG_ S M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|8@1+ (1,0) [0|0] \"\" N\n SG_ B m1 : 8|8@1+ (1,0) [0|0] \"\" N\n";
     assert!(Database::parse(&format!("{HEAD}{ok}"), "t").is_ok());
-    let fd18 = "BO_ 16 M: 18 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n\nBA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN\",\"ExtendedCAN\",\"r\",\"J1939PG\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"StandardCAN_FD\",\"ExtendedCAN_FD\";\nBA_DEF_DEF_ \"VFrameFormat\" \"StandardCAN\";\nBA_ \"VFrameFormat\" BO_ 16 14;\n";
+    let fd18 = &format!("BO_ 16 M: 18 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n\n{FD_16}");
     let e = parse_err(fd18).to_string();
     assert!(e.contains("18 bytes is not a CAN FD length"), "{e}");
 }
@@ -751,4 +754,22 @@ fn an_absent_sub_multiplexor_is_not_an_invalid_multiplexer() {
     // Present (K = 1) with a value no page has, it is reported; with page 3, not.
     assert_eq!(m.invalid_multiplexer(&frame(1, 5)), Some((s, 5)));
     assert_eq!(m.invalid_multiplexer(&frame(1, 3)), None);
+}
+
+/// Unsigned fields of 63 and 64 bits take every non-negative `i64` raw value through
+/// `set_raw` (cargo-mutants: the arm for them, guard `size >= 63`, as `false` passed: the
+/// shift `1 << size` then overflows at load).
+#[test]
+fn wide_unsigned_fields_take_every_non_negative_raw_i64() {
+    let body = "BO_ 16 M: 16 N\n SG_ U : 0|64@1+ (1,0) [0|0] \"\" N\n SG_ V : 64|63@1+ (1,0) [0|0] \"\" N\n\n";
+    let db = Database::parse(&format!("{HEAD}{body}{FD_16}"), "t.dbc").unwrap();
+    let m = db.message_by_name("M").unwrap();
+    let mut e = m.encoder();
+    for name in ["U", "V"] {
+        let sig = m.signal(name).unwrap();
+        assert!(
+            e.set_raw(sig, i64::MAX).is_ok() && e.set_raw(sig, -1).is_err(),
+            "{name}"
+        );
+    }
 }
