@@ -39,6 +39,11 @@ const HEAD: &str = "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: N\n\n";
 /// The attributes that make message 16 CAN FD (`VFrameFormat` = `StandardCAN_FD`).
 const FD_16: &str = "BA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN\",\"ExtendedCAN\",\"r\",\"J1939PG\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"StandardCAN_FD\",\"ExtendedCAN_FD\";\nBA_DEF_DEF_ \"VFrameFormat\" \"StandardCAN\";\nBA_ \"VFrameFormat\" BO_ 16 14;\n";
 
+/// `body` after [`HEAD`], parsed; it must be valid.
+fn parse_ok(body: &str) -> Database {
+    Database::parse(&format!("{HEAD}{body}"), "test.dbc").expect("valid DBC")
+}
+
 fn parse_err(body: &str) -> DbcError {
     Database::parse(&format!("{HEAD}{body}"), "test.dbc").unwrap_err()
 }
@@ -131,8 +136,8 @@ fn enum_attribute_indices_use_the_files_own_names() {
 /// its minus, and the float64 division as `%`, both survived).
 #[test]
 fn scaled_float_signals_encode_their_range_and_round_trip() {
-    let body = "BO_ 16 M: 12 N\n SG_ F : 0|32@1- (2,0) [0|0] \"\" N\n SG_ D : 32|64@1- (0.5,1) [0|0] \"\" N\n\nSIG_VALTYPE_ 16 F : 1;\nSIG_VALTYPE_ 16 D : 2;\nBA_DEF_ BO_ \"VFrameFormat\" ENUM \"StandardCAN\",\"ExtendedCAN\",\"r\",\"J1939PG\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"r\",\"StandardCAN_FD\",\"ExtendedCAN_FD\";\nBA_ \"VFrameFormat\" BO_ 16 14;\n";
-    let db = Database::parse(&format!("{HEAD}{body}"), "t").expect("valid");
+    let body = "BO_ 16 M: 12 N\n SG_ F : 0|32@1- (2,0) [0|0] \"\" N\n SG_ D : 32|64@1- (0.5,1) [0|0] \"\" N\n\nSIG_VALTYPE_ 16 F : 1;\nSIG_VALTYPE_ 16 D : 2;\n";
+    let db = parse_ok(&format!("{body}{FD_16}"));
     let m = db.message_by_name("M").expect("M");
     let (f, d) = (m.signal("F").unwrap(), m.signal("D").unwrap());
     let fmax = 2.0 * f64::from(f32::MAX);
@@ -560,13 +565,9 @@ fn catalogue_lookup_and_filters() {
 /// passed, the other tests' unranged signals having no offset).
 #[test]
 fn an_unranged_signal_encodes_its_raw_range_through_factor_and_offset() {
-    let db = Database::parse(
-        &format!(
-            "{HEAD}BO_ 16 M: 2 N\n SG_ Up : 0|8@1+ (0.5,10) [0|0] \"\" N\n SG_ Down : 8|8@1+ (-2,3) [0|0] \"\" N\n"
-        ),
-        "t.dbc",
-    )
-    .unwrap();
+    let db = parse_ok(
+        "BO_ 16 M: 2 N\n SG_ Up : 0|8@1+ (0.5,10) [0|0] \"\" N\n SG_ Down : 8|8@1+ (-2,3) [0|0] \"\" N\n",
+    );
     let m = db.message_by_name("M").unwrap();
     let range = |n: &str| m.signals[m.signal(n).unwrap().index()].encodable_range();
     assert_eq!(range("Up"), (10.0, 137.5));
@@ -721,11 +722,7 @@ fn catalogue_load_reads_its_files_and_refuses_an_id_in_two() {
 /// `value < lo` as `<=` passed, no test sitting on the bound).
 #[test]
 fn the_dbc_range_tolerance_bounds_are_inclusive() {
-    let db = Database::parse(
-        &format!("{HEAD}BO_ 16 M: 1 N\n SG_ X : 0|8@1+ (1,0) [0|100] \"\" N\n"),
-        "t.dbc",
-    )
-    .unwrap();
+    let db = parse_ok("BO_ 16 M: 1 N\n SG_ X : 0|8@1+ (1,0) [0|100] \"\" N\n");
     let m = db.message_by_name("M").unwrap();
     let x = m.signal("X").unwrap();
     let mut e = m.encoder();
@@ -741,7 +738,7 @@ fn the_dbc_range_tolerance_bounds_are_inclusive() {
 #[test]
 fn an_absent_sub_multiplexor_is_not_an_invalid_multiplexer() {
     let body = "BO_ 16 M: 2 N\n SG_ K M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ S m1M : 4|4@1+ (1,0) [0|0] \"\" N\n SG_ A m3 : 8|8@1+ (1,0) [0|0] \"\" N\n SG_ B m0 : 8|8@1+ (1,0) [0|0] \"\" N\n\nSG_MUL_VAL_ 16 S K 1-1;\nSG_MUL_VAL_ 16 A S 3-3;\nSG_MUL_VAL_ 16 B K 0-0;\n";
-    let db = Database::parse(&format!("{HEAD}{body}"), "t.dbc").unwrap();
+    let db = parse_ok(body);
     let m = db.message_by_name("M").unwrap();
     let (k, s) = (m.signal("K").unwrap(), m.signal("S").unwrap());
     // K = 0 selects B; S (page 1 of K) is absent, its bits 5.
@@ -762,7 +759,7 @@ fn an_absent_sub_multiplexor_is_not_an_invalid_multiplexer() {
 #[test]
 fn wide_unsigned_fields_take_every_non_negative_raw_i64() {
     let body = "BO_ 16 M: 16 N\n SG_ U : 0|64@1+ (1,0) [0|0] \"\" N\n SG_ V : 64|63@1+ (1,0) [0|0] \"\" N\n\n";
-    let db = Database::parse(&format!("{HEAD}{body}{FD_16}"), "t.dbc").unwrap();
+    let db = parse_ok(&format!("{body}{FD_16}"));
     let m = db.message_by_name("M").unwrap();
     let mut e = m.encoder();
     for name in ["U", "V"] {
