@@ -275,10 +275,10 @@ fn an_inhibition_makes_the_next_activation_a_restart_from_zero_torque() {
     assert_eq!(c.torque_nm[0], 2.0, "one rate step from zero: {c:?}");
 }
 
+/// The `Phase` bit of an inhibited command is the plan's (cargo-mutants: dropping `phase`
+/// from the inactive return of `command_with`, leaving the default `Estimation`, passed).
 #[test]
 fn an_inhibited_command_still_reports_the_cycles_phase() {
-    // The `Phase` bit of an inhibited command is the plan's (cargo-mutants: dropping `phase`
-    // from the inactive return of `command_with`, leaving the default `Estimation`, passed).
     let p = limited_params();
     let mut s = AssistState::new();
     s.handle_enable(ms(0), true);
