@@ -14,7 +14,9 @@ use hodo_can::frame::IfaceName;
 use hodo_core::roles::{CycleConfig, RolesConfig};
 use hodo_core::{CoreParams, GatewayParams};
 use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, ParamError};
-use hodo_estimation::force::{ForceConfig, ForceParamError, ForceParams, VelocitySource};
+use hodo_estimation::force::{
+    AssistLaw, ForceConfig, ForceParamError, ForceParams, VelocitySource,
+};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -204,6 +206,27 @@ impl GatewayConfig {
     /// The embedded default config.
     pub fn embedded_default() -> Result<Self, ConfigError> {
         Self::parse(DEFAULT_CONFIG_TOML, DEFAULT_CONFIG_ORIGIN)
+    }
+
+    /// The config of vcan-sim's `load3-comanip` (`demo --scenario load3-comanip` and
+    /// `tests/assist_load3.rs`): `config/load3.toml`'s estimation core with the scenario's joint
+    /// friction (5 N·m·s, 2 N·m per joint, as an identification would give it: the admittance
+    /// assist's observer and friction compensation need it) and `config/load3-comanip.toml`'s
+    /// `[force]` (the admittance assist).
+    pub fn load3_comanip() -> Result<Self, ConfigError> {
+        let mut c = Self::parse(
+            include_str!("../config/load3-comanip.toml"),
+            "config/load3-comanip.toml",
+        )?;
+        let load3 = Self::parse(include_str!("../config/load3.toml"), "config/load3.toml")?;
+        c.estimator = load3.estimator;
+        if let Some(e) = c.estimator.as_mut() {
+            for l in &mut e.robot.links {
+                l.viscous_nms = 5.0;
+                l.coulomb_nm = 2.0;
+            }
+        }
+        Ok(c)
     }
 
     /// Read and parse a config file.
@@ -490,12 +513,15 @@ fn estimator_params(
 
 /// Validate `[force]` for the estimator's robot model and sample period.
 ///
-/// On a robot with gravity in its plane the assist is refused unless
+/// On a robot with gravity in its plane paper 002's assist (`force.assist.law = "multiplexed"`)
+/// is refused unless
 /// `force.assist.allow_on_gravity_robot = true` (simulation experiments), and then only with
 /// `force.assist.phi = 0` (and, checked by [`ForceParams::from_config`], a load-weight calibration and
 /// `load_gravity = "in_estimate"`): the passive operator's load is held (with
 /// `force.assist.deadband_n` and `damping_n_s_per_m`) but the assisted operator does not beat the
-/// human alone on vcan-sim's `load3-comanip`; see the README's assist section.
+/// human alone on vcan-sim's `load3-comanip`; see the README's assist section. The admittance
+/// law ([`hodo_estimation::force::admittance`]) is accepted there, and the assist loop model
+/// (paper 002's estimation loop) is not run for it.
 ///
 /// `force.robust.velocity = "accelerometer_aided"` on a robot with gravity in its plane
 /// needs `estimator.accelerometer.gravity_compensation = true`: the 356A01 is AC-coupled,
@@ -522,23 +548,29 @@ fn force_params(
                 "accelerometer_aided needs estimator.accelerometer.gravity_compensation = true on a robot with gravity in its plane (the 356A01 is AC-coupled: the changing gravity projection would bias the velocity)",
             )));
     }
+    let multiplexed = cfg.force.assist.law == AssistLaw::Multiplexed;
     if cfg.force.assist.enabled
+        && multiplexed
         && (g[0] != 0.0 || g[1] != 0.0)
         && !cfg.force.assist.allow_on_gravity_robot
     {
         return Err(err(ForceParamError::new(
             "force.assist.enabled",
-            "the assist is refused on a robot with gravity in its plane: on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 36.8 mm vs 7.1 mm with force.assist.deadband_n = 4 and damping_n_s_per_m = 400, which hold a passive operator's leg within 1 mm over 2 s, for twelve noise seeds; without them it drifts by 30 mm, limit 5 mm) (tests/assist_load3.rs; README, section on the assist); set force.assist.allow_on_gravity_robot = true only for simulation experiments",
+            "paper 002's assist (force.assist.law = \"multiplexed\") is refused on a robot with gravity in its plane: on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 36.8 mm vs 7.1 mm with force.assist.deadband_n = 4 and damping_n_s_per_m = 400, which hold a passive operator's leg within 1 mm over 2 s, for twelve noise seeds; without them it drifts by 30 mm, limit 5 mm) (tests/assist_load3.rs; README, section on the assist); use force.assist.law = \"admittance\" there (config/load3-comanip.toml), or set force.assist.allow_on_gravity_robot = true for simulation experiments",
         )));
     }
-    if cfg.force.assist.enabled && (g[0] != 0.0 || g[1] != 0.0) && cfg.force.assist.phi > 0.0 {
+    if cfg.force.assist.enabled
+        && multiplexed
+        && (g[0] != 0.0 || g[1] != 0.0)
+        && cfg.force.assist.phi > 0.0
+    {
         return Err(err(ForceParamError::new(
             "force.assist.phi",
             format!("must be 0 on a robot with gravity in its plane, got {}: the amplified estimate is the human's force less the joint friction, and on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 36.8 mm vs 7.1 mm, out of saturation after 50 ms vs 42 ms, with force.assist.deadband_n = 4 and damping_n_s_per_m = 400; without them a passive operator's leg drifts by 30 mm (phi = 0) to 220 mm (phi = 1) over 2 s) (tests/assist_load3.rs)", cfg.force.assist.phi),
         )));
     }
     let fp = ForceParams::from_config(&cfg.force, &estimator.model, estimator.dt_s).map_err(err)?;
-    if fp.assist.enabled() {
+    if fp.assist.enabled() && fp.admittance.is_none() {
         let rep = assist_loop_report(&cfg.force, &fp, estimator);
         if !rep.margin_ok() {
             return Err(err(ForceParamError::new(

@@ -544,7 +544,7 @@ fn assist_without_the_weight_calibration_or_with_phi_is_refused_on_the_vertical_
     );
 }
 
-/// Without `allow_on_gravity_robot`, any assist is refused on this robot (even `Φ = 0`: the
+/// Without `allow_on_gravity_robot`, paper 002's assist (`law = "multiplexed"`) is refused on this robot (even `Φ = 0`: the
 /// passive operator is held only with the deadband and damping, and the pushing operator does
 /// not beat the human alone), and the message names the override.
 #[test]
@@ -562,6 +562,118 @@ fn assist_is_refused_on_the_vertical_robot_unless_explicitly_allowed() {
             && s.contains("allow_on_gravity_robot"),
         "{s}"
     );
+    assert!(s.contains("admittance"), "{s}");
     cfg.force.assist.allow_on_gravity_robot = true;
     assert!(cfg.validate("assist_load3.toml").is_ok());
+    // The admittance law needs no override, and still needs the weight calibration.
+    let mut adm = GatewayConfig::load3_comanip().expect("config");
+    assert!(adm.validate("config/load3-comanip.toml").is_ok());
+    adm.force.assist.weight_calibration_s = 0.0;
+    let s = adm
+        .validate("config/load3-comanip.toml")
+        .map(|_| ())
+        .expect_err("refused")
+        .to_string();
+    assert!(s.contains("force.assist.weight_calibration_s"), "{s}");
+}
+
+/// The admittance assist (`force::admittance`, `config/load3-comanip.toml` on `config/load3.toml`'s
+/// estimation core): the validated parameters `demo --scenario load3-comanip` runs. No override:
+/// this law is accepted on a robot with gravity in its plane.
+fn admittance_params() -> GatewayParams {
+    let c = GatewayConfig::load3_comanip().expect("config/load3-comanip.toml");
+    assert!(!c.force.assist.allow_on_gravity_robot);
+    c.validate("config/load3-comanip.toml")
+        .expect("valid")
+        .params
+        .clone()
+}
+
+/// The admittance assist with the operator passive, over the simulator's noise seeds 1–12: the
+/// issue's criterion, drift ≤ 5 mm over 2 s (0.5–2.5 s, assisting: `Phase = 1`), for every
+/// seed (measured 0.07–0.21 mm), and while the weight calibrates (0–0.45 s, `Phase = 0`: the
+/// position loop brings the leg back from the nominal load's sag, 0.24–1.7 mm). The position
+/// loop holds the leg, and the human-force estimate stays about inside the 1 N deadband, so the
+/// reference hardly moves (printed: the reported force less the true weight, which also holds
+/// the calibration's mass error, up to 1.5 N). Unlike paper 002's law, nothing here depends on a bias being held by a
+/// deadband on a force that is integrated.
+#[test]
+fn admittance_passive_operator_is_held_over_noise_seeds() {
+    let p = admittance_params();
+    let cal = (p
+        .force
+        .weight
+        .expect("gravity: calibration on")
+        .calibration_steps()) as usize;
+    assert_eq!(cal, 450);
+    for seed in 1..=12 {
+        let o = run_seeded(&p, false, Mode::Assist, 2.5, seed);
+        assert!(
+            o.applied as f64 > 0.99 * o.x.len() as f64,
+            "seed {seed}: the drive applies the commands"
+        );
+        assert!(
+            o.amplification[500..].iter().all(|&a| a)
+                && !o.amplification[10..cal].iter().any(|&a| a),
+            "seed {seed}: phases"
+        );
+        let (assisting, calibrating) = (drift(&o, 500, 2500, None), drift(&o, 0, cal, None));
+        let peak = o.estimate_n[500..2500]
+            .iter()
+            .map(|e| e[0].hypot(e[1]))
+            .fold(0.0, f64::max);
+        println!(
+            "admittance, seed {seed}: drift over 0.5-2.5 s {:.2} mm, during the calibration {:.2} mm; largest |F_E - m g| {peak:.2} N",
+            assisting * 1e3,
+            calibrating * 1e3
+        );
+        assert!(
+            assisting <= 5e-3 && calibrating <= 5e-3,
+            "seed {seed}: drift {assisting} / {calibrating} m, limit 5 mm"
+        );
+    }
+}
+
+/// The admittance assist with the operator pushing to the set point against the human alone,
+/// seed by seed (1–6): the final error (mean distance over the last 0.5 s of 6 s) and the time
+/// to leave saturation both beat the human alone's, the comparison `sim_comanip` makes on the
+/// arm. Measured 4.3–5.3 mm and 36 ms against 7.08 mm and 42 ms. The final error is about
+/// where the operator's force (250 N/m) has fallen to the deadband plus the friction the model
+/// leaves; the human alone ends where it has fallen to the joints' friction (1.8 N).
+#[test]
+fn admittance_pushing_operator_beats_the_human_alone() {
+    let p = admittance_params();
+    let setpoint = builtin_spec("load3-comanip")
+        .expect("scenario")
+        .operator
+        .setpoint_m;
+    let tail = |o: &Outcome| {
+        let k0 = o.x.len() - 500;
+        o.x[k0..].iter().map(|&x| dist(x, setpoint)).sum::<f64>() / 500.0
+    };
+    for seed in 1..=6 {
+        let h = run_seeded(&p, true, Mode::HumanAlone, 6.0, seed);
+        let a = run_seeded(&p, true, Mode::Assist, 6.0, seed);
+        let (eh, ea) = (tail(&h), tail(&a));
+        let (sh, sa) = (first_desaturated_s(&h), first_desaturated_s(&a));
+        println!(
+            "admittance, seed {seed}: final error {:.2} mm, out of saturation after {:.3} s; human alone {:.2} mm, {:.3} s",
+            ea * 1e3,
+            sa,
+            eh * 1e3,
+            sh
+        );
+        assert!(
+            h.saturated[(OPERATOR_START_S * 1000.0) as usize],
+            "the step saturates the operator"
+        );
+        assert!(
+            ea < eh,
+            "seed {seed}: final error {ea} m, human alone {eh} m"
+        );
+        assert!(
+            sa < sh,
+            "seed {seed}: out of saturation after {sa} s, human alone {sh} s"
+        );
+    }
 }

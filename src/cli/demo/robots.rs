@@ -26,6 +26,10 @@ fn scenario_model(s: &Scenario) -> ChainModel {
 /// The gateway config that fits a scenario's robot, and how to name it in messages.
 pub fn scenario_config(s: &Scenario) -> Result<(GatewayConfig, &'static str), ConfigError> {
     Ok(match s.spec.robot {
+        Robot::Rehab3link if s.name == "load3-comanip" => (
+            GatewayConfig::load3_comanip()?,
+            "config/load3-comanip.toml on config/load3.toml's estimation core (the admittance assist)",
+        ),
         Robot::Rehab3link if s.name.starts_with("load3") => (
             GatewayConfig::parse(LOAD3_TOML, "config/load3.toml")?,
             "config/load3.toml (the robust estimator as its own closed loop)",

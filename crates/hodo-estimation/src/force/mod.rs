@@ -48,6 +48,7 @@
     clippy::nonminimal_bool
 )]
 
+pub mod admittance;
 pub mod assist;
 pub mod lmi;
 pub mod loop_model;
@@ -59,6 +60,9 @@ pub mod weight;
 
 use crate::model::{ChainModel, MAX_JOINTS};
 
+pub use admittance::{
+    AdmittanceConfig, AdmittanceInput, AdmittanceOutput, AdmittanceParams, AdmittanceState,
+};
 pub use assist::{
     AssistCommand, AssistParams, AssistPhase, AssistPlan, AssistState, AssistTorques, Inhibit,
 };
@@ -236,15 +240,32 @@ pub struct AssistConfig {
     /// Sample → command in effect at the drive (s): sensor frames, computation and the
     /// command's bus time, for the loop model.
     pub command_delay_s: f64,
-    /// Accept `enabled = true` on a robot with gravity in its plane (default `false`: refused
-    /// there, because a passive operator's load drifts by more than 5 mm over 2 s; README's
-    /// assist section). Meant for simulation experiments such as `vcan-sim`'s `load3`
-    /// scenarios; `phi` must still be 0 there.
+    /// Accept `enabled = true` with `law = "multiplexed"` on a robot with gravity in its plane
+    /// (default `false`: refused there, because the assisted operator does not beat the human
+    /// alone; README's assist section; `law = "admittance"` needs no override). Meant for
+    /// simulation experiments such as `vcan-sim`'s `load3` scenarios; `phi` must still be 0.
     pub allow_on_gravity_robot: bool,
     /// Damping `D` of the amplification phase (N·s/m, [`assist`]), 0 = none (paper 002).
     pub damping_n_s_per_m: f64,
     /// Deadband `F_db` on the estimated human force (N, [`assist`]), 0 = none (paper 002).
     pub deadband_n: f64,
+    /// The assist law: `multiplexed` (paper 002, Sec. 4, [`assist`]) or `admittance`
+    /// ([`admittance`]: a virtual mass–damper driven by the human-force estimate of a
+    /// momentum observer on the measured joint torque, for robots with gravity in their plane).
+    pub law: AssistLaw,
+    /// `[force.assist.admittance]`: the parameters of `law = "admittance"`.
+    pub admittance: AdmittanceConfig,
+}
+
+/// `force.assist.law`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AssistLaw {
+    /// Paper 002, Sec. 4: estimation and amplification phases ([`assist`]).
+    #[default]
+    Multiplexed,
+    /// The admittance law of [`admittance`].
+    Admittance,
 }
 
 impl Default for AssistConfig {
@@ -263,6 +284,8 @@ impl Default for AssistConfig {
             allow_on_gravity_robot: false,
             damping_n_s_per_m: 0.0,
             deadband_n: 0.0,
+            law: AssistLaw::Multiplexed,
+            admittance: AdmittanceConfig::default(),
         }
     }
 }
@@ -320,6 +343,8 @@ pub struct ForceParams {
     /// Load-weight calibration and gravity term of the assist ([`weight`]), on a robot with
     /// gravity in its plane.
     pub weight: Option<LoadWeightParams>,
+    /// The admittance law's parameters, with `force.assist.law = "admittance"` ([`admittance`]).
+    pub admittance: Option<AdmittanceParams>,
     /// `ρ` to verify.
     pub rho_target: Option<f64>,
     /// The reported forces are valid only where `σ_min(J)` is at least this (m).
@@ -377,7 +402,7 @@ impl ForceParams {
         )?
         .with_damping_n_s_per_m(a.damping_n_s_per_m)?
         .with_deadband_n(a.deadband_n)?;
-        if a.enabled && !r.enabled {
+        if a.enabled && !r.enabled && a.law == AssistLaw::Multiplexed {
             return Err(ForceParamError::new(
                 "force.assist.enabled",
                 "assist needs force.robust.enabled = true",
@@ -415,7 +440,7 @@ impl ForceParams {
                     format!("must be at least 2 samples on a robot with gravity in its plane, got {} s: without the load-weight calibration the amplification phase applies Psi times the load's weight (the estimate holds F_E + m g) and drives the load down", a.weight_calibration_s),
                 ));
             }
-            if r.load_gravity == LoadGravity::InModel {
+            if r.load_gravity == LoadGravity::InModel && a.law == AssistLaw::Multiplexed {
                 return Err(ForceParamError::new(
                     "force.robust.load_gravity",
                     "in_model cancels only F_E and lets the load fall on a robot with gravity in its plane; the assist needs in_estimate",
@@ -432,6 +457,15 @@ impl ForceParams {
             ndob,
             assist,
             weight: if a.enabled { weight } else { None },
+            admittance: match a.law {
+                AssistLaw::Admittance => Some(AdmittanceParams::from_config(
+                    &a.admittance,
+                    model,
+                    dt_s,
+                    cfg.min_singular_value_m,
+                )?),
+                AssistLaw::Multiplexed => None,
+            },
             rho_target: r.rho_target,
             min_singular_value_m: ForceParamError::non_negative(
                 "force.min_singular_value_m",

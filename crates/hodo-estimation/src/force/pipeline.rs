@@ -5,8 +5,9 @@
 //! ([`ForceInput`]), plain numbers out ([`ForceOutput`]); no heap allocation, no panic.
 
 use super::{
-    AccelSource, AidedVelocity, AssistCommand, AssistPhase, AssistState, AssistTorques,
-    ForceParams, LoadWeight, NdobState, NumDiff, RobustInput, RobustState, VelocitySource,
+    AccelSource, AdmittanceInput, AdmittanceParams, AdmittanceState, AidedVelocity, AssistCommand,
+    AssistPhase, AssistState, AssistTorques, ForceParams, LoadWeight, NdobState, NumDiff,
+    RobustInput, RobustState, VelocitySource,
 };
 use crate::model::{well_conditioned, JointVector, MAX_JOINTS};
 
@@ -63,6 +64,7 @@ pub struct ForceState {
     aided: [AidedVelocity; MAX_JOINTS],
     weight: LoadWeight,
     ndob: Option<NdobState>,
+    admittance: AdmittanceState,
 }
 
 impl ForceState {
@@ -76,6 +78,7 @@ impl ForceState {
             aided: [AidedVelocity::new(); MAX_JOINTS],
             weight: LoadWeight::new(),
             ndob: p.ndob.as_ref().map(NdobState::new),
+            admittance: AdmittanceState::new(),
         }
     }
 
@@ -139,7 +142,9 @@ impl ForceState {
             }
         }
         let (ndob_force_n, ndob_force_valid) = self.step_ndob(p, input, &dq);
-        let mut out = if p.robust_enabled {
+        let mut out = if let Some(ap) = &p.admittance {
+            self.step_admittance(p, ap, input, dq)
+        } else if p.robust_enabled {
             self.step_robust(p, input, dq)
         } else {
             ForceOutput::default()
@@ -165,6 +170,87 @@ impl ForceState {
         let o = state.step(np, &input.q, dq, &input.torque_nm);
         let valid = o.valid && o.force_valid && o.force_n.iter().all(|x| x.is_finite());
         (o.force_n, valid)
+    }
+
+    /// The admittance law ([`super::admittance`]) in place of steps 2–8: the assist plan (its
+    /// phase replaced: estimation while the weight calibrates, amplification after), the
+    /// weight calibration on the admittance observer's force, and the command through the
+    /// assist's limits. `force_n` is the observer's external force including the load's
+    /// weight, as the robust estimator's.
+    fn step_admittance(
+        &mut self,
+        p: &ForceParams,
+        ap: &AdmittanceParams,
+        input: &ForceInput,
+        dq: JointVector,
+    ) -> ForceOutput {
+        let mut plan = self.assist.plan(&p.assist, input.now_ns, input.inputs_ok);
+        if plan.restart || !plan.active {
+            self.admittance = AdmittanceState::new();
+            self.weight = LoadWeight::new();
+        }
+        let calibrating = match &p.weight {
+            Some(w) => self.weight.calibrating(w),
+            None => false,
+        };
+        let load_kg = match &p.weight {
+            Some(_) if calibrating => None,
+            Some(_) => self.weight.mass_kg(),
+            None => Some(0.0),
+        };
+        let out = if plan.active {
+            self.admittance.step(
+                ap,
+                &AdmittanceInput {
+                    q: input.q,
+                    dq,
+                    torque_nm: input.torque_nm,
+                    load_kg,
+                },
+            )
+        } else {
+            super::AdmittanceOutput::default()
+        };
+        let mut force_n = out.force_n;
+        if let Some(w) = &p.weight {
+            if calibrating {
+                self.weight.observe(
+                    w,
+                    out.force_n,
+                    out.valid && out.force_valid && input.inputs_ok,
+                );
+            } else {
+                let wn = self.weight.weight_n(w);
+                force_n = [force_n[0] + wn[0], force_n[1] + wn[1]];
+            }
+        }
+        plan.phase = if calibrating {
+            AssistPhase::Estimation
+        } else {
+            AssistPhase::Amplification
+        };
+        let cmd = self.assist.command_with(
+            &p.assist,
+            &plan,
+            &AssistTorques {
+                valid: out.valid && input.inputs_ok,
+                tau_lin_nm: out.torque_nm,
+                ..AssistTorques::default()
+            },
+            0.0,
+            &JointVector::zeros(),
+        );
+        let force_valid = out.valid
+            && out.force_valid
+            && input.inputs_ok
+            && plan.active
+            && force_n.iter().all(|x| x.is_finite());
+        ForceOutput {
+            force_n,
+            force_valid,
+            assist: p.assist.enabled().then_some(cmd),
+            ..ForceOutput::default()
+        }
     }
 
     fn step_robust(&mut self, p: &ForceParams, input: &ForceInput, dq: JointVector) -> ForceOutput {

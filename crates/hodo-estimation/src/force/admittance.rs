@@ -1,0 +1,603 @@
+//! Admittance assist (`force.assist.law = "admittance"`): the leg follows a virtual
+//! mass–damper driven by the human's force, which a momentum observer estimates. This is
+//! **not** paper 002's law (Sec. 4, [`super::assist`]): it is the gateway's design for a robot
+//! with gravity in its plane, where the time-multiplexed law does not beat the human alone
+//! (measurements in [`super::assist`], "What limits it").
+//!
+//! # Why a different law
+//! Paper 002's estimator is an estimation *controller*: its force is valid only while its own
+//! torque holds the load, so half of each cycle holds the leg against the human, and the
+//! estimate frozen for the other half carries the switch transient and the joint friction, at
+//! rest a bias as large as the force the human alone ends with. Here the estimate is a
+//! disturbance observer's, valid whatever the command, so the robot is position-controlled all
+//! the time: a passive operator's leg is held by a position loop (a bias below the deadband
+//! moves nothing), and a pushing one moves a reference whose friction the gateway knows because
+//! it commands the motion.
+//!
+//! # Observer (N·m, N)
+//! The momentum observer of [`super::ndob`] (`τ̂̇_d = c (τ_d − τ̂_d)`, Euler, `c` =
+//! `observer_gain_per_s`) on the robot model with the load `m̂` at the end effector and the
+//! identified joint friction (the config's link friction):
+//!
+//! `τ_d = M̂(q) q̈ + Ĉ(q, q̇) q̇ + ĝ(q; m̂) + f̂(v) − τ_a = Jᵀ F_H + (model errors)`,
+//! `f̂(v) = b ⊙ v + f_c ⊙ v/(|v| + ε)`  (ε = `friction_smoothing_rad_s`),
+//!
+//! with `v = q̇_r`, the reference velocity, once assisting (noise-free; the leg tracks it) and
+//! the measured `q̇` while calibrating. `F̂_H = J^{-T} τ̂_d` (least squares, N, base frame;
+//! invalid near a singular pose) is the human's force: the load's weight and inertia are in
+//! the model, the friction of the motion too. The applied torque `τ_a` (N·m) is, by
+//! `torque_source`:
+//! - `commanded` (default): the previous command through a first-order model of the drive,
+//!   `τ_{a,k} = τ_{a,k−1} + α (τ_{cmd,k−1} − τ_{a,k−1})`, `α = 1 − e^{−2π f_d dt}`
+//!   (`f_d = drive_bandwidth_hz`). The command is smooth (no phases), so the model's error is
+//!   a transient of fast pushes only. On vcan-sim's `load3-comanip` the estimate at rest has a
+//!   standard deviation of 0.13–0.29 N (x) with it;
+//! - `measured`: the series-elastic joints' torque. With `load3`'s stiff springs one encoder
+//!   count is 2.4 N·m, and the estimate at rest has a standard deviation of 0.8–1.0 N with
+//!   peaks of 2.5–3.5 N even at `c = 20 s⁻¹` (0.9 N without any sensor noise: the
+//!   quantisation). For compliant SEAs.
+//!
+//! # Virtual dynamics (task space, m, m/s)
+//! `M_v v̇_r + B_v v_r = s(|F̂_H|) F̂_H`,  `s(f) = max(0, 1 − F_db/f)`  (a soft deadband:
+//! continuous, and below `F_db` the reference stops), discretised implicitly in the damping,
+//! `v_{r,k+1} = (M_v v_{r,k} + dt s F̂_H)/(M_v + dt B_v)` (stable for every `dt`). The joint
+//! reference follows with the minimum-norm joint velocity at the reference pose,
+//! `q̇_r = J⁺(q_r) v_r`, `J⁺ = Jᵀ (J Jᵀ)⁻¹` (`q̇_r = 0` near a singular pose), `q_r += dt q̇_r`,
+//! `q̈_r = Δq̇_r/dt`. The tracking error `q_r − q` is clamped to `±max_tracking_error_rad`
+//! (the reference waits for a leg that cannot follow: torque limit, an obstacle).
+//!
+//! # Command (N·m)
+//! Computed torque on the model with the load:
+//! `τ = M̂(q) (q̈_r + ω² (q_r − q) + 2ζω (q̇_r − q̇)) + Ĉ(q_r, q̇_r) q̇_r + ĝ(q; m̂) + f̂(q̇_r)`
+//! (`ω = 2π·bandwidth_hz`, `ζ = damping_ratio`; `ω dt ≤ 0.5` is required), then the torque and
+//! rate limits and the safety logic of [`super::assist`] (enable, timeout, validity).
+//!
+//! # The load's weight
+//! For the first `force.assist.weight_calibration_s` after each activation (operator passive,
+//! as paper 002's Assumption 2 asks of the load) the model has the `nominal_load_kg`, the
+//! reference is the pose at activation, and the observer's estimate is fed back, `τ −= τ̂_d`,
+//! so the leg is held against its weight (the position loop brings it back from the sag or
+//! lift of the nominal load's error). [`super::weight`] takes `m̂` from the external force
+//! `J^{-T} τ̂_d + m_nom g` over the second half; the observer's friction is then that of the
+//! *measured* motion, so the leg's return through the friction does not read as weight. Then
+//! `m̂` replaces the nominal load in the model and the observer's state is shifted by the
+//! model's change (`ĝ` and the momentum `c M̂ q̇`), so that the human-force estimate starts at
+//! the residual instead of `(m̂ − m_nom) g`. The command reports `Phase = 0` (estimation) while
+//! calibrating and `1` once assisting. On `load3-comanip` the leg moves by 0.2–1.7 mm while
+//! calibrating (seeds 1–12); with a 0.2 s window the leg was still moving in the second half
+//! and the mass error reached 0.24 kg, so `config/load3-comanip.toml` takes 0.45 s (the
+//! operator starts at 0.5 s). Tried: the measured pose as the reference while calibrating
+//! (the loop only damps): a more accurate `m̂`, but the leg wandered by up to 4.5 mm with the
+//! aided velocity's low-frequency error.
+//!
+//! # What it does not do
+//! It does not estimate the load's mass continuously (a load that changes needs a new
+//! activation); it needs the joint friction identified (or the human feels it), and with
+//! `torque_source = "commanded"` a drive whose torque follows the command with the configured
+//! bandwidth. Allocation-free and panic-free.
+
+use nalgebra::Vector2;
+
+use super::{ForceParamError, NdobParams, NdobState};
+use crate::model::{well_conditioned, ChainModel, JointVector, MAX_JOINTS};
+
+/// `[force.assist.admittance]`.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdmittanceConfig {
+    /// Virtual mass `M_v` (kg).
+    pub virtual_mass_kg: f64,
+    /// Virtual damping `B_v` (N·s/m).
+    pub virtual_damping_n_s_per_m: f64,
+    /// Soft deadband `F_db` on the human-force estimate (N).
+    pub deadband_n: f64,
+    /// Observer gain `c` (s⁻¹).
+    pub observer_gain_per_s: f64,
+    /// Position-loop bandwidth `ω/2π` (Hz).
+    pub bandwidth_hz: f64,
+    /// Position-loop damping ratio `ζ`.
+    pub damping_ratio: f64,
+    /// Smoothing velocity `ε` of the modelled Coulomb friction's sign (rad/s).
+    pub friction_smoothing_rad_s: f64,
+    /// Largest tracking error `|q_r − q|` per joint (rad).
+    pub max_tracking_error_rad: f64,
+    /// The load in the model while the weight calibrates (kg): the observer's nominal model
+    /// and the position loop's inertia, before `m̂` is known.
+    pub nominal_load_kg: f64,
+    /// The observer's torque: `measured` (the series-elastic joints) or `commanded` (the
+    /// gateway's own command through a first-order model of the drive).
+    pub torque_source: TorqueSource,
+    /// The drive's torque bandwidth for `torque_source = "commanded"` (Hz).
+    pub drive_bandwidth_hz: f64,
+}
+
+/// `force.assist.admittance.torque_source`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TorqueSource {
+    /// The series-elastic joints' torque (Hooke's law on the two encoders).
+    Measured,
+    /// The previous command through the drive model.
+    #[default]
+    Commanded,
+}
+
+impl Default for AdmittanceConfig {
+    fn default() -> Self {
+        Self {
+            virtual_mass_kg: 3.0,
+            virtual_damping_n_s_per_m: 50.0,
+            deadband_n: 1.0,
+            observer_gain_per_s: 50.0,
+            bandwidth_hz: 5.0,
+            damping_ratio: 1.0,
+            friction_smoothing_rad_s: 0.01,
+            max_tracking_error_rad: 0.05,
+            nominal_load_kg: 9.0,
+            torque_source: TorqueSource::Commanded,
+            drive_bandwidth_hz: 60.0,
+        }
+    }
+}
+
+/// Immutable admittance parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdmittanceParams {
+    model: ChainModel,
+    observer: NdobParams,
+    mass_kg: f64,
+    damping_n_s_per_m: f64,
+    deadband_n: f64,
+    kp_per_s2: f64,
+    kd_per_s: f64,
+    eps_rad_s: f64,
+    max_error_rad: f64,
+    nominal_load_kg: f64,
+    torque_source: TorqueSource,
+    drive_alpha: f64,
+    dt_s: f64,
+    min_singular_value_m: f64,
+}
+
+fn positive(path: &str, v: f64) -> Result<f64, ForceParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(ForceParamError::new(
+            path,
+            format!("must be positive and finite, got {v}"),
+        ))
+    }
+}
+
+impl AdmittanceParams {
+    /// Validate `c` for the robot `model` (without load; its link friction is the identified
+    /// friction `f̂`) at the period `dt_s`.
+    pub fn from_config(
+        c: &AdmittanceConfig,
+        model: &ChainModel,
+        dt_s: f64,
+        min_singular_value_m: f64,
+    ) -> Result<Self, ForceParamError> {
+        const P: &str = "force.assist.admittance.";
+        let mass_kg = positive(&format!("{P}virtual_mass_kg"), c.virtual_mass_kg)?;
+        let damping = ForceParamError::non_negative(
+            &format!("{P}virtual_damping_n_s_per_m"),
+            c.virtual_damping_n_s_per_m,
+        )?;
+        let deadband_n = ForceParamError::non_negative(&format!("{P}deadband_n"), c.deadband_n)?;
+        let bw = positive(&format!("{P}bandwidth_hz"), c.bandwidth_hz)?;
+        let zeta = positive(&format!("{P}damping_ratio"), c.damping_ratio)?;
+        let eps_rad_s = positive(
+            &format!("{P}friction_smoothing_rad_s"),
+            c.friction_smoothing_rad_s,
+        )?;
+        let max_error_rad = positive(
+            &format!("{P}max_tracking_error_rad"),
+            c.max_tracking_error_rad,
+        )?;
+        let nominal_load_kg =
+            ForceParamError::non_negative(&format!("{P}nominal_load_kg"), c.nominal_load_kg)?;
+        let w = core::f64::consts::TAU * bw;
+        if w * dt_s > 0.5 {
+            return Err(ForceParamError::new(
+                format!("{P}bandwidth_hz"),
+                format!(
+                    "must be below {:.0} Hz at dt = {dt_s} s (ω·dt ≤ 0.5), got {bw}",
+                    0.5 / (core::f64::consts::TAU * dt_s)
+                ),
+            ));
+        }
+        let observer =
+            NdobParams::new(model.with_payload_kg(0.0), 0.0, c.observer_gain_per_s, dt_s)
+                .map_err(|e| {
+                    ForceParamError::new(
+                        format!("{P}observer_gain_per_s"),
+                        e.what.replace("gain·dt", "observer_gain_per_s·dt"),
+                    )
+                })?
+                .with_min_singular_value_m(min_singular_value_m)?;
+        Ok(Self {
+            model: model.with_payload_kg(0.0),
+            observer,
+            mass_kg,
+            damping_n_s_per_m: damping,
+            deadband_n,
+            kp_per_s2: w * w,
+            kd_per_s: 2.0 * zeta * w,
+            eps_rad_s,
+            max_error_rad,
+            nominal_load_kg,
+            torque_source: c.torque_source,
+            drive_alpha: 1.0
+                - (-core::f64::consts::TAU
+                    * positive(&format!("{P}drive_bandwidth_hz"), c.drive_bandwidth_hz)?
+                    * dt_s)
+                    .exp(),
+            dt_s,
+            min_singular_value_m,
+        })
+    }
+
+    /// The modelled friction `f̂(v)` (N·m) at joint velocity `v` (rad/s).
+    pub fn friction_nm(&self, v: &JointVector) -> JointVector {
+        let mut f = JointVector::zeros();
+        for (i, l) in self.model.links().iter().enumerate().take(MAX_JOINTS) {
+            f[i] = l.viscous_nms * v[i] + l.coulomb_nm * v[i] / (v[i].abs() + self.eps_rad_s);
+        }
+        f
+    }
+
+    /// Soft-deadband scale `s(f) = max(0, 1 − F_db/f)` of a force of magnitude `f` (N).
+    pub fn deadband_scale(&self, f: f64) -> f64 {
+        if f > self.deadband_n {
+            1.0 - self.deadband_n / f
+        } else {
+            0.0
+        }
+    }
+}
+
+/// What the pipeline passes in each active step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdmittanceInput {
+    /// Link angles (rad).
+    pub q: JointVector,
+    /// Joint velocities of the configured source (rad/s).
+    pub dq: JointVector,
+    /// Measured joint torques (N·m).
+    pub torque_nm: JointVector,
+    /// The calibrated load (kg), `None` while calibrating.
+    pub load_kg: Option<f64>,
+}
+
+/// One step's result.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AdmittanceOutput {
+    /// The joint torque to command (N·m), before the assist's limits.
+    pub torque_nm: JointVector,
+    /// The observer's external force `J^{-T} τ̂_d` (N, base frame): the human's force once
+    /// calibrated, the load's weight plus it while calibrating.
+    pub force_n: [f64; 2],
+    /// `force_n` is valid (away from a singular pose, finite).
+    pub force_valid: bool,
+    /// The step was computed (finite inputs and outputs).
+    pub valid: bool,
+}
+
+/// Per-activation state. Reset = [`AdmittanceState::new`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AdmittanceState {
+    observer: NdobState,
+    q_ref: Option<JointVector>,
+    dq_ref: JointVector,
+    v_ref: [f64; 2],
+    load_kg: Option<f64>,
+    last_tau: Option<JointVector>,
+    drive_tau: JointVector,
+}
+
+impl AdmittanceState {
+    /// Fresh state: no reference (the first step takes the measured pose), observer at zero.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// One cycle (module docs). Non-finite inputs give `valid = false` and leave the state.
+    pub fn step(&mut self, p: &AdmittanceParams, input: &AdmittanceInput) -> AdmittanceOutput {
+        let (q, dq) = (input.q, input.dq);
+        if !(q.iter().chain(dq.iter()).chain(input.torque_nm.iter())).all(|x| x.is_finite()) {
+            return AdmittanceOutput::default();
+        }
+        let n = p.model.joints();
+        // The load enters the model once calibrated; the observer's estimate is shifted by
+        // the model's change so that it does not jump.
+        if let (None, Some(m)) = (self.load_kg, input.load_kg) {
+            let (from, to) = (
+                p.model.with_payload_kg(p.nominal_load_kg),
+                p.model.with_payload_kg(m),
+            );
+            let dg = to.gravity_torque(&q) - from.gravity_torque(&q);
+            let dp = (to.mass_matrix(&q) - from.mass_matrix(&q)) * dq * p.observer.gain_per_s();
+            self.observer.shift(&(dg - dp));
+            self.load_kg = Some(m);
+        }
+        let load = self.load_kg.unwrap_or(p.nominal_load_kg);
+        let model = p.model.with_payload_kg(load);
+        let q_ref_prev = self.q_ref.unwrap_or(q);
+        // Observer on the measured torque less the friction of the commanded motion.
+        let applied = match (p.torque_source, self.last_tau) {
+            (TorqueSource::Measured, _) => input.torque_nm,
+            (TorqueSource::Commanded, None) => {
+                self.drive_tau = input.torque_nm;
+                input.torque_nm
+            }
+            (TorqueSource::Commanded, Some(t)) => {
+                self.drive_tau += (t - self.drive_tau) * p.drive_alpha;
+                self.drive_tau
+            }
+        };
+        // The friction of the commanded motion once assisting (noise-free; the leg tracks
+        // it); while calibrating the reference is still and the leg settles, so the friction
+        // of the measured motion.
+        let friction_v = if self.load_kg.is_none() {
+            dq
+        } else {
+            self.dq_ref
+        };
+        let tau_obs = applied - p.friction_nm(&friction_v);
+        let obs = self
+            .observer
+            .step_with_payload(&p.observer, load, &q, &dq, &tau_obs);
+        let calibrating = self.load_kg.is_none();
+        // Virtual dynamics, driven by the human-force estimate once calibrated.
+        let f_in = if !calibrating && obs.force_valid {
+            let s = p.deadband_scale(obs.force_n[0].hypot(obs.force_n[1]));
+            [s * obs.force_n[0], s * obs.force_n[1]]
+        } else {
+            [0.0; 2]
+        };
+        let den = p.mass_kg + p.dt_s * p.damping_n_s_per_m;
+        for i in 0..2 {
+            self.v_ref[i] = (p.mass_kg * self.v_ref[i] + p.dt_s * f_in[i]) / den;
+        }
+        let jr = model.jacobian(&q_ref_prev);
+        let a = jr * jr.transpose();
+        let dq_ref = match a.try_inverse() {
+            Some(ai) if well_conditioned(&jr, p.min_singular_value_m) => {
+                jr.transpose() * (ai * Vector2::new(self.v_ref[0], self.v_ref[1]))
+            }
+            _ => {
+                self.v_ref = [0.0; 2];
+                JointVector::zeros()
+            }
+        };
+        let mut q_ref = q_ref_prev + dq_ref * p.dt_s;
+        for i in 0..n {
+            q_ref[i] = q[i] + (q_ref[i] - q[i]).clamp(-p.max_error_rad, p.max_error_rad);
+        }
+        let ddq_ref = (dq_ref - self.dq_ref) / p.dt_s;
+        let pd = ddq_ref + (q_ref - q) * p.kp_per_s2 + (dq_ref - dq) * p.kd_per_s;
+        let mut tau = model.mass_matrix(&q) * pd
+            + model.coriolis(&q_ref, &dq_ref) * dq_ref
+            + model.gravity_torque(&q)
+            + p.friction_nm(&dq_ref);
+        if calibrating && obs.valid {
+            tau -= obs.disturbance_nm;
+        }
+        for k in n..MAX_JOINTS {
+            tau[k] = 0.0;
+        }
+        if !tau.iter().all(|x| x.is_finite()) {
+            *self = Self::new();
+            return AdmittanceOutput::default();
+        }
+        self.q_ref = Some(q_ref);
+        self.last_tau = Some(tau);
+        self.dq_ref = dq_ref;
+        let g = model.gravity();
+        let force_n = if calibrating {
+            [obs.force_n[0] + load * g[0], obs.force_n[1] + load * g[1]]
+        } else {
+            obs.force_n
+        };
+        AdmittanceOutput {
+            torque_nm: tau,
+            force_n,
+            force_valid: obs.valid && obs.force_valid,
+            valid: obs.valid,
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::model::STANDARD_GRAVITY;
+
+    const LEG_KG: f64 = 8.0;
+
+    /// The rehabilitation robot with joint friction 5 N·m·s + 2 N·m (the identified model).
+    fn robot() -> ChainModel {
+        let mut links = ChainModel::rehab_3link().links().to_vec();
+        for l in &mut links {
+            l.viscous_nms = 5.0;
+            l.coulomb_nm = 2.0;
+        }
+        ChainModel::new(&links, [0.0, -STANDARD_GRAVITY], 0.0).unwrap()
+    }
+
+    /// The admittance law on the model's own rigid plant (with the 8 kg leg, hard-sign
+    /// friction, 10 sub-steps of semi-implicit Euler per 1 ms; applied torque = measured =
+    /// the previous command), with the weight calibrated over `cal` steps as
+    /// [`super::super::weight`] does (the mean over the second half) and the force `f` (N) on
+    /// the end effector from step `cal` on. Returns the end-effector positions, the outputs
+    /// and `m̂`.
+    fn simulate(
+        p: &AdmittanceParams,
+        steps: usize,
+        cal: usize,
+        f: [f64; 2],
+    ) -> (Vec<[f64; 2]>, Vec<AdmittanceOutput>, f64) {
+        let plant = robot().with_payload_kg(LEG_KG);
+        let mut s = AdmittanceState::new();
+        let (mut q, mut dq, mut tau) = (
+            JointVector::new(1.2, -1.6, -0.4),
+            JointVector::zeros(),
+            JointVector::zeros(),
+        );
+        let (mut xs, mut outs) = (vec![], vec![]);
+        let (mut load, mut sum, mut n) = (None, 0.0, 0);
+        for k in 0..steps {
+            let o = s.step(
+                p,
+                &AdmittanceInput {
+                    q,
+                    dq,
+                    torque_nm: tau,
+                    load_kg: load,
+                },
+            );
+            assert!(o.valid, "step {k}");
+            if (cal / 2..cal).contains(&k) {
+                sum += -o.force_n[1] / STANDARD_GRAVITY;
+                n += 1;
+            }
+            if k + 1 == cal {
+                load = Some(sum / f64::from(n));
+            }
+            tau = o.torque_nm;
+            let force = if k >= cal { f } else { [0.0; 2] };
+            for _ in 0..10 {
+                let ext = plant.jacobian(&q).transpose() * Vector2::new(force[0], force[1]);
+                dq += plant.forward_dynamics(&q, &dq, &(tau + ext), true).unwrap() * 1e-4;
+                q += dq * 1e-4;
+            }
+            xs.push(plant.end_effector(&q));
+            outs.push(o);
+        }
+        (xs, outs, load.unwrap())
+    }
+
+    fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+        (a[0] - b[0]).hypot(a[1] - b[1])
+    }
+
+    fn params(torque_source: TorqueSource) -> AdmittanceParams {
+        // The test's drive applies the previous command at once: α = 1 − e^{−2π·10⁴·10⁻³} ≈ 1.
+        let c = AdmittanceConfig {
+            torque_source,
+            drive_bandwidth_hz: 1e4,
+            ..AdmittanceConfig::default()
+        };
+        AdmittanceParams::from_config(&c, &robot(), 1e-3, 0.02).unwrap()
+    }
+
+    /// No force: the calibration finds the leg's 8 kg within 0.02 kg (the plant is the model; measured 7.987 kg: the leg still returns through the friction in the second half), the estimate
+    /// after it is the residual (≪ the 1 N deadband) and the leg does not move: 2 s after the
+    /// calibration it is within 0.05 mm of where the calibration left it, for both torque
+    /// sources (here the measured torque is the command: the plant is rigid).
+    #[test]
+    fn a_passive_leg_is_weighed_and_held() {
+        for src in [TorqueSource::Commanded, TorqueSource::Measured] {
+            let (x, o, m) = simulate(&params(src), 2500, 400, [0.0; 2]);
+            assert!((m - LEG_KG).abs() < 0.02, "{src:?}: m̂ = {m}");
+            let f = o[500..]
+                .iter()
+                .map(|o| o.force_n[0].hypot(o.force_n[1]))
+                .fold(0.0, f64::max);
+            assert!(f < 0.2, "{src:?}: |F̂_H| up to {f} N");
+            let d = x[500..]
+                .iter()
+                .map(|&p| dist(p, x[499]))
+                .fold(0.0, f64::max);
+            assert!(d < 5e-5, "{src:?}: drift {d} m");
+        }
+    }
+
+    /// A constant 10 N along x: the estimate is the force within 0.5 N (the model's smoothed
+    /// Coulomb sign is 5 % below the plant's hard sign at these joint speeds, ≈ 0.2 rad/s), and
+    /// the leg moves along it at the virtual damper's speed `(|F̂_H| − F_db)/B_v` ≈ 0.17 m/s
+    /// (within 3 %), straight (the y motion under 3 % of the x motion: measured 1.8 %, the position loop lags the reference through the joints' friction).
+    #[test]
+    fn a_pushed_leg_moves_at_the_virtual_dampers_speed() {
+        let p = params(TorqueSource::Commanded);
+        let (x, o, _) = simulate(&p, 900, 400, [10.0, 0.0]);
+        let f = o[850].force_n;
+        assert!((f[0] - 10.0).abs() < 0.5 && f[1].abs() < 0.5, "{f:?}");
+        let v = (x[899][0] - x[799][0]) / 0.1;
+        let want = (f[0].hypot(f[1]) - 1.0) / 50.0;
+        assert!((v - want).abs() < want * 0.03, "{v} m/s, want {want}");
+        assert!(
+            (x[899][1] - x[799][1]).abs() < 0.03 * (x[899][0] - x[799][0]),
+            "{:?} {:?}",
+            x[799],
+            x[899]
+        );
+    }
+
+    /// The deadband: below `F_db` the reference does not move, above it the force in excess
+    /// drives it (`s(f) = 1 − F_db/f`, continuous at `F_db`).
+    #[test]
+    fn deadband_scale_is_soft() {
+        let p = params(TorqueSource::Commanded);
+        assert_eq!(p.deadband_scale(0.0), 0.0);
+        assert_eq!(p.deadband_scale(1.0), 0.0);
+        assert!((p.deadband_scale(4.0) - 0.75).abs() < 1e-12);
+        assert!(p.deadband_scale(1.0 + 1e-9) < 1e-8);
+    }
+
+    /// Invalid parameters are refused with their path; the bandwidth must leave `ω dt ≤ 0.5`.
+    #[test]
+    fn invalid_parameters_name_their_key() {
+        let bad = |f: &dyn Fn(&mut AdmittanceConfig), key: &str| {
+            let mut c = AdmittanceConfig::default();
+            f(&mut c);
+            let e = AdmittanceParams::from_config(&c, &robot(), 1e-3, 0.02).unwrap_err();
+            assert!(e.path.ends_with(key), "{e}");
+        };
+        bad(&|c| c.virtual_mass_kg = 0.0, "virtual_mass_kg");
+        bad(
+            &|c| c.virtual_damping_n_s_per_m = -1.0,
+            "virtual_damping_n_s_per_m",
+        );
+        bad(&|c| c.deadband_n = f64::NAN, "deadband_n");
+        bad(&|c| c.observer_gain_per_s = 2000.0, "observer_gain_per_s");
+        bad(&|c| c.bandwidth_hz = 100.0, "bandwidth_hz");
+        bad(&|c| c.damping_ratio = 0.0, "damping_ratio");
+        bad(
+            &|c| c.friction_smoothing_rad_s = 0.0,
+            "friction_smoothing_rad_s",
+        );
+        bad(
+            &|c| c.max_tracking_error_rad = 0.0,
+            "max_tracking_error_rad",
+        );
+        bad(&|c| c.nominal_load_kg = -1.0, "nominal_load_kg");
+        bad(&|c| c.drive_bandwidth_hz = 0.0, "drive_bandwidth_hz");
+        assert!(
+            AdmittanceParams::from_config(&AdmittanceConfig::default(), &robot(), 1e-3, 0.02)
+                .is_ok()
+        );
+    }
+
+    /// Non-finite inputs give an invalid output and leave the state as it was.
+    #[test]
+    fn non_finite_inputs_are_refused() {
+        let p = params(TorqueSource::Commanded);
+        let mut s = AdmittanceState::new();
+        let before = s;
+        let o = s.step(
+            &p,
+            &AdmittanceInput {
+                q: JointVector::new(f64::NAN, 0.0, 0.0),
+                dq: JointVector::zeros(),
+                torque_nm: JointVector::zeros(),
+                load_kg: None,
+            },
+        );
+        assert!(!o.valid);
+        assert_eq!(s, before);
+    }
+}
