@@ -591,11 +591,12 @@ fn admittance_params() -> GatewayParams {
 
 /// The admittance assist with the operator passive, over the simulator's noise seeds 1–12: the
 /// issue's criterion, drift ≤ 5 mm over 2 s (0.5–2.5 s, assisting: `Phase = 1`), for every
-/// seed (measured 0.07–0.21 mm), and while the weight calibrates (0–0.45 s, `Phase = 0`: the
+/// seed (measured 0.13–0.68 mm), and while the weight calibrates (0–0.45 s, `Phase = 0`: the
 /// position loop brings the leg back from the nominal load's sag, 0.24–1.7 mm). The position
-/// loop holds the leg, and the human-force estimate stays about inside the 1 N deadband, so the
-/// reference hardly moves (printed: the reported force less the true weight, which also holds
-/// the calibration's mass error, up to 1.5 N). Unlike paper 002's law, nothing here depends on a bias being held by a
+/// loop holds the leg; the human-force estimate at rest (standard deviation ≈ 0.5 N in x,
+/// 0.2 N in y) crosses the 1 N deadband only briefly, so the reference hardly moves (printed:
+/// the reported force less the true weight, which also holds the calibration's mass error,
+/// up to 1.6 N). Unlike paper 002's law, nothing here depends on a bias being held by a
 /// deadband on a force that is integrated.
 #[test]
 fn admittance_passive_operator_is_held_over_noise_seeds() {
@@ -635,11 +636,13 @@ fn admittance_passive_operator_is_held_over_noise_seeds() {
 }
 
 /// The admittance assist with the operator pushing to the set point against the human alone,
-/// seed by seed (1–6): the final error (mean distance over the last 0.5 s of 6 s) and the time
-/// to leave saturation both beat the human alone's, the comparison `sim_comanip` makes on the
-/// arm. Measured 4.3–5.3 mm and 36 ms against 7.08 mm and 42 ms. The final error is about
-/// where the operator's force (250 N/m) has fallen to the deadband plus the friction the model
-/// leaves; the human alone ends where it has fallen to the joints' friction (1.8 N).
+/// seed by seed (1–12): the final error (mean distance over the last 0.5 s of 6 s) and the
+/// time to leave saturation both beat the human alone's, the comparison `sim_comanip` makes on
+/// the arm. Measured 1.9–3.2 mm and 36 ms against 7.08 mm and 42 ms. The final error is about
+/// where the operator's force (250 N/m) has fallen to the deadband (1 N: 4 mm) while the leg
+/// still moves; the human alone ends where it has fallen to the joints' friction (1.8 N).
+/// Around the defaults (seeds 1–6, one parameter changed at a time; `force::admittance`,
+/// "Sensitivity") every point but the heaviest damper beats the human alone.
 #[test]
 fn admittance_pushing_operator_beats_the_human_alone() {
     let p = admittance_params();
@@ -651,7 +654,7 @@ fn admittance_pushing_operator_beats_the_human_alone() {
         let k0 = o.x.len() - 500;
         o.x[k0..].iter().map(|&x| dist(x, setpoint)).sum::<f64>() / 500.0
     };
-    for seed in 1..=6 {
+    for seed in 1..=12 {
         let h = run_seeded(&p, true, Mode::HumanAlone, 6.0, seed);
         let a = run_seeded(&p, true, Mode::Assist, 6.0, seed);
         let (eh, ea) = (tail(&h), tail(&a));

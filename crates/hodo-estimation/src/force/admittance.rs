@@ -22,16 +22,15 @@
 //! `τ_d = M̂(q) q̈ + Ĉ(q, q̇) q̇ + ĝ(q; m̂) + f̂(v) − τ_a = Jᵀ F_H + (model errors)`,
 //! `f̂(v) = b ⊙ v + f_c ⊙ v/(|v| + ε)`  (ε = `friction_smoothing_rad_s`),
 //!
-//! with `v = q̇_r`, the reference velocity, once assisting (noise-free; the leg tracks it) and
-//! the measured `q̇` while calibrating. `F̂_H = J^{-T} τ̂_d` (least squares, N, base frame;
-//! invalid near a singular pose) is the human's force: the load's weight and inertia are in
-//! the model, the friction of the motion too. The applied torque `τ_a` (N·m) is, by
-//! `torque_source`:
+//! with `v = q̇` the measured joint velocity (the configured source, accelerometer-aided on
+//! `load3-comanip`). `F̂_H = J^{-T} τ̂_d` (least squares, N, base frame; invalid near a
+//! singular pose) is the human's force: the load's weight and inertia are in the model, the
+//! friction too. The applied torque `τ_a` (N·m) is, by `torque_source`:
 //! - `commanded` (default): the previous command through a first-order model of the drive,
 //!   `τ_{a,k} = τ_{a,k−1} + α (τ_{cmd,k−1} − τ_{a,k−1})`, `α = 1 − e^{−2π f_d dt}`
 //!   (`f_d = drive_bandwidth_hz`). The command is smooth (no phases), so the model's error is
 //!   a transient of fast pushes only. On vcan-sim's `load3-comanip` the estimate at rest has a
-//!   standard deviation of 0.13–0.29 N (x) with it;
+//!   standard deviation of about 0.5 N (x) and 0.2 N (y) with it;
 //! - `measured`: the series-elastic joints' torque. With `load3`'s stiff springs one encoder
 //!   count is 2.4 N·m, and the estimate at rest has a standard deviation of 0.8–1.0 N with
 //!   peaks of 2.5–3.5 N even at `c = 20 s⁻¹` (0.9 N without any sensor noise: the
@@ -58,8 +57,8 @@
 //! reference is the pose at activation, and the observer's estimate is fed back, `τ −= τ̂_d`,
 //! so the leg is held against its weight (the position loop brings it back from the sag or
 //! lift of the nominal load's error). [`super::weight`] takes `m̂` from the external force
-//! `J^{-T} τ̂_d + m_nom g` over the second half; the observer's friction is then that of the
-//! *measured* motion, so the leg's return through the friction does not read as weight. Then
+//! `J^{-T} τ̂_d + m_nom g` over the second half (the observer's friction is that of the
+//! measured motion, so the leg's return through the friction does not read as weight). Then
 //! `m̂` replaces the nominal load in the model and the observer's state is shifted by the
 //! model's change (`ĝ` and the momentum `c M̂ q̇`), so that the human-force estimate starts at
 //! the residual instead of `(m̂ − m_nom) g`. The command reports `Phase = 0` (estimation) while
@@ -69,6 +68,34 @@
 //! operator starts at 0.5 s). Tried: the measured pose as the reference while calibrating
 //! (the loop only damps): a more accurate `m̂`, but the leg wandered by up to 4.5 mm with the
 //! aided velocity's low-frequency error.
+//!
+//! # Measured on `load3-comanip` (`tests/assist_load3.rs`, `config/load3-comanip.toml`)
+//! Passive operator: the leg drifts by 0.13–0.68 mm over 2 s once assisting and 0.2–1.7 mm
+//! while the weight calibrates (seeds 1–12; the limit is 5 mm). Pushing operator: final
+//! error 1.9–3.2 mm, out of saturation after 36 ms, against 7.08 mm and 42 ms for the human
+//! alone (seeds 1–12).
+//!
+//! **Sensitivity** (seeds 1–6, one parameter changed from the defaults at a time; largest
+//! passive drift including the calibration / final error / time to leave saturation):
+//!
+//! | change | passive | final error | saturation |
+//! |---|---|---|---|
+//! | defaults (`F_db` 1 N, `B_v` 50, `M_v` 3, `c` 50, 5 Hz) | 1.2 mm | 1.9–3.2 mm | 36 ms |
+//! | `F_db` = 0.7 / 1.5 / 2 N | 1.3 / 1.2 / 1.2 mm | 0.7–2.0 / 3.8–5.0 / 5.7–6.9 mm | 36 ms |
+//! | `B_v` = 25 / 100 / 200 N·s/m | 1.3 / 1.2 / 1.2 mm | 0.2–2.2 / 4.4–5.1 / **9.2–9.9** mm | 36–38 ms |
+//! | `M_v` = 1.5 / 6 kg | 1.2 mm | 3.0–3.7 / 1.6–3.2 mm | 34 / 40 ms |
+//! | `c` = 25 / 100 s⁻¹ | 1.3 / 1.1 mm | 1.5–3.7 / 2.5–3.2 mm | 39 / 35 ms |
+//! | loop 3 / 8 Hz | 1.5 / 0.8 mm | 1.4–2.6 / 1.9–3.1 mm | 36 ms |
+//! | drive modelled at 40 / 100 Hz (the plant's: 60) | 1.2 mm | 2.1–3.1 / 1.7–3.3 mm | 36 ms |
+//! | calibration 0.3 s | 1.2 mm | 1.0–4.0 mm | 36 ms |
+//!
+//! The final error grows with `F_db` (the reference stops where the operator's force has
+//! fallen to it) and with `B_v` (the approach slows); the passive hold does not depend on
+//! either: the position loop holds the leg. Tried and not adopted: the friction at the
+//! reference velocity `q̇_r` in the observer (noise-free: the estimate at rest had a standard
+//! deviation of 0.13–0.29 N), final error 4.3–5.3 mm: near the set point, where the leg
+//! creeps, its friction is not that of the reference, and the estimate was off by several N;
+//! the measured torque (`torque_source = "measured"`), above.
 //!
 //! # What it does not do
 //! It does not estimate the load's mass continuously (a load that changes needs a new
@@ -337,15 +364,8 @@ impl AdmittanceState {
                 self.drive_tau
             }
         };
-        // The friction of the commanded motion once assisting (noise-free; the leg tracks
-        // it); while calibrating the reference is still and the leg settles, so the friction
-        // of the measured motion.
-        let friction_v = if self.load_kg.is_none() {
-            dq
-        } else {
-            self.dq_ref
-        };
-        let tau_obs = applied - p.friction_nm(&friction_v);
+        // The friction of the measured motion (the configured velocity source).
+        let tau_obs = applied - p.friction_nm(&dq);
         let obs = self
             .observer
             .step_with_payload(&p.observer, load, &q, &dq, &tau_obs);

@@ -105,7 +105,8 @@
 //! `F_db = 2 N`, `D = 300`, the passive drift stays ≈ 2 mm and saturation is left after 40 ms
 //! (42 ms alone), and the final error is 4.2 mm, but that error is not robust to `F_db` and `D`
 //! (8–40 mm for `F_db` in 0.5–2 N, `D` in 300–700 N·s/m). The refusal on gravity robots
-//! therefore stays.
+//! therefore stays for this law; on a robot with gravity in its plane the gateway offers the
+//! admittance law of [`super::admittance`] instead, which meets the bars there.
 //!
 //! Tried and not adopted: a hysteresis on the deadband (amplify once `|F̂_E| > F_db`, stop
 //! once it falls below `F_rel < F_db`), so that a pushing operator keeps the amplification

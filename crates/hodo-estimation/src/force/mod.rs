@@ -12,6 +12,8 @@
 //! - [`ndob`]: Chen et al. (2000) nonlinear disturbance observer with a nominal load.
 //! - [`assist`]: Sec. 4 estimation/amplification cycle with enable, validity, torque and rate
 //!   limits, as a pure state machine.
+//! - [`admittance`]: the assist for a robot with gravity in its plane (not paper 002's): a
+//!   virtual mass–damper driven by a momentum observer's human force, and a position loop.
 //! - [`weight`]: the load's weight measured while the operator is passive and held by a
 //!   gravity term, so that the assist amplifies the human's force only.
 //! - [`velocity`]: accelerometer-aided joint velocity (encoder + 356A01 fusion) for the assist.
