@@ -85,6 +85,38 @@ fn comanip_example_passes_and_reports_the_1khz_design() {
     );
 }
 
+/// The admittance assist's file is accepted on the vertical robot without
+/// `allow_on_gravity_robot`, and the report names the law and its parameters instead of paper
+/// 002's assist loop model; the same file with paper 002's law is refused (exit 3) with the
+/// reason and the way out.
+#[test]
+fn load3_comanip_admittance_passes_and_the_multiplexed_law_is_refused_there() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/load3-comanip.toml");
+    let (code, out, err) = check(&[p.as_os_str()]);
+    assert_eq!(code, Some(0), "{out}{err}");
+    assert!(
+        out.contains("assist law: admittance")
+            && out.contains("virtual mass 3 kg, damping 50 N*s/m, deadband 1 N")
+            && out.contains("measured over the first 0.45 s")
+            && !out.contains("assist loop model (velocity"),
+        "{out}"
+    );
+    let dir = TempDir::new("check-config");
+    let text = std::fs::read_to_string(&p)
+        .unwrap()
+        .replace("law = \"admittance\"", "law = \"multiplexed\"");
+    let f = dir.path().join("multiplexed.toml");
+    std::fs::write(&f, text).unwrap();
+    let (code, out, err) = check(&[f.as_os_str()]);
+    assert_eq!(code, Some(3), "{out}{err}");
+    assert!(
+        err.contains("force.assist.enabled")
+            && err.contains("gravity in its plane")
+            && err.contains("law = \"admittance\""),
+        "{err}"
+    );
+}
+
 #[test]
 fn aided_velocity_without_gravity_compensation_is_exit_3() {
     let dir = TempDir::new("check-config");

@@ -35,6 +35,34 @@ fn assist_loop_lines(
     force: &hodo_estimation::force::ForceParams,
     est: &hodo_estimation::estimator::EstimatorParams,
 ) {
+    if force.admittance.is_some() {
+        let a = &cfg.assist.admittance;
+        let _ = writeln!(
+            s,
+            "  assist law: admittance (force/admittance.rs; not paper 002's): virtual mass {} kg, damping {} N*s/m, deadband {} N; momentum observer c = {} 1/s on the {} torque (drive {} Hz); computed-torque position loop {} Hz, zeta = {}; the joint friction of [estimator.robot.links] in the model (viscous {:?} N*m*s, Coulomb {:?} N*m); paper 002's assist loop model (its estimation loop) does not apply",
+            a.virtual_mass_kg,
+            a.virtual_damping_n_s_per_m,
+            a.deadband_n,
+            a.observer_gain_per_s,
+            match a.torque_source {
+                hodo_estimation::force::admittance::TorqueSource::Commanded => "commanded",
+                hodo_estimation::force::admittance::TorqueSource::Measured => "measured",
+            },
+            a.drive_bandwidth_hz,
+            a.bandwidth_hz,
+            a.damping_ratio,
+            est.model.links().iter().map(|l| l.viscous_nms).collect::<Vec<_>>(),
+            est.model.links().iter().map(|l| l.coulomb_nm).collect::<Vec<_>>(),
+        );
+        if force.weight.is_some() {
+            let _ = writeln!(
+                s,
+                "  assist load weight: measured over the first {} s of every activation (operator passive, the observer's estimate holding the leg), then in the model",
+                cfg.assist.weight_calibration_s
+            );
+        }
+        return;
+    }
     let rep = hodo_gateway::config::assist_loop_report(cfg, force, est);
     let _ = writeln!(s, "{rep}");
     if force.weight.is_some() {

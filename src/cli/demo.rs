@@ -381,7 +381,21 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         LoadGravity::InEstimate => r.model().gravity(),
         LoadGravity::InModel => [0.0, 0.0],
     };
-    report(&mut out, &gw, &truths, &col, args.duration, robust_gravity)?;
+    // With the admittance law the first row is that law's observer (its force also includes
+    // the load's weight).
+    let first_row = if params.force.admittance.is_some() {
+        "admittance observer"
+    } else {
+        FORCES[0].0
+    };
+    report(
+        &mut out,
+        &gw,
+        &truths,
+        &col,
+        args.duration,
+        (robust_gravity, first_row),
+    )?;
     Ok(EXIT_OK)
 }
 
@@ -509,7 +523,7 @@ fn report(
     truths: &[TruthSample],
     col: &Collector<'_>,
     duration: f64,
-    robust_gravity: [f64; 2],
+    first_row: ([f64; 2], &str),
 ) -> std::io::Result<()> {
     let n = col.n;
     let samples = truths.len();
@@ -579,7 +593,7 @@ fn report(
     }
     writeln!(out, "(RMS of the true joint-{} acceleration in the window: {} rad/s^2; filtered estimates include the 50 Hz Butterworth's lag; `fused` has its own, shorter one; `-`: no valid sample)", shown + 1, cell(rms_truth2))?;
     if truths.iter().any(|t| t.force_n != [0.0, 0.0]) {
-        force_table(out, truths, col, duration, robust_gravity)?;
+        force_table(out, truths, col, duration, first_row)?;
     }
     out.flush()
 }
@@ -593,7 +607,7 @@ fn force_table(
     truths: &[TruthSample],
     col: &Collector<'_>,
     duration: f64,
-    robust_gravity: [f64; 2],
+    (robust_gravity, first_row): ([f64; 2], &str),
 ) -> std::io::Result<()> {
     let with_weight = robust_gravity != [0.0, 0.0];
     let mut acc = [Acc::default(); NFORCE];
@@ -626,6 +640,7 @@ fn force_table(
         "estimate", "|F| error", "invalid samples"
     )?;
     for (k, (name, _, _, _)) in FORCES.iter().enumerate() {
+        let name = if k == 0 { first_row } else { name };
         writeln!(
             out,
             "{:<20} {:>12} {:>14}",
@@ -635,10 +650,17 @@ fn force_table(
         )?;
     }
     if with_weight {
-        writeln!(
-            out,
-            "(the robust estimate includes the load's weight, force.robust.load_gravity = \"in_estimate\": its row is |F_est - (F + m g)|)"
-        )?;
+        if first_row == FORCES[0].0 {
+            writeln!(
+                out,
+                "(the robust estimate includes the load's weight, force.robust.load_gravity = \"in_estimate\": its row is |F_est - (F + m g)|)"
+            )?;
+        } else {
+            writeln!(
+                out,
+                "(the {first_row}'s force is the human's plus the calibrated load weight m^ g: its row is |F_est - (F + m g)|)"
+            )?;
+        }
     }
     writeln!(
         out,
