@@ -98,6 +98,7 @@ fn load3_comanip_admittance_passes_and_the_multiplexed_law_is_refused_there() {
         out.contains("assist law: admittance")
             && out.contains("virtual mass 3 kg, damping 50 N*s/m, deadband 1 N")
             && out.contains("measured over the first 0.45 s")
+            && out.contains("largest pole |z| = 0.9826 (stable")
             && !out.contains("assist loop model (velocity"),
         "{out}"
     );

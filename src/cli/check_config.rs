@@ -35,8 +35,15 @@ fn assist_loop_lines(
     force: &hodo_estimation::force::ForceParams,
     est: &hodo_estimation::estimator::EstimatorParams,
 ) {
-    if force.admittance.is_some() {
+    if let Some(ap) = &force.admittance {
         let a = &cfg.assist.admittance;
+        let d = hodo_estimation::force::admittance::POSITION_LOOP_DELAY_SAMPLES;
+        let _ = writeln!(
+            s,
+            "  admittance position loop model (per joint, unit inertia; drive {} Hz, {d} samples of command delay, model inertia 0.5-2 times the plant's, backward-difference velocity): largest pole |z| = {:.4} (stable, required < 1)",
+            a.drive_bandwidth_hz,
+            ap.position_loop_pole_max(a.drive_bandwidth_hz, d)
+        );
         let _ = writeln!(
             s,
             "  assist law: admittance (force/admittance.rs; not paper 002's): virtual mass {} kg, damping {} N*s/m, deadband {} N; momentum observer c = {} 1/s on the {} torque (drive {} Hz); computed-torque position loop {} Hz, zeta = {}; the joint friction of [estimator.robot.links] in the model (viscous {:?} N*m*s, Coulomb {:?} N*m); paper 002's assist loop model (its estimation loop) does not apply",

@@ -51,6 +51,16 @@
 //! (`ω = 2π·bandwidth_hz`, `ζ = damping_ratio`; `ω dt ≤ 0.5` is required), then the torque and
 //! rate limits and the safety logic of [`super::assist`] (enable, timeout, validity).
 //!
+//! # Position-loop check
+//! Validation refuses gains whose loop [`position_loop_pole_max`] finds unstable: per joint and
+//! unit inertia, the drive a first-order lag at `drive_bandwidth_hz`, the backward-difference
+//! velocity, the command acting [`POSITION_LOOP_DELAY_SAMPLES`] = 2 samples after it is
+//! computed (one as it runs, one as the margin) and the model's inertia 0.5–2 times the
+//! plant's ([`INERTIA_RATIOS`]). Default 5 Hz with a 60 Hz drive: |z| = 0.983; 15 Hz is
+//! refused (1.019). A unit test checks the verdict against the law on a rigid plant (45 Hz
+//! settles, 57 Hz diverges, with one sample of delay and no inertia error). It does not model
+//! the loop through the human and the virtual dynamics.
+//!
 //! # The load's weight
 //! For the first `force.assist.weight_calibration_s` after each activation (operator passive,
 //! as paper 002's Assumption 2 asks of the load) the model has the `nominal_load_kg`, the
@@ -244,7 +254,7 @@ impl AdmittanceParams {
                     )
                 })?
                 .with_min_singular_value_m(min_singular_value_m)?;
-        Ok(Self {
+        let p = Self {
             model: model.with_payload_kg(0.0),
             observer,
             mass_kg,
@@ -263,7 +273,18 @@ impl AdmittanceParams {
                     .exp(),
             dt_s,
             min_singular_value_m,
-        })
+        };
+        let drive_hz = positive(&format!("{P}drive_bandwidth_hz"), c.drive_bandwidth_hz)?;
+        let z = p.position_loop_pole_max(drive_hz, POSITION_LOOP_DELAY_SAMPLES);
+        if !(z < 1.0) {
+            return Err(ForceParamError::new(
+                format!("{P}bandwidth_hz"),
+                format!(
+                    "the position loop model finds the loop unstable (largest pole |z| = {z:.4}, required < 1) at {bw} Hz, zeta = {zeta} with the drive at {drive_hz} Hz, {POSITION_LOOP_DELAY_SAMPLES} samples of command delay and the model's inertia 0.5-2 times the plant's: lower bandwidth_hz (5 Hz passes with a 60 Hz drive)"
+                ),
+            ));
+        }
+        Ok(p)
     }
 
     /// The modelled friction `f̂(v)` (N·m) at joint velocity `v` (rad/s).
@@ -283,6 +304,91 @@ impl AdmittanceParams {
             0.0
         }
     }
+
+    /// The position loop's largest pole modulus ([`position_loop_pole_max`]) with this
+    /// parameter set's gains, over the inertia errors of [`INERTIA_RATIOS`], for the drive
+    /// bandwidth `drive_hz` (Hz) and a command delay of `delay_samples`.
+    pub fn position_loop_pole_max(&self, drive_hz: f64, delay_samples: usize) -> f64 {
+        INERTIA_RATIOS
+            .iter()
+            .map(|&r| {
+                position_loop_pole_max(
+                    self.kp_per_s2 * r,
+                    self.kd_per_s * r,
+                    drive_hz,
+                    self.dt_s,
+                    delay_samples,
+                )
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
+/// The model-to-plant inertia ratios `M̂/M` the position-loop check covers: the computed
+/// torque's gains are per unit of the *model's* inertia, so an inertia error scales them.
+/// 0.5–2: the calibrated load is within a few percent (`load3-comanip`), but the links' and
+/// the leg's inertia about the joints are not identified as well as the mass.
+pub const INERTIA_RATIOS: [f64; 3] = [0.5, 1.0, 2.0];
+
+/// The position loop's command delay in the validation (samples): the command of a cycle acts
+/// from the next sample on (one sample), and one sample more as the stated margin (the cycle's
+/// bounded wait and the command's bus time).
+pub const POSITION_LOOP_DELAY_SAMPLES: usize = 2;
+
+/// Largest pole modulus of one joint's position loop per unit inertia, as it runs: the plant
+/// `q̈ = u_a` (after the computed torque), the drive a first-order lag
+/// `u̇_a = ω_d (u − u_a)` (`ω_d = 2π drive_hz`), the command `u_k = −kp q_k − kd v_k` with the
+/// backward-difference velocity `v_k = (q_k − q_{k−1})/dt` (the half-sample lag of the encoder
+/// velocity; the aided velocity has less), held over a sample (ZOH) and acting `delay_samples`
+/// (≥ 1) samples after it is computed. Exact discretisation of the continuous part (matrix
+/// exponential). Runs at start-up (may allocate). Infinite for non-finite inputs.
+pub fn position_loop_pole_max(
+    kp_per_s2: f64,
+    kd_per_s: f64,
+    drive_hz: f64,
+    dt_s: f64,
+    delay_samples: usize,
+) -> f64 {
+    use nalgebra::{DMatrix, Matrix4};
+    let wd = core::f64::consts::TAU * drive_hz;
+    if !(kp_per_s2.is_finite() && kd_per_s.is_finite() && wd.is_finite() && dt_s > 0.0) {
+        return f64::INFINITY;
+    }
+    // Continuous [q, v, u_a] with the held command as a fourth, constant state.
+    let c = Matrix4::new(
+        0.0, 1.0, 0.0, 0.0, //
+        0.0, 0.0, 1.0, 0.0, //
+        0.0, 0.0, -wd, wd, //
+        0.0, 0.0, 0.0, 0.0,
+    ) * dt_s;
+    let e = c.exp();
+    let d = delay_samples.max(1);
+    // State: q, v, u_a, q_prev, and the commands not yet acting u_{k-1}, …, u_{k-d}.
+    let n = 4 + d;
+    let mut a = DMatrix::<f64>::zeros(n, n);
+    for col in 0..n {
+        let mut x = vec![0.0; n];
+        x[col] = 1.0;
+        let (q, v, ua, q_prev) = (x[0], x[1], x[2], x[3]);
+        let u_new = -kp_per_s2 * q - kd_per_s * (q - q_prev) / dt_s;
+        let acting = x[3 + d];
+        let y = e * nalgebra::Vector4::new(q, v, ua, acting);
+        let mut out = vec![0.0; n];
+        out[0] = y[0];
+        out[1] = y[1];
+        out[2] = y[2];
+        out[3] = q;
+        out[4] = u_new;
+        for i in 1..d {
+            out[4 + i] = x[3 + i];
+        }
+        for r in 0..n {
+            a[(r, col)] = out[r];
+        }
+    }
+    super::lmi::finite_eigenvalues(&a).map_or(f64::INFINITY, |ev| {
+        ev.iter().map(|z| z.norm()).fold(0.0, f64::max)
+    })
 }
 
 /// What the pipeline passes in each active step.
@@ -450,7 +556,8 @@ mod tests {
 
     /// The admittance law on the model's own rigid plant (with the 8 kg leg, hard-sign
     /// friction, 10 sub-steps of semi-implicit Euler per 1 ms; applied torque = measured =
-    /// the previous command), with the weight calibrated over `cal` steps as
+    /// the previous command; the velocity the backward difference of the angles, as the
+    /// encoder source), with the weight calibrated over `cal` steps as
     /// [`super::super::weight`] does (the mean over the second half) and the force `f` (N) on
     /// the end effector from step `cal` on. Returns the end-effector positions, the outputs
     /// and `m̂`.
@@ -460,15 +567,29 @@ mod tests {
         cal: usize,
         f: [f64; 2],
     ) -> (Vec<[f64; 2]>, Vec<AdmittanceOutput>, f64) {
+        simulate_delayed(p, steps, cal, f, false)
+    }
+
+    /// [`simulate`]; with `delayed` the command acts one sample after it is computed (as on
+    /// the bus), and the torque input is the torque applied over the last sample.
+    fn simulate_delayed(
+        p: &AdmittanceParams,
+        steps: usize,
+        cal: usize,
+        f: [f64; 2],
+        delayed: bool,
+    ) -> (Vec<[f64; 2]>, Vec<AdmittanceOutput>, f64) {
         let plant = robot().with_payload_kg(LEG_KG);
         let mut s = AdmittanceState::new();
-        let (mut q, mut dq, mut tau) = (
+        let (mut q, mut dq, mut dqt, mut tau) = (
             JointVector::new(1.2, -1.6, -0.4),
+            JointVector::zeros(),
             JointVector::zeros(),
             JointVector::zeros(),
         );
         let (mut xs, mut outs) = (vec![], vec![]);
         let (mut load, mut sum, mut n) = (None, 0.0, 0);
+        let mut next = JointVector::zeros();
         for k in 0..steps {
             let o = s.step(
                 p,
@@ -479,7 +600,9 @@ mod tests {
                     load_kg: load,
                 },
             );
-            assert!(o.valid, "step {k}");
+            if !o.valid {
+                break;
+            }
             if (cal / 2..cal).contains(&k) {
                 sum += -o.force_n[1] / STANDARD_GRAVITY;
                 n += 1;
@@ -487,17 +610,25 @@ mod tests {
             if k + 1 == cal {
                 load = Some(sum / f64::from(n));
             }
-            tau = o.torque_nm;
+            let acting = if delayed { next } else { o.torque_nm };
+            next = o.torque_nm;
+            tau = acting;
             let force = if k >= cal { f } else { [0.0; 2] };
+            let q0 = q;
             for _ in 0..10 {
                 let ext = plant.jacobian(&q).transpose() * Vector2::new(force[0], force[1]);
-                dq += plant.forward_dynamics(&q, &dq, &(tau + ext), true).unwrap() * 1e-4;
-                q += dq * 1e-4;
+                let Some(ddq) = plant.forward_dynamics(&q, &dqt, &(tau + ext), true) else {
+                    break;
+                };
+                dqt += ddq * 1e-4;
+                q += dqt * 1e-4;
             }
+            // The gateway's encoder velocity: the backward difference.
+            dq = (q - q0) / 1e-3;
             xs.push(plant.end_effector(&q));
             outs.push(o);
         }
-        (xs, outs, load.unwrap())
+        (xs, outs, load.unwrap_or(f64::NAN))
     }
 
     fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -555,6 +686,66 @@ mod tests {
             x[799],
             x[899]
         );
+    }
+
+    /// The position-loop model's verdict against the law itself on the rigid plant (where the
+    /// model's inertia is the plant's, `M̂/M = 1`, the drive is ideal and the command acts one
+    /// sample later, so the model is `position_loop_pole_max(ω², 2ω, ∞, dt, 1)`): at 45 Hz the
+    /// model finds |z| < 0.96 and the passive leg settles (within 0.1 mm over the last 0.5 s),
+    /// at 57 Hz |z| > 1.03 and the loop diverges. (Validation refuses both: it asks for stability
+    /// with 2 samples of delay and inertia errors 0.5–2.)
+    #[test]
+    fn the_position_loop_model_predicts_where_the_law_diverges() {
+        let base = params(TorqueSource::Measured);
+        let run = |hz: f64| {
+            let w = core::f64::consts::TAU * hz;
+            let z = position_loop_pole_max(w * w, 2.0 * w, 1e6, 1e-3, 1);
+            let p = AdmittanceParams {
+                kp_per_s2: w * w,
+                kd_per_s: 2.0 * w,
+                ..base
+            };
+            let (x, o, _) = simulate_delayed(&p, 1500, 400, [0.0; 2], true);
+            let settled = x.len() == 1500
+                && o.iter().all(|o| o.valid)
+                && x[1000..].iter().all(|&p| dist(p, x[999]) < 1e-4);
+            (z, settled)
+        };
+        let (z, settled) = run(45.0);
+        assert!(z < 0.96 && settled, "45 Hz: |z| = {z}, settled = {settled}");
+        let (z, settled) = run(57.0);
+        assert!(
+            z > 1.03 && !settled,
+            "57 Hz: |z| = {z}, settled = {settled}"
+        );
+    }
+
+    /// Validation runs the model with the configured drive (60 Hz by default), two samples of
+    /// delay and inertia errors 0.5–2: the default 5 Hz passes (|z| = 0.983); 15 Hz does not
+    /// (1.019) and is refused naming the key, the pole and what to do; with an ideal drive and
+    /// one sample it would pass (0.949): the drive's lag and the delay are what limit it.
+    #[test]
+    fn validation_refuses_a_position_loop_the_model_finds_unstable() {
+        let p = params(TorqueSource::Commanded);
+        let z = p.position_loop_pole_max(60.0, POSITION_LOOP_DELAY_SAMPLES);
+        assert!((z - 0.9826).abs() < 1e-3, "{z}");
+        let c = AdmittanceConfig {
+            bandwidth_hz: 15.0,
+            ..AdmittanceConfig::default()
+        };
+        let e = AdmittanceParams::from_config(&c, &robot(), 1e-3, 0.02).unwrap_err();
+        assert!(
+            e.path == "force.assist.admittance.bandwidth_hz"
+                && e.what.contains("|z| = 1.019")
+                && e.what.contains("lower bandwidth_hz"),
+            "{e}"
+        );
+        let w = core::f64::consts::TAU * 15.0;
+        let ideal = INERTIA_RATIOS
+            .iter()
+            .map(|r| position_loop_pole_max(w * w * r, 2.0 * w * r, 1e6, 1e-3, 1))
+            .fold(0.0, f64::max);
+        assert!(ideal < 0.96, "{ideal}");
     }
 
     /// The deadband: below `F_db` the reference does not move, above it the force in excess
