@@ -379,9 +379,7 @@ pub fn position_loop_pole_max(
         out[2] = y[2];
         out[3] = q;
         out[4] = u_new;
-        for i in 1..d {
-            out[4 + i] = x[3 + i];
-        }
+        out[5..4 + d].copy_from_slice(&x[4..3 + d]);
         for r in 0..n {
             a[(r, col)] = out[r];
         }
