@@ -48,7 +48,7 @@
 //! # Command (N·m)
 //! Computed torque on the model with the load:
 //! `τ = M̂(q) (q̈_r + ω² (q_r − q) + 2ζω (q̇_r − q̇)) + Ĉ(q_r, q̇_r) q̇_r + ĝ(q; m̂) + f̂(q̇_r)`
-//! (`ω = 2π·bandwidth_hz`, `ζ = damping_ratio`; `ω dt ≤ 0.5` is required), then the torque and
+//! (`ω = 2π·bandwidth_hz`, `ζ = damping_ratio`), then the torque and
 //! rate limits and the safety logic of [`super::assist`] (enable, timeout, validity).
 //!
 //! # Position-loop check
@@ -236,15 +236,6 @@ impl AdmittanceParams {
         let nominal_load_kg =
             ForceParamError::non_negative(&format!("{P}nominal_load_kg"), c.nominal_load_kg)?;
         let w = core::f64::consts::TAU * bw;
-        if w * dt_s > 0.5 {
-            return Err(ForceParamError::new(
-                format!("{P}bandwidth_hz"),
-                format!(
-                    "must be below {:.0} Hz at dt = {dt_s} s (ω·dt ≤ 0.5), got {bw}",
-                    0.5 / (core::f64::consts::TAU * dt_s)
-                ),
-            ));
-        }
         let observer =
             NdobParams::new(model.with_payload_kg(0.0), 0.0, c.observer_gain_per_s, dt_s)
                 .map_err(|e| {
@@ -341,7 +332,8 @@ pub const POSITION_LOOP_DELAY_SAMPLES: usize = 2;
 /// backward-difference velocity `v_k = (q_k − q_{k−1})/dt` (the half-sample lag of the encoder
 /// velocity; the aided velocity has less), held over a sample (ZOH) and acting `delay_samples`
 /// (≥ 1) samples after it is computed. Exact discretisation of the continuous part (matrix
-/// exponential). Runs at start-up (may allocate). Infinite for non-finite inputs.
+/// exponential). Runs at start-up (may allocate). Infinite when an input is not finite or
+/// `dt_s` is 0 (the transition matrix is then not finite).
 pub fn position_loop_pole_max(
     kp_per_s2: f64,
     kd_per_s: f64,
@@ -351,9 +343,6 @@ pub fn position_loop_pole_max(
 ) -> f64 {
     use nalgebra::{DMatrix, Matrix4};
     let wd = core::f64::consts::TAU * drive_hz;
-    if !(kp_per_s2.is_finite() && kd_per_s.is_finite() && wd.is_finite() && dt_s > 0.0) {
-        return f64::INFINITY;
-    }
     // Continuous [q, v, u_a] with the held command as a fourth, constant state.
     let c = Matrix4::new(
         0.0, 1.0, 0.0, 0.0, //
@@ -746,6 +735,286 @@ mod tests {
         assert!(ideal < 0.96, "{ideal}");
     }
 
+    /// The drive model of `torque_source = "commanded"` is the exact first-order lag:
+    /// `α = 1 − e^{−2π·60·0.001}` = 0.31408 at 60 Hz and 1 ms (computed here by hand), and the
+    /// position loop's derivative gain is `2ζω` (ζ = 0.7 moves the model's pole as the
+    /// explicit gains do).
+    #[test]
+    fn the_drive_lag_and_the_loop_gains_are_the_documented_ones() {
+        let p = AdmittanceParams::from_config(&AdmittanceConfig::default(), &robot(), 1e-3, 0.02)
+            .unwrap();
+        assert!(
+            (p.drive_alpha - 0.314_078).abs() < 1e-5,
+            "{}",
+            p.drive_alpha
+        );
+        let c = AdmittanceConfig {
+            damping_ratio: 0.7,
+            ..AdmittanceConfig::default()
+        };
+        let p7 = AdmittanceParams::from_config(&c, &robot(), 1e-3, 0.02).unwrap();
+        let w = core::f64::consts::TAU * 5.0;
+        let want = INERTIA_RATIOS
+            .iter()
+            .map(|r| position_loop_pole_max(w * w * r, 1.4 * w * r, 60.0, 1e-3, 2))
+            .fold(0.0, f64::max);
+        let got = p7.position_loop_pole_max(60.0, 2);
+        assert!(
+            (got - want).abs() < 1e-12 && (got - p.position_loop_pole_max(60.0, 2)).abs() > 1e-4,
+            "{got} {want}"
+        );
+        // The commanded torque reaches the observer through that lag: a command step of 10 N·m
+        // at joint 1 is seen as α·10 one sample later and (1 − (1 − α)²)·10 two samples later.
+        let mut s = AdmittanceState {
+            last_tau: Some(JointVector::new(10.0, 0.0, 0.0)),
+            ..AdmittanceState::new()
+        };
+        let before = s.drive_tau;
+        let _ = s.step(
+            &p,
+            &AdmittanceInput {
+                q: JointVector::new(1.2, -1.6, -0.4),
+                dq: JointVector::zeros(),
+                torque_nm: JointVector::zeros(),
+                load_kg: None,
+            },
+        );
+        assert!(
+            (s.drive_tau[0] - before[0] - 0.314_078 * 10.0).abs() < 1e-4,
+            "{:?}",
+            s.drive_tau
+        );
+    }
+
+    /// A non-finite gain, drive or a zero period gives an infinite pole (unstable), not a number.
+    #[test]
+    fn the_loop_model_of_non_finite_inputs_is_unstable() {
+        assert_eq!(
+            position_loop_pole_max(f64::NAN, 60.0, 60.0, 1e-3, 1),
+            f64::INFINITY
+        );
+        assert_eq!(
+            position_loop_pole_max(986.0, f64::INFINITY, 60.0, 1e-3, 1),
+            f64::INFINITY
+        );
+        assert_eq!(
+            position_loop_pole_max(986.0, 63.0, f64::NAN, 1e-3, 1),
+            f64::INFINITY
+        );
+        assert_eq!(
+            position_loop_pole_max(986.0, 63.0, 60.0, 0.0, 1),
+            f64::INFINITY
+        );
+        assert!(position_loop_pole_max(986.0, 63.0, 60.0, 1e-3, 1) < 1.0);
+    }
+
+    /// When the weight's calibration ends the load enters the model and the observer's state is
+    /// shifted so that the estimate goes on from where it was: the human-force estimate right
+    /// after is the external force of the step before less the calibrated weight `m̂ g`, also
+    /// while the leg moves (the momentum `c M̂ q̇` changes with the load, and the shift takes
+    /// that out too). Inputs held constant: q, q̇ (0.3 rad/s per joint), the torque.
+    #[test]
+    fn the_switch_to_the_calibrated_load_keeps_the_estimate_continuous() {
+        let p = params(TorqueSource::Measured);
+        let q = JointVector::new(1.2, -1.6, -0.4);
+        let input = |load_kg| AdmittanceInput {
+            q,
+            dq: JointVector::new(0.3, -0.3, 0.3),
+            torque_nm: JointVector::new(60.0, 40.0, 10.0),
+            load_kg,
+        };
+        let mut s = AdmittanceState::new();
+        let mut before = AdmittanceOutput::default();
+        for _ in 0..400 {
+            before = s.step(&p, &input(None));
+        }
+        let after = s.step(&p, &input(Some(7.0)));
+        let w = [0.0, -7.0 * STANDARD_GRAVITY];
+        let want = [before.force_n[0] - w[0], before.force_n[1] - w[1]];
+        assert!(
+            (after.force_n[0] - want[0]).abs() < 0.05 && (after.force_n[1] - want[1]).abs() < 0.05,
+            "{:?} vs {want:?}",
+            after.force_n
+        );
+    }
+
+    /// Near a singular pose the reference stops: with the reference at the stretched arm
+    /// (`σ_min(J) = 0`) and a reference velocity left over, the joint reference velocity is 0
+    /// and the task-space one is reset; the force is not valid there.
+    #[test]
+    fn the_reference_stops_at_a_singular_pose() {
+        let p = params(TorqueSource::Commanded);
+        let q = JointVector::new(0.3, 0.0, 0.0);
+        let mut s = AdmittanceState {
+            q_ref: Some(q),
+            v_ref: [0.1, 0.0],
+            load_kg: Some(LEG_KG),
+            ..AdmittanceState::new()
+        };
+        let o = s.step(
+            &p,
+            &AdmittanceInput {
+                q,
+                dq: JointVector::zeros(),
+                torque_nm: JointVector::zeros(),
+                load_kg: Some(LEG_KG),
+            },
+        );
+        assert!(o.valid && !o.force_valid, "{o:?}");
+        assert_eq!(s.v_ref, [0.0; 2]);
+        assert_eq!(s.dq_ref, JointVector::zeros());
+    }
+
+    /// The command is the documented computed torque: with the reference on the leg, moving
+    /// at `v_r` (task space), `τ = M̂(q)(q̈_r + 2ζω (q̇_r − q̇)) + Ĉ(q_r, q̇_r) q̇_r + ĝ(q; m̂) +
+    /// f̂(q̇_r)`, each term evaluated here from the model (the Coriolis term's sign included:
+    /// at 0.5 m/s it is a few N·m).
+    #[test]
+    fn the_command_is_the_computed_torque() {
+        let p = params(TorqueSource::Commanded);
+        let q = JointVector::new(1.2, -1.6, -0.4);
+        let model = robot().with_payload_kg(LEG_KG);
+        let jr = model.jacobian(&q);
+        let v = [0.5, -0.2];
+        let dq_ref0 = jr.transpose()
+            * ((jr * jr.transpose()).try_inverse().unwrap() * Vector2::new(v[0], v[1]));
+        let mut s = AdmittanceState {
+            q_ref: Some(q),
+            v_ref: v,
+            dq_ref: dq_ref0,
+            load_kg: Some(LEG_KG),
+            ..AdmittanceState::new()
+        };
+        let dq = JointVector::new(0.1, 0.2, -0.1);
+        let o = s.step(
+            &p,
+            &AdmittanceInput {
+                q,
+                dq,
+                torque_nm: JointVector::zeros(),
+                load_kg: Some(LEG_KG),
+            },
+        );
+        // No force estimate drives it (deadband): v_r decays by M_v/(M_v + dt B_v).
+        let k = 3.0 / (3.0 + 1e-3 * 50.0);
+        let dq_ref = dq_ref0 * k;
+        let q_ref = q + dq_ref * 1e-3;
+        let w = core::f64::consts::TAU * 5.0;
+        let pd = (dq_ref - dq_ref0) / 1e-3 + (q_ref - q) * (w * w) + (dq_ref - dq) * (2.0 * w);
+        let fr = |x: f64, i: usize| {
+            robot().links()[i].viscous_nms * x
+                + robot().links()[i].coulomb_nm * x / (x.abs() + 0.01)
+        };
+        let f = JointVector::new(fr(dq_ref[0], 0), fr(dq_ref[1], 1), fr(dq_ref[2], 2));
+        let want = model.mass_matrix(&q) * pd
+            + model.coriolis(&q_ref, &dq_ref) * dq_ref
+            + model.gravity_torque(&q)
+            + f;
+        assert!(
+            (o.torque_nm - want).norm() < 1e-9,
+            "{} vs {want}",
+            o.torque_nm
+        );
+        assert!((model.coriolis(&q_ref, &dq_ref) * dq_ref).norm() > 1.0);
+    }
+
+    /// The tracking error is bounded: a leg that does not move (blocked) while the human-force
+    /// estimate drives the reference leaves `|q_r − q| ≤ max_tracking_error_rad` per joint.
+    #[test]
+    fn the_reference_waits_for_a_blocked_leg() {
+        let p = params(TorqueSource::Measured);
+        let q = JointVector::new(1.2, -1.6, -0.4);
+        let model = robot().with_payload_kg(LEG_KG);
+        // The measured torque holds the leg against its weight and a 30 N push along x.
+        let torque_nm =
+            model.gravity_torque(&q) - model.jacobian(&q).transpose() * Vector2::new(30.0, 0.0);
+        let mut s = AdmittanceState {
+            load_kg: Some(LEG_KG),
+            ..AdmittanceState::new()
+        };
+        for _ in 0..3000 {
+            let o = s.step(
+                &p,
+                &AdmittanceInput {
+                    q,
+                    dq: JointVector::zeros(),
+                    torque_nm,
+                    load_kg: Some(LEG_KG),
+                },
+            );
+            assert!(o.valid);
+        }
+        assert!((s.v_ref[0] - 29.0 / 50.0).abs() < 0.01, "{:?}", s.v_ref);
+        let e = s.q_ref.unwrap() - q;
+        assert!(
+            e.iter().all(|x| x.abs() <= 0.05 + 1e-12) && e.amax() > 0.049,
+            "{e}"
+        );
+        // The command is still the computed torque of the reference alone: once calibrated the
+        // human's force is estimated, not rejected (no `−τ̂_d`, which would add ≈ Jᵀ F).
+        let prev = s.dq_ref;
+        let input = AdmittanceInput {
+            q,
+            dq: JointVector::zeros(),
+            torque_nm,
+            load_kg: Some(LEG_KG),
+        };
+        let o = s.step(&p, &input);
+        let (q_ref, dq_ref) = (s.q_ref.unwrap(), s.dq_ref);
+        let w = core::f64::consts::TAU * 5.0;
+        let pd = (dq_ref - prev) / 1e-3 + (q_ref - q) * (w * w) + dq_ref * (2.0 * w);
+        let want = model.mass_matrix(&q) * pd
+            + model.coriolis(&q_ref, &dq_ref) * dq_ref
+            + model.gravity_torque(&q)
+            + p.friction_nm(&dq_ref);
+        assert!(
+            (o.torque_nm - want).norm() < 1e-9,
+            "{} vs {want}",
+            o.torque_nm
+        );
+    }
+
+    /// While calibrating, the reported force is the external force including the nominal
+    /// load's weight, `J^{-T} τ̂_d + m_nom g_vec`, in both components: on a plane tilted so that
+    /// gravity is (3, −9.3) m/s² and a leg of 6 kg held still (measured torque = its gravity
+    /// torque) it converges to `6 g_vec` = (18, −55.8) N (cargo-mutants: the x component's `+`
+    /// as `*` passed, this robot's gravity having no x component).
+    #[test]
+    fn the_calibration_reports_the_whole_weight_in_both_components() {
+        let g = [3.0, -9.3];
+        let tilted = ChainModel::new(robot().links(), g, 0.0).unwrap();
+        let p = AdmittanceParams::from_config(
+            &AdmittanceConfig {
+                torque_source: TorqueSource::Measured,
+                ..AdmittanceConfig::default()
+            },
+            &tilted,
+            1e-3,
+            0.02,
+        )
+        .unwrap();
+        let q = JointVector::new(1.2, -1.6, -0.4);
+        let torque_nm = tilted.with_payload_kg(6.0).gravity_torque(&q);
+        let mut s = AdmittanceState::new();
+        let mut o = AdmittanceOutput::default();
+        for _ in 0..500 {
+            o = s.step(
+                &p,
+                &AdmittanceInput {
+                    q,
+                    dq: JointVector::zeros(),
+                    torque_nm,
+                    load_kg: None,
+                },
+            );
+        }
+        assert!(
+            (o.force_n[0] - 18.0).abs() < 1e-3 && (o.force_n[1] + 55.8).abs() < 1e-3,
+            "{:?}",
+            o.force_n
+        );
+    }
+
     /// The deadband: below `F_db` the reference does not move, above it the force in excess
     /// drives it (`s(f) = 1 − F_db/f`, continuous at `F_db`).
     #[test]
@@ -757,7 +1026,8 @@ mod tests {
         assert!(p.deadband_scale(1.0 + 1e-9) < 1e-8);
     }
 
-    /// Invalid parameters are refused with their path; the bandwidth must leave `ω dt ≤ 0.5`.
+    /// Invalid parameters are refused with their path (a 100 Hz position loop by the loop
+    /// model).
     #[test]
     fn invalid_parameters_name_their_key() {
         let bad = |f: &dyn Fn(&mut AdmittanceConfig), key: &str| {
