@@ -589,4 +589,138 @@ mod tests {
         let out = s.step(&p, &i);
         assert!(!out.ndob_force_valid, "{out:?}");
     }
+
+    /// The admittance law's parameters on `model` (measured torque, so that a test can hold the
+    /// leg with a given torque), assist enabled.
+    fn admittance_params(model: &crate::model::ChainModel) -> ForceParams {
+        let mut cfg = super::super::ForceConfig::default();
+        cfg.assist.enabled = true;
+        cfg.assist.law = super::super::AssistLaw::Admittance;
+        cfg.assist.admittance.torque_source = super::super::admittance::TorqueSource::Measured;
+        ForceParams::from_config(&cfg, model, 1e-3).expect("valid")
+    }
+
+    /// A leg of `kg` held still at `q` by the measured torque (its gravity torque).
+    fn held(model: &crate::model::ChainModel, q: JointVector, kg: f64, k: u64) -> ForceInput {
+        ForceInput {
+            q,
+            torque_nm: model.with_payload_kg(kg).gravity_torque(&q),
+            now_ns: k * 1_000_000,
+            inputs_ok: true,
+            accel_rad_s2: [Some(0.0); MAX_JOINTS],
+            ..ForceInput::default()
+        }
+    }
+
+    /// With the admittance law the reported force is the external force including the load's
+    /// weight, as the robust estimator's: while calibrating the observer's (nominal load
+    /// included), after it the human's estimate plus `m̂ g_vec`. On a plane tilted so that
+    /// gravity is (3, −9.3) m/s², with a 6 kg leg held still, both are ≈ 6 g_vec in both
+    /// components, valid; the phase is Estimation while calibrating and Amplification after,
+    /// and the calibrated mass is 6 kg (measured 6.004; cargo-mutants: the weight's `+` as `−` or `*` passed,
+    /// the built-in robot's gravity having no x component, and so did dropping `force_n`).
+    #[test]
+    fn admittance_reports_the_external_force_with_the_held_weight() {
+        let g = [3.0, -9.3];
+        let model =
+            crate::model::ChainModel::new(crate::model::ChainModel::rehab_3link().links(), g, 0.0)
+                .expect("valid");
+        let p = admittance_params(&model);
+        let cal = p.weight.as_ref().expect("calibration").calibration_steps();
+        let q = JointVector::new(1.2, -1.6, -0.4);
+        let mut s = ForceState::new(&p);
+        for k in 0..cal + 300 {
+            s.handle_enable(k * 1_000_000, true);
+            let out = s.step(&p, &held(&model, q, 6.0, k));
+            let c = out.assist.expect("assist on");
+            assert!(c.active, "step {k}");
+            let calibrating = k < cal;
+            assert_eq!(c.phase.bit(), !calibrating, "step {k}");
+            if k > 200 {
+                assert!(out.force_valid, "step {k}");
+                assert!(
+                    (out.force_n[0] - 18.0).abs() < 0.05 && (out.force_n[1] + 55.8).abs() < 0.05,
+                    "step {k}: {:?}",
+                    out.force_n
+                );
+            }
+        }
+        let m = s.weight.mass_kg().expect("calibrated");
+        // Within 0.01 kg: the observer still converges from the nominal 9 kg over the window's
+        // second half (e^(−c·0.1 s) = 0.7 % of the 3 kg at its start).
+        assert!((m - 6.0).abs() < 0.01, "{m}");
+    }
+
+    /// The admittance law's force is invalid at a singular pose (the observer's `J^{-T}`), where
+    /// the calibration takes no sample either (no mass after the window, so it goes on
+    /// calibrating: Phase estimation), and with the assist not enabled (no command yet: the
+    /// force is not reported valid before the loop runs).
+    #[test]
+    fn admittance_force_validity_and_the_calibrations_samples() {
+        let model = crate::model::ChainModel::rehab_3link();
+        let p = admittance_params(&model);
+        let cal = p.weight.as_ref().expect("calibration").calibration_steps();
+        let mut s = ForceState::new(&p);
+        let out = s.step(&p, &held(&model, JointVector::new(1.2, -1.6, -0.4), 8.0, 0));
+        assert!(
+            !out.force_valid && out.assist.is_some_and(|c| !c.active),
+            "{out:?}"
+        );
+        let stretched = JointVector::new(0.3, 0.0, 0.0);
+        for k in 1..cal + 50 {
+            s.handle_enable(k * 1_000_000, true);
+            let out = s.step(&p, &held(&model, stretched, 8.0, k));
+            assert!(!out.force_valid, "step {k}: {out:?}");
+            assert!(
+                out.assist.is_some_and(|c| c.active && !c.phase.bit()),
+                "step {k}"
+            );
+        }
+        assert_eq!(s.weight.mass_kg(), None);
+    }
+
+    /// A new activation calibrates again: enabled through the calibration, then the enable
+    /// stops (timeout: inhibited), then it comes back: the phase is Estimation again for a new
+    /// calibration window (cargo-mutants: resetting only when `restart && !active` passed).
+    /// And a non-finite input with `inputs_ok` set gives an inhibited command, not an active
+    /// zero torque.
+    #[test]
+    fn admittance_recalibrates_on_reactivation_and_refuses_non_finite_inputs() {
+        let model = crate::model::ChainModel::rehab_3link();
+        let p = admittance_params(&model);
+        let cal = p.weight.as_ref().expect("calibration").calibration_steps();
+        let q = JointVector::new(1.2, -1.6, -0.4);
+        let mut s = ForceState::new(&p);
+        let mut k = 0;
+        while k < cal + 20 {
+            s.handle_enable(k * 1_000_000, true);
+            let _ = s.step(&p, &held(&model, q, 8.0, k));
+            k += 1;
+        }
+        assert!(s.weight.mass_kg().is_some());
+        for _ in 0..30 {
+            let out = s.step(&p, &held(&model, q, 8.0, k));
+            k += 1;
+            let _ = out;
+        }
+        assert!(!s.assist_active(), "the enable timed out");
+        s.handle_enable(k * 1_000_000, true);
+        let out = s.step(&p, &held(&model, q, 8.0, k));
+        k += 1;
+        assert!(
+            out.assist.is_some_and(|c| c.active && !c.phase.bit()),
+            "{out:?}"
+        );
+        assert_eq!(s.weight.mass_kg(), None, "a new calibration");
+        let mut bad = held(&model, q, 8.0, k);
+        bad.q[0] = f64::NAN;
+        s.handle_enable(k * 1_000_000, true);
+        let out = s.step(&p, &bad);
+        assert!(
+            out.assist.is_some_and(
+                |c| !c.active && c.inhibit == Some(super::super::Inhibit::InvalidInputs)
+            ),
+            "{out:?}"
+        );
+    }
 }
