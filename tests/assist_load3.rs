@@ -404,6 +404,16 @@ fn freeze_errors(o: &Outcome, from: usize, to: usize) -> (f64, f64, f64) {
     (rms(&at_freeze), rms(&force), rms(&early))
 }
 
+/// The final error (m): the mean distance from the operator's set point over the last 0.5 s.
+fn final_error_m(o: &Outcome) -> f64 {
+    let setpoint = builtin_spec("load3-comanip")
+        .expect("scenario")
+        .operator
+        .setpoint_m;
+    let k0 = o.x.len() - 500;
+    o.x[k0..].iter().map(|&x| dist(x, setpoint)).sum::<f64>() / 500.0
+}
+
 /// Time from the operator's start until its force first leaves saturation on both axes (s).
 fn first_desaturated_s(o: &Outcome) -> f64 {
     let start = (OPERATOR_START_S * 1000.0) as usize;
@@ -421,17 +431,9 @@ fn first_desaturated_s(o: &Outcome) -> f64 {
 fn pushing_operator_assist_against_the_human_alone() {
     let p = params(&config(1.0));
     let secs = 6.0;
-    let setpoint = builtin_spec("load3-comanip")
-        .expect("scenario")
-        .operator
-        .setpoint_m;
-    let tail = |o: &Outcome| {
-        let k0 = o.x.len() - 500;
-        o.x[k0..].iter().map(|&x| dist(x, setpoint)).sum::<f64>() / 500.0
-    };
     let h = run(&p, true, Mode::HumanAlone, secs);
     let a = run(&p, true, Mode::Assist, secs);
-    let (eh, ea) = (tail(&h), tail(&a));
+    let (eh, ea) = (final_error_m(&h), final_error_m(&a));
     let (sh, sa) = (first_desaturated_s(&h), first_desaturated_s(&a));
     let (fe, fh, fe3) = freeze_errors(&a, 500, 1500);
     println!(
@@ -493,16 +495,8 @@ fn friction_compensated_variant_passive_hold_and_saturation_time() {
         assert!(bias < 2.0, "Φ = {phi}: |F̂_E| up to {bias} N, F_db = 2 N");
     }
     let p = params(&config_friction_compensated(1.0));
-    let setpoint = builtin_spec("load3-comanip")
-        .expect("scenario")
-        .operator
-        .setpoint_m;
     let h = run(&p, true, Mode::HumanAlone, 6.0);
     let a = run(&p, true, Mode::Assist, 6.0);
-    let tail = |o: &Outcome| {
-        let k0 = o.x.len() - 500;
-        o.x[k0..].iter().map(|&x| dist(x, setpoint)).sum::<f64>() / 500.0
-    };
     let (sh, sa) = (first_desaturated_s(&h), first_desaturated_s(&a));
     let (fe, fh, fe3) = freeze_errors(&a, 500, 1500);
     println!(
@@ -510,9 +504,9 @@ fn friction_compensated_variant_passive_hold_and_saturation_time() {
     );
     println!(
         "friction compensated: human alone {:.2} mm, {:.3} s; assist Φ = 1: {:.2} mm, {:.3} s",
-        tail(&h) * 1e3,
+        final_error_m(&h) * 1e3,
         sh,
-        tail(&a) * 1e3,
+        final_error_m(&a) * 1e3,
         sa
     );
     assert!(sa < sh, "assist {sa} s vs human alone {sh} s");
@@ -646,18 +640,10 @@ fn admittance_passive_operator_is_held_over_noise_seeds() {
 #[test]
 fn admittance_pushing_operator_beats_the_human_alone() {
     let p = admittance_params();
-    let setpoint = builtin_spec("load3-comanip")
-        .expect("scenario")
-        .operator
-        .setpoint_m;
-    let tail = |o: &Outcome| {
-        let k0 = o.x.len() - 500;
-        o.x[k0..].iter().map(|&x| dist(x, setpoint)).sum::<f64>() / 500.0
-    };
     for seed in 1..=12 {
         let h = run_seeded(&p, true, Mode::HumanAlone, 6.0, seed);
         let a = run_seeded(&p, true, Mode::Assist, 6.0, seed);
-        let (eh, ea) = (tail(&h), tail(&a));
+        let (eh, ea) = (final_error_m(&h), final_error_m(&a));
         let (sh, sa) = (first_desaturated_s(&h), first_desaturated_s(&a));
         println!(
             "admittance, seed {seed}: final error {:.2} mm, out of saturation after {:.3} s; human alone {:.2} mm, {:.3} s",
