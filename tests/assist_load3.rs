@@ -666,3 +666,39 @@ fn admittance_pushing_operator_beats_the_human_alone() {
         );
     }
 }
+
+/// The admittance assist with the encoder velocity (the backward difference, σ ≈ 0.03 rad/s,
+/// three times the friction model's smoothing velocity) instead of the accelerometer-aided one:
+/// the bars hold as well, seeds 1–3 (measured: passive drift 0.15–0.84 mm over 2 s, final
+/// error 2.9–3.2 mm, out of saturation after 36 ms; the human alone 7.08 mm and 42 ms): the
+/// observer low-passes the friction term's noise, and the position loop holds the leg.
+#[test]
+fn admittance_with_the_encoder_velocity_meets_the_bars_too() {
+    let mut c = GatewayConfig::load3_comanip().expect("config");
+    c.force.robust.velocity = VelocitySource::Encoder;
+    let p = c
+        .validate("load3-comanip, encoder velocity")
+        .expect("valid")
+        .params
+        .clone();
+    let h = run_seeded(&p, true, Mode::HumanAlone, 6.0, 1);
+    for seed in 1..=3 {
+        let o = run_seeded(&p, false, Mode::Assist, 2.5, seed);
+        let a = run_seeded(&p, true, Mode::Assist, 6.0, seed);
+        let (d, e, t) = (
+            drift(&o, 500, 2500, None),
+            final_error_m(&a),
+            first_desaturated_s(&a),
+        );
+        println!(
+            "encoder velocity, seed {seed}: passive drift {:.2} mm, final error {:.2} mm, out of saturation after {t:.3} s",
+            d * 1e3,
+            e * 1e3
+        );
+        assert!(d <= 5e-3, "seed {seed}: drift {d} m");
+        assert!(
+            e < final_error_m(&h) && t < first_desaturated_s(&h),
+            "seed {seed}: {e} m, {t} s"
+        );
+    }
+}

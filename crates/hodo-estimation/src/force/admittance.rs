@@ -83,7 +83,8 @@
 //! Passive operator: the leg drifts by 0.13–0.68 mm over 2 s once assisting and 0.2–1.7 mm
 //! while the weight calibrates (seeds 1–12; the limit is 5 mm). Pushing operator: final
 //! error 1.9–3.2 mm, out of saturation after 36 ms, against 7.08 mm and 42 ms for the human
-//! alone (seeds 1–12).
+//! alone (seeds 1–12). With the encoder velocity instead of the accelerometer-aided one (seeds
+//! 1–3): passive drift 0.15–0.84 mm, final error 2.9–3.2 mm, 36 ms.
 //!
 //! **Sensitivity** (seeds 1–6, one parameter changed from the defaults at a time; largest
 //! passive drift including the calibration / final error / time to leave saturation):
