@@ -42,7 +42,7 @@ fn assist_loop_lines(
             s,
             "  admittance position loop model (per joint, unit inertia; drive {} Hz, {d} samples of command delay, model inertia 0.5-2 times the plant's, backward-difference velocity): largest pole |z| = {:.4} (stable, required < 1)",
             a.drive_bandwidth_hz,
-            ap.position_loop_pole_max(a.drive_bandwidth_hz, d)
+            ap.position_loop_pole_max(d)
         );
         let _ = writeln!(
             s,

@@ -192,6 +192,7 @@ pub struct AdmittanceParams {
     max_error_rad: f64,
     nominal_load_kg: f64,
     torque_source: TorqueSource,
+    drive_hz: f64,
     drive_alpha: f64,
     dt_s: f64,
     min_singular_value_m: f64,
@@ -236,6 +237,7 @@ impl AdmittanceParams {
         )?;
         let nominal_load_kg =
             ForceParamError::non_negative(&format!("{P}nominal_load_kg"), c.nominal_load_kg)?;
+        let drive_hz = positive(&format!("{P}drive_bandwidth_hz"), c.drive_bandwidth_hz)?;
         let w = core::f64::consts::TAU * bw;
         let observer =
             NdobParams::new(model.with_payload_kg(0.0), 0.0, c.observer_gain_per_s, dt_s)
@@ -258,16 +260,12 @@ impl AdmittanceParams {
             max_error_rad,
             nominal_load_kg,
             torque_source: c.torque_source,
-            drive_alpha: 1.0
-                - (-core::f64::consts::TAU
-                    * positive(&format!("{P}drive_bandwidth_hz"), c.drive_bandwidth_hz)?
-                    * dt_s)
-                    .exp(),
+            drive_hz,
+            drive_alpha: 1.0 - (-core::f64::consts::TAU * drive_hz * dt_s).exp(),
             dt_s,
             min_singular_value_m,
         };
-        let drive_hz = positive(&format!("{P}drive_bandwidth_hz"), c.drive_bandwidth_hz)?;
-        let z = p.position_loop_pole_max(drive_hz, POSITION_LOOP_DELAY_SAMPLES);
+        let z = p.position_loop_pole_max(POSITION_LOOP_DELAY_SAMPLES);
         if !(z < 1.0) {
             return Err(ForceParamError::new(
                 format!("{P}bandwidth_hz"),
@@ -298,16 +296,16 @@ impl AdmittanceParams {
     }
 
     /// The position loop's largest pole modulus ([`position_loop_pole_max`]) with this
-    /// parameter set's gains, over the inertia errors of [`INERTIA_RATIOS`], for the drive
-    /// bandwidth `drive_hz` (Hz) and a command delay of `delay_samples`.
-    pub fn position_loop_pole_max(&self, drive_hz: f64, delay_samples: usize) -> f64 {
+    /// parameter set's gains and drive bandwidth, over the inertia errors of
+    /// [`INERTIA_RATIOS`], for a command delay of `delay_samples`.
+    pub fn position_loop_pole_max(&self, delay_samples: usize) -> f64 {
         INERTIA_RATIOS
             .iter()
             .map(|&r| {
                 position_loop_pole_max(
                     self.kp_per_s2 * r,
                     self.kd_per_s * r,
-                    drive_hz,
+                    self.drive_hz,
                     self.dt_s,
                     delay_samples,
                 )
@@ -446,7 +444,8 @@ impl AdmittanceState {
         let load = self.load_kg.unwrap_or(p.nominal_load_kg);
         let model = p.model.with_payload_kg(load);
         let q_ref_prev = self.q_ref.unwrap_or(q);
-        // Observer on the measured torque less the friction of the commanded motion.
+        // The torque acting on the links: measured, or the previous command through the
+        // drive model.
         let applied = match (p.torque_source, self.last_tau) {
             (TorqueSource::Measured, _) => input.torque_nm,
             (TorqueSource::Commanded, None) => {
@@ -462,7 +461,7 @@ impl AdmittanceState {
         let tau_obs = applied - p.friction_nm(&dq);
         let obs = self
             .observer
-            .step_with_payload(&p.observer, load, &q, &dq, &tau_obs);
+            .step_with_model(&p.observer, &model, &q, &dq, &tau_obs);
         let calibrating = self.load_kg.is_none();
         // Virtual dynamics, driven by the human-force estimate once calibrated.
         let f_in = if !calibrating && obs.force_valid {
@@ -714,8 +713,9 @@ mod tests {
     /// one sample it would pass (0.949): the drive's lag and the delay are what limit it.
     #[test]
     fn validation_refuses_a_position_loop_the_model_finds_unstable() {
-        let p = params(TorqueSource::Commanded);
-        let z = p.position_loop_pole_max(60.0, POSITION_LOOP_DELAY_SAMPLES);
+        let p = AdmittanceParams::from_config(&AdmittanceConfig::default(), &robot(), 1e-3, 0.02)
+            .unwrap();
+        let z = p.position_loop_pole_max(POSITION_LOOP_DELAY_SAMPLES);
         assert!((z - 0.9826).abs() < 1e-3, "{z}");
         let c = AdmittanceConfig {
             bandwidth_hz: 15.0,
@@ -759,9 +759,9 @@ mod tests {
             .iter()
             .map(|r| position_loop_pole_max(w * w * r, 1.4 * w * r, 60.0, 1e-3, 2))
             .fold(0.0, f64::max);
-        let got = p7.position_loop_pole_max(60.0, 2);
+        let got = p7.position_loop_pole_max(2);
         assert!(
-            (got - want).abs() < 1e-12 && (got - p.position_loop_pole_max(60.0, 2)).abs() > 1e-4,
+            (got - want).abs() < 1e-12 && (got - p.position_loop_pole_max(2)).abs() > 1e-4,
             "{got} {want}"
         );
         // The commanded torque reaches the observer through that lag: a command step of 10 N·m

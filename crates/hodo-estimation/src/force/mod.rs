@@ -253,7 +253,7 @@ pub struct AssistConfig {
     pub deadband_n: f64,
     /// The assist law: `multiplexed` (paper 002, Sec. 4, [`assist`]) or `admittance`
     /// ([`admittance`]: a virtual mass–damper driven by the human-force estimate of a
-    /// momentum observer on the measured joint torque, for robots with gravity in their plane).
+    /// momentum observer, and a position loop, for robots with gravity in their plane).
     pub law: AssistLaw,
     /// `[force.assist.admittance]`: the parameters of `law = "admittance"`.
     pub admittance: AdmittanceConfig,

@@ -139,22 +139,6 @@ impl NdobState {
         self.step_with_model(p, &p.model, q, dq, tau_nm)
     }
 
-    /// [`Self::step`] with the load at the end effector `payload_kg` (kg) in place of the
-    /// nominal one: the observer of [`super::admittance`], whose load is calibrated at run
-    /// time. When the payload changes between steps, [`Self::shift`] the state by the change
-    /// of the model's torque so that the estimate does not jump.
-    pub fn step_with_payload(
-        &mut self,
-        p: &NdobParams,
-        payload_kg: f64,
-        q: &JointVector,
-        dq: &JointVector,
-        tau_nm: &JointVector,
-    ) -> NdobOutput {
-        let model = p.model.with_payload_kg(payload_kg);
-        self.step_with_model(p, &model, q, dq, tau_nm)
-    }
-
     /// Add `delta_nm` (N·m) to the estimate `τ̂_d` (to `z`; nothing before the first step).
     pub fn shift(&mut self, delta_nm: &JointVector) {
         if let Some(z) = self.z.as_mut() {
@@ -162,7 +146,11 @@ impl NdobState {
         }
     }
 
-    fn step_with_model(
+    /// [`Self::step`] on the model `m` in place of `p`'s (its gain and singular-value bound
+    /// kept): the observer of [`super::admittance`], whose load is calibrated at run time. When
+    /// the model changes between steps, [`Self::shift`] the state by the change of the model's
+    /// torque so that the estimate does not jump.
+    pub(crate) fn step_with_model(
         &mut self,
         p: &NdobParams,
         m: &ChainModel,
