@@ -220,8 +220,7 @@ impl ForceState {
                     out.valid && out.force_valid && input.inputs_ok,
                 );
             } else {
-                let wn = self.weight.weight_n(w);
-                force_n = [force_n[0] + wn[0], force_n[1] + wn[1]];
+                force_n = self.weight.with_weight_n(w, force_n);
             }
         }
         plan.phase = if calibrating {
@@ -286,8 +285,7 @@ impl ForceState {
                 );
             } else if plan.active {
                 tau_lin_nm += self.weight.torque_nm(w, p.robust.model(), &q);
-                let wn = self.weight.weight_n(w);
-                force_n = [force_n[0] + wn[0], force_n[1] + wn[1]];
+                force_n = self.weight.with_weight_n(w, force_n);
             }
         }
         let f_abs = est.force_n[0].hypot(est.force_n[1]);

@@ -134,6 +134,13 @@ impl LoadWeight {
         [m * p.gravity[0], m * p.gravity[1]]
     }
 
+    /// `force_n` (N) plus the held weight, `F + m̂ g_vec`: the external force including the
+    /// load's weight, from a force without it (unchanged before the calibration ends).
+    pub fn with_weight_n(&self, p: &LoadWeightParams, force_n: [f64; 2]) -> [f64; 2] {
+        let w = self.weight_n(p);
+        [force_n[0] + w[0], force_n[1] + w[1]]
+    }
+
     /// The gravity term `τ_w = −m̂ Jᵀ(q) g_vec` (N·m), zero before the calibration ends.
     pub fn torque_nm(
         &self,
