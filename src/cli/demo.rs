@@ -394,7 +394,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         &truths,
         &col,
         args.duration,
-        (robust_gravity, first_row),
+        robust_gravity,
+        first_row,
     )?;
     Ok(EXIT_OK)
 }
@@ -523,7 +524,8 @@ fn report(
     truths: &[TruthSample],
     col: &Collector<'_>,
     duration: f64,
-    first_row: ([f64; 2], &str),
+    robust_gravity: [f64; 2],
+    first_row: &str,
 ) -> std::io::Result<()> {
     let n = col.n;
     let samples = truths.len();
@@ -593,21 +595,23 @@ fn report(
     }
     writeln!(out, "(RMS of the true joint-{} acceleration in the window: {} rad/s^2; filtered estimates include the 50 Hz Butterworth's lag; `fused` has its own, shorter one; `-`: no valid sample)", shown + 1, cell(rms_truth2))?;
     if truths.iter().any(|t| t.force_n != [0.0, 0.0]) {
-        force_table(out, truths, col, duration, first_row)?;
+        force_table(out, truths, col, duration, robust_gravity, first_row)?;
     }
     out.flush()
 }
 
 /// RMS of `|F̂ − F|` (N) of each force estimate against the simulator's external force `F`;
-/// the robust row (0) against `F + m g_vec` with `g_vec = robust_gravity` (what it estimates:
-/// the external force including the load's weight; zero without gravity in the plane). Cycle
-/// `i` of the force frames is sample `i`.
+/// the first row (named `first_row`: the robust estimator's, or the admittance observer's)
+/// against `F + m g_vec` with `g_vec = robust_gravity` (what it estimates: the external force
+/// including the load's weight; zero without gravity in the plane). Cycle `i` of the force
+/// frames is sample `i`.
 fn force_table(
     out: &mut dyn Write,
     truths: &[TruthSample],
     col: &Collector<'_>,
     duration: f64,
-    (robust_gravity, first_row): ([f64; 2], &str),
+    robust_gravity: [f64; 2],
+    first_row: &str,
 ) -> std::io::Result<()> {
     let with_weight = robust_gravity != [0.0, 0.0];
     let mut acc = [Acc::default(); NFORCE];
