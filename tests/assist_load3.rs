@@ -84,12 +84,11 @@ fn config_friction_compensated(phi: f64) -> GatewayConfig {
     c.force.assist.estimation_s = 0.005;
     c.force.assist.deadband_n = 2.0;
     c.force.assist.damping_n_s_per_m = 300.0;
-    if let Some(e) = c.estimator.as_mut() {
-        for l in &mut e.robot.links {
-            l.viscous_nms = 5.0;
-            l.coulomb_nm = 2.0;
-        }
-    }
+    // `config/load3.toml`'s estimation core with the scenario's friction, as the admittance
+    // assist's config has it.
+    c.estimator = GatewayConfig::load3_comanip()
+        .expect("config/load3-comanip.toml")
+        .estimator;
     c
 }
 
@@ -538,9 +537,10 @@ fn assist_without_the_weight_calibration_or_with_phi_is_refused_on_the_vertical_
     );
 }
 
-/// Without `allow_on_gravity_robot`, paper 002's assist (`law = "multiplexed"`) is refused on this robot (even `Φ = 0`: the
-/// passive operator is held only with the deadband and damping, and the pushing operator does
-/// not beat the human alone), and the message names the override.
+/// Without `allow_on_gravity_robot`, paper 002's assist (`law = "multiplexed"`) is refused on
+/// this robot (even `Φ = 0`: the passive operator is held only with the deadband and damping,
+/// and the pushing operator does not beat the human alone), and the message names the override
+/// and the admittance law.
 #[test]
 fn assist_is_refused_on_the_vertical_robot_unless_explicitly_allowed() {
     let mut cfg = config(0.0);
