@@ -3,11 +3,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use hodo_estimation::force::{
+use hodo_force::{
     AssistParams, AssistState, AssistTorques, NdobParams, NdobState, RobustInput, RobustParams,
     RobustState,
 };
-use hodo_estimation::model::JointVector;
+use hodo_model::JointVector;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {

@@ -14,9 +14,7 @@ use hodo_can::frame::IfaceName;
 use hodo_core::roles::{CycleConfig, RolesConfig};
 use hodo_core::{CoreParams, GatewayParams};
 use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, ParamError};
-use hodo_estimation::force::{
-    AssistLaw, ForceConfig, ForceParamError, ForceParams, VelocitySource,
-};
+use hodo_force::{AssistLaw, ForceConfig, ForceParamError, ForceParams, VelocitySource};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -345,13 +343,10 @@ impl GatewayConfig {
             ));
         }
         let n = self.roles.joints.len();
-        if !(1..=hodo_estimation::model::MAX_JOINTS).contains(&n) {
+        if !(1..=hodo_model::MAX_JOINTS).contains(&n) {
             return Err(invalid(
                 "roles.joints",
-                format!(
-                    "{n} joints: expected 1..={}",
-                    hodo_estimation::model::MAX_JOINTS
-                ),
+                format!("{n} joints: expected 1..={}", hodo_model::MAX_JOINTS),
             ));
         }
         let base = Path::new(origin)
@@ -520,7 +515,7 @@ fn estimator_params(
 /// `load_gravity = "in_estimate"`): the passive operator's load is held (with
 /// `force.assist.deadband_n` and `damping_n_s_per_m`) but the assisted operator does not beat the
 /// human alone on vcan-sim's `load3-comanip`; see the README's assist section. The admittance
-/// law ([`hodo_estimation::force::admittance`]) is accepted there, and the assist loop model
+/// law ([`hodo_force::admittance`]) is accepted there, and the assist loop model
 /// (paper 002's estimation loop) is not run for it.
 ///
 /// `force.robust.velocity = "accelerometer_aided"` on a robot with gravity in its plane
@@ -578,7 +573,7 @@ fn force_params(
                 format!("the assist loop model finds the loop {} (largest pole |z| = {:.4} at m = {:.2} kg, task-space inertia {:.2} kg; with {} more samples of command delay |z| = {:.4}, required < 1): with the acceleration and velocity sources as configured ({:?}, {:?}) the estimation loop does not hold the load; acceleration = \"numdiff\" with numdiff_tau_s = 0 and velocity = \"accelerometer_aided\" pass for the default gains (hodo-gateway check-config prints the model)",
                     if rep.stable() { "stable without the required margin" } else { "unstable" },
                     rep.pole_max, rep.worst_at_kg.0, rep.worst_at_kg.1,
-                    hodo_estimation::force::loop_model::EXTRA_DELAY_SAMPLES,
+                    hodo_force::loop_model::EXTRA_DELAY_SAMPLES,
                     rep.pole_max_extra_delay, fp.acceleration, fp.velocity),
             )));
         }
@@ -586,14 +581,14 @@ fn force_params(
     Ok(fp)
 }
 
-/// The assist loop model ([`hodo_estimation::force::loop_model`]) of validated force
+/// The assist loop model ([`hodo_force::loop_model`]) of validated force
 /// parameters, with the estimation core's output filter (the `hodo` source).
 pub fn assist_loop_report(
     cfg: &ForceConfig,
     fp: &ForceParams,
     estimator: &EstimatorParams,
-) -> hodo_estimation::force::loop_model::LoopReport {
-    use hodo_estimation::force::loop_model::{verify, LoopModelInput};
+) -> hodo_force::loop_model::LoopReport {
+    use hodo_force::loop_model::{verify, LoopModelInput};
     let a = &cfg.assist;
     verify(&LoopModelInput::from_params(
         &fp.robust,

@@ -13,11 +13,11 @@
 mod force_common;
 
 use force_common::{mass_exponential, quantise, Friction, Plant};
-use hodo_estimation::force::{
+use hodo_force::{
     AssistParams, AssistState, AssistTorques, NumDiff, NumDiffParams, RobustInput, RobustParams,
     RobustState,
 };
-use hodo_estimation::model::{ChainModel, JointVector};
+use hodo_model::{ChainModel, JointVector};
 use vcan_sim::operator::{Operator, OperatorParams};
 
 const DT: f64 = 1e-4;

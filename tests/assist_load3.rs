@@ -27,9 +27,9 @@ use hodo_can::dbc::crc::crc8_j1850;
 use hodo_can::dbc::Message;
 use hodo_core::drive::feed_frame;
 use hodo_core::{Gateway, GatewayParams};
-use hodo_estimation::force::{AccelSource, VelocitySource};
-use hodo_estimation::model::{ChainModel, JointVector};
+use hodo_force::{AccelSource, VelocitySource};
 use hodo_gateway::config::GatewayConfig;
+use hodo_model::{ChainModel, JointVector};
 use vcan_sim::scenario::builtin_spec;
 use vcan_sim::{Scenario, SimOptions, Simulator};
 
@@ -105,7 +105,7 @@ fn params(cfg: &GatewayConfig) -> GatewayParams {
         .params
         .clone();
     let a = &cfg.force.assist;
-    p.force.assist = hodo_estimation::force::AssistParams::new(
+    p.force.assist = hodo_force::AssistParams::new(
         a.enabled,
         a.cycle_s,
         a.estimation_s,

@@ -18,11 +18,11 @@
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 use hodo_estimation::filter::{SosCoeffs, SosFilter};
-use hodo_estimation::force::loop_model::{pole_max, LoopModelInput};
-use hodo_estimation::force::{
+use hodo_force::loop_model::{pole_max, LoopModelInput};
+use hodo_force::{
     AccelSource, AidedVelocity, AidedVelocityParams, NumDiff, NumDiffParams, VelocitySource,
 };
-use hodo_estimation::model::JointVector;
+use hodo_model::JointVector;
 
 const DT: f64 = 1e-3;
 const SUB: usize = 50;
@@ -324,7 +324,7 @@ fn validation_refuses_an_unstable_assist_loop_and_accepts_the_comanip_design() {
 /// same ranges is no larger (up to the grid's resolution) and lies at a point of the ranges.
 #[test]
 fn the_worst_pole_is_searched_inside_the_configured_ranges() {
-    use hodo_estimation::force::loop_model::verify;
+    use hodo_force::loop_model::verify;
     let inp = aided_numdiff_design();
     let rep = verify(&inp);
     let (m, lam) = rep.worst_at_kg;
@@ -345,7 +345,7 @@ fn the_worst_pole_is_searched_inside_the_configured_ranges() {
     );
     // The margin's pole: the same grid with EXTRA_DELAY_SAMPLES more samples of delay
     // (cargo-mutants: that delay's `+` as `×` passed).
-    use hodo_estimation::force::loop_model::EXTRA_DELAY_SAMPLES;
+    use hodo_force::loop_model::EXTRA_DELAY_SAMPLES;
     let mut extra = 0.0f64;
     for i in 0..=8 {
         for j in 0..=4 {
@@ -382,7 +382,7 @@ fn the_worst_pole_is_searched_inside_the_configured_ranges() {
 /// fields were fine).
 #[test]
 fn verify_refuses_each_malformed_input() {
-    use hodo_estimation::force::loop_model::verify;
+    use hodo_force::loop_model::verify;
     let good = aided_numdiff_design();
     assert!(verify(&good).pole_max < 1.0, "the good input is stable");
     type Spoil = fn(&mut LoopModelInput);

@@ -9,8 +9,8 @@
     clippy::panic
 )]
 
-use hodo_estimation::force::{AssistCommand, AssistParams, AssistState, AssistTorques, Inhibit};
-use hodo_estimation::model::JointVector;
+use hodo_force::{AssistCommand, AssistParams, AssistState, AssistTorques, Inhibit};
+use hodo_model::JointVector;
 
 fn params() -> AssistParams {
     AssistParams::rehab_default().with_enabled(true)

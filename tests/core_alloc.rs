@@ -10,7 +10,7 @@ mod testkit;
 use hodo_can::frame::{CanId, Frame, TimedFrame, Timestamp};
 use hodo_core::drive::feed_frame;
 use hodo_core::Gateway;
-use hodo_estimation::force::VelocitySource;
+use hodo_force::VelocitySource;
 use testkit::{default_validated, SensorFrames};
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -33,7 +33,7 @@ fn steady_state_cycles_with_aided_velocity_and_assist_do_not_allocate() {
     cfg.force.assist.allow_on_gravity_robot = true;
     // What the validation accepts for the assist on this robot: the loop model's sources and
     // no amplification while gravity is in its plane (README, assist section).
-    cfg.force.robust.acceleration = hodo_estimation::force::AccelSource::Numdiff;
+    cfg.force.robust.acceleration = hodo_force::AccelSource::Numdiff;
     cfg.force.assist.phi = 0.0;
     steady_state_cycles_do_not_allocate_with(cfg.validate("aided.toml").expect("valid"));
 }

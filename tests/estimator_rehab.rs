@@ -23,8 +23,8 @@
 
 use hodo_estimation::estimator::{EstimatorParams, EstimatorState};
 use hodo_estimation::filter::{SosCoeffs, SosFilter};
-use hodo_estimation::model::{ChainModel, JointVector, STANDARD_GRAVITY};
 use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample, JointInput};
+use hodo_model::{ChainModel, JointVector, STANDARD_GRAVITY};
 use std::f64::consts::{PI, TAU};
 
 #[path = "support/pinned.rs"]

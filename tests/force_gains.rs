@@ -3,8 +3,8 @@
 //! 0.001·sup|u̇|, T_s = 0.003 s, Theorem 4 for T_0 = 5 ms with Γ ∈ [e^−100, e^−100/9].
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
-use hodo_estimation::force::lmi::{verify, GainCheckInput};
-use hodo_estimation::force::{AssistParams, GainReport, RobustParams};
+use hodo_force::lmi::{verify, GainCheckInput};
+use hodo_force::{AssistParams, GainReport, RobustParams};
 use support::isclose;
 
 #[path = "support/num.rs"]

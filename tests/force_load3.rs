@@ -32,11 +32,11 @@
 use hodo_core::drive::feed_frame;
 use hodo_core::Gateway;
 use hodo_estimation::estimator::EstimatorConfig;
-use hodo_estimation::force::lmi::{verify, GainCheckInput};
-use hodo_estimation::force::robust::jacobian_inv_t;
-use hodo_estimation::force::VelocitySource;
-use hodo_estimation::model::{JointVector, STANDARD_GRAVITY};
+use hodo_force::lmi::{verify, GainCheckInput};
+use hodo_force::robust::jacobian_inv_t;
+use hodo_force::VelocitySource;
 use hodo_gateway::config::GatewayConfig;
+use hodo_model::{JointVector, STANDARD_GRAVITY};
 use vcan_sim::{Scenario, SimOptions, Simulator};
 
 /// The config: `config/load3.toml` (the demo's and vcan-sim's `load3` config), whose
@@ -83,7 +83,7 @@ enum Velocity {
     Aided,
 }
 
-fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_estimation::force::GainReport) {
+fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_force::GainReport) {
     let mut cfg = GatewayConfig::parse(LOAD3_TOML, "config/load3.toml").expect("parse");
     assert_eq!(cfg.force.robust.gains.first(), Some(&K0));
     assert!(

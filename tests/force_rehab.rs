@@ -15,10 +15,10 @@
 mod force_common;
 
 use force_common::{rotating_force, Friction, Plant};
-use hodo_estimation::force::lmi::{verify, GainCheckInput};
-use hodo_estimation::force::robust::jacobian_inv_t;
-use hodo_estimation::force::{NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState};
-use hodo_estimation::model::{ChainModel, JointVector, STANDARD_GRAVITY};
+use hodo_force::lmi::{verify, GainCheckInput};
+use hodo_force::robust::jacobian_inv_t;
+use hodo_force::{NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState};
+use hodo_model::{ChainModel, JointVector, STANDARD_GRAVITY};
 
 const DT: f64 = 1e-3;
 
@@ -103,7 +103,7 @@ fn torque_form_estimates_joint_torque_near_singularity() {
     let dt = 1e-4;
     let p = RobustParams::new(
         ChainModel::arm_2link_paper2(),
-        hodo_estimation::force::EtaForm::Torque,
+        hodo_force::EtaForm::Torque,
         &[1e5, -5.0],
         dt,
         10.0,

@@ -1,13 +1,13 @@
-//! The per-cycle paths of `hodo_estimation::force` (robust estimator, numerical differentiation,
+//! The per-cycle paths of `hodo_force` (robust estimator, numerical differentiation,
 //! aided velocity, NDOB, assist plan/command, operator) do not allocate (counting global allocator) and never
 //! panic, on seeded random inputs including NaN, ±∞, huge values and singular configurations.
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
-use hodo_estimation::force::{
+use hodo_force::{
     AidedVelocity, AidedVelocityParams, AssistParams, AssistState, AssistTorques, EtaForm,
     NdobParams, NdobState, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState,
 };
-use hodo_estimation::model::{ChainModel, JointVector};
+use hodo_model::{ChainModel, JointVector};
 use rand::{RngExt, SeedableRng};
 use vcan_sim::operator::{Operator, OperatorParams};
 

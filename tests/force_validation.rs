@@ -12,10 +12,10 @@
 mod force_common;
 
 use force_common::{mass_exponential, mass_sawtooth, quantise, rotating_force, Friction, Plant};
-use hodo_estimation::force::{
+use hodo_force::{
     NdobParams, NdobState, NumDiff, NumDiffParams, RobustInput, RobustParams, RobustState,
 };
-use hodo_estimation::model::{ChainModel, JointVector};
+use hodo_model::{ChainModel, JointVector};
 
 const DT: f64 = 1e-4;
 const SUP_FDOT: f64 = 20.0 * std::f64::consts::PI;
@@ -71,7 +71,7 @@ fn run_robust(mass: &dyn Fn(f64) -> f64, secs: f64, friction: bool, quantised: b
         let mut reference = f;
         if friction {
             let tf = fr.torque(&plant.dq, 2);
-            let jt = hodo_estimation::force::robust::jacobian_inv_t(
+            let jt = hodo_force::robust::jacobian_inv_t(
                 &plant.model.jacobian(&plant.q),
                 &tf,
                 0.0,

@@ -16,10 +16,10 @@
 
 use hodo_estimation::estimator::{EstimatorParams, EstimatorState, RECOVERY_SAMPLES};
 use hodo_estimation::filter::{SosCoeffs, SosFilter};
-use hodo_estimation::model::{ChainModel, JointVector};
 use hodo_estimation::observer::hodo::{HodoParams, HodoState};
 use hodo_estimation::observer::sosml::{SosmlParams, SosmlState};
 use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample, JointInput};
+use hodo_model::{ChainModel, JointVector};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::TAU;

@@ -24,7 +24,7 @@
 
 use hodo_core::drive::feed_frame;
 use hodo_core::{Gateway, GatewayParams};
-use hodo_estimation::force::VelocitySource;
+use hodo_force::VelocitySource;
 use hodo_gateway::config::GatewayConfig;
 use std::path::Path;
 use vcan_sim::{Scenario, SimOptions, Simulator};

@@ -31,13 +31,13 @@ const BUS_LOAD_LIMIT_PERCENT: f64 = 80.0;
 fn assist_loop_lines(
     s: &mut String,
     failed: &mut Vec<String>,
-    cfg: &hodo_estimation::force::ForceConfig,
-    force: &hodo_estimation::force::ForceParams,
+    cfg: &hodo_force::ForceConfig,
+    force: &hodo_force::ForceParams,
     est: &hodo_estimation::estimator::EstimatorParams,
 ) {
     if let Some(ap) = &force.admittance {
         let a = &cfg.assist.admittance;
-        let d = hodo_estimation::force::admittance::POSITION_LOOP_DELAY_SAMPLES;
+        let d = hodo_force::admittance::POSITION_LOOP_DELAY_SAMPLES;
         let _ = writeln!(
             s,
             "  admittance position loop model (per joint, unit inertia; drive {} Hz, {d} samples of command delay, model inertia 0.5-2 times the plant's, backward-difference velocity): largest pole |z| = {:.4} (stable, required < 1)",
@@ -52,8 +52,8 @@ fn assist_loop_lines(
             a.deadband_n,
             a.observer_gain_per_s,
             match a.torque_source {
-                hodo_estimation::force::admittance::TorqueSource::Commanded => "commanded",
-                hodo_estimation::force::admittance::TorqueSource::Measured => "measured",
+                hodo_force::admittance::TorqueSource::Commanded => "commanded",
+                hodo_force::admittance::TorqueSource::Measured => "measured",
             },
             a.drive_bandwidth_hz,
             a.bandwidth_hz,
@@ -208,12 +208,12 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             s.push('\n');
         }
         let _ = match force.velocity {
-            hodo_estimation::force::VelocitySource::Encoder if force.assist.enabled() => writeln!(
+            hodo_force::VelocitySource::Encoder if force.assist.enabled() => writeln!(
                 s,
                 "  velocity: encoder (backward difference of the link angle); note: the assist amplifies its noise (Psi K_0 sigma_v), consider force.robust.velocity = \"accelerometer_aided\""
             ),
-            hodo_estimation::force::VelocitySource::Encoder => writeln!(s, "  velocity: encoder (backward difference of the link angle)"),
-            hodo_estimation::force::VelocitySource::AccelerometerAided => {
+            hodo_force::VelocitySource::Encoder => writeln!(s, "  velocity: encoder (backward difference of the link angle)"),
+            hodo_force::VelocitySource::AccelerometerAided => {
                 let (l1, l2) = force.aided_velocity.gains();
                 writeln!(s, "  velocity: accelerometer_aided, f_c = {} Hz (l_1 = {l1:.6e}, l_2 = {l2:.6e} 1/s)", force.aided_velocity.bandwidth_hz())
             }

@@ -34,7 +34,7 @@ use hodo_can::dbc::Message;
 use hodo_can::frame::{IfaceName, TimedFrame};
 use hodo_core::drive::{feed_frame, flush_cycles};
 use hodo_core::Gateway;
-use hodo_estimation::force::LoadGravity;
+use hodo_force::LoadGravity;
 use hodo_gateway::config::{load_validated, ValidatedConfig};
 use hodo_gateway::runtime::live::{self, Control, LiveOptions};
 use hodo_inspect::cantools::Renderer;

@@ -9,7 +9,7 @@
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 #![allow(dead_code)]
 
-use hodo_estimation::model::{ChainModel, JointVector};
+use hodo_model::{ChainModel, JointVector};
 use nalgebra::Vector2;
 
 pub struct Friction {

@@ -14,8 +14,8 @@
 
 use crate::common::*;
 use crate::session::Session;
-use hodo_estimation::model::{ChainModel, JointVector};
 use hodo_gateway::config::GatewayConfig;
+use hodo_model::{ChainModel, JointVector};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;

@@ -3,7 +3,7 @@
 
 use crate::SimOptions;
 use hodo_can::frame::Timestamp;
-use hodo_estimation::model::JointVector;
+use hodo_model::JointVector;
 
 /// A received AssistCommand.
 #[derive(Debug, Clone, Copy, PartialEq)]

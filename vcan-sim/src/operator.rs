@@ -17,7 +17,15 @@
 //! operator starts at rest (`e_{−1} = y_{−1} = 0`), so the first sample sees the error appear as
 //! a step (initial force `≈ K_d T_d/T_PL · e₀`, saturated).
 
-use hodo_estimation::force::ForceParamError;
+/// An operator parameter out of range: its dotted path and what was wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{path}: {what}")]
+pub struct OperatorParamError {
+    /// Dotted scenario path, e.g. `sim.operator.kd_n_per_m`.
+    pub path: &'static str,
+    /// What is wrong.
+    pub what: String,
+}
 
 /// Immutable operator parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,7 +50,7 @@ impl OperatorParams {
         tpl_s: f64,
         saturation_n: f64,
         dt_s: f64,
-    ) -> Result<Self, ForceParamError> {
+    ) -> Result<Self, OperatorParamError> {
         let checks = [
             (
                 "sim.operator.kd_n_per_m",
@@ -69,10 +77,10 @@ impl OperatorParams {
         ];
         for (path, v, ok) in checks {
             if !ok {
-                return Err(ForceParamError::new(
+                return Err(OperatorParamError {
                     path,
-                    format!("out of range or not finite: {v}"),
-                ));
+                    what: format!("out of range or not finite: {v}"),
+                });
             }
         }
         Ok(Self {
@@ -87,7 +95,7 @@ impl OperatorParams {
     }
 
     /// The paper's operator (eq. 55) at sample period `dt_s`.
-    pub fn paper(dt_s: f64) -> Result<Self, ForceParamError> {
+    pub fn paper(dt_s: f64) -> Result<Self, OperatorParamError> {
         Self::new(
             [0.5, 0.5],
             250.0,

@@ -196,15 +196,11 @@ pub struct AccelParams {
 impl AccelParams {
     /// Volts for an acceleration (m/s²) on `axis`.
     pub fn volts(&self, axis: usize, a_mps2: f64) -> f64 {
-        a_mps2 / hodo_estimation::model::STANDARD_GRAVITY
-            * self.sensitivity_mv_per_g[axis]
-            * 1e-3
-            * self.gain
+        a_mps2 / hodo_model::STANDARD_GRAVITY * self.sensitivity_mv_per_g[axis] * 1e-3 * self.gain
     }
     /// Acceleration (m/s²) for volts on `axis`.
     pub fn accel(&self, axis: usize, v: f64) -> f64 {
-        v / (self.sensitivity_mv_per_g[axis] * 1e-3 * self.gain)
-            * hodo_estimation::model::STANDARD_GRAVITY
+        v / (self.sensitivity_mv_per_g[axis] * 1e-3 * self.gain) * hodo_model::STANDARD_GRAVITY
     }
 }
 

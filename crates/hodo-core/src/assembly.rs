@@ -7,8 +7,8 @@ use crate::bindings::{AccelBinding, EncoderBinding, InputBinding, SensorBinding,
 use crate::params::CoreParams;
 use hodo_can::dbc::FrameReader;
 use hodo_can::frame::{Frame, FrameKind, TimedFrame, Timestamp};
-use hodo_estimation::model::MAX_JOINTS;
 use hodo_estimation::sensors::{AccelSample, CycleInput, EncoderSample};
+use hodo_model::MAX_JOINTS;
 
 /// Sensors per joint: motor encoder, link encoder, accelerometer.
 pub const SENSORS_PER_JOINT: usize = 3;

@@ -9,7 +9,7 @@ use crate::roles::{
 };
 use hodo_can::dbc::{ByteOrder, Database, Message, Signal, SignalId, ValueKind};
 use hodo_can::frame::CanId;
-use hodo_estimation::model::MAX_JOINTS;
+use hodo_model::MAX_JOINTS;
 
 /// Which sensor of a joint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

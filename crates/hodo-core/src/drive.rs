@@ -21,7 +21,7 @@
 
 use crate::{CycleEstimator, Gateway, TimeStep, OPEN_CYCLES};
 use hodo_can::frame::{TimedFrame, Timestamp};
-use hodo_estimation::model::MAX_JOINTS;
+use hodo_model::MAX_JOINTS;
 
 /// Most status frames one input can cause within a session: `cycle.max_silence_ms` is at most
 /// this many `cycle.status_period_ms`.

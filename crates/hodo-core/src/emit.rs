@@ -11,8 +11,8 @@ use crate::GatewayStats;
 use hodo_can::dbc::{crc::crc8_j1850, EncodeError, MessageEncoder, SignalId};
 use hodo_can::frame::{IfaceName, TimedFrame, Timestamp};
 use hodo_estimation::estimator::{JointEstimate, Validity};
-use hodo_estimation::force::AssistCommand;
-use hodo_estimation::model::MAX_JOINTS;
+use hodo_force::AssistCommand;
+use hodo_model::MAX_JOINTS;
 
 /// Capacity of the transmit queue (frames).
 pub const QUEUE_CAPACITY: usize = 64;

@@ -7,7 +7,7 @@
 //! [`CoreParams::new`]), assembles the sensor frames of one sample into a cycle and classifies
 //! every received frame ([`FrameStats`]), runs the estimation pipeline of `hodo-estimation` once
 //! per cycle ([`CycleEstimator`]) followed by the robust force and assist step of paper 002
-//! ([`hodo_estimation::force::ForceState`]), applies the validity rules, and encodes the output
+//! ([`hodo_force::ForceState`]), applies the validity rules, and encodes the output
 //! frames with their rolling counters and CRCs into a fixed-capacity transmit queue. The
 //! [`drive`] module holds the one rule by which every driver feeds it.
 //!
@@ -146,9 +146,9 @@ use crate::assembly::{Assembler, ClosedCycle, Health, Received};
 use crate::emit::{FrameQueue, Out, StatusReport};
 use hodo_can::frame::{TimedFrame, Timestamp};
 use hodo_estimation::estimator::{CycleOutput, EstimatorParams, EstimatorState};
-use hodo_estimation::force::{ForceInput, ForceParams, ForceState};
-use hodo_estimation::model::MAX_JOINTS;
 use hodo_estimation::sensors::CycleInput;
+use hodo_force::{ForceInput, ForceParams, ForceState};
+use hodo_model::MAX_JOINTS;
 
 /// Most all-missing steps [`CycleEstimator::gap`] makes: one more than the estimator bridges, so
 /// a longer gap always re-primes.

@@ -9,7 +9,7 @@ use crate::roles::{CycleConfig, RolesConfig};
 use hodo_can::dbc::Database;
 use hodo_can::frame::IfaceName;
 use hodo_estimation::estimator::EstimatorParams;
-use hodo_estimation::force::ForceParams;
+use hodo_force::ForceParams;
 
 /// Immutable parameters of the core: timing and the role map resolved against the DBC files.
 #[derive(Debug, Clone)]

@@ -9,7 +9,7 @@
 //! `[roles.assist_command_signals]`, `[roles.status_signals]` for the outputs) apply to every
 //! message of their role. Unknown keys are errors.
 
-use hodo_estimation::model::MAX_JOINTS;
+use hodo_model::MAX_JOINTS;
 use serde::{Deserialize, Serialize};
 
 /// `[cycle]`: cycle assembly and health timing.

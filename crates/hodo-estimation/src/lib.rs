@@ -4,22 +4,20 @@
 //! numbers in, plain numbers out, no heap allocation per step.
 //!
 //! Layers, lower first; a module uses only modules listed before it (the uses in brackets):
-//! - [`model`]: planar-chain rigid-body dynamics `M, C, g, J, J̇` (paper 000, eq. 1) and
-//!   [`model::MAX_JOINTS`] (none).
 //! - [`filter`]: Butterworth design, causal and zero-phase filtering, matching SciPy (none).
 //! - [`observer`]: generalized-momentum, SOSML, HODO and sliding-mode momentum observers, one
 //!   scalar joint each (none).
 //! - [`sensors`]: the sample types ([`sensors::CycleInput`]), counts → angles, Hooke's-law
-//!   torque, velocity, accelerometer volts → joint accelerations (model, filter).
+//!   torque, velocity, accelerometer volts → joint accelerations (filter).
+//! - [`fusion`]: the fused acceleration of HODO, SOSML and the accelerometers (sensors).
 //! - [`estimator`]: the per-cycle pipeline over all joints (sensors → observers → filters), as
-//!   config, validated parameters and state (model, filter, observer, sensors).
-//! - [`force`]: robust interaction-force estimation (paper 002), NDOB baseline, assist mode
-//!   (model).
+//!   config, validated parameters and state (filter, observer, sensors, fusion).
+//!
+//! The robot model is [`hodo_model`]'s; the interaction force and the assist, which consume this
+//! crate's output, are `hodo-force`'s.
 
 pub mod estimator;
 pub mod filter;
-pub mod force;
 pub mod fusion;
-pub mod model;
 pub mod observer;
 pub mod sensors;

@@ -59,7 +59,7 @@
 //! the motion itself is never inverted (that would integrate drift).
 
 use crate::filter::{SosCoeffs, SosFilter};
-use crate::model::{MAX_JOINTS, STANDARD_GRAVITY};
+use hodo_model::{MAX_JOINTS, STANDARD_GRAVITY};
 
 /// One encoder reading as decoded from its frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

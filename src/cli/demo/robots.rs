@@ -2,8 +2,8 @@
 //! given config describes that robot (joint count and link lengths).
 
 use hodo_estimation::estimator::EstimatorConfig;
-use hodo_estimation::model::ChainModel;
 use hodo_gateway::config::{ConfigError, GatewayConfig, ValidatedConfig};
+use hodo_model::ChainModel;
 use vcan_sim::scenario::Robot;
 use vcan_sim::Scenario;
 

@@ -7,7 +7,7 @@ use crate::plant::PlantInputs;
 use crate::scenario::ScenarioSpec;
 use crate::sensors::Stream;
 use core::f64::consts::{PI, TAU};
-use hodo_estimation::model::{JointVector, MAX_JOINTS};
+use hodo_model::{JointVector, MAX_JOINTS};
 
 /// Most simultaneous human pushes per joint (a push that finds them all active is not started).
 const MAX_PUSHES: usize = 4;

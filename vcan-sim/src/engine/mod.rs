@@ -15,7 +15,7 @@ use super::sensors::{AccelParams, EncoderParams, HighPass, Stream, VibrationMode
 use super::{SimError, TruthSample};
 use crate::operator::{Operator, OperatorOutput, OperatorParams};
 use core::f64::consts::TAU;
-use hodo_estimation::model::{ChainModel, JointVector, LinkParams, MAX_JOINTS};
+use hodo_model::{ChainModel, JointVector, LinkParams, MAX_JOINTS};
 use inputs::Human;
 
 mod inputs;

@@ -116,7 +116,7 @@ fn accelerometer_shows_no_gravity_and_matches_tangential_accel() {
     // The input of link 2's X axis is the proper tangential acceleration: at rest it is the
     // projection of +g on u⊥(θ2).
     let th2 = truth[0].q[0] + truth[0].q[1];
-    let g = hodo_estimation::model::STANDARD_GRAVITY;
+    let g = hodo_model::STANDARD_GRAVITY;
     assert!(
         (s[0].accel_input_mps2[1][0] - g * th2.cos()).abs() < 0.05,
         "{} vs {}",
@@ -134,7 +134,7 @@ fn accelerometer_input_matches_the_sensors_md_formula() {
     let mut e = Engine::new(&spec, 8).expect("engine");
     let l = [0.40, 0.38, 0.20];
     let r = [0.25, 0.22, 0.12];
-    let g = hodo_estimation::model::STANDARD_GRAVITY;
+    let g = hodo_model::STANDARD_GRAVITY;
     let mut worst: f64 = 0.0;
     for _ in 0..3000 {
         let (t, s) = e.step_sample();

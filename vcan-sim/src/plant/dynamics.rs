@@ -2,7 +2,7 @@
 //! recursive Newton–Euler on a [`ChainModel`]'s parameters, the mass matrix, the bias, the
 //! kinematics the accelerometers see, the Jacobian, and the `L D Lᵀ` solve of `M x = b`.
 
-use hodo_estimation::model::{ChainModel, JointVector, MAX_JOINTS};
+use hodo_model::{ChainModel, JointVector, MAX_JOINTS};
 use nalgebra::{Matrix3, Vector2};
 
 /// Smoothing velocity of the Coulomb sign (rad/s).
@@ -510,7 +510,7 @@ mod tests {
         );
         // Link 1 at θ = 0.3: proper acceleration +g upward, projected on u⊥ and u.
         let a = k.point_proper_accel(0, 0.25);
-        let g = hodo_estimation::model::STANDARD_GRAVITY;
+        let g = hodo_model::STANDARD_GRAVITY;
         assert!((a[0] - g * 0.3f64.cos()).abs() < 1e-12);
         assert!((a[1] - g * 0.3f64.sin()).abs() < 1e-12);
     }

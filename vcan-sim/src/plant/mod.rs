@@ -47,7 +47,7 @@ mod dynamics;
 
 pub use dynamics::{smooth_sign, solve_spd, Dynamics, Kinematics, Trig, COULOMB_EPS_RADPS};
 
-use hodo_estimation::model::{JointVector, MAX_JOINTS};
+use hodo_model::{JointVector, MAX_JOINTS};
 
 /// Series-elastic actuator and controller parameters (per joint; entries `≥ n` ignored).
 #[derive(Debug, Clone, Copy, PartialEq)]

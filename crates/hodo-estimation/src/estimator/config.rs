@@ -4,8 +4,8 @@
 //! [`super::EstimatorParams::from_config`].
 
 use crate::fusion::FusionConfig;
-use crate::model::{ChainModel, LinkParams, MAX_JOINTS};
 use crate::sensors::{AccelCalibration, EncoderCalibration, VelocityFilter};
+use hodo_model::{ChainModel, LinkParams, MAX_JOINTS};
 
 /// TOML form of every estimation parameter (robot model, calibrations, gains, filters). Every
 /// section and field is optional and defaults to [`EstimatorConfig::rehab_default`]; unknown

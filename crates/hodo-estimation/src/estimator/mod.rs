@@ -65,7 +65,7 @@ pub use config::{
 pub use params::{EstimatorParams, JointParams, ParamError, PerJoint};
 pub use state::EstimatorState;
 
-use crate::model::MAX_JOINTS;
+use hodo_model::MAX_JOINTS;
 
 /// Maximum number of cycles after good data returns until the dynamics-based estimates (HODO,
 /// SOSML, momentum, GM) are valid again. A short outage (≤ [`crate::sensors::MAX_BRIDGE_SAMPLES`]

@@ -4,13 +4,13 @@
 use super::config::EstimatorConfig;
 use crate::filter::SosCoeffs;
 use crate::fusion::FusionParams;
-use crate::model::{ChainModel, ModelError, MAX_JOINTS};
 use crate::observer::gm::GmParams;
 use crate::observer::hodo::{hurwitz_report, HodoParams, HurwitzReport};
 use crate::observer::smo::SmoParams;
 use crate::observer::sosml::SosmlParams;
 use crate::observer::GainError;
 use crate::sensors::{AccelCalibration, EncoderCalibration, HighPassState, VelocityParams};
+use hodo_model::{ChainModel, ModelError, MAX_JOINTS};
 
 /// One entry per configured joint, in joint order from the base (at most [`MAX_JOINTS`], no
 /// heap): `len()` is the joint count, there are no entries for unused joints.

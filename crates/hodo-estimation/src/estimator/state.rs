@@ -9,7 +9,6 @@ use super::params::EstimatorParams;
 use super::{CycleOutput, JointEstimate, Validity};
 use crate::filter::SosFilter;
 use crate::fusion::FusionState;
-use crate::model::{JointVector, MAX_JOINTS};
 use crate::observer::gm::GmState;
 use crate::observer::hodo::HodoState;
 use crate::observer::smo::SmoState;
@@ -18,6 +17,7 @@ use crate::sensors::{
     elastic_torque_nm, joint_accels_from_tangential, CycleInput, EncoderUnwrap, HighPassState,
     VelocityState, MAX_BRIDGE_SAMPLES,
 };
+use hodo_model::{JointVector, MAX_JOINTS};
 
 /// The output acceleration channels that go through the Butterworth, in filter order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -430,7 +430,7 @@ fn mounting_radii(p: &EstimatorParams) -> [f64; MAX_JOINTS] {
 }
 
 /// `(J Jᵀ)⁻¹ J τ̂_ext`, or `None` for one joint or when `σ_min(J)` is below the threshold
-/// ([`crate::model::force_from_joint_torque`]).
+/// ([`hodo_model::force_from_joint_torque`]).
 fn gm_force(
     p: &EstimatorParams,
     n: usize,
@@ -440,7 +440,7 @@ fn gm_force(
     if n < 2 {
         return None;
     }
-    crate::model::force_from_joint_torque(
+    hodo_model::force_from_joint_torque(
         j,
         &JointVector::from_column_slice(ext),
         p.gm_force_min_singular_value_m,
@@ -598,7 +598,7 @@ mod tests {
         // Two joints (the arm of paper 002; the third column of J is zero) have a force, one
         // joint has none (cargo-mutants: `n < 2` as `n == 2` passed, every estimator test but
         // the 1-joint one running 3 joints).
-        let arm = crate::model::ChainModel::arm_2link_paper2();
+        let arm = hodo_model::ChainModel::arm_2link_paper2();
         let j = arm.jacobian(&JointVector::new(0.4, 1.2, 0.0));
         let got = gm_force(&p, 2, &j, &tau_of(&j)).expect("two joints");
         assert!(

@@ -50,7 +50,7 @@
 
 use nalgebra::Vector2;
 
-use crate::model::{ChainModel, JointVector};
+use hodo_model::{ChainModel, JointVector};
 
 /// Immutable parameters: the gravity vector and the calibration window in steps.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -157,7 +157,7 @@ impl LoadWeight {
 #[allow(clippy::expect_used, clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::model::STANDARD_GRAVITY;
+    use hodo_model::STANDARD_GRAVITY;
 
     #[test]
     fn mass_is_the_mean_gravity_projection_over_the_second_half() {

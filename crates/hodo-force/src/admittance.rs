@@ -117,7 +117,7 @@
 use nalgebra::Vector2;
 
 use super::{ForceParamError, NdobParams, NdobState};
-use crate::model::{well_conditioned, ChainModel, JointVector, MAX_JOINTS};
+use hodo_model::{well_conditioned, ChainModel, JointVector, MAX_JOINTS};
 
 /// `[force.assist.admittance]`.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -527,7 +527,7 @@ impl AdmittanceState {
 #[allow(clippy::expect_used, clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::model::STANDARD_GRAVITY;
+    use hodo_model::STANDARD_GRAVITY;
 
     const LEG_KG: f64 = 8.0;
 

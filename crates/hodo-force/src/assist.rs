@@ -215,7 +215,7 @@
 //! Allocation-free and panic-free.
 
 use super::ForceParamError;
-use crate::model::{ChainModel, JointVector, MAX_JOINTS};
+use hodo_model::{ChainModel, JointVector, MAX_JOINTS};
 
 /// Immutable assist parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]

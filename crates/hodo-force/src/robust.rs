@@ -76,7 +76,7 @@
 use nalgebra::{Matrix2, Matrix2x3, Vector2};
 
 use super::{ForceParamError, MAX_ORDER};
-use crate::model::{ChainModel, JointVector, MAX_JOINTS};
+use hodo_model::{ChainModel, JointVector, MAX_JOINTS};
 
 /// Which variable the integrator chain works on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]

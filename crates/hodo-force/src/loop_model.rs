@@ -50,7 +50,7 @@ use nalgebra::DMatrix;
 
 use super::robust::RobustParams;
 use super::{AccelSource, AidedVelocityParams, NumDiffParams, VelocitySource};
-use crate::filter::SosCoeffs;
+use hodo_estimation::filter::SosCoeffs;
 
 /// The stated margin: the loop must stay stable with this much more command delay (samples).
 pub const EXTRA_DELAY_SAMPLES: f64 = 0.5;
@@ -406,7 +406,7 @@ impl fmt::Display for LoopReport {
 #[allow(clippy::expect_used, clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::force::AidedVelocity;
+    use crate::AidedVelocity;
 
     /// The default gains and ranges at 1 kHz, the backward-difference acceleration, a 3 Hz
     /// aided-velocity observer (also returned), with `velocity` and the command delay (s).
@@ -529,7 +529,7 @@ mod tests {
         let x2 = step(&inp, &l, m_total, 2.0, 0.5e-3, &x1);
         // The acceleration each step's filter took: the oldest command over the total mass.
         let a = [x[l.fifo] / m_total, x1[l.fifo] / m_total];
-        let y = crate::filter::sosfilt(&inp.hodo_filter, &a);
+        let y = hodo_estimation::filter::sosfilt(&inp.hodo_filter, &a);
         // p = 1: η' = η + dt w, so w = Δη/dt.
         let dt = inp.dt_s;
         let w = [(x1[l.eta] - x[l.eta]) / dt, (x2[l.eta] - x1[l.eta]) / dt];

@@ -30,7 +30,7 @@
 //! Allocation-free and panic-free; non-finite inputs leave the state untouched.
 
 use super::ForceParamError;
-use crate::model::{force_from_joint_torque, ChainModel, JointVector, MAX_JOINTS};
+use hodo_model::{force_from_joint_torque, ChainModel, JointVector, MAX_JOINTS};
 
 /// Immutable NDOB parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -9,7 +9,7 @@ use super::{
     AssistPhase, AssistState, AssistTorques, ForceParams, LoadWeight, NdobState, NumDiff,
     RobustInput, RobustState, VelocitySource,
 };
-use crate::model::{well_conditioned, JointVector, MAX_JOINTS};
+use hodo_model::{well_conditioned, JointVector, MAX_JOINTS};
 
 /// Inputs of one cycle (SI units; entries `≥` the model's joint count are ignored).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -358,7 +358,7 @@ mod tests {
         let mut cfg = super::super::ForceConfig::default();
         cfg.assist.enabled = true;
         cfg.robust.velocity = VelocitySource::AccelerometerAided;
-        let p = ForceParams::from_config(&cfg, &crate::model::ChainModel::rehab_3link(), 1e-3)
+        let p = ForceParams::from_config(&cfg, &hodo_model::ChainModel::rehab_3link(), 1e-3)
             .expect("valid");
         let mut s = ForceState::new(&p);
         let out = s.step(&p, &input(0, true));
@@ -395,7 +395,7 @@ mod tests {
     fn reported_force_adds_the_held_weight_in_both_components() {
         let g = [3.0, -9.3];
         let model =
-            crate::model::ChainModel::new(crate::model::ChainModel::rehab_3link().links(), g, 0.0)
+            hodo_model::ChainModel::new(hodo_model::ChainModel::rehab_3link().links(), g, 0.0)
                 .expect("valid");
         let mut cfg = super::super::ForceConfig::default();
         cfg.assist.enabled = true;
@@ -457,7 +457,7 @@ mod tests {
     fn a_new_activation_calibrates_the_weight_again() {
         let mut cfg = super::super::ForceConfig::default();
         cfg.assist.enabled = true;
-        let p = ForceParams::from_config(&cfg, &crate::model::ChainModel::rehab_3link(), 1e-3)
+        let p = ForceParams::from_config(&cfg, &hodo_model::ChainModel::rehab_3link(), 1e-3)
             .expect("valid");
         assert!(
             p.weight.is_some(),
@@ -506,7 +506,7 @@ mod tests {
         let mut cfg = super::super::ForceConfig::default();
         cfg.robust.enabled = false;
         assert!(cfg.ndob.enabled, "on by default");
-        let model = crate::model::ChainModel::rehab_3link();
+        let model = hodo_model::ChainModel::rehab_3link();
         let p = ForceParams::from_config(&cfg, &model, 1e-3).expect("valid");
         let np = p.ndob.expect("ndob params");
         let mut s = ForceState::new(&p);
@@ -549,7 +549,7 @@ mod tests {
         let mut cfg = super::super::ForceConfig::default();
         cfg.assist.enabled = true;
         cfg.robust.form = super::super::EtaForm::Torque;
-        let p = ForceParams::from_config(&cfg, &crate::model::ChainModel::rehab_3link(), 1e-3)
+        let p = ForceParams::from_config(&cfg, &hodo_model::ChainModel::rehab_3link(), 1e-3)
             .expect("valid");
         let w = p
             .weight
@@ -576,7 +576,7 @@ mod tests {
     fn ndob_force_is_invalid_at_a_singular_pose() {
         let mut cfg = super::super::ForceConfig::default();
         cfg.robust.enabled = false;
-        let model = crate::model::ChainModel::rehab_3link();
+        let model = hodo_model::ChainModel::rehab_3link();
         let p = ForceParams::from_config(&cfg, &model, 1e-3).expect("valid");
         let mut s = ForceState::new(&p);
         let mut i = input(0, true);
@@ -590,7 +590,7 @@ mod tests {
 
     /// The admittance law's parameters on `model` (measured torque, so that a test can hold the
     /// leg with a given torque), assist enabled.
-    fn admittance_params(model: &crate::model::ChainModel) -> ForceParams {
+    fn admittance_params(model: &hodo_model::ChainModel) -> ForceParams {
         let mut cfg = super::super::ForceConfig::default();
         cfg.assist.enabled = true;
         cfg.assist.law = super::super::AssistLaw::Admittance;
@@ -599,7 +599,7 @@ mod tests {
     }
 
     /// A leg of `kg` held still at `q` by the measured torque (its gravity torque).
-    fn held(model: &crate::model::ChainModel, q: JointVector, kg: f64, k: u64) -> ForceInput {
+    fn held(model: &hodo_model::ChainModel, q: JointVector, kg: f64, k: u64) -> ForceInput {
         ForceInput {
             q,
             torque_nm: model.with_payload_kg(kg).gravity_torque(&q),
@@ -621,7 +621,7 @@ mod tests {
     fn admittance_reports_the_external_force_with_the_held_weight() {
         let g = [3.0, -9.3];
         let model =
-            crate::model::ChainModel::new(crate::model::ChainModel::rehab_3link().links(), g, 0.0)
+            hodo_model::ChainModel::new(hodo_model::ChainModel::rehab_3link().links(), g, 0.0)
                 .expect("valid");
         let p = admittance_params(&model);
         let cal = p.weight.as_ref().expect("calibration").calibration_steps();
@@ -655,7 +655,7 @@ mod tests {
     /// force is not reported valid before the loop runs).
     #[test]
     fn admittance_force_validity_and_the_calibrations_samples() {
-        let model = crate::model::ChainModel::rehab_3link();
+        let model = hodo_model::ChainModel::rehab_3link();
         let p = admittance_params(&model);
         let cal = p.weight.as_ref().expect("calibration").calibration_steps();
         let mut s = ForceState::new(&p);
@@ -684,7 +684,7 @@ mod tests {
     /// zero torque.
     #[test]
     fn admittance_recalibrates_on_reactivation_and_refuses_non_finite_inputs() {
-        let model = crate::model::ChainModel::rehab_3link();
+        let model = hodo_model::ChainModel::rehab_3link();
         let p = admittance_params(&model);
         let cal = p.weight.as_ref().expect("calibration").calibration_steps();
         let q = JointVector::new(1.2, -1.6, -0.4);

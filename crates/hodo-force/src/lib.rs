@@ -60,7 +60,7 @@ pub mod robust;
 pub mod velocity;
 pub mod weight;
 
-use crate::model::{ChainModel, MAX_JOINTS};
+use hodo_model::{ChainModel, MAX_JOINTS};
 
 pub use admittance::{
     AdmittanceConfig, AdmittanceInput, AdmittanceOutput, AdmittanceParams, AdmittanceState,
