@@ -12,9 +12,11 @@
 use hodo_can::dbc::{Database, DbcError, BUILTIN_DBC};
 use hodo_can::frame::IfaceName;
 use hodo_core::roles::{CycleConfig, RolesConfig};
-use hodo_core::{CoreParams, GatewayParams};
+use hodo_core::{CoreParamError, CoreParams, GatewayParamError, GatewayParams};
 use hodo_estimation::estimator::{EstimatorConfig, EstimatorParams, ParamError};
-use hodo_force::{AssistLaw, ForceConfig, ForceParamError, ForceParams, VelocitySource};
+use hodo_force::{ForceConfig, ForceParamError, ForceParams};
+
+pub use crate::runtime::rt::RealtimeConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -75,6 +77,15 @@ pub enum ConfigError {
         /// The force module's error (dotted path and what was expected).
         #[source]
         source: ForceParamError,
+    },
+    /// The parts do not fit together, or a gain fails its check.
+    #[error("{origin}: {source}")]
+    Check {
+        /// Config file path.
+        origin: String,
+        /// What does not fit or which gain check fails.
+        #[source]
+        source: GatewayParamError,
     },
     /// The `[estimator]` table failed validation.
     #[error("{origin}: estimator.{source}")]
@@ -152,31 +163,6 @@ impl Default for DbcConfig {
     }
 }
 
-/// `[realtime]`: options of `run`. Each one that is set must succeed, or `run` exits 5.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RealtimeConfig {
-    /// SCHED_FIFO priority 1..=99.
-    pub sched_fifo_priority: Option<i32>,
-    /// CPUs to pin the gateway thread to.
-    pub cpu_affinity: Option<Vec<usize>>,
-    /// `mlockall(MCL_CURRENT | MCL_FUTURE)`.
-    pub mlockall: bool,
-    /// `SO_RCVBUF` of the receive sockets (bytes).
-    pub rcvbuf_bytes: usize,
-}
-
-impl Default for RealtimeConfig {
-    fn default() -> Self {
-        Self {
-            sched_fifo_priority: None,
-            cpu_affinity: None,
-            mlockall: false,
-            rcvbuf_bytes: 1 << 20,
-        }
-    }
-}
-
 /// 1-based (line, column) of byte offset `pos` in `text` (column counted in characters).
 pub fn line_column(text: &str, pos: usize) -> (usize, usize) {
     let pos = pos.min(text.len());
@@ -206,27 +192,6 @@ impl GatewayConfig {
         Self::parse(DEFAULT_CONFIG_TOML, DEFAULT_CONFIG_ORIGIN)
     }
 
-    /// The config of vcan-sim's `load3-comanip` (`demo --scenario load3-comanip` and
-    /// `tests/assist_load3.rs`): `config/load3.toml`'s estimation core with the scenario's joint
-    /// friction (5 N·m·s, 2 N·m per joint, as an identification would give it: the admittance
-    /// assist's observer and friction compensation need it) and `config/load3-comanip.toml`'s
-    /// `[force]` (the admittance assist).
-    pub fn load3_comanip() -> Result<Self, ConfigError> {
-        let mut c = Self::parse(
-            include_str!("../config/load3-comanip.toml"),
-            "config/load3-comanip.toml",
-        )?;
-        let load3 = Self::parse(include_str!("../config/load3.toml"), "config/load3.toml")?;
-        c.estimator = load3.estimator;
-        if let Some(e) = c.estimator.as_mut() {
-            for l in &mut e.robot.links {
-                l.viscous_nms = 5.0;
-                l.coulomb_nm = 2.0;
-            }
-        }
-        Ok(c)
-    }
-
     /// Read and parse a config file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let origin = path.display().to_string();
@@ -237,25 +202,20 @@ impl GatewayConfig {
         Self::parse(&text, &origin)
     }
 
-    /// Check ranges and interface names, load the DBC files, resolve the role map and validate
-    /// the estimator and force parameters: every check a later step could fail on. `origin` is
-    /// the config's path (DBC paths are relative to its directory) or [`DEFAULT_CONFIG_ORIGIN`].
+    /// Check every part and that the parts fit together, with every gain verified: interface
+    /// names, the DBC files (loaded), the cycle timing and the role map ([`CoreParams::new`]), the
+    /// real-time options, the estimator and force parameters, and [`GatewayParams::new`].
+    /// `origin` is the config's path (DBC paths are relative to its directory) or
+    /// [`DEFAULT_CONFIG_ORIGIN`]. Every command that computes with a config goes through this.
     pub fn validate(&self, origin: &str) -> Result<ValidatedConfig, ConfigError> {
-        self.validate_with(origin, true)
+        self.check(origin)?.verify()
     }
 
-    /// As [`Self::validate`], but HODO gains that fail the Hurwitz check are kept (the failure is
-    /// in `params.estimator.hurwitz`): for `check-config`, which reports it as a failed check.
-    /// Never run a gateway on the result without checking [`ValidatedConfig::gains_failed`].
-    pub fn validate_for_report(&self, origin: &str) -> Result<ValidatedConfig, ConfigError> {
-        self.validate_with(origin, false)
-    }
-
-    fn validate_with(
-        &self,
-        origin: &str,
-        reject_failed_gains: bool,
-    ) -> Result<ValidatedConfig, ConfigError> {
+    /// As [`Self::validate`] up to the gain checks, which are left to the caller: HODO gains
+    /// that fail the Hurwitz check and robust-force gains that fail Theorem 2 are kept, for
+    /// `check-config` to print. The result holds no [`GatewayParams`], so it cannot run a
+    /// gateway; [`CheckedConfig::verify`] makes the one that can.
+    pub fn check(&self, origin: &str) -> Result<CheckedConfig, ConfigError> {
         let invalid = |key: &str, what: String| ConfigError::Invalid {
             origin: origin.to_string(),
             key: key.to_string(),
@@ -273,82 +233,10 @@ impl GatewayConfig {
         };
         let sensors_iface = iface("interfaces.sensors", &self.interfaces.sensors)?;
         let gateway_iface = iface("interfaces.gateway", &self.interfaces.gateway)?;
-        let c = &self.cycle;
-        if !(100..=100_000).contains(&c.sample_period_us) {
-            return Err(invalid(
-                "cycle.sample_period_us",
-                format!("{} is outside 100..=100000 µs", c.sample_period_us),
-            ));
-        }
-        if c.bounded_wait_us == 0 || c.bounded_wait_us >= 2 * c.sample_period_us {
-            return Err(invalid(
-                "cycle.bounded_wait_us",
-                format!(
-                    "{} µs: expected 1 ..< 2 × sample_period_us = {} µs",
-                    c.bounded_wait_us,
-                    2 * c.sample_period_us
-                ),
-            ));
-        }
-        if c.status_period_ms == 0 || c.status_period_ms > 10_000 {
-            return Err(invalid(
-                "cycle.status_period_ms",
-                format!("{} is outside 1..=10000 ms", c.status_period_ms),
-            ));
-        }
-        if c.stale_timeout_ms == 0 || c.stale_timeout_ms * 1000 < c.sample_period_us {
-            return Err(invalid(
-                "cycle.stale_timeout_ms",
-                format!(
-                    "{} ms: expected at least one sample period",
-                    c.stale_timeout_ms
-                ),
-            ));
-        }
-        let min_silence_ms = c
-            .status_period_ms
-            .max((2 * c.sample_period_us).div_ceil(1000));
-        let max_silence_ms = c.status_period_ms * hodo_core::drive::MAX_STATUS_PER_INPUT as u64;
-        if !(min_silence_ms..=max_silence_ms).contains(&c.max_silence_ms) {
-            return Err(invalid(
-                "cycle.max_silence_ms",
-                format!(
-                    "{} ms: expected {min_silence_ms}..={max_silence_ms} ms (at least a status period and two sample periods, at most {} status periods)",
-                    c.max_silence_ms,
-                    hodo_core::drive::MAX_STATUS_PER_INPUT
-                ),
-            ));
-        }
-        let r = &self.realtime;
-        if let Some(p) = r.sched_fifo_priority {
-            if !(1..=99).contains(&p) {
-                return Err(invalid(
-                    "realtime.sched_fifo_priority",
-                    format!("{p} is outside 1..=99"),
-                ));
-            }
-        }
-        if let Some(cpus) = &r.cpu_affinity {
-            if cpus.is_empty() || cpus.iter().any(|&c| c >= 1024) {
-                return Err(invalid(
-                    "realtime.cpu_affinity",
-                    "expected a non-empty list of CPU numbers < 1024".into(),
-                ));
-            }
-        }
-        if !(4096..=(256 << 20)).contains(&r.rcvbuf_bytes) {
-            return Err(invalid(
-                "realtime.rcvbuf_bytes",
-                format!("{} is outside 4096..=268435456", r.rcvbuf_bytes),
-            ));
-        }
-        let n = self.roles.joints.len();
-        if !(1..=hodo_model::MAX_JOINTS).contains(&n) {
-            return Err(invalid(
-                "roles.joints",
-                format!("{n} joints: expected 1..={}", hodo_model::MAX_JOINTS),
-            ));
-        }
+        self.realtime
+            .check()
+            .map_err(|(key, what)| invalid(&format!("realtime.{key}"), what))?;
+        self.cycle.check().map_err(|e| core_error(origin, e))?;
         let base = Path::new(origin)
             .parent()
             .map(Path::to_path_buf)
@@ -362,22 +250,57 @@ impl GatewayConfig {
             &gateway_db,
             gateway_iface,
         )
-        .map_err(|e| invalid("roles", e.to_string()))?;
-        let estimator = estimator_params(self, origin, reject_failed_gains)?;
-        let force = force_params(self, origin, &estimator)?;
-        Ok(ValidatedConfig {
+        .map_err(|e| core_error(origin, e))?;
+        let estimator = match &self.estimator {
+            Some(e) => EstimatorParams::from_config_with_report(e).map_err(|source| {
+                ConfigError::Estimator {
+                    origin: origin.to_string(),
+                    source,
+                }
+            })?,
+            None => EstimatorParams::rehab_default(),
+        };
+        if estimator.joints != core.joints {
+            return Err(invalid(
+                "roles.joints",
+                format!(
+                    "{} joints in the role map but the estimator has {}",
+                    core.joints, estimator.joints
+                ),
+            ));
+        }
+        let force = ForceParams::for_estimator(&self.force, &estimator).map_err(|source| {
+            ConfigError::Force {
+                origin: origin.to_string(),
+                source,
+            }
+        })?;
+        Ok(CheckedConfig {
             origin: origin.to_string(),
-            config: self.clone(),
             sensors_iface,
             gateway_iface,
             sensors_db,
             gateway_db,
-            params: GatewayParams {
-                core,
-                estimator,
-                force,
-            },
+            roles: self.roles.clone(),
+            cycle: self.cycle.clone(),
+            realtime: self.realtime.clone(),
+            builtin_estimator: self.estimator.is_none(),
+            core,
+            estimator,
+            force,
         })
+    }
+}
+
+fn core_error(origin: &str, e: CoreParamError) -> ConfigError {
+    let (key, what) = match e {
+        CoreParamError::Cycle { key, what } => (format!("cycle.{key}"), what),
+        CoreParamError::Roles(e) => ("roles".to_string(), e.to_string()),
+    };
+    ConfigError::Invalid {
+        origin: origin.to_string(),
+        key,
+        what,
     }
 }
 
@@ -408,14 +331,12 @@ fn load_dbc(spec: &str, base: &Path, origin: &str) -> Result<Database, ConfigErr
     })
 }
 
-/// A config that passed every check: interfaces, loaded DBC files, the role map, estimator and
-/// force parameters.
+/// The parts of a config that each passed their own checks, before the gain checks
+/// ([`GatewayConfig::check`]): what `check-config` prints.
 #[derive(Debug, Clone)]
-pub struct ValidatedConfig {
+pub struct CheckedConfig {
     /// Where it came from.
     pub origin: String,
-    /// The serde form.
-    pub config: GatewayConfig,
     /// Sensor bus interface.
     pub sensors_iface: IfaceName,
     /// Gateway bus interface.
@@ -424,182 +345,122 @@ pub struct ValidatedConfig {
     pub sensors_db: Database,
     /// Gateway bus DBC.
     pub gateway_db: Database,
-    /// The immutable parameters of the gateway: role map and timing, estimator, force.
+    /// The role map (resolved against the DBC files into [`Self::core`]).
+    pub roles: RolesConfig,
+    /// The cycle timing (checked by [`CycleConfig::check`]).
+    pub cycle: CycleConfig,
+    /// The real-time options of `run` (checked by [`RealtimeConfig::check`]).
+    pub realtime: RealtimeConfig,
+    /// The config has no `[estimator]`: the built-in (simulated) robot's model runs.
+    pub builtin_estimator: bool,
+    /// Timing and role map.
+    pub core: CoreParams,
+    /// Estimator parameters; HODO gains not yet verified.
+    pub estimator: EstimatorParams,
+    /// Force parameters; robust gains not yet verified.
+    pub force: ForceParams,
+}
+
+impl CheckedConfig {
+    /// Verify the gains and that the parts fit together ([`GatewayParams::new`]).
+    pub fn verify(self) -> Result<ValidatedConfig, ConfigError> {
+        let origin = self.origin;
+        let params = GatewayParams::new(self.core, self.estimator, self.force).map_err(|e| {
+            ConfigError::Check {
+                origin: origin.clone(),
+                source: e,
+            }
+        })?;
+        Ok(ValidatedConfig {
+            origin,
+            sensors_iface: self.sensors_iface,
+            gateway_iface: self.gateway_iface,
+            sensors_db: self.sensors_db,
+            gateway_db: self.gateway_db,
+            roles: self.roles,
+            cycle: self.cycle,
+            realtime: self.realtime,
+            builtin_estimator: self.builtin_estimator,
+            params,
+        })
+    }
+
+    /// The advice that is not a failed check, the same for every command: a bus whose
+    /// worst-case load is over [`BUS_LOAD_LIMIT_PERCENT`], and `realtime.cpu_affinity` CPUs this
+    /// process may not run on here (`run` would then fail to apply it).
+    pub fn advice(&self) -> Vec<String> {
+        advice(
+            [("sensors", &self.sensors_db), ("gateway", &self.gateway_db)],
+            &self.realtime,
+        )
+    }
+}
+
+/// Worst-case bus load (percent of the bit rate) above which a bus is reported as overloaded.
+pub const BUS_LOAD_LIMIT_PERCENT: f64 = 80.0;
+
+fn advice(dbs: [(&str, &Database); 2], realtime: &RealtimeConfig) -> Vec<String> {
+    let mut out = Vec::new();
+    for (bus, db) in dbs {
+        let load = hodo_can::busload::bus_load(db);
+        if load.load_percent > BUS_LOAD_LIMIT_PERCENT {
+            out.push(format!(
+                "{bus} bus ({}): worst-case load {:.2} % exceeds {BUS_LOAD_LIMIT_PERCENT} % (hodo-gateway busload shows the messages)",
+                load.name, load.load_percent
+            ));
+        }
+    }
+    if let Some(cpus) = &realtime.cpu_affinity {
+        let bad = crate::runtime::rt::unavailable_cpus(cpus);
+        if !bad.is_empty() {
+            out.push(format!("realtime.cpu_affinity: CPU {bad:?} not available to this process on this machine (see `nproc`, /sys/devices/system/cpu/online); `run` would fail to apply it"));
+        }
+    }
+    out
+}
+
+/// A config that passed every check: interfaces, loaded DBC files, the role map, the real-time
+/// options, and the verified parameters of the gateway.
+#[derive(Debug, Clone)]
+pub struct ValidatedConfig {
+    /// Where it came from.
+    pub origin: String,
+    /// Sensor bus interface.
+    pub sensors_iface: IfaceName,
+    /// Gateway bus interface.
+    pub gateway_iface: IfaceName,
+    /// Sensor bus DBC.
+    pub sensors_db: Database,
+    /// Gateway bus DBC.
+    pub gateway_db: Database,
+    /// The role map (resolved into [`GatewayParams::core`]).
+    pub roles: RolesConfig,
+    /// The cycle timing.
+    pub cycle: CycleConfig,
+    /// The real-time options of `run`.
+    pub realtime: RealtimeConfig,
+    /// The config has no `[estimator]`: the built-in (simulated) robot's model runs.
+    pub builtin_estimator: bool,
+    /// The immutable, verified parameters of the gateway: role map and timing, estimator, force.
     pub params: GatewayParams,
 }
 
 impl ValidatedConfig {
-    /// Whether some joint's HODO gains fail the Hurwitz check (only possible after
-    /// [`GatewayConfig::validate_for_report`]).
-    pub fn gains_failed(&self) -> bool {
-        let e = &self.params.estimator;
-        e.hurwitz.iter().take(e.joints).any(|h| !h.hurwitz)
+    /// As [`CheckedConfig::advice`].
+    pub fn advice(&self) -> Vec<String> {
+        advice(
+            [("sensors", &self.sensors_db), ("gateway", &self.gateway_db)],
+            &self.realtime,
+        )
     }
 
-    /// The estimator's sample rate `estimator.fs_hz` against the cycle's
-    /// `1e6 / cycle.sample_period_us`: `Some(what)` when they differ by more than 1e-6 relative
-    /// (the estimator would integrate with the wrong `dt`).
-    pub fn sample_rate_mismatch(&self) -> Option<String> {
-        let fs_cycle = 1e6 / self.config.cycle.sample_period_us as f64;
-        let fs_est = 1.0 / self.params.estimator.dt_s;
-        ((fs_est - fs_cycle).abs() > 1e-6 * fs_cycle).then(|| {
-            format!(
-                "estimator.fs_hz = {fs_est} Hz does not match cycle.sample_period_us = {} µs ({fs_cycle} Hz)",
-                self.config.cycle.sample_period_us
-            )
-        })
-    }
-
-    /// The CPUs of `realtime.cpu_affinity` this process may not run on: those outside its
-    /// allowed set (`sched_getaffinity`: online and permitted by the cgroup/cpuset), which is
-    /// what `run`'s `sched_setaffinity` needs. Empty when no affinity is configured or when the
-    /// allowed set cannot be read.
-    pub fn unavailable_cpus(&self) -> Vec<usize> {
-        let Some(cpus) = &self.config.realtime.cpu_affinity else {
-            return Vec::new();
-        };
-        // SAFETY: a zeroed cpu_set_t is a valid empty set, filled by the kernel; CPU_ISSET only
-        // reads inside it (larger numbers are filtered out before it).
-        unsafe {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
-                return Vec::new();
-            }
-            cpus.iter()
-                .copied()
-                .filter(|&c| c >= libc::CPU_SETSIZE as usize || !libc::CPU_ISSET(c, &set))
-                .collect()
+    /// Print [`Self::advice`] on stderr, one `warning:` line each: what every command that
+    /// computes with a config says before it starts.
+    pub fn warn(&self) {
+        for a in self.advice() {
+            eprintln!("warning: {}: {a}", self.origin);
         }
     }
-}
-
-/// Validate `[estimator]` (or take the built-in robot when it is absent) and check that it has
-/// as many joints as the role map.
-fn estimator_params(
-    cfg: &GatewayConfig,
-    origin: &str,
-    reject_failed_gains: bool,
-) -> Result<EstimatorParams, ConfigError> {
-    let from = if reject_failed_gains {
-        EstimatorParams::from_config
-    } else {
-        EstimatorParams::from_config_with_report
-    };
-    let estimator = match &cfg.estimator {
-        Some(e) => from(e).map_err(|source| ConfigError::Estimator {
-            origin: origin.to_string(),
-            source,
-        })?,
-        None => EstimatorParams::rehab_default(),
-    };
-    let n = cfg.roles.joints.len();
-    if estimator.joints != n {
-        return Err(ConfigError::Invalid {
-            origin: origin.to_string(),
-            key: "roles.joints".into(),
-            what: format!(
-                "{n} joints in the role map but the estimator has {}",
-                estimator.joints
-            ),
-        });
-    }
-    Ok(estimator)
-}
-
-/// Validate `[force]` for the estimator's robot model and sample period.
-///
-/// On a robot with gravity in its plane paper 002's assist (`force.assist.law = "multiplexed"`)
-/// is refused unless
-/// `force.assist.allow_on_gravity_robot = true` (simulation experiments), and then only with
-/// `force.assist.phi = 0` (and, checked by [`ForceParams::from_config`], a load-weight calibration and
-/// `load_gravity = "in_estimate"`): the passive operator's load is held (with
-/// `force.assist.deadband_n` and `damping_n_s_per_m`) but the assisted operator does not beat the
-/// human alone on vcan-sim's `load3-comanip`; see the README's assist section. The admittance
-/// law ([`hodo_force::admittance`]) is accepted there, and the assist loop model
-/// (paper 002's estimation loop) is not run for it.
-///
-/// `force.robust.velocity = "accelerometer_aided"` on a robot with gravity in its plane
-/// needs `estimator.accelerometer.gravity_compensation = true`: the 356A01 is AC-coupled,
-/// so without the compensation the changing gravity projection reaches the fused velocity
-/// as an acceleration bias of several rad/s² (measured on `load3`) and the loop diverges.
-fn force_params(
-    cfg: &GatewayConfig,
-    origin: &str,
-    estimator: &EstimatorParams,
-) -> Result<ForceParams, ConfigError> {
-    let err = |source| ConfigError::Force {
-        origin: origin.to_string(),
-        source,
-    };
-    let r = &cfg.force.robust;
-    let g = estimator.model.gravity();
-    if r.enabled
-        && r.velocity == VelocitySource::AccelerometerAided
-        && (g[0] != 0.0 || g[1] != 0.0)
-        && !estimator.gravity_compensation
-    {
-        return Err(err(ForceParamError::new(
-                "force.robust.velocity",
-                "accelerometer_aided needs estimator.accelerometer.gravity_compensation = true on a robot with gravity in its plane (the 356A01 is AC-coupled: the changing gravity projection would bias the velocity)",
-            )));
-    }
-    let multiplexed = cfg.force.assist.law == AssistLaw::Multiplexed;
-    if cfg.force.assist.enabled
-        && multiplexed
-        && (g[0] != 0.0 || g[1] != 0.0)
-        && !cfg.force.assist.allow_on_gravity_robot
-    {
-        return Err(err(ForceParamError::new(
-            "force.assist.enabled",
-            "paper 002's assist (force.assist.law = \"multiplexed\") is refused on a robot with gravity in its plane: on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 36.8 mm vs 7.1 mm with force.assist.deadband_n = 4 and damping_n_s_per_m = 400, which hold a passive operator's leg within 1 mm over 2 s, for twelve noise seeds; without them it drifts by 30 mm, limit 5 mm) (tests/assist_load3.rs; README, section on the assist); use force.assist.law = \"admittance\" there (config/load3-comanip.toml), or set force.assist.allow_on_gravity_robot = true for simulation experiments",
-        )));
-    }
-    if cfg.force.assist.enabled
-        && multiplexed
-        && (g[0] != 0.0 || g[1] != 0.0)
-        && cfg.force.assist.phi > 0.0
-    {
-        return Err(err(ForceParamError::new(
-            "force.assist.phi",
-            format!("must be 0 on a robot with gravity in its plane, got {}: the amplified estimate is the human's force less the joint friction, and on vcan-sim's load3-comanip the assisted operator does not beat the human alone (final error 36.8 mm vs 7.1 mm, out of saturation after 50 ms vs 42 ms, with force.assist.deadband_n = 4 and damping_n_s_per_m = 400; without them a passive operator's leg drifts by 30 mm (phi = 0) to 220 mm (phi = 1) over 2 s) (tests/assist_load3.rs)", cfg.force.assist.phi),
-        )));
-    }
-    let fp = ForceParams::from_config(&cfg.force, &estimator.model, estimator.dt_s).map_err(err)?;
-    if fp.assist.enabled() && fp.admittance.is_none() {
-        let rep = assist_loop_report(&cfg.force, &fp, estimator);
-        if !rep.margin_ok() {
-            return Err(err(ForceParamError::new(
-                "force.robust",
-                format!("the assist loop model finds the loop {} (largest pole |z| = {:.4} at m = {:.2} kg, task-space inertia {:.2} kg; with {} more samples of command delay |z| = {:.4}, required < 1): with the acceleration and velocity sources as configured ({:?}, {:?}) the estimation loop does not hold the load; acceleration = \"numdiff\" with numdiff_tau_s = 0 and velocity = \"accelerometer_aided\" pass for the default gains (hodo-gateway check-config prints the model)",
-                    if rep.stable() { "stable without the required margin" } else { "unstable" },
-                    rep.pole_max, rep.worst_at_kg.0, rep.worst_at_kg.1,
-                    hodo_force::loop_model::EXTRA_DELAY_SAMPLES,
-                    rep.pole_max_extra_delay, fp.acceleration, fp.velocity),
-            )));
-        }
-    }
-    Ok(fp)
-}
-
-/// The assist loop model ([`hodo_force::loop_model`]) of validated force
-/// parameters, with the estimation core's output filter (the `hodo` source).
-pub fn assist_loop_report(
-    cfg: &ForceConfig,
-    fp: &ForceParams,
-    estimator: &EstimatorParams,
-) -> hodo_force::loop_model::LoopReport {
-    use hodo_force::loop_model::{verify, LoopModelInput};
-    let a = &cfg.assist;
-    verify(&LoopModelInput::from_params(
-        &fp.robust,
-        fp.velocity,
-        &fp.aided_velocity,
-        fp.acceleration,
-        &fp.numdiff,
-        &estimator.output_filter,
-        (a.task_inertia_kg[0], a.task_inertia_kg[1]),
-        a.command_delay_s,
-    ))
 }
 
 /// Load `path` (or the embedded default when `None`) and validate it.
@@ -614,6 +475,7 @@ pub fn load_validated(path: Option<&Path>) -> Result<ValidatedConfig, ConfigErro
 #[allow(clippy::expect_used, clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use hodo_force::VelocitySource;
 
     #[test]
     fn aided_velocity_with_gravity_needs_the_gravity_compensation() {

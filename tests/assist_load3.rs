@@ -86,9 +86,7 @@ fn config_friction_compensated(phi: f64) -> GatewayConfig {
     c.force.assist.damping_n_s_per_m = 300.0;
     // `config/load3.toml`'s estimation core with the scenario's friction, as the admittance
     // assist's config has it.
-    c.estimator = GatewayConfig::load3_comanip()
-        .expect("config/load3-comanip.toml")
-        .estimator;
+    c.estimator = load3_comanip().estimator;
     c
 }
 
@@ -99,13 +97,10 @@ fn params(cfg: &GatewayConfig) -> GatewayParams {
     let mut c = cfg.clone();
     let phi = c.force.assist.phi;
     c.force.assist.phi = 0.0;
-    let mut p = c
-        .validate("assist_load3.toml")
-        .expect("valid")
-        .params
-        .clone();
+    let p = c.validate("assist_load3.toml").expect("valid").params;
     let a = &cfg.force.assist;
-    p.force.assist = hodo_force::AssistParams::new(
+    let mut force = p.force().clone();
+    force.assist = hodo_force::AssistParams::new(
         a.enabled,
         a.cycle_s,
         a.estimation_s,
@@ -121,7 +116,21 @@ fn params(cfg: &GatewayConfig) -> GatewayParams {
     .expect("valid")
     .with_deadband_n(a.deadband_n)
     .expect("valid");
-    p
+    with_force(&p, force)
+}
+
+/// `p` with other force parameters (verified again by `GatewayParams::new`).
+fn with_force(p: &GatewayParams, force: hodo_force::ForceParams) -> GatewayParams {
+    GatewayParams::new(p.core().clone(), p.estimator().clone(), force).expect("verified gains")
+}
+
+/// `config/load3-comanip.toml`, the admittance assist's config (standalone).
+fn load3_comanip() -> GatewayConfig {
+    GatewayConfig::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/load3-comanip.toml"
+    )))
+    .expect("config/load3-comanip.toml")
 }
 
 #[derive(Clone, Copy, PartialEq, Debug)]
@@ -316,11 +325,12 @@ fn passive_operator_the_weight_is_held_and_not_amplified() {
     for phi in [0.0, 1.0] {
         let p = params(&config(phi));
         assert!(
-            p.force.weight.is_some(),
+            p.force().weight.is_some(),
             "gravity in the plane: calibration on"
         );
-        let mut no_weight = p.clone();
-        no_weight.force.weight = None;
+        let mut f = p.force().clone();
+        f.weight = None;
+        let no_weight = with_force(&p, f);
         let with = hold(&p);
         let without = hold(&no_weight);
         println!(
@@ -560,7 +570,7 @@ fn assist_is_refused_on_the_vertical_robot_unless_explicitly_allowed() {
     cfg.force.assist.allow_on_gravity_robot = true;
     assert!(cfg.validate("assist_load3.toml").is_ok());
     // The admittance law needs no override, and still needs the weight calibration.
-    let mut adm = GatewayConfig::load3_comanip().expect("config");
+    let mut adm = load3_comanip();
     assert!(adm.validate("config/load3-comanip.toml").is_ok());
     adm.force.assist.weight_calibration_s = 0.0;
     let s = adm
@@ -575,7 +585,7 @@ fn assist_is_refused_on_the_vertical_robot_unless_explicitly_allowed() {
 /// estimation core): the validated parameters `demo --scenario load3-comanip` runs. No override:
 /// this law is accepted on a robot with gravity in its plane.
 fn admittance_params() -> GatewayParams {
-    let c = GatewayConfig::load3_comanip().expect("config/load3-comanip.toml");
+    let c = load3_comanip();
     assert!(!c.force.assist.allow_on_gravity_robot);
     c.validate("config/load3-comanip.toml")
         .expect("valid")
@@ -596,7 +606,7 @@ fn admittance_params() -> GatewayParams {
 fn admittance_passive_operator_is_held_over_noise_seeds() {
     let p = admittance_params();
     let cal = (p
-        .force
+        .force()
         .weight
         .expect("gravity: calibration on")
         .calibration_steps()) as usize;
@@ -674,7 +684,7 @@ fn admittance_pushing_operator_beats_the_human_alone() {
 /// observer low-passes the friction term's noise, and the position loop holds the leg.
 #[test]
 fn admittance_with_the_encoder_velocity_meets_the_bars_too() {
-    let mut c = GatewayConfig::load3_comanip().expect("config");
+    let mut c = load3_comanip();
     c.force.robust.velocity = VelocitySource::Encoder;
     let p = c
         .validate("load3-comanip, encoder velocity")

@@ -246,14 +246,89 @@ fn estimator_rate_that_does_not_match_the_cycle_is_exit_1() {
 }
 
 #[test]
-fn cpu_affinity_naming_a_cpu_absent_here_is_exit_1() {
+fn cpu_affinity_naming_a_cpu_absent_here_is_a_warning() {
     let dir = TempDir::new("check-config");
     // 1023 is within CPU_SETSIZE (so the config is valid) but not a CPU of this machine.
     let p = dir.write("cpu.toml", "[realtime]\ncpu_affinity = [1023]\n");
     let (code, out, err) = check(&[p.as_os_str()]);
-    assert_eq!(code, Some(1), "{out}{err}");
+    assert_eq!(code, Some(0), "{out}{err}");
     assert!(
-        out.contains("FAILED: realtime.cpu_affinity: CPU [1023] not available"),
+        out.contains("WARNING: realtime.cpu_affinity: CPU [1023] not available"),
         "{out}"
     );
+    // The same advice, the same way, from a command that computes with the config.
+    let log =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/runtime/case2_faults_300ms.log");
+    let o = hodo_gateway()
+        .arg("replay")
+        .arg(&log)
+        .arg("--config")
+        .arg(&p)
+        .arg("-o")
+        .arg(dir.path().join("out.log"))
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("warning: ")
+            && err.contains("realtime.cpu_affinity: CPU [1023] not available"),
+        "{err}"
+    );
+}
+
+/// What `check-config` fails, every command that computes with the config refuses as an
+/// invalid config (exit 3), naming the check: an estimator rate that is not the cycle's, and
+/// robust-force gains that fail Theorem 2 (a decay rate above the largest feasible one).
+#[test]
+fn configs_that_fail_a_check_are_refused_by_replay_report_and_demo() {
+    let dir = TempDir::new("check-config");
+    let log =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/runtime/case2_faults_300ms.log");
+    for (name, text, needle) in [
+        (
+            "fs.toml",
+            "[estimator]\nfs_hz = 500.0\n",
+            "does not match cycle.sample_period_us",
+        ),
+        (
+            "rho.toml",
+            "[force.robust]\nrho_target = 1e9\n",
+            "Theorem 2",
+        ),
+    ] {
+        let p = dir.write(name, text);
+        let (code, out, err) = check(&[p.as_os_str()]);
+        assert_eq!(code, Some(1), "{name}: {out}{err}");
+        let runs: [Vec<std::ffi::OsString>; 3] = [
+            vec![
+                "replay".into(),
+                log.clone().into(),
+                "-o".into(),
+                dir.path().join("out.log").into(),
+            ],
+            vec![
+                "report".into(),
+                log.clone().into(),
+                "-o".into(),
+                dir.path().join("report").into(),
+            ],
+            vec!["demo".into(), "--duration".into(), "2".into()],
+        ];
+        for args in runs {
+            let o = hodo_gateway()
+                .args(&args)
+                .arg("--config")
+                .arg(&p)
+                .output()
+                .expect("run");
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(3), "{name} {args:?}: {err}");
+            assert!(
+                err.contains(needle) && err.contains(name),
+                "{name} {args:?}: {err}"
+            );
+        }
+        assert!(!dir.path().join("out.log").exists());
+    }
 }

@@ -205,7 +205,6 @@ fn reference_matches_sosfiltfilt_sample_by_sample() {
         let mut dbs = vec![v.sensors_db.clone(), v.gateway_db.clone()];
         dbs.extend(hodo_can::dbc::Database::builtin().unwrap());
         let names: Vec<JointNames> = v
-            .config
             .roles
             .joints
             .iter()
@@ -233,7 +232,7 @@ fn reference_matches_sosfiltfilt_sample_by_sample() {
         let rec = col.finish();
         let links = v
             .params
-            .estimator
+            .estimator()
             .joint
             .iter()
             .map(|j| j.link_encoder)

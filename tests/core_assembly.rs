@@ -28,7 +28,7 @@ struct Rig {
 impl Rig {
     fn new() -> Self {
         let v = default_validated();
-        let p = v.params.core.clone();
+        let p = v.params.core().clone();
         let sf = SensorFrames::new(&v);
         let gw = Gateway::with_estimator(&p, TagEstimator::recording());
         Self {
@@ -591,7 +591,7 @@ fn watchdog_reports_silence_when_no_cycle_closes() {
 #[test]
 fn non_finite_estimate_is_sent_invalid_and_resets_the_estimator() {
     let v = default_validated();
-    let p = v.params.core.clone();
+    let p = v.params.core().clone();
     let sf = SensorFrames::new(&v);
     let mut est = TagEstimator::default();
     est.nan_at = Some(3);
@@ -764,7 +764,7 @@ fn a_full_transmit_queue_counts_every_frame_it_refuses() {
 fn a_cycle_closed_one_period_after_its_deadline_is_not_an_overrun() {
     let overrun_with_delay = |extra_ns: u64| {
         let mut r = Rig::new();
-        let period = r.v.params.core.sample_period_ns;
+        let period = r.v.params.core().sample_period_ns;
         r.sample(0, &[4]); // incomplete: closes at its deadline
         let deadline = r.gw.next_cycle_deadline().expect("open cycle");
         let out = &mut r.out;
@@ -773,7 +773,7 @@ fn a_cycle_closed_one_period_after_its_deadline_is_not_an_overrun() {
             out.push(o);
         }
         // Then on time until the first status frame.
-        let status_after = r.v.params.core.status_period_ns / MS + 3;
+        let status_after = r.v.params.core().status_period_ns / MS + 3;
         for k in 3..status_after + 3 {
             r.sample(k, &[]);
         }
@@ -819,7 +819,7 @@ const FLAG_SIGNALS: [&str; 7] = [
 #[test]
 fn every_estimate_signal_and_flag_is_its_own_channel() {
     let mut r = Rig::new();
-    r.gw = Gateway::with_estimator(&r.v.params.core, TagEstimator::patterned());
+    r.gw = Gateway::with_estimator(r.v.params.core(), TagEstimator::patterned());
     let cycles = 128u64;
     for k in 0..cycles {
         r.sample(k, &[]);
@@ -935,8 +935,10 @@ fn a_value_that_does_not_encode_clears_its_own_flag_only() {
     let flag_of = [0usize, 0, 1, 2, 3, 4, 5, 6];
     for (ch, &fl) in flag_of.iter().enumerate() {
         let mut r = Rig::new();
-        let mut gw =
-            Gateway::with_estimator(&r.v.params.core, Unencodable(TagEstimator::recording(), ch));
+        let mut gw = Gateway::with_estimator(
+            r.v.params.core(),
+            Unencodable(TagEstimator::recording(), ch),
+        );
         let mut out = Vec::new();
         for k in 0..4 {
             for i in 0..r.sf.len() {

@@ -73,7 +73,7 @@ const RENAMES: &str = "[roles.estimates_signals]\nhodo_raw = \"HodoRaw\"\n\
 /// 50 samples of every sensor, one enable frame per sample; the output frames and the stats.
 fn run(v: &ValidatedConfig, sensors: &SensorFrames) -> (Vec<TimedFrame>, hodo_core::GatewayStats) {
     run_with(
-        Gateway::with_estimator(&v.params.core, TagEstimator::default()),
+        Gateway::with_estimator(v.params.core(), TagEstimator::default()),
         v,
         sensors,
     )
@@ -325,7 +325,7 @@ fn an_enable_frame_of_the_wrong_length_or_kind_is_not_an_enable() {
         .gateway_db
         .message_by_name("AssistEnable")
         .expect("AssistEnable");
-    let mut gw = Gateway::with_estimator(&v.params.core, TagEstimator::default());
+    let mut gw = Gateway::with_estimator(v.params.core(), TagEstimator::default());
     let mut out = Vec::new();
     let feed = |gw: &mut Gateway<TagEstimator>, frame: Frame, k: u64, out: &mut Vec<_>| {
         feed_frame(

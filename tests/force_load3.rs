@@ -102,9 +102,9 @@ fn run(scenario: &str, secs: f64, velocity: Velocity) -> (Run, hodo_force::GainR
     let v = cfg.validate("load3.toml").expect("valid");
     let params = v.params.clone();
     let report = verify(&GainCheckInput::from_params(
-        &params.force.robust,
+        &params.force().robust,
         None,
-        Some(params.force.assist.estimation_s()),
+        Some(params.force().assist.estimation_s()),
     ));
     let mut gw = Gateway::new(&params);
     let sc = Scenario::builtin(scenario).expect("scenario");

@@ -1,13 +1,12 @@
 //! The gateway config from arbitrary TOML: `GatewayConfig::parse`, then the root crate's
-//! validation into the immutable parameters (`GatewayConfig::validate` and
-//! `validate_for_report`), then a `Gateway` built from them.
+//! validation into the immutable parameters (`GatewayConfig::check`, then
+//! `CheckedConfig::verify`), then a `Gateway` built from them.
 //!
 //! Only configs whose `[dbc]` entries are `builtin:…` are validated: a path would make the
 //! fuzzer read whatever file it names (a device such as `/dev/zero` never ends).
 //!
 //! Properties, besides "no panic": a config that parses is written back by serde/toml and
-//! parses to the same config; a config that `validate` accepts is also accepted by
-//! `validate_for_report` with no failed gains (the report variant only keeps failed gains).
+//! parses to the same config; `validate` is exactly `check` then `verify`.
 #![no_main]
 
 use hodo_core::Gateway;
@@ -38,20 +37,17 @@ fuzz_target!(|input: &[u8]| {
         return;
     }
     let strict = cfg.validate("fuzz.toml");
-    let report = cfg.validate_for_report("fuzz.toml");
-    if let Ok(v) = &strict {
-        assert!(!v.gains_failed(), "validate accepted failed gains");
-        let r = report
-            .as_ref()
-            .unwrap_or_else(|e| panic!("validate ok, report not: {e}"));
-        assert!(!r.gains_failed());
-    }
-    if let Ok(v) = &report {
-        let _ = v.sample_rate_mismatch();
-        let _ = v.unavailable_cpus();
-        if !v.gains_failed() {
+    let checked = cfg.check("fuzz.toml");
+    match (&strict, checked) {
+        (Ok(v), Ok(c)) => {
+            let _ = c.advice();
+            let again = c.verify().unwrap_or_else(|e| panic!("validate ok, verify not: {e}"));
+            assert_eq!(again.origin, v.origin);
             let gw = Gateway::new(&v.params);
             assert_eq!(gw.stats().frames.total(), 0);
         }
+        (Ok(_), Err(e)) => panic!("validate ok, check not: {e}"),
+        (Err(_), Ok(c)) => assert!(c.verify().is_err(), "validate refused what verify accepts"),
+        (Err(_), Err(_)) => {}
     }
 });

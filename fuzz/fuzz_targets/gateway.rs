@@ -156,7 +156,7 @@ fn check_output(s: &Setup, o: &TimedFrame) {
 
 fuzz_target!(|input: &[u8]| {
     let s = setup();
-    let core = &s.v.params.core;
+    let core = s.v.params.core();
     let mut gw = Gateway::new(&s.v.params);
     let joints = core.joints;
     let per_cycle = joints + 2;

@@ -5,10 +5,12 @@
 //! check fails (the whole report is printed first), 3 when the config is invalid, 4 when the
 //! file cannot be read.
 //!
-//! Failed checks: HODO gains that are not Hurwitz (which `run` and `replay` refuse as an invalid
-//! config), the robust-force gain check, the bus load, `estimator.fs_hz` against
-//! `cycle.sample_period_us`, and `realtime.cpu_affinity` naming a CPU this process may not run
-//! on here (outside its `sched_getaffinity` set: offline, absent or excluded by the cpuset).
+//! Failed checks, which every other command refuses as an invalid config (exit 3,
+//! [`GatewayConfig::validate`]): HODO gains that are not Hurwitz, robust-force gains that fail
+//! the Theorem 2 check, and `estimator.fs_hz` against `cycle.sample_period_us`. Advice, printed
+//! as a warning here and by every command that computes with the config, without failing
+//! ([`hodo_gateway::config::CheckedConfig::advice`]): a bus load over the limit and
+//! `realtime.cpu_affinity` naming a CPU this process may not run on here.
 
 use super::{config_error, EXIT_CHECK_FAILED, EXIT_OK};
 use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
@@ -22,8 +24,7 @@ pub struct Args {
     pub file: Option<PathBuf>,
 }
 
-/// Worst-case bus load above which `check-config` fails (as `busload`'s default `--limit`).
-const BUS_LOAD_LIMIT_PERCENT: f64 = 80.0;
+use hodo_gateway::config::BUS_LOAD_LIMIT_PERCENT;
 
 /// The assist loop model's verdict (`force::loop_model`: delays, sources, `τ_lin` feedback,
 /// command delay) and, when the assist is enabled, a failure when it is unstable or without
@@ -70,7 +71,7 @@ fn assist_loop_lines(
         }
         return;
     }
-    let rep = hodo_gateway::config::assist_loop_report(cfg, force, est);
+    let rep = force.assist_loop_report(cfg, est);
     let _ = writeln!(s, "{rep}");
     if force.weight.is_some() {
         let _ = writeln!(
@@ -86,16 +87,16 @@ fn assist_loop_lines(
 
 /// Validate a config and print what was derived from it; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
-    let v = match args.file.as_deref() {
-        Some(p) => {
-            GatewayConfig::load(p).and_then(|c| c.validate_for_report(&p.display().to_string()))
-        }
-        None => GatewayConfig::embedded_default()
-            .and_then(|c| c.validate_for_report(DEFAULT_CONFIG_ORIGIN)),
-    }
-    .map_err(config_error)?;
-    let (core, est, force) = (&v.params.core, &v.params.estimator, &v.params.force);
-    let c = &v.config;
+    let (c, origin) = match args.file.as_deref() {
+        Some(p) => (GatewayConfig::load(p), p.display().to_string()),
+        None => (
+            GatewayConfig::embedded_default(),
+            DEFAULT_CONFIG_ORIGIN.to_string(),
+        ),
+    };
+    let c = c.map_err(config_error)?;
+    let v = c.check(&origin).map_err(config_error)?;
+    let (core, est, force) = (&v.core, &v.estimator, &v.force);
     let mut s = String::new();
     let mut failed = Vec::new();
     let _ = writeln!(s, "config: {} — valid", v.origin);
@@ -248,25 +249,23 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             load.load_percent,
             if ok { "ok" } else { "OVER" }
         );
-        if !ok {
-            failed.push(format!(
-                "{bus} bus load {:.2} % exceeds {BUS_LOAD_LIMIT_PERCENT} %",
-                load.load_percent
-            ));
-        }
     }
-    if let Some(m) = v.sample_rate_mismatch() {
-        failed.push(m);
+    if let Err(hodo_gateway::config::ConfigError::Check {
+        source: e @ hodo_core::GatewayParamError::SampleRate { .. },
+        ..
+    }) = v.clone().verify()
+    {
+        failed.push(e.to_string());
     }
-    let bad_cpus = v.unavailable_cpus();
-    if !bad_cpus.is_empty() {
-        failed.push(format!("realtime.cpu_affinity: CPU {bad_cpus:?} not available to this process on this machine (see `nproc`, /sys/devices/system/cpu/online)"));
-    }
+    let advice = v.advice();
     if failed.is_empty() {
         s.push_str("check-config: all checks passed\n");
     }
     for f in &failed {
         let _ = writeln!(s, "check-config: FAILED: {f}");
+    }
+    for a in &advice {
+        let _ = writeln!(s, "check-config: WARNING: {a}");
     }
     super::write_stdout(s.as_bytes())?;
     Ok(if failed.is_empty() {

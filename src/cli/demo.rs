@@ -35,7 +35,7 @@ use hodo_can::frame::{IfaceName, TimedFrame};
 use hodo_core::drive::{feed_frame, flush_cycles};
 use hodo_core::Gateway;
 use hodo_force::LoadGravity;
-use hodo_gateway::config::{load_validated, ValidatedConfig};
+use hodo_gateway::config::{GatewayConfig, ValidatedConfig};
 use hodo_gateway::runtime::live::{self, Control, LiveOptions};
 use hodo_inspect::cantools::Renderer;
 use std::io::Write;
@@ -156,7 +156,6 @@ impl<'a> Collector<'a> {
     fn new(v: &'a ValidatedConfig, n: usize, every: u64) -> Self {
         let gdb = &v.gateway_db;
         let est_msgs = v
-            .config
             .roles
             .joints
             .iter()
@@ -165,7 +164,7 @@ impl<'a> Collector<'a> {
         Self {
             text: Renderer::for_database(gdb),
             est_msgs,
-            force_msg: gdb.message_by_name(&v.config.roles.interaction_force),
+            force_msg: gdb.message_by_name(&v.roles.interaction_force),
             n,
             shown: n.min(2).saturating_sub(1),
             every,
@@ -283,10 +282,15 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         .map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
     let mode = choose_mode(&args)?;
     let (fitting, fitting_name) = scenario_config(&scenario).map_err(config_error)?;
-    let mut v = match args.config.as_deref() {
-        Some(path) => load_validated(Some(path)).map_err(config_error)?,
-        None => fitting.validate(fitting_name).map_err(config_error)?,
+    let (raw, origin) = match args.config.as_deref() {
+        Some(path) => (
+            GatewayConfig::load(path).map_err(config_error)?,
+            path.display().to_string(),
+        ),
+        None => (fitting, fitting_name.to_string()),
     };
+    let mut v = raw.validate(&origin).map_err(config_error)?;
+    v.warn();
     if let Err(why) = check_robot(&v, &scenario) {
         return Err(ExitError::new(
             EXIT_BAD_INPUT,
@@ -298,7 +302,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         .into());
     }
     if let Mode::Iface(i) = mode {
-        let mut cfg = v.config.clone();
+        let mut cfg = raw.clone();
         cfg.interfaces.sensors = i.as_str().to_string();
         cfg.interfaces.gateway = i.as_str().to_string();
         // The bus runs `speed` times real time: the gateway's wall-clock cycle timing (cycle
@@ -312,7 +316,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let params = v.params.clone();
     // With the assist enabled, the simulator applies the gateway's AssistCommand and the operator
     // holds the enable: the loop is closed through the demo.
-    let assist = params.force.assist.enabled();
+    let assist = params.force().assist.enabled();
     let sim_opts = SimOptions {
         sensor_iface: v.sensors_iface,
         gateway_iface: v.gateway_iface,
@@ -323,7 +327,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let mut sim = Simulator::with_options(&scenario, args.seed, sim_opts)
         .map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
     let mut gw = Gateway::new(&params);
-    let n = params.core.joints.min(sim.joints());
+    let n = params.core().joints.min(sim.joints());
     let samples = (args.duration * 1000.0).round() as u64;
 
     let mut out = std::io::LineWriter::new(super::StdoutWriter::new());
@@ -337,7 +341,6 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     };
     let mut col = Collector::new(&v, n, args.every);
     let shown = v
-        .config
         .roles
         .joints
         .get(col.shown)
@@ -376,14 +379,14 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     }
     // The robust estimate holds the load's weight (`LoadGravity::InEstimate`: `F̂_E → F_E + m
     // g_vec`), so its row is compared with that; with the weight in the model, with `F_E`.
-    let r = &params.force.robust;
+    let r = &params.force().robust;
     let robust_gravity = match r.load_gravity() {
         LoadGravity::InEstimate => r.model().gravity(),
         LoadGravity::InModel => [0.0, 0.0],
     };
     // With the admittance law the first row is that law's observer (its force also includes
     // the load's weight).
-    let first_row = if params.force.admittance.is_some() {
+    let first_row = if params.force().admittance.is_some() {
         "admittance observer"
     } else {
         FORCES[0].0
@@ -446,7 +449,7 @@ fn run_on_iface(
     col: &mut Collector<'_>,
     out: &mut dyn Write,
 ) -> anyhow::Result<()> {
-    let rcvbuf = v.config.realtime.rcvbuf_bytes;
+    let rcvbuf = v.realtime.rcvbuf_bytes;
     let ifaces = [v.sensors_iface, v.gateway_iface];
     let open_err = |e| ExitError::new(EXIT_IO, format!("cannot open CAN interface: {e}"));
     let runtime = tokio::runtime::Builder::new_current_thread()

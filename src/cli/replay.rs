@@ -128,6 +128,7 @@ fn plan_output(
 /// Run the subcommand; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let v = load_validated(args.config.as_deref()).map_err(config_error)?;
+    v.warn();
     let params = v.params.clone();
     let mut gw = Gateway::new(&params);
     let is_stdin = args.input.as_os_str() == "-";
@@ -254,7 +255,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     {
         eprintln!("{w}");
     }
-    let max_silence_ms = v.config.cycle.max_silence_ms;
+    let max_silence_ms = v.cycle.max_silence_ms;
     if let Some((line, gap_ns)) = sum.first_silence {
         eprintln!(
             "replay: warning: {origin}:{line}: time jumps by {:.6} s, more than cycle.max_silence_ms = {max_silence_ms} ms: session ended (one stale status), resumed at the new time{}",

@@ -59,10 +59,16 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         cfg.interfaces.gateway = i;
     }
     let v = cfg.validate(&origin).map_err(config_error)?;
+    v.warn();
+    if v.builtin_estimator {
+        tracing::warn!(
+            "{origin}: no [estimator] table: running the built-in model of the simulated robot (its masses, springs, encoder zero offsets and accelerometer calibration), not this robot's; identify them with `hodo-gateway identify` (docs/commissioning.md)"
+        );
+    }
     let params = v.params.clone();
 
     // Real-time options first, on the thread that will run the whole (current-thread) runtime.
-    match rt::apply(&v.config.realtime) {
+    match rt::apply(&v.realtime) {
         Ok(done) => {
             for d in done {
                 tracing::info!("real-time: {d}");
@@ -79,14 +85,14 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         .enable_all()
         .build()?;
     runtime.block_on(async move {
-        let mut bus = SocketCanBus::open(&[v.sensors_iface, v.gateway_iface], v.config.realtime.rcvbuf_bytes)
+        let mut bus = SocketCanBus::open(&[v.sensors_iface, v.gateway_iface], v.realtime.rcvbuf_bytes)
             .map_err(|e| ExitError::new(EXIT_IO, format!("cannot open CAN interface: {e} (is it up? `ip link show`)")))?;
         tracing::info!(
             "running: sensors on {}, estimates on {} (config {origin}); bounded wait {} µs, status every {} ms",
             v.sensors_iface,
             v.gateway_iface,
-            v.config.cycle.bounded_wait_us,
-            v.config.cycle.status_period_ms
+            v.cycle.bounded_wait_us,
+            v.cycle.status_period_ms
         );
         let (tx, mut rx) = tokio::sync::mpsc::channel::<Control>(8);
         spawn_signals(tx)?;

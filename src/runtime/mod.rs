@@ -2,10 +2,10 @@
 //! operating system (sockets, clocks, signals, scheduler).
 //!
 //! - [`replay`]: runs the core over a candump log, writing its output frames as a candump log.
-//! - [`live`]: the tokio loop over a [`Bus`] (SocketCAN in production, [`mem::MemBus`] in tests).
-//! - [`socketcan`]: the SocketCAN [`Bus`] (CAN FD + classic, kernel receive timestamps,
-//!   `SO_RCVBUF`, interface down/up/re-created handling).
-//! - [`rt`]: real-time options (SCHED_FIFO, CPU affinity, mlockall).
+//! - [`live`]: the tokio loop over a `hodo_bus::Bus` (`hodo_bus::socketcan` in production,
+//!   `hodo_bus::mem::MemBus` in tests).
+//! - [`rt`]: real-time options (SCHED_FIFO, CPU affinity, mlockall) and the probe of the CPUs
+//!   this process may use.
 //!
 //! Both drivers feed the core by the same rule, [`feed_frame`]: before a frame received at `t`,
 //! every deadline `d = poll_timeout() <= t` is handled with `handle_timeout(d)`; at the end of the

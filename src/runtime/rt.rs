@@ -2,7 +2,78 @@
 //! is configured must succeed; a missing permission is an error that says which capability or
 //! limit is needed (the caller exits 5). Nothing is silently ignored.
 
-use crate::config::RealtimeConfig;
+use serde::{Deserialize, Serialize};
+
+/// `[realtime]`: options of `run`. Each one that is set must succeed, or `run` exits 5.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeConfig {
+    /// SCHED_FIFO priority 1..=99.
+    pub sched_fifo_priority: Option<i32>,
+    /// CPUs to pin the gateway thread to.
+    pub cpu_affinity: Option<Vec<usize>>,
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)`.
+    pub mlockall: bool,
+    /// `SO_RCVBUF` of the receive sockets (bytes).
+    pub rcvbuf_bytes: usize,
+}
+
+impl Default for RealtimeConfig {
+    fn default() -> Self {
+        Self {
+            sched_fifo_priority: None,
+            cpu_affinity: None,
+            mlockall: false,
+            rcvbuf_bytes: 1 << 20,
+        }
+    }
+}
+
+impl RealtimeConfig {
+    /// Check the ranges: the priority within 1..=99, a non-empty CPU list of numbers below
+    /// 1024 (`CPU_SETSIZE`), the receive buffer within 4 KiB..=256 MiB. The error is the key
+    /// inside `[realtime]` and what was expected.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        if let Some(p) = self.sched_fifo_priority {
+            if !(1..=99).contains(&p) {
+                return Err(("sched_fifo_priority", format!("{p} is outside 1..=99")));
+            }
+        }
+        if let Some(cpus) = &self.cpu_affinity {
+            if cpus.is_empty() || cpus.iter().any(|&c| c >= 1024) {
+                return Err((
+                    "cpu_affinity",
+                    "expected a non-empty list of CPU numbers < 1024".into(),
+                ));
+            }
+        }
+        if !(4096..=(256 << 20)).contains(&self.rcvbuf_bytes) {
+            return Err((
+                "rcvbuf_bytes",
+                format!("{} is outside 4096..=268435456", self.rcvbuf_bytes),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The CPUs of `cpus` this process may not run on: those outside its allowed set
+/// (`sched_getaffinity`: online and permitted by the cgroup/cpuset), which is what [`apply`]'s
+/// `sched_setaffinity` needs. Empty when the allowed set cannot be read.
+pub fn unavailable_cpus(cpus: &[usize]) -> Vec<usize> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set, filled by the kernel; CPU_ISSET only
+    // reads inside it (larger numbers are filtered out before it).
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return Vec::new();
+        }
+        cpus.iter()
+            .copied()
+            .filter(|&c| c >= libc::CPU_SETSIZE as usize || !libc::CPU_ISSET(c, &set))
+            .collect()
+    }
+}
 
 /// A real-time option that could not be applied.
 #[derive(Debug, thiserror::Error)]

@@ -28,7 +28,7 @@ pub fn default_validated() -> ValidatedConfig {
 
 /// Core parameters of the embedded default.
 pub fn default_core_params() -> CoreParams {
-    default_validated().params.core
+    default_validated().params.core().clone()
 }
 
 /// Which sensor frames exist, in bus order: joint-major, motor, link, accelerometer.
@@ -43,7 +43,7 @@ impl SensorFrames {
     pub fn new(v: &ValidatedConfig) -> Self {
         let db: &Database = &v.sensors_db;
         let mut msgs = Vec::new();
-        for (j, r) in v.config.roles.joints.iter().enumerate() {
+        for (j, r) in v.roles.joints.iter().enumerate() {
             for (side, name) in [&r.motor_encoder, &r.link_encoder, &r.accelerometer]
                 .into_iter()
                 .enumerate()

@@ -140,7 +140,7 @@ pub use assembly::{FrameStats, FORGET_AFTER_PERIODS, MAX_SLOTS, OPEN_CYCLES, SEN
 pub use bindings::{RoleError, SensorKind};
 pub use emit::{Faults, QUEUE_CAPACITY};
 pub use histogram::LatencyHistogram;
-pub use params::{CoreParams, GatewayParams};
+pub use params::{CoreParamError, CoreParams, GatewayParamError, GatewayParams};
 
 use crate::assembly::{Assembler, ClosedCycle, Health, Received};
 use crate::emit::{FrameQueue, Out, StatusReport};
@@ -318,11 +318,12 @@ impl Gateway<PipelineEstimator> {
     /// A fresh gateway with the real estimation pipeline, and the force step when
     /// `force.robust.enabled` or `force.ndob.enabled`.
     pub fn new(params: &GatewayParams) -> Self {
-        let mut gw = Self::with_estimator(&params.core, PipelineEstimator::new(&params.estimator));
-        if params.force.robust_enabled || params.force.ndob.is_some() {
+        let mut gw =
+            Self::with_estimator(params.core(), PipelineEstimator::new(params.estimator()));
+        if params.force().robust_enabled || params.force().ndob.is_some() {
             gw.force = Some(Force {
-                state: ForceState::new(&params.force),
-                p: params.force.clone(),
+                state: ForceState::new(params.force()),
+                p: params.force().clone(),
             });
         }
         gw

@@ -17,6 +17,8 @@
 //! - [`weight`]: the load's weight measured while the operator is passive and held by a
 //!   gravity term, so that the assist amplifies the human's force only.
 //! - [`velocity`]: accelerometer-aided joint velocity (encoder + 356A01 fusion) for the assist.
+//! - [`policy`]: what the gateway accepts for a given estimation core (gravity-robot rules,
+//!   the loop model's verdict): [`ForceParams::for_estimator`].
 //! - [`pipeline`]: the per-cycle sequence of all of the above as one step, config/state split
 //!   [`ForceParams`] + [`ForceState`].
 //!
@@ -56,6 +58,7 @@ pub mod lmi;
 pub mod loop_model;
 pub mod ndob;
 pub mod pipeline;
+pub mod policy;
 pub mod robust;
 pub mod velocity;
 pub mod weight;

@@ -11,6 +11,10 @@ use vcan_sim::Scenario;
 /// (10–50 kg load at 1 kHz, the estimation phase only), with the accelerometer-aided velocity.
 const LOAD3_TOML: &str = include_str!("../../../config/load3.toml");
 
+/// `config/load3-comanip.toml`: `load3`'s estimation core with the scenario's joint friction and
+/// the admittance assist.
+const LOAD3_COMANIP_TOML: &str = include_str!("../../../config/load3-comanip.toml");
+
 /// `config/comanip.toml`, the 2-link arm of paper 002.
 const COMANIP_TOML: &str = include_str!("../../../config/comanip.toml");
 
@@ -27,8 +31,8 @@ fn scenario_model(s: &Scenario) -> ChainModel {
 pub fn scenario_config(s: &Scenario) -> Result<(GatewayConfig, &'static str), ConfigError> {
     Ok(match s.spec.robot {
         Robot::Rehab3link if s.name == "load3-comanip" => (
-            GatewayConfig::load3_comanip()?,
-            "config/load3-comanip.toml on config/load3.toml's estimation core (the admittance assist)",
+            GatewayConfig::parse(LOAD3_COMANIP_TOML, "config/load3-comanip.toml")?,
+            "config/load3-comanip.toml (the admittance assist)",
         ),
         Robot::Rehab3link if s.name.starts_with("load3") => (
             GatewayConfig::parse(LOAD3_TOML, "config/load3.toml")?,
@@ -72,7 +76,7 @@ pub fn scenario_config(s: &Scenario) -> Result<(GatewayConfig, &'static str), Co
 /// `Err(why)` when the config's robot is not the scenario's: joint count and link lengths.
 pub(super) fn check_robot(v: &ValidatedConfig, s: &Scenario) -> Result<(), String> {
     let want = scenario_model(s);
-    let have = &v.params.estimator.model;
+    let have = &v.params.estimator().model;
     let lengths = |m: &ChainModel| -> Vec<f64> { m.links().iter().map(|l| l.length_m).collect() };
     let (a, b) = (lengths(have), lengths(&want));
     if a.len() == b.len() && a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= 1e-9) {

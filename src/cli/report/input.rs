@@ -157,7 +157,6 @@ pub fn feed(
     mut tick: impl FnMut(&Merged),
 ) -> anyhow::Result<Mode> {
     let est_ids: Vec<_> = v
-        .config
         .roles
         .joints
         .iter()

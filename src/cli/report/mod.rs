@@ -50,24 +50,15 @@ pub struct Args {
 
 /// The report's parameters from the config and the arguments.
 fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
-    let est = v
-        .config
-        .estimator
-        .clone()
-        .unwrap_or_else(hodo_estimation::estimator::EstimatorConfig::rehab_default);
+    let (order, cutoff_hz) = v.params.estimator().output_filter_design;
     let links = v
         .params
-        .estimator
+        .estimator()
         .joint
         .iter()
         .map(|j| j.link_encoder)
         .collect();
-    let mut p = Params::new(
-        1.0 / v.params.estimator.dt_s,
-        est.output_filter.order,
-        est.output_filter.cutoff_hz,
-        links,
-    );
+    let mut p = Params::new(1.0 / v.params.estimator().dt_s, order, cutoff_hz, links);
     let usage = |m: String| anyhow::Error::new(ExitError::new(EXIT_USAGE, m));
     for (name, s) in [("--from", a.from), ("--to", a.to)] {
         if s.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
@@ -89,7 +80,7 @@ fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
     p.from_s = a.from;
     p.to_s = a.to;
     p.margin_s = a.margin;
-    let n = v.config.roles.joints.len();
+    let n = v.roles.joints.len();
     if let Some(j) = a.joint {
         if j == 0 || j > n {
             return Err(usage(format!("--joint {j}: the config has joints 1..={n}")));
@@ -100,7 +91,7 @@ fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
 }
 
 fn joint_names(v: &ValidatedConfig) -> Vec<JointNames> {
-    let r = &v.config.roles;
+    let r = &v.roles;
     r.joints
         .iter()
         .enumerate()
@@ -126,6 +117,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         return Err(ExitError::new(EXIT_USAGE, "`-` (standard input) can be given once").into());
     }
     let v = load_validated(args.config.as_deref()).map_err(config_error)?;
+    v.warn();
     let p = params(&v, &args)?;
     let start = std::time::Instant::now();
     // The config's DBC files and the truth catalogue (truth frames in the log are used).
@@ -139,8 +131,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let mut col = Collector::new(
         &dbs,
         &joint_names(&v),
-        &v.config.roles.interaction_force,
-        v.params.core.sample_period_ns,
+        &v.roles.interaction_force,
+        v.params.core().sample_period_ns,
     )
     .map_err(|e| ExitError::new(EXIT_BAD_INPUT, format!("{}: {e}", v.origin)))?;
     let mut logs = input::Merged::open(&args.logs, &v)?;

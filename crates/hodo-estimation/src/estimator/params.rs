@@ -88,6 +88,8 @@ pub struct EstimatorParams {
     pub hurwitz: PerJoint<HurwitzReport>,
     /// Output Butterworth coefficients.
     pub output_filter: SosCoeffs,
+    /// The output filter's design: order and cutoff (Hz), as configured.
+    pub output_filter_design: (usize, f64),
     /// GM force singularity threshold (m).
     pub gm_force_min_singular_value_m: f64,
     /// The fused acceleration's coefficients.
@@ -131,7 +133,7 @@ impl EstimatorParams {
     }
 
     /// As [`Self::from_config`], but HODO gains that fail the Hurwitz check are kept: the failure
-    /// is only in [`Self::hurwitz`] (for a report such as `check-config`'s; never run these).
+    /// is only in [`Self::hurwitz`] (for a report such as `check-config`'s; `hodo_core::GatewayParams::new` refuses them).
     pub fn from_config_with_report(cfg: &EstimatorConfig) -> Result<Self, ParamError> {
         if !(cfg.fs_hz.is_finite() && cfg.fs_hz > 0.0) {
             return Err(invalid(
@@ -322,6 +324,7 @@ impl EstimatorParams {
             smo,
             hurwitz,
             output_filter,
+            output_filter_design: (cfg.output_filter.order, cfg.output_filter.cutoff_hz),
             gm_force_min_singular_value_m: sv,
             fusion,
         })
