@@ -3,8 +3,8 @@
 //! - [`open`]: a CAN FD raw socket (classic frames too), non-blocking, kernel receive
 //!   timestamps (`SO_TIMESTAMPNS`), receive / send buffer and error frames as the caller's
 //!   [`SocketSetup`] says; [`read`] one frame with its receive time, [`wait_readable`].
-//! - [`from_socketcan`] / [`to_socketcan`]: the frame conversion both ways (the rules: module
-//!   `convert`).
+//! - [`from_kernel`] / [`to_kernel`]: the frame conversion both ways, the kernel's
+//!   `canfd_frame` ⇄ our `Frame` with nothing between (the rules: module `convert`).
 //! - [`to_ts`] / [`system_now`]: the time base of the kernel timestamps (ns since the UNIX
 //!   epoch); a frame the kernel sent without a timestamp gets [`system_now`] and is counted.
 //! - [`link_state`] / [`iface_is_up`]: the interface by name.
@@ -39,7 +39,7 @@
 mod convert;
 mod socket;
 
-pub use convert::{from_socketcan, to_socketcan};
+pub use convert::{from_kernel, to_kernel, CANFD_MTU, CAN_MTU};
 pub use socket::{
     ctl_socket, iface_is_up, link_state, open, read, system_now, to_ts, wait_readable, write,
     Received, SocketSetup,

@@ -3,9 +3,9 @@
 //! time base ([`to_ts`], [`system_now`]) and the interface's link state by name
 //! ([`link_state`], [`iface_is_up`]).
 
-use super::convert::{from_socketcan, to_socketcan};
+use super::convert::{from_kernel, to_kernel, zeroed_frame, CANFD_MTU, CAN_MTU};
 use hodo_can::frame::{Frame, IfaceName, Timestamp};
-use socketcan::{CanAnyFrame, CanFdSocket, Socket as _, SocketOptions};
+use socketcan::{CanFdSocket, Socket as _, SocketOptions};
 use std::io;
 use std::os::fd::{AsFd as _, AsRawFd as _};
 use std::os::unix::net::UnixDatagram;
@@ -53,7 +53,7 @@ pub fn open(name: &str, setup: &SocketSetup) -> io::Result<CanFdSocket> {
 /// A frame read from a socket, with its receive time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Received {
-    /// The frame; `None` when it cannot be represented (see [`super::from_socketcan`]; never
+    /// The frame; `None` when it cannot be represented (see [`super::from_kernel`]; never
     /// for a frame the kernel delivers).
     pub frame: Option<Frame>,
     /// The kernel's receive timestamp, or [`system_now`] right after the read when the kernel
@@ -70,10 +70,6 @@ pub struct Received {
 /// `SO_RXQ_OVFL` (a `u32`), with headroom, aligned for `cmsghdr`.
 #[repr(C, align(8))]
 struct Ctrl([u8; 128]);
-
-/// `CAN_MTU` / `CANFD_MTU`: what `recvmsg` returns for a classic or an FD frame.
-const CAN_MTU: usize = std::mem::size_of::<libc::can_frame>();
-const CANFD_MTU: usize = std::mem::size_of::<libc::canfd_frame>();
 
 /// One `recvmsg` on `fd` into `raw`, with its control messages parsed: the length read, the
 /// `SO_TIMESTAMPNS` time and the `SO_RXQ_OVFL` count. No allocation.
@@ -127,27 +123,12 @@ fn recv_raw(
 /// Read one frame (`WouldBlock` when none is queued on the non-blocking socket; a socket
 /// error, e.g. `ENETDOWN` after the link went down, comes back once as the error).
 pub fn read(sock: &CanFdSocket) -> io::Result<Received> {
-    // SAFETY: an all-zero canfd_frame is a valid value (a plain C struct of integers).
-    let mut raw: libc::canfd_frame = unsafe { std::mem::zeroed() };
+    let mut raw = zeroed_frame();
     let (n, ts, rx_dropped) = recv_raw(sock.as_raw_fd(), &mut raw)?;
-    let any: CanAnyFrame = match n {
-        CANFD_MTU => raw.into(),
-        CAN_MTU => {
-            // SAFETY: an all-zero can_frame is valid; a classic frame's first CAN_MTU bytes
-            // have can_frame's layout (the kernel wrote them so), and both structs hold at
-            // least CAN_MTU bytes.
-            let classic: libc::can_frame = unsafe {
-                let mut c: libc::can_frame = std::mem::zeroed();
-                std::ptr::copy_nonoverlapping(
-                    (&raw as *const libc::canfd_frame).cast::<u8>(),
-                    (&mut c as *mut libc::can_frame).cast::<u8>(),
-                    CAN_MTU,
-                );
-                c
-            };
-            classic.into()
-        }
-        _ => return Err(io::Error::from(io::ErrorKind::InvalidData)),
+    let frame = match from_kernel(&raw, n) {
+        Some(f) => Some(f),
+        None if n == CAN_MTU || n == CANFD_MTU => None,
+        None => return Err(io::Error::from(io::ErrorKind::InvalidData)),
     };
     let (time, kernel_time) = match ts {
         Some(t) => (
@@ -162,7 +143,7 @@ pub fn read(sock: &CanFdSocket) -> io::Result<Received> {
         None => (system_now(), false),
     };
     Ok(Received {
-        frame: from_socketcan(&any),
+        frame,
         time,
         kernel_time,
         rx_dropped,
@@ -170,14 +151,28 @@ pub fn read(sock: &CanFdSocket) -> io::Result<Received> {
 }
 
 /// Write one data frame without blocking (a full buffer is `WouldBlock` / `ENOBUFS`);
-/// `Ok(false)`, nothing written, for a frame [`super::to_socketcan`] does not send (remote,
+/// `Ok(false)`, nothing written, for a frame [`super::to_kernel`] does not send (remote,
 /// error).
 pub fn write(sock: &CanFdSocket, f: &Frame) -> io::Result<bool> {
-    let Some(frame) = to_socketcan(f) else {
+    let Some((raw, mtu)) = to_kernel(f) else {
         return Ok(false);
     };
-    sock.write_frame(&frame)?;
-    Ok(true)
+    // SAFETY: `raw` is a plain C struct of at least `mtu` bytes that outlives the call.
+    let n = unsafe {
+        libc::write(
+            sock.as_raw_fd(),
+            (&raw as *const libc::canfd_frame).cast::<libc::c_void>(),
+            mtu,
+        )
+    };
+    match usize::try_from(n) {
+        Ok(n) if n == mtu => Ok(true),
+        Ok(_) => Err(io::Error::new(
+            io::ErrorKind::WriteZero,
+            "short write of a CAN frame",
+        )),
+        Err(_) => Err(io::Error::last_os_error()),
+    }
 }
 
 /// Wait until the socket has a frame or an error to read (`poll`, `POLLIN`; an error is always
