@@ -16,6 +16,14 @@
 //! [`hodo_can::dbc::Database`] and the serde form of its config); no estimation numerics of its
 //! own. No heap allocation and no panic per frame or cycle (fixed-capacity arrays and queue).
 //!
+//! # The path of a frame, layer by layer
+//! 1. `hodo-bus`: `recvmsg` fills the kernel's `canfd_frame`, read straight into a [`Frame`](hodo_can::frame::Frame)
+//!    (a candump log line parses straight into one in `hodo-can`); time is the kernel's stamp.
+//! 2. Here: [`Gateway::handle_frame`] classifies it by id, reads its bound signals into the open
+//!    cycle's slot (`assembly`); a closed cycle is one `CycleInput` for the estimator.
+//! 3. `hodo-estimation` → `hodo-force`: the estimator's output feeds the force step; `emit`
+//!    encodes the results into output frames, which the driver takes by [`Gateway::poll_transmit`].
+//!
 //! # The driver interface
 //! ```text
 //!   driver ──handle_frame(now, frame)──▶ Gateway ──poll_transmit()──▶ driver writes the frame
