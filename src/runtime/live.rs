@@ -1,6 +1,6 @@
 //! The live driver: a tokio loop over a [`Bus`] and the core.
 //!
-//! Per event: a received frame is fed with [`super::feed_frame`] (deadlines up to its receive
+//! Per event: a received frame is fed with [`hodo_core::drive::feed_frame`] (deadlines up to its receive
 //! timestamp first, at the deadline itself), exactly as replay does. When the core's deadline
 //! passes with no frame, the driver first drains every frame already received (so frames stamped
 //! before the deadline are handled before it), then handles each deadline `<= bus.now()` at the
@@ -9,7 +9,7 @@
 //! set/clear the core's `FaultInterfaceDown`. A [`Control`] channel carries shutdown (SIGINT /
 //! SIGTERM) and print-stats (SIGUSR1) requests; counts also go to tracing every
 //! `stats_interval`. On shutdown or when the bus closes, the cycles still open are closed at
-//! their deadlines ([`super::flush_cycles`]) and written.
+//! their deadlines ([`hodo_core::drive::flush_cycles`]) and written.
 
 use hodo_bus::{Bus, BusEvent};
 use hodo_can::frame::TimedFrame;

@@ -7,9 +7,9 @@
 //! - [`rt`]: real-time options (SCHED_FIFO, CPU affinity, mlockall) and the probe of the CPUs
 //!   this process may use.
 //!
-//! Both drivers feed the core by the same rule, [`feed_frame`]: before a frame received at `t`,
+//! Both drivers feed the core by the same rule, [`hodo_core::drive::feed_frame`]: before a frame received at `t`,
 //! every deadline `d = poll_timeout() <= t` is handled with `handle_timeout(d)`; at the end of the
-//! input, [`flush_cycles`] closes the cycles still open at their own deadlines. So for the same
+//! input, [`hodo_core::drive::flush_cycles`] closes the cycles still open at their own deadlines. So for the same
 //! frames with the same timestamps, live and replay emit the same output frames, byte for byte.
 
 pub mod live;

@@ -1,7 +1,7 @@
 //! Offline replay: the same core over a candump log. Each log line's timestamp is the `now` of
 //! its frame; deadlines that pass between two lines are handled at the deadline itself
-//! ([`super::handle_deadlines_until`]); at the end the open cycles are closed at their deadlines
-//! ([`super::flush_cycles`]). Output frames are written as candump lines on the gateway
+//! ([`hodo_core::drive::handle_deadlines_until`]); at the end the open cycles are closed at their deadlines
+//! ([`hodo_core::drive::flush_cycles`]). Output frames are written as candump lines on the gateway
 //! interface named by the config; with `all`, the input lines are copied too (each before the
 //! outputs it caused, after the outputs of the deadlines that passed before it).
 //!

@@ -6,7 +6,7 @@
 //!   frames of one 1 kHz sample with their bus times; [`Simulator::handle_frame`] takes the
 //!   gateway's frames. `hodo-gateway demo` and the tests run it in-process through this library.
 //! - The `vcan-sim` binary (main.rs) is its I/O side: [`cli`] (command line, offline candump log
-//!   and truth CSV) and [`live`] (real-time pacing on SocketCAN, through the gateway's adapter
+//!   and truth CSV) and `cli::live` (real-time pacing on SocketCAN, through the gateway's adapter
 //!   `hodo_bus::socketcan`).
 //!
 //! Modules of the engine:

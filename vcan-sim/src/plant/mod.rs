@@ -1,4 +1,4 @@
-//! The simulated plant: a planar chain (the same [`ChainModel`] parameters as the gateway's
+//! The simulated plant: a planar chain (the same [`ChainModel`](hodo_model::ChainModel) parameters as the gateway's
 //! core) with series-elastic joints, a joint-space trajectory controller, and a fixed-step RK4
 //! integrator.
 //!
@@ -14,7 +14,7 @@
 //! ```text
 //!   B θ̈_m + D θ̇_m + F_c s(θ̇_m) = τ_m − τ_s
 //! ```
-//! `τ_f = b ⊙ q̇ + f_c ⊙ s(q̇)` uses the link friction of the true [`ChainModel`]; the
+//! `τ_f = b ⊙ q̇ + f_c ⊙ s(q̇)` uses the link friction of the true [`ChainModel`](hodo_model::ChainModel); the
 //! Coulomb sign is smoothed, `s(v) = v/(|v| + ε)` with `ε = 0.01 rad/s`, so that RK4 sees a
 //! Lipschitz right-hand side.
 //! Positive `τ_s` drives `q` positive. The disturbance `d` is added directly to the link
@@ -23,9 +23,9 @@
 //!
 //! # Dynamics evaluation
 //! `M` and the bias `h = C q̇ + g` are computed with a planar recursive Newton–Euler pass
-//! ([`Dynamics::inverse`]) on the true [`ChainModel`]'s parameters: `h = RNEA(q, q̇, 0)` and
+//! ([`Dynamics::inverse`]) on the true [`ChainModel`](hodo_model::ChainModel)'s parameters: `h = RNEA(q, q̇, 0)` and
 //! column `k` of `M` is `RNEA(q, 0, e_k)` without gravity. A unit test checks both against
-//! [`ChainModel::mass_matrix`], [`ChainModel::coriolis`] and [`ChainModel::gravity_torque`].
+//! [`ChainModel::mass_matrix`](hodo_model::ChainModel::mass_matrix), [`ChainModel::coriolis`](hodo_model::ChainModel::coriolis) and [`ChainModel::gravity_torque`](hodo_model::ChainModel::gravity_torque).
 //!
 //! # Controller
 //! Computed-torque outer loop on the nominal model (what the robot's own controller knows), run
