@@ -13,7 +13,7 @@
 //! `realtime.cpu_affinity` naming a CPU this process may not run on here.
 
 use super::{config_error, EXIT_CHECK_FAILED, EXIT_OK};
-use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
+use hodo_gateway::config::{CheckedConfig, GatewayConfig, DEFAULT_CONFIG_ORIGIN};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -96,7 +96,6 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     };
     let c = c.map_err(config_error)?;
     let v = c.check(&origin).map_err(config_error)?;
-    let (core, est, force) = (&v.core, &v.estimator, &v.force);
     let mut s = String::new();
     let mut failed = Vec::new();
     let _ = writeln!(s, "config: {} — valid", v.origin);
@@ -105,6 +104,38 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         "interfaces: sensors = {}, gateway = {}",
         v.sensors_iface, v.gateway_iface
     );
+    buses_and_roles(&mut s, &v);
+    estimator_lines(&mut s, &mut failed, &v);
+    force_lines(&mut s, &mut failed, &c, &v);
+    bus_loads(&mut s, &v);
+    if let Err(hodo_gateway::config::ConfigError::Check {
+        source: e @ hodo_core::GatewayParamError::SampleRate { .. },
+        ..
+    }) = v.clone().verify()
+    {
+        failed.push(e.to_string());
+    }
+    let advice = v.advice();
+    if failed.is_empty() {
+        s.push_str("check-config: all checks passed\n");
+    }
+    for f in &failed {
+        let _ = writeln!(s, "check-config: FAILED: {f}");
+    }
+    for a in &advice {
+        let _ = writeln!(s, "check-config: WARNING: {a}");
+    }
+    super::write_stdout(s.as_bytes())?;
+    Ok(if failed.is_empty() {
+        EXIT_OK
+    } else {
+        EXIT_CHECK_FAILED
+    })
+}
+
+/// The DBC files, the resolved role map and the outputs per cycle.
+fn buses_and_roles(s: &mut String, v: &CheckedConfig) {
+    let core = &v.core;
     for (bus, db) in [("sensors", &v.sensors_db), ("gateway", &v.gateway_db)] {
         let b = &db.bus;
         let _ = writeln!(
@@ -119,7 +150,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         );
     }
     let _ = writeln!(s, "roles:");
-    for (j, r) in c.roles.joints.iter().enumerate() {
+    for (j, r) in v.roles.joints.iter().enumerate() {
         let id = |n: &str| {
             v.sensors_db
                 .message_by_name(n)
@@ -147,13 +178,34 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         s,
         "  outputs per cycle: {} frames; status `{}` every {} ms",
         core.frames_per_cycle(),
-        c.roles.status,
-        c.cycle.status_period_ms
+        v.roles.status,
+        v.cycle.status_period_ms
     );
+}
+
+/// The worst-case load of each bus against [`BUS_LOAD_LIMIT_PERCENT`] (over it is advice).
+fn bus_loads(s: &mut String, v: &CheckedConfig) {
+    for (bus, db) in [("sensors", &v.sensors_db), ("gateway", &v.gateway_db)] {
+        let load = hodo_can::busload::bus_load(db);
+        let ok = load.load_percent <= BUS_LOAD_LIMIT_PERCENT;
+        let _ = writeln!(
+            s,
+            "bus load {bus} ({}): {:.2} % worst case (limit {BUS_LOAD_LIMIT_PERCENT} %) {}",
+            load.name,
+            load.load_percent,
+            if ok { "ok" } else { "OVER" }
+        );
+    }
+}
+
+/// The cycle timing, the estimator's rate, the HODO check and the observers' design, the
+/// output filter.
+fn estimator_lines(s: &mut String, failed: &mut Vec<String>, v: &CheckedConfig) {
+    let est = &v.estimator;
     let _ = writeln!(
         s,
         "cycle: sample period {} µs, bounded wait {} µs, staleness watchdog {} ms",
-        c.cycle.sample_period_us, c.cycle.bounded_wait_us, c.cycle.stale_timeout_ms
+        v.cycle.sample_period_us, v.cycle.bounded_wait_us, v.cycle.stale_timeout_ms
     );
     let _ = writeln!(
         s,
@@ -185,7 +237,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             ));
         }
     }
-    observer_design(&mut s, est);
+    observer_design(s, est);
     let f = &est.output_filter;
     let _ = writeln!(
         s,
@@ -202,6 +254,11 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
                 .join(" ")
         );
     }
+}
+
+/// The robust force's gain report and velocity source, the assist's loop, the NDOB baseline.
+fn force_lines(s: &mut String, failed: &mut Vec<String>, c: &GatewayConfig, v: &CheckedConfig) {
+    let (est, force) = (&v.estimator, &v.force);
     if force.robust_enabled {
         let r = force.gain_report();
         let _ = write!(s, "{r}");
@@ -222,7 +279,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         if !r.all_ok() {
             failed.push("robust force gains fail the Theorem 2 check".into());
         }
-        assist_loop_lines(&mut s, &mut failed, &c.force, force, est);
+        assist_loop_lines(s, failed, &c.force, force, est);
     } else {
         let _ = writeln!(
             s,
@@ -239,40 +296,6 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         ),
         None => writeln!(s, "NDOB baseline: disabled (force.ndob.enabled = false)"),
     };
-    for (bus, db) in [("sensors", &v.sensors_db), ("gateway", &v.gateway_db)] {
-        let load = hodo_can::busload::bus_load(db);
-        let ok = load.load_percent <= BUS_LOAD_LIMIT_PERCENT;
-        let _ = writeln!(
-            s,
-            "bus load {bus} ({}): {:.2} % worst case (limit {BUS_LOAD_LIMIT_PERCENT} %) {}",
-            load.name,
-            load.load_percent,
-            if ok { "ok" } else { "OVER" }
-        );
-    }
-    if let Err(hodo_gateway::config::ConfigError::Check {
-        source: e @ hodo_core::GatewayParamError::SampleRate { .. },
-        ..
-    }) = v.clone().verify()
-    {
-        failed.push(e.to_string());
-    }
-    let advice = v.advice();
-    if failed.is_empty() {
-        s.push_str("check-config: all checks passed\n");
-    }
-    for f in &failed {
-        let _ = writeln!(s, "check-config: FAILED: {f}");
-    }
-    for a in &advice {
-        let _ = writeln!(s, "check-config: WARNING: {a}");
-    }
-    super::write_stdout(s.as_bytes())?;
-    Ok(if failed.is_empty() {
-        EXIT_OK
-    } else {
-        EXIT_CHECK_FAILED
-    })
 }
 
 /// The observers' design figures per joint: the HODO's linear-part bandwidth
