@@ -314,7 +314,7 @@ fn hold_seeded(p: &GatewayParams, seed: u64) -> (f64, f64, f64, f64) {
 /// With it the remaining bias of the held estimate (the mass error, the joint friction the
 /// estimator booked during the calibration's creep) is inside the deadband: the amplification
 /// phase holds it and its damping brakes the velocity the phase would otherwise leave to the
-/// estimation phase. The criterion: drift ≤ 5 mm over 2 s in both phases, `Φ = 0` and
+/// estimation phase. The criterion: drift ≤ 5 mm over 2 s in both phases, `Φ = 0` and
 /// `Φ = 1` (measured ≈ 1 mm; without the deadband and the damping 30 mm and 220 mm). The
 /// premise is checked too: the largest `|F̂_E|` stays below `F_db = 4 N` (measured 3.3 N;
 /// without the weight separation 35–75 N). This is one noise realisation ([`SEED`]); the next
@@ -347,7 +347,7 @@ fn passive_operator_the_weight_is_held_and_not_amplified() {
         rows.push((phi, with, without));
     }
     for (phi, with, without) in rows {
-        // The limit, in both phases.
+        // The limit, in both phases.
         assert!(
             with.0 <= 5e-3 && with.1 <= 5e-3,
             "Φ = {phi}: drift {:?} m over 2 s, limit 5 mm",
@@ -366,12 +366,12 @@ fn passive_operator_the_weight_is_held_and_not_amplified() {
 }
 
 /// The passive hold of the test above (`Φ = 1`) over the simulator's noise seeds 1–12: the
-/// issue's criterion (≤ 5 mm over 2 s, both phases) for every one (measured 0.5–1.0 mm).
-/// With `F_db = 3 N` it failed for 2 of the first 7 (seeds 2 and 6: noise lifted the frozen
-/// estimate's x component over the deadband once, and from then on it alternated in sign from
+/// criterion (≤ 5 mm over 2 s, both phases) for every one (measured 0.5–1.0 mm).
+/// With `F_db = 3 N` it fails for 2 of the first 7 (seeds 2 and 6: noise lifts the frozen
+/// estimate's x component over the deadband once, and from then on it alternates in sign from
 /// one assist cycle to the next, ±13–23 N, a period-2 oscillation of the cycle-to-cycle loop,
-/// while the leg drifted by 27–31 mm); `F_db = 4 N` (or `D = 800 N·s/m`, or `F_db = 5 N` with
-/// `D = 600`) held all twelve within 1.5 mm. A brief excursion of `|F̂_E|` over `F_db` is not
+/// while the leg drifts by 27–31 mm); `F_db = 4 N` (or `D = 800 N·s/m`, or `F_db = 5 N` with
+/// `D = 600`) holds all twelve within 1.5 mm. A brief excursion of `|F̂_E|` over `F_db` is not
 /// a failure by itself (seed 6 reaches 4.4 N and holds): printed, not asserted.
 #[test]
 fn passive_operator_over_noise_seeds() {
@@ -594,7 +594,7 @@ fn admittance_params() -> GatewayParams {
 }
 
 /// The admittance assist with the operator passive, over the simulator's noise seeds 1–12: the
-/// issue's criterion, drift ≤ 5 mm over 2 s (0.5–2.5 s, assisting: `Phase = 1`), for every
+/// criterion, drift ≤ 5 mm over 2 s (0.5–2.5 s, assisting: `Phase = 1`), for every
 /// seed (measured 0.13–0.68 mm), and while the weight calibrates (0–0.45 s, `Phase = 0`: the
 /// position loop brings the leg back from the nominal load's sag, 0.24–1.7 mm). The position
 /// loop holds the leg; the human-force estimate at rest (standard deviation ≈ 0.5 N in x,

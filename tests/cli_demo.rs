@@ -79,9 +79,9 @@ fn demo_runs_and_prints_the_rms_table() {
     }
     // Every filtered estimate must track case2's joint-2 acceleration far better than its own
     // magnitude: the lag of the 50 Hz Butterworth alone costs ≈ 0.2 × the truth RMS on case2
-    // (≈ 1.0 of ≈ 5 rad/s², issue #15), so 0.4 × leaves room for the estimator's noise.
-    // Before the gravity compensation was on by default, the accelerometer row was 1.4 × the
-    // truth RMS (7.6 against 5.4 rad/s² on a 20 s run).
+    // (≈ 1.0 of ≈ 5 rad/s²), so 0.4 × leaves room for the estimator's noise. Without the
+    // gravity compensation (on by default) the accelerometer row is 1.4 × the truth RMS (7.6
+    // against 5.4 rad/s² on a 20 s run).
     let truth = truth_rms(out);
     assert!(truth > 1.0, "case2 moves joint 2: {truth}");
     for name in [
@@ -98,7 +98,7 @@ fn demo_runs_and_prints_the_rms_table() {
         );
     }
     // The fused estimate, without the Butterworth's lag, beats every other one on this run; the
-    // 0.7× target of issue #15 over 3 seeds × 3 scenarios is tests/fusion_target.rs. Measured
+    // 0.7× target over 3 seeds × 3 scenarios is tests/fusion_target.rs. Measured
     // here: 0.57 × over 1–3 s; the bound 0.85 × allows for one short run's variance.
     let best = [
         "HODO (filtered)",

@@ -1,7 +1,7 @@
 //! Butterworth design and filtering compared with SciPy 1.17 fixtures (`tests/data/scipy/`, made by
 //! `scripts/gen_scipy_fixtures.py`).
 //!
-//! Tolerances (the issue's):
+//! Tolerances:
 //! - coefficients within 1e-12, *absolute on normalized sections*: the denominator rows are monic
 //!   (`a0 = 1`) and compared absolutely; each numerator row is compared absolutely after dividing
 //!   both rows by the reference row's largest |b| (so the tiny overall gain in section 0 of a
@@ -139,7 +139,7 @@ fn butter_sos_equals_scipy_for_all_fixture_designs() {
 
 #[test]
 fn reference_example_from_scipy_filtering_md() {
-    // butter(5, 50, fs=1000, output='sos'), as printed in /work/shared/reference/scipy-filtering.md.
+    // scipy.signal.butter(5, 50, fs=1000, output='sos') as SciPy 1.17 prints it.
     let want = [
         [
             5.9795780370003229e-05,

@@ -1,4 +1,4 @@
-//! In-process flood (issue #13 §3): the gateway core (through `hodo_core::drive::feed_frame`,
+//! In-process flood: the gateway core (through `hodo_core::drive::feed_frame`,
 //! as live and replay feed it) under 10 times the nominal frame rate, half of it garbage.
 //!
 //! Traffic per 1 ms sample: 90 frames, 10 × the robot's 9 sensor frames.
@@ -42,7 +42,7 @@ const WARMUP_S: u64 = if cfg!(debug_assertions) { 5 } else { 60 };
 const AFTER: u64 = 200;
 /// Last samples of the flood without joint 2's link encoder.
 const BLACKOUT: u64 = 50;
-/// Allowed RSS growth after warm-up (issue #13: under 1 MB).
+/// Allowed RSS growth after warm-up: under 1 MB.
 const MAX_GROWTH_KB: i64 = 1024;
 
 /// Resident set size of this process (kB).

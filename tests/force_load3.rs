@@ -1,6 +1,6 @@
 //! Paper 002's robust estimator on the 3-link rehabilitation robot at 1 kHz against vcan-sim's
-//! `load3` scenario (issue #7, Sec. 4 item "the same estimator also runs on the 3-link
-//! rehabilitation robot"), closed loop and in-process: the simulator's sensor frames go through
+//! `load3` scenario (the same estimator that runs on the 2-link arm also runs on the 3-link
+//! rehabilitation robot), closed loop and in-process: the simulator's sensor frames go through
 //! the gateway core (`hodo_core::drive::feed_frame`, the same path as live and replay), and the
 //! gateway's `AssistCommand` frames (`τ = τ_lin + Jᵀ F̂`, paper 002 eq. 9 + 13) go back to the
 //! simulator, whose drive is in joint-torque mode (`DriveMode::Torque`: the command is the

@@ -3,7 +3,7 @@
 //! seeds each of `case1`, `case2` and `disturbance` (vcan-sim, in-process, embedded default
 //! config, 10 s, window from 1 s: the observers' and filters' transient).
 //!
-//! Target of issue #15: per run, the joint-2 RMS error against the simulator's truth of the
+//! Target: per run, the joint-2 RMS error against the simulator's truth of the
 //! fused estimate is at most 0.7 × that of the best other estimate of the same run (HODO
 //! filtered, SOSML, momentum observer, accelerometers — each through the 50 Hz Butterworth), and
 //! no worse than the best other in each of the bands 0–1, 1–5 and 5–8 Hz.
@@ -118,7 +118,7 @@ fn bands(e: &[f64]) -> [f64; 3] {
 }
 
 #[test]
-fn fused_estimate_beats_every_other_by_the_issue_15_target() {
+fn fused_estimate_beats_every_other_by_the_0_7_target() {
     let runs: Vec<(&str, u64)> = ["case1", "case2", "disturbance"]
         .iter()
         .flat_map(|s| (1..=3).map(move |seed| (*s, seed)))

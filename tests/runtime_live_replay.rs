@@ -213,9 +213,9 @@ fn junk_flood_is_absorbed_and_counted() {
 }
 
 /// The status frames the core emits while the interface is down cannot be sent (the bus refuses
-/// them), so the fault must still be in the first status frame after the interface returns —
-/// the finding of the VM test `iface` (`FaultInterfaceDown` never seen on vcan0): the window
-/// used to be cleared by the lost frames. The gateway also resumes one set per cycle after up.
+/// them), so the fault must still be in the first status frame after the interface returns
+/// (the VM test `iface` checks the same on vcan0): the lost frames must not clear the window's
+/// latched fault. The gateway also resumes one set per cycle after up.
 #[test]
 fn interface_down_flag_reaches_the_bus_after_up_and_cycles_resume() {
     let v = default_validated();

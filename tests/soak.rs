@@ -1,4 +1,4 @@
-//! Soak (issue #13 §3): one hour of simulated `case2-faults` (`vcan-sim`: dropped, duplicated,
+//! Soak: one hour of simulated `case2-faults` (`vcan-sim`: dropped, duplicated,
 //! late, stuck and corrupted frames, encoder error flags, accelerometer overloads) through the
 //! gateway core in-process (`hodo_core::drive::feed_frame`, as live and replay).
 //!

@@ -13,7 +13,7 @@
 //!   length taken from the input), or, past them, an unknown id, an error frame, a remote frame
 //!   or a message of the wrong length.
 //!
-//! Asserts (issue 13, section 2):
+//! Asserts:
 //! - no panic (debug assertions and overflow checks are on in fuzz builds);
 //! - frames in = the sum of the frame classes (`FrameStats::total`);
 //! - one input causes at most `drive::MAX_OUTPUTS_PER_INPUT` output frames, and at most

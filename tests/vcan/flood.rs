@@ -1,4 +1,4 @@
-//! `cangen` floods vcan0 beside `vcan-sim` while `hodo-gateway run` runs (issue #13 §3), with a
+//! `cangen` floods vcan0 beside `vcan-sim` while `hodo-gateway run` runs, with a
 //! small receive buffer (4096 bytes, the config's minimum) so that the kernel drops frames from
 //! the gateway's socket queue. Judged by counters, not wall-clock (the VM runs under TCG):
 //! - the gateway keeps running through the flood and stops cleanly;

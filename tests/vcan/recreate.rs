@@ -1,6 +1,6 @@
 //! `ip link delete vcan0`, then add it again (a new ifindex), while the gateway runs: it
 //! survives, reopens the interface by name and resumes; how long after the interface returned
-//! the first (valid) estimate appears is printed (issue #5: resume within 100 ms). Under TCG the
+//! the first (valid) estimate appears is printed (the bound: resume within 100 ms). Under TCG the
 //! wall clock is not the robot PC's: the bound that matters is the gateway's own recovery logic,
 //! its link check every `REOPEN_BACKOFF` (20 ms) while down, which is printed next to it.
 
@@ -134,7 +134,7 @@ fn interface_deleted_and_recreated_mid_run_gateway_resumes() {
     let period_ms = 1.0 / speed();
     match first_sensor {
         Some(f0) => println!(
-            "TIMING recreate: link up inside [{}, {}] of the first sensor frame on the new interface (which is <= {period_ms:.0} ms after it); from that frame: gateway reopened (its log) {}, first estimate {}, first valid estimate {}; the gateway checks the link every {} ms while down (issue #5 bound: 100 ms)",
+            "TIMING recreate: link up inside [{}, {}] of the first sensor frame on the new interface (which is <= {period_ms:.0} ms after it); from that frame: gateway reopened (its log) {}, first estimate {}, first valid estimate {}; the gateway checks the link every {} ms while down (bound: 100 ms)",
             ms(Some(t_up0), f0),
             ms(Some(t_up1), f0),
             ms(back, f0),

@@ -73,21 +73,23 @@
 //! model's change (`ĝ` and the momentum `c M̂ q̇`), so that the human-force estimate starts at
 //! the residual instead of `(m̂ − m_nom) g`. The command reports `Phase = 0` (estimation) while
 //! calibrating and `1` once assisting. On `load3-comanip` the leg moves by 0.2–1.7 mm while
-//! calibrating (seeds 1–12); with a 0.2 s window the leg was still moving in the second half
-//! and the mass error reached 0.24 kg, so `config/load3-comanip.toml` takes 0.45 s (the
-//! operator starts at 0.5 s). Tried: the measured pose as the reference while calibrating
-//! (the loop only damps): a more accurate `m̂`, but the leg wandered by up to 4.5 mm with the
-//! aided velocity's low-frequency error.
+//! calibrating (seeds 1–12). `config/load3-comanip.toml` takes a 0.45 s window (the operator
+//! starts at 0.5 s): with 0.2 s the leg still moves in the second half and the mass error reaches
+//! 0.24 kg. The reference while calibrating is the pose at activation, not the measured pose:
+//! with the measured pose the loop only damps, which gives a more accurate `m̂` but lets the leg
+//! wander by up to 4.5 mm with the aided velocity's low-frequency error.
 //!
 //! # Measured on `load3-comanip` (`tests/assist_load3.rs`, `config/load3-comanip.toml`)
-//! Passive operator: the leg drifts by 0.13–0.68 mm over 2 s once assisting and 0.2–1.7 mm
-//! while the weight calibrates (seeds 1–12; the limit is 5 mm). Pushing operator: final
-//! error 1.9–3.2 mm, out of saturation after 36 ms, against 7.08 mm and 42 ms for the human
-//! alone (seeds 1–12). With the encoder velocity instead of the accelerometer-aided one (seeds
+//! The `admittance_*` tests print these (`cargo test --test assist_load3 -- --nocapture
+//! admittance`). Passive operator: the leg drifts by 0.13–0.68 mm over 2 s once assisting and
+//! 0.2–1.7 mm while the weight calibrates (seeds 1–12; the tests' limit is 5 mm). Pushing
+//! operator: final error 1.9–3.2 mm, out of saturation after 36 ms, against 7.08 mm and 42 ms
+//! for the human alone (seeds 1–12). With the encoder velocity instead of the accelerometer-aided one (seeds
 //! 1–3): passive drift 0.15–0.84 mm, final error 2.9–3.2 mm, 36 ms.
 //!
-//! **Sensitivity** (seeds 1–6, one parameter changed from the defaults at a time; largest
-//! passive drift including the calibration / final error / time to leave saturation):
+//! **Sensitivity** (seeds 1–6, one parameter of `config/load3-comanip.toml` changed from the
+//! defaults at a time, then the same tests; largest passive drift including the calibration /
+//! final error / time to leave saturation):
 //!
 //! | change | passive | final error | saturation |
 //! |---|---|---|---|
@@ -102,11 +104,11 @@
 //!
 //! The final error grows with `F_db` (the reference stops where the operator's force has
 //! fallen to it) and with `B_v` (the approach slows); the passive hold does not depend on
-//! either: the position loop holds the leg. Tried and not adopted: the friction at the
-//! reference velocity `q̇_r` in the observer (noise-free: the estimate at rest had a standard
-//! deviation of 0.13–0.29 N), final error 4.3–5.3 mm: near the set point, where the leg
-//! creeps, its friction is not that of the reference, and the estimate was off by several N;
-//! the measured torque (`torque_source = "measured"`), above.
+//! either: the position loop holds the leg. The observer's friction is that of the measured
+//! velocity, not of the reference `q̇_r`: near the set point, where the leg creeps, its friction
+//! is not that of the reference, and an observer on `f̂(q̇_r)` is off by several N (final error
+//! 4.3–5.3 mm, although its estimate at rest is quieter, a standard deviation of 0.13–0.29 N
+//! without sensor noise). The measured torque (`torque_source = "measured"`) is noisier, above.
 //!
 //! # What it does not do
 //! It does not estimate the load's mass continuously (a load that changes needs a new

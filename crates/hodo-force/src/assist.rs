@@ -88,111 +88,55 @@
 //!
 //! - `D` acts in every amplification phase, not only inside the deadband: it also damps the
 //!   human's amplified loop (the frozen estimate is a sample-and-hold of up to `T` in it, see
-//!   item 3 above). Fading `D` out with `s` (no damping for large estimates) made that loop
-//!   diverge on `load3-comanip` (`T = 20 ms`, `T_0 = 5 ms`: 200–840 mm final error).
+//!   item 3 above), which a damping faded out with `s` would leave undamped for large estimates.
 //!
-//! Measured on vcan-sim's `load3-comanip` (`tests/assist_load3.rs`, default `T`, `T_0`,
-//! `F_db = 4 N`, `D = 400 N·s/m`): a passive operator's leg drifts by ≈ 1 mm over 2 s in both
-//! phases for `Φ = 0` and `Φ = 1` (30 mm and 220 mm without the terms), and by 0.5–1.0 mm for
-//! each of the noise seeds 1–12 (`Φ = 1`). With `F_db = 3 N` two of seven seeds drifted by
-//! 27–31 mm: noise lifted the frozen estimate's x component over the deadband once, and from
-//! then on it alternated in sign from one cycle to the next (±13–23 N). The pushing operator
-//! does not do better than alone: 36.8 mm final error against 7.1 mm, saturation left after
-//! 50 ms against 42 ms. The estimate amplified is `F_H` *less the joint friction* (paper 002
-//! leaves friction to the estimate), so in the friction-limited final approach the assist
-//! adds no net force, and `D` slows that approach further. With the plant's joint friction in
-//! the model and in `τ_lin` (`force.robust.model_friction`), `T = 20 ms`, `T_0 = 5 ms`,
-//! `F_db = 2 N`, `D = 300`, the passive drift stays ≈ 2 mm and saturation is left after 40 ms
-//! (42 ms alone), and the final error is 4.2 mm, but that error is not robust to `F_db` and `D`
-//! (8–40 mm for `F_db` in 0.5–2 N, `D` in 300–700 N·s/m). The refusal on gravity robots
-//! therefore stays for this law; on a robot with gravity in its plane the gateway offers the
-//! admittance law of [`super::admittance`] instead, which meets the bars there.
+//! # On a robot with gravity in its plane
+//! `tests/assist_load3.rs` runs this law on vcan-sim's `load3-comanip` (default `T`, `T_0`,
+//! `F_db = 4 N`, `D = 400 N·s/m`) and prints the figures below (`cargo test --test assist_load3
+//! -- --nocapture`):
+//! - **Passive operator.** The leg drifts by ≈ 1 mm over 2 s in both phases for `Φ = 0` and
+//!   `Φ = 1` (30 mm and 220 mm without the deadband and the damping), and by 0.5–1.0 mm for each
+//!   of the noise seeds 1–12 (`Φ = 1`). `F_db` must clear the passive estimate's peaks: with
+//!   `F_db = 3 N` two of the first seven seeds drift by 27–31 mm (noise lifts the frozen
+//!   estimate's x component over the deadband once, and from then on it alternates in sign from
+//!   one cycle to the next, ±13–23 N).
+//! - **Pushing operator.** The assisted leg ends 36.8 mm from the set point, the human alone
+//!   7.1 mm; saturation is left after 50 ms against 42 ms. The estimate amplified is `F_H` *less
+//!   the joint friction* (Lichiardopol et al. leave friction to the estimate), so in the
+//!   friction-limited final approach the assist adds no net force, and `D` slows that approach
+//!   further. The assisted leg is not stalled: over the last 0.5 s of 6 it still creeps towards
+//!   the set point at 4.1 mm/s (the human alone at 0.9 mm/s). Near `F_db` the gain `g` is ≈ 0,
+//!   so the amplification phase adds almost nothing, while the estimation phase (half of each
+//!   cycle) holds the leg against the human. The human alone ends where its force has fallen
+//!   to 1.77 N (7.08 mm × 250 N/m); to beat it the assist would have to amplify forces below
+//!   that level, where the passive estimate's noise (peaks of 2.3–4.4 N over seeds 1–6) is as
+//!   large as the force.
+//! - **Friction in the model** (`force.robust.model_friction` with the plant's joint friction,
+//!   `T = 20 ms`, `T_0 = 5 ms`, `F_db = 2 N`, `D = 300`: the test's
+//!   `config_friction_compensated`). The passive drift stays ≈ 2 mm with the test's seed (seed 4:
+//!   6–17 mm) and saturation is left after 40 ms (42 ms alone); the final error is 4.2 mm, but it
+//!   is not robust to `F_db` and `D` (8–40 mm for `F_db` in 0.5–2 N, `D` in 300–700 N·s/m).
 //!
-//! Tried and not adopted: a hysteresis on the deadband (amplify once `|F̂_E| > F_db`, stop
-//! once it falls below `F_rel < F_db`), so that a pushing operator keeps the amplification
-//! down to `F_rel` while a passive one never reaches `F_db`. With the friction-compensated
-//! variant above (`F_db = 3 N`, `F_rel = 1 N`, `D = 300`) the passive drift stayed ≈ 2 mm and
-//! the pushing operator reached 2.8 mm (7.1 mm alone), but 9–38 mm for `F_rel` = 0.5 or 1.5 N
-//! and 21–77 mm for `D` = 200–700 N·s/m: at low `D` the human's amplified loop (the frozen
-//! estimate is a sample-and-hold in it) rings by hundreds of mm, at high `D` the approach
-//! creeps. The limit is that loop's damping, not the deadband.
-//!
-//! **What limits it (measured, session 8): the estimate frozen for the amplification is not
-//! the operator's force while the leg moves.** `tests/assist_load3.rs` prints the frozen
-//! `F̂_E` against the operator's force at each freeze. Over the approach (0.5–1.5 s,
-//! `|F_H|` ≈ 97 N rms) it is off by 28 N rms with the default cycle (`T_0 = 25 ms`) and by
-//! 188 N rms with the friction-compensated variant's `T_0 = 5 ms`. The error is a transient
+//! **What limits it: the estimate frozen for the amplification is not the operator's force
+//! while the leg moves.** The test prints the frozen `F̂_E` against the operator's force at each
+//! freeze: over the approach (0.5–1.5 s, `|F_H|` ≈ 97 N rms) it is off by 28 N rms with the
+//! default cycle (`T_0 = 25 ms`) and by 188 N rms with `T_0 = 5 ms`. The error is a transient
 //! of every switch from the amplification phase back to the estimation phase:
 //! - the command steps from `τ_lin + Ψ Jᵀ F̂_E` to `τ_lin + Jᵀ F̂`, and the estimator assumes
-//!   the step acts at once (paper 002: `τ` applied = `τ` commanded);
+//!   the step acts at once (Lichiardopol et al.: `τ` applied = `τ` commanded);
 //! - it acts late: one sample of command delay, and the drive's torque loop (60 Hz in
 //!   `load3-comanip`); `τ_lin`'s `M_R q̈` uses a differentiated acceleration that lags the
-//!   step as well. The difference is booked as external force;
-//! - with `T_0 = 45 ms` and noise-free sensors the error is 290 N rms 2–3 ms into the phase,
-//!   100 N at 8 ms, 60 N at 12 ms and 18 N at 20 ms; with a 200 Hz drive the peak is 230 N
-//!   (the drive is one part of it).
+//!   step as well. The difference is booked as external force.
 //!
 //! A short `T_0` freezes that transient and amplifies it; a long one puts a long hold in the
 //! human's amplified loop (item 3 above). In the final approach (3–6 s, `|F_H|` 1.5–2.5 N,
-//! near the friction stall of the human alone) the friction-compensated variants' estimate
-//! is 1–5 N off, as large as the force: whatever deadband holds the passive leg also decides
-//! where the assisted load stops, which is why the final error is not robust.
-//!
-//! Tried and not adopted (session 8; the experiment code is not kept, the law is):
-//! take the torque the drive did not apply out of the estimate,
-//! `F̂_E ← F̂_E − s(|c|) c`, `c_k = c_{k−1} + α (J^{-T}(τ_meas,k−1 − τ_cmd,k−1) − c_{k−1})`
-//! (`τ_meas` the series-elastic joints' measured torque, `α = dt/(1 ms + dt)`, updated in the
-//! estimation phases, `s` a soft threshold of 10 N against the torque's quantisation: one
-//! encoder count is 2.4 N·m with `load3-comanip`'s stiff springs). Of the alignments and time
-//! constants fitted, this one explains most of the transient (24 N rms left of 94 N over the
-//! first 40 ms of each estimation phase). It cuts the transient's peak from 290 N to 50 N and
-//! lets `T = 20 ms`, `T_0 = 5 ms` meet all three bars for the test's noise seed over most of
-//! `F_db` 1.5–4 N × `D` 50–150 N·s/m (43 of 75 points; every point with `F_db = 3 N`,
-//! `D ≥ 75`), but not over the noise seeds: with seed 1 the final error is 22–24 mm at
-//! `F_db = 3 N`, and with seed 4 the passive leg drifts by 7–24 mm. Nor with `F_db = 4 N` at
-//! `T`/`T_0` = 20/5, 30/10 or 50/25 ms and `D` = 100–400 N·s/m: over seeds 1–6 the final
-//! error scatters over 2–26 mm (the human alone: 7.1 mm), and one seed or another drifts
-//! beyond 5 mm when passive at three of the five points tried. Freezing the mean of `F̂_E`
-//! over the last 10 ms of the estimation phase instead of its last value (less noise, so a
-//! smaller deadband), with the friction compensated: over seeds 1–6 the final error is
-//! 1.3–37 mm, and seed 4 drifts by 11–33 mm when passive, at `F_db` 1–2 N, `T`/`T_0` 50/25
-//! and 20/10 ms.
-//!
-//! **Why the default design ends far from the set point (measured, session 9).** It is not
-//! stalled: over the last 0.5 s of 6 the assisted leg still creeps towards the set point at
-//! 4.1 mm/s (the human alone, 7 mm away, at 0.9 mm/s), with the
-//! operator's force at ≈ 8 N and the frozen estimate at ≈ 5.5 N (the sliding joint friction is
-//! booked as the difference). Near `F_db = 4 N` the gain `g` is ≈ 0, so the amplification
-//! phase adds almost nothing, while the estimation phase (half of each cycle) holds the leg
-//! against the human: in the final approach the assisted leg moves *slower* than the human
-//! alone. What the deadband must hold: with the operator passive the estimate at rest has a
-//! mean of 0.5 N or less and a standard deviation of 1.0–1.3 N (x) and 0.5 N (y), wandering
-//! over ≈ 0.1–0.3 s (seeds 1 and 6; `K_0` times the aided velocity's low-frequency noise), with
-//! peaks of 2.3–4.4 N over seeds 1–6. The human alone ends where its force has fallen to
-//! 1.77 N (7.08 mm × 250 N/m). To beat it, the assist would have to amplify forces below that level,
-//! where the passive estimate's noise is as large as the force. Tried and not adopted
-//! (seeds 1–6 or 1–3):
-//! - `g = 0` inside the deadband (`g = Ψ s`: the robot neither holds nor amplifies the small
-//!   estimate, the human acts alone there): with `F_db = 4 N` the passive leg drifts by
-//!   5.9–32 mm (two seeds run away, `|F̂_E|` up to 24 N) and the pushing operator ends at
-//!   31–34 mm; with `F_db = 2 N`, 6.9–37 mm and 11.7–15.4 mm;
-//! - a square-wave dither of ±2 or ±4 N·m per joint (2 or 5 ms half period) in the
-//!   amplification phase, against the joints' static friction: the final error is unchanged
-//!   (36.8–39.6 mm), and at 5 ms the passive leg drifts by 12–14 mm. The friction is not what
-//!   stops the assisted leg;
-//! - a smaller `K_0`, for less noise: the passive estimate's peaks fall from 2.3–2.9 N
-//!   (`K_0 = 4000`) to 1.5–1.8 N (2000) and 1.0–1.4 N (1000), but the deadband that noise would
-//!   allow does not hold the passive leg (2 N at 2000: 4.9–14 mm; 1.5 N at 1000: 14–29 mm), and
-//!   the pushing operator still ends 28–36 mm away: the deadband is not what limits the final
-//!   error either;
-//! - more amplification, `Φ = 2` or `3` (`Ψ` = 5, 7, as on the arm): the pushing operator ends
-//!   10–20 mm away, still worse than alone and later out of saturation (53–70 ms), and the
-//!   passive leg runs away (48–280 mm, `|F̂_E|` up to 290 N): the cycle-to-cycle loop of the
-//!   velocity each amplification phase leaves, which the estimation phase keeps, diverges;
-//! - the chain integrating through the amplification phase (only the output frozen), so that
-//!   the next estimation phase brakes the velocity the amplification left instead of keeping
-//!   it: worse. With `F_db = 4 N`, `D = 400` the passive leg holds (≤ 0.9 mm) but the pushing
-//!   operator ends 50–79 mm away; without the damping the loop diverges (passive 1.5 m).
+//! near the friction stall of the human alone) the estimate with friction in the model is
+//! 1–5 N off, as large as the force: whatever deadband holds the passive leg also decides where
+//! the assisted load stops, which is why the final error is not robust. The configuration
+//! therefore refuses this law on a robot with gravity in its plane (unless
+//! `force.assist.allow_on_gravity_robot`), and offers the admittance law of
+//! [`super::admittance`] there, which holds the passive leg and follows the pushing operator
+//! (the `admittance_*` tests of `tests/assist_load3.rs`).
 //!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`
