@@ -19,6 +19,9 @@
 
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
 
+pub mod kinematics;
+pub mod regressor;
+
 /// Maximum number of joints the gateway handles.
 pub const MAX_JOINTS: usize = 3;
 
@@ -565,14 +568,7 @@ impl ChainModel {
         let mut f = JointVector::zeros();
         for i in 0..self.n {
             let l = &self.links[i];
-            let s = if dq[i] > 0.0 {
-                1.0
-            } else if dq[i] < 0.0 {
-                -1.0
-            } else {
-                0.0
-            };
-            f[i] = l.viscous_nms * dq[i] + l.coulomb_nm * s;
+            f[i] = l.viscous_nms * dq[i] + l.coulomb_nm * coulomb_sign(dq[i]);
         }
         f
     }
@@ -641,6 +637,19 @@ impl ChainModel {
         }
         potential -= self.payload_kg * self.gravity.dot(&base);
         kinetic + potential
+    }
+}
+
+/// The Coulomb friction's sign of a joint velocity (rad/s): `sgn(v)` with `sgn(0) = 0` (also for
+/// NaN). [`ChainModel::friction_torque`] and the regressor's Coulomb column use it.
+#[inline]
+pub fn coulomb_sign(v: f64) -> f64 {
+    if v > 0.0 {
+        1.0
+    } else if v < 0.0 {
+        -1.0
+    } else {
+        0.0
     }
 }
 

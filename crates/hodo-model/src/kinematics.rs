@@ -1,0 +1,53 @@
+//! Link-frame kinematics of the planar chain, computed once per state and shared by the
+//! regressor ([`crate::regressor`]) and the per-cycle workspace ([`crate::ModelData`]).
+//!
+//! For absolute link angles `θ_i = Σ_{k≤i} q_k`: the link direction `u_i = (cos θ_i, sin θ_i)`,
+//! its normal `u⊥_i = (−sin θ_i, cos θ_i)`, and the joint origins `o_1 = 0`,
+//! `o_{i+1} = o_i + l_i u_i` (m, base frame). One `sin_cos` per link.
+
+use nalgebra::Vector2;
+
+use crate::{ChainModel, JointVector, MAX_JOINTS};
+
+/// `u_i`, `u⊥_i` and `o_i` of every link at one configuration (entries of links `≥ n` zero).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkFrames {
+    /// Link directions `u_i` (unit).
+    pub u: [Vector2<f64>; MAX_JOINTS],
+    /// Link normals `u⊥_i` (unit, `u_i` turned by +90°).
+    pub u_perp: [Vector2<f64>; MAX_JOINTS],
+    /// Joint origins `o_i` (m); `o_1 = 0`.
+    pub origin: [Vector2<f64>; MAX_JOINTS],
+    /// End-effector position `o_n + l_n u_n` (m).
+    pub tip: Vector2<f64>,
+}
+
+/// The planar cross product `a × b = a_x b_y − a_y b_x` (the z component of the 3-D one).
+#[inline]
+pub(crate) fn cross(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+impl LinkFrames {
+    /// The frames of `model` at `q`.
+    pub fn new(model: &ChainModel, q: &JointVector) -> Self {
+        let mut f = Self {
+            u: [Vector2::zeros(); MAX_JOINTS],
+            u_perp: [Vector2::zeros(); MAX_JOINTS],
+            origin: [Vector2::zeros(); MAX_JOINTS],
+            tip: Vector2::zeros(),
+        };
+        let mut theta = 0.0;
+        let mut o = Vector2::zeros();
+        for i in 0..model.n {
+            theta += q[i];
+            let (s, c) = theta.sin_cos();
+            f.u[i] = Vector2::new(c, s);
+            f.u_perp[i] = Vector2::new(-s, c);
+            f.origin[i] = o;
+            o += model.links[i].length_m * f.u[i];
+        }
+        f.tip = o;
+        f
+    }
+}
