@@ -20,7 +20,11 @@
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
 
 pub mod kinematics;
+mod model_data;
 pub mod regressor;
+
+pub use kinematics::LinkFrames;
+pub use model_data::ModelData;
 
 /// Maximum number of joints the gateway handles.
 pub const MAX_JOINTS: usize = 3;
@@ -103,15 +107,6 @@ const ZERO_LINK: LinkParams = LinkParams {
     viscous_nms: 0.0,
     coulomb_nm: 0.0,
 };
-
-#[inline]
-fn u(theta: f64) -> Vector2<f64> {
-    Vector2::new(theta.cos(), theta.sin())
-}
-#[inline]
-fn u_perp(theta: f64) -> Vector2<f64> {
-    Vector2::new(-theta.sin(), theta.cos())
-}
 
 impl ChainModel {
     /// Validate and build a chain. `gravity_mps2` is the gravity vector in the base frame;
@@ -321,23 +316,13 @@ impl ChainModel {
         self.payload_kg
     }
 
-    fn thetas(&self, q: &JointVector) -> [f64; MAX_JOINTS] {
-        let mut th = [0.0; MAX_JOINTS];
-        let mut acc = 0.0;
-        for i in 0..self.n {
-            acc += q[i];
-            th[i] = acc;
-        }
-        th
-    }
-
     /// Linear-velocity Jacobian of a point at distance `c` along link `i` (0-based).
-    fn point_jacobian(&self, th: &[f64; MAX_JOINTS], i: usize, c: f64) -> Matrix2x3<f64> {
+    fn point_jacobian(&self, f: &LinkFrames, i: usize, c: f64) -> Matrix2x3<f64> {
         let mut jac = Matrix2x3::zeros();
         for k in 0..=i {
-            let mut col = c * u_perp(th[i]);
+            let mut col = c * f.u_perp[i];
             for j in k..i {
-                col += self.links[j].length_m * u_perp(th[j]);
+                col += self.links[j].length_m * f.u_perp[j];
             }
             jac.set_column(k, &col);
         }
@@ -345,160 +330,93 @@ impl ChainModel {
     }
 
     /// `∂J/∂q_r` of the point Jacobian above.
-    fn point_jacobian_dq(
-        &self,
-        th: &[f64; MAX_JOINTS],
-        i: usize,
-        c: f64,
-        r: usize,
-    ) -> Matrix2x3<f64> {
+    fn point_jacobian_dq(&self, f: &LinkFrames, i: usize, c: f64, r: usize) -> Matrix2x3<f64> {
         let mut d = Matrix2x3::zeros();
         if r > i {
             return d;
         }
         for k in 0..=i {
-            let mut col = -c * u(th[i]);
+            let mut col = -c * f.u[i];
             for j in k.max(r)..i {
-                col -= self.links[j].length_m * u(th[j]);
+                col -= self.links[j].length_m * f.u[j];
             }
             d.set_column(k, &col);
         }
         d
     }
 
-    /// `M(q)`, `C(q, q̇)`, `g(q)` and the end-effector `J(q)` in one pass, with the link
-    /// directions' sines and cosines computed once (the estimator's per-cycle path). Equal to
-    /// [`Self::mass_matrix`], [`Self::coriolis`], [`Self::gravity_torque`], [`Self::jacobian`]
-    /// up to rounding (tested).
-    pub fn dynamics_terms(&self, q: &JointVector, dq: &JointVector) -> DynamicsTerms {
-        let th = self.thetas(q);
-        let mut uu = [Vector2::zeros(); MAX_JOINTS];
-        let mut up = [Vector2::zeros(); MAX_JOINTS];
-        for i in 0..self.n {
-            let (s, c) = th[i].sin_cos();
-            uu[i] = Vector2::new(c, s);
-            up[i] = Vector2::new(-s, c);
-        }
-        // Point Jacobian of the point at distance c on link i, and its derivatives wrt q_r.
-        let jac = |i: usize, c: f64| {
-            let mut jv = Matrix2x3::zeros();
-            for k in 0..=i {
-                let mut col = c * up[i];
-                for j in k..i {
-                    col += self.links[j].length_m * up[j];
-                }
-                jv.set_column(k, &col);
-            }
-            jv
+    /// Every configuration-dependent term at `q` in one pass ([`ModelData`]): one `sin_cos` per
+    /// link, each point Jacobian once.
+    pub fn data(&self, q: &JointVector) -> ModelData {
+        self.data_with_frames(LinkFrames::new(self, q))
+    }
+
+    /// [`Self::data`] on link frames already computed for this model's lengths at `q` (frames
+    /// depend on the lengths only, so models that differ in masses or payload share them).
+    pub fn data_with_frames(&self, frames: LinkFrames) -> ModelData {
+        let mut d = ModelData {
+            n: self.n,
+            frames,
+            m: JointMatrix::zeros(),
+            g: JointVector::zeros(),
+            dm: [JointMatrix::zeros(); MAX_JOINTS],
+            jacobian: Matrix2x3::zeros(),
+            djac: [Matrix2x3::zeros(); MAX_JOINTS],
         };
-        let jac_dq = |i: usize, c: f64, r: usize| {
-            let mut d = Matrix2x3::zeros();
-            if r > i {
-                return d;
+        let add_point = |mass: f64, i: usize, c: f64, d: &mut ModelData| {
+            let jv = self.point_jacobian(&d.frames, i, c);
+            d.m += mass * jv.transpose() * jv;
+            d.g -= mass * jv.transpose() * self.gravity;
+            for r in 0..self.n {
+                let t = self.point_jacobian_dq(&d.frames, i, c, r).transpose() * jv;
+                d.dm[r] += mass * (t + t.transpose());
             }
-            for k in 0..=i {
-                let mut col = -c * uu[i];
-                for j in k.max(r)..i {
-                    col -= self.links[j].length_m * uu[j];
-                }
-                d.set_column(k, &col);
-            }
-            d
         };
-        let mut m = JointMatrix::zeros();
-        let mut g = JointVector::zeros();
-        let mut dm = [JointMatrix::zeros(); MAX_JOINTS];
-        let mut add_point =
-            |mass: f64, i: usize, c: f64, m: &mut JointMatrix, g: &mut JointVector| {
-                let jv = jac(i, c);
-                *m += mass * jv.transpose() * jv;
-                *g -= mass * jv.transpose() * self.gravity;
-                for (r, d) in dm.iter_mut().enumerate().take(self.n) {
-                    let t = jac_dq(i, c, r).transpose() * jv;
-                    *d += mass * (t + t.transpose());
-                }
-            };
         for i in 0..self.n {
             let l = &self.links[i];
-            add_point(l.mass_kg, i, l.com_m, &mut m, &mut g);
+            add_point(l.mass_kg, i, l.com_m, &mut d);
             for a in 0..=i {
                 for b in 0..=i {
-                    m[(a, b)] += l.inertia_kgm2;
+                    d.m[(a, b)] += l.inertia_kgm2;
                 }
             }
         }
         let last = self.n - 1;
+        let tip = self.links[last].length_m;
         if self.payload_kg > 0.0 {
-            add_point(
-                self.payload_kg,
-                last,
-                self.links[last].length_m,
-                &mut m,
-                &mut g,
-            );
+            add_point(self.payload_kg, last, tip, &mut d);
         }
         for k in self.n..MAX_JOINTS {
-            m[(k, k)] = 1.0;
+            d.m[(k, k)] = 1.0;
         }
-        let c = self.christoffel_coriolis(&dm, dq);
+        d.jacobian = self.point_jacobian(&d.frames, last, tip);
+        for r in 0..self.n {
+            d.djac[r] = self.point_jacobian_dq(&d.frames, last, tip, r);
+        }
+        d
+    }
+
+    /// `M(q)`, `C(q, q̇)`, `g(q)` and the end-effector `J(q)` in one pass ([`ModelData`]).
+    /// Equal to [`Self::mass_matrix`], [`Self::coriolis`], [`Self::gravity_torque`],
+    /// [`Self::jacobian`] bit for bit (tested).
+    pub fn dynamics_terms(&self, q: &JointVector, dq: &JointVector) -> DynamicsTerms {
+        let d = self.data(q);
         DynamicsTerms {
-            m,
-            c,
-            g,
-            jacobian: jac(last, self.links[last].length_m),
+            m: d.m,
+            c: d.coriolis(dq),
+            g: d.g,
+            jacobian: d.jacobian,
         }
     }
 
     /// Inertia matrix `M(q)` (kg·m²), symmetric positive definite.
     pub fn mass_matrix(&self, q: &JointVector) -> JointMatrix {
-        let th = self.thetas(q);
-        let mut m = JointMatrix::zeros();
-        for i in 0..self.n {
-            let l = &self.links[i];
-            let jv = self.point_jacobian(&th, i, l.com_m);
-            m += l.mass_kg * jv.transpose() * jv;
-            for a in 0..=i {
-                for b in 0..=i {
-                    m[(a, b)] += l.inertia_kgm2;
-                }
-            }
-        }
-        if self.payload_kg > 0.0 {
-            let je = self.point_jacobian(&th, self.n - 1, self.links[self.n - 1].length_m);
-            m += self.payload_kg * je.transpose() * je;
-        }
-        for k in self.n..MAX_JOINTS {
-            m[(k, k)] = 1.0;
-        }
-        m
-    }
-
-    /// `∂M/∂q_r`.
-    fn mass_matrix_dq(&self, th: &[f64; MAX_JOINTS], r: usize) -> JointMatrix {
-        let mut d = JointMatrix::zeros();
-        let mut add = |mass: f64, i: usize, c: f64| {
-            let jv = self.point_jacobian(th, i, c);
-            let dj = self.point_jacobian_dq(th, i, c, r);
-            let t = dj.transpose() * jv;
-            d += mass * (t + t.transpose());
-        };
-        for i in 0..self.n {
-            add(self.links[i].mass_kg, i, self.links[i].com_m);
-        }
-        if self.payload_kg > 0.0 {
-            add(self.payload_kg, self.n - 1, self.links[self.n - 1].length_m);
-        }
-        d
+        self.data(q).m
     }
 
     /// `Ṁ(q, q̇) = Σ_r ∂M/∂q_r · q̇_r`.
     pub fn mass_matrix_dot(&self, q: &JointVector, dq: &JointVector) -> JointMatrix {
-        let th = self.thetas(q);
-        let mut md = JointMatrix::zeros();
-        for r in 0..self.n {
-            md += self.mass_matrix_dq(&th, r) * dq[r];
-        }
-        md
+        self.data(q).mass_matrix_dot(dq)
     }
 
     /// [`Self::coriolis`] and [`Self::mass_matrix_dot`] together, with `∂M/∂q_r` computed once
@@ -508,59 +426,19 @@ impl ChainModel {
         q: &JointVector,
         dq: &JointVector,
     ) -> (JointMatrix, JointMatrix) {
-        let th = self.thetas(q);
-        let mut dm = [JointMatrix::zeros(); MAX_JOINTS];
-        let mut md = JointMatrix::zeros();
-        for (r, d) in dm.iter_mut().enumerate().take(self.n) {
-            *d = self.mass_matrix_dq(&th, r);
-            md += *d * dq[r];
-        }
-        (self.christoffel_coriolis(&dm, dq), md)
+        let d = self.data(q);
+        (d.coriolis(dq), d.mass_matrix_dot(dq))
     }
 
     /// Coriolis/centripetal matrix `C(q, q̇)` from the Christoffel symbols of the first kind:
     /// `C_kj = Σ_r ½(∂M_kj/∂q_r + ∂M_kr/∂q_j − ∂M_rj/∂q_k) q̇_r`.
     pub fn coriolis(&self, q: &JointVector, dq: &JointVector) -> JointMatrix {
-        let th = self.thetas(q);
-        let mut dm = [JointMatrix::zeros(); MAX_JOINTS];
-        for (r, d) in dm.iter_mut().enumerate().take(self.n) {
-            *d = self.mass_matrix_dq(&th, r);
-        }
-        self.christoffel_coriolis(&dm, dq)
-    }
-
-    /// `C_kj = Σ_r ½(∂M_kj/∂q_r + ∂M_kr/∂q_j − ∂M_rj/∂q_k) q̇_r` from `dm[r] = ∂M/∂q_r`.
-    fn christoffel_coriolis(
-        &self,
-        dm: &[JointMatrix; MAX_JOINTS],
-        dq: &JointVector,
-    ) -> JointMatrix {
-        let mut c = JointMatrix::zeros();
-        for k in 0..self.n {
-            for j in 0..self.n {
-                let mut s = 0.0;
-                for r in 0..self.n {
-                    s += 0.5 * (dm[r][(k, j)] + dm[j][(k, r)] - dm[k][(r, j)]) * dq[r];
-                }
-                c[(k, j)] = s;
-            }
-        }
-        c
+        self.data(q).coriolis(dq)
     }
 
     /// Gravity torque `g(q)` (N·m): `M q̈ + C q̇ + g = τ`.
     pub fn gravity_torque(&self, q: &JointVector) -> JointVector {
-        let th = self.thetas(q);
-        let mut g = JointVector::zeros();
-        for i in 0..self.n {
-            let jv = self.point_jacobian(&th, i, self.links[i].com_m);
-            g -= self.links[i].mass_kg * jv.transpose() * self.gravity;
-        }
-        if self.payload_kg > 0.0 {
-            let je = self.point_jacobian(&th, self.n - 1, self.links[self.n - 1].length_m);
-            g -= self.payload_kg * je.transpose() * self.gravity;
-        }
-        g
+        self.data(q).g
     }
 
     /// Friction torque `τ_f = b ⊙ q̇ + f_c ⊙ sgn(q̇)` (N·m), with `sgn(0) = 0`.
@@ -575,28 +453,24 @@ impl ChainModel {
 
     /// End-effector position in the base frame (m).
     pub fn end_effector(&self, q: &JointVector) -> [f64; 2] {
-        let th = self.thetas(q);
-        let mut p = Vector2::zeros();
-        for i in 0..self.n {
-            p += self.links[i].length_m * u(th[i]);
-        }
+        let p = LinkFrames::new(self, q).tip;
         [p.x, p.y]
     }
 
     /// End-effector linear Jacobian `J(q)` (2×3, columns `≥ n` zero): `ṗ = J q̇`.
     pub fn jacobian(&self, q: &JointVector) -> Matrix2x3<f64> {
-        let th = self.thetas(q);
-        self.point_jacobian(&th, self.n - 1, self.links[self.n - 1].length_m)
+        let f = LinkFrames::new(self, q);
+        self.point_jacobian(&f, self.n - 1, self.links[self.n - 1].length_m)
     }
 
     /// `J̇(q, q̇)`: `p̈ = J q̈ + J̇ q̇`.
     pub fn jacobian_dot(&self, q: &JointVector, dq: &JointVector) -> Matrix2x3<f64> {
-        let th = self.thetas(q);
+        let f = LinkFrames::new(self, q);
         let i = self.n - 1;
         let c = self.links[i].length_m;
         let mut jd = Matrix2x3::zeros();
         for r in 0..self.n {
-            jd += self.point_jacobian_dq(&th, i, c, r) * dq[r];
+            jd += self.point_jacobian_dq(&f, i, c, r) * dq[r];
         }
         jd
     }
@@ -626,14 +500,14 @@ impl ChainModel {
     /// Kinetic plus potential energy (J), potential zero at the base.
     pub fn energy(&self, q: &JointVector, dq: &JointVector) -> f64 {
         let kinetic = 0.5 * dq.dot(&(self.mass_matrix(q) * dq));
-        let th = self.thetas(q);
+        let f = LinkFrames::new(self, q);
         let mut potential = 0.0;
         let mut base = Vector2::zeros();
         for i in 0..self.n {
             let l = &self.links[i];
-            let p = base + l.com_m * u(th[i]);
+            let p = base + l.com_m * f.u[i];
             potential -= l.mass_kg * self.gravity.dot(&p);
-            base += l.length_m * u(th[i]);
+            base += l.length_m * f.u[i];
         }
         potential -= self.payload_kg * self.gravity.dot(&base);
         kinetic + potential
@@ -692,5 +566,7 @@ pub fn force_from_joint_torque(
     (fx.is_finite() && fy.is_finite()).then_some([fx, fy])
 }
 
+#[cfg(test)]
+mod reference_tests;
 #[cfg(test)]
 mod tests;
