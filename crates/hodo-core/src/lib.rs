@@ -148,7 +148,7 @@ use hodo_can::frame::{TimedFrame, Timestamp};
 use hodo_estimation::estimator::{CycleOutput, EstimatorParams, EstimatorState};
 use hodo_estimation::sensors::CycleInput;
 use hodo_force::{ForceInput, ForceParams, ForceState};
-use hodo_model::MAX_JOINTS;
+use hodo_model::{LinkFrames, MAX_JOINTS};
 
 /// Most all-missing steps [`CycleEstimator::gap`] makes: one more than the estimator bridges, so
 /// a longer gap always re-primes.
@@ -161,6 +161,12 @@ pub trait CycleEstimator {
     fn step(&mut self, input: &CycleInput) -> CycleOutput;
     /// Reset to a fresh state.
     fn reset(&mut self);
+    /// The link frames of the last step's joint angles, when it computed them: the force step
+    /// of the cycle evaluates its models on them (default: none, the force step computes its
+    /// own).
+    fn frames(&self) -> Option<&LinkFrames> {
+        None
+    }
     /// `lost_samples` whole samples were lost between the previous cycle and the next one (a
     /// sample counter that skips; `u32::MAX` when unknown, after a silence long enough that the
     /// counter reference was forgotten): the next cycle must not be treated as the successor of
@@ -199,6 +205,9 @@ impl CycleEstimator for PipelineEstimator {
     }
     fn reset(&mut self) {
         self.state = EstimatorState::new(&self.params);
+    }
+    fn frames(&self) -> Option<&LinkFrames> {
+        self.state.frames()
     }
 }
 
@@ -559,7 +568,7 @@ impl<E: CycleEstimator> Gateway<E> {
                 input.accel_rad_s2[j] = e.valid.accelerometer.then_some(e.accelerometer_raw);
                 input.torque_nm[j] = e.torque_nm;
             }
-            let r = f.state.step(&f.p, &input);
+            let r = f.state.step_with_frames(&f.p, &input, self.est.frames());
             force_n = r.force_n;
             force_valid = r.force_valid;
             ndob_force_n = r.ndob_force_n;

@@ -461,7 +461,7 @@ impl AdmittanceState {
         let tau_obs = applied - p.friction_nm(&dq);
         let obs = self
             .observer
-            .step_with_model(&p.observer, &model, &q, &dq, &tau_obs);
+            .step_with_model(&p.observer, &model, &q, &dq, &tau_obs, None);
         let calibrating = self.load_kg.is_none();
         // Virtual dynamics, driven by the human-force estimate once calibrated.
         let f_in = if !calibrating && obs.force_valid {

@@ -30,7 +30,9 @@
 //! Allocation-free and panic-free; non-finite inputs leave the state untouched.
 
 use super::ForceParamError;
-use hodo_model::{force_from_joint_torque, ChainModel, JointVector, MAX_JOINTS};
+use hodo_model::{
+    force_from_joint_torque, shared_data, ChainModel, JointVector, LinkFrames, MAX_JOINTS,
+};
 
 /// Immutable NDOB parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -136,7 +138,21 @@ impl NdobState {
         dq: &JointVector,
         tau_nm: &JointVector,
     ) -> NdobOutput {
-        self.step_with_model(p, &p.model, q, dq, tau_nm)
+        self.step_with_model(p, &p.model, q, dq, tau_nm, None)
+    }
+
+    /// [`Self::step`] with the link frames of this cycle's `q` when the caller has them (the
+    /// gateway's estimator computed them): the model is then evaluated without trigonometry.
+    /// Frames of another configuration or of other link lengths are not used.
+    pub fn step_with_frames(
+        &mut self,
+        p: &NdobParams,
+        q: &JointVector,
+        dq: &JointVector,
+        tau_nm: &JointVector,
+        frames: Option<&LinkFrames>,
+    ) -> NdobOutput {
+        self.step_with_model(p, &p.model, q, dq, tau_nm, frames)
     }
 
     /// Add `delta_nm` (N·m) to the estimate `τ̂_d` (to `z`; nothing before the first step).
@@ -157,6 +173,7 @@ impl NdobState {
         q: &JointVector,
         dq: &JointVector,
         tau_nm: &JointVector,
+        frames: Option<&LinkFrames>,
     ) -> NdobOutput {
         let n = m.joints();
         let mut qq = JointVector::zeros();
@@ -175,22 +192,23 @@ impl NdobState {
         {
             return NdobOutput::default();
         }
+        let d = shared_data(m, &qq, frames);
         let c = p.gain_per_s;
-        let mut pvec = m.mass_matrix(&qq) * dd * c;
+        let mut pvec = d.mass_matrix() * dd * c;
         for k in n..MAX_JOINTS {
             pvec[k] = 0.0;
         }
         let z = self.z.unwrap_or(-pvec);
         let dist = z + pvec;
-        let (cor, m_dot) = m.coriolis_and_mass_matrix_dot(&qq, &dd);
-        let bracket = cor * dd + m.gravity_torque(&qq) - tt - pvec - m_dot * dd;
+        let (cor, m_dot) = (d.coriolis(&dd), d.mass_matrix_dot(&dd));
+        let bracket = cor * dd + d.gravity_torque() - tt - pvec - m_dot * dd;
         let z_next = z + (bracket - z) * p.cdt;
         if !(z_next.iter().chain(dist.iter()).all(|x| x.is_finite())) {
             return NdobOutput::default();
         }
         self.z = Some(z_next);
         let (force_n, force_valid) =
-            match force_from_joint_torque(&m.jacobian(&qq), &dist, p.min_singular_value_m) {
+            match force_from_joint_torque(d.jacobian(), &dist, p.min_singular_value_m) {
                 Some(f) => (f, true),
                 None => ([0.0; 2], false),
             };

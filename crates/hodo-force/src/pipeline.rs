@@ -9,7 +9,7 @@ use super::{
     AssistPhase, AssistState, AssistTorques, ForceParams, LoadWeight, NdobState, NumDiff,
     RobustInput, RobustState, VelocitySource,
 };
-use hodo_model::{well_conditioned, JointVector, MAX_JOINTS};
+use hodo_model::{well_conditioned, JointVector, LinkFrames, MAX_JOINTS};
 
 /// Inputs of one cycle (SI units; entries `≥` the model's joint count are ignored).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -129,6 +129,20 @@ impl ForceState {
     /// With `force.robust.enabled = false` (and so no assist) steps 2–8 are skipped: only the
     /// velocity source and the NDOB run, and `force_valid` is false.
     pub fn step(&mut self, p: &ForceParams, input: &ForceInput) -> ForceOutput {
+        self.step_with_frames(p, input, None)
+    }
+
+    /// [`Self::step`] with the link frames of this cycle's `input.q` when the caller has them
+    /// (the estimator of the same cycle computed them, [`hodo_estimation::estimator::EstimatorState::frames`]):
+    /// the NDOB and the robust estimator then evaluate their models without trigonometry. Frames
+    /// of another configuration or of other link lengths are not used; the outputs are the same
+    /// bit for bit either way.
+    pub fn step_with_frames(
+        &mut self,
+        p: &ForceParams,
+        input: &ForceInput,
+        frames: Option<&LinkFrames>,
+    ) -> ForceOutput {
         let q = input.q;
         let mut dq = input.dq;
         if p.velocity == VelocitySource::AccelerometerAided {
@@ -141,11 +155,11 @@ impl ForceState {
                 }
             }
         }
-        let (ndob_force_n, ndob_force_valid) = self.step_ndob(p, input, &dq);
+        let (ndob_force_n, ndob_force_valid) = self.step_ndob(p, input, &dq, frames);
         let mut out = if let Some(ap) = &p.admittance {
             self.step_admittance(p, ap, input, dq)
         } else if p.robust_enabled {
-            self.step_robust(p, input, dq)
+            self.step_robust(p, input, dq, frames)
         } else {
             ForceOutput::default()
         };
@@ -159,6 +173,7 @@ impl ForceState {
         p: &ForceParams,
         input: &ForceInput,
         dq: &JointVector,
+        frames: Option<&LinkFrames>,
     ) -> ([f64; 2], bool) {
         let (Some(np), Some(state)) = (&p.ndob, self.ndob.as_mut()) else {
             return ([0.0; 2], false);
@@ -167,7 +182,7 @@ impl ForceState {
             *state = NdobState::new(np);
             return ([0.0; 2], false);
         }
-        let o = state.step(np, &input.q, dq, &input.torque_nm);
+        let o = state.step_with_frames(np, &input.q, dq, &input.torque_nm, frames);
         let valid = o.valid && o.force_valid && o.force_n.iter().all(|x| x.is_finite());
         (o.force_n, valid)
     }
@@ -252,7 +267,13 @@ impl ForceState {
         }
     }
 
-    fn step_robust(&mut self, p: &ForceParams, input: &ForceInput, dq: JointVector) -> ForceOutput {
+    fn step_robust(
+        &mut self,
+        p: &ForceParams,
+        input: &ForceInput,
+        dq: JointVector,
+        frames: Option<&LinkFrames>,
+    ) -> ForceOutput {
         let q = input.q;
         let nd = self.numdiff.step(&p.numdiff, &dq);
         let ddq = match p.acceleration {
@@ -271,9 +292,12 @@ impl ForceState {
         if calibrating {
             plan.phase = AssistPhase::Estimation;
         }
-        let est = self
-            .robust
-            .step(&p.robust, &RobustInput { q, dq, ddq }, plan.hold_estimate());
+        let est = self.robust.step_with_frames(
+            &p.robust,
+            &RobustInput { q, dq, ddq },
+            plan.hold_estimate(),
+            frames,
+        );
         let mut tau_lin_nm = est.tau_lin_nm;
         let mut force_n = est.force_n;
         if let Some(w) = &p.weight {

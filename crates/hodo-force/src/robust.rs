@@ -76,7 +76,7 @@
 use nalgebra::{Matrix2, Matrix2x3, Vector2};
 
 use super::{ForceParamError, MAX_ORDER};
-use hodo_model::{ChainModel, JointVector, MAX_JOINTS};
+use hodo_model::{shared_data, ChainModel, JointVector, LinkFrames, ModelData, MAX_JOINTS};
 
 /// Which variable the integrator chain works on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
@@ -402,8 +402,19 @@ pub fn load_terms_with(
     ddq: &JointVector,
     g: LoadGravity,
 ) -> JointVector {
-    let j = model.jacobian(q);
-    let jd = model.jacobian_dot(q, dq);
+    load_terms_from_data(model, &model.data(q), dq, ddq, g)
+}
+
+/// [`load_terms_with`] on the model's workspace at `q` ([`ChainModel::data`]).
+pub fn load_terms_from_data(
+    model: &ChainModel,
+    d: &ModelData,
+    dq: &JointVector,
+    ddq: &JointVector,
+    g: LoadGravity,
+) -> JointVector {
+    let j = d.jacobian();
+    let jd = d.jacobian_dot(dq);
     let mut acc = j * ddq + jd * dq;
     if g == LoadGravity::InModel {
         let gv = model.gravity();
@@ -462,6 +473,19 @@ impl RobustState {
     /// Run one step. With `hold = true` (assist amplification phase) the integrator chain is
     /// frozen and the estimate kept constant (paper eq. 23); the torques are still computed.
     pub fn step(&mut self, p: &RobustParams, input: &RobustInput, hold: bool) -> RobustOutput {
+        self.step_with_frames(p, input, hold, None)
+    }
+
+    /// [`Self::step`] with the link frames of this cycle's `q` when the caller has them (the
+    /// gateway's estimator computed them): the model is then evaluated once, without
+    /// trigonometry. Frames of another configuration or of other link lengths are not used.
+    pub fn step_with_frames(
+        &mut self,
+        p: &RobustParams,
+        input: &RobustInput,
+        hold: bool,
+        frames: Option<&LinkFrames>,
+    ) -> RobustOutput {
         let mut out = RobustOutput::default();
         let n = p.model.joints();
         let mut q = JointVector::zeros();
@@ -476,9 +500,10 @@ impl RobustState {
             return out;
         }
         let m = &p.model;
-        let jac = m.jacobian(&q);
-        let pm = load_terms_with(m, &q, &dq, &ddq, p.load_gravity);
-        let mut tau_lin = m.mass_matrix(&q) * ddq + m.coriolis(&q, &dq) * dq + m.gravity_torque(&q);
+        let d = shared_data(m, &q, frames);
+        let jac = *d.jacobian();
+        let pm = load_terms_from_data(m, &d, &dq, &ddq, p.load_gravity);
+        let mut tau_lin = d.mass_matrix() * ddq + d.coriolis(&dq) * dq + d.gravity_torque();
         if p.model_friction {
             tau_lin += m.friction_torque(&dq);
         }

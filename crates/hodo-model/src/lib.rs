@@ -23,7 +23,7 @@ pub mod kinematics;
 mod model_data;
 pub mod regressor;
 
-pub use kinematics::LinkFrames;
+pub use kinematics::{shared_data, LinkFrames};
 pub use model_data::ModelData;
 
 /// Maximum number of joints the gateway handles.
@@ -354,6 +354,11 @@ impl ChainModel {
     /// [`Self::data`] on link frames already computed for this model's lengths at `q` (frames
     /// depend on the lengths only, so models that differ in masses or payload share them).
     pub fn data_with_frames(&self, frames: LinkFrames) -> ModelData {
+        self.fill_data(frames, true)
+    }
+
+    /// The workspace; `∂M/∂q` and `∂J/∂q` (the velocity terms) left zero unless `derivatives`.
+    fn fill_data(&self, frames: LinkFrames, derivatives: bool) -> ModelData {
         let mut d = ModelData {
             n: self.n,
             frames,
@@ -367,9 +372,11 @@ impl ChainModel {
             let jv = self.point_jacobian(&d.frames, i, c);
             d.m += mass * jv.transpose() * jv;
             d.g -= mass * jv.transpose() * self.gravity;
-            for r in 0..self.n {
-                let t = self.point_jacobian_dq(&d.frames, i, c, r).transpose() * jv;
-                d.dm[r] += mass * (t + t.transpose());
+            if derivatives {
+                for r in 0..self.n {
+                    let t = self.point_jacobian_dq(&d.frames, i, c, r).transpose() * jv;
+                    d.dm[r] += mass * (t + t.transpose());
+                }
             }
         };
         for i in 0..self.n {
@@ -390,7 +397,7 @@ impl ChainModel {
             d.m[(k, k)] = 1.0;
         }
         d.jacobian = self.point_jacobian(&d.frames, last, tip);
-        for r in 0..self.n {
+        for r in 0..self.n * usize::from(derivatives) {
             d.djac[r] = self.point_jacobian_dq(&d.frames, last, tip, r);
         }
         d
@@ -411,7 +418,7 @@ impl ChainModel {
 
     /// Inertia matrix `M(q)` (kg·m²), symmetric positive definite.
     pub fn mass_matrix(&self, q: &JointVector) -> JointMatrix {
-        self.data(q).m
+        self.fill_data(LinkFrames::new(self, q), false).m
     }
 
     /// `Ṁ(q, q̇) = Σ_r ∂M/∂q_r · q̇_r`.
@@ -438,7 +445,7 @@ impl ChainModel {
 
     /// Gravity torque `g(q)` (N·m): `M q̈ + C q̇ + g = τ`.
     pub fn gravity_torque(&self, q: &JointVector) -> JointVector {
-        self.data(q).g
+        self.fill_data(LinkFrames::new(self, q), false).g
     }
 
     /// Friction torque `τ_f = b ⊙ q̇ + f_c ⊙ sgn(q̇)` (N·m), with `sgn(0) = 0`.
@@ -490,11 +497,12 @@ impl ChainModel {
         tau: &JointVector,
         with_friction: bool,
     ) -> Option<JointVector> {
-        let mut rhs = tau - self.coriolis(q, dq) * dq - self.gravity_torque(q);
+        let d = self.data(q);
+        let mut rhs = tau - d.coriolis(dq) * dq - d.gravity_torque();
         if with_friction {
             rhs -= self.friction_torque(dq);
         }
-        self.solve_mass(q, &rhs)
+        d.solve_mass(&rhs)
     }
 
     /// Kinetic plus potential energy (J), potential zero at the base.

@@ -17,7 +17,7 @@ use crate::sensors::{
     elastic_torque_nm, joint_accels_from_tangential, CycleInput, EncoderUnwrap, HighPassState,
     VelocityState, MAX_BRIDGE_SAMPLES,
 };
-use hodo_model::{JointVector, MAX_JOINTS};
+use hodo_model::{JointVector, LinkFrames, MAX_JOINTS};
 
 /// The output acceleration channels that go through the Butterworth, in filter order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -120,6 +120,8 @@ pub struct EstimatorState {
     filters: [PerChannel<OutputFilter>; MAX_JOINTS],
     fusion: [FusionState; MAX_JOINTS],
     last: CycleOutput,
+    /// The link frames of the last step's `q`, when its observers ran ([`Self::frames`]).
+    frames: Option<LinkFrames>,
 }
 
 impl EstimatorState {
@@ -147,7 +149,16 @@ impl EstimatorState {
             filters: [PerChannel([f; Channel::COUNT]); MAX_JOINTS],
             fusion: [FusionState::default(); MAX_JOINTS],
             last: CycleOutput::default(),
+            frames: None,
         }
+    }
+
+    /// The link frames (sines and cosines of the link angles, joint origins) of the last step's
+    /// link angles `q`, when its observers ran (`None` otherwise): what the force step of the
+    /// same cycle evaluates its models on, instead of repeating the trigonometry
+    /// ([`hodo_model::shared_data`] checks that they are of its `q` and link lengths).
+    pub fn frames(&self) -> Option<&LinkFrames> {
+        self.frames.as_ref()
     }
 
     /// The HODO state of joint `i` (for tests and diagnostics).
@@ -159,6 +170,7 @@ impl EstimatorState {
     pub fn step(&mut self, p: &EstimatorParams, input: &CycleInput) -> CycleOutput {
         let n = p.joint_count();
         let mut out = self.last;
+        self.frames = None;
         out.gm_force_valid = false;
         for e in out.joints.iter_mut() {
             e.valid = Validity::default();
@@ -268,8 +280,13 @@ impl EstimatorState {
             }
             theta += q[i];
             let hp = if p.gravity_compensation {
-                // −g·u⊥(θ) with u⊥ = (−sin θ, cos θ).
-                let x = g[0] * theta.sin() - g[1] * theta.cos();
+                // −g·u⊥(θ) with u⊥ = (−sin θ, cos θ); the sine and cosine from this cycle's
+                // link frames when the observers computed them (the same values).
+                let (s, c) = match &self.frames {
+                    Some(f) => (-f.u_perp[i].x, f.u_perp[i].y),
+                    None => theta.sin_cos(),
+                };
+                let x = g[0] * s - g[1] * c;
                 self.highpass[i].step(p.highpass.0, p.highpass.1, x)
             } else {
                 0.0
@@ -326,8 +343,9 @@ impl EstimatorState {
         let dqv = JointVector::from_column_slice(dq);
         let tv = JointVector::from_column_slice(tau);
         let model = &p.model;
-        let terms = model.dynamics_terms(&qv, &dqv);
-        let (m, c, gq) = (terms.m, terms.c, terms.g);
+        let d = model.data(&qv);
+        self.frames = Some(*d.frames());
+        let (m, c, gq) = (*d.mass_matrix(), d.coriolis(&dqv), *d.gravity_torque());
         let chol = m.cholesky()?;
         let mut fr = JointVector::zeros();
         if p.model_friction {
@@ -398,7 +416,7 @@ impl EstimatorState {
             return None;
         }
         self.started = true;
-        r.jacobian = terms.jacobian;
+        r.jacobian = *d.jacobian();
         Some(r)
     }
 }
