@@ -1,7 +1,7 @@
 //! Encoding: physical and raw values into a frame, with cantools' rounding and range rules.
 
 use super::{EncodeError, Message, Signal, SignalId, ValueKind};
-use crate::frame::{FdFlags, Frame};
+use crate::frame::Frame;
 
 impl Signal {
     /// Raw bits → bits to store, checking the raw field range.
@@ -133,7 +133,8 @@ impl Message {
 pub struct MessageEncoder<'a> {
     /// The message being encoded.
     pub message: &'a Message,
-    /// Payload being built.
+    /// Payload being built. The bytes from the message length on must stay zero:
+    /// [`MessageEncoder::frame`] moves the whole buffer into the frame as its padding.
     pub data: [u8; crate::frame::MAX_DATA_LEN],
 }
 
@@ -184,19 +185,51 @@ impl MessageEncoder<'_> {
     pub fn clear(&mut self) {
         self.data = [0; crate::frame::MAX_DATA_LEN];
     }
-    /// The finished frame (classic or FD with BRS, as the DBC declares).
+    /// The finished frame (classic or FD with BRS, as the DBC declares): the message's
+    /// template frame (built and validated when the DBC was loaded) with this payload. The
+    /// payload buffer moves into the frame whole: every signal lies within the message length
+    /// (checked at load time too), so the bytes from the length on are still zero, as a
+    /// frame's padding must be, and no length-dependent copy is needed.
     pub fn frame(&self) -> Frame {
-        let m = self.message;
-        let r = if m.fd {
-            Frame::fd(
-                m.id,
-                self.payload(),
-                FdFlags(if m.brs { FdFlags::BRS } else { 0 }),
-            )
-        } else {
-            Frame::classic(m.id, self.payload())
-        };
-        // The length was validated when the DBC was loaded, so the fallback is never taken.
-        r.unwrap_or(m.template)
+        let t = &self.message.template;
+        Frame::data_from_padded(t.id(), t.is_fd(), t.flags(), self.data, t.len())
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
+mod tests {
+    use super::super::Database;
+    use crate::frame::{FdFlags, Frame};
+
+    /// Every message of the built-in DBCs, with every signal set: the encoder's frame equals
+    /// the one the checked constructors build from its payload (same header, zero padding).
+    #[test]
+    fn frame_equals_the_checked_constructors_on_every_builtin_message() {
+        let mut fd_seen = false;
+        let mut classic_seen = false;
+        for db in Database::builtin().expect("builtin") {
+            for m in &db.messages {
+                let mut e = m.encoder();
+                for (i, _) in m.signals.iter().enumerate() {
+                    let _ = e.set_raw(super::super::SignalId(i), 1);
+                }
+                let want = if m.fd {
+                    fd_seen = true;
+                    Frame::fd(
+                        m.id,
+                        e.payload(),
+                        FdFlags(if m.brs { FdFlags::BRS } else { 0 }),
+                    )
+                } else {
+                    classic_seen = true;
+                    Frame::classic(m.id, e.payload())
+                }
+                .expect("valid length");
+                assert_eq!(e.frame(), want, "{}", m.name);
+                assert_eq!(e.frame().padded_data(), want.padded_data());
+            }
+        }
+        assert!(fd_seen && classic_seen);
     }
 }
