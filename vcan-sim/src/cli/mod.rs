@@ -17,6 +17,7 @@
 //!   [`Timestamp::LATEST`] (2^63 − 1 ns, in 2262), as the candump readers require; a later
 //!   one is refused (exit 2), never wrapped.
 
+mod export;
 pub mod live;
 pub mod output;
 
@@ -65,6 +66,9 @@ pub struct Args {
     /// Scenario described in a TOML file (optionally `base = "case2"` plus overrides).
     #[arg(long, value_name = "FILE")]
     pub scenario_file: Option<PathBuf>,
+    /// Start the scenario file from this built-in scenario, in place of its own `base`.
+    #[arg(long, value_name = "NAME", requires = "scenario_file")]
+    pub base: Option<String>,
     /// List the built-in scenarios and exit.
     #[arg(long)]
     pub list: bool,
@@ -108,6 +112,10 @@ pub struct Args {
     /// Turn on the typical sensor faults (those of `case2-faults`) in any scenario.
     #[arg(long)]
     pub faults: bool,
+    /// Write the commissioning procedure's joint set points as CSV at 1 kHz (`-`: stdout) and
+    /// exit: `t_s,segment,payload_kg,q1_rad…,dq1_radps…,ddq1_radps2…`.
+    #[arg(long, value_name = "FILE.csv")]
+    pub export_trajectory: Option<PathBuf>,
 }
 
 /// An error with its exit code.
@@ -194,7 +202,14 @@ pub fn load_scenario(args: &Args) -> Result<Scenario, Failure> {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading scenario file {}", path.display()))
                 .map_err(|e| Failure::new(EXIT_SCENARIO, e))?;
-            Scenario::from_toml(&text, &path.display().to_string()).map_err(scenario_failure)?
+            Scenario::from_spec(
+                crate::scenario::parse_toml_with_base(
+                    &text,
+                    &path.display().to_string(),
+                    args.base.as_deref(),
+                )
+                .map_err(scenario_failure)?,
+            )
         }
         None => Scenario::builtin(&args.scenario).map_err(scenario_failure)?,
     };
@@ -298,6 +313,9 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
         return list();
     }
     let scenario = load_scenario(args)?;
+    if let Some(path) = &args.export_trajectory {
+        return export::export_trajectory(&scenario, path);
+    }
     let duration = args.duration.unwrap_or(scenario.duration_s());
     if !(duration.is_finite() && duration > 0.0) {
         return Err(Failure::new(

@@ -117,6 +117,9 @@ impl Human {
 impl Engine {
     /// Desired trajectory `(q_d, q̇_d, q̈_d)` at `t`.
     pub fn desired(&self, t: f64) -> (JointVector, JointVector, JointVector) {
+        if let Some(p) = &self.program {
+            return p.eval(t);
+        }
         let tr = &self.spec.trajectory;
         let mut q = self.q0;
         let mut dq = JointVector::zeros();
@@ -166,7 +169,8 @@ impl Engine {
 
     /// External inputs at `t` (advances the human generator; call with non-decreasing `t`).
     pub(super) fn inputs(&mut self, t: f64) -> PlantInputs {
-        self.plant.dynamics.payload_kg = self.spec.load.mass_kg(t);
+        self.plant.dynamics.payload_kg =
+            self.spec.load.mass_kg(t) + self.program.as_ref().map_or(0.0, |p| p.payload_at(t));
         let mut tau_ext = self.human.torque(t);
         let f = self.force(t);
         if f[0] != 0.0 || f[1] != 0.0 {

@@ -10,6 +10,7 @@
 use super::plant::{
     Controller, ControllerParams, Dynamics, Plant, PlantInputs, PlantState, SeaParams,
 };
+use super::scenario::commissioning::Program;
 use super::scenario::{robot_joints, DriveMode, Robot, ScenarioSpec};
 use super::sensors::{AccelParams, EncoderParams, HighPass, Stream, VibrationMode};
 use super::{SimError, TruthSample};
@@ -92,6 +93,8 @@ pub struct Engine {
     operator_out: OperatorOutput,
     /// The interval after the last sample, until [`Engine::finish_interval`].
     pending: Option<Pending>,
+    /// The commissioning procedure, when the scenario runs one.
+    program: Option<std::sync::Arc<Program>>,
 }
 
 /// The first RK4 stage of the interval after a sample, kept until the interval is integrated.
@@ -129,8 +132,17 @@ impl Engine {
             .iter()
             .enumerate()
             .map(|(i, l)| LinkParams {
-                mass_kg: l.mass_kg * p.mass_scale,
-                inertia_kgm2: l.inertia_kgm2 * p.mass_scale,
+                mass_kg: p
+                    .link_mass_kg
+                    .get(i)
+                    .copied()
+                    .unwrap_or(l.mass_kg * p.mass_scale),
+                com_m: p.link_com_m.get(i).copied().unwrap_or(l.com_m),
+                inertia_kgm2: p
+                    .link_inertia_kgm2
+                    .get(i)
+                    .copied()
+                    .unwrap_or(l.inertia_kgm2 * p.mass_scale),
                 viscous_nms: p
                     .link_viscous_nms
                     .get(i)
@@ -210,6 +222,14 @@ impl Engine {
         } else {
             None
         };
+        let program = match &spec.trajectory.commissioning {
+            Some(c) => Some(std::sync::Arc::new(
+                Program::new(spec.robot, &spec.trajectory.q0_rad, c).map_err(|what| {
+                    SimError::Setup(format!("scenario `{}`: commissioning: {what}", spec.name))
+                })?,
+            )),
+            None => None,
+        };
         let substeps = p.internal_hz / 1000;
         let h = DT_S / substeps as f64;
         let mut e = Self {
@@ -237,6 +257,7 @@ impl Engine {
             operator,
             operator_out: OperatorOutput::default(),
             pending: None,
+            program,
         };
         e.hold_torque_nm = e.plant.elastic_torque(&e.state);
         // The piezo filters start settled on the initial (static) proper acceleration.
@@ -288,6 +309,11 @@ impl Engine {
     /// Accelerometer calibrations.
     pub fn accelerometers(&self) -> [AccelParams; MAX_JOINTS] {
         self.accel
+    }
+
+    /// The commissioning procedure, when the scenario runs one.
+    pub fn program(&self) -> Option<&Program> {
+        self.program.as_deref()
     }
 
     /// The operator's output of the last sample (`None` without an operator).

@@ -347,6 +347,35 @@ impl Dynamics {
         (h, mm)
     }
 
+    /// The inertial regressor of link `i` (0-based), without friction or payload: the columns
+    /// `[∂τ/∂m_i, ∂τ/∂(m_i c_i), ∂τ/∂(I_i + m_i c_i²)]` of `τ = M q̈ + C q̇ + g`, which is linear
+    /// in these three parameters. Evaluated by [`Dynamics::inverse`] on unit links:
+    /// `(m, c, I) = (1, 0, 0)` gives the `m` column, `(1, 0, 1)` minus it the `J` column and
+    /// `(1, 1, 0)` (so `m c = 1`, `J = 1`) minus `(1, 0, 1)` the `m c` column.
+    pub fn link_regressor(
+        &self,
+        i: usize,
+        trig: &Trig,
+        dq: &JointVector,
+        ddq: &JointVector,
+    ) -> [JointVector; 3] {
+        let unit = |c: f64, inertia: f64| {
+            let mut d = *self;
+            d.payload_kg = 0.0;
+            d.mass = [0.0; MAX_JOINTS];
+            d.com = [0.0; MAX_JOINTS];
+            d.inertia = [0.0; MAX_JOINTS];
+            d.mass[i] = 1.0;
+            d.com[i] = c;
+            d.inertia[i] = inertia;
+            d.inverse(trig, dq, ddq, true)
+        };
+        let a = unit(0.0, 0.0);
+        let b = unit(0.0, 1.0);
+        let c = unit(1.0, 0.0);
+        [a, c - b, b - a]
+    }
+
     /// Link friction `b q̇ + f_c s(q̇)` ([`smooth_sign`]).
     pub fn friction(&self, dq: &JointVector) -> JointVector {
         let mut f = JointVector::zeros();

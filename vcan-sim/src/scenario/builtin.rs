@@ -1,6 +1,7 @@
 //! The built-in scenarios: paper 000's cases 1 and 2 (with faults, disturbances, chirp), paper
 //! 002's load and co-manipulation scenarios.
 
+use super::commissioning::{CommissioningSpec, Limits, Program};
 use super::{
     ChirpDisturbance, DriveMode, FaultSpec, ForceSpec, LoadLaw, LoadSpec, Robot, ScenarioSpec,
     SineDisturbance, TrajectorySpec,
@@ -18,6 +19,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("load3", "3-link rehabilitation robot in joint-torque drive (stiff SEAs) holding m(t) = 40 e^(−t/2) + 10 kg at the end effector, force Fx = 10 cos 2πt, Fy = 10 sin 2πt N; run with --assist: the gateway's AssistCommand (τ_lin + Jᵀ F̂) closes the loop"),
     ("load3-sawtooth", "as `load3` with the sawtooth load mass from 10 to 50 kg, period 0.5 s (paper 002 Fig. 10)"),
     ("load3-comanip", "3-link rehabilitation robot as `load3` (joint-torque drive, stiff SEAs), joint friction 5 N·m·s + 2 N·m, holding a constant 8 kg leg at the end effector (0.63, 0.08) m; the emulated operator H(s) = 250 (1 + s)/(s/2π + 1), ±250 N, passive for the first 0.5 s, then pushing the load to (0.45, 0.30) m; run with --assist: the gateway measures the weight while the operator is passive, holds it, and amplifies the human"),
+    ("commissioning", "the commissioning procedure on the 3-link robot (the plant of case1): static poses over each joint's range, an excitation trajectory designed for identification (Fourier series of minimal regressor condition number within the joint, speed and torque limits), the poses again with a known 2 kg payload at the end effector; for `hodo-gateway identify`; --export-trajectory writes its set points"),
     ("comanip", "2-link arm of paper 002 Sec. 5.2 in joint-torque drive, load m(t) = 40 e^(−t/2) + 10 kg, joint friction 5 N·m·s + 2 N·m, the emulated operator H(s) = 250 (1 + s)/(s/2π + 1), ±250 N, pushing the load to (0.5, 0.5) m from (q1, q2) = (π/4, 0); with --assist the gateway's AssistCommand amplifies the human"),
 ];
 
@@ -31,6 +33,17 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
     };
     match name {
         "case1" => {}
+        "commissioning" => {
+            let c = CommissioningSpec::default();
+            let lim = Limits::of(s.robot, &c);
+            s.trajectory = TrajectorySpec {
+                q0_rad: lim.middle().as_slice().to_vec(),
+                lift_joints: vec![],
+                commissioning: Some(c),
+                ..TrajectorySpec::default()
+            };
+            s.duration_s = commissioning_duration_s(&s);
+        }
         "case2" => s.human.enabled = true,
         "case2-faults" => {
             s.human.enabled = true;
@@ -187,6 +200,16 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
         _ => return None,
     }
     Some(s)
+}
+
+/// Duration of a spec's commissioning procedure (s); the spec's own duration without one.
+pub fn commissioning_duration_s(s: &ScenarioSpec) -> f64 {
+    match &s.trajectory.commissioning {
+        Some(c) => Program::layout(s.robot, &s.trajectory.q0_rad, c)
+            .last()
+            .map_or(s.duration_s, |seg| seg.t1_s),
+        None => s.duration_s,
+    }
 }
 
 /// Comma-separated built-in names.

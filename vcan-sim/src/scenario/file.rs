@@ -48,6 +48,16 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 
 /// Parse a TOML scenario; errors carry line and column.
 pub fn parse_toml(text: &str, origin: &str) -> Result<ScenarioSpec, SimError> {
+    parse_toml_with_base(text, origin, None)
+}
+
+/// As [`parse_toml`], starting from the built-in `base` when given (in place of the file's own
+/// `base`): one robot file combines with `commissioning` and with `case2`.
+pub fn parse_toml_with_base(
+    text: &str,
+    origin: &str,
+    base: Option<&str>,
+) -> Result<ScenarioSpec, SimError> {
     let bad = |(line, column): (usize, usize), what: String| SimError::BadScenarioFile {
         origin: origin.to_string(),
         line,
@@ -55,10 +65,13 @@ pub fn parse_toml(text: &str, origin: &str) -> Result<ScenarioSpec, SimError> {
         what,
     };
     // Typed parse first: syntax, unknown keys and wrong types get the span of the culprit.
-    let direct: ScenarioSpec = toml::from_str(text).map_err(|e| {
+    let mut direct: ScenarioSpec = toml::from_str(text).map_err(|e| {
         let pos = e.span().map_or((1, 1), |s| line_col(text, s.start));
         bad(pos, e.message().trim().to_string())
     })?;
+    if let Some(b) = base {
+        direct.base = Some(b.to_string());
+    }
     let mut spec = match &direct.base {
         None => direct,
         Some(base) => {
@@ -74,12 +87,27 @@ pub fn parse_toml(text: &str, origin: &str) -> Result<ScenarioSpec, SimError> {
                 toml::from_str(text).map_err(|e| bad((1, 1), e.to_string()))?;
             over.remove("base");
             let named = over.contains_key("name");
+            let timed = over.contains_key("duration_s");
+            let q0_given = over
+                .get("trajectory")
+                .and_then(|t| t.as_table())
+                .is_some_and(|t| t.contains_key("q0_rad"));
             merge(&mut table, over);
             let mut s = table
                 .try_into::<ScenarioSpec>()
                 .map_err(|e| bad((1, 1), e.to_string()))?;
             if !named {
                 s.name = String::new();
+            }
+            // A changed commissioning procedure (or robot) has its own start and length.
+            if let Some(c) = &s.trajectory.commissioning {
+                if !q0_given {
+                    let lim = super::commissioning::Limits::of(s.robot, c);
+                    s.trajectory.q0_rad = lim.middle().as_slice()[..lim.n].to_vec();
+                }
+            }
+            if !timed && s.trajectory.commissioning.is_some() {
+                s.duration_s = super::builtin::commissioning_duration_s(&s);
             }
             s
         }

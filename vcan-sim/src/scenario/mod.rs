@@ -17,11 +17,12 @@
 //! ```
 
 mod builtin;
+pub mod commissioning;
 mod file;
 mod validate;
 
 pub use builtin::{builtin_spec, known_names, BUILTIN};
-pub use file::{line_col, parse_toml};
+pub use file::{line_col, parse_toml, parse_toml_with_base};
 pub use validate::validate;
 
 use serde::{Deserialize, Serialize};
@@ -88,6 +89,14 @@ pub struct PlantSpec {
     /// True link Coulomb friction per joint (N·m), replacing the model's × `friction_scale`
     /// (empty: the model's).
     pub link_coulomb_nm: Vec<f64>,
+    /// True link masses (kg), replacing the model's × `mass_scale` (empty: the model's).
+    pub link_mass_kg: Vec<f64>,
+    /// True distances of the links' centres of mass from their joints, along the link (m),
+    /// replacing the model's (empty: the model's).
+    pub link_com_m: Vec<f64>,
+    /// True link inertias about their centres of mass (kg·m²), replacing the model's ×
+    /// `mass_scale` (empty: the model's).
+    pub link_inertia_kgm2: Vec<f64>,
 }
 
 impl Default for PlantSpec {
@@ -107,6 +116,9 @@ impl Default for PlantSpec {
             drive: DriveMode::Position,
             link_viscous_nms: Vec::new(),
             link_coulomb_nm: Vec::new(),
+            link_mass_kg: Vec::new(),
+            link_com_m: Vec::new(),
+            link_inertia_kgm2: Vec::new(),
         }
     }
 }
@@ -124,6 +136,10 @@ pub struct TrajectorySpec {
     pub lift_amplitude_rad: f64,
     /// Lifting period T (s).
     pub lift_period_s: f64,
+    /// The commissioning procedure ([`commissioning`]), replacing the lifting motion: static
+    /// poses, the excitation trajectory and the known-payload segment.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub commissioning: Option<commissioning::CommissioningSpec>,
 }
 
 impl Default for TrajectorySpec {
@@ -133,6 +149,7 @@ impl Default for TrajectorySpec {
             lift_joints: vec![2],
             lift_amplitude_rad: 1.0,
             lift_period_s: 4.0,
+            commissioning: None,
         }
     }
 }

@@ -62,6 +62,8 @@ pub fn validate(s: &ScenarioSpec) -> Result<(), (&'static str, String)> {
     for (key, v) in [
         ("link_viscous_nms", &p.link_viscous_nms),
         ("link_coulomb_nm", &p.link_coulomb_nm),
+        ("link_mass_kg", &p.link_mass_kg),
+        ("link_inertia_kgm2", &p.link_inertia_kgm2),
     ] {
         if !v.is_empty() {
             need(key, v.len())?;
@@ -73,11 +75,23 @@ pub fn validate(s: &ScenarioSpec) -> Result<(), (&'static str, String)> {
             }
         }
     }
+    if !p.link_com_m.is_empty() {
+        need("link_com_m", p.link_com_m.len())?;
+        if let Some(x) = p.link_com_m.iter().take(n).find(|x| !x.is_finite()) {
+            return Err((
+                "link_com_m",
+                format!("`link_com_m` must be finite, got {x}"),
+            ));
+        }
+    }
     nonneg("motor_bandwidth_hz", p.motor_bandwidth_hz)?;
     let t = &s.trajectory;
     need("q0_rad", t.q0_rad.len())?;
     if let Some(j) = t.lift_joints.iter().find(|&&j| j == 0 || j > n) {
         return Err(("lift_joints", format!("joint {j} out of range 1..={n}")));
+    }
+    if let Some(c) = &t.commissioning {
+        commissioning::Limits::of(s.robot, c).check(c)?;
     }
     if !(t.lift_period_s.is_finite() && t.lift_period_s > 0.0) {
         return Err(("lift_period_s", "`lift_period_s` must be positive".into()));
