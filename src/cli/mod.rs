@@ -15,6 +15,7 @@ pub mod check_config;
 pub mod demo;
 pub mod dump;
 pub mod filter;
+pub mod identify;
 pub mod replay;
 pub mod report;
 pub mod run;
@@ -85,6 +86,8 @@ pub enum Command {
     Filter(filter::Args),
     /// Validate a config and print what was derived from it.
     CheckConfig(check_config::Args),
+    /// Identify the robot's calibration and model from commissioning logs; writes a config.
+    Identify(identify::Args),
 }
 
 /// Run the parsed command line.
@@ -98,6 +101,7 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Busload(a) => busload::run(a),
         Command::Filter(a) => filter::run(a),
         Command::CheckConfig(a) => check_config::run(a),
+        Command::Identify(a) => identify::run(a),
     }
 }
 

@@ -169,8 +169,10 @@ impl Engine {
 
     /// External inputs at `t` (advances the human generator; call with non-decreasing `t`).
     pub(super) fn inputs(&mut self, t: f64) -> PlantInputs {
-        self.plant.dynamics.payload_kg =
-            self.spec.load.mass_kg(t) + self.program.as_ref().map_or(0.0, |p| p.payload_at(t));
+        let attached = self.program.as_ref().map_or(0.0, |p| p.payload_at(t));
+        self.plant.dynamics.payload_kg = self.spec.load.mass_kg(t) + attached;
+        // The lab's controller knows the payload it attached.
+        self.controller.nominal.payload_kg = self.spec.load.nominal_kg + attached;
         let mut tau_ext = self.human.torque(t);
         let f = self.force(t);
         if f[0] != 0.0 || f[1] != 0.0 {

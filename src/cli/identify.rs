@@ -1,0 +1,660 @@
+//! `hodo-gateway identify LOG... [--config BASE.toml] [--payload-kg M --payload-at-m X,Y
+//! [--payload-window-s T0,T1]] -o OUT.toml [--force] [--report DIR]`: the robot's parameters
+//! from a commissioning run (the method: `hodo_identify`).
+//!
+//! Every log is read as `replay` reads it (the gateway core's cycle assembly, with the config's
+//! interface rule for logs of both buses); the sensor samples of each cycle are what the
+//! identification uses. OUT.toml is the base config's text without its `[estimator]` tables,
+//! followed by the identified `[estimator]` (a complete one: the base's or the built-in robot's
+//! with the identified values), each value commented with where it came from. It is validated
+//! as `check-config` does before it is written, written to a temporary file beside it and
+//! renamed; an existing file is replaced only with `--force`. A log that does not excite a
+//! parameter is refused with exit 3, naming what is missing, and nothing is written.
+
+use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
+use hodo_core::{CycleEstimator, Gateway};
+use hodo_estimation::estimator::{CycleOutput, EstimatorConfig};
+use hodo_estimation::sensors::CycleInput;
+use hodo_gateway::config::{load_validated, GatewayConfig, DEFAULT_CONFIG_TOML};
+use hodo_gateway::runtime::replay::{replay_mapped, IfaceMap, ReplayError, ReplayOptions};
+use hodo_identify::{identify, Identified, Options, Payload, Source};
+use std::fmt::Write as _;
+use std::io::{BufReader, IsTerminal};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+/// Arguments.
+#[derive(Debug, clap::Args)]
+#[command(
+    after_help = "Examples:\n  vcan-sim --scenario commissioning --log comm.log\n  hodo-gateway identify comm.log --payload-kg 2 --payload-at-m 0.2,0 -o robot.toml --report identify/\n  hodo-gateway check-config robot.toml"
+)]
+pub struct Args {
+    /// Candump logs of commissioning runs (`candump -l`; each is its own run).
+    #[arg(required = true, value_name = "LOG")]
+    pub logs: Vec<PathBuf>,
+    /// Base config (TOML): interfaces, DBC files, and the model and calibration to start from;
+    /// the embedded default when omitted.
+    #[arg(long, value_name = "BASE.toml")]
+    pub config: Option<PathBuf>,
+    /// Known payload mass attached during the payload segment (kg).
+    #[arg(long, value_name = "M", requires = "payload_at_m")]
+    pub payload_kg: Option<f64>,
+    /// Its position in the last link's frame: along the link from the last joint, and normal
+    /// to it (m).
+    #[arg(long, value_name = "X,Y", requires = "payload_kg")]
+    pub payload_at_m: Option<String>,
+    /// When the payload was attached, seconds since each log's first sample (default: the
+    /// built-in commissioning procedure's payload segment).
+    #[arg(long, value_name = "T0,T1", requires = "payload_kg")]
+    pub payload_window_s: Option<String>,
+    /// Output config.
+    #[arg(short, long, value_name = "OUT.toml")]
+    pub output: PathBuf,
+    /// Replace an existing OUT.toml.
+    #[arg(long)]
+    pub force: bool,
+    /// Write figures into this directory (created).
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
+    /// Largest accepted condition number of the (column-equilibrated) regressors.
+    #[arg(long, default_value_t = 1000.0, value_name = "K")]
+    pub max_condition: f64,
+}
+
+/// The estimator the gateway core drives during the reading: it keeps every cycle's input.
+#[derive(Debug, Default)]
+struct Recorder {
+    rows: Vec<CycleInput>,
+}
+
+impl CycleEstimator for Recorder {
+    fn step(&mut self, input: &CycleInput) -> CycleOutput {
+        self.rows.push(*input);
+        CycleOutput::default()
+    }
+    fn reset(&mut self) {}
+    fn gap(&mut self, lost_samples: u32) {
+        // A gap keeps the sample numbering: empty samples (bounded: an unknown gap is one).
+        let lost = if lost_samples == u32::MAX {
+            1
+        } else {
+            lost_samples.min(60_000)
+        };
+        for _ in 0..lost {
+            self.rows.push(CycleInput::default());
+        }
+    }
+}
+
+fn pair(s: &str, what: &str) -> anyhow::Result<[f64; 2]> {
+    let bad = || {
+        ExitError::new(
+            EXIT_USAGE,
+            format!("{what} must be two numbers `A,B`, got `{s}`"),
+        )
+    };
+    let (a, b) = s.split_once(',').ok_or_else(bad)?;
+    let a: f64 = a.trim().parse().map_err(|_| bad())?;
+    let b: f64 = b.trim().parse().map_err(|_| bad())?;
+    if !(a.is_finite() && b.is_finite()) {
+        return Err(bad().into());
+    }
+    Ok([a, b])
+}
+
+/// The payload segment of the built-in commissioning procedure (s).
+fn default_payload_window() -> Option<(f64, f64)> {
+    let s = vcan_sim::scenario::builtin_spec("commissioning")?;
+    let c = s.trajectory.commissioning.as_ref()?;
+    let segs = vcan_sim::scenario::commissioning::Program::layout(s.robot, &s.trajectory.q0_rad, c);
+    let first = segs.iter().find(|g| g.payload)?;
+    let last = segs.iter().rev().find(|g| g.payload)?;
+    Some((first.t0_s, last.t1_s))
+}
+
+/// Run the subcommand; returns the exit code.
+pub fn run(args: Args) -> anyhow::Result<u8> {
+    let start = std::time::Instant::now();
+    if args.output.exists() && !args.force {
+        return Err(ExitError::new(
+            EXIT_USAGE,
+            format!(
+                "{} exists: give --force to replace it",
+                args.output.display()
+            ),
+        )
+        .into());
+    }
+    let payload = match (args.payload_kg, &args.payload_at_m) {
+        (Some(m), Some(at)) => {
+            if !(m.is_finite() && m > 0.0) {
+                return Err(ExitError::new(
+                    EXIT_USAGE,
+                    format!("--payload-kg must be positive, got {m}"),
+                )
+                .into());
+            }
+            let at_m = pair(at, "--payload-at-m")?;
+            let window_s = match &args.payload_window_s {
+                Some(w) => {
+                    let [a, b] = pair(w, "--payload-window-s")?;
+                    if !(b > a) {
+                        return Err(
+                            ExitError::new(EXIT_USAGE, "--payload-window-s needs T1 > T0").into(),
+                        );
+                    }
+                    (a, b)
+                }
+                None => default_payload_window()
+                    .ok_or_else(|| ExitError::new(EXIT_USAGE, "give --payload-window-s T0,T1"))?,
+            };
+            Some(Payload {
+                mass_kg: m,
+                at_m,
+                window_s,
+            })
+        }
+        _ => None,
+    };
+    let v = load_validated(args.config.as_deref()).map_err(config_error)?;
+    let base: EstimatorConfig = v
+        .config
+        .estimator
+        .clone()
+        .unwrap_or_else(EstimatorConfig::rehab_default);
+    let base_text = match &args.config {
+        Some(p) => std::fs::read_to_string(p)
+            .map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", p.display())))?,
+        None => DEFAULT_CONFIG_TOML.to_string(),
+    };
+    // Read every log as replay does.
+    let total_bytes: u64 = args
+        .logs
+        .iter()
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len())
+        .sum();
+    let bar = if std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(total_bytes.max(1));
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "identify [{bar:30}] {percent:>3}% {msg} {elapsed}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let bytes = Arc::new(AtomicU64::new(0));
+    let mut logs = Vec::new();
+    for path in &args.logs {
+        let origin = path.display().to_string();
+        let file = std::fs::File::open(path)
+            .map_err(|e| ExitError::new(EXIT_IO, format!("{origin}: {e}")))?;
+        let input = BufReader::with_capacity(
+            1 << 20,
+            super::replay::Counting {
+                inner: file,
+                bytes: Arc::clone(&bytes),
+            },
+        );
+        let mut gw = Gateway::with_estimator(&v.params.core, Recorder::default());
+        let res = replay_mapped(
+            &mut gw,
+            input,
+            &origin,
+            &mut std::io::sink(),
+            ReplayOptions::default(),
+            Some(IfaceMap::new(v.sensors_iface, v.gateway_iface)),
+            |n| {
+                bar.set_position(bytes.load(Ordering::Relaxed));
+                bar.set_message(format!("{n} frames"));
+            },
+        );
+        match res {
+            Ok(sum) => {
+                if let Some(w) = sum
+                    .ifaces
+                    .as_ref()
+                    .and_then(|m| m.warning("identify: ", &origin))
+                {
+                    bar.suspend(|| eprintln!("{w}"));
+                }
+            }
+            Err(e @ ReplayError::Read { .. }) => {
+                let io = matches!(
+                    &e,
+                    ReplayError::Read {
+                        source: hodo_can::candump::ReadError::Io(_),
+                        ..
+                    }
+                );
+                return Err(ExitError::new(
+                    if io { EXIT_IO } else { EXIT_BAD_INPUT },
+                    e.to_string(),
+                )
+                .into());
+            }
+            Err(ReplayError::Write(e)) => return Err(e.into()),
+        }
+        let rows = std::mem::take(&mut Recorder::rows_of(&mut gw));
+        if rows.is_empty() {
+            bar.suspend(|| eprintln!("identify: warning: {origin}: no sensor samples"));
+        }
+        logs.push(rows);
+    }
+    bar.set_message("fitting");
+    let read_s = start.elapsed().as_secs_f64();
+    let opts = Options {
+        max_condition: args.max_condition,
+        ..Options::default()
+    };
+    let id = identify(&logs, &base, payload, &opts, |_, _| {})
+        .map_err(|e| ExitError::new(EXIT_BAD_INPUT, format!("identify: {e}; no config written")))?;
+    bar.finish_and_clear();
+    let text = output_text(&base_text, &id, &args, payload.as_ref())?;
+    // Validate as check-config does, from the output's directory (relative DBC paths).
+    let out_origin = args.output.display().to_string();
+    GatewayConfig::parse(&text, &out_origin)
+        .and_then(|c| c.validate(&out_origin))
+        .map_err(|e| {
+            ExitError::new(
+                EXIT_BAD_INPUT,
+                format!("the identified config does not validate ({e}); not written"),
+            )
+        })?;
+    write_replacing(&args.output, &text, args.force)?;
+    print!("{}", summary(&id));
+    if let Some(dir) = &args.report {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", dir.display())))?;
+        let files = figures::draw(dir, &id).map_err(|e| {
+            ExitError::new(EXIT_IO, format!("{}: drawing figures: {e}", dir.display()))
+        })?;
+        std::fs::write(dir.join("identify.md"), summary(&id))
+            .map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", dir.display())))?;
+        eprintln!(
+            "identify: figures {} in {}",
+            files.join(", "),
+            dir.display()
+        );
+    }
+    eprintln!(
+        "identify: {} logs read in {read_s:.2} s, fit {:.2} s: {}",
+        args.logs.len(),
+        start.elapsed().as_secs_f64() - read_s,
+        args.output.display()
+    );
+    Ok(EXIT_OK)
+}
+
+impl Recorder {
+    fn rows_of(gw: &mut Gateway<Recorder>) -> Vec<CycleInput> {
+        gw.estimator().rows.clone()
+    }
+}
+
+/// The run's numbers, as printed and in `identify.md`.
+pub fn summary(id: &Identified) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Identification\n");
+    let _ = writeln!(
+        s,
+        "static poses: {} (with the payload: {}); dynamics rows: {} fitted, {} held out",
+        id.poses.0, id.poses.1, id.rows.0, id.rows.1
+    );
+    if let Some(k) = id.static_condition {
+        let _ = writeln!(s, "condition number, static poses: {k:.1}");
+    }
+    let _ = writeln!(
+        s,
+        "condition number, dynamics regressor: {:.1}",
+        id.condition
+    );
+    let fmt = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:.4}"))
+            .collect::<Vec<_>>()
+            .join(" / ")
+    };
+    let _ = writeln!(
+        s,
+        "residual torque RMS per joint (N·m): {}",
+        fmt(&id.residual_rms_nm)
+    );
+    let _ = writeln!(
+        s,
+        "cross-validation on the held-out blocks, torque RMS per joint (N·m): {}",
+        fmt(&id.validation_rms_nm)
+    );
+    let _ = writeln!(
+        s,
+        "\n| parameter | value | ± σ | base | source |\n|---|---|---|---|---|"
+    );
+    for p in &id.params {
+        let (sig, src) = match &p.source {
+            Source::Identified { sigma } => (format!("{sigma:.3e}"), "identified".to_string()),
+            Source::Kept(why) => ("".into(), format!("kept: {why}")),
+        };
+        let _ = writeln!(
+            s,
+            "| {}.{} | {:.6} | {sig} | {:.6} | {src} |",
+            p.table, p.key, p.value, p.base
+        );
+    }
+    for n in &id.notes {
+        let _ = writeln!(s, "\nnote: {n}");
+    }
+    s
+}
+
+/// Lines of `text` without its `[estimator…]` tables.
+fn strip_estimator(text: &str) -> String {
+    let mut out = String::new();
+    let mut skipping = false;
+    for line in text.lines() {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            let name = t.trim_start_matches('[').trim_start();
+            skipping = name.starts_with("estimator");
+        }
+        if !skipping {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// The output config's text: the base without its estimator, then the identified one with a
+/// comment at every identified or kept value.
+fn output_text(
+    base_text: &str,
+    id: &Identified,
+    args: &Args,
+    payload: Option<&Payload>,
+) -> anyhow::Result<String> {
+    let est = toml::to_string(&Wrap {
+        estimator: id.config.clone(),
+    })
+    .map_err(|e| ExitError::new(EXIT_BAD_INPUT, format!("serializing the estimator: {e}")))?;
+    let mut s = strip_estimator(base_text);
+    let _ = writeln!(
+        s,
+        "\n# [estimator]: identified by `hodo-gateway identify` from {} ({} static poses, {} with a {}; regressor condition number {:.1}; residual torque RMS {} N·m, held out {} N·m).\n# Values marked `identified` carry their standard error; `kept` ones are the base config's.",
+        args.logs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "),
+        id.poses.0,
+        id.poses.1,
+        payload.map_or("payload: none".to_string(), |p| format!("known payload {} kg at ({}, {}) m", p.mass_kg, p.at_m[0], p.at_m[1])),
+        id.condition,
+        id.residual_rms_nm.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join("/"),
+        id.validation_rms_nm.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join("/"),
+    );
+    // Walk the serialized tables, numbering the arrays of tables, and comment the keys.
+    let mut table = String::new();
+    let mut counts: std::collections::HashMap<String, usize> = Default::default();
+    for line in est.lines() {
+        let t = line.trim();
+        if let Some(name) = t.strip_prefix("[[").and_then(|x| x.strip_suffix("]]")) {
+            let c = counts.entry(name.to_string()).or_insert(0);
+            *c += 1;
+            table = format!("{name}.{c}");
+        } else if let Some(name) = t.strip_prefix('[').and_then(|x| x.strip_suffix(']')) {
+            // A sub-table of the last array element (estimator.joints.motor_encoder).
+            let mut numbered = name.to_string();
+            for (arr, c) in &counts {
+                if let Some(rest) = name.strip_prefix(arr.as_str()) {
+                    if rest.starts_with('.') {
+                        numbered = format!("{arr}.{c}{rest}");
+                    }
+                }
+            }
+            table = numbered;
+        }
+        let key = t.split('=').next().unwrap_or("").trim();
+        let comments: Vec<String> = id
+            .params
+            .iter()
+            .filter(|p| p.table == table && (p.key == key || p.key.starts_with(&format!("{key}."))))
+            .map(|p| {
+                let axis = p
+                    .key
+                    .strip_prefix(&format!("{key}."))
+                    .map(|a| format!("{a}: "))
+                    .unwrap_or_default();
+                match &p.source {
+                    Source::Identified { sigma } => {
+                        format!("{axis}identified {:.6} ± {:.2e}", p.value, sigma)
+                    }
+                    Source::Kept(why) => format!("{axis}kept from the base ({why})"),
+                }
+            })
+            .collect();
+        s.push_str(line);
+        if !comments.is_empty() && !key.is_empty() && t.contains('=') {
+            s.push_str("  # ");
+            s.push_str(&comments.join("; "));
+        }
+        s.push('\n');
+    }
+    Ok(s)
+}
+
+#[derive(serde::Serialize)]
+struct Wrap {
+    estimator: EstimatorConfig,
+}
+
+/// Write `text` to `path` through a temporary file beside it; refuse to replace without `force`.
+fn write_replacing(path: &Path, text: &str, force: bool) -> anyhow::Result<()> {
+    if path.exists() && !force {
+        return Err(ExitError::new(
+            EXIT_USAGE,
+            format!("{} exists: give --force to replace it", path.display()),
+        )
+        .into());
+    }
+    let file = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "identify".into());
+    let tmp = path.with_file_name(format!(".{file}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, text).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        ExitError::new(EXIT_IO, format!("writing {}: {e}", tmp.display()))
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        ExitError::new(
+            EXIT_IO,
+            format!("renaming {} to {}: {e}", tmp.display(), path.display()),
+        )
+    })?;
+    Ok(())
+}
+
+mod figures {
+    //! `--report DIR`: `torque.png` (measured vs predicted joint torque on the held-out rows,
+    //! and the residuals), `accel.png` (each accelerometer's X axis, measured vs fitted) and
+    //! `parameters.png` (each identified parameter's deviation from the base with its 95 %
+    //! interval, in units of the base value), drawn with `plotters` and the embedded font.
+
+    use hodo_identify::{Identified, Source};
+    use plotters::prelude::*;
+    use std::path::Path;
+
+    static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+    type R<T> = Result<T, Box<dyn std::error::Error>>;
+
+    fn register_font() -> R<()> {
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        let mut res = Ok(());
+        ONCE.call_once(|| {
+            res = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+                .map_err(|_| "the embedded font is not a valid TTF".to_string());
+        });
+        res.map_err(Into::into)
+    }
+
+    fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for x in v.filter(|x| x.is_finite()) {
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+        if !lo.is_finite() {
+            return (-1.0, 1.0);
+        }
+        let pad = ((hi - lo) * 0.05).max(1e-9);
+        (lo - pad, hi + pad)
+    }
+
+    /// Draw the figures; their file names.
+    pub fn draw(dir: &Path, id: &Identified) -> R<Vec<String>> {
+        register_font()?;
+        let n = id.residual_rms_nm.len();
+        let mut files = Vec::new();
+        // Torque: one row per joint, measured and predicted; residual below.
+        {
+            let name = "torque.png".to_string();
+            let path = dir.join(&name);
+            let root = BitMapBackend::new(&path, (1200, 300 * n as u32 + 100)).into_drawing_area();
+            root.fill(&WHITE)?;
+            let rows = root.split_evenly((n, 2));
+            let v = &id.validation;
+            let (t0, t1) = range(v.iter().map(|r| r.0));
+            for j in 0..n {
+                let (lo, hi) = range(v.iter().flat_map(|r| [r.1[j], r.2[j]]));
+                let mut c = ChartBuilder::on(&rows[2 * j])
+                    .caption(
+                        format!("joint {}: held-out torque", j + 1),
+                        ("sans-serif", 18),
+                    )
+                    .margin(8)
+                    .x_label_area_size(30)
+                    .y_label_area_size(60)
+                    .build_cartesian_2d(t0..t1, lo..hi)?;
+                c.configure_mesh().x_desc("t (s)").y_desc("N·m").draw()?;
+                c.draw_series(
+                    v.iter()
+                        .map(|r| Circle::new((r.0, r.1[j]), 1, BLACK.filled())),
+                )?
+                .label("measured")
+                .legend(|(x, y)| Circle::new((x, y), 3, BLACK.filled()));
+                c.draw_series(
+                    v.iter()
+                        .map(|r| Circle::new((r.0, r.2[j]), 1, RED.filled())),
+                )?
+                .label("predicted")
+                .legend(|(x, y)| Circle::new((x, y), 3, RED.filled()));
+                c.configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()?;
+                let (lo, hi) = range(v.iter().map(|r| r.1[j] - r.2[j]));
+                let mut c = ChartBuilder::on(&rows[2 * j + 1])
+                    .caption(format!("joint {}: residual", j + 1), ("sans-serif", 18))
+                    .margin(8)
+                    .x_label_area_size(30)
+                    .y_label_area_size(60)
+                    .build_cartesian_2d(t0..t1, lo..hi)?;
+                c.configure_mesh().x_desc("t (s)").y_desc("N·m").draw()?;
+                c.draw_series(
+                    v.iter()
+                        .map(|r| Circle::new((r.0, r.1[j] - r.2[j]), 1, BLUE.filled())),
+                )?;
+            }
+            root.present()?;
+            files.push(name);
+        }
+        // Accelerometers.
+        {
+            let name = "accel.png".to_string();
+            let path = dir.join(&name);
+            let root = BitMapBackend::new(&path, (1200, 300 * n as u32)).into_drawing_area();
+            root.fill(&WHITE)?;
+            let rows = root.split_evenly((n, 1));
+            for (j, f) in id.accel_fit.iter().enumerate() {
+                let (t0, t1) = range(f.iter().map(|r| r.0));
+                let (lo, hi) = range(f.iter().flat_map(|r| [r.1, r.2]));
+                let mut c = ChartBuilder::on(&rows[j])
+                    .caption(
+                        format!("link {} accelerometer X", j + 1),
+                        ("sans-serif", 18),
+                    )
+                    .margin(8)
+                    .x_label_area_size(30)
+                    .y_label_area_size(60)
+                    .build_cartesian_2d(t0..t1, lo..hi)?;
+                c.configure_mesh().x_desc("t (s)").y_desc("V").draw()?;
+                c.draw_series(LineSeries::new(f.iter().map(|r| (r.0, r.1)), BLACK))?
+                    .label("measured")
+                    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+                c.draw_series(LineSeries::new(f.iter().map(|r| (r.0, r.2)), RED))?
+                    .label("fitted")
+                    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+                c.configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()?;
+            }
+            root.present()?;
+            files.push(name);
+        }
+        // Parameters: (value − base)/|base| with ±1.96σ/|base|.
+        {
+            let name = "parameters.png".to_string();
+            let path = dir.join(&name);
+            let pts: Vec<(String, f64, f64)> = id
+                .params
+                .iter()
+                .filter_map(|p| match p.source {
+                    Source::Identified { sigma } if p.base.abs() > 0.0 && sigma.is_finite() => {
+                        Some((
+                            format!("{}.{}", p.table.trim_start_matches("estimator."), p.key),
+                            (p.value - p.base) / p.base.abs(),
+                            1.96 * sigma / p.base.abs(),
+                        ))
+                    }
+                    _ => None,
+                })
+                .filter(|p| !p.0.contains("zero_offset"))
+                .collect();
+            let h = 40 + 22 * pts.len() as u32;
+            let root = BitMapBackend::new(&path, (1200, h.max(200))).into_drawing_area();
+            root.fill(&WHITE)?;
+            let (lo, hi) = range(pts.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]));
+            let (lo, hi) = (lo.min(-0.05), hi.max(0.05));
+            let (left, right) = root.split_horizontally(420);
+            for (i, p) in pts.iter().enumerate() {
+                left.draw(&Text::new(
+                    p.0.clone(),
+                    (5, 30 + 22 * i as i32),
+                    ("sans-serif", 14),
+                ))?;
+            }
+            let mut c = ChartBuilder::on(&right)
+                .caption(
+                    "identified − base, relative to the base (95 % interval)",
+                    ("sans-serif", 16),
+                )
+                .margin(8)
+                .x_label_area_size(30)
+                .build_cartesian_2d(lo..hi, -(pts.len() as f64)..0.5)?;
+            c.configure_mesh().disable_y_mesh().y_labels(0).draw()?;
+            for (i, p) in pts.iter().enumerate() {
+                let y = -(i as f64);
+                c.draw_series(std::iter::once(PathElement::new(
+                    [(p.1 - p.2, y), (p.1 + p.2, y)],
+                    BLUE.stroke_width(2),
+                )))?;
+                c.draw_series(std::iter::once(Circle::new((p.1, y), 3, BLUE.filled())))?;
+            }
+            root.present()?;
+            files.push(name);
+        }
+        Ok(files)
+    }
+}
