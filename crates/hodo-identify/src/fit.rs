@@ -98,6 +98,8 @@ pub struct Identified {
     pub accel_fit: Vec<AccelTrace>,
     /// Notes for the user (what was kept and why).
     pub notes: Vec<String>,
+    /// The identified `π` (`hodo_model::regressor` layout; the kept masses at the base's).
+    pub dynamic_parameters: [f64; MAX_PARAMS],
 }
 
 fn not_excited(what: impl Into<String>) -> IdentifyError {
@@ -230,12 +232,19 @@ fn phi(g: [f64; 2], th: f64) -> (f64, f64) {
     (g[0] * s - g[1] * c, g[0] * c + g[1] * s)
 }
 
+/// A static pose: every joint slower than this (rad/s) …
+const STILL_RADPS: f64 = 0.02;
+/// … and accelerating less than this (rad/s²), for at least 0.5 s.
+const STILL_RADPS2: f64 = 0.2;
+
 /// Static poses of the runs (crate doc, stage A).
 fn static_poses(runs: &[Run], n: usize, fs: f64, payload: Option<&Payload>) -> Vec<Pose> {
     let min_len = (0.5 * fs) as usize;
     let mut poses = Vec::new();
     for r in runs {
-        let still = |k: usize| (0..n).all(|j| r.dq[k][j].abs() < 0.01 && r.ddq[k][j].abs() < 0.1);
+        let still = |k: usize| {
+            (0..n).all(|j| r.dq[k][j].abs() < STILL_RADPS && r.ddq[k][j].abs() < STILL_RADPS2)
+        };
         let mut k = r.margin;
         let end = r.len() - r.margin;
         while k < end {
@@ -311,7 +320,7 @@ fn fit_static(
     }
     let mut delta = vec![0.0; n];
     let mut result = None;
-    for _pass in 0..3 {
+    for _pass in 0..1 {
         let rows = poses.len() * n;
         let mut a = DMatrix::zeros(rows, cols);
         let mut b = DVector::zeros(rows);
@@ -378,20 +387,101 @@ fn fit_static(
     let Some(fit) = result else {
         return Err(not_excited("no static fit"));
     };
-    // Covariance of Δ by the delta method on (A_i, B_i).
-    let mut grad = DMatrix::zeros(n, cols);
-    for i in 0..n {
-        let (ai, bi) = (fit.x[n + i], fit.x[2 * n + i]);
-        let r2 = ai * ai + bi * bi;
-        grad[(i, n + i)] = bi / r2;
-        grad[(i, 2 * n + i)] = -ai / r2;
+    // Gauss–Newton on the nonlinear form (the payload's torque rotates with Δ too), from the
+    // linear solution: unknowns [c, G, Δ, k].
+    let mut x = DVector::zeros(cols);
+    for j in 0..n {
+        x[j] = fit.x[j];
+        let (ai, bi) = (fit.x[n + j], fit.x[2 * n + j]);
+        x[2 * n + j] = (-bi / ai).atan();
+        x[n + j] = ai / x[2 * n + j].cos();
+        if with_k {
+            x[3 * n + j] = fit.x[3 * n + j];
+        }
     }
-    let delta_cov = &grad * &fit.cov * grad.transpose();
+    let payload_torque = |pose: &Pose, dlt: &[f64]| -> JointVector {
+        match payload {
+            Some(pl) if pose.payload => {
+                let mut q = pose.q;
+                let mut prev = 0.0;
+                for i in 0..n {
+                    q[i] -= dlt[i] - prev;
+                    prev = dlt[i];
+                }
+                let z = JointVector::zeros();
+                chain.point_mass_torque(&q, &z, &z, pl.mass_kg, pl.at_m)
+            }
+            _ => JointVector::zeros(),
+        }
+    };
+    let mut last = None;
+    for _iter in 0..8 {
+        let rows = poses.len() * n;
+        let mut jac = DMatrix::zeros(rows, cols);
+        let mut r = DVector::zeros(rows);
+        let dlt: Vec<f64> = (0..n).map(|i| x[2 * n + i]).collect();
+        for (p, pose) in poses.iter().enumerate() {
+            let mut th = 0.0;
+            let mut thetas = [0.0; MAX_JOINTS];
+            for i in 0..n {
+                th += pose.q[i];
+                thetas[i] = th;
+            }
+            let tp = payload_torque(pose, &dlt);
+            let mut dtp = [[0.0; MAX_JOINTS]; MAX_JOINTS];
+            if pose.payload {
+                for i in 0..n {
+                    let h = 1e-6;
+                    let mut up = dlt.clone();
+                    let mut dn = dlt.clone();
+                    up[i] += h;
+                    dn[i] -= h;
+                    let (a, b) = (payload_torque(pose, &up), payload_torque(pose, &dn));
+                    for j in 0..n {
+                        dtp[j][i] = (a[j] - b[j]) / (2.0 * h);
+                    }
+                }
+            }
+            for j in 0..n {
+                let row = p * n + j;
+                let mut pred = x[j] + tp[j];
+                jac[(row, j)] = 1.0;
+                for i in j..n {
+                    let (f, fp) = phi(chain.gravity, thetas[i] - x[2 * n + i]);
+                    pred += x[n + i] * f;
+                    jac[(row, n + i)] = f;
+                    jac[(row, 2 * n + i)] = -x[n + i] * fp;
+                }
+                for i in 0..n {
+                    jac[(row, 2 * n + i)] += dtp[j][i];
+                }
+                let meas = if with_k {
+                    jac[(row, 3 * n + j)] = -pose.d[j];
+                    x[3 * n + j] * pose.d[j]
+                } else {
+                    base_k[j] * pose.d[j]
+                };
+                r[row] = pred - meas;
+            }
+        }
+        let step = lsq(&jac, &(-&r)).ok_or_else(|| not_excited("too few static poses"))?;
+        x += &step.x;
+        let done = step.x.rows(2 * n, n).amax() < 1e-9;
+        last = Some(step);
+        if done {
+            break;
+        }
+    }
+    let Some(gn) = last else {
+        return Err(not_excited("no static fit"));
+    };
+    let delta: Vec<f64> = (0..n).map(|i| x[2 * n + i]).collect();
+    let delta_cov = gn.cov.view((2 * n, 2 * n), (n, n)).into_owned();
     let k = with_k.then(|| {
         (
-            (0..n).map(|j| fit.x[3 * n + j]).collect(),
+            (0..n).map(|j| x[3 * n + j]).collect(),
             (0..n)
-                .map(|j| fit.cov[(3 * n + j, 3 * n + j)].max(0.0).sqrt())
+                .map(|j| gn.cov[(3 * n + j, 3 * n + j)].max(0.0).sqrt())
                 .collect(),
         )
     });
@@ -527,11 +617,11 @@ fn identify_runs(
     let eps = base.observer.coulomb_smoothing_rad_s;
     let model = *model;
     let friction: Option<Vec<(f64, f64)>> = prev.map(|p| {
-        p.config
-            .robot
-            .links
-            .iter()
-            .map(|l| (l.viscous_nms, l.coulomb_nm))
+        (0..n)
+            .map(|i| {
+                let c = PARAMS_PER_LINK * i;
+                (p.dynamic_parameters[c + 3], p.dynamic_parameters[c + 4])
+            })
             .collect()
     });
     let friction = friction.as_deref();
@@ -841,12 +931,20 @@ fn identify_runs(
             ("viscous friction", pi[c + 3]),
             ("Coulomb friction", pi[c + 4]),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
+            if with_accel && !(v.is_finite() && v >= 0.0) {
                 return Err(IdentifyError::NotPhysical(format!(
                     "link {}: {what} {v:.4} < 0 (the logs do not determine it well: check the base model's masses and the excitation)",
                     i + 1
                 )));
             }
+        }
+    }
+    if !with_accel {
+        // Pass 1 only hands its π and friction to pass 2.
+        for l in &mut links {
+            l.inertia_kgm2 = l.inertia_kgm2.max(1e-6);
+            l.viscous_nms = l.viscous_nms.max(0.0);
+            l.coulomb_nm = l.coulomb_nm.max(0.0);
         }
     }
     let new_model = ChainModel::new(&links, base.robot.gravity_mps2, base.robot.payload_kg)
@@ -1026,6 +1124,7 @@ fn identify_runs(
         validation,
         accel_fit,
         notes,
+        dynamic_parameters: pi,
     })
 }
 

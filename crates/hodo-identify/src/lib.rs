@@ -19,19 +19,26 @@
 //! `τ = Y(q, q̇, q̈) π + τ_p`, with `τ_p` the known payload's torque where attached.
 //!
 //! # Stage A: static poses (robots with gravity in their plane)
-//! Runs with `|q̇| < 0.01 rad/s` and `|q̈| < 0.1 rad/s²` on every joint for at least 0.5 s are
-//! static poses (the middle 60 % averaged). At rest `τ_j = Σ_{i≥j} G_i φ(θ_i)`,
+//! Runs with `|q̇| < 0.02 rad/s` and `|q̈| < 0.2 rad/s²` on every joint for at least 0.5 s are
+//! static poses (the settled half averaged; the friction at the mean creep velocity, from a
+//! first pass of the whole method, is subtracted in the second). At rest `τ_j = Σ_{i≥j} G_i φ(θ_i)`,
 //! `φ(θ) = g_x sin θ − g_y cos θ`, `G_i = m_i c_i + l_i Σ_{k>i} m_k` (the chain's first moments);
 //! with `θ_i = θ̃_i − Δ_i`, `Δ_i = Σ_{k≤i} δ_l,k`:
 //! `G_i φ(θ̃_i − Δ_i) = A_i φ(θ̃_i) + B_i φ'(θ̃_i)`, `A_i = G_i cos Δ_i`, `B_i = −G_i sin Δ_i`,
-//! linear in `(c_j, A_i, B_i)` (and `k_j` with the payload, whose torque is evaluated at the
-//! corrected angles; three passes). `Δ_i = atan(−B_i/A_i)` (|Δ| < π/2) gives the link zeros
-//! (the centre of mass is on the link's axis, as the model has it). Needs `2n + 1` poses and a
+//! linear in `(c_j, A_i, B_i)` (and `k_j` with the payload). `Δ_i = atan(−B_i/A_i)`
+//! (|Δ| < π/2) starts a Gauss–Newton fit of `(c_j, G_i, Δ_i, k_j)` to the same equations with
+//! the payload's torque at the corrected angles (the payload rotates with `Δ` too; a fixed-point
+//! iteration diverges when the payload's moment exceeds the link's own). The centre of mass is
+//! on the link's axis, as the model has it. On a robot with gravity, stage B then refines the
+//! link zeros over the whole motion: with `q = q̃ − δ_l − ε`,
+//! `Y(q)π ≈ Y(q̃ − δ_l)π − Σ_i ∂(Yπ + τ_p)/∂q_i ε_i` (π of the previous pass, the base's in the
+//! first), so `ε` enters the least squares linearly; its σ is the link zero's. Needs `2n + 1` poses and a
 //! well-conditioned fit; without gravity (a horizontal arm) the link zeros are not observable
 //! and are kept.
 //!
 //! # Stage B: dynamics
-//! Every `decimate`-th sample (after the zero-phase filter) gives one row per joint of
+//! Every `decimate`-th sample (after the zero-phase filter; none within `3/cutoff_hz` of the
+//! payload's attachment or removal, which the filter smears) gives one row per joint of
 //! `Y(q̃ − δ_l, q̇, q̈) π + c_j − k_j d̃_j = −τ_p,j` (`k` known, i.e. moved to the right, without
 //! a payload segment: the scale of torque versus inertia is not identifiable from the robot's
 //! own motion). Only a base set of columns is estimated: in the order `I + m c²`, `m c`, `b`,

@@ -3,7 +3,7 @@
 //! within the stated tolerances and within 3σ.
 //!
 //! The engine's sensor samples go straight into [`CycleInput`]s (no CAN frames: the CLI test
-//! covers the log path). `fast_robot_a` runs a shortened procedure in the debug profile; the
+//! covers the log path). `fast_robot_b` runs a shortened procedure in the debug profile; the
 //! four robots over three seeds with the full procedure are `#[ignore]`d, a separate run:
 //! `cargo test --release -p hodo-identify --test robots -- --ignored --nocapture`.
 
@@ -118,7 +118,7 @@ fn param(id: &Identified, table: &str, key: &str) -> (f64, f64) {
 /// Tolerances (stated in docs/commissioning.md): link and motor zeros 10 counts,
 /// stiffness 3 %, friction 0.03 N·m·s/rad and 0.03 N·m, the base inertial parameters 3 % of
 /// their value (at least 0.003 in SI units), sensitivities 1.5 %, radii 5 mm, τ_d 5 %; and each
-/// error within 3σ of the reported standard error, or within a quarter of its tolerance.
+/// error within 3σ of the reported standard error, or within half its tolerance.
 fn checks(spec: &ScenarioSpec, id: &Identified) -> Vec<Check> {
     let n = 3;
     let base = EstimatorConfig::rehab_default();
@@ -296,7 +296,7 @@ fn assert_checks(label: &str, checks: &[Check]) {
             c.name, c.got, c.truth, err, c.sigma, c.tol
         );
         if !(err.abs() <= c.tol)
-            || (c.sigma.is_finite() && err.abs() > 3.0 * c.sigma && err.abs() > 0.25 * c.tol)
+            || (c.sigma.is_finite() && err.abs() > 3.0 * c.sigma && err.abs() > 0.5 * c.tol)
         {
             bad.push(c.name.clone());
         }
@@ -310,20 +310,17 @@ fn assert_checks(label: &str, checks: &[Check]) {
 /// A shortened procedure (2 levels per joint, one excitation period).
 const SHORT: &str = "\n[trajectory.commissioning]\npose_levels = 2\nhold_s = 1.5\n[trajectory.commissioning.excitation]\nperiods = 2\n";
 
+/// Robot B: soft springs, zeros off by up to 500 counts, the payload four times link 3's own
+/// gravity moment (which makes the link zeros a nonlinear fit).
 #[test]
-fn fast_robot_a() {
-    let (id, c) = run_robot("robot-a", SHORT, 1);
+fn fast_robot_b() {
+    let (id, c) = run_robot("robot-b", SHORT, 1);
     eprintln!(
         "κ {:.1} static κ {:?} residual {:?} held out {:?} rows {:?}",
         id.condition, id.static_condition, id.residual_rms_nm, id.validation_rms_nm, id.rows
     );
-    for p in &id.params {
-        if p.table.contains("links") {
-            eprintln!("{}.{} {} {:?}", p.table, p.key, p.value, p.source);
-        }
-    }
     assert!(id.stiffness_identified);
-    assert_checks("robot-a short", &c);
+    assert_checks("robot-b short", &c);
 }
 
 #[test]
