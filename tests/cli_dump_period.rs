@@ -138,3 +138,173 @@ fn a_period_needs_a_unit_and_csv() {
     let (_, _, code) = dump(&["--period", "1ms"]);
     assert_eq!(code, Some(2));
 }
+
+/// `case2-faults.log` with its time changed: the first half as it is, then the second half a
+/// day (86,400 s) later, with one stray Joint1_LinkEncoder line 1,000,000 s after its time
+/// among its first lines. Returns the log text.
+fn log_with_jumps() -> String {
+    let text = std::fs::read_to_string(log()).unwrap();
+    let t0: u64 = 1_700_000_000_000_000;
+    let half = t0 + 1_250_000;
+    let mut out = String::new();
+    let mut stray_done = false;
+    for line in text.lines() {
+        let (t, rest) = line[1..].split_once(')').unwrap();
+        let (s, us) = t.split_once('.').unwrap();
+        let us = s.parse::<u64>().unwrap() * 1_000_000 + us.parse::<u64>().unwrap();
+        let us = if us < half {
+            us
+        } else {
+            if !stray_done && rest.contains(" 102##") {
+                let far = us + 1_000_000_000_000;
+                out.push_str(&format!(
+                    "({}.{:06}){rest}\n",
+                    far / 1_000_000,
+                    far % 1_000_000
+                ));
+                stray_done = true;
+            }
+            us + 86_400_000_000
+        };
+        out.push_str(&format!(
+            "({}.{:06}){rest}\n",
+            us / 1_000_000,
+            us % 1_000_000
+        ));
+    }
+    assert!(stray_done);
+    out
+}
+
+#[test]
+fn a_day_gap_and_a_stray_future_line_end_the_grid_and_keep_the_rows_bounded() {
+    use std::io::BufRead;
+    let dir = TempDir::new("dump-period-jumps");
+    let path = dir.write("jumps.log", log_with_jumps());
+    let mut child = hodo_gateway()
+        .args(["dump", "--csv", "--period", "1ms"])
+        .args(["--filter", "Joint1_LinkEncoder.Count", "--log"])
+        .arg(&path)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // 2.5 s of data at 1 ms: about 2,500 rows. The rows are read as they come, so a grid that
+    // runs over the day (86 million rows) fails here at once instead of filling the disk.
+    let limit = 3_000;
+    let mut lines = Vec::new();
+    for l in std::io::BufReader::new(child.stdout.take().unwrap()).lines() {
+        lines.push(l.unwrap());
+        if lines.len() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("more than {limit} rows: the grid runs over the gap");
+        }
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let p = rows(&(lines.join("\n") + "\n"));
+    let (t0, day, stray) = (
+        1_700_000_000_000_000_000u64,
+        86_400_000_000_000u64,
+        1_000_000_000_000_000u64,
+    );
+    // Three grids: the first half, the stray line's period, the second half a day later (the
+    // few lines of the second half before the stray one fill no column: no row).
+    let first: Vec<u64> = p.iter().map(|r| r.0).filter(|&t| t < t0 + day).collect();
+    let second: Vec<u64> = p
+        .iter()
+        .map(|r| r.0)
+        .filter(|&t| (t0 + day..t0 + stray).contains(&t))
+        .collect();
+    let strays: Vec<u64> = p.iter().map(|r| r.0).filter(|&t| t >= t0 + stray).collect();
+    assert_eq!(strays.len(), 1, "the stray line's own row");
+    assert_eq!(
+        first.len() + second.len() + strays.len(),
+        p.len(),
+        "no row elsewhere"
+    );
+    for (name, g, from, to) in [
+        ("first half", &first, t0, t0 + 1_250_000_000),
+        (
+            "second half",
+            &second,
+            t0 + day + 1_250_000_000,
+            t0 + day + 2_500_000_000,
+        ),
+    ] {
+        assert!(
+            g.first().is_some_and(|&t| t < from + 5_000_000),
+            "{name} starts at its data"
+        );
+        assert!(
+            g.last().is_some_and(|&t| t >= to - 5_000_000 && t < to),
+            "{name} ends at its data: {:?}",
+            g.last()
+        );
+        for w in g.windows(2) {
+            assert_eq!(w[1] - w[0], 1_000_000, "{name}: rows 1 ms apart");
+        }
+    }
+    // The grid resumes in order: first half, stray, then the second half (time going back).
+    let stray_at = p.iter().position(|r| r.0 >= t0 + stray).unwrap();
+    assert_eq!(
+        stray_at,
+        first.len(),
+        "the stray row follows the first half"
+    );
+    // The gap, the stray line, the jump back from it.
+    assert!(
+        err.contains(":21374: time jumps forward by 86400.000")
+            && err.contains("resumes at the next frame")
+            && err.contains("(3 such silences in all)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_silence_can_be_set_and_is_at_least_the_period() {
+    let (_, err, code) = dump(&["--csv", "--period", "10ms", "--max-silence", "1ms"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("shorter than --period"), "{err}");
+    let (_, _, code) = dump(&["--csv", "--max-silence", "1s"]);
+    assert_eq!(code, Some(2), "--max-silence needs --period");
+    // case2-faults.log has no gap over 1 s; its frames come in bursts, one a millisecond, about
+    // 40 µs apart. A silence of 1 ms (at least the period) ends no grid: the same rows as by
+    // default. One of 10 µs ends the grid at nearly every frame: each Joint1_LinkEncoder frame
+    // is then a grid of one row (two when a duplicate follows within 10 µs across a period
+    // boundary), instead of the 250,000 rows of 10 µs over the 2.5 s.
+    let f = ["--filter", "Joint1_LinkEncoder.Count"];
+    let (csv_default, err, code) = dump(&[&["--csv", "--period", "1ms"][..], &f].concat());
+    assert_eq!(code, Some(0), "{err}");
+    assert!(!err.contains("silence"), "{err}");
+    let (csv_1ms, err, _) = dump(
+        &[
+            &["--csv", "--period", "1ms", "--max-silence", "1ms"][..],
+            &f,
+        ]
+        .concat(),
+    );
+    assert!(!err.contains("silence"), "{err}");
+    assert_eq!(csv_default, csv_1ms);
+    let (csv_short, err, code) = dump(
+        &[
+            &["--csv", "--period", "10us", "--max-silence", "10us"][..],
+            &f,
+        ]
+        .concat(),
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("silences in all"), "{err}");
+    let encoder_frames = std::fs::read_to_string(log())
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains(" 102##"))
+        .count();
+    let n = rows(&csv_short).len();
+    assert!(
+        n <= encoder_frames * 11 / 10 && n > encoder_frames * 9 / 10,
+        "{n} rows for {encoder_frames} frames"
+    );
+}

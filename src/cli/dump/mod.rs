@@ -4,7 +4,7 @@
 //! candump log (`dump --log FILE`, `-` for stdin, read by [`LogScanner`]). What is printed for
 //! each frame, as `cantools decode --single-line` prints it or as CSV, is `hodo_inspect::dump`.
 
-use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
+use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
 // `TimedFrame` also serves the live source (`use super::*`).
 use hodo_can::candump::{skipped_report, too_many_bad, LogScanner, ReadError};
 use hodo_can::dbc::{Catalogue, DbcError, SignalFilter};
@@ -49,6 +49,11 @@ pub struct Args {
     /// multiples, each column forward-filled; rows start once every column has a value.
     #[arg(long, value_name = "DURATION", requires = "csv", value_parser = parse_period)]
     pub period: Option<u64>,
+    /// With --period: a jump of the log's time by more than this (forward or back) ends the
+    /// grid, which resumes at the next frame once every column has a value again, said on
+    /// stderr [default: the default config's cycle.max_silence_ms, 1s, or the period if longer].
+    #[arg(long, value_name = "DURATION", requires = "period", value_parser = parse_period)]
+    pub max_silence: Option<u64>,
     /// Skip malformed log lines instead of failing: their count and the first 5 (number and
     /// reason) go to stderr. Still exit 3 when more than half the lines are malformed or no
     /// line holds a frame.
@@ -130,14 +135,15 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         "z" => TimeMode::Zero,
         _ => TimeMode::Absolute,
     };
+    let silence = silence_ns(args.period, args.max_silence)?;
     let mut p = Printer::new(stdout_sink(), lines, mode, args.csv);
-    if let Some(ns) = args.period {
-        p = p.with_period(ns);
+    if let (Some(ns), Some(silence)) = (args.period, silence) {
+        p = p.with_period(ns, silence);
     }
     // A closed output pipe (`dump … | head`) comes back as an `io::Error` of kind BrokenPipe;
     // `main` ends quietly with 0 on it, as for every subcommand.
     match (&args.log, &args.iface) {
-        (Some(path), _) => dump_log(&mut p, path, args.skip_bad, args.period.is_some()),
+        (Some(path), _) => dump_log(&mut p, path, args.skip_bad, silence),
         (None, Some(iface)) => live::dump_live(&mut p, iface),
         (None, None) => Err(anyhow::Error::new(ExitError::new(
             super::EXIT_USAGE,
@@ -146,17 +152,66 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     }
 }
 
-/// Errors of the output side are kept apart from input errors so a closed pipe ends quietly.
-fn out_err(e: io::Error) -> anyhow::Error {
-    anyhow::Error::new(e)
+/// `cycle.max_silence_ms` of the default config, the silence of `--period` unless
+/// `--max-silence` is given.
+fn default_silence_ns() -> u64 {
+    hodo_gateway::config::GatewayConfig::embedded_default()
+        .map_or(1000, |c| c.cycle.max_silence_ms)
+        .saturating_mul(1_000_000)
 }
 
+/// The silence of `--period` (ns): `--max-silence`, which must not be shorter than the
+/// period, or the default, lengthened to the period. `None` without `--period`.
+fn silence_ns(period: Option<u64>, max_silence: Option<u64>) -> anyhow::Result<Option<u64>> {
+    let Some(p) = period else { return Ok(None) };
+    match max_silence {
+        Some(s) if s < p => Err(anyhow::Error::new(ExitError::new(
+            EXIT_USAGE,
+            format!(
+                "--max-silence {} is shorter than --period {}: give at least the period",
+                seconds(s),
+                seconds(p)
+            ),
+        ))),
+        Some(s) => Ok(Some(s)),
+        None => Ok(Some(default_silence_ns().max(p))),
+    }
+}
+
+/// Nanoseconds as seconds with their unit, without trailing zeros (`0.0005 s`, `1 s`).
+fn seconds(ns: u64) -> String {
+    let s = format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000);
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    format!("{s} s")
+}
+
+/// Absolute time as the log writes it (`SSSSSSSSSS.UUUUUU`, 9 decimals when it has ns).
+fn log_time(t: hodo_can::frame::Timestamp) -> String {
+    let ns = t.as_nanos();
+    if ns % 1_000 == 0 {
+        format!("{}.{:06}", ns / 1_000_000_000, (ns % 1_000_000_000) / 1_000)
+    } else {
+        format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000)
+    }
+}
+
+/// Errors of the output side are kept apart from input errors so a closed pipe ends quietly;
+/// they name the standard output and keep their kind (a full disk is exit 4).
+fn out_err(e: io::Error) -> anyhow::Error {
+    anyhow::Error::new(io::Error::new(
+        e.kind(),
+        format!("writing standard output: {e}"),
+    ))
+}
+
+/// Dump the log at `path` (`-`: standard input); `silence`: the silence of `--period`, if given.
 fn dump_log<W: Write>(
     p: &mut Printer<W>,
     path: &PathBuf,
     skip_bad: bool,
-    period: bool,
+    silence: Option<u64>,
 ) -> anyhow::Result<u8> {
+    let period = silence.is_some();
     let is_stdin = path.as_os_str() == "-";
     let name = if is_stdin {
         "<stdin>".to_string()
@@ -174,11 +229,16 @@ fn dump_log<W: Write>(
     let mut reader = LogScanner::new(input, skip_bad);
     p.header().map_err(out_err)?;
     let mut frames: u64 = 0;
+    // The line of the first silence that ended the `--period` grid.
+    let mut silence_line: Option<u64> = None;
     loop {
         match reader.next_frame() {
             Ok(Some((tf, orig))) => {
                 frames += 1;
-                p.frame(&tf, Some(orig)).map_err(out_err)?
+                p.frame(&tf, Some(orig)).map_err(out_err)?;
+                if period && silence_line.is_none() && p.silences().count > 0 {
+                    silence_line = Some(reader.line_no);
+                }
             }
             Ok(None) => break,
             Err(ReadError::Io(e)) => {
@@ -198,6 +258,26 @@ fn dump_log<W: Write>(
         }
     }
     p.finish().map_err(out_err)?;
+    let sil = p.silences();
+    if let (Some(limit), Some((from, to)), Some(line)) = (silence, sil.first, silence_line) {
+        let (how, by) = if to >= from {
+            ("jumps forward", to.saturating_sub(from))
+        } else {
+            ("goes back", from.saturating_sub(to))
+        };
+        eprintln!(
+            "hodo-gateway: warning: {name}:{line}: time {how} by {} (from {} to {}), more than the silence of {} (--max-silence): the --period grid ends there and resumes at the next frame, with rows again once every column has a value{}",
+            seconds(by),
+            log_time(from),
+            log_time(to),
+            seconds(limit),
+            if sil.count > 1 {
+                format!(" ({} such silences in all)", sil.count)
+            } else {
+                String::new()
+            }
+        );
+    }
     let unfilled = p.unfilled_columns();
     if period && !unfilled.is_empty() {
         eprintln!(

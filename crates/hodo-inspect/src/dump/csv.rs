@@ -9,7 +9,17 @@
 //! so no row has an empty cell (a column that never gets one means no row at all: the caller
 //! warns). Every period from there to the last frame's is written, also when no frame came in
 //! it. A frame earlier than the current period (time going backward) counts in the current one.
-
+//!
+//! # Silences
+//! The grid covers the data, not the span of the timestamps: a frame more than the silence S
+//! ([`Period::silence_ns`], at least P) after the latest time of the grid, or more than S
+//! before it (a jump back), ends the grid with the period of that latest time, as the end of
+//! the log does. The grid starts again at the frame's own period, and its rows start again
+//! once every column has had a value after the silence (a value from before it is not carried
+//! over). The printer counts the silences and keeps the first ([`Silences`]) for the caller
+//! to report. So the rows between two frames are at most `(S + P) / P`, and a log of `n` frames
+//! gives at most `n · (S / P + 2)` rows whatever its timestamps (one stray line a day later
+//! adds no row of its own unless it fills every column).
 use super::line::{write_value, LineRenderer, Show, Sig};
 use hodo_can::frame::{FrameKind, TimedFrame, Timestamp};
 
@@ -26,8 +36,10 @@ pub(super) struct Csv<'a> {
     pub(super) last_row_time: Option<Timestamp>,
     /// A value arrived since the last row was written.
     pub(super) dirty: bool,
-    /// Per column: a value has arrived.
+    /// Per column: a value has arrived (since the last silence, with `--period`).
     pub(super) filled: Vec<bool>,
+    /// Per column: a value has arrived at all.
+    ever_filled: Vec<bool>,
     /// Columns still without a value.
     pub(super) unfilled: usize,
     /// `--period`: one row per period.
@@ -41,6 +53,19 @@ pub(super) struct Period {
     pub(super) ns: u64,
     /// Start of the current period (a multiple of P), once a frame has come.
     pub(super) start: Option<u64>,
+    /// The silence S (ns), at least P: a jump of the time by more than this ends the grid.
+    pub(super) silence_ns: u64,
+    /// The latest frame time of the current grid.
+    pub(super) latest: Option<u64>,
+}
+
+/// The silences a `--period` dump met (module doc): how many, and the first one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Silences {
+    /// Silences that ended the grid.
+    pub count: u64,
+    /// The first: (the latest time of the grid it ended, the time of the frame after it).
+    pub first: Option<(Timestamp, Timestamp)>,
 }
 
 impl<'a> Csv<'a> {
@@ -77,6 +102,7 @@ impl<'a> Csv<'a> {
             last_row_time: None,
             dirty: false,
             filled: vec![false; n],
+            ever_filled: vec![false; n],
             unfilled: n,
             period: None,
         }
@@ -145,6 +171,9 @@ impl<'a> Csv<'a> {
                 if !*f {
                     *f = true;
                     self.unfilled -= 1;
+                    if let Some(e) = self.ever_filled.get_mut(c) {
+                        *e = true;
+                    }
                 }
             }
         }
@@ -160,13 +189,20 @@ impl<'a> Csv<'a> {
                     continue;
                 };
                 for (s, col) in c {
-                    if !self.filled.get(*col).copied().unwrap_or(true) {
+                    if !self.ever_filled.get(*col).copied().unwrap_or(true) {
                         out.push(format!("{}.{}", m.name, s.signal.name));
                     }
                 }
             }
         }
         out
+    }
+
+    /// Forget which columns had a value (after a silence: rows wait for every column again).
+    pub(super) fn unfill(&mut self) {
+        self.filled.iter_mut().for_each(|f| *f = false);
+        self.unfilled = self.filled.len();
+        self.dirty = false;
     }
 
     /// Append the held values as the rest of a row (`,v1,v2,...`).

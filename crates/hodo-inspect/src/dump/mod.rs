@@ -27,7 +27,9 @@
 //! a row), one column per selected signal (`Message.signal`, cantools' signal order), the last
 //! value held, empty until the first value; numbers as Python prints them, value tables as
 //! numbers. With [`Printer::with_period`] (`--period`): one row per period, forward-filled,
-//! starting when every column has a value (the rule is in `csv.rs`).
+//! starting when every column has a value; a jump of the time by more than the silence ends
+//! the grid, which resumes at the next frame ([`Printer::silences`] counts them), so the rows
+//! are bounded by the frames, not by the span of their timestamps (the rule is in `csv.rs`).
 //!
 //! # Speed (`scripts/bench_dump.sh`: at least 50× the CPU time of `cantools decode -s`)
 //! The log is parsed where it lies (`hodo_can::candump::LogScanner`); the id goes through a
@@ -46,6 +48,7 @@
 mod csv;
 mod line;
 
+pub use csv::Silences;
 pub use line::LineRenderer;
 
 use csv::Csv;
@@ -144,6 +147,8 @@ pub struct Printer<'a, W: Write> {
     /// Scratch for the decoded text in the relative-time modes.
     text: Vec<u8>,
     csv: Option<Csv<'a>>,
+    /// The silences that ended the `--period` grid.
+    silences: Silences,
 }
 
 impl<'a, W: Write> Printer<'a, W> {
@@ -160,18 +165,29 @@ impl<'a, W: Write> Printer<'a, W> {
             prev: None,
             text: Vec::with_capacity(1024),
             csv,
+            silences: Silences::default(),
         }
     }
 
-    /// CSV with one row per period of `period_ns` (> 0) instead of one per timestamp.
-    pub fn with_period(mut self, period_ns: u64) -> Self {
+    /// CSV with one row per period of `period_ns` (> 0) instead of one per timestamp; a jump
+    /// of the time by more than `silence_ns` (taken as at least the period) ends the grid,
+    /// which resumes at the next frame (see `csv.rs`).
+    pub fn with_period(mut self, period_ns: u64, silence_ns: u64) -> Self {
         if let Some(c) = self.csv.as_mut() {
+            let ns = period_ns.max(1);
             c.period = Some(csv::Period {
-                ns: period_ns.max(1),
+                ns,
                 start: None,
+                silence_ns: silence_ns.max(ns),
+                latest: None,
             });
         }
         self
+    }
+
+    /// The silences that ended the `--period` grid so far.
+    pub fn silences(&self) -> Silences {
+        self.silences
     }
 
     /// CSV columns that never had a value (`Message.signal`): with a period, rows start only
@@ -305,9 +321,24 @@ impl<'a, W: Write> Printer<'a, W> {
         self.maybe_write()
     }
 
-    /// `--period`: close the periods that end at or before this frame, then take its values.
-    fn period_frame(&mut self, tf: &TimedFrame, p: csv::Period) -> io::Result<()> {
+    /// `--period`: end the grid at a silence; close the periods that end at or before this
+    /// frame, then take its values.
+    fn period_frame(&mut self, tf: &TimedFrame, mut p: csv::Period) -> io::Result<()> {
         let t = tf.time.as_nanos();
+        if let (Some(start), Some(latest)) = (p.start, p.latest) {
+            if t > latest.saturating_add(p.silence_ns) || t.saturating_add(p.silence_ns) < latest {
+                self.period_row(start)?;
+                self.silences.count += 1;
+                self.silences
+                    .first
+                    .get_or_insert((Timestamp(latest), tf.time));
+                if let Some(csv) = self.csv.as_mut() {
+                    csv.unfill();
+                }
+                p.start = None;
+                p.latest = None;
+            }
+        }
         let mut start = p.start.unwrap_or(t - t % p.ns);
         while t >= start.saturating_add(p.ns) {
             self.period_row(start)?;
@@ -317,8 +348,9 @@ impl<'a, W: Write> Printer<'a, W> {
             return Ok(());
         };
         csv.period = Some(csv::Period {
-            ns: p.ns,
             start: Some(start),
+            latest: Some(p.latest.map_or(t, |l| l.max(t))),
+            ..p
         });
         if let Some((di, mi)) = csv.columns_of(&self.lines, tf) {
             if let Some(csv) = self.csv.as_mut() {
@@ -338,23 +370,17 @@ impl<'a, W: Write> Printer<'a, W> {
         }
         let t = Timestamp(start);
         let first = *self.first.get_or_insert(t);
-        let ns = match self.mode {
-            TimeMode::Absolute => start,
-            TimeMode::Zero => start.saturating_sub(
-                first.as_nanos() - first.as_nanos() % csv.period.map_or(1, |p| p.ns),
-            ),
-            TimeMode::Delta => {
-                start.saturating_sub(csv.last_row_time.map_or(start, |t| t.as_nanos()))
+        let span = match self.mode {
+            TimeMode::Absolute => Span::absolute(t),
+            // From the period of the first frame (negative for a grid after a jump back).
+            TimeMode::Zero => {
+                let p = csv.period.map_or(1, |p| p.ns);
+                Span::between(t, Timestamp(first.as_nanos() - first.as_nanos() % p))
             }
+            TimeMode::Delta => Span::between(t, csv.last_row_time.unwrap_or(t)),
         };
         csv.last_row_time = Some(t);
-        push_seconds(
-            &mut self.buf,
-            Span {
-                negative: false,
-                ns,
-            },
-        );
+        push_seconds(&mut self.buf, span);
         csv.push_values(&mut self.buf);
         self.buf.push(b'\n');
         csv.dirty = false;
