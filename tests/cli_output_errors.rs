@@ -40,6 +40,15 @@ fn commands(dir: &TempDir) -> Vec<(&'static str, Command)> {
     c.arg("replay").arg(log()).args(["-o", "/dev/stdout"]);
     v.push(("replay -o /dev/stdout", c));
     let mut c = hodo_gateway();
+    c.arg("dump").arg("--log").arg(log());
+    v.push(("dump", c));
+    let mut c = hodo_gateway();
+    c.arg("dump")
+        .arg("--log")
+        .arg(log())
+        .args(["--csv", "--period", "1ms"]);
+    v.push(("dump --csv --period", c));
+    let mut c = hodo_gateway();
     // The shortest demo with statistics (a shorter window is refused).
     c.args(["demo", "--duration", "2", "--iface", "in-process"]);
     v.push(("demo", c));
@@ -78,4 +87,37 @@ fn replay_into_dev_full_as_output_file_is_exit_4() {
         err.contains("writing /dev/full") && err.contains("No space left on device"),
         "{err}"
     );
+}
+
+#[test]
+fn replay_into_a_directory_it_cannot_write_names_the_output_and_what_to_do() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = TempDir::new("read-only-out");
+    let ro = dir.join("ro");
+    std::fs::create_dir(&ro).unwrap();
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    // A read-only directory (not read-only for root, who may write anywhere) and /sys, where
+    // no file can be created by anyone.
+    let mut targets = vec![PathBuf::from("/sys/out.log")];
+    if std::fs::write(ro.join("probe"), "").is_err() {
+        targets.push(ro.join("out.log"));
+    }
+    for out in &targets {
+        let o = hodo_gateway()
+            .arg("replay")
+            .arg(log())
+            .arg("-o")
+            .arg(out)
+            .output()
+            .expect("run");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(4), "{err}");
+        assert!(
+            err.contains(&format!("cannot write {}", out.display()))
+                && err.contains("or give -o - and redirect"),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o755)).unwrap();
 }

@@ -407,3 +407,69 @@ fn a_replaced_output_keeps_its_permissions_and_a_longer_old_one_leaves_no_tail()
         "only the new log"
     );
 }
+
+#[test]
+fn a_signal_ends_replay_with_exit_0_and_no_temporary_file() {
+    use std::io::Write;
+    use std::process::Stdio;
+    let log = std::fs::read(fixture()).unwrap();
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        let dir = TempDir::new("replay-signal");
+        let out = dir.write("out.log", "earlier\n");
+        // From a pipe the test keeps open: the replay reads the log, then waits for more.
+        let mut child = bin()
+            .args(["replay", "-", "-o"])
+            .arg(&out)
+            .stdin(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut stdin = child.stdin.take().unwrap();
+        stdin.write_all(&log).unwrap();
+        let tmp = dir.join(&format!(".out.log.tmp-{}", child.id()));
+        let mut waited = 0;
+        while !tmp.exists() {
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "ended before its output"
+            );
+            assert!(waited < 6000, "no temporary file after a minute");
+            std::thread::sleep(std::time::Duration::from_millis(10));
+            waited += 1;
+        }
+        // SAFETY: a signal to the child this test spawned and has not reaped.
+        assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, sig) }, 0);
+        // It ends while its input is still open; after a minute the input is closed too, so
+        // that a replay that missed the signal ends (and fails the checks below).
+        let mut status = None;
+        for _ in 0..6000 {
+            status = child.try_wait().unwrap();
+            if status.is_some() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        drop(stdin);
+        let status = match status {
+            Some(s) => s,
+            None => child.wait().unwrap(),
+        };
+        let mut err = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+        assert_eq!(status.code(), Some(0), "signal {sig}: {status:?}: {err}");
+        assert!(
+            err.contains("replay: interrupted by SIG") && err.contains("not written"),
+            "{err}"
+        );
+        let names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["out.log"], "signal {sig}: no temporary file");
+        assert_eq!(
+            std::fs::read(&out).unwrap(),
+            b"earlier\n",
+            "signal {sig}: the earlier output is left as it was"
+        );
+    }
+}

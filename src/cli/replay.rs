@@ -8,6 +8,11 @@
 //! interrupted or failed replay never leaves a half-written log under the final name; other
 //! outputs (`-`, `/dev/stdout` and the other names of this process's descriptors, a device, a
 //! FIFO) are written in place.
+//!
+//! SIGINT or SIGTERM stops the replay before its next input frame, also while it waits for
+//! input or for a reader of its output ([`Interruptible`]), and it exits 0: a regular output
+//! file is then not written (the temporary file is removed, a file already under the name is
+//! left as it was); an output written in place holds the frames up to there.
 
 use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
 use anyhow::Context;
@@ -18,8 +23,86 @@ use hodo_gateway::runtime::replay::{replay_mapped, IfaceMap, ReplayError, Replay
 use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
 use std::sync::Arc;
+
+/// Set by SIGINT or SIGTERM once [`install_signal_handlers`] ran.
+static STOP: AtomicBool = AtomicBool::new(false);
+/// The signal that set [`STOP`].
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    SIGNAL.store(sig, Ordering::Relaxed);
+    STOP.store(true, Ordering::Relaxed);
+}
+
+/// SIGINT and SIGTERM set [`STOP`] instead of ending the process, without `SA_RESTART`: a
+/// read or write that waits (a pipe) returns `EINTR`, which [`Interruptible`] turns into the
+/// end of the replay.
+fn install_signal_handlers() {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: `sigaction` is called with a zeroed, then filled `struct sigaction` that
+        // outlives the call; the handler only stores to atomics, which is async-signal-safe.
+        unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+            libc::sigemptyset(&mut sa.sa_mask);
+            sa.sa_flags = 0;
+            libc::sigaction(sig, &sa, std::ptr::null_mut());
+        }
+    }
+}
+
+/// The name of the signal that stopped the replay.
+fn signal_name() -> &'static str {
+    match SIGNAL.load(Ordering::Relaxed) {
+        libc::SIGTERM => "SIGTERM",
+        _ => "SIGINT",
+    }
+}
+
+/// The replay's input and output once a signal can stop it. Once [`STOP`] is set, a read
+/// ends the input (0 bytes), and a write that was waiting (`EINTR`: a pipe whose reader does
+/// not read) fails; a write that can go on goes on, so that what is flushed ends with a whole
+/// line. An `EINTR` without [`STOP`] is retried.
+struct Interruptible<T>(T);
+
+/// The error of a write that a signal ended (not `Interrupted`, which writers retry).
+fn stopped() -> std::io::Error {
+    std::io::Error::other("stopped by a signal (SIGINT or SIGTERM)")
+}
+
+impl<R: Read> Read for Interruptible<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        loop {
+            if STOP.load(Ordering::Relaxed) {
+                return Ok(0);
+            }
+            match self.0.read(buf) {
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                r => return r,
+            }
+        }
+    }
+}
+
+impl<W: Write> Write for Interruptible<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        loop {
+            match self.0.write(buf) {
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {
+                    if STOP.load(Ordering::Relaxed) {
+                        return Err(stopped());
+                    }
+                }
+                r => return r,
+            }
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush()
+    }
+}
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
@@ -113,8 +196,8 @@ fn plan_output(
             Ok(Output::InPlace(path.to_path_buf()))
         }
         _ => {
-            // Through a symbolic link, replace the file it names, not the link.
-            let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+            // Through a symbolic link (dangling too), write the file it names, not the link.
+            let target = std::fs::canonicalize(path).unwrap_or_else(|_| resolve_links(path));
             let file = target
                 .file_name()
                 .map(|f| f.to_string_lossy().into_owned())
@@ -123,6 +206,60 @@ fn plan_output(
             Ok(Output::Replace { target, tmp })
         }
     }
+}
+
+/// Where writing `path` puts a file that does not exist yet: its chain of symbolic links
+/// followed to the end (also when the last one is dangling), with the directory made absolute.
+fn resolve_links(path: &Path) -> PathBuf {
+    let mut p = path.to_path_buf();
+    // The kernel's limit on a chain of links (MAXSYMLINKS).
+    for _ in 0..40 {
+        let Ok(to) = std::fs::read_link(&p) else {
+            break;
+        };
+        p = match p.parent() {
+            Some(dir) if to.is_relative() => dir.join(to),
+            _ => to,
+        };
+    }
+    let dir = p
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+    dir.join(p.file_name().unwrap_or(p.as_os_str()))
+}
+
+/// The error of opening the output `out_name` (writing `file`, itself or its temporary
+/// file): names the output and says what to do.
+fn open_error(out_name: &str, file: &Path, tmp: bool, e: &std::io::Error) -> anyhow::Error {
+    use std::io::ErrorKind as K;
+    let dir = file
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let elsewhere = "write it elsewhere, or give -o - and redirect the standard output";
+    let how = match e.kind() {
+        K::PermissionDenied | K::ReadOnlyFilesystem if tmp => format!(
+            ": the directory {} is not writable (the log is written beside its name, then renamed): {elsewhere}",
+            dir.display()
+        ),
+        K::NotFound if !dir.is_dir() => {
+            format!(": the directory {} does not exist", dir.display())
+        }
+        K::NotFound | K::PermissionDenied | K::ReadOnlyFilesystem => format!(
+            ": no file can be created in {}: {elsewhere}",
+            dir.display()
+        ),
+        K::IsADirectory => ": give the name of a file, not of a directory".to_string(),
+        _ => String::new(),
+    };
+    let what = if tmp {
+        format!(" (creating {})", file.display())
+    } else {
+        String::new()
+    };
+    ExitError::new(EXIT_IO, format!("cannot write {out_name}{what}: {e}{how}")).into()
 }
 
 /// Run the subcommand; returns the exit code.
@@ -158,18 +295,19 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         .map_or(0, |m| m.len());
     let output = plan_output(&args.output, input_id, &origin)?;
     let out_name = output.name();
+    // From here a signal no longer kills the process: the output is put in order first.
+    install_signal_handlers();
     let sink: Box<dyn Write> = match &output {
         Output::Stdout => Box::new(std::io::stdout().lock()),
-        Output::InPlace(p) => Box::new(
-            std::fs::File::create(p)
-                .map_err(|e| ExitError::new(EXIT_IO, format!("{out_name}: {e}")))?,
-        ),
+        Output::InPlace(p) => {
+            Box::new(std::fs::File::create(p).map_err(|e| open_error(&out_name, p, false, &e))?)
+        }
         Output::Replace { target, tmp } => {
             let f = std::fs::OpenOptions::new()
                 .write(true)
                 .create_new(true)
                 .open(tmp)
-                .map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", tmp.display())))?;
+                .map_err(|e| open_error(&out_name, tmp, true, &e))?;
             // A file that is replaced keeps its permissions.
             if let Ok(m) = std::fs::metadata(target) {
                 let _ = f.set_permissions(m.permissions());
@@ -192,6 +330,23 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             IfaceMap::new(v.sensors_iface, v.gateway_iface),
         ),
     );
+    if STOP.load(Ordering::Relaxed) {
+        let lines = res.as_ref().map_or(String::new(), |(sum, _)| {
+            format!(" after {} input line(s)", sum.lines)
+        });
+        let what = match &output {
+            Output::Replace { target, tmp } => {
+                let _ = std::fs::remove_file(tmp);
+                format!(
+                    "{} not written (a file already there is left as it was)",
+                    target.display()
+                )
+            }
+            _ => format!("{out_name} holds the frames up to there"),
+        };
+        eprintln!("replay: interrupted by {}{lines}: {what}", signal_name());
+        return Ok(EXIT_OK);
+    }
     let res = res.and_then(|(sum, secs)| {
         if sum.skipped > 0 {
             eprintln!(
@@ -294,12 +449,12 @@ fn write_replay(
     out_name: &str,
     (opts, ifaces): (ReplayOptions, IfaceMap),
 ) -> anyhow::Result<(hodo_gateway::runtime::replay::ReplaySummary, f64)> {
-    let mut out = BufWriter::with_capacity(1 << 20, sink);
+    let mut out = BufWriter::with_capacity(1 << 20, Interruptible(sink));
     let bytes = Arc::new(AtomicU64::new(0));
     let input = BufReader::with_capacity(
         1 << 20,
         Counting {
-            inner: input,
+            inner: Interruptible(input),
             bytes: Arc::clone(&bytes),
         },
     );
@@ -316,7 +471,14 @@ fn write_replay(
             );
         }
     };
-    let res = replay_mapped(gw, input, origin, &mut out, opts, Some(ifaces), progress);
+    let res = replay_mapped(
+        gw,
+        input,
+        origin,
+        &mut out,
+        (opts, Some(ifaces), &STOP),
+        progress,
+    );
     if tty {
         eprintln!();
     }

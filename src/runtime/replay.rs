@@ -9,12 +9,17 @@
 //! core's rule, [`hodo_core::drive`]), and time that goes backward is counted: the summary says
 //! how often and where first ([`ReplaySummary`]), for the caller to warn about. No input line
 //! causes more than [`hodo_core::drive::MAX_OUTPUTS_PER_INPUT`] output frames.
+//!
+//! [`replay_mapped`] stops before the next input frame once its `stop` flag is set (the CLI
+//! sets it on SIGINT/SIGTERM): the open cycles are left open, the output holds what the
+//! frames read so far caused, and [`ReplaySummary::interrupted`] says so.
 
 use hodo_can::candump::{write_line, LogError, LogReader, ReadError};
 use hodo_can::frame::TimedFrame;
 use hodo_core::drive::{flush_cycles, handle_deadlines_until};
 use hodo_core::{CycleEstimator, Gateway, TimeStep};
 use std::io::{BufRead, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Errors of a replay.
 #[derive(Debug, thiserror::Error)]
@@ -56,6 +61,8 @@ pub struct ReplaySummary {
     pub first_backward: Option<(u64, u64)>,
     /// What the interface rule ([`IfaceMap`]) did, for its warning.
     pub ifaces: Option<IfaceMap>,
+    /// Stopped by the `stop` flag of [`replay_mapped`] before the end of the input.
+    pub interrupted: bool,
 }
 
 /// Replay options.
@@ -80,18 +87,19 @@ pub fn replay<E: CycleEstimator, R: BufRead, W: Write>(
     opts: ReplayOptions,
     progress: impl FnMut(u64),
 ) -> Result<ReplaySummary, ReplayError> {
-    replay_mapped(gw, input, origin, out, opts, None, progress)
+    let never = AtomicBool::new(false);
+    replay_mapped(gw, input, origin, out, (opts, None, &never), progress)
 }
 
-/// [`replay`] with the interface rule of [`IfaceMap`] (None: every frame is taken); the map
-/// is returned in [`ReplaySummary::ifaces`].
+/// [`replay`] with the interface rule of [`IfaceMap`] (None: every frame is taken; the map is
+/// returned in [`ReplaySummary::ifaces`]) and a `stop` flag checked before each input frame
+/// (module doc).
 pub fn replay_mapped<E: CycleEstimator, R: BufRead, W: Write>(
     gw: &mut Gateway<E>,
     input: R,
     origin: &str,
     out: &mut W,
-    opts: ReplayOptions,
-    mut ifaces: Option<IfaceMap>,
+    (opts, mut ifaces, stop): (ReplayOptions, Option<IfaceMap>, &AtomicBool),
     mut progress: impl FnMut(u64),
 ) -> Result<ReplaySummary, ReplayError> {
     let mut reader = LogReader::new(input, opts.skip_bad);
@@ -99,6 +107,10 @@ pub fn replay_mapped<E: CycleEstimator, R: BufRead, W: Write>(
 
     let mut err: Option<std::io::Error> = None;
     loop {
+        if stop.load(Ordering::Relaxed) {
+            sum.interrupted = true;
+            break;
+        }
         let tf = match reader.next_frame() {
             Ok(Some(tf)) => tf,
             Ok(None) => break,
@@ -148,12 +160,16 @@ pub fn replay_mapped<E: CycleEstimator, R: BufRead, W: Write>(
             return Err(e.into());
         }
     }
-    flush_cycles(gw, |o| {
-        sum.frames_out += 1;
-        if let Err(e) = write_line(out, &o) {
-            err.get_or_insert(e);
-        }
-    });
+    // Also when the flag came while the input was read (a reader may then end the input).
+    sum.interrupted |= stop.load(Ordering::Relaxed);
+    if !sum.interrupted {
+        flush_cycles(gw, |o| {
+            sum.frames_out += 1;
+            if let Err(e) = write_line(out, &o) {
+                err.get_or_insert(e);
+            }
+        });
+    }
     if let Some(e) = err.take() {
         return Err(e.into());
     }
