@@ -217,6 +217,10 @@ pub struct SimStats {
     /// AssistCommands put in effect before their bus time because the queue was full. Never
     /// expected (the gateway sends one per cycle).
     pub assist_early: u64,
+    /// Frames whose bus time is at or after the next sample instant (late, or jittered past
+    /// it), waiting to come out with a later sample: at the end of a run, the frames that are
+    /// not in its output.
+    pub in_flight: u64,
 }
 
 /// Most frames of one sample (6 encoders + 3 accelerometers, duplicates, truth, enable, late
@@ -289,6 +293,7 @@ impl Simulator {
     pub fn stats(&self) -> SimStats {
         SimStats {
             assist_early: self.assist.early,
+            in_flight: self.pending.len() as u64,
             ..self.stats
         }
     }

@@ -389,3 +389,161 @@ fn example_scenario_files_are_valid() {
     }
     assert!(n >= 2);
 }
+
+#[test]
+fn a_duration_under_one_sample_is_a_usage_error_naming_the_minimum() {
+    let dir = TempDir::new("vcan-sim-short");
+    let log = dir.join("short.log");
+    for d in ["0.0004", "0.0001", "1e-9"] {
+        let o = run(&["--duration", d, "--log", log.to_str().unwrap()]);
+        assert_eq!(code(&o), 2, "{d}: {}", stderr(&o));
+        assert!(stderr(&o).contains("give at least 0.001"), "{}", stderr(&o));
+        assert!(!log.exists(), "{d}: no log");
+    }
+    // One sample: the 9 sensor frames of case2.
+    let o = run(&["--duration", "0.001", "--log", log.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(String::from_utf8_lossy(&read(&log)).lines().count(), 9);
+}
+
+#[test]
+fn a_truth_link_to_the_log_is_refused_also_before_the_log_exists() {
+    let dir = TempDir::new("vcan-sim-dangling");
+    let log = dir.join("x.log");
+    // Dangling links (x.log does not exist yet), relative and absolute, and a chain of two.
+    std::os::unix::fs::symlink("x.log", dir.join("rel")).unwrap();
+    std::os::unix::fs::symlink(&log, dir.join("abs")).unwrap();
+    std::os::unix::fs::symlink("rel", dir.join("chain")).unwrap();
+    let sub = dir.join("sub");
+    std::fs::create_dir(&sub).unwrap();
+    std::os::unix::fs::symlink("../x.log", sub.join("up")).unwrap();
+    for link in ["rel", "abs", "chain", "sub/up"] {
+        let link = dir.join(link);
+        for (l, t) in [(&log, &link), (&link, &log)] {
+            let o = run(&[
+                "--duration",
+                "0.01",
+                "--log",
+                l.to_str().unwrap(),
+                "--truth",
+                t.to_str().unwrap(),
+            ]);
+            assert_eq!(code(&o), 2, "{l:?} {t:?}: {}", stderr(&o));
+            assert!(stderr(&o).contains("are the same file"), "{}", stderr(&o));
+            assert!(!log.exists(), "nothing written");
+        }
+    }
+    // Alone, a dangling link is written through: the file it names appears, the link stays.
+    let o = run(&[
+        "--duration",
+        "0.01",
+        "--log",
+        dir.join("chain").to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(String::from_utf8_lossy(&read(&log)).lines().count(), 90);
+    assert!(std::fs::symlink_metadata(dir.join("chain"))
+        .unwrap()
+        .file_type()
+        .is_symlink());
+}
+
+#[test]
+fn frames_due_after_the_last_sample_are_counted_and_reported() {
+    // Every frame 5 ms after its sample instant, no jitter: the frames of the last 5 samples
+    // (5 × 9) are due after the last one.
+    let dir = TempDir::new("vcan-sim-in-flight");
+    let p = dir.join("late.toml");
+    std::fs::write(
+        &p,
+        "base = \"case2\"\n[sensors]\nlatency_us = 5000.0\njitter_us = 0.0\n",
+    )
+    .unwrap();
+    let log = dir.join("late.log");
+    let o = run(&[
+        "--scenario-file",
+        p.to_str().unwrap(),
+        "--duration",
+        "0.02",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let lines = String::from_utf8_lossy(&read(&log)).lines().count();
+    let missing = 20 * 9 - lines;
+    assert_eq!(missing, 45, "{lines} lines");
+    assert!(
+        stderr(&o).contains(&format!(
+            "{missing} frames due after the last sample (late or jittered past it) not written"
+        )),
+        "{}",
+        stderr(&o)
+    );
+    // Without such frames, nothing is said.
+    let o = run(&["--duration", "0.02", "--log", log.to_str().unwrap()]);
+    assert!(!stderr(&o).contains("due after"), "{}", stderr(&o));
+}
+
+/// Wait up to a minute for `child` to exit (a run that ignores the signal is killed and fails).
+fn wait_exit(child: &mut std::process::Child) -> std::process::ExitStatus {
+    for _ in 0..6000 {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    panic!("still running a minute after the signal");
+}
+
+#[test]
+fn a_signal_ends_an_offline_run_with_exit_0_and_no_temporary_file() {
+    use nix::sys::signal::{kill, Signal};
+    use nix::unistd::Pid;
+    for sig in [Signal::SIGINT, Signal::SIGTERM] {
+        let dir = TempDir::new("vcan-sim-signal");
+        let log = dir.write("x.log", "earlier\n");
+        let truth = dir.join("x.csv");
+        // Ten hours: far longer than the test waits.
+        let mut child = bin()
+            .args(["--scenario", "case2", "--duration", "36000", "--log"])
+            .arg(&log)
+            .arg("--truth")
+            .arg(&truth)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let pid = child.id();
+        let tmps = [
+            dir.join(&format!(".x.log.tmp-{pid}")),
+            dir.join(&format!(".x.csv.tmp-{pid}")),
+        ];
+        let mut waited = 0;
+        while !tmps.iter().all(|t| t.exists()) {
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "ended before its outputs"
+            );
+            assert!(waited < 6000, "no temporary files after a minute");
+            std::thread::sleep(std::time::Duration::from_millis(10));
+            waited += 1;
+        }
+        kill(Pid::from_raw(pid as i32), sig).unwrap();
+        let status = wait_exit(&mut child);
+        let mut err = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+        assert_eq!(status.code(), Some(0), "{sig}: {status:?}: {err}");
+        assert!(
+            err.contains("interrupted (SIGINT or SIGTERM) after"),
+            "{err}"
+        );
+        let mut names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["x.log"], "{sig}: no temporary file, no truth");
+        assert_eq!(read(&log), b"earlier\n", "{sig}: the earlier log is kept");
+    }
+}

@@ -11,13 +11,16 @@ use std::ffi::c_int;
 use std::io::{self, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-static STOP: AtomicBool = AtomicBool::new(false);
+/// Set by SIGINT or SIGTERM: the run stops before its next sample.
+pub(crate) static STOP: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_signal(_sig: c_int) {
     STOP.store(true, Ordering::Relaxed);
 }
 
-fn install_signal_handlers() {
+/// SIGINT and SIGTERM set [`STOP`] instead of ending the process, so that the run can put its
+/// outputs in order (installed before any output is created).
+pub(crate) fn install_signal_handlers() {
     use nix::sys::signal::{signal, SigHandler, Signal};
     for sig in [Signal::SIGINT, Signal::SIGTERM] {
         // No safe API installs a handler (std has none; tokio's needs a runtime this loop does
@@ -155,7 +158,6 @@ pub fn run(
     mut log: Option<&mut dyn Write>,
     mut truth: Option<&mut dyn Write>,
 ) -> Result<String, Failure> {
-    install_signal_handlers();
     let opts = *sim.options();
     let mut buses: Vec<Bus> = Vec::new();
     if let Some(sensor_name) = sensor_name {

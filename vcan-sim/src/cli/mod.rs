@@ -47,9 +47,11 @@ Examples:
 A virtual CAN FD bus: ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 up
 
 Exit codes:
-  0  success
-  2  usage error (bad or missing arguments; --log and --truth naming the same file;
-     a --start-time or end of run after 9223372036.854775807 s, 2^63-1 ns)
+  0  success; also after SIGINT or SIGTERM (offline the log and truth files are then not
+     written and files already under their names are kept; live they hold what was sent)
+  2  usage error (bad or missing arguments; a --duration under 1 ms; --log and --truth naming
+     the same file, also through a symbolic link; a --start-time or end of run after
+     9223372036.854775807 s, 2^63-1 ns)
   3  bad scenario: unknown name, invalid scenario file (reported with line and column) or parameters
   4  interface or I/O error (missing interface, cannot write the log or truth file, disk full)
 
@@ -71,7 +73,8 @@ pub struct Args {
     /// Random seed: same seed, same frames.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Simulated duration in seconds (default: the scenario's).
+    /// Simulated duration in seconds, in whole 1 ms samples (rounded; at least 0.001; default:
+    /// the scenario's).
     #[arg(long, value_name = "SECONDS")]
     pub duration: Option<f64>,
     /// Sensor interface: send in real time on this SocketCAN interface (e.g. vcan0, can0).
@@ -232,13 +235,16 @@ pub fn sim_options(args: &Args) -> Result<SimOptions, Failure> {
     })
 }
 
-/// Number of 1 kHz samples in `duration_s`.
+/// Number of 1 kHz samples in `duration_s` (rounded to the nearest; 0 for less than 0.5 ms,
+/// which [`run`] refuses).
 pub fn samples_for(duration_s: f64) -> u64 {
     (duration_s * 1000.0).round().max(0.0) as u64
 }
 
 /// Simulate `samples` samples as fast as possible, writing the candump log and/or truth CSV.
-/// Returns the simulator's statistics.
+/// Returns the simulator's statistics. With the command line's signal handlers installed,
+/// SIGINT or SIGTERM stops it after the sample in progress ([`crate::SimStats::samples`] says
+/// how many were simulated).
 pub fn simulate_offline(
     sim: &mut Simulator,
     samples: u64,
@@ -252,6 +258,9 @@ pub fn simulate_offline(
     // Lines go through one large buffer; `candump::write_line` formats each into a stack line.
     let mut log = log.map(|w| io::BufWriter::with_capacity(1 << 20, w));
     for _ in 0..samples {
+        if live::STOP.load(std::sync::atomic::Ordering::Relaxed) {
+            break;
+        }
         frames.clear();
         let row = sim.step(&mut frames);
         if let Some(l) = log.as_mut() {
@@ -305,6 +314,14 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
             anyhow::anyhow!("--duration must be positive, got {duration}"),
         ));
     }
+    if samples_for(duration) == 0 {
+        return Err(Failure::new(
+            EXIT_USAGE,
+            anyhow::anyhow!(
+                "--duration {duration} s is less than one sample (the robot is sampled every 1 ms): give at least 0.001"
+            ),
+        ));
+    }
     if !(args.speed.is_finite() && args.speed > 0.0) {
         return Err(Failure::new(
             EXIT_USAGE,
@@ -318,6 +335,8 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
     let samples = samples_for(duration);
     check_end_time(options.start_time, samples)?;
     output::check_distinct(args.log.as_deref(), args.truth.as_deref())?;
+    // From here a signal no longer kills the process: the outputs are put in order first.
+    live::install_signal_handlers();
     let mut sim =
         Simulator::with_options(&scenario, args.seed, options).map_err(scenario_failure)?;
     let mut log = args
@@ -343,6 +362,19 @@ pub fn run(args: &Args) -> Result<u8, Failure> {
                 truth.as_mut().map(|w| w as &mut dyn Write),
             )
             .map_err(io_fail)?;
+            if live::STOP.load(std::sync::atomic::Ordering::Relaxed) {
+                let what: Vec<String> = [log, truth]
+                    .into_iter()
+                    .flatten()
+                    .map(OutFile::interrupt)
+                    .collect();
+                eprintln!(
+                    "vcan-sim: interrupted (SIGINT or SIGTERM) after {} of {samples} samples: {}",
+                    stats.samples,
+                    what.join("; ")
+                );
+                return Ok(EXIT_OK);
+            }
             let el = t0.elapsed().as_secs_f64();
             format!(
                 "{} `{}` seed {}: {samples} samples ({duration} s) in {el:.3} s ({:.0}× real time), {} frames{}",
@@ -389,6 +421,12 @@ fn fault_summary(s: &crate::SimStats) -> String {
         out.push_str(&format!(
             "; {} frames lost (frame buffers full)",
             s.frames_lost
+        ));
+    }
+    if s.in_flight > 0 {
+        out.push_str(&format!(
+            "; {} frames due after the last sample (late or jittered past it) not written",
+            s.in_flight
         ));
     }
     if s.assist_early > 0 {

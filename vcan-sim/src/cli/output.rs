@@ -3,11 +3,13 @@
 //!
 //! - `-` is the standard output (only one of the two outputs can be it).
 //! - The two outputs must be different files: the same path, a hard or symbolic link to the
-//!   same file (same device and inode), or `-` with the other one being the file the standard
+//!   same file (same device and inode), a symbolic link to where the other one will be (a
+//!   dangling link, [`resolve_links`]), or `-` with the other one being the file the standard
 //!   output is redirected to, is refused (exit 2) before anything is opened for writing.
 //! - A regular file is written to a temporary file beside it (`.NAME.tmp-PID`) that is renamed
 //!   over it once everything is written, so a failed or interrupted run never leaves a
-//!   half-written log under the final name (the replaced file keeps its permissions). Other
+//!   half-written log under the final name (the replaced file keeps its permissions). Through
+//!   a symbolic link, dangling or not, the file it names is written, and the link stays. Other
 //!   outputs (`-`, `/dev/stdout` and the other names of this process's descriptors, a device,
 //!   a FIFO) are written in place.
 //! - Errors name the output (`writing log out.log: …`, `writing standard output: …`) and keep
@@ -61,15 +63,34 @@ fn key(path: &Path) -> Key {
     }
     match std::fs::metadata(path) {
         Ok(m) => Key::File(m.dev(), m.ino()),
-        Err(_) => {
-            let dir = path
-                .parent()
-                .filter(|p| !p.as_os_str().is_empty())
-                .unwrap_or(Path::new("."));
-            let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
-            Key::New(dir.join(path.file_name().unwrap_or(path.as_os_str())))
-        }
+        Err(_) => Key::New(resolve_links(path)),
     }
+}
+
+/// Most symbolic links followed in a chain (the kernel's limit, `MAXSYMLINKS`).
+const MAX_LINKS: usize = 40;
+
+/// Where writing `path` puts a file that does not exist yet: `path`'s chain of symbolic links
+/// followed to its end (also when the last one is dangling), its directory made absolute with
+/// the links in it resolved. So `L -> x.log` and `./x.log` give the same path before either
+/// exists.
+pub fn resolve_links(path: &Path) -> PathBuf {
+    let mut p = path.to_path_buf();
+    for _ in 0..MAX_LINKS {
+        let Ok(to) = std::fs::read_link(&p) else {
+            break;
+        };
+        p = match p.parent() {
+            Some(dir) if to.is_relative() => dir.join(to),
+            _ => to,
+        };
+    }
+    let dir = p
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+    dir.join(p.file_name().unwrap_or(p.as_os_str()))
 }
 
 /// Refuse a log and a truth CSV that are the same file (exit 2).
@@ -139,8 +160,10 @@ impl OutFile {
                     (Target::InPlace(path.to_path_buf()), Box::new(f))
                 }
                 old => {
-                    // Through a symbolic link, replace the file it names, not the link.
-                    let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+                    // Through a symbolic link (dangling too), write the file it names, not the
+                    // link.
+                    let target =
+                        std::fs::canonicalize(path).unwrap_or_else(|_| resolve_links(path));
                     let file = target
                         .file_name()
                         .map(|f| f.to_string_lossy().into_owned())
@@ -183,6 +206,32 @@ impl OutFile {
     /// A failure of writing this output (exit 4; BrokenPipe is ended quietly by `main`).
     pub fn failure(&self, e: io::Error) -> Failure {
         Failure::new(EXIT_IO, self.label(e))
+    }
+
+    /// After SIGINT or SIGTERM stopped an offline run: a file that would be replaced is not
+    /// (its temporary file is removed, a file already under its name is left as it was); an
+    /// output written in place (`-`, a FIFO, a device) is flushed, ending with the last whole
+    /// sample. Says which, for the closing message.
+    pub fn interrupt(mut self) -> String {
+        match &self.place {
+            Target::Replace { target, .. } => {
+                let what = format!(
+                    "{} {} not written (a file already there is left as it was)",
+                    self.what,
+                    target.display()
+                );
+                // `Drop` removes the temporary file.
+                drop(self);
+                what
+            }
+            Target::Stdout | Target::InPlace(_) => {
+                let name = self.name();
+                // A reader that went away or a full device: nothing more to do on the way out.
+                let _ = self.writer.take().map(|mut w| w.flush());
+                self.place = Target::Stdout;
+                format!("{name} ends with the last sample simulated")
+            }
+        }
     }
 
     /// Flush and, for a replaced file, rename it over its target.
