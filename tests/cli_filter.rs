@@ -394,3 +394,42 @@ fn causal_mode_streams_in_constant_memory() {
         "peak RSS {peak_kb} kB for {written} bytes of input"
     );
 }
+
+#[test]
+fn a_utf8_byte_order_mark_is_not_part_of_the_first_column() {
+    let plain = b"t,a\n0,1\n1,2\n2,3\n".to_vec();
+    let mut bom = b"\xEF\xBB\xBF".to_vec();
+    bom.extend_from_slice(&plain);
+    // The first column can be named, and the output is that of the same file without the mark.
+    let args = ["--order", "1", "--cutoff", "10", "--columns", "t,a"];
+    let with = ok_stdout(&run(&args, Some(&bom)));
+    assert_eq!(with, ok_stdout(&run(&args, Some(&plain))));
+    assert!(with.starts_with("t,a\n"), "{with:?}");
+    // An unknown column's message shows the header without it.
+    let out = run(&["--columns", "nope"], Some(&bom));
+    assert_fails(&out, 3, "unknown column 'nope' (header: t,a)");
+    assert!(!String::from_utf8_lossy(&out.stderr).contains('\u{feff}'));
+}
+
+#[test]
+fn a_bad_sample_rate_is_blamed_on_fs() {
+    for (fs, shown) in [
+        ("0", "0"),
+        ("-1000", "-1000"),
+        ("nan", "NaN"),
+        ("inf", "inf"),
+    ] {
+        let out = run(&[&format!("--fs={fs}")], Some(b"t,a\n0,1\n"));
+        assert_fails(
+            &out,
+            2,
+            &format!("--fs {shown}: the sample rate must be a positive number of Hz"),
+        );
+        assert!(!String::from_utf8_lossy(&out.stderr).contains("(0, 0)"));
+    }
+    assert_fails(
+        &run(&["--cutoff", "0", "--fs", "1000"], Some(b"t,a\n")),
+        2,
+        "--cutoff 0 Hz: the cutoff must be in (0, 500) Hz",
+    );
+}

@@ -34,15 +34,17 @@ fn logs_into_a_file_or_pipe_carry_no_colour_codes() {
 }
 
 #[test]
-fn a_bad_interface_option_is_blamed_on_the_option() {
+fn a_bad_interface_option_is_a_usage_error_blamed_on_the_option() {
     for opt in ["--iface-sensors", "--iface-gateway"] {
-        let out = hodo_gateway().args(["run", opt, ""]).output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(3), "{err}");
-        assert!(
-            err.contains(&format!("{opt}: `` is not an interface name")),
-            "{err}"
-        );
-        assert!(!err.contains("<embedded default config>"), "{err}");
+        for name in ["", "bad name", "a/b", "sixteen_bytes_ab"] {
+            let out = hodo_gateway().args(["run", opt, name]).output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{opt} {name:?}: {err}");
+            assert!(
+                err.contains(&format!("{opt}: `{name}` is not an interface name")),
+                "{err}"
+            );
+            assert!(!err.contains("<embedded default config>"), "{err}");
+        }
     }
 }

@@ -81,8 +81,36 @@ fn discrete_columns() -> Vec<(String, &'static str)> {
     v
 }
 
+/// The design's arguments, each blamed on its option (exit 2): the sample rate first, as the
+/// cutoff's range follows from it.
+fn check_args(args: &Args) -> Result<(), ExitError> {
+    let usage = |m: String| ExitError::new(EXIT_USAGE, format!("filter: {m}"));
+    if !(args.fs_hz.is_finite() && args.fs_hz > 0.0) {
+        return Err(usage(format!(
+            "--fs {}: the sample rate must be a positive number of Hz, the rate of the CSV's rows (e.g. --fs 1000 for rows 1 ms apart)",
+            args.fs_hz
+        )));
+    }
+    let nyquist = args.fs_hz / 2.0;
+    if !(args.cutoff_hz > 0.0 && args.cutoff_hz < nyquist) {
+        return Err(usage(format!(
+            "--cutoff {} Hz: the cutoff must be in (0, {nyquist}) Hz, below half the sample rate --fs {} Hz",
+            args.cutoff_hz, args.fs_hz
+        )));
+    }
+    if !(1..=hodo_estimation::filter::MAX_ORDER).contains(&args.order) {
+        return Err(usage(format!(
+            "--order {}: the order must be in 1..={}",
+            args.order,
+            hodo_estimation::filter::MAX_ORDER
+        )));
+    }
+    Ok(())
+}
+
 /// Run the subcommand; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
+    check_args(&args)?;
     let coeffs = SosCoeffs::butterworth_lowpass(args.order, args.cutoff_hz, args.fs_hz)
         .map_err(|e| ExitError::new(EXIT_USAGE, format!("filter: {e}")))?;
     check_design(&coeffs, args.zero_phase).map_err(|e| {

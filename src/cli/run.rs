@@ -2,7 +2,7 @@
 //! on SocketCAN. SIGINT/SIGTERM: flush, print the final counters, exit 0. SIGUSR1: print the
 //! counters. Real-time options that are configured but not permitted: exit 5.
 
-use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_RUNTIME};
+use super::{config_error, ExitError, EXIT_IO, EXIT_OK, EXIT_RUNTIME, EXIT_USAGE};
 use hodo_bus::socketcan::SocketCanBus;
 use hodo_core::Gateway;
 use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN};
@@ -37,7 +37,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         ),
     };
     // An interface given on the command line is checked here, so that its error names the
-    // option rather than the config it overrides.
+    // option rather than the config it overrides, and is a usage error (2), as every bad
+    // argument (a bad name in the config file is bad input, 3).
     for (opt, value) in [
         ("--iface-sensors", &args.iface_sensors),
         ("--iface-gateway", &args.iface_gateway),
@@ -45,8 +46,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         if let Some(name) = value.as_deref() {
             if hodo_can::frame::IfaceName::new(name).is_none() {
                 return Err(ExitError::new(
-                    EXIT_BAD_INPUT,
-                    format!("{opt}: `{name}` is not an interface name (1..=15 bytes, no whitespace or `/`)"),
+                    EXIT_USAGE,
+                    format!("{opt}: `{name}` is not an interface name (1..=15 bytes, no whitespace or `/`): give the name `ip link` shows, e.g. can0"),
                 )
                 .into());
             }

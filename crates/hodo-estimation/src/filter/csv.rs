@@ -5,6 +5,8 @@
 //!   are ignored when matching names).
 //! - Every further non-blank line is a row with exactly as many `,`-separated fields as the header.
 //!   Blank lines are skipped (but counted in line numbers); a trailing `\r` is removed (CRLF files).
+//! - A UTF-8 byte-order mark at the start of the input (spreadsheets write one) is dropped: it
+//!   is not part of the first column's name, and the output has none.
 //! - No quoting or escaping: a field cannot contain `,` or a line break.
 //! - Fields of filtered columns are finite decimal numbers as Rust's `f64::from_str` reads them
 //!   (surrounding spaces allowed); other columns may hold anything and are copied byte for byte.
@@ -235,6 +237,9 @@ pub enum CsvError {
 
 /// Lines of the input with their 1-based numbers, the `\n` and a trailing `\r` removed; blank
 /// lines skipped. One buffer, reused.
+/// The UTF-8 encoding of U+FEFF, the byte-order mark.
+const UTF8_BOM: &[u8] = b"\xEF\xBB\xBF";
+
 struct Lines<'a> {
     input: &'a mut dyn BufRead,
     file: &'a str,
@@ -258,6 +263,9 @@ impl Lines<'_> {
                 return Ok(None);
             }
             self.line += 1;
+            if self.line == 1 && self.buf.starts_with(UTF8_BOM) {
+                self.buf.drain(..UTF8_BOM.len());
+            }
             let mut end = self.buf.len();
             if self.buf[..end].ends_with(b"\n") {
                 end -= 1;
