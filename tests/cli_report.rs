@@ -224,7 +224,8 @@ fn reference_matches_sosfiltfilt_sample_by_sample() {
                 truth: format!("Truth_Joint{}", i + 1),
             })
             .collect();
-        let mut col = Collector::new(&dbs, &names, "InteractionForce", 1_000_000).unwrap();
+        let mut col =
+            Collector::new(&dbs, &names, "InteractionForce", 1_000_000, 1_000_000_000).unwrap();
         let file = std::fs::File::open(data(&format!("{case}.log"))).unwrap();
         let mut r = LogReader::new(std::io::BufReader::new(file), false);
         while let Some(tf) = r.next_frame().unwrap() {

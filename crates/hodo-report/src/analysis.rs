@@ -240,8 +240,10 @@ pub struct Report {
 /// invalid) and the truth (NaN where absent) over the same samples.
 #[derive(Debug, Clone, Default)]
 pub struct Window {
-    /// Row of the first sample (time = row / fs since the first sample).
+    /// Row of the first sample.
     pub row0: usize,
+    /// Its time, seconds since the first sample (sample `i` is at `t0_s + i / fs`).
+    pub t0_s: f64,
     /// q̈_ref.
     pub reference: Vec<f64>,
     /// Per estimate, same order as [`JointData::names`].
@@ -280,6 +282,7 @@ fn middle(segs: &[Seg], margin: usize, len: usize) -> Option<(usize, std::ops::R
 }
 
 fn window_of(
+    fs: f64,
     segs: &[Seg],
     at: &Option<(usize, std::ops::Range<usize>)>,
     truth: &[Vec<f64>],
@@ -287,6 +290,7 @@ fn window_of(
     let (k, r) = at.clone()?;
     Some(Window {
         row0: segs[k].row0 + r.start,
+        t0_s: segs[k].t0_s + r.start as f64 / fs,
         reference: segs[k].reference[r.clone()].to_vec(),
         estimates: Vec::new(),
         truth: truth[k][r].to_vec(),
@@ -374,9 +378,8 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
     let margin = ((p.margin_s * fs).round().max(0.0) as usize).max(2);
     let min_len = (padlen + 3).max(2 * margin + 1);
     let n_rows = rec.len();
-    let row_of = |s: f64| ((s * fs).ceil().max(0.0) as usize).min(n_rows);
-    let from = p.from_s.map_or(0, row_of);
-    let to = p.to_s.map_or(n_rows, row_of).max(from);
+    let from = p.from_s.map_or(0, |s| rec.row_at_time(s));
+    let to = p.to_s.map_or(n_rows, |s| rec.row_at_time(s)).max(from);
     let spec = CompareSpec {
         fs_hz: fs,
         margin,
@@ -400,28 +403,39 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
             .get(j)
             .copied()
             .unwrap_or_else(|| EncoderCalibration::vlx60(0, 1));
-        // 1. Angles of every row (the unwrapper runs from row 0).
+        // 1. Angles of every row (the unwrapper runs from the first row of every session); a
+        // sample with two different frames of one sensor has no angle.
         let mut unwrap = EncoderUnwrap::default();
         let q: Vec<Option<f64>> = js
             .link_count
             .iter()
-            .map(|&c| {
+            .enumerate()
+            .map(|(r, &c)| {
+                if r > 0 && rec.session[r] != rec.session[r - 1] {
+                    unwrap = EncoderUnwrap::default();
+                }
                 let s = (c != NO_COUNT).then_some(EncoderSample {
                     count: c & !COUNT_ERROR,
                     error: c & COUNT_ERROR != 0,
                 });
-                unwrap.angle_rad(&cal, s)
+                let a = unwrap.angle_rad(&cal, s);
+                a.filter(|_| !rec.conflict[r])
             })
             .collect();
         let win = from..to;
+        // Samples of the window's sessions without any sensor frame count as missing.
+        let gaps: usize = (from + 1..to).map(|r| rec.gap_before(r)).sum();
         let link_missing = win
             .clone()
             .filter(|&r| js.link_count[r] == NO_COUNT)
-            .count();
+            .count()
+            + gaps;
+        let link_frames = win.clone().any(|r| js.link_count[r] != NO_COUNT);
         let link_invalid = win
             .clone()
             .filter(|&r| js.link_count[r] != NO_COUNT && q[r].is_none())
             .count();
+        let n_samples = to - from + gaps;
         // 2. Segments.
         let mut segs = Vec::new();
         let mut infos = Vec::new();
@@ -432,29 +446,35 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
                 continue;
             }
             let start = r;
-            while r < to && q[r].is_some() {
+            r += 1;
+            while r < to && q[r].is_some() && rec.follows(r) {
                 r += 1;
             }
             let len = r - start;
             let used = len >= min_len;
             infos.push(SegmentInfo {
-                start_s: start as f64 / fs,
+                start_s: rec.time_s(start),
                 samples: len,
                 used,
             });
             if used {
                 let qs: Vec<f64> = q[start..r].iter().map(|v| v.unwrap_or(0.0)).collect();
-                segs.push(make_segment(start, &qs, fs, &coeffs)?);
+                segs.push(make_segment(start, rec.time_s(start), &qs, fs, &coeffs)?);
             }
         }
-        let status = if link_missing == to - from {
-            "no sensor frames"
-        } else if link_missing + link_invalid == to - from {
-            "every link encoder sample is invalid"
+        let status = if to == from {
+            "no sensor frames".to_string()
+        } else if !link_frames {
+            format!(
+                "no link encoder frames ({}) among the sensor frames",
+                rec.link_encoders.get(j).map_or("?", String::as_str)
+            )
+        } else if link_missing + link_invalid == n_samples {
+            "every link encoder sample is invalid".to_string()
         } else if segs.is_empty() {
-            "window shorter than the filter needs"
+            "window shorter than the filter needs".to_string()
         } else {
-            "ok"
+            "ok".to_string()
         };
         let interior_samples: usize = segs.iter().map(|s| s.len - 2 * margin).sum();
         let reference: Vec<Vec<f64>> = segs.iter().map(|s| s.reference.clone()).collect();
@@ -464,8 +484,8 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
         let mut estimates = Vec::new();
         let ts_at = middle(&segs, margin, (p.figure_window_s * fs) as usize);
         let sp_at = middle(&segs, margin, (p.spectrum_max_s * fs) as usize);
-        let mut timeseries = window_of(&segs, &ts_at, &truth);
-        let mut spectrum = window_of(&segs, &sp_at, &truth);
+        let mut timeseries = window_of(fs, &segs, &ts_at, &truth);
+        let mut spectrum = window_of(fs, &segs, &sp_at, &truth);
         let mut est_cols: Vec<(&str, Option<&Column>)> = js
             .estimates
             .iter()
@@ -528,8 +548,8 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
         let tt = js.truth_tau.iter().any(|v| v.is_finite());
         reports.push(JointReport {
             joint: j + 1,
-            status: status.to_string(),
-            samples: to - from,
+            status,
+            samples: n_samples,
             link_missing,
             link_invalid,
             segments: infos,
@@ -563,6 +583,19 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
     }
     if reports.iter().all(|r| r.status == "no sensor frames") {
         return Err(ReportError::NoSensorFrames);
+    }
+    if let Some(r) = reports
+        .iter()
+        .find(|r| r.status.starts_with("no link encoder frames"))
+        .filter(|_| reports.iter().all(|r| r.status != "ok"))
+    {
+        return Err(ReportError::NoLinkFrames(
+            r.joint,
+            rec.link_encoders
+                .get(r.joint - 1)
+                .cloned()
+                .unwrap_or_default(),
+        ));
     }
     if let Some(bad) = reports
         .iter()
@@ -608,7 +641,7 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
                 spec.lag_min as f64 * 1000.0 / fs,
                 spec.lag_max as f64 * 1000.0 / fs,
             ],
-            window_s: [from as f64 / fs, to as f64 / fs],
+            window_s: [rec.time_s(from), rec.time_s(to)],
             bands_hz: BANDS_HZ
                 .iter()
                 .map(|[lo, hi]| [Some(*lo), hi.is_finite().then_some(*hi)])
@@ -622,7 +655,13 @@ pub fn analyze(rec: &Recording, p: &Params) -> Result<(Report, Vec<JointData>), 
 }
 
 /// One segment from its angles `q` (rad): reference and baseline.
-fn make_segment(row0: usize, q: &[f64], fs: f64, coeffs: &SosCoeffs) -> Result<Seg, ReportError> {
+fn make_segment(
+    row0: usize,
+    t0_s: f64,
+    q: &[f64],
+    fs: f64,
+    coeffs: &SosCoeffs,
+) -> Result<Seg, ReportError> {
     let n = q.len();
     let fs2 = fs * fs;
     let d2: Vec<f64> = (1..n - 1)
@@ -640,8 +679,132 @@ fn make_segment(row0: usize, q: &[f64], fs: f64, coeffs: &SosCoeffs) -> Result<S
     }
     Ok(Seg {
         row0,
+        t0_s,
         len: n,
         reference,
         baseline,
     })
+}
+
+/// The link encoder against the truth's link angle `q`, one joint.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AngleCheck {
+    /// Joint number (1-based).
+    pub joint: usize,
+    /// Samples with both a valid encoder angle and a truth angle.
+    pub samples: usize,
+    /// Median |encoder angle − truth angle| after removing each session's median offset (rad).
+    pub median_abs_rad: f64,
+    /// The encoder's own error scale: `σ = √(LSB²/12 + σ_n²)`, LSB = 2π/resolution, `σ_n` its
+    /// noise estimated from the data (rad).
+    pub sigma_rad: f64,
+}
+
+impl AngleCheck {
+    /// The truth agrees with the encoder: the median error is within 10 σ (a Gaussian error of
+    /// scale σ has a median |e| of 0.67 σ).
+    pub fn agrees(&self) -> bool {
+        self.median_abs_rad <= 10.0 * self.sigma_rad
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let k = v.len() / 2;
+    let (_, m, _) = v.select_nth_unstable_by(k, f64::total_cmp);
+    *m
+}
+
+fn wrap_pi(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    a - t * (a / t).round()
+}
+
+/// Compare every reported joint's link encoder angle with the truth's `q` (rows where both
+/// are there). The encoder reads `q` quantized to its LSB plus its noise, so a truth of the same
+/// run differs by about `σ = √(LSB²/12 + σ_n²)`; the noise `σ_n` is estimated from the fourth
+/// difference of the encoder angle (`Δ⁴q` of white noise has variance `70 σ_n²`, the motion's
+/// contribution `q⁗·T⁴` is negligible at the sample rate), robustly: `σ_n = median|Δ⁴q| /
+/// (0.6745·√70)`. The offset between the two (zero offset, whole turns) is removed per session
+/// as the median difference. Joints with fewer than 100 common samples are not checked.
+pub fn truth_angle_check(rec: &Recording, p: &Params) -> Vec<AngleCheck> {
+    let joints: Vec<usize> = match &p.joints {
+        Some(j) => j.clone(),
+        None => (0..rec.joints.len()).collect(),
+    };
+    let mut out = Vec::new();
+    for j in joints {
+        let Some(js) = rec.joints.get(j) else {
+            continue;
+        };
+        if js.truth_q.len() != rec.len() {
+            continue;
+        }
+        let cal = p
+            .link_encoders
+            .get(j)
+            .copied()
+            .unwrap_or_else(|| EncoderCalibration::vlx60(0, 1));
+        let mut unwrap = EncoderUnwrap::default();
+        let q: Vec<Option<f64>> = js
+            .link_count
+            .iter()
+            .enumerate()
+            .map(|(r, &c)| {
+                if r > 0 && rec.session[r] != rec.session[r - 1] {
+                    unwrap = EncoderUnwrap::default();
+                }
+                let s = (c != NO_COUNT).then_some(EncoderSample {
+                    count: c & !COUNT_ERROR,
+                    error: c & COUNT_ERROR != 0,
+                });
+                unwrap.angle_rad(&cal, s).filter(|_| !rec.conflict[r])
+            })
+            .collect();
+        let mut resid = Vec::new();
+        let mut r = 0;
+        while r < rec.len() {
+            let sess = rec.session[r];
+            let mut d = Vec::new();
+            while r < rec.len() && rec.session[r] == sess {
+                if let (Some(a), t) = (q[r], js.truth_q[r]) {
+                    if t.is_finite() {
+                        d.push(wrap_pi(a - t));
+                    }
+                }
+                r += 1;
+            }
+            let mut dd = d.clone();
+            let off = median(&mut dd);
+            resid.extend(d.iter().map(|v| wrap_pi(v - off).abs()));
+        }
+        if resid.len() < 100 {
+            continue;
+        }
+        let mut d4 = Vec::new();
+        for r in 4..rec.len() {
+            if (r - 3..=r).all(|k| rec.follows(k)) {
+                if let (Some(a), Some(b), Some(c), Some(d), Some(e)) =
+                    (q[r - 4], q[r - 3], q[r - 2], q[r - 1], q[r])
+                {
+                    d4.push((a - 4.0 * b + 6.0 * c - 4.0 * d + e).abs());
+                }
+            }
+        }
+        let sigma_n = if d4.is_empty() {
+            0.0
+        } else {
+            median(&mut d4) / (0.6745 * 70f64.sqrt())
+        };
+        let lsb = std::f64::consts::TAU / f64::from(cal.resolution_counts.max(1));
+        out.push(AngleCheck {
+            joint: j + 1,
+            samples: resid.len(),
+            median_abs_rad: median(&mut resid),
+            sigma_rad: (lsb * lsb / 12.0 + sigma_n * sigma_n).sqrt(),
+        });
+    }
+    out
 }

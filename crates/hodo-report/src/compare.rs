@@ -8,7 +8,7 @@
 //! estimate is above the reference).
 //!
 //! - `rms = √(Σe²/n)`, `max_abs = max|e|`, `mean = Σe/n` (the bias), over the `n` samples.
-//! - **Lag**: `a` shifted by `L` samples, `a[i + L]` against `b[i]` for interior `i` with `i + L`
+//! - **Lag** (none when `a` or `b` is constant over the compared samples): `a` shifted by `L` samples, `a[i + L]` against `b[i]` for interior `i` with `i + L`
 //!   inside the same segment (a positive lag means the estimate is late). `L` runs over
 //!   `[lag_min, lag_max]` first in steps of [`LAG_COARSE_STEP`], then over ±(step − 1) around
 //!   the best coarse one; the first `L` (in increasing order) with the smallest RMS wins. The
@@ -31,6 +31,8 @@ pub const LAG_COARSE_STEP: i64 = 5;
 pub struct Seg {
     /// First row.
     pub row0: usize,
+    /// Time of the first row, seconds since the first sample.
+    pub t0_s: f64,
     /// Number of samples.
     pub len: usize,
     /// q̈_ref per position (rad/s²).
@@ -68,7 +70,8 @@ pub struct Comparison {
     /// Mean error (bias).
     pub mean: f64,
     /// The lag that minimizes the RMS error (ms; positive = the estimate is late); None when
-    /// not searched (`lag_min > lag_max`).
+    /// not searched (`lag_min > lag_max`) or not defined (either series is constant over the
+    /// compared samples: shifting it changes nothing but which samples are compared).
     pub lag_ms: Option<f64>,
     /// RMS error after shifting by that lag.
     pub rms_aligned: Option<f64>,
@@ -143,6 +146,11 @@ pub fn compare(segs: &[Seg], spec: &CompareSpec<'_>, a: &Series, b: &Series) -> 
     let mut band_ms = vec![0.0; spec.bands.len()];
     let mut band_samples = 0usize;
     let mut run: Vec<f64> = Vec::new();
+    // Ranges of both series over the compared samples: a constant one has no lag.
+    let (mut xr, mut yr) = (
+        [f64::INFINITY, f64::NEG_INFINITY],
+        [f64::INFINITY, f64::NEG_INFINITY],
+    );
     let flush = |run: &mut Vec<f64>, band_ms: &mut Vec<f64>, band_samples: &mut usize| {
         if run.len() >= spec.min_run.max(1) {
             let ms = band_mean_squares(run, spec.fs_hz, spec.bands);
@@ -157,6 +165,8 @@ pub fn compare(segs: &[Seg], spec: &CompareSpec<'_>, a: &Series, b: &Series) -> 
         for i in interior(s, m) {
             match (at(av, i), at(bv, i)) {
                 (Some(x), Some(y)) => {
+                    xr = [xr[0].min(x), xr[1].max(x)];
+                    yr = [yr[0].min(y), yr[1].max(y)];
                     acc.add(x - y);
                     run.push(x - y);
                 }
@@ -168,7 +178,8 @@ pub fn compare(segs: &[Seg], spec: &CompareSpec<'_>, a: &Series, b: &Series) -> 
     if acc.n == 0 {
         return None;
     }
-    let (lag, rms_aligned) = best_lag(segs, spec, a, b).unzip();
+    let varies = xr[1] > xr[0] && yr[1] > yr[0];
+    let (lag, rms_aligned) = best_lag(segs, spec, a, b).filter(|_| varies).unzip();
     Some(Comparison {
         samples: acc.n,
         rms: acc.rms(),
@@ -232,4 +243,40 @@ pub fn stats_over(
         }
     }
     (acc.n > 0).then(|| (acc.n, acc.rms(), acc.max_abs, acc.sum / acc.n as f64))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seg(len: usize) -> Seg {
+        Seg {
+            row0: 0,
+            t0_s: 0.0,
+            len,
+            reference: Vec::new(),
+            baseline: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_constant_series_has_no_lag_a_shifted_one_has_its_shift() {
+        let n = 2000;
+        let segs = [seg(n)];
+        let spec = CompareSpec {
+            fs_hz: 1000.0,
+            margin: 200,
+            lag_min: -20,
+            lag_max: 100,
+            bands: &[[0.0, 1.0]],
+            min_run: 1000,
+        };
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.02).sin()).collect();
+        let constant = [vec![3.0; n]];
+        let c = compare(&segs, &spec, &constant, std::slice::from_ref(&b)).unwrap();
+        assert_eq!((c.lag_ms, c.rms_aligned), (None, None));
+        let late: Vec<f64> = (0..n).map(|i| ((i as f64 - 7.0) * 0.02).sin()).collect();
+        let c = compare(&segs, &spec, &[late], &[b]).unwrap();
+        assert_eq!(c.lag_ms, Some(7.0));
+    }
 }

@@ -16,7 +16,7 @@ pub mod collect;
 pub mod compare;
 pub mod spectrum;
 
-pub use analysis::{analyze, JointData, Params, Report, Window};
+pub use analysis::{analyze, truth_angle_check, AngleCheck, JointData, Params, Report, Window};
 pub use collect::{Collector, JointNames, Recording, TruthRow};
 
 /// Errors of a report: each one says what is wrong with the input (no NaN tables).
@@ -25,6 +25,9 @@ pub enum ReportError {
     /// No sensor frame of the reported joints in the window.
     #[error("no sensor frames of the config's joints in the log (or in the --from/--to window): check --config (message names and ids) and the log's contents")]
     NoSensorFrames,
+    /// Sensor frames of the joint, but none of its link encoder.
+    #[error("joint {0}: sensor frames but no link encoder frame ({1}) in the log (or in the --from/--to window): check the config's link_encoder message against the log (`hodo-gateway dump`)")]
+    NoLinkFrames(usize, String),
     /// Every link encoder reading of the (only) reported joints is invalid.
     #[error("joint {0}: every link encoder sample is invalid (error flag or count out of range): no reference can be computed")]
     AllInvalid(usize),

@@ -51,25 +51,115 @@ fn color(i: usize) -> RGBColor {
     COLORS[i % COLORS.len()]
 }
 
-/// The legend mark of a line series: a short stroke of its colour.
-fn legend_line<C: Color>(c: C) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
-    let style = c.stroke_width(3);
-    move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style)
+/// Width of the legend column at the right of every panel (px): the legend never covers data.
+const LEGEND_PX: u32 = 250;
+
+/// One legend entry: label, colour, and whether its mark is a bar (else a line).
+type Entry = (String, RGBColor, bool);
+
+/// Split `area` into the plot (left) and the legend column (right).
+fn with_legend<'a>(
+    area: &DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>,
+) -> (
+    DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>,
+    DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>,
+) {
+    let w = area.dim_in_pixel().0;
+    area.split_horizontally(w.saturating_sub(LEGEND_PX))
 }
 
-/// The legend box every figure draws: upper right, on a translucent white, labels at `font_px`.
-fn draw_legend<'a>(
-    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+/// Draw the legend entries top-down in the legend column.
+fn draw_legend(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    entries: &[Entry],
     font_px: u32,
 ) -> DrawResult<()> {
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", font_px))
-        .draw()?;
+    let step = font_px as i32 + 8;
+    let top = 50;
+    for (k, (label, c, bar)) in entries.iter().enumerate() {
+        let y = top + k as i32 * step;
+        if *bar {
+            area.draw(&Rectangle::new([(8, y - 6), (22, y + 6)], c.filled()))?;
+        } else {
+            area.draw(&PathElement::new([(4, y), (26, y)], c.stroke_width(3)))?;
+        }
+        area.draw(&Text::new(
+            label.clone(),
+            (32, y - font_px as i32 / 2),
+            ("sans-serif", font_px),
+        ))?;
+    }
     Ok(())
+}
+
+/// The part of the segment `a`–`b` with `lo ≤ y ≤ hi` (None when it is all outside).
+fn clip_y(a: (f64, f64), b: (f64, f64), lo: f64, hi: f64) -> Option<((f64, f64), (f64, f64))> {
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    let dy = b.1 - a.1;
+    for (p, q) in [(-dy, a.1 - lo), (dy, hi - a.1)] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    if t0 > t1 {
+        return None;
+    }
+    let at = |t: f64| (a.0 + t * (b.0 - a.0), a.1 + t * dy);
+    Some((at(t0), at(t1)))
+}
+
+/// Draw a series as separate straight segments between consecutive finite points (a NaN
+/// breaks the line; a finite point between two breaks is a dot), each clipped to `lo..=hi`.
+/// Separate segments have no joins: a polyline of thick segments drawn as one path gets
+/// mitred joins that overshoot at sharp corners, drawing values that are not in the data. So
+/// every pixel column of the line lies within the data's range over that column, plus the
+/// stroke width. Returns whether anything was drawn.
+pub fn draw_line<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    pts: &[(f64, f64)],
+    (lo, hi): (f64, f64),
+    style: ShapeStyle,
+) -> DrawResult<bool>
+where
+    DB::ErrorType: 'static,
+{
+    let ok = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let mut segs = Vec::new();
+    let mut dots = Vec::new();
+    for (k, p) in pts.iter().enumerate() {
+        if !ok(p) {
+            continue;
+        }
+        let prev = k > 0 && ok(&pts[k - 1]);
+        let next = pts.get(k + 1).is_some_and(ok);
+        if next {
+            if let Some(s) = clip_y(*p, pts[k + 1], lo, hi) {
+                segs.push(s);
+            }
+        } else if !prev && (lo..=hi).contains(&p.1) {
+            dots.push(*p);
+        }
+    }
+    let drawn = !segs.is_empty() || !dots.is_empty();
+    chart.draw_series(
+        segs.into_iter()
+            .map(|(a, b)| PathElement::new(vec![a, b], style)),
+    )?;
+    let r = style.stroke_width.max(1);
+    chart.draw_series(
+        dots.into_iter()
+            .map(|p| Circle::new(p, r, style.color.filled())),
+    )?;
+    Ok(drawn)
 }
 
 fn register_font() -> DrawResult<()> {
@@ -101,19 +191,20 @@ pub fn draw_all(
     r: &Report,
     data: &[JointData],
     rec: &Recording,
+    stop: impl Fn() -> bool,
 ) -> DrawResult<Vec<String>> {
     register_font()?;
     let mut files = Vec::new();
     let mut force_window = None;
     for (jr, d) in r.joints.iter().zip(data) {
-        if jr.status != "ok" {
+        if jr.status != "ok" || stop() {
             continue;
         }
         if let Some(w) = d.timeseries.as_ref().filter(|w| w.reference.len() > 1) {
             let name = format!("joint{}_timeseries.png", d.joint);
             timeseries(&dir.join(&name), r.fs_hz, d, w)?;
             files.push(name);
-            force_window.get_or_insert((w.row0, w.reference.len()));
+            force_window.get_or_insert((w.row0, w.t0_s, w.reference.len()));
         }
         if let Some(w) = d.spectrum.as_ref().filter(|w| w.reference.len() > 1) {
             let name = format!("joint{}_spectra.png", d.joint);
@@ -124,10 +215,10 @@ pub fn draw_all(
         rms_bars(&dir.join(&name), r, jr)?;
         files.push(name);
     }
-    if let Some((row0, len)) = force_window {
+    if let Some((row0, t0, len)) = force_window {
         if rec.force.truth_fx.iter().any(|v| v.is_finite()) && !rec.force.estimates.is_empty() {
             let name = "force.png".to_string();
-            force(&dir.join(&name), r.fs_hz, rec, row0, len)?;
+            force(&dir.join(&name), r.fs_hz, rec, row0, t0, len)?;
             files.push(name);
         }
     }
@@ -135,10 +226,12 @@ pub fn draw_all(
 }
 
 fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()> {
-    let t = |i: usize| (w.row0 + i) as f64 / fs;
+    let t = |i: usize| w.t0_s + i as f64 / fs;
     let range = 0..w.reference.len();
     let root = BitMapBackend::new(path, TIMESERIES_PX).into_drawing_area();
     root.fill(&WHITE)?;
+    let (plot, legend) = with_legend(&root);
+    let mut entries: Vec<Entry> = Vec::new();
     // The vertical range follows the reference, the truth and the filtered estimates: an
     // unfiltered one (`…Raw`) is noise of tens of rad/s² and is drawn clipped, thin and light.
     let scaled: Vec<usize> = (0..d.names.len())
@@ -151,7 +244,7 @@ fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()>
     });
     let (lo, hi) = range_of(all);
     let (lo, hi) = (lo - 0.15 * (hi - lo), hi + 0.15 * (hi - lo));
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(&plot)
         .caption(
             format!(
                 "Joint {}: acceleration estimates and the zero-phase reference",
@@ -179,42 +272,26 @@ fn timeseries(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()>
         } else {
             c.stroke_width(2)
         };
-        chart
-            .draw_series(LineSeries::new(
-                range
-                    .clone()
-                    .filter(|&i| e[i].is_finite())
-                    .map(|i| (t(i), e[i].clamp(lo, hi))),
-                style,
-            ))?
-            .label(if raw {
+        let pts: Vec<(f64, f64)> = range.clone().map(|i| (t(i), e[i])).collect();
+        if draw_line(&mut chart, &pts, (lo, hi), style)? {
+            let label = if raw {
                 format!("{name} (clipped)")
             } else {
                 name.clone()
-            })
-            .legend(legend_line(c));
+            };
+            entries.push((label, c, false));
+        }
     }
-    if w.truth.iter().any(|v| v.is_finite()) {
-        let g = RGBColor(120, 120, 120);
-        chart
-            .draw_series(LineSeries::new(
-                range
-                    .clone()
-                    .filter(|&i| w.truth[i].is_finite())
-                    .map(|i| (t(i), w.truth[i])),
-                g.stroke_width(2),
-            ))?
-            .label("truth")
-            .legend(legend_line(g));
+    let g = RGBColor(120, 120, 120);
+    let pts: Vec<(f64, f64)> = range.clone().map(|i| (t(i), w.truth[i])).collect();
+    if draw_line(&mut chart, &pts, (lo, hi), g.stroke_width(2))? {
+        entries.push(("truth".into(), g, false));
     }
-    chart
-        .draw_series(LineSeries::new(
-            range.clone().map(|i| (t(i), w.reference[i])),
-            BLACK.stroke_width(2),
-        ))?
-        .label("reference (zero-phase)")
-        .legend(legend_line(BLACK));
-    draw_legend(&mut chart, 15)?;
+    let pts: Vec<(f64, f64)> = range.clone().map(|i| (t(i), w.reference[i])).collect();
+    if draw_line(&mut chart, &pts, (lo, hi), BLACK.stroke_width(2))? {
+        entries.push(("reference (zero-phase)".into(), BLACK, false));
+    }
+    draw_legend(&legend, &entries, 15)?;
     root.present()?;
     Ok(())
 }
@@ -257,7 +334,9 @@ fn spectra(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()> {
             false,
         ),
     ];
-    for (area, title, ylab, amps, with_ref) in panels {
+    for (panel, title, ylab, amps, with_ref) in panels {
+        let (area, legend) = with_legend(&panel);
+        let mut entries: Vec<Entry> = Vec::new();
         let hi = amps
             .iter()
             .flatten()
@@ -281,25 +360,23 @@ fn spectra(path: &Path, fs: f64, d: &JointData, w: &Window) -> DrawResult<()> {
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
         for (n, (name, a)) in d.names.iter().zip(&amps).enumerate() {
+            // An estimate without a valid sample in the window has no spectrum of its own.
+            if !w.estimates[n].iter().any(|v| v.is_finite()) {
+                continue;
+            }
             let c = color(n);
-            chart
-                .draw_series(LineSeries::new(
-                    f.iter().copied().zip(a.iter().copied()),
-                    c.stroke_width(2),
-                ))?
-                .label(name.as_str())
-                .legend(legend_line(c));
+            let pts: Vec<(f64, f64)> = f.iter().copied().zip(a.iter().copied()).collect();
+            if draw_line(&mut chart, &pts, (0.0, hi), c.stroke_width(2))? {
+                entries.push((name.clone(), c, false));
+            }
         }
         if with_ref {
-            chart
-                .draw_series(LineSeries::new(
-                    f.iter().copied().zip(ref_amp.iter().copied()),
-                    BLACK.stroke_width(2),
-                ))?
-                .label("reference")
-                .legend(legend_line(BLACK));
+            let pts: Vec<(f64, f64)> = f.iter().copied().zip(ref_amp.iter().copied()).collect();
+            if draw_line(&mut chart, &pts, (0.0, hi), BLACK.stroke_width(2))? {
+                entries.push(("reference".into(), BLACK, false));
+            }
         }
-        draw_legend(&mut chart, 14)?;
+        draw_legend(&legend, &entries, 14)?;
     }
     root.present()?;
     Ok(())
@@ -333,8 +410,10 @@ fn rms_bars(path: &Path, r: &Report, jr: &hodo_report::analysis::JointReport) ->
         * 1.1;
     let root = BitMapBackend::new(path, RMS_PX).into_drawing_area();
     root.fill(&WHITE)?;
+    let (plot, legend) = with_legend(&root);
+    let mut entries: Vec<Entry> = Vec::new();
     let n = groups.len().max(1);
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(&plot)
         .caption(
             format!(
                 "Joint {}: RMS error against the reference, total and per band",
@@ -367,30 +446,39 @@ fn rms_bars(path: &Path, r: &Report, jr: &hodo_report::analysis::JointReport) ->
     let w = 0.8 / labels.len() as f64;
     for (b, label) in labels.iter().enumerate() {
         let c = color(b);
-        chart
-            .draw_series(groups.iter().enumerate().map(|(g, (_, v))| {
-                let x0 = g as f64 + 0.1 + b as f64 * w;
-                Rectangle::new([(x0, 0.0), (x0 + w * 0.9, v[b])], c.filled())
-            }))?
-            .label(label.as_str())
-            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], c.filled()));
+        chart.draw_series(groups.iter().enumerate().map(|(g, (_, v))| {
+            let x0 = g as f64 + 0.1 + b as f64 * w;
+            Rectangle::new([(x0, 0.0), (x0 + w * 0.9, v[b])], c.filled())
+        }))?;
+        if !groups.is_empty() {
+            entries.push((label.clone(), c, true));
+        }
     }
-    draw_legend(&mut chart, 15)?;
+    draw_legend(&legend, &entries, 15)?;
     let _ = r;
     root.present()?;
     Ok(())
 }
 
-fn force(path: &Path, fs: f64, rec: &Recording, row0: usize, len: usize) -> DrawResult<()> {
+fn force(
+    path: &Path,
+    fs: f64,
+    rec: &Recording,
+    row0: usize,
+    t0: f64,
+    len: usize,
+) -> DrawResult<()> {
     let rows = row0..(row0 + len).min(rec.len());
-    let t = |i: usize| i as f64 / fs;
+    let t = |i: usize| t0 + (i - row0) as f64 / fs;
     let root = BitMapBackend::new(path, FORCE_PX).into_drawing_area();
     root.fill(&WHITE)?;
     let (top, bottom) = root.split_vertically(FORCE_PX.1 / 2);
-    for (axis, area, truth) in [
+    for (axis, panel, truth) in [
         ("x", top, &rec.force.truth_fx),
         ("y", bottom, &rec.force.truth_fy),
     ] {
+        let (area, legend) = with_legend(&panel);
+        let mut entries: Vec<Entry> = Vec::new();
         let cols: Vec<(&str, &hodo_report::collect::Column)> = rec
             .force
             .estimates
@@ -425,25 +513,135 @@ fn force(path: &Path, fs: f64, rec: &Recording, row0: usize, len: usize) -> Draw
             .draw()?;
         for (n, (name, c)) in cols.iter().enumerate() {
             let col = color(n);
-            chart
-                .draw_series(LineSeries::new(
-                    rows.clone().filter_map(|i| c.get(i).map(|v| (t(i), v))),
-                    col.stroke_width(2),
-                ))?
-                .label(*name)
-                .legend(legend_line(col));
+            let pts: Vec<(f64, f64)> = rows
+                .clone()
+                .map(|i| (t(i), c.get(i).unwrap_or(f64::NAN)))
+                .collect();
+            if draw_line(&mut chart, &pts, (lo, hi), col.stroke_width(2))? {
+                entries.push(((*name).to_string(), col, false));
+            }
         }
-        chart
-            .draw_series(LineSeries::new(
-                rows.clone()
-                    .filter(|&i| truth[i].is_finite())
-                    .map(|i| (t(i), truth[i])),
-                BLACK.stroke_width(2),
-            ))?
-            .label("truth")
-            .legend(legend_line(BLACK));
-        draw_legend(&mut chart, 14)?;
+        let pts: Vec<(f64, f64)> = rows
+            .clone()
+            .map(|i| (t(i), truth.get(i).copied().unwrap_or(f64::NAN)))
+            .collect();
+        if draw_line(&mut chart, &pts, (lo, hi), BLACK.stroke_width(2))? {
+            entries.push(("truth".into(), BLACK, false));
+        }
+        draw_legend(&legend, &entries, 14)?;
     }
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+
+    /// Draw `pts` in a 600 × 300 chart into `path` with `draw`; returns the pixel of every
+    /// point.
+    fn render(
+        path: &Path,
+        pts: &[(f64, f64)],
+        y: (f64, f64),
+        draw: impl Fn(
+            &mut ChartContext<'_, BitMapBackend<'_>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        ),
+    ) -> Vec<(i32, i32)> {
+        let root = BitMapBackend::new(path, (600, 300)).into_drawing_area();
+        root.fill(&WHITE).unwrap();
+        let x1 = pts.last().unwrap().0;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(10)
+            .build_cartesian_2d(0.0..x1, y.0..y.1)
+            .unwrap();
+        draw(&mut chart);
+        let px = pts.iter().map(|p| chart.backend_coord(p)).collect();
+        root.present().unwrap();
+        px
+    }
+
+    /// Every pixel of colour `c` in column x lies within the rows that the segments between
+    /// consecutive finite points cross in that column, widened by `w` pixels; returns the
+    /// largest overshoot (px) and the number of pixels of that colour.
+    fn overshoot(
+        path: &Path,
+        px: &[(i32, i32)],
+        finite: &[bool],
+        c: RGBColor,
+        w: i32,
+    ) -> (i32, usize) {
+        let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+        let mut r = dec.read_info().unwrap();
+        let mut buf = vec![0; r.output_buffer_size()];
+        let info = r.next_frame(&mut buf).unwrap();
+        let (wd, ht) = (info.width as i32, info.height as i32);
+        let ch = info.line_size / info.width as usize;
+        let mut lo = vec![i32::MAX; wd as usize];
+        let mut hi = vec![i32::MIN; wd as usize];
+        for k in 1..px.len() {
+            if !(finite[k] && finite[k - 1]) {
+                continue;
+            }
+            let (a, b) = (px[k - 1], px[k]);
+            for x in (a.0.min(b.0) - w).max(0)..=(a.0.max(b.0) + w).min(wd - 1) {
+                lo[x as usize] = lo[x as usize].min(a.1.min(b.1) - w);
+                hi[x as usize] = hi[x as usize].max(a.1.max(b.1) + w);
+            }
+        }
+        let (mut worst, mut n) = (0, 0);
+        for y in 0..ht {
+            for x in 0..wd {
+                let i = (y as usize) * info.line_size + x as usize * ch;
+                if buf[i] == c.0 && buf[i + 1] == c.1 && buf[i + 2] == c.2 {
+                    n += 1;
+                    let (l, h) = (lo[x as usize], hi[x as usize]);
+                    let o = if l > h { ht } else { (l - y).max(y - h).max(0) };
+                    worst = worst.max(o);
+                }
+            }
+        }
+        (worst, n)
+    }
+
+    #[test]
+    fn thick_lines_stay_within_the_data_plus_the_stroke_width() {
+        // A force estimate that jumps between 22.5 and 149 N every few samples (sharp corners),
+        // with an invalid stretch (NaN): nothing may be drawn below 22.5 N or across the gap.
+        let pts: Vec<(f64, f64)> = (0..400)
+            .map(|i| {
+                let v = match i {
+                    200..=230 => f64::NAN,
+                    _ if (i / 3) % 2 == 0 => 22.5 + (i % 3) as f64,
+                    _ => 149.0,
+                };
+                (i as f64 * 0.005, v)
+            })
+            .collect();
+        let finite: Vec<bool> = pts.iter().map(|p| p.1.is_finite()).collect();
+        let dir = std::env::temp_dir().join(format!("hodo-fig-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("line.png");
+        let c = RGBColor(214, 39, 40);
+        let px = render(&path, &pts, (-10.0, 160.0), |ch| {
+            draw_line(ch, &pts, (-10.0, 160.0), c.stroke_width(2)).unwrap();
+        });
+        let (worst, n) = overshoot(&path, &px, &finite, c, 2 + 1);
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(n > 1000, "the line is drawn ({n} pixels)");
+        assert_eq!(
+            worst, 0,
+            "pixels beyond the data's range plus the stroke width"
+        );
+    }
+
+    #[test]
+    fn clipping_keeps_the_part_inside() {
+        assert_eq!(
+            clip_y((0.0, 0.0), (1.0, 10.0), 0.0, 5.0),
+            Some(((0.0, 0.0), (0.5, 5.0)))
+        );
+        assert_eq!(clip_y((0.0, 6.0), (1.0, 10.0), 0.0, 5.0), None);
+    }
 }

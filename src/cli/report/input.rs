@@ -36,6 +36,8 @@ pub struct Merged {
     pub total_bytes: u64,
     /// Frames taken.
     pub frames: u64,
+    /// Frames taken per CAN id (raw).
+    pub id_counts: std::collections::HashMap<u32, u64>,
 }
 
 fn read_err(name: &str, e: ReadError) -> anyhow::Error {
@@ -85,6 +87,7 @@ impl Merged {
             bytes,
             total_bytes: total,
             frames: 0,
+            id_counts: std::collections::HashMap::new(),
         })
     }
 
@@ -104,6 +107,9 @@ impl Merged {
         let out = s.next.take();
         s.next = next_taken(&mut s.reader, &mut s.ifaces).map_err(|e| read_err(&s.name, e))?;
         self.frames += 1;
+        if let Some(f) = &out {
+            *self.id_counts.entry(f.frame.id().raw()).or_insert(0) += 1;
+        }
         Ok(out)
     }
 
@@ -185,6 +191,9 @@ pub fn feed(
             n += 1;
             if n & 0xFFFF == 0 {
                 tick(logs);
+                if super::output::interrupted() {
+                    break;
+                }
             }
         }
         return Ok(Mode::Recorded);
@@ -203,6 +212,9 @@ pub fn feed(
         n += 1;
         if n & 0xFFFF == 0 {
             tick(logs);
+            if super::output::interrupted() {
+                break;
+            }
         }
     }
     flush_cycles(&mut gw, |o| col.push(o.time, &o.frame));
@@ -235,12 +247,16 @@ pub fn read_truth(path: &Path, rec: &mut Recording) -> anyhow::Result<usize> {
             col(&format!("ddq{j}"))?,
             col(&format!("tau{j}"))?,
             col(&format!("tau_ext{j}"))?,
+            col(&format!("q{j}"))?,
         ]);
     }
+    let t_col = col("t")?;
+    let period_s = rec.period_ns as f64 * 1e-9;
     let (fx, fy) = (col("fx")?, col("fy")?);
     let mut r = TruthRow::default();
     let mut n = 0;
     let mut fields: Vec<f64> = Vec::with_capacity(cols.len());
+    let mut finite = vec![false; cols.len()];
     for (i, line) in lines.enumerate() {
         let line = line.map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?;
         let line_no = i + 2;
@@ -266,18 +282,53 @@ pub fn read_truth(path: &Path, rec: &mut Recording) -> anyhow::Result<usize> {
                 format!("{} fields, the header has {}", fields.len(), cols.len()),
             ));
         }
+        // Row n is sample n: its `t` is n sample periods (within half a period).
+        let t = fields[t_col];
+        if !((t - n as f64 * period_s).abs() <= 0.5 * period_s) {
+            return Err(bad(
+                line_no,
+                format!(
+                    "t = {t} s where data row {n} of a truth CSV is at {:.6} s (one row per sample period of {period_s} s from 0): the rows are not one per sample (a doubled, cut or resampled file?); give the `vcan-sim --truth` CSV of the run as written",
+                    n as f64 * period_s
+                ),
+            ));
+        }
         r.ddq.clear();
         r.tau.clear();
         r.tau_ext.clear();
-        for [a, t, e] in &idx {
+        r.q.clear();
+        for [a, t, e, q] in &idx {
             r.ddq.push(fields[*a]);
             r.tau.push(fields[*t]);
             r.tau_ext.push(fields[*e]);
+            r.q.push(fields[*q]);
         }
         r.fx = fields[fx];
         r.fy = fields[fy];
-        rec.set_truth_row(n, &r);
+        rec.set_truth_row(n as i64, &r);
         n += 1;
+        for (k, v) in fields.iter().enumerate() {
+            if v.is_finite() {
+                finite[k] = true;
+            }
+        }
+    }
+    if n == 0 {
+        return Err(bad(
+            2,
+            "no data rows (a header only): give the `vcan-sim --truth` CSV of the run".into(),
+        ));
+    }
+    let mut used: Vec<usize> = idx.iter().flatten().copied().collect();
+    used.extend([fx, fy]);
+    if let Some(&k) = used.iter().find(|&&k| !finite[k]) {
+        return Err(bad(
+            1,
+            format!(
+                "column `{}` has no finite value in {n} rows: the truth cannot judge anything with it",
+                cols[k]
+            ),
+        ));
     }
     Ok(n)
 }

@@ -3,8 +3,10 @@
 //! computes with `hodo_report`, writes `DIR/report.md`, `DIR/report.json` ([`write`]) and the
 //! PNG figures ([`figures`]).
 
+mod checks;
 mod figures;
 mod input;
+mod output;
 mod write;
 
 use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
@@ -48,6 +50,10 @@ pub struct Args {
     pub window: f64,
 }
 
+/// The largest `--from`, `--to`, `--margin` and `--window` (s): about 31 years, longer than
+/// any log, small enough that its sample count is exact.
+pub const MAX_SECONDS: f64 = 1e9;
+
 /// The report's parameters from the config and the arguments.
 fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
     let est = v
@@ -70,8 +76,10 @@ fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
     );
     let usage = |m: String| anyhow::Error::new(ExitError::new(EXIT_USAGE, m));
     for (name, s) in [("--from", a.from), ("--to", a.to)] {
-        if s.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
-            return Err(usage(format!("{name} must be a number of seconds ≥ 0")));
+        if s.is_some_and(|s| !(s.is_finite() && (0.0..=MAX_SECONDS).contains(&s))) {
+            return Err(usage(format!(
+                "{name} must be a number of seconds in 0..={MAX_SECONDS:e}"
+            )));
         }
     }
     if let (Some(f), Some(t)) = (a.from, a.to) {
@@ -79,11 +87,15 @@ fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
             return Err(usage(format!("--to {t} must be after --from {f}")));
         }
     }
-    if !(a.margin.is_finite() && a.margin >= 0.0) {
-        return Err(usage("--margin must be a number of seconds ≥ 0".into()));
+    if !(a.margin.is_finite() && (0.0..=MAX_SECONDS).contains(&a.margin)) {
+        return Err(usage(format!(
+            "--margin must be a number of seconds in 0..={MAX_SECONDS:e}"
+        )));
     }
-    if !(a.window.is_finite() && a.window > 0.0) {
-        return Err(usage("--window must be a number of seconds > 0".into()));
+    if !(a.window.is_finite() && a.window > 0.0 && a.window <= MAX_SECONDS) {
+        return Err(usage(format!(
+            "--window must be a number of seconds in (0, {MAX_SECONDS:e}]"
+        )));
     }
     p.figure_window_s = a.window;
     p.from_s = a.from;
@@ -125,6 +137,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     if args.logs.iter().filter(|p| p.as_os_str() == "-").count() > 1 {
         return Err(ExitError::new(EXIT_USAGE, "`-` (standard input) can be given once").into());
     }
+    output::catch_signals();
     let v = load_validated(args.config.as_deref()).map_err(config_error)?;
     let p = params(&v, &args)?;
     let start = std::time::Instant::now();
@@ -141,6 +154,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         &joint_names(&v),
         &v.config.roles.interaction_force,
         v.params.core.sample_period_ns,
+        v.params.core.max_silence_ns,
     )
     .map_err(|e| ExitError::new(EXIT_BAD_INPUT, format!("{}: {e}", v.origin)))?;
     let mut logs = input::Merged::open(&args.logs, &v)?;
@@ -161,19 +175,44 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         bar.set_message(format!("{} frames", m.frames));
     })?;
     bar.finish_and_clear();
+    if output::interrupted() {
+        return Ok(EXIT_OK);
+    }
     for w in logs.warnings() {
         eprintln!("{w}");
     }
     let mut rec = col.finish();
+    let mut warnings = checks::log_checks(&rec, &logs, &v, mode)?;
     let mut truth_rows = 0;
     if let Some(t) = &args.truth {
         truth_rows = input::read_truth(t, &mut rec)?;
     }
     let read_s = start.elapsed().as_secs_f64();
-    let (report, data) =
-        analyze(&rec, &p).map_err(|e| ExitError::new(EXIT_BAD_INPUT, e.to_string()))?;
-    std::fs::create_dir_all(&args.output)
-        .map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", args.output.display())))?;
+    let (report, data) = analyze(&rec, &p).map_err(|e| {
+        let mut m = e.to_string();
+        if let (hodo_report::ReportError::TooShort { .. }, Some((at, by))) = (&e, rec.first_backward) {
+            m = format!(
+                "time goes backward in the log ({} sensor frames, first by {:.6} s at log time {:.6} s), so its samples do not line up: {m}",
+                rec.backward_frames,
+                by as f64 * 1e-9,
+                at.as_secs_f64()
+            );
+        }
+        ExitError::new(EXIT_BAD_INPUT, m)
+    })?;
+    if let Some(t) = &args.truth {
+        checks::truth_checks(&rec, &p, &data, truth_rows, &t.display().to_string())?;
+    }
+    for j in report.joints.iter().filter(|j| j.status != "ok") {
+        warnings.push(format!("joint {}: no numbers: {}", j.joint, j.status));
+    }
+    for w in &warnings {
+        eprintln!("report: warning: {w}");
+    }
+    if output::interrupted() {
+        return Ok(EXIT_OK);
+    }
+    let stage = output::Staging::new(&args.output)?;
     let meta = write::Meta {
         logs: args.logs.iter().map(|p| p.display().to_string()).collect(),
         config: v.origin.clone(),
@@ -186,14 +225,24 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         truth_csv_rows: truth_rows,
         unplaced_estimate_frames: rec.unplaced_estimate_frames,
         dropped_old_frames: rec.too_old_frames,
+        duplicate_frames: rec.duplicate_frames,
+        conflicting_frames: rec.conflicting_frames,
+        sessions: rec.sessions.clone(),
+        warnings,
     };
-    let figs = figures::draw_all(&args.output, &report, &data, &rec).map_err(|e| {
-        ExitError::new(
-            EXIT_IO,
-            format!("{}: drawing figures: {e}", args.output.display()),
-        )
-    })?;
-    write::write_all(&args.output, &meta, &report, &figs)?;
+    let mut figs = figures::draw_all(&stage.tmp, &report, &data, &rec, output::interrupted)
+        .map_err(|e| {
+            ExitError::new(
+                EXIT_IO,
+                format!("{}: drawing figures: {e}", args.output.display()),
+            )
+        })?;
+    if output::interrupted() {
+        return Ok(EXIT_OK);
+    }
+    write::write_all(&stage.tmp, &meta, &report, &figs)?;
+    figs.extend(["report.json".to_string(), "report.md".to_string()]);
+    stage.commit(&figs)?;
     eprintln!(
         "report: {} frames ({} estimates) in {:.2} s, analysis {:.2} s: {}",
         logs.frames,

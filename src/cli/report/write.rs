@@ -37,6 +37,14 @@ pub struct Meta {
     pub unplaced_estimate_frames: u64,
     /// Frames too far behind the newest sample (dropped).
     pub dropped_old_frames: u64,
+    /// Sensor frames identical to one already read for their sample (ignored).
+    pub duplicate_frames: u64,
+    /// Sensor frames that differ from one already read for their sample (sample excluded).
+    pub conflicting_frames: u64,
+    /// The sessions (a silence longer than `cycle.max_silence_ms` begins one).
+    pub sessions: Vec<hodo_report::collect::SessionInfo>,
+    /// What the report warns about (also on stderr).
+    pub warnings: Vec<String>,
 }
 
 #[derive(Serialize)]
@@ -87,6 +95,9 @@ fn band_label(b: &[Option<f64>; 2]) -> String {
 pub fn markdown(meta: &Meta, r: &Report, figures: &[String]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Estimator report\n");
+    for w in &meta.warnings {
+        let _ = writeln!(s, "> **Warning:** {w}\n");
+    }
     let _ = writeln!(
         s,
         "- Logs: {}",
@@ -176,7 +187,8 @@ pub fn markdown(meta: &Meta, r: &Report, figures: &[String]) -> String {
 
 fn cmp_cells(c: Option<&Comparison>, nbands: usize) -> String {
     let Some(c) = c else {
-        return std::iter::repeat_n(" — |", 6 + nbands).collect();
+        // RMS, max, mean, lag, RMS aligned, and the bands: as many cells as a comparison.
+        return std::iter::repeat_n(" — |", 5 + nbands).collect();
     };
     let mut s = format!(
         " {:.4} | {:.4} | {:+.4} | {} | {} |",
@@ -275,5 +287,27 @@ fn joint_section(s: &mut String, j: &JointReport, bands: &[String]) {
             );
         }
         let _ = writeln!(s);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_row_without_a_comparison_has_as_many_cells_as_one_with() {
+        let c = Comparison {
+            samples: 1,
+            rms: 1.0,
+            max_abs: 1.0,
+            mean: 0.0,
+            lag_ms: None,
+            rms_aligned: None,
+            bands_rms: vec![1.0; 3],
+            band_samples: 1,
+        };
+        let cells = |s: &str| s.matches('|').count();
+        assert_eq!(cells(&cmp_cells(None, 3)), cells(&cmp_cells(Some(&c), 3)));
+        assert_eq!(cells(&cmp_cells(Some(&c), 3)), 5 + 3);
     }
 }

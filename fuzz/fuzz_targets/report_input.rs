@@ -1,0 +1,78 @@
+//! `report`'s input layer on arbitrary bytes: a candump log (`hodo_can::candump::LogReader`)
+//! through the report's collector (`hodo_report::Collector`, the embedded default config's
+//! joints, sample period and `cycle.max_silence_ms`), then the analysis (`hodo_report::analyze`).
+//!
+//! Properties, besides "no panic" and no runaway allocation: the recording has at most one row
+//! per sensor frame (memory follows the samples present, not the time span, whatever the
+//! timestamps: gaps, stray future times, time going backward); its sample indices increase
+//! strictly; every row's session exists; the analysis either fails with a typed error or
+//! reports every joint.
+#![no_main]
+
+use hodo_can::candump::LogReader;
+use hodo_gateway::config::load_validated;
+use hodo_report::{analyze, Collector, JointNames, Params};
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|input: &[u8]| {
+    let Ok(v) = load_validated(None) else {
+        return;
+    };
+    let r = &v.config.roles;
+    let names: Vec<JointNames> = r
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| JointNames {
+            sensors: vec![
+                j.motor_encoder.clone(),
+                j.link_encoder.clone(),
+                j.accelerometer.clone(),
+            ],
+            link_encoder: j.link_encoder.clone(),
+            count_signal: r.encoder_signals.count.clone(),
+            error_signal: r.encoder_signals.error.clone(),
+            counter_signal: r.encoder_signals.counter.clone(),
+            estimates: j.estimates.clone(),
+            truth: format!("Truth_Joint{}", i + 1),
+        })
+        .collect();
+    let dbs = vec![v.sensors_db.clone(), v.gateway_db.clone()];
+    let Ok(mut col) = Collector::new(
+        &dbs,
+        &names,
+        &r.interaction_force,
+        v.params.core.sample_period_ns,
+        v.params.core.max_silence_ns,
+    ) else {
+        return;
+    };
+    let mut reader = LogReader::new(input, true);
+    let mut frames = 0u64;
+    while let Ok(Some(f)) = reader.next_frame() {
+        col.push(f.time, &f.frame);
+        frames += 1;
+        if frames > 200_000 {
+            break;
+        }
+    }
+    let rec = col.finish();
+    assert!(rec.len() as u64 <= rec.sensor_frames, "more rows than sensor frames");
+    assert!(rec.sample.windows(2).all(|w| w[0] < w[1]), "rows out of order");
+    assert!(rec
+        .session
+        .iter()
+        .all(|&s| (s as usize) < rec.sessions.len()));
+    let links = v
+        .params
+        .estimator
+        .joint
+        .iter()
+        .map(|j| j.link_encoder)
+        .collect();
+    let mut p = Params::new(1.0 / v.params.estimator.dt_s, 2, 20.0, links);
+    p.margin_s = 0.01;
+    if let Ok((rep, _)) = analyze(&rec, &p) {
+        assert_eq!(rep.joints.len(), names.len());
+    }
+});
