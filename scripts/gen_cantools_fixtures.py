@@ -27,14 +27,33 @@ Output (tab-separated, one case per line, '#' comments):
   tests/data/logs/raw_kinds.tsv       per log line: message and signal, and the raw value
       cantools `decode_simple(decode_choices=False, scaling=False)` returns (i:int / f:repr)
 
-`--raw-kinds` writes only the last three files.
+The DBC corpus, tests/data/dbc/corpus/ (the table and the differences: docs/dbc.md):
+  cantools/*.dbc       cantools' own test set (MIT, see cantools/LICENSE), the files of the
+                       PyPI sdist that cantools loads in strict mode (`--import-cantools-tests`
+                       copies them again)
+  min_*.dbc            one minimal case per behaviour of cantools that `dump` matches
+  wild/*.dbc           hand-written files modelled on features of public DBC files (CRLF and
+                       cp1252, CAN FD sized by length only, J1939 with long names, multiplexing
+                       variants)
+  <name>.log           per DBC: a candump log of seeded random frames of each message
+                       (multiplexors on a page most of the time, every value of small ones),
+                       all-zero and all-one payloads, one shorter and one longer; an unknown id
+  <name>.cantools.txt  what `cantools decode --single-line <name>.dbc < <name>.log` prints
+`--corpus` writes the logs and cantools' output, then compares `hodo-gateway dump` with it line
+by line and prints the table (exit 1 on an undocumented difference; `--compare-corpus` only
+compares, `--corpus-cantools` only generates; $HODO_GATEWAY names the binary, else
+target/debug/hodo-gateway is built). tests/dbc_cantools.rs asserts the same.
+
+`--raw-kinds` writes only the raw-kinds files.
 
 Usage: python3 scripts/gen_cantools_fixtures.py   (from the repository root; installs
-cantools with pip if it is missing). Deterministic: seeded with SEED below.
+cantools 45.1.0 with pip if it is missing or another version). Deterministic: seeded with SEED,
+RAW_SEED and CORPUS_SEED below.
 """
 
 import importlib
 import os
+import re
 import random
 import subprocess
 import sys
@@ -47,12 +66,22 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "tests", "data", "dbc")
 
 
+CANTOOLS_VERSION = "45.1.0"
+
+
 def ensure_cantools():
+    """cantools at exactly CANTOOLS_VERSION (installed with pip when missing or another version)."""
     try:
-        return importlib.import_module("cantools")
+        from importlib.metadata import version
+
+        if version("cantools") == CANTOOLS_VERSION:
+            return importlib.import_module("cantools")
     except ImportError:
-        subprocess.check_call([sys.executable, "-m", "pip", "install", "--quiet", "cantools==45.1.0"])
-        return importlib.import_module("cantools")
+        pass
+    except Exception:  # importlib.metadata.PackageNotFoundError
+        pass
+    subprocess.check_call([sys.executable, "-m", "pip", "install", "--quiet", f"cantools=={CANTOOLS_VERSION}"])
+    return importlib.import_module("cantools")
 
 
 cantools = ensure_cantools()
@@ -363,9 +392,271 @@ def raw_kinds():
     print(f"{len(kinds)} raw kinds, {len(log)} frames")
 
 
+CORPUS_SEED = 20261225
+CORPUS = os.path.join(OUT, "corpus")
+N_CORPUS = 16  # random payloads per message (more for small multiplexors: every value)
+FD_LENGTHS = [0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64]
+
+
+def corpus_files():
+    out = []
+    for d, _, names in sorted(os.walk(CORPUS)):
+        out += [os.path.join(d, n) for n in sorted(names) if n.lower().endswith(".dbc")]
+    return sorted(out)
+
+
+def set_field(data, length, sig, raw):
+    """Write `raw` (two's complement for negative values) into the signal's bits of `data`."""
+    n = sig.length
+    raw &= (1 << n) - 1
+    if sig.byte_order == "little_endian":
+        w = int.from_bytes(data, "little")
+        w = (w & ~(((1 << n) - 1) << sig.start)) | (raw << sig.start)
+        return bytearray(w.to_bytes(length, "little"))
+    msb = 8 * (sig.start // 8) + 7 - sig.start % 8  # network bit number of the MSB
+    shift = 8 * length - msb - n
+    w = int.from_bytes(data, "big")
+    w = (w & ~(((1 << n) - 1) << shift)) | (raw << shift)
+    return bytearray(w.to_bytes(length, "big"))
+
+
+def mux_ids(msg, sig):
+    """The multiplexer numbers that select a page of `sig` in cantools' codec."""
+    ids = {i for s in msg.signals if s.multiplexer_signal == sig.name for i in (s.multiplexer_ids or [])}
+    return ids | set((sig.choices or {}).keys())
+
+
+def mux_raws(sig, ids):
+    """Raw field values whose cantools multiplexer number (with or without value tables) is a page."""
+    if not ids:
+        return []
+    if sig.length <= 10 and not sig.is_float:
+        out = []
+        for bits in range(1 << sig.length):
+            raw = bits - (1 << sig.length) if sig.is_signed and bits >> (sig.length - 1) else bits
+            nums = {int(sig.conversion.raw_to_scaled(raw, False))}
+            choice = (sig.choices or {}).get(raw)
+            if choice is not None:
+                nums.add(sig.conversion.choice_to_number(str(choice)))
+            if nums & ids:
+                out.append(raw)
+        return out
+    return [round((i - sig.offset) / sig.scale) for i in sorted(ids)]
+
+
+def corpus_frames(db, rng, t0):
+    """candump lines for every message of `db`: random payloads (multiplexors on a page most of
+    the time; every value of multiplexors of up to 4 bits), all-zero and all-one payloads, a
+    payload one length shorter and one longer; then an unknown id."""
+    lines = []
+    t = t0
+    for msg in db.messages:
+        if msg.length > 64:
+            continue  # no CAN frame is that long
+        ident = f"{msg.frame_id:08X}" if msg.is_extended_frame else f"{msg.frame_id:03X}"
+        fd = msg.is_fd or msg.length > 8
+        muxes = [s for s in msg.signals if s.is_multiplexer]
+        pages = {s.name: mux_raws(s, mux_ids(msg, s)) for s in muxes}
+        payloads = []
+        small = [s for s in muxes if s.length <= 4]
+        combos = [[]]
+        for s in small:
+            combos = [c + [(s, v)] for c in combos for v in range(1 << s.length)]
+        if len(combos) > 256:
+            combos = [[]]
+        for k in range(N_CORPUS + (len(combos) if combos != [[]] else 0)):
+            data = bytearray(rng.getrandbits(8) for _ in range(msg.length))
+            for s in msg.signals:
+                # value-table entries half of the time (named values), multiplexors on a page
+                if s.choices and not s.is_multiplexer and not s.is_float and rng.random() < 0.5:
+                    data = set_field(data, msg.length, s, rng.choice(list(s.choices)))
+            for s in muxes:
+                if pages[s.name] and rng.random() < 0.8:
+                    data = set_field(data, msg.length, s, rng.choice(pages[s.name]))
+            if k >= N_CORPUS:
+                for s, v in combos[k - N_CORPUS]:
+                    data = set_field(data, msg.length, s, v)
+            payloads.append(bytes(data))
+        payloads += [bytes(msg.length), b"\xff" * msg.length]
+        shorter = [n for n in FD_LENGTHS if n < msg.length and (fd or n <= 8)]
+        longer = [n for n in FD_LENGTHS if n > msg.length and (fd or n <= 8)]
+        if shorter:
+            payloads.append(payloads[0][: shorter[-1]])
+        if longer:
+            payloads.append(payloads[0] + bytes([0xA5] * (longer[0] - msg.length)))
+        if msg.length not in FD_LENGTHS:
+            # no frame has this length (cantools accepts the message): frames of the next length
+            payloads = [p + bytes(min(n for n in FD_LENGTHS if n > msg.length) - msg.length) for p in payloads[:4]]
+        for data in payloads:
+            t += 1000
+            sep = "##1" if fd else "#"
+            lines.append(f"({t // 1000000}.{t % 1000000:06d}) can0 {ident}{sep}{data.hex().upper()}")
+    used = {(m.frame_id, m.is_extended_frame) for m in db.messages}
+    unknown = next(i for i in range(0x7FF, 0, -1) if (i, False) not in used)
+    lines.append(f"({(t + 1000) // 1000000}.{(t + 1000) % 1000000:06d}) can0 {unknown:03X}#0102")
+    return lines
+
+
+def corpus(compare=True):
+    """The DBC corpus: for every tests/data/dbc/corpus/**/*.dbc a candump log of its messages
+    (<name>.log) and what `cantools decode --single-line` prints for it (<name>.cantools.txt),
+    then the comparison with `hodo-gateway dump` (`compare_corpus`)."""
+    rng = random.Random(CORPUS_SEED)
+    for n, path in enumerate(corpus_files()):
+        db = cantools.database.load_file(path, strict=True)
+        stem = path[: -len(".dbc")]
+        lines = corpus_frames(db, rng, 1766620800_000000 + n * 100_000_000)
+        with open(stem + ".log", "w") as f:
+            f.write("\n".join(lines) + "\n")
+        res = subprocess.run(
+            [sys.executable, "-m", "cantools", "decode", "--single-line", path],
+            input="\n".join(lines) + "\n",
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        got = res.stdout.splitlines()
+        if len(got) != len(lines):
+            raise SystemExit(f"{path}: cantools decode printed {len(got)} lines for {len(lines)}")
+        with open(stem + ".cantools.txt", "w") as f:
+            f.write(res.stdout)
+    if compare:
+        compare_corpus()
+
+
+def hodo_gateway():
+    """The `hodo-gateway` binary: $HODO_GATEWAY, else target/debug (built with cargo)."""
+    if os.environ.get("HODO_GATEWAY"):
+        return os.environ["HODO_GATEWAY"]
+    subprocess.check_call(["cargo", "build", "--quiet", "--bin", "hodo-gateway"], cwd=ROOT)
+    return os.path.join(ROOT, "target", "debug", "hodo-gateway")
+
+
+def mojibake(line):
+    """`line` as cantools prints the same text read from a UTF-8 file as cp1252."""
+    return line.encode("utf-8").decode("cp1252", errors="replace")
+
+
+EXTENDED_SMALL = re.compile(r"^(\(\S+\) \S+ )0{5}([0-7][0-9A-F]{2})(#.*)$")
+
+
+def as_standard(log_line):
+    """The candump line of an extended id up to 0x7FF written as the standard id, or None."""
+    m = EXTENDED_SMALL.match(log_line)
+    return m and m.group(1) + m.group(2) + m.group(3)
+
+
+def compare_corpus():
+    """`hodo-gateway dump` against the committed cantools output, line by line. Documented
+    differences:
+      * the DBC is UTF-8: cantools prints it as cp1252 mojibake, `dump` right; the line is then
+        cantools' once re-read as cp1252, and `dump --dbc-encoding cp1252` prints cantools' line;
+      * an extended id up to 0x7FF (`00000123#…`): cantools 45.1's `decode` looks it up as the
+        standard id; its line is then what `dump` prints for the frame written as standard.
+    Prints the corpus table of docs/dbc.md; exits 1 on any other difference."""
+    exe = hodo_gateway()
+    rows, bad = [], 0
+    total = [0, 0, 0, 0, 0]
+    for path in corpus_files():
+        stem = path[: -len(".dbc")]
+        want = open(stem + ".cantools.txt", encoding="utf-8").read().splitlines()
+
+        def dump(*extra):
+            r = subprocess.run(
+                [exe, "dump", "--log", stem + ".log", "--dbc", path, *extra], capture_output=True, text=True
+            )
+            if r.returncode != 0:
+                raise SystemExit(f"{path}: dump exited {r.returncode}: {r.stderr.strip()}")
+            return r.stdout.splitlines()
+
+        got = dump()
+        exact = dump("--dbc-encoding", "cp1252")
+        log = open(stem + ".log").read().splitlines()
+        std = {}
+        pending = [i for i, line in enumerate(log) if as_standard(line)]
+        if pending:
+            r = subprocess.run(
+                [exe, "dump", "--log", "-", "--dbc", path],
+                input="".join(as_standard(log[i]) + "\n" for i in pending),
+                capture_output=True, text=True, check=True,
+            )
+            for i, line in zip(pending, r.stdout.splitlines()):
+                std[i] = log[i] + line[len(as_standard(log[i])):]
+        same = utf8 = extended = 0
+        for i, w in enumerate(want):
+            g = got[i] if i < len(got) else None
+            if g == w:
+                same += 1
+            elif g is not None and mojibake(g) == w and exact[i] == w:
+                utf8 += 1
+            elif std.get(i) == w:
+                extended += 1
+            else:
+                bad += 1
+                print(f"{os.path.relpath(path, ROOT)}:{i + 1}:\n  cantools: {w}\n  dump:     {g}", file=sys.stderr)
+        if len(got) != len(want):
+            bad += 1
+            print(f"{path}: {len(got)} lines from dump, {len(want)} from cantools", file=sys.stderr)
+        nmsg = len(cantools.database.load_file(path).messages)
+        row = (nmsg, len(want), same, utf8, extended)
+        rows.append((os.path.relpath(path, CORPUS),) + row)
+        for k, v in enumerate(row):
+            total[k] += v
+    print("| File | Messages | Frames | Identical lines | Documented: UTF-8 DBC | Documented: extended id ≤ 0x7FF |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for r in rows:
+        print("| `" + r[0] + "` | " + " | ".join(str(v) for v in r[1:]) + " |")
+    print(f"| **{len(rows)} files** | " + " | ".join(f"**{v}**" for v in total) + " |")
+    if bad:
+        raise SystemExit(f"{bad} lines differ from cantools without a documented reason")
+
+
+def import_cantools_tests():
+    """Copy the DBC files of cantools' own test set (the MIT-licensed PyPI sdist of
+    CANTOOLS_VERSION) that cantools loads in strict mode into tests/data/dbc/corpus/cantools/."""
+    import glob
+    import shutil
+    import tarfile
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.check_call(
+            [sys.executable, "-m", "pip", "download", "--quiet", "--no-deps", "--no-binary", ":all:",
+             f"cantools=={CANTOOLS_VERSION}", "-d", tmp]
+        )
+        (sdist,) = glob.glob(os.path.join(tmp, "cantools-*.tar.gz"))
+        with tarfile.open(sdist) as tar:
+            tar.extractall(tmp, filter="data")
+        src = os.path.join(tmp, f"cantools-{CANTOOLS_VERSION}")
+        dst = os.path.join(CORPUS, "cantools")
+        os.makedirs(dst, exist_ok=True)
+        shutil.copy(os.path.join(src, "LICENSE"), os.path.join(dst, "LICENSE"))
+        kept = 0
+        for f in sorted(glob.glob(os.path.join(src, "tests", "files", "dbc", "*"))):
+            if not f.lower().endswith(".dbc"):
+                continue
+            try:
+                cantools.database.load_file(f, strict=True)
+            except Exception as e:  # cantools refuses it: nothing to compare against
+                print(f"skipped {os.path.basename(f)}: {str(e).splitlines()[0]}")
+                continue
+            shutil.copy(f, os.path.join(dst, os.path.basename(f)))
+            kept += 1
+        print(f"{kept} DBC files from cantools {CANTOOLS_VERSION}'s test set")
+
+
 if __name__ == "__main__":
     if sys.argv[1:] == ["--raw-kinds"]:
         raw_kinds()
+    elif sys.argv[1:] == ["--corpus"]:
+        corpus()
+    elif sys.argv[1:] == ["--corpus-cantools"]:
+        corpus(compare=False)
+    elif sys.argv[1:] == ["--compare-corpus"]:
+        compare_corpus()
+    elif sys.argv[1:] == ["--import-cantools-tests"]:
+        import_cantools_tests()
     else:
         main()
         raw_kinds()
+        corpus()

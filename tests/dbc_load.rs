@@ -85,9 +85,7 @@ fn inconsistent_dbc_is_invalid_naming_message_and_signal() {
         ("BO_ 16 M: 2 N\n SG_ Late : 10|8@1+ (1,0) [0|0] \"\" N\n", &["message M", "signal Late", "beyond"]),
         ("BO_ 16 M: 2 N\n SG_ Moto : 7|17@0+ (1,0) [0|0] \"\" N\n", &["signal Moto", "Motorola"]),
         ("BO_ 16 A: 1 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n\nBO_ 16 B: 1 N\n SG_ Y : 0|8@1+ (1,0) [0|0] \"\" N\n", &["A", "B", "same id 010"]),
-        ("BO_ 16 Big: 12 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n", &["message Big", "classic"]),
         ("BO_ 16 M: 2 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n SG_ Y : 4|8@1+ (1,0) [0|0] \"\" N\n", &["X and Y overlap"]),
-        ("BO_ 16 M: 2 N\n SG_ P m1 : 0|8@1+ (1,0) [0|0] \"\" N\n", &["signal P", "no multiplexor"]),
         ("BO_ 16 M: 8 N\n SG_ F : 0|16@1- (1,0) [0|0] \"\" N\n\nSIG_VALTYPE_ 16 F : 1;\n", &["signal F", "float32"]),
         ("BO_ 16 M: 8 N\n SG_ Z : 0|8@1+ (0,0) [0|0] \"\" N\n", &["signal Z", "factor"]),
         // A size outside 1..=64 and a page selected by a signal that is no multiplexor are
@@ -95,7 +93,9 @@ fn inconsistent_dbc_is_invalid_naming_message_and_signal() {
         // `!is_multiplexor || switch == self` as `&&` passed, the layout or nothing refusing
         // them instead).
         ("BO_ 16 M: 8 N\n SG_ Z : 0|0@1+ (1,0) [0|0] \"\" N\n", &["signal Z", "is not 1..=64"]),
-        ("BO_ 16 M: 2 N\n SG_ K M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ S : 4|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|8@1+ (1,0) [0|0] \"\" N\n\nSG_MUL_VAL_ 16 A S 0-0;\n", &["signal A", "its multiplexor S is not a multiplexor signal"]),
+        // (With two multiplexors, `SG_MUL_VAL_` alone says which one selects a signal.)
+        ("BO_ 16 M: 2 N\n SG_ K M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ S : 4|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|4@1+ (1,0) [0|0] \"\" N\n SG_ K2 M : 12|4@1+ (1,0) [0|0] \"\" N\n\nSG_MUL_VAL_ 16 A S 0-0;\n", &["signal A", "its multiplexor S is not a multiplexor signal"]),
+        ("BO_ 16 M: 2 N\n SG_ K M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|4@1+ (1,0) [0|0] \"\" N\n SG_ K2 M : 12|4@1+ (1,0) [0|0] \"\" N\n\nSG_MUL_VAL_ 16 A Nope 0-0;\n", &["signal A", "unknown multiplexor Nope"]),
         // Two signals of the same page of one multiplexor coexist (cargo-mutants: the
         // same-switch test `==` as `!=` passed, no case had an overlap within a page).
         ("BO_ 16 M: 3 N\n SG_ S M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|8@1+ (1,0) [0|0] \"\" N\n SG_ B m0 : 12|8@1+ (1,0) [0|0] \"\" N\n", &["message M", "A and B overlap"]),
@@ -110,12 +110,41 @@ fn inconsistent_dbc_is_invalid_naming_message_and_signal() {
             assert!(s.contains(n), "{s:?} lacks {n:?}");
         }
     }
-    // Pages of one multiplexor may share bits; an FD length that is not a DLC length may not.
+    // As cantools reads them: a message over 8 bytes is CAN FD without `VFrameFormat`; an
+    // `mN` signal without a multiplexor, or with several and no `SG_MUL_VAL_` line for it, is
+    // unconditional; with one multiplexor, an `SG_MUL_VAL_` line naming another signal is
+    // ignored.
+    let big = parse_ok("BO_ 16 Big: 12 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n");
+    assert!(big.messages[0].fd && big.messages[0].len == 12);
+    for body in [
+        "BO_ 16 M: 2 N\n SG_ P m1 : 0|8@1+ (1,0) [0|0] \"\" N\n",
+        "BO_ 16 M: 2 N\n SG_ K M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ P m1 : 4|4@1+ (1,0) [0|0] \"\" N\n SG_ K2 M : 8|4@1+ (1,0) [0|0] \"\" N\n",
+    ] {
+        let db = parse_ok(body);
+        let m = &db.messages[0];
+        assert!(m.signals.iter().all(|s| s.multiplexed_by.is_none()), "{body}");
+    }
+    let one = parse_ok("BO_ 16 M: 2 N\n SG_ K M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ S : 4|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|8@1+ (1,0) [0|0] \"\" N\n\nSG_MUL_VAL_ 16 A S 0-0;\n");
+    let m = &one.messages[0];
+    assert_eq!(
+        m.signals[2].multiplexed_by,
+        Some(hodo_can::dbc::MuxCondition {
+            switch: m.signal("K").unwrap(),
+            ranges: vec![(0, 0)]
+        })
+    );
+    // Pages of one multiplexor may share bits.
     let ok = "BO_ 16 M: 2 N\n SG_ S M : 0|4@1+ (1,0) [0|0] \"\" N\n SG_ A m0 : 8|8@1+ (1,0) [0|0] \"\" N\n SG_ B m1 : 8|8@1+ (1,0) [0|0] \"\" N\n";
     assert!(Database::parse(&format!("{HEAD}{ok}"), "t").is_ok());
-    let fd18 = &format!("BO_ 16 M: 18 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n\n{FD_16}");
-    let e = parse_err(fd18).to_string();
-    assert!(e.contains("18 bytes is not a CAN FD length"), "{e}");
+    // A length between the CAN FD lengths loads (as in cantools); its frames are of the next
+    // length. Over 64 bytes is no CAN frame.
+    let fd18 = parse_ok(&format!(
+        "BO_ 16 M: 18 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n\n{FD_16}"
+    ));
+    let m = &fd18.messages[0];
+    assert_eq!((m.len, m.encoder().frame().len()), (18, 20));
+    let e = parse_err("BO_ 16 M: 65 N\n SG_ X : 0|8@1+ (1,0) [0|0] \"\" N\n").to_string();
+    assert!(e.contains("65 bytes is longer than any CAN frame"), "{e}");
 }
 
 /// An enum attribute's index is read against the file's own `BA_DEF_` names, not against the

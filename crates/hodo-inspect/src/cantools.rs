@@ -222,7 +222,7 @@ impl<'a> MessageFormat<'a> {
             // A zero-length message: cantools decodes the empty payload.
             return write!(w, " {}()", m.name);
         }
-        if let Some((expected, got)) = m.invalid_multiplexer(frame) {
+        if let Some((expected, got)) = m.invalid_multiplexer_with(frame, !raw) {
             // cantools: "expected multiplexer id 0, 1 or 2, but got 5" (sorted page values).
             w.write_str(" expected multiplexer id ")?;
             let count = m.multiplexer_values(expected).count();
@@ -255,9 +255,11 @@ impl<'a> MessageFormat<'a> {
         w.write_char('(')?;
         let mut first = true;
         for &sig in m.display_order() {
-            let (Some(s), Some(f), Some(bits)) =
-                (m.signal_by_id(sig), self.signal(sig), r.bits(sig))
-            else {
+            let (Some(s), Some(f), Some(bits)) = (
+                m.signal_by_id(sig),
+                self.signal(sig),
+                r.bits_with(sig, !raw),
+            ) else {
                 continue;
             };
             if !first {

@@ -7,7 +7,7 @@
 use super::{ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
 // `TimedFrame` also serves the live source (`use super::*`).
 use hodo_can::candump::{skipped_report, too_many_bad, LogScanner, ReadError};
-use hodo_can::dbc::{Catalogue, DbcError, SignalFilter};
+use hodo_can::dbc::{Catalogue, DbcEncoding, DbcError, SignalFilter};
 use hodo_can::frame::TimedFrame;
 use hodo_inspect::dump::{LineRenderer, Printer, TimeMode};
 use std::io::{self, Write};
@@ -32,6 +32,10 @@ pub struct Args {
     /// DBC file (repeatable; default: the project's builtin dbc/*.dbc).
     #[arg(long, value_name = "FILE")]
     pub dbc: Vec<PathBuf>,
+    /// Text encoding of the DBC files: auto = UTF-8 when valid, else Windows-1252; cp1252 =
+    /// always Windows-1252, as cantools reads them (identical text also for UTF-8 files).
+    #[arg(long, value_name = "auto|cp1252", default_value = "auto", value_parser = ["auto", "cp1252"])]
+    pub dbc_encoding: String,
     /// Show only messages (`Joint2*`) or signals (`*_Estimates.Hodo*`) matching this glob
     /// (`*`, `?`); repeatable.
     #[arg(long, value_name = "GLOB")]
@@ -80,11 +84,16 @@ pub fn parse_period(s: &str) -> Result<u64, String> {
     Ok(ns as u64)
 }
 
-fn load_catalogue(paths: &[PathBuf]) -> anyhow::Result<Catalogue> {
+fn load_catalogue(paths: &[PathBuf], encoding: &str) -> anyhow::Result<Catalogue> {
+    let encoding = if encoding == "cp1252" {
+        DbcEncoding::Cp1252
+    } else {
+        DbcEncoding::Auto
+    };
     let r = if paths.is_empty() {
         Catalogue::builtin()
     } else {
-        Catalogue::load(paths)
+        Catalogue::load_with(paths, encoding)
     };
     r.map_err(|e| match e {
         DbcError::Io { .. } => anyhow::Error::new(ExitError::new(EXIT_IO, e.to_string())),
@@ -105,7 +114,7 @@ fn stdout_sink() -> Box<dyn Write> {
 
 /// Run the subcommand; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
-    let cat = load_catalogue(&args.dbc)?;
+    let cat = load_catalogue(&args.dbc, &args.dbc_encoding)?;
     for db in cat.databases.iter().filter(|d| d.messages.is_empty()) {
         eprintln!(
             "hodo-gateway: warning: {}: the DBC defines no messages: its frames are not decoded",

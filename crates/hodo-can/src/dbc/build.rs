@@ -3,11 +3,12 @@
 
 use super::layout::{BitLayout, ByteOrder};
 use super::lines::{non_ascii_on_line, signal_lines};
+use super::signal::MuxKey;
 use super::{
     BusInfo, Database, DbcError, Message, MuxCondition, Signal, SignalId, ValueKind,
     DEFAULT_BITRATE,
 };
-use crate::frame::{CanId, FdFlags, Frame, FD_LENGTHS, MAX_CLASSIC_LEN};
+use crate::frame::{CanId, FdFlags, Frame, FD_LENGTHS, MAX_CLASSIC_LEN, MAX_DATA_LEN};
 use can_dbc::{
     AttributeDefinition, AttributeValue, AttributeValueType, Dbc, MessageId, MultiplexIndicator,
     NumericValue, SignalExtendedValueType,
@@ -299,6 +300,12 @@ fn check_message_ids(text: &str, origin: &str) -> Result<(), DbcError> {
     Ok(())
 }
 
+/// A `SystemMessageLongSymbol` / `SystemSignalLongSymbol` attribute value: the name as it
+/// was before the DBC format's 32-character limit shortened it (cantools uses it as the name).
+fn long_name(v: Option<&AttributeValue>) -> Option<String> {
+    v.map(attr_string)
+}
+
 fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Message, DbcError> {
     let name = m.name.clone();
     let id = can_id(m.id).ok_or_else(|| {
@@ -312,22 +319,29 @@ fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Messag
         .resolved_message_attribute(m.id, "VFrameFormat")
         .and_then(|v| enum_value(dbc, "VFrameFormat", v, &VFRAME_FORMATS))
         .unwrap_or_default();
-    let fd = fmt.ends_with("_FD") || fmt.eq_ignore_ascii_case("CAN FD");
+    // A message longer than 8 bytes is CAN FD whatever `VFrameFormat` says: many CAN FD
+    // files size their messages by length alone, and cantools accepts them.
+    let fd = fmt.ends_with("_FD") || fmt.eq_ignore_ascii_case("CAN FD") || len > MAX_CLASSIC_LEN;
     let brs = fd
         && dbc
             .resolved_message_attribute(m.id, "CANFD_BRS")
             .and_then(|v| enum_value(dbc, "CANFD_BRS", v, &["0", "1"]))
             .is_none_or(|s| s.trim() != "0");
-    if fd {
-        if !FD_LENGTHS.contains(&(len.min(255) as u8)) || len > 64 {
-            return Err(invalid(origin, format!("message {name}: {len} bytes is not a CAN FD length (0..=8, 12, 16, 20, 24, 32, 48, 64)")));
-        }
-    } else if len > MAX_CLASSIC_LEN {
+    if len > MAX_DATA_LEN {
         return Err(invalid(
             origin,
-            format!("message {name}: {len} bytes is too long for a classic CAN frame (max 8; set VFrameFormat to StandardCAN_FD or ExtendedCAN_FD for CAN FD)"),
+            format!("message {name}: {len} bytes is longer than any CAN frame (CAN FD: 64)"),
         ));
     }
+    // A length between the CAN FD lengths (0..=8, 12, 16, 20, 24, 32, 48, 64), e.g. 10:
+    // cantools accepts it. No frame has it: every frame is of the wrong size for the cantools
+    // text, the codec decodes the declared bytes of longer frames, and the encoder gives the
+    // all-zero frame of the next CAN FD length.
+    let frame_len = FD_LENGTHS
+        .iter()
+        .map(|&l| usize::from(l))
+        .find(|&l| l >= len)
+        .unwrap_or(MAX_DATA_LEN);
     let period_ms = match dbc
         .resolved_message_attribute(m.id, "GenMsgCycleTime")
         .map(|v| (v, attr_int(v)))
@@ -351,6 +365,14 @@ fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Messag
     }
     resolve_multiplexing(dbc, m, &mut signals, origin)?;
     check_overlaps(&name, &signals, origin)?;
+    // Long names replace the short ones once every DBC section has been matched by them.
+    for (sig, s) in signals.iter_mut().zip(&m.signals) {
+        if let Some(long) = long_name(dbc.signal_attribute(m.id, &s.name, "SystemSignalLongSymbol"))
+        {
+            sig.name = long;
+        }
+    }
+    let name = long_name(dbc.message_attribute(m.id, "SystemMessageLongSymbol")).unwrap_or(name);
 
     let mut display_order: Vec<SignalId> = (0..signals.len()).map(SignalId).collect();
     display_order.sort_by_key(|&SignalId(i)| {
@@ -364,7 +386,7 @@ fn build_message(dbc: &Dbc, m: &can_dbc::Message, origin: &str) -> Result<Messag
     let template = if fd {
         Frame::fd(
             id,
-            &zeros[..len],
+            &zeros[..frame_len],
             FdFlags(if brs { FdFlags::BRS } else { 0 }),
         )
     } else {
@@ -469,6 +491,26 @@ fn build_signal(
         }
     }
     let identity = s.factor == 1.0 && s.offset == 0.0;
+    let mux_key = if kind != ValueKind::Integer {
+        MuxKey::Truncated
+    } else if identity {
+        MuxKey::Raw
+    } else if s.factor.fract() == 0.0
+        && s.offset.fract() == 0.0
+        && s.factor.abs() < 9e18
+        && s.offset.abs() < 9e18
+    {
+        MuxKey::IntScaled
+    } else {
+        MuxKey::Truncated
+    };
+    // A raw value's table entry gives back its raw value unless the name repeats; only then,
+    // or when the number is not the raw value, does the table change a multiplexer number.
+    let names_repeat = dedup
+        .iter()
+        .enumerate()
+        .any(|(i, (_, n))| dedup[..i].iter().any(|(_, o)| o == n));
+    let mux_choices = !dedup.is_empty() && (mux_key != MuxKey::Raw || names_repeat);
     let dbc_range = min < max;
     // Raw field range in physical units.
     let size = s.size as i32;
@@ -536,10 +578,23 @@ fn build_signal(
         },
         set_raw_min,
         set_raw_max,
+        mux_key,
+        mux_choices,
     })
 }
 
-/// Fill `multiplexed_by`: simple multiplexing (`M` / `mN`) or extended (`SG_MUL_VAL_`).
+/// Fill `multiplexed_by` as cantools reads multiplexing (its DBC loader):
+/// - `is_multiplexor`: the `SG_` marker ends with `M` (`M`, `mNM`).
+/// - Exactly one such signal in the message: it is *the* multiplexor. Every `mN` signal is
+///   on its page `N`, plus the ranges `SG_MUL_VAL_` gives it under that multiplexor; a signal
+///   without marker stays unconditional.
+/// - None or several: multiplexing is extended, and only `SG_MUL_VAL_` says which signal
+///   selects which (its ranges; the `N` of `mN` is ignored). A signal with a marker but no
+///   `SG_MUL_VAL_` line is unconditional. This is how cantools itself writes nested
+///   multiplexors: `M` for each, the parent only in `SG_MUL_VAL_`.
+///
+/// Where cantools silently never decodes a signal (its `SG_MUL_VAL_` multiplexor does not
+/// exist or is no multiplexor, or the multiplexors form a cycle), the file is refused.
 fn resolve_multiplexing(
     dbc: &Dbc,
     m: &can_dbc::Message,
@@ -551,67 +606,103 @@ fn resolve_multiplexing(
         .iter()
         .filter(|x| x.message_id == m.id)
         .collect();
-    let plain_switches: Vec<usize> = m
+    let switches: Vec<usize> = m
         .signals
         .iter()
         .enumerate()
-        .filter(|(_, s)| s.multiplexer_indicator == MultiplexIndicator::Multiplexor)
+        .filter(|(_, s)| {
+            matches!(
+                s.multiplexer_indicator,
+                MultiplexIndicator::Multiplexor
+                    | MultiplexIndicator::MultiplexorAndMultiplexedSignal(_)
+            )
+        })
         .map(|(i, _)| i)
         .collect();
-    for (i, s) in m.signals.iter().enumerate() {
-        let value = match s.multiplexer_indicator {
-            MultiplexIndicator::MultiplexedSignal(v)
-            | MultiplexIndicator::MultiplexorAndMultiplexedSignal(v) => v,
-            _ => continue,
-        };
-        let cond = if let Some(x) = extended.iter().find(|x| x.signal_name == s.name) {
-            let sw = m
-                .signals
-                .iter()
-                .position(|t| t.name == x.multiplexor_signal_name)
-                .ok_or_else(|| {
-                    invalid(
-                        origin,
-                        format!(
-                            "message {}, signal {}: SG_MUL_VAL_ names unknown multiplexor {}",
-                            m.name, s.name, x.multiplexor_signal_name
-                        ),
-                    )
-                })?;
-            MuxCondition {
-                switch: SignalId(sw),
-                ranges: x
-                    .mappings
+    let the_switch = match switches.as_slice() {
+        [one] => Some(*one),
+        _ => None,
+    };
+    let clamp = |v: u64| i64::try_from(v).unwrap_or(i64::MAX);
+    // `SG_MUL_VAL_ <id> <signal> <multiplexor> ranges`: the last line for a pair counts.
+    let mul_val = |sig: &str, switch: &str| -> Option<Vec<(i64, i64)>> {
+        extended
+            .iter()
+            .rev()
+            .find(|x| x.signal_name == sig && x.multiplexor_signal_name == switch)
+            .map(|x| {
+                x.mappings
                     .iter()
-                    .map(|r| (r.min_value, r.max_value))
-                    .collect(),
-            }
-        } else {
-            match plain_switches.as_slice() {
-                [sw] => MuxCondition { switch: SignalId(*sw), ranges: vec![(value, value)] },
-                [] => return Err(invalid(origin, format!("message {}, signal {}: multiplexed (m{value}) but the message has no multiplexor (M)", m.name, s.name))),
-                _ => {
-                    return Err(invalid(
-                        origin,
-                        format!("message {}, signal {}: several multiplexors and no SG_MUL_VAL_ saying which one selects it", m.name, s.name),
-                    ))
+                    .map(|r| (clamp(r.min_value), clamp(r.max_value)))
+                    .collect()
+            })
+    };
+    // A signal listed under several multiplexors: cantools keeps the multiplexor whose
+    // first `SG_MUL_VAL_` line comes last.
+    let mut switch_order: Vec<&str> = Vec::new();
+    for x in &extended {
+        if !switch_order.contains(&x.multiplexor_signal_name.as_str()) {
+            switch_order.push(&x.multiplexor_signal_name);
+        }
+    }
+    let parent_by_mul_val = |sig: &str| -> Option<&str> {
+        switch_order.iter().rev().copied().find(|sw| {
+            extended
+                .iter()
+                .any(|x| x.signal_name == sig && x.multiplexor_signal_name == *sw)
+        })
+    };
+    for (i, s) in m.signals.iter().enumerate() {
+        if s.multiplexer_indicator == MultiplexIndicator::Plain {
+            continue;
+        }
+        let (sw, ranges) = match the_switch {
+            Some(sw) if sw == i => continue,
+            Some(sw) => {
+                let mut ranges = Vec::new();
+                if let MultiplexIndicator::MultiplexedSignal(v) = s.multiplexer_indicator {
+                    ranges.push((clamp(v), clamp(v)));
                 }
+                ranges.extend(mul_val(&s.name, &m.signals[sw].name).unwrap_or_default());
+                (sw, ranges)
+            }
+            None => {
+                let Some(parent) = parent_by_mul_val(&s.name) else {
+                    continue;
+                };
+                let sw = m
+                    .signals
+                    .iter()
+                    .position(|t| t.name == parent)
+                    .ok_or_else(|| {
+                        invalid(
+                            origin,
+                            format!(
+                                "message {}, signal {}: SG_MUL_VAL_ names unknown multiplexor {parent}",
+                                m.name, s.name
+                            ),
+                        )
+                    })?;
+                (sw, mul_val(&s.name, parent).unwrap_or_default())
             }
         };
-        let Some(sw) = signals.get(cond.switch.0) else {
+        let Some(switch) = signals.get(sw) else {
             continue;
         };
-        if !sw.is_multiplexor || cond.switch.0 == i {
+        if !switch.is_multiplexor || sw == i {
             return Err(invalid(
                 origin,
                 format!(
-                    "message {}, signal {}: its multiplexor {} is not a multiplexor signal",
-                    m.name, s.name, sw.name
+                    "message {}, signal {}: its multiplexor {} is not a multiplexor signal (mark it M)",
+                    m.name, s.name, switch.name
                 ),
             ));
         }
         if let Some(slot) = signals.get_mut(i) {
-            slot.multiplexed_by = Some(cond);
+            slot.multiplexed_by = Some(MuxCondition {
+                switch: SignalId(sw),
+                ranges,
+            });
         }
     }
     // Multiplexor chains must end (no cycles through m1M signals).

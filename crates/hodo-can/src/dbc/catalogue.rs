@@ -1,9 +1,9 @@
 //! Several DBC files (one per bus) searched together, and `*`/`?` glob filters on
 //! `Message` or `Message.signal` names (for `dump --filter 'Joint2*'`).
 
-#[cfg(feature = "parse")]
-use super::DbcError;
 use super::{Database, Message, SignalId};
+#[cfg(feature = "parse")]
+use super::{DbcEncoding, DbcError};
 use crate::frame::CanId;
 #[cfg(feature = "parse")]
 use std::path::Path;
@@ -127,6 +127,15 @@ impl SignalFilter {
                 .iter()
                 .any(|p| glob_match(&p.message, &m.name))
     }
+    /// Whether the message is selected as a whole: no filter, or a pattern without `.signal`
+    /// matches its name (for a message without signals, which no signal pattern can select).
+    pub fn whole_message_selected(&self, m: &Message) -> bool {
+        self.is_empty()
+            || self
+                .patterns
+                .iter()
+                .any(|p| p.signal.is_none() && glob_match(&p.message, &m.name))
+    }
     /// Whether this signal of this message is selected.
     pub fn signal_selected(&self, m: &Message, sig: SignalId) -> bool {
         let Some(s) = m.signals.get(sig.0) else {
@@ -161,9 +170,15 @@ impl Catalogue {
     /// Load DBC files searched together (one bus): a frame id defined in two of them is an
     /// error naming both files and lines, as a lookup by id would find only the first.
     pub fn load<P: AsRef<Path>>(paths: &[P]) -> Result<Self, DbcError> {
+        Self::load_with(paths, DbcEncoding::Auto)
+    }
+    #[cfg(feature = "parse")]
+    /// [`Catalogue::load`] with the files' text in `encoding` ([`DbcEncoding::Cp1252`]: as
+    /// cantools reads them).
+    pub fn load_with<P: AsRef<Path>>(paths: &[P], encoding: DbcEncoding) -> Result<Self, DbcError> {
         let cat = paths
             .iter()
-            .map(|p| Database::load(p.as_ref()))
+            .map(|p| Database::load_with(p.as_ref(), encoding))
             .collect::<Result<Vec<_>, _>>()
             .map(Self::new)?;
         if let Some(&id) = cat.ids_in_several_files().first() {

@@ -99,6 +99,19 @@ impl<'a> FrameReader<'a> {
         Some((s, s.layout.extract(self.data)))
     }
 
+    /// [`FrameReader::bits`] with the pages selected by multiplexer numbers taken with or
+    /// without the value tables ([`Signal::mux_number`]; `choices = false` as
+    /// `cantools decode -c`, `true` as [`FrameReader::bits`]).
+    #[inline]
+    pub fn bits_with(&self, sig: SignalId, choices: bool) -> Option<u64> {
+        let m = self.message;
+        let s = m.signals.get(sig.0)?;
+        if s.multiplexed_by.is_some() && !m.present_with(self.data, sig.0, choices) {
+            return None;
+        }
+        Some(s.layout.extract(self.data))
+    }
+
     /// The message this frame was checked against.
     #[inline]
     pub fn message(&self) -> &'a Message {

@@ -2,7 +2,7 @@
 //! signal order and the multiplexing rules.
 
 #[cfg(feature = "parse")]
-use super::{build, DbcError, BUILTIN_DBC};
+use super::{build, DbcEncoding, DbcError, BUILTIN_DBC};
 use super::{BusInfo, DecodeError, Signal, SignalId};
 use crate::frame::{CanId, Frame, FrameKind};
 #[cfg(feature = "parse")]
@@ -54,20 +54,21 @@ impl Database {
     pub fn parse(text: &str, origin: &str) -> Result<Self, DbcError> {
         build::build(text, origin)
     }
-    /// Read and parse a DBC file.
+    /// Read and parse a DBC file: UTF-8 when the file is valid UTF-8, else Windows-1252
+    /// ([`DbcEncoding::Auto`]).
     #[cfg(feature = "parse")]
     pub fn load(path: &Path) -> Result<Self, DbcError> {
+        Self::load_with(path, DbcEncoding::Auto)
+    }
+    /// Read and parse a DBC file whose text is in `encoding`.
+    #[cfg(feature = "parse")]
+    pub fn load_with(path: &Path, encoding: DbcEncoding) -> Result<Self, DbcError> {
         let origin = path.display().to_string();
         let bytes = std::fs::read(path).map_err(|source| DbcError::Io {
             origin: origin.clone(),
             source,
         })?;
-        // DBC files are often cp1252; map non-UTF-8 bytes one-to-one (Latin-1) rather than fail.
-        let text = match String::from_utf8(bytes) {
-            Ok(s) => s,
-            Err(e) => e.into_bytes().iter().map(|&b| b as char).collect(),
-        };
-        Self::parse(&text, &origin)
+        Self::parse(&encoding.decode(bytes), &origin)
     }
     /// The project's embedded DBC files, in [`BUILTIN_DBC`] order.
     #[cfg(feature = "parse")]
@@ -156,29 +157,69 @@ impl Message {
         }
     }
 
-    /// The distinct switch values (ascending) that select some page of multiplexor `switch`
-    /// (what cantools lists in "expected multiplexer id 0, 1 or 2"). No allocation: each step
-    /// finds the next larger value over all ranges.
-    pub fn multiplexer_values(&self, switch: SignalId) -> impl Iterator<Item = u64> + '_ {
-        let mut next: Option<u64> = Some(0);
+    /// The distinct multiplexer numbers (ascending) that select a page of multiplexor
+    /// `switch`: the values of its pages (`mN`, `SG_MUL_VAL_`) and of its own value table (a
+    /// value with a table entry and no signal is a valid, empty page, as in cantools). What
+    /// cantools lists in "expected multiplexer id 0, 1 or 2". No allocation: each step finds
+    /// the next larger value over all ranges.
+    pub fn multiplexer_values(&self, switch: SignalId) -> impl Iterator<Item = i64> + '_ {
+        let table = self
+            .signals
+            .get(switch.0)
+            .map_or(&[][..], |s| s.choices.as_slice());
+        let mut next: Option<i64> = Some(i64::MIN);
         core::iter::from_fn(move || {
             let from = next?;
-            let v = self
+            let pages = self
                 .signals
                 .iter()
                 .filter_map(|s| s.multiplexed_by.as_ref())
                 .filter(|c| c.switch == switch)
                 .flat_map(|c| c.ranges.iter())
                 .filter(|&&(_, hi)| hi >= from)
-                .map(|&(lo, _)| lo.max(from))
-                .min();
+                .map(|&(lo, _)| lo.max(from));
+            let named = table.iter().map(|&(v, _)| v).filter(|&v| v >= from);
+            let v = pages.chain(named).min();
             next = v.and_then(|x| x.checked_add(1));
             v
         })
     }
 
-    /// Whether signal `sig` is present in this payload (its multiplexor chain selects it).
+    /// Whether multiplexor `switch` has pages (signals on it, or a value table): only then
+    /// does cantools check its value.
+    fn has_pages(&self, switch: usize) -> bool {
+        self.signals
+            .get(switch)
+            .is_some_and(|s| !s.choices.is_empty())
+            || self.signals.iter().any(|s| {
+                s.multiplexed_by
+                    .as_ref()
+                    .is_some_and(|c| c.switch.0 == switch)
+            })
+    }
+
+    /// Whether multiplexer number `v` of multiplexor `switch` selects a page.
+    fn selects_page(&self, switch: usize, v: i64) -> bool {
+        self.signals
+            .get(switch)
+            .is_some_and(|s| s.choice_name(v).is_some())
+            || self.signals.iter().any(|s| {
+                s.multiplexed_by
+                    .as_ref()
+                    .is_some_and(|c| c.switch.0 == switch && c.contains(v))
+            })
+    }
+
+    /// Whether signal `sig` is present in this payload (its multiplexor chain selects it),
+    /// pages selected as cantools' `decode` selects them (value tables decoded).
+    #[inline]
     pub(super) fn present(&self, data: &[u8], sig: usize) -> bool {
+        self.present_with(data, sig, true)
+    }
+
+    /// [`Message::present`], the multiplexer numbers taken with or without the value tables
+    /// (`choices`, see [`Signal::mux_number`]).
+    pub(super) fn present_with(&self, data: &[u8], sig: usize, choices: bool) -> bool {
         let mut cur = sig;
         // Chains are acyclic (checked at load); the bound is belt and braces.
         for _ in 0..=self.signals.len() {
@@ -191,7 +232,7 @@ impl Message {
                     let Some(sw) = self.signals.get(c.switch.0) else {
                         return false;
                     };
-                    if !c.contains(sw.layout.extract(data)) {
+                    if !c.contains(sw.mux_number(sw.layout.extract(data), choices)) {
                         return false;
                     }
                     cur = c.switch.0;
@@ -201,29 +242,60 @@ impl Message {
         false
     }
 
-    /// The first multiplexor (in signal order) that is present in this frame's payload but
-    /// whose value selects no page: (switch, its raw value). cantools refuses to decode such
-    /// a frame; [`Message::decode_signal`] decodes its unconditional signals and reports the
-    /// page's signals absent.
-    pub fn invalid_multiplexer(&self, frame: &Frame) -> Option<(SignalId, u64)> {
-        let data = frame.data();
-        for (i, s) in self.signals.iter().enumerate() {
-            if !s.is_multiplexor || !self.present(data, i) {
+    /// The multiplexor cantools' `decode` stops at in this frame's payload, with its
+    /// multiplexer number ([`Signal::mux_number`], value tables decoded): a present
+    /// multiplexor whose number selects no page. cantools checks the multiplexors of the
+    /// unconditional signals in its signal order ([`Message::display_order`]), each one's page
+    /// (and the multiplexors on it) before the next. cantools refuses to decode such a frame;
+    /// [`Message::decode_signal`] decodes its unconditional signals and reports the page's
+    /// signals absent.
+    pub fn invalid_multiplexer(&self, frame: &Frame) -> Option<(SignalId, i64)> {
+        self.invalid_multiplexer_with(frame, true)
+    }
+
+    /// [`Message::invalid_multiplexer`] with the multiplexer numbers taken with or without
+    /// the value tables (`choices = false`: as `cantools decode -c`).
+    pub fn invalid_multiplexer_with(
+        &self,
+        frame: &Frame,
+        choices: bool,
+    ) -> Option<(SignalId, i64)> {
+        self.first_invalid(&frame.padded_data()[..], None, choices, 0)
+    }
+
+    /// Depth-first over the multiplexing tree: the node of `page` (`None`: the unconditional
+    /// signals; `Some((switch, number))`: that page).
+    fn first_invalid(
+        &self,
+        data: &[u8],
+        page: Option<(usize, i64)>,
+        choices: bool,
+        depth: usize,
+    ) -> Option<(SignalId, i64)> {
+        if depth > self.signals.len() {
+            return None;
+        }
+        for &SignalId(i) in &self.display_order {
+            let Some(s) = self.signals.get(i) else {
+                continue;
+            };
+            if !s.is_multiplexor {
                 continue;
             }
-            let v = s.layout.extract(data);
-            let mut any = false;
-            let mut ok = false;
-            for t in &self.signals {
-                if let Some(c) = &t.multiplexed_by {
-                    if c.switch.0 == i {
-                        any = true;
-                        ok |= c.contains(v);
-                    }
-                }
+            let on_node = match (page, &s.multiplexed_by) {
+                (None, None) => true,
+                (Some((sw, v)), Some(c)) => c.switch.0 == sw && c.contains(v),
+                _ => false,
+            };
+            if !on_node || !self.has_pages(i) {
+                continue;
             }
-            if any && !ok {
+            let v = s.mux_number(s.layout.extract(data), choices);
+            if !self.selects_page(i, v) {
                 return Some((SignalId(i), v));
+            }
+            if let Some(bad) = self.first_invalid(data, Some((i, v)), choices, depth + 1) {
+                return Some(bad);
             }
         }
         None

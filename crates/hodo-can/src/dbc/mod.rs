@@ -84,6 +84,48 @@ pub const BUILTIN_DBC: &[(&str, &str)] = &[
     ("dbc/truth.dbc", include_str!("../../../../dbc/truth.dbc")),
 ];
 
+/// How the bytes of a DBC file become text. DBC files carry no encoding; Vector's tools write
+/// Windows-1252 (cp1252), newer tools often UTF-8. Names and keywords are ASCII either way:
+/// the encoding shows only in units, value-table names and comments.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum DbcEncoding {
+    /// UTF-8 when the whole file is valid UTF-8, else Windows-1252. A UTF-8 file prints
+    /// right, where cantools (always cp1252) prints its non-ASCII characters as mojibake.
+    #[default]
+    Auto,
+    /// Always Windows-1252, as cantools reads DBC files: identical text to cantools also for
+    /// UTF-8 files (`°C` written in UTF-8 becomes `Â°C`).
+    Cp1252,
+}
+
+/// Windows-1252 for 0x80..=0x9F (Latin-1 elsewhere); the five bytes cp1252 leaves undefined
+/// decode as U+FFFD, as Python's `cp1252` codec with `errors='replace'` (cantools) does.
+const CP1252_HIGH: [char; 32] = [
+    '€', '\u{FFFD}', '‚', 'ƒ', '„', '…', '†', '‡', 'ˆ', '‰', 'Š', '‹', 'Œ', '\u{FFFD}', 'Ž',
+    '\u{FFFD}', '\u{FFFD}', '‘', '’', '“', '”', '•', '–', '—', '˜', '™', 'š', '›', 'œ', '\u{FFFD}',
+    'ž', 'Ÿ',
+];
+
+impl DbcEncoding {
+    /// The text of a DBC file's bytes.
+    pub fn decode(self, bytes: Vec<u8>) -> String {
+        let bytes = match self {
+            DbcEncoding::Auto => match String::from_utf8(bytes) {
+                Ok(s) => return s,
+                Err(e) => e.into_bytes(),
+            },
+            DbcEncoding::Cp1252 => bytes,
+        };
+        bytes
+            .iter()
+            .map(|&b| match b {
+                0x80..=0x9F => CP1252_HIGH[usize::from(b - 0x80)],
+                _ => char::from(b),
+            })
+            .collect()
+    }
+}
+
 /// Errors loading a DBC file.
 #[derive(Debug, thiserror::Error)]
 pub enum DbcError {

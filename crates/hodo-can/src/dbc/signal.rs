@@ -14,18 +14,20 @@ pub enum ValueKind {
     Float64,
 }
 
-/// When a multiplexed signal is present: its switch's raw value lies in one of `ranges`.
+/// When a multiplexed signal is present: its switch's multiplexer number
+/// ([`Signal::mux_number`]) lies in one of `ranges`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MuxCondition {
     /// The multiplexor (switch) signal.
     pub switch: SignalId,
-    /// Inclusive raw-value ranges of the switch for which the signal is present.
-    pub ranges: Vec<(u64, u64)>,
+    /// Inclusive ranges of the switch's multiplexer number for which the signal is present
+    /// (`mN` and the `SG_MUL_VAL_` ranges; numbers above `i64::MAX` are clamped to it).
+    pub ranges: Vec<(i64, i64)>,
 }
 
 impl MuxCondition {
-    /// Whether the switch value `v` selects the signal.
-    pub(super) fn contains(&self, v: u64) -> bool {
+    /// Whether the multiplexer number `v` selects the signal.
+    pub(super) fn contains(&self, v: i64) -> bool {
         self.ranges.iter().any(|&(lo, hi)| lo <= v && v <= hi)
     }
 }
@@ -33,7 +35,8 @@ impl MuxCondition {
 /// One signal's precomputed layout.
 #[derive(Debug, Clone)]
 pub struct Signal {
-    /// Signal name.
+    /// Signal name: the `SystemSignalLongSymbol` attribute when the DBC gives one (names over
+    /// 32 characters), else the `SG_` name.
     pub name: String,
     /// Unit string (may be empty).
     pub unit: String,
@@ -82,6 +85,22 @@ pub struct Signal {
     /// Raw values [`super::MessageEncoder::set_raw`] accepts (the field's range clamped to `i64`).
     pub(super) set_raw_min: i64,
     pub(super) set_raw_max: i64,
+    /// How [`Signal::mux_number`] computes the number of a multiplexor.
+    pub(super) mux_key: MuxKey,
+    /// The value table can give another number than `mux_key` (a scaled or float field with
+    /// a value table, or a table that repeats a name): [`Signal::mux_number`] looks it up.
+    pub(super) mux_choices: bool,
+}
+
+/// How a multiplexor's field becomes its multiplexer number, precomputed at load.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum MuxKey {
+    /// Integer with factor 1 and offset 0: the raw value (sign-extended when signed).
+    Raw,
+    /// Integer with integral factor and offset: `raw · factor + offset` in integers.
+    IntScaled,
+    /// Anything else: the physical value truncated toward zero.
+    Truncated,
 }
 
 impl Signal {
@@ -120,6 +139,64 @@ impl Signal {
     #[inline]
     pub fn raw_from_bits(&self, bits: u64) -> i64 {
         self.raw_i64(bits & self.layout.mask)
+    }
+
+    /// The multiplexer number of a multiplexor holding field bits `bits`, as cantools selects
+    /// pages: the decoded value as an integer, i.e. the physical value (`raw · factor +
+    /// offset`, signed fields sign-extended) truncated toward zero, saturating at the `i64`
+    /// bounds (NaN gives 0). With `choices` (cantools' default, `decode_choices=True`) a raw
+    /// value that has a value-table entry gives the number of that entry's name instead (the
+    /// last raw value with that name): the raw value itself unless the table repeats a name.
+    #[inline]
+    pub fn mux_number(&self, bits: u64, choices: bool) -> i64 {
+        let bits = bits & self.layout.mask;
+        if choices && self.mux_choices {
+            if let Some(n) = self.choice_number(bits) {
+                return n;
+            }
+        }
+        match self.mux_key {
+            MuxKey::Raw => self.raw_i64(bits),
+            MuxKey::IntScaled => {
+                let raw = if self.signed {
+                    i128::from(self.raw_i64(bits))
+                } else {
+                    i128::from(bits)
+                };
+                let v = raw
+                    .saturating_mul(self.factor as i128)
+                    .saturating_add(self.offset as i128);
+                v.clamp(i128::from(i64::MIN), i128::from(i64::MAX)) as i64
+            }
+            // `as` truncates toward zero and saturates.
+            MuxKey::Truncated => self.physical(bits) as i64,
+        }
+    }
+
+    /// The value-table number cantools' `choice_to_number` gives back for the entry of this
+    /// field's raw value (`int()` of it for float signals), if it has one.
+    #[cold]
+    fn choice_number(&self, bits: u64) -> Option<i64> {
+        let key = match self.kind {
+            ValueKind::Integer => self.raw_i64(bits),
+            ValueKind::Float32 | ValueKind::Float64 => {
+                let x = if self.kind == ValueKind::Float32 {
+                    f64::from(f32::from_bits(bits as u32))
+                } else {
+                    f64::from_bits(bits)
+                };
+                if !(x.is_finite() && x.abs() < 9.2e18) {
+                    return None;
+                }
+                x.trunc() as i64
+            }
+        };
+        let name = self.choice_name(key)?;
+        self.choices
+            .iter()
+            .rev()
+            .find(|(_, n)| n == name)
+            .map(|(v, _)| *v)
     }
 
     /// Physical value of raw bits (as [`BitLayout::extract`] returns them).

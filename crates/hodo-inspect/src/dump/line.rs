@@ -192,7 +192,8 @@ pub(super) struct Sel<'a> {
 }
 
 impl<'a> Sel<'a> {
-    /// The pieces for signals `sel` (not empty, cantools' order) of message `mf`.
+    /// The pieces for signals `sel` (cantools' order; empty only for a message without
+    /// signals) of message `mf`.
     fn new(mf: &MessageFormat<'a>, sel: &[Sig<'a>], raw: bool) -> Self {
         let m = mf.message();
         let label = |s: &Sig<'_>| format!(", {}: ", s.signal.name);
@@ -221,8 +222,11 @@ impl<'a> Sel<'a> {
             })
             .collect();
         let fixed = sel.iter().all(|s| s.signal.multiplexed_by.is_none());
-        let first = sel.first().map_or("", |s| s.signal.name.as_str());
-        let open = format!(" :: {}({first}: ", m.name);
+        let open = match sel.first() {
+            Some(first) => format!(" :: {}({}: ", m.name, first.signal.name),
+            // No signal (a message without signals): the whole text is constant.
+            None => format!(" :: {}()", m.name),
+        };
         Self {
             sigs,
             head: format!(" :: {}(", m.name).into_bytes().into(),
@@ -351,7 +355,11 @@ impl<'a> LineRenderer<'a> {
                                 .copied()
                                 .filter(|&s| filter.signal_selected(m, s)),
                         );
-                        if sel.is_empty() {
+                        if sel.is_empty()
+                            && !(m.signals.is_empty() && filter.whole_message_selected(m))
+                        {
+                            // Filtered out; a message without signals is shown (`Name()`, as
+                            // cantools prints it) unless a filter names signals only.
                             None
                         } else if sel.len() == m.signals.len()
                             && !raw
