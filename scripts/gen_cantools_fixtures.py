@@ -39,6 +39,9 @@ The DBC corpus, tests/data/dbc/corpus/ (the table and the differences: docs/dbc.
                        (multiplexors on a page most of the time, every value of small ones),
                        all-zero and all-one payloads, one shorter and one longer; an unknown id
   <name>.cantools.txt  what `cantools decode --single-line <name>.dbc < <name>.log` prints
+  <name>.extended.tsv  for frames of extended ids up to 0x7FF, which cantools 45.1's `decode`
+                       looks up as standard ids: what the same loop prints with the id looked
+                       up as extended (log line number, line)
 `--corpus` writes the logs and cantools' output, then compares `hodo-gateway dump` with it line
 by line and prints the table (exit 1 on an undocumented difference; `--compare-corpus` only
 compares, `--corpus-cantools` only generates; $HODO_GATEWAY names the binary, else
@@ -85,7 +88,8 @@ def ensure_cantools():
 
 
 cantools = ensure_cantools()
-from cantools.subparsers.__utils__ import format_message  # noqa: E402
+from cantools import logreader  # noqa: E402
+from cantools.subparsers.__utils__ import format_message, format_message_by_frame_id  # noqa: E402
 
 
 def dbc_files():
@@ -520,6 +524,30 @@ def corpus(compare=True):
             raise SystemExit(f"{path}: cantools decode printed {len(got)} lines for {len(lines)}")
         with open(stem + ".cantools.txt", "w") as f:
             f.write(res.stdout)
+        # cantools 45.1's `decode` looks an extended id up to 0x7FF up as the standard id (so
+        # it never decodes these frames); what it prints when the id is looked up as extended
+        # (the same loop, force_extended_id) is the reference for them.
+        ext = []
+        for i, line in enumerate(lines):
+            if not as_standard(line):
+                continue
+            frame = logreader.Parser().parse(line)
+            try:
+                db.get_message_by_frame_id(frame.frame_id, force_extended_id=True)
+            except KeyError:
+                continue
+            text = format_message_by_frame_id(
+                db, frame.frame_id | 0x80000000, frame.data, True, True, True,
+                allow_truncated=False, allow_excess=False,
+            )
+            ext.append(f"{i + 1}\t{line} ::{text}")
+        ext_path = stem + ".extended.tsv"
+        if ext:
+            with open(ext_path, "w") as f:
+                f.write("# line of the log, then what cantools prints for it with the id looked up as extended\n")
+                f.write("\n".join(ext) + "\n")
+        elif os.path.exists(ext_path):
+            os.remove(ext_path)
     if compare:
         compare_corpus()
 
@@ -552,7 +580,8 @@ def compare_corpus():
       * the DBC is UTF-8: cantools prints it as cp1252 mojibake, `dump` right; the line is then
         cantools' once re-read as cp1252, and `dump --dbc-encoding cp1252` prints cantools' line;
       * an extended id up to 0x7FF (`00000123#…`): cantools 45.1's `decode` looks it up as the
-        standard id; its line is then what `dump` prints for the frame written as standard.
+        standard id; its line is then what `dump` prints for the frame written as standard, and
+        `dump`'s line is what cantools prints with the id looked up as extended (<name>.extended.tsv).
     Prints the corpus table of docs/dbc.md; exits 1 on any other difference."""
     exe = hodo_gateway()
     rows, bad = [], 0
@@ -582,6 +611,11 @@ def compare_corpus():
             )
             for i, line in zip(pending, r.stdout.splitlines()):
                 std[i] = log[i] + line[len(as_standard(log[i])):]
+        ext_ref = {}
+        if os.path.exists(stem + ".extended.tsv"):
+            for row in open(stem + ".extended.tsv", encoding="utf-8").read().splitlines()[1:]:
+                n, text = row.split("\t", 1)
+                ext_ref[int(n) - 1] = text
         same = utf8 = extended = 0
         for i, w in enumerate(want):
             g = got[i] if i < len(got) else None
@@ -589,7 +623,7 @@ def compare_corpus():
                 same += 1
             elif g is not None and mojibake(g) == w and exact[i] == w:
                 utf8 += 1
-            elif std.get(i) == w:
+            elif std.get(i) == w and ext_ref.get(i, g) == g:
                 extended += 1
             else:
                 bad += 1

@@ -549,7 +549,8 @@ fn dump_stdin(dbc: &std::path::Path, lines: &[String]) -> Vec<String> {
 ///   way, and `--dbc-encoding cp1252` prints cantools' line.
 /// - An extended id up to 0x7FF: cantools 45.1's `decode` looks it up as the standard id
 ///   (`Unknown frame id`, or the standard message of that id); its line is then exactly what
-///   `dump` prints for the frame written as the standard id.
+///   `dump` prints for the frame written as the standard id, and `dump`'s line is what cantools
+///   prints with the id looked up as extended (`<name>.extended.tsv`).
 fn compare_corpus_file(dbc: &std::path::Path) -> (usize, usize, usize) {
     let want = std::fs::read_to_string(dbc.with_extension("cantools.txt")).unwrap();
     let want: Vec<&str> = want.lines().collect();
@@ -578,6 +579,29 @@ fn compare_corpus_file(dbc: &std::path::Path) -> (usize, usize, usize) {
         }
     }
     if !extended.is_empty() {
+        // What cantools prints with the id looked up as extended (`<name>.extended.tsv`: log
+        // line number, line), for the frames of extended messages: `dump`'s line.
+        let reference = std::fs::read_to_string(dbc.with_extension("extended.tsv"));
+        let reference: HashMap<usize, String> = reference
+            .iter()
+            .flat_map(|t| t.lines().filter(|l| !l.starts_with('#')))
+            .map(|l| {
+                let (n, text) = l.split_once('\t').unwrap();
+                (n.parse::<usize>().unwrap() - 1, text.to_string())
+            })
+            .collect();
+        for (i, _) in &extended {
+            if let Some(r) = reference.get(i) {
+                assert_eq!(&got[*i], r, "{}:{}: as extended", dbc.display(), i + 1);
+            }
+        }
+        assert!(
+            reference
+                .keys()
+                .all(|i| extended.iter().any(|(j, _)| j == i)),
+            "{}",
+            dbc.display()
+        );
         let lines: Vec<String> = extended.iter().map(|(_, l)| l.clone()).collect();
         let std = dump_stdin(dbc, &lines);
         assert_eq!(std.len(), lines.len());

@@ -29,12 +29,18 @@
 //! - Layouts: Intel and Motorola byte order (DBC start-bit conventions, see `layout`), 1..=64
 //!   bits at any bit position, signed (two's complement) or unsigned, IEEE float32/float64 via
 //!   `SIG_VALTYPE_`, scale/offset, value tables, simple (`M`/`mN`) and extended
-//!   (`SG_MUL_VAL_`, nested `mNM`) multiplexing. A multiplexed signal whose page is not selected
-//!   decodes as `Ok(None)`.
+//!   (`SG_MUL_VAL_`, nested `mNM` or `M`) multiplexing read as cantools' loader reads it (see
+//!   `docs/dbc.md`). A page is selected by the multiplexer number
+//!   ([`Signal::mux_number`]: the signed, scaled value as an integer); the values of the
+//!   multiplexor's value table are valid (possibly empty) pages too. A multiplexed signal
+//!   whose page is not selected decodes as `Ok(None)`.
+//! - Names: the `SystemMessageLongSymbol` / `SystemSignalLongSymbol` attribute when given.
+//!   Text: UTF-8 when the file is valid UTF-8, else Windows-1252 ([`DbcEncoding`]).
 //! - Ids: DBC id bit 31 set = 29-bit extended id; `0x301` standard and `0x00000301` extended are
 //!   different messages. Frame format from `VFrameFormat` (`StandardCAN_FD`/`ExtendedCAN_FD` =
-//!   CAN FD), bit rate switch from `CANFD_BRS` (default on), period from `GenMsgCycleTime`,
-//!   bus facts from `DBName`, `BusType`, `Baudrate`, `BaudrateCANFD`.
+//!   CAN FD; a message over 8 bytes is CAN FD in any case), bit rate switch from `CANFD_BRS`
+//!   (default on), period from `GenMsgCycleTime`, bus facts from `DBName`, `BusType`,
+//!   `Baudrate`, `BaudrateCANFD`.
 //! - Decoding: physical = raw · factor + offset in f64 (the raw value itself when factor = 1 and
 //!   offset = 0), bit-identical to cantools. Remote and error frames and frames shorter than the
 //!   DBC length are typed errors; longer frames decode from the declared bytes.
@@ -45,10 +51,11 @@
 //!   f32. See [`MessageEncoder::set`].
 //! - Load-time checks: syntax errors name the file, line and column (and the character, when
 //!   it is outside ASCII); signals beyond the message, overlapping signals, duplicate ids,
-//!   message names or signal names within a message (with their lines), classic frames over 8
-//!   bytes, FD lengths that are no DLC length, ids that do not fit 11/29 bits are
-//!   [`DbcError::Invalid`] naming the message and signal. [`Catalogue::load`] refuses a frame
-//!   id defined in two of its files, naming both files and lines.
+//!   message names or signal names within a message (with their lines), messages over 64
+//!   bytes, ids that do not fit 11/29 bits, `SG_MUL_VAL_` naming no multiplexor, multiplexor
+//!   cycles are [`DbcError::Invalid`] naming the message and signal. [`Catalogue::load`]
+//!   refuses a frame id defined in two of its files, naming both files and lines. A length
+//!   between the CAN FD lengths (e.g. 10) loads, as in cantools: no frame has it.
 
 #[cfg(feature = "parse")]
 mod build;
