@@ -29,12 +29,18 @@
 //! - Layouts: Intel and Motorola byte order (DBC start-bit conventions, see `layout`), 1..=64
 //!   bits at any bit position, signed (two's complement) or unsigned, IEEE float32/float64 via
 //!   `SIG_VALTYPE_`, scale/offset, value tables, simple (`M`/`mN`) and extended
-//!   (`SG_MUL_VAL_`, nested `mNM`) multiplexing. A multiplexed signal whose page is not selected
-//!   decodes as `Ok(None)`.
+//!   (`SG_MUL_VAL_`, nested `mNM` or `M`) multiplexing read as cantools' loader reads it (see
+//!   `docs/dbc.md`). A page is selected by the multiplexer number
+//!   ([`Signal::mux_number`]: the signed, scaled value as an integer); the values of the
+//!   multiplexor's value table are valid (possibly empty) pages too. A multiplexed signal
+//!   whose page is not selected decodes as `Ok(None)`.
+//! - Names: the `SystemMessageLongSymbol` / `SystemSignalLongSymbol` attribute when given.
+//!   Text: UTF-8 when the file is valid UTF-8, else Windows-1252 ([`DbcEncoding`]).
 //! - Ids: DBC id bit 31 set = 29-bit extended id; `0x301` standard and `0x00000301` extended are
 //!   different messages. Frame format from `VFrameFormat` (`StandardCAN_FD`/`ExtendedCAN_FD` =
-//!   CAN FD), bit rate switch from `CANFD_BRS` (default on), period from `GenMsgCycleTime`,
-//!   bus facts from `DBName`, `BusType`, `Baudrate`, `BaudrateCANFD`.
+//!   CAN FD; a message over 8 bytes is CAN FD in any case), bit rate switch from `CANFD_BRS`
+//!   (default on), period from `GenMsgCycleTime`, bus facts from `DBName`, `BusType`,
+//!   `Baudrate`, `BaudrateCANFD`.
 //! - Decoding: physical = raw · factor + offset in f64 (the raw value itself when factor = 1 and
 //!   offset = 0), bit-identical to cantools. Remote and error frames and frames shorter than the
 //!   DBC length are typed errors; longer frames decode from the declared bytes.
@@ -45,10 +51,11 @@
 //!   f32. See [`MessageEncoder::set`].
 //! - Load-time checks: syntax errors name the file, line and column (and the character, when
 //!   it is outside ASCII); signals beyond the message, overlapping signals, duplicate ids,
-//!   message names or signal names within a message (with their lines), classic frames over 8
-//!   bytes, FD lengths that are no DLC length, ids that do not fit 11/29 bits are
-//!   [`DbcError::Invalid`] naming the message and signal. [`Catalogue::load`] refuses a frame
-//!   id defined in two of its files, naming both files and lines.
+//!   message names or signal names within a message (with their lines), messages over 64
+//!   bytes, ids that do not fit 11/29 bits, `SG_MUL_VAL_` naming no multiplexor, multiplexor
+//!   cycles are [`DbcError::Invalid`] naming the message and signal. [`Catalogue::load`]
+//!   refuses a frame id defined in two of its files, naming both files and lines. A length
+//!   between the CAN FD lengths (e.g. 10) loads, as in cantools: no frame has it.
 
 #[cfg(feature = "parse")]
 mod build;
@@ -83,6 +90,48 @@ pub const BUILTIN_DBC: &[(&str, &str)] = &[
     ),
     ("dbc/truth.dbc", include_str!("../../../../dbc/truth.dbc")),
 ];
+
+/// How the bytes of a DBC file become text. DBC files carry no encoding; Vector's tools write
+/// Windows-1252 (cp1252), newer tools often UTF-8. Names and keywords are ASCII either way:
+/// the encoding shows only in units, value-table names and comments.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum DbcEncoding {
+    /// UTF-8 when the whole file is valid UTF-8, else Windows-1252. A UTF-8 file prints
+    /// right, where cantools (always cp1252) prints its non-ASCII characters as mojibake.
+    #[default]
+    Auto,
+    /// Always Windows-1252, as cantools reads DBC files: identical text to cantools also for
+    /// UTF-8 files (`°C` written in UTF-8 becomes `Â°C`).
+    Cp1252,
+}
+
+/// Windows-1252 for 0x80..=0x9F (Latin-1 elsewhere); the five bytes cp1252 leaves undefined
+/// decode as U+FFFD, as Python's `cp1252` codec with `errors='replace'` (cantools) does.
+const CP1252_HIGH: [char; 32] = [
+    '€', '\u{FFFD}', '‚', 'ƒ', '„', '…', '†', '‡', 'ˆ', '‰', 'Š', '‹', 'Œ', '\u{FFFD}', 'Ž',
+    '\u{FFFD}', '\u{FFFD}', '‘', '’', '“', '”', '•', '–', '—', '˜', '™', 'š', '›', 'œ', '\u{FFFD}',
+    'ž', 'Ÿ',
+];
+
+impl DbcEncoding {
+    /// The text of a DBC file's bytes.
+    pub fn decode(self, bytes: Vec<u8>) -> String {
+        let bytes = match self {
+            DbcEncoding::Auto => match String::from_utf8(bytes) {
+                Ok(s) => return s,
+                Err(e) => e.into_bytes(),
+            },
+            DbcEncoding::Cp1252 => bytes,
+        };
+        bytes
+            .iter()
+            .map(|&b| match b {
+                0x80..=0x9F => CP1252_HIGH[usize::from(b - 0x80)],
+                _ => char::from(b),
+            })
+            .collect()
+    }
+}
 
 /// Errors loading a DBC file.
 #[derive(Debug, thiserror::Error)]
