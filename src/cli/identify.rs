@@ -15,7 +15,7 @@ use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAG
 use hodo_core::{CycleEstimator, Gateway};
 use hodo_estimation::estimator::{CycleOutput, EstimatorConfig};
 use hodo_estimation::sensors::CycleInput;
-use hodo_gateway::config::{load_validated, GatewayConfig, DEFAULT_CONFIG_TOML};
+use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN, DEFAULT_CONFIG_TOML};
 use hodo_gateway::runtime::replay::{replay_mapped, IfaceMap, ReplayError, ReplayOptions};
 use hodo_identify::{identify, Identified, Options, Payload, Source};
 use std::fmt::Write as _;
@@ -157,9 +157,17 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         }
         _ => None,
     };
-    let v = load_validated(args.config.as_deref()).map_err(config_error)?;
-    let base: EstimatorConfig = v
-        .config
+    let (raw, origin) = match args.config.as_deref() {
+        Some(p) => (GatewayConfig::load(p), p.display().to_string()),
+        None => (
+            GatewayConfig::embedded_default(),
+            DEFAULT_CONFIG_ORIGIN.to_string(),
+        ),
+    };
+    let raw = raw.map_err(config_error)?;
+    let v = raw.validate(&origin).map_err(config_error)?;
+    v.warn();
+    let base: EstimatorConfig = raw
         .estimator
         .clone()
         .unwrap_or_else(EstimatorConfig::rehab_default);
@@ -188,6 +196,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         indicatif::ProgressBar::hidden()
     };
     let bytes = Arc::new(AtomicU64::new(0));
+    let never = std::sync::atomic::AtomicBool::new(false);
     let mut logs = Vec::new();
     for path in &args.logs {
         let origin = path.display().to_string();
@@ -200,14 +209,17 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
                 bytes: Arc::clone(&bytes),
             },
         );
-        let mut gw = Gateway::with_estimator(&v.params.core, Recorder::default());
+        let mut gw = Gateway::with_estimator(v.params.core(), Recorder::default());
         let res = replay_mapped(
             &mut gw,
             input,
             &origin,
             &mut std::io::sink(),
-            ReplayOptions::default(),
-            Some(IfaceMap::new(v.sensors_iface, v.gateway_iface)),
+            (
+                ReplayOptions::default(),
+                Some(IfaceMap::new(v.sensors_iface, v.gateway_iface)),
+                &never,
+            ),
             |n| {
                 bar.set_position(bytes.load(Ordering::Relaxed));
                 bar.set_message(format!("{n} frames"));

@@ -60,7 +60,7 @@ pub fn log_checks(
             SessionStart::Silence { gap_ns } => format!(
                 "time jumps forward by {}, more than cycle.max_silence_ms = {} ms",
                 secs(gap_ns),
-                v.config.cycle.max_silence_ms
+                v.cycle.max_silence_ms
             ),
             SessionStart::Backward { by_ns } => {
                 format!(
