@@ -1,8 +1,9 @@
-//! Closed-loop comanipulation on the 2-link horizontal arm, paper 002 Sec. 5.2 (Fig. 12–14):
-//! load m(t) = 40 e^{−t/2} + 10 kg, joint friction a = 5 N·m·s, b = 2 N·m (not modelled),
-//! encoders 10⁴ pulses/rad, 16-bit gyros, 10 kHz, the emulated human operator of eq. 55
-//! driving the load to (0.5, 0.5) m from (θ1, θ2) = (π/4, 0). The paper's angles are absolute,
-//! so in the relative angles of `src/model.rs` the start is q = (π/4, −π/4).
+//! Closed-loop comanipulation on the 2-link horizontal arm, S. Lichiardopol, N. van de Wouw, H.
+//! Nijmeijer, "Robust disturbance estimation for human–robotic comanipulation" (John Wiley & Sons,
+//! 2013), Sec. 5.2 (Fig. 12–14): load m(t) = 40 e^{−t/2} + 10 kg, joint friction a = 5 N·m·s, b = 2
+//! N·m (not modelled), encoders 10⁴ pulses/rad, 16-bit gyros, 10 kHz, the emulated human operator
+//! of eq. 55 driving the load to (0.5, 0.5) m from (θ1, θ2) = (π/4, 0). The paper's angles are
+//! absolute, so in the relative angles of `src/model.rs` the start is q = (π/4, −π/4).
 //!
 //! Three runs: human alone (τ = 0), human with link compensation (τ = τ_lin, eq. 9), and the
 //! estimation/amplification assist (Φ = 3, T = 10 ms, T_0 = 5 ms, Ψ = 7). The test asserts the

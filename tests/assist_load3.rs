@@ -1,10 +1,11 @@
-//! The comanipulation assist (paper 002, Sec. 4) on the vertical rehabilitation robot, closed
-//! loop through vcan-sim and the gateway core in-process (as `sim_comanip` on the arm): the
-//! simulator's `load3-comanip` scenario (the 3-link robot of `load3` in joint-torque drive,
-//! a constant 8 kg leg at the end effector, the emulated operator of paper 002 eq. 55, passive
-//! for the first 0.5 s, then pushing the load to (0.45, 0.30) m) feeds its sensor frames to
-//! the gateway (`hodo_core::drive::feed_frame`), and the gateway's `AssistCommand` frames go
-//! back to the simulator.
+//! The comanipulation assist (S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust disturbance
+//! estimation for human–robotic comanipulation" (John Wiley & Sons, 2013), Sec. 4) on the vertical
+//! rehabilitation robot, closed loop through vcan-sim and the gateway core in-process (as
+//! `sim_comanip` on the arm): the simulator's `load3-comanip` scenario (the 3-link robot of `load3`
+//! in joint-torque drive, a constant 8 kg leg at the end effector, the emulated operator of
+//! Lichiardopol et al., eq. 55, passive for the first 0.5 s, then pushing the load to (0.45, 0.30)
+//! m) feeds its sensor frames to the gateway (`hodo_core::drive::feed_frame`), and the gateway's
+//! `AssistCommand` frames go back to the simulator.
 //!
 //! The gateway runs the default gains (`K_0 = 4000`, `K_1 = −1`, 3–15 kg), the default assist
 //! cycle (`T = 50 ms`, `T_0 = 25 ms`, `Φ = 1`, `Ψ = 3`) and the default load-weight
@@ -547,10 +548,10 @@ fn assist_without_the_weight_calibration_or_with_phi_is_refused_on_the_vertical_
     );
 }
 
-/// Without `allow_on_gravity_robot`, paper 002's assist (`law = "multiplexed"`) is refused on
-/// this robot (even `Φ = 0`: the passive operator is held only with the deadband and damping,
-/// and the pushing operator does not beat the human alone), and the message names the override
-/// and the admittance law.
+/// Without `allow_on_gravity_robot`, Lichiardopol et al.'s assist (`law = "multiplexed"`) is
+/// refused on this robot (even `Φ = 0`: the passive operator is held only with the deadband and
+/// damping, and the pushing operator does not beat the human alone), and the message names the
+/// override and the admittance law.
 #[test]
 fn assist_is_refused_on_the_vertical_robot_unless_explicitly_allowed() {
     let mut cfg = config(0.0);
@@ -600,7 +601,7 @@ fn admittance_params() -> GatewayParams {
 /// loop holds the leg; the human-force estimate at rest (standard deviation ≈ 0.5 N in x,
 /// 0.2 N in y) crosses the 1 N deadband only briefly, so the reference hardly moves (printed:
 /// the reported force less the true weight, which also holds the calibration's mass error,
-/// up to 1.6 N). Unlike paper 002's law, nothing here depends on a bias being held by a
+/// up to 1.6 N). Unlike Lichiardopol et al.'s law, nothing here depends on a bias being held by a
 /// deadband on a force that is integrated.
 #[test]
 fn admittance_passive_operator_is_held_over_noise_seeds() {

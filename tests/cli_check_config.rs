@@ -87,8 +87,8 @@ fn comanip_example_passes_and_reports_the_1khz_design() {
 
 /// The admittance assist's file is accepted on the vertical robot without
 /// `allow_on_gravity_robot`, and the report names the law and its parameters instead of paper
-/// 002's assist loop model; the same file with paper 002's law is refused (exit 3) with the
-/// reason and the way out.
+/// 002's assist loop model; the same file with Lichiardopol et al.'s law is refused (exit 3) with
+/// the reason and the way out.
 #[test]
 fn load3_comanip_admittance_passes_and_the_multiplexed_law_is_refused_there() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/load3-comanip.toml");

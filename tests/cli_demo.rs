@@ -160,7 +160,7 @@ fn paper2_assist_scenarios_close_the_loop() {
     assert_eq!(r[1], 0.0, "{}", d.out);
 }
 
-/// Paper 002's comparison (Sec. 5.1.2, Fig. 9–10), as the gateway emits it: the NDOB with
+/// Lichiardopol et al.'s comparison (Sec. 5.1.2, Fig. 9–10), as the gateway emits it: the NDOB with
 /// the paper's nominal 30 kg and `L = 500 I` (config/comanip.toml) against the robust
 /// estimator, on the comanipulation run whose load `40 e^{−t/2} + 10` kg falls from 34 kg to
 /// 13 kg over the window 1–5 s. The NDOB's error holds `(m − 30)` times the load's
@@ -197,9 +197,9 @@ fn the_ndob_baseline_is_emitted_and_the_robust_estimator_beats_it_under_the_unkn
 /// `load3` (the 3-link robot holding a 50 → 10 kg load, `config/load3.toml`): the robust
 /// estimator is its own closed loop in the estimation phase, and its estimate is the external
 /// force *including the load's weight* (`F + m g`, `load_gravity = "in_estimate"`), which the
-/// demo compares it with. The demo's default 5 s used to run into an amplification phase
-/// (`T = 9 s`, `T_0 = 4.5 s`) that dropped the load (843 N of error, the joints at hundreds of
-/// rad/s²); with `T_0 = T` the load is held. Bound: a fifth of the true force's RMS (10 N; measured
+/// demo compares it with. `config/load3.toml` has `T_0 = T`, so the demo's 5 s never reach an
+/// amplification phase: one would drop the load (with `T = 9 s`, `T_0 = 4.5 s`, 843 N of
+/// error, the joints at hundreds of rad/s²). Bound: a fifth of the true force's RMS (10 N; measured
 /// 0.98 N): the weight left out of the reference (100–500 N) or a dropped load exceeds it.
 #[test]
 fn load3_holds_the_load_and_the_robust_estimate_is_the_force_plus_the_weight() {

@@ -289,7 +289,7 @@ fn hodo_tracks_joint2_acceleration_on_the_3link_robot() {
         acc < 1.05 * acc_model,
         "accelerometer RMS error {acc} vs the high-pass model's {acc_model}"
     );
-    // HODO (eq. 24, with GM compensation) beats the SOSML it extends (paper 000, Sec. V).
+    // HODO (eq. 24, with GM compensation) beats the SOSML it extends (the HODO paper, Sec. V).
     assert!(hodo < sosml, "HODO {hodo} vs SOSML {sosml}");
     // Bounds measured on this deterministic run (encoder quantization is the only noise, no
     // random seed, so a value moves only when the code does), with a 30 % margin: room for a

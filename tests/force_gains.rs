@@ -1,6 +1,8 @@
-//! Gain verification against the numbers stated in paper 002, Sec. 5.2: K_1 = −5, K_0 = 1e5,
-//! load 10–50 kg → ρ = 4000 with P = 1 feasible, largest ρ = 2 K_0/(M_max + K_1), ultimate bound
-//! 0.001·sup|u̇|, T_s = 0.003 s, Theorem 4 for T_0 = 5 ms with Γ ∈ [e^−100, e^−100/9].
+//! Gain verification against the numbers stated in S. Lichiardopol, N. van de Wouw, H. Nijmeijer,
+//! "Robust disturbance estimation for human–robotic comanipulation" (John Wiley & Sons, 2013), Sec.
+//! 5.2: K_1 = −5, K_0 = 1e5, load 10–50 kg → ρ = 4000 with P = 1 feasible, largest
+//! ρ = 2 K_0/(M_max + K_1), ultimate bound 0.001·sup|u̇|, T_s = 0.003 s, Theorem 4 for
+//! T_0 = 5 ms with Γ ∈ [e^−100, e^−100/9].
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 use hodo_force::lmi::{verify, GainCheckInput};

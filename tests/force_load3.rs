@@ -1,11 +1,12 @@
-//! Paper 002's robust estimator on the 3-link rehabilitation robot at 1 kHz against vcan-sim's
-//! `load3` scenario (the same estimator that runs on the 2-link arm also runs on the 3-link
-//! rehabilitation robot), closed loop and in-process: the simulator's sensor frames go through
-//! the gateway core (`hodo_core::drive::feed_frame`, the same path as live and replay), and the
-//! gateway's `AssistCommand` frames (`τ = τ_lin + Jᵀ F̂`, paper 002 eq. 9 + 13) go back to the
-//! simulator, whose drive is in joint-torque mode (`DriveMode::Torque`: the command is the
-//! desired spring torque of stiff SEAs). The operator's `AssistEnable` comes from the
-//! simulator (`operator_enable`).
+//! The robust estimator of S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust disturbance
+//! estimation for human–robotic comanipulation" (John Wiley & Sons, 2013) on the 3-link
+//! rehabilitation robot at 1 kHz against vcan-sim's `load3` scenario (the same estimator that runs
+//! on the 2-link arm also runs on the 3-link rehabilitation robot), closed loop and in-process: the
+//! simulator's sensor frames go through the gateway core (`hodo_core::drive::feed_frame`, the same
+//! path as live and replay), and the gateway's `AssistCommand` frames (`τ = τ_lin + Jᵀ F̂`,
+//! Lichiardopol et al., eq. 9 + 13) go back to the simulator, whose drive is in joint-torque mode
+//! (`DriveMode::Torque`: the command is the desired spring torque of stiff SEAs). The operator's
+//! `AssistEnable` comes from the simulator (`operator_enable`).
 //!
 //! Load `m(t) = 40 e^(−t/2) + 10` kg at the end effector, `F = (10 cos 2πt, 10 sin 2πt)` N,
 //! link friction of the rehabilitation robot (not modelled in the estimator), encoders with

@@ -88,8 +88,8 @@ fn rehab_3link_1khz_force_form_tracks_force_plus_load_weight() {
     let bound = rep.iss_gain_s * sup_udot + 3.0 * DT * sup_udot;
     println!("3-link @1 kHz, force form: max |F̂_E − (F + m g − J^-T τ_f)| after 0.2 s = {err:.3} N (bound {bound:.3} N); end-effector drift {:.2} mm (creep bound ∫|u|/K_0 = {:.2} mm); max |F̂_E| {fmax:.1} N", drift * 1e3, creep * 1e3);
     assert!(err <= bound, "{err} > {bound}");
-    // The estimation controller holds the load up to the creep velocity |u|/K_0 (paper 002's
-    // loop is a velocity loop: F̂_E = K_0 η with η the load velocity change).
+    // The estimation controller holds the load up to the creep velocity |u|/K_0 (Lichiardopol et
+    // al.'s loop is a velocity loop: F̂_E = K_0 η with η the load velocity change).
     assert!(drift <= 1.2 * creep, "drift {drift} vs creep {creep}");
 }
 

@@ -1,7 +1,8 @@
-//! Validation of the robust estimator against paper 002, Sec. 5.1.2 (Fig. 9–10) and Sec. 5.2
-//! (friction, quantised sensors): 2-link horizontal arm at 10 kHz, RK4 plant with load m(t),
-//! F = (10 cos 2πt, 10 sin 2πt) N, null initial estimates, accelerations by numerical
-//! differentiation of the velocity (as in the paper).
+//! Validation of the robust estimator against S. Lichiardopol, N. van de Wouw, H. Nijmeijer,
+//! "Robust disturbance estimation for human–robotic comanipulation" (John Wiley & Sons, 2013), Sec.
+//! 5.1.2 (Fig. 9–10) and Sec. 5.2 (friction, quantised sensors): 2-link horizontal arm at 10 kHz,
+//! RK4 plant with load m(t), F = (10 cos 2πt, 10 sin 2πt) N, null initial estimates, accelerations
+//! by numerical differentiation of the velocity (as in the paper).
 //!
 //! Bound used (from `force_gains`): ISS ultimate bound `0.001·sup|Ḟ| = 0.001·20π ≈ 0.063 N`
 //! plus a stated discretisation margin of `3·dt·sup|Ḟ| ≈ 0.019 N` (the estimate at step k is
@@ -66,7 +67,8 @@ fn run_robust(mass: &dyn Fn(f64) -> f64, secs: f64, friction: bool, quantised: b
         let out = s.step(&p, &RobustInput { q, dq, ddq }, false);
         assert!(out.valid, "estimator invalid at t = {t}");
         // Reference: the external force, plus (with friction) the friction seen at the end
-        // effector, −J^{-T} τ_f (paper 002, Sec. 5.2: the estimate converges to their sum).
+        // effector, −J^{-T} τ_f (Lichiardopol et al., Sec. 5.2: the estimate converges to their
+        // sum).
         let f = rotating_force(t);
         let mut reference = f;
         if friction {

@@ -179,10 +179,10 @@ fn fused_estimate_beats_every_other_by_the_0_7_target() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Paper 000 Fig. 8: the external-torque compensation (Sec. V-C, `f* = f + M̂⁻¹τ̂_ext`) lowers the
-/// HODO's acceleration error in 0–5 Hz on `case2` (human torques band-limited to 8 Hz). Measured
-/// over 3 seeds as emitted (HODO through the 50 Hz Butterworth), the 0–5 Hz band = LP₅ of the
-/// error (module doc). Asserted: lower with the compensation on every seed.
+/// The HODO paper's Fig. 8: the external-torque compensation (Sec. V-C, `f* = f + M̂⁻¹τ̂_ext`) lowers
+/// the HODO's acceleration error in 0–5 Hz on `case2` (human torques band-limited to 8 Hz).
+/// Measured over 3 seeds as emitted (HODO through the 50 Hz Butterworth), the 0–5 Hz band = LP₅ of
+/// the error (module doc). Asserted: lower with the compensation on every seed.
 #[test]
 fn external_torque_compensation_lowers_the_0_5_hz_error() {
     let lp5 = |e: &[f64]| {

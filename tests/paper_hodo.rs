@@ -1,7 +1,8 @@
-//! Reproductions of the HODO paper's (000) simulations, Sec. IV, on the single-joint robot of
-//! Sec. IV (`ChainModel::single_joint_sec4`: M = 5 kg·m², 1 m / 10 kg rod, hanging at q = 0), at
-//! 1 kHz, joint torque and external-torque compensation 0 (as in the paper), plus finite-time
-//! convergence and bad-value handling.
+//! Reproductions of the simulations (Sec. IV) of the HODO paper (J. Zhang, P. Nie, Y. Chen, B.
+//! Zhang, "A Joint Acceleration Estimation Method Based on a High-Order Disturbance Observer"), on
+//! the single-joint robot of Sec. IV (`ChainModel::single_joint_sec4`: M = 5 kg·m², 1 m / 10 kg
+//! rod, hanging at q = 0), at 1 kHz, joint torque and external-torque compensation 0 (as in the
+//! paper), plus finite-time convergence and bad-value handling.
 //!
 //! The plant is integrated by RK4 (10 substeps per 1 ms sample) of `q̈ = M⁻¹(−g(q)) + w(t)`, the
 //! lumped disturbance `w` entering directly as an acceleration (Sec. IV-A). Encoder noise is the

@@ -1,10 +1,11 @@
-//! Paper 002 Sec. 5.2 (Fig. 12–14) with vcan-sim and the gateway together, in-process: the
-//! simulator's `comanip` scenario (2-link arm, load m(t) = 40 e^(−t/2) + 10 kg, joint friction
-//! 5 N·m·s + 2 N·m not modelled by the estimator, the emulated operator
-//! H(s) = 250 (1 + s)/(s/2π + 1) saturated at ±250 N pushing the load to (0.5, 0.5) m from
-//! (q1, q2) = (π/4, 0) in the paper's absolute angles) feeds its sensor frames to the gateway
-//! core (`hodo_core::drive::feed_frame`, as live and replay), and the gateway's `AssistCommand` frames go
-//! back to the simulator (`Simulator::handle_frame`; joint-torque drive).
+//! S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust disturbance estimation for human–robotic
+//! comanipulation" (John Wiley & Sons, 2013), Sec. 5.2 (Fig. 12–14) with vcan-sim and the gateway
+//! together, in-process: the simulator's `comanip` scenario (2-link arm, load m(t) = 40 e^(−t/2) +
+//! 10 kg, joint friction 5 N·m·s + 2 N·m not modelled by the estimator, the emulated operator H(s)
+//! = 250 (1 + s)/(s/2π + 1) saturated at ±250 N pushing the load to (0.5, 0.5) m from (q1, q2) =
+//! (π/4, 0) in the paper's absolute angles) feeds its sensor frames to the gateway core
+//! (`hodo_core::drive::feed_frame`, as live and replay), and the gateway's `AssistCommand` frames
+//! go back to the simulator (`Simulator::handle_frame`; joint-torque drive).
 //!
 //! The gateway runs `config/comanip.toml` at 1 kHz (the paper's example runs at 10 kHz): the
 //! 1 kHz design of `force::assist` ("Choosing T, T_0 and K_0 at 1 kHz"), `K_0 = 3500`,
@@ -184,7 +185,7 @@ fn comanip_sim_and_gateway_close_the_assist_loop() {
     assert!(a.max_command_nm > 1.0, "the commands move the robot");
 }
 
-/// Paper 002's claim (Fig. 12–14), through the simulator at 1 kHz, for three seeds: with
+/// Lichiardopol et al.'s claim (Fig. 12–14), through the simulator at 1 kHz, for three seeds: with
 /// assistance the set point is reached more accurately (friction leaves the human alone with a
 /// steady-state error) and the human force leaves saturation sooner and spends less time there.
 /// Measured (seed 3): final error 2.41 mm vs 8.62 mm; first out of saturation at 0.147 s vs

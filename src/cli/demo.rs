@@ -4,16 +4,17 @@
 //! on the single-joint robot) candump-style with its decoded signals, then a table of RMS errors
 //! of the joint-acceleration estimates against the simulator's ground truth, for that joint and
 //! over all joints, after an initial transient of 1 s; for the scenarios with an external force
-//! (paper 002), also the RMS errors of the force estimates.
+//! (S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust disturbance estimation for human–robotic
+//! comanipulation" (John Wiley & Sons, 2013)), also the RMS errors of the force estimates.
 //!
 //! Each scenario knows its robot ([`scenario_config`]): the 3-link rehabilitation robot runs on
 //! the embedded default config (`load3*`: `config/load3.toml`, embedded, the robust estimator
-//! as its own closed loop, as `tests/force_load3.rs` runs it), the 2-link arm of paper 002 on `config/comanip.toml` (embedded), the
-//! single joint of paper 000 Sec. IV on the default config reduced to one joint with
-//! `EstimatorConfig::single_joint_sec4`. A `--config` whose robot (joint count and link lengths)
-//! is not the scenario's is refused, naming the one that fits. When the config enables the
-//! assist, the simulator applies the gateway's `AssistCommand` and sends the operator's enable,
-//! so the loop is closed in-process.
+//! as its own closed loop, as `tests/force_load3.rs` runs it), the 2-link arm of Lichiardopol et
+//! al. on `config/comanip.toml` (embedded), the single joint of the HODO paper's Sec. IV on the
+//! default config reduced to one joint with `EstimatorConfig::single_joint_sec4`. A `--config`
+//! whose robot (joint count and link lengths) is not the scenario's is refused, naming the one that
+//! fits. When the config enables the assist, the simulator applies the gateway's `AssistCommand`
+//! and sends the operator's enable, so the loop is closed in-process.
 //!
 //! Two modes, chosen by `--iface` (default `auto`):
 //! - **in-process** (`in-process`, or `auto` when the kernel has no `vcan0`): the simulator's frames

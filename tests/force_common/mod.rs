@@ -103,7 +103,7 @@ impl Plant {
     }
 }
 
-/// `F = (10 cos 2πt, 10 sin 2πt)` N (paper 002, Sec. 5.1.2); `sup|Ḟ| = 20π` N/s per axis.
+/// `F = (10 cos 2πt, 10 sin 2πt)` N (Lichiardopol et al., Sec. 5.1.2); `sup|Ḟ| = 20π` N/s per axis.
 pub fn rotating_force(t: f64) -> [f64; 2] {
     let w = 2.0 * std::f64::consts::PI;
     [10.0 * (w * t).cos(), 10.0 * (w * t).sin()]

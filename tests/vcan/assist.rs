@@ -1,10 +1,11 @@
-//! The assist loop of paper 002 over real sockets: `vcan-sim --scenario comanip --assist
-//! --operator-enable` ⇄ `hodo-gateway run` with `config/comanip.toml` on vcan0. The simulator's
-//! operator sends `AssistEnable`, the gateway answers every cycle with `AssistCommand`, the
-//! simulator applies each command from its kernel receive time. Judged on the simulator's
-//! ground truth: the set point is reached more accurately and the operator's force leaves
-//! saturation sooner than with the human alone (the same scenario and seed without assist, run
-//! in-process), as in `tests/sim_comanip.rs`.
+//! The assist loop of S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust disturbance estimation
+//! for human–robotic comanipulation" (John Wiley & Sons, 2013) over real sockets: `vcan-sim
+//! --scenario comanip --assist --operator-enable` ⇄ `hodo-gateway run` with `config/comanip.toml`
+//! on vcan0. The simulator's operator sends `AssistEnable`, the gateway answers every cycle with
+//! `AssistCommand`, the simulator applies each command from its kernel receive time. Judged on the
+//! simulator's ground truth: the set point is reached more accurately and the operator's force
+//! leaves saturation sooner than with the human alone (the same scenario and seed without assist,
+//! run in-process), as in `tests/sim_comanip.rs`.
 //!
 //! The bus runs at `speed()` × real time, so the config's wall-clock constants are scaled by
 //! `1/speed` (cycle assembly and watchdog as in [`write_config`], the assist cycle `T`, `T_0`

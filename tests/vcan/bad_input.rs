@@ -41,11 +41,11 @@ fn valid_bits(cat: &Catalog, tl: &Timeline, set: &EstSet) -> [[bool; 6]; 3] {
 /// without the frames still to come and flags what depends on them invalid. The frames go out
 /// in the order motor/link encoder of joints 1, 2, 3, then the accelerometers, so a cut inside
 /// the burst most often leaves only joint 3's torque without its encoders — and one such
-/// cycle in the warm-up made "TorqueValid of joint 3 throughout the warm-up" false. (Seen in
-/// the VM with the old test: 1 and 13 incomplete cycles in two runs on a loaded host, the
-/// second failing the recovery check on a stall after the faults; the gateway's bounded wait,
-/// `cycle.bounded_wait_us`, is already set to 1.5 sample periods by the test config, the
-/// config allows < 2.) Validity is therefore judged only on the cycles whose
+/// cycle in the warm-up would make "TorqueValid of joint 3 throughout the warm-up" false (a
+/// loaded host gives 1 to 13 incomplete cycles a run, which can also fall right after the
+/// faults, in the recovery window; the gateway's bounded wait, `cycle.bounded_wait_us`, is
+/// already 1.5 sample periods in the test config, and the config allows < 2). Validity is
+/// therefore judged only on the cycles whose
 /// sample, and the [`RECOVERY_SAMPLES`] before it (the estimator's documented re-priming after
 /// an outage), arrived complete within the bounded wait on the bus; the others are printed.
 #[test]

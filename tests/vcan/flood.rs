@@ -119,8 +119,9 @@ fn cangen_flood_beside_the_simulator_counters_add_up_and_overflow_is_counted() {
     // The signal is the total modulo 2^16 (16 bits). Below 65,536 drops it never goes back.
     // Above, it wraps, and the captured status frames (the capture drops frames too under the
     // flood) can be far apart: unwrapped with each step taken forward modulo 2^16, the total
-    // it reports must not exceed the kernel's final count. (A run in the VM dropped 181,703
-    // frames; the old check, a wrap only after a value above 60,000, failed on 48,118 → 37,999.)
+    // it reports must not exceed the kernel's final count. (A run in the VM can drop 181,703
+    // frames, with consecutive captured values such as 48,118 → 37,999: a wrap cannot be
+    // recognised by a value above some threshold before it.)
     if dropped < 65536 {
         assert!(
             reported.windows(2).all(|w| w[1] >= w[0]),

@@ -1,4 +1,6 @@
-//! The emulated human operator of paper 002, Sec. 5.2 (eq. 55), reusable by the simulator.
+//! The emulated human operator of S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust
+//! disturbance estimation for human–robotic comanipulation" (John Wiley & Sons, 2013), Sec. 5.2
+//! (eq. 55), reusable by the simulator.
 //!
 //! # Continuous model (per Cartesian direction)
 //! A PD position controller with a first-order low-pass, on the task-space error

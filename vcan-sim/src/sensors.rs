@@ -4,10 +4,11 @@
 //!
 //! # Netzer VLX-60 (SENSORS.md)
 //! `count = (zero_offset + direction · round((angle + n) / 2π · resolution)) mod resolution`
-//! with `n ~ A·√0.5·N(0, 1)`: paper 000 Sec. IV describes the position noise as "a gaussian random
-//! signal, whose variance is 0.5 and the amplitude is 2.618e-5 rad", read here as a unit-amplitude
-//! Gaussian of variance 0.5 scaled by `A = 2.618e-5 rad` (σ = 1.851e-5 rad). The quantum of the
-//! default 18-bit encoder is 2π/262144 = 2.397e-5 rad.
+//! with `n ~ A·√0.5·N(0, 1)`: Sec. IV of the HODO paper (J. Zhang, P. Nie, Y. Chen, B. Zhang, "A
+//! Joint Acceleration Estimation Method Based on a High-Order Disturbance Observer") describes the
+//! position noise as "a gaussian random signal, whose variance is 0.5 and the amplitude is 2.618e-5
+//! rad", read here as a unit-amplitude Gaussian of variance 0.5 scaled by `A = 2.618e-5 rad` (σ =
+//! 1.851e-5 rad). The quantum of the default 18-bit encoder is 2π/262144 = 2.397e-5 rad.
 //!
 //! # PCB 356A01 + conditioner
 //! The sensor measures the proper acceleration `a = p̈ − g` of its mounting point projected on its

@@ -412,7 +412,7 @@ pub(crate) struct ForceSignals {
 #[derive(Debug, Clone)]
 pub(crate) struct ForceBinding {
     pub frame: OutputFrame,
-    /// Robust (paper 002), generalized-momentum and NDOB estimates, in that order.
+    /// Robust (Lichiardopol et al.), generalized-momentum and NDOB estimates, in that order.
     pub estimates: [ForceSignals; 3],
 }
 

@@ -6,9 +6,10 @@
 //! What it does: it binds the DBC messages and signals to their roles ([`roles`], resolved by
 //! [`CoreParams::new`]), assembles the sensor frames of one sample into a cycle and classifies
 //! every received frame ([`FrameStats`]), runs the estimation pipeline of `hodo-estimation` once
-//! per cycle ([`CycleEstimator`]) followed by the robust force and assist step of paper 002
-//! ([`hodo_force::ForceState`]), applies the validity rules, and encodes the output
-//! frames with their rolling counters and CRCs into a fixed-capacity transmit queue. The
+//! per cycle ([`CycleEstimator`]) followed by the robust force and assist step of S. Lichiardopol,
+//! N. van de Wouw, H. Nijmeijer, "Robust disturbance estimation for human–robotic comanipulation"
+//! (John Wiley & Sons, 2013) ([`hodo_force::ForceState`]), applies the validity rules, and encodes
+//! the output frames with their rolling counters and CRCs into a fixed-capacity transmit queue. The
 //! [`drive`] module holds the one rule by which every driver feeds it.
 //!
 //! What it does not do: no sockets, clocks, threads, files or tokio types — time and frames are
@@ -97,9 +98,10 @@
 //! # Outputs
 //! (Message and signal names are those of the default role map; every one of them can be
 //! renamed in `[roles]`, see [`roles`].) Per closed cycle, in this order: `Joint{1..n}_Estimates`, `InteractionForce` (`GmFx, GmFy`
-//! from the GM observer; `Fx, Fy` from the robust estimator of paper 002 when
+//! from the GM observer; `Fx, Fy` from the robust estimator of Lichiardopol et al. when
 //! `force.robust.enabled`, valid only while the assist loop is closed — with the loop open its
-//! state is not a force (paper 002, Sec. 3.2), so it is reset every cycle and `ForceValid = 0`;
+//! state is not a force (Lichiardopol et al., Sec. 3.2), so it is reset every cycle and
+//! `ForceValid = 0`;
 //! `NdobFx, NdobFy` from the NDOB baseline with its nominal load when `force.ndob.enabled`,
 //! valid whenever its inputs are),
 //! then `AssistCommand` when `force.assist.enabled` (zero torque with `Active = 0` while
@@ -281,7 +283,7 @@ impl core::fmt::Display for GatewayStats {
     }
 }
 
-/// The robust force estimator and the assist (paper 002): parameters and state.
+/// The robust force estimator and the assist (Lichiardopol et al.): parameters and state.
 #[derive(Debug, Clone)]
 struct Force {
     p: ForceParams,
@@ -540,7 +542,7 @@ impl<E: CycleEstimator> Gateway<E> {
             let sent = o.estimates(b, counter, &out.joints[j], nonfinite);
             self.last_joint_valid[j] = sent.hodo && sent.torque;
         }
-        // Robust force and assist (paper 002), when enabled.
+        // Robust force and assist (Lichiardopol et al.), when enabled.
         let inputs_ok =
             health.all_encoders && out.joints.iter().take(n).all(|e| e.valid.hodo) && !nonfinite;
         let mut force_n = [0.0; 2];

@@ -262,9 +262,9 @@ impl Default for EstimatesSignals {
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct InteractionForceSignals {
-    /// Robust estimate (paper 002), x (N).
+    /// Robust estimate (Lichiardopol et al.), x (N).
     pub fx: String,
-    /// Robust estimate (paper 002), y (N).
+    /// Robust estimate (Lichiardopol et al.), y (N).
     pub fy: String,
     /// Generalized-momentum estimate, x (N).
     pub gm_fx: String,

@@ -1,7 +1,9 @@
 //! Complementary fusion of the model-based acceleration (HODO, before the output Butterworth) with
-//! the gravity-compensated accelerometer acceleration, one joint. Not in either paper: paper 000
-//! finds HODO best at 0–1 Hz and the accelerometers good above 1 Hz (Sec. V, Fig. 7); this
-//! combines the two, each where it is good, without the lag of the 50 Hz output Butterworth.
+//! the gravity-compensated accelerometer acceleration, one joint. Not in either paper: the HODO
+//! paper (J. Zhang, P. Nie, Y. Chen, B. Zhang, "A Joint Acceleration Estimation Method Based on a
+//! High-Order Disturbance Observer") finds HODO best at 0–1 Hz and the accelerometers good above 1
+//! Hz (Sec. V, Fig. 7); this combines the two, each where it is good, without the lag of the 50 Hz
+//! output Butterworth.
 //!
 //! # Structure and difference equations (step `h`, all in rad/s²)
 //! Inputs per cycle: `a_m` the HODO acceleration before the output low-pass

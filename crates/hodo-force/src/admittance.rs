@@ -1,18 +1,18 @@
 //! Admittance assist (`force.assist.law = "admittance"`): the leg follows a virtual
 //! mass–damper driven by the human's force, which a momentum observer estimates. This is
-//! **not** paper 002's law (Sec. 4, [`super::assist`]): it is the gateway's design for a robot
-//! with gravity in its plane, where the time-multiplexed law does not beat the human alone
-//! (measurements in [`super::assist`], "What limits it").
+//! **not** the law of S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust disturbance estimation
+//! for human–robotic comanipulation" (John Wiley & Sons, 2013) (Sec. 4, [`super::assist`]): it is
+//! the gateway's design for a robot with gravity in its plane, where the time-multiplexed law does
+//! not beat the human alone (measurements in [`super::assist`], "What limits it").
 //!
 //! # Why a different law
-//! Paper 002's estimator is an estimation *controller*: its force is valid only while its own
-//! torque holds the load, so half of each cycle holds the leg against the human, and the
-//! estimate frozen for the other half carries the switch transient and the joint friction, at
-//! rest a bias as large as the force the human alone ends with. Here the estimate is a
-//! disturbance observer's, valid whatever the command, so the robot is position-controlled all
-//! the time: a passive operator's leg is held by a position loop (a bias below the deadband
-//! moves nothing), and a pushing one moves a reference whose friction the gateway knows because
-//! it commands the motion.
+//! Lichiardopol et al.'s estimator is an estimation *controller*: its force is valid only while its
+//! own torque holds the load, so half of each cycle holds the leg against the human, and the
+//! estimate frozen for the other half carries the switch transient and the joint friction, at rest
+//! a bias as large as the force the human alone ends with. Here the estimate is a disturbance
+//! observer's, valid whatever the command, so the robot is position-controlled all the time: a
+//! passive operator's leg is held by a position loop (a bias below the deadband moves nothing), and
+//! a pushing one moves a reference whose friction the gateway knows because it commands the motion.
 //!
 //! # Observer (N·m, N)
 //! The momentum observer of [`super::ndob`] (`τ̂̇_d = c (τ_d − τ̂_d)`, Euler, `c` =
@@ -63,7 +63,7 @@
 //!
 //! # The load's weight
 //! For the first `force.assist.weight_calibration_s` after each activation (operator passive,
-//! as paper 002's Assumption 2 asks of the load) the model has the `nominal_load_kg`, the
+//! as Lichiardopol et al.'s Assumption 2 asks of the load) the model has the `nominal_load_kg`, the
 //! reference is the pose at activation, and the observer's estimate is fed back, `τ −= τ̂_d`,
 //! so the leg is held against its weight (the position loop brings it back from the sag or
 //! lift of the nominal load's error). [`super::weight`] takes `m̂` from the external force

@@ -1,5 +1,6 @@
-//! Assist mode: the human–robot comanipulation strategy of paper 002, Sec. 4, as a pure state
-//! machine with time passed in.
+//! Assist mode: the human–robot comanipulation strategy of S. Lichiardopol, N. van de Wouw, H.
+//! Nijmeijer, "Robust disturbance estimation for human–robotic comanipulation" (John Wiley & Sons,
+//! 2013), Sec. 4, as a pure state machine with time passed in.
 //!
 //! # Strategy (eq. 45–49)
 //! Each cycle `[kT, (k+1)T)` has an *estimation phase* `[kT, kT + T_0)` in which the robust
@@ -12,8 +13,8 @@
 //! `τ̂_E`).
 //!
 //! `T_0 = T` (`estimation_s = cycle_s`) is the estimation phase only: the closed-loop
-//! estimator of paper 002, Sec. 3 (eq. 9 + 13: the robot holds the load with `τ_lin + Jᵀ F̂`
-//! and the estimate is the external force), with no amplification (`Φ` must be 0, `Ψ` is 0).
+//! estimator of Lichiardopol et al., Sec. 3 (eq. 9 + 13: the robot holds the load with `τ_lin + Jᵀ
+//! F̂` and the estimate is the external force), with no amplification (`Φ` must be 0, `Ψ` is 0).
 //! That is how `demo --scenario load3` and `tests/force_load3.rs` run the estimator
 //! (`config/load3.toml`).
 //!
@@ -52,15 +53,15 @@
 //! [`super::weight`]. For p = 1, `η` is then the
 //! end-effector velocity (plus a constant) and the held estimate `K_0 η` carries the velocity
 //! noise `K_0 σ_v`, which the amplification multiplies by `Ψ`. The strategy therefore needs
-//! gyro-grade velocity (paper 002 uses 16-bit gyroscopes). The backward difference of the
+//! gyro-grade velocity (Lichiardopol et al. use 16-bit gyroscopes). The backward difference of the
 //! VLX-60 encoders (σ_v ≈ 0.03 rad/s) is not: the assisted loop does not settle (60 mm final
 //! error vs 8.6 mm for the human alone). The accelerometer-aided velocity of
 //! [`super::velocity`] (`force.robust.velocity = "accelerometer_aided"`, 3 Hz) is:
 //! `tests/sim_comanip.rs` reaches 2.0–2.4 mm with the same sensors.
 //!
 //! # Deadband and damping of the amplification phase (off by default)
-//! Two optional terms, both zero by default (then the law above is paper 002's verbatim, as
-//! `tests/sim_comanip.rs` runs it on the horizontal arm). They act in the amplification phase
+//! Two optional terms, both zero by default (then the law above is Lichiardopol et al.'s verbatim,
+//! as `tests/sim_comanip.rs` runs it on the horizontal arm). They act in the amplification phase
 //! only, on the frozen Cartesian estimate `F̂_E` (N, base frame; after the weight separation of
 //! [`super::weight`] it is the human's force plus the residual bias `b`: the mass error and the
 //! joint friction booked during the calibration), with `v = J(q) q̇` the end-effector velocity
@@ -326,7 +327,7 @@ impl AssistParams {
         Ok(self)
     }
 
-    /// The deadband `F_db` (N), 0 = none (paper 002).
+    /// The deadband `F_db` (N), 0 = none (Lichiardopol et al.).
     pub fn deadband_n(&self) -> f64 {
         self.deadband_n
     }
@@ -350,7 +351,7 @@ impl AssistParams {
         }
     }
 
-    /// The amplification phase's damping `D` (N·s/m), 0 = none (paper 002).
+    /// The amplification phase's damping `D` (N·s/m), 0 = none (Lichiardopol et al.).
     pub fn damping_n_s_per_m(&self) -> f64 {
         self.damping_n_s_per_m
     }

@@ -1,6 +1,6 @@
-//! Robust interaction-force estimation with an unknown load (paper 002: Lichiardopol, van de
-//! Wouw & Nijmeijer), its gain verification, the NDOB baseline and the comanipulation assist
-//! mode.
+//! Robust interaction-force estimation with an unknown load (S. Lichiardopol, N. van de Wouw, H.
+//! Nijmeijer, "Robust disturbance estimation for human–robotic comanipulation" (John Wiley & Sons,
+//! 2013)), its gain verification, the NDOB baseline and the comanipulation assist mode.
 //!
 //! - [`robust`]: the estimator/controller (eq. 6–15, Remark 3), force and torque forms,
 //!   numerical differentiation helper. Config/state split: [`robust::RobustParams`] +
@@ -12,8 +12,8 @@
 //! - [`ndob`]: Chen et al. (2000) nonlinear disturbance observer with a nominal load.
 //! - [`assist`]: Sec. 4 estimation/amplification cycle with enable, validity, torque and rate
 //!   limits, as a pure state machine.
-//! - [`admittance`]: the assist for a robot with gravity in its plane (not paper 002's): a
-//!   virtual mass–damper driven by a momentum observer's human force, and a position loop.
+//! - [`admittance`]: the assist for a robot with gravity in its plane (not Lichiardopol et al.'s):
+//!   a virtual mass–damper driven by a momentum observer's human force, and a position loop.
 //! - [`weight`]: the load's weight measured while the operator is passive and held by a
 //!   gravity term, so that the assist amplifies the human's force only.
 //! - [`velocity`]: accelerometer-aided joint velocity (encoder + 356A01 fusion) for the assist.
@@ -39,7 +39,7 @@
 //! [`ForceState::step`] documents the sequence inside the step (velocity and acceleration
 //! sources, [`AssistState::plan`], [`RobustState::step`], [`AssistState::command`]).
 //!
-//! Note (paper 002, Sec. 3.2): the estimator is an *estimation controller*; `F̂_E` is the
+//! Note (Lichiardopol et al., Sec. 3.2): the estimator is an *estimation controller*; `F̂_E` is the
 //! external force only while its torque `τ_lin + Jᵀ F̂` is applied (assist active, estimation
 //! phase). With the loop open `K_0 η` integrates the load velocity and is not a force: the
 //! pipeline then resets the state every cycle and reports `force_valid = false`.
@@ -120,7 +120,7 @@ impl ForceParamError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AccelSource {
-    /// HODO estimate (paper 000) from the estimation core.
+    /// HODO estimate (the HODO paper) from the estimation core.
     #[default]
     Hodo,
     /// Backward difference of the joint velocities ([`NumDiff`]).
@@ -192,7 +192,7 @@ impl Default for RobustConfig {
     }
 }
 
-/// `[force.ndob]`: the NDOB baseline of paper 002's comparison, emitted as
+/// `[force.ndob]`: the NDOB baseline of Lichiardopol et al.'s comparison, emitted as
 /// `InteractionForce.NdobFx/NdobFy` (on by default: it needs no assist loop, so every run has a
 /// force estimate to compare with the GM observer's and, in simulation, with the truth).
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -250,11 +250,12 @@ pub struct AssistConfig {
     /// alone; README's assist section; `law = "admittance"` needs no override). Meant for
     /// simulation experiments such as `vcan-sim`'s `load3` scenarios; `phi` must still be 0.
     pub allow_on_gravity_robot: bool,
-    /// Damping `D` of the amplification phase (N·s/m, [`assist`]), 0 = none (paper 002).
+    /// Damping `D` of the amplification phase (N·s/m, [`assist`]), 0 = none (Lichiardopol et al.).
     pub damping_n_s_per_m: f64,
-    /// Deadband `F_db` on the estimated human force (N, [`assist`]), 0 = none (paper 002).
+    /// Deadband `F_db` on the estimated human force (N, [`assist`]), 0 = none
+    /// (Lichiardopol et al.).
     pub deadband_n: f64,
-    /// The assist law: `multiplexed` (paper 002, Sec. 4, [`assist`]) or `admittance`
+    /// The assist law: `multiplexed` (Lichiardopol et al., Sec. 4, [`assist`]) or `admittance`
     /// ([`admittance`]: a virtual mass–damper driven by the human-force estimate of a
     /// momentum observer, and a position loop, for robots with gravity in their plane).
     pub law: AssistLaw,
@@ -266,7 +267,7 @@ pub struct AssistConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AssistLaw {
-    /// Paper 002, Sec. 4: estimation and amplification phases ([`assist`]).
+    /// Lichiardopol et al., Sec. 4: estimation and amplification phases ([`assist`]).
     #[default]
     Multiplexed,
     /// The admittance law of [`admittance`].

@@ -1,6 +1,8 @@
-//! Gain verification of the robust estimator: the LMIs of Theorem 2 (paper 002, eq. 17–19), the
-//! ISS bounds (eq. 20–21), the settling time of Sec. 4.4 and the discrete-time check of
-//! Theorem 4 for the assist cycle. Runs once at start-up (`check-config`), so it may allocate.
+//! Gain verification of the robust estimator: the LMIs of Theorem 2 of S. Lichiardopol, N. van de
+//! Wouw, H. Nijmeijer, "Robust disturbance estimation for human–robotic comanipulation" (John Wiley
+//! & Sons, 2013) (eq. 17–19), the ISS bounds (eq. 20–21), the settling time of Sec. 4.4 and the
+//! discrete-time check of Theorem 4 for the assist cycle. Runs once at start-up (`check-config`),
+//! so it may allocate.
 //!
 //! # Theorem 2 (continuous time, per channel j)
 //! `α ∈ [α_lo, α_hi] = [1/(M_max + K_p), 1/(M_min + K_p)]`; the error dynamics matrix
@@ -682,8 +684,8 @@ mod tests {
         }
     }
 
-    /// p = 2, the ISS gain per unit `sup|v|` (eq. 21 with paper 002's `B(α)` of eq. 16, whose
-    /// only nonzero row is `(K_1 α, 1)`): `γ_v = γ·max_{α ∈ {α_lo, α_hi}} √(1 + (K_1 α)²)`
+    /// p = 2, the ISS gain per unit `sup|v|` (eq. 21 with Lichiardopol et al.'s `B(α)` of eq. 16,
+    /// whose only nonzero row is `(K_1 α, 1)`): `γ_v = γ·max_{α ∈ {α_lo, α_hi}} √(1 + (K_1 α)²)`
     /// (cargo-mutants: `(K_i α)²` written as a sum survived, every other test being p = 1).
     #[test]
     fn iss_gain_per_unit_v_uses_the_papers_b_for_p2() {
@@ -700,11 +702,11 @@ mod tests {
         );
     }
 
-    /// p = 2, the ISS figures of Theorem 2 from the reported `ρ` and `P` (paper 002 eq. 20,
-    /// 21 and Sec. 4.4): `γ = (4/ρ) λ_max/λ_min`, the rate of `β` is `(λ_min/λ_max) ρ/4`, and
-    /// `T_s = 3 (4/ρ) λ_max/λ_min`. With p = 2 the condition of `P` is not 1, so each factor
-    /// shows (cargo-mutants: `(4/ρ)·cond` as `(4/ρ)/cond` passed, every other test of `γ`
-    /// being p = 1 or relative).
+    /// p = 2, the ISS figures of Theorem 2 from the reported `ρ` and `P` (Lichiardopol et al., eq.
+    /// 20, 21 and Sec. 4.4): `γ = (4/ρ) λ_max/λ_min`, the rate of `β` is `(λ_min/λ_max) ρ/4`, and
+    /// `T_s = 3 (4/ρ) λ_max/λ_min`. With p = 2 the condition of `P` is not 1, so each factor shows
+    /// (cargo-mutants: `(4/ρ)·cond` as `(4/ρ)/cond` passed, every other test of `γ` being p = 1 or
+    /// relative).
     #[test]
     fn iss_figures_are_eq_20_and_21_with_the_reported_p() {
         let rep = verify(&input(&[1e5, 2000.0, -1.0], (10.0, 50.0)));

@@ -1,6 +1,7 @@
 //! Baseline: the nonlinear disturbance observer (NDOB) of Chen, Ballance, Gawthrop & O'Reilly
-//! (2000; ref. \[39\] of paper 002), with a *nominal* load mass — the comparison of paper 002,
-//! Sec. 5.1.2 (`L = 500·I`, nominal load 30 kg).
+//! (2000; ref. \[39\] of S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust disturbance
+//! estimation for human–robotic comanipulation" (John Wiley & Sons, 2013)), with a *nominal* load
+//! mass — the comparison of Lichiardopol et al., Sec. 5.1.2 (`L = 500·I`, nominal load 30 kg).
 //!
 //! # Continuous equations
 //! Nominal model (robot plus a nominal point-mass load `m_nom` at the end effector):

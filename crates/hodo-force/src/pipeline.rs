@@ -1,8 +1,9 @@
-//! The per-cycle force pipeline of paper 002: velocity source, acceleration source, the assist
-//! plan, the robust estimator and the assist command, and the NDOB baseline, as one step.
-//! Config/state split: the immutable [`ForceParams`] + [`ForceState`] (reset =
-//! [`ForceState::new`]). Plain numbers in
-//! ([`ForceInput`]), plain numbers out ([`ForceOutput`]); no heap allocation, no panic.
+//! The per-cycle force pipeline of S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust
+//! disturbance estimation for human–robotic comanipulation" (John Wiley & Sons, 2013): velocity
+//! source, acceleration source, the assist plan, the robust estimator and the assist command, and
+//! the NDOB baseline, as one step. Config/state split: the immutable [`ForceParams`] +
+//! [`ForceState`] (reset = [`ForceState::new`]). Plain numbers in ([`ForceInput`]), plain numbers
+//! out ([`ForceOutput`]); no heap allocation, no panic.
 
 use super::{
     AccelSource, AdmittanceInput, AdmittanceParams, AdmittanceState, AidedVelocity, AssistCommand,
@@ -40,7 +41,7 @@ pub struct ForceOutput {
     pub force_n: [f64; 2],
     /// `force_n` is a force: the estimator ran on valid inputs, `J` is not singular, the values
     /// are finite and the assist loop is closed (with the loop open the estimator's state is not
-    /// a force, paper 002 Sec. 3.2).
+    /// a force, Lichiardopol et al., Sec. 3.2).
     pub force_valid: bool,
     /// The assist command of this cycle, when `force.assist.enabled` (zero torque with
     /// `active = false` while inhibited).
@@ -103,7 +104,7 @@ impl ForceState {
     /// 3. `plan = assist.plan(now, inputs_ok)`.
     /// 4. The robust state and the load weight ([`super::weight`]) are reset when the assist
     ///    just became active (`plan.restart`) or is inactive: with the loop open its state is
-    ///    not a force (paper 002, Sec. 3.2).
+    ///    not a force (Lichiardopol et al., Sec. 3.2).
     /// 5. On a robot with gravity in its plane, while the weight calibrates the phase is the
     ///    estimation phase (`plan.phase = Estimation`, no amplification).
     /// 6. `est = robust.step(RobustInput { q, dq, ddq }, plan.hold_estimate())`; while

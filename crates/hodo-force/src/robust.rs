@@ -1,7 +1,8 @@
-//! The robust interaction-force estimator of Lichiardopol, van de Wouw & Nijmeijer (paper 002,
-//! Sec. 3), robust to an unknown, slowly varying point-mass load at the end effector.
+//! The robust interaction-force estimator of S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust
+//! disturbance estimation for human–robotic comanipulation" (John Wiley & Sons, 2013), Sec. 3,
+//! robust to an unknown, slowly varying point-mass load at the end effector.
 //!
-//! # Continuous equations (paper 002, eq. 6–15)
+//! # Continuous equations (Lichiardopol et al., eq. 6–15)
 //! Robot with a load of unknown mass `m(t) ∈ [M_min, M_max]` (kg) at the end effector
 //! (Assumption 2: `ṁ ≈ 0`):
 //!
@@ -95,7 +96,8 @@ pub enum LoadGravity {
     /// Weight lumped into the estimate: `P_M = Jᵀ p̈`, `F̂_E → F_E + m g_vec` (robot holds the load).
     #[default]
     InEstimate,
-    /// Paper 002 verbatim: `P_M = Jᵀ (p̈ − g_vec)` (only for a horizontal plane in practice).
+    /// Lichiardopol et al. verbatim: `P_M = Jᵀ (p̈ − g_vec)` (only for a horizontal plane in
+    /// practice).
     InModel,
 }
 

@@ -39,10 +39,12 @@
 //!    (`InEstimate`: the external force including the load's weight): `force_n = F̂_E + m̂
 //!    g_vec`.
 //!
-//! The estimate `m̂` is taken once per activation: the design relies on paper 002's
-//! Assumption 2 (slowly varying mass; the patient's leg does not change its mass) and on a
-//! passive operator during `T_w`. A mass error `δm = m − m̂` shows as a creep `|δm| g/K_0` in
-//! the estimation phases and as a force `(1 + Ψ) δm g` in the amplification phases.
+//! The estimate `m̂` is taken once per activation: the design relies on Assumption 2 of S.
+//! Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust disturbance estimation for human–robotic
+//! comanipulation" (John Wiley & Sons, 2013) (slowly varying mass; the patient's leg does not
+//! change its mass) and on a passive operator during `T_w`. A mass error `δm = m − m̂` shows as a
+//! creep `|δm| g/K_0` in the estimation phases and as a force `(1 + Ψ) δm g` in the amplification
+//! phases.
 //!
 //! A calibration without a single valid sample keeps the assist in the estimation phase
 //! (no amplification, no gravity term) until the next activation. Allocation-free and

@@ -15,7 +15,7 @@ const LOAD3_TOML: &str = include_str!("../../../config/load3.toml");
 /// the admittance assist.
 const LOAD3_COMANIP_TOML: &str = include_str!("../../../config/load3-comanip.toml");
 
-/// `config/comanip.toml`, the 2-link arm of paper 002.
+/// `config/comanip.toml`, the 2-link arm of Lichiardopol et al.
 const COMANIP_TOML: &str = include_str!("../../../config/comanip.toml");
 
 /// The robot model a scenario simulates (the simulator's nominal model).
@@ -43,7 +43,7 @@ pub fn scenario_config(s: &Scenario) -> Result<(GatewayConfig, &'static str), Co
             "the embedded default (config/default.toml)",
         ),
         Robot::Arm2link if s.name.starts_with("load") => {
-            // Paper 002 Sec. 5.1.2: the arm holds the load under its position controller
+            // Lichiardopol et al., Sec. 5.1.2: the arm holds the load under its position controller
             // (no assist), on springs of 2e4 N·m/rad.
             let mut c = GatewayConfig::parse(COMANIP_TOML, "config/comanip.toml")?;
             c.force.assist.enabled = false;

@@ -3,7 +3,9 @@
 //! integrator.
 //!
 //! # Continuous model (per joint `i`, SI units)
-//! Link side (eq. 1 of paper 000, with the elastic torque as the joint torque):
+//! Link side (eq. 1 of the HODO paper (J. Zhang, P. Nie, Y. Chen, B. Zhang, "A Joint Acceleration
+//! Estimation Method Based on a High-Order Disturbance Observer"), with the elastic torque as the
+//! joint torque):
 //! ```text
 //!   M(q) q̈ + C(q, q̇) q̇ + g(q) + τ_f(q̇) = τ_s + τ_ext            (q̈ then gets + d)
 //!   τ_s   = k_s ⊙ (θ_m − q) − τ_0                                  (elastic torque, N·m)

@@ -1,5 +1,8 @@
-//! The built-in scenarios: paper 000's cases 1 and 2 (with faults, disturbances, chirp), paper
-//! 002's load and co-manipulation scenarios.
+//! The built-in scenarios: cases 1 and 2 of the HODO paper (J. Zhang, P. Nie, Y. Chen, B. Zhang, "A
+//! Joint Acceleration Estimation Method Based on a High-Order Disturbance Observer") (with faults,
+//! disturbances, chirp), and the load and co-manipulation scenarios of S. Lichiardopol, N. van de
+//! Wouw, H. Nijmeijer, "Robust disturbance estimation for human–robotic comanipulation" (John Wiley
+//! & Sons, 2013).
 
 use super::{
     ChirpDisturbance, DriveMode, FaultSpec, ForceSpec, LoadLaw, LoadSpec, Robot, ScenarioSpec,
@@ -71,7 +74,7 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.robot = Robot::Arm2link;
             s.plant.mass_scale = 1.0;
             s.plant.friction_scale = 1.0;
-            // Paper 002 assumes rigid joints: stiff springs, light motors.
+            // Lichiardopol et al. assume rigid joints: stiff springs, light motors.
             s.plant.stiffness_nm_per_rad = vec![20_000.0, 20_000.0];
             s.plant.motor_inertia_kgm2 = vec![0.05, 0.05];
             s.plant.link_bandwidth_hz = 2.0;
@@ -95,10 +98,10 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             };
         }
         "load3" | "load3-sawtooth" => {
-            // Paper 002's loop on the rehabilitation robot: the estimator's torque is applied
-            // through torque-controlled, nearly rigid SEAs (k_s = 1e5 N·m/rad, B = 0.05 kg·m²;
-            // the motor loop at 60 Hz, ζ = 0.7, gives a spring-torque loop at
-            // √((k_s + K_p,m)/B) ≈ 1460 rad/s, well above the estimator's ρ ≤ 450 rad/s).
+            // Lichiardopol et al.'s loop on the rehabilitation robot: the estimator's torque is
+            // applied through torque-controlled, nearly rigid SEAs (k_s = 1e5 N·m/rad, B = 0.05
+            // kg·m²; the motor loop at 60 Hz, ζ = 0.7, gives a spring-torque loop at √((k_s +
+            // K_p,m)/B) ≈ 1460 rad/s, well above the estimator's ρ ≤ 450 rad/s).
             s.plant.mass_scale = 1.0;
             s.plant.friction_scale = 1.0;
             s.plant.stiffness_nm_per_rad = vec![1e5, 1e5, 1e5];
@@ -137,8 +140,8 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.plant.motor_coulomb_nm = vec![0.0, 0.0, 0.0];
             s.plant.motor_bandwidth_hz = 60.0;
             s.plant.drive = DriveMode::Torque;
-            // Joint friction of paper 002's comanipulation example (Sec. 5.2: a = 5 N·m·s,
-            // b = 2 N·m per joint), not modelled by the estimator.
+            // Joint friction of Lichiardopol et al.'s comanipulation example (Sec. 5.2: a = 5
+            // N·m·s, b = 2 N·m per joint), not modelled by the estimator.
             s.plant.link_viscous_nms = vec![5.0, 5.0, 5.0];
             s.plant.link_coulomb_nm = vec![2.0, 2.0, 2.0];
             s.duration_s = 6.0;
@@ -147,8 +150,8 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
                 lift_joints: vec![],
                 ..TrajectorySpec::default()
             };
-            // A leg and foot of constant mass (paper 002's Assumption 2), inside the default
-            // gains' 3–15 kg.
+            // A leg and foot of constant mass (Lichiardopol et al.'s Assumption 2), inside the
+            // default gains' 3–15 kg.
             s.load = LoadSpec {
                 law: LoadLaw::Constant,
                 base_kg: 8.0,
@@ -164,7 +167,8 @@ pub fn builtin_spec(name: &str) -> Option<ScenarioSpec> {
             s.duration_s = 8.0;
             s.plant.mass_scale = 1.0;
             s.plant.friction_scale = 1.0;
-            // Paper 002, Sec. 5.2: a = 5 N·m·s, b = 2 N·m per joint (not in the estimator).
+            // Lichiardopol et al., Sec. 5.2: a = 5 N·m·s, b = 2 N·m per joint (not in the
+            // estimator).
             s.plant.link_viscous_nms = vec![5.0, 5.0];
             s.plant.link_coulomb_nm = vec![2.0, 2.0];
             // Stiff torque-controlled SEAs, as `load3`.

@@ -32,9 +32,10 @@ use serde::{Deserialize, Serialize};
 pub enum Robot {
     /// The 3-link sitting rehabilitation robot (`ChainModel::rehab_3link`).
     Rehab3link,
-    /// The single-joint robot of paper 000 Sec. IV (`ChainModel::single_joint_sec4`).
+    /// The single-joint robot of the HODO paper's Sec. IV (`ChainModel::single_joint_sec4`).
     SingleJoint,
-    /// The 2-link horizontal arm of paper 002 Sec. 5.1.2 (`ChainModel::arm_2link_paper2`).
+    /// The 2-link horizontal arm of Lichiardopol et al., Sec. 5.1.2
+    /// (`ChainModel::arm_2link_paper2`).
     Arm2link,
 }
 
@@ -50,7 +51,7 @@ pub enum DriveMode {
     /// elastic joint torques `τ_d` of the drive's inner motor (spring-deflection) loop, and the
     /// trajectory loop is off. While no fresh active command arrives the drive holds the static
     /// joint torque of the initial equilibrium (robot and load at `q0`, as a brake would). This
-    /// is how a torque-controlled SEA robot takes the `τ = τ_lin + Jᵀ F̂` of paper 002.
+    /// is how a torque-controlled SEA robot takes the `τ = τ_lin + Jᵀ F̂` of Lichiardopol et al.
     Torque,
 }
 
@@ -181,7 +182,7 @@ pub struct SineDisturbance {
 }
 
 /// A linear chirp disturbance `d_j = A sin(2π (f0 t + (f1 − f0) t²/(2 T)))` for `t ≤ T`, then
-/// continuing at `f1` with continuous phase (paper 000 Sec. IV: 6 → 8 Hz in 8 s, 2 rad/s²).
+/// continuing at `f1` with continuous phase (the HODO paper's Sec. IV: 6 → 8 Hz in 8 s, 2 rad/s²).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChirpDisturbance {
@@ -213,9 +214,10 @@ pub struct DisturbanceSpec {
 pub enum LoadLaw {
     /// `m = base`.
     Constant,
-    /// `m(t) = amplitude · e^(−t/tau) + base` (paper 002: 40 e^(−t/2) + 10).
+    /// `m(t) = amplitude · e^(−t/tau) + base` (Lichiardopol et al.: 40 e^(−t/2) + 10).
     Exponential,
-    /// Sawtooth from `base` to `base + amplitude` with period `period_s` (paper 002 Fig. 10).
+    /// Sawtooth from `base` to `base + amplitude` with period `period_s`
+    /// (Lichiardopol et al., Fig. 10).
     Sawtooth,
 }
 
@@ -251,8 +253,8 @@ impl Default for LoadSpec {
 }
 
 impl LoadSpec {
-    /// Paper 002's load (Sec. 5.1.2, Fig. 9–10): `m(t) = 40 e^(−t/2) + 10` kg, or the sawtooth
-    /// between 10 and 50 kg with period 0.5 s; `nominal_kg` is what the drive's controller
+    /// Lichiardopol et al.'s load (Sec. 5.1.2, Fig. 9–10): `m(t) = 40 e^(−t/2) + 10` kg, or the
+    /// sawtooth between 10 and 50 kg with period 0.5 s; `nominal_kg` is what the drive's controller
     /// assumes.
     pub fn paper002(law: LoadLaw, nominal_kg: f64) -> Self {
         Self {
@@ -267,11 +269,10 @@ impl LoadSpec {
 
     /// Load mass at time `t` (s).
     ///
-    /// The sawtooth of paper 002 is printed as `20(2(t/0.5 − ⌊t/0.5 − 0.5⌋) + 1) + 10`, which
-    /// ranges over [50, 90) kg and contradicts the paper's own bounds `m ∈ [10, 50]`; the
-    /// standard sawtooth `s = 2(x − ⌊x + ½⌋) ∈ [−1, 1)`, `x = t/0.5`, gives
-    /// `m = 20 (s + 1) + 10 ∈ [10, 50)`, which is what is implemented (generalised to
-    /// `base + amplitude (s + 1)/2`).
+    /// The sawtooth of Lichiardopol et al. is printed as `20(2(t/0.5 − ⌊t/0.5 − 0.5⌋) + 1) + 10`,
+    /// which ranges over [50, 90) kg and contradicts the paper's own bounds `m ∈ [10, 50]`; the
+    /// standard sawtooth `s = 2(x − ⌊x + ½⌋) ∈ [−1, 1)`, `x = t/0.5`, gives `m = 20 (s + 1) + 10 ∈
+    /// [10, 50)`, which is what is implemented (generalised to `base + amplitude (s + 1)/2`).
     pub fn mass_kg(&self, t: f64) -> f64 {
         match self.law {
             LoadLaw::Constant => self.base_kg,
@@ -297,7 +298,7 @@ pub struct ForceSpec {
     pub freq_hz: f64,
 }
 
-/// The emulated human operator of paper 002, Sec. 5.2 (eq. 55; `crate::operator`):
+/// The emulated human operator of Lichiardopol et al., Sec. 5.2 (eq. 55; `crate::operator`):
 /// per Cartesian direction `F_H = sat_{±F_max}(K_d (T_d s + 1)/(T_PL s + 1) (x_d − x))` on the
 /// true load position `x`, run once per 1 kHz sample (Tustin) and held over the sample; the force
 /// acts at the end effector in addition to [`ForceSpec`].

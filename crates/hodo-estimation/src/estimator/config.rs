@@ -1,7 +1,8 @@
 //! The serde (TOML) form of every estimation parameter ([`EstimatorConfig`] and its sections),
-//! its defaults (the built-in rehabilitation robot, the single joint of the HODO paper's Sec. IV)
-//! and the default observer gains ([`default_gains`]). Validation is
-//! [`super::EstimatorParams::from_config`].
+//! its defaults (the built-in rehabilitation robot, the single joint of Sec. IV of the HODO paper
+//! (J. Zhang, P. Nie, Y. Chen, B. Zhang, "A Joint Acceleration Estimation Method Based on a
+//! High-Order Disturbance Observer")) and the default observer gains ([`default_gains`]).
+//! Validation is [`super::EstimatorParams::from_config`].
 
 use crate::fusion::FusionConfig;
 use crate::sensors::{AccelCalibration, EncoderCalibration, VelocityFilter};

@@ -595,8 +595,8 @@ mod tests {
         let a = j * j.transpose();
         assert!(a.determinant() > 0.0, "the test needs det > 0 here");
         assert_eq!(gm_force(&p, n, &j, &tau_of(&j)), None);
-        // Two joints (the arm of paper 002; the third column of J is zero) have a force, one
-        // joint has none (cargo-mutants: `n < 2` as `n == 2` passed, every estimator test but
+        // Two joints (the arm of Lichiardopol et al.; the third column of J is zero) have a force,
+        // one joint has none (cargo-mutants: `n < 2` as `n == 2` passed, every estimator test but
         // the 1-joint one running 3 joints).
         let arm = hodo_model::ChainModel::arm_2link_paper2();
         let j = arm.jacobian(&JointVector::new(0.4, 1.2, 0.0));

@@ -1,5 +1,6 @@
-//! Generalized-momentum external-torque observer (paper 000, eq. 14–18; De Luca & Mattone), one
-//! joint.
+//! Generalized-momentum external-torque observer (J. Zhang, P. Nie, Y. Chen, B. Zhang, "A Joint
+//! Acceleration Estimation Method Based on a High-Order Disturbance Observer", eq. 14–18; De Luca &
+//! Mattone), one joint.
 //!
 //! # Continuous equations
 //! `p = M̂ q̇` (N·m·s, this joint's component), `ṗ = τ + τ_ext + Ĉᵀq̇ − ĝ` (eq. 16, with the

@@ -1,4 +1,6 @@
-//! HODO-based joint acceleration estimator (paper 000, eq. 19–23), one joint.
+//! HODO-based joint acceleration estimator (J. Zhang, P. Nie, Y. Chen, B. Zhang, "A Joint
+//! Acceleration Estimation Method Based on a High-Order Disturbance Observer", eq. 19–23), one
+//! joint.
 //!
 //! # Continuous equations
 //! State `x₁ = q̇` (rad/s, measured by differentiating the link encoder), lumped disturbance

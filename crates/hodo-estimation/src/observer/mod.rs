@@ -1,7 +1,8 @@
-//! Per-joint observers of the HODO paper (000): the generalized-momentum external-torque observer
-//! ([`gm`], eq. 14–18), the SOSML acceleration estimator ([`sosml`], eq. 7–11), the high-order
-//! disturbance observer ([`hodo`], eq. 19–23) and the sliding-mode momentum observer baseline of
-//! ref. \[19\] ([`smo`]).
+//! Per-joint observers of the HODO paper (J. Zhang, P. Nie, Y. Chen, B. Zhang, "A Joint
+//! Acceleration Estimation Method Based on a High-Order Disturbance Observer"): the
+//! generalized-momentum external-torque observer ([`gm`], eq. 14–18), the SOSML acceleration
+//! estimator ([`sosml`], eq. 7–11), the high-order disturbance observer ([`hodo`], eq. 19–23) and
+//! the sliding-mode momentum observer baseline of ref. \[19\] ([`smo`]).
 //!
 //! Every observer here is **scalar** (one joint); the coupling between joints enters only through
 //! the nominal-model terms (`f`, `f*`, `τ + Cᵀq̇ − g`) that the caller (the per-cycle estimator)

@@ -1,5 +1,6 @@
-//! SOSML-based joint acceleration estimator (paper 000, eq. 7–12), one joint. This is the HODO
-//! with `u₃ = 0` (Sec. IV-A) and without external-torque compensation.
+//! SOSML-based joint acceleration estimator (J. Zhang, P. Nie, Y. Chen, B. Zhang, "A Joint
+//! Acceleration Estimation Method Based on a High-Order Disturbance Observer", eq. 7–12), one
+//! joint. This is the HODO with `u₃ = 0` (Sec. IV-A) and without external-torque compensation.
 //!
 //! # Continuous equations
 //! `x₁ = q̇` (rad/s), `x₂ = w` the lumped disturbance (rad/s²), `e₁ = x₁ − x̂₁`:
