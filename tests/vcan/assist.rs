@@ -1,10 +1,12 @@
-//! The assist loop of paper 002 over real sockets: `vcan-sim --scenario comanip --assist
-//! --operator-enable` ⇄ `hodo-gateway run` with `config/comanip.toml` on vcan0. The simulator's
-//! operator sends `AssistEnable`, the gateway answers every cycle with `AssistCommand`, the
-//! simulator applies each command from its kernel receive time. Judged by counters (one command
-//! per cycle, active while the enable arrives); the set-point error and the desaturation time
-//! against the human alone (the same scenario and seed without assist, run in-process) are
-//! printed, and asserted in process by `tests/sim_comanip.rs`, where no VM stall can spoil them.
+//! The assist loop of S. Lichiardopol, N. van de Wouw, H. Nijmeijer, "Robust disturbance estimation
+//! for human–robotic comanipulation" (John Wiley & Sons, 2013) over real sockets: `vcan-sim
+//! --scenario comanip --assist --operator-enable` ⇄ `hodo-gateway run` with `config/comanip.toml`
+//! on vcan0. The simulator's operator sends `AssistEnable`, the gateway answers every cycle with
+//! `AssistCommand`, the simulator applies each command from its kernel receive time. Judged by
+//! counters (one command per cycle, active while the enable arrives); the set-point error and the
+//! desaturation time against the human alone (the same scenario and seed without assist, run
+//! in-process) are printed, and asserted in process by `tests/sim_comanip.rs`, where no VM stall
+//! can spoil them.
 //!
 //! The bus runs at `speed()` × real time, so the config's wall-clock constants are scaled by
 //! `1/speed` (cycle assembly and watchdog as in [`write_config`], the assist cycle `T`, `T_0`

@@ -1,6 +1,8 @@
-//! Gain verification of the robust estimator: the LMIs of Theorem 2 (paper 002, eq. 17–19), the
-//! ISS bounds (eq. 20–21), the settling time of Sec. 4.4 and the discrete-time check of
-//! Theorem 4 for the assist cycle. Runs once at start-up (`check-config`), so it may allocate.
+//! Gain verification of the robust estimator: the LMIs of Theorem 2 of S. Lichiardopol, N. van de
+//! Wouw, H. Nijmeijer, "Robust disturbance estimation for human–robotic comanipulation" (John Wiley
+//! & Sons, 2013) (eq. 17–19), the ISS bounds (eq. 20–21), the settling time of Sec. 4.4 and the
+//! discrete-time check of Theorem 4 for the assist cycle. Runs once at start-up (`check-config`),
+//! so it may allocate.
 //!
 //! # Theorem 2 (continuous time, per channel j)
 //! `α ∈ [α_lo, α_hi] = [1/(M_max + K_p), 1/(M_min + K_p)]`; the error dynamics matrix
