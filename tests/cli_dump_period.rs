@@ -308,3 +308,44 @@ fn the_silence_can_be_set_and_is_at_least_the_period() {
         "{n} rows for {encoder_frames} frames"
     );
 }
+
+#[test]
+fn time_going_back_starts_a_new_grid_beyond_the_silence_and_is_warned_within_it() {
+    // The first 1.25 s of the log twice: the second copy goes back by about 1.25 s.
+    let text = std::fs::read_to_string(log()).unwrap();
+    let first: Vec<&str> = text
+        .lines()
+        .take_while(|l| l < &"(1700000001.250000)")
+        .collect();
+    let twice = format!("{}\n{}\n", first.join("\n"), first.join("\n"));
+    let dir = TempDir::new("dump-period-back");
+    let path = dir.write("twice.log", twice);
+    let run = |extra: &[&str]| {
+        let o = hodo_gateway()
+            .args(["dump", "--csv", "--period", "1ms"])
+            .args(["--filter", "Joint1_LinkEncoder.Count", "--log"])
+            .arg(&path)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0));
+        (
+            rows(&String::from_utf8(o.stdout).unwrap()),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    // Back by more than the 1 s silence: a second grid, the copy's rows again.
+    let (p, err) = run(&[]);
+    assert!(err.contains("time goes back by 1.2"), "{err}");
+    let n = p.len();
+    assert!((2 * 1240..=2 * 1250).contains(&n), "{n} rows");
+    assert_eq!(&p[..n / 2], &p[n / 2..], "the copy gives the same rows");
+    // Within a silence of 2 s: the copy counts in the last period, and stderr says so.
+    let (p, err) = run(&["--max-silence", "2s"]);
+    assert!(
+        err.contains("time goes back, by up to 1.2")
+            && err.contains("count in the period in progress"),
+        "{err}"
+    );
+    assert!((1240..=1250).contains(&p.len()), "{} rows", p.len());
+}

@@ -229,15 +229,23 @@ fn dump_log<W: Write>(
     let mut reader = LogScanner::new(input, skip_bad);
     p.header().map_err(out_err)?;
     let mut frames: u64 = 0;
-    // The line of the first silence that ended the `--period` grid.
+    // The lines of the first silence that ended the `--period` grid and of the first frame
+    // before its period.
     let mut silence_line: Option<u64> = None;
+    let mut backward_line: Option<u64> = None;
     loop {
         match reader.next_frame() {
             Ok(Some((tf, orig))) => {
                 frames += 1;
                 p.frame(&tf, Some(orig)).map_err(out_err)?;
-                if period && silence_line.is_none() && p.silences().count > 0 {
-                    silence_line = Some(reader.line_no);
+                if period {
+                    let s = p.silences();
+                    if silence_line.is_none() && s.count > 0 {
+                        silence_line = Some(reader.line_no);
+                    }
+                    if backward_line.is_none() && s.backward > 0 {
+                        backward_line = Some(reader.line_no);
+                    }
                 }
             }
             Ok(None) => break,
@@ -276,6 +284,14 @@ fn dump_log<W: Write>(
             } else {
                 String::new()
             }
+        );
+    }
+    if let (Some(limit), Some(line)) = (silence, backward_line) {
+        eprintln!(
+            "hodo-gateway: warning: {name}:{line}: time goes back, by up to {} before the period in progress ({} frame(s) in all), by less than the silence of {} (--max-silence): such frames count in the period in progress (a shorter --max-silence starts a new grid at them)",
+            seconds(sil.backward_max_ns),
+            sil.backward,
+            seconds(limit)
         );
     }
     let unfilled = p.unfilled_columns();

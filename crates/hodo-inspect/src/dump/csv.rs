@@ -8,7 +8,8 @@
 //! one (forward fill). Rows start with the first period by which every column has had a value,
 //! so no row has an empty cell (a column that never gets one means no row at all: the caller
 //! warns). Every period from there to the last frame's is written, also when no frame came in
-//! it. A frame earlier than the current period (time going backward) counts in the current one.
+//! it. A frame earlier than the current period (time going backward by less than the silence)
+//! counts in the current one, and is counted ([`Silences::backward`]) for the caller to warn.
 //!
 //! # Silences
 //! The grid covers the data, not the span of the timestamps: a frame more than the silence S
@@ -59,13 +60,19 @@ pub(super) struct Period {
     pub(super) latest: Option<u64>,
 }
 
-/// The silences a `--period` dump met (module doc): how many, and the first one.
+/// The silences a `--period` dump met (module doc): how many, and the first one; and the
+/// frames earlier than their grid's current period (time going back by less than the silence),
+/// which count in that period.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Silences {
     /// Silences that ended the grid.
     pub count: u64,
     /// The first: (the latest time of the grid it ended, the time of the frame after it).
     pub first: Option<(Timestamp, Timestamp)>,
+    /// Frames before the start of the current period, counted in it.
+    pub backward: u64,
+    /// The most such a frame was before the start of its period (ns).
+    pub backward_max_ns: u64,
 }
 
 impl<'a> Csv<'a> {

@@ -340,6 +340,10 @@ impl<'a, W: Write> Printer<'a, W> {
             }
         }
         let mut start = p.start.unwrap_or(t - t % p.ns);
+        if t < start {
+            self.silences.backward += 1;
+            self.silences.backward_max_ns = self.silences.backward_max_ns.max(start - t);
+        }
         while t >= start.saturating_add(p.ns) {
             self.period_row(start)?;
             start += p.ns;
