@@ -181,6 +181,22 @@ fn unwritable_log_exits_4() {
         "0.01",
     ]);
     assert_eq!(code(&o), 4, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("cannot write log /nonexistent-dir/x.log")
+            && stderr(&o).contains("the directory /nonexistent-dir does not exist"),
+        "{}",
+        stderr(&o)
+    );
+    // A directory where no file can be created, also by root: the output is named, with what
+    // to do.
+    let o = run(&["--duration", "0.01", "--truth", "/sys/x.csv"]);
+    assert_eq!(code(&o), 4, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("cannot write truth CSV /sys/x.csv (creating /sys/.x.csv.tmp-")
+            && stderr(&o).contains("write it elsewhere, or give - and redirect"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

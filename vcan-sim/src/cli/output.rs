@@ -141,11 +141,36 @@ impl std::fmt::Debug for OutFile {
 impl OutFile {
     /// Open the output `path` (`what` names it in messages).
     pub fn create(path: &Path, what: &'static str) -> Result<Self, Failure> {
+        // Names the output (and the temporary file beside it, when that is what failed) and
+        // says what to do.
         let open_fail = |p: &Path, e: io::Error| {
-            Failure::new(
-                EXIT_IO,
-                anyhow::Error::new(e).context(format!("creating {what} {}", p.display())),
-            )
+            use io::ErrorKind as K;
+            let dir = p
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            let elsewhere = "write it elsewhere, or give - and redirect the standard output";
+            let how = match e.kind() {
+                K::NotFound if !dir.is_dir() => {
+                    format!("the directory {} does not exist", dir.display())
+                }
+                K::NotFound | K::PermissionDenied | K::ReadOnlyFilesystem => format!(
+                    "no file can be created in {} (the output is written beside its name, then renamed): {elsewhere}",
+                    dir.display()
+                ),
+                _ => String::new(),
+            };
+            let beside = if p == path {
+                String::new()
+            } else {
+                format!(" (creating {})", p.display())
+            };
+            let mut msg = format!("cannot write {what} {}{beside}", path.display());
+            if !how.is_empty() {
+                msg = format!("{msg}: {e}: {how}");
+                return Failure::new(EXIT_IO, anyhow::anyhow!(msg));
+            }
+            Failure::new(EXIT_IO, anyhow::Error::new(e).context(msg))
         };
         let (place, sink): (Target, Box<dyn Write>) = if path.as_os_str() == "-" {
             (Target::Stdout, Box::new(io::stdout()))
