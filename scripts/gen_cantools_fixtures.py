@@ -60,6 +60,7 @@ import re
 import random
 import subprocess
 import sys
+import zlib
 
 SEED = 20261214
 N_RANDOM = 24  # random-payload decode cases per message
@@ -505,11 +506,14 @@ def corpus(compare=True):
     """The DBC corpus: for every tests/data/dbc/corpus/**/*.dbc a candump log of its messages
     (<name>.log) and what `cantools decode --single-line` prints for it (<name>.cantools.txt),
     then the comparison with `hodo-gateway dump` (`compare_corpus`)."""
-    rng = random.Random(CORPUS_SEED)
-    for n, path in enumerate(corpus_files()):
+    for path in corpus_files():
         db = cantools.database.load_file(path, strict=True)
         stem = path[: -len(".dbc")]
-        lines = corpus_frames(db, rng, 1766620800_000000 + n * 100_000_000)
+        # seeded per file, so that adding a file changes no other file's log
+        name = os.path.relpath(path, CORPUS)
+        key = zlib.crc32(name.encode())
+        rng = random.Random(CORPUS_SEED * 2**32 + key)
+        lines = corpus_frames(db, rng, 1766620800_000000 + (key % 1000) * 100_000_000)
         with open(stem + ".log", "w") as f:
             f.write("\n".join(lines) + "\n")
         res = subprocess.run(

@@ -637,7 +637,7 @@ fn the_dbc_corpus_decodes_as_cantools_decodes_it() {
         same += s;
         documented += d;
     }
-    assert!(files.len() >= 90, "{} files", files.len());
+    assert!(files.len() >= 98, "{} files", files.len());
     assert_eq!(same + documented, frames);
     assert!(frames > 9000 && documented > 0, "{frames} {documented}");
 }
@@ -748,6 +748,13 @@ fn a_scaled_multiplexer_selects_by_its_scaled_value() {
 fn a_long_message_without_vframeformat_is_can_fd() {
     minimal_case("min_fd_without_vframeformat.dbc", ":: Long64(First: ");
     minimal_case("min_fd_without_vframeformat.dbc", ":: Long12(Mid: ");
+}
+
+/// Of two `VAL_` lines for one signal, the last is its value table (not the first).
+#[test]
+fn the_last_value_table_of_a_signal_counts() {
+    minimal_case("min_value_table_twice.dbc", ":: TwoTables(State: Error)");
+    minimal_case("min_value_table_twice.dbc", ":: TwoTables(State: 1)");
 }
 
 /// A UTF-8 DBC prints right (the documented difference), and exactly as cantools with

@@ -478,8 +478,22 @@ fn build_signal(
     }
     let (min, max) = (num(&s.min), num(&s.max));
     let signed = matches!(s.value_type, can_dbc::ValueType::Signed);
+    // The last non-empty `VAL_` line of the signal is its table (cantools replaces the table
+    // line by line and skips empty ones).
     let mut choices: Vec<(i64, String)> = dbc
-        .value_descriptions_for_signal(m.id, &s.name)
+        .value_descriptions
+        .iter()
+        .rev()
+        .find_map(|x| match x {
+            can_dbc::ValueDescription::Signal {
+                message_id,
+                name,
+                value_descriptions,
+            } if *message_id == m.id && *name == s.name && !value_descriptions.is_empty() => {
+                Some(value_descriptions)
+            }
+            _ => None,
+        })
         .map(|v| v.iter().map(|d| (d.id, d.description.clone())).collect())
         .unwrap_or_default();
     // A later VAL_ entry for the same raw value wins, as in a Python dict.
