@@ -775,3 +775,30 @@ fn a_utf8_dbc_prints_right_and_as_cantools_in_cp1252_mode() {
         want
     );
 }
+
+/// `--filter` naming a message without signals shows it, without the "matches no message"
+/// warning; a signal pattern does not select it.
+#[test]
+fn a_filter_selects_a_message_without_signals_by_its_name() {
+    let f = corpus("min_empty_message.dbc");
+    let run = |pat: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_hodo-gateway"))
+            .args(["dump", "--log"])
+            .arg(f.with_extension("log"))
+            .arg("--dbc")
+            .arg(&f)
+            .args(["--filter", pat])
+            .output()
+            .unwrap()
+    };
+    let out = run("Empty");
+    assert!(out.status.success());
+    assert_eq!(String::from_utf8_lossy(&out.stderr), "");
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.lines().filter(|l| l.ends_with(" :: Empty()")).count() > 10);
+    assert!(text.lines().all(|l| l.contains(" can0 400#")), "{text}");
+    let out = run("*.Value");
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.lines().all(|l| l.contains(" can0 402#")), "{text}");
+    assert!(text.contains(":: WithSignal(Value: "));
+}

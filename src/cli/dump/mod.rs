@@ -124,11 +124,10 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let filter = SignalFilter::new(&args.filter);
     for pat in &args.filter {
         let one = SignalFilter::new([pat]);
-        let hits = cat
-            .databases
-            .iter()
-            .flat_map(|d| &d.messages)
-            .any(|m| m.signal_ids().any(|s| one.signal_selected(m, s)));
+        let hits = cat.databases.iter().flat_map(|d| &d.messages).any(|m| {
+            m.signal_ids().any(|s| one.signal_selected(m, s))
+                || (m.signals.is_empty() && one.whole_message_selected(m))
+        });
         if !hits {
             eprintln!("hodo-gateway: warning: --filter `{pat}` matches no message or signal");
         }
