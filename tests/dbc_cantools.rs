@@ -637,7 +637,7 @@ fn the_dbc_corpus_decodes_as_cantools_decodes_it() {
         same += s;
         documented += d;
     }
-    assert!(files.len() >= 90, "{} files", files.len());
+    assert!(files.len() >= 98, "{} files", files.len());
     assert_eq!(same + documented, frames);
     assert!(frames > 9000 && documented > 0, "{frames} {documented}");
 }
@@ -750,6 +750,13 @@ fn a_long_message_without_vframeformat_is_can_fd() {
     minimal_case("min_fd_without_vframeformat.dbc", ":: Long12(Mid: ");
 }
 
+/// Of two `VAL_` lines for one signal, the last is its value table (not the first).
+#[test]
+fn the_last_value_table_of_a_signal_counts() {
+    minimal_case("min_value_table_twice.dbc", ":: TwoTables(State: Error)");
+    minimal_case("min_value_table_twice.dbc", ":: TwoTables(State: 1)");
+}
+
 /// A UTF-8 DBC prints right (the documented difference), and exactly as cantools with
 /// `--dbc-encoding cp1252`.
 #[test]
@@ -767,4 +774,31 @@ fn a_utf8_dbc_prints_right_and_as_cantools_in_cp1252_mode() {
         dump_lines(&f, &["--dbc-encoding", "cp1252"]).join("\n") + "\n",
         want
     );
+}
+
+/// `--filter` naming a message without signals shows it, without the "matches no message"
+/// warning; a signal pattern does not select it.
+#[test]
+fn a_filter_selects_a_message_without_signals_by_its_name() {
+    let f = corpus("min_empty_message.dbc");
+    let run = |pat: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_hodo-gateway"))
+            .args(["dump", "--log"])
+            .arg(f.with_extension("log"))
+            .arg("--dbc")
+            .arg(&f)
+            .args(["--filter", pat])
+            .output()
+            .unwrap()
+    };
+    let out = run("Empty");
+    assert!(out.status.success());
+    assert_eq!(String::from_utf8_lossy(&out.stderr), "");
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.lines().filter(|l| l.ends_with(" :: Empty()")).count() > 10);
+    assert!(text.lines().all(|l| l.contains(" can0 400#")), "{text}");
+    let out = run("*.Value");
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.lines().all(|l| l.contains(" can0 402#")), "{text}");
+    assert!(text.contains(":: WithSignal(Value: "));
 }
