@@ -1057,13 +1057,24 @@ fn identify_runs(
                 "com_m",
                 l.com_m,
                 bl.com_m,
-                Source::Identified { sigma: com_sigma },
+                if sel.contains(&(c + 1)) {
+                    Source::Identified { sigma: com_sigma }
+                } else {
+                    Source::Kept("its first moment does not enter the dynamics (no gravity in the plane, first link)".into())
+                },
             ),
             (
                 "inertia_kgm2",
                 l.inertia_kgm2,
                 bl.inertia_kgm2,
-                Source::Identified { sigma: i_sigma },
+                if sel.contains(&(c + 1)) {
+                    Source::Identified { sigma: i_sigma }
+                } else {
+                    // I = J − (m c)²/m with m c at the base's: only J is identified.
+                    Source::Identified {
+                        sigma: pi_sigma[c + 2],
+                    }
+                },
             ),
             (
                 "viscous_nms",
@@ -1235,9 +1246,24 @@ fn fit_accelerometers(
         out
     };
     // X axis: V_x = s_x H[a_t] + (s_x r) H[α]; LS per link for a given τ.
+    // A sensor whose joint origin does not accelerate tangentially (the first link of a robot
+    // without gravity in its plane) sees `r α` only: there only `s_x r` is observable, and the
+    // radius is kept from the base.
+    let radius_kept: Vec<bool> = (0..n)
+        .map(|i| {
+            let r0 = base.joints[i].accel.mounting_radius_m;
+            let (mut ea, mut er) = (0.0, 0.0);
+            for s in &series[i] {
+                ea += s.at.iter().map(|v| v * v).sum::<f64>();
+                er += s.alpha.iter().map(|v| (r0 * v).powi(2)).sum::<f64>();
+            }
+            ea < 1e-6 * er
+        })
+        .collect();
     let fit_x = |i: usize, tau: f64| -> Option<(Lsq, usize)> {
         let mut rows_a = Vec::new();
         let mut rows_b = Vec::new();
+        let r0 = base.joints[i].accel.mounting_radius_m;
         for s in &series[i] {
             let f1 = hp(&s.at, tau);
             let f2 = hp(&s.alpha, tau);
@@ -1246,8 +1272,24 @@ fn fit_accelerometers(
                 rows_b.push(s.vx[k]);
             }
         }
-        let a = DMatrix::from_fn(rows_a.len(), 2, |r, c| rows_a[r][c]);
         let b = DVector::from_vec(rows_b);
+        if radius_kept[i] {
+            let a = DMatrix::from_fn(rows_a.len(), 1, |r, _| rows_a[r][0] + r0 * rows_a[r][1]);
+            let m = a.nrows();
+            return lsq(&a, &b).map(|f| {
+                let (sx, v) = (f.x[0], f.cov[(0, 0)]);
+                let cov = DMatrix::from_row_slice(2, 2, &[v, v * r0, v * r0, v * r0 * r0]);
+                (
+                    Lsq {
+                        x: DVector::from_vec(vec![sx, sx * r0]),
+                        cov,
+                        ..f
+                    },
+                    m,
+                )
+            });
+        }
+        let a = DMatrix::from_fn(rows_a.len(), 2, |r, c| rows_a[r][c]);
         let m = a.nrows();
         lsq(&a, &b).map(|f| (f, m))
     };
@@ -1395,8 +1437,14 @@ fn fit_accelerometers(
             key: "mounting_radius_m".into(),
             value: r,
             base: cal.mounting_radius_m,
-            source: Source::Identified {
-                sigma: var_r.max(0.0).sqrt(),
+            source: if radius_kept[i] {
+                Source::Kept(
+                    "its joint does not accelerate tangentially: only sensitivity × radius is observable".into(),
+                )
+            } else {
+                Source::Identified {
+                    sigma: var_r.max(0.0).sqrt(),
+                }
             },
         });
         // Figure data: the first run's X axis, every 10th sample.
