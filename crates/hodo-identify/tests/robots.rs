@@ -4,8 +4,8 @@
 //!
 //! The engine's sensor samples go straight into [`CycleInput`]s (no CAN frames: the CLI test
 //! covers the log path). `fast_robot_b` runs a shortened procedure in the debug profile; the
-//! four robots over three seeds with the full procedure are `#[ignore]`d, a separate run:
-//! `cargo test --release -p hodo-identify --test robots -- --ignored --nocapture`.
+//! four robots over three seeds with the full procedure are `#[ignore]`d, a separate run
+//! (139 s in the debug profile): `cargo test -p hodo-identify --test robots -- --ignored --nocapture`.
 
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
@@ -324,7 +324,7 @@ fn fast_robot_b() {
 }
 
 #[test]
-#[ignore = "the four robots over three seeds with the full procedure: a separate run in release"]
+#[ignore = "the four robots over three seeds with the full procedure: a separate run (139 s in debug)"]
 fn four_robots_three_seeds() {
     for name in ["robot-a", "robot-b", "robot-c", "robot-d"] {
         for seed in 1..=3 {
