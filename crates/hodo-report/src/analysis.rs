@@ -6,7 +6,8 @@
 //!    zero offset)·2π/resolution`); a missing frame, an error flag or a count out of range is no
 //!    angle (and the unwrapper holds its last valid count, as in the gateway).
 //! 2. Segments: the rows of the window (`--from`/`--to`, seconds since the first sample) are
-//!    split into maximal runs of consecutive rows with an angle. Nothing is compared across a
+//!    split into maximal runs of consecutive samples of one session with an angle (a sample
+//!    with two different frames of one sensor has none). Nothing is compared across a
 //!    gap: every difference, filter and statistic works inside one segment.
 //! 3. Second difference, **central**: `d²q[i] = (q[i+1] − 2q[i] + q[i−1])·f_s²` for positions
 //!    `1..len−1` of the segment. It is centred on `i`, so it has no half-sample lag (a backward
@@ -177,8 +178,9 @@ pub struct ReferenceFloor {
 pub struct JointReport {
     /// Joint number (1-based).
     pub joint: usize,
-    /// `ok`, or why there are no numbers (`no sensor frames`, `every link encoder sample is
-    /// invalid`, `window shorter than the filter needs`).
+    /// `ok`, or why there are no numbers (`no sensor frames`, `no link encoder frames (NAME)
+    /// among the sensor frames`, `every link encoder sample is invalid`, `window shorter than
+    /// the filter needs`).
     pub status: String,
     /// Rows in the window.
     pub samples: usize,

@@ -1,15 +1,19 @@
 //! The numerics of `hodo-gateway report`: how good are the acceleration estimates on a
 //! recorded log? (The first paper's Sec. V evaluation, as one command.)
 //!
-//! - [`collect`]: frames (log order) → a [`Recording`], one row per 1 kHz sample.
+//! - [`collect`]: frames (log order) → a [`Recording`], one row per 1 kHz sample with a sensor
+//!   frame, cut into sessions by silences.
 //! - [`analysis`]: the zero-phase reference `q̈_ref` from the link encoder, the baseline, and
 //!   per joint and estimate the error statistics against it and against the truth.
 //! - [`compare`]: RMS / max / mean, lag, band errors over segments with margins.
 //! - [`spectrum`]: amplitude spectra and band mean squares (FFT).
 //!
 //! No I/O: the binary reads the logs, feeds the frames, and writes Markdown, JSON and PNG.
-//! Memory: a [`Recording`] holds about 140 bytes per sample for 3 joints (f32 values, as on the
-//! bus; truth adds 88 when present); the analysis adds a few f64 copies of one joint at a time.
+//! Memory: a [`Recording`] has one row per sample with a sensor frame (never per sample of the
+//! time span: a silence or a stray timestamp costs nothing), about 140 bytes per row for 3
+//! joints (f32 values, as on the bus) plus the index that places frames (a hash map entry and
+//! a frame hash per sensor, about 70 bytes) while collecting; truth adds 96 when present. The
+//! analysis adds a few f64 copies of one joint at a time.
 
 pub mod analysis;
 pub mod collect;
