@@ -16,6 +16,13 @@
 //!   of joints `≥ n` are zero, except that `M`'s inactive diagonal is 1 so that `M` is always
 //!   invertible; callers only look at the first `n` entries.
 //! - `C` is built from the Christoffel symbols of `M`, so `Ṁ − 2C` is skew-symmetric (eq. 2).
+//!
+//! # Modules
+//! - [`ModelData`]: every term at one configuration, computed once per cycle and read by every
+//!   consumer ([`ChainModel::data`]); the per-term functions are built on it.
+//! - [`kinematics`]: the link frames (one `sin_cos` per link) the workspace and the regressor
+//!   share.
+//! - [`regressor`]: `Y(q, q̇, q̈)` with `M q̈ + C q̇ + g + τ_f = Y π`, for identification.
 
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
 
