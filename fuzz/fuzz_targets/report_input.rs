@@ -18,7 +18,7 @@ fuzz_target!(|input: &[u8]| {
     let Ok(v) = load_validated(None) else {
         return;
     };
-    let r = &v.config.roles;
+    let r = &v.roles;
     let names: Vec<JointNames> = r
         .joints
         .iter()
@@ -42,8 +42,8 @@ fuzz_target!(|input: &[u8]| {
         &dbs,
         &names,
         &r.interaction_force,
-        v.params.core.sample_period_ns,
-        v.params.core.max_silence_ns,
+        v.params.core().sample_period_ns,
+        v.params.core().max_silence_ns,
     ) else {
         return;
     };
@@ -65,12 +65,12 @@ fuzz_target!(|input: &[u8]| {
         .all(|&s| (s as usize) < rec.sessions.len()));
     let links = v
         .params
-        .estimator
+        .estimator()
         .joint
         .iter()
         .map(|j| j.link_encoder)
         .collect();
-    let mut p = Params::new(1.0 / v.params.estimator.dt_s, 2, 20.0, links);
+    let mut p = Params::new(1.0 / v.params.estimator().dt_s, 2, 20.0, links);
     p.margin_s = 0.01;
     if let Ok((rep, _)) = analyze(&rec, &p) {
         assert_eq!(rep.joints.len(), names.len());
