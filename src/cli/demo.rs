@@ -310,6 +310,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         // assembly, bounded wait, watchdog) scales with it; the estimators' dt does not.
         let scale = |x: u64| ((x as f64 / args.speed).round() as u64).max(1);
         cfg.cycle.sample_period_us = scale(cfg.cycle.sample_period_us);
+        cfg.cycle.speed = args.speed;
         cfg.cycle.bounded_wait_us = scale(cfg.cycle.bounded_wait_us);
         cfg.cycle.stale_timeout_ms = scale(cfg.cycle.stale_timeout_ms);
         v = cfg.validate(&v.origin).map_err(config_error)?;

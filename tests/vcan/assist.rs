@@ -53,6 +53,7 @@ fn write_comanip_config(dir: &Path) -> PathBuf {
     cfg.interfaces.sensors = IFACE.into();
     cfg.interfaces.gateway = IFACE.into();
     cfg.cycle.sample_period_us = period_us;
+    cfg.cycle.speed = 1000.0 / period_us as f64;
     cfg.cycle.bounded_wait_us = wait_us;
     cfg.cycle.stale_timeout_ms = (period_us * 20 / 1000).max(5);
     cfg.realtime.rcvbuf_bytes = 8 << 20;

@@ -66,11 +66,12 @@ pub fn write_config(dir: &Path) -> PathBuf {
     let (period_us, wait_us) = cycle_timing_us();
     let text = format!(
         "# written by tests/vcan (simulator speed {})\n[interfaces]\nsensors = \"{IFACE}\"\ngateway = \"{IFACE}\"\n\n\
-         [cycle]\nsample_period_us = {period_us}\nbounded_wait_us = {}\nstale_timeout_ms = {}\n\n\
+         [cycle]\nsample_period_us = {period_us}\nbounded_wait_us = {}\nstale_timeout_ms = {}\nspeed = {}\n\n\
          [realtime]\nrcvbuf_bytes = 8388608\n",
         speed(),
         wait_us,
         (period_us * 20 / 1000).max(5),
+        1000.0 / period_us as f64,
     );
     let p = dir.join("gateway.toml");
     std::fs::write(&p, text).expect("write config");

@@ -42,6 +42,9 @@ impl CycleConfig {
     pub fn check(&self) -> Result<(), CoreParamError> {
         let bad = |key, what| Err(CoreParamError::Cycle { key, what });
         let c = self;
+        if !(c.speed.is_finite() && (1e-3..=1e3).contains(&c.speed)) {
+            return bad("speed", format!("{} is outside 0.001..=1000", c.speed));
+        }
         if !(100..=100_000).contains(&c.sample_period_us) {
             return bad(
                 "sample_period_us",
@@ -108,6 +111,8 @@ pub struct CoreParams {
     pub stale_timeout_ns: u64,
     /// Longest silence between two inputs that does not end the session (ns).
     pub max_silence_ns: u64,
+    /// The bus's multiple of real time (`cycle.speed`, 1 on a robot).
+    pub speed: f64,
     /// Input sensor slots, joint-major: motor encoder, link encoder, accelerometer.
     pub(crate) inputs: Vec<InputBinding>,
     /// The operator's enable, when the gateway DBC has the message.
@@ -205,6 +210,7 @@ impl CoreParams {
             status_period_ns: c.status_period_ms * 1_000_000,
             stale_timeout_ns: c.stale_timeout_ms * 1_000_000,
             max_silence_ns: c.max_silence_ms.saturating_mul(1_000_000),
+            speed: c.speed,
             inputs,
             assist_enable,
             assist_command,
@@ -237,7 +243,7 @@ pub enum GatewayParamError {
         estimator: usize,
     },
     /// The estimator integrates with another period than the cycle's.
-    #[error("estimator.fs_hz = {fs_estimator_hz} Hz does not match cycle.sample_period_us = {sample_period_us} µs ({fs_cycle_hz} Hz): the estimator would integrate with the wrong dt")]
+    #[error("estimator.fs_hz = {fs_estimator_hz} Hz does not match cycle.sample_period_us = {sample_period_us} µs ({fs_cycle_hz} Hz on the bus, at cycle.speed = {speed}): the estimator would integrate with the wrong dt")]
     SampleRate {
         /// `1/dt` of the estimator (Hz).
         fs_estimator_hz: f64,
@@ -245,6 +251,8 @@ pub enum GatewayParamError {
         sample_period_us: u64,
         /// `1e6 / sample_period_us` (Hz).
         fs_cycle_hz: f64,
+        /// `cycle.speed`.
+        speed: f64,
     },
     /// A joint's HODO gains fail the Hurwitz check of the HODO paper's Appendix.
     #[error("estimator.joints[{joint}]: the HODO gains are not Hurwitz over |e1| <= L1 (worst Re(eig) = {worst_real_part:.4e}); hodo-gateway check-config prints the check")]
@@ -288,11 +296,15 @@ impl GatewayParams {
         }
         let fs_cycle_hz = 1e9 / core.sample_period_ns as f64;
         let fs_estimator_hz = 1.0 / estimator.dt_s;
-        if !((fs_estimator_hz - fs_cycle_hz).abs() <= 1e-6 * fs_cycle_hz) {
+        let fs_wall_hz = fs_estimator_hz * core.speed;
+        // A sped-up or slowed bus rounds its period to whole microseconds: allow that rounding.
+        let tol = (1e-6_f64).max(0.5e3 / core.sample_period_ns as f64);
+        if !((fs_wall_hz - fs_cycle_hz).abs() <= tol * fs_cycle_hz) {
             return Err(GatewayParamError::SampleRate {
                 fs_estimator_hz,
                 sample_period_us: core.sample_period_ns / 1000,
                 fs_cycle_hz,
+                speed: core.speed,
             });
         }
         if let Some((joint, h)) = estimator

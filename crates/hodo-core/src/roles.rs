@@ -13,7 +13,7 @@ use hodo_model::MAX_JOINTS;
 use serde::{Deserialize, Serialize};
 
 /// `[cycle]`: cycle assembly and health timing.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CycleConfig {
     /// Nominal sample period of the sensor nodes (µs).
@@ -27,6 +27,10 @@ pub struct CycleConfig {
     /// A silence longer than this (ms) between two inputs ends the session: one stale status,
     /// then the gateway resumes at the new time (see [`crate::drive`]).
     pub max_silence_ms: u64,
+    /// The bus runs at this multiple of real time (a simulated bus slowed or sped up, as
+    /// `demo --speed` and the VM tests run it; 1 on a robot): the sample period above is on the
+    /// wall clock, so it is the estimator's `1/fs_hz` divided by `speed`.
+    pub speed: f64,
 }
 
 impl Default for CycleConfig {
@@ -37,6 +41,7 @@ impl Default for CycleConfig {
             status_period_ms: 10,
             stale_timeout_ms: 5,
             max_silence_ms: 1000,
+            speed: 1.0,
         }
     }
 }
