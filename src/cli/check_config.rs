@@ -108,11 +108,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     estimator_lines(&mut s, &mut failed, &v);
     force_lines(&mut s, &mut failed, &c, &v);
     bus_loads(&mut s, &v);
-    if let Err(hodo_gateway::config::ConfigError::Check {
-        source: e @ hodo_core::GatewayParamError::SampleRate { .. },
-        ..
-    }) = v.clone().verify()
-    {
+    if let Err(e) = hodo_core::check_sample_rate(&v.core, &v.estimator) {
         failed.push(e.to_string());
     }
     let advice = v.advice();

@@ -150,7 +150,7 @@ pub use assembly::{FrameStats, FORGET_AFTER_PERIODS, MAX_SLOTS, OPEN_CYCLES, SEN
 pub use bindings::{RoleError, SensorKind};
 pub use emit::{Faults, QUEUE_CAPACITY};
 pub use histogram::LatencyHistogram;
-pub use params::{CoreParamError, CoreParams, GatewayParamError, GatewayParams};
+pub use params::{check_sample_rate, CoreParamError, CoreParams, GatewayParamError, GatewayParams};
 
 use crate::assembly::{Assembler, ClosedCycle, Health, Received};
 use crate::emit::{FrameQueue, Out, StatusReport};

@@ -294,19 +294,7 @@ impl GatewayParams {
                 estimator: estimator.joints,
             });
         }
-        let fs_cycle_hz = 1e9 / core.sample_period_ns as f64;
-        let fs_estimator_hz = 1.0 / estimator.dt_s;
-        let fs_wall_hz = fs_estimator_hz * core.speed;
-        // A sped-up or slowed bus rounds its period to whole microseconds: allow that rounding.
-        let tol = (1e-6_f64).max(0.5e3 / core.sample_period_ns as f64);
-        if !((fs_wall_hz - fs_cycle_hz).abs() <= tol * fs_cycle_hz) {
-            return Err(GatewayParamError::SampleRate {
-                fs_estimator_hz,
-                sample_period_us: core.sample_period_ns / 1000,
-                fs_cycle_hz,
-                speed: core.speed,
-            });
-        }
+        check_sample_rate(&core, &estimator)?;
         if let Some((joint, h)) = estimator
             .hurwitz
             .iter()
@@ -343,4 +331,27 @@ impl GatewayParams {
     pub fn force(&self) -> &ForceParams {
         &self.force
     }
+}
+
+/// The estimator integrates with the cycle's period: `fs_hz × cycle.speed` is the bus's sample
+/// rate `1e9 / sample_period_ns`, to the microsecond the period is rounded to (a part of
+/// [`GatewayParams::new`], for a report that lists every failed check).
+pub fn check_sample_rate(
+    core: &CoreParams,
+    estimator: &EstimatorParams,
+) -> Result<(), GatewayParamError> {
+    let fs_cycle_hz = 1e9 / core.sample_period_ns as f64;
+    let fs_estimator_hz = 1.0 / estimator.dt_s;
+    let fs_wall_hz = fs_estimator_hz * core.speed;
+    // A sped-up or slowed bus rounds its period to whole microseconds: allow that rounding.
+    let tol = (1e-6_f64).max(0.5e3 / core.sample_period_ns as f64);
+    if !((fs_wall_hz - fs_cycle_hz).abs() <= tol * fs_cycle_hz) {
+        return Err(GatewayParamError::SampleRate {
+            fs_estimator_hz,
+            sample_period_us: core.sample_period_ns / 1000,
+            fs_cycle_hz,
+            speed: core.speed,
+        });
+    }
+    Ok(())
 }
