@@ -11,6 +11,7 @@
 //! - [`busload`]: worst-case bus load of a catalogue at its documented bitrates.
 //!
 //! It depends on no I/O crate: files and sockets are opened by the callers.
+#![forbid(unsafe_code)]
 
 pub mod busload;
 pub mod candump;

@@ -136,6 +136,7 @@
 //!   [`Faults`].
 //! - this module: the [`Gateway`] (validity rules, estimator and force steps, status windows),
 //!   [`CycleEstimator`], [`GatewayStats`].
+#![forbid(unsafe_code)]
 
 mod assembly;
 mod bindings;

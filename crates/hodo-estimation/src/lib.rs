@@ -15,6 +15,7 @@
 //!
 //! The robot model is [`hodo_model`]'s; the interaction force and the assist, which consume this
 //! crate's output, are `hodo-force`'s.
+#![forbid(unsafe_code)]
 
 pub mod estimator;
 pub mod filter;

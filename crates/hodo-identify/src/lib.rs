@@ -67,6 +67,7 @@
 //! section on `ln τ_d` in [0.05, 20] s); its standard error comes from the curvature of that
 //! profile. The Z axis (normal to the plane) sees no acceleration: its sensitivity is kept.
 //! Only `S·G` is observable; the conditioner gain is kept.
+#![forbid(unsafe_code)]
 
 pub mod chain;
 mod fit;

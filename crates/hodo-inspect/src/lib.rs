@@ -11,6 +11,7 @@
 //!
 //! The codec itself knows nothing of Python or cantools: everything here is built from its
 //! public API.
+#![forbid(unsafe_code)]
 
 pub mod cantools;
 pub mod dump;

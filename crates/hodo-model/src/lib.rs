@@ -23,6 +23,7 @@
 //! - [`kinematics`]: the link frames (one `sin_cos` per link) the workspace and the regressor
 //!   share.
 //! - [`regressor`]: `Y(q, q̇, q̈)` with `M q̈ + C q̇ + g + τ_f = Y π`, for identification.
+#![forbid(unsafe_code)]
 
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
 

@@ -14,6 +14,7 @@
 //! joints (f32 values, as on the bus) plus the index that places frames (a hash map entry and
 //! a frame hash per sensor, about 70 bytes) while collecting; truth adds 96 when present. The
 //! analysis adds a few f64 copies of one joint at a time.
+#![forbid(unsafe_code)]
 
 pub mod analysis;
 pub mod collect;
