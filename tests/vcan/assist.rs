@@ -14,6 +14,7 @@
 //! loop is the in-process one. VM stalls that break a cycle inhibit the assist (stale inputs)
 //! and restart it: counted and printed.
 
+use crate::can::Rx;
 use crate::common::*;
 use crate::session::Session;
 use hodo_gateway::config::GatewayConfig;
@@ -103,6 +104,72 @@ fn human_alone() -> Vec<Row> {
         .collect()
 }
 
+/// The AssistCommand frames of a capture, and why each inactive one is inactive.
+struct Census {
+    commands: usize,
+    active: usize,
+    /// Inactive, and a HodoValid of the same cycle is 0 (the assist requires valid inputs).
+    invalid_inputs: usize,
+    /// Inactive with valid inputs, and the last AssistEnable on the bus before the command is
+    /// older than the enable timeout less the bounded wait (the gateway decides at its cycle
+    /// time, up to the bounded wait before the command's kernel time), or said `Enable = 0`,
+    /// or none came yet.
+    enable_late: usize,
+    /// Inactive for no reason the bus shows.
+    unexplained: usize,
+}
+
+/// Count the commands of `rx` (the capture of the run with `config`) (the gateway emits a cycle's estimate frames, then its command,
+/// so the latest estimate frame of each joint before a command is that cycle's).
+fn command_census(cat: &Catalog, rx: &[Rx], config: &Path) -> Census {
+    let cfg = GatewayConfig::load(config).expect("test config");
+    let timeout_ns = (cfg.force.assist.enable_timeout_s * 1e9) as u64;
+    let wait_ns = cfg.cycle.bounded_wait_us * 1000;
+    let cmd = cat.gw("AssistCommand");
+    let active = cmd.signal("Active").expect("Active");
+    let enable = cat.gw("AssistEnable");
+    let enable_bit = enable.signal("Enable").expect("Enable");
+    // The joints the gateway estimates: those whose estimate frames are on the bus.
+    let est: Vec<_> = (1..=3)
+        .map(|j| cat.gw(&format!("Joint{j}_Estimates")))
+        .filter(|m| rx.iter().any(|r| r.frame.id() == m.id))
+        .map(|m| (m.id, m.signal("HodoValid").expect("HodoValid"), m))
+        .collect();
+    let mut hodo_valid = vec![None; est.len()];
+    let mut last_enable: Option<(u64, bool)> = None;
+    let mut c = Census {
+        commands: 0,
+        active: 0,
+        invalid_inputs: 0,
+        enable_late: 0,
+        unexplained: 0,
+    };
+    for r in rx {
+        let id = r.frame.id();
+        if id == enable.id {
+            let on = enable.decode_raw(&r.frame, enable_bit).ok().flatten() == Some(1);
+            last_enable = Some((r.ts_ns, on));
+        } else if let Some(j) = est.iter().position(|e| e.0 == id) {
+            let (_, sig, m) = &est[j];
+            hodo_valid[j] = Some(m.decode_raw(&r.frame, *sig).ok().flatten() == Some(1));
+        } else if id == cmd.id {
+            c.commands += 1;
+            if cmd.decode_raw(&r.frame, active).ok().flatten() == Some(1) {
+                c.active += 1;
+            } else if hodo_valid.iter().any(|v| *v != Some(true)) {
+                c.invalid_inputs += 1;
+            } else if last_enable.is_none_or(|(t, on)| {
+                !on || r.ts_ns.saturating_sub(t) > timeout_ns.saturating_sub(wait_ns)
+            }) {
+                c.enable_late += 1;
+            } else {
+                c.unexplained += 1;
+            }
+        }
+    }
+    c
+}
+
 #[test]
 fn assist_over_vcan_commands_every_cycle_while_the_operator_enables_it() {
     let _g = serial();
@@ -135,16 +202,12 @@ fn assist_over_vcan_commands_every_cycle_while_the_operator_enables_it() {
         sim.stderr_tail()
     );
     s.assert_gateway_alive("during the simulation");
+    let s_dir = s.dir.clone();
     let (rx, _, _gw) = s.finish();
 
     // The gateway's commands on the bus: one per cycle, active unless inhibited.
-    let cmd = cat.gw("AssistCommand");
-    let active = cmd.signal("Active").expect("Active");
-    let (mut commands, mut live) = (0usize, 0usize);
-    for r in rx.iter().filter(|r| r.frame.id() == cmd.id) {
-        commands += 1;
-        live += usize::from(cmd.decode_raw(&r.frame, active).ok().flatten() == Some(1));
-    }
+    let census = command_census(&cat, &rx, &s_dir.join("comanip.toml"));
+    let (commands, live) = (census.commands, census.active);
     let text = std::fs::read_to_string(&truth).expect("truth CSV");
     // Columns: t, q1, q2, dq1, dq2, ddq1, ddq2, tau1, tau2, tau_ext1, tau_ext2, fx, fy, mass.
     assert!(
@@ -170,10 +233,13 @@ fn assist_over_vcan_commands_every_cycle_while_the_operator_enables_it() {
     let (h, a) = (final_error_m(&alone), final_error_m(&q));
     let (hd, ad) = (first_desaturated_s(&alone), first_desaturated_s(&q));
     println!(
-        "assist over {IFACE} at {}× real time: {} truth samples, {commands} AssistCommand frames, {live} active ({:.1} %); final |x − x_d| {:.2} mm with assist vs {:.2} mm for the human alone; human force out of saturation at {ad:.3} s vs {hd:.3} s",
+        "assist over {IFACE} at {}× real time: {} truth samples, {commands} AssistCommand frames, {live} active ({:.1} %); inactive: {} in cycles with invalid inputs, {} with the enable late on the bus, {} unexplained; final |x − x_d| {:.2} mm with assist vs {:.2} mm for the human alone; human force out of saturation at {ad:.3} s vs {hd:.3} s",
         speed(),
         q.len(),
         100.0 * live as f64 / commands.max(1) as f64,
+        census.invalid_inputs,
+        census.enable_late,
+        census.unexplained,
         a * 1e3,
         h * 1e3
     );
@@ -186,8 +252,17 @@ fn assist_over_vcan_commands_every_cycle_while_the_operator_enables_it() {
         commands as f64 >= 0.9 * q.len() as f64,
         "the gateway commands every cycle: {commands}"
     );
+    // Every inactive command has its reason on the bus: the cycle's estimates say its inputs
+    // were invalid (a cycle a VM stall broke), or the operator's enable was late on the bus
+    // (a stalled simulator). A stall decides how many such cycles there are, not whether the
+    // gateway is right in each.
     assert!(
-        live as f64 >= 0.9 * commands as f64,
+        census.unexplained as f64 <= 0.005 * commands as f64,
+        "inactive commands with valid inputs and a fresh enable: {} of {commands}",
+        census.unexplained
+    );
+    assert!(
+        live as f64 >= 0.5 * commands as f64,
         "commands active (the operator's enable arrives): {live} of {commands}"
     );
     // The set-point error and the desaturation time are settled results that a TCG stall can

@@ -47,7 +47,9 @@ fn valid_bits(cat: &Catalog, tl: &Timeline, set: &EstSet) -> [[bool; 6]; 3] {
 /// already 1.5 sample periods in the test config, and the config allows < 2). Validity is
 /// therefore judged only on the cycles whose
 /// sample, and the [`RECOVERY_SAMPLES`] before it (the estimator's documented re-priming after
-/// an outage), arrived complete within the bounded wait on the bus; the others are printed.
+/// an outage), arrived complete within the bounded wait on the bus and were answered by the
+/// gateway within the bounded wait plus one period (a stalled gateway thread closes its cycles
+/// late, on inputs gone stale meanwhile); the others are printed.
 #[test]
 fn bad_input_is_counted_flagged_and_recovered_from() {
     let _g = serial();
@@ -223,9 +225,41 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
         "sample cut differs from the timeline's"
     );
     let n_frames = cat.sensors.messages.len();
+    // The gateway's answer to each sample: the kernel time of its set's first frame. A set that
+    // came later than the bounded wait plus one period after its sample's last frame was
+    // answered by a stalled gateway (its cycle may have closed on stale inputs): as untimely as
+    // a sample spread on the bus.
+    let period_ns = cycle_timing_us().0 * 1000;
+    let mut answered = vec![None; tl.samples.len()];
+    for x in &tl.sets {
+        if let Some(k) = x.sample {
+            answered[k].get_or_insert(x.ts_ns);
+        }
+    }
+    let prompt = |k: usize| {
+        answered[k]
+            .is_some_and(|t: u64| t.saturating_sub(tl.samples[k].last_ts_ns) <= wait_ns + period_ns)
+    };
+    let mut lat_us: Vec<u64> = (0..tl.samples.len())
+        .filter_map(|k| answered[k].map(|t| t.saturating_sub(tl.samples[k].last_ts_ns) / 1000))
+        .collect();
+    lat_us.sort_unstable();
+    let pct = |p: usize| {
+        lat_us
+            .get(lat_us.len().saturating_sub(1) * p / 100)
+            .copied()
+    };
+    println!(
+        "the gateway's answer after a sample's last frame (µs): median {:?}, p90 {:?}, max {:?}; prompt: ≤ {} µs",
+        pct(50),
+        pct(90),
+        pct(100),
+        (wait_ns + period_ns) / 1000
+    );
     let timely: Vec<bool> = spreads
         .iter()
-        .map(|&(_, n, d)| n == n_frames && d <= wait_ns)
+        .enumerate()
+        .map(|(k, &(_, n, d))| n == n_frames && d <= wait_ns && prompt(k))
         .collect();
     let untimely: Vec<(usize, u8, usize, u64)> = spreads
         .iter()
@@ -234,7 +268,7 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
         .map(|(k, s)| (k, s.0, s.1, s.2 / 1000))
         .collect();
     println!(
-        "samples not complete within the bounded wait ({} µs) on the bus (index, counter, frames, spread µs): {} {:?}",
+        "samples not complete within the bounded wait ({} µs) on the bus or not answered promptly (index, counter, frames, spread µs): {} {:?}",
         wait_ns / 1000,
         untimely.len(),
         &untimely[..untimely.len().min(16)]

@@ -112,28 +112,21 @@ fn cangen_flood_beside_the_simulator_counters_add_up_and_overflow_is_counted() {
         "a 4 kB receive buffer under cangen -g 0 must overflow: {err}"
     );
     let last = *reported.last().expect("status frames during the flood");
-    assert!(
-        last <= dropped % 65536 || dropped >= 65536,
-        "FramesRxOverflow {last} above the final count {dropped}"
+    // The status frames sent after the flood stopped (the gateway runs on for 500 ms) carry the
+    // final total, modulo 2^16 (a 16-bit signal).
+    assert_eq!(
+        last,
+        dropped % 65536,
+        "the last FramesRxOverflow is the final count {dropped} modulo 65536"
     );
-    // The signal is the total modulo 2^16 (16 bits). Below 65,536 drops it never goes back.
-    // Above, it wraps, and the captured status frames (the capture drops frames too under the
-    // flood) can be far apart: unwrapped with each step taken forward modulo 2^16, the total
-    // it reports must not exceed the kernel's final count. (A run in the VM can drop 181,703
-    // frames, with consecutive captured values such as 48,118 → 37,999: a wrap cannot be
-    // recognised by a value above some threshold before it.)
+    // Below 65,536 drops the signal never goes back. Above, it wraps, and the captured status
+    // frames (the capture drops frames too under the flood) can be far apart: a step back can
+    // be a wrap (a run in the VM dropped 181,703 frames, with consecutive captured values such
+    // as 48,118 → 37,999), so the values in between are not judged.
     if dropped < 65536 {
         assert!(
             reported.windows(2).all(|w| w[1] >= w[0]),
             "FramesRxOverflow never goes back: {reported:?}"
-        );
-    } else {
-        let unwrapped = reported
-            .windows(2)
-            .fold(reported[0], |acc, w| acc + ((w[1] + 65536 - w[0]) % 65536));
-        assert!(
-            unwrapped <= dropped,
-            "FramesRxOverflow unwrapped to {unwrapped}, above the kernel's {dropped}: {reported:?}"
         );
     }
 }

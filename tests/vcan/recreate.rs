@@ -79,6 +79,21 @@ fn interface_deleted_and_recreated_mid_run_gateway_resumes() {
     let mut s = Session::start("recreate", false);
     let src = Source::start(9);
     src.advance(40);
+    // A loaded host can leave the gateway many samples behind the source: wait, by count, until
+    // 30 of its estimate sets are captured (the source runs on meanwhile).
+    let last_slot = cat.gw("Joint3_Estimates").id;
+    let cap = s.capture.as_ref().expect("capture");
+    let answered = wait_until(Duration::from_secs(60), || {
+        cap.snapshot()
+            .iter()
+            .filter(|r| r.frame.id() == last_slot)
+            .count()
+            >= 30
+    });
+    assert!(
+        answered,
+        "the gateway answered fewer than 30 samples within 60 s"
+    );
     let before = s.captured();
     ip(&["link", "delete", IFACE]);
     std::thread::sleep(Duration::from_millis(500));
