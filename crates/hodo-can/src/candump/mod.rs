@@ -40,6 +40,7 @@ mod scanner;
 mod write;
 
 pub use parse::{parse_bytes, parse_line};
+pub(crate) use scanner::{note_skipped, read_line};
 pub use scanner::{LogReader, LogScanner};
 pub use write::{format_frame, format_line, format_timestamp, push_decimal, write_line, ByteSink};
 

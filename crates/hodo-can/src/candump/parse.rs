@@ -251,21 +251,43 @@ fn parse_data(
     Ok(n)
 }
 
-/// `ID#...` → frame.
+/// The id of a frame line: a standard or extended id, or an error frame's class.
+enum IdKind {
+    Id(CanId),
+    Error(u32),
+}
+
+/// `ID#...` → frame: the id, then the rest as CAN FD (`##`), remote (`R`) or classic data.
 fn parse_frame(f: &[u8]) -> Result<Frame, String> {
     let hash = f
         .iter()
         .position(|&c| c == b'#')
         .ok_or_else(|| format!("bad frame `{}`: no `#` after the id", excerpt(f)))?;
     let (id_digits, rest) = (&f[..hash], &f[hash + 1..]);
+    let id = parse_id(id_digits)?;
+    if let Some(fd) = rest.strip_prefix(b"#") {
+        let IdKind::Id(id) = id else {
+            return Err("bad frame: an error frame cannot be CAN FD".into());
+        };
+        return parse_fd(id, fd);
+    }
+    if let Some(r) = rest.strip_prefix(b"R").or_else(|| rest.strip_prefix(b"r")) {
+        let IdKind::Id(id) = id else {
+            return Err("bad frame: an error frame cannot be a remote request".into());
+        };
+        return parse_remote(id, r);
+    }
+    parse_classic(id, rest)
+}
+
+/// The hex digits before `#`: 3 for a standard id, 8 for an extended one or (with
+/// [`CAN_ERR_FLAG`] set) an error frame's class.
+#[inline]
+fn parse_id(id_digits: &[u8]) -> Result<IdKind, String> {
     let raw = parse_hex_u32(id_digits)
         .filter(|_| !id_digits.is_empty())
         .ok_or_else(|| format!("bad id `{}`: not hex", excerpt(id_digits)))?;
-    enum IdKind {
-        Id(CanId),
-        Error(u32),
-    }
-    let id = match id_digits.len() {
+    Ok(match id_digits.len() {
         3 => IdKind::Id(
             CanId::standard(raw as u16)
                 .filter(|_| raw <= 0x7FF)
@@ -292,69 +314,65 @@ fn parse_frame(f: &[u8]) -> Result<Frame, String> {
                 excerpt(id_digits)
             ))
         }
+    })
+}
+
+/// CAN FD after `##`: `<flags><data>`.
+fn parse_fd(id: CanId, fd: &[u8]) -> Result<Frame, String> {
+    let Some((&fl, data)) = fd.split_first() else {
+        return Err("bad CAN FD frame: missing flags nibble after `##`".into());
     };
+    let flags = hex_val(fl).ok_or_else(|| {
+        format!(
+            "bad CAN FD flags `{}` (one hex digit 0-F)",
+            fl.escape_ascii()
+        )
+    })?;
     let mut buf = [0u8; MAX_DATA_LEN];
+    let n = parse_data(data, &mut buf, MAX_DATA_LEN, "CAN FD")?;
+    if !FD_LENGTHS.contains(&(n as u8)) {
+        return Err(format!(
+            "bad CAN FD length {n} (0..=8, 12, 16, 20, 24, 32, 48, 64)"
+        ));
+    }
+    Frame::fd(id, &buf[..n], FdFlags(flags)).map_err(|e| e.to_string())
+}
 
-    // CAN FD: `##<flags><data>`.
-    if let Some(fd) = rest.strip_prefix(b"#") {
-        let IdKind::Id(id) = id else {
-            return Err("bad frame: an error frame cannot be CAN FD".into());
-        };
-        let Some((&fl, data)) = fd.split_first() else {
-            return Err("bad CAN FD frame: missing flags nibble after `##`".into());
-        };
-        let flags = hex_val(fl).ok_or_else(|| {
-            format!(
-                "bad CAN FD flags `{}` (one hex digit 0-F)",
-                fl.escape_ascii()
-            )
-        })?;
-        let n = parse_data(data, &mut buf, MAX_DATA_LEN, "CAN FD")?;
-        if !FD_LENGTHS.contains(&(n as u8)) {
+/// A remote request after `#R`: nothing, `<len>` or `8_<rawdlc>`.
+fn parse_remote(id: CanId, r: &[u8]) -> Result<Frame, String> {
+    let (len, raw_dlc) = match r {
+        [] => (0, None),
+        [l] => (*l, None),
+        [l, b'_', d] => (*l, Some(*d)),
+        _ => {
             return Err(format!(
-                "bad CAN FD length {n} (0..=8, 12, 16, 20, 24, 32, 48, 64)"
-            ));
+                "bad remote frame `R{}` (expected `R`, `R0`..`R8` or `R8_9`..`R8_F`)",
+                excerpt(r)
+            ))
         }
-        return Frame::fd(id, &buf[..n], FdFlags(flags)).map_err(|e| e.to_string());
+    };
+    let len = if r.is_empty() {
+        0
+    } else {
+        hex_val(len)
+            .filter(|l| *l <= 8)
+            .ok_or_else(|| format!("bad remote frame length `{}` (0-8)", len.escape_ascii()))?
+    };
+    let frame = Frame::remote(id, len).map_err(|e| e.to_string())?;
+    match raw_dlc {
+        None => Ok(frame),
+        Some(d) => {
+            let dlc = hex_val(d).ok_or_else(|| format!("bad raw DLC `{}`", d.escape_ascii()))?;
+            frame
+                .with_raw_dlc(dlc)
+                .map_err(|e| format!("bad raw DLC: {e}"))
+        }
     }
+}
 
-    // Remote request: `R`, `R<len>`, `R8_<rawdlc>`.
-    if let Some(r) = rest.strip_prefix(b"R").or_else(|| rest.strip_prefix(b"r")) {
-        let IdKind::Id(id) = id else {
-            return Err("bad frame: an error frame cannot be a remote request".into());
-        };
-        let (len, raw_dlc) = match r {
-            [] => (0, None),
-            [l] => (*l, None),
-            [l, b'_', d] => (*l, Some(*d)),
-            _ => {
-                return Err(format!(
-                    "bad remote frame `R{}` (expected `R`, `R0`..`R8` or `R8_9`..`R8_F`)",
-                    excerpt(r)
-                ))
-            }
-        };
-        let len = if r.is_empty() {
-            0
-        } else {
-            hex_val(len)
-                .filter(|l| *l <= 8)
-                .ok_or_else(|| format!("bad remote frame length `{}` (0-8)", len.escape_ascii()))?
-        };
-        let frame = Frame::remote(id, len).map_err(|e| e.to_string())?;
-        return match raw_dlc {
-            None => Ok(frame),
-            Some(d) => {
-                let dlc =
-                    hex_val(d).ok_or_else(|| format!("bad raw DLC `{}`", d.escape_ascii()))?;
-                frame
-                    .with_raw_dlc(dlc)
-                    .map_err(|e| format!("bad raw DLC: {e}"))
-            }
-        };
-    }
-
-    // Classic data (or error frame), optional `_<rawdlc>`.
+/// Classic data (or an error frame's payload) after `#`, with an optional `_<rawdlc>`.
+#[inline]
+fn parse_classic(id: IdKind, rest: &[u8]) -> Result<Frame, String> {
     let (data, raw_dlc) = match rest.iter().position(|&c| c == b'_') {
         Some(u) => {
             let d = &rest[u + 1..];
@@ -367,6 +385,7 @@ fn parse_frame(f: &[u8]) -> Result<Frame, String> {
         }
         None => (rest, None),
     };
+    let mut buf = [0u8; MAX_DATA_LEN];
     let n = parse_data(data, &mut buf, 8, "classic")?;
     let frame = match id {
         IdKind::Id(id) => Frame::classic(id, &buf[..n]),

@@ -50,37 +50,10 @@ impl<R: BufRead> LogReader<R> {
     /// `Option<Result>` wrapping.
     pub fn next_frame(&mut self) -> Result<Option<TimedFrame>, ReadError> {
         loop {
-            self.buf.clear();
-            let n = <&mut R as std::io::Read>::take(&mut self.inner, MAX_LINE_LEN as u64 + 1)
-                .read_until(b'\n', &mut self.buf)?;
-            if n == 0 {
-                return Ok(None);
-            }
-            self.line_no += 1;
-            let result = if self.buf.len() > MAX_LINE_LEN && self.buf.last() != Some(&b'\n') {
-                // Discard the rest of the over-long line.
-                loop {
-                    let avail = self.inner.fill_buf()?;
-                    if avail.is_empty() {
-                        break;
-                    }
-                    match avail.iter().position(|&c| c == b'\n') {
-                        Some(p) => {
-                            self.inner.consume(p + 1);
-                            break;
-                        }
-                        None => {
-                            let l = avail.len();
-                            self.inner.consume(l);
-                        }
-                    }
-                }
-                Err(err(
-                    self.line_no,
-                    format!("line too long (more than {MAX_LINE_LEN} bytes)"),
-                ))
-            } else {
-                parse_bytes(&self.buf, self.line_no)
+            let result = match read_line(&mut self.inner, &mut self.buf, &mut self.line_no)? {
+                None => return Ok(None),
+                Some(Err(e)) => Err(e),
+                Some(Ok(())) => parse_bytes(&self.buf, self.line_no),
             };
             match result {
                 Ok(Some(f)) => return Ok(Some(f)),
@@ -93,6 +66,44 @@ impl<R: BufRead> LogReader<R> {
             }
         }
     }
+}
+
+/// Read the next line of `inner` into `buf` (cleared first; with its line ending) and count
+/// it in `line_no`: `None` at the end of input, the error of a line longer than
+/// [`MAX_LINE_LEN`] bytes (the rest of that line is read and dropped). The line readers of
+/// candump logs and of the other text logs share it.
+#[inline]
+pub(crate) fn read_line<R: BufRead>(
+    inner: &mut R,
+    buf: &mut Vec<u8>,
+    line_no: &mut u64,
+) -> std::io::Result<Option<Result<(), LogError>>> {
+    buf.clear();
+    let n = std::io::Read::take(&mut *inner, MAX_LINE_LEN as u64 + 1).read_until(b'\n', buf)?;
+    if n == 0 {
+        return Ok(None);
+    }
+    *line_no += 1;
+    if buf.len() <= MAX_LINE_LEN || buf.last() == Some(&b'\n') {
+        return Ok(Some(Ok(())));
+    }
+    // Discard the rest of the over-long line.
+    loop {
+        let avail = inner.fill_buf()?;
+        if avail.is_empty() {
+            break;
+        }
+        if let Some(p) = avail.iter().position(|&c| c == b'\n') {
+            inner.consume(p + 1);
+            break;
+        }
+        let l = avail.len();
+        inner.consume(l);
+    }
+    Ok(Some(Err(err(
+        *line_no,
+        format!("line too long (more than {MAX_LINE_LEN} bytes)"),
+    ))))
 }
 
 /// Position of the first `\n` in `s`: eight bytes at a time (the lines are short, the file long).
@@ -308,8 +319,9 @@ impl<R: BufRead> Iterator for LogReader<R> {
     }
 }
 
-/// Count a skipped line, keeping the first [`SHOWN_BAD_LINES`] for the report (both readers).
-fn note_skipped(skipped: &mut u64, first_bad: &mut Vec<LogError>, e: LogError) {
+/// Count a skipped line, keeping the first [`SHOWN_BAD_LINES`] for the report (every line
+/// reader).
+pub(crate) fn note_skipped(skipped: &mut u64, first_bad: &mut Vec<LogError>, e: LogError) {
     *skipped += 1;
     if first_bad.len() < SHOWN_BAD_LINES {
         first_bad.push(e);

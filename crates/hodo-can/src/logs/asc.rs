@@ -31,8 +31,11 @@
 //!   measurement`, J1939, LIN…) is not a frame and is passed over, as python-can does; a
 //!   frame line that does not parse, or a line that is none of these, is a malformed line.
 
-use super::{can_id, civil_ns, decimal_ns, error_frame, excerpt, timestamp, Channels, TextLines};
-use crate::candump::{LogError, ReadError};
+use super::{
+    can_id, civil_ns, decimal_ns, error_frame, excerpt, timed_frame, Channels, LineParser,
+    TextLines,
+};
+use crate::candump::ReadError;
 use crate::frame::{FdFlags, Frame, TimedFrame, FD_LENGTHS};
 use std::io::BufRead;
 
@@ -72,22 +75,7 @@ impl<R: BufRead> AscReader<R> {
 
     /// The next frame; `Ok(None)` at the end of input.
     pub fn next_frame(&mut self) -> Result<Option<TimedFrame>, ReadError> {
-        loop {
-            let no = self.lines.line_no + 1;
-            let r = match self.lines.next_line()? {
-                None => return Ok(None),
-                Some(Err(e)) => Err(e),
-                Some(Ok(line)) => self
-                    .state
-                    .line(line)
-                    .map_err(|what| LogError::at_line(no, what)),
-            };
-            match r {
-                Ok(Some(f)) => return Ok(Some(f)),
-                Ok(None) => {}
-                Err(e) => self.lines.bad(e)?,
-            }
-        }
+        self.lines.next_frame(&mut self.state)
     }
 }
 
@@ -100,7 +88,7 @@ fn is(w: Option<&[u8]>, s: &str) -> bool {
     w.is_some_and(|w| w.eq_ignore_ascii_case(s.as_bytes()))
 }
 
-impl State {
+impl LineParser for State {
     /// One trimmed line: a frame, nothing (header, comment, other event) or what is wrong.
     fn line(&mut self, l: &[u8]) -> Result<Option<TimedFrame>, String> {
         let mut w = words(l);
@@ -160,7 +148,9 @@ impl State {
         }
         Ok(None)
     }
+}
 
+impl State {
     fn num(&self, w: &[u8]) -> Option<u32> {
         let radix = if self.decimal { 10 } else { 16 };
         if w.is_empty() || w.len() > 10 {
@@ -231,12 +221,7 @@ impl State {
         } else {
             return Ok(None);
         };
-        let iface = self.channels.iface(frame.0)?;
-        Ok(Some(TimedFrame {
-            time: timestamp(self.start, offset)?,
-            iface,
-            frame: frame.1,
-        }))
+        timed_frame(&mut self.channels, self.start, offset, frame.0, frame.1).map(Some)
     }
 
     fn classic_frame<'a>(

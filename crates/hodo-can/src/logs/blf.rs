@@ -35,9 +35,9 @@
 //! with an error naming the object (1-based, in file order, counting the objects inside
 //! containers and not the containers) and where it is.
 
-use super::{can_id, error_frame, timestamp, Channels};
+use super::{can_id, error_frame, timed_frame, Channels};
 use crate::candump::{LogError, LogUnit, ReadError};
-use crate::frame::{FdFlags, Frame, TimedFrame};
+use crate::frame::{FdFlags, Frame, FrameError, TimedFrame};
 use std::io::Read;
 
 /// Size of the fixed part of the file header.
@@ -95,6 +95,47 @@ fn systemtime_ns(b: &[u8]) -> Option<u128> {
             .filter(|&v| v < 1_000_000_000)?,
     )
     .ok()
+}
+
+/// The fields of an object header the frame objects need.
+struct ObjectHeader {
+    /// Header size as the header gives it.
+    size: usize,
+    /// Object type.
+    kind: u32,
+    /// Bytes of the version-specific part after the 16 common ones.
+    len: usize,
+    /// Time since the start of the measurement (ns).
+    offset_ns: u128,
+}
+
+/// Bytes a frame object of type `kind` has at least after its header; `None` for an object
+/// that is not a frame.
+fn payload_len(kind: u32) -> Option<usize> {
+    match kind {
+        1 | 86 => Some(16),
+        73 => Some(2),
+        100 => Some(84),
+        101 => Some(40),
+        _ => None,
+    }
+}
+
+/// The FD flags of a BLF frame's BRS and ESI bits.
+fn fd_flags(brs: bool, esi: bool) -> FdFlags {
+    let mut x = 0;
+    if brs {
+        x |= FdFlags::BRS;
+    }
+    if esi {
+        x |= FdFlags::ESI;
+    }
+    FdFlags(x)
+}
+
+/// Where an object inside a container is, for its errors.
+fn in_container(at: u64) -> String {
+    format!("(in the container at byte {at})")
 }
 
 impl<R: Read> BlfReader<R> {
@@ -257,128 +298,131 @@ impl<R: Read> BlfReader<R> {
     /// The object at the start of `o` (its whole size): a frame, or `None` for another type.
     fn object(&mut self, o: &[u8], at: u64) -> Result<Option<TimedFrame>, ReadError> {
         let no = self.object_no;
-        let where_ = || format!("(in the container at byte {at})");
-        let header_size = usize::from(u16_at(o, 4));
-        let version = u16_at(o, 6);
-        let kind = u32_at(o, 12);
-        let hlen = match version {
+        let Some(h) = self.object_header(o, no, at)? else {
+            return Ok(None);
+        };
+        let Some(need) = payload_len(h.kind) else {
+            return Ok(None);
+        };
+        let b = &o[16 + h.len..];
+        if b.len() < need {
+            return Err(self.err(
+                no,
+                format!(
+                    "object of type {} with {} bytes after its header, {need} expected {}",
+                    h.kind,
+                    b.len(),
+                    in_container(at)
+                ),
+            ));
+        }
+        let (channel, frame) = match h.kind {
+            1 | 86 => (u32::from(u16_at(b, 0)), self.can_message(no, b)?),
+            73 => (
+                u32::from(u16_at(b, 0)),
+                Ok(error_frame().map_err(|e| self.err(no, e))?),
+            ),
+            100 => (u32::from(u16_at(b, 0)), self.can_fd_message(no, b)?),
+            101 => (
+                u32::from(b[0]),
+                self.can_fd_message_64(no, b, o.len(), h.size)?,
+            ),
+            _ => return Ok(None),
+        };
+        let frame = frame.map_err(|e| self.err(no, format!("{e} {}", in_container(at))))?;
+        timed_frame(&mut self.channels, self.start, h.offset_ns, channel, frame)
+            .map(Some)
+            .map_err(|e| self.err(no, e))
+    }
+
+    /// The header of object `no` at the start of `o`: `None` for a header version other than
+    /// 1 and 2, an error when `o` is shorter than its header.
+    fn object_header(&self, o: &[u8], no: u64, at: u64) -> Result<Option<ObjectHeader>, ReadError> {
+        let len = match u16_at(o, 6) {
             1 => 16,
             2 => 24,
             _ => return Ok(None),
         };
-        if o.len() < 16 + hlen {
+        if o.len() < 16 + len {
             return Err(self.err(
                 no,
                 format!(
                     "object of {} bytes, shorter than its header {}",
                     o.len(),
-                    where_()
+                    in_container(at)
                 ),
             ));
         }
-        let flags = u32_at(o, 16);
         // Both header versions have the timestamp at byte 24.
-        let ts = u64_at(o, 24);
-        let offset = if flags == 1 {
-            u128::from(ts) * 10_000
+        let ts = u128::from(u64_at(o, 24));
+        Ok(Some(ObjectHeader {
+            size: usize::from(u16_at(o, 4)),
+            kind: u32_at(o, 12),
+            len,
+            offset_ns: if u32_at(o, 16) == 1 { ts * 10_000 } else { ts },
+        }))
+    }
+
+    /// `CAN_MESSAGE` / `CAN_MESSAGE2` after the header (`b`, at least 16 bytes).
+    fn can_message(&self, no: u64, b: &[u8]) -> Result<Result<Frame, FrameError>, ReadError> {
+        let (fl, dlc, id) = (b[2], b[3], self.id(no, u32_at(b, 4))?);
+        Ok(if fl & 0x80 != 0 {
+            Frame::remote(id, dlc)
         } else {
-            u128::from(ts)
-        };
-        let b = &o[16 + hlen..];
-        let need = |n: usize| -> Result<(), ReadError> {
-            if b.len() < n {
-                Err(self.err(
-                    no,
-                    format!(
-                        "object of type {kind} with {} bytes after its header, {n} expected {}",
-                        b.len(),
-                        where_()
-                    ),
-                ))
-            } else {
-                Ok(())
-            }
-        };
-        let (channel, frame) = match kind {
-            1 | 86 => {
-                need(16)?;
-                let (ch, fl, dlc, id) = (u16_at(b, 0), b[2], b[3], u32_at(b, 4));
-                let id = self.id(no, id)?;
-                let f = if fl & 0x80 != 0 {
-                    Frame::remote(id, dlc)
+            let n = usize::from(dlc).min(8);
+            Frame::classic(id, &b[8..8 + n]).and_then(|f| {
+                if (9..=15).contains(&dlc) {
+                    f.with_raw_dlc(dlc)
                 } else {
-                    let n = usize::from(dlc).min(8);
-                    Frame::classic(id, &b[8..8 + n]).and_then(|f| {
-                        if (9..=15).contains(&dlc) {
-                            f.with_raw_dlc(dlc)
-                        } else {
-                            Ok(f)
-                        }
-                    })
-                };
-                (u32::from(ch), f)
-            }
-            73 => {
-                need(2)?;
-                let f = error_frame().map_err(|e| self.err(no, e))?;
-                (u32::from(u16_at(b, 0)), Ok(f))
-            }
-            100 => {
-                need(84)?;
-                let (ch, fl, dlc, id) = (u16_at(b, 0), b[2], b[3], u32_at(b, 4));
-                let (fdf, valid) = (b[13], usize::from(b[14]).min(64));
-                let id = self.id(no, id)?;
-                let data = &b[20..20 + valid];
-                let f = if fdf & 0x01 != 0 {
-                    let mut x = 0;
-                    if fdf & 0x02 != 0 {
-                        x |= FdFlags::BRS;
-                    }
-                    if fdf & 0x04 != 0 {
-                        x |= FdFlags::ESI;
-                    }
-                    Frame::fd(id, data, FdFlags(x))
-                } else if fl & 0x80 != 0 {
-                    Frame::remote(id, dlc)
-                } else {
-                    Frame::classic(id, data)
-                };
-                (u32::from(ch), f)
-            }
-            101 => {
-                need(40)?;
-                let (ch, dlc, valid, id, fl) =
-                    (b[0], b[1], usize::from(b[2]), u32_at(b, 4), u32_at(b, 12));
-                let ext_off = usize::from(b[35]);
-                let id = self.id(no, id)?;
-                let end = if ext_off != 0 { ext_off } else { o.len() };
-                let field = valid.min(end.saturating_sub(header_size).saturating_sub(40));
-                let mut data = [0u8; 64];
-                let valid = valid.min(64);
-                let field = field.min(valid).min(b.len() - 40);
-                data[..field].copy_from_slice(&b[40..40 + field]);
-                let f = if fl & 0x1000 != 0 {
-                    let mut x = 0;
-                    if fl & 0x2000 != 0 {
-                        x |= FdFlags::BRS;
-                    }
-                    if fl & 0x4000 != 0 {
-                        x |= FdFlags::ESI;
-                    }
-                    Frame::fd(id, &data[..valid], FdFlags(x))
-                } else if fl & 0x0010 != 0 {
-                    Frame::remote(id, dlc)
-                } else {
-                    Frame::classic(id, &data[..valid])
-                };
-                (u32::from(ch), f)
-            }
-            _ => return Ok(None),
-        };
-        let frame = frame.map_err(|e| self.err(no, format!("{e} {}", where_())))?;
-        let iface = self.channels.iface(channel).map_err(|e| self.err(no, e))?;
-        let time = timestamp(self.start, offset).map_err(|e| self.err(no, e))?;
-        Ok(Some(TimedFrame { time, iface, frame }))
+                    Ok(f)
+                }
+            })
+        })
+    }
+
+    /// `CAN_FD_MESSAGE` after the header (`b`, at least 84 bytes).
+    fn can_fd_message(&self, no: u64, b: &[u8]) -> Result<Result<Frame, FrameError>, ReadError> {
+        let (fl, dlc, id) = (b[2], b[3], self.id(no, u32_at(b, 4))?);
+        let (fdf, valid) = (b[13], usize::from(b[14]).min(64));
+        let data = &b[20..20 + valid];
+        Ok(if fdf & 0x01 != 0 {
+            Frame::fd(id, data, fd_flags(fdf & 0x02 != 0, fdf & 0x04 != 0))
+        } else if fl & 0x80 != 0 {
+            Frame::remote(id, dlc)
+        } else {
+            Frame::classic(id, data)
+        })
+    }
+
+    /// `CAN_FD_MESSAGE_64` after the header (`b`, at least 40 bytes) of an object of `len`
+    /// bytes whose header says it is `header_size` bytes.
+    fn can_fd_message_64(
+        &self,
+        no: u64,
+        b: &[u8],
+        len: usize,
+        header_size: usize,
+    ) -> Result<Result<Frame, FrameError>, ReadError> {
+        let (dlc, valid, fl) = (b[1], usize::from(b[2]), u32_at(b, 12));
+        let ext_off = usize::from(b[35]);
+        let id = self.id(no, u32_at(b, 4))?;
+        let end = if ext_off != 0 { ext_off } else { len };
+        let field = valid.min(end.saturating_sub(header_size).saturating_sub(40));
+        let mut data = [0u8; 64];
+        let valid = valid.min(64);
+        let field = field.min(valid).min(b.len() - 40);
+        data[..field].copy_from_slice(&b[40..40 + field]);
+        Ok(if fl & 0x1000 != 0 {
+            Frame::fd(
+                id,
+                &data[..valid],
+                fd_flags(fl & 0x2000 != 0, fl & 0x4000 != 0),
+            )
+        } else if fl & 0x0010 != 0 {
+            Frame::remote(id, dlc)
+        } else {
+            Frame::classic(id, &data[..valid])
+        })
     }
 
     fn id(&self, no: u64, raw: u32) -> Result<crate::frame::CanId, ReadError> {

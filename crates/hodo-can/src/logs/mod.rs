@@ -32,7 +32,7 @@ pub mod asc;
 pub mod blf;
 pub mod trc;
 
-use crate::candump::{LogError, LogReader, ReadError, MAX_LINE_LEN, SHOWN_BAD_LINES};
+use crate::candump::{note_skipped, read_line, LogError, LogReader, ReadError};
 use crate::frame::{CanId, Frame, IfaceName, TimedFrame, Timestamp};
 use std::io::BufRead;
 
@@ -192,7 +192,7 @@ impl<R: BufRead> LogInput<R> {
         }
     }
 
-    /// The first [`SHOWN_BAD_LINES`] lines skipped, with their numbers and reasons.
+    /// The first [`SHOWN_BAD_LINES`](crate::candump::SHOWN_BAD_LINES) lines skipped, with their numbers and reasons.
     pub fn first_bad(&self) -> &[LogError] {
         match &self.inner {
             Inner::Candump(r) => &r.first_bad,
@@ -219,7 +219,7 @@ pub struct TextLines<R> {
     pub skip_bad: bool,
     /// Malformed lines skipped so far.
     pub skipped: u64,
-    /// The first [`SHOWN_BAD_LINES`] lines skipped.
+    /// The first [`SHOWN_BAD_LINES`](crate::candump::SHOWN_BAD_LINES) lines skipped.
     pub first_bad: Vec<LogError>,
     /// Lines read so far.
     pub line_no: u64,
@@ -241,32 +241,8 @@ impl<R: BufRead> TextLines<R> {
     /// The next line, trimmed of blanks and its line ending, or the error of an over-long
     /// line; `None` at the end of input.
     pub(crate) fn next_line(&mut self) -> std::io::Result<Option<Result<&[u8], LogError>>> {
-        self.buf.clear();
-        let n = <&mut R as std::io::Read>::take(&mut self.inner, MAX_LINE_LEN as u64 + 1)
-            .read_until(b'\n', &mut self.buf)?;
-        if n == 0 {
-            return Ok(None);
-        }
-        self.line_no += 1;
-        if self.buf.len() > MAX_LINE_LEN && self.buf.last() != Some(&b'\n') {
-            loop {
-                let avail = self.inner.fill_buf()?;
-                if avail.is_empty() {
-                    break;
-                }
-                if let Some(p) = avail.iter().position(|&c| c == b'\n') {
-                    self.inner.consume(p + 1);
-                    break;
-                }
-                let l = avail.len();
-                self.inner.consume(l);
-            }
-            return Ok(Some(Err(LogError::at_line(
-                self.line_no,
-                format!("line too long (more than {MAX_LINE_LEN} bytes)"),
-            ))));
-        }
-        Ok(Some(Ok(self.buf.trim_ascii())))
+        let line = read_line(&mut self.inner, &mut self.buf, &mut self.line_no)?;
+        Ok(line.map(|r| r.map(|()| self.buf.trim_ascii())))
     }
 
     /// Count a skipped line (with `skip_bad`), or hand the error back.
@@ -274,11 +250,46 @@ impl<R: BufRead> TextLines<R> {
         if !self.skip_bad {
             return Err(e.into());
         }
-        self.skipped += 1;
-        if self.first_bad.len() < SHOWN_BAD_LINES {
-            self.first_bad.push(e);
-        }
+        note_skipped(&mut self.skipped, &mut self.first_bad, e);
         Ok(())
+    }
+
+    /// The next frame, each line read by `parser`; a malformed line is skipped and counted
+    /// with `skip_bad` unless [`LineParser::may_skip`] says otherwise. `Ok(None)` at the end
+    /// of input.
+    pub(crate) fn next_frame(
+        &mut self,
+        parser: &mut impl LineParser,
+    ) -> Result<Option<TimedFrame>, ReadError> {
+        loop {
+            let no = self.line_no + 1;
+            let r = match self.next_line()? {
+                None => return Ok(None),
+                Some(Err(e)) => Err(e),
+                Some(Ok(line)) => parser
+                    .line(line)
+                    .map_err(|what| LogError::at_line(no, what)),
+            };
+            match r {
+                Ok(Some(f)) => return Ok(Some(f)),
+                Ok(None) => {}
+                Err(e) if !parser.may_skip() => return Err(e.into()),
+                Err(e) => self.bad(e)?,
+            }
+        }
+    }
+}
+
+/// The reading of one line of a text log (ASC, TRC), for [`TextLines::next_frame`].
+pub(crate) trait LineParser {
+    /// One trimmed line: a frame, nothing (a header, a comment, another event) or what is
+    /// wrong.
+    fn line(&mut self, l: &[u8]) -> Result<Option<TimedFrame>, String>;
+
+    /// Whether a malformed line may be skipped now (with `skip_bad`); when not, it ends the
+    /// read.
+    fn may_skip(&self) -> bool {
+        true
     }
 }
 
@@ -336,6 +347,23 @@ pub(crate) fn timestamp(start: u128, offset: u128) -> Result<Timestamp, String> 
             Timestamp::LATEST.as_nanos() / 1_000_000_000
         )),
     }
+}
+
+/// The frame `frame` at `offset` ns after the measurement's `start`, on the interface of
+/// channel `channel` of the file, or why not.
+pub(crate) fn timed_frame(
+    channels: &mut Channels,
+    start: u128,
+    offset: u128,
+    channel: u32,
+    frame: Frame,
+) -> Result<TimedFrame, String> {
+    let iface = channels.iface(channel)?;
+    Ok(TimedFrame {
+        time: timestamp(start, offset)?,
+        iface,
+        frame,
+    })
 }
 
 /// Days since 1970-01-01 of a civil (proleptic Gregorian) date, or `None` for a date that

@@ -28,8 +28,10 @@
 //! - An id of more than 4 hex digits is extended (PEAK writes 4 for standard, 8 for
 //!   extended ones; python-can's rule).
 
-use super::{can_id, decimal_ns, error_frame, excerpt, timestamp, Channels, TextLines};
-use crate::candump::{LogError, ReadError};
+use super::{
+    can_id, decimal_ns, error_frame, excerpt, timed_frame, Channels, LineParser, TextLines,
+};
+use crate::candump::ReadError;
 use crate::frame::{FdFlags, Frame, TimedFrame, FD_LENGTHS};
 use std::io::BufRead;
 
@@ -89,24 +91,7 @@ impl<R: BufRead> TrcReader<R> {
 
     /// The next frame; `Ok(None)` at the end of input.
     pub fn next_frame(&mut self) -> Result<Option<TimedFrame>, ReadError> {
-        loop {
-            let no = self.lines.line_no + 1;
-            let r = match self.lines.next_line()? {
-                None => return Ok(None),
-                Some(Err(e)) => Err(e),
-                Some(Ok(line)) => self
-                    .state
-                    .line(line)
-                    .map_err(|what| LogError::at_line(no, what)),
-            };
-            match r {
-                Ok(Some(f)) => return Ok(Some(f)),
-                Ok(None) => {}
-                // A bad header stops the read even with skip_bad: nothing after it can be read.
-                Err(e) if !self.state.in_body => return Err(e.into()),
-                Err(e) => self.lines.bad(e)?,
-            }
-        }
+        self.lines.next_frame(&mut self.state)
     }
 }
 
@@ -122,6 +107,88 @@ fn dec_u32(w: &[u8]) -> Option<u32> {
         return None;
     }
     core::str::from_utf8(w).ok()?.parse().ok()
+}
+
+impl LineParser for State {
+    fn line(&mut self, l: &[u8]) -> Result<Option<TimedFrame>, String> {
+        if l.first() == Some(&b';') {
+            if !self.in_body {
+                self.header(l)?;
+            }
+            return Ok(None);
+        }
+        if l.is_empty() {
+            return Ok(None);
+        }
+        if !self.in_body {
+            self.in_body = true;
+            if self.version == Version::V2 && self.columns.is_none() {
+                self.in_body = false;
+                return Err(
+                    "a version 2 file without `;$COLUMNS=` before its first message".into(),
+                );
+            }
+        }
+        let mut w = l
+            .split(|c| *c == b' ' || *c == b'\t')
+            .filter(|w| !w.is_empty());
+        match (self.version, self.columns) {
+            (Version::V2, Some(c)) => self.v2(l, c),
+            _ => {
+                // The message number, `N)`.
+                let n = w.next().unwrap_or_default();
+                if !n.ends_with(b")") {
+                    return Err(format!("`{}` is not a message number `N)`", excerpt(n)));
+                }
+                let o = w.next().unwrap_or_default();
+                let (bus, dir) = match self.version {
+                    Version::V10 => (None, None),
+                    Version::V11 => (None, w.next()),
+                    _ => (w.next(), w.next()),
+                };
+                if let Some(d) = dir {
+                    if d != b"Rx" && d != b"Tx" {
+                        // Warnings, errors, events: not frames.
+                        return Ok(None);
+                    }
+                }
+                let id = w.next().unwrap_or_default();
+                if self.version == Version::V10 && id == b"FFFFFFFF" {
+                    return Ok(None);
+                }
+                if self.version == Version::V13 {
+                    w.next();
+                }
+                let bus = match bus {
+                    Some(b) => dec_u32(b).ok_or_else(|| format!("bad bus `{}`", excerpt(b)))?,
+                    None => 1,
+                };
+                let dlc = w.next().unwrap_or_default();
+                let offset = offset_ns(o)?;
+                let id = parse_id(id)?;
+                let dlc = dec_u32(dlc)
+                    .filter(|&d| d <= 8)
+                    .ok_or_else(|| format!("bad data length `{}` (0 to 8)", excerpt(dlc)))?;
+                let mut rest = w.peekable();
+                let frame = if rest.peek() == Some(&&b"ERROR"[..]) {
+                    // Version 1.0's error frames: `N) <ms> <id> <dlc> ERROR <bytes…>`.
+                    error_frame()?
+                } else if rest.peek() == Some(&&b"RTR"[..]) {
+                    Frame::remote(id, dlc as u8).map_err(|e| e.to_string())?
+                } else {
+                    let mut data = [0u8; 8];
+                    read_bytes(&mut rest, dlc as usize, &mut data)?;
+                    Frame::classic(id, &data[..dlc as usize]).map_err(|e| e.to_string())?
+                };
+                self.frame(bus, offset, frame).map(Some)
+            }
+        }
+    }
+
+    /// A bad header stops the read even with `skip_bad`: nothing after it can be read.
+    fn may_skip(&self) -> bool {
+        self.in_body
+    }
 }
 
 impl State {
@@ -206,87 +273,8 @@ impl State {
         Ok(())
     }
 
-    fn line(&mut self, l: &[u8]) -> Result<Option<TimedFrame>, String> {
-        if l.first() == Some(&b';') {
-            if !self.in_body {
-                self.header(l)?;
-            }
-            return Ok(None);
-        }
-        if l.is_empty() {
-            return Ok(None);
-        }
-        if !self.in_body {
-            self.in_body = true;
-            if self.version == Version::V2 && self.columns.is_none() {
-                self.in_body = false;
-                return Err(
-                    "a version 2 file without `;$COLUMNS=` before its first message".into(),
-                );
-            }
-        }
-        let mut w = l
-            .split(|c| *c == b' ' || *c == b'\t')
-            .filter(|w| !w.is_empty());
-        match (self.version, self.columns) {
-            (Version::V2, Some(c)) => self.v2(l, c),
-            _ => {
-                // The message number, `N)`.
-                let n = w.next().unwrap_or_default();
-                if !n.ends_with(b")") {
-                    return Err(format!("`{}` is not a message number `N)`", excerpt(n)));
-                }
-                let o = w.next().unwrap_or_default();
-                let (bus, dir) = match self.version {
-                    Version::V10 => (None, None),
-                    Version::V11 => (None, w.next()),
-                    _ => (w.next(), w.next()),
-                };
-                if let Some(d) = dir {
-                    if d != b"Rx" && d != b"Tx" {
-                        // Warnings, errors, events: not frames.
-                        return Ok(None);
-                    }
-                }
-                let id = w.next().unwrap_or_default();
-                if self.version == Version::V10 && id == b"FFFFFFFF" {
-                    return Ok(None);
-                }
-                if self.version == Version::V13 {
-                    w.next();
-                }
-                let bus = match bus {
-                    Some(b) => dec_u32(b).ok_or_else(|| format!("bad bus `{}`", excerpt(b)))?,
-                    None => 1,
-                };
-                let dlc = w.next().unwrap_or_default();
-                let offset = offset_ns(o)?;
-                let id = parse_id(id)?;
-                let dlc = dec_u32(dlc)
-                    .filter(|&d| d <= 8)
-                    .ok_or_else(|| format!("bad data length `{}` (0 to 8)", excerpt(dlc)))?;
-                let mut rest = w.peekable();
-                let frame = if rest.peek() == Some(&&b"ERROR"[..]) {
-                    // Version 1.0's error frames: `N) <ms> <id> <dlc> ERROR <bytes…>`.
-                    error_frame()?
-                } else if rest.peek() == Some(&&b"RTR"[..]) {
-                    Frame::remote(id, dlc as u8).map_err(|e| e.to_string())?
-                } else {
-                    let mut data = [0u8; 8];
-                    read_bytes(&mut rest, dlc as usize, &mut data)?;
-                    Frame::classic(id, &data[..dlc as usize]).map_err(|e| e.to_string())?
-                };
-                self.frame(bus, offset, frame).map(Some)
-            }
-        }
-    }
-
     fn frame(&mut self, bus: u32, offset: u128, frame: Frame) -> Result<TimedFrame, String> {
-        Ok(TimedFrame {
-            time: timestamp(self.start, offset)?,
-            iface: self.channels.iface(bus)?,
-            frame,
-        })
+        timed_frame(&mut self.channels, self.start, offset, bus, frame)
     }
 
     fn v2(&mut self, l: &[u8], c: Columns) -> Result<Option<TimedFrame>, String> {
