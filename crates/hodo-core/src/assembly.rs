@@ -342,7 +342,9 @@ impl Assembler {
         (enc, acc)
     }
 
-    /// Classify the frame `tf` received at `now` (counted in `st`) and fill its cycle.
+    /// Classify the frame `tf` received at `now` (counted in `st`) and fill its cycle, in three
+    /// stages: [`classify`] (what the frame is), [`Self::locate`] (which open cycle it
+    /// belongs to, opening one if need be) and [`Self::fill`] (its sample into that cycle).
     pub fn receive(
         &mut self,
         p: &CoreParams,
@@ -350,114 +352,135 @@ impl Assembler {
         tf: &TimedFrame,
         st: &mut FrameStats,
     ) -> Received {
-        let f = &tf.frame;
-        if f.kind() == FrameKind::Error {
-            st.error_frame += 1;
-            return Received::Dropped;
-        }
-        let id = f.id();
-        let Some(slot) = p.inputs.iter().position(|r| r.id == id) else {
-            return match &p.assist_enable {
-                Some(en) if en.id == id => {
-                    let bit = en
-                        .enable
-                        .and_then(|s| en.message.decode_raw(f, s).ok().flatten());
-                    match bit {
-                        Some(b) if f.kind() == FrameKind::Data && f.len() == en.message.len => {
-                            st.used += 1;
-                            Received::Enable(b != 0)
-                        }
-                        _ => {
-                            st.wrong_length += 1;
-                            Received::Dropped
-                        }
-                    }
-                }
-                _ => {
-                    st.unknown_id += 1;
-                    Received::Dropped
-                }
-            };
+        let s = match classify(p, &tf.frame, st) {
+            Classified::Sample(s) => s,
+            Classified::Settled(r) => return r,
         };
-        let role = &p.inputs[slot];
-        if f.kind() != FrameKind::Data || f.len() != role.message.len {
-            st.wrong_length += 1;
-            return Received::Dropped;
-        }
-        let Some((counter, sample)) = decode(role, f) else {
-            st.wrong_length += 1;
+        self.forget_after_silence(p, now);
+        let Some((idx, evicted)) = self.locate(p, now, tf.time, s.slot, s.counter, st) else {
             return Received::Dropped;
         };
-        // Forget the counter reference after a long silence.
-        if self.open[0].is_none() {
-            if let Some((_, t)) = self.last_closed {
-                if now.saturating_sub(t) > FORGET_AFTER_PERIODS * p.sample_period_ns {
-                    self.last_closed = None;
-                    self.last_counter = [None; MAX_SLOTS];
-                }
+        self.fill(&p.inputs[s.slot], idx, s, tf.time, st);
+        Received::Sample { evicted }
+    }
+
+    /// Forget the counter reference after a long silence (nothing open and the last cycle
+    /// closed more than [`FORGET_AFTER_PERIODS`] periods before `now`).
+    #[inline]
+    fn forget_after_silence(&mut self, p: &CoreParams, now: Timestamp) {
+        if self.open[0].is_some() {
+            return;
+        }
+        if let Some((_, t)) = self.last_closed {
+            if now.saturating_sub(t) > FORGET_AFTER_PERIODS * p.sample_period_ns {
+                self.last_closed = None;
+                self.last_counter = [None; MAX_SLOTS];
             }
         }
-        // Locate its cycle.
+    }
+
+    /// The open cycle of the sample `counter` of `slot` received at `now` (first frame stamped
+    /// `rx`): its index and the cycle evicted to open it, or `None` when the frame is dropped
+    /// (counted in `st`: a duplicate, late, or an implausible counter jump).
+    #[inline]
+    fn locate(
+        &mut self,
+        p: &CoreParams,
+        now: Timestamp,
+        rx: Timestamp,
+        slot: usize,
+        counter: u8,
+        st: &mut FrameStats,
+    ) -> Option<(usize, Option<ClosedCycle>)> {
         let bit = 1u16 << slot;
-        let mut evicted = None;
-        let idx = match self
+        if let Some(i) = self
             .open
             .iter()
             .position(|c| c.is_some_and(|c| c.counter == counter))
         {
-            Some(i) => {
-                if self.open[i].is_some_and(|c| c.filled & bit != 0) {
-                    st.duplicate += 1;
-                    return Received::Dropped;
-                }
-                i
+            if self.open[i].is_some_and(|c| c.filled & bit != 0) {
+                st.duplicate += 1;
+                return None;
             }
-            None => {
-                // The newest reference: the newest open cycle (since it opened) or the last
-                // closed one (since it closed).
-                let newest = self
-                    .open
-                    .iter()
-                    .rev()
-                    .flatten()
-                    .next()
-                    .map(|c| {
-                        (
-                            c.counter,
-                            Timestamp(c.deadline.0.saturating_sub(p.bounded_wait_ns)),
-                        )
-                    })
-                    .or(self.last_closed);
-                if let Some(r) = newest {
-                    if (counter.wrapping_sub(r.0) as i8) <= 0 {
-                        st.late += 1;
-                        return Received::Dropped;
-                    }
-                    if !self.plausible(p, now, r, counter, bit) {
-                        st.invalid_value += 1;
-                        return Received::Dropped;
-                    }
-                }
-                if self.open[OPEN_CYCLES - 1].is_some() {
-                    evicted = self.close_oldest(now);
-                }
-                let i = self
-                    .open
-                    .iter()
-                    .position(Option::is_none)
-                    .unwrap_or(OPEN_CYCLES - 1);
-                self.open[i] = Some(OpenCycle {
-                    counter,
-                    deadline: Timestamp(now.0 + p.bounded_wait_ns),
-                    first_rx: tf.time,
-                    filled: 0,
-                    invalid: 0,
-                    input: CycleInput::default(),
-                });
-                i
+            return Some((i, None));
+        }
+        // The newest reference: the newest open cycle (since it opened) or the last closed one
+        // (since it closed).
+        let newest = self
+            .open
+            .iter()
+            .rev()
+            .flatten()
+            .next()
+            .map(|c| {
+                (
+                    c.counter,
+                    Timestamp(c.deadline.0.saturating_sub(p.bounded_wait_ns)),
+                )
+            })
+            .or(self.last_closed);
+        if let Some(r) = newest {
+            if (counter.wrapping_sub(r.0) as i8) <= 0 {
+                st.late += 1;
+                return None;
             }
+            if !self.plausible(p, now, r, counter, bit) {
+                st.invalid_value += 1;
+                return None;
+            }
+        }
+        Some(self.open_cycle(p, now, rx, counter))
+    }
+
+    /// Open the cycle of sample `counter` at `now` (first frame stamped `rx`), closing the
+    /// oldest open one first when all are in use: its index and the evicted cycle.
+    #[inline]
+    fn open_cycle(
+        &mut self,
+        p: &CoreParams,
+        now: Timestamp,
+        rx: Timestamp,
+        counter: u8,
+    ) -> (usize, Option<ClosedCycle>) {
+        let evicted = if self.open[OPEN_CYCLES - 1].is_some() {
+            self.close_oldest(now)
+        } else {
+            None
         };
-        // Classify and fill.
+        let i = self
+            .open
+            .iter()
+            .position(Option::is_none)
+            .unwrap_or(OPEN_CYCLES - 1);
+        self.open[i] = Some(OpenCycle {
+            counter,
+            deadline: Timestamp(now.0 + p.bounded_wait_ns),
+            first_rx: rx,
+            filled: 0,
+            invalid: 0,
+            input: CycleInput::default(),
+        });
+        (i, evicted)
+    }
+
+    /// Count the sample `s` (of `role`, received at `rx`) as used, after a gap or invalid,
+    /// update its slot's counter and freshness references, and put it into the open cycle
+    /// `idx`.
+    #[inline]
+    fn fill(
+        &mut self,
+        role: &InputBinding,
+        idx: usize,
+        s: SensorSample,
+        rx: Timestamp,
+        st: &mut FrameStats,
+    ) {
+        let SensorSample {
+            slot,
+            counter,
+            sample,
+        } = s;
+        let bit = 1u16 << slot;
         let valid = sample.is_valid();
         let gap = self.last_counter[slot].is_some_and(|c| (counter.wrapping_sub(c) as i8) > 1);
         if self.last_counter[slot].is_none_or(|c| (counter.wrapping_sub(c) as i8) > 0) {
@@ -471,7 +494,7 @@ impl Assembler {
             st.used += 1;
         }
         if valid {
-            self.last_fresh[slot] = Some(tf.time);
+            self.last_fresh[slot] = Some(rx);
         }
         if let Some(c) = self.open[idx].as_mut() {
             c.filled |= bit;
@@ -487,7 +510,79 @@ impl Assembler {
                 Sample::Accel(a) => j.accel = Some(a),
             }
         }
-        Received::Sample { evicted }
+    }
+}
+
+/// A decoded sensor frame: its input slot, sample counter and sample.
+#[derive(Debug, Clone, Copy)]
+struct SensorSample {
+    slot: usize,
+    counter: u8,
+    sample: Sample,
+}
+
+/// A received frame after [`classify`]: a decoded sensor sample, or a frame already settled
+/// (the operator's enable, or dropped).
+enum Classified {
+    Sample(SensorSample),
+    Settled(Received),
+}
+
+/// What the frame `f` is, by its kind, id and length, counted in `st` unless it is a sensor
+/// sample (which [`Assembler::locate`] and [`Assembler::fill`] count).
+#[inline]
+fn classify(p: &CoreParams, f: &Frame, st: &mut FrameStats) -> Classified {
+    if f.kind() == FrameKind::Error {
+        st.error_frame += 1;
+        return Classified::Settled(Received::Dropped);
+    }
+    let id = f.id();
+    let Some(slot) = p.inputs.iter().position(|r| r.id == id) else {
+        return Classified::Settled(classify_other(p, f, st));
+    };
+    let role = &p.inputs[slot];
+    if f.kind() != FrameKind::Data || f.len() != role.message.len {
+        st.wrong_length += 1;
+        return Classified::Settled(Received::Dropped);
+    }
+    match decode(role, f) {
+        Some((counter, sample)) => Classified::Sample(SensorSample {
+            slot,
+            counter,
+            sample,
+        }),
+        None => {
+            st.wrong_length += 1;
+            Classified::Settled(Received::Dropped)
+        }
+    }
+}
+
+/// A frame of no input slot: the operator's enable (when it has the DBC's length and its
+/// bit decodes), or dropped as of the wrong length or an unknown id.
+#[inline]
+fn classify_other(p: &CoreParams, f: &Frame, st: &mut FrameStats) -> Received {
+    let id = f.id();
+    match &p.assist_enable {
+        Some(en) if en.id == id => {
+            let bit = en
+                .enable
+                .and_then(|s| en.message.decode_raw(f, s).ok().flatten());
+            match bit {
+                Some(b) if f.kind() == FrameKind::Data && f.len() == en.message.len => {
+                    st.used += 1;
+                    Received::Enable(b != 0)
+                }
+                _ => {
+                    st.wrong_length += 1;
+                    Received::Dropped
+                }
+            }
+        }
+        _ => {
+            st.unknown_id += 1;
+            Received::Dropped
+        }
     }
 }
 

@@ -567,18 +567,11 @@ impl<E: CycleEstimator> Gateway<E> {
         let (mut ndob_force_n, mut ndob_valid) = ([0.0; 2], false);
         let mut cmd = None;
         if let Some(f) = self.force.as_mut() {
-            let mut input = ForceInput {
+            let input = ForceInput {
+                estimates: &out,
                 now_ns: now.0,
                 inputs_ok,
-                ..ForceInput::default()
             };
-            for (j, e) in out.joints.iter().enumerate().take(n) {
-                input.q[j] = e.q_rad;
-                input.dq[j] = e.dq_rad_s;
-                input.hodo_ddq[j] = e.hodo;
-                input.accel_rad_s2[j] = e.valid.accelerometer.then_some(e.accelerometer_raw);
-                input.torque_nm[j] = e.torque_nm;
-            }
             let r = f.state.step_with_frames(&f.p, &input, self.est.frames());
             force_n = r.force_n;
             force_valid = r.force_valid;

@@ -31,7 +31,8 @@
 //! //       let mut force = ForceState::new(&fp);
 //! // on an AssistEnable frame: force.handle_enable(now_ns, enable_bit);
 //! // per closed cycle, after the estimation core:
-//! let out = force.step(&fp, &ForceInput { q, dq, hodo_ddq, accel_rad_s2, torque_nm, now_ns, inputs_ok });
+//! // (estimates: the estimation core's CycleOutput of the cycle, read in place)
+//! let out = force.step(&fp, &ForceInput { estimates: &estimates, now_ns, inputs_ok });
 //! // InteractionForce.Fx/Fy = out.force_n, ForceValid = out.force_valid
 //! // InteractionForce.NdobFx/NdobFy = out.ndob_force_n, NdobForceValid = out.ndob_force_valid
 //! // AssistCommand (when out.assist is Some): torque_nm, active, phase.bit(), limited

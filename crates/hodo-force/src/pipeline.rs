@@ -2,36 +2,60 @@
 //! disturbance estimation for human–robotic comanipulation" (John Wiley & Sons, 2013): velocity
 //! source, acceleration source, the assist plan, the robust estimator and the assist command, and
 //! the NDOB baseline, as one step. Config/state split: the immutable [`ForceParams`] +
-//! [`ForceState`] (reset = [`ForceState::new`]). Plain numbers in ([`ForceInput`]), plain numbers
-//! out ([`ForceOutput`]); no heap allocation, no panic.
+//! [`ForceState`] (reset = [`ForceState::new`]). The estimation core's output in, read where it is
+//! ([`ForceInput`] borrows it), plain numbers out ([`ForceOutput`]); no heap allocation, no
+//! panic.
 
 use super::{
     AccelSource, AdmittanceInput, AdmittanceParams, AdmittanceState, AidedVelocity, AssistCommand,
     AssistPhase, AssistState, AssistTorques, ForceParams, LoadWeight, NdobState, NumDiff,
     RobustInput, RobustState, VelocitySource,
 };
+use hodo_estimation::estimator::{CycleOutput, JointEstimate};
 use hodo_model::{well_conditioned, JointVector, LinkFrames, MAX_JOINTS};
 
-/// Inputs of one cycle (SI units; entries `≥` the model's joint count are ignored).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ForceInput {
-    /// Link angles (rad).
-    pub q: JointVector,
-    /// Joint velocities of the estimation core (rad/s): the encoder velocity.
-    pub dq: JointVector,
-    /// HODO joint accelerations of the estimation core (rad/s²).
-    pub hodo_ddq: JointVector,
-    /// Accelerometer-derived joint accelerations before the low-pass (rad/s²), `None` where the
-    /// accelerometer estimate of that joint is invalid this cycle.
-    pub accel_rad_s2: [Option<f64>; MAX_JOINTS],
-    /// Joint torques measured by the series-elastic joints (N·m, Hooke's law on the two
+/// Inputs of one cycle: the estimation core's output read where it is (SI units; joints `≥`
+/// the model's joint count are ignored).
+#[derive(Debug, Clone, Copy)]
+pub struct ForceInput<'a> {
+    /// The estimation core's estimates of this cycle. Per joint the step reads the link angle
+    /// `q_rad` (rad), the velocity `dq_rad_s` (rad/s: the encoder velocity), the HODO
+    /// acceleration `hodo` (rad/s²), the accelerometer-derived acceleration before the
+    /// low-pass `accelerometer_raw` (rad/s²; only where `valid.accelerometer`), and the joint
+    /// torque `torque_nm` measured by the series-elastic joints (N·m, Hooke's law on the two
     /// encoders): the torque acting on the links, the NDOB's `τ`.
-    pub torque_nm: JointVector,
+    pub estimates: &'a CycleOutput,
     /// Time of the cycle (ns, the time base of [`ForceState::handle_enable`]).
     pub now_ns: u64,
     /// Every sensor input of this cycle is present and valid and the estimation core's outputs
     /// the pipeline depends on are valid and finite.
     pub inputs_ok: bool,
+}
+
+/// The model's joint count: the joints of the estimates the step reads.
+#[inline]
+fn joints(p: &ForceParams) -> usize {
+    p.robust.model().joints().min(MAX_JOINTS)
+}
+
+impl ForceInput<'_> {
+    /// One estimate of each of the first `n` joints as a vector (zero beyond).
+    #[inline]
+    fn vector(&self, n: usize, f: impl Fn(&JointEstimate) -> f64) -> JointVector {
+        let mut v = JointVector::zeros();
+        for (j, e) in self.estimates.joints.iter().enumerate().take(n) {
+            v[j] = f(e);
+        }
+        v
+    }
+
+    /// The accelerometer-derived acceleration of joint `j` before the low-pass (rad/s²),
+    /// `None` where that estimate is invalid this cycle.
+    #[inline]
+    fn accel_rad_s2(&self, j: usize) -> Option<f64> {
+        let e = &self.estimates.joints[j];
+        e.valid.accelerometer.then_some(e.accelerometer_raw)
+    }
 }
 
 /// Outputs of one cycle.
@@ -94,8 +118,10 @@ impl ForceState {
         self.assist.is_active()
     }
 
-    /// One cycle (1 kHz), in this order:
-    /// 1. Velocity: `encoder` takes `input.dq`; `accelerometer_aided` fuses, per joint, the link
+    /// One cycle (1 kHz), on the estimates of `input` (`q`, `dq`, `hodo_ddq`, `accel` and
+    /// `torque_nm` below: per joint their `q_rad`, `dq_rad_s`, `hodo`, `accelerometer_raw` and
+    /// `torque_nm`), in this order:
+    /// 1. Velocity: `encoder` takes `dq`; `accelerometer_aided` fuses, per joint, the link
     ///    angle with the accelerometer acceleration while `inputs_ok`
     ///    (`dq[j] = aided[j].step(q[j], accel[j], dq[j])`), and resets that joint's observer
     ///    otherwise (the encoder velocity is used then).
@@ -121,7 +147,7 @@ impl ForceState {
     ///    plan.active`, `force_n` finite and `σ_min(J(q)) ≥ force.min_singular_value_m` (the
     ///    flag only: the loop and the assist command run on as before).
     /// 9. NDOB (when `force.ndob.enabled`): while `inputs_ok`, `ndob.step(q, dq,
-    ///    input.torque_nm)` with the velocity of step 1 (the robust estimator's source, so the
+    ///    torque_nm)` with the velocity of step 1 (the robust estimator's source, so the
     ///    two are compared on the same velocity: the NDOB's `p = c M̂ q̇` passes the velocity's
     ///    noise times `c` straight through) and the measured joint torque; otherwise the NDOB
     ///    is reset (its state would integrate a torque it did not see), and its next step
@@ -133,7 +159,7 @@ impl ForceState {
         self.step_with_frames(p, input, None)
     }
 
-    /// [`Self::step`] with the link frames of this cycle's `input.q` when the caller has them
+    /// [`Self::step`] with the link frames of this cycle's joint angles when the caller has them
     /// (the estimator of the same cycle computed them, [`hodo_estimation::estimator::EstimatorState::frames`]):
     /// the NDOB and the robust estimator then evaluate their models without trigonometry. Frames
     /// of another configuration or of other link lengths are not used; the outputs are the same
@@ -144,23 +170,24 @@ impl ForceState {
         input: &ForceInput,
         frames: Option<&LinkFrames>,
     ) -> ForceOutput {
-        let q = input.q;
-        let mut dq = input.dq;
+        let n = joints(p);
+        let q = input.vector(n, |e| e.q_rad);
+        let mut dq = input.vector(n, |e| e.dq_rad_s);
         if p.velocity == VelocitySource::AccelerometerAided {
-            for j in 0..p.robust.model().joints().min(MAX_JOINTS) {
+            for j in 0..n {
                 if input.inputs_ok {
                     dq[j] =
-                        self.aided[j].step(&p.aided_velocity, q[j], input.accel_rad_s2[j], dq[j]);
+                        self.aided[j].step(&p.aided_velocity, q[j], input.accel_rad_s2(j), dq[j]);
                 } else {
                     self.aided[j] = AidedVelocity::new();
                 }
             }
         }
-        let (ndob_force_n, ndob_force_valid) = self.step_ndob(p, input, &dq, frames);
+        let (ndob_force_n, ndob_force_valid) = self.step_ndob(p, input, &q, &dq, frames);
         let mut out = if let Some(ap) = &p.admittance {
-            self.step_admittance(p, ap, input, dq)
+            self.step_admittance(p, ap, input, q, dq)
         } else if p.robust_enabled {
-            self.step_robust(p, input, dq, frames)
+            self.step_robust(p, input, q, dq, frames)
         } else {
             ForceOutput::default()
         };
@@ -169,10 +196,12 @@ impl ForceState {
         out
     }
 
+    /// Step 9, the NDOB on the velocity `dq` of step 1: its force and whether it is valid.
     fn step_ndob(
         &mut self,
         p: &ForceParams,
         input: &ForceInput,
+        q: &JointVector,
         dq: &JointVector,
         frames: Option<&LinkFrames>,
     ) -> ([f64; 2], bool) {
@@ -183,7 +212,8 @@ impl ForceState {
             *state = NdobState::new(np);
             return ([0.0; 2], false);
         }
-        let o = state.step_with_frames(np, &input.q, dq, &input.torque_nm, frames);
+        let torque_nm = input.vector(joints(p), |e| e.torque_nm);
+        let o = state.step_with_frames(np, q, dq, &torque_nm, frames);
         let valid = o.valid && o.force_valid && o.force_n.iter().all(|x| x.is_finite());
         (o.force_n, valid)
     }
@@ -198,6 +228,7 @@ impl ForceState {
         p: &ForceParams,
         ap: &AdmittanceParams,
         input: &ForceInput,
+        q: JointVector,
         dq: JointVector,
     ) -> ForceOutput {
         let mut plan = self.assist.plan(&p.assist, input.now_ns, input.inputs_ok);
@@ -218,9 +249,9 @@ impl ForceState {
             self.admittance.step(
                 ap,
                 &AdmittanceInput {
-                    q: input.q,
+                    q,
                     dq,
-                    torque_nm: input.torque_nm,
+                    torque_nm: input.vector(joints(p), |e| e.torque_nm),
                     load_kg,
                 },
             )
@@ -268,18 +299,20 @@ impl ForceState {
         }
     }
 
+    /// Steps 2–8: the acceleration source, the assist plan, the robust estimator on `q` and
+    /// the velocity `dq` of step 1, the load weight and the assist command.
     fn step_robust(
         &mut self,
         p: &ForceParams,
         input: &ForceInput,
+        q: JointVector,
         dq: JointVector,
         frames: Option<&LinkFrames>,
     ) -> ForceOutput {
-        let q = input.q;
         let nd = self.numdiff.step(&p.numdiff, &dq);
         let ddq = match p.acceleration {
             AccelSource::Numdiff => nd,
-            AccelSource::Hodo => input.hodo_ddq,
+            AccelSource::Hodo => input.vector(joints(p), |e| e.hodo),
         };
         let mut plan = self.assist.plan(&p.assist, input.now_ns, input.inputs_ok);
         if plan.restart || !plan.active {

@@ -1,8 +1,43 @@
 use super::*;
 
-fn input(k: u64, inputs_ok: bool) -> ForceInput {
+/// One cycle's inputs as plain numbers (entries `≥` the model's joint count ignored).
+#[derive(Debug, Clone, Copy, Default)]
+struct Cycle {
+    q: JointVector,
+    dq: JointVector,
+    hodo_ddq: JointVector,
+    accel_rad_s2: [Option<f64>; MAX_JOINTS],
+    torque_nm: JointVector,
+    now_ns: u64,
+    inputs_ok: bool,
+}
+
+impl ForceState {
+    /// [`ForceState::step`] on estimates that carry the numbers of `c`.
+    fn step_cycle(&mut self, p: &ForceParams, c: &Cycle) -> ForceOutput {
+        let mut estimates = CycleOutput::default();
+        for (j, e) in estimates.joints.iter_mut().enumerate() {
+            e.q_rad = c.q[j];
+            e.dq_rad_s = c.dq[j];
+            e.hodo = c.hodo_ddq[j];
+            e.torque_nm = c.torque_nm[j];
+            e.valid.accelerometer = c.accel_rad_s2[j].is_some();
+            e.accelerometer_raw = c.accel_rad_s2[j].unwrap_or_default();
+        }
+        self.step(
+            p,
+            &ForceInput {
+                estimates: &estimates,
+                now_ns: c.now_ns,
+                inputs_ok: c.inputs_ok,
+            },
+        )
+    }
+}
+
+fn input(k: u64, inputs_ok: bool) -> Cycle {
     let t = k as f64 * 1e-3;
-    ForceInput {
+    Cycle {
         q: JointVector::new(-0.4 + 0.1 * t.sin(), 0.8, -0.3),
         dq: JointVector::new(0.1 * t.cos(), 0.0, 0.0),
         hodo_ddq: JointVector::new(-0.1 * t.sin(), 0.0, 0.0),
@@ -18,7 +53,7 @@ fn open_loop_force_is_invalid_and_no_command_when_assist_disabled() {
     let p = ForceParams::rehab_default().expect("valid");
     let mut s = ForceState::new(&p);
     for k in 0..50 {
-        let out = s.step(&p, &input(k, true));
+        let out = s.step_cycle(&p, &input(k, true));
         assert!(!out.force_valid, "assist disabled: the loop is open");
         assert!(out.assist.is_none());
     }
@@ -33,20 +68,20 @@ fn assist_closes_the_loop_while_enabled() {
     let p = ForceParams::from_config(&cfg, &hodo_model::ChainModel::rehab_3link(), 1e-3)
         .expect("valid");
     let mut s = ForceState::new(&p);
-    let out = s.step(&p, &input(0, true));
+    let out = s.step_cycle(&p, &input(0, true));
     assert!(
         out.assist.is_some_and(|c| !c.active && c.inhibited()),
         "no enable seen yet"
     );
     for k in 1..20 {
         s.handle_enable(k * 1_000_000, true);
-        let out = s.step(&p, &input(k, true));
+        let out = s.step_cycle(&p, &input(k, true));
         let c = out.assist.expect("assist enabled");
         assert!(c.active && s.assist_active(), "step {k}");
         assert!(out.force_valid, "step {k}");
         assert!(out.force_n.iter().all(|x| x.is_finite()));
     }
-    let out = s.step(&p, &input(20, false));
+    let out = s.step_cycle(&p, &input(20, false));
     assert!(
         !out.force_valid
             && out
@@ -74,18 +109,18 @@ fn reported_force_adds_the_held_weight_in_both_components() {
     assert!(p.weight.is_some(), "gravity in the plane: calibration on");
     assert_eq!(p.acceleration, AccelSource::Hodo);
     let mut s = ForceState::new(&p);
-    let inp = |k: u64| ForceInput {
+    let inp = |k: u64| Cycle {
         q: JointVector::new(-0.4, 0.8, -0.3),
         hodo_ddq: JointVector::new(0.5, -0.2, 0.1),
         now_ns: k * 1_000_000,
         inputs_ok: true,
         accel_rad_s2: [Some(0.0); MAX_JOINTS],
-        ..ForceInput::default()
+        ..Cycle::default()
     };
     let mut f = vec![];
     for k in 0..300 {
         s.handle_enable(k * 1_000_000, true);
-        f.push(s.step(&p, &inp(k)).force_n);
+        f.push(s.step_cycle(&p, &inp(k)).force_n);
     }
     // During the calibration (steps 0..200) the reported force is the estimate itself.
     let slope = [f[150][0] - f[149][0], f[150][1] - f[149][1]];
@@ -140,7 +175,7 @@ fn a_new_activation_calibrates_the_weight_again() {
             if enable {
                 s.handle_enable(k * 1_000_000, true);
             }
-            s.step(&p, &input(k, true))
+            s.step_cycle(&p, &input(k, true))
                 .assist
                 .map(|c| (c.active, c.phase))
         })
@@ -184,7 +219,7 @@ fn ndob_runs_on_the_measured_torque_without_the_robust_estimator_and_resets_on_b
     let mut direct = NdobState::new(&np);
     for k in 0..30 {
         let i = input(k, true);
-        let out = s.step(&p, &i);
+        let out = s.step_cycle(&p, &i);
         let d = direct.step(&np, &i.q, &i.dq, &i.torque_nm);
         assert!(out.ndob_force_valid && d.force_valid, "step {k}");
         assert_eq!(
@@ -193,13 +228,13 @@ fn ndob_runs_on_the_measured_torque_without_the_robust_estimator_and_resets_on_b
         );
         assert!(!out.force_valid && out.assist.is_none());
     }
-    assert_ne!(s.step(&p, &input(30, true)).ndob_force_n, [0.0; 2]);
-    let out = s.step(&p, &input(31, false));
+    assert_ne!(s.step_cycle(&p, &input(30, true)).ndob_force_n, [0.0; 2]);
+    let out = s.step_cycle(&p, &input(31, false));
     assert!(!out.ndob_force_valid);
     // After the bad cycle the NDOB starts again from a null estimate (as a fresh one).
     let mut fresh = NdobState::new(&np);
     let i = input(32, true);
-    let out = s.step(&p, &i);
+    let out = s.step_cycle(&p, &i);
     assert_eq!(
         out.ndob_force_n,
         fresh.step(&np, &i.q, &i.dq, &i.torque_nm).force_n
@@ -207,7 +242,7 @@ fn ndob_runs_on_the_measured_torque_without_the_robust_estimator_and_resets_on_b
     cfg.ndob.enabled = false;
     let p = ForceParams::from_config(&cfg, &model, 1e-3).expect("valid");
     let mut s = ForceState::new(&p);
-    assert!(!s.step(&p, &input(0, true)).ndob_force_valid);
+    assert!(!s.step_cycle(&p, &input(0, true)).ndob_force_valid);
 }
 
 /// With the torque form at the stretched pose (`J` singular) the estimate is no valid
@@ -233,7 +268,7 @@ fn a_singular_pose_gives_the_weight_calibration_no_sample() {
         if k >= 50 {
             i.q = JointVector::new(0.3, 0.0, 0.0);
         }
-        let out = s.step(&p, &i);
+        let out = s.step_cycle(&p, &i);
         assert!(k < 50 || !out.force_valid, "step {k}: {out:?}");
     }
     assert_eq!(s.weight.mass_kg(), None);
@@ -251,11 +286,11 @@ fn ndob_force_is_invalid_at_a_singular_pose() {
     let p = ForceParams::from_config(&cfg, &model, 1e-3).expect("valid");
     let mut s = ForceState::new(&p);
     let mut i = input(0, true);
-    let out = s.step(&p, &i);
+    let out = s.step_cycle(&p, &i);
     assert!(out.ndob_force_valid, "a regular pose first");
     i.q = JointVector::new(0.3, 0.0, 0.0);
     i.now_ns += 1_000_000;
-    let out = s.step(&p, &i);
+    let out = s.step_cycle(&p, &i);
     assert!(!out.ndob_force_valid, "{out:?}");
 }
 
@@ -270,14 +305,14 @@ fn admittance_params(model: &hodo_model::ChainModel) -> ForceParams {
 }
 
 /// A leg of `kg` held still at `q` by the measured torque (its gravity torque).
-fn held(model: &hodo_model::ChainModel, q: JointVector, kg: f64, k: u64) -> ForceInput {
-    ForceInput {
+fn held(model: &hodo_model::ChainModel, q: JointVector, kg: f64, k: u64) -> Cycle {
+    Cycle {
         q,
         torque_nm: model.with_payload_kg(kg).gravity_torque(&q),
         now_ns: k * 1_000_000,
         inputs_ok: true,
         accel_rad_s2: [Some(0.0); MAX_JOINTS],
-        ..ForceInput::default()
+        ..Cycle::default()
     }
 }
 
@@ -299,7 +334,7 @@ fn admittance_reports_the_external_force_with_the_held_weight() {
     let mut s = ForceState::new(&p);
     for k in 0..cal + 300 {
         s.handle_enable(k * 1_000_000, true);
-        let out = s.step(&p, &held(&model, q, 6.0, k));
+        let out = s.step_cycle(&p, &held(&model, q, 6.0, k));
         let c = out.assist.expect("assist on");
         assert!(c.active, "step {k}");
         let calibrating = k < cal;
@@ -329,7 +364,7 @@ fn admittance_force_validity_and_the_calibrations_samples() {
     let p = admittance_params(&model);
     let cal = p.weight.as_ref().expect("calibration").calibration_steps();
     let mut s = ForceState::new(&p);
-    let out = s.step(&p, &held(&model, JointVector::new(1.2, -1.6, -0.4), 8.0, 0));
+    let out = s.step_cycle(&p, &held(&model, JointVector::new(1.2, -1.6, -0.4), 8.0, 0));
     assert!(
         !out.force_valid && out.assist.is_some_and(|c| !c.active),
         "{out:?}"
@@ -337,7 +372,7 @@ fn admittance_force_validity_and_the_calibrations_samples() {
     let stretched = JointVector::new(0.3, 0.0, 0.0);
     for k in 1..cal + 50 {
         s.handle_enable(k * 1_000_000, true);
-        let out = s.step(&p, &held(&model, stretched, 8.0, k));
+        let out = s.step_cycle(&p, &held(&model, stretched, 8.0, k));
         assert!(!out.force_valid, "step {k}: {out:?}");
         assert!(
             out.assist.is_some_and(|c| c.active && !c.phase.bit()),
@@ -362,18 +397,18 @@ fn admittance_recalibrates_on_reactivation_and_refuses_non_finite_inputs() {
     let mut k = 0;
     while k < cal + 20 {
         s.handle_enable(k * 1_000_000, true);
-        let _ = s.step(&p, &held(&model, q, 8.0, k));
+        let _ = s.step_cycle(&p, &held(&model, q, 8.0, k));
         k += 1;
     }
     assert!(s.weight.mass_kg().is_some());
     for _ in 0..30 {
-        let out = s.step(&p, &held(&model, q, 8.0, k));
+        let out = s.step_cycle(&p, &held(&model, q, 8.0, k));
         k += 1;
         let _ = out;
     }
     assert!(!s.assist_active(), "the enable timed out");
     s.handle_enable(k * 1_000_000, true);
-    let out = s.step(&p, &held(&model, q, 8.0, k));
+    let out = s.step_cycle(&p, &held(&model, q, 8.0, k));
     k += 1;
     assert!(
         out.assist.is_some_and(|c| c.active && !c.phase.bit()),
@@ -383,7 +418,7 @@ fn admittance_recalibrates_on_reactivation_and_refuses_non_finite_inputs() {
     let mut bad = held(&model, q, 8.0, k);
     bad.q[0] = f64::NAN;
     s.handle_enable(k * 1_000_000, true);
-    let out = s.step(&p, &bad);
+    let out = s.step_cycle(&p, &bad);
     assert!(
         out.assist
             .is_some_and(|c| !c.active && c.inhibit == Some(super::super::Inhibit::InvalidInputs)),
