@@ -15,7 +15,9 @@ use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAG
 use hodo_core::{CycleEstimator, Gateway};
 use hodo_estimation::estimator::{CycleOutput, EstimatorConfig};
 use hodo_estimation::sensors::CycleInput;
-use hodo_gateway::config::{GatewayConfig, DEFAULT_CONFIG_ORIGIN, DEFAULT_CONFIG_TOML};
+use hodo_gateway::config::{
+    GatewayConfig, ValidatedConfig, DEFAULT_CONFIG_ORIGIN, DEFAULT_CONFIG_TOML,
+};
 use hodo_gateway::runtime::replay::{replay_mapped, IfaceMap, ReplayError, ReplayOptions};
 use hodo_identify::{identify, Identified, Options, Payload, Source};
 use std::fmt::Write as _;
@@ -210,95 +212,15 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         .into());
     }
     let payload = payload_of(&args)?;
-    let (raw, origin) = match args.config.as_deref() {
-        Some(p) => (GatewayConfig::load(p), p.display().to_string()),
-        None => (
-            GatewayConfig::embedded_default(),
-            DEFAULT_CONFIG_ORIGIN.to_string(),
-        ),
-    };
-    let raw = raw.map_err(config_error)?;
-    let v = raw.validate(&origin).map_err(config_error)?;
-    v.warn();
-    let base: EstimatorConfig = raw
-        .estimator
-        .clone()
-        .unwrap_or_else(EstimatorConfig::rehab_default);
-    let base_text = match &args.config {
-        Some(p) => std::fs::read_to_string(p)
-            .map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", p.display())))?,
-        None => DEFAULT_CONFIG_TOML.to_string(),
-    };
-    // Read every log as replay does.
-    let total_bytes: u64 = args
-        .logs
-        .iter()
-        .filter_map(|p| std::fs::metadata(p).ok())
-        .map(|m| m.len())
-        .sum();
-    let bar = progress_bar(total_bytes);
-    let bytes = Arc::new(AtomicU64::new(0));
-    let never = std::sync::atomic::AtomicBool::new(false);
-    let mut logs = Vec::new();
-    for path in &args.logs {
-        let origin = path.display().to_string();
-        let file = std::fs::File::open(path)
-            .map_err(|e| ExitError::new(EXIT_IO, format!("{origin}: {e}")))?;
-        let input = BufReader::with_capacity(
-            1 << 20,
-            super::replay::Counting {
-                inner: file,
-                bytes: Arc::clone(&bytes),
-            },
-        );
-        let mut gw = Gateway::with_estimator(v.params.core(), Recorder::default());
-        let res = replay_mapped(
-            &mut gw,
-            input,
-            &origin,
-            &mut std::io::sink(),
-            (
-                ReplayOptions::default(),
-                Some(IfaceMap::new(v.sensors_iface, v.gateway_iface)),
-                &never,
-            ),
-            |n| {
-                bar.set_position(bytes.load(Ordering::Relaxed));
-                bar.set_message(format!("{n} frames"));
-            },
-        );
-        match res {
-            Ok(sum) => {
-                if let Some(w) = sum
-                    .ifaces
-                    .as_ref()
-                    .and_then(|m| m.warning("identify: ", &origin))
-                {
-                    bar.suspend(|| eprintln!("{w}"));
-                }
-            }
-            Err(e @ ReplayError::Read { .. }) => {
-                let io = matches!(
-                    &e,
-                    ReplayError::Read {
-                        source: hodo_can::candump::ReadError::Io(_),
-                        ..
-                    }
-                );
-                return Err(ExitError::new(
-                    if io { EXIT_IO } else { EXIT_BAD_INPUT },
-                    e.to_string(),
-                )
-                .into());
-            }
-            Err(ReplayError::Write(e)) => return Err(e.into()),
-        }
-        let rows = std::mem::take(&mut Recorder::rows_of(&mut gw));
-        if rows.is_empty() {
-            bar.suspend(|| eprintln!("identify: warning: {origin}: no sensor samples"));
-        }
-        logs.push(rows);
-    }
+    let (v, base, base_text) = load_base(args.config.as_deref())?;
+    let bar = progress_bar(
+        args.logs
+            .iter()
+            .filter_map(|p| std::fs::metadata(p).ok())
+            .map(|m| m.len())
+            .sum(),
+    );
+    let logs = read_logs(&args.logs, &v, &bar)?;
     bar.set_message("fitting");
     let read_s = start.elapsed().as_secs_f64();
     let opts = Options {
@@ -322,6 +244,112 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         args.output.display()
     );
     Ok(EXIT_OK)
+}
+
+/// The base config (`--config`, or the embedded default), validated: the validated config,
+/// the estimator to start from (the base's or the built-in robot's) and the base's text.
+fn load_base(config: Option<&Path>) -> anyhow::Result<(ValidatedConfig, EstimatorConfig, String)> {
+    let (raw, origin) = match config {
+        Some(p) => (GatewayConfig::load(p), p.display().to_string()),
+        None => (
+            GatewayConfig::embedded_default(),
+            DEFAULT_CONFIG_ORIGIN.to_string(),
+        ),
+    };
+    let raw = raw.map_err(config_error)?;
+    let v = raw.validate(&origin).map_err(config_error)?;
+    v.warn();
+    let base: EstimatorConfig = raw
+        .estimator
+        .clone()
+        .unwrap_or_else(EstimatorConfig::rehab_default);
+    let base_text = match config {
+        Some(p) => std::fs::read_to_string(p)
+            .map_err(|e| ExitError::new(EXIT_IO, format!("{}: {e}", p.display())))?,
+        None => DEFAULT_CONFIG_TOML.to_string(),
+    };
+    Ok((v, base, base_text))
+}
+
+/// Every log read as replay reads it: the cycle inputs of each, in order, with the progress
+/// on `bar`.
+fn read_logs(
+    paths: &[PathBuf],
+    v: &ValidatedConfig,
+    bar: &indicatif::ProgressBar,
+) -> anyhow::Result<Vec<Vec<CycleInput>>> {
+    let bytes = Arc::new(AtomicU64::new(0));
+    let mut logs = Vec::new();
+    for path in paths {
+        let rows = read_log(path, v, bar, &bytes)?;
+        if rows.is_empty() {
+            bar.suspend(|| eprintln!("identify: warning: {}: no sensor samples", path.display()));
+        }
+        logs.push(rows);
+    }
+    Ok(logs)
+}
+
+/// The cycle inputs of the log at `path`, through the gateway core's cycle assembly with the
+/// config's interface rule; the bytes read are added to `bytes` for `bar`.
+fn read_log(
+    path: &Path,
+    v: &ValidatedConfig,
+    bar: &indicatif::ProgressBar,
+    bytes: &Arc<AtomicU64>,
+) -> anyhow::Result<Vec<CycleInput>> {
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let origin = path.display().to_string();
+    let file =
+        std::fs::File::open(path).map_err(|e| ExitError::new(EXIT_IO, format!("{origin}: {e}")))?;
+    let input = BufReader::with_capacity(
+        1 << 20,
+        super::replay::Counting {
+            inner: file,
+            bytes: Arc::clone(bytes),
+        },
+    );
+    let mut gw = Gateway::with_estimator(v.params.core(), Recorder::default());
+    let res = replay_mapped(
+        &mut gw,
+        input,
+        &origin,
+        &mut std::io::sink(),
+        (
+            ReplayOptions::default(),
+            Some(IfaceMap::new(v.sensors_iface, v.gateway_iface)),
+            &never,
+        ),
+        |n| {
+            bar.set_position(bytes.load(Ordering::Relaxed));
+            bar.set_message(format!("{n} frames"));
+        },
+    );
+    match res {
+        Ok(sum) => {
+            if let Some(w) = sum
+                .ifaces
+                .as_ref()
+                .and_then(|m| m.warning("identify: ", &origin))
+            {
+                bar.suspend(|| eprintln!("{w}"));
+            }
+        }
+        Err(e @ ReplayError::Read { .. }) => {
+            let io = matches!(
+                &e,
+                ReplayError::Read {
+                    source: hodo_can::candump::ReadError::Io(_),
+                    ..
+                }
+            );
+            return Err(
+                ExitError::new(if io { EXIT_IO } else { EXIT_BAD_INPUT }, e.to_string()).into(),
+            );
+        }
+        Err(ReplayError::Write(e)) => return Err(e.into()),
+    }
+    Ok(std::mem::take(&mut Recorder::rows_of(&mut gw)))
 }
 
 impl Recorder {
@@ -509,190 +537,4 @@ fn write_replacing(path: &Path, text: &str, force: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-mod figures {
-    //! `--report DIR`: `torque.png` (measured vs predicted joint torque on the held-out rows,
-    //! and the residuals), `accel.png` (each accelerometer's X axis, measured vs fitted) and
-    //! `parameters.png` (each identified parameter's deviation from the base with its 95 %
-    //! interval, in units of the base value), drawn with `plotters` and the embedded font.
-
-    use hodo_identify::{Identified, Source};
-    use plotters::prelude::*;
-    use std::path::Path;
-
-    static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-    type R<T> = Result<T, Box<dyn std::error::Error>>;
-
-    fn register_font() -> R<()> {
-        static ONCE: std::sync::Once = std::sync::Once::new();
-        let mut res = Ok(());
-        ONCE.call_once(|| {
-            res = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-                .map_err(|_| "the embedded font is not a valid TTF".to_string());
-        });
-        res.map_err(Into::into)
-    }
-
-    fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for x in v.filter(|x| x.is_finite()) {
-            lo = lo.min(x);
-            hi = hi.max(x);
-        }
-        if !lo.is_finite() {
-            return (-1.0, 1.0);
-        }
-        let pad = ((hi - lo) * 0.05).max(1e-9);
-        (lo - pad, hi + pad)
-    }
-
-    /// Draw the figures; their file names.
-    pub fn draw(dir: &Path, id: &Identified) -> R<Vec<String>> {
-        register_font()?;
-        let n = id.residual_rms_nm.len();
-        Ok(vec![
-            torque_figure(dir, id, n)?,
-            accel_figure(dir, id, n)?,
-            parameters_figure(dir, id)?,
-        ])
-    }
-
-    /// Torque: one row per joint, measured and predicted; residual below. The file's name.
-    fn torque_figure(dir: &Path, id: &Identified, n: usize) -> R<String> {
-        let name = "torque.png".to_string();
-        let path = dir.join(&name);
-        let root = BitMapBackend::new(&path, (1200, 300 * n as u32 + 100)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let rows = root.split_evenly((n, 2));
-        let v = &id.validation;
-        let (t0, t1) = range(v.iter().map(|r| r.0));
-        for j in 0..n {
-            let (lo, hi) = range(v.iter().flat_map(|r| [r.1[j], r.2[j]]));
-            let mut c = ChartBuilder::on(&rows[2 * j])
-                .caption(
-                    format!("joint {}: held-out torque", j + 1),
-                    ("sans-serif", 18),
-                )
-                .margin(8)
-                .x_label_area_size(30)
-                .y_label_area_size(60)
-                .build_cartesian_2d(t0..t1, lo..hi)?;
-            c.configure_mesh().x_desc("t (s)").y_desc("N·m").draw()?;
-            c.draw_series(
-                v.iter()
-                    .map(|r| Circle::new((r.0, r.1[j]), 1, BLACK.filled())),
-            )?
-            .label("measured")
-            .legend(|(x, y)| Circle::new((x, y), 3, BLACK.filled()));
-            c.draw_series(
-                v.iter()
-                    .map(|r| Circle::new((r.0, r.2[j]), 1, RED.filled())),
-            )?
-            .label("predicted")
-            .legend(|(x, y)| Circle::new((x, y), 3, RED.filled()));
-            c.configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
-            let (lo, hi) = range(v.iter().map(|r| r.1[j] - r.2[j]));
-            let mut c = ChartBuilder::on(&rows[2 * j + 1])
-                .caption(format!("joint {}: residual", j + 1), ("sans-serif", 18))
-                .margin(8)
-                .x_label_area_size(30)
-                .y_label_area_size(60)
-                .build_cartesian_2d(t0..t1, lo..hi)?;
-            c.configure_mesh().x_desc("t (s)").y_desc("N·m").draw()?;
-            c.draw_series(
-                v.iter()
-                    .map(|r| Circle::new((r.0, r.1[j] - r.2[j]), 1, BLUE.filled())),
-            )?;
-        }
-        root.present()?;
-        Ok(name)
-    }
-
-    /// The accelerometers' X axis, measured and fitted. The file's name.
-    fn accel_figure(dir: &Path, id: &Identified, n: usize) -> R<String> {
-        let name = "accel.png".to_string();
-        let path = dir.join(&name);
-        let root = BitMapBackend::new(&path, (1200, 300 * n as u32)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let rows = root.split_evenly((n, 1));
-        for (j, f) in id.accel_fit.iter().enumerate() {
-            let (t0, t1) = range(f.iter().map(|r| r.0));
-            let (lo, hi) = range(f.iter().flat_map(|r| [r.1, r.2]));
-            let mut c = ChartBuilder::on(&rows[j])
-                .caption(
-                    format!("link {} accelerometer X", j + 1),
-                    ("sans-serif", 18),
-                )
-                .margin(8)
-                .x_label_area_size(30)
-                .y_label_area_size(60)
-                .build_cartesian_2d(t0..t1, lo..hi)?;
-            c.configure_mesh().x_desc("t (s)").y_desc("V").draw()?;
-            c.draw_series(LineSeries::new(f.iter().map(|r| (r.0, r.1)), BLACK))?
-                .label("measured")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
-            c.draw_series(LineSeries::new(f.iter().map(|r| (r.0, r.2)), RED))?
-                .label("fitted")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
-            c.configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
-        }
-        root.present()?;
-        Ok(name)
-    }
-
-    /// Parameters: (value − base)/|base| with ±1.96σ/|base|. The file's name.
-    fn parameters_figure(dir: &Path, id: &Identified) -> R<String> {
-        let name = "parameters.png".to_string();
-        let path = dir.join(&name);
-        let pts: Vec<(String, f64, f64)> = id
-            .params
-            .iter()
-            .filter_map(|p| match p.source {
-                Source::Identified { sigma } if p.base.abs() > 0.0 && sigma.is_finite() => Some((
-                    format!("{}.{}", p.table.trim_start_matches("estimator."), p.key),
-                    (p.value - p.base) / p.base.abs(),
-                    1.96 * sigma / p.base.abs(),
-                )),
-                _ => None,
-            })
-            .filter(|p| !p.0.contains("zero_offset"))
-            .collect();
-        let h = 40 + 22 * pts.len() as u32;
-        let root = BitMapBackend::new(&path, (1200, h.max(200))).into_drawing_area();
-        root.fill(&WHITE)?;
-        let (lo, hi) = range(pts.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]));
-        let (lo, hi) = (lo.min(-0.05), hi.max(0.05));
-        let (left, right) = root.split_horizontally(420);
-        for (i, p) in pts.iter().enumerate() {
-            left.draw(&Text::new(
-                p.0.clone(),
-                (5, 30 + 22 * i as i32),
-                ("sans-serif", 14),
-            ))?;
-        }
-        let mut c = ChartBuilder::on(&right)
-            .caption(
-                "identified − base, relative to the base (95 % interval)",
-                ("sans-serif", 16),
-            )
-            .margin(8)
-            .x_label_area_size(30)
-            .build_cartesian_2d(lo..hi, -(pts.len() as f64)..0.5)?;
-        c.configure_mesh().disable_y_mesh().y_labels(0).draw()?;
-        for (i, p) in pts.iter().enumerate() {
-            let y = -(i as f64);
-            c.draw_series(std::iter::once(PathElement::new(
-                [(p.1 - p.2, y), (p.1 + p.2, y)],
-                BLUE.stroke_width(2),
-            )))?;
-            c.draw_series(std::iter::once(Circle::new((p.1, y), 3, BLUE.filled())))?;
-        }
-        root.present()?;
-        Ok(name)
-    }
-}
+mod figures;

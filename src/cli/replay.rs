@@ -20,7 +20,9 @@ use anyhow::Context;
 use hodo_can::candump::{skipped_report, too_many_bad};
 use hodo_core::Gateway;
 use hodo_gateway::config::load_validated;
-use hodo_gateway::runtime::replay::{replay_mapped, IfaceMap, ReplayError, ReplayOptions};
+use hodo_gateway::runtime::replay::{
+    replay_mapped, IfaceMap, ReplayError, ReplayOptions, ReplaySummary,
+};
 use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
@@ -270,27 +272,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     v.warn();
     let params = v.params.clone();
     let mut gw = Gateway::new(&params);
-    let is_stdin = args.input.as_os_str() == "-";
-    let origin = if is_stdin {
-        "<stdin>".to_string()
-    } else {
-        args.input.display().to_string()
-    };
-    let (input, input_meta): (Box<dyn Read>, _) = if is_stdin {
-        use std::os::fd::AsFd;
-        let meta = std::io::stdin()
-            .as_fd()
-            .try_clone_to_owned()
-            .map(std::fs::File::from)
-            .and_then(|f| f.metadata())
-            .ok();
-        (Box::new(std::io::stdin().lock()), meta)
-    } else {
-        let file = std::fs::File::open(&args.input)
-            .map_err(|e| ExitError::new(EXIT_IO, format!("{origin}: {e}")))?;
-        let meta = file.metadata().ok();
-        (Box::new(file), meta)
-    };
+    let (origin, input, input_meta) = open_input(&args.input)?;
     let input_id = input_meta.as_ref().filter(|m| m.is_file()).map(identity);
     let size = input_meta
         .as_ref()
@@ -300,24 +282,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let out_name = output.name();
     // From here a signal no longer kills the process: the output is put in order first.
     install_signal_handlers();
-    let sink: Box<dyn Write> = match &output {
-        Output::Stdout => Box::new(std::io::stdout().lock()),
-        Output::InPlace(p) => {
-            Box::new(std::fs::File::create(p).map_err(|e| open_error(&out_name, p, false, &e))?)
-        }
-        Output::Replace { target, tmp } => {
-            let f = std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(tmp)
-                .map_err(|e| open_error(&out_name, tmp, true, &e))?;
-            // A file that is replaced keeps its permissions.
-            if let Ok(m) = std::fs::metadata(target) {
-                let _ = f.set_permissions(m.permissions());
-            }
-            Box::new(f)
-        }
-    };
+    let sink = open_sink(&output, &out_name)?;
     let res = write_replay(
         &mut gw,
         input,
@@ -334,49 +299,116 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         ),
     );
     if STOP.load(Ordering::Relaxed) {
-        let lines = res.as_ref().map_or(String::new(), |(sum, _)| {
-            format!(" after {} input line(s)", sum.lines)
-        });
-        let what = match &output {
-            Output::Replace { target, tmp } => {
-                let _ = std::fs::remove_file(tmp);
-                format!(
-                    "{} not written (a file already there is left as it was)",
-                    target.display()
-                )
-            }
-            _ => format!("{out_name} holds the frames up to there"),
-        };
-        eprintln!("replay: interrupted by {}{lines}: {what}", signal_name());
+        report_interrupted(&output, &out_name, &res);
         return Ok(EXIT_OK);
     }
-    let res = res.and_then(|(sum, secs)| {
-        if sum.skipped > 0 {
-            eprintln!(
-                "{}",
-                skipped_report("replay: ", &origin, sum.skipped, sum.lines, &sum.first_bad)
-            );
+    let res = res.and_then(|(sum, secs)| judge_input(&sum, &origin).map(|()| (sum, secs)));
+    let (sum, secs) = finish_output(&output, res)?;
+    print_summary(&sum, secs, &origin, v.cycle.max_silence_ms);
+    eprintln!("replay: {}", gw.stats());
+    eprintln!("replay: cycle latency {}", gw.latency());
+    Ok(EXIT_OK)
+}
+
+/// The input at `path` (`-`: the standard input): its name in messages, the reader, and its
+/// metadata when known.
+fn open_input(path: &Path) -> anyhow::Result<(String, Box<dyn Read>, Option<std::fs::Metadata>)> {
+    if path.as_os_str() == "-" {
+        use std::os::fd::AsFd;
+        let meta = std::io::stdin()
+            .as_fd()
+            .try_clone_to_owned()
+            .map(std::fs::File::from)
+            .and_then(|f| f.metadata())
+            .ok();
+        return Ok((
+            "<stdin>".to_string(),
+            Box::new(std::io::stdin().lock()),
+            meta,
+        ));
+    }
+    let origin = path.display().to_string();
+    let file =
+        std::fs::File::open(path).map_err(|e| ExitError::new(EXIT_IO, format!("{origin}: {e}")))?;
+    let meta = file.metadata().ok();
+    Ok((origin, Box::new(file), meta))
+}
+
+/// Open what `output` (named `out_name`) writes to: the standard output, the file in place,
+/// or a new temporary file with the permissions of the file it replaces.
+fn open_sink(output: &Output, out_name: &str) -> anyhow::Result<Box<dyn Write>> {
+    Ok(match output {
+        Output::Stdout => Box::new(std::io::stdout().lock()),
+        Output::InPlace(p) => {
+            Box::new(std::fs::File::create(p).map_err(|e| open_error(out_name, p, false, &e))?)
         }
-        if too_many_bad(sum.skipped, sum.lines, sum.frames_in) {
-            return Err(anyhow::Error::new(ExitError::new(
-                EXIT_BAD_INPUT,
-                format!(
-                    "{origin}: {} of {} lines malformed{}: not a candump log?",
-                    sum.skipped,
-                    sum.lines,
-                    if sum.frames_in == 0 { ", no frame" } else { "" }
-                ),
-            )));
+        Output::Replace { target, tmp } => {
+            let f = std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(tmp)
+                .map_err(|e| open_error(out_name, tmp, true, &e))?;
+            // A file that is replaced keeps its permissions.
+            if let Ok(m) = std::fs::metadata(target) {
+                let _ = f.set_permissions(m.permissions());
+            }
+            Box::new(f)
         }
-        if sum.frames_in == 0 {
-            eprintln!(
-                "replay: warning: {origin}: no frames in the log ({} line(s))",
-                sum.lines
-            );
-        }
-        Ok((sum, secs))
+    })
+}
+
+/// A replay stopped by a signal: the temporary file removed, and what the output holds said
+/// on stderr.
+fn report_interrupted(output: &Output, out_name: &str, res: &anyhow::Result<(ReplaySummary, f64)>) {
+    let lines = res.as_ref().map_or(String::new(), |(sum, _)| {
+        format!(" after {} input line(s)", sum.lines)
     });
-    let res = match (&output, res) {
+    let what = match output {
+        Output::Replace { target, tmp } => {
+            let _ = std::fs::remove_file(tmp);
+            format!(
+                "{} not written (a file already there is left as it was)",
+                target.display()
+            )
+        }
+        _ => format!("{out_name} holds the frames up to there"),
+    };
+    eprintln!("replay: interrupted by {}{lines}: {what}", signal_name());
+}
+
+/// The input `origin` judged from its summary: the `--skip-bad` report, exit 3 when too many
+/// of its lines are malformed, a warning when it holds no frame.
+fn judge_input(sum: &ReplaySummary, origin: &str) -> anyhow::Result<()> {
+    if sum.skipped > 0 {
+        eprintln!(
+            "{}",
+            skipped_report("replay: ", origin, sum.skipped, sum.lines, &sum.first_bad)
+        );
+    }
+    if too_many_bad(sum.skipped, sum.lines, sum.frames_in) {
+        return Err(anyhow::Error::new(ExitError::new(
+            EXIT_BAD_INPUT,
+            format!(
+                "{origin}: {} of {} lines malformed{}: not a candump log?",
+                sum.skipped,
+                sum.lines,
+                if sum.frames_in == 0 { ", no frame" } else { "" }
+            ),
+        )));
+    }
+    if sum.frames_in == 0 {
+        eprintln!(
+            "replay: warning: {origin}: no frames in the log ({} line(s))",
+            sum.lines
+        );
+    }
+    Ok(())
+}
+
+/// Put a replaced output in place: its temporary file renamed over the target after a replay
+/// that succeeded, removed after one that failed.
+fn finish_output<T>(output: &Output, res: anyhow::Result<T>) -> anyhow::Result<T> {
+    match (output, res) {
         (Output::Replace { target, tmp }, Ok(sum)) => {
             std::fs::rename(tmp, target).map(|()| sum).map_err(|e| {
                 let _ = std::fs::remove_file(tmp);
@@ -392,8 +424,13 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             Err(e)
         }
         (_, r) => r,
-    };
-    let (sum, secs) = res?;
+    }
+}
+
+/// The summary of a finished replay of `origin` on stderr: the frame counts and rate, then
+/// the warnings on its interfaces, silences (longer than `max_silence_ms`) and backward
+/// times.
+fn print_summary(sum: &ReplaySummary, secs: f64, origin: &str, max_silence_ms: u64) {
     eprintln!(
         "replay: {} input frames -> {} output frames in {secs:.2} s ({:.2} M frames/s){}",
         sum.frames_in,
@@ -408,11 +445,10 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     if let Some(w) = sum
         .ifaces
         .as_ref()
-        .and_then(|m| m.warning("replay: ", &origin))
+        .and_then(|m| m.warning("replay: ", origin))
     {
         eprintln!("{w}");
     }
-    let max_silence_ms = v.cycle.max_silence_ms;
     if let Some((line, gap_ns)) = sum.first_silence {
         eprintln!(
             "replay: warning: {origin}:{line}: time jumps by {:.6} s, more than cycle.max_silence_ms = {max_silence_ms} ms: session ended (one stale status), resumed at the new time{}",
@@ -427,9 +463,6 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             sum.backward
         );
     }
-    eprintln!("replay: {}", gw.stats());
-    eprintln!("replay: cycle latency {}", gw.latency());
-    Ok(EXIT_OK)
 }
 
 /// The progress of a replay that has read `read` of `size` input bytes, in percent: 0 when the
@@ -451,7 +484,7 @@ fn write_replay(
     sink: Box<dyn Write>,
     out_name: &str,
     (opts, ifaces): (ReplayOptions, IfaceMap),
-) -> anyhow::Result<(hodo_gateway::runtime::replay::ReplaySummary, f64)> {
+) -> anyhow::Result<(ReplaySummary, f64)> {
     let mut out = BufWriter::with_capacity(1 << 20, Interruptible(sink));
     let bytes = Arc::new(AtomicU64::new(0));
     let input = BufReader::with_capacity(

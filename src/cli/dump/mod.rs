@@ -222,7 +222,19 @@ fn dump_log<W: Write>(
     skip_bad: bool,
     silence: Option<u64>,
 ) -> anyhow::Result<u8> {
-    let period = silence.is_some();
+    let (name, mut reader) = open_log(path, skip_bad)?;
+    p.header().map_err(out_err)?;
+    let read = print_frames(p, &mut reader, silence.is_some(), &name)?;
+    p.finish().map_err(out_err)?;
+    if let Some(limit) = silence {
+        warn_period(p, &name, limit, &read);
+    }
+    judge_log(&reader, &name, read.frames)?;
+    Ok(EXIT_OK)
+}
+
+/// The log at `path` (`-`: standard input) opened in its format, with its name in messages.
+fn open_log(path: &PathBuf, skip_bad: bool) -> anyhow::Result<(String, Source)> {
     let is_stdin = path.as_os_str() == "-";
     let name = if is_stdin {
         "<stdin>".to_string()
@@ -237,30 +249,49 @@ fn dump_log<W: Write>(
                 .map_err(|e| ExitError::new(EXIT_IO, format!("{name}: {e}")))?,
         )
     };
-    let mut reader = Source::open(input, skip_bad)
+    let reader = Source::open(input, skip_bad)
         .map_err(|e| anyhow::Error::new(ExitError::new(EXIT_IO, format!("{name}: {e}"))))?;
-    p.header().map_err(out_err)?;
-    let mut frames: u64 = 0;
-    // The lines of the first silence that ended the `--period` grid and of the first frame
-    // before its period.
-    let mut silence_line: Option<u64> = None;
-    let mut backward_line: Option<u64> = None;
+    Ok((name, reader))
+}
+
+/// What [`print_frames`] read: the frames, and the lines of the first silence that ended the
+/// `--period` grid and of the first frame before its period.
+struct Printed {
+    frames: u64,
+    silence_line: Option<u64>,
+    backward_line: Option<u64>,
+}
+
+/// Every frame of `reader` through the printer (`period`: with `--period`, whose silences
+/// and backward times are located); an input error finishes the printer and ends the dump
+/// (exit 4 for I/O, 3 for a malformed log).
+fn print_frames<W: Write>(
+    p: &mut Printer<W>,
+    reader: &mut Source,
+    period: bool,
+    name: &str,
+) -> anyhow::Result<Printed> {
+    let mut read = Printed {
+        frames: 0,
+        silence_line: None,
+        backward_line: None,
+    };
     loop {
         match reader.next_frame() {
             Ok(Some((tf, orig))) => {
-                frames += 1;
+                read.frames += 1;
                 p.frame(&tf, orig).map_err(out_err)?;
                 if period {
                     let s = p.silences();
-                    if silence_line.is_none() && s.count > 0 {
-                        silence_line = Some(reader.line_no());
+                    if read.silence_line.is_none() && s.count > 0 {
+                        read.silence_line = Some(reader.line_no());
                     }
-                    if backward_line.is_none() && s.backward > 0 {
-                        backward_line = Some(reader.line_no());
+                    if read.backward_line.is_none() && s.backward > 0 {
+                        read.backward_line = Some(reader.line_no());
                     }
                 }
             }
-            Ok(None) => break,
+            Ok(None) => return Ok(read),
             Err(ReadError::Io(e)) => {
                 p.finish().map_err(out_err)?;
                 return Err(anyhow::Error::new(ExitError::new(
@@ -277,9 +308,14 @@ fn dump_log<W: Write>(
             }
         }
     }
-    p.finish().map_err(out_err)?;
+}
+
+/// The warnings of `--period` with the silence `limit` once the log `name` is printed: the
+/// first silence that ended the grid, the frames before the period in progress, the columns
+/// that never had a value.
+fn warn_period<W: Write>(p: &Printer<W>, name: &str, limit: u64, read: &Printed) {
     let sil = p.silences();
-    if let (Some(limit), Some((from, to)), Some(line)) = (silence, sil.first, silence_line) {
+    if let (Some((from, to)), Some(line)) = (sil.first, read.silence_line) {
         let (how, by) = if to >= from {
             ("jumps forward", to.saturating_sub(from))
         } else {
@@ -298,7 +334,7 @@ fn dump_log<W: Write>(
             }
         );
     }
-    if let (Some(limit), Some(line)) = (silence, backward_line) {
+    if let Some(line) = read.backward_line {
         eprintln!(
             "hodo-gateway: warning: {name}:{line}: time goes back, by up to {} before the period in progress ({} frame(s) in all), by less than the silence of {} (--max-silence): such frames count in the period in progress (a shorter --max-silence starts a new grid at them)",
             seconds(sil.backward_max_ns),
@@ -307,18 +343,23 @@ fn dump_log<W: Write>(
         );
     }
     let unfilled = p.unfilled_columns();
-    if period && !unfilled.is_empty() {
+    if !unfilled.is_empty() {
         eprintln!(
             "hodo-gateway: warning: {name}: no value for {} in the log, so no row (--period writes rows once every column has a value; leave them out with --filter)",
             unfilled.join(", ")
         );
     }
+}
+
+/// The log `name` judged once read (`frames` frames): the `--skip-bad` report and exit 3
+/// when too many of its lines are malformed, a warning when it holds no frame.
+fn judge_log(reader: &Source, name: &str, frames: u64) -> anyhow::Result<()> {
     if reader.skipped() > 0 {
         eprintln!(
             "{}",
             skipped_report(
                 "hodo-gateway: ",
-                &name,
+                name,
                 reader.skipped(),
                 reader.line_no(),
                 reader.first_bad()
@@ -341,7 +382,7 @@ fn dump_log<W: Write>(
             reader.line_no()
         );
     }
-    Ok(EXIT_OK)
+    Ok(())
 }
 
 /// A log source: the fast candump scanner, or the reader of the other formats.
