@@ -42,10 +42,62 @@ put("blf", "frames", b"\x00" + (ROOT / V / "frames.blf").read_bytes())
 put("blf", "hand", b"\x00" + (ROOT / V / "hand.blf").read_bytes())
 put("blf", "steps", b"\x03\x00\x05\x01" + (ROOT / V / "hand.blf").read_bytes())
 
-# dbc_load: the DBC files as they are.
+# dbc_load: small DBC files, each the header of one of the project's DBC files with one of its
+# messages and that message's statements (comments, attributes, value tables, value types,
+# extended multiplexing), and the files that are small enough as they are: at most
+# DBC_MAX_LEN bytes, the -max_len scripts/fuzz gives the target.
+DBC_MAX_LEN = 4096
+
+
+def dbc_statements(text):
+    """The statements after the message blocks, each ending with ';' (a CM_ may span lines)."""
+    out, cur = [], []
+    for line in text.splitlines(keepends=True):
+        if not cur and not line.strip():
+            continue
+        cur.append(line)
+        if line.rstrip().endswith(";"):
+            out.append("".join(cur))
+            cur = []
+    return out
+
+
+def dbc_messages(text):
+    """(header, [(id, block)], statements) of a DBC text."""
+    start = text.index("\nBO_ ") + 1
+    header, rest = text[:start], text[start:]
+    blocks, tail = [], []
+    for chunk in rest.split("\n\n"):
+        if chunk.startswith("BO_ "):
+            blocks.append((int(chunk.split()[1]), chunk.rstrip("\n") + "\n\n"))
+        else:
+            tail.append(chunk)
+    return header, blocks, dbc_statements("\n\n".join(tail))
+
+
+def of_message(stmt, mid):
+    words = stmt.split()
+    if words[0] in ("BA_DEF_", "BA_DEF_DEF_", "VAL_TABLE_"):
+        return True
+    return str(mid) in words[:5] and any(k in words[:4] for k in ("BO_", "SG_", "VAL_", "SIG_VALTYPE_", "SG_MUL_VAL_"))
+
+
 for p in ["dbc/sensors.dbc", "dbc/gateway.dbc", "dbc/truth.dbc",
           "tests/data/dbc/exotic.dbc", "tests/data/dbc/overloaded.dbc"]:
-    put("dbc_load", pathlib.Path(p).name, (ROOT / p).read_bytes())
+    data = (ROOT / p).read_bytes()
+    stem = pathlib.Path(p).stem
+    if len(data) <= DBC_MAX_LEN:
+        put("dbc_load", pathlib.Path(p).name, data)
+    header, blocks, stmts = dbc_messages(data.decode("cp1252"))
+    for mid, block in blocks:
+        text = header + block + "".join(x for x in stmts if of_message(x, mid))
+        seed = text.encode("cp1252")
+        if len(seed) <= DBC_MAX_LEN:
+            put("dbc_load", f"{stem}.{mid}.dbc", seed)
+
+# report_input: candump log text (the report reads candump logs).
+put("report_input", "robot_5ms", lines("tests/data/logs/robot_5ms.log", 40))
+put("report_input", "raw_kinds", lines("tests/data/logs/raw_kinds.log", 40))
 
 # config: the shipped configs.
 for p in sorted((ROOT / "config").glob("*.toml")):

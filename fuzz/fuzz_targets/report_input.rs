@@ -12,38 +12,75 @@
 use hodo_can::candump::LogReader;
 use hodo_gateway::config::load_validated;
 use hodo_report::{analyze, Collector, JointNames, Params};
+use hodo_can::dbc::Database;
 use libfuzzer_sys::fuzz_target;
+use std::sync::OnceLock;
+
+/// What does not depend on the input: the embedded default config's databases, joint names
+/// and report parameters (its validation alone costs more than a small input's run).
+struct Setup {
+    dbs: Vec<Database>,
+    names: Vec<JointNames>,
+    force: String,
+    sample_period_ns: u64,
+    max_silence_ns: u64,
+    params: Params,
+}
+
+fn setup() -> Option<&'static Setup> {
+    static S: OnceLock<Option<Setup>> = OnceLock::new();
+    S.get_or_init(|| {
+        let v = load_validated(None).ok()?;
+        let r = &v.roles;
+        let names = r
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| JointNames {
+                sensors: vec![
+                    j.motor_encoder.clone(),
+                    j.link_encoder.clone(),
+                    j.accelerometer.clone(),
+                ],
+                link_encoder: j.link_encoder.clone(),
+                count_signal: r.encoder_signals.count.clone(),
+                error_signal: r.encoder_signals.error.clone(),
+                counter_signal: r.encoder_signals.counter.clone(),
+                estimates: j.estimates.clone(),
+                truth: format!("Truth_Joint{}", i + 1),
+            })
+            .collect();
+        let links = v
+            .params
+            .estimator()
+            .joint
+            .iter()
+            .map(|j| j.link_encoder)
+            .collect();
+        let mut params = Params::new(1.0 / v.params.estimator().dt_s, 2, 20.0, links);
+        params.margin_s = 0.01;
+        Some(Setup {
+            dbs: vec![v.sensors_db.clone(), v.gateway_db.clone()],
+            names,
+            force: r.interaction_force.clone(),
+            sample_period_ns: v.params.core().sample_period_ns,
+            max_silence_ns: v.params.core().max_silence_ns,
+            params,
+        })
+    })
+    .as_ref()
+}
 
 fuzz_target!(|input: &[u8]| {
-    let Ok(v) = load_validated(None) else {
+    let Some(s) = setup() else {
         return;
     };
-    let r = &v.roles;
-    let names: Vec<JointNames> = r
-        .joints
-        .iter()
-        .enumerate()
-        .map(|(i, j)| JointNames {
-            sensors: vec![
-                j.motor_encoder.clone(),
-                j.link_encoder.clone(),
-                j.accelerometer.clone(),
-            ],
-            link_encoder: j.link_encoder.clone(),
-            count_signal: r.encoder_signals.count.clone(),
-            error_signal: r.encoder_signals.error.clone(),
-            counter_signal: r.encoder_signals.counter.clone(),
-            estimates: j.estimates.clone(),
-            truth: format!("Truth_Joint{}", i + 1),
-        })
-        .collect();
-    let dbs = vec![v.sensors_db.clone(), v.gateway_db.clone()];
     let Ok(mut col) = Collector::new(
-        &dbs,
-        &names,
-        &r.interaction_force,
-        v.params.core().sample_period_ns,
-        v.params.core().max_silence_ns,
+        &s.dbs,
+        &s.names,
+        &s.force,
+        s.sample_period_ns,
+        s.max_silence_ns,
     ) else {
         return;
     };
@@ -63,16 +100,7 @@ fuzz_target!(|input: &[u8]| {
         .session
         .iter()
         .all(|&s| (s as usize) < rec.sessions.len()));
-    let links = v
-        .params
-        .estimator()
-        .joint
-        .iter()
-        .map(|j| j.link_encoder)
-        .collect();
-    let mut p = Params::new(1.0 / v.params.estimator().dt_s, 2, 20.0, links);
-    p.margin_s = 0.01;
-    if let Ok((rep, _)) = analyze(&rec, &p) {
-        assert_eq!(rep.joints.len(), names.len());
+    if let Ok((rep, _)) = analyze(&rec, &s.params) {
+        assert_eq!(rep.joints.len(), s.names.len());
     }
 });

@@ -45,7 +45,6 @@
 //! phase). With the loop open `K_0 η` integrates the load velocity and is not a force: the
 //! pipeline then resets the state every cycle and reports `force_valid = false`.
 #![forbid(unsafe_code)]
-
 // `!(x > 0.0)` is deliberate throughout: it also rejects NaN. Index loops run over several
 // fixed-size arrays at once.
 #![allow(
