@@ -485,6 +485,29 @@ impl ValidatedConfig {
             eprintln!("warning: {}: {a}", self.origin);
         }
     }
+
+    /// The role map's names of each joint's messages and signals, as the report reads a
+    /// recording (its truth messages are `Truth_Joint<N>` of the builtin truth DBC).
+    pub fn report_joint_names(&self) -> Vec<hodo_report::JointNames> {
+        let r = &self.roles;
+        r.joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| hodo_report::JointNames {
+                sensors: vec![
+                    j.motor_encoder.clone(),
+                    j.link_encoder.clone(),
+                    j.accelerometer.clone(),
+                ],
+                link_encoder: j.link_encoder.clone(),
+                count_signal: r.encoder_signals.count.clone(),
+                error_signal: r.encoder_signals.error.clone(),
+                counter_signal: r.encoder_signals.counter.clone(),
+                estimates: j.estimates.clone(),
+                truth: format!("Truth_Joint{}", i + 1),
+            })
+            .collect()
+    }
 }
 
 /// Load `path` (or the embedded default when `None`) and validate it.

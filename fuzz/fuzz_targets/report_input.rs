@@ -32,24 +32,7 @@ fn setup() -> Option<&'static Setup> {
     S.get_or_init(|| {
         let v = load_validated(None).ok()?;
         let r = &v.roles;
-        let names = r
-            .joints
-            .iter()
-            .enumerate()
-            .map(|(i, j)| JointNames {
-                sensors: vec![
-                    j.motor_encoder.clone(),
-                    j.link_encoder.clone(),
-                    j.accelerometer.clone(),
-                ],
-                link_encoder: j.link_encoder.clone(),
-                count_signal: r.encoder_signals.count.clone(),
-                error_signal: r.encoder_signals.error.clone(),
-                counter_signal: r.encoder_signals.counter.clone(),
-                estimates: j.estimates.clone(),
-                truth: format!("Truth_Joint{}", i + 1),
-            })
-            .collect();
+        let names = v.report_joint_names();
         let links = v
             .params
             .estimator()

@@ -335,18 +335,7 @@ fn read_log(
                 bar.suspend(|| eprintln!("{w}"));
             }
         }
-        Err(e @ ReplayError::Read { .. }) => {
-            let io = matches!(
-                &e,
-                ReplayError::Read {
-                    source: hodo_can::candump::ReadError::Io(_),
-                    ..
-                }
-            );
-            return Err(
-                ExitError::new(if io { EXIT_IO } else { EXIT_BAD_INPUT }, e.to_string()).into(),
-            );
-        }
+        Err(e @ ReplayError::Read { .. }) => return Err(super::replay::read_failed(&e).into()),
         Err(ReplayError::Write(e)) => return Err(e.into()),
     }
     Ok(std::mem::take(&mut Recorder::rows_of(&mut gw)))

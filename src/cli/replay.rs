@@ -520,24 +520,25 @@ fn write_replay(
     }
     let sum = match res {
         Ok(s) => s,
-        Err(e @ ReplayError::Read { .. }) => {
-            let io = matches!(
-                &e,
-                ReplayError::Read {
-                    source: hodo_can::candump::ReadError::Io(_),
-                    ..
-                }
-            );
-            return Err(
-                ExitError::new(if io { EXIT_IO } else { EXIT_BAD_INPUT }, e.to_string()).into(),
-            );
-        }
+        Err(e @ ReplayError::Read { .. }) => return Err(read_failed(&e).into()),
         Err(ReplayError::Write(e)) => {
             return Err(anyhow::Error::new(e).context(format!("writing {out_name}")))
         }
     };
     out.flush().with_context(|| format!("writing {out_name}"))?;
     Ok((sum, start.elapsed().as_secs_f64()))
+}
+
+/// The exit of a log that could not be read: an I/O error (exit 4) or a malformed log (exit 3).
+pub(crate) fn read_failed(e: &ReplayError) -> ExitError {
+    let io = matches!(
+        e,
+        ReplayError::Read {
+            source: hodo_can::candump::ReadError::Io(_),
+            ..
+        }
+    );
+    ExitError::new(if io { EXIT_IO } else { EXIT_BAD_INPUT }, e.to_string())
 }
 
 #[cfg(test)]

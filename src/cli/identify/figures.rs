@@ -7,18 +7,7 @@ use hodo_identify::{Identified, Source};
 use plotters::prelude::*;
 use std::path::Path;
 
-static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 type R<T> = Result<T, Box<dyn std::error::Error>>;
-
-fn register_font() -> R<()> {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    let mut res = Ok(());
-    ONCE.call_once(|| {
-        res = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-            .map_err(|_| "the embedded font is not a valid TTF".to_string());
-    });
-    res.map_err(Into::into)
-}
 
 fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -35,7 +24,7 @@ fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// Draw the figures; their file names.
 pub fn draw(dir: &Path, id: &Identified) -> R<Vec<String>> {
-    register_font()?;
+    crate::cli::report::figures::register_font()?;
     let n = id.residual_rms_nm.len();
     Ok(vec![
         torque_figure(dir, id, n)?,

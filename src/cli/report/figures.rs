@@ -165,7 +165,8 @@ where
     Ok(drawn)
 }
 
-fn register_font() -> DrawResult<()> {
+/// Register the embedded font as `sans-serif` (once per process): every figure's text.
+pub(crate) fn register_font() -> DrawResult<()> {
     static ONCE: std::sync::Once = std::sync::Once::new();
     let mut res = Ok(());
     ONCE.call_once(|| {

@@ -4,14 +4,14 @@
 //! PNG figures ([`figures`]).
 
 mod checks;
-mod figures;
+pub(crate) mod figures;
 mod input;
 mod output;
 mod write;
 
 use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
 use hodo_gateway::config::{load_validated, ValidatedConfig};
-use hodo_report::{analyze, Collector, JointNames, Params};
+use hodo_report::{analyze, Collector, Params};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
@@ -103,27 +103,6 @@ fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
     Ok(p)
 }
 
-fn joint_names(v: &ValidatedConfig) -> Vec<JointNames> {
-    let r = &v.roles;
-    r.joints
-        .iter()
-        .enumerate()
-        .map(|(i, j)| JointNames {
-            sensors: vec![
-                j.motor_encoder.clone(),
-                j.link_encoder.clone(),
-                j.accelerometer.clone(),
-            ],
-            link_encoder: j.link_encoder.clone(),
-            count_signal: r.encoder_signals.count.clone(),
-            error_signal: r.encoder_signals.error.clone(),
-            counter_signal: r.encoder_signals.counter.clone(),
-            estimates: j.estimates.clone(),
-            truth: format!("Truth_Joint{}", i + 1),
-        })
-        .collect()
-}
-
 /// The config's DBC files and the truth catalogue (truth frames in the log are used).
 fn report_dbs(v: &ValidatedConfig) -> Vec<hodo_can::dbc::Database> {
     let mut dbs = vec![v.sensors_db.clone(), v.gateway_db.clone()];
@@ -184,7 +163,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let dbs = report_dbs(&v);
     let mut col = Collector::new(
         &dbs,
-        &joint_names(&v),
+        &v.report_joint_names(),
         &v.roles.interaction_force,
         v.params.core().sample_period_ns,
         v.params.core().max_silence_ns,
