@@ -14,6 +14,7 @@ pub mod busload;
 pub mod check_config;
 pub mod demo;
 pub mod dump;
+pub mod export;
 pub mod filter;
 pub mod identify;
 pub mod replay;
@@ -78,6 +79,8 @@ pub enum Command {
     Replay(replay::Args),
     /// Show frames decoded, candump-style, from an interface or a log.
     Dump(dump::Args),
+    /// Export the decoded signals of logs (replayed when sensor-only) as MCAP, Parquet or CSV.
+    Export(export::Args),
     /// Judge the acceleration estimates on recorded logs: tables (Markdown, JSON) and figures (PNG).
     Report(report::Args),
     /// Worst-case bus load of the DBC catalogue at its documented bitrates.
@@ -97,6 +100,7 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Run(a) => run::run(a),
         Command::Replay(a) => replay::run(a),
         Command::Dump(a) => dump::run(a),
+        Command::Export(a) => export::run(a),
         Command::Report(a) => report::run(a),
         Command::Busload(a) => busload::run(a),
         Command::Filter(a) => filter::run(a),

@@ -10,7 +10,7 @@ use hodo_core::drive::{flush_cycles, handle_deadlines_until};
 use hodo_core::Gateway;
 use hodo_gateway::config::ValidatedConfig;
 use hodo_gateway::runtime::replay::IfaceMap;
-use hodo_report::{Collector, Recording, TruthRow};
+use hodo_report::{Recording, TruthRow};
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 use std::sync::atomic::AtomicU64;
@@ -155,14 +155,16 @@ impl Mode {
     }
 }
 
-/// Feed every frame of `logs` to `col`: the recorded estimates when one of the first
-/// [`PEEK_FRAMES`] frames is an estimates frame of the config's joints, else through the core.
-/// `tick` is called every 65536 frames.
+/// Feed every frame of `logs` to `sink` in time order: the recorded estimates when one of the
+/// first [`PEEK_FRAMES`] frames is an estimates frame of the config's joints, else the sensor
+/// frames through the core, with the frames it emits (as `replay --all`). `tick` is called
+/// every 65536 frames and stops the feed when it returns true (a signal came). An error of
+/// `sink` ends the feed with it.
 pub fn feed(
     logs: &mut Merged,
     v: &ValidatedConfig,
-    col: &mut Collector<'_>,
-    mut tick: impl FnMut(&Merged),
+    mut sink: impl FnMut(&TimedFrame) -> anyhow::Result<()>,
+    mut tick: impl FnMut(&Merged) -> bool,
 ) -> anyhow::Result<Mode> {
     let est_ids: Vec<_> = v
         .roles
@@ -188,38 +190,45 @@ pub fn feed(
     let mut n: u64 = 0;
     if recorded {
         while let Some(f) = next(logs)? {
-            col.push(f.time, &f.frame);
+            sink(&f)?;
             n += 1;
-            if n & 0xFFFF == 0 {
-                tick(logs);
-                if super::output::interrupted() {
-                    break;
-                }
+            if n & 0xFFFF == 0 && tick(logs) {
+                break;
             }
         }
         return Ok(Mode::Recorded);
     }
     let mut gw = Gateway::new(&v.params);
-    while let Some(tf) = next(logs)? {
-        let _ = gw.time_step(tf.time);
-        handle_deadlines_until(&mut gw, tf.time, &mut |o: TimedFrame| {
-            col.push(o.time, &o.frame)
-        });
-        col.push(tf.time, &tf.frame);
-        gw.handle_frame(tf.time, &tf);
-        while let Some(o) = gw.poll_transmit() {
-            col.push(o.time, &o.frame);
-        }
-        n += 1;
-        if n & 0xFFFF == 0 {
-            tick(logs);
-            if super::output::interrupted() {
-                break;
+    // The first error of the sink in a callback of the core, returned after it.
+    let mut failed: Option<anyhow::Error> = None;
+    let mut emit = |o: &TimedFrame, failed: &mut Option<anyhow::Error>| {
+        if failed.is_none() {
+            if let Err(e) = sink(o) {
+                *failed = Some(e);
             }
         }
+    };
+    while let Some(tf) = next(logs)? {
+        let _ = gw.time_step(tf.time);
+        handle_deadlines_until(&mut gw, tf.time, &mut |o: TimedFrame| emit(&o, &mut failed));
+        emit(&tf, &mut failed);
+        gw.handle_frame(tf.time, &tf);
+        while let Some(o) = gw.poll_transmit() {
+            emit(&o, &mut failed);
+        }
+        if let Some(e) = failed.take() {
+            return Err(e);
+        }
+        n += 1;
+        if n & 0xFFFF == 0 && tick(logs) {
+            break;
+        }
     }
-    flush_cycles(&mut gw, |o| col.push(o.time, &o.frame));
-    Ok(Mode::Replayed)
+    flush_cycles(&mut gw, |o| emit(&o, &mut failed));
+    match failed {
+        Some(e) => Err(e),
+        None => Ok(Mode::Replayed),
+    }
 }
 
 /// The columns of a truth CSV used: per joint `ddq<j>`, `tau<j>`, `tau_ext<j>`, `q<j>`; `t`,

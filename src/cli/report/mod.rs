@@ -5,8 +5,8 @@
 
 mod checks;
 mod figures;
-mod input;
-mod output;
+pub(crate) mod input;
+pub(crate) mod output;
 mod write;
 
 use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
@@ -192,10 +192,19 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     .map_err(|e| ExitError::new(EXIT_BAD_INPUT, format!("{}: {e}", v.origin)))?;
     let mut logs = input::Merged::open(&args.logs, &v)?;
     let bar = progress_bar(logs.total_bytes);
-    let mode = input::feed(&mut logs, &v, &mut col, |m| {
-        bar.set_position(m.bytes.load(std::sync::atomic::Ordering::Relaxed));
-        bar.set_message(format!("{} frames", m.frames));
-    })?;
+    let mode = input::feed(
+        &mut logs,
+        &v,
+        |f| {
+            col.push(f.time, &f.frame);
+            Ok(())
+        },
+        |m| {
+            bar.set_position(m.bytes.load(std::sync::atomic::Ordering::Relaxed));
+            bar.set_message(format!("{} frames", m.frames));
+            output::interrupted()
+        },
+    )?;
     bar.finish_and_clear();
     if output::interrupted() {
         return Ok(EXIT_OK);

@@ -1,8 +1,8 @@
 //! `dump --csv`: one row per timestamp (frames with equal timestamps share a row), one column
 //! per selected signal, the last value held.
 //!
-//! `dump --csv --period P` ([`Period`]): one row per period instead, on the grid of multiples
-//! of P (in absolute time, so that two dumps of the same bus line up). The row of the period
+//! `dump --csv --period P` ([`PeriodGrid`], shared with `export`): one row per period instead,
+//! on the grid of multiples of P (in absolute time, so that two dumps of the same bus line up). The row of the period
 //! `[k·P, (k+1)·P)` is stamped `k·P` and holds, for each column, the last value received before
 //! `(k+1)·P`: the value of the period's last frame, or, when none came in it, the last earlier
 //! one (forward fill). Rows start with the first period by which every column has had a value,
@@ -13,7 +13,7 @@
 //!
 //! # Silences
 //! The grid covers the data, not the span of the timestamps: a frame more than the silence S
-//! ([`Period::silence_ns`], at least P) after the latest time of the grid, or more than S
+//! (at least P) after the latest time of the grid, or more than S
 //! before it (a jump back), ends the grid with the period of that latest time, as the end of
 //! the log does. The grid starts again at the frame's own period, and its rows start again
 //! once every column has had a value after the silence (a value from before it is not carried
@@ -21,6 +21,7 @@
 //! to report. So the rows between two frames are at most `(S + P) / P`, and a log of `n` frames
 //! gives at most `n · (S / P + 2)` rows whatever its timestamps (one stray line a day later
 //! adds no row of its own unless it fills every column).
+use super::grid::PeriodGrid;
 use super::line::{write_value, LineRenderer, Show, Sig};
 use hodo_can::frame::{FrameKind, TimedFrame, Timestamp};
 
@@ -44,20 +45,7 @@ pub(super) struct Csv<'a> {
     /// Columns still without a value.
     pub(super) unfilled: usize,
     /// `--period`: one row per period.
-    pub(super) period: Option<Period>,
-}
-
-/// State of `--period`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) struct Period {
-    /// P (ns), at least 1.
-    pub(super) ns: u64,
-    /// Start of the current period (a multiple of P), once a frame has come.
-    pub(super) start: Option<u64>,
-    /// The silence S (ns), at least P: a jump of the time by more than this ends the grid.
-    pub(super) silence_ns: u64,
-    /// The latest frame time of the current grid.
-    pub(super) latest: Option<u64>,
+    pub(super) period: Option<PeriodGrid>,
 }
 
 /// The silences a `--period` dump met (module doc): how many, and the first one; and the

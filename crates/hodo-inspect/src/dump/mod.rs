@@ -46,9 +46,11 @@
 //! instructions of start-up (DBC parsing): about 2,100 instructions per line.
 
 mod csv;
+pub mod grid;
 mod line;
 
 pub use csv::Silences;
+pub use grid::{GridStep, PeriodGrid};
 pub use line::LineRenderer;
 
 use csv::Csv;
@@ -174,13 +176,7 @@ impl<'a, W: Write> Printer<'a, W> {
     /// which resumes at the next frame (see `csv.rs`).
     pub fn with_period(mut self, period_ns: u64, silence_ns: u64) -> Self {
         if let Some(c) = self.csv.as_mut() {
-            let ns = period_ns.max(1);
-            c.period = Some(csv::Period {
-                ns,
-                start: None,
-                silence_ns: silence_ns.max(ns),
-                latest: None,
-            });
+            c.period = Some(PeriodGrid::new(period_ns, silence_ns));
         }
         self
     }
@@ -322,12 +318,12 @@ impl<'a, W: Write> Printer<'a, W> {
     }
 
     /// `--period`: end the grid at a silence; close the periods that end at or before this
-    /// frame, then take its values.
-    fn period_frame(&mut self, tf: &TimedFrame, mut p: csv::Period) -> io::Result<()> {
-        let t = tf.time.as_nanos();
-        if let (Some(start), Some(latest)) = (p.start, p.latest) {
-            if t > latest.saturating_add(p.silence_ns) || t.saturating_add(p.silence_ns) < latest {
-                self.period_row(start)?;
+    /// frame ([`PeriodGrid::advance`]), then take its values.
+    fn period_frame(&mut self, tf: &TimedFrame, mut grid: PeriodGrid) -> io::Result<()> {
+        let ns = grid.period_ns();
+        let early = grid.advance(tf.time.as_nanos(), |step| match step {
+            GridStep::Row(start) => self.period_row(start, ns),
+            GridStep::Silence { latest } => {
                 self.silences.count += 1;
                 self.silences
                     .first
@@ -335,27 +331,17 @@ impl<'a, W: Write> Printer<'a, W> {
                 if let Some(csv) = self.csv.as_mut() {
                     csv.unfill();
                 }
-                p.start = None;
-                p.latest = None;
+                Ok(())
             }
-        }
-        let mut start = p.start.unwrap_or(t - t % p.ns);
-        if t < start {
+        })?;
+        if let Some(by) = early {
             self.silences.backward += 1;
-            self.silences.backward_max_ns = self.silences.backward_max_ns.max(start - t);
-        }
-        while t >= start.saturating_add(p.ns) {
-            self.period_row(start)?;
-            start += p.ns;
+            self.silences.backward_max_ns = self.silences.backward_max_ns.max(by);
         }
         let Some(csv) = self.csv.as_mut() else {
             return Ok(());
         };
-        csv.period = Some(csv::Period {
-            start: Some(start),
-            latest: Some(p.latest.map_or(t, |l| l.max(t))),
-            ..p
-        });
+        csv.period = Some(grid);
         if let Some((di, mi)) = csv.columns_of(&self.lines, tf) {
             if let Some(csv) = self.csv.as_mut() {
                 csv.update(&self.lines, tf, di, mi);
@@ -364,8 +350,9 @@ impl<'a, W: Write> Printer<'a, W> {
         Ok(())
     }
 
-    /// The row of the period starting at `start` (ns), when every column has a value.
-    fn period_row(&mut self, start: u64) -> io::Result<()> {
+    /// The row of the period starting at `start` (ns) of a grid of `period_ns`, when every
+    /// column has a value.
+    fn period_row(&mut self, start: u64, period_ns: u64) -> io::Result<()> {
         let Some(csv) = self.csv.as_mut() else {
             return Ok(());
         };
@@ -377,10 +364,10 @@ impl<'a, W: Write> Printer<'a, W> {
         let span = match self.mode {
             TimeMode::Absolute => Span::absolute(t),
             // From the period of the first frame (negative for a grid after a jump back).
-            TimeMode::Zero => {
-                let p = csv.period.map_or(1, |p| p.ns);
-                Span::between(t, Timestamp(first.as_nanos() - first.as_nanos() % p))
-            }
+            TimeMode::Zero => Span::between(
+                t,
+                Timestamp(first.as_nanos() - first.as_nanos() % period_ns),
+            ),
             TimeMode::Delta => Span::between(t, csv.last_row_time.unwrap_or(t)),
         };
         csv.last_row_time = Some(t);
@@ -399,13 +386,13 @@ impl<'a, W: Write> Printer<'a, W> {
 
     /// The last CSV row, if one is pending, then [`Printer::flush`].
     pub fn finish(&mut self) -> io::Result<()> {
-        if let Some(start) = self
+        if let Some((start, ns)) = self
             .csv
             .as_ref()
             .and_then(|c| c.period)
-            .and_then(|p| p.start)
+            .and_then(|p| Some((p.current()?, p.period_ns())))
         {
-            self.period_row(start)?;
+            self.period_row(start, ns)?;
             if let Some(c) = self.csv.as_mut() {
                 c.period = None;
                 c.dirty = false;

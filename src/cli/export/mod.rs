@@ -1,0 +1,446 @@
+//! `hodo-gateway export LOG... -o OUT.(mcap|parquet|csv) [--config FILE] [--filter GLOB]
+//! [--period DURATION]`: the decoded signals of recordings in the lab's formats
+//! (docs/export.md).
+//!
+//! The logs are read as `report` reads them (merged by time, the config's interface rule):
+//! when one of their first frames is an estimates frame of the config's joints, their frames
+//! are exported as recorded; otherwise the gateway core runs over their sensor frames, as
+//! `replay --all`, and the frames it emits are exported with them. The DBC files are the
+//! config's (sensor and gateway bus) and the builtin truth catalogue; `--filter` selects
+//! messages and signals as in `dump`.
+//!
+//! - [`mcap`]: every frame, one channel per message, JSON with a JSON Schema.
+//! - [`parquet`]: one row per period, typed columns, freshness flags.
+//! - CSV: exactly `dump --csv --period` of the exported frames (`hodo_inspect::dump::Printer`).
+//!
+//! The output is written to a temporary file beside it (`.NAME.tmp-PID`), renamed over it at
+//! the end: a failed or interrupted export leaves no half-written file under the name (a
+//! device or FIFO, e.g. `/dev/full`, is written in place). SIGINT or SIGTERM stops the export
+//! (exit 0, nothing written).
+
+mod decode;
+mod mcap;
+mod parquet;
+
+use super::report::input::{feed, Merged, Mode};
+use super::report::output::{catch_signals, interrupted};
+use super::{config_error, ExitError, EXIT_IO, EXIT_OK, EXIT_USAGE};
+use decode::Selection;
+use hodo_can::dbc::{Catalogue, SignalFilter};
+use hodo_can::frame::TimedFrame;
+use hodo_gateway::config::{load_validated, ValidatedConfig};
+use hodo_inspect::dump::{LineRenderer, PeriodGrid, Printer, TimeMode};
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+
+/// The formats, by file extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// MCAP, JSON messages.
+    Mcap,
+    /// Parquet.
+    Parquet,
+    /// CSV, as `dump --csv --period`.
+    Csv,
+}
+
+/// The extensions `-o` takes, as said in errors.
+const EXTENSIONS: &str = ".mcap, .parquet or .csv";
+
+impl Format {
+    fn from_name(s: &str) -> Option<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "mcap" => Some(Format::Mcap),
+            "parquet" => Some(Format::Parquet),
+            "csv" => Some(Format::Csv),
+            _ => None,
+        }
+    }
+}
+
+/// Arguments.
+#[derive(Debug, clap::Args)]
+#[command(
+    after_help = "Examples:\n  hodo-gateway export run.log -o run.mcap\n  hodo-gateway export can0.log can1.log -o run.parquet --period 1ms\n  hodo-gateway export sensors.log -o hodo.csv --filter '*_Estimates.Hodo*'"
+)]
+pub struct Args {
+    /// Logs: candump, Vector ASC or BLF, PEAK TRC, told apart by content (docs/logs.md);
+    /// several are merged by time; `-` = standard input.
+    #[arg(required = true, value_name = "LOG")]
+    pub logs: Vec<PathBuf>,
+    /// Output file; its extension is the format: .mcap, .parquet or .csv.
+    #[arg(short, long, value_name = "OUT")]
+    pub output: PathBuf,
+    /// The format, when the output's name does not end in it (`-o /dev/null`).
+    #[arg(long, value_name = "mcap|parquet|csv", value_parser = ["mcap", "parquet", "csv"])]
+    pub format: Option<String>,
+    /// Gateway config (TOML): its DBC files, interfaces and the core that replays sensor-only
+    /// logs; the embedded default when omitted.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Export only messages (`Joint2*`) or signals (`*_Estimates.Hodo*`) matching this glob
+    /// (`*`, `?`); repeatable.
+    #[arg(long, value_name = "GLOB")]
+    pub filter: Vec<String>,
+    /// Parquet and CSV: one row per period (`1ms`, `500us`, `0.01s`) on the grid of its
+    /// multiples [default: the config's sample period].
+    #[arg(long, value_name = "DURATION", value_parser = super::dump::parse_period)]
+    pub period: Option<u64>,
+}
+
+/// The format of `args`: `--format`, else the output's extension.
+fn format_of(args: &Args) -> anyhow::Result<Format> {
+    if let Some(f) = args.format.as_deref().and_then(Format::from_name) {
+        return Ok(f);
+    }
+    let ext = args
+        .output
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned());
+    ext.as_deref().and_then(Format::from_name).ok_or_else(|| {
+        ExitError::new(
+            EXIT_USAGE,
+            format!(
+                "-o {}: the format is told from the extension: give a name ending in {EXTENSIONS} (or --format)",
+                args.output.display()
+            ),
+        )
+        .into()
+    })
+}
+
+/// Where the output goes: written in place (a device, a FIFO), or into `tmp` renamed to
+/// `target` at the end.
+struct Output {
+    target: PathBuf,
+    tmp: Option<PathBuf>,
+}
+
+impl Output {
+    fn plan(path: &Path) -> Self {
+        match std::fs::metadata(path) {
+            Ok(m) if !m.is_file() => Self {
+                target: path.to_path_buf(),
+                tmp: None,
+            },
+            _ => {
+                let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+                let name = target
+                    .file_name()
+                    .map(|f| f.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "export".into());
+                let tmp = target.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+                Self {
+                    target,
+                    tmp: Some(tmp),
+                }
+            }
+        }
+    }
+
+    fn open(&self, shown: &Path) -> anyhow::Result<std::fs::File> {
+        let path = self.tmp.as_ref().unwrap_or(&self.target);
+        let r = if self.tmp.is_some() {
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(path)
+        } else {
+            std::fs::OpenOptions::new().write(true).open(path)
+        };
+        r.map_err(|e| {
+            let dir = path
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            ExitError::new(
+                EXIT_IO,
+                format!(
+                    "cannot write {} (creating {}): {e}: give -o a path in a writable directory ({} is not)",
+                    shown.display(),
+                    path.display(),
+                    dir.display()
+                ),
+            )
+            .into()
+        })
+    }
+
+    /// Rename the finished file over the target.
+    fn commit(&self) -> anyhow::Result<()> {
+        if let Some(tmp) = &self.tmp {
+            std::fs::rename(tmp, &self.target).map_err(|e| {
+                let _ = std::fs::remove_file(tmp);
+                ExitError::new(
+                    EXIT_IO,
+                    format!(
+                        "renaming {} to {}: {e}",
+                        tmp.display(),
+                        self.target.display()
+                    ),
+                )
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Remove the unfinished file.
+    fn discard(&self) {
+        if let Some(tmp) = &self.tmp {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+/// The catalogue of the export: the config's DBC files and the builtin truth catalogue (a
+/// simulator's truth frames in the log are exported too).
+fn catalogue(v: &ValidatedConfig) -> Catalogue {
+    let mut dbs = vec![v.sensors_db.clone(), v.gateway_db.clone()];
+    if let Ok(b) = hodo_can::dbc::Database::builtin() {
+        dbs.extend(
+            b.into_iter()
+                .filter(|d| d.message_by_name("Truth_Joint1").is_some()),
+        );
+    }
+    Catalogue::new(dbs)
+}
+
+/// An I/O error of writing the output: exit 4, naming it.
+fn write_error(out: &Path, e: impl std::fmt::Display) -> anyhow::Error {
+    ExitError::new(EXIT_IO, format!("writing {}: {e}", out.display())).into()
+}
+
+/// The progress bar on a terminal (hidden otherwise), over `total_bytes` of logs.
+fn progress_bar(total_bytes: u64) -> indicatif::ProgressBar {
+    if std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(total_bytes.max(1));
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "export [{bar:30}] {percent:>3}% {msg} {elapsed}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    }
+}
+
+/// What was written, for the summary line.
+struct Written {
+    /// Rows (Parquet) or messages (MCAP).
+    count: Option<u64>,
+    what: &'static str,
+    /// Signal columns that never had a value (no row then).
+    never: Vec<String>,
+}
+
+/// Run the subcommand; returns the exit code.
+pub fn run(args: Args) -> anyhow::Result<u8> {
+    let format = format_of(&args)?;
+    if args.logs.iter().filter(|p| p.as_os_str() == "-").count() > 1 {
+        return Err(ExitError::new(EXIT_USAGE, "`-` (standard input) can be given once").into());
+    }
+    if format == Format::Mcap && args.period.is_some() {
+        return Err(ExitError::new(
+            EXIT_USAGE,
+            "--period is for the tables (.parquet, .csv: one row per period); an .mcap export holds every frame at its own time",
+        )
+        .into());
+    }
+    let v = load_validated(args.config.as_deref()).map_err(config_error)?;
+    v.warn();
+    let cat = catalogue(&v);
+    let filter = SignalFilter::new(&args.filter);
+    for pat in &args.filter {
+        let one = SignalFilter::new([pat]);
+        let hits = cat
+            .databases
+            .iter()
+            .flat_map(|d| &d.messages)
+            .any(|m| m.signal_ids().any(|s| one.signal_selected(m, s)));
+        if !hits {
+            eprintln!("hodo-gateway: warning: --filter `{pat}` matches no signal");
+        }
+    }
+    let period_ns = args.period.unwrap_or(v.params.core().sample_period_ns);
+    let silence_ns = v.params.core().max_silence_ns.max(period_ns);
+    catch_signals();
+    let start = std::time::Instant::now();
+    let mut logs = Merged::open(&args.logs, &v)?;
+    let out = Output::plan(&args.output);
+    let file = out.open(&args.output)?;
+    let bar = progress_bar(logs.total_bytes);
+    let tick = |m: &Merged| {
+        bar.set_position(m.bytes.load(std::sync::atomic::Ordering::Relaxed));
+        bar.set_message(format!("{} frames", m.frames));
+        interrupted()
+    };
+    let logs_names: Vec<String> = args.logs.iter().map(|p| p.display().to_string()).collect();
+    let meta = vec![
+        ("hodo.logs".to_string(), logs_names.join(" ")),
+        ("hodo.config".to_string(), v.origin.clone()),
+    ];
+    let sel = Selection::new(&cat, &filter);
+    let name = &args.output;
+    let res = match format {
+        Format::Mcap => export_mcap(&mut logs, &v, &sel, file, name, tick, &meta),
+        Format::Parquet => export_parquet(
+            &mut logs,
+            &v,
+            &sel,
+            file,
+            name,
+            PeriodGrid::new(period_ns, silence_ns),
+            tick,
+            &meta,
+        ),
+        Format::Csv => export_csv(
+            &mut logs,
+            &v,
+            (&cat, &filter),
+            file,
+            name,
+            (period_ns, silence_ns),
+            tick,
+        ),
+    };
+    bar.finish_and_clear();
+    if interrupted() {
+        out.discard();
+        eprintln!(
+            "export: interrupted: {} not written (a file already there is left as it was)",
+            args.output.display()
+        );
+        return Ok(EXIT_OK);
+    }
+    let (mode, w) = match res {
+        Ok(r) => r,
+        Err(e) => {
+            out.discard();
+            return Err(e);
+        }
+    };
+    out.commit()?;
+    for w in logs.warnings() {
+        eprintln!("{w}");
+    }
+    if !w.never.is_empty() && format != Format::Mcap {
+        eprintln!(
+            "hodo-gateway: warning: no value for {} in the logs, so no row (rows start once every column has a value; leave them out with --filter)",
+            w.never.join(", ")
+        );
+    }
+    if logs.frames == 0 {
+        eprintln!("hodo-gateway: warning: no frames in the logs");
+    }
+    eprintln!(
+        "export: {} frames (estimates {}) -> {}{} in {}: {:.2} s",
+        logs.frames,
+        mode.as_str(),
+        w.count.map_or(String::new(), |n| format!("{n} ")),
+        w.what,
+        args.output.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(EXIT_OK)
+}
+
+/// The MCAP export.
+fn export_mcap(
+    logs: &mut Merged,
+    v: &ValidatedConfig,
+    sel: &Selection<'_>,
+    file: std::fs::File,
+    name: &Path,
+    tick: impl FnMut(&Merged) -> bool,
+    meta: &[(String, String)],
+) -> anyhow::Result<(Mode, Written)> {
+    let buf = std::io::BufWriter::with_capacity(1 << 20, file);
+    let mut m = mcap::McapOut::new(sel, buf, meta).map_err(|e| write_error(name, e))?;
+    let mode = feed(
+        logs,
+        v,
+        |f: &TimedFrame| m.frame(f).map_err(|e| write_error(name, e)),
+        tick,
+    )?;
+    let (count, mut inner) = m
+        .finish(&[("hodo.estimates".into(), mode.as_str().into())])
+        .map_err(|e| write_error(name, e))?;
+    inner.flush().map_err(|e| write_error(name, e))?;
+    Ok((
+        mode,
+        Written {
+            count: Some(count),
+            what: "messages",
+            never: Vec::new(),
+        },
+    ))
+}
+
+/// The Parquet export.
+#[allow(clippy::too_many_arguments)]
+fn export_parquet(
+    logs: &mut Merged,
+    v: &ValidatedConfig,
+    sel: &Selection<'_>,
+    file: std::fs::File,
+    name: &Path,
+    grid: PeriodGrid,
+    tick: impl FnMut(&Merged) -> bool,
+    meta: &[(String, String)],
+) -> anyhow::Result<(Mode, Written)> {
+    let mut meta = meta.to_vec();
+    meta.push(("hodo.period_ns".into(), grid.period_ns().to_string()));
+    let buf = std::io::BufWriter::with_capacity(1 << 20, file);
+    let mut p =
+        parquet::ParquetOut::new(sel, grid, buf, &meta).map_err(|e| write_error(name, e))?;
+    let mode = feed(
+        logs,
+        v,
+        |f: &TimedFrame| p.frame(f).map_err(|e| write_error(name, e)),
+        tick,
+    )?;
+    let (count, never) = p
+        .finish(&[("hodo.estimates".into(), mode.as_str().into())])
+        .map_err(|e| write_error(name, e))?;
+    Ok((
+        mode,
+        Written {
+            count: Some(count),
+            what: "rows",
+            never,
+        },
+    ))
+}
+
+/// The CSV export: `dump --csv --period` of the exported frames.
+fn export_csv(
+    logs: &mut Merged,
+    v: &ValidatedConfig,
+    (cat, filter): (&Catalogue, &SignalFilter),
+    file: std::fs::File,
+    name: &Path,
+    (period_ns, silence_ns): (u64, u64),
+    tick: impl FnMut(&Merged) -> bool,
+) -> anyhow::Result<(Mode, Written)> {
+    let lines = LineRenderer::new(cat, filter, false);
+    let mut p =
+        Printer::new(file, lines, TimeMode::Absolute, true).with_period(period_ns, silence_ns);
+    p.header().map_err(|e| write_error(name, e))?;
+    let mode = feed(
+        logs,
+        v,
+        |f: &TimedFrame| p.frame(f, None).map_err(|e| write_error(name, e)),
+        tick,
+    )?;
+    p.finish().map_err(|e| write_error(name, e))?;
+    Ok((
+        mode,
+        Written {
+            count: None,
+            what: "rows",
+            never: p.unfilled_columns(),
+        },
+    ))
+}
