@@ -167,6 +167,63 @@ fn parquet_reads_back_with_pyarrow_and_duckdb_and_equals_the_csv() {
 }
 
 #[test]
+fn an_unfiltered_export_of_a_sensor_only_log_has_rows_with_null_columns_of_missing_messages() {
+    let dir = TempDir::new("export-unfiltered");
+    let log = sim_log(&dir, "case2.log", 4);
+    let pq = dir.join("case2.parquet");
+    let (code, _, err) = run(hodo_gateway().arg("export").arg(&log).arg("-o").arg(&pq));
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("no frame of AssistEnable"), "{err}");
+    let s = python(&[Path::new("unfiltered"), &pq]);
+    // One row per 1 ms period from the first frame's: no operator panel, no truth, and yet rows.
+    let rows = s["rows"].as_u64().unwrap();
+    assert!((1990..=2001).contains(&rows), "{s}");
+    let never: Vec<&str> = s["never"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|v| v.as_str())
+        .collect();
+    assert!(
+        never.contains(&"AssistEnable") && never.contains(&"Truth_Joint1"),
+        "{s}"
+    );
+    assert!(!never.iter().any(|m| m.starts_with("Joint")), "{s}");
+    // The sensors have a value from the first row, the estimates from the core's first
+    // cycles on (readback.py checks: non-null from their first frame to the end).
+    for j in 1..=3 {
+        let enc = format!("Joint{j}_MotorEncoder.Count");
+        assert_eq!(s["leading"][&enc], 0, "{enc}: {s}");
+        let est = format!("Joint{j}_Estimates.HodoAccel");
+        assert!(s["leading"][&est].as_u64().unwrap() <= 2, "{est}: {s}");
+    }
+    // The CSV of the same log has no row (a CSV row needs every column): the warning names
+    // the filters that give rows, and they do.
+    let csv = dir.join("case2.csv");
+    let (code, _, err) = run(hodo_gateway().arg("export").arg(&log).arg("-o").arg(&csv));
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 1);
+    let filters: Vec<String> = err
+        .split("--filter '")
+        .skip(1)
+        .filter_map(|f| f.split_once('\'').map(|(f, _)| format!("--filter={f}")))
+        .collect();
+    assert!(
+        err.contains("AssistEnable") && filters.iter().any(|f| f == "--filter=Joint*"),
+        "{err}"
+    );
+    let (code, _, err) = run(hodo_gateway()
+        .arg("export")
+        .arg(&log)
+        .arg("-o")
+        .arg(&csv)
+        .args(&filters));
+    assert_eq!(code, 0, "{err}");
+    let lines = std::fs::read_to_string(&csv).unwrap().lines().count();
+    assert!(lines > 1900, "{filters:?}: {lines} lines; {err}");
+}
+
+#[test]
 fn the_fleet_query_of_the_docs_runs_on_a_folder_of_recordings() {
     let dir = TempDir::new("export-fleet");
     std::fs::create_dir_all(dir.join("fleet")).unwrap();

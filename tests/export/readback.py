@@ -9,8 +9,12 @@
       every message has the keys and value types its JSON Schema gives; prints a JSON summary.
   readback.py parquet OUT.parquet OUT.csv
       the Parquet file read with pyarrow and with DuckDB: the column types, the units in the
-      file's key-value metadata, and every row equal to the CSV export (`dump --csv --period`);
-      prints a JSON summary.
+      file's key-value metadata, and every row from the CSV export's first on equal to it
+      (`dump --csv --period`), the rows before it with a null each; prints a JSON summary.
+  readback.py unfiltered OUT.parquet
+      the Parquet export of a log without --filter: the columns of messages that never came
+      are all null, every other column null only before its message's first frame; prints a
+      JSON summary (the messages that never came, each column's leading null rows).
   readback.py fleet DOC.md DIR
       runs the first ```sql block of DOC.md with DuckDB in DIR and prints its rows as JSON
       beside the same numbers computed with pyarrow and numpy from DIR's Parquet files.
@@ -198,17 +202,26 @@ def read_parquet(path, csv_path):
     header, rows = read_csv(csv_path)
     signal_cols = [c for c in schema.names if c != "time" and not c.endswith(":fresh")]
     assert header == ["time"] + signal_cols, "the Parquet signal columns are the CSV's, in order"
-    assert table.num_rows == len(rows), (table.num_rows, len(rows))
+    # The Parquet rows start at the first period with a value, the CSV's once every column has
+    # one: the Parquet's leading rows have a null each, the rest are the CSV's, without nulls.
+    lead = table.num_rows - len(rows)
+    assert lead >= 0, (table.num_rows, len(rows))
     times = table.column("time").cast(pa.int64()).to_pylist()
     for k, r in enumerate(rows):
         sec, frac = r[0].split(".")
-        assert times[k] == int(sec) * 10**9 + int(frac.ljust(9, "0")), (k, times[k], r[0])
+        assert times[lead + k] == int(sec) * 10**9 + int(frac.ljust(9, "0")), (k, times[lead + k], r[0])
+    cols = {name: table.column(name).to_pylist() for name in signal_cols}
+    for k in range(lead):
+        assert any(cols[n][k] is None for n in signal_cols), f"leading row {k} has no null"
     mismatches = 0
     for c, name in enumerate(signal_cols, start=1):
-        col = table.column(name).to_pylist()
+        col = cols[name][lead:]
         ty = schema.field(name).type
         for k, r in enumerate(rows):
             text, v = r[c], col[k]
+            if v is None:
+                mismatches += 1
+                continue
             if ty == pa.bool_():
                 ok = v == (text == "1")
             elif ty == pa.float32():
@@ -225,7 +238,7 @@ def read_parquet(path, csv_path):
         f"SELECT count(*), sum(\"Joint1_Estimates.HodoAccel\"::DOUBLE) FROM read_parquet('{path}')"
     ).fetchone()
     assert n == table.num_rows, (n, table.num_rows)
-    py_sum = sum(float(x) for x in table.column("Joint1_Estimates.HodoAccel").to_pylist())
+    py_sum = sum(float(x) for x in cols["Joint1_Estimates.HodoAccel"] if x is not None)
     assert math.isclose(s, py_sum, rel_tol=1e-12, abs_tol=1e-9), (s, py_sum)
     duck_types = dict(
         con.execute(f"SELECT column_name, column_type FROM (DESCRIBE SELECT * FROM read_parquet('{path}'))").fetchall()
@@ -238,6 +251,7 @@ def read_parquet(path, csv_path):
         json.dumps(
             {
                 "rows": table.num_rows,
+                "leading_rows": lead,
                 "columns": len(schema.names),
                 "duckdb_rows": n,
                 "duckdb_time_type": duck_types["time"],
@@ -246,6 +260,44 @@ def read_parquet(path, csv_path):
                 "status_fresh_share": sum(fresh) / max(1, len(fresh)),
                 "estimates_fresh_share": sum(table.column("Joint1_Estimates:fresh").to_pylist())
                 / max(1, table.num_rows),
+            },
+            sort_keys=True,
+        )
+    )
+
+
+def unfiltered(path):
+    """An export without --filter of a sensor-only log: the messages that never came (operator
+    panel, truth) are all-null columns and never fresh; every other column is null only in a
+    leading run of rows (before its message's first frame), non-null from there on."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    names = table.schema.names
+    fresh = {n[: -len(":fresh")]: table.column(n).to_pylist() for n in names if n.endswith(":fresh")}
+    never, leading = [], {}
+    for msg, f in fresh.items():
+        sigs = [n for n in names if n.startswith(msg + ".")]
+        first = next((k for k, x in enumerate(f) if x), None)
+        for n in sigs:
+            col = table.column(n).to_pylist()
+            if first is None:
+                assert all(v is None for v in col), f"{n}: a value without a fresh frame"
+                continue
+            lead = next(k for k, v in enumerate(col) if v is not None)
+            # A value comes with the message's first fresh frame, and is held from there on.
+            assert lead == first, (n, lead, first)
+            assert all(v is not None for v in col[lead:]), f"{n}: a null after its first value"
+            leading[n] = lead
+        if first is None:
+            never.append(msg)
+    print(
+        json.dumps(
+            {
+                "rows": table.num_rows,
+                "never": sorted(never),
+                "leading": leading,
+                "first_row_nulls": sum(1 for n in leading if leading[n] > 0),
             },
             sort_keys=True,
         )
@@ -291,6 +343,8 @@ def main():
         read_mcap(sys.argv[2], sys.argv[3])
     elif cmd == "parquet":
         read_parquet(sys.argv[2], sys.argv[3])
+    elif cmd == "unfiltered":
+        unfiltered(sys.argv[2])
     elif cmd == "fleet":
         fleet(sys.argv[2], sys.argv[3])
     else:

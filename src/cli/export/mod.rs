@@ -19,6 +19,7 @@
 //! (exit 0, nothing written).
 
 mod decode;
+mod hint;
 mod mcap;
 mod parquet;
 
@@ -231,7 +232,7 @@ struct Written {
     /// Rows (Parquet) or messages (MCAP).
     count: Option<u64>,
     what: &'static str,
-    /// Signal columns that never had a value (no row then).
+    /// Signal columns that never had a value (null in every Parquet row; no CSV row then).
     never: Vec<String>,
 }
 
@@ -325,11 +326,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     for w in logs.warnings() {
         eprintln!("{w}");
     }
-    if !w.never.is_empty() && format != Format::Mcap {
-        eprintln!(
-            "hodo-gateway: warning: no value for {} in the logs, so no row (rows start once every column has a value; leave them out with --filter)",
-            w.never.join(", ")
-        );
+    if !w.never.is_empty() {
+        missing_note(format, &args, &cat, &sel, &w.never);
     }
     if logs.frames == 0 {
         eprintln!("hodo-gateway: warning: no frames in the logs");
@@ -344,6 +342,65 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         start.elapsed().as_secs_f64()
     );
     Ok(EXIT_OK)
+}
+
+/// Say which selected messages never came (`never`: the columns that never had a value): a
+/// note for Parquet (their columns are null), for the CSV (no row at all then) a warning with
+/// the `--filter` that gives rows.
+fn missing_note(
+    format: Format,
+    args: &Args,
+    cat: &Catalogue,
+    sel: &Selection<'_>,
+    never: &[String],
+) {
+    let never: std::collections::HashSet<&str> = never.iter().map(String::as_str).collect();
+    let column = |m: &decode::Msg<'_>, s: &decode::Sig<'_>| {
+        never.contains(format!("{}.{}", m.message.name, s.signal.name).as_str())
+    };
+    // Parquet: the messages none of whose columns had a value; CSV: any column without one.
+    let missing: Vec<&str> = sel
+        .msgs
+        .iter()
+        .filter(|m| match format {
+            Format::Csv => m.sigs.iter().any(|s| column(m, s)),
+            _ => m.sigs.iter().all(|s| column(m, s)),
+        })
+        .map(|m| m.message.name.as_str())
+        .collect();
+    if missing.is_empty() {
+        return;
+    }
+    let out = args.output.display();
+    let list = missing.join(", ");
+    if format != Format::Csv {
+        eprintln!(
+            "hodo-gateway: note: no frame of {list} in the logs: their columns in {out} are null in every row"
+        );
+        return;
+    }
+    let entries: Vec<hint::Entry<'_>> = cat
+        .databases
+        .iter()
+        .flat_map(|d| &d.messages)
+        .map(|m| hint::Entry {
+            name: &m.name,
+            signals: m.signals.iter().map(|s| s.name.as_str()).collect(),
+            came: !missing.contains(&m.name.as_str()),
+        })
+        .collect();
+    let filters = hint::filters_that_give_rows(&entries, &args.filter);
+    if filters.is_empty() {
+        eprintln!(
+            "hodo-gateway: warning: {out} has no row: no frame of the selected messages ({list}) in the logs; check the logs and the config's interfaces (docs/export.md)"
+        );
+    } else {
+        let args: Vec<String> = filters.iter().map(|f| format!("--filter '{f}'")).collect();
+        eprintln!(
+            "hodo-gateway: warning: {out} has no row: a CSV row needs a value in every column, and no frame of {list} is in the logs. For rows, export what came: {} (or -o a .parquet: its columns of missing messages are null)",
+            args.join(" ")
+        );
+    }
 }
 
 /// The MCAP export.

@@ -4,11 +4,15 @@
 //! Columns: `time` (INT64, TIMESTAMP(NANOS, UTC): the start of the period), then per selected
 //! message its selected signals (`Message.Signal`, cantools' order, as the CSV) typed by
 //! [`Kind`] (BOOLEAN, INT64, FLOAT, DOUBLE), then `Message:fresh` (BOOLEAN: a frame of the
-//! message came in this period; false when its values are held from an earlier one). Every
-//! column is REQUIRED: rows start once every signal column has a value (after a silence, again
-//! once every column has one since), as the CSV. Units and comments are key-value metadata of
-//! the file: `unit:Message.Signal`, `comment:Message.Signal`. Pages are Snappy-compressed;
-//! row groups hold [`ROW_GROUP`] rows.
+//! message came in this period; false when its values are held from an earlier one). `time`
+//! and the `:fresh` columns are REQUIRED; the signal columns are OPTIONAL: null until a frame
+//! of their message has come (since the start, or since the last silence). Rows start at the
+//! first period by which any signal has a value (after a silence, again at the first one since):
+//! unlike the CSV, a message that never comes (no operator panel, no truth) leaves its columns
+//! null, not the table empty. The schema is the selection's, whatever the log holds, so every
+//! export of one config and filter has the same columns (a folder of them is one table to
+//! DuckDB). Units and comments are key-value metadata of the file: `unit:Message.Signal`,
+//! `comment:Message.Signal`. Pages are Snappy-compressed; row groups hold [`ROW_GROUP`] rows.
 
 use super::decode::{Decoded, Kind, Selection, Value};
 use hodo_can::frame::TimedFrame;
@@ -76,14 +80,16 @@ pub struct ParquetOut<'a, W: Write + Send> {
     held: Vec<Option<Value>>,
     /// First column of each message in `held`.
     first_col: Vec<usize>,
-    /// Signal columns without a value (since the last silence).
-    unfilled: usize,
+    /// Signal columns with a value (since the last silence): a row is written when not 0.
+    filled: usize,
     /// Per signal column: a value has come at all.
     ever: Vec<bool>,
     /// Per message: a frame came in the current period.
     fresh: Vec<bool>,
     times: Vec<i64>,
     cols: Vec<Buf>,
+    /// Per signal column, per buffered row: its definition level (1 a value, 0 null).
+    defs: Vec<Vec<i16>>,
     fresh_cols: Vec<Vec<bool>>,
     /// Rows written.
     pub rows: u64,
@@ -115,7 +121,7 @@ fn schema(sel: &Selection<'_>) -> parquet::errors::Result<Type> {
             };
             fields.push(Arc::new(
                 Type::primitive_type_builder(&name, physical)
-                    .with_repetition(Repetition::REQUIRED)
+                    .with_repetition(Repetition::OPTIONAL)
                     .build()?,
             ));
         }
@@ -188,7 +194,8 @@ impl<'a, W: Write + Send> ParquetOut<'a, W> {
             writer,
             held: vec![None; cols.len()],
             first_col,
-            unfilled: cols.len(),
+            filled: 0,
+            defs: vec![Vec::with_capacity(ROW_GROUP); cols.len()],
             ever: vec![false; cols.len()],
             fresh: vec![false; sel.msgs.len()],
             times: Vec::with_capacity(ROW_GROUP),
@@ -208,7 +215,7 @@ impl<'a, W: Write + Send> ParquetOut<'a, W> {
             GridStep::Silence { .. } => {
                 self.silences += 1;
                 self.held.iter_mut().for_each(|v| *v = None);
-                self.unfilled = self.held.len();
+                self.filled = 0;
                 Ok(())
             }
         })?;
@@ -223,7 +230,7 @@ impl<'a, W: Write + Send> ParquetOut<'a, W> {
                     let Some(v) = s.value(&p) else { continue };
                     if let Some(h) = self.held.get_mut(first + k) {
                         if h.is_none() {
-                            self.unfilled -= 1;
+                            self.filled += 1;
                         }
                         *h = Some(v);
                     }
@@ -239,13 +246,17 @@ impl<'a, W: Write + Send> ParquetOut<'a, W> {
         Ok(())
     }
 
-    /// The row of the period starting at `start` (ns), when every column has a value.
+    /// The row of the period starting at `start` (ns), when any column has a value.
     fn row(&mut self, start: u64) -> parquet::errors::Result<()> {
-        if self.unfilled == 0 {
+        if self.filled > 0 {
             self.times.push(start as i64);
-            for (c, v) in self.cols.iter_mut().zip(&self.held) {
-                if let Some(v) = v {
-                    c.push(*v);
+            for ((c, d), v) in self.cols.iter_mut().zip(&mut self.defs).zip(&self.held) {
+                match v {
+                    Some(v) => {
+                        c.push(*v);
+                        d.push(1);
+                    }
+                    None => d.push(0),
                 }
             }
             for (c, f) in self.fresh_cols.iter_mut().zip(&self.fresh) {
@@ -280,12 +291,12 @@ impl<'a, W: Write + Send> ParquetOut<'a, W> {
         let mut k = 0;
         for (mi, m) in self.sel.msgs.iter().enumerate() {
             for _ in &m.sigs {
-                let b = &self.cols[k];
+                let (b, d) = (&self.cols[k], Some(self.defs[k].as_slice()));
                 col(&mut |c| match b {
-                    Buf::Bool(v) => c.typed::<BoolType>().write_batch(v, None, None),
-                    Buf::Int(v) => c.typed::<Int64Type>().write_batch(v, None, None),
-                    Buf::F32(v) => c.typed::<FloatType>().write_batch(v, None, None),
-                    Buf::F64(v) => c.typed::<DoubleType>().write_batch(v, None, None),
+                    Buf::Bool(v) => c.typed::<BoolType>().write_batch(v, d, None),
+                    Buf::Int(v) => c.typed::<Int64Type>().write_batch(v, d, None),
+                    Buf::F32(v) => c.typed::<FloatType>().write_batch(v, d, None),
+                    Buf::F64(v) => c.typed::<DoubleType>().write_batch(v, d, None),
                 })?;
                 k += 1;
             }
@@ -295,13 +306,14 @@ impl<'a, W: Write + Send> ParquetOut<'a, W> {
         rg.close()?;
         self.times.clear();
         self.cols.iter_mut().for_each(Buf::clear);
+        self.defs.iter_mut().for_each(Vec::clear);
         self.fresh_cols.iter_mut().for_each(Vec::clear);
         Ok(())
     }
 
     /// The last period's row, the last row group, `meta` added to the key-value metadata and
-    /// the footer; returns the columns that
-    /// never had a value (`Message.Signal`: no row was written while they had none).
+    /// the footer; returns the rows and the columns that never had a value (`Message.Signal`:
+    /// null in every row).
     pub fn finish(
         mut self,
         meta: &[(String, String)],
