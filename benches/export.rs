@@ -4,7 +4,8 @@
 //! The recording is a simulated `case2` run (`vcan-sim`, seed 1) of `HODO_EXPORT_BENCH_S`
 //! seconds (default 3600), sensor frames only, written to a temporary candump log first (not
 //! timed, removed at the end): the export replays it through the core, the costlier case. Then
-//! each format is exported once, and the headline prints per format the wall-clock time, the
+//! each format is exported once (MCAP and Parquet without `--filter`, every message of the
+//! catalogue; the CSV of the messages the log has, since a CSV row needs every column), and the headline prints per format the wall-clock time, the
 //! child's CPU time and its peak RSS (`wait4`), and the output's size. Not a criterion
 //! benchmark: one run takes seconds.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -45,6 +46,15 @@ fn main() {
     let bin = env!("CARGO_BIN_EXE_hodo-gateway");
     for ext in ["mcap", "parquet", "csv"] {
         let target = dir.join(format!("case2.{ext}"));
+        let filters: &[&str] = if ext == "csv" {
+            &[
+                "--filter=Joint*",
+                "--filter=InteractionForce",
+                "--filter=GatewayStatus",
+            ]
+        } else {
+            &[]
+        };
         let t0 = std::time::Instant::now();
         // Reaped by `wait4` below, which also gives its resource usage.
         #[allow(clippy::zombie_processes)]
@@ -53,6 +63,7 @@ fn main() {
             .arg(&log)
             .arg("-o")
             .arg(&target)
+            .args(filters)
             .stderr(std::process::Stdio::piped())
             .spawn()
             .expect("run hodo-gateway");

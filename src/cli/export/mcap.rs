@@ -127,7 +127,15 @@ fn quoted(s: &str) -> Vec<u8> {
     serde_json::to_vec(s).unwrap_or_else(|_| b"\"\"".to_vec())
 }
 
-const HEX: &[u8; 16] = b"0123456789abcdef";
+/// The lower-case hexadecimal digit of `n` (below 16).
+#[inline]
+fn hex_digit(n: u8) -> u8 {
+    if n < 10 {
+        b'0' + n
+    } else {
+        b'a' + (n - 10)
+    }
+}
 
 /// Append `"frame":{…}}` (closing the message).
 fn push_frame(out: &mut Vec<u8>, tf: &TimedFrame) {
@@ -154,8 +162,8 @@ fn push_frame(out: &mut Vec<u8>, tf: &TimedFrame) {
     out.extend_from_slice(itoa(f.len() as i64).as_bytes());
     out.extend_from_slice(b",\"data\":\"");
     for &b in f.data() {
-        out.push(HEX[usize::from(b >> 4)]);
-        out.push(HEX[usize::from(b & 15)]);
+        out.push(hex_digit(b >> 4));
+        out.push(hex_digit(b & 15));
     }
     out.extend_from_slice(b"\"}}");
 }
