@@ -21,8 +21,6 @@ use vcan_sim::{Scenario, Simulator};
 
 #[path = "support/cpu_time.rs"]
 mod cpu_time;
-#[path = "../tests/support/testkit.rs"]
-mod testkit;
 use cpu_time::thread_cpu_s;
 
 const SAMPLES: usize = 20_000;
@@ -56,7 +54,9 @@ fn pass(params: &GatewayParams, frames: &[TimedFrame]) -> (u64, u64) {
 }
 
 fn bench(c: &mut Criterion) {
-    let params = testkit::default_validated().params;
+    let params = hodo_gateway::config::load_validated(None)
+        .expect("the embedded default config validates")
+        .params;
     let frames = frames();
     let (cycles, out) = pass(&params, &frames);
     let runs = 5;

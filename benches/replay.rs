@@ -14,14 +14,11 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use hodo_can::candump::{write_line, LogReader};
-#[path = "../tests/support/testkit.rs"]
-mod testkit;
 use hodo_can::frame::TimedFrame;
 use hodo_core::drive::{feed_frame, flush_cycles};
 use hodo_core::{Gateway, GatewayParams};
 use hodo_gateway::runtime::replay::{replay, ReplayOptions};
 use std::hint::black_box;
-use testkit::default_validated;
 use vcan_sim::{Scenario, Simulator};
 
 #[path = "support/cpu_time.rs"]
@@ -73,7 +70,8 @@ fn core_only(params: &GatewayParams, frames: &[TimedFrame], mut sink: impl FnMut
 }
 
 fn bench(c: &mut Criterion) {
-    let v = default_validated();
+    let v =
+        hodo_gateway::config::load_validated(None).expect("the embedded default config validates");
     let params = v.params.clone();
     let (log, n) = sim_log(20_000);
     let frames = parse_all(&log);

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Generate the cantools reference fixtures for the Rust DBC codec tests (tests/dbc_cantools.rs).
+"""Generate the cantools reference fixtures for the Rust DBC codec tests (tests/integration/dbc_cantools.rs).
 
 For every message of every DBC in dbc/ and of tests/data/dbc/exotic.dbc:
   * decode cases: seeded random payloads (plus payloads built from random physical values,
@@ -45,7 +45,7 @@ The DBC corpus, tests/data/dbc/corpus/ (the table and the differences: docs/dbc.
 `--corpus` writes the logs and cantools' output, then compares `hodo-gateway dump` with it line
 by line and prints the table (exit 1 on an undocumented difference; `--compare-corpus` only
 compares, `--corpus-cantools` only generates; $HODO_GATEWAY names the binary, else
-target/debug/hodo-gateway is built). tests/dbc_cantools.rs asserts the same.
+target/debug/hodo-gateway is built). tests/integration/dbc_cantools.rs asserts the same.
 
 `--raw-kinds` writes only the raw-kinds files.
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Reference CRCs of the committed candump log for tests/crc_reference.rs.
+"""Reference CRCs of the committed candump log for crates/hodo-can/tests/crc_reference.rs.
 
 For every frame of tests/data/logs/robot_5ms.log whose message in dbc/gateway.dbc has a `Crc`
 signal, computes the CRC-8 SAE J1850 over all payload bytes before the last one, with a

@@ -4,20 +4,23 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
-use hodo_gateway::config::{GatewayConfig, ValidatedConfig};
-#[path = "support/testkit.rs"]
-mod testkit;
 use hodo_can::frame::{CanId, Frame, TimedFrame, Timestamp};
 use hodo_core::drive::feed_frame;
 use hodo_core::Gateway;
 use hodo_force::VelocitySource;
-use testkit::{default_validated, SensorFrames};
-#[path = "support/counting_alloc.rs"]
-mod counting_alloc;
+use hodo_gateway::config::load_validated;
+use hodo_gateway::config::{GatewayConfig, ValidatedConfig};
+use hodo_testkit::gateway as testkit;
+use testkit::SensorFrames;
+#[global_allocator]
+static A: hodo_testkit::alloc::Counting = hodo_testkit::alloc::Counting;
+use hodo_testkit::alloc as counting_alloc;
 
 #[test]
 fn steady_state_cycles_do_not_allocate() {
-    steady_state_cycles_do_not_allocate_with(default_validated());
+    steady_state_cycles_do_not_allocate_with(
+        load_validated(None).expect("the embedded default config validates"),
+    );
 }
 
 /// The same with the robust estimator on the accelerometer-aided velocity and assist enabled
@@ -40,7 +43,9 @@ fn steady_state_cycles_with_aided_velocity_and_assist_do_not_allocate() {
 
 fn steady_state_cycles_do_not_allocate_with(v: ValidatedConfig) {
     let params = v.params.clone();
-    let sf = SensorFrames::new(&v);
+    let names = v.roles.joints.iter();
+    let names = names.map(|r| [&r.motor_encoder, &r.link_encoder, &r.accelerometer]);
+    let sf = SensorFrames::new(&v.sensors_db, names, v.sensors_iface);
     let mut gw = Gateway::new(&params);
     let iface = v.sensors_iface;
     let mut frames: Vec<TimedFrame> = Vec::new();

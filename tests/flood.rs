@@ -25,15 +25,13 @@
 //! the same checks, warm-up 5 s.
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
-#[path = "support/testkit.rs"]
-mod testkit;
+use hodo_testkit::gateway as testkit;
 
-use hodo_can::dbc::Database;
 use hodo_can::frame::{CanId, Frame, TimedFrame, Timestamp};
 use hodo_core::drive::{feed_frame, flush_cycles};
 use hodo_core::Gateway;
+use hodo_gateway::config::load_validated;
 use rand::{RngExt, SeedableRng};
-use testkit::default_validated;
 use vcan_sim::{Scenario, SimOptions, Simulator};
 
 /// Simulated flood length and warm-up (s).
@@ -64,7 +62,7 @@ fn rss_kb() -> i64 {
 
 #[test]
 fn flood_every_frame_counted_memory_flat_estimates_recover() {
-    let v = default_validated();
+    let v = load_validated(None).expect("the embedded default config validates");
     let mut gw = Gateway::new(&v.params);
     let sc = Scenario::builtin("case2").expect("case2");
     let opts = SimOptions {
@@ -73,11 +71,7 @@ fn flood_every_frame_counted_memory_flat_estimates_recover() {
         ..SimOptions::default()
     };
     let mut sim = Simulator::with_options(&sc, 7, opts).expect("sim");
-    let gwdb = Database::builtin()
-        .unwrap()
-        .into_iter()
-        .find(|d| d.origin.ends_with("gateway.dbc"))
-        .unwrap();
+    let gwdb = testkit::gateway_db();
     let est: Vec<_> = (1..=3)
         .map(|j| {
             let m = gwdb

@@ -21,18 +21,16 @@
 //! made); otherwise (the workspace test run) 60 s.
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
-#[path = "support/testkit.rs"]
-mod testkit;
+use hodo_testkit::gateway as testkit;
 
-use hodo_can::dbc::Database;
 use hodo_core::drive::{feed_frame, flush_cycles};
 use hodo_core::Gateway;
-use testkit::default_validated;
+use hodo_gateway::config::load_validated;
 use vcan_sim::{Scenario, SimOptions, Simulator};
 
 #[test]
 fn soak_one_hour_of_case2_faults() {
-    let v = default_validated();
+    let v = load_validated(None).expect("the embedded default config validates");
     let mut gw = Gateway::new(&v.params);
     let sc = Scenario::builtin("case2-faults").expect("case2-faults");
     let opts = SimOptions {
@@ -41,14 +39,7 @@ fn soak_one_hour_of_case2_faults() {
         ..SimOptions::default()
     };
     let mut sim = Simulator::with_options(&sc, 11, opts).expect("sim");
-    let status = Database::builtin()
-        .unwrap()
-        .into_iter()
-        .find(|d| d.origin.ends_with("gateway.dbc"))
-        .unwrap()
-        .message_by_name("GatewayStatus")
-        .unwrap()
-        .clone();
+    let status = testkit::gateway_message("GatewayStatus");
     let cycle_sig = status.signal("CycleCounter").unwrap();
     let mut frames = Vec::with_capacity(64);
     let (mut fed, mut outputs, mut empty_samples) = (0u64, 0u64, 0u64);

@@ -9,7 +9,7 @@
 //!
 //! Each scenario knows its robot ([`scenario_config`]): the 3-link rehabilitation robot runs on
 //! the embedded default config (`load3*`: `config/load3.toml`, embedded, the robust estimator
-//! as its own closed loop, as `tests/force_load3.rs` runs it), the 2-link arm of Lichiardopol et
+//! as its own closed loop, as `tests/integration/force_load3.rs` runs it), the 2-link arm of Lichiardopol et
 //! al. on `config/comanip.toml` (embedded), the single joint of the HODO paper's Sec. IV on the
 //! default config reduced to one joint with `EstimatorConfig::single_joint_sec4`. A `--config`
 //! whose robot (joint count and link lengths) is not the scenario's is refused, naming the one that

@@ -5,7 +5,7 @@
 //! `AssistCommand`, the simulator applies each command from its kernel receive time. Judged by
 //! counters (one command per cycle, active while the enable arrives); the set-point error and the
 //! desaturation time against the human alone (the same scenario and seed without assist, run
-//! in-process) are printed, and asserted in process by `tests/sim_comanip.rs`, where no VM stall
+//! in-process) are printed, and asserted in process by `tests/integration/sim_comanip.rs`, where no VM stall
 //! can spoil them.
 //!
 //! The bus runs at `speed()` × real time, so the config's wall-clock constants are scaled by
@@ -192,7 +192,7 @@ fn assist_over_vcan_commands_every_cycle_while_the_operator_enables_it() {
     );
     // The set-point error and the desaturation time are settled results that a TCG stall can
     // spoil (a stalled gateway misses commands, and the plant runs on): they are printed here and
-    // asserted in process by tests/sim_comanip.rs. Here the loop is judged by its counters: the
+    // asserted in process by tests/integration/sim_comanip.rs. Here the loop is judged by its counters: the
     // gateway commands every cycle, and the operator's enable reaches it over the bus.
     let _ = (h, a, hd, ad);
 }

@@ -11,14 +11,10 @@ use hodo_can::frame::{CanId, FdFlags, Frame};
 use hodo_estimation::estimator::RECOVERY_SAMPLES;
 use std::time::Duration;
 
-const VALID_BITS: [&str; 6] = [
-    "HodoValid",
-    "SosmlValid",
-    "MomentumValid",
-    "AccelerometerValid",
-    "TorqueValid",
-    "ExtTorqueValid",
-];
+const VALID_BITS: [&str; 6] = {
+    let f = hodo_testkit::gateway::ESTIMATE_FLAGS;
+    [f[0], f[1], f[2], f[3], f[4], f[5]]
+};
 
 /// Valid bits of the estimate frames of one set: `[joint][bit]`.
 fn valid_bits(cat: &Catalog, tl: &Timeline, set: &EstSet) -> [[bool; 6]; 3] {
@@ -216,12 +212,7 @@ fn bad_input_is_counted_flagged_and_recovered_from() {
     // every set from the 11th sample after the last fault on.
     // Samples that arrived complete within the bounded wait on the bus (kernel timestamps).
     let wait_ns = cycle_timing_us().1 * 1000;
-    let spreads = sample_spreads(&cat, tl.rx.iter().map(|r| (r.ts_ns, r.frame)));
-    assert_eq!(
-        spreads.len(),
-        tl.samples.len(),
-        "sample cut differs from the timeline's"
-    );
+    let spreads = timeline_spreads(&cat, &tl);
     let n_frames = cat.sensors.messages.len();
     let timely: Vec<bool> = spreads
         .iter()

@@ -118,6 +118,29 @@ pub fn sample_spreads(
         .collect()
 }
 
+/// [`sample_spreads`] of a timeline's received frames (kernel timestamps), checked to cut the
+/// samples as the timeline does.
+pub fn timeline_spreads(cat: &Catalog, tl: &Timeline) -> Vec<(u8, usize, u64)> {
+    let spreads = sample_spreads(cat, tl.rx.iter().map(|r| (r.ts_ns, r.frame)));
+    assert_eq!(
+        spreads.len(),
+        tl.samples.len(),
+        "sample cut differs from the timeline's"
+    );
+    spreads
+}
+
+/// After a resumption, one estimate set per cycle again: consecutive counters from the 10th set
+/// of `post` on.
+pub fn assert_consecutive_after_resuming(post: &[&EstSet]) {
+    let tail = &post[10.min(post.len())..];
+    let gaps = tail
+        .windows(2)
+        .filter(|w| w[1].counter != w[0].counter.wrapping_add(1))
+        .count();
+    assert_eq!(gaps, 0, "estimate counters not consecutive after resuming");
+}
+
 /// A spawned process, killed on drop; stdout and stderr go to files.
 #[derive(Debug)]
 pub struct Proc {

@@ -22,7 +22,7 @@ fn ip_link(state: &str) {
 /// (so reset) every time the live loop's 10 ms status deadline fired first, so a dropped socket was
 /// never reopened; (3) the status frames due while down are lost with the interface, and they
 /// cleared the latched fault, so the first frame after `up` said 0. Covered in-process by
-/// `tests/runtime_live_replay.rs::interface_down_flag_reaches_the_bus_after_up_and_cycles_resume`.
+/// `tests/integration/runtime_live_replay.rs::interface_down_flag_reaches_the_bus_after_up_and_cycles_resume`.
 #[test]
 fn interface_down_up_mid_run_gateway_survives_and_resumes() {
     let _g = serial();
@@ -73,13 +73,7 @@ fn interface_down_up_mid_run_gateway_survives_and_resumes() {
         "the gateway did not resume: {} estimate sets after up",
         post.len()
     );
-    // after up, one set per cycle again: consecutive counters from the 10th set on
-    let tail = &post[10.min(post.len())..];
-    let gaps = tail
-        .windows(2)
-        .filter(|w| w[1].counter != w[0].counter.wrapping_add(1))
-        .count();
-    assert_eq!(gaps, 0, "estimate counters not consecutive after resuming");
+    assert_consecutive_after_resuming(&post);
     let down_flag =
         (0..tl.status.len()).any(|k| tl.status_value(&cat, k, "FaultInterfaceDown") == 1.0);
     println!("GatewayStatus.FaultInterfaceDown raised: {down_flag}");

@@ -161,10 +161,5 @@ fn interface_deleted_and_recreated_mid_run_gateway_resumes() {
         post.len()
     );
     assert!(first_valid.is_some(), "no valid estimate after re-creation");
-    let tail = &post[10.min(post.len())..];
-    let gaps = tail
-        .windows(2)
-        .filter(|w| w[1].counter != w[0].counter.wrapping_add(1))
-        .count();
-    assert_eq!(gaps, 0, "estimate counters not consecutive after resuming");
+    assert_consecutive_after_resuming(&post);
 }

@@ -242,12 +242,7 @@ fn sim_to_gateway_one_estimate_set_per_cycle_counts_add_up_tracks_truth() {
         );
     }
     let wait_ns = cycle_timing_us().1 * 1000;
-    let spreads = sample_spreads(&cat, tl.rx.iter().map(|r| (r.ts_ns, r.frame)));
-    assert_eq!(
-        spreads.len(),
-        tl.samples.len(),
-        "sample cut differs from the timeline's"
-    );
+    let spreads = timeline_spreads(&cat, &tl);
     let timely: Vec<bool> = spreads
         .iter()
         .map(|&(_, n, d)| n == full && d <= wait_ns)

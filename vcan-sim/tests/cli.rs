@@ -3,12 +3,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 use hodo_can::candump::LogReader;
 use hodo_can::dbc::Database;
+use hodo_testkit::TempDir;
 use std::path::Path;
 use std::process::{Command, Output};
-use tmp::TempDir;
-
-#[path = "../../tests/support/tmp.rs"]
-mod tmp;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_vcan-sim"))

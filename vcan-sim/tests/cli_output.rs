@@ -2,14 +2,11 @@
 //! whose reader is gone (exit 0, quietly) and into `/dev/full` (exit 4 with a message); `--log`
 //! and `--truth` naming one file (exit 2, the file untouched); times that would wrap (exit 2).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+use hodo_testkit::stdout_edges::{
+    assert_exit_4_saying, assert_quiet_exit_0, into_closed_pipe, into_dev_full,
+};
+use hodo_testkit::TempDir;
 use std::process::Command;
-use stdout_edges::{assert_exit_4_saying, assert_quiet_exit_0, into_closed_pipe, into_dev_full};
-use tmp::TempDir;
-
-#[path = "../../tests/support/stdout_edges.rs"]
-mod stdout_edges;
-#[path = "../../tests/support/tmp.rs"]
-mod tmp;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_vcan-sim"))

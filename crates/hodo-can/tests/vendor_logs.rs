@@ -10,7 +10,7 @@ use hodo_can::logs::{detect, LogFormat, LogInput};
 use std::path::PathBuf;
 
 fn dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/logs/vendor")
+    hodo_testkit::repo_path("tests/data/logs/vendor")
 }
 
 fn read_all(bytes: &[u8]) -> Result<Vec<TimedFrame>, ReadError> {

@@ -33,7 +33,7 @@
 //! `f_c = 6 Hz`, `f_m = 60 Hz`, `f_a = 50 Hz` ([`FusionConfig`]), chosen by minimizing the joint-2
 //! RMS error against truth over `case1`, `case2`, `disturbance` (seeds 1–3, 20 s, window from
 //! 1 s, simulator noise models of `vcan-sim`), subject to being no worse than the best other
-//! estimate in each of the bands 0–1, 1–5, 5–8 Hz (`tests/fusion_target.rs` measures it).
+//! estimate in each of the bands 0–1, 1–5, 5–8 Hz (`tests/integration/fusion_target.rs` measures it).
 //! Below `f_c` the output follows the model path: group delay of `B₂` at `f_m = 60 Hz`
 //! (`√2/(2π f_m)` = 3.8 ms at DC); above `f_c` the sensor path: the 1st-order low-pass at
 //! `f_a = 50 Hz` (`1/(2π f_a)` = 3.2 ms at DC). The output Butterworth (5th order, 50 Hz) delays

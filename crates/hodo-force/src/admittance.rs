@@ -79,8 +79,8 @@
 //! with the measured pose the loop only damps, which gives a more accurate `m̂` but lets the leg
 //! wander by up to 4.5 mm with the aided velocity's low-frequency error.
 //!
-//! # Measured on `load3-comanip` (`tests/assist_load3.rs`, `config/load3-comanip.toml`)
-//! The `admittance_*` tests print these (`cargo test --test assist_load3 -- --nocapture
+//! # Measured on `load3-comanip` (`tests/integration/assist_load3.rs`, `config/load3-comanip.toml`)
+//! The `admittance_*` tests print these (`cargo test --test integration assist_load3:: -- --nocapture
 //! admittance`). Passive operator: the leg drifts by 0.13–0.68 mm over 2 s once assisting and
 //! 0.2–1.7 mm while the weight calibrates (seeds 1–12; the tests' limit is 5 mm). Pushing
 //! operator: final error 1.9–3.2 mm, out of saturation after 36 ms, against 7.08 mm and 42 ms

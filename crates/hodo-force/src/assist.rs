@@ -15,7 +15,7 @@
 //! `T_0 = T` (`estimation_s = cycle_s`) is the estimation phase only: the closed-loop
 //! estimator of Lichiardopol et al., Sec. 3 (eq. 9 + 13: the robot holds the load with `τ_lin + Jᵀ
 //! F̂` and the estimate is the external force), with no amplification (`Φ` must be 0, `Ψ` is 0).
-//! That is how `demo --scenario load3` and `tests/force_load3.rs` run the estimator
+//! That is how `demo --scenario load3` and `tests/integration/force_load3.rs` run the estimator
 //! (`config/load3.toml`).
 //!
 //! # Choosing T, T_0 and K_0 at 1 kHz
@@ -29,7 +29,7 @@
 //!    is bounded by `M_min + K_1`. For 10–50 kg, a 60 Hz torque drive and 1 ms:
 //!    `K_0 = 3500`, `K_1 = −1` gives `ω_c` = 390 s⁻¹ at 10 kg and, by this first-order
 //!    estimate, ≈ 10° of phase margin; `K_0 = 4500` has none and oscillates at the light end
-//!    (measured in `tests/sim_comanip.rs`). `K_0 = 3000` is calmer but settles too slowly at
+//!    (measured in `tests/integration/sim_comanip.rs`). `K_0 = 3000` is calmer but settles too slowly at
 //!    50 kg (item 2): the human force saturates again after the first transient.
 //! 2. **T_0 against T_s.** The paper asks `T_0 > T_s`; its bound `T_s = 3·4/ρ` with
 //!    `ρ = 2 K_0/(M_max + K_1)` is 84 ms here (`check-config` prints it and "T_0 > T_s: NO"),
@@ -40,7 +40,7 @@
 //!    the average assist falls short of `Φ`.
 //! 3. **T small against the human.** The amplification phase is a delay of up to `T` in the
 //!    human's amplified position loop; at `T = 100 ms` the loop (human spring 1.6 kN/m at high
-//!    frequency, gain ×(1 + Φ)) goes unstable (measured with the in-process plant of `tests/assist_comanipulation.rs` at
+//!    frequency, gain ×(1 + Φ)) goes unstable (measured with the in-process plant of `crates/hodo-force/tests/assist_comanipulation.rs` at
 //!    1 ms). `T = 50 ms` (20 Hz, twenty times the 1 Hz
 //!    corner of the emulated operator) works.
 //!
@@ -57,11 +57,11 @@
 //! VLX-60 encoders (σ_v ≈ 0.03 rad/s) is not: the assisted loop does not settle (60 mm final
 //! error vs 8.6 mm for the human alone). The accelerometer-aided velocity of
 //! [`super::velocity`] (`force.robust.velocity = "accelerometer_aided"`, 3 Hz) is:
-//! `tests/sim_comanip.rs` reaches 2.0–2.4 mm with the same sensors.
+//! `tests/integration/sim_comanip.rs` reaches 2.0–2.4 mm with the same sensors.
 //!
 //! # Deadband and damping of the amplification phase (off by default)
 //! Two optional terms, both zero by default (then the law above is Lichiardopol et al.'s verbatim,
-//! as `tests/sim_comanip.rs` runs it on the horizontal arm). They act in the amplification phase
+//! as `tests/integration/sim_comanip.rs` runs it on the horizontal arm). They act in the amplification phase
 //! only, on the frozen Cartesian estimate `F̂_E` (N, base frame; after the weight separation of
 //! [`super::weight`] it is the human's force plus the residual bias `b`: the mass error and the
 //! joint friction booked during the calibration), with `v = J(q) q̇` the end-effector velocity
@@ -92,8 +92,8 @@
 //!   item 3 above), which a damping faded out with `s` would leave undamped for large estimates.
 //!
 //! # On a robot with gravity in its plane
-//! `tests/assist_load3.rs` runs this law on vcan-sim's `load3-comanip` (default `T`, `T_0`,
-//! `F_db = 4 N`, `D = 400 N·s/m`) and prints the figures below (`cargo test --test assist_load3
+//! `tests/integration/assist_load3.rs` runs this law on vcan-sim's `load3-comanip` (default `T`, `T_0`,
+//! `F_db = 4 N`, `D = 400 N·s/m`) and prints the figures below (`cargo test --test integration assist_load3::
 //! -- --nocapture`):
 //! - **Passive operator.** The leg drifts by ≈ 1 mm over 2 s in both phases for `Φ = 0` and
 //!   `Φ = 1` (30 mm and 220 mm without the deadband and the damping), and by 0.5–1.0 mm for each
@@ -137,7 +137,7 @@
 //! therefore refuses this law on a robot with gravity in its plane (unless
 //! `force.assist.allow_on_gravity_robot`), and offers the admittance law of
 //! [`super::admittance`] there, which holds the passive leg and follows the pushing operator
-//! (the `admittance_*` tests of `tests/assist_load3.rs`).
+//! (the `admittance_*` tests of `tests/integration/assist_load3.rs`).
 //!
 //! # Safety logic
 //! A command is *active* only when all hold: assist enabled in config, the last `AssistEnable`

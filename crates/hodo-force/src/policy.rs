@@ -10,7 +10,7 @@
 //! - On a robot with gravity in its plane the time-multiplexed assist (`force.assist.law =
 //!   "multiplexed"`) is refused unless `force.assist.allow_on_gravity_robot = true` (simulation
 //!   experiments), and then only with `force.assist.phi = 0`: on vcan-sim's `load3-comanip` the
-//!   assisted operator does not beat the human alone (`tests/assist_load3.rs` prints the
+//!   assisted operator does not beat the human alone (`tests/integration/assist_load3.rs` prints the
 //!   figures). The admittance law ([`crate::admittance`]) is accepted there.
 //! - The multiplexed assist's estimation loop must be stable with margin in the sampled loop
 //!   model ([`crate::loop_model`]), with the acceleration and velocity sources as configured.
@@ -44,13 +44,13 @@ impl ForceParams {
         if multiplexed && !a.allow_on_gravity_robot {
             return Err(ForceParamError::new(
                 "force.assist.enabled",
-                "the time-multiplexed assist (force.assist.law = \"multiplexed\") is refused on a robot with gravity in its plane: on vcan-sim's load3-comanip the assisted operator does not beat the human alone, with or without a deadband and damping that hold a passive operator's leg (tests/assist_load3.rs prints the figures); use force.assist.law = \"admittance\" there (config/load3-comanip.toml), or set force.assist.allow_on_gravity_robot = true for simulation experiments",
+                "the time-multiplexed assist (force.assist.law = \"multiplexed\") is refused on a robot with gravity in its plane: on vcan-sim's load3-comanip the assisted operator does not beat the human alone, with or without a deadband and damping that hold a passive operator's leg (tests/integration/assist_load3.rs prints the figures); use force.assist.law = \"admittance\" there (config/load3-comanip.toml), or set force.assist.allow_on_gravity_robot = true for simulation experiments",
             ));
         }
         if multiplexed && a.phi > 0.0 {
             return Err(ForceParamError::new(
                 "force.assist.phi",
-                format!("must be 0 on a robot with gravity in its plane, got {}: the amplified estimate is the human's force less the joint friction, and on vcan-sim's load3-comanip a passive operator's leg drifts and the assisted operator does not beat the human alone (tests/assist_load3.rs prints the figures)", a.phi),
+                format!("must be 0 on a robot with gravity in its plane, got {}: the amplified estimate is the human's force less the joint friction, and on vcan-sim's load3-comanip a passive operator's leg drifts and the assisted operator does not beat the human alone (tests/integration/assist_load3.rs prints the figures)", a.phi),
             ));
         }
         let fp = Self::from_config(cfg, &est.model, est.dt_s)?;

@@ -41,7 +41,7 @@
 //! compensation (`estimator.accelerometer.gravity_compensation = true`) removes it, and the
 //! config validation requires it with this velocity source (without it `load3` shows biases
 //! of 2–5 rad/s² and the loop diverges). With it, on `load3` (3-link, 10–50 kg, 1 kHz) the
-//! per-sample force estimate drops from 20 N rms to 1.1 N rms (`tests/force_load3.rs`).
+//! per-sample force estimate drops from 20 N rms to 1.1 N rms (`tests/integration/force_load3.rs`).
 //!
 //! A missing accelerometer sample reuses the previous acceleration. Priming: the first step
 //! takes `q̂ = q_k` and the encoder velocity as `v̂`. Allocation-free and panic-free; non-finite

@@ -1,5 +1,5 @@
 //! Decoded frames as `cantools decode --single-line` prints them, byte for byte (checked
-//! against cantools 45 by `tests/dbc_cantools.rs` and `tests/cli_dump.rs`).
+//! against cantools 45 by `tests/integration/dbc_cantools.rs` and `tests/integration/cli_dump.rs`).
 //!
 //! cantools' `Message.decode` returns, per signal, a Python `int` (integer signal with
 //! integral scale and offset), a `float`, or a value-table name ([`PyValue`]); the command

@@ -7,7 +7,7 @@ use hodo_model::ChainModel;
 use vcan_sim::scenario::Robot;
 use vcan_sim::Scenario;
 
-/// `config/load3.toml`: the robust estimator of `tests/force_load3.rs` as its own closed loop
+/// `config/load3.toml`: the robust estimator of `tests/integration/force_load3.rs` as its own closed loop
 /// (10–50 kg load at 1 kHz, the estimation phase only), with the accelerometer-aided velocity.
 const LOAD3_TOML: &str = include_str!("../../../config/load3.toml");
 

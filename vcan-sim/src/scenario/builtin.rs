@@ -211,7 +211,7 @@ fn comanip(s: &mut ScenarioSpec) {
     s.load = LoadSpec::paper002(LoadLaw::Exponential, 0.0);
     s.operator.enabled = true;
     // Sensors as every other scenario (VLX-60, 356A01): the gateway's assist runs on
-    // its accelerometer-aided velocity (tests/sim_comanip.rs).
+    // its accelerometer-aided velocity (tests/integration/sim_comanip.rs).
 }
 
 /// Duration of a spec's commissioning procedure (s); the spec's own duration without one.

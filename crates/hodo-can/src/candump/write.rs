@@ -225,7 +225,7 @@ mod tests {
     /// `write_line`'s table-driven timestamp against [`format_timestamp`] (the general
     /// `push_decimal` form, also its fallback after the year 2286), around every frame kind and
     /// interface-name length. The frame text itself has one formatter (`frame_bytes`); its
-    /// literal expectations for each variant are in `tests/candump.rs`.
+    /// literal expectations for each variant are in `crates/hodo-can/tests/candump.rs`.
     #[test]
     fn fast_timestamp_matches_format_timestamp() {
         let iface = |n: &str| IfaceName::new(n).unwrap_or_else(|| unreachable!());

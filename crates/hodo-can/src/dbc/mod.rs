@@ -25,7 +25,7 @@
 //! assert_eq!(est.decode_signal(&frame, hodo), Ok(Some(-1.5)));
 //! ```
 //!
-//! # Semantics (checked against cantools 45, `tests/dbc_cantools.rs`)
+//! # Semantics (checked against cantools 45, `tests/integration/dbc_cantools.rs`)
 //! - Layouts: Intel and Motorola byte order (DBC start-bit conventions, see `layout`), 1..=64
 //!   bits at any bit position, signed (two's complement) or unsigned, IEEE float32/float64 via
 //!   `SIG_VALTYPE_`, scale/offset, value tables, simple (`M`/`mN`) and extended

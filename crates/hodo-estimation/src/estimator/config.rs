@@ -237,13 +237,13 @@ pub struct GmForceConfig {
 }
 
 /// Default gains of the rehabilitation robot (per joint, identical for all joints) at 1 kHz with
-/// the 18-bit encoder quantization (`tests/estimator_rehab.rs`).
+/// the 18-bit encoder quantization (`crates/hodo-estimation/tests/estimator_rehab.rs`).
 ///
 /// The sign gains are small: with velocity from differentiated quantized angles, the
 /// discontinuous terms pass quantization noise (eq. 26: `K₁|κ|^½`), so the linear terms set the
 /// bandwidth. Design procedure of the HODO:
 /// 1. Equal noise with the SOSML: the same `K₁ = 1`, `K₂ = 450 /s`, the gains through which
-///    the velocity noise enters both (eq. 26); `tests/paper_hodo.rs`
+///    the velocity noise enters both (eq. 26); `crates/hodo-estimation/tests/paper_hodo.rs`
 ///    (`default_hodo_gains_are_at_the_sosml_noise_level`) measures the filtered noise at rest as
 ///    in its Sec. IV-A test: HODO/SOSML within ±15 %.
 /// 2. The linear part `s³ + K₂s² + K₄s + K₆` by its poles
@@ -256,7 +256,7 @@ pub struct GmForceConfig {
 ///    second and third states integrate small. The critically damped alternative at the same
 ///    noise level ([`crate::observer::hodo::HodoParams::from_bandwidth`] at 15.9 Hz, poles
 ///    at −100 rad/s, `K₂ = 300`) was measured and is worse where it matters: on the prescribed
-///    3-link motion of `tests/estimator_rehab.rs` its filtered error is 0.128 rad/s² against
+///    3-link motion of `crates/hodo-estimation/tests/estimator_rehab.rs` its filtered error is 0.128 rad/s² against
 ///    0.116 for these gains and 0.118 for a numerical double difference.
 ///
 /// Higher gains track faster disturbances (the Sec. IV-A test uses twice the bandwidth) but pass

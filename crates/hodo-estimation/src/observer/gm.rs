@@ -36,7 +36,7 @@
 //! best common setting of a sweep over orders 2–4 and cutoffs 15–40 Hz on six 20 s `case2` runs
 //! with the plant exactly the model: worst error 0.27 × the true torque's RMS (joint 1; joint 2
 //! 0.19, joint 3 0.26). A robot with other encoders or inertias sets `cutoff_hz` per joint:
-//! lower where the noise dominates, higher where the lag does. `tests/estimator_ext_torque.rs`
+//! lower where the noise dominates, higher where the lag does. `tests/integration/estimator_ext_torque.rs`
 //! prints the error of each joint per band (0–10 Hz: lag; above: noise).
 //!
 //! # Discrete forms

@@ -224,7 +224,7 @@ fn disabled_in_config_never_commands() {
 
 /// An enable frame keeps the assist on for `enable_timeout_s` to the nanosecond: active at
 /// exactly that age ("no more than … ago", the safety logic's words), stopped 1 ns later
-/// (cargo-mutants: `age > timeout` as `>=` passed, `tests/assist_safety.rs` checking the stop
+/// (cargo-mutants: `age > timeout` as `>=` passed, `crates/hodo-force/tests/assist_safety.rs` checking the stop
 /// within a window of cycles).
 #[test]
 fn the_enable_timeout_is_inclusive_to_the_nanosecond() {
@@ -244,7 +244,7 @@ fn the_enable_timeout_is_inclusive_to_the_nanosecond() {
 /// An inhibition stops the assist: the next activation is a restart (a new cycle origin, so it
 /// opens with the estimation phase, and the limiter ramps from zero torque again), not a
 /// continuation of the torque reached before (cargo-mutants: `stop` as a no-op passed,
-/// `tests/assist_safety.rs` ramping torques too small to tell).
+/// `crates/hodo-force/tests/assist_safety.rs` ramping torques too small to tell).
 #[test]
 fn an_inhibition_makes_the_next_activation_a_restart_from_zero_torque() {
     let p = limited_params();

@@ -2,7 +2,7 @@
 //!
 //! Default output, one line per frame: the candump log line, then ` :: ` and what
 //! `cantools decode --single-line` prints for the frame, byte for byte (checked against cantools
-//! by `tests/cli_dump.rs` on fixtures from `scripts/gen_dump_fixtures.py`):
+//! by `tests/integration/cli_dump.rs` on fixtures from `scripts/gen_dump_fixtures.py`):
 //! - a known frame: ` :: Message(signal: value unit, ...)` (value-table names without unit,
 //!   Python `str()` numbers);
 //! - an unknown id: ` :: Unknown frame id 291 (0x123)`;
