@@ -1,6 +1,6 @@
 //! A counting global allocator for the no-allocation tests. A test binary installs it with
 //!
-//! ```ignore
+//! ```text
 //! #[global_allocator]
 //! static A: hodo_testkit::alloc::Counting = hodo_testkit::alloc::Counting;
 //! ```
