@@ -1,6 +1,6 @@
 //! Zero heap allocations per frame and per cycle in steady state, with the real estimation
 //! pipeline, including junk frames of every class. The shared counting global allocator
-//! (`tests/support/counting_alloc.rs`) counts the allocations of this test's thread only.
+//! (`hodo_testkit::alloc`) counts the allocations of this test's thread only.
 
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 

@@ -79,6 +79,21 @@ fn interface_deleted_and_recreated_mid_run_gateway_resumes() {
     let mut s = Session::start("recreate", false);
     let src = Source::start(9);
     src.advance(40);
+    // A loaded host can leave the gateway many samples behind the source: wait, by count, until
+    // 30 of its estimate sets are captured (the source runs on meanwhile).
+    let last_slot = cat.gw("Joint3_Estimates").id;
+    let cap = s.capture.as_ref().expect("capture");
+    let answered = wait_until(Duration::from_secs(60), || {
+        cap.snapshot()
+            .iter()
+            .filter(|r| r.frame.id() == last_slot)
+            .count()
+            >= 30
+    });
+    assert!(
+        answered,
+        "the gateway answered fewer than 30 samples within 60 s"
+    );
     let before = s.captured();
     ip(&["link", "delete", IFACE]);
     std::thread::sleep(Duration::from_millis(500));
@@ -161,5 +176,10 @@ fn interface_deleted_and_recreated_mid_run_gateway_resumes() {
         post.len()
     );
     assert!(first_valid.is_some(), "no valid estimate after re-creation");
-    assert_consecutive_after_resuming(&post);
+    let tail = &post[10.min(post.len())..];
+    let gaps = tail
+        .windows(2)
+        .filter(|w| w[1].counter != w[0].counter.wrapping_add(1))
+        .count();
+    assert_eq!(gaps, 0, "estimate counters not consecutive after resuming");
 }
