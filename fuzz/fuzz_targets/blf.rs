@@ -44,9 +44,13 @@ fuzz_target!(|input: &[u8]| {
     };
     let mut whole = BlfReader::new(data);
     let a = vendor::read_all(|| whole.next_frame());
-    vendor::check_frames(&a.0);
+    vendor::check_frames(&a.0, true);
     if let Some((_, n)) = &a.1 {
-        assert!(*n <= whole.object_no + 1, "error at object {n} after {}", whole.object_no);
+        assert!(
+            *n <= whole.object_no + 1,
+            "error at object {n} after {}",
+            whole.object_no
+        );
     }
     let mut parts = BlfReader::new(Dribble { data, steps, i: 0 });
     let b = vendor::read_all(|| parts.next_frame());

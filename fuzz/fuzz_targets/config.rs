@@ -41,7 +41,9 @@ fuzz_target!(|input: &[u8]| {
     match (&strict, checked) {
         (Ok(v), Ok(c)) => {
             let _ = c.advice();
-            let again = c.verify().unwrap_or_else(|e| panic!("validate ok, verify not: {e}"));
+            let again = c
+                .verify()
+                .unwrap_or_else(|e| panic!("validate ok, verify not: {e}"));
             assert_eq!(again.origin, v.origin);
             let gw = Gateway::new(&v.params);
             assert_eq!(gw.stats().frames.total(), 0);

@@ -10,9 +10,9 @@
 #![no_main]
 
 use hodo_can::candump::LogReader;
+use hodo_can::dbc::Database;
 use hodo_gateway::config::load_validated;
 use hodo_report::{analyze, Collector, JointNames, Params};
-use hodo_can::dbc::Database;
 use libfuzzer_sys::fuzz_target;
 use std::sync::OnceLock;
 
@@ -77,8 +77,14 @@ fuzz_target!(|input: &[u8]| {
         }
     }
     let rec = col.finish();
-    assert!(rec.len() as u64 <= rec.sensor_frames, "more rows than sensor frames");
-    assert!(rec.sample.windows(2).all(|w| w[0] < w[1]), "rows out of order");
+    assert!(
+        rec.len() as u64 <= rec.sensor_frames,
+        "more rows than sensor frames"
+    );
+    assert!(
+        rec.sample.windows(2).all(|w| w[0] < w[1]),
+        "rows out of order"
+    );
     assert!(rec
         .session
         .iter()

@@ -9,17 +9,17 @@
 #![no_main]
 
 use hodo_can::logs::trc::TrcReader;
-use hodo_can::logs::{detect, LogInput};
+use hodo_can::logs::{detect, LogFormat, LogInput};
 use libfuzzer_sys::fuzz_target;
 
 #[path = "common/vendor.rs"]
 mod vendor;
 
 fuzz_target!(|data: &[u8]| {
-    let _ = detect(data);
+    let format = detect(data);
     if let Ok(mut r) = LogInput::open(data, true) {
         let (f, _) = vendor::read_all(|| r.next_frame());
-        vendor::check_frames(&f);
+        vendor::check_frames(&f, format != LogFormat::Candump);
     }
     let mut r = TrcReader::new(data, false);
     let strict = vendor::read_all(|| r.next_frame());

@@ -1,4 +1,4 @@
-"""Read `hodo-gateway export` files back with the lab's own tools (tests/cli_export.rs runs it).
+"""Read `hodo-gateway export` files back with the lab's own tools (tests/integration/cli_export.rs runs it).
 
   readback.py check-imports
       exit 0 when mcap, pyarrow and duckdb are importable at the versions of requirements.txt

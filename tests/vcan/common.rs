@@ -118,6 +118,18 @@ pub fn sample_spreads(
         .collect()
 }
 
+/// [`sample_spreads`] of a timeline's received frames (kernel timestamps), checked to cut the
+/// samples as the timeline does.
+pub fn timeline_spreads(cat: &Catalog, tl: &Timeline) -> Vec<(u8, usize, u64)> {
+    let spreads = sample_spreads(cat, tl.rx.iter().map(|r| (r.ts_ns, r.frame)));
+    assert_eq!(
+        spreads.len(),
+        tl.samples.len(),
+        "sample cut differs from the timeline's"
+    );
+    spreads
+}
+
 /// A spawned process, killed on drop; stdout and stderr go to files.
 #[derive(Debug)]
 pub struct Proc {

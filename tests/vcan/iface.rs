@@ -22,7 +22,7 @@ fn ip_link(state: &str) {
 /// (so reset) every time the live loop's 10 ms status deadline fired first, so a dropped socket was
 /// never reopened; (3) the status frames due while down are lost with the interface, and they
 /// cleared the latched fault, so the first frame after `up` said 0. Covered in-process by
-/// `tests/runtime_live_replay.rs::interface_down_flag_reaches_the_bus_after_up_and_cycles_resume`.
+/// `tests/integration/runtime_live_replay.rs::interface_down_flag_reaches_the_bus_after_up_and_cycles_resume`.
 #[test]
 fn interface_down_up_mid_run_gateway_survives_and_resumes() {
     let _g = serial();
@@ -85,7 +85,7 @@ fn interface_down_up_mid_run_gateway_survives_and_resumes() {
                 .find_map(|w| w.strip_prefix("gaps="))
                 .and_then(|v| v.parse::<usize>().ok())
         })
-        .last()
+        .next_back()
         .unwrap_or_else(|| panic!("no gaps= counter in the gateway's log:\n{gw}"));
     let tail = &post[10.min(post.len())..];
     let gaps = tail

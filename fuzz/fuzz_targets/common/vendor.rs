@@ -26,11 +26,15 @@ pub fn read_all(
 
 /// Every frame is one a candump log can carry: written with `format_line` and parsed back it
 /// is the same frame on the same interface (time truncated to µs), and its payload length is
-/// one its kind allows.
-pub fn check_frames(frames: &[TimedFrame]) {
+/// one its kind allows. `vendor`: read by a vendor reader, whose channels are named `can<N>`
+/// (a log `detect` takes for candump, as arbitrary bytes can be, names its interfaces itself).
+pub fn check_frames(frames: &[TimedFrame], vendor: bool) {
     for f in frames {
         assert!(f.time <= Timestamp::LATEST, "{f:?}");
-        assert!(f.iface.as_str().starts_with("can"), "{f:?}");
+        assert!(
+            !vendor || f.iface.as_str().starts_with("can"),
+            "{f:?}"
+        );
         let fr = &f.frame;
         match fr.kind() {
             FrameKind::Error => assert!(fr.data().is_empty() && !fr.is_fd(), "{f:?}"),
@@ -60,15 +64,25 @@ pub fn check_frames(frames: &[TimedFrame]) {
 /// the skipped ones are in order.
 pub fn check_skip(strict: (Vec<TimedFrame>, Option<(String, u64)>), lines: u64, skipping: Events) {
     let (frames, err) = strict;
-    check_frames(&frames);
+    check_frames(&frames, true);
     let (all, end, skip_lines, skipped, first_bad) = skipping;
-    check_frames(&all);
+    check_frames(&all, true);
     assert!(all.len() >= frames.len());
-    assert_eq!(&all[..frames.len()], &frames[..], "skip_bad changes the frames before an error");
+    assert_eq!(
+        &all[..frames.len()],
+        &frames[..],
+        "skip_bad changes the frames before an error"
+    );
     if let Some((_, line)) = err {
-        assert!(line >= 1 && line <= lines, "error at line {line} of {lines}");
+        assert!(
+            line >= 1 && line <= lines,
+            "error at line {line} of {lines}"
+        );
     } else {
-        assert!(end.is_none() && skipped == 0, "a clean read skips nothing: {end:?}");
+        assert!(
+            end.is_none() && skipped == 0,
+            "a clean read skips nothing: {end:?}"
+        );
         assert_eq!(all.len(), frames.len());
         assert_eq!(skip_lines, lines);
     }
