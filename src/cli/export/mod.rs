@@ -236,9 +236,9 @@ struct Written {
     never: Vec<String>,
 }
 
-/// Run the subcommand; returns the exit code.
-pub fn run(args: Args) -> anyhow::Result<u8> {
-    let format = format_of(&args)?;
+/// The output's format, and the argument combinations refused before any file is read.
+fn check_usage(args: &Args) -> anyhow::Result<Format> {
+    let format = format_of(args)?;
     if args.logs.iter().filter(|p| p.as_os_str() == "-").count() > 1 {
         return Err(ExitError::new(EXIT_USAGE, "`-` (standard input) can be given once").into());
     }
@@ -249,11 +249,12 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         )
         .into());
     }
-    let v = load_validated(args.config.as_deref()).map_err(config_error)?;
-    v.warn();
-    let cat = catalogue(&v);
-    let filter = SignalFilter::new(&args.filter);
-    for pat in &args.filter {
+    Ok(format)
+}
+
+/// Warn of each `--filter` pattern that selects no signal of the catalogue.
+fn warn_unmatched_filters(patterns: &[String], cat: &Catalogue) {
+    for pat in patterns {
         let one = SignalFilter::new([pat]);
         let hits = cat
             .databases
@@ -264,6 +265,16 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             eprintln!("hodo-gateway: warning: --filter `{pat}` matches no signal");
         }
     }
+}
+
+/// Run the subcommand; returns the exit code.
+pub fn run(args: Args) -> anyhow::Result<u8> {
+    let format = check_usage(&args)?;
+    let v = load_validated(args.config.as_deref()).map_err(config_error)?;
+    v.warn();
+    let cat = catalogue(&v);
+    let filter = SignalFilter::new(&args.filter);
+    warn_unmatched_filters(&args.filter, &cat);
     let period_ns = args.period.unwrap_or(v.params.core().sample_period_ns);
     let silence_ns = v.params.core().max_silence_ns.max(period_ns);
     catch_signals();

@@ -149,18 +149,13 @@ fn analysis_error(
     ExitError::new(EXIT_BAD_INPUT, m)
 }
 
-/// Run the subcommand; returns the exit code.
-pub fn run(args: Args) -> anyhow::Result<u8> {
-    if args.logs.iter().filter(|p| p.as_os_str() == "-").count() > 1 {
-        return Err(ExitError::new(EXIT_USAGE, "`-` (standard input) can be given once").into());
-    }
-    output::catch_signals();
-    let v = load_validated(args.config.as_deref()).map_err(config_error)?;
-    v.warn();
-    let p = params(&v, &args)?;
-    let start = std::time::Instant::now();
-    // The config's DBC files and the truth catalogue (truth frames in the log are used).
-    let dbs = report_dbs(&v);
+/// Read the logs into the recording (the config's DBC files and the truth catalogue: truth
+/// frames in the log are used), with a progress bar; `None` when interrupted.
+fn read_recording(
+    args: &Args,
+    v: &ValidatedConfig,
+) -> anyhow::Result<Option<(hodo_report::Recording, input::Merged, input::Mode)>> {
+    let dbs = report_dbs(v);
     let mut col = Collector::new(
         &dbs,
         &v.report_joint_names(),
@@ -169,11 +164,11 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         v.params.core().max_silence_ns,
     )
     .map_err(|e| ExitError::new(EXIT_BAD_INPUT, format!("{}: {e}", v.origin)))?;
-    let mut logs = input::Merged::open(&args.logs, &v)?;
+    let mut logs = input::Merged::open(&args.logs, v)?;
     let bar = progress_bar(logs.total_bytes);
     let mode = input::feed(
         &mut logs,
-        &v,
+        v,
         |f| {
             col.push(f.time, &f.frame);
             Ok(())
@@ -186,12 +181,27 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     )?;
     bar.finish_and_clear();
     if output::interrupted() {
-        return Ok(EXIT_OK);
+        return Ok(None);
     }
     for w in logs.warnings() {
         eprintln!("{w}");
     }
-    let mut rec = col.finish();
+    Ok(Some((col.finish(), logs, mode)))
+}
+
+/// Run the subcommand; returns the exit code.
+pub fn run(args: Args) -> anyhow::Result<u8> {
+    if args.logs.iter().filter(|p| p.as_os_str() == "-").count() > 1 {
+        return Err(ExitError::new(EXIT_USAGE, "`-` (standard input) can be given once").into());
+    }
+    output::catch_signals();
+    let v = load_validated(args.config.as_deref()).map_err(config_error)?;
+    v.warn();
+    let p = params(&v, &args)?;
+    let start = std::time::Instant::now();
+    let Some((mut rec, logs, mode)) = read_recording(&args, &v)? else {
+        return Ok(EXIT_OK);
+    };
     let mut warnings = checks::log_checks(&rec, &logs, &v, mode)?;
     let mut truth_rows = 0;
     if let Some(t) = &args.truth {
