@@ -144,7 +144,7 @@ impl<R: Read> Read for Counting<R> {
 }
 
 /// (device, inode) of a file's metadata.
-fn identity(m: &std::fs::Metadata) -> (u64, u64) {
+pub(crate) fn identity(m: &std::fs::Metadata) -> (u64, u64) {
     (m.dev(), m.ino())
 }
 

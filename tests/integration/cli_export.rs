@@ -296,3 +296,22 @@ fn a_full_disk_is_exit_4_naming_the_output_and_a_malformed_log_exit_3_naming_the
         .collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+#[test]
+fn an_export_onto_its_own_input_log_is_refused_and_the_log_left_as_it_was() {
+    let dir = TempDir::new("export-onto-input");
+    let log = sim_log(&dir, "case2.csv", 4);
+    let before = std::fs::read(&log).unwrap();
+    let link = dir.join("link.csv");
+    std::os::unix::fs::symlink(&log, &link).unwrap();
+    for out in [&log, &link] {
+        let (code, _, err) = run(hodo_gateway().arg("export").arg(&log).arg("-o").arg(out));
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("refusing to overwrite the input"), "{err}");
+    }
+    assert_eq!(
+        std::fs::read(&log).unwrap(),
+        before,
+        "the input log changed"
+    );
+}

@@ -193,17 +193,10 @@ impl Output {
     }
 }
 
-/// The catalogue of the export: the config's DBC files and the builtin truth catalogue (a
-/// simulator's truth frames in the log are exported too).
+/// The catalogue of the export: the databases `report` reads a recording with (the config's
+/// DBC files and the builtin truth catalogue: a simulator's truth frames are exported too).
 fn catalogue(v: &ValidatedConfig) -> Catalogue {
-    let mut dbs = vec![v.sensors_db.clone(), v.gateway_db.clone()];
-    if let Ok(b) = hodo_can::dbc::Database::builtin() {
-        dbs.extend(
-            b.into_iter()
-                .filter(|d| d.message_by_name("Truth_Joint1").is_some()),
-        );
-    }
-    Catalogue::new(dbs)
+    Catalogue::new(super::report::report_dbs(v))
 }
 
 /// An I/O error of writing the output: exit 4, naming it.
@@ -249,7 +242,31 @@ fn check_usage(args: &Args) -> anyhow::Result<Format> {
         )
         .into());
     }
+    refuse_an_input_as_output(args)?;
     Ok(format)
+}
+
+/// An output that is one of the input logs (the same file, through any name or link) is
+/// refused: the export would replace the log it reads.
+fn refuse_an_input_as_output(args: &Args) -> anyhow::Result<()> {
+    let Ok(out) = std::fs::metadata(&args.output) else {
+        return Ok(());
+    };
+    let out_id = super::replay::identity(&out);
+    for log in args.logs.iter().filter(|p| p.as_os_str() != "-") {
+        if std::fs::metadata(log).is_ok_and(|m| super::replay::identity(&m) == out_id) {
+            return Err(ExitError::new(
+                EXIT_USAGE,
+                format!(
+                    "output {} is the same file as the input {}: refusing to overwrite the input",
+                    args.output.display(),
+                    log.display()
+                ),
+            )
+            .into());
+        }
+    }
+    Ok(())
 }
 
 /// Warn of each `--filter` pattern that selects no signal of the catalogue.

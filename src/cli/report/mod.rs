@@ -104,7 +104,7 @@ fn params(v: &ValidatedConfig, a: &Args) -> anyhow::Result<Params> {
 }
 
 /// The config's DBC files and the truth catalogue (truth frames in the log are used).
-fn report_dbs(v: &ValidatedConfig) -> Vec<hodo_can::dbc::Database> {
+pub(crate) fn report_dbs(v: &ValidatedConfig) -> Vec<hodo_can::dbc::Database> {
     let mut dbs = vec![v.sensors_db.clone(), v.gateway_db.clone()];
     if let Ok(b) = hodo_can::dbc::Database::builtin() {
         dbs.extend(
