@@ -21,7 +21,7 @@ use hodo_gateway::config::{
 use hodo_gateway::runtime::replay::{replay_mapped, IfaceMap, ReplayError, ReplayOptions};
 use hodo_identify::{identify, Identified, Options, Payload, Source};
 use std::fmt::Write as _;
-use std::io::{BufReader, IsTerminal};
+use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -151,22 +151,6 @@ fn payload_of(args: &Args) -> anyhow::Result<Option<Payload>> {
     })
 }
 
-/// The progress bar on a terminal (hidden otherwise) over `total_bytes` of logs.
-fn progress_bar(total_bytes: u64) -> indicatif::ProgressBar {
-    if std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(total_bytes.max(1));
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "identify [{bar:30}] {percent:>3}% {msg} {elapsed}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    }
-}
-
 /// The identified config validates as check-config validates it, from the output's
 /// directory (relative DBC paths).
 fn validate_output(text: &str, output: &Path) -> anyhow::Result<()> {
@@ -213,7 +197,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     }
     let payload = payload_of(&args)?;
     let (v, base, base_text) = load_base(args.config.as_deref())?;
-    let bar = progress_bar(
+    let bar = super::progress_bar(
+        "identify",
         args.logs
             .iter()
             .filter_map(|p| std::fs::metadata(p).ok())

@@ -22,6 +22,7 @@ pub mod report;
 pub mod run;
 
 use clap::{Parser, Subcommand};
+use std::io::IsTerminal;
 
 /// Exit code: success.
 pub const EXIT_OK: u8 = 0;
@@ -106,6 +107,23 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Filter(a) => filter::run(a),
         Command::CheckConfig(a) => check_config::run(a),
         Command::Identify(a) => identify::run(a),
+    }
+}
+
+/// The progress bar of a long command (`what`: its name) on a terminal, over `total_bytes` of
+/// logs; hidden when stderr is not a terminal.
+pub fn progress_bar(what: &str, total_bytes: u64) -> indicatif::ProgressBar {
+    if std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(total_bytes.max(1));
+        b.set_style(
+            indicatif::ProgressStyle::with_template(&format!(
+                "{what} [{{bar:30}}] {{percent:>3}}% {{msg}} {{elapsed}}"
+            ))
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
     }
 }
 

@@ -31,7 +31,7 @@ use hodo_can::dbc::{Catalogue, SignalFilter};
 use hodo_can::frame::TimedFrame;
 use hodo_gateway::config::{load_validated, ValidatedConfig};
 use hodo_inspect::dump::{LineRenderer, PeriodGrid, Printer, TimeMode};
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The formats, by file extension.
@@ -204,22 +204,6 @@ fn write_error(out: &Path, e: impl std::fmt::Display) -> anyhow::Error {
     ExitError::new(EXIT_IO, format!("writing {}: {e}", out.display())).into()
 }
 
-/// The progress bar on a terminal (hidden otherwise), over `total_bytes` of logs.
-fn progress_bar(total_bytes: u64) -> indicatif::ProgressBar {
-    if std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(total_bytes.max(1));
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "export [{bar:30}] {percent:>3}% {msg} {elapsed}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    }
-}
-
 /// What was written, for the summary line.
 struct Written {
     /// Rows (Parquet) or messages (MCAP).
@@ -299,7 +283,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let mut logs = Merged::open(&args.logs, &v)?;
     let out = Output::plan(&args.output);
     let file = out.open(&args.output)?;
-    let bar = progress_bar(logs.total_bytes);
+    let bar = super::progress_bar("export", logs.total_bytes);
     let tick = |m: &Merged| {
         bar.set_position(m.bytes.load(std::sync::atomic::Ordering::Relaxed));
         bar.set_message(format!("{} frames", m.frames));

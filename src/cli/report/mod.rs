@@ -12,7 +12,6 @@ mod write;
 use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
 use hodo_gateway::config::{load_validated, ValidatedConfig};
 use hodo_report::{analyze, Collector, Params};
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 /// Arguments.
@@ -115,22 +114,6 @@ pub(crate) fn report_dbs(v: &ValidatedConfig) -> Vec<hodo_can::dbc::Database> {
     dbs
 }
 
-/// The progress bar on a terminal (hidden otherwise) over `total_bytes` of logs.
-fn progress_bar(total_bytes: u64) -> indicatif::ProgressBar {
-    if std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(total_bytes.max(1));
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "report [{bar:30}] {percent:>3}% {msg} {elapsed}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    }
-}
-
 /// An analysis error for the user; a too short window of a log whose time goes backward says
 /// that this is why.
 fn analysis_error(
@@ -165,7 +148,7 @@ fn read_recording(
     )
     .map_err(|e| ExitError::new(EXIT_BAD_INPUT, format!("{}: {e}", v.origin)))?;
     let mut logs = input::Merged::open(&args.logs, v)?;
-    let bar = progress_bar(logs.total_bytes);
+    let bar = super::progress_bar("report", logs.total_bytes);
     let mode = input::feed(
         &mut logs,
         v,
