@@ -535,8 +535,8 @@ fn run_on_iface(
         sim_result?;
         writeln!(
             out,
-            "gateway (live): send errors {}, interface-down events {}, deadline overruns {}, frames without kernel timestamp {untimestamped}",
-            summary.send_errors, summary.down_events, summary.overruns
+            "gateway (live): send errors {}, interface-down events {}, deadline overruns {}, frames without kernel timestamp {untimestamped}, frames read after their deadline {}",
+            summary.send_errors, summary.down_events, summary.overruns, summary.read_after_deadline
         )?;
         Ok::<(), anyhow::Error>(())
     })

@@ -104,8 +104,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         eprintln!("hodo-gateway: latency first input frame -> cycle close: {}", gw.latency());
         eprintln!("hodo-gateway: latency cycle close -> socket write: {}", summary.write_latency);
         eprintln!(
-            "hodo-gateway: send errors {}, interface-down events {}, deadline overruns {}, frames without kernel timestamp {}",
-            summary.send_errors, summary.down_events, summary.overruns, bus.untimestamped
+            "hodo-gateway: send errors {}, interface-down events {}, deadline overruns {}, frames without kernel timestamp {}, frames read after their deadline {}",
+            summary.send_errors, summary.down_events, summary.overruns, bus.untimestamped, summary.read_after_deadline
         );
         eprintln!(
             "hodo-gateway: frames dropped by the kernel (receive queue full, SO_RXQ_OVFL) {}, interface events dropped {}",

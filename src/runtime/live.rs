@@ -4,7 +4,11 @@
 //! timestamp first, at the deadline itself), exactly as replay does. When the core's deadline
 //! passes with no frame, the driver first drains every frame already received (so frames stamped
 //! before the deadline are handled before it), then handles each deadline `<= bus.now()` at the
-//! deadline's own time. Output frames are written with a non-blocking send as soon as the core
+//! deadline's own time. A frame whose receive timestamp is before a deadline already handled
+//! (the kernel stamps a frame before it queues it to the socket, and a stalled machine can read
+//! the clock in between) is still fed, and counted in [`LiveSummary::read_after_deadline`]:
+//! replay of the same frames handles it before that deadline, so only a count above zero lets
+//! live and replay differ. Output frames are written with a non-blocking send as soon as the core
 //! yields them (a full socket buffer drops the frame and counts it). Interface down/up events
 //! set/clear the core's `FaultInterfaceDown`. A [`Control`] channel carries shutdown (SIGINT /
 //! SIGTERM) and print-stats (SIGUSR1) requests; counts also go to tracing every
@@ -12,7 +16,7 @@
 //! their deadlines ([`hodo_core::drive::flush_cycles`]) and written.
 
 use hodo_bus::{Bus, BusEvent};
-use hodo_can::frame::TimedFrame;
+use hodo_can::frame::{TimedFrame, Timestamp};
 use hodo_core::drive::{feed_frame, flush_cycles, handle_deadlines_until};
 use hodo_core::{CycleEstimator, Gateway, LatencyHistogram};
 use std::time::Duration;
@@ -67,6 +71,16 @@ pub struct LiveSummary {
     pub down_events: u64,
     /// Deadlines handled late (real clock only).
     pub overruns: u64,
+    /// Frames read after a deadline later than their receive timestamp was handled (module doc).
+    pub read_after_deadline: u64,
+}
+
+/// What the loop counts besides the core, and the latest deadline it handled on its timer.
+#[derive(Default)]
+struct Tally {
+    down_events: u64,
+    read_after_deadline: u64,
+    handled_at: Option<Timestamp>,
 }
 
 struct Sender<'b, B> {
@@ -113,7 +127,7 @@ pub async fn run<E: CycleEstimator, B: Bus>(
         send_errors: 0,
         last_error_logged: false,
     };
-    let mut down_events = 0u64;
+    let mut tally = Tally::default();
     let mut overruns = 0u64;
     let mut ctrl_open = true;
     let mut ticker = opts.stats_interval.map(|p| {
@@ -142,7 +156,7 @@ pub async fn run<E: CycleEstimator, B: Bus>(
             ev = tx.bus.recv() => {
                 let mut ev = Some(ev);
                 while let Some(e) = ev {
-                    if on_event(gw, &mut tx, &mut down_events, e) {
+                    if on_event(gw, &mut tx, &mut tally, e) {
                         break 'outer EndReason::BusClosed;
                     }
                     ev = tx.bus.try_recv();
@@ -156,7 +170,7 @@ pub async fn run<E: CycleEstimator, B: Bus>(
                 // live then closed a cycle that replay of the same frames did not).
                 let now = tx.bus.now();
                 while let Some(e) = tx.bus.try_recv() {
-                    if on_event(gw, &mut tx, &mut down_events, e) {
+                    if on_event(gw, &mut tx, &mut tally, e) {
                         break 'outer EndReason::BusClosed;
                     }
                 }
@@ -168,7 +182,9 @@ pub async fn run<E: CycleEstimator, B: Bus>(
                 }
                 // Frames the kernel dropped go into the next status frame.
                 gw.set_rx_overflow(tx.bus.rx_dropped());
-                handle_deadlines_until(gw, now, &mut |o| tx.send(o));
+                if let Some(h) = handle_deadlines_until(gw, now, &mut |o| tx.send(o)) {
+                    tally.handled_at = Some(h);
+                }
             }
             _ = tick => log_stats(gw, "counters"),
         }
@@ -178,8 +194,9 @@ pub async fn run<E: CycleEstimator, B: Bus>(
         ended,
         write_latency: tx.write_latency,
         send_errors: tx.send_errors,
-        down_events,
+        down_events: tally.down_events,
         overruns,
+        read_after_deadline: tally.read_after_deadline,
     }
 }
 
@@ -187,13 +204,18 @@ pub async fn run<E: CycleEstimator, B: Bus>(
 fn on_event<E: CycleEstimator, B: Bus>(
     gw: &mut Gateway<E>,
     tx: &mut Sender<'_, B>,
-    down_events: &mut u64,
+    tally: &mut Tally,
     e: BusEvent,
 ) -> bool {
     match e {
-        BusEvent::Frame(tf) => feed_frame(gw, &tf, |o| tx.send(o)),
+        BusEvent::Frame(tf) => {
+            if tally.handled_at.is_some_and(|h| tf.time < h) {
+                tally.read_after_deadline += 1;
+            }
+            feed_frame(gw, &tf, |o| tx.send(o));
+        }
         BusEvent::Down(i) => {
-            *down_events += 1;
+            tally.down_events += 1;
             tracing::warn!("interface {i} is down or gone; waiting for it to return");
             gw.set_interface_down(true);
         }

@@ -111,6 +111,7 @@ fn live_over_in_process_bus_equals_replay_byte_for_byte() {
         write_line(&mut live_bytes, f).expect("write");
     }
     assert_eq!(rs, ls, "same counters");
+    assert_eq!(summary.read_after_deadline, 0);
     assert!(rs.cycles > 1400, "{rs}");
     assert_eq!(rs.frames.total(), frames.len() as u64);
     assert!(!replayed.is_empty());
@@ -308,4 +309,44 @@ fn interface_down_flag_reaches_the_bus_after_up_and_cycles_resume() {
         n_after >= 195,
         "only {n_after} estimate sets after up (200 samples sent)"
     );
+}
+
+/// The one way live may differ from replay: a frame stamped before a deadline reaches the
+/// gateway only after the clock passed that deadline (on SocketCAN, a stall between the kernel's
+/// receive timestamp and its socket queue). Live closes the cycle without it and counts it in
+/// `read_after_deadline`; replay of the same frames puts it before the deadline.
+#[test]
+fn a_frame_read_after_its_deadline_is_counted() {
+    let v = default_validated();
+    let params = v.params.clone();
+    let log = sim_log("case2", 50, 3);
+    let frames = parse_log(&log);
+    let (_, rs) = replay_bytes(&params, &log);
+    assert_eq!(rs.cycles_incomplete, 0, "{rs}");
+    assert_eq!(rs.frames.late, 0, "{rs}");
+    // The first sample's last frame is held back until the clock has passed the sample's
+    // deadline (its bounded wait), but not the next sample's first frame.
+    let held = frames[8];
+    let deadline = frames[0].time.as_nanos() + v.cycle.bounded_wait_us * 1000;
+    let next = frames[9].time.as_nanos();
+    assert!(held.time.as_nanos() < deadline && deadline < next);
+    let (_, ls, summary) = live_with(&params, |peer| async move {
+        for f in &frames[..8] {
+            peer.send(*f).await;
+        }
+        tokio::task::yield_now().await;
+        peer.advance_to(hodo_can::frame::Timestamp::from_nanos(
+            (deadline + next) / 2,
+        ));
+        tokio::time::sleep(std::time::Duration::from_millis(30)).await;
+        peer.send(held).await;
+        for f in &frames[9..] {
+            peer.send(*f).await;
+            tokio::task::yield_now().await;
+        }
+        peer.close()
+    });
+    assert_eq!(summary.read_after_deadline, 1, "{ls}");
+    assert_eq!(ls.frames.late, 1, "{ls}");
+    assert!(ls.cycles_incomplete >= 1, "{ls}");
 }

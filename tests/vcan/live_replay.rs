@@ -17,9 +17,14 @@
 //! full nanoseconds (`candump -L` prints microseconds; a deadline compare can flip inside one
 //! µs), leaves out the gateway's own outputs (its socket does not receive its own frames), and
 //! replays that. The comparison with replay of the source log is still printed (not asserted),
-//! with the samples whose spread exceeded the bounded wait on one side only. The suspected race
-//! (a live deadline handled before a frame stamped earlier was read) did not show: live equalled
-//! this replay byte for byte also in a run with 36 cycles closed at their deadline.
+//! with the samples whose spread exceeded the bounded wait on one side only.
+//!
+//! One race remains, and the gateway counts it: the kernel stamps a frame before it queues it
+//! to the sockets, so a stall in between (a TCG vCPU on a loaded host) lets live handle a
+//! deadline later than a frame's stamp before it can read the frame. Replay handles that frame
+//! first. Live must equal replay byte for byte whenever the gateway's summary line says
+//! `frames read after their deadline 0`; a difference is accepted only with a count above zero,
+//! and the count must stay under 1 % of the frames.
 
 use crate::can::{cansend_spec, parse_candump_line, Rx};
 use crate::common::*;
@@ -242,8 +247,22 @@ fn canplayer_live_output_equals_replay() {
         "too few live estimate frames ({})",
         live.len()
     );
-    assert_eq!(
-        d_rx, None,
-        "live and replay of the received log differ first at estimate frame {d_rx:?}"
+    // The one way live may differ from replay of what it received: a frame the kernel stamped
+    // before a deadline that live handled before it could read the frame (a stall between the
+    // stamp and the socket queue). The gateway counts those; with none, live equals replay.
+    let read_after = final_counters
+        .split("frames read after their deadline ")
+        .nth(1)
+        .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|n| n.parse::<usize>().ok())
+        .expect("the gateway's summary line counts the frames read after their deadline");
+    println!("frames read after their deadline: {read_after}");
+    assert!(
+        d_rx.is_none() || read_after > 0,
+        "live and replay of the received log differ first at estimate frame {d_rx:?}, and no frame was read after its deadline"
+    );
+    assert!(
+        read_after * 100 <= n_rx_sensor,
+        "{read_after} of {n_rx_sensor} frames read after their deadline (more than 1 %)"
     );
 }

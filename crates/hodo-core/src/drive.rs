@@ -34,24 +34,31 @@ pub const MAX_OUTPUTS_PER_INPUT: usize =
 /// Handle every deadline `d = poll_timeout() <= t`, at `d` itself; `sink` gets the outputs. After
 /// a silence longer than `cycle.max_silence_ms` ([`Gateway::time_step`]), end the session
 /// instead (module doc).
+///
+/// Returns the time of the latest event it handled: the last deadline, or `t` itself for a
+/// silence; `None` when nothing was due. A frame stamped before that time and fed afterwards is
+/// handled in another order than its timestamp says (the live driver counts those).
 pub fn handle_deadlines_until<E: CycleEstimator>(
     gw: &mut Gateway<E>,
     t: Timestamp,
     sink: &mut impl FnMut(TimedFrame),
-) {
+) -> Option<Timestamp> {
     if let TimeStep::Silence { .. } = gw.time_step(t) {
         close_cycles(gw, sink);
         gw.end_session();
         drain(gw, sink);
-        return;
+        return Some(t);
     }
+    let mut handled = None;
     while let Some(d) = gw.poll_timeout() {
         if d > t {
             break;
         }
         gw.handle_timeout(d);
+        handled = Some(d);
         drain(gw, sink);
     }
+    handled
 }
 
 fn drain<E: CycleEstimator>(gw: &mut Gateway<E>, sink: &mut impl FnMut(TimedFrame)) {
