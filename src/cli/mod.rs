@@ -14,6 +14,7 @@ pub mod busload;
 pub mod check_config;
 pub mod demo;
 pub mod dump;
+#[cfg(feature = "export")]
 pub mod export;
 pub mod filter;
 pub mod identify;
@@ -81,6 +82,7 @@ pub enum Command {
     /// Show frames decoded, candump-style, from an interface or a log.
     Dump(dump::Args),
     /// Export the decoded signals of logs (replayed when sensor-only) as MCAP, Parquet or CSV.
+    #[cfg(feature = "export")]
     Export(export::Args),
     /// Judge the acceleration estimates on recorded logs: tables (Markdown, JSON) and figures (PNG).
     Report(report::Args),
@@ -101,6 +103,7 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Run(a) => run::run(a),
         Command::Replay(a) => replay::run(a),
         Command::Dump(a) => dump::run(a),
+        #[cfg(feature = "export")]
         Command::Export(a) => export::run(a),
         Command::Report(a) => report::run(a),
         Command::Busload(a) => busload::run(a),

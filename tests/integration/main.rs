@@ -22,6 +22,7 @@ mod cli_dump;
 mod cli_dump_dbc_errors;
 mod cli_dump_period;
 mod cli_dump_time;
+#[cfg(feature = "export")]
 mod cli_export;
 mod cli_filter;
 mod cli_identify;
