@@ -5,7 +5,7 @@
 //!
 //! Beside it, binaries of their own: `core_alloc` (a counting `#[global_allocator]`), `flood`
 //! and `soak` (long; `scripts/test-all` runs them again at full length) and `vcan` (a real
-//! SocketCAN interface, feature `vcan-tests`). Tests that exercise one library crate are in that
+//! SocketCAN interface, `test = false`). Tests that exercise one library crate are in that
 //! crate's `tests/`; helpers shared across crates are in `hodo-testkit`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]

@@ -1,4 +1,4 @@
-//! Integration tests against a real SocketCAN `vcan0` (feature `vcan-tests`; run by
+//! Integration tests against a real SocketCAN `vcan0` (`test = false`, so `cargo test` leaves them out; run by
 //! `tests/vcan/run`, which boots a VM when the host kernel has no vcan).
 //!
 //! They run the built binaries (`hodo-gateway`, and `vcan-sim` next to it) and judge
