@@ -7,7 +7,9 @@
 //!
 //! Properties, besides "no panic": on success the output is UTF-8 with the header line, then
 //! one line per non-blank input row, each with as many fields as the header; fields of
-//! unfiltered columns are copied byte for byte, filtered ones read back as numbers.
+//! unfiltered columns are copied byte for byte, filtered ones read back as numbers. A UTF-8
+//! byte-order mark at the start of the text is dropped (the CLI reference documents it), so the
+//! header line is copied without it.
 #![no_main]
 
 use hodo_estimation::filter::csv::{filter_csv, rust_display, CsvFilterSpec};
@@ -48,6 +50,7 @@ fuzz_target!(|input: &[u8]| {
     }
     let out = std::str::from_utf8(&out).unwrap_or_else(|e| panic!("output not UTF-8: {e}"));
     let input = std::str::from_utf8(text).unwrap_or_else(|e| panic!("accepted non-UTF-8: {e}"));
+    let input = input.strip_prefix('\u{feff}').unwrap_or(input);
     let rows: Vec<&str> = input
         .split('\n')
         .map(|l| l.strip_suffix('\r').unwrap_or(l))

@@ -27,7 +27,9 @@ pub fn read_all(
 /// Every frame is one a candump log can carry: written with `format_line` and parsed back it
 /// is the same frame on the same interface (time truncated to µs), and its payload length is
 /// one its kind allows. `vendor`: read by a vendor reader, whose channels are named `can<N>`
-/// (a log `detect` takes for candump, as arbitrary bytes can be, names its interfaces itself).
+/// and whose error frames carry no payload (a log `detect` takes for candump, as arbitrary
+/// bytes can be, names its interfaces itself, and its error frames carry SocketCAN's error
+/// class bytes, at most 8).
 pub fn check_frames(frames: &[TimedFrame], vendor: bool) {
     for f in frames {
         assert!(f.time <= Timestamp::LATEST, "{f:?}");
@@ -37,7 +39,8 @@ pub fn check_frames(frames: &[TimedFrame], vendor: bool) {
         );
         let fr = &f.frame;
         match fr.kind() {
-            FrameKind::Error => assert!(fr.data().is_empty() && !fr.is_fd(), "{f:?}"),
+            FrameKind::Error if vendor => assert!(fr.data().is_empty() && !fr.is_fd(), "{f:?}"),
+            FrameKind::Error => assert!(fr.len() <= 8 && !fr.is_fd(), "{f:?}"),
             FrameKind::Remote => assert!(fr.len() <= 8 && !fr.is_fd(), "{f:?}"),
             FrameKind::Data if fr.is_fd() => {
                 assert!(FD_LENGTHS.contains(&(fr.len() as u8)), "{f:?}")
