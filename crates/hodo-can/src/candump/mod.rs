@@ -39,6 +39,7 @@ mod parse;
 mod scanner;
 mod write;
 
+pub(crate) use parse::excerpt;
 pub use parse::{parse_bytes, parse_line};
 pub(crate) use scanner::{note_skipped, read_line};
 pub use scanner::{LogReader, LogScanner};

@@ -12,8 +12,9 @@ pub fn parse_line(line: &str, line_no: u64) -> Result<Option<TimedFrame>, LogErr
     parse_bytes(line.as_bytes(), line_no)
 }
 
-/// Shown excerpt of an offending token: at most 40 bytes, lossily decoded.
-fn excerpt(b: &[u8]) -> String {
+/// Shown excerpt of an offending token: at most 40 bytes, lossily decoded (the vendor log
+/// readers' errors show it too).
+pub(crate) fn excerpt(b: &[u8]) -> String {
     let cut = &b[..b.len().min(40)];
     let mut s = String::from_utf8_lossy(cut).into_owned();
     if b.len() > 40 {

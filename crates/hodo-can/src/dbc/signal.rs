@@ -93,6 +93,8 @@ pub struct Signal {
 }
 
 /// How a multiplexor's field becomes its multiplexer number, precomputed at load.
+// Made by the DBC builder only, which is the `parse` feature's.
+#[cfg_attr(not(feature = "parse"), allow(dead_code))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum MuxKey {
     /// Integer with factor 1 and offset 0: the raw value (sign-extended when signed).

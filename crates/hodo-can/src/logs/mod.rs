@@ -293,15 +293,8 @@ pub(crate) trait LineParser {
     }
 }
 
-/// Shown excerpt of an offending token: at most 40 bytes, lossily decoded.
-pub(crate) fn excerpt(b: &[u8]) -> String {
-    let cut = &b[..b.len().min(40)];
-    let mut s = String::from_utf8_lossy(cut).into_owned();
-    if b.len() > 40 {
-        s.push('…');
-    }
-    s
-}
+/// Shown excerpt of an offending token, as candump's errors show it.
+pub(crate) use crate::candump::excerpt;
 
 /// A non-negative decimal number (`12`, `12.`, `12.345`, `.5`) times `unit` (nanoseconds per
 /// unit), rounded to the nearest nanosecond; `None` when it is not one or overflows.
