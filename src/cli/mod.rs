@@ -18,6 +18,7 @@ pub mod dump;
 pub mod export;
 pub mod filter;
 pub mod identify;
+mod output;
 pub mod replay;
 pub mod report;
 pub mod run;

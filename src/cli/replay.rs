@@ -15,7 +15,8 @@
 //! file is then not written (the temporary file is removed, a file already under the name is
 //! left as it was); an output written in place holds the frames up to there.
 
-use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK, EXIT_USAGE};
+use super::output::{identity, Input, Output};
+use super::{config_error, ExitError, EXIT_BAD_INPUT, EXIT_IO, EXIT_OK};
 use anyhow::Context;
 use hodo_can::candump::{skipped_report, too_many_bad};
 use hodo_core::Gateway;
@@ -24,7 +25,6 @@ use hodo_gateway::runtime::replay::{
     replay_mapped, IfaceMap, ReplayError, ReplayOptions, ReplaySummary,
 };
 use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
-use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -143,129 +143,6 @@ impl<R: Read> Read for Counting<R> {
     }
 }
 
-/// (device, inode) of a file's metadata.
-pub(crate) fn identity(m: &std::fs::Metadata) -> (u64, u64) {
-    (m.dev(), m.ino())
-}
-
-/// Where the output goes: the standard output, a non-regular file written in place, or a
-/// regular file replaced at the end by the temporary file `tmp`.
-enum Output {
-    Stdout,
-    InPlace(PathBuf),
-    Replace { target: PathBuf, tmp: PathBuf },
-}
-
-impl Output {
-    fn name(&self) -> String {
-        match self {
-            Output::Stdout => "<stdout>".into(),
-            Output::InPlace(p) | Output::Replace { target: p, .. } => p.display().to_string(),
-        }
-    }
-}
-
-/// `/dev/stdout`, `/dev/stderr`, `/dev/fd/N`, `/proc/self/fd/N`: a descriptor of this process,
-/// written in place even when it is a regular file (the shell's redirection owns that file).
-fn names_own_descriptor(path: &Path) -> bool {
-    path == Path::new("/dev/stdout")
-        || path == Path::new("/dev/stderr")
-        || path.starts_with("/dev/fd")
-        || path.starts_with("/proc/self/fd")
-}
-
-/// Decide how to write `path`, refusing it when it is the input (`input_id`).
-fn plan_output(
-    path: &Path,
-    input_id: Option<(u64, u64)>,
-    input_name: &str,
-) -> anyhow::Result<Output> {
-    let same = |id: (u64, u64)| input_id == Some(id);
-    let refuse = |out: &str| -> anyhow::Error {
-        ExitError::new(EXIT_USAGE, format!("output {out} is the same file as the input {input_name}: refusing to overwrite the input")).into()
-    };
-    if path.as_os_str() == "-" {
-        use std::os::fd::AsFd;
-        let fd = std::io::stdout().as_fd().try_clone_to_owned();
-        if let Ok(m) = fd.map(std::fs::File::from).and_then(|f| f.metadata()) {
-            if m.is_file() && same(identity(&m)) {
-                return Err(refuse("<stdout>"));
-            }
-        }
-        return Ok(Output::Stdout);
-    }
-    match std::fs::metadata(path) {
-        Ok(m) if same(identity(&m)) => Err(refuse(&path.display().to_string())),
-        Ok(m) if !m.is_file() || names_own_descriptor(path) => {
-            Ok(Output::InPlace(path.to_path_buf()))
-        }
-        _ => {
-            // Through a symbolic link (dangling too), write the file it names, not the link.
-            let target = std::fs::canonicalize(path).unwrap_or_else(|_| resolve_links(path));
-            let file = target
-                .file_name()
-                .map(|f| f.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "replay".into());
-            let tmp = target.with_file_name(format!(".{file}.tmp-{}", std::process::id()));
-            Ok(Output::Replace { target, tmp })
-        }
-    }
-}
-
-/// Where writing `path` puts a file that does not exist yet: its chain of symbolic links
-/// followed to the end (also when the last one is dangling), with the directory made absolute.
-fn resolve_links(path: &Path) -> PathBuf {
-    let mut p = path.to_path_buf();
-    // The kernel's limit on a chain of links (MAXSYMLINKS).
-    for _ in 0..40 {
-        let Ok(to) = std::fs::read_link(&p) else {
-            break;
-        };
-        p = match p.parent() {
-            Some(dir) if to.is_relative() => dir.join(to),
-            _ => to,
-        };
-    }
-    let dir = p
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
-    dir.join(p.file_name().unwrap_or(p.as_os_str()))
-}
-
-/// The error of opening the output `out_name` (writing `file`, itself or its temporary
-/// file): names the output and says what to do.
-fn open_error(out_name: &str, file: &Path, tmp: bool, e: &std::io::Error) -> anyhow::Error {
-    use std::io::ErrorKind as K;
-    let dir = file
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let elsewhere = "write it elsewhere, or give -o - and redirect the standard output";
-    let how = match e.kind() {
-        K::PermissionDenied | K::ReadOnlyFilesystem if tmp => format!(
-            ": the directory {} is not writable (the log is written beside its name, then renamed): {elsewhere}",
-            dir.display()
-        ),
-        K::NotFound if !dir.is_dir() => {
-            format!(": the directory {} does not exist", dir.display())
-        }
-        K::NotFound | K::PermissionDenied | K::ReadOnlyFilesystem => format!(
-            ": no file can be created in {}: {elsewhere}",
-            dir.display()
-        ),
-        K::IsADirectory => ": give the name of a file, not of a directory".to_string(),
-        _ => String::new(),
-    };
-    let what = if tmp {
-        format!(" (creating {})", file.display())
-    } else {
-        String::new()
-    };
-    ExitError::new(EXIT_IO, format!("cannot write {out_name}{what}: {e}{how}")).into()
-}
-
 /// Run the subcommand; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let v = load_validated(args.config.as_deref()).map_err(config_error)?;
@@ -273,16 +150,24 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     let params = v.params.clone();
     let mut gw = Gateway::new(&params);
     let (origin, input, input_meta) = open_input(&args.input)?;
-    let input_id = input_meta.as_ref().filter(|m| m.is_file()).map(identity);
+    let inputs: Vec<Input> = input_meta
+        .as_ref()
+        .filter(|m| m.is_file())
+        .map(|m| Input {
+            name: origin.clone(),
+            id: identity(m),
+        })
+        .into_iter()
+        .collect();
     let size = input_meta
         .as_ref()
         .filter(|m| m.is_file())
         .map_or(0, |m| m.len());
-    let output = plan_output(&args.output, input_id, &origin)?;
+    let output = Output::plan(&args.output, &inputs, "replay")?;
     let out_name = output.name();
     // From here a signal no longer kills the process: the output is put in order first.
     install_signal_handlers();
-    let sink = open_sink(&output, &out_name)?;
+    let sink = open_sink(&output)?;
     let res = write_replay(
         &mut gw,
         input,
@@ -299,11 +184,11 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         ),
     );
     if STOP.load(Ordering::Relaxed) {
-        report_interrupted(&output, &out_name, &res);
+        report_interrupted(&output, &res);
         return Ok(EXIT_OK);
     }
     let res = res.and_then(|(sum, secs)| judge_input(&sum, &origin).map(|()| (sum, secs)));
-    let (sum, secs) = finish_output(&output, res)?;
+    let (sum, secs) = output.finish(res)?;
     print_summary(&sum, secs, &origin, v.cycle.max_silence_ms);
     eprintln!("replay: {}", gw.stats());
     eprintln!("replay: cycle latency {}", gw.latency());
@@ -334,45 +219,22 @@ fn open_input(path: &Path) -> anyhow::Result<(String, Box<dyn Read>, Option<std:
     Ok((origin, Box::new(file), meta))
 }
 
-/// Open what `output` (named `out_name`) writes to: the standard output, the file in place,
-/// or a new temporary file with the permissions of the file it replaces.
-fn open_sink(output: &Output, out_name: &str) -> anyhow::Result<Box<dyn Write>> {
-    Ok(match output {
-        Output::Stdout => Box::new(std::io::stdout().lock()),
-        Output::InPlace(p) => {
-            Box::new(std::fs::File::create(p).map_err(|e| open_error(out_name, p, false, &e))?)
-        }
-        Output::Replace { target, tmp } => {
-            let f = std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(tmp)
-                .map_err(|e| open_error(out_name, tmp, true, &e))?;
-            // A file that is replaced keeps its permissions.
-            if let Ok(m) = std::fs::metadata(target) {
-                let _ = f.set_permissions(m.permissions());
-            }
-            Box::new(f)
-        }
+/// Open what `output` writes to: the standard output, the file in place, or a new temporary
+/// file ([`Output::open`]).
+fn open_sink(output: &Output) -> anyhow::Result<Box<dyn Write>> {
+    Ok(match output.open()? {
+        Some(f) => Box::new(f),
+        None => Box::new(std::io::stdout().lock()),
     })
 }
 
 /// A replay stopped by a signal: the temporary file removed, and what the output holds said
 /// on stderr.
-fn report_interrupted(output: &Output, out_name: &str, res: &anyhow::Result<(ReplaySummary, f64)>) {
+fn report_interrupted(output: &Output, res: &anyhow::Result<(ReplaySummary, f64)>) {
     let lines = res.as_ref().map_or(String::new(), |(sum, _)| {
         format!(" after {} input line(s)", sum.lines)
     });
-    let what = match output {
-        Output::Replace { target, tmp } => {
-            let _ = std::fs::remove_file(tmp);
-            format!(
-                "{} not written (a file already there is left as it was)",
-                target.display()
-            )
-        }
-        _ => format!("{out_name} holds the frames up to there"),
-    };
+    let what = output.abandon("the frames up to there");
     eprintln!("replay: interrupted by {}{lines}: {what}", signal_name());
 }
 
@@ -403,28 +265,6 @@ fn judge_input(sum: &ReplaySummary, origin: &str) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-/// Put a replaced output in place: its temporary file renamed over the target after a replay
-/// that succeeded, removed after one that failed.
-fn finish_output<T>(output: &Output, res: anyhow::Result<T>) -> anyhow::Result<T> {
-    match (output, res) {
-        (Output::Replace { target, tmp }, Ok(sum)) => {
-            std::fs::rename(tmp, target).map(|()| sum).map_err(|e| {
-                let _ = std::fs::remove_file(tmp);
-                anyhow::Error::new(e).context(format!(
-                    "renaming {} to {}",
-                    tmp.display(),
-                    target.display()
-                ))
-            })
-        }
-        (Output::Replace { tmp, .. }, Err(e)) => {
-            let _ = std::fs::remove_file(tmp);
-            Err(e)
-        }
-        (_, r) => r,
-    }
 }
 
 /// The summary of a finished replay of `origin` on stderr: the frame counts and rate, then

@@ -315,3 +315,31 @@ fn an_export_onto_its_own_input_log_is_refused_and_the_log_left_as_it_was() {
         "the input log changed"
     );
 }
+
+/// `-o -` writes the table to the standard output, the same bytes as the file; an MCAP file,
+/// written with seeks, cannot go there (exit 2, before any log is read).
+#[test]
+fn a_table_goes_to_the_standard_output_with_dash_and_mcap_is_refused_there() {
+    let dir = TempDir::new("export-stdout");
+    let log = sim_log(&dir, "a.log", 5);
+    let file = dir.join("a.csv");
+    export(&log, &file);
+    let (code, out, err) = run(hodo_gateway()
+        .arg("export")
+        .arg(&log)
+        .args(IN_THE_LOG)
+        .args(["--format", "csv", "-o", "-"]));
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("<stdout>"), "{err}");
+    assert_eq!(out, std::fs::read_to_string(&file).unwrap());
+    assert!(!dir.join("-").exists(), "a file named `-` was written");
+    let (code, out, err) = run(hodo_gateway()
+        .arg("export")
+        .arg(&log)
+        .args(["--format", "mcap", "-o", "-"]));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        out.is_empty() && err.contains("give -o a file name"),
+        "{err}"
+    );
+}

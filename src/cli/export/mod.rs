@@ -23,6 +23,7 @@ mod hint;
 mod mcap;
 mod parquet;
 
+use super::output::{Input, Output};
 use super::report::input::{feed, Merged, Mode};
 use super::report::output::{catch_signals, interrupted};
 use super::{config_error, ExitError, EXIT_IO, EXIT_OK, EXIT_USAGE};
@@ -110,87 +111,14 @@ fn format_of(args: &Args) -> anyhow::Result<Format> {
     })
 }
 
-/// Where the output goes: written in place (a device, a FIFO), or into `tmp` renamed to
-/// `target` at the end.
-struct Output {
-    target: PathBuf,
-    tmp: Option<PathBuf>,
-}
-
-impl Output {
-    fn plan(path: &Path) -> Self {
-        match std::fs::metadata(path) {
-            Ok(m) if !m.is_file() => Self {
-                target: path.to_path_buf(),
-                tmp: None,
-            },
-            _ => {
-                let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
-                let name = target
-                    .file_name()
-                    .map(|f| f.to_string_lossy().into_owned())
-                    .unwrap_or_else(|| "export".into());
-                let tmp = target.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-                Self {
-                    target,
-                    tmp: Some(tmp),
-                }
-            }
-        }
-    }
-
-    fn open(&self, shown: &Path) -> anyhow::Result<std::fs::File> {
-        let path = self.tmp.as_ref().unwrap_or(&self.target);
-        let r = if self.tmp.is_some() {
-            std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(path)
-        } else {
-            std::fs::OpenOptions::new().write(true).open(path)
-        };
-        r.map_err(|e| {
-            let dir = path
-                .parent()
-                .filter(|d| !d.as_os_str().is_empty())
-                .unwrap_or(Path::new("."));
-            ExitError::new(
-                EXIT_IO,
-                format!(
-                    "cannot write {} (creating {}): {e}: give -o a path in a writable directory ({} is not)",
-                    shown.display(),
-                    path.display(),
-                    dir.display()
-                ),
-            )
-            .into()
-        })
-    }
-
-    /// Rename the finished file over the target.
-    fn commit(&self) -> anyhow::Result<()> {
-        if let Some(tmp) = &self.tmp {
-            std::fs::rename(tmp, &self.target).map_err(|e| {
-                let _ = std::fs::remove_file(tmp);
-                ExitError::new(
-                    EXIT_IO,
-                    format!(
-                        "renaming {} to {}: {e}",
-                        tmp.display(),
-                        self.target.display()
-                    ),
-                )
-            })?;
-        }
-        Ok(())
-    }
-
-    /// Remove the unfinished file.
-    fn discard(&self) {
-        if let Some(tmp) = &self.tmp {
-            let _ = std::fs::remove_file(tmp);
-        }
-    }
+/// The standard output as a file (its descriptor duplicated), for `-o -`.
+fn stdout_file(shown: &Path) -> anyhow::Result<std::fs::File> {
+    use std::os::fd::AsFd;
+    std::io::stdout()
+        .as_fd()
+        .try_clone_to_owned()
+        .map(std::fs::File::from)
+        .map_err(|e| write_error(shown, e))
 }
 
 /// The catalogue of the export: the databases `report` reads a recording with (the config's
@@ -226,31 +154,14 @@ fn check_usage(args: &Args) -> anyhow::Result<Format> {
         )
         .into());
     }
-    refuse_an_input_as_output(args)?;
-    Ok(format)
-}
-
-/// An output that is one of the input logs (the same file, through any name or link) is
-/// refused: the export would replace the log it reads.
-fn refuse_an_input_as_output(args: &Args) -> anyhow::Result<()> {
-    let Ok(out) = std::fs::metadata(&args.output) else {
-        return Ok(());
-    };
-    let out_id = super::replay::identity(&out);
-    for log in args.logs.iter().filter(|p| p.as_os_str() != "-") {
-        if std::fs::metadata(log).is_ok_and(|m| super::replay::identity(&m) == out_id) {
-            return Err(ExitError::new(
-                EXIT_USAGE,
-                format!(
-                    "output {} is the same file as the input {}: refusing to overwrite the input",
-                    args.output.display(),
-                    log.display()
-                ),
-            )
-            .into());
-        }
+    if format == Format::Mcap && args.output.as_os_str() == "-" {
+        return Err(ExitError::new(
+            EXIT_USAGE,
+            "-o -: an MCAP file is written with seeks (its summary points back into it): give -o a file name",
+        )
+        .into());
     }
-    Ok(())
+    Ok(format)
 }
 
 /// Warn of each `--filter` pattern that selects no signal of the catalogue.
@@ -271,6 +182,9 @@ fn warn_unmatched_filters(patterns: &[String], cat: &Catalogue) {
 /// Run the subcommand; returns the exit code.
 pub fn run(args: Args) -> anyhow::Result<u8> {
     let format = check_usage(&args)?;
+    // Refused before any log is read: an output that is one of the input logs.
+    let inputs: Vec<Input> = args.logs.iter().filter_map(|p| Input::of_path(p)).collect();
+    let out = Output::plan(&args.output, &inputs, "export")?;
     let v = load_validated(args.config.as_deref()).map_err(config_error)?;
     v.warn();
     let cat = catalogue(&v);
@@ -281,8 +195,10 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     catch_signals();
     let start = std::time::Instant::now();
     let mut logs = Merged::open(&args.logs, &v)?;
-    let out = Output::plan(&args.output);
-    let file = out.open(&args.output)?;
+    let file = match out.open()? {
+        Some(f) => f,
+        None => stdout_file(&args.output)?,
+    };
     let bar = super::progress_bar("export", logs.total_bytes);
     let tick = |m: &Merged| {
         bar.set_position(m.bytes.load(std::sync::atomic::Ordering::Relaxed));
@@ -320,21 +236,13 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
     };
     bar.finish_and_clear();
     if interrupted() {
-        out.discard();
         eprintln!(
-            "export: interrupted: {} not written (a file already there is left as it was)",
-            args.output.display()
+            "export: interrupted: {}",
+            out.abandon("what was exported up to there")
         );
         return Ok(EXIT_OK);
     }
-    let (mode, w) = match res {
-        Ok(r) => r,
-        Err(e) => {
-            out.discard();
-            return Err(e);
-        }
-    };
-    out.commit()?;
+    let (mode, w) = out.finish(res)?;
     for w in logs.warnings() {
         eprintln!("{w}");
     }
@@ -350,7 +258,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         mode.as_str(),
         w.count.map_or(String::new(), |n| format!("{n} ")),
         w.what,
-        args.output.display(),
+        out.name(),
         start.elapsed().as_secs_f64()
     );
     Ok(EXIT_OK)
