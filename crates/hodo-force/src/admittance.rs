@@ -333,8 +333,9 @@ pub const POSITION_LOOP_DELAY_SAMPLES: usize = 2;
 /// backward-difference velocity `v_k = (q_k − q_{k−1})/dt` (the half-sample lag of the encoder
 /// velocity; the aided velocity has less), held over a sample (ZOH) and acting `delay_samples`
 /// (≥ 1) samples after it is computed. Exact discretisation of the continuous part (matrix
-/// exponential). Runs at start-up (may allocate). Infinite when an input is not finite or
-/// `dt_s` is 0 (the transition matrix is then not finite).
+/// exponential). Runs at start-up (may allocate). Infinite when an input is not finite,
+/// `dt_s` is 0 (the transition matrix is then not finite), or the drive bandwidth makes the
+/// continuous part's norm exceed what the exponential can take ([`crate::lmi::EXP_NORM_MAX`]).
 pub fn position_loop_pole_max(
     kp_per_s2: f64,
     kd_per_s: f64,
@@ -351,6 +352,10 @@ pub fn position_loop_pole_max(
         0.0, 0.0, -wd, wd, //
         0.0, 0.0, 0.0, 0.0,
     ) * dt_s;
+    // A drive bandwidth so high that `exp` is not computable (it would not return).
+    if !crate::lmi::exp_computable(c.as_slice(), 4) {
+        return f64::INFINITY;
+    }
     let e = c.exp();
     let d = delay_samples.max(1);
     // State: q, v, u_a, q_prev, and the commands not yet acting u_{k-1}, …, u_{k-d}.

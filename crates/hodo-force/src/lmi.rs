@@ -264,6 +264,23 @@ pub(super) fn finite_eigenvalues(a: &DMatrix<f64>) -> Option<DVector<Complex<f64
         .then(|| a.complex_eigenvalues())
 }
 
+/// The largest 1-norm (column-sum norm) of a matrix whose exponential is computed here.
+/// nalgebra's `exp` (scaling and squaring with Padé approximants) picks its number of
+/// squarings from norms of powers up to the 10th: a matrix whose 1-norm `N` has `N^10` above
+/// `f64::MAX` makes that norm infinite and the squaring count `u64::MAX`, so the call never
+/// returns. Below this bound every power it takes is finite; above it the exponential is not
+/// computable in f64 anyway.
+pub(crate) const EXP_NORM_MAX: f64 = 1.0e30;
+
+/// Whether `exp` of a matrix ends with a finite result: every entry finite and the 1-norm at
+/// most [`EXP_NORM_MAX`]. `entries`: column-major (nalgebra's `as_slice`), `nrows` per column.
+pub(crate) fn exp_computable(entries: &[f64], nrows: usize) -> bool {
+    entries.chunks(nrows.max(1)).all(|col| {
+        let sum: f64 = col.iter().map(|x| x.abs()).sum();
+        sum.is_finite() && sum <= EXP_NORM_MAX
+    })
+}
+
 /// Largest eigenvalue modulus; infinite for a matrix with a non-finite entry.
 fn spectral_radius(a: &DMatrix<f64>) -> f64 {
     finite_eigenvalues(a).map_or(f64::INFINITY, |e| {
@@ -290,7 +307,7 @@ fn discrete_check(k: &[f64], mb: (f64, f64), t0: f64, varsigma: f64) -> Discrete
             feasible: varsigma > 0.0 && vmax >= varsigma,
         };
     }
-    let q_of = |sigma: f64| {
+    let q_at = |sigma: f64| {
         let mut q = DMatrix::zeros(p, p);
         for i in 0..p - 1 {
             q[(i, i + 1)] = t0;
@@ -298,8 +315,25 @@ fn discrete_check(k: &[f64], mb: (f64, f64), t0: f64, varsigma: f64) -> Discrete
         for i in 0..p {
             q[(p - 1, i)] = -k[i] * sigma;
         }
-        q.exp()
+        q
     };
+    // Gains so large that `Q`'s exponential is not computable (its norm grows with σ): no
+    // certificate, and `exp` would not return (EXP_NORM_MAX).
+    for sigma in [s_lo, s_hi] {
+        let q = q_at(sigma);
+        if !exp_computable(q.as_slice(), p) {
+            return DiscreteCheck {
+                estimation_s: t0,
+                sigma_range: (s_lo, s_hi),
+                gamma_range: (f64::INFINITY, f64::INFINITY),
+                omega: DMatrix::<f64>::identity(p, p).iter().cloned().collect(),
+                varsigma_max: f64::NEG_INFINITY,
+                varsigma_required: varsigma,
+                feasible: false,
+            };
+        }
+    }
+    let q_of = |sigma: f64| q_at(sigma).exp();
     let grid: Vec<f64> = (0..65)
         .map(|i| s_lo + (s_hi - s_lo) * i as f64 / 64.0)
         .collect();

@@ -550,3 +550,14 @@ fn non_finite_inputs_are_refused() {
     assert!(!o.valid);
     assert_eq!(s, before);
 }
+
+/// A drive bandwidth beyond the matrix exponential's range is an infinite pole at once (the
+/// exponential would not return).
+#[test]
+fn a_drive_bandwidth_beyond_the_exponentials_range_is_an_infinite_pole() {
+    assert_eq!(
+        position_loop_pole_max(100.0, 20.0, 1.0e300, 0.001, 1),
+        f64::INFINITY
+    );
+    assert!(position_loop_pole_max(100.0, 20.0, 45.0, 0.001, 1) < 1.0);
+}

@@ -419,3 +419,21 @@ fn unstable_design_is_reported() {
         "{rep}"
     );
 }
+
+/// Gains whose discretised `Q` has a 1-norm beyond what the matrix exponential can take (its
+/// 10th power overflows f64, and nalgebra's `exp` would then square `u64::MAX` times) give an
+/// infeasible discrete check at once. The gains are those of a config the `config` fuzz target
+/// found hanging `check-config`.
+#[test]
+fn gains_beyond_the_exponentials_range_are_infeasible_and_the_check_ends() {
+    let mut inp = input(&[5.0e129, -0.0, 2.0], (3.0, 15.0));
+    inp.estimation_s = Some(0.01);
+    let rep = verify(&inp);
+    let d = rep.discrete.as_ref().expect("discrete check");
+    assert!(!d.feasible && d.varsigma_max == f64::NEG_INFINITY, "{rep}");
+    assert!(!rep.all_ok());
+    // At the bound itself the exponential is still computed.
+    assert!(exp_computable(&[0.0, -EXP_NORM_MAX, 0.0, 0.0], 2));
+    assert!(!exp_computable(&[0.0, -EXP_NORM_MAX * 2.0, 0.0, 0.0], 2));
+    assert!(!exp_computable(&[f64::NAN, 0.0, 0.0, 0.0], 2));
+}
