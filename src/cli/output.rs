@@ -30,6 +30,7 @@ pub(crate) struct Input {
 
 impl Input {
     /// The input at `path` when it is a regular file (`-` and unreadable paths are none).
+    #[cfg_attr(not(feature = "export"), allow(dead_code))]
     pub(crate) fn of_path(path: &Path) -> Option<Self> {
         if path.as_os_str() == "-" {
             return None;
