@@ -217,7 +217,7 @@ fn weight(p: usize, s: f64) -> DMatrix<f64> {
 }
 
 fn hurwitz(a: &DMatrix<f64>) -> bool {
-    a.complex_eigenvalues().iter().all(|z| z.re < 0.0)
+    hodo_model::eigen::eigenvalues(a.clone()).is_some_and(|e| e.iter().all(|z| z.re < 0.0))
 }
 
 fn sampled_loop(k: &[f64], m: f64, dt: f64) -> DMatrix<f64> {
@@ -256,12 +256,11 @@ fn sampled_loop(k: &[f64], m: f64, dt: f64) -> DMatrix<f64> {
     a
 }
 
-/// The eigenvalues of `a`; `None` for a matrix with a non-finite entry (no meaningful poles,
-/// and the eigenvalue iteration need not end on one). Shared with [`super::loop_model`].
+/// The eigenvalues of `a`; `None` for a matrix with a non-finite entry or one the QR
+/// iteration does not converge on ([`hodo_model::eigen`]: no meaningful poles). Shared with
+/// [`super::loop_model`].
 pub(super) fn finite_eigenvalues(a: &DMatrix<f64>) -> Option<DVector<Complex<f64>>> {
-    a.iter()
-        .all(|x| x.is_finite())
-        .then(|| a.complex_eigenvalues())
+    hodo_model::eigen::eigenvalues(a.clone())
 }
 
 /// The largest 1-norm (column-sum norm) of a matrix whose exponential is computed here.

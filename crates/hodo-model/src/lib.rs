@@ -27,6 +27,7 @@
 
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
 
+pub mod eigen;
 pub mod kinematics;
 mod model_data;
 pub mod regressor;

@@ -254,8 +254,12 @@ pub fn hurwitz_report(p: &HodoParams, l1_rad_s: f64) -> HurwitzReport {
         let margin =
             (k1 + k2 * sigma) * (k3 + k4 * sigma * sigma) - 2.0 * sigma * (k5 + k6 * sigma * sigma);
         min_margin = min_margin.min(margin);
-        let eig = appendix_matrix(k, sigma).complex_eigenvalues();
-        let re = eig.iter().map(|c| c.re).fold(f64::NEG_INFINITY, f64::max);
+        // No eigenvalues (an entry not finite, or no convergence: hodo_model::eigen) certify
+        // nothing: an infinite real part.
+        let re = hodo_model::eigen::eigenvalues(appendix_matrix(k, sigma))
+            .map_or(f64::INFINITY, |e| {
+                e.iter().map(|c| c.re).fold(f64::NEG_INFINITY, f64::max)
+            });
         if re > worst {
             worst = re;
             worst_at = sigma * sigma;

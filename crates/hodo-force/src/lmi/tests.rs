@@ -437,3 +437,15 @@ fn gains_beyond_the_exponentials_range_are_infeasible_and_the_check_ends() {
     assert!(!exp_computable(&[0.0, -EXP_NORM_MAX * 2.0, 0.0, 0.0], 2));
     assert!(!exp_computable(&[f64::NAN, 0.0, 0.0, 0.0], 2));
 }
+
+/// Gains whose companion matrix the QR iteration cycles on (found by the `config` fuzz target,
+/// where `check-config` never returned): the check ends, and certifies nothing it could not
+/// compute.
+#[test]
+fn gains_whose_eigenvalues_do_not_converge_give_a_report() {
+    let mut inp = input(&[40313.0, -0.0, 13.0, -0.0, 1.0], (3.0, 15.0));
+    inp.estimation_s = Some(0.01);
+    inp.dt_s = Some(0.001);
+    let rep = verify(&inp);
+    assert!(!rep.all_ok(), "{rep}");
+}
