@@ -83,16 +83,13 @@ impl Output {
             }
             return Ok(Output::Stdout);
         }
-        match std::fs::metadata(path) {
-            Ok(m) => {
-                if let Some(input) = same(identity(&m)) {
-                    return Err(refuse(&path.display().to_string(), input));
-                }
-                if !m.is_file() || names_own_descriptor(path) {
-                    return Ok(Output::InPlace(path.to_path_buf()));
-                }
+        if let Ok(m) = std::fs::metadata(path) {
+            if let Some(input) = same(identity(&m)) {
+                return Err(refuse(&path.display().to_string(), input));
             }
-            Err(_) => {}
+            if !m.is_file() || names_own_descriptor(path) {
+                return Ok(Output::InPlace(path.to_path_buf()));
+            }
         }
         let target = std::fs::canonicalize(path).unwrap_or_else(|_| resolve_links(path));
         let file = target

@@ -176,8 +176,12 @@ fn lyap_dt(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     Some((&m + m.transpose()) * 0.5)
 }
 
+/// The smallest and largest eigenvalue of the symmetric `m`; `(−∞, +∞)` when they cannot be
+/// computed ([`hodo_model::eigen::symmetric_eigenvalues`]), which certifies nothing.
 fn sym_eigs(m: &DMatrix<f64>) -> (f64, f64) {
-    let e = m.clone().symmetric_eigen().eigenvalues;
+    let Some(e) = hodo_model::eigen::symmetric_eigenvalues(m.clone()) else {
+        return (f64::NEG_INFINITY, f64::INFINITY);
+    };
     let lo = e.iter().cloned().fold(f64::INFINITY, f64::min);
     let hi = e.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     (lo, hi)

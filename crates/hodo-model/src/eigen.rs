@@ -8,7 +8,8 @@
 //! runs the same decomposition (`Schur::try_new`, the same iteration, so the same values bit
 //! for bit when it converges) with LAPACK's bound of 30 iterations per eigenvalue
 //! (`30 · max(10, n)` in all, `ITMAX` of `dhseqr`), and says `None` when it does not converge or
-//! the matrix has an entry that is not finite.
+//! the matrix has an entry that is not finite. [`symmetric_eigenvalues`] does the same for the
+//! symmetric QR iteration.
 
 use nalgebra::allocator::Allocator;
 use nalgebra::{Complex, DefaultAllocator, Dim, DimDiff, DimSub, OMatrix, OVector, Schur, U1};
@@ -25,6 +26,21 @@ where
     }
     let max_niter = 30 * m.nrows().max(10);
     Schur::try_new(m, f64::EPSILON, max_niter).map(|s| s.complex_eigenvalues())
+}
+
+/// The eigenvalues of the symmetric `m` (its lower triangle is read), or `None` when an entry
+/// is not finite or the symmetric QR iteration does not converge within the same bound
+/// (nalgebra's `symmetric_eigen` has none either: on a non-finite entry it never ends).
+pub fn symmetric_eigenvalues<D>(m: OMatrix<f64, D, D>) -> Option<OVector<f64, D>>
+where
+    D: Dim + DimSub<U1>,
+    DefaultAllocator: Allocator<D, D> + Allocator<DimDiff<D, U1>> + Allocator<D>,
+{
+    if !m.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let max_niter = 30 * m.nrows().max(10);
+    nalgebra::SymmetricEigen::try_new(m, f64::EPSILON, max_niter).map(|e| e.eigenvalues)
 }
 
 #[cfg(test)]
@@ -52,6 +68,16 @@ mod tests {
             assert!((prod.re - 40313.0).abs() < 1e-6 * 40313.0, "{e:?}");
         }
         assert!(eigenvalues(DMatrix::from_element(3, 3, f64::NAN)).is_none());
+    }
+
+    #[test]
+    fn symmetric_eigenvalues_are_nalgebras_and_none_for_a_nan() {
+        let m = DMatrix::from_row_slice(3, 3, &[4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0]);
+        assert_eq!(
+            symmetric_eigenvalues(m.clone()).unwrap(),
+            m.symmetric_eigen().eigenvalues
+        );
+        assert!(symmetric_eigenvalues(DMatrix::from_element(2, 2, f64::NAN)).is_none());
     }
 
     /// Where nalgebra's iteration converges, the values are its own, bit for bit.
