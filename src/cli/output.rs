@@ -15,7 +15,10 @@
 
 use super::{ExitError, EXIT_IO, EXIT_USAGE};
 use std::os::unix::fs::MetadataExt;
+// Where writing a path puts a file that does not exist yet (its links followed, also a
+// dangling one): the simulator's outputs are planned by the same rule.
 use std::path::{Path, PathBuf};
+use vcan_sim::cli::output::resolve_links;
 
 /// (device, inode) of a file's metadata.
 pub(crate) fn identity(m: &std::fs::Metadata) -> (u64, u64) {
@@ -167,28 +170,6 @@ impl Output {
             _ => format!("{} holds {done}", self.name()),
         }
     }
-}
-
-/// Where writing `path` puts a file that does not exist yet: its chain of symbolic links
-/// followed to the end (also when the last one is dangling), with the directory made absolute.
-fn resolve_links(path: &Path) -> PathBuf {
-    let mut p = path.to_path_buf();
-    // The kernel's limit on a chain of links (MAXSYMLINKS).
-    for _ in 0..40 {
-        let Ok(to) = std::fs::read_link(&p) else {
-            break;
-        };
-        p = match p.parent() {
-            Some(dir) if to.is_relative() => dir.join(to),
-            _ => to,
-        };
-    }
-    let dir = p
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
-    dir.join(p.file_name().unwrap_or(p.as_os_str()))
 }
 
 /// The error of opening the output `out_name` (writing `file`, itself or its temporary
