@@ -320,27 +320,33 @@ fn discrete_check(k: &[f64], mb: (f64, f64), t0: f64, varsigma: f64) -> Discrete
         }
         q
     };
+    let infeasible = DiscreteCheck {
+        estimation_s: t0,
+        sigma_range: (s_lo, s_hi),
+        gamma_range: (f64::INFINITY, f64::INFINITY),
+        omega: DMatrix::<f64>::identity(p, p).iter().cloned().collect(),
+        varsigma_max: f64::NEG_INFINITY,
+        varsigma_required: varsigma,
+        feasible: false,
+    };
     // Gains so large that `Q`'s exponential is not computable (its norm grows with σ): no
     // certificate, and `exp` would not return (EXP_NORM_MAX).
-    for sigma in [s_lo, s_hi] {
-        let q = q_at(sigma);
-        if !exp_computable(q.as_slice(), p) {
-            return DiscreteCheck {
-                estimation_s: t0,
-                sigma_range: (s_lo, s_hi),
-                gamma_range: (f64::INFINITY, f64::INFINITY),
-                omega: DMatrix::<f64>::identity(p, p).iter().cloned().collect(),
-                varsigma_max: f64::NEG_INFINITY,
-                varsigma_required: varsigma,
-                feasible: false,
-            };
-        }
+    if [s_lo, s_hi]
+        .iter()
+        .any(|&sigma| !exp_computable(q_at(sigma).as_slice(), p))
+    {
+        return infeasible;
     }
     let q_of = |sigma: f64| q_at(sigma).exp();
     let grid: Vec<f64> = (0..65)
         .map(|i| s_lo + (s_hi - s_lo) * i as f64 / 64.0)
         .collect();
     let gammas: Vec<DMatrix<f64>> = grid.iter().map(|&s| q_of(s)).collect();
+    // `e^Q` overflowed (gains whose `Q` is within the exponential's norm bound but grows
+    // faster than f64 holds): no certificate, and the SVD below would never end on it.
+    if gammas.iter().any(|g| !g.iter().all(|x| x.is_finite())) {
+        return infeasible;
+    }
     let mut nlo = f64::INFINITY;
     let mut nhi: f64 = 0.0;
     for g in &gammas {

@@ -426,12 +426,19 @@ fn unstable_design_is_reported() {
 /// found hanging `check-config`.
 #[test]
 fn gains_beyond_the_exponentials_range_are_infeasible_and_the_check_ends() {
-    let mut inp = input(&[5.0e129, -0.0, 2.0], (3.0, 15.0));
-    inp.estimation_s = Some(0.01);
-    let rep = verify(&inp);
-    let d = rep.discrete.as_ref().expect("discrete check");
-    assert!(!d.feasible && d.varsigma_max == f64::NEG_INFINITY, "{rep}");
-    assert!(!rep.all_ok());
+    // [5e129, -0, 2]: Q beyond the exponential's norm bound; [5.06e25, -0, -0, 2]: within it,
+    // but e^Q overflows (and an SVD of it would never end).
+    for gains in [&[5.0e129, -0.0, 2.0][..], &[5.0555e25, -0.0, -0.0, 2.0][..]] {
+        let mut inp = input(gains, (3.0, 15.0));
+        inp.estimation_s = Some(0.01);
+        let rep = verify(&inp);
+        let d = rep.discrete.as_ref().expect("discrete check");
+        assert!(
+            !d.feasible && d.varsigma_max == f64::NEG_INFINITY,
+            "{gains:?}: {rep}"
+        );
+        assert!(!rep.all_ok());
+    }
     // At the bound itself the exponential is still computed.
     assert!(exp_computable(&[0.0, -EXP_NORM_MAX, 0.0, 0.0], 2));
     assert!(!exp_computable(&[0.0, -EXP_NORM_MAX * 2.0, 0.0, 0.0], 2));
