@@ -353,10 +353,10 @@ pub fn position_loop_pole_max(
         0.0, 0.0, 0.0, 0.0,
     ) * dt_s;
     // A drive bandwidth so high that `exp` is not computable (it would not return).
-    if !crate::lmi::exp_computable(c.as_slice(), 4) {
+    let Some(e) = crate::lmi::checked_exp(&DMatrix::from_column_slice(4, 4, c.as_slice())) else {
         return f64::INFINITY;
-    }
-    let e = c.exp();
+    };
+    let e = Matrix4::from_column_slice(e.as_slice());
     let d = delay_samples.max(1);
     // State: q, v, u_a, q_prev, and the commands not yet acting u_{k-1}, …, u_{k-d}.
     let n = 4 + d;

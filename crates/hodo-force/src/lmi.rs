@@ -275,13 +275,16 @@ pub(super) fn finite_eigenvalues(a: &DMatrix<f64>) -> Option<DVector<Complex<f64
 /// computable in f64 anyway.
 pub(crate) const EXP_NORM_MAX: f64 = 1.0e30;
 
-/// Whether `exp` of a matrix ends with a finite result: every entry finite and the 1-norm at
-/// most [`EXP_NORM_MAX`]. `entries`: column-major (nalgebra's `as_slice`), `nrows` per column.
-pub(crate) fn exp_computable(entries: &[f64], nrows: usize) -> bool {
-    entries.chunks(nrows.max(1)).all(|col| {
+/// `e^m`, or `None` when it cannot be computed: an entry of `m` not finite or its 1-norm
+/// above [`EXP_NORM_MAX`] (nalgebra's `exp` would not return), or an entry of the result not
+/// finite (it overflowed; an SVD or eigen-iteration of it would not return either).
+pub(crate) fn checked_exp(m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let computable = m.column_iter().all(|col| {
         let sum: f64 = col.iter().map(|x| x.abs()).sum();
         sum.is_finite() && sum <= EXP_NORM_MAX
-    })
+    });
+    let e = computable.then(|| m.exp())?;
+    e.iter().all(|x| x.is_finite()).then_some(e)
 }
 
 /// Largest eigenvalue modulus; infinite for a matrix with a non-finite entry.
@@ -329,24 +332,17 @@ fn discrete_check(k: &[f64], mb: (f64, f64), t0: f64, varsigma: f64) -> Discrete
         varsigma_required: varsigma,
         feasible: false,
     };
-    // Gains so large that `Q`'s exponential is not computable (its norm grows with σ): no
-    // certificate, and `exp` would not return (EXP_NORM_MAX).
-    if [s_lo, s_hi]
-        .iter()
-        .any(|&sigma| !exp_computable(q_at(sigma).as_slice(), p))
-    {
-        return infeasible;
-    }
-    let q_of = |sigma: f64| q_at(sigma).exp();
     let grid: Vec<f64> = (0..65)
         .map(|i| s_lo + (s_hi - s_lo) * i as f64 / 64.0)
         .collect();
-    let gammas: Vec<DMatrix<f64>> = grid.iter().map(|&s| q_of(s)).collect();
-    // `e^Q` overflowed (gains whose `Q` is within the exponential's norm bound but grows
-    // faster than f64 holds): no certificate, and the SVD below would never end on it.
-    if gammas.iter().any(|g| !g.iter().all(|x| x.is_finite())) {
+    // Gains so large that `e^Q` cannot be computed ([`checked_exp`]): no certificate.
+    let Some(gammas) = grid
+        .iter()
+        .map(|&s| checked_exp(&q_at(s)))
+        .collect::<Option<Vec<DMatrix<f64>>>>()
+    else {
         return infeasible;
-    }
+    };
     let mut nlo = f64::INFINITY;
     let mut nhi: f64 = 0.0;
     for g in &gammas {

@@ -439,10 +439,11 @@ fn gains_beyond_the_exponentials_range_are_infeasible_and_the_check_ends() {
         );
         assert!(!rep.all_ok());
     }
-    // At the bound itself the exponential is still computed.
-    assert!(exp_computable(&[0.0, -EXP_NORM_MAX, 0.0, 0.0], 2));
-    assert!(!exp_computable(&[0.0, -EXP_NORM_MAX * 2.0, 0.0, 0.0], 2));
-    assert!(!exp_computable(&[f64::NAN, 0.0, 0.0, 0.0], 2));
+    // At the bound itself the exponential is still computed (a nilpotent matrix: finite).
+    let at = |x: f64| DMatrix::from_column_slice(2, 2, &[0.0, 0.0, x, 0.0]);
+    assert!(checked_exp(&at(-EXP_NORM_MAX)).is_some());
+    assert!(checked_exp(&at(-EXP_NORM_MAX * 2.0)).is_none());
+    assert!(checked_exp(&at(f64::NAN)).is_none());
 }
 
 /// Gains whose companion matrix the QR iteration cycles on (found by the `config` fuzz target,
